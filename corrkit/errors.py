@@ -1,0 +1,56 @@
+"""Exception types of corrkit.
+
+Every error a user can cause (a bad file, a bad landmark list, a bad parameter) is raised as a
+subclass of :class:`CorrkitError` whose message says *what* is wrong, *where* (the file), and *what
+to do*. The CLI prints that message as one line; the app shows it in a dialog.
+"""
+
+from __future__ import annotations
+
+import os
+
+
+class CorrkitError(Exception):
+    """Base class for every user-facing corrkit error."""
+
+    def __init__(self, problem: str, *, path: str | os.PathLike | None = None, fix: str = ""):
+        self.path = os.fspath(path) if path is not None else None
+        self.problem = problem
+        self.fix = fix
+        super().__init__(self._compose())
+
+    def _compose(self) -> str:
+        where = f"{self.path}: " if self.path else ""
+        fix = f" {self.fix}" if self.fix else ""
+        return f"{where}{self.problem}.{fix}".replace("..", ".")
+
+
+class ShapeError(CorrkitError):
+    """A mesh file cannot be turned into a usable shape."""
+
+
+class LandmarkError(CorrkitError):
+    """A landmark file or landmark list is invalid."""
+
+
+class MapError(CorrkitError):
+    """A correspondence/map file or array is invalid."""
+
+
+class ParameterError(CorrkitError):
+    """A plugin parameter has a wrong name, type or value."""
+
+
+class PluginError(CorrkitError):
+    """A plugin cannot be found or loaded."""
+
+
+class CancelledError(CorrkitError):
+    """Work was cancelled by the user."""
+
+    def __init__(self, problem: str = "cancelled by the user"):
+        super().__init__(problem)
+
+
+class ShapeWarning(UserWarning):
+    """A mesh is usable but suspicious (several components, non-manifold edges, ...)."""

@@ -1,0 +1,112 @@
+"""Landmark pair files: ``source_index target_index`` per line, 0-based, ``#`` comments.
+
+Indices in files always refer to the mesh files' own vertex order; translate them to cleaned
+vertices with :meth:`corrkit.shape.Shape.from_file_indices`.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+
+from .errors import LandmarkError
+
+
+def parse_landmarks(text: str, path: str | os.PathLike | None = None, one_based: bool = False) -> np.ndarray:
+    """Parse landmark pair text into an ``(l, 2)`` int64 array of 0-based file indices.
+
+    Each non-blank, non-comment line holds two integers (``source target``), separated by spaces,
+    tabs or a comma; ``#`` starts a comment. ``one_based`` subtracts 1. Raises
+    :class:`LandmarkError` naming the line for a wrong column count, a non-integer or a negative
+    index, and for a vertex used twice on the same side.
+    """
+    rows: list[tuple[int, int]] = []
+    lines_of: list[int] = []
+    for lineno, raw in enumerate(text.splitlines(), start=1):
+        line = raw.split("#", 1)[0].replace(",", " ").strip()
+        if not line:
+            continue
+        parts = line.split()
+        if len(parts) != 2:
+            raise LandmarkError(
+                f"line {lineno} has {len(parts)} columns, expected 2 ('source_index target_index')",
+                path=path,
+                fix="Write one pair of vertex indices per line; use # for comments.",
+            )
+        try:
+            a, b = (int(p) for p in parts)
+        except ValueError:
+            raise LandmarkError(
+                f"line {lineno} is not two integers: {raw.strip()[:60]!r}",
+                path=path,
+                fix="Write one pair of integer vertex indices per line; use # for comments.",
+            ) from None
+        if one_based:
+            a, b = a - 1, b - 1
+        if a < 0 or b < 0:
+            raise LandmarkError(
+                f"line {lineno} has a negative index",
+                path=path,
+                fix="Indices are 0-based" + (" (1-based with --one-based)" if not one_based else "") + ".",
+            )
+        rows.append((a, b))
+        lines_of.append(lineno)
+    arr = np.array(rows, dtype=np.int64).reshape(-1, 2)
+    for side, label in ((0, "source"), (1, "target")):
+        _, first, counts = np.unique(arr[:, side], return_index=True, return_counts=True)
+        if (counts > 1).any():
+            dup = int(arr[first[counts > 1][0], side])
+            where = [lines_of[i] for i in np.flatnonzero(arr[:, side] == dup)]
+            raise LandmarkError(
+                f"{label} vertex {dup} is used by more than one landmark (lines {', '.join(map(str, where))})",
+                path=path,
+                fix="Each vertex may be a landmark only once; remove the duplicate line.",
+            )
+    return arr
+
+
+def read_landmarks(path: str | os.PathLike, one_based: bool = False) -> np.ndarray:
+    """Read a landmark pair file; see :func:`parse_landmarks`."""
+    path = Path(path)
+    try:
+        raw = path.read_bytes()
+    except FileNotFoundError:
+        raise LandmarkError("landmark file not found", path=path, fix="Check the path.") from None
+    except OSError as exc:
+        raise LandmarkError(f"cannot read landmark file ({exc.strerror})", path=path) from None
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError:
+        raise LandmarkError(
+            "is not a text file", path=path, fix="Landmarks are plain text: 'source target' per line."
+        ) from None
+    return parse_landmarks(text, path=path, one_based=one_based)
+
+
+def check_landmarks(pairs: np.ndarray, n_source: int, n_target: int, path: str | os.PathLike | None = None) -> None:
+    """Raise :class:`LandmarkError` if a pair refers to a vertex beyond either mesh file."""
+    pairs = np.asarray(pairs).reshape(-1, 2)
+    for side, n, label in ((0, n_source, "source"), (1, n_target, "target")):
+        bad = pairs[:, side] >= n
+        if bad.any():
+            i = int(np.flatnonzero(bad)[0])
+            raise LandmarkError(
+                f"landmark {i + 1} uses {label} vertex {int(pairs[i, side])}, but the {label} mesh has "
+                f"only {n} vertices (0-based indices 0..{n - 1})",
+                path=path,
+                fix="Check that the landmarks belong to these meshes and are 0-based.",
+            )
+
+
+def write_landmarks(path: str | os.PathLike, pairs: np.ndarray, names: list[str] | None = None) -> Path:
+    """Write pairs (0-based file indices) as text, with a header stating the convention."""
+    path = Path(path)
+    pairs = np.asarray(pairs, dtype=np.int64).reshape(-1, 2)
+    lines = ["# corrkit landmarks: source_index target_index (0-based, mesh files' vertex order)"]
+    for i, (a, b) in enumerate(pairs):
+        name = f"  # {names[i]}" if names and i < len(names) and names[i] else ""
+        lines.append(f"{a} {b}{name}")
+    path.write_text("\n".join(lines) + "\n")
+    return path

@@ -1,0 +1,160 @@
+"""Pointwise and functional maps: conventions, conversions and the refiner state.
+
+Conventions (used everywhere in corrkit):
+
+- ``M`` is the source shape (m vertices), ``N`` the target (n vertices).
+- A pointwise map is an int array ``p2p`` of length n: ``p2p[j]`` is the source vertex matched to
+  target vertex ``j`` (the map T: N -> M). As a matrix, Pi (n x m) with ``Pi[j, p2p[j]] = 1``; it
+  pulls a function f on M back to N as ``Pi @ f`` (``f[p2p]``).
+- A functional map ``C`` has shape ``(k_N, k_M)`` and carries spectral coefficients of functions on
+  M to coefficients on N: ``C = Phi_N^+ Pi Phi_M`` with ``Phi^+ = Phi^T A`` (paper Eq. 4, whose P^T
+  is our Pi).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+
+def nearest_neighbors(
+    query: np.ndarray, data: np.ndarray, chunk: int | None = None, threads: int | None = None
+) -> np.ndarray:
+    """Index of the nearest row of ``data`` for every row of ``query`` (Euclidean).
+
+    Dense BLAS in chunks (``argmin_i ||d_i||^2 - 2 q.d_i``), which beats kd-trees beyond ~10
+    dimensions. ``query`` is ``(q, d)``, ``data`` ``(p, d)``; returns ``(q,)`` int64. Memory is
+    bounded by ``chunk * p`` floats (default: about 64 MB).
+    """
+    from .threads import blas_threads, threads_for_product
+
+    query = np.ascontiguousarray(query, dtype=np.float64)
+    data = np.ascontiguousarray(data, dtype=np.float64)
+    q, p = len(query), len(data)
+    if chunk is None:
+        chunk = max(1, int(8_000_000 // max(p, 1)))
+    sq = np.einsum("ij,ij->i", data, data)
+    out = np.empty(q, dtype=np.int64)
+    nthreads = threads if threads is not None else threads_for_product(q, p, query.shape[1])
+    with blas_threads(nthreads):
+        for start in range(0, q, chunk):
+            block = query[start : start + chunk]
+            scores = block @ data.T
+            scores *= -2.0
+            scores += sq
+            out[start : start + chunk] = scores.argmin(axis=1)
+    return out
+
+
+def knn_search(
+    query: np.ndarray, data: np.ndarray, k: int, chunk: int | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """The ``k`` nearest rows of ``data`` for each row of ``query``, by chunked dense BLAS.
+
+    Returns ``(indices (q, k) int64, squared distances (q, k))``, sorted by distance. Memory is
+    bounded by ``chunk * p`` floats.
+    """
+    from .threads import blas_threads, threads_for_product
+
+    query = np.ascontiguousarray(query, dtype=np.float64)
+    data = np.ascontiguousarray(data, dtype=np.float64)
+    q, p = len(query), len(data)
+    k = int(min(k, p))
+    if chunk is None:
+        chunk = max(1, int(8_000_000 // max(p, 1)))
+    sq_d = np.einsum("ij,ij->i", data, data)
+    sq_q = np.einsum("ij,ij->i", query, query)
+    idx = np.empty((q, k), dtype=np.int64)
+    dist = np.empty((q, k))
+    with blas_threads(threads_for_product(q, p, query.shape[1])):
+        for start in range(0, q, chunk):
+            stop = min(start + chunk, q)
+            scores = query[start:stop] @ data.T
+            scores *= -2.0
+            scores += sq_d
+            if k < p:
+                part = np.argpartition(scores, k - 1, axis=1)[:, :k]
+            else:
+                part = np.broadcast_to(np.arange(p), (stop - start, p)).copy()
+            vals = np.take_along_axis(scores, part, axis=1)
+            order = np.argsort(vals, axis=1)
+            idx[start:stop] = np.take_along_axis(part, order, axis=1)
+            dist[start:stop] = np.maximum(np.take_along_axis(vals, order, axis=1) + sq_q[start:stop, None], 0)
+    return idx, dist
+
+
+def p2p_to_fmap(p2p: np.ndarray, evecs_M: np.ndarray, evecs_N: np.ndarray, mass_N: np.ndarray | None) -> np.ndarray:
+    """Functional map ``C = Phi_N^+ Pi Phi_M`` of a pointwise map, shape ``(k_N, k_M)``.
+
+    ``p2p`` indexes rows of ``evecs_M`` for every row of ``evecs_N``. With ``mass_N`` given,
+    ``Phi_N^+ = Phi_N^T A_N`` (full, A-orthonormal basis); with None, the least-squares
+    pseudo-inverse of ``evecs_N`` (for a subsampled basis).
+    """
+    pulled = evecs_M[p2p]
+    if mass_N is None:
+        return np.linalg.lstsq(evecs_N, pulled, rcond=None)[0]
+    return evecs_N.T @ (mass_N[:, None] * pulled)
+
+
+def fmap_to_p2p(
+    C: np.ndarray, evecs_M: np.ndarray, evecs_N: np.ndarray, direction: str = "adjoint"
+) -> np.ndarray:
+    """Pointwise map (over target vertices) from a functional map ``C`` (k_N x k_M).
+
+    ``direction="adjoint"`` (ZoomOut's form): target j gets the source i minimising
+    ``||Phi_N[j] - (Phi_M C^T)[i]||``. ``direction="pushforward"`` (the paper's Eq. 11): the
+    source i minimising ``||(Phi_N C)[j] - Phi_M[i]||``. They agree when C is orthogonal.
+    """
+    kN, kM = C.shape
+    if direction == "adjoint":
+        return nearest_neighbors(evecs_N[:, :kN], evecs_M[:, :kM] @ C.T)
+    if direction == "pushforward":
+        return nearest_neighbors(evecs_N[:, :kN] @ C, evecs_M[:, :kM])
+    raise ValueError(f"unknown direction {direction!r}")
+
+
+@dataclass
+class InitialMap:
+    """The output of an initialiser: a functional map, optionally with its pointwise map."""
+
+    C: np.ndarray
+    p2p: np.ndarray | None = None
+    info: dict[str, Any] = field(default_factory=dict)
+
+
+@dataclass
+class RefineState:
+    """What a refiner yields after each step.
+
+    ``step`` counts from 0 (the state before the first update); ``k`` is the basis size in use
+    (``k_N, k_M`` may differ, see ``C.shape``); ``p2p`` is the dense pointwise map over all target
+    vertices, computed lazily via ``dense`` when the refiner works on samples; ``energy`` is the
+    refiner's own objective (lower is better); ``seconds`` the time the step took.
+    """
+
+    step: int
+    k: int
+    C: np.ndarray
+    energy: float = float("nan")
+    seconds: float = 0.0
+    final: bool = False
+    info: dict[str, Any] = field(default_factory=dict)
+    _p2p: np.ndarray | None = None
+    _dense: Callable[[], np.ndarray] | None = None
+
+    @property
+    def p2p(self) -> np.ndarray:
+        """Dense pointwise map over every target vertex (computed on first access if sampled)."""
+        if self._p2p is None:
+            if self._dense is None:
+                raise ValueError("this state carries no pointwise map")
+            self._p2p = self._dense()
+        return self._p2p
+
+    @property
+    def has_dense(self) -> bool:
+        """True if the dense map is already computed (no cost to read)."""
+        return self._p2p is not None

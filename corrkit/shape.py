@@ -1,0 +1,143 @@
+"""The :class:`Shape`: a cleaned triangle mesh with lazily cached spectral data."""
+
+from __future__ import annotations
+
+import os
+from functools import cached_property
+from pathlib import Path
+
+import numpy as np
+
+from .errors import ShapeError
+
+
+class Shape:
+    """A triangle mesh with cached Laplacian, eigenbasis and helpers.
+
+    Attributes
+    ----------
+    vertices : (n, 3) float64 array (cleaned mesh).
+    faces : (f, 3) int64 array of 0-based indices into ``vertices``.
+    name, path : display name and source file (``path`` is None for in-memory shapes).
+    clean_to_file : (n,) int64, the file's 0-based vertex index of every cleaned vertex.
+    file_to_clean : (n_file,) int64, the cleaned vertex standing for every file vertex.
+    """
+
+    def __init__(
+        self,
+        vertices: np.ndarray,
+        faces: np.ndarray,
+        name: str = "shape",
+        path: str | os.PathLike | None = None,
+        clean_to_file: np.ndarray | None = None,
+        file_to_clean: np.ndarray | None = None,
+        report: list[str] | None = None,
+    ):
+        self.vertices = np.ascontiguousarray(vertices, dtype=np.float64)
+        self.faces = np.ascontiguousarray(faces, dtype=np.int64)
+        if self.vertices.ndim != 2 or self.vertices.shape[1] != 3:
+            raise ShapeError("vertices must be an (n, 3) array")
+        if self.faces.ndim != 2 or self.faces.shape[1] != 3:
+            raise ShapeError("faces must be an (f, 3) array of triangles")
+        if len(self.faces) and (self.faces.min() < 0 or self.faces.max() >= len(self.vertices)):
+            raise ShapeError("faces refer to vertices that do not exist")
+        self.name = name
+        self.path = Path(path) if path is not None else None
+        n = len(self.vertices)
+        self.clean_to_file = np.arange(n) if clean_to_file is None else np.asarray(clean_to_file)
+        self.file_to_clean = np.arange(n) if file_to_clean is None else np.asarray(file_to_clean)
+        self.cleaning_report = list(report or [])
+        self._eig: tuple[np.ndarray, np.ndarray] | None = None
+
+    @classmethod
+    def load(cls, path: str | os.PathLike, keep_largest_component: bool = False) -> Shape:
+        """Load and clean a mesh file (OFF, PLY, OBJ, STL); see :func:`corrkit.meshio.load_mesh`."""
+        from .meshio import load_mesh
+
+        m = load_mesh(path, keep_largest_component=keep_largest_component)
+        return cls(m.vertices, m.faces, Path(path).stem, path, m.clean_to_file, m.file_to_clean, m.report)
+
+    def __repr__(self) -> str:
+        return f"Shape({self.name!r}, n={self.n_vertices}, f={len(self.faces)})"
+
+    @property
+    def n_vertices(self) -> int:
+        """Number of (cleaned) vertices."""
+        return len(self.vertices)
+
+    @property
+    def n_file_vertices(self) -> int:
+        """Number of vertices in the file as given."""
+        return len(self.file_to_clean)
+
+    @cached_property
+    def content_key(self) -> str:
+        """Content hash of the cleaned mesh (positions and faces)."""
+        from .spectral import mesh_key
+
+        return mesh_key(self.vertices, self.faces)
+
+    @cached_property
+    def laplacian(self):
+        """``(W, A)``: cotangent stiffness and lumped mass, see :func:`corrkit.geometry.cotan_laplacian`."""
+        from .geometry import cotan_laplacian
+
+        return cotan_laplacian(self.vertices, self.faces)
+
+    @cached_property
+    def mass(self) -> np.ndarray:
+        """Lumped vertex areas, shape ``(n,)``."""
+        return self.laplacian[1].diagonal().copy()
+
+    @cached_property
+    def area(self) -> float:
+        """Total surface area."""
+        from .geometry import face_areas
+
+        return float(face_areas(self.vertices, self.faces).sum())
+
+    @cached_property
+    def mean_edge_length(self) -> float:
+        """Mean edge length."""
+        from .geometry import mean_edge_length
+
+        return mean_edge_length(self.vertices, self.faces)
+
+    def eigenbasis(self, k: int, use_cache: bool = True) -> tuple[np.ndarray, np.ndarray]:
+        """The first ``k`` Laplace-Beltrami eigenpairs ``(evals (k,), evecs (n, k))``.
+
+        Kept in memory (a request for fewer pairs slices the stored ones) and on disk, keyed by the
+        mesh content, so a second run on the same shape skips the solve.
+        """
+        from .spectral import laplacian_eigenbasis, load_cached, store_cached
+
+        k = int(min(k, self.n_vertices))
+        if self._eig is not None and len(self._eig[0]) >= k:
+            return self._eig[0][:k], self._eig[1][:, :k]
+        found = load_cached(self.content_key, k, self.n_vertices, self.mass) if use_cache else None
+        if found is None:
+            from .threads import blas_threads
+
+            W, A = self.laplacian
+            with blas_threads(None):
+                found = laplacian_eigenbasis(W, A, k)
+            if use_cache:
+                store_cached(self.content_key, *found)
+        self._eig = found
+        return found
+
+    def to_file_indices(self, clean_idx: np.ndarray) -> np.ndarray:
+        """Translate cleaned-vertex indices to the file's vertex indices (0-based)."""
+        return self.clean_to_file[np.asarray(clean_idx)]
+
+    def from_file_indices(self, file_idx: np.ndarray, what: str = "index") -> np.ndarray:
+        """Translate file vertex indices (0-based) to cleaned-vertex indices, checking the range."""
+        file_idx = np.asarray(file_idx, dtype=np.int64)
+        bad = (file_idx < 0) | (file_idx >= self.n_file_vertices)
+        if bad.any():
+            raise ShapeError(
+                f"{what} {int(file_idx[bad][0])} is out of range: the file has "
+                f"{self.n_file_vertices} vertices (valid 0-based indices 0..{self.n_file_vertices - 1})",
+                path=self.path,
+            )
+        return self.file_to_clean[file_idx]

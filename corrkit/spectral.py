@@ -1,0 +1,157 @@
+"""Laplace-Beltrami eigenbases: solver, sign convention and an on-disk cache."""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import tempfile
+from pathlib import Path
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as sla
+
+CACHE_VERSION = "eig-v1"
+
+
+def fix_signs(evecs: np.ndarray, mass: np.ndarray) -> np.ndarray:
+    """Deterministic signs: each column gets a positive mass-weighted third moment.
+
+    Columns whose third moment vanishes (odd-symmetric functions) fall back to making the entry of
+    largest magnitude positive. Operates in place and returns ``evecs``.
+    """
+    third = (mass[:, None] * evecs**3).sum(axis=0)
+    scale = np.abs(evecs).max(axis=0) ** 3 * mass.sum()
+    use_third = np.abs(third) > 1e-6 * np.maximum(scale, 1e-300)
+    peak = evecs[np.abs(evecs).argmax(axis=0), np.arange(evecs.shape[1])]
+    signs = np.where(use_third, np.sign(third), np.sign(peak))
+    signs[signs == 0] = 1.0
+    evecs *= signs
+    return evecs
+
+
+def laplacian_eigenbasis(W: sp.spmatrix, A: sp.spmatrix, k: int) -> tuple[np.ndarray, np.ndarray]:
+    """The ``k`` smallest eigenpairs of ``W phi = lambda A phi``.
+
+    Uses shift-invert Lanczos (``scipy.sparse.linalg.eigsh``) around a small negative shift, so the
+    singular ``W`` is never factorised as is. Returns ``(evals, evecs)``: ``evals`` ascending,
+    shape ``(k,)``, the first clipped to 0; ``evecs`` shape ``(n, k)``, A-orthonormal
+    (``evecs.T @ A @ evecs = I``) with :func:`fix_signs` applied. Deterministic.
+    """
+    n = W.shape[0]
+    k = int(k)
+    if k < 1:
+        raise ValueError("k must be positive")
+    if k >= n - 1:
+        evals, evecs = _dense_eigh(W, A)
+        evals, evecs = evals[:k], evecs[:, :k]
+    else:
+        mass = A.diagonal()
+        scale = float(np.median(W.diagonal() / mass))
+        v0 = np.ones(n) + 1e-3 * np.cos(np.arange(n))  # fixed start vector: reproducible runs
+        evals, evecs = sla.eigsh(
+            W.tocsc(), k=k, M=A.tocsc(), sigma=-1e-6 * max(scale, 1e-12), which="LM", v0=v0
+        )
+        order = np.argsort(evals)
+        evals, evecs = evals[order], evecs[:, order]
+    mass = A.diagonal()
+    # Re-orthonormalise against A (eigsh's vectors are A-orthonormal to ~1e-10 already).
+    gram = evecs.T @ (mass[:, None] * evecs)
+    chol = np.linalg.cholesky(gram)
+    evecs = np.linalg.solve(chol, evecs.T).T
+    evals = np.maximum(evals, 0.0)
+    evals[0] = 0.0 if abs(evals[0]) < 1e-8 * max(abs(evals[-1]), 1.0) else evals[0]
+    return evals, fix_signs(evecs, mass)
+
+
+def _dense_eigh(W: sp.spmatrix, A: sp.spmatrix) -> tuple[np.ndarray, np.ndarray]:
+    import scipy.linalg
+
+    return scipy.linalg.eigh(W.toarray(), A.toarray())
+
+
+def mesh_key(V: np.ndarray, F: np.ndarray) -> str:
+    """Content hash of a mesh (positions and triangles), used as the cache key."""
+    h = hashlib.sha256()
+    h.update(CACHE_VERSION.encode())
+    for arr in (np.ascontiguousarray(V, dtype=np.float64), np.ascontiguousarray(F, dtype=np.int64)):
+        h.update(str(arr.shape).encode())
+        h.update(arr.tobytes())
+    return h.hexdigest()[:32]
+
+
+def cache_dir() -> Path | None:
+    """Directory of the eigenbasis cache (``CORRKIT_CACHE_DIR``, default ``~/.cache/corrkit``).
+
+    Returns None when caching is disabled with ``CORRKIT_NO_CACHE=1``.
+    """
+    if os.environ.get("CORRKIT_NO_CACHE", "") not in ("", "0"):
+        return None
+    root = os.environ.get("CORRKIT_CACHE_DIR") or os.path.join(
+        os.environ.get("XDG_CACHE_HOME") or os.path.expanduser("~/.cache"), "corrkit"
+    )
+    return Path(root) / "eigen"
+
+
+def _entries(directory: Path, key: str) -> list[tuple[int, Path]]:
+    found = []
+    for p in directory.glob(f"{key}_k*.npz"):
+        try:
+            found.append((int(p.stem.rsplit("_k", 1)[1]), p))
+        except ValueError:
+            continue
+    return sorted(found)
+
+
+def load_cached(key: str, k: int, n: int, mass: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+    """A cached eigenbasis with at least ``k`` pairs for mesh ``key``, truncated to ``k``.
+
+    A file that is unreadable, of the wrong shape, non-finite or not A-orthonormal is deleted and
+    ignored (it will be recomputed), never trusted.
+    """
+    directory = cache_dir()
+    if directory is None or not directory.is_dir():
+        return None
+    for kk, p in _entries(directory, key):
+        if kk < k:
+            continue
+        try:
+            with np.load(p, allow_pickle=False) as data:
+                evals, evecs = data["evals"], data["evecs"]
+            ok = (
+                evals.shape == (kk,)
+                and evecs.shape == (n, kk)
+                and np.isfinite(evals).all()
+                and np.isfinite(evecs).all()
+            )
+            if ok:
+                ev = evecs[:, :k]
+                gram = ev.T @ (mass[:, None] * ev)
+                ok = np.abs(gram - np.eye(k)).max() < 1e-6
+            if ok:
+                return evals[:k].copy(), np.ascontiguousarray(evecs[:, :k])
+        except Exception:
+            pass
+        try:
+            p.unlink()
+        except OSError:
+            pass
+    return None
+
+
+def store_cached(key: str, evals: np.ndarray, evecs: np.ndarray) -> None:
+    """Write an eigenbasis atomically (temporary file, then rename); failures are ignored."""
+    directory = cache_dir()
+    if directory is None:
+        return
+    try:
+        directory.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=directory, suffix=".tmp")
+        with os.fdopen(fd, "wb") as fh:
+            np.savez(fh, evals=evals, evecs=evecs)
+        os.replace(tmp, directory / f"{key}_k{len(evals)}.npz")
+    except OSError:
+        try:
+            os.unlink(tmp)  # type: ignore[possibly-undefined]
+        except (OSError, UnboundLocalError):
+            pass
