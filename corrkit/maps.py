@@ -25,14 +25,15 @@ def nearest_neighbors(
 ) -> np.ndarray:
     """Index of the nearest row of ``data`` for every row of ``query`` (Euclidean).
 
-    Dense BLAS in chunks (``argmin_i ||d_i||^2 - 2 q.d_i``), which beats kd-trees beyond ~10
-    dimensions. ``query`` is ``(q, d)``, ``data`` ``(p, d)``; returns ``(q,)`` int64. Memory is
+    Dense BLAS in chunks (``argmin_i ||d_i||^2 - 2 q.d_i``, in float32), which beats kd-trees
+    beyond ~10 dimensions. ``query`` is ``(q, d)``, ``data`` ``(p, d)``; returns ``(q,)`` int64. Memory is
     bounded by ``chunk * p`` floats (default: about 64 MB).
     """
     from .threads import blas_threads, threads_for_product
 
-    query = np.ascontiguousarray(query, dtype=np.float64)
-    data = np.ascontiguousarray(data, dtype=np.float64)
+    # float32 halves the time of the product; the ranking is unaffected except for near-ties.
+    query = np.ascontiguousarray(query, dtype=np.float32)
+    data = np.ascontiguousarray(data, dtype=np.float32)
     q, p = len(query), len(data)
     if chunk is None:
         chunk = max(1, int(8_000_000 // max(p, 1)))

@@ -1,0 +1,134 @@
+"""Estimating an initial functional map from descriptors (a quadratic problem solved exactly).
+
+``C`` is ``(k, k)`` and maps source (M) coefficients to target (N) coefficients. The energy is
+
+    w_desc  * ||C B_M - B_N||^2                       (descriptor preservation)
+  + w_lap   * ||C Lambda_M - Lambda_N C||^2            (Laplacian commutativity)
+  + w_comm  * sum_p ||C D_M^p - D_N^p C||^2            (descriptor commutativity, Nogneng &
+                                                       Ovsjanikov 2017)
+  + w_orient* sum_p ||C O_M^p - O_N^p C||^2            (orientation preservation, Ren et al. 2018)
+
+with ``B = Phi^+ F`` the descriptor coefficients, ``D^p = Phi^+ diag(f_p) Phi`` and
+``O^p = Phi^+ O_{f_p} Phi`` where ``O_f h = <n x grad f, grad h>``. Every term is quadratic in
+``vec(C)``, so the minimiser solves one ``k^2 x k^2`` linear system, built without forming
+Kronecker products of the operators themselves.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse as sp
+
+
+def gradient_operator(V: np.ndarray, F: np.ndarray) -> sp.csr_matrix:
+    """Per-face gradient of piecewise-linear functions, a sparse ``(3 f, n)`` matrix.
+
+    Row block ``3 t + c`` holds component ``c`` of the gradient on face ``t``:
+    ``grad u = sum_i u_i (N x e_i) / (2 area)`` with ``e_i`` the edge opposite corner ``i``,
+    oriented counter-clockwise, and ``N`` the unit face normal.
+    """
+    V = np.asarray(V, float)
+    F = np.asarray(F, np.int64)
+    nf = len(F)
+    v0, v1, v2 = V[F[:, 0]], V[F[:, 1]], V[F[:, 2]]
+    normal = np.cross(v1 - v0, v2 - v0)
+    dbl = np.linalg.norm(normal, axis=1)
+    unit = normal / np.maximum(dbl, 1e-300)[:, None]
+    opp = [v2 - v1, v0 - v2, v1 - v0]
+    rows, cols, vals = [], [], []
+    base = 3 * np.arange(nf)
+    for i in range(3):
+        g = np.cross(unit, opp[i]) / np.maximum(dbl, 1e-300)[:, None]  # (f, 3)
+        for c in range(3):
+            rows.append(base + c)
+            cols.append(F[:, i])
+            vals.append(g[:, c])
+    return sp.csr_matrix(
+        (np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(3 * nf, len(V))
+    )
+
+
+def orientation_operators(
+    V: np.ndarray, F: np.ndarray, evecs: np.ndarray, descriptors: np.ndarray
+) -> np.ndarray:
+    """Spectral orientation operators ``Phi^+ O_f Phi`` for every descriptor column ``f``.
+
+    ``O_f h = <n x grad f, grad h>`` per face, averaged to vertices with area weights, and
+    projected with ``Phi^+ = Phi^T A`` (the mass cancels the averaging). ``evecs`` is ``(n, k)``,
+    ``descriptors`` ``(n, p)``; returns ``(p, k, k)``. Flipping all face orientations flips the sign.
+    """
+    V = np.asarray(V, float)
+    nf = len(F)
+    G = gradient_operator(V, F)
+    n_face = np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]])
+    area = 0.5 * np.linalg.norm(n_face, axis=1)
+    unit = n_face / np.maximum(2 * area, 1e-300)[:, None]
+    grad_phi = (G @ evecs).reshape(nf, 3, -1)  # (f, 3, k)
+    grad_f = (G @ descriptors).reshape(nf, 3, -1)  # (f, 3, p)
+    rot = np.cross(unit[:, :, None], grad_f, axisa=1, axisb=1, axisc=1)  # n x grad f, (f, 3, p)
+    face_phi = evecs[F].mean(axis=1) * area[:, None]  # (f, k): Phi^T A-weighted face average
+    # out[p, a, b] = sum_t face_phi[t, a] * sum_c rot[t, c, p] * grad_phi[t, c, b]
+    out = np.empty((descriptors.shape[1], evecs.shape[1], evecs.shape[1]))
+    for p in range(descriptors.shape[1]):
+        dots = np.einsum("tc,tcb->tb", rot[:, :, p], grad_phi)
+        out[p] = face_phi.T @ dots
+    return out
+
+
+def multiplication_operators(evecs: np.ndarray, mass: np.ndarray, descriptors: np.ndarray) -> np.ndarray:
+    """Spectral multiplication operators ``Phi^T A diag(f) Phi`` for every column; ``(p, k, k)``."""
+    weighted = evecs * mass[:, None]
+    return np.einsum("na,np,nb->pab", weighted, descriptors, evecs, optimize=True)
+
+
+def _commutator_normal(X: np.ndarray, Y: np.ndarray) -> np.ndarray:
+    """Normal matrix of ``sum_p ||C X_p - Y_p C||_F^2`` in column-major ``vec(C)``.
+
+    ``vec(C X - Y C) = (X^T (x) I - I (x) Y) vec(C)``, so the normal matrix is
+    ``sum_p (X X^T) (x) I + I (x) (Y^T Y) - X (x) Y - X^T (x) Y^T``.
+    """
+    k = X.shape[1]
+    eye = np.eye(k)
+    xx = np.einsum("pab,pcb->ac", X, X)
+    yy = np.einsum("pba,pbc->ac", Y, Y)
+    # sum_p kron(X_p, Y_p)[a*k + c, b*k + d] = X_p[a, b] Y_p[c, d]
+    cross = np.einsum("pab,pcd->acbd", X, Y).reshape(k * k, k * k)
+    H = np.kron(xx, eye) + np.kron(eye, yy) - cross - cross.T
+    return H
+
+
+def fit_functional_map(
+    evals_M: np.ndarray,
+    evals_N: np.ndarray,
+    coef_M: np.ndarray,
+    coef_N: np.ndarray,
+    comm_M: np.ndarray | None = None,
+    comm_N: np.ndarray | None = None,
+    orient_M: np.ndarray | None = None,
+    orient_N: np.ndarray | None = None,
+    w_desc: float = 1.0,
+    w_lap: float = 1e-2,
+    w_comm: float = 1.0,
+    w_orient: float = 1.0,
+) -> np.ndarray:
+    """Minimise the quadratic energy of the module docstring exactly; returns ``C`` ``(k, k)``.
+
+    ``coef_M``/``coef_N`` are ``(k, p)`` descriptor coefficients; ``comm_*`` and ``orient_*`` are
+    ``(p', k, k)`` operator stacks (or None to skip the term). Eigenvalues are scaled by the
+    largest target eigenvalue so ``w_lap`` does not depend on the shapes' size.
+    """
+    k = coef_M.shape[0]
+    scale = max(float(evals_N[:k].max()), 1e-12)
+    lm, ln = evals_M[:k] / scale, evals_N[:k] / scale
+    # column-major vec: index = row + k * col, entry C[row, col]
+    H = w_desc * np.kron(coef_M @ coef_M.T, np.eye(k))
+    rhs = w_desc * (coef_N @ coef_M.T).reshape(-1, order="F")
+    lap = (lm[None, :] - ln[:, None]) ** 2  # C[i, j] * (lambda_M_j - lambda_N_i)
+    H[np.diag_indices_from(H)] += w_lap * lap.reshape(-1, order="F")
+    if comm_M is not None and w_comm > 0:
+        H += w_comm * _commutator_normal(comm_M, comm_N)
+    if orient_M is not None and w_orient > 0:
+        H += w_orient * _commutator_normal(orient_M, orient_N)
+    H[np.diag_indices_from(H)] += 1e-10 * max(np.trace(H) / len(H), 1e-12)
+    vecC = np.linalg.solve(H, rhs)
+    return vecC.reshape(k, k, order="F")

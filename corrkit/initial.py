@@ -1,0 +1,98 @@
+"""Initialisers: a small functional map from descriptors and landmarks."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .maps import InitialMap, fmap_to_p2p
+
+
+def shape_descriptors(
+    shape,
+    landmarks: np.ndarray | None,
+    kind: str = "wks",
+    descriptor_k: int = 100,
+    n_descriptors: int = 100,
+    subsample: int = 5,
+    landmark_energies: int = 16,
+) -> np.ndarray:
+    """Descriptor matrix ``(n, p)`` used by the initial map: WKS/HKS plus landmark kernels.
+
+    ``n_descriptors`` energies (or times) are computed from ``descriptor_k`` eigenpairs and every
+    ``subsample``-th column kept; each landmark adds ``landmark_energies`` landmark-centred
+    kernels. Columns are normalised to unit L2(A) norm.
+    """
+    from .descriptors import hks, landmark_hks, landmark_wks, normalize_columns, wks
+
+    evals, evecs = shape.eigenbasis(descriptor_k)
+    if kind == "wks":
+        parts = [wks(evals, evecs, n_descriptors)[:, ::subsample]]
+        if landmarks is not None and len(landmarks):
+            parts.append(landmark_wks(evals, evecs, landmarks, landmark_energies))
+    elif kind == "hks":
+        parts = [hks(evals, evecs, n_descriptors)[:, ::subsample]]
+        if landmarks is not None and len(landmarks):
+            parts.append(landmark_hks(evals, evecs, landmarks, landmark_energies))
+    else:
+        raise ValueError(f"unknown descriptor {kind!r}")
+    return normalize_columns(np.hstack(parts), shape.mass)
+
+
+def _common_scale(X: np.ndarray, Y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Scale two operator stacks by one factor so their mean Frobenius norm is 1.
+
+    Gradient-based operators are ~100x larger than multiplication operators; normalising makes
+    the term weights comparable and independent of mesh scale and resolution.
+    """
+    scale = np.sqrt(0.5 * ((X**2).sum() / len(X) + (Y**2).sum() / len(Y)))
+    return X / max(scale, 1e-300), Y / max(scale, 1e-300)
+
+
+def descriptor_fmap(
+    source,
+    target,
+    landmarks: np.ndarray | None = None,
+    k: int = 30,
+    descriptor: str = "wks",
+    descriptor_k: int = 100,
+    n_descriptors: int = 100,
+    subsample: int = 5,
+    landmark_energies: int = 16,
+    w_desc: float = 1.0,
+    w_lap: float = 1e-2,
+    w_comm: float = 1.0,
+    w_orient: float = 1.0,
+    orientation: bool = True,
+) -> InitialMap:
+    """A ``k x k`` functional map from descriptors (+ landmarks), by one exact linear solve.
+
+    ``landmarks`` is ``(l, 2)`` cleaned vertex indices ``[source, target]``. See
+    :mod:`corrkit.fmap` for the energy. The returned ``p2p`` is recovered by nearest neighbour in
+    ZoomOut's (adjoint) form.
+    """
+    from .fmap import fit_functional_map, multiplication_operators, orientation_operators
+
+    lm_M = None if landmarks is None or not len(landmarks) else np.asarray(landmarks)[:, 0]
+    lm_N = None if landmarks is None or not len(landmarks) else np.asarray(landmarks)[:, 1]
+    desc_M = shape_descriptors(source, lm_M, descriptor, descriptor_k, n_descriptors, subsample, landmark_energies)
+    desc_N = shape_descriptors(target, lm_N, descriptor, descriptor_k, n_descriptors, subsample, landmark_energies)
+    ev_M, phi_M = source.eigenbasis(k)
+    ev_N, phi_N = target.eigenbasis(k)
+    coef_M = phi_M.T @ (source.mass[:, None] * desc_M)
+    coef_N = phi_N.T @ (target.mass[:, None] * desc_N)
+    comm_M = multiplication_operators(phi_M, source.mass, desc_M) if w_comm > 0 else None
+    comm_N = multiplication_operators(phi_N, target.mass, desc_N) if w_comm > 0 else None
+    use_orient = orientation and w_orient > 0
+    orient_M = orientation_operators(source.vertices, source.faces, phi_M, desc_M) if use_orient else None
+    orient_N = orientation_operators(target.vertices, target.faces, phi_N, desc_N) if use_orient else None
+    if comm_M is not None:
+        comm_M, comm_N = _common_scale(comm_M, comm_N)
+    if orient_M is not None:
+        orient_M, orient_N = _common_scale(orient_M, orient_N)
+    C = fit_functional_map(
+        ev_M, ev_N, coef_M, coef_N, comm_M, comm_N, orient_M, orient_N,
+        w_desc=w_desc, w_lap=w_lap, w_comm=w_comm, w_orient=w_orient if use_orient else 0.0,
+    )
+    p2p = fmap_to_p2p(C, phi_M, phi_N, "adjoint")
+    return InitialMap(C=C, p2p=p2p, info={"landmarks": landmarks, "descriptors": desc_M.shape[1]})
+

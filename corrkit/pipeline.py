@@ -1,0 +1,115 @@
+"""The matching pipeline: initial map and refinement through the plugin registry, with timings."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Iterator, Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from .maps import InitialMap, RefineState
+
+
+def initial_map(
+    source, target, landmarks: np.ndarray | None = None, name: str = "fmap", params: Mapping[str, Any] | None = None
+) -> InitialMap:
+    """Run the initialiser plugin ``name``; ``landmarks`` are ``(l, 2)`` cleaned indices."""
+    from .registry import registry
+
+    spec = registry().get("initialiser", name)
+    fn = spec.load()
+    init = fn(source, target, landmarks, **spec.resolve(params))
+    init.info.setdefault("landmarks", landmarks)
+    init.info.setdefault("initialiser", name)
+    return init
+
+
+def refine(
+    source, target, init: InitialMap, name: str = "zoomout", params: Mapping[str, Any] | None = None
+) -> Iterator[RefineState]:
+    """The step iterator of refiner plugin ``name``."""
+    from .registry import registry
+
+    spec = registry().get("refiner", name)
+    fn = spec.load()
+    return fn(source, target, init, **spec.resolve(params))
+
+
+@dataclass
+class MatchResult:
+    """Everything a ``corrkit match`` run produces."""
+
+    source: Any
+    target: Any
+    landmarks: np.ndarray | None
+    init: InitialMap
+    states: list[RefineState]
+    timings: dict[str, float] = field(default_factory=dict)
+
+    @property
+    def final(self) -> RefineState:
+        """The last refiner state."""
+        return self.states[-1]
+
+    @property
+    def p2p(self) -> np.ndarray:
+        """Dense pointwise map over the (cleaned) target vertices."""
+        return self.final.p2p
+
+
+def run_match(
+    source,
+    target,
+    landmarks: np.ndarray | None = None,
+    init: str = "fmap",
+    init_params: Mapping[str, Any] | None = None,
+    refiner: str = "zoomout",
+    refine_params: Mapping[str, Any] | None = None,
+    on_step: Callable[[RefineState], None] | None = None,
+    keep_states: bool = False,
+) -> MatchResult:
+    """Laplacian, eigenbasis, initial map and refinement, timing each stage.
+
+    ``on_step`` sees every refiner state as it is produced. Only the final state is kept unless
+    ``keep_states``.
+    """
+    from .registry import registry
+    from .threads import blas_threads
+
+    timings: dict[str, float] = {}
+    t = time.perf_counter()
+    for shape in (source, target):
+        shape.laplacian  # noqa: B018 - cached property, computed here to time it
+    timings["laplacian"] = time.perf_counter() - t
+
+    reg = registry()
+    ispec, rspec = reg.get("initialiser", init), reg.get("refiner", refiner)
+    ivals, rvals = ispec.resolve(init_params), rspec.resolve(refine_params)
+    k_needed = max(int(ivals.get("descriptor_k", 0) or 0), int(ivals.get("k", 0) or 0),
+                   int(rvals.get("k_max", 0) or 0))
+    t = time.perf_counter()
+    with blas_threads(None):
+        for shape in (source, target):
+            if k_needed:
+                shape.eigenbasis(k_needed)
+    timings["eigenbasis"] = time.perf_counter() - t
+
+    t = time.perf_counter()
+    first = ispec.load()(source, target, landmarks, **ivals)
+    first.info.setdefault("landmarks", landmarks)
+    timings["initial_map"] = time.perf_counter() - t
+
+    t = time.perf_counter()
+    states: list[RefineState] = []
+    for state in rspec.load()(source, target, first, **rvals):
+        if on_step is not None:
+            on_step(state)
+        if keep_states or not states:
+            states.append(state)
+        else:
+            states[-1] = state
+    states[-1].p2p  # noqa: B018 - force the dense map inside the timed stage
+    timings["refinement"] = time.perf_counter() - t
+    return MatchResult(source, target, landmarks, first, states, timings)

@@ -1,0 +1,3 @@
+"""Manifest of built-in descriptors plugins."""
+
+MANIFEST: list = []

@@ -1,0 +1,3 @@
+"""Manifest of built-in exporters plugins."""
+
+MANIFEST: list = []

@@ -1,0 +1,56 @@
+"""Manifest of the built-in baseline refiners."""
+
+from corrkit.registry import Param, PluginSpec
+
+_SAMPLES = Param(
+    "samples", "int", None, "run on this many farthest-point samples (none: all vertices)",
+    low=10, optional=True,
+)
+_SEED = Param("seed", "int", 0, "seed of the farthest-point sampling", low=0)
+
+MANIFEST = [
+    PluginSpec(
+        kind="refiner",
+        name="nn",
+        label="Nearest neighbour",
+        description=(
+            "Recovers the pointwise map from the initial functional map by nearest neighbour in the "
+            "spectral embedding, without refinement (Ovsjanikov et al., 'Functional maps', 2012). "
+            "'pushforward' is Eq. (11) of Liu et al. 2022, 'adjoint' the form used by ZoomOut."
+        ),
+        target="corrkit.refine:nn_refiner",
+        params=(
+            Param("direction", "choice", "pushforward", "which form of nearest neighbour",
+                  choices=("pushforward", "adjoint")),
+        ),
+    ),
+    PluginSpec(
+        kind="refiner",
+        name="icp",
+        label="ICP",
+        description=(
+            "Iterative closest point in the spectral embedding: alternates nearest-neighbour "
+            "pointwise maps and the closest orthogonal functional map (Ovsjanikov et al., "
+            "'Functional maps: a flexible representation of maps between shapes', SIGGRAPH 2012)."
+        ),
+        target="corrkit.refine:icp_refiner",
+        params=(Param("iterations", "int", 10, "maximum number of iterations", low=1, high=1000),
+                _SAMPLES, _SEED),
+    ),
+    PluginSpec(
+        kind="refiner",
+        name="zoomout",
+        label="ZoomOut",
+        description=(
+            "Spectral upsampling: grows the functional map from k0 to k_max, alternating pointwise "
+            "and functional maps (Melzi et al., 'ZoomOut: spectral upsampling for efficient shape "
+            "correspondence', SIGGRAPH Asia 2019)."
+        ),
+        target="corrkit.refine:zoomout_refiner",
+        params=(
+            Param("k_max", "int", 100, "final basis size", low=2, high=1000),
+            Param("k_step", "int", 1, "basis growth per iteration", low=1, high=100),
+            _SAMPLES, _SEED,
+        ),
+    ),
+]

@@ -1,0 +1,3 @@
+"""Manifest of built-in wavelet_refiners plugins."""
+
+MANIFEST: list = []
