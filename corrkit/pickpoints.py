@@ -130,10 +130,8 @@ def write_pp(
         '  <templateName name=""/>',
         " </DocumentData>",
     ]
-    for name, (x, y, z) in zip(names, positions):
-        lines.append(
-            f' <point x="{x!r}" y="{y!r}" z="{z!r}" active="1" name={quoteattr(str(name))}/>'
-        )
+    for name, (x, y, z) in zip(names, positions, strict=True):
+        lines.append(f' <point x="{x!r}" y="{y!r}" z="{z!r}" active="1" name={quoteattr(str(name))}/>')
     lines.append("</PickedPoints>")
     path.write_text("\n".join(lines) + "\n", encoding="utf-8")
     return path
@@ -241,9 +239,7 @@ def read_pp_pair(
     int64 of 0-based file indices, names, notes)``. Raises :class:`LandmarkError` when two points
     snap to the same vertex; warns :class:`SnapWarning` for far points.
     """
-    names, s_xyz, t_xyz, notes = pair_by_name(
-        read_pp(source_pp), read_pp(target_pp), source_pp, target_pp
-    )
+    names, s_xyz, t_xyz, notes = pair_by_name(read_pp(source_pp), read_pp(target_pp), source_pp, target_pp)
     s_idx, _ = snap_to_vertices(source, s_xyz, names, warn_factor, path=source_pp)
     t_idx, _ = snap_to_vertices(target, t_xyz, names, warn_factor, path=target_pp)
     for idx, label, p in ((s_idx, "source", source_pp), (t_idx, "target", target_pp)):

@@ -1,0 +1,146 @@
+"""An orbit/pan/zoom camera kept in Python (Qt- and Open3D-free).
+
+Camera coordinates follow the pinhole (OpenCV/Open3D) convention: x right, y down, z forward.
+``R`` is the world-to-camera rotation, the camera orbits ``center`` at ``distance``; the extrinsic
+is ``[R | -R @ eye]`` with ``eye = center - distance * R[2]``.
+
+Two cameras are *linked* through their normalised state (:meth:`OrbitCamera.relative_state`):
+rotation, pan offset and distance measured in units of each shape's own bounding radius, so that
+linking two shapes of different size and position turns and zooms them alike.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+#: Default orientation: looking along world -z with world +y up (Open3D's default front view).
+HOME_ROTATION = np.diag([1.0, -1.0, -1.0])
+
+
+def _rot_x(a: float) -> np.ndarray:
+    c, s = math.cos(a), math.sin(a)
+    return np.array([[1.0, 0, 0], [0, c, -s], [0, s, c]])
+
+
+def _rot_y(a: float) -> np.ndarray:
+    c, s = math.cos(a), math.sin(a)
+    return np.array([[c, 0, s], [0, 1.0, 0], [-s, 0, c]])
+
+
+def _orthonormalise(R: np.ndarray) -> np.ndarray:
+    u, _, vt = np.linalg.svd(R)
+    out = u @ vt
+    if np.linalg.det(out) < 0:
+        u[:, -1] *= -1
+        out = u @ vt
+    return out
+
+
+@dataclass
+class OrbitCamera:
+    """Orbit camera for an image of ``width x height`` pixels with vertical field of view ``fov_deg``."""
+
+    width: int = 800
+    height: int = 600
+    fov_deg: float = 30.0
+    home_center: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    radius: float = 1.0
+    R: np.ndarray = field(default_factory=lambda: HOME_ROTATION.copy())
+    center: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    distance: float = 4.0
+    home_R: np.ndarray = field(default_factory=lambda: HOME_ROTATION.copy())
+
+    # --- set-up -------------------------------------------------------------------------------
+    def fit(self, vertices: np.ndarray) -> None:
+        """Frame the bounding sphere of ``vertices (n, 3)`` and make that the home view."""
+        v = np.asarray(vertices, dtype=np.float64)
+        lo, hi = v.min(axis=0), v.max(axis=0)
+        self.home_center = (lo + hi) / 2
+        self.radius = max(float(np.linalg.norm(hi - lo)) / 2, 1e-9)
+        self.reset()
+
+    def home_distance(self) -> float:
+        """Distance at which the bounding sphere fills the smaller image side, with a margin."""
+        half = math.radians(self.fov_deg) / 2
+        aspect = min(1.0, self.width / self.height)
+        return 1.08 * self.radius / math.sin(math.atan(math.tan(half) * aspect))
+
+    def reset(self) -> None:
+        """Back to the home view."""
+        self.R = self.home_R.copy()
+        self.center = np.array(self.home_center, dtype=np.float64)
+        self.distance = self.home_distance()
+
+    # --- matrices -----------------------------------------------------------------------------
+    @property
+    def eye(self) -> np.ndarray:
+        """Camera position in world coordinates."""
+        return self.center - self.distance * self.R[2]
+
+    @property
+    def focal(self) -> float:
+        """Focal length in pixels (square pixels)."""
+        return 0.5 * self.height / math.tan(math.radians(self.fov_deg) / 2)
+
+    def intrinsic_matrix(self) -> np.ndarray:
+        """3x3 pinhole matrix with the principal point at the image centre (Open3D's convention)."""
+        f = self.focal
+        return np.array([[f, 0, self.width / 2 - 0.5], [0, f, self.height / 2 - 0.5], [0, 0, 1.0]])
+
+    def extrinsic(self) -> np.ndarray:
+        """4x4 world-to-camera matrix."""
+        E = np.eye(4)
+        E[:3, :3] = self.R
+        E[:3, 3] = -self.R @ self.eye
+        return E
+
+    def project(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Pixel coordinates ``(l, 2)`` (x right, y down) and camera depth ``(l,)`` of world points."""
+        p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+        cam = (p - self.eye) @ self.R.T
+        K = self.intrinsic_matrix()
+        z = cam[:, 2]
+        safe = np.where(np.abs(z) < 1e-12, 1e-12, z)
+        px = np.stack([K[0, 0] * cam[:, 0] / safe + K[0, 2], K[1, 1] * cam[:, 1] / safe + K[1, 2]], axis=1)
+        return px, z
+
+    def ray(self, px: float, py: float) -> tuple[np.ndarray, np.ndarray]:
+        """World-space ray ``(origin, unit direction)`` through image pixel ``(px, py)``."""
+        K = self.intrinsic_matrix()
+        d_cam = np.array([(px - K[0, 2]) / K[0, 0], (py - K[1, 2]) / K[1, 1], 1.0])
+        d = self.R.T @ d_cam
+        return self.eye.copy(), d / np.linalg.norm(d)
+
+    # --- interaction (pixel deltas of the rendered image) ------------------------------------
+    def orbit(self, dx: float, dy: float) -> None:
+        """Turn the shape under the cursor: right drag turns it right, down drag turns it down."""
+        k = math.pi / self.height
+        D = _rot_x(k * dy) @ _rot_y(-k * dx)
+        self.R = _orthonormalise(D @ self.R)
+
+    def pan(self, dx: float, dy: float) -> None:
+        """Move the shape with the cursor (the point under the centre follows the mouse)."""
+        scale = self.distance / self.focal
+        self.center = self.center - self.R.T @ np.array([dx, dy, 0.0]) * scale
+
+    def zoom(self, steps: float) -> None:
+        """Zoom in for positive ``steps`` (wheel notches), keeping distance in a sane range."""
+        self.distance = float(np.clip(self.distance * 0.85**steps, 0.02 * self.radius, 50 * self.radius))
+
+    # --- linking and persistence ----------------------------------------------------------------
+    def relative_state(self) -> dict:
+        """Rotation, pan and distance normalised by this camera's home centre and radius."""
+        return {
+            "R": self.R.tolist(),
+            "offset": ((self.center - self.home_center) / self.radius).tolist(),
+            "distance": self.distance / self.radius,
+        }
+
+    def set_relative_state(self, state: dict) -> None:
+        """Apply a :meth:`relative_state` (from this camera or a linked one)."""
+        self.R = _orthonormalise(np.asarray(state["R"], dtype=np.float64).reshape(3, 3))
+        self.center = self.home_center + np.asarray(state["offset"], dtype=np.float64) * self.radius
+        self.distance = float(state["distance"]) * self.radius

@@ -1,0 +1,95 @@
+"""Vertex colourings: position code, map pull-back, error scale and landmark palette (numpy only)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+#: Colour of a shape with nothing to show (no map).
+NEUTRAL = np.array([0.74, 0.74, 0.76])
+
+#: Distinct landmark colours (chosen by hand to stay apart from each other on a light background).
+LANDMARK_PALETTE = np.array(
+    [
+        [0.90, 0.10, 0.10],
+        [0.10, 0.45, 0.90],
+        [0.10, 0.70, 0.20],
+        [0.95, 0.55, 0.00],
+        [0.60, 0.20, 0.80],
+        [0.00, 0.75, 0.80],
+        [0.95, 0.20, 0.65],
+        [0.55, 0.35, 0.15],
+        [0.50, 0.80, 0.10],
+        [0.20, 0.20, 0.55],
+    ]
+)
+
+PICK_COLOR = np.array([0.05, 0.05, 0.05])
+PENDING_COLOR = np.array([1.0, 1.0, 1.0])
+
+# Anchors of the error scale: 0 = pale (good) ... 1 = dark red (bad).
+_ERROR_ANCHORS = np.array(
+    [
+        [0.98, 0.98, 0.86],
+        [0.99, 0.85, 0.46],
+        [0.99, 0.55, 0.24],
+        [0.89, 0.20, 0.11],
+        [0.55, 0.00, 0.15],
+    ]
+)
+
+
+def landmark_color(i: int) -> np.ndarray:
+    """RGB in [0, 1] of landmark number ``i`` (cycles through :data:`LANDMARK_PALETTE`)."""
+    return LANDMARK_PALETTE[int(i) % len(LANDMARK_PALETTE)]
+
+
+def principal_frame(vertices: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(mean (3,), axes (3, 3) rows, (lo, hi) (2, 3))`` of the principal-axis coordinates.
+
+    ``lo``/``hi`` are the 1st and 99th percentiles of the coordinates along each axis, so that a
+    few outlying vertices do not wash out the colours.
+    """
+    v = np.asarray(vertices, dtype=np.float64)
+    mean = v.mean(axis=0)
+    _, _, vt = np.linalg.svd(v - mean, full_matrices=False)
+    coords = (v - mean) @ vt.T
+    lohi = np.percentile(coords, [1, 99], axis=0)
+    return mean, vt, lohi
+
+
+def position_colors(vertices: np.ndarray) -> np.ndarray:
+    """Smooth colour of every vertex from its position, ``(n, 3)`` in [0, 1].
+
+    The coordinates along the shape's three principal axes, each scaled to [0, 1], drive red,
+    green and blue; the range is compressed to [0.12, 0.95] so that no vertex is black or white
+    (the pick markers use those).
+    """
+    mean, axes, (lo, hi) = principal_frame(vertices)
+    coords = (np.asarray(vertices, dtype=np.float64) - mean) @ axes.T
+    t = np.clip((coords - lo) / np.maximum(hi - lo, 1e-12), 0, 1)
+    return 0.12 + 0.83 * t
+
+
+def pull_back(source_colors: np.ndarray, p2p: np.ndarray) -> np.ndarray:
+    """Target colours from source colours through ``p2p`` (``p2p[j]`` = source of target ``j``)."""
+    return np.asarray(source_colors)[np.asarray(p2p, dtype=np.int64)]
+
+
+def error_colormap(t: np.ndarray) -> np.ndarray:
+    """Map values in [0, 1] (clipped) to RGB along the pale-to-dark-red error scale."""
+    t = np.clip(np.asarray(t, dtype=np.float64), 0, 1) * (len(_ERROR_ANCHORS) - 1)
+    i = np.minimum(t.astype(np.int64), len(_ERROR_ANCHORS) - 2)
+    f = (t - i)[..., None]
+    return (1 - f) * _ERROR_ANCHORS[i] + f * _ERROR_ANCHORS[i + 1]
+
+
+def error_colors(errors: np.ndarray, vmax: float | None = None) -> tuple[np.ndarray, float]:
+    """Colours for per-vertex errors and the value at the top of the scale (99th percentile)."""
+    e = np.asarray(errors, dtype=np.float64)
+    finite = e[np.isfinite(e)]
+    if vmax is None:
+        vmax = float(np.percentile(finite, 99)) if len(finite) else 1.0
+    vmax = max(vmax, 1e-12)
+    out = error_colormap(np.where(np.isfinite(e), e, 0) / vmax)
+    out[~np.isfinite(e)] = NEUTRAL
+    return out, vmax

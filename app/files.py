@@ -1,0 +1,213 @@
+"""File handling for the app (Qt-free): ground truth, landmark files, drop classification, samples."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+
+from corrkit.errors import LandmarkError, MapError
+
+from .model import GroundTruth
+
+MESH_EXTENSIONS = (".off", ".ply", ".obj", ".stl")
+MAP_EXTENSIONS = (".map", ".npy", ".p2p")
+
+
+def read_map(path: str | os.PathLike, source, target) -> np.ndarray:
+    """A map file (one line per target file vertex, see :func:`corrkit.mapio.read_p2p`) as a cleaned map."""
+    from corrkit.mapio import p2p_from_file_order, read_p2p
+
+    p2p_file = read_p2p(path, target.n_file_vertices, source.n_file_vertices)
+    return p2p_from_file_order(p2p_file, source, target)
+
+
+def read_ground_truth(paths: list[str | os.PathLike], source, target) -> GroundTruth:
+    """Ground truth from a map file, or from two ``.vts`` files (source first; line k of each is one point).
+
+    ``.vts`` files are 1-based unless they carry an ``index-base:`` header.
+    """
+    from corrkit.mapio import read_p2p
+
+    paths = [Path(p) for p in paths]
+    if len(paths) == 1:
+        dense = read_map(paths[0], source, target)
+        return GroundTruth(np.arange(target.n_vertices), dense.copy(), paths[0].name, dense)
+    if len(paths) != 2:
+        raise MapError("ground truth is one map file or two .vts files (source, target)")
+    s_file = read_p2p(paths[0], n_source=source.n_file_vertices)
+    t_file = read_p2p(paths[1], n_source=target.n_file_vertices)
+    if len(s_file) != len(t_file):
+        raise MapError(
+            f"the two .vts files have different lengths ({len(s_file)} and {len(t_file)} lines)",
+            path=paths[1],
+            fix="Line k of each file must name the same point; use the files that belong together.",
+        )
+    s_clean = source.from_file_indices(s_file, what="ground-truth source index")
+    t_clean = target.from_file_indices(t_file, what="ground-truth target index")
+    # Keep one entry per target vertex (the first).
+    _, first = np.unique(t_clean, return_index=True)
+    first.sort()
+    t_clean, s_clean = t_clean[first], s_clean[first]
+    dense = None
+    if len(t_clean) == target.n_vertices:
+        dense = np.empty(target.n_vertices, np.int64)
+        dense[t_clean] = s_clean
+    return GroundTruth(t_clean, s_clean, f"{paths[0].name} + {paths[1].name}", dense)
+
+
+def parse_landmark_names(text: str) -> list[str]:
+    """Names from trailing ``# name`` comments of a pair file, one entry per pair line (maybe "")."""
+    names = []
+    for raw in text.splitlines():
+        body, _, comment = raw.partition("#")
+        if body.replace(",", " ").strip():
+            names.append(comment.strip())
+    return names
+
+
+def assign_pp_files(paths: list[Path], source, target) -> tuple[Path, Path]:
+    """Which of two ``.pp`` files belongs to the source and which to the target.
+
+    Uses the mesh file name recorded in each file, then the file names (MeshLab names them
+    ``<mesh>_picked_points.pp``), else the given order.
+    """
+    from corrkit.pickpoints import pp_mesh_name
+
+    a, b = (Path(p) for p in paths)
+    s_name = Path(source.path).name if source.path else ""
+    t_name = Path(target.path).name if target.path else ""
+    ma, mb = pp_mesh_name(a), pp_mesh_name(b)
+    if s_name and t_name and s_name != t_name:
+        if ma == t_name or mb == s_name:
+            return b, a
+        if ma == s_name or mb == t_name:
+            return a, b
+    s_stem, t_stem = Path(s_name).stem, Path(t_name).stem
+    if s_stem and t_stem and s_stem != t_stem:
+        if a.stem.startswith(t_stem) and not a.stem.startswith(s_stem):
+            return b, a
+    return a, b
+
+
+def read_landmark_files(paths: list[str | os.PathLike], source, target) -> tuple[np.ndarray, list[str], list[str]]:
+    """Landmarks from one pair text file or two MeshLab ``.pp`` files.
+
+    Returns ``(pairs (l, 2) 0-based file indices, names, notes)``; raises LandmarkError.
+    """
+    from corrkit.landmarks import check_landmarks, read_landmarks
+
+    paths = [Path(p) for p in paths]
+    if all(p.suffix.lower() == ".pp" for p in paths):
+        if len(paths) != 2:
+            raise LandmarkError(
+                "MeshLab .pp landmarks need two files, one per shape",
+                path=paths[0] if paths else None,
+                fix="Select the source's and the target's .pp files together.",
+            )
+        from corrkit.pickpoints import read_pp_pair
+
+        s_pp, t_pp = assign_pp_files(paths, source, target)
+        pairs, names, notes = read_pp_pair(s_pp, t_pp, source, target)
+        return pairs, names, [f"source: {s_pp.name}, target: {t_pp.name}", *notes]
+    if len(paths) != 1:
+        raise LandmarkError("give one landmark pair file (.txt) or two MeshLab .pp files")
+    pairs = read_landmarks(paths[0])
+    check_landmarks(pairs, source.n_file_vertices, target.n_file_vertices, path=paths[0])
+    try:
+        names = parse_landmark_names(paths[0].read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError):
+        names = []
+    if len(names) != len(pairs):
+        names = []
+    return pairs, names, []
+
+
+def write_landmark_file(path: str | os.PathLike, pairs: np.ndarray, names: list[str]) -> Path:
+    """Write the plain pair text file (0-based file indices; names as trailing comments)."""
+    from corrkit.landmarks import write_landmarks
+
+    return write_landmarks(path, pairs, names)
+
+
+def is_pair_text(path: Path) -> bool:
+    """True if a text file looks like landmark pairs (two integer columns) rather than a map."""
+    try:
+        with open(path, encoding="utf-8", errors="replace") as f:
+            for line in f:
+                body = line.split("#", 1)[0].replace(",", " ").split()
+                if body:
+                    return len(body) == 2
+    except OSError:
+        return False
+    return False
+
+
+def classify_drop(paths: list[Path]) -> dict[str, list[Path]]:
+    """Sort dropped files into ``meshes``, ``landmarks``, ``maps``, ``vts`` and ``other``."""
+    out: dict[str, list[Path]] = {"meshes": [], "landmarks": [], "maps": [], "vts": [], "other": []}
+    for p in paths:
+        ext = p.suffix.lower()
+        if ext in MESH_EXTENSIONS:
+            out["meshes"].append(p)
+        elif ext == ".pp":
+            out["landmarks"].append(p)
+        elif ext == ".vts":
+            out["vts"].append(p)
+        elif ext in MAP_EXTENSIONS:
+            out["maps"].append(p)
+        elif ext == ".txt":
+            (out["landmarks"] if is_pair_text(p) else out["maps"]).append(p)
+        else:
+            out["other"].append(p)
+    return out
+
+
+def sample_pair() -> tuple[Path, Path, Path | None]:
+    """``(source, target, ground truth or None)`` of the bundled sample pair.
+
+    Asks ``corrkit.samples.sample_pair()`` when the core provides it, else looks for
+    ``samples/strip_source.off``, ``samples/strip_target.off`` and ``samples/strip_gt.txt`` beside
+    the package.
+    """
+    try:
+        from corrkit import samples as _samples  # type: ignore[attr-defined]
+    except ImportError:
+        _samples = None
+    if _samples is not None and hasattr(_samples, "sample_pair"):
+        try:
+            found = _unpack_sample(_samples.sample_pair())
+        except (TypeError, ValueError):
+            found = None
+        if found is not None:
+            return found
+    import corrkit
+
+    root = Path(corrkit.__file__).resolve().parent.parent / "samples"
+    src, tgt, gt = root / "strip_source.off", root / "strip_target.off", root / "strip_gt.txt"
+    if not (src.exists() and tgt.exists()):
+        from corrkit.errors import ShapeError
+
+        raise ShapeError("the bundled sample pair is missing", path=root, fix="Reinstall corrkit from the repository.")
+    return src, tgt, gt if gt.exists() else None
+
+
+def _unpack_sample(got) -> tuple[Path, Path, Path | None] | None:
+    def pick(obj, *names):
+        for n in names:
+            if isinstance(obj, dict) and obj.get(n) is not None:
+                return obj[n]
+            if getattr(obj, n, None) is not None:
+                return getattr(obj, n)
+        return None
+
+    if isinstance(got, (tuple, list)) and len(got) >= 2:
+        gt = got[2] if len(got) > 2 else None
+        return Path(got[0]), Path(got[1]), Path(gt) if gt else None
+    s = pick(got, "source", "source_path")
+    t = pick(got, "target", "target_path")
+    if s is None or t is None:
+        return None
+    gt = pick(got, "gt", "ground_truth", "gt_path")
+    return Path(s), Path(t), Path(gt) if gt else None

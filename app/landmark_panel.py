@@ -1,0 +1,187 @@
+"""The landmark table: index on each shape, name, colour; select, rename, delete, move."""
+
+from __future__ import annotations
+
+from PySide6.QtCore import Qt, Signal
+from PySide6.QtGui import QColor, QIcon, QPixmap
+from PySide6.QtWidgets import (
+    QAbstractItemView,
+    QHBoxLayout,
+    QHeaderView,
+    QLabel,
+    QPushButton,
+    QTableWidget,
+    QTableWidgetItem,
+    QVBoxLayout,
+    QWidget,
+)
+
+from corrkit.errors import CorrkitError
+
+from .colors import landmark_color
+from .model import SessionModel
+
+COL_NAME, COL_SOURCE, COL_TARGET = 0, 1, 2
+
+
+def _swatch(rgb) -> QIcon:
+    pm = QPixmap(12, 12)
+    pm.fill(QColor.fromRgbF(*[float(c) for c in rgb]))
+    return QIcon(pm)
+
+
+class LandmarkPanel(QWidget):
+    """Table of landmark pairs bound to a :class:`SessionModel`.
+
+    Emits ``moveRequested(side)`` when the user asks to re-pick one side of the selected pair, and
+    ``error(str)`` when an edit is refused (the window shows it).
+    """
+
+    moveRequested = Signal(int)
+    error = Signal(str)
+
+    def __init__(self, model: SessionModel, parent: QWidget | None = None):
+        super().__init__(parent)
+        self.model = model
+        self._updating = False
+        self.table = QTableWidget(0, 3, self)
+        self.table.setHorizontalHeaderLabels(["Name", "Source", "Target"])
+        self.table.setSelectionBehavior(QAbstractItemView.SelectionBehavior.SelectRows)
+        self.table.setSelectionMode(QAbstractItemView.SelectionMode.SingleSelection)
+        self.table.setEditTriggers(
+            QAbstractItemView.EditTrigger.DoubleClicked
+            | QAbstractItemView.EditTrigger.EditKeyPressed
+            | QAbstractItemView.EditTrigger.SelectedClicked
+        )
+        self.table.horizontalHeader().setSectionResizeMode(COL_NAME, QHeaderView.ResizeMode.Stretch)
+        self.table.verticalHeader().setVisible(False)
+        self.table.setToolTip(
+            "Indices are 0-based, in each mesh file's own vertex order. Double-click a name to rename."
+        )
+        self.hint = QLabel(self)
+        self.hint.setWordWrap(True)
+        self.move_source = QPushButton("Move on source", self)
+        self.move_target = QPushButton("Move on target", self)
+        self.delete = QPushButton("Delete", self)
+        for b in (self.move_source, self.move_target):
+            b.setCheckable(True)
+        self.move_source.setToolTip("Then click the new position on the source view")
+        self.move_target.setToolTip("Then click the new position on the target view")
+        buttons = QHBoxLayout()
+        for b in (self.move_source, self.move_target, self.delete):
+            buttons.addWidget(b)
+        lay = QVBoxLayout(self)
+        lay.setContentsMargins(4, 4, 4, 4)
+        lay.addWidget(self.hint)
+        lay.addWidget(self.table)
+        lay.addLayout(buttons)
+
+        self.table.itemSelectionChanged.connect(self._on_table_selection)
+        self.table.itemChanged.connect(self._on_item_changed)
+        self.move_source.toggled.connect(lambda on: self._on_move(0, on))
+        self.move_target.toggled.connect(lambda on: self._on_move(1, on))
+        self.delete.clicked.connect(self.delete_selected)
+        model.landmarksChanged.connect(self.refresh)
+        model.selectionChanged.connect(self._on_model_selection)
+        self.refresh()
+
+    # --- model -> table ----------------------------------------------------------------------------
+    def refresh(self) -> None:
+        """Rebuild the table from the model."""
+        self._updating = True
+        try:
+            lms = self.model.landmarks
+            self.table.setRowCount(len(lms))
+            for row, lm in enumerate(lms):
+                name = QTableWidgetItem(lm.name)
+                name.setIcon(_swatch(landmark_color(lm.uid - 1)))
+                name.setData(Qt.ItemDataRole.UserRole, lm.uid)
+                self.table.setItem(row, COL_NAME, name)
+                for col, value in ((COL_SOURCE, lm.source), (COL_TARGET, lm.target)):
+                    it = QTableWidgetItem(str(value))
+                    it.setFlags(it.flags() & ~Qt.ItemFlag.ItemIsEditable)
+                    it.setTextAlignment(Qt.AlignmentFlag.AlignRight | Qt.AlignmentFlag.AlignVCenter)
+                    self.table.setItem(row, col, it)
+            self._select_row(self.model.index_of(self.model.selected_uid))
+        finally:
+            self._updating = False
+        self._update_buttons()
+
+    def set_hint(self, text: str) -> None:
+        """The line of help above the table."""
+        self.hint.setText(text)
+
+    def _select_row(self, row: int | None) -> None:
+        if row is None:
+            self.table.clearSelection()
+        else:
+            self.table.selectRow(row)
+
+    def _on_model_selection(self) -> None:
+        self._updating = True
+        try:
+            self._select_row(self.model.index_of(self.model.selected_uid))
+        finally:
+            self._updating = False
+        self._update_buttons()
+
+    def _update_buttons(self) -> None:
+        has = self.model.selected_uid is not None
+        for b in (self.move_source, self.move_target, self.delete):
+            b.setEnabled(has)
+        if not has:
+            self.cancel_move()
+
+    # --- table -> model ----------------------------------------------------------------------------
+    def selected_uid(self) -> int | None:
+        """uid of the selected row."""
+        rows = self.table.selectionModel().selectedRows()
+        if not rows:
+            return None
+        item = self.table.item(rows[0].row(), COL_NAME)
+        return None if item is None else item.data(Qt.ItemDataRole.UserRole)
+
+    def _on_table_selection(self) -> None:
+        if not self._updating:
+            self.model.select(self.selected_uid())
+
+    def _on_item_changed(self, item: QTableWidgetItem) -> None:
+        if self._updating or item.column() != COL_NAME:
+            return
+        uid = item.data(Qt.ItemDataRole.UserRole)
+        try:
+            self.model.rename_landmark(uid, item.text())
+        except CorrkitError as exc:
+            self.error.emit(str(exc))
+            self.refresh()
+
+    def delete_selected(self) -> None:
+        """Delete the selected landmark (undoable)."""
+        uid = self.model.selected_uid
+        if uid is not None:
+            self.model.delete_landmark(uid)
+
+    def _on_move(self, side: int, on: bool) -> None:
+        other = self.move_target if side == 0 else self.move_source
+        if on:
+            other.blockSignals(True)
+            other.setChecked(False)
+            other.blockSignals(False)
+            self.moveRequested.emit(side)
+        elif not other.isChecked():
+            self.moveRequested.emit(-1)
+
+    def move_side(self) -> int | None:
+        """The side (0 source, 1 target) waiting for a re-pick, or None."""
+        if self.move_source.isChecked():
+            return 0
+        if self.move_target.isChecked():
+            return 1
+        return None
+
+    def cancel_move(self) -> None:
+        """Leave move mode."""
+        for b in (self.move_source, self.move_target):
+            b.blockSignals(True)
+            b.setChecked(False)
+            b.blockSignals(False)

@@ -1,0 +1,168 @@
+"""``corrkit-app``: the desktop program's command line.
+
+Arguments are parsed before Qt or Open3D is imported, so ``corrkit-app --help`` is instant.
+``--screenshot OUT.png`` loads, renders both views at the home camera, writes the PNG and exits;
+it needs no display (Qt's offscreen platform, Open3D's EGL context).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser (no heavy imports)."""
+    p = argparse.ArgumentParser(
+        prog="corrkit-app",
+        description="Explore dense correspondences between two shapes and place landmarks.",
+        epilog="Indices in every file are 0-based in the mesh files' own vertex order "
+        "(.vts files: 1-based). Landmarks and the view are autosaved per pair under "
+        "$CORRKIT_AUTOSAVE_DIR or ~/.local/state/corrkit/autosave.",
+    )
+    p.add_argument("source", nargs="?", help="source mesh (OFF, PLY, OBJ, STL)")
+    p.add_argument("target", nargs="?", help="target mesh")
+    p.add_argument("--map", help="pointwise map file: one line per target vertex (see corrkit.mapio)")
+    p.add_argument(
+        "--landmarks",
+        nargs="+",
+        metavar="FILE",
+        help="landmark pair file (.txt), or the source and target MeshLab .pp files",
+    )
+    p.add_argument(
+        "--gt", nargs="+", metavar="FILE", help="ground truth: a map file, or the source and target .vts files"
+    )
+    p.add_argument("--sample", action="store_true", help="open the bundled sample pair")
+    p.add_argument("--screenshot", metavar="OUT.png", help="render both views to OUT.png and exit (no display needed)")
+    p.add_argument("--size", default="1600x700", help="screenshot size WIDTHxHEIGHT (default 1600x700)")
+    p.add_argument(
+        "--eigen",
+        type=int,
+        default=None,
+        metavar="K",
+        help="eigenpairs to precompute in the background after loading (default 100; 0 = none)",
+    )
+    p.add_argument("--no-autosave", action="store_true", help="neither restore nor write the autosave")
+    p.add_argument("--debug", action="store_true", help="print tracebacks")
+    return p
+
+
+def _parse_size(text: str) -> tuple[int, int]:
+    try:
+        w, h = (int(v) for v in text.lower().split("x"))
+        if w < 200 or h < 150:
+            raise ValueError
+        return w, h
+    except ValueError:
+        raise SystemExit(f"corrkit-app: error: --size must look like 1600x700, got {text!r}") from None
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of ``corrkit-app``; returns the exit status."""
+    args = build_parser().parse_args(argv)
+    if (args.source is None) != (args.target is None):
+        print("corrkit-app: error: give both SOURCE and TARGET, or neither", file=sys.stderr)
+        return 2
+    if args.sample and args.source:
+        print("corrkit-app: error: --sample replaces SOURCE and TARGET; give one or the other", file=sys.stderr)
+        return 2
+    if args.screenshot and not (args.source or args.sample):
+        print("corrkit-app: error: --screenshot needs SOURCE TARGET or --sample", file=sys.stderr)
+        return 2
+    size = _parse_size(args.size)
+
+    headless = bool(args.screenshot)
+    if headless and sys.platform.startswith("linux"):
+        os.environ.setdefault("QT_QPA_PLATFORM", "offscreen")
+    if (
+        not headless
+        and sys.platform.startswith("linux")
+        and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY") or os.environ.get("QT_QPA_PLATFORM"))
+    ):
+        print(
+            "corrkit-app: error: no display found (DISPLAY is not set). Run it on a desktop, "
+            "under xvfb-run, or use --screenshot OUT.png to render without a display.",
+            file=sys.stderr,
+        )
+        return 2
+
+    source, target, gt = args.source, args.target, args.gt
+    if args.sample:
+        from corrkit.errors import CorrkitError
+
+        from .files import sample_pair
+
+        try:
+            s, t, g = sample_pair()
+        except CorrkitError as exc:
+            print(f"corrkit-app: error: {exc}", file=sys.stderr)
+            return 1
+        source, target = str(s), str(t)
+        if gt is None and g is not None:
+            gt = [str(g)]
+
+    # Heavy imports from here on. Order matters for the TBB shared by open3d and pymeshlab
+    # (see ../shared/notes/open3d-in-qt.md): Qt first, then the core (pymeshlab) and open3d.
+    from PySide6.QtWidgets import QApplication
+
+    app = QApplication.instance() or QApplication(sys.argv[:1])
+    app.setApplicationName("corrkit")
+    from .main_window import MainWindow
+
+    if headless:
+        return _screenshot(app, args, source, target, gt, size)
+
+    eigen = 100 if args.eigen is None else max(0, args.eigen)
+    win = MainWindow(interactive=True, eigen_k=eigen, autosave=not args.no_autosave)
+    _install_excepthook(win, args.debug)
+    win.show()
+    if source:
+        win.open_pair(source, target, map=args.map, gt=gt, landmarks=args.landmarks)
+    return app.exec()
+
+
+def _install_excepthook(win, debug: bool) -> None:
+    import traceback
+
+    def hook(exc_type, exc, tb):
+        text = "".join(traceback.format_exception(exc_type, exc, tb))
+        print(text, file=sys.stderr)
+        try:
+            win.show_error(f"Unexpected error: {exc_type.__name__}: {exc}", text if debug else "")
+        except Exception:  # noqa: BLE001
+            pass
+
+    sys.excepthook = hook
+
+
+def _screenshot(app, args, source, target, gt, size) -> int:
+    from .main_window import MainWindow
+
+    eigen = 0 if args.eigen is None else max(0, args.eigen)
+    win = MainWindow(interactive=False, eigen_k=eigen, autosave=False)
+    win.resize(*size)
+    win.show()
+    win.open_pair(source, target, map=args.map, gt=gt, landmarks=args.landmarks)
+    deadline = time.monotonic() + 600
+    while (win.loading or win.busy) and time.monotonic() < deadline:
+        app.processEvents()
+        time.sleep(0.01)
+    app.processEvents()
+    errors = [text for level, text in win.messages if level == "error"]
+    if errors or not win.model.has_pair:
+        if not errors:
+            print("corrkit-app: error: loading timed out", file=sys.stderr)
+        win.close()
+        return 1
+    ok = win.save_screenshot(args.screenshot)
+    win.close()
+    if ok:
+        print(f"corrkit-app: wrote {args.screenshot}")
+        return 0
+    return 1
+
+
+if __name__ == "__main__":  # pragma: no cover
+    raise SystemExit(main())

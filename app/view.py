@@ -1,0 +1,325 @@
+"""A QWidget showing one shape rendered offscreen by Open3D, with its own orbit camera.
+
+Left drag orbits, right or middle drag (or Shift + left drag) pans, the wheel zooms, a click picks.
+The frame is rendered at the renderer's fixed size and drawn scaled to fit the widget (aspect kept,
+letterboxed in the background colour); clicks are mapped back to render pixels. Redraws are
+coalesced: any number of camera changes between two event-loop passes cost one frame, and frames
+are spaced at least :attr:`MeshView.min_frame_ms` apart.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+from PySide6.QtCore import QElapsedTimer, QPointF, QRectF, Qt, QTimer, Signal
+from PySide6.QtGui import QColor, QFont, QImage, QPainter, QPen
+from PySide6.QtWidgets import QSizePolicy, QToolButton, QWidget
+
+from . import renderer as _renderer
+from .camera import OrbitCamera
+from .picking import Picker
+
+CLICK_SLOP = 4  # pixels a press may move and still count as a click
+
+
+class MeshView(QWidget):
+    """One 3D view. Emits ``picked(vertex)`` (cleaned index) and ``cameraChanged()`` on user moves."""
+
+    picked = Signal(int)
+    pickMissed = Signal()
+    cameraChanged = Signal()
+
+    min_frame_ms = 15
+
+    def __init__(self, title: str, parent: QWidget | None = None, size: tuple[int, int] = _renderer.DEFAULT_SIZE):
+        super().__init__(parent)
+        self.title = title
+        self.renderer = _renderer.acquire(*size)
+        self.camera = OrbitCamera(width=size[0], height=size[1])
+        self.picker: Picker | None = None
+        self.vertices: np.ndarray | None = None
+        self._image: QImage | None = None
+        self._pixels: np.ndarray | None = None
+        self._dirty = False
+        self._timer = QTimer(self)
+        self._timer.setSingleShot(True)
+        self._timer.timeout.connect(self._on_timer)
+        self._since_frame = QElapsedTimer()
+        self._press_pos: QPointF | None = None
+        self._last_pos: QPointF | None = None
+        self._drag_button = Qt.MouseButton.NoButton
+        self._moved = False
+        self._labels: list[tuple[int, str, np.ndarray]] = []
+        self._visible_labels: list[tuple[QPointF, str, np.ndarray]] = []
+        self.marker_radius = 0.01
+        self.placeholder = "No shape loaded.\nFile > Open pair, or drop two mesh files here."
+        self.info = ""
+        self.frame_times: list[float] = []
+        self.setMinimumSize(200, 160)
+        self.setSizePolicy(QSizePolicy.Policy.Expanding, QSizePolicy.Policy.Expanding)
+        self.setMouseTracking(False)
+        self.setFocusPolicy(Qt.FocusPolicy.ClickFocus)
+        self._released = False
+        self.reset_button = QToolButton(self)
+        self.reset_button.setText("Reset")
+        self.reset_button.setToolTip("Back to the home camera (R resets both views)")
+        self.reset_button.setAutoRaise(True)
+        self.reset_button.clicked.connect(self.reset_camera)
+
+    def resizeEvent(self, event) -> None:  # noqa: N802 - Qt override
+        b = self.reset_button
+        b.adjustSize()
+        b.move(self.width() - b.width() - 6, 26)
+        self._update_label_positions()
+        super().resizeEvent(event)
+
+    # --- content ----------------------------------------------------------------------------------
+    def set_shape(self, vertices: np.ndarray, faces: np.ndarray, colors: np.ndarray) -> None:
+        """Show a new mesh and frame it."""
+        self.vertices = np.asarray(vertices, dtype=np.float64)
+        self.renderer.set_mesh(self.vertices, faces, colors)
+        self.picker = Picker(self.vertices, faces)
+        self.camera.fit(self.vertices)
+        self.marker_radius = 0.012 * self.camera.radius * 2
+        self._labels = []
+        self.request_render()
+
+    def clear_shape(self) -> None:
+        """Show nothing."""
+        self.renderer.clear()
+        self.vertices, self.picker, self._image = None, None, None
+        self._labels = []
+        self.update()
+
+    def set_colors(self, colors: np.ndarray) -> None:
+        """Recolour the mesh."""
+        if self.vertices is not None:
+            self.renderer.set_colors(colors)
+            self.request_render()
+
+    def set_markers(self, vertices: np.ndarray, colors: np.ndarray, scales: np.ndarray) -> None:
+        """Spheres at cleaned vertices ``vertices (l,)`` with ``colors (l, 3)`` and radius factors."""
+        if self.vertices is None:
+            return
+        vertices = np.asarray(vertices, dtype=np.int64)
+        self.renderer.set_markers(
+            self.vertices[vertices], colors, self.marker_radius * np.asarray(scales, dtype=np.float64)
+        )
+        self.request_render()
+
+    def set_labels(self, labels: list[tuple[int, str, np.ndarray]]) -> None:
+        """Text labels ``(vertex, text, rgb)`` drawn beside visible vertices."""
+        self._labels = list(labels)
+        self._update_label_positions()
+        self.update()
+
+    def set_wireframe(self, on: bool) -> None:
+        """Show triangle edges."""
+        self.renderer.set_wireframe(on)
+        self.request_render()
+
+    def set_lit(self, on: bool) -> None:
+        """Shaded or flat colours."""
+        self.renderer.set_lit(on)
+        self.request_render()
+
+    def reset_camera(self) -> None:
+        """Home view."""
+        self.camera.reset()
+        self.request_render()
+        self.cameraChanged.emit()
+
+    # --- rendering -------------------------------------------------------------------------------
+    def request_render(self) -> None:
+        """Ask for a frame; many requests before the next event-loop pass give one frame."""
+        self._dirty = True
+        if not self._timer.isActive():
+            wait = 0
+            if self._since_frame.isValid():
+                wait = max(0, self.min_frame_ms - int(self._since_frame.elapsed()))
+            self._timer.start(wait)
+
+    def _on_timer(self) -> None:
+        if self._dirty:
+            self.render_now()
+
+    def render_now(self) -> None:
+        """Render immediately and repaint."""
+        self._dirty = False
+        if self._released or self.vertices is None:
+            self.update()
+            return
+        t0 = time.perf_counter()
+        pix = self.renderer.render(self.camera)
+        self._pixels = pix
+        h, w, _ = pix.shape
+        self._image = QImage(pix.data, w, h, 3 * w, QImage.Format.Format_RGB888)
+        self.frame_times.append(time.perf_counter() - t0)
+        del self.frame_times[:-100]
+        self._since_frame.start()
+        self._update_label_positions()
+        self.update()
+
+    @property
+    def pending(self) -> bool:
+        """True while a requested frame has not been rendered yet."""
+        return self._dirty
+
+    def image_rect(self) -> QRectF:
+        """Where the rendered image is drawn in widget coordinates (aspect kept, centred)."""
+        w, h = self.camera.width, self.camera.height
+        s = min(self.width() / w, self.height() / h)
+        return QRectF((self.width() - w * s) / 2, (self.height() - h * s) / 2, w * s, h * s)
+
+    def widget_to_image(self, pos: QPointF) -> tuple[float, float] | None:
+        """Render-pixel coordinates of a widget point, or None outside the image."""
+        r = self.image_rect()
+        if not r.contains(pos) or r.width() <= 0:
+            return None
+        s = r.width() / self.camera.width
+        return (pos.x() - r.x()) / s, (pos.y() - r.y()) / s
+
+    def image_to_widget(self, px: float, py: float) -> QPointF:
+        """Widget coordinates of a render pixel."""
+        r = self.image_rect()
+        s = r.width() / self.camera.width
+        return QPointF(r.x() + px * s, r.y() + py * s)
+
+    def vertex_widget_pos(self, v: int) -> QPointF:
+        """Widget position where cleaned vertex ``v`` appears (for tests and overlays)."""
+        px, _ = self.camera.project(self.vertices[int(v)][None])
+        return self.image_to_widget(float(px[0, 0]), float(px[0, 1]))
+
+    def visible_vertices(self) -> np.ndarray:
+        """Cleaned vertices facing the camera and not hidden (by ray casting), inside the image."""
+        if self.vertices is None:
+            return np.zeros(0, np.int64)
+        px, z = self.camera.project(self.vertices)
+        inside = (
+            (z > 0)
+            & (px[:, 0] >= 0)
+            & (px[:, 0] < self.camera.width)
+            & (px[:, 1] >= 0)
+            & (px[:, 1] < self.camera.height)
+        )
+        idx = np.flatnonzero(inside)
+        vis = self.picker.visible(self.camera.eye, self.vertices[idx], 1e-3 * self.camera.radius)
+        return idx[vis]
+
+    def _update_label_positions(self) -> None:
+        self._visible_labels = []
+        if not self._labels or self.vertices is None or self.picker is None:
+            return
+        verts = np.array([v for v, _, _ in self._labels], dtype=np.int64)
+        pts = self.vertices[verts]
+        vis = self.picker.visible(self.camera.eye, pts, 2.5 * self.marker_radius)
+        px, z = self.camera.project(pts)
+        for k, (_, text, rgb) in enumerate(self._labels):
+            if vis[k] and z[k] > 0:
+                self._visible_labels.append((self.image_to_widget(*px[k]), text, rgb))
+
+    def paintEvent(self, event) -> None:  # noqa: N802 - Qt override
+        p = QPainter(self)
+        bg = QColor.fromRgbF(*_renderer.BACKGROUND)
+        p.fillRect(self.rect(), bg)
+        if self._image is not None and self.vertices is not None:
+            p.setRenderHint(QPainter.RenderHint.SmoothPixmapTransform, True)
+            p.drawImage(self.image_rect(), self._image)
+            font = QFont(self.font())
+            font.setBold(True)
+            p.setFont(font)
+            for pos, text, rgb in self._visible_labels:
+                off = QPointF(7, -7)
+                p.setPen(QPen(QColor(255, 255, 255)))
+                for dx, dy in ((-1, 0), (1, 0), (0, -1), (0, 1)):
+                    p.drawText(pos + off + QPointF(dx, dy), text)
+                p.setPen(QPen(QColor.fromRgbF(*[float(c) for c in rgb])))
+                p.drawText(pos + off, text)
+        else:
+            p.setPen(QColor(110, 110, 110))
+            p.drawText(self.rect(), Qt.AlignmentFlag.AlignCenter, self.placeholder)
+        p.setPen(QColor(60, 60, 60))
+        p.drawText(QRectF(8, 6, self.width() - 16, 40), Qt.AlignmentFlag.AlignLeft, self.title)
+        if self.info:
+            p.setPen(QColor(90, 90, 90))
+            p.drawText(QRectF(8, 6, self.width() - 16, 40), Qt.AlignmentFlag.AlignRight, self.info)
+        p.end()
+
+    # --- mouse -----------------------------------------------------------------------------------
+    def mousePressEvent(self, event) -> None:  # noqa: N802
+        self._press_pos = event.position()
+        self._last_pos = event.position()
+        self._drag_button = event.button()
+        if event.button() == Qt.MouseButton.LeftButton and event.modifiers() & Qt.KeyboardModifier.ShiftModifier:
+            self._drag_button = Qt.MouseButton.MiddleButton
+        self._moved = False
+        event.accept()
+
+    def mouseMoveEvent(self, event) -> None:  # noqa: N802
+        if self._last_pos is None or self.vertices is None:
+            return
+        pos = event.position()
+        if (pos - self._press_pos).manhattanLength() > CLICK_SLOP:
+            self._moved = True
+        if not self._moved:
+            return
+        r = self.image_rect()
+        s = self.camera.width / max(r.width(), 1e-9)
+        dx, dy = (pos.x() - self._last_pos.x()) * s, (pos.y() - self._last_pos.y()) * s
+        self._last_pos = pos
+        if self._drag_button == Qt.MouseButton.LeftButton:
+            self.camera.orbit(dx, dy)
+        else:
+            self.camera.pan(dx, dy)
+        self.request_render()
+        self.cameraChanged.emit()
+        event.accept()
+
+    def mouseReleaseEvent(self, event) -> None:  # noqa: N802
+        was_click = not self._moved and self._press_pos is not None and self._drag_button == Qt.MouseButton.LeftButton
+        self._press_pos = self._last_pos = None
+        if was_click:
+            self.pick_at(event.position())
+        event.accept()
+
+    def wheelEvent(self, event) -> None:  # noqa: N802
+        if self.vertices is None:
+            return
+        steps = event.angleDelta().y() / 120.0
+        if steps:
+            self.camera.zoom(steps)
+            self.request_render()
+            self.cameraChanged.emit()
+        event.accept()
+
+    def pick_at(self, pos: QPointF) -> int | None:
+        """Pick the vertex under a widget position; emits ``picked`` or ``pickMissed``."""
+        if self.picker is None:
+            return None
+        img = self.widget_to_image(pos)
+        if img is None:
+            self.pickMissed.emit()
+            return None
+        v = self.pick_pixel(*img)
+        if v is None:
+            self.pickMissed.emit()
+        else:
+            self.picked.emit(v)
+        return v
+
+    def pick_pixel(self, px: float, py: float) -> int | None:
+        """Cleaned vertex under render pixel ``(px, py)`` (nearest corner of the hit triangle)."""
+        if self.picker is None:
+            return None
+        o, d = self.camera.ray(px, py)
+        return self.picker.pick(o, d)
+
+    # --- life ------------------------------------------------------------------------------------
+    def release(self) -> None:
+        """Give the Visualizer back to the pool; the view shows nothing afterwards."""
+        if not self._released:
+            self._timer.stop()
+            _renderer.release(self.renderer)
+            self._released = True
+            self.vertices, self.picker = None, None
