@@ -1,0 +1,216 @@
+"""Fast Sinkhorn filter: entropic matrix scaling on a sparse k-nearest-neighbour kernel.
+
+Implements the pointwise-map recovery of Pai et al., "Fast Sinkhorn Filters: Using Matrix Scaling
+for Non-Rigid Shape Correspondence with Functional Maps", CVPR 2021, as used by Liu et al. 2022
+(Algorithm 1, line 5) to solve Eq. (11).
+
+Given embeddings ``X`` (n x d, one row per *target* vertex) and ``Y`` (m x d, one row per
+*source* vertex), the kernel ``K[j, i] = exp(-||X_j - Y_i||^2 / eps)`` is kept only on a sparse
+support: the ``k`` nearest source rows of every target row (chunked BLAS, no dense n x m array),
+plus, for source rows that no target row reached (or for every source row with
+``reverse="full"``), their ``k`` nearest target rows. Sinkhorn's iterations ``u = log a - LSE_i(log
+K + v)``, ``v = log b - LSE_j(log K + u)`` run in the log domain (log-sum-exp over sparse
+segments, so nothing overflows), for a fixed number of iterations or until the row marginals
+match within ``tol`` (the column marginals are exact after every iteration). The pointwise map is
+read off the scaled plan ``P = diag(e^u) K diag(e^v)``: ``p2p[j] = argmax_i P[j, i]`` (the source
+vertex of target vertex j, corrkit's convention).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+
+
+@dataclass
+class SparseCost:
+    """A sparse cost matrix on the kNN support, entries sorted by (row, col).
+
+    ``rows`` index targets (n), ``cols`` sources (m); ``cost`` holds squared embedding distances.
+    """
+
+    rows: np.ndarray
+    cols: np.ndarray
+    cost: np.ndarray
+    n: int
+    m: int
+
+    def __post_init__(self):
+        self.row_counts = np.bincount(self.rows, minlength=self.n)
+        self.row_starts = np.concatenate([[0], np.cumsum(self.row_counts)[:-1]])
+        self.col_order = np.argsort(self.cols, kind="stable")
+        self.col_counts = np.bincount(self.cols, minlength=self.m)
+        self.col_starts = np.concatenate([[0], np.cumsum(self.col_counts)[:-1]])
+
+    @property
+    def nnz(self) -> int:
+        """Number of stored entries."""
+        return len(self.cost)
+
+
+def knn_support(X: np.ndarray, Y: np.ndarray, k: int = 10, reverse: str = "uncovered") -> SparseCost:
+    """Sparse squared-distance support between target rows ``X (n, d)`` and source rows ``Y (m, d)``.
+
+    Every target row gets its ``k`` nearest source rows (:func:`corrkit.maps.knn_search`). With
+    ``reverse="uncovered"`` (default) every source row that no target row reached gets its ``k``
+    nearest target rows, so all rows and columns have entries; ``"full"`` adds that for every
+    source row (a symmetric support); ``"none"`` adds nothing.
+    """
+    from .maps import knn_search
+
+    X = np.asarray(X, dtype=np.float64)
+    Y = np.asarray(Y, dtype=np.float64)
+    n, m = len(X), len(Y)
+    idx, d2 = knn_search(X, Y, k)
+    rows = [np.repeat(np.arange(n), idx.shape[1])]
+    cols = [idx.ravel()]
+    cost = [d2.ravel()]
+    if reverse not in ("none", "uncovered", "full"):
+        raise ValueError(f"unknown reverse mode {reverse!r}")
+    if reverse != "none":
+        if reverse == "full":
+            need = np.arange(m)
+        else:
+            hit = np.zeros(m, dtype=bool)
+            hit[cols[0]] = True
+            need = np.flatnonzero(~hit)
+        if len(need):
+            ridx, rd2 = knn_search(Y[need], X, k)
+            rows.append(ridx.ravel())
+            cols.append(np.repeat(need, ridx.shape[1]))
+            cost.append(rd2.ravel())
+    r = np.concatenate(rows)
+    c = np.concatenate(cols)
+    w = np.concatenate(cost)
+    key = r * m + c
+    key, first = np.unique(key, return_index=True)  # sorted by (row, col), duplicates dropped
+    return SparseCost(key // m, key % m, w[first], n, m)
+
+
+def _segment_lse(vals: np.ndarray, starts: np.ndarray, counts: np.ndarray) -> np.ndarray:
+    """Log-sum-exp of consecutive segments (every segment non-empty)."""
+    mx = np.maximum.reduceat(vals, starts)
+    s = np.add.reduceat(np.exp(vals - np.repeat(mx, counts)), starts)
+    return mx + np.log(s)
+
+
+@dataclass
+class SinkhornResult:
+    """Log scalings of a sparse Sinkhorn run: plan ``P[j, i] = exp(u_j + logK_ji + v_i)``."""
+
+    support: SparseCost
+    log_kernel: np.ndarray
+    u: np.ndarray
+    v: np.ndarray
+    iterations: int
+    marginal_error: float
+    epsilon: float
+
+    def plan(self) -> sp.csr_matrix:
+        """The scaled plan as an ``(n, m)`` CSR matrix (target x source)."""
+        s = self.support
+        vals = np.exp(self.u[s.rows] + self.log_kernel + self.v[s.cols])
+        return sp.csr_matrix((vals, (s.rows, s.cols)), shape=(s.n, s.m))
+
+    def p2p(self) -> np.ndarray:
+        """``argmax_i P[j, i]`` for every target row j, ``(n,)`` int64 (ties: smallest source index)."""
+        s = self.support
+        score = self.log_kernel + self.v[s.cols]  # u_j is constant along a row
+        mx = np.maximum.reduceat(score, s.row_starts)
+        at_max = np.flatnonzero(score >= np.repeat(mx, s.row_counts))
+        r = s.rows[at_max]
+        first = at_max[np.concatenate([[True], r[1:] != r[:-1]])]
+        return s.cols[first].astype(np.int64)
+
+
+def _normalised(w: np.ndarray | None, size: int) -> np.ndarray:
+    if w is None:
+        return np.full(size, 1.0 / size)
+    w = np.asarray(w, dtype=np.float64).ravel()
+    if w.shape != (size,) or (w <= 0).any():
+        raise ValueError("marginal weights must be positive, one per row/column")
+    return w / w.sum()
+
+
+def sinkhorn(
+    support: SparseCost,
+    a: np.ndarray | None = None,
+    b: np.ndarray | None = None,
+    epsilon: float = 0.1,
+    relative: bool = True,
+    n_iter: int = 50,
+    tol: float = 0.0,
+    check_every: int = 5,
+) -> SinkhornResult:
+    """Log-domain Sinkhorn scaling of ``exp(-cost / eps)`` on a sparse support.
+
+    ``a (n,)`` and ``b (m,)`` are the target and source marginals (default uniform; normalised to
+    sum 1). Source columns without entries are dropped from ``b`` (renormalised). With ``relative``
+    (default), ``eps = epsilon * mean(cost)``, a scale-free choice; otherwise ``eps = epsilon``.
+    Stops after ``n_iter`` iterations or when the L1 error of the row marginals is below ``tol``
+    (checked every ``check_every`` iterations; ``tol = 0`` runs all iterations).
+    """
+    s = support
+    if (s.row_counts == 0).any():
+        raise ValueError("every target row needs at least one kernel entry")
+    a = _normalised(a, s.n)
+    b = _normalised(b, s.m)
+    covered = s.col_counts > 0
+    if not covered.all():
+        b = np.where(covered, b, 0.0)
+        b /= b.sum()
+    scale = float(np.mean(s.cost)) if relative else 1.0
+    eps = float(epsilon) * (scale if scale > 0 else 1.0)
+    if eps <= 0:
+        raise ValueError("epsilon must be positive")
+    logK = -s.cost / eps
+    loga = np.log(a)
+    with np.errstate(divide="ignore"):
+        logb = np.log(b)
+    cstarts, ccounts = s.col_starts[covered], s.col_counts[covered]
+    logK_c = logK[s.col_order]
+    rows_c = s.rows[s.col_order]
+    u = np.zeros(s.n)
+    v = np.zeros(s.m)
+    err = float("nan")
+    it = 0
+    for it in range(1, int(n_iter) + 1):
+        u = loga - _segment_lse(logK + v[s.cols], s.row_starts, s.row_counts)
+        v[covered] = logb[covered] - _segment_lse(logK_c + u[rows_c], cstarts, ccounts)
+        if tol > 0 and (it % check_every == 0 or it == n_iter):
+            row = np.exp(u + _segment_lse(logK + v[s.cols], s.row_starts, s.row_counts))
+            err = float(np.abs(row - a).sum())
+            if err < tol:
+                break
+    if not np.isfinite(err):
+        row = np.exp(u + _segment_lse(logK + v[s.cols], s.row_starts, s.row_counts))
+        err = float(np.abs(row - a).sum())
+    v[~covered] = -np.inf
+    return SinkhornResult(s, logK, u, v, it, err, eps)
+
+
+def fast_sinkhorn_filter(
+    X: np.ndarray,
+    Y: np.ndarray,
+    k: int = 10,
+    epsilon: float = 0.1,
+    n_iter: int = 50,
+    tol: float = 0.0,
+    a: np.ndarray | None = None,
+    b: np.ndarray | None = None,
+    reverse: str = "uncovered",
+    return_result: bool = False,
+):
+    """Pointwise map from target rows ``X (n, d)`` to source rows ``Y (m, d)`` by a sparse Sinkhorn plan.
+
+    Returns ``p2p (n,)`` with ``p2p[j]`` the source row matched to target row j (and the
+    :class:`SinkhornResult` if ``return_result``). ``a``/``b`` are the target/source marginals
+    (e.g. vertex areas), ``epsilon`` is relative to the mean kernel cost (see :func:`sinkhorn`).
+    With ``n_iter = 0`` this is plain nearest neighbour.
+    """
+    support = knn_support(X, Y, k, reverse)
+    res = sinkhorn(support, a, b, epsilon, True, n_iter, tol)
+    p2p = res.p2p()
+    return (p2p, res) if return_result else p2p

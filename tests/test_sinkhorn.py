@@ -1,0 +1,112 @@
+"""Sparse log-domain Sinkhorn filter: support, marginals, a dense reference, and a toy matching."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from corrkit.maps import nearest_neighbors
+from corrkit.sinkhorn import fast_sinkhorn_filter, knn_support, sinkhorn
+
+
+def _grid(side: int = 30) -> np.ndarray:
+    return np.stack(np.meshgrid(np.arange(float(side)), np.arange(float(side))), -1).reshape(-1, 2)
+
+
+def test_support_is_the_brute_force_knn_and_covers_all_columns():
+    rng = np.random.default_rng(0)
+    X, Y = rng.normal(size=(200, 7)), rng.normal(size=(150, 7))
+    s = knn_support(X, Y, 6, reverse="none")
+    D = ((X[:, None, :] - Y[None, :, :]) ** 2).sum(-1)
+    for j in range(0, 200, 17):
+        got = set(s.cols[s.rows == j].tolist())
+        assert got == set(np.argsort(D[j])[:6].tolist())
+    assert np.allclose(s.cost, D[s.rows, s.cols])
+    full = knn_support(X, Y, 6, reverse="uncovered")
+    assert (full.col_counts > 0).all() and (full.row_counts >= 6).all()
+    sym = knn_support(X, Y, 6, reverse="full")
+    assert (sym.col_counts >= 6).all()
+    assert np.all(np.diff(sym.rows * 150 + sym.cols) > 0)  # sorted, no duplicates
+
+
+def test_plan_marginals_match_weighted_marginals():
+    rng = np.random.default_rng(1)
+    X, Y = rng.normal(size=(300, 5)), rng.normal(size=(250, 5))
+    a, b = rng.uniform(0.5, 2.0, 300), rng.uniform(0.5, 2.0, 250)
+    res = sinkhorn(knn_support(X, Y, 12, "full"), a, b, epsilon=0.5, n_iter=5000, tol=1e-10)
+    P = res.plan()
+    rows, cols = np.asarray(P.sum(1)).ravel(), np.asarray(P.sum(0)).ravel()
+    assert np.abs(cols - b / b.sum()).sum() < 1e-12  # exact after every column update
+    assert np.abs(rows - a / a.sum()).sum() < 1e-10
+    assert res.marginal_error == pytest.approx(np.abs(rows - a / a.sum()).sum(), abs=1e-12)
+    assert res.iterations < 5000
+
+
+def test_one_sided_support_keeps_exact_columns_and_near_rows():
+    # A support from the target side only (plus uncovered columns) need not admit a plan with the
+    # exact marginals; Sinkhorn then converges to the nearest scaling (row error stalls, small).
+    rng = np.random.default_rng(1)
+    X, Y = rng.normal(size=(300, 5)), rng.normal(size=(250, 5))
+    res = sinkhorn(knn_support(X, Y, 12, "uncovered"), epsilon=0.5, n_iter=2000, tol=1e-10)
+    P = res.plan()
+    assert np.abs(np.asarray(P.sum(0)).ravel() - 1 / 250).sum() < 1e-12
+    assert res.marginal_error < 1e-2
+
+
+def test_matches_a_dense_standard_domain_reference():
+    rng = np.random.default_rng(2)
+    X, Y = rng.normal(size=(60, 3)), rng.normal(size=(50, 3))
+    s = knn_support(X, Y, 8, "full")
+    res = sinkhorn(s, epsilon=0.7, n_iter=40)
+    K = np.zeros((60, 50))
+    K[s.rows, s.cols] = np.exp(-s.cost / res.epsilon)
+    a, b = np.full(60, 1 / 60), np.full(50, 1 / 50)
+    v = np.ones(50)
+    for _ in range(40):
+        u = a / (K @ v)
+        v = b / (K.T @ u)
+    assert np.allclose(res.plan().toarray(), u[:, None] * K * v[None, :], rtol=1e-10, atol=1e-15)
+
+
+def test_log_domain_never_overflows():
+    rng = np.random.default_rng(3)
+    Y = 1e6 * rng.normal(size=(120, 4))
+    X = Y[rng.permutation(120)] + 1e4 * rng.normal(size=(120, 4))
+    p2p, res = fast_sinkhorn_filter(X, Y, k=10, epsilon=1e-4, n_iter=30, return_result=True)
+    assert np.isfinite(res.u).all() and np.isfinite(res.v).all() and np.isfinite(res.marginal_error)
+    assert p2p.min() >= 0 and p2p.max() < 120
+
+
+def test_zero_iterations_is_nearest_neighbour_and_exact_permutation_is_recovered():
+    rng = np.random.default_rng(4)
+    Y = rng.normal(size=(400, 10))
+    perm = rng.permutation(400)
+    X = Y[perm] + 1e-3 * rng.normal(size=(400, 10))
+    assert np.array_equal(fast_sinkhorn_filter(X, Y, n_iter=0), nearest_neighbors(X, Y))
+    assert np.array_equal(fast_sinkhorn_filter(X, Y, k=10, epsilon=0.1, n_iter=50), perm)
+
+
+def test_beats_nearest_neighbour_on_bijectivity_at_equal_accuracy():
+    # Target = a permuted noisy copy of a grid: NN collides (many-to-one), the balanced plan spreads.
+    rng = np.random.default_rng(0)
+    Y = _grid(30)
+    perm = rng.permutation(len(Y))
+    X = Y[perm] + rng.normal(scale=0.35, size=Y.shape)
+    nn = nearest_neighbors(X, Y)
+    fsf = fast_sinkhorn_filter(X, Y, k=10, epsilon=0.1, n_iter=50)
+
+    def distinct(p):
+        return len(np.unique(p)) / len(Y)
+
+    def error(p):
+        return float(np.linalg.norm(Y[p] - Y[perm], axis=1).mean())
+
+    assert distinct(fsf) > distinct(nn) + 0.1  # measured: 0.98 against 0.80
+    assert error(fsf) <= error(nn)  # measured: 0.13 against 0.29 grid spacings
+    assert (fsf == perm).mean() >= (nn == perm).mean()
+
+
+def test_deterministic():
+    rng = np.random.default_rng(5)
+    X, Y = rng.normal(size=(500, 20)), rng.normal(size=(450, 20))
+    assert np.array_equal(fast_sinkhorn_filter(X, Y), fast_sinkhorn_filter(X, Y))
