@@ -50,16 +50,75 @@ class SparseCost:
         return len(self.cost)
 
 
+def knn_blas(
+    query: np.ndarray, data: np.ndarray, k: int, chunk: int | None = None, threads: int | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """The ``k`` nearest rows of ``data (p, d)`` for each row of ``query (q, d)``, by chunked float32 BLAS.
+
+    Same contract as :func:`corrkit.maps.knn_search` (``(indices (q, k) int64, squared distances
+    (q, k) float64)``, sorted by distance) but faster: scores ``|y|^2 - 2 x.y`` in float32, and a
+    block pre-selection: the columns are cut into blocks of about ``sqrt(p / k)`` (interleaved:
+    block b holds columns b, b + nb, ...); the ``k``
+    nearest rows lie in the ``k`` blocks with the smallest minima (a block holding one of the k
+    nearest has its minimum below the k-th distance, and at most k-1 other blocks can), so only
+    those ``k`` blocks are partitioned. The returned distances are recomputed exactly in float64.
+    Ranking in float32 may swap near-ties (relative gap ~1e-6).
+    """
+    from .threads import blas_threads, threads_for_product
+
+    q, p = len(query), len(data)
+    k = int(min(k, p))
+    X = np.ascontiguousarray(query, dtype=np.float64)
+    Y = np.ascontiguousarray(data, dtype=np.float64)
+    X32, Y32 = X.astype(np.float32), Y.astype(np.float32)
+    B = max(1, int(np.sqrt(p / max(k, 1))))
+    nb = -(-p // B)
+    sq = np.full(nb * B, np.inf, dtype=np.float32)
+    sq[:p] = np.einsum("ij,ij->i", Y32, Y32)
+    Yp = np.zeros((nb * B, Y.shape[1]), dtype=np.float32)
+    Yp[:p] = Y32
+    if chunk is None:
+        chunk = max(1, int(4_000_000 // max(nb * B, 1)))
+    idx = np.empty((q, k), dtype=np.int64)
+    nthreads = threads if threads is not None else threads_for_product(q, p, X.shape[1])
+    kb = min(k, nb)
+    with blas_threads(nthreads):
+        for start in range(0, q, chunk):
+            stop = min(start + chunk, q)
+            c = stop - start
+            S = X32[start:stop] @ Yp.T
+            S *= -2.0
+            S += sq
+            Sb = S.reshape(c, B, nb)  # block b holds the columns b, b + nb, b + 2 nb, ...
+            bmin = Sb.min(axis=1)
+            if kb < nb:
+                blocks = np.argpartition(bmin, kb - 1, axis=1)[:, :kb]
+            else:
+                blocks = np.broadcast_to(np.arange(nb), (c, nb))
+            cand = Sb[np.arange(c)[:, None, None], np.arange(B)[None, :, None], blocks[:, None, :]].reshape(c, -1)
+            cand_idx = (blocks[:, None, :] + nb * np.arange(B)[None, :, None]).reshape(c, -1)
+            if k < cand.shape[1]:
+                part = np.argpartition(cand, k - 1, axis=1)[:, :k]
+            else:
+                part = np.broadcast_to(np.arange(cand.shape[1]), (c, cand.shape[1]))
+            vals = np.take_along_axis(cand, part, axis=1)
+            order = np.argsort(vals, axis=1, kind="stable")
+            idx[start:stop] = np.take_along_axis(np.take_along_axis(cand_idx, part, axis=1), order, axis=1)
+    diff = X[:, None, :] - Y[idx]
+    dist = np.einsum("qkd,qkd->qk", diff, diff)
+    order = np.argsort(dist, axis=1, kind="stable")
+    return np.take_along_axis(idx, order, axis=1), np.take_along_axis(dist, order, axis=1)
+
+
 def knn_support(X: np.ndarray, Y: np.ndarray, k: int = 10, reverse: str = "uncovered") -> SparseCost:
     """Sparse squared-distance support between target rows ``X (n, d)`` and source rows ``Y (m, d)``.
 
-    Every target row gets its ``k`` nearest source rows (:func:`corrkit.maps.knn_search`). With
+    Every target row gets its ``k`` nearest source rows (:func:`knn_blas`). With
     ``reverse="uncovered"`` (default) every source row that no target row reached gets its ``k``
     nearest target rows, so all rows and columns have entries; ``"full"`` adds that for every
-    source row (a symmetric support); ``"none"`` adds nothing.
+    source row (a symmetric support); ``"off"`` adds nothing.
     """
-    from .maps import knn_search
-
+    knn_search = knn_blas
     X = np.asarray(X, dtype=np.float64)
     Y = np.asarray(Y, dtype=np.float64)
     n, m = len(X), len(Y)
@@ -67,9 +126,9 @@ def knn_support(X: np.ndarray, Y: np.ndarray, k: int = 10, reverse: str = "uncov
     rows = [np.repeat(np.arange(n), idx.shape[1])]
     cols = [idx.ravel()]
     cost = [d2.ravel()]
-    if reverse not in ("none", "uncovered", "full"):
+    if reverse not in ("off", "uncovered", "full"):
         raise ValueError(f"unknown reverse mode {reverse!r}")
-    if reverse != "none":
+    if reverse != "off":
         if reverse == "full":
             need = np.arange(m)
         else:

@@ -1,3 +1,106 @@
-"""Manifest of built-in wavelet_refiners plugins."""
+"""Manifest of the wavelet refiners: IFM (Liu et al. 2022) and MWP (Hu et al. 2021)."""
 
-MANIFEST: list = []
+from corrkit.registry import Param, PluginSpec
+
+_SAMPLES = Param(
+    "samples", "int", None,
+    "run the iterations on this many Euclidean farthest-point samples and recover the dense map once "
+    "at the end (the accelerated variant, e.g. 500; none: all vertices)",
+    low=10, optional=True,
+)
+_SEED = Param("seed", "int", 0, "seed of the farthest-point sampling", low=0)
+_N_SCALES = Param("n_scales", "int", 7, "number of Meyer filters L+1 (one scaling kernel and L wavelets)",
+                  low=2, high=20)
+_DIRECTION = Param(
+    "direction", "choice", "adjoint",
+    "pointwise step: 'pushforward' matches rows of Phi_N C* to Phi_M (Eq. 11 of Liu et al.), 'adjoint' "
+    "matches Phi_N to rows of Phi_M C*^T (ZoomOut's form)",
+    choices=("adjoint", "pushforward"),
+)
+_MARGINALS = Param("marginals", "choice", "area", "Sinkhorn marginals: vertex areas or uniform (uniform on samples)",
+                   choices=("area", "uniform"))
+
+
+def _sinkhorn_params(method_default: str) -> tuple[Param, ...]:
+    return (
+        Param("pointwise", "choice", method_default,
+              "pointwise solver: fast Sinkhorn filter (Pai et al., CVPR 2021) or nearest neighbour",
+              choices=("sinkhorn", "nn")),
+        Param("sinkhorn_knn", "int", 10, "nearest neighbours per vertex in the sparse Sinkhorn kernel",
+              low=1, high=200),
+        Param("sinkhorn_eps", "float", 0.1, "entropic regularisation, relative to the mean kernel cost",
+              low=1e-6, high=100.0),
+        Param("sinkhorn_iters", "int", 20, "maximum Sinkhorn iterations (0: nearest neighbour)", low=0, high=10000),
+        Param("sinkhorn_tol", "float", 0.0, "stop when the L1 error of the row marginals is below this (0: off)",
+              low=0.0),
+        Param("sinkhorn_reverse", "choice", "uncovered",
+              "kernel support beyond each target vertex's neighbours: source vertices no target reached get "
+              "their nearest targets ('uncovered'), all do ('full'), or none do ('off')",
+              choices=("uncovered", "full", "off")),
+        _MARGINALS,
+    )
+
+
+MANIFEST = [
+    PluginSpec(
+        kind="refiner",
+        name="ifm",
+        label="IFM (incremental functional maps)",
+        description=(
+            "Incremental functional maps with multiscale spectral manifold wavelets (Liu et al., "
+            "'Incremental functional maps based on multiscale spectral manifold wavelets', The Visual "
+            "Computer 2022, Algorithm 1): grows the map from k0 to k_max, alternating a pointwise map by "
+            "the fast Sinkhorn filter (Pai et al., CVPR 2021) and a functional map filtered by a Meyer tight "
+            "wavelet frame (Leonardi & Van De Ville, IEEE TSP 2013; Eq. 13). Set samples=500 for the "
+            "accelerated variant (IFM*) and topological_noise for the section 5.3 schedules."
+        ),
+        target="corrkit.ifm:ifm_refiner",
+        params=(
+            Param("k_max", "int", 100, "final basis size", low=2, high=1000),
+            Param("k_step", "int", 5, "basis growth per iteration", low=1, high=100),
+            _N_SCALES,
+            _DIRECTION,
+            Param("filter", "choice", "both",
+                  "where the wavelet filter is applied: Eq. 13 and the C* of Eq. 11 ('both', the paper), "
+                  "Eq. 13 only ('fmap'), C* only ('pointwise'), nowhere ('off')",
+                  choices=("both", "fmap", "pointwise", "off")),
+            Param("lmax", "choice", "current",
+                  "lambda_max of the frames: the largest eigenvalue in use at each step, or at k_max",
+                  choices=("current", "final")),
+            *_sinkhorn_params("sinkhorn"),
+            _SAMPLES,
+            _SEED,
+            Param("final_pointwise", "choice", "same",
+                  "with samples: dense map at the end by the same solver or by nearest neighbour",
+                  choices=("same", "nn")),
+            Param("topological_noise", "bool", False,
+                  "grow k_M and k_N on different schedules chosen by eigenvalue ranges (section 5.3 of Liu "
+                  "et al.), for shapes with topological noise"),
+            Param("k_limit_M", "int", None, "topological_noise: source eigenvalues searched (none: 1.5 k_max)",
+                  low=2, high=2000, optional=True),
+        ),
+    ),
+    PluginSpec(
+        kind="refiner",
+        name="mwp",
+        label="MWP (wavelet preservation, fixed k)",
+        description=(
+            "Multiscale spectral manifold wavelets preservation (Hu et al., 'Efficient deformable shape "
+            "correspondence via multiscale spectral manifold wavelets preservation', CVPR 2021): the "
+            "wavelet-filtered functional map update (Eq. 13 of Liu et al. 2022) iterated at a fixed basis "
+            "size, with nearest-neighbour pointwise maps by default."
+        ),
+        target="corrkit.ifm:mwp_refiner",
+        params=(
+            Param("k", "int", None, "basis size (none: the initial map's size)", low=2, high=1000, optional=True),
+            Param("iterations", "int", 10, "maximum number of iterations", low=1, high=1000),
+            _N_SCALES,
+            _DIRECTION,
+            Param("filter", "choice", "fmap", "where the wavelet filter is applied (see ifm)",
+                  choices=("both", "fmap", "pointwise", "off")),
+            *_sinkhorn_params("nn"),
+            _SAMPLES,
+            _SEED,
+        ),
+    ),
+]

@@ -5,18 +5,28 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from corrkit.maps import nearest_neighbors
-from corrkit.sinkhorn import fast_sinkhorn_filter, knn_support, sinkhorn
+from corrkit.maps import knn_search, nearest_neighbors
+from corrkit.sinkhorn import fast_sinkhorn_filter, knn_blas, knn_support, sinkhorn
 
 
 def _grid(side: int = 30) -> np.ndarray:
     return np.stack(np.meshgrid(np.arange(float(side)), np.arange(float(side))), -1).reshape(-1, 2)
 
 
+@pytest.mark.parametrize("q,p,d,k", [(700, 900, 40, 10), (50, 1000, 3, 40), (100, 7, 4, 10), (301, 300, 5, 1)])
+def test_blocked_float32_knn_equals_reference_knn(q, p, d, k):
+    rng = np.random.default_rng(q)
+    X, Y = rng.normal(size=(q, d)), rng.normal(size=(p, d))
+    i1, d1 = knn_search(X, Y, k)
+    i2, d2 = knn_blas(X, Y, k, chunk=37)
+    assert np.array_equal(i1, i2)
+    assert np.allclose(d1, d2, rtol=1e-10, atol=1e-12)
+
+
 def test_support_is_the_brute_force_knn_and_covers_all_columns():
     rng = np.random.default_rng(0)
     X, Y = rng.normal(size=(200, 7)), rng.normal(size=(150, 7))
-    s = knn_support(X, Y, 6, reverse="none")
+    s = knn_support(X, Y, 6, reverse="off")
     D = ((X[:, None, :] - Y[None, :, :]) ** 2).sum(-1)
     for j in range(0, 200, 17):
         got = set(s.cols[s.rows == j].tolist())

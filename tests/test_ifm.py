@@ -1,0 +1,186 @@
+"""IFM and MWP refiners: exact isometry, schedules, the Eq. (6) energy, determinism, registration."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from corrkit.ifm import (
+    PointwiseSolver,
+    ifm_refiner,
+    ifm_schedule,
+    mwp_refiner,
+    pointwise_map,
+    topological_schedule,
+    wavelet_energy,
+)
+from corrkit.maps import InitialMap, p2p_to_fmap
+from corrkit.wavelets import meyer_frame
+
+
+@pytest.fixture(scope="module")
+def isometric_pair():
+    """A bumpy ellipsoid (non-repeated spectrum) and a randomly permuted copy: p2p = perm exactly."""
+    import os
+
+    import pymeshlab
+
+    from corrkit.shape import Shape
+
+    old = os.environ.get("CORRKIT_NO_CACHE")
+    os.environ["CORRKIT_NO_CACHE"] = "1"
+    try:
+        ms = pymeshlab.MeshSet()
+        ms.create_sphere(subdiv=3)
+        V = ms.current_mesh().vertex_matrix() * np.array([1.0, 1.3, 1.7])
+        V = V + 0.05 * np.sin(3 * V[:, [1, 2, 0]])
+        F = ms.current_mesh().face_matrix()
+        perm = np.random.default_rng(0).permutation(len(V))
+        M = Shape(V, F, "ellipsoid")
+        N = Shape(V[perm], np.argsort(perm)[F], "ellipsoid-permuted")
+        M.eigenbasis(60)
+        N.eigenbasis(60)
+    finally:
+        if old is None:
+            os.environ.pop("CORRKIT_NO_CACHE", None)
+        else:
+            os.environ["CORRKIT_NO_CACHE"] = old
+    ev_M, phi_M = M.eigenbasis(60)
+    ev_N, phi_N = N.eigenbasis(60)
+    C_true = p2p_to_fmap(perm, phi_M, phi_N, N.mass)
+    return M, N, perm, C_true
+
+
+def _noisy_init(C_true: np.ndarray, k0: int, noise: float, seed: int = 0) -> InitialMap:
+    rng = np.random.default_rng(seed)
+    return InitialMap(C=C_true[:k0, :k0] + noise * rng.normal(size=(k0, k0)))
+
+
+def _run(gen):
+    states = list(gen)
+    return states, states[-1]
+
+
+@pytest.mark.parametrize("direction", ["adjoint", "pushforward"])
+@pytest.mark.parametrize("pointwise", ["sinkhorn", "nn"])
+def test_ifm_recovers_exact_isometry(isometric_pair, direction, pointwise):
+    M, N, perm, C_true = isometric_pair
+    init = _noisy_init(C_true, 10, 0.1)
+    states, last = _run(ifm_refiner(M, N, init, k_step=10, k_max=40, direction=direction, pointwise=pointwise))
+    assert np.array_equal(last.p2p, perm)
+    assert np.allclose(last.C, C_true[:40, :40], atol=1e-6)  # filtered map = coarse map (Appendix C)
+    assert last.energy < 1e-12 * max(1.0, states[0].energy)
+
+
+def test_ifm_protocol_steps_sizes_and_energy(isometric_pair):
+    M, N, perm, C_true = isometric_pair
+    init = _noisy_init(C_true, 10, 0.2)
+    states, last = _run(ifm_refiner(M, N, init, k_step=7, k_max=40))
+    assert [s.step for s in states] == list(range(len(states)))
+    assert [s.k for s in states] == [10, 10, 17, 24, 31, 38, 40]  # step 0 = init, then Algorithm 1
+    assert [s.final for s in states] == [False] * (len(states) - 1) + [True]
+    assert all(s.C.shape == (s.k, s.k) and np.isfinite(s.energy) and s.has_dense for s in states)
+    assert states[1].energy <= states[0].energy + 1e-12  # the C-step never increases Eq. (6) here
+
+
+def test_accelerated_variant_recovers_isometry_and_is_deterministic(isometric_pair):
+    M, N, perm, C_true = isometric_pair
+    init = _noisy_init(C_true, 10, 0.1)
+    _, a = _run(ifm_refiner(M, N, init, k_step=10, k_max=40, samples=150, seed=3))
+    _, b = _run(ifm_refiner(M, N, init, k_step=10, k_max=40, samples=150, seed=3))
+    assert not a.has_dense or a.final
+    assert np.array_equal(a.p2p, b.p2p) and np.array_equal(a.C, b.C)
+    assert np.array_equal(a.p2p, perm)
+    assert len(a.info["p2p_samples"]) == 150
+
+
+def test_full_runs_are_deterministic(isometric_pair):
+    M, N, perm, C_true = isometric_pair
+    init = _noisy_init(C_true, 8, 0.4, seed=5)
+    maps = [np.stack([s.p2p for s in ifm_refiner(M, N, init, k_step=8, k_max=32)]) for _ in range(2)]
+    assert np.array_equal(maps[0], maps[1])
+
+
+def test_mwp_fixed_k_recovers_isometry_and_stops_when_fixed(isometric_pair):
+    M, N, perm, C_true = isometric_pair
+    init = _noisy_init(C_true, 30, 0.05)
+    states, last = _run(mwp_refiner(M, N, init, iterations=20))
+    assert np.array_equal(last.p2p, perm)
+    assert {s.k for s in states} == {30}
+    assert len(states) < 21 and last.final
+
+
+def test_topological_variant_on_isometry_uses_equal_sizes(isometric_pair):
+    M, N, perm, C_true = isometric_pair
+    init = _noisy_init(C_true, 10, 0.1)
+    states, last = _run(ifm_refiner(M, N, init, k_step=10, k_max=40, topological_noise=True, k_limit_M=60))
+    assert all(s.info["k_N"] == s.info["k_M"] for s in states)  # equal spectra -> equal sizes
+    assert np.array_equal(last.p2p, perm)
+
+
+def test_ifm_schedule():
+    assert ifm_schedule(30, 5, 100) == [(k, k) for k in range(30, 101, 5)]
+    assert ifm_schedule(30, 7, 100)[-2:] == [(93, 93), (100, 100)]
+    assert ifm_schedule(100, 5, 100) == [(100, 100)]
+    with pytest.raises(ValueError):
+        ifm_schedule(10, 0, 20)
+
+
+def test_topological_schedule_follows_eigenvalue_ranges():
+    ev_N = np.arange(120, dtype=float)  # lambda^N_i = i - 1
+    ev_M = 0.5 * np.arange(240, dtype=float)  # source spectrum twice as dense
+    sched = topological_schedule(ev_M, ev_N, 20, 100, 1)
+    kN, kM = np.array(sched).T
+    # k^M_ini = #{lambda^M <= lambda^N_20 = 19} = 39, k^M_max = #{lambda^M <= 99} = 199.
+    assert kM[0] == 39 and kM[-1] == 199 and np.all(np.diff(kM) == 1)
+    assert len(sched) == 199 - 39 + 1  # n_iter = k^M_max - k^M_ini + 1
+    assert kN[0] == 20 and kN[-1] == 100 and np.all(np.diff(kN) >= 0)
+    assert np.allclose(kN, np.rint(np.linspace(20, 100, len(sched))))
+    # With a coarser step and a sparser source spectrum.
+    sched = topological_schedule(2.0 * np.arange(80, dtype=float), ev_N, 20, 100, 5)
+    kN, kM = np.array(sched).T
+    assert kM[0] == 10 and kM[-1] == 50 and kN[0] == 20 and kN[-1] == 100
+    # Identical spectra give identical sizes.
+    assert all(a == b for a, b in topological_schedule(ev_N, ev_N, 10, 60, 5))
+
+
+def test_wavelet_energy_matches_literal_eq6():
+    rng = np.random.default_rng(0)
+    m, n, kM, kN = 40, 35, 6, 5
+    pinv_M, pinv_N = rng.normal(size=(kM, m)), rng.normal(size=(kN, n))
+    p2p = rng.integers(0, m, n)
+    C = rng.normal(size=(kN, kM))
+    fM = meyer_frame(np.sort(rng.uniform(0, 10, kM)), 4)
+    fN = meyer_frame(np.sort(rng.uniform(0, 12, kN)), 4)
+    Pi = np.zeros((n, m))
+    Pi[np.arange(n), p2p] = 1.0
+    literal = sum(
+        np.linalg.norm(C @ np.diag(fM[l]) @ pinv_M - np.diag(fN[l]) @ pinv_N @ Pi) ** 2 for l in range(4)
+    )
+    assert wavelet_energy(C, p2p, pinv_M, pinv_N, fM, fN) == pytest.approx(literal, rel=1e-10)
+
+
+def test_pointwise_directions_agree_for_orthogonal_maps():
+    rng = np.random.default_rng(1)
+    phi_M = rng.normal(size=(300, 8))
+    Q, _ = np.linalg.qr(rng.normal(size=(8, 8)))
+    perm = rng.permutation(300)
+    phi_N = phi_M[perm] @ Q.T  # rows of Phi_N Q equal rows of Phi_M: C = Q maps exactly
+    for direction in ("adjoint", "pushforward"):
+        for method in ("nn", "sinkhorn"):
+            got = pointwise_map(Q, phi_M, phi_N, PointwiseSolver(method, direction))
+            assert np.array_equal(got, perm)
+
+
+def test_plugins_are_registered_and_resolve():
+    from corrkit.registry import registry
+
+    reg = registry()
+    ifm = reg.get("refiner", "ifm")
+    assert ifm.target == "corrkit.ifm:ifm_refiner"
+    vals = ifm.resolve({"samples": "500", "direction": "pushforward", "topological_noise": "yes"})
+    assert vals["samples"] == 500 and vals["k_step"] == 5 and vals["k_max"] == 100 and vals["n_scales"] == 7
+    assert vals["topological_noise"] is True
+    mwp = reg.get("refiner", "mwp")
+    assert mwp.load() is mwp_refiner
+    assert ifm.load() is ifm_refiner
