@@ -59,7 +59,7 @@ class OrbitCamera:
         v = np.asarray(vertices, dtype=np.float64)
         lo, hi = v.min(axis=0), v.max(axis=0)
         self.home_center = (lo + hi) / 2
-        self.radius = max(float(np.linalg.norm(hi - lo)) / 2, 1e-9)
+        self.radius = max(float(np.linalg.norm(v - self.home_center, axis=1).max()), 1e-9)
         self.reset()
 
     def home_distance(self) -> float:

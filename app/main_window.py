@@ -124,6 +124,7 @@ class MainWindow(QMainWindow):
         render_size: tuple[int, int] = (800, 600),
     ):
         super().__init__()
+        _warm_up_pymeshlab()
         self.interactive = interactive
         self.eigen_k = int(eigen_k)
         self.autosave_enabled = autosave
@@ -486,21 +487,19 @@ class MainWindow(QMainWindow):
         self.status(text)
 
     def _hide_progress(self) -> None:
-        if not any(self.runner.is_running(t) for t in (self._load_task, self._eigen_task, self._error_task)):
+        if not any(t is not None for t in (self._load_task, self._eigen_task, self._error_task)):
             self.progress.hide()
             self.cancel_button.hide()
 
     @property
     def busy(self) -> bool:
-        """True while a load, precomputation or error computation runs."""
-        return any(
-            self.runner.is_running(t) for t in (self._load_task, self._eigen_task, self._error_task, self._pick_task)
-        )
+        """True while a load, precomputation, error map or pick read-out has not been applied yet."""
+        return any(t is not None for t in (self._load_task, self._eigen_task, self._error_task, self._pick_task))
 
     @property
     def loading(self) -> bool:
-        """True while a pair is being loaded."""
-        return self.runner.is_running(self._load_task)
+        """True while a pair is being loaded (until its result is applied or it failed)."""
+        return self._load_task is not None
 
     def _on_progress(self, task_id: int, text: str, fraction: float) -> None:
         if task_id in (self._load_task, self._eigen_task, self._error_task):
@@ -544,6 +543,9 @@ class MainWindow(QMainWindow):
             self.show_error(message, details)
 
     def _on_task_cancelled(self, task_id: int) -> None:
+        for name in ("_load_task", "_eigen_task", "_error_task", "_pick_task"):
+            if getattr(self, name) == task_id:
+                setattr(self, name, None)
         self._hide_progress()
 
     # --- map, ground truth, landmarks files ---------------------------------------------------------
@@ -851,8 +853,7 @@ class MainWindow(QMainWindow):
                 self.legend.show_correspondence(
                     "Source coloured by position (principal axes → red, green, blue). Each target point takes "
                     "the colour of its matched source point, so equal colours mean matched. "
-                    f"Map: {m.display_map_label}."
-                    + lm_note
+                    f"Map: {m.display_map_label}." + lm_note
                 )
             else:
                 self.legend.show_correspondence(
@@ -1296,6 +1297,24 @@ class MainWindow(QMainWindow):
         for v in self.views:
             v.release()
         event.accept()
+
+
+_PYMESHLAB_READY = False
+
+
+def _warm_up_pymeshlab() -> None:
+    """Initialise pymeshlab on the GUI thread before any worker thread loads a mesh.
+
+    Measured here: when pymeshlab's first use happens on a worker thread while Open3D's EGL
+    contexts exist, the process aborts at exit inside Mesa ("malloc_consolidate(): unaligned
+    fastbin chunk detected"); one ``MeshSet()`` on the main thread first avoids it.
+    """
+    global _PYMESHLAB_READY
+    if not _PYMESHLAB_READY:
+        import pymeshlab
+
+        pymeshlab.MeshSet()
+        _PYMESHLAB_READY = True
 
 
 def _home_rotation(vertices: np.ndarray) -> np.ndarray:

@@ -85,11 +85,11 @@ class Renderer:
         if len(positions) == 0 or self.mesh is None:
             return
         colors = np.asarray(colors, dtype=np.float64).reshape(-1, 3)
-        radii = np.broadcast_to(np.asarray(radii, dtype=np.float64), (len(positions),))
+        radii = np.broadcast_to(np.asarray(radii, dtype=np.float64), (len(positions),)).copy()
         nv = len(self._sphere_v)
         V = (self._sphere_v[None] * radii[:, None, None] + positions[:, None]).reshape(-1, 3)
         F = (self._sphere_f[None] + nv * np.arange(len(positions))[:, None, None]).reshape(-1, 3)
-        N = np.broadcast_to(self._sphere_n[None], (len(positions), nv, 3)).reshape(-1, 3)
+        N = np.tile(self._sphere_n, (len(positions), 1))
         C = np.repeat(colors, nv, axis=0)
         m = o3d.geometry.TriangleMesh(o3d.utility.Vector3dVector(V), o3d.utility.Vector3iVector(F.astype(np.int32)))
         m.vertex_normals = o3d.utility.Vector3dVector(np.ascontiguousarray(N))

@@ -213,7 +213,16 @@ class MeshView(QWidget):
             return
         verts = np.array([v for v, _, _ in self._labels], dtype=np.int64)
         pts = self.vertices[verts]
-        vis = self.picker.visible(self.camera.eye, pts, 2.5 * self.marker_radius)
+        # A label shows when any of five points of its marker sphere (front, left, right, top,
+        # bottom as seen from the camera) is not hidden by the surface.
+        r = self.marker_radius
+        R = self.camera.R
+        to_eye = self.camera.eye - pts
+        to_eye /= np.maximum(np.linalg.norm(to_eye, axis=1, keepdims=True), 1e-300)
+        probes = [pts + r * to_eye] + [pts + 0.5 * r * to_eye + r * s * R[a] for a in (0, 1) for s in (-1, 1)]
+        vis = np.zeros(len(pts), bool)
+        for probe in probes:
+            vis |= self.picker.visible(self.camera.eye, probe, 0.05 * r)
         px, z = self.camera.project(pts)
         for k, (_, text, rgb) in enumerate(self._labels):
             if vis[k] and z[k] > 0:

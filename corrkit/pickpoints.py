@@ -130,7 +130,8 @@ def write_pp(
         '  <templateName name=""/>',
         " </DocumentData>",
     ]
-    for name, (x, y, z) in zip(names, positions, strict=True):
+    for name, (x, y, z) in zip(names, positions.tolist(), strict=True):
+        # repr of a Python float is the shortest text that reads back to the same double.
         lines.append(f' <point x="{x!r}" y="{y!r}" z="{z!r}" active="1" name={quoteattr(str(name))}/>')
     lines.append("</PickedPoints>")
     path.write_text("\n".join(lines) + "\n", encoding="utf-8")

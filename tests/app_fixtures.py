@@ -1,0 +1,194 @@
+"""Fixtures for the desktop-app tests (``tests/test_app_*.py``).
+
+- Qt runs on the offscreen platform; Open3D renders through EGL (or GLX under xvfb-run).
+- :func:`o3d_pool` documents and warms the session-wide Visualizer pool: views take renderers from
+  :mod:`corrkit_app.renderer`'s pool and give them back on close, and none is ever destroyed,
+  because under EGL destroying one Visualizer blanks every other.
+- :func:`dialogs` replaces the ``QMessageBox`` statics so that no test blocks on a dialog.
+- Nothing here imports Qt or Open3D at import time, so core-only test runs stay light.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+os.environ.setdefault("QT_QPA_PLATFORM", "offscreen")
+
+ARTIFACTS = Path(__file__).parent / "artifacts"
+
+
+@dataclass
+class MeshPair:
+    """A small torus and a permuted, stretched copy, with the exact ground truth."""
+
+    source: Path
+    target: Path
+    gt: Path
+    vts: tuple[Path, Path]
+    perm: np.ndarray  # target vertex j is source vertex perm[j] (file order)
+    folder: Path
+
+
+def _write_off(path: Path, V: np.ndarray, F: np.ndarray) -> None:
+    lines = ["OFF", f"{len(V)} {len(F)} 0"]
+    lines += [f"{x!r} {y!r} {z!r}" for x, y, z in np.asarray(V, dtype=float).tolist()]
+    lines += [f"3 {a} {b} {c}" for a, b, c in np.asarray(F).tolist()]
+    path.write_text("\n".join(lines) + "\n")
+
+
+def torus(n_major: int = 40, n_minor: int = 20, R: float = 1.0, r: float = 0.4) -> tuple[np.ndarray, np.ndarray]:
+    """A regular torus grid: vertices ``(n_major * n_minor, 3)`` and consistently oriented faces."""
+    u = np.linspace(0, 2 * np.pi, n_major, endpoint=False)
+    v = np.linspace(0, 2 * np.pi, n_minor, endpoint=False)
+    uu, vv = np.meshgrid(u, v, indexing="ij")
+    V = np.stack([(R + r * np.cos(vv)) * np.cos(uu), (R + r * np.cos(vv)) * np.sin(uu), r * np.sin(vv)], axis=-1)
+    V = V.reshape(-1, 3)
+    idx = np.arange(n_major * n_minor).reshape(n_major, n_minor)
+    a = idx
+    b = np.roll(idx, -1, axis=0)
+    c = np.roll(idx, -1, axis=1)
+    d = np.roll(b, -1, axis=1)
+    F = np.concatenate([np.stack([a, b, d], -1).reshape(-1, 3), np.stack([a, d, c], -1).reshape(-1, 3)])
+    return V, F
+
+
+@pytest.fixture(scope="session")
+def mesh_pair(tmp_path_factory) -> MeshPair:
+    """Source torus, target = the same torus with vertices permuted and stretched along x."""
+    folder = tmp_path_factory.mktemp("meshes")
+    V, F = torus()
+    rng = np.random.default_rng(7)
+    perm = rng.permutation(len(V))
+    inv = np.argsort(perm)
+    Vt = V[perm] * np.array([1.25, 1.0, 1.0])
+    Ft = inv[F]
+    src, tgt = folder / "torus_src.off", folder / "torus_tgt.off"
+    _write_off(src, V, F)
+    _write_off(tgt, Vt, Ft)
+    gt = folder / "torus_gt.txt"
+    np.savetxt(gt, perm, fmt="%d", header="index-base: 0", comments="# ")
+    # .vts: every 3rd target vertex, 1-based; line k of both files is the same point.
+    tv = np.arange(0, len(V), 3)
+    vs, vt = folder / "torus_src.vts", folder / "torus_tgt.vts"
+    np.savetxt(vs, perm[tv] + 1, fmt="%d")
+    np.savetxt(vt, tv + 1, fmt="%d")
+    return MeshPair(src, tgt, gt, (vs, vt), perm, folder)
+
+
+@pytest.fixture(scope="session")
+def o3d_pool():
+    """The process-wide pool of offscreen Visualizers (two warmed up, never destroyed)."""
+    from corrkit_app import renderer
+
+    warm = [renderer.acquire(), renderer.acquire()]
+    for r in warm:
+        renderer.release(r)
+    yield renderer
+    # Deliberately no teardown: destroying a Visualizer under EGL blanks the others.
+
+
+@pytest.fixture
+def app_env(tmp_path, monkeypatch):
+    """Autosave and eigenbasis cache in the test's own folder."""
+    monkeypatch.setenv("CORRKIT_AUTOSAVE_DIR", str(tmp_path / "autosave"))
+    monkeypatch.setenv("CORRKIT_CACHE_DIR", str(tmp_path / "cache"))
+    return tmp_path
+
+
+@dataclass
+class DialogRecorder:
+    """Records QMessageBox calls; ``answers`` are returned by ``question`` in order (then ``default``)."""
+
+    calls: list[tuple[str, str]] = field(default_factory=list)
+    answers: list = field(default_factory=list)
+    default: object = None
+
+    def kinds(self) -> list[str]:
+        """The kinds of dialogs shown, in order."""
+        return [k for k, _ in self.calls]
+
+
+@pytest.fixture
+def dialogs(monkeypatch, qapp) -> DialogRecorder:
+    """Patch QMessageBox so that tests never block; record what would have been shown."""
+    from PySide6.QtWidgets import QMessageBox
+
+    rec = DialogRecorder(default=QMessageBox.StandardButton.Discard)
+
+    def make(kind):
+        def fake(parent, title, text, *args, **kwargs):
+            rec.calls.append((kind, text))
+            if kind == "question":
+                return rec.answers.pop(0) if rec.answers else rec.default
+            return QMessageBox.StandardButton.Ok
+
+        return staticmethod(fake)
+
+    for kind in ("critical", "warning", "information", "question"):
+        monkeypatch.setattr(QMessageBox, kind, make(kind))
+    return rec
+
+
+@pytest.fixture
+def make_window(qtbot, app_env, dialogs, o3d_pool):
+    """Factory of shown main windows (interactive, no eigen precomputation); closed at teardown."""
+    from corrkit_app.main_window import MainWindow
+    from PySide6.QtWidgets import QMessageBox
+
+    made = []
+
+    def make(**kwargs):
+        kwargs.setdefault("eigen_k", 0)
+        w = MainWindow(interactive=True, **kwargs)
+        w.resize(1300, 700)
+        w.show()
+        qtbot.waitExposed(w)
+        made.append(w)
+        return w
+
+    yield make
+    dialogs.answers.clear()
+    dialogs.default = QMessageBox.StandardButton.Discard
+    for w in made:
+        if w.isVisible():
+            w.close()
+        w.deleteLater()
+
+
+@pytest.fixture
+def window(make_window):
+    """One shown main window."""
+    return make_window()
+
+
+def open_and_wait(qtbot, window, *args, timeout: int = 60000, **kwargs) -> None:
+    """Start loading a pair and wait until it is applied (or failed)."""
+    window.open_pair(*args, **kwargs)
+    qtbot.waitUntil(lambda: not window.loading, timeout=timeout)
+    qtbot.wait(20)
+
+
+def front_vertex(view) -> int:
+    """A vertex near the image centre that ray casting picks at and around its projection."""
+    cand = view.visible_vertices()
+    px, _ = view.camera.project(view.vertices[cand])
+    centre = np.array([view.camera.width / 2, view.camera.height / 2])
+    order = np.argsort(np.linalg.norm(px - centre, axis=1))
+    offsets = [(0, 0), (-2, 0), (2, 0), (0, -2), (0, 2)]
+    for k in order[:400]:
+        if all(view.pick_pixel(px[k, 0] + dx, px[k, 1] + dy) == cand[k] for dx, dy in offsets):
+            return int(cand[k])
+    raise AssertionError("no pickable vertex found")
+
+
+def click_vertex(qtbot, view, v: int) -> None:
+    """Left-click where vertex ``v`` appears in ``view``."""
+    from PySide6.QtCore import Qt
+
+    pos = view.vertex_widget_pos(v)
+    qtbot.mouseClick(view, Qt.MouseButton.LeftButton, pos=pos.toPoint())

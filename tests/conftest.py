@@ -1,0 +1,3 @@
+"""Shared pytest configuration. Keep this file minimal: fixtures live in topic modules."""
+
+pytest_plugins = ["app_fixtures"]

@@ -1,0 +1,410 @@
+"""The main window with real widgets: loading, picking, landmarks, files, cameras, autosave."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from app_fixtures import ARTIFACTS, click_vertex, front_vertex, open_and_wait
+
+pytestmark = pytest.mark.gui
+
+
+def test_load_pair_shows_both_shapes(qtbot, window, mesh_pair):
+    open_and_wait(qtbot, window, mesh_pair.source, mesh_pair.target, gt=[mesh_pair.gt])
+    m = window.model
+    assert m.has_pair and m.source.n_vertices == 800 and m.target.n_vertices == 800
+    window.render_all()
+    for view in window.views:
+        img = view._pixels
+        assert img is not None and img.shape == (600, 800, 3)
+        assert (img.min(axis=2) < 200).mean() > 0.05  # the shape covers part of the frame
+    assert "Loaded" in window.status_label.text()
+
+
+def test_pick_target_marks_mapped_source_vertex(qtbot, window, mesh_pair):
+    open_and_wait(qtbot, window, mesh_pair.source, mesh_pair.target, gt=[mesh_pair.gt])
+    tv = window.views[1]
+    j = front_vertex(tv)
+    click_vertex(qtbot, tv, j)
+    s, t, side = window.pick
+    assert side == 1 and t == j
+    assert s == int(window.model.display_map[j]) == int(mesh_pair.perm[j])
+    assert f"target vertex {j}" in window.status_label.text()
+    qtbot.waitUntil(lambda: window.pick_error is not None, timeout=20000)
+    assert window.pick_error == pytest.approx(0.0, abs=1e-9)  # the map is the ground truth
+    assert "geodesic error 0.0000" in window.status_label.text()
+
+
+def test_pick_source_marks_its_preimage(qtbot, window, mesh_pair):
+    open_and_wait(qtbot, window, mesh_pair.source, mesh_pair.target, gt=[mesh_pair.gt])
+    sv = window.views[0]
+    i = front_vertex(sv)
+    click_vertex(qtbot, sv, i)
+    s, t, side = window.pick
+    assert side == 0 and s == i
+    assert int(window.model.display_map[t]) == i  # a bijection: the preimage maps back exactly
+    assert t == int(np.flatnonzero(mesh_pair.perm == i)[0])
+
+
+def _two_front_vertices(view):
+    """Two distinct pickable vertices (the centre one and another one)."""
+    from app_fixtures import front_vertex
+
+    a = front_vertex(view)
+    cand = view.visible_vertices()
+    px, _ = view.camera.project(view.vertices[cand])
+    pa, _ = view.camera.project(view.vertices[[a]])
+    far = np.argsort(-np.linalg.norm(px - pa, axis=1))
+    offsets = [(0, 0), (-2, 0), (2, 0), (0, -2), (0, 2)]
+    for k in np.argsort(np.linalg.norm(px - pa - 60, axis=1)):
+        v = int(cand[k])
+        if v != a and all(view.pick_pixel(px[k, 0] + dx, px[k, 1] + dy) == v for dx, dy in offsets):
+            return a, v
+    raise AssertionError(f"no second vertex found ({len(far)} candidates)")
+
+
+def _add_by_clicks(qtbot, window, s, t):
+    click_vertex(qtbot, window.views[0], s)
+    assert window.pending == (0, s)
+    click_vertex(qtbot, window.views[1], t)
+    assert window.pending is None
+
+
+def test_landmarks_add_rename_move_delete_with_undo(qtbot, window, mesh_pair):
+    from PySide6.QtCore import Qt
+
+    open_and_wait(qtbot, window, mesh_pair.source, mesh_pair.target)
+    m = window.model
+    window.act_landmark_mode.setChecked(True)
+    s1, s2 = _two_front_vertices(window.views[0])
+    t1, t2 = _two_front_vertices(window.views[1])
+    _add_by_clicks(qtbot, window, s1, t1)
+    _add_by_clicks(qtbot, window, s2, t2)
+    assert [(lm.source, lm.target, lm.name) for lm in m.landmarks] == [(s1, t1, "1"), (s2, t2, "2")]
+    assert m.dirty and window.windowTitle().endswith("*")
+    table = window.landmark_panel.table
+    assert table.rowCount() == 2 and table.item(1, 1).text() == str(s2) and table.item(1, 2).text() == str(t2)
+
+    # A vertex cannot hold two landmarks: refused with a dialog, nothing changes.
+    _add_by_clicks(qtbot, window, s1, t2)
+    assert len(m.landmarks) == 2 and "already holds landmark" in window.status_label.text()
+
+    # Rename by editing the table cell.
+    table.item(0, 0).setText("nose")
+    assert m.landmarks[0].name == "nose"
+    table.item(1, 0).setText("nose")  # duplicate: refused, table restored
+    assert m.landmarks[1].name == "2" and table.item(1, 0).text() == "2"
+
+    # Select row 1 and move its target side by re-picking.
+    table.selectRow(1)
+    assert m.selected_uid == m.landmarks[1].uid
+    window.landmark_panel.move_target.click()
+    assert window.landmark_panel.move_side() == 1
+    tv = window.views[1]
+    cand = [v for v in tv.visible_vertices() if v not in (t1, t2)]
+    px, _ = tv.camera.project(tv.vertices[cand])
+    new_t = next(
+        int(v)
+        for v, p in zip(cand, px, strict=True)
+        if tv.pick_pixel(*p) == v
+        and all(tv.pick_pixel(p[0] + d, p[1] + e) == v for d, e in ((2, 0), (-2, 0), (0, 2), (0, -2)))
+    )
+    click_vertex(qtbot, tv, new_t)
+    assert m.landmarks[1].target == new_t and window.landmark_panel.move_side() is None
+
+    # Delete with the Delete action.
+    table.selectRow(0)
+    window.act_delete.trigger()
+    assert [lm.name for lm in m.landmarks] == ["2"]
+
+    # Undo everything step by step, then redo.
+    stack = m.undo_stack
+    stack.undo()  # delete
+    assert [lm.name for lm in m.landmarks] == ["nose", "2"]
+    stack.undo()  # move
+    assert m.landmarks[1].target == t2
+    stack.undo()  # rename
+    assert m.landmarks[0].name == "1"
+    stack.undo()
+    stack.undo()
+    assert m.landmarks == [] and not m.dirty
+    for _ in range(5):
+        stack.redo()
+    assert [(lm.source, lm.target, lm.name) for lm in m.landmarks] == [(s2, new_t, "2")]
+    # Keyboard: Ctrl+Z goes through the window's undo action.
+    qtbot.keyClick(window, Qt.Key.Key_Z, Qt.KeyboardModifier.ControlModifier)
+    assert [lm.name for lm in m.landmarks] == ["nose", "2"]
+
+
+def _set_landmarks(window, pairs, names):
+    window.model.set_landmarks(np.array(pairs), names)
+
+
+def test_save_and_reload_txt_and_pp(qtbot, window, mesh_pair, tmp_path):
+    open_and_wait(qtbot, window, mesh_pair.source, mesh_pair.target)
+    m = window.model
+    pairs = [(0, int(np.flatnonzero(mesh_pair.perm == 0)[0])), (150, 7), (799, 400)]
+    _set_landmarks(window, pairs, ["tip", "ring", "last one"])
+    assert m.dirty
+    txt = tmp_path / "lm.txt"
+    assert window.save_landmarks(txt)
+    assert not m.dirty and m.landmark_path == txt
+    header = txt.read_text().splitlines()[0]
+    assert "0-based" in header
+    sp, tp = tmp_path / "src.pp", tmp_path / "tgt.pp"
+    assert window.save_landmarks_pp(sp, tp)
+
+    _set_landmarks(window, [(5, 5)], ["x"])
+    window.load_landmarks([txt])
+    assert [(lm.source, lm.target, lm.name) for lm in m.landmarks] == [
+        (a, b, n) for (a, b), n in zip(pairs, ["tip", "ring", "last one"], strict=True)
+    ]
+    assert not m.dirty
+    _set_landmarks(window, [(5, 5)], ["x"])
+    window.load_landmarks([tp, sp])  # order does not matter: the files name their meshes
+    assert [(lm.source, lm.target, lm.name) for lm in m.landmarks] == [
+        (a, b, n) for (a, b), n in zip(pairs, ["tip", "ring", "last one"], strict=True)
+    ]
+    m.undo_stack.undo()
+    assert [(lm.source, lm.target) for lm in m.landmarks] == [(5, 5)]
+
+
+def test_pp_far_points_warn(qtbot, window, mesh_pair, tmp_path, dialogs):
+    from corrkit.pickpoints import write_pp
+
+    open_and_wait(qtbot, window, mesh_pair.source, mesh_pair.target)
+    V = window.model.source.vertices
+    Vt = window.model.target.vertices
+    write_pp(tmp_path / "a.pp", ["p", "q"], np.array([V[3], V[10] + [0, 0, 5.0]]), mesh_file=mesh_pair.source)
+    write_pp(tmp_path / "b.pp", ["q", "p"], np.array([Vt[20], Vt[30]]), mesh_file=mesh_pair.target)
+    window.load_landmarks([tmp_path / "a.pp", tmp_path / "b.pp"])
+    assert [(lm.source, lm.target, lm.name) for lm in window.model.landmarks][0] == (3, 30, "p")
+    assert window.model.landmarks[1].target == 20
+    assert "warning" in dialogs.kinds() and "far from mesh" in dialogs.calls[-1][1]
+
+
+def test_linked_cameras_follow_each_other(qtbot, window, mesh_pair):
+    from PySide6.QtCore import QPoint, Qt
+
+    open_and_wait(qtbot, window, mesh_pair.source, mesh_pair.target)
+    sv, tv = window.views
+    assert window.act_link.isChecked()
+    c = sv.rect().center()
+    qtbot.mousePress(sv, Qt.MouseButton.LeftButton, pos=c)
+    for k in range(1, 6):
+        qtbot.mouseMove(sv, QPoint(c.x() + 20 * k, c.y() + 5 * k))
+    qtbot.mouseRelease(sv, Qt.MouseButton.LeftButton, pos=QPoint(c.x() + 100, c.y() + 25))
+    assert not np.allclose(sv.camera.R, sv.camera.home_R)
+    np.testing.assert_allclose(tv.camera.R, sv.camera.R)
+    assert window.pick is None  # a drag is not a click
+    # Wheel zoom on the target moves the source too (distances relative to each shape's size).
+    before = sv.camera.distance
+    qtbot.wheel = None
+    from PySide6.QtCore import QPointF
+    from PySide6.QtGui import QWheelEvent
+
+    ev = QWheelEvent(
+        QPointF(c),
+        QPointF(tv.mapToGlobal(c)),
+        QPoint(0, 0),
+        QPoint(0, 240),
+        Qt.MouseButton.NoButton,
+        Qt.KeyboardModifier.NoModifier,
+        Qt.ScrollPhase.NoScrollPhase,
+        False,
+    )
+    tv.wheelEvent(ev)
+    assert sv.camera.distance < before
+    assert sv.camera.distance / sv.camera.radius == pytest.approx(tv.camera.distance / tv.camera.radius)
+
+    # Unlinked: the other view stays.
+    window.act_link.setChecked(False)
+    R_t = tv.camera.R.copy()
+    sv.camera.orbit(50, 0)
+    sv.cameraChanged.emit()
+    np.testing.assert_allclose(tv.camera.R, R_t)
+    # Reset one view.
+    sv.reset_button.click()
+    np.testing.assert_allclose(sv.camera.R, sv.camera.home_R)
+    # Re-linking aligns the target with the source.
+    window.act_link.setChecked(True)
+    np.testing.assert_allclose(tv.camera.R, sv.camera.R)
+    # Rendering is coalesced: many camera changes, one frame.
+    n0 = len(sv.frame_times)
+    for _ in range(20):
+        sv.camera.orbit(3, 1)
+        sv.request_render()
+    qtbot.waitUntil(lambda: not sv.pending, timeout=5000)
+    assert len(sv.frame_times) - n0 <= 2
+
+
+def test_bad_file_gives_dialog_and_keeps_session(qtbot, window, mesh_pair, tmp_path, dialogs):
+    open_and_wait(qtbot, window, mesh_pair.source, mesh_pair.target, gt=[mesh_pair.gt])
+    _set_landmarks(window, [(1, 2)], ["keep me"])
+    bad = tmp_path / "broken.off"
+    bad.write_text("OFF\n3 1 0\n0 0 0\n1 0 nope\n")
+    open_and_wait(qtbot, window, bad, mesh_pair.target)
+    assert dialogs.kinds()[-1] == "critical"
+    assert "broken.off" in dialogs.calls[-1][1]
+    m = window.model
+    assert m.has_pair and m.source.path == mesh_pair.source and [lm.name for lm in m.landmarks] == ["keep me"]
+    # A missing file, a wrong map and a bad landmark file: each a dialog, nothing lost.
+    open_and_wait(qtbot, window, tmp_path / "missing.ply", mesh_pair.target)
+    assert "not found" in dialogs.calls[-1][1]
+    short_map = tmp_path / "short.txt"
+    short_map.write_text("1\n2\n3\n")
+    window.load_map(short_map)
+    assert "800 vertices" in dialogs.calls[-1][1] and m.display_map is not None
+    lm_bad = tmp_path / "lm.txt"
+    lm_bad.write_text("1 2 3\n")
+    window.load_landmarks([lm_bad])
+    assert "line 1 has 3 columns" in dialogs.calls[-1][1]
+    window.handle_dropped([tmp_path / "thing.xyz"])
+    assert "unknown file type" in dialogs.calls[-1][1]
+    assert [lm.name for lm in m.landmarks] == ["keep me"]
+
+
+def test_autosave_restores_landmarks_and_view(qtbot, make_window, mesh_pair, dialogs):
+    from PySide6.QtWidgets import QMessageBox
+
+    w1 = make_window()
+    open_and_wait(qtbot, w1, mesh_pair.source, mesh_pair.target)
+    _set_landmarks(w1, [(4, 9), (100, 200)], ["a", "b"])
+    w1.act_wire.setChecked(True)
+    w1.views[0].camera.orbit(120, 40)
+    w1.views[0].camera.zoom(2)
+    w1.views[0].cameraChanged.emit()
+    qtbot.waitUntil(lambda: w1.autosave_file().exists(), timeout=5000)  # debounced autosave
+    w1.write_autosave()
+    R = w1.views[0].camera.R.copy()
+    # Simulate a crash: the window goes away without the close dialog.
+    w1.interactive = False
+    w1.close()
+    assert "question" not in dialogs.kinds()
+
+    w2 = make_window()
+    open_and_wait(qtbot, w2, mesh_pair.source, mesh_pair.target)
+    m = w2.model
+    assert [(lm.source, lm.target, lm.name) for lm in m.landmarks] == [(4, 9, "a"), (100, 200, "b")]
+    assert m.dirty  # still unsaved
+    assert w2.act_wire.isChecked()
+    np.testing.assert_allclose(w2.views[0].camera.R, R, atol=1e-9)
+    np.testing.assert_allclose(w2.views[1].camera.R, R, atol=1e-9)
+    # Closing with unsaved landmarks asks; Cancel keeps the window open.
+    dialogs.answers = [QMessageBox.StandardButton.Cancel]
+    assert not w2.close()
+    assert w2.isVisible() and dialogs.kinds()[-1] == "question"
+    # Discard: closes, and the next session starts from the last saved state (none).
+    dialogs.answers = [QMessageBox.StandardButton.Discard]
+    assert w2.close()
+    w3 = make_window()
+    open_and_wait(qtbot, w3, mesh_pair.source, mesh_pair.target)
+    assert w3.model.landmarks == [] and not w3.model.dirty
+
+
+def test_autosave_asks_when_a_landmark_file_is_given(qtbot, make_window, mesh_pair, dialogs, tmp_path):
+    from PySide6.QtWidgets import QMessageBox
+
+    lm = tmp_path / "given.txt"
+    lm.write_text("1 1\n2 2\n")
+    w1 = make_window()
+    open_and_wait(qtbot, w1, mesh_pair.source, mesh_pair.target, landmarks=[lm])
+    assert len(w1.model.landmarks) == 2 and not w1.model.dirty
+    _set_landmarks(w1, [(7, 7)], ["edited"])
+    w1.write_autosave()
+    w1.interactive = False
+    w1.close()
+    w2 = make_window()
+    dialogs.answers = [QMessageBox.StandardButton.Yes]
+    open_and_wait(qtbot, w2, mesh_pair.source, mesh_pair.target, landmarks=[lm])
+    assert dialogs.kinds()[-1] == "question" and "unsaved landmarks" in dialogs.calls[-1][1]
+    assert [lm.name for lm in w2.model.landmarks] == ["edited"] and w2.model.dirty
+
+
+def test_error_colours_with_vts_ground_truth(qtbot, window, mesh_pair):
+    open_and_wait(qtbot, window, mesh_pair.source, mesh_pair.target, map=mesh_pair.gt)
+    window.load_ground_truth(list(mesh_pair.vts))
+    gt = window.model.gt
+    assert gt.dense is None and len(gt.target) == len(range(0, 800, 3))
+    window.set_color_mode("error")
+    qtbot.waitUntil(lambda: window._error_cache is not None, timeout=30000)
+    _, cols, vmax, mean, count = window._error_cache
+    assert mean == pytest.approx(0.0, abs=1e-9) and count == len(gt.target)
+    # A wrong map: shift every target vertex's match to another vertex.
+    wrong = np.roll(window.model.p2p, 1)
+    window.model.set_map(wrong, "rolled")
+    qtbot.waitUntil(lambda: window._error_cache is not None, timeout=30000)
+    assert window._error_cache[3] > 0.01
+    assert "Geodesic error" in window.legend.text
+    # Picking a target vertex without ground truth says so.
+    j = next(v for v in range(800) if v % 3 != 0)
+    window._explore_pick(1, j)
+    assert "no ground truth at this target vertex" in window.status_label.text()
+
+
+def test_drop_two_meshes_opens_them(qtbot, window, mesh_pair):
+    from PySide6.QtCore import QMimeData, QPointF, Qt, QUrl
+    from PySide6.QtGui import QDropEvent
+
+    mime = QMimeData()
+    mime.setUrls(
+        [
+            QUrl.fromLocalFile(str(mesh_pair.source)),
+            QUrl.fromLocalFile(str(mesh_pair.target)),
+            QUrl.fromLocalFile(str(mesh_pair.gt)),
+        ]
+    )
+    ev = QDropEvent(
+        QPointF(50, 50), Qt.DropAction.CopyAction, mime, Qt.MouseButton.LeftButton, Qt.KeyboardModifier.NoModifier
+    )
+    window.dropEvent(ev)
+    qtbot.waitUntil(lambda: not window.loading, timeout=30000)
+    assert window.model.has_pair and window.model.map_label == "torus_gt.txt"
+
+
+def test_cancel_loading_keeps_previous_session(qtbot, window, mesh_pair, monkeypatch):
+    import threading
+
+    import corrkit.shape
+
+    open_and_wait(qtbot, window, mesh_pair.source, mesh_pair.target)
+    gate = threading.Event()
+    real = corrkit.shape.Shape.load.__func__
+
+    def slow(cls, path, **kw):
+        gate.wait(10)
+        return real(cls, path, **kw)
+
+    monkeypatch.setattr(corrkit.shape.Shape, "load", classmethod(slow))
+    window.open_pair(mesh_pair.target, mesh_pair.source)
+    assert window.loading and window.cancel_button.isVisible()
+    window.cancel_button.click()
+    assert not window.loading and window.status_label.text() == "Cancelled."
+    gate.set()
+    qtbot.wait(300)
+    assert window.model.source.path == mesh_pair.source  # the cancelled load was dropped
+
+
+def test_screenshot_saved(qtbot, window, mesh_pair):
+    """Writes tests/artifacts/app_screenshot.png for a person to look at."""
+    open_and_wait(qtbot, window, mesh_pair.source, mesh_pair.target, gt=[mesh_pair.gt])
+    inv = np.argsort(mesh_pair.perm)
+    src = np.array([0, 210, 405, 610])
+    window.model.set_landmarks(np.stack([src, inv[src]], 1), ["A", "B", "C", "D"])
+    window.model.select(window.model.landmarks[1].uid)
+    for v in window.views:
+        v.camera.orbit(0, -110)
+    window.views[0].cameraChanged.emit()
+    window._explore_pick(0, 300)
+    ARTIFACTS.mkdir(exist_ok=True)
+    out = ARTIFACTS / "app_screenshot.png"
+    assert window.save_screenshot(out)
+    from PySide6.QtGui import QImage
+
+    img = QImage(str(out))
+    assert img.width() > 600 and img.height() > 300
+    # Matching colours: the pixel colour under each landmark agrees between the views.
+    for lm in window.model.landmarks:
+        cs = window.source_colors[lm.source]
+        ct = window.source_colors[window.model.display_map[lm.target]]
+        np.testing.assert_allclose(cs, ct)
