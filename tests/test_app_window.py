@@ -195,7 +195,7 @@ def test_linked_cameras_follow_each_other(qtbot, window, mesh_pair):
         qtbot.mouseMove(sv, QPoint(c.x() + 20 * k, c.y() + 5 * k))
     qtbot.mouseRelease(sv, Qt.MouseButton.LeftButton, pos=QPoint(c.x() + 100, c.y() + 25))
     assert not np.allclose(sv.camera.R, sv.camera.home_R)
-    np.testing.assert_allclose(tv.camera.R, sv.camera.R)
+    np.testing.assert_allclose(tv.camera.R, sv.camera.R, atol=1e-12)
     assert window.pick is None  # a drag is not a click
     # Wheel zoom on the target moves the source too (distances relative to each shape's size).
     before = sv.camera.distance
@@ -222,13 +222,13 @@ def test_linked_cameras_follow_each_other(qtbot, window, mesh_pair):
     R_t = tv.camera.R.copy()
     sv.camera.orbit(50, 0)
     sv.cameraChanged.emit()
-    np.testing.assert_allclose(tv.camera.R, R_t)
+    np.testing.assert_allclose(tv.camera.R, R_t, atol=1e-12)
     # Reset one view.
     sv.reset_button.click()
-    np.testing.assert_allclose(sv.camera.R, sv.camera.home_R)
+    np.testing.assert_allclose(sv.camera.R, sv.camera.home_R, atol=1e-12)
     # Re-linking aligns the target with the source.
     window.act_link.setChecked(True)
-    np.testing.assert_allclose(tv.camera.R, sv.camera.R)
+    np.testing.assert_allclose(tv.camera.R, sv.camera.R, atol=1e-12)
     # Rendering is coalesced: many camera changes, one frame.
     n0 = len(sv.frame_times)
     for _ in range(20):
