@@ -138,10 +138,18 @@ def _install_excepthook(win, debug: bool) -> None:
 
 
 def _screenshot(app, args, source, target, gt, size) -> int:
+    from PySide6.QtWidgets import QToolBar
+
     from .main_window import MainWindow
 
     eigen = 0 if args.eigen is None else max(0, args.eigen)
     win = MainWindow(interactive=False, eigen_k=eigen, autosave=False)
+    # Only the views and the legend: the picture gets the whole window.
+    win.menuBar().hide()
+    win.statusBar().hide()
+    win.landmark_dock.hide()
+    for tb in win.findChildren(QToolBar):
+        tb.hide()
     win.resize(*size)
     win.show()
     win.open_pair(source, target, map=args.map, gt=gt, landmarks=args.landmarks)

@@ -408,3 +408,54 @@ def test_screenshot_saved(qtbot, window, mesh_pair):
         cs = window.source_colors[lm.source]
         ct = window.source_colors[window.model.display_map[lm.target]]
         np.testing.assert_allclose(cs, ct)
+
+
+def test_spectral_precomputation_runs_in_background(qtbot, make_window, mesh_pair):
+    w = make_window(eigen_k=12)
+    ready = []
+    w.eigenReady.connect(lambda: ready.append(True))
+    open_and_wait(qtbot, w, mesh_pair.source, mesh_pair.target)
+    assert w.progress.isVisible() or ready  # progress shows while the eigenbasis is computed
+    qtbot.waitUntil(lambda: bool(ready), timeout=60000)
+    evals, evecs = w.model.source.eigenbasis(12)
+    assert evecs.shape == (800, 12) and not w.busy and not w.progress.isVisible()
+    # Cancel: the UI forgets the task at once.
+    w.open_pair(mesh_pair.target, mesh_pair.source)
+    qtbot.waitUntil(lambda: not w.loading, timeout=30000)
+    if w._eigen_task is not None:
+        w.cancel_button.click()
+        assert w._eigen_task is None and not w.progress.isVisible()
+
+
+def test_wireframe_and_shading_change_the_frame(qtbot, window, mesh_pair):
+    open_and_wait(qtbot, window, mesh_pair.source, mesh_pair.target)
+    v = window.views[0]
+    v.render_now()
+    plain = v._pixels.copy()
+    window.act_wire.setChecked(True)
+    v.render_now()
+    wire = v._pixels.copy()
+    assert (np.abs(wire.astype(int) - plain).max(axis=2) > 40).mean() > 0.01
+    window.act_wire.setChecked(False)
+    window.act_lit.setChecked(False)
+    v.render_now()
+    flat = v._pixels
+    # Unlit: interpolated vertex colours only, never darker than the darkest vertex colour (0.12);
+    # shaded: the rims facing away from the light go darker.
+    assert flat.min() >= int(0.12 * 255) - 2 and plain.min() < int(0.12 * 255) - 2
+
+
+def test_close_with_unsaved_landmarks_can_save(qtbot, make_window, mesh_pair, dialogs, tmp_path):
+    from PySide6.QtWidgets import QMessageBox
+
+    w = make_window()
+    open_and_wait(qtbot, w, mesh_pair.source, mesh_pair.target)
+    target = tmp_path / "keep.txt"
+    w.model.set_landmarks(np.array([[3, 4]]), ["k"])
+    w.save_landmarks(target)
+    w.model.add_landmark(10, 11)
+    assert w.model.dirty
+    dialogs.answers = [QMessageBox.StandardButton.Save]
+    assert w.close()
+    assert dialogs.kinds()[-1] == "question"
+    assert target.read_text().count("\n") == 3  # header + two pairs
