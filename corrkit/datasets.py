@@ -63,8 +63,8 @@ def resolve_dataset(path_or_name: str | os.PathLike, root: str | os.PathLike | N
         return q
     raise DatasetError(
         f"dataset '{path_or_name}' not found (looked at {p} and {q})",
-        fix="Give the dataset directory (e.g. ../shared/datasets/faust_r) or set CORRKIT_DATASETS "
-        "to the folder that contains it.",
+        fix="Give the dataset directory (e.g. the faust_r folder of the shared datasets) or set "
+        "CORRKIT_DATASETS to the folder that contains it.",
     )
 
 
@@ -208,7 +208,7 @@ class CorrespondenceDataset:
         gs, gt = self.ground_truth(source, target, shapes=shapes)
         rows = np.asarray(rows, dtype=np.int64)
         if rows.min() < 0 or rows.max() >= len(gs):
-            raise DatasetError(f"landmark rows must be in 0..{len(gs) - 1}", path=self.corres)
+            raise DatasetError(f"landmark rows must be between 0 and {len(gs) - 1}", path=self.corres)
         return np.stack([gs[rows], gt[rows]], axis=1)
 
     # -- pair lists ----------------------------------------------------------------------------

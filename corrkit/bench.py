@@ -1,0 +1,658 @@
+"""``corrkit bench``: several refiners on the same initial maps over a dataset's pairs.
+
+For every pair (source = first name, target = second) and every *setting* (``landmarks``: the 5
+ground-truth landmarks of the dataset; ``auto``: none), ONE initial map is computed and handed,
+as an identical copy, to every method; each refiner's step iterator is consumed to its end. Every
+map is scored by :mod:`corrkit.evaluation` (heat-method geodesics on the source, errors in units
+of sqrt(area(source))), and the stages are timed:
+
+- per pair: ``load``, ``laplacian``, ``eigenbasis`` (both shapes, fresh: the eigenbasis disk cache
+  is bypassed unless ``eig_cache=True``);
+- per setting: ``initial_map`` (which includes the descriptors) and ``descriptors`` (if the
+  initialiser reports it in ``init.info["timings"]["descriptors"]``);
+- per method: ``refinement`` (only the iterator's own work, plus the dense map of the last state;
+  scoring the intermediate states for the error-vs-iteration curve is not timed).
+
+Entry points: :func:`run_bench` (library), :func:`main` (``argv`` list, for the CLI), and
+:func:`add_arguments` + :func:`run_from_args` to mount the options on an existing sub-parser.
+"""
+
+from __future__ import annotations
+
+import argparse
+import copy
+import json
+import os
+import platform
+import sys
+import time
+from collections import OrderedDict
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, TextIO
+
+import numpy as np
+
+from . import evaluation as ev
+
+SETTINGS = ("landmarks", "auto")
+DEFAULT_METHODS = ("init", "icp", "zoomout")
+FAIL_THRESHOLD = 0.05  # "error > 50" in units of 1e-3 sqrt(area)
+ERROR_SCALE = 1e3  # errors are printed x 10^-3
+
+
+# ---------------------------------------------------------------------------------------------
+# Methods
+# ---------------------------------------------------------------------------------------------
+
+
+@dataclass
+class Method:
+    """One benchmarked method.
+
+    ``refiner`` is a registry refiner name, a callable ``fn(source, target, init, **params) ->
+    Iterator[RefineState]``, or None for the initial map itself (label ``init``).
+    """
+
+    label: str
+    refiner: str | Callable[..., Iterator[Any]] | None
+    params: dict[str, Any] = field(default_factory=dict)
+
+    def iterate(self, source, target, init) -> Iterator[Any]:
+        """The refiner's step iterator on (a copy of) ``init``."""
+        if callable(self.refiner):
+            return self.refiner(source, target, init, **self.params)
+        from .pipeline import refine
+
+        return refine(source, target, init, self.refiner, self.params)
+
+    def resolved_params(self) -> dict[str, Any]:
+        """Declared defaults overridden by ``params`` (registry refiners), else ``params``."""
+        if isinstance(self.refiner, str):
+            from .registry import registry
+
+            return registry().get("refiner", self.refiner).resolve(self.params)
+        return dict(self.params)
+
+
+def parse_method(text: str) -> Method:
+    """Parse ``name`` or ``name:key=value:key=value`` (e.g. ``zoomout:samples=500``); label = text.
+
+    ``init`` (or ``initial``) is the initial map itself, without refinement.
+    """
+    text = text.strip()
+    name, *rest = text.split(":")
+    params: dict[str, Any] = {}
+    for item in rest:
+        key, sep, value = item.partition("=")
+        if not sep or not key.strip():
+            from .errors import ParameterError
+
+            raise ParameterError(f"method '{text}': expected key=value after ':', got {item!r}",
+                                 fix="Write methods as name or name:key=value:key=value.")
+        params[key.strip()] = value.strip()
+    if name in ("init", "initial"):
+        return Method(text, None, {})
+    return Method(text, name, params)
+
+
+def parse_methods(methods: str | Iterable[str | Method]) -> list[Method]:
+    """Methods from a comma-separated string or a list of strings / :class:`Method`."""
+    if isinstance(methods, str):
+        methods = [m for m in methods.split(",") if m.strip()]
+    out = [m if isinstance(m, Method) else parse_method(m) for m in methods]
+    labels = [m.label for m in out]
+    if len(set(labels)) != len(labels):
+        raise ValueError(f"duplicate method labels in {labels}")
+    return out
+
+
+def _eig_k_needed(init_values: Mapping[str, Any], methods: Sequence[Method]) -> int:
+    """Largest basis size any stage will ask for (so one timed eigensolve serves all)."""
+    def ks(values: Mapping[str, Any]) -> list[int]:
+        out = []
+        for key, v in values.items():
+            if key == "k_step" or isinstance(v, bool) or not isinstance(v, int):
+                continue
+            if key == "k" or key.startswith("k_") or key.endswith("_k"):
+                out.append(v)
+        return out
+
+    found = ks(init_values)
+    for m in methods:
+        if m.refiner is not None:
+            try:
+                found += ks(m.resolved_params())
+            except Exception:
+                pass
+    return max(found, default=0)
+
+
+# ---------------------------------------------------------------------------------------------
+# Scoring
+# ---------------------------------------------------------------------------------------------
+
+
+class GeodesicCache:
+    """All-pairs source geodesics, kept in memory for the last few shapes (and on disk)."""
+
+    def __init__(self, size: int = 2):
+        self.size = size
+        self._items: OrderedDict[str, np.ndarray] = OrderedDict()
+        self.seconds = 0.0
+
+    def get(self, shape) -> np.ndarray:
+        """The (n, n) float32 distance matrix of ``shape``."""
+        key = shape.content_key
+        if key in self._items:
+            self._items.move_to_end(key)
+            return self._items[key]
+        t = time.perf_counter()
+        D = ev.all_pairs_geodesics(shape)
+        self.seconds += time.perf_counter() - t
+        self._items[key] = D
+        while len(self._items) > self.size:
+            self._items.popitem(last=False)
+        return D
+
+
+def score_map(p2p, source, target, gt_source, gt_target, D, gt_target_sym=None) -> dict[str, Any]:
+    """Metrics of one map (``p2p``: target -> source): errors, AUC, smoothness, coverage, flips.
+
+    Returns a dict with ``mean``, ``median``, ``auc``, ``smoothness``, ``coverage`` (vertex
+    fraction), ``coverage_area``, ``bijectivity`` and, with the mirrored ground truth, ``sym_mean``
+    (the error against the left-right flipped ground truth) and ``flipped`` (``sym_mean < mean``).
+    The raw per-line errors are returned under ``errors`` (float32).
+    """
+    err = ev.geodesic_errors(p2p, gt_source, gt_target, distances=D, area=source.area)
+    out: dict[str, Any] = {
+        "mean": float(err.mean()),
+        "median": float(np.median(err)),
+        "auc": ev.cqc_auc(err),
+        "smoothness": ev.map_smoothness(p2p, source, target),
+        "coverage": ev.coverage(p2p, source.n_vertices),
+        "coverage_area": ev.coverage(p2p, source.n_vertices, source.mass),
+        "bijectivity": ev.bijectivity(p2p, source.n_vertices),
+        "errors": err.astype(np.float32),
+    }
+    if gt_target_sym is not None:
+        sym = float(ev.mean_geodesic_error(p2p, gt_source, gt_target_sym, distances=D, area=source.area))
+        out["sym_mean"] = sym
+        out["flipped"] = bool(sym < out["mean"])
+    return out
+
+
+def _mean_error_quick(p2p, gt_source, gt_target, D, area) -> float:
+    return float(np.mean(D[gt_source, p2p[gt_target]]) / np.sqrt(area))
+
+
+# ---------------------------------------------------------------------------------------------
+# The run
+# ---------------------------------------------------------------------------------------------
+
+
+def _copy_init(init):
+    out = copy.copy(init)
+    out.C = np.array(init.C, copy=True)
+    out.p2p = None if init.p2p is None else np.array(init.p2p, copy=True)
+    out.info = dict(init.info)
+    return out
+
+
+def run_method(method: Method, source, target, init, curve_fn: Callable[[np.ndarray], float] | None = None
+               ) -> tuple[np.ndarray, float, list[dict[str, Any]]]:
+    """Consume one method's iterator; returns ``(final p2p, refinement seconds, curve)``.
+
+    The seconds count the iterator's own work and the dense map of the last state. ``curve`` has
+    one ``{"step", "k", "mean", "energy"}`` per yielded state when ``curve_fn`` (p2p -> error) is
+    given; states whose dense map must be computed for the curve are timed separately and only the
+    last one's counts.
+    """
+    if method.refiner is None:
+        if init.p2p is not None:
+            return np.asarray(init.p2p), 0.0, []
+        from .maps import fmap_to_p2p
+
+        t = time.perf_counter()
+        kN, kM = init.C.shape
+        p2p = fmap_to_p2p(init.C, source.eigenbasis(kM)[1], target.eigenbasis(kN)[1], "adjoint")
+        return p2p, time.perf_counter() - t, []
+    seconds = 0.0
+    curve: list[dict[str, Any]] = []
+    last = None
+    last_dense_seconds = 0.0
+    t = time.perf_counter()
+    iterator = method.iterate(source, target, _copy_init(init))
+    seconds += time.perf_counter() - t
+    while True:
+        t = time.perf_counter()
+        try:
+            state = next(iterator)
+        except StopIteration:
+            seconds += time.perf_counter() - t
+            break
+        seconds += time.perf_counter() - t
+        last = state
+        last_dense_seconds = 0.0
+        if curve_fn is not None:
+            t = time.perf_counter()
+            lazy = not state.has_dense
+            p2p = state.p2p
+            if lazy:
+                last_dense_seconds = time.perf_counter() - t
+            curve.append({"step": int(state.step), "k": int(state.k), "mean": curve_fn(p2p),
+                          "energy": float(state.energy)})
+    if last is None:
+        raise RuntimeError(f"refiner {method.label} yielded no state")
+    t = time.perf_counter()
+    p2p = last.p2p
+    seconds += time.perf_counter() - t + last_dense_seconds
+    return np.asarray(p2p), seconds, curve
+
+
+def bench_pair(
+    dataset,
+    pair: tuple[str, str],
+    methods: Sequence[Method],
+    settings: Sequence[str] = SETTINGS,
+    init_name: str = "fmap",
+    init_params: Mapping[str, Mapping[str, Any]] | None = None,
+    landmark_rows: Sequence[int] | None = None,
+    geodesics: GeodesicCache | None = None,
+    curves: bool = True,
+    eig_cache: bool = False,
+    eig_k: int | None = None,
+    threads: int | None = None,
+) -> dict[str, Any]:
+    """Benchmark one pair: shared stages, one initial map per setting, every method on it.
+
+    ``init_params`` maps a setting to initialiser parameters. Returns a JSON-ready record
+    (numpy arrays of errors are kept under ``"_errors"`` for the CQC aggregation).
+    """
+    from contextlib import nullcontext
+
+    from .datasets import LANDMARK_ROWS
+    from .pipeline import initial_map
+    from .registry import registry
+    from .threads import blas_threads
+
+    src_name, tgt_name = pair
+    stages: dict[str, float] = {}
+    t = time.perf_counter()
+    source, target = dataset.load(src_name), dataset.load(tgt_name)
+    stages["load"] = time.perf_counter() - t
+    t = time.perf_counter()
+    for s in (source, target):
+        s.laplacian  # noqa: B018 - cached property, computed here to time it
+    stages["laplacian"] = time.perf_counter() - t
+
+    ispec = registry().get("initialiser", init_name)
+    ivals = {st: ispec.resolve((init_params or {}).get(st)) for st in settings}
+    k = eig_k or max(_eig_k_needed(v, methods) for v in ivals.values())
+    t = time.perf_counter()
+    if k:
+        with blas_threads(None):
+            for s in (source, target):
+                s.eigenbasis(k, use_cache=eig_cache)
+    stages["eigenbasis"] = time.perf_counter() - t
+
+    gs, gt = dataset.ground_truth(src_name, tgt_name, shapes=(source, target))
+    try:
+        gt_sym = dataset.vts(tgt_name, symmetric=True, shape=target)
+    except Exception:
+        gt_sym = None
+    lm = None
+    if "landmarks" in settings:
+        lm = dataset.landmarks(src_name, tgt_name, landmark_rows or LANDMARK_ROWS, shapes=(source, target))
+    geodesics = geodesics or GeodesicCache()
+    D = geodesics.get(source)
+    area = source.area
+    curve_fn = (lambda p: _mean_error_quick(p, gs, gt, D, area)) if curves else None
+
+    record: dict[str, Any] = {"source": src_name, "target": tgt_name, "n_source": source.n_vertices,
+                              "n_target": target.n_vertices, "stages": stages, "settings": {}}
+    ctx = blas_threads(threads) if threads is not None else nullcontext()
+    with ctx:
+        for setting in settings:
+            landmarks = lm if setting == "landmarks" else None
+            t = time.perf_counter()
+            init = initial_map(source, target, landmarks, init_name, ivals[setting])
+            init_seconds = time.perf_counter() - t
+            timings = init.info.get("timings") if isinstance(init.info.get("timings"), dict) else {}
+            rec = {"initial_map": init_seconds, "descriptors": timings.get("descriptors"),
+                   "k0": int(min(init.C.shape)), "methods": {}}
+            for m in methods:
+                p2p, secs, curve = run_method(m, source, target, init, curve_fn)
+                scores = score_map(p2p, source, target, gs, gt, D, gt_sym)
+                scores["refinement"] = secs
+                scores["total"] = stages["load"] + stages["laplacian"] + stages["eigenbasis"] + init_seconds + secs
+                if curve:
+                    scores["curve"] = curve
+                rec["methods"][m.label] = scores
+            record["settings"][setting] = rec
+    return record
+
+
+def _median(values: Iterable[float | None]) -> float:
+    vals = [float(v) for v in values if v is not None and np.isfinite(v)]
+    return float(np.median(vals)) if vals else float("nan")
+
+
+def summarize(records: Sequence[dict[str, Any]], settings: Sequence[str], labels: Sequence[str]) -> dict[str, Any]:
+    """Aggregate per-pair records: per setting and method, the table's statistics and CQC curve."""
+    out: dict[str, Any] = {
+        "stages": {key: _median(r["stages"][key] for r in records) for key in ("load", "laplacian", "eigenbasis")}
+    }
+    for setting in settings:
+        recs = [r["settings"][setting] for r in records if setting in r["settings"]]
+        block: dict[str, Any] = {
+            "initial_map": _median(r["initial_map"] for r in recs),
+            "descriptors": _median(r["descriptors"] for r in recs),
+            "methods": {},
+        }
+        for label in labels:
+            rows = [r["methods"][label] for r in recs if label in r["methods"]]
+            if not rows:
+                continue
+            means = np.array([x["mean"] for x in rows])
+            errors = np.concatenate([np.asarray(x["errors"], dtype=np.float64) for x in rows])
+            thr, frac = ev.cqc_curve(errors)
+            s: dict[str, Any] = {
+                "pairs": len(rows),
+                "mean": float(means.mean()),
+                "median": float(np.median(means)),
+                "median_line_error": float(np.median(errors)),
+                "failures": int((means > FAIL_THRESHOLD).sum()),
+                "auc": float(np.mean([x["auc"] for x in rows])),
+                "smoothness": float(np.mean([x["smoothness"] for x in rows])),
+                "coverage": float(np.mean([x["coverage"] for x in rows])),
+                "coverage_area": float(np.mean([x["coverage_area"] for x in rows])),
+                "bijectivity": float(np.mean([x["bijectivity"] for x in rows])),
+                "flipped": int(sum(bool(x.get("flipped", False)) for x in rows)),
+                "refinement_seconds": _median(x["refinement"] for x in rows),
+                "total_seconds": _median(x["total"] for x in rows),
+                "cqc": {"thresholds": thr.tolist(), "fractions": frac.tolist()},
+            }
+            curves = [x.get("curve") for x in rows if x.get("curve")]
+            if curves:
+                length = max(len(c) for c in curves)
+                padded = np.array([[c[min(i, len(c) - 1)]["mean"] for i in range(length)] for c in curves])
+                ks = [st["k"] for st in max(curves, key=len)]
+                s["curve"] = {"step": list(range(length)), "k": ks, "mean": padded.mean(axis=0).tolist()}
+            block["methods"][label] = s
+        out[setting] = block
+    return out
+
+
+def _fmt(x: float | None, spec: str) -> str:
+    return "n/a" if x is None or not np.isfinite(x) else format(x, spec)
+
+
+def format_table(summary: Mapping[str, Any], settings: Sequence[str], labels: Sequence[str]) -> str:
+    """The results table (errors x10^-3) and the median seconds per stage, as text."""
+    head = (f"{'setting':<10} {'method':<26} {'mean':>7} {'median':>7} {'>50':>4} {'AUC':>6} "
+            f"{'smooth':>7} {'cover':>6} {'flip':>4} {'refine s':>9} {'total s':>8}")
+    lines = [head, "-" * len(head)]
+    for setting in settings:
+        block = summary.get(setting)
+        if not block:
+            continue
+        for label in labels:
+            s = block["methods"].get(label)
+            if s is None:
+                continue
+            lines.append(
+                f"{setting:<10} {label:<26} {s['mean'] * ERROR_SCALE:>7.1f} {s['median'] * ERROR_SCALE:>7.1f} "
+                f"{s['failures']:>4d} {s['auc']:>6.3f} {s['smoothness']:>7.2f} {s['coverage']:>6.3f} "
+                f"{s['flipped']:>4d} {_fmt(s['refinement_seconds'], '9.2f'):>9} {_fmt(s['total_seconds'], '8.2f'):>8}"
+            )
+    st = summary["stages"]
+    lines.append("")
+    lines.append("median seconds per pair: " + ", ".join(f"{k} {_fmt(v, '.2f')}" for k, v in st.items()))
+    for setting in settings:
+        block = summary.get(setting)
+        if block:
+            lines.append(f"  {setting}: initial map {_fmt(block['initial_map'], '.2f')} "
+                         f"(descriptors {_fmt(block['descriptors'], '.2f')})")
+    lines.append("errors x10^-3 of sqrt(area); >50 = pairs with mean error above 0.05; 'mean'/'median' "
+                 "over per-pair means; smooth = Dirichlet energy ratio (1 = isometric); "
+                 "flip = pairs closer to the mirrored ground truth")
+    return "\n".join(lines)
+
+
+def write_plots(summary: Mapping[str, Any], settings: Sequence[str], labels: Sequence[str],
+                directory: str | os.PathLike, prefix: str = "bench") -> list[Path]:
+    """CQC curves and mean-error-vs-iteration curves per setting as PNG (matplotlib, Agg)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    directory = Path(directory)
+    directory.mkdir(parents=True, exist_ok=True)
+    written = []
+    for setting in settings:
+        block = summary.get(setting)
+        if not block:
+            continue
+        fig, ax = plt.subplots(figsize=(5, 4))
+        for label in labels:
+            s = block["methods"].get(label)
+            if s:
+                ax.plot(s["cqc"]["thresholds"], s["cqc"]["fractions"], label=f"{label} (AUC {s['auc']:.3f})")
+        ax.set_xlabel("geodesic error / sqrt(area)")
+        ax.set_ylabel("fraction of points")
+        ax.set_title(f"CQC, {setting}")
+        ax.set_ylim(0, 1)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+        path = directory / f"{prefix}_cqc_{setting}.png"
+        fig.tight_layout()
+        fig.savefig(path, dpi=120)
+        plt.close(fig)
+        written.append(path)
+        with_curves = [lab for lab in labels if block["methods"].get(lab, {}).get("curve")]
+        if with_curves:
+            fig, ax = plt.subplots(figsize=(5, 4))
+            for label in with_curves:
+                c = block["methods"][label]["curve"]
+                ax.plot(c["step"], np.asarray(c["mean"]) * ERROR_SCALE, label=label)
+            ax.set_xlabel("iteration (yielded state)")
+            ax.set_ylabel("mean geodesic error x1e-3")
+            ax.set_title(f"mean error vs iteration, {setting}")
+            ax.grid(alpha=0.3)
+            ax.legend(fontsize=8)
+            path = directory / f"{prefix}_iterations_{setting}.png"
+            fig.tight_layout()
+            fig.savefig(path, dpi=120)
+            plt.close(fig)
+            written.append(path)
+    return written
+
+
+def environment() -> dict[str, Any]:
+    """Versions and machine facts recorded with every benchmark."""
+    import scipy
+
+    from .threads import available_cores
+
+    return {"python": platform.python_version(), "numpy": np.__version__, "scipy": scipy.__version__,
+            "machine": platform.machine(), "cores": available_cores(), "platform": platform.platform()}
+
+
+def _jsonable(obj: Any) -> Any:
+    if isinstance(obj, dict):
+        return {str(k): _jsonable(v) for k, v in obj.items() if k != "errors"}
+    if isinstance(obj, (list, tuple)):
+        return [_jsonable(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    if isinstance(obj, (np.floating, float)):
+        return None if not np.isfinite(obj) else float(obj)
+    if isinstance(obj, np.integer):
+        return int(obj)
+    return obj
+
+
+def run_bench(
+    dataset_dir: str | os.PathLike,
+    pairs: Sequence[tuple[str, str]] | None = None,
+    methods: str | Sequence[str | Method] = DEFAULT_METHODS,
+    settings: Sequence[str] = SETTINGS,
+    json_out: str | os.PathLike | None = None,
+    init_name: str = "fmap",
+    init_params: Mapping[str, Any] | None = None,
+    auto_init_params: Mapping[str, Any] | None = None,
+    landmark_rows: Sequence[int] | None = None,
+    curves: bool = True,
+    plot_dir: str | os.PathLike | None = None,
+    eig_cache: bool = False,
+    eig_k: int | None = None,
+    threads: int | None = None,
+    limit: int | None = None,
+    quiet: bool = False,
+    print_table: bool = True,
+    stream: TextIO | None = None,
+) -> dict[str, Any]:
+    """Run the benchmark and return its JSON-ready result (also printed as a table).
+
+    ``dataset_dir``: a dataset folder (or name under ``CORRKIT_DATASETS``). ``pairs``: list of
+    ``(source, target)`` names (default: the 45 pairs among shapes 80-89). ``methods``: labels like
+    ``init``, ``icp``, ``zoomout``, ``zoomout:samples=500`` (see :func:`parse_method`), or
+    :class:`Method` objects. ``settings``: ``landmarks`` and/or ``auto``. ``init_params`` apply to
+    both settings, ``auto_init_params`` override them in the ``auto`` setting. ``threads`` limits
+    BLAS threads around initial maps and refinement (the eigensolver always uses all cores, as in
+    ``corrkit match``). ``limit`` keeps the first pairs only. Writes ``json_out`` and, with
+    ``plot_dir``, CQC and error-vs-iteration PNGs. Progress lines go to ``stream`` (default stderr)
+    unless ``quiet``; the table goes to stdout unless ``print_table=False``.
+    """
+    from .datasets import CorrespondenceDataset
+
+    for s in settings:
+        if s not in SETTINGS:
+            raise ValueError(f"unknown setting {s!r} (use {', '.join(SETTINGS)})")
+    stream = stream or sys.stderr
+    dataset = CorrespondenceDataset(dataset_dir, cache_shapes=False)
+    pairs = list(pairs) if pairs is not None else dataset.bench_pairs()
+    if limit:
+        pairs = pairs[:limit]
+    mlist = parse_methods(methods)
+    labels = [m.label for m in mlist]
+    per_setting = {"landmarks": dict(init_params or {}), "auto": {**(init_params or {}), **(auto_init_params or {})}}
+    geodesics = GeodesicCache()
+    records = []
+    t_start = time.perf_counter()
+    for i, pair in enumerate(pairs, 1):
+        t = time.perf_counter()
+        rec = bench_pair(dataset, pair, mlist, settings, init_name, per_setting, landmark_rows,
+                         geodesics, curves, eig_cache, eig_k, threads)
+        records.append(rec)
+        if not quiet:
+            parts = []
+            for setting in settings:
+                ms = rec["settings"][setting]["methods"]
+                parts.append(setting + " " + " ".join(f"{lab}={ms[lab]['mean'] * ERROR_SCALE:.1f}" for lab in labels))
+            print(f"[{i}/{len(pairs)}] {pair[0]} -> {pair[1]}: " + "; ".join(parts)
+                  + f" ({time.perf_counter() - t:.1f} s)", file=stream, flush=True)
+    summary = summarize(records, settings, labels)
+    table = format_table(summary, settings, labels)
+    result = {
+        "dataset": str(dataset.directory),
+        "pairs": [list(p) for p in pairs],
+        "settings": list(settings),
+        "methods": [{"label": m.label, "refiner": m.refiner if isinstance(m.refiner, str) or m.refiner is None
+                     else getattr(m.refiner, "__name__", repr(m.refiner)), "params": m.params} for m in mlist],
+        "initialiser": {"name": init_name, "params": per_setting},
+        "landmark_rows": list(landmark_rows) if landmark_rows else None,
+        "threads": threads,
+        "eig_cache": eig_cache,
+        "environment": environment(),
+        "wall_seconds": time.perf_counter() - t_start,
+        "geodesic_seconds": geodesics.seconds,
+        "summary": summary,
+        "per_pair": records,
+        "table": table,
+    }
+    if print_table:
+        print(table, flush=True)
+    if json_out is not None:
+        Path(json_out).parent.mkdir(parents=True, exist_ok=True)
+        Path(json_out).write_text(json.dumps(_jsonable(result), indent=1))
+    if plot_dir is not None:
+        result["plots"] = [str(p) for p in write_plots(summary, settings, labels, plot_dir)]
+    return result
+
+
+# ---------------------------------------------------------------------------------------------
+# Command line
+# ---------------------------------------------------------------------------------------------
+
+
+def _kv(items: Sequence[str] | None) -> dict[str, str]:
+    out = {}
+    for item in items or ():
+        key, sep, value = item.partition("=")
+        if not sep:
+            from .errors import ParameterError
+
+            raise ParameterError(f"expected name=value, got {item!r}")
+        out[key.strip()] = value.strip()
+    return out
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
+    """Add the ``corrkit bench`` options to ``parser`` (a sub-parser of the CLI)."""
+    parser.add_argument("--dataset", default="faust_r",
+                        help="dataset folder, or a name under $CORRKIT_DATASETS (default faust_r)")
+    group = parser.add_mutually_exclusive_group()
+    group.add_argument("--pairs", metavar="FILE", help="pair list: 'source target' per line (names or numbers)")
+    group.add_argument("--test-split", action="store_true", help="all 190 pairs among shapes 80-99")
+    parser.add_argument("--methods", default=",".join(DEFAULT_METHODS),
+                        help="comma-separated: init, nn, icp, zoomout, name:key=value:... (default init,icp,zoomout)")
+    parser.add_argument("--settings", default=",".join(SETTINGS), help="landmarks,auto (default both)")
+    parser.add_argument("--init", default="fmap", help="initialiser plugin (default fmap)")
+    parser.add_argument("--init-set", action="append", metavar="NAME=VALUE",
+                        help="initialiser parameter (both settings)")
+    parser.add_argument("--auto-set", action="append", metavar="NAME=VALUE",
+                        help="initialiser parameter for the automatic setting only")
+    parser.add_argument("--landmark-rows", metavar="I,J,...",
+                        help="0-based .vts rows used as landmarks (default 1,4537,307,3,783)")
+    parser.add_argument("--json", metavar="OUT", help="write all results as JSON")
+    parser.add_argument("--plots", metavar="DIR", help="write CQC and error-vs-iteration PNGs here")
+    parser.add_argument("--threads", type=int, help="BLAS threads for initial maps and refinement")
+    parser.add_argument("--limit", type=int, help="only the first N pairs")
+    parser.add_argument("--no-curves", action="store_true", help="skip the per-iteration error curves")
+    parser.add_argument("--eig-cache", action="store_true",
+                        help="read eigenbases from the disk cache (faster, but the eigenbasis stage is then not timed)")
+    parser.add_argument("--quiet", action="store_true", help="no progress lines")
+    return parser
+
+
+def run_from_args(args: argparse.Namespace) -> dict[str, Any]:
+    """Run :func:`run_bench` from parsed :func:`add_arguments` options."""
+    from .datasets import CorrespondenceDataset
+
+    pairs = None
+    if args.pairs or args.test_split:
+        d = CorrespondenceDataset(args.dataset)
+        pairs = d.read_pairs(args.pairs) if args.pairs else d.test_split_pairs()
+    return run_bench(
+        args.dataset, pairs, args.methods, [s for s in args.settings.split(",") if s.strip()],
+        json_out=args.json, init_name=args.init,
+        landmark_rows=[int(x) for x in args.landmark_rows.split(",")] if args.landmark_rows else None,
+        init_params=_kv(args.init_set),
+        auto_init_params=_kv(args.auto_set), curves=not args.no_curves, plot_dir=args.plots,
+        eig_cache=args.eig_cache, threads=args.threads, limit=args.limit, quiet=args.quiet,
+    )
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """``corrkit bench`` as a function: parse ``argv`` (without the program name), run, return 0."""
+    parser = add_arguments(argparse.ArgumentParser(prog="corrkit bench", description=__doc__.splitlines()[0]))
+    run_from_args(parser.parse_args(argv))
+    return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    raise SystemExit(main())
