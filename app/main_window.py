@@ -407,9 +407,9 @@ class MainWindow(QMainWindow):
         self._clear_pick()
         self.pending = None
         m = self.model
-        m.set_pair(res.source, res.target)
-        self.source_colors = res.source_colors
+        self.source_colors = None  # no recolouring until the views hold the new meshes
         self._error_cache = None
+        m.set_pair(res.source, res.target)
         self._session_paths = (res.request.source.resolve(), res.request.target.resolve())
         for side, shape in enumerate((res.source, res.target)):
             view = self.views[side]
@@ -420,6 +420,7 @@ class MainWindow(QMainWindow):
         for view in self.views:
             view.camera.home_R = home
             view.camera.reset()
+        self.source_colors = res.source_colors
         if res.p2p is not None:
             m.set_map(res.p2p, res.request.map.name)
         if res.gt is not None:
@@ -922,10 +923,28 @@ class MainWindow(QMainWindow):
             self.landmark_panel.cancel_move()
             self.status(f"Landmark moved to {SIDE_NAMES[side]} vertex {self._file_index(side, vertex)}.")
             return
+        hit = self._landmark_at(side, vertex)
         if self.act_landmark_mode.isChecked():
+            if hit is not None and self.pending is None:
+                self.model.select(hit.uid)
+                self.status(f"Landmark {hit.name} selected (source {hit.source}, target {hit.target}).")
+                return
             self._landmark_pick(side, vertex)
         else:
+            if hit is not None:
+                self.model.select(hit.uid)
             self._explore_pick(side, vertex)
+
+    def _landmark_at(self, side: int, vertex: int) -> Landmark | None:
+        """The landmark whose marker on ``side`` covers the picked vertex, if any."""
+        m = self.model
+        if not m.landmarks:
+            return None
+        clean = m.landmark_clean(side)
+        view = self.views[side]
+        d = np.linalg.norm(view.vertices[clean] - view.vertices[vertex], axis=1)
+        k = int(np.argmin(d))
+        return m.landmarks[k] if d[k] <= view.marker_radius else None
 
     def on_pick_missed(self, side: int) -> None:
         """A click beside the shape clears the explore marker."""

@@ -184,3 +184,11 @@ def test_autosave_file_round_trip(tmp_path, monkeypatch):
     p.write_text("{broken")
     assert autosave.read_autosave(p) is None
     assert list(tmp_path.glob("*.tmp")) == []
+
+
+def test_has_boundary():
+    from corrkit_app.renderer import has_boundary
+
+    V, F = torus()
+    assert not has_boundary(F)
+    assert has_boundary(F[1:])

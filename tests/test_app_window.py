@@ -63,6 +63,18 @@ def _two_front_vertices(view):
     raise AssertionError(f"no second vertex found ({len(far)} candidates)")
 
 
+def _pickable_other(view, exclude):
+    """A vertex that clicks pick reliably and whose marker does not cover a vertex of ``exclude``."""
+    cand = view.visible_vertices()
+    px, _ = view.camera.project(view.vertices[cand])
+    for v, p in zip(cand, px, strict=True):
+        if min(np.linalg.norm(view.vertices[v] - view.vertices[list(exclude)], axis=1)) <= 2 * view.marker_radius:
+            continue
+        if all(view.pick_pixel(p[0] + d, p[1] + e) == v for d, e in ((0, 0), (2, 0), (-2, 0), (0, 2), (0, -2))):
+            return int(v)
+    raise AssertionError("no pickable vertex")
+
+
 def _add_by_clicks(qtbot, window, s, t):
     click_vertex(qtbot, window.views[0], s)
     assert window.pending == (0, s)
@@ -86,7 +98,7 @@ def test_landmarks_add_rename_move_delete_with_undo(qtbot, window, mesh_pair):
     assert table.rowCount() == 2 and table.item(1, 1).text() == str(s2) and table.item(1, 2).text() == str(t2)
 
     # A vertex cannot hold two landmarks: refused with a dialog, nothing changes.
-    _add_by_clicks(qtbot, window, s1, t2)
+    _add_by_clicks(qtbot, window, _pickable_other(window.views[0], (s1, s2)), t2)
     assert len(m.landmarks) == 2 and "already holds landmark" in window.status_label.text()
 
     # Rename by editing the table cell.
@@ -101,14 +113,7 @@ def test_landmarks_add_rename_move_delete_with_undo(qtbot, window, mesh_pair):
     window.landmark_panel.move_target.click()
     assert window.landmark_panel.move_side() == 1
     tv = window.views[1]
-    cand = [v for v in tv.visible_vertices() if v not in (t1, t2)]
-    px, _ = tv.camera.project(tv.vertices[cand])
-    new_t = next(
-        int(v)
-        for v, p in zip(cand, px, strict=True)
-        if tv.pick_pixel(*p) == v
-        and all(tv.pick_pixel(p[0] + d, p[1] + e) == v for d, e in ((2, 0), (-2, 0), (0, 2), (0, -2)))
-    )
+    new_t = _pickable_other(tv, (t1, t2))
     click_vertex(qtbot, tv, new_t)
     assert m.landmarks[1].target == new_t and window.landmark_panel.move_side() is None
 
@@ -459,3 +464,15 @@ def test_close_with_unsaved_landmarks_can_save(qtbot, make_window, mesh_pair, di
     assert w.close()
     assert dialogs.kinds()[-1] == "question"
     assert target.read_text().count("\n") == 3  # header + two pairs
+
+
+def test_clicking_a_landmark_marker_selects_it(qtbot, window, mesh_pair):
+    open_and_wait(qtbot, window, mesh_pair.source, mesh_pair.target)
+    sv = window.views[0]
+    v = front_vertex(sv)
+    window.model.set_landmarks(np.array([[v, 3], [(v + 400) % 800, 4]]), ["here", "there"])
+    assert window.model.selected_uid is None
+    window.act_landmark_mode.setChecked(True)
+    click_vertex(qtbot, sv, v)
+    assert window.model.selected_uid == window.model.landmarks[0].uid and window.pending is None
+    assert window.landmark_panel.table.selectionModel().selectedRows()[0].row() == 0
