@@ -164,12 +164,12 @@ def classify_drop(paths: list[Path]) -> dict[str, list[Path]]:
     return out
 
 
-def sample_pair() -> tuple[Path, Path, Path | None]:
-    """``(source, target, ground truth or None)`` of the bundled sample pair.
+def sample_pair() -> tuple[Path, Path, Path | None, Path | None]:
+    """``(source, target, ground truth or None, landmarks or None)`` of the bundled sample pair.
 
     Asks ``corrkit.samples.sample_pair()`` when the core provides it, else looks for
-    ``samples/strip_source.off``, ``samples/strip_target.off`` and ``samples/strip_gt.txt`` beside
-    the package.
+    ``samples/strip_source.off``, ``strip_target.off``, ``strip_gt.txt`` and
+    ``strip_landmarks.txt`` beside the package.
     """
     try:
         from corrkit import samples as _samples  # type: ignore[attr-defined]
@@ -178,36 +178,40 @@ def sample_pair() -> tuple[Path, Path, Path | None]:
     if _samples is not None and hasattr(_samples, "sample_pair"):
         try:
             found = _unpack_sample(_samples.sample_pair())
-        except (TypeError, ValueError):
+        except (TypeError, ValueError, OSError):
             found = None
         if found is not None:
             return found
     import corrkit
 
     root = Path(corrkit.__file__).resolve().parent.parent / "samples"
-    src, tgt, gt = root / "strip_source.off", root / "strip_target.off", root / "strip_gt.txt"
+    src, tgt = root / "strip_source.off", root / "strip_target.off"
+    gt, lm = root / "strip_gt.txt", root / "strip_landmarks.txt"
     if not (src.exists() and tgt.exists()):
         from corrkit.errors import ShapeError
 
         raise ShapeError("the bundled sample pair is missing", path=root, fix="Reinstall corrkit from the repository.")
-    return src, tgt, gt if gt.exists() else None
+    return src, tgt, gt if gt.exists() else None, lm if lm.exists() else None
 
 
-def _unpack_sample(got) -> tuple[Path, Path, Path | None] | None:
+def _unpack_sample(got) -> tuple[Path, Path, Path | None, Path | None] | None:
     def pick(obj, *names):
         for n in names:
             if isinstance(obj, dict) and obj.get(n) is not None:
                 return obj[n]
-            if getattr(obj, n, None) is not None:
+            if not isinstance(obj, dict) and getattr(obj, n, None) is not None:
                 return getattr(obj, n)
         return None
 
+    def opt(p):
+        return Path(p) if p and Path(p).exists() else None
+
     if isinstance(got, (tuple, list)) and len(got) >= 2:
         gt = got[2] if len(got) > 2 else None
-        return Path(got[0]), Path(got[1]), Path(gt) if gt else None
+        lm = got[3] if len(got) > 3 else None
+        return Path(got[0]), Path(got[1]), opt(gt), opt(lm)
     s = pick(got, "source", "source_path")
     t = pick(got, "target", "target_path")
     if s is None or t is None:
         return None
-    gt = pick(got, "gt", "ground_truth", "gt_path")
-    return Path(s), Path(t), Path(gt) if gt else None
+    return Path(s), Path(t), opt(pick(got, "gt", "ground_truth", "gt_path")), opt(pick(got, "landmarks"))

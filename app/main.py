@@ -88,20 +88,22 @@ def main(argv: list[str] | None = None) -> int:
         )
         return 2
 
-    source, target, gt = args.source, args.target, args.gt
+    source, target, gt, landmarks = args.source, args.target, args.gt, args.landmarks
     if args.sample:
         from corrkit.errors import CorrkitError
 
         from .files import sample_pair
 
         try:
-            s, t, g = sample_pair()
+            s, t, g, lm = sample_pair()
         except CorrkitError as exc:
             print(f"corrkit-app: error: {exc}", file=sys.stderr)
             return 1
         source, target = str(s), str(t)
         if gt is None and g is not None:
             gt = [str(g)]
+        if landmarks is None and lm is not None:
+            landmarks = [str(lm)]
 
     # Heavy imports from here on. Order matters for the TBB shared by open3d and pymeshlab
     # (see ../shared/notes/open3d-in-qt.md): Qt first, then the core (pymeshlab) and open3d.
@@ -112,14 +114,14 @@ def main(argv: list[str] | None = None) -> int:
     from .main_window import MainWindow
 
     if headless:
-        return _screenshot(app, args, source, target, gt, size)
+        return _screenshot(app, args, source, target, gt, landmarks, size)
 
     eigen = 100 if args.eigen is None else max(0, args.eigen)
     win = MainWindow(interactive=True, eigen_k=eigen, autosave=not args.no_autosave)
     _install_excepthook(win, args.debug)
     win.show()
     if source:
-        win.open_pair(source, target, map=args.map, gt=gt, landmarks=args.landmarks)
+        win.open_pair(source, target, map=args.map, gt=gt, landmarks=landmarks)
     return app.exec()
 
 
@@ -137,7 +139,7 @@ def _install_excepthook(win, debug: bool) -> None:
     sys.excepthook = hook
 
 
-def _screenshot(app, args, source, target, gt, size) -> int:
+def _screenshot(app, args, source, target, gt, landmarks, size) -> int:
     from PySide6.QtWidgets import QToolBar
 
     from .main_window import MainWindow
@@ -152,7 +154,7 @@ def _screenshot(app, args, source, target, gt, size) -> int:
         tb.hide()
     win.resize(*size)
     win.show()
-    win.open_pair(source, target, map=args.map, gt=gt, landmarks=args.landmarks)
+    win.open_pair(source, target, map=args.map, gt=gt, landmarks=landmarks)
     deadline = time.monotonic() + 600
     while (win.loading or win.busy) and time.monotonic() < deadline:
         app.processEvents()

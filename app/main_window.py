@@ -379,11 +379,11 @@ class MainWindow(QMainWindow):
 
     @guarded
     def open_sample(self) -> None:
-        """Open the bundled sample pair (with its ground truth)."""
+        """Open the bundled sample pair (with its ground truth and landmarks)."""
         from .files import sample_pair
 
-        s, t, gt = sample_pair()
-        self.open_pair(s, t, gt=[gt] if gt else None)
+        s, t, gt, lm = sample_pair()
+        self.open_pair(s, t, gt=[gt] if gt else None, landmarks=[lm] if lm else None)
 
     def open_pair(self, source, target, map=None, gt=None, landmarks=None) -> int:  # noqa: A002
         """Load a pair off the UI thread; returns the task id. The current session stays until it succeeds."""
@@ -846,7 +846,7 @@ class MainWindow(QMainWindow):
 
     def _update_legend(self) -> None:
         m = self.model
-        lm_note = " Landmarks: numbered spheres in matching colours." if m.landmarks else ""
+        lm_note = " Landmarks: named spheres, one colour per pair on both shapes." if m.landmarks else ""
         if not m.has_pair:
             self.legend.show_text("No shapes loaded.")
         elif self.color_mode == "correspondence":
