@@ -184,6 +184,11 @@ class _WaveletPair:
         ev = (self.evals_M if which == "M" else self.evals_N)[:k]
         return meyer_frame(ev, self.n_scales, lmax if lmax is not None else float(ev[-1]))
 
+    def pinv_full(self, which: str, k: int) -> np.ndarray:
+        """``Phi^T A`` of the full basis (all vertices)."""
+        shape, phi = (self.pair.source, self.pair.full_M) if which == "M" else (self.pair.target, self.pair.full_N)
+        return (shape.mass[:, None] * phi[:, :k]).T
+
     def pinv(self, which: str, k: int) -> np.ndarray:
         if not self.sampled:
             return (self._pinv_M if which == "M" else self._pinv_N)[:k]
@@ -198,18 +203,55 @@ def _resize(C: np.ndarray, kN: int, kM: int) -> np.ndarray:
     return out
 
 
+def _match(X: np.ndarray, Y: np.ndarray, solver: PointwiseSolver, a, b) -> np.ndarray:
+    """Target rows ``X`` to source rows ``Y`` by the solver's method (directions already applied)."""
+    from .sinkhorn import fast_sinkhorn_filter
+
+    if solver.method == "nn":
+        return nearest_neighbors(X, Y)
+    return fast_sinkhorn_filter(X, Y, solver.knn, solver.epsilon, solver.iterations, solver.tol, a, b, solver.reverse)
+
+
+def smoothed_image(p2p: np.ndarray, source, target, time_factor: float = 1.0) -> np.ndarray:
+    """Source coordinates pulled back by ``p2p`` and smoothed on the target, ``(n, 3)``.
+
+    One implicit heat step ``(A_N + t W_N) Y = A_N V_M[p2p]`` with ``t = time_factor * h_N^2``
+    (``h_N`` the target's mean edge length): the minimiser of ``||Y - V_M[p2p]||_A^2 + t E_D(Y)``,
+    ``E_D`` the Dirichlet energy on N.
+    """
+    import scipy.sparse.linalg as sla
+
+    W, A = target.laplacian
+    t = float(time_factor) * target.mean_edge_length ** 2
+    rhs = target.mass[:, None] * source.vertices[p2p]
+    return sla.splu((A + t * W).tocsc()).solve(rhs)
+
+
 def _wavelet_iterations(
     source, target, init: InitialMap, schedule: list[tuple[int, int]], n_scales: int, filter: str,
     lmax: str, solver: PointwiseSolver, samples: int | None, seed: int, marginals: str,
     final_pointwise: str, kM_all: int | None = None, stop_when_fixed: bool = False, method: str = "ifm",
+    bijective: bool = False, smooth_steps: int = 0, smooth_weight: float = 1.0, smooth_time: float = 1.0,
 ) -> Iterator[RefineState]:
-    """Shared loop of IFM and MWP over the sizes in ``schedule``; see the module docstring."""
+    """Shared loop of IFM and MWP over the sizes in ``schedule``; see the module docstring.
+
+    ``bijective``: also keep the reverse map (source -> target) and its functional map ``C'``
+    (``k_M x k_N``); each pointwise step then matches ``[Phi_N, Phi_N]`` against ``[Phi_M C*^T,
+    Phi_M C'*]`` (the adjoint term plus the bijectivity term ``Pi Phi_M C' ~ Phi_N``), and the
+    reverse map symmetrically. ``smooth_steps``: extra iterations at the final size on all vertices
+    whose pointwise step also matches the smoothed image of the current map (:func:`smoothed_image`)
+    against the source coordinates, weighted by ``smooth_weight`` (Dirichlet-energy-aware step).
+    """
+    from .maps import p2p_to_fmap
+
     if filter not in FILTERS:
         raise ValueError(f"unknown filter placement {filter!r}")
     if lmax not in ("current", "final"):
         raise ValueError(f"unknown lmax mode {lmax!r}")
     if final_pointwise not in ("same", "nn"):
         raise ValueError(f"unknown final_pointwise {final_pointwise!r}")
+    if bijective and solver.direction != "adjoint":
+        raise ValueError("bijective=True is implemented for direction='adjoint' only")
     t0 = time.perf_counter()
     init_C = np.asarray(init.C, dtype=np.float64)
     kN_all = max(max(s[0] for s in schedule), init_C.shape[0])
@@ -218,57 +260,118 @@ def _wavelet_iterations(
     pair = wp.pair
     kN_last, kM_last = schedule[-1]
     fixed_lmax = {"M": float(wp.evals_M[kM_last - 1]), "N": float(wp.evals_N[kN_last - 1])}
+    final_solver = solver if final_pointwise == "same" else PointwiseSolver("nn", solver.direction)
 
     def frames(kN: int, kM: int) -> tuple[np.ndarray, np.ndarray]:
         lN = fixed_lmax["N"] if lmax == "final" else None
         lM = fixed_lmax["M"] if lmax == "final" else None
         return wp.frame("N", kN, lN), wp.frame("M", kM, lM)
 
-    def pointwise(C: np.ndarray, dense: bool = False) -> np.ndarray:
-        if filter in ("both", "pointwise"):
-            fN, fM = frames(*C.shape)
-            C = filter_mask(fN, fM) * C
-        if dense:
-            s = solver if final_pointwise == "same" else PointwiseSolver("nn", solver.direction)
-            return pointwise_map(C, pair.full_M, pair.full_N, s, wp.a_full, wp.b_full)
-        return pointwise_map(C, pair.phi_M, pair.phi_N, solver, wp.a, wp.b)
+    def filtered(C: np.ndarray, where: tuple[str, ...], reverse: bool = False) -> np.ndarray:
+        if filter not in where:
+            return C
+        if reverse:  # C' is (k_M, k_N): mask W^T
+            fN, fM = frames(C.shape[1], C.shape[0])
+            return filter_mask(fM, fN) * C
+        fN, fM = frames(*C.shape)
+        return filter_mask(fN, fM) * C
+
+    def bases(dense: bool) -> tuple[np.ndarray, np.ndarray]:
+        return (pair.full_M, pair.full_N) if dense or not wp.sampled else (pair.phi_M, pair.phi_N)
+
+    def pointwise(C: np.ndarray, Crev: np.ndarray | None = None, dense: bool = False,
+                  extra: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
+        phi_M, phi_N = bases(dense)
+        Cf = filtered(C, ("both", "pointwise"))
+        X, Y = embeddings(Cf, phi_M, phi_N, solver.direction)
+        blocks_X, blocks_Y = [X], [Y]
+        if Crev is not None:
+            Crf = filtered(Crev, ("both", "pointwise"), reverse=True)
+            blocks_X.append(phi_N[:, : Crf.shape[1]])
+            blocks_Y.append(phi_M[:, : Crf.shape[0]] @ Crf)
+        if extra is not None:
+            blocks_X.append(extra[0])
+            blocks_Y.append(extra[1])
+        X, Y = (np.hstack(blocks_X), np.hstack(blocks_Y)) if len(blocks_X) > 1 else (X, Y)
+        full = dense or not wp.sampled
+        return _match(X, Y, final_solver if dense else solver, wp.a_full if full else None,
+                      wp.b_full if full else None)
+
+    def pointwise_reverse(Crev: np.ndarray, C: np.ndarray) -> np.ndarray:
+        """Source -> target map from ``C'`` (adjoint form) plus the bijectivity term with ``C``."""
+        phi_M, phi_N = bases(False)
+        Crf = filtered(Crev, ("both", "pointwise"), reverse=True)
+        Cf = filtered(C, ("both", "pointwise"))
+        X = np.hstack([phi_M[:, : Crf.shape[0]], phi_M[:, : Cf.shape[1]]])
+        Y = np.hstack([phi_N[:, : Crf.shape[1]] @ Crf.T, phi_N[:, : Cf.shape[0]] @ Cf])
+        return _match(X, Y, solver, wp.b, wp.a)
+
+    def fmap_reverse(rev: np.ndarray, kN: int, kM: int) -> np.ndarray:
+        mass = None if wp.sampled else source.mass
+        return p2p_to_fmap(rev, pair.phi_N[:, :kN], pair.phi_M[:, :kM], mass)
 
     def energy(C: np.ndarray, p2p: np.ndarray) -> float:
         kN, kM = C.shape
         fN, fM = frames(kN, kM)
         return wavelet_energy(C, p2p, wp.pinv("M", kM), wp.pinv("N", kN), fM, fN)
 
-    def make_state(step: int, C: np.ndarray, p2p: np.ndarray, seconds: float, final: bool, **info) -> RefineState:
+    def make_state(step: int, C: np.ndarray, p2p: np.ndarray, seconds: float, final: bool,
+                   Crev: np.ndarray | None = None, **info) -> RefineState:
         info.update(k_N=C.shape[0], k_M=C.shape[1], method=method)
         k = int(max(C.shape))
         e = energy(C, p2p)
         if not wp.sampled:
             return RefineState(step, k, C, e, seconds, final, info, _p2p=p2p)
-        state = RefineState(step, k, C, e, seconds, final, info, _dense=lambda: pointwise(C, dense=True))
+        state = RefineState(step, k, C, e, seconds, final, info, _dense=lambda: pointwise(C, Crev, dense=True))
         info["p2p_samples"] = p2p
         return state
 
     kN0, kM0 = schedule[0]
     C = _resize(init_C, kN0, kM0)
-    p2p = pointwise(C)
-    yield make_state(0, C, p2p, time.perf_counter() - t0, False)
+    Crev = C.T.copy() if bijective else None
+    p2p = pointwise(C, Crev)
+    rev = pointwise_reverse(Crev, C) if bijective else None
+    yield make_state(0, C, p2p, time.perf_counter() - t0, False, Crev)
+    smooth_steps = int(smooth_steps)
     for step, (kN, kM) in enumerate(schedule, start=1):
         t0 = time.perf_counter()
-        C = pair.fmap(p2p, kM, kN)
-        if filter in ("both", "fmap"):
-            fN, fM = frames(kN, kM)
-            C = filter_mask(fN, fM) * C
-        new = pointwise(C)
+        C = filtered(pair.fmap(p2p, kM, kN), ("both", "fmap"))
+        if bijective:
+            Crev = filtered(fmap_reverse(rev, kN, kM), ("both", "fmap"), reverse=True)
+        new = pointwise(C, Crev)
+        if bijective:
+            rev = pointwise_reverse(Crev, C)
         final = step == len(schedule) or (stop_when_fixed and np.array_equal(new, p2p))
         changed = int(np.count_nonzero(new != p2p))
         p2p = new
-        state = make_state(step, C, p2p, 0.0, final, changed=changed)
-        if final and wp.sampled:
+        last = final and not smooth_steps
+        state = make_state(step, C, p2p, 0.0, last, Crev, changed=changed)
+        if last and wp.sampled:
             state.p2p  # noqa: B018 - dense recovery (Algorithm 1, line 9) timed in the last step
         state.seconds = time.perf_counter() - t0
         yield state
         if final:
-            return
+            break
+    if not smooth_steps:
+        return
+    # Dirichlet-aware steps at the final size, on all vertices.
+    t0 = time.perf_counter()
+    dense = state.p2p
+    full_M, full_N = pair.full_M, pair.full_N
+    kN, kM = C.shape
+    sN, sM = np.sqrt(target.area), np.sqrt(source.area)
+    for extra_step in range(1, smooth_steps + 1):
+        Ys = smoothed_image(dense, source, target, smooth_time)
+        w = float(smooth_weight) * np.sqrt(kN) / sN  # spectral rows have norm ~ sqrt(k / area)
+        extra = (w * Ys / sM, w * source.vertices / sM)
+        dense = pointwise(C, Crev, dense=True, extra=extra)
+        C = filtered(p2p_to_fmap(dense, full_M[:, :kM], full_N[:, :kN], target.mass), ("both", "fmap"))
+        fN, fM = frames(kN, kM)
+        e = wavelet_energy(C, dense, wp.pinv_full("M", kM), wp.pinv_full("N", kN), fM, fN)
+        final = extra_step == smooth_steps
+        yield RefineState(step + extra_step, int(max(C.shape)), C, e, time.perf_counter() - t0, final,
+                          {"k_N": kN, "k_M": kM, "method": method, "smooth_step": extra_step}, _p2p=dense)
+        t0 = time.perf_counter()
 
 
 def _solver(direction, pointwise, sinkhorn_knn, sinkhorn_eps, sinkhorn_iters, sinkhorn_tol, sinkhorn_reverse):
@@ -282,6 +385,7 @@ def ifm_refiner(
     sinkhorn_knn: int = 10, sinkhorn_eps: float = 0.1, sinkhorn_iters: int = 20, sinkhorn_tol: float = 0.0,
     sinkhorn_reverse: str = "uncovered", marginals: str = "area", samples: int | None = None, seed: int = 0,
     final_pointwise: str = "same", topological_noise: bool = False, k_limit_M: int | None = None,
+    bijective: bool = False, smooth_steps: int = 0, smooth_weight: float = 1.0, smooth_time: float = 1.0,
 ) -> Iterator[RefineState]:
     """IFM (Algorithm 1 of Liu et al. 2022) as a step iterator of :class:`~corrkit.maps.RefineState`.
 
@@ -296,7 +400,8 @@ def ifm_refiner(
     neighbour). ``topological_noise``: ``k_M`` and ``k_N`` follow
     :func:`topological_schedule` (section 5.3), searching ``k_M`` among ``k_limit_M`` source
     eigenvalues (default ``1.5 k_max``). ``marginals``: Sinkhorn marginals from vertex areas or
-    uniform (always uniform on samples).
+    uniform (always uniform on samples). ``bijective``, ``smooth_steps``, ``smooth_weight`` and
+    ``smooth_time``: the extensions described in :func:`_wavelet_iterations` (off by default).
     """
     solver = _solver(direction, pointwise, sinkhorn_knn, sinkhorn_eps, sinkhorn_iters, sinkhorn_tol,
                      sinkhorn_reverse)
@@ -313,7 +418,8 @@ def ifm_refiner(
         schedule = ifm_schedule(k0, int(k_step), k_max)
     yield from _wavelet_iterations(
         source, target, init, schedule, n_scales, filter, lmax, solver, samples, seed, marginals,
-        final_pointwise, kM_all=kM_all, method="ifm",
+        final_pointwise, kM_all=kM_all, method="ifm", bijective=bool(bijective), smooth_steps=int(smooth_steps),
+        smooth_weight=float(smooth_weight), smooth_time=float(smooth_time),
     )
 
 

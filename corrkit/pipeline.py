@@ -69,11 +69,13 @@ def run_match(
     refine_params: Mapping[str, Any] | None = None,
     on_step: Callable[[RefineState], None] | None = None,
     keep_states: bool = False,
+    threads: int | None = 1,
 ) -> MatchResult:
     """Laplacian, eigenbasis, initial map and refinement, timing each stage.
 
     ``on_step`` sees every refiner state as it is produced. Only the final state is kept unless
-    ``keep_states``.
+    ``keep_states``. ``threads`` limits BLAS threads for the initial map and refinement (the
+    eigensolver always uses all cores; large products inside may raise the limit).
     """
     from .registry import registry
     from .threads import blas_threads
@@ -96,20 +98,22 @@ def run_match(
                 shape.eigenbasis(k_needed)
     timings["eigenbasis"] = time.perf_counter() - t
 
-    t = time.perf_counter()
-    first = ispec.load()(source, target, landmarks, **ivals)
-    first.info.setdefault("landmarks", landmarks)
-    timings["initial_map"] = time.perf_counter() - t
+    # Small products run single-threaded: oversubscribed BLAS threads slow them by up to 25x.
+    with blas_threads(threads):
+        t = time.perf_counter()
+        first = ispec.load()(source, target, landmarks, **ivals)
+        first.info.setdefault("landmarks", landmarks)
+        timings["initial_map"] = time.perf_counter() - t
 
-    t = time.perf_counter()
-    states: list[RefineState] = []
-    for state in rspec.load()(source, target, first, **rvals):
-        if on_step is not None:
-            on_step(state)
-        if keep_states or not states:
-            states.append(state)
-        else:
-            states[-1] = state
-    states[-1].p2p  # noqa: B018 - force the dense map inside the timed stage
-    timings["refinement"] = time.perf_counter() - t
+        t = time.perf_counter()
+        states: list[RefineState] = []
+        for state in rspec.load()(source, target, first, **rvals):
+            if on_step is not None:
+                on_step(state)
+            if keep_states or not states:
+                states.append(state)
+            else:
+                states[-1] = state
+        states[-1].p2p  # noqa: B018 - force the dense map inside the timed stage
+        timings["refinement"] = time.perf_counter() - t
     return MatchResult(source, target, landmarks, first, states, timings)

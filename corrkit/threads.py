@@ -31,5 +31,9 @@ def blas_threads(count: int | None) -> Iterator[None]:
 
 
 def threads_for_product(rows: int, cols: int, inner: int) -> int:
-    """Threads worth using for a dense product of the given size (1 below ~20 MFLOP)."""
-    return 1 if rows * cols * inner < 2e7 else available_cores()
+    """Threads worth using for a dense product of the given size.
+
+    One thread below ~1 GFLOP: measured here, a 10000x30 by 30x10000-sized product ran 25x slower
+    on 2 OpenBLAS threads than on one while another process kept the cores busy.
+    """
+    return 1 if rows * cols * inner < 5e8 else available_cores()

@@ -1,0 +1,285 @@
+"""The ``corrkit`` command line. Imports nothing heavy until a command runs."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+import warnings
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from . import __version__
+
+
+def _plugin_help(kind: str) -> str:
+    from .registry import registry
+
+    lines = []
+    for spec in registry().of_kind(kind):
+        lines.append(f"  {spec.name}: {spec.title}")
+        for p in spec.params:
+            lines.append(f"      {p.describe()}")
+    return "\n".join(lines)
+
+
+class _LazyEpilogParser(argparse.ArgumentParser):
+    """Builds the plugin option listing from the declarations only when help is printed."""
+
+    epilog_kinds: tuple[str, ...] = ()
+
+    def format_help(self) -> str:
+        if self.epilog_kinds and not self.epilog:
+            parts = ["--set NAME=VALUE sets a refiner parameter; --set init.NAME=VALUE an initialiser one.",
+                     "Parameters declared by the plugins:"]
+            for kind in self.epilog_kinds:
+                parts.append(f"{kind}s:\n{_plugin_help(kind)}")
+            self.epilog = "\n".join(parts)
+        return super().format_help()
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of every sub-command."""
+    parser = argparse.ArgumentParser(
+        prog="corrkit",
+        description="Dense correspondences between deformable 3D shapes (incremental functional maps).",
+    )
+    parser.add_argument("--version", action="version", version=f"corrkit {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_LazyEpilogParser)
+
+    m = sub.add_parser("match", help="match two meshes and write the point-to-point map",
+                       description="Match SOURCE and TARGET; write, for every TARGET vertex (file order), "
+                       "its matched SOURCE vertex.",
+                       formatter_class=argparse.RawDescriptionHelpFormatter)
+    m.epilog_kinds = ("initialiser", "refiner")
+    m.add_argument("source", help="source mesh (OFF, PLY, OBJ, STL)")
+    m.add_argument("target", help="target mesh (OFF, PLY, OBJ, STL)")
+    m.add_argument("--landmarks", metavar="FILE", help="landmark pairs 'source target' per line, 0-based")
+    m.add_argument("--landmarks-one-based", action="store_true", help="the landmark file is 1-based")
+    m.add_argument("--init", default="fmap", help="initialiser plugin (default fmap)")
+    m.add_argument("--refine", default="zoomout", help="refiner plugin: nn, icp, zoomout, ifm, mwp, ... (default zoomout)")
+    m.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
+                   help="plugin parameter (repeatable); prefix init. for the initialiser")
+    m.add_argument("--out", metavar="MAP", help="write the map here (.txt or .npy)")
+    m.add_argument("--one-based", action="store_true", help="write 1-based indices (default 0-based)")
+    m.add_argument("--fmap", metavar="FILE", help="also write the functional map C (.npy or text)")
+    m.add_argument("--gt", metavar="FILE", help="ground-truth map (same format as --out) to report the error")
+    m.add_argument("--gt-one-based", action="store_true", help="the ground-truth file is 1-based")
+    m.add_argument("--keep-largest", action="store_true", help="keep only the largest connected component")
+    m.add_argument("--threads", type=int, help="BLAS threads (default: all cores for the eigensolver, "
+                   "per-size choice for products)")
+    m.add_argument("--quiet", action="store_true", help="no progress output")
+    m.add_argument("--debug", action="store_true", help="show tracebacks")
+
+    b = sub.add_parser("bench", help="benchmark methods on a dataset from identical initial maps")
+    from_bench = _bench_arguments(b)
+    b.set_defaults(_bench=from_bench)
+    b.add_argument("--debug", action="store_true", help="show tracebacks")
+
+    p = sub.add_parser("plugins", help="list the plugins and their parameters")
+    p.add_argument("--debug", action="store_true", help="show tracebacks")
+
+    g = sub.add_parser("gui", help="open the desktop app (same options as corrkit-app)", add_help=False)
+    g.add_argument("rest", nargs=argparse.REMAINDER)
+    return parser
+
+
+def _bench_arguments(parser: argparse.ArgumentParser) -> bool:
+    # The bench options live beside the benchmark code; importing it is cheap (no numpy at import).
+    from .bench import add_arguments
+
+    add_arguments(parser)
+    return True
+
+
+class _Progress:
+    """A one-line progress display on stderr (silent when quiet or not a terminal-ish stream)."""
+
+    def __init__(self, quiet: bool):
+        self.quiet = quiet
+        self.start = time.perf_counter()
+
+    def stage(self, text: str) -> None:
+        if not self.quiet:
+            print(f"[{time.perf_counter() - self.start:6.2f}s] {text}", file=sys.stderr, flush=True)
+
+    def step(self, state: Any, total: int | None) -> None:
+        if self.quiet:
+            return
+        frac = f"{state.step}/{total}" if total else f"{state.step}"
+        bar = ""
+        if total:
+            filled = int(30 * state.step / max(total, 1))
+            bar = "[" + "#" * filled + "." * (30 - filled) + "] "
+        end = "\n" if state.final else "\r"
+        print(f"  refine {bar}step {frac} k={state.k} energy={state.energy:.4g}", end=end, file=sys.stderr, flush=True)
+
+
+def _split_sets(items: Sequence[str], init_name: str, refine_name: str) -> tuple[dict[str, str], dict[str, str]]:
+    """Route ``--set`` items to the initialiser or the refiner by their declared names."""
+    from .errors import ParameterError
+    from .registry import registry
+
+    reg = registry()
+    ispec, rspec = reg.get("initialiser", init_name), reg.get("refiner", refine_name)
+    inames, rnames = {p.name for p in ispec.params}, {p.name for p in rspec.params}
+    init_params: dict[str, str] = {}
+    refine_params: dict[str, str] = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        key = key.strip()
+        if not sep or not key:
+            raise ParameterError(f"--set expects NAME=VALUE, got {item!r}")
+        if key.startswith("init."):
+            init_params[key[5:]] = value
+        elif key.startswith("refine."):
+            refine_params[key[7:]] = value
+        elif key in rnames:
+            refine_params[key] = value
+        elif key in inames:
+            init_params[key] = value
+        else:
+            raise ParameterError(
+                f"unknown parameter '{key}' for refiner '{refine_name}' and initialiser '{init_name}'",
+                fix=f"Known: {', '.join(sorted(rnames | inames))}. See 'corrkit match --help'.",
+            )
+    # Validate now, so a typo fails before any heavy work.
+    ispec.resolve(init_params)
+    rspec.resolve(refine_params)
+    return init_params, refine_params
+
+
+def _steps_expected(refiner: str, params: dict[str, Any], k0: int) -> int | None:
+    if "k_max" in params and "k_step" in params:
+        step = max(int(params["k_step"]), 1)
+        return max(1, -(-(int(params["k_max"]) - k0) // step))
+    if "iterations" in params:
+        return int(params["iterations"])
+    return None
+
+
+def cmd_match(args: argparse.Namespace) -> int:
+    """``corrkit match``."""
+    import numpy as np
+
+    from .landmarks import check_landmarks, read_landmarks
+    from .mapio import p2p_to_file_order, read_p2p, write_fmap, write_p2p
+    from .pipeline import run_match
+    from .registry import registry
+    from .shape import Shape
+    progress = _Progress(args.quiet)
+    init_params, refine_params = _split_sets(args.set, args.init, args.refine)
+    t = time.perf_counter()
+    source = Shape.load(args.source, keep_largest_component=args.keep_largest)
+    target = Shape.load(args.target, keep_largest_component=args.keep_largest)
+    t_load = time.perf_counter() - t
+    progress.stage(f"loaded {source.name} ({source.n_vertices} vertices) and {target.name} "
+                   f"({target.n_vertices} vertices)")
+    landmarks = None
+    if args.landmarks:
+        pairs = read_landmarks(args.landmarks, one_based=args.landmarks_one_based)
+        check_landmarks(pairs, source.n_file_vertices, target.n_file_vertices, path=args.landmarks)
+        landmarks = np.stack([source.file_to_clean[pairs[:, 0]], target.file_to_clean[pairs[:, 1]]], axis=1)
+        progress.stage(f"{len(landmarks)} landmarks")
+    gt = None
+    if args.gt:
+        gt = read_p2p(args.gt, n_target=target.n_file_vertices, n_source=source.n_file_vertices,
+                      one_based=args.gt_one_based or None)
+
+    rvals = registry().get("refiner", args.refine).resolve(refine_params)
+    ivals = registry().get("initialiser", args.init).resolve(init_params)
+    total = _steps_expected(args.refine, rvals, int(ivals.get("k", 0) or 0))
+    progress.stage(f"initial map ({args.init}) and refinement ({args.refine})")
+    result = run_match(source, target, landmarks, args.init, init_params, args.refine, refine_params,
+                       on_step=lambda s: progress.step(s, total), threads=args.threads or 1)
+    result.timings = {"load": t_load, **result.timings}
+    p2p_file = p2p_to_file_order(result.p2p, source, target)
+    if args.out:
+        write_p2p(args.out, p2p_file, one_based=args.one_based, source_name=source.name, target_name=target.name)
+        progress.stage(f"wrote {args.out} ({len(p2p_file)} lines, {'1' if args.one_based else '0'}-based)")
+    if args.fmap:
+        write_fmap(args.fmap, result.final.C)
+    timing = ", ".join(f"{k} {v:.2f}s" for k, v in result.timings.items())
+    print(f"corrkit: matched {target.name} -> {source.name} with {args.init} + {args.refine}; {timing}; "
+          f"total {sum(result.timings.values()):.2f}s")
+    if gt is not None:
+        from .evaluation import geodesic_errors
+
+        gt_lines = np.arange(target.n_file_vertices)
+        err = geodesic_errors(result.p2p, source.file_to_clean[gt], target.file_to_clean[gt_lines], source)
+        exact = float(np.mean(p2p_file == gt))
+        print(f"corrkit: mean geodesic error {np.mean(err):.4f} (x sqrt(source area)), median "
+              f"{np.median(err):.4f}, exact matches {100 * exact:.1f}%")
+    return 0
+
+
+def cmd_plugins(args: argparse.Namespace) -> int:
+    """``corrkit plugins``: list every plugin with its parameters."""
+    from .registry import KINDS, registry
+
+    reg = registry()
+    for kind in KINDS:
+        specs = reg.of_kind(kind)
+        print(f"{kind}s:")
+        if not specs:
+            print("  (none)")
+        for s in specs:
+            print(f"  {s.name}: {s.title}  [{s.source}]")
+            print(f"      {s.description}")
+            for p in s.params:
+                print(f"      - {p.describe()}")
+    for problem in reg.problems:
+        print(f"warning: {problem}", file=sys.stderr)
+    return 0
+
+
+def _format_warning(message, category, filename, lineno, line=None) -> str:
+    return f"corrkit: warning: {message}\n"
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``corrkit`` command; returns the exit status."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if argv[:1] == ["gui"]:
+        from corrkit_app.main import main as app_main
+
+        return app_main(argv[1:])
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not args.command:
+        parser.print_help()
+        return 0
+    warnings.formatwarning = _format_warning
+    debug = getattr(args, "debug", False)
+    from .errors import CorrkitError
+
+    try:
+        if args.command == "match":
+            return cmd_match(args)
+        if args.command == "plugins":
+            return cmd_plugins(args)
+        if args.command == "bench":
+            from .bench import run_from_args
+
+            run_from_args(args)
+            return 0
+    except CorrkitError as exc:
+        if debug:
+            raise
+        print(f"corrkit: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("corrkit: interrupted", file=sys.stderr)
+        return 130
+    except Exception as exc:  # an unexpected failure: one line, traceback with --debug
+        if debug:
+            raise
+        print(f"corrkit: internal error: {type(exc).__name__}: {exc} (run with --debug for the traceback)",
+              file=sys.stderr)
+        return 1
+    return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    raise SystemExit(main())
