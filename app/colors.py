@@ -26,16 +26,20 @@ LANDMARK_PALETTE = np.array(
 PICK_COLOR = np.array([0.05, 0.05, 0.05])
 PENDING_COLOR = np.array([1.0, 1.0, 1.0])
 
-# Anchors of the error scale: 0 = pale (good) ... 1 = dark red (bad).
+# Anchors of the error scale: 0 = pale blue (good; distinct from the white background) ... 1 = dark red.
 _ERROR_ANCHORS = np.array(
     [
-        [0.98, 0.98, 0.86],
-        [0.99, 0.85, 0.46],
+        [0.66, 0.78, 0.93],
+        [0.99, 0.88, 0.50],
         [0.99, 0.55, 0.24],
         [0.89, 0.20, 0.11],
         [0.55, 0.00, 0.15],
     ]
 )
+
+#: Smallest top of the error scale, in units of sqrt(area): a near-perfect map stays pale instead of
+#: having its tiny errors stretched over the whole scale.
+ERROR_SCALE_FLOOR = 0.05
 
 
 def landmark_color(i: int) -> np.ndarray:
@@ -84,11 +88,15 @@ def error_colormap(t: np.ndarray) -> np.ndarray:
 
 
 def error_colors(errors: np.ndarray, vmax: float | None = None) -> tuple[np.ndarray, float]:
-    """Colours for per-vertex errors and the value at the top of the scale (99th percentile)."""
+    """Colours for per-vertex errors and the top of the scale.
+
+    The top is the 99th percentile of the errors, but at least :data:`ERROR_SCALE_FLOOR`; NaN
+    errors get the neutral colour.
+    """
     e = np.asarray(errors, dtype=np.float64)
     finite = e[np.isfinite(e)]
     if vmax is None:
-        vmax = float(np.percentile(finite, 99)) if len(finite) else 1.0
+        vmax = max(float(np.percentile(finite, 99)) if len(finite) else 0.0, ERROR_SCALE_FLOOR)
     vmax = max(vmax, 1e-12)
     out = error_colormap(np.where(np.isfinite(e), e, 0) / vmax)
     out[~np.isfinite(e)] = NEUTRAL

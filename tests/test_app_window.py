@@ -476,3 +476,23 @@ def test_clicking_a_landmark_marker_selects_it(qtbot, window, mesh_pair):
     click_vertex(qtbot, sv, v)
     assert window.model.selected_uid == window.model.landmarks[0].uid and window.pending is None
     assert window.landmark_panel.table.selectionModel().selectedRows()[0].row() == 0
+
+
+def test_open_sample_in_the_window(qtbot, window):
+    from corrkit_app.files import sample_pair
+
+    try:
+        sample_pair()
+    except Exception as exc:  # noqa: BLE001
+        pytest.skip(f"sample pair not available: {exc}")
+    window.open_sample()
+    qtbot.waitUntil(lambda: not window.loading, timeout=60000)
+    m = window.model
+    assert m.has_pair and m.gt is not None and m.display_map is not None
+    assert len(m.landmarks) >= 4 and not m.dirty
+    tv = window.views[1]
+    j = front_vertex(tv)
+    click_vertex(qtbot, tv, j)
+    assert window.pick[0] == int(m.display_map[j])
+    qtbot.waitUntil(lambda: window.pick_error is not None, timeout=30000)
+    assert window.pick_error == pytest.approx(0.0, abs=1e-9)
