@@ -267,8 +267,9 @@ def bench_pair(
 ) -> dict[str, Any]:
     """Benchmark one pair: shared stages, one initial map per setting, every method on it.
 
-    ``init_params`` maps a setting to initialiser parameters. Returns a JSON-ready record
-    (numpy arrays of errors are kept under ``"_errors"`` for the CQC aggregation).
+    ``init_params`` maps a setting to initialiser parameters. Returns a record for
+    :func:`summarize`; each method's per-line errors are kept as a float32 array under ``errors``
+    (for the pooled CQC curve) and dropped when written as JSON.
     """
     from contextlib import nullcontext
 

@@ -232,6 +232,7 @@ def all_pairs_geodesics(
     use_cache: bool = True,
     t_factor: float = 1.0,
     chunk: int | None = None,
+    max_vertices: int = 40_000,
 ) -> np.ndarray:
     """All-pairs heat-method geodesic distances ``(n, n)`` float32, cached on disk.
 
@@ -239,10 +240,17 @@ def all_pairs_geodesics(
     heat solutions and is more accurate than either. For a ``Shape``, the matrix is cached as a
     float32 ``.npy`` under ``<corrkit cache>/geodesic/`` keyed by ``Shape.content_key`` and the
     settings, written atomically (temporary file + ``os.replace``); a corrupt or mismatched file
-    is ignored and recomputed. ``CORRKIT_NO_CACHE=1`` disables the cache.
+    is ignored and recomputed. ``CORRKIT_NO_CACHE=1`` disables the cache. Meshes above
+    ``max_vertices`` raise ``ValueError`` (the matrix would need ``4 n^2`` bytes); use
+    :func:`geodesic_solver` for the rows you need instead.
     """
     V, F, shape = _as_V_F(shape_or_V_F)
     n = len(V)
+    if n > max_vertices:
+        raise ValueError(
+            f"all-pairs geodesics of {n} vertices would need {4 * n * n / 1e9:.1f} GB; "
+            "use geodesic_solver(...).distances(sources) for the sources you need"
+        )
     path = None
     if use_cache and shape is not None:
         directory = geodesic_cache_dir()
@@ -278,7 +286,7 @@ def _load_matrix(path: Path, n: int) -> np.ndarray | None:
         return None
     try:
         D = np.load(path, allow_pickle=False)
-        if D.shape == (n, n) and D.dtype == np.float32 and np.isfinite(D[:: max(1, n // 50)]).all():
+        if D.shape == (n, n) and D.dtype == np.float32 and not np.isnan(D[:: max(1, n // 50)]).any():
             return D
     except Exception:
         pass

@@ -291,3 +291,9 @@ def test_evaluate_map_keys(small_sphere):
     assert set(ev.evaluate_map(np.arange(len(V)), M, M)) == {
         "smoothness", "coverage", "coverage_area", "bijectivity"
     }
+
+
+def test_all_pairs_refuses_huge_meshes():
+    V, F = icosphere(1)
+    with pytest.raises(ValueError, match="GB"):
+        ev.all_pairs_geodesics((V, F), max_vertices=10)
