@@ -117,7 +117,11 @@ def main(argv: list[str] | None = None) -> int:
         return _screenshot(app, args, source, target, gt, landmarks, size)
 
     eigen = 100 if args.eigen is None else max(0, args.eigen)
-    win = MainWindow(interactive=True, eigen_k=eigen, autosave=not args.no_autosave)
+    try:
+        win = MainWindow(interactive=True, eigen_k=eigen, autosave=not args.no_autosave)
+    except RuntimeError as exc:  # no OpenGL context for Open3D
+        print(f"corrkit-app: error: {exc}", file=sys.stderr)
+        return 1
     _install_excepthook(win, args.debug)
     win.show()
     if source:
@@ -145,7 +149,11 @@ def _screenshot(app, args, source, target, gt, landmarks, size) -> int:
     from .main_window import MainWindow
 
     eigen = 0 if args.eigen is None else max(0, args.eigen)
-    win = MainWindow(interactive=False, eigen_k=eigen, autosave=False)
+    try:
+        win = MainWindow(interactive=False, eigen_k=eigen, autosave=False)
+    except RuntimeError as exc:  # no OpenGL context for Open3D
+        print(f"corrkit-app: error: {exc}", file=sys.stderr)
+        return 1
     # Only the views and the legend: the picture gets the whole window.
     win.menuBar().hide()
     win.statusBar().hide()
