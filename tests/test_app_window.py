@@ -496,3 +496,25 @@ def test_open_sample_in_the_window(qtbot, window):
     assert window.pick[0] == int(m.display_map[j])
     qtbot.waitUntil(lambda: window.pick_error is not None, timeout=30000)
     assert window.pick_error == pytest.approx(0.0, abs=1e-9)
+
+
+def test_indices_are_in_the_files_vertex_order(qtbot, window, mesh_pair, tmp_path):
+    """A file whose vertex 0 is unused: cleaning drops it, so cleaned vertex i is file vertex i + 1."""
+    from app_fixtures import _write_off, torus
+
+    V, F = torus()
+    shifted = tmp_path / "shifted.off"
+    _write_off(shifted, np.vstack([[9.0, 9.0, 9.0], V]), F + 1)
+    open_and_wait(qtbot, window, shifted, mesh_pair.target)
+    m = window.model
+    assert m.source.n_file_vertices == 801 and m.source.n_vertices == 800
+    lm = m.add_landmark(5, 6)
+    assert (lm.source, lm.target) == (6, 6)
+    assert window.landmark_panel.table.item(0, 1).text() == "6"
+    out = tmp_path / "lm.txt"
+    window.save_landmarks(out)
+    assert out.read_text().splitlines()[1].startswith("6 6")
+    window._explore_pick(0, 5)
+    assert "source vertex 6 " in window.status_label.text()
+    m.set_landmarks(np.array([[800, 1]]))  # the last file vertex is cleaned vertex 799
+    assert m.landmark_clean(0).tolist() == [799]
