@@ -72,10 +72,9 @@ def build_parser() -> argparse.ArgumentParser:
     m.add_argument("--quiet", action="store_true", help="no progress output")
     m.add_argument("--debug", action="store_true", help="show tracebacks")
 
-    b = sub.add_parser("bench", help="benchmark methods on a dataset from identical initial maps")
-    from_bench = _bench_arguments(b)
-    b.set_defaults(_bench=from_bench)
-    b.add_argument("--debug", action="store_true", help="show tracebacks")
+    # bench and gui parse their own options (in modules that are only imported when they run)
+    b = sub.add_parser("bench", help="benchmark methods on a dataset from identical initial maps", add_help=False)
+    b.add_argument("rest", nargs=argparse.REMAINDER)
 
     p = sub.add_parser("plugins", help="list the plugins and their parameters")
     p.add_argument("--debug", action="store_true", help="show tracebacks")
@@ -83,14 +82,6 @@ def build_parser() -> argparse.ArgumentParser:
     g = sub.add_parser("gui", help="open the desktop app (same options as corrkit-app)", add_help=False)
     g.add_argument("rest", nargs=argparse.REMAINDER)
     return parser
-
-
-def _bench_arguments(parser: argparse.ArgumentParser) -> bool:
-    # The bench options live beside the benchmark code; importing it is cheap (no numpy at import).
-    from .bench import add_arguments
-
-    add_arguments(parser)
-    return True
 
 
 class _Progress:
@@ -245,25 +236,27 @@ def main(argv: Sequence[str] | None = None) -> int:
         from corrkit_app.main import main as app_main
 
         return app_main(argv[1:])
+    debug = "--debug" in argv
+    if argv[:1] == ["bench"]:
+        from .bench import main as bench_main
+
+        return _guarded(lambda: bench_main([a for a in argv[1:] if a != "--debug"]), debug)
     parser = build_parser()
     args = parser.parse_args(argv)
     if not args.command:
         parser.print_help()
         return 0
-    warnings.formatwarning = _format_warning
-    debug = getattr(args, "debug", False)
+    commands = {"match": cmd_match, "plugins": cmd_plugins}
+    return _guarded(lambda: commands[args.command](args), debug)
+
+
+def _guarded(run, debug: bool) -> int:
+    """Run a command; a user error becomes one line on stderr (a traceback only with --debug)."""
     from .errors import CorrkitError
 
+    warnings.formatwarning = _format_warning
     try:
-        if args.command == "match":
-            return cmd_match(args)
-        if args.command == "plugins":
-            return cmd_plugins(args)
-        if args.command == "bench":
-            from .bench import run_from_args
-
-            run_from_args(args)
-            return 0
+        return int(run() or 0)
     except CorrkitError as exc:
         if debug:
             raise

@@ -1,0 +1,28 @@
+#!/usr/bin/env bash
+# Installs everything corrkit needs on a fresh Debian machine: system libraries for Open3D's
+# offscreen (EGL) rendering and Qt's offscreen platform, then the package with its dev extras.
+set -euo pipefail
+cd "$(dirname "$0")"
+SYSTEM_PACKAGES=(
+  libusb-1.0-0 libudev1 libgomp1
+  libegl1 libgl1 libegl-mesa0 libgl1-mesa-dri libgles2
+  libx11-6 libxext6 libxrender1 libxi6 libsm6 libice6 libx11-xcb1
+  libxkbcommon0 libxkbcommon-x11-0 libfontconfig1 libfreetype6 libdbus-1-3 libglib2.0-0
+  libxcb-cursor0 libxcb-icccm4 libxcb-keysyms1 libxcb-image0 libxcb-render-util0
+  libxcb-xinerama0 libxcb-randr0 libxcb-shape0 libxcb-xfixes0 libxcb-xkb1
+  xvfb xauth
+)
+if command -v apt-get >/dev/null 2>&1; then
+  SUDO=""
+  if [ "$(id -u)" != 0 ]; then SUDO="sudo"; fi
+  missing=()
+  for p in "${SYSTEM_PACKAGES[@]}"; do
+    dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
+  done
+  if [ ${#missing[@]} -gt 0 ]; then
+    $SUDO apt-get update -qq
+    DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq --no-install-recommends "${missing[@]}"
+  fi
+fi
+python3 -m pip install --quiet --upgrade pip setuptools wheel
+python3 -m pip install --quiet -e ".[dev]"

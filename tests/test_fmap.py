@@ -1,0 +1,88 @@
+"""The initial functional map solver and operators, against brute force and exact isometries."""
+
+import numpy as np
+
+from corrkit.fmap import _commutator_normal, fit_functional_map, gradient_operator, orientation_operators
+from corrkit.initial import descriptor_fmap
+from corrkit.maps import fmap_to_p2p, p2p_to_fmap
+from corrkit.shape import Shape
+from meshes import bumpy_torus, grid, permuted_copy
+
+
+def test_solver_matches_brute_force_least_squares():
+    rng = np.random.default_rng(0)
+    k, p = 5, 7
+    ev_M, ev_N = np.sort(rng.uniform(0, 10, k)), np.sort(rng.uniform(0, 10, k))
+    B_M, B_N = rng.normal(size=(k, p)), rng.normal(size=(k, p))
+    X, Y = rng.normal(size=(3, k, k)), rng.normal(size=(3, k, k))
+    O_M, O_N = rng.normal(size=(2, k, k)), rng.normal(size=(2, k, k))
+    w = dict(w_desc=0.7, w_lap=0.3, w_comm=1.3, w_orient=0.4)
+    C = fit_functional_map(ev_M, ev_N, B_M, B_N, X, Y, O_M, O_N, **w)
+
+    # independent construction: stack every residual as rows of one explicit linear system
+    rows, rhs = [], []
+    I = np.eye(k)
+    scale = ev_N.max()
+    for j in range(p):  # (C B_M - B_N)[:, j]
+        rows.append(np.sqrt(w["w_desc"]) * np.kron(B_M[:, j][None, :], I))
+        rhs.append(np.sqrt(w["w_desc"]) * B_N[:, j])
+    lap = np.kron(np.diag(ev_M / scale), I) - np.kron(I, np.diag(ev_N / scale))
+    rows.append(np.sqrt(w["w_lap"]) * lap)
+    rhs.append(np.zeros(k * k))
+    for Xs, Ys, wt in ((X, Y, w["w_comm"]), (O_M, O_N, w["w_orient"])):
+        for a, b in zip(Xs, Ys):
+            rows.append(np.sqrt(wt) * (np.kron(a.T, I) - np.kron(I, b)))
+            rhs.append(np.zeros(k * k))
+    sol = np.linalg.lstsq(np.vstack(rows), np.concatenate(rhs), rcond=None)[0]
+    np.testing.assert_allclose(C, sol.reshape(k, k, order="F"), atol=1e-8)
+
+
+def test_commutator_normal_is_gram_of_the_kronecker_operator():
+    rng = np.random.default_rng(1)
+    X, Y = rng.normal(size=(2, 4, 4)), rng.normal(size=(2, 4, 4))
+    I = np.eye(4)
+    explicit = sum((np.kron(x.T, I) - np.kron(I, y)).T @ (np.kron(x.T, I) - np.kron(I, y)) for x, y in zip(X, Y))
+    np.testing.assert_allclose(_commutator_normal(X, Y), explicit, atol=1e-10)
+
+
+def test_gradient_of_linear_function_is_exact():
+    V, F = grid(6, 5, jitter=0.3)
+    V[:, 2] = 0.2 * V[:, 0]  # a tilted plane
+    a = np.array([0.5, -1.0, 0.1])
+    g = (gradient_operator(V, F) @ (V @ a)).reshape(-1, 3)
+    n = np.array([-0.2, 0.0, 1.0]) / np.linalg.norm([-0.2, 0.0, 1.0])
+    tangential = a - (a @ n) * n
+    np.testing.assert_allclose(g, np.broadcast_to(tangential, g.shape), atol=1e-10)
+
+
+def test_orientation_operator_flips_sign_with_face_orientation():
+    V, F = bumpy_torus(24, 12)
+    s = Shape(V, F)
+    _, phi = s.eigenbasis(10, use_cache=False)
+    f = V[:, :1] ** 2
+    O = orientation_operators(V, F, phi, f)
+    O_flipped = orientation_operators(V, F[:, ::-1], phi, f)
+    np.testing.assert_allclose(O_flipped, -O, atol=1e-10)
+
+
+def test_initial_map_of_a_permuted_copy_is_exact():
+    V, F = bumpy_torus(36, 16)
+    V2, F2, perm = permuted_copy(V, F, seed=4)
+    M, N = Shape(V, F), Shape(V2, F2)
+    init = descriptor_fmap(M, N, None, k=12)
+    # target vertex j is source vertex perm[j]
+    assert np.mean(init.p2p == perm) > 0.97
+    _, pM = M.eigenbasis(12)
+    _, pN = N.eigenbasis(12)
+    C_true = p2p_to_fmap(perm, pM, pN, N.mass)
+    assert np.linalg.norm(init.C - C_true) < 0.2 * np.linalg.norm(C_true)
+
+
+def test_fmap_round_trip_of_identity():
+    V, F = bumpy_torus(24, 12)
+    s = Shape(V, F)
+    _, phi = s.eigenbasis(15, use_cache=False)
+    C = p2p_to_fmap(np.arange(len(V)), phi, phi, s.mass)
+    np.testing.assert_allclose(C, np.eye(15), atol=1e-10)
+    for direction in ("adjoint", "pushforward"):
+        assert np.mean(fmap_to_p2p(C, phi, phi, direction) == np.arange(len(V))) > 0.95
