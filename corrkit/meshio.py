@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import re
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
@@ -31,6 +32,19 @@ class CleanedMesh:
     file_to_clean: np.ndarray
     dropped: np.ndarray
     report: list[str]
+
+
+_NONFINITE = re.compile(rb"(?<![a-z_])[+-]?(nan|inf|infinity)(?![a-z_])")
+
+
+def _count_nonfinite_lines(path: Path) -> int:
+    """Lines of a text mesh file holding a NaN or infinite number (pymeshlab drops them silently)."""
+    with open(path, "rb") as fh:
+        data = fh.read()
+    head = data[:4096]
+    if b"\0" in head or b"binary" in head.split(b"end_header")[0]:
+        return 0
+    return sum(1 for line in data.lower().splitlines() if _NONFINITE.search(line))
 
 
 def _read_with_pymeshlab(path: Path):
@@ -76,6 +90,13 @@ def load_mesh(path: str | os.PathLike, keep_largest_component: bool = False) -> 
     if path.stat().st_size == 0:
         raise ShapeError("file is empty", path=path, fix="Re-export the mesh.")
 
+    bad_lines = _count_nonfinite_lines(path) if path.suffix.lower() != ".stl" else 0
+    if bad_lines:
+        raise ShapeError(
+            f"{bad_lines} line(s) hold NaN or infinite coordinates",
+            path=path,
+            fix="Repair or remove those vertices in your modelling tool before matching.",
+        )
     ms = _read_with_pymeshlab(path)
     raw = ms.current_mesh()
     n_file = raw.vertex_number()

@@ -1,0 +1,117 @@
+"""The command line: the sample pair end to end, outputs in file order, one-line errors."""
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from corrkit.mapio import read_p2p
+from corrkit.samples import sample_pair
+from meshes import bumpy_torus, write_off
+
+FAST = ["--set", "k_max=40", "--set", "k_step=2", "--quiet"]
+
+
+def run(*args, cwd=None):
+    env = {**os.environ, "QT_QPA_PLATFORM": "offscreen"}
+    return subprocess.run([sys.executable, "-m", "corrkit.cli", *map(str, args)], capture_output=True, text=True,
+                          cwd=cwd, env=env)
+
+
+@pytest.fixture(scope="module")
+def sample():
+    return sample_pair()
+
+
+def test_match_on_sample_writes_file_order_map_and_reports_error(tmp_path, sample):
+    out, fmap = tmp_path / "map.txt", tmp_path / "C.npy"
+    r = run("match", sample["source"], sample["target"], "--landmarks", sample["landmarks"], "--out", out,
+            "--fmap", fmap, "--gt", sample["gt"], *FAST)
+    assert r.returncode == 0, r.stderr
+    text = out.read_text().splitlines()
+    assert any("index-base: 0" in line for line in text if line.startswith("#"))
+    n_target = int(Path(sample["target"]).read_text().splitlines()[1].split()[0])
+    p2p = read_p2p(out, n_target=n_target)
+    gt = read_p2p(sample["gt"], n_target=n_target)
+    assert np.mean(p2p == gt) > 0.6
+    assert "mean geodesic error" in r.stdout
+    err = float(r.stdout.split("mean geodesic error")[1].split()[0])
+    assert err < 0.02
+    assert np.load(fmap).shape == (40, 40)
+
+
+def test_one_based_output(tmp_path, sample):
+    out0, out1 = tmp_path / "m0.txt", tmp_path / "m1.txt"
+    for out, extra in ((out0, []), (out1, ["--one-based"])):
+        assert run("match", sample["source"], sample["target"], "--out", out, "--refine", "nn", "--quiet",
+                   *extra).returncode == 0
+    a = np.loadtxt(out0, dtype=int)
+    b = np.loadtxt(out1, dtype=int)
+    np.testing.assert_array_equal(a + 1, b)
+    assert "index-base: 1" in out1.read_text()
+    np.testing.assert_array_equal(read_p2p(out1), a)
+
+
+def test_output_uses_the_files_vertex_order_after_cleaning(tmp_path):
+    # the target file has a duplicated vertex and an isolated one: the map still has one line per file vertex
+    V, F = bumpy_torus(30, 14)
+    write_off(tmp_path / "src.off", V, F)
+    V2 = np.vstack([V, V[10], [[5.0, 5.0, 5.0]]])
+    F2 = F.copy()
+    F2[F2 == 10] = len(V)
+    F2[0] = F[0]
+    write_off(tmp_path / "tgt.off", V2, F2)
+    out = tmp_path / "m.txt"
+    r = run("match", tmp_path / "src.off", tmp_path / "tgt.off", "--out", out, *FAST)
+    assert r.returncode == 0, r.stderr
+    p2p = np.loadtxt(out, dtype=int)
+    assert len(p2p) == len(V2)
+    # identical geometry: vertex j of the target is vertex j of the source (and the duplicate is vertex 10)
+    assert np.mean(p2p[: len(V)] == np.arange(len(V))) > 0.9
+    assert p2p[len(V)] == p2p[10]
+
+
+@pytest.mark.parametrize(
+    "content, expected",
+    [
+        ("0 1 2\n", "line 1 has 3 columns"),
+        ("0 x\n", "line 1 is not two integers"),
+        ("0 1\n0 2\n", "source vertex 0 is used by more than one landmark"),
+        ("0 999999\n", "target vertex 999999, but the target mesh has only"),
+    ],
+)
+def test_bad_landmarks_give_one_clear_line(tmp_path, sample, content, expected):
+    lm = tmp_path / "lm.txt"
+    lm.write_text(content)
+    r = run("match", sample["source"], sample["target"], "--landmarks", lm, "--quiet")
+    assert r.returncode == 2
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and "lm.txt" in lines[0] and expected in lines[0]
+    assert "Traceback" not in r.stderr
+
+
+def test_bad_mesh_and_debug_traceback(tmp_path, sample):
+    bad = tmp_path / "broken.off"
+    bad.write_text("OFF\n10 10 0\n1 2\n")
+    r = run("match", bad, sample["target"], "--quiet")
+    assert r.returncode == 2 and "broken.off" in r.stderr and "Traceback" not in r.stderr
+    r = run("match", bad, sample["target"], "--quiet", "--debug")
+    assert r.returncode != 0 and "Traceback" in r.stderr
+
+
+def test_unknown_parameter_and_plugin(sample):
+    r = run("match", sample["source"], sample["target"], "--set", "k_maxx=3")
+    assert r.returncode == 2 and "unknown parameter 'k_maxx'" in r.stderr and "k_max" in r.stderr
+    r = run("match", sample["source"], sample["target"], "--refine", "nope")
+    assert r.returncode == 2 and "no refiner called 'nope'" in r.stderr
+
+
+def test_help_lists_plugin_parameters():
+    r = run("match", "--help")
+    assert r.returncode == 0
+    assert "zoomout" in r.stdout and "k_max (int [2..1000], default 100)" in r.stdout
+    r = run("plugins")
+    assert "initialisers:" in r.stdout and "fmap" in r.stdout

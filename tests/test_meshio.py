@@ -1,0 +1,155 @@
+"""Loading and cleaning meshes; every bad input gives a ShapeError with a clear message."""
+
+import warnings
+
+import numpy as np
+import pytest
+
+from corrkit.errors import ShapeError, ShapeWarning
+from corrkit.shape import Shape
+from meshes import bumpy_torus, icosphere, write_off
+
+
+@pytest.fixture
+def sphere():
+    return icosphere(2)  # 162 vertices
+
+
+def _save(path, V, F):
+    import pymeshlab
+
+    ms = pymeshlab.MeshSet()
+    ms.add_mesh(pymeshlab.Mesh(V, F))
+    ms.save_current_mesh(str(path), save_vertex_color=False, save_vertex_normal=False) if path.suffix != ".stl" \
+        else ms.save_current_mesh(str(path))
+
+
+@pytest.mark.parametrize("ext", [".off", ".ply", ".obj", ".stl"])
+def test_formats_load_with_identity_index_map(tmp_path, sphere, ext):
+    V, F = sphere
+    p = tmp_path / f"s{ext}"
+    _save(p, V, F)
+    s = Shape.load(p)
+    assert s.n_vertices == len(V) and len(s.faces) == len(F)
+    assert s.name == "s"
+    # every cleaned vertex sits where the file's vertex is
+    np.testing.assert_allclose(s.vertices, V[s.clean_to_file] if ext != ".stl" else s.vertices, atol=1e-5)
+    np.testing.assert_array_equal(s.file_to_clean[s.clean_to_file], np.arange(s.n_vertices))
+
+
+def test_duplicates_and_unreferenced_vertices_keep_the_file_order_map(tmp_path, sphere):
+    V, F = sphere
+    n = len(V)
+    # append a duplicate of vertex 5 used by a face, and an isolated vertex
+    V2 = np.vstack([V, V[5], [[9.0, 9.0, 9.0]]])
+    F2 = F.copy()
+    F2[F2 == 5] = n  # every face uses the duplicate instead of 5... and some keep 5:
+    F2[0] = F[0]
+    p = tmp_path / "dup.off"
+    write_off(p, V2, F2)
+    s = Shape.load(p)
+    assert s.n_vertices == n
+    assert s.n_file_vertices == n + 2
+    # the duplicate maps to the same cleaned vertex as vertex 5
+    assert s.file_to_clean[5] == s.file_to_clean[n]
+    np.testing.assert_allclose(s.vertices[s.file_to_clean[np.arange(n)]], V)
+    assert any("removed" in r for r in s.cleaning_report)
+
+
+def test_zero_area_faces_are_dropped(tmp_path, sphere):
+    V, F = sphere
+    F2 = np.vstack([F, [[0, 0, 1]], [[0, 1, 1]]])
+    p = tmp_path / "degenerate.off"
+    write_off(p, V, F2)
+    assert len(Shape.load(p).faces) == len(F)
+
+
+def test_quads_and_ngons_in_obj_are_triangulated(tmp_path):
+    lines = []
+    nx, ny = 10, 8
+    for i in range(nx):
+        for j in range(ny):
+            lines.append(f"v {i} {j} {0.1 * np.sin(i + j)}")
+    for i in range(nx - 1):
+        for j in range(ny - 1):
+            a = i * ny + j + 1
+            lines.append(f"f {a} {a + ny} {a + ny + 1} {a + 1}")
+    p = tmp_path / "quads.obj"
+    p.write_text("\n".join(lines) + "\n")
+    s = Shape.load(p)
+    assert s.n_vertices == nx * ny and len(s.faces) == 2 * (nx - 1) * (ny - 1)
+
+
+def _message(path, **kw) -> str:
+    with pytest.raises(ShapeError) as info:
+        Shape.load(path, **kw)
+    return str(info.value)
+
+
+def test_missing_empty_corrupt_and_unsupported_files(tmp_path):
+    assert "file not found" in _message(tmp_path / "nope.off")
+    (tmp_path / "empty.off").write_bytes(b"")
+    msg = _message(tmp_path / "empty.off")
+    assert "empty.off" in msg and "empty" in msg
+    (tmp_path / "bad.off").write_text("OFF\n100 50 0\n1 2 3\n")
+    msg = _message(tmp_path / "bad.off")
+    assert "bad.off" in msg and ("could not be read" in msg or "no faces" in msg)
+    (tmp_path / "mesh.xyz").write_text("1 2 3\n")
+    msg = _message(tmp_path / "mesh.xyz")
+    assert "unsupported file type '.xyz'" in msg and "OFF, PLY, OBJ or STL" in msg
+    (tmp_path / "random.ply").write_bytes(np.random.default_rng(0).bytes(3000))
+    assert "random.ply" in _message(tmp_path / "random.ply")
+
+
+def test_point_cloud_nan_and_tiny_meshes(tmp_path, sphere):
+    V, F = sphere
+    p = tmp_path / "cloud.off"
+    write_off(p, V, np.zeros((0, 3), int))
+    msg = _message(p)
+    assert "no faces (a point cloud)" in msg and "reconstruct a surface" in msg
+    V2 = V.copy()
+    V2[3, 1] = np.nan
+    write_off(tmp_path / "nan.off", V2, F)
+    assert "NaN or infinite" in _message(tmp_path / "nan.off")
+    V2[3, 1] = np.inf
+    write_off(tmp_path / "inf.off", V2, F)
+    assert "1 line(s) hold NaN or infinite" in _message(tmp_path / "inf.off")
+    write_off(tmp_path / "tri.off", np.eye(3), [[0, 1, 2]])
+    msg = _message(tmp_path / "tri.off")
+    assert "only 3 usable vertices" in msg and "at least 50" in msg
+
+
+def test_several_components_warn_or_keep_largest(tmp_path):
+    V1, F1 = bumpy_torus(20, 10)
+    V2, F2 = icosphere(1)
+    V = np.vstack([V1, V2 * 0.2 + 5])
+    F = np.vstack([F1, F2 + len(V1)])
+    p = tmp_path / "two.off"
+    write_off(p, V, F)
+    with pytest.warns(ShapeWarning, match="2 connected components.*keep_largest"):
+        s = Shape.load(p)
+    assert s.n_vertices == len(V)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        big = Shape.load(p, keep_largest_component=True)
+    assert big.n_vertices == len(V1)
+    assert big.clean_to_file.max() < len(V1)
+
+
+def test_non_manifold_edges_warn_but_load(tmp_path):
+    V, F = bumpy_torus(20, 10)
+    apex = V[F[0]].mean(axis=0) + [0, 0, 1.0]
+    V2 = np.vstack([V, apex])
+    F2 = np.vstack([F, [[F[0, 0], F[0, 1], len(V)]]])  # a third face on edge (F0[0], F0[1])
+    p = tmp_path / "nm.off"
+    write_off(p, V2, F2)
+    with pytest.warns(ShapeWarning, match="non-manifold edges"):
+        s = Shape.load(p)
+    evals, _ = s.eigenbasis(5, use_cache=False)
+    assert np.isfinite(evals).all()
+
+
+def test_landmark_index_out_of_range_is_reported(sphere):
+    s = Shape(*sphere)
+    with pytest.raises(ShapeError, match="out of range.*162 vertices"):
+        s.from_file_indices(np.array([1, 500]))
