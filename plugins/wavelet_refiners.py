@@ -78,6 +78,16 @@ MANIFEST = [
                   "et al.), for shapes with topological noise"),
             Param("k_limit_M", "int", None, "topological_noise: source eigenvalues searched (none: 1.5 k_max)",
                   low=2, high=2000, optional=True),
+            Param("bijective", "bool", False,
+                  "extension: also refine the reverse map and add the bijectivity term Pi Phi_M C' ~ Phi_N to "
+                  "each pointwise step (in the spirit of Ren et al., 'Discrete optimization for shape "
+                  "matching', SGP 2021); adjoint direction only"),
+            Param("smooth_steps", "int", 0,
+                  "extension: extra iterations at k_max whose pointwise step also matches the heat-smoothed "
+                  "image of the current map (a Dirichlet-energy-aware step; cf. Magnet et al. 3DV 2022)",
+                  low=0, high=50),
+            Param("smooth_weight", "float", 1.0, "weight of the smoothed-coordinates term", low=0.0),
+            Param("smooth_time", "float", 1.0, "heat time of the smoothing, in squared mean edge lengths", low=0.0),
         ),
     ),
     PluginSpec(
