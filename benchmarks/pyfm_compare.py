@@ -140,10 +140,7 @@ def main(argv: list[str] | None = None) -> int:
         rec = bench.bench_pair(dataset, pair, methods, settings, "fmap", init_params, LANDMARK_ROWS,
                                geodesics, curves=False, threads=args.threads)
         ours_records.append(rec)
-        line = [f"[{i}/{len(pairs)}] {pair[0]} -> {pair[1]}"]
-        for s in settings:
-            ms = rec["settings"][s]["methods"]
-            line.append(f"{s}: ours " + " ".join(f"{k}={v['mean'] * 1e3:.1f}" for k, v in ms.items()))
+        line = {s: f"{s}: ours " + _means(rec["settings"][s]["methods"]) for s in settings}
         if not args.no_pyfm:
             source, target = dataset.load(pair[0]), dataset.load(pair[1])
             gs, gt = dataset.ground_truth(*pair, shapes=(source, target))
@@ -172,13 +169,14 @@ def main(argv: list[str] | None = None) -> int:
                     sc.update(refinement=st["zoomout"], total=base + st["zoomout"])
                     block["methods"]["zoomout"] = sc
                 prec["settings"][s] = block
-                line.append("pyFM " + " ".join(f"{k}={v['mean'] * 1e3:.1f}" for k, v in block["methods"].items()))
+                line[s] += ", pyFM " + _means(block["methods"])
             # pyFM stages are per setting (it recomputes everything); record the landmark one.
             first = prec["settings"][settings[0]]
             prec["stages"] = {"load": rec["stages"]["load"], "laplacian": 0.0, "eigenbasis": first["eigenbasis"]}
             pyfm_records.append(prec)
         if not args.quiet:
-            print("; ".join(line), file=sys.stderr, flush=True)
+            print(f"[{i}/{len(pairs)}] {pair[0]} -> {pair[1]}: " + "; ".join(line.values()),
+                  file=sys.stderr, flush=True)
 
     print("corrkit")
     ours = bench.summarize(ours_records, settings, ours_labels)
@@ -225,6 +223,10 @@ def main(argv: list[str] | None = None) -> int:
     if args.json:
         Path(args.json).write_text(json.dumps(bench._jsonable(result), indent=1))
     return 0
+
+
+def _means(methods: dict[str, Any]) -> str:
+    return " ".join(f"{k}={v['mean'] * 1e3:.1f}" for k, v in methods.items())
 
 
 def _zoomout_label(labels: list[str]) -> str | None:
