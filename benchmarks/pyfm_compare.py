@@ -109,6 +109,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--pairs", help="pair list file (default: the 45 pairs among shapes 80-89)")
     p.add_argument("--limit", type=int, help="first N pairs only")
     p.add_argument("--settings", default="landmarks,auto")
+    p.add_argument("--landmark-rows", default=",".join(map(str, LANDMARK_ROWS)),
+                   help="0-based .vts rows used as landmarks (default 1,4537,307,3,783)")
     p.add_argument("--methods", default="init,zoomout", help="corrkit methods (see corrkit bench)")
     p.add_argument("--init-set", action="append", help="corrkit initialiser parameter name=value")
     p.add_argument("--threads", type=int, help="BLAS threads for corrkit's initial map and refinement")
@@ -124,6 +126,7 @@ def main(argv: list[str] | None = None) -> int:
     args = p.parse_args(argv)
 
     settings = [s for s in args.settings.split(",") if s]
+    rows = [int(r) for r in args.landmark_rows.split(",")]
     dataset = CorrespondenceDataset(args.dataset, cache_shapes=False)
     pairs = dataset.read_pairs(args.pairs) if args.pairs else dataset.bench_pairs()
     if args.limit:
@@ -137,7 +140,7 @@ def main(argv: list[str] | None = None) -> int:
     ours_records, pyfm_records = [], []
     t_run = time.perf_counter()
     for i, pair in enumerate(pairs, 1):
-        rec = bench.bench_pair(dataset, pair, methods, settings, "fmap", init_params, LANDMARK_ROWS,
+        rec = bench.bench_pair(dataset, pair, methods, settings, "fmap", init_params, rows,
                                geodesics, curves=False, threads=args.threads)
         ours_records.append(rec)
         line = {s: f"{s}: ours " + _means(rec["settings"][s]["methods"]) for s in settings}
@@ -149,7 +152,7 @@ def main(argv: list[str] | None = None) -> int:
             except Exception:
                 gt_sym = None
             D = geodesics.get(source)
-            lm = dataset.landmarks(*pair, LANDMARK_ROWS, shapes=(source, target))
+            lm = dataset.landmarks(*pair, rows, shapes=(source, target))
             prec: dict[str, Any] = {"source": pair[0], "target": pair[1], "settings": {}}
             do_zo = args.pyfm_zoomout_pairs is None or i <= args.pyfm_zoomout_pairs
             for s in settings:
@@ -204,8 +207,8 @@ def main(argv: list[str] | None = None) -> int:
                     continue
                 o = [ours_records[j]["settings"][s]["methods"][ours_label] for j in pairs_both]
                 t = [pyfm_records[j]["settings"][s]["methods"][their_label] for j in pairs_both]
-                err = np.mean([x["mean"] for x in o]) / np.mean([x["mean"] for x in t])
-                sec = np.median([x["total"] for x in o]) / np.median([x["total"] for x in t])
+                err = _ratio(np.mean([x["mean"] for x in o]), np.mean([x["mean"] for x in t]))
+                sec = _ratio(np.median([x["total"] for x in o]), np.median([x["total"] for x in t]))
                 ratios[f"{s}/{ours_label}"] = {"pairs": len(pairs_both), "error_ratio": float(err),
                                                "time_ratio": float(sec),
                                                "ours_mean": float(np.mean([x["mean"] for x in o])),
@@ -223,6 +226,10 @@ def main(argv: list[str] | None = None) -> int:
     if args.json:
         Path(args.json).write_text(json.dumps(bench._jsonable(result), indent=1))
     return 0
+
+
+def _ratio(a: float, b: float) -> float:
+    return float(a / b) if b > 0 else float("nan")
 
 
 def _means(methods: dict[str, Any]) -> str:

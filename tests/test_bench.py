@@ -144,3 +144,28 @@ def test_bench_faust_two_pairs_nn(tmp_path):
     # With 5 landmarks the initial map is far better than chance (random maps score ~0.5).
     assert rows["init"]["mean"] < 0.1
     assert rows["init"]["flipped"] == 0
+
+
+def test_pyfm_compare_script_on_toy(toy, tmp_path, monkeypatch, capsys):
+    """The side-by-side script runs end to end on one toy pair (skipped without pyFM)."""
+    pytest.importorskip("pyFM")
+    import importlib.util
+    from pathlib import Path
+
+    monkeypatch.setenv("CORRKIT_CACHE_DIR", str(tmp_path / "cache"))
+    script = Path(__file__).resolve().parent.parent / "benchmarks" / "pyfm_compare.py"
+    spec = importlib.util.spec_from_file_location("pyfm_compare", script)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    out = tmp_path / "cmp.json"
+    (tmp_path / "pairs.txt").write_text("80 81\n")
+    code = mod.main(["--dataset", str(toy), "--pairs", str(tmp_path / "pairs.txt"), "--settings", "landmarks",
+                     "--landmark-rows", "0,100,200,300,400", "--methods", "init,zoomout:k_max=30",
+                     "--init-set", "k=10", "--init-set", "descriptor_k=30", "--pyfm-k", "10",
+                     "--pyfm-k-process", "40", "--pyfm-zoomout-to", "30", "--pyfm-preprocess", "n_descr=20",
+                     "--pyfm-preprocess", "k_descr=30", "--json", str(out), "--quiet"])
+    assert code == 0
+    data = json.loads(out.read_text())
+    assert set(data["pyfm"]["summary"]["landmarks"]["methods"]) == {"init", "zoomout"}
+    assert "landmarks/zoomout:k_max=30" in data["ratios"]
+    assert "pyFM" in capsys.readouterr().out
