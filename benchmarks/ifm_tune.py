@@ -23,7 +23,8 @@ from ifm_common import Evaluator, initial, load_shape, run_refiner  # noqa: E402
 TRAIN_PAIRS = [(0, 5), (0, 23), (0, 71), (13, 17), (13, 34), (13, 62), (26, 21), (26, 48), (26, 77),
                (47, 42), (47, 3), (47, 55)]
 
-BASE = {}
+BASE: dict = {}
+SMOOTH = {"smooth_steps": 5, "smooth_weight": 30.0, "smooth_time": 1.0}
 CONFIGS: dict[str, list[tuple[str, str, dict]]] = {
     "round1": [
         ("zoomout", "zoomout", {}),
@@ -47,6 +48,14 @@ CONFIGS: dict[str, list[tuple[str, str, dict]]] = {
         ("ifm_e01_step1", "ifm", {"sinkhorn_eps": 0.01, "k_step": 1}),
         ("ifm_e01_lmaxfinal", "ifm", {"sinkhorn_eps": 0.01, "lmax": "final"}),
         ("ifm_e01_full", "ifm", {"sinkhorn_eps": 0.01, "sinkhorn_reverse": "full"}),
+    ],
+    "round3": [
+        ("ifm_e01_until50", "ifm", {"sinkhorn_eps": 0.01, "filter_until": 50}),
+        ("ifm_e01_until70", "ifm", {"sinkhorn_eps": 0.01, "filter_until": 70}),
+        ("ifm_e1_until50", "ifm", {"filter_until": 50}),
+        ("ifm_e01_smooth", "ifm", {"sinkhorn_eps": 0.01, **SMOOTH}),
+        ("ifm_e01_until50_smooth", "ifm", {"sinkhorn_eps": 0.01, "filter_until": 50, **SMOOTH}),
+        ("zoomout_smooth", "ifm", {"k_step": 1, "filter": "off", "pointwise": "nn", **SMOOTH}),
     ],
 }
 

@@ -232,6 +232,7 @@ def _wavelet_iterations(
     lmax: str, solver: PointwiseSolver, samples: int | None, seed: int, marginals: str,
     final_pointwise: str, kM_all: int | None = None, stop_when_fixed: bool = False, method: str = "ifm",
     bijective: bool = False, smooth_steps: int = 0, smooth_weight: float = 1.0, smooth_time: float = 1.0,
+    filter_until: int | None = None,
 ) -> Iterator[RefineState]:
     """Shared loop of IFM and MWP over the sizes in ``schedule``; see the module docstring.
 
@@ -241,6 +242,8 @@ def _wavelet_iterations(
     reverse map symmetrically. ``smooth_steps``: extra iterations at the final size on all vertices
     whose pointwise step also matches the smoothed image of the current map (:func:`smoothed_image`)
     against the source coordinates, weighted by ``smooth_weight`` (Dirichlet-energy-aware step).
+    ``filter_until``: apply the wavelet filter only while the basis size is at most this (None:
+    always), i.e. filter the coarse, noise-prone steps and leave the fine steps unfiltered.
     """
     from .maps import p2p_to_fmap
 
@@ -268,7 +271,7 @@ def _wavelet_iterations(
         return wp.frame("N", kN, lN), wp.frame("M", kM, lM)
 
     def filtered(C: np.ndarray, where: tuple[str, ...], reverse: bool = False) -> np.ndarray:
-        if filter not in where:
+        if filter not in where or (filter_until is not None and max(C.shape) > filter_until):
             return C
         if reverse:  # C' is (k_M, k_N): mask W^T
             fN, fM = frames(C.shape[1], C.shape[0])
@@ -386,6 +389,7 @@ def ifm_refiner(
     sinkhorn_reverse: str = "uncovered", marginals: str = "area", samples: int | None = None, seed: int = 0,
     final_pointwise: str = "same", topological_noise: bool = False, k_limit_M: int | None = None,
     bijective: bool = False, smooth_steps: int = 0, smooth_weight: float = 1.0, smooth_time: float = 1.0,
+    filter_until: int | None = None,
 ) -> Iterator[RefineState]:
     """IFM (Algorithm 1 of Liu et al. 2022) as a step iterator of :class:`~corrkit.maps.RefineState`.
 
@@ -401,7 +405,8 @@ def ifm_refiner(
     :func:`topological_schedule` (section 5.3), searching ``k_M`` among ``k_limit_M`` source
     eigenvalues (default ``1.5 k_max``). ``marginals``: Sinkhorn marginals from vertex areas or
     uniform (always uniform on samples). ``bijective``, ``smooth_steps``, ``smooth_weight`` and
-    ``smooth_time``: the extensions described in :func:`_wavelet_iterations` (off by default).
+    ``smooth_time``, ``filter_until``: the extensions described in :func:`_wavelet_iterations` (off by
+    default).
     """
     solver = _solver(direction, pointwise, sinkhorn_knn, sinkhorn_eps, sinkhorn_iters, sinkhorn_tol,
                      sinkhorn_reverse)
@@ -420,6 +425,7 @@ def ifm_refiner(
         source, target, init, schedule, n_scales, filter, lmax, solver, samples, seed, marginals,
         final_pointwise, kM_all=kM_all, method="ifm", bijective=bool(bijective), smooth_steps=int(smooth_steps),
         smooth_weight=float(smooth_weight), smooth_time=float(smooth_time),
+        filter_until=None if filter_until is None else int(filter_until),
     )
 
 

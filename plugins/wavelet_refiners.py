@@ -88,6 +88,9 @@ MANIFEST = [
                   low=0, high=50),
             Param("smooth_weight", "float", 1.0, "weight of the smoothed-coordinates term", low=0.0),
             Param("smooth_time", "float", 1.0, "heat time of the smoothing, in squared mean edge lengths", low=0.0),
+            Param("filter_until", "int", None,
+                  "extension: apply the wavelet filter only while the basis size is at most this (none: always)",
+                  low=1, high=1000, optional=True),
         ),
     ),
     PluginSpec(
