@@ -70,7 +70,9 @@ def orientation_operators(
     # out[p, a, b] = sum_t face_phi[t, a] * sum_c rot[t, c, p] * grad_phi[t, c, b]
     out = np.empty((descriptors.shape[1], evecs.shape[1], evecs.shape[1]))
     for p in range(descriptors.shape[1]):
-        dots = np.einsum("tc,tcb->tb", rot[:, :, p], grad_phi)
+        dots = rot[:, 0, p, None] * grad_phi[:, 0]
+        dots += rot[:, 1, p, None] * grad_phi[:, 1]
+        dots += rot[:, 2, p, None] * grad_phi[:, 2]
         out[p] = face_phi.T @ dots
     return out
 
@@ -78,7 +80,10 @@ def orientation_operators(
 def multiplication_operators(evecs: np.ndarray, mass: np.ndarray, descriptors: np.ndarray) -> np.ndarray:
     """Spectral multiplication operators ``Phi^T A diag(f) Phi`` for every column; ``(p, k, k)``."""
     weighted = evecs * mass[:, None]
-    return np.einsum("na,np,nb->pab", weighted, descriptors, evecs, optimize=True)
+    out = np.empty((descriptors.shape[1], evecs.shape[1], evecs.shape[1]))
+    for p in range(descriptors.shape[1]):
+        out[p] = (weighted * descriptors[:, p, None]).T @ evecs
+    return out
 
 
 def _commutator_normal(X: np.ndarray, Y: np.ndarray) -> np.ndarray:
@@ -87,12 +92,15 @@ def _commutator_normal(X: np.ndarray, Y: np.ndarray) -> np.ndarray:
     ``vec(C X - Y C) = (X^T (x) I - I (x) Y) vec(C)``, so the normal matrix is
     ``sum_p (X X^T) (x) I + I (x) (Y^T Y) - X (x) Y - X^T (x) Y^T``.
     """
-    k = X.shape[1]
+    p, k = X.shape[0], X.shape[1]
     eye = np.eye(k)
-    xx = np.einsum("pab,pcb->ac", X, X)
-    yy = np.einsum("pba,pbc->ac", Y, Y)
-    # sum_p kron(X_p, Y_p)[a*k + c, b*k + d] = X_p[a, b] Y_p[c, d]
-    cross = np.einsum("pab,pcd->acbd", X, Y).reshape(k * k, k * k)
+    zx = X.transpose(0, 2, 1).reshape(p * k, k)  # rows (p, b), columns a: X[p, a, b]
+    zy = Y.reshape(p * k, k)  # rows (p, b), columns a: Y[p, b, a]
+    xx = zx.T @ zx  # sum_p X_p X_p^T
+    yy = zy.T @ zy  # sum_p Y_p^T Y_p
+    # sum_p kron(X_p, Y_p)[a*k + c, b*k + d] = sum_p X_p[a, b] Y_p[c, d], as one matrix product
+    outer = X.reshape(p, k * k).T @ Y.reshape(p, k * k)  # [(a, b), (c, d)]
+    cross = outer.reshape(k, k, k, k).transpose(0, 2, 1, 3).reshape(k * k, k * k)
     H = np.kron(xx, eye) + np.kron(eye, yy) - cross - cross.T
     return H
 
