@@ -58,12 +58,17 @@ def build_parser() -> argparse.ArgumentParser:
     m.add_argument("--landmarks", metavar="FILE", help="landmark pairs 'source target' per line, 0-based")
     m.add_argument("--landmarks-one-based", action="store_true", help="the landmark file is 1-based")
     m.add_argument("--init", default="fmap", help="initialiser plugin (default fmap)")
-    m.add_argument("--refine", default="zoomout", help="refiner plugin: nn, icp, zoomout, ifm, mwp, ... (default zoomout)")
+    m.add_argument("--refine", default="zoomout",
+                   help="refiner plugin: nn, icp, zoomout, ifm, mwp, ... (default zoomout)")
     m.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
                    help="plugin parameter (repeatable); prefix init. for the initialiser")
     m.add_argument("--out", metavar="MAP", help="write the map here (.txt or .npy)")
     m.add_argument("--one-based", action="store_true", help="write 1-based indices (default 0-based)")
     m.add_argument("--fmap", metavar="FILE", help="also write the functional map C (.npy or text)")
+    m.add_argument("--export", metavar="DIR", help="write every export into DIR: both maps (text + .npy), C, "
+                   "coloured PLY meshes, landmarks (.txt, .pp), per-step metrics (CSV, PNG) and the session")
+    m.add_argument("--session", metavar="FILE", help="write the session file (JSON) here; reopen it in the app "
+                   "or re-export it with 'corrkit export'")
     m.add_argument("--gt", metavar="FILE", help="ground-truth map (same format as --out) to report the error")
     m.add_argument("--gt-one-based", action="store_true", help="the ground-truth file is 1-based")
     m.add_argument("--keep-largest", action="store_true", help="keep only the largest connected component")
@@ -75,6 +80,17 @@ def build_parser() -> argparse.ArgumentParser:
     # bench and gui parse their own options (in modules that are only imported when they run)
     b = sub.add_parser("bench", help="benchmark methods on a dataset from identical initial maps", add_help=False)
     b.add_argument("rest", nargs=argparse.REMAINDER)
+
+    e = sub.add_parser("export", help="re-export a saved session (maps, C, PLY, landmarks, metrics)",
+                       description="Read SESSION (checking that its mesh files are unchanged) and write its exports "
+                       "into DIR. Indices are in the mesh files' vertex order; text headers state the index base.")
+    e.add_argument("session", help="session file written by the app or 'corrkit match --session'")
+    e.add_argument("out", help="folder to write into")
+    e.add_argument("--only", metavar="NAMES", help="comma-separated exporters (default: all with data; see "
+                   "'corrkit plugins')")
+    e.add_argument("--one-based", action="store_true", help="1-based indices in the text map files")
+    e.add_argument("--x", choices=("k", "step"), default="k", help="x-axis of the metric plots (default k)")
+    e.add_argument("--debug", action="store_true", help="show tracebacks")
 
     p = sub.add_parser("plugins", help="list the plugins and their parameters")
     p.add_argument("--debug", action="store_true", help="show tracebacks")
@@ -182,15 +198,53 @@ def cmd_match(args: argparse.Namespace) -> int:
     ivals = registry().get("initialiser", args.init).resolve(init_params)
     total = _steps_expected(args.refine, rvals, int(ivals.get("k", 0) or 0))
     progress.stage(f"initial map ({args.init}) and refinement ({args.refine})")
+    exporting = bool(args.export or args.session)
+    metrics: list[dict[str, Any]] = []
+    metric_time = [0.0]
+    evaluator = None
+    if exporting and gt is not None:
+        from .export import GeodesicErrorEvaluator
+
+        evaluator = GeodesicErrorEvaluator(source, source.file_to_clean[gt], target.file_to_clean)
+
+    def on_step(state: Any) -> None:
+        progress.step(state, total)
+        if exporting:
+            from .export import step_metrics
+
+            t0 = time.perf_counter()
+            try:
+                dense = state.p2p
+            except ValueError:
+                dense = None
+            metrics.append(step_metrics(state, dense, source, target, evaluator, run=1, label=args.refine))
+            metric_time[0] += time.perf_counter() - t0
+
     result = run_match(source, target, landmarks, args.init, init_params, args.refine, refine_params,
-                       on_step=lambda s: progress.step(s, total), threads=args.threads or 1)
+                       on_step=on_step, threads=args.threads or 1)
     result.timings = {"load": t_load, **result.timings}
+    if exporting:
+        result.timings["refinement"] -= metric_time[0]
+        result.timings["metrics"] = metric_time[0]
     p2p_file = p2p_to_file_order(result.p2p, source, target)
     if args.out:
         write_p2p(args.out, p2p_file, one_based=args.one_based, source_name=source.name, target_name=target.name)
         progress.stage(f"wrote {args.out} ({len(p2p_file)} lines, {'1' if args.one_based else '0'}-based)")
     if args.fmap:
         write_fmap(args.fmap, result.final.C)
+    if exporting:
+        from .export import bundle_from_match, run_exporters, write_session
+
+        names = _landmark_file_names(args.landmarks, len(pairs)) if args.landmarks else []
+        bundle = bundle_from_match(result, pairs if args.landmarks else None, names, args.init, init_params,
+                                   args.refine, refine_params, metrics, ground_truth=args.gt,
+                                   keep_largest_component=args.keep_largest)
+        if args.export:
+            written = run_exporters(bundle, args.export, params={"maps": {"one_based": args.one_based}})
+            progress.stage(f"exported {len(written)} files into {args.export}")
+        if args.session:
+            write_session(args.session, bundle)
+            progress.stage(f"wrote session {args.session}")
     timing = ", ".join(f"{k} {v:.2f}s" for k, v in result.timings.items())
     print(f"corrkit: matched {target.name} -> {source.name} with {args.init} + {args.refine}; {timing}; "
           f"total {sum(result.timings.values()):.2f}s")
@@ -202,6 +256,34 @@ def cmd_match(args: argparse.Namespace) -> int:
         exact = float(np.mean(p2p_file == gt))
         print(f"corrkit: mean geodesic error {np.mean(err):.4f} (x sqrt(source area)), median "
               f"{np.median(err):.4f}, exact matches {100 * exact:.1f}%")
+    return 0
+
+
+def _landmark_file_names(path: str, count: int) -> list[str]:
+    """Names from trailing ``# name`` comments of a landmark pair file (empty when they do not fit)."""
+    names = []
+    try:
+        for raw in Path(path).read_text(encoding="utf-8").splitlines():
+            body, _, comment = raw.partition("#")
+            if body.replace(",", " ").strip():
+                names.append(comment.strip())
+    except (OSError, UnicodeDecodeError):
+        return []
+    return names if len(names) == count else []
+
+
+def cmd_export(args: argparse.Namespace) -> int:
+    """``corrkit export``: re-export a saved session."""
+    from .export import bundle_from_session, read_session, run_exporters
+
+    session = read_session(args.session)
+    for note in session.notes:
+        print(f"corrkit: note: {note}", file=sys.stderr)
+    bundle = bundle_from_session(session)
+    names = [n.strip() for n in args.only.split(",") if n.strip()] if args.only else None
+    written = run_exporters(bundle, args.out, names,
+                            params={"maps": {"one_based": args.one_based}, "metrics": {"x": args.x}})
+    print(f"corrkit: wrote {len(written)} files into {args.out}")
     return 0
 
 
@@ -246,7 +328,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     if not args.command:
         parser.print_help()
         return 0
-    commands = {"match": cmd_match, "plugins": cmd_plugins}
+    commands = {"match": cmd_match, "plugins": cmd_plugins, "export": cmd_export}
     return _guarded(lambda: commands[args.command](args), debug)
 
 

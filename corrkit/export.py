@@ -1,0 +1,729 @@
+"""Exports of a matching result and session files: the one implementation behind the app's Export
+menu, ``corrkit match --export/--session`` and ``corrkit export``.
+
+Conventions (as everywhere in corrkit, see :mod:`corrkit.maps`): M = source, N = target, and the
+pointwise map ``p2p[j]`` is the source vertex matched to target vertex j (cleaned indices in
+memory). **Every index written to a file refers to the mesh files' own vertex order** (translated
+with ``Shape.clean_to_file`` / ``file_to_clean``), and every text file states its direction and its
+index base (0 or 1) in a ``#`` header.
+
+What is written (``prefix`` = ``<source>--<target>``):
+
+- ``prefix_target_to_source.txt/.npy``: one line per target file vertex, its source vertex;
+  ``prefix_source_to_target.txt/.npy``: one line per source file vertex, a target vertex mapped to
+  it (the nearest preimage where none maps to it exactly, see :func:`inverse_p2p`);
+- ``prefix_fmap.npy/.txt``: ``C`` (k_N x k_M), source coefficients to target coefficients;
+- ``prefix_source.ply``/``prefix_target.ply`` (through pymeshlab): both meshes with vertex
+  colours, the source coloured by position and the target by the colour of its matched source
+  vertex; vertex j of each PLY is vertex j of its original file, so the maps index the PLYs too;
+- ``prefix_landmarks.txt`` (0-based pairs) and ``prefix_source.pp``/``prefix_target.pp`` (MeshLab);
+- ``prefix_metrics.csv`` (one row per refinement step of every run) and ``prefix_<metric>.png``;
+- ``prefix_session.json``: see :func:`write_session`.
+
+Exporter plugins (``plugins/exporters.py``) call the ``export_*`` functions with the signature
+``fn(result, path, **params) -> list[Path]``, ``result`` a :class:`MatchBundle`, ``path`` a folder.
+"""
+
+from __future__ import annotations
+
+import csv
+import datetime as _dt
+import hashlib
+import json
+import math
+import os
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .errors import CorrkitError
+
+SESSION_FORMAT = "corrkit-session"
+SESSION_VERSION = 1
+
+#: Columns of the per-step metrics CSV, in order.
+METRIC_FIELDS = (
+    "run", "label", "step", "k", "k_N", "k_M", "seconds", "energy", "coverage", "smoothness", "mean_error",
+)
+#: Metrics that can be plotted, with their axis titles.
+METRIC_TITLES = {
+    "mean_error": "mean geodesic error (units of sqrt(area) of the source)",
+    "energy": "refiner energy (Eq. 6 for IFM/MWP; lower is better)",
+    "coverage": "coverage of the source (fraction of vertices hit)",
+    "smoothness": "Dirichlet smoothness (1 = isometric, higher = rougher)",
+}
+
+
+class SessionError(CorrkitError):
+    """A session file cannot be read or no longer matches its mesh files."""
+
+
+class ExportError(CorrkitError):
+    """An export cannot be written."""
+
+
+# ---------------------------------------------------------------------------------------------
+# The result handed to exporters
+# ---------------------------------------------------------------------------------------------
+
+
+@dataclass
+class MatchBundle:
+    """Everything the exporters and session files need about one matching result.
+
+    ``p2p`` is over the target's *cleaned* vertices (``p2p[j]`` = cleaned source vertex); the
+    exporters translate it to file order. ``landmarks`` are ``(l, 2)`` 0-based **file** indices
+    ``[source, target]``. ``metrics`` holds one dict per refinement step (keys of
+    :data:`METRIC_FIELDS`), for every run so far. ``source_colors`` (``(m, 3)`` in [0, 1], cleaned
+    vertices) defaults to :func:`position_colors`.
+    """
+
+    source: Any
+    target: Any
+    p2p: np.ndarray | None = None
+    C: np.ndarray | None = None
+    landmarks: np.ndarray = field(default_factory=lambda: np.zeros((0, 2), np.int64))
+    landmark_names: list[str] = field(default_factory=list)
+    initialiser: str = "fmap"
+    init_params: dict[str, Any] = field(default_factory=dict)
+    refiner: str = ""
+    refine_params: dict[str, Any] = field(default_factory=dict)
+    metrics: list[dict[str, Any]] = field(default_factory=list)
+    source_colors: np.ndarray | None = None
+    ground_truth: Path | None = None
+    keep_largest_component: bool = False
+
+    def __post_init__(self):
+        self.landmarks = np.asarray(self.landmarks, dtype=np.int64).reshape(-1, 2)
+        if self.p2p is not None:
+            self.p2p = np.asarray(self.p2p, dtype=np.int64)
+            if len(self.p2p) != self.target.n_vertices:
+                raise ExportError(f"the map has {len(self.p2p)} entries for {self.target.n_vertices} target vertices")
+
+    @property
+    def prefix(self) -> str:
+        """Default file-name prefix: ``<source name>--<target name>``."""
+        return f"{self.source.name}--{self.target.name}"
+
+    def require_map(self) -> np.ndarray:
+        """The map, or an :class:`ExportError` saying there is none yet."""
+        if self.p2p is None:
+            raise ExportError("there is no map to export yet", fix="Run the matching first.")
+        return self.p2p
+
+    def p2p_file(self) -> np.ndarray:
+        """Target -> source map over the target *file's* vertices, source *file* indices (0-based)."""
+        from .mapio import p2p_to_file_order
+
+        return p2p_to_file_order(self.require_map(), self.source, self.target)
+
+    def reverse_p2p_file(self) -> np.ndarray:
+        """Source -> target map over the source file's vertices, target file indices (0-based)."""
+        inv = inverse_p2p(self.require_map(), self.source.vertices)
+        return self.target.clean_to_file[inv[self.source.file_to_clean]]
+
+    def colors(self) -> np.ndarray:
+        """Source vertex colours ``(m, 3)`` (cleaned vertices)."""
+        if self.source_colors is None:
+            self.source_colors = position_colors(self.source.vertices)
+        return np.asarray(self.source_colors, dtype=np.float64)
+
+
+def inverse_p2p(p2p: np.ndarray, source_vertices: np.ndarray) -> np.ndarray:
+    """A source -> target map ``(m,)`` from a target -> source map ``p2p (n,)``.
+
+    Source vertex ``i`` gets the smallest target vertex mapped to it; a source vertex nothing maps
+    to gets the preimage of the hit source vertex nearest to it (Euclidean), so the result is
+    defined everywhere and is the exact inverse of a bijection.
+    """
+    from scipy.spatial import cKDTree
+
+    p2p = np.asarray(p2p, dtype=np.int64)
+    V = np.asarray(source_vertices, dtype=np.float64)
+    inv = np.full(len(V), -1, dtype=np.int64)
+    rev = np.arange(len(p2p))[::-1]
+    inv[p2p[rev]] = rev  # later writes win: the smallest target index is kept
+    missing = np.flatnonzero(inv < 0)
+    if len(missing):
+        hit = np.flatnonzero(inv >= 0)
+        _, k = cKDTree(V[hit]).query(V[missing])
+        inv[missing] = inv[hit[k]]
+    return inv
+
+
+def position_colors(vertices: np.ndarray) -> np.ndarray:
+    """Smooth per-vertex colours ``(n, 3)`` in [0.12, 0.95] from the principal-axis coordinates.
+
+    The three principal coordinates (1st-99th percentile scaled to [0, 1]) drive red, green and
+    blue, so nearby points have similar colours and a correct map shows the same colours on both
+    shapes.
+    """
+    V = np.asarray(vertices, dtype=np.float64)
+    c = V - V.mean(axis=0)
+    _, _, vt = np.linalg.svd(c, full_matrices=False)
+    coords = c @ vt.T
+    lo, hi = np.percentile(coords, [1, 99], axis=0)
+    return 0.12 + 0.83 * np.clip((coords - lo) / np.maximum(hi - lo, 1e-12), 0, 1)
+
+
+# ---------------------------------------------------------------------------------------------
+# Per-step metrics (shared by the app's live plot and the CLI)
+# ---------------------------------------------------------------------------------------------
+
+
+class GeodesicErrorEvaluator:
+    """Mean geodesic error of many maps against one ground truth, cheap after construction.
+
+    ``gt_source``/``gt_target`` are aligned cleaned indices (line k: ``gt_source[k]`` on M is
+    ``gt_target[k]`` on N). Heat-method distance rows from the ground-truth source vertices are
+    computed once (at most ``max_sources`` of them: lines are subsampled evenly beyond that, and
+    :attr:`lines` says which are used); each call is then a table look-up. Errors are in units of
+    ``sqrt(area(M))`` (:func:`corrkit.evaluation.geodesic_errors`).
+    """
+
+    def __init__(self, source, gt_source: np.ndarray, gt_target: np.ndarray, max_sources: int = 2000):
+        from .evaluation import geodesic_solver
+
+        gt_source = np.asarray(gt_source, dtype=np.int64)
+        gt_target = np.asarray(gt_target, dtype=np.int64)
+        lines = np.arange(len(gt_source))
+        uniq = np.unique(gt_source)
+        if len(uniq) > max_sources:
+            keep = set(uniq[np.linspace(0, len(uniq) - 1, max_sources).round().astype(np.int64)].tolist())
+            lines = np.array([k for k in lines if int(gt_source[k]) in keep], dtype=np.int64)
+        self.lines = lines
+        self.gt_source, self.gt_target = gt_source[lines], gt_target[lines]
+        self.rows_of, self._row = np.unique(self.gt_source, return_inverse=True)
+        self.distances = geodesic_solver(source).distances(self.rows_of).astype(np.float32)
+        self.scale = 1.0 / math.sqrt(float(source.area))
+
+    def errors(self, p2p: np.ndarray) -> np.ndarray:
+        """Per-line errors ``(len(lines),)`` of a cleaned map ``p2p`` (target -> source)."""
+        matched = np.asarray(p2p, dtype=np.int64)[self.gt_target]
+        return self.distances[self._row, matched].astype(np.float64) * self.scale
+
+    def mean(self, p2p: np.ndarray) -> float:
+        """Mean of :meth:`errors`."""
+        return float(np.mean(self.errors(p2p)))
+
+
+def step_metrics(state, p2p: np.ndarray | None, source, target, evaluator: GeodesicErrorEvaluator | None = None,
+                 run: int = 1, label: str = "") -> dict[str, Any]:
+    """One row of the metrics table for a :class:`~corrkit.maps.RefineState` and its dense map.
+
+    Intrinsic measures (energy, coverage, Dirichlet smoothness) always; the mean geodesic error
+    with ``evaluator`` (ground truth). ``p2p`` None leaves the map measures NaN.
+    """
+    from .evaluation import coverage, map_smoothness
+
+    kN, kM = (int(s) for s in np.shape(state.C)) if state.C is not None else (state.k, state.k)
+    row: dict[str, Any] = {
+        "run": int(run), "label": label, "step": int(state.step), "k": int(state.k),
+        "k_N": int(state.info.get("k_N", kN)), "k_M": int(state.info.get("k_M", kM)),
+        "seconds": float(state.seconds), "energy": float(state.energy),
+        "coverage": float("nan"), "smoothness": float("nan"), "mean_error": float("nan"),
+    }
+    if p2p is not None:
+        row["coverage"] = coverage(p2p, source.n_vertices)
+        row["smoothness"] = map_smoothness(p2p, source, target)
+        if evaluator is not None:
+            row["mean_error"] = evaluator.mean(p2p)
+    return row
+
+
+# ---------------------------------------------------------------------------------------------
+# Exporters
+# ---------------------------------------------------------------------------------------------
+
+
+def _folder(path: str | os.PathLike) -> Path:
+    folder = Path(path)
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ExportError(f"cannot create the export folder ({exc.strerror})", path=folder,
+                          fix="Choose a folder you can write to.") from None
+    return folder
+
+
+def _name(result: MatchBundle, prefix: str | None) -> str:
+    return prefix or result.prefix
+
+
+def export_maps(result: MatchBundle, path: str | os.PathLike, one_based: bool = False,
+                prefix: str | None = None) -> list[Path]:
+    """Both pointwise maps as text (header: direction and index base) and ``.npy`` (0-based)."""
+    from .mapio import write_p2p
+
+    folder, name = _folder(path), _name(result, prefix)
+    s, t = result.source.name, result.target.name
+    fwd, rev = result.p2p_file(), result.reverse_p2p_file()
+    out = []
+    for stem, arr, src_name, tgt_name in ((f"{name}_target_to_source", fwd, s, t),
+                                          (f"{name}_source_to_target", rev, t, s)):
+        # write_p2p's header reads "line j gives the <target_name> vertex j's matched vertex of <source_name>".
+        out.append(write_p2p(folder / f"{stem}.txt", arr, one_based=one_based, source_name=src_name,
+                             target_name=tgt_name))
+        out.append(write_p2p(folder / f"{stem}.npy", arr))
+    return out
+
+
+def export_fmap(result: MatchBundle, path: str | os.PathLike, prefix: str | None = None) -> list[Path]:
+    """The functional map ``C`` as ``.npy`` and as text with a header."""
+    from .mapio import write_fmap
+
+    if result.C is None:
+        raise ExportError("there is no functional map to export yet", fix="Run the matching first.")
+    folder, name = _folder(path), _name(result, prefix)
+    C = np.asarray(result.C, dtype=np.float64)
+    return [write_fmap(folder / f"{name}_fmap.npy", C), write_fmap(folder / f"{name}_fmap.txt", C)]
+
+
+def _file_positions(shape) -> np.ndarray:
+    """Vertex positions in the file's own order (re-read when the file is there, else stand-ins)."""
+    if shape.path is not None and Path(shape.path).exists():
+        try:
+            import pymeshlab
+
+            ms = pymeshlab.MeshSet()
+            ms.load_new_mesh(str(shape.path))
+            V = np.asarray(ms.current_mesh().vertex_matrix(), dtype=np.float64)
+            if len(V) == shape.n_file_vertices:
+                return V
+        except Exception:  # noqa: BLE001 - fall back to the cleaned positions
+            pass
+    return shape.vertices[shape.file_to_clean]
+
+
+def write_colored_ply(path: str | os.PathLike, shape, colors_clean: np.ndarray) -> Path:
+    """Write ``shape`` as a binary PLY with vertex colours, in the file's vertex order (pymeshlab).
+
+    ``colors_clean`` is ``(n, 3)`` in [0, 1] over the cleaned vertices; file vertex j gets the
+    colour of its cleaned stand-in. Faces are the cleaned faces, renumbered to file indices.
+    """
+    import pymeshlab
+
+    path = Path(path)
+    V = _file_positions(shape)
+    F = shape.clean_to_file[shape.faces].astype(np.int32)
+    rgb = np.clip(np.asarray(colors_clean, dtype=np.float64)[shape.file_to_clean], 0, 1)
+    rgba = np.hstack([rgb, np.ones((len(rgb), 1))])
+    ms = pymeshlab.MeshSet()
+    ms.add_mesh(pymeshlab.Mesh(vertex_matrix=V, face_matrix=F, v_color_matrix=rgba), shape.name)
+    try:
+        ms.save_current_mesh(str(path), binary=True, save_vertex_color=True, save_vertex_normal=False,
+                             save_face_color=False, save_wedge_texcoord=False, save_wedge_normal=False)
+    except Exception as exc:  # noqa: BLE001 - pymeshlab raises its own error type
+        raise ExportError(f"cannot write the PLY file ({exc})", path=path) from None
+    return path
+
+
+def export_ply(result: MatchBundle, path: str | os.PathLike, prefix: str | None = None) -> list[Path]:
+    """Both meshes as PLY with the correspondence colours (target colour = its match's colour)."""
+    folder, name = _folder(path), _name(result, prefix)
+    cols = result.colors()
+    p2p = result.require_map()
+    return [write_colored_ply(folder / f"{name}_source.ply", result.source, cols),
+            write_colored_ply(folder / f"{name}_target.ply", result.target, cols[p2p])]
+
+
+def _landmark_names(result: MatchBundle) -> list[str]:
+    names = [str(n).strip() for n in result.landmark_names][: len(result.landmarks)]
+    names += [""] * (len(result.landmarks) - len(names))
+    used: set[str] = set()
+    out = []
+    for k, n in enumerate(names):
+        if not n or n in used:
+            n = f"{k + 1}"
+            while n in used:
+                n += "'"
+        used.add(n)
+        out.append(n)
+    return out
+
+
+def export_landmarks(result: MatchBundle, path: str | os.PathLike, prefix: str | None = None) -> list[Path]:
+    """Landmarks as a pair file (0-based file indices, names as comments) and two MeshLab ``.pp`` files."""
+    from .landmarks import write_landmarks
+    from .pickpoints import write_pp_pair
+
+    folder, name = _folder(path), _name(result, prefix)
+    names = _landmark_names(result)
+    txt = write_landmarks(folder / f"{name}_landmarks.txt", result.landmarks, names)
+    sp, tp = write_pp_pair(folder / f"{name}_source.pp", folder / f"{name}_target.pp", result.landmarks, names,
+                           result.source, result.target)
+    return [txt, sp, tp]
+
+
+def write_metrics_csv(path: str | os.PathLike, rows: Iterable[Mapping[str, Any]]) -> Path:
+    """Write metric rows (keys of :data:`METRIC_FIELDS`) as CSV; NaN is written as an empty cell."""
+    path = Path(path)
+    with open(path, "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=list(METRIC_FIELDS), extrasaction="ignore")
+        w.writeheader()
+        for row in rows:
+            w.writerow({k: _csv_value(row.get(k)) for k in METRIC_FIELDS})
+    return path
+
+
+def _csv_value(v: Any) -> Any:
+    if isinstance(v, float):
+        return "" if not math.isfinite(v) else repr(v)
+    return "" if v is None else v
+
+
+def read_metrics_csv(path: str | os.PathLike) -> list[dict[str, Any]]:
+    """Read a metrics CSV back (numbers as int/float, empty cells as NaN)."""
+    out = []
+    with open(path, newline="") as fh:
+        for row in csv.DictReader(fh):
+            r: dict[str, Any] = {}
+            for k, v in row.items():
+                if k == "label":
+                    r[k] = v
+                elif k in ("run", "step", "k", "k_N", "k_M"):
+                    r[k] = int(v) if v else -1
+                else:
+                    r[k] = float(v) if v else float("nan")
+            out.append(r)
+    return out
+
+
+def runs_of(rows: Sequence[Mapping[str, Any]]) -> dict[int, list[Mapping[str, Any]]]:
+    """Rows grouped by run number, each group in step order."""
+    runs: dict[int, list[Mapping[str, Any]]] = {}
+    for r in rows:
+        runs.setdefault(int(r["run"]), []).append(r)
+    return {k: sorted(v, key=lambda r: int(r["step"])) for k, v in sorted(runs.items())}
+
+
+def write_metric_plots(folder: str | os.PathLike, rows: Sequence[Mapping[str, Any]], prefix: str,
+                       x: str = "k") -> list[Path]:
+    """One PNG per metric with data (matplotlib, Agg): one curve per run against ``x`` (k or step)."""
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError:
+        raise ExportError("plots need matplotlib", fix="Install it: pip install matplotlib.") from None
+    folder = _folder(folder)
+    runs = runs_of(rows)
+    out = []
+    for metric, title in METRIC_TITLES.items():
+        if not any(math.isfinite(float(r.get(metric, float("nan")))) for r in rows):
+            continue
+        fig, ax = plt.subplots(figsize=(6.4, 4.0), dpi=100)
+        for run, rs in runs.items():
+            xs = [int(r[x]) if x == "k" else int(r["step"]) for r in rs]
+            ys = [float(r.get(metric, float("nan"))) for r in rs]
+            ax.plot(xs, ys, marker="o", markersize=3, label=f"run {run}: {rs[0].get('label') or ''}".strip(": "))
+        ax.set_xlabel("basis size k" if x == "k" else "iteration")
+        ax.set_ylabel(metric.replace("_", " "))
+        ax.set_title(title, fontsize=9)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7)
+        fig.tight_layout()
+        p = folder / f"{prefix}_{metric}.png"
+        fig.savefig(p)
+        plt.close(fig)
+        out.append(p)
+    return out
+
+
+def export_metrics(result: MatchBundle, path: str | os.PathLike, x: str = "k", prefix: str | None = None,
+                   plots: bool = True) -> list[Path]:
+    """The per-step metrics of every run as CSV, and (``plots``) one PNG per metric."""
+    if not result.metrics:
+        raise ExportError("there are no per-step metrics to export", fix="Run the refinement first.")
+    folder, name = _folder(path), _name(result, prefix)
+    out = [write_metrics_csv(folder / f"{name}_metrics.csv", result.metrics)]
+    if plots:
+        out += write_metric_plots(folder, result.metrics, name, x=x)
+    return out
+
+
+def export_session(result: MatchBundle, path: str | os.PathLike, prefix: str | None = None) -> list[Path]:
+    """The session file ``prefix_session.json`` in folder ``path`` (see :func:`write_session`)."""
+    folder, name = _folder(path), _name(result, prefix)
+    return [write_session(folder / f"{name}_session.json", result)]
+
+
+def _has_data(name: str, result: MatchBundle) -> bool:
+    """False for a built-in export whose data the result lacks (no C, landmarks or metrics)."""
+    return {"fmap": result.C is not None, "landmarks": len(result.landmarks) > 0,
+            "metrics": bool(result.metrics)}.get(name, True)
+
+
+def run_exporters(result: MatchBundle, path: str | os.PathLike, names: Sequence[str] | None = None,
+                  params: Mapping[str, Mapping[str, Any]] | None = None) -> list[Path]:
+    """Run exporter plugins from the registry into folder ``path``; returns the files written.
+
+    ``names`` None runs every registered exporter, skipping those whose data the result lacks (a
+    run without landmarks writes no landmark files); named exporters always run (and fail clearly
+    without their data). ``params`` maps an exporter name to its parameters (checked against its
+    declaration), e.g. ``{"maps": {"one_based": True}}``.
+    """
+    from .registry import registry
+
+    result.require_map()
+    reg = registry()
+    params = dict(params or {})
+    if names is None:
+        specs = [s for s in reg.of_kind("exporter") if _has_data(s.name, result)]
+    else:
+        specs = [reg.get("exporter", n) for n in names]
+    out: list[Path] = []
+    for spec in specs:
+        values = {k: v for k, v in params.get(spec.name, {}).items()}
+        out += list(spec.load()(result, path, **spec.resolve(values)))
+    return out
+
+
+def export_all(result: MatchBundle, path: str | os.PathLike, one_based: bool = False, x: str = "k",
+               prefix: str | None = None) -> list[Path]:
+    """Every registered export into folder ``path`` (parts without data skipped); see :func:`run_exporters`."""
+    common = {"prefix": prefix} if prefix else {}
+    from .registry import registry
+
+    params = {s.name: dict(common) for s in registry().of_kind("exporter") if any(p.name == "prefix" for p in s.params)}
+    params.setdefault("maps", {})["one_based"] = one_based
+    params.setdefault("metrics", {})["x"] = x
+    return run_exporters(result, path, params=params)
+
+
+# ---------------------------------------------------------------------------------------------
+# Session files
+# ---------------------------------------------------------------------------------------------
+
+
+def file_sha256(path: str | os.PathLike) -> str:
+    """SHA-256 of a file's bytes (hex)."""
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def _jsonable(v: Any) -> Any:
+    if isinstance(v, dict):
+        return {str(k): _jsonable(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple)):
+        return [_jsonable(x) for x in v]
+    if isinstance(v, np.ndarray):
+        return _jsonable(v.tolist())
+    if isinstance(v, (np.integer,)):
+        return int(v)
+    if isinstance(v, (float, np.floating)):
+        return float(v) if math.isfinite(float(v)) else None
+    if isinstance(v, Path):
+        return str(v)
+    return v
+
+
+def _mesh_entry(shape, session_dir: Path) -> dict[str, Any]:
+    if shape.path is None:
+        raise SessionError(f"shape {shape.name!r} has no file", fix="Sessions refer to mesh files; load it from one.")
+    p = Path(shape.path).resolve()
+    try:
+        rel = os.path.relpath(p, session_dir.resolve())
+    except ValueError:  # another drive (Windows)
+        rel = None
+    return {"path": str(p), "relative_path": rel, "sha256": file_sha256(p), "size": p.stat().st_size,
+            "n_file_vertices": int(shape.n_file_vertices)}
+
+
+def session_dict(result: MatchBundle, session_path: str | os.PathLike) -> dict[str, Any]:
+    """The JSON content of a session file for ``result`` (see :func:`write_session`)."""
+    from . import __version__
+
+    session_dir = Path(session_path).parent
+    gt = None
+    if result.ground_truth is not None and Path(result.ground_truth).exists():
+        g = Path(result.ground_truth).resolve()
+        gt = {"path": str(g), "sha256": file_sha256(g)}
+    names = _landmark_names(result) if len(result.landmarks) else []
+    data: dict[str, Any] = {
+        "format": SESSION_FORMAT,
+        "version": SESSION_VERSION,
+        "corrkit_version": __version__,
+        "saved_at": _dt.datetime.now().isoformat(timespec="seconds"),
+        "source": _mesh_entry(result.source, session_dir),
+        "target": _mesh_entry(result.target, session_dir),
+        "keep_largest_component": bool(result.keep_largest_component),
+        "ground_truth": gt,
+        "landmarks": {"index_base": 0, "order": "mesh files' vertex order",
+                      "pairs": result.landmarks.tolist(), "names": names},
+        "initialiser": {"name": result.initialiser, "params": _jsonable(result.init_params)},
+        "refiner": {"name": result.refiner, "params": _jsonable(result.refine_params)},
+        "map": None,
+        "fmap": None,
+        "metrics": _jsonable(list(result.metrics)),
+    }
+    if result.p2p is not None:
+        data["map"] = {"direction": f"{result.target.name} -> {result.source.name}", "index_base": 0,
+                       "order": "one entry per target file vertex: its source file vertex",
+                       "p2p": result.p2p_file().tolist()}
+    if result.C is not None:
+        C = np.asarray(result.C, dtype=np.float64)
+        data["fmap"] = {"shape": list(C.shape), "C": C.tolist(),
+                        "meaning": "rows = target basis, columns = source basis"}
+    return data
+
+
+def write_session(path: str | os.PathLike, result: MatchBundle) -> Path:
+    """Write a session file: mesh paths with SHA-256 of their bytes, landmarks, plugin names and
+    parameters, the final map (file order, 0-based), ``C``, per-step metrics and the corrkit version."""
+    path = Path(path)
+    data = session_dict(result, path)
+    tmp = path.with_name(path.name + ".tmp")
+    try:
+        tmp.write_text(json.dumps(data, indent=1, allow_nan=False) + "\n")
+        os.replace(tmp, path)
+    except OSError as exc:
+        raise ExportError(f"cannot write the session file ({exc.strerror})", path=path) from None
+    return path
+
+
+@dataclass
+class SessionData:
+    """A session file's content, checked: mesh paths resolved and their hashes verified."""
+
+    path: Path
+    source: Path
+    target: Path
+    ground_truth: Path | None
+    landmarks: np.ndarray  # (l, 2) 0-based file indices
+    landmark_names: list[str]
+    initialiser: str
+    init_params: dict[str, Any]
+    refiner: str
+    refine_params: dict[str, Any]
+    p2p_file: np.ndarray | None  # target file order, 0-based source file indices
+    C: np.ndarray | None
+    metrics: list[dict[str, Any]]
+    corrkit_version: str
+    keep_largest_component: bool = False
+    notes: list[str] = field(default_factory=list)
+
+
+def _resolve_mesh(entry: Mapping[str, Any], session_path: Path, side: str) -> Path:
+    candidates = []
+    if entry.get("path"):
+        candidates.append(Path(entry["path"]))
+    if entry.get("relative_path"):
+        candidates.append((session_path.parent / entry["relative_path"]).resolve())
+    found = next((c for c in candidates if c.is_file()), None)
+    if found is None:
+        shown = candidates[0] if candidates else "?"
+        raise SessionError(f"the {side} mesh {shown} of this session was not found", path=session_path,
+                           fix="Put the mesh back at that path (or beside the session file as it was saved).")
+    digest = entry.get("sha256")
+    if digest and file_sha256(found) != digest:
+        raise SessionError(
+            f"the {side} mesh file {found} changed since the session was saved (SHA-256 now "
+            f"{file_sha256(found)[:12]}…, saved {str(digest)[:12]}…); the saved map and landmarks refer to its "
+            "old vertices",
+            path=session_path,
+            fix="Restore the original mesh file, or open the new meshes and run the matching again.",
+        )
+    return found
+
+
+def read_session(path: str | os.PathLike) -> SessionData:
+    """Read and check a session file; raises :class:`SessionError` with the problem and the fix
+    (unreadable file, wrong format, missing mesh, mesh file changed since saving)."""
+    path = Path(path)
+    try:
+        data = json.loads(path.read_text())
+    except FileNotFoundError:
+        raise SessionError("session file not found", path=path, fix="Check the path.") from None
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise SessionError(f"is not a readable corrkit session file ({exc})", path=path) from None
+    if not isinstance(data, dict) or data.get("format") != SESSION_FORMAT:
+        raise SessionError("is not a corrkit session file (no \"format\": \"corrkit-session\")", path=path,
+                           fix="Open a file written by Export > Session or 'corrkit match --session'.")
+    if int(data.get("version", 0)) > SESSION_VERSION:
+        raise SessionError(f"was written by a newer corrkit (session version {data.get('version')})", path=path,
+                           fix=f"Update corrkit (it was saved by corrkit {data.get('corrkit_version')}).")
+    try:
+        source = _resolve_mesh(data["source"], path, "source")
+        target = _resolve_mesh(data["target"], path, "target")
+        notes = []
+        gt = None
+        g = data.get("ground_truth")
+        if g and g.get("path"):
+            gp = Path(g["path"])
+            if not gp.is_file():
+                notes.append(f"ground truth {gp} not found; not loaded")
+            elif g.get("sha256") and file_sha256(gp) != g["sha256"]:
+                notes.append(f"ground truth {gp} changed since the session was saved; not loaded")
+            else:
+                gt = gp
+        lm = data.get("landmarks") or {}
+        pairs = np.asarray(lm.get("pairs", []), dtype=np.int64).reshape(-1, 2) - int(lm.get("index_base", 0))
+        m = data.get("map")
+        p2p = None
+        if m:
+            p2p = np.asarray(m["p2p"], dtype=np.int64) - int(m.get("index_base", 0))
+        f = data.get("fmap")
+        C = np.asarray(f["C"], dtype=np.float64).reshape(f["shape"]) if f else None
+        metrics = [{k: (float("nan") if v is None else v) for k, v in row.items()} for row in data.get("metrics", [])]
+        return SessionData(
+            path=path, source=source, target=target, ground_truth=gt, landmarks=pairs,
+            landmark_names=[str(n) for n in lm.get("names", [])],
+            initialiser=str(data.get("initialiser", {}).get("name", "fmap")),
+            init_params=dict(data.get("initialiser", {}).get("params", {})),
+            refiner=str(data.get("refiner", {}).get("name", "")),
+            refine_params=dict(data.get("refiner", {}).get("params", {})),
+            p2p_file=p2p, C=C, metrics=metrics, corrkit_version=str(data.get("corrkit_version", "?")),
+            keep_largest_component=bool(data.get("keep_largest_component", False)), notes=notes,
+        )
+    except (KeyError, TypeError, ValueError) as exc:
+        raise SessionError(f"is damaged ({type(exc).__name__}: {exc})", path=path,
+                           fix="Export the session again.") from None
+
+
+def bundle_from_session(session: SessionData) -> MatchBundle:
+    """Load the session's meshes and rebuild its :class:`MatchBundle` (map and landmarks checked)."""
+    from .landmarks import check_landmarks
+    from .mapio import p2p_from_file_order
+    from .shape import Shape
+
+    source = Shape.load(session.source, keep_largest_component=session.keep_largest_component)
+    target = Shape.load(session.target, keep_largest_component=session.keep_largest_component)
+    check_landmarks(session.landmarks, source.n_file_vertices, target.n_file_vertices, path=session.path)
+    p2p = None
+    if session.p2p_file is not None:
+        if len(session.p2p_file) != target.n_file_vertices or (
+            len(session.p2p_file) and (session.p2p_file.min() < 0 or session.p2p_file.max() >= source.n_file_vertices)
+        ):
+            raise SessionError("its map does not fit the meshes", path=session.path, fix="Export the session again.")
+        p2p = p2p_from_file_order(session.p2p_file, source, target)
+    return MatchBundle(
+        source, target, p2p, session.C, session.landmarks, list(session.landmark_names), session.initialiser,
+        dict(session.init_params), session.refiner, dict(session.refine_params), list(session.metrics),
+        ground_truth=session.ground_truth, keep_largest_component=session.keep_largest_component,
+    )
+
+
+def bundle_from_match(result, landmarks_file: np.ndarray | None = None, landmark_names: Sequence[str] = (),
+                      init: str = "fmap", init_params: Mapping[str, Any] | None = None, refiner: str = "",
+                      refine_params: Mapping[str, Any] | None = None, metrics: Sequence[Mapping] = (),
+                      ground_truth: str | os.PathLike | None = None,
+                      keep_largest_component: bool = False) -> MatchBundle:
+    """A :class:`MatchBundle` from a :class:`corrkit.pipeline.MatchResult` (parameters resolved)."""
+    from .registry import registry
+
+    reg = registry()
+    ivals = reg.get("initialiser", init).resolve(init_params)
+    rvals = reg.get("refiner", refiner).resolve(refine_params) if refiner else dict(refine_params or {})
+    lms = np.zeros((0, 2), np.int64) if landmarks_file is None else np.asarray(landmarks_file, np.int64)
+    return MatchBundle(result.source, result.target, result.p2p, result.final.C, lms, list(landmark_names), init,
+                       ivals, refiner, rvals, [dict(m) for m in metrics],
+                       ground_truth=Path(ground_truth) if ground_truth else None,
+                       keep_largest_component=keep_largest_component)
