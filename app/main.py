@@ -36,6 +36,19 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--sample", action="store_true", help="open the bundled sample pair")
     p.add_argument("--screenshot", metavar="OUT.png", help="render both views to OUT.png and exit (no display needed)")
+    p.add_argument(
+        "--run",
+        metavar="REFINER",
+        help="after loading, run the pipeline with this refiner (a plugin name such as ifm, zoomout, mwp, or "
+        "the variant ifm*); with --screenshot, the picture shows the finished run and its plot",
+    )
+    p.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="NAME=VALUE",
+        help="with --run: a refiner parameter (repeatable); init.NAME=VALUE sets an initialiser parameter",
+    )
     p.add_argument("--size", default="1600x700", help="screenshot size WIDTHxHEIGHT (default 1600x700)")
     p.add_argument(
         "--eigen",
@@ -70,6 +83,9 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     if args.screenshot and not (args.source or args.sample):
         print("corrkit-app: error: --screenshot needs SOURCE TARGET or --sample", file=sys.stderr)
+        return 2
+    if args.set and not args.run:
+        print("corrkit-app: error: --set needs --run", file=sys.stderr)
         return 2
     size = _parse_size(args.size)
 
@@ -125,8 +141,43 @@ def main(argv: list[str] | None = None) -> int:
     _install_excepthook(win, args.debug)
     win.show()
     if source:
+        if args.run:
+            def start_run():
+                win.loaded.disconnect(start_run)
+                try:
+                    _configure_run(win, args.run, args.set)
+                except Exception as exc:  # noqa: BLE001 - shown, the window stays
+                    win.show_error(str(exc))
+                    return
+                win.workbench.run()
+
+            win.loaded.connect(start_run)
         win.open_pair(source, target, map=args.map, gt=gt, landmarks=landmarks)
     return app.exec()
+
+
+def _configure_run(win, refiner: str, sets: list[str]) -> None:
+    """Select ``refiner`` (plugin name or variant key) in the pipeline panel and apply ``--set`` items."""
+    from corrkit.errors import ParameterError, PluginError
+
+    panel = win.workbench.panel
+    if not panel.refiner_chooser.select(refiner):
+        known = ", ".join(c.key for c in panel.refiner_chooser.choices)
+        raise PluginError(f"no refiner called '{refiner}' (available: {known})")
+    init_values, ref_values = {}, {}
+    for item in sets:
+        key, sep, value = item.partition("=")
+        key = key.strip()
+        if not sep or not key:
+            raise ParameterError(f"--set expects NAME=VALUE, got {item!r}")
+        if key.startswith("init."):
+            init_values[key[5:]] = value
+        else:
+            ref_values[key[7:] if key.startswith("refine.") else key] = value
+    for chooser, values in ((panel.init_chooser, init_values), (panel.refiner_chooser, ref_values)):
+        if values:
+            c = chooser.current()
+            chooser.form().set_values({**c.overrides, **c.form.changed_values(), **values}, reset=True)
 
 
 def _install_excepthook(win, debug: bool) -> None:
@@ -158,6 +209,7 @@ def _screenshot(app, args, source, target, gt, landmarks, size) -> int:
     win.menuBar().hide()
     win.statusBar().hide()
     win.landmark_dock.hide()
+    win.workbench.dock.hide()
     for tb in win.findChildren(QToolBar):
         tb.hide()
     win.resize(*size)
@@ -174,6 +226,29 @@ def _screenshot(app, args, source, target, gt, landmarks, size) -> int:
             print("corrkit-app: error: loading timed out", file=sys.stderr)
         win.close()
         return 1
+    if args.run:
+        wb = win.workbench
+        try:
+            _configure_run(win, args.run, args.set)
+        except Exception as exc:  # noqa: BLE001 - a user error: one line
+            print(f"corrkit-app: error: {exc}", file=sys.stderr)
+            win.close()
+            return 2
+        if wb.run() is None:
+            win.close()
+            return 1
+        while not wb.idle and time.monotonic() < deadline:
+            app.processEvents()
+            time.sleep(0.01)
+        for _ in range(5):
+            app.processEvents()
+        if [text for level, text in win.messages if level == "error"] or wb.controller.last is None:
+            print("corrkit-app: error: the run did not finish", file=sys.stderr)
+            win.close()
+            return 1
+        if win.model.gt is not None:
+            wb.plot.tabs.setCurrentIndex(0)
+        print(f"corrkit-app: {win.status_label.text()}")
     ok = win.save_screenshot(args.screenshot)
     win.close()
     if ok:

@@ -158,6 +158,11 @@ class MainWindow(QMainWindow):
         self._autosave_timer.setSingleShot(True)
         self._autosave_timer.setInterval(1000)
         self._autosave_timer.timeout.connect(self.write_autosave)
+        self.load_request: LoadRequest | None = None
+        self.gt_paths: list[Path] = []
+        from .workbench import Workbench  # pipeline dock, live plot, Export menu (app part 2)
+
+        self.workbench = Workbench(self)
         self._update_legend()
         self._update_actions()
 
@@ -410,6 +415,8 @@ class MainWindow(QMainWindow):
         self.source_colors = None  # no recolouring until the views hold the new meshes
         self._error_cache = None
         m.set_pair(res.source, res.target)
+        self.load_request = res.request
+        self.gt_paths = list(res.request.gt)
         self._session_paths = (res.request.source.resolve(), res.request.target.resolve())
         for side, shape in enumerate((res.source, res.target)):
             view = self.views[side]
@@ -590,6 +597,7 @@ class MainWindow(QMainWindow):
         """Read ground truth (one map file, or source and target ``.vts`` files in that order)."""
         self._require_pair()
         gt = read_ground_truth([Path(p) for p in paths], self.model.source, self.model.target)
+        self.gt_paths = [Path(p) for p in paths]
         self.model.set_ground_truth(gt)
         self._error_cache = None
         self._update_colors()
@@ -1313,6 +1321,7 @@ class MainWindow(QMainWindow):
         self._closing = True
         self.write_autosave()
         self.runner.cancel_all()
+        self.workbench.shutdown()
         for v in self.views:
             v.release()
         event.accept()

@@ -40,6 +40,7 @@ class MeshView(QWidget):
         self.picker: Picker | None = None
         self.vertices: np.ndarray | None = None
         self._image: QImage | None = None
+        self._colors: np.ndarray | None = None
         self._pixels: np.ndarray | None = None
         self._dirty = False
         self._timer = QTimer(self)
@@ -79,6 +80,7 @@ class MeshView(QWidget):
         """Show a new mesh and frame it."""
         self.vertices = np.asarray(vertices, dtype=np.float64)
         self.renderer.set_mesh(self.vertices, faces, colors)
+        self._colors = np.asarray(colors).copy()
         self.picker = Picker(self.vertices, faces)
         self.camera.fit(self.vertices)
         self.marker_radius = 0.012 * self.camera.radius * 2
@@ -89,12 +91,18 @@ class MeshView(QWidget):
         """Show nothing."""
         self.renderer.clear()
         self.vertices, self.picker, self._image = None, None, None
+        self._colors = None
         self._labels = []
         self.update()
 
     def set_colors(self, colors: np.ndarray) -> None:
-        """Recolour the mesh."""
+        """Recolour the mesh (no-op when the colours are unchanged: a GPU upload costs ~30 ms at 5k)."""
         if self.vertices is not None:
+            colors = np.asarray(colors)
+            last = self._colors
+            if last is not None and last.shape == colors.shape and (last is colors or np.array_equal(last, colors)):
+                return
+            self._colors = colors.copy()
             self.renderer.set_colors(colors)
             self.request_render()
 

@@ -1,0 +1,375 @@
+"""Running the matching pipeline step by step on a worker thread.
+
+A :class:`RunController` (GUI thread) owns at most one active run. The run's worker thread
+computes the initial map (or reuses the last one when the shapes, landmarks and initialiser
+settings are unchanged), then consumes the refiner's step iterator
+(:func:`corrkit.pipeline.refine`) one state at a time. Before each step it waits for a *step
+budget*: **Step** adds one, **Run**/**Resume** make it unlimited, **Pause** sets it to zero (the
+step in progress finishes and is shown). **Cancel** stops the worker after the step in progress and
+the UI forgets the run at once, so the map of the last *completed* step stays. Each step's dense
+map and metrics (energy, coverage, Dirichlet smoothness, mean geodesic error with ground truth) are
+computed on the worker; the GUI thread only applies them (``SessionModel.set_map``, plot point), so
+the UI never waits for the numerics.
+
+Step 0 is the initial map's state: the first **Step** of a new run computes the initial map and
+shows it; every later **Step** is exactly one refiner iteration.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+import time
+import traceback
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from PySide6.QtCore import QObject, Signal
+
+from corrkit.errors import CorrkitError
+
+IDLE, RUNNING, PAUSED, STEPPING = "idle", "running", "paused", "stepping"
+
+
+@dataclass
+class RunSettings:
+    """What one run does: plugin names and parameters (resolved), and a label for the plot."""
+
+    initialiser: str
+    init_params: dict[str, Any]
+    refiner: str
+    refine_params: dict[str, Any]
+    label: str = ""
+
+
+@dataclass
+class StepResult:
+    """One completed step, as computed on the worker."""
+
+    run_id: int
+    state: Any  # corrkit.maps.RefineState
+    p2p: np.ndarray | None  # dense cleaned map (target -> source)
+    metrics: dict[str, Any]
+    worker_seconds: float  # refiner step + dense map + metrics
+    errors: np.ndarray | None = None  # per ground-truth line, on the final step
+
+
+@dataclass
+class _Run:
+    run_id: int
+    settings: RunSettings
+    source: Any
+    target: Any
+    landmarks: np.ndarray | None
+    init_key: tuple
+    init: Any = None
+    evaluator: Any = None
+    gt: Any = None
+    budget: float = 0
+    cancelled: bool = False
+    cond: threading.Condition = field(default_factory=threading.Condition)
+    thread: threading.Thread | None = None
+    steps_done: int = 0
+    finished: bool = False
+    worker_thread_id: int | None = None
+
+    def give(self, n: float) -> None:
+        with self.cond:
+            self.budget = n if math.isinf(n) or n == 0 else self.budget + n
+            self.cond.notify_all()
+
+    def cancel(self) -> None:
+        with self.cond:
+            self.cancelled = True
+            self.cond.notify_all()
+
+    def wait_turn(self) -> bool:
+        """Block until a step is allowed; False when cancelled."""
+        with self.cond:
+            while self.budget <= 0 and not self.cancelled:
+                self.cond.wait(0.5)
+            if self.cancelled:
+                return False
+            self.budget -= 1
+            return True
+
+
+class RunController(QObject):
+    """Run / Step / Pause / Resume / Cancel / Reset for the pipeline of one :class:`SessionModel`."""
+
+    initReady = Signal(int, object, float)  # run id, InitialMap, seconds (worker thread -> queued)
+    _stepFromWorker = Signal(object)
+    _finishedFromWorker = Signal(int)
+    _failedFromWorker = Signal(int, str, str)
+    _initFromWorker = Signal(int, object, tuple, float)
+
+    runStarted = Signal(int, object)  # run id, RunSettings
+    stepApplied = Signal(object)  # StepResult, after the map was set (GUI thread)
+    runFinished = Signal(int, object)  # run id, last StepResult
+    runFailed = Signal(int, str)
+    runCancelled = Signal(int, object)  # run id, last StepResult or None
+    stateChanged = Signal(str)
+    staleChanged = Signal(bool)
+
+    def __init__(self, model, parent: QObject | None = None):
+        super().__init__(parent)
+        self.model = model
+        self.active: _Run | None = None
+        self.mode = IDLE
+        self.next_run_id = 1
+        self.last: StepResult | None = None  # last applied step (any run)
+        self.last_settings: RunSettings | None = None
+        self.history: list[dict[str, Any]] = []  # metric rows of every run, in order
+        self.ui_seconds: list[float] = []  # GUI-thread time of each step update
+        self.init_cache: tuple[tuple, Any] | None = None  # (key, InitialMap)
+        self._evaluator: tuple[tuple, Any] | None = None
+        self._stale = False
+        self._stepFromWorker.connect(self._on_step)
+        self._finishedFromWorker.connect(self._on_finished)
+        self._failedFromWorker.connect(self._on_failed)
+        self._initFromWorker.connect(self._on_init)
+        model.pairChanged.connect(self._on_pair_changed)
+        model.landmarksChanged.connect(self._update_stale)
+        model.groundTruthChanged.connect(lambda: setattr(self, "_evaluator", None))
+
+    # --- keys ---------------------------------------------------------------------------------
+    def _landmarks_clean(self) -> np.ndarray | None:
+        m = self.model
+        if not m.landmarks:
+            return None
+        return np.stack([m.landmark_clean(0), m.landmark_clean(1)], axis=1)
+
+    def _init_key(self, settings: RunSettings) -> tuple:
+        m = self.model
+        lms = self._landmarks_clean()
+        return (id(m.source), id(m.target), settings.initialiser, tuple(sorted(settings.init_params.items())),
+                None if lms is None else tuple(map(tuple, lms.tolist())))
+
+    def landmark_key(self) -> tuple:
+        """The current landmarks (cleaned) as a hashable key."""
+        lms = self._landmarks_clean()
+        return () if lms is None else tuple(map(tuple, lms.tolist()))
+
+    @property
+    def stale(self) -> bool:
+        """True when the landmarks changed after the initial map of the shown result was computed."""
+        return self._stale
+
+    def _update_stale(self) -> None:
+        key = self.init_cache[0] if self.init_cache is not None else None
+        stale = key is not None and (key[4] or ()) != self.landmark_key()
+        if stale != self._stale:
+            self._stale = stale
+            self.staleChanged.emit(stale)
+
+    # --- commands (GUI thread) ------------------------------------------------------------------
+    @property
+    def running(self) -> bool:
+        """True while a run is active (running, stepping or paused)."""
+        return self.active is not None
+
+    def _set_mode(self, mode: str) -> None:
+        if mode != self.mode:
+            self.mode = mode
+            self.stateChanged.emit(mode)
+
+    def run(self, settings: RunSettings | None = None) -> int | None:
+        """Run to the end (a new run with ``settings`` unless one is paused or stepping: then resume)."""
+        if self.active is None:
+            if settings is None:
+                raise CorrkitError("nothing to resume", fix="Press Run with a refiner chosen.")
+            self._start(settings, math.inf)
+        else:
+            self.active.give(math.inf)
+        self._set_mode(RUNNING)
+        return self.active.run_id if self.active else None
+
+    def resume(self) -> None:
+        """Continue a paused run to the end."""
+        if self.active is not None:
+            self.active.give(math.inf)
+            self._set_mode(RUNNING)
+
+    def step(self, settings: RunSettings | None = None) -> int | None:
+        """Exactly one more state: the initial map for a new run, then one refiner iteration."""
+        if self.active is None:
+            if settings is None:
+                raise CorrkitError("nothing to step", fix="Choose a refiner first.")
+            self._start(settings, 1)
+        elif self.mode == RUNNING:
+            return self.active.run_id
+        else:
+            self.active.give(1)
+        self._set_mode(STEPPING)
+        return self.active.run_id
+
+    def pause(self) -> None:
+        """Stop after the step in progress (its result is still shown)."""
+        if self.active is not None:
+            self.active.give(0)
+            self._set_mode(PAUSED)
+
+    def cancel(self) -> None:
+        """Stop the run; the UI forgets it now, and the map of the last completed step stays."""
+        run = self.active
+        if run is None:
+            return
+        run.cancel()
+        self.active = None
+        self._set_mode(IDLE)
+        self.runCancelled.emit(run.run_id, self.last if self.last and self.last.run_id == run.run_id else None)
+
+    def reset(self) -> None:
+        """Cancel any run and show the initial map again (the next run starts from it)."""
+        self.cancel()
+        if self.init_cache is not None and self.init_cache[0] == self._current_init_key_or_none():
+            init = self.init_cache[1]
+            if init.p2p is not None and self.model.has_pair:
+                self.model.set_map(init.p2p, "initial map")
+        self.last = None
+
+    def _current_init_key_or_none(self):
+        if self.last_settings is None or not self.model.has_pair:
+            return None
+        return self._init_key(self.last_settings)
+
+    def reinitialise(self, settings: RunSettings) -> int | None:
+        """Forget the initial map, cancel any run and compute a new initial map (one Step)."""
+        self.cancel()
+        self.init_cache = None
+        self._update_stale()
+        return self.step(settings)
+
+    def shutdown(self) -> None:
+        """Cancel for good (window closing)."""
+        self.cancel()
+
+    # --- worker --------------------------------------------------------------------------------
+    def _start(self, settings: RunSettings, budget: float) -> None:
+        m = self.model
+        if not m.has_pair:
+            raise CorrkitError("no shapes are loaded", fix="Open a pair first (File > Open pair).")
+        key = self._init_key(settings)
+        init = self.init_cache[1] if self.init_cache is not None and self.init_cache[0] == key else None
+        gt = m.gt
+        ev_key = (id(m.source), id(gt))
+        evaluator = self._evaluator[1] if self._evaluator is not None and self._evaluator[0] == ev_key else None
+        run = _Run(self.next_run_id, settings, m.source, m.target, self._landmarks_clean(), key, init=init,
+                   evaluator=evaluator, gt=gt, budget=budget)
+        self.next_run_id += 1
+        self.active = run
+        self.last_settings = settings
+        run.thread = threading.Thread(target=self._work, args=(run,), name=f"corrkit-run-{run.run_id}", daemon=True)
+        self.runStarted.emit(run.run_id, settings)
+        run.thread.start()
+
+    def _work(self, run: _Run) -> None:
+        from corrkit.export import GeodesicErrorEvaluator, step_metrics
+        from corrkit.pipeline import initial_map, refine
+        from corrkit.threads import blas_threads
+
+        run.worker_thread_id = threading.get_ident()
+        s = run.settings
+        try:
+            with blas_threads(1):
+                if run.init is None:
+                    t0 = time.perf_counter()
+                    init = initial_map(run.source, run.target, run.landmarks, s.initialiser, s.init_params)
+                    run.init = init
+                    self._initFromWorker.emit(run.run_id, init, run.init_key, time.perf_counter() - t0)
+                if run.gt is not None and run.evaluator is None:
+                    run.evaluator = GeodesicErrorEvaluator(run.source, run.gt.source, run.gt.target)
+                iterator = refine(run.source, run.target, run.init, s.refiner, s.refine_params)
+                previous = run.init.p2p
+                while True:
+                    if not run.wait_turn():
+                        return
+                    t0 = time.perf_counter()
+                    state = next(iterator, None)
+                    if state is None:
+                        self._finishedFromWorker.emit(run.run_id)
+                        return
+                    try:
+                        p2p = state.p2p
+                    except ValueError:
+                        p2p = previous
+                    previous = p2p
+                    row = step_metrics(state, p2p, run.source, run.target, run.evaluator, run=run.run_id,
+                                       label=s.label)
+                    errors = None
+                    if state.final and run.evaluator is not None and p2p is not None:
+                        errors = run.evaluator.errors(p2p)
+                    if run.cancelled:
+                        return
+                    self._stepFromWorker.emit(StepResult(run.run_id, state, p2p, row, time.perf_counter() - t0,
+                                                         errors))
+                    if state.final:
+                        self._finishedFromWorker.emit(run.run_id)
+                        return
+        except CorrkitError as exc:
+            self._failedFromWorker.emit(run.run_id, str(exc), "")
+        except Exception as exc:  # noqa: BLE001 - report, never crash the UI
+            self._failedFromWorker.emit(run.run_id, f"{type(exc).__name__}: {exc}", traceback.format_exc())
+
+    # --- results (GUI thread) --------------------------------------------------------------------
+    def _mine(self, run_id: int) -> bool:
+        return self.active is not None and self.active.run_id == run_id
+
+    def _on_init(self, run_id: int, init, key: tuple, seconds: float) -> None:
+        if not self._mine(run_id):
+            return
+        self.init_cache = (key, init)
+        if self.active.evaluator is not None:
+            self._evaluator = ((id(self.model.source), id(self.model.gt)), self.active.evaluator)
+        self._update_stale()
+        self.initReady.emit(run_id, init, seconds)
+
+    def _on_step(self, res: StepResult) -> None:
+        if not self._mine(res.run_id):
+            return  # a cancelled or superseded run
+        t0 = time.perf_counter()
+        run = self.active
+        run.steps_done += 1
+        if run.evaluator is not None:
+            self._evaluator = ((id(self.model.source), id(run.gt)), run.evaluator)
+        self.last = res
+        self.history.append(res.metrics)
+        if res.p2p is not None:
+            st = res.state
+            self.model.set_map(res.p2p, f"{run.settings.label or run.settings.refiner}, step {st.step}, k = {st.k}")
+        self.stepApplied.emit(res)
+        if self.mode == STEPPING and run.budget <= 0:
+            self._set_mode(PAUSED)
+        self.ui_seconds.append(time.perf_counter() - t0)
+
+    def _on_finished(self, run_id: int) -> None:
+        if not self._mine(run_id):
+            return
+        run = self.active
+        run.finished = True
+        self.active = None
+        self._set_mode(IDLE)
+        self.runFinished.emit(run_id, self.last if self.last and self.last.run_id == run_id else None)
+
+    def _on_failed(self, run_id: int, message: str, details: str) -> None:
+        if not self._mine(run_id):
+            return
+        self.active = None
+        self._set_mode(IDLE)
+        if details:
+            import sys
+
+            print(details, file=sys.stderr)
+        self.runFailed.emit(run_id, message)
+
+    def _on_pair_changed(self) -> None:
+        self.cancel()
+        self.init_cache = None
+        self._evaluator = None
+        self.last = None
+        self._update_stale()
+
+    def runs_rows(self, run_id: int) -> list[dict[str, Any]]:
+        """The metric rows of one run."""
+        return [r for r in self.history if r["run"] == run_id]

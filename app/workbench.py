@@ -1,0 +1,476 @@
+"""App part 2 wired into the main window: pipeline dock, live plot, run controller, Export menu,
+sessions and "Copy as command".
+
+:class:`Workbench` is created by :class:`~.main_window.MainWindow` and adds
+
+- the **Pipeline** dock (:class:`~.pipeline_panel.PipelinePanel`) and a **Pipeline** menu
+  (Run F5, Step F6, Pause, Resume, Cancel Esc-free, Reset);
+- the live plot (:class:`~.plot_panel.PlotPanel`) as a third pane beside the two views;
+- the **Export** menu: everything, or one exporter plugin at a time (``corrkit.export``, the same
+  code as ``corrkit match --export`` and ``corrkit export``), sessions, and *Copy as command*;
+- **File > Open session…**, which restores meshes, landmarks, plugin settings, the map and the
+  metric curves, and refuses a session whose mesh files changed.
+"""
+
+from __future__ import annotations
+
+import shlex
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from PySide6.QtCore import QObject, Qt
+from PySide6.QtGui import QAction, QGuiApplication, QKeySequence
+from PySide6.QtWidgets import QFileDialog
+
+from corrkit.errors import CorrkitError
+
+from .pipeline_panel import PipelinePanel
+from .plot_panel import PlotPanel
+from .run_controller import IDLE, RunController, RunSettings
+
+
+def _fmt(value: Any) -> str:
+    if value is None:
+        return "none"
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, float):
+        return repr(value)
+    return str(value)
+
+
+class Workbench(QObject):
+    """The pipeline, plot, export and session features of one main window."""
+
+    def __init__(self, window):
+        super().__init__(window)
+        self.window = window
+        self.model = window.model
+        self.controller = RunController(self.model, self)
+        self.panel = PipelinePanel()
+        self.plot = PlotPanel()
+        self.one_based = False
+        self.last_command = ""
+        self.extra_rows: list[dict[str, Any]] = []  # metric rows restored from a session
+        self._map_owner: tuple[int, Any, RunSettings | None] | None = None  # (id(p2p), C, settings)
+        self._pending_session = None
+        window.splitter.addWidget(self.plot)
+        window.splitter.setStretchFactor(0, 4)
+        window.splitter.setStretchFactor(1, 4)
+        window.splitter.setStretchFactor(2, 3)
+        window.splitter.setSizes([1000, 1000, 750])
+        self.dock = window.add_dock("Pipeline", self.panel, Qt.DockWidgetArea.LeftDockWidgetArea)
+        self._build_menus()
+        self._wire()
+        self._update_buttons()
+
+    # ------------------------------------------------------------------------------------------
+    # construction
+    # ------------------------------------------------------------------------------------------
+    def _build_menus(self) -> None:
+        w = self.window
+        A = w._action
+        self.act_run = A("&Run", self.run, "F5", tip="Initial map, then refine to the end")
+        self.act_step = A("&Step", self.step, "F6", tip="One step (the initial map first)")
+        self.act_pause = A("&Pause", self.controller.pause)
+        self.act_resume = A("Res&ume", self.controller.resume)
+        self.act_cancel = A("&Cancel run", self.cancel)
+        self.act_reset = A("Rese&t run", self.reset)
+        mb = w.menuBar()
+        self.menu_pipeline = mb.addMenu("&Pipeline")
+        for a in (self.act_run, self.act_step, self.act_pause, self.act_resume, self.act_cancel, self.act_reset):
+            self.menu_pipeline.addAction(a)
+        self.menu_pipeline.addSeparator()
+        self.menu_pipeline.addAction(A("Save &preset…", self.ask_save_preset))
+        self.menu_pipeline.addAction(A("&Load preset…", self.ask_load_preset))
+
+        from corrkit.registry import registry
+
+        self.menu_export = mb.addMenu("E&xport")
+        self.act_export_all = A("&Everything…", self.ask_export_all, "Ctrl+E",
+                                tip="Maps, C, coloured PLY meshes, landmarks, metrics and plots, session")
+        self.menu_export.addAction(self.act_export_all)
+        self.menu_export.addSeparator()
+        self.export_actions: dict[str, QAction] = {}
+        for spec in registry().of_kind("exporter"):
+            a = A(f"{spec.title}…", lambda _c=False, n=spec.name: self.ask_export([n]), tip=spec.description)
+            self.export_actions[spec.name] = a
+            self.menu_export.addAction(a)
+        self.menu_export.addSeparator()
+        self.act_one_based = A("&1-based indices in text maps", self._set_one_based, checkable=True,
+                               tip="Text map files list 1-based vertex indices (the header says so)")
+        self.menu_export.addAction(self.act_one_based)
+        self.menu_export.addSeparator()
+        self.act_save_session = A("Save &session…", self.ask_save_session, tip="A JSON file that restores all this")
+        self.menu_export.addAction(self.act_save_session)
+        self.act_copy = A("&Copy as command", self.copy_command, QKeySequence("Ctrl+Shift+C"),
+                          tip="Put the equivalent 'corrkit match …' line on the clipboard")
+        self.menu_export.addAction(self.act_copy)
+        self.act_open_session = A("Open sess&ion…", self.ask_open_session, tip="Restore a saved session")
+        file_menu = mb.actions()[0].menu()
+        file_menu.insertAction(w.act_map, self.act_open_session)
+        file_menu.insertSeparator(w.act_map)
+
+    def _wire(self) -> None:
+        p, c, m = self.panel, self.controller, self.model
+        p.runRequested.connect(self.run)
+        p.stepRequested.connect(self.step)
+        p.pauseRequested.connect(c.pause)
+        p.resumeRequested.connect(c.resume)
+        p.cancelRequested.connect(self.cancel)
+        p.resetRequested.connect(self.reset)
+        p.reinitRequested.connect(self.reinitialise)
+        p.copyCommandRequested.connect(self.copy_command)
+        p.savePresetRequested.connect(self.ask_save_preset)
+        p.loadPresetRequested.connect(self.ask_load_preset)
+        c.runStarted.connect(self._on_run_started)
+        c.initReady.connect(self._on_init_ready)
+        c.stepApplied.connect(self._on_step)
+        c.runFinished.connect(self._on_finished)
+        c.runCancelled.connect(self._on_cancelled)
+        c.runFailed.connect(self._on_failed)
+        c.stateChanged.connect(lambda _m: self._update_buttons())
+        c.staleChanged.connect(self._on_stale)
+        m.pairChanged.connect(self._on_pair_changed)
+        m.groundTruthChanged.connect(lambda: self.plot.set_ground_truth(m.gt is not None))
+        m.mapChanged.connect(self._on_map_changed)
+        self.window.loaded.connect(self._on_loaded)
+
+    def _update_buttons(self) -> None:
+        c = self.controller
+        has_pair = self.model.has_pair
+        self.panel.set_mode(c.mode, has_pair, c.last is not None or c.init_cache is not None)
+        self.act_run.setEnabled(self.panel.run_button.isEnabled())
+        self.act_step.setEnabled(self.panel.step_button.isEnabled())
+        self.act_pause.setEnabled(self.panel.pause_button.isEnabled())
+        self.act_resume.setEnabled(self.panel.resume_button.isEnabled())
+        self.act_cancel.setEnabled(self.panel.cancel_button.isEnabled())
+        self.act_reset.setEnabled(self.panel.reset_button.isEnabled())
+        has_map = has_pair and self.model.p2p is not None
+        self.act_export_all.setEnabled(has_map)
+        for a in self.export_actions.values():
+            a.setEnabled(has_map)
+        self.act_save_session.setEnabled(has_map)
+        self.act_copy.setEnabled(has_pair)
+
+    # ------------------------------------------------------------------------------------------
+    # running
+    # ------------------------------------------------------------------------------------------
+    def _guard(self, fn, *args):
+        try:
+            return fn(*args)
+        except CorrkitError as exc:
+            self.window.show_error(str(exc))
+        return None
+
+    def run(self) -> int | None:
+        """Run (or resume) the pipeline with the panel's settings."""
+        c = self.controller
+        if c.active is not None:
+            return self._guard(c.run)
+        return self._guard(lambda: c.run(self.panel.settings()))
+
+    def step(self) -> int | None:
+        """One step with the panel's settings (a new run starts with the initial map)."""
+        c = self.controller
+        if c.active is not None:
+            return self._guard(c.step)
+        return self._guard(lambda: c.step(self.panel.settings()))
+
+    def cancel(self) -> None:
+        """Cancel the run; the last completed map stays."""
+        self.controller.cancel()
+
+    def reset(self) -> None:
+        """Cancel and show the initial map again."""
+        self.controller.reset()
+        self.panel.status_label.setText("Reset: showing the initial map; Run or Step starts a new run.")
+        self._update_buttons()
+
+    def reinitialise(self) -> int | None:
+        """Re-run the initial map with the current landmarks (one Step of a new run)."""
+        return self._guard(lambda: self.controller.reinitialise(self.panel.settings()))
+
+    def _on_run_started(self, run_id: int, settings: RunSettings) -> None:
+        self.plot.begin_run(run_id, settings.label)
+        cached = self.controller.active is not None and self.controller.active.init is not None
+        what = "refining from the last initial map" if cached else "computing the initial map"
+        self.panel.status_label.setText(f"Run {run_id} ({settings.label}): {what}…")
+        self.window.status(f"Run {run_id} ({settings.label}): {what}…")
+        self._update_buttons()
+
+    def _on_init_ready(self, run_id: int, init, seconds: float) -> None:
+        self.panel.status_label.setText(f"Run {run_id}: initial map ({init.C.shape[0]}×{init.C.shape[1]}) "
+                                        f"in {seconds:.2f} s; refining…")
+
+    def _on_step(self, res) -> None:
+        st = res.state
+        self._map_owner = (id(self.model.p2p), st.C, self.controller.last_settings)
+        self.plot.add_point(res.run_id, res.metrics)
+        ui = self.controller.ui_seconds[-1] * 1000 if self.controller.ui_seconds else None
+        self.panel.show_step(st.k, st.step, float(st.seconds), ui)
+        what = "initial map" if st.step == 0 else f"step {st.step}"
+        err = res.metrics.get("mean_error", float("nan"))
+        err_text = f", mean error {err:.4f}" if np.isfinite(err) else ""
+        text = f"Run {res.run_id}: {what}, k = {st.k}{err_text}"
+        self.panel.status_label.setText(text)
+        self.window.status(text)
+        self._update_buttons()
+
+    def _on_finished(self, run_id: int, last) -> None:
+        text = f"Run {run_id} finished"
+        if last is not None:
+            text += f" after {last.state.step} steps (k = {last.state.k})"
+            if last.errors is not None:
+                auc = self.plot.set_cqc(run_id, last.errors)
+                text += f"; mean error {float(np.mean(last.errors)):.4f}, CQC AUC {auc:.3f}"
+        self.panel.status_label.setText(text + ".")
+        self.window.status(text + ".")
+        self._update_buttons()
+
+    def _on_cancelled(self, run_id: int, last) -> None:
+        if last is not None:
+            text = f"Run {run_id} cancelled; the map of step {last.state.step} (k = {last.state.k}) is kept."
+        else:
+            text = f"Run {run_id} cancelled before its first step."
+        self.panel.status_label.setText(text)
+        self.window.status(text)
+        self._update_buttons()
+
+    def _on_failed(self, run_id: int, message: str) -> None:
+        self.panel.status_label.setText(f"Run {run_id} failed: {message}")
+        self._update_buttons()
+        self.window.show_error(message)
+
+    def _on_stale(self, stale: bool) -> None:
+        self.panel.set_stale(stale)
+        m = self.model
+        if stale and m.p2p is not None and "stale" not in m.map_label:
+            m.map_label = f"{m.map_label} (stale: landmarks changed)"
+            self.window._update_legend()
+        if stale:
+            self.window.status("Landmarks changed: the map is stale. Re-run the initial map (Pipeline panel).")
+
+    def _on_pair_changed(self) -> None:
+        self._map_owner = None
+        self.extra_rows = []
+        self.controller.history = []
+        self.plot.clear_all()
+        self.panel.set_stale(False)
+        self._update_buttons()
+
+    def _on_map_changed(self) -> None:
+        if self._map_owner is not None and self._map_owner[0] != id(self.model.p2p):
+            self._map_owner = None
+        self._update_buttons()
+
+    def shutdown(self) -> None:
+        """Stop any run (the window is closing)."""
+        self.controller.shutdown()
+
+    @property
+    def idle(self) -> bool:
+        """True when no run is active."""
+        return self.controller.mode == IDLE and self.controller.active is None
+
+    # ------------------------------------------------------------------------------------------
+    # presets
+    # ------------------------------------------------------------------------------------------
+    def ask_save_preset(self) -> None:
+        """Pipeline > Save preset."""
+        p, _ = QFileDialog.getSaveFileName(self.window, "Save preset", "corrkit_preset.json", "Presets (*.json)")
+        if p:
+            self._guard(self.panel.save_preset, p)
+
+    def ask_load_preset(self) -> None:
+        """Pipeline > Load preset."""
+        p, _ = QFileDialog.getOpenFileName(self.window, "Load preset", "", "Presets (*.json);;All files (*)")
+        if p:
+            self._guard(self.panel.load_preset, p)
+
+    # ------------------------------------------------------------------------------------------
+    # export
+    # ------------------------------------------------------------------------------------------
+    def _set_one_based(self, on: bool) -> None:
+        self.one_based = bool(on)
+
+    def bundle(self):
+        """The current result as a :class:`corrkit.export.MatchBundle`."""
+        from corrkit.export import MatchBundle
+
+        m = self.model
+        if not m.has_pair:
+            raise CorrkitError("no shapes are loaded", fix="Open a pair first (File > Open pair).")
+        if m.p2p is None:
+            raise CorrkitError("there is no map to export yet",
+                               fix="Run the pipeline, or load a map (File > Load map).")
+        C, settings = None, None
+        if self._map_owner is not None and self._map_owner[0] == id(m.p2p):
+            _, C, settings = self._map_owner
+        if settings is None:
+            settings = self.panel.settings()
+        pairs, names = m.landmark_arrays()
+        gt_paths = list(getattr(self.window, "gt_paths", []) or [])
+        return MatchBundle(
+            m.source, m.target, m.p2p, C, pairs, names, settings.initialiser, dict(settings.init_params),
+            settings.refiner, dict(settings.refine_params), self.extra_rows + list(self.controller.history),
+            source_colors=self.window.source_colors,
+            ground_truth=gt_paths[0] if len(gt_paths) == 1 else None,
+        )
+
+    def export_to(self, folder, names: list[str] | None = None) -> list[Path]:
+        """Run exporters (all with data, or ``names``) into ``folder``; returns the files written."""
+        from corrkit.export import run_exporters
+
+        files = run_exporters(self.bundle(), folder, names,
+                              params={"maps": {"one_based": self.one_based}, "metrics": {"x": self.plot.x_key}})
+        self.window.status(f"Exported {len(files)} files to {folder}.")
+        return files
+
+    def _ask_folder(self) -> str:
+        start = self.window._start_dir() or "."
+        return QFileDialog.getExistingDirectory(self.window, "Export into folder", start)
+
+    def ask_export_all(self) -> None:
+        """Export > Everything."""
+        self.ask_export(None)
+
+    def ask_export(self, names: list[str] | None) -> None:
+        """Export > one exporter (or all): asks for a folder."""
+        folder = self._ask_folder()
+        if folder:
+            self._guard(self.export_to, folder, names)
+
+    # ------------------------------------------------------------------------------------------
+    # sessions
+    # ------------------------------------------------------------------------------------------
+    def save_session(self, path) -> Path:
+        """Write the session file (mesh paths and hashes, landmarks, settings, map, C, metrics)."""
+        from corrkit.export import write_session
+
+        out = write_session(path, self.bundle())
+        self.window.status(f"Session saved to {out}.")
+        return out
+
+    def ask_save_session(self) -> None:
+        """Export > Save session."""
+        m = self.model
+        default = Path(self.window._start_dir() or ".") / f"{m.source.name}--{m.target.name}_session.json"
+        p, _ = QFileDialog.getSaveFileName(self.window, "Save session", str(default), "corrkit sessions (*.json)")
+        if p:
+            self._guard(self.save_session, p)
+
+    def ask_open_session(self) -> None:
+        """File > Open session."""
+        p, _ = QFileDialog.getOpenFileName(self.window, "Open session", self.window._start_dir(),
+                                           "corrkit sessions (*.json);;All files (*)")
+        if p:
+            self.open_session(p)
+
+    def open_session(self, path) -> int | None:
+        """Check a session file and load its meshes; the rest is applied once they are loaded.
+
+        A session whose mesh files changed is refused with a dialog (nothing is loaded).
+        """
+        from corrkit.export import read_session
+
+        session = self._guard(read_session, path)
+        if session is None:
+            return None
+        self.controller.cancel()
+        self._pending_session = session
+        return self.window.open_pair(session.source, session.target,
+                                     gt=[session.ground_truth] if session.ground_truth else None)
+
+    def _on_loaded(self) -> None:
+        s, self._pending_session = self._pending_session, None
+        m = self.model
+        if s is None or not m.has_pair or m.source.path is None:
+            return
+        if Path(m.source.path).resolve() != s.source or Path(m.target.path).resolve() != s.target:
+            return
+        try:
+            from corrkit.mapio import p2p_from_file_order
+
+            m.set_landmarks(s.landmarks, s.landmark_names, undoable=False)
+            m.mark_saved(None)
+            self.panel.apply_preset({"initialiser": {"name": s.initialiser, "params": s.init_params},
+                                     "refiner": {"name": s.refiner, "params": s.refine_params}},
+                                    source=str(s.path))
+            settings = self.panel.settings()
+            if s.p2p_file is not None:
+                m.set_map(p2p_from_file_order(s.p2p_file, m.source, m.target), f"session {s.path.name}")
+                self._map_owner = (id(m.p2p), s.C, settings)
+            self.extra_rows = [dict(r) for r in s.metrics]
+            self.plot.load_rows(self.extra_rows)
+            if self.extra_rows:
+                self.controller.next_run_id = max(self.controller.next_run_id,
+                                                  max(int(r["run"]) for r in self.extra_rows) + 1)
+            for note in s.notes:
+                self.window.show_warning(note)
+            self.window.status(f"Session {s.path.name} restored (saved by corrkit {s.corrkit_version}).")
+        except CorrkitError as exc:
+            self.window.show_error(str(exc))
+        self._update_buttons()
+
+    # ------------------------------------------------------------------------------------------
+    # batch command
+    # ------------------------------------------------------------------------------------------
+    def command(self) -> str:
+        """The ``corrkit match …`` line that reproduces the current settings (non-default values only)."""
+        from corrkit.registry import registry
+
+        m = self.model
+        if not m.has_pair or m.source.path is None or m.target.path is None:
+            raise CorrkitError("no shapes are loaded from files", fix="Open a pair first (File > Open pair).")
+        s = self.panel.settings()
+        reg = registry()
+        ispec, rspec = reg.get("initialiser", s.initialiser), reg.get("refiner", s.refiner)
+        args = ["corrkit", "match", str(Path(m.source.path).resolve()), str(Path(m.target.path).resolve())]
+        lm = self._landmark_file_for_command()
+        if lm is not None:
+            args += ["--landmarks", str(lm)]
+        args += ["--init", s.initialiser]
+        for p in ispec.params:
+            if s.init_params.get(p.name) != p.default:
+                args += ["--set", f"init.{p.name}={_fmt(s.init_params[p.name])}"]
+        args += ["--refine", s.refiner]
+        for p in rspec.params:
+            if s.refine_params.get(p.name) != p.default:
+                args += ["--set", f"{p.name}={_fmt(s.refine_params[p.name])}"]
+        gt_paths = list(getattr(self.window, "gt_paths", []) or [])
+        if len(gt_paths) == 1:
+            args += ["--gt", str(Path(gt_paths[0]).resolve())]
+        prefix = f"{m.source.name}--{m.target.name}"
+        args += ["--out", f"{prefix}_map.txt"]
+        if self.one_based:
+            args += ["--one-based"]
+        return shlex.join(args)
+
+    def _landmark_file_for_command(self) -> Path | None:
+        m = self.model
+        if not m.landmarks:
+            return None
+        p = m.landmark_path
+        if p is not None and not m.dirty and p.suffix.lower() == ".txt" and p.exists():
+            return p.resolve()
+        from . import autosave
+        from .files import write_landmark_file
+
+        folder = autosave.autosave_dir() / "commands"
+        folder.mkdir(parents=True, exist_ok=True)
+        out = folder / f"{m.source.name}--{m.target.name}_landmarks.txt"
+        pairs, names = m.landmark_arrays()
+        write_landmark_file(out, pairs, names)
+        return out.resolve()
+
+    def copy_command(self) -> str | None:
+        """Put :meth:`command` on the clipboard (and show it in the status bar)."""
+        cmd = self._guard(self.command)
+        if cmd is None:
+            return None
+        self.last_command = cmd
+        QGuiApplication.clipboard().setText(cmd)
+        self.window.status(f"Copied: {cmd}")
+        return cmd
