@@ -43,6 +43,12 @@ def parse_landmarks(text: str, path: str | os.PathLike | None = None, one_based:
                 path=path,
                 fix="Write one pair of integer vertex indices per line; use # for comments.",
             ) from None
+        if max(abs(a), abs(b)) >= 2**62:
+            raise LandmarkError(
+                f"line {lineno} has an index too large to be a vertex: {raw.strip()[:60]!r}",
+                path=path,
+                fix="Check that the file holds vertex indices, 'source target' per line.",
+            )
         if one_based:
             a, b = a - 1, b - 1
         if a < 0 or b < 0:
@@ -77,7 +83,7 @@ def read_landmarks(path: str | os.PathLike, one_based: bool = False) -> np.ndarr
     except OSError as exc:
         raise LandmarkError(f"cannot read landmark file ({exc.strerror})", path=path) from None
     try:
-        text = raw.decode("utf-8")
+        text = raw.decode("utf-8-sig")  # a byte-order mark (Windows editors) is not part of line 1
     except UnicodeDecodeError:
         raise LandmarkError(
             "is not a text file", path=path, fix="Landmarks are plain text: 'source target' per line."

@@ -1,11 +1,24 @@
-"""Loading meshes through pymeshlab, with cleaning and an index map back to the file's order."""
+"""Reading and cleaning meshes, with an index map back to the file's own vertex order.
+
+The four formats (OFF, PLY, OBJ, STL) are parsed here, in numpy, and every count and index is
+checked against the data before anything is allocated: pymeshlab's readers crash the process
+(segmentation fault) on face indices out of range, on polygons listing fewer corners than they
+declare and on OBJ index 0, hang on binary STL files with a wrong triangle count, and silently drop
+vertices with NaN coordinates. pymeshlab is then used on the checked arrays, to triangulate polygons
+and to clean (merge duplicate vertices, drop duplicate and zero-area faces and unreferenced
+vertices). Finally faces are oriented coherently (closed components outward).
+
+Vertex order of a file: the order of its vertex records (OFF, PLY, OBJ). STL has no shared
+vertices; its vertices are the distinct corner positions in order of first appearance.
+"""
 
 from __future__ import annotations
 
 import os
 import re
+import struct
 import warnings
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -14,6 +27,10 @@ from .errors import ShapeError, ShapeWarning
 
 SUPPORTED_EXTENSIONS = (".off", ".ply", ".obj", ".stl")
 MIN_VERTICES = 50
+#: Coordinates beyond this magnitude overflow areas and cotangents (squared twice).
+MAX_COORDINATE = 1e75
+
+_REEXPORT = "Re-export the mesh from your modelling tool (e.g. MeshLab: File > Export Mesh)."
 
 
 @dataclass
@@ -34,83 +51,703 @@ class CleanedMesh:
     report: list[str]
 
 
-_NONFINITE = re.compile(rb"(?<![a-z_])[+-]?(nan|inf|infinity)(?![a-z_])")
+@dataclass
+class RawMesh:
+    """A mesh as read from a file, before cleaning: vertices in file order and polygons.
 
-
-def _count_nonfinite_lines(path: Path) -> int:
-    """Lines of a text mesh file holding a NaN or infinite number (pymeshlab drops them silently)."""
-    with open(path, "rb") as fh:
-        data = fh.read()
-    head = data[:4096]
-    if b"\0" in head or b"binary" in head.split(b"end_header")[0]:
-        return 0
-    return sum(1 for line in data.lower().splitlines() if _NONFINITE.search(line))
-
-
-def _read_with_pymeshlab(path: Path):
-    import pymeshlab
-
-    ms = pymeshlab.MeshSet()
-    try:
-        ms.load_new_mesh(str(path))
-    except Exception as exc:  # pymeshlab raises its own exception type, with terse text
-        detail = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-        raise ShapeError(
-            f"could not be read as a {path.suffix[1:].upper()} mesh ({detail})",
-            path=path,
-            fix="The file is corrupt, truncated or not really in this format; re-export it from "
-            "your modelling tool (e.g. MeshLab: File > Export Mesh).",
-        ) from None
-    return ms
-
-
-def load_mesh(path: str | os.PathLike, keep_largest_component: bool = False) -> CleanedMesh:
-    """Read a mesh file (OFF, PLY, OBJ, STL) with pymeshlab and clean it.
-
-    Cleaning merges duplicate vertices, removes unreferenced vertices, duplicate and zero-area faces;
-    polygons are triangulated by the reader. Raises :class:`ShapeError` with a clear message for
-    missing, empty, corrupt or unsupported files, point clouds, non-finite coordinates and meshes
-    with fewer than ``MIN_VERTICES`` vertices. Warns (:class:`ShapeWarning`) about several
-    connected components (or keeps only the largest one if ``keep_largest_component``) and about
-    non-manifold edges.
+    ``triangles`` is ``(t, 3)`` int64; ``polygons`` holds the faces with more than three corners;
+    ``lines`` is, per vertex, the 1-based line of the file it came from (text formats; else None).
     """
-    import pymeshlab
 
+    vertices: np.ndarray
+    triangles: np.ndarray
+    polygons: list[np.ndarray] = field(default_factory=list)
+    lines: np.ndarray | None = None
+    notes: list[str] = field(default_factory=list)
+
+    @property
+    def n_faces(self) -> int:
+        """Number of faces (triangles and polygons)."""
+        return len(self.triangles) + len(self.polygons)
+
+
+class _Bad(Exception):
+    """A parse problem, turned into a :class:`ShapeError` with the file's name by the caller."""
+
+    def __init__(self, detail: str, fix: str = _REEXPORT):
+        super().__init__(detail)
+        self.detail, self.fix = detail, fix
+
+
+# --------------------------------------------------------------------------------------------------
+# Format sniffing
+
+
+def sniff_format(data: bytes) -> str | None:
+    """The mesh format the bytes look like (``"off"``, ``"ply"``, ``"obj"``, ``"stl"``) or None."""
+    head = data[:1024].lstrip()
+    if head[:3].lower() == b"ply" and head[3:4] in (b"\n", b"\r"):
+        return "ply"
+    if re.match(rb"(ST)?C?N?4?n?OFF\b", head):
+        return "off"
+    if len(data) >= 84 and 84 + 50 * struct.unpack_from("<I", data, 80)[0] == len(data):
+        return "stl"
+    if head[:5].lower() == b"solid" and b"facet" in data[:4096].lower():
+        return "stl"
+    if re.search(rb"(?m)^\s*v\s+[-+.\d]", data[:8192]) and re.search(rb"(?m)^\s*f\s", data):
+        return "obj"
+    return None
+
+
+# --------------------------------------------------------------------------------------------------
+# Text helpers
+
+
+def _text_lines(data: bytes) -> list[bytes]:
+    """Lines of a text file (LF or CRLF), comments after ``#`` removed (bytes, so no Unicode quirks)."""
+    if b"\0" in data:
+        raise _Bad("it contains NUL bytes, so it is not a text file (binary data or a damaged copy)")
+    lines = data.split(b"\n")
+    if b"#" in data:
+        lines = [ln.split(b"#", 1)[0] for ln in lines]
+    return lines
+
+
+def _floats(tokens: list[bytes], what: str) -> np.ndarray:
+    try:
+        return np.array(tokens, dtype=np.float64)
+    except ValueError:
+        for t in tokens:
+            try:
+                float(t)
+            except ValueError:
+                raise _Bad(f"{what} holds {t[:30].decode('latin-1')!r}, which is not a number") from None
+        raise _Bad(f"{what} holds values that are not numbers") from None
+
+
+def _ints(tokens: list[bytes], what: str) -> np.ndarray:
+    try:
+        return np.array(tokens, dtype=np.int64)
+    except (ValueError, OverflowError):
+        for t in tokens:
+            try:
+                int(t)
+            except ValueError:
+                raise _Bad(f"{what} holds {t[:30].decode('latin-1')!r}, which is not an integer") from None
+        raise _Bad(f"{what} holds integers that are too large") from None
+
+
+def _split_polygons(faces: list[np.ndarray]) -> tuple[np.ndarray, list[np.ndarray], int]:
+    """Triangles, larger polygons and the count of faces with fewer than 3 corners (dropped)."""
+    tris, polys, small = [], [], 0
+    for f in faces:
+        if len(f) == 3:
+            tris.append(f)
+        elif len(f) > 3:
+            polys.append(f)
+        else:
+            small += 1
+    T = np.array(tris, dtype=np.int64).reshape(-1, 3)
+    return T, polys, small
+
+
+def _check_indices(idx: np.ndarray, n: int, where) -> None:
+    bad = (idx < 0) | (idx >= n)
+    if bad.any():
+        i = int(np.flatnonzero(bad.ravel())[0])
+        raise _Bad(
+            f"{where(i)} refers to vertex {int(idx.ravel()[i])}, but there are only {n} vertices "
+            f"(valid indices 0 to {n - 1})"
+        )
+
+
+# --------------------------------------------------------------------------------------------------
+# OFF
+
+
+def _read_off(data: bytes) -> RawMesh:
+    first = data.lstrip().split(b"\n", 1)[0].split()
+    if len(first) > 1 and first[0].endswith(b"OFF") and first[1].upper() == b"BINARY":
+        raise _Bad("binary OFF is not supported", "Export the mesh as ASCII OFF, PLY or OBJ.")
+    lines = _text_lines(data)
+    pos = 0
+    while pos < len(lines) and not lines[pos].strip():
+        pos += 1
+    if pos == len(lines):
+        raise _Bad("it holds only comments or blank lines")
+    head = lines[pos].split()
+    m = re.fullmatch(rb"(ST)?(C)?(N)?(4)?(n)?OFF", head[0])
+    if not m:
+        raise _Bad(f"it does not start with an OFF header (found {head[0][:20].decode('latin-1')!r})")
+    if m.group(4) or m.group(5):
+        raise _Bad("4D/nD OFF files are not supported", "Export a 3D OFF, PLY or OBJ mesh.")
+    if len(head) > 1 and head[1].upper() == b"BINARY":
+        raise _Bad("binary OFF is not supported", "Export the mesh as ASCII OFF, PLY or OBJ.")
+    counts = head[1:]
+    pos += 1
+    while len(counts) < 2:
+        while pos < len(lines) and not lines[pos].strip():
+            pos += 1
+        if pos == len(lines):
+            raise _Bad("the header has no vertex and face counts (the file is truncated?)")
+        counts += lines[pos].split()
+        pos += 1
+    try:
+        nv, nf = int(counts[0]), int(counts[1])
+    except ValueError:
+        shown = b" ".join(counts[:3]).decode("latin-1")[:40]
+        raise _Bad(f"the counts line {shown!r} is not 'vertices faces edges' integers") from None
+    if nv < 0 or nf < 0:
+        raise _Bad(f"the header declares negative counts ({nv} vertices, {nf} faces)")
+    body = [(i, ln) for i, ln in enumerate(lines[pos:], start=pos + 1) if ln.strip()]
+    if nv + nf > len(body):
+        raise _Bad(
+            f"the header declares {nv} vertices and {nf} faces, but only {len(body)} data line(s) follow "
+            "(the file is truncated, or the counts are wrong)"
+        )
+    vlines = body[:nv]
+    vrows = [ln.split() for _, ln in vlines]
+    for (lineno, _), t in zip(vlines, vrows, strict=True):
+        if len(t) < 3:
+            raise _Bad(f"line {lineno} should be a vertex 'x y z' but has {len(t)} value(s)")
+    V = _floats([x for t in vrows for x in t[:3]], "a vertex line").reshape(nv, 3)
+    flines = body[nv : nv + nf]
+    frows = [ln.split() for _, ln in flines]
+    fast = None
+    if all(len(t) == 4 and t[0] == b"3" for t in frows):
+        try:
+            fast = np.array([x for t in frows for x in t[1:]], dtype=np.int64).reshape(nf, 3)
+        except (ValueError, OverflowError):
+            fast = None
+    if fast is not None:
+        _check_indices(fast, nv, lambda i: f"line {flines[i // 3][0]} (a face)")
+        return RawMesh(V, fast, [], np.array([i for i, _ in vlines]))
+    faces = []
+    for (lineno, _), t in zip(flines, frows, strict=True):
+        try:
+            k = int(t[0])
+        except ValueError:
+            raise _Bad(f"line {lineno} should be a face 'k i1 ... ik' but starts with "
+                       f"{t[0][:20].decode('latin-1')!r}") from None
+        if k < 0 or k > len(t) - 1:
+            raise _Bad(f"line {lineno} declares a face of {k} corners but lists {len(t) - 1} value(s)")
+        f = _ints(t[1 : k + 1], f"line {lineno} (a face)")
+        _check_indices(f, nv, lambda i, lineno=lineno: f"line {lineno} (a face)")
+        faces.append(f)
+    T, polys, small = _split_polygons(faces)
+    notes = [f"{small} faces with fewer than 3 corners ignored"] if small else []
+    return RawMesh(V, T, polys, np.array([i for i, _ in vlines]), notes)
+
+
+# --------------------------------------------------------------------------------------------------
+# OBJ
+
+
+def _read_obj(data: bytes) -> RawMesh:
+    lines = _text_lines(data)
+    vrows, vlines, frows, flines, fcount_v = [], [], [], [], []
+    for lineno, ln in enumerate(lines, start=1):
+        s = ln.lstrip()
+        if s[:2] == b"v " or s[:2] == b"v\t":
+            t = s.split()
+            if len(t) < 4:
+                raise _Bad(f"line {lineno} should be a vertex 'v x y z' but has {len(t) - 1} value(s)")
+            vrows.append(t[1:4])
+            vlines.append(lineno)
+        elif s[:2] == b"f " or s[:2] == b"f\t":
+            frows.append(s.split()[1:])
+            flines.append(lineno)
+            fcount_v.append(len(vrows))
+    nv = len(vrows)
+    if nv == 0:
+        raise _Bad("it has no vertex ('v x y z') lines")
+    V = _floats([t for r in vrows for t in r], "a vertex line").reshape(nv, 3)
+    faces: list[np.ndarray] = []
+    for lineno, row, seen in zip(flines, frows, fcount_v, strict=True):
+        idx = _ints([tok.split(b"/", 1)[0] for tok in row], f"line {lineno} (a face)")
+        if (idx == 0).any():
+            raise _Bad(f"line {lineno} uses vertex index 0, but OBJ indices start at 1",
+                       "Write 1-based indices (or negative ones, relative to the last vertex).")
+        idx = np.where(idx > 0, idx - 1, seen + idx)
+        _check_indices(idx, nv, lambda i, lineno=lineno: f"line {lineno} (a face)")
+        faces.append(idx)
+    T, polys, small = _split_polygons(faces)
+    notes = [f"{small} faces with fewer than 3 corners ignored"] if small else []
+    return RawMesh(V, T, polys, np.array(vlines), notes)
+
+
+# --------------------------------------------------------------------------------------------------
+# STL
+
+
+def _read_stl(data: bytes) -> RawMesh:
+    if len(data) >= 84:
+        count = struct.unpack_from("<I", data, 80)[0]
+        if 84 + 50 * count == len(data):
+            rec = np.frombuffer(data, dtype=np.dtype([("n", "<f4", 3), ("v", "<f4", (3, 3)), ("a", "<u2")]),
+                                count=count, offset=84)
+            corners = rec["v"].reshape(-1, 3).astype(np.float64)
+            return _stl_mesh(corners, None)
+    head = data[:1024].lstrip()
+    if head[:5].lower() != b"solid":
+        if len(data) >= 84:
+            count = struct.unpack_from("<I", data, 80)[0]
+            raise _Bad(f"as binary STL it declares {count} triangles, which needs {84 + 50 * count} bytes, "
+                       f"but the file has {len(data)} (the file is truncated or not STL)")
+        raise _Bad(f"it is only {len(data)} bytes, too short for a binary STL and not ASCII STL")
+    lines = _text_lines(data)
+    rows, where = [], []
+    for lineno, ln in enumerate(lines, start=1):
+        t = ln.split()
+        if t and t[0].lower() == b"vertex":
+            if len(t) < 4:
+                raise _Bad(f"line {lineno} should be 'vertex x y z' but has {len(t) - 1} value(s)")
+            rows.append(t[1:4])
+            where.append(lineno)
+    if len(rows) % 3:
+        raise _Bad(f"it has {len(rows)} 'vertex' lines, not a multiple of 3 (the file is truncated?)")
+    corners = _floats([t for r in rows for t in r], "a vertex line").reshape(-1, 3)
+    return _stl_mesh(corners, np.array(where))
+
+
+def _stl_mesh(corners: np.ndarray, lines: np.ndarray | None) -> RawMesh:
+    if len(corners) == 0:
+        return RawMesh(np.zeros((0, 3)), np.zeros((0, 3), np.int64))
+    finite = np.isfinite(corners).all(axis=1)
+    if not finite.all():  # keep them apart, so that the error names them
+        return RawMesh(corners, np.arange(len(corners)).reshape(-1, 3), [], lines)
+    _, first, inverse = np.unique(corners, axis=0, return_index=True, return_inverse=True)
+    order = np.argsort(first, kind="stable")  # distinct positions in order of first appearance
+    rank = np.empty_like(order)
+    rank[order] = np.arange(len(order))
+    V = corners[first[order]]
+    F = rank[inverse.ravel()].reshape(-1, 3)
+    return RawMesh(V, F, [], None if lines is None else lines[first[order]])
+
+
+# --------------------------------------------------------------------------------------------------
+# PLY
+
+_PLY_TYPES = {
+    b"char": "i1", b"int8": "i1", b"uchar": "u1", b"uint8": "u1", b"short": "i2", b"int16": "i2",
+    b"ushort": "u2", b"uint16": "u2", b"int": "i4", b"int32": "i4", b"uint": "u4", b"uint32": "u4",
+    b"float": "f4", b"float32": "f4", b"double": "f8", b"float64": "f8",
+}
+
+
+@dataclass
+class _PlyElement:
+    name: bytes
+    count: int
+    props: list[tuple[bytes, str, str | None]]  # (name, value type, list count type or None)
+
+
+def _ply_header(data: bytes) -> tuple[str, list[_PlyElement], int]:
+    end = re.search(rb"end_header[ \t]*\r?\n", data[:65536])
+    if not end:
+        raise _Bad("its header has no 'end_header' line (the file is truncated or not PLY)")
+    fmt = None
+    elements: list[_PlyElement] = []
+    for raw in data[: end.start()].split(b"\n")[1:]:
+        t = raw.split()
+        if not t or t[0] in (b"comment", b"obj_info"):
+            continue
+        if t[0] == b"format":
+            if len(t) < 2 or t[1] not in (b"ascii", b"binary_little_endian", b"binary_big_endian"):
+                raise _Bad(f"its header has an unknown format line {raw.strip()[:40].decode('latin-1')!r}")
+            fmt = t[1].decode()
+        elif t[0] == b"element":
+            if len(t) != 3:
+                raise _Bad(f"its header has a bad element line {raw.strip()[:40].decode('latin-1')!r}")
+            try:
+                count = int(t[2])
+            except ValueError:
+                raise _Bad(f"element '{t[1][:20].decode('latin-1')}' has a count that is not an integer") from None
+            if count < 0:
+                raise _Bad(f"element '{t[1][:20].decode('latin-1')}' has a negative count")
+            elements.append(_PlyElement(t[1], count, []))
+        elif t[0] == b"property":
+            if not elements:
+                raise _Bad("its header has a property before any element")
+            if len(t) == 5 and t[1] == b"list" and t[2] in _PLY_TYPES and t[3] in _PLY_TYPES:
+                elements[-1].props.append((t[4], _PLY_TYPES[t[3]], _PLY_TYPES[t[2]]))
+            elif len(t) == 3 and t[1] in _PLY_TYPES:
+                elements[-1].props.append((t[2], _PLY_TYPES[t[1]], None))
+            else:
+                raise _Bad(f"its header has a bad property line {raw.strip()[:40].decode('latin-1')!r}")
+        else:
+            raise _Bad(f"its header has an unknown line {raw.strip()[:40].decode('latin-1')!r}")
+    if fmt is None:
+        raise _Bad("its header has no 'format' line")
+    return fmt, elements, end.end()
+
+
+def _read_ply(data: bytes) -> RawMesh:
+    if not (data[:4] in (b"ply\n", b"ply\r") or data[:3] == b"ply" and data[3:5] == b"\r\n"):
+        raise _Bad("it does not start with 'ply'")
+    fmt, elements, offset = _ply_header(data)
+    names = [e.name for e in elements]
+    if b"vertex" not in names:
+        raise _Bad("it has no 'vertex' element")
+    vel = elements[names.index(b"vertex")]
+    pnames = [p[0] for p in vel.props]
+    for axis in (b"x", b"y", b"z"):
+        if axis not in pnames:
+            raise _Bad(f"its vertex element has no '{axis.decode()}' property")
+    if fmt == "ascii":
+        return _ply_ascii(data[offset:], elements, offset, data)
+    return _ply_binary(data, offset, elements, "<" if fmt == "binary_little_endian" else ">")
+
+
+def _face_prop(el: _PlyElement) -> int:
+    lists = [i for i, p in enumerate(el.props) if p[2] is not None]
+    for i in lists:
+        if el.props[i][0] in (b"vertex_indices", b"vertex_index"):
+            return i
+    if not lists:
+        raise _Bad("its face element has no list of vertex indices")
+    return lists[0]
+
+
+def _ply_ascii(body: bytes, elements: list[_PlyElement], offset: int, data: bytes) -> RawMesh:
+    header_lines = data[:offset].count(b"\n")
+    lines = [(i, ln) for i, ln in enumerate(body.split(b"\n"), start=header_lines + 1) if ln.strip()]
+    total = sum(e.count for e in elements)
+    if total > len(lines):
+        desc = ", ".join(f"{e.count} {e.name.decode('latin-1')}" for e in elements)
+        raise _Bad(f"its header declares {desc} records, but only {len(lines)} data lines follow "
+                   "(the file is truncated, or the counts are wrong)")
+    pos = 0
+    V = F = None
+    vlines = None
+    faces: list[np.ndarray] = []
+    for el in elements:
+        block = lines[pos : pos + el.count]
+        pos += el.count
+        if el.name == b"vertex":
+            if any(p[2] is not None for p in el.props):
+                raise _Bad("its vertex element has list properties, which corrkit does not read",
+                           "Export the mesh without per-vertex lists.")
+            cols = [p[0] for p in el.props]
+            take = [cols.index(a) for a in (b"x", b"y", b"z")]
+            rows = [ln.split() for _, ln in block]
+            for (lineno, _), t in zip(block, rows, strict=True):
+                if len(t) != len(cols):
+                    raise _Bad(f"line {lineno} should hold {len(cols)} vertex values but has {len(t)}")
+            V = _floats([t[j] for t in rows for j in take], "a vertex line").reshape(el.count, 3)
+            vlines = np.array([i for i, _ in block])
+        elif el.name == b"face":
+            fp = _face_prop(el)
+            simple = len(el.props) == 1
+            frows = [ln.split() for _, ln in block]
+            fast = None
+            if simple and all(len(t) == 4 and t[0] == b"3" for t in frows):
+                try:
+                    fast = np.array([x for t in frows for x in t[1:]], dtype=np.int64).reshape(el.count, 3)
+                except (ValueError, OverflowError):
+                    fast = None
+            if fast is not None:
+                F = fast
+                continue
+            for (lineno, _), t in zip(block, frows, strict=True):
+                at = 0
+                for i, (_, _, ctype) in enumerate(el.props):
+                    if ctype is None:
+                        at += 1
+                        continue
+                    try:
+                        k = int(t[at])
+                    except (ValueError, IndexError):
+                        raise _Bad(f"line {lineno} should be a face 'k i1 ... ik'") from None
+                    if k < 0 or at + 1 + k > len(t):
+                        raise _Bad(f"line {lineno} declares a face of {k} corners but lists fewer")
+                    if i == fp:
+                        faces.append(_ints(t[at + 1 : at + 1 + k], f"line {lineno} (a face)"))
+                    at += 1 + k
+    if F is None:
+        F, polys, small = _split_polygons(faces)
+    else:
+        polys, small = [], 0
+    nv = len(V)
+    _check_indices(F, nv, lambda i: "a face")
+    for p in polys:
+        _check_indices(p, nv, lambda i: "a face")
+    notes = [f"{small} faces with fewer than 3 corners ignored"] if small else []
+    return RawMesh(V, F, polys, vlines, notes)
+
+
+def _ply_binary(data: bytes, offset: int, elements: list[_PlyElement], order: str) -> RawMesh:
+    V = None
+    F = np.zeros((0, 3), np.int64)
+    polys: list[np.ndarray] = []
+    small = 0
+    size = len(data)
+    for el in elements:
+        if el.count == 0:
+            continue
+        if all(p[2] is None for p in el.props):
+            dt = np.dtype([(f"p{i}", order + p[1]) for i, p in enumerate(el.props)])
+            need = dt.itemsize * el.count
+            if offset + need > size:
+                raise _Bad(f"its {el.count} '{el.name.decode('latin-1')}' records need {need} bytes but only "
+                           f"{max(size - offset, 0)} remain (the file is truncated)")
+            rec = np.frombuffer(data, dtype=dt, count=el.count, offset=offset)
+            offset += need
+            if el.name == b"vertex":
+                cols = [p[0] for p in el.props]
+                V = np.stack([rec[f"p{cols.index(a)}"].astype(np.float64) for a in (b"x", b"y", b"z")], axis=1)
+            continue
+        if el.name == b"vertex":
+            raise _Bad("its vertex element has list properties, which corrkit does not read",
+                       "Export the mesh without per-vertex lists.")
+        fp = _face_prop(el) if el.name == b"face" else -1
+        # Fast path: every list has the same length as the first record's.
+        fixed, first_len = [], []
+        probe = offset
+        for name, vtype, ctype in el.props:
+            if ctype is None:
+                fixed.append((name, order + vtype, None))
+                probe += np.dtype(vtype).itemsize
+            else:
+                if probe + np.dtype(ctype).itemsize > size:
+                    raise _Bad(f"its '{el.name.decode('latin-1')}' records are cut short (the file is truncated)")
+                k = int(np.frombuffer(data, dtype=order + ctype, count=1, offset=probe)[0])
+                if k < 0 or probe + k * np.dtype(vtype).itemsize > size:
+                    raise _Bad(f"its '{el.name.decode('latin-1')}' records are cut short or corrupt "
+                               "(the file is truncated)")
+                first_len.append(k)
+                fixed.append((name, order + vtype, (order + ctype, k)))
+                probe += np.dtype(ctype).itemsize + k * np.dtype(vtype).itemsize
+        fields = []
+        for i, (_, vt, lst) in enumerate(fixed):
+            if lst is None:
+                fields.append((f"p{i}", vt))
+            else:
+                fields.append((f"c{i}", lst[0]))
+                fields.append((f"p{i}", vt, (lst[1],)))
+        dt = np.dtype(fields)
+        rec = None
+        if offset + dt.itemsize * el.count <= size:
+            rec = np.frombuffer(data, dtype=dt, count=el.count, offset=offset)
+            if not all((rec[f"c{i}"] == lst[1]).all() for i, (_, _, lst) in enumerate(fixed) if lst is not None):
+                rec = None
+        if rec is not None:
+            offset += dt.itemsize * el.count
+            if el.name == b"face":
+                k = fixed[fp][2][1]
+                arr = rec[f"p{fp}"].astype(np.int64).reshape(el.count, k)
+                if k == 3:
+                    F = arr
+                elif k > 3:
+                    polys = list(arr)
+                else:
+                    small += el.count
+            continue
+        # General path: record by record (bounded by the file size, so it always ends).
+        faces = []
+        for _ in range(el.count):
+            for i, (_, vtype, ctype) in enumerate(el.props):
+                if ctype is None:
+                    offset += np.dtype(vtype).itemsize
+                    continue
+                cs = np.dtype(ctype).itemsize
+                if offset + cs > size:
+                    raise _Bad(f"its '{el.name.decode('latin-1')}' records are cut short (the file is truncated)")
+                k = int(np.frombuffer(data, dtype=order + ctype, count=1, offset=offset)[0])
+                offset += cs
+                vs = np.dtype(vtype).itemsize
+                if k < 0 or offset + k * vs > size:
+                    raise _Bad(f"its '{el.name.decode('latin-1')}' records are cut short (the file is truncated)")
+                if i == fp:
+                    faces.append(np.frombuffer(data, dtype=order + vtype, count=k, offset=offset).astype(np.int64))
+                offset += k * vs
+        if el.name == b"face":
+            F, polys, small = _split_polygons(faces)
+    if V is None:
+        raise _Bad("it has no vertices")
+    nv = len(V)
+    _check_indices(F, nv, lambda i: "a face")
+    for p in polys:
+        _check_indices(p, nv, lambda i: "a face")
+    notes = [f"{small} faces with fewer than 3 corners ignored"] if small else []
+    return RawMesh(V, F, polys, None, notes)
+
+
+_READERS = {".off": _read_off, ".obj": _read_obj, ".stl": _read_stl, ".ply": _read_ply}
+
+
+def read_mesh_file(path: str | os.PathLike) -> RawMesh:
+    """Parse a mesh file into vertices (file order) and faces, checking every count and index.
+
+    Raises :class:`ShapeError` naming the file, the problem and the fix for a missing, empty,
+    unsupported, truncated or corrupt file (including face indices out of range). No cleaning.
+    """
     path = Path(path)
     if not path.exists():
         raise ShapeError("file not found", path=path, fix="Check the path and spelling.")
     if path.is_dir():
         raise ShapeError("is a folder, not a mesh file", path=path, fix="Give a mesh file.")
-    if path.suffix.lower() not in SUPPORTED_EXTENSIONS:
-        raise ShapeError(
-            f"unsupported file type '{path.suffix or '(no extension)'}'",
-            path=path,
-            fix="Use OFF, PLY, OBJ or STL (convert with MeshLab if needed).",
-        )
-    if path.stat().st_size == 0:
+    ext = path.suffix.lower()
+    if ext not in SUPPORTED_EXTENSIONS:
+        fix = "Use OFF, PLY, OBJ or STL (convert with MeshLab if needed)."
+        try:
+            with open(path, "rb") as fh:
+                looks = sniff_format(fh.read(1 << 16))
+        except OSError:
+            looks = None
+        if looks:
+            fix = f"The content looks like {looks.upper()}: rename the file to .{looks}."
+        raise ShapeError(f"unsupported file type '{path.suffix or '(no extension)'}'", path=path, fix=fix)
+    try:
+        data = path.read_bytes()
+    except OSError as exc:
+        raise ShapeError(f"cannot be read ({exc.strerror or exc})", path=path,
+                         fix="Check the file's permissions.") from None
+    if len(data) == 0:
         raise ShapeError("file is empty", path=path, fix="Re-export the mesh.")
+    if not data.strip():
+        raise ShapeError("file holds only whitespace", path=path, fix="Re-export the mesh.")
+    kind = ext[1:].upper()
+    try:
+        raw = _READERS[ext](data)
+    except _Bad as bad:
+        looks = sniff_format(data)
+        fix = bad.fix
+        if looks and looks != ext[1:]:
+            fix = f"The content looks like {looks.upper()}, not {kind}: rename the file to .{looks}."
+        raise ShapeError(f"could not be read as {'a' if kind == 'PLY' else 'an'} {kind} mesh: {bad.detail}",
+                         path=path, fix=fix) from None
+    raw.notes = list(raw.notes)
+    return raw
 
-    bad_lines = _count_nonfinite_lines(path) if path.suffix.lower() != ".stl" else 0
-    if bad_lines:
-        raise ShapeError(
-            f"{bad_lines} line(s) hold NaN or infinite coordinates",
-            path=path,
-            fix="Repair or remove those vertices in your modelling tool before matching.",
-        )
-    ms = _read_with_pymeshlab(path)
-    raw = ms.current_mesh()
-    n_file = raw.vertex_number()
+
+# --------------------------------------------------------------------------------------------------
+# Orientation
+
+
+def orient_coherently(V: np.ndarray, F: np.ndarray) -> tuple[np.ndarray, int, int]:
+    """Faces re-ordered so that neighbours agree and closed components face outward.
+
+    Two triangles sharing a manifold edge (one used by exactly two faces) are coherent when they
+    traverse it in opposite directions. Each edge-connected component gets the orientation of its
+    largest agreeing part relative to the file: closed components (no boundary or non-manifold edge)
+    are then made outward (positive signed volume), open ones keep the orientation of the larger
+    area of the file's faces. Returns ``(F, flipped, conflicts)``: ``flipped`` faces were reversed,
+    ``conflicts`` manifold edges stay incoherent (the surface is not orientable, e.g. a Moebius strip).
+    """
+    import scipy.sparse as sp
+    from scipy.sparse.csgraph import breadth_first_order, connected_components
+
+    F = np.asarray(F, dtype=np.int64)
+    nf = len(F)
+    if nf == 0:
+        return F, 0, 0
+    a = F.ravel()
+    b = F[:, [1, 2, 0]].ravel()
+    face = np.repeat(np.arange(nf), 3)
+    lo, hi = np.minimum(a, b), np.maximum(a, b)
+    key = lo * (int(V.shape[0]) + 1) + hi
+    forward = a < b
+    order = np.argsort(key, kind="stable")
+    ks = key[order]
+    starts = np.flatnonzero(np.r_[True, ks[1:] != ks[:-1]])
+    counts = np.diff(np.r_[starts, len(ks)])
+    pair = starts[counts == 2]
+    f1, f2 = face[order[pair]], face[order[pair + 1]]
+    same_dir = forward[order[pair]] == forward[order[pair + 1]]  # incoherent: must differ in sign
+    keep = f1 != f2
+    f1, f2, same_dir = f1[keep], f2[keep], same_dir[keep]
+    # Graph of faces; weights 1 (agree) or 2 (disagree), plus a root joined to each component.
+    G = sp.coo_matrix((np.ones(len(f1)), (f1, f2)), shape=(nf, nf))
+    n_comp, comp = connected_components(G, directed=False)
+    reps = np.unique(comp, return_index=True)[1]
+    root = nf
+    rows = np.r_[f1, f2, np.full(len(reps), root)]
+    cols = np.r_[f2, f1, reps]
+    vals = np.r_[1 + same_dir, 1 + same_dir, np.ones(len(reps))]
+    T = sp.csr_matrix((vals, (rows, cols)), shape=(nf + 1, nf + 1))
+    T.sum_duplicates()
+    _, pred = breadth_first_order(T, root, directed=True, return_predecessors=True)
+    pred = pred[:nf].astype(np.int64)
+    parity = (np.asarray(T[pred, np.arange(nf)]).ravel() > 1.5).astype(np.int8)
+    pred[pred == root] = -1
+    # Parity relative to each component's representative, by pointer jumping.
+    p = pred.copy()
+    for _ in range(64):
+        live = p >= 0
+        if not live.any():
+            break
+        idx = np.flatnonzero(live)
+        parity[idx] ^= parity[p[idx]]
+        p[idx] = p[p[idx]]
+    flip = parity.astype(bool)
+    # Global sign of every component.
+    areas_vec = np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]])
+    area = 0.5 * np.linalg.norm(areas_vec, axis=1)
+    sign = np.where(flip, -1.0, 1.0)
+    boundary = np.zeros(nf, bool)
+    boundary[face[order[starts[counts != 2]]]] = True
+    for c in np.flatnonzero(counts > 2):
+        boundary[face[order[starts[c] : starts[c] + counts[c]]]] = True
+    open_comp = np.bincount(comp, weights=boundary, minlength=n_comp) > 0
+    centroid = np.zeros((n_comp, 3))
+    for d in range(3):
+        centroid[:, d] = np.bincount(comp, weights=V[F[:, 0], d] * area, minlength=n_comp)
+    centroid /= np.maximum(np.bincount(comp, weights=area, minlength=n_comp), 1e-300)[:, None]
+    c0 = V[F[:, 0]] - centroid[comp]
+    vol_face = np.einsum("ij,ij->i", c0, areas_vec) / 6.0  # cone volume from the centroid
+    vol = np.bincount(comp, weights=vol_face * sign, minlength=n_comp)
+    kept_area = np.bincount(comp, weights=area * (sign > 0), minlength=n_comp)
+    flipped_area = np.bincount(comp, weights=area * (sign < 0), minlength=n_comp)
+    reverse = np.where(open_comp, flipped_area > kept_area, vol < 0)
+    flip ^= reverse[comp]
+    out = F.copy()
+    out[flip] = out[flip][:, ::-1]
+    # Remaining conflicts (non-orientable surfaces).
+    conflicts = int(np.count_nonzero(same_dir != (flip[f1] ^ flip[f2])))
+    return out, int(flip.sum()), conflicts
+
+
+# --------------------------------------------------------------------------------------------------
+# Loading and cleaning
+
+
+def _nonfinite_problem(raw: RawMesh, path: Path) -> ShapeError:
+    bad = ~np.isfinite(raw.vertices).all(axis=1)
+    n_bad = int(bad.sum())
+    if raw.lines is not None:
+        first = ", ".join(str(int(x)) for x in raw.lines[bad][:3])
+        problem = f"{n_bad} line(s) hold NaN or infinite coordinates (line {first}{', ...' if n_bad > 3 else ''})"
+    else:
+        problem = f"{n_bad} vertices have NaN or infinite coordinates"
+    return ShapeError(problem, path=path,
+                      fix="Repair or remove those vertices in your modelling tool before matching.")
+
+
+def load_mesh(path: str | os.PathLike, keep_largest_component: bool = False) -> CleanedMesh:
+    """Read a mesh file (OFF, PLY, OBJ, STL), check it and clean it.
+
+    Cleaning merges duplicate vertices, removes unreferenced vertices, duplicate and zero-area faces,
+    triangulates polygons (pymeshlab) and orients faces coherently, closed components outward (see
+    :func:`orient_coherently`). Raises :class:`ShapeError` with a clear message for missing, empty,
+    corrupt, truncated or unsupported files, face indices out of range, point clouds, non-finite or
+    overflowing coordinates and meshes with fewer than ``MIN_VERTICES`` vertices. Warns
+    (:class:`ShapeWarning`) about several connected components (or keeps only the largest one if
+    ``keep_largest_component``), non-manifold edges, re-oriented faces and non-orientable surfaces.
+    """
+    import pymeshlab
+
+    path = Path(path)
+    raw = read_mesh_file(path)
+    n_file = len(raw.vertices)
     if n_file == 0:
         raise ShapeError("contains no vertices", path=path, fix="Re-export the mesh.")
-    V_file = np.array(raw.vertex_matrix(), dtype=np.float64)
-    if not np.isfinite(V_file).all():
-        bad = int((~np.isfinite(V_file).all(axis=1)).sum())
-        raise ShapeError(
-            f"{bad} vertices have NaN or infinite coordinates",
-            path=path,
-            fix="Repair or remove those vertices in your modelling tool before matching.",
-        )
-    if raw.face_number() == 0:
+    if not np.isfinite(raw.vertices).all():
+        raise _nonfinite_problem(raw, path)
+    if np.abs(raw.vertices).max() > MAX_COORDINATE:
+        raise ShapeError(f"has coordinates as large as {np.abs(raw.vertices).max():.3g}, which overflow "
+                         "areas and angles", path=path, fix="Rescale the mesh (e.g. to metres) and re-export it.")
+    if raw.n_faces == 0:
         raise ShapeError(
             f"has {n_file} vertices but no faces (a point cloud)",
             path=path,
@@ -118,9 +755,23 @@ def load_mesh(path: str | os.PathLike, keep_largest_component: bool = False) -> 
             "(e.g. MeshLab: Filters > Remeshing > Screened Poisson).",
         )
 
-    report: list[str] = []
-    raw.add_vertex_custom_scalar_attribute(np.arange(n_file, dtype=np.float64), "corrkit_index")
-    f0 = raw.face_number()
+    report: list[str] = list(raw.notes)
+    ms = pymeshlab.MeshSet()
+    if raw.polygons:
+        polys = [np.ascontiguousarray(p, dtype=np.uint32) for p in raw.triangles] + [
+            np.ascontiguousarray(_distinct_cycle(p), dtype=np.uint32) for p in raw.polygons
+        ]
+        polys = [p for p in polys if len(np.unique(p)) >= 3]
+        mesh = pymeshlab.Mesh(raw.vertices, face_list_of_indices=polys) if polys else None
+        report.append(f"{len(raw.polygons)} polygons with more than 3 corners triangulated")
+    else:
+        mesh = pymeshlab.Mesh(raw.vertices, np.ascontiguousarray(raw.triangles, dtype=np.int32))
+    if mesh is None:
+        raise ShapeError("has no faces with three distinct corners", path=path, fix="Re-export the mesh.")
+    ms.add_mesh(mesh)
+    cur = ms.current_mesh()
+    cur.add_vertex_custom_scalar_attribute(np.arange(n_file, dtype=np.float64), "corrkit_index")
+    f0 = cur.face_number()
     ms.meshing_remove_duplicate_vertices()
     ms.meshing_remove_duplicate_faces()
     ms.meshing_remove_null_faces()
@@ -128,15 +779,14 @@ def load_mesh(path: str | os.PathLike, keep_largest_component: bool = False) -> 
 
     mesh = ms.current_mesh()
     V = np.array(mesh.vertex_matrix(), dtype=np.float64)
-    F = np.array(mesh.face_matrix(), dtype=np.int64)
+    F = np.array(mesh.face_matrix(), dtype=np.int64).reshape(-1, 3)
     clean_to_file = np.rint(mesh.vertex_custom_scalar_attribute_array("corrkit_index")).astype(np.int64)
+    del ms, mesh, cur
     # Faces whose corners coincide after merging are degenerate even if pymeshlab kept them.
-    good = (F[:, 0] != F[:, 1]) & (F[:, 1] != F[:, 2]) & (F[:, 2] != F[:, 0])
     from .geometry import face_areas
 
-    if good.all():
-        good = face_areas(V, F) > 0
-    else:
+    good = (F[:, 0] != F[:, 1]) & (F[:, 1] != F[:, 2]) & (F[:, 2] != F[:, 0])
+    if len(F):
         good &= face_areas(V, F) > 0
     if not good.all():
         F = F[good]
@@ -160,20 +810,27 @@ def load_mesh(path: str | os.PathLike, keep_largest_component: bool = False) -> 
 
     labels = connected_components(len(V), F)
     n_comp = int(labels.max()) + 1
+    sizes = np.bincount(labels)
+    if n_comp > 1 and keep_largest_component:
+        keep = labels == int(np.argmax(sizes))
+        remap = -np.ones(len(V), np.int64)
+        remap[keep] = np.arange(int(keep.sum()))
+        fkeep = keep[F[:, 0]]
+        V, clean_to_file, F = V[keep], clean_to_file[keep], remap[F[fkeep]]
+        report.append(f"kept the largest of {n_comp} connected components ({int(keep.sum())} vertices)")
+    if len(V) < MIN_VERTICES:
+        raise ShapeError(
+            f"has only {len(V)} usable vertices (at least {MIN_VERTICES} are needed)",
+            path=path,
+            fix="Use a finer mesh (e.g. MeshLab: Filters > Remeshing > Subdivision).",
+        )
     if n_comp > 1:
-        sizes = np.bincount(labels)
-        if keep_largest_component:
-            keep = labels == int(np.argmax(sizes))
-            remap = -np.ones(len(V), np.int64)
-            remap[keep] = np.arange(int(keep.sum()))
-            fkeep = keep[F[:, 0]]
-            V, clean_to_file, F = V[keep], clean_to_file[keep], remap[F[fkeep]]
-            report.append(f"kept the largest of {n_comp} connected components ({int(keep.sum())} vertices)")
-        else:
+        if not keep_largest_component:
             warnings.warn(
                 f"{path}: has {n_comp} connected components (sizes {sorted(sizes.tolist(), reverse=True)[:5]}). "
                 "Spectral matching treats each piece separately and maps may jump between them; "
-                "use --set keep_largest=true (or the app's option) to keep only the largest.",
+                "use --keep-largest (keep_largest_component=True in Python, or the app's option) to keep "
+                "only the largest.",
                 ShapeWarning,
                 stacklevel=2,
             )
@@ -186,11 +843,22 @@ def load_mesh(path: str | os.PathLike, keep_largest_component: bool = False) -> 
             ShapeWarning,
             stacklevel=2,
         )
-    if len(V) < MIN_VERTICES:
-        raise ShapeError(
-            f"has only {len(V)} usable vertices (at least {MIN_VERTICES} are needed)",
-            path=path,
-            fix="Use a finer mesh (e.g. MeshLab: Filters > Remeshing > Subdivision).",
+    F, flipped, conflicts = orient_coherently(V, F)
+    if flipped:
+        report.append(f"{flipped} faces flipped to orient the surface coherently")
+        warnings.warn(
+            f"{path}: {flipped} of {len(F)} faces had inconsistent or inward orientation and were flipped, so "
+            "that neighbouring faces agree and closed surfaces face outward (maps stay orientation-consistent).",
+            ShapeWarning,
+            stacklevel=2,
+        )
+    if conflicts:
+        warnings.warn(
+            f"{path}: the surface is not orientable ({conflicts} edges join faces of opposite orientation "
+            "whatever the choice, as on a Moebius strip); the orientation-preserving term of the initial "
+            "map is unreliable, so consider --set init.orientation=false.",
+            ShapeWarning,
+            stacklevel=2,
         )
 
     # Every file vertex gets a stand-in cleaned vertex: itself, the survivor of its duplicate group,
@@ -201,10 +869,17 @@ def load_mesh(path: str | os.PathLike, keep_largest_component: bool = False) -> 
     if dropped.any():
         from scipy.spatial import cKDTree
 
-        _, nearest = cKDTree(V).query(V_file[dropped])
+        _, nearest = cKDTree(V).query(raw.vertices[dropped])
         file_to_clean[dropped] = nearest
-        exact = np.linalg.norm(V[nearest] - V_file[dropped], axis=1) == 0
+        exact = np.linalg.norm(V[nearest] - raw.vertices[dropped], axis=1) == 0
         dropped_idx = np.flatnonzero(dropped)
         dropped[dropped_idx[exact]] = False  # merged duplicates are not really dropped
-    del pymeshlab
     return CleanedMesh(V, F, clean_to_file, file_to_clean, dropped, report)
+
+
+def _distinct_cycle(p: np.ndarray) -> np.ndarray:
+    """A polygon's corners with consecutive repeats removed (including last == first)."""
+    p = np.asarray(p, dtype=np.int64)
+    keep = p != np.roll(p, 1)
+    out = p[keep] if keep.any() else p[:1]
+    return out

@@ -1,0 +1,197 @@
+"""The bad-input corpus (tests/corpus/make_corpus.py) through ``corrkit match``.
+
+Every error case exits with status 2 and prints one line naming the file, the problem and the fix,
+with no traceback; every case that must work exits 0 and its map is checked against the known
+correspondence (for the orientation cases: the true map, not its mirror image).
+"""
+
+from __future__ import annotations
+
+import atexit
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+sys.path.insert(0, str(Path(__file__).parent / "corpus"))
+from make_corpus import SOURCE, TARGET, build, load_cases  # noqa: E402
+
+from corrkit.cli import main  # noqa: E402
+from corrkit.errors import ShapeError  # noqa: E402
+from corrkit.shape import Shape  # noqa: E402
+
+# Small settings: the corpus shapes have 642 vertices.
+FAST = ["--set", "k_max=30", "--set", "k_step=5", "--set", "init.descriptor_k=50", "--quiet"]
+
+
+_DIR = Path(tempfile.mkdtemp(prefix="corrkit-corpus-"))
+atexit.register(shutil.rmtree, _DIR, True)
+_CASES = build(_DIR)  # once per session: ids for the parametrisation, files for the tests
+
+
+@pytest.fixture(scope="module")
+def corpus():
+    meta, cases = load_cases(_DIR)
+    return _DIR, meta, {(c.name, c.args): c for c in cases}
+
+
+def _ids(kind):
+    return [(c.name, c.args) for c in _CASES if c.kind == kind]
+
+
+def _run_cli(argv, capsys, cache):
+    os.environ["CORRKIT_CACHE_DIR"] = str(cache)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        code = main([str(a) for a in argv])
+    out = capsys.readouterr()
+    return code, out.out, out.err, [str(w.message) for w in caught]
+
+
+def _one_line(err: str) -> str:
+    lines = [ln for ln in err.splitlines() if ln.strip()]
+    assert len(lines) == 1, err
+    assert "Traceback" not in err
+    return lines[0]
+
+
+MESH_ERRORS = _ids("mesh-error")
+MESH_OK = _ids("mesh-ok")
+LANDMARK_ERRORS = _ids("landmark-error")
+LANDMARK_OK = _ids("landmark-ok")
+
+
+def test_corpus_covers_the_issue_list():
+    names = {n for n, _ in MESH_ERRORS + MESH_OK + LANDMARK_ERRORS + LANDMARK_OK}
+    for must in ["empty.off", "truncated.off", "random.ply", "mesh.xyz", "off_bad_counts.off", "point_cloud.ply",
+                 "quads_ngons.obj", "nan.off", "inf.obj", "duplicate_vertices.off", "isolated_vertices.off",
+                 "zero_area_faces.off", "non_manifold_edge.off", "two_components.off", "single_triangle.off",
+                 "inverted_orientation.off", "inconsistent_orientation.off", "lm_out_of_range.txt",
+                 "lm_duplicate_source.txt", "lm_three_columns.txt", "lm_non_numeric.txt"]:
+        assert must in names
+
+
+@pytest.mark.parametrize("name, args", MESH_ERRORS, ids=[n for n, _ in MESH_ERRORS])
+def test_bad_mesh_gives_one_line_with_file_problem_and_fix(corpus, capsys, tmp_path, name, args):
+    out, meta, cases = corpus
+    case = cases[(name, args)]
+    path = out / name
+    with pytest.raises(ShapeError) as info:
+        Shape.load(path)
+    assert info.value.fix, "every mesh error says what to do"
+    # as the target, and as the source
+    for argv in (["match", out / SOURCE, path], ["match", path, out / TARGET]):
+        code, _, err, _ = _run_cli([*argv, *case.args, *FAST], capsys, tmp_path)
+        line = _one_line(err)
+        assert code == 2
+        assert line.startswith("corrkit: error: ") and name in line
+        for fragment in case.expect:
+            assert fragment in line
+        assert info.value.fix in line
+
+
+@pytest.mark.parametrize("name, args", LANDMARK_ERRORS, ids=[n for n, _ in LANDMARK_ERRORS])
+def test_bad_landmarks_give_one_line(corpus, capsys, tmp_path, name, args):
+    out, meta, cases = corpus
+    case = cases[(name, args)]
+    code, _, err, _ = _run_cli(["match", out / SOURCE, out / TARGET, "--landmarks", out / name, *case.args, *FAST],
+                               capsys, tmp_path)
+    line = _one_line(err)
+    assert code == 2 and name in line
+    for fragment in case.expect:
+        assert fragment in line
+    assert line.rstrip().endswith(".") and line.count(". ") >= 1  # a problem sentence, then the fix
+
+
+def _check_map(mapfile: Path, out: Path, case, meta, tol_edges: float = 1.5) -> tuple[float, float]:
+    """Fraction of checked target vertices matched within ``tol_edges`` mean edges of the truth / of its mirror."""
+    p2p = np.loadtxt(mapfile, dtype=np.int64, comments="#")
+    gt = np.asarray(case.gt)
+    assert len(p2p) == len(gt)  # one line per target file vertex, whatever cleaning dropped
+    src = Shape.load(out / SOURCE)
+    V = src.vertices[src.file_to_clean]
+    h = src.mean_edge_length
+    mirror = np.asarray(meta["mirror"])
+    sel = gt >= 0
+    d = np.linalg.norm(V[p2p[sel]] - V[gt[sel]], axis=1)
+    dm = np.linalg.norm(V[p2p[sel]] - V[mirror[gt[sel]]], axis=1)
+    return float(np.mean(d < tol_edges * h)), float(np.mean(dm < tol_edges * h))
+
+
+@pytest.mark.parametrize("name, args", MESH_OK, ids=[f"{n}{'+' + '+'.join(a) if a else ''}" for n, a in MESH_OK])
+def test_cases_that_must_work_give_the_right_map(corpus, capsys, tmp_path, name, args):
+    out, meta, cases = corpus
+    case = cases[(name, args)]
+    mapfile = tmp_path / "map.txt"
+    code, stdout, err, caught = _run_cli(["match", out / SOURCE, out / name, "--out", mapfile, *case.args, *FAST],
+                                         capsys, tmp_path)
+    assert code == 0, err
+    assert "Traceback" not in err
+    if case.warn:
+        assert any(case.warn in w for w in caught), caught
+    if not case.extra.get("check_map", True):
+        assert mapfile.exists()
+        return
+    good, mirrored = _check_map(mapfile, out, case, meta)
+    assert good > 0.9, (good, mirrored)
+    if case.extra.get("mirror_check"):
+        assert mirrored < 0.3
+
+
+@pytest.mark.parametrize("name, args", LANDMARK_OK, ids=[n for n, _ in LANDMARK_OK])
+def test_landmark_files_that_must_work(corpus, capsys, tmp_path, name, args):
+    out, meta, cases = corpus
+    case = cases[(name, args)]
+    mapfile = tmp_path / "map.txt"
+    code, stdout, err, _ = _run_cli(["match", out / SOURCE, out / TARGET, "--landmarks", out / name, "--out",
+                                     mapfile, *case.args, *FAST], capsys, tmp_path)
+    assert code == 0, err
+    case.gt = meta["perm"]
+    good, _ = _check_map(mapfile, out, case, meta)
+    assert good > 0.9
+
+
+def test_orientation_matters_for_this_shape(corpus):
+    """Without the loader's re-orientation the inverted copy gives the mirror map: the test has teeth."""
+    from corrkit.pipeline import run_match
+
+    out, meta, cases = corpus
+    src, tgt = Shape.load(out / SOURCE), Shape.load(out / TARGET)
+    perm, mirror = np.asarray(meta["perm"]), np.asarray(meta["mirror"])
+    flipped = Shape(tgt.vertices, tgt.faces[:, ::-1])  # bypasses the loader
+    params = {"k_max": 30, "k_step": 5}
+    res = run_match(src, flipped, None, "fmap", {"descriptor_k": 50}, "zoomout", params)
+    p2p = src.clean_to_file[res.p2p][tgt.file_to_clean]
+    assert np.mean(p2p == mirror[perm]) > 0.5 > np.mean(p2p == perm)
+
+
+def _subprocess(*args, cache):
+    env = {**os.environ, "CORRKIT_CACHE_DIR": str(cache)}
+    return subprocess.run([sys.executable, "-m", "corrkit.cli", *map(str, args)], capture_output=True, text=True,
+                          env=env)
+
+
+def test_real_process_prints_one_line_and_a_traceback_only_with_debug(corpus, tmp_path):
+    out, _, _ = corpus
+    r = _subprocess("match", out / SOURCE, out / "off_face_index_out_of_range.off", "--quiet", cache=tmp_path)
+    assert r.returncode == 2, r.stderr
+    line = _one_line(r.stderr)
+    assert "off_face_index_out_of_range.off" in line and "refers to vertex" in line
+    r = _subprocess("match", out / SOURCE, out / "off_face_index_out_of_range.off", "--quiet", "--debug",
+                    cache=tmp_path)
+    assert r.returncode != 0 and "Traceback" in r.stderr and "ShapeError" in r.stderr
+
+
+def test_real_process_warns_in_one_line_and_works(corpus, tmp_path):
+    out, _, _ = corpus
+    r = _subprocess("match", out / SOURCE, out / "inverted_orientation.off", "--quiet", "--out", tmp_path / "m.txt",
+                    *FAST[:-1], cache=tmp_path)
+    assert r.returncode == 0, r.stderr
+    lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
+    assert len(lines) == 1 and lines[0].startswith("corrkit: warning: ") and "inverted_orientation.off" in lines[0]
