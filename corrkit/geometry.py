@@ -112,10 +112,17 @@ def farthest_point_sampling(V: np.ndarray, count: int, seed: int = 0) -> np.ndar
     rng = np.random.default_rng(seed)
     chosen = np.empty(count, dtype=np.int64)
     chosen[0] = int(rng.integers(n))
-    dist = np.linalg.norm(V - V[chosen[0]], axis=1)
+    # Squared distances on coordinate rows (same argmax/minimum as the distances, ~5x faster).
+    X, Y, Z = (np.ascontiguousarray(c, dtype=np.float64) for c in np.asarray(V, dtype=np.float64).T)
+
+    def sq_dist(i: int) -> np.ndarray:
+        dx, dy, dz = X - X[i], Y - Y[i], Z - Z[i]
+        return dx * dx + dy * dy + dz * dz
+
+    dist = sq_dist(chosen[0])
     for s in range(1, count):
         chosen[s] = int(np.argmax(dist))
-        np.minimum(dist, np.linalg.norm(V - V[chosen[s]], axis=1), out=dist)
+        np.minimum(dist, sq_dist(chosen[s]), out=dist)
     return chosen
 
 

@@ -176,13 +176,22 @@ class _WaveletPair:
         self.b_full = source.mass if area else None
         self.a = None if self.sampled else self.a_full
         self.b = None if self.sampled else self.b_full
+        self._frames: dict[tuple, np.ndarray] = {}
+        self._pinvs: dict[tuple, np.ndarray] = {}
         if not self.sampled:
             self._pinv_M = (source.mass[:, None] * p.full_M).T
             self._pinv_N = (target.mass[:, None] * p.full_N).T
+        else:
+            # Nested QR: the first k columns of Phi_s are Q[:, :k] R[:k, :k], so every truncation's
+            # pseudo-inverse is a triangular solve (no SVD or lstsq per step).
+            self._qr = {"M": np.linalg.qr(p.phi_M), "N": np.linalg.qr(p.phi_N)}
 
     def frame(self, which: str, k: int, lmax: float | None) -> np.ndarray:
         ev = (self.evals_M if which == "M" else self.evals_N)[:k]
-        return meyer_frame(ev, self.n_scales, lmax if lmax is not None else float(ev[-1]))
+        key = (which, k, lmax)
+        if key not in self._frames:
+            self._frames[key] = meyer_frame(ev, self.n_scales, lmax if lmax is not None else float(ev[-1]))
+        return self._frames[key]
 
     def pinv_full(self, which: str, k: int) -> np.ndarray:
         """``Phi^T A`` of the full basis (all vertices)."""
@@ -192,8 +201,21 @@ class _WaveletPair:
     def pinv(self, which: str, k: int) -> np.ndarray:
         if not self.sampled:
             return (self._pinv_M if which == "M" else self._pinv_N)[:k]
-        phi = self.pair.phi_M if which == "M" else self.pair.phi_N
-        return np.linalg.pinv(phi[:, :k])
+        key = (which, k)
+        if key not in self._pinvs:
+            from scipy.linalg import solve_triangular
+
+            Q, R = self._qr[which]
+            self._pinvs[key] = solve_triangular(R[:k, :k], Q[:, :k].T)
+        return self._pinvs[key]
+
+    def fmap(self, p2p: np.ndarray, kM: int, kN: int) -> np.ndarray:
+        """``C = Phi_N^+ Pi Phi_M`` (``k_N x k_M``) on the working vertices."""
+        return self.pinv("N", kN) @ self.pair.phi_M[p2p, :kM]
+
+    def fmap_reverse(self, rev: np.ndarray, kN: int, kM: int) -> np.ndarray:
+        """``C' = Phi_M^+ Pi' Phi_N`` (``k_M x k_N``) of a source -> target map on the working vertices."""
+        return self.pinv("M", kM) @ self.pair.phi_N[rev, :kN]
 
 
 def _resize(C: np.ndarray, kN: int, kM: int) -> np.ndarray:
@@ -309,10 +331,6 @@ def _wavelet_iterations(
         Y = np.hstack([phi_N[:, : Crf.shape[1]] @ Crf.T, phi_N[:, : Cf.shape[0]] @ Cf])
         return _match(X, Y, solver, wp.b, wp.a)
 
-    def fmap_reverse(rev: np.ndarray, kN: int, kM: int) -> np.ndarray:
-        mass = None if wp.sampled else source.mass
-        return p2p_to_fmap(rev, pair.phi_N[:, :kN], pair.phi_M[:, :kM], mass)
-
     def energy(C: np.ndarray, p2p: np.ndarray) -> float:
         kN, kM = C.shape
         fN, fM = frames(kN, kM)
@@ -338,9 +356,9 @@ def _wavelet_iterations(
     smooth_steps = int(smooth_steps)
     for step, (kN, kM) in enumerate(schedule, start=1):
         t0 = time.perf_counter()
-        C = filtered(pair.fmap(p2p, kM, kN), ("both", "fmap"))
+        C = filtered(wp.fmap(p2p, kM, kN), ("both", "fmap"))
         if bijective:
-            Crev = filtered(fmap_reverse(rev, kN, kM), ("both", "fmap"), reverse=True)
+            Crev = filtered(wp.fmap_reverse(rev, kN, kM), ("both", "fmap"), reverse=True)
         new = pointwise(C, Crev)
         if bijective:
             rev = pointwise_reverse(Crev, C)
