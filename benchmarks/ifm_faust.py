@@ -29,7 +29,7 @@ from ifm_tune import limit_threads  # noqa: E402
 
 # Chosen on training pairs (benchmarks/ifm_tune.py); the paper's defaults otherwise.
 IFM = {"k_step": 5, "k_max": 100, "sinkhorn_eps": 0.01}
-SMOOTH = {"smooth_steps": 5, "smooth_weight": 30.0, "smooth_time": 1.0}
+SMOOTH = {"smooth_steps": 5, "smooth_weight": 30.0, "smooth_time": 2.0}
 METHODS: dict[str, tuple[str, dict, bool]] = {  # label: (refiner, params, record per-step errors)
     "NN": ("nn", {}, False),
     "ICP": ("icp", {}, False),
@@ -43,6 +43,26 @@ METHODS: dict[str, tuple[str, dict, bool]] = {  # label: (refiner, params, recor
     "ZoomOut + smooth": ("ifm", {"k_step": 1, "filter": "off", "pointwise": "nn", **SMOOTH}, False),
 }
 CQC_T = np.linspace(0.0, 0.25, 101)
+
+
+def frozen_initial(i: int, j: int, setting: str):
+    """The pair's initial map, frozen on first use (others may retune the initialiser meanwhile).
+
+    Stored beside ``initial``'s cache under ``faust_<setting>/``, so methods added later to a run
+    start from exactly the same map as the earlier ones.
+    """
+    import os
+
+    from corrkit.maps import InitialMap
+
+    path = Path(os.environ.get("CORRKIT_BENCH_CACHE", "/tmp/corrkit_bench")) / f"faust_{setting}" / f"{i}_{j}.npz"
+    if path.is_file():
+        z = np.load(path)
+        return InitialMap(C=z["C"], p2p=z["p2p"])
+    init = initial(i, j, use_landmarks=setting == "landmarks")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    np.savez(path, C=init.C, p2p=init.p2p)
+    return init
 
 
 def run(out: str, setting: str, pairs: list[tuple[int, int]], methods: list[str]) -> None:
@@ -67,7 +87,7 @@ def run(out: str, setting: str, pairs: list[tuple[int, int]], methods: list[str]
         with blas_threads(None):
             M.eigenbasis(100)
             N.eigenbasis(100)
-        init = initial(i, j, use_landmarks=setting == "landmarks")
+        init = frozen_initial(i, j, setting)
         for label in todo:
             per_step = None
             if label == "Ini":

@@ -24,7 +24,7 @@ TRAIN_PAIRS = [(0, 5), (0, 23), (0, 71), (13, 17), (13, 34), (13, 62), (26, 21),
                (47, 42), (47, 3), (47, 55)]
 
 BASE: dict = {}
-SMOOTH = {"smooth_steps": 5, "smooth_weight": 30.0, "smooth_time": 1.0}
+SMOOTH = {"smooth_steps": 5, "smooth_weight": 30.0, "smooth_time": 2.0}
 CONFIGS: dict[str, list[tuple[str, str, dict]]] = {
     "round1": [
         ("zoomout", "zoomout", {}),
@@ -50,12 +50,10 @@ CONFIGS: dict[str, list[tuple[str, str, dict]]] = {
         ("ifm_e01_full", "ifm", {"sinkhorn_eps": 0.01, "sinkhorn_reverse": "full"}),
     ],
     "round3": [
+        ("ifm_e01", "ifm", {"sinkhorn_eps": 0.01}),
         ("ifm_e01_until50", "ifm", {"sinkhorn_eps": 0.01, "filter_until": 50}),
-        ("ifm_e01_until70", "ifm", {"sinkhorn_eps": 0.01, "filter_until": 70}),
-        ("ifm_e1_until50", "ifm", {"filter_until": 50}),
         ("ifm_e01_smooth", "ifm", {"sinkhorn_eps": 0.01, **SMOOTH}),
         ("ifm_e01_until50_smooth", "ifm", {"sinkhorn_eps": 0.01, "filter_until": 50, **SMOOTH}),
-        ("zoomout_smooth", "ifm", {"k_step": 1, "filter": "off", "pointwise": "nn", **SMOOTH}),
     ],
 }
 

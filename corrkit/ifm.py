@@ -48,7 +48,7 @@ class PointwiseSolver:
     method: str = "sinkhorn"
     direction: str = "adjoint"
     knn: int = 10
-    epsilon: float = 0.1
+    epsilon: float = 0.01
     iterations: int = 20
     tol: float = 0.0
     reverse: str = "uncovered"
@@ -403,7 +403,7 @@ def _solver(direction, pointwise, sinkhorn_knn, sinkhorn_eps, sinkhorn_iters, si
 def ifm_refiner(
     source, target, init: InitialMap, k_step: int = 5, k_max: int = 100, n_scales: int = 7,
     direction: str = "adjoint", filter: str = "both", lmax: str = "current", pointwise: str = "sinkhorn",
-    sinkhorn_knn: int = 10, sinkhorn_eps: float = 0.1, sinkhorn_iters: int = 20, sinkhorn_tol: float = 0.0,
+    sinkhorn_knn: int = 10, sinkhorn_eps: float = 0.01, sinkhorn_iters: int = 20, sinkhorn_tol: float = 0.0,
     sinkhorn_reverse: str = "uncovered", marginals: str = "area", samples: int | None = None, seed: int = 0,
     final_pointwise: str = "same", topological_noise: bool = False, k_limit_M: int | None = None,
     bijective: bool = False, smooth_steps: int = 0, smooth_weight: float = 1.0, smooth_time: float = 1.0,

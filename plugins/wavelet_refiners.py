@@ -21,14 +21,15 @@ _MARGINALS = Param("marginals", "choice", "area", "Sinkhorn marginals: vertex ar
                    choices=("area", "uniform"))
 
 
-def _sinkhorn_params(method_default: str) -> tuple[Param, ...]:
+def _sinkhorn_params(method_default: str, eps_default: float = 0.01) -> tuple[Param, ...]:
     return (
         Param("pointwise", "choice", method_default,
               "pointwise solver: fast Sinkhorn filter (Pai et al., CVPR 2021) or nearest neighbour",
               choices=("sinkhorn", "nn")),
         Param("sinkhorn_knn", "int", 10, "nearest neighbours per vertex in the sparse Sinkhorn kernel",
               low=1, high=200),
-        Param("sinkhorn_eps", "float", 0.1, "entropic regularisation, relative to the mean kernel cost",
+        Param("sinkhorn_eps", "float", eps_default,
+              "entropic regularisation, relative to the mean kernel cost (0.01 chosen on FAUST_r training pairs)",
               low=1e-6, high=100.0),
         Param("sinkhorn_iters", "int", 20, "maximum Sinkhorn iterations (0: nearest neighbour)", low=0, high=10000),
         Param("sinkhorn_tol", "float", 0.0, "stop when the L1 error of the row marginals is below this (0: off)",
@@ -111,7 +112,7 @@ MANIFEST = [
             _DIRECTION,
             Param("filter", "choice", "fmap", "where the wavelet filter is applied (see ifm)",
                   choices=("both", "fmap", "pointwise", "off")),
-            *_sinkhorn_params("nn"),
+            *_sinkhorn_params("nn", 0.1),
             _SAMPLES,
             _SEED,
         ),
