@@ -460,6 +460,11 @@ class MainWindow(QMainWindow):
         src, tgt, k = self.model.source, self.model.target, self.eigen_k
 
         def run(ctx):
+            from .spectral_worker import ensure_eigenbases
+
+            ctx.report(f"Eigenbases of {src.name} and {tgt.name} (k={k})…", 0.0)
+            # in a child process: the solver holds the GIL for seconds (see spectral_worker)
+            ensure_eigenbases((src, tgt), k, lambda: ctx.cancelled)
             ctx.report(f"Eigenbasis of {src.name} (k={k})…", 0.0)
             src.eigenbasis(k)
             ctx.report(f"Eigenbasis of {tgt.name} (k={k})…", 0.5)

@@ -80,11 +80,15 @@ class PluginChooser(QGroupBox):
         self.description.setWordWrap(True)
         self.description.setStyleSheet("color: #555; font-size: 8pt;")
         self.description.setTextInteractionFlags(Qt.TextInteractionFlag.TextSelectableByMouse)
+        self.description.setMaximumHeight(4 * self.description.fontMetrics().lineSpacing() + 4)
+        self.description.setAlignment(Qt.AlignmentFlag.AlignTop | Qt.AlignmentFlag.AlignLeft)
         lay.addWidget(self.description)
         self.stack = QStackedWidget()
         self.scroll = QScrollArea()
         self.scroll.setWidgetResizable(True)
         self.scroll.setFrameShape(QFrame.Shape.NoFrame)
+        self.scroll.setHorizontalScrollBarPolicy(Qt.ScrollBarPolicy.ScrollBarAlwaysOff)
+        self.scroll.setMinimumHeight(120)
         self.scroll.setWidget(self.stack)
         lay.addWidget(self.scroll, 1)
         self.reload()
@@ -130,6 +134,7 @@ class PluginChooser(QGroupBox):
             self.stack.setCurrentWidget(c.form)
             src = f" — from {c.spec.source}" if c.spec.source else ""
             self.description.setText(c.spec.description + src)
+            self.description.setToolTip(c.spec.description + src)
             self.changed.emit()
 
     def current(self) -> _Choice | None:

@@ -23,12 +23,19 @@ from PySide6.QtCore import Qt
 from PySide6.QtWidgets import QComboBox, QHBoxLayout, QLabel, QPushButton, QTabWidget, QVBoxLayout, QWidget
 
 METRICS = (
-    ("auto", "Auto (error with ground truth, else energy)"),
+    ("auto", "Auto"),
     ("mean_error", "Mean geodesic error"),
-    ("energy", "Energy (refiner objective)"),
+    ("energy", "Energy"),
     ("coverage", "Coverage"),
     ("smoothness", "Dirichlet smoothness"),
 )
+METRIC_TIPS = {
+    "auto": "the mean geodesic error with ground truth, else the refiner's energy",
+    "mean_error": "mean geodesic error against the ground truth, in units of sqrt(area) of the source",
+    "energy": "the refiner's own objective (Eq. 6 for IFM and MWP); lower is better",
+    "coverage": "fraction of source vertices hit by the map (needs no ground truth)",
+    "smoothness": "Dirichlet energy of the map, 1 for an isometry, higher is rougher (needs no ground truth)",
+}
 AXIS_TITLES = {
     "mean_error": "mean geodesic error (√area)",
     "energy": "energy",
@@ -63,11 +70,14 @@ class PlotPanel(QWidget):
         self.metric_box = QComboBox()
         for key, text in METRICS:
             self.metric_box.addItem(text, key)
-        self.metric_box.setToolTip("What the live plot shows for each step")
+            self.metric_box.setItemData(self.metric_box.count() - 1, METRIC_TIPS[key], Qt.ItemDataRole.ToolTipRole)
+        self.metric_box.setToolTip("What the live plot shows for each step (Auto: the error with ground truth, "
+                                   "else the energy)")
         self.metric_box.currentIndexChanged.connect(lambda _i: self.set_metric(self.metric_box.currentData()))
         self.x_box = QComboBox()
-        self.x_box.addItem("x: basis size k", "k")
-        self.x_box.addItem("x: iteration", "step")
+        self.x_box.addItem("x = k", "k")
+        self.x_box.addItem("x = iteration", "step")
+        self.x_box.setToolTip("x-axis: the basis size k or the iteration")
         self.x_box.currentIndexChanged.connect(lambda _i: self.set_x(self.x_box.currentData()))
         self.clear_button = QPushButton("Clear")
         self.clear_button.setToolTip("Forget the curves of earlier runs")
@@ -76,6 +86,7 @@ class PlotPanel(QWidget):
         bar.addWidget(self.x_box)
         bar.addWidget(self.clear_button)
         lay.addLayout(bar)
+        self.setMinimumWidth(260)
         self.tabs = QTabWidget()
         self.plot = pg.PlotWidget()
         self.plot.showGrid(x=True, y=True, alpha=0.25)

@@ -43,6 +43,13 @@ class RunSettings:
     label: str = ""
 
 
+def _eigenpairs_needed(settings: RunSettings) -> int:
+    """Eigenpairs the run will ask for (as :func:`corrkit.pipeline.run_match` counts them)."""
+    vals = [settings.init_params.get("descriptor_k"), settings.init_params.get("k"),
+            settings.refine_params.get("k_max"), settings.refine_params.get("k")]
+    return max([int(v) for v in vals if isinstance(v, (int, float)) and not isinstance(v, bool)] or [0])
+
+
 @dataclass
 class StepResult:
     """One completed step, as computed on the worker."""
@@ -272,6 +279,10 @@ class RunController(QObject):
         run.worker_thread_id = threading.get_ident()
         s = run.settings
         try:
+            if run.init is None:
+                from .spectral_worker import ensure_eigenbases
+
+                ensure_eigenbases((run.source, run.target), _eigenpairs_needed(s), lambda: run.cancelled)
             with blas_threads(1):
                 if run.init is None:
                     t0 = time.perf_counter()

@@ -138,8 +138,11 @@ def test_cancel_mid_run_keeps_the_last_map_and_ui_stays_live(qtbot, window, samp
     _wait_step(qtbot, wb, 4)
     # mid-run screenshot of the whole window (views, pipeline panel, live plot)
     ARTIFACTS.mkdir(exist_ok=True)
+    shot_at = len(gaps)
     window.render_all()
     assert window.grab().save(str(ARTIFACTS / "app_pipeline_midrun.png"))
+    qtbot.wait(30)
+    skip = set(range(shot_at, len(gaps) + 1))  # the test's own screenshot work on the GUI thread
     _wait_step(qtbot, wb, 6)
     panel.cancel_button.click()
     timer.stop()
@@ -154,8 +157,9 @@ def test_cancel_mid_run_keeps_the_last_map_and_ui_stays_live(qtbot, window, samp
     _target_colours_follow_map(window)
     assert panel.run_button.isEnabled() and panel.reset_button.isEnabled()
     # the event loop kept running while the refinement worked
-    assert len(ticks) > 10 and max(gaps[1:]) < 2500, (len(ticks), max(gaps))
-    print(f"UI timer: {len(ticks)} ticks, longest gap {max(gaps[1:])} ms; UI per step "
+    longest = max(g for i, g in enumerate(gaps) if i > 0 and i not in skip)
+    assert len(ticks) > 10 and longest < 1000, (len(ticks), longest)
+    print(f"UI timer: {len(ticks)} ticks, longest gap {longest} ms; UI per step "
           f"{1000 * np.median(ctl.ui_seconds):.1f} ms median")
     # Reset shows the initial map again
     panel.reset_button.click()
