@@ -165,7 +165,37 @@ def _check_indices(idx: np.ndarray, n: int, where) -> None:
 # OFF
 
 
+def _off_fast(data: bytes) -> RawMesh | None:
+    """Plain triangle OFF without comments, parsed in one pass; None means: use the careful parser."""
+    if b"#" in data or b"\0" in data:
+        return None
+    head = data.split(None, 4)
+    if len(head) < 5 or head[0] not in (b"OFF", b"NOFF", b"COFF", b"CNOFF"):
+        return None
+    try:
+        nv, nf, _ = int(head[1]), int(head[2]), int(head[3])
+    except ValueError:
+        return None
+    tokens = head[4].split()
+    if nv <= 0 or nf < 0 or len(tokens) < 3 * nv + 4 * nf or (len(tokens) - 4 * nf) % nv:
+        return None
+    cols = (len(tokens) - 4 * nf) // nv  # 3, or 6/7 with normals or colours (NOFF, COFF)
+    if nf and not (np.array(tokens[cols * nv :: 4], dtype="S") == b"3").all():
+        return None
+    try:
+        V = np.array(tokens[: cols * nv], dtype=np.float64).reshape(nv, cols)[:, :3]
+        F = np.array(tokens[cols * nv :], dtype=np.int64).reshape(nf, 4)[:, 1:]
+    except (ValueError, OverflowError):
+        return None
+    if not np.isfinite(V).all() or (len(F) and (F.min() < 0 or F.max() >= nv)):
+        return None  # the careful parser names the lines
+    return RawMesh(np.ascontiguousarray(V), np.ascontiguousarray(F))
+
+
 def _read_off(data: bytes) -> RawMesh:
+    fast = _off_fast(data)
+    if fast is not None:
+        return fast
     first = data.lstrip().split(b"\n", 1)[0].split()
     if len(first) > 1 and first[0].endswith(b"OFF") and first[1].upper() == b"BINARY":
         raise _Bad("binary OFF is not supported", "Export the mesh as ASCII OFF, PLY or OBJ.")
@@ -806,7 +836,7 @@ def load_mesh(path: str | os.PathLike, keep_largest_component: bool = False) -> 
     if len(F) != f0:
         report.append(f"{f0 - len(F)} duplicate or zero-area faces removed")
 
-    from .geometry import connected_components, nonmanifold_edge_count
+    from .geometry import connected_components
 
     labels = connected_components(len(V), F)
     n_comp = int(labels.max()) + 1
@@ -834,7 +864,7 @@ def load_mesh(path: str | os.PathLike, keep_largest_component: bool = False) -> 
                 ShapeWarning,
                 stacklevel=2,
             )
-    bad_edges = nonmanifold_edge_count(F)
+    bad_edges = _nonmanifold_edges(F, len(V))
     if bad_edges:
         warnings.warn(
             f"{path}: has {bad_edges} non-manifold edges (shared by more than two triangles). "
@@ -875,6 +905,14 @@ def load_mesh(path: str | os.PathLike, keep_largest_component: bool = False) -> 
         dropped_idx = np.flatnonzero(dropped)
         dropped[dropped_idx[exact]] = False  # merged duplicates are not really dropped
     return CleanedMesh(V, F, clean_to_file, file_to_clean, dropped, report)
+
+
+def _nonmanifold_edges(F: np.ndarray, n: int) -> int:
+    """Number of undirected edges shared by more than two triangles (integer keys: fast at 150k)."""
+    a, b = F.ravel(), F[:, [1, 2, 0]].ravel()
+    key = np.sort(np.minimum(a, b) * (n + 1) + np.maximum(a, b))
+    starts = np.flatnonzero(np.r_[True, key[1:] != key[:-1]])
+    return int(np.count_nonzero(np.diff(np.r_[starts, len(key)]) > 2))
 
 
 def _distinct_cycle(p: np.ndarray) -> np.ndarray:

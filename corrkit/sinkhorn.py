@@ -117,8 +117,12 @@ def knn_blas(
             vals = np.take_along_axis(cand, part, axis=1)
             order = np.argsort(vals, axis=1, kind="stable")
             idx[start:stop] = np.take_along_axis(np.take_along_axis(cand_idx, part, axis=1), order, axis=1)
-    diff = X[:, None, :] - Y[idx]
-    dist = np.einsum("qkd,qkd->qk", diff, diff)
+    # Exact float64 distances, in row blocks: the whole (q, k, d) difference array would be gigabytes at 150k rows.
+    dist = np.empty(idx.shape)
+    step = max(1, int(2_000_000 // max(k * X.shape[1], 1)))
+    for start in range(0, q, step):
+        diff = X[start : start + step, None, :] - Y[idx[start : start + step]]
+        dist[start : start + step] = np.einsum("qkd,qkd->qk", diff, diff)
     order = np.argsort(dist, axis=1, kind="stable")
     return np.take_along_axis(idx, order, axis=1), np.take_along_axis(dist, order, axis=1)
 

@@ -30,13 +30,61 @@ def fix_signs(evecs: np.ndarray, mass: np.ndarray) -> np.ndarray:
     return evecs
 
 
-def laplacian_eigenbasis(W: sp.spmatrix, A: sp.spmatrix, k: int) -> tuple[np.ndarray, np.ndarray]:
+#: Factorisations of ``W - sigma A`` for the shift-invert Lanczos solve, fastest first.
+EIGEN_SOLVERS = ("cholespy", "superlu")
+
+
+def available_eigen_solver(preferred: str | None = None) -> str:
+    """The factorisation used by :func:`laplacian_eigenbasis`.
+
+    ``preferred`` (or the environment variable ``CORRKIT_EIGEN_SOLVER``) picks one of
+    :data:`EIGEN_SOLVERS`; by default the sparse Cholesky of ``cholespy`` when it is installed (it
+    was the faster one in ``benchmarks/eigensolvers.py``), else scipy's SuperLU.
+    """
+    choice = preferred or os.environ.get("CORRKIT_EIGEN_SOLVER") or "auto"
+    if choice not in ("auto", *EIGEN_SOLVERS):
+        raise ValueError(f"unknown eigen solver {choice!r} (known: auto, {', '.join(EIGEN_SOLVERS)})")
+    if choice in ("auto", "cholespy"):
+        try:
+            import cholespy  # noqa: F401
+        except ImportError:
+            return "superlu"
+        return "cholespy"
+    return choice
+
+
+def _cholespy_inverse(M: sp.spmatrix) -> sla.LinearOperator:
+    """``M^{-1}`` as a linear operator from a sparse Cholesky factorisation (cholespy, CPU)."""
+    import cholespy
+
+    C = sp.coo_matrix(M)
+    n = C.shape[0]
+    solver = cholespy.CholeskySolverD(n, C.row.astype(np.int32), C.col.astype(np.int32),
+                                      C.data.astype(np.float64), cholespy.MatrixType.COO)
+
+    def solve(b: np.ndarray) -> np.ndarray:
+        b = np.ascontiguousarray(b, dtype=np.float64)
+        x = np.empty_like(b)
+        solver.solve(b, x)
+        return x
+
+    probe = solve(np.ones(n))  # a failed factorisation shows up as non-finite solutions
+    if not np.isfinite(probe).all():
+        raise np.linalg.LinAlgError("cholespy factorisation is not usable (matrix not positive definite?)")
+    return sla.LinearOperator((n, n), matvec=solve, matmat=solve, dtype=np.float64)
+
+
+def laplacian_eigenbasis(
+    W: sp.spmatrix, A: sp.spmatrix, k: int, solver: str | None = None
+) -> tuple[np.ndarray, np.ndarray]:
     """The ``k`` smallest eigenpairs of ``W phi = lambda A phi``.
 
     Uses shift-invert Lanczos (``scipy.sparse.linalg.eigsh``) around a small negative shift, so the
-    singular ``W`` is never factorised as is. Returns ``(evals, evecs)``: ``evals`` ascending,
-    shape ``(k,)``, the first clipped to 0; ``evecs`` shape ``(n, k)``, A-orthonormal
-    (``evecs.T @ A @ evecs = I``) with :func:`fix_signs` applied. Deterministic.
+    singular ``W`` is never factorised as is. ``W - sigma A`` is factorised by ``solver`` (see
+    :func:`available_eigen_solver`: cholespy's sparse Cholesky by default when installed, falling back
+    to scipy's SuperLU if it is missing or the factorisation fails). Returns ``(evals, evecs)``:
+    ``evals`` ascending, shape ``(k,)``, the first clipped to 0; ``evecs`` shape ``(n, k)``,
+    A-orthonormal (``evecs.T @ A @ evecs = I``) with :func:`fix_signs` applied. Deterministic.
     """
     n = W.shape[0]
     k = int(k)
@@ -48,10 +96,16 @@ def laplacian_eigenbasis(W: sp.spmatrix, A: sp.spmatrix, k: int) -> tuple[np.nda
     else:
         mass = A.diagonal()
         scale = float(np.median(W.diagonal() / mass))
+        sigma = -1e-6 * max(scale, 1e-12)
         v0 = np.ones(n) + 1e-3 * np.cos(np.arange(n))  # fixed start vector: reproducible runs
-        evals, evecs = sla.eigsh(
-            W.tocsc(), k=k, M=A.tocsc(), sigma=-1e-6 * max(scale, 1e-12), which="LM", v0=v0
-        )
+        Wc, Ac = W.tocsc(), A.tocsc()
+        opinv = None
+        if available_eigen_solver(solver) == "cholespy":
+            try:
+                opinv = _cholespy_inverse(Wc - sigma * Ac)
+            except (np.linalg.LinAlgError, RuntimeError, ValueError):
+                opinv = None  # SuperLU below
+        evals, evecs = sla.eigsh(Wc, k=k, M=Ac, sigma=sigma, which="LM", v0=v0, OPinv=opinv)
         order = np.argsort(evals)
         evals, evecs = evals[order], evecs[:, order]
     mass = A.diagonal()
