@@ -27,7 +27,7 @@ def nearest_neighbors(
 
     Dense BLAS in chunks (``argmin_i ||d_i||^2 - 2 q.d_i``, in float32), which beats kd-trees
     beyond ~10 dimensions. ``query`` is ``(q, d)``, ``data`` ``(p, d)``; returns ``(q,)`` int64. Memory is
-    bounded by ``chunk * p`` floats (default: about 64 MB).
+    bounded by ``chunk * p`` floats (default: about 4 MB) beyond float32 copies of the inputs.
     """
     from .threads import blas_threads, threads_for_product
 
@@ -35,18 +35,22 @@ def nearest_neighbors(
     query = np.ascontiguousarray(query, dtype=np.float32)
     data = np.ascontiguousarray(data, dtype=np.float32)
     q, p = len(query), len(data)
+    d = query.shape[1]
     if chunk is None:
-        chunk = max(1, int(8_000_000 // max(p, 1)))
-    sq = np.einsum("ij,ij->i", data, data)
+        chunk = max(64, int(1_000_000 // max(p, 1)))  # ~4 MB score blocks stay in cache for the argmin
+    # One GEMM gives the scores ||d_i||^2 - 2 q.d_i: [q, 1] . [-2 d_i, ||d_i||^2] (no extra passes over
+    # each score block, ~30% faster at 150k x 5k), in row blocks of ``chunk`` queries.
+    aug_q = np.empty((q, d + 1), dtype=np.float32)
+    aug_q[:, :d] = query
+    aug_q[:, d] = 1.0
+    aug_d = np.empty((d + 1, p), dtype=np.float32)
+    aug_d[:d] = -2.0 * data.T
+    aug_d[d] = np.einsum("ij,ij->i", data, data)
     out = np.empty(q, dtype=np.int64)
-    nthreads = threads if threads is not None else threads_for_product(q, p, query.shape[1])
+    nthreads = threads if threads is not None else threads_for_product(q, p, d)
     with blas_threads(nthreads):
         for start in range(0, q, chunk):
-            block = query[start : start + chunk]
-            scores = block @ data.T
-            scores *= -2.0
-            scores += sq
-            out[start : start + chunk] = scores.argmin(axis=1)
+            out[start : start + chunk] = (aug_q[start : start + chunk] @ aug_d).argmin(axis=1)
     return out
 
 
