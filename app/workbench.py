@@ -60,7 +60,10 @@ class Workbench(QObject):
         window.splitter.setStretchFactor(1, 4)
         window.splitter.setStretchFactor(2, 3)
         window.splitter.setSizes([1000, 1000, 750])
-        self.dock = window.add_dock("Pipeline", self.panel, Qt.DockWidgetArea.LeftDockWidgetArea)
+        self.dock = window.add_dock("Pipeline", self.panel, Qt.DockWidgetArea.RightDockWidgetArea)
+        # one dock column (tabs: Pipeline, Landmarks) leaves the views and the plot their width
+        window.tabifyDockWidget(window.landmark_dock, self.dock)
+        self.dock.raise_()
         self._build_menus()
         self._wire()
         self._update_buttons()

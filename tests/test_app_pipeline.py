@@ -391,7 +391,8 @@ def test_copy_as_command_reproduces_the_map(qtbot, window, sample_copy, tmp_path
     _run_ifm_star(qtbot, window, k_max=50)
     wb = window.workbench
     cmd = wb.copy_command()
-    assert QGuiApplication.clipboard().text() == cmd == wb.last_command
+    assert cmd is not None and cmd == wb.last_command, window.messages[-3:]
+    assert QGuiApplication.clipboard().text() == cmd
     args = shlex.split(cmd)
     assert args[:2] == ["corrkit", "match"] and "--set" in args and "samples=500" in args and "k_max=50" in args
     assert args[args.index("--refine") + 1] == "ifm" and "--landmarks" in args and "--gt" in args
@@ -409,7 +410,8 @@ def test_copy_as_command_reproduces_the_map(qtbot, window, sample_copy, tmp_path
     m = window.model
     cli_map = read_p2p(tmp_path / out_name, m.target.n_file_vertices, m.source.n_file_vertices)
     app_map = p2p_to_file_order(m.p2p, m.source, m.target)
-    assert np.mean(cli_map == app_map) > 0.99
+    agree = float(np.mean(cli_map == app_map))
+    assert agree > 0.99, (agree, cmd, r.stdout, r.stderr)
     # edited landmarks go to a file the command names
     m.add_landmark(11, 22, "new")
     cmd = wb.copy_command()
