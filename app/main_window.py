@@ -785,8 +785,15 @@ class MainWindow(QMainWindow):
         self._update_colors()
         self._schedule_autosave()
 
+    def set_error_values(self, p2p, errors, per_vertex) -> None:
+        """Error colours for map ``p2p`` computed elsewhere (the pipeline's worker), used when it is shown."""
+        cols, vmax = _colors.error_colors(per_vertex)
+        self._error_cache = ((id(p2p), id(self.model.gt)), cols, vmax, float(np.mean(errors)), len(errors))
+
     def _on_map_changed(self) -> None:
-        self._error_cache = None
+        m = self.model
+        if self._error_cache is not None and self._error_cache[0] != (id(m.display_map), id(m.gt)):
+            self._error_cache = None
         if self.pick is not None:
             side = self.pick[2]
             v = self.pick[side]

@@ -50,6 +50,15 @@ def _eigenpairs_needed(settings: RunSettings) -> int:
     return max([int(v) for v in vals if isinstance(v, (int, float)) and not isinstance(v, bool)] or [0])
 
 
+def _vertex_errors(evaluator, gt, errors: np.ndarray, n_target: int) -> np.ndarray | None:
+    """Per-target-vertex errors for the error colours, when the ground truth covers every target vertex."""
+    if gt is None or gt.dense is None or len(evaluator.lines) != len(gt.target):
+        return None
+    out = np.full(n_target, np.nan)
+    out[evaluator.gt_target] = errors
+    return None if np.isnan(out).any() else out
+
+
 @dataclass
 class StepResult:
     """One completed step, as computed on the worker."""
@@ -59,7 +68,8 @@ class StepResult:
     p2p: np.ndarray | None  # dense cleaned map (target -> source)
     metrics: dict[str, Any]
     worker_seconds: float  # refiner step + dense map + metrics
-    errors: np.ndarray | None = None  # per ground-truth line, on the final step
+    errors: np.ndarray | None = None  # per ground-truth line (all lines used by the evaluator)
+    vertex_errors: np.ndarray | None = None  # per target vertex, when the ground truth is dense
 
 
 @dataclass
@@ -132,6 +142,7 @@ class RunController(QObject):
         self.init_cache: tuple[tuple, Any] | None = None  # (key, InitialMap)
         self._evaluator: tuple[tuple, Any] | None = None
         self._stale = False
+        self.before_map = None  # called with each StepResult just before its map is set
         self._stepFromWorker.connect(self._on_step)
         self._finishedFromWorker.connect(self._on_finished)
         self._failedFromWorker.connect(self._on_failed)
@@ -302,19 +313,20 @@ class RunController(QObject):
                         self._finishedFromWorker.emit(run.run_id)
                         return
                     try:
-                        p2p = state.p2p
+                        p2p = np.asarray(state.p2p, dtype=np.int64)
                     except ValueError:
                         p2p = previous
                     previous = p2p
                     row = step_metrics(state, p2p, run.source, run.target, run.evaluator, run=run.run_id,
                                        label=s.label)
-                    errors = None
-                    if state.final and run.evaluator is not None and p2p is not None:
+                    errors = vertex_errors = None
+                    if run.evaluator is not None and p2p is not None:
                         errors = run.evaluator.errors(p2p)
+                        vertex_errors = _vertex_errors(run.evaluator, run.gt, errors, run.target.n_vertices)
                     if run.cancelled:
                         return
                     self._stepFromWorker.emit(StepResult(run.run_id, state, p2p, row, time.perf_counter() - t0,
-                                                         errors))
+                                                         errors, vertex_errors))
                     if state.final:
                         self._finishedFromWorker.emit(run.run_id)
                         return
@@ -347,6 +359,8 @@ class RunController(QObject):
         self.last = res
         self.history.append(res.metrics)
         if res.p2p is not None:
+            if self.before_map is not None:
+                self.before_map(res)
             st = res.state
             self.model.set_map(res.p2p, f"{run.settings.label or run.settings.refiner}, step {st.step}, k = {st.k}")
         self.stepApplied.emit(res)

@@ -64,6 +64,7 @@ class Workbench(QObject):
         # one dock column (tabs: Pipeline, Landmarks) leaves the views and the plot their width
         window.tabifyDockWidget(window.landmark_dock, self.dock)
         self.dock.raise_()
+        self.controller.before_map = self._provide_errors
         self._build_menus()
         self._wire()
         self._update_buttons()
@@ -206,6 +207,11 @@ class Workbench(QObject):
     def _on_init_ready(self, run_id: int, init, seconds: float) -> None:
         self.panel.status_label.setText(f"Run {run_id}: initial map ({init.C.shape[0]}×{init.C.shape[1]}) "
                                         f"in {seconds:.2f} s; refining…")
+
+    def _provide_errors(self, res) -> None:
+        """Hand the worker's per-vertex errors to the window, so error colours follow every step."""
+        if res.vertex_errors is not None and res.errors is not None:
+            self.window.set_error_values(res.p2p, res.errors, res.vertex_errors)
 
     def _on_step(self, res) -> None:
         st = res.state

@@ -417,3 +417,42 @@ def test_copy_as_command_reproduces_the_map(qtbot, window, sample_copy, tmp_path
     cmd = wb.copy_command()
     lm_file = shlex.split(cmd)[shlex.split(cmd).index("--landmarks") + 1]
     assert "commands" in lm_file and len(open(lm_file).read().strip().splitlines()) == 1 + 6
+
+
+def test_error_colours_follow_each_step(qtbot, window, sample_copy):
+    from corrkit_app.colors import error_colors
+
+    _open(qtbot, window, sample_copy)
+    window.set_color_mode("error")
+    qtbot.waitUntil(lambda: window._error_cache is not None, timeout=60000)  # the loaded ground truth itself
+    wb = window.workbench
+    _choose(window, "ifm*", k_max=40)
+    for i in range(3):
+        wb.panel.step_button.click()
+        _wait_step(qtbot, wb, i)
+        res = wb.controller.last
+        # the worker's errors colour the target at once: no geodesic task per step
+        assert window._error_task is None and window._error_cache[0] == (id(window.model.p2p), id(window.model.gt))
+        np.testing.assert_array_equal(window.views[1]._colors, error_colors(res.vertex_errors)[0])
+        assert window._error_cache[3] == pytest.approx(res.metrics["mean_error"])
+    assert "Geodesic error" in window.legend.text
+
+
+def test_without_ground_truth_the_plot_shows_intrinsic_measures(qtbot, window, mesh_pair):
+    from app_fixtures import open_and_wait
+
+    open_and_wait(qtbot, window, mesh_pair.source, mesh_pair.target)
+    wb = window.workbench
+    assert window.model.gt is None and wb.plot.shown_metric == "energy"
+    _choose(window, "zoomout", k_max=40, k_step=5)
+    wb.panel.run_button.click()
+    _wait_idle(qtbot, wb)
+    rows = wb.controller.history
+    assert len(rows) == wb.plot.point_count() == 3
+    assert all(np.isnan(r["mean_error"]) and 0 < r["coverage"] <= 1 and r["smoothness"] > 0 for r in rows)
+    assert not wb.plot.tabs.isTabEnabled(1)  # no CQC without ground truth
+    for metric in ("coverage", "smoothness"):
+        wb.plot.set_metric(metric)
+        assert wb.plot.point_count() == 3
+    wb.plot.set_metric("mean_error")
+    assert wb.plot.point_count() == 0
