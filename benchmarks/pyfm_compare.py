@@ -113,7 +113,7 @@ def main(argv: list[str] | None = None) -> int:
                    help="0-based .vts rows used as landmarks (default 1,4537,307,3,783)")
     p.add_argument("--methods", default="init,zoomout", help="corrkit methods (see corrkit bench)")
     p.add_argument("--init-set", action="append", help="corrkit initialiser parameter name=value")
-    p.add_argument("--threads", type=int, help="BLAS threads for corrkit's initial map and refinement")
+    p.add_argument("--threads", type=int, help="BLAS threads in every corrkit stage (default: as corrkit match)")
     p.add_argument("--pyfm-k-process", type=int, default=200, help="pyFM eigenpairs (default 200)")
     p.add_argument("--pyfm-k", type=int, default=20, help="pyFM initial map size K (default 20)")
     p.add_argument("--pyfm-zoomout-to", type=int, default=100, help="pyFM ZoomOut final size (default 100)")

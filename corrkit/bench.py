@@ -293,7 +293,7 @@ def bench_pair(
     k = eig_k or max(_eig_k_needed(v, methods) for v in ivals.values())
     t = time.perf_counter()
     if k:
-        with blas_threads(None):
+        with blas_threads(threads):  # None: all cores, as corrkit match does for the eigensolver
             for s in (source, target):
                 s.eigenbasis(k, use_cache=eig_cache)
     stages["eigenbasis"] = time.perf_counter() - t
@@ -523,10 +523,11 @@ def run_bench(
     ``init``, ``icp``, ``zoomout``, ``zoomout:samples=500`` (see :func:`parse_method`), or
     :class:`Method` objects. ``settings``: ``landmarks`` and/or ``auto``. ``init_params`` apply to
     both settings, ``auto_init_params`` override them in the ``auto`` setting. ``threads`` limits
-    BLAS threads around initial maps and refinement (the eigensolver always uses all cores, as in
-    ``corrkit match``). ``limit`` keeps the first pairs only. Writes ``json_out`` and, with
-    ``plot_dir``, CQC and error-vs-iteration PNGs. Progress lines go to ``stream`` (default stderr)
-    unless ``quiet``; the table goes to stdout unless ``print_table=False``.
+    BLAS threads in every timed stage (None: the eigensolver uses all cores and the other stages
+    keep their own settings, as in ``corrkit match``). ``limit`` keeps the first pairs only.
+    Writes ``json_out`` and, with ``plot_dir``, CQC and error-vs-iteration PNGs. Progress lines go
+    to ``stream`` (default stderr) unless ``quiet``; the table goes to stdout unless
+    ``print_table=False``.
     """
     from .datasets import CorrespondenceDataset
 
@@ -621,7 +622,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
                         help="0-based .vts rows used as landmarks (default 1,4537,307,3,783)")
     parser.add_argument("--json", metavar="OUT", help="write all results as JSON")
     parser.add_argument("--plots", metavar="DIR", help="write CQC and error-vs-iteration PNGs here")
-    parser.add_argument("--threads", type=int, help="BLAS threads for initial maps and refinement")
+    parser.add_argument("--threads", type=int, help="BLAS threads in every stage (default: as corrkit match)")
     parser.add_argument("--limit", type=int, help="only the first N pairs")
     parser.add_argument("--no-curves", action="store_true", help="skip the per-iteration error curves")
     parser.add_argument("--eig-cache", action="store_true",
