@@ -271,7 +271,6 @@ def bench_pair(
     :func:`summarize`; each method's per-line errors are kept as a float32 array under ``errors``
     (for the pooled CQC curve) and dropped when written as JSON.
     """
-    from contextlib import nullcontext
 
     from .datasets import LANDMARK_ROWS
     from .pipeline import initial_map
@@ -313,7 +312,7 @@ def bench_pair(
 
     record: dict[str, Any] = {"source": src_name, "target": tgt_name, "n_source": source.n_vertices,
                               "n_target": target.n_vertices, "stages": stages, "settings": {}}
-    ctx = blas_threads(threads) if threads is not None else nullcontext()
+    ctx = blas_threads(threads if threads is not None else 1)  # as corrkit match: small products on one thread
     with ctx:
         for setting in settings:
             landmarks = lm if setting == "landmarks" else None

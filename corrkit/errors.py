@@ -21,8 +21,9 @@ class CorrkitError(Exception):
 
     def _compose(self) -> str:
         where = f"{self.path}: " if self.path else ""
+        problem = self.problem if self.problem.endswith((".", "!", "?")) else f"{self.problem}."
         fix = f" {self.fix}" if self.fix else ""
-        return f"{where}{self.problem}.{fix}".replace("..", ".")
+        return f"{where}{problem}{fix}"
 
 
 class ShapeError(CorrkitError):

@@ -74,8 +74,12 @@ def descriptor_fmap(
 
     lm_M = None if landmarks is None or not len(landmarks) else np.asarray(landmarks)[:, 0]
     lm_N = None if landmarks is None or not len(landmarks) else np.asarray(landmarks)[:, 1]
+    import time
+
+    t0 = time.perf_counter()
     desc_M = shape_descriptors(source, lm_M, descriptor, descriptor_k, n_descriptors, subsample, landmark_energies)
     desc_N = shape_descriptors(target, lm_N, descriptor, descriptor_k, n_descriptors, subsample, landmark_energies)
+    t_desc = time.perf_counter() - t0
     ev_M, phi_M = source.eigenbasis(k)
     ev_N, phi_N = target.eigenbasis(k)
     coef_M = phi_M.T @ (source.mass[:, None] * desc_M)
@@ -94,5 +98,6 @@ def descriptor_fmap(
         w_desc=w_desc, w_lap=w_lap, w_comm=w_comm, w_orient=w_orient if use_orient else 0.0,
     )
     p2p = fmap_to_p2p(C, phi_M, phi_N, "adjoint")
-    return InitialMap(C=C, p2p=p2p, info={"landmarks": landmarks, "descriptors": desc_M.shape[1]})
+    timings = {"descriptors": t_desc, "fit": time.perf_counter() - t0 - t_desc}
+    return InitialMap(C=C, p2p=p2p, info={"landmarks": landmarks, "descriptors": desc_M.shape[1], "timings": timings})
 
