@@ -88,15 +88,14 @@ def main(argv: list[str] | None = None) -> int:
             shape = Shape.load(path)
             W, A = shape.laplacian
             for k in [int(s) for s in args.k.split(",")]:
-                times, evals = {}, {}
-                for m in methods:
-                    if m.startswith("superlu") and shape.n_vertices > args.max_superlu:
-                        continue
-                    best = np.inf
-                    for _ in range(args.repeat):
+                runs, evals = {}, {}
+                use = [m for m in methods if not (m.startswith("superlu") and shape.n_vertices > args.max_superlu)]
+                for _ in range(args.repeat):  # interleaved, so that a burst of load hits every method
+                    for m in use:
                         ev, _, total = solve(W, A, k, m)
-                        best = min(best, total)
-                    times[m], evals[m] = best, ev
+                        runs.setdefault(m, []).append(total)
+                        evals[m] = ev
+                times = {m: float(np.median(v)) for m, v in runs.items()}
                 ref = evals.get("superlu", next(iter(evals.values())))
                 gap = max(float(np.max(np.abs(e[1:] - ref[1:]) / ref[1:])) for e in evals.values())
                 ratio = times["superlu"] / times["cholespy"] if "superlu" in times and "cholespy" in times else np.nan
