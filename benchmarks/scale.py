@@ -78,11 +78,18 @@ def ground_truth_lines(original: Path, remesh: Path, vts: np.ndarray) -> np.ndar
     return cKDTree(V1).query(V0[vts])[1]
 
 
-def _run(cmd: list[str], env: dict) -> tuple[float, float, str, str, int]:
-    """Wall seconds, peak RSS (MB), stdout, stderr and exit status of one process."""
+def _run(cmd: list[str], env: dict, cores: int | None = None) -> tuple[float, float, str, str, int]:
+    """Wall seconds, peak RSS (MB), stdout, stderr and exit status of one process (on ``cores`` cores)."""
+    pin = None
+    if cores:
+        allowed = sorted(os.sched_getaffinity(0))[:cores]
+
+        def pin():
+            os.sched_setaffinity(0, allowed)
+
     with tempfile.TemporaryFile("w+") as out, tempfile.TemporaryFile("w+") as err:
         t = time.perf_counter()
-        proc = subprocess.Popen(cmd, stdout=out, stderr=err, env=env)
+        proc = subprocess.Popen(cmd, stdout=out, stderr=err, env=env, preexec_fn=pin)
         _, status, usage = os.wait4(proc.pid, 0)
         wall = time.perf_counter() - t
         proc.returncode = os.waitstatus_to_exitcode(status)
@@ -105,7 +112,8 @@ def _stages(stdout: str) -> dict[str, float]:
     return stages
 
 
-def match(source: Path, target: Path, landmarks: Path, work: Path, threads: int, extra: list[str]) -> dict:
+def match(source: Path, target: Path, landmarks: Path, work: Path, threads: int, extra: list[str],
+          cores: int | None = None) -> dict:
     """One cold ``corrkit match`` with IFM* (500 samples); time, memory, stages and the map."""
     cache = work / "eigcache"
     shutil.rmtree(cache, ignore_errors=True)
@@ -114,7 +122,7 @@ def match(source: Path, target: Path, landmarks: Path, work: Path, threads: int,
     cmd = [sys.executable, "-m", "corrkit.cli", "match", str(source), str(target), "--refine", "ifm",
            "--set", "samples=500", "--landmarks", str(landmarks), "--out", str(out), "--quiet",
            "--threads", str(threads), *extra]
-    wall, rss, stdout, stderr, code = _run(cmd, env)
+    wall, rss, stdout, stderr, code = _run(cmd, env, cores)
     if code != 0:
         raise RuntimeError(f"corrkit match failed ({code}): {stderr.strip()[-500:]}")
     return {"wall_s": wall, "peak_mb": rss, "stages": _stages(stdout), "map": str(out)}
@@ -174,7 +182,7 @@ def plot(rows: list[dict], out: Path) -> None:
     fig.savefig(out, dpi=110)
 
 
-def markdown(rows: list[dict], load: tuple[float, float]) -> str:
+def markdown(rows: list[dict], load: tuple[float, float], cores: str = "all cores") -> str:
     """The results as a Markdown table."""
     lines = [
         "| direction | source n | target n | total wall s | load s | eigenbasis s | initial map s | IFM* s "
@@ -189,7 +197,7 @@ def markdown(rows: list[dict], load: tuple[float, float]) -> str:
             f"{r['peak_mb']:.0f} | {1e3 * r['error']:.1f} |")
     lines.append("")
     lines.append(f"Load average (1 min) at start/end: {load[0]:.1f} / {load[1]:.1f} on 2 cores shared with "
-                 "other jobs; BLAS threads as given by --threads.")
+                 f"other jobs; {cores}.")
     return "\n".join(lines)
 
 
@@ -200,6 +208,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--sizes", default=",".join(map(str, SIZES)))
     ap.add_argument("--no-reverse", action="store_true", help="skip the largest target -> 5k source run")
     ap.add_argument("--threads", type=int, default=1, help="BLAS threads of corrkit match (default 1)")
+    ap.add_argument("--cores", type=int, default=None,
+                    help="pin each run to this many cores (corrkit then uses that many BLAS threads everywhere, "
+                    "the eigensolver included; default: all cores)")
     ap.add_argument("--out", default=str(ROOT / "docs" / "scale"), help="prefix of the .png/.md/.json outputs")
     ap.add_argument("--error-sample", type=int, default=400,
                     help="ground-truth lines scored when the source is a remeshed (large) shape")
@@ -221,7 +232,7 @@ def main(argv: list[str] | None = None) -> int:
             lm = work / f"lm_{n}.txt"
             rows_lm = list(LANDMARK_ROWS)
             lm.write_text("".join(f"{vts_s[r]} {gt_t[r]}\n" for r in rows_lm))
-            res = match(src, target, lm, work, args.threads, [])
+            res = match(src, target, lm, work, args.threads, [], args.cores)
             res["error"] = errors(res["map"], src, target, vts_s, gt_t)
             nt = int(open(target).read().split("\n")[1].split()[0])
             res.update(direction="5k -> n", n=n, n_source=5000, n_target=nt)
@@ -234,7 +245,7 @@ def main(argv: list[str] | None = None) -> int:
             gt_t = ground_truth_lines(tgt0, target, vts_t)
             lm = work / "lm_reverse.txt"
             lm.write_text("".join(f"{gt_t[r]} {vts_s[r]}\n" for r in LANDMARK_ROWS))
-            res = match(target, src, lm, work, args.threads, [])
+            res = match(target, src, lm, work, args.threads, [], args.cores)
             res["error"] = errors(res["map"], target, src, gt_t, vts_s, sample=args.error_sample)
             nt = int(open(target).read().split("\n")[1].split()[0])
             res.update(direction="n -> 5k", n=n, n_source=nt, n_target=5000)
@@ -246,7 +257,8 @@ def main(argv: list[str] | None = None) -> int:
     out.parent.mkdir(parents=True, exist_ok=True)
     for r in rows:
         r.pop("map", None)
-    table = markdown(rows, (load0, load1))
+    where = f"each run pinned to {args.cores} core(s)" if args.cores else "each run on all cores"
+    table = markdown(rows, (load0, load1), f"{where}, --threads {args.threads}")
     print(table)
     Path(f"{out}.md").write_text("# corrkit match at scale (IFM*, 500 samples, 5 landmarks)\n\n" + table + "\n")
     Path(f"{out}.json").write_text(json.dumps({"rows": rows, "load": [load0, load1]}, indent=1))

@@ -273,7 +273,35 @@ def _read_off(data: bytes) -> RawMesh:
 # OBJ
 
 
+def _obj_fast(data: bytes) -> RawMesh | None:
+    """Triangle OBJ with positive indices, parsed in bulk; None means: use the careful parser."""
+    if b"\0" in data or b"\t" in data:
+        return None
+    lines = data.split(b"\n")
+    vl = b" ".join(ln for ln in lines if ln[:2] == b"v ")
+    fl = b" ".join(ln for ln in lines if ln[:2] == b"f ")
+    vt, ft = vl.split(), (re.sub(rb"/\S*", b"", fl) if b"/" in fl else fl).split()
+    nv, nf = len(vt) // 4, len(ft) // 4
+    if nv == 0 or len(vt) != 4 * nv or len(ft) != 4 * nf:
+        return None
+    if vl.count(b"v ") < nv or not (np.array(vt[::4], dtype="S") == b"v").all():
+        return None
+    if nf and not (np.array(ft[::4], dtype="S") == b"f").all():
+        return None
+    try:
+        V = np.array(vt, dtype="S").reshape(nv, 4)[:, 1:].astype(np.float64)
+        F = np.array(ft, dtype="S").reshape(nf, 4)[:, 1:].astype(np.int64) - 1
+    except (ValueError, OverflowError):
+        return None
+    if not np.isfinite(V).all() or (nf and (F.min() < 0 or F.max() >= nv)):
+        return None
+    return RawMesh(V, F)
+
+
 def _read_obj(data: bytes) -> RawMesh:
+    fast = _obj_fast(data)
+    if fast is not None:
+        return fast
     lines = _text_lines(data)
     vrows, vlines, frows, flines, fcount_v = [], [], [], [], []
     for lineno, ln in enumerate(lines, start=1):
@@ -292,18 +320,39 @@ def _read_obj(data: bytes) -> RawMesh:
     if nv == 0:
         raise _Bad("it has no vertex ('v x y z') lines")
     V = _floats([t for r in vrows for t in r], "a vertex line").reshape(nv, 3)
-    faces: list[np.ndarray] = []
-    for lineno, row, seen in zip(flines, frows, fcount_v, strict=True):
-        idx = _ints([tok.split(b"/", 1)[0] for tok in row], f"line {lineno} (a face)")
-        if (idx == 0).any():
-            raise _Bad(f"line {lineno} uses vertex index 0, but OBJ indices start at 1",
-                       "Write 1-based indices (or negative ones, relative to the last vertex).")
-        idx = np.where(idx > 0, idx - 1, seen + idx)
-        _check_indices(idx, nv, lambda i, lineno=lineno: f"line {lineno} (a face)")
-        faces.append(idx)
-    T, polys, small = _split_polygons(faces)
+    lengths = np.array([len(r) for r in frows], dtype=np.int64)
+    seen_all = np.array(fcount_v, dtype=np.int64)
+    tris, polys, small = np.zeros((0, 3), np.int64), [], int(np.count_nonzero(lengths < 3))
+    for size in np.unique(lengths[lengths >= 3]):
+        rows = np.flatnonzero(lengths == size)
+        tokens = [tok.split(b"/", 1)[0] for r in rows for tok in frows[r]]
+        try:
+            idx = np.array(tokens, dtype=np.int64).reshape(len(rows), size)
+        except (ValueError, OverflowError):
+            idx = None
+        if idx is None or (idx == 0).any():  # the careful loop below names the line
+            for r in rows:
+                _obj_face(frows[r], flines[r], fcount_v[r], nv)
+            raise _Bad("it has a face that cannot be read")  # pragma: no cover - the loop raised
+        idx = np.where(idx > 0, idx - 1, seen_all[rows, None] + idx)
+        _check_indices(idx, nv, lambda i, rows=rows, size=size: f"line {flines[rows[i // size]]} (a face)")
+        if size == 3:
+            tris = idx
+        else:
+            polys.extend(idx)
     notes = [f"{small} faces with fewer than 3 corners ignored"] if small else []
-    return RawMesh(V, T, polys, np.array(vlines), notes)
+    return RawMesh(V, tris, polys, np.array(vlines), notes)
+
+
+def _obj_face(row: list[bytes], lineno: int, seen: int, nv: int) -> np.ndarray:
+    """One OBJ face's 0-based indices, with a clear error for index 0, junk or out-of-range indices."""
+    idx = _ints([tok.split(b"/", 1)[0] for tok in row], f"line {lineno} (a face)")
+    if (idx == 0).any():
+        raise _Bad(f"line {lineno} uses vertex index 0, but OBJ indices start at 1",
+                   "Write 1-based indices (or negative ones, relative to the last vertex).")
+    idx = np.where(idx > 0, idx - 1, seen + idx)
+    _check_indices(idx, nv, lambda i: f"line {lineno} (a face)")
+    return idx
 
 
 # --------------------------------------------------------------------------------------------------
