@@ -72,3 +72,54 @@ def test_nearest_neighbours_are_chunked(one_thread):
     probe = rng.choice(50_000, 50, replace=False)
     brute = np.argmin(((X[probe, None, :] - Y[None]) ** 2).sum(-1), axis=1)
     assert np.mean(idx[probe] == brute) >= 0.98  # float32 may swap near-ties
+
+
+# --- the eigensolver's factorisation: cholespy by default when installed, SuperLU otherwise -----------
+
+
+def _small():
+    V, F = bumpy_torus(30, 14)
+    return Shape(V, F).laplacian
+
+
+def test_eigensolver_choice_and_fallback(monkeypatch):
+    import sys
+
+    from corrkit import spectral
+
+    monkeypatch.delenv("CORRKIT_EIGEN_SOLVER", raising=False)
+    with pytest.raises(ValueError, match="unknown eigen solver"):
+        spectral.available_eigen_solver("arpack-magic")
+    monkeypatch.setenv("CORRKIT_EIGEN_SOLVER", "superlu")
+    assert spectral.available_eigen_solver() == "superlu"
+    monkeypatch.delenv("CORRKIT_EIGEN_SOLVER")
+    monkeypatch.setitem(sys.modules, "cholespy", None)  # as if not installed
+    assert spectral.available_eigen_solver() == "superlu"
+    W, A = _small()
+    evals, evecs = spectral.laplacian_eigenbasis(W, A, 10)
+    assert np.isfinite(evals).all() and abs(evals[0]) < 1e-8
+
+
+def test_cholespy_and_superlu_agree(monkeypatch):
+    pytest.importorskip("cholespy")
+    from corrkit import spectral
+
+    W, A = _small()
+    e1, v1 = spectral.laplacian_eigenbasis(W, A, 20, solver="cholespy")
+    e2, v2 = spectral.laplacian_eigenbasis(W, A, 20, solver="superlu")
+    np.testing.assert_allclose(e1, e2, rtol=1e-9, atol=1e-10)
+    overlap = np.abs(v1.T @ (A.diagonal()[:, None] * v2))
+    assert np.allclose(overlap.max(axis=1), 1.0, atol=1e-6)  # same eigenvectors up to sign (torus: no repeats)
+
+
+def test_a_failed_cholesky_falls_back_to_superlu(monkeypatch):
+    pytest.importorskip("cholespy")
+    from corrkit import spectral
+
+    def broken(M):
+        raise np.linalg.LinAlgError("not positive definite")
+
+    monkeypatch.setattr(spectral, "_cholespy_inverse", broken)
+    W, A = _small()
+    evals, _ = spectral.laplacian_eigenbasis(W, A, 10, solver="cholespy")
+    assert np.isfinite(evals).all()
