@@ -59,6 +59,34 @@ def solve(W, A, k: int, method: str) -> tuple[np.ndarray, float, float]:
     return np.sort(evals), (t1 - t0) if opinv is not None else float("nan"), t2 - t0
 
 
+def operator_cost(W, A, method: str, solves: int = 20) -> tuple[float, float]:
+    """``(factor seconds, seconds per solve)`` of the shift-invert operator alone (median of ``solves``).
+
+    ARPACK's own work is the same for every method (same start vector, same operator up to rounding),
+    so these two numbers are what the methods really differ in; the full solve time is noisier.
+    """
+    from corrkit.spectral import _cholespy_inverse
+
+    n = W.shape[0]
+    sigma = -1e-6 * max(float(np.median(W.diagonal() / A.diagonal())), 1e-12)
+    M = (W.tocsc() - sigma * A.tocsc()).tocsc()
+    t0 = time.perf_counter()
+    if method == "superlu":
+        apply = sla.splu(M).solve  # what eigsh(sigma=...) builds internally
+    elif method == "superlu-sym":
+        apply = sla.splu(M, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0, options={"SymmetricMode": True}).solve
+    else:
+        apply = _cholespy_inverse(M).matvec
+    factor = time.perf_counter() - t0
+    b = np.random.default_rng(0).standard_normal(n)
+    times = []
+    for _ in range(solves):
+        t = time.perf_counter()
+        apply(b)
+        times.append(time.perf_counter() - t)
+    return factor, float(np.median(times))
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the comparison and print a Markdown table."""
     from scale import TARGET_SHAPE, remeshed
@@ -82,11 +110,15 @@ def main(argv: list[str] | None = None) -> int:
     print(f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores (shared); BLAS threads {args.threads}")
     print("| n | k | " + " | ".join(f"{m} s" for m in methods) + " | superlu / cholespy | max rel eigenvalue gap |")
     print("|---|---|" + "---|" * len(methods) + "---|---|")
+    cost_rows = []
     with threadpool_limits(args.threads):
         for n in [int(s) for s in args.sizes.split(",")]:
             path = data / "tr_reg_080.off" if n == 5000 else remeshed(data / f"{TARGET_SHAPE}.off", n)
             shape = Shape.load(path)
             W, A = shape.laplacian
+            skip = shape.n_vertices > args.max_superlu
+            cost_rows.append((shape.n_vertices, {m: operator_cost(W, A, m) for m in methods
+                                                 if not (m.startswith("superlu") and skip)}))
             for k in [int(s) for s in args.k.split(",")]:
                 runs, evals = {}, {}
                 use = [m for m in methods if not (m.startswith("superlu") and shape.n_vertices > args.max_superlu)]
@@ -101,6 +133,12 @@ def main(argv: list[str] | None = None) -> int:
                 ratio = times["superlu"] / times["cholespy"] if "superlu" in times and "cholespy" in times else np.nan
                 cells = " | ".join(f"{times[m]:.2f}" if m in times else "-" for m in methods)
                 print(f"| {shape.n_vertices} | {k} | {cells} | {ratio:.2f} | {gap:.1e} |", flush=True)
+    print("\nShift-invert operator alone: factorisation seconds / milliseconds per solve")
+    print("| n | " + " | ".join(methods) + " |")
+    print("|---|" + "---|" * len(methods))
+    for n, cost in cost_rows:
+        print(f"| {n} | " + " | ".join(f"{cost[m][0]:.2f} / {1e3 * cost[m][1]:.1f}" if m in cost else "-"
+                                        for m in methods) + " |")
     print(f"load average at the end {os.getloadavg()[0]:.1f}")
     return 0
 
