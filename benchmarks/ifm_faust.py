@@ -177,12 +177,15 @@ def main() -> None:
     ap.add_argument("--setting", default="landmarks", choices=("landmarks", "auto"))
     ap.add_argument("--pairs", default="")
     ap.add_argument("--methods", default=",".join(METHODS))
+    ap.add_argument("--reverse", action="store_true", help="visit the pairs in reverse order")
     ap.add_argument("--md", default=None)
     ap.add_argument("--png", default=str(ROOT / "docs" / "ifm_faust"))
     args = ap.parse_args()
     if args.cmd == "run":
         pairs = ([tuple(int(x) for x in p.split("-")) for p in args.pairs.split(",")] if args.pairs
                  else test_pairs_80_89())
+        if args.reverse:
+            pairs = pairs[::-1]
         run(args.out, args.setting, pairs, [m for m in args.methods.split(",") if m])
     else:
         report(args.out, args.md, args.png)
