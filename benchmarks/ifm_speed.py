@@ -1,0 +1,60 @@
+"""Refinement time of IFM* against ZoomOut* (both 500 samples) in the same process (run by hand).
+
+Usage: ``python benchmarks/ifm_speed.py [n_pairs] [threads]``. Uses the frozen 5-landmark initial
+maps of the FAUST_r test benchmark (``ifm_faust.py``), eigenbases already cached; methods are
+interleaved per pair and repeated, so machine load affects both alike. Prints the median seconds
+and the ratio IFM*/ZoomOut*. Timings include farthest-point sampling and the dense recovery.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+import numpy as np  # noqa: E402
+from ifm_common import ROOT, load_shape, run_refiner, test_pairs_80_89  # noqa: E402
+from ifm_faust import IFM, frozen_initial  # noqa: E402
+
+VARIANTS = {
+    "ZoomOut*": ("zoomout", {"samples": 500}),
+    "IFM*": ("ifm", {**IFM, "samples": 500}),
+    "IFM* (dense NN)": ("ifm", {**IFM, "samples": 500, "final_pointwise": "nn"}),
+}
+
+
+def main(n_pairs: int = 10, threads: int = 1, repeats: int = 3) -> None:
+    import os
+
+    os.environ["CORRKIT_BENCH_THREADS"] = str(threads)
+    from ifm_tune import limit_threads
+
+    from corrkit.threads import blas_threads
+
+    limit_threads()
+    times: dict[str, list[float]] = {k: [] for k in VARIANTS}
+    for i, j in test_pairs_80_89()[:n_pairs]:
+        M, N = load_shape(i), load_shape(j)
+        M.eigenbasis(100)
+        N.eigenbasis(100)
+        init = frozen_initial(i, j, "landmarks")
+        for _ in range(repeats):
+            for label, (name, params) in VARIANTS.items():
+                with blas_threads(threads):
+                    _, sec, _ = run_refiner(name, M, N, init, params)
+                times[label].append(sec)
+    base = np.median(times["ZoomOut*"])
+    out = {k: {"median_s": float(np.median(v)), "ratio_vs_zoomout*": float(np.median(v) / base)}
+           for k, v in times.items()}
+    out["meta"] = {"pairs": n_pairs, "threads": threads, "repeats": repeats, "load": os.getloadavg()}
+    print(json.dumps(out, indent=1))
+    (ROOT / "docs" / f"ifm_speed_t{threads}.json").write_text(json.dumps(out, indent=1))
+
+
+if __name__ == "__main__":
+    t0 = time.time()
+    main(*(int(a) for a in sys.argv[1:]))
+    print(f"{time.time() - t0:.0f}s")
