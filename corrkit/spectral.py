@@ -39,7 +39,7 @@ def available_eigen_solver(preferred: str | None = None) -> str:
 
     ``preferred`` (or the environment variable ``CORRKIT_EIGEN_SOLVER``) picks one of
     :data:`EIGEN_SOLVERS`; by default the sparse Cholesky of ``cholespy`` when it is installed (it
-    was the faster one in ``benchmarks/eigensolvers.py``), else scipy's SuperLU.
+    was the faster one in ``benchmarks/eigensolvers.py``), else scipy's SuperLU (symmetric ordering).
     """
     choice = preferred or os.environ.get("CORRKIT_EIGEN_SOLVER") or "auto"
     if choice not in ("auto", *EIGEN_SOLVERS):
@@ -74,6 +74,21 @@ def _cholespy_inverse(M: sp.spmatrix) -> sla.LinearOperator:
     return sla.LinearOperator((n, n), matvec=solve, matmat=solve, dtype=np.float64)
 
 
+def _superlu_inverse(M: sp.spmatrix) -> sla.LinearOperator | None:
+    """``M^{-1}`` by SuperLU with a symmetric ordering and no pivoting (``M`` is positive definite).
+
+    5-45% faster than the COLAMD ordering with pivoting that ``eigsh(sigma=...)`` uses by itself
+    (benchmarks/eigensolvers.py); None if this factorisation fails.
+    """
+    try:
+        lu = sla.splu(sp.csc_matrix(M), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
+                      options={"SymmetricMode": True})
+    except RuntimeError:
+        return None
+    n = M.shape[0]
+    return sla.LinearOperator((n, n), matvec=lu.solve, matmat=lu.solve, dtype=np.float64)
+
+
 def laplacian_eigenbasis(
     W: sp.spmatrix, A: sp.spmatrix, k: int, solver: str | None = None
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -105,6 +120,8 @@ def laplacian_eigenbasis(
                 opinv = _cholespy_inverse(Wc - sigma * Ac)
             except (np.linalg.LinAlgError, RuntimeError, ValueError):
                 opinv = None  # SuperLU below
+        if opinv is None:
+            opinv = _superlu_inverse(Wc - sigma * Ac)  # None: scipy's own SuperLU inside eigsh
         evals, evecs = sla.eigsh(Wc, k=k, M=Ac, sigma=sigma, which="LM", v0=v0, OPinv=opinv)
         order = np.argsort(evals)
         evals, evecs = evals[order], evecs[:, order]

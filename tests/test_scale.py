@@ -123,3 +123,22 @@ def test_a_failed_cholesky_falls_back_to_superlu(monkeypatch):
     W, A = _small()
     evals, _ = spectral.laplacian_eigenbasis(W, A, 10, solver="cholespy")
     assert np.isfinite(evals).all()
+
+
+def test_superlu_symmetric_factorisation_falls_back_to_scipys_own(monkeypatch):
+    import scipy.sparse.linalg as sla
+
+    from corrkit import spectral
+
+    W, A = _small()
+    ref, _ = spectral.laplacian_eigenbasis(W, A, 10, solver="superlu")
+    real = sla.splu
+
+    def picky(M, *args, **kwargs):
+        if kwargs.get("permc_spec") == "MMD_AT_PLUS_A":
+            raise RuntimeError("Factor is exactly singular")
+        return real(M, *args, **kwargs)
+
+    monkeypatch.setattr(sla, "splu", picky)
+    evals, _ = spectral.laplacian_eigenbasis(W, A, 10, solver="superlu")
+    np.testing.assert_allclose(evals, ref, rtol=1e-9, atol=1e-10)
