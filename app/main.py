@@ -158,22 +158,16 @@ def main(argv: list[str] | None = None) -> int:
 
 def _configure_run(win, refiner: str, sets: list[str]) -> None:
     """Select ``refiner`` (plugin name or variant key) in the pipeline panel and apply ``--set`` items."""
-    from corrkit.errors import ParameterError, PluginError
+    from corrkit.errors import PluginError
 
     panel = win.workbench.panel
     if not panel.refiner_chooser.select(refiner):
         known = ", ".join(c.key for c in panel.refiner_chooser.choices)
         raise PluginError(f"no refiner called '{refiner}' (available: {known})")
-    init_values, ref_values = {}, {}
-    for item in sets:
-        key, sep, value = item.partition("=")
-        key = key.strip()
-        if not sep or not key:
-            raise ParameterError(f"--set expects NAME=VALUE, got {item!r}")
-        if key.startswith("init."):
-            init_values[key[5:]] = value
-        else:
-            ref_values[key[7:] if key.startswith("refine.") else key] = value
+    from corrkit.cli import route_parameters
+
+    init_values, ref_values = route_parameters(sets, panel.init_chooser.current().spec,
+                                               panel.refiner_chooser.current().spec)
     for chooser, values in ((panel.init_chooser, init_values), (panel.refiner_chooser, ref_values)):
         if values:
             c = chooser.current()

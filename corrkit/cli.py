@@ -123,14 +123,16 @@ class _Progress:
         print(f"  refine {bar}step {frac} k={state.k} energy={state.energy:.4g}", end=end, file=sys.stderr, flush=True)
 
 
-def _split_sets(items: Sequence[str], init_name: str, refine_name: str) -> tuple[dict[str, str], dict[str, str]]:
-    """Route ``--set`` items to the initialiser or the refiner by their declared names."""
-    from .errors import ParameterError
-    from .registry import registry
+def route_parameters(items: Sequence[str], init_spec: Any, refine_spec: Any) -> tuple[dict[str, str], dict[str, str]]:
+    """Route ``NAME=VALUE`` items to the initialiser or the refiner by their declared names.
 
-    reg = registry()
-    ispec, rspec = reg.get("initialiser", init_name), reg.get("refiner", refine_name)
-    inames, rnames = {p.name for p in ispec.params}, {p.name for p in rspec.params}
+    ``init.NAME`` and ``refine.NAME`` force a side; a bare name goes to the refiner if it declares it, else
+    to the initialiser. Raises :class:`~corrkit.errors.ParameterError` for malformed or unknown names. Shared by
+    ``corrkit match --set`` and ``corrkit-app --set``.
+    """
+    from .errors import ParameterError
+
+    inames, rnames = {p.name for p in init_spec.params}, {p.name for p in refine_spec.params}
     init_params: dict[str, str] = {}
     refine_params: dict[str, str] = {}
     for item in items:
@@ -148,9 +150,19 @@ def _split_sets(items: Sequence[str], init_name: str, refine_name: str) -> tuple
             init_params[key] = value
         else:
             raise ParameterError(
-                f"unknown parameter '{key}' for refiner '{refine_name}' and initialiser '{init_name}'",
+                f"unknown parameter '{key}' for refiner '{refine_spec.name}' and initialiser '{init_spec.name}'",
                 fix=f"Known: {', '.join(sorted(rnames | inames))}. See 'corrkit match --help'.",
             )
+    return init_params, refine_params
+
+
+def _split_sets(items: Sequence[str], init_name: str, refine_name: str) -> tuple[dict[str, str], dict[str, str]]:
+    """Route ``--set`` items (see :func:`route_parameters`) and check every value against its declaration."""
+    from .registry import registry
+
+    reg = registry()
+    ispec, rspec = reg.get("initialiser", init_name), reg.get("refiner", refine_name)
+    init_params, refine_params = route_parameters(items, ispec, rspec)
     # Validate now, so a typo fails before any heavy work.
     ispec.resolve(init_params)
     rspec.resolve(refine_params)
