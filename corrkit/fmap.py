@@ -23,29 +23,12 @@ import scipy.sparse as sp
 def gradient_operator(V: np.ndarray, F: np.ndarray) -> sp.csr_matrix:
     """Per-face gradient of piecewise-linear functions, a sparse ``(3 f, n)`` matrix.
 
-    Row block ``3 t + c`` holds component ``c`` of the gradient on face ``t``:
-    ``grad u = sum_i u_i (N x e_i) / (2 area)`` with ``e_i`` the edge opposite corner ``i``,
-    oriented counter-clockwise, and ``N`` the unit face normal.
+    Row block ``3 t + c`` holds component ``c`` of the gradient on face ``t``; see
+    :func:`corrkit.geometry.gradient_operator`, which also returns the face areas.
     """
-    V = np.asarray(V, float)
-    F = np.asarray(F, np.int64)
-    nf = len(F)
-    v0, v1, v2 = V[F[:, 0]], V[F[:, 1]], V[F[:, 2]]
-    normal = np.cross(v1 - v0, v2 - v0)
-    dbl = np.linalg.norm(normal, axis=1)
-    unit = normal / np.maximum(dbl, 1e-300)[:, None]
-    opp = [v2 - v1, v0 - v2, v1 - v0]
-    rows, cols, vals = [], [], []
-    base = 3 * np.arange(nf)
-    for i in range(3):
-        g = np.cross(unit, opp[i]) / np.maximum(dbl, 1e-300)[:, None]  # (f, 3)
-        for c in range(3):
-            rows.append(base + c)
-            cols.append(F[:, i])
-            vals.append(g[:, c])
-    return sp.csr_matrix(
-        (np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(3 * nf, len(V))
-    )
+    from .geometry import gradient_operator as _gradient
+
+    return _gradient(V, F)[0]
 
 
 def orientation_operators(

@@ -141,3 +141,36 @@ def nonmanifold_edge_count(F: np.ndarray) -> int:
     E.sort(axis=1)
     _, counts = np.unique(E, axis=0, return_counts=True)
     return int((counts > 2).sum())
+
+
+def gradient_operator(V: np.ndarray, F: np.ndarray) -> tuple[sp.csr_matrix, np.ndarray]:
+    """Per-face gradient of piecewise-linear vertex functions.
+
+    Returns ``(G, face_area)``: ``G`` is a sparse ``(3 f, n)`` matrix such that
+    ``(G @ u).reshape(f, 3)[t]`` is the (constant) 3D gradient of ``u`` on triangle ``t``, and
+    ``face_area`` is ``(f,)``. With ``Af = diag(repeat(face_area, 3))``, ``G.T @ Af @ G`` is the
+    cotangent stiffness matrix ``W`` of :func:`corrkit.geometry.cotan_laplacian`, and
+    ``G.T @ Af @ X`` is the integrated divergence of a face vector field ``X`` (``(3 f,)``)
+    with the sign convention ``W phi = G^T Af X`` for ``grad phi ~ X``.
+    """
+    V = np.asarray(V, dtype=np.float64)
+    F = np.asarray(F, dtype=np.int64)
+    n, f = len(V), len(F)
+    p0, p1, p2 = V[F[:, 0]], V[F[:, 1]], V[F[:, 2]]
+    normal = np.cross(p1 - p0, p2 - p0)
+    double_area = np.linalg.norm(normal, axis=1)
+    safe = np.maximum(double_area, 1e-300)
+    unit = normal / safe[:, None]
+    rows, cols, vals = [], [], []
+    base = 3 * np.arange(f)
+    # grad of the hat function of corner c = (n x e_c) / (2 a), e_c the opposite edge (CCW).
+    for c, edge in enumerate((p2 - p1, p0 - p2, p1 - p0)):
+        g = np.cross(unit, edge) / safe[:, None]
+        for d in range(3):
+            rows.append(base + d)
+            cols.append(F[:, c])
+            vals.append(g[:, d])
+    G = sp.csr_matrix(
+        (np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(3 * f, n)
+    )
+    return G, 0.5 * double_area
