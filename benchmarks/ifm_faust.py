@@ -141,13 +141,15 @@ def report(path: str, md: str | None, png: str | None, baseline: str = "ZoomOut"
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
 
+        colours = dict(zip(order, plt.cm.tab20(np.linspace(0, 1, len(order))), strict=True))
+        styles = {m: "--" if ("*" in m or "+" in m or "Eq. 11" in m) else "-" for m in order}
         fig, ax = plt.subplots(figsize=(6, 4.5))
         for m in order:
             curves = np.array([r["cqc"] for r in by[m].values()])
-            ax.plot(CQC_T, curves.mean(0), label=m, lw=1.2)
+            ax.plot(CQC_T, curves.mean(0), label=m, lw=1.3, color=colours[m], ls=styles[m])
         ax.set_xlabel("geodesic error (units of sqrt(area))")
         ax.set_ylabel("fraction of correspondences")
-        ax.set_xlim(0, 0.1)
+        ax.set_xlim(0, 0.08)
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7)
         fig.tight_layout()
@@ -157,9 +159,11 @@ def report(path: str, md: str | None, png: str | None, baseline: str = "ZoomOut"
             steps = [r["per_step"] for r in by[m].values() if r.get("per_step")]
             if not steps:
                 continue
-            L = min(len(s) for s in steps)
-            arr = np.array([[e for _, e in s[:L]] for s in steps])
-            ax.plot(np.arange(L), arr.mean(0), marker=".", label=f"{m} (k: {steps[0][0][0]}..{steps[0][L - 1][0]})")
+            L = max(len(s) for s in steps)  # runs that stopped early (MWP) keep their last error
+            arr = np.array([[e for _, e in s] + [s[-1][1]] * (L - len(s)) for s in steps])
+            longest = max(steps, key=len)
+            ax.plot(np.arange(L), arr.mean(0), marker=".", color=colours[m], ls=styles[m],
+                    label=f"{m} (k: {longest[0][0]}..{longest[-1][0]})")
         ax.set_xlabel("iteration")
         ax.set_ylabel("mean geodesic error")
         ax.set_yscale("log")
