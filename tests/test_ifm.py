@@ -184,3 +184,34 @@ def test_plugins_are_registered_and_resolve():
     mwp = reg.get("refiner", "mwp")
     assert mwp.load() is mwp_refiner
     assert ifm.load() is ifm_refiner
+
+
+def test_extensions_keep_exact_isometry(isometric_pair):
+    M, N, perm, C_true = isometric_pair
+    init = _noisy_init(C_true, 10, 0.1)
+    for params in ({"bijective": True}, {"smooth_steps": 2, "smooth_weight": 30.0, "smooth_time": 2.0},
+                   {"filter_until": 20}):
+        states, last = _run(ifm_refiner(M, N, init, k_step=10, k_max=40, **params))
+        assert np.array_equal(last.p2p, perm), params
+        assert last.final and not any(s.final for s in states[:-1])
+    states, _ = _run(ifm_refiner(M, N, init, k_step=10, k_max=40, smooth_steps=2))
+    assert [s.info.get("smooth_step") for s in states[-2:]] == [1, 2] and states[-1].k == 40
+
+
+def test_smoothed_image_keeps_constant_maps_and_shrinks_noise(isometric_pair):
+    from corrkit.ifm import smoothed_image
+
+    M, N, perm, _ = isometric_pair
+    const = smoothed_image(np.full(N.n_vertices, 7), M, N, 2.0)
+    assert np.allclose(const, M.vertices[7], atol=1e-10)  # W 1 = 0: constants are fixed points
+    noisy = perm.copy()
+    rng = np.random.default_rng(0)
+    swap = rng.choice(len(perm), 60, replace=False)
+    noisy[swap] = rng.integers(0, M.n_vertices, 60)
+    X = M.vertices[noisy]
+    Y = smoothed_image(noisy, M, N, 2.0)
+    W, A = N.laplacian
+    t = 2.0 * N.mean_edge_length**2
+    assert np.allclose((A + t * W) @ Y, A @ X, atol=1e-10)  # the implicit heat step
+    dirichlet = lambda Z: float(np.einsum("ij,ij->", Z, W @ Z))  # noqa: E731
+    assert dirichlet(Y) < 0.5 * dirichlet(X)
