@@ -49,6 +49,10 @@ CONFIGS: dict[str, list[tuple[str, str, dict]]] = {
         ("ifm_e01_lmaxfinal", "ifm", {"sinkhorn_eps": 0.01, "lmax": "final"}),
         ("ifm_e01_full", "ifm", {"sinkhorn_eps": 0.01, "sinkhorn_reverse": "full"}),
     ],
+    "round4": [
+        ("ifm_e01_s500", "ifm", {"sinkhorn_eps": 0.01, "samples": 500}),
+        ("ifm_e01_s500_densenn", "ifm", {"sinkhorn_eps": 0.01, "samples": 500, "final_pointwise": "nn"}),
+    ],
     "round3": [
         ("ifm_e01", "ifm", {"sinkhorn_eps": 0.01}),
         ("ifm_e01_until50", "ifm", {"sinkhorn_eps": 0.01, "filter_until": 50}),
