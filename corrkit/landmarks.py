@@ -73,15 +73,20 @@ def parse_landmarks(text: str, path: str | os.PathLike | None = None, one_based:
     return arr
 
 
+def read_landmark_bytes(path: Path, kind: str) -> bytes:
+    """The bytes of a landmark-like file; a missing or unreadable file raises :class:`LandmarkError`."""
+    try:
+        return path.read_bytes()
+    except FileNotFoundError:
+        raise LandmarkError(f"{kind} not found", path=path, fix="Check the path.") from None
+    except OSError as exc:
+        raise LandmarkError(f"cannot read {kind} ({exc.strerror})", path=path) from None
+
+
 def read_landmarks(path: str | os.PathLike, one_based: bool = False) -> np.ndarray:
     """Read a landmark pair file; see :func:`parse_landmarks`."""
     path = Path(path)
-    try:
-        raw = path.read_bytes()
-    except FileNotFoundError:
-        raise LandmarkError("landmark file not found", path=path, fix="Check the path.") from None
-    except OSError as exc:
-        raise LandmarkError(f"cannot read landmark file ({exc.strerror})", path=path) from None
+    raw = read_landmark_bytes(path, "landmark file")
     try:
         text = raw.decode("utf-8-sig")  # a byte-order mark (Windows editors) is not part of line 1
     except UnicodeDecodeError:

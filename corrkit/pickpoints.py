@@ -94,13 +94,10 @@ def parse_pp(text: str, path: str | os.PathLike | None = None) -> list[PickedPoi
 
 def read_pp(path: str | os.PathLike) -> list[PickedPoint]:
     """Read a MeshLab PickPoints file; see :func:`parse_pp`."""
+    from .landmarks import read_landmark_bytes
+
     path = Path(path)
-    try:
-        raw = path.read_bytes()
-    except FileNotFoundError:
-        raise LandmarkError("PickPoints file not found", path=path, fix="Check the path.") from None
-    except OSError as exc:
-        raise LandmarkError(f"cannot read PickPoints file ({exc.strerror})", path=path) from None
+    raw = read_landmark_bytes(path, "PickPoints file")
     try:
         text = raw.decode("utf-8")
     except UnicodeDecodeError:
