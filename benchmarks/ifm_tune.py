@@ -59,19 +59,27 @@ CONFIGS: dict[str, list[tuple[str, str, dict]]] = {
         ("ifm_e01_smooth", "ifm", {"sinkhorn_eps": 0.01, **SMOOTH}),
         ("ifm_e01_until50_smooth", "ifm", {"sinkhorn_eps": 0.01, "filter_until": 50, **SMOOTH}),
     ],
+    # Session 2: full-resolution steps after the accelerated variant's dense recovery.
+    "round5": [
+        ("zoomout", "zoomout", {}),
+        ("ifm_s500", "ifm", {"samples": 500}),
+        ("ifm_s500_dense1", "ifm", {"samples": 500, "smooth_steps": 1, "smooth_weight": 0.0}),
+        ("ifm_s500_sm1", "ifm", {"samples": 500, **SMOOTH, "smooth_steps": 1}),
+        ("ifm_s500_sm2", "ifm", {"samples": 500, **SMOOTH, "smooth_steps": 2}),
+        ("ifm_s1000", "ifm", {"samples": 1000}),
+    ],
 }
 
 
 def limit_threads() -> None:
-    """Make corrkit's per-product thread choice obey ``CORRKIT_BENCH_THREADS`` (shared machine)."""
-    import corrkit.threads as th
+    """Cap every corrkit thread pool at ``CORRKIT_BENCH_THREADS`` (default 1) for this process."""
+    from corrkit.threads import set_thread_budget
 
-    n = int(os.environ.get("CORRKIT_BENCH_THREADS", "1"))
-    th.threads_for_product = lambda rows, cols, inner: n  # noqa: ARG005
-    th.available_cores = lambda: n
+    set_thread_budget(int(os.environ.get("CORRKIT_BENCH_THREADS", "1")))
 
 
 def main(out: str, config_set: str, pairs_arg: str | None = None) -> None:
+    """Run ``config_set`` on the training pairs (``pairs_arg``: ``i-j,i-j``)."""
     from corrkit.threads import blas_threads
 
     limit_threads()

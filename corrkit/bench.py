@@ -269,9 +269,19 @@ def bench_pair(
 
     ``init_params`` maps a setting to initialiser parameters. Returns a record for
     :func:`summarize`; each method's per-line errors are kept as a float32 array under ``errors``
-    (for the pooled CQC curve) and dropped when written as JSON.
+    (for the pooled CQC curve) and dropped when written as JSON. ``threads`` caps every stage's
+    thread pools, as in :func:`corrkit.pipeline.run_match`.
     """
+    from .threads import thread_budget
 
+    with thread_budget(threads):
+        return _bench_pair(dataset, pair, methods, settings, init_name, init_params, landmark_rows, geodesics,
+                           curves, eig_cache, eig_k)
+
+
+def _bench_pair(dataset, pair, methods, settings, init_name, init_params, landmark_rows, geodesics, curves,
+                eig_cache, eig_k) -> dict[str, Any]:
+    """:func:`bench_pair` inside its thread budget."""
     from .datasets import LANDMARK_ROWS
     from .pipeline import initial_map
     from .registry import registry
@@ -292,7 +302,7 @@ def bench_pair(
     k = eig_k or max(_eig_k_needed(v, methods) for v in ivals.values())
     t = time.perf_counter()
     if k:
-        with blas_threads(threads):  # None: all cores, as corrkit match does for the eigensolver
+        with blas_threads(None):  # the whole budget, as corrkit match does for the eigensolver
             for s in (source, target):
                 s.eigenbasis(k, use_cache=eig_cache)
     stages["eigenbasis"] = time.perf_counter() - t
@@ -312,8 +322,7 @@ def bench_pair(
 
     record: dict[str, Any] = {"source": src_name, "target": tgt_name, "n_source": source.n_vertices,
                               "n_target": target.n_vertices, "stages": stages, "settings": {}}
-    ctx = blas_threads(threads if threads is not None else 1)  # as corrkit match: small products on one thread
-    with ctx:
+    with blas_threads(1):  # as corrkit match: small products on one thread, large ones within the budget
         for setting in settings:
             landmarks = lm if setting == "landmarks" else None
             t = time.perf_counter()

@@ -72,8 +72,8 @@ def build_parser() -> argparse.ArgumentParser:
     m.add_argument("--gt", metavar="FILE", help="ground-truth map (same format as --out) to report the error")
     m.add_argument("--gt-one-based", action="store_true", help="the ground-truth file is 1-based")
     m.add_argument("--keep-largest", action="store_true", help="keep only the largest connected component")
-    m.add_argument("--threads", type=int, help="BLAS threads (default: all cores for the eigensolver, "
-                   "per-size choice for products)")
+    m.add_argument("--threads", type=int, help="most threads any stage uses (default: all cores for the "
+                   "eigensolver and large products, one for small products)")
     m.add_argument("--quiet", action="store_true", help="no progress output")
     m.add_argument("--debug", action="store_true", help="show tracebacks")
 
@@ -111,9 +111,10 @@ class _Progress:
         if not self.quiet:
             print(f"[{time.perf_counter() - self.start:6.2f}s] {text}", file=sys.stderr, flush=True)
 
-    def step(self, state: Any, total: int | None) -> None:
+    def step(self, state: Any) -> None:
         if self.quiet:
             return
+        total = state.info.get("total_steps")  # declared by the refiner; no bar when it plans none
         frac = f"{state.step}/{total}" if total else f"{state.step}"
         bar = ""
         if total:
@@ -169,15 +170,6 @@ def _split_sets(items: Sequence[str], init_name: str, refine_name: str) -> tuple
     return init_params, refine_params
 
 
-def _steps_expected(refiner: str, params: dict[str, Any], k0: int) -> int | None:
-    if "k_max" in params and "k_step" in params:
-        step = max(int(params["k_step"]), 1)
-        return max(1, -(-(int(params["k_max"]) - k0) // step))
-    if "iterations" in params:
-        return int(params["iterations"])
-    return None
-
-
 def cmd_match(args: argparse.Namespace) -> int:
     """``corrkit match``."""
     import numpy as np
@@ -185,7 +177,6 @@ def cmd_match(args: argparse.Namespace) -> int:
     from .landmarks import check_landmarks, read_landmarks
     from .mapio import p2p_to_file_order, read_p2p, write_fmap, write_p2p
     from .pipeline import run_match
-    from .registry import registry
     from .shape import Shape
     progress = _Progress(args.quiet)
     init_params, refine_params = _split_sets(args.set, args.init, args.refine)
@@ -206,9 +197,6 @@ def cmd_match(args: argparse.Namespace) -> int:
         gt = read_p2p(args.gt, n_target=target.n_file_vertices, n_source=source.n_file_vertices,
                       one_based=args.gt_one_based or None)
 
-    rvals = registry().get("refiner", args.refine).resolve(refine_params)
-    ivals = registry().get("initialiser", args.init).resolve(init_params)
-    total = _steps_expected(args.refine, rvals, int(ivals.get("k", 0) or 0))
     progress.stage(f"initial map ({args.init}) and refinement ({args.refine})")
     exporting = bool(args.export or args.session)
     metrics: list[dict[str, Any]] = []
@@ -220,7 +208,7 @@ def cmd_match(args: argparse.Namespace) -> int:
         evaluator = GeodesicErrorEvaluator(source, source.file_to_clean[gt], target.file_to_clean)
 
     def on_step(state: Any) -> None:
-        progress.step(state, total)
+        progress.step(state)
         if exporting:
             from .export import step_metrics
 
@@ -233,7 +221,7 @@ def cmd_match(args: argparse.Namespace) -> int:
             metric_time[0] += time.perf_counter() - t0
 
     result = run_match(source, target, landmarks, args.init, init_params, args.refine, refine_params,
-                       on_step=on_step, threads=args.threads or 1)
+                       on_step=on_step, threads=args.threads)
     result.timings = {"load": t_load, **result.timings}
     if exporting:
         result.timings["refinement"] -= metric_time[0]

@@ -338,7 +338,7 @@ def _wavelet_iterations(
 
     def make_state(step: int, C: np.ndarray, p2p: np.ndarray, seconds: float, final: bool,
                    Crev: np.ndarray | None = None, **info) -> RefineState:
-        info.update(k_N=C.shape[0], k_M=C.shape[1], method=method)
+        info.update(k_N=C.shape[0], k_M=C.shape[1], method=method, total_steps=len(schedule) + int(smooth_steps))
         k = int(max(C.shape))
         e = energy(C, p2p)
         if not wp.sampled:
@@ -391,7 +391,8 @@ def _wavelet_iterations(
         e = wavelet_energy(C, dense, wp.pinv_full("M", kM), wp.pinv_full("N", kN), fM, fN)
         final = extra_step == smooth_steps
         yield RefineState(step + extra_step, int(max(C.shape)), C, e, time.perf_counter() - t0, final,
-                          {"k_N": kN, "k_M": kM, "method": method, "smooth_step": extra_step}, _p2p=dense)
+                          {"k_N": kN, "k_M": kM, "method": method, "smooth_step": extra_step,
+                           "total_steps": len(schedule) + smooth_steps}, _p2p=dense)
         t0 = time.perf_counter()
 
 

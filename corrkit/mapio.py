@@ -52,7 +52,8 @@ def write_p2p(
     return path
 
 
-def read_p2p(path: str | os.PathLike, n_target: int | None = None, n_source: int | None = None, one_based: bool | None = None) -> np.ndarray:
+def read_p2p(path: str | os.PathLike, n_target: int | None = None, n_source: int | None = None,
+             one_based: bool | None = None) -> np.ndarray:
     """Read a pointwise map written by :func:`write_p2p`, a ``.npy``, or a plain index list.
 
     The index base comes from an ``index-base:`` header line when present, else ``one_based``

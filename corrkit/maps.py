@@ -138,6 +138,8 @@ class RefineState:
     (``k_N, k_M`` may differ, see ``C.shape``); ``p2p`` is the dense pointwise map over all target
     vertices, computed lazily via ``dense`` when the refiner works on samples; ``energy`` is the
     refiner's own objective (lower is better); ``seconds`` the time the step took.
+    ``info["total_steps"]``, when a refiner sets it, is the number of the last step it plans
+    (it may stop earlier, with ``final`` set).
     """
 
     step: int

@@ -69,14 +69,24 @@ def run_match(
     refine_params: Mapping[str, Any] | None = None,
     on_step: Callable[[RefineState], None] | None = None,
     keep_states: bool = False,
-    threads: int | None = 1,
+    threads: int | None = None,
 ) -> MatchResult:
     """Laplacian, eigenbasis, initial map and refinement, timing each stage.
 
     ``on_step`` sees every refiner state as it is produced. Only the final state is kept unless
-    ``keep_states``. ``threads`` limits BLAS threads for the initial map and refinement (the
-    eigensolver always uses all cores; large products inside may raise the limit).
+    ``keep_states``. ``threads`` caps every thread pool of every stage (None: the eigensolver and
+    large products use all cores, small products one thread).
     """
+    from .threads import thread_budget
+
+    with thread_budget(threads):
+        return _run_match(source, target, landmarks, init, init_params, refiner, refine_params, on_step,
+                          keep_states)
+
+
+def _run_match(source, target, landmarks, init, init_params, refiner, refine_params, on_step,
+               keep_states) -> MatchResult:
+    """:func:`run_match` inside its thread budget."""
     from .registry import registry
     from .threads import blas_threads
 
@@ -98,8 +108,9 @@ def run_match(
                 shape.eigenbasis(k_needed)
     timings["eigenbasis"] = time.perf_counter() - t
 
-    # Small products run single-threaded: oversubscribed BLAS threads slow them by up to 25x.
-    with blas_threads(threads):
+    # Small products run single-threaded (oversubscribed BLAS threads slow them by up to 25x);
+    # large ones raise their own limit within the budget (threads_for_product).
+    with blas_threads(1):
         t = time.perf_counter()
         first = ispec.load()(source, target, landmarks, **ivals)
         first.info.setdefault("landmarks", landmarks)

@@ -23,7 +23,8 @@ class SpectralPair:
     vertices.
     """
 
-    def __init__(self, source, target, k_max: int, samples: int | None = None, seed: int = 0, k_max_N: int | None = None):
+    def __init__(self, source, target, k_max: int, samples: int | None = None, seed: int = 0,
+                 k_max_N: int | None = None):
         from .geometry import farthest_point_sampling
 
         self.source, self.target = source, target
@@ -95,7 +96,8 @@ def nn_refiner(source, target, init: InitialMap, direction: str = "pushforward")
     pair = SpectralPair(source, target, k)
     C = _initial_C(init, k)
     p2p = pair.p2p(C, direction)
-    yield pair.state(0, k, C, p2p, _embedding_residual(C, pair, p2p), time.perf_counter() - t0, final=True)
+    yield pair.state(0, k, C, p2p, _embedding_residual(C, pair, p2p), time.perf_counter() - t0, final=True,
+                     total_steps=0)
 
 
 def icp_refiner(
@@ -112,7 +114,8 @@ def icp_refiner(
     pair = SpectralPair(source, target, k, samples, seed)
     C = _initial_C(init, k)
     p2p = pair.p2p(C)
-    yield pair.state(0, k, C, p2p, _embedding_residual(C, pair, p2p), time.perf_counter() - t0)
+    yield pair.state(0, k, C, p2p, _embedding_residual(C, pair, p2p), time.perf_counter() - t0,
+                     total_steps=iterations)
     previous = np.inf
     for it in range(1, iterations + 1):
         t0 = time.perf_counter()
@@ -121,7 +124,7 @@ def icp_refiner(
         p2p = pair.p2p(C)
         energy = _embedding_residual(C, pair, p2p)
         done = it == iterations or abs(previous - energy) <= tol * max(energy, 1e-300)
-        yield pair.state(it, k, C, p2p, energy, time.perf_counter() - t0, final=done)
+        yield pair.state(it, k, C, p2p, energy, time.perf_counter() - t0, final=done, total_steps=iterations)
         if done:
             return
         previous = energy
@@ -143,24 +146,26 @@ def zoomout_refiner(
     pair = SpectralPair(source, target, k_max, samples, seed)
     C = _initial_C(init, k0)
     p2p = pair.p2p(C)
-    yield pair.state(0, k0, C, p2p, _embedding_residual(C, pair, p2p), time.perf_counter() - t0)
     ks = list(range(k0 + k_step, k_max + 1, k_step))
     if ks and ks[-1] != k_max:
         ks.append(k_max)
+    total = max(len(ks), 1)
+    yield pair.state(0, k0, C, p2p, _embedding_residual(C, pair, p2p), time.perf_counter() - t0, total_steps=total)
     for step, k in enumerate(ks, start=1):
         t0 = time.perf_counter()
         C = pair.fmap(p2p, k)
         p2p = pair.p2p(C)
         final = step == len(ks)
         if final and pair.sampled:
-            state = pair.state(step, k, C, None, float("nan"), 0.0, final=True)
-            state.p2p  # dense recovery, timed as part of the last step
+            state = pair.state(step, k, C, None, float("nan"), 0.0, final=True, total_steps=total)
+            state.p2p  # noqa: B018 - dense recovery, timed as part of the last step
             state.energy = _embedding_residual(C, pair, p2p)
             state.seconds = time.perf_counter() - t0
             yield state
         else:
-            yield pair.state(step, k, C, p2p, _embedding_residual(C, pair, p2p), time.perf_counter() - t0, final=final)
+            yield pair.state(step, k, C, p2p, _embedding_residual(C, pair, p2p), time.perf_counter() - t0,
+                             final=final, total_steps=total)
     if not ks:
-        st = pair.state(1, k0, C, p2p, _embedding_residual(C, pair, p2p), 0.0, final=True)
-        st.p2p
+        st = pair.state(1, k0, C, p2p, _embedding_residual(C, pair, p2p), 0.0, final=True, total_steps=total)
+        st.p2p  # noqa: B018 - dense recovery
         yield st

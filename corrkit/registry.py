@@ -196,7 +196,9 @@ def discover() -> Registry:
     from importlib.metadata import entry_points
 
     reg = Registry()
-    eps = sorted(entry_points(group=ENTRY_POINT_GROUP), key=lambda e: (not e.value.startswith("corrkit_plugins"), e.name))
+    # Built-ins first, so a third-party plugin cannot shadow one by loading earlier.
+    eps = sorted(entry_points(group=ENTRY_POINT_GROUP),
+                 key=lambda e: (not e.value.startswith("corrkit_plugins"), e.name))
     for ep in eps:
         try:
             obj = ep.load()

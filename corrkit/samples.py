@@ -20,7 +20,7 @@ DOMAIN = np.array([[0.0, 0.0], [2.0, 0.0], [1.75, 1.0], [0.15, 0.8]])
 def _inside(points: np.ndarray, polygon: np.ndarray) -> np.ndarray:
     """Points strictly inside a convex counter-clockwise polygon."""
     ok = np.ones(len(points), bool)
-    for a, b in zip(polygon, np.roll(polygon, -1, axis=0)):
+    for a, b in zip(polygon, np.roll(polygon, -1, axis=0), strict=True):
         edge, rel = b - a, points - a
         ok &= edge[0] * rel[:, 1] - edge[1] * rel[:, 0] > 1e-9
     return ok
@@ -35,7 +35,7 @@ def planar_domain_mesh(spacing: float, jitter: float, seed: int) -> tuple[np.nda
 
     rng = np.random.default_rng(seed)
     boundary = []
-    for a, b in zip(DOMAIN, np.roll(DOMAIN, -1, axis=0)):
+    for a, b in zip(DOMAIN, np.roll(DOMAIN, -1, axis=0), strict=True):
         count = max(2, int(np.ceil(np.linalg.norm(b - a) / spacing)))
         t = np.arange(count) / count
         boundary.append(a + t[:, None] * (b - a))

@@ -7,10 +7,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from meshes import bumpy_torus, write_off
 
 from corrkit.mapio import read_p2p
 from corrkit.samples import sample_pair
-from meshes import bumpy_torus, write_off
 
 FAST = ["--set", "k_max=40", "--set", "k_step=2", "--quiet"]
 
@@ -115,3 +115,22 @@ def test_help_lists_plugin_parameters():
     assert "zoomout" in r.stdout and "k_max (int [2..1000], default 100)" in r.stdout
     r = run("plugins")
     assert "initialisers:" in r.stdout and "fmap" in r.stdout
+
+
+@pytest.mark.parametrize("refiner, sets, last", [
+    ("ifm", ["k_max=50", "k_step=5"], "5/5"),  # k0 = 30: steps at k = 30, 35, ..., 50
+    ("ifm", ["k_max=40", "k_step=5", "smooth_steps=2"], "5/5"),
+    ("zoomout", ["k_max=40", "k_step=4"], "3/3"),  # k = 34, 38, 40
+    ("mwp", ["iterations=3"], None),  # may stop early when the map is fixed: no overshoot either way
+])
+def test_progress_counts_the_refiners_own_schedule(sample, refiner, sets, last):
+    """The bar's denominator comes from the refiner (it used to show 'step 15/14' for IFM)."""
+    args = [a for s in sets for a in ("--set", s)]
+    r = run("match", sample["source"], sample["target"], "--landmarks", sample["landmarks"], "--refine", refiner,
+            *args)
+    assert r.returncode == 0, r.stderr
+    fractions = [tok for tok in r.stderr.replace("\r", "\n").split() if "/" in tok and tok[0].isdigit()]
+    pairs = [tuple(map(int, f.split("/"))) for f in fractions]
+    assert pairs and all(done <= total for done, total in pairs)
+    if last is not None:
+        assert fractions[-1] == last

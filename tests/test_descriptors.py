@@ -1,10 +1,10 @@
 """WKS/HKS against invariants that follow from A-orthonormality."""
 
 import numpy as np
+from meshes import bumpy_torus, permuted_copy
 
 from corrkit.descriptors import hks, landmark_hks, landmark_wks, normalize_columns, wks
 from corrkit.shape import Shape
-from meshes import bumpy_torus, permuted_copy
 
 
 def _basis():

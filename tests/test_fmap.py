@@ -1,12 +1,12 @@
 """The initial functional map solver and operators, against brute force and exact isometries."""
 
 import numpy as np
+from meshes import bumpy_torus, grid, permuted_copy
 
 from corrkit.fmap import _commutator_normal, fit_functional_map, gradient_operator, orientation_operators
 from corrkit.initial import descriptor_fmap
 from corrkit.maps import fmap_to_p2p, p2p_to_fmap
 from corrkit.shape import Shape
-from meshes import bumpy_torus, grid, permuted_copy
 
 
 def test_solver_matches_brute_force_least_squares():
@@ -30,7 +30,7 @@ def test_solver_matches_brute_force_least_squares():
     rows.append(np.sqrt(w["w_lap"]) * lap)
     rhs.append(np.zeros(k * k))
     for Xs, Ys, wt in ((X, Y, w["w_comm"]), (O_M, O_N, w["w_orient"])):
-        for a, b in zip(Xs, Ys):
+        for a, b in zip(Xs, Ys, strict=True):
             rows.append(np.sqrt(wt) * (np.kron(a.T, I) - np.kron(I, b)))
             rhs.append(np.zeros(k * k))
     sol = np.linalg.lstsq(np.vstack(rows), np.concatenate(rhs), rcond=None)[0]
@@ -41,7 +41,8 @@ def test_commutator_normal_is_gram_of_the_kronecker_operator():
     rng = np.random.default_rng(1)
     X, Y = rng.normal(size=(2, 4, 4)), rng.normal(size=(2, 4, 4))
     I = np.eye(4)
-    explicit = sum((np.kron(x.T, I) - np.kron(I, y)).T @ (np.kron(x.T, I) - np.kron(I, y)) for x, y in zip(X, Y))
+    explicit = sum((np.kron(x.T, I) - np.kron(I, y)).T @ (np.kron(x.T, I) - np.kron(I, y))
+                   for x, y in zip(X, Y, strict=True))
     np.testing.assert_allclose(_commutator_normal(X, Y), explicit, atol=1e-10)
 
 

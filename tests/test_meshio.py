@@ -4,10 +4,10 @@ import warnings
 
 import numpy as np
 import pytest
+from meshes import bumpy_torus, icosphere, write_off
 
 from corrkit.errors import ShapeError, ShapeWarning
 from corrkit.shape import Shape
-from meshes import bumpy_torus, icosphere, write_off
 
 
 @pytest.fixture

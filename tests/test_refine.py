@@ -2,11 +2,11 @@
 
 import numpy as np
 import pytest
+from meshes import bumpy_torus, permuted_copy
 
 from corrkit.maps import InitialMap, knn_search, nearest_neighbors, p2p_to_fmap
 from corrkit.refine import icp_refiner, nn_refiner, zoomout_refiner
 from corrkit.shape import Shape
-from meshes import bumpy_torus, permuted_copy
 
 
 def test_nearest_neighbors_match_brute_force_in_high_dimension():

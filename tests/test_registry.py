@@ -5,10 +5,10 @@ import sys
 
 import numpy as np
 import pytest
+from fake_plugin import install_fake_plugin
 
 from corrkit.errors import ParameterError, PluginError
 from corrkit.registry import Param, PluginSpec, registry
-from fake_plugin import install_fake_plugin
 
 
 def test_builtins_are_registered_through_entry_points():
@@ -56,10 +56,11 @@ def test_third_party_plugin_is_listed_and_runnable(tmp_path, monkeypatch):
     try:
         spec = reg.get("refiner", "shuffle-free")
         assert [p.name for p in spec.params] == ["steps", "mode"]
+        from meshes import bumpy_torus
+
         from corrkit.maps import InitialMap
         from corrkit.pipeline import refine
         from corrkit.shape import Shape
-        from meshes import bumpy_torus
 
         s = Shape(*bumpy_torus(20, 10))
         states = list(refine(s, s, InitialMap(np.eye(6)), "shuffle-free", {"steps": "3"}))

@@ -2,11 +2,11 @@
 
 import numpy as np
 import pytest
+from meshes import grid, icosphere
 
 from corrkit.geometry import cotan_laplacian, face_areas
 from corrkit.shape import Shape
 from corrkit.spectral import fix_signs, laplacian_eigenbasis
-from meshes import grid, icosphere
 
 
 def test_stiffness_is_symmetric_with_zero_row_sums_and_mass_is_area():
