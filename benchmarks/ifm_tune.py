@@ -68,6 +68,28 @@ CONFIGS: dict[str, list[tuple[str, str, dict]]] = {
         ("ifm_s500_sm2", "ifm", {"samples": 500, **SMOOTH, "smooth_steps": 2}),
         ("ifm_s1000", "ifm", {"samples": 1000}),
     ],
+    # Local candidate search in the smooth steps (smooth_candidates), full and accelerated.
+    "round6": [
+        ("ifm_e01_smooth", "ifm", {**SMOOTH}),
+        ("ifm_smooth_c32", "ifm", {**SMOOTH, "smooth_candidates": 32}),
+        ("ifm_smooth_c64", "ifm", {**SMOOTH, "smooth_candidates": 64}),
+        ("ifm_s500_sm1_c64", "ifm", {"samples": 500, **SMOOTH, "smooth_steps": 1, "smooth_candidates": 64}),
+        ("ifm_s500_sm2_c64", "ifm", {"samples": 500, **SMOOTH, "smooth_steps": 2, "smooth_candidates": 64}),
+        ("ifm_s500_sm5_c64", "ifm", {"samples": 500, **SMOOTH, "smooth_candidates": 64}),
+    ],
+    # A cheap dense recovery (nearest neighbour) followed by local Sinkhorn smooth steps.
+    "round7": [
+        ("ifm_s500_nn_sm1_c32", "ifm", {"samples": 500, "final_pointwise": "nn", **SMOOTH, "smooth_steps": 1,
+                                        "smooth_candidates": 32}),
+        ("ifm_s500_nn_sm2_c32", "ifm", {"samples": 500, "final_pointwise": "nn", **SMOOTH, "smooth_steps": 2,
+                                        "smooth_candidates": 32}),
+        ("ifm_s500_nn_sm3_c32", "ifm", {"samples": 500, "final_pointwise": "nn", **SMOOTH, "smooth_steps": 3,
+                                        "smooth_candidates": 32}),
+        ("ifm_s500_sm2_c32", "ifm", {"samples": 500, **SMOOTH, "smooth_steps": 2, "smooth_candidates": 32}),
+    ],
+    "round8": [
+        ("ifm_sm3_c32", "ifm", {**SMOOTH, "smooth_steps": 3, "smooth_candidates": 32}),
+    ],
 }
 
 

@@ -50,14 +50,20 @@ def orientation_operators(
     grad_f = (G @ descriptors).reshape(nf, 3, -1)  # (f, 3, p)
     rot = np.cross(unit[:, :, None], grad_f, axisa=1, axisb=1, axisc=1)  # n x grad f, (f, 3, p)
     face_phi = evecs[F].mean(axis=1) * area[:, None]  # (f, k): Phi^T A-weighted face average
-    # out[p, a, b] = sum_t face_phi[t, a] * sum_c rot[t, c, p] * grad_phi[t, c, b]
-    out = np.empty((descriptors.shape[1], evecs.shape[1], evecs.shape[1]))
-    for p in range(descriptors.shape[1]):
-        dots = rot[:, 0, p, None] * grad_phi[:, 0]
-        dots += rot[:, 1, p, None] * grad_phi[:, 1]
-        dots += rot[:, 2, p, None] * grad_phi[:, 2]
-        out[p] = face_phi.T @ dots
-    return out
+    # out[p, a, b] = sum_t face_phi[t, a] * D[t, p, b],  D[t, p, b] = sum_c rot[t, c, p] * grad_phi[t, c, b].
+    # D is formed for a few hundred faces at a time (it stays in cache), and each block's sum over t is
+    # one GEMM: per-descriptor loops over all faces were memory-bound (32 s at 150k vertices).
+    p, k = descriptors.shape[1], evecs.shape[1]
+    acc = np.zeros((k, p * k))
+    block = max(16, int(400_000 // max(p * k, 1)))
+    for start in range(0, nf, block):
+        sl = slice(start, start + block)
+        r, g = rot[sl], grad_phi[sl]
+        D = r[:, 0, :, None] * g[:, 0, None, :]
+        D += r[:, 1, :, None] * g[:, 1, None, :]
+        D += r[:, 2, :, None] * g[:, 2, None, :]
+        acc += face_phi[sl].T @ D.reshape(len(D), p * k)
+    return np.ascontiguousarray(acc.reshape(k, p, k).transpose(1, 0, 2))
 
 
 def multiplication_operators(evecs: np.ndarray, mass: np.ndarray, descriptors: np.ndarray) -> np.ndarray:

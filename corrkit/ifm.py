@@ -25,7 +25,7 @@ chosen pointwise solver).
 from __future__ import annotations
 
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 
 import numpy as np
@@ -225,13 +225,20 @@ def _resize(C: np.ndarray, kN: int, kM: int) -> np.ndarray:
     return out
 
 
-def _match(X: np.ndarray, Y: np.ndarray, solver: PointwiseSolver, a, b) -> np.ndarray:
-    """Target rows ``X`` to source rows ``Y`` by the solver's method (directions already applied)."""
-    from .sinkhorn import fast_sinkhorn_filter
+def _match(X: np.ndarray, Y: np.ndarray, solver: PointwiseSolver, a, b, candidates=None) -> np.ndarray:
+    """Target rows ``X`` to source rows ``Y`` by the solver's method (directions already applied).
+
+    ``candidates``: optional ``(fwd, rev)`` index arrays restricting the search (see
+    :func:`corrkit.sinkhorn.knn_support`).
+    """
+    from .sinkhorn import fast_sinkhorn_filter, knn_among
 
     if solver.method == "nn":
+        if candidates is not None:
+            return knn_among(X, Y, candidates[0], 1)[0][:, 0]
         return nearest_neighbors(X, Y)
-    return fast_sinkhorn_filter(X, Y, solver.knn, solver.epsilon, solver.iterations, solver.tol, a, b, solver.reverse)
+    return fast_sinkhorn_filter(X, Y, solver.knn, solver.epsilon, solver.iterations, solver.tol, a, b, solver.reverse,
+                                candidates=candidates)
 
 
 def smoothed_image(p2p: np.ndarray, source, target, time_factor: float = 1.0) -> np.ndarray:
@@ -241,12 +248,18 @@ def smoothed_image(p2p: np.ndarray, source, target, time_factor: float = 1.0) ->
     (``h_N`` the target's mean edge length): the minimiser of ``||Y - V_M[p2p]||_A^2 + t E_D(Y)``,
     ``E_D`` the Dirichlet energy on N.
     """
+    return heat_smoother(target, time_factor)(source.vertices[p2p])
+
+
+def heat_smoother(target, time_factor: float = 1.0) -> Callable[[np.ndarray], np.ndarray]:
+    """``f (n, c) -> (A_N + t W_N)^{-1} A_N f`` with ``t = time_factor * h_N^2``, factorised once."""
     import scipy.sparse.linalg as sla
 
     W, A = target.laplacian
     t = float(time_factor) * target.mean_edge_length ** 2
-    rhs = target.mass[:, None] * source.vertices[p2p]
-    return sla.splu((A + t * W).tocsc()).solve(rhs)
+    lu = sla.splu((A + t * W).tocsc())
+    mass = target.mass[:, None]
+    return lambda f: lu.solve(mass * f)
 
 
 def _wavelet_iterations(
@@ -254,7 +267,7 @@ def _wavelet_iterations(
     lmax: str, solver: PointwiseSolver, samples: int | None, seed: int, marginals: str,
     final_pointwise: str, kM_all: int | None = None, stop_when_fixed: bool = False, method: str = "ifm",
     bijective: bool = False, smooth_steps: int = 0, smooth_weight: float = 1.0, smooth_time: float = 1.0,
-    filter_until: int | None = None,
+    filter_until: int | None = None, smooth_candidates: int = 0,
 ) -> Iterator[RefineState]:
     """Shared loop of IFM and MWP over the sizes in ``schedule``; see the module docstring.
 
@@ -263,7 +276,9 @@ def _wavelet_iterations(
     Phi_M C'*]`` (the adjoint term plus the bijectivity term ``Pi Phi_M C' ~ Phi_N``), and the
     reverse map symmetrically. ``smooth_steps``: extra iterations at the final size on all vertices
     whose pointwise step also matches the smoothed image of the current map (:func:`smoothed_image`)
-    against the source coordinates, weighted by ``smooth_weight`` (Dirichlet-energy-aware step).
+    against the source coordinates, weighted by ``smooth_weight`` (Dirichlet-energy-aware step);
+    ``smooth_candidates > 0`` searches each of those matches only among that many source vertices
+    nearest in space to the smoothed image (and back), instead of all of them.
     ``filter_until``: apply the wavelet filter only while the basis size is at most this (None:
     always), i.e. filter the coarse, noise-prone steps and leave the fine steps unfiltered.
     """
@@ -273,8 +288,10 @@ def _wavelet_iterations(
         raise ValueError(f"unknown filter placement {filter!r}")
     if lmax not in ("current", "final"):
         raise ValueError(f"unknown lmax mode {lmax!r}")
-    if final_pointwise not in ("same", "nn"):
+    if final_pointwise not in ("auto", "same", "nn"):
         raise ValueError(f"unknown final_pointwise {final_pointwise!r}")
+    if final_pointwise == "auto":  # smooth steps re-solve with the main solver: a cheap start is enough
+        final_pointwise = "nn" if int(smooth_steps) > 0 else "same"
     if bijective and solver.direction != "adjoint":
         raise ValueError("bijective=True is implemented for direction='adjoint' only")
     t0 = time.perf_counter()
@@ -305,7 +322,8 @@ def _wavelet_iterations(
         return (pair.full_M, pair.full_N) if dense or not wp.sampled else (pair.phi_M, pair.phi_N)
 
     def pointwise(C: np.ndarray, Crev: np.ndarray | None = None, dense: bool = False,
-                  extra: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
+                  extra: tuple[np.ndarray, np.ndarray] | None = None, candidates=None,
+                  use: PointwiseSolver | None = None) -> np.ndarray:
         phi_M, phi_N = bases(dense)
         Cf = filtered(C, ("both", "pointwise"))
         X, Y = embeddings(Cf, phi_M, phi_N, solver.direction)
@@ -319,8 +337,8 @@ def _wavelet_iterations(
             blocks_Y.append(extra[1])
         X, Y = (np.hstack(blocks_X), np.hstack(blocks_Y)) if len(blocks_X) > 1 else (X, Y)
         full = dense or not wp.sampled
-        return _match(X, Y, final_solver if dense else solver, wp.a_full if full else None,
-                      wp.b_full if full else None)
+        chosen = use or (final_solver if dense else solver)
+        return _match(X, Y, chosen, wp.a_full if full else None, wp.b_full if full else None, candidates)
 
     def pointwise_reverse(Crev: np.ndarray, C: np.ndarray) -> np.ndarray:
         """Source -> target map from ``C'`` (adjoint form) plus the bijectivity term with ``C``."""
@@ -381,11 +399,26 @@ def _wavelet_iterations(
     full_M, full_N = pair.full_M, pair.full_N
     kN, kM = C.shape
     sN, sM = np.sqrt(target.area), np.sqrt(source.area)
+    smooth = heat_smoother(target, smooth_time)
+    source_tree = None
+    if smooth_candidates:
+        from scipy.spatial import cKDTree
+
+        source_tree = cKDTree(source.vertices)
     for extra_step in range(1, smooth_steps + 1):
-        Ys = smoothed_image(dense, source, target, smooth_time)
+        Ys = smooth(source.vertices[dense])
         w = float(smooth_weight) * np.sqrt(kN) / sN  # spectral rows have norm ~ sqrt(k / area)
         extra = (w * Ys / sM, w * source.vertices / sM)
-        dense = pointwise(C, Crev, dense=True, extra=extra)
+        candidates = None
+        if source_tree is not None:
+            # Local search: the best matches of the weighted joint embedding lie near the smoothed
+            # image in space; the candidates are the source vertices nearest to it (and back).
+            c = min(int(smooth_candidates), len(source.vertices), len(Ys))
+            candidates = (source_tree.query(Ys, c)[1].reshape(len(Ys), c),
+                          cKDTree(Ys).query(source.vertices, c)[1].reshape(len(source.vertices), c))
+        # The main solver (Sinkhorn by default) even after a nearest-neighbour dense recovery: the
+        # smoothing gains rely on the plan's balance (measured: with nearest neighbour it loses).
+        dense = pointwise(C, Crev, dense=True, extra=extra, candidates=candidates, use=solver)
         C = filtered(p2p_to_fmap(dense, full_M[:, :kM], full_N[:, :kN], target.mass), ("both", "fmap"))
         fN, fM = frames(kN, kM)
         e = wavelet_energy(C, dense, wp.pinv_full("M", kM), wp.pinv_full("N", kN), fM, fN)
@@ -406,9 +439,9 @@ def ifm_refiner(
     direction: str = "adjoint", filter: str = "both", lmax: str = "current", pointwise: str = "sinkhorn",
     sinkhorn_knn: int = 10, sinkhorn_eps: float = 0.01, sinkhorn_iters: int = 20, sinkhorn_tol: float = 0.0,
     sinkhorn_reverse: str = "uncovered", marginals: str = "area", samples: int | None = None, seed: int = 0,
-    final_pointwise: str = "same", topological_noise: bool = False, k_limit_M: int | None = None,
-    bijective: bool = False, smooth_steps: int = 0, smooth_weight: float = 1.0, smooth_time: float = 1.0,
-    filter_until: int | None = None,
+    final_pointwise: str = "auto", topological_noise: bool = False, k_limit_M: int | None = None,
+    bijective: bool = False, smooth_steps: int = 3, smooth_weight: float = 30.0, smooth_time: float = 2.0,
+    filter_until: int | None = None, smooth_candidates: int = 32,
 ) -> Iterator[RefineState]:
     """IFM (Algorithm 1 of Liu et al. 2022) as a step iterator of :class:`~corrkit.maps.RefineState`.
 
@@ -420,12 +453,14 @@ def ifm_refiner(
     that pair on the working vertices. ``samples``: the accelerated variant on Euclidean
     farthest-point samples (seeded by ``seed``), the dense map recovered once at the end
     (``final_pointwise="same"`` by the same solver on all vertices, ``"nn"`` by nearest
-    neighbour). ``topological_noise``: ``k_M`` and ``k_N`` follow
-    :func:`topological_schedule` (section 5.3), searching ``k_M`` among ``k_limit_M`` source
-    eigenvalues (default ``1.5 k_max``). ``marginals``: Sinkhorn marginals from vertex areas or
-    uniform (always uniform on samples). ``bijective``, ``smooth_steps``, ``smooth_weight`` and
-    ``smooth_time``, ``filter_until``: the extensions described in :func:`_wavelet_iterations` (off by
-    default).
+    neighbour, ``"auto"``: nearest neighbour when smooth steps follow, else the same solver).
+    ``topological_noise``: ``k_M`` and ``k_N`` follow :func:`topological_schedule` (section 5.3),
+    searching ``k_M`` among ``k_limit_M`` source eigenvalues (default ``1.5 k_max``).
+    ``marginals``: Sinkhorn marginals from vertex areas or uniform (always uniform on samples).
+    ``bijective``, ``smooth_steps``, ``smooth_weight``, ``smooth_time``, ``smooth_candidates`` and
+    ``filter_until``: the extensions described in :func:`_wavelet_iterations`. By default three
+    Dirichlet-aware steps follow Algorithm 1 (chosen on FAUST_r training pairs: 0.75x ZoomOut's
+    error against 0.81x without them); ``smooth_steps=0`` is the paper's method alone.
     """
     solver = _solver(direction, pointwise, sinkhorn_knn, sinkhorn_eps, sinkhorn_iters, sinkhorn_tol,
                      sinkhorn_reverse)
@@ -444,6 +479,7 @@ def ifm_refiner(
         source, target, init, schedule, n_scales, filter, lmax, solver, samples, seed, marginals,
         final_pointwise, kM_all=kM_all, method="ifm", bijective=bool(bijective), smooth_steps=int(smooth_steps),
         smooth_weight=float(smooth_weight), smooth_time=float(smooth_time),
+        smooth_candidates=int(smooth_candidates or 0),
         filter_until=None if filter_until is None else int(filter_until),
     )
 

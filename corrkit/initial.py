@@ -97,7 +97,7 @@ def descriptor_fmap(
         ev_M, ev_N, coef_M, coef_N, comm_M, comm_N, orient_M, orient_N,
         w_desc=w_desc, w_lap=w_lap, w_comm=w_comm, w_orient=w_orient if use_orient else 0.0,
     )
-    p2p = fmap_to_p2p(C, phi_M, phi_N, "adjoint")
     timings = {"descriptors": t_desc, "fit": time.perf_counter() - t0 - t_desc}
-    return InitialMap(C=C, p2p=p2p, info={"landmarks": landmarks, "descriptors": desc_M.shape[1], "timings": timings})
+    return InitialMap(C=C, info={"landmarks": landmarks, "descriptors": desc_M.shape[1], "timings": timings},
+                      dense=lambda: fmap_to_p2p(C, phi_M, phi_N, "adjoint"))
 

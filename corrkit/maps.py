@@ -121,13 +121,35 @@ def fmap_to_p2p(
     raise ValueError(f"unknown direction {direction!r}")
 
 
-@dataclass
 class InitialMap:
-    """The output of an initialiser: a functional map, optionally with its pointwise map."""
+    """The output of an initialiser: a functional map ``C``, optionally with its pointwise map.
 
-    C: np.ndarray
-    p2p: np.ndarray | None = None
-    info: dict[str, Any] = field(default_factory=dict)
+    ``p2p`` may be given, or computed on first access by ``dense`` (refiners that make their own
+    pointwise map from ``C`` never pay for it: at 150k x 5k vertices that search costs seconds).
+    """
+
+    def __init__(self, C: np.ndarray, p2p: np.ndarray | None = None, info: dict[str, Any] | None = None,
+                 dense: Callable[[], np.ndarray] | None = None):
+        self.C = C
+        self._p2p = p2p
+        self._dense = dense
+        self.info: dict[str, Any] = {} if info is None else info
+
+    @property
+    def p2p(self) -> np.ndarray | None:
+        """Pointwise map over every target vertex (computed on first access if lazy), or None."""
+        if self._p2p is None and self._dense is not None:
+            self._p2p, self._dense = self._dense(), None
+        return self._p2p
+
+    @p2p.setter
+    def p2p(self, value: np.ndarray | None) -> None:
+        self._p2p, self._dense = value, None
+
+    def __repr__(self) -> str:
+        lazy = self._p2p is None and self._dense is not None
+        state = "lazy" if lazy else ("set" if self._p2p is not None else "none")
+        return f"InitialMap(C={self.C.shape}, p2p={state})"
 
 
 @dataclass

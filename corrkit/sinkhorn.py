@@ -127,19 +127,60 @@ def knn_blas(
     return np.take_along_axis(idx, order, axis=1), np.take_along_axis(dist, order, axis=1)
 
 
-def knn_support(X: np.ndarray, Y: np.ndarray, k: int = 10, reverse: str = "uncovered") -> SparseCost:
+def knn_among(query: np.ndarray, data: np.ndarray, candidates: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
+    """The ``k`` nearest rows of ``data`` for each row of ``query``, searched among ``candidates (q, c)`` only.
+
+    Same return contract as :func:`knn_blas` (indices into ``data`` and exact float64 squared
+    distances, sorted; ranked in float32 like it). Cost ``O(q c d)``, in row chunks, instead of
+    ``O(q p d)``.
+    """
+    query = np.asarray(query, dtype=np.float64)
+    data = np.asarray(data, dtype=np.float64)
+    candidates = np.asarray(candidates, dtype=np.int64)
+    k = int(min(k, candidates.shape[1]))
+    q32, d32 = query.astype(np.float32), data.astype(np.float32)
+    sq = np.einsum("ij,ij->i", d32, d32)
+    idx = np.empty((len(query), k), dtype=np.int64)
+    step = max(1, int(4_000_000 // max(candidates.shape[1] * query.shape[1], 1)))
+    for start in range(0, len(query), step):
+        cand = candidates[start : start + step]
+        score = sq[cand] - 2.0 * np.einsum("qd,qcd->qc", q32[start : start + step], d32[cand])
+        part = np.argpartition(score, k - 1, axis=1)[:, :k] if k < score.shape[1] else np.argsort(score, axis=1)
+        idx[start : start + step] = np.take_along_axis(cand, part, axis=1)
+    dist = np.empty(idx.shape)
+    step = max(1, int(2_000_000 // max(k * query.shape[1], 1)))
+    for start in range(0, len(query), step):
+        diff = query[start : start + step, None, :] - data[idx[start : start + step]]
+        dist[start : start + step] = np.einsum("qkd,qkd->qk", diff, diff)
+    order = np.argsort(dist, axis=1, kind="stable")
+    return np.take_along_axis(idx, order, axis=1), np.take_along_axis(dist, order, axis=1)
+
+
+def knn_support(
+    X: np.ndarray, Y: np.ndarray, k: int = 10, reverse: str = "uncovered",
+    candidates: tuple[np.ndarray, np.ndarray] | None = None,
+) -> SparseCost:
     """Sparse squared-distance support between target rows ``X (n, d)`` and source rows ``Y (m, d)``.
 
     Every target row gets its ``k`` nearest source rows (:func:`knn_blas`). With
     ``reverse="uncovered"`` (default) every source row that no target row reached gets its ``k``
     nearest target rows, so all rows and columns have entries; ``"full"`` adds that for every
-    source row (a symmetric support); ``"off"`` adds nothing.
+    source row (a symmetric support); ``"off"`` adds nothing. ``candidates = (fwd (n, c), rev (m, c))``
+    restricts each target row's search to ``fwd`` source rows and each source row's to ``rev``
+    target rows (:func:`knn_among`): a local search when the candidates come from a good guess.
     """
-    knn_search = knn_blas
     X = np.asarray(X, dtype=np.float64)
     Y = np.asarray(Y, dtype=np.float64)
     n, m = len(X), len(Y)
-    idx, d2 = knn_search(X, Y, k)
+    if candidates is None:
+        knn_forward = knn_reverse = knn_blas
+    else:
+        def knn_forward(q, d, kk):
+            return knn_among(q, d, candidates[0], kk)
+
+        def knn_reverse(q, d, kk):  # q = Y[need]: the reverse candidates of those rows
+            return knn_among(q, d, candidates[1][need], kk)
+    idx, d2 = knn_forward(X, Y, k)
     rows = [np.repeat(np.arange(n), idx.shape[1])]
     cols = [idx.ravel()]
     cost = [d2.ravel()]
@@ -153,7 +194,7 @@ def knn_support(X: np.ndarray, Y: np.ndarray, k: int = 10, reverse: str = "uncov
             hit[cols[0]] = True
             need = np.flatnonzero(~hit)
         if len(need):
-            ridx, rd2 = knn_search(Y[need], X, k)
+            ridx, rd2 = knn_reverse(Y[need], X, k)
             rows.append(ridx.ravel())
             cols.append(np.repeat(need, ridx.shape[1]))
             cost.append(rd2.ravel())
@@ -278,15 +319,16 @@ def fast_sinkhorn_filter(
     b: np.ndarray | None = None,
     reverse: str = "uncovered",
     return_result: bool = False,
+    candidates: tuple[np.ndarray, np.ndarray] | None = None,
 ):
     """Pointwise map from target rows ``X (n, d)`` to source rows ``Y (m, d)`` by a sparse Sinkhorn plan.
 
     Returns ``p2p (n,)`` with ``p2p[j]`` the source row matched to target row j (and the
     :class:`SinkhornResult` if ``return_result``). ``a``/``b`` are the target/source marginals
     (e.g. vertex areas), ``epsilon`` is relative to the mean kernel cost (see :func:`sinkhorn`).
-    With ``n_iter = 0`` this is plain nearest neighbour.
+    With ``n_iter = 0`` this is plain nearest neighbour. ``candidates``: see :func:`knn_support`.
     """
-    support = knn_support(X, Y, k, reverse)
+    support = knn_support(X, Y, k, reverse, candidates)
     res = sinkhorn(support, a, b, epsilon, True, n_iter, tol)
     p2p = res.p2p()
     return (p2p, res) if return_result else p2p

@@ -53,7 +53,9 @@ MANIFEST = [
             "Computer 2022, Algorithm 1): grows the map from k0 to k_max, alternating a pointwise map by "
             "the fast Sinkhorn filter (Pai et al., CVPR 2021) and a functional map filtered by a Meyer tight "
             "wavelet frame (Leonardi & Van De Ville, IEEE TSP 2013; Eq. 13). Set samples=500 for the "
-            "accelerated variant (IFM*) and topological_noise for the section 5.3 schedules."
+            "accelerated variant (IFM*) and topological_noise for the section 5.3 schedules. By default, "
+            "three Dirichlet-energy-aware steps at k_max follow (our extension, chosen on FAUST_r training "
+            "shapes; smooth_steps=0 gives the paper's method alone)."
         ),
         target="corrkit.ifm:ifm_refiner",
         params=(
@@ -71,9 +73,10 @@ MANIFEST = [
             *_sinkhorn_params("sinkhorn"),
             _SAMPLES,
             _SEED,
-            Param("final_pointwise", "choice", "same",
-                  "with samples: dense map at the end by the same solver or by nearest neighbour",
-                  choices=("same", "nn")),
+            Param("final_pointwise", "choice", "auto",
+                  "with samples: dense map at the end by the same solver or by nearest neighbour ('auto': "
+                  "nearest neighbour when smooth steps follow, since they re-solve with the same solver)",
+                  choices=("auto", "same", "nn")),
             Param("topological_noise", "bool", False,
                   "grow k_M and k_N on different schedules chosen by eigenvalue ranges (section 5.3 of Liu "
                   "et al.), for shapes with topological noise"),
@@ -83,12 +86,16 @@ MANIFEST = [
                   "extension: also refine the reverse map and add the bijectivity term Pi Phi_M C' ~ Phi_N to "
                   "each pointwise step (in the spirit of Ren et al., 'Discrete optimization for shape "
                   "matching', SGP 2021); adjoint direction only"),
-            Param("smooth_steps", "int", 0,
+            Param("smooth_steps", "int", 3,
                   "extension: extra iterations at k_max whose pointwise step also matches the heat-smoothed "
-                  "image of the current map (a Dirichlet-energy-aware step; cf. Magnet et al. 3DV 2022)",
+                  "image of the current map (a Dirichlet-energy-aware step; cf. Magnet et al. 3DV 2022); "
+                  "0 = the paper's Algorithm 1 alone",
                   low=0, high=50),
-            Param("smooth_weight", "float", 1.0, "weight of the smoothed-coordinates term", low=0.0),
-            Param("smooth_time", "float", 1.0, "heat time of the smoothing, in squared mean edge lengths", low=0.0),
+            Param("smooth_weight", "float", 30.0, "weight of the smoothed-coordinates term", low=0.0),
+            Param("smooth_time", "float", 2.0, "heat time of the smoothing, in squared mean edge lengths", low=0.0),
+            Param("smooth_candidates", "int", 32,
+                  "smooth steps: search each match among this many source vertices nearest in space to the "
+                  "smoothed image (0: among all; a local search, much faster at scale)", low=0, high=10000),
             Param("filter_until", "int", None,
                   "extension: apply the wavelet filter only while the basis size is at most this (none: always)",
                   low=1, high=1000, optional=True),

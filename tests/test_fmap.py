@@ -66,6 +66,48 @@ def test_orientation_operator_flips_sign_with_face_orientation():
     np.testing.assert_allclose(O_flipped, -O, atol=1e-10)
 
 
+def test_orientation_operator_closed_form_on_a_flat_rectangle():
+    """f = x, basis (1, x, y) on [0,1] x [0,2], normal +z: (n x grad x) . grad h = dh/dy.
+
+    So column h = y of the operator is the integral of each basis function (area 2, int x = 1,
+    int y = 2) and the columns h = 1 and h = x vanish; the face average of a linear function is
+    exact, so these hold to rounding, also on a jittered mesh and with many descriptors at once.
+    """
+    V, F = grid(9, 13, width=1.0, height=2.0, jitter=0.3)
+    if np.cross(V[F[0, 1]] - V[F[0, 0]], V[F[0, 2]] - V[F[0, 0]])[2] < 0:
+        F = F[:, ::-1]  # normals +z
+    basis = np.stack([np.ones(len(V)), V[:, 0], V[:, 1]], axis=1)
+    descriptors = np.stack([V[:, 0], 2.0 * V[:, 0], V[:, 1]], axis=1)
+    O = orientation_operators(V, F, basis, descriptors)
+    assert O.shape == (3, 3, 3)
+    np.testing.assert_allclose(O[0, :, 2], [2.0, 1.0, 2.0], atol=1e-12)
+    np.testing.assert_allclose(O[0, :, :2], 0.0, atol=1e-12)
+    np.testing.assert_allclose(O[1], 2.0 * O[0], atol=1e-12)  # linear in the descriptor
+    # f = y: n x grad y = -x_hat, so column h = x holds minus the integrals
+    np.testing.assert_allclose(O[2, :, 1], [-2.0, -1.0, -2.0], atol=1e-12)
+    np.testing.assert_allclose(O[2][:, [0, 2]], 0.0, atol=1e-12)
+
+
+def test_orientation_operators_match_a_per_descriptor_reference():
+    """The blocked contraction equals the direct per-descriptor formula on a curved shape."""
+    V, F = bumpy_torus(30, 14)
+    s = Shape(V, F)
+    _, phi = s.eigenbasis(12, use_cache=False)
+    rng = np.random.default_rng(1)
+    desc = np.column_stack([V[:, 0] ** 2, np.sin(V[:, 1]), rng.normal(size=len(V))])
+    G = gradient_operator(V, F)
+    normal = np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]])
+    area = 0.5 * np.linalg.norm(normal, axis=1)
+    unit = normal / (2 * area)[:, None]
+    grad_phi = (G @ phi).reshape(len(F), 3, -1)
+    expected = np.empty((3, 12, 12))
+    for p in range(3):
+        rot = np.cross(unit, (G @ desc[:, p]).reshape(-1, 3))
+        dots = np.einsum("tc,tcb->tb", rot, grad_phi)
+        expected[p] = (phi[F].mean(axis=1) * area[:, None]).T @ dots
+    np.testing.assert_allclose(orientation_operators(V, F, phi, desc), expected, rtol=1e-10, atol=1e-12)
+
+
 def test_initial_map_of_a_permuted_copy_is_exact():
     V, F = bumpy_torus(36, 16)
     V2, F2, perm = permuted_copy(V, F, seed=4)

@@ -75,7 +75,7 @@ def test_ifm_recovers_exact_isometry(isometric_pair, direction, pointwise):
 def test_ifm_protocol_steps_sizes_and_energy(isometric_pair):
     M, N, perm, C_true = isometric_pair
     init = _noisy_init(C_true, 10, 0.2)
-    states, last = _run(ifm_refiner(M, N, init, k_step=7, k_max=40))
+    states, last = _run(ifm_refiner(M, N, init, k_step=7, k_max=40, smooth_steps=0))
     assert [s.step for s in states] == list(range(len(states)))
     assert [s.k for s in states] == [10, 10, 17, 24, 31, 38, 40]  # step 0 = init, then Algorithm 1
     assert [s.final for s in states] == [False] * (len(states) - 1) + [True]
@@ -83,15 +83,27 @@ def test_ifm_protocol_steps_sizes_and_energy(isometric_pair):
     assert states[1].energy <= states[0].energy + 1e-12  # the C-step never increases Eq. (6) here
 
 
+def test_default_adds_smooth_steps_at_k_max_and_keeps_an_isometry_exact(isometric_pair):
+    M, N, perm, C_true = isometric_pair
+    init = _noisy_init(C_true, 10, 0.2)
+    states, last = _run(ifm_refiner(M, N, init, k_step=10, k_max=40))
+    assert [s.k for s in states] == [10, 10, 20, 30, 40, 40, 40, 40]  # Algorithm 1, then 3 smooth steps
+    assert [s.info.get("smooth_step") for s in states[-3:]] == [1, 2, 3]
+    assert all(s.info["total_steps"] == 7 for s in states)
+    assert last.final and np.array_equal(last.p2p, perm)
+
+
 def test_accelerated_variant_recovers_isometry_and_is_deterministic(isometric_pair):
     M, N, perm, C_true = isometric_pair
     init = _noisy_init(C_true, 10, 0.1)
-    _, a = _run(ifm_refiner(M, N, init, k_step=10, k_max=40, samples=150, seed=3))
-    _, b = _run(ifm_refiner(M, N, init, k_step=10, k_max=40, samples=150, seed=3))
-    assert not a.has_dense or a.final
-    assert np.array_equal(a.p2p, b.p2p) and np.array_equal(a.C, b.C)
-    assert np.array_equal(a.p2p, perm)
-    assert len(a.info["p2p_samples"]) == 150
+    for smooth_steps in (0, 3):  # the paper's variant, and the default with smooth steps on all vertices
+        _, a = _run(ifm_refiner(M, N, init, k_step=10, k_max=40, samples=150, seed=3, smooth_steps=smooth_steps))
+        _, b = _run(ifm_refiner(M, N, init, k_step=10, k_max=40, samples=150, seed=3, smooth_steps=smooth_steps))
+        assert not a.has_dense or a.final
+        assert np.array_equal(a.p2p, b.p2p) and np.array_equal(a.C, b.C)
+        assert np.array_equal(a.p2p, perm)
+        if not smooth_steps:
+            assert len(a.info["p2p_samples"]) == 150
 
 
 def test_full_runs_are_deterministic(isometric_pair):
@@ -215,3 +227,14 @@ def test_smoothed_image_keeps_constant_maps_and_shrinks_noise(isometric_pair):
     assert np.allclose((A + t * W) @ Y, A @ X, atol=1e-10)  # the implicit heat step
     dirichlet = lambda Z: float(np.einsum("ij,ij->", Z, W @ Z))  # noqa: E731
     assert dirichlet(Y) < 0.5 * dirichlet(X)
+
+
+def test_local_candidate_smooth_steps_match_the_global_search(isometric_pair):
+    """smooth_candidates only restricts where each match is searched; near the answer it changes nothing."""
+    M, N, perm, C_true = isometric_pair
+    init = _noisy_init(C_true, 10, 0.1)
+    maps = []
+    for candidates in (0, 32):
+        _, last = _run(ifm_refiner(M, N, init, k_step=10, k_max=40, smooth_steps=2, smooth_candidates=candidates))
+        maps.append(last.p2p)
+    assert np.array_equal(maps[0], maps[1]) and np.array_equal(maps[0], perm)

@@ -120,3 +120,33 @@ def test_deterministic():
     rng = np.random.default_rng(5)
     X, Y = rng.normal(size=(500, 20)), rng.normal(size=(450, 20))
     assert np.array_equal(fast_sinkhorn_filter(X, Y), fast_sinkhorn_filter(X, Y))
+
+
+def test_knn_among_all_candidates_is_the_full_knn_and_a_subset_stays_within_it():
+    from corrkit.sinkhorn import knn_among
+
+    rng = np.random.default_rng(3)
+    X, Y = rng.normal(size=(200, 23)), rng.normal(size=(300, 23))
+    everything = np.tile(np.arange(300), (200, 1))
+    idx, d2 = knn_among(X, Y, everything, 7)
+    ref_idx, ref_d2 = knn_search(X, Y, 7)
+    np.testing.assert_array_equal(idx, ref_idx)
+    np.testing.assert_allclose(d2, ref_d2, rtol=1e-12)
+    subset = np.stack([rng.choice(300, 40, replace=False) for _ in range(200)])
+    idx, d2 = knn_among(X, Y, subset, 5)
+    for j in range(200):  # exactly the 5 nearest of the row's own candidates, exact distances
+        cand = subset[j]
+        dist = ((X[j] - Y[cand]) ** 2).sum(axis=1)
+        np.testing.assert_array_equal(idx[j], cand[np.argsort(dist)[:5]])
+        np.testing.assert_allclose(d2[j], np.sort(dist)[:5], rtol=1e-12)
+
+
+def test_support_with_complete_candidates_equals_the_global_support():
+    rng = np.random.default_rng(4)
+    X, Y = rng.normal(size=(120, 8)), rng.normal(size=(150, 8))
+    full = knn_support(X, Y, 6, "uncovered")
+    cand = (np.tile(np.arange(150), (120, 1)), np.tile(np.arange(120), (150, 1)))
+    local = knn_support(X, Y, 6, "uncovered", cand)
+    np.testing.assert_array_equal(full.rows, local.rows)
+    np.testing.assert_array_equal(full.cols, local.cols)
+    np.testing.assert_allclose(full.cost, local.cost, rtol=1e-12)
