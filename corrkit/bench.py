@@ -205,9 +205,9 @@ def run_method(method: Method, source, target, init, curve_fn: Callable[[np.ndar
     """Consume one method's iterator; returns ``(final p2p, refinement seconds, curve)``.
 
     The seconds count the iterator's own work and the dense map of the last state. ``curve`` has
-    one ``{"step", "k", "mean", "energy"}`` per yielded state when ``curve_fn`` (p2p -> error) is
-    given; states whose dense map must be computed for the curve are timed separately and only the
-    last one's counts.
+    one ``{"step", "k", "mean", "energy"}`` per yielded state that carries its dense map when
+    ``curve_fn`` (p2p -> error) is given: the steps of sampled methods, whose dense map would have
+    to be computed just for the curve, are left out (their final state is always scored).
     """
     if method.refiner is None:
         if init.p2p is not None:
@@ -221,7 +221,6 @@ def run_method(method: Method, source, target, init, curve_fn: Callable[[np.ndar
     seconds = 0.0
     curve: list[dict[str, Any]] = []
     last = None
-    last_dense_seconds = 0.0
     t = time.perf_counter()
     iterator = method.iterate(source, target, _copy_init(init))
     seconds += time.perf_counter() - t
@@ -234,20 +233,16 @@ def run_method(method: Method, source, target, init, curve_fn: Callable[[np.ndar
             break
         seconds += time.perf_counter() - t
         last = state
-        last_dense_seconds = 0.0
-        if curve_fn is not None:
-            t = time.perf_counter()
-            lazy = not state.has_dense
-            p2p = state.p2p
-            if lazy:
-                last_dense_seconds = time.perf_counter() - t
-            curve.append({"step": int(state.step), "k": int(state.k), "mean": curve_fn(p2p),
+        if curve_fn is not None and state.has_dense:
+            curve.append({"step": int(state.step), "k": int(state.k), "mean": curve_fn(state.p2p),
                           "energy": float(state.energy)})
     if last is None:
         raise RuntimeError(f"refiner {method.label} yielded no state")
     t = time.perf_counter()
     p2p = last.p2p
-    seconds += time.perf_counter() - t + last_dense_seconds
+    seconds += time.perf_counter() - t
+    if curve_fn is not None and (not curve or curve[-1]["step"] != int(last.step)):
+        curve.append({"step": int(last.step), "k": int(last.k), "mean": curve_fn(p2p), "energy": float(last.energy)})
     return np.asarray(p2p), seconds, curve
 
 

@@ -32,18 +32,24 @@ def fix_signs(evecs: np.ndarray, mass: np.ndarray) -> np.ndarray:
 
 #: Factorisations of ``W - sigma A`` for the shift-invert Lanczos solve, fastest first.
 EIGEN_SOLVERS = ("cholespy", "superlu")
+# Below this size SuperLU was as fast or faster (docs/scale_eigensolvers.md: 0.68x at 5k, 1.18x at 20k).
+CHOLESPY_MIN_VERTICES = 10_000
 
 
-def available_eigen_solver(preferred: str | None = None) -> str:
+def available_eigen_solver(preferred: str | None = None, n_vertices: int | None = None) -> str:
     """The factorisation used by :func:`laplacian_eigenbasis`.
 
     ``preferred`` (or the environment variable ``CORRKIT_EIGEN_SOLVER``) picks one of
-    :data:`EIGEN_SOLVERS`; by default the sparse Cholesky of ``cholespy`` when it is installed (it
-    was the faster one in ``benchmarks/eigensolvers.py``), else scipy's SuperLU (symmetric ordering).
+    :data:`EIGEN_SOLVERS`; by default (``auto``) the sparse Cholesky of ``cholespy`` (the optional
+    ``scale`` extra) for meshes of at least :data:`CHOLESPY_MIN_VERTICES` vertices when it is
+    installed (1.2-1.75x faster at 20k-150k in ``benchmarks/eigensolvers.py``), else scipy's SuperLU
+    with a symmetric ordering.
     """
     choice = preferred or os.environ.get("CORRKIT_EIGEN_SOLVER") or "auto"
     if choice not in ("auto", *EIGEN_SOLVERS):
         raise ValueError(f"unknown eigen solver {choice!r} (known: auto, {', '.join(EIGEN_SOLVERS)})")
+    if choice == "auto" and n_vertices is not None and n_vertices < CHOLESPY_MIN_VERTICES:
+        return "superlu"
     if choice in ("auto", "cholespy"):
         try:
             import cholespy  # noqa: F401
@@ -96,7 +102,7 @@ def laplacian_eigenbasis(
 
     Uses shift-invert Lanczos (``scipy.sparse.linalg.eigsh``) around a small negative shift, so the
     singular ``W`` is never factorised as is. ``W - sigma A`` is factorised by ``solver`` (see
-    :func:`available_eigen_solver`: cholespy's sparse Cholesky by default when installed, falling back
+    :func:`available_eigen_solver`: cholespy's sparse Cholesky for large meshes when installed, falling back
     to scipy's SuperLU if it is missing or the factorisation fails). Returns ``(evals, evecs)``:
     ``evals`` ascending, shape ``(k,)``, the first clipped to 0; ``evecs`` shape ``(n, k)``,
     A-orthonormal (``evecs.T @ A @ evecs = I``) with :func:`fix_signs` applied. Deterministic.
@@ -115,7 +121,7 @@ def laplacian_eigenbasis(
         v0 = np.ones(n) + 1e-3 * np.cos(np.arange(n))  # fixed start vector: reproducible runs
         Wc, Ac = W.tocsc(), A.tocsc()
         opinv = None
-        if available_eigen_solver(solver) == "cholespy":
+        if available_eigen_solver(solver, n) == "cholespy":
             try:
                 opinv = _cholespy_inverse(Wc - sigma * Ac)
             except (np.linalg.LinAlgError, RuntimeError, ValueError):

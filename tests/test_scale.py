@@ -95,6 +95,9 @@ def test_eigensolver_choice_and_fallback(monkeypatch):
     monkeypatch.delenv("CORRKIT_EIGEN_SOLVER")
     monkeypatch.setitem(sys.modules, "cholespy", None)  # as if not installed
     assert spectral.available_eigen_solver() == "superlu"
+    monkeypatch.delitem(sys.modules, "cholespy")
+    # Small meshes use SuperLU whatever is installed (it was as fast or faster there).
+    assert spectral.available_eigen_solver(None, spectral.CHOLESPY_MIN_VERTICES - 1) == "superlu"
     W, A = _small()
     evals, evecs = spectral.laplacian_eigenbasis(W, A, 10)
     assert np.isfinite(evals).all() and abs(evals[0]) < 1e-8
