@@ -499,6 +499,27 @@ def _jsonable(obj: Any) -> Any:
     return obj
 
 
+def _pair_job(dataset_dir: str, pair, args, curves, eig_cache, eig_k, threads) -> dict[str, Any]:
+    """One pair in a worker process (:func:`run_bench` with ``jobs > 1``)."""
+    from .datasets import CorrespondenceDataset
+
+    dataset = CorrespondenceDataset(dataset_dir, cache_shapes=False)
+    return bench_pair(dataset, pair, *args, GeodesicCache(), curves, eig_cache, eig_k, threads)
+
+
+def _parallel_pairs(dataset_dir, pairs, args, curves, eig_cache, eig_k, threads, jobs) -> Iterator[dict[str, Any]]:
+    """Records of ``pairs`` in order, computed by ``jobs`` worker processes."""
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    # spawn, not fork: a forked child inherits the parent's BLAS thread pools mid-state.
+    with ProcessPoolExecutor(jobs, mp_context=multiprocessing.get_context("spawn")) as pool:
+        futures = [pool.submit(_pair_job, dataset_dir, pair, args, curves, eig_cache, eig_k, threads)
+                   for pair in pairs]
+        for future in futures:
+            yield future.result()
+
+
 def run_bench(
     dataset_dir: str | os.PathLike,
     pairs: Sequence[tuple[str, str]] | None = None,
@@ -518,6 +539,7 @@ def run_bench(
     quiet: bool = False,
     print_table: bool = True,
     stream: TextIO | None = None,
+    jobs: int = 1,
 ) -> dict[str, Any]:
     """Run the benchmark and return its JSON-ready result (also printed as a table).
 
@@ -530,7 +552,9 @@ def run_bench(
     keep their own settings, as in ``corrkit match``). ``limit`` keeps the first pairs only.
     Writes ``json_out`` and, with ``plot_dir``, CQC and error-vs-iteration PNGs. Progress lines go
     to ``stream`` (default stderr) unless ``quiet``; the table goes to stdout unless
-    ``print_table=False``.
+    ``print_table=False``. ``jobs > 1`` benchmarks that many pairs at once in worker processes,
+    each with a budget of one thread unless ``threads`` says otherwise (timings then include the
+    workers' competition for memory bandwidth; errors are unchanged).
     """
     from .datasets import CorrespondenceDataset
 
@@ -548,10 +572,15 @@ def run_bench(
     geodesics = GeodesicCache()
     records = []
     t_start = time.perf_counter()
+    args = (mlist, settings, init_name, per_setting, landmark_rows)
+    if jobs > 1:
+        results = _parallel_pairs(str(dataset.directory), pairs, args, curves, eig_cache, eig_k,
+                                  threads if threads is not None else 1, jobs)
+    else:
+        results = (bench_pair(dataset, pair, *args, geodesics, curves, eig_cache, eig_k, threads) for pair in pairs)
     for i, pair in enumerate(pairs, 1):
         t = time.perf_counter()
-        rec = bench_pair(dataset, pair, mlist, settings, init_name, per_setting, landmark_rows,
-                         geodesics, curves, eig_cache, eig_k, threads)
+        rec = next(results)
         records.append(rec)
         if not quiet:
             parts = []
@@ -627,6 +656,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
     parser.add_argument("--plots", metavar="DIR", help="write CQC and error-vs-iteration PNGs here")
     parser.add_argument("--threads", type=int, help="BLAS threads in every stage (default: as corrkit match)")
     parser.add_argument("--limit", type=int, help="only the first N pairs")
+    parser.add_argument("--jobs", type=int, default=1,
+                        help="pairs benchmarked at once in worker processes (default 1; each gets one thread)")
     parser.add_argument("--no-curves", action="store_true", help="skip the per-iteration error curves")
     parser.add_argument("--eig-cache", action="store_true",
                         help="read eigenbases from the disk cache (faster, but the eigenbasis stage is then not timed)")
@@ -648,7 +679,7 @@ def run_from_args(args: argparse.Namespace) -> dict[str, Any]:
         landmark_rows=[int(x) for x in args.landmark_rows.split(",")] if args.landmark_rows else None,
         init_params=_kv(args.init_set),
         auto_init_params=_kv(args.auto_set), curves=not args.no_curves, plot_dir=args.plots,
-        eig_cache=args.eig_cache, threads=args.threads, limit=args.limit, quiet=args.quiet,
+        eig_cache=args.eig_cache, threads=args.threads, limit=args.limit, quiet=args.quiet, jobs=max(1, args.jobs),
     )
 
 

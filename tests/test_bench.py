@@ -132,6 +132,21 @@ def test_bench_main_argv(toy, tmp_path, monkeypatch):
     assert "curve" not in data["summary"]["auto"]["methods"]["icp:iterations=2"]
 
 
+def test_parallel_jobs_give_the_same_records_in_order(toy, tmp_path, monkeypatch):
+    """--jobs 2 runs pairs in spawned workers; results (not timings) equal the serial run."""
+    monkeypatch.setenv("CORRKIT_CACHE_DIR", str(tmp_path / "cache"))
+    kw = dict(pairs=[("tr_reg_080", "tr_reg_081"), ("tr_reg_080", "tr_reg_082"), ("tr_reg_081", "tr_reg_082")],
+              methods="init,icp:iterations=3,zoomout:k_max=16:k_step=2", settings=["auto"],
+              init_params={"k": 8, "descriptor_k": 20, "n_descriptors": 10, "subsample": 1}, quiet=True,
+              print_table=False, curves=False)
+    serial = bench.run_bench(toy, **kw)
+    parallel = bench.run_bench(toy, jobs=2, **kw)
+    assert [(r["source"], r["target"]) for r in parallel["per_pair"]] == kw["pairs"]
+    for a, b in zip(serial["per_pair"], parallel["per_pair"], strict=True):
+        for label, row in a["settings"]["auto"]["methods"].items():
+            assert b["settings"]["auto"]["methods"][label]["mean"] == pytest.approx(row["mean"], rel=1e-9)
+
+
 @pytest.mark.dataset
 @pytest.mark.slow
 @pytest.mark.skipif(not ds.dataset_available("faust_r"), reason="faust_r dataset not found")
