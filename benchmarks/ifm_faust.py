@@ -28,7 +28,7 @@ from ifm_common import ROOT, Evaluator, initial, load_shape, run_refiner, test_p
 from ifm_tune import limit_threads  # noqa: E402
 
 # Chosen on training pairs (benchmarks/ifm_tune.py); the paper's defaults otherwise.
-IFM = {"k_step": 5, "k_max": 100, "sinkhorn_eps": 0.01}
+IFM = {"k_step": 5, "k_max": 100, "sinkhorn_eps": 0.01, "smooth_steps": 0}  # the paper's method alone
 SMOOTH = {"smooth_steps": 5, "smooth_weight": 30.0, "smooth_time": 2.0}
 METHODS: dict[str, tuple[str, dict, bool]] = {  # label: (refiner, params, record per-step errors)
     "NN": ("nn", {}, False),

@@ -21,20 +21,19 @@ from ifm_faust import IFM, frozen_initial  # noqa: E402
 
 VARIANTS = {
     "ZoomOut*": ("zoomout", {"samples": 500}),
-    "IFM*": ("ifm", {**IFM, "samples": 500}),
-    "IFM* (dense NN)": ("ifm", {**IFM, "samples": 500, "final_pointwise": "nn"}),
+    "IFM* (default: 3 smooth steps)": ("ifm", {"samples": 500}),
+    "IFM* (paper: smooth_steps=0)": ("ifm", {**IFM, "samples": 500}),
+    "IFM* (paper, dense NN)": ("ifm", {**IFM, "samples": 500, "final_pointwise": "nn"}),
 }
 
 
 def main(n_pairs: int = 10, threads: int = 1, repeats: int = 3) -> None:
+    """Median refinement seconds per variant over ``n_pairs`` test pairs x ``repeats``, within ``threads``."""
     import os
 
-    os.environ["CORRKIT_BENCH_THREADS"] = str(threads)
-    from ifm_tune import limit_threads
+    from corrkit.threads import blas_threads, set_thread_budget
 
-    from corrkit.threads import blas_threads
-
-    limit_threads()
+    set_thread_budget(threads)
     times: dict[str, list[float]] = {k: [] for k in VARIANTS}
     for i, j in test_pairs_80_89()[:n_pairs]:
         M, N = load_shape(i), load_shape(j)
@@ -43,7 +42,7 @@ def main(n_pairs: int = 10, threads: int = 1, repeats: int = 3) -> None:
         init = frozen_initial(i, j, "landmarks")
         for _ in range(repeats):
             for label, (name, params) in VARIANTS.items():
-                with blas_threads(threads):
+                with blas_threads(1):  # as corrkit match: large products raise it within the budget
                     _, sec, _ = run_refiner(name, M, N, init, params)
                 times[label].append(sec)
     base = np.median(times["ZoomOut*"])
