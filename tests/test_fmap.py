@@ -129,3 +129,25 @@ def test_fmap_round_trip_of_identity():
     np.testing.assert_allclose(C, np.eye(15), atol=1e-10)
     for direction in ("adjoint", "pushforward"):
         assert np.mean(fmap_to_p2p(C, phi, phi, direction) == np.arange(len(V))) > 0.95
+
+
+def test_initial_map_pointwise_map_is_lazy(monkeypatch):
+    """Refiners start from C; the initial p2p (a full n x m search) is only paid for when read."""
+    import corrkit.initial as initial
+
+    V, F = bumpy_torus(30, 14)
+    V2, F2, perm = permuted_copy(V, F, seed=2)
+    M, N = Shape(V, F), Shape(V2, F2)
+    calls = []
+    original = initial.fmap_to_p2p
+
+    def counting(*args, **kwargs):
+        calls.append(1)
+        return original(*args, **kwargs)
+
+    monkeypatch.setattr(initial, "fmap_to_p2p", counting)
+    init = descriptor_fmap(M, N, None, k=12)
+    assert not calls and "lazy" in repr(init)
+    first = init.p2p
+    assert np.array_equal(init.p2p, first) and len(calls) == 1  # computed once, on first read
+    assert np.mean(first == perm) > 0.9
