@@ -425,6 +425,28 @@ def format_table(summary: Mapping[str, Any], settings: Sequence[str], labels: Se
     return "\n".join(lines)
 
 
+def format_markdown(summary: Mapping[str, Any], settings: Sequence[str], labels: Sequence[str],
+                    baseline: str | None = "zoomout") -> str:
+    """The summary as a Markdown table (errors x10^-3 of sqrt(area)), with error ratios to ``baseline``."""
+    head = ("| setting | method | pairs | mean | median | > 50 | CQC AUC | Dirichlet | coverage | median refine s |"
+            + (f" error / {baseline} |" if baseline else ""))
+    lines = [head, "|" + "---|" * (head.count("|") - 1)]
+    for setting in settings:
+        block = summary.get(setting) or {}
+        base = block.get("methods", {}).get(baseline) if baseline else None
+        for label in labels:
+            s = block.get("methods", {}).get(label)
+            if not s:
+                continue
+            row = (f"| {setting} | {label} | {s['pairs']} | {s['mean'] * ERROR_SCALE:.1f} | "
+                   f"{s['median'] * ERROR_SCALE:.1f} | {s['failures']} | {s['auc']:.3f} | {s['smoothness']:.3f} | "
+                   f"{s['coverage']:.3f} | {_fmt(s['refinement_seconds'], '.2f')} |")
+            if baseline:
+                row += f" {s['mean'] / base['mean']:.3f} |" if base else " – |"
+            lines.append(row)
+    return "\n".join(lines)
+
+
 def write_plots(summary: Mapping[str, Any], settings: Sequence[str], labels: Sequence[str],
                 directory: str | os.PathLike, prefix: str = "bench") -> list[Path]:
     """CQC curves and mean-error-vs-iteration curves per setting as PNG (matplotlib, Agg)."""
@@ -661,6 +683,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
     parser.add_argument("--no-curves", action="store_true", help="skip the per-iteration error curves")
     parser.add_argument("--eig-cache", action="store_true",
                         help="read eigenbases from the disk cache (faster, but the eigenbasis stage is then not timed)")
+    parser.add_argument("--markdown", metavar="OUT", help="also write the table as Markdown")
     parser.add_argument("--quiet", action="store_true", help="no progress lines")
     return parser
 
@@ -673,14 +696,20 @@ def run_from_args(args: argparse.Namespace) -> dict[str, Any]:
     if args.pairs or args.test_split:
         d = CorrespondenceDataset(args.dataset)
         pairs = d.read_pairs(args.pairs) if args.pairs else d.test_split_pairs()
-    return run_bench(
-        args.dataset, pairs, args.methods, [s for s in args.settings.split(",") if s.strip()],
+    settings = [s for s in args.settings.split(",") if s.strip()]
+    result = run_bench(
+        args.dataset, pairs, args.methods, settings,
         json_out=args.json, init_name=args.init,
         landmark_rows=[int(x) for x in args.landmark_rows.split(",")] if args.landmark_rows else None,
         init_params=_kv(args.init_set),
         auto_init_params=_kv(args.auto_set), curves=not args.no_curves, plot_dir=args.plots,
         eig_cache=args.eig_cache, threads=args.threads, limit=args.limit, quiet=args.quiet, jobs=max(1, args.jobs),
     )
+    if args.markdown:
+        labels = [m.label for m in parse_methods(args.methods)]
+        baseline = "zoomout" if "zoomout" in labels else None
+        Path(args.markdown).write_text(format_markdown(result["summary"], settings, labels, baseline) + "\n")
+    return result
 
 
 def main(argv: Sequence[str] | None = None) -> int:

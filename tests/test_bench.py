@@ -125,8 +125,12 @@ def test_bench_main_argv(toy, tmp_path, monkeypatch):
     out = tmp_path / "b.json"
     code = bench.main(["--dataset", str(toy), "--pairs", str(pairs), "--methods", "init,icp:iterations=2",
                        "--settings", "auto", "--init-set", "k=8", "--init-set", "descriptor_k=20",
-                       "--init-set", "n_descriptors=10", "--json", str(out), "--quiet", "--no-curves"])
+                       "--init-set", "n_descriptors=10", "--json", str(out), "--quiet", "--no-curves",
+                       "--markdown", str(tmp_path / "table.md")])
     assert code == 0
+    md = (tmp_path / "table.md").read_text().splitlines()
+    assert md[0].startswith("| setting | method |") and len(md) == 4
+    assert md[3].startswith("| auto | icp:iterations=2 | 1 |")
     data = json.loads(out.read_text())
     assert data["settings"] == ["auto"] and list(data["summary"]["auto"]["methods"]) == ["init", "icp:iterations=2"]
     assert "curve" not in data["summary"]["auto"]["methods"]["icp:iterations=2"]
