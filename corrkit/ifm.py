@@ -251,12 +251,16 @@ def smoothed_image(p2p: np.ndarray, source, target, time_factor: float = 1.0) ->
     return heat_smoother(target, time_factor)(source.vertices[p2p])
 
 
-def heat_smoother(target, time_factor: float = 1.0) -> Callable[[np.ndarray], np.ndarray]:
-    """``f (n, c) -> (A_N + t W_N)^{-1} A_N f`` with ``t = time_factor * h_N^2``, factorised once."""
+def heat_smoother(target, time_factor: float = 1.0, length: float | None = None) -> Callable[[np.ndarray], np.ndarray]:
+    """``f (n, c) -> (A_N + t W_N)^{-1} A_N f`` with ``t = time_factor * h^2``, factorised once.
+
+    ``h`` is ``length`` if given, else the target's mean edge length ``h_N``.
+    """
     import scipy.sparse.linalg as sla
 
     W, A = target.laplacian
-    t = float(time_factor) * target.mean_edge_length ** 2
+    h = target.mean_edge_length if length is None else float(length)
+    t = float(time_factor) * h ** 2
     lu = sla.splu((A + t * W).tocsc())
     mass = target.mass[:, None]
     return lambda f: lu.solve(mass * f)
@@ -267,7 +271,7 @@ def _wavelet_iterations(
     lmax: str, solver: PointwiseSolver, samples: int | None, seed: int, marginals: str,
     final_pointwise: str, kM_all: int | None = None, stop_when_fixed: bool = False, method: str = "ifm",
     bijective: bool = False, smooth_steps: int = 0, smooth_weight: float = 1.0, smooth_time: float = 1.0,
-    filter_until: int | None = None, smooth_candidates: int = 0,
+    filter_until: int | None = None, smooth_candidates: int = 0, smooth_scale: str = "finer",
 ) -> Iterator[RefineState]:
     """Shared loop of IFM and MWP over the sizes in ``schedule``; see the module docstring.
 
@@ -278,7 +282,9 @@ def _wavelet_iterations(
     whose pointwise step also matches the smoothed image of the current map (:func:`smoothed_image`)
     against the source coordinates, weighted by ``smooth_weight`` (Dirichlet-energy-aware step);
     ``smooth_candidates > 0`` searches each of those matches only among that many source vertices
-    nearest in space to the smoothed image (and back), instead of all of them.
+    nearest in space to the smoothed image (and back), instead of all of them. The heat time is
+    ``smooth_time`` squared mean edge lengths of the ``smooth_scale`` mesh (``finer``, ``target``
+    or ``source``).
     ``filter_until``: apply the wavelet filter only while the basis size is at most this (None:
     always), i.e. filter the coarse, noise-prone steps and leave the fine steps unfiltered.
     """
@@ -290,6 +296,8 @@ def _wavelet_iterations(
         raise ValueError(f"unknown lmax mode {lmax!r}")
     if final_pointwise not in ("auto", "same", "nn"):
         raise ValueError(f"unknown final_pointwise {final_pointwise!r}")
+    if smooth_scale not in ("finer", "target", "source"):
+        raise ValueError(f"unknown smooth_scale {smooth_scale!r}")
     if final_pointwise == "auto":  # smooth steps re-solve with the main solver: a cheap start is enough
         final_pointwise = "nn" if int(smooth_steps) > 0 else "same"
     if bijective and solver.direction != "adjoint":
@@ -399,7 +407,11 @@ def _wavelet_iterations(
     full_M, full_N = pair.full_M, pair.full_N
     kN, kM = C.shape
     sN, sM = np.sqrt(target.area), np.sqrt(source.area)
-    smooth = heat_smoother(target, smooth_time)
+    # Heat smoothing shrinks the image by ~t x curvature, and that bias must stay below the source's
+    # sampling (the precision of a match): measure t in squared edges of the finer mesh by default.
+    lengths = {"target": target.mean_edge_length, "source": source.mean_edge_length,
+               "finer": min(target.mean_edge_length, source.mean_edge_length)}
+    smooth = heat_smoother(target, smooth_time, lengths[smooth_scale])
     source_tree = None
     if smooth_candidates:
         from scipy.spatial import cKDTree
@@ -441,7 +453,7 @@ def ifm_refiner(
     sinkhorn_reverse: str = "uncovered", marginals: str = "area", samples: int | None = None, seed: int = 0,
     final_pointwise: str = "auto", topological_noise: bool = False, k_limit_M: int | None = None,
     bijective: bool = False, smooth_steps: int = 3, smooth_weight: float = 30.0, smooth_time: float = 2.0,
-    filter_until: int | None = None, smooth_candidates: int = 32,
+    filter_until: int | None = None, smooth_candidates: int = 32, smooth_scale: str = "finer",
 ) -> Iterator[RefineState]:
     """IFM (Algorithm 1 of Liu et al. 2022) as a step iterator of :class:`~corrkit.maps.RefineState`.
 
@@ -457,8 +469,8 @@ def ifm_refiner(
     ``topological_noise``: ``k_M`` and ``k_N`` follow :func:`topological_schedule` (section 5.3),
     searching ``k_M`` among ``k_limit_M`` source eigenvalues (default ``1.5 k_max``).
     ``marginals``: Sinkhorn marginals from vertex areas or uniform (always uniform on samples).
-    ``bijective``, ``smooth_steps``, ``smooth_weight``, ``smooth_time``, ``smooth_candidates`` and
-    ``filter_until``: the extensions described in :func:`_wavelet_iterations`. By default three
+    ``bijective``, ``smooth_steps``, ``smooth_weight``, ``smooth_time``, ``smooth_candidates``,
+    ``smooth_scale`` and ``filter_until``: the extensions described in :func:`_wavelet_iterations`. By default three
     Dirichlet-aware steps follow Algorithm 1 (chosen on FAUST_r training pairs: 0.75x ZoomOut's
     error against 0.81x without them); ``smooth_steps=0`` is the paper's method alone.
     """
@@ -479,7 +491,7 @@ def ifm_refiner(
         source, target, init, schedule, n_scales, filter, lmax, solver, samples, seed, marginals,
         final_pointwise, kM_all=kM_all, method="ifm", bijective=bool(bijective), smooth_steps=int(smooth_steps),
         smooth_weight=float(smooth_weight), smooth_time=float(smooth_time),
-        smooth_candidates=int(smooth_candidates or 0),
+        smooth_candidates=int(smooth_candidates or 0), smooth_scale=str(smooth_scale),
         filter_until=None if filter_until is None else int(filter_until),
     )
 

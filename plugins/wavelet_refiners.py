@@ -93,6 +93,10 @@ MANIFEST = [
                   low=0, high=50),
             Param("smooth_weight", "float", 30.0, "weight of the smoothed-coordinates term", low=0.0),
             Param("smooth_time", "float", 2.0, "heat time of the smoothing, in squared mean edge lengths", low=0.0),
+            Param("smooth_scale", "choice", "finer",
+                  "smooth steps: whose mean edge length measures smooth_time (the finer mesh keeps the "
+                  "smoothing's shrinkage below the matching precision when resolutions differ)",
+                  choices=("finer", "target", "source")),
             Param("smooth_candidates", "int", 32,
                   "smooth steps: search each match among this many source vertices nearest in space to the "
                   "smoothed image (0: among all; a local search, much faster at scale)", low=0, high=10000),
