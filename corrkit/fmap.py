@@ -48,30 +48,42 @@ def orientation_operators(
     unit = n_face / np.maximum(2 * area, 1e-300)[:, None]
     grad_phi = (G @ evecs).reshape(nf, 3, -1)  # (f, 3, k)
     grad_f = (G @ descriptors).reshape(nf, 3, -1)  # (f, 3, p)
-    rot = np.cross(unit[:, :, None], grad_f, axisa=1, axisb=1, axisc=1)  # n x grad f, (f, 3, p)
+    # n x grad f, laid out (f, p, 3) for the batched product below (np.cross with axes was slow here)
+    rot_t = np.empty((nf, grad_f.shape[2], 3))
+    ux, uy, uz = unit[:, 0, None], unit[:, 1, None], unit[:, 2, None]
+    gx, gy, gz = grad_f[:, 0], grad_f[:, 1], grad_f[:, 2]
+    rot_t[:, :, 0] = uy * gz - uz * gy
+    rot_t[:, :, 1] = uz * gx - ux * gz
+    rot_t[:, :, 2] = ux * gy - uy * gx
+    del grad_f, gx, gy, gz  # (f, 3, p): 720 MB at 150k vertices
     face_phi = evecs[F].mean(axis=1) * area[:, None]  # (f, k): Phi^T A-weighted face average
     # out[p, a, b] = sum_t face_phi[t, a] * D[t, p, b],  D[t, p, b] = sum_c rot[t, c, p] * grad_phi[t, c, b].
-    # D is formed for a few hundred faces at a time (it stays in cache), and each block's sum over t is
-    # one GEMM: per-descriptor loops over all faces were memory-bound (32 s at 150k vertices).
+    # D is formed for blocks of faces by a batched (p x 3) @ (3 x k) product, and each block's sum over
+    # t is one GEMM: per-descriptor loops over all faces were memory-bound (32 s at 150k vertices;
+    # measured: the batched product is 3.5x faster than broadcasting the three terms).
+    from .threads import blas_threads, threads_for_product
+
     p, k = descriptors.shape[1], evecs.shape[1]
     acc = np.zeros((k, p * k))
-    block = max(16, int(400_000 // max(p * k, 1)))
-    for start in range(0, nf, block):
-        sl = slice(start, start + block)
-        r, g = rot[sl], grad_phi[sl]
-        D = r[:, 0, :, None] * g[:, 0, None, :]
-        D += r[:, 1, :, None] * g[:, 1, None, :]
-        D += r[:, 2, :, None] * g[:, 2, None, :]
-        acc += face_phi[sl].T @ D.reshape(len(D), p * k)
+    block = max(16, int(4_000_000 // max(p * k, 1)))
+    with blas_threads(threads_for_product(k, p * k, nf)):
+        for start in range(0, nf, block):
+            sl = slice(start, start + block)
+            D = np.matmul(rot_t[sl], grad_phi[sl])  # (b, p, k)
+            acc += face_phi[sl].T @ D.reshape(len(D), p * k)
     return np.ascontiguousarray(acc.reshape(k, p, k).transpose(1, 0, 2))
 
 
 def multiplication_operators(evecs: np.ndarray, mass: np.ndarray, descriptors: np.ndarray) -> np.ndarray:
     """Spectral multiplication operators ``Phi^T A diag(f) Phi`` for every column; ``(p, k, k)``."""
+    from .threads import blas_threads, threads_for_product
+
     weighted = evecs * mass[:, None]
-    out = np.empty((descriptors.shape[1], evecs.shape[1], evecs.shape[1]))
-    for p in range(descriptors.shape[1]):
-        out[p] = (weighted * descriptors[:, p, None]).T @ evecs
+    p, k = descriptors.shape[1], evecs.shape[1]
+    out = np.empty((p, k, k))
+    with blas_threads(threads_for_product(k * p, k, len(evecs))):
+        for i in range(p):
+            out[i] = (weighted * descriptors[:, i, None]).T @ evecs
     return out
 
 

@@ -261,9 +261,25 @@ def heat_smoother(target, time_factor: float = 1.0, length: float | None = None)
     W, A = target.laplacian
     h = target.mean_edge_length if length is None else float(length)
     t = float(time_factor) * h ** 2
-    lu = sla.splu((A + t * W).tocsc())
-    mass = target.mass[:, None]
-    return lambda f: lu.solve(mass * f)
+    S = (A + t * W).tocsr()
+    mass = target.mass
+    # S = A + tW is symmetric positive definite and, for t of a few squared edge lengths, well
+    # conditioned (about 1 + t * lambda_max ~ 10): Jacobi-preconditioned CG converges in a few tens
+    # of sparse products, where a factorisation took seconds at 150k vertices.
+    inv_diag = 1.0 / S.diagonal()
+    precond = sla.LinearOperator(S.shape, matvec=lambda x: inv_diag * x, dtype=np.float64)
+
+    def solve(f: np.ndarray) -> np.ndarray:
+        rhs = mass[:, None] * np.asarray(f, dtype=np.float64).reshape(len(mass), -1)
+        out = np.empty_like(rhs)
+        for c in range(rhs.shape[1]):
+            x, info = sla.cg(S, rhs[:, c], x0=rhs[:, c] / mass, rtol=1e-12, atol=0.0, M=precond, maxiter=2000)
+            if info != 0:  # pragma: no cover - not seen; fall back to a direct solve
+                x = sla.spsolve(S.tocsc(), rhs[:, c])
+            out[:, c] = x
+        return out.reshape(np.shape(f))
+
+    return solve
 
 
 def _wavelet_iterations(
