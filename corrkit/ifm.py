@@ -251,10 +251,12 @@ def smoothed_image(p2p: np.ndarray, source, target, time_factor: float = 1.0) ->
     return heat_smoother(target, time_factor)(source.vertices[p2p])
 
 
-def heat_smoother(target, time_factor: float = 1.0, length: float | None = None) -> Callable[[np.ndarray], np.ndarray]:
-    """``f (n, c) -> (A_N + t W_N)^{-1} A_N f`` with ``t = time_factor * h^2``, factorised once.
+def heat_smoother(target, time_factor: float = 1.0, length: float | None = None) -> Callable[..., np.ndarray]:
+    """``solve(f (n, c), guess=None) -> (A_N + t W_N)^{-1} A_N f`` with ``t = time_factor * h^2``.
 
-    ``h`` is ``length`` if given, else the target's mean edge length ``h_N``.
+    ``h`` is ``length`` if given, else the target's mean edge length ``h_N``. ``guess`` (e.g. the
+    previous result) warm-starts the iterative solve; the result does not depend on it beyond the
+    solver's tolerance (relative residual 1e-12).
     """
     import scipy.sparse.linalg as sla
 
@@ -269,15 +271,17 @@ def heat_smoother(target, time_factor: float = 1.0, length: float | None = None)
     inv_diag = 1.0 / S.diagonal()
     precond = sla.LinearOperator(S.shape, matvec=lambda x: inv_diag * x, dtype=np.float64)
 
-    def solve(f: np.ndarray) -> np.ndarray:
-        rhs = mass[:, None] * np.asarray(f, dtype=np.float64).reshape(len(mass), -1)
+    def solve(f: np.ndarray, guess: np.ndarray | None = None) -> np.ndarray:
+        f = np.asarray(f, dtype=np.float64).reshape(len(mass), -1)
+        rhs = mass[:, None] * f
+        start = f if guess is None else np.asarray(guess, dtype=np.float64).reshape(f.shape)
         out = np.empty_like(rhs)
         for c in range(rhs.shape[1]):
-            x, info = sla.cg(S, rhs[:, c], x0=rhs[:, c] / mass, rtol=1e-12, atol=0.0, M=precond, maxiter=2000)
+            x, info = sla.cg(S, rhs[:, c], x0=start[:, c], rtol=1e-12, atol=0.0, M=precond, maxiter=2000)
             if info != 0:  # pragma: no cover - not seen; fall back to a direct solve
                 x = sla.spsolve(S.tocsc(), rhs[:, c])
             out[:, c] = x
-        return out.reshape(np.shape(f))
+        return out
 
     return solve
 
@@ -433,8 +437,9 @@ def _wavelet_iterations(
         from scipy.spatial import cKDTree
 
         source_tree = cKDTree(source.vertices)
+    Ys = None
     for extra_step in range(1, smooth_steps + 1):
-        Ys = smooth(source.vertices[dense])
+        Ys = smooth(source.vertices[dense], Ys)  # warm start: the image changes little per step
         w = float(smooth_weight) * np.sqrt(kN) / sN  # spectral rows have norm ~ sqrt(k / area)
         extra = (w * Ys / sM, w * source.vertices / sM)
         candidates = None
