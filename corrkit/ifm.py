@@ -251,39 +251,21 @@ def smoothed_image(p2p: np.ndarray, source, target, time_factor: float = 1.0) ->
     return heat_smoother(target, time_factor)(source.vertices[p2p])
 
 
-def heat_smoother(target, time_factor: float = 1.0, length: float | None = None) -> Callable[..., np.ndarray]:
-    """``solve(f (n, c), guess=None) -> (A_N + t W_N)^{-1} A_N f`` with ``t = time_factor * h^2``.
+def heat_smoother(target, time_factor: float = 1.0, length: float | None = None) -> Callable[[np.ndarray], np.ndarray]:
+    """``f (n, c) -> (A_N + t W_N)^{-1} A_N f`` with ``t = time_factor * h^2``, factorised once.
 
-    ``h`` is ``length`` if given, else the target's mean edge length ``h_N``. ``guess`` (e.g. the
-    previous result) warm-starts the iterative solve; the result does not depend on it beyond the
-    solver's tolerance (relative residual 1e-12).
+    ``h`` is ``length`` if given, else the target's mean edge length ``h_N``.
     """
     import scipy.sparse.linalg as sla
 
     W, A = target.laplacian
     h = target.mean_edge_length if length is None else float(length)
     t = float(time_factor) * h ** 2
-    S = (A + t * W).tocsr()
-    mass = target.mass
-    # S = A + tW is symmetric positive definite and, for t of a few squared edge lengths, well
-    # conditioned (about 1 + t * lambda_max ~ 10): Jacobi-preconditioned CG converges in a few tens
-    # of sparse products, where a factorisation took seconds at 150k vertices.
-    inv_diag = 1.0 / S.diagonal()
-    precond = sla.LinearOperator(S.shape, matvec=lambda x: inv_diag * x, dtype=np.float64)
-
-    def solve(f: np.ndarray, guess: np.ndarray | None = None) -> np.ndarray:
-        f = np.asarray(f, dtype=np.float64).reshape(len(mass), -1)
-        rhs = mass[:, None] * f
-        start = f if guess is None else np.asarray(guess, dtype=np.float64).reshape(f.shape)
-        out = np.empty_like(rhs)
-        for c in range(rhs.shape[1]):
-            x, info = sla.cg(S, rhs[:, c], x0=start[:, c], rtol=1e-12, atol=0.0, M=precond, maxiter=2000)
-            if info != 0:  # pragma: no cover - not seen; fall back to a direct solve
-                x = sla.spsolve(S.tocsc(), rhs[:, c])
-            out[:, c] = x
-        return out
-
-    return solve
+    # A sparse LU once per run (measured at 150k: 4.3 s, then ~0.3 s per solve; Jacobi-CG needed
+    # ~170 products per column to 1e-12 and was slower overall).
+    lu = sla.splu((A + t * W).tocsc())
+    mass = target.mass[:, None]
+    return lambda f: lu.solve(mass * np.asarray(f, dtype=np.float64))
 
 
 def _wavelet_iterations(
@@ -437,9 +419,8 @@ def _wavelet_iterations(
         from scipy.spatial import cKDTree
 
         source_tree = cKDTree(source.vertices)
-    Ys = None
     for extra_step in range(1, smooth_steps + 1):
-        Ys = smooth(source.vertices[dense], Ys)  # warm start: the image changes little per step
+        Ys = smooth(source.vertices[dense])
         w = float(smooth_weight) * np.sqrt(kN) / sN  # spectral rows have norm ~ sqrt(k / area)
         extra = (w * Ys / sM, w * source.vertices / sM)
         candidates = None
