@@ -382,8 +382,9 @@ def summarize(records: Sequence[dict[str, Any]], settings: Sequence[str], labels
             if curves:
                 length = max(len(c) for c in curves)
                 padded = np.array([[c[min(i, len(c) - 1)]["mean"] for i in range(length)] for c in curves])
-                ks = [st["k"] for st in max(curves, key=len)]
-                s["curve"] = {"step": list(range(length)), "k": ks, "mean": padded.mean(axis=0).tolist()}
+                longest = max(curves, key=len)
+                s["curve"] = {"step": [st["step"] for st in longest], "k": [st["k"] for st in longest],
+                              "mean": padded.mean(axis=0).tolist()}
             block["methods"][label] = s
         out[setting] = block
     return out
@@ -478,13 +479,15 @@ def write_plots(summary: Mapping[str, Any], settings: Sequence[str], labels: Seq
         fig.savefig(path, dpi=120)
         plt.close(fig)
         written.append(path)
-        with_curves = [lab for lab in labels if block["methods"].get(lab, {}).get("curve")]
+        # Iterative methods only: sampled methods and one-shot ones have (almost) no dense states.
+        with_curves = [lab for lab in labels if len(block["methods"].get(lab, {}).get("curve", {}).get("step", [])) > 3]
         if with_curves:
-            fig, ax = plt.subplots(figsize=(5, 4))
+            fig, ax = plt.subplots(figsize=(6, 4))
             for label in with_curves:
                 c = block["methods"][label]["curve"]
-                ax.plot(c["step"], np.asarray(c["mean"]) * ERROR_SCALE, label=label)
-            ax.set_xlabel("iteration (yielded state)")
+                ax.plot(c["step"], np.asarray(c["mean"]) * ERROR_SCALE, label=label, marker="." if len(c["step"]) < 30
+                        else None)
+            ax.set_xlabel("iteration (step of the refiner)")
             ax.set_ylabel("mean geodesic error x1e-3")
             ax.set_title(f"mean error vs iteration, {setting}")
             ax.grid(alpha=0.3)
