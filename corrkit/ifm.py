@@ -254,18 +254,40 @@ def smoothed_image(p2p: np.ndarray, source, target, time_factor: float = 1.0) ->
 def heat_smoother(target, time_factor: float = 1.0, length: float | None = None) -> Callable[[np.ndarray], np.ndarray]:
     """``f (n, c) -> (A_N + t W_N)^{-1} A_N f`` with ``t = time_factor * h^2``, factorised once.
 
-    ``h`` is ``length`` if given, else the target's mean edge length ``h_N``.
+    ``h`` is ``length`` if given, else the target's mean edge length ``h_N``. On a mesh with
+    boundary, the boundary vertices keep their values (Dirichlet) and only the interior is smoothed.
     """
     import scipy.sparse.linalg as sla
 
     W, A = target.laplacian
     h = target.mean_edge_length if length is None else float(length)
     t = float(time_factor) * h ** 2
+    from .evaluation import boundary_vertices
+
     # A sparse LU once per run (measured at 150k: 4.3 s, then ~0.3 s per solve; Jacobi-CG needed
     # ~170 products per column to 1e-12 and was slower overall).
-    lu = sla.splu((A + t * W).tocsc())
+    S = (A + t * W).tocsr()
     mass = target.mass[:, None]
-    return lambda f: lu.solve(mass * np.asarray(f, dtype=np.float64))
+    on_boundary = np.zeros(len(target.mass), dtype=bool)
+    on_boundary[boundary_vertices(target.faces, len(target.mass))] = True
+    if not on_boundary.any():
+        lu = sla.splu(S.tocsc())
+        return lambda f: lu.solve(mass * np.asarray(f, dtype=np.float64))
+    # Open surfaces: with a free (Neumann) boundary, heat smoothing pulls the boundary inwards and
+    # the spatial term then drags matches off it (measured on the bundled strip: 0.0066 vs 0.0046).
+    # Fix the boundary values instead: the minimiser of ||Y - X||_A^2 + t E_D(Y) with Y = X there.
+    inner = ~on_boundary
+    S_inner = S[inner]
+    lu = sla.splu(S_inner[:, inner].tocsc())
+    S_cross = S_inner[:, on_boundary]
+
+    def solve(f: np.ndarray) -> np.ndarray:
+        f = np.asarray(f, dtype=np.float64)
+        out = np.array(f, copy=True)
+        out[inner] = lu.solve((mass * f)[inner] - S_cross @ f[on_boundary])
+        return out
+
+    return solve
 
 
 def _wavelet_iterations(

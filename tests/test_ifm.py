@@ -238,3 +238,26 @@ def test_local_candidate_smooth_steps_match_the_global_search(isometric_pair):
         _, last = _run(ifm_refiner(M, N, init, k_step=10, k_max=40, smooth_steps=2, smooth_candidates=candidates))
         maps.append(last.p2p)
     assert np.array_equal(maps[0], maps[1]) and np.array_equal(maps[0], perm)
+
+
+def test_heat_smoother_keeps_boundaries_and_linear_functions_on_open_surfaces():
+    """On a flat sheet, cotan W annihilates linear functions inside; with the boundary held fixed the
+    smoothing must return them unchanged (a free boundary would pull the sheet inwards)."""
+    from meshes import grid
+
+    from corrkit.ifm import heat_smoother
+    from corrkit.shape import Shape
+
+    V, F = grid(12, 9, width=2.0, height=1.0, jitter=0.25)
+    sheet = Shape(V, F)
+    smooth = heat_smoother(sheet, 5.0)
+    np.testing.assert_allclose(smooth(V), V, atol=1e-10)
+    rng = np.random.default_rng(0)
+    noisy = V + 0.01 * rng.normal(size=V.shape)
+    out = smooth(noisy)
+    from corrkit.evaluation import boundary_vertices
+
+    b = boundary_vertices(F, len(V))
+    np.testing.assert_array_equal(out[b], noisy[b])
+    inner = np.setdiff1d(np.arange(len(V)), b)
+    assert np.abs(out[inner] - V[inner]).mean() < 0.7 * np.abs(noisy[inner] - V[inner]).mean()
