@@ -277,6 +277,8 @@ def heat_smoother(target, time_factor: float = 1.0, length: float | None = None)
     # the spatial term then drags matches off it (measured on the bundled strip: 0.0066 vs 0.0046).
     # Fix the boundary values instead: the minimiser of ||Y - X||_A^2 + t E_D(Y) with Y = X there.
     inner = ~on_boundary
+    if not inner.any():  # e.g. a strip one triangle wide: every vertex is held, nothing to smooth
+        return lambda f: np.array(f, dtype=np.float64, copy=True)
     S_inner = S[inner]
     lu = sla.splu(S_inner[:, inner].tocsc())
     S_cross = S_inner[:, on_boundary]
@@ -500,8 +502,9 @@ def ifm_refiner(
     """
     solver = _solver(direction, pointwise, sinkhorn_knn, sinkhorn_eps, sinkhorn_iters, sinkhorn_tol,
                      sinkhorn_reverse)
-    k0 = int(min(init.C.shape))
-    k_max = int(k_max)
+    n_min = min(source.n_vertices, target.n_vertices)
+    k_max = min(int(k_max), n_min)  # a mesh has only n eigenfunctions (small meshes: k_max > n)
+    k0 = min(int(min(init.C.shape)), k_max)
     kM_all = None
     if topological_noise:
         kM_all = int(k_limit_M or int(np.ceil(1.5 * k_max)))
@@ -534,7 +537,7 @@ def mwp_refiner(
     """
     solver = _solver(direction, pointwise, sinkhorn_knn, sinkhorn_eps, sinkhorn_iters, sinkhorn_tol,
                      sinkhorn_reverse)
-    k = int(k or min(init.C.shape))
+    k = min(int(k or min(init.C.shape)), source.n_vertices, target.n_vertices)
     schedule = [(k, k)] * int(iterations)
     yield from _wavelet_iterations(
         source, target, init, schedule, n_scales, filter, "current", solver, samples, seed, marginals,

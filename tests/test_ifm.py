@@ -261,3 +261,31 @@ def test_heat_smoother_keeps_boundaries_and_linear_functions_on_open_surfaces():
     np.testing.assert_array_equal(out[b], noisy[b])
     inner = np.setdiff1d(np.arange(len(V)), b)
     assert np.abs(out[inner] - V[inner]).mean() < 0.7 * np.abs(noisy[inner] - V[inner]).mean()
+
+
+def test_heat_smoother_on_a_mesh_that_is_all_boundary_is_the_identity():
+    from meshes import grid
+
+    from corrkit.ifm import heat_smoother
+    from corrkit.shape import Shape
+
+    V, F = grid(40, 2, width=10.0, height=0.2)  # one triangle wide: every vertex is on the boundary
+    f = np.random.default_rng(1).normal(size=(len(V), 3))
+    np.testing.assert_array_equal(heat_smoother(Shape(V, F), 2.0)(f), f)
+
+
+def test_meshes_smaller_than_k_max_clip_the_schedule():
+    """An 80-vertex mesh has 80 eigenfunctions: k_max = 100 used to raise an IndexError."""
+    from meshes import grid
+
+    from corrkit.maps import InitialMap
+    from corrkit.shape import Shape
+
+    V, F = grid(10, 8, jitter=0.2)
+    s = Shape(V, F)
+    init = InitialMap(np.eye(30))
+    for params in ({}, {"samples": 500}, {"topological_noise": True}):
+        states, last = _run(ifm_refiner(s, s, init, k_max=100, **params))
+        assert last.k == 80 and last.final and len(last.p2p) == 80, params
+    *_, last = mwp_refiner(s, s, init, k=100, iterations=2)
+    assert last.k == 80
