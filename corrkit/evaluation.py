@@ -45,12 +45,10 @@ def gradient_operator(V: np.ndarray, F: np.ndarray) -> tuple[sp.csr_matrix, np.n
 
 
 def boundary_vertices(F: np.ndarray, n: int | None = None) -> np.ndarray:
-    """Vertices on a boundary edge (an edge used by exactly one triangle), sorted ``(b,)`` int64."""
-    F = np.asarray(F, dtype=np.int64)
-    E = np.concatenate([F[:, [0, 1]], F[:, [1, 2]], F[:, [2, 0]]])
-    E.sort(axis=1)
-    uniq, counts = np.unique(E, axis=0, return_counts=True)
-    return np.unique(uniq[counts == 1].ravel())
+    """Vertices on a boundary edge, sorted ``(b,)`` int64; see :func:`corrkit.geometry.boundary_vertices`."""
+    from .geometry import boundary_vertices as _boundary
+
+    return _boundary(F, n)
 
 
 # ---------------------------------------------------------------------------------------------

@@ -34,14 +34,25 @@ def vertex_normals(V: np.ndarray, F: np.ndarray) -> np.ndarray:
     return out / np.maximum(norm, 1e-300)
 
 
-def edges(F: np.ndarray) -> np.ndarray:
-    """Unique undirected edges ``(e, 2)`` with ``i < j``."""
+def edge_counts(F: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Unique undirected edges ``(e, 2)`` with ``i < j``, sorted, and how many triangles use each ``(e,)``."""
     E = np.concatenate([F[:, [0, 1]], F[:, [1, 2]], F[:, [2, 0]]]).astype(np.int64)
     E.sort(axis=1)
-    # One int64 key per edge: np.unique on keys is ~20x faster than on rows (axis=0).
+    # One int64 key per edge: np.unique on keys is ~20x faster than on rows (axis=0) at 150k vertices.
     n = int(E.max()) + 1 if len(E) else 1
-    keys = np.unique(E[:, 0] * n + E[:, 1])
-    return np.stack([keys // n, keys % n], axis=1)
+    keys, counts = np.unique(E[:, 0] * n + E[:, 1], return_counts=True)
+    return np.stack([keys // n, keys % n], axis=1), counts
+
+
+def edges(F: np.ndarray) -> np.ndarray:
+    """Unique undirected edges ``(e, 2)`` with ``i < j``."""
+    return edge_counts(F)[0]
+
+
+def boundary_vertices(F: np.ndarray, n: int | None = None) -> np.ndarray:
+    """Vertices on a boundary edge (an edge used by exactly one triangle), sorted ``(b,)`` int64."""
+    E, counts = edge_counts(np.asarray(F, dtype=np.int64))
+    return np.unique(E[counts == 1].ravel())
 
 
 def mean_edge_length(V: np.ndarray, F: np.ndarray) -> float:
@@ -140,10 +151,7 @@ def connected_components(n: int, F: np.ndarray) -> np.ndarray:
 
 def nonmanifold_edge_count(F: np.ndarray) -> int:
     """Number of undirected edges shared by more than two triangles."""
-    E = np.concatenate([F[:, [0, 1]], F[:, [1, 2]], F[:, [2, 0]]])
-    E.sort(axis=1)
-    _, counts = np.unique(E, axis=0, return_counts=True)
-    return int((counts > 2).sum())
+    return int((edge_counts(F)[1] > 2).sum())
 
 
 def gradient_operator(V: np.ndarray, F: np.ndarray) -> tuple[sp.csr_matrix, np.ndarray]:

@@ -259,27 +259,25 @@ def heat_smoother(target, time_factor: float = 1.0, length: float | None = None)
     """
     import scipy.sparse.linalg as sla
 
+    from .geometry import boundary_vertices
+
     W, A = target.laplacian
     h = target.mean_edge_length if length is None else float(length)
     t = float(time_factor) * h ** 2
-    from .evaluation import boundary_vertices
-
-    # A sparse LU once per run (measured at 150k: 4.3 s, then ~0.3 s per solve; Jacobi-CG needed
-    # ~170 products per column to 1e-12 and was slower overall).
     S = (A + t * W).tocsr()
     mass = target.mass[:, None]
-    on_boundary = np.zeros(len(target.mass), dtype=bool)
-    on_boundary[boundary_vertices(target.faces, len(target.mass))] = True
-    if not on_boundary.any():
-        lu = sla.splu(S.tocsc())
-        return lambda f: lu.solve(mass * np.asarray(f, dtype=np.float64))
     # Open surfaces: with a free (Neumann) boundary, heat smoothing pulls the boundary inwards and
     # the spatial term then drags matches off it (measured on the bundled strip: 0.0066 vs 0.0046).
     # Fix the boundary values instead: the minimiser of ||Y - X||_A^2 + t E_D(Y) with Y = X there.
+    # On a closed surface "inner" is every vertex and this is the plain implicit heat step.
+    on_boundary = np.zeros(len(target.mass), dtype=bool)
+    on_boundary[boundary_vertices(target.faces, len(target.mass))] = True
     inner = ~on_boundary
     if not inner.any():  # e.g. a strip one triangle wide: every vertex is held, nothing to smooth
         return lambda f: np.array(f, dtype=np.float64, copy=True)
     S_inner = S[inner]
+    # A sparse LU once per run (measured at 150k: 4.3 s, then ~0.3 s per solve; Jacobi-CG needed
+    # ~170 products per column to 1e-12 and was slower overall).
     lu = sla.splu(S_inner[:, inner].tocsc())
     S_cross = S_inner[:, on_boundary]
 
@@ -335,6 +333,7 @@ def _wavelet_iterations(
     wp = _WaveletPair(source, target, kM_all, kN_all, samples, seed, n_scales, marginals)
     pair = wp.pair
     kN_last, kM_last = schedule[-1]
+    total_steps = len(schedule) + int(smooth_steps)  # the number of the last step planned
     fixed_lmax = {"M": float(wp.evals_M[kM_last - 1]), "N": float(wp.evals_N[kN_last - 1])}
     final_solver = solver if final_pointwise == "same" else PointwiseSolver("nn", solver.direction)
 
@@ -390,7 +389,7 @@ def _wavelet_iterations(
 
     def make_state(step: int, C: np.ndarray, p2p: np.ndarray, seconds: float, final: bool,
                    Crev: np.ndarray | None = None, **info) -> RefineState:
-        info.update(k_N=C.shape[0], k_M=C.shape[1], method=method, total_steps=len(schedule) + int(smooth_steps))
+        info.update(k_N=C.shape[0], k_M=C.shape[1], method=method, total_steps=total_steps)
         k = int(max(C.shape))
         e = energy(C, p2p)
         if not wp.sampled:
@@ -463,7 +462,7 @@ def _wavelet_iterations(
         final = extra_step == smooth_steps
         yield RefineState(step + extra_step, int(max(C.shape)), C, e, time.perf_counter() - t0, final,
                           {"k_N": kN, "k_M": kM, "method": method, "smooth_step": extra_step,
-                           "total_steps": len(schedule) + smooth_steps}, _p2p=dense)
+                           "total_steps": total_steps}, _p2p=dense)
         t0 = time.perf_counter()
 
 

@@ -885,7 +885,7 @@ def load_mesh(path: str | os.PathLike, keep_largest_component: bool = False) -> 
     if len(F) != f0:
         report.append(f"{f0 - len(F)} duplicate or zero-area faces removed")
 
-    from .geometry import connected_components
+    from .geometry import connected_components, nonmanifold_edge_count
 
     labels = connected_components(len(V), F)
     n_comp = int(labels.max()) + 1
@@ -913,7 +913,7 @@ def load_mesh(path: str | os.PathLike, keep_largest_component: bool = False) -> 
                 ShapeWarning,
                 stacklevel=2,
             )
-    bad_edges = _nonmanifold_edges(F, len(V))
+    bad_edges = nonmanifold_edge_count(F)
     if bad_edges:
         warnings.warn(
             f"{path}: has {bad_edges} non-manifold edges (shared by more than two triangles). "
@@ -954,14 +954,6 @@ def load_mesh(path: str | os.PathLike, keep_largest_component: bool = False) -> 
         dropped_idx = np.flatnonzero(dropped)
         dropped[dropped_idx[exact]] = False  # merged duplicates are not really dropped
     return CleanedMesh(V, F, clean_to_file, file_to_clean, dropped, report)
-
-
-def _nonmanifold_edges(F: np.ndarray, n: int) -> int:
-    """Number of undirected edges shared by more than two triangles (integer keys: fast at 150k)."""
-    a, b = F.ravel(), F[:, [1, 2, 0]].ravel()
-    key = np.sort(np.minimum(a, b) * (n + 1) + np.maximum(a, b))
-    starts = np.flatnonzero(np.r_[True, key[1:] != key[:-1]])
-    return int(np.count_nonzero(np.diff(np.r_[starts, len(key)]) > 2))
 
 
 def _distinct_cycle(p: np.ndarray) -> np.ndarray:

@@ -117,11 +117,18 @@ def knn_blas(
             vals = np.take_along_axis(cand, part, axis=1)
             order = np.argsort(vals, axis=1, kind="stable")
             idx[start:stop] = np.take_along_axis(np.take_along_axis(cand_idx, part, axis=1), order, axis=1)
-    # Exact float64 distances, in row blocks: the whole (q, k, d) difference array would be gigabytes at 150k rows.
+    return _exact_sorted(X, Y, idx)
+
+
+def _exact_sorted(query: np.ndarray, data: np.ndarray, idx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``idx (q, k)`` re-sorted by exact float64 squared distances, and those distances.
+
+    In row blocks: the whole ``(q, k, d)`` difference array would be gigabytes at 150k rows.
+    """
     dist = np.empty(idx.shape)
-    step = max(1, int(2_000_000 // max(k * X.shape[1], 1)))
-    for start in range(0, q, step):
-        diff = X[start : start + step, None, :] - Y[idx[start : start + step]]
+    step = max(1, int(2_000_000 // max(idx.shape[1] * query.shape[1], 1)))
+    for start in range(0, len(query), step):
+        diff = query[start : start + step, None, :] - data[idx[start : start + step]]
         dist[start : start + step] = np.einsum("qkd,qkd->qk", diff, diff)
     order = np.argsort(dist, axis=1, kind="stable")
     return np.take_along_axis(idx, order, axis=1), np.take_along_axis(dist, order, axis=1)
@@ -147,13 +154,7 @@ def knn_among(query: np.ndarray, data: np.ndarray, candidates: np.ndarray, k: in
         score = sq[cand] - 2.0 * np.einsum("qd,qcd->qc", q32[start : start + step], d32[cand])
         part = np.argpartition(score, k - 1, axis=1)[:, :k] if k < score.shape[1] else np.argsort(score, axis=1)
         idx[start : start + step] = np.take_along_axis(cand, part, axis=1)
-    dist = np.empty(idx.shape)
-    step = max(1, int(2_000_000 // max(k * query.shape[1], 1)))
-    for start in range(0, len(query), step):
-        diff = query[start : start + step, None, :] - data[idx[start : start + step]]
-        dist[start : start + step] = np.einsum("qkd,qkd->qk", diff, diff)
-    order = np.argsort(dist, axis=1, kind="stable")
-    return np.take_along_axis(idx, order, axis=1), np.take_along_axis(dist, order, axis=1)
+    return _exact_sorted(query, data, idx)
 
 
 def knn_support(
@@ -173,14 +174,9 @@ def knn_support(
     Y = np.asarray(Y, dtype=np.float64)
     n, m = len(X), len(Y)
     if candidates is None:
-        knn_forward = knn_reverse = knn_blas
+        idx, d2 = knn_blas(X, Y, k)
     else:
-        def knn_forward(q, d, kk):
-            return knn_among(q, d, candidates[0], kk)
-
-        def knn_reverse(q, d, kk):  # q = Y[need]: the reverse candidates of those rows
-            return knn_among(q, d, candidates[1][need], kk)
-    idx, d2 = knn_forward(X, Y, k)
+        idx, d2 = knn_among(X, Y, candidates[0], k)
     rows = [np.repeat(np.arange(n), idx.shape[1])]
     cols = [idx.ravel()]
     cost = [d2.ravel()]
@@ -194,7 +190,10 @@ def knn_support(
             hit[cols[0]] = True
             need = np.flatnonzero(~hit)
         if len(need):
-            ridx, rd2 = knn_reverse(Y[need], X, k)
+            if candidates is None:
+                ridx, rd2 = knn_blas(Y[need], X, k)
+            else:
+                ridx, rd2 = knn_among(Y[need], X, candidates[1][need], k)
             rows.append(ridx.ravel())
             cols.append(np.repeat(need, ridx.shape[1]))
             cost.append(rd2.ravel())
