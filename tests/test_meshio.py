@@ -153,3 +153,23 @@ def test_landmark_index_out_of_range_is_reported(sphere):
     s = Shape(*sphere)
     with pytest.raises(ShapeError, match="out of range.*162 vertices"):
         s.from_file_indices(np.array([1, 500]))
+
+
+def test_edge_counts_on_a_grid_match_the_closed_form():
+    """An nx x ny grid of 2 (nx-1)(ny-1) triangles: (nx-1) ny + nx (ny-1) + (nx-1)(ny-1) edges, of which
+    the 2 (nx-1) + 2 (ny-1) on the border lie in one triangle and all others in two."""
+    from meshes import grid
+
+    from corrkit.geometry import edge_counts, edges, nonmanifold_edge_count
+
+    nx, ny = 7, 5
+    _, F = grid(nx, ny)
+    E, counts = edge_counts(F)
+    assert len(E) == (nx - 1) * ny + nx * (ny - 1) + (nx - 1) * (ny - 1)
+    assert (counts == 1).sum() == 2 * (nx - 1) + 2 * (ny - 1) and set(counts) == {1, 2}
+    assert (E[:, 0] < E[:, 1]).all() and np.array_equal(E, np.unique(E, axis=0))  # sorted, unique, i < j
+    np.testing.assert_array_equal(edges(F), E)
+    # a third triangle on an interior edge makes it non-manifold
+    a, b = next((i, j) for (i, j), c in zip(E, counts, strict=True) if c == 2)
+    assert nonmanifold_edge_count(F) == 0
+    assert nonmanifold_edge_count(np.vstack([F, [[a, b, nx * ny]]])) == 1
