@@ -9,11 +9,13 @@ Given embeddings ``X`` (n x d, one row per *target* vertex) and ``Y`` (m x d, on
 support: the ``k`` nearest source rows of every target row (chunked BLAS, no dense n x m array),
 plus, for source rows that no target row reached (or for every source row with
 ``reverse="full"``), their ``k`` nearest target rows. Sinkhorn's iterations ``u = log a - LSE_i(log
-K + v)``, ``v = log b - LSE_j(log K + u)`` run in the log domain (log-sum-exp over sparse
-segments, so nothing overflows), for a fixed number of iterations or until the row marginals
-match within ``tol`` (the column marginals are exact after every iteration). The pointwise map is
-read off the scaled plan ``P = diag(e^u) K diag(e^v)``: ``p2p[j] = argmax_i P[j, i]`` (the source
-vertex of target vertex j, corrkit's convention).
+K + v)``, ``v = log b - LSE_j(log K + u)`` run as sparse products on a stabilised kernel (the
+scalings are absorbed into log-domain potentials before they leave ``e^{+-50}``, and any update
+whose sums would underflow is done by log-sum-exp, so nothing overflows), for a fixed number
+of iterations or until the row marginals match within ``tol`` (the column marginals are exact
+after every iteration). The pointwise map is read off the scaled plan ``P = diag(e^u) K
+diag(e^v)``: ``p2p[j] = argmax_i P[j, i]`` (the source vertex of target vertex j, corrkit's
+convention).
 """
 
 from __future__ import annotations
@@ -250,6 +252,10 @@ def _normalised(w: np.ndarray | None, size: int) -> np.ndarray:
     return w / w.sum()
 
 
+_TINY = 1e-200  # a kernel row/column sum below this is treated in the log domain (no subnormals)
+_ABSORB = 50.0  # absorb the scalings into the kernel once |log alpha| or |log beta| exceeds this
+
+
 def sinkhorn(
     support: SparseCost,
     a: np.ndarray | None = None,
@@ -260,13 +266,20 @@ def sinkhorn(
     tol: float = 0.0,
     check_every: int = 5,
 ) -> SinkhornResult:
-    """Log-domain Sinkhorn scaling of ``exp(-cost / eps)`` on a sparse support.
+    """Stabilised Sinkhorn scaling of ``exp(-cost / eps)`` on a sparse support.
 
     ``a (n,)`` and ``b (m,)`` are the target and source marginals (default uniform; normalised to
     sum 1). Source columns without entries are dropped from ``b`` (renormalised). With ``relative``
     (default), ``eps = epsilon * mean(cost)``, a scale-free choice; otherwise ``eps = epsilon``.
     Stops after ``n_iter`` iterations or when the L1 error of the row marginals is below ``tol``
     (checked every ``check_every`` iterations; ``tol = 0`` runs all iterations).
+
+    The iterates are those of the log-domain updates ``u = log a - LSE_i(log K + v)``, ``v = log b
+    - LSE_j(log K + u)`` from ``v = 0``, computed as sparse products: the plan is kept as
+    ``diag(alpha) K~ diag(beta)`` with ``K~ = exp(log K + f + g)``; the potentials ``(f, g)`` absorb
+    ``log alpha``/``log beta`` whenever those leave ``[-50, 50]``, and an update whose kernel sums
+    would underflow is done exactly in the log domain instead (absorption, Schmitzer 2019). So
+    nothing overflows or underflows, at the cost of two sparse products per iteration.
     """
     s = support
     if (s.row_counts == 0).any():
@@ -288,21 +301,61 @@ def sinkhorn(
     cstarts, ccounts = s.col_starts[covered], s.col_counts[covered]
     logK_c = logK[s.col_order]
     rows_c = s.rows[s.col_order]
-    u = np.zeros(s.n)
-    v = np.zeros(s.m)
+    b_c = b[covered]
+
+    def log_rows(v: np.ndarray) -> np.ndarray:
+        return loga - _segment_lse(logK + v[s.cols], s.row_starts, s.row_counts)
+
+    def log_cols(u: np.ndarray) -> np.ndarray:
+        v = np.zeros(s.m)
+        v[covered] = logb[covered] - _segment_lse(logK_c + u[rows_c], cstarts, ccounts)
+        return v
+
+    row_ptr = np.concatenate([[0], np.cumsum(s.row_counts)])
+    col_ptr = np.concatenate([[0], np.cumsum(s.col_counts)])
+    Kr = sp.csr_matrix((np.empty(s.nnz), s.cols, row_ptr), shape=(s.n, s.m))
+    Kc = sp.csr_matrix((np.empty(s.nnz), rows_c, col_ptr), shape=(s.m, s.n))  # K~ transposed
+
+    def refresh(f: np.ndarray, g: np.ndarray) -> None:
+        data = np.exp(logK + f[s.rows] + g[s.cols])
+        Kr.data[:] = data
+        Kc.data[:] = data[s.col_order]
+
+    # Potentials (f, g) with alpha = beta = 1 represent u = f, v = g; f = -row max keeps every
+    # row's largest kernel entry at 1 (v = 0 is the log-domain start).
+    f = -np.maximum.reduceat(logK, s.row_starts)
+    g = np.zeros(s.m)
+    refresh(f, g)
+    alpha, beta = np.ones(s.n), np.ones(s.m)
     err = float("nan")
     it = 0
     for it in range(1, int(n_iter) + 1):
-        u = loga - _segment_lse(logK + v[s.cols], s.row_starts, s.row_counts)
-        v[covered] = logb[covered] - _segment_lse(logK_c + u[rows_c], cstarts, ccounts)
+        rs = Kr @ beta
+        if rs.min() > _TINY:
+            alpha = a / rs
+        else:
+            f, g = log_rows(g + np.log(beta)), g + np.log(beta)
+            alpha, beta = np.ones(s.n), np.ones(s.m)
+            refresh(f, g)
+        cs = (Kc @ alpha)[covered]
+        if cs.min() > _TINY:
+            beta[covered] = b_c / cs
+        else:
+            f, g = f + np.log(alpha), log_cols(f + np.log(alpha))
+            alpha, beta = np.ones(s.n), np.ones(s.m)
+            refresh(f, g)
+        if max(alpha.max(), beta.max(), 1.0 / alpha.min(), 1.0 / beta[covered].min()) > np.exp(_ABSORB):
+            f, g = f + np.log(alpha), g + np.log(beta)
+            alpha, beta = np.ones(s.n), np.ones(s.m)
+            refresh(f, g)
         if tol > 0 and (it % check_every == 0 or it == n_iter):
-            row = np.exp(u + _segment_lse(logK + v[s.cols], s.row_starts, s.row_counts))
-            err = float(np.abs(row - a).sum())
+            err = float(np.abs(alpha * (Kr @ beta) - a).sum())
             if err < tol:
                 break
     if not np.isfinite(err):
-        row = np.exp(u + _segment_lse(logK + v[s.cols], s.row_starts, s.row_counts))
-        err = float(np.abs(row - a).sum())
+        err = float(np.abs(alpha * (Kr @ beta) - a).sum())
+    u = f + np.log(alpha)
+    v = g + np.log(beta)
     v[~covered] = -np.inf
     return SinkhornResult(s, logK, u, v, it, err, eps)
 

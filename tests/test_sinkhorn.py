@@ -1,4 +1,4 @@
-"""Sparse log-domain Sinkhorn filter: support, marginals, a dense reference, and a toy matching."""
+"""Sparse stabilised Sinkhorn filter: support, marginals, a dense reference, and a toy matching."""
 
 from __future__ import annotations
 
@@ -85,6 +85,49 @@ def test_log_domain_never_overflows():
     p2p, res = fast_sinkhorn_filter(X, Y, k=10, epsilon=1e-4, n_iter=30, return_result=True)
     assert np.isfinite(res.u).all() and np.isfinite(res.v).all() and np.isfinite(res.marginal_error)
     assert p2p.min() >= 0 and p2p.max() < 120
+
+
+def _dense_log_domain(support, epsilon: float, n_iter: int):
+    """Reference: dense log-domain Sinkhorn iterations (uniform marginals) by scipy's logsumexp."""
+    from scipy.special import logsumexp
+
+    s = support
+    L = np.full((s.n, s.m), -np.inf)
+    L[s.rows, s.cols] = -s.cost / epsilon
+    covered = s.col_counts > 0
+    loga, logb = np.log(np.full(s.n, 1 / s.n)), np.log(np.full(covered.sum(), 1 / covered.sum()))
+    v = np.zeros(s.m)
+    for _ in range(n_iter):
+        u = loga - logsumexp(L + v[None, :], axis=1)
+        v[covered] = logb - logsumexp(L[:, covered] + u[:, None], axis=0)
+    return u, v, covered
+
+
+def test_stabilised_iterations_equal_the_log_domain_where_a_plain_kernel_overflows():
+    # Two source outliers reached only by the reverse search: their kernel entries underflow to 0
+    # (cost gap >> eps), so their scalings must reach e^{~2000}; absorption and the log-domain
+    # fallback must give the same iterates as dense log-sum-exp.
+    rng = np.random.default_rng(3)
+    X = rng.normal(size=(200, 3))
+    Y = np.vstack([X[rng.permutation(200)[:150]] + 0.05 * rng.normal(size=(150, 3)), [[30.0, 0, 0], [0, -40.0, 0]]])
+    s = knn_support(X, Y, 5, "uncovered")
+    res = sinkhorn(s, epsilon=0.05, n_iter=30)
+    u, v, covered = _dense_log_domain(s, res.epsilon, 30)
+    assert np.abs(v).max() > 1000  # e^v would overflow a float64 kernel-domain scaling
+    np.testing.assert_allclose(res.u, u, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(res.v[covered], v[covered], rtol=0, atol=1e-9)
+    assert np.isneginf(res.v[~covered]).all()
+
+
+def test_stabilised_iterations_equal_the_log_domain_on_a_random_support():
+    rng = np.random.default_rng(7)
+    X, Y = rng.normal(size=(150, 6)), 1.5 * rng.normal(size=(170, 6))
+    s = knn_support(X, Y, 8, "uncovered")
+    for epsilon in (1e-3, 0.01, 0.5):
+        res = sinkhorn(s, epsilon=epsilon, n_iter=25)
+        u, v, covered = _dense_log_domain(s, res.epsilon, 25)
+        np.testing.assert_allclose(res.u, u, rtol=0, atol=1e-8 * max(1.0, np.abs(u).max()))
+        np.testing.assert_allclose(res.v[covered], v[covered], rtol=0, atol=1e-8 * max(1.0, np.abs(v).max()))
 
 
 def test_zero_iterations_is_nearest_neighbour_and_exact_permutation_is_recovered():
