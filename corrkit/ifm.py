@@ -29,12 +29,12 @@ from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.sparse as sp
 
 from .maps import InitialMap, RefineState, nearest_neighbors
 from .wavelets import filter_mask, meyer_frame
 
 DIRECTIONS = ("adjoint", "pushforward")
+FINAL_POINTWISE = ("auto", "same", "nn", "local")
 FILTERS = ("both", "fmap", "pointwise", "off")
 
 
@@ -134,20 +134,25 @@ def topological_schedule(
 
 def wavelet_energy(
     C: np.ndarray, p2p: np.ndarray, pinv_M: np.ndarray, pinv_N: np.ndarray,
-    frame_M: np.ndarray, frame_N: np.ndarray,
+    frame_M: np.ndarray, frame_N: np.ndarray, gram_M: np.ndarray | None = None,
 ) -> float:
     """Energy of Eq. (6): ``sum_l ||C g_M,l Phi_M^+ - g_N,l Phi_N^+ Pi||_F^2``.
 
     ``C`` is ``(k_N, k_M)``, ``p2p (n,)`` target -> source, ``pinv_M (k_M, m)`` and ``pinv_N (k_N,
     n)`` the pseudo-inverses (``Phi^T A`` for a full basis), ``frame_*`` the ``(L+1, k)`` kernel
-    values. Expanded into ``k x k`` products, so nothing of size ``k x m`` is formed per scale.
+    values; ``gram_M`` optionally ``pinv_M pinv_M^T`` precomputed (it does not depend on the map).
+    Expanded into ``k x k`` products, so nothing of size ``k x m`` is formed per scale.
     """
     kN, kM = C.shape
-    m, n = pinv_M.shape[1], pinv_N.shape[1]
-    Pi_T = sp.csr_matrix((np.ones(n), (np.asarray(p2p), np.arange(n))), shape=(m, n))
-    Ht = np.asarray(Pi_T @ pinv_N.T)  # (m, k_N): (Phi_N^+ Pi)^T
-    FFt = pinv_M @ pinv_M.T
-    HFt = Ht.T @ pinv_M.T
+    m = pinv_M.shape[1]
+    p2p = np.asarray(p2p)
+    # (Phi_N^+ Pi)^T (m, k_N): column j of Phi_N^+ added into row p2p[j].
+    order = np.argsort(p2p, kind="stable")
+    hit, starts = np.unique(p2p[order], return_index=True)
+    Ht = np.zeros((m, kN))
+    Ht[hit] = np.add.reduceat(pinv_N.T[order], starts, axis=0)
+    FFt = pinv_M @ pinv_M.T if gram_M is None else gram_M
+    HFt = pinv_N @ pinv_M.T[p2p]  # (Phi_N^+ Pi)(Phi_M^+)^T
     KMM = frame_M.T @ frame_M
     W = frame_N.T @ frame_M
     GN = np.einsum("lk,lk->k", frame_N, frame_N)
@@ -195,8 +200,21 @@ class _WaveletPair:
 
     def pinv_full(self, which: str, k: int) -> np.ndarray:
         """``Phi^T A`` of the full basis (all vertices)."""
-        shape, phi = (self.pair.source, self.pair.full_M) if which == "M" else (self.pair.target, self.pair.full_N)
-        return (shape.mass[:, None] * phi[:, :k]).T
+        if not self.sampled:
+            return self.pinv(which, k)
+        key = ("full", which, k)
+        if key not in self._pinvs:
+            shape, phi = (self.pair.source, self.pair.full_M) if which == "M" else (self.pair.target, self.pair.full_N)
+            self._pinvs[key] = (shape.mass[:, None] * phi[:, :k]).T
+        return self._pinvs[key]
+
+    def gram(self, which: str, k: int, full: bool = False) -> np.ndarray:
+        """``Phi^+ Phi^+^T`` (``k x k``) of the working (or, with ``full``, the full) basis, cached."""
+        key = ("gram", which, k, full or not self.sampled)
+        if key not in self._pinvs:
+            F = self.pinv_full(which, k) if full else self.pinv(which, k)
+            self._pinvs[key] = F @ F.T
+        return self._pinvs[key]
 
     def pinv(self, which: str, k: int) -> np.ndarray:
         if not self.sampled:
@@ -318,12 +336,12 @@ def _wavelet_iterations(
         raise ValueError(f"unknown filter placement {filter!r}")
     if lmax not in ("current", "final"):
         raise ValueError(f"unknown lmax mode {lmax!r}")
-    if final_pointwise not in ("auto", "same", "nn"):
+    if final_pointwise not in FINAL_POINTWISE:
         raise ValueError(f"unknown final_pointwise {final_pointwise!r}")
     if smooth_scale not in ("finer", "target", "source"):
         raise ValueError(f"unknown smooth_scale {smooth_scale!r}")
     if final_pointwise == "auto":  # smooth steps re-solve with the main solver: a cheap start is enough
-        final_pointwise = "nn" if int(smooth_steps) > 0 else "same"
+        final_pointwise = "local" if int(smooth_steps) > 0 else "same"
     if bijective and solver.direction != "adjoint":
         raise ValueError("bijective=True is implemented for direction='adjoint' only")
     t0 = time.perf_counter()
@@ -336,6 +354,38 @@ def _wavelet_iterations(
     total_steps = len(schedule) + int(smooth_steps)  # the number of the last step planned
     fixed_lmax = {"M": float(wp.evals_M[kM_last - 1]), "N": float(wp.evals_N[kN_last - 1])}
     final_solver = solver if final_pointwise == "same" else PointwiseSolver("nn", solver.direction)
+
+    neighbourhood_size = min(int(smooth_candidates) or 32, source.n_vertices)
+    cache: dict[str, np.ndarray] = {}
+
+    def neighbourhoods() -> np.ndarray:
+        """Each source vertex's ``neighbourhood_size`` nearest source vertices (in space), once per run."""
+        if "nbrs" not in cache:
+            from scipy.spatial import cKDTree
+
+            from .threads import thread_budget_size
+
+            tree = cKDTree(source.vertices)
+            cache["nbrs"] = tree.query(source.vertices, neighbourhood_size,
+                                       workers=thread_budget_size())[1].reshape(-1, neighbourhood_size)
+        return cache["nbrs"]
+
+    def local_candidates(p2p_samples: np.ndarray) -> np.ndarray:
+        """``(n, 2 c)`` source candidates per target vertex for the ``local`` dense recovery.
+
+        The source neighbourhoods of the matches of the vertex's two nearest target samples: the
+        sampled map says where a vertex goes up to the sample spacing; two samples, not one,
+        so that a vertex between two samples with inconsistent matches still sees both sites.
+        """
+        if "near" not in cache:
+            from scipy.spatial import cKDTree
+
+            from .threads import thread_budget_size
+
+            tree = cKDTree(target.vertices[pair.idx_N])
+            cache["near"] = tree.query(target.vertices, 2, workers=thread_budget_size())[1].reshape(-1, 2)
+        matched = pair.idx_M[np.asarray(p2p_samples)[cache["near"]]]
+        return neighbourhoods()[matched].reshape(len(matched), -1)
 
     def frames(kN: int, kM: int) -> tuple[np.ndarray, np.ndarray]:
         lN = fixed_lmax["N"] if lmax == "final" else None
@@ -385,7 +435,7 @@ def _wavelet_iterations(
     def energy(C: np.ndarray, p2p: np.ndarray) -> float:
         kN, kM = C.shape
         fN, fM = frames(kN, kM)
-        return wavelet_energy(C, p2p, wp.pinv("M", kM), wp.pinv("N", kN), fM, fN)
+        return wavelet_energy(C, p2p, wp.pinv("M", kM), wp.pinv("N", kN), fM, fN, wp.gram("M", kM))
 
     def make_state(step: int, C: np.ndarray, p2p: np.ndarray, seconds: float, final: bool,
                    Crev: np.ndarray | None = None, **info) -> RefineState:
@@ -394,7 +444,13 @@ def _wavelet_iterations(
         e = energy(C, p2p)
         if not wp.sampled:
             return RefineState(step, k, C, e, seconds, final, info, _p2p=p2p)
-        state = RefineState(step, k, C, e, seconds, final, info, _dense=lambda: pointwise(C, Crev, dense=True))
+        if final_pointwise == "local":
+            def dense() -> np.ndarray:
+                return pointwise(C, Crev, dense=True, candidates=(local_candidates(p2p), None))
+        else:
+            def dense() -> np.ndarray:
+                return pointwise(C, Crev, dense=True)
+        state = RefineState(step, k, C, e, seconds, final, info, _dense=dense)
         info["p2p_samples"] = p2p
         return state
 
@@ -437,28 +493,34 @@ def _wavelet_iterations(
     lengths = {"target": target.mean_edge_length, "source": source.mean_edge_length,
                "finer": min(target.mean_edge_length, source.mean_edge_length)}
     smooth = heat_smoother(target, smooth_time, lengths[smooth_scale])
-    source_tree = None
     if smooth_candidates:
         from scipy.spatial import cKDTree
 
+        from .threads import thread_budget_size
+
+        workers = thread_budget_size()
         source_tree = cKDTree(source.vertices)
+        c = min(neighbourhood_size, target.n_vertices)
     for extra_step in range(1, smooth_steps + 1):
         Ys = smooth(source.vertices[dense])
         w = float(smooth_weight) * np.sqrt(kN) / sN  # spectral rows have norm ~ sqrt(k / area)
         extra = (w * Ys / sM, w * source.vertices / sM)
         candidates = None
-        if source_tree is not None:
+        if smooth_candidates:
             # Local search: the best matches of the weighted joint embedding lie near the smoothed
-            # image in space; the candidates are the source vertices nearest to it (and back).
-            c = min(int(smooth_candidates), len(source.vertices), len(Ys))
-            candidates = (source_tree.query(Ys, c)[1].reshape(len(Ys), c),
-                          cKDTree(Ys).query(source.vertices, c)[1].reshape(len(source.vertices), c))
+            # image in space, so a target vertex's candidates are the neighbourhood of the source
+            # vertex nearest to its smoothed image. The reverse search (source vertices no target
+            # vertex reached) looks among the target vertices whose smoothed images are nearest.
+            nearest = source_tree.query(Ys, 1, workers=workers)[1]
+            image_tree = cKDTree(Ys)
+            candidates = (neighbourhoods()[nearest],
+                          lambda need, tree=image_tree: tree.query(source.vertices[need], c)[1].reshape(-1, c))
         # The main solver (Sinkhorn by default) even after a nearest-neighbour dense recovery: the
         # smoothing gains rely on the plan's balance (measured: with nearest neighbour it loses).
         dense = pointwise(C, Crev, dense=True, extra=extra, candidates=candidates, use=solver)
         C = filtered(p2p_to_fmap(dense, full_M[:, :kM], full_N[:, :kN], target.mass), ("both", "fmap"))
         fN, fM = frames(kN, kM)
-        e = wavelet_energy(C, dense, wp.pinv_full("M", kM), wp.pinv_full("N", kN), fM, fN)
+        e = wavelet_energy(C, dense, wp.pinv_full("M", kM), wp.pinv_full("N", kN), fM, fN, wp.gram("M", kM, True))
         final = extra_step == smooth_steps
         yield RefineState(step + extra_step, int(max(C.shape)), C, e, time.perf_counter() - t0, final,
                           {"k_N": kN, "k_M": kM, "method": method, "smooth_step": extra_step,

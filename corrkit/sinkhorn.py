@@ -20,6 +20,7 @@ convention).
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -125,12 +126,14 @@ def knn_blas(
 def _exact_sorted(query: np.ndarray, data: np.ndarray, idx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """``idx (q, k)`` re-sorted by exact float64 squared distances, and those distances.
 
-    In row blocks: the whole ``(q, k, d)`` difference array would be gigabytes at 150k rows.
+    In row blocks of about 2 MB: the whole ``(q, k, d)`` difference array would be gigabytes at
+    150k rows, and cache-sized blocks are faster (measured 25 -> 14 ms at 5k x 10 x 103).
     """
     dist = np.empty(idx.shape)
-    step = max(1, int(2_000_000 // max(idx.shape[1] * query.shape[1], 1)))
+    step = max(1, int(250_000 // max(idx.shape[1] * query.shape[1], 1)))
     for start in range(0, len(query), step):
-        diff = query[start : start + step, None, :] - data[idx[start : start + step]]
+        diff = data[idx[start : start + step]]
+        diff -= query[start : start + step, None, :]
         dist[start : start + step] = np.einsum("qkd,qkd->qk", diff, diff)
     order = np.argsort(dist, axis=1, kind="stable")
     return np.take_along_axis(idx, order, axis=1), np.take_along_axis(dist, order, axis=1)
@@ -150,10 +153,13 @@ def knn_among(query: np.ndarray, data: np.ndarray, candidates: np.ndarray, k: in
     q32, d32 = query.astype(np.float32), data.astype(np.float32)
     sq = np.einsum("ij,ij->i", d32, d32)
     idx = np.empty((len(query), k), dtype=np.int64)
-    step = max(1, int(4_000_000 // max(candidates.shape[1] * query.shape[1], 1)))
+    # ~2 MB gathered float32 blocks (~150 rows at 32 x 103): the gather dominates; keep it in cache.
+    step = max(1, int(500_000 // max(candidates.shape[1] * query.shape[1], 1)))
     for start in range(0, len(query), step):
         cand = candidates[start : start + step]
-        score = sq[cand] - 2.0 * np.einsum("qd,qcd->qc", q32[start : start + step], d32[cand])
+        score = np.matmul(d32[cand], q32[start : start + step, :, None])[..., 0]
+        score *= -2.0
+        score += sq[cand]
         part = np.argpartition(score, k - 1, axis=1)[:, :k] if k < score.shape[1] else np.argsort(score, axis=1)
         idx[start : start + step] = np.take_along_axis(cand, part, axis=1)
     return _exact_sorted(query, data, idx)
@@ -161,7 +167,7 @@ def knn_among(query: np.ndarray, data: np.ndarray, candidates: np.ndarray, k: in
 
 def knn_support(
     X: np.ndarray, Y: np.ndarray, k: int = 10, reverse: str = "uncovered",
-    candidates: tuple[np.ndarray, np.ndarray] | None = None,
+    candidates: tuple[np.ndarray, np.ndarray | Callable[[np.ndarray], np.ndarray]] | None = None,
 ) -> SparseCost:
     """Sparse squared-distance support between target rows ``X (n, d)`` and source rows ``Y (m, d)``.
 
@@ -171,6 +177,8 @@ def knn_support(
     source row (a symmetric support); ``"off"`` adds nothing. ``candidates = (fwd (n, c), rev (m, c))``
     restricts each target row's search to ``fwd`` source rows and each source row's to ``rev``
     target rows (:func:`knn_among`): a local search when the candidates come from a good guess.
+    ``rev`` may be a function of the source rows that need a reverse search, returning their
+    ``(len(need), c)`` candidates, so only those are computed.
     """
     X = np.asarray(X, dtype=np.float64)
     Y = np.asarray(Y, dtype=np.float64)
@@ -195,7 +203,8 @@ def knn_support(
             if candidates is None:
                 ridx, rd2 = knn_blas(Y[need], X, k)
             else:
-                ridx, rd2 = knn_among(Y[need], X, candidates[1][need], k)
+                rev = candidates[1](need) if callable(candidates[1]) else candidates[1][need]
+                ridx, rd2 = knn_among(Y[need], X, rev, k)
             rows.append(ridx.ravel())
             cols.append(np.repeat(need, ridx.shape[1]))
             cost.append(rd2.ravel())
@@ -371,7 +380,7 @@ def fast_sinkhorn_filter(
     b: np.ndarray | None = None,
     reverse: str = "uncovered",
     return_result: bool = False,
-    candidates: tuple[np.ndarray, np.ndarray] | None = None,
+    candidates: tuple[np.ndarray, np.ndarray | Callable[[np.ndarray], np.ndarray]] | None = None,
 ):
     """Pointwise map from target rows ``X (n, d)`` to source rows ``Y (m, d)`` by a sparse Sinkhorn plan.
 
