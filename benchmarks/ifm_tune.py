@@ -90,6 +90,18 @@ CONFIGS: dict[str, list[tuple[str, str, dict]]] = {
     "round8": [
         ("ifm_sm3_c32", "ifm", {**SMOOTH, "smooth_steps": 3, "smooth_candidates": 32}),
     ],
+    # Session 3 (speed): the defaults after the local dense recovery and per-run neighbourhoods,
+    # against the nearest-neighbour dense recovery, fewer candidates and fewer smooth steps.
+    "round9": [
+        ("zoomout", "zoomout", {}),
+        ("ifm_s500", "ifm", {"samples": 500}),
+        ("ifm_s500_densenn", "ifm", {"samples": 500, "final_pointwise": "nn"}),
+        ("ifm_s500_c16", "ifm", {"samples": 500, "smooth_candidates": 16}),
+        ("ifm_s500_c24", "ifm", {"samples": 500, "smooth_candidates": 24}),
+        ("ifm_s500_sm2", "ifm", {"samples": 500, "smooth_steps": 2}),
+        ("ifm_s500_paper", "ifm", {"samples": 500, "smooth_steps": 0}),
+        ("ifm", "ifm", {}),
+    ],
 }
 
 

@@ -34,7 +34,7 @@ from .maps import InitialMap, RefineState, nearest_neighbors
 from .wavelets import filter_mask, meyer_frame
 
 DIRECTIONS = ("adjoint", "pushforward")
-FINAL_POINTWISE = ("auto", "same", "nn", "local")
+FINAL_POINTWISE = ("auto", "same", "nn")
 FILTERS = ("both", "fmap", "pointwise", "off")
 
 
@@ -341,7 +341,7 @@ def _wavelet_iterations(
     if smooth_scale not in ("finer", "target", "source"):
         raise ValueError(f"unknown smooth_scale {smooth_scale!r}")
     if final_pointwise == "auto":  # smooth steps re-solve with the main solver: a cheap start is enough
-        final_pointwise = "local" if int(smooth_steps) > 0 else "same"
+        final_pointwise = "nn" if int(smooth_steps) > 0 else "same"
     if bijective and solver.direction != "adjoint":
         raise ValueError("bijective=True is implemented for direction='adjoint' only")
     t0 = time.perf_counter()
@@ -354,38 +354,6 @@ def _wavelet_iterations(
     total_steps = len(schedule) + int(smooth_steps)  # the number of the last step planned
     fixed_lmax = {"M": float(wp.evals_M[kM_last - 1]), "N": float(wp.evals_N[kN_last - 1])}
     final_solver = solver if final_pointwise == "same" else PointwiseSolver("nn", solver.direction)
-
-    neighbourhood_size = min(int(smooth_candidates) or 32, source.n_vertices)
-    cache: dict[str, np.ndarray] = {}
-
-    def neighbourhoods() -> np.ndarray:
-        """Each source vertex's ``neighbourhood_size`` nearest source vertices (in space), once per run."""
-        if "nbrs" not in cache:
-            from scipy.spatial import cKDTree
-
-            from .threads import thread_budget_size
-
-            tree = cKDTree(source.vertices)
-            cache["nbrs"] = tree.query(source.vertices, neighbourhood_size,
-                                       workers=thread_budget_size())[1].reshape(-1, neighbourhood_size)
-        return cache["nbrs"]
-
-    def local_candidates(p2p_samples: np.ndarray) -> np.ndarray:
-        """``(n, 2 c)`` source candidates per target vertex for the ``local`` dense recovery.
-
-        The source neighbourhoods of the matches of the vertex's two nearest target samples: the
-        sampled map says where a vertex goes up to the sample spacing; two samples, not one,
-        so that a vertex between two samples with inconsistent matches still sees both sites.
-        """
-        if "near" not in cache:
-            from scipy.spatial import cKDTree
-
-            from .threads import thread_budget_size
-
-            tree = cKDTree(target.vertices[pair.idx_N])
-            cache["near"] = tree.query(target.vertices, 2, workers=thread_budget_size())[1].reshape(-1, 2)
-        matched = pair.idx_M[np.asarray(p2p_samples)[cache["near"]]]
-        return neighbourhoods()[matched].reshape(len(matched), -1)
 
     def frames(kN: int, kM: int) -> tuple[np.ndarray, np.ndarray]:
         lN = fixed_lmax["N"] if lmax == "final" else None
@@ -444,13 +412,7 @@ def _wavelet_iterations(
         e = energy(C, p2p)
         if not wp.sampled:
             return RefineState(step, k, C, e, seconds, final, info, _p2p=p2p)
-        if final_pointwise == "local":
-            def dense() -> np.ndarray:
-                return pointwise(C, Crev, dense=True, candidates=(local_candidates(p2p), None))
-        else:
-            def dense() -> np.ndarray:
-                return pointwise(C, Crev, dense=True)
-        state = RefineState(step, k, C, e, seconds, final, info, _dense=dense)
+        state = RefineState(step, k, C, e, seconds, final, info, _dense=lambda: pointwise(C, Crev, dense=True))
         info["p2p_samples"] = p2p
         return state
 
@@ -500,7 +462,9 @@ def _wavelet_iterations(
 
         workers = thread_budget_size()
         source_tree = cKDTree(source.vertices)
-        c = min(neighbourhood_size, target.n_vertices)
+        c = min(int(smooth_candidates), source.n_vertices, target.n_vertices)
+        # Each source vertex's c nearest source vertices, once per run.
+        neighbourhoods = source_tree.query(source.vertices, c, workers=workers)[1].reshape(-1, c)
     for extra_step in range(1, smooth_steps + 1):
         Ys = smooth(source.vertices[dense])
         w = float(smooth_weight) * np.sqrt(kN) / sN  # spectral rows have norm ~ sqrt(k / area)
@@ -513,7 +477,7 @@ def _wavelet_iterations(
             # vertex reached) looks among the target vertices whose smoothed images are nearest.
             nearest = source_tree.query(Ys, 1, workers=workers)[1]
             image_tree = cKDTree(Ys)
-            candidates = (neighbourhoods()[nearest],
+            candidates = (neighbourhoods[nearest],
                           lambda need, tree=image_tree: tree.query(source.vertices[need], c)[1].reshape(-1, c))
         # The main solver (Sinkhorn by default) even after a nearest-neighbour dense recovery: the
         # smoothing gains rely on the plan's balance (measured: with nearest neighbour it loses).

@@ -74,11 +74,9 @@ MANIFEST = [
             _SAMPLES,
             _SEED,
             Param("final_pointwise", "choice", "auto",
-                  "with samples: dense map at the end by the same solver, by nearest neighbour, or by nearest "
-                  "neighbour among the source vertices near where the sampled map sends the two nearest "
-                  "samples ('local'); 'auto': 'local' when smooth steps follow (they re-solve with the "
-                  "same solver), else 'same'",
-                  choices=("auto", "same", "nn", "local")),
+                  "with samples: dense map at the end by the same solver or by nearest neighbour ('auto': "
+                  "nearest neighbour when smooth steps follow, since they re-solve with the same solver)",
+                  choices=("auto", "same", "nn")),
             Param("topological_noise", "bool", False,
                   "grow k_M and k_N on different schedules chosen by eigenvalue ranges (section 5.3 of Liu "
                   "et al.), for shapes with topological noise"),

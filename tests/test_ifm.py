@@ -106,19 +106,6 @@ def test_accelerated_variant_recovers_isometry_and_is_deterministic(isometric_pa
             assert len(a.info["p2p_samples"]) == 150
 
 
-def test_local_dense_recovery_equals_the_global_nearest_neighbour_near_the_answer(isometric_pair):
-    """final_pointwise='local' searches each vertex's match only near where the sampled map sends its two
-    nearest samples; when the sampled map is right, that is where the global nearest neighbour is."""
-    M, N, perm, C_true = isometric_pair
-    init = _noisy_init(C_true, 10, 0.1)
-    maps = {}
-    for mode in ("nn", "local"):
-        _, last = _run(ifm_refiner(M, N, init, k_step=10, k_max=40, samples=150, seed=3, smooth_steps=0,
-                                   final_pointwise=mode))
-        maps[mode] = last.p2p
-    assert np.array_equal(maps["local"], maps["nn"]) and np.array_equal(maps["local"], perm)
-
-
 def test_full_runs_are_deterministic(isometric_pair):
     M, N, perm, C_true = isometric_pair
     init = _noisy_init(C_true, 8, 0.4, seed=5)
