@@ -24,7 +24,22 @@ VARIANTS = {
     "IFM* (default: 3 smooth steps)": ("ifm", {"samples": 500}),
     "IFM* (paper: smooth_steps=0)": ("ifm", {**IFM, "samples": 500}),
     "IFM* (paper, dense NN)": ("ifm", {**IFM, "samples": 500, "final_pointwise": "nn"}),
+    "IFM* (2 smooth steps)": ("ifm", {"samples": 500, "smooth_steps": 2}),
 }
+
+
+def machine_gflops(seconds: float = 1.0) -> float:
+    """Single-thread float32 GEMM speed now (1000^3), a gauge of how fast this shared machine runs."""
+    from corrkit.threads import blas_threads
+
+    A = np.random.default_rng(0).normal(size=(1000, 1000)).astype(np.float32)
+    with blas_threads(1):
+        A @ A
+        count, t0 = 0, time.perf_counter()
+        while time.perf_counter() - t0 < seconds:
+            A @ A
+            count += 1
+    return 2e9 * count / (time.perf_counter() - t0) / 1e9
 
 
 def main(n_pairs: int = 10, threads: int = 1, repeats: int = 3) -> None:
@@ -34,6 +49,7 @@ def main(n_pairs: int = 10, threads: int = 1, repeats: int = 3) -> None:
     from corrkit.threads import blas_threads, set_thread_budget
 
     set_thread_budget(threads)
+    gauge = [machine_gflops()]
     times: dict[str, list[float]] = {k: [] for k in VARIANTS}
     for i, j in test_pairs_80_89()[:n_pairs]:
         M, N = load_shape(i), load_shape(j)
@@ -45,10 +61,12 @@ def main(n_pairs: int = 10, threads: int = 1, repeats: int = 3) -> None:
                 with blas_threads(1):  # as corrkit match: large products raise it within the budget
                     _, sec, _ = run_refiner(name, M, N, init, params)
                 times[label].append(sec)
+    gauge.append(machine_gflops())
     base = np.median(times["ZoomOut*"])
     out = {k: {"median_s": float(np.median(v)), "ratio_vs_zoomout*": float(np.median(v) / base)}
            for k, v in times.items()}
-    out["meta"] = {"pairs": n_pairs, "threads": threads, "repeats": repeats, "load": os.getloadavg()}
+    out["meta"] = {"pairs": n_pairs, "threads": threads, "repeats": repeats, "load": os.getloadavg(),
+                   "gemm_gflops_1thread_before_after": gauge}
     print(json.dumps(out, indent=1))
     (ROOT / "docs" / f"ifm_speed_t{threads}.json").write_text(json.dumps(out, indent=1))
 

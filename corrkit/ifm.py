@@ -29,6 +29,7 @@ from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 
 import numpy as np
+import scipy.sparse as sp
 
 from .maps import InitialMap, RefineState, nearest_neighbors
 from .wavelets import filter_mask, meyer_frame
@@ -66,11 +67,13 @@ def embeddings(C: np.ndarray, phi_M: np.ndarray, phi_N: np.ndarray, direction: s
     ``pushforward`` (Eq. 11): ``X = Phi_N C``, ``Y = Phi_M``; ``adjoint`` (ZoomOut): ``X = Phi_N``,
     ``Y = Phi_M C^T``.
     """
+    from .threads import matmul
+
     kN, kM = C.shape
     if direction == "pushforward":
-        return phi_N[:, :kN] @ C, np.ascontiguousarray(phi_M[:, :kM])
+        return matmul(phi_N[:, :kN], C), np.ascontiguousarray(phi_M[:, :kM])
     if direction == "adjoint":
-        return np.ascontiguousarray(phi_N[:, :kN]), phi_M[:, :kM] @ C.T
+        return np.ascontiguousarray(phi_N[:, :kN]), matmul(phi_M[:, :kM], C.T)
     raise ValueError(f"unknown direction {direction!r}")
 
 
@@ -143,16 +146,17 @@ def wavelet_energy(
     values; ``gram_M`` optionally ``pinv_M pinv_M^T`` precomputed (it does not depend on the map).
     Expanded into ``k x k`` products, so nothing of size ``k x m`` is formed per scale.
     """
+    from .threads import matmul
+
     kN, kM = C.shape
     m = pinv_M.shape[1]
     p2p = np.asarray(p2p)
-    # (Phi_N^+ Pi)^T (m, k_N): column j of Phi_N^+ added into row p2p[j].
-    order = np.argsort(p2p, kind="stable")
-    hit, starts = np.unique(p2p[order], return_index=True)
-    Ht = np.zeros((m, kN))
-    Ht[hit] = np.add.reduceat(pinv_N.T[order], starts, axis=0)
-    FFt = pinv_M @ pinv_M.T if gram_M is None else gram_M
-    HFt = pinv_N @ pinv_M.T[p2p]  # (Phi_N^+ Pi)(Phi_M^+)^T
+    # (Phi_N^+ Pi)^T (m, k_N): column j of Phi_N^+ added into row p2p[j]. The pseudo-inverses are
+    # best passed as transposes of row-major (m, k) arrays (the gathers then read whole rows).
+    Pi_T = sp.csr_matrix((np.ones(len(p2p)), (p2p, np.arange(len(p2p)))), shape=(m, pinv_N.shape[1]))
+    Ht = np.asarray(Pi_T @ pinv_N.T)
+    FFt = matmul(pinv_M, pinv_M.T) if gram_M is None else gram_M
+    HFt = matmul(pinv_N, pinv_M.T[p2p])  # (Phi_N^+ Pi)(Phi_M^+)^T
     KMM = frame_M.T @ frame_M
     W = frame_N.T @ frame_M
     GN = np.einsum("lk,lk->k", frame_N, frame_N)
@@ -212,8 +216,10 @@ class _WaveletPair:
         """``Phi^+ Phi^+^T`` (``k x k``) of the working (or, with ``full``, the full) basis, cached."""
         key = ("gram", which, k, full or not self.sampled)
         if key not in self._pinvs:
+            from .threads import matmul
+
             F = self.pinv_full(which, k) if full else self.pinv(which, k)
-            self._pinvs[key] = F @ F.T
+            self._pinvs[key] = matmul(F, F.T)
         return self._pinvs[key]
 
     def pinv(self, which: str, k: int) -> np.ndarray:
@@ -224,7 +230,7 @@ class _WaveletPair:
             from scipy.linalg import solve_triangular
 
             Q, R = self._qr[which]
-            self._pinvs[key] = solve_triangular(R[:k, :k], Q[:, :k].T)
+            self._pinvs[key] = np.asfortranarray(solve_triangular(R[:k, :k], Q[:, :k].T))
         return self._pinvs[key]
 
     def fmap(self, p2p: np.ndarray, kM: int, kN: int) -> np.ndarray:

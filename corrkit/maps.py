@@ -98,10 +98,12 @@ def p2p_to_fmap(p2p: np.ndarray, evecs_M: np.ndarray, evecs_N: np.ndarray, mass_
     ``Phi_N^+ = Phi_N^T A_N`` (full, A-orthonormal basis); with None, the least-squares
     pseudo-inverse of ``evecs_N`` (for a subsampled basis).
     """
+    from .threads import matmul
+
     pulled = evecs_M[p2p]
     if mass_N is None:
         return np.linalg.lstsq(evecs_N, pulled, rcond=None)[0]
-    return evecs_N.T @ (mass_N[:, None] * pulled)
+    return matmul(evecs_N.T, mass_N[:, None] * pulled)
 
 
 def fmap_to_p2p(

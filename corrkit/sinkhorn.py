@@ -53,19 +53,6 @@ class SparseCost:
         return len(self.cost)
 
 
-_CONTROLLER = None
-
-
-def _thread_limit(count: int):
-    """A threadpoolctl limit reusing one controller (detecting the libraries costs ~10 ms per call)."""
-    global _CONTROLLER
-    if _CONTROLLER is None:
-        from threadpoolctl import ThreadpoolController
-
-        _CONTROLLER = ThreadpoolController()
-    return _CONTROLLER.limit(limits=max(1, int(count)))
-
-
 def knn_blas(
     query: np.ndarray, data: np.ndarray, k: int, chunk: int | None = None, threads: int | None = None
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -80,7 +67,7 @@ def knn_blas(
     those ``k`` blocks are partitioned. The returned distances are recomputed exactly in float64.
     Ranking in float32 may swap near-ties (relative gap ~1e-6).
     """
-    from .threads import threads_for_product
+    from .threads import blas_threads, threads_for_product
 
     q, p = len(query), len(data)
     k = int(min(k, p))
@@ -98,7 +85,7 @@ def knn_blas(
     idx = np.empty((q, k), dtype=np.int64)
     nthreads = threads if threads is not None else threads_for_product(q, p, X.shape[1])
     kb = min(k, nb)
-    with _thread_limit(nthreads):
+    with blas_threads(nthreads):
         for start in range(0, q, chunk):
             stop = min(start + chunk, q)
             c = stop - start

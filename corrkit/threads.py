@@ -48,10 +48,22 @@ def thread_budget(count: int | None) -> Iterator[None]:
 
 def set_thread_budget(count: int | None) -> None:
     """Set the budget for the rest of the current context (scripts; libraries use :func:`thread_budget`)."""
-    from threadpoolctl import threadpool_limits
-
     _budget.set(None if count is None else max(1, int(count)))
-    threadpool_limits(limits=thread_budget_size())
+    _pools().limit(limits=thread_budget_size())
+
+
+_controller = None
+
+
+def _pools():
+    """One ThreadpoolController for the process: finding the loaded libraries costs ~0.6 ms a call."""
+    global _controller
+    if _controller is None:
+        import scipy.linalg  # noqa: F401 - load scipy's BLAS first, so the controller sees it
+        from threadpoolctl import ThreadpoolController
+
+        _controller = ThreadpoolController()
+    return _controller
 
 
 @contextlib.contextmanager
@@ -60,18 +72,25 @@ def blas_threads(count: int | None) -> Iterator[None]:
 
     The limit never exceeds the current :func:`thread_budget`.
     """
-    from threadpoolctl import threadpool_limits
-
     budget = thread_budget_size()
     limit = budget if count is None else max(1, min(int(count), budget))
-    with threadpool_limits(limits=limit):
+    with _pools().limit(limits=limit):
         yield
 
 
 def threads_for_product(rows: int, cols: int, inner: int) -> int:
-    """Threads worth using for a dense product of the given size.
+    """Threads worth using for a dense product of the given size: one below 1e7 multiply-adds, else the budget.
 
-    One thread below ~1 GFLOP: measured here, a 10000x30 by 30x10000-sized product ran 25x slower
-    on 2 OpenBLAS threads than on one while another process kept the cores busy.
+    Measured on these 2-core machines with nothing else running: two OpenBLAS threads halve a
+    5000x100 by 100x100 product (5e7 multiply-adds, 5.5 -> 2.7 ms in float64) and still gain 1.3x
+    at 1e7. Under contention from another process two threads can be far slower (a 10000x30 by
+    30x10000 product ran 25x slower), which is what the budget (``--threads``, one thread per
+    benchmark worker) is for.
     """
-    return 1 if rows * cols * inner < 5e8 else thread_budget_size()
+    return 1 if rows * cols * inner < 1e7 else thread_budget_size()
+
+
+def matmul(a, b):
+    """``a @ b`` on :func:`threads_for_product` threads (2-D operands)."""
+    with blas_threads(threads_for_product(a.shape[0], b.shape[1], a.shape[1])):
+        return a @ b
