@@ -88,6 +88,9 @@ def main(argv: list[str] | None = None) -> int:
         print("corrkit-app: error: --set needs --run", file=sys.stderr)
         return 2
     size = _parse_size(args.size)
+    from corrkit.allocator import tune_allocator
+
+    tune_allocator()
 
     headless = bool(args.screenshot)
     if headless and sys.platform.startswith("linux"):

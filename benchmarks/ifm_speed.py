@@ -46,8 +46,10 @@ def main(n_pairs: int = 10, threads: int = 1, repeats: int = 3) -> None:
     """Median refinement seconds per variant over ``n_pairs`` test pairs x ``repeats``, within ``threads``."""
     import os
 
+    from corrkit.allocator import tune_allocator
     from corrkit.threads import blas_threads, set_thread_budget
 
+    tune_allocator()  # as the CLI does
     set_thread_budget(threads)
     gauge = [machine_gflops()]
     times: dict[str, list[float]] = {k: [] for k in VARIANTS}

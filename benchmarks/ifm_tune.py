@@ -106,9 +106,14 @@ CONFIGS: dict[str, list[tuple[str, str, dict]]] = {
 
 
 def limit_threads() -> None:
-    """Cap every corrkit thread pool at ``CORRKIT_BENCH_THREADS`` (default 1) for this process."""
+    """Cap every corrkit thread pool at ``CORRKIT_BENCH_THREADS`` (default 1) for this process.
+
+    Also tunes the allocator as the CLI does (:mod:`corrkit.allocator`), so timings compare.
+    """
+    from corrkit.allocator import tune_allocator
     from corrkit.threads import set_thread_budget
 
+    tune_allocator()
     set_thread_budget(int(os.environ.get("CORRKIT_BENCH_THREADS", "1")))
 
 

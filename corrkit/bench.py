@@ -526,7 +526,10 @@ def _jsonable(obj: Any) -> Any:
 
 def _pair_job(dataset_dir: str, pair, args, curves, eig_cache, eig_k, threads) -> dict[str, Any]:
     """One pair in a worker process (:func:`run_bench` with ``jobs > 1``)."""
+    from .allocator import tune_allocator
     from .datasets import CorrespondenceDataset
+
+    tune_allocator()  # as in the parent (the CLI), so parallel runs time the same allocator
 
     dataset = CorrespondenceDataset(dataset_dir, cache_shapes=False)
     return bench_pair(dataset, pair, *args, GeodesicCache(), curves, eig_cache, eig_k, threads)

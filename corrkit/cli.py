@@ -314,6 +314,9 @@ def _format_warning(message, category, filename, lineno, line=None) -> str:
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``corrkit`` command; returns the exit status."""
     argv = list(sys.argv[1:] if argv is None else argv)
+    from .allocator import tune_allocator
+
+    tune_allocator()
     if argv[:1] == ["gui"]:
         from corrkit_app.main import main as app_main
 

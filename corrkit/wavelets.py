@@ -45,12 +45,11 @@ def meyer_scaling_kernel(x: np.ndarray) -> np.ndarray:
 def meyer_wavelet_kernel(x: np.ndarray) -> np.ndarray:
     """Meyer band-pass kernel ``psi(x)`` for ``x >= 0`` (support ``[2/3, 8/3]``, peak 1 at ``4/3``)."""
     x = np.abs(np.asarray(x, dtype=np.float64))
-    out = np.zeros_like(x)
-    low = (x > _A) & (x <= 2 * _A)
-    out[low] = np.sin(0.5 * np.pi * _nu(x[low] / _A - 1.0))
-    high = (x > 2 * _A) & (x < 4 * _A)
-    out[high] = np.cos(0.5 * np.pi * _nu(x[high] / (2 * _A) - 1.0))
-    return out
+    # Both bands evaluated everywhere (nu clips outside [0, 1]), then selected: fewer, larger array
+    # operations than masked assignments (the frames are rebuilt for every basis size).
+    low = np.sin(0.5 * np.pi * _nu(x / _A - 1.0))
+    high = np.cos(0.5 * np.pi * _nu(x / (2 * _A) - 1.0))
+    return np.where(x <= _A, 0.0, np.where(x <= 2 * _A, low, np.where(x < 4 * _A, high, 0.0)))
 
 
 def meyer_scales(lmax: float, n_scales: int = 7) -> np.ndarray:
@@ -92,8 +91,7 @@ def meyer_frame(evals: np.ndarray, n_scales: int = 7, lmax: float | None = None)
     scales = meyer_scales(lmax, n_scales)
     lam = np.maximum(evals, 0.0)
     frame[0] = meyer_scaling_kernel(scales[0] * lam)
-    for l in range(1, int(n_scales)):
-        frame[l] = meyer_wavelet_kernel(scales[l] * lam)
+    frame[1:] = meyer_wavelet_kernel(scales[1:, None] * lam[None, :])  # all wavelets at once
     return frame
 
 
