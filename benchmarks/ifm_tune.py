@@ -102,6 +102,15 @@ CONFIGS: dict[str, list[tuple[str, str, dict]]] = {
         ("ifm_s500_paper", "ifm", {"samples": 500, "smooth_steps": 0}),
         ("ifm", "ifm", {}),
     ],
+    # After dropping the local recovery again (dense recovery by nearest neighbour, the default):
+    # how much each smooth step and the candidate count are worth, for the speed budget.
+    "round10": [
+        ("ifm_s500_nn_sm2", "ifm", {"samples": 500, "smooth_steps": 2}),
+        ("ifm_s500_nn_sm1", "ifm", {"samples": 500, "smooth_steps": 1}),
+        ("ifm_s500_nn_sm3_c24", "ifm", {"samples": 500, "smooth_candidates": 24}),
+        ("ifm_s500_nn_sm2_c48", "ifm", {"samples": 500, "smooth_steps": 2, "smooth_candidates": 48}),
+        ("ifm_s500_nn_sm2_w45", "ifm", {"samples": 500, "smooth_steps": 2, "smooth_weight": 45.0}),
+    ],
 }
 
 

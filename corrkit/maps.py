@@ -29,7 +29,7 @@ def nearest_neighbors(
     beyond ~10 dimensions. ``query`` is ``(q, d)``, ``data`` ``(p, d)``; returns ``(q,)`` int64. Memory is
     bounded by ``chunk * p`` floats (default: about 4 MB) beyond float32 copies of the inputs.
     """
-    from .threads import blas_threads, threads_for_product
+    from .threads import in_row_blocks, threads_for_product
 
     # float32 halves the time of the product; the ranking is unaffected except for near-ties.
     query = np.ascontiguousarray(query, dtype=np.float32)
@@ -48,9 +48,13 @@ def nearest_neighbors(
     aug_d[d] = np.einsum("ij,ij->i", data, data)
     out = np.empty(q, dtype=np.int64)
     nthreads = threads if threads is not None else threads_for_product(q, p, d)
-    with blas_threads(nthreads):
-        for start in range(0, q, chunk):
-            out[start : start + chunk] = (aug_q[start : start + chunk] @ aug_d).argmin(axis=1)
+
+    def rows(first: int, last: int) -> None:
+        for start in range(first, last, chunk):
+            stop = min(start + chunk, last)
+            out[start:stop] = (aug_q[start:stop] @ aug_d).argmin(axis=1)
+
+    in_row_blocks(q, rows, nthreads, min_rows=chunk)
     return out
 
 

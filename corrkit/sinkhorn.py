@@ -67,7 +67,7 @@ def knn_blas(
     those ``k`` blocks are partitioned. The returned distances are recomputed exactly in float64.
     Ranking in float32 may swap near-ties (relative gap ~1e-6).
     """
-    from .threads import blas_threads, threads_for_product
+    from .threads import in_row_blocks, threads_for_product
 
     q, p = len(query), len(data)
     k = int(min(k, p))
@@ -85,9 +85,10 @@ def knn_blas(
     idx = np.empty((q, k), dtype=np.int64)
     nthreads = threads if threads is not None else threads_for_product(q, p, X.shape[1])
     kb = min(k, nb)
-    with blas_threads(nthreads):
-        for start in range(0, q, chunk):
-            stop = min(start + chunk, q)
+
+    def rows(first: int, last: int) -> None:
+        for start in range(first, last, chunk):
+            stop = min(start + chunk, last)
             c = stop - start
             S = X32[start:stop] @ Yp.T
             S *= -2.0
@@ -107,6 +108,8 @@ def knn_blas(
             vals = np.take_along_axis(cand, part, axis=1)
             order = np.argsort(vals, axis=1, kind="stable")
             idx[start:stop] = np.take_along_axis(np.take_along_axis(cand_idx, part, axis=1), order, axis=1)
+
+    in_row_blocks(q, rows, nthreads)
     return _exact_sorted(X, Y, idx)
 
 
@@ -116,12 +119,19 @@ def _exact_sorted(query: np.ndarray, data: np.ndarray, idx: np.ndarray) -> tuple
     In row blocks of about 2 MB: the whole ``(q, k, d)`` difference array would be gigabytes at
     150k rows, and cache-sized blocks are faster (measured 25 -> 14 ms at 5k x 10 x 103).
     """
+    from .threads import in_row_blocks, thread_budget_size
+
     dist = np.empty(idx.shape)
     step = max(1, int(250_000 // max(idx.shape[1] * query.shape[1], 1)))
-    for start in range(0, len(query), step):
-        diff = data[idx[start : start + step]]
-        diff -= query[start : start + step, None, :]
-        dist[start : start + step] = np.einsum("qkd,qkd->qk", diff, diff)
+
+    def rows(first: int, last: int) -> None:
+        for start in range(first, last, step):
+            stop = min(start + step, last)
+            diff = data[idx[start:stop]]
+            diff -= query[start:stop, None, :]
+            dist[start:stop] = np.einsum("qkd,qkd->qk", diff, diff)
+
+    in_row_blocks(len(query), rows, thread_budget_size() if idx.size * query.shape[1] > 1e6 else 1)
     order = np.argsort(dist, axis=1, kind="stable")
     return np.take_along_axis(idx, order, axis=1), np.take_along_axis(dist, order, axis=1)
 
@@ -133,6 +143,8 @@ def knn_among(query: np.ndarray, data: np.ndarray, candidates: np.ndarray, k: in
     distances, sorted; ranked in float32 like it). Cost ``O(q c d)``, in row chunks, instead of
     ``O(q p d)``.
     """
+    from .threads import in_row_blocks, thread_budget_size
+
     query = np.asarray(query, dtype=np.float64)
     data = np.asarray(data, dtype=np.float64)
     candidates = np.asarray(candidates, dtype=np.int64)
@@ -142,13 +154,18 @@ def knn_among(query: np.ndarray, data: np.ndarray, candidates: np.ndarray, k: in
     idx = np.empty((len(query), k), dtype=np.int64)
     # ~2 MB gathered float32 blocks (~150 rows at 32 x 103): the gather dominates; keep it in cache.
     step = max(1, int(500_000 // max(candidates.shape[1] * query.shape[1], 1)))
-    for start in range(0, len(query), step):
-        cand = candidates[start : start + step]
-        score = np.matmul(d32[cand], q32[start : start + step, :, None])[..., 0]
-        score *= -2.0
-        score += sq[cand]
-        part = np.argpartition(score, k - 1, axis=1)[:, :k] if k < score.shape[1] else np.argsort(score, axis=1)
-        idx[start : start + step] = np.take_along_axis(cand, part, axis=1)
+
+    def rows(first: int, last: int) -> None:
+        for start in range(first, last, step):
+            stop = min(start + step, last)
+            cand = candidates[start:stop]
+            score = np.matmul(np.take(d32, cand, axis=0), q32[start:stop, :, None])[..., 0]
+            score *= -2.0
+            score += sq[cand]
+            part = np.argpartition(score, k - 1, axis=1)[:, :k] if k < score.shape[1] else np.argsort(score, axis=1)
+            idx[start:stop] = np.take_along_axis(cand, part, axis=1)
+
+    in_row_blocks(len(query), rows, thread_budget_size() if candidates.size * query.shape[1] > 1e6 else 1)
     return _exact_sorted(query, data, idx)
 
 

@@ -94,3 +94,35 @@ def matmul(a, b):
     """``a @ b`` on :func:`threads_for_product` threads (2-D operands)."""
     with blas_threads(threads_for_product(a.shape[0], b.shape[1], a.shape[1])):
         return a @ b
+
+
+_executor = None
+
+
+def in_row_blocks(rows: int, work, threads: int, min_rows: int = 256) -> None:
+    """Run ``work(start, stop)`` over ``[0, rows)``: in ``threads`` contiguous blocks on Python threads.
+
+    For numpy kernels that release the GIL (products, gathers, partitions): one block per thread,
+    each with single-threaded BLAS, which also overlaps the non-BLAS parts (measured at 5k x 32
+    candidates: 1.4x on two cores). ``threads`` is capped by the budget and by ``rows / min_rows``;
+    with one thread ``work(0, rows)`` runs here, with BLAS limited to one thread as well.
+    """
+    global _executor
+    import threading
+
+    count = max(1, min(int(threads), thread_budget_size(), rows // max(1, int(min_rows))))
+    if threading.current_thread().name.startswith("corrkit-rows"):
+        count = 1  # already inside a block: never wait on the pool from one of its own threads
+    with blas_threads(1):
+        if count == 1:
+            work(0, rows)
+            return
+        if _executor is None or _executor._max_workers < count:
+            from concurrent.futures import ThreadPoolExecutor
+
+            _executor = ThreadPoolExecutor(max_workers=max(count, available_cores()),
+                                           thread_name_prefix="corrkit-rows")
+        bounds = [rows * i // count for i in range(count + 1)]
+        futures = [_executor.submit(work, a, b) for a, b in zip(bounds[:-1], bounds[1:], strict=True)]
+        for future in futures:
+            future.result()

@@ -80,3 +80,29 @@ def test_set_thread_budget_lasts_for_the_context():
     with threadpool_limits(limits=available_cores()):  # restores the pools' limits afterwards
         assert contextvars.copy_context().run(inside) == (1, 1)
     assert thread_budget_size() == available_cores()
+
+
+def test_row_blocks_cover_every_row_once_and_run_inline_within_a_budget_of_one():
+    import threading
+
+    import numpy as np
+
+    from corrkit.threads import in_row_blocks
+
+    for budget in (1, 2, 4):
+        with thread_budget(budget):
+            seen = np.zeros(5000, dtype=int)
+            names = set()
+
+            def work(a: int, b: int, seen=seen, names=names) -> None:
+                seen[a:b] += 1
+                names.add(threading.current_thread().name)
+                assert _blas_limits() == {1}  # every block runs single-threaded BLAS
+                in_row_blocks(10, lambda x, y: None, 8, min_rows=1)  # nested: inline, no deadlock
+
+            in_row_blocks(5000, work, 8, min_rows=100)
+            assert (seen == 1).all()
+            if min(budget, available_cores()) == 1:
+                assert names == {threading.current_thread().name}
+            else:
+                assert all(n.startswith("corrkit-rows") for n in names)
