@@ -110,6 +110,7 @@ CONFIGS: dict[str, list[tuple[str, str, dict]]] = {
         ("ifm_s500_nn_sm3_c24", "ifm", {"samples": 500, "smooth_candidates": 24}),
         ("ifm_s500_nn_sm2_c48", "ifm", {"samples": 500, "smooth_steps": 2, "smooth_candidates": 48}),
         ("ifm_s500_nn_sm2_w45", "ifm", {"samples": 500, "smooth_steps": 2, "smooth_weight": 45.0}),
+        ("ifm_sm2", "ifm", {"smooth_steps": 2}),
     ],
 }
 

@@ -509,7 +509,7 @@ def ifm_refiner(
     sinkhorn_knn: int = 10, sinkhorn_eps: float = 0.01, sinkhorn_iters: int = 20, sinkhorn_tol: float = 0.0,
     sinkhorn_reverse: str = "uncovered", marginals: str = "area", samples: int | None = None, seed: int = 0,
     final_pointwise: str = "auto", topological_noise: bool = False, k_limit_M: int | None = None,
-    bijective: bool = False, smooth_steps: int = 3, smooth_weight: float = 30.0, smooth_time: float = 2.0,
+    bijective: bool = False, smooth_steps: int = 2, smooth_weight: float = 30.0, smooth_time: float = 2.0,
     filter_until: int | None = None, smooth_candidates: int = 32, smooth_scale: str = "finer",
 ) -> Iterator[RefineState]:
     """IFM (Algorithm 1 of Liu et al. 2022) as a step iterator of :class:`~corrkit.maps.RefineState`.
@@ -527,9 +527,10 @@ def ifm_refiner(
     searching ``k_M`` among ``k_limit_M`` source eigenvalues (default ``1.5 k_max``).
     ``marginals``: Sinkhorn marginals from vertex areas or uniform (always uniform on samples).
     ``bijective``, ``smooth_steps``, ``smooth_weight``, ``smooth_time``, ``smooth_candidates``,
-    ``smooth_scale`` and ``filter_until``: the extensions described in :func:`_wavelet_iterations`. By default three
+    ``smooth_scale`` and ``filter_until``: the extensions described in :func:`_wavelet_iterations`. By default two
     Dirichlet-aware steps follow Algorithm 1 (chosen on FAUST_r training pairs: 0.75x ZoomOut's
-    error against 0.81x without them); ``smooth_steps=0`` is the paper's method alone.
+    error against 0.81x without them, and IFM* 0.84x against 0.91x; a third step gains 0.5 % and
+    2 % and costs a quarter more time); ``smooth_steps=0`` is the paper's method alone.
     """
     solver = _solver(direction, pointwise, sinkhorn_knn, sinkhorn_eps, sinkhorn_iters, sinkhorn_tol,
                      sinkhorn_reverse)

@@ -54,7 +54,7 @@ MANIFEST = [
             "the fast Sinkhorn filter (Pai et al., CVPR 2021) and a functional map filtered by a Meyer tight "
             "wavelet frame (Leonardi & Van De Ville, IEEE TSP 2013; Eq. 13). Set samples=500 for the "
             "accelerated variant (IFM*) and topological_noise for the section 5.3 schedules. By default, "
-            "three Dirichlet-energy-aware steps at k_max follow (our extension, chosen on FAUST_r training "
+            "two Dirichlet-energy-aware steps at k_max follow (our extension, chosen on FAUST_r training "
             "shapes; smooth_steps=0 gives the paper's method alone)."
         ),
         target="corrkit.ifm:ifm_refiner",
@@ -86,7 +86,7 @@ MANIFEST = [
                   "extension: also refine the reverse map and add the bijectivity term Pi Phi_M C' ~ Phi_N to "
                   "each pointwise step (in the spirit of Ren et al., 'Discrete optimization for shape "
                   "matching', SGP 2021); adjoint direction only"),
-            Param("smooth_steps", "int", 3,
+            Param("smooth_steps", "int", 2,
                   "extension: extra iterations at k_max whose pointwise step also matches the heat-smoothed "
                   "image of the current map (a Dirichlet-energy-aware step; cf. Magnet et al. 3DV 2022); "
                   "0 = the paper's Algorithm 1 alone",

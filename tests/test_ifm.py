@@ -87,16 +87,16 @@ def test_default_adds_smooth_steps_at_k_max_and_keeps_an_isometry_exact(isometri
     M, N, perm, C_true = isometric_pair
     init = _noisy_init(C_true, 10, 0.2)
     states, last = _run(ifm_refiner(M, N, init, k_step=10, k_max=40))
-    assert [s.k for s in states] == [10, 10, 20, 30, 40, 40, 40, 40]  # Algorithm 1, then 3 smooth steps
-    assert [s.info.get("smooth_step") for s in states[-3:]] == [1, 2, 3]
-    assert all(s.info["total_steps"] == 7 for s in states)
+    assert [s.k for s in states] == [10, 10, 20, 30, 40, 40, 40]  # Algorithm 1, then 2 smooth steps
+    assert [s.info.get("smooth_step") for s in states[-3:]] == [None, 1, 2]
+    assert all(s.info["total_steps"] == 6 for s in states)
     assert last.final and np.array_equal(last.p2p, perm)
 
 
 def test_accelerated_variant_recovers_isometry_and_is_deterministic(isometric_pair):
     M, N, perm, C_true = isometric_pair
     init = _noisy_init(C_true, 10, 0.1)
-    for smooth_steps in (0, 3):  # the paper's variant, and the default with smooth steps on all vertices
+    for smooth_steps in (0, 2):  # the paper's variant, and the default with smooth steps on all vertices
         _, a = _run(ifm_refiner(M, N, init, k_step=10, k_max=40, samples=150, seed=3, smooth_steps=smooth_steps))
         _, b = _run(ifm_refiner(M, N, init, k_step=10, k_max=40, samples=150, seed=3, smooth_steps=smooth_steps))
         assert not a.has_dense or a.final
