@@ -118,8 +118,8 @@ def test_help_lists_plugin_parameters():
 
 
 @pytest.mark.parametrize("refiner, sets, last", [
-    ("ifm", ["k_max=50", "k_step=5"], "8/8"),  # k0 = 30: steps at k = 30, 35, ..., 50, then 3 smooth steps
-    ("ifm", ["k_max=40", "k_step=5", "smooth_steps=2"], "5/5"),
+    ("ifm", ["k_max=50", "k_step=5"], "7/7"),  # k0 = 30: steps at k = 30, 35, ..., 50, then 2 smooth steps
+    ("ifm", ["k_max=40", "k_step=5", "smooth_steps=3"], "6/6"),
     ("zoomout", ["k_max=40", "k_step=4"], "3/3"),  # k = 34, 38, 40
     ("mwp", ["iterations=3"], None),  # may stop early when the map is fixed: no overshoot either way
 ])
