@@ -21,10 +21,10 @@ from ifm_faust import IFM, frozen_initial  # noqa: E402
 
 VARIANTS = {
     "ZoomOut*": ("zoomout", {"samples": 500}),
-    "IFM* (default: 3 smooth steps)": ("ifm", {"samples": 500}),
+    "IFM* (default: 2 smooth steps)": ("ifm", {"samples": 500}),
+    "IFM* (3 smooth steps)": ("ifm", {"samples": 500, "smooth_steps": 3}),
     "IFM* (paper: smooth_steps=0)": ("ifm", {**IFM, "samples": 500}),
     "IFM* (paper, dense NN)": ("ifm", {**IFM, "samples": 500, "final_pointwise": "nn"}),
-    "IFM* (2 smooth steps)": ("ifm", {"samples": 500, "smooth_steps": 2}),
 }
 
 

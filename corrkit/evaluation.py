@@ -26,7 +26,6 @@ from typing import Any
 
 import numpy as np
 import scipy.sparse as sp
-import scipy.sparse.linalg as sla
 
 GEODESIC_CACHE_VERSION = "heat-v1"
 DEFAULT_CQC_MAX = 0.25
@@ -57,13 +56,10 @@ def boundary_vertices(F: np.ndarray, n: int | None = None) -> np.ndarray:
 
 
 def _factor(M: sp.spmatrix):
-    """Sparse LU of a symmetric positive definite matrix, symmetric ordering, no pivoting."""
-    return sla.splu(
-        sp.csc_matrix(M),
-        permc_spec="MMD_AT_PLUS_A",
-        diag_pivot_thresh=0.0,
-        options={"SymmetricMode": True},
-    )
+    """Sparse LU of a symmetric positive definite matrix (:func:`corrkit.spectral.spd_lu`)."""
+    from .spectral import spd_lu
+
+    return spd_lu(M)
 
 
 class HeatGeodesics:

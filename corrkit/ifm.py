@@ -281,9 +281,8 @@ def heat_smoother(target, time_factor: float = 1.0, length: float | None = None)
     ``h`` is ``length`` if given, else the target's mean edge length ``h_N``. On a mesh with
     boundary, the boundary vertices keep their values (Dirichlet) and only the interior is smoothed.
     """
-    import scipy.sparse.linalg as sla
-
     from .geometry import boundary_vertices
+    from .spectral import spd_lu
 
     W, A = target.laplacian
     h = target.mean_edge_length if length is None else float(length)
@@ -302,7 +301,7 @@ def heat_smoother(target, time_factor: float = 1.0, length: float | None = None)
     S_inner = S[inner]
     # A sparse LU once per run (measured at 150k: 4.3 s, then ~0.3 s per solve; Jacobi-CG needed
     # ~170 products per column to 1e-12 and was slower overall).
-    lu = sla.splu(S_inner[:, inner].tocsc())
+    lu = spd_lu(S_inner[:, inner])
     S_cross = S_inner[:, on_boundary]
 
     def solve(f: np.ndarray) -> np.ndarray:

@@ -43,7 +43,11 @@ class SparseCost:
     def __post_init__(self):
         self.row_counts = np.bincount(self.rows, minlength=self.n)
         self.row_starts = np.concatenate([[0], np.cumsum(self.row_counts)[:-1]])
-        self.col_order = np.argsort(self.cols, kind="stable")
+        # Entries in column-major order, rows ascending within a column (a stable sort by column),
+        # by scipy's O(nnz) CSR -> CSC conversion of the entry numbers.
+        numbers = sp.csr_matrix((np.arange(len(self.cols), dtype=np.float64), self.cols,
+                                 np.concatenate([[0], np.cumsum(self.row_counts)])), shape=(self.n, self.m))
+        self.col_order = numbers.tocsc().data.astype(np.int64)
         self.col_counts = np.bincount(self.cols, minlength=self.m)
         self.col_starts = np.concatenate([[0], np.cumsum(self.col_counts)[:-1]])
 
@@ -212,12 +216,41 @@ def knn_support(
             rows.append(ridx.ravel())
             cols.append(np.repeat(need, ridx.shape[1]))
             cost.append(rd2.ravel())
+    if reverse != "full":
+        merged = _merge_sorted_support(idx, d2, rows[1:], cols[1:], cost[1:], m)
+        if merged is not None:
+            return SparseCost(merged[0] // m, merged[0] % m, merged[1], n, m)
     r = np.concatenate(rows)
     c = np.concatenate(cols)
     w = np.concatenate(cost)
     key = r * m + c
     key, first = np.unique(key, return_index=True)  # sorted by (row, col), duplicates dropped
     return SparseCost(key // m, key % m, w[first], n, m)
+
+
+def _merge_sorted_support(idx, d2, rev_rows, rev_cols, rev_cost, m: int):
+    """``(keys, costs)`` sorted by ``key = row * m + col``, without a global sort; None if duplicates.
+
+    The forward entries come row by row (``idx (n, k)``), so sorting each row's columns sorts them;
+    the reverse entries (columns no row reached, so never a forward entry) are few and are merged
+    in. Equal to the ``np.unique`` assembly whenever no (row, col) pair repeats.
+    """
+    n, k = idx.shape
+    order = np.argsort(idx, axis=1, kind="stable")
+    cols = np.take_along_axis(idx, order, axis=1)
+    if k > 1 and (cols[:, 1:] == cols[:, :-1]).any():  # repeated candidates: let np.unique drop them
+        return None
+    keys = (np.arange(n)[:, None] * m + cols).ravel()
+    costs = np.take_along_axis(d2, order, axis=1).ravel()
+    if rev_rows:
+        rkeys = np.concatenate(rev_rows) * m + np.concatenate(rev_cols)
+        rorder = np.argsort(rkeys, kind="stable")
+        rkeys, rcosts = rkeys[rorder], np.concatenate(rev_cost)[rorder]
+        if len(rkeys) > 1 and (rkeys[1:] == rkeys[:-1]).any():
+            return None
+        at = np.searchsorted(keys, rkeys)
+        keys, costs = np.insert(keys, at, rkeys), np.insert(costs, at, rcosts)
+    return keys, costs
 
 
 def _segment_lse(vals: np.ndarray, starts: np.ndarray, counts: np.ndarray) -> np.ndarray:

@@ -80,6 +80,16 @@ def _cholespy_inverse(M: sp.spmatrix) -> sla.LinearOperator:
     return sla.LinearOperator((n, n), matvec=solve, matmat=solve, dtype=np.float64)
 
 
+def spd_lu(M: sp.spmatrix):
+    """Sparse LU (SuperLU) of a symmetric positive definite matrix: symmetric ordering, no pivoting.
+
+    5-45% faster than the default COLAMD ordering with pivoting (benchmarks/eigensolvers.py; the
+    IFM heat smoother at 5k: 17 -> 13 ms). Raises RuntimeError if the factorisation fails.
+    """
+    return sla.splu(sp.csc_matrix(M), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
+                    options={"SymmetricMode": True})
+
+
 def _superlu_inverse(M: sp.spmatrix) -> sla.LinearOperator | None:
     """``M^{-1}`` by SuperLU with a symmetric ordering and no pivoting (``M`` is positive definite).
 
@@ -87,8 +97,7 @@ def _superlu_inverse(M: sp.spmatrix) -> sla.LinearOperator | None:
     (benchmarks/eigensolvers.py); None if this factorisation fails.
     """
     try:
-        lu = sla.splu(sp.csc_matrix(M), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
-                      options={"SymmetricMode": True})
+        lu = spd_lu(M)
     except RuntimeError:
         return None
     n = M.shape[0]
