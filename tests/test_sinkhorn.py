@@ -193,3 +193,18 @@ def test_support_with_complete_candidates_equals_the_global_support():
     np.testing.assert_array_equal(full.rows, local.rows)
     np.testing.assert_array_equal(full.cols, local.cols)
     np.testing.assert_allclose(full.cost, local.cost, rtol=1e-12)
+
+
+def test_support_assembly_is_sorted_unique_and_its_column_order_is_a_stable_sort():
+    rng = np.random.default_rng(9)
+    X, Y = rng.normal(size=(300, 6)), rng.normal(size=(260, 6))
+    with_repeats = (rng.integers(0, 260, size=(300, 15)), rng.integers(0, 300, size=(260, 15)))
+    distinct = (np.stack([rng.choice(260, 15, replace=False) for _ in range(300)]),
+                np.stack([rng.choice(300, 15, replace=False) for _ in range(260)]))
+    for candidates in (None, with_repeats, distinct):
+        for reverse in ("off", "uncovered", "full"):
+            s = knn_support(X, Y, 6, reverse, candidates)
+            keys = s.rows * s.m + s.cols
+            assert np.all(np.diff(keys) > 0)  # sorted by (row, col), no repeated entry
+            np.testing.assert_allclose(s.cost, ((X[s.rows] - Y[s.cols]) ** 2).sum(1), rtol=1e-12)
+            np.testing.assert_array_equal(s.col_order, np.argsort(s.cols, kind="stable"))
