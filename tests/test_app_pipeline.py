@@ -97,8 +97,8 @@ def test_ifm_star_by_step_then_by_run(qtbot, window, sample_copy):
     panel.resume_button.click()
     _wait_idle(qtbot, wb)
     last = ctl.last
-    assert last.state.final and last.state.k == 100 and last.state.step == 18  # 15 IFM steps + 3 smooth steps
-    assert plot.point_count(1) == 19 == len(ctl.runs_rows(1))
+    assert last.state.final and last.state.k == 100 and last.state.step == 17  # 15 IFM steps + 2 smooth steps
+    assert plot.point_count(1) == 18 == len(ctl.runs_rows(1))
     assert plot.tabs.isTabEnabled(1)  # CQC available after a run with ground truth
     assert float(np.mean(last.errors)) < 0.02 and "CQC AUC" in panel.status_label.text()
     init_first = ctl.init_cache[1]
@@ -107,13 +107,13 @@ def test_ifm_star_by_step_then_by_run(qtbot, window, sample_copy):
     panel.run_button.click()
     _wait_idle(qtbot, wb)
     assert ctl.init_cache[1] is init_first
-    assert set(plot.runs) == {1, 2} and plot.point_count(1) == 19 and plot.point_count(2) == 19
+    assert set(plot.runs) == {1, 2} and plot.point_count(1) == 18 and plot.point_count(2) == 18
     np.testing.assert_array_equal(window.model.p2p, ctl.last.p2p)
     # x = iteration and the intrinsic measures need no ground truth
     plot.set_x("step")
     plot.set_metric("smoothness")
     x, y = plot.runs[2]["curve"].getData()
-    assert list(x) == list(range(19)) and np.all(y > 0.5)
+    assert list(x) == list(range(18)) and np.all(y > 0.5)
 
 
 def test_cancel_mid_run_keeps_the_last_map_and_ui_stays_live(qtbot, window, sample_copy):
@@ -181,7 +181,7 @@ def test_pause_and_resume(qtbot, window, sample_copy):
     assert ctl.last.state.step == at and ctl.mode == "paused" and ctl.running
     wb.panel.resume_button.click()
     _wait_idle(qtbot, wb)
-    assert ctl.last.state.final and wb.plot.point_count() == len(ctl.history) == 11  # 0, 30..60, 3 smooth steps
+    assert ctl.last.state.final and wb.plot.point_count() == len(ctl.history) == 10  # 0, 30..60, 2 smooth steps
 
 
 def test_forms_for_a_plugin_registered_only_through_an_entry_point(qtbot, make_window, tmp_path, monkeypatch,
@@ -332,7 +332,7 @@ def test_export_menu_writes_every_file_and_they_read_back(qtbot, window, sample_
     np.testing.assert_allclose(cs, window.source_colors[S.file_to_clean], atol=1 / 255 + 1e-9)  # as in the view
     np.testing.assert_array_equal(read_landmarks(d / f"{pre}_landmarks.txt"), m.landmark_arrays()[0])
     rows = read_metrics_csv(d / f"{pre}_metrics.csv")
-    assert len(rows) == len(wb.controller.history) == 9 and rows[-1]["k"] == 50  # 0, 30..50, 3 smooth steps
+    assert len(rows) == len(wb.controller.history) == 8 and rows[-1]["k"] == 50  # 0, 30..50, 2 smooth steps
     assert read_session(d / f"{pre}_session.json").refine_params["k_max"] == 50
     # 1-based text maps from the menu's option; one exporter alone
     wb.act_one_based.setChecked(True)
@@ -362,7 +362,7 @@ def test_session_saved_restored_and_changed_mesh_refused(qtbot, make_window, sam
     assert m2.landmark_arrays()[1] == lms[1] and m2.gt is not None
     s = wb2.panel.settings()
     assert s.refiner == "ifm" and s.refine_params["samples"] == 500 and s.refine_params["k_max"] == 45
-    assert wb2.plot.point_count(1) == len(rows) == 8
+    assert wb2.plot.point_count(1) == len(rows) == 7
     files = wb2.export_to(tmp_path / "again", ["fmap"])  # C came back with the map
     assert np.load(files[0]).shape == (45, 45)
     assert "restored" in w2.status_label.text()

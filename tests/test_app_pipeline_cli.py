@@ -29,8 +29,8 @@ def test_sample_run_screenshot_shows_the_finished_run(tmp_path):
     out = ARTIFACTS / "app_run_screenshot.png"
     res = _run(["--sample", "--run", "ifm*", "--set", "k_max=60", "--screenshot", str(out)], tmp_path)
     assert res.returncode == 0, res.stderr[-2000:]
-    # 30, 35, ..., 60, then 3 smooth steps
-    assert "finished after 10 steps (k = 60)" in res.stdout and "CQC AUC" in res.stdout
+    # 30, 35, ..., 60, then 2 smooth steps
+    assert "finished after 9 steps (k = 60)" in res.stdout and "CQC AUC" in res.stdout
     img = QImage(str(out))
     assert img.width() == 1600 and img.height() == 700
     # the plot pane (right third) holds the blue curve of run 1

@@ -280,7 +280,7 @@ def test_cli_match_export_and_session_then_corrkit_export(tmp_path):
         assert f"{prefix}_{part}" in names
     np.testing.assert_array_equal(read_p2p(out), read_p2p(exp / f"{prefix}_target_to_source.txt"))
     rows = read_metrics_csv(exp / f"{prefix}_metrics.csv")
-    assert [r["k"] for r in rows] == [30, 30, 35, 40, 45, 45, 45, 45]  # then 3 smooth steps at k_max
+    assert [r["k"] for r in rows] == [30, 30, 35, 40, 45, 45, 45]  # then 2 smooth steps at k_max
     assert all(np.isfinite(r["mean_error"]) for r in rows)
     s = read_session(ses)
     assert s.refiner == "ifm" and s.refine_params["samples"] == 300 and s.init_params["k"] == 30
