@@ -313,6 +313,23 @@ def heat_smoother(target, time_factor: float = 1.0, length: float | None = None)
     return solve
 
 
+def _smooth_setup(source, target, smooth_time: float, smooth_scale: str, candidates: int):
+    """``(heat smoother, source kd-tree or None, source neighbourhoods (m, c) or None)`` of the smooth steps."""
+    # Heat smoothing shrinks the image by ~t x curvature, and that bias must stay below the source's
+    # sampling (the precision of a match): measure t in squared edges of the finer mesh by default.
+    lengths = {"target": target.mean_edge_length, "source": source.mean_edge_length,
+               "finer": min(target.mean_edge_length, source.mean_edge_length)}
+    smooth = heat_smoother(target, smooth_time, lengths[smooth_scale])
+    if not candidates:
+        return smooth, None, None
+    from scipy.spatial import cKDTree
+
+    tree = cKDTree(source.vertices)
+    c = min(int(candidates), source.n_vertices, target.n_vertices)
+    # Each source vertex's c nearest source vertices, once per run.
+    return smooth, tree, tree.query(source.vertices, c)[1].reshape(-1, c)
+
+
 def _wavelet_iterations(
     source, target, init: InitialMap, schedule: list[tuple[int, int]], n_scales: int, filter: str,
     lmax: str, solver: PointwiseSolver, samples: int | None, seed: int, marginals: str,
@@ -354,6 +371,12 @@ def _wavelet_iterations(
     kN_all = max(max(s[0] for s in schedule), init_C.shape[0])
     kM_all = max(kM_all or 0, max(s[1] for s in schedule), init_C.shape[1])
     wp = _WaveletPair(source, target, kM_all, kN_all, samples, seed, n_scales, marginals)
+    if int(smooth_steps) > 0:
+        from .threads import in_background
+
+        # The smooth steps' per-run setup (a sparse LU, a kd-tree query) on the other core while
+        # Algorithm 1 runs here (after the sampling, whose Python loop would contend for the GIL).
+        smooth_setup = in_background(_smooth_setup, source, target, smooth_time, smooth_scale, int(smooth_candidates))
     pair = wp.pair
     kN_last, kM_last = schedule[-1]
     total_steps = len(schedule) + int(smooth_steps)  # the number of the last step planned
@@ -455,21 +478,14 @@ def _wavelet_iterations(
     full_M, full_N = pair.full_M, pair.full_N
     kN, kM = C.shape
     sN, sM = np.sqrt(target.area), np.sqrt(source.area)
-    # Heat smoothing shrinks the image by ~t x curvature, and that bias must stay below the source's
-    # sampling (the precision of a match): measure t in squared edges of the finer mesh by default.
-    lengths = {"target": target.mean_edge_length, "source": source.mean_edge_length,
-               "finer": min(target.mean_edge_length, source.mean_edge_length)}
-    smooth = heat_smoother(target, smooth_time, lengths[smooth_scale])
+    smooth, source_tree, neighbourhoods = smooth_setup.result()
     if smooth_candidates:
         from scipy.spatial import cKDTree
 
         from .threads import thread_budget_size
 
         workers = thread_budget_size()
-        source_tree = cKDTree(source.vertices)
-        c = min(int(smooth_candidates), source.n_vertices, target.n_vertices)
-        # Each source vertex's c nearest source vertices, once per run.
-        neighbourhoods = source_tree.query(source.vertices, c, workers=workers)[1].reshape(-1, c)
+        c = neighbourhoods.shape[1]
     for extra_step in range(1, smooth_steps + 1):
         Ys = smooth(source.vertices[dense])
         w = float(smooth_weight) * np.sqrt(kN) / sN  # spectral rows have norm ~ sqrt(k / area)

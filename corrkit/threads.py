@@ -126,3 +126,30 @@ def in_row_blocks(rows: int, work, threads: int, min_rows: int = 256) -> None:
         futures = [_executor.submit(work, a, b) for a, b in zip(bounds[:-1], bounds[1:], strict=True)]
         for future in futures:
             future.result()
+
+
+_background = None
+
+
+def in_background(fn, *args):
+    """``fn(*args)`` on a background thread when the budget has a second thread, else right here.
+
+    Returns a :class:`concurrent.futures.Future`. For setup work that releases the GIL (sparse
+    factorisations, kd-tree queries) and overlaps the caller's own work on the other core.
+    """
+    from concurrent.futures import Future, ThreadPoolExecutor
+
+    global _background
+    import threading
+
+    nested = threading.current_thread().name.startswith("corrkit-background")  # never wait on itself
+    if thread_budget_size() > 1 and not nested:
+        if _background is None:
+            _background = ThreadPoolExecutor(max_workers=1, thread_name_prefix="corrkit-background")
+        return _background.submit(fn, *args)
+    done: Future = Future()
+    try:
+        done.set_result(fn(*args))
+    except BaseException as exc:  # noqa: BLE001 - delivered by result(), as from a thread
+        done.set_exception(exc)
+    return done

@@ -106,3 +106,14 @@ def test_row_blocks_cover_every_row_once_and_run_inline_within_a_budget_of_one()
                 assert names == {threading.current_thread().name}
             else:
                 assert all(n.startswith("corrkit-rows") for n in names)
+
+
+def test_in_background_returns_the_result_or_the_error_with_any_budget():
+    from corrkit.threads import in_background
+
+    for budget in (1, 2):
+        with thread_budget(budget):
+            assert in_background(sum, [1, 2, 3]).result() == 6
+            failed = in_background(int, "not a number")
+            with pytest.raises(ValueError):
+                failed.result()
