@@ -55,13 +55,6 @@ def boundary_vertices(F: np.ndarray, n: int | None = None) -> np.ndarray:
 # ---------------------------------------------------------------------------------------------
 
 
-def _factor(M: sp.spmatrix):
-    """Sparse LU of a symmetric positive definite matrix (:func:`corrkit.spectral.spd_lu`)."""
-    from .spectral import spd_lu
-
-    return spd_lu(M)
-
-
 class HeatGeodesics:
     """Reusable heat-method geodesic solver for one triangle mesh (Crane et al. 2013).
 
@@ -90,6 +83,7 @@ class HeatGeodesics:
         A: sp.spmatrix | None = None,
     ):
         from .geometry import connected_components, cotan_laplacian, mean_edge_length
+        from .spectral import spd_lu
 
         if boundary not in ("mixed", "neumann"):
             raise ValueError(f"boundary must be 'mixed' or 'neumann', got {boundary!r}")
@@ -105,7 +99,7 @@ class HeatGeodesics:
         h = mean_edge_length(self.V, self.F)
         self.t = float(t_factor) * h * h
         heat = (sp.diags(mass) + self.t * W).tocsc()
-        self._heat = _factor(heat)
+        self._heat = spd_lu(heat)
         # Dirichlet heat step (u = 0 on the boundary), averaged with the Neumann one.
         self._interior = None
         bnd = boundary_vertices(self.F, n)
@@ -113,13 +107,13 @@ class HeatGeodesics:
             interior = np.setdiff1d(np.arange(n), bnd)
             if len(interior):
                 self._interior = interior
-                self._heat_dirichlet = _factor(heat[interior][:, interior])
+                self._heat_dirichlet = spd_lu(heat[interior][:, interior])
         # Poisson step: pin one vertex per connected component (phi = 0 there).
         self.component = connected_components(n, self.F)
         _, pinned = np.unique(self.component, return_index=True)
         self._n_components = len(pinned)
         self._free = np.setdiff1d(np.arange(n), pinned)
-        self._poisson = _factor(W[self._free][:, self._free]) if len(self._free) else None
+        self._poisson = spd_lu(W[self._free][:, self._free]) if len(self._free) else None
 
     def _heat_solve(self, rhs: np.ndarray) -> np.ndarray:
         u = self._heat.solve(rhs)

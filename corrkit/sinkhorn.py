@@ -188,6 +188,8 @@ def knn_support(
     ``rev`` may be a function of the source rows that need a reverse search, returning their
     ``(len(need), c)`` candidates, so only those are computed.
     """
+    if reverse not in ("off", "uncovered", "full"):
+        raise ValueError(f"unknown reverse mode {reverse!r}")
     X = np.asarray(X, dtype=np.float64)
     Y = np.asarray(Y, dtype=np.float64)
     n, m = len(X), len(Y)
@@ -195,45 +197,40 @@ def knn_support(
         idx, d2 = knn_blas(X, Y, k)
     else:
         idx, d2 = knn_among(X, Y, candidates[0], k)
-    rows = [np.repeat(np.arange(n), idx.shape[1])]
-    cols = [idx.ravel()]
-    cost = [d2.ravel()]
-    if reverse not in ("off", "uncovered", "full"):
-        raise ValueError(f"unknown reverse mode {reverse!r}")
+    rev = None  # (rows, cols, costs) of the reverse entries
     if reverse != "off":
         if reverse == "full":
             need = np.arange(m)
         else:
             hit = np.zeros(m, dtype=bool)
-            hit[cols[0]] = True
+            hit[idx.ravel()] = True
             need = np.flatnonzero(~hit)
         if len(need):
             if candidates is None:
                 ridx, rd2 = knn_blas(Y[need], X, k)
             else:
-                rev = candidates[1](need) if callable(candidates[1]) else candidates[1][need]
-                ridx, rd2 = knn_among(Y[need], X, rev, k)
-            rows.append(ridx.ravel())
-            cols.append(np.repeat(need, ridx.shape[1]))
-            cost.append(rd2.ravel())
+                cand = candidates[1](need) if callable(candidates[1]) else candidates[1][need]
+                ridx, rd2 = knn_among(Y[need], X, cand, k)
+            rev = (ridx.ravel(), np.repeat(need, ridx.shape[1]), rd2.ravel())
     if reverse != "full":
-        merged = _merge_sorted_support(idx, d2, rows[1:], cols[1:], cost[1:], m)
+        merged = _merge_sorted_support(idx, d2, rev, m)
         if merged is not None:
             return SparseCost(merged[0] // m, merged[0] % m, merged[1], n, m)
-    r = np.concatenate(rows)
-    c = np.concatenate(cols)
-    w = np.concatenate(cost)
+    r, c, w = np.repeat(np.arange(n), idx.shape[1]), idx.ravel(), d2.ravel()
+    if rev is not None:
+        r, c, w = (np.concatenate(pair) for pair in zip((r, c, w), rev, strict=True))
     key = r * m + c
     key, first = np.unique(key, return_index=True)  # sorted by (row, col), duplicates dropped
     return SparseCost(key // m, key % m, w[first], n, m)
 
 
-def _merge_sorted_support(idx, d2, rev_rows, rev_cols, rev_cost, m: int):
+def _merge_sorted_support(idx, d2, rev, m: int):
     """``(keys, costs)`` sorted by ``key = row * m + col``, without a global sort; None if duplicates.
 
-    The forward entries come row by row (``idx (n, k)``), so sorting each row's columns sorts them;
-    the reverse entries (columns no row reached, so never a forward entry) are few and are merged
-    in. Equal to the ``np.unique`` assembly whenever no (row, col) pair repeats.
+    The forward entries come row by row (``idx (n, k)``, costs ``d2``), so sorting each row's
+    columns sorts them; the reverse entries ``rev = (rows, cols, costs)`` or None (columns no row
+    reached, so never a forward entry) are few and are merged in. Equal to the ``np.unique``
+    assembly whenever no (row, col) pair repeats.
     """
     n, k = idx.shape
     order = np.argsort(idx, axis=1, kind="stable")
@@ -242,10 +239,10 @@ def _merge_sorted_support(idx, d2, rev_rows, rev_cols, rev_cost, m: int):
         return None
     keys = (np.arange(n)[:, None] * m + cols).ravel()
     costs = np.take_along_axis(d2, order, axis=1).ravel()
-    if rev_rows:
-        rkeys = np.concatenate(rev_rows) * m + np.concatenate(rev_cols)
+    if rev is not None:
+        rkeys = rev[0] * m + rev[1]
         rorder = np.argsort(rkeys, kind="stable")
-        rkeys, rcosts = rkeys[rorder], np.concatenate(rev_cost)[rorder]
+        rkeys, rcosts = rkeys[rorder], rev[2][rorder]
         if len(rkeys) > 1 and (rkeys[1:] == rkeys[:-1]).any():
             return None
         at = np.searchsorted(keys, rkeys)
@@ -362,17 +359,16 @@ def sinkhorn(
     Kr = sp.csr_matrix((np.empty(s.nnz), s.cols, row_ptr), shape=(s.n, s.m))
     Kc = sp.csr_matrix((np.empty(s.nnz), rows_c, col_ptr), shape=(s.m, s.n))  # K~ transposed
 
-    def refresh(f: np.ndarray, g: np.ndarray) -> None:
+    def restart(f: np.ndarray, g: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Potentials ``(f, g)`` with unit scalings: ``K~ = exp(log K + f + g)`` recomputed."""
         data = np.exp(logK + f[s.rows] + g[s.cols])
         Kr.data[:] = data
         Kc.data[:] = data[s.col_order]
+        return f, g, np.ones(s.n), np.ones(s.m)
 
     # Potentials (f, g) with alpha = beta = 1 represent u = f, v = g; f = -row max keeps every
     # row's largest kernel entry at 1 (v = 0 is the log-domain start).
-    f = -np.maximum.reduceat(logK, s.row_starts)
-    g = np.zeros(s.m)
-    refresh(f, g)
-    alpha, beta = np.ones(s.n), np.ones(s.m)
+    f, g, alpha, beta = restart(-np.maximum.reduceat(logK, s.row_starts), np.zeros(s.m))
     err = float("nan")
     it = 0
     for it in range(1, int(n_iter) + 1):
@@ -380,20 +376,14 @@ def sinkhorn(
         if rs.min() > _TINY:
             alpha = a / rs
         else:
-            f, g = log_rows(g + np.log(beta)), g + np.log(beta)
-            alpha, beta = np.ones(s.n), np.ones(s.m)
-            refresh(f, g)
+            f, g, alpha, beta = restart(log_rows(g + np.log(beta)), g + np.log(beta))
         cs = (Kc @ alpha)[covered]
         if cs.min() > _TINY:
             beta[covered] = b_c / cs
         else:
-            f, g = f + np.log(alpha), log_cols(f + np.log(alpha))
-            alpha, beta = np.ones(s.n), np.ones(s.m)
-            refresh(f, g)
+            f, g, alpha, beta = restart(f + np.log(alpha), log_cols(f + np.log(alpha)))
         if max(alpha.max(), beta.max(), 1.0 / alpha.min(), 1.0 / beta[covered].min()) > np.exp(_ABSORB):
-            f, g = f + np.log(alpha), g + np.log(beta)
-            alpha, beta = np.ones(s.n), np.ones(s.m)
-            refresh(f, g)
+            f, g, alpha, beta = restart(f + np.log(alpha), g + np.log(beta))
         if tol > 0 and (it % check_every == 0 or it == n_iter):
             err = float(np.abs(alpha * (Kr @ beta) - a).sum())
             if err < tol:
