@@ -101,27 +101,41 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 class _Progress:
-    """A one-line progress display on stderr (silent when quiet or not a terminal-ish stream)."""
+    """Stage lines and a refinement bar (tqdm) on stderr; nothing with ``--quiet``.
+
+    The bar's total is the step count the refiner declares (``state.info["total_steps"]``); without
+    one it counts steps. It writes to stderr whether or not that is a terminal, so logs keep the
+    final ``done/total`` line.
+    """
 
     def __init__(self, quiet: bool):
         self.quiet = quiet
         self.start = time.perf_counter()
+        self._bar: Any = None
 
     def stage(self, text: str) -> None:
         if not self.quiet:
+            self.close()
             print(f"[{time.perf_counter() - self.start:6.2f}s] {text}", file=sys.stderr, flush=True)
 
     def step(self, state: Any) -> None:
         if self.quiet:
             return
-        total = state.info.get("total_steps")  # declared by the refiner; no bar when it plans none
-        frac = f"{state.step}/{total}" if total else f"{state.step}"
-        bar = ""
-        if total:
-            filled = int(30 * state.step / max(total, 1))
-            bar = "[" + "#" * filled + "." * (30 - filled) + "] "
-        end = "\n" if state.final else "\r"
-        print(f"  refine {bar}step {frac} k={state.k} energy={state.energy:.4g}", end=end, file=sys.stderr, flush=True)
+        if self._bar is None:
+            from tqdm import tqdm
+
+            self._bar = tqdm(total=state.info.get("total_steps") or None, desc="  refine", unit="step",
+                             file=sys.stderr, dynamic_ncols=True, leave=True)
+        self._bar.update(state.step - self._bar.n)
+        self._bar.set_postfix_str(f"k={state.k} energy={state.energy:.4g}", refresh=False)
+        if state.final:
+            self.close()
+
+    def close(self) -> None:
+        """End the bar (after the last step, or when the run stops early)."""
+        if self._bar is not None:
+            self._bar.close()
+            self._bar = None
 
 
 def route_parameters(items: Sequence[str], init_spec: Any, refine_spec: Any) -> tuple[dict[str, str], dict[str, str]]:
@@ -220,8 +234,11 @@ def cmd_match(args: argparse.Namespace) -> int:
             metrics.append(step_metrics(state, dense, source, target, evaluator, run=1, label=args.refine))
             metric_time[0] += time.perf_counter() - t0
 
-    result = run_match(source, target, landmarks, args.init, init_params, args.refine, refine_params,
-                       on_step=on_step, threads=args.threads)
+    try:
+        result = run_match(source, target, landmarks, args.init, init_params, args.refine, refine_params,
+                           on_step=on_step, threads=args.threads)
+    finally:
+        progress.close()
     result.timings = {"load": t_load, **result.timings}
     if exporting:
         result.timings["refinement"] -= metric_time[0]

@@ -1,6 +1,7 @@
 """The command line: the sample pair end to end, outputs in file order, one-line errors."""
 
 import os
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -15,8 +16,8 @@ from corrkit.samples import sample_pair
 FAST = ["--set", "k_max=40", "--set", "k_step=2", "--quiet"]
 
 
-def run(*args, cwd=None):
-    env = {**os.environ, "QT_QPA_PLATFORM": "offscreen"}
+def run(*args, cwd=None, env=None):
+    env = {**os.environ, "QT_QPA_PLATFORM": "offscreen", **(env or {})}
     return subprocess.run([sys.executable, "-m", "corrkit.cli", *map(str, args)], capture_output=True, text=True,
                           cwd=cwd, env=env)
 
@@ -41,6 +42,7 @@ def test_match_on_sample_writes_file_order_map_and_reports_error(tmp_path, sampl
     err = float(r.stdout.split("mean geodesic error")[1].split()[0])
     assert err < 0.02
     assert np.load(fmap).shape == (40, 40)
+    assert "refine" not in r.stderr and "loaded" not in r.stderr  # --quiet: no stage lines, no bar
 
 
 def test_one_based_output(tmp_path, sample):
@@ -109,12 +111,28 @@ def test_unknown_parameter_and_plugin(sample):
     assert r.returncode == 2 and "no refiner called 'nope'" in r.stderr
 
 
-def test_help_lists_plugin_parameters():
-    r = run("match", "--help")
-    assert r.returncode == 0
-    assert "zoomout" in r.stdout and "k_max (int [2..1000], default 100)" in r.stdout
-    r = run("plugins")
-    assert "initialisers:" in r.stdout and "fmap" in r.stdout
+def test_help_and_set_follow_a_third_party_declaration(tmp_path, sample):
+    """A plugin the test declares itself: its parameters appear in --help and --set checks them."""
+    from fake_plugin import install_fake_plugin
+
+    site = install_fake_plugin(tmp_path / "site")
+    env = {"PYTHONPATH": os.pathsep.join([str(site), os.environ.get("PYTHONPATH", "")])}
+    r = run("match", "--help", env=env)
+    assert r.returncode == 0, r.stderr
+    assert "shuffle-free: Test refiner" in r.stdout
+    assert "steps (int [1..10], default 2): how many no-op steps" in r.stdout
+    assert "mode (choice {a|b}, default 'a')" in r.stdout
+    base = ("match", sample["source"], sample["target"], "--refine", "shuffle-free", "--quiet")
+    r = run(*base, "--set", "steps=11", env=env)
+    assert r.returncode == 2 and "'steps' = 11" in r.stderr and "[1, 10]" in r.stderr and "Traceback" not in r.stderr
+    r = run(*base, "--set", "mode=c", env=env)
+    assert r.returncode == 2 and "'mode'" in r.stderr and "a, b" in r.stderr and "Traceback" not in r.stderr
+    out = tmp_path / "m.txt"
+    r = run(*base, "--set", "steps=3", "--set", "init.k=10", "--out", out, env=env)
+    assert r.returncode == 0, r.stderr
+    assert "with fmap + shuffle-free" in r.stdout and len(np.loadtxt(out, dtype=int)) > 0
+    r = run("plugins", env=env)
+    assert "refiners:" in r.stdout and "shuffle-free: Test refiner" in r.stdout
 
 
 @pytest.mark.parametrize("refiner, sets, last", [
@@ -129,8 +147,8 @@ def test_progress_counts_the_refiners_own_schedule(sample, refiner, sets, last):
     r = run("match", sample["source"], sample["target"], "--landmarks", sample["landmarks"], "--refine", refiner,
             *args)
     assert r.returncode == 0, r.stderr
-    fractions = [tok for tok in r.stderr.replace("\r", "\n").split() if "/" in tok and tok[0].isdigit()]
-    pairs = [tuple(map(int, f.split("/"))) for f in fractions]
+    pairs = [(int(a), int(b)) for a, b in re.findall(r"(?<![\w.])(\d+)/(\d+)(?!\w)", r.stderr)]
     assert pairs and all(done <= total for done, total in pairs)
+    assert len({total for _, total in pairs}) == 1  # one declared total, never revised
     if last is not None:
-        assert fractions[-1] == last
+        assert f"{pairs[-1][0]}/{pairs[-1][1]}" == last
