@@ -137,14 +137,13 @@ def report(path: str, md: str | None, png: str | None, baseline: str = "ZoomOut"
     if md:
         Path(md).write_text(table + "\n")
     if png:
-        import matplotlib
+        from matplotlib import colormaps
+        from matplotlib.figure import Figure
 
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-
-        colours = dict(zip(order, plt.cm.tab20(np.linspace(0, 1, len(order))), strict=True))
+        colours = dict(zip(order, colormaps["tab20"](np.linspace(0, 1, len(order))), strict=True))
         styles = {m: "--" if ("*" in m or "+" in m or "Eq. 11" in m) else "-" for m in order}
-        fig, ax = plt.subplots(figsize=(6, 4.5))
+        fig = Figure(figsize=(6, 4.5))
+        ax = fig.subplots()
         for m in order:
             curves = np.array([r["cqc"] for r in by[m].values()])
             ax.plot(CQC_T, curves.mean(0), label=m, lw=1.3, color=colours[m], ls=styles[m])
@@ -155,7 +154,8 @@ def report(path: str, md: str | None, png: str | None, baseline: str = "ZoomOut"
         ax.legend(fontsize=7)
         fig.tight_layout()
         fig.savefig(f"{png}_cqc.png", dpi=120)
-        fig, ax = plt.subplots(figsize=(6, 4.5))
+        fig = Figure(figsize=(6, 4.5))
+        ax = fig.subplots()
         for m in order:
             steps = [r["per_step"] for r in by[m].values() if r.get("per_step")]
             if not steps:

@@ -147,14 +147,12 @@ def errors(map_file: str, source: Path, target: Path, gt_source: np.ndarray, gt_
 
 def plot(rows: list[dict], out: Path) -> None:
     """Log-log time and memory against target size, and error against target size."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from matplotlib.figure import Figure
 
     fwd = [r for r in rows if r["direction"] == "5k -> n"]
     n = np.array([r["n"] for r in fwd])
-    fig, axes = plt.subplots(1, 3, figsize=(13, 3.8))
+    fig = Figure(figsize=(13, 3.8))
+    axes = fig.subplots(1, 3)
     ax = axes[0]
     ax.loglog(n, [r["wall_s"] for r in fwd], "o-", label="total (wall)")
     ax.loglog(n, [r["stages"].get("eigenbasis", np.nan) for r in fwd], "s--", label="eigenbasis")

@@ -450,11 +450,11 @@ def format_markdown(summary: Mapping[str, Any], settings: Sequence[str], labels:
 
 def write_plots(summary: Mapping[str, Any], settings: Sequence[str], labels: Sequence[str],
                 directory: str | os.PathLike, prefix: str = "bench") -> list[Path]:
-    """CQC curves and mean-error-vs-iteration curves per setting as PNG (matplotlib, Agg)."""
-    import matplotlib
+    """CQC curves and mean-error-vs-iteration curves per setting as PNG.
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    Draws on :class:`matplotlib.figure.Figure` (Agg canvas), leaving the caller's backend alone.
+    """
+    from matplotlib.figure import Figure
 
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
@@ -463,7 +463,8 @@ def write_plots(summary: Mapping[str, Any], settings: Sequence[str], labels: Seq
         block = summary.get(setting)
         if not block:
             continue
-        fig, ax = plt.subplots(figsize=(5, 4))
+        fig = Figure(figsize=(5, 4))
+        ax = fig.subplots()
         for label in labels:
             s = block["methods"].get(label)
             if s:
@@ -477,12 +478,12 @@ def write_plots(summary: Mapping[str, Any], settings: Sequence[str], labels: Seq
         path = directory / f"{prefix}_cqc_{setting}.png"
         fig.tight_layout()
         fig.savefig(path, dpi=120)
-        plt.close(fig)
         written.append(path)
         # Iterative methods only: sampled methods and one-shot ones have (almost) no dense states.
         with_curves = [lab for lab in labels if len(block["methods"].get(lab, {}).get("curve", {}).get("step", [])) > 3]
         if with_curves:
-            fig, ax = plt.subplots(figsize=(6, 4))
+            fig = Figure(figsize=(6, 4))
+            ax = fig.subplots()
             for label in with_curves:
                 c = block["methods"][label]["curve"]
                 ax.plot(c["step"], np.asarray(c["mean"]) * ERROR_SCALE, label=label, marker="." if len(c["step"]) < 30
@@ -495,7 +496,6 @@ def write_plots(summary: Mapping[str, Any], settings: Sequence[str], labels: Seq
             path = directory / f"{prefix}_iterations_{setting}.png"
             fig.tight_layout()
             fig.savefig(path, dpi=120)
-            plt.close(fig)
             written.append(path)
     return written
 

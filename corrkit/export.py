@@ -32,6 +32,7 @@ import hashlib
 import json
 import math
 import os
+import warnings
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -402,12 +403,13 @@ def runs_of(rows: Sequence[Mapping[str, Any]]) -> dict[int, list[Mapping[str, An
 
 def write_metric_plots(folder: str | os.PathLike, rows: Sequence[Mapping[str, Any]], prefix: str,
                        x: str = "k") -> list[Path]:
-    """One PNG per metric with data (matplotlib, Agg): one curve per run against ``x`` (k or step)."""
-    try:
-        import matplotlib
+    """One PNG per metric with data: one curve per run against ``x`` (k or step).
 
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
+    Draws on a :class:`matplotlib.figure.Figure` with the Agg canvas, so the caller's matplotlib
+    backend is left alone. Raises :class:`ExportError` when matplotlib is not installed.
+    """
+    try:
+        from matplotlib.figure import Figure
     except ImportError:
         raise ExportError("plots need matplotlib", fix="Install it: pip install matplotlib.") from None
     folder = _folder(folder)
@@ -416,7 +418,8 @@ def write_metric_plots(folder: str | os.PathLike, rows: Sequence[Mapping[str, An
     for metric, title in METRIC_TITLES.items():
         if not any(math.isfinite(float(r.get(metric, float("nan")))) for r in rows):
             continue
-        fig, ax = plt.subplots(figsize=(6.4, 4.0), dpi=100)
+        fig = Figure(figsize=(6.4, 4.0), dpi=100)
+        ax = fig.subplots()
         for run, rs in runs.items():
             xs = [int(r[x]) if x == "k" else int(r["step"]) for r in rs]
             ys = [float(r.get(metric, float("nan"))) for r in rs]
@@ -429,19 +432,34 @@ def write_metric_plots(folder: str | os.PathLike, rows: Sequence[Mapping[str, An
         fig.tight_layout()
         p = folder / f"{prefix}_{metric}.png"
         fig.savefig(p)
-        plt.close(fig)
         out.append(p)
     return out
 
 
+def plots_available() -> bool:
+    """True when matplotlib can be imported (the metric plots need it; everything else does not)."""
+    try:
+        import matplotlib.figure  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
 def export_metrics(result: MatchBundle, path: str | os.PathLike, x: str = "k", prefix: str | None = None,
                    plots: bool = True) -> list[Path]:
-    """The per-step metrics of every run as CSV, and (``plots``) one PNG per metric."""
+    """The per-step metrics of every run as CSV, and (``plots``) one PNG per metric.
+
+    Without matplotlib the plots are skipped with a warning (the CSV holds the same numbers), so
+    ``corrkit match --export`` works on a core install; :func:`write_metric_plots` itself raises.
+    """
     if not result.metrics:
         raise ExportError("there are no per-step metrics to export", fix="Run the refinement first.")
     folder, name = _folder(path), _name(result, prefix)
     out = [write_metrics_csv(folder / f"{name}_metrics.csv", result.metrics)]
-    if plots:
+    if plots and not plots_available():
+        warnings.warn("metric plots skipped: matplotlib is not installed (pip install matplotlib); "
+                      "the metrics CSV has the same numbers", stacklevel=2)
+    elif plots:
         out += write_metric_plots(folder, result.metrics, name, x=x)
     return out
 

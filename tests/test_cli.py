@@ -152,3 +152,24 @@ def test_progress_counts_the_refiners_own_schedule(sample, refiner, sets, last):
     assert len({total for _, total in pairs}) == 1  # one declared total, never revised
     if last is not None:
         assert f"{pairs[-1][0]}/{pairs[-1][1]}" == last
+
+
+def test_export_without_matplotlib_skips_the_plots_with_one_note(tmp_path, sample):
+    """A core install (no matplotlib) still exports everything else; a one-line warning says why no PNG."""
+    out = tmp_path / "exp"
+    code = ("import sys; sys.modules['matplotlib'] = None; from corrkit.cli import main; "
+            "sys.exit(main(sys.argv[1:]))")
+    r = subprocess.run([sys.executable, "-c", code, "match", sample["source"], sample["target"], "--landmarks",
+                        sample["landmarks"], "--gt", sample["gt"], "--export", out, *FAST],
+                       capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    names = {p.name for p in out.iterdir()}
+    assert any(n.endswith("_metrics.csv") for n in names) and any(n.endswith("_session.json") for n in names)
+    assert any(n.endswith("_target_to_source.txt") for n in names) and not any(n.endswith(".png") for n in names)
+    notes = [line for line in r.stderr.splitlines() if "matplotlib" in line]
+    assert len(notes) == 1 and notes[0].startswith("corrkit: warning: metric plots skipped")
+    # With matplotlib, the same export writes one PNG per metric.
+    r = run("match", sample["source"], sample["target"], "--landmarks", sample["landmarks"], "--gt", sample["gt"],
+            "--export", tmp_path / "exp2", *FAST)
+    assert r.returncode == 0, r.stderr
+    assert any(p.suffix == ".png" for p in (tmp_path / "exp2").iterdir()) and "matplotlib" not in r.stderr
