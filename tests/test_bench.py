@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import time
 
 import numpy as np
 import pytest
@@ -39,10 +40,14 @@ def toy(tmp_path_factory):
     return root
 
 
+STEP_SLEEP = 0.02  # seconds each fake step takes, so its timed refinement has a known lower bound
+
+
 def fake_refiner(source, target, init, steps: int = 3):
     """Yields the initial p2p ``steps + 1`` times, and scribbles over its copy of ``init``."""
     SEEN.append(("fake", init.C.tobytes(), init.info.get("landmarks")))
     for step in range(steps + 1):
+        time.sleep(STEP_SLEEP)
         yield RefineState(step, min(init.C.shape), init.C.copy(), float(steps - step), 0.0,
                           final=step == steps, _p2p=np.array(init.p2p))
     init.C[:] = 0.0  # must not leak into the next method
@@ -99,8 +104,9 @@ def test_bench_smoke_on_toy_dataset(toy, tmp_path, monkeypatch, capsys):
         assert 0 <= rows["init"]["auc"] <= 1 and rows["init"]["pairs"] == 2
         cqc = rows["init"]["cqc"]
         assert len(cqc["thresholds"]) == len(cqc["fractions"]) == 101
-    for key in ("load", "laplacian", "eigenbasis"):
-        assert summ["stages"][key] >= 0
+    for key in ("load", "laplacian", "eigenbasis"):  # the summary's stage times are the per-pair medians
+        per_pair = [r["stages"][key] for r in data["per_pair"]]
+        assert all(t > 0 for t in per_pair) and summ["stages"][key] == pytest.approx(float(np.median(per_pair)))
     # Every method saw the same initial map per (pair, setting), and the landmark setting passed
     # the landmarks (auto: none).
     assert len(SEEN) == 2 * 2 * 2
@@ -114,7 +120,10 @@ def test_bench_smoke_on_toy_dataset(toy, tmp_path, monkeypatch, capsys):
     assert {p.name for p in (tmp_path / "plots").iterdir()} >= {"bench_cqc_landmarks.png", "bench_cqc_auto.png",
                                                                 "bench_iterations_landmarks.png"}
     pp = data["per_pair"][0]["settings"]["landmarks"]["methods"]["fake"]
-    assert "errors" not in pp and pp["refinement"] >= 0
+    assert "errors" not in pp and pp["refinement"] >= 4 * STEP_SLEEP  # the refiner's own time is counted
+    stages = data["per_pair"][0]["stages"]
+    init_s = data["per_pair"][0]["settings"]["landmarks"]["initial_map"]
+    assert pp["total"] == pytest.approx(sum(stages.values()) + init_s + pp["refinement"])
     assert "tr_reg_080" in result["table"] or "init" in result["table"]
 
 
