@@ -1,10 +1,12 @@
 """Parameter study of IFM on FAUST_r *training* pairs (shapes 0-79 only), run by hand.
 
 Usage: ``python benchmarks/ifm_tune.py OUT.jsonl CONFIG_SET [pairs]`` where CONFIG_SET names a
-list in ``CONFIGS`` below. Every (pair, config) result is appended as one JSON line (mean/median
-error, AUC, Dirichlet smoothness, coverage, refinement seconds), so runs can be resumed and
-summarised with ``python benchmarks/ifm_tune.py --summary OUT.jsonl``. All methods of a pair start
-from the same (cached) 5-landmark initial map. BLAS threads: ``CORRKIT_BENCH_THREADS`` (default 1).
+list in ``CONFIGS`` below (``round1`` ... ``round10``: the study's configuration sets, named as
+the recorded results in benchmarks/results/ and docs/ifm.md refer to them). Every (pair, config)
+result is appended as one JSON line (mean/median error, AUC, Dirichlet smoothness, coverage,
+refinement seconds), so runs can be resumed and summarised with
+``python benchmarks/ifm_tune.py --summary OUT.jsonl``. All methods of a pair start from the same
+(cached) 5-landmark initial map. BLAS threads: ``CORRKIT_BENCH_THREADS`` (default 1).
 """
 
 from __future__ import annotations
@@ -59,7 +61,7 @@ CONFIGS: dict[str, list[tuple[str, str, dict]]] = {
         ("ifm_e01_smooth", "ifm", {"sinkhorn_eps": 0.01, **SMOOTH}),
         ("ifm_e01_until50_smooth", "ifm", {"sinkhorn_eps": 0.01, "filter_until": 50, **SMOOTH}),
     ],
-    # Session 2: full-resolution steps after the accelerated variant's dense recovery.
+    # Full-resolution steps after the accelerated variant's dense recovery.
     "round5": [
         ("zoomout", "zoomout", {}),
         ("ifm_s500", "ifm", {"samples": 500}),
@@ -90,8 +92,8 @@ CONFIGS: dict[str, list[tuple[str, str, dict]]] = {
     "round8": [
         ("ifm_sm3_c32", "ifm", {**SMOOTH, "smooth_steps": 3, "smooth_candidates": 32}),
     ],
-    # Session 3 (speed): the defaults after the local dense recovery and per-run neighbourhoods,
-    # against the nearest-neighbour dense recovery, fewer candidates and fewer smooth steps.
+    # Speed: the local dense recovery with per-run neighbourhoods, against the nearest-neighbour
+    # dense recovery, fewer candidates and fewer smooth steps.
     "round9": [
         ("zoomout", "zoomout", {}),
         ("ifm_s500", "ifm", {"samples": 500}),
@@ -102,8 +104,8 @@ CONFIGS: dict[str, list[tuple[str, str, dict]]] = {
         ("ifm_s500_paper", "ifm", {"samples": 500, "smooth_steps": 0}),
         ("ifm", "ifm", {}),
     ],
-    # After dropping the local recovery again (dense recovery by nearest neighbour, the default):
-    # how much each smooth step and the candidate count are worth, for the speed budget.
+    # With the nearest-neighbour dense recovery (the default): how much each smooth step and the
+    # candidate count are worth, for the speed budget.
     "round10": [
         ("ifm_s500_nn_sm2", "ifm", {"samples": 500, "smooth_steps": 2}),
         ("ifm_s500_nn_sm1", "ifm", {"samples": 500, "smooth_steps": 1}),

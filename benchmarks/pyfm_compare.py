@@ -14,16 +14,16 @@ landmarks, ``.vts`` rows 1, 4537, 307, 3, 783; ``auto``: none) this runs
   landmark WKS), ``fit(K=(20, 20))``, ``get_p2p`` (the initial map), and
   ``refine.mesh_zoomout_refine`` 20 -> 100 (80 steps of 1) with ``return_p2p`` (the ZoomOut map).
 
-pyFM runs with 1 BLAS thread and ``n_jobs=1``, as in the reference figures of issue 2; corrkit
+pyFM runs with 1 BLAS thread and ``n_jobs=1``, as for the reference figures it is compared with; corrkit
 runs as ``corrkit match`` does (its own per-stage thread settings) unless ``--threads`` is given.
 Both are scored by :func:`corrkit.bench.score_map` with the same cached heat-method geodesics.
 
-Example (the table of the issue's "Benchmark" item, first 20 pairs for pyFM's ZoomOut)::
+Example (the side-by-side table of docs/results.md, first 20 pairs for pyFM's ZoomOut)::
 
     python benchmarks/pyfm_compare.py --json pyfm_compare.json --pyfm-zoomout-pairs 20
 
 pyFM's parameters default to its own defaults except ``K=(20, 20)`` and ``w_orient`` (0 with
-landmarks, 1 in the automatic setting, as in the calibration described in issue 2); change them
+landmarks, 1 in the automatic setting, where pyFM needs it to resolve symmetric flips); change them
 with ``--pyfm-preprocess name=value`` and ``--pyfm-fit name=value``.
 """
 

@@ -2,10 +2,10 @@
 
 glibc returns freed buffers above its mmap threshold (128 KB at first, adapting up to 32 MB) to
 the system, and trims the heap top beyond twice that, so a loop that allocates and frees
-megabyte-sized temporaries faults every page of them in again on each iteration. On these
-virtual machines a fault is expensive: measured, a 5000 x 5000 sparse-by-(5000 x 100) product
-took 9.5 ms instead of 1.5 ms when its output came from fresh pages. Raising both thresholds
-keeps such buffers in the heap for reuse; arrays larger than the mmap threshold are unaffected.
+megabyte-sized temporaries faults every page of them in again on each iteration. Page faults can
+be expensive, on virtual machines especially: a 5000 x 5000 sparse-by-(5000 x 100) product took
+9.5 ms instead of 1.5 ms when its output came from fresh pages. Raising both thresholds keeps such
+buffers in the heap for reuse; arrays larger than the mmap threshold are unaffected.
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Correspondence datasets laid out like ``../shared/datasets/faust_r``.
+"""Correspondence datasets laid out like FAUST_r (meshes plus template-aligned ``.vts`` ground truth).
 
 Layout: meshes ``DIR/NAME.off`` (or .ply/.obj/.stl) and ground truth ``DIR/corres/NAME.vts``,
 one **1-based** vertex index of ``NAME``'s file per line; line k of every file is the same point
@@ -10,7 +10,7 @@ Everything this module returns is in *cleaned* vertex indices (see :class:`corrk
 only ever read, never copied.
 
 The dataset root is, in order: an explicit argument, the environment variable
-``CORRKIT_DATASETS``, or ``../shared/datasets`` beside the repository root.
+``CORRKIT_DATASETS``, or a ``shared/datasets`` folder next to the repository checkout.
 """
 
 from __future__ import annotations
@@ -27,7 +27,7 @@ from .errors import CorrkitError
 from .shape import Shape
 
 MESH_EXTENSIONS = (".off", ".ply", ".obj", ".stl")
-#: 0-based ``.vts`` rows of the 5 ground-truth landmarks of the benchmark (issue 2).
+#: 0-based ``.vts`` rows of the 5 ground-truth landmarks of the FAUST_r benchmark.
 LANDMARK_ROWS = (1, 4537, 307, 3, 783)
 #: Shape numbers of the default benchmark (45 pairs) and of the usual FAUST test split (190 pairs).
 BENCH_SHAPES = tuple(range(80, 90))

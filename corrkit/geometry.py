@@ -127,7 +127,7 @@ def farthest_point_sampling(V: np.ndarray, count: int, seed: int = 0) -> np.ndar
     chosen = np.empty(count, dtype=np.int64)
     chosen[0] = int(rng.integers(n))
     # Squared distances (same argmax/minimum as the distances) on the (3, n) coordinate rows, into
-    # preallocated buffers: four array operations per sample (measured 20 -> 14.5 ms at 5k / 500).
+    # preallocated buffers: four array operations and no temporary arrays per sample.
     P = np.ascontiguousarray(np.asarray(V, dtype=np.float64).T)
     diff, square = np.empty_like(P), np.empty(n)
 

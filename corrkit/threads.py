@@ -81,7 +81,7 @@ def blas_threads(count: int | None) -> Iterator[None]:
 def threads_for_product(rows: int, cols: int, inner: int) -> int:
     """Threads worth using for a dense product of the given size: one below 1e7 multiply-adds, else the budget.
 
-    Measured on these 2-core machines with nothing else running: two OpenBLAS threads halve a
+    Measured on a 2-core machine with nothing else running: two OpenBLAS threads halve a
     5000x100 by 100x100 product (5e7 multiply-adds, 5.5 -> 2.7 ms in float64) and still gain 1.3x
     at 1e7. Under contention from another process two threads can be far slower (a 10000x30 by
     30x10000 product ran 25x slower), which is what the budget (``--threads``, one thread per

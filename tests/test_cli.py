@@ -142,7 +142,7 @@ def test_help_and_set_follow_a_third_party_declaration(tmp_path, sample):
     ("mwp", ["iterations=3"], None),  # may stop early when the map is fixed: no overshoot either way
 ])
 def test_progress_counts_the_refiners_own_schedule(sample, refiner, sets, last):
-    """The bar's denominator comes from the refiner (it used to show 'step 15/14' for IFM)."""
+    """The bar's denominator is the refiner's declared step count, so it never overshoots."""
     args = [a for s in sets for a in ("--set", s)]
     r = run("match", sample["source"], sample["target"], "--landmarks", sample["landmarks"], "--refine", refiner,
             *args)
