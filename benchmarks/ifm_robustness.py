@@ -3,7 +3,7 @@
 One FAUST_r pair; a 10x10 initial map from the ``fmap`` initialiser (5 landmarks); 100 independent
 draws of white Gaussian noise ``sigma * N(0, 1)`` added to it; each refined by IFM and by ZoomOut
 with k_step 10 up to k_max 100. Writes the per-iteration mean error plot to
-``docs/ifm_fig3_robustness.png`` and the numbers to ``docs/ifm_fig3_robustness.json``. A run
+``docs/ifm_fig3_robustness.png`` and the numbers to ``benchmarks/results/ifm_fig3_robustness.json``. A run
 *converges* if its final error is below 2x the error the same method reaches from the clean map.
 
 Usage: ``python benchmarks/ifm_robustness.py [source target] [--draws 100] [--sigma 0.2]``.
@@ -20,7 +20,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import numpy as np  # noqa: E402
-from ifm_common import ROOT, Evaluator, initial, load_shape  # noqa: E402
+from ifm_common import RESULTS, ROOT, Evaluator, initial, load_shape  # noqa: E402
 from ifm_tune import limit_threads  # noqa: E402
 
 
@@ -38,7 +38,8 @@ def main() -> None:
     ap.add_argument("--sigma", type=float, default=0.2)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--ifm", default="{}", help="extra IFM parameters as JSON")
-    ap.add_argument("--out", default=str(ROOT / "docs" / "ifm_fig3_robustness"))
+    ap.add_argument("--out", default=str(ROOT / "docs" / "ifm_fig3_robustness.png"), help="the plot")
+    ap.add_argument("--json", default=str(RESULTS / "ifm_fig3_robustness.json"), help="the numbers")
     args = ap.parse_args()
     limit_threads()
     from corrkit.threads import blas_threads
@@ -74,9 +75,10 @@ def main() -> None:
             }
     meta = {"pair": [i, j], "sigma": args.sigma, "draws": args.draws, "seed": args.seed,
             "init_k": int(init.C.shape[0]), "init_error": float(ev.errors(init.p2p, i, j).mean())}
-    out = Path(args.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.with_suffix(".json").write_text(json.dumps({"meta": meta, **res}))
+    out, raw = Path(args.out), Path(args.json)
+    for folder in (out.parent, raw.parent):
+        folder.mkdir(parents=True, exist_ok=True)
+    raw.write_text(json.dumps({"meta": meta, **res}))
 
     from matplotlib.figure import Figure
 

@@ -16,7 +16,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import numpy as np  # noqa: E402
-from ifm_common import ROOT, load_shape, run_refiner, test_pairs_80_89  # noqa: E402
+from ifm_common import RESULTS, load_shape, run_refiner, test_pairs_80_89  # noqa: E402
 from ifm_faust import IFM, frozen_initial  # noqa: E402
 
 VARIANTS = {
@@ -70,7 +70,8 @@ def main(n_pairs: int = 10, threads: int = 1, repeats: int = 3) -> None:
     out["meta"] = {"pairs": n_pairs, "threads": threads, "repeats": repeats, "load": os.getloadavg(),
                    "gemm_gflops_1thread_before_after": gauge}
     print(json.dumps(out, indent=1))
-    (ROOT / "docs" / f"ifm_speed_t{threads}.json").write_text(json.dumps(out, indent=1))
+    RESULTS.mkdir(parents=True, exist_ok=True)
+    (RESULTS / f"ifm_speed_t{threads}.json").write_text(json.dumps(out, indent=1))
 
 
 if __name__ == "__main__":

@@ -12,7 +12,7 @@ Every run is a separate ``corrkit match`` process with an empty eigenbasis cache
 by wall clock; peak memory is the process's maximum resident set size (``os.wait4``). The machine
 has 2 cores shared with other engineers' jobs: the load average is printed beside the figures.
 
-    python benchmarks/scale.py                       # all sizes, both directions, writes docs/scale*
+    python benchmarks/scale.py        # all sizes, both directions: docs/scale.{md,png}, benchmarks/results/scale.json
     python benchmarks/scale.py --sizes 500,5000 --no-reverse --out /tmp/scale
 """
 
@@ -209,7 +209,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--cores", type=int, default=None,
                     help="pin each run to this many cores (corrkit then uses that many BLAS threads everywhere, "
                     "the eigensolver included; default: all cores)")
-    ap.add_argument("--out", default=str(ROOT / "docs" / "scale"), help="prefix of the .png/.md/.json outputs")
+    ap.add_argument("--out", default=str(ROOT / "docs" / "scale"), help="prefix of the .png/.md outputs")
+    ap.add_argument("--json", help="the raw rows (default: benchmarks/results/NAME.json for an --out under docs/, "
+                    "else OUT.json)")
     ap.add_argument("--error-sample", type=int, default=400,
                     help="ground-truth lines scored when the source is a remeshed (large) shape")
     args = ap.parse_args(argv)
@@ -259,7 +261,11 @@ def main(argv: list[str] | None = None) -> int:
     table = markdown(rows, (load0, load1), f"{where}, --threads {args.threads}")
     print(table)
     Path(f"{out}.md").write_text("# corrkit match at scale (IFM*, 500 samples, 5 landmarks)\n\n" + table + "\n")
-    Path(f"{out}.json").write_text(json.dumps({"rows": rows, "load": [load0, load1]}, indent=1))
+    raw = Path(args.json) if args.json else (
+        ROOT / "benchmarks" / "results" / f"{out.name}.json" if (ROOT / "docs") in out.resolve().parents
+        else Path(f"{out}.json"))
+    raw.parent.mkdir(parents=True, exist_ok=True)
+    raw.write_text(json.dumps({"rows": rows, "load": [load0, load1]}, indent=1))
     plot(rows, Path(f"{out}.png"))
     return 0
 
