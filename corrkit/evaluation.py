@@ -8,7 +8,7 @@ Ground truth is given as two aligned index arrays ``gt_source`` and ``gt_target`
 (cleaned vertex indices): line ``k`` says that ``gt_source[k]`` on M and ``gt_target[k]`` on N are
 the same point. The error at line k is the geodesic distance *on the source* between
 ``gt_source[k]`` and ``p2p[gt_target[k]]``, divided by ``sqrt(area(M))`` (the usual FAUST_r
-protocol, see ``../shared/datasets/README.md``).
+protocol).
 
 Geodesic distances use the heat method (Crane, Weischedel & Wardetzky, "Geodesics in heat",
 ACM TOG 2013): one backward-Euler heat step ``(A + t W) u = delta_s``, the normalised negative

@@ -38,3 +38,32 @@ def test_example_runs(where, code, tmp_path):
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=tmp_path, env=env,
                        timeout=600)
     assert r.returncode == 0, f"{where}:\n{r.stderr}"
+
+
+def test_the_plugin_guide_example_is_a_working_third_party_plugin(tmp_path):
+    """docs/plugins.md's three files, installed as written, give a refiner that corrkit match runs."""
+    text = (ROOT / "docs" / "plugins.md").read_text(encoding="utf-8")
+    files = dict(re.findall(r'^```(?:python|toml) title="([^" ]+)[^"]*"\n(.*?)^```', text, flags=re.S | re.M))
+    assert {"my_refiner/manifest.py", "my_refiner/impl.py", "pyproject.toml"} <= set(files)
+    site = tmp_path / "site"
+    for name in ("my_refiner/manifest.py", "my_refiner/impl.py"):
+        (site / name).parent.mkdir(parents=True, exist_ok=True)
+        (site / name).write_text(files[name], encoding="utf-8")
+    (site / "my_refiner" / "__init__.py").write_text("")
+    # The entry point as the pyproject snippet declares it, installed the way pip would (a dist-info).
+    group, entry = re.search(r'\[project\.entry-points\."([^"]+)"\]\n(.+)', files["pyproject.toml"]).groups()
+    info = site / "my_refiner-0.1.dist-info"
+    info.mkdir()
+    (info / "METADATA").write_text("Metadata-Version: 2.1\nName: my-refiner\nVersion: 0.1\n")
+    (info / "entry_points.txt").write_text(f"[{group}]\n{entry.replace(chr(34), '').strip()}\n")
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(site), os.environ.get("PYTHONPATH", "")])}
+    from corrkit.samples import sample_pair
+
+    sample = sample_pair()
+    out = tmp_path / "map.txt"
+    r = subprocess.run([sys.executable, "-m", "corrkit.cli", "match", sample["source"], sample["target"],
+                        "--refine", "identity", "--set", "steps=3", "--out", out], capture_output=True, text=True,
+                       env=env)
+    assert r.returncode == 0, r.stderr
+    assert "with fmap + identity" in r.stdout and out.is_file()
+    assert "3/3" in r.stderr  # the declared total_steps drives the progress bar

@@ -1,0 +1,100 @@
+site_name: corrkit
+site_description: Dense correspondences between deformable 3D shapes
+site_author: the corrkit authors
+copyright: Copyright &copy; the corrkit authors, MIT licence
+docs_dir: docs
+site_dir: site
+strict: true
+
+theme:
+  name: material
+  features:
+    - navigation.sections
+    - navigation.top
+    - navigation.indexes
+    - content.code.copy
+    - search.highlight
+  palette:
+    - scheme: default
+      toggle: { icon: material/weather-night, name: Dark mode }
+    - scheme: slate
+      toggle: { icon: material/weather-sunny, name: Light mode }
+
+# A page goes into this nav to appear in the sidebar; a page left out still builds (see
+# validation below), so new pages never break the build. The API reference section is
+# completed by docs/_ext/hooks.py with one page per public module of corrkit.
+nav:
+  - Home: index.md
+  - User guide:
+      - Install: install.md
+      - Command line: cli.md
+      - Desktop app: app.md
+      - Library: library.md
+      - File formats and index conventions: formats.md
+      - Plugins: plugins.md
+  - Method notes: method.md
+  - Results:
+      - results.md
+      - IFM study: ifm.md
+      - Scale: scale.md
+      - Eigensolvers: scale_eigensolvers.md
+  - API reference:
+      - api/index.md
+
+not_in_nav: |
+  /bench/*.md
+
+exclude_docs: |
+  /_ext/
+
+validation:
+  nav:
+    omitted_files: info
+    not_found: warn
+    absolute_links: info
+  links:
+    not_found: warn
+    anchors: warn
+    absolute_links: info
+    unrecognized_links: info
+
+hooks:
+  - docs/_ext/hooks.py
+
+markdown_extensions:
+  - admonition
+  - attr_list
+  - md_in_html
+  - tables
+  - toc:
+      permalink: true
+  - pymdownx.details
+  - pymdownx.superfences
+  - pymdownx.highlight:
+      anchor_linenums: true
+  - pymdownx.inlinehilite
+
+plugins:
+  - search
+  - mkdocstrings:
+      default_handler: python
+      handlers:
+        python:
+          paths: [.]
+          options:
+            docstring_style: numpy
+            extensions:
+              - docs/_ext/sphinx_roles.py
+            show_source: false
+            show_root_heading: true
+            show_root_full_path: true
+            show_symbol_type_heading: true
+            show_symbol_type_toc: true
+            members_order: source
+            filters: ["!^_"]
+            show_if_no_docstring: false
+            merge_init_into_class: true
+            separate_signature: true
+            show_signature_annotations: true
+            signature_crossrefs: false
+            heading_level: 2
