@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Installs everything corrkit needs on a fresh Debian machine: system libraries for Open3D's
-# offscreen (EGL) rendering and Qt's offscreen platform, then the package with its dev extras.
+# offscreen (EGL) rendering and Qt's offscreen platform, then the package in editable mode with its
+# dev extra (the app, cholespy, the test tools, ruff and the documentation tools).
 set -euo pipefail
 cd "$(dirname "$0")"
 SYSTEM_PACKAGES=(

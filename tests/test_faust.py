@@ -1,4 +1,4 @@
-"""The whole pipeline on one real FAUST_r pair (needs ../shared/datasets; skipped without it)."""
+"""The whole pipeline on one real FAUST_r pair (needs FAUST_r under CORRKIT_DATASETS; skipped without it)."""
 
 import numpy as np
 import pytest
