@@ -43,13 +43,6 @@ class RunSettings:
     label: str = ""
 
 
-def _eigenpairs_needed(settings: RunSettings) -> int:
-    """Eigenpairs the run will ask for (as :func:`corrkit.pipeline.run_match` counts them)."""
-    vals = [settings.init_params.get("descriptor_k"), settings.init_params.get("k"),
-            settings.refine_params.get("k_max"), settings.refine_params.get("k")]
-    return max([int(v) for v in vals if isinstance(v, (int, float)) and not isinstance(v, bool)] or [0])
-
-
 def _vertex_errors(evaluator, gt, errors: np.ndarray, n_target: int) -> np.ndarray | None:
     """Per-target-vertex errors for the error colours, when the ground truth covers every target vertex."""
     if gt is None or gt.dense is None or len(evaluator.lines) != len(gt.target):
@@ -291,9 +284,14 @@ class RunController(QObject):
         s = run.settings
         try:
             if run.init is None:
+                from corrkit.pipeline import eigenpairs_needed
+                from corrkit.registry import registry
+
                 from .spectral_worker import ensure_eigenbases
 
-                ensure_eigenbases((run.source, run.target), _eigenpairs_needed(s), lambda: run.cancelled)
+                k = eigenpairs_needed(registry().get("initialiser", s.initialiser), s.init_params,
+                                      registry().get("refiner", s.refiner), s.refine_params)
+                ensure_eigenbases((run.source, run.target), k, lambda: run.cancelled)
             with blas_threads(1):
                 if run.init is None:
                     t0 = time.perf_counter()

@@ -108,25 +108,20 @@ def parse_methods(methods: str | Iterable[str | Method]) -> list[Method]:
     return out
 
 
-def _eig_k_needed(init_values: Mapping[str, Any], methods: Sequence[Method]) -> int:
-    """Largest basis size any stage will ask for (so one timed eigensolve serves all)."""
-    def ks(values: Mapping[str, Any]) -> list[int]:
-        out = []
-        for key, v in values.items():
-            if key == "k_step" or isinstance(v, bool) or not isinstance(v, int):
-                continue
-            if key == "k" or key.startswith("k_") or key.endswith("_k"):
-                out.append(v)
-        return out
+def _eigenpairs_needed(init_spec, init_values: Mapping[str, Any], methods: Sequence[Method]) -> int:
+    """Eigenpairs any stage will ask for, from the plugins' declarations (one timed eigensolve serves all).
 
-    found = ks(init_values)
+    A callable refiner declares nothing: it computes what it needs itself, inside its timed stage.
+    """
+    from .pipeline import eigenpairs_needed
+    from .registry import registry
+
+    count = eigenpairs_needed(init_spec, init_values)
     for m in methods:
-        if m.refiner is not None:
-            try:
-                found += ks(m.resolved_params())
-            except Exception:
-                pass
-    return max(found, default=0)
+        if isinstance(m.refiner, str):
+            count = max(count, eigenpairs_needed(init_spec, init_values, registry().get("refiner", m.refiner),
+                                                 m.resolved_params()))
+    return count
 
 
 # ---------------------------------------------------------------------------------------------
@@ -294,7 +289,7 @@ def _bench_pair(dataset, pair, methods, settings, init_name, init_params, landma
 
     ispec = registry().get("initialiser", init_name)
     ivals = {st: ispec.resolve((init_params or {}).get(st)) for st in settings}
-    k = eig_k or max(_eig_k_needed(v, methods) for v in ivals.values())
+    k = eig_k or max(_eigenpairs_needed(ispec, v, methods) for v in ivals.values())
     t = time.perf_counter()
     if k:
         with blas_threads(None):  # the whole budget, as corrkit match does for the eigensolver

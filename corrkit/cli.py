@@ -288,8 +288,8 @@ def cmd_export(args: argparse.Namespace) -> int:
 
 
 def cmd_plugins(args: argparse.Namespace) -> int:
-    """``corrkit plugins``: list every plugin with its parameters."""
-    from .registry import KINDS, registry
+    """``corrkit plugins``: list every plugin with its parameters; warn where a declaration disagrees."""
+    from .registry import KINDS, check_signature, registry
 
     reg = registry()
     for kind in KINDS:
@@ -302,7 +302,11 @@ def cmd_plugins(args: argparse.Namespace) -> int:
             print(f"      {s.description}")
             for p in s.params:
                 print(f"      - {p.describe()}")
-    for problem in reg.problems:
+    problems = list(reg.problems)
+    for s in reg:
+        if not s.is_builtin:  # the built-ins are checked by the test suite
+            problems += check_signature(s)
+    for problem in problems:
         print(f"warning: {problem}", file=sys.stderr)
     return 0
 

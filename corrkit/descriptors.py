@@ -1,12 +1,23 @@
-"""Spectral point descriptors: WKS, HKS and their landmark-centred versions.
+"""Point descriptors: WKS, HKS, their landmark-centred versions, and features read from a file.
 
-All functions take the eigenpairs of a shape, ``evals (k,)`` ascending and ``evecs (n, k)``
-A-orthonormal, and return an ``(n, d)`` array with one column per energy / time (and landmark).
+The array functions (:func:`wks`, :func:`hks`, :func:`landmark_wks`, :func:`landmark_hks`) take the
+eigenpairs of a shape, ``evals (k,)`` ascending and ``evecs (n, k)`` A-orthonormal, and return an
+``(n, d)`` array with one column per energy / time (and landmark).
+
+The ``descriptor`` plugins (:func:`wks_descriptor`, :func:`hks_descriptor`,
+:func:`file_descriptor`; manifest in ``plugins/descriptors.py``) take a
+:class:`~corrkit.shape.Shape` and optional landmarks (``(l,)`` cleaned vertex indices) and return
+``(n, d)`` per-vertex features over its cleaned vertices, unnormalised.
 """
 
 from __future__ import annotations
 
+import os
+from pathlib import Path
+
 import numpy as np
+
+from .errors import DescriptorError
 
 
 def _wks_filters(evals: np.ndarray, n_energies: int, variance: float) -> np.ndarray:
@@ -84,3 +95,109 @@ def normalize_columns(desc: np.ndarray, mass: np.ndarray) -> np.ndarray:
     """Scale every column to unit L2(A) norm, ``sqrt(sum_i a_i f_i^2) = 1``."""
     norms = np.sqrt((mass[:, None] * desc**2).sum(axis=0))
     return desc / np.maximum(norms, 1e-300)
+
+
+def _spectral_descriptor(shape, landmarks, kernels, landmark_kernels, descriptor_k: int, n_descriptors: int,
+                         subsample: int, landmark_energies: int) -> np.ndarray:
+    evals, evecs = shape.eigenbasis(descriptor_k)
+    parts = [kernels(evals, evecs, n_descriptors)[:, ::subsample]]
+    if landmarks is not None and len(landmarks):
+        parts.append(landmark_kernels(evals, evecs, landmarks, landmark_energies))
+    return np.hstack(parts)
+
+
+def wks_descriptor(shape, landmarks: np.ndarray | None = None, descriptor_k: int = 100, n_descriptors: int = 100,
+                   subsample: int = 5, landmark_energies: int = 16) -> np.ndarray:
+    """WKS of ``shape`` (every ``subsample``-th of ``n_descriptors`` energies), plus landmark kernels.
+
+    Computed from ``descriptor_k`` eigenpairs; each landmark adds ``landmark_energies``
+    landmark-centred WKS kernels (:func:`landmark_wks`). Returns ``(n, d)``.
+    """
+    return _spectral_descriptor(shape, landmarks, wks, landmark_wks, descriptor_k, n_descriptors, subsample,
+                                landmark_energies)
+
+
+def hks_descriptor(shape, landmarks: np.ndarray | None = None, descriptor_k: int = 100, n_descriptors: int = 100,
+                   subsample: int = 5, landmark_energies: int = 16) -> np.ndarray:
+    """HKS of ``shape`` (every ``subsample``-th of ``n_descriptors`` times), plus landmark heat kernels.
+
+    As :func:`wks_descriptor` with :func:`hks` and :func:`landmark_hks`. Returns ``(n, d)``.
+    """
+    return _spectral_descriptor(shape, landmarks, hks, landmark_hks, descriptor_k, n_descriptors, subsample,
+                                landmark_energies)
+
+
+def descriptor_path(shape, template: str) -> Path:
+    """The feature file of ``shape`` named by ``template`` (see :func:`file_descriptor`)."""
+    stem = shape.path.stem if shape.path is not None else shape.name
+    try:
+        name = template.format(stem=stem)
+    except (KeyError, IndexError, ValueError) as exc:
+        raise DescriptorError(f"descriptor_file template {template!r} is not valid ({exc})",
+                              fix="Use {stem} for the mesh file's name without extension, "
+                                  "e.g. 'features/{stem}.npy'.") from None
+    path = Path(os.path.expanduser(name))
+    if not path.is_absolute() and shape.path is not None:
+        path = shape.path.parent / path
+    return path
+
+
+def read_vertex_features(path: str | os.PathLike, n_file_vertices: int) -> np.ndarray:
+    """A per-vertex feature array ``(n_file_vertices, d)`` float64 from a ``.npy`` file, validated.
+
+    Rows are the mesh file's vertices in file order (0-based); a 1-D array is one feature.
+    Raises :class:`~corrkit.errors.DescriptorError` for a missing or unreadable file, a wrong
+    number of rows or dimensions, no columns, a non-numeric type, or NaN/infinite values.
+    """
+    path = Path(path)
+    fix = (f"Save one row per vertex of the mesh file, in the file's vertex order: an array of shape "
+           f"({n_file_vertices}, features), e.g. numpy.save(path, features).")
+    if not path.is_file():
+        raise DescriptorError("descriptor file not found", path=path,
+                              fix=f"{fix} Or point descriptor_file at it (a path template with {{stem}}).")
+    try:
+        features = np.load(path, allow_pickle=False)
+    except Exception as exc:
+        raise DescriptorError(f"cannot read a .npy array ({exc})", path=path, fix=fix) from None
+    if not isinstance(features, np.ndarray):
+        raise DescriptorError("holds several arrays (an .npz archive), not one .npy array", path=path, fix=fix)
+    if features.dtype.kind not in "biuf":
+        raise DescriptorError(f"holds {features.dtype} values, not real numbers", path=path, fix=fix)
+    if features.ndim == 1:
+        features = features[:, None]
+    if features.ndim != 2:
+        raise DescriptorError(f"has shape {features.shape}, not (vertices, features)", path=path, fix=fix)
+    if len(features) != n_file_vertices:
+        raise DescriptorError(f"has {len(features)} rows but the mesh file has {n_file_vertices} vertices",
+                              path=path, fix=fix)
+    if features.shape[1] == 0:
+        raise DescriptorError("has no feature columns", path=path, fix=fix)
+    features = np.asarray(features, dtype=np.float64)
+    bad = ~np.isfinite(features)
+    if bad.any():
+        row, col = np.argwhere(bad)[0]
+        raise DescriptorError(f"contains NaN or infinite values ({int(bad.sum())} entries; the first at vertex "
+                              f"{int(row)}, feature {int(col)}, 0-based)", path=path,
+                              fix="Recompute the features, or replace the missing values.")
+    return features
+
+
+def file_descriptor(shape, landmarks: np.ndarray | None = None, descriptor_file: str = "{stem}.npy",
+                    descriptor_k: int = 100, landmark_energies: int = 16) -> np.ndarray:
+    """Per-vertex features from a ``.npy`` file (e.g. learned ones), plus landmark WKS kernels.
+
+    ``descriptor_file`` names each shape's file: ``{stem}`` becomes the mesh file's name without
+    its extension (the shape's name for a shape without a file), and a relative path is taken
+    from the mesh's folder; the default ``{stem}.npy`` reads ``tr_reg_080.npy`` beside
+    ``tr_reg_080.off``. The file holds an ``(n_file, d)`` array with one row per vertex of the
+    mesh *file* in its order (:func:`read_vertex_features`); the rows are taken for the cleaned
+    vertices through ``shape.clean_to_file``. Each landmark adds ``landmark_energies``
+    landmark-centred WKS kernels from ``descriptor_k`` eigenpairs, so landmarks still constrain
+    the map. Returns ``(n, d [+ l * landmark_energies])``.
+    """
+    features = read_vertex_features(descriptor_path(shape, descriptor_file), shape.n_file_vertices)
+    features = features[np.asarray(shape.clean_to_file, dtype=np.int64)]
+    if landmarks is None or not len(landmarks):
+        return features
+    evals, evecs = shape.eigenbasis(descriptor_k)
+    return np.hstack([features, landmark_wks(evals, evecs, landmarks, landmark_energies)])

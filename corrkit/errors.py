@@ -38,6 +38,10 @@ class MapError(CorrkitError):
     """A correspondence/map file or array is invalid."""
 
 
+class DescriptorError(CorrkitError):
+    """A per-vertex descriptor file or array is invalid."""
+
+
 class ParameterError(CorrkitError):
     """A plugin parameter has a wrong name, type or value."""
 

@@ -2,40 +2,34 @@
 
 from __future__ import annotations
 
+import time
+from collections.abc import Mapping
+from typing import Any
+
 import numpy as np
 
 from .maps import InitialMap, fmap_to_p2p
 
 
-def shape_descriptors(
-    shape,
-    landmarks: np.ndarray | None,
-    kind: str = "wks",
-    descriptor_k: int = 100,
-    n_descriptors: int = 100,
-    subsample: int = 5,
-    landmark_energies: int = 16,
-) -> np.ndarray:
-    """Descriptor matrix ``(n, p)`` used by the initial map: WKS/HKS plus landmark kernels.
+def shape_descriptors(shape, landmarks: np.ndarray | None, descriptor: str = "wks",
+                      values: Mapping[str, Any] | None = None) -> np.ndarray:
+    """Descriptor matrix ``(n, p)`` of the initial map, columns normalised to unit L2(A) norm.
 
-    ``n_descriptors`` energies (or times) are computed from ``descriptor_k`` eigenpairs and every
-    ``subsample``-th column kept; each landmark adds ``landmark_energies`` landmark-centred
-    kernels. Columns are normalised to unit L2(A) norm.
+    Runs the ``descriptor`` plugin named ``descriptor`` (looked up in the registry) on ``shape``
+    with ``landmarks`` (``(l,)`` cleaned indices or None) and the entries of ``values`` it
+    declares (:meth:`corrkit.registry.PluginSpec.shared_values`).
     """
-    from .descriptors import hks, landmark_hks, landmark_wks, normalize_columns, wks
+    from .descriptors import normalize_columns
+    from .registry import registry
 
-    evals, evecs = shape.eigenbasis(descriptor_k)
-    if kind == "wks":
-        parts = [wks(evals, evecs, n_descriptors)[:, ::subsample]]
-        if landmarks is not None and len(landmarks):
-            parts.append(landmark_wks(evals, evecs, landmarks, landmark_energies))
-    elif kind == "hks":
-        parts = [hks(evals, evecs, n_descriptors)[:, ::subsample]]
-        if landmarks is not None and len(landmarks):
-            parts.append(landmark_hks(evals, evecs, landmarks, landmark_energies))
-    else:
-        raise ValueError(f"unknown descriptor {kind!r}")
-    return normalize_columns(np.hstack(parts), shape.mass)
+    spec = registry().get("descriptor", descriptor)
+    features = np.asarray(spec.load()(shape, landmarks, **spec.shared_values(values or {})), dtype=np.float64)
+    if features.ndim != 2 or len(features) != shape.n_vertices:
+        from .errors import DescriptorError
+
+        raise DescriptorError(f"descriptor '{descriptor}' returned an array of shape {features.shape} for "
+                              f"{shape.n_vertices} vertices", fix="A descriptor returns (vertices, features).")
+    return normalize_columns(features, shape.mass)
 
 
 def _common_scale(X: np.ndarray, Y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -63,22 +57,25 @@ def descriptor_fmap(
     w_comm: float = 1.0,
     w_orient: float = 1.0,
     orientation: bool = True,
+    descriptor_file: str = "{stem}.npy",
 ) -> InitialMap:
     """A ``k x k`` functional map from descriptors (+ landmarks), by one exact linear solve.
 
-    ``landmarks`` is ``(l, 2)`` cleaned vertex indices ``[source, target]``. See
-    :mod:`corrkit.fmap` for the energy. The returned ``p2p`` is recovered by nearest neighbour in
-    ZoomOut's (adjoint) form.
+    ``landmarks`` is ``(l, 2)`` cleaned vertex indices ``[source, target]``. ``descriptor`` names a
+    descriptor plugin (``wks``, ``hks``, ``file``, ...), which receives ``descriptor_k``,
+    ``n_descriptors``, ``subsample``, ``landmark_energies`` and ``descriptor_file`` where it
+    declares them (:func:`shape_descriptors`). See :mod:`corrkit.fmap` for the energy. The
+    returned ``p2p`` is recovered by nearest neighbour in ZoomOut's (adjoint) form.
     """
     from .fmap import fit_functional_map, multiplication_operators, orientation_operators
 
     lm_M = None if landmarks is None or not len(landmarks) else np.asarray(landmarks)[:, 0]
     lm_N = None if landmarks is None or not len(landmarks) else np.asarray(landmarks)[:, 1]
-    import time
-
     t0 = time.perf_counter()
-    desc_M = shape_descriptors(source, lm_M, descriptor, descriptor_k, n_descriptors, subsample, landmark_energies)
-    desc_N = shape_descriptors(target, lm_N, descriptor, descriptor_k, n_descriptors, subsample, landmark_energies)
+    values = {"descriptor_k": descriptor_k, "n_descriptors": n_descriptors, "subsample": subsample,
+              "landmark_energies": landmark_energies, "descriptor_file": descriptor_file}
+    desc_M = shape_descriptors(source, lm_M, descriptor, values)
+    desc_N = shape_descriptors(target, lm_N, descriptor, values)
     t_desc = time.perf_counter() - t0
     ev_M, phi_M = source.eigenbasis(k)
     ev_N, phi_N = target.eigenbasis(k)

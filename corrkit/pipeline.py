@@ -12,6 +12,22 @@ import numpy as np
 from .maps import InitialMap, RefineState
 
 
+def eigenpairs_needed(init_spec, init_values: Mapping[str, Any] | None, refine_spec=None,
+                      refine_values: Mapping[str, Any] | None = None) -> int:
+    """Eigenpairs of each shape a run of these two plugins asks for, from their declarations.
+
+    The largest of :meth:`corrkit.registry.PluginSpec.eigenpairs` of the initialiser (with its
+    descriptor) and the refiner (``refine_spec`` None: no refiner), so that one eigensolve,
+    timed and off any UI thread, serves the whole run. A refiner that works on the source's
+    eigenvalues beyond this (IFM's ``topological_noise``, which searches ``k_limit_M`` of them)
+    computes those itself.
+    """
+    count = init_spec.eigenpairs(init_values) if init_spec is not None else 0
+    if refine_spec is not None:
+        count = max(count, refine_spec.eigenpairs(refine_values))
+    return count
+
+
 def initial_map(
     source, target, landmarks: np.ndarray | None = None, name: str = "fmap", params: Mapping[str, Any] | None = None
 ) -> InitialMap:
@@ -99,8 +115,7 @@ def _run_match(source, target, landmarks, init, init_params, refiner, refine_par
     reg = registry()
     ispec, rspec = reg.get("initialiser", init), reg.get("refiner", refiner)
     ivals, rvals = ispec.resolve(init_params), rspec.resolve(refine_params)
-    k_needed = max(int(ivals.get("descriptor_k", 0) or 0), int(ivals.get("k", 0) or 0),
-                   int(rvals.get("k_max", 0) or 0))
+    k_needed = eigenpairs_needed(ispec, ivals, rspec, rvals)
     t = time.perf_counter()
     with blas_threads(None):
         for shape in (source, target):

@@ -8,17 +8,27 @@ declarations, so no plugin writes a form by hand.
 
 Kinds and their call signatures (``M`` = source :class:`~corrkit.shape.Shape`, ``N`` = target):
 
-- ``descriptor``: ``fn(shape, landmarks=None, **params) -> (n, d) array`` of per-vertex features.
+- ``descriptor``: ``fn(shape, landmarks=None, **params) -> (n, d) array`` of per-vertex features
+  (``landmarks``: ``(l,)`` cleaned vertex indices of this shape, or None).
 - ``initialiser``: ``fn(M, N, landmarks, **params) -> corrkit.maps.InitialMap``; ``landmarks`` is an
   ``(l, 2)`` array of cleaned vertex indices ``[source, target]`` or None.
 - ``refiner``: ``fn(M, N, init, **params) -> Iterator[corrkit.maps.RefineState]``, yielding the
   state after every step; the last state yielded is the result.
 - ``exporter``: ``fn(result, path, **params) -> list[Path]``, writing files.
+
+Each spec declares its parameters once; :func:`check_signature` checks a declaration against its
+implementation's signature (names, defaults, types), so a plugin author can test a manifest, and
+``corrkit plugins`` reports the mismatches of third-party plugins. A spec's :class:`Needs` says
+what it needs before it runs (e.g. the eigenpairs of each shape), read from its parameter values
+without importing its code.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import importlib
+import inspect
+import types
 from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
@@ -26,6 +36,9 @@ from typing import Any
 from .errors import ParameterError, PluginError
 
 KINDS = ("descriptor", "initialiser", "refiner", "exporter")
+# The positional arguments every implementation of a kind takes before its declared parameters.
+POSITIONAL = {"descriptor": ("shape", "landmarks"), "initialiser": ("source", "target", "landmarks"),
+              "refiner": ("source", "target", "init"), "exporter": ("result", "path")}
 ENTRY_POINT_GROUP = "corrkit.plugins"
 _TYPES = {"int": int, "float": float, "bool": bool, "str": str, "choice": str}
 
@@ -107,8 +120,25 @@ class Param:
 
 
 @dataclass(frozen=True)
+class Needs:
+    """What a plugin needs before it runs, declared from its parameter values.
+
+    ``eigenpairs``: how many Laplace-Beltrami eigenpairs of each shape the plugin asks for, as the
+    largest of the listed entries, each a parameter name (its value; None counts as 0) or a
+    fixed int. A refiner that uses only the initial map's size lists nothing.
+
+    ``plugins``: ``(parameter, kind)`` pairs: the value of the parameter names a plugin of that
+    kind (e.g. an initialiser's ``descriptor``), which the plugin runs with its own parameters of
+    the same names (:meth:`PluginSpec.shared_values`); that plugin's needs add to these.
+    """
+
+    eigenpairs: tuple[str | int, ...] = ()
+    plugins: tuple[tuple[str, str], ...] = ()
+
+
+@dataclass(frozen=True)
 class PluginSpec:
-    """The declaration of one plugin: what it is, its parameters and where its code lives."""
+    """The declaration of one plugin: what it is, its parameters, what it needs and where its code lives."""
 
     kind: str
     name: str
@@ -117,10 +147,16 @@ class PluginSpec:
     params: tuple[Param, ...] = ()
     label: str = ""
     source: str = field(default="", compare=False)  # the entry point that declared it
+    needs: Needs = Needs()
 
     def __post_init__(self):
         if self.kind not in KINDS:
             raise ValueError(f"plugin {self.name}: unknown kind {self.kind}")
+
+    @property
+    def is_builtin(self) -> bool:
+        """True for the plugins corrkit itself declares (``corrkit_plugins`` entry points)."""
+        return self.source.partition(" = ")[2].startswith("corrkit_plugins.")
 
     @property
     def title(self) -> str:
@@ -142,6 +178,34 @@ class PluginSpec:
             out[key] = self.param(key).coerce(value, plugin=self.name)
         return out
 
+    def shared_values(self, values: Mapping[str, Any]) -> dict[str, Any]:
+        """This plugin's resolved parameters, taking the entries of ``values`` that it declares too.
+
+        How a plugin that runs another one passes its parameters on: an initialiser's
+        ``descriptor_k`` reaches a descriptor plugin that declares ``descriptor_k``; the
+        descriptor's other parameters keep their defaults.
+        """
+        names = {p.name for p in self.params}
+        return self.resolve({key: value for key, value in values.items() if key in names})
+
+    def eigenpairs(self, values: Mapping[str, Any] | None = None, reg: Registry | None = None) -> int:
+        """Eigenpairs of each shape this plugin needs with parameters ``values`` (see :class:`Needs`).
+
+        Plugins named by a :attr:`Needs.plugins` parameter are looked up in ``reg`` (default: the
+        process-wide registry).
+        """
+        vals = self.resolve(values)
+        count = 0
+        for entry in self.needs.eigenpairs:
+            value = entry if isinstance(entry, int) else vals.get(entry)
+            if isinstance(value, int) and not isinstance(value, bool):
+                count = max(count, value)
+        for param, kind in self.needs.plugins:
+            lookup = reg if reg is not None else registry()
+            used = lookup.get(kind, vals[param])
+            count = max(count, used.eigenpairs(used.shared_values(vals), lookup))
+        return count
+
     def load(self) -> Callable[..., Any]:
         """Import and return the implementation."""
         module, _, attr = self.target.partition(":")
@@ -152,6 +216,104 @@ class PluginSpec:
         except Exception as exc:
             raise PluginError(f"{self.kind} '{self.name}' could not be loaded from {self.target} ({exc})") from exc
         return obj
+
+
+def _annotation_types(annotation: Any, namespace: Mapping[str, Any]) -> set[str] | None:
+    """Names of the types an annotation allows (``"int | None"`` -> ``{"int", "None"}``); None: any."""
+    import typing
+
+    if annotation is inspect.Parameter.empty or annotation is Any:
+        return None
+    if isinstance(annotation, str):
+        try:
+            annotation = eval(annotation, dict(namespace))  # noqa: S307 - the plugin's own annotation
+        except Exception:
+            return {part.strip().removeprefix("builtins.") for part in annotation.split("|")}
+    if annotation is None or annotation is type(None):
+        return {"None"}
+    args = typing.get_args(annotation)
+    if args and typing.get_origin(annotation) in (typing.Union, types.UnionType):
+        out: set[str] = set()
+        for a in args:
+            sub = _annotation_types(a, namespace)
+            if sub is None:
+                return None
+            out |= sub
+        return out
+    if annotation is Any or annotation is object:
+        return None
+    return {getattr(annotation, "__name__", str(annotation))}
+
+
+def _same_default(a: Any, b: Any) -> bool:
+    """Equal values of the same kind (``True`` is not ``1``, ``30`` is not ``30.0``'s type)."""
+    if isinstance(a, bool) or isinstance(b, bool):
+        return isinstance(a, bool) and isinstance(b, bool) and a == b
+    if isinstance(a, float) != isinstance(b, float) and a is not None and b is not None:
+        return False
+    return a == b
+
+
+def check_signature(spec: PluginSpec) -> list[str]:
+    """Disagreements between ``spec``'s declarations and its implementation's signature (empty: none).
+
+    Imports the implementation. After the positional arguments of its kind (:data:`POSITIONAL`),
+    every declared parameter must exist in the signature with the same default, and its
+    annotation (or, without one, its default's type) must allow the declared type (``int``,
+    ``float``, ``bool``, ``str`` for ``str`` and ``choice``; ``None`` too when ``optional``);
+    every keyword parameter of the signature must be declared (a ``**kwargs`` target accepts
+    declared names it does not list). Each declared default must also pass its own check
+    (:meth:`Param.coerce`: range, choices, ``optional``). A plugin author can call this in a test.
+    """
+    where = f"{spec.kind} '{spec.name}'"
+    problems: list[str] = []
+    for p in spec.params:
+        try:
+            p.coerce(p.default, plugin=spec.name)
+        except ParameterError as exc:
+            problems.append(f"{where}: the declared default of '{p.name}' fails its own check ({exc})")
+    try:
+        fn = spec.load()
+        sig = inspect.signature(fn)
+    except (PluginError, TypeError, ValueError) as exc:
+        return [*problems, f"{where}: cannot read the signature of {spec.target} ({exc})"]
+    namespace = getattr(inspect.unwrap(fn), "__globals__", {})
+    params = list(sig.parameters.values())
+    n_pos = len(POSITIONAL[spec.kind])
+    leading = [q for q in params[:n_pos] if q.kind in (q.POSITIONAL_ONLY, q.POSITIONAL_OR_KEYWORD)]
+    if len(leading) < n_pos:
+        problems.append(f"{where}: {spec.target} must take the positional arguments "
+                        f"({', '.join(POSITIONAL[spec.kind])}) first")
+        return problems
+    rest = {q.name: q for q in params[n_pos:] if q.kind not in (q.VAR_POSITIONAL, q.VAR_KEYWORD)}
+    var_keyword = any(q.kind == q.VAR_KEYWORD for q in params)
+    declared = {p.name for p in spec.params}
+    for p in spec.params:
+        q = rest.get(p.name)
+        if q is None:
+            if not var_keyword:
+                problems.append(f"{where}: parameter '{p.name}' is declared but {spec.target} has no such argument")
+            continue
+        if q.default is inspect.Parameter.empty:
+            problems.append(f"{where}: argument '{p.name}' of {spec.target} has no default "
+                            f"(declared {p.default!r})")
+        elif not _same_default(p.default, q.default):
+            problems.append(f"{where}: parameter '{p.name}' is declared with default {p.default!r} but "
+                            f"{spec.target} has {q.default!r}")
+        allowed = _annotation_types(q.annotation, namespace)
+        if q.annotation is inspect.Parameter.empty and q.default not in (None, inspect.Parameter.empty):
+            allowed = {type(q.default).__name__}
+        want = _TYPES[p.type].__name__
+        if allowed is not None and want not in allowed:
+            problems.append(f"{where}: parameter '{p.name}' is declared {p.type} but {spec.target} "
+                            f"annotates it {' | '.join(sorted(allowed))}")
+        if allowed is not None and p.optional and "None" not in allowed:
+            problems.append(f"{where}: parameter '{p.name}' is declared optional but {spec.target} does "
+                            "not accept None")
+    for name in rest:
+        if name not in declared:
+            problems.append(f"{where}: argument '{name}' of {spec.target} is not declared")
+    return problems
 
 
 class Registry:
@@ -185,6 +347,23 @@ class Registry:
 
     def __iter__(self):
         return iter(self._specs.values())
+
+    def link_plugin_choices(self) -> None:
+        """Offer every registered plugin of a kind in the choice parameters that name one.
+
+        A parameter listed in a spec's :attr:`Needs.plugins` (e.g. the initialiser's ``descriptor``)
+        declares the built-in choices; installed plugins of that kind are added after them, so the
+        CLI accepts them and the app lists them.
+        """
+        for spec in list(self._specs.values()):
+            params = list(spec.params)
+            for name, kind in spec.needs.plugins:
+                i = next((i for i, p in enumerate(params) if p.name == name and p.type == "choice"), None)
+                if i is not None:
+                    choices = tuple(dict.fromkeys((*params[i].choices, *self.names(kind))))
+                    params[i] = dataclasses.replace(params[i], choices=choices)
+            if tuple(params) != spec.params:
+                self.add(dataclasses.replace(spec, params=tuple(params)))
 
 
 def discover() -> Registry:
@@ -222,4 +401,5 @@ def registry(refresh: bool = False) -> Registry:
     global _REGISTRY
     if _REGISTRY is None or refresh:
         _REGISTRY = discover()
+        _REGISTRY.link_plugin_choices()
     return _REGISTRY

@@ -1,6 +1,8 @@
 """Manifest of the built-in initialisers."""
 
-from corrkit.registry import Param, PluginSpec
+from corrkit.registry import Needs, Param, PluginSpec
+
+from .descriptors import DESCRIPTOR_FILE, DESCRIPTOR_K, LANDMARK_ENERGIES, N_DESCRIPTORS, SUBSAMPLE
 
 MANIFEST = [
     PluginSpec(
@@ -8,7 +10,8 @@ MANIFEST = [
         name="fmap",
         label="Descriptor functional map",
         description=(
-            "A k x k functional map fitted to WKS (or HKS) descriptors and landmark-centred kernels, "
+            "A k x k functional map fitted to descriptors (WKS, HKS, features from a file or a descriptor "
+            "plugin) and landmark-centred kernels, "
             "with Laplacian commutativity, descriptor commutativity (Nogneng & Ovsjanikov, "
             "'Informative descriptor preservation via commutativity', CGF 2017) and the "
             "orientation-preserving term (Ren et al., 'Continuous and orientation-preserving "
@@ -18,16 +21,21 @@ MANIFEST = [
         target="corrkit.initial:descriptor_fmap",
         params=(
             Param("k", "int", 30, "size of the initial functional map (k x k)", low=2, high=200),
-            Param("descriptor", "choice", "wks", "point descriptor", choices=("wks", "hks")),
-            Param("descriptor_k", "int", 100, "eigenpairs used to compute the descriptors", low=2, high=1000),
-            Param("n_descriptors", "int", 100, "energies (WKS) or times (HKS) computed", low=1, high=1000),
-            Param("subsample", "int", 5, "keep every n-th descriptor column", low=1, high=100),
-            Param("landmark_energies", "int", 16, "kernels per landmark", low=1, high=200),
+            Param("descriptor", "choice", "wks",
+                  "descriptor plugin: wks, hks, file (features from a .npy per shape, see descriptor_file) or "
+                  "any installed one; it receives the parameters below of the same names",
+                  choices=("wks", "hks", "file")),
+            DESCRIPTOR_K,
+            N_DESCRIPTORS,
+            SUBSAMPLE,
+            LANDMARK_ENERGIES,
             Param("w_desc", "float", 1.0, "weight of descriptor preservation", low=0.0),
             Param("w_lap", "float", 1e-2, "weight of Laplacian commutativity", low=0.0),
             Param("w_comm", "float", 1.0, "weight of descriptor commutativity", low=0.0),
             Param("w_orient", "float", 1.0, "weight of the orientation-preserving term", low=0.0),
             Param("orientation", "bool", True, "use the orientation-preserving term (avoids left-right flips)"),
+            DESCRIPTOR_FILE,
         ),
+        needs=Needs(eigenpairs=("k", "descriptor_k"), plugins=(("descriptor", "descriptor"),)),
     ),
 ]

@@ -1,6 +1,6 @@
 """Manifest of the built-in baseline refiners."""
 
-from corrkit.registry import Param, PluginSpec
+from corrkit.registry import Needs, Param, PluginSpec
 
 _SAMPLES = Param(
     "samples", "int", None, "run on this many farthest-point samples (none: all vertices)",
@@ -35,7 +35,9 @@ MANIFEST = [
         ),
         target="corrkit.refine:icp_refiner",
         params=(Param("iterations", "int", 10, "maximum number of iterations", low=1, high=1000),
-                _SAMPLES, _SEED),
+                _SAMPLES, _SEED,
+                Param("tol", "float", 1e-10,
+                      "stop when the embedding residual changes by less than this fraction of itself", low=0.0)),
     ),
     PluginSpec(
         kind="refiner",
@@ -52,5 +54,6 @@ MANIFEST = [
             Param("k_step", "int", 1, "basis growth per iteration", low=1, high=100),
             _SAMPLES, _SEED,
         ),
+        needs=Needs(eigenpairs=("k_max",)),
     ),
 ]

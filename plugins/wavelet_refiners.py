@@ -1,6 +1,6 @@
 """Manifest of the wavelet refiners: IFM (Liu et al. 2022) and MWP (Hu et al. 2021)."""
 
-from corrkit.registry import Param, PluginSpec
+from corrkit.registry import Needs, Param, PluginSpec
 
 _SAMPLES = Param(
     "samples", "int", None,
@@ -104,6 +104,7 @@ MANIFEST = [
                   "extension: apply the wavelet filter only while the basis size is at most this (none: always)",
                   low=1, high=1000, optional=True),
         ),
+        needs=Needs(eigenpairs=("k_max",)),
     ),
     PluginSpec(
         kind="refiner",
@@ -127,5 +128,6 @@ MANIFEST = [
             _SAMPLES,
             _SEED,
         ),
+        needs=Needs(eigenpairs=("k",)),
     ),
 ]

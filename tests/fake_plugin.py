@@ -18,7 +18,15 @@ MANIFEST = [
         target="corrkit_testplugin_impl:refine",
         params=(Param("steps", "int", 2, "how many no-op steps", low=1, high=10),
                 Param("mode", "choice", "a", "a choice parameter", choices=("a", "b"))),
-    )
+    ),
+    PluginSpec(
+        kind="descriptor",
+        name="coords",
+        label="Test descriptor",
+        description="Vertex coordinates and their squares (a test plugin whose declared default is wrong).",
+        target="corrkit_testplugin_impl:coords",
+        params=(Param("power", "int", 2, "highest power of the coordinates"),),
+    ),
 ]
 '''
 
@@ -34,6 +42,10 @@ def refine(source, target, init, steps=2, mode="a"):
     p2p = fmap_to_p2p(init.C, pM, pN)
     for i in range(steps + 1):
         yield RefineState(i, k, init.C, energy=float(steps - i), final=i == steps, _p2p=p2p)
+
+
+def coords(shape, landmarks=None, power=3):
+    return np.hstack([shape.vertices ** p for p in range(1, power + 1)])
 '''
 
 

@@ -61,7 +61,11 @@ def test_parse_methods():
     assert ms[0].refiner is None and ms[2].refiner == "zoomout"
     assert ms[2].params == {"k_max": "60", "samples": "200"}
     assert ms[2].resolved_params()["k_max"] == 60
-    assert bench._eig_k_needed({"k": 20, "descriptor_k": 50, "k_step": 500}, ms) == 60
+    from corrkit.registry import registry
+
+    fmap = registry().get("initialiser", "fmap")
+    assert bench._eigenpairs_needed(fmap, {"k": 20, "descriptor_k": 50}, ms) == 60  # zoomout's k_max
+    assert bench._eigenpairs_needed(fmap, {"k": 20, "descriptor_k": 80}, ms) == 80
     with pytest.raises(ValueError, match="duplicate"):
         bench.parse_methods("nn,nn")
     from corrkit.errors import ParameterError

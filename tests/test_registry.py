@@ -8,18 +8,116 @@ import pytest
 from fake_plugin import install_fake_plugin
 
 from corrkit.errors import ParameterError, PluginError
-from corrkit.registry import Param, PluginSpec, registry
+from corrkit.registry import KINDS, Param, PluginSpec, check_signature, registry
 
 
 def test_builtins_are_registered_through_entry_points():
     reg = registry(refresh=True)
-    for name in ("nn", "icp", "zoomout", "ifm", "mwp"):
-        spec = reg.get("refiner", name)
-        assert spec.source.startswith(("refiners", "wavelet-refiners"))
+    assert {s.kind for s in reg} == set(KINDS)
+    for spec in reg:
+        assert spec.is_builtin, spec.source
         assert spec.description and all(p.help for p in spec.params)
-    assert reg.get("initialiser", "fmap").param("k").default == 30
     with pytest.raises(PluginError, match="no refiner called 'zoom'.*zoomout"):
         reg.get("refiner", "zoom")
+
+
+def test_every_builtin_manifest_matches_its_signature():
+    """Names, defaults and types of every declaration against the implementation's signature."""
+    specs = list(registry(refresh=True))
+    assert len(specs) >= 15
+    problems = [problem for spec in specs for problem in check_signature(spec)]
+    assert problems == []
+
+
+def _spec(*params, target="corrkit.refine:zoomout_refiner"):
+    return PluginSpec("refiner", "test", "a deliberately wrong declaration", target, tuple(params))
+
+
+_ZOOMOUT = (Param("k_max", "int", 100, "h"), Param("k_step", "int", 1, "h"),
+            Param("samples", "int", None, "h", optional=True), Param("seed", "int", 0, "h"))
+
+
+def test_check_signature_reports_each_kind_of_disagreement():
+    assert check_signature(_spec(*_ZOOMOUT)) == []
+    wrong_default = _spec(Param("k_max", "int", 99, "h"), *_ZOOMOUT[1:])
+    assert check_signature(wrong_default) == [
+        "refiner 'test': parameter 'k_max' is declared with default 99 but corrkit.refine:zoomout_refiner has 100"]
+    wrong_type = _spec(Param("k_max", "float", 100.0, "h"), *_ZOOMOUT[1:])
+    assert check_signature(wrong_type) == [
+        "refiner 'test': parameter 'k_max' is declared with default 100.0 but corrkit.refine:zoomout_refiner has 100",
+        "refiner 'test': parameter 'k_max' is declared float but corrkit.refine:zoomout_refiner annotates it int"]
+    missing = _spec(*_ZOOMOUT[:3])
+    assert check_signature(missing) == [
+        "refiner 'test': argument 'seed' of corrkit.refine:zoomout_refiner is not declared"]
+    unknown = _spec(*_ZOOMOUT, Param("k_min", "int", 3, "h"))
+    assert "'k_min' is declared but" in check_signature(unknown)[0]
+    not_optional = _spec(*_ZOOMOUT[:2], Param("samples", "int", 500, "h", low=10), _ZOOMOUT[3])
+    assert "default 500 but corrkit.refine:zoomout_refiner has None" in check_signature(not_optional)[0]
+    bad_choice = _spec(Param("direction", "choice", "up", "h", choices=("adjoint", "pushforward")),
+                       target="corrkit.refine:nn_refiner")
+    assert len(check_signature(bad_choice)) == 2  # fails its own choices, and differs from 'pushforward'
+    assert "cannot read the signature" in check_signature(_spec(target="corrkit.refine:no_such_refiner"))[0]
+
+
+def test_check_signature_compares_types_without_the_default():
+    bools = _spec(Param("k_max", "int", 100, "h"), Param("k_step", "bool", True, "h"), *_ZOOMOUT[2:])
+    problems = check_signature(bools)
+    assert any("'k_step' is declared bool but corrkit.refine:zoomout_refiner annotates it int" in p
+               for p in problems)
+    assert any("'k_step' is declared with default True" in p for p in problems)  # True is not 1
+
+
+def test_eigenpairs_needed_follows_the_declarations():
+    from corrkit.pipeline import eigenpairs_needed
+
+    reg = registry(refresh=True)
+    fmap, ifm, mwp, icp = (reg.get("initialiser", "fmap"), reg.get("refiner", "ifm"), reg.get("refiner", "mwp"),
+                           reg.get("refiner", "icp"))
+    assert eigenpairs_needed(fmap, fmap.resolve(), ifm, ifm.resolve()) == 100
+    assert eigenpairs_needed(fmap, {"k": 20, "descriptor_k": 40}, ifm, {"k_max": 60}) == 60
+    assert eigenpairs_needed(fmap, {"k": 20, "descriptor_k": 140}, ifm, {"k_max": 60}) == 140
+    assert eigenpairs_needed(fmap, {"k": 20, "descriptor_k": 40}, mwp, {"k": 120}) == 120
+    assert eigenpairs_needed(fmap, {"k": 50, "descriptor_k": 40}, mwp, {}) == 50  # mwp at the initial size
+    assert eigenpairs_needed(fmap, {"k": 50, "descriptor_k": 40}, icp, {}) == 50
+    assert eigenpairs_needed(fmap, {"k": 50, "descriptor_k": 40}) == 50
+
+
+def test_a_descriptor_plugin_adds_its_needs_to_the_initialisers():
+    from corrkit.registry import Needs, Registry
+
+    reg = registry(refresh=True)
+    wide = PluginSpec("descriptor", "wide", "needs 250 eigenpairs", "m:f", needs=Needs(eigenpairs=(250,)))
+    local = Registry([*reg, wide])
+    fmap = local.get("initialiser", "fmap")
+    assert fmap.eigenpairs({"descriptor": "wks"}, local) == 100
+    # 'wide' is not a declared choice, so resolve() rejects it until the registry links its choices.
+    with pytest.raises(ParameterError, match="one of wks, hks, file"):
+        fmap.eigenpairs({"descriptor": "wide"}, local)
+    local.link_plugin_choices()
+    fmap = local.get("initialiser", "fmap")
+    assert fmap.param("descriptor").choices == ("wks", "hks", "file", "wide")
+    assert fmap.eigenpairs({"descriptor": "wide"}, local) == 250
+
+
+def test_run_match_computes_exactly_the_declared_eigenpairs_once():
+    from meshes import bumpy_torus
+
+    from corrkit.pipeline import run_match
+    from corrkit.shape import Shape
+
+    calls = []
+
+    class Counting(Shape):
+        def eigenbasis(self, k, use_cache=True):
+            if self._eig is None or len(self._eig[0]) < k:
+                calls.append(k)
+            return super().eigenbasis(k, use_cache=False)
+
+    V, F = bumpy_torus(24, 12)
+    s = Counting(V, F)
+    run_match(s, s, None, init_params={"k": 10, "descriptor_k": 30}, refiner="zoomout",
+              refine_params={"k_max": 45, "k_step": 5})
+    assert calls == [45]  # one solve, before the initialiser, serving both stages
 
 
 def test_param_coercion_and_errors():
@@ -68,9 +166,19 @@ def test_third_party_plugin_is_listed_and_runnable(tmp_path, monkeypatch):
         env = {"PYTHONPATH": str(root)}
         import os
 
-        out = subprocess.run([sys.executable, "-m", "corrkit.cli", "plugins"], capture_output=True, text=True,
-                             env={**os.environ, **env}, check=True).stdout
-        assert "shuffle-free: Test refiner" in out and "steps (int [1..10], default 2)" in out
+        proc = subprocess.run([sys.executable, "-m", "corrkit.cli", "plugins"], capture_output=True, text=True,
+                              env={**os.environ, **env}, check=True)
+        assert "shuffle-free: Test refiner" in proc.stdout and "steps (int [1..10], default 2)" in proc.stdout
+        # The third-party descriptor's declared default (2) differs from its signature (3): reported.
+        assert ("warning: descriptor 'coords': parameter 'power' is declared with default 2 but "
+                "corrkit_testplugin_impl:coords has 3") in proc.stderr
+        assert "shuffle-free" not in proc.stderr
+        # An installed descriptor becomes a choice of the initialiser and runs through it.
+        assert reg.get("initialiser", "fmap").param("descriptor").choices[-1] == "coords"
+        from corrkit.pipeline import initial_map
+
+        init = initial_map(s, s, None, "fmap", {"descriptor": "coords", "k": "6"})
+        assert init.C.shape == (6, 6)
     finally:
         monkeypatch.undo()
         registry(refresh=True)
