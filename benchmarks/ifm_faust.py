@@ -39,7 +39,6 @@ METHODS: dict[str, tuple[str, dict, bool]] = {  # label: (refiner, params, recor
     "IFM": ("ifm", IFM, True),
     "IFM (Eq. 11 direction)": ("ifm", {**IFM, "direction": "pushforward"}, False),
     "IFM*": ("ifm", {**IFM, "samples": 500}, False),
-    "IFM* (dense NN)": ("ifm", {**IFM, "samples": 500, "final_pointwise": "nn"}, False),
     "IFM + smooth": ("ifm", {**IFM, **SMOOTH}, False),
     "ZoomOut + smooth": ("ifm", {"k_step": 1, "filter": "off", "pointwise": "nn", **SMOOTH}, False),
 }

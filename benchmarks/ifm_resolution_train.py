@@ -1,9 +1,10 @@
-"""IFM* smooth-step heat-time rule across resolutions, on FAUST_r *training* shapes (run by hand).
+"""IFM*'s smooth steps across resolutions, on FAUST_r *training* shapes (run by hand).
 
 Source ``tr_reg_000`` (5k) against ``tr_reg_005`` remeshed to 500 and 20k vertices (the same
 pymeshlab remeshing as ``scale.py``), and the 20k copy of 000 against the 5k 005. Compares the
-``smooth_scale`` rules (``finer``, ``target``, ``source``) and no smooth steps; error over the
-.vts lines (each moved to the nearest remeshed vertex), x1e-3 of sqrt(source area). Usage::
+default (heat time in squared edge lengths of the finer mesh) with no smooth steps; error over the
+.vts lines (each moved to the nearest remeshed vertex), x1e-3 of sqrt(source area). The heat time
+measured on the target's or the source's mesh lost to the finer mesh's (docs/ifm.md). Usage::
 
     python benchmarks/ifm_resolution_train.py [--json OUT]
 """
@@ -24,8 +25,7 @@ from scale import ground_truth_lines, remeshed  # noqa: E402
 
 from corrkit.datasets import LANDMARK_ROWS, read_vts, resolve_dataset  # noqa: E402
 
-VARIANTS = {"finer": {"smooth_scale": "finer"}, "target": {"smooth_scale": "target"},
-            "source": {"smooth_scale": "source"}, "no smooth steps": {"smooth_steps": 0}}
+VARIANTS = {"default (heat time in edges of the finer mesh)": {}, "no smooth steps": {"smooth_steps": 0}}
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -24,7 +24,6 @@ VARIANTS = {
     "IFM* (default: 2 smooth steps)": ("ifm", {"samples": 500}),
     "IFM* (3 smooth steps)": ("ifm", {"samples": 500, "smooth_steps": 3}),
     "IFM* (paper: smooth_steps=0)": ("ifm", {**IFM, "samples": 500}),
-    "IFM* (paper, dense NN)": ("ifm", {**IFM, "samples": 500, "final_pointwise": "nn"}),
 }
 
 

@@ -25,8 +25,11 @@ TRAIN_PAIRS = [(0, 5), (0, 23), (0, 71), (13, 17), (13, 34), (13, 62), (26, 21),
 
 BASE: dict = {}
 SMOOTH = {"smooth_steps": 5, "smooth_weight": 30.0, "smooth_time": 2.0}
+# Each set studies one question; ``{}`` means the current defaults. The labels are those of the
+# results in docs/ifm_tuning_train.jsonl, docs/ifm_session2_train.jsonl and docs/ifm_session3_train.jsonl.
 CONFIGS: dict[str, list[tuple[str, str, dict]]] = {
-    "round1": [
+    # The baselines and IFM's ablations: direction, pointwise solver, filter placement, sampling.
+    "methods": [
         ("zoomout", "zoomout", {}),
         ("zoomout5", "zoomout", {"k_step": 5}),
         ("ifm", "ifm", {}),
@@ -39,28 +42,23 @@ CONFIGS: dict[str, list[tuple[str, str, dict]]] = {
         ("zoomout_s500", "zoomout", {"samples": 500}),
         ("mwp", "mwp", {}),
     ],
-    "round2": [
+    # The Sinkhorn filter's regularisation and iterations, and the basis growth.
+    "sinkhorn": [
         ("ifm_e01", "ifm", {"sinkhorn_eps": 0.01}),
         ("ifm_e03", "ifm", {"sinkhorn_eps": 0.03}),
         ("ifm_fmap_e01", "ifm", {"sinkhorn_eps": 0.01, "filter": "fmap"}),
         ("ifm_fmap_e03", "ifm", {"sinkhorn_eps": 0.03, "filter": "fmap"}),
         ("ifm_e01_it50", "ifm", {"sinkhorn_eps": 0.01, "sinkhorn_iters": 50}),
         ("ifm_e01_step1", "ifm", {"sinkhorn_eps": 0.01, "k_step": 1}),
-        ("ifm_e01_lmaxfinal", "ifm", {"sinkhorn_eps": 0.01, "lmax": "final"}),
-        ("ifm_e01_full", "ifm", {"sinkhorn_eps": 0.01, "sinkhorn_reverse": "full"}),
-    ],
-    "round4": [
         ("ifm_e01_s500", "ifm", {"sinkhorn_eps": 0.01, "samples": 500}),
-        ("ifm_e01_s500_densenn", "ifm", {"sinkhorn_eps": 0.01, "samples": 500, "final_pointwise": "nn"}),
     ],
-    "round3": [
+    # Dirichlet-aware smooth steps after Algorithm 1.
+    "smooth": [
         ("ifm_e01", "ifm", {"sinkhorn_eps": 0.01}),
-        ("ifm_e01_until50", "ifm", {"sinkhorn_eps": 0.01, "filter_until": 50}),
         ("ifm_e01_smooth", "ifm", {"sinkhorn_eps": 0.01, **SMOOTH}),
-        ("ifm_e01_until50_smooth", "ifm", {"sinkhorn_eps": 0.01, "filter_until": 50, **SMOOTH}),
     ],
-    # Session 2: full-resolution steps after the accelerated variant's dense recovery.
-    "round5": [
+    # Full-resolution steps after the accelerated variant's dense recovery.
+    "sampled_smooth": [
         ("zoomout", "zoomout", {}),
         ("ifm_s500", "ifm", {"samples": 500}),
         ("ifm_s500_dense1", "ifm", {"samples": 500, "smooth_steps": 1, "smooth_weight": 0.0}),
@@ -69,48 +67,28 @@ CONFIGS: dict[str, list[tuple[str, str, dict]]] = {
         ("ifm_s1000", "ifm", {"samples": 1000}),
     ],
     # Local candidate search in the smooth steps (smooth_candidates), full and accelerated.
-    "round6": [
+    "candidates": [
         ("ifm_e01_smooth", "ifm", {**SMOOTH}),
         ("ifm_smooth_c32", "ifm", {**SMOOTH, "smooth_candidates": 32}),
         ("ifm_smooth_c64", "ifm", {**SMOOTH, "smooth_candidates": 64}),
         ("ifm_s500_sm1_c64", "ifm", {"samples": 500, **SMOOTH, "smooth_steps": 1, "smooth_candidates": 64}),
         ("ifm_s500_sm2_c64", "ifm", {"samples": 500, **SMOOTH, "smooth_steps": 2, "smooth_candidates": 64}),
         ("ifm_s500_sm5_c64", "ifm", {"samples": 500, **SMOOTH, "smooth_candidates": 64}),
-    ],
-    # A cheap dense recovery (nearest neighbour) followed by local Sinkhorn smooth steps.
-    "round7": [
-        ("ifm_s500_nn_sm1_c32", "ifm", {"samples": 500, "final_pointwise": "nn", **SMOOTH, "smooth_steps": 1,
-                                        "smooth_candidates": 32}),
-        ("ifm_s500_nn_sm2_c32", "ifm", {"samples": 500, "final_pointwise": "nn", **SMOOTH, "smooth_steps": 2,
-                                        "smooth_candidates": 32}),
-        ("ifm_s500_nn_sm3_c32", "ifm", {"samples": 500, "final_pointwise": "nn", **SMOOTH, "smooth_steps": 3,
-                                        "smooth_candidates": 32}),
-        ("ifm_s500_sm2_c32", "ifm", {"samples": 500, **SMOOTH, "smooth_steps": 2, "smooth_candidates": 32}),
-    ],
-    "round8": [
         ("ifm_sm3_c32", "ifm", {**SMOOTH, "smooth_steps": 3, "smooth_candidates": 32}),
     ],
-    # Session 3 (speed): the defaults after the local dense recovery and per-run neighbourhoods,
-    # against the nearest-neighbour dense recovery, fewer candidates and fewer smooth steps.
-    "round9": [
+    # The accelerated variant (dense recovery by nearest neighbour, then local Sinkhorn smooth steps):
+    # how much each smooth step, the candidate count and the weight are worth, for the speed budget.
+    "sampled_steps": [
         ("zoomout", "zoomout", {}),
-        ("ifm_s500", "ifm", {"samples": 500}),
-        ("ifm_s500_densenn", "ifm", {"samples": 500, "final_pointwise": "nn"}),
+        ("ifm", "ifm", {}),
+        ("ifm_s500_paper", "ifm", {"samples": 500, "smooth_steps": 0}),
+        ("ifm_s500_nn_sm1", "ifm", {"samples": 500, "smooth_steps": 1}),
+        ("ifm_s500_nn_sm2", "ifm", {"samples": 500, "smooth_steps": 2}),
+        ("ifm_s500_nn_sm3_c32", "ifm", {"samples": 500, **SMOOTH, "smooth_steps": 3, "smooth_candidates": 32}),
         ("ifm_s500_c16", "ifm", {"samples": 500, "smooth_candidates": 16}),
         ("ifm_s500_c24", "ifm", {"samples": 500, "smooth_candidates": 24}),
-        ("ifm_s500_sm2", "ifm", {"samples": 500, "smooth_steps": 2}),
-        ("ifm_s500_paper", "ifm", {"samples": 500, "smooth_steps": 0}),
-        ("ifm", "ifm", {}),
-    ],
-    # After dropping the local recovery again (dense recovery by nearest neighbour, the default):
-    # how much each smooth step and the candidate count are worth, for the speed budget.
-    "round10": [
-        ("ifm_s500_nn_sm2", "ifm", {"samples": 500, "smooth_steps": 2}),
-        ("ifm_s500_nn_sm1", "ifm", {"samples": 500, "smooth_steps": 1}),
-        ("ifm_s500_nn_sm3_c24", "ifm", {"samples": 500, "smooth_candidates": 24}),
         ("ifm_s500_nn_sm2_c48", "ifm", {"samples": 500, "smooth_steps": 2, "smooth_candidates": 48}),
         ("ifm_s500_nn_sm2_w45", "ifm", {"samples": 500, "smooth_steps": 2, "smooth_weight": 45.0}),
-        ("ifm_sm2", "ifm", {"smooth_steps": 2}),
     ],
 }
 

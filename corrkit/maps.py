@@ -110,6 +110,14 @@ def p2p_to_fmap(p2p: np.ndarray, evecs_M: np.ndarray, evecs_N: np.ndarray, mass_
     return matmul(evecs_N.T, mass_N[:, None] * pulled)
 
 
+def resize_fmap(C: np.ndarray, k_N: int, k_M: int) -> np.ndarray:
+    """``C`` truncated or zero-padded to ``(k_N, k_M)`` (a new array; the leading block is kept)."""
+    out = np.zeros((k_N, k_M))
+    a, b = min(k_N, C.shape[0]), min(k_M, C.shape[1])
+    out[:a, :b] = C[:a, :b]
+    return out
+
+
 def fmap_to_p2p(
     C: np.ndarray, evecs_M: np.ndarray, evecs_N: np.ndarray, direction: str = "adjoint"
 ) -> np.ndarray:

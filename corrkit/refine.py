@@ -12,7 +12,7 @@ from collections.abc import Iterator
 
 import numpy as np
 
-from .maps import InitialMap, RefineState, fmap_to_p2p, nearest_neighbors, p2p_to_fmap
+from .maps import InitialMap, RefineState, fmap_to_p2p, nearest_neighbors, p2p_to_fmap, resize_fmap
 
 
 class SpectralPair:
@@ -79,11 +79,7 @@ def _embedding_residual(C: np.ndarray, pair: SpectralPair, p2p: np.ndarray) -> f
 
 def _initial_C(init: InitialMap, k: int) -> np.ndarray:
     """The initial map zero-padded or truncated to ``k x k``."""
-    C = np.asarray(init.C, float)
-    out = np.zeros((k, k))
-    kk = min(k, *C.shape)
-    out[:kk, :kk] = C[:kk, :kk]
-    return out
+    return resize_fmap(np.asarray(init.C, float), k, k)
 
 
 def nn_refiner(source, target, init: InitialMap, direction: str = "pushforward") -> Iterator[RefineState]:

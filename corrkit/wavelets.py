@@ -15,13 +15,16 @@ With ``L + 1`` filters (``n_scales``), filter 0 is ``h(s_0 lambda)`` and filter 
 argument on each band, so ``sum_l g_l(lambda)^2 = 1`` on ``[0, lambda_max]`` (a Parseval frame,
 paper Eq. 9). Beyond ``lambda_max`` the sum decays to 0 at ``2 lambda_max``.
 
+:func:`wavelet_energy` is the energy of Eq. (6) that IFM and MWP minimise.
+
 Paper: Liu et al., "Incremental functional maps based on multiscale spectral manifold wavelets",
-The Visual Computer 2022, sections 3.2 and 4.2 (Eq. 13 and Appendix C).
+The Visual Computer 2022, sections 3.2 and 4.2 (Eqs. 6 and 13, Appendix C).
 """
 
 from __future__ import annotations
 
 import numpy as np
+import scipy.sparse as sp
 
 _A = 2.0 / 3.0
 
@@ -145,3 +148,33 @@ def filter_fmap(
     """
     kN, kM = C.shape
     return pair_mask(evals_N[:kN], evals_M[:kM], n_scales, lmax_N, lmax_M) * C
+
+
+def wavelet_energy(
+    C: np.ndarray, p2p: np.ndarray, pinv_M: np.ndarray, pinv_N: np.ndarray,
+    frame_M: np.ndarray, frame_N: np.ndarray, gram_M: np.ndarray | None = None,
+) -> float:
+    """Energy of Eq. (6): ``sum_l ||C g_M,l Phi_M^+ - g_N,l Phi_N^+ Pi||_F^2``.
+
+    ``C`` is ``(k_N, k_M)``, ``p2p (n,)`` target -> source, ``pinv_M (k_M, m)`` and ``pinv_N (k_N,
+    n)`` the pseudo-inverses (``Phi^T A`` for a full basis), ``frame_*`` the ``(L+1, k)`` kernel
+    values; ``gram_M`` optionally ``pinv_M pinv_M^T`` precomputed (it does not depend on the map).
+    Expanded into ``k x k`` products, so nothing of size ``k x m`` is formed per scale.
+    """
+    from .threads import matmul
+
+    m = pinv_M.shape[1]
+    p2p = np.asarray(p2p)
+    # (Phi_N^+ Pi)^T (m, k_N): column j of Phi_N^+ added into row p2p[j]. The pseudo-inverses are
+    # best passed as transposes of row-major (m, k) arrays (the gathers then read whole rows).
+    Pi_T = sp.csr_matrix((np.ones(len(p2p)), (p2p, np.arange(len(p2p)))), shape=(m, pinv_N.shape[1]))
+    Ht = np.asarray(Pi_T @ pinv_N.T)
+    FFt = matmul(pinv_M, pinv_M.T) if gram_M is None else gram_M
+    HFt = matmul(pinv_N, pinv_M.T[p2p])  # (Phi_N^+ Pi)(Phi_M^+)^T
+    KMM = frame_M.T @ frame_M
+    W = frame_N.T @ frame_M
+    GN = np.einsum("lk,lk->k", frame_N, frame_N)
+    first = float(np.einsum("ab,ab,ab->", C.T @ C, FFt, KMM))
+    cross = float(np.einsum("ab,ab,ab->", HFt, C, W))
+    last = float(GN @ np.einsum("ia,ia->a", Ht, Ht))
+    return first - 2.0 * cross + last

@@ -17,8 +17,7 @@ _DIRECTION = Param(
     "matches Phi_N to rows of Phi_M C*^T (ZoomOut's form)",
     choices=("adjoint", "pushforward"),
 )
-_MARGINALS = Param("marginals", "choice", "area", "Sinkhorn marginals: vertex areas or uniform (uniform on samples)",
-                   choices=("area", "uniform"))
+_FILTER_CHOICES = ("both", "fmap", "off")
 
 
 def _sinkhorn_params(method_default: str, eps_default: float = 0.01) -> tuple[Param, ...]:
@@ -31,14 +30,7 @@ def _sinkhorn_params(method_default: str, eps_default: float = 0.01) -> tuple[Pa
         Param("sinkhorn_eps", "float", eps_default,
               "entropic regularisation, relative to the mean kernel cost (0.01 chosen on FAUST_r training pairs)",
               low=1e-6, high=100.0),
-        Param("sinkhorn_iters", "int", 20, "maximum Sinkhorn iterations (0: nearest neighbour)", low=0, high=10000),
-        Param("sinkhorn_tol", "float", 0.0, "stop when the L1 error of the row marginals is below this (0: off)",
-              low=0.0),
-        Param("sinkhorn_reverse", "choice", "uncovered",
-              "kernel support beyond each target vertex's neighbours: source vertices no target reached get "
-              "their nearest targets ('uncovered'), all do ('full'), or none do ('off')",
-              choices=("uncovered", "full", "off")),
-        _MARGINALS,
+        Param("sinkhorn_iters", "int", 20, "Sinkhorn iterations (0: nearest neighbour)", low=0, high=10000),
     )
 
 
@@ -65,44 +57,28 @@ MANIFEST = [
             _DIRECTION,
             Param("filter", "choice", "both",
                   "where the wavelet filter is applied: Eq. 13 and the C* of Eq. 11 ('both', the paper), "
-                  "Eq. 13 only ('fmap'), C* only ('pointwise'), nowhere ('off')",
-                  choices=("both", "fmap", "pointwise", "off")),
-            Param("lmax", "choice", "current",
-                  "lambda_max of the frames: the largest eigenvalue in use at each step, or at k_max",
-                  choices=("current", "final")),
+                  "Eq. 13 only ('fmap'), nowhere ('off': ZoomOut's update with the chosen solver)",
+                  choices=_FILTER_CHOICES),
             *_sinkhorn_params("sinkhorn"),
             _SAMPLES,
             _SEED,
-            Param("final_pointwise", "choice", "auto",
-                  "with samples: dense map at the end by the same solver or by nearest neighbour ('auto': "
-                  "nearest neighbour when smooth steps follow, since they re-solve with the same solver)",
-                  choices=("auto", "same", "nn")),
             Param("topological_noise", "bool", False,
                   "grow k_M and k_N on different schedules chosen by eigenvalue ranges (section 5.3 of Liu "
                   "et al.), for shapes with topological noise"),
-            Param("k_limit_M", "int", None, "topological_noise: source eigenvalues searched (none: 1.5 k_max)",
+            Param("k_limit_M", "int", None,
+                  "topological_noise: source eigenvalues searched, computed by the refiner (none: 1.5 k_max)",
                   low=2, high=2000, optional=True),
-            Param("bijective", "bool", False,
-                  "extension: also refine the reverse map and add the bijectivity term Pi Phi_M C' ~ Phi_N to "
-                  "each pointwise step (in the spirit of Ren et al., 'Discrete optimization for shape "
-                  "matching', SGP 2021); adjoint direction only"),
             Param("smooth_steps", "int", 2,
                   "extension: extra iterations at k_max whose pointwise step also matches the heat-smoothed "
                   "image of the current map (a Dirichlet-energy-aware step; cf. Magnet et al. 3DV 2022); "
                   "0 = the paper's Algorithm 1 alone",
                   low=0, high=50),
             Param("smooth_weight", "float", 30.0, "weight of the smoothed-coordinates term", low=0.0),
-            Param("smooth_time", "float", 2.0, "heat time of the smoothing, in squared mean edge lengths", low=0.0),
-            Param("smooth_scale", "choice", "finer",
-                  "smooth steps: whose mean edge length measures smooth_time (the finer mesh keeps the "
-                  "smoothing's shrinkage below the matching precision when resolutions differ)",
-                  choices=("finer", "target", "source")),
+            Param("smooth_time", "float", 2.0,
+                  "heat time of the smoothing, in squared mean edge lengths of the finer mesh", low=0.0),
             Param("smooth_candidates", "int", 32,
                   "smooth steps: search each match among this many source vertices nearest in space to the "
                   "smoothed image (0: among all; a local search, much faster at scale)", low=0, high=10000),
-            Param("filter_until", "int", None,
-                  "extension: apply the wavelet filter only while the basis size is at most this (none: always)",
-                  low=1, high=1000, optional=True),
         ),
         needs=Needs(eigenpairs=("k_max",)),
     ),
@@ -123,7 +99,7 @@ MANIFEST = [
             _N_SCALES,
             _DIRECTION,
             Param("filter", "choice", "fmap", "where the wavelet filter is applied (see ifm)",
-                  choices=("both", "fmap", "pointwise", "off")),
+                  choices=_FILTER_CHOICES),
             *_sinkhorn_params("nn", 0.1),
             _SAMPLES,
             _SEED,

@@ -1,21 +1,14 @@
-"""IFM and MWP refiners: exact isometry, schedules, the Eq. (6) energy, determinism, registration."""
+"""IFM and MWP refiners: exact isometry, schedules, the Eq. (6) energy, determinism, the smooth steps."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from corrkit.ifm import (
-    PointwiseSolver,
-    ifm_refiner,
-    ifm_schedule,
-    mwp_refiner,
-    pointwise_map,
-    topological_schedule,
-    wavelet_energy,
-)
+from corrkit.ifm import ifm_refiner, ifm_schedule, mwp_refiner, topological_schedule
 from corrkit.maps import InitialMap, p2p_to_fmap
-from corrkit.wavelets import meyer_frame
+from corrkit.wavelet_loop import PointwiseSolver, embeddings
+from corrkit.wavelets import meyer_frame, wavelet_energy
 
 
 @pytest.fixture(scope="module")
@@ -180,48 +173,47 @@ def test_pointwise_directions_agree_for_orthogonal_maps():
     phi_N = phi_M[perm] @ Q.T  # rows of Phi_N Q equal rows of Phi_M: C = Q maps exactly
     for direction in ("adjoint", "pushforward"):
         for method in ("nn", "sinkhorn"):
-            got = pointwise_map(Q, phi_M, phi_N, PointwiseSolver(method, direction))
+            got = PointwiseSolver(method, direction).match(*embeddings(Q, phi_M, phi_N, direction))
             assert np.array_equal(got, perm)
 
 
-def test_plugins_are_registered_and_resolve():
-    from corrkit.registry import registry
+def test_plugin_parameters_reach_the_refiner(isometric_pair):
+    """Values set through the registry change what the refiner does (sizes, step count, sampling)."""
+    from corrkit.pipeline import refine
 
-    reg = registry()
-    ifm = reg.get("refiner", "ifm")
-    assert ifm.target == "corrkit.ifm:ifm_refiner"
-    vals = ifm.resolve({"samples": "500", "direction": "pushforward", "topological_noise": "yes"})
-    assert vals["samples"] == 500 and vals["k_step"] == 5 and vals["k_max"] == 100 and vals["n_scales"] == 7
-    assert vals["topological_noise"] is True
-    mwp = reg.get("refiner", "mwp")
-    assert mwp.load() is mwp_refiner
-    assert ifm.load() is ifm_refiner
-
-
-def test_extensions_keep_exact_isometry(isometric_pair):
     M, N, perm, C_true = isometric_pair
     init = _noisy_init(C_true, 10, 0.1)
-    for params in ({"bijective": True}, {"smooth_steps": 2, "smooth_weight": 30.0, "smooth_time": 2.0},
-                   {"filter_until": 20}):
-        states, last = _run(ifm_refiner(M, N, init, k_step=10, k_max=40, **params))
-        assert np.array_equal(last.p2p, perm), params
-        assert last.final and not any(s.final for s in states[:-1])
-    states, _ = _run(ifm_refiner(M, N, init, k_step=10, k_max=40, smooth_steps=2))
-    assert [s.info.get("smooth_step") for s in states[-2:]] == [1, 2] and states[-1].k == 40
+    states = list(refine(M, N, init, "ifm", {"k_max": "30", "k_step": "10", "smooth_steps": "1",
+                                             "samples": "150", "direction": "pushforward"}))
+    assert [s.k for s in states] == [10, 10, 20, 30, 30] and states[-1].info["smooth_step"] == 1
+    assert len(states[1].info["p2p_samples"]) == 150 and np.array_equal(states[-1].p2p, perm)
+    states = list(refine(M, N, _noisy_init(C_true, 30, 0.05), "mwp", {"k": "20", "iterations": "3"}))
+    assert {s.k for s in states} == {20} and len(states) <= 4 and states[-1].info["method"] == "mwp"
+
+
+@pytest.mark.parametrize("params", [{"filter": "fmap"}, {"filter": "off"}, {"smooth_steps": 0}])
+def test_filter_placements_keep_exact_isometry(isometric_pair, params):
+    M, N, perm, C_true = isometric_pair
+    init = _noisy_init(C_true, 10, 0.1)
+    states, last = _run(ifm_refiner(M, N, init, k_step=10, k_max=40, **params))
+    assert np.array_equal(last.p2p, perm), params
+    assert last.final and not any(s.final for s in states[:-1])
 
 
 def test_smoothed_image_keeps_constant_maps_and_shrinks_noise(isometric_pair):
-    from corrkit.ifm import smoothed_image
+    """The smooth steps' image of a map: one implicit heat step of the pulled-back source coordinates."""
+    from corrkit.smooth_steps import heat_smoother
 
     M, N, perm, _ = isometric_pair
-    const = smoothed_image(np.full(N.n_vertices, 7), M, N, 2.0)
+    smooth = heat_smoother(N, 2.0)
+    const = smooth(M.vertices[np.full(N.n_vertices, 7)])
     assert np.allclose(const, M.vertices[7], atol=1e-10)  # W 1 = 0: constants are fixed points
     noisy = perm.copy()
     rng = np.random.default_rng(0)
     swap = rng.choice(len(perm), 60, replace=False)
     noisy[swap] = rng.integers(0, M.n_vertices, 60)
     X = M.vertices[noisy]
-    Y = smoothed_image(noisy, M, N, 2.0)
+    Y = smooth(X)
     W, A = N.laplacian
     t = 2.0 * N.mean_edge_length**2
     assert np.allclose((A + t * W) @ Y, A @ X, atol=1e-10)  # the implicit heat step
@@ -245,8 +237,8 @@ def test_heat_smoother_keeps_boundaries_and_linear_functions_on_open_surfaces():
     smoothing must return them unchanged (a free boundary would pull the sheet inwards)."""
     from meshes import grid
 
-    from corrkit.ifm import heat_smoother
     from corrkit.shape import Shape
+    from corrkit.smooth_steps import heat_smoother
 
     V, F = grid(12, 9, width=2.0, height=1.0, jitter=0.25)
     sheet = Shape(V, F)
@@ -255,7 +247,7 @@ def test_heat_smoother_keeps_boundaries_and_linear_functions_on_open_surfaces():
     rng = np.random.default_rng(0)
     noisy = V + 0.01 * rng.normal(size=V.shape)
     out = smooth(noisy)
-    from corrkit.evaluation import boundary_vertices
+    from corrkit.geometry import boundary_vertices
 
     b = boundary_vertices(F, len(V))
     np.testing.assert_array_equal(out[b], noisy[b])
@@ -266,8 +258,8 @@ def test_heat_smoother_keeps_boundaries_and_linear_functions_on_open_surfaces():
 def test_heat_smoother_on_a_mesh_that_is_all_boundary_is_the_identity():
     from meshes import grid
 
-    from corrkit.ifm import heat_smoother
     from corrkit.shape import Shape
+    from corrkit.smooth_steps import heat_smoother
 
     V, F = grid(40, 2, width=10.0, height=0.2)  # one triangle wide: every vertex is on the boundary
     f = np.random.default_rng(1).normal(size=(len(V), 3))

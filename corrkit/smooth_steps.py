@@ -1,0 +1,117 @@
+"""Dirichlet-energy-aware steps: the extra pointwise terms that follow IFM's Algorithm 1 by default.
+
+Our extension of IFM (chosen on FAUST_r training pairs, see docs/ifm.md). At the final basis size,
+each smooth step matches, for every target vertex j, the joint embedding
+
+    [Phi_N (or Phi_N C*), w Y_s / sqrt(area_M)]   against   [Phi_M C*^T (or Phi_M), w V_M / sqrt(area_M)]
+
+where ``Y_s = (A_N + t W_N)^{-1} A_N V_M[p2p]`` is the heat-smoothed image of the current map (the
+minimiser of ``||Y - V_M[p2p]||_A^2 + t E_D(Y)``, ``E_D`` the Dirichlet energy on N) and ``w``
+scales the spatial term like the spectral rows (norm ~ ``sqrt(k / area_N)``). A map whose image is
+already smooth keeps its matches; an outlier is pulled towards where its neighbours' images lie.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+
+def heat_smoother(target, time_factor: float = 1.0, length: float | None = None) -> Callable[[np.ndarray], np.ndarray]:
+    """``f (n, c) -> (A_N + t W_N)^{-1} A_N f`` with ``t = time_factor * h^2``, factorised once.
+
+    ``h`` is ``length`` if given, else the target's mean edge length ``h_N``. On a mesh with
+    boundary, the boundary vertices keep their values (Dirichlet) and only the interior is smoothed.
+    Public: also a building block for smoothing any per-vertex signal on a mesh.
+    """
+    from .geometry import boundary_vertices
+    from .spectral import spd_lu
+
+    W, A = target.laplacian
+    h = target.mean_edge_length if length is None else float(length)
+    t = float(time_factor) * h ** 2
+    S = (A + t * W).tocsr()
+    mass = target.mass[:, None]
+    # Open surfaces: with a free (Neumann) boundary, heat smoothing pulls the boundary inwards and
+    # the spatial term then drags matches off it (measured on the bundled strip: 0.0066 vs 0.0046).
+    # Fix the boundary values instead: the minimiser of ||Y - X||_A^2 + t E_D(Y) with Y = X there.
+    # On a closed surface "inner" is every vertex and this is the plain implicit heat step.
+    on_boundary = np.zeros(len(target.mass), dtype=bool)
+    on_boundary[boundary_vertices(target.faces, len(target.mass))] = True
+    inner = ~on_boundary
+    if not inner.any():  # e.g. a strip one triangle wide: every vertex is held, nothing to smooth
+        return lambda f: np.array(f, dtype=np.float64, copy=True)
+    S_inner = S[inner]
+    # One sparse LU per run (at 150k: 4.3 s, then ~0.3 s per solve; Jacobi-CG needed ~170 products
+    # per column to 1e-12 and was slower overall).
+    lu = spd_lu(S_inner[:, inner])
+    S_cross = S_inner[:, on_boundary]
+
+    def solve(f: np.ndarray) -> np.ndarray:
+        f = np.asarray(f, dtype=np.float64)
+        out = np.array(f, copy=True)
+        out[inner] = lu.solve((mass * f)[inner] - S_cross @ f[on_boundary])
+        return out
+
+    return solve
+
+
+@dataclass
+class SmoothTerms:
+    """Per-run data of the smooth steps: the heat smoother and, for the local search, source neighbourhoods.
+
+    ``weight``: the spatial term's weight ``w`` (30); ``candidates``: how many source vertices near
+    each smoothed image a match is searched among (0: all of them).
+    """
+
+    source: object
+    target: object
+    weight: float
+    smooth: Callable[[np.ndarray], np.ndarray]
+    source_tree: object | None = None  # cKDTree of the source vertices
+    neighbourhoods: np.ndarray | None = None  # (m, c): each source vertex's c nearest source vertices
+
+    @classmethod
+    def build(cls, source, target, weight: float, heat_time: float, candidates: int) -> SmoothTerms:
+        """Factorise the smoother and, with ``candidates``, the source neighbourhoods (once per run)."""
+        # Heat smoothing shrinks the image by ~t x curvature, and that bias must stay below the
+        # source's sampling (the precision of a match): t is measured in squared edges of the finer mesh.
+        length = min(target.mean_edge_length, source.mean_edge_length)
+        smooth = heat_smoother(target, heat_time, length)
+        if not candidates:
+            return cls(source, target, float(weight), smooth)
+        from scipy.spatial import cKDTree
+
+        tree = cKDTree(source.vertices)
+        c = min(int(candidates), source.n_vertices, target.n_vertices)
+        return cls(source, target, float(weight), smooth, tree, tree.query(source.vertices, c)[1].reshape(-1, c))
+
+    def terms(self, dense: np.ndarray, k_N: int):
+        """``((extra target rows (n, 3), extra source rows (m, 3)), candidates or None)`` for map ``dense``.
+
+        ``dense (n,)`` is the current target -> source map on all vertices, ``k_N`` the target basis
+        size of the spectral rows the terms are appended to.
+        """
+        source, target = self.source, self.target
+        Ys = self.smooth(source.vertices[dense])
+        sN, sM = np.sqrt(target.area), np.sqrt(source.area)
+        w = self.weight * np.sqrt(k_N) / sN  # spectral rows have norm ~ sqrt(k / area)
+        extra = (w * Ys / sM, w * source.vertices / sM)
+        if self.source_tree is None:
+            return extra, None
+        from scipy.spatial import cKDTree
+
+        from .threads import thread_budget_size
+
+        # Local search: the best matches of the weighted joint embedding lie near the smoothed
+        # image in space, so a target vertex's candidates are the neighbourhood of the source
+        # vertex nearest to its smoothed image. The reverse search (source vertices no target
+        # vertex reached) looks among the target vertices whose smoothed images are nearest.
+        c = self.neighbourhoods.shape[1]
+        nearest = self.source_tree.query(Ys, 1, workers=thread_budget_size())[1]
+        image_tree = cKDTree(Ys)
+        candidates = (self.neighbourhoods[nearest],
+                      lambda need, tree=image_tree: tree.query(source.vertices[need], c)[1].reshape(-1, c))
+        return extra, candidates
