@@ -67,7 +67,7 @@ def initial(i: int, j: int, use_landmarks: bool = True, params: dict | None = No
     """Initial map of the pair from the ``fmap`` initialiser, cached under ``CORRKIT_BENCH_CACHE``.
 
     The cache key includes the initialiser's resolved parameters, the landmark setting and a hash
-    of corrkit/initial.py and corrkit/fmap.py (which others are tuning), so a change recomputes.
+    of the initialiser's modules (corrkit/initial.py, fmap.py, descriptors.py), so a change to them recomputes.
     """
     import hashlib
     import json

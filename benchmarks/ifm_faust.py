@@ -46,7 +46,7 @@ CQC_T = np.linspace(0.0, 0.25, 101)
 
 
 def frozen_initial(i: int, j: int, setting: str):
-    """The pair's initial map, frozen on first use (others may retune the initialiser meanwhile).
+    """The pair's initial map, frozen on first use (a later change to the initialiser leaves it as it was).
 
     Stored beside ``initial``'s cache under ``faust_<setting>/``, so methods added later to a run
     start from exactly the same map as the earlier ones.

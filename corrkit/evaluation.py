@@ -32,25 +32,6 @@ DEFAULT_CQC_MAX = 0.25
 
 
 # ---------------------------------------------------------------------------------------------
-# Differential operators
-# ---------------------------------------------------------------------------------------------
-
-
-def gradient_operator(V: np.ndarray, F: np.ndarray) -> tuple[sp.csr_matrix, np.ndarray]:
-    """``(G, face_area)``, see :func:`corrkit.geometry.gradient_operator`."""
-    from .geometry import gradient_operator as _gradient
-
-    return _gradient(V, F)
-
-
-def boundary_vertices(F: np.ndarray, n: int | None = None) -> np.ndarray:
-    """Vertices on a boundary edge, sorted ``(b,)`` int64; see :func:`corrkit.geometry.boundary_vertices`."""
-    from .geometry import boundary_vertices as _boundary
-
-    return _boundary(F, n)
-
-
-# ---------------------------------------------------------------------------------------------
 # Heat-method geodesics
 # ---------------------------------------------------------------------------------------------
 
@@ -82,7 +63,13 @@ class HeatGeodesics:
         W: sp.spmatrix | None = None,
         A: sp.spmatrix | None = None,
     ):
-        from .geometry import connected_components, cotan_laplacian, mean_edge_length
+        from .geometry import (
+            boundary_vertices,
+            connected_components,
+            cotan_laplacian,
+            gradient_operator,
+            mean_edge_length,
+        )
         from .spectral import spd_lu
 
         if boundary not in ("mixed", "neumann"):

@@ -7,7 +7,7 @@ import pytest
 import scipy.sparse as sp
 
 from corrkit import evaluation as ev
-from corrkit.geometry import cotan_laplacian
+from corrkit.geometry import boundary_vertices, cotan_laplacian, gradient_operator
 from corrkit.shape import Shape
 
 
@@ -80,13 +80,13 @@ def small_sphere():
 
 def test_gradient_operator_reproduces_cotan_laplacian_and_linear_gradients(sphere):
     V, F = sphere
-    G, area = ev.gradient_operator(V, F)
+    G, area = gradient_operator(V, F)
     W, _ = cotan_laplacian(V, F)
     W2 = G.T @ sp.diags(np.repeat(area, 3)) @ G
     assert abs(W - W2).max() < 1e-12 * abs(W).max()
     # On a flat mesh the gradient of a linear function is exact.
     Vp, Fp = grid_mesh(11)
-    Gp, _ = ev.gradient_operator(Vp, Fp)
+    Gp, _ = gradient_operator(Vp, Fp)
     a = np.array([0.3, -1.7, 0.0])
     g = (Gp @ (Vp @ a)).reshape(-1, 3)
     assert np.allclose(g, a, atol=1e-12)
@@ -94,10 +94,10 @@ def test_gradient_operator_reproduces_cotan_laplacian_and_linear_gradients(spher
 
 def test_boundary_vertices_of_grid():
     V, F = grid_mesh(11)
-    b = ev.boundary_vertices(F)
+    b = boundary_vertices(F)
     on_edge = np.isclose(np.abs(V[:, :2]).max(axis=1), 1.0)
     assert set(b) == set(np.flatnonzero(on_edge))
-    assert len(ev.boundary_vertices(icosphere(1)[1])) == 0
+    assert len(boundary_vertices(icosphere(1)[1])) == 0
 
 
 # --------------------------------------------------------------------------------- geodesics

@@ -112,6 +112,23 @@ def test_inverse_uses_the_nearest_preimage_where_the_map_is_not_onto():
     assert p2p[inv[1]] in (0, 2)
 
 
+def test_position_colours_follow_the_principal_axes():
+    """Colour channels are the principal coordinates: red along the longest extent, green the next."""
+    from corrkit.export import position_colors
+
+    rng = np.random.default_rng(0)
+    V = rng.uniform(0, 1, (4000, 3)) * [4.0, 2.0, 0.5]
+    c = position_colors(V)
+    assert c.shape == V.shape and c.min() >= 0.12 and c.max() <= 0.95
+    for channel, axis in ((0, 0), (1, 1), (2, 2)):
+        assert abs(np.corrcoef(c[:, channel], V[:, axis])[0, 1]) > 0.98
+    np.testing.assert_allclose(position_colors(V + [5.0, -3.0, 1.0]), c, atol=1e-9)  # translation-invariant
+    # Nearby points get nearby colours: at most the colour range over the 1st-99th percentile extent.
+    step = 0.83 * 0.01 / (np.percentile(V[:, 2], 99) - np.percentile(V[:, 2], 1))
+    moved = position_colors(np.vstack([V, V[:1] + [0.0, 0.0, 0.01]]))
+    assert np.abs(moved[-1] - moved[0]).max() <= 1.05 * step
+
+
 def test_fmap_npy_and_text(pair, tmp_path):
     bundle = pair[0]
     npy, txt = export_fmap(bundle, tmp_path)

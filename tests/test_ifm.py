@@ -267,7 +267,7 @@ def test_heat_smoother_on_a_mesh_that_is_all_boundary_is_the_identity():
 
 
 def test_meshes_smaller_than_k_max_clip_the_schedule():
-    """An 80-vertex mesh has 80 eigenfunctions: k_max = 100 used to raise an IndexError."""
+    """An 80-vertex mesh has only 80 eigenfunctions: the schedules stop there even with k_max = 100."""
     from meshes import grid
 
     from corrkit.maps import InitialMap
