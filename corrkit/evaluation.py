@@ -321,7 +321,8 @@ def mean_geodesic_error(
 def per_vertex_error(errors: np.ndarray, gt_target: np.ndarray, n_target: int) -> np.ndarray:
     """Spread per-line errors onto target vertices, ``(n_target,)``; NaN where there is no ground truth.
 
-    A target vertex on several lines gets their mean.
+    A target vertex on several lines gets their mean. Public API: the per-vertex error that the
+    app's error colours show, from :func:`geodesic_errors` of the same lines.
     """
     errors = np.asarray(errors, dtype=np.float64)
     gt_target = np.asarray(gt_target, dtype=np.int64)

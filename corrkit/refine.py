@@ -12,7 +12,7 @@ from collections.abc import Iterator
 
 import numpy as np
 
-from .maps import InitialMap, RefineState, fmap_to_p2p, nearest_neighbors, p2p_to_fmap, resize_fmap
+from .maps import InitialMap, RefineState, fmap_to_p2p, p2p_to_fmap, resize_fmap
 
 
 class SpectralPair:
@@ -54,13 +54,6 @@ class SpectralPair:
     def dense_p2p(self, C: np.ndarray, direction: str = "adjoint") -> np.ndarray:
         """Dense pointwise map over every target vertex from ``C`` (chunked, no n x m array)."""
         return fmap_to_p2p(C, self.full_M, self.full_N, direction)
-
-    def to_working(self, p2p_dense: np.ndarray) -> np.ndarray:
-        """Restrict a dense map to the working sets (sampled target -> nearest sampled source)."""
-        if not self.sampled:
-            return p2p_dense
-        hit = self.source.vertices[p2p_dense[self.idx_N]]
-        return nearest_neighbors(hit, self.source.vertices[self.idx_M])
 
     def state(self, step: int, k: int, C: np.ndarray, p2p_work: np.ndarray | None, energy: float,
               seconds: float, final: bool = False, direction: str = "adjoint", **info) -> RefineState:

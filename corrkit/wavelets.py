@@ -99,7 +99,10 @@ def meyer_frame(evals: np.ndarray, n_scales: int = 7, lmax: float | None = None)
 
 
 def frame_energy(frame: np.ndarray) -> np.ndarray:
-    """``G(lambda_i) = sum_l g_l(lambda_i)^2`` for every column of a frame, shape ``(k,)``."""
+    """``G(lambda_i) = sum_l g_l(lambda_i)^2`` for every column of a frame, shape ``(k,)``.
+
+    Public API: 1 on ``[0, lmax]`` for a tight frame (paper Eq. 9), a check of any frame built here.
+    """
     return np.einsum("lk,lk->k", frame, frame)
 
 
@@ -113,17 +116,6 @@ def filter_mask(frame_N: np.ndarray, frame_M: np.ndarray) -> np.ndarray:
     if frame_N.shape[0] != frame_M.shape[0]:
         raise ValueError("both frames need the same number of scales")
     return frame_N.T @ frame_M
-
-
-def apply_filters(C: np.ndarray, frame_N: np.ndarray, frame_M: np.ndarray) -> np.ndarray:
-    """``sum_l diag(g_N,l) C diag(g_M,l)`` computed literally (reference for :func:`filter_mask`).
-
-    ``C`` is ``(k_N, k_M)`` = target x source, as everywhere in corrkit.
-    """
-    out = np.zeros_like(np.asarray(C, dtype=np.float64))
-    for gN, gM in zip(frame_N, frame_M, strict=True):
-        out += gN[:, None] * C * gM[None, :]
-    return out
 
 
 def pair_mask(
@@ -144,7 +136,8 @@ def filter_fmap(
     """Filtered functional map ``sum_l g_N(s_l Lambda_N) C g_M(s_l Lambda_M)`` (Eq. 13), ``(k_N, k_M)``.
 
     ``C`` is ``(k_N, k_M)``; ``evals_M`` are the first ``k_M`` source eigenvalues and ``evals_N`` the
-    first ``k_N`` target eigenvalues.
+    first ``k_N`` target eigenvalues. Public API: Eq. (13) from the spectra alone, for filtering a
+    functional map outside the refiners (they cache the frames and use :func:`filter_mask`).
     """
     kN, kM = C.shape
     return pair_mask(evals_N[:kN], evals_M[:kM], n_scales, lmax_N, lmax_M) * C

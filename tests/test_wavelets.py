@@ -6,7 +6,6 @@ import numpy as np
 import pytest
 
 from corrkit.wavelets import (
-    apply_filters,
     filter_fmap,
     filter_mask,
     frame_energy,
@@ -24,6 +23,17 @@ def test_frame_is_tight_on_zero_to_lmax(n_scales, lmax):
     lam = np.concatenate([np.linspace(0.0, lmax, 50_001), [lmax]])
     G = frame_energy(meyer_frame(lam, n_scales, lmax))
     assert np.abs(G - 1.0).max() < 1e-14
+
+
+def apply_filters(C: np.ndarray, frame_N: np.ndarray, frame_M: np.ndarray) -> np.ndarray:
+    """``sum_l diag(g_N,l) C diag(g_M,l)`` computed literally (the reference for ``filter_mask``).
+
+    ``C`` is ``(k_N, k_M)`` = target x source, as everywhere in corrkit.
+    """
+    out = np.zeros_like(np.asarray(C, dtype=np.float64))
+    for gN, gM in zip(frame_N, frame_M, strict=True):
+        out += gN[:, None] * C * gM[None, :]
+    return out
 
 
 def test_frame_decays_beyond_lmax_and_kernels_are_in_unit_interval():
