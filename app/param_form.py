@@ -182,7 +182,7 @@ class ParamForm(QWidget):
 
     def set_values(self, values: dict[str, Any], reset: bool = True) -> None:
         """Show ``values`` (others back to their defaults when ``reset``); unknown names raise ParameterError."""
-        values = dict(values)
+        values = self.spec.without_retired(values)  # sessions saved before a parameter was removed
         for name in values:
             self.spec.param(name)  # raises for an unknown name
         for name, ed in self.editors.items():

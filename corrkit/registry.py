@@ -148,6 +148,9 @@ class PluginSpec:
     label: str = ""
     source: str = field(default="", compare=False)  # the entry point that declared it
     needs: Needs = Needs()
+    # Parameters the plugin no longer has, each with the value it now always uses and, as help, why:
+    # saved sessions and scripts that set them to that value keep working.
+    retired: tuple[Param, ...] = ()
 
     def __post_init__(self):
         if self.kind not in KINDS:
@@ -174,8 +177,29 @@ class PluginSpec:
     def resolve(self, values: Mapping[str, Any] | None = None) -> dict[str, Any]:
         """Defaults overridden by ``values``, each coerced and checked against its declaration."""
         out = {p.name: p.default for p in self.params}
-        for key, value in (values or {}).items():
+        for key, value in self.without_retired(values).items():
             out[key] = self.param(key).coerce(value, plugin=self.name)
+        return out
+
+    def without_retired(self, values: Mapping[str, Any] | None) -> dict[str, Any]:
+        """``values`` without the :attr:`retired` parameters, which must hold the value now always used.
+
+        Raises :class:`ParameterError` for a retired parameter set to anything else.
+        """
+        retired = {p.name: p for p in self.retired}
+        out = {}
+        for key, value in (values or {}).items():
+            old = retired.get(key)
+            if old is None:
+                out[key] = value
+                continue
+            try:
+                same = old.coerce(value, plugin=self.name) == old.default
+            except ParameterError:
+                same = False
+            if not same:
+                raise ParameterError(f"{self.kind} '{self.name}' no longer has the parameter '{key}' (it always "
+                                     f"uses {old.default!r}; got {value!r})", fix=old.help)
         return out
 
     def shared_values(self, values: Mapping[str, Any]) -> dict[str, Any]:

@@ -18,6 +18,24 @@ _DIRECTION = Param(
     choices=("adjoint", "pushforward"),
 )
 _FILTER_CHOICES = ("both", "fmap", "off")
+_WHY = ("It was measured without effect or losing on FAUST_r training pairs, or never chosen (docs/ifm.md): "
+        "remove it from the command or preset.")
+# Options deleted from the product, with the value both refiners now always use.
+_RETIRED = (
+    Param("sinkhorn_tol", "float", 0.0, f"Sinkhorn runs sinkhorn_iters iterations. {_WHY}"),
+    Param("sinkhorn_reverse", "str", "uncovered", f"The kernel support always covers every source vertex. {_WHY}"),
+    Param("marginals", "str", "area", f"The marginals are the vertex areas (uniform on samples). {_WHY}"),
+)
+_RETIRED_IFM = (
+    *_RETIRED,
+    Param("lmax", "str", "current", f"Each frame uses the largest eigenvalue in use. {_WHY}"),
+    Param("final_pointwise", "str", "auto",
+          "With samples, the dense map is recovered by nearest neighbour when smooth steps follow, else by the "
+          f"Sinkhorn filter. {_WHY}"),
+    Param("bijective", "bool", False, f"The bijectivity term was neutral to negative at twice the cost. {_WHY}"),
+    Param("filter_until", "int", None, f"The wavelet filter applies at every size. {_WHY}", optional=True),
+    Param("smooth_scale", "str", "finer", f"The heat time is measured on the finer mesh. {_WHY}"),
+)
 
 
 def _sinkhorn_params(method_default: str, eps_default: float = 0.01) -> tuple[Param, ...]:
@@ -81,6 +99,7 @@ MANIFEST = [
                   "smoothed image (0: among all; a local search, much faster at scale)", low=0, high=10000),
         ),
         needs=Needs(eigenpairs=("k_max",)),
+        retired=_RETIRED_IFM,
     ),
     PluginSpec(
         kind="refiner",
@@ -105,5 +124,6 @@ MANIFEST = [
             _SEED,
         ),
         needs=Needs(eigenpairs=("k",)),
+        retired=_RETIRED,
     ),
 ]

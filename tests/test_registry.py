@@ -67,6 +67,21 @@ def test_check_signature_compares_types_without_the_default():
     assert any("'k_step' is declared with default True" in p for p in problems)  # True is not 1
 
 
+def test_retired_parameters_are_accepted_only_with_the_value_now_used():
+    """Sessions saved before an option was removed still resolve; a different value is a clear error."""
+    ifm = registry(refresh=True).get("refiner", "ifm")
+    old_session = {"k_max": 50, "lmax": "current", "bijective": False, "filter_until": None, "marginals": "area",
+                   "sinkhorn_reverse": "uncovered", "sinkhorn_tol": 0.0, "final_pointwise": "auto",
+                   "smooth_scale": "finer"}
+    assert ifm.resolve(old_session) == ifm.resolve({"k_max": 50})
+    assert ifm.resolve({"bijective": "no", "filter_until": "none"}) == ifm.resolve()  # command-line spellings
+    for name, value in (("bijective", True), ("lmax", "final"), ("filter_until", 50), ("sinkhorn_reverse", "full")):
+        with pytest.raises(ParameterError, match=f"no longer has the parameter '{name}'.*docs/ifm.md"):
+            ifm.resolve({name: value})
+    with pytest.raises(ParameterError, match="has no parameter 'lmax'"):
+        registry().get("refiner", "zoomout").resolve({"lmax": "current"})
+
+
 def test_eigenpairs_needed_follows_the_declarations():
     from corrkit.pipeline import eigenpairs_needed
 
