@@ -231,6 +231,7 @@ class WaveletLoop:
         # re-solve it with the main solver, so a cheap start is enough), else by the main solver.
         self.dense_solver = (PointwiseSolver("nn", settings.solver.direction) if self.smooth_steps
                              else settings.solver)
+        self.bases: WaveletBases | None = None  # loaded when the iteration starts (the sampling is timed)
 
     # -- the two operations of a step ------------------------------------------------------------
 
@@ -281,7 +282,7 @@ class WaveletLoop:
 
             # The smooth steps' per-run setup (a sparse LU, a kd-tree query) on the other core while
             # Algorithm 1 runs here (after the sampling, whose Python loop would contend for the GIL).
-            terms = in_background(SmoothTerms.build, self.source, self.target, s.smooth.weight, s.smooth.heat_time,
+            setup = in_background(SmoothTerms.build, self.source, self.target, s.smooth.weight, s.smooth.heat_time,
                                   int(s.smooth.candidates))
         C = resize_fmap(init_C, *self.schedule[0])
         p2p = self.pointwise(C)
@@ -302,17 +303,20 @@ class WaveletLoop:
             if final:
                 break
         if self.smooth_steps:
-            yield from self._smooth_steps(step, C, state, terms)
+            yield from self._smooth_steps(step, C, state, setup)
 
-    def _smooth_steps(self, step: int, C: np.ndarray, state: RefineState, terms) -> Iterator[RefineState]:
-        """Dirichlet-aware steps at the final size, on all vertices, after Algorithm 1's last ``state``."""
+    def _smooth_steps(self, step: int, C: np.ndarray, state: RefineState, setup) -> Iterator[RefineState]:
+        """Dirichlet-aware steps at the final size, on all vertices, after Algorithm 1's last ``state``.
+
+        ``setup`` is the future of the run's :class:`~corrkit.smooth_steps.SmoothTerms`.
+        """
         from .maps import p2p_to_fmap
 
         t0 = time.perf_counter()
         dense = state.p2p
         full_M, full_N = self.bases.bases(True)
         kN, kM = C.shape
-        terms = terms.result()
+        terms = setup.result()
         for extra_step in range(1, self.smooth_steps + 1):
             extra, candidates = terms.terms(dense, kN)
             # The main solver (Sinkhorn by default) even after a nearest-neighbour dense recovery:
