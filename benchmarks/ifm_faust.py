@@ -39,7 +39,6 @@ METHODS: dict[str, tuple[str, dict, bool]] = {  # label: (refiner, params, recor
     "IFM": ("ifm", IFM, True),
     "IFM (Eq. 11 direction)": ("ifm", {**IFM, "direction": "pushforward"}, False),
     "IFM*": ("ifm", {**IFM, "samples": 500}, False),
-    "IFM* (dense NN)": ("ifm", {**IFM, "samples": 500, "final_pointwise": "nn"}, False),
     "IFM + smooth": ("ifm", {**IFM, **SMOOTH}, False),
     "ZoomOut + smooth": ("ifm", {"k_step": 1, "filter": "off", "pointwise": "nn", **SMOOTH}, False),
 }
@@ -47,7 +46,7 @@ CQC_T = np.linspace(0.0, 0.25, 101)
 
 
 def frozen_initial(i: int, j: int, setting: str):
-    """The pair's initial map, frozen on first use (others may retune the initialiser meanwhile).
+    """The pair's initial map, frozen on first use (a later change to the initialiser leaves it as it was).
 
     Stored beside ``initial``'s cache under ``faust_<setting>/``, so methods added later to a run
     start from exactly the same map as the earlier ones.
