@@ -144,3 +144,24 @@ class OrbitCamera:
         self.R = _orthonormalise(np.asarray(state["R"], dtype=np.float64).reshape(3, 3))
         self.center = self.home_center + np.asarray(state["offset"], dtype=np.float64) * self.radius
         self.distance = float(state["distance"]) * self.radius
+
+
+def home_rotation(vertices: np.ndarray) -> np.ndarray:
+    """World-to-camera rotation looking along the shape's thinnest principal axis, world up kept up."""
+    v = np.asarray(vertices, dtype=np.float64)
+    _, _, axes = np.linalg.svd(v - v.mean(axis=0), full_matrices=False)
+    f = axes[2].copy()
+    for ref in (np.array([0, 0, -1.0]), np.array([0, -1.0, 0]), np.array([-1.0, 0, 0])):
+        if abs(f @ ref) > 0.3:
+            if f @ ref < 0:
+                f = -f
+            break
+    up = None
+    for ref in (np.array([0, 1.0, 0]), np.array([0, 0, 1.0]), axes[0]):
+        u = ref - (ref @ f) * f
+        if np.linalg.norm(u) > 0.3:
+            up = u / np.linalg.norm(u)
+            break
+    y = -up
+    x = np.cross(y, f)
+    return np.stack([x, y, f])

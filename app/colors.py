@@ -1,4 +1,8 @@
-"""Vertex colourings: position code, map pull-back, error scale and landmark palette (numpy only)."""
+"""Vertex colourings: map pull-back, error scale and landmark palette (numpy only).
+
+The source's position colours are :func:`corrkit.export.position_colors` (the same in the views
+and in exported PLY files).
+"""
 
 from __future__ import annotations
 
@@ -45,33 +49,6 @@ ERROR_SCALE_FLOOR = 0.05
 def landmark_color(i: int) -> np.ndarray:
     """RGB in [0, 1] of landmark number ``i`` (cycles through :data:`LANDMARK_PALETTE`)."""
     return LANDMARK_PALETTE[int(i) % len(LANDMARK_PALETTE)]
-
-
-def principal_frame(vertices: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """``(mean (3,), axes (3, 3) rows, (lo, hi) (2, 3))`` of the principal-axis coordinates.
-
-    ``lo``/``hi`` are the 1st and 99th percentiles of the coordinates along each axis, so that a
-    few outlying vertices do not wash out the colours.
-    """
-    v = np.asarray(vertices, dtype=np.float64)
-    mean = v.mean(axis=0)
-    _, _, vt = np.linalg.svd(v - mean, full_matrices=False)
-    coords = (v - mean) @ vt.T
-    lohi = np.percentile(coords, [1, 99], axis=0)
-    return mean, vt, lohi
-
-
-def position_colors(vertices: np.ndarray) -> np.ndarray:
-    """Smooth colour of every vertex from its position, ``(n, 3)`` in [0, 1].
-
-    The coordinates along the shape's three principal axes, each scaled to [0, 1], drive red,
-    green and blue; the range is compressed to [0.12, 0.95] so that no vertex is black or white
-    (the pick markers use those).
-    """
-    mean, axes, (lo, hi) = principal_frame(vertices)
-    coords = (np.asarray(vertices, dtype=np.float64) - mean) @ axes.T
-    t = np.clip((coords - lo) / np.maximum(hi - lo, 1e-12), 0, 1)
-    return 0.12 + 0.83 * t
 
 
 def pull_back(source_colors: np.ndarray, p2p: np.ndarray) -> np.ndarray:

@@ -26,7 +26,8 @@ def read_map(path: str | os.PathLike, source, target) -> np.ndarray:
 def read_ground_truth(paths: list[str | os.PathLike], source, target) -> GroundTruth:
     """Ground truth from a map file, or from two ``.vts`` files (source first; line k of each is one point).
 
-    ``.vts`` files are 1-based unless they carry an ``index-base:`` header.
+    ``.vts`` files are 1-based unless they carry an ``index-base:`` header. Every line is one row
+    of the :class:`~.model.GroundTruth` (FAUST lists some remeshed vertices on several lines).
     """
     from corrkit.mapio import read_p2p
 
@@ -46,14 +47,12 @@ def read_ground_truth(paths: list[str | os.PathLike], source, target) -> GroundT
         )
     s_clean = source.from_file_indices(s_file, what="ground-truth source index")
     t_clean = target.from_file_indices(t_file, what="ground-truth target index")
-    # Keep one entry per target vertex (the first).
-    _, first = np.unique(t_clean, return_index=True)
-    first.sort()
-    t_clean, s_clean = t_clean[first], s_clean[first]
+    # Every row is kept (errors are averaged over rows); the dense map takes each vertex's first row.
+    covered, first = np.unique(t_clean, return_index=True)
     dense = None
-    if len(t_clean) == target.n_vertices:
+    if len(covered) == target.n_vertices:
         dense = np.empty(target.n_vertices, np.int64)
-        dense[t_clean] = s_clean
+        dense[covered] = s_clean[first]
     return GroundTruth(t_clean, s_clean, f"{paths[0].name} + {paths[1].name}", dense)
 
 

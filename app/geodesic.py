@@ -1,79 +1,55 @@
-"""Geodesic distances for the error read-outs, using the core when it provides them.
+"""Geodesic errors of a map for the app's read-outs (error colours, the picked point, run results).
 
-The core's heat-method solver (``corrkit.evaluation.geodesic_solver``, factorised once per shape
-and kept on it) is used when that module exists; otherwise Dijkstra on the edge graph (an upper
-bound of the true geodesic distance, good to a few percent on regular meshes).
+The definition is :func:`corrkit.evaluation.geodesic_errors`: one value per ground-truth row,
+``d_M(gt_source[k], p2p[gt_target[k]]) / sqrt(area(M))``, with heat-method distances. Here it is
+evaluated in chunks of source rows, so memory stays at ``chunk * n`` floats and a worker can report
+progress and stop between chunks. The heat solver of each shape is built once and kept while the
+shape lives.
 """
 
 from __future__ import annotations
 
+import weakref
 from collections.abc import Callable
 
 import numpy as np
 
-
-def _edge_graph(shape):
-    cached = getattr(shape, "_corrkit_app_edge_graph", None)
-    if cached is not None:
-        return cached
-    import scipy.sparse as sp
-
-    from corrkit.geometry import edges
-
-    E = edges(shape.faces)
-    w = np.linalg.norm(shape.vertices[E[:, 0]] - shape.vertices[E[:, 1]], axis=1)
-    n = shape.n_vertices
-    G = sp.coo_matrix((np.r_[w, w], (np.r_[E[:, 0], E[:, 1]], np.r_[E[:, 1], E[:, 0]])), shape=(n, n)).tocsr()
-    shape._corrkit_app_edge_graph = G
-    return G
+_solvers: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
 
-def _heat_solver(shape):
-    """The core's heat-method solver for ``shape`` (built once, kept on the shape), or None."""
-    solver = getattr(shape, "_corrkit_app_heat", None)
-    if solver is not None:
-        return solver
-    try:
+def solver_for(shape):
+    """The :func:`corrkit.evaluation.geodesic_solver` of ``shape`` (built on first use, then reused)."""
+    solver = _solvers.get(shape)
+    if solver is None:
         from corrkit.evaluation import geodesic_solver
-    except ImportError:
-        return None
-    solver = geodesic_solver(shape)
-    shape._corrkit_app_heat = solver
+
+        solver = _solvers[shape] = geodesic_solver(shape)
     return solver
 
 
-def distances_from(shape, sources: np.ndarray) -> np.ndarray:
-    """Geodesic distances ``(len(sources), n)`` from each source vertex to every vertex."""
-    sources = np.asarray(sources, dtype=np.int64).ravel()
-    solver = _heat_solver(shape)
-    if solver is not None:
-        return np.atleast_2d(np.asarray(solver.distances(sources), dtype=np.float64))
-    from scipy.sparse.csgraph import dijkstra
-
-    return np.atleast_2d(dijkstra(_edge_graph(shape), directed=False, indices=sources))
-
-
-def pair_distances(
-    shape,
-    a: np.ndarray,
-    b: np.ndarray,
+def map_errors(
+    source,
+    gt_source: np.ndarray,
+    gt_target: np.ndarray,
+    p2p: np.ndarray,
     chunk: int = 64,
     progress: Callable[[float], None] | None = None,
 ) -> np.ndarray:
-    """Geodesic distance on ``shape`` between vertices ``a[k]`` and ``b[k]``, shape ``(l,)``.
+    """Geodesic error of ``p2p`` at every ground-truth row ``(rows,)``, in units of sqrt(area) of the source.
 
-    Distances are computed from the unique vertices of ``a`` in chunks of ``chunk`` rows, so the
-    memory stays at ``chunk * n`` floats; ``progress(fraction)`` is called after each chunk (it may
+    ``progress(fraction)`` is called after each chunk of ``chunk`` distinct source vertices (it may
     raise to cancel).
     """
-    a = np.asarray(a, dtype=np.int64).ravel()
-    b = np.asarray(b, dtype=np.int64).ravel()
-    out = np.empty(len(a))
-    uniq, inverse = np.unique(a, return_inverse=True)
+    from corrkit.evaluation import geodesic_errors
+
+    gs = np.asarray(gt_source, dtype=np.int64).ravel()
+    gt = np.asarray(gt_target, dtype=np.int64).ravel()
+    solver = solver_for(source)
+    out = np.empty(len(gs))
+    uniq, inverse = np.unique(gs, return_inverse=True)
     for start in range(0, len(uniq), chunk):
-        rows = distances_from(shape, uniq[start : start + chunk])
-        sel = np.flatnonzero((inverse >= start) & (inverse < start + chunk))
-        out[sel] = rows[inverse[sel] - start, b[sel]]
+        rows = np.flatnonzero((inverse >= start) & (inverse < start + chunk))
+        out[rows] = geodesic_errors(p2p, gs[rows], gt[rows], distances=solver, area=float(source.area))
         if progress is not None:
             progress(min(1.0, (start + chunk) / max(len(uniq), 1)))
     return out

@@ -19,6 +19,7 @@ from PySide6.QtWidgets import (
 from corrkit.errors import CorrkitError
 
 from .colors import landmark_color
+from .interaction import Interaction
 from .model import SessionModel
 
 COL_NAME, COL_SOURCE, COL_TARGET = 0, 1, 2
@@ -33,16 +34,17 @@ def _swatch(rgb) -> QIcon:
 class LandmarkPanel(QWidget):
     """Table of landmark pairs bound to a :class:`SessionModel`.
 
-    Emits ``moveRequested(side)`` when the user asks to re-pick one side of the selected pair, and
-    ``error(str)`` when an edit is refused (the window shows it).
+    The move buttons put the :class:`~.interaction.Interaction` in move mode (the next click on
+    that side moves the selected pair) and follow it. Emits ``error(str)`` when an edit is refused
+    (the window shows it).
     """
 
-    moveRequested = Signal(int)
     error = Signal(str)
 
-    def __init__(self, model: SessionModel, parent: QWidget | None = None):
+    def __init__(self, model: SessionModel, interaction: Interaction, parent: QWidget | None = None):
         super().__init__(parent)
         self.model = model
+        self.interaction = interaction
         self._updating = False
         self.table = QTableWidget(0, 3, self)
         self.table.setHorizontalHeaderLabels(["Name", "Source", "Target"])
@@ -81,9 +83,11 @@ class LandmarkPanel(QWidget):
         self.move_source.toggled.connect(lambda on: self._on_move(0, on))
         self.move_target.toggled.connect(lambda on: self._on_move(1, on))
         self.delete.clicked.connect(self.delete_selected)
-        model.landmarksChanged.connect(self.refresh)
-        model.selectionChanged.connect(self._on_model_selection)
+        model.events.landmarks.connect(self.refresh)
+        model.events.selection.connect(self._on_model_selection)
+        interaction.events.changed.connect(self._on_interaction)
         self.refresh()
+        self._on_interaction()
 
     # --- model -> table ----------------------------------------------------------------------------
     def refresh(self) -> None:
@@ -129,8 +133,14 @@ class LandmarkPanel(QWidget):
         has = self.model.selected_uid is not None
         for b in (self.move_source, self.move_target, self.delete):
             b.setEnabled(has)
-        if not has:
-            self.cancel_move()
+
+    def _on_interaction(self) -> None:
+        side = self.interaction.move_side
+        for b, s in ((self.move_source, 0), (self.move_target, 1)):
+            b.blockSignals(True)
+            b.setChecked(side == s)
+            b.blockSignals(False)
+        self.set_hint(self.interaction.hint())
 
     # --- table -> model ----------------------------------------------------------------------------
     def selected_uid(self) -> int | None:
@@ -162,26 +172,8 @@ class LandmarkPanel(QWidget):
             self.model.delete_landmark(uid)
 
     def _on_move(self, side: int, on: bool) -> None:
-        other = self.move_target if side == 0 else self.move_source
-        if on:
-            other.blockSignals(True)
-            other.setChecked(False)
-            other.blockSignals(False)
-            self.moveRequested.emit(side)
-        elif not other.isChecked():
-            self.moveRequested.emit(-1)
+        self.interaction.set_move(side if on else None)
 
     def move_side(self) -> int | None:
         """The side (0 source, 1 target) waiting for a re-pick, or None."""
-        if self.move_source.isChecked():
-            return 0
-        if self.move_target.isChecked():
-            return 1
-        return None
-
-    def cancel_move(self) -> None:
-        """Leave move mode."""
-        for b in (self.move_source, self.move_target):
-            b.blockSignals(True)
-            b.setChecked(False)
-            b.blockSignals(False)
+        return self.interaction.move_side

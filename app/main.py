@@ -130,14 +130,14 @@ def main(argv: list[str] | None = None) -> int:
 
     app = QApplication.instance() or QApplication(sys.argv[:1])
     app.setApplicationName("corrkit")
-    from .main_window import MainWindow
+    from .build import build_app
 
     if headless:
         return _screenshot(app, args, source, target, gt, landmarks, size)
 
     eigen = 100 if args.eigen is None else max(0, args.eigen)
     try:
-        win = MainWindow(interactive=True, eigen_k=eigen, autosave=not args.no_autosave)
+        win = build_app(interactive=True, eigen_k=eigen, autosave=not args.no_autosave)
     except RuntimeError as exc:  # no OpenGL context for Open3D
         print(f"corrkit-app: error: {exc}", file=sys.stderr)
         return 1
@@ -194,11 +194,11 @@ def _install_excepthook(win, debug: bool) -> None:
 def _screenshot(app, args, source, target, gt, landmarks, size) -> int:
     from PySide6.QtWidgets import QToolBar
 
-    from .main_window import MainWindow
+    from .build import build_app
 
     eigen = 0 if args.eigen is None else max(0, args.eigen)
     try:
-        win = MainWindow(interactive=False, eigen_k=eigen, autosave=False)
+        win = build_app(interactive=False, eigen_k=eigen, autosave=False)
     except RuntimeError as exc:  # no OpenGL context for Open3D
         print(f"corrkit-app: error: {exc}", file=sys.stderr)
         return 1

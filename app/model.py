@@ -1,9 +1,11 @@
 """The session model: the shape pair, the current map, ground truth and landmarks with undo.
 
-Views observe a :class:`SessionModel` through its signals and never own its data; a pipeline panel
-(app part 2) only needs :meth:`SessionModel.set_map`. Landmark indices are stored as 0-based
-**file** vertex indices (the files' own vertex order); ``landmark_clean`` translates them to the
-cleaned vertices the views show. Every landmark edit is a command on :attr:`undo_stack`.
+Plain Python (no Qt): views observe a :class:`SessionModel` through its psygnal events
+(``model.events.map.connect(...)``) and never own its data; whatever computes maps only needs
+:meth:`SessionModel.set_map`. Landmark indices are stored as 0-based **file** vertex indices (the
+files' own vertex order); ``landmark_clean`` translates them to the cleaned vertices the views
+show. Every landmark edit is a command on :attr:`SessionModel.undo_stack`; a map can join the
+newest edit (:meth:`SessionModel.commit_map`), so that undo restores map and landmarks together.
 """
 
 from __future__ import annotations
@@ -12,10 +14,11 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
-from PySide6.QtCore import QObject, Signal
-from PySide6.QtGui import QUndoCommand, QUndoStack
+from psygnal import Signal, SignalGroup
 
 from corrkit.errors import LandmarkError, MapError
+
+from .commands import Command, CommandStack
 
 
 @dataclass(frozen=True)
@@ -30,10 +33,12 @@ class Landmark:
 
 @dataclass
 class GroundTruth:
-    """Known correspondences: target vertex ``target[k]`` matches source vertex ``source[k]``.
+    """Known correspondences: row ``k`` says target vertex ``target[k]`` matches source ``source[k]``.
 
-    Cleaned vertex indices. ``dense`` is a full map over target vertices when the ground truth
-    covers every target vertex (a map file, or ``.vts`` files that list all vertices).
+    Cleaned vertex indices, every row as read (a target vertex may occur on several rows, as in
+    FAUST's ``.vts`` files); errors are averaged over these rows, as the FAUST protocol and
+    :func:`corrkit.evaluation.mean_geodesic_error` do. ``dense`` is a full map over target vertices
+    (from each vertex's first row) when the rows cover every target vertex.
     """
 
     target: np.ndarray
@@ -42,42 +47,69 @@ class GroundTruth:
     dense: np.ndarray | None = None
     _lookup: dict = field(default_factory=dict, repr=False)
 
+    @property
+    def n_rows(self) -> int:
+        """Number of ground-truth rows."""
+        return len(self.target)
+
     def source_for_target(self, j: int) -> int | None:
-        """The true source vertex of target vertex ``j``, or None when ``j`` has no ground truth."""
+        """The true source vertex of target vertex ``j`` (its first row), or None without ground truth."""
         if self.dense is not None:
             return int(self.dense[j])
         if not self._lookup:
-            self._lookup.update({int(t): int(s) for t, s in zip(self.target, self.source, strict=True)})
+            for t, s in zip(self.target[::-1], self.source[::-1], strict=True):
+                self._lookup[int(t)] = int(s)  # reversed: the first row wins
         return self._lookup.get(int(j))
 
 
-class _SetLandmarks(QUndoCommand):
-    def __init__(
-        self, model: SessionModel, before: list[Landmark], after: list[Landmark], text: str, select: int | None
-    ):
+class SessionEvents(SignalGroup):
+    """What a :class:`SessionModel` announces (each fires after the change)."""
+
+    pair = Signal()
+    map = Signal()
+    ground_truth = Signal()
+    landmarks = Signal()
+    selection = Signal()
+    dirty = Signal(bool)
+
+
+class SetLandmarks(Command):
+    """Replace the landmark list (and the selection); undo puts the previous list back."""
+
+    def __init__(self, model: SessionModel, before: list[Landmark], after: list[Landmark], text: str,
+                 select: int | None):
         super().__init__(text)
         self.model, self.before, self.after, self.select = model, before, after, select
         self.select_before = model.selected_uid
 
-    def redo(self):
-        self.model._apply_landmarks(self.after, self.select)
+    def redo(self) -> None:
+        self.model.replace_landmarks(self.after, self.select)
 
-    def undo(self):
-        self.model._apply_landmarks(self.before, self.select_before)
+    def undo(self) -> None:
+        self.model.replace_landmarks(self.before, self.select_before)
 
 
-class SessionModel(QObject):
-    """Shapes, map, ground truth and landmarks of one session; emits a signal for each change."""
+class SetMap(Command):
+    """Replace the current map; undo puts the previous map (and its label) back."""
 
-    pairChanged = Signal()
-    mapChanged = Signal()
-    groundTruthChanged = Signal()
-    landmarksChanged = Signal()
-    selectionChanged = Signal()
-    dirtyChanged = Signal(bool)
+    def __init__(self, model: SessionModel, p2p: np.ndarray | None, label: str):
+        super().__init__(f"map {label}" if label else "map")
+        self.model = model
+        self.before = (model.p2p, model.map_label)
+        self.after = (p2p, label)
 
-    def __init__(self, parent: QObject | None = None):
-        super().__init__(parent)
+    def redo(self) -> None:
+        self.model.set_map(*self.after)
+
+    def undo(self) -> None:
+        self.model.set_map(*self.before)
+
+
+class SessionModel:
+    """Shapes, map, ground truth and landmarks of one session; :attr:`events` announce each change."""
+
+    def __init__(self) -> None:
+        self.events = SessionEvents()
         self.source = None
         self.target = None
         self.p2p: np.ndarray | None = None
@@ -87,7 +119,7 @@ class SessionModel(QObject):
         self.saved_landmarks: list[Landmark] = []
         self.landmark_path: Path | None = None
         self.selected_uid: int | None = None
-        self.undo_stack = QUndoStack(self)
+        self.undo_stack = CommandStack()
         self._next_uid = 1
         self._inverse: np.ndarray | None = None
         self._dirty = False
@@ -107,14 +139,12 @@ class SessionModel(QObject):
         self.selected_uid = None
         self._next_uid = 1
         self._update_dirty()
-        self.pairChanged.emit()
-        self.mapChanged.emit()
-        self.groundTruthChanged.emit()
-        self.landmarksChanged.emit()
-        self.selectionChanged.emit()
+        ev = self.events
+        for signal in (ev.pair, ev.map, ev.ground_truth, ev.landmarks, ev.selection):
+            signal.emit()
 
     def set_map(self, p2p: np.ndarray | None, label: str = "") -> None:
-        """Set the current pointwise map (cleaned indices, ``p2p[j]`` = source of target ``j``)."""
+        """Set the current pointwise map (cleaned indices, ``p2p[j]`` = source of target ``j``); not undoable."""
         if p2p is not None:
             p2p = np.asarray(p2p, dtype=np.int64)
             if self.target is None or len(p2p) != self.target.n_vertices:
@@ -122,15 +152,30 @@ class SessionModel(QObject):
             if len(p2p) and (p2p.min() < 0 or p2p.max() >= self.source.n_vertices):
                 raise MapError("the map refers to source vertices that do not exist")
         self.p2p, self.map_label, self._inverse = p2p, label if p2p is not None else "", None
-        self.mapChanged.emit()
+        self.events.map.emit()
+
+    def set_map_label(self, label: str) -> None:
+        """Change the words describing the current map."""
+        if self.p2p is not None and label != self.map_label:
+            self.map_label = label
+            self.events.map.emit()
+
+    def commit_map(self, p2p: np.ndarray | None, label: str = "", attach: bool = True) -> None:
+        """Set the map as an undoable step; with ``attach`` it joins the newest step in the history.
+
+        A map computed from a landmark edit is attached to that edit, so one undo restores the
+        landmarks and the map that went with them.
+        """
+        command = SetMap(self, p2p, label)
+        (self.undo_stack.attach if attach else self.undo_stack.push)(command)
 
     def set_ground_truth(self, gt: GroundTruth | None) -> None:
         """Set (or clear) the ground truth."""
         self.gt = gt
         if self.p2p is None:
             self._inverse = None
-        self.groundTruthChanged.emit()
-        self.mapChanged.emit()
+        self.events.ground_truth.emit()
+        self.events.map.emit()
 
     @property
     def display_map(self) -> np.ndarray | None:
@@ -156,9 +201,9 @@ class SessionModel(QObject):
         if m is None:
             return None
         if self._inverse is None:
-            from .picking import inverse_map
+            from corrkit.export import inverse_p2p
 
-            self._inverse = inverse_map(m, self.source.vertices)
+            self._inverse = inverse_p2p(m, self.source.vertices)
         return self._inverse
 
     def match_of_target(self, j: int) -> int | None:
@@ -170,6 +215,11 @@ class SessionModel(QObject):
         """Target vertex (cleaned) matched to source vertex ``i`` (inverse map / nearest preimage)."""
         inv = self.inverse()
         return None if inv is None else int(inv[i])
+
+    def file_index(self, side: int, clean_idx: int) -> int:
+        """The file vertex index of cleaned vertex ``clean_idx`` on side 0 (source) or 1 (target)."""
+        shape = self.source if side == 0 else self.target
+        return int(shape.clean_to_file[int(clean_idx)])
 
     # --- landmarks --------------------------------------------------------------------------------
     @property
@@ -184,20 +234,21 @@ class SessionModel(QObject):
         d = self._key(self.landmarks) != self._key(self.saved_landmarks)
         if d != self._dirty:
             self._dirty = d
-            self.dirtyChanged.emit(d)
+            self.events.dirty.emit(d)
 
-    def _apply_landmarks(self, lms: list[Landmark], select: int | None) -> None:
+    def replace_landmarks(self, lms: list[Landmark], select: int | None = None) -> None:
+        """Set the landmark list and selection directly, outside the undo history (commands use it)."""
         self.landmarks = list(lms)
         if lms:
             self._next_uid = max(self._next_uid, max(lm.uid for lm in lms) + 1)
         uids = {lm.uid for lm in lms}
         self.selected_uid = select if select in uids else None
         self._update_dirty()
-        self.landmarksChanged.emit()
-        self.selectionChanged.emit()
+        self.events.landmarks.emit()
+        self.events.selection.emit()
 
     def _push(self, after: list[Landmark], text: str, select: int | None) -> None:
-        self.undo_stack.push(_SetLandmarks(self, list(self.landmarks), after, text, select))
+        self.undo_stack.push(SetLandmarks(self, list(self.landmarks), after, text, select))
 
     def landmark_clean(self, side: int) -> np.ndarray:
         """Cleaned vertex indices of the landmarks on side 0 (source) or 1 (target)."""
@@ -225,13 +276,9 @@ class SessionModel(QObject):
             k += 1
         return str(k)
 
-    def _to_file(self, side: int, clean_idx: int) -> int:
-        shape = self.source if side == 0 else self.target
-        return int(shape.clean_to_file[int(clean_idx)])
-
     def add_landmark(self, source_clean: int, target_clean: int, name: str | None = None) -> Landmark:
         """Add a pair from cleaned vertex indices (undoable). Raises LandmarkError for a used vertex."""
-        s, t = self._to_file(0, source_clean), self._to_file(1, target_clean)
+        s, t = self.file_index(0, source_clean), self.file_index(1, target_clean)
         for side, v in ((0, s), (1, t)):
             other = self._used(side, v)
             if other is not None:
@@ -269,7 +316,7 @@ class SessionModel(QObject):
         row = self.index_of(uid)
         if row is None:
             return
-        v = self._to_file(side, clean_idx)
+        v = self.file_index(side, clean_idx)
         other = self._used(side, v, ignore_uid=uid)
         if other is not None:
             raise LandmarkError(
@@ -330,7 +377,7 @@ class SessionModel(QObject):
             self._push(out, text, None)
         else:
             self.undo_stack.clear()
-            self._apply_landmarks(out, None)
+            self.replace_landmarks(out, None)
 
     def landmark_arrays(self) -> tuple[np.ndarray, list[str]]:
         """``(pairs (l, 2) file indices, names)`` of the current landmarks."""
@@ -351,10 +398,10 @@ class SessionModel(QObject):
         self.landmark_path = path
         uids = [lm.uid for lm in current + saved]
         self._next_uid = max([self._next_uid, *[u + 1 for u in uids]])
-        self._apply_landmarks(current, None)
+        self.replace_landmarks(current, None)
 
     def select(self, uid: int | None) -> None:
         """Select a landmark by uid (None clears)."""
         if uid != self.selected_uid:
             self.selected_uid = uid
-            self.selectionChanged.emit()
+            self.events.selection.emit()

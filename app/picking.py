@@ -1,9 +1,8 @@
-"""Vertex picking by ray casting, and the inverse of a pointwise map (Qt-free).
+"""Vertex picking by ray casting (Qt-free).
 
 :class:`Picker` casts rays with ``open3d.t.geometry.RaycastingScene`` (built on first use) and
-returns the vertex of the hit triangle nearest to the hit point. :func:`inverse_map` gives, for
-every source vertex, the target vertex that maps to it; where the map is not injective or not
-onto, the nearest preimage (see its docstring).
+returns the vertex of the hit triangle nearest to the hit point. (The inverse of a map, used to
+find a source pick's match, is :func:`corrkit.export.inverse_p2p`.)
 """
 
 from __future__ import annotations
@@ -67,27 +66,3 @@ class Picker:
         d = d / np.maximum(dist, 1e-300)[:, None]
         t, _ = self.cast(np.broadcast_to(eye, points.shape), d)
         return t >= dist - tolerance
-
-
-def inverse_map(p2p: np.ndarray, source_vertices: np.ndarray) -> np.ndarray:
-    """For every source vertex ``i``, a target vertex ``j`` with ``p2p[j]`` equal or nearest to ``i``.
-
-    ``p2p`` (length n_target) maps target vertices to source vertices. Where several target
-    vertices map to ``i``, the one of them whose index comes first is taken (any is a valid
-    preimage); where none does, the preimage of the image vertex nearest to ``i`` (Euclidean, on the
-    source) is used, so a source pick always lands on the target. Returns ``(m,)`` int64.
-    """
-    from scipy.spatial import cKDTree
-
-    p2p = np.asarray(p2p, dtype=np.int64)
-    m = len(source_vertices)
-    inv = np.full(m, -1, dtype=np.int64)
-    # Reverse assignment so that the smallest target index wins for repeated source vertices.
-    order = np.arange(len(p2p))[::-1]
-    inv[p2p[order]] = order
-    missing = np.flatnonzero(inv < 0)
-    if len(missing):
-        images = np.flatnonzero(inv >= 0)
-        _, k = cKDTree(np.asarray(source_vertices)[images]).query(np.asarray(source_vertices)[missing])
-        inv[missing] = inv[images[k]]
-    return inv

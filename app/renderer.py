@@ -67,7 +67,9 @@ class Renderer:
         m.vertex_colors = o3d.utility.Vector3dVector(np.ascontiguousarray(colors, dtype=np.float64))
         # Back faces are only ever seen through holes; skipping them on closed meshes saves about
         # a third of the frame time at 50k vertices.
-        self.vis.get_render_option().mesh_show_back_face = has_boundary(faces)
+        from corrkit.geometry import boundary_vertices
+
+        self.vis.get_render_option().mesh_show_back_face = len(boundary_vertices(faces)) > 0
         self.vis.add_geometry(m, reset_bounding_box=True)
         self.mesh = m
 
@@ -124,15 +126,6 @@ class Renderer:
         self.vis.get_view_control().convert_from_pinhole_camera_parameters(params, allow_arbitrary=True)
         buf = np.asarray(self.vis.capture_screen_float_buffer(do_render=True))
         return np.ascontiguousarray((np.clip(buf, 0, 1) * 255 + 0.5).astype(np.uint8))
-
-
-def has_boundary(faces: np.ndarray) -> bool:
-    """True if some edge belongs to exactly one triangle (the surface has a hole or border)."""
-    F = np.asarray(faces, dtype=np.int64)
-    E = np.sort(np.concatenate([F[:, [0, 1]], F[:, [1, 2]], F[:, [2, 0]]]), axis=1)
-    key = E[:, 0] * (int(F.max()) + 1) + E[:, 1]
-    _, counts = np.unique(key, return_counts=True)
-    return bool((counts == 1).any())
 
 
 def acquire(width: int = DEFAULT_SIZE[0], height: int = DEFAULT_SIZE[1]) -> Renderer:

@@ -1,6 +1,7 @@
-"""Running the matching pipeline step by step on a worker thread.
+"""Running the matching pipeline step by step on a worker thread (plain Python, no Qt).
 
-A :class:`RunController` (GUI thread) owns at most one active run. The run's worker thread
+A :class:`RunController` (owned by the thread that owns the model; it hands results back through
+a dispatcher, see :mod:`.dispatch`) holds at most one active run. The run's worker thread
 computes the initial map (or reuses the last one when the shapes, landmarks and initialiser
 settings are unchanged), then consumes the refiner's step iterator
 (:func:`corrkit.pipeline.refine`) one state at a time. Before each step it waits for a *step
@@ -8,8 +9,13 @@ budget*: **Step** adds one, **Run**/**Resume** make it unlimited, **Pause** sets
 step in progress finishes and is shown). **Cancel** stops the worker after the step in progress and
 the UI forgets the run at once, so the map of the last *completed* step stays. Each step's dense
 map and metrics (energy, coverage, Dirichlet smoothness, mean geodesic error with ground truth) are
-computed on the worker; the GUI thread only applies them (``SessionModel.set_map``, plot point), so
-the UI never waits for the numerics.
+computed on the worker; the owning thread only applies them (``SessionModel.set_map``, plot point),
+so the UI never waits for the numerics.
+
+Errors per step come from a :class:`corrkit.export.GeodesicErrorEvaluator`. It covers every
+ground-truth row unless there are more than :attr:`RunController.evaluator_sources` distinct
+source vertices; then the steps' values are estimates from evenly chosen rows, and the last step's
+errors are computed at every row, so the result's mean is the one :mod:`corrkit.evaluation` defines.
 
 Step 0 is the initial map's state: the first **Step** of a new run computes the initial map and
 shows it; every later **Step** is exactly one refiner iteration.
@@ -25,9 +31,11 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-from PySide6.QtCore import QObject, Signal
+from psygnal import Signal, SignalGroup
 
 from corrkit.errors import CorrkitError
+
+from .dispatch import Dispatcher
 
 IDLE, RUNNING, PAUSED, STEPPING = "idle", "running", "paused", "stepping"
 
@@ -43,13 +51,18 @@ class RunSettings:
     label: str = ""
 
 
-def _vertex_errors(evaluator, gt, errors: np.ndarray, n_target: int) -> np.ndarray | None:
-    """Per-target-vertex errors for the error colours, when the ground truth covers every target vertex."""
-    if gt is None or gt.dense is None or len(evaluator.lines) != len(gt.target):
-        return None
-    out = np.full(n_target, np.nan)
-    out[evaluator.gt_target] = errors
-    return None if np.isnan(out).any() else out
+def eigenpairs_needed(settings: RunSettings) -> int:
+    """Eigenpairs of each shape the run will ask for, as the plugins declare them.
+
+    The core's rule (:func:`corrkit.pipeline.eigenpairs_needed`); they are computed in a child
+    process before the run (see :mod:`.spectral_worker`).
+    """
+    from corrkit.pipeline import eigenpairs_needed as needed
+    from corrkit.registry import registry
+
+    reg = registry()
+    return needed(reg.get("initialiser", settings.initialiser), settings.init_params,
+                  reg.get("refiner", settings.refiner), settings.refine_params)
 
 
 @dataclass
@@ -61,8 +74,22 @@ class StepResult:
     p2p: np.ndarray | None  # dense cleaned map (target -> source)
     metrics: dict[str, Any]
     worker_seconds: float  # refiner step + dense map + metrics
-    errors: np.ndarray | None = None  # per ground-truth line (all lines used by the evaluator)
-    vertex_errors: np.ndarray | None = None  # per target vertex, when the ground truth is dense
+    errors: np.ndarray | None = None  # per ground-truth row used (all rows when errors_exact)
+    errors_exact: bool = False  # True when ``errors`` covers every ground-truth row
+    gt_rows: int = 0  # number of ground-truth rows
+
+    @property
+    def mean_error(self) -> float | None:
+        """Mean of :attr:`errors` (None without ground truth)."""
+        return None if self.errors is None else float(np.mean(self.errors))
+
+    def mean_error_text(self) -> str:
+        """``"mean error 0.0123"``, marked as an estimate when not every row was evaluated ("" without)."""
+        if self.errors is None:
+            return ""
+        if self.errors_exact:
+            return f"mean error {self.mean_error:.4f}"
+        return f"mean error ≈{self.mean_error:.4f} (estimate from {len(self.errors)} of {self.gt_rows} points)"
 
 
 @dataclass
@@ -105,25 +132,29 @@ class _Run:
             return True
 
 
-class RunController(QObject):
+class RunEvents(SignalGroup):
+    """What a :class:`RunController` announces, on the owning thread."""
+
+    run_started = Signal(int, object)  # run id, RunSettings
+    init_ready = Signal(int, object, float)  # run id, InitialMap, seconds
+    step_computed = Signal(object)  # StepResult, just before its map is set
+    step_applied = Signal(object)  # StepResult, after its map was set
+    run_finished = Signal(int, object)  # run id, last StepResult or None
+    run_failed = Signal(int, str)
+    run_cancelled = Signal(int, object)  # run id, last StepResult or None
+    mode = Signal(str)
+    stale = Signal(bool)
+
+
+class RunController:
     """Run / Step / Pause / Resume / Cancel / Reset for the pipeline of one :class:`SessionModel`."""
 
-    initReady = Signal(int, object, float)  # run id, InitialMap, seconds (worker thread -> queued)
-    _stepFromWorker = Signal(object)
-    _finishedFromWorker = Signal(int)
-    _failedFromWorker = Signal(int, str, str)
-    _initFromWorker = Signal(int, object, tuple, float)
+    #: At most this many distinct ground-truth source vertices get distance rows for the per-step errors.
+    evaluator_sources = 2000
 
-    runStarted = Signal(int, object)  # run id, RunSettings
-    stepApplied = Signal(object)  # StepResult, after the map was set (GUI thread)
-    runFinished = Signal(int, object)  # run id, last StepResult
-    runFailed = Signal(int, str)
-    runCancelled = Signal(int, object)  # run id, last StepResult or None
-    stateChanged = Signal(str)
-    staleChanged = Signal(bool)
-
-    def __init__(self, model, parent: QObject | None = None):
-        super().__init__(parent)
+    def __init__(self, model, dispatcher: Dispatcher):
+        self.events = RunEvents()
+        self._post = dispatcher.post
         self.model = model
         self.active: _Run | None = None
         self.mode = IDLE
@@ -135,14 +166,12 @@ class RunController(QObject):
         self.init_cache: tuple[tuple, Any] | None = None  # (key, InitialMap)
         self._evaluator: tuple[tuple, Any] | None = None
         self._stale = False
-        self.before_map = None  # called with each StepResult just before its map is set
-        self._stepFromWorker.connect(self._on_step)
-        self._finishedFromWorker.connect(self._on_finished)
-        self._failedFromWorker.connect(self._on_failed)
-        self._initFromWorker.connect(self._on_init)
-        model.pairChanged.connect(self._on_pair_changed)
-        model.landmarksChanged.connect(self._update_stale)
-        model.groundTruthChanged.connect(lambda: setattr(self, "_evaluator", None))
+        model.events.pair.connect(self._on_pair_changed)
+        model.events.landmarks.connect(self._update_stale)
+        model.events.ground_truth.connect(self._forget_evaluator)
+
+    def _forget_evaluator(self) -> None:
+        self._evaluator = None
 
     # --- keys ---------------------------------------------------------------------------------
     def _landmarks_clean(self) -> np.ndarray | None:
@@ -172,7 +201,7 @@ class RunController(QObject):
         stale = key is not None and (key[4] or ()) != self.landmark_key()
         if stale != self._stale:
             self._stale = stale
-            self.staleChanged.emit(stale)
+            self.events.stale.emit(stale)
 
     # --- commands (GUI thread) ------------------------------------------------------------------
     @property
@@ -183,7 +212,7 @@ class RunController(QObject):
     def _set_mode(self, mode: str) -> None:
         if mode != self.mode:
             self.mode = mode
-            self.stateChanged.emit(mode)
+            self.events.mode.emit(mode)
 
     def run(self, settings: RunSettings | None = None) -> int | None:
         """Run to the end (a new run with ``settings`` unless one is paused or stepping: then resume)."""
@@ -229,7 +258,7 @@ class RunController(QObject):
         run.cancel()
         self.active = None
         self._set_mode(IDLE)
-        self.runCancelled.emit(run.run_id, self.last if self.last and self.last.run_id == run.run_id else None)
+        self.events.run_cancelled.emit(run.run_id, self.last if self.last and self.last.run_id == run.run_id else None)
 
     def reset(self) -> None:
         """Cancel any run and show the initial map again (the next run starts from it)."""
@@ -272,34 +301,35 @@ class RunController(QObject):
         self.active = run
         self.last_settings = settings
         run.thread = threading.Thread(target=self._work, args=(run,), name=f"corrkit-run-{run.run_id}", daemon=True)
-        self.runStarted.emit(run.run_id, settings)
+        self.events.run_started.emit(run.run_id, settings)
         run.thread.start()
 
     def _work(self, run: _Run) -> None:
+        from functools import partial
+
         from corrkit.export import GeodesicErrorEvaluator, step_metrics
         from corrkit.pipeline import initial_map, refine
         from corrkit.threads import blas_threads
 
         run.worker_thread_id = threading.get_ident()
         s = run.settings
+        post = self._post
         try:
             if run.init is None:
-                from corrkit.pipeline import eigenpairs_needed
-                from corrkit.registry import registry
-
                 from .spectral_worker import ensure_eigenbases
 
-                k = eigenpairs_needed(registry().get("initialiser", s.initialiser), s.init_params,
-                                      registry().get("refiner", s.refiner), s.refine_params)
-                ensure_eigenbases((run.source, run.target), k, lambda: run.cancelled)
+                ensure_eigenbases((run.source, run.target), eigenpairs_needed(s), lambda: run.cancelled)
             with blas_threads(1):
                 if run.init is None:
                     t0 = time.perf_counter()
                     init = initial_map(run.source, run.target, run.landmarks, s.initialiser, s.init_params)
                     run.init = init
-                    self._initFromWorker.emit(run.run_id, init, run.init_key, time.perf_counter() - t0)
+                    post(partial(self._on_init, run.run_id, init, run.init_key, time.perf_counter() - t0))
                 if run.gt is not None and run.evaluator is None:
-                    run.evaluator = GeodesicErrorEvaluator(run.source, run.gt.source, run.gt.target)
+                    run.evaluator = GeodesicErrorEvaluator(run.source, run.gt.source, run.gt.target,
+                                                           max_sources=self.evaluator_sources)
+                rows = run.gt.n_rows if run.gt is not None else 0
+                exact = run.evaluator is not None and len(run.evaluator.lines) == rows
                 iterator = refine(run.source, run.target, run.init, s.refiner, s.refine_params)
                 previous = run.init.p2p
                 while True:
@@ -308,7 +338,7 @@ class RunController(QObject):
                     t0 = time.perf_counter()
                     state = next(iterator, None)
                     if state is None:
-                        self._finishedFromWorker.emit(run.run_id)
+                        post(partial(self._on_finished, run.run_id))
                         return
                     try:
                         p2p = np.asarray(state.p2p, dtype=np.int64)
@@ -317,21 +347,38 @@ class RunController(QObject):
                     previous = p2p
                     row = step_metrics(state, p2p, run.source, run.target, run.evaluator, run=run.run_id,
                                        label=s.label)
-                    errors = vertex_errors = None
+                    errors, errors_exact = None, False
                     if run.evaluator is not None and p2p is not None:
-                        errors = run.evaluator.errors(p2p)
-                        vertex_errors = _vertex_errors(run.evaluator, run.gt, errors, run.target.n_vertices)
+                        errors, errors_exact = run.evaluator.errors(p2p), exact
+                        if state.final and not exact:
+                            errors, errors_exact = self._all_row_errors(run, p2p), True
                     if run.cancelled:
                         return
-                    self._stepFromWorker.emit(StepResult(run.run_id, state, p2p, row, time.perf_counter() - t0,
-                                                         errors, vertex_errors))
+                    post(partial(self._on_step, StepResult(run.run_id, state, p2p, row, time.perf_counter() - t0,
+                                                           errors, errors_exact, rows)))
                     if state.final:
-                        self._finishedFromWorker.emit(run.run_id)
+                        post(partial(self._on_finished, run.run_id))
                         return
         except CorrkitError as exc:
-            self._failedFromWorker.emit(run.run_id, str(exc), "")
+            post(partial(self._on_failed, run.run_id, str(exc), ""))
         except Exception as exc:  # noqa: BLE001 - report, never crash the UI
-            self._failedFromWorker.emit(run.run_id, f"{type(exc).__name__}: {exc}", traceback.format_exc())
+            post(partial(self._on_failed, run.run_id, f"{type(exc).__name__}: {exc}", traceback.format_exc()))
+
+    @staticmethod
+    def _all_row_errors(run: _Run, p2p: np.ndarray) -> np.ndarray:
+        """The map's errors at every ground-truth row (the evaluator had only some of them)."""
+        from corrkit.errors import CancelledError
+
+        from .geodesic import map_errors
+
+        def check(_fraction: float) -> None:
+            if run.cancelled:
+                raise CancelledError()
+
+        try:
+            return map_errors(run.source, run.gt.source, run.gt.target, p2p, progress=check)
+        except CancelledError:
+            return np.zeros(0)
 
     # --- results (GUI thread) --------------------------------------------------------------------
     def _mine(self, run_id: int) -> bool:
@@ -344,7 +391,7 @@ class RunController(QObject):
         if self.active.evaluator is not None:
             self._evaluator = ((id(self.model.source), id(self.model.gt)), self.active.evaluator)
         self._update_stale()
-        self.initReady.emit(run_id, init, seconds)
+        self.events.init_ready.emit(run_id, init, seconds)
 
     def _on_step(self, res: StepResult) -> None:
         if not self._mine(res.run_id):
@@ -357,11 +404,10 @@ class RunController(QObject):
         self.last = res
         self.history.append(res.metrics)
         if res.p2p is not None:
-            if self.before_map is not None:
-                self.before_map(res)
+            self.events.step_computed.emit(res)
             st = res.state
             self.model.set_map(res.p2p, f"{run.settings.label or run.settings.refiner}, step {st.step}, k = {st.k}")
-        self.stepApplied.emit(res)
+        self.events.step_applied.emit(res)
         if self.mode == STEPPING and run.budget <= 0:
             self._set_mode(PAUSED)
         self.ui_seconds.append(time.perf_counter() - t0)
@@ -373,7 +419,7 @@ class RunController(QObject):
         run.finished = True
         self.active = None
         self._set_mode(IDLE)
-        self.runFinished.emit(run_id, self.last if self.last and self.last.run_id == run_id else None)
+        self.events.run_finished.emit(run_id, self.last if self.last and self.last.run_id == run_id else None)
 
     def _on_failed(self, run_id: int, message: str, details: str) -> None:
         if not self._mine(run_id):
@@ -384,7 +430,7 @@ class RunController(QObject):
             import sys
 
             print(details, file=sys.stderr)
-        self.runFailed.emit(run_id, message)
+        self.events.run_failed.emit(run_id, message)
 
     def _on_pair_changed(self) -> None:
         self.cancel()

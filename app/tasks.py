@@ -1,8 +1,9 @@
-"""Work off the UI thread: loading, spectral precomputation, error maps.
+"""Work off the UI thread: loading, spectral precomputation, error maps (plain Python, no Qt).
 
-A :class:`TaskRunner` lives on the GUI thread and runs plain Python callables on daemon threads.
-Results come back through queued Qt signals tagged with the task id, so a cancelled or superseded
-task's late result is simply dropped. Cancelling is cooperative (the callable checks
+A :class:`TaskRunner` belongs to the thread that owns the model and runs plain Python callables on
+daemon threads. Progress, results and failures come back through its dispatcher (see
+:mod:`.dispatch`) as psygnal events tagged with the task id, so a cancelled or superseded task's
+late result is simply dropped. Cancelling is cooperative (the callable checks
 :meth:`TaskContext.check` between steps); a long library call that cannot be interrupted keeps its
 thread busy until it returns, but the UI forgets it immediately, and daemon threads never block
 the program from exiting.
@@ -16,9 +17,11 @@ import warnings
 from collections.abc import Callable
 from typing import Any
 
-from PySide6.QtCore import QObject, Signal
+from psygnal import Signal, SignalGroup
 
 from corrkit.errors import CancelledError, CorrkitError
+
+from .dispatch import Dispatcher
 
 
 class TaskContext:
@@ -28,6 +31,7 @@ class TaskContext:
         self._runner, self.task_id = runner, task_id
         self._cancel = threading.Event()
         self.warnings: list[str] = []
+        self.background = False
 
     @property
     def cancelled(self) -> bool:
@@ -42,30 +46,49 @@ class TaskContext:
     def report(self, text: str, fraction: float = -1.0) -> None:
         """Show ``text`` and a fraction done in [0, 1] (negative: unknown); also checks cancel."""
         self.check()
-        self._runner.progress.emit(self.task_id, text, float(fraction))
+        self._runner.report(self.task_id, text, float(fraction))
+
+    def request_cancel(self) -> None:
+        """Ask the task to stop (any thread)."""
+        self._cancel.set()
 
 
-class TaskRunner(QObject):
-    """Starts tasks on daemon threads and relays progress, results and failures as signals."""
+class TaskEvents(SignalGroup):
+    """Task outcomes, emitted on the owning thread."""
 
     progress = Signal(int, str, float)
     finished = Signal(int, object)
     failed = Signal(int, str, str)
     cancelled = Signal(int)
 
-    def __init__(self, parent: QObject | None = None):
-        super().__init__(parent)
+
+class TaskRunner:
+    """Starts tasks on daemon threads and relays progress, results and failures as :attr:`events`."""
+
+    def __init__(self, dispatcher: Dispatcher):
+        self.events = TaskEvents()
+        self._post = dispatcher.post
         self._next = 1
         self._running: dict[int, TaskContext] = {}
-        self.finished.connect(self._forget)
-        self.failed.connect(lambda i, *_: self._forget(i))
-        self.cancelled.connect(self._forget)
 
-    def _forget(self, task_id: int, *_: Any) -> None:
-        self._running.pop(task_id, None)
+    def report(self, task_id: int, text: str, fraction: float) -> None:
+        """Relay a progress report (any thread)."""
+        self._post(lambda: self.events.progress.emit(task_id, text, fraction))
 
-    def start(self, fn: Callable[[TaskContext], Any], name: str = "task", capture_warnings: bool = False) -> int:
-        """Run ``fn(ctx)`` on a daemon thread; returns the task id used in the signals.
+    def _end(self, task_id: int, outcome: str, *args: Any) -> None:
+        # on the owning thread: forget the task, then announce how it ended
+        def deliver():
+            self._running.pop(task_id, None)
+            getattr(self.events, outcome).emit(task_id, *args)
+
+        self._post(deliver)
+
+    def start(self, fn: Callable[[TaskContext], Any], name: str = "task", capture_warnings: bool = False,
+              background: bool = False) -> int:
+        """Run ``fn(ctx)`` on a daemon thread; returns the task id used in the events.
+
+        A ``background`` task (a quick read-out) shows no progress and is not cancelled by
+        :meth:`cancel_foreground` (the Cancel button).
 
         With ``capture_warnings``, warnings raised by ``fn`` are collected as text in
         ``ctx.warnings`` (``warnings.catch_warnings`` is process-global, so only one task at a time
@@ -76,6 +99,7 @@ class TaskRunner(QObject):
         task_id = self._next
         self._next += 1
         ctx = TaskContext(self, task_id)
+        ctx.background = background
         self._running[task_id] = ctx
 
         def run():
@@ -88,15 +112,18 @@ class TaskRunner(QObject):
                 else:
                     result = fn(ctx)
                 if ctx.cancelled:
-                    self.cancelled.emit(task_id)
+                    self._end(task_id, "cancelled")
                 else:
-                    self.finished.emit(task_id, result)
+                    self._end(task_id, "finished", result)
             except CancelledError:
-                self.cancelled.emit(task_id)
-            except CorrkitError as exc:
-                self.failed.emit(task_id, str(exc), "")
+                self._end(task_id, "cancelled")
             except Exception as exc:  # noqa: BLE001 - report every failure, never crash the UI
-                self.failed.emit(task_id, f"{type(exc).__name__}: {exc}", traceback.format_exc())
+                if ctx.cancelled:  # asked to stop: how it stopped does not matter
+                    self._end(task_id, "cancelled")
+                elif isinstance(exc, CorrkitError):
+                    self._end(task_id, "failed", str(exc), "")
+                else:
+                    self._end(task_id, "failed", f"{type(exc).__name__}: {exc}", traceback.format_exc())
 
         threading.Thread(target=run, name=f"corrkit-{name}-{task_id}", daemon=True).start()
         return task_id
@@ -105,18 +132,28 @@ class TaskRunner(QObject):
         """Ask a task to stop; its result, if it still arrives, is reported as cancelled."""
         ctx = self._running.get(task_id) if task_id is not None else None
         if ctx is not None:
-            ctx._cancel.set()
+            ctx.request_cancel()
 
     def is_running(self, task_id: int | None) -> bool:
         """True while the task has neither finished, failed nor been cancelled."""
         return task_id in self._running
 
+    def shows_progress(self, task_id: int) -> bool:
+        """True for a running, not cancelled task whose progress the user should see."""
+        ctx = self._running.get(task_id)
+        return ctx is not None and not ctx.background and not ctx.cancelled
+
+    @property
+    def foreground_busy(self) -> bool:
+        """True while a task that shows progress runs (a cancelled one is forgotten at once)."""
+        return any(not ctx.background and not ctx.cancelled for ctx in self._running.values())
+
     def cancel_all(self) -> None:
         """Cancel every running task."""
         for ctx in list(self._running.values()):
-            ctx._cancel.set()
+            ctx.request_cancel()
 
     @property
     def busy(self) -> bool:
-        """True while any task runs."""
-        return bool(self._running)
+        """True while any task that was not cancelled runs."""
+        return any(not ctx.cancelled for ctx in self._running.values())

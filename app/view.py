@@ -170,6 +170,16 @@ class MeshView(QWidget):
         self.update()
 
     @property
+    def frame(self) -> np.ndarray | None:
+        """The last rendered frame, ``(height, width, 3)`` uint8 RGB (None before the first)."""
+        return self._pixels
+
+    @property
+    def colors(self) -> np.ndarray | None:
+        """The vertex colours shown, ``(n, 3)`` in [0, 1] (None without a shape)."""
+        return self._colors
+
+    @property
     def pending(self) -> bool:
         """True while a requested frame has not been rendered yet."""
         return self._dirty

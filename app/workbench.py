@@ -1,10 +1,10 @@
-"""App part 2 wired into the main window: pipeline dock, live plot, run controller, Export menu,
-sessions and "Copy as command".
+"""The matching workbench of the main window: pipeline dock, live plot, runs, export, sessions and
+"Copy as command".
 
-:class:`Workbench` is created by :class:`~.main_window.MainWindow` and adds
+:class:`Workbench` is composed with the window by :func:`corrkit_app.build.build_app`. It adds
 
-- the **Pipeline** dock (:class:`~.pipeline_panel.PipelinePanel`) and a **Pipeline** menu
-  (Run F5, Step F6, Pause, Resume, Cancel Esc-free, Reset);
+- the **Pipeline** dock (:class:`~.pipeline_panel.PipelinePanel`); the **Pipeline** menu (Run F5,
+  Step F6, Pause, Resume, Cancel, Reset) comes from the action table (:mod:`.actions`);
 - the live plot (:class:`~.plot_panel.PlotPanel`) as a third pane beside the two views;
 - the **Export** menu: everything, or one exporter plugin at a time (``corrkit.export``, the same
   code as ``corrkit match --export`` and ``corrkit export``), sessions, and *Copy as command*;
@@ -18,16 +18,14 @@ import shlex
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-from PySide6.QtCore import QObject, Qt
-from PySide6.QtGui import QAction, QGuiApplication, QKeySequence
-from PySide6.QtWidgets import QFileDialog
+from PySide6.QtCore import Qt
+from PySide6.QtGui import QGuiApplication
 
 from corrkit.errors import CorrkitError
 
 from .pipeline_panel import PipelinePanel
 from .plot_panel import PlotPanel
-from .run_controller import IDLE, RunController, RunSettings
+from .run_controller import IDLE, RunSettings
 
 
 def _fmt(value: Any) -> str:
@@ -40,16 +38,18 @@ def _fmt(value: Any) -> str:
     return str(value)
 
 
-class Workbench(QObject):
+class Workbench:
     """The pipeline, plot, export and session features of one main window."""
 
-    def __init__(self, window):
-        super().__init__(window)
+    def __init__(self, window, app):
         self.window = window
-        self.model = window.model
-        self.controller = RunController(self.model, self)
+        self.model = app.session
+        self.loader = app.loader
+        self.colouring = app.colouring
+        self.controller = app.runs
         self.panel = PipelinePanel()
         self.plot = PlotPanel()
+        self.actions = None  # the ActionSet, attached by build_app
         self.one_based = False
         self.last_command = ""
         self.extra_rows: list[dict[str, Any]] = []  # metric rows restored from a session
@@ -64,57 +64,13 @@ class Workbench(QObject):
         # one dock column (tabs: Pipeline, Landmarks) leaves the views and the plot their width
         window.tabifyDockWidget(window.landmark_dock, self.dock)
         self.dock.raise_()
-        self.controller.before_map = self._provide_errors
-        self._build_menus()
+        window.add_close_hook(self.shutdown)
         self._wire()
+
+    def attach_actions(self, actions) -> None:
+        """Take the :class:`~.actions.ActionSet` built from the table."""
+        self.actions = actions
         self._update_buttons()
-
-    # ------------------------------------------------------------------------------------------
-    # construction
-    # ------------------------------------------------------------------------------------------
-    def _build_menus(self) -> None:
-        w = self.window
-        A = w._action
-        self.act_run = A("&Run", self.run, "F5", tip="Initial map, then refine to the end")
-        self.act_step = A("&Step", self.step, "F6", tip="One step (the initial map first)")
-        self.act_pause = A("&Pause", self.controller.pause)
-        self.act_resume = A("Res&ume", self.controller.resume)
-        self.act_cancel = A("&Cancel run", self.cancel)
-        self.act_reset = A("Rese&t run", self.reset)
-        mb = w.menuBar()
-        self.menu_pipeline = mb.addMenu("&Pipeline")
-        for a in (self.act_run, self.act_step, self.act_pause, self.act_resume, self.act_cancel, self.act_reset):
-            self.menu_pipeline.addAction(a)
-        self.menu_pipeline.addSeparator()
-        self.menu_pipeline.addAction(A("Save &preset…", self.ask_save_preset))
-        self.menu_pipeline.addAction(A("&Load preset…", self.ask_load_preset))
-
-        from corrkit.registry import registry
-
-        self.menu_export = mb.addMenu("E&xport")
-        self.act_export_all = A("&Everything…", self.ask_export_all, "Ctrl+E",
-                                tip="Maps, C, coloured PLY meshes, landmarks, metrics and plots, session")
-        self.menu_export.addAction(self.act_export_all)
-        self.menu_export.addSeparator()
-        self.export_actions: dict[str, QAction] = {}
-        for spec in registry().of_kind("exporter"):
-            a = A(f"{spec.title}…", lambda _c=False, n=spec.name: self.ask_export([n]), tip=spec.description)
-            self.export_actions[spec.name] = a
-            self.menu_export.addAction(a)
-        self.menu_export.addSeparator()
-        self.act_one_based = A("&1-based indices in text maps", self._set_one_based, checkable=True,
-                               tip="Text map files list 1-based vertex indices (the header says so)")
-        self.menu_export.addAction(self.act_one_based)
-        self.menu_export.addSeparator()
-        self.act_save_session = A("Save &session…", self.ask_save_session, tip="A JSON file that restores all this")
-        self.menu_export.addAction(self.act_save_session)
-        self.act_copy = A("&Copy as command", self.copy_command, QKeySequence("Ctrl+Shift+C"),
-                          tip="Put the equivalent 'corrkit match …' line on the clipboard")
-        self.menu_export.addAction(self.act_copy)
-        self.act_open_session = A("Open sess&ion…", self.ask_open_session, tip="Restore a saved session")
-        file_menu = mb.actions()[0].menu()
-        file_menu.insertAction(w.act_map, self.act_open_session)
-        file_menu.insertSeparator(w.act_map)
 
     def _wire(self) -> None:
         p, c, m = self.panel, self.controller, self.model
@@ -128,35 +84,33 @@ class Workbench(QObject):
         p.copyCommandRequested.connect(self.copy_command)
         p.savePresetRequested.connect(self.ask_save_preset)
         p.loadPresetRequested.connect(self.ask_load_preset)
-        c.runStarted.connect(self._on_run_started)
-        c.initReady.connect(self._on_init_ready)
-        c.stepApplied.connect(self._on_step)
-        c.runFinished.connect(self._on_finished)
-        c.runCancelled.connect(self._on_cancelled)
-        c.runFailed.connect(self._on_failed)
-        c.stateChanged.connect(lambda _m: self._update_buttons())
-        c.staleChanged.connect(self._on_stale)
-        m.pairChanged.connect(self._on_pair_changed)
-        m.groundTruthChanged.connect(lambda: self.plot.set_ground_truth(m.gt is not None))
-        m.mapChanged.connect(self._on_map_changed)
-        self.window.loaded.connect(self._on_loaded)
+        ev = c.events
+        ev.run_started.connect(self._on_run_started)
+        ev.init_ready.connect(self._on_init_ready)
+        ev.step_applied.connect(self._on_step)
+        ev.run_finished.connect(self._on_finished)
+        ev.run_cancelled.connect(self._on_cancelled)
+        ev.run_failed.connect(self._on_failed)
+        ev.mode.connect(self._update_buttons)
+        ev.stale.connect(self._on_stale)
+        m.events.pair.connect(self._on_pair_changed)
+        m.events.ground_truth.connect(self._on_ground_truth)
+        m.events.map.connect(self._on_map_changed)
+        self.loader.events.loaded.connect(self._on_loaded)
 
-    def _update_buttons(self) -> None:
+    def _on_ground_truth(self) -> None:
+        self.plot.set_ground_truth(self.model.gt is not None)
+
+    def _update_buttons(self, *_) -> None:
         c = self.controller
-        has_pair = self.model.has_pair
-        self.panel.set_mode(c.mode, has_pair, c.last is not None or c.init_cache is not None)
-        self.act_run.setEnabled(self.panel.run_button.isEnabled())
-        self.act_step.setEnabled(self.panel.step_button.isEnabled())
-        self.act_pause.setEnabled(self.panel.pause_button.isEnabled())
-        self.act_resume.setEnabled(self.panel.resume_button.isEnabled())
-        self.act_cancel.setEnabled(self.panel.cancel_button.isEnabled())
-        self.act_reset.setEnabled(self.panel.reset_button.isEnabled())
-        has_map = has_pair and self.model.p2p is not None
-        self.act_export_all.setEnabled(has_map)
-        for a in self.export_actions.values():
-            a.setEnabled(has_map)
-        self.act_save_session.setEnabled(has_map)
-        self.act_copy.setEnabled(has_pair)
+        self.panel.set_mode(c.mode, self.model.has_pair, c.last is not None or c.init_cache is not None)
+        if self.actions is None:
+            return
+        p = self.panel
+        for key, button in (("run", p.run_button), ("step", p.step_button), ("pause", p.pause_button),
+                            ("resume", p.resume_button), ("cancel_run", p.cancel_button),
+                            ("reset_run", p.reset_button)):
+            self.actions[key].setEnabled(button.isEnabled())
 
     # ------------------------------------------------------------------------------------------
     # running
@@ -186,6 +140,14 @@ class Workbench(QObject):
         """Cancel the run; the last completed map stays."""
         self.controller.cancel()
 
+    def pause(self) -> None:
+        """Stop after the step in progress."""
+        self.controller.pause()
+
+    def resume(self) -> None:
+        """Continue a paused run to the end."""
+        self.controller.resume()
+
     def reset(self) -> None:
         """Cancel and show the initial map again."""
         self.controller.reset()
@@ -208,11 +170,6 @@ class Workbench(QObject):
         self.panel.status_label.setText(f"Run {run_id}: initial map ({init.C.shape[0]}×{init.C.shape[1]}) "
                                         f"in {seconds:.2f} s; refining…")
 
-    def _provide_errors(self, res) -> None:
-        """Hand the worker's per-vertex errors to the window, so error colours follow every step."""
-        if res.vertex_errors is not None and res.errors is not None:
-            self.window.set_error_values(res.p2p, res.errors, res.vertex_errors)
-
     def _on_step(self, res) -> None:
         st = res.state
         self._map_owner = (id(self.model.p2p), st.C, self.controller.last_settings)
@@ -220,9 +177,8 @@ class Workbench(QObject):
         ui = self.controller.ui_seconds[-1] * 1000 if self.controller.ui_seconds else None
         self.panel.show_step(st.k, st.step, float(st.seconds), ui)
         what = "initial map" if st.step == 0 else f"step {st.step}"
-        err = res.metrics.get("mean_error", float("nan"))
-        err_text = f", mean error {err:.4f}" if np.isfinite(err) else ""
-        text = f"Run {res.run_id}: {what}, k = {st.k}{err_text}"
+        err_text = res.mean_error_text()
+        text = f"Run {res.run_id}: {what}, k = {st.k}" + (f", {err_text}" if err_text else "")
         self.panel.status_label.setText(text)
         self.window.status(text)
         self._update_buttons()
@@ -233,7 +189,7 @@ class Workbench(QObject):
             text += f" after {last.state.step} steps (k = {last.state.k})"
             if last.errors is not None:
                 auc = self.plot.set_cqc(run_id, last.errors)
-                text += f"; mean error {float(np.mean(last.errors)):.4f}, CQC AUC {auc:.3f}"
+                text += f"; {last.mean_error_text()}, CQC AUC {auc:.3f}"
         self.panel.status_label.setText(text + ".")
         self.window.status(text + ".")
         self._update_buttons()
@@ -256,8 +212,7 @@ class Workbench(QObject):
         self.panel.set_stale(stale)
         m = self.model
         if stale and m.p2p is not None and "stale" not in m.map_label:
-            m.map_label = f"{m.map_label} (stale: landmarks changed)"
-            self.window._update_legend()
+            m.set_map_label(f"{m.map_label} (stale: landmarks changed)")
         if stale:
             self.window.status("Landmarks changed: the map is stale. Re-run the initial map (Pipeline panel).")
 
@@ -272,7 +227,6 @@ class Workbench(QObject):
     def _on_map_changed(self) -> None:
         if self._map_owner is not None and self._map_owner[0] != id(self.model.p2p):
             self._map_owner = None
-        self._update_buttons()
 
     def shutdown(self) -> None:
         """Stop any run (the window is closing)."""
@@ -288,20 +242,21 @@ class Workbench(QObject):
     # ------------------------------------------------------------------------------------------
     def ask_save_preset(self) -> None:
         """Pipeline > Save preset."""
-        p, _ = QFileDialog.getSaveFileName(self.window, "Save preset", "corrkit_preset.json", "Presets (*.json)")
+        p = self.window.dialogs.save_file("Save preset", "corrkit_preset.json", "Presets (*.json)")
         if p:
             self._guard(self.panel.save_preset, p)
 
     def ask_load_preset(self) -> None:
         """Pipeline > Load preset."""
-        p, _ = QFileDialog.getOpenFileName(self.window, "Load preset", "", "Presets (*.json);;All files (*)")
+        p = self.window.dialogs.open_file("Load preset", "", "Presets (*.json);;All files (*)")
         if p:
             self._guard(self.panel.load_preset, p)
 
     # ------------------------------------------------------------------------------------------
     # export
     # ------------------------------------------------------------------------------------------
-    def _set_one_based(self, on: bool) -> None:
+    def set_one_based(self, on: bool) -> None:
+        """Text map files list 1-based indices (Export menu option)."""
         self.one_based = bool(on)
 
     def bundle(self):
@@ -320,11 +275,11 @@ class Workbench(QObject):
         if settings is None:
             settings = self.panel.settings()
         pairs, names = m.landmark_arrays()
-        gt_paths = list(getattr(self.window, "gt_paths", []) or [])
+        gt_paths = self.loader.gt_paths
         return MatchBundle(
             m.source, m.target, m.p2p, C, pairs, names, settings.initialiser, dict(settings.init_params),
             settings.refiner, dict(settings.refine_params), self.extra_rows + list(self.controller.history),
-            source_colors=self.window.source_colors,
+            source_colors=self.colouring.source_colors,
             ground_truth=gt_paths[0] if len(gt_paths) == 1 else None,
         )
 
@@ -338,8 +293,7 @@ class Workbench(QObject):
         return files
 
     def _ask_folder(self) -> str:
-        start = self.window._start_dir() or "."
-        return QFileDialog.getExistingDirectory(self.window, "Export into folder", start)
+        return self.window.dialogs.folder("Export into folder", self.loader.start_dir() or ".")
 
     def ask_export_all(self) -> None:
         """Export > Everything."""
@@ -365,15 +319,15 @@ class Workbench(QObject):
     def ask_save_session(self) -> None:
         """Export > Save session."""
         m = self.model
-        default = Path(self.window._start_dir() or ".") / f"{m.source.name}--{m.target.name}_session.json"
-        p, _ = QFileDialog.getSaveFileName(self.window, "Save session", str(default), "corrkit sessions (*.json)")
+        default = Path(self.loader.start_dir() or ".") / f"{m.source.name}--{m.target.name}_session.json"
+        p = self.window.dialogs.save_file("Save session", str(default), "corrkit sessions (*.json)")
         if p:
             self._guard(self.save_session, p)
 
     def ask_open_session(self) -> None:
         """File > Open session."""
-        p, _ = QFileDialog.getOpenFileName(self.window, "Open session", self.window._start_dir(),
-                                           "corrkit sessions (*.json);;All files (*)")
+        p = self.window.dialogs.open_file("Open session", self.loader.start_dir(),
+                                          "corrkit sessions (*.json);;All files (*)")
         if p:
             self.open_session(p)
 
@@ -392,7 +346,7 @@ class Workbench(QObject):
         return self.window.open_pair(session.source, session.target,
                                      gt=[session.ground_truth] if session.ground_truth else None)
 
-    def _on_loaded(self) -> None:
+    def _on_loaded(self, _result=None) -> None:
         s, self._pending_session = self._pending_session, None
         m = self.model
         if s is None or not m.has_pair or m.source.path is None:
@@ -448,7 +402,7 @@ class Workbench(QObject):
         for p in rspec.params:
             if s.refine_params.get(p.name) != p.default:
                 args += ["--set", f"{p.name}={_fmt(s.refine_params[p.name])}"]
-        gt_paths = list(getattr(self.window, "gt_paths", []) or [])
+        gt_paths = self.loader.gt_paths
         if len(gt_paths) == 1:
             args += ["--gt", str(Path(gt_paths[0]).resolve())]
         prefix = f"{m.source.name}--{m.target.name}"

@@ -49,8 +49,9 @@ def median_ms(fn, repeats: int) -> float:
 
 def measure(n: int, app) -> dict:
     """All figures for one mesh size."""
-    from corrkit_app.colors import position_colors
     from corrkit_app.view import MeshView
+
+    from corrkit.export import position_colors
 
     V, F = torus_with(n)
     cols = position_colors(V)

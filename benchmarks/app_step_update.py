@@ -4,7 +4,7 @@ Run: ``python benchmarks/app_step_update.py [--vertices 5000] [--steps 40]`` (no
 Qt offscreen, Open3D EGL).
 
 A torus of about 5k vertices is matched against a permuted, stretched copy with exact ground
-truth, in a real :class:`corrkit_app.main_window.MainWindow`. IFM* (``ifm`` with
+truth, in a real main window (:func:`corrkit_app.build.build_app`). IFM* (``ifm`` with
 ``samples=500``, ``k_step=1``) runs on the pipeline's worker thread; for every step the GUI thread
 
 - ``apply``: takes the step result (``RunController._on_step``): ``SessionModel.set_map``, which
@@ -69,10 +69,10 @@ def main(argv: list[str] | None = None) -> None:
     tmp = Path(tempfile.mkdtemp(prefix="corrkit-bench-"))
     os.environ.setdefault("CORRKIT_CACHE_DIR", str(tmp / "cache"))
     os.environ["CORRKIT_AUTOSAVE_DIR"] = str(tmp / "autosave")
-    from corrkit_app.main_window import MainWindow
+    from corrkit_app.build import build_app
 
     src, tgt, gt = write_pair(tmp, args.vertices)
-    win = MainWindow(interactive=False, eigen_k=0, autosave=False)
+    win = build_app(interactive=False, eigen_k=0, autosave=False)
     win.resize(1600, 800)
     win.show()
     win.open_pair(src, tgt, gt=[gt])
@@ -107,7 +107,7 @@ def main(argv: list[str] | None = None) -> None:
         frames.append(len(pending))
         renders.append(time.perf_counter() - t0)
 
-    ctl.stepApplied.connect(render_after_step)
+    ctl.events.step_applied.connect(render_after_step)
     # break "apply" down: the map (recolour, legend) and the plot point
     parts: dict[str, list[float]] = {"set_map": [], "plot point": []}
 
@@ -131,7 +131,7 @@ def main(argv: list[str] | None = None) -> None:
         app.processEvents()
         time.sleep(0.001)
     t_run = time.perf_counter() - t_run
-    total = ctl.ui_seconds  # the whole step slot, which includes the frame rendered from stepApplied
+    total = ctl.ui_seconds  # the whole step slot, which includes the frame rendered from step_applied
     steps = len(total)
     apply = [t - r for t, r in zip(total, renders, strict=True)]
     worker = [r["seconds"] for r in ctl.history]

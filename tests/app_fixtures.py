@@ -137,14 +137,14 @@ def dialogs(monkeypatch, qapp) -> DialogRecorder:
 @pytest.fixture
 def make_window(qtbot, app_env, dialogs, o3d_pool):
     """Factory of shown main windows (interactive, no eigen precomputation); closed at teardown."""
-    from corrkit_app.main_window import MainWindow
+    from corrkit_app.build import build_app
     from PySide6.QtWidgets import QMessageBox
 
     made = []
 
     def make(**kwargs):
         kwargs.setdefault("eigen_k", 0)
-        w = MainWindow(interactive=True, **kwargs)
+        w = build_app(interactive=True, **kwargs)
         w.resize(1300, 700)
         w.show()
         qtbot.waitExposed(w)

@@ -57,7 +57,7 @@ def _target_colours_follow_map(window):
     from corrkit_app.colors import pull_back
 
     tv = window.views[1]
-    np.testing.assert_array_equal(tv._colors, pull_back(window.source_colors, window.model.p2p))
+    np.testing.assert_array_equal(tv.colors, pull_back(window.colouring.source_colors, window.model.p2p))
 
 
 def test_ifm_star_by_step_then_by_run(qtbot, window, sample_copy):
@@ -306,7 +306,7 @@ def test_export_menu_writes_every_file_and_they_read_back(qtbot, window, sample_
     _run_ifm_star(qtbot, window, k_max=50)
     wb, m = window.workbench, window.model
     S, T = m.source, m.target
-    assert wb.act_export_all.isEnabled()
+    assert window.actions["export_all"].isEnabled()
     files = wb.export_to(tmp_path / "all")
     names = {f.name for f in files}
     pre = "strip_source--strip_target"
@@ -329,13 +329,13 @@ def test_export_menu_writes_every_file_and_they_read_back(qtbot, window, sample_
     cs = ms.current_mesh().vertex_color_matrix()[:, :3]
     assert len(ct) == T.n_file_vertices and len(cs) == S.n_file_vertices
     np.testing.assert_array_equal(ct, cs[fwd])  # target shows its match's colour
-    np.testing.assert_allclose(cs, window.source_colors[S.file_to_clean], atol=1 / 255 + 1e-9)  # as in the view
+    np.testing.assert_allclose(cs, window.colouring.source_colors[S.file_to_clean], atol=1 / 255 + 1e-9)  # as in the view
     np.testing.assert_array_equal(read_landmarks(d / f"{pre}_landmarks.txt"), m.landmark_arrays()[0])
     rows = read_metrics_csv(d / f"{pre}_metrics.csv")
     assert len(rows) == len(wb.controller.history) == 8 and rows[-1]["k"] == 50  # 0, 30..50, 2 smooth steps
     assert read_session(d / f"{pre}_session.json").refine_params["k_max"] == 50
     # 1-based text maps from the menu's option; one exporter alone
-    wb.act_one_based.setChecked(True)
+    window.actions["one_based"].setChecked(True)
     files = wb.export_to(tmp_path / "one", ["maps"])
     assert len(files) == 4
     raw = np.loadtxt(tmp_path / "one" / f"{pre}_target_to_source.txt", dtype=np.int64)
@@ -420,22 +420,57 @@ def test_copy_as_command_reproduces_the_map(qtbot, window, sample_copy, tmp_path
 
 
 def test_error_colours_follow_each_step(qtbot, window, sample_copy):
-    from corrkit_app.colors import error_colors
+    from corrkit.evaluation import geodesic_errors, geodesic_solver, mean_geodesic_error
 
     _open(qtbot, window, sample_copy)
     window.set_color_mode("error")
-    qtbot.waitUntil(lambda: window._error_cache is not None, timeout=60000)  # the loaded ground truth itself
-    wb = window.workbench
+    qtbot.waitUntil(lambda: window.colouring.errors is not None, timeout=60000)  # the loaded ground truth itself
+    wb, m = window.workbench, window.model
     _choose(window, "ifm*", k_max=40)
+    solver = geodesic_solver(m.source)
     for i in range(3):
         wb.panel.step_button.click()
         _wait_step(qtbot, wb, i)
         res = wb.controller.last
+        ev = window.colouring.errors
         # the worker's errors colour the target at once: no geodesic task per step
-        assert window._error_task is None and window._error_cache[0] == (id(window.model.p2p), id(window.model.gt))
-        np.testing.assert_array_equal(window.views[1]._colors, error_colors(res.vertex_errors)[0])
-        assert window._error_cache[3] == pytest.approx(res.metrics["mean_error"])
+        assert window.colouring.error_task is None and ev.key == (id(m.p2p), id(m.gt))
+        np.testing.assert_array_equal(window.views[1].colors, ev.colors)
+        # one error per ground-truth row, as corrkit.evaluation defines it; the legend, the status
+        # bar and the plot's metric row show the same mean
+        want = geodesic_errors(m.p2p, m.gt.source, m.gt.target, distances=solver, area=m.source.area)
+        np.testing.assert_allclose(ev.errors, want, rtol=1e-5, atol=1e-7)
+        mean = mean_geodesic_error(m.p2p, m.gt.source, m.gt.target, distances=solver, area=m.source.area)
+        assert ev.mean == pytest.approx(mean, rel=1e-5)
+        assert ev.mean == pytest.approx(res.metrics["mean_error"], rel=1e-9)
+        assert f"mean {ev.mean:.4f} over {m.gt.n_rows} ground-truth points" in window.legend.text
+        assert f"mean error {ev.mean:.4f}" in window.status_label.text()
     assert "Geodesic error" in window.legend.text
+
+
+def test_mean_error_over_all_rows_when_the_steps_estimate_it(qtbot, window, sample_copy):
+    """With more ground-truth sources than the per-step evaluator keeps, steps say "≈" and the
+    finished run reports the mean over every row, which the error legend shows too."""
+    from corrkit.evaluation import geodesic_solver, mean_geodesic_error
+
+    _open(qtbot, window, sample_copy)
+    wb, m = window.workbench, window.model
+    wb.controller.evaluator_sources = 100
+    _choose(window, "ifm*", k_max=35)
+    wb.panel.step_button.click()
+    _wait_step(qtbot, wb, 0)
+    assert "mean error ≈" in window.status_label.text() and "estimate from" in window.status_label.text()
+    wb.panel.resume_button.click()
+    _wait_idle(qtbot, wb)
+    last = wb.controller.last
+    assert last.state.final and last.errors_exact and len(last.errors) == m.gt.n_rows
+    solver = geodesic_solver(m.source)
+    mean = mean_geodesic_error(m.p2p, m.gt.source, m.gt.target, distances=solver, area=m.source.area)
+    assert last.mean_error == pytest.approx(mean, rel=1e-9)
+    assert f"mean error {mean:.4f}" in window.status_label.text() and "≈" not in window.status_label.text()
+    window.set_color_mode("error")
+    assert window.colouring.errors is not None and window.colouring.error_task is None  # the run's values
+    assert f"mean {mean:.4f} over {m.gt.n_rows} ground-truth points" in window.legend.text
 
 
 def test_without_ground_truth_the_plot_shows_intrinsic_measures(qtbot, window, mesh_pair):

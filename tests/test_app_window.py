@@ -15,7 +15,7 @@ def test_load_pair_shows_both_shapes(qtbot, window, mesh_pair):
     assert m.has_pair and m.source.n_vertices == 800 and m.target.n_vertices == 800
     window.render_all()
     for view in window.views:
-        img = view._pixels
+        img = view.frame
         assert img is not None and img.shape == (600, 800, 3)
         assert (img.min(axis=2) < 200).mean() > 0.05  # the shape covers part of the frame
     assert "Loaded" in window.status_label.text()
@@ -26,12 +26,12 @@ def test_pick_target_marks_mapped_source_vertex(qtbot, window, mesh_pair):
     tv = window.views[1]
     j = front_vertex(tv)
     click_vertex(qtbot, tv, j)
-    s, t, side = window.pick
+    s, t, side = window.interaction.pick
     assert side == 1 and t == j
     assert s == int(window.model.display_map[j]) == int(mesh_pair.perm[j])
     assert f"target vertex {j}" in window.status_label.text()
-    qtbot.waitUntil(lambda: window.pick_error is not None, timeout=20000)
-    assert window.pick_error == pytest.approx(0.0, abs=1e-9)  # the map is the ground truth
+    qtbot.waitUntil(lambda: window.interaction.pick_error is not None, timeout=20000)
+    assert window.interaction.pick_error == pytest.approx(0.0, abs=1e-9)  # the map is the ground truth
     assert "geodesic error 0.0000" in window.status_label.text()
 
 
@@ -40,7 +40,7 @@ def test_pick_source_marks_its_preimage(qtbot, window, mesh_pair):
     sv = window.views[0]
     i = front_vertex(sv)
     click_vertex(qtbot, sv, i)
-    s, t, side = window.pick
+    s, t, side = window.interaction.pick
     assert side == 0 and s == i
     assert int(window.model.display_map[t]) == i  # a bijection: the preimage maps back exactly
     assert t == int(np.flatnonzero(mesh_pair.perm == i)[0])
@@ -77,9 +77,9 @@ def _pickable_other(view, exclude):
 
 def _add_by_clicks(qtbot, window, s, t):
     click_vertex(qtbot, window.views[0], s)
-    assert window.pending == (0, s)
+    assert window.interaction.pending == (0, s)
     click_vertex(qtbot, window.views[1], t)
-    assert window.pending is None
+    assert window.interaction.pending is None
 
 
 def test_landmarks_add_rename_move_delete_with_undo(qtbot, window, mesh_pair):
@@ -87,7 +87,7 @@ def test_landmarks_add_rename_move_delete_with_undo(qtbot, window, mesh_pair):
 
     open_and_wait(qtbot, window, mesh_pair.source, mesh_pair.target)
     m = window.model
-    window.act_landmark_mode.setChecked(True)
+    window.actions["landmark_mode"].setChecked(True)
     s1, s2 = _two_front_vertices(window.views[0])
     t1, t2 = _two_front_vertices(window.views[1])
     _add_by_clicks(qtbot, window, s1, t1)
@@ -119,7 +119,7 @@ def test_landmarks_add_rename_move_delete_with_undo(qtbot, window, mesh_pair):
 
     # Delete with the Delete action.
     table.selectRow(0)
-    window.act_delete.trigger()
+    window.actions["delete"].trigger()
     assert [lm.name for lm in m.landmarks] == ["2"]
 
     # Undo everything step by step, then redo.
@@ -152,21 +152,21 @@ def test_save_and_reload_txt_and_pp(qtbot, window, mesh_pair, tmp_path):
     _set_landmarks(window, pairs, ["tip", "ring", "last one"])
     assert m.dirty
     txt = tmp_path / "lm.txt"
-    assert window.save_landmarks(txt)
+    assert window.files.save_landmarks(txt)
     assert not m.dirty and m.landmark_path == txt
     header = txt.read_text().splitlines()[0]
     assert "0-based" in header
     sp, tp = tmp_path / "src.pp", tmp_path / "tgt.pp"
-    assert window.save_landmarks_pp(sp, tp)
+    assert window.files.save_landmarks_pp(sp, tp)
 
     _set_landmarks(window, [(5, 5)], ["x"])
-    window.load_landmarks([txt])
+    window.files.load_landmarks([txt])
     assert [(lm.source, lm.target, lm.name) for lm in m.landmarks] == [
         (a, b, n) for (a, b), n in zip(pairs, ["tip", "ring", "last one"], strict=True)
     ]
     assert not m.dirty
     _set_landmarks(window, [(5, 5)], ["x"])
-    window.load_landmarks([tp, sp])  # order does not matter: the files name their meshes
+    window.files.load_landmarks([tp, sp])  # order does not matter: the files name their meshes
     assert [(lm.source, lm.target, lm.name) for lm in m.landmarks] == [
         (a, b, n) for (a, b), n in zip(pairs, ["tip", "ring", "last one"], strict=True)
     ]
@@ -182,7 +182,7 @@ def test_pp_far_points_warn(qtbot, window, mesh_pair, tmp_path, dialogs):
     Vt = window.model.target.vertices
     write_pp(tmp_path / "a.pp", ["p", "q"], np.array([V[3], V[10] + [0, 0, 5.0]]), mesh_file=mesh_pair.source)
     write_pp(tmp_path / "b.pp", ["q", "p"], np.array([Vt[20], Vt[30]]), mesh_file=mesh_pair.target)
-    window.load_landmarks([tmp_path / "a.pp", tmp_path / "b.pp"])
+    window.files.load_landmarks([tmp_path / "a.pp", tmp_path / "b.pp"])
     assert [(lm.source, lm.target, lm.name) for lm in window.model.landmarks][0] == (3, 30, "p")
     assert window.model.landmarks[1].target == 20
     assert "warning" in dialogs.kinds() and "far from mesh" in dialogs.calls[-1][1]
@@ -193,7 +193,7 @@ def test_linked_cameras_follow_each_other(qtbot, window, mesh_pair):
 
     open_and_wait(qtbot, window, mesh_pair.source, mesh_pair.target)
     sv, tv = window.views
-    assert window.act_link.isChecked()
+    assert window.actions["link"].isChecked()
     c = sv.rect().center()
     qtbot.mousePress(sv, Qt.MouseButton.LeftButton, pos=c)
     for k in range(1, 6):
@@ -201,7 +201,7 @@ def test_linked_cameras_follow_each_other(qtbot, window, mesh_pair):
     qtbot.mouseRelease(sv, Qt.MouseButton.LeftButton, pos=QPoint(c.x() + 100, c.y() + 25))
     assert not np.allclose(sv.camera.R, sv.camera.home_R)
     np.testing.assert_allclose(tv.camera.R, sv.camera.R, atol=1e-12)
-    assert window.pick is None  # a drag is not a click
+    assert window.interaction.pick is None  # a drag is not a click
     # Wheel zoom on the target moves the source too (distances relative to each shape's size).
     before = sv.camera.distance
     qtbot.wheel = None
@@ -223,7 +223,7 @@ def test_linked_cameras_follow_each_other(qtbot, window, mesh_pair):
     assert sv.camera.distance / sv.camera.radius == pytest.approx(tv.camera.distance / tv.camera.radius)
 
     # Unlinked: the other view stays.
-    window.act_link.setChecked(False)
+    window.actions["link"].setChecked(False)
     R_t = tv.camera.R.copy()
     sv.camera.orbit(50, 0)
     sv.cameraChanged.emit()
@@ -232,7 +232,7 @@ def test_linked_cameras_follow_each_other(qtbot, window, mesh_pair):
     sv.reset_button.click()
     np.testing.assert_allclose(sv.camera.R, sv.camera.home_R, atol=1e-12)
     # Re-linking aligns the target with the source.
-    window.act_link.setChecked(True)
+    window.actions["link"].setChecked(True)
     np.testing.assert_allclose(tv.camera.R, sv.camera.R, atol=1e-12)
     # Rendering is coalesced: many camera changes, one frame.
     n0 = len(sv.frame_times)
@@ -258,13 +258,13 @@ def test_bad_file_gives_dialog_and_keeps_session(qtbot, window, mesh_pair, tmp_p
     assert "not found" in dialogs.calls[-1][1]
     short_map = tmp_path / "short.txt"
     short_map.write_text("1\n2\n3\n")
-    window.load_map(short_map)
+    window.files.load_map(short_map)
     assert "800 vertices" in dialogs.calls[-1][1] and m.display_map is not None
     lm_bad = tmp_path / "lm.txt"
     lm_bad.write_text("1 2 3\n")
-    window.load_landmarks([lm_bad])
+    window.files.load_landmarks([lm_bad])
     assert "line 1 has 3 columns" in dialogs.calls[-1][1]
-    window.handle_dropped([tmp_path / "thing.xyz"])
+    window.files.handle_dropped([tmp_path / "thing.xyz"])
     assert "unknown file type" in dialogs.calls[-1][1]
     assert [lm.name for lm in m.landmarks] == ["keep me"]
 
@@ -275,7 +275,7 @@ def test_autosave_restores_landmarks_and_view(qtbot, make_window, mesh_pair, dia
     w1 = make_window()
     open_and_wait(qtbot, w1, mesh_pair.source, mesh_pair.target)
     _set_landmarks(w1, [(4, 9), (100, 200)], ["a", "b"])
-    w1.act_wire.setChecked(True)
+    w1.actions["wire"].setChecked(True)
     w1.views[0].camera.orbit(120, 40)
     w1.views[0].camera.zoom(2)
     w1.views[0].cameraChanged.emit()
@@ -292,7 +292,7 @@ def test_autosave_restores_landmarks_and_view(qtbot, make_window, mesh_pair, dia
     m = w2.model
     assert [(lm.source, lm.target, lm.name) for lm in m.landmarks] == [(4, 9, "a"), (100, 200, "b")]
     assert m.dirty  # still unsaved
-    assert w2.act_wire.isChecked()
+    assert w2.actions["wire"].isChecked()
     np.testing.assert_allclose(w2.views[0].camera.R, R, atol=1e-9)
     np.testing.assert_allclose(w2.views[1].camera.R, R, atol=1e-9)
     # Closing with unsaved landmarks asks; Cancel keeps the window open.
@@ -328,22 +328,22 @@ def test_autosave_asks_when_a_landmark_file_is_given(qtbot, make_window, mesh_pa
 
 def test_error_colours_with_vts_ground_truth(qtbot, window, mesh_pair):
     open_and_wait(qtbot, window, mesh_pair.source, mesh_pair.target, map=mesh_pair.gt)
-    window.load_ground_truth(list(mesh_pair.vts))
+    window.files.load_ground_truth(list(mesh_pair.vts))
     gt = window.model.gt
     assert gt.dense is None and len(gt.target) == len(range(0, 800, 3))
     window.set_color_mode("error")
-    qtbot.waitUntil(lambda: window._error_cache is not None, timeout=30000)
-    _, cols, vmax, mean, count = window._error_cache
-    assert mean == pytest.approx(0.0, abs=1e-9) and count == len(gt.target)
+    qtbot.waitUntil(lambda: window.colouring.errors is not None, timeout=30000)
+    ev = window.colouring.errors
+    assert ev.mean == pytest.approx(0.0, abs=1e-9) and ev.count == len(gt.target)
     # A wrong map: shift every target vertex's match to another vertex.
     wrong = np.roll(window.model.p2p, 1)
     window.model.set_map(wrong, "rolled")
-    qtbot.waitUntil(lambda: window._error_cache is not None, timeout=30000)
-    assert window._error_cache[3] > 0.01
+    qtbot.waitUntil(lambda: window.colouring.errors is not None, timeout=30000)
+    assert window.colouring.errors.mean > 0.01
     assert "Geodesic error" in window.legend.text
     # Picking a target vertex without ground truth says so.
     j = next(v for v in range(800) if v % 3 != 0)
-    window._explore_pick(1, j)
+    window.interaction.explore(1, j)
     assert "no ground truth at this target vertex" in window.status_label.text()
 
 
@@ -400,7 +400,7 @@ def test_screenshot_saved(qtbot, window, mesh_pair):
     for v in window.views:
         v.camera.orbit(0, -110)
     window.views[0].cameraChanged.emit()
-    window._explore_pick(0, 300)
+    window.interaction.explore(0, 300)
     ARTIFACTS.mkdir(exist_ok=True)
     out = ARTIFACTS / "app_screenshot.png"
     assert window.save_screenshot(out)
@@ -410,41 +410,69 @@ def test_screenshot_saved(qtbot, window, mesh_pair):
     assert img.width() > 600 and img.height() > 300
     # Matching colours: the pixel colour under each landmark agrees between the views.
     for lm in window.model.landmarks:
-        cs = window.source_colors[lm.source]
-        ct = window.source_colors[window.model.display_map[lm.target]]
+        cs = window.colouring.source_colors[lm.source]
+        ct = window.colouring.source_colors[window.model.display_map[lm.target]]
         np.testing.assert_allclose(cs, ct)
 
 
-def test_spectral_precomputation_runs_in_background(qtbot, make_window, mesh_pair):
+def test_spectral_precomputation_runs_in_background(qtbot, make_window, mesh_pair, monkeypatch):
+    """While the eigenbases are computed the window shows progress and stays usable; Cancel forgets them."""
+    import threading
+
+    from corrkit_app import spectral_worker
+
+    gate = threading.Event()
+    real = spectral_worker.ensure_eigenbases
+
+    def gated(shapes, k, cancelled=lambda: False, **kw):
+        while not gate.wait(0.02):
+            if cancelled():
+                from corrkit.errors import CancelledError
+
+                raise CancelledError()
+        return real(shapes, k, cancelled, **kw)
+
+    monkeypatch.setattr(spectral_worker, "ensure_eigenbases", gated)
     w = make_window(eigen_k=12)
     ready = []
     w.eigenReady.connect(lambda: ready.append(True))
     open_and_wait(qtbot, w, mesh_pair.source, mesh_pair.target)
-    assert w.progress.isVisible() or ready  # progress shows while the eigenbasis is computed
+    qtbot.wait(200)
+    assert w.loader.eigen_task is not None and w.busy and not ready
+    assert w.progress.isVisible() and w.cancel_button.isVisible() and "Eigenbas" in w.progress.toolTip()
+    w.interaction.explore(1, 5)  # the session is usable meanwhile
+    assert w.interaction.pick.target == 5
+    gate.set()
     qtbot.waitUntil(lambda: bool(ready), timeout=60000)
     evals, evecs = w.model.source.eigenbasis(12)
     assert evecs.shape == (800, 12) and not w.busy and not w.progress.isVisible()
-    # Cancel: the UI forgets the task at once.
+    assert "Spectral precomputation done" in w.status_label.text()
+    # Cancel: the UI forgets the task at once, and its late result is dropped.
+    gate.clear()
     w.open_pair(mesh_pair.target, mesh_pair.source)
     qtbot.waitUntil(lambda: not w.loading, timeout=30000)
-    if w._eigen_task is not None:
-        w.cancel_button.click()
-        assert w._eigen_task is None and not w.progress.isVisible()
+    assert w.loader.eigen_task is not None and w.progress.isVisible()
+    w.cancel_button.click()
+    assert w.loader.eigen_task is None and not w.progress.isVisible() and not w.busy
+    assert w.status_label.text() == "Cancelled."
+    gate.set()
+    qtbot.wait(500)
+    assert ready == [True] and w.status_label.text() == "Cancelled."
 
 
 def test_wireframe_and_shading_change_the_frame(qtbot, window, mesh_pair):
     open_and_wait(qtbot, window, mesh_pair.source, mesh_pair.target)
     v = window.views[0]
     v.render_now()
-    plain = v._pixels.copy()
-    window.act_wire.setChecked(True)
+    plain = v.frame.copy()
+    window.actions["wire"].setChecked(True)
     v.render_now()
-    wire = v._pixels.copy()
+    wire = v.frame.copy()
     assert (np.abs(wire.astype(int) - plain).max(axis=2) > 40).mean() > 0.01
-    window.act_wire.setChecked(False)
-    window.act_lit.setChecked(False)
+    window.actions["wire"].setChecked(False)
+    window.actions["lit"].setChecked(False)
     v.render_now()
-    flat = v._pixels
+    flat = v.frame
     # Unlit: interpolated vertex colours only, never darker than the darkest vertex colour (0.12);
     # shaded: the rims facing away from the light go darker.
     assert flat.min() >= int(0.12 * 255) - 2 and plain.min() < int(0.12 * 255) - 2
@@ -457,7 +485,7 @@ def test_close_with_unsaved_landmarks_can_save(qtbot, make_window, mesh_pair, di
     open_and_wait(qtbot, w, mesh_pair.source, mesh_pair.target)
     target = tmp_path / "keep.txt"
     w.model.set_landmarks(np.array([[3, 4]]), ["k"])
-    w.save_landmarks(target)
+    w.files.save_landmarks(target)
     w.model.add_landmark(10, 11)
     assert w.model.dirty
     dialogs.answers = [QMessageBox.StandardButton.Save]
@@ -472,9 +500,9 @@ def test_clicking_a_landmark_marker_selects_it(qtbot, window, mesh_pair):
     v = front_vertex(sv)
     window.model.set_landmarks(np.array([[v, 3], [(v + 400) % 800, 4]]), ["here", "there"])
     assert window.model.selected_uid is None
-    window.act_landmark_mode.setChecked(True)
+    window.actions["landmark_mode"].setChecked(True)
     click_vertex(qtbot, sv, v)
-    assert window.model.selected_uid == window.model.landmarks[0].uid and window.pending is None
+    assert window.model.selected_uid == window.model.landmarks[0].uid and window.interaction.pending is None
     assert window.landmark_panel.table.selectionModel().selectedRows()[0].row() == 0
 
 
@@ -485,7 +513,7 @@ def test_open_sample_in_the_window(qtbot, window):
         sample_pair()
     except Exception as exc:  # noqa: BLE001
         pytest.skip(f"sample pair not available: {exc}")
-    window.open_sample()
+    window.files.open_sample()
     qtbot.waitUntil(lambda: not window.loading, timeout=60000)
     m = window.model
     assert m.has_pair and m.gt is not None and m.display_map is not None
@@ -493,9 +521,9 @@ def test_open_sample_in_the_window(qtbot, window):
     tv = window.views[1]
     j = front_vertex(tv)
     click_vertex(qtbot, tv, j)
-    assert window.pick[0] == int(m.display_map[j])
-    qtbot.waitUntil(lambda: window.pick_error is not None, timeout=30000)
-    assert window.pick_error == pytest.approx(0.0, abs=1e-9)
+    assert window.interaction.pick[0] == int(m.display_map[j])
+    qtbot.waitUntil(lambda: window.interaction.pick_error is not None, timeout=30000)
+    assert window.interaction.pick_error == pytest.approx(0.0, abs=1e-9)
 
 
 def test_indices_are_in_the_files_vertex_order(qtbot, window, mesh_pair, tmp_path):
@@ -512,9 +540,9 @@ def test_indices_are_in_the_files_vertex_order(qtbot, window, mesh_pair, tmp_pat
     assert (lm.source, lm.target) == (6, 6)
     assert window.landmark_panel.table.item(0, 1).text() == "6"
     out = tmp_path / "lm.txt"
-    window.save_landmarks(out)
+    window.files.save_landmarks(out)
     assert out.read_text().splitlines()[1].startswith("6 6")
-    window._explore_pick(0, 5)
+    window.interaction.explore(0, 5)
     assert "source vertex 6 " in window.status_label.text()
     m.set_landmarks(np.array([[800, 1]]))  # the last file vertex is cleaned vertex 799
     assert m.landmark_clean(0).tolist() == [799]

@@ -1,0 +1,65 @@
+"""The whole app as a plain-Python model, the counterpart of napari's ``ViewerModel``.
+
+:class:`AppModel` holds what a window shows and edits, with no Qt in it:
+
+- :attr:`session` (:class:`~.model.SessionModel`): shapes, map, ground truth, landmarks, undo;
+- :attr:`tasks` (:class:`~.tasks.TaskRunner`): work on daemon threads;
+- :attr:`loader` (:class:`~.loading.Loader`): pairs and their files;
+- :attr:`colouring` (:class:`~.coloring.Colouring`): colour mode, colours, error values, legend;
+- :attr:`interaction` (:class:`~.interaction.Interaction`): explore / add / move by clicks;
+- :attr:`runs` (:class:`~.run_controller.RunController`): the matching pipeline step by step.
+
+Results from worker threads reach the model through ``dispatcher.post`` (a queued Qt signal in
+the program, :class:`~.dispatch.CallQueue` in tests and scripts), so every event fires on the
+thread that owns the model. The Qt window (:mod:`.main_window`) and the workbench
+(:mod:`.workbench`) observe these objects' ``events`` and call their methods.
+"""
+
+from __future__ import annotations
+
+from .coloring import Colouring
+from .dispatch import Dispatcher
+from .interaction import Interaction
+from .loading import DEFAULT_EIGEN_K, Loader
+from .model import SessionModel
+from .run_controller import RunController, StepResult
+from .tasks import TaskRunner
+
+
+class AppModel:
+    """Session, loading, colours, clicks and runs of one window, composed (see the module docstring)."""
+
+    def __init__(self, dispatcher: Dispatcher, eigen_k: int = DEFAULT_EIGEN_K):
+        self.dispatcher = dispatcher
+        self.session = SessionModel()
+        self.tasks = TaskRunner(dispatcher)
+        self.loader = Loader(self.session, self.tasks, eigen_k)
+        self.colouring = Colouring(self.session, self.tasks)
+        self.interaction = Interaction(self.session, self.tasks)
+        self.runs = RunController(self.session, dispatcher)
+        self.loader.events.loaded.connect(self._on_loaded)
+        self.runs.events.step_computed.connect(self._on_step_computed)
+
+    def _on_loaded(self, result) -> None:
+        # after the views took the new shapes (Loader.events.shapes): colours can be shown
+        self.colouring.set_source_colors(result.source_colors)
+
+    def _on_step_computed(self, res: StepResult) -> None:
+        # the worker's errors colour the step's map at once (no geodesic task per step)
+        if res.p2p is not None and res.errors is not None and res.errors_exact:
+            self.colouring.provide_errors(res.p2p, res.errors)
+
+    @property
+    def busy(self) -> bool:
+        """True while any task (load, precomputation, errors, a pick read-out) has not been applied."""
+        return self.tasks.busy
+
+    def cancel_work(self) -> None:
+        """Cancel loading, precomputation and error colours; the session stays as it was."""
+        self.loader.cancel()
+        self.colouring.cancel()
+
+    def shutdown(self) -> None:
+        """Stop runs and tasks (the window is closing)."""
+        self.runs.shutdown()
+        self.tasks.cancel_all()

@@ -1,0 +1,44 @@
+"""``build_app()``: the one place where the model, the window, the workbench and the menus are put together.
+
+Order matters and lives here only: the plain-Python :class:`~.app_model.AppModel` (with a Qt
+dispatcher) first, pymeshlab initialised on the GUI thread, then the window and its views, the
+workbench (pipeline dock, live plot), and last the actions, menus and toolbar from the one table in
+:mod:`.actions`, whose handlers are the window's, its file commands' and the workbench's methods.
+"""
+
+from __future__ import annotations
+
+from .loading import DEFAULT_EIGEN_K
+
+
+def build_app(
+    interactive: bool = True,
+    eigen_k: int = DEFAULT_EIGEN_K,
+    autosave: bool = True,
+    render_size: tuple[int, int] = (800, 600),
+):
+    """A ready :class:`~.main_window.MainWindow` (not shown) with its workbench and menus.
+
+    ``interactive=False`` (screenshots, scripts) sends messages to stderr instead of dialogs;
+    ``eigen_k`` eigenpairs per shape are precomputed after loading (0: none); ``autosave`` restores
+    and writes the per-pair autosave; the views render at ``render_size``.
+    """
+    from .actions import ActionSet
+    from .app_model import AppModel
+    from .loading import warm_up_pymeshlab
+    from .main_window import MainWindow
+    from .qt_bridge import QtDispatcher
+    from .workbench import Workbench
+
+    dispatcher = QtDispatcher()
+    app = AppModel(dispatcher, eigen_k=eigen_k)
+    warm_up_pymeshlab()
+    window = MainWindow(app, interactive=interactive, autosave=autosave, render_size=render_size)
+    dispatcher.setParent(window)
+    workbench = Workbench(window, app)
+    window.workbench = workbench
+    actions = ActionSet(window, {"window": window, "files": window.files, "workbench": workbench},
+                        app.session.undo_stack)
+    window.attach_actions(actions)
+    workbench.attach_actions(actions)
+    return window

@@ -1,0 +1,267 @@
+"""Loading a pair and the files that go with it, off the UI thread (plain Python).
+
+:class:`Loader` reads meshes, map, ground truth and landmarks on a worker (:func:`load_pair`) and
+applies the result to the session model in a fixed order; the current session stays until a load
+succeeds. It announces ``events.replacing`` (the old session is about to go), ``events.shapes``
+(the new shapes are in the model, before map and landmarks) and ``events.loaded`` (all applied).
+After a load it precomputes the eigenbases in a child process (``eigen_k`` pairs, 0: none).
+Maps, ground truth and landmarks can also be read later for the loaded pair.
+"""
+
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from psygnal import Signal, SignalGroup
+
+from corrkit.errors import CorrkitError
+
+from .files import read_ground_truth, read_landmark_files, read_map
+from .model import SessionModel
+from .tasks import TaskRunner
+
+DEFAULT_EIGEN_K = 100
+
+_PYMESHLAB_READY = False
+
+
+def warm_up_pymeshlab() -> None:
+    """Initialise pymeshlab on the owning thread before any worker thread loads a mesh.
+
+    Measured here: when pymeshlab's first use happens on a worker thread, the process can abort at
+    exit inside Mesa or glibc ("malloc_consolidate(): unaligned fastbin chunk detected"); one
+    ``MeshSet()`` on the main thread first avoids it.
+    """
+    global _PYMESHLAB_READY
+    if not _PYMESHLAB_READY:
+        import pymeshlab
+
+        pymeshlab.MeshSet()
+        _PYMESHLAB_READY = True
+
+
+@dataclass
+class LoadRequest:
+    """What to open: mesh paths and optional map, ground truth and landmark files."""
+
+    source: Path
+    target: Path
+    map: Path | None = None
+    gt: list[Path] = field(default_factory=list)
+    landmarks: list[Path] = field(default_factory=list)
+
+
+@dataclass
+class LoadResult:
+    """Everything a load produced off the UI thread."""
+
+    request: LoadRequest
+    source: object
+    target: object
+    p2p: np.ndarray | None
+    gt: object
+    landmarks: tuple | None
+    source_colors: np.ndarray
+    warnings: list[str]
+
+
+def load_pair(req: LoadRequest, ctx) -> LoadResult:
+    """The load task (runs on a worker thread)."""
+    from corrkit.export import position_colors
+    from corrkit.shape import Shape
+
+    ctx.report(f"Loading {req.source.name}…", 0.05)
+    source = Shape.load(req.source)
+    ctx.report(f"Loading {req.target.name}…", 0.4)
+    target = Shape.load(req.target)
+    p2p = gt = lms = None
+    if req.map is not None:
+        ctx.report(f"Reading map {req.map.name}…", 0.7)
+        p2p = read_map(req.map, source, target)
+    if req.gt:
+        ctx.report("Reading ground truth…", 0.75)
+        gt = read_ground_truth(req.gt, source, target)
+    if req.landmarks:
+        ctx.report("Reading landmarks…", 0.8)
+        lms = read_landmark_files(req.landmarks, source, target)
+    ctx.report("Preparing views…", 0.9)
+    colors = position_colors(source.vertices)
+    source.mean_edge_length  # noqa: B018 - warm the cache off the UI thread
+    return LoadResult(req, source, target, p2p, gt, lms, colors, ctx.warnings)
+
+
+def order_vts(paths, model: SessionModel) -> list[Path]:
+    """Order two .vts files as (source, target) by matching their names to the meshes'."""
+    paths = [Path(p) for p in paths]
+    if len(paths) != 2 or not model.has_pair:
+        return paths
+    t_stem = model.target.name
+    s_stem = model.source.name
+    if paths[0].stem == t_stem or (paths[1].stem == s_stem and paths[0].stem != s_stem):
+        return [paths[1], paths[0]]
+    return paths
+
+
+class LoaderEvents(SignalGroup):
+    """Load progress as seen by the views (each on the owning thread)."""
+
+    replacing = Signal()  # a load succeeded; the current session is about to be replaced
+    shapes = Signal(object)  # LoadResult: the shapes are in the model, map and landmarks not yet
+    loaded = Signal(object)  # LoadResult: everything applied
+    eigen_ready = Signal()
+    message = Signal(str, str)  # level ("info", "warning"), text
+    status = Signal(str)
+
+
+class Loader:
+    """Loads pairs and their files into one :class:`SessionModel`."""
+
+    def __init__(self, model: SessionModel, tasks: TaskRunner, eigen_k: int = DEFAULT_EIGEN_K):
+        self.events = LoaderEvents()
+        self.model = model
+        self.tasks = tasks
+        self.eigen_k = int(eigen_k)
+        self.request: LoadRequest | None = None
+        self.gt_paths: list[Path] = []
+        self.session_paths: tuple[Path, Path] | None = None  # resolved mesh paths of the loaded pair
+        self.load_task: int | None = None
+        self.eigen_task: int | None = None
+        tasks.events.finished.connect(self._on_finished)
+        tasks.events.failed.connect(self._on_ended)
+        tasks.events.cancelled.connect(self._on_ended)
+
+    @property
+    def loading(self) -> bool:
+        """True while a pair is being loaded (until its result is applied or it failed)."""
+        return self.load_task is not None
+
+    # --- pairs --------------------------------------------------------------------------------------
+    def open_pair(self, source, target, map=None, gt=None, landmarks=None) -> int:  # noqa: A002
+        """Load a pair off the UI thread; returns the task id. The current session stays until it succeeds."""
+        from functools import partial
+
+        warm_up_pymeshlab()
+        req = LoadRequest(
+            Path(source),
+            Path(target),
+            Path(map) if map else None,
+            [Path(p) for p in (gt or [])],
+            [Path(p) for p in (landmarks or [])],
+        )
+        if self.load_task is not None:
+            self.tasks.cancel(self.load_task)
+        self.tasks.cancel(self.eigen_task)
+        self.load_task = self.tasks.start(partial(load_pair, req), "load", capture_warnings=True)
+        return self.load_task
+
+    def cancel(self) -> None:
+        """Cancel loading and the eigenbasis precomputation."""
+        for t in (self.load_task, self.eigen_task):
+            self.tasks.cancel(t)
+        self.load_task = self.eigen_task = None
+
+    def _apply(self, res: LoadResult) -> None:
+        self.events.replacing.emit()
+        m = self.model
+        m.set_pair(res.source, res.target)
+        self.request = res.request
+        self.gt_paths = list(res.request.gt)
+        self.session_paths = (res.request.source.resolve(), res.request.target.resolve())
+        self.events.shapes.emit(res)
+        if res.p2p is not None:
+            m.set_map(res.p2p, res.request.map.name)
+        if res.gt is not None:
+            m.set_ground_truth(res.gt)
+        if res.landmarks is not None:
+            pairs, names, notes = res.landmarks
+            m.set_landmarks(pairs, names, undoable=False)
+            m.mark_saved(res.request.landmarks[0] if len(res.request.landmarks) == 1 else None)
+            if notes:
+                self.events.message.emit("info", "; ".join(notes))
+        self.events.loaded.emit(res)
+        for w in res.warnings:
+            self.events.message.emit("warning", w)
+        self.events.status.emit(
+            f"Loaded {res.source.name} ({res.source.n_vertices} vertices) and "
+            f"{res.target.name} ({res.target.n_vertices} vertices)."
+            + (f" Map: {m.display_map_label}." if m.display_map is not None else " No map loaded.")
+        )
+        if self.eigen_k > 0:
+            self.start_eigen()
+
+    def start_eigen(self) -> int:
+        """Precompute ``eigen_k`` eigenpairs of both shapes (in a child process, then from the disk cache)."""
+        src, tgt, k = self.model.source, self.model.target, self.eigen_k
+
+        def run(ctx):
+            from .spectral_worker import ensure_eigenbases
+
+            ctx.report(f"Eigenbases of {src.name} and {tgt.name} (k={k})…", 0.0)
+            # in a child process: the solver holds the GIL for seconds (see spectral_worker)
+            ensure_eigenbases((src, tgt), k, lambda: ctx.cancelled)
+            ctx.report(f"Eigenbasis of {src.name} (k={k})…", 0.0)
+            src.eigenbasis(k)
+            ctx.report(f"Eigenbasis of {tgt.name} (k={k})…", 0.5)
+            tgt.eigenbasis(k)
+            return (src, tgt)
+
+        self.eigen_task = self.tasks.start(run, "eigen")
+        return self.eigen_task
+
+    def _on_finished(self, task_id: int, result) -> None:
+        if task_id == self.load_task:
+            self.load_task = None
+            self._apply(result)
+        elif task_id == self.eigen_task:
+            self.eigen_task = None
+            if result[0] is self.model.source:
+                self.events.status.emit("Spectral precomputation done.")
+                self.events.eigen_ready.emit()
+
+    def _on_ended(self, task_id: int, *_) -> None:
+        if task_id == self.load_task:
+            self.load_task = None
+        elif task_id == self.eigen_task:
+            self.eigen_task = None
+
+    # --- files for the loaded pair ------------------------------------------------------------------
+    def _require_pair(self) -> None:
+        if not self.model.has_pair:
+            raise CorrkitError("no shapes are loaded", fix="Open a pair first (File > Open pair).")
+
+    def load_map(self, path) -> None:
+        """Read a pointwise map (file vertex order) and show it."""
+        self._require_pair()
+        p2p = read_map(path, self.model.source, self.model.target)
+        self.model.set_map(p2p, Path(path).name)
+        self.events.status.emit(f"Map {Path(path).name} loaded.")
+
+    def load_ground_truth(self, paths) -> None:
+        """Read ground truth (one map file, or source and target ``.vts`` files in either order)."""
+        self._require_pair()
+        paths = order_vts(paths, self.model)
+        gt = read_ground_truth(paths, self.model.source, self.model.target)
+        self.gt_paths = list(paths)
+        self.model.set_ground_truth(gt)
+        self.events.status.emit(f"Ground truth {gt.label} loaded ({gt.n_rows} points).")
+
+    def load_landmarks(self, paths) -> None:
+        """Replace the landmarks by those in a pair file or two ``.pp`` files (undoable)."""
+        self._require_pair()
+        paths = [Path(p) for p in paths]
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            pairs, names, notes = read_landmark_files(paths, self.model.source, self.model.target)
+        self.model.set_landmarks(pairs, names, text=f"load landmarks from {paths[0].name}")
+        self.model.mark_saved(paths[0] if len(paths) == 1 else None)
+        for w in caught:
+            self.events.message.emit("warning", str(w.message))
+        self.events.status.emit(f"{len(pairs)} landmarks loaded." + (" " + "; ".join(notes) if notes else ""))
+
+    def start_dir(self) -> str:
+        """Folder of the loaded source mesh ("" without one): where file dialogs start."""
+        s = self.model.source
+        return str(s.path.parent) if s is not None and s.path else ""
