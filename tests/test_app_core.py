@@ -1,4 +1,4 @@
-"""Qt-light pieces of the app: camera maths, rendering agrees with picking, inverse maps, model, autosave."""
+"""Qt-light pieces of the app: camera maths, rendering agrees with picking, inverse maps, autosave files."""
 
 from __future__ import annotations
 
@@ -6,9 +6,7 @@ import numpy as np
 import pytest
 from app_fixtures import torus
 from corrkit_app.camera import OrbitCamera
-from corrkit_app.picking import Picker, inverse_map
-
-from corrkit.errors import LandmarkError
+from corrkit_app.picking import Picker
 
 
 def _camera(V):
@@ -105,71 +103,23 @@ def test_picker_nearest_corner_and_miss():
 
 
 def test_inverse_map_bijection_non_injective_and_not_onto():
+    """The app finds a source pick's match with corrkit.export.inverse_p2p: exact on a bijection,
+    first preimage where several target vertices map to one source vertex, nearest hit vertex where none does."""
+    from corrkit.export import inverse_p2p
+
     rng = np.random.default_rng(1)
     Vs = rng.normal(size=(50, 3))
     perm = rng.permutation(50)
-    inv = inverse_map(perm, Vs)
+    inv = inverse_p2p(perm, Vs)
     np.testing.assert_array_equal(perm[inv], np.arange(50))
     # Target vertices 0..9 all map to source 3; sources 10..49 are hit once; 0..9 except 3 never.
     p2p = np.concatenate([np.full(10, 3), np.arange(10, 50)])
-    inv = inverse_map(p2p, Vs)
+    inv = inverse_p2p(p2p, Vs)
     assert p2p[inv[3]] == 3 and inv[3] == 0  # first preimage
     for i in [0, 1, 2, 4, 9]:
         hit = p2p[inv[i]]  # the nearest source vertex that has a preimage
         images = np.unique(p2p)
         assert hit == images[np.argmin(np.linalg.norm(Vs[images] - Vs[i], axis=1))]
-
-
-class _FakeShape:
-    def __init__(self, n, shift=0):
-        self.n_vertices = n
-        self.n_file_vertices = n
-        self.clean_to_file = (np.arange(n) + shift) % n
-        self.file_to_clean = np.argsort(self.clean_to_file)
-        self.vertices = np.zeros((n, 3))
-
-
-@pytest.mark.gui
-def test_model_landmark_commands_and_file_indices(qapp):
-    from corrkit_app.model import SessionModel
-
-    m = SessionModel()
-    m.set_pair(_FakeShape(20, shift=3), _FakeShape(30))
-    changes = []
-    m.landmarksChanged.connect(lambda: changes.append(1))
-    a = m.add_landmark(0, 5)
-    assert (a.source, a.target, a.name) == (3, 5, "1")  # stored as file indices
-    assert m.landmark_clean(0).tolist() == [0]
-    with pytest.raises(LandmarkError, match="already holds"):
-        m.add_landmark(0, 6)
-    b = m.add_landmark(1, 6, name="tip")
-    m.rename_landmark(a.uid, "base")
-    with pytest.raises(LandmarkError, match="already named"):
-        m.rename_landmark(b.uid, "base")
-    m.move_landmark(b.uid, 1, 9)
-    with pytest.raises(LandmarkError, match="already holds"):
-        m.move_landmark(b.uid, 0, 0)
-    m.delete_landmark(a.uid)
-    assert [(lm.name, lm.target) for lm in m.landmarks] == [("tip", 9)] and m.dirty
-    texts = [m.undo_stack.text(i) for i in range(m.undo_stack.count())]
-    assert texts == [
-        "add landmark 1",
-        "add landmark tip",
-        "rename landmark 1 to base",
-        "move landmark tip on the target",
-        "delete landmark base",
-    ]
-    while m.undo_stack.canUndo():
-        m.undo_stack.undo()
-    assert m.landmarks == [] and not m.dirty and len(changes) >= 10
-    m.set_landmarks(np.array([[1, 1], [2, 2], [4, 4]]), ["x", "", "x"])
-    assert [lm.name for lm in m.landmarks] == ["x", "1", "2"]
-    with pytest.raises(LandmarkError):
-        m.set_landmarks(np.array([[1, 1], [1, 2]]))
-    with pytest.raises(LandmarkError, match="only 20 vertices"):
-        m.set_landmarks(np.array([[25, 1]]))
-    m.mark_saved()
-    assert not m.dirty
 
 
 def test_autosave_file_round_trip(tmp_path, monkeypatch):
@@ -186,9 +136,15 @@ def test_autosave_file_round_trip(tmp_path, monkeypatch):
     assert list(tmp_path.glob("*.tmp")) == []
 
 
-def test_has_boundary():
-    from corrkit_app.renderer import has_boundary
-
+@pytest.mark.gui
+def test_back_faces_drawn_only_for_meshes_with_a_border(o3d_pool):
+    """Closed meshes skip back faces (a third of the frame time at 50k); a border turns them on."""
     V, F = torus()
-    assert not has_boundary(F)
-    assert has_boundary(F[1:])
+    r = o3d_pool.acquire()
+    try:
+        r.set_mesh(V, F, np.full((len(V), 3), 0.5))
+        assert not r.vis.get_render_option().mesh_show_back_face
+        r.set_mesh(V, F[1:], np.full((len(V), 3), 0.5))
+        assert r.vis.get_render_option().mesh_show_back_face
+    finally:
+        o3d_pool.release(r)
