@@ -4,8 +4,8 @@ The window is a view of an :class:`~corrkit_app.app_model.AppModel`: it draws wh
 objects announce (colours, markers, legend, title) and turns mouse clicks, keys and menu actions
 into calls on them. It is made by :func:`corrkit_app.build.build_app`, which also adds the
 workbench (pipeline, plot, export) and the menus from :mod:`.actions`. File commands live in
-:mod:`.file_commands`, message boxes in :mod:`.dialogs`, what the autosave holds in
-:mod:`.session_state`.
+:mod:`.file_commands`, message boxes in :mod:`.dialogs`, the autosave in :mod:`.window_autosave`
+(what it holds: :mod:`.session_state`).
 """
 
 from __future__ import annotations
@@ -16,7 +16,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
-from PySide6.QtCore import QPointF, Qt, QTimer, Signal
+from PySide6.QtCore import QPointF, Qt, Signal
 from PySide6.QtWidgets import (
     QDockWidget,
     QLabel,
@@ -30,7 +30,6 @@ from PySide6.QtWidgets import (
 
 from corrkit.errors import CorrkitError
 
-from . import autosave as _autosave
 from . import colors as _colors
 from .app_model import AppModel
 from .camera import home_rotation
@@ -39,8 +38,8 @@ from .file_commands import FileCommands
 from .interaction import SIDE_NAMES, SOURCE, TARGET, landmark_at
 from .landmark_panel import LandmarkPanel
 from .legend import LegendWidget
-from .session_state import ViewState, belongs_to, build_state, parse_state, restore_landmarks
 from .view import MeshView
+from .window_autosave import Autosaver
 
 
 class ViewPanel(QWidget):
@@ -72,11 +71,9 @@ class MainWindow(QMainWindow):
         self.colouring = app.colouring
         self.loader = app.loader
         self.dialogs = Dialogs(self, interactive)
-        self.autosave_enabled = autosave
         self.actions = None  # the ActionSet, attached by build_app
         self.workbench = None  # the Workbench, attached by build_app
         self._syncing = False
-        self._closing = False
         self._close_hooks: list = []
         self.setWindowTitle("corrkit")
         self.resize(1400, 800)
@@ -86,10 +83,7 @@ class MainWindow(QMainWindow):
         self.files = FileCommands(self)
         self.landmark_panel = LandmarkPanel(self.model, self.interaction)
         self.landmark_dock = self.add_dock("Landmarks", self.landmark_panel, Qt.DockWidgetArea.RightDockWidgetArea)
-        self._autosave_timer = QTimer(self)
-        self._autosave_timer.setSingleShot(True)
-        self._autosave_timer.setInterval(1000)
-        self._autosave_timer.timeout.connect(self.write_autosave)
+        self.autosaver = Autosaver(self, enabled=autosave)
         self._wire()
         self._on_legend()
 
@@ -231,7 +225,7 @@ class MainWindow(QMainWindow):
         return self.app.busy
 
     def _on_replacing(self) -> None:
-        if self.autosave_enabled and self.loader.session_paths is not None:
+        if self.loader.session_paths is not None:
             self.write_autosave()
 
     def _on_shapes(self, res) -> None:
@@ -246,7 +240,7 @@ class MainWindow(QMainWindow):
             view.camera.reset()
 
     def _on_loaded(self, res) -> None:
-        self._restore_autosave(res.request.landmarks if res.landmarks is not None else None)
+        self.autosaver.restore(res.request.landmarks if res.landmarks is not None else None)
         self._update_markers()
         self._update_actions()
         self._update_title()
@@ -440,73 +434,14 @@ class MainWindow(QMainWindow):
     # ------------------------------------------------------------------------------------------
     def autosave_file(self) -> Path | None:
         """Where this pair's autosave lives (see :mod:`corrkit_app.autosave`)."""
-        paths = self.loader.session_paths
-        return None if paths is None else _autosave.autosave_path(*paths)
-
-    def _schedule_autosave(self) -> None:
-        if self.autosave_enabled and self.loader.session_paths is not None and not self._closing:
-            self._autosave_timer.start()
-
-    def view_state(self) -> ViewState:
-        """Cameras and display options as the autosave keeps them."""
-        a = self.actions
-        return ViewState(
-            cameras=[v.camera.relative_state() for v in self.views],
-            linked=a["link"].isChecked(),
-            wireframe=a["wire"].isChecked(),
-            shaded=a["lit"].isChecked(),
-            color_mode=self.colouring.mode,
-            landmark_mode=self.interaction.landmark_mode,
-        )
-
-    def session_state(self) -> dict:
-        """Landmarks and view state as JSON-able data."""
-        return build_state(self.model, self.loader.session_paths, self.view_state())
+        return self.autosaver.file()
 
     def write_autosave(self) -> None:
         """Write the autosave file now (no-op without a pair or with autosave off)."""
-        self._autosave_timer.stop()
-        if not self.autosave_enabled or self.loader.session_paths is None or not self.model.has_pair:
-            return
-        try:
-            _autosave.write_autosave(self.autosave_file(), self.session_state())
-        except OSError as exc:
-            self.dialogs.note("warning", f"autosave failed: {exc}")
-            self.status(f"Autosave failed: {exc}")
+        self.autosaver.write()
 
-    def _restore_autosave(self, explicit_landmarks: list[Path] | None) -> None:
-        if not self.autosave_enabled:
-            return
-        path = self.autosave_file()
-        data = _autosave.read_autosave(path) if path is not None else None
-        if not data:
-            return
-        if not belongs_to(data, self.model):
-            self.dialogs.note("info", f"autosave {path} belongs to other meshes; ignored")
-            return
-        try:
-            restore = parse_state(data, self.model)
-        except (KeyError, TypeError, ValueError) as exc:
-            self.dialogs.note("warning", f"autosave {path} is damaged ({exc}); ignored")
-            return
-        self._apply_view_state(restore.view)
-        note = restore_landmarks(restore, self.model, explicit_landmarks, self.dialogs.yes_no)
-        if note:
-            self.dialogs.note("info", f"{note} from {path}")
-
-    def _apply_view_state(self, view: ViewState) -> None:
-        for cam_state, v in zip(view.cameras, self.views, strict=False):
-            v.camera.set_relative_state(cam_state)
-            v.request_render()
-        a = self.actions
-        a["link"].blockSignals(True)
-        a["link"].setChecked(view.linked)
-        a["link"].blockSignals(False)
-        a["wire"].setChecked(view.wireframe)
-        a["lit"].setChecked(view.shaded)
-        if self.colouring.available(view.color_mode):
-            self.colouring.set_mode(view.color_mode)
-        a["landmark_mode"].setChecked(view.landmark_mode)
+    def _schedule_autosave(self) -> None:
+        self.autosaver.schedule()
 
     # ------------------------------------------------------------------------------------------
     # screenshots, closing
@@ -548,8 +483,7 @@ class MainWindow(QMainWindow):
             if answer == "discard":
                 # Discarding is deliberate: the next start restores the last saved landmarks.
                 m.restore_landmarks(list(m.saved_landmarks), list(m.saved_landmarks), m.landmark_path)
-        self._closing = True
-        self.write_autosave()
+        self.autosaver.close()
         self.app.shutdown()
         for hook in self._close_hooks:
             hook()

@@ -34,8 +34,8 @@ class QtDispatcher(QObject):
         """Queue ``fn`` for the GUI thread (safe from any thread)."""
         self._posted.emit(fn)
 
-    @staticmethod
-    def _run(fn: Callable[[], object]) -> None:
+    def _run(self, fn: Callable[[], object]) -> None:
+        # a bound method: the queued call is delivered to this object's (the GUI) thread
         fn()
 
 

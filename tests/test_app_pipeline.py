@@ -1,4 +1,4 @@
-"""App part 2 with real widgets: the pipeline panel, step-by-step runs on a worker, the live plot,
+"""The workbench with real widgets: the pipeline panel, step-by-step runs on a worker, the live plot,
 generated parameter forms, presets, exports, sessions and "Copy as command".
 
 Runs use IFM* (``ifm`` with ``samples=500``) on a copy of the bundled sample pair (1157 and 1634
@@ -329,7 +329,7 @@ def test_export_menu_writes_every_file_and_they_read_back(qtbot, window, sample_
     cs = ms.current_mesh().vertex_color_matrix()[:, :3]
     assert len(ct) == T.n_file_vertices and len(cs) == S.n_file_vertices
     np.testing.assert_array_equal(ct, cs[fwd])  # target shows its match's colour
-    np.testing.assert_allclose(cs, window.colouring.source_colors[S.file_to_clean], atol=1 / 255 + 1e-9)  # as in the view
+    np.testing.assert_allclose(cs, window.colouring.source_colors[S.file_to_clean], atol=1 / 255 + 1e-9)  # as shown
     np.testing.assert_array_equal(read_landmarks(d / f"{pre}_landmarks.txt"), m.landmark_arrays()[0])
     rows = read_metrics_csv(d / f"{pre}_metrics.csv")
     assert len(rows) == len(wb.controller.history) == 8 and rows[-1]["k"] == 50  # 0, 30..50, 2 smooth steps

@@ -390,29 +390,96 @@ def test_cancel_loading_keeps_previous_session(qtbot, window, mesh_pair, monkeyp
     assert window.model.source.path == mesh_pair.source  # the cancelled load was dropped
 
 
-def test_screenshot_saved(qtbot, window, mesh_pair):
-    """Writes tests/artifacts/app_screenshot.png for a person to look at."""
+def _screen_colours(img, window, side, vertices):
+    """RGB in [0, 1] of the screenshot ``img`` (a grab of the central widget) where each vertex is drawn."""
+    view, central = window.views[side], window.centralWidget()
+    out = []
+    for v in vertices:
+        p = view.mapTo(central, view.vertex_widget_pos(int(v)).toPoint())
+        c = img.pixelColor(p)
+        out.append((c.redF(), c.greenF(), c.blueF()))
+    return np.array(out)
+
+
+def _sample_vertices(window, side, avoid, n=150):
+    """Visible vertices facing the camera, away from markers and their labels."""
+    view = window.views[side]
+    cand = view.visible_vertices()
+    px, _ = view.camera.project(view.vertices[cand])
+    keep = np.ones(len(cand), bool)
+    for v in avoid:
+        q, _ = view.camera.project(view.vertices[[v]])
+        keep &= np.linalg.norm(px - q[0], axis=1) > 40
+    V, F = view.vertices, view.picker.faces
+    normals = np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]])
+    vn = np.zeros_like(V)
+    np.add.at(vn, F.ravel(), np.repeat(normals, 3, axis=0))
+    vn /= np.linalg.norm(vn, axis=1, keepdims=True)
+    facing = np.abs(vn[cand] @ view.camera.R[2]) > 0.6
+    cand = cand[keep & facing]
+    assert len(cand) > 50
+    return np.random.default_rng(side).choice(cand, size=min(n, len(cand)), replace=False)
+
+
+@pytest.mark.parametrize("size", [(1300, 700), (1000, 650)])
+def test_screenshot_saved(qtbot, window, mesh_pair, size):
+    """Writes tests/artifacts/app_screenshot_WxH.png; its pixels show each target point in the colour
+    of its true source point (from the fixture's permutation, not from the app's map)."""
+    from app_fixtures import torus
+    from PySide6.QtGui import QImage
+
+    from corrkit.export import position_colors
+
+    window.resize(*size)
     open_and_wait(qtbot, window, mesh_pair.source, mesh_pair.target, gt=[mesh_pair.gt])
+    m = window.model
+    assert (m.source.clean_to_file == np.arange(800)).all() and (m.target.clean_to_file == np.arange(800)).all()
     inv = np.argsort(mesh_pair.perm)
     src = np.array([0, 210, 405, 610])
-    window.model.set_landmarks(np.stack([src, inv[src]], 1), ["A", "B", "C", "D"])
-    window.model.select(window.model.landmarks[1].uid)
+    m.set_landmarks(np.stack([src, inv[src]], 1), ["A", "B", "C", "D"])
+    m.select(m.landmarks[1].uid)
     for v in window.views:
         v.camera.orbit(0, -110)
     window.views[0].cameraChanged.emit()
     window.interaction.explore(0, 300)
+    window.actions["lit"].setChecked(False)  # flat vertex colours, so pixels can be compared
     ARTIFACTS.mkdir(exist_ok=True)
-    out = ARTIFACTS / "app_screenshot.png"
+    out = ARTIFACTS / f"app_screenshot_{size[0]}x{size[1]}.png"
     assert window.save_screenshot(out)
-    from PySide6.QtGui import QImage
-
     img = QImage(str(out))
     assert img.width() > 600 and img.height() > 300
-    # Matching colours: the pixel colour under each landmark agrees between the views.
-    for lm in window.model.landmarks:
-        cs = window.colouring.source_colors[lm.source]
-        ct = window.colouring.source_colors[window.model.display_map[lm.target]]
-        np.testing.assert_allclose(cs, ct)
+    V, _ = torus()
+    colours = position_colors(V)  # the source file's own vertices, coloured independently
+    expect = {0: colours, 1: colours[mesh_pair.perm]}  # target vertex j is source vertex perm[j]
+    avoid = {0: [*src, 300], 1: [*inv[src], inv[300]]}
+    for side in (0, 1):
+        verts = _sample_vertices(window, side, avoid[side])
+        got = _screen_colours(img, window, side, verts)
+        err = np.abs(got - expect[side][verts]).max(axis=1)
+        # the views are drawn scaled down, so a pixel blends neighbouring colours a little
+        assert np.median(err) < 0.03 and np.mean(err < 0.08) > 0.8, (side, np.percentile(err, [50, 80, 95]))
+        # and both views show the shape: few of these places are background white
+        assert np.mean(got.min(axis=1) > 0.98) < 0.05
+    # a wrong map (the torus turned by 45 degrees about its axis) shows as wrong colours
+    turned = (mesh_pair.perm // 20 + 5) % 40 * 20 + mesh_pair.perm % 20
+    m.set_map(turned, "wrong")
+    wrong = ARTIFACTS / f"app_screenshot_wrong_{size[0]}x{size[1]}.png"
+    assert window.save_screenshot(wrong)
+    verts = _sample_vertices(window, 1, avoid[1])
+    got = _screen_colours(QImage(str(wrong)), window, 1, verts)
+    err = np.abs(got - expect[1][verts]).max(axis=1)
+    assert np.median(err) > 0.1 and np.mean(err < 0.08) < 0.3, np.percentile(err, [20, 50])
+    shown = np.abs(got - colours[turned][verts]).max(axis=1)
+    assert np.median(shown) < 0.03 and np.mean(shown < 0.08) > 0.8
+    # the landmark markers are drawn at their vertices in their palette colours
+    from corrkit_app.colors import landmark_color
+
+    lm = m.landmarks[0]
+    view, central = window.views[1], window.centralWidget()
+    if lm.target in view.visible_vertices():
+        p = view.mapTo(central, view.vertex_widget_pos(lm.target).toPoint())
+        c = QImage(str(wrong)).pixelColor(p)
+        np.testing.assert_allclose([c.redF(), c.greenF(), c.blueF()], landmark_color(lm.uid - 1), atol=0.1)
 
 
 def test_spectral_precomputation_runs_in_background(qtbot, make_window, mesh_pair, monkeypatch):

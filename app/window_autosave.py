@@ -1,0 +1,112 @@
+"""The window's autosave: written a second after the last change, put back when a pair is loaded.
+
+:class:`Autosaver` reads the window's view state (cameras, display options, colour mode, landmark
+mode) and the session's landmarks, and writes them with :mod:`.autosave` through
+:mod:`.session_state`; on load it restores what belongs to the loaded meshes.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from PySide6.QtCore import QTimer
+
+from . import autosave as _autosave
+from .session_state import ViewState, belongs_to, build_state, parse_state, restore_landmarks
+
+
+class Autosaver:
+    """Debounced autosave of one :class:`~.main_window.MainWindow` (``enabled=False``: neither read nor write)."""
+
+    delay_ms = 1000
+
+    def __init__(self, window, enabled: bool = True):
+        self.window = window
+        self.enabled = enabled
+        self.closing = False
+        self.timer = QTimer(window)
+        self.timer.setSingleShot(True)
+        self.timer.setInterval(self.delay_ms)
+        self.timer.timeout.connect(self.write)
+
+    def file(self) -> Path | None:
+        """Where this pair's autosave lives (see :mod:`corrkit_app.autosave`)."""
+        paths = self.window.loader.session_paths
+        return None if paths is None else _autosave.autosave_path(*paths)
+
+    def schedule(self) -> None:
+        """Write a moment from now (many changes in a row give one write)."""
+        if self.enabled and self.window.loader.session_paths is not None and not self.closing:
+            self.timer.start()
+
+    def view_state(self) -> ViewState:
+        """Cameras and display options as the autosave keeps them."""
+        w = self.window
+        a = w.actions
+        return ViewState(
+            cameras=[v.camera.relative_state() for v in w.views],
+            linked=a["link"].isChecked(),
+            wireframe=a["wire"].isChecked(),
+            shaded=a["lit"].isChecked(),
+            color_mode=w.colouring.mode,
+            landmark_mode=w.interaction.landmark_mode,
+        )
+
+    def state(self) -> dict:
+        """Landmarks and view state as JSON-able data."""
+        return build_state(self.window.model, self.window.loader.session_paths, self.view_state())
+
+    def write(self) -> None:
+        """Write the autosave file now (no-op without a pair or when disabled)."""
+        self.timer.stop()
+        w = self.window
+        if not self.enabled or w.loader.session_paths is None or not w.model.has_pair:
+            return
+        try:
+            _autosave.write_autosave(self.file(), self.state())
+        except OSError as exc:
+            w.dialogs.note("warning", f"autosave failed: {exc}")
+            w.status(f"Autosave failed: {exc}")
+
+    def close(self) -> None:
+        """Last write; nothing is scheduled afterwards."""
+        self.closing = True
+        self.write()
+
+    def restore(self, explicit_landmarks: list[Path] | None) -> None:
+        """Put back the view and the landmarks of the loaded pair's autosave, if it has one."""
+        if not self.enabled:
+            return
+        w = self.window
+        path = self.file()
+        data = _autosave.read_autosave(path) if path is not None else None
+        if not data:
+            return
+        if not belongs_to(data, w.model):
+            w.dialogs.note("info", f"autosave {path} belongs to other meshes; ignored")
+            return
+        try:
+            restored = parse_state(data, w.model)
+        except (KeyError, TypeError, ValueError) as exc:
+            w.dialogs.note("warning", f"autosave {path} is damaged ({exc}); ignored")
+            return
+        self.apply_view_state(restored.view)
+        note = restore_landmarks(restored, w.model, explicit_landmarks, w.dialogs.yes_no)
+        if note:
+            w.dialogs.note("info", f"{note} from {path}")
+
+    def apply_view_state(self, view: ViewState) -> None:
+        """Cameras, linking, wireframe, shading, colour mode and landmark mode from ``view``."""
+        w = self.window
+        for cam_state, v in zip(view.cameras, w.views, strict=False):
+            v.camera.set_relative_state(cam_state)
+            v.request_render()
+        a = w.actions
+        a["link"].blockSignals(True)
+        a["link"].setChecked(view.linked)
+        a["link"].blockSignals(False)
+        a["wire"].setChecked(view.wireframe)
+        a["lit"].setChecked(view.shaded)
+        if w.colouring.available(view.color_mode):
+            w.colouring.set_mode(view.color_mode)
+        a["landmark_mode"].setChecked(view.landmark_mode)
