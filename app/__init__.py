@@ -36,3 +36,4 @@ Mouse: left drag orbits, right/middle (or Shift+left) drag pans, wheel zooms, cl
 landmark mode, K link cameras, W wireframe, H shading, R reset views, Esc cancels a pending pick.
 
 Importing this package imports nothing heavy; Qt and Open3D load when a window is made.
+"""

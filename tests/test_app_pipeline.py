@@ -307,7 +307,11 @@ def test_export_menu_writes_every_file_and_they_read_back(qtbot, window, sample_
     wb, m = window.workbench, window.model
     S, T = m.source, m.target
     assert window.actions["export_all"].isEnabled()
+    import matplotlib
+
+    backend = matplotlib.get_backend()
     files = wb.export_to(tmp_path / "all")
+    assert matplotlib.get_backend() == backend  # the plots did not switch the app's backend
     names = {f.name for f in files}
     pre = "strip_source--strip_target"
     expected = {f"{pre}_{x}" for x in (

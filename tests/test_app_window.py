@@ -613,3 +613,29 @@ def test_indices_are_in_the_files_vertex_order(qtbot, window, mesh_pair, tmp_pat
     assert "source vertex 6 " in window.status_label.text()
     m.set_landmarks(np.array([[800, 1]]))  # the last file vertex is cleaned vertex 799
     assert m.landmark_clean(0).tolist() == [799]
+
+
+def test_menus_toolbar_and_shortcuts_come_from_the_action_table(window):
+    """Every table entry is in its menu once, shortcuts are unique, and the toolbar follows the table."""
+    from collections import Counter
+
+    from PySide6.QtGui import QKeySequence
+
+    acts = window.actions
+    for spec in acts.specs:
+        menu = acts.menus[spec.menu]
+        assert menu.actions().count(acts[spec.id]) == 1, spec.id
+    keys = [key for _, key, _ in acts.shortcut_rows()]
+    assert len(keys) == len(set(keys)), [k for k, n in Counter(keys).items() if n > 1]
+    assert {"Ctrl+M", "Ctrl+G", "Ctrl+L", "L", "K", "W", "H", "R", "F5", "F6", "Ctrl+E"} <= set(keys)
+    assert acts["open"].shortcut() == QKeySequence(QKeySequence.StandardKey.Open)
+    on_bar = [a for a in acts.toolbar.actions() if not a.isSeparator()]
+    assert on_bar[:4] == [acts["open"], acts["landmark_mode"], acts["undo"], acts["redo"]]
+    assert [a.text() for a in on_bar[-3:]] == ["&Correspondence colours", "&Error colours", "&Plain"]
+    # enabling follows the session: nothing that needs shapes works before a pair is loaded
+    assert not acts["map"].isEnabled() and not acts["export_all"].isEnabled() and acts["open"].isEnabled()
+    # dock toggles join the View menu
+    texts = [a.text() for a in acts.menus["View"].actions()]
+    assert "Landmarks" in texts and "Pipeline" in texts
+    # the undo action names the command it would undo
+    assert not acts["undo"].isEnabled()
