@@ -34,8 +34,7 @@ def needs_eigenbasis(shape, k: int) -> bool:
     from corrkit.spectral import load_cached
 
     k = int(min(k, shape.n_vertices))
-    eig = getattr(shape, "_eig", None)
-    if eig is not None and len(eig[0]) >= k:
+    if shape.eigenpairs_in_memory >= k:
         return False
     return load_cached(shape.content_key, k, shape.n_vertices, shape.mass) is None
 

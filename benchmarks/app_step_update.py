@@ -7,7 +7,7 @@ A torus of about 5k vertices is matched against a permuted, stretched copy with 
 truth, in a real main window (:func:`corrkit_app.build.build_app`). IFM* (``ifm`` with
 ``samples=500``, ``k_step=1``) runs on the pipeline's worker thread; for every step the GUI thread
 
-- ``apply``: takes the step result (``RunController._on_step``): ``SessionModel.set_map``, which
+- ``apply``: takes the step result (the run controller's step handler): ``SessionModel.set_map``, which
   recolours the target (colour upload to Open3D), the legend, the plot point and the panel labels;
 - ``render``: then renders the views that asked for a frame (the target; the source keeps its
   colours). In the app this frame comes from the coalescing timer a moment later; here it is

@@ -126,6 +126,11 @@ class Shape:
         self._eig = found
         return found
 
+    @property
+    def eigenpairs_in_memory(self) -> int:
+        """How many eigenpairs :meth:`eigenbasis` holds in memory (0 before the first call)."""
+        return 0 if self._eig is None else len(self._eig[0])
+
     def to_file_indices(self, clean_idx: np.ndarray) -> np.ndarray:
         """Translate cleaned-vertex indices to the file's vertex indices (0-based)."""
         return self.clean_to_file[np.asarray(clean_idx)]
