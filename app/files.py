@@ -112,11 +112,14 @@ def read_landmark_files(paths: list[str | os.PathLike], source, target) -> tuple
         return pairs, names, [f"source: {s_pp.name}, target: {t_pp.name}", *notes]
     if len(paths) != 1:
         raise LandmarkError("give one landmark pair file (.txt) or two MeshLab .pp files")
+    from corrkit.errors import CorrkitError
+    from corrkit.inputs import read_input_text
+
     pairs = read_landmarks(paths[0])
     check_landmarks(pairs, source.n_file_vertices, target.n_file_vertices, path=paths[0])
     try:
-        names = parse_landmark_names(paths[0].read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError):
+        names = parse_landmark_names(read_input_text(paths[0], "landmark file", LandmarkError))
+    except CorrkitError:
         names = []
     if len(names) != len(pairs):
         names = []
@@ -132,14 +135,17 @@ def write_landmark_file(path: str | os.PathLike, pairs: np.ndarray, names: list[
 
 def is_pair_text(path: Path) -> bool:
     """True if a text file looks like landmark pairs (two integer columns) rather than a map."""
+    from corrkit.errors import CorrkitError
+    from corrkit.inputs import read_input_bytes
+
     try:
-        with open(path, encoding="utf-8", errors="replace") as f:
-            for line in f:
-                body = line.split("#", 1)[0].replace(",", " ").split()
-                if body:
-                    return len(body) == 2
-    except OSError:
+        text = read_input_bytes(path, "file").decode("utf-8", errors="replace")  # a regular file, size-capped
+    except CorrkitError:
         return False
+    for line in text.splitlines():
+        body = line.split("#", 1)[0].replace(",", " ").split()
+        if body:
+            return len(body) == 2
     return False
 
 

@@ -62,14 +62,42 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+#: Bounds of ``--size`` (pixels): 8192 x 8192 is a 256 MB picture, and each view renders its half.
+MIN_SIZE, MAX_SIZE = (200, 150), (8192, 8192)
+
+
 def _parse_size(text: str) -> tuple[int, int]:
     try:
         w, h = (int(v) for v in text.lower().split("x"))
-        if w < 200 or h < 150:
-            raise ValueError
-        return w, h
     except ValueError:
-        raise SystemExit(f"corrkit-app: error: --size must look like 1600x700, got {text!r}") from None
+        raise SystemExit(f"corrkit-app: error: --size must look like 1600x700, got {text[:40]!r}") from None
+    if not (MIN_SIZE[0] <= w <= MAX_SIZE[0] and MIN_SIZE[1] <= h <= MAX_SIZE[1]):
+        raise SystemExit(f"corrkit-app: error: --size {w}x{h} is outside {MIN_SIZE[0]}x{MIN_SIZE[1]} to "
+                         f"{MAX_SIZE[0]}x{MAX_SIZE[1]} pixels; give e.g. --size 1600x700")
+    return w, h
+
+
+def _check_files(args) -> str | None:
+    """The first problem with a file given on the command line, as one line naming it, or None.
+
+    Checked before Qt starts: each file must exist and be a regular file within the size limits of
+    :mod:`corrkit.inputs` (a FIFO or a device would block or never end). Content errors come later,
+    from the readers, in the same one-line form.
+    """
+    from corrkit.errors import CorrkitError
+    from corrkit.inputs import check_input_file
+
+    files = [(args.source, "source mesh", "mesh"), (args.target, "target mesh", "mesh"), (args.map, "map file", "file")]
+    files += [(p, "ground-truth file", "file") for p in args.gt or []]
+    files += [(p, "landmark file", "file") for p in args.landmarks or []]
+    for path, what, kind in files:
+        if path is None:
+            continue
+        try:
+            check_input_file(path, what, CorrkitError, kind)
+        except CorrkitError as exc:
+            return str(exc)
+    return None
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -88,6 +116,10 @@ def main(argv: list[str] | None = None) -> int:
         print("corrkit-app: error: --set needs --run", file=sys.stderr)
         return 2
     size = _parse_size(args.size)
+    problem = _check_files(args)
+    if problem:
+        print(f"corrkit-app: error: {problem}", file=sys.stderr)
+        return 2
     from corrkit.allocator import tune_allocator
 
     tune_allocator()

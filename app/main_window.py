@@ -465,9 +465,13 @@ class MainWindow(QMainWindow):
     @guarded
     def save_screenshot(self, path) -> bool:
         """Write both views and the legend as a PNG."""
+        from corrkit.atomicio import atomic_path
+
         pm = self.grab_views()
-        if not pm.save(str(path)):
-            raise CorrkitError("cannot write the screenshot", path=path, fix="Check the folder exists and is writable.")
+        with atomic_path(path) as tmp:  # a temporary name with the same extension, renamed on success
+            if not pm.save(str(tmp)):
+                raise CorrkitError("cannot write the screenshot", path=path,
+                                   fix="Check the folder exists and is writable.")
         self.status(f"Screenshot saved to {path}.")
         return True
 

@@ -334,20 +334,19 @@ class PipelinePanel(QWidget):
 
     def save_preset(self, path) -> Path:
         """Write the current choice as a preset JSON file."""
+        from corrkit.atomicio import write_text
+
         path = Path(path)
-        try:
-            path.write_text(json.dumps(self.preset(), indent=1) + "\n")
-        except OSError as exc:
-            raise CorrkitError(f"cannot write the preset ({exc.strerror})", path=path) from None
+        write_text(path, json.dumps(self.preset(), indent=1) + "\n")  # atomic; OutputError names the problem
         return path
 
     def load_preset(self, path) -> None:
         """Read a preset JSON file and apply it."""
+        from corrkit.inputs import read_input_bytes
+        from corrkit.jsoncheck import JsonReader
+
         path = Path(path)
-        try:
-            data = json.loads(path.read_text())
-        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-            raise CorrkitError(f"is not a readable preset file ({exc})", path=path) from None
+        data = JsonReader(path, fix="Load a file saved by 'Save preset'.").parse(read_input_bytes(path, "preset file"))
         if not isinstance(data, dict) or "corrkit_preset" not in data:
             raise CorrkitError("is not a corrkit preset file", path=path, fix="Load a file saved by 'Save preset'.")
         self.apply_preset(data, source=str(path))

@@ -79,7 +79,11 @@ class Autosaver:
             return
         w = self.window
         path = self.file()
-        data = _autosave.read_autosave(path) if path is not None else None
+        try:
+            data = _autosave.read_autosave(path) if path is not None else None
+        except _autosave.AutosaveDamaged as exc:  # kept aside; the pair starts fresh
+            w.dialogs.warning(str(exc))
+            return
         if not data:
             return
         if not belongs_to(data, w.model):

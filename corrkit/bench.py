@@ -471,8 +471,10 @@ def run_bench(
     if print_table:
         print(table, flush=True)
     if json_out is not None:
+        from .atomicio import write_text
+
         Path(json_out).parent.mkdir(parents=True, exist_ok=True)
-        Path(json_out).write_text(json.dumps(_jsonable(result), indent=1))
+        write_text(json_out, json.dumps(_jsonable(result), indent=1))
     if plot_dir is not None:
         result["plots"] = [str(p) for p in write_plots(summary, settings, labels, plot_dir)]
     return result
@@ -546,14 +548,23 @@ def run_from_args(args: argparse.Namespace) -> dict[str, Any]:
     if args.markdown:
         labels = [m.label for m in parse_methods(args.methods)]
         baseline = "zoomout" if "zoomout" in labels else None
-        Path(args.markdown).write_text(format_markdown(result["summary"], settings, labels, baseline) + "\n")
+        from .atomicio import write_text
+
+        write_text(args.markdown, format_markdown(result["summary"], settings, labels, baseline) + "\n")
     return result
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """``corrkit bench`` as a function: parse ``argv`` (without the program name), run, return 0."""
+    from .atomicio import check_output_file, check_output_folder, output_transaction
+
     parser = add_arguments(argparse.ArgumentParser(prog="corrkit bench", description=__doc__.splitlines()[0]))
-    run_from_args(parser.parse_args(argv))
+    args = parser.parse_args(argv)
+    check_output_file(args.json, "--json")  # before hours of work, not after
+    check_output_file(args.markdown, "--markdown")
+    check_output_folder(args.plots, "--plots")
+    with output_transaction():  # the JSON, the table and the plots change together or not at all
+        run_from_args(args)
     return 0
 
 

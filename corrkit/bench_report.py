@@ -130,8 +130,11 @@ def format_markdown(summary: Mapping[str, Any], settings: Sequence[str], labels:
 
 
 def _save(fig, path: Path) -> Path:
+    from .atomicio import atomic_path
+
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
+    with atomic_path(path) as tmp:  # a temporary name with the extension, renamed on success
+        fig.savefig(tmp, dpi=120, format="png")
     return path
 
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import time
 import warnings
@@ -50,7 +51,11 @@ def build_parser() -> argparse.ArgumentParser:
 
     m = sub.add_parser("match", help="match two meshes and write the point-to-point map",
                        description="Match SOURCE and TARGET; write, for every TARGET vertex (file order), "
-                       "its matched SOURCE vertex.",
+                       "its matched SOURCE vertex.\n\n"
+                       "Output paths are checked before the work; all outputs are written atomically at the end\n"
+                       "and never over an input. Exit status: 0 done, 2 a user error, 1 an internal error,\n"
+                       "130/143 after SIGINT/SIGTERM. Input limits: CORRKIT_MAX_MESH_BYTES (2G),\n"
+                       "CORRKIT_MAX_FILE_BYTES (256M), CORRKIT_MAX_LANDMARKS (1000); see docs/reliability.md.",
                        formatter_class=argparse.RawDescriptionHelpFormatter)
     m.epilog_kinds = ("initialiser", "refiner")
     m.add_argument("source", help="source mesh (OFF, PLY, OBJ, STL)")
@@ -184,16 +189,93 @@ def _split_sets(items: Sequence[str], init_name: str, refine_name: str) -> tuple
     return init_params, refine_params
 
 
+def _match_inputs(args: argparse.Namespace) -> dict[str, str | None]:
+    """The input files of ``corrkit match``, by what they are (outputs must not overwrite them)."""
+    return {"source mesh": args.source, "target mesh": args.target, "landmark file": args.landmarks,
+            "ground-truth file": args.gt}
+
+
+def check_match_outputs(args: argparse.Namespace) -> None:
+    """Check every output of ``corrkit match`` before any work (see :mod:`corrkit.atomicio`).
+
+    Each output must be writable (folder exists, is writable, is not a device or a folder) and
+    must not be one of the inputs; in the ``--export`` folder, no input may carry the name of a file
+    the built-in exporters write.
+    """
+    from .atomicio import check_output_file, check_output_folder, refuse_clobber
+
+    inputs = _match_inputs(args)
+    for option in ("--out", "--fmap", "--session"):
+        path = getattr(args, option[2:])
+        if path is not None:
+            check_output_file(path, option)
+            refuse_clobber(path, option, inputs)
+    if args.export is not None:
+        folder = check_output_folder(args.export, "--export")
+        prefix = f"{Path(args.source).stem}--{Path(args.target).stem}_"
+        for label, inp in inputs.items():
+            if inp and Path(inp).exists() and Path(os.path.realpath(inp)).parent == folder \
+                    and Path(inp).name.startswith(prefix):
+                from .atomicio import OutputError
+
+                raise OutputError(f"--export would overwrite the {label} {inp} (exports are named {prefix}*)",
+                                  path=args.export, fix="Export into another folder.")
+
+
+def _estimated_sizes(args: argparse.Namespace, source: Any, target: Any) -> dict[str, int]:
+    """Rough sizes of the outputs in bytes (a lower bound), to refuse a full disk before the work."""
+    digits = len(str(source.n_file_vertices)) + 1
+    maps = target.n_file_vertices * digits
+    sizes: dict[str, int] = {}
+    if args.out:
+        sizes[args.out] = 8 * target.n_file_vertices if args.out.lower().endswith(".npy") else maps
+    if args.session:
+        sizes[args.session] = maps
+    if args.export:
+        folder = Path(args.export)
+        sizes[str(folder / "maps")] = 2 * maps + 8 * (source.n_file_vertices + target.n_file_vertices)
+        sizes[str(folder / "ply")] = 12 * (source.n_file_vertices + target.n_file_vertices)
+    return sizes
+
+
 def cmd_match(args: argparse.Namespace) -> int:
-    """``corrkit match``."""
+    """``corrkit match``: outputs are checked first, then written together at the end (atomically)."""
+    from .atomicio import check_room, output_transaction, protected_inputs
+
+    init_params, refine_params = _split_sets(args.set, args.init, args.refine)
+    check_match_outputs(args)
+    written: list[str] = []
+    with protected_inputs(_match_inputs(args)), output_transaction():
+        result, source, target, gt, p2p_file, progress = _run_match_command(args, init_params, refine_params,
+                                                                             written, check_room)
+    for line in written:
+        progress.stage(line)
+    timing = ", ".join(f"{k} {v:.2f}s" for k, v in result.timings.items())
+    print(f"corrkit: matched {target.name} -> {source.name} with {args.init} + {args.refine}; {timing}; "
+          f"total {sum(result.timings.values()):.2f}s")
+    if gt is not None:
+        import numpy as np
+
+        from .evaluation import geodesic_errors
+
+        gt_lines = np.arange(target.n_file_vertices)
+        err = geodesic_errors(result.p2p, source.file_to_clean[gt], target.file_to_clean[gt_lines], source)
+        exact = float(np.mean(p2p_file == gt))
+        print(f"corrkit: mean geodesic error {np.mean(err):.4f} (x sqrt(source area)), median "
+              f"{np.median(err):.4f}, exact matches {100 * exact:.1f}%")
+    return 0
+
+
+def _run_match_command(args, init_params, refine_params, written, check_room):
+    """Load, match and write the outputs of ``corrkit match`` (inside its output transaction)."""
     import numpy as np
 
     from .landmarks import check_landmarks, read_landmarks
     from .mapio import p2p_to_file_order, read_p2p, write_fmap, write_p2p
     from .pipeline import run_match
     from .shape import Shape
+
     progress = _Progress(args.quiet)
-    init_params, refine_params = _split_sets(args.set, args.init, args.refine)
     t = time.perf_counter()
     source = Shape.load(args.source, keep_largest_component=args.keep_largest)
     target = Shape.load(args.target, keep_largest_component=args.keep_largest)
@@ -209,7 +291,8 @@ def cmd_match(args: argparse.Namespace) -> int:
     gt = None
     if args.gt:
         gt = read_p2p(args.gt, n_target=target.n_file_vertices, n_source=source.n_file_vertices,
-                      one_based=args.gt_one_based or None)
+                      one_based=args.gt_one_based or None, what="ground-truth file")
+    check_room(_estimated_sizes(args, source, target))
 
     progress.stage(f"initial map ({args.init}) and refinement ({args.refine})")
     exporting = bool(args.export or args.session)
@@ -244,11 +327,13 @@ def cmd_match(args: argparse.Namespace) -> int:
         result.timings["refinement"] -= metric_time[0]
         result.timings["metrics"] = metric_time[0]
     p2p_file = p2p_to_file_order(result.p2p, source, target)
+    _test_hook("before-write")
     if args.out:
         write_p2p(args.out, p2p_file, one_based=args.one_based, source_name=source.name, target_name=target.name)
-        progress.stage(f"wrote {args.out} ({len(p2p_file)} lines, {'1' if args.one_based else '0'}-based)")
+        written.append(f"wrote {args.out} ({len(p2p_file)} lines, {'1' if args.one_based else '0'}-based)")
     if args.fmap:
         write_fmap(args.fmap, result.final.C)
+        written.append(f"wrote {args.fmap}")
     if exporting:
         from .export import bundle_from_match, run_exporters, write_session
 
@@ -257,58 +342,73 @@ def cmd_match(args: argparse.Namespace) -> int:
                                    args.refine, refine_params, metrics, ground_truth=args.gt,
                                    keep_largest_component=args.keep_largest)
         if args.export:
-            written = run_exporters(bundle, args.export, params={"maps": {"one_based": args.one_based}})
-            progress.stage(f"exported {len(written)} files into {args.export}")
+            files = run_exporters(bundle, args.export, params={"maps": {"one_based": args.one_based}})
+            written.append(f"exported {len(files)} files into {args.export}")
         if args.session:
             write_session(args.session, bundle)
-            progress.stage(f"wrote session {args.session}")
-    timing = ", ".join(f"{k} {v:.2f}s" for k, v in result.timings.items())
-    print(f"corrkit: matched {target.name} -> {source.name} with {args.init} + {args.refine}; {timing}; "
-          f"total {sum(result.timings.values()):.2f}s")
-    if gt is not None:
-        from .evaluation import geodesic_errors
+            written.append(f"wrote session {args.session}")
+    _test_hook("after-write")
+    return result, source, target, gt, p2p_file, progress
 
-        gt_lines = np.arange(target.n_file_vertices)
-        err = geodesic_errors(result.p2p, source.file_to_clean[gt], target.file_to_clean[gt_lines], source)
-        exact = float(np.mean(p2p_file == gt))
-        print(f"corrkit: mean geodesic error {np.mean(err):.4f} (x sqrt(source area)), median "
-              f"{np.median(err):.4f}, exact matches {100 * exact:.1f}%")
-    return 0
+
+def _test_hook(point: str) -> None:
+    """Pause at ``point`` when ``CORRKIT_TEST_PAUSE=point:seconds`` is set (the signal tests aim there).
+
+    The tests send SIGINT, SIGTERM or SIGKILL while ``corrkit match`` sits between writing its
+    temporary output files and renaming them; it prints ``corrkit: paused at <point>`` first.
+    """
+    spec = os.environ.get("CORRKIT_TEST_PAUSE", "")
+    name, _, seconds = spec.partition(":")
+    if name == point:
+        print(f"corrkit: paused at {point}", file=sys.stderr, flush=True)
+        time.sleep(float(seconds or 30))
 
 
 def _landmark_file_names(path: str, count: int) -> list[str]:
     """Names from trailing ``# name`` comments of a landmark pair file (empty when they do not fit)."""
+    from .errors import CorrkitError
+    from .inputs import read_input_text
+
     names = []
     try:
-        for raw in Path(path).read_text(encoding="utf-8").splitlines():
+        for raw in read_input_text(path, "landmark file").splitlines():
             body, _, comment = raw.partition("#")
             if body.replace(",", " ").strip():
                 names.append(comment.strip())
-    except (OSError, UnicodeDecodeError):
+    except CorrkitError:
         return []
     return names if len(names) == count else []
 
 
 def cmd_export(args: argparse.Namespace) -> int:
-    """``corrkit export``: re-export a saved session."""
+    """``corrkit export``: re-export a saved session (all files written together at the end)."""
+    from .atomicio import check_output_folder, output_transaction, protected_inputs
     from .export import bundle_from_session, read_session, run_exporters
 
+    check_output_folder(args.out, "OUT")
     session = read_session(args.session)
     for note in session.notes:
         print(f"corrkit: note: {note}", file=sys.stderr)
-    bundle = bundle_from_session(session)
-    names = [n.strip() for n in args.only.split(",") if n.strip()] if args.only else None
-    written = run_exporters(bundle, args.out, names,
-                            params={"maps": {"one_based": args.one_based}, "metrics": {"x": args.x}})
+    inputs = {"session file": args.session, "source mesh": session.source, "target mesh": session.target,
+              "ground-truth file": session.ground_truth}
+    with protected_inputs(inputs), output_transaction():
+        bundle = bundle_from_session(session)
+        names = [n.strip() for n in args.only.split(",") if n.strip()] if args.only else None
+        written = run_exporters(bundle, args.out, names,
+                                params={"maps": {"one_based": args.one_based}, "metrics": {"x": args.x}})
+        _test_hook("after-write")
     print(f"corrkit: wrote {len(written)} files into {args.out}")
     return 0
 
 
 def cmd_plugins(args: argparse.Namespace) -> int:
-    """``corrkit plugins``: list every plugin with its parameters; warn where a declaration disagrees."""
-    from .registry import KINDS, check_signature, registry
+    """``corrkit plugins``: list every plugin with its parameters, then clashes, broken plugins and
+    declarations that disagree with their implementation."""
+    from .registry import KINDS, PluginWarning, check_signature, registry
 
-    reg = registry()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", PluginWarning)  # listed below instead
+        reg = registry()
     for kind in KINDS:
         specs = reg.of_kind(kind)
         print(f"{kind}s:")
@@ -319,8 +419,11 @@ def cmd_plugins(args: argparse.Namespace) -> int:
             print(f"      {s.description}")
             for p in s.params:
                 print(f"      - {p.describe()}")
+        for qualified, s in reg.shadowed(kind):
+            print(f"  {qualified}: {s.title}  [{s.source}; its plain name '{s.name}' is the built-in's, so only "
+                  f"this qualified name selects it]")
     problems = list(reg.problems)
-    for s in reg:
+    for s in [*reg, *(spec for kind in KINDS for _, spec in reg.shadowed(kind))]:
         if not s.is_builtin:  # the built-ins are checked by the test suite
             problems += check_signature(s)
     for problem in problems:
@@ -333,20 +436,31 @@ def _format_warning(message, category, filename, lineno, line=None) -> str:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of the ``corrkit`` command; returns the exit status."""
+    """Entry point of the ``corrkit`` command; returns the exit status (see :func:`_guarded`)."""
     argv = list(sys.argv[1:] if argv is None else argv)
-    from .allocator import tune_allocator
-
-    tune_allocator()
     if argv[:1] == ["gui"]:
         from corrkit_app.main import main as app_main
 
         return app_main(argv[1:])
+    install_signal_handlers()
+    try:  # a signal while modules import or arguments parse: the same exit as during the work
+        return _main(argv)
+    except KeyboardInterrupt as exc:
+        return _interrupted(exc)
+
+
+def _main(argv: list[str]) -> int:
+    from .allocator import tune_allocator
+
+    tune_allocator()
     debug = "--debug" in argv
     if argv[:1] == ["bench"]:
-        from .bench import main as bench_main
+        def bench() -> int:
+            from .bench import main as bench_main
 
-        return _guarded(lambda: bench_main([a for a in argv[1:] if a != "--debug"]), debug)
+            return bench_main([a for a in argv[1:] if a != "--debug"])
+
+        return _guarded(bench, debug)
     parser = build_parser()
     args = parser.parse_args(argv)
     if not args.command:
@@ -356,8 +470,43 @@ def main(argv: Sequence[str] | None = None) -> int:
     return _guarded(lambda: commands[args.command](args), debug)
 
 
+class Terminated(KeyboardInterrupt):
+    """Raised in the main thread by SIGTERM, so that it unwinds like Ctrl-C (outputs untouched)."""
+
+
+#: Exit statuses after a signal: 128 + the signal number, as shells report them.
+EXIT_SIGINT, EXIT_SIGTERM = 130, 143
+
+
+def _raise_terminated(signum, frame) -> None:
+    raise Terminated()
+
+
+def install_signal_handlers() -> None:
+    """SIGTERM unwinds like Ctrl-C (SIGINT), so both leave every output as it was; main thread only."""
+    import signal
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        return
+    signal.signal(signal.SIGTERM, _raise_terminated)
+    if signal.getsignal(signal.SIGINT) is signal.SIG_DFL:
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+
+
+def _interrupted(exc: KeyboardInterrupt) -> int:
+    """``corrkit: interrupted`` on stderr; the exit status of the signal."""
+    terminated = isinstance(exc, Terminated)
+    print(f"corrkit: interrupted{' (SIGTERM)' if terminated else ''}", file=sys.stderr)
+    return EXIT_SIGTERM if terminated else EXIT_SIGINT
+
+
 def _guarded(run, debug: bool) -> int:
-    """Run a command; a user error becomes one line on stderr (a traceback only with --debug)."""
+    """Run a command; a user error becomes one line on stderr (a traceback only with --debug).
+
+    Exit statuses: 0 success, 2 a user error (bad file, parameter or output path), 1 an internal
+    error, 130 after SIGINT (Ctrl-C) and 143 after SIGTERM, with ``corrkit: interrupted``.
+    """
     from .errors import CorrkitError
 
     warnings.formatwarning = _format_warning
@@ -368,9 +517,8 @@ def _guarded(run, debug: bool) -> int:
             raise
         print(f"corrkit: error: {exc}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
-        print("corrkit: interrupted", file=sys.stderr)
-        return 130
+    except KeyboardInterrupt as exc:
+        return _interrupted(exc)
     except Exception as exc:  # an unexpected failure: one line, traceback with --debug
         if debug:
             raise

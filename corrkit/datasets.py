@@ -70,12 +70,10 @@ def resolve_dataset(path_or_name: str | os.PathLike, root: str | os.PathLike | N
 
 def read_vts(path: str | os.PathLike, one_based: bool = True) -> np.ndarray:
     """Read a ``.vts`` file into a ``(k,)`` int64 array of **0-based file** vertex indices."""
+    from .inputs import read_input_text
+
     path = Path(path)
-    try:
-        text = path.read_text()
-    except OSError as exc:
-        raise DatasetError(f"cannot read ground truth ({exc.strerror or exc})", path=path,
-                           fix="Check that the dataset has a corres/ folder.") from None
+    text = read_input_text(path, "ground-truth file", DatasetError)
     try:
         values = [int(tok) for line in text.splitlines() if line.strip() and not line.lstrip().startswith("#")
                   for tok in line.split()[:1]]
@@ -84,6 +82,9 @@ def read_vts(path: str | os.PathLike, one_based: bool = True) -> np.ndarray:
                            fix="Each line of a .vts file holds one vertex index.") from None
     if not values:
         raise DatasetError("ground-truth file is empty", path=path)
+    if max(abs(v) for v in values) >= 2**62:
+        raise DatasetError("ground truth holds an index too large to be a vertex", path=path,
+                           fix="Each line of a .vts file holds one vertex index.")
     idx = np.asarray(values, dtype=np.int64)
     if one_based:
         if idx.min() < 1:
@@ -237,11 +238,10 @@ class CorrespondenceDataset:
         Fields are separated by whitespace, tabs or a comma; blank lines and ``#`` comments are
         skipped. The same format as ``faust_r/test_pairs.txt``.
         """
+        from .inputs import read_input_text
+
         path = Path(path)
-        try:
-            lines = path.read_text().splitlines()
-        except OSError as exc:
-            raise DatasetError(f"cannot read the pair list ({exc.strerror or exc})", path=path) from None
+        lines = read_input_text(path, "pair list", DatasetError).splitlines()
         out = []
         for lineno, line in enumerate(lines, 1):
             line = line.split("#", 1)[0].replace(",", " ").strip()

@@ -152,9 +152,12 @@ def read_vertex_features(path: str | os.PathLike, n_file_vertices: int) -> np.nd
     path = Path(path)
     fix = (f"Save one row per vertex of the mesh file, in the file's vertex order: an array of shape "
            f"({n_file_vertices}, features), e.g. numpy.save(path, features).")
-    if not path.is_file():
+    if not os.path.lexists(path):
         raise DescriptorError("descriptor file not found", path=path,
                               fix=f"{fix} Or point descriptor_file at it (a path template with {{stem}}).")
+    from .inputs import check_input_file
+
+    check_input_file(path, "descriptor file", DescriptorError, "mesh")  # a regular file, within the mesh limit
     try:
         features = np.load(path, allow_pickle=False)
     except Exception as exc:

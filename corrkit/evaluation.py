@@ -18,8 +18,6 @@ are factorised once per shape, and many sources are solved together (multi right
 
 from __future__ import annotations
 
-import os
-import tempfile
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -247,19 +245,15 @@ def _load_matrix(path: Path, n: int) -> np.ndarray | None:
 
 
 def _store_matrix(path: Path, D: np.ndarray) -> None:
-    tmp = None
+    """Write a distance matrix atomically (:mod:`corrkit.atomicio`); failures are ignored (a cache)."""
+    from .atomicio import save_npy
+    from .errors import CorrkitError
+
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp")
-        with os.fdopen(fd, "wb") as fh:
-            np.save(fh, D, allow_pickle=False)
-        os.replace(tmp, path)
-    except OSError:
-        if tmp is not None:
-            try:
-                os.unlink(tmp)
-            except OSError:
-                pass
+        save_npy(path, D)
+    except (OSError, CorrkitError):
+        pass
 
 
 # ---------------------------------------------------------------------------------------------

@@ -241,13 +241,9 @@ def step_metrics(state, p2p: np.ndarray | None, source, target, evaluator: Geode
 
 
 def _folder(path: str | os.PathLike) -> Path:
-    folder = Path(path)
-    try:
-        folder.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise ExportError(f"cannot create the export folder ({exc.strerror})", path=folder,
-                          fix="Choose a folder you can write to.") from None
-    return folder
+    from .atomicio import make_folder
+
+    return make_folder(path, "export folder")
 
 
 def _name(result: MatchBundle, prefix: str | None) -> str:
@@ -312,13 +308,17 @@ def write_colored_ply(path: str | os.PathLike, shape, colors_clean: np.ndarray) 
     F = shape.clean_to_file[shape.faces].astype(np.int32)
     rgb = np.clip(np.asarray(colors_clean, dtype=np.float64)[shape.file_to_clean], 0, 1)
     rgba = np.hstack([rgb, np.ones((len(rgb), 1))])
+    from .atomicio import atomic_path
+
     ms = pymeshlab.MeshSet()
     ms.add_mesh(pymeshlab.Mesh(vertex_matrix=V, face_matrix=F, v_color_matrix=rgba), shape.name)
-    try:
-        ms.save_current_mesh(str(path), binary=True, save_vertex_color=True, save_vertex_normal=False,
-                             save_face_color=False, save_wedge_texcoord=False, save_wedge_normal=False)
-    except Exception as exc:  # noqa: BLE001 - pymeshlab raises its own error type
-        raise ExportError(f"cannot write the PLY file ({exc})", path=path) from None
+    with atomic_path(path) as tmp:  # pymeshlab writes in place: a temporary name, then the rename
+        try:
+            ms.save_current_mesh(str(tmp), binary=True, save_vertex_color=True, save_vertex_normal=False,
+                                 save_face_color=False, save_wedge_texcoord=False, save_wedge_normal=False)
+        except Exception as exc:  # noqa: BLE001 - pymeshlab raises its own error type
+            raise ExportError(f"cannot write the PLY file ({exc})", path=path,
+                              fix="Check the folder is writable and the disk is not full.") from None
     return path
 
 
@@ -361,8 +361,10 @@ def export_landmarks(result: MatchBundle, path: str | os.PathLike, prefix: str |
 
 def write_metrics_csv(path: str | os.PathLike, rows: Iterable[Mapping[str, Any]]) -> Path:
     """Write metric rows (keys of :data:`METRIC_FIELDS`) as CSV; NaN is written as an empty cell."""
+    from .atomicio import atomic_write
+
     path = Path(path)
-    with open(path, "w", newline="") as fh:
+    with atomic_write(path, "w", newline="") as fh:
         w = csv.DictWriter(fh, fieldnames=list(METRIC_FIELDS), extrasaction="ignore")
         w.writeheader()
         for row in rows:
@@ -378,8 +380,12 @@ def _csv_value(v: Any) -> Any:
 
 def read_metrics_csv(path: str | os.PathLike) -> list[dict[str, Any]]:
     """Read a metrics CSV back (numbers as int/float, empty cells as NaN)."""
+    import io
+
+    from .inputs import read_input_text
+
     out = []
-    with open(path, newline="") as fh:
+    with io.StringIO(read_input_text(path, "metrics file", ExportError), newline="") as fh:
         for row in csv.DictReader(fh):
             r: dict[str, Any] = {}
             for k, v in row.items():
@@ -412,6 +418,8 @@ def write_metric_plots(folder: str | os.PathLike, rows: Sequence[Mapping[str, An
         from matplotlib.figure import Figure
     except ImportError:
         raise ExportError("plots need matplotlib", fix="Install it: pip install matplotlib.") from None
+    from .atomicio import atomic_path
+
     folder = _folder(folder)
     runs = runs_of(rows)
     out = []
@@ -431,7 +439,8 @@ def write_metric_plots(folder: str | os.PathLike, rows: Sequence[Mapping[str, An
         ax.legend(fontsize=7)
         fig.tight_layout()
         p = folder / f"{prefix}_{metric}.png"
-        fig.savefig(p)
+        with atomic_path(p) as tmp:  # a temporary name with the extension, renamed on success
+            fig.savefig(tmp, format="png")
         out.append(p)
     return out
 
@@ -596,14 +605,11 @@ def session_dict(result: MatchBundle, session_path: str | os.PathLike) -> dict[s
 def write_session(path: str | os.PathLike, result: MatchBundle) -> Path:
     """Write a session file: mesh paths with SHA-256 of their bytes, landmarks, plugin names and
     parameters, the final map (file order, 0-based), ``C``, per-step metrics and the corrkit version."""
+    from .atomicio import write_text
+
     path = Path(path)
     data = session_dict(result, path)
-    tmp = path.with_name(path.name + ".tmp")
-    try:
-        tmp.write_text(json.dumps(data, indent=1, allow_nan=False) + "\n")
-        os.replace(tmp, path)
-    except OSError as exc:
-        raise ExportError(f"cannot write the session file ({exc.strerror})", path=path) from None
+    write_text(path, json.dumps(data, indent=1, allow_nan=False) + "\n")
     return path
 
 
@@ -629,18 +635,21 @@ class SessionData:
     notes: list[str] = field(default_factory=list)
 
 
-def _resolve_mesh(entry: Mapping[str, Any], session_path: Path, side: str) -> Path:
+def _resolve_mesh(entry: Mapping[str, Any], session_path: Path, side: str, read) -> Path:
+    entry = read.obj(entry, side)
     candidates = []
-    if entry.get("path"):
+    if read.string(entry.get("path"), f"{side}.path", optional=True):
         candidates.append(Path(entry["path"]))
-    if entry.get("relative_path"):
+    if read.string(entry.get("relative_path"), f"{side}.relative_path", optional=True):
         candidates.append((session_path.parent / entry["relative_path"]).resolve())
+    if not candidates:
+        raise read.fail(f"{side} has no mesh path")
     found = next((c for c in candidates if c.is_file()), None)
     if found is None:
-        shown = candidates[0] if candidates else "?"
+        shown = candidates[0]
         raise SessionError(f"the {side} mesh {shown} of this session was not found", path=session_path,
                            fix="Put the mesh back at that path (or beside the session file as it was saved).")
-    digest = entry.get("sha256")
+    digest = read.string(entry.get("sha256"), f"{side}.sha256", optional=True)
     if digest and file_sha256(found) != digest:
         raise SessionError(
             f"the {side} mesh file {found} changed since the session was saved (SHA-256 now "
@@ -652,58 +661,81 @@ def _resolve_mesh(entry: Mapping[str, Any], session_path: Path, side: str) -> Pa
     return found
 
 
+#: Largest functional map a session may hold (rows and columns).
+MAX_SESSION_FMAP = 2000
+#: Bound on the run and step numbers of metric rows.
+MAX_METRIC_INT = 10**9
+
+
 def read_session(path: str | os.PathLike) -> SessionData:
     """Read and check a session file; raises :class:`SessionError` with the problem and the fix
-    (unreadable file, wrong format, missing mesh, mesh file changed since saving)."""
+    (unreadable file, wrong format, a field of the wrong type or range, missing mesh, mesh file
+    changed since saving). Every field is checked (:class:`corrkit.jsoncheck.JsonReader`)."""
+    from .inputs import read_input_bytes
+    from .jsoncheck import JsonReader, type_name
+
     path = Path(path)
-    try:
-        data = json.loads(path.read_text())
-    except FileNotFoundError:
-        raise SessionError("session file not found", path=path, fix="Check the path.") from None
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise SessionError(f"is not a readable corrkit session file ({exc})", path=path) from None
+    read = JsonReader(path, SessionError, fix="Export the session again.")
+    data = read.parse(read_input_bytes(path, "session file", SessionError))
     if not isinstance(data, dict) or data.get("format") != SESSION_FORMAT:
-        raise SessionError("is not a corrkit session file (no \"format\": \"corrkit-session\")", path=path,
-                           fix="Open a file written by Export > Session or 'corrkit match --session'.")
-    if int(data.get("version", 0)) > SESSION_VERSION:
-        raise SessionError(f"was written by a newer corrkit (session version {data.get('version')})", path=path,
-                           fix=f"Update corrkit (it was saved by corrkit {data.get('corrkit_version')}).")
-    try:
-        source = _resolve_mesh(data["source"], path, "source")
-        target = _resolve_mesh(data["target"], path, "target")
-        notes = []
-        gt = None
-        g = data.get("ground_truth")
-        if g and g.get("path"):
-            gp = Path(g["path"])
-            if not gp.is_file():
-                notes.append(f"ground truth {gp} not found; not loaded")
-            elif g.get("sha256") and file_sha256(gp) != g["sha256"]:
-                notes.append(f"ground truth {gp} changed since the session was saved; not loaded")
-            else:
-                gt = gp
-        lm = data.get("landmarks") or {}
-        pairs = np.asarray(lm.get("pairs", []), dtype=np.int64).reshape(-1, 2) - int(lm.get("index_base", 0))
-        m = data.get("map")
-        p2p = None
-        if m:
-            p2p = np.asarray(m["p2p"], dtype=np.int64) - int(m.get("index_base", 0))
-        f = data.get("fmap")
-        C = np.asarray(f["C"], dtype=np.float64).reshape(f["shape"]) if f else None
-        metrics = [{k: (float("nan") if v is None else v) for k, v in row.items()} for row in data.get("metrics", [])]
-        return SessionData(
-            path=path, source=source, target=target, ground_truth=gt, landmarks=pairs,
-            landmark_names=[str(n) for n in lm.get("names", [])],
-            initialiser=str(data.get("initialiser", {}).get("name", "fmap")),
-            init_params=dict(data.get("initialiser", {}).get("params", {})),
-            refiner=str(data.get("refiner", {}).get("name", "")),
-            refine_params=dict(data.get("refiner", {}).get("params", {})),
-            p2p_file=p2p, C=C, metrics=metrics, corrkit_version=str(data.get("corrkit_version", "?")),
-            keep_largest_component=bool(data.get("keep_largest_component", False)), notes=notes,
-        )
-    except (KeyError, TypeError, ValueError) as exc:
-        raise SessionError(f"is damaged ({type(exc).__name__}: {exc})", path=path,
-                           fix="Export the session again.") from None
+        got = "JSON null" if data is None else type_name(data)
+        raise SessionError(f"is not a corrkit session file ({got} without \"format\": \"corrkit-session\")",
+                           path=path, fix="Open a file written by Export > Session or 'corrkit match --session'.")
+    version = read.integer(data.get("version"), "version", low=1)
+    corrkit_version = str(read.scalar(data.get("corrkit_version", "?"), "corrkit_version"))
+    if version > SESSION_VERSION:
+        raise SessionError(f"was written by a newer corrkit (session version {version})", path=path,
+                           fix=f"Update corrkit (it was saved by corrkit {corrkit_version}).")
+    source = _resolve_mesh(data.get("source"), path, "source", read)
+    target = _resolve_mesh(data.get("target"), path, "target", read)
+    notes = []
+    gt = None
+    g = read.obj(data.get("ground_truth"), "ground_truth", optional=True)
+    if g and read.string(g.get("path"), "ground_truth.path", optional=True):
+        gp = Path(g["path"])
+        digest = read.string(g.get("sha256"), "ground_truth.sha256", optional=True)
+        if not gp.is_file():
+            notes.append(f"ground truth {gp} not found; not loaded")
+        elif digest and file_sha256(gp) != digest:
+            notes.append(f"ground truth {gp} changed since the session was saved; not loaded")
+        else:
+            gt = gp
+    lm = read.obj(data.get("landmarks"), "landmarks", optional=True) or {}
+    base = read.integer(lm.get("index_base", 0), "landmarks.index_base", 0, 1)
+    pairs = read.indices(lm.get("pairs", []), "landmarks.pairs", width=2) - base
+    names = [read.string(n, f"landmarks.names[{i}]")
+             for i, n in enumerate(read.sequence(lm.get("names", []), "landmarks.names"))]
+    if len(names) > len(pairs):
+        raise read.fail(f"landmarks.names has {len(names)} names for {len(pairs)} pairs")
+    m = read.obj(data.get("map"), "map", optional=True)
+    p2p = None
+    if m:
+        p2p = read.indices(m.get("p2p"), "map.p2p") - read.integer(m.get("index_base", 0), "map.index_base", 0, 1)
+    f = read.obj(data.get("fmap"), "fmap", optional=True)
+    C = None
+    if f:
+        shape = read.indices(f.get("shape"), "fmap.shape")
+        if len(shape) != 2 or shape.min() < 1 or shape.max() > MAX_SESSION_FMAP:
+            raise read.fail(f"fmap.shape is {shape.tolist()[:4]}, not two sizes in [1, {MAX_SESSION_FMAP}]")
+        C = read.matrix(f.get("C"), "fmap.C", (int(shape[0]), int(shape[1])))
+    metrics = []
+    for i, row in enumerate(read.sequence(data.get("metrics", []), "metrics")):
+        row = read.scalars(row, f"metrics[{i}]")
+        for key in ("run", "step"):
+            read.integer(row.get(key), f"metrics[{i}].{key}", -MAX_METRIC_INT, MAX_METRIC_INT)
+        metrics.append({k: (float("nan") if v is None else v) for k, v in row.items()})
+    init = read.obj(data.get("initialiser", {}), "initialiser")
+    ref = read.obj(data.get("refiner", {}), "refiner")
+    return SessionData(
+        path=path, source=source, target=target, ground_truth=gt, landmarks=pairs, landmark_names=names,
+        initialiser=read.string(init.get("name", "fmap"), "initialiser.name"),
+        init_params=read.scalars(init.get("params", {}), "initialiser.params"),
+        refiner=read.string(ref.get("name", ""), "refiner.name"),
+        refine_params=read.scalars(ref.get("params", {}), "refiner.params"),
+        p2p_file=p2p, C=C, metrics=metrics, corrkit_version=corrkit_version,
+        keep_largest_component=read.boolean(data.get("keep_largest_component", False), "keep_largest_component"),
+        notes=notes,
+    )
 
 
 def bundle_from_session(session: SessionData) -> MatchBundle:

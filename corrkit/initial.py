@@ -32,6 +32,65 @@ def shape_descriptors(shape, landmarks: np.ndarray | None, descriptor: str = "wk
     return normalize_columns(features, shape.mass)
 
 
+#: Descriptor values (vertices x columns) built at once per block of landmarks in :func:`descriptor_fmap`.
+LANDMARK_BLOCK_VALUES = 1_000_000
+
+
+def _descriptor_blocks(shape, landmarks: np.ndarray | None, descriptor: str, values: Mapping[str, Any],
+                       per_block: int):
+    """The columns of :func:`shape_descriptors` in order, in blocks of ``per_block`` landmarks.
+
+    The global columns (a call without landmarks) come first, then each block's landmark kernels:
+    the columns after the global ones of a call with that block. A plugin whose output does not
+    have this layout (checked) gets one call with the remaining landmarks.
+    """
+    if landmarks is None or len(landmarks) <= per_block:
+        yield shape_descriptors(shape, landmarks, descriptor, values)
+        return
+    base = shape_descriptors(shape, None, descriptor, values)
+    yield base
+    g, energies = base.shape[1], int(values.get("landmark_energies") or 0)
+    for start in range(0, len(landmarks), per_block):
+        block = landmarks[start:start + per_block]
+        cols = shape_descriptors(shape, block, descriptor, values)
+        if cols.shape[1] != g + len(block) * energies or not np.allclose(cols[:, :g], base):
+            yield shape_descriptors(shape, landmarks[start:], descriptor, values)[:, g:]
+            return
+        yield cols[:, g:]
+
+
+def _reduced_descriptors(shape, k: int, landmarks: np.ndarray | None, descriptor: str,
+                         values: Mapping[str, Any], per_block: int, comm: bool, orient: bool):
+    """``(evals, evecs, coef (k, p), multiplication ops (p, k, k) or None, orientation ops or None,
+    seconds spent on descriptors, p)`` of one shape, with its first ``k`` eigenpairs.
+
+    Built block by block (:func:`_descriptor_blocks`): with every landmark at once, the ``(n, p)``
+    descriptors (16 columns per landmark by default) and the ``(3f, p)`` gradients of the
+    orientation operators grew by ~12 MB per landmark at 7k vertices; each block is reduced to
+    k x k operators before the next one is built.
+    """
+    from .fmap import multiplication_operators, orientation_operators
+
+    coef, mult, rot = [], [], []
+    seconds = 0.0
+    evals = phi = None
+    t = time.perf_counter()
+    for desc in _descriptor_blocks(shape, landmarks, descriptor, values, per_block):
+        seconds += time.perf_counter() - t
+        if phi is None:  # after the first descriptors: one eigensolve serves both when descriptor_k >= k
+            evals, phi = shape.eigenbasis(k)
+        coef.append(phi.T @ (shape.mass[:, None] * desc))
+        if comm:
+            mult.append(multiplication_operators(phi, shape.mass, desc))
+        if orient:
+            rot.append(orientation_operators(shape.vertices, shape.faces, phi, desc))
+        del desc
+        t = time.perf_counter()
+    p = sum(c.shape[1] for c in coef)
+    return (evals, phi, np.hstack(coef), np.concatenate(mult) if comm else None,
+            np.concatenate(rot) if orient else None, seconds, p)
+
+
 def _common_scale(X: np.ndarray, Y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Scale two operator stacks by one factor so their mean Frobenius norm is 1.
 
@@ -67,25 +126,20 @@ def descriptor_fmap(
     declares them (:func:`shape_descriptors`). See :mod:`corrkit.fmap` for the energy. The
     returned ``p2p`` is recovered by nearest neighbour in ZoomOut's (adjoint) form.
     """
-    from .fmap import fit_functional_map, multiplication_operators, orientation_operators
+    from .fmap import fit_functional_map
 
     lm_M = None if landmarks is None or not len(landmarks) else np.asarray(landmarks)[:, 0]
     lm_N = None if landmarks is None or not len(landmarks) else np.asarray(landmarks)[:, 1]
     t0 = time.perf_counter()
     values = {"descriptor_k": descriptor_k, "n_descriptors": n_descriptors, "subsample": subsample,
               "landmark_energies": landmark_energies, "descriptor_file": descriptor_file}
-    desc_M = shape_descriptors(source, lm_M, descriptor, values)
-    desc_N = shape_descriptors(target, lm_N, descriptor, values)
-    t_desc = time.perf_counter() - t0
-    ev_M, phi_M = source.eigenbasis(k)
-    ev_N, phi_N = target.eigenbasis(k)
-    coef_M = phi_M.T @ (source.mass[:, None] * desc_M)
-    coef_N = phi_N.T @ (target.mass[:, None] * desc_N)
-    comm_M = multiplication_operators(phi_M, source.mass, desc_M) if w_comm > 0 else None
-    comm_N = multiplication_operators(phi_N, target.mass, desc_N) if w_comm > 0 else None
     use_orient = orientation and w_orient > 0
-    orient_M = orientation_operators(source.vertices, source.faces, phi_M, desc_M) if use_orient else None
-    orient_N = orientation_operators(target.vertices, target.faces, phi_N, desc_N) if use_orient else None
+    per_block = max(1, LANDMARK_BLOCK_VALUES // max(1, max(source.n_vertices, target.n_vertices) * landmark_energies))
+    ev_M, phi_M, coef_M, comm_M, orient_M, t_M, n_desc = _reduced_descriptors(
+        source, k, lm_M, descriptor, values, per_block, w_comm > 0, use_orient)
+    ev_N, phi_N, coef_N, comm_N, orient_N, t_N, _ = _reduced_descriptors(
+        target, k, lm_N, descriptor, values, per_block, w_comm > 0, use_orient)
+    t_desc = t_M + t_N
     if comm_M is not None:
         comm_M, comm_N = _common_scale(comm_M, comm_N)
     if orient_M is not None:
@@ -95,6 +149,6 @@ def descriptor_fmap(
         w_desc=w_desc, w_lap=w_lap, w_comm=w_comm, w_orient=w_orient if use_orient else 0.0,
     )
     timings = {"descriptors": t_desc, "fit": time.perf_counter() - t0 - t_desc}
-    return InitialMap(C=C, info={"landmarks": landmarks, "descriptors": desc_M.shape[1], "timings": timings},
+    return InitialMap(C=C, info={"landmarks": landmarks, "descriptors": n_desc, "timings": timings},
                       dense=lambda: fmap_to_p2p(C, phi_M, phi_N, "adjoint"))
 

@@ -13,6 +13,12 @@ import numpy as np
 
 from .errors import LandmarkError
 
+#: The most landmark pairs accepted. Each landmark adds ``landmark_energies`` (default 16) kernel
+#: columns to the initial map's descriptors, so its time grows linearly with their number (about
+#: 0.35 s per landmark at 7k vertices on a shared 2-core machine); beyond a few hundred, a
+#: pointwise map (``corrkit-app --map``) is the better input. Override: ``CORRKIT_MAX_LANDMARKS``.
+MAX_LANDMARKS = 1000
+
 
 def parse_landmarks(text: str, path: str | os.PathLike | None = None, one_based: bool = False) -> np.ndarray:
     """Parse landmark pair text into an ``(l, 2)`` int64 array of 0-based file indices.
@@ -24,6 +30,7 @@ def parse_landmarks(text: str, path: str | os.PathLike | None = None, one_based:
     """
     rows: list[tuple[int, int]] = []
     lines_of: list[int] = []
+    limit = max_landmarks()
     for lineno, raw in enumerate(text.splitlines(), start=1):
         line = raw.split("#", 1)[0].replace(",", " ").strip()
         if not line:
@@ -59,6 +66,8 @@ def parse_landmarks(text: str, path: str | os.PathLike | None = None, one_based:
             )
         rows.append((a, b))
         lines_of.append(lineno)
+        if len(rows) > limit:
+            check_landmark_count(len(rows), path, at_least=True, limit=limit)
     arr = np.array(rows, dtype=np.int64).reshape(-1, 2)
     for side, label in ((0, "source"), (1, "target")):
         _, first, counts = np.unique(arr[:, side], return_index=True, return_counts=True)
@@ -73,14 +82,40 @@ def parse_landmarks(text: str, path: str | os.PathLike | None = None, one_based:
     return arr
 
 
-def read_landmark_bytes(path: Path, kind: str) -> bytes:
-    """The bytes of a landmark-like file; a missing or unreadable file raises :class:`LandmarkError`."""
+def max_landmarks() -> int:
+    """:data:`MAX_LANDMARKS`, or the value of ``CORRKIT_MAX_LANDMARKS``."""
+    raw = os.environ.get("CORRKIT_MAX_LANDMARKS", "").strip()
+    if not raw:
+        return MAX_LANDMARKS
     try:
-        return path.read_bytes()
-    except FileNotFoundError:
-        raise LandmarkError(f"{kind} not found", path=path, fix="Check the path.") from None
-    except OSError as exc:
-        raise LandmarkError(f"cannot read {kind} ({exc.strerror})", path=path) from None
+        value = int(raw)
+        if value < 0:
+            raise ValueError
+    except ValueError:
+        raise LandmarkError(f"the environment variable CORRKIT_MAX_LANDMARKS={raw!r} is not a count",
+                            fix="Set it to a non-negative integer, e.g. CORRKIT_MAX_LANDMARKS=2000.") from None
+    return value
+
+
+def check_landmark_count(count: int, path: str | os.PathLike | None = None, at_least: bool = False,
+                         limit: int | None = None) -> None:
+    """Raise :class:`LandmarkError` for more than :func:`max_landmarks` landmarks."""
+    limit = max_landmarks() if limit is None else limit
+    if count > limit:
+        raise LandmarkError(
+            f"has {'more than ' + str(limit) if at_least else count} landmarks; corrkit uses at most {limit} "
+            "(each adds descriptor columns to the initial map, whose time grows with their number)",
+            path=path,
+            fix="Keep the most reliable landmarks, or raise the limit with CORRKIT_MAX_LANDMARKS if you need them all.",
+        )
+
+
+def read_landmark_bytes(path: Path, kind: str) -> bytes:
+    """The bytes of a landmark-like file (a regular file within the size limit, see :mod:`corrkit.inputs`);
+    a missing, unreadable, special or oversized file raises :class:`LandmarkError`."""
+    from .inputs import read_input_bytes
+
+    return read_input_bytes(path, kind, LandmarkError)
 
 
 def read_landmarks(path: str | os.PathLike, one_based: bool = False) -> np.ndarray:
@@ -99,6 +134,7 @@ def read_landmarks(path: str | os.PathLike, one_based: bool = False) -> np.ndarr
 def check_landmarks(pairs: np.ndarray, n_source: int, n_target: int, path: str | os.PathLike | None = None) -> None:
     """Raise :class:`LandmarkError` if a pair refers to a vertex beyond either mesh file."""
     pairs = np.asarray(pairs).reshape(-1, 2)
+    check_landmark_count(len(pairs), path)
     for side, n, label in ((0, n_source, "source"), (1, n_target, "target")):
         bad = pairs[:, side] >= n
         if bad.any():
@@ -119,5 +155,7 @@ def write_landmarks(path: str | os.PathLike, pairs: np.ndarray, names: list[str]
     for i, (a, b) in enumerate(pairs):
         name = f"  # {names[i]}" if names and i < len(names) and names[i] else ""
         lines.append(f"{a} {b}{name}")
-    path.write_text("\n".join(lines) + "\n")
+    from .atomicio import write_text
+
+    write_text(path, "\n".join(lines) + "\n")
     return path

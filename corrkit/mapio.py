@@ -37,10 +37,12 @@ def write_p2p(
     Text files get ``#`` header lines stating the direction and the index base. ``.npy`` files
     are always 0-based.
     """
+    from .atomicio import save_npy, save_txt
+
     path = Path(path)
     p2p_file = np.asarray(p2p_file, dtype=np.int64)
     if path.suffix.lower() == ".npy":
-        np.save(path, p2p_file)
+        save_npy(path, p2p_file)
         return path
     base = 1 if one_based else 0
     header = (
@@ -48,47 +50,56 @@ def write_p2p(
         f"matched vertex of {source_name}, as a {base}-based index in the mesh file's vertex order.\n"
         f"index-base: {base}\ndirection: {target_name} -> {source_name}"
     )
-    np.savetxt(path, p2p_file + base, fmt="%d", header=header, comments="# ")
+    save_txt(path, p2p_file + base, fmt="%d", header=header, comments="# ")
     return path
 
 
 def read_p2p(path: str | os.PathLike, n_target: int | None = None, n_source: int | None = None,
-             one_based: bool | None = None) -> np.ndarray:
+             one_based: bool | None = None, what: str = "map file") -> np.ndarray:
     """Read a pointwise map written by :func:`write_p2p`, a ``.npy``, or a plain index list.
 
     The index base comes from an ``index-base:`` header line when present, else ``one_based``
     (default False; ``.vts`` files default to 1-based). Checks the length against ``n_target`` and
-    the range against ``n_source`` when given. Returns 0-based file-order indices.
+    the range against ``n_source`` when given. Returns 0-based file-order indices. ``what`` names
+    the file in error messages (e.g. ``"ground-truth file"``).
     """
+    from .inputs import read_input_bytes
+
     path = Path(path)
-    if not path.exists():
-        raise MapError("map file not found", path=path, fix="Check the path.")
+    data = read_input_bytes(path, what, MapError)
     base = None
     if path.suffix.lower() == ".npy":
-        try:
-            arr = np.load(path, allow_pickle=False)
-        except Exception as exc:
-            raise MapError(f"cannot read .npy map ({exc})", path=path) from None
+        arr = _npy_indices(data, path)
         base = 0
     else:
         try:
-            text = path.read_text()
-        except (OSError, UnicodeDecodeError) as exc:
-            raise MapError(f"cannot read map file ({exc})", path=path) from None
+            text = data.decode("utf-8-sig")
+        except UnicodeDecodeError:
+            raise MapError("is not a text map file (it is not UTF-8 text)", path=path,
+                           fix="A map file holds one vertex index per line (or use a .npy array).") from None
         values = []
         for lineno, line in enumerate(text.splitlines(), 1):
             s = line.strip()
             if s.startswith("#"):
                 if "index-base:" in s:
-                    base = int(s.split("index-base:")[1].split()[0])
+                    token = (s.split("index-base:", 1)[1].split() or ["(nothing)"])[0]
+                    if token not in ("0", "1"):
+                        raise MapError(f"line {lineno} declares index-base {token[:20]!r}; it must be 0 or 1",
+                                       path=path, fix="Write '# index-base: 0' or '# index-base: 1'.")
+                    base = int(token)
                 continue
             if not s:
                 continue
             first = s.split()[0]
             try:
-                values.append(int(first))
+                value = int(first)
             except ValueError:
-                raise MapError(f"line {lineno} is not an integer index: {s[:40]!r}", path=path) from None
+                raise MapError(f"line {lineno} is not an integer index: {s[:40]!r}", path=path,
+                               fix="A map file holds one integer vertex index per line.") from None
+            if abs(value) >= 2**62:
+                raise MapError(f"line {lineno} holds {first[:30]!r}, too large to be a vertex index", path=path,
+                               fix="Check that the file is a map (one vertex index per line).")
+            values.append(value)
         arr = np.array(values, dtype=np.int64)
     if base is None:
         base = 1 if (one_based or (one_based is None and path.suffix.lower() == ".vts")) else 0
@@ -101,20 +112,49 @@ def read_p2p(path: str | os.PathLike, n_target: int | None = None, n_source: int
         )
     if len(arr) and (arr.min() < 0 or (n_source is not None and arr.max() >= n_source)):
         raise MapError(
-            f"has indices outside 0..{(n_source or 0) - 1} after applying index base {base}",
+            (f"has indices outside 0..{n_source - 1}" if n_source is not None else "has negative indices")
+            + f" after applying index base {base}",
             path=path,
             fix="Check the map's index base (0- or 1-based) and that it refers to these meshes.",
         )
     return arr
 
 
+def _npy_indices(data: bytes, path: Path) -> np.ndarray:
+    """A 1-D integer array from ``.npy`` bytes (integral floats accepted), or :class:`MapError`."""
+    import io
+
+    try:
+        arr = np.load(io.BytesIO(data), allow_pickle=False)
+    except Exception as exc:  # noqa: BLE001 - numpy raises many types for damaged files
+        raise MapError(f"cannot read .npy map ({type(exc).__name__}: {str(exc)[:80]})", path=path,
+                       fix="Write the map again (numpy.save of an integer array).") from None
+    if not isinstance(arr, np.ndarray) or arr.ndim == 0 or (arr.ndim == 2 and 1 not in arr.shape) or arr.ndim > 2:
+        raise MapError(f"holds an array of shape {getattr(arr, 'shape', '?')}, not a list of indices", path=path,
+                       fix="A map is a 1-D array with one source index per target vertex.")
+    arr = arr.ravel()
+    if arr.dtype.kind in "iu":
+        if arr.dtype.kind == "u" and len(arr) and arr.max() >= 2**62:
+            raise MapError("holds indices too large to be vertex indices", path=path)
+        return arr.astype(np.int64)
+    if arr.dtype.kind == "f":
+        if not np.isfinite(arr).all() or (arr != np.round(arr)).any() or (len(arr) and np.abs(arr).max() >= 2**53):
+            raise MapError("holds fractional, NaN or infinite values where vertex indices belong", path=path,
+                           fix="A map holds integer vertex indices.")
+        return arr.astype(np.int64)
+    raise MapError(f"holds values of type {arr.dtype}, not integer vertex indices", path=path,
+                   fix="A map is an integer array.")
+
+
 def write_fmap(path: str | os.PathLike, C: np.ndarray) -> Path:
     """Write a functional map (k_N x k_M) as ``.npy`` or as text with a header."""
+    from .atomicio import save_npy, save_txt
+
     path = Path(path)
     if path.suffix.lower() == ".npy":
-        np.save(path, C)
+        save_npy(path, C)
     else:
-        np.savetxt(
+        save_txt(
             path,
             C,
             header=f"corrkit functional map C ({C.shape[0]} x {C.shape[1]}): rows = target basis, "

@@ -4,9 +4,10 @@ The four formats (OFF, PLY, OBJ, STL) are parsed here, in numpy, and every count
 checked against the data before anything is allocated: pymeshlab's readers crash the process
 (segmentation fault) on face indices out of range, on polygons listing fewer corners than they
 declare and on OBJ index 0, hang on binary STL files with a wrong triangle count, and silently drop
-vertices with NaN coordinates. pymeshlab is then used on the checked arrays, to triangulate polygons
-and to clean (merge duplicate vertices, drop duplicate and zero-area faces and unreferenced
-vertices). Finally faces are oriented coherently (closed components outward).
+vertices with NaN coordinates. Polygons are triangulated by :mod:`corrkit.polygons` (pymeshlab's
+polygon input hangs on some non-simple polygons); pymeshlab then cleans the checked arrays (merges
+duplicate vertices, drops duplicate and zero-area faces and unreferenced vertices). Finally faces
+are oriented coherently (closed components outward).
 
 Vertex order of a file: the order of its vertex records (OFF, PLY, OBJ). STL has no shared
 vertices; its vertices are the distinct corner positions in order of first appearance.
@@ -414,6 +415,9 @@ _PLY_TYPES = {
 }
 
 
+_PLY_HEADER_MAX = 1 << 20
+
+
 @dataclass
 class _PlyElement:
     name: bytes
@@ -421,44 +425,109 @@ class _PlyElement:
     props: list[tuple[bytes, str, str | None]]  # (name, value type, list count type or None)
 
 
+def _show(raw: bytes, n: int = 40) -> str:
+    return repr(raw.strip()[:n].decode("latin-1"))
+
+
+_PLY_FORMATS = (b"ascii", b"binary_little_endian", b"binary_big_endian")
+
+
 def _ply_header(data: bytes) -> tuple[str, list[_PlyElement], int]:
-    end = re.search(rb"end_header[ \t]*\r?\n", data[:65536])
+    """Parse and check a PLY header: ``(format, elements, offset of the body)``.
+
+    The grammar checked: ``ply``; a ``format <ascii|binary_little_endian|binary_big_endian> 1.0``
+    line before any element; ``element <name> <count>`` with a non-negative integer count and
+    at least one property; ``property <type> <name>`` or ``property list <integer type> <type>
+    <name>`` with known types and names unique within the element; ``comment`` and ``obj_info``
+    lines anywhere; ``end_header``. Element names are unique.
+    """
+    end = re.search(rb"(?m)^end_header[ \t]*\r?$\n?", data[:_PLY_HEADER_MAX])
     if not end:
-        raise _Bad("its header has no 'end_header' line (the file is truncated or not PLY)")
+        raise _Bad(f"its header has no 'end_header' line within the first {_PLY_HEADER_MAX // 1024} KiB "
+                   "(the file is truncated or not PLY)")
     fmt = None
     elements: list[_PlyElement] = []
-    for raw in data[: end.start()].split(b"\n")[1:]:
+    for lineno, raw in enumerate(data[: end.start()].split(b"\n")[1:], start=2):
         t = raw.split()
         if not t or t[0] in (b"comment", b"obj_info"):
             continue
+        where = f"header line {lineno}"
         if t[0] == b"format":
-            if len(t) < 2 or t[1] not in (b"ascii", b"binary_little_endian", b"binary_big_endian"):
-                raise _Bad(f"its header has an unknown format line {raw.strip()[:40].decode('latin-1')!r}")
+            if fmt is not None:
+                raise _Bad(f"its {where} is a second 'format' line")
+            if elements:
+                raise _Bad(f"its {where}: the 'format' line must come before the elements")
+            if len(t) != 3 or t[1] not in _PLY_FORMATS:
+                raise _Bad(f"its {where} is not 'format ascii|binary_little_endian|binary_big_endian 1.0' "
+                           f"but {_show(raw)}")
+            if t[2] not in (b"1.0", b"1"):
+                raise _Bad(f"its {where} declares PLY version {t[2][:10].decode('latin-1')!r}; only 1.0 exists")
             fmt = t[1].decode()
         elif t[0] == b"element":
+            if fmt is None:
+                raise _Bad(f"its {where} declares an element before the 'format' line")
             if len(t) != 3:
-                raise _Bad(f"its header has a bad element line {raw.strip()[:40].decode('latin-1')!r}")
-            try:
-                count = int(t[2])
-            except ValueError:
-                raise _Bad(f"element '{t[1][:20].decode('latin-1')}' has a count that is not an integer") from None
-            if count < 0:
-                raise _Bad(f"element '{t[1][:20].decode('latin-1')}' has a negative count")
-            elements.append(_PlyElement(t[1], count, []))
+                raise _Bad(f"its {where} should be 'element <name> <count>' but is {_show(raw)}")
+            name = t[1][:40].decode("latin-1")
+            if not re.fullmatch(rb"\d{1,18}", t[2]):
+                raise _Bad(f"element '{name}' has the count {t[2][:20].decode('latin-1')!r}, "
+                           "which is not a non-negative integer")
+            if any(e.name == t[1] for e in elements):
+                raise _Bad(f"its header declares the element '{name}' twice")
+            if elements and not elements[-1].props:
+                raise _Bad(f"element '{elements[-1].name.decode('latin-1')}' has no properties")
+            elements.append(_PlyElement(t[1], int(t[2]), []))
         elif t[0] == b"property":
             if not elements:
-                raise _Bad("its header has a property before any element")
-            if len(t) == 5 and t[1] == b"list" and t[2] in _PLY_TYPES and t[3] in _PLY_TYPES:
-                elements[-1].props.append((t[4], _PLY_TYPES[t[3]], _PLY_TYPES[t[2]]))
-            elif len(t) == 3 and t[1] in _PLY_TYPES:
-                elements[-1].props.append((t[2], _PLY_TYPES[t[1]], None))
+                raise _Bad(f"its {where} declares a property before any element")
+            el = elements[-1]
+            if len(t) >= 2 and t[1] == b"list":
+                if len(t) != 5:
+                    raise _Bad(f"its {where} should be 'property list <count type> <value type> <name>' "
+                               f"but is {_show(raw)}")
+                ctype, vtype, pname = t[2], t[3], t[4]
+                for ty in (ctype, vtype):
+                    if ty not in _PLY_TYPES:
+                        raise _Bad(f"its {where} uses the unknown type {ty[:20].decode('latin-1')!r}")
+                if _PLY_TYPES[ctype][0] == "f":
+                    raise _Bad(f"its {where} declares the list count type '{ctype.decode()}', which is not an "
+                               "integer type (use uchar, ushort or uint)")
+                if pname in (b"vertex_indices", b"vertex_index") and _PLY_TYPES[vtype][0] == "f":
+                    raise _Bad(f"its {where} declares vertex indices of type '{vtype.decode()}', "
+                               "which is not an integer type")
+                prop = (pname, _PLY_TYPES[vtype], _PLY_TYPES[ctype])
+            elif len(t) == 3:
+                if t[1] not in _PLY_TYPES:
+                    raise _Bad(f"its {where} uses the unknown type {t[1][:20].decode('latin-1')!r}")
+                prop = (t[2], _PLY_TYPES[t[1]], None)
             else:
-                raise _Bad(f"its header has a bad property line {raw.strip()[:40].decode('latin-1')!r}")
+                raise _Bad(f"its {where} should be 'property <type> <name>' but is {_show(raw)}")
+            if any(q[0] == prop[0] for q in el.props):
+                raise _Bad(f"element '{el.name[:40].decode('latin-1')}' declares the property "
+                           f"'{prop[0][:40].decode('latin-1')}' twice")
+            el.props.append(prop)
         else:
-            raise _Bad(f"its header has an unknown line {raw.strip()[:40].decode('latin-1')!r}")
+            raise _Bad(f"its {where} is not a PLY header line: {_show(raw)}")
     if fmt is None:
         raise _Bad("its header has no 'format' line")
-    return fmt, elements, end.end()
+    if elements and not elements[-1].props:
+        raise _Bad(f"element '{elements[-1].name[:40].decode('latin-1')}' has no properties")
+    offset = end.end()
+    if fmt != "ascii":
+        _check_binary_size(elements, len(data) - offset)
+    return fmt, elements, offset
+
+
+def _check_binary_size(elements: list[_PlyElement], available: int) -> None:
+    """Refuse counts that cannot fit in the file: each record needs at least its fixed bytes."""
+    need = 0
+    for el in elements:
+        per = sum(np.dtype(p[2] if p[2] is not None else p[1]).itemsize for p in el.props)
+        need += per * el.count
+        if need > available:
+            raise _Bad(f"its header declares {el.count} '{el.name[:40].decode('latin-1')}' records, which need "
+                       f"at least {need} bytes, but the body has {available} (the file is truncated, or the "
+                       "counts are wrong)")
 
 
 def _read_ply(data: bytes) -> RawMesh:
@@ -661,27 +730,22 @@ def read_mesh_file(path: str | os.PathLike) -> RawMesh:
     Raises :class:`ShapeError` naming the file, the problem and the fix for a missing, empty,
     unsupported, truncated or corrupt file (including face indices out of range). No cleaning.
     """
+    from .inputs import check_input_file, read_input_bytes
+
     path = Path(path)
-    if not path.exists():
-        raise ShapeError("file not found", path=path, fix="Check the path and spelling.")
-    if path.is_dir():
-        raise ShapeError("is a folder, not a mesh file", path=path, fix="Give a mesh file.")
     ext = path.suffix.lower()
     if ext not in SUPPORTED_EXTENSIONS:
+        check_input_file(path, "mesh file", ShapeError, "mesh")
         fix = "Use OFF, PLY, OBJ or STL (convert with MeshLab if needed)."
         try:
-            with open(path, "rb") as fh:
+            with open(path, "rb") as fh:  # a regular file: checked above
                 looks = sniff_format(fh.read(1 << 16))
         except OSError:
             looks = None
         if looks:
             fix = f"The content looks like {looks.upper()}: rename the file to .{looks}."
         raise ShapeError(f"unsupported file type '{path.suffix or '(no extension)'}'", path=path, fix=fix)
-    try:
-        data = path.read_bytes()
-    except OSError as exc:
-        raise ShapeError(f"cannot be read ({exc.strerror or exc})", path=path,
-                         fix="Check the file's permissions.") from None
+    data = read_input_bytes(path, "mesh file", ShapeError, "mesh")
     if len(data) == 0:
         raise ShapeError("file is empty", path=path, fix="Re-export the mesh.")
     if not data.strip():
@@ -807,7 +871,7 @@ def load_mesh(path: str | os.PathLike, keep_largest_component: bool = False) -> 
     """Read a mesh file (OFF, PLY, OBJ, STL), check it and clean it.
 
     Cleaning merges duplicate vertices, removes unreferenced vertices, duplicate and zero-area faces,
-    triangulates polygons (pymeshlab) and orients faces coherently, closed components outward (see
+    triangulates polygons (:mod:`corrkit.polygons`) and orients faces coherently, closed components outward (see
     :func:`orient_coherently`). Raises :class:`ShapeError` with a clear message for missing, empty,
     corrupt, truncated or unsupported files, face indices out of range, point clouds, non-finite or
     overflowing coordinates and meshes with fewer than ``MIN_VERTICES`` vertices. Warns
@@ -837,14 +901,14 @@ def load_mesh(path: str | os.PathLike, keep_largest_component: bool = False) -> 
     report: list[str] = list(raw.notes)
     ms = pymeshlab.MeshSet()
     if raw.polygons:
-        polys = [np.ascontiguousarray(p, dtype=np.uint32) for p in raw.triangles] + [
-            np.ascontiguousarray(_distinct_cycle(p), dtype=np.uint32) for p in raw.polygons
-        ]
-        polys = [p for p in polys if len(np.unique(p)) >= 3]
-        mesh = pymeshlab.Mesh(raw.vertices, face_list_of_indices=polys) if polys else None
+        from .polygons import triangulate_polygons
+
+        # triangulated here: pymeshlab's polygon input hangs on some non-simple polygons
+        tris = np.concatenate([raw.triangles, triangulate_polygons(raw.vertices, raw.polygons)])
         report.append(f"{len(raw.polygons)} polygons with more than 3 corners triangulated")
     else:
-        mesh = pymeshlab.Mesh(raw.vertices, np.ascontiguousarray(raw.triangles, dtype=np.int32))
+        tris = raw.triangles
+    mesh = pymeshlab.Mesh(raw.vertices, np.ascontiguousarray(tris, dtype=np.int32)) if len(tris) else None
     if mesh is None:
         raise ShapeError("has no faces with three distinct corners", path=path, fix="Re-export the mesh.")
     ms.add_mesh(mesh)
@@ -954,11 +1018,3 @@ def load_mesh(path: str | os.PathLike, keep_largest_component: bool = False) -> 
         dropped_idx = np.flatnonzero(dropped)
         dropped[dropped_idx[exact]] = False  # merged duplicates are not really dropped
     return CleanedMesh(V, F, clean_to_file, file_to_clean, dropped, report)
-
-
-def _distinct_cycle(p: np.ndarray) -> np.ndarray:
-    """A polygon's corners with consecutive repeats removed (including last == first)."""
-    p = np.asarray(p, dtype=np.int64)
-    keep = p != np.roll(p, 1)
-    out = p[keep] if keep.any() else p[:1]
-    return out

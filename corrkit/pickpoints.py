@@ -131,7 +131,9 @@ def write_pp(
         # repr of a Python float is the shortest text that reads back to the same double.
         lines.append(f' <point x="{x!r}" y="{y!r}" z="{z!r}" active="1" name={quoteattr(str(name))}/>')
     lines.append("</PickedPoints>")
-    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    from .atomicio import write_text
+
+    write_text(path, "\n".join(lines) + "\n")
     return path
 
 
@@ -286,9 +288,12 @@ def write_pp_pair(
 
 def pp_mesh_name(path: str | os.PathLike) -> str:
     """The mesh file name a ``.pp`` file records (``DataFileName``), or ``""``."""
+    from .errors import CorrkitError
+    from .inputs import read_input_bytes
+
     try:
-        root = ET.fromstring(Path(path).read_bytes())
-    except (OSError, ET.ParseError):
+        root = ET.fromstring(read_input_bytes(path, "PickPoints file"))
+    except (CorrkitError, ET.ParseError):
         return ""
     el = root.find("./DocumentData/DataFileName")
     return "" if el is None else el.attrib.get("name", "")

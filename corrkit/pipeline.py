@@ -10,6 +10,7 @@ from typing import Any
 import numpy as np
 
 from .maps import InitialMap, RefineState
+from .registry import fit_to_shapes
 
 
 def eigenpairs_needed(init_spec, init_values: Mapping[str, Any] | None, refine_spec=None,
@@ -36,7 +37,8 @@ def initial_map(
 
     spec = registry().get("initialiser", name)
     fn = spec.load()
-    init = fn(source, target, landmarks, **spec.resolve(params))
+    values = fit_to_shapes(spec, spec.resolve(params), {"vertices": min(source.n_vertices, target.n_vertices)})
+    init = fn(source, target, landmarks, **values)
     init.info.setdefault("landmarks", landmarks)
     init.info.setdefault("initialiser", name)
     return init
@@ -50,7 +52,8 @@ def refine(
 
     spec = registry().get("refiner", name)
     fn = spec.load()
-    return fn(source, target, init, **spec.resolve(params))
+    sizes = {"vertices": min(source.n_vertices, target.n_vertices), "init_k": int(min(np.shape(init.C)))}
+    return fn(source, target, init, **fit_to_shapes(spec, spec.resolve(params), sizes))
 
 
 @dataclass
@@ -114,7 +117,9 @@ def _run_match(source, target, landmarks, init, init_params, refiner, refine_par
 
     reg = registry()
     ispec, rspec = reg.get("initialiser", init), reg.get("refiner", refiner)
-    ivals, rvals = ispec.resolve(init_params), rspec.resolve(refine_params)
+    sizes = {"vertices": min(source.n_vertices, target.n_vertices)}
+    ivals = fit_to_shapes(ispec, ispec.resolve(init_params), sizes)
+    rvals = fit_to_shapes(rspec, rspec.resolve(refine_params), sizes)
     k_needed = eigenpairs_needed(ispec, ivals, rspec, rvals)
     t = time.perf_counter()
     with blas_threads(None):
@@ -129,6 +134,7 @@ def _run_match(source, target, landmarks, init, init_params, refiner, refine_par
         t = time.perf_counter()
         first = ispec.load()(source, target, landmarks, **ivals)
         first.info.setdefault("landmarks", landmarks)
+        rvals = fit_to_shapes(rspec, rvals, {**sizes, "init_k": int(min(np.shape(first.C)))})
         timings["initial_map"] = time.perf_counter() - t
 
         t = time.perf_counter()

@@ -28,6 +28,7 @@ from __future__ import annotations
 import dataclasses
 import importlib
 import inspect
+import math
 import types
 from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, field
@@ -48,8 +49,13 @@ class Param:
     """A declared plugin parameter.
 
     ``type`` is one of ``int``, ``float``, ``bool``, ``str``, ``choice``. ``low``/``high`` bound
-    numbers (inclusive), ``choices`` lists the values of a ``choice``. ``optional`` allows ``None``
-    (written ``none`` on the command line).
+    numbers (inclusive; ``low_exclusive`` makes ``low`` itself invalid, e.g. a weight that must not
+    be 0), ``choices`` lists the values of a ``choice``. ``optional`` allows ``None`` (written
+    ``none`` on the command line). Floats must be finite. ``at_most`` names sizes the value may not
+    exceed once the shapes are known: ``"vertices"`` (the fewer vertices of the two shapes),
+    ``"init_k"`` (the initial map's basis size) or another parameter of the same plugin (ignored
+    while it is None); a larger value is clipped with a warning. ``at_least`` likewise names sizes
+    the value is raised to (see :func:`fit_to_shapes`).
     """
 
     name: str
@@ -60,6 +66,9 @@ class Param:
     high: float | None = None
     choices: tuple[str, ...] = ()
     optional: bool = False
+    low_exclusive: bool = False
+    at_most: tuple[str, ...] = ()
+    at_least: tuple[str, ...] = ()
 
     def __post_init__(self):
         if self.type not in _TYPES:
@@ -92,14 +101,19 @@ class Param:
                 out = float(value)
             else:
                 out = str(value)
-        except (TypeError, ValueError):
+        except (TypeError, ValueError, OverflowError):
             raise ParameterError(
-                f"{where}parameter '{self.name}' must be {self.type}, got {value!r}", fix=self.help
+                f"{where}parameter '{self.name}' must be {self.type}{self._range_text()}, got {str(value)[:40]!r}",
+                fix=self.help,
             ) from None
+        if self.type == "float" and not math.isfinite(out):
+            raise ParameterError(f"{where}parameter '{self.name}' must be a finite number{self._range_text()}, "
+                                 f"got {out}", fix=self.help)
         if self.type in ("int", "float"):
-            if self.low is not None and out < self.low or self.high is not None and out > self.high:
+            below = self.low is not None and (out < self.low or (self.low_exclusive and out == self.low))
+            if below or self.high is not None and out > self.high:
                 raise ParameterError(
-                    f"{where}parameter '{self.name}' = {out} is outside [{self.low}, {self.high}]",
+                    f"{where}parameter '{self.name}' = {out} is outside {self._interval()}",
                     fix=self.help,
                 )
         if self.type == "choice" and out not in self.choices:
@@ -108,15 +122,72 @@ class Param:
             )
         return out
 
+    def _interval(self) -> str:
+        """``[low, high]`` (``(low, high]`` when ``low_exclusive``), empty without bounds."""
+        if self.low is None and self.high is None:
+            return ""
+        return f"{'(' if self.low_exclusive or self.low is None else '['}{'-inf' if self.low is None else self.low}, " \
+               f"{'inf)' if self.high is None else str(self.high) + ']'}"
+
+    def _range_text(self) -> str:
+        return f" in {self._interval()}" if self._interval() else ""
+
+    def bound(self, names: tuple[str, ...], values: Mapping[str, Any], sizes: Mapping[str, int],
+              lowest: bool = True) -> tuple[float | None, str]:
+        """The smallest (``lowest``) or largest of the sizes or parameter values ``names``, and what it is."""
+        best: tuple[float | None, str] = (None, "")
+        for name in names:
+            bound = sizes.get(name) if name in sizes else values.get(name)
+            if bound is None or isinstance(bound, bool) or not isinstance(bound, (int, float)):
+                continue
+            what = {"vertices": f"the {bound} vertices of the smaller shape",
+                    "init_k": f"the initial map's basis size {bound}"}.get(name, f"{name}={bound}")
+            if best[0] is None or (bound < best[0] if lowest else bound > best[0]):
+                best = (bound, what)
+        return best
+
     def describe(self) -> str:
         """One line: name, type, default, range and help."""
         rng = ""
         if self.choices:
             rng = " {" + "|".join(self.choices) + "}"
         elif self.low is not None or self.high is not None:
-            rng = f" [{'' if self.low is None else self.low}..{'' if self.high is None else self.high}]"
+            rng = f" {'(' if self.low_exclusive else '['}{'' if self.low is None else self.low}.." \
+                  f"{'' if self.high is None else self.high}]"
         opt = " or none" if self.optional else ""
         return f"{self.name} ({self.type}{opt}{rng}, default {self.default!r}): {self.help}"
+
+
+class ParameterWarning(UserWarning):
+    """A parameter value was changed to fit the shapes (see :func:`fit_to_shapes`)."""
+
+
+def fit_to_shapes(spec: PluginSpec, values: Mapping[str, Any], sizes: Mapping[str, int]) -> dict[str, Any]:
+    """``values`` with every parameter moved inside its :attr:`Param.at_most` / :attr:`Param.at_least`
+    bounds, with a :class:`ParameterWarning` for each change.
+
+    ``sizes`` holds the known sizes: ``"vertices"`` (the smaller shape's vertex count) and, once the
+    initial map exists, ``"init_k"``.
+    """
+    import warnings
+
+    out = dict(values)
+    for p in spec.params:
+        value = out.get(p.name)
+        if p.type not in ("int", "float") or value is None or isinstance(value, bool):
+            continue
+        low, low_what = p.bound(p.at_least, out, sizes, lowest=False)
+        high, high_what = p.bound(p.at_most, out, sizes, lowest=True)
+        new = value
+        if low is not None and new < low:
+            new, why = type(value)(low), f"less than {low_what}"
+        if high is not None and new > high:
+            new, why = type(value)(high), f"more than {high_what}"
+        if new != value:
+            out[p.name] = new
+            warnings.warn(f"{spec.name}: parameter '{p.name}' = {value} is {why}; using {new}",
+                          ParameterWarning, stacklevel=2)
+    return out
 
 
 @dataclass(frozen=True)
@@ -338,36 +409,79 @@ def check_signature(spec: PluginSpec) -> list[str]:
         if name not in declared:
             problems.append(f"{where}: argument '{name}' of {spec.target} is not declared")
     return problems
+class PluginWarning(UserWarning):
+    """A plugin problem that does not stop corrkit (a name clash with a built-in, a broken plugin)."""
+
+
+#: Qualifier of the built-in plugins in qualified names (``corrkit:zoomout``).
+BUILTIN_QUALIFIER = "corrkit"
 
 
 class Registry:
-    """All plugins found through entry points (or added by hand)."""
+    """All plugins found through entry points (or added by hand).
+
+    A plugin is found by its name (``zoomout``) or by a qualified name ``<distribution>:<name>``
+    (``corrkit:zoomout`` for the built-in, ``my-dist:zoomout`` for a third-party plugin of that
+    name). Built-in names belong to the built-ins: a third-party plugin declaring one is kept only
+    under its qualified name, and the clash is listed in :attr:`clashes` and :attr:`problems`.
+    """
 
     def __init__(self, specs: Iterable[PluginSpec] = ()):
         self._specs: dict[tuple[str, str], PluginSpec] = {}
+        self._qualified: dict[tuple[str, str], PluginSpec] = {}
+        self._builtin: set[tuple[str, str]] = set()
         self.problems: list[str] = []
+        self.clashes: list[str] = []
+        self.broken: list[str] = []
         for s in specs:
             self.add(s)
 
-    def add(self, spec: PluginSpec) -> None:
-        """Register ``spec`` (a later spec with the same kind and name replaces an earlier one)."""
-        self._specs[(spec.kind, spec.name)] = spec
+    def add(self, spec: PluginSpec, qualifier: str = "", builtin: bool = False) -> None:
+        """Register ``spec``, also as ``qualifier:name`` when a qualifier is given.
+
+        A later spec with the same kind and name replaces an earlier one, except a built-in
+        (``builtin=True``), which a third-party spec never replaces.
+        """
+        if ":" in spec.name:
+            self.problems.append(f"plugin {spec.kind} '{spec.name}' from {spec.source or '?'} was skipped: "
+                                 "':' is reserved for qualified names")
+            return
+        key = (spec.kind, spec.name)
+        if qualifier:
+            self._qualified[(spec.kind, f"{qualifier}:{spec.name}")] = spec
+        if key in self._builtin and not builtin:
+            message = (f"the plugin {qualifier or spec.source or '?'} declares the {spec.kind} '{spec.name}', which is "
+                       f"a built-in name: '{spec.name}' stays the built-in; use "
+                       f"'{qualifier or '<distribution>'}:{spec.name}' to run the third-party one")
+            self.clashes.append(message)
+            self.problems.append(message)
+            return
+        if builtin:
+            self._builtin.add(key)
+        self._specs[key] = spec
 
     def get(self, kind: str, name: str) -> PluginSpec:
-        """The spec of ``kind`` called ``name``; raises :class:`PluginError` listing the known ones."""
-        try:
-            return self._specs[(kind, name)]
-        except KeyError:
-            known = ", ".join(self.names(kind)) or "none"
-            raise PluginError(f"no {kind} called '{name}' (available: {known})") from None
+        """The spec of ``kind`` called ``name`` (or a qualified ``dist:name``); raises
+        :class:`PluginError` listing the known ones."""
+        found = self._specs.get((kind, name)) or self._qualified.get((kind, name))
+        if found is not None:
+            return found
+        known = ", ".join(self.names(kind)) or "none"
+        broken = f"; {len(self.broken)} plugin(s) failed to load, see 'corrkit plugins'" if self.broken else ""
+        raise PluginError(f"no {kind} called '{name}' (available: {known}{broken})")
 
     def names(self, kind: str) -> list[str]:
         """Names of the plugins of one kind, in registration order."""
         return [n for (k, n) in self._specs if k == kind]
 
     def of_kind(self, kind: str) -> list[PluginSpec]:
-        """Specs of one kind."""
+        """Specs of one kind (the ones their plain name selects)."""
         return [s for (k, _), s in self._specs.items() if k == kind]
+
+    def shadowed(self, kind: str) -> list[tuple[str, PluginSpec]]:
+        """``(qualified name, spec)`` of the third-party specs whose plain name is a built-in's."""
+        return [(q, s) for (k, q), s in self._qualified.items()
+                if k == kind and self._specs.get((k, s.name)) is not s]
 
     def __iter__(self):
         return iter(self._specs.values())
@@ -387,14 +501,72 @@ class Registry:
                     choices = tuple(dict.fromkeys((*params[i].choices, *self.names(kind))))
                     params[i] = dataclasses.replace(params[i], choices=choices)
             if tuple(params) != spec.params:
-                self.add(dataclasses.replace(spec, params=tuple(params)))
+                self._replace(spec, dataclasses.replace(spec, params=tuple(params)))
+
+    def _replace(self, old: PluginSpec, new: PluginSpec) -> None:
+        """Put ``new`` wherever ``old`` is registered (plain and qualified names), keeping its status."""
+        for table in (self._specs, self._qualified):
+            for key, value in list(table.items()):
+                if value is old:
+                    table[key] = new
+
+
+def _distribution(ep) -> str:
+    """The distribution name of an entry point (for qualified names), else the entry point's name."""
+    dist = getattr(ep, "dist", None)
+    name = getattr(dist, "name", None) if dist is not None else None
+    return str(name or ep.name).strip().replace(" ", "-") or ep.name
+
+
+class _SignalWatch:
+    """Notes whether SIGINT or SIGTERM really arrived while plugins are imported (main thread only),
+    so that a plugin raising KeyboardInterrupt by itself is told apart from a real Ctrl-C."""
+
+    def __init__(self):
+        self.seen = False
+        self.active = False
+        self.previous: dict[int, Any] = {}
+
+    def __enter__(self):
+        import signal
+        import threading
+
+        if threading.current_thread() is not threading.main_thread():
+            return self
+        self.active = True
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            old = signal.getsignal(sig)
+            if callable(old):
+                self.previous[sig] = old
+                signal.signal(sig, self._note(old))
+        return self
+
+    def _note(self, old):
+        def handler(signum, frame):
+            self.seen = True
+            return old(signum, frame)
+
+        return handler
+
+    def __exit__(self, *exc):
+        import signal
+
+        for sig, old in self.previous.items():
+            signal.signal(sig, old)
+        return False
+
+    def real(self, exc: BaseException) -> bool:
+        """True if ``exc`` must propagate: a real interrupt (or one we cannot tell apart)."""
+        return isinstance(exc, KeyboardInterrupt) and (self.seen or not self.active)
 
 
 def discover() -> Registry:
     """Collect every manifest of the ``corrkit.plugins`` entry-point group.
 
     An entry point resolves to a :class:`PluginSpec`, a list of them, or a callable returning
-    either. A broken third-party entry point is recorded in ``Registry.problems``, not raised.
+    either. A broken entry point (any exception, including ``SystemExit`` and a
+    ``KeyboardInterrupt`` the plugin raises itself) is recorded in ``Registry.broken`` and
+    ``Registry.problems``, not raised; a real Ctrl-C still stops discovery.
     """
     from importlib.metadata import entry_points
 
@@ -402,18 +574,29 @@ def discover() -> Registry:
     # Built-ins first, so a third-party plugin cannot shadow one by loading earlier.
     eps = sorted(entry_points(group=ENTRY_POINT_GROUP),
                  key=lambda e: (not e.value.startswith("corrkit_plugins"), e.name))
-    for ep in eps:
-        try:
-            obj = ep.load()
-            if callable(obj) and not isinstance(obj, PluginSpec):
-                obj = obj()
-            specs = [obj] if isinstance(obj, PluginSpec) else list(obj)
-            for s in specs:
-                if not isinstance(s, PluginSpec):
-                    raise TypeError(f"{s!r} is not a PluginSpec")
-                reg.add(PluginSpec(**{**s.__dict__, "source": f"{ep.name} = {ep.value}"}))
-        except Exception as exc:  # one bad plugin must not break the others
-            reg.problems.append(f"plugin entry point '{ep.name}' ({ep.value}) failed to load: {exc}")
+    with _SignalWatch() as watch:
+        for ep in eps:
+            builtin = ep.value.startswith("corrkit_plugins")
+            qualifier = BUILTIN_QUALIFIER if builtin else _distribution(ep)
+            try:
+                obj = ep.load()
+                if callable(obj) and not isinstance(obj, PluginSpec):
+                    obj = obj()
+                specs = [obj] if isinstance(obj, PluginSpec) else list(obj)
+                for s in specs:
+                    if not isinstance(s, PluginSpec):
+                        raise TypeError(f"{s!r} is not a PluginSpec")
+                checked = [PluginSpec(**{**s.__dict__, "source": f"{ep.name} = {ep.value}"}) for s in specs]
+            except BaseException as exc:  # noqa: BLE001 - one bad plugin must not break the others
+                if watch.real(exc):
+                    raise
+                message = (f"plugin entry point '{ep.name}' ({ep.value}) is broken and was skipped: "
+                           f"{type(exc).__name__}: {exc}")
+                reg.broken.append(message)
+                reg.problems.append(message)
+                continue
+            for s in checked:
+                reg.add(s, qualifier, builtin)
     return reg
 
 
@@ -426,4 +609,8 @@ def registry(refresh: bool = False) -> Registry:
     if _REGISTRY is None or refresh:
         _REGISTRY = discover()
         _REGISTRY.link_plugin_choices()
+        import warnings
+
+        for clash in _REGISTRY.clashes:  # once per discovery
+            warnings.warn(clash, PluginWarning, stacklevel=2)
     return _REGISTRY

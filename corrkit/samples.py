@@ -94,8 +94,10 @@ def make_sample_pair(directory: str | Path = SAMPLE_DIR) -> dict[str, Path]:
     uv_t, v_t, f_t = uv_t[perm], v_t[perm], inv[f_t]
     paths = {"source": directory / "strip_source.off", "target": directory / "strip_target.off",
              "gt": directory / "strip_gt.txt", "landmarks": directory / "strip_landmarks.txt"}
+    from .atomicio import atomic_write
+
     for path, V, F in ((paths["source"], v_s, f_s), (paths["target"], v_t, f_t)):
-        with open(path, "w") as fh:
+        with atomic_write(path, "w") as fh:
             fh.write(f"OFF\n{len(V)} {len(F)} 0\n")
             np.savetxt(fh, V, fmt="%.9f")
             np.savetxt(fh, np.hstack([np.full((len(F), 1), 3), F]), fmt="%d")

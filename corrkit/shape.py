@@ -114,7 +114,7 @@ class Shape:
         k = int(min(k, self.n_vertices))
         if self._eig is not None and len(self._eig[0]) >= k:
             return self._eig[0][:k], self._eig[1][:, :k]
-        found = load_cached(self.content_key, k, self.n_vertices, self.mass) if use_cache else None
+        found = load_cached(self.content_key, k, self.n_vertices, self.mass, self.laplacian[0]) if use_cache else None
         if found is None:
             from .threads import blas_threads
 

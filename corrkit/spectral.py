@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import hashlib
 import os
-import tempfile
+import stat
 from pathlib import Path
 
 import numpy as np
@@ -14,19 +14,24 @@ import scipy.sparse.linalg as sla
 CACHE_VERSION = "eig-v1"
 
 
-def fix_signs(evecs: np.ndarray, mass: np.ndarray) -> np.ndarray:
-    """Deterministic signs: each column gets a positive mass-weighted third moment.
-
-    Columns whose third moment vanishes (odd-symmetric functions) fall back to making the entry of
-    largest magnitude positive. Operates in place and returns ``evecs``.
-    """
+def sign_convention(evecs: np.ndarray, mass: np.ndarray) -> np.ndarray:
+    """The sign (+1 or -1) per column that :func:`fix_signs` multiplies it by; ``(k,)``."""
     third = (mass[:, None] * evecs**3).sum(axis=0)
     scale = np.abs(evecs).max(axis=0) ** 3 * mass.sum()
     use_third = np.abs(third) > 1e-6 * np.maximum(scale, 1e-300)
     peak = evecs[np.abs(evecs).argmax(axis=0), np.arange(evecs.shape[1])]
     signs = np.where(use_third, np.sign(third), np.sign(peak))
     signs[signs == 0] = 1.0
-    evecs *= signs
+    return signs
+
+
+def fix_signs(evecs: np.ndarray, mass: np.ndarray) -> np.ndarray:
+    """Deterministic signs: each column gets a positive mass-weighted third moment.
+
+    Columns whose third moment vanishes (odd-symmetric functions) fall back to making the entry of
+    largest magnitude positive. Operates in place and returns ``evecs``.
+    """
+    evecs *= sign_convention(evecs, mass)
     return evecs
 
 
@@ -189,55 +194,122 @@ def _entries(directory: Path, key: str) -> list[tuple[int, Path]]:
     return sorted(found)
 
 
-def load_cached(key: str, k: int, n: int, mass: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+#: Tolerances of the checks of a cache entry (see :func:`check_eigenbasis`).
+CACHE_ORTHO_TOL = 1e-6
+CACHE_RESIDUAL_TOL = 1e-6
+#: Columns checked for A-orthonormality in each entry read (the first, the last and random ones).
+CACHE_SPOT_COLUMNS = 8
+
+
+def check_eigenbasis(evals: np.ndarray, evecs: np.ndarray, mass: np.ndarray, stiffness: sp.spmatrix | None = None,
+                     seed: int = 0) -> str | None:
+    """What is wrong with an eigenbasis read back from disk, or None if it passes the cheap checks.
+
+    Checks: shapes, finite values, eigenvalues non-negative and ascending (to ``1e-8`` of the
+    largest), A-orthonormality of :data:`CACHE_SPOT_COLUMNS` columns against all the others
+    (``|phi_i^T A phi_j - delta_ij| < 1e-6``), the sign convention of :func:`fix_signs`, and, with the
+    stiffness ``W``, the eigen-equation of every column in the A^-1 norm,
+    ``||W phi_j - lambda_j A phi_j||_{A^-1} < 1e-6 lambda_max`` -- the check that catches columns
+    permuted or rotated within the basis, which orthonormality cannot see. ``O(nnz(W) k + n k)``.
+    """
+    n, k = len(mass), len(evals)
+    if evals.ndim != 1 or evecs.shape != (n, k) or k == 0:
+        return f"shapes {evals.shape} and {evecs.shape} do not fit {n} vertices"
+    if evals.dtype.kind != "f" or evecs.dtype.kind != "f":
+        return "values are not floating point"
+    if not (np.isfinite(evals).all() and np.isfinite(evecs).all()):
+        return "NaN or infinite values"
+    scale = max(float(np.abs(evals).max()), 1e-300)
+    if evals.min() < -1e-8 * scale:
+        return "negative eigenvalues"
+    if (np.diff(evals) < -1e-8 * scale).any():
+        return "eigenvalues out of order"
+    rng = np.random.default_rng(seed)
+    spots = np.unique(np.r_[0, k - 1, rng.choice(k, size=min(k, max(CACHE_SPOT_COLUMNS - 2, 0)), replace=False)])
+    weighted = mass[:, None] * evecs[:, spots]
+    gram = weighted.T @ evecs  # (spots, k)
+    expected = np.zeros_like(gram)
+    expected[np.arange(len(spots)), spots] = 1.0
+    if np.abs(gram - expected).max() > CACHE_ORTHO_TOL:
+        return "eigenvectors are not A-orthonormal"
+    if (sign_convention(evecs, mass) < 0).any():
+        return "eigenvector signs do not follow the convention"
+    if stiffness is not None:
+        inv_mass = 1.0 / np.maximum(mass, 1e-300)
+        for start in range(0, k, 32):
+            cols = slice(start, min(start + 32, k))
+            block = evecs[:, cols]
+            r = stiffness @ block - (mass[:, None] * block) * evals[cols]
+            res = np.sqrt((inv_mass[:, None] * r**2).sum(axis=0))
+            if (res > CACHE_RESIDUAL_TOL * scale).any():
+                j = start + int(np.argmax(res))
+                return f"column {j} does not solve W phi = lambda A phi (permuted or rotated eigenvectors)"
+    return None
+
+
+def _clean_cache_folder(directory: Path) -> None:
+    """Remove temporary files of killed writers (see :func:`corrkit.atomicio.clean_stale_temps`)."""
+    from .atomicio import clean_stale_temps
+
+    clean_stale_temps(directory)
+
+
+def load_cached(key: str, k: int, n: int, mass: np.ndarray,
+                stiffness: sp.spmatrix | None = None) -> tuple[np.ndarray, np.ndarray] | None:
     """A cached eigenbasis with at least ``k`` pairs for mesh ``key``, truncated to ``k``.
 
-    A file that is unreadable, of the wrong shape, non-finite or not A-orthonormal is deleted and
+    An entry that is not a regular file, is larger than its shape needs, is unreadable, or fails
+    :func:`check_eigenbasis` (with ``stiffness`` ``W``, the eigen-equation too) is deleted and
     ignored (it will be recomputed), never trusted.
     """
     directory = cache_dir()
     if directory is None or not directory.is_dir():
         return None
+    _clean_cache_folder(directory)
     for kk, p in _entries(directory, key):
         if kk < k:
             continue
+        problem = None
         try:
-            with np.load(p, allow_pickle=False) as data:
-                evals, evecs = data["evals"], data["evecs"]
-            ok = (
-                evals.shape == (kk,)
-                and evecs.shape == (n, kk)
-                and np.isfinite(evals).all()
-                and np.isfinite(evecs).all()
-            )
-            if ok:
-                ev = evecs[:, :k]
-                gram = ev.T @ (mass[:, None] * ev)
-                ok = np.abs(gram - np.eye(k)).max() < 1e-6
-            if ok:
-                return evals[:k].copy(), np.ascontiguousarray(evecs[:, :k])
-        except Exception:
+            st = os.lstat(p)
+            if not stat.S_ISREG(st.st_mode):
+                problem = "not a regular file"
+            elif st.st_size > 8 * kk * (n + 1) + 65536:
+                problem = "larger than its shape needs"
+            else:
+                with np.load(p, allow_pickle=False) as data:
+                    evals, evecs = data["evals"], data["evecs"]
+                if evals.shape != (kk,) or evecs.shape != (n, kk):
+                    problem = "wrong shapes"
+                else:
+                    evals, evecs = evals[:k], evecs[:, :k]
+                    seed = int(hashlib.sha256(key.encode()).hexdigest()[:8], 16)
+                    problem = check_eigenbasis(evals, evecs, mass, stiffness, seed=seed)
+            if problem is None:
+                return evals.astype(np.float64), np.ascontiguousarray(evecs, dtype=np.float64)
+        except Exception:  # noqa: BLE001 - any damage: recompute
             pass
         try:
-            p.unlink()
+            if os.path.isdir(p) and not os.path.islink(p):
+                os.rmdir(p)
+            else:
+                p.unlink()
         except OSError:
             pass
     return None
 
 
 def store_cached(key: str, evals: np.ndarray, evecs: np.ndarray) -> None:
-    """Write an eigenbasis atomically (temporary file, then rename); failures are ignored."""
+    """Write an eigenbasis atomically (:mod:`corrkit.atomicio`); failures are ignored (it is a cache)."""
+    from .atomicio import atomic_write
+    from .errors import CorrkitError
+
     directory = cache_dir()
     if directory is None:
         return
     try:
         directory.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=directory, suffix=".tmp")
-        with os.fdopen(fd, "wb") as fh:
+        with atomic_write(directory / f"{key}_k{len(evals)}.npz", "wb") as fh:
             np.savez(fh, evals=evals, evecs=evecs)
-        os.replace(tmp, directory / f"{key}_k{len(evals)}.npz")
-    except OSError:
-        try:
-            os.unlink(tmp)  # type: ignore[possibly-undefined]
-        except (OSError, UnboundLocalError):
-            pass
+    except (OSError, CorrkitError):
+        pass

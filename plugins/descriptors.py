@@ -9,7 +9,8 @@ parameters of the same names (``descriptor_k``, ``n_descriptors``, ``subsample``
 from corrkit.registry import Needs, Param, PluginSpec
 
 # Declared once here; the fmap initialiser declares the same objects to pass them on.
-DESCRIPTOR_K = Param("descriptor_k", "int", 100, "eigenpairs used to compute the descriptors", low=2, high=1000)
+DESCRIPTOR_K = Param("descriptor_k", "int", 100, "eigenpairs used to compute the descriptors", low=2, high=1000,
+                     at_most=("vertices",))
 N_DESCRIPTORS = Param("n_descriptors", "int", 100, "energies (WKS) or times (HKS) computed", low=1, high=1000)
 SUBSAMPLE = Param("subsample", "int", 5, "keep every n-th descriptor column", low=1, high=100)
 LANDMARK_ENERGIES = Param("landmark_energies", "int", 16, "kernels per landmark", low=1, high=200)

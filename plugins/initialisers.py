@@ -20,7 +20,8 @@ MANIFEST = [
         ),
         target="corrkit.initial:descriptor_fmap",
         params=(
-            Param("k", "int", 30, "size of the initial functional map (k x k)", low=2, high=200),
+            # The fit solves a k^2 x k^2 system: about 48 k^4 bytes at its peak (2 GB at k = 80).
+            Param("k", "int", 30, "size of the initial functional map (k x k)", low=2, high=80, at_most=("vertices",)),
             Param("descriptor", "choice", "wks",
                   "descriptor plugin: wks, hks, file (features from a .npy per shape, see descriptor_file) or "
                   "any installed one; it receives the parameters below of the same names",
@@ -29,7 +30,9 @@ MANIFEST = [
             N_DESCRIPTORS,
             SUBSAMPLE,
             LANDMARK_ENERGIES,
-            Param("w_desc", "float", 1.0, "weight of descriptor preservation", low=0.0),
+            # The only term that is not homogeneous in C: with w_desc = 0 the fit is C = 0 (a constant map).
+            Param("w_desc", "float", 1.0, "weight of descriptor preservation (must be > 0)", low=0.0,
+                  low_exclusive=True),
             Param("w_lap", "float", 1e-2, "weight of Laplacian commutativity", low=0.0),
             Param("w_comm", "float", 1.0, "weight of descriptor commutativity", low=0.0),
             Param("w_orient", "float", 1.0, "weight of the orientation-preserving term", low=0.0),

@@ -4,7 +4,7 @@ from corrkit.registry import Needs, Param, PluginSpec
 
 _SAMPLES = Param(
     "samples", "int", None, "run on this many farthest-point samples (none: all vertices)",
-    low=10, optional=True,
+    low=10, optional=True, at_most=("vertices",),
 )
 _SEED = Param("seed", "int", 0, "seed of the farthest-point sampling", low=0)
 
@@ -50,7 +50,7 @@ MANIFEST = [
         ),
         target="corrkit.refine:zoomout_refiner",
         params=(
-            Param("k_max", "int", 100, "final basis size", low=2, high=1000),
+            Param("k_max", "int", 100, "final basis size", low=2, high=1000, at_most=("vertices",)),
             Param("k_step", "int", 1, "basis growth per iteration", low=1, high=100),
             _SAMPLES, _SEED,
         ),

@@ -1,12 +1,14 @@
 """Manifest of the wavelet refiners: IFM (Liu et al. 2022) and MWP (Hu et al. 2021)."""
 
+from dataclasses import replace
+
 from corrkit.registry import Needs, Param, PluginSpec
 
 _SAMPLES = Param(
     "samples", "int", None,
     "run the iterations on this many Euclidean farthest-point samples and recover the dense map once "
     "at the end (the accelerated variant, e.g. 500; none: all vertices)",
-    low=10, optional=True,
+    low=10, optional=True, at_most=("vertices",),
 )
 _SEED = Param("seed", "int", 0, "seed of the farthest-point sampling", low=0)
 _N_SCALES = Param("n_scales", "int", 7, "number of Meyer filters L+1 (one scaling kernel and L wavelets)",
@@ -44,7 +46,7 @@ def _sinkhorn_params(method_default: str, eps_default: float = 0.01) -> tuple[Pa
               "pointwise solver: fast Sinkhorn filter (Pai et al., CVPR 2021) or nearest neighbour",
               choices=("sinkhorn", "nn")),
         Param("sinkhorn_knn", "int", 10, "nearest neighbours per vertex in the sparse Sinkhorn kernel",
-              low=1, high=200),
+              low=1, high=200, at_most=("samples", "vertices")),
         Param("sinkhorn_eps", "float", eps_default,
               "entropic regularisation, relative to the mean kernel cost (0.01 chosen on FAUST_r training pairs)",
               low=1e-6, high=100.0),
@@ -69,7 +71,7 @@ MANIFEST = [
         ),
         target="corrkit.ifm:ifm_refiner",
         params=(
-            Param("k_max", "int", 100, "final basis size", low=2, high=1000),
+            Param("k_max", "int", 100, "final basis size", low=2, high=1000, at_most=("vertices",)),
             Param("k_step", "int", 5, "basis growth per iteration", low=1, high=100),
             _N_SCALES,
             _DIRECTION,
@@ -78,7 +80,7 @@ MANIFEST = [
                   "Eq. 13 only ('fmap'), nowhere ('off': ZoomOut's update with the chosen solver)",
                   choices=_FILTER_CHOICES),
             *_sinkhorn_params("sinkhorn"),
-            _SAMPLES,
+            replace(_SAMPLES, at_least=("k_max",)),  # the sampled basis needs at least k_max rows
             _SEED,
             Param("topological_noise", "bool", False,
                   "grow k_M and k_N on different schedules chosen by eigenvalue ranges (section 5.3 of Liu "
@@ -113,14 +115,15 @@ MANIFEST = [
         ),
         target="corrkit.ifm:mwp_refiner",
         params=(
-            Param("k", "int", None, "basis size (none: the initial map's size)", low=2, high=1000, optional=True),
+            Param("k", "int", None, "basis size (none: the initial map's size)", low=2, high=1000, optional=True,
+                  at_most=("vertices",)),
             Param("iterations", "int", 10, "maximum number of iterations", low=1, high=1000),
             _N_SCALES,
             _DIRECTION,
             Param("filter", "choice", "fmap", "where the wavelet filter is applied (see ifm)",
                   choices=_FILTER_CHOICES),
             *_sinkhorn_params("nn", 0.1),
-            _SAMPLES,
+            replace(_SAMPLES, at_least=("k", "init_k")),
             _SEED,
         ),
         needs=Needs(eigenpairs=("k",)),

@@ -129,9 +129,13 @@ def test_autosave_file_round_trip(tmp_path, monkeypatch):
     p = autosave.autosave_path("a/one.off", "b/two.ply")
     assert p.parent == tmp_path and p.name.startswith("one--two-") and p.suffix == ".json"
     assert autosave.autosave_path("b/two.ply", "a/one.off") != p
-    autosave.write_autosave(p, {"landmarks": [1, 2]})
-    assert autosave.read_autosave(p)["landmarks"] == [1, 2]
+    lms = [{"source": 1, "target": 2, "name": "a", "uid": 0}]
+    autosave.write_autosave(p, {"landmarks": lms, "n_source_file_vertices": 5, "n_target_file_vertices": 5})
+    assert autosave.read_autosave(p)["landmarks"] == lms
     p.write_text("{broken")
+    with pytest.raises(autosave.AutosaveDamaged) as info:  # kept aside, the pair starts fresh
+        autosave.read_autosave(p)
+    assert not p.exists() and info.value.kept.read_text() == "{broken"
     assert autosave.read_autosave(p) is None
     assert list(tmp_path.glob("*.tmp")) == []
 

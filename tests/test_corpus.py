@@ -65,10 +65,21 @@ MESH_ERRORS = _ids("mesh-error")
 MESH_OK = _ids("mesh-ok")
 LANDMARK_ERRORS = _ids("landmark-error")
 LANDMARK_OK = _ids("landmark-ok")
+GT_ERRORS = _ids("gt-error")
+SESSION_ERRORS = _ids("session-error")
+AUTOSAVE_ERRORS = _ids("autosave-error")
 
 
 def test_corpus_covers_the_issue_list():
-    names = {n for n, _ in MESH_ERRORS + MESH_OK + LANDMARK_ERRORS + LANDMARK_OK}
+    names = {n for n, _ in MESH_ERRORS + MESH_OK + LANDMARK_ERRORS + LANDMARK_OK + GT_ERRORS + SESSION_ERRORS
+             + AUTOSAVE_ERRORS}
+    for must in ["ply_nan_list_count.ply", "ply_count_nan.ply", "ply_no_format.ply", "ply_big_endian.ply",
+                 "fifo.off", "zero_link.ply", "oversized.off", "lm_zero_link.txt", "lm_fifo.txt", "lm_too_many.txt",
+                 "gt_base_word.txt", "gt_huge_integer.txt", "gt_fractional.npy", "session_version_string.json",
+                 "session_source_string.json", "session_null.json", "session_deep.json", "session_huge_int.json",
+                 "session_float_index.json", "session_landmark_3_columns.json", "autosave_view_list.json",
+                 "autosave_landmark_inf.json"]:
+        assert must in names, must
     for must in ["empty.off", "truncated.off", "random.ply", "mesh.xyz", "off_bad_counts.off", "point_cloud.ply",
                  "quads_ngons.obj", "nan.off", "inf.obj", "duplicate_vertices.off", "isolated_vertices.off",
                  "zero_area_faces.off", "non_manifold_edge.off", "two_components.off", "single_triangle.off",
@@ -77,10 +88,16 @@ def test_corpus_covers_the_issue_list():
         assert must in names
 
 
+def _env(case, monkeypatch):
+    for key, value in case.extra.get("env", {}).items():
+        monkeypatch.setenv(key, value)
+
+
 @pytest.mark.parametrize("name, args", MESH_ERRORS, ids=[n for n, _ in MESH_ERRORS])
-def test_bad_mesh_gives_one_line_with_file_problem_and_fix(corpus, capsys, tmp_path, name, args):
+def test_bad_mesh_gives_one_line_with_file_problem_and_fix(corpus, capsys, tmp_path, monkeypatch, name, args):
     out, meta, cases = corpus
     case = cases[(name, args)]
+    _env(case, monkeypatch)
     path = out / name
     with pytest.raises(ShapeError) as info:
         Shape.load(path)
@@ -97,9 +114,10 @@ def test_bad_mesh_gives_one_line_with_file_problem_and_fix(corpus, capsys, tmp_p
 
 
 @pytest.mark.parametrize("name, args", LANDMARK_ERRORS, ids=[n for n, _ in LANDMARK_ERRORS])
-def test_bad_landmarks_give_one_line(corpus, capsys, tmp_path, name, args):
+def test_bad_landmarks_give_one_line(corpus, capsys, tmp_path, monkeypatch, name, args):
     out, meta, cases = corpus
     case = cases[(name, args)]
+    _env(case, monkeypatch)
     code, _, err, _ = _run_cli(["match", out / SOURCE, out / TARGET, "--landmarks", out / name, *case.args, *FAST],
                                capsys, tmp_path)
     line = _one_line(err)
@@ -145,9 +163,10 @@ def test_cases_that_must_work_give_the_right_map(corpus, capsys, tmp_path, name,
 
 
 @pytest.mark.parametrize("name, args", LANDMARK_OK, ids=[n for n, _ in LANDMARK_OK])
-def test_landmark_files_that_must_work(corpus, capsys, tmp_path, name, args):
+def test_landmark_files_that_must_work(corpus, capsys, tmp_path, monkeypatch, name, args):
     out, meta, cases = corpus
     case = cases[(name, args)]
+    _env(case, monkeypatch)
     mapfile = tmp_path / "map.txt"
     code, stdout, err, _ = _run_cli(["match", out / SOURCE, out / TARGET, "--landmarks", out / name, "--out",
                                      mapfile, *case.args, *FAST], capsys, tmp_path)
@@ -195,3 +214,79 @@ def test_real_process_warns_in_one_line_and_works(corpus, tmp_path):
     assert r.returncode == 0, r.stderr
     lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
     assert len(lines) == 1 and lines[0].startswith("corrkit: warning: ") and "inverted_orientation.off" in lines[0]
+
+
+# --------------------------------------------------------------------------------------------------
+# Ground truth, sessions and autosaves read back (issue 11)
+
+
+@pytest.mark.parametrize("name, args", GT_ERRORS, ids=[n for n, _ in GT_ERRORS])
+def test_bad_ground_truth_gives_one_line_before_matching(corpus, capsys, tmp_path, monkeypatch, name, args):
+    out, meta, cases = corpus
+    case = cases[(name, args)]
+    _env(case, monkeypatch)
+    mapfile = tmp_path / "map.txt"
+    code, _, err, _ = _run_cli(["match", out / SOURCE, out / TARGET, "--gt", out / name, "--out", mapfile, *FAST],
+                               capsys, tmp_path)
+    line = _one_line(err)
+    assert code == 2 and line.startswith("corrkit: error: ") and name in line, line
+    for fragment in case.expect:
+        assert fragment in line, line
+    assert not mapfile.exists()
+
+
+def test_ground_truth_with_an_index_base_header_is_read(corpus, capsys, tmp_path):
+    out, meta, _ = corpus
+    perm = np.asarray(meta["perm"])
+    gt = tmp_path / "gt.txt"
+    gt.write_text("# index-base: 1\n" + "".join(f"{int(x) + 1}\n" for x in perm))
+    code, stdout, err, _ = _run_cli(["match", out / SOURCE, out / TARGET, "--gt", gt, *FAST], capsys, tmp_path)
+    assert code == 0, err
+    assert "exact matches" in stdout
+
+
+@pytest.mark.parametrize("name, args", SESSION_ERRORS, ids=[n for n, _ in SESSION_ERRORS])
+def test_damaged_session_gives_one_line(corpus, capsys, tmp_path, name, args):
+    out, meta, cases = corpus
+    case = cases[(name, args)]
+    code, _, err, _ = _run_cli(["export", out / name, tmp_path / "exports"], capsys, tmp_path)
+    line = _one_line(err)
+    assert code == 2 and line.startswith("corrkit: error: ") and name in line, line
+    for fragment in case.expect:
+        assert fragment in line, line
+    assert not (tmp_path / "exports").exists() or not list((tmp_path / "exports").iterdir())
+
+
+def test_the_good_session_of_the_corpus_exports(corpus, capsys, tmp_path):
+    out, meta, _ = corpus
+    code, stdout, err, _ = _run_cli(["export", out / "session_good.json", tmp_path / "exports", "--only", "maps"],
+                                    capsys, tmp_path)
+    assert code == 0, err
+    p2p = np.loadtxt(tmp_path / "exports" / "source--target_target_to_source.txt", dtype=np.int64)
+    np.testing.assert_array_equal(p2p, meta["perm"])
+
+
+@pytest.mark.parametrize("name, args", AUTOSAVE_ERRORS, ids=[n for n, _ in AUTOSAVE_ERRORS])
+def test_damaged_autosave_is_kept_aside_and_named(corpus, tmp_path, name, args):
+    from corrkit_app import autosave
+
+    out, meta, cases = corpus
+    case = cases[(name, args)]
+    path = tmp_path / name
+    shutil.copyfile(out / name, path)
+    with pytest.raises(autosave.AutosaveDamaged) as info:
+        autosave.read_autosave(path)
+    message = str(info.value)
+    assert name in message and "starting without it" in message
+    for fragment in case.expect:
+        assert fragment in message, message
+    assert not path.exists() and info.value.kept.read_bytes() == (out / name).read_bytes()
+    assert autosave.read_autosave(path) is None  # the next start is a fresh one
+
+
+def test_the_good_autosave_of_the_corpus_reads(corpus):
+    from corrkit_app import autosave
+
+    out, _, _ = corpus
+    data = autosave.read_autosave(out / "autosave_good.json")
+    assert data["landmarks"][0]["name"] == "a"

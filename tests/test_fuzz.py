@@ -9,7 +9,10 @@ mutations (truncations, replaced bytes, inserted tokens) of small valid files of
 
 from __future__ import annotations
 
+import copy
+import io
 import json
+import math
 import os
 import select
 import subprocess
@@ -29,10 +32,27 @@ sys.path.insert(0, str(Path(__file__).parent / "corpus"))
 from make_corpus import icosphere, ply_bytes, stl_bytes  # noqa: E402
 
 TIMEOUT = 30.0
-# CI runs 60 examples per property; a longer local campaign: CORRKIT_FUZZ_EXAMPLES=3000.
+# CI runs 60 examples per property; the recorded campaign (docs/reliability.md) runs
+# CORRKIT_FUZZ_EXAMPLES=700 CORRKIT_FUZZ_REPORT=fuzz.json python -m pytest tests/test_fuzz.py
 FUZZ = settings(max_examples=int(os.environ.get("CORRKIT_FUZZ_EXAMPLES", 60)), deadline=None,
                 derandomize=bool(os.environ.get("CI")),
-                suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
+                suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture,
+                                       HealthCheck.data_too_large, HealthCheck.filter_too_much])
+EXAMPLES: dict[str, int] = {}  # examples run per property, written to $CORRKIT_FUZZ_REPORT
+
+
+def _count(name: str) -> None:
+    EXAMPLES[name] = EXAMPLES.get(name, 0) + 1
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _report():
+    yield
+    out = os.environ.get("CORRKIT_FUZZ_REPORT")
+    if out:
+        old = json.loads(Path(out).read_text()) if Path(out).exists() else {}
+        old.update(EXAMPLES)
+        Path(out).write_text(json.dumps(old, indent=1, sort_keys=True))
 
 _WORKER = r"""
 import json, sys, warnings
@@ -157,7 +177,8 @@ def mutated(draw, ext: str):
     return bytes(data)
 
 
-def _assert_clean(result: dict):
+def _assert_clean(result: dict, name: str = "mesh"):
+    _count(name)
     assert result["status"] in ("ok", "error"), result
 
 
@@ -166,7 +187,7 @@ def test_random_bytes_never_crash_the_loader(worker, ext):
     @FUZZ
     @given(data=st.binary(max_size=3000))
     def check(data):
-        _assert_clean(worker.load(data, ext))
+        _assert_clean(worker.load(data, ext), f"mesh random bytes {ext}")
 
     check()
 
@@ -176,7 +197,7 @@ def test_mutated_files_never_crash_the_loader(worker, ext):
     @FUZZ
     @given(data=mutated(ext))
     def check(data):
-        _assert_clean(worker.load(data, ext))
+        _assert_clean(worker.load(data, ext), f"mesh mutated {ext}")
 
     check()
 
@@ -202,6 +223,7 @@ def test_the_harness_sees_crashes_and_hangs(script, status):
 @FUZZ
 @given(text=st.text(max_size=400))
 def test_landmark_parser_on_any_text(text):
+    _count("landmark text")
     try:
         arr = parse_landmarks(text, path="fuzz.txt")
     except LandmarkError as exc:
@@ -219,6 +241,7 @@ _LINE = st.one_of(
 @FUZZ
 @given(lines=st.lists(_LINE, max_size=20), one_based=st.booleans())
 def test_landmark_parser_on_landmark_like_lines(lines, one_based):
+    _count("landmark lines")
     try:
         arr = parse_landmarks("\n".join(lines), one_based=one_based)
     except LandmarkError as exc:
@@ -230,9 +253,331 @@ def test_landmark_parser_on_landmark_like_lines(lines, one_based):
 @FUZZ
 @given(data=st.binary(max_size=600))
 def test_landmark_reader_on_any_bytes(data, tmp_path_factory):
+    _count("landmark bytes")
     path = tmp_path_factory.mktemp("lm") / "lm.txt"
     path.write_bytes(data)
     try:
         read_landmarks(path)
     except LandmarkError as exc:
         assert "lm.txt" in str(exc)
+
+
+# --------------------------------------------------------------------------------------------------
+# PLY headers: mutations of the header lines only (the body stays valid)
+
+_PLY_HEADER_TOKENS = [b"element", b"property", b"list", b"uchar", b"float", b"double", b"int", b"nan", b"-1", b"1.5",
+                      b"99999999999999999999", b"vertex", b"face", b"vertex_indices", b"comment", b"obj_info",
+                      b"format", b"ascii", b"binary_big_endian", b"2.0", b"end_header", b"\r", b"\t", b"x", b"0"]
+
+
+@st.composite
+def ply_header_mutated(draw):
+    data = draw(st.sampled_from(SEEDS[".ply"]))
+    head, sep, body = data.partition(b"end_header\n")
+    lines = head.split(b"\n")
+    for _ in range(draw(st.integers(1, 3))):
+        i = draw(st.integers(1, max(len(lines) - 1, 1)))
+        op = draw(st.sampled_from(["token", "drop", "duplicate", "insert"]))
+        if op == "drop" and len(lines) > 2:
+            del lines[i]
+        elif op == "duplicate" and i < len(lines):
+            lines.insert(i, lines[i])
+        elif op == "insert":
+            lines.insert(i, b" ".join(draw(st.lists(st.sampled_from(_PLY_HEADER_TOKENS), min_size=1, max_size=5))))
+        elif i < len(lines):
+            toks = lines[i].split() or [b""]
+            toks[draw(st.integers(0, len(toks) - 1))] = draw(st.sampled_from(_PLY_HEADER_TOKENS))
+            lines[i] = b" ".join(toks)
+    return b"\n".join(lines) + sep + body
+
+
+def test_ply_header_mutations_never_crash_the_loader(worker):
+    @FUZZ
+    @given(data=ply_header_mutated())
+    def check(data):
+        _assert_clean(worker.load(data, ".ply"), "mesh PLY header")
+
+    check()
+
+
+# --------------------------------------------------------------------------------------------------
+# Maps and ground truth (text with an index-base header, .npy)
+
+_MAP_LINES = st.one_of(
+    st.integers(-3, 200).map(str),
+    st.sampled_from(["# index-base: 0", "# index-base: 1", "# index-base: x", "# index-base:", "# index-base: 2",
+                     "# a comment", "", "1.5", "nan", "1e3", "99999999999999999999999", "-0", "7 8", "\ufeff3",
+                     "0x10", "\x00", "# index-base: 1 extra", "  4  "]),
+)
+
+
+@FUZZ
+@given(lines=st.lists(_MAP_LINES, max_size=40), n_target=st.one_of(st.none(), st.integers(0, 40)),
+       n_source=st.one_of(st.none(), st.integers(1, 200)), one_based=st.one_of(st.none(), st.booleans()),
+       suffix=st.sampled_from([".txt", ".vts", ".map"]))
+def test_map_reader_on_map_like_text(lines, n_target, n_source, one_based, suffix, tmp_path_factory):
+    from corrkit.errors import MapError
+    from corrkit.mapio import read_p2p
+
+    _count("map text")
+    path = tmp_path_factory.mktemp("map") / f"m{suffix}"
+    path.write_text("\n".join(lines), encoding="utf-8")
+    try:
+        arr = read_p2p(path, n_target, n_source, one_based)
+    except MapError as exc:
+        assert path.name in str(exc)
+        return
+    assert arr.dtype == np.int64 and arr.ndim == 1 and (arr >= 0).all()
+    assert n_target is None or len(arr) == n_target
+    assert n_source is None or not len(arr) or arr.max() < n_source
+
+
+def _npy(arr) -> bytes:
+    buf = io.BytesIO()
+    np.save(buf, arr, allow_pickle=False)
+    return buf.getvalue()
+
+
+_NPY_SEEDS = [_npy(np.arange(30)), _npy(np.arange(30, dtype=np.uint8)), _npy(np.arange(30.0)),
+              _npy(np.arange(30.0) + 0.5), _npy(np.zeros((5, 6), np.int64)), _npy(np.array([True, False])),
+              _npy(np.array([np.nan, 1.0])), _npy(np.array(3)), _npy(np.array(["a", "b"]))]
+
+
+@FUZZ
+@given(seed=st.sampled_from(_NPY_SEEDS), edits=st.lists(st.tuples(st.integers(0, 400), st.integers(0, 255)),
+                                                       max_size=4), cut=st.one_of(st.none(), st.integers(0, 400)))
+def test_map_reader_on_mutated_npy(seed, edits, cut, tmp_path_factory):
+    from corrkit.errors import MapError
+    from corrkit.mapio import read_p2p
+
+    _count("map npy")
+    data = bytearray(seed)
+    for pos, byte in edits:
+        if data:
+            data[pos % len(data)] = byte
+    if cut is not None:
+        del data[cut:]
+    path = tmp_path_factory.mktemp("npy") / "m.npy"
+    path.write_bytes(bytes(data))
+    try:
+        arr = read_p2p(path, n_source=40)
+    except MapError as exc:
+        assert "m.npy" in str(exc)
+        return
+    assert arr.dtype == np.int64 and arr.ndim == 1 and (arr >= 0).all() and (not len(arr) or arr.max() < 40)
+
+
+# --------------------------------------------------------------------------------------------------
+# Sessions and autosaves: a valid document with a few fields replaced by arbitrary JSON
+
+_JSON = st.recursive(
+    st.none() | st.booleans() | st.integers(-(10**30), 10**30) | st.floats(allow_nan=True, allow_infinity=True)
+    | st.text(max_size=8),
+    lambda children: st.lists(children, max_size=4) | st.dictionaries(st.text(max_size=6), children, max_size=4),
+    max_leaves=8,
+)
+
+
+def _paths(doc, prefix=()):
+    yield prefix
+    if isinstance(doc, dict):
+        for k, v in doc.items():
+            yield from _paths(v, (*prefix, k))
+    elif isinstance(doc, list):
+        for i, v in enumerate(doc[:6]):
+            yield from _paths(v, (*prefix, i))
+
+
+@st.composite
+def mutated_document(draw, base):
+    doc = copy.deepcopy(base)
+    for _ in range(draw(st.integers(1, 3))):
+        paths = list(_paths(doc))
+        path = draw(st.sampled_from(paths))
+        if not path:
+            doc = draw(_JSON)
+            continue
+        parent = doc
+        for key in path[:-1]:
+            parent = parent[key]
+        if draw(st.booleans()) and isinstance(parent, dict):
+            parent.pop(path[-1], None)
+        else:
+            parent[path[-1]] = draw(_JSON)
+        if not isinstance(doc, (dict, list)):
+            break
+    return doc
+
+
+def _text(doc) -> str:
+    try:
+        return json.dumps(doc)
+    except (ValueError, TypeError):
+        return "{}"
+
+
+@pytest.fixture(scope="module")
+def small_pair(tmp_path_factory):
+    from hostile import session_document
+    from make_corpus import icosphere, write_off
+
+    out = tmp_path_factory.mktemp("session_pair")
+    V, F = icosphere(2)
+    perm = np.random.default_rng(0).permutation(len(V))
+    write_off(out / "source.off", V, F)
+    write_off(out / "target.off", V[perm], np.argsort(perm)[F])
+    return out, session_document(out, "source.off", "target.off", perm, np.argsort(perm))
+
+
+def test_session_reader_on_mutated_sessions(small_pair):
+    from corrkit.export import SessionError, read_session
+
+    out, base = small_pair
+
+    @FUZZ
+    @given(doc=mutated_document(base))
+    def check(doc):
+        _count("session")
+        path = out / "fuzz_session.json"
+        path.write_text(_text(doc))
+        try:
+            s = read_session(path)
+        except SessionError as exc:
+            assert "fuzz_session.json" in str(exc) and "\n" not in str(exc)
+            return
+        assert s.landmarks.dtype == np.int64 and s.landmarks.shape[1:] == (2,)
+        assert s.p2p_file is None or s.p2p_file.dtype == np.int64
+        assert s.C is None or np.isfinite(s.C).all()
+        assert all(isinstance(v, (type(None), bool, int, float, str)) for v in s.init_params.values())
+
+    check()
+
+
+def test_session_reader_on_mutated_text(small_pair):
+    from corrkit.export import SessionError, read_session
+
+    out, base = small_pair
+    text = json.dumps(base)
+
+    @FUZZ
+    @given(cuts=st.lists(st.tuples(st.integers(0, len(text)), st.sampled_from(["[", "{", "}", "]", ",", '"', "9" * 50,
+                                                                           "NaN", "-", "\\", "\ud800", ""])),
+                         min_size=1, max_size=4))
+    def check(cuts):
+        _count("session text")
+        t = text
+        for pos, piece in cuts:
+            t = t[:pos] + piece + t[pos + 1:]
+        path = out / "fuzz_text.json"
+        path.write_text(t, encoding="utf-8", errors="surrogatepass")
+        try:
+            read_session(path)
+        except SessionError as exc:
+            assert "fuzz_text.json" in str(exc)
+
+    check()
+
+
+def test_autosave_reader_on_mutated_autosaves(tmp_path_factory):
+    from corrkit_app import autosave
+
+    out = tmp_path_factory.mktemp("autosave")
+    base = {"version": 1, "source": "/a.off", "target": "/b.off", "n_source_file_vertices": 10,
+            "n_target_file_vertices": 10, "landmarks": [{"source": 1, "target": 2, "name": "a", "uid": 1}],
+            "saved_landmarks": [], "dirty": False, "landmark_path": None,
+            "view": {"cameras": [{"R": np.eye(3).tolist(), "offset": [0, 0, 0], "distance": 2.0}], "linked": True,
+                     "color_mode": "correspondence"}, "saved_at": "now"}
+
+    @FUZZ
+    @given(doc=mutated_document(base))
+    def check(doc):
+        _count("autosave")
+        path = out / "a.json"
+        path.write_text(_text(doc))
+        try:
+            data = autosave.read_autosave(path)
+        except autosave.AutosaveDamaged as exc:
+            assert exc.kept is not None and exc.kept.exists()
+            exc.kept.unlink()
+            return
+        if data is not None:
+            for lm in data.get("landmarks", []):
+                int(lm["source"]), int(lm["target"]), int(lm["uid"])  # what the window does with them
+            for cam in data.get("view", {}).get("cameras", []):
+                assert np.isfinite(np.asarray(cam["R"], float)).all() and math.isfinite(cam["distance"])
+
+    check()
+
+
+# --------------------------------------------------------------------------------------------------
+# MeshLab .pp files
+
+
+@FUZZ
+@given(text=st.one_of(st.text(max_size=300), st.builds(
+    lambda pts: "<PickedPoints>" + "".join(f'<point name={n!r} x={x!r} y="1" z="2"/>' for n, x in pts)
+    + "</PickedPoints>",
+    st.lists(st.tuples(st.sampled_from(["a", "b", "", "a b", "&amp;"]),
+                       st.sampled_from(["1", "nan", "inf", "", "x", "1e999"])), max_size=5))))
+def test_pp_parser_on_any_text(text):
+    from corrkit.pickpoints import parse_pp
+
+    _count("pp")
+    try:
+        points = parse_pp(text, path="fuzz.pp")
+    except LandmarkError as exc:
+        assert "fuzz.pp" in str(exc)
+        return
+    assert all(np.isfinite(p.position).all() for p in points)
+
+
+# --------------------------------------------------------------------------------------------------
+# Parameters: --set NAME=VALUE for every initialiser and refiner
+
+_VALUES = st.one_of(
+    st.text(max_size=12),
+    st.floats(allow_nan=True, allow_infinity=True).map(repr),
+    st.integers(-(10**25), 10**25).map(str),
+    st.sampled_from(["nan", "inf", "-inf", "1e999", "-1e999", "none", "", "0", "-0", "1_000", " 5 ", "true", "off",
+                     "0x10", "1e-400", "9" * 5000, "2.0", "adjoint", "sinkhorn"]),
+)
+
+
+def _plugin_specs():
+    from corrkit.registry import registry
+
+    reg = registry()
+    return reg.of_kind("initialiser"), reg.of_kind("refiner")
+
+
+INITS, REFINERS = _plugin_specs()
+
+
+@FUZZ
+@given(init=st.sampled_from(INITS), refiner=st.sampled_from(REFINERS), data=st.data())
+def test_parameters_are_accepted_only_within_their_declarations(init, refiner, data):
+    from corrkit.cli import route_parameters
+    from corrkit.errors import ParameterError
+
+    _count("parameters")
+    names = [p.name for p in refiner.params] + [f"init.{p.name}" for p in init.params] + ["bogus", "init.", "=x"]
+    items = data.draw(st.lists(st.tuples(st.sampled_from(names), _VALUES).map(lambda t: f"{t[0]}={t[1]}"),
+                               min_size=1, max_size=4))
+    try:
+        ivals, rvals = route_parameters(items, init, refiner)
+        resolved = [(init, init.resolve(ivals)), (refiner, refiner.resolve(rvals))]
+    except ParameterError:
+        return
+    for spec, values in resolved:
+        for p in spec.params:
+            v = values[p.name]
+            if v is None:
+                assert p.optional or p.default is None
+                continue
+            if p.type == "float":
+                assert isinstance(v, float) and math.isfinite(v)
+            if p.type in ("int", "float"):
+                assert (p.low is None or v > p.low or (v == p.low and not p.low_exclusive))
+                assert p.high is None or v <= p.high
+            if p.type == "choice":
+                assert v in p.choices

@@ -173,3 +173,55 @@ def test_edge_counts_on_a_grid_match_the_closed_form():
     a, b = next((i, j) for (i, j), c in zip(E, counts, strict=True) if c == 2)
     assert nonmanifold_edge_count(F) == 0
     assert nonmanifold_edge_count(np.vstack([F, [[a, b, nx * ny]]])) == 1
+
+
+# --------------------------------------------------------------------------------------------------
+# Polygon triangulation (corrkit.polygons)
+
+
+def _area_normal(V, tris):
+    return 0.5 * np.cross(V[tris[:, 1]] - V[tris[:, 0]], V[tris[:, 2]] - V[tris[:, 0]]).sum(axis=0)
+
+
+@pytest.mark.parametrize("shape", ["square", "L", "star", "hexagon"])
+def test_planar_polygons_are_covered_exactly_with_their_orientation(shape):
+    from corrkit.polygons import triangulate_polygons
+
+    rings = {"square": [(0, 0), (2, 0), (2, 1), (0, 1)],
+             "L": [(0, 0), (3, 0), (3, 1), (1, 1), (1, 3), (0, 3)],  # concave: a fan from 0 would still work
+             "star": [(np.cos(a) * r, np.sin(a) * r) for a, r in zip(np.linspace(0, 2 * np.pi, 10, endpoint=False),
+                                                                     [2, 0.7] * 5, strict=True)],
+             "hexagon": [(np.cos(a), np.sin(a)) for a in np.linspace(0, 2 * np.pi, 6, endpoint=False)]}[shape]
+    xy = np.array(rings, float)
+    area = 0.5 * np.sum(xy[:, 0] * np.roll(xy[:, 1], -1) - np.roll(xy[:, 0], -1) * xy[:, 1])  # shoelace
+    R = np.linalg.qr(np.random.default_rng(1).normal(size=(3, 3)))[0]  # any plane in space
+    V = np.c_[xy, np.zeros(len(xy))] @ R.T
+    tris = triangulate_polygons(V, [np.arange(len(xy))])
+    assert len(tris) == len(xy) - 2
+    each = 0.5 * np.linalg.norm(np.cross(V[tris[:, 1]] - V[tris[:, 0]], V[tris[:, 2]] - V[tris[:, 0]]), axis=1)
+    np.testing.assert_allclose(each.sum(), area, rtol=1e-12)  # no overlap, no gap (concave star too)
+    np.testing.assert_allclose(_area_normal(V, tris), area * R[:, 2], atol=1e-12)  # the polygon's winding
+
+
+def test_repeated_and_degenerate_polygons():
+    from corrkit.polygons import triangulate_polygons
+
+    V = np.eye(3).tolist() + [[1, 1, 0]]
+    assert triangulate_polygons(np.array(V), [np.array([0, 0, 1, 1]), np.array([0, 1, 2, 3, 3, 0])]).shape == (2, 3)
+
+
+def test_a_non_simple_pentagon_loads_in_bounded_time(tmp_path):
+    """Found by the fuzz campaign: pymeshlab's polygon input never returned on this OBJ."""
+    import subprocess
+    import sys
+
+    V, F = icosphere(2)
+    lines = [f"v {x:.6f} {y:.6f} {z:.6f}" for x, y, z in V]
+    faces = [f"f {a + 1} {b + 1} {c + 1}" for a, b, c in F]
+    faces[F.tolist().index(next(f for f in F.tolist() if 124 in f))] = "f 125 1 122 148 150"
+    path = tmp_path / "pentagon.obj"
+    path.write_text("\n".join(lines + faces) + "\n")
+    code = ("import sys, warnings; warnings.simplefilter('ignore'); from corrkit.meshio import load_mesh; "
+            "m = load_mesh(sys.argv[1]); print(len(m.vertices))")
+    r = subprocess.run([sys.executable, "-c", code, str(path)], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0 and int(r.stdout) == 162, r.stderr

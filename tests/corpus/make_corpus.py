@@ -12,7 +12,10 @@ orientation-consistent (non-mirrored) map.
 Kinds: ``mesh-error`` and ``landmark-error`` cases must make ``corrkit match`` fail with exit 2
 and one line naming the file, the problem (``expect`` fragments) and the fix; ``mesh-ok`` and
 ``landmark-ok`` cases must work, and ``gt[j]`` (``-1``: not checked) is the source file vertex of
-target file vertex ``j``; ``warn`` is a fragment of the expected warning.
+target file vertex ``j``; ``warn`` is a fragment of the expected warning. ``tests/corpus/hostile.py``
+adds the hostile cases (PLY header grammar, FIFOs and devices, size limits, ground truth, sessions,
+autosaves) and the kinds ``gt-error``, ``session-error``/``session-ok`` and ``autosave-error``;
+``extra["env"]`` holds environment variables a case runs with.
 """
 
 from __future__ import annotations
@@ -336,6 +339,9 @@ def build(out: str | Path) -> list[Case]:
        kind="landmark-ok")
     lm("lm_empty.txt", "# no landmarks yet\n\n", kind="landmark-ok")
 
+    from hostile import add_cases  # the hostile cases of issue 11 (same folder)
+
+    cases += add_cases(out, Case, V, F, Vt, Ft, perm)
     with open(out / "cases.json", "w") as fh:
         json.dump({"source": SOURCE, "target": TARGET, "perm": perm.tolist(),
                    "mirror": mirror_partner(V).tolist(), "cases": [asdict(c) for c in cases]}, fh)
