@@ -677,7 +677,16 @@ def test_landmark_blocks_give_the_same_initial_map(corpus, monkeypatch):
     params = {"k": 12, "descriptor_k": 40, "landmark_energies": 4}
     whole = initial.descriptor_fmap(src, tgt, lms, **params)
     monkeypatch.setattr(initial, "LANDMARK_BLOCK_VALUES", 1)  # one landmark per block
+    calls = []
+    real = initial.shape_descriptors
+
+    def spy(shape, landmarks, descriptor, values):
+        calls.append(None if landmarks is None else len(landmarks))
+        return real(shape, landmarks, descriptor, values)
+
+    monkeypatch.setattr(initial, "shape_descriptors", spy)
     blocks = initial.descriptor_fmap(src, tgt, lms, **params)
+    assert calls == ([None] + [1] * 40) * 2  # the built-in layout passes the check: no fallback call
     np.testing.assert_allclose(blocks.C, whole.C, rtol=1e-9, atol=1e-12)
     assert blocks.info["descriptors"] == whole.info["descriptors"]
 
