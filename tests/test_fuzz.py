@@ -33,7 +33,7 @@ from make_corpus import icosphere, ply_bytes, stl_bytes  # noqa: E402
 
 TIMEOUT = 30.0
 # CI runs 60 examples per property; the recorded campaign (docs/reliability.md) runs
-# CORRKIT_FUZZ_EXAMPLES=700 CORRKIT_FUZZ_REPORT=fuzz.json python -m pytest tests/test_fuzz.py
+# CORRKIT_FUZZ_EXAMPLES=3000 CORRKIT_FUZZ_REPORT=fuzz.json python -m pytest tests/test_fuzz.py
 FUZZ = settings(max_examples=int(os.environ.get("CORRKIT_FUZZ_EXAMPLES", 60)), deadline=None,
                 derandomize=bool(os.environ.get("CI")),
                 suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture,
