@@ -7,7 +7,10 @@ eigenpairs of a shape, ``evals (k,)`` ascending and ``evecs (n, k)`` A-orthonorm
 The ``descriptor`` plugins (:func:`wks_descriptor`, :func:`hks_descriptor`,
 :func:`file_descriptor`; manifest in ``plugins/descriptors.py``) take a
 :class:`~corrkit.shape.Shape` and optional landmarks (``(l,)`` cleaned vertex indices) and return
-``(n, d)`` per-vertex features over its cleaned vertices, unnormalised.
+``(n, d)`` per-vertex features over its cleaned vertices, unnormalised. They use the shape's
+unit-area eigenbasis (:meth:`~corrkit.shape.Shape.eigenbasis`), so the WKS energies, HKS times and
+landmark kernels do not depend on the units of the mesh: scaling a shape leaves its descriptors
+unchanged (up to rounding).
 """
 
 from __future__ import annotations

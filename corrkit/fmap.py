@@ -123,8 +123,10 @@ def fit_functional_map(
     """Minimise the quadratic energy of the module docstring exactly; returns ``C`` ``(k, k)``.
 
     ``coef_M``/``coef_N`` are ``(k, p)`` descriptor coefficients; ``comm_*`` and ``orient_*`` are
-    ``(p', k, k)`` operator stacks (or None to skip the term). Eigenvalues are scaled by the
-    largest target eigenvalue so ``w_lap`` does not depend on the shapes' size.
+    ``(p', k, k)`` operator stacks (or None to skip the term). The eigenvalues must be those of
+    the unit-area shapes (:meth:`corrkit.shape.Shape.eigenbasis`), so the two spectra compare
+    whatever units the meshes come in; they are scaled by the largest target eigenvalue so
+    ``w_lap`` weighs the term relative to the largest eigenvalue in use.
     """
     k = coef_M.shape[0]
     scale = max(float(evals_N[:k].max()), 1e-12)

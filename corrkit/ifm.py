@@ -48,7 +48,9 @@ def topological_schedule(
 
     ``k_N`` runs from ``k_ini`` to ``k_max``; ``k_M`` from ``k_ini^M = max{i : lambda^M_i <=
     lambda^N_k_ini}`` to ``k_max^M = max{i : lambda^M_i <= lambda^N_k_max}`` (searched within the
-    ``len(evals_M)`` eigenvalues given) by ``k_step`` (1 in the paper), and ``k_N`` grows uniformly
+    ``len(evals_M)`` eigenvalues given; compare eigenvalues of the unit-area shapes, as
+    :meth:`corrkit.shape.Shape.eigenbasis` gives, so the schedule does not depend on either
+    mesh's units) by ``k_step`` (1 in the paper), and ``k_N`` grows uniformly
     (rounded) over the same number of iterations ``n_iter = (k_max^M - k_ini^M) / k_step + 1``. The
     paper writes ``<``; ``<=`` with a 1e-9 relative tolerance makes an exact isometry give
     ``k_M = k_N`` instead of depending on rounding.

@@ -65,7 +65,9 @@ def descriptor_fmap(
     descriptor plugin (``wks``, ``hks``, ``file``, ...), which receives ``descriptor_k``,
     ``n_descriptors``, ``subsample``, ``landmark_energies`` and ``descriptor_file`` where it
     declares them (:func:`shape_descriptors`). See :mod:`corrkit.fmap` for the energy. The
-    returned ``p2p`` is recovered by nearest neighbour in ZoomOut's (adjoint) form.
+    returned ``p2p`` is recovered by nearest neighbour in ZoomOut's (adjoint) form. Every term
+    is computed on the unit-area shapes (eigenpairs, mass, positions), so the weights mean the
+    same whatever units the meshes come in.
     """
     from .fmap import fit_functional_map, multiplication_operators, orientation_operators
 
@@ -84,8 +86,9 @@ def descriptor_fmap(
     comm_M = multiplication_operators(phi_M, source.mass, desc_M) if w_comm > 0 else None
     comm_N = multiplication_operators(phi_N, target.mass, desc_N) if w_comm > 0 else None
     use_orient = orientation and w_orient > 0
-    orient_M = orientation_operators(source.vertices, source.faces, phi_M, desc_M) if use_orient else None
-    orient_N = orientation_operators(target.vertices, target.faces, phi_N, desc_N) if use_orient else None
+    # Unit-area positions, like every other input: the operators are then those of the unit-area shapes.
+    orient_M = orientation_operators(source.unit_vertices, source.faces, phi_M, desc_M) if use_orient else None
+    orient_N = orientation_operators(target.unit_vertices, target.faces, phi_N, desc_N) if use_orient else None
     if comm_M is not None:
         comm_M, comm_N = _common_scale(comm_M, comm_N)
     if orient_M is not None:

@@ -18,9 +18,11 @@ from .maps import InitialMap, RefineState, fmap_to_p2p, p2p_to_fmap, resize_fmap
 class SpectralPair:
     """Eigenbases of a source/target pair, optionally restricted to farthest-point samples.
 
-    With ``samples`` set, ``phi_M``/``phi_N`` hold only the rows of the sampled vertices and
-    functional maps are fitted by least squares on them; :meth:`dense_p2p` always uses all
-    vertices.
+    The bases are the unit-area ones (:meth:`corrkit.shape.Shape.eigenbasis`, orthonormal for
+    ``Shape.mass``), and the samples are taken on the unit-area positions, so nothing here depends
+    on the units or the placement of either shape. With ``samples`` set, ``phi_M``/``phi_N`` hold
+    only the rows of the sampled vertices and functional maps are fitted by least squares on them;
+    :meth:`dense_p2p` always uses all vertices.
     """
 
     def __init__(self, source, target, k_max: int, samples: int | None = None, seed: int = 0,
@@ -32,8 +34,8 @@ class SpectralPair:
         self.evals_N, self.full_N = target.eigenbasis(k_max_N or k_max)
         self.sampled = samples is not None and samples > 0
         if self.sampled:
-            self.idx_M = farthest_point_sampling(source.vertices, samples, seed)
-            self.idx_N = farthest_point_sampling(target.vertices, samples, seed + 1)
+            self.idx_M = farthest_point_sampling(source.unit_vertices, samples, seed)
+            self.idx_N = farthest_point_sampling(target.unit_vertices, samples, seed + 1)
             self.phi_M, self.phi_N = self.full_M[self.idx_M], self.full_N[self.idx_N]
             self.mass_N = None
         else:

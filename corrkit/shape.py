@@ -14,9 +14,17 @@ from .errors import ShapeError
 class Shape:
     """A triangle mesh with cached Laplacian, eigenbasis and helpers.
 
+    **Units.** The geometry (``vertices``, ``laplacian``, ``area``, ``mean_edge_length``) is in the
+    user's units and is never modified. Everything the matching computes with is the shape
+    normalised to unit total area (and, for positions, centred): ``scale = 1 / sqrt(area)``,
+    ``mass`` (vertex areas summing to 1), ``eigenbasis`` (eigenpairs of the unit-area shape,
+    orthonormal for ``mass``) and ``unit_vertices``. So a map does not depend on the units either
+    shape comes in, nor on where it is placed: scaling one shape by any factor, or moving it
+    rigidly, changes these quantities only by rounding.
+
     Attributes
     ----------
-    vertices : (n, 3) float64 array (cleaned mesh).
+    vertices : (n, 3) float64 array (cleaned mesh, the user's coordinates).
     faces : (f, 3) int64 array of 0-based indices into ``vertices``.
     name, path : display name and source file (``path`` is None for in-memory shapes).
     clean_to_file : (n,) int64, the file's 0-based vertex index of every cleaned vertex.
@@ -79,36 +87,69 @@ class Shape:
 
     @cached_property
     def laplacian(self):
-        """``(W, A)``: cotangent stiffness and lumped mass, see :func:`corrkit.geometry.cotan_laplacian`."""
+        """``(W, A)`` in the user's units: cotangent stiffness (unitless) and lumped mass (areas).
+
+        See :func:`corrkit.geometry.cotan_laplacian`. The matching uses ``W`` with the unit-area
+        :attr:`mass` instead of ``A``.
+        """
         from .geometry import cotan_laplacian
 
         return cotan_laplacian(self.vertices, self.faces)
 
     @cached_property
     def mass(self) -> np.ndarray:
-        """Lumped vertex areas, shape ``(n,)``."""
-        return self.laplacian[1].diagonal().copy()
+        """Lumped vertex areas of the unit-area shape, ``(n,)``, summing to 1 (``A / total area``).
+
+        The eigenbasis is orthonormal for this mass: ``evecs.T @ diag(mass) @ evecs = I``. The
+        areas in the user's units are ``laplacian[1].diagonal()``.
+        """
+        raw = self.laplacian[1].diagonal()
+        return raw / raw.sum()
 
     @cached_property
     def area(self) -> float:
-        """Total surface area."""
+        """Total surface area, in the user's units (squared)."""
         from .geometry import face_areas
 
         return float(face_areas(self.vertices, self.faces).sum())
 
     @cached_property
+    def scale(self) -> float:
+        """``1 / sqrt(area)``: multiplies a length in the user's units into one of the unit-area shape."""
+        area = self.area
+        if not np.isfinite(area) or area <= 0:
+            raise ShapeError("has no surface area (every triangle is degenerate)", path=self.path,
+                             fix="Check the mesh: its triangles must span a surface.")
+        return 1.0 / float(np.sqrt(area))
+
+    @cached_property
+    def unit_vertices(self) -> np.ndarray:
+        """Positions of the unit-area shape: ``(vertices - centroid) * scale``, ``(n, 3)``.
+
+        The centroid is area-weighted. Rescaling or translating the mesh leaves these unchanged (a
+        rotation rotates them), and centring keeps float32 distance computations accurate for a
+        mesh placed far from the origin.
+        """
+        centroid = self.mass @ self.vertices
+        return (self.vertices - centroid) * self.scale
+
+    @cached_property
     def mean_edge_length(self) -> float:
-        """Mean edge length."""
+        """Mean edge length, in the user's units (``* scale`` for the unit-area shape's)."""
         from .geometry import mean_edge_length
 
         return mean_edge_length(self.vertices, self.faces)
 
     def eigenbasis(self, k: int, use_cache: bool = True) -> tuple[np.ndarray, np.ndarray]:
-        """The first ``k`` Laplace-Beltrami eigenpairs ``(evals (k,), evecs (n, k))``.
+        """The first ``k`` Laplace-Beltrami eigenpairs of the unit-area shape ``(evals (k,), evecs (n, k))``.
 
-        Kept in memory (a request for fewer pairs slices the stored ones) and on disk, keyed by the
-        mesh content, so a second run on the same shape skips the solve.
+        Solves ``W phi = lambda diag(mass) phi``: the eigenvalues are those of the mesh in the user's
+        units times its area, the eigenvectors those times ``sqrt(area)``, orthonormal for
+        :attr:`mass`. Kept in memory (a request for fewer pairs slices the stored ones) and on disk,
+        keyed by the mesh content, so a second run on the same shape skips the solve.
         """
+        import scipy.sparse as sp
+
         from .spectral import laplacian_eigenbasis, load_cached, store_cached
 
         k = int(min(k, self.n_vertices))
@@ -118,9 +159,9 @@ class Shape:
         if found is None:
             from .threads import blas_threads
 
-            W, A = self.laplacian
+            W = self.laplacian[0]
             with blas_threads(None):
-                found = laplacian_eigenbasis(W, A, k)
+                found = laplacian_eigenbasis(W, sp.diags(self.mass).tocsr(), k)
             if use_cache:
                 store_cached(self.content_key, *found)
         self._eig = found

@@ -3,12 +3,15 @@
 Our extension of IFM (chosen on FAUST_r training pairs, see docs/ifm.md). At the final basis size,
 each smooth step matches, for every target vertex j, the joint embedding
 
-    [Phi_N (or Phi_N C*), w Y_s / sqrt(area_M)]   against   [Phi_M C*^T (or Phi_M), w V_M / sqrt(area_M)]
+    [Phi_N (or Phi_N C*), w Y_s]   against   [Phi_M C*^T (or Phi_M), w U_M]
 
-where ``Y_s = (A_N + t W_N)^{-1} A_N V_M[p2p]`` is the heat-smoothed image of the current map (the
-minimiser of ``||Y - V_M[p2p]||_A^2 + t E_D(Y)``, ``E_D`` the Dirichlet energy on N) and ``w``
-scales the spatial term like the spectral rows (norm ~ ``sqrt(k / area_N)``). A map whose image is
-already smooth keeps its matches; an outlier is pulled towards where its neighbours' images lie.
+where ``U_M`` are the source's unit-area positions (:attr:`corrkit.shape.Shape.unit_vertices`),
+``Y_s = (A_N + t W_N)^{-1} A_N U_M[p2p]`` is the heat-smoothed image of the current map (the
+minimiser of ``||Y - U_M[p2p]||_A^2 + t E_D(Y)``, ``E_D`` the Dirichlet energy on N) and ``w``
+scales the spatial term like the spectral rows (norm ~ ``sqrt(k)`` for the unit-area bases). A map
+whose image is already smooth keeps its matches; an outlier is pulled towards where its
+neighbours' images lie. Everything is computed on the unit-area shapes (positions, mass, heat
+time, neighbourhoods), so the steps do not depend on the units or placement of either mesh.
 """
 
 from __future__ import annotations
@@ -22,17 +25,23 @@ import numpy as np
 def heat_smoother(target, time_factor: float = 1.0, length: float | None = None) -> Callable[[np.ndarray], np.ndarray]:
     """``f (n, c) -> (A_N + t W_N)^{-1} A_N f`` with ``t = time_factor * h^2``, factorised once.
 
-    ``h`` is ``length`` if given, else the target's mean edge length ``h_N``. On a mesh with
-    boundary, the boundary vertices keep their values (Dirichlet) and only the interior is smoothed.
-    Public: also a building block for smoothing any per-vertex signal on a mesh.
+    Computed on the unit-area target (``A_N`` is :attr:`~corrkit.shape.Shape.mass`): ``h`` is
+    ``length`` if given, in unit-area lengths (user lengths times ``target.scale``), else the
+    target's mean edge length. The operator is the same for the mesh in any units (with ``h`` the
+    mean edge length in the user's units and ``A_N`` its own areas it is identical), and it is
+    linear, so ``f`` may be in any units. On a mesh with boundary, the boundary vertices keep their
+    values (Dirichlet) and only the interior is smoothed. Public: also a building block for
+    smoothing any per-vertex signal on a mesh.
     """
+    import scipy.sparse as sp
+
     from .geometry import boundary_vertices
     from .spectral import spd_lu
 
-    W, A = target.laplacian
-    h = target.mean_edge_length if length is None else float(length)
+    W = target.laplacian[0]
+    h = target.mean_edge_length * target.scale if length is None else float(length)
     t = float(time_factor) * h ** 2
-    S = (A + t * W).tocsr()
+    S = (sp.diags(target.mass) + t * W).tocsr()
     mass = target.mass[:, None]
     # Open surfaces: with a free (Neumann) boundary, heat smoothing pulls the boundary inwards and
     # the spatial term then drags matches off it (measured on the bundled strip: 0.0066 vs 0.0046).
@@ -77,16 +86,18 @@ class SmoothTerms:
     def build(cls, source, target, weight: float, heat_time: float, candidates: int) -> SmoothTerms:
         """Factorise the smoother and, with ``candidates``, the source neighbourhoods (once per run)."""
         # Heat smoothing shrinks the image by ~t x curvature, and that bias must stay below the
-        # source's sampling (the precision of a match): t is measured in squared edges of the finer mesh.
-        length = min(target.mean_edge_length, source.mean_edge_length)
+        # source's sampling (the precision of a match): t is measured in squared edges of the finer
+        # mesh, both edge lengths taken on the unit-area shapes.
+        length = min(target.mean_edge_length * target.scale, source.mean_edge_length * source.scale)
         smooth = heat_smoother(target, heat_time, length)
         if not candidates:
             return cls(source, target, float(weight), smooth)
         from scipy.spatial import cKDTree
 
-        tree = cKDTree(source.vertices)
+        tree = cKDTree(source.unit_vertices)
         c = min(int(candidates), source.n_vertices, target.n_vertices)
-        return cls(source, target, float(weight), smooth, tree, tree.query(source.vertices, c)[1].reshape(-1, c))
+        return cls(source, target, float(weight), smooth, tree,
+                   tree.query(source.unit_vertices, c)[1].reshape(-1, c))
 
     def terms(self, dense: np.ndarray, k_N: int):
         """``((extra target rows (n, 3), extra source rows (m, 3)), candidates or None)`` for map ``dense``.
@@ -94,11 +105,11 @@ class SmoothTerms:
         ``dense (n,)`` is the current target -> source map on all vertices, ``k_N`` the target basis
         size of the spectral rows the terms are appended to.
         """
-        source, target = self.source, self.target
-        Ys = self.smooth(source.vertices[dense])
-        sN, sM = np.sqrt(target.area), np.sqrt(source.area)
-        w = self.weight * np.sqrt(k_N) / sN  # spectral rows have norm ~ sqrt(k / area)
-        extra = (w * Ys / sM, w * source.vertices / sM)
+        source = self.source
+        U = source.unit_vertices
+        Ys = self.smooth(U[dense])
+        w = self.weight * np.sqrt(k_N)  # the unit-area spectral rows have norm ~ sqrt(k)
+        extra = (w * Ys, w * U)
         if self.source_tree is None:
             return extra, None
         from scipy.spatial import cKDTree
@@ -113,5 +124,5 @@ class SmoothTerms:
         nearest = self.source_tree.query(Ys, 1, workers=thread_budget_size())[1]
         image_tree = cKDTree(Ys)
         candidates = (self.neighbourhoods[nearest],
-                      lambda need, tree=image_tree: tree.query(source.vertices[need], c)[1].reshape(-1, c))
+                      lambda need, tree=image_tree: tree.query(U[need], c)[1].reshape(-1, c))
         return extra, candidates

@@ -11,7 +11,10 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as sla
 
-CACHE_VERSION = "eig-v1"
+#: Part of every mesh's content key, so entries of another layout are never read as this one's.
+#: v2: the cache holds the eigenpairs of the unit-area shape (:meth:`corrkit.shape.Shape.eigenbasis`);
+#: v1 held those in the mesh's own units.
+CACHE_VERSION = "eig-v2-unit-area"
 
 
 def fix_signs(evecs: np.ndarray, mass: np.ndarray) -> np.ndarray:
