@@ -38,6 +38,10 @@ class MapError(CorrkitError):
     """A correspondence/map file or array is invalid."""
 
 
+class DegenerateMapError(CorrkitError):
+    """A computed map is unusable: non-finite or zero, or collapsed onto a few source vertices."""
+
+
 class DescriptorError(CorrkitError):
     """A per-vertex descriptor file or array is invalid."""
 

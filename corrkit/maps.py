@@ -135,6 +135,72 @@ def fmap_to_p2p(
     raise ValueError(f"unknown direction {direction!r}")
 
 
+#: A map has collapsed when its image holds fewer than this fraction of the source vertices it could
+#: reach, ``min(matched target vertices, source vertices)`` (and fewer than 2). Honest maps between
+#: whole shapes reach 0.6-0.9 of that (FAUST_r: ZoomOut 0.77, IFM 0.86, also between 500 and 150k
+#: vertices, where every target vertex of the coarse side lands on its own source vertex); the maps of
+#: non-finite, zero or constant functional maps reach a handful of vertices. 1 % leaves a margin of
+#: ~70x below honest maps and still accepts a partial target that covers 1 % of the source.
+COLLAPSE_FRACTION = 0.01
+#: Maps that could reach fewer source vertices than this are too small to judge.
+COLLAPSE_MIN_REACH = 10
+
+
+def check_functional_map(C: np.ndarray, what: str = "the functional map", fix: str = "",
+                         min_rank: int = 1) -> None:
+    """Raise :class:`~corrkit.errors.DegenerateMapError` if ``C`` is non-finite, zero or of too low rank.
+
+    With ``min_rank=2`` a rank-1 ``C`` (numerically: second singular value below 1e-9 of the first)
+    is rejected: it sends every function to a multiple of one function, as the functional map of a
+    constant pointwise map does (``rank(Phi_N^+ Pi Phi_M) <= rank(Pi)``, the number of source
+    vertices hit), so a refinement started from it has nothing to go on.
+    """
+    from .errors import DegenerateMapError
+
+    C = np.asarray(C)
+    if C.size == 0 or not np.isfinite(C).all():
+        bad = int(C.size - np.isfinite(C).sum())
+        raise DegenerateMapError(f"{what} has {bad} NaN or infinite entries of {C.size}", fix=fix)
+    if not np.any(C):
+        raise DegenerateMapError(f"{what} is zero, so it carries no correspondence", fix=fix)
+    if min_rank >= 2 and min(C.shape) >= 2:
+        sv = np.linalg.svd(np.asarray(C, dtype=np.float64), compute_uv=False)
+        rank = int((sv > 1e-9 * sv[0]).sum())
+        if rank < min_rank:
+            raise DegenerateMapError(f"{what} has rank {rank}: it sends every function to multiples of "
+                                     f"{'one function' if rank == 1 else f'{rank} functions'}, as the "
+                                     "map of a constant pointwise map does", fix=fix)
+
+
+def collapse(p2p: np.ndarray, n_source: int) -> tuple[int, int, int]:
+    """``(matched, distinct, required)`` of a pointwise map ``p2p`` (target -> source, -1: unmatched).
+
+    ``matched`` target vertices have a source vertex, ``distinct`` source vertices are hit, and
+    ``required`` is the fewest distinct ones a map that has not collapsed hits (0: too small to
+    judge); see :data:`COLLAPSE_FRACTION`.
+    """
+    p2p = np.asarray(p2p)
+    hit = p2p[p2p >= 0]
+    reach = min(len(hit), int(n_source))
+    distinct = int(np.unique(hit).size)
+    required = 0 if reach < COLLAPSE_MIN_REACH else max(2, int(np.ceil(COLLAPSE_FRACTION * reach)))
+    return len(hit), distinct, required
+
+
+def check_not_collapsed(p2p: np.ndarray, n_source: int, what: str = "the map", fix: str = "") -> None:
+    """Raise :class:`~corrkit.errors.DegenerateMapError` if ``p2p`` (target -> source) has collapsed.
+
+    Only matched target vertices (``p2p >= 0``) count; see :func:`collapse` for the rule.
+    """
+    from .errors import DegenerateMapError
+
+    matched, distinct, required = collapse(p2p, n_source)
+    if distinct < required:
+        raise DegenerateMapError(
+            f"{what} collapsed: its {matched} matched target vertices go to only {distinct} of the "
+            f"{n_source} source vertices (a usable map reaches at least {required})", fix=fix)
+
+
 class InitialMap:
     """The output of an initialiser: a functional map ``C``, optionally with its pointwise map.
 

@@ -1,15 +1,54 @@
-"""The matching pipeline: initial map and refinement through the plugin registry, with timings."""
+"""The matching pipeline: initial map and refinement through the plugin registry, with timings.
+
+Every map these functions return has passed the degenerate-map guard: an initial functional map
+that is non-finite, zero or of rank 1, and a final map that is non-finite or has collapsed onto a few source
+vertices (:func:`corrkit.maps.check_not_collapsed`), raise
+:class:`~corrkit.errors.DegenerateMapError` (the CLI exits 2) instead of being returned.
+"""
 
 from __future__ import annotations
 
 import time
-from collections.abc import Callable, Iterator, Mapping
+from collections.abc import Callable, Iterable, Iterator, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
-from .maps import InitialMap, RefineState
+from .maps import InitialMap, RefineState, check_functional_map, check_not_collapsed
+
+_INIT_FIX = ("Check how the initial map is made: the fmap initialiser's weights (init.w_desc, init.w_lap, "
+             "init.w_comm, init.w_orient) must be finite and w_desc, w_comm, w_orient not all zero; "
+             "check its descriptors and landmarks too.")
+_MAP_FIX = ("The initial map carried too little information or the refinement diverged: add a few "
+            "landmarks, check the initialiser's weights and descriptors, or try another refiner or its defaults.")
+
+
+def check_initial_map(init: InitialMap, name: str | None = None) -> None:
+    """Raise :class:`~corrkit.errors.DegenerateMapError` if the initial ``C`` is non-finite, zero or of rank 1.
+
+    ``name`` is the initialiser's (None: a map the caller made).
+    """
+    what = f"the initial functional map ({name})" if name else "the given initial functional map"
+    check_functional_map(init.C, what, _INIT_FIX, min_rank=2)
+
+
+def check_final_state(state: RefineState, n_source: int, refiner: str = "the refiner") -> None:
+    """Raise :class:`~corrkit.errors.DegenerateMapError` if a refiner's result is unusable.
+
+    Its ``C`` must be finite and non-zero and its dense pointwise map must not have collapsed
+    (:func:`corrkit.maps.check_not_collapsed`; computing the dense map if it is lazy).
+    """
+    check_functional_map(state.C, f"the functional map of {refiner}", _MAP_FIX)
+    check_not_collapsed(state.p2p, n_source, f"the map of {refiner}", _MAP_FIX)
+
+
+def guard_states(states: Iterable[RefineState], n_source: int, refiner: str = "the refiner") -> Iterator[RefineState]:
+    """``states`` unchanged, except that a final state is checked (:func:`check_final_state`) before it passes."""
+    for state in states:
+        if state.final:
+            check_final_state(state, n_source, refiner)
+        yield state
 
 
 def eigenpairs_needed(init_spec, init_values: Mapping[str, Any] | None, refine_spec=None,
@@ -31,12 +70,16 @@ def eigenpairs_needed(init_spec, init_values: Mapping[str, Any] | None, refine_s
 def initial_map(
     source, target, landmarks: np.ndarray | None = None, name: str = "fmap", params: Mapping[str, Any] | None = None
 ) -> InitialMap:
-    """Run the initialiser plugin ``name``; ``landmarks`` are ``(l, 2)`` cleaned indices."""
+    """Run the initialiser plugin ``name``; ``landmarks`` are ``(l, 2)`` cleaned indices.
+
+    Raises :class:`~corrkit.errors.DegenerateMapError` if its ``C`` is non-finite, zero or of rank 1.
+    """
     from .registry import registry
 
     spec = registry().get("initialiser", name)
     fn = spec.load()
     init = fn(source, target, landmarks, **spec.resolve(params))
+    check_initial_map(init, name)
     init.info.setdefault("landmarks", landmarks)
     init.info.setdefault("initialiser", name)
     return init
@@ -45,12 +88,17 @@ def initial_map(
 def refine(
     source, target, init: InitialMap, name: str = "zoomout", params: Mapping[str, Any] | None = None
 ) -> Iterator[RefineState]:
-    """The step iterator of refiner plugin ``name``."""
+    """The step iterator of refiner plugin ``name``, guarded against degenerate maps.
+
+    Raises :class:`~corrkit.errors.DegenerateMapError` at once if ``init.C`` is non-finite, zero or of rank 1,
+    and, instead of yielding it, if the final state's map is unusable (:func:`check_final_state`).
+    """
     from .registry import registry
 
     spec = registry().get("refiner", name)
     fn = spec.load()
-    return fn(source, target, init, **spec.resolve(params))
+    check_initial_map(init, init.info.get("initialiser"))
+    return guard_states(fn(source, target, init, **spec.resolve(params)), source.n_vertices, name)
 
 
 @dataclass
@@ -91,7 +139,8 @@ def run_match(
 
     ``on_step`` sees every refiner state as it is produced. Only the final state is kept unless
     ``keep_states``. ``threads`` caps every thread pool of every stage (None: the eigensolver and
-    large products use all cores, small products one thread).
+    large products use all cores, small products one thread). A degenerate initial or final map
+    raises :class:`~corrkit.errors.DegenerateMapError` (see the module docstring).
     """
     from .threads import thread_budget
 
@@ -129,17 +178,20 @@ def _run_match(source, target, landmarks, init, init_params, refiner, refine_par
         t = time.perf_counter()
         first = ispec.load()(source, target, landmarks, **ivals)
         first.info.setdefault("landmarks", landmarks)
+        check_initial_map(first, init)
         timings["initial_map"] = time.perf_counter() - t
 
         t = time.perf_counter()
         states: list[RefineState] = []
-        for state in rspec.load()(source, target, first, **rvals):
+        for state in guard_states(rspec.load()(source, target, first, **rvals), source.n_vertices, refiner):
             if on_step is not None:
                 on_step(state)
             if keep_states or not states:
                 states.append(state)
             else:
                 states[-1] = state
+        if not states[-1].final:  # a refiner that stopped without marking its last state
+            check_final_state(states[-1], source.n_vertices, refiner)
         states[-1].p2p  # noqa: B018 - force the dense map inside the timed stage
         timings["refinement"] = time.perf_counter() - t
     return MatchResult(source, target, landmarks, first, states, timings)
