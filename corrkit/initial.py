@@ -83,7 +83,7 @@ def _reduced_descriptors(shape, k: int, landmarks: np.ndarray | None, descriptor
         if comm:
             mult.append(multiplication_operators(phi, shape.mass, desc))
         if orient:
-            rot.append(orientation_operators(shape.vertices, shape.faces, phi, desc))
+            rot.append(orientation_operators(shape.unit_vertices, shape.faces, phi, desc))  # unit-area operators
         del desc
         t = time.perf_counter()
     p = sum(c.shape[1] for c in coef)
@@ -124,7 +124,9 @@ def descriptor_fmap(
     descriptor plugin (``wks``, ``hks``, ``file``, ...), which receives ``descriptor_k``,
     ``n_descriptors``, ``subsample``, ``landmark_energies`` and ``descriptor_file`` where it
     declares them (:func:`shape_descriptors`). See :mod:`corrkit.fmap` for the energy. The
-    returned ``p2p`` is recovered by nearest neighbour in ZoomOut's (adjoint) form.
+    returned ``p2p`` is recovered by nearest neighbour in ZoomOut's (adjoint) form. Every term
+    is computed on the unit-area shapes (eigenpairs, mass, positions), so the weights mean the
+    same whatever units the meshes come in.
     """
     from .fmap import fit_functional_map
 
