@@ -95,6 +95,10 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("plugins", help="list the plugins and their parameters")
     p.add_argument("--debug", action="store_true", help="show tracebacks")
 
+    from .batch_cli import add_parser as add_batch_parser
+
+    add_batch_parser(sub)
+
     g = sub.add_parser("gui", help="open the desktop app (same options as corrkit-app)", add_help=False)
     g.add_argument("rest", nargs=argparse.REMAINDER)
     return parser
@@ -352,7 +356,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     if not args.command:
         parser.print_help()
         return 0
-    commands = {"match": cmd_match, "plugins": cmd_plugins, "export": cmd_export}
+    from .batch_cli import run as cmd_batch
+
+    commands = {"match": cmd_match, "plugins": cmd_plugins, "export": cmd_export, "batch": cmd_batch}
     return _guarded(lambda: commands[args.command](args), debug)
 
 

@@ -1,0 +1,517 @@
+"""Batch matching of a shape collection, on this machine or a Dask cluster (``corrkit batch``).
+
+The work is a Dask task graph, not a loop:
+
+- one ``shape`` task per shape: load and clean the mesh, its Laplacian and eigenbasis
+  (:func:`corrkit.batch_tasks.prepare_shape`), kept in the cluster's memory while pairs need it;
+- one ``geodesics`` task per source shape of an evaluated pair (the all-pairs distances the
+  ground-truth error needs);
+- one ``pair`` task per pair, depending on its two shapes (:func:`corrkit.batch_tasks.match_pair`).
+
+The client writes each pair's map as soon as it arrives (``DIR/SOURCE__TARGET.txt``, ``corrkit
+match``'s format, atomically), then the pair's record, so an interrupted batch resumes where it stopped.
+A failed shape or pair goes into the summary with a one-line message and every other pair completes;
+a pair whose worker dies is re-run by the scheduler (up to ``distributed.scheduler.allowed-failures``).
+
+Entry point: :func:`match_collection`; dask and distributed come with the ``corrkit[batch]`` extra.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+import os
+import sys
+import time
+import uuid
+from collections import Counter
+from collections.abc import Callable, Iterator, Mapping, Sequence
+from datetime import datetime, timezone
+from pathlib import Path
+from typing import Any
+
+from .batch_output import (
+    SUMMARY_FORMAT,
+    SUMMARY_VERSION,
+    check_not_inputs,
+    file_sha256,
+    finished_row,
+    prepare_out_dir,
+    record_path,
+    settings_key,
+    write_pair,
+    write_summary,
+)
+from .batch_plan import BatchError, Collection, pair_name, plan_pairs, read_collection
+from .batch_tasks import PairJob
+from .errors import CorrkitError
+
+__all__ = ["match_collection", "BatchError", "read_collection", "plan_pairs"]
+
+_THREAD_VARIABLES = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
+
+
+def basis_size(init_values: Mapping[str, Any], refine_values: Mapping[str, Any]) -> int:
+    """Eigenpairs per shape, as :func:`corrkit.pipeline.run_match` computes them (same rule, same count).
+
+    The per-shape task must compute exactly this many: a basis solved for more pairs and sliced is not
+    bit-identical, and the maps must equal ``corrkit match``'s.
+    """
+    return max(int(init_values.get("descriptor_k", 0) or 0), int(init_values.get("k", 0) or 0),
+               int(refine_values.get("k_max", 0) or 0))
+
+
+def match_collection(
+    collection: str | os.PathLike | Collection,
+    out: str | os.PathLike,
+    pairs: str | os.PathLike | Sequence[tuple[str, str]] | None = "all",
+    *,
+    template: str | None = None,
+    init: str = "fmap",
+    init_params: Mapping[str, Any] | None = None,
+    refine: str = "zoomout",
+    refine_params: Mapping[str, Any] | None = None,
+    landmarks_dir: str | os.PathLike | None = None,
+    landmarks_one_based: bool = False,
+    gt_dir: str | os.PathLike | None = None,
+    gt_one_based: bool = False,
+    evaluate: bool = True,
+    export: bool = False,
+    one_based: bool = False,
+    keep_largest: bool = False,
+    scheduler: Any = "processes",
+    workers: int | None = None,
+    threads_per_worker: int | None = None,
+    use_cache: bool = True,
+    share_shapes: bool = True,
+    force: bool = False,
+    dashboard: bool = True,
+    progress: bool = True,
+    on_pair: Callable[[dict[str, Any]], None] | None = None,
+) -> dict[str, Any]:
+    """Match the pairs of a collection and return the summary (the content of ``OUT/summary.json``).
+
+    ``collection``: a folder of meshes, a glob, or a text file of mesh paths (:func:`read_collection`).
+    ``pairs``: ``"all"`` (unordered pairs in name order, the first as source), a pair-list file, or a list
+    of ``(source, target)`` names; ``template`` instead maps every other shape to that one (the template
+    is the target). ``landmarks_dir`` holds ``SOURCE__TARGET.txt`` landmark files (a pair without one
+    fails); ``gt_dir`` holds ground-truth maps named the same way (else ``corres/NAME.vts`` beside the
+    meshes is used when present). ``evaluate`` False skips the geodesic error (the exact-match rate is
+    still reported). ``export`` writes every other product into ``OUT/SOURCE__TARGET/``.
+
+    ``scheduler``: ``"processes"`` (a local cluster of worker processes, ``workers`` of them, default one
+    per ``threads_per_worker`` cores), ``"local"`` (one worker inside this process), a scheduler address
+    such as ``tcp://host:8786``, or a ``distributed.Client``. Each task's BLAS and corrkit thread pools are
+    capped at ``threads_per_worker`` (default 1 with processes; on an existing cluster, the worker's cores
+    over its task slots). ``use_cache`` False bypasses the disk caches (eigenbases, geodesics);
+    ``share_shapes`` False makes every pair recompute its shapes (the baseline of the benchmark).
+    Finished pairs are skipped unless ``force``. ``on_pair(row)`` sees every finished pair's row.
+    """
+    from . import __version__
+    from .registry import registry
+
+    started = time.perf_counter()
+    coll = collection if isinstance(collection, Collection) else read_collection(collection)
+    planned = plan_pairs(coll, pairs, template)
+    reg = registry()
+    ivals = reg.get("initialiser", init).resolve(init_params)
+    rvals = reg.get("refiner", refine).resolve(refine_params)
+    k = basis_size(ivals, rvals)
+    out = Path(out)
+    _check_paths(coll, planned, out, pairs, landmarks_dir, gt_dir, export)
+    prepare_out_dir(out)
+    threads = _task_threads(scheduler, threads_per_worker)
+
+    settings = {"init": init, "init_params": ivals, "refine": refine, "refine_params": rvals, "basis_size": k,
+                "keep_largest": keep_largest, "one_based": one_based, "export": export}
+    rows: dict[str, dict[str, Any]] = {}
+    pending: list[tuple[str, str, str, PairJob, str]] = []
+    gt_files = _GroundTruth(coll, gt_dir, gt_one_based)
+    for source, target in planned:
+        stem = pair_name(source, target)
+        row = _new_row(source, target)
+        try:
+            job, key = _pair_job(coll, source, target, stem, settings, threads, landmarks_dir,
+                                 landmarks_one_based, gt_files, out if export else None)
+        except CorrkitError as exc:
+            rows[stem] = {**row, "status": "failed", "message": str(exc)}
+            continue
+        previous = None if force else finished_row(out, stem, key)
+        if previous is not None:
+            rows[stem] = {**previous, "status": "skipped"}
+            continue
+        rows[stem] = row
+        pending.append((stem, source, target, job, key))
+
+    run = _Run(coll, out, rows, pending, k, use_cache, share_shapes, evaluate, one_based, progress, on_pair)
+    info: dict[str, Any] = {"kind": _scheduler_kind(scheduler)}
+    interrupted = False
+    try:
+        if pending:
+            with open_scheduler(scheduler, workers, threads_per_worker, dashboard) as (client, info):
+                run.execute(client, info)
+    except KeyboardInterrupt:
+        interrupted = True
+        raise
+    finally:
+        summary = _summary(run, coll, planned, pairs, template, settings, info, landmarks_dir, gt_dir, evaluate,
+                           use_cache, share_shapes, started, interrupted, __version__)
+        try:
+            write_summary(out, summary)
+        except OSError:
+            if not interrupted and sys.exc_info()[0] is None:
+                raise
+    return summary
+
+
+def _check_paths(coll: Collection, planned, out: Path, pairs, landmarks_dir, gt_dir, export: bool) -> None:
+    """Refuse outputs that would overwrite an input (the folders of landmarks and ground truth included)."""
+    for folder, option in ((landmarks_dir, "--landmarks-dir"), (gt_dir, "--gt-dir")):
+        if folder is not None and os.path.realpath(folder) == os.path.realpath(out):
+            raise BatchError(f"the output folder is the {option} folder: the maps would overwrite its files",
+                             path=out, fix="Write the outputs into another folder (--out).")
+    inputs = [s.path for s in coll.shapes.values()] + [s.vts_path for s in coll.shapes.values()]
+    if coll.list_file is not None:
+        inputs.append(coll.list_file)
+    if isinstance(pairs, (str, os.PathLike)) and pairs != "all":
+        inputs.append(Path(pairs))
+    outputs = [out / "summary.json", out / "summary.csv"]
+    for s, t in planned:
+        stem = pair_name(s, t)
+        outputs += [out / f"{stem}.txt", record_path(out, stem)] + ([out / stem] if export else [])
+        for folder in (landmarks_dir, gt_dir):
+            if folder is not None:
+                inputs.append(Path(folder) / f"{stem}.txt")
+    check_not_inputs(outputs, inputs)
+
+
+def _scheduler_kind(scheduler: Any) -> str:
+    if scheduler is None or isinstance(scheduler, str):
+        return scheduler or "processes"
+    return "client"
+
+
+def _task_threads(scheduler: Any, threads_per_worker: int | None) -> int | None:
+    """The thread budget each task gets (None: decided on each worker from its cores and task slots)."""
+    if threads_per_worker is not None:
+        if int(threads_per_worker) < 1:
+            raise BatchError("--threads-per-worker must be at least 1")
+        return int(threads_per_worker)
+    if scheduler in (None, "processes"):
+        return 1
+    if scheduler == "local":
+        from .threads import available_cores
+
+        return available_cores()
+    return None
+
+
+class _GroundTruth:
+    """Ground truth of pairs: ``GT_DIR/SOURCE__TARGET.txt`` maps, else the collection's ``corres/*.vts``."""
+
+    def __init__(self, coll: Collection, gt_dir, one_based: bool):
+        self.coll, self.gt_dir, self.one_based = coll, Path(gt_dir) if gt_dir else None, one_based
+        self._vts: dict[str, Any] = {}
+
+    def _read_vts(self, name: str):
+        if name not in self._vts:
+            from .datasets import read_vts
+
+            path = self.coll.shapes[name].vts_path
+            self._vts[name] = read_vts(path) if path.is_file() else None
+        return self._vts[name]
+
+    def of(self, source: str, target: str, stem: str) -> tuple[Any, str | None, str | None]:
+        """``(gt arrays or None, path or None, problem or None)``; a problem never fails the pair."""
+        import numpy as np
+
+        try:
+            if self.gt_dir is not None:
+                path = self.gt_dir / f"{stem}.txt"
+                if not path.is_file():
+                    return None, None, f"no ground-truth file {path}"
+                from .mapio import read_p2p
+
+                gs = read_p2p(path, one_based=self.one_based or None)
+                return (gs, np.arange(len(gs))), str(path), None
+            vs, vt = self._read_vts(source), self._read_vts(target)
+            if vs is None or vt is None:
+                return None, None, None
+            path = str(self.coll.shapes[target].vts_path)
+            if len(vs) != len(vt):
+                return None, path, f"{source} has {len(vs)} ground-truth rows but {target} has {len(vt)}"
+            return (vs, vt), path, None
+        except CorrkitError as exc:
+            return None, None, str(exc)
+
+
+def _pair_job(coll: Collection, source: str, target: str, stem: str, settings: Mapping[str, Any], threads,
+              landmarks_dir, landmarks_one_based: bool, gt_files: _GroundTruth, export_root: Path | None
+              ) -> tuple[PairJob, str]:
+    """The pair's job and its settings key; raises CorrkitError when its landmarks are unusable."""
+    landmarks = lm_path = lm_hash = None
+    if landmarks_dir is not None:
+        from .landmarks import read_landmarks
+
+        path = Path(landmarks_dir) / f"{stem}.txt"
+        if not path.is_file():
+            raise BatchError("no landmark file for this pair", path=path,
+                             fix="With --landmarks-dir every pair needs its SOURCE__TARGET.txt file.")
+        landmarks, lm_path, lm_hash = read_landmarks(path, one_based=landmarks_one_based), str(path), file_sha256(path)
+    gt, gt_path, gt_problem = gt_files.of(source, target, stem)
+    key = settings_key({**settings, "source": coll.shapes[source].fingerprint(),
+                        "target": coll.shapes[target].fingerprint(), "landmarks": lm_hash})
+    job = PairJob(source, target, settings["init"], dict(settings["init_params"]), settings["refine"],
+                  dict(settings["refine_params"]), threads, landmarks, lm_path, gt, gt_path, gt_problem,
+                  str(export_root / stem) if export_root is not None else None, settings["one_based"],
+                  settings["keep_largest"])
+    return job, key
+
+
+def _new_row(source: str, target: str) -> dict[str, Any]:
+    return {"source": source, "target": target, "status": "remaining", "map": None, "worker": None,
+            "n_source": None, "n_target": None, "metrics": {}, "timings": {}, "warnings": [], "message": ""}
+
+
+@contextlib.contextmanager
+def open_scheduler(scheduler: Any = "processes", workers: int | None = None, threads_per_worker: int | None = None,
+                   dashboard: bool = True) -> Iterator[tuple[Any, dict[str, Any]]]:
+    """A ``distributed.Client`` for ``scheduler`` (see :func:`match_collection`), and facts about it.
+
+    A local cluster is started here and closed on exit; an existing cluster or client is left running.
+    """
+    try:
+        import dask
+        from distributed import Client, LocalCluster
+    except ImportError:
+        raise BatchError("corrkit batch needs dask and distributed",
+                         fix="Install them with: pip install 'corrkit[batch]'.") from None
+    from .threads import available_cores
+
+    info: dict[str, Any] = {"kind": _scheduler_kind(scheduler)}
+    with contextlib.ExitStack() as stack:
+        if scheduler is None or isinstance(scheduler, str) and scheduler in ("processes", "local"):
+            local = scheduler == "local"
+            threads = int(threads_per_worker or (available_cores() if local else 1))
+            count = 1 if local else int(workers or max(1, available_cores() // threads))
+            if local and workers not in (None, 1):
+                raise BatchError("--scheduler local runs one worker in this process",
+                                 fix="Use --scheduler processes for several workers.")
+            if count < 1:
+                raise BatchError("--workers must be at least 1")
+            if local:
+                from .batch_tasks import setup_worker_process
+
+                setup_worker_process()  # on this (main) thread: the in-process worker's tasks run on another
+            env = {name: str(threads) for name in _THREAD_VARIABLES}
+            with dask.config.set({f"distributed.nanny.pre-spawn-environ.{k}": v for k, v in env.items()}):
+                cluster = stack.enter_context(LocalCluster(
+                    n_workers=count, threads_per_worker=1, processes=not local, silence_logs=logging.ERROR,
+                    dashboard_address=":0" if dashboard and _has_dashboard() else None,
+                    **({} if local else {"env": env})))
+            client = stack.enter_context(Client(cluster))
+            info.update(workers=count, threads_per_worker=threads)
+        elif isinstance(scheduler, str):
+            try:
+                client = stack.enter_context(Client(scheduler, timeout="20s"))
+            except (OSError, TimeoutError) as exc:
+                raise BatchError(f"cannot reach the Dask scheduler at {scheduler} ({exc})",
+                                 fix="Start one with 'dask scheduler' and 'dask worker ADDRESS', or use "
+                                 "--scheduler processes for a local cluster.") from None
+            info["threads_per_worker"] = threads_per_worker
+        else:
+            client = scheduler  # a distributed.Client owned by the caller
+        _check_workers(client, info)
+        info["address"] = client.scheduler.address
+        info["dashboard"] = _dashboard_link(client) if dashboard else None
+        yield client, info
+
+
+def _has_dashboard() -> bool:
+    import importlib.util
+
+    return importlib.util.find_spec("bokeh") is not None
+
+
+def _dashboard_link(client) -> str | None:
+    try:
+        return client.dashboard_link if client.scheduler_info().get("services", {}).get("dashboard") else None
+    except Exception:  # noqa: BLE001 - the link is a convenience
+        return None
+
+
+def _check_workers(client, info: dict[str, Any]) -> None:
+    """Wait for at least one worker, and check that the workers can run corrkit's tasks."""
+    from . import __version__
+    from .batch_tasks import CorrkitWorkerPlugin, worker_info
+
+    try:
+        client.wait_for_workers(1, timeout=60)
+    except TimeoutError:
+        raise BatchError(f"the Dask scheduler at {client.scheduler.address} has no workers",
+                         fix="Start workers with 'dask worker ADDRESS' on machines that see the meshes.") from None
+    try:
+        client.register_plugin(CorrkitWorkerPlugin())
+        facts = client.run(worker_info)
+    except Exception as exc:  # noqa: BLE001 - the worker's own error, reported as one line
+        raise BatchError(f"the Dask workers cannot run corrkit ({type(exc).__name__}: {exc})",
+                         fix="Install the same corrkit (pip install 'corrkit[batch]') on every worker.") from None
+    info["workers"] = len(facts)
+    versions = sorted({f["corrkit"] for f in facts.values()})
+    if versions != [__version__]:
+        import warnings
+
+        warnings.warn(f"the workers run corrkit {', '.join(versions)}, this client {__version__}; maps may "
+                      "differ from 'corrkit match'", stacklevel=3)
+
+
+def _one_line(exc: BaseException) -> str:
+    """A failure as one line (the message corrkit's CLI would print)."""
+    name = type(exc).__name__
+    if name == "KilledWorker":
+        return ("the worker running it died too often (out of memory, or killed); see the workers' logs, "
+                "and raise distributed.scheduler.allowed-failures to retry more")
+    if name == "CancelledError":
+        return "cancelled (the scheduler lost the task)"
+    text = str(exc) if isinstance(exc, CorrkitError) else f"{name}: {exc}"
+    text = " ".join(text.split())
+    return text if len(text) <= 400 else text[:397] + "..."
+
+
+class _Run:
+    """The state of one batch run: pending pairs, finished rows, per-shape facts, progress."""
+
+    def __init__(self, coll, out, rows, pending, k, use_cache, share_shapes, evaluate, one_based, progress, on_pair):
+        self.coll, self.out, self.rows, self.pending = coll, out, rows, pending
+        self.k, self.use_cache, self.share, self.evaluate = k, use_cache, share_shapes, evaluate
+        self.one_based, self.progress, self.on_pair = one_based, progress, on_pair
+        self.shape_rows: dict[str, dict[str, Any]] = {}
+        self.compute_seconds: float | None = None
+
+    def execute(self, client, info: Mapping[str, Any]) -> None:
+        """Submit the graph and handle each pair as it finishes."""
+        from distributed import as_completed
+
+        from .batch_progress import BatchProgress
+        from .batch_tasks import match_pair, match_pair_unshared, prepare_shape, source_distances
+
+        token = uuid.uuid4().hex
+        uses = Counter(name for _, s, t, _, _ in self.pending for name in (s, t))
+        source_uses = Counter(s for _, s, _, job, _ in self.pending if self._evaluated(job))
+        shapes: dict[str, Any] = {}
+        distances: dict[str, Any] = {}
+        futures: dict[Any, tuple[str, str, str, PairJob, str]] = {}
+        total = len(self.pending)
+        t0 = time.perf_counter()
+        for i, item in enumerate(self.pending):
+            stem, s, t, job, _ = item
+            priority = total - i  # the planned order: shapes are released as their pairs finish
+            paths = {n: str(self.coll.shapes[n].path) for n in (s, t)}
+            if not self.share:
+                fut = client.submit(match_pair_unshared, paths[s], paths[t], job, self.k, self.use_cache,
+                                    self._evaluated(job), key=(f"pair-{token}", i), priority=priority, pure=False)
+            else:
+                for n in (s, t):
+                    if n not in shapes:
+                        shapes[n] = client.submit(prepare_shape, paths[n], job.keep_largest, self.k, self.use_cache,
+                                                  job.threads, key=(f"shape-{token}", n), priority=priority,
+                                                  pure=False)
+                dist = None
+                if self._evaluated(job):
+                    if s not in distances:
+                        distances[s] = client.submit(source_distances, shapes[s], self.use_cache, job.threads,
+                                                     key=(f"geodesics-{token}", s), priority=priority, pure=False)
+                    dist = distances[s]
+                fut = client.submit(match_pair, shapes[s], shapes[t], job, dist, key=(f"pair-{token}", i),
+                                    priority=priority, pure=False)
+            futures[fut] = item
+        bar = BatchProgress(total, self.progress, info.get("dashboard"), skipped=self._count("skipped"),
+                            failed_before=self._count("failed"))
+        try:
+            for fut in as_completed(list(futures)):
+                stem, s, t, job, key = futures.pop(fut)
+                row = self._finish(fut, stem, s, t, job, key, shapes)
+                bar.update(row["status"] == "done")
+                for n in (s, t):
+                    uses[n] -= 1
+                    if uses[n] == 0:
+                        shapes.pop(n, None)  # nothing needs it any more: the cluster frees its memory
+                if s in source_uses and self._evaluated(job):
+                    source_uses[s] -= 1
+                    if source_uses[s] == 0:
+                        distances.pop(s, None)
+                if self.on_pair is not None:
+                    self.on_pair(row)
+        finally:
+            bar.close()
+            self.compute_seconds = time.perf_counter() - t0
+
+    def _evaluated(self, job: PairJob) -> bool:
+        return self.evaluate and job.gt is not None
+
+    def _count(self, status: str) -> int:
+        return sum(r["status"] == status for r in self.rows.values())
+
+    def _finish(self, fut, stem: str, s: str, t: str, job: PairJob, key: str, shapes: Mapping[str, Any]
+                ) -> dict[str, Any]:
+        """The row of a finished pair future; its map and record are written when it succeeded."""
+        row = self.rows[stem]
+        try:
+            outcome = fut.result()
+        except Exception as exc:  # noqa: BLE001 - every failure is recorded, the batch goes on
+            message = _one_line(exc)
+            for n in (s, t):
+                f = shapes.get(n)
+                if f is not None and f.status == "error":
+                    shape_msg = _one_line(f.exception())
+                    self.shape_rows[n] = {"name": n, "path": str(self.coll.shapes[n].path), "status": "failed",
+                                          "message": shape_msg}
+                    message = f"shape {n} failed: {shape_msg}"
+            row.update(status="failed", message=message)
+            return row
+        row.update(status="done", map=f"{stem}.txt", worker=outcome.worker, n_source=outcome.n_source,
+                   n_target=outcome.n_target, metrics=outcome.metrics, timings=outcome.timings,
+                   warnings=list(outcome.warnings), shared_basis=outcome.shared_basis, message="")
+        for name, report in outcome.shapes.items():
+            self.shape_rows.setdefault(name, {"name": name, "path": str(self.coll.shapes[name].path),
+                                              "status": "done", **report})
+        try:
+            write_pair(self.out, stem, key, outcome, self.one_based, row)
+        except OSError as exc:
+            raise BatchError(f"cannot write the map of {stem} ({exc.strerror or exc})", path=self.out,
+                             fix="Free some space or choose another --out; finished pairs are kept.") from None
+        return row
+
+
+def _summary(run: _Run, coll, planned, pairs, template, settings, info, landmarks_dir, gt_dir, evaluate, use_cache,
+             share_shapes, started, interrupted, version) -> dict[str, Any]:
+    """The summary document (``summary.json``)."""
+    rows = [run.rows[pair_name(s, t)] for s, t in planned]
+    counts = Counter(r["status"] for r in rows)
+    done = counts.get("done", 0)
+    seconds = time.perf_counter() - started
+    compute = run.compute_seconds
+    mode = ("to-template" if template is not None else "all-pairs" if isinstance(pairs, str) and pairs == "all"
+            else "pairs-file" if isinstance(pairs, (str, os.PathLike)) else "pairs")
+    shapes = [run.shape_rows.get(n, {"name": n, "path": str(coll.shapes[n].path), "status": "not needed"})
+              for n in coll.names]
+    return {
+        "format": SUMMARY_FORMAT, "version": SUMMARY_VERSION, "corrkit": version,
+        "created": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+        "collection": coll.origin, "out": str(run.out), "mode": mode, "template": template,
+        "settings": {**settings, "landmarks_dir": None if landmarks_dir is None else str(landmarks_dir),
+                     "gt_dir": None if gt_dir is None else str(gt_dir), "evaluate": evaluate,
+                     "use_cache": use_cache, "share_shapes": share_shapes},
+        "scheduler": dict(info),
+        "counts": {"pairs": len(rows), "done": done, "skipped": counts.get("skipped", 0),
+                   "failed": counts.get("failed", 0), "remaining": counts.get("remaining", 0),
+                   "shapes": len(coll), "shapes_failed": sum(s.get("status") == "failed" for s in shapes)},
+        "interrupted": interrupted,
+        "seconds": seconds,
+        "compute_seconds": compute,
+        "pairs_per_minute": (60.0 * done / compute) if compute and done else None,
+        "shapes": shapes,
+        "pairs": rows,
+        "failures": [{"source": r["source"], "target": r["target"], "message": r["message"]}
+                     for r in rows if r["status"] == "failed"],
+    }
