@@ -102,8 +102,9 @@ def match_collection(
     ``scheduler``: ``"processes"`` (a local cluster of worker processes, ``workers`` of them, default one
     per ``threads_per_worker`` cores), ``"local"`` (one worker inside this process), a scheduler address
     such as ``tcp://host:8786``, or a ``distributed.Client``. Each task's BLAS and corrkit thread pools are
-    capped at ``threads_per_worker`` (default 1 with processes; on an existing cluster, the worker's cores
-    over its task slots). ``use_cache`` False bypasses the disk caches (eigenbases, geodesics);
+    capped at ``threads_per_worker``; by default a host's cores are divided among all the task slots of
+    the workers on it (one thread per task with the default local cluster). ``use_cache`` False bypasses
+    the disk caches (eigenbases, geodesics);
     ``share_shapes`` False makes every pair recompute its shapes (the baseline of the benchmark).
     Finished pairs are skipped unless ``force``. ``on_pair(row)`` sees every finished pair's row.
     """
@@ -120,7 +121,8 @@ def match_collection(
     out = Path(out)
     _check_paths(coll, planned, out, pairs, landmarks_dir, gt_dir, export)
     prepare_out_dir(out)
-    threads = _task_threads(scheduler, threads_per_worker)
+    if threads_per_worker is not None and int(threads_per_worker) < 1:
+        raise BatchError("--threads-per-worker must be at least 1")
 
     settings = {"init": init, "init_params": ivals, "refine": refine, "refine_params": rvals, "basis_size": k,
                 "keep_largest": keep_largest, "one_based": one_based, "export": export}
@@ -131,7 +133,7 @@ def match_collection(
         stem = pair_name(source, target)
         row = _new_row(source, target)
         try:
-            job, key = _pair_job(coll, source, target, stem, settings, threads, landmarks_dir,
+            job, key = _pair_job(coll, source, target, stem, settings, landmarks_dir,
                                  landmarks_one_based, gt_files, out if export else None)
         except CorrkitError as exc:
             rows[stem] = {**row, "status": "failed", "message": str(exc)}
@@ -149,6 +151,8 @@ def match_collection(
     try:
         if pending:
             with open_scheduler(scheduler, workers, threads_per_worker, dashboard) as (client, info):
+                for _, _, _, job, _ in pending:
+                    job.threads = info["task_threads"]
                 run.execute(client, info)
     except KeyboardInterrupt:
         interrupted = True
@@ -191,21 +195,6 @@ def _scheduler_kind(scheduler: Any) -> str:
     return "client"
 
 
-def _task_threads(scheduler: Any, threads_per_worker: int | None) -> int | None:
-    """The thread budget each task gets (None: decided on each worker from its cores and task slots)."""
-    if threads_per_worker is not None:
-        if int(threads_per_worker) < 1:
-            raise BatchError("--threads-per-worker must be at least 1")
-        return int(threads_per_worker)
-    if scheduler in (None, "processes"):
-        return 1
-    if scheduler == "local":
-        from .threads import available_cores
-
-        return available_cores()
-    return None
-
-
 class _GroundTruth:
     """Ground truth of pairs: ``GT_DIR/SOURCE__TARGET.txt`` maps, else the collection's ``corres/*.vts``."""
 
@@ -245,9 +234,8 @@ class _GroundTruth:
             return None, None, str(exc)
 
 
-def _pair_job(coll: Collection, source: str, target: str, stem: str, settings: Mapping[str, Any], threads,
-              landmarks_dir, landmarks_one_based: bool, gt_files: _GroundTruth, export_root: Path | None
-              ) -> tuple[PairJob, str]:
+def _pair_job(coll: Collection, source: str, target: str, stem: str, settings: Mapping[str, Any], landmarks_dir,
+              landmarks_one_based: bool, gt_files: _GroundTruth, export_root: Path | None) -> tuple[PairJob, str]:
     """The pair's job and its settings key; raises CorrkitError when its landmarks are unusable."""
     landmarks = lm_path = lm_hash = None
     if landmarks_dir is not None:
@@ -262,7 +250,7 @@ def _pair_job(coll: Collection, source: str, target: str, stem: str, settings: M
     key = settings_key({**settings, "source": coll.shapes[source].fingerprint(),
                         "target": coll.shapes[target].fingerprint(), "landmarks": lm_hash})
     job = PairJob(source, target, settings["init"], dict(settings["init_params"]), settings["refine"],
-                  dict(settings["refine_params"]), threads, landmarks, lm_path, gt, gt_path, gt_problem,
+                  dict(settings["refine_params"]), None, landmarks, lm_path, gt, gt_path, gt_problem,
                   str(export_root / stem) if export_root is not None else None, settings["one_based"],
                   settings["keep_largest"])
     return job, key
@@ -289,11 +277,13 @@ def open_scheduler(scheduler: Any = "processes", workers: int | None = None, thr
     from .threads import available_cores
 
     info: dict[str, Any] = {"kind": _scheduler_kind(scheduler)}
+    local_cluster = scheduler is None or isinstance(scheduler, str) and scheduler in ("processes", "local")
     with contextlib.ExitStack() as stack:
-        if scheduler is None or isinstance(scheduler, str) and scheduler in ("processes", "local"):
+        if local_cluster:
             local = scheduler == "local"
-            threads = int(threads_per_worker or (available_cores() if local else 1))
-            count = 1 if local else int(workers or max(1, available_cores() // threads))
+            cores = available_cores()
+            count = 1 if local else int(workers or max(1, cores // int(threads_per_worker or 1)))
+            threads = int(threads_per_worker or max(1, cores // max(count, 1)))
             if local and workers not in (None, 1):
                 raise BatchError("--scheduler local runs one worker in this process",
                                  fix="Use --scheduler processes for several workers.")
@@ -307,10 +297,10 @@ def open_scheduler(scheduler: Any = "processes", workers: int | None = None, thr
             with dask.config.set({f"distributed.nanny.pre-spawn-environ.{k}": v for k, v in env.items()}):
                 cluster = stack.enter_context(LocalCluster(
                     n_workers=count, threads_per_worker=1, processes=not local, silence_logs=logging.ERROR,
-                    dashboard_address=":0" if dashboard and _has_dashboard() else None,
+                    dashboard_address=":0",  # a free port, also for the scheduler's HTTP server without dashboard
+                    scheduler_kwargs={"dashboard": dashboard and _has_dashboard()},
                     **({} if local else {"env": env})))
             client = stack.enter_context(Client(cluster))
-            info.update(workers=count, threads_per_worker=threads)
         elif isinstance(scheduler, str):
             try:
                 client = stack.enter_context(Client(scheduler, timeout="20s"))
@@ -318,12 +308,11 @@ def open_scheduler(scheduler: Any = "processes", workers: int | None = None, thr
                 raise BatchError(f"cannot reach the Dask scheduler at {scheduler} ({exc})",
                                  fix="Start one with 'dask scheduler' and 'dask worker ADDRESS', or use "
                                  "--scheduler processes for a local cluster.") from None
-            info["threads_per_worker"] = threads_per_worker
         else:
             client = scheduler  # a distributed.Client owned by the caller
-        _check_workers(client, info)
+        _check_workers(client, info, threads_per_worker)
         info["address"] = client.scheduler.address
-        info["dashboard"] = _dashboard_link(client) if dashboard else None
+        info["dashboard"] = _dashboard_link(client) if dashboard and (_has_dashboard() or not local_cluster) else None
         yield client, info
 
 
@@ -340,7 +329,7 @@ def _dashboard_link(client) -> str | None:
         return None
 
 
-def _check_workers(client, info: dict[str, Any]) -> None:
+def _check_workers(client, info: dict[str, Any], threads_per_worker: int | None) -> None:
     """Wait for at least one worker, and check that the workers can run corrkit's tasks."""
     from . import __version__
     from .batch_tasks import CorrkitWorkerPlugin, worker_info
@@ -357,6 +346,15 @@ def _check_workers(client, info: dict[str, Any]) -> None:
         raise BatchError(f"the Dask workers cannot run corrkit ({type(exc).__name__}: {exc})",
                          fix="Install the same corrkit (pip install 'corrkit[batch]') on every worker.") from None
     info["workers"] = len(facts)
+    # Each task's thread budget: the cores of a host shared among all task slots of its workers, so
+    # several worker processes on one machine never oversubscribe it.
+    slots: dict[str, int] = {}
+    cores: dict[str, int] = {}
+    nthreads = client.nthreads()
+    for address, fact in facts.items():
+        slots[fact["host"]] = slots.get(fact["host"], 0) + int(nthreads.get(address, 1))
+        cores[fact["host"]] = int(fact["cores"])
+    info["task_threads"] = int(threads_per_worker or max(1, min(cores[h] // max(1, slots[h]) for h in slots)))
     versions = sorted({f["corrkit"] for f in facts.values()})
     if versions != [__version__]:
         import warnings
@@ -473,8 +471,10 @@ class _Run:
                    n_target=outcome.n_target, metrics=outcome.metrics, timings=outcome.timings,
                    warnings=list(outcome.warnings), shared_basis=outcome.shared_basis, message="")
         for name, report in outcome.shapes.items():
-            self.shape_rows.setdefault(name, {"name": name, "path": str(self.coll.shapes[name].path),
-                                              "status": "done", **report})
+            known = self.shape_rows.setdefault(name, {"name": name, "path": str(self.coll.shapes[name].path),
+                                                      "status": "done", **report})
+            for stage, seconds in report["timings"].items():  # geodesics arrive with the evaluated pairs
+                known["timings"].setdefault(stage, seconds)
         try:
             write_pair(self.out, stem, key, outcome, self.one_based, row)
         except OSError as exc:
