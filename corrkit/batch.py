@@ -118,6 +118,8 @@ def match_collection(
     ivals = reg.get("initialiser", init).resolve(init_params)
     rvals = reg.get("refiner", refine).resolve(refine_params)
     k = basis_size(ivals, rvals)
+    if not os.fspath(out).strip():
+        raise BatchError("the output folder is an empty path", fix="Give a folder for --out.")
     out = Path(out)
     _check_paths(coll, planned, out, pairs, landmarks_dir, gt_dir, export)
     prepare_out_dir(out)
@@ -145,12 +147,21 @@ def match_collection(
         rows[stem] = row
         pending.append((stem, source, target, job, key))
 
-    run = _Run(coll, out, rows, pending, k, use_cache, share_shapes, evaluate, one_based, progress, on_pair)
     info: dict[str, Any] = {"kind": _scheduler_kind(scheduler)}
+
+    def summarise(interrupted: bool = False) -> dict[str, Any]:
+        summary = _summary(run, coll, planned, pairs, template, settings, info, landmarks_dir, gt_dir, evaluate,
+                           use_cache, share_shapes, started, interrupted, __version__)
+        write_summary(out, summary)
+        return summary
+
+    run = _Run(coll, out, rows, pending, k, use_cache, share_shapes, evaluate, one_based, progress, on_pair,
+               checkpoint=summarise)
     interrupted = False
     try:
         if pending:
-            with open_scheduler(scheduler, workers, threads_per_worker, dashboard) as (client, info):
+            with open_scheduler(scheduler, workers, threads_per_worker, dashboard) as (client, opened):
+                info = opened
                 for _, _, _, job, _ in pending:
                     job.threads = info["task_threads"]
                 run.execute(client, info)
@@ -158,10 +169,8 @@ def match_collection(
         interrupted = True
         raise
     finally:
-        summary = _summary(run, coll, planned, pairs, template, settings, info, landmarks_dir, gt_dir, evaluate,
-                           use_cache, share_shapes, started, interrupted, __version__)
         try:
-            write_summary(out, summary)
+            summary = summarise(interrupted)
         except OSError:
             if not interrupted and sys.exc_info()[0] is None:
                 raise
@@ -282,7 +291,8 @@ def open_scheduler(scheduler: Any = "processes", workers: int | None = None, thr
         if local_cluster:
             local = scheduler == "local"
             cores = available_cores()
-            count = 1 if local else int(workers or max(1, cores // int(threads_per_worker or 1)))
+            count = 1 if local else int(workers if workers is not None else
+                                        max(1, cores // int(threads_per_worker or 1)))
             threads = int(threads_per_worker or max(1, cores // max(count, 1)))
             if local and workers not in (None, 1):
                 raise BatchError("--scheduler local runs one worker in this process",
@@ -379,10 +389,14 @@ def _one_line(exc: BaseException) -> str:
 class _Run:
     """The state of one batch run: pending pairs, finished rows, per-shape facts, progress."""
 
-    def __init__(self, coll, out, rows, pending, k, use_cache, share_shapes, evaluate, one_based, progress, on_pair):
+    #: Seconds between summary checkpoints during a run (the summary of a long batch stays current).
+    CHECKPOINT_SECONDS = 60.0
+
+    def __init__(self, coll, out, rows, pending, k, use_cache, share_shapes, evaluate, one_based, progress, on_pair,
+                 checkpoint: Callable[[], Any] | None = None):
         self.coll, self.out, self.rows, self.pending = coll, out, rows, pending
         self.k, self.use_cache, self.share, self.evaluate = k, use_cache, share_shapes, evaluate
-        self.one_based, self.progress, self.on_pair = one_based, progress, on_pair
+        self.one_based, self.progress, self.on_pair, self.checkpoint = one_based, progress, on_pair, checkpoint
         self.shape_rows: dict[str, dict[str, Any]] = {}
         self.compute_seconds: float | None = None
 
@@ -425,6 +439,7 @@ class _Run:
             futures[fut] = item
         bar = BatchProgress(total, self.progress, info.get("dashboard"), skipped=self._count("skipped"),
                             failed_before=self._count("failed"))
+        last_checkpoint = time.monotonic()
         try:
             for fut in as_completed(list(futures)):
                 stem, s, t, job, key = futures.pop(fut)
@@ -440,6 +455,10 @@ class _Run:
                         distances.pop(s, None)
                 if self.on_pair is not None:
                     self.on_pair(row)
+                if self.checkpoint is not None and time.monotonic() - last_checkpoint > self.CHECKPOINT_SECONDS:
+                    self.compute_seconds = time.perf_counter() - t0
+                    self.checkpoint()
+                    last_checkpoint = time.monotonic()
         finally:
             bar.close()
             self.compute_seconds = time.perf_counter() - t0
@@ -467,19 +486,21 @@ class _Run:
                     message = f"shape {n} failed: {shape_msg}"
             row.update(status="failed", message=message)
             return row
-        row.update(status="done", map=f"{stem}.txt", worker=outcome.worker, n_source=outcome.n_source,
-                   n_target=outcome.n_target, metrics=outcome.metrics, timings=outcome.timings,
-                   warnings=list(outcome.warnings), shared_basis=outcome.shared_basis, message="")
+        done = {**row, "status": "done", "map": f"{stem}.txt", "worker": outcome.worker,
+                "n_source": outcome.n_source, "n_target": outcome.n_target, "metrics": outcome.metrics,
+                "timings": outcome.timings, "warnings": list(outcome.warnings),
+                "shared_basis": outcome.shared_basis, "message": ""}
         for name, report in outcome.shapes.items():
             known = self.shape_rows.setdefault(name, {"name": name, "path": str(self.coll.shapes[name].path),
                                                       "status": "done", **report})
             for stage, seconds in report["timings"].items():  # geodesics arrive with the evaluated pairs
                 known["timings"].setdefault(stage, seconds)
         try:
-            write_pair(self.out, stem, key, outcome, self.one_based, row)
+            write_pair(self.out, stem, key, outcome, self.one_based, done)
         except OSError as exc:
             raise BatchError(f"cannot write the map of {stem} ({exc.strerror or exc})", path=self.out,
                              fix="Free some space or choose another --out; finished pairs are kept.") from None
+        row.update(done)  # only now: an interrupted write leaves the pair 'remaining'
         return row
 
 

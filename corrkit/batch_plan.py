@@ -144,6 +144,9 @@ def plan_pairs(collection: Collection, pairs: str | os.PathLike | list[tuple[str
     elif isinstance(pairs, str) and pairs == "all":
         planned = list(combinations(collection.names, 2))
     elif isinstance(pairs, (str, os.PathLike)):
+        if not Path(pairs).is_file():  # also refuses FIFOs and devices, which would block or never end
+            raise BatchError("pair list not found (or not a regular file)", path=pairs,
+                             fix="Give a text file with one 'SOURCE TARGET' pair per line.")
         planned = collection.read_pairs(pairs)
     elif pairs is not None:
         planned = [(collection.resolve_name(a), collection.resolve_name(b)) for a, b in pairs]

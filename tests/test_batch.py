@@ -171,6 +171,37 @@ def test_corrupt_mesh_fails_its_pairs_only_and_exits_non_zero(collection, cluste
                                                             "strip_source__strip_target.txt"]
 
 
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])
+def test_interrupted_batch_keeps_finished_maps_and_resumes(collection, cluster, reference, tmp_path, signum):
+    out = tmp_path / "out"
+    command = ["batch", str(collection), "--all-pairs", "--out", str(out), "--scheduler", cluster.scheduler.address,
+               "--threads-per-worker", "1", "--no-eval", "--quiet", *FAST_ARGS]
+    proc = subprocess.Popen([sys.executable, "-m", "corrkit.cli", *command], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 120
+        while proc.poll() is None and time.monotonic() < deadline and not list((out / "records").glob("*.json")):
+            time.sleep(0.05)
+        proc.send_signal(signum)
+        _, err = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 130, err
+    assert "corrkit: interrupted" in err
+    summary = json.loads((out / "summary.json").read_text())
+    finished = summary["counts"]["done"]
+    assert summary["interrupted"] and 1 <= finished < 6 and summary["counts"]["remaining"] == 6 - finished
+    for row in summary["pairs"]:
+        if row["status"] == "done":
+            assert (out / row["map"]).read_bytes() == (reference[0] / row["map"]).read_bytes()
+    assert not list(out.glob(".*.tmp")) and not list((out / "records").glob(".*.tmp"))
+    rerun = match_collection(collection, out, refine_params=FAST, scheduler=cluster, threads_per_worker=1,
+                             evaluate=False, progress=False)
+    assert (rerun["counts"]["skipped"], rerun["counts"]["done"]) == (finished, 6 - finished)
+    assert _maps(out) == _maps(reference[0])
+
+
 def test_landmarks_dir_template_mode_and_exports(collection, cluster, tmp_path, capsys):
     paths = sample_pair()
     lm = tmp_path / "lm"

@@ -166,6 +166,12 @@ def test_cli_refuses_before_any_work(folder, tmp_path, capsys):
     assert main(["batch", str(folder), "--all-pairs", "--out", str(tmp_path / "o"), "--set", "bogus=1"]) == 2
     assert "unknown parameter 'bogus'" in capsys.readouterr().err
     assert main(["batch", str(folder), "--all-pairs", "--out", str(tmp_path / "o"), "--set", "k_max=-3"]) == 2
+    assert main(["batch", str(folder), "--all-pairs", "--out", ""]) == 2
+    assert "empty path" in capsys.readouterr().err
+    fifo = tmp_path / "pairs.fifo"
+    os.mkfifo(fifo)  # would block a reader forever
+    assert main(["batch", str(folder), "--pairs", str(fifo), "--out", str(tmp_path / "o")]) == 2
+    assert "not a regular file" in capsys.readouterr().err
     with pytest.raises(SystemExit):  # one of --pairs / --all-pairs / --to-template is required
         main(["batch", str(folder), "--out", str(tmp_path / "o")])
     assert not (tmp_path / "o" / "summary.json").exists()
