@@ -9,12 +9,11 @@ from __future__ import annotations
 
 import glob
 import os
-import re
 from dataclasses import dataclass
 from itertools import combinations
 from pathlib import Path
 
-from .datasets import MESH_EXTENSIONS, CorrespondenceDataset, DatasetError
+from .datasets import MESH_EXTENSIONS, CorrespondenceDataset
 from .errors import CorrkitError
 
 
@@ -59,6 +58,7 @@ class Collection:
         self.shapes = dict(sorted(by_name.items()))
         self.origin = origin
         self.list_file = list_file
+        self._meshes, self.directory = self.shapes, origin  # what the shared naming rules read
 
     def __len__(self) -> int:
         return len(self.shapes)
@@ -71,22 +71,10 @@ class Collection:
         """Shape names in name order."""
         return list(self.shapes)
 
-    def resolve_name(self, token: str | int) -> str:
-        """A shape name from a name, a file name, or the shape's trailing number (``80`` for ``tr_reg_080``)."""
-        tok = str(token).strip()
-        stem = Path(tok).stem if Path(tok).suffix.lower() in MESH_EXTENSIONS else tok
-        if stem in self.shapes:
-            return stem
-        if re.fullmatch(r"\d+", tok):
-            hits = [n for n in self.shapes if (m := re.search(r"(\d+)$", n)) and int(m.group(1)) == int(tok)]
-            if len(hits) == 1:
-                return hits[0]
-        raise DatasetError(f"no shape '{token}' in the collection {self.origin}",
-                           fix=f"Use a name such as {self.names[0]}, or its number.")
-
-    def read_pairs(self, path: str | os.PathLike) -> list[tuple[str, str]]:
-        """Read a pair list: ``SOURCE TARGET`` per line, by name, file name or number (as ``corrkit bench``)."""
-        return CorrespondenceDataset.read_pairs(self, path)  # type: ignore[arg-type] - needs only resolve_name
+    # A dataset's naming rules (name, file name or trailing number) and pair-list format, shared with
+    # corrkit bench: both need only ``_meshes`` and ``directory``.
+    resolve_name = CorrespondenceDataset.resolve_name
+    read_pairs = CorrespondenceDataset.read_pairs
 
 
 def _mesh_files(paths) -> list[CollectionShape]:

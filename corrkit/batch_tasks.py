@@ -91,6 +91,7 @@ def shape_report(prepared: PreparedShape) -> dict[str, Any]:
 
 
 _setup_done = False
+_pinned: int | None = None  # the BLAS limit pinned for this worker process
 
 
 def worker_name() -> str:
@@ -104,18 +105,26 @@ def worker_name() -> str:
 
 
 def task_threads(requested: int | None) -> int:
-    """The thread budget of one task: ``requested``, else the worker's cores over its task slots."""
-    from .threads import available_cores
+    """The thread budget of one task: ``requested``, else the worker's cores over its task slots.
 
-    if requested:
-        return max(1, int(requested))
+    On a worker that runs several tasks at once, the process-wide BLAS limit is also pinned to the budget:
+    thread pool limits are process-wide, and one task restoring its limits on exit must not lift them
+    under another task that is still running.
+    """
+    global _pinned
+    from .threads import available_cores, set_thread_budget
+
     try:
         from distributed import get_worker
 
         slots = int(get_worker().state.nthreads)
     except (ImportError, ValueError, AttributeError):
         slots = 1
-    return max(1, available_cores() // max(1, slots))
+    threads = max(1, int(requested)) if requested else max(1, available_cores() // max(1, slots))
+    if slots > 1 and _pinned != threads:
+        set_thread_budget(threads)
+        _pinned = threads
+    return threads
 
 
 def _setup_worker() -> None:
