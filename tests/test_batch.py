@@ -171,7 +171,7 @@ def test_corrupt_mesh_fails_its_pairs_only_and_exits_non_zero(collection, cluste
                                                             "strip_source__strip_target.txt"]
 
 
-@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
 def test_interrupted_batch_keeps_finished_maps_and_resumes(collection, cluster, reference, tmp_path, signum):
     out = tmp_path / "out"
     command = ["batch", str(collection), "--all-pairs", "--out", str(out), "--scheduler", cluster.scheduler.address,
