@@ -32,6 +32,7 @@ nav:
       - Library: library.md
       - File formats and index conventions: formats.md
       - Plugins: plugins.md
+      - Batch matching and Dask clusters: batch.md
   - Method notes: method.md
   - Results:
       - results.md

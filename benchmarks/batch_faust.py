@@ -12,7 +12,7 @@ every configuration wrote byte-identical maps. The geodesic error is off (``eval
 all-pairs geodesics would dominate); the exact-match rate against the ``.vts`` ground truth is printed as
 a sanity check. Usage::
 
-    python benchmarks/batch_faust.py [--json docs/batch_faust.json] [--pairs N]
+    python benchmarks/batch_faust.py [--json benchmarks/results/batch_faust.json] [--pairs N]
 """
 
 from __future__ import annotations

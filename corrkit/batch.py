@@ -51,16 +51,6 @@ __all__ = ["match_collection", "BatchError", "read_collection", "plan_pairs"]
 _THREAD_VARIABLES = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
 
 
-def basis_size(init_values: Mapping[str, Any], refine_values: Mapping[str, Any]) -> int:
-    """Eigenpairs per shape, as :func:`corrkit.pipeline.run_match` computes them (same rule, same count).
-
-    The per-shape task must compute exactly this many: a basis solved for more pairs and sliced is not
-    bit-identical, and the maps must equal ``corrkit match``'s.
-    """
-    return max(int(init_values.get("descriptor_k", 0) or 0), int(init_values.get("k", 0) or 0),
-               int(refine_values.get("k_max", 0) or 0))
-
-
 def match_collection(
     collection: str | os.PathLike | Collection,
     out: str | os.PathLike,
@@ -109,15 +99,17 @@ def match_collection(
     Finished pairs are skipped unless ``force``. ``on_pair(row)`` sees every finished pair's row.
     """
     from . import __version__
+    from .pipeline import eigenpairs_needed
     from .registry import registry
 
     started = time.perf_counter()
     coll = collection if isinstance(collection, Collection) else read_collection(collection)
     planned = plan_pairs(coll, pairs, template)
     reg = registry()
-    ivals = reg.get("initialiser", init).resolve(init_params)
-    rvals = reg.get("refiner", refine).resolve(refine_params)
-    k = basis_size(ivals, rvals)
+    ispec, rspec = reg.get("initialiser", init), reg.get("refiner", refine)
+    ivals, rvals = ispec.resolve(init_params), rspec.resolve(refine_params)
+    # exactly what run_match solves for: a basis solved larger and sliced would not be bit-identical
+    k = eigenpairs_needed(ispec, ivals, rspec, rvals)
     if not os.fspath(out).strip():
         raise BatchError("the output folder is an empty path", fix="Give a folder for --out.")
     out = Path(out)

@@ -190,15 +190,17 @@ def test_interrupted_batch_keeps_finished_maps_and_resumes(collection, cluster, 
     assert proc.returncode == 130, err
     assert "corrkit: interrupted" in err
     summary = json.loads((out / "summary.json").read_text())
-    finished = summary["counts"]["done"]
-    assert summary["interrupted"] and 1 <= finished < 6 and summary["counts"]["remaining"] == 6 - finished
+    finished = summary["counts"]["done"]  # confirmed before the signal (a pair being written counts as remaining)
+    assert summary["interrupted"] and summary["counts"]["remaining"] == 6 - finished >= 1
     for row in summary["pairs"]:
         if row["status"] == "done":
             assert (out / row["map"]).read_bytes() == (reference[0] / row["map"]).read_bytes()
     assert not list(out.glob(".*.tmp")) and not list((out / "records").glob(".*.tmp"))
+    on_disk = len(list((out / "records").glob("*.json")))
     rerun = match_collection(collection, out, refine_params=FAST, scheduler=cluster, threads_per_worker=1,
                              evaluate=False, progress=False)
-    assert (rerun["counts"]["skipped"], rerun["counts"]["done"]) == (finished, 6 - finished)
+    assert 1 <= rerun["counts"]["skipped"] == on_disk < 6 and finished <= on_disk
+    assert rerun["counts"]["done"] == 6 - on_disk
     assert _maps(out) == _maps(reference[0])
 
 
