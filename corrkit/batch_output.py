@@ -25,6 +25,7 @@ from collections.abc import Callable, Iterable, Mapping
 from pathlib import Path
 from typing import Any
 
+from .atomicio import atomic_path, clean_stale_temps, write_text
 from .batch_plan import BatchError
 
 RECORD_FORMAT = "corrkit-batch-record"
@@ -46,48 +47,19 @@ _STAGES = ("initial_map", "descriptors", "refinement", "evaluation", "export", "
 
 
 def write_atomic(path: str | os.PathLike, write: Callable[[Path], Any]) -> Path:
-    """Write ``path`` through ``write(tmp)``: a temporary file in the same folder, fsync, then rename.
+    """Write ``path`` through ``write(tmp)`` with :func:`corrkit.atomicio.atomic_path` (same folder, fsync, rename).
 
     The previous file stays intact until the rename; the temporary file is removed on any failure
-    (including KeyboardInterrupt). Temporary names are ``.NAME.XXXX.tmp`` (see :func:`remove_stale_temps`).
+    (including KeyboardInterrupt).
     """
-    path = Path(path)
-    fd, tmp_name = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    os.close(fd)
-    tmp = Path(tmp_name)
-    try:
+    with atomic_path(path) as tmp:
         write(tmp)
-        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp's 0600 would make the result private
-        with open(tmp, "rb+") as fh:
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            tmp.unlink()
-        except OSError:
-            pass
-        raise
-    try:  # the rename itself survives a power loss only once the folder is synced
-        dir_fd = os.open(path.parent, os.O_RDONLY)
-        try:
-            os.fsync(dir_fd)
-        finally:
-            os.close(dir_fd)
-    except OSError:
-        pass
-    return path
-
-
-def _umask() -> int:
-    """The process's umask (read by setting it, then restoring it)."""
-    mask = os.umask(0o022)
-    os.umask(mask)
-    return mask
+    return Path(path)
 
 
 def write_text_atomic(path: str | os.PathLike, text: str) -> Path:
     """:func:`write_atomic` of a UTF-8 text."""
-    return write_atomic(path, lambda tmp: tmp.write_text(text, encoding="utf-8"))
+    return write_text(path, text)
 
 
 def remove_stale_temps(out: Path) -> int:
@@ -96,7 +68,8 @@ def remove_stale_temps(out: Path) -> int:
     for folder in (out, out / RECORDS):
         if not folder.is_dir():
             continue
-        for p in folder.glob(".*.tmp"):
+        count += len(clean_stale_temps(folder))  # files of corrkit.atomicio left by dead processes
+        for p in folder.glob(".*.tmp"):  # export folders being assembled (see batch_tasks)
             try:
                 shutil.rmtree(p) if p.is_dir() else p.unlink()
                 count += 1

@@ -111,8 +111,8 @@ def _umask():
 def test_prepare_out_dir_checks_and_cleans(tmp_path):
     out = prepare_out_dir(tmp_path / "a" / "b")
     assert (out / "records").is_dir()
-    (out / ".x__y.txt.abc123.tmp").write_text("left by a killed run")
-    (out / "records" / ".x__y.json.abc.tmp").write_text("")
+    (out / ".x__y.txt.corrkit-tmp-999999999-0123abcd.txt").write_text("left by a killed run")
+    (out / "records" / ".x__y.json.corrkit-tmp-999999999-0123abcd.json").write_text("")
     (out / ".x__y.export.tmp").mkdir()
     assert remove_stale_temps(out) == 3
     (tmp_path / "file").write_text("")
