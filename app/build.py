@@ -15,13 +15,12 @@ def build_app(
     interactive: bool = True,
     eigen_k: int = DEFAULT_EIGEN_K,
     autosave: bool = True,
-    render_size: tuple[int, int] = (800, 600),
 ):
     """A ready :class:`~.main_window.MainWindow` (not shown) with its workbench and menus.
 
     ``interactive=False`` (screenshots, scripts) sends messages to stderr instead of dialogs;
     ``eigen_k`` eigenpairs per shape are precomputed after loading (0: none); ``autosave`` restores
-    and writes the per-pair autosave; the views render at ``render_size``.
+    and writes the per-pair autosave. The views render at their own size.
     """
     from .actions import ActionSet
     from .app_model import AppModel
@@ -33,7 +32,7 @@ def build_app(
     dispatcher = QtDispatcher()
     app = AppModel(dispatcher, eigen_k=eigen_k)
     warm_up_pymeshlab()
-    window = MainWindow(app, interactive=interactive, autosave=autosave, render_size=render_size)
+    window = MainWindow(app, interactive=interactive, autosave=autosave)
     dispatcher.setParent(window)
     workbench = Workbench(window, app)
     window.workbench = workbench

@@ -4,9 +4,17 @@ Camera coordinates follow the pinhole (OpenCV/Open3D) convention: x right, y dow
 ``R`` is the world-to-camera rotation, the camera orbits ``center`` at ``distance``; the extrinsic
 is ``[R | -R @ eye]`` with ``eye = center - distance * R[2]``.
 
+The image is ``width x height`` pixels with the principal point at ``(cx, cy)`` (the image centre
+unless the renderer says otherwise: a view crops its frame from the middle of a larger one, see
+:mod:`.renderer`). The *home* view looks along ``home_R`` from the distance at which every vertex
+fits the image with a margin (:meth:`OrbitCamera.home_distance`), so the shape fills a pane of
+any aspect ratio; ``zoom`` is the distance relative to that fit, and :meth:`OrbitCamera.set_image`
+keeps it when the pane is resized, so the shape keeps filling the view.
+
 Two cameras are *linked* through their normalised state (:meth:`OrbitCamera.relative_state`):
-rotation, pan offset and distance measured in units of each shape's own bounding radius, so that
-linking two shapes of different size and position turns and zooms them alike.
+rotation, pan offset in units of each shape's own bounding radius, and zoom relative to each
+view's own home fit, so that linking two shapes of different size and position turns and zooms
+them alike.
 """
 
 from __future__ import annotations
@@ -18,6 +26,9 @@ import numpy as np
 
 #: Default orientation: looking along world -z with world +y up (Open3D's default front view).
 HOME_ROTATION = np.diag([1.0, -1.0, -1.0])
+
+#: Fraction of the image half-width and half-height the home view leaves to the shape.
+HOME_FILL = 0.93
 
 
 def _rot_x(a: float) -> np.ndarray:
@@ -41,7 +52,10 @@ def _orthonormalise(R: np.ndarray) -> np.ndarray:
 
 @dataclass
 class OrbitCamera:
-    """Orbit camera for an image of ``width x height`` pixels with vertical field of view ``fov_deg``."""
+    """Orbit camera for an image of ``width x height`` pixels with vertical field of view ``fov_deg``.
+
+    ``cx``, ``cy``: the principal point in pixels (None: the image centre, ``width / 2 - 0.5``).
+    """
 
     width: int = 800
     height: int = 600
@@ -52,21 +66,51 @@ class OrbitCamera:
     center: np.ndarray = field(default_factory=lambda: np.zeros(3))
     distance: float = 4.0
     home_R: np.ndarray = field(default_factory=lambda: HOME_ROTATION.copy())
+    cx: float | None = None
+    cy: float | None = None
+    points: np.ndarray | None = field(default=None, repr=False)  # the shape, relative to home_center
 
     # --- set-up -------------------------------------------------------------------------------
     def fit(self, vertices: np.ndarray) -> None:
-        """Frame the bounding sphere of ``vertices (n, 3)`` and make that the home view."""
+        """Frame ``vertices (n, 3)`` and make that the home view (see :meth:`home_distance`)."""
         v = np.asarray(vertices, dtype=np.float64)
         lo, hi = v.min(axis=0), v.max(axis=0)
         self.home_center = (lo + hi) / 2
-        self.radius = max(float(np.linalg.norm(v - self.home_center, axis=1).max()), 1e-9)
+        self.points = v - self.home_center
+        self.radius = max(float(np.linalg.norm(self.points, axis=1).max()), 1e-9)
         self.reset()
 
+    def set_home_rotation(self, R: np.ndarray) -> None:
+        """Make ``R`` the home orientation and go home."""
+        self.home_R = np.asarray(R, dtype=np.float64).copy()
+        self.reset()
+
+    def set_image(self, width: int, height: int, cx: float | None = None, cy: float | None = None) -> None:
+        """A new image size (a resized pane) and principal point; the zoom relative to the home fit stays."""
+        zoom = self.zoom_factor
+        self.width, self.height = max(int(width), 1), max(int(height), 1)
+        self.cx, self.cy = cx, cy
+        self.distance = zoom * self.home_distance()
+
     def home_distance(self) -> float:
-        """Distance at which the bounding sphere fills the smaller image side, with a margin."""
-        half = math.radians(self.fov_deg) / 2
-        aspect = min(1.0, self.width / self.height)
-        return 1.08 * self.radius / math.sin(math.atan(math.tan(half) * aspect))
+        """Distance at which every vertex, seen from the home orientation, fits the image.
+
+        The shape covers :data:`HOME_FILL` of the image's half-width or half-height, whichever
+        binds, so a tall body fills a tall pane and a wide one a wide pane. Without vertices the
+        bounding sphere is fitted into the smaller image side.
+        """
+        tan_y = math.tan(math.radians(self.fov_deg) / 2) * HOME_FILL
+        tan_x = tan_y * self.width / self.height
+        if self.points is None or not len(self.points):
+            return self.radius / math.sin(math.atan(min(tan_x, tan_y)))
+        p = self.points @ self.home_R.T  # camera axes: x right, y down, z away from the camera
+        d = np.maximum(np.abs(p[:, 0]) / tan_x, np.abs(p[:, 1]) / tan_y) - p[:, 2]
+        return float(max(d.max(), (-p[:, 2]).max() + 0.05 * self.radius, 1e-9))
+
+    @property
+    def zoom_factor(self) -> float:
+        """Distance relative to the home fit (1 at home; smaller is closer)."""
+        return self.distance / max(self.home_distance(), 1e-300)
 
     def reset(self) -> None:
         """Back to the home view."""
@@ -86,9 +130,11 @@ class OrbitCamera:
         return 0.5 * self.height / math.tan(math.radians(self.fov_deg) / 2)
 
     def intrinsic_matrix(self) -> np.ndarray:
-        """3x3 pinhole matrix with the principal point at the image centre (Open3D's convention)."""
+        """3x3 pinhole matrix; the principal point defaults to the image centre (Open3D's convention)."""
         f = self.focal
-        return np.array([[f, 0, self.width / 2 - 0.5], [0, f, self.height / 2 - 0.5], [0, 0, 1.0]])
+        cx = self.width / 2 - 0.5 if self.cx is None else self.cx
+        cy = self.height / 2 - 0.5 if self.cy is None else self.cy
+        return np.array([[f, 0, cx], [0, f, cy], [0, 0, 1.0]])
 
     def extrinsic(self) -> np.ndarray:
         """4x4 world-to-camera matrix."""
@@ -132,18 +178,25 @@ class OrbitCamera:
 
     # --- linking and persistence ----------------------------------------------------------------
     def relative_state(self) -> dict:
-        """Rotation, pan and distance normalised by this camera's home centre and radius."""
+        """Rotation, pan offset (in units of the bounding radius) and zoom relative to the home fit."""
         return {
             "R": self.R.tolist(),
             "offset": ((self.center - self.home_center) / self.radius).tolist(),
+            "zoom": self.zoom_factor,
             "distance": self.distance / self.radius,
         }
 
     def set_relative_state(self, state: dict) -> None:
-        """Apply a :meth:`relative_state` (from this camera or a linked one)."""
+        """Apply a :meth:`relative_state` (from this camera or a linked one).
+
+        States without ``zoom`` (older autosaves) give the distance in units of the radius.
+        """
         self.R = _orthonormalise(np.asarray(state["R"], dtype=np.float64).reshape(3, 3))
         self.center = self.home_center + np.asarray(state["offset"], dtype=np.float64) * self.radius
-        self.distance = float(state["distance"]) * self.radius
+        if "zoom" in state:
+            self.distance = float(state["zoom"]) * self.home_distance()
+        else:
+            self.distance = float(state["distance"]) * self.radius
 
 
 def home_rotation(vertices: np.ndarray) -> np.ndarray:

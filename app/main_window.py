@@ -45,9 +45,9 @@ from .window_autosave import Autosaver
 class ViewPanel(QWidget):
     """A frame around one view (a place for per-view controls)."""
 
-    def __init__(self, title: str, render_size: tuple[int, int], parent: QWidget | None = None):
+    def __init__(self, title: str, parent: QWidget | None = None):
         super().__init__(parent)
-        self.view = MeshView(title, self, size=render_size)
+        self.view = MeshView(title, self)
         lay = QVBoxLayout(self)
         lay.setContentsMargins(0, 0, 0, 0)
         lay.addWidget(self.view, 1)
@@ -62,8 +62,7 @@ class MainWindow(QMainWindow):
     loaded = Signal()
     eigenReady = Signal()
 
-    def __init__(self, app: AppModel, interactive: bool = True, autosave: bool = True,
-                 render_size: tuple[int, int] = (800, 600)):
+    def __init__(self, app: AppModel, interactive: bool = True, autosave: bool = True):
         super().__init__()
         self.app = app
         self.model = app.session
@@ -78,7 +77,7 @@ class MainWindow(QMainWindow):
         self.setWindowTitle("corrkit")
         self.resize(1400, 800)
         self.setAcceptDrops(True)
-        self._build_views(render_size)
+        self._build_views()
         self._build_status()
         self.files = FileCommands(self)
         self.landmark_panel = LandmarkPanel(self.model, self.interaction)
@@ -90,8 +89,8 @@ class MainWindow(QMainWindow):
     # ------------------------------------------------------------------------------------------
     # construction
     # ------------------------------------------------------------------------------------------
-    def _build_views(self, render_size: tuple[int, int]) -> None:
-        self.panels = [ViewPanel("Source", render_size), ViewPanel("Target", render_size)]
+    def _build_views(self) -> None:
+        self.panels = [ViewPanel("Source"), ViewPanel("Target")]
         self.views = [p.view for p in self.panels]
         self.splitter = QSplitter(Qt.Orientation.Horizontal)
         for p in self.panels:
@@ -236,8 +235,7 @@ class MainWindow(QMainWindow):
             view.set_shape(shape.vertices, shape.faces, np.broadcast_to(_colors.NEUTRAL, (shape.n_vertices, 3)))
         home = home_rotation(res.source.vertices)
         for view in self.views:
-            view.camera.home_R = home
-            view.camera.reset()
+            view.set_home_rotation(home)
 
     def _on_loaded(self, res) -> None:
         self.autosaver.restore(res.request.landmarks if res.landmarks is not None else None)
@@ -447,8 +445,9 @@ class MainWindow(QMainWindow):
     # screenshots, closing
     # ------------------------------------------------------------------------------------------
     def render_all(self) -> None:
-        """Render both views now (instead of waiting for the coalescing timer)."""
+        """Render both views now at their own size (instead of waiting for the resize and frame timers)."""
         for v in self.views:
+            v.fit_renderer()
             v.render_now()
 
     def grab_views(self):

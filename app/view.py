@@ -1,10 +1,14 @@
 """A QWidget showing one shape rendered offscreen by Open3D, with its own orbit camera.
 
-Left drag orbits, right or middle drag (or Shift + left drag) pans, the wheel zooms, a click picks.
-The frame is rendered at the renderer's fixed size and drawn scaled to fit the widget (aspect kept,
-letterboxed in the background colour); clicks are mapped back to render pixels. Redraws are
-coalesced: any number of camera changes between two event-loop passes cost one frame, and frames
-are spaced at least :attr:`MeshView.min_frame_ms` apart.
+The mouse controls are declared once in :data:`MOUSE_CONTROLS` (the Help menu lists them).
+The frame is rendered at the widget's own size in device pixels (its size times the device pixel
+ratio), so the shape fills the pane: the view takes a pooled renderer close to that size
+(:func:`corrkit_app.renderer.acquire`, which crops the image from the middle of a Visualizer's
+frame) and changes renderer a moment after the pane was resized (until then the last renderer's
+image is cropped or scaled to the new size). The camera's image size and principal point follow
+the renderer's crop, so projection, picking and labels agree with the pixels exactly. Redraws
+are coalesced: any number of camera changes between two event-loop passes cost one frame, and
+frames are spaced at least :attr:`MeshView.min_frame_ms` apart.
 """
 
 from __future__ import annotations
@@ -13,7 +17,7 @@ import time
 
 import numpy as np
 from PySide6.QtCore import QElapsedTimer, QPointF, QRectF, Qt, QTimer, Signal
-from PySide6.QtGui import QColor, QFont, QImage, QPainter, QPen
+from PySide6.QtGui import QColor, QFont, QFontMetrics, QImage, QPainter, QPen
 from PySide6.QtWidgets import QSizePolicy, QToolButton, QWidget
 
 from . import renderer as _renderer
@@ -21,6 +25,16 @@ from .camera import OrbitCamera
 from .picking import Picker
 
 CLICK_SLOP = 4  # pixels a press may move and still count as a click
+
+#: What the mouse does in a view, as ``(gesture, effect)`` (listed by Help > Controls).
+MOUSE_CONTROLS = (
+    ("Left drag", "orbit (turn the shape)"),
+    ("Right or middle drag, Shift + left drag", "pan"),
+    ("Wheel", "zoom"),
+    ("Click", "pick a vertex: show its match; in landmark mode, place a landmark"),
+    ("Click on a landmark marker", "select that landmark"),
+    ("Click beside the shape", "clear the picked point"),
+)
 
 
 class MeshView(QWidget):
@@ -31,12 +45,14 @@ class MeshView(QWidget):
     cameraChanged = Signal()
 
     min_frame_ms = 15
+    #: After a resize, the view waits this long without further resizes before changing renderer.
+    settle_ms = 150
 
-    def __init__(self, title: str, parent: QWidget | None = None, size: tuple[int, int] = _renderer.DEFAULT_SIZE):
+    def __init__(self, title: str, parent: QWidget | None = None):
         super().__init__(parent)
         self.title = title
-        self.renderer = _renderer.acquire(*size)
-        self.camera = OrbitCamera(width=size[0], height=size[1])
+        self.renderer: _renderer.Renderer | None = None  # taken from the pool for the widget's size
+        self.camera = OrbitCamera()
         self.picker: Picker | None = None
         self.vertices: np.ndarray | None = None
         self._image: QImage | None = None
@@ -46,6 +62,9 @@ class MeshView(QWidget):
         self._timer = QTimer(self)
         self._timer.setSingleShot(True)
         self._timer.timeout.connect(self._on_timer)
+        self._settle_timer = QTimer(self)
+        self._settle_timer.setSingleShot(True)
+        self._settle_timer.timeout.connect(self.fit_renderer)
         self._since_frame = QElapsedTimer()
         self._press_pos: QPointF | None = None
         self._last_pos: QPointF | None = None
@@ -72,12 +91,47 @@ class MeshView(QWidget):
         b = self.reset_button
         b.adjustSize()
         b.move(self.width() - b.width() - 6, 26)
-        self._update_label_positions()
         super().resizeEvent(event)
+        if self.renderer is not None and not self._released:
+            self._update_image_size()
+            self._settle_timer.start(self.settle_ms)
+
+    # --- size ----------------------------------------------------------------------------------
+    def device_size(self) -> tuple[int, int]:
+        """The widget's size in device pixels (its size times the device pixel ratio)."""
+        dpr = self.devicePixelRatioF()
+        return max(int(round(self.width() * dpr)), 1), max(int(round(self.height() * dpr)), 1)
+
+    def fit_renderer(self) -> None:
+        """Use a renderer that gives this widget's size without scaling (a pooled one; the scene moves along)."""
+        self._settle_timer.stop()
+        if self._released:
+            return
+        need = self.device_size()
+        old = self.renderer
+        if old is None or not old.fits(*need):
+            new = _renderer.acquire(*need)
+            if old is not None:
+                new.load_scene(old.scene)
+                _renderer.release(old)
+            self.renderer = new
+        self._update_image_size()
+
+    @property
+    def resizing(self) -> bool:
+        """True between a resize and the renderer change that follows it."""
+        return self._settle_timer.isActive()
+
+    def _update_image_size(self) -> None:
+        w, h = self.renderer.image_size(*self.device_size())
+        self.camera.set_image(w, h, *self.renderer.principal_point(w, h))
+        self._update_label_positions()
+        self.request_render()
 
     # --- content ----------------------------------------------------------------------------------
     def set_shape(self, vertices: np.ndarray, faces: np.ndarray, colors: np.ndarray) -> None:
         """Show a new mesh and frame it."""
+        self.fit_renderer()
         self.vertices = np.asarray(vertices, dtype=np.float64)
         self.renderer.set_mesh(self.vertices, faces, colors)
         self._colors = np.asarray(colors).copy()
@@ -89,7 +143,8 @@ class MeshView(QWidget):
 
     def clear_shape(self) -> None:
         """Show nothing."""
-        self.renderer.clear()
+        if self.renderer is not None:
+            self.renderer.clear()
         self.vertices, self.picker, self._image = None, None, None
         self._colors = None
         self._labels = []
@@ -124,12 +179,21 @@ class MeshView(QWidget):
 
     def set_wireframe(self, on: bool) -> None:
         """Show triangle edges."""
+        if self.renderer is None:
+            self.fit_renderer()
         self.renderer.set_wireframe(on)
         self.request_render()
 
     def set_lit(self, on: bool) -> None:
         """Shaded or flat colours."""
+        if self.renderer is None:
+            self.fit_renderer()
         self.renderer.set_lit(on)
+        self.request_render()
+
+    def set_home_rotation(self, R: np.ndarray) -> None:
+        """The home orientation (and go there)."""
+        self.camera.set_home_rotation(R)
         self.request_render()
 
     def reset_camera(self) -> None:
@@ -155,7 +219,7 @@ class MeshView(QWidget):
     def render_now(self) -> None:
         """Render immediately and repaint."""
         self._dirty = False
-        if self._released or self.vertices is None:
+        if self._released or self.vertices is None or self.renderer is None:
             self.update()
             return
         t0 = time.perf_counter()
@@ -185,24 +249,29 @@ class MeshView(QWidget):
         return self._dirty
 
     def image_rect(self) -> QRectF:
-        """Where the rendered image is drawn in widget coordinates (aspect kept, centred)."""
-        w, h = self.camera.width, self.camera.height
-        s = min(self.width() / w, self.height() / h)
-        return QRectF((self.width() - w * s) / 2, (self.height() - h * s) / 2, w * s, h * s)
+        """Where the rendered image is drawn in widget coordinates: the whole widget."""
+        return QRectF(0, 0, self.width(), self.height())
+
+    def _scale(self) -> tuple[float, float]:
+        # image pixels per widget unit (the device pixel ratio, or less while a renderer is too small)
+        return self.camera.width / max(self.width(), 1), self.camera.height / max(self.height(), 1)
 
     def widget_to_image(self, pos: QPointF) -> tuple[float, float] | None:
-        """Render-pixel coordinates of a widget point, or None outside the image."""
-        r = self.image_rect()
-        if not r.contains(pos) or r.width() <= 0:
+        """Image-pixel coordinates of a widget point, or None outside the image."""
+        if not self.image_rect().contains(pos):
             return None
-        s = r.width() / self.camera.width
-        return (pos.x() - r.x()) / s, (pos.y() - r.y()) / s
+        sx, sy = self._scale()
+        return pos.x() * sx, pos.y() * sy
 
     def image_to_widget(self, px: float, py: float) -> QPointF:
-        """Widget coordinates of a render pixel."""
-        r = self.image_rect()
-        s = r.width() / self.camera.width
-        return QPointF(r.x() + px * s, r.y() + py * s)
+        """Widget coordinates of an image pixel."""
+        sx, sy = self._scale()
+        return QPointF(px / sx, py / sy)
+
+    def image_contains(self, px: np.ndarray) -> np.ndarray:
+        """True for each image position ``px (l, 2)`` inside the image."""
+        px = np.asarray(px, dtype=np.float64).reshape(-1, 2)
+        return (px[:, 0] >= 0) & (px[:, 0] < self.camera.width) & (px[:, 1] >= 0) & (px[:, 1] < self.camera.height)
 
     def vertex_widget_pos(self, v: int) -> QPointF:
         """Widget position where cleaned vertex ``v`` appears (for tests and overlays)."""
@@ -214,14 +283,7 @@ class MeshView(QWidget):
         if self.vertices is None:
             return np.zeros(0, np.int64)
         px, z = self.camera.project(self.vertices)
-        inside = (
-            (z > 0)
-            & (px[:, 0] >= 0)
-            & (px[:, 0] < self.camera.width)
-            & (px[:, 1] >= 0)
-            & (px[:, 1] < self.camera.height)
-        )
-        idx = np.flatnonzero(inside)
+        idx = np.flatnonzero((z > 0) & self.image_contains(px))
         vis = self.picker.visible(self.camera.eye, self.vertices[idx], 1e-3 * self.camera.radius)
         return idx[vis]
 
@@ -242,8 +304,9 @@ class MeshView(QWidget):
         for probe in probes:
             vis |= self.picker.visible(self.camera.eye, probe, 0.05 * r)
         px, z = self.camera.project(pts)
+        inside = self.image_contains(px)  # a label whose marker is outside the image is hidden
         for k, (_, text, rgb) in enumerate(self._labels):
-            if vis[k] and z[k] > 0:
+            if vis[k] and inside[k] and z[k] > 0:
                 self._visible_labels.append((self.image_to_widget(*px[k]), text, rgb))
 
     def paintEvent(self, event) -> None:  # noqa: N802 - Qt override
@@ -266,12 +329,27 @@ class MeshView(QWidget):
         else:
             p.setPen(QColor(110, 110, 110))
             p.drawText(self.rect(), Qt.AlignmentFlag.AlignCenter, self.placeholder)
+        self._paint_title(p)
+        p.end()
+
+    def _paint_title(self, p: QPainter) -> None:
+        # The title on the left and the vertex count on the right share the first line when both
+        # fit; otherwise the count moves to the second line (left, beside the Reset button) and the
+        # title is elided, so nothing overlaps in a narrow pane.
+        fm = QFontMetrics(p.font())
+        w = self.width() - 16
+        info_w = fm.horizontalAdvance(self.info) if self.info else 0
+        one_line = not self.info or fm.horizontalAdvance(self.title) + 16 + info_w <= w
+        title_w = w - (info_w + 16 if one_line and self.info else 0)
         p.setPen(QColor(60, 60, 60))
-        p.drawText(QRectF(8, 6, self.width() - 16, 40), Qt.AlignmentFlag.AlignLeft, self.title)
+        p.drawText(QRectF(8, 6, title_w, 20), Qt.AlignmentFlag.AlignLeft,
+                   fm.elidedText(self.title, Qt.TextElideMode.ElideMiddle, int(title_w)))
         if self.info:
             p.setPen(QColor(90, 90, 90))
-            p.drawText(QRectF(8, 6, self.width() - 16, 40), Qt.AlignmentFlag.AlignRight, self.info)
-        p.end()
+            room = self.reset_button.x() - 14 if not one_line else w
+            rect = QRectF(8, 6, w, 20) if one_line else QRectF(8, 6 + fm.lineSpacing() + 2, max(room, 0), 20)
+            align = Qt.AlignmentFlag.AlignRight if one_line else Qt.AlignmentFlag.AlignLeft
+            p.drawText(rect, align, fm.elidedText(self.info, Qt.TextElideMode.ElideRight, int(rect.width())))
 
     # --- mouse -----------------------------------------------------------------------------------
     def mousePressEvent(self, event) -> None:  # noqa: N802
@@ -291,9 +369,8 @@ class MeshView(QWidget):
             self._moved = True
         if not self._moved:
             return
-        r = self.image_rect()
-        s = self.camera.width / max(r.width(), 1e-9)
-        dx, dy = (pos.x() - self._last_pos.x()) * s, (pos.y() - self._last_pos.y()) * s
+        sx, sy = self._scale()
+        dx, dy = (pos.x() - self._last_pos.x()) * sx, (pos.y() - self._last_pos.y()) * sy
         self._last_pos = pos
         if self._drag_button == Qt.MouseButton.LeftButton:
             self.camera.orbit(dx, dy)
@@ -347,6 +424,9 @@ class MeshView(QWidget):
         """Give the Visualizer back to the pool; the view shows nothing afterwards."""
         if not self._released:
             self._timer.stop()
-            _renderer.release(self.renderer)
+            self._settle_timer.stop()
+            if self.renderer is not None:
+                _renderer.release(self.renderer)
+            self.renderer = None
             self._released = True
             self.vertices, self.picker = None, None

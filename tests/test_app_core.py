@@ -60,35 +60,66 @@ def test_relative_state_links_shapes_of_different_size():
     b.set_relative_state(a.relative_state())
     np.testing.assert_allclose(b.R, a.R, atol=1e-12)
     assert b.distance / b.radius == pytest.approx(a.distance / a.radius)
+    assert b.zoom_factor == pytest.approx(a.zoom_factor)
     # The same shape point lands on the same pixel in both views.
     np.testing.assert_allclose(b.project(3 * V[:10] + [5, 0, 1])[0], a.project(V[:10])[0], atol=1e-6)
 
 
 @pytest.mark.gui
-def test_rendered_frame_agrees_with_projection_and_picking(o3d_pool):
-    """Where Open3D draws a vertex is where the Python camera projects it and where a click picks it."""
+@pytest.mark.parametrize("image", [(800, 600), (517, 389)])
+def test_rendered_frame_agrees_with_projection_and_picking(o3d_pool, image):
+    """Where Open3D draws a point is where the Python camera projects it and where a click picks it,
+    also for an image cropped from the middle of a larger Visualizer (odd sizes: the principal point
+    falls between pixels)."""
     V, F = torus()
-    cam = _camera(V)
-    cam.orbit(60, -80)
-    r = o3d_pool.acquire()
+    r = o3d_pool.acquire(*image)
     try:
+        assert r.width >= image[0] and r.height >= image[1]
+        cam = OrbitCamera()
+        cam.fit(V)
+        cam.set_image(*image, *r.principal_point(*image))
+        cam.orbit(60, -80)
         r.set_lit(False)
         r.set_mesh(V, F, np.full((len(V), 3), 0.5))
         picker = Picker(V, F)
         px, z = cam.project(V)
+        centre = np.array(image) / 2
         # A front-facing vertex away from the silhouette.
         cand = [
-            v for v in np.argsort(np.linalg.norm(px - [400, 300], axis=1))[:300] if picker.pick(*cam.ray(*px[v])) == v
+            v for v in np.argsort(np.linalg.norm(px - centre, axis=1))[:300] if picker.pick(*cam.ray(*px[v])) == v
         ]
         v = int(cand[0])
-        r.set_markers(V[[v]], np.array([[1.0, 0.0, 0.0]]), 0.03)
+        # the marker floats in front of the surface, so that none of it is hidden
+        towards_eye = (cam.eye - V[v]) / np.linalg.norm(cam.eye - V[v])
+        marker = V[v] + 0.3 * towards_eye
+        r.set_markers(marker[None], np.array([[1.0, 0.0, 0.0]]), 0.03)
         img = r.render(cam).astype(int)
+        assert img.shape == (image[1], image[0], 3)
         red = (img[..., 0] > 200) & (img[..., 1] < 60) & (img[..., 2] < 60)
         ys, xs = np.nonzero(red)
         assert len(xs) > 10
-        np.testing.assert_allclose([xs.mean(), ys.mean()], px[v], atol=1.5)
+        np.testing.assert_allclose([xs.mean(), ys.mean()], cam.project(marker[None])[0][0], atol=0.5)
     finally:
         o3d_pool.release(r)
+
+
+def test_home_view_fills_panes_of_any_aspect():
+    """The home camera fits the shape to the pane: a tall shape fills a tall pane's height, a wide
+    pane's height too, and every vertex is inside the image; resizing keeps the zoom relative to it."""
+    V, _ = torus()
+    tall = np.stack([V[:, 0] * 0.3, V[:, 1] * 2.0, V[:, 2] * 0.3], axis=1)
+    for w, h in [(300, 800), (900, 400), (600, 600)]:
+        cam = OrbitCamera(width=w, height=h)
+        cam.fit(tall)
+        px, z = cam.project(tall)
+        assert (z > 0).all()
+        assert px[:, 0].min() >= 0 and px[:, 0].max() < w and px[:, 1].min() >= 0 and px[:, 1].max() < h
+        ext = (px.max(axis=0) - px.min(axis=0)) / [w, h]
+        assert max(ext) > 0.85, (w, h, ext)  # one side is filled
+        cam.zoom(2)
+        z0 = cam.zoom_factor
+        cam.set_image(w // 2, h // 3)
+        assert cam.zoom_factor == pytest.approx(z0)
 
 
 def test_picker_nearest_corner_and_miss():

@@ -16,7 +16,8 @@ def test_load_pair_shows_both_shapes(qtbot, window, mesh_pair):
     window.render_all()
     for view in window.views:
         img = view.frame
-        assert img is not None and img.shape == (600, 800, 3)
+        w, h = view.device_size()
+        assert img is not None and img.shape == (h, w, 3)  # the frame is the widget's own size
         assert (img.min(axis=2) < 200).mean() > 0.05  # the shape covers part of the frame
     assert "Loaded" in window.status_label.text()
 
