@@ -6,11 +6,16 @@ under ``QT_QPA_PLATFORM=offscreen``, and is MIT-licensed and already in the ``ap
 QtCharts ships with PySide6 but is licensed GPLv3/commercial only (not LGPL like the rest of Qt),
 wants ``QPointF`` series filled point by point, and styles less easily.
 
-Metric shown (``auto``): the mean geodesic error when ground truth is loaded, else the refiner
-energy; coverage and Dirichlet smoothness can be chosen too (both need no ground truth). The x-axis
-is the basis size k or the iteration. Earlier runs stay, thinner, for comparison (the paper's
-Fig. 1, live); the **CQC** tab shows the cumulative error curves of the runs that ended with
-ground truth.
+Metric shown (``auto``): the mean geodesic error when ground truth is loaded; without it the mean
+confidence of the map (:mod:`corrkit.confidence`) when the steps carry it, else the coverage.
+Every metric's axis title says which way is better, and none is plotted against a direction it
+does not have: the refiner's energy grows with the basis size k, so it is shown divided by k_N
+("energy per basis function", comparable between steps of equal k only). Values computed on the
+refiner's samples (IFM* before its dense steps) form their own series (hollow markers, dashed)
+and are never joined to values computed on every vertex. The x-axis is the basis size k or the
+iteration. Axes show plain numbers (no SI-prefix rescaling). Earlier runs stay, thinner, for
+comparison (the paper's Fig. 1, live); the **CQC** tab shows the cumulative error curves of the
+runs that ended with ground truth.
 """
 
 from __future__ import annotations
@@ -25,25 +30,42 @@ from PySide6.QtWidgets import QComboBox, QHBoxLayout, QLabel, QPushButton, QTabW
 METRICS = (
     ("auto", "Auto"),
     ("mean_error", "Mean geodesic error"),
-    ("energy", "Energy"),
+    ("confidence", "Mean confidence"),
     ("coverage", "Coverage"),
-    ("smoothness", "Dirichlet smoothness"),
+    ("smoothness", "Dirichlet energy"),
+    ("energy_per_k", "Energy per basis function"),
 )
 METRIC_TIPS = {
-    "auto": "the mean geodesic error with ground truth, else the refiner's energy",
-    "mean_error": "mean geodesic error against the ground truth, in units of sqrt(area) of the source",
-    "energy": "the refiner's own objective (Eq. 6 for IFM and MWP); lower is better",
-    "coverage": "fraction of source vertices hit by the map (needs no ground truth)",
-    "smoothness": "Dirichlet energy of the map, 1 for an isometry, higher is rougher (needs no ground truth)",
+    "auto": "the mean geodesic error with ground truth; without it the mean confidence (else the coverage)",
+    "mean_error": "mean geodesic error against the ground truth, in units of sqrt(area) of the source; lower is better",
+    "confidence": "mean over the target of the map's confidence (1 = reliable), needs no ground truth; "
+                  "higher is better",
+    "coverage": "fraction of source vertices hit by the map, needs no ground truth; higher is better",
+    "smoothness": "Dirichlet energy of the map, 1 for an isometry, higher is rougher; needs no ground truth",
+    "energy_per_k": "the refiner's objective (Eq. 6 for IFM and MWP) divided by k_N; the refiner lowers it at "
+                    "each size, but it is not comparable across sizes",
 }
 AXIS_TITLES = {
-    "mean_error": "mean geodesic error (√area)",
-    "energy": "energy",
-    "coverage": "coverage (fraction of source)",
-    "smoothness": "Dirichlet smoothness (1 = isometric)",
+    "mean_error": "mean geodesic error (√area), lower is better",
+    "confidence": "mean confidence, higher is better",
+    "coverage": "coverage (fraction of source), higher is better",
+    "smoothness": "Dirichlet energy (1 = isometric), lower is smoother",
+    "energy_per_k": "energy / k_N (lower is better at equal k)",
 }
+#: Metrics whose values a refiner on samples computes on the samples only (a series of their own).
+SAMPLED_METRICS = ("energy_per_k",)
 PALETTE = [(31, 119, 180), (214, 39, 40), (44, 160, 44), (255, 127, 14), (148, 103, 189), (23, 190, 207),
            (227, 119, 194), (140, 86, 75)]
+
+
+def metric_value(row: dict[str, Any], key: str) -> float:
+    """The value plotted for ``key`` from one metrics row (NaN when the row lacks it)."""
+    if key == "energy_per_k":
+        kN = row.get("k_N") or row.get("k") or 0
+        e = row.get("energy", float("nan"))
+        return float(e) / kN if kN and isinstance(e, (int, float)) else float("nan")
+    v = row.get(key, float("nan"))
+    return float(v) if isinstance(v, (int, float)) else float("nan")
 
 
 def _pg():
@@ -72,7 +94,7 @@ class PlotPanel(QWidget):
             self.metric_box.addItem(text, key)
             self.metric_box.setItemData(self.metric_box.count() - 1, METRIC_TIPS[key], Qt.ItemDataRole.ToolTipRole)
         self.metric_box.setToolTip("What the live plot shows for each step (Auto: the error with ground truth, "
-                                   "else the energy)")
+                                   "else the mean confidence or the coverage)")
         self.metric_box.currentIndexChanged.connect(lambda _i: self.set_metric(self.metric_box.currentData()))
         self.x_box = QComboBox()
         self.x_box.addItem("x = k", "k")
@@ -90,9 +112,13 @@ class PlotPanel(QWidget):
         self.tabs = QTabWidget()
         self.plot = pg.PlotWidget()
         self.plot.showGrid(x=True, y=True, alpha=0.25)
+        for name in ("left", "bottom"):
+            self.plot.getAxis(name).enableAutoSIPrefix(False)  # plain numbers, never "850 (x0.001)"
         self.legend = self.plot.addLegend(offset=(-8, 8), labelTextSize="8pt")
         self.cqc = pg.PlotWidget()
         self.cqc.showGrid(x=True, y=True, alpha=0.25)
+        for name in ("left", "bottom"):
+            self.cqc.getAxis(name).enableAutoSIPrefix(False)
         self.cqc.setLabel("bottom", "geodesic error threshold (√area)")
         self.cqc.setLabel("left", "fraction of points below it")
         self.cqc.setYRange(0, 1.0)
@@ -114,7 +140,10 @@ class PlotPanel(QWidget):
         """The metric key plotted now (``auto`` resolved)."""
         if self.metric != "auto":
             return self.metric
-        return "mean_error" if self.has_gt else "energy"
+        if self.has_gt:
+            return "mean_error"
+        rows = [r for run in self.runs.values() for r in run["rows"]]
+        return "confidence" if any(math.isfinite(metric_value(r, "confidence")) for r in rows) else "coverage"
 
     def set_ground_truth(self, present: bool) -> None:
         """Ground truth loaded or not (changes what ``auto`` shows)."""
@@ -151,16 +180,21 @@ class PlotPanel(QWidget):
         """A new run: earlier curves thin out, a new curve starts."""
         if run_id in self.runs:
             return
+        pg = _pg()
         self.current = run_id
         pen, brush = self._pen(run_id, True)
-        curve = self.plot.plot([], [], pen=pen, symbol="o", symbolSize=5, symbolBrush=brush, symbolPen=None,
+        dense = self.plot.plot([], [], pen=pen, symbol="o", symbolSize=5, symbolBrush=brush, symbolPen=None,
                                name=f"run {run_id}: {label}")
-        self.runs[run_id] = {"label": label, "rows": [], "curve": curve, "cqc": None}
+        sampled = self.plot.plot([], [], pen=pg.mkPen(pen.color(), width=pen.widthF(), style=Qt.PenStyle.DashLine),
+                                 symbol="o", symbolSize=6, symbolBrush=None, symbolPen=pg.mkPen(pen.color()))
+        self.runs[run_id] = {"label": label, "rows": [], "curve": dense, "sampled": sampled, "cqc": None}
         for rid, r in self.runs.items():
             if rid != run_id:
-                p, b = self._pen(rid, False)
+                p, _ = self._pen(rid, False)
                 r["curve"].setPen(p)
                 r["curve"].setSymbolSize(3)
+                r["sampled"].setPen(pg.mkPen(p.color(), width=p.widthF(), style=Qt.PenStyle.DashLine))
+                r["sampled"].setSymbolSize(3)
         self.caption.setText(f"Run {run_id}: {label}")
 
     def add_point(self, run_id: int, row: dict[str, Any]) -> None:
@@ -169,24 +203,30 @@ class PlotPanel(QWidget):
             self.begin_run(run_id, str(row.get("label", "")))
         r = self.runs[run_id]
         r["rows"].append(dict(row))
-        self._redraw(run_id)
-        value = row.get(self.shown_metric, float("nan"))
-        shown = f"{value:.4g}" if isinstance(value, float) and math.isfinite(value) else "n/a"
+        self._redraw_all() if self.metric == "auto" else self._redraw(run_id)
+        key = self.shown_metric
+        value = metric_value(row, key)
+        shown = f"{value:.4g}" if math.isfinite(value) else "n/a"
+        where = " (on the samples)" if key in SAMPLED_METRICS and row.get("energy_sampled") else ""
         self.caption.setText(
             f"Run {run_id}: {r['label']} · step {row['step']} · k = {row['k']} · "
-            f"{self.shown_metric.replace('_', ' ')} {shown}")
+            f"{dict(METRICS)[key].lower()} {shown}{where}")
 
-    def _xy(self, rows: list[dict[str, Any]]) -> tuple[np.ndarray, np.ndarray]:
+    def _xy(self, rows: list[dict[str, Any]], sampled: bool | None = None) -> tuple[np.ndarray, np.ndarray]:
         m = self.shown_metric
+        if sampled is not None and m in SAMPLED_METRICS:
+            rows = [r for r in rows if bool(r.get("energy_sampled", False)) == sampled]
+        elif sampled:
+            rows = []
         x = np.array([float(r["k"] if self.x_key == "k" else r["step"]) for r in rows])
-        y = np.array([float(r.get(m, float("nan"))) for r in rows])
+        y = np.array([metric_value(r, m) for r in rows])
         ok = np.isfinite(y)
         return x[ok], y[ok]
 
     def _redraw(self, run_id: int) -> None:
         r = self.runs[run_id]
-        x, y = self._xy(r["rows"])
-        r["curve"].setData(x, y)
+        r["curve"].setData(*self._xy(r["rows"], sampled=False))
+        r["sampled"].setData(*self._xy(r["rows"], sampled=True))
 
     def _redraw_all(self) -> None:
         self._update_axes()
@@ -198,8 +238,20 @@ class PlotPanel(QWidget):
         rid = self.current if run_id is None else run_id
         if rid not in self.runs:
             return 0
-        x, _ = self.runs[rid]["curve"].getData()
-        return 0 if x is None else len(x)
+        n = 0
+        for key in ("curve", "sampled"):
+            x, _ = self.runs[rid][key].getData()
+            n += 0 if x is None else len(x)
+        return n
+
+    def series(self, run_id: int | None = None) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+        """The drawn points of a run (default: the current one): ``{"dense": (x, y), "sampled": (x, y)}``."""
+        rid = self.current if run_id is None else run_id
+        out = {}
+        for name, key in (("dense", "curve"), ("sampled", "sampled")):
+            x, y = self.runs[rid][key].getData()
+            out[name] = (np.zeros(0) if x is None else np.asarray(x), np.zeros(0) if y is None else np.asarray(y))
+        return out
 
     def set_cqc(self, run_id: int, errors: np.ndarray) -> float:
         """Add the CQC curve of a finished run; returns its AUC."""
@@ -222,6 +274,7 @@ class PlotPanel(QWidget):
         for rid in [rid for rid in self.runs if rid != self.current]:
             r = self.runs.pop(rid)
             self.plot.removeItem(r["curve"])
+            self.plot.removeItem(r["sampled"])
             if r["cqc"] is not None:
                 self.cqc.removeItem(r["cqc"][0])
         self.legend.clear()
@@ -233,6 +286,7 @@ class PlotPanel(QWidget):
         """Remove every curve (another pair was opened)."""
         for r in self.runs.values():
             self.plot.removeItem(r["curve"])
+            self.plot.removeItem(r["sampled"])
             if r["cqc"] is not None:
                 self.cqc.removeItem(r["cqc"][0])
         self.runs.clear()

@@ -347,6 +347,8 @@ class RunController:
                     previous = p2p
                     row = step_metrics(state, p2p, run.source, run.target, run.evaluator, run=run.run_id,
                                        label=s.label)
+                    # a refiner on samples computes its energy on the samples (its own plot series)
+                    row["energy_sampled"] = "p2p_samples" in state.info
                     errors, errors_exact = None, False
                     if run.evaluator is not None and p2p is not None:
                         errors, errors_exact = run.evaluator.errors(p2p), exact

@@ -482,7 +482,7 @@ def test_without_ground_truth_the_plot_shows_intrinsic_measures(qtbot, window, m
 
     open_and_wait(qtbot, window, mesh_pair.source, mesh_pair.target)
     wb = window.workbench
-    assert window.model.gt is None and wb.plot.shown_metric == "energy"
+    assert window.model.gt is None and wb.plot.shown_metric == "coverage"
     _choose(window, "zoomout", k_max=40, k_step=5)
     wb.panel.run_button.click()
     _wait_idle(qtbot, wb)
@@ -490,8 +490,40 @@ def test_without_ground_truth_the_plot_shows_intrinsic_measures(qtbot, window, m
     assert len(rows) == wb.plot.point_count() == 3
     assert all(np.isnan(r["mean_error"]) and 0 < r["coverage"] <= 1 and r["smoothness"] > 0 for r in rows)
     assert not wb.plot.tabs.isTabEnabled(1)  # no CQC without ground truth
-    for metric in ("coverage", "smoothness"):
+    for metric in ("coverage", "smoothness", "energy_per_k"):
         wb.plot.set_metric(metric)
         assert wb.plot.point_count() == 3
     wb.plot.set_metric("mean_error")
     assert wb.plot.point_count() == 0
+
+
+def test_plot_keeps_sampled_and_dense_values_apart_with_plain_axes(qtbot, window, sample_copy):
+    """IFM* computes its energy on the samples until the smooth steps, which work on every vertex:
+    the two form separate series (never one joined curve), the energy is divided by k_N, the axis
+    title says which way is better, and the axes show plain numbers; x = iteration works too."""
+    from corrkit_app.plot_panel import AXIS_TITLES
+
+    _open(qtbot, window, sample_copy)
+    wb = window.workbench
+    _choose(window, "ifm*", k_max=30, k_step=10)
+    wb.panel.run_button.click()
+    _wait_idle(qtbot, wb)
+    rows = wb.controller.runs_rows(wb.plot.current)
+    flags = [r["energy_sampled"] for r in rows]
+    assert flags[0] and not flags[-1] and sum(not f for f in flags) == 2  # the two smooth steps
+    plot = wb.plot
+    plot.set_metric("energy_per_k")
+    series = plot.series()
+    assert len(series["sampled"][0]) == sum(flags) and len(series["dense"][0]) == 2
+    np.testing.assert_allclose(series["dense"][1], [r["energy"] / r["k_N"] for r in rows if not r["energy_sampled"]])
+    assert plot.plot.getAxis("left").labelText == AXIS_TITLES["energy_per_k"]
+    assert "lower is better at equal k" in AXIS_TITLES["energy_per_k"]
+    for name in ("left", "bottom"):
+        assert not plot.plot.getAxis(name).autoSIPrefix
+    plot.set_x("step")
+    x_dense, _ = plot.series()["dense"]
+    np.testing.assert_array_equal(x_dense, [r["step"] for r in rows if not r["energy_sampled"]])
+    assert plot.plot.getAxis("bottom").labelText == "iteration"
+    # every other metric is computed on the dense map: one series
+    plot.set_metric("coverage")
+    assert len(plot.series()["sampled"][0]) == 0 and len(plot.series()["dense"][0]) == len(rows)
