@@ -19,16 +19,17 @@ from PySide6.QtWidgets import QMainWindow
 from .coloring import MODES
 from .qt_bridge import undo_actions
 
-MENUS = ("File", "Edit", "View", "Pipeline", "Export")
-MENU_TEXT = {"File": "&File", "Edit": "&Edit", "View": "&View", "Pipeline": "&Pipeline", "Export": "E&xport"}
+MENUS = ("File", "Edit", "View", "Pipeline", "Export", "Help")
+MENU_TEXT = {"File": "&File", "Edit": "&Edit", "View": "&View", "Pipeline": "&Pipeline", "Export": "E&xport",
+             "Help": "&Help"}
 
 
 @dataclass(frozen=True)
 class ActionSpec:
     """One action: where it appears, what it calls, and how to reach it.
 
-    ``handler`` is ``"window.method"``, ``"files.method"`` (:class:`~.file_commands.FileCommands`)
-    or ``"workbench.method"`` (checkable actions pass the new
+    ``handler`` is ``"window.method"``, ``"files.method"`` (:class:`~.file_commands.FileCommands`),
+    ``"help.method"`` (:class:`~.help.Help`) or ``"workbench.method"`` (checkable actions pass the new
     state, actions with ``arg`` pass it). ``shortcut`` is a key text ("Ctrl+M") or the name of a
     ``QKeySequence.StandardKey`` ("Open"). ``toolbar`` orders the toolbar buttons (0: not on it;
     the integer part groups them between separators). ``group`` makes checkable actions exclusive.
@@ -79,7 +80,8 @@ BASE_ACTIONS = (
     A("wire", "&Wireframe", "View", "window.set_wireframe", "W", checkable=True, toolbar=3.1),
     A("lit", "S&haded", "View", "window.set_lit", "H", checkable=True, checked=True),
     A("reset", "&Reset views", "View", "window.reset_views", "R", toolbar=3.2),
-    A("run", "&Run", "Pipeline", "workbench.run", "F5", "Initial map, then refine to the end"),
+    A("run", "&Run", "Pipeline", "workbench.run", "F5",
+      "Initial map, then refine to the end; continues a paused or stepped run"),
     A("step", "&Step", "Pipeline", "workbench.step", "F6", "One step (the initial map first)"),
     A("pause", "&Pause", "Pipeline", "workbench.pause"),
     A("resume", "Res&ume", "Pipeline", "workbench.resume"),
@@ -97,6 +99,8 @@ TAIL_ACTIONS = (
       tip="A JSON file that restores all this", needs="map", separator=True),
     A("copy_command", "&Copy as command", "Export", "workbench.copy_command", "Ctrl+Shift+C",
       "Put the equivalent 'corrkit match …' line on the clipboard", needs="pair"),
+    A("help_controls", "&Controls…", "Help", "help.show_controls", "F1", "Every mouse gesture and key"),
+    A("about", "&About corrkit", "Help", "help.show_about"),
 )
 
 
@@ -185,7 +189,7 @@ class ActionSet:
 
     def shortcut_rows(self) -> list[tuple[str, str, str]]:
         """``(menu entry, shortcut, tip)`` for every action with a shortcut (for a help page)."""
-        return [(a.text().replace("&", ""), a.shortcut().toString(), spec.tip)
+        return [(spec.text.replace("&", "").rstrip("…"), a.shortcut().toString(), spec.tip)
                 for spec in self.specs if not (a := self.actions[spec.id]).shortcut().isEmpty()]
 
 

@@ -24,6 +24,7 @@ def build_app(
     """
     from .actions import ActionSet
     from .app_model import AppModel
+    from .help import Help
     from .loading import warm_up_pymeshlab
     from .main_window import MainWindow
     from .qt_bridge import QtDispatcher
@@ -36,8 +37,9 @@ def build_app(
     dispatcher.setParent(window)
     workbench = Workbench(window, app)
     window.workbench = workbench
-    actions = ActionSet(window, {"window": window, "files": window.files, "workbench": workbench},
-                        app.session.undo_stack)
+    window.help = Help(window)
+    actions = ActionSet(window, {"window": window, "files": window.files, "workbench": workbench,
+                                 "help": window.help}, app.session.undo_stack)
     window.attach_actions(actions)
     workbench.attach_actions(actions)
     return window

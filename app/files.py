@@ -37,14 +37,16 @@ def read_ground_truth(paths: list[str | os.PathLike], source, target) -> GroundT
         return GroundTruth(np.arange(target.n_vertices), dense.copy(), paths[0].name, dense)
     if len(paths) != 2:
         raise MapError("ground truth is one map file or two .vts files (source, target)")
-    s_file = read_p2p(paths[0], n_source=source.n_file_vertices)
-    t_file = read_p2p(paths[1], n_source=target.n_file_vertices)
+    s_file, t_file = read_p2p(paths[0]), read_p2p(paths[1])
     if len(s_file) != len(t_file):
         raise MapError(
             f"the two .vts files have different lengths ({len(s_file)} and {len(t_file)} lines)",
             path=paths[1],
             fix="Line k of each file must name the same point; use the files that belong together.",
         )
+    swapped_fits = bool(len(s_file)) and s_file.max() < target.n_file_vertices and t_file.max() < source.n_file_vertices
+    _check_rows_belong(paths[0], s_file, source, "source", swapped_fits)
+    _check_rows_belong(paths[1], t_file, target, "target", swapped_fits)
     s_clean = source.from_file_indices(s_file, what="ground-truth source index")
     t_clean = target.from_file_indices(t_file, what="ground-truth target index")
     # Every row is kept (errors are averaged over rows); the dense map takes each vertex's first row.
@@ -54,6 +56,22 @@ def read_ground_truth(paths: list[str | os.PathLike], source, target) -> GroundT
         dense = np.empty(target.n_vertices, np.int64)
         dense[covered] = s_clean[first]
     return GroundTruth(t_clean, s_clean, f"{paths[0].name} + {paths[1].name}", dense)
+
+
+def _check_rows_belong(path: Path, rows: np.ndarray, shape, side: str, swapped_fits: bool) -> None:
+    """Refuse ground-truth rows that name vertices the mesh does not have (the file is another mesh's)."""
+    n = shape.n_file_vertices
+    bad = np.flatnonzero(rows >= n)
+    if not len(bad):
+        return
+    hint = (" The two files fit the meshes the other way round: give the source's .vts first."
+            if swapped_fits else " Load the .vts files of these two meshes (source first).")
+    mesh = shape.path.name if shape.path is not None else f"the {side} mesh"
+    raise MapError(
+        f"cannot belong to the loaded {side} mesh: line {int(bad[0]) + 1} names vertex {int(rows[bad[0]])} "
+        f"(0-based) but {mesh} has {n} vertices, 0..{n - 1} ({len(bad)} of {len(rows)} rows are out of range)",
+        path=path, fix="Ground truth was refused; nothing else changed." + hint,
+    )
 
 
 def parse_landmark_names(text: str) -> list[str]:

@@ -93,6 +93,18 @@ def load_pair(req: LoadRequest, ctx) -> LoadResult:
     return LoadResult(req, source, target, p2p, gt, lms, colors, ctx.warnings)
 
 
+def load_notes(res: LoadResult) -> list[str]:
+    """The load's warnings (non-manifold edges, flipped faces, several components, ...), one line each,
+    with each mesh named by its file name instead of its full path."""
+    out = []
+    for w in res.warnings:
+        text = str(w)
+        for p in (res.request.source, res.request.target):
+            text = text.replace(f"{p}: ", f"{p.name}: ")
+        out.append(text)
+    return out
+
+
 def order_vts(paths, model: SessionModel) -> list[Path]:
     """Order two .vts files as (source, target) by matching their names to the meshes'."""
     paths = [Path(p) for p in paths]
@@ -112,6 +124,7 @@ class LoaderEvents(SignalGroup):
     shapes = Signal(object)  # LoadResult: the shapes are in the model, map and landmarks not yet
     loaded = Signal(object)  # LoadResult: everything applied
     eigen_ready = Signal()
+    notes = Signal(object)  # list[str]: what the load noticed about the meshes (one list per load)
     message = Signal(str, str)  # level ("info", "warning"), text
     status = Signal(str)
 
@@ -182,8 +195,7 @@ class Loader:
             if notes:
                 self.events.message.emit("info", "; ".join(notes))
         self.events.loaded.emit(res)
-        for w in res.warnings:
-            self.events.message.emit("warning", w)
+        self.events.notes.emit(load_notes(res))
         self.events.status.emit(
             f"Loaded {res.source.name} ({res.source.n_vertices} vertices) and "
             f"{res.target.name} ({res.target.n_vertices} vertices)."
@@ -202,10 +214,6 @@ class Loader:
             ctx.report(f"Eigenbases of {src.name} and {tgt.name} (k={k})…", 0.0)
             # in a child process: the solver holds the GIL for seconds (see spectral_worker)
             ensure_eigenbases((src, tgt), k, lambda: ctx.cancelled)
-            ctx.report(f"Eigenbasis of {src.name} (k={k})…", 0.0)
-            src.eigenbasis(k)
-            ctx.report(f"Eigenbasis of {tgt.name} (k={k})…", 0.5)
-            tgt.eigenbasis(k)
             return (src, tgt)
 
         self.eigen_task = self.tasks.start(run, "eigen")

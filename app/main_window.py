@@ -19,10 +19,7 @@ import numpy as np
 from PySide6.QtCore import QPointF, Qt, Signal
 from PySide6.QtWidgets import (
     QDockWidget,
-    QLabel,
     QMainWindow,
-    QProgressBar,
-    QPushButton,
     QSplitter,
     QVBoxLayout,
     QWidget,
@@ -32,14 +29,21 @@ from corrkit.errors import CorrkitError
 
 from . import colors as _colors
 from .app_model import AppModel
+from .banner import Banner
 from .camera import home_rotation
 from .dialogs import Dialogs, guarded
 from .file_commands import FileCommands
 from .interaction import SIDE_NAMES, SOURCE, TARGET, landmark_at
 from .landmark_panel import LandmarkPanel
 from .legend import LegendWidget
+from .status_bar import StatusBar
 from .view import MeshView
 from .window_autosave import Autosaver
+
+#: Keys the window handles outside the action table, as ``(what, key, tip)`` (listed by Help > Controls).
+KEY_CONTROLS = (
+    ("Cancel", "Esc", "Cancel a half-made landmark pair, a move, a suggestion or the picked point"),
+)
 
 
 class ViewPanel(QWidget):
@@ -72,7 +76,9 @@ class MainWindow(QMainWindow):
         self.dialogs = Dialogs(self, interactive)
         self.actions = None  # the ActionSet, attached by build_app
         self.workbench = None  # the Workbench, attached by build_app
+        self.help = None  # the Help menu's commands, attached by build_app
         self._syncing = False
+        self._restored: str | None = None  # what the autosave restored at the last load, in words
         self._close_hooks: list = []
         self.setWindowTitle("corrkit")
         self.resize(1400, 800)
@@ -96,27 +102,22 @@ class MainWindow(QMainWindow):
         for p in self.panels:
             self.splitter.addWidget(p)
         self.legend = LegendWidget()
+        self.banner = Banner()
         central = QWidget()
         lay = QVBoxLayout(central)
         lay.setContentsMargins(2, 2, 2, 2)
         lay.setSpacing(2)
+        lay.addWidget(self.banner)
         lay.addWidget(self.splitter, 1)
         lay.addWidget(self.legend)
         self.setCentralWidget(central)
 
     def _build_status(self) -> None:
-        sb = self.statusBar()
-        self.status_label = QLabel("Open a pair of meshes (File > Open pair, or drop two files here).")
-        sb.addWidget(self.status_label, 1)
-        self.progress = QProgressBar()
-        self.progress.setMaximumWidth(220)
-        self.progress.setTextVisible(True)
-        self.cancel_button = QPushButton("Cancel")
-        self.cancel_button.clicked.connect(self.cancel_work)
-        sb.addPermanentWidget(self.progress)
-        sb.addPermanentWidget(self.cancel_button)
-        self.progress.hide()
-        self.cancel_button.hide()
+        self.status_bar = StatusBar(self.statusBar(), self.cancel_work)
+        self.status_label = self.status_bar.label
+        self.result_label = self.status_bar.result_label
+        self.progress = self.status_bar.progress
+        self.cancel_button = self.status_bar.cancel_button
 
     def add_dock(self, title: str, widget: QWidget, area=Qt.DockWidgetArea.RightDockWidgetArea) -> QDockWidget:
         """Add a dockable panel; its show/hide toggle joins the View menu when the menus are built."""
@@ -161,6 +162,7 @@ class MainWindow(QMainWindow):
         ld.loaded.connect(self._on_loaded)
         ld.eigen_ready.connect(self.eigenReady.emit)
         ld.message.connect(self._on_message)
+        ld.notes.connect(self._on_load_notes)
         ld.status.connect(self.status)
         t = app.tasks.events
         t.progress.connect(self._on_progress)
@@ -196,7 +198,11 @@ class MainWindow(QMainWindow):
 
     def status(self, text: str) -> None:
         """Replace the status-bar message."""
-        self.status_label.setText(text)
+        self.status_bar.message(text)
+
+    def show_result(self, text: str) -> None:
+        """Keep ``text`` (a run's result line) in the status bar until the next result ("" hides it)."""
+        self.status_bar.result(text)
 
     def _on_message(self, level: str, text: str) -> None:
         if level == "warning":
@@ -238,13 +244,27 @@ class MainWindow(QMainWindow):
             view.set_home_rotation(home)
 
     def _on_loaded(self, res) -> None:
-        self.autosaver.restore(res.request.landmarks if res.landmarks is not None else None)
+        self._restored = self.autosaver.restore(res.request.landmarks if res.landmarks is not None else None)
         self._update_markers()
         self._update_actions()
         self._update_title()
         self.loaded.emit()
         if self.loader.eigen_k > 0:
             self._show_progress("Spectral precomputation…", 0)
+
+    def _on_load_notes(self, lines: list[str]) -> None:
+        # One non-modal banner per load: the meshes' warnings, then what the autosave restored.
+        restored, self._restored = self._restored, None
+        for line in lines:
+            self.dialogs.note("warning", line)
+        names = f"{self.model.source.name} and {self.model.target.name}"
+        if lines:
+            self.banner.show_messages("warning", f"Loaded {names}, with {len(lines)} "
+                                      f"note{'s' if len(lines) > 1 else ''}:", lines + ([restored] if restored else []))
+        elif restored:
+            self.banner.show_messages("info", f"Loaded {names}.", [restored])
+        else:
+            self.banner.dismiss()
 
     @guarded
     def cancel_work(self) -> None:
@@ -254,21 +274,11 @@ class MainWindow(QMainWindow):
         self.status("Cancelled.")
 
     def _show_progress(self, text: str, fraction: float) -> None:
-        self.progress.show()
-        self.cancel_button.show()
-        if fraction < 0:
-            self.progress.setRange(0, 0)
-        else:
-            self.progress.setRange(0, 100)
-            self.progress.setValue(int(100 * fraction))
-        self.progress.setFormat(text if len(text) < 40 else text[:38] + "…")
-        self.progress.setToolTip(text)
-        self.status(text)
+        self.status_bar.show_progress(text, fraction)
 
     def _hide_progress(self, *_) -> None:
         if not self.app.tasks.foreground_busy:
-            self.progress.hide()
-            self.cancel_button.hide()
+            self.status_bar.hide_progress()
 
     def _on_progress(self, task_id: int, text: str, fraction: float) -> None:
         if self.app.tasks.shows_progress(task_id):

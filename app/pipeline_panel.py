@@ -211,7 +211,7 @@ class PipelinePanel(QWidget):
         self.cancel_button = QPushButton("Cancel")
         self.reset_button = QPushButton("Reset")
         tips = {
-            self.run_button: "Compute the initial map and refine to the end (F5)",
+            self.run_button: "Compute the initial map and refine to the end; continues a paused or stepped run (F5)",
             self.step_button: "One step: the initial map first, then exactly one refiner iteration (F6)",
             self.pause_button: "Stop after the step in progress",
             self.resume_button: "Continue a paused run to the end",
@@ -262,7 +262,7 @@ class PipelinePanel(QWidget):
     def set_mode(self, mode: str, has_pair: bool, has_run: bool) -> None:
         """Enable the buttons that make sense in ``mode`` (idle, running, stepping, paused)."""
         active = mode in ("running", "stepping", "paused")
-        self.run_button.setEnabled(has_pair and not active)
+        self.run_button.setEnabled(has_pair and mode != "running")  # Run also continues a paused run
         self.step_button.setEnabled(has_pair and mode in ("idle", "paused", "stepping"))
         self.pause_button.setEnabled(mode in ("running", "stepping"))
         self.resume_button.setEnabled(mode == "paused")

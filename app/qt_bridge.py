@@ -43,6 +43,8 @@ def undo_actions(stack: CommandStack, parent: QObject) -> tuple[QAction, QAction
     """Undo and Redo actions bound to ``stack`` (text names the command, disabled when there is none)."""
     undo = QAction("&Undo", parent)
     redo = QAction("&Redo", parent)
+    undo.setIconText("Undo")  # the toolbar button keeps a short label; the menu entry names the command
+    redo.setIconText("Redo")
     undo.setShortcut(QKeySequence(QKeySequence.StandardKey.Undo))
     redo.setShortcut(QKeySequence(QKeySequence.StandardKey.Redo))
     undo.triggered.connect(stack.undo)

@@ -141,6 +141,7 @@ class RunEvents(SignalGroup):
     step_applied = Signal(object)  # StepResult, after its map was set
     run_finished = Signal(int, object)  # run id, last StepResult or None
     run_failed = Signal(int, str)
+    note = Signal(int, str)  # run id, a line about what the run is doing (e.g. waiting for an eigenbasis)
     run_cancelled = Signal(int, object)  # run id, last StepResult or None
     mode = Signal(str)
     stale = Signal(bool)
@@ -318,7 +319,9 @@ class RunController:
             if run.init is None:
                 from .spectral_worker import ensure_eigenbases
 
-                ensure_eigenbases((run.source, run.target), eigenpairs_needed(s), lambda: run.cancelled)
+                ensure_eigenbases((run.source, run.target), eigenpairs_needed(s), lambda: run.cancelled,
+                                  on_wait=lambda: post(partial(self._on_note, run.run_id,
+                                                               "waiting for the eigenbasis precomputation")))
             with blas_threads(1):
                 if run.init is None:
                     t0 = time.perf_counter()
@@ -394,6 +397,10 @@ class RunController:
             self._evaluator = ((id(self.model.source), id(self.model.gt)), self.active.evaluator)
         self._update_stale()
         self.events.init_ready.emit(run_id, init, seconds)
+
+    def _on_note(self, run_id: int, text: str) -> None:
+        if self._mine(run_id):
+            self.events.note.emit(run_id, text)
 
     def _on_step(self, res: StepResult) -> None:
         if not self._mine(res.run_id):

@@ -125,9 +125,9 @@ def restore_landmarks(
             )
             if ask(question):
                 model.restore_landmarks(current, model.saved_landmarks, model.landmark_path)
-                return f"restored {len(current)} unsaved landmarks from the autosave"
+                return f"{len(current)} unsaved landmarks (instead of {explicit[0].name})"
         return None
     model.restore_landmarks(current, restore.saved, restore.landmark_path)
     if current:
-        return f"restored {len(current)} {'unsaved ' if restore.unsaved else ''}landmarks"
+        return f"{len(current)} {'unsaved ' if restore.unsaved else ''}landmark{'s' if len(current) > 1 else ''}"
     return None

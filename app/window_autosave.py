@@ -73,30 +73,43 @@ class Autosaver:
         self.closing = True
         self.write()
 
-    def restore(self, explicit_landmarks: list[Path] | None) -> None:
-        """Put back the view and the landmarks of the loaded pair's autosave, if it has one."""
+    def restore(self, explicit_landmarks: list[Path] | None) -> str | None:
+        """Put back the view and the landmarks of the loaded pair's autosave, if it has one.
+
+        Returns a sentence saying what was restored (None when nothing was). Landmark mode is
+        never restored: the session comes back exploring, and the sentence says so when the
+        autosave had it on.
+        """
         if not self.enabled:
-            return
+            return None
         w = self.window
         path = self.file()
         data = _autosave.read_autosave(path) if path is not None else None
         if not data:
-            return
+            return None
         if not belongs_to(data, w.model):
             w.dialogs.note("info", f"autosave {path} belongs to other meshes; ignored")
-            return
+            return None
         try:
             restored = parse_state(data, w.model)
         except (KeyError, TypeError, ValueError) as exc:
             w.dialogs.note("warning", f"autosave {path} is damaged ({exc}); ignored")
-            return
-        self.apply_view_state(restored.view)
+            return None
+        parts = self.apply_view_state(restored.view)
         note = restore_landmarks(restored, w.model, explicit_landmarks, w.dialogs.yes_no)
         if note:
-            w.dialogs.note("info", f"{note} from {path}")
+            parts.insert(0, note)
+        text = f"Restored from the autosave of {restored.saved_at}: " + ", ".join(parts) + "."
+        if restored.view.landmark_mode:
+            text += " Landmark mode is off (press L to place landmarks)."
+        w.dialogs.note("info", f"{text} ({path})")
+        return text
 
-    def apply_view_state(self, view: ViewState) -> None:
-        """Cameras, linking, wireframe, shading, colour mode and landmark mode from ``view``."""
+    def apply_view_state(self, view: ViewState) -> list[str]:
+        """Cameras, linking, wireframe, shading and colour mode from ``view``; returns what was set, in words.
+
+        Landmark mode is not restored (a click after a restart explores, it does not place a landmark).
+        """
         w = self.window
         for cam_state, v in zip(view.cameras, w.views, strict=False):
             v.camera.set_relative_state(cam_state)
@@ -107,6 +120,9 @@ class Autosaver:
         a["link"].blockSignals(False)
         a["wire"].setChecked(view.wireframe)
         a["lit"].setChecked(view.shaded)
-        if w.colouring.available(view.color_mode):
+        parts = ["the cameras" if view.cameras else "", "" if view.linked else "unlinked cameras",
+                 "wireframe" if view.wireframe else "", "" if view.shaded else "flat colours"]
+        if view.color_mode != "correspondence" and w.colouring.available(view.color_mode):
             w.colouring.set_mode(view.color_mode)
-        a["landmark_mode"].setChecked(view.landmark_mode)
+            parts.append(f"{view.color_mode} colours")
+        return [p for p in parts if p]

@@ -91,6 +91,7 @@ class Workbench:
         ev.run_finished.connect(self._on_finished)
         ev.run_cancelled.connect(self._on_cancelled)
         ev.run_failed.connect(self._on_failed)
+        ev.note.connect(self._on_note)
         ev.mode.connect(self._update_buttons)
         ev.stale.connect(self._on_stale)
         m.events.pair.connect(self._on_pair_changed)
@@ -170,6 +171,11 @@ class Workbench:
         self.panel.status_label.setText(f"Run {run_id}: initial map ({init.C.shape[0]}×{init.C.shape[1]}) "
                                         f"in {seconds:.2f} s; refining…")
 
+    def _on_note(self, run_id: int, text: str) -> None:
+        line = f"Run {run_id}: {text}…"
+        self.panel.status_label.setText(line)
+        self.window.status(line)
+
     def _on_step(self, res) -> None:
         st = res.state
         self._map_owner = (id(self.model.p2p), st.C, self.controller.last_settings)
@@ -192,6 +198,7 @@ class Workbench:
                 text += f"; {last.mean_error_text()}, CQC AUC {auc:.3f}"
         self.panel.status_label.setText(text + ".")
         self.window.status(text + ".")
+        self.window.show_result(text + ".")
         self._update_buttons()
 
     def _on_cancelled(self, run_id: int, last) -> None:
@@ -201,10 +208,12 @@ class Workbench:
             text = f"Run {run_id} cancelled before its first step."
         self.panel.status_label.setText(text)
         self.window.status(text)
+        self.window.show_result(text)
         self._update_buttons()
 
     def _on_failed(self, run_id: int, message: str) -> None:
         self.panel.status_label.setText(f"Run {run_id} failed: {message}")
+        self.window.show_result(f"Run {run_id} failed: {message}")
         self._update_buttons()
         self.window.show_error(message)
 
@@ -217,6 +226,7 @@ class Workbench:
             self.window.status("Landmarks changed: the map is stale. Re-run the initial map (Pipeline panel).")
 
     def _on_pair_changed(self) -> None:
+        self.window.show_result("")
         self._map_owner = None
         self.extra_rows = []
         self.controller.history = []

@@ -328,7 +328,7 @@ def test_autosave_state_round_trip_and_restore_decisions():
     asked = []
     note = restore_landmarks(restore, fresh, None, lambda q: asked.append(q) or True)
     assert [lm.name for lm in fresh.landmarks] == ["a", "b", "1"] and fresh.dirty and not asked
-    assert note == "restored 3 unsaved landmarks"
+    assert note == "3 unsaved landmarks"
     # with a landmark file given, unsaved autosaved edits are offered, and "no" keeps the file's
     from pathlib import Path
 
