@@ -30,7 +30,8 @@ class ActionSpec:
 
     ``handler`` is ``"window.method"``, ``"files.method"`` (:class:`~.file_commands.FileCommands`),
     ``"help.method"`` (:class:`~.help.Help`) or ``"workbench.method"`` (checkable actions pass the new
-    state, actions with ``arg`` pass it). ``shortcut`` is a key text ("Ctrl+M") or the name of a
+    state, actions with ``arg`` pass it); ``"correction.method"`` is :class:`~.correction_ui.CorrectionUI`.
+    ``short`` is the toolbar button's text. ``shortcut`` is a key text ("Ctrl+M") or the name of a
     ``QKeySequence.StandardKey`` ("Open"). ``toolbar`` orders the toolbar buttons (0: not on it;
     the integer part groups them between separators). ``group`` makes checkable actions exclusive.
     ``needs`` is ``"pair"`` (shapes loaded) or ``"map"`` (a current map) for enabling; ``""`` means
@@ -50,6 +51,7 @@ class ActionSpec:
     needs: str = ""
     separator: bool = False
     arg: object = None
+    short: str = ""  # the toolbar button's text, when shorter than the menu entry's
 
 
 A = ActionSpec
@@ -75,11 +77,14 @@ BASE_ACTIONS = (
       "Click a source vertex, then its match on the target, to add a landmark pair", checkable=True,
       toolbar=2.0, needs="pair", separator=True),
     A("delete", "&Delete landmark", "Edit", "window.delete_selected_landmark", "Delete"),
+    A("suggest", "Su&ggest landmark", "Edit", "correction.suggest_landmark", "S",
+      "Show where one more landmark pair would help the map most; then click its match on the source "
+      "(again: the next suggestion)", toolbar=2.3, short="Suggest", separator=True),
     A("link", "Lin&k cameras", "View", "window.set_linked", "K", "Turning one view turns the other",
-      checkable=True, checked=True, toolbar=3.0),
+      checkable=True, checked=True, toolbar=3.0, short="Link"),
     A("wire", "&Wireframe", "View", "window.set_wireframe", "W", checkable=True, toolbar=3.1),
     A("lit", "S&haded", "View", "window.set_lit", "H", checkable=True, checked=True),
-    A("reset", "&Reset views", "View", "window.reset_views", "R", toolbar=3.2),
+    A("reset", "&Reset views", "View", "window.reset_views", "R", toolbar=3.2, short="Reset"),
     A("run", "&Run", "Pipeline", "workbench.run", "F5",
       "Initial map, then refine to the end; continues a paused or stepped run"),
     A("step", "&Step", "Pipeline", "workbench.step", "F6", "One step (the initial map first)"),
@@ -87,6 +92,11 @@ BASE_ACTIONS = (
     A("resume", "Res&ume", "Pipeline", "workbench.resume"),
     A("cancel_run", "&Cancel run", "Pipeline", "workbench.cancel"),
     A("reset_run", "Rese&t run", "Pipeline", "workbench.reset"),
+    A("auto_rematch", "Re-match after &edits", "Pipeline", "correction.set_auto",
+      tip="Adding, moving or deleting a landmark re-runs the pipeline: IFM* first, then the full method",
+      checkable=True, checked=True, separator=True),
+    A("rematch_now", "Re-&match now", "Pipeline", "correction.rematch_now", "Ctrl+R",
+      "The whole pipeline for the current landmarks, off the UI thread", needs="pair"),
     A("save_preset", "Save &preset…", "Pipeline", "workbench.ask_save_preset", separator=True),
     A("load_preset", "&Load preset…", "Pipeline", "workbench.ask_load_preset"),
     A("export_all", "&Everything…", "Export", "workbench.ask_export_all", "Ctrl+E",
@@ -110,7 +120,8 @@ def action_table() -> tuple[ActionSpec, ...]:
 
     modes = tuple(
         A(f"mode_{m.key}", m.text, "View", "window.set_color_mode", checkable=True, checked=m.key == MODES[0].key,
-          toolbar=4 + k / 10, group="color_mode", separator=k == 0, arg=m.key)
+          toolbar=4 + k / 10, group="color_mode", separator=k == 0, arg=m.key,
+          short=m.text.replace("&", "").replace(" colours", ""))
         for k, m in enumerate(MODES)
     )
     exporters = tuple(
@@ -149,6 +160,8 @@ class ActionSet:
                 a = redo
             else:
                 a = QAction(spec.text, window)
+                if spec.short:
+                    a.setIconText(spec.short)
                 if spec.shortcut:
                     a.setShortcut(_key(spec.shortcut))
                 a.setCheckable(spec.checkable)

@@ -7,7 +7,9 @@
 - :attr:`loader` (:class:`~.loading.Loader`): pairs and their files;
 - :attr:`colouring` (:class:`~.coloring.Colouring`): colour mode, colours, error values, legend;
 - :attr:`interaction` (:class:`~.interaction.Interaction`): explore / add / move by clicks;
-- :attr:`runs` (:class:`~.run_controller.RunController`): the matching pipeline step by step.
+- :attr:`runs` (:class:`~.run_controller.RunController`): the matching pipeline step by step;
+- :attr:`correction` (:class:`~.correction.Correction`): re-matching after each landmark edit,
+  landmark residuals, the map's confidence and suggested landmarks.
 
 Results from worker threads reach the model through ``dispatcher.post`` (a queued Qt signal in
 the program, :class:`~.dispatch.CallQueue` in tests and scripts), so every event fires on the
@@ -18,6 +20,7 @@ thread that owns the model. The Qt window (:mod:`.main_window`) and the workbenc
 from __future__ import annotations
 
 from .coloring import Colouring
+from .correction import Correction
 from .dispatch import Dispatcher
 from .interaction import Interaction
 from .loading import DEFAULT_EIGEN_K, Loader
@@ -29,7 +32,7 @@ from .tasks import TaskRunner
 class AppModel:
     """Session, loading, colours, clicks and runs of one window, composed (see the module docstring)."""
 
-    def __init__(self, dispatcher: Dispatcher, eigen_k: int = DEFAULT_EIGEN_K):
+    def __init__(self, dispatcher: Dispatcher, eigen_k: int = DEFAULT_EIGEN_K, auto_rematch: bool = True):
         self.dispatcher = dispatcher
         self.session = SessionModel()
         self.tasks = TaskRunner(dispatcher)
@@ -37,6 +40,13 @@ class AppModel:
         self.colouring = Colouring(self.session, self.tasks)
         self.interaction = Interaction(self.session, self.tasks)
         self.runs = RunController(self.session, dispatcher)
+        self.correction = Correction(self.session, self.tasks, dispatcher, auto=auto_rematch)
+        c = self.correction
+        self.colouring.confidence_of = c.confidence_of
+        self.colouring.request_confidence = c.request_confidence
+        c.wants_confidence = lambda: self.colouring.mode == "confidence"
+        c.events.confidence.connect(self.colouring.refresh)
+        c.events.started.connect(lambda _job: self.runs.cancel())  # a run's map would miss the new landmarks
         self.loader.events.loaded.connect(self._on_loaded)
         self.runs.events.step_computed.connect(self._on_step_computed)
 
@@ -48,6 +58,12 @@ class AppModel:
         # the worker's errors colour the step's map at once (no geodesic task per step)
         if res.p2p is not None and res.errors is not None and res.errors_exact:
             self.colouring.provide_errors(res.p2p, res.errors)
+        run = self.runs.active
+        residuals = res.state.info.get("landmark_residuals")
+        if residuals is not None and run is not None and run.landmarks is not None:
+            m = self.session
+            keys = [(m.file_index(0, s), m.file_index(1, t)) for s, t in run.landmarks]
+            self.correction.note_run_residuals(keys, residuals)
 
     @property
     def busy(self) -> bool:
@@ -58,8 +74,10 @@ class AppModel:
         """Cancel loading, precomputation and error colours; the session stays as it was."""
         self.loader.cancel()
         self.colouring.cancel()
+        self.correction.cancel()
 
     def shutdown(self) -> None:
         """Stop runs and tasks (the window is closing)."""
         self.runs.shutdown()
+        self.correction.cancel()
         self.tasks.cancel_all()

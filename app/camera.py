@@ -176,6 +176,22 @@ class OrbitCamera:
         """Zoom in for positive ``steps`` (wheel notches), keeping distance in a sane range."""
         self.distance = float(np.clip(self.distance * 0.85**steps, 0.02 * self.radius, 50 * self.radius))
 
+    def frame_point(self, point: np.ndarray, normal: np.ndarray, extent: float, fill: float = 0.45) -> None:
+        """Look at ``point`` along ``-normal`` (from outside the surface), the current up kept as well
+        as possible, from the distance at which a disc of radius ``extent`` spans ``fill`` of the
+        smaller image side (a suggested region, framed)."""
+        f = -np.asarray(normal, dtype=np.float64)
+        f /= max(np.linalg.norm(f), 1e-300)
+        y = self.R[1] - (self.R[1] @ f) * f  # image down, as now, orthogonal to the new view
+        if np.linalg.norm(y) < 1e-6:
+            y = self.R[0] - (self.R[0] @ f) * f
+        y /= np.linalg.norm(y)
+        x = np.cross(y, f)
+        self.R = _orthonormalise(np.stack([x, y, f]))
+        self.center = np.asarray(point, dtype=np.float64).copy()
+        half = min(self.width, self.height) * fill / 2
+        self.distance = float(np.clip(self.focal * extent / max(half, 1e-9), 0.02 * self.radius, 50 * self.radius))
+
     # --- linking and persistence ----------------------------------------------------------------
     def relative_state(self) -> dict:
         """Rotation, pan offset (in units of the bounding radius) and zoom relative to the home fit."""

@@ -3,8 +3,11 @@
 :class:`Colouring` follows the session model: in *correspondence* mode the source shows its
 position colours (:func:`corrkit.export.position_colors`) and every target vertex the colour of its
 matched source vertex; in *error* mode the target shows the geodesic error of the displayed map
-against the ground truth; *plain* shows neutral grey. Modes are declared once in :data:`MODES`
-(menus and the autosave use the keys), so a new mode is one entry there plus its colours.
+against the ground truth; in *confidence* mode the target shows how reliable the map is at each
+vertex without ground truth (:mod:`corrkit.confidence`, from :class:`~.correction.Correction`:
+pale where reliable, dark red where not, the error scale's colours so that both read alike);
+*plain* shows neutral grey. Modes are declared once in :data:`MODES` (menus and the autosave use
+the keys), so a new mode is one entry there plus its colours.
 
 Error values are cached per (map, ground truth). They come from a run's worker when it computed
 them for every ground-truth row, else from a task started here. The mean is over the ground-truth
@@ -27,15 +30,17 @@ from .tasks import TaskRunner
 
 
 class ColorMode(NamedTuple):
-    """A colouring the user can choose: its key, menu text, and whether it needs ground truth."""
+    """A colouring the user can choose: its key, menu text, and whether it needs ground truth or a map."""
 
     key: str
     text: str
     needs_ground_truth: bool = False
+    needs_map: bool = False
 
 
 MODES = (
     ColorMode("correspondence", "&Correspondence colours"),
+    ColorMode("confidence", "C&onfidence colours", needs_map=True),
     ColorMode("error", "&Error colours", needs_ground_truth=True),
     ColorMode("plain", "&Plain"),
 )
@@ -108,6 +113,9 @@ class Colouring:
         self.target_view_colors: np.ndarray | None = None
         self._spread: tuple[int, np.ndarray] | None = None
         self._pending_key: tuple | None = None
+        #: ``(p2p) -> (n,) confidence or None`` and ``() -> None`` to have it computed (set by the AppModel).
+        self.confidence_of = lambda p2p: None
+        self.request_confidence = lambda: None
         model.events.pair.connect(self._on_pair)
         model.events.map.connect(self.refresh)
         model.events.ground_truth.connect(self.refresh)
@@ -123,6 +131,8 @@ class Colouring:
         spec = next((x for x in MODES if x.key == mode), None)
         if spec is None:
             return False
+        if spec.needs_map and m.p2p is None:
+            return False
         return not spec.needs_ground_truth or (m.gt is not None and m.display_map is not None)
 
     def set_mode(self, mode: str) -> None:
@@ -131,6 +141,9 @@ class Colouring:
             raise CorrkitError(f"no colour mode called {mode!r}", fix=f"Choose one of {', '.join(MODE_KEYS)}.")
         if not self.available(mode):
             self.events.mode.emit(self.mode)
+            if mode == "confidence":
+                raise CorrkitError("confidence colours need a map",
+                                   fix="Run the pipeline, or load a map (File > Load map).")
             raise CorrkitError(
                 "error colours need a map and ground truth", fix="Load ground truth first (File > Load ground truth)."
             )
@@ -206,7 +219,7 @@ class Colouring:
         if self.errors is not None and self.errors.key != self._key():
             self.errors = None
         if m.has_pair and self.source_colors is not None:
-            if self.mode == "error" and not self.available("error"):
+            if self.mode in ("error", "confidence") and not self.available(self.mode):
                 self.mode = "correspondence"
                 self.events.mode.emit(self.mode)
             neutral_t = np.broadcast_to(_colors.NEUTRAL, (m.target.n_vertices, 3))
@@ -217,6 +230,11 @@ class Colouring:
                 colors = (self.source_colors, target)
             elif self.mode == "plain":
                 colors = (neutral_s, neutral_t)
+            elif self.mode == "confidence":
+                conf = self.confidence_of(m.p2p)
+                colors = None if conf is None else (neutral_s, _colors.confidence_colors(conf))
+                if conf is None:
+                    self.request_confidence()
             elif self.errors is not None:
                 colors = (neutral_s, self.errors.colors)
             else:
@@ -247,6 +265,17 @@ class Colouring:
                 "correspondence",
                 "Source coloured by position (principal axes → red, green, blue). No map loaded: the "
                 "target is grey (File > Load map)." + lm_note,
+            )
+        if self.mode == "confidence":
+            conf = self.confidence_of(m.p2p)
+            if conf is None:
+                return Legend("text", "Computing the map's confidence…")
+            low = float(np.mean(conf < 0.5))
+            return Legend(
+                "confidence",
+                f"Confidence of the map on the target, without ground truth: pale = reliable, dark red = likely "
+                f"wrong (mean {float(np.mean(conf)):.2f}; {100 * low:.0f}% of the vertices below 0.5). Suggest "
+                f"landmark (S) proposes where one more pair helps most. Map: {m.display_map_label}." + lm_note,
             )
         if self.mode == "error":
             if self.errors is None:

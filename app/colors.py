@@ -29,6 +29,8 @@ LANDMARK_PALETTE = np.array(
 
 PICK_COLOR = np.array([0.05, 0.05, 0.05])
 PENDING_COLOR = np.array([1.0, 1.0, 1.0])
+#: A suggested landmark's marker (magenta: apart from the landmark palette and the error scale).
+SUGGESTION_COLOR = np.array([0.85, 0.0, 0.85])
 
 # Anchors of the error scale: 0 = pale blue (good; distinct from the white background) ... 1 = dark red.
 _ERROR_ANCHORS = np.array(
@@ -62,6 +64,14 @@ def error_colormap(t: np.ndarray) -> np.ndarray:
     i = np.minimum(t.astype(np.int64), len(_ERROR_ANCHORS) - 2)
     f = (t - i)[..., None]
     return (1 - f) * _ERROR_ANCHORS[i] + f * _ERROR_ANCHORS[i + 1]
+
+
+def confidence_colors(confidence: np.ndarray) -> np.ndarray:
+    """Colours for confidences in [0, 1]: 1 (reliable) pale blue to 0 (unreliable) dark red (error scale reversed)."""
+    c = np.asarray(confidence, dtype=np.float64)
+    out = error_colormap(1.0 - np.where(np.isfinite(c), c, 1.0))
+    out[~np.isfinite(c)] = NEUTRAL
+    return out
 
 
 def error_colors(errors: np.ndarray, vmax: float | None = None) -> tuple[np.ndarray, float]:

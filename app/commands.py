@@ -3,8 +3,9 @@
 A :class:`Command` knows how to apply itself (``redo``) and how to take itself back (``undo``).
 :class:`CommandStack` keeps the history: pushing a command applies it and drops whatever had been
 undone; ``undo``/``redo`` walk the history. :class:`MacroCommand` groups commands that undo as one
-step, and :meth:`CommandStack.attach` adds a follow-up to the last command, so that an edit and
-the result it causes (a landmark edit and the map re-matched from it) come back together.
+step, and :meth:`CommandStack.attach` adds a follow-up to the last command (or to a given applied
+one), so that an edit and the result it causes (a landmark edit and the map re-matched from it)
+come back together.
 """
 
 from __future__ import annotations
@@ -63,10 +64,13 @@ class CommandStack:
     """The undo history of one session.
 
     ``changed`` fires after every push, undo, redo, attach and clear (menus update their text and
-    enabled state from it). ``index`` is the number of applied commands.
+    enabled state from it); ``applied`` fires after a push, an undo or a redo with ``"push"``,
+    ``"undo"`` or ``"redo"`` (what reacts to the user's edits listens to it). ``index`` is the
+    number of applied commands.
     """
 
     changed = Signal()
+    applied = Signal(str)
 
     def __init__(self) -> None:
         self._commands: list[Command] = []
@@ -104,6 +108,22 @@ class CommandStack:
         return self._commands[self._index].text if self.can_redo() else ""
 
     @property
+    def top(self) -> Command | None:
+        """The newest applied command (None when nothing is applied)."""
+        return self._commands[self._index - 1] if self._index else None
+
+    def is_applied(self, command: Command | None) -> bool:
+        """True when ``command`` (or the macro it was wrapped into) is in the applied part of the history."""
+        return command is not None and self._find(command) is not None
+
+    def _find(self, command: Command) -> int | None:
+        for i in range(self._index):
+            c = self._commands[i]
+            if c is command or (isinstance(c, MacroCommand) and c.commands and c.commands[0] is command):
+                return i
+        return None
+
+    @property
     def applying(self) -> bool:
         """True while a command is being applied or taken back (observers may skip side effects)."""
         return self._busy
@@ -116,21 +136,28 @@ class CommandStack:
         self._commands.append(command)
         self._index += 1
         self.changed.emit()
+        self.applied.emit("push")
 
-    def attach(self, command: Command) -> None:
-        """Apply ``command`` as part of the newest step, so that one undo takes both back.
+    def attach(self, command: Command, to: Command | None = None) -> None:
+        """Apply ``command`` as part of step ``to`` (default: the newest), so that one undo takes both back.
 
-        With nothing to attach to (empty history, or the newest step undone) it is pushed.
+        ``to`` must be applied (:meth:`is_applied`); the steps after it stay as they are. With
+        nothing to attach to (empty history, the newest step undone, or ``to`` not applied) it is
+        pushed.
         """
-        if self._index == 0 or self._index != len(self._commands):
+        if to is None:
+            at = self._index - 1 if self._index and self._index == len(self._commands) else None
+        else:
+            at = self._find(to)
+        if at is None:
             self.push(command)
             return
         self._run(command.redo)
-        last = self._commands[-1]
-        if not isinstance(last, MacroCommand):
-            last = MacroCommand(last.text, [last])
-            self._commands[-1] = last
-        last.commands.append(command)
+        step = self._commands[at]
+        if not isinstance(step, MacroCommand) or step is to:
+            step = MacroCommand(step.text, [step])
+            self._commands[at] = step
+        step.commands.append(command)
         self.changed.emit()
 
     def undo(self) -> None:
@@ -139,6 +166,7 @@ class CommandStack:
             self._index -= 1
             self._run(self._commands[self._index].undo)
             self.changed.emit()
+            self.applied.emit("undo")
 
     def redo(self) -> None:
         """Apply the oldest undone command again."""
@@ -146,6 +174,7 @@ class CommandStack:
             self._run(self._commands[self._index].redo)
             self._index += 1
             self.changed.emit()
+            self.applied.emit("redo")
 
     def clear(self) -> None:
         """Forget the history (the current state stays)."""

@@ -4,8 +4,9 @@
 
 - ``landmark_mode``: clicks add pairs instead of exploring;
 - ``pending``: the first vertex of a pair being added (:class:`Pending`), waiting for its match on
-  the other shape (a suggested landmark is the same state, with the target vertex chosen by the
-  program);
+  the other shape. A *suggested* landmark (:meth:`Interaction.suggest`) is the same state with the
+  target vertex chosen by the program: the next click on the source completes the pair, in any
+  mode, and a click on the target moves the suggested vertex there;
 - ``move_side``: the selected landmark's side waiting for its new vertex;
 - ``pick``: the explored point and its match (:class:`Pick`), with ``pick_error``, its geodesic
   error when there is ground truth (computed on a worker).
@@ -40,10 +41,11 @@ class Pick(NamedTuple):
 
 
 class Pending(NamedTuple):
-    """The first click of a landmark pair: the side and its cleaned vertex."""
+    """The first vertex of a landmark pair: the side, its cleaned vertex, and whether the program suggested it."""
 
     side: int
     vertex: int
+    suggested: bool = False
 
 
 class InteractionEvents(SignalGroup):
@@ -97,6 +99,12 @@ class Interaction:
             self.set_move(None)
             self._status(f"Landmark moved to {SIDE_NAMES[side]} vertex {m.file_index(side, vertex)}.")
             return
+        if self.pending is not None and self.pending.suggested:
+            if side == TARGET:
+                self.suggest(vertex, moved=True)
+            else:
+                self._landmark_click(side, vertex)
+            return
         if self.landmark_mode:
             if hit is not None and self.pending is None:
                 m.select(hit.uid)
@@ -131,6 +139,24 @@ class Interaction:
             self._status("Landmark mode: click a vertex on the source, then its match on the target.")
         self.events.changed.emit()
 
+    def suggest(self, target_vertex: int, moved: bool = False) -> None:
+        """Wait for the source vertex matching the suggested (cleaned) ``target_vertex``; Esc cancels."""
+        m = self.model
+        if not m.has_pair:
+            return
+        self.pending = Pending(TARGET, int(target_vertex), True)
+        self.move_side = None
+        self._clear_pick()
+        what = "Suggestion moved to" if moved else "Suggested landmark:"
+        self._status(f"{what} target vertex {m.file_index(TARGET, target_vertex)}. Click its match on the source "
+                     "(a click on the target moves it; S suggests the next; Esc cancels).")
+        self.events.changed.emit()
+
+    @property
+    def suggested(self) -> int | None:
+        """The suggested target vertex waiting for its source match (None when there is none)."""
+        return self.pending.vertex if self.pending is not None and self.pending.suggested else None
+
     def set_move(self, side: int | None) -> None:
         """Wait for a click giving the selected landmark's new vertex on ``side`` (None: stop waiting)."""
         if side is not None and self.model.selected_uid is None:
@@ -150,6 +176,8 @@ class Interaction:
 
     def hint(self) -> str:
         """One line of help for the landmark table."""
+        if self.suggested is not None:
+            return "Suggested landmark: click its match on the source (Esc cancels)."
         if self.landmark_mode:
             return "Landmark mode: click a source vertex, then its match on the target."
         return "Turn on landmark mode (L) to add pairs; select a row to move or delete it."
@@ -197,7 +225,8 @@ class Interaction:
         """``(cleaned vertices, colours (l, 3), size factors, labels)`` of the markers on ``side``.
 
         One sphere per landmark (the selected one larger), the explored point, and the first click
-        of a pair being added; labels are ``(vertex, name, colour)`` of the landmarks.
+        of a pair being added (a suggestion: larger, in its own colour, labelled "?"); labels are
+        ``(vertex, name, colour)``.
         """
         m = self.model
         verts, cols, scales, labels = [], [], [], []
@@ -214,8 +243,10 @@ class Interaction:
                 scales.append(0.9)
             if self.pending is not None and self.pending.side == side:
                 verts.append(self.pending.vertex)
-                cols.append(_colors.PENDING_COLOR)
-                scales.append(1.3)
+                cols.append(_colors.SUGGESTION_COLOR if self.pending.suggested else _colors.PENDING_COLOR)
+                scales.append(1.6 if self.pending.suggested else 1.3)
+                if self.pending.suggested:
+                    labels.append((self.pending.vertex, "?", _colors.SUGGESTION_COLOR))
         return np.array(verts, dtype=np.int64), np.array(cols).reshape(-1, 3), np.array(scales), labels
 
     # --- internals ----------------------------------------------------------------------------------

@@ -1,4 +1,11 @@
-"""The landmark table: index on each shape, name, colour; select, rename, delete, move."""
+"""The landmark table: name, colour, index on each shape, residual; select, rename, delete, move, suggest.
+
+The *residual* of a landmark is how far the map disagrees with it: the geodesic distance on the
+source (units of sqrt(area)) between its source vertex and where the map's last pointwise step
+sent its target vertex, before the landmark was pinned (every landmark holds exactly in the
+output map). A large residual marks a landmark the rest of the map does not agree with: placed
+wrongly, or in a region the map gets wrong.
+"""
 
 from __future__ import annotations
 
@@ -22,7 +29,10 @@ from .colors import landmark_color
 from .interaction import Interaction
 from .model import SessionModel
 
-COL_NAME, COL_SOURCE, COL_TARGET = 0, 1, 2
+COL_NAME, COL_SOURCE, COL_TARGET, COL_RESIDUAL = 0, 1, 2, 3
+#: Residuals above this (units of sqrt(area) of the source) are shown in red: about twice the
+#: mean error of a good FAUST map.
+RESIDUAL_WARN = 0.05
 
 
 def _swatch(rgb) -> QIcon:
@@ -40,14 +50,19 @@ class LandmarkPanel(QWidget):
     """
 
     error = Signal(str)
+    suggestRequested = Signal()
 
-    def __init__(self, model: SessionModel, interaction: Interaction, parent: QWidget | None = None):
+    def __init__(self, model: SessionModel, interaction: Interaction, correction=None, parent: QWidget | None = None):
         super().__init__(parent)
         self.model = model
         self.interaction = interaction
+        self.correction = correction
         self._updating = False
-        self.table = QTableWidget(0, 3, self)
-        self.table.setHorizontalHeaderLabels(["Name", "Source", "Target"])
+        self.table = QTableWidget(0, 4, self)
+        self.table.setHorizontalHeaderLabels(["Name", "Source", "Target", "Residual"])
+        self.table.horizontalHeaderItem(COL_RESIDUAL).setToolTip(
+            "How far the map disagrees with the landmark before it is pinned: the distance on the source "
+            "(units of √area) from its source vertex to where the map sent its target vertex")
         self.table.setSelectionBehavior(QAbstractItemView.SelectionBehavior.SelectRows)
         self.table.setSelectionMode(QAbstractItemView.SelectionMode.SingleSelection)
         self.table.setEditTriggers(
@@ -65,6 +80,10 @@ class LandmarkPanel(QWidget):
         self.move_source = QPushButton("Move on source", self)
         self.move_target = QPushButton("Move on target", self)
         self.delete = QPushButton("Delete", self)
+        self.suggest = QPushButton("Suggest landmark", self)
+        self.suggest.setToolTip("Show where one more landmark pair would help the map most, then click its "
+                                "match on the source (S)")
+        self.suggest.clicked.connect(self.suggestRequested)
         for b in (self.move_source, self.move_target):
             b.setCheckable(True)
         self.move_source.setToolTip("Then click the new position on the source view")
@@ -75,6 +94,7 @@ class LandmarkPanel(QWidget):
         lay = QVBoxLayout(self)
         lay.setContentsMargins(4, 4, 4, 4)
         lay.addWidget(self.hint)
+        lay.addWidget(self.suggest)
         lay.addWidget(self.table)
         lay.addLayout(buttons)
 
@@ -85,6 +105,9 @@ class LandmarkPanel(QWidget):
         self.delete.clicked.connect(self.delete_selected)
         model.events.landmarks.connect(self.refresh)
         model.events.selection.connect(self._on_model_selection)
+        model.events.map.connect(self._update_buttons)
+        if correction is not None:
+            correction.events.residuals.connect(self.refresh)
         interaction.events.changed.connect(self._on_interaction)
         self.refresh()
         self._on_interaction()
@@ -101,15 +124,28 @@ class LandmarkPanel(QWidget):
                 name.setIcon(_swatch(landmark_color(lm.uid - 1)))
                 name.setData(Qt.ItemDataRole.UserRole, lm.uid)
                 self.table.setItem(row, COL_NAME, name)
-                for col, value in ((COL_SOURCE, lm.source), (COL_TARGET, lm.target)):
-                    it = QTableWidgetItem(str(value))
+                res = self.residual(lm)
+                for col, value in ((COL_SOURCE, str(lm.source)), (COL_TARGET, str(lm.target)),
+                                   (COL_RESIDUAL, "–" if res is None else f"{res:.3f}")):
+                    it = QTableWidgetItem(value)
                     it.setFlags(it.flags() & ~Qt.ItemFlag.ItemIsEditable)
                     it.setTextAlignment(Qt.AlignmentFlag.AlignRight | Qt.AlignmentFlag.AlignVCenter)
                     self.table.setItem(row, col, it)
+                cell = self.table.item(row, COL_RESIDUAL)
+                if res is None:
+                    cell.setToolTip("Not known yet: the map was not computed with this landmark")
+                else:
+                    cell.setToolTip(f"The map disagreed with this landmark by {res:.4f} √area before pinning")
+                    if res > RESIDUAL_WARN:
+                        cell.setForeground(QColor(200, 30, 30))
             self._select_row(self.model.index_of(self.model.selected_uid))
         finally:
             self._updating = False
         self._update_buttons()
+
+    def residual(self, lm) -> float | None:
+        """The landmark's residual before pinning in the shown map's computation (None when unknown)."""
+        return None if self.correction is None else self.correction.residual(lm.source, lm.target)
 
     def set_hint(self, text: str) -> None:
         """The line of help above the table."""
@@ -133,6 +169,7 @@ class LandmarkPanel(QWidget):
         has = self.model.selected_uid is not None
         for b in (self.move_source, self.move_target, self.delete):
             b.setEnabled(has)
+        self.suggest.setEnabled(self.model.p2p is not None)
 
     def _on_interaction(self) -> None:
         side = self.interaction.move_side

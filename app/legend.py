@@ -53,6 +53,11 @@ class LegendWidget(QWidget):
         self.mode, self.vmax, self.text = "error", float(vmax), text
         self.update()
 
+    def show_confidence(self, text: str) -> None:
+        """Legend for the confidence scale: 0 (unreliable) to 1 (reliable)."""
+        self.mode, self.text = "confidence", text
+        self.update()
+
     def show_text(self, text: str) -> None:
         """Text only."""
         self.mode, self.text = "none", text
@@ -71,6 +76,12 @@ class LegendWidget(QWidget):
             p.setPen(QColor(40, 40, 40))
             p.drawText(QRectF(x, 22, 100, h - 22), Qt.AlignmentFlag.AlignLeft, "0")
             p.drawText(QRectF(x + 100, 22, 100, h - 22), Qt.AlignmentFlag.AlignRight, f"≥ {self.vmax:.3g}")
+            x += 212
+        elif self.mode == "confidence":
+            p.drawImage(QRectF(x, 6, 200, 14), self._err_image.mirrored(True, False))
+            p.setPen(QColor(40, 40, 40))
+            p.drawText(QRectF(x, 22, 100, h - 22), Qt.AlignmentFlag.AlignLeft, "0 unsure")
+            p.drawText(QRectF(x + 100, 22, 100, h - 22), Qt.AlignmentFlag.AlignRight, "1 reliable")
             x += 212
         p.setPen(QColor(40, 40, 40))
         p.drawText(

@@ -77,6 +77,7 @@ class MainWindow(QMainWindow):
         self.actions = None  # the ActionSet, attached by build_app
         self.workbench = None  # the Workbench, attached by build_app
         self.help = None  # the Help menu's commands, attached by build_app
+        self.correction_ui = None  # Suggest landmark and re-matching, attached by build_app
         self._syncing = False
         self._restored: str | None = None  # what the autosave restored at the last load, in words
         self._close_hooks: list = []
@@ -86,7 +87,7 @@ class MainWindow(QMainWindow):
         self._build_views()
         self._build_status()
         self.files = FileCommands(self)
-        self.landmark_panel = LandmarkPanel(self.model, self.interaction)
+        self.landmark_panel = LandmarkPanel(self.model, self.interaction, app.correction)
         self.landmark_dock = self.add_dock("Landmarks", self.landmark_panel, Qt.DockWidgetArea.RightDockWidgetArea)
         self.autosaver = Autosaver(self, enabled=autosave)
         self._wire()
@@ -311,6 +312,8 @@ class MainWindow(QMainWindow):
             self.legend.show_correspondence(text)
         elif kind == "error":
             self.legend.show_error(vmax, text)
+        elif kind == "confidence":
+            self.legend.show_confidence(text)
         else:
             self.legend.show_text(text)
 
@@ -334,6 +337,7 @@ class MainWindow(QMainWindow):
         m = self.model
         self.actions.update_enabled(m.has_pair, m.p2p is not None)
         self.actions["mode_error"].setEnabled(self.colouring.available("error"))
+        self.actions["mode_confidence"].setEnabled(self.colouring.available("confidence"))
 
     def _update_title(self, *_) -> None:
         m = self.model

@@ -160,14 +160,17 @@ class SessionModel:
             self.map_label = label
             self.events.map.emit()
 
-    def commit_map(self, p2p: np.ndarray | None, label: str = "", attach: bool = True) -> None:
-        """Set the map as an undoable step; with ``attach`` it joins the newest step in the history.
+    def commit_map(self, p2p: np.ndarray | None, label: str = "", attach: bool = True, to=None) -> None:
+        """Set the map as an undoable step; with ``attach`` it joins step ``to`` (default: the newest).
 
         A map computed from a landmark edit is attached to that edit, so one undo restores the
         landmarks and the map that went with them.
         """
         command = SetMap(self, p2p, label)
-        (self.undo_stack.attach if attach else self.undo_stack.push)(command)
+        if attach:
+            self.undo_stack.attach(command, to)
+        else:
+            self.undo_stack.push(command)
 
     def set_ground_truth(self, gt: GroundTruth | None) -> None:
         """Set (or clear) the ground truth."""

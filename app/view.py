@@ -55,6 +55,8 @@ class MeshView(QWidget):
         self.camera = OrbitCamera()
         self.picker: Picker | None = None
         self.vertices: np.ndarray | None = None
+        self._faces: np.ndarray | None = None
+        self._normals: np.ndarray | None = None
         self._image: QImage | None = None
         self._colors: np.ndarray | None = None
         self._pixels: np.ndarray | None = None
@@ -133,6 +135,8 @@ class MeshView(QWidget):
         """Show a new mesh and frame it."""
         self.fit_renderer()
         self.vertices = np.asarray(vertices, dtype=np.float64)
+        self._normals = None
+        self._faces = np.asarray(faces, dtype=np.int64)
         self.renderer.set_mesh(self.vertices, faces, colors)
         self._colors = np.asarray(colors).copy()
         self.picker = Picker(self.vertices, faces)
@@ -190,6 +194,25 @@ class MeshView(QWidget):
             self.fit_renderer()
         self.renderer.set_lit(on)
         self.request_render()
+
+    def vertex_normal(self, v: int) -> np.ndarray:
+        """The unit normal at cleaned vertex ``v`` (area-weighted over its faces)."""
+        if self._normals is None:
+            V, F = self.vertices, self._faces
+            fn = np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]])
+            n = np.zeros_like(V)
+            for k in range(3):
+                np.add.at(n, F[:, k], fn)
+            self._normals = n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
+        return self._normals[int(v)]
+
+    def frame_vertex(self, v: int, extent: float) -> None:
+        """Turn and zoom to look straight at cleaned vertex ``v`` with a neighbourhood of ``extent`` around it."""
+        if self.vertices is None:
+            return
+        self.camera.frame_point(self.vertices[int(v)], self.vertex_normal(v), extent)
+        self.request_render()
+        self.cameraChanged.emit()
 
     def set_home_rotation(self, R: np.ndarray) -> None:
         """The home orientation (and go there)."""

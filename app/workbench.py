@@ -218,6 +218,8 @@ class Workbench:
         self.window.show_error(message)
 
     def _on_stale(self, stale: bool) -> None:
+        if self.window.app.correction.auto:
+            stale = False  # the edit is being re-matched (Correction)
         self.panel.set_stale(stale)
         m = self.model
         if stale and m.p2p is not None and "stale" not in m.map_label:

@@ -136,7 +136,12 @@ def dialogs(monkeypatch, qapp) -> DialogRecorder:
 
 @pytest.fixture
 def make_window(qtbot, app_env, dialogs, o3d_pool):
-    """Factory of shown main windows (interactive, no eigen precomputation); closed at teardown."""
+    """Factory of shown main windows (interactive, no eigen precomputation); closed at teardown.
+
+    Re-matching after landmark edits is off unless a test asks for it (``auto_rematch=True``):
+    the other tests edit landmarks to test other things, and a background re-match would change
+    the map under them.
+    """
     from corrkit_app.build import build_app
     from PySide6.QtWidgets import QMessageBox
 
@@ -144,6 +149,7 @@ def make_window(qtbot, app_env, dialogs, o3d_pool):
 
     def make(**kwargs):
         kwargs.setdefault("eigen_k", 0)
+        kwargs.setdefault("auto_rematch", False)
         w = build_app(interactive=True, **kwargs)
         w.resize(1300, 700)
         w.show()

@@ -17,6 +17,7 @@ from corrkit.errors import CorrkitError, LandmarkError
 MODEL_MODULES = (
     "app_model", "model", "commands", "dispatch", "tasks", "interaction", "coloring", "loading",
     "session_state", "run_controller", "files", "autosave", "colors", "camera", "geodesic", "spectral_worker",
+    "correction",
 )
 
 
@@ -197,7 +198,7 @@ def app_model(mesh_pair, app_env):
     from corrkit_app.dispatch import CallQueue
 
     q = CallQueue()
-    app = AppModel(q, eigen_k=0)
+    app = AppModel(q, eigen_k=0, auto_rematch=False)
     yield app, q
     app.shutdown()
 

@@ -92,8 +92,8 @@ def test_ifm_star_by_step_then_by_run(qtbot, window, sample_copy):
     assert "step 3" in window.model.map_label and all(np.isfinite(r["mean_error"]) for r in ctl.history)
     assert ctl.active.worker_thread_id != threading.get_ident()  # the numerics run on the worker
 
-    # Resume runs the same run to the end: one point per step.
-    assert panel.resume_button.isEnabled() and not panel.run_button.isEnabled()
+    # Resume (or Run) runs the same run to the end: one point per step.
+    assert panel.resume_button.isEnabled() and panel.run_button.isEnabled()
     panel.resume_button.click()
     _wait_idle(qtbot, wb)
     last = ctl.last

@@ -1,0 +1,400 @@
+"""Correcting a map by hand: re-matching after each landmark edit, confidence, suggested landmarks (plain Python).
+
+:class:`Correction` follows the session's undo history. After an edit that changes where the
+landmarks are (add, move, delete, load; not a rename), when the shown map was not computed for
+these landmarks, it re-runs the pipeline on a worker (:class:`corrkit.rematch.PairSession`, which
+keeps every per-shape quantity between edits: eigenbases, descriptor operators, geodesic solvers,
+samples, smooth-step factorisations). The first map (IFM*: the refiner on 500 samples) replaces
+the shown one as soon as it is ready, then the full method continues and replaces it in turn.
+Both maps are *attached* to the edit in the undo history (:meth:`SessionModel.commit_map`), so
+one undo restores the landmarks and the map that went with them, and redo puts both back. A new
+edit cancels the running re-match and starts another; so does undo (its results would belong to
+landmarks that are gone). ``auto`` turns this off (the pipeline panel's Run then does it).
+
+Alongside each map it keeps:
+
+- the landmarks' **residuals** before pinning (``state.info["landmark_residuals"]``: how far, in
+  units of sqrt(area) of the source, the map would have sent each landmark's target vertex from
+  its source vertex), keyed by the pair's file indices, for the landmark table;
+- the map's **confidence** per target vertex (:func:`corrkit.confidence.map_confidence`), for the
+  confidence colours, computed with the map or on request (:meth:`Correction.request_confidence`);
+- **suggestions** (:func:`corrkit.suggest.suggest_landmarks`): target vertices where one more
+  landmark would help most, computed on request (:meth:`Correction.suggest`), most useful first.
+
+Which map belongs to which landmarks is remembered per map object (:meth:`landmarks_of_map`); a
+map set by anything else (a run, a file) counts as made for the landmarks present when it was set.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+import weakref
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from functools import partial
+from typing import Any
+
+import numpy as np
+from psygnal import Signal, SignalGroup
+
+from .dispatch import Dispatcher
+from .model import SessionModel
+from .tasks import TaskRunner
+
+#: How many suggestions one request computes (Suggest again walks through them).
+SUGGESTIONS = 5
+
+
+@dataclass
+class Job:
+    """One re-match: the landmarks it matches (cleaned pairs and their file keys) and the edit that caused it."""
+
+    task: int
+    key: tuple  # the landmarks as ((source_file, target_file), ...)
+    pairs: np.ndarray | None  # (l, 2) cleaned [source, target], or None
+    trigger: Any  # the undo-history command the maps attach to
+    settings: Any  # RunSettings
+    started: float = field(default_factory=time.perf_counter)
+    stages: list[str] = field(default_factory=list)  # stages applied so far
+    seconds: dict[str, float] = field(default_factory=dict)  # stage -> seconds from the edit to the map shown
+
+
+class CorrectionEvents(SignalGroup):
+    """What a :class:`Correction` announces (on the owning thread)."""
+
+    started = Signal(object)  # Job
+    stage = Signal(object, str)  # Job, stage applied ("fast" or "full")
+    finished = Signal(object)  # Job
+    failed = Signal(object, str)  # Job, message
+    cancelled = Signal(object)  # Job
+    residuals = Signal()
+    confidence = Signal()
+    suggestions = Signal()
+    status = Signal(str)
+
+
+def default_settings():
+    """The pipeline's defaults (fmap + IFM), as the pipeline panel starts."""
+    from .run_controller import RunSettings
+
+    return RunSettings("fmap", {}, "ifm", {}, "ifm")
+
+
+class Correction:
+    """Re-match after landmark edits, residuals, confidence and suggestions for one :class:`SessionModel`."""
+
+    def __init__(self, model: SessionModel, tasks: TaskRunner, dispatcher: Dispatcher, auto: bool = True):
+        self.events = CorrectionEvents()
+        self.model = model
+        self.tasks = tasks
+        self._post = dispatcher.post
+        self.auto = bool(auto)
+        #: Returns the pipeline settings a re-match uses (the pipeline panel's, in the window).
+        self.settings_provider: Callable[[], Any] = default_settings
+        #: Returns True when the confidence of every new map is wanted at once (confidence colours shown).
+        self.wants_confidence: Callable[[], bool] = lambda: False
+        self.job: Job | None = None
+        self.last_job: Job | None = None
+        self.residuals: dict[tuple[int, int], float] = {}
+        self.confidence_values: tuple[Any, np.ndarray] | None = None  # (weakref to the map, (n,) values)
+        self.suggestions: list[int] = []  # cleaned target vertices, most useful first
+        self.suggestion_index = -1
+        self._suggest_for: Any = None  # weakref to the map the suggestions were made for
+        self.confidence_task: int | None = None
+        self.suggest_task: int | None = None
+        self._session = None
+        self._session_key: tuple | None = None
+        self._map_keys: dict[int, tuple[Any, tuple]] = {}  # id(p2p) -> (weakref(p2p), landmark key)
+        self._worker_lock = threading.Lock()  # one PairSession user at a time
+        model.undo_stack.applied.connect(self._on_history)
+        model.events.pair.connect(self._on_pair)
+        model.events.map.connect(self._on_map)
+        tasks.events.finished.connect(self._on_task_finished)
+        tasks.events.failed.connect(self._on_task_failed)
+        tasks.events.cancelled.connect(self._on_task_cancelled)
+
+    # --- keys -------------------------------------------------------------------------------------
+    def landmark_key(self) -> tuple:
+        """The current landmarks as ``((source_file, target_file), ...)``."""
+        return tuple((lm.source, lm.target) for lm in self.model.landmarks)
+
+    def landmarks_of_map(self, p2p: np.ndarray | None) -> tuple | None:
+        """The landmark key ``p2p`` was computed for (None: no map, or one not seen)."""
+        if p2p is None:
+            return None
+        entry = self._map_keys.get(id(p2p))
+        return entry[1] if entry is not None and entry[0]() is p2p else None
+
+    def _register(self, p2p: np.ndarray | None, key: tuple) -> None:
+        if p2p is not None:
+            self._map_keys = {k: v for k, v in self._map_keys.items() if v[0]() is not None}
+            self._map_keys[id(p2p)] = (weakref.ref(p2p), key)
+
+    @property
+    def up_to_date(self) -> bool:
+        """True when the shown map was computed for the current landmarks."""
+        return self.landmarks_of_map(self.model.p2p) == self.landmark_key()
+
+    @property
+    def running(self) -> bool:
+        """True while a re-match is running."""
+        return self.job is not None
+
+    # --- triggers ---------------------------------------------------------------------------------
+    def set_auto(self, on: bool) -> None:
+        """Re-match after each edit (on) or not; turning it on re-matches now if the map is out of date."""
+        self.auto = bool(on)
+        if not on:
+            self.cancel()
+        elif self.model.has_pair and self.model.landmarks and not self.up_to_date:
+            self.rematch(trigger=None)
+
+    def _on_history(self, kind: str) -> None:
+        m = self.model
+        if not m.has_pair:
+            return
+        key = self.landmark_key()
+        if self.job is not None and self.job.key != key:
+            self.cancel()
+        if self.auto and kind in ("push", "redo") and not self.up_to_date and self.job is None:
+            self.rematch()
+
+    def _on_pair(self) -> None:
+        self.cancel()
+        self._session, self._session_key = None, None
+        self._map_keys.clear()
+        self.residuals.clear()
+        self.confidence_values = None
+        self._clear_suggestions()
+        self.events.residuals.emit()
+        self.events.confidence.emit()
+
+    def _on_map(self) -> None:
+        p2p = self.model.p2p
+        if p2p is not None and self.landmarks_of_map(p2p) is None:
+            self._register(p2p, self.landmark_key())
+        if self._suggest_for is not None and self._suggest_for() is not p2p:
+            self._clear_suggestions()
+
+    # --- re-matching --------------------------------------------------------------------------------
+    def _session_for(self, settings):
+        from corrkit.rematch import FAST_PARAMS, PairSession
+
+        m = self.model
+        key = (id(m.source), id(m.target), settings.initialiser, tuple(sorted(settings.init_params.items())),
+               settings.refiner, tuple(sorted(settings.refine_params.items())))
+        if self._session is None or self._session_key != key:
+            sampled = bool(settings.refine_params.get("samples"))
+            fast = None if sampled or settings.refiner not in ("ifm", "mwp") else FAST_PARAMS
+            self._session = PairSession(m.source, m.target, settings.initialiser, settings.init_params,
+                                        settings.refiner, settings.refine_params, fast_params=fast, threads=None)
+            self._session_key = key
+        return self._session
+
+    def rematch(self, trigger: Any = "top") -> Job | None:
+        """Re-run the pipeline for the current landmarks now (cancelling a running re-match).
+
+        The maps attach to ``trigger`` in the undo history (default: the newest step; None: each
+        map is a step of its own).
+        """
+        m = self.model
+        if not m.has_pair:
+            return None
+        self.cancel()
+        settings = self.settings_provider()
+        session = self._session_for(settings)
+        pairs = np.stack([m.landmark_clean(0), m.landmark_clean(1)], axis=1) if m.landmarks else None
+        job = Job(0, self.landmark_key(), pairs, m.undo_stack.top if trigger == "top" else trigger, settings)
+        want_fast_confidence = self.wants_confidence()
+        job.task = self.tasks.start(partial(self._work, session, job, want_fast_confidence), "rematch")
+        self.job = job
+        self.events.started.emit(job)
+        return job
+
+    def cancel(self) -> None:
+        """Stop the running re-match; the map shown stays (its results, if they still come, are dropped)."""
+        job, self.job = self.job, None
+        if job is not None:
+            self.tasks.cancel(job.task)
+            self.events.cancelled.emit(job)
+
+    def _work(self, session, job: Job, fast_confidence: bool, ctx) -> Job:
+        """The re-match task (worker thread): prepare once, then each stage's map, residuals and confidence."""
+        from .spectral_worker import ensure_eigenbases
+
+        while not self._worker_lock.acquire(timeout=0.05):  # a cancelled job may still finish its step
+            ctx.check()
+        try:
+            if not session.prepared:
+                ctx.report("Re-match: eigenbases…", -1.0)
+                # in a child process, one solver per shape (see spectral_worker)
+                ensure_eigenbases((session.source, session.target), session.eigenpairs(), lambda: ctx.cancelled)
+                ctx.report("Re-match: descriptors and geodesic solvers (once per pair)…", -1.0)
+                session.prepare()
+            stages = 2 if session.fast_values is not None else 1
+
+            def on_step(stage: str, state) -> None:
+                total = max(int(state.info.get("total_steps") or 1), 1)
+                done = (0 if stage == "fast" or stages == 1 else 1) + min(state.step / total, 1.0)
+                name = "IFM* (first map)" if stage == "fast" else "full method"
+                ctx.report(f"Re-match: {name}, step {state.step}/{total}…", done / stages)
+
+            ctx.report("Re-match: initial map…", 0.0)
+            for result in session.rematch(job.pairs, full=True, cancel=lambda: ctx.cancelled, on_step=on_step):
+                last = result.stage == "full" or session.fast_values is None
+                self._post(partial(self._apply_stage, job, result))
+                if last or fast_confidence:
+                    ctx.report("Re-match: confidence…", -1.0)
+                    conf = session.confidence(result)
+                    self._post(partial(self._apply_confidence, job, result.p2p, conf))
+            ctx.check()
+            return job
+        finally:
+            self._worker_lock.release()
+
+    def _mine(self, job: Job) -> bool:
+        stack = self.model.undo_stack
+        return (self.job is job and self.landmark_key() == job.key
+                and (job.trigger is None or stack.is_applied(job.trigger)))
+
+    def _apply_stage(self, job: Job, result) -> None:
+        if not self._mine(job):
+            return  # superseded, cancelled or undone
+        p2p = np.asarray(result.p2p, dtype=np.int64)
+        name = "IFM*" if result.stage == "fast" else (job.settings.label or job.settings.refiner)
+        text = job.trigger.text if job.trigger is not None else "the landmarks"
+        self._register(p2p, job.key)
+        self.model.commit_map(p2p, f"re-matched after “{text}” ({name})", attach=job.trigger is not None,
+                              to=job.trigger)
+        self._register(self.model.p2p, job.key)
+        residuals = result.residuals
+        if residuals is not None and len(residuals) == len(job.key):
+            self.residuals = {k: float(r) for k, r in zip(job.key, residuals, strict=True)}
+            self.events.residuals.emit()
+        job.stages.append(result.stage)
+        job.seconds[result.stage] = time.perf_counter() - job.started
+        self.events.stage.emit(job, result.stage)
+
+    # --- confidence --------------------------------------------------------------------------------
+    def confidence_of(self, p2p: np.ndarray | None) -> np.ndarray | None:
+        """The confidence ``(n,)`` of map ``p2p`` when it is known (None otherwise)."""
+        cv = self.confidence_values
+        return cv[1] if cv is not None and p2p is not None and cv[0]() is p2p else None
+
+    def _apply_confidence(self, job: Job | None, p2p: np.ndarray, values: np.ndarray) -> None:
+        m = self.model
+        target = m.p2p
+        # the map shown may be a copy made by commit_map: compare contents
+        if target is None or (target is not p2p and not np.array_equal(target, p2p)):
+            return
+        if job is not None and job.key != self.landmark_key():
+            return
+        self.confidence_values = (weakref.ref(target), np.asarray(values, dtype=np.float64))
+        self.events.confidence.emit()
+
+    def request_confidence(self) -> int | None:
+        """Compute the shown map's confidence on a worker unless known; returns the task id (None: known or no map)."""
+        m = self.model
+        p2p = m.p2p
+        if p2p is None or self.confidence_of(p2p) is not None:
+            return None
+        if self.confidence_task is not None and self.tasks.is_running(self.confidence_task):
+            return self.confidence_task
+        source, target = m.source, m.target
+        pairs = np.stack([m.landmark_clean(0), m.landmark_clean(1)], axis=1) if m.landmarks else None
+
+        def run(ctx):
+            from corrkit.confidence import map_confidence
+
+            ctx.report("Confidence of the map…", -1.0)
+            return p2p, map_confidence(source, target, p2p, None, pairs)
+
+        self.confidence_task = self.tasks.start(run, "confidence")
+        return self.confidence_task
+
+    # --- suggestions -------------------------------------------------------------------------------
+    def _clear_suggestions(self) -> None:
+        self.suggestions, self.suggestion_index, self._suggest_for = [], -1, None
+
+    def suggest(self) -> int | None:
+        """The next suggested target vertex (cleaned) for the shown map, or None while it is computed.
+
+        The first call computes :data:`SUGGESTIONS` of them (after the confidence if needed);
+        ``events.suggestions`` fires when they are ready. Later calls walk through the list.
+        """
+        m = self.model
+        if m.p2p is None:
+            return None
+        if self.suggestions and self._suggest_for is not None and self._suggest_for() is m.p2p:
+            self.suggestion_index = (self.suggestion_index + 1) % len(self.suggestions)
+            return self.suggestions[self.suggestion_index]
+        if self.suggest_task is not None and self.tasks.is_running(self.suggest_task):
+            return None
+        p2p, source, target = m.p2p, m.source, m.target
+        conf = self.confidence_of(p2p)
+        pairs = np.stack([m.landmark_clean(0), m.landmark_clean(1)], axis=1) if m.landmarks else None
+
+        def run(ctx):
+            from corrkit.confidence import map_confidence
+            from corrkit.suggest import suggest_landmarks
+
+            values = conf
+            if values is None:
+                ctx.report("Confidence of the map…", -1.0)
+                values = map_confidence(source, target, p2p, None, pairs)
+            ctx.report("Suggesting landmarks…", -1.0)
+            return p2p, values, suggest_landmarks(target, values, pairs, SUGGESTIONS)
+
+        self.suggest_task = self.tasks.start(run, "suggest")
+        return None
+
+    # --- tasks ---------------------------------------------------------------------------------------
+    def _on_task_finished(self, task_id: int, result) -> None:
+        if self.job is not None and task_id == self.job.task:
+            job, self.job = self.job, None
+            self.last_job = job
+            self.events.finished.emit(job)
+        elif task_id == self.confidence_task:
+            self.confidence_task = None
+            self._apply_confidence(None, *result)
+        elif task_id == self.suggest_task:
+            self.suggest_task = None
+            p2p, values, chosen = result
+            if self.model.p2p is not p2p:
+                return
+            if self.confidence_of(p2p) is None:
+                self._apply_confidence(None, p2p, values)
+            self.suggestions = [int(j) for j in chosen]
+            self.suggestion_index = 0
+            self._suggest_for = weakref.ref(p2p)
+            self.events.suggestions.emit()
+
+    def _on_task_failed(self, task_id: int, message: str, details: str) -> None:
+        if self.job is not None and task_id == self.job.task:
+            job, self.job = self.job, None
+            if details:
+                import sys
+
+                print(details, file=sys.stderr)
+            self.events.failed.emit(job, message)
+        elif task_id == self.confidence_task:
+            self.confidence_task = None
+        elif task_id == self.suggest_task:
+            self.suggest_task = None
+
+    def _on_task_cancelled(self, task_id: int) -> None:
+        if task_id == self.confidence_task:
+            self.confidence_task = None
+        elif task_id == self.suggest_task:
+            self.suggest_task = None
+
+    def residual(self, source_file: int, target_file: int) -> float | None:
+        """The residual before pinning of the landmark pair (file indices) in the shown map's computation."""
+        return self.residuals.get((int(source_file), int(target_file)))
+
+    def note_run_residuals(self, pairs_file: list[tuple[int, int]], residuals) -> None:
+        """Residuals from a pipeline run's step (``pairs_file``: its landmarks' file indices, in order)."""
+        if residuals is not None and len(residuals) == len(pairs_file):
+            self.residuals = {tuple(map(int, k)): float(r) for k, r in zip(pairs_file, residuals, strict=True)}
+            self.events.residuals.emit()
