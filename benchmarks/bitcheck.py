@@ -91,9 +91,9 @@ def compare(ref: Path, new: Path) -> int:
             dI = float(np.abs(x["init_C"] - y["init_C"]).max()) if x["init_C"].shape == y["init_C"].shape \
                 else float("inf")
             same = same_p2p and dC == 0.0 and dI == 0.0 and np.array_equal(x["steps"], y["steps"])
+            changed = "" if same_p2p else f" ({int(np.count_nonzero(x['p2p'] != y['p2p']))} vertices differ)"
         if not same:
             status = 1
-        changed = "" if same_p2p else f" ({int(np.count_nonzero(x['p2p'] != y['p2p']))} vertices differ)"
         print(f"{name:45s} {'identical' if same else 'DIFFERENT'}: p2p {'equal' if same_p2p else 'differs'}"
               f"{changed}, max|dC| {dC:.3g}, max|d init C| {dI:.3g}")
     return status

@@ -16,6 +16,8 @@ Kronecker products of the operators themselves.
 
 from __future__ import annotations
 
+import weakref
+
 import numpy as np
 import scipy.sparse as sp
 
@@ -31,15 +33,8 @@ def gradient_operator(V: np.ndarray, F: np.ndarray) -> sp.csr_matrix:
     return _gradient(V, F)[0]
 
 
-def orientation_operators(
-    V: np.ndarray, F: np.ndarray, evecs: np.ndarray, descriptors: np.ndarray
-) -> np.ndarray:
-    """Spectral orientation operators ``Phi^+ O_f Phi`` for every descriptor column ``f``.
-
-    ``O_f h = <n x grad f, grad h>`` per face, averaged to vertices with area weights, and
-    projected with ``Phi^+ = Phi^T A`` (the mass cancels the averaging). ``evecs`` is ``(n, k)``,
-    ``descriptors`` ``(n, p)``; returns ``(p, k, k)``. Flipping all face orientations flips the sign.
-    """
+def orientation_setup(V: np.ndarray, F: np.ndarray, evecs: np.ndarray) -> dict[str, np.ndarray]:
+    """The parts of :func:`orientation_operators` that do not depend on the descriptors (reusable)."""
     V = np.asarray(V, float)
     nf = len(F)
     G = gradient_operator(V, F)
@@ -47,6 +42,23 @@ def orientation_operators(
     area = 0.5 * np.linalg.norm(n_face, axis=1)
     unit = n_face / np.maximum(2 * area, 1e-300)[:, None]
     grad_phi = (G @ evecs).reshape(nf, 3, -1)  # (f, 3, k)
+    face_phi = evecs[F].mean(axis=1) * area[:, None]  # (f, k): Phi^T A-weighted face average
+    return {"G": G, "unit": unit, "grad_phi": grad_phi, "face_phi": face_phi}
+
+
+def orientation_operators(
+    V: np.ndarray, F: np.ndarray, evecs: np.ndarray, descriptors: np.ndarray, setup: dict | None = None,
+) -> np.ndarray:
+    """Spectral orientation operators ``Phi^+ O_f Phi`` for every descriptor column ``f``.
+
+    ``O_f h = <n x grad f, grad h>`` per face, averaged to vertices with area weights, and
+    projected with ``Phi^+ = Phi^T A`` (the mass cancels the averaging). ``evecs`` is ``(n, k)``,
+    ``descriptors`` ``(n, p)``; returns ``(p, k, k)``. Flipping all face orientations flips the sign.
+    ``setup``: :func:`orientation_setup` of the same mesh and basis, if already computed.
+    """
+    st = setup if setup is not None else orientation_setup(V, F, evecs)
+    G, unit, grad_phi, face_phi = st["G"], st["unit"], st["grad_phi"], st["face_phi"]
+    nf = len(F)
     grad_f = (G @ descriptors).reshape(nf, 3, -1)  # (f, 3, p)
     # n x grad f, laid out (f, p, 3) for the batched product below (np.cross with axes was slow here)
     rot_t = np.empty((nf, grad_f.shape[2], 3))
@@ -56,7 +68,6 @@ def orientation_operators(
     rot_t[:, :, 1] = uz * gx - ux * gz
     rot_t[:, :, 2] = ux * gy - uy * gx
     del grad_f, gx, gy, gz  # (f, 3, p): 720 MB at 150k vertices
-    face_phi = evecs[F].mean(axis=1) * area[:, None]  # (f, k): Phi^T A-weighted face average
     # out[p, a, b] = sum_t face_phi[t, a] * D[t, p, b],  D[t, p, b] = sum_c rot[t, c, p] * grad_phi[t, c, b].
     # D is formed for blocks of faces by a batched (p x 3) @ (3 x k) product, and each block's sum over
     # t is one GEMM: per-descriptor loops over all faces were memory-bound (32 s at 150k vertices;
@@ -84,6 +95,60 @@ def multiplication_operators(evecs: np.ndarray, mass: np.ndarray, descriptors: n
     with blas_threads(threads_for_product(k * p, k, len(evecs))):
         for i in range(p):
             out[i] = (weighted * descriptors[:, i, None]).T @ evecs
+    return out
+
+
+_OPERATOR_CACHE: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+#: Per-column operators kept per shape by :func:`cached_operators` (most recently used).
+OPERATOR_CACHE_ENTRIES = 4096
+
+
+def cached_operators(shape, kind: str, evecs: np.ndarray, descriptors: np.ndarray) -> np.ndarray:
+    """:func:`multiplication_operators` (``kind="multiplication"``) or :func:`orientation_operators`
+    (``"orientation"``) of ``shape``, ``(p, k, k)``, reusing the columns computed before.
+
+    Each column's operator depends only on the shape, the basis and that column, so it is cached
+    per :class:`~corrkit.shape.Shape` object, keyed by the content of the basis and of the column:
+    re-fitting an initial map after a landmark edit computes only the new landmarks' columns. The
+    columns not cached are computed in one call on their own sub-matrix (all of ``descriptors``
+    when none is cached, exactly the uncached call).
+    """
+    import hashlib
+    from collections import OrderedDict
+
+    def digest(a: np.ndarray) -> bytes:
+        return hashlib.blake2b(memoryview(np.ascontiguousarray(a)).cast("B"), digest_size=16).digest()
+
+    entry = _OPERATOR_CACHE.get(shape)
+    if entry is None:
+        entry = _OPERATOR_CACHE[shape] = OrderedDict()
+    basis = (kind, evecs.shape, digest(evecs))
+    columns = np.ascontiguousarray(descriptors.T)
+    keys = [(basis, digest(col)) for col in columns]
+    missing = [i for i, key in enumerate(keys) if key not in entry]
+    if missing:
+        sub = descriptors if len(missing) == len(keys) else descriptors[:, missing]
+        if kind == "multiplication":
+            ops = multiplication_operators(evecs, shape.mass, sub)
+        elif kind == "orientation":
+            setup = entry.get(("setup", basis))
+            if setup is None:
+                setup = entry[("setup", basis)] = orientation_setup(shape.vertices, shape.faces, evecs)
+            ops = orientation_operators(shape.vertices, shape.faces, evecs, sub, setup)
+        else:
+            raise ValueError(f"unknown operator kind {kind!r}")
+        if len(missing) == len(keys):
+            out = ops
+        for i, op in zip(missing, ops, strict=True):
+            entry[keys[i]] = op
+    if not missing or len(missing) < len(keys):
+        out = np.stack([entry[key] for key in keys])
+    for key in keys:
+        entry.move_to_end(key)
+    if kind == "orientation":
+        entry.move_to_end(("setup", basis))
+    while len(entry) > max(OPERATOR_CACHE_ENTRIES, len(keys) + 1):
+        entry.popitem(last=False)
     return out
 
 

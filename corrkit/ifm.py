@@ -21,6 +21,7 @@ from collections.abc import Iterator
 import numpy as np
 
 from .maps import InitialMap, RefineState
+from .refine import LANDMARK_WEIGHT
 from .wavelet_loop import LoopSettings, PointwiseSolver, SmoothSettings, WaveletLoop
 
 
@@ -72,6 +73,7 @@ def ifm_refiner(
     sinkhorn_eps: float = 0.01, sinkhorn_iters: int = 20, samples: int | None = None, seed: int = 0,
     topological_noise: bool = False, k_limit_M: int | None = None, smooth_steps: int = 2,
     smooth_weight: float = 30.0, smooth_time: float = 2.0, smooth_candidates: int = 32,
+    landmark_weight: float = LANDMARK_WEIGHT,
 ) -> Iterator[RefineState]:
     """IFM (Algorithm 1 of Liu et al. 2022) as a step iterator of :class:`~corrkit.maps.RefineState`.
 
@@ -93,6 +95,11 @@ def ifm_refiner(
     near its smoothed image, 0: among all). The default two were chosen on FAUST_r training pairs
     (0.75x ZoomOut's error against 0.81x without them, and IFM* 0.84x against 0.91x; a third step
     gains 0.5 % and 2 % and costs a quarter more time); ``smooth_steps=0`` is the paper's method.
+
+    The landmarks of ``init.info["landmarks"]`` hold in every state's map (pinned after every
+    pointwise step, samples included) and steer every pointwise step with weight
+    ``landmark_weight`` (:mod:`corrkit.constraints`); ``info["landmark_residuals"]`` gives each
+    landmark's residual before pinning.
     """
     solver = PointwiseSolver(pointwise, direction, int(sinkhorn_knn), float(sinkhorn_eps), int(sinkhorn_iters))
     n_min = min(source.n_vertices, target.n_vertices)
@@ -111,7 +118,8 @@ def ifm_refiner(
     if int(smooth_steps) > 0:
         smooth = SmoothSettings(int(smooth_steps), float(smooth_weight), float(smooth_time),
                                 int(smooth_candidates or 0))
-    settings = LoopSettings(int(n_scales), filter, solver, samples, int(seed), smooth, method="ifm")
+    settings = LoopSettings(int(n_scales), filter, solver, samples, int(seed), smooth, method="ifm",
+                            landmark_weight=float(landmark_weight))
     yield from WaveletLoop(source, target, init, schedule, settings, kM_all)
 
 
@@ -119,15 +127,17 @@ def mwp_refiner(
     source, target, init: InitialMap, k: int | None = None, iterations: int = 10, n_scales: int = 7,
     direction: str = "adjoint", filter: str = "fmap", pointwise: str = "nn", sinkhorn_knn: int = 10,
     sinkhorn_eps: float = 0.1, sinkhorn_iters: int = 20, samples: int | None = None, seed: int = 0,
+    landmark_weight: float = LANDMARK_WEIGHT,
 ) -> Iterator[RefineState]:
     """MWP (Hu et al. 2021): the filtered update of Eq. (13) iterated at a fixed size ``k``.
 
     ``k`` defaults to the initial map's size (a larger ``k`` zero-pads it). Stops after
     ``iterations`` or when the pointwise map no longer changes. The pointwise step is nearest
     neighbour by default (``pointwise="sinkhorn"`` for the fast Sinkhorn filter); the other
-    parameters are IFM's (:func:`ifm_refiner`).
+    parameters are IFM's (:func:`ifm_refiner`), landmarks included.
     """
     solver = PointwiseSolver(pointwise, direction, int(sinkhorn_knn), float(sinkhorn_eps), int(sinkhorn_iters))
     k = min(int(k or min(init.C.shape)), source.n_vertices, target.n_vertices)
-    settings = LoopSettings(int(n_scales), filter, solver, samples, int(seed), stop_when_fixed=True, method="mwp")
+    settings = LoopSettings(int(n_scales), filter, solver, samples, int(seed), stop_when_fixed=True, method="mwp",
+                            landmark_weight=float(landmark_weight))
     yield from WaveletLoop(source, target, init, [(k, k)] * int(iterations), settings)

@@ -67,7 +67,7 @@ def descriptor_fmap(
     declares them (:func:`shape_descriptors`). See :mod:`corrkit.fmap` for the energy. The
     returned ``p2p`` is recovered by nearest neighbour in ZoomOut's (adjoint) form.
     """
-    from .fmap import fit_functional_map, multiplication_operators, orientation_operators
+    from .fmap import cached_operators, fit_functional_map
 
     lm_M = None if landmarks is None or not len(landmarks) else np.asarray(landmarks)[:, 0]
     lm_N = None if landmarks is None or not len(landmarks) else np.asarray(landmarks)[:, 1]
@@ -81,11 +81,12 @@ def descriptor_fmap(
     ev_N, phi_N = target.eigenbasis(k)
     coef_M = phi_M.T @ (source.mass[:, None] * desc_M)
     coef_N = phi_N.T @ (target.mass[:, None] * desc_N)
-    comm_M = multiplication_operators(phi_M, source.mass, desc_M) if w_comm > 0 else None
-    comm_N = multiplication_operators(phi_N, target.mass, desc_N) if w_comm > 0 else None
+    # Per-column operators are cached per shape: a re-fit after a landmark edit computes only the new columns.
+    comm_M = cached_operators(source, "multiplication", phi_M, desc_M) if w_comm > 0 else None
+    comm_N = cached_operators(target, "multiplication", phi_N, desc_N) if w_comm > 0 else None
     use_orient = orientation and w_orient > 0
-    orient_M = orientation_operators(source.vertices, source.faces, phi_M, desc_M) if use_orient else None
-    orient_N = orientation_operators(target.vertices, target.faces, phi_N, desc_N) if use_orient else None
+    orient_M = cached_operators(source, "orientation", phi_M, desc_M) if use_orient else None
+    orient_N = cached_operators(target, "orientation", phi_N, desc_N) if use_orient else None
     if comm_M is not None:
         comm_M, comm_N = _common_scale(comm_M, comm_N)
     if orient_M is not None:
@@ -95,6 +96,12 @@ def descriptor_fmap(
         w_desc=w_desc, w_lap=w_lap, w_comm=w_comm, w_orient=w_orient if use_orient else 0.0,
     )
     timings = {"descriptors": t_desc, "fit": time.perf_counter() - t0 - t_desc}
+    def dense() -> np.ndarray:
+        p2p = fmap_to_p2p(C, phi_M, phi_N, "adjoint")
+        if lm_N is not None:
+            p2p[lm_N] = lm_M  # every landmark pair holds in the initial map too
+        return p2p
+
     return InitialMap(C=C, info={"landmarks": landmarks, "descriptors": desc_M.shape[1], "timings": timings},
-                      dense=lambda: fmap_to_p2p(C, phi_M, phi_N, "adjoint"))
+                      dense=dense)
 

@@ -8,11 +8,16 @@ per iteration; the last one has ``final=True`` and a dense ``p2p``.
 from __future__ import annotations
 
 import time
+import weakref
 from collections.abc import Iterator
 
 import numpy as np
 
-from .maps import InitialMap, RefineState, fmap_to_p2p, p2p_to_fmap, resize_fmap
+from .constraints import LandmarkConstraints, LandmarkTerms, with_landmark_samples
+from .maps import InitialMap, RefineState, fmap_to_p2p, nearest_neighbors, p2p_to_fmap, resize_fmap
+
+#: Default ``landmark_weight`` of every refiner (declared in the plugin manifests; see :mod:`corrkit.constraints`).
+LANDMARK_WEIGHT = 1.0
 
 
 class SpectralPair:
@@ -24,26 +29,34 @@ class SpectralPair:
     """
 
     def __init__(self, source, target, k_max: int, samples: int | None = None, seed: int = 0,
-                 k_max_N: int | None = None):
-        from .geometry import farthest_point_sampling
-
+                 k_max_N: int | None = None, landmarks: LandmarkConstraints | None = None):
         self.source, self.target = source, target
         self.evals_M, self.full_M = source.eigenbasis(k_max)
         self.evals_N, self.full_N = target.eigenbasis(k_max_N or k_max)
         self.sampled = samples is not None and samples > 0
+        self.landmarks = landmarks
         if self.sampled:
-            self.idx_M = farthest_point_sampling(source.vertices, samples, seed)
-            self.idx_N = farthest_point_sampling(target.vertices, samples, seed + 1)
+            self.idx_M = sample_vertices(source, samples, seed)
+            self.idx_N = sample_vertices(target, samples, seed + 1)
+            if landmarks is not None:  # the pins must hold on the working map too
+                self.idx_M = with_landmark_samples(self.idx_M, landmarks.landmarks[:, 0])[0]
+                self.idx_N = with_landmark_samples(self.idx_N, landmarks.landmarks[:, 1])[0]
             self.phi_M, self.phi_N = self.full_M[self.idx_M], self.full_N[self.idx_N]
             self.mass_N = None
         else:
             self.idx_M = self.idx_N = None
             self.phi_M, self.phi_N = self.full_M, self.full_N
             self.mass_N = target.mass
+        self.lm_work = None if landmarks is None else landmarks.terms(self.idx_M, self.idx_N)
+        self.lm_dense = None if landmarks is None else (landmarks.terms() if self.sampled else self.lm_work)
+        self.residuals: np.ndarray | None = None  # of the last pointwise step, before pinning
 
     def p2p(self, C: np.ndarray, direction: str = "adjoint") -> np.ndarray:
-        """Pointwise map between the working vertex sets (samples or all) from ``C``."""
-        return fmap_to_p2p(C, self.phi_M, self.phi_N, direction)
+        """Pointwise map between the working vertex sets (samples or all) from ``C``, landmarks pinned."""
+        if self.lm_work is None:
+            return fmap_to_p2p(C, self.phi_M, self.phi_N, direction)
+        p2p, self.residuals = constrained_nn(C, self.phi_M, self.phi_N, direction, self.lm_work)
+        return p2p
 
     def fmap(self, p2p: np.ndarray, k_M: int, k_N: int | None = None) -> np.ndarray:
         """``C = Phi_N^+ Pi Phi_M`` of size ``(k_N, k_M)`` on the working vertex sets."""
@@ -51,16 +64,63 @@ class SpectralPair:
         mass = None if self.mass_N is None else self.mass_N
         return p2p_to_fmap(p2p, self.phi_M[:, :k_M], self.phi_N[:, :k_N], mass)
 
-    def dense_p2p(self, C: np.ndarray, direction: str = "adjoint") -> np.ndarray:
-        """Dense pointwise map over every target vertex from ``C`` (chunked, no n x m array)."""
-        return fmap_to_p2p(C, self.full_M, self.full_N, direction)
+    def dense_p2p(self, C: np.ndarray, direction: str = "adjoint", info: dict | None = None) -> np.ndarray:
+        """Dense pointwise map over every target vertex from ``C`` (chunked, no n x m array), landmarks pinned.
+
+        With landmarks, ``info["landmark_residuals"]`` (if ``info`` is given) is set to the dense
+        step's residuals.
+        """
+        if self.lm_dense is None:
+            return fmap_to_p2p(C, self.full_M, self.full_N, direction)
+        p2p, residuals = constrained_nn(C, self.full_M, self.full_N, direction, self.lm_dense)
+        if info is not None:
+            info["landmark_residuals"] = residuals
+        return p2p
 
     def state(self, step: int, k: int, C: np.ndarray, p2p_work: np.ndarray | None, energy: float,
               seconds: float, final: bool = False, direction: str = "adjoint", **info) -> RefineState:
-        """A :class:`RefineState` whose dense map is computed lazily when sampled."""
+        """A :class:`RefineState` whose dense map is computed lazily when sampled.
+
+        With landmarks, ``info["landmark_residuals"]`` holds each landmark's residual before
+        pinning (see :mod:`corrkit.constraints`): of the working map, replaced by the dense
+        step's once the dense map of a sampled run is computed.
+        """
+        if self.residuals is not None:
+            info["landmark_residuals"] = self.residuals
         if self.sampled or p2p_work is None:
-            return RefineState(step, k, C, energy, seconds, final, info, _dense=lambda: self.dense_p2p(C, direction))
+            return RefineState(step, k, C, energy, seconds, final, info,
+                               _dense=lambda: self.dense_p2p(C, direction, info))
         return RefineState(step, k, C, energy, seconds, final, info, _p2p=p2p_work)
+
+
+def sample_vertices(shape, count: int, seed: int) -> np.ndarray:
+    """``count`` Euclidean farthest-point samples of ``shape`` from seed ``seed``, cached per shape object.
+
+    The same as :func:`corrkit.geometry.farthest_point_sampling`; re-matching a pair after a
+    landmark edit reuses them.
+    """
+    from .geometry import farthest_point_sampling
+
+    cache = _sample_cache.setdefault(shape, {})
+    key = (int(count), int(seed))
+    if key not in cache:
+        cache[key] = farthest_point_sampling(shape.vertices, count, seed)
+    return cache[key]
+
+
+_sample_cache: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def constrained_nn(C: np.ndarray, phi_M: np.ndarray, phi_N: np.ndarray, direction: str,
+                   terms: LandmarkTerms) -> tuple[np.ndarray, np.ndarray]:
+    """Nearest-neighbour pointwise map of ``C`` with the landmark features appended, then pinned.
+
+    Returns ``(p2p, residuals before pinning)``; see :mod:`corrkit.constraints`.
+    """
+    from .wavelet_loop import embeddings
+
+    X, Y = embeddings(C, phi_M, phi_N, direction)
+    return terms.match(X, Y, C.shape[0], nearest_neighbors)
 
 
 def _embedding_residual(C: np.ndarray, pair: SpectralPair, p2p: np.ndarray) -> float:
@@ -75,14 +135,18 @@ def _initial_C(init: InitialMap, k: int) -> np.ndarray:
     return resize_fmap(np.asarray(init.C, float), k, k)
 
 
-def nn_refiner(source, target, init: InitialMap, direction: str = "pushforward") -> Iterator[RefineState]:
+def nn_refiner(source, target, init: InitialMap, direction: str = "pushforward",
+               landmark_weight: float = LANDMARK_WEIGHT) -> Iterator[RefineState]:
     """Nearest-neighbour recovery of the pointwise map from the initial ``C`` (no iterations).
 
     ``direction`` chooses the paper's Eq. (11) form (``pushforward``) or ZoomOut's (``adjoint``).
+    The landmarks of ``init.info["landmarks"]`` are pinned and steer the search with weight
+    ``landmark_weight`` (:mod:`corrkit.constraints`), as in every refiner.
     """
     t0 = time.perf_counter()
     k = min(init.C.shape)
-    pair = SpectralPair(source, target, k)
+    pair = SpectralPair(source, target, k, landmarks=LandmarkConstraints.from_init(source, target, init,
+                                                                                     landmark_weight))
     C = _initial_C(init, k)
     p2p = pair.p2p(C, direction)
     yield pair.state(0, k, C, p2p, _embedding_residual(C, pair, p2p), time.perf_counter() - t0, final=True,
@@ -91,16 +155,17 @@ def nn_refiner(source, target, init: InitialMap, direction: str = "pushforward")
 
 def icp_refiner(
     source, target, init: InitialMap, iterations: int = 10, samples: int | None = None, seed: int = 0,
-    tol: float = 1e-10,
+    tol: float = 1e-10, landmark_weight: float = LANDMARK_WEIGHT,
 ) -> Iterator[RefineState]:
     """Iterative closest point in the spectral embedding (Ovsjanikov et al. 2012).
 
     Alternates a nearest-neighbour pointwise map with the closest orthogonal ``C`` (SVD), at the
-    initial map's size.
+    initial map's size. Landmarks: see :func:`nn_refiner`.
     """
     t0 = time.perf_counter()
     k = min(init.C.shape)
-    pair = SpectralPair(source, target, k, samples, seed)
+    pair = SpectralPair(source, target, k, samples, seed,
+                        landmarks=LandmarkConstraints.from_init(source, target, init, landmark_weight))
     C = _initial_C(init, k)
     p2p = pair.p2p(C)
     yield pair.state(0, k, C, p2p, _embedding_residual(C, pair, p2p), time.perf_counter() - t0,
@@ -121,18 +186,19 @@ def icp_refiner(
 
 def zoomout_refiner(
     source, target, init: InitialMap, k_max: int = 100, k_step: int = 1, samples: int | None = None,
-    seed: int = 0,
+    seed: int = 0, landmark_weight: float = LANDMARK_WEIGHT,
 ) -> Iterator[RefineState]:
     """ZoomOut spectral upsampling (Melzi et al. 2019).
 
     From the initial ``k0 x k0`` map, for ``k = k0 + k_step, ..., k_max``: pointwise map by
     nearest neighbour between ``Phi_N^k`` and ``Phi_M^k C^T``, then ``C_k = Phi_N^+ Pi Phi_M``
     at size ``k``. With ``samples``, iterations run on Euclidean farthest-point samples and the
-    dense map is recovered once at the end.
+    dense map is recovered once at the end. Landmarks: see :func:`nn_refiner`.
     """
     t0 = time.perf_counter()
     k0 = min(init.C.shape)
-    pair = SpectralPair(source, target, k_max, samples, seed)
+    pair = SpectralPair(source, target, k_max, samples, seed,
+                        landmarks=LandmarkConstraints.from_init(source, target, init, landmark_weight))
     C = _initial_C(init, k0)
     p2p = pair.p2p(C)
     ks = list(range(k0 + k_step, k_max + 1, k_step))

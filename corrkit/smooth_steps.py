@@ -13,6 +13,7 @@ already smooth keeps its matches; an outlier is pulled towards where its neighbo
 
 from __future__ import annotations
 
+import weakref
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -115,3 +116,20 @@ class SmoothTerms:
         candidates = (self.neighbourhoods[nearest],
                       lambda need, tree=image_tree: tree.query(source.vertices[need], c)[1].reshape(-1, c))
         return extra, candidates
+
+
+_TERMS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def cached_terms(source, target, weight: float, heat_time: float, candidates: int) -> SmoothTerms:
+    """:meth:`SmoothTerms.build`, cached per (source, target) Shape objects and settings.
+
+    The factorisation and the kd-trees depend only on the shapes, so a re-match after a landmark
+    edit reuses them.
+    """
+    per_target = _TERMS.setdefault(target, weakref.WeakKeyDictionary())
+    entry = per_target.setdefault(source, {})
+    key = (float(weight), float(heat_time), int(candidates))
+    if key not in entry:
+        entry[key] = SmoothTerms.build(source, target, weight, heat_time, candidates)
+    return entry[key]

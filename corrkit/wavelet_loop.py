@@ -112,6 +112,7 @@ class LoopSettings:
     smooth: SmoothSettings | None = None
     stop_when_fixed: bool = False  # MWP: stop once the pointwise map no longer changes
     method: str = "ifm"  # reported in every state's info
+    landmark_weight: float = 0.0  # steering weight of the landmarks (corrkit.constraints); they are always pinned
 
     def __post_init__(self):
         if self.filter not in FILTERS:
@@ -121,10 +122,11 @@ class LoopSettings:
 class WaveletBases:
     """Spectral data of a pair for the wavelet loop: bases (full or sampled), pseudo-inverses, frames."""
 
-    def __init__(self, source, target, kM_all: int, kN_all: int, samples: int | None, seed: int, n_scales: int):
+    def __init__(self, source, target, kM_all: int, kN_all: int, samples: int | None, seed: int, n_scales: int,
+                 landmarks=None):
         from .refine import SpectralPair
 
-        self.pair = p = SpectralPair(source, target, kM_all, samples, seed, k_max_N=kN_all)
+        self.pair = p = SpectralPair(source, target, kM_all, samples, seed, k_max_N=kN_all, landmarks=landmarks)
         self.n_scales = int(n_scales)
         self.evals_M, self.evals_N = p.evals_M, p.evals_N
         self.sampled = p.sampled
@@ -232,6 +234,7 @@ class WaveletLoop:
         self.dense_solver = (PointwiseSolver("nn", settings.solver.direction) if self.smooth_steps
                              else settings.solver)
         self.bases: WaveletBases | None = None  # loaded when the iteration starts (the sampling is timed)
+        self.residuals: np.ndarray | None = None  # landmark residuals of the last pointwise step, before pinning
 
     # -- the two operations of a step ------------------------------------------------------------
 
@@ -251,19 +254,34 @@ class WaveletLoop:
         phi_M, phi_N = b.bases(dense)
         Cf = b.mask(*C.shape) * C if self.settings.filter == "both" else C
         X, Y = embeddings(Cf, phi_M, phi_N, self.settings.solver.direction)
+        spectral = X.shape[1]
         if extra is not None:
             X, Y = np.hstack([X, extra[0]]), np.hstack([Y, extra[1]])
         chosen = solver or (self.dense_solver if dense else self.settings.solver)
-        return chosen.match(X, Y, *b.marginals(dense), candidates)
+        terms = b.pair.lm_dense if dense else b.pair.lm_work
+        if terms is None:
+            return chosen.match(X, Y, *b.marginals(dense), candidates)
+        p2p, self.residuals = terms.match(X, Y, Cf.shape[0],
+                                          lambda X, Y: chosen.match(X, Y, *b.marginals(dense), candidates), spectral)
+        return p2p
+
+    def _dense_map(self, C: np.ndarray, info: dict) -> np.ndarray:
+        """The dense map of a sampled state (its landmark residuals replace the working map's in ``info``)."""
+        p2p = self.pointwise(C, dense=True)
+        if self.residuals is not None:
+            info["landmark_residuals"] = self.residuals
+        return p2p
 
     def state(self, step: int, C: np.ndarray, p2p: np.ndarray, seconds: float, final: bool, **info) -> RefineState:
         """The state after a step of Algorithm 1 (working map ``p2p``; dense map lazily when sampled)."""
         info.update(k_N=C.shape[0], k_M=C.shape[1], method=self.settings.method, total_steps=self.total_steps)
+        if self.residuals is not None:
+            info["landmark_residuals"] = self.residuals
         k = int(max(C.shape))
         energy = self.bases.energy(C, p2p)
         if not self.bases.sampled:
             return RefineState(step, k, C, energy, seconds, final, info, _p2p=p2p)
-        state = RefineState(step, k, C, energy, seconds, final, info, _dense=lambda: self.pointwise(C, dense=True))
+        state = RefineState(step, k, C, energy, seconds, final, info, _dense=lambda: self._dense_map(C, info))
         info["p2p_samples"] = p2p
         return state
 
@@ -275,14 +293,18 @@ class WaveletLoop:
         init_C = np.asarray(self.init.C, dtype=np.float64)
         kN_all = max(max(k[0] for k in self.schedule), init_C.shape[0])
         kM_all = max(self.kM_all or 0, max(k[1] for k in self.schedule), init_C.shape[1])
-        self.bases = WaveletBases(self.source, self.target, kM_all, kN_all, s.samples, s.seed, s.n_scales)
+        from .constraints import LandmarkConstraints
+
+        landmarks = LandmarkConstraints.from_init(self.source, self.target, self.init, s.landmark_weight)
+        self.bases = WaveletBases(self.source, self.target, kM_all, kN_all, s.samples, s.seed, s.n_scales, landmarks)
         if self.smooth_steps:
-            from .smooth_steps import SmoothTerms
+            from .smooth_steps import cached_terms
             from .threads import in_background
 
-            # The smooth steps' per-run setup (a sparse LU, a kd-tree query) on the other core while
-            # Algorithm 1 runs here (after the sampling, whose Python loop would contend for the GIL).
-            setup = in_background(SmoothTerms.build, self.source, self.target, s.smooth.weight, s.smooth.heat_time,
+            # The smooth steps' setup (a sparse LU, a kd-tree query; cached per pair of shapes) on the
+            # other core while Algorithm 1 runs here (after the sampling, whose Python loop would
+            # contend for the GIL).
+            setup = in_background(cached_terms, self.source, self.target, s.smooth.weight, s.smooth.heat_time,
                                   int(s.smooth.candidates))
         C = resize_fmap(init_C, *self.schedule[0])
         p2p = self.pointwise(C)
@@ -325,7 +347,10 @@ class WaveletLoop:
             C = self.filtered_fmap(p2p_to_fmap(dense, full_M[:, :kM], full_N[:, :kN], self.target.mass))
             energy = self.bases.energy(C, dense, full=True)
             final = extra_step == self.smooth_steps
+            info = {"k_N": kN, "k_M": kM, "method": self.settings.method, "smooth_step": extra_step,
+                    "total_steps": self.total_steps}
+            if self.residuals is not None:
+                info["landmark_residuals"] = self.residuals
             yield RefineState(step + extra_step, int(max(C.shape)), C, energy, time.perf_counter() - t0, final,
-                              {"k_N": kN, "k_M": kM, "method": self.settings.method, "smooth_step": extra_step,
-                               "total_steps": self.total_steps}, _p2p=dense)
+                              info, _p2p=dense)
             t0 = time.perf_counter()

@@ -7,6 +7,14 @@ _SAMPLES = Param(
     low=10, optional=True,
 )
 _SEED = Param("seed", "int", 0, "seed of the farthest-point sampling", low=0)
+#: Shared by every refiner (the default is corrkit.refine.LANDMARK_WEIGHT, chosen on FAUST_r training pairs).
+LANDMARK_WEIGHT = Param(
+    "landmark_weight", "float", 1.0,
+    "how strongly the landmarks steer every pointwise step: the geodesic distances from each landmark, "
+    "which correspond on both shapes, join the spectral embedding with this weight (0: pins only). Every "
+    "landmark pair is pinned in every step's map whatever the weight",
+    low=0.0, high=1000.0,
+)
 
 MANIFEST = [
     PluginSpec(
@@ -22,6 +30,7 @@ MANIFEST = [
         params=(
             Param("direction", "choice", "pushforward", "which form of nearest neighbour",
                   choices=("pushforward", "adjoint")),
+            LANDMARK_WEIGHT,
         ),
     ),
     PluginSpec(
@@ -37,7 +46,8 @@ MANIFEST = [
         params=(Param("iterations", "int", 10, "maximum number of iterations", low=1, high=1000),
                 _SAMPLES, _SEED,
                 Param("tol", "float", 1e-10,
-                      "stop when the embedding residual changes by less than this fraction of itself", low=0.0)),
+                      "stop when the embedding residual changes by less than this fraction of itself", low=0.0),
+                LANDMARK_WEIGHT),
     ),
     PluginSpec(
         kind="refiner",
@@ -52,7 +62,7 @@ MANIFEST = [
         params=(
             Param("k_max", "int", 100, "final basis size", low=2, high=1000),
             Param("k_step", "int", 1, "basis growth per iteration", low=1, high=100),
-            _SAMPLES, _SEED,
+            _SAMPLES, _SEED, LANDMARK_WEIGHT,
         ),
         needs=Needs(eigenpairs=("k_max",)),
     ),

@@ -2,6 +2,8 @@
 
 from corrkit.registry import Needs, Param, PluginSpec
 
+from .refiners import LANDMARK_WEIGHT
+
 _SAMPLES = Param(
     "samples", "int", None,
     "run the iterations on this many Euclidean farthest-point samples and recover the dense map once "
@@ -97,6 +99,7 @@ MANIFEST = [
             Param("smooth_candidates", "int", 32,
                   "smooth steps: search each match among this many source vertices nearest in space to the "
                   "smoothed image (0: among all; a local search, much faster at scale)", low=0, high=10000),
+            LANDMARK_WEIGHT,
         ),
         needs=Needs(eigenpairs=("k_max",)),
         retired=_RETIRED_IFM,
@@ -122,6 +125,7 @@ MANIFEST = [
             *_sinkhorn_params("nn", 0.1),
             _SAMPLES,
             _SEED,
+            LANDMARK_WEIGHT,
         ),
         needs=Needs(eigenpairs=("k",)),
         retired=_RETIRED,

@@ -1,0 +1,236 @@
+"""The confidence study: which signals predict the per-vertex error of a map, and how to combine them.
+
+Reads the maps stored by ``benchmarks/correction_maps.py``, computes every raw signal of
+:func:`corrkit.confidence.confidence_features` once per map (kept beside the maps), and then:
+
+- ``features SET``: compute and store the raw signals and the true per-vertex errors of a set;
+- ``fit``: on the TRAINING pairs only (both settings), score each signal alone at several smoothing
+  times, fit the logistic model ``P(error <= 0.05)`` on ``log(eps + smoothed signal)`` of chosen
+  signals, and print the coefficients to put in :data:`corrkit.confidence.MODEL`;
+- ``evaluate SET``: score :func:`corrkit.confidence.map_confidence` (the product's model) against
+  the true error: Spearman rank correlation of (1 - confidence) with the geodesic error, per pair
+  (mean over pairs) and pooled over all vertices, and the AUROC of (1 - confidence) for detecting
+  vertices with error > 0.05 sqrt(area) (pooled).
+
+    python benchmarks/confidence_study.py features train --method ifm
+    python benchmarks/confidence_study.py fit --method ifm --json benchmarks/results/confidence_fit.json
+    python benchmarks/confidence_study.py evaluate faust45 --method ifm --settings auto
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from correction_common import load_pair, pair_set  # noqa: E402
+from correction_maps import load as load_maps  # noqa: E402
+from correction_maps import store_dir  # noqa: E402
+
+BAD = 0.05  # an error above this (sqrt(area) units) is a wrong match
+
+
+def _pair_name(spec) -> str:
+    return spec if isinstance(spec, str) else f"{spec[0]:03d}-{spec[1]:03d}"
+
+
+def feature_file(method: str, set_name: str, pair: str, setting: str) -> Path:
+    return store_dir(method, set_name) / f"{pair}__{setting}__features.npz"
+
+
+def compute_features(set_name: str, method: str, settings: list[str]) -> None:
+    """Raw signals and true per-vertex errors of every stored map of ``set_name``."""
+    from corrkit.confidence import confidence_features
+
+    for spec in pair_set(set_name):
+        name = _pair_name(spec)
+        p = None
+        for setting in settings:
+            maps = load_maps(method, set_name, name, setting)
+            out = feature_file(method, set_name, name, setting)
+            if maps is None or out.exists():
+                continue
+            p = p or load_pair(spec)
+            t = time.perf_counter()
+            lm = maps["landmarks"] if len(maps["landmarks"]) else None
+            history = list(maps["history"][:-1]) if len(maps["history"]) > 1 else []
+            feats = confidence_features(p.source, p.target, maps["p2p"], maps["C"], lm, history)
+            verts, err = p.vertex_errors(maps["p2p"])
+            np.savez(out, verts=verts, err=err, **feats)
+            print(f"{set_name} {name} {setting}: {time.perf_counter() - t:.1f} s", flush=True)
+
+
+def load_features(method: str, set_name: str, settings: list[str]):
+    """``[(pair spec, setting, {signal: (n,)}, verts, err)]`` of the stored signals."""
+    out = []
+    for spec in pair_set(set_name):
+        for setting in settings:
+            path = feature_file(method, set_name, _pair_name(spec), setting)
+            if path.exists():
+                with np.load(path) as d:
+                    feats = {k: d[k] for k in d.files if k not in ("verts", "err")}
+                    out.append((spec, setting, feats, d["verts"], d["err"]))
+    return out
+
+
+def auroc(score: np.ndarray, positive: np.ndarray) -> float:
+    """Area under the ROC curve of ``score`` for the ``positive`` class (Mann-Whitney, ties averaged)."""
+    from scipy.stats import rankdata
+
+    pos = np.asarray(positive, bool)
+    n1, n0 = int(pos.sum()), int((~pos).sum())
+    if n1 == 0 or n0 == 0:
+        return float("nan")
+    r = rankdata(score)
+    return float((r[pos].sum() - n1 * (n1 + 1) / 2) / (n1 * n0))
+
+
+def spearman(a: np.ndarray, b: np.ndarray) -> float:
+    from scipy.stats import spearmanr
+
+    if np.ptp(a) == 0 or np.ptp(b) == 0:
+        return float("nan")
+    return float(spearmanr(a, b).statistic)
+
+
+def scores(records: list[tuple[np.ndarray, np.ndarray]]) -> dict:
+    """Spearman (per pair mean, pooled) and pooled AUROC of ``(uncertainty, error)`` records."""
+    per_pair = [spearman(u, e) for u, e in records]
+    U = np.concatenate([u for u, _ in records])
+    E = np.concatenate([e for _, e in records])
+    return {"spearman_pair": float(np.nanmean(per_pair)), "spearman_pooled": spearman(U, E),
+            "auroc": auroc(U, E > BAD), "bad_fraction": float(np.mean(E > BAD)), "pairs": len(records)}
+
+
+def _smoothed(spec, feats: dict, time_: float, cache: dict) -> dict:
+    from corrkit.confidence import smooth_signals
+
+    key = _pair_name(spec)
+    if key not in cache:
+        cache[key] = load_pair(spec).target
+    return smooth_signals(cache[key], feats, time_)
+
+
+def fit_logistic(X: np.ndarray, y: np.ndarray, l2: float = 1e-3, iterations: int = 50) -> np.ndarray:
+    """Logistic regression ``P(y=1) = sigmoid([1, X] w)`` by Newton's method with a small ridge; returns ``w``."""
+    A = np.hstack([np.ones((len(X), 1)), X])
+    w = np.zeros(A.shape[1])
+    for _ in range(iterations):
+        z = np.clip(A @ w, -50, 50)
+        p = 1 / (1 + np.exp(-z))
+        g = A.T @ (p - y) / len(y) + l2 * np.r_[0, w[1:]]
+        H = (A * (p * (1 - p))[:, None]).T @ A / len(y) + l2 * np.diag(np.r_[0, np.ones(len(w) - 1)])
+        step = np.linalg.solve(H, g)
+        w -= step
+        if np.abs(step).max() < 1e-8:
+            break
+    return w
+
+
+def fit(method: str, settings: list[str], times: list[float], combos: list[list[str]], json_out: str | None):
+    """Single-signal scores and logistic fits on the training pairs (see the module docstring)."""
+    from corrkit.confidence import _EPS
+
+    data = load_features(method, "train", settings)
+    print(f"{len(data)} training maps ({', '.join(settings)})")
+    shapes: dict = {}
+    report: dict = {"method": method, "settings": settings, "single": {}, "fits": []}
+    for t in times:
+        smoothed = [(_smoothed(spec, f, t, shapes) if t > 0 else f) for spec, _, f, _, _ in data]
+        for name in data[0][2]:
+            recs = [(sm[name][verts], err) for sm, (_, _, _, verts, err) in zip(smoothed, data, strict=True)]
+            sc = scores(recs)
+            report["single"][f"{name}@{t:g}"] = sc
+            print(f"t={t:g} {name:12s} spearman pair {sc['spearman_pair']:.3f} pooled {sc['spearman_pooled']:.3f} "
+                  f"auroc {sc['auroc']:.3f}", flush=True)
+        for combo in combos:
+            X = np.concatenate([np.stack([np.log(_EPS + sm[n][verts]) for n in combo], 1)
+                                for sm, (_, _, _, verts, _) in zip(smoothed, data, strict=True)])
+            y = np.concatenate([(err <= BAD).astype(float) for *_, err in data])
+            w = fit_logistic(X, y)
+            recs, i = [], 0
+            for _, _, _, verts, err in data:
+                z = np.hstack([np.ones((len(verts), 1)), X[i:i + len(verts)]]) @ w
+                recs.append((-z, err))
+                i += len(verts)
+            sc = scores(recs)
+            report["fits"].append({"time": t, "signals": combo, "intercept": float(w[0]),
+                                   "coefficients": dict(zip(combo, map(float, w[1:]), strict=True)), **sc})
+            print(f"t={t:g} fit {'+'.join(combo):40s} spearman pair {sc['spearman_pair']:.3f} pooled "
+                  f"{sc['spearman_pooled']:.3f} auroc {sc['auroc']:.3f}  w={np.round(w, 3).tolist()}", flush=True)
+    if json_out:
+        Path(json_out).write_text(json.dumps(report, indent=1))
+
+
+def evaluate(set_name: str, method: str, settings: list[str], json_out: str | None) -> dict:
+    """Score the product's :func:`corrkit.confidence.map_confidence` on the stored maps of ``set_name``."""
+    from corrkit.confidence import map_confidence
+
+    result = {"set": set_name, "method": method, "settings": {}}
+    for setting in settings:
+        recs, per_pair = [], []
+        for spec in pair_set(set_name):
+            name = _pair_name(spec)
+            maps = load_maps(method, set_name, name, setting)
+            if maps is None:
+                continue
+            p = load_pair(spec)
+            lm = maps["landmarks"] if len(maps["landmarks"]) else None
+            history = list(maps["history"][:-1]) if len(maps["history"]) > 1 else []
+            t = time.perf_counter()
+            conf = map_confidence(p.source, p.target, maps["p2p"], maps["C"], lm, history)
+            secs = time.perf_counter() - t
+            verts, err = p.vertex_errors(maps["p2p"])
+            recs.append((1 - conf[verts], err))
+            per_pair.append({"pair": name, "mean_error": float(maps["mean_error"]), "seconds": secs,
+                             "spearman": spearman(1 - conf[verts], err), "mean_confidence": float(conf.mean())})
+            print(f"{set_name} {setting} {name}: error {1000 * float(maps['mean_error']):.1f} spearman "
+                  f"{per_pair[-1]['spearman']:.3f} mean confidence {conf.mean():.3f} ({secs:.2f} s)", flush=True)
+        sc = scores(recs)
+        result["settings"][setting] = {**sc, "per_pair": per_pair}
+        print(f"{set_name} {setting}: spearman per pair {sc['spearman_pair']:.3f}, pooled {sc['spearman_pooled']:.3f}, "
+              f"AUROC {sc['auroc']:.3f} ({sc['pairs']} pairs, {100 * sc['bad_fraction']:.1f} % of vertices > 0.05)")
+    if json_out:
+        Path(json_out).write_text(json.dumps(result, indent=1))
+    return result
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    sub = ap.add_subparsers(dest="command", required=True)
+    f = sub.add_parser("features")
+    f.add_argument("set")
+    g = sub.add_parser("fit")
+    g.add_argument("--times", default="0,0.0003,0.001,0.003,0.01")
+    g.add_argument("--combos", default="distortion;distortion,stretch;distortion,stretch,cycle;"
+                   "distortion,stretch,cycle,entropy;distortion,stretch,cycle,entropy,instability")
+    g.add_argument("--json")
+    e = sub.add_parser("evaluate")
+    e.add_argument("set")
+    e.add_argument("--json")
+    for p in (f, g, e):
+        p.add_argument("--method", default="ifm")
+        p.add_argument("--settings", default="auto,landmarks")
+        p.add_argument("--threads", type=int, default=1)
+    args = ap.parse_args(argv)
+    from corrkit.threads import set_thread_budget
+
+    set_thread_budget(args.threads)
+    settings = [s for s in args.settings.split(",") if s]
+    if args.command == "features":
+        compute_features(args.set, args.method, settings)
+    elif args.command == "fit":
+        fit(args.method, settings, [float(t) for t in args.times.split(",")],
+            [c.split(",") for c in args.combos.split(";")], args.json)
+    else:
+        evaluate(args.set, args.method, settings, args.json)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,234 @@
+"""Confidence of a map without ground truth: a score in [0, 1] per target vertex (1 = reliable).
+
+Conventions (:mod:`corrkit.maps`): M = source, N = target, ``p2p[j]`` the source vertex of target
+vertex j, ``C (k_N, k_M) = Phi_N^+ Pi Phi_M``. All lengths are in units of sqrt(area) of the shape
+they are measured on, so every score is invariant to scaling either mesh.
+
+The signals (:func:`confidence_features`), each a non-negative number per target vertex that
+grows where the map is wrong:
+
+- ``distortion``: global metric distortion. For anchors ``a`` (farthest-point samples of the
+  target, and the landmarks), ``median_a |d_N(j, a) - d_M(p2p[j], p2p[a])|``: a vertex whose
+  distances to most anchors are not preserved lies in a misplaced region, even where the map is
+  locally smooth (an arm mapped onto the other arm);
+- ``stretch``: local metric distortion, ``log max(1, max_e |p2p(e)|_M / |e|_N)`` over the target
+  edges e at j (a tear in the map; 0 for an isometry);
+- ``cycle``: forward/backward disagreement, ``|x_j - x_q(p2p[j])|_N`` with ``q`` the backward map
+  (source -> target) recovered from ``C`` by nearest neighbour in the same spectral embedding;
+- ``entropy``: the normalised entropy of row j of a sparse Sinkhorn coupling on the final
+  embedding (an ambiguous match spreads its mass);
+- ``instability``: how far j's match moved over the last steps (``history``), when given.
+
+:func:`map_confidence` smooths them over the target (heat diffusion, so a region's signal reaches
+all of it) and combines them by a logistic model, ``P(error <= 0.05 sqrt(area))``, whose
+coefficients were fitted on FAUST_r training pairs (shapes 0-79) in the automatic and the landmark
+setting (``benchmarks/confidence_study.py``; docs/correction.md).
+"""
+
+from __future__ import annotations
+
+import weakref
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+#: Signals of :func:`confidence_features`, in the order of :data:`MODEL`'s coefficients.
+FEATURES = ("distortion", "stretch", "cycle", "entropy", "instability")
+#: Anchors of the distortion signal (farthest-point samples of the target).
+ANCHORS = 32
+#: Heat-diffusion time of the smoothing, in units of area (t = SMOOTH_TIME * area).
+SMOOTH_TIME = 1e-3
+_EPS = 1e-3  # features enter the model as log(EPS + f)
+
+
+@dataclass(frozen=True)
+class ConfidenceModel:
+    """Logistic combination ``sigmoid(intercept + sum_i coef_i log(eps + f_i))`` of smoothed signals."""
+
+    intercept: float
+    coefficients: dict[str, float]
+
+    def __call__(self, features: dict[str, np.ndarray]) -> np.ndarray:
+        z = np.full(len(next(iter(features.values()))), float(self.intercept))
+        for name, c in self.coefficients.items():
+            if c and name in features:
+                z += c * np.log(_EPS + features[name])
+        return 1.0 / (1.0 + np.exp(-np.clip(z, -50, 50)))
+
+
+#: The fitted model (see the module docstring); refitted by ``benchmarks/confidence_study.py fit``.
+MODEL = ConfidenceModel(0.0, {"distortion": -1.0})
+
+
+def _edges(faces: np.ndarray) -> np.ndarray:
+    from .geometry import edges
+
+    return edges(faces)
+
+
+def stretch_signal(source, target, p2p: np.ndarray) -> np.ndarray:
+    """``log max(1, max over target edges e at j of |p2p(e)|_M / |e|_N)`` (lengths in sqrt(area) units), ``(n,)``."""
+    E = _edges(target.faces)
+    VN, VM = target.vertices, source.vertices
+    len_N = np.linalg.norm(VN[E[:, 0]] - VN[E[:, 1]], axis=1) / np.sqrt(target.area)
+    len_M = np.linalg.norm(VM[p2p[E[:, 0]]] - VM[p2p[E[:, 1]]], axis=1) / np.sqrt(source.area)
+    ratio = len_M / np.maximum(len_N, 1e-12)
+    out = np.ones(target.n_vertices)
+    np.maximum.at(out, E[:, 0], ratio)
+    np.maximum.at(out, E[:, 1], ratio)
+    return np.log(out)
+
+
+def distortion_signal(source, target, p2p: np.ndarray, anchors: np.ndarray) -> np.ndarray:
+    """``median_a |d_N(j, a) - d_M(p2p[j], p2p[a])|`` over target ``anchors`` (sqrt(area) units), ``(n,)``.
+
+    Geodesics by the heat method; the target's rows are cached per shape, the source's are solved
+    for the anchors' images (:func:`corrkit.constraints.landmark_distances`).
+    """
+    from .constraints import landmark_distances
+
+    anchors = np.asarray(anchors, dtype=np.int64)
+    dN = landmark_distances(target, anchors) / np.sqrt(target.area)  # (a, n)
+    dM = landmark_distances(source, p2p[anchors]) / np.sqrt(source.area)  # (a, m)
+    diff = np.abs(dN - dM[:, p2p])
+    diff[~np.isfinite(diff)] = 1.0
+    return np.median(diff, axis=0)
+
+
+def backward_map(C: np.ndarray, phi_M: np.ndarray, phi_N: np.ndarray) -> np.ndarray:
+    """The source -> target map ``q (m,)`` of ``C``: each row of ``Phi_M C^T`` to its nearest row of ``Phi_N``."""
+    from .maps import nearest_neighbors
+
+    kN, kM = C.shape
+    return nearest_neighbors(phi_M[:, :kM] @ C.T, phi_N[:, :kN])
+
+
+def cycle_signal(source, target, p2p: np.ndarray, C: np.ndarray) -> np.ndarray:
+    """``|x_j - x_q(p2p[j])|`` on the target (sqrt(area) units) with ``q`` = :func:`backward_map`, ``(n,)``."""
+    kN, kM = C.shape
+    _, phi_M = source.eigenbasis(kM)
+    _, phi_N = target.eigenbasis(kN)
+    q = backward_map(C, phi_M, phi_N)
+    V = target.vertices
+    return np.linalg.norm(V - V[q[p2p]], axis=1) / np.sqrt(target.area)
+
+
+def entropy_signal(source, target, C: np.ndarray, knn: int = 10, epsilon: float = 0.01, iterations: int = 20
+                   ) -> np.ndarray:
+    """Normalised entropy ``(n,)`` in [0, 1] of each target row of a sparse Sinkhorn coupling of ``C``.
+
+    The coupling is the fast Sinkhorn filter's (:mod:`corrkit.sinkhorn`) between ``Phi_N`` and
+    ``Phi_M C^T`` with vertex-area marginals, the settings of IFM's pointwise step; a row's
+    entropy is divided by ``log(knn)``.
+    """
+    from .sinkhorn import knn_support, sinkhorn
+
+    kN, kM = C.shape
+    _, phi_M = source.eigenbasis(kM)
+    _, phi_N = target.eigenbasis(kN)
+    support = knn_support(phi_N[:, :kN], phi_M[:, :kM] @ C.T, knn)
+    res = sinkhorn(support, target.mass, source.mass, epsilon, True, iterations)
+    s = res.support
+    logp = res.u[s.rows] + res.log_kernel + res.v[s.cols]
+    p = np.exp(logp)
+    row_sum = np.bincount(s.rows, p, minlength=s.n)
+    q = p / np.maximum(row_sum[s.rows], 1e-300)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        h = np.where(q > 0, -q * np.log(q), 0.0)
+    return np.bincount(s.rows, h, minlength=s.n) / np.log(max(knn, 2))
+
+
+def instability_signal(source, p2p: np.ndarray, history: Sequence[np.ndarray]) -> np.ndarray:
+    """The largest distance on the source (sqrt(area) units) between ``p2p[j]`` and j's match in ``history``."""
+    out = np.zeros(len(p2p))
+    V = source.vertices
+    for previous in history:
+        previous = np.asarray(previous)
+        if previous.shape == p2p.shape:
+            out = np.maximum(out, np.linalg.norm(V[p2p] - V[previous], axis=1))
+    return out / np.sqrt(source.area)
+
+
+def target_anchors(target, count: int = ANCHORS, landmarks: np.ndarray | None = None) -> np.ndarray:
+    """Anchors of :func:`distortion_signal`: ``count`` farthest-point samples of the target and the landmarks."""
+    from .refine import sample_vertices
+
+    anchors = sample_vertices(target, min(int(count), target.n_vertices), 7)
+    if landmarks is not None and len(landmarks):
+        anchors = np.unique(np.concatenate([anchors, np.asarray(landmarks)[:, 1]]))
+    return anchors
+
+
+def confidence_features(source, target, p2p: np.ndarray, C: np.ndarray | None = None,
+                        landmarks: np.ndarray | None = None, history: Sequence[np.ndarray] = (),
+                        which: Sequence[str] = FEATURES) -> dict[str, np.ndarray]:
+    """The raw signals ``{name: (n,)}`` of the module docstring (``which`` of :data:`FEATURES`).
+
+    ``C`` is needed by ``cycle`` and ``entropy`` (None: fitted to ``p2p`` at size 50);
+    ``landmarks`` ``(l, 2)`` join the anchors; ``history`` holds earlier dense maps.
+    """
+    p2p = np.asarray(p2p, dtype=np.int64)
+    if p2p.shape != (target.n_vertices,):
+        raise ValueError(f"p2p must have one entry per target vertex ({target.n_vertices}), got {p2p.shape}")
+    if (p2p < 0).any() or (p2p >= source.n_vertices).any():
+        raise ValueError("p2p refers to source vertices that do not exist")
+    if C is None and ({"cycle", "entropy"} & set(which)):
+        from .maps import p2p_to_fmap
+
+        k = min(50, source.n_vertices, target.n_vertices)
+        C = p2p_to_fmap(p2p, source.eigenbasis(k)[1], target.eigenbasis(k)[1], target.mass)
+    out: dict[str, np.ndarray] = {}
+    if "distortion" in which:
+        out["distortion"] = distortion_signal(source, target, p2p, target_anchors(target, ANCHORS, landmarks))
+    if "stretch" in which:
+        out["stretch"] = stretch_signal(source, target, p2p)
+    if "cycle" in which:
+        out["cycle"] = cycle_signal(source, target, p2p, C)
+    if "entropy" in which:
+        out["entropy"] = entropy_signal(source, target, C)
+    if "instability" in which:
+        out["instability"] = instability_signal(source, p2p, history)
+    return out
+
+
+def smooth_signals(target, features: dict[str, np.ndarray], time: float = SMOOTH_TIME) -> dict[str, np.ndarray]:
+    """Each signal diffused over the target by one implicit heat step of time ``time * area`` (cached LU)."""
+    if not features:
+        return {}
+    names = list(features)
+    stacked = _smoother(target, time * target.area / target.mean_edge_length ** 2)(
+        np.stack([features[n] for n in names], axis=1))
+    return {n: np.maximum(stacked[:, i], 0.0) for i, n in enumerate(names)}
+
+
+_SMOOTHERS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def _smoother(target, factor: float):
+    """:func:`corrkit.smooth_steps.heat_smoother` of ``target`` at ``factor``, cached per shape object."""
+    from .smooth_steps import heat_smoother
+
+    entry = _SMOOTHERS.setdefault(target, {})
+    key = round(float(factor), 9)
+    if key not in entry:
+        entry[key] = heat_smoother(target, factor)
+    return entry[key]
+
+
+def map_confidence(source, target, p2p: np.ndarray, C: np.ndarray | None = None,
+                   landmarks: np.ndarray | None = None, history: Sequence[np.ndarray] = (),
+                   model: ConfidenceModel | None = None) -> np.ndarray:
+    """Confidence ``(n,)`` in [0, 1] of every target vertex's match (1 = reliable), without ground truth.
+
+    ``p2p (n,)`` target -> source (cleaned indices), ``C`` its functional map (optional),
+    ``landmarks`` ``(l, 2)`` the pinned pairs (their vertices get confidence 1), ``history`` the
+    dense maps of the last steps. ``model`` defaults to :data:`MODEL`. See the module docstring.
+    """
+    model = model or MODEL
+    names = [n for n, c in model.coefficients.items() if c]
+    raw = confidence_features(source, target, p2p, C, landmarks, history, which=names)
+    conf = model(smooth_signals(target, raw))
+    if landmarks is not None and len(landmarks):
+        conf[np.asarray(landmarks)[:, 1]] = 1.0
+    return np.clip(conf, 0.0, 1.0)

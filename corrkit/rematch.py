@@ -1,0 +1,273 @@
+"""Re-matching a pair after a landmark edit: the fast map first, then the full method, reusing everything.
+
+A :class:`PairSession` holds one source/target pair and the pipeline's settings (initialiser and
+refiner with their parameters). :meth:`PairSession.prepare` computes, once, everything that does
+not depend on the landmarks; :meth:`PairSession.rematch` then re-runs the pipeline for a landmark
+set and yields a :class:`RematchResult` per stage:
+
+1. ``"fast"``: the initial map with the new landmarks and IFM* (the refiner on farthest-point
+   samples, ``fast_params``), whose dense map is ready in about a second at 5k vertices;
+2. ``"full"`` (with ``full=True``): the full refiner from the same initial map, which replaces it.
+
+What is reused between edits (each cached per :class:`~corrkit.shape.Shape` object, so two
+sessions on the same shapes share it too):
+
+- the eigenbases (``Shape.eigenbasis``) and the descriptors' per-column operators of the initial
+  map (:func:`corrkit.fmap.cached_operators`: after an edit only the new landmarks' columns are
+  computed);
+- the geodesic solvers and the rows of the landmarks (:func:`corrkit.constraints.landmark_distances`),
+  which steer the refiners and give the landmark residuals;
+- the farthest-point samples (:func:`corrkit.refine.sample_vertices`);
+- the heat factorisation and kd-trees of the smooth steps (:func:`corrkit.smooth_steps.cached_terms`);
+- the confidence's anchors and smoother (:mod:`corrkit.confidence`).
+
+Warm start: ``warm_start="previous"`` starts from the previous result's functional map (truncated
+to the initial size) instead of re-fitting the initial map; see docs/correction.md for when it
+helps. The default re-fits (measured better after an edit that fixes a wrong region).
+
+For a GUI: run :meth:`PairSession.rematch` in a worker thread and pass ``cancel`` (a callable
+returning True to stop, e.g. ``threading.Event().is_set``), checked between refiner steps; a
+cancelled run stops yielding (the last result yielded stays valid) and :attr:`PairSession.cancelled`
+is set. ``on_step(stage, state)`` sees every refiner state (progress, live plots). Nothing here
+touches Qt. Example::
+
+    session = PairSession(source, target)          # defaults: fmap + ifm, IFM* with 500 samples
+    session.prepare()                               # eigenbases etc., once per pair
+    for result in session.rematch(landmarks, full=True, cancel=stop.is_set):
+        show(result.p2p, session.confidence(result))   # "fast", then "full"
+    next_clicks = session.suggestions(result, 5)
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Iterator, Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from .maps import InitialMap, RefineState
+
+STAGES = ("fast", "full")
+#: The refiner parameters of the fast stage (IFM*: the accelerated variant on 500 samples).
+FAST_PARAMS = {"samples": 500}
+
+
+@dataclass
+class RematchResult:
+    """One stage's map after a landmark edit.
+
+    ``stage``: ``"fast"`` or ``"full"``; ``landmarks``: the ``(l, 2)`` cleaned pairs used (or None);
+    ``init``: the initial map; ``state``: the refiner's final state (``state.p2p`` is the dense map
+    over every target vertex, every landmark pinned); ``timings``: seconds of the ``initial_map``
+    (shared by the stages), of this stage's ``refinement``, and ``since_edit`` (from the call of
+    :meth:`PairSession.rematch` to this result).
+    """
+
+    stage: str
+    landmarks: np.ndarray | None
+    init: InitialMap
+    state: RefineState
+    timings: dict[str, float] = field(default_factory=dict)
+    history: list[np.ndarray] = field(default_factory=list)  # dense maps of the last states, oldest first
+
+    @property
+    def p2p(self) -> np.ndarray:
+        """Dense map ``(n,)``: ``p2p[j]`` is the source vertex of target vertex j (cleaned indices)."""
+        return self.state.p2p
+
+    @property
+    def C(self) -> np.ndarray:
+        """The final functional map ``(k_N, k_M)``."""
+        return self.state.C
+
+    @property
+    def residuals(self) -> np.ndarray | None:
+        """Each landmark's residual before pinning (sqrt(area(source)) units), or None without landmarks."""
+        return self.state.info.get("landmark_residuals")
+
+
+class PairSession:
+    """A pair being corrected: the pipeline settings and every landmark-independent quantity, reused.
+
+    ``init``/``init_params``: the initialiser plugin (default ``fmap``); ``refiner``/``refine_params``:
+    the full method (default ``ifm``); ``fast_params``: parameters overriding ``refine_params`` in
+    the fast stage (default :data:`FAST_PARAMS`; None: no fast stage); ``threads``: the thread
+    budget of every stage (None: all cores, as ``corrkit match``).
+    """
+
+    def __init__(self, source, target, init: str = "fmap", init_params: Mapping[str, Any] | None = None,
+                 refiner: str = "ifm", refine_params: Mapping[str, Any] | None = None,
+                 fast_params: Mapping[str, Any] | None = FAST_PARAMS, threads: int | None = None):
+        from .registry import registry
+
+        reg = registry()
+        self.source, self.target = source, target
+        self.init_spec, self.refine_spec = reg.get("initialiser", init), reg.get("refiner", refiner)
+        self.init_values = self.init_spec.resolve(init_params)
+        self.full_values = self.refine_spec.resolve(refine_params)
+        self.fast_values = None if fast_params is None else self.refine_spec.resolve(
+            {**(refine_params or {}), **fast_params})
+        self.threads = threads
+        self.cancelled = False
+        self.prepared = False
+        self.previous: RematchResult | None = None
+
+    # -- once per pair -----------------------------------------------------------------------------
+
+    def eigenpairs(self) -> int:
+        """Eigenpairs each shape needs for both stages (:func:`corrkit.pipeline.eigenpairs_needed`)."""
+        from .pipeline import eigenpairs_needed
+
+        count = eigenpairs_needed(self.init_spec, self.init_values, self.refine_spec, self.full_values)
+        if self.fast_values is not None:
+            count = max(count, eigenpairs_needed(self.init_spec, self.init_values, self.refine_spec,
+                                                 self.fast_values))
+        return count
+
+    def prepare(self) -> dict[str, float]:
+        """Compute what no landmark edit changes; returns seconds per part. Idempotent.
+
+        The eigenbases (from the disk cache when there), the initial map's per-column operators of
+        the landmark-free descriptors, the geodesic solvers, the samples and the smooth steps'
+        factorisation.
+        """
+        from .threads import blas_threads, thread_budget
+
+        timings: dict[str, float] = {}
+        with thread_budget(self.threads):
+            t = time.perf_counter()
+            k = self.eigenpairs()
+            with blas_threads(None):
+                for shape in (self.source, self.target):
+                    if k:
+                        shape.eigenbasis(k)
+            timings["eigenbasis"] = time.perf_counter() - t
+            with blas_threads(1):
+                t = time.perf_counter()
+                self._initial(None)  # caches the landmark-free descriptor operators
+                timings["descriptors"] = time.perf_counter() - t
+                t = time.perf_counter()
+                self._warm_refiner_caches()
+                timings["refiner_setup"] = time.perf_counter() - t
+        self.prepared = True
+        return timings
+
+    def _warm_refiner_caches(self) -> None:
+        from .constraints import landmark_distances
+        from .refine import sample_vertices
+
+        for values in (self.fast_values, self.full_values):
+            if values and values.get("samples"):
+                sample_vertices(self.source, int(values["samples"]), int(values.get("seed", 0)))
+                sample_vertices(self.target, int(values["samples"]), int(values.get("seed", 0)) + 1)
+        landmark_distances(self.source, [0])  # builds the geodesic solvers
+        landmark_distances(self.target, [0])
+        if self.full_values.get("smooth_steps"):
+            from .smooth_steps import cached_terms
+
+            v = self.full_values
+            cached_terms(self.source, self.target, float(v["smooth_weight"]), float(v["smooth_time"]),
+                         int(v["smooth_candidates"] or 0))
+
+    # -- per edit ----------------------------------------------------------------------------------
+
+    def _initial(self, landmarks: np.ndarray | None, warm_start: str = "init") -> InitialMap:
+        if warm_start == "previous" and self.previous is not None:
+            k0 = int(self.init_values.get("k", min(self.previous.init.C.shape)))
+            from .maps import resize_fmap
+
+            C = resize_fmap(self.previous.C, k0, k0)
+            return InitialMap(C, info={"landmarks": landmarks, "initialiser": "previous"})
+        init = self.init_spec.load()(self.source, self.target, landmarks, **self.init_values)
+        init.info.setdefault("landmarks", landmarks)
+        return init
+
+    def rematch(self, landmarks: np.ndarray | None, full: bool = False, warm_start: str = "init",
+                cancel: Callable[[], bool] | None = None,
+                on_step: Callable[[str, RefineState], None] | None = None) -> Iterator[RematchResult]:
+        """Re-run the pipeline for ``landmarks`` (``(l, 2)`` cleaned ``[source, target]``, or None).
+
+        Yields the ``"fast"`` result (unless the session has no fast stage), then, with ``full``, the
+        ``"full"`` one; see the module docstring for ``warm_start``, ``cancel`` and ``on_step``.
+        """
+        from .constraints import as_landmarks
+        from .threads import blas_threads, thread_budget
+
+        if warm_start not in ("init", "previous"):
+            raise ValueError(f"warm_start must be 'init' or 'previous', got {warm_start!r}")
+        landmarks = as_landmarks(landmarks)
+        if landmarks is not None:
+            from .landmarks import check_landmarks
+
+            check_landmarks(landmarks, self.source.n_vertices, self.target.n_vertices)
+        self.cancelled = False
+        stages = [("fast", self.fast_values)] if self.fast_values is not None else []
+        if full or not stages:
+            stages.append(("full", self.full_values))
+        t0 = time.perf_counter()
+        with thread_budget(self.threads), blas_threads(1):
+            init = self._initial(landmarks, warm_start)
+            init_seconds = time.perf_counter() - t0
+        for stage, values in stages:
+            if cancel is not None and cancel():
+                self.cancelled = True
+                return
+            result = self._run_stage(stage, values, landmarks, init, init_seconds, t0, cancel, on_step)
+            if result is None:
+                self.cancelled = True
+                return
+            self.previous = result
+            yield result
+
+    def _run_stage(self, stage, values, landmarks, init, init_seconds, t0, cancel, on_step) -> RematchResult | None:
+        import copy
+
+        from .threads import blas_threads, thread_budget
+
+        t = time.perf_counter()
+        state, history = None, []
+        run_init = copy.copy(init)
+        run_init.info = dict(init.info)
+        with thread_budget(self.threads), blas_threads(1):
+            iterator = self.refine_spec.load()(self.source, self.target, run_init, **values)
+            while True:
+                try:
+                    state = next(iterator)
+                except StopIteration:
+                    break
+                if on_step is not None:
+                    on_step(stage, state)
+                if state.has_dense:
+                    history = [*history[-3:], state.p2p]
+                if cancel is not None and cancel() and not state.final:
+                    return None
+            if state is None:
+                raise RuntimeError(f"refiner {self.refine_spec.name} yielded no state")
+            state.p2p  # noqa: B018 - the dense map, inside the timed stage
+        if not history or history[-1] is not state.p2p:
+            history = [*history[-3:], state.p2p]
+        refine_seconds = time.perf_counter() - t
+        timings = {"initial_map": init_seconds, "refinement": refine_seconds, "since_edit": time.perf_counter() - t0}
+        return RematchResult(stage, landmarks, init, state, timings, history[:-1])
+
+    # -- what the app shows ----------------------------------------------------------------------
+
+    def confidence(self, result: RematchResult) -> np.ndarray:
+        """:func:`corrkit.confidence.map_confidence` of a result ``(n,)`` in [0, 1] (1 = reliable)."""
+        from .confidence import map_confidence
+        from .threads import blas_threads, thread_budget
+
+        with thread_budget(self.threads), blas_threads(1):
+            return map_confidence(self.source, self.target, result.p2p, result.C, result.landmarks, result.history)
+
+    def suggestions(self, result: RematchResult, count: int = 5, confidence: np.ndarray | None = None
+                    ) -> np.ndarray:
+        """:func:`corrkit.suggest.suggest_landmarks` for a result: ``count`` target vertices, most useful first."""
+        from .suggest import suggest_landmarks
+        from .threads import blas_threads, thread_budget
+
+        conf = self.confidence(result) if confidence is None else confidence
+        with thread_budget(self.threads), blas_threads(1):
+            return suggest_landmarks(self.target, conf, result.landmarks, count)
