@@ -69,6 +69,11 @@ def build_parser() -> argparse.ArgumentParser:
                    "coloured PLY meshes, landmarks (.txt, .pp), per-step metrics (CSV, PNG) and the session")
     m.add_argument("--session", metavar="FILE", help="write the session file (JSON) here; reopen it in the app "
                    "or re-export it with 'corrkit export'")
+    m.add_argument("--confidence", metavar="FILE", help="write the map's confidence, one value in [0, 1] per "
+                   "TARGET vertex (file order, 1 = reliable), computed without ground truth")
+    m.add_argument("--suggestions", metavar="FILE", help="write the TARGET vertices (0-based, file order) where one "
+                   "more landmark pair would help most, most useful first")
+    m.add_argument("--n-suggestions", type=int, default=5, metavar="N", help="how many suggestions (default 5)")
     m.add_argument("--gt", metavar="FILE", help="ground-truth map (same format as --out) to report the error")
     m.add_argument("--gt-one-based", action="store_true", help="the ground-truth file is 1-based")
     m.add_argument("--keep-largest", action="store_true", help="keep only the largest connected component")
@@ -194,6 +199,10 @@ def cmd_match(args: argparse.Namespace) -> int:
     from .shape import Shape
     progress = _Progress(args.quiet)
     init_params, refine_params = _split_sets(args.set, args.init, args.refine)
+    if args.n_suggestions < 1:
+        from .errors import ParameterError
+
+        raise ParameterError(f"--n-suggestions must be at least 1, got {args.n_suggestions}")
     t = time.perf_counter()
     source = Shape.load(args.source, keep_largest_component=args.keep_largest)
     target = Shape.load(args.target, keep_largest_component=args.keep_largest)
@@ -221,8 +230,12 @@ def cmd_match(args: argparse.Namespace) -> int:
 
         evaluator = GeodesicErrorEvaluator(source, source.file_to_clean[gt], target.file_to_clean)
 
+    history: list[Any] = []  # dense maps of the last states, for the confidence's stability signal
+
     def on_step(state: Any) -> None:
         progress.step(state)
+        if (args.confidence or args.suggestions) and state.has_dense:
+            history[:] = [*history[-3:], state.p2p]
         if exporting:
             from .export import step_metrics
 
@@ -249,6 +262,8 @@ def cmd_match(args: argparse.Namespace) -> int:
         progress.stage(f"wrote {args.out} ({len(p2p_file)} lines, {'1' if args.one_based else '0'}-based)")
     if args.fmap:
         write_fmap(args.fmap, result.final.C)
+    if args.confidence or args.suggestions:
+        _write_quality(args, result, [h for h in history if h is not result.p2p], progress)
     if exporting:
         from .export import bundle_from_match, run_exporters, write_session
 
@@ -274,6 +289,24 @@ def cmd_match(args: argparse.Namespace) -> int:
         print(f"corrkit: mean geodesic error {np.mean(err):.4f} (x sqrt(source area)), median "
               f"{np.median(err):.4f}, exact matches {100 * exact:.1f}%")
     return 0
+
+
+def _write_quality(args: argparse.Namespace, result: Any, history: list, progress: _Progress) -> None:
+    """``--confidence`` and ``--suggestions``: the map's confidence and the next landmarks, in file order."""
+    from .confidence import map_confidence
+    from .mapio import write_confidence, write_suggestions
+    from .suggest import suggest_landmarks
+
+    source, target = result.source, result.target
+    conf = map_confidence(source, target, result.p2p, result.final.C, result.landmarks, history)
+    if args.confidence:
+        write_confidence(args.confidence, conf[target.file_to_clean], target.name)
+        progress.stage(f"wrote {args.confidence} (confidence of {target.n_file_vertices} target vertices, mean "
+                       f"{conf.mean():.3f})")
+    if args.suggestions:
+        chosen = suggest_landmarks(target, conf, result.landmarks, args.n_suggestions)
+        write_suggestions(args.suggestions, target.to_file_indices(chosen), target.name)
+        progress.stage(f"wrote {args.suggestions} ({len(chosen)} suggested target vertices, 0-based)")
 
 
 def _landmark_file_names(path: str, count: int) -> list[str]:

@@ -122,3 +122,26 @@ def write_fmap(path: str | os.PathLike, C: np.ndarray) -> Path:
             comments="# ",
         )
     return path
+
+
+def write_confidence(path: str | os.PathLike, confidence_file: np.ndarray, target_name: str = "target") -> Path:
+    """Write one confidence value per target file vertex (file order) as text after a ``#`` header.
+
+    ``confidence_file`` is ``(n_file,)`` in [0, 1], 1 = reliable (see :mod:`corrkit.confidence`).
+    """
+    path = Path(path)
+    values = np.asarray(confidence_file, dtype=np.float64).ravel()
+    header = (f"corrkit confidence: line j (j = 1..{len(values)}) gives the confidence of the match of {target_name}\n"
+              "vertex j (mesh file's vertex order, j - 1 as a 0-based index), in [0, 1]: 1 = reliable, 0 = unreliable.")
+    np.savetxt(path, values, fmt="%.6f", header=header, comments="# ")
+    return path
+
+
+def write_suggestions(path: str | os.PathLike, vertices_file: np.ndarray, target_name: str = "target") -> Path:
+    """Write suggested landmark vertices (0-based indices of the target file), most useful first, one per line."""
+    path = Path(path)
+    values = np.asarray(vertices_file, dtype=np.int64).ravel()
+    header = (f"corrkit suggested landmarks: {len(values)} {target_name} vertices, most useful first, where one more\n"
+              "landmark pair would help the map most (0-based indices in the mesh file's vertex order).\nindex-base: 0")
+    np.savetxt(path, values, fmt="%d", header=header, comments="# ")
+    return path
