@@ -1,0 +1,160 @@
+"""Confidence without ground truth and suggested landmarks, checked against facts known in advance."""
+
+import numpy as np
+import pytest
+from meshes import bumpy_torus, permuted_copy
+
+from corrkit.confidence import (
+    FEATURES,
+    MODEL,
+    ConfidenceModel,
+    confidence_features,
+    distortion_signal,
+    map_confidence,
+    stretch_signal,
+)
+from corrkit.constraints import landmark_distances
+from corrkit.maps import p2p_to_fmap
+from corrkit.shape import Shape
+from corrkit.suggest import suggest_landmarks, unreliable_mass
+
+N_MAJOR, N_MINOR = 40, 18
+
+
+def _pair(scale_M=1.0, scale_N=1.0):
+    V, F = bumpy_torus(N_MAJOR, N_MINOR)
+    V2, F2, perm = permuted_copy(V, F, seed=5)
+    M, N = Shape(scale_M * V, F), Shape(scale_N * V2, F2)
+    for s in (M, N):
+        s.eigenbasis(40, use_cache=False)
+    return M, N, perm
+
+
+@pytest.fixture(scope="module")
+def pair():
+    return _pair()
+
+
+def _planted(M, N, perm, centre=100, radius=0.25):
+    """The exact map, except a geodesic disc of the source: its target vertices are sent half way round the torus.
+
+    Locally the wrong region is still an almost rigid copy (a shift along the torus), so only the
+    global distortion shows it. Returns ``(p2p, target vertices of the disc)``.
+    """
+    d = landmark_distances(M, [centre])[0] / np.sqrt(M.area)
+    disc = np.flatnonzero(d < radius)
+    a, b = np.divmod(np.arange(M.n_vertices), N_MINOR)
+    shifted = ((a + N_MAJOR // 2) % N_MAJOR) * N_MINOR + b
+    p2p = perm.copy()
+    inv = np.argsort(perm)
+    wrong_targets = inv[disc]
+    p2p[wrong_targets] = shifted[perm[wrong_targets]]
+    return p2p, wrong_targets
+
+
+def test_an_exact_isometry_is_reliable_everywhere(pair):
+    M, N, perm = pair
+    C = p2p_to_fmap(perm, M.eigenbasis(30)[1], N.eigenbasis(30)[1], N.mass)
+    feats = confidence_features(M, N, perm, C)
+    assert set(feats) == set(FEATURES)
+    assert np.abs(feats["distortion"]).max() < 1e-9  # same mesh: geodesics are preserved exactly
+    assert np.abs(feats["stretch"]).max() < 1e-9  # every edge keeps its length
+    assert np.abs(feats["cycle"]).max() < 1e-9  # the backward map of the exact C inverts it
+    conf = map_confidence(M, N, perm, C)
+    assert conf.min() > 0.9
+
+
+def test_a_planted_wrong_region_gets_low_confidence_there(pair):
+    M, N, perm = pair
+    p2p, wrong = _planted(M, N, perm)
+    conf = map_confidence(M, N, p2p)
+    rest = np.setdiff1d(np.arange(N.n_vertices), wrong)
+    # far from the wrong region (its smoothed signal fades with distance)
+    dist = landmark_distances(N, wrong[:1])[0] / np.sqrt(N.area)
+    far = rest[dist[rest] > 0.45]
+    assert conf[wrong].mean() < 0.5
+    assert conf[far].mean() > 0.8
+    assert conf[wrong].mean() < conf[far].mean() - 0.4
+
+
+def test_the_distortion_signal_finds_a_locally_rigid_but_misplaced_region(pair):
+    M, N, perm = pair
+    p2p, wrong = _planted(M, N, perm)
+    sig = distortion_signal(M, N, p2p, np.arange(0, N.n_vertices, 23))
+    rest = np.setdiff1d(np.arange(N.n_vertices), wrong)
+    assert np.median(sig[wrong]) > 5 * np.median(sig[rest])
+    assert np.median(stretch_signal(M, N, p2p)[wrong]) < 0.15  # locally it is nearly an isometry (8 % stretch)
+
+
+def test_confidence_is_in_the_unit_interval_for_any_map(pair):
+    M, N, _ = pair
+    p2p = np.random.default_rng(0).integers(0, M.n_vertices, N.n_vertices)
+    conf = map_confidence(M, N, p2p)
+    assert conf.shape == (N.n_vertices,)
+    assert np.isfinite(conf).all() and conf.min() >= 0.0 and conf.max() <= 1.0
+    assert conf.mean() < 0.5  # a random map is unreliable
+
+
+def test_confidence_is_invariant_to_scaling_the_meshes(pair):
+    M, N, perm = pair
+    p2p, _ = _planted(M, N, perm)
+    conf = map_confidence(M, N, p2p)
+    M2, N2, _ = _pair(scale_M=7.0, scale_N=7.0)
+    np.testing.assert_allclose(map_confidence(M2, N2, p2p), conf, atol=1e-6)
+    # the geometric signals do not even need the same scale on both shapes
+    M3, N3, _ = _pair(scale_M=0.2, scale_N=3.0)
+    anchors = np.arange(0, N.n_vertices, 31)
+    np.testing.assert_allclose(distortion_signal(M3, N3, p2p, anchors), distortion_signal(M, N, p2p, anchors),
+                               atol=1e-7)
+    np.testing.assert_allclose(stretch_signal(M3, N3, p2p), stretch_signal(M, N, p2p), atol=1e-9)
+
+
+def test_landmark_vertices_are_reliable_and_bad_maps_are_refused(pair):
+    M, N, perm = pair
+    p2p, wrong = _planted(M, N, perm)
+    landmarks = np.array([[p2p[wrong[0]], wrong[0]]])
+    assert map_confidence(M, N, p2p, landmarks=landmarks)[wrong[0]] == 1.0
+    with pytest.raises(ValueError, match="one entry per target vertex"):
+        map_confidence(M, N, p2p[:-1])
+    with pytest.raises(ValueError, match="do not exist"):
+        map_confidence(M, N, np.full(N.n_vertices, M.n_vertices))
+
+
+def test_the_model_is_a_logistic_combination():
+    model = ConfidenceModel(2.0, {"a": -1.0, "b": 0.0})
+    out = model({"a": np.array([0.0, 1.0, 100.0]), "b": np.array([5.0, 5.0, 5.0])})
+    assert np.all(np.diff(out) < 0) and out.min() > 0 and out.max() < 1
+    assert all(c <= 0 for c in MODEL.coefficients.values())  # more distortion never raises confidence
+
+
+def test_suggestions_start_in_the_largest_unreliable_region_and_spread(pair):
+    M, N, perm = pair
+    p2p, wrong = _planted(M, N, perm)
+    conf = map_confidence(M, N, p2p)
+    picks = suggest_landmarks(N, conf, count=4)
+    assert len(set(picks.tolist())) == 4
+    assert picks[0] in set(wrong.tolist())
+    D = landmark_distances(N, picks)[:, picks] / np.sqrt(N.area)
+    assert D[np.triu_indices(4, 1)].min() > 0.1  # spread, not heaped in one place
+
+
+def test_suggestions_of_a_reliable_map_follow_farthest_point_order_away_from_landmarks(pair):
+    _, N, _ = pair
+    landmarks = np.array([[0, 10], [1, 300]])
+    picks = suggest_landmarks(N, np.ones(N.n_vertices), landmarks, count=3)
+    d = landmark_distances(N, [10, 300]).min(axis=0)
+    assert picks[0] == int(np.argmax(d))  # the farthest vertex from every landmark
+    assert not set(picks.tolist()) & {10, 300}
+    mass = unreliable_mass(N, np.ones(N.n_vertices))
+    assert np.allclose(mass, 0.0)
+
+
+def test_suggestions_refuse_bad_confidence(pair):
+    _, N, _ = pair
+    with pytest.raises(ValueError, match="one value per target vertex"):
+        suggest_landmarks(N, np.ones(3))
+    bad = np.ones(N.n_vertices)
+    bad[4] = np.nan
+    with pytest.raises(ValueError, match="NaN"):
+        suggest_landmarks(N, bad)
+    assert len(suggest_landmarks(N, np.ones(N.n_vertices), count=0)) == 0

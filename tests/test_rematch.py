@@ -1,0 +1,133 @@
+"""Re-matching after a landmark edit (corrkit.rematch) and the CLI's --confidence / --suggestions."""
+
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from meshes import bumpy_torus, permuted_copy, write_off
+
+from corrkit import fmap
+from corrkit.pipeline import run_match
+from corrkit.rematch import PairSession
+from corrkit.shape import Shape
+
+PARAMS = {"k_max": 24, "k_step": 4, "smooth_steps": 1}
+INIT = {"k": 10, "descriptor_k": 24}
+
+
+@pytest.fixture(scope="module")
+def pair():
+    V, F = bumpy_torus(32, 14)
+    V2, F2, perm = permuted_copy(V, F, seed=6)
+    return Shape(V, F), Shape(V2, F2), perm
+
+
+def _landmarks(perm, targets):
+    targets = np.asarray(targets)
+    return np.stack([perm[targets], targets], axis=1)
+
+
+def test_fast_then_full_stage_with_every_landmark_pinned(pair):
+    M, N, perm = pair
+    session = PairSession(M, N, init_params=INIT, refine_params=PARAMS, fast_params={"samples": 200}, threads=1)
+    session.prepare()
+    lm = _landmarks(perm, [3, 150, 301])
+    steps = []
+    results = list(session.rematch(lm, full=True, on_step=lambda stage, s: steps.append(stage)))
+    assert [r.stage for r in results] == ["fast", "full"]
+    assert set(steps) == {"fast", "full"}
+    for r in results:
+        np.testing.assert_array_equal(r.p2p[lm[:, 1]], lm[:, 0])
+        assert r.residuals.shape == (3,)
+        assert np.mean(r.p2p == perm) > 0.9
+        assert r.timings["since_edit"] >= r.timings["refinement"] > 0
+    # The full stage is the pipeline's own result for these landmarks.
+    ref = run_match(M, N, lm, init_params=INIT, refiner="ifm", refine_params=PARAMS, threads=1)
+    np.testing.assert_array_equal(results[-1].p2p, ref.p2p)
+    conf = session.confidence(results[-1])
+    assert conf.shape == (N.n_vertices,) and conf.min() >= 0 and conf.max() <= 1
+    picks = session.suggestions(results[-1], 3, confidence=conf)
+    assert len(picks) == 3 and not set(picks.tolist()) & set(lm[:, 1].tolist())
+
+
+def test_an_edit_computes_only_the_new_landmarks_descriptor_columns(pair, monkeypatch):
+    M, N, perm = pair
+    session = PairSession(M, N, init_params=INIT, refine_params=PARAMS, fast_params={"samples": 200}, threads=1)
+    session.prepare()
+    list(session.rematch(_landmarks(perm, [3, 150])))
+    computed = []
+    original = fmap.orientation_operators
+
+    def counting(V, F, evecs, descriptors, setup=None):
+        computed.append(descriptors.shape[1])
+        return original(V, F, evecs, descriptors, setup)
+
+    monkeypatch.setattr(fmap, "orientation_operators", counting)
+    list(session.rematch(_landmarks(perm, [3, 150, 77])))  # vertex 77 is new to these shapes
+    # one new landmark on each shape: its landmark_energies (16) columns only
+    assert computed == [16, 16]
+
+
+def test_a_cancelled_rematch_stops_between_steps(pair):
+    M, N, perm = pair
+    session = PairSession(M, N, init_params=INIT, refine_params=PARAMS, threads=1)
+    calls = []
+
+    def cancel():
+        calls.append(1)
+        return len(calls) > 3
+
+    results = list(session.rematch(_landmarks(perm, [3]), full=True, cancel=cancel))
+    assert results == [] and session.cancelled
+    results = list(session.rematch(_landmarks(perm, [3]), full=False))
+    assert [r.stage for r in results] == ["fast"] and not session.cancelled
+
+
+def test_warm_start_from_the_previous_map_and_bad_landmarks(pair):
+    M, N, perm = pair
+    session = PairSession(M, N, init_params=INIT, refine_params=PARAMS, fast_params={"samples": 200}, threads=1)
+    (first,) = session.rematch(None)
+    (second,) = session.rematch(_landmarks(perm, [40]), warm_start="previous")
+    assert second.init.info["initialiser"] == "previous"
+    assert second.init.C.shape == (INIT["k"], INIT["k"])
+    assert second.p2p[40] == perm[40]
+    with pytest.raises(Exception, match="target"):
+        list(session.rematch(np.array([[0, N.n_vertices + 5]])))
+    with pytest.raises(ValueError, match="warm_start"):
+        list(session.rematch(None, warm_start="later"))
+
+
+def _cli(*args):
+    env = {**os.environ, "QT_QPA_PLATFORM": "offscreen"}
+    return subprocess.run([sys.executable, "-m", "corrkit.cli", *map(str, args)], capture_output=True, text=True,
+                          env=env)
+
+
+def test_cli_writes_confidence_and_suggestions_in_file_order(tmp_path):
+    # the target file has a duplicated vertex and an isolated one: outputs still follow the file's vertices
+    V, F = bumpy_torus(30, 14)
+    write_off(tmp_path / "src.off", V, F)
+    V2 = np.vstack([V, V[10], [[5.0, 5.0, 5.0]]])
+    F2 = F.copy()
+    F2[F2 == 10] = len(V)
+    F2[0] = F[0]
+    write_off(tmp_path / "tgt.off", V2, F2)
+    conf, sug = tmp_path / "conf.txt", tmp_path / "sug.txt"
+    r = _cli("match", tmp_path / "src.off", tmp_path / "tgt.off", "--set", "k_max=30", "--set", "k_step=3",
+             "--confidence", conf, "--suggestions", sug, "--n-suggestions", "4", "--quiet")
+    assert r.returncode == 0, r.stderr
+    lines = conf.read_text().splitlines()
+    assert lines[0].startswith("#")
+    values = np.loadtxt(conf)
+    assert len(values) == len(V2) and values.min() >= 0 and values.max() <= 1
+    assert values[len(V)] == values[10]  # the duplicate shares its vertex's confidence
+    assert values.mean() > 0.8  # identical geometry: a reliable map
+    text = sug.read_text()
+    assert "0-based" in text and "index-base: 0" in text
+    picks = np.loadtxt(sug, dtype=int)
+    assert len(picks) == 4 and len(set(picks.tolist())) == 4
+    assert picks.max() < len(V2) and len(V) + 1 not in picks  # never the isolated (removed) vertex
+    bad = _cli("match", tmp_path / "src.off", tmp_path / "tgt.off", "--suggestions", sug, "--n-suggestions", "0")
+    assert bad.returncode == 2 and "--n-suggestions" in bad.stderr
