@@ -1,0 +1,170 @@
+"""Latency of a re-match after a landmark edit: from the edit to the updated dense map and colours.
+
+The app's path (:class:`corrkit.rematch.PairSession`, eigenbases cached): a session is prepared
+once per pair and matched with 5 ground-truth landmarks; then a sequence of edits (add a landmark,
+move one to another ground-truth point, delete one, ...) is timed, each from the call of
+``rematch`` to the first (IFM*) dense map, plus the correspondence colours the views show
+(:func:`corrkit.export.position_colors` pulled back through the map) and, separately, the
+confidence colours' values (:meth:`PairSession.confidence`). The baseline, in the same process, is
+the whole pipeline for the same landmarks without the session's caches (``run_match`` on fresh
+shapes whose eigenbases come from the disk cache): the speed-up is that ratio.
+
+Pairs: FAUST_r 080 -> 081 (5k vertices each), and 080 (5k) -> 081 remeshed to 50k vertices (the
+target of ``benchmarks/scale.py``, by Loop subdivision and quadric decimation, cached outside the
+repository); ``--both-large`` also remeshes the source. Ground truth of a remeshed shape: each
+``.vts`` point moved to the nearest remeshed vertex.
+
+    python benchmarks/rematch_latency.py --sizes 5000,50000 --edits 6 --threads 2 \\
+        --json benchmarks/results/rematch_latency.json
+
+Timings on a shared machine are noisy: compare the ratio within one run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "benchmarks"))
+
+from corrkit.datasets import LANDMARK_ROWS, read_vts, resolve_dataset  # noqa: E402
+
+SOURCE, TARGET = "tr_reg_080", "tr_reg_081"
+EXTRA_ROWS = (2500, 1200, 3800, 600, 4200, 1900, 3100, 250)  # .vts rows the edits add or move to
+
+
+def _shape(path: Path):
+    import warnings
+
+    from corrkit.errors import ShapeWarning
+    from corrkit.shape import Shape
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ShapeWarning)
+        return Shape.load(path)
+
+
+def _pair(size: int, both_large: bool):
+    """``(source path, target path, gt rows of source (file idx), gt rows of target (file idx))``."""
+    from scale import ground_truth_lines, remeshed
+
+    data = resolve_dataset("faust_r")
+    src, tgt = data / f"{SOURCE}.off", data / f"{TARGET}.off"
+    vs, vt = read_vts(data / "corres" / f"{SOURCE}.vts"), read_vts(data / "corres" / f"{TARGET}.vts")
+    if size > 6000:
+        big_t = remeshed(tgt, size)
+        vt, tgt = ground_truth_lines(tgt, big_t, vt), big_t
+        if both_large:
+            big_s = remeshed(src, size)
+            vs, src = ground_truth_lines(src, big_s, vs), big_s
+    return src, tgt, vs, vt
+
+
+def _edits(count: int) -> list[list[int]]:
+    """Landmark row lists after each edit, starting from the 5 benchmark rows."""
+    rows = list(LANDMARK_ROWS)
+    out, extra = [], list(EXTRA_ROWS)
+    for i in range(count):
+        kind = i % 3
+        if kind == 0 or len(rows) <= 3:  # add
+            rows = [*rows, extra.pop(0) if extra else 100 + i]
+        elif kind == 1:  # move the last one to another point
+            rows = [*rows[:-1], extra.pop(0) if extra else 200 + i]
+        else:  # delete the second
+            rows = [rows[0], *rows[2:]]
+        out.append(list(rows))
+    return out
+
+
+def measure(size: int, edits: int, threads: int, both_large: bool, samples: int) -> dict:
+    from corrkit.export import position_colors
+    from corrkit.pipeline import run_match
+    from corrkit.rematch import PairSession
+
+    src_path, tgt_path, vs, vt = _pair(size, both_large)
+    source, target = _shape(src_path), _shape(tgt_path)
+
+    def landmarks(rows, s=source, t=target):
+        return np.stack([s.file_to_clean[vs[rows]], t.file_to_clean[vt[rows]]], axis=1)
+
+    session = PairSession(source, target, fast_params={"samples": samples}, threads=threads)
+    t = time.perf_counter()
+    prep = session.prepare()
+    prep["total"] = time.perf_counter() - t
+    t = time.perf_counter()
+    (first,) = session.rematch(landmarks(list(LANDMARK_ROWS)))
+    first_seconds = time.perf_counter() - t
+    src_colors = position_colors(source)
+    records = []
+    for rows in _edits(edits):
+        lm = landmarks(rows)
+        t = time.perf_counter()
+        (result,) = session.rematch(lm)
+        colors = src_colors[result.p2p]
+        t_map = time.perf_counter() - t
+        t2 = time.perf_counter()
+        conf = session.confidence(result)
+        t_conf = time.perf_counter() - t2
+        assert np.array_equal(result.p2p[lm[:, 1]], lm[:, 0]) and colors.shape == (target.n_vertices, 3)
+        records.append({"landmarks": len(rows), "map_and_colours": t_map, "initial_map": result.timings["initial_map"],
+                        "refinement": result.timings["refinement"], "confidence": t_conf,
+                        "mean_confidence": float(conf.mean())})
+        print(f"  {size}: {len(rows)} landmarks: map + colours {t_map:.2f} s (initial map "
+              f"{result.timings['initial_map']:.2f}, IFM* {result.timings['refinement']:.2f}), confidence "
+              f"{t_conf:.2f} s", flush=True)
+    # The baseline: the same pipeline on fresh shapes (eigenbases from the disk cache, nothing else reused).
+    fresh_s, fresh_t = _shape(src_path), _shape(tgt_path)
+    lm = landmarks(_edits(edits)[-1], fresh_s, fresh_t)
+    t = time.perf_counter()
+    run_match(fresh_s, fresh_t, lm, refiner="ifm", refine_params={"samples": samples}, threads=threads)
+    cold = time.perf_counter() - t
+    med = float(np.median([r["map_and_colours"] for r in records]))
+    return {"size": size, "n_source": source.n_vertices, "n_target": target.n_vertices, "prepare": prep,
+            "first_match": first_seconds, "edits": records, "median_map_and_colours": med,
+            "median_confidence": float(np.median([r["confidence"] for r in records])),
+            "median_initial_map": float(np.median([r["initial_map"] for r in records])),
+            "median_refinement": float(np.median([r["refinement"] for r in records])),
+            "cold_pipeline": cold, "speedup": cold / med}
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--sizes", default="5000,50000")
+    ap.add_argument("--edits", type=int, default=6)
+    ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--samples", type=int, default=500)
+    ap.add_argument("--both-large", action="store_true", help="remesh the source to the size too")
+    ap.add_argument("--json", type=Path)
+    args = ap.parse_args(argv)
+    from corrkit.threads import set_thread_budget
+
+    set_thread_budget(args.threads)
+    load0 = os.getloadavg()[0]
+    rows = [measure(int(s), args.edits, args.threads, args.both_large, args.samples) for s in args.sizes.split(",")]
+    load1 = os.getloadavg()[0]
+    print("| source n | target n | prepare s (once) | edit -> map + colours, median s | initial map s | IFM* s | "
+          "confidence s | whole pipeline s (same process) | speed-up |")
+    print("|---|---|---|---|---|---|---|---|---|")
+    for r in rows:
+        print(f"| {r['n_source']} | {r['n_target']} | {r['prepare']['total']:.2f} | "
+              f"**{r['median_map_and_colours']:.2f}** | "
+              f"{r['median_initial_map']:.2f} | {r['median_refinement']:.2f} | {r['median_confidence']:.2f} | "
+              f"{r['cold_pipeline']:.2f} | {r['speedup']:.1f}x |")
+    print(f"\nLoad average (1 min) at start / end: {load0:.1f} / {load1:.1f} on {os.cpu_count()} cores; "
+          f"--threads {args.threads}.")
+    if args.json:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps({"rows": rows, "load": [load0, load1], "threads": args.threads}, indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
