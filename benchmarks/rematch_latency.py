@@ -102,7 +102,7 @@ def measure(size: int, edits: int, threads: int, both_large: bool, samples: int)
     t = time.perf_counter()
     (first,) = session.rematch(landmarks(list(LANDMARK_ROWS)))
     first_seconds = time.perf_counter() - t
-    src_colors = position_colors(source)
+    src_colors = position_colors(source.vertices)
     records = []
     for rows in _edits(edits):
         lm = landmarks(rows)

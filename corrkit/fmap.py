@@ -98,6 +98,21 @@ def multiplication_operators(evecs: np.ndarray, mass: np.ndarray, descriptors: n
     return out
 
 
+def _probes(n: int) -> np.ndarray:
+    """Two fixed random vectors of length ``n`` (seeded), whose dot products fingerprint a column."""
+    return np.random.default_rng(20240613).standard_normal((2, n))
+
+
+def _fingerprint(rows: np.ndarray, probes: np.ndarray) -> tuple:
+    """A key per row of ``rows (p, n)``: its exact dot products with the probes and its sum of squares.
+
+    Each is a dot product of one row on its own, so a row gets the same key whatever else is in
+    ``rows`` (a differently rounded key would only cost a recomputation); different rows colliding
+    on all three values would need a measure-zero coincidence.
+    """
+    return tuple((float(r @ probes[0]), float(r @ probes[1]), float(r @ r)) for r in rows)
+
+
 _OPERATOR_CACHE: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 #: Per-column operators kept per shape by :func:`cached_operators` (most recently used).
 OPERATOR_CACHE_ENTRIES = 4096
@@ -108,23 +123,20 @@ def cached_operators(shape, kind: str, evecs: np.ndarray, descriptors: np.ndarra
     (``"orientation"``) of ``shape``, ``(p, k, k)``, reusing the columns computed before.
 
     Each column's operator depends only on the shape, the basis and that column, so it is cached
-    per :class:`~corrkit.shape.Shape` object, keyed by the content of the basis and of the column:
+    per :class:`~corrkit.shape.Shape` object, keyed by fingerprints of the basis and of the column:
     re-fitting an initial map after a landmark edit computes only the new landmarks' columns. The
     columns not cached are computed in one call on their own sub-matrix (all of ``descriptors``
     when none is cached, exactly the uncached call).
     """
-    import hashlib
     from collections import OrderedDict
-
-    def digest(a: np.ndarray) -> bytes:
-        return hashlib.blake2b(memoryview(np.ascontiguousarray(a)).cast("B"), digest_size=16).digest()
 
     entry = _OPERATOR_CACHE.get(shape)
     if entry is None:
         entry = _OPERATOR_CACHE[shape] = OrderedDict()
-    basis = (kind, evecs.shape, digest(evecs))
+    probes = _probes(len(evecs))
+    basis = (kind, evecs.shape, _fingerprint(np.ascontiguousarray(evecs.T), probes))
     columns = np.ascontiguousarray(descriptors.T)
-    keys = [(basis, digest(col)) for col in columns]
+    keys = [(basis, key) for key in _fingerprint(columns, probes)]
     missing = [i for i, key in enumerate(keys) if key not in entry]
     if missing:
         sub = descriptors if len(missing) == len(keys) else descriptors[:, missing]
