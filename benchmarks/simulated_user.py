@@ -53,28 +53,42 @@ def _done(path: Path) -> set[tuple]:
 
 
 def run_pair(pair, placements, clicks: int, stage: str, refine_params: dict, seed: int,
-             warm_start: str) -> list[dict]:
-    """The error curves of one pair, one record per placement (click 0 shared)."""
+             warm_start: str, full_at: tuple[int, ...] = ()) -> list[dict]:
+    """The error curves of one pair, one record per placement (click 0 shared).
+
+    ``full_at``: click counts at which the full method's error is also recorded (``errors_full``)
+    when the clicks follow the fast stage's maps.
+    """
     from corrkit.geometry import farthest_point_sampling
     from corrkit.rematch import PairSession
 
     session = PairSession(pair.source, pair.target, refine_params=refine_params)
     session.prepare()
     full = stage == "full"
+    full_errors: dict[int, float] = {}
 
-    def match(landmarks):
-        *_, last = session.rematch(landmarks, full=full, warm_start=warm_start if landmarks is not None else "init")
-        return last
+    def match(landmarks, click):
+        want_full = full or click in full_at
+        results = list(session.rematch(landmarks, full=want_full,
+                                       warm_start=warm_start if landmarks is not None else "init"))
+        if want_full and not full:
+            full_errors[click] = pair.mean_error(results[-1].p2p)
+            session.previous = results[0]
+            return results[0]
+        return results[-1]
 
     t = time.perf_counter()
-    start = match(None)
+    start = match(None, 0)
     base = {"error": pair.mean_error(start.p2p), "seconds": time.perf_counter() - t}
+    base_full = dict(full_errors)
     records = []
     n = pair.target.n_vertices
     for placement in placements:
         rng = np.random.default_rng(seed + sum(map(ord, pair.name)))
         order = farthest_point_sampling(pair.target.vertices, clicks, 0) if placement == "fps" else None
         session.previous = start
+        full_errors.clear()
+        full_errors.update(base_full)
         result, landmarks = start, []
         errors, seconds, clicked = [base["error"]], [base["seconds"]], []
         for c in range(clicks):
@@ -95,16 +109,17 @@ def run_pair(pair, placements, clicks: int, stage: str, refine_params: dict, see
                 continue
             landmarks.append((src, tgt))
             t = time.perf_counter()
-            result = match(np.array(landmarks))
+            result = match(np.array(landmarks), c + 1)
             seconds.append(time.perf_counter() - t)
             errors.append(pair.mean_error(result.p2p))
             clicked.append([j, src, tgt])
-        records.append({"placement": placement, "errors": errors, "seconds": seconds, "clicks": clicked})
+        records.append({"placement": placement, "errors": errors, "seconds": seconds, "clicks": clicked,
+                        "errors_full": {str(k): v for k, v in full_errors.items()}})
     return records
 
 
 def run(sets: list[str], out: Path, placements: list[str], clicks: int, stage: str, refine_params: dict,
-        seed: int, warm_start: str, config: str, limit: int | None) -> None:
+        seed: int, warm_start: str, config: str, limit: int | None, full_at: tuple[int, ...] = ()) -> None:
     done = _done(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     for set_name in sets:
@@ -116,7 +131,7 @@ def run(sets: list[str], out: Path, placements: list[str], clicks: int, stage: s
                 continue
             t = time.perf_counter()
             pair = load_pair(spec)
-            recs = run_pair(pair, todo, clicks, stage, refine_params, seed, warm_start)
+            recs = run_pair(pair, todo, clicks, stage, refine_params, seed, warm_start, full_at)
             with out.open("a") as f:
                 for r in recs:
                     f.write(json.dumps({"set": set_name, "pair": name, "config": config, "stage": stage,
@@ -143,6 +158,12 @@ def summary(records: list[dict]) -> dict:
             E = 1000 * np.array([c[:width] for c in curves])
             table[set_name][placement] = {"mean": E.mean(0).tolist(), "max": E.max(0).tolist(),
                                           "above50": (E > 50).sum(0).tolist(), "pairs": len(curves)}
+            full = [r.get("errors_full") or {} for r in records if r["set"] == set_name and r["placement"] == placement]
+            for click in sorted({k for f in full for k in f}, key=int):
+                vals = 1000 * np.array([f[click] for f in full if click in f])
+                table[set_name][placement].setdefault("full", {})[click] = {
+                    "mean": float(vals.mean()), "max": float(vals.max()), "above50": int((vals > 50).sum()),
+                    "pairs": len(vals)}
     return table
 
 
@@ -161,6 +182,16 @@ def markdown(table: dict) -> str:
                 lines.append(f"| {placement} | " + " | ".join(f"{m:.1f} ({x:.0f})" for m, x in
                                                           zip(v["mean"][:width], v["max"][:width], strict=True)) + " |")
         lines.append("")
+        fulls = [(p, by[p]["full"]) for p in PLACEMENTS if p in by and by[p].get("full")]
+        if fulls:
+            lines.append("Full method (IFM) at the same clicks: mean (worst pair, pairs > 50)")
+            lines.append("")
+            lines.append("| placement | " + " | ".join(f"{c} clicks" for c in fulls[0][1]) + " |")
+            lines.append("|---|" + "---|" * len(fulls[0][1]))
+            for placement, f in fulls:
+                lines.append(f"| {placement} | " + " | ".join(f"{v['mean']:.1f} ({v['max']:.0f}, {v['above50']})"
+                                                          for v in f.values()) + " |")
+            lines.append("")
     return "\n".join(lines)
 
 
@@ -195,6 +226,8 @@ def main(argv: list[str] | None = None) -> int:
     r.add_argument("--stage", choices=("fast", "full"), default="full")
     r.add_argument("--set", action="append", default=[], metavar="NAME=VALUE", help="refiner parameter")
     r.add_argument("--warm-start", choices=("init", "previous"), default="init")
+    r.add_argument("--full-at", default="", help="with --stage fast: click counts at which the full method's "
+                   "error is recorded too (e.g. 0,3)")
     r.add_argument("--config", default="default", help="label of this configuration in the records")
     r.add_argument("--seed", type=int, default=0)
     r.add_argument("--limit", type=int)
@@ -211,7 +244,7 @@ def main(argv: list[str] | None = None) -> int:
         set_thread_budget(args.threads)
         params = dict(item.split("=", 1) for item in args.set)
         run(args.sets, args.out, args.placements.split(","), args.clicks, args.stage, params, args.seed,
-            args.warm_start, args.config, args.limit)
+            args.warm_start, args.config, args.limit, tuple(int(c) for c in args.full_at.split(",") if c))
         return 0
     table = summary(load_records(args.records, args.config))
     print(markdown(table))

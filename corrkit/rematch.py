@@ -93,7 +93,8 @@ class PairSession:
 
     ``init``/``init_params``: the initialiser plugin (default ``fmap``); ``refiner``/``refine_params``:
     the full method (default ``ifm``); ``fast_params``: parameters overriding ``refine_params`` in
-    the fast stage (default :data:`FAST_PARAMS`; None: no fast stage); ``threads``: the thread
+    the fast stage (default :data:`FAST_PARAMS`; None, or a refiner that declares none of them: no
+    fast stage, the full method only); ``threads``: the thread
     budget of every stage (None: all cores, as ``corrkit match``).
     """
 
@@ -107,8 +108,10 @@ class PairSession:
         self.init_spec, self.refine_spec = reg.get("initialiser", init), reg.get("refiner", refiner)
         self.init_values = self.init_spec.resolve(init_params)
         self.full_values = self.refine_spec.resolve(refine_params)
-        self.fast_values = None if fast_params is None else self.refine_spec.resolve(
-            {**(refine_params or {}), **fast_params})
+        declared = {q.name for q in self.refine_spec.params}
+        fast = {k: v for k, v in (fast_params or {}).items() if k in declared}
+        # A refiner without the fast stage's parameters (nn, or one that declares no samples) runs once.
+        self.fast_values = self.refine_spec.resolve({**(refine_params or {}), **fast}) if fast else None
         self.threads = threads
         self.cancelled = False
         self.prepared = False

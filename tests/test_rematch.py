@@ -131,3 +131,11 @@ def test_cli_writes_confidence_and_suggestions_in_file_order(tmp_path):
     assert picks.max() < len(V2) and len(V) + 1 not in picks  # never the isolated (removed) vertex
     bad = _cli("match", tmp_path / "src.off", tmp_path / "tgt.off", "--suggestions", sug, "--n-suggestions", "0")
     assert bad.returncode == 2 and "--n-suggestions" in bad.stderr
+
+
+def test_a_refiner_without_samples_runs_one_stage(pair):
+    M, N, perm = pair
+    session = PairSession(M, N, init_params=INIT, refiner="nn", threads=1)
+    results = list(session.rematch(_landmarks(perm, [3, 9])))
+    assert [r.stage for r in results] == ["full"]
+    assert results[0].p2p[9] == perm[9]
