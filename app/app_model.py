@@ -49,6 +49,7 @@ class AppModel:
         c.events.started.connect(lambda _job: self.runs.cancel())  # a run's map would miss the new landmarks
         self.loader.events.loaded.connect(self._on_loaded)
         self.runs.events.step_computed.connect(self._on_step_computed)
+        self.runs.events.step_applied.connect(self._on_step_applied)
 
     def _on_loaded(self, result) -> None:
         # after the views took the new shapes (Loader.events.shapes): colours can be shown
@@ -64,6 +65,11 @@ class AppModel:
             m = self.session
             keys = [(m.file_index(0, s), m.file_index(1, t)) for s, t in run.landmarks]
             self.correction.note_run_residuals(keys, residuals)
+
+    def _on_step_applied(self, res: StepResult) -> None:
+        # the worker's confidence colours the step's map (confidence colours, suggestions)
+        if res.p2p is not None and res.confidence is not None and self.session.p2p is res.p2p:
+            self.correction.provide_confidence(res.p2p, res.confidence)
 
     @property
     def busy(self) -> bool:

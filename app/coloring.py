@@ -273,9 +273,9 @@ class Colouring:
             low = float(np.mean(conf < 0.5))
             return Legend(
                 "confidence",
-                f"Confidence of the map on the target, without ground truth: pale = reliable, dark red = likely "
-                f"wrong (mean {float(np.mean(conf)):.2f}; {100 * low:.0f}% of the vertices below 0.5). Suggest "
-                f"landmark (S) proposes where one more pair helps most. Map: {m.display_map_label}." + lm_note,
+                f"Confidence of the map on the target (no ground truth needed): pale = reliable, dark red = "
+                f"likely wrong; mean {float(np.mean(conf)):.2f}, {100 * low:.0f}% of the vertices below 0.5. "
+                f"Suggest landmark (S) shows where one more pair helps most. Map: {m.display_map_label}.",
             )
         if self.mode == "error":
             if self.errors is None:

@@ -157,7 +157,9 @@ class Correction:
         key = self.landmark_key()
         if self.job is not None and self.job.key != key:
             self.cancel()
-        if self.auto and kind in ("push", "redo") and not self.up_to_date and self.job is None:
+        # after an undo to a state without a map (before the first edit), nothing is re-matched
+        wanted = kind in ("push", "redo") or (kind == "undo" and m.p2p is not None)
+        if self.auto and wanted and not self.up_to_date and self.job is None:
             self.rematch()
 
     def _on_pair(self) -> None:
@@ -292,6 +294,10 @@ class Correction:
             return
         self.confidence_values = (weakref.ref(target), np.asarray(values, dtype=np.float64))
         self.events.confidence.emit()
+
+    def provide_confidence(self, p2p: np.ndarray, values: np.ndarray) -> None:
+        """The confidence of map ``p2p``, computed elsewhere (a pipeline run's worker)."""
+        self._apply_confidence(None, p2p, values)
 
     def request_confidence(self) -> int | None:
         """Compute the shown map's confidence on a worker unless known; returns the task id (None: known or no map)."""

@@ -29,6 +29,8 @@ class CorrectionUI:
         self.workbench = workbench
         self.actions = None
         self._waiting_for_suggestion = False
+        if workbench is not None:  # a re-match uses the pipeline panel's methods and parameters
+            self.correction.settings_provider = workbench.panel.settings
         ev = self.correction.events
         ev.started.connect(self._on_started)
         ev.stage.connect(self._on_stage)

@@ -8,9 +8,10 @@ settings are unchanged), then consumes the refiner's step iterator
 budget*: **Step** adds one, **Run**/**Resume** make it unlimited, **Pause** sets it to zero (the
 step in progress finishes and is shown). **Cancel** stops the worker after the step in progress and
 the UI forgets the run at once, so the map of the last *completed* step stays. Each step's dense
-map and metrics (energy, coverage, Dirichlet smoothness, mean geodesic error with ground truth) are
-computed on the worker; the owning thread only applies them (``SessionModel.set_map``, plot point),
-so the UI never waits for the numerics.
+map and metrics (energy, coverage, Dirichlet smoothness, the mean confidence of
+:mod:`corrkit.confidence`, mean geodesic error with ground truth) are computed on the worker; the
+owning thread only applies them (``SessionModel.set_map``, plot point), so the UI never waits for
+the numerics.
 
 Errors per step come from a :class:`corrkit.export.GeodesicErrorEvaluator`. It covers every
 ground-truth row unless there are more than :attr:`RunController.evaluator_sources` distinct
@@ -77,6 +78,7 @@ class StepResult:
     errors: np.ndarray | None = None  # per ground-truth row used (all rows when errors_exact)
     errors_exact: bool = False  # True when ``errors`` covers every ground-truth row
     gt_rows: int = 0  # number of ground-truth rows
+    confidence: np.ndarray | None = None  # (n,) per target vertex, :func:`corrkit.confidence.map_confidence`
 
     @property
     def mean_error(self) -> float | None:
@@ -352,6 +354,12 @@ class RunController:
                                        label=s.label)
                     # a refiner on samples computes its energy on the samples (its own plot series)
                     row["energy_sampled"] = "p2p_samples" in state.info
+                    confidence = None
+                    if p2p is not None:  # quality without ground truth, for the plot and the colours
+                        from corrkit.confidence import map_confidence
+
+                        confidence = map_confidence(run.source, run.target, p2p, state.C, run.landmarks)
+                        row["confidence"] = float(np.mean(confidence))
                     errors, errors_exact = None, False
                     if run.evaluator is not None and p2p is not None:
                         errors, errors_exact = run.evaluator.errors(p2p), exact
@@ -360,7 +368,7 @@ class RunController:
                     if run.cancelled:
                         return
                     post(partial(self._on_step, StepResult(run.run_id, state, p2p, row, time.perf_counter() - t0,
-                                                           errors, errors_exact, rows)))
+                                                           errors, errors_exact, rows, confidence)))
                     if state.final:
                         post(partial(self._on_finished, run.run_id))
                         return

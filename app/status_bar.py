@@ -40,6 +40,9 @@ class StatusBar:
 
     def result(self, text: str) -> None:
         """Keep ``text`` (a run's result line) until the next result ("" hides it)."""
+        bar = self.result_label.parentWidget()
+        # at most 40% of the bar, so the message on the left keeps room in a narrow window
+        self.result_label.setMaximumWidth(int(min(460, 0.4 * bar.width())) if bar is not None else 460)
         width = self.result_label.maximumWidth() - 12
         self.result_label.setText(self.result_label.fontMetrics().elidedText(text, Qt.TextElideMode.ElideRight, width))
         self.result_label.setToolTip(text)

@@ -198,3 +198,26 @@ def click_vertex(qtbot, view, v: int) -> None:
 
     pos = view.vertex_widget_pos(v)
     qtbot.mouseClick(view, Qt.MouseButton.LeftButton, pos=pos.toPoint())
+
+
+def click_on_vertex(qtbot, view, v: int) -> int:
+    """Left-click on a widget pixel where ``view`` picks vertex ``v`` (or, if none near its projection
+    does, the vertex nearest to it); returns the vertex the pixel picks. For vertices on a mesh border,
+    where the rounded projection may fall just outside the surface."""
+    from PySide6.QtCore import QPoint, QPointF, Qt
+
+    pos = view.vertex_widget_pos(v)
+    best, best_d = None, np.inf
+    for dx in range(-3, 4):
+        for dy in range(-3, 4):
+            p = QPoint(round(pos.x()) + dx, round(pos.y()) + dy)
+            img = view.widget_to_image(QPointF(p))
+            hit = None if img is None else view.pick_pixel(*img)
+            if hit is None:
+                continue
+            d = np.linalg.norm(view.vertices[hit] - view.vertices[v]) + 1e-9 * (abs(dx) + abs(dy))
+            if d < best_d:
+                best, best_d = (p, hit), d
+    assert best is not None, "no pixel near the vertex picks the surface"
+    qtbot.mouseClick(view, Qt.MouseButton.LeftButton, pos=best[0])
+    return int(best[1])

@@ -489,6 +489,9 @@ def test_without_ground_truth_the_plot_shows_intrinsic_measures(qtbot, window, m
     rows = wb.controller.history
     assert len(rows) == wb.plot.point_count() == 3
     assert all(np.isnan(r["mean_error"]) and 0 < r["coverage"] <= 1 and r["smoothness"] > 0 for r in rows)
+    # the steps carry the map's mean confidence, which Auto now shows (higher is better)
+    assert all(0 <= r["confidence"] <= 1 for r in rows) and wb.plot.shown_metric == "confidence"
+    assert "higher is better" in wb.plot.plot.getAxis("left").labelText
     assert not wb.plot.tabs.isTabEnabled(1)  # no CQC without ground truth
     for metric in ("coverage", "smoothness", "energy_per_k"):
         wb.plot.set_metric(metric)
