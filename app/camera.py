@@ -176,18 +176,32 @@ class OrbitCamera:
         """Zoom in for positive ``steps`` (wheel notches), keeping distance in a sane range."""
         self.distance = float(np.clip(self.distance * 0.85**steps, 0.02 * self.radius, 50 * self.radius))
 
-    def frame_point(self, point: np.ndarray, normal: np.ndarray, extent: float, fill: float = 0.45) -> None:
-        """Look at ``point`` along ``-normal`` (from outside the surface), the current up kept as well
-        as possible, from the distance at which a disc of radius ``extent`` spans ``fill`` of the
-        smaller image side (a suggested region, framed)."""
-        f = -np.asarray(normal, dtype=np.float64)
-        f /= max(np.linalg.norm(f), 1e-300)
-        y = self.R[1] - (self.R[1] @ f) * f  # image down, as now, orthogonal to the new view
-        if np.linalg.norm(y) < 1e-6:
-            y = self.R[0] - (self.R[0] @ f) * f
-        y /= np.linalg.norm(y)
-        x = np.cross(y, f)
-        self.R = _orthonormalise(np.stack([x, y, f]))
+    def frame_point(self, point: np.ndarray, normal: np.ndarray, extent: float, fill: float = 0.45,
+                    max_elevation_deg: float = 35.0) -> None:
+        """Look at ``point`` from the side its surface ``normal`` faces, upright, with a disc of radius
+        ``extent`` spanning ``fill`` of the smaller image side (a suggested region, framed).
+
+        The view stays upright as in the home view (its up stays up): the camera turns about the
+        home up axis to face the normal's horizontal part and looks down or up by the normal's
+        elevation, at most ``max_elevation_deg``, so a point on the top of a head is seen from
+        above at an angle, not from straight overhead with the body sideways.
+        """
+        up = -self.home_R[1]  # the home view's up direction, in world coordinates
+        n = np.asarray(normal, dtype=np.float64)
+        n = n / max(np.linalg.norm(n), 1e-300)
+        horizontal = n - (n @ up) * up
+        if np.linalg.norm(horizontal) < 1e-6:  # a normal along the up axis: keep the current heading
+            horizontal = -(self.R[2] - (self.R[2] @ up) * up)
+            if np.linalg.norm(horizontal) < 1e-6:
+                horizontal = -self.home_R[2]
+        horizontal /= np.linalg.norm(horizontal)
+        limit = math.radians(max_elevation_deg)
+        elevation = float(np.clip(math.asin(float(np.clip(n @ up, -1.0, 1.0))), -limit, limit))
+        towards_eye = math.cos(elevation) * horizontal + math.sin(elevation) * up
+        f = -towards_eye  # the camera's forward axis
+        down = -(up - (up @ f) * f)
+        down /= np.linalg.norm(down)
+        self.R = _orthonormalise(np.stack([np.cross(down, f), down, f]))
         self.center = np.asarray(point, dtype=np.float64).copy()
         half = min(self.width, self.height) * fill / 2
         self.distance = float(np.clip(self.focal * extent / max(half, 1e-9), 0.02 * self.radius, 50 * self.radius))

@@ -49,6 +49,10 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="NAME=VALUE",
         help="with --run: a refiner parameter (repeatable); init.NAME=VALUE sets an initialiser parameter",
     )
+    p.add_argument("--colors", choices=("correspondence", "confidence", "error", "plain"), default=None,
+                   help="with --screenshot: the colour mode shown (confidence and error need a map; error needs --gt)")
+    p.add_argument("--suggest", action="store_true",
+                   help="with --screenshot: mark the first suggested landmark (needs a map: --run or --map)")
     p.add_argument("--size", default="1600x700", help="screenshot size WIDTHxHEIGHT (default 1600x700)")
     p.add_argument(
         "--eigen",
@@ -86,6 +90,9 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     if args.set and not args.run:
         print("corrkit-app: error: --set needs --run", file=sys.stderr)
+        return 2
+    if args.suggest and not (args.screenshot and (args.run or args.map)):
+        print("corrkit-app: error: --suggest needs --screenshot and a map (--run or --map)", file=sys.stderr)
         return 2
     size = _parse_size(args.size)
     from corrkit.allocator import tune_allocator
@@ -246,12 +253,40 @@ def _screenshot(app, args, source, target, gt, landmarks, size) -> int:
         if win.model.gt is not None:
             wb.plot.tabs.setCurrentIndex(0)
         print(f"corrkit-app: {win.status_label.text()}")
+    if not _show_colors_and_suggestion(app, win, args, deadline):
+        win.close()
+        return 1
     ok = win.save_screenshot(args.screenshot)
     win.close()
     if ok:
         print(f"corrkit-app: wrote {args.screenshot}")
         return 0
     return 1
+
+
+def _show_colors_and_suggestion(app, win, args, deadline: float) -> bool:
+    """``--colors`` and ``--suggest`` of a screenshot: wait until both are shown; False after an error."""
+
+    def wait(condition) -> bool:
+        while not condition() and time.monotonic() < deadline:
+            app.processEvents()
+            time.sleep(0.01)
+        return condition()
+
+    if args.colors:
+        win.set_color_mode(args.colors)
+        if win.colouring.mode != args.colors:
+            return False
+        wait(lambda: not win.busy)
+    if args.suggest:
+        win.correction_ui.suggest_landmark()
+        if not wait(lambda: win.interaction.suggested is not None):
+            print("corrkit-app: error: no suggestion came", file=sys.stderr)
+            return False
+        print(f"corrkit-app: {win.status_label.text()}")
+    for _ in range(5):
+        app.processEvents()
+    return not [text for level, text in win.messages if level == "error"]
 
 
 if __name__ == "__main__":  # pragma: no cover

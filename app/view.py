@@ -342,8 +342,11 @@ class MeshView(QWidget):
             font = QFont(self.font())
             font.setBold(True)
             p.setFont(font)
+            fm = QFontMetrics(font)
             for pos, text, rgb in self._visible_labels:
-                off = QPointF(7, -7)
+                # beside the marker on the right, or on its left where the text would leave the view
+                right = pos.x() + 7 + fm.horizontalAdvance(text) <= self.width() - 2
+                off = QPointF(7, -7) if right else QPointF(-7 - fm.horizontalAdvance(text), -7)
                 p.setPen(QPen(QColor(255, 255, 255)))
                 for dx, dy in ((-1, 0), (1, 0), (0, -1), (0, 1)):
                     p.drawText(pos + off + QPointF(dx, dy), text)

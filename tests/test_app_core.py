@@ -179,3 +179,24 @@ def test_back_faces_drawn_only_for_meshes_with_a_border(o3d_pool):
         assert r.vis.get_render_option().mesh_show_back_face
     finally:
         o3d_pool.release(r)
+
+
+def test_framing_a_point_looks_at_it_upright_from_its_side():
+    """Suggest landmark frames the suggested vertex: centred, seen from the side its normal faces,
+    with the home view's up still up, the elevation limited, and the region of the given radius in view."""
+    V, _ = torus()
+    cam = OrbitCamera(width=600, height=400)
+    cam.fit(V)
+    up = -cam.home_R[1]
+    for normal in ([1.0, 0, 0], [0.3, 0.2, 0.93], up, -up):
+        n = np.asarray(normal, dtype=float) / np.linalg.norm(normal)
+        p = V[17]
+        cam.frame_point(p, n, 0.2)
+        px, z = cam.project(p[None])
+        np.testing.assert_allclose(px[0], [299.5, 199.5], atol=1e-6)
+        assert z[0] > 0 and n @ (cam.eye - p) > 0  # the camera is on the side the normal faces
+        assert cam.R[1] @ up < 0  # image "down" points against up: upright
+        elevation = np.degrees(np.arcsin(np.clip(-cam.R[2] @ up, -1, 1)))
+        assert abs(elevation) <= 35 + 1e-6
+        edge, _ = cam.project((p + 0.2 * cam.R[0])[None])  # the disc's rim, beside the point
+        assert np.linalg.norm(edge[0] - px[0]) == pytest.approx(0.45 * 400 / 2)  # 45% of the smaller side

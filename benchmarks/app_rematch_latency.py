@@ -1,0 +1,164 @@
+"""Latency of a landmark edit in the app: from the click to the updated colours on screen (not a test).
+
+Run: ``python benchmarks/app_rematch_latency.py [--sizes 5000,50000] [--edits 6]`` (no display needed:
+Qt offscreen, Open3D EGL). Needs ``CORRKIT_DATASETS`` (FAUST_r).
+
+A real main window (:func:`corrkit_app.build.build_app`, re-matching after edits on, the pipeline
+panel's defaults: fmap + IFM, with IFM* on 500 samples as the first stage) opens FAUST_r 080 -> 081
+with the benchmark's 5 ground-truth landmarks; at 50k the target is 081 remeshed to about 50,000
+vertices (``benchmarks/scale.py``'s remeshing, cached outside the repository; its ground truth is
+each ``.vts`` point's nearest remeshed vertex). One re-match first prepares the pair (eigenbases
+from the disk cache or a child process, descriptor operators, geodesic solvers, samples): that is
+the *cold* time, and the baseline of the ratios. Then a sequence of edits, as a user makes them in
+landmark mode: add a pair (click on the source, then on the target), move a landmark's target
+(Move on target, then a click), delete one. For each edit:
+
+- ``first``: from the click that completes the edit to the frame that shows the first new map's
+  colours in the target view (IFM*);
+- ``full``: to the frame that shows the full method's map.
+
+The clicks go through the window's pick handler (the views' ray cast costs ~30 us, see
+``app_frame_time.py``); the re-match runs on the app's worker thread with every core (2 here).
+Medians are printed; on a shared machine the times are noisy: compare the ratios within one run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import statistics
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+os.environ.setdefault("QT_QPA_PLATFORM", "offscreen")
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT / "benchmarks"))
+
+SOURCE, TARGET = "tr_reg_080", "tr_reg_081"
+EXTRA_ROWS = (2500, 1200, 3800, 600, 4200, 1900, 3100, 250)  # .vts rows the edits add or move to
+
+
+def pair_files(size: int, folder: Path) -> dict:
+    """Mesh paths, .vts rows (file indices) and the 5-landmark pair file for one size."""
+    from corrkit.datasets import LANDMARK_ROWS, read_vts, resolve_dataset
+
+    data = resolve_dataset("faust_r")
+    src, tgt = data / f"{SOURCE}.off", data / f"{TARGET}.off"
+    vs, vt = read_vts(data / "corres" / f"{SOURCE}.vts"), read_vts(data / "corres" / f"{TARGET}.vts")
+    if size > 6000:
+        from scale import ground_truth_lines, remeshed
+
+        big = remeshed(tgt, size)
+        vt, tgt = ground_truth_lines(tgt, big, vt), big
+    rows = np.array(LANDMARK_ROWS)
+    lm = folder / f"landmarks_{size}.txt"
+    np.savetxt(lm, np.stack([vs[rows], vt[rows]], axis=1), fmt="%d", header="index-base: 0", comments="# ")
+    return {"source": src, "target": tgt, "vs": vs, "vt": vt, "landmarks": lm}
+
+
+def wait(app, condition, timeout: float = 1800.0) -> float:
+    """Process events until ``condition()``; returns the time it became true (perf_counter)."""
+    deadline = time.monotonic() + timeout
+    while not condition():
+        if time.monotonic() > deadline:
+            raise TimeoutError("the app did not get there in time")
+        app.processEvents()
+        time.sleep(0.001)
+    return time.perf_counter()
+
+
+def measure(app, size: int, edits: int, folder: Path) -> dict:
+    """Cold re-match and per-edit latencies at one size."""
+    from corrkit_app.build import build_app
+
+    files = pair_files(size, folder)
+    win = build_app(interactive=False, eigen_k=0, autosave=False, auto_rematch=True)
+    win.resize(1400, 800)
+    win.show()
+    win.open_pair(files["source"], files["target"], landmarks=[files["landmarks"]])
+    wait(app, lambda: not win.loading)
+    m, c, tv = win.model, win.app.correction, win.views[1]
+    stages: dict[str, float] = {}
+
+    def on_stage(job, stage):
+        stages[stage] = 0.0  # marked; the time is taken when the frame with its colours is drawn
+
+    c.events.stage.connect(on_stage)
+
+    def shown(stage: str) -> float:
+        # the stage's map applied (its colours go to the view at once) and the view's next frame drawn
+        return wait(app, lambda: stage in stages and not tv.pending)
+
+    t = time.perf_counter()
+    win.correction_ui.rematch_now()
+    cold_first = shown("fast") - t
+    cold_full = shown("full") - t
+    vs, vt = files["vs"], files["vt"]
+    src_clean, tgt_clean = m.source.file_to_clean, m.target.file_to_clean
+    win.set_landmark_mode(True)
+    extra = list(EXTRA_ROWS)
+    records = []
+    for i in range(edits):
+        stages.clear()
+        kind = ("add", "move", "delete")[i % 3] if len(m.landmarks) > 3 else "add"
+        if kind == "add":
+            row = extra.pop(0)
+            win.on_pick(0, int(src_clean[vs[row]]))
+            t = time.perf_counter()
+            win.on_pick(1, int(tgt_clean[vt[row]]))
+        elif kind == "move":
+            row = extra.pop(0)
+            m.select(m.landmarks[-1].uid)
+            win.interaction.set_move(1)
+            t = time.perf_counter()
+            win.on_pick(1, int(tgt_clean[vt[row]]))
+        else:
+            m.select(m.landmarks[1].uid)
+            t = time.perf_counter()
+            win.delete_selected_landmark()
+        first = shown("fast") - t
+        full = shown("full") - t
+        pairs = np.stack([m.landmark_clean(0), m.landmark_clean(1)], axis=1)
+        assert (m.p2p[pairs[:, 1]] == pairs[:, 0]).all(), "a landmark does not hold"
+        records.append({"edit": kind, "landmarks": len(m.landmarks), "first": first, "full": full})
+        print(f"  {size}: {kind:6s} ({len(m.landmarks)} landmarks): colours of the first map after {first:.2f} s, "
+              f"of the full method's after {full:.2f} s", flush=True)
+    out = {"size": size, "n_source": m.source.n_vertices, "n_target": m.target.n_vertices,
+           "cold_first": cold_first, "cold_full": cold_full,
+           "median_first": statistics.median(r["first"] for r in records),
+           "median_full": statistics.median(r["full"] for r in records), "edits": records}
+    win.interactive = False
+    win.close()
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Measure and print the table."""
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--sizes", default="5000,50000", help="target sizes (5000: FAUST_r 081 itself)")
+    ap.add_argument("--edits", type=int, default=6)
+    args = ap.parse_args(argv)
+    from PySide6.QtWidgets import QApplication
+
+    app = QApplication.instance() or QApplication([])
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for size in (int(s) for s in args.sizes.split(",")):
+            rows.append(measure(app, size, args.edits, Path(tmp)))
+    print(f"\n{'target vertices':>16s} {'cold first':>11s} {'cold full':>10s} {'first (median)':>15s} "
+          f"{'full (median)':>14s} {'cold/first':>11s}")
+    for r in rows:
+        print(f"{r['n_target']:>16d} {r['cold_first']:>10.2f}s {r['cold_full']:>9.2f}s {r['median_first']:>14.2f}s "
+              f"{r['median_full']:>13.2f}s {r['cold_first'] / r['median_first']:>10.1f}x")
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
+    print(f"(seconds from the click to the frame with the new colours; load average {load:.1f} on "
+          f"{os.cpu_count()} cores: a shared machine, compare ratios within this run)")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
