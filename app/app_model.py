@@ -59,17 +59,18 @@ class AppModel:
         # the worker's errors colour the step's map at once (no geodesic task per step)
         if res.p2p is not None and res.errors is not None and res.errors_exact:
             self.colouring.provide_errors(res.p2p, res.errors)
-        run = self.runs.active
-        residuals = res.state.info.get("landmark_residuals")
-        if residuals is not None and run is not None and run.landmarks is not None:
-            m = self.session
-            keys = [(m.file_index(0, s), m.file_index(1, t)) for s, t in run.landmarks]
-            self.correction.note_run_residuals(keys, residuals)
 
     def _on_step_applied(self, res: StepResult) -> None:
-        # the worker's confidence colours the step's map (confidence colours, suggestions)
-        if res.p2p is not None and res.confidence is not None and self.session.p2p is res.p2p:
+        # the worker's confidence and landmark residuals of the step's map (colours, suggestions, table)
+        m, run = self.session, self.runs.active
+        if res.p2p is None or m.p2p is not res.p2p:
+            return
+        if res.confidence is not None:
             self.correction.provide_confidence(res.p2p, res.confidence)
+        residuals = res.state.info.get("landmark_residuals")
+        if residuals is not None and run is not None and run.landmarks is not None:
+            keys = [(m.file_index(0, s), m.file_index(1, t)) for s, t in run.landmarks]
+            self.correction.note_run_residuals(res.p2p, keys, residuals)
 
     @property
     def busy(self) -> bool:

@@ -15,7 +15,8 @@ Alongside each map it keeps:
 
 - the landmarks' **residuals** before pinning (``state.info["landmark_residuals"]``: how far, in
   units of sqrt(area) of the source, the map would have sent each landmark's target vertex from
-  its source vertex), keyed by the pair's file indices, for the landmark table;
+  its source vertex), per map and keyed by the pairs' file indices, for the landmark table (an
+  undo shows the residuals of the map it brings back);
 - the map's **confidence** per target vertex (:func:`corrkit.confidence.map_confidence`), for the
   confidence colours, computed with the map or on request (:meth:`Correction.request_confidence`);
 - **suggestions** (:func:`corrkit.suggest.suggest_landmarks`): target vertices where one more
@@ -58,6 +59,7 @@ class Job:
     started: float = field(default_factory=time.perf_counter)
     stages: list[str] = field(default_factory=list)  # stages applied so far
     seconds: dict[str, float] = field(default_factory=dict)  # stage -> seconds from the edit to the map shown
+    timings: dict[str, dict] = field(default_factory=dict)  # stage -> the worker's timings (RematchResult.timings)
 
 
 class CorrectionEvents(SignalGroup):
@@ -96,7 +98,6 @@ class Correction:
         self.wants_confidence: Callable[[], bool] = lambda: False
         self.job: Job | None = None
         self.last_job: Job | None = None
-        self.residuals: dict[tuple[int, int], float] = {}
         self.confidence_values: tuple[Any, np.ndarray] | None = None  # (weakref to the map, (n,) values)
         self.suggestions: list[int] = []  # cleaned target vertices, most useful first
         self.suggestion_index = -1
@@ -106,6 +107,7 @@ class Correction:
         self._session = None
         self._session_key: tuple | None = None
         self._map_keys: dict[int, tuple[Any, tuple]] = {}  # id(p2p) -> (weakref(p2p), landmark key)
+        self._residuals: dict[int, tuple[Any, dict]] = {}  # id(p2p) -> (weakref(p2p), {(s, t): residual})
         self._worker_lock = threading.Lock()  # one PairSession user at a time
         model.undo_stack.applied.connect(self._on_history)
         model.events.pair.connect(self._on_pair)
@@ -130,6 +132,21 @@ class Correction:
         if p2p is not None:
             self._map_keys = {k: v for k, v in self._map_keys.items() if v[0]() is not None}
             self._map_keys[id(p2p)] = (weakref.ref(p2p), key)
+
+    def _set_residuals(self, p2p: np.ndarray, keys, residuals) -> None:
+        if residuals is None or len(residuals) != len(keys):
+            return
+        self._residuals = {k: v for k, v in self._residuals.items() if v[0]() is not None}
+        values = {tuple(map(int, k)): float(r) for k, r in zip(keys, residuals, strict=True)}
+        self._residuals[id(p2p)] = (weakref.ref(p2p), values)
+        self.events.residuals.emit()
+
+    @property
+    def residuals(self) -> dict[tuple[int, int], float]:
+        """``{(source_file, target_file): residual}`` of the shown map's landmarks (empty when unknown)."""
+        p2p = self.model.p2p
+        entry = self._residuals.get(id(p2p)) if p2p is not None else None
+        return entry[1] if entry is not None and entry[0]() is p2p else {}
 
     @property
     def up_to_date(self) -> bool:
@@ -166,7 +183,7 @@ class Correction:
         self.cancel()
         self._session, self._session_key = None, None
         self._map_keys.clear()
-        self.residuals.clear()
+        self._residuals.clear()
         self.confidence_values = None
         self._clear_suggestions()
         self.events.residuals.emit()
@@ -178,6 +195,7 @@ class Correction:
             self._register(p2p, self.landmark_key())
         if self._suggest_for is not None and self._suggest_for() is not p2p:
             self._clear_suggestions()
+        self.events.residuals.emit()  # the table shows the residuals of the map shown
 
     # --- re-matching --------------------------------------------------------------------------------
     def _session_for(self, settings):
@@ -270,12 +288,10 @@ class Correction:
         self.model.commit_map(p2p, f"re-matched after “{text}” ({name})", attach=job.trigger is not None,
                               to=job.trigger)
         self._register(self.model.p2p, job.key)
-        residuals = result.residuals
-        if residuals is not None and len(residuals) == len(job.key):
-            self.residuals = {k: float(r) for k, r in zip(job.key, residuals, strict=True)}
-            self.events.residuals.emit()
+        self._set_residuals(self.model.p2p, job.key, result.residuals)
         job.stages.append(result.stage)
         job.seconds[result.stage] = time.perf_counter() - job.started
+        job.timings[result.stage] = dict(result.timings)
         self.events.stage.emit(job, result.stage)
 
     # --- confidence --------------------------------------------------------------------------------
@@ -399,8 +415,6 @@ class Correction:
         """The residual before pinning of the landmark pair (file indices) in the shown map's computation."""
         return self.residuals.get((int(source_file), int(target_file)))
 
-    def note_run_residuals(self, pairs_file: list[tuple[int, int]], residuals) -> None:
-        """Residuals from a pipeline run's step (``pairs_file``: its landmarks' file indices, in order)."""
-        if residuals is not None and len(residuals) == len(pairs_file):
-            self.residuals = {tuple(map(int, k)): float(r) for k, r in zip(pairs_file, residuals, strict=True)}
-            self.events.residuals.emit()
+    def note_run_residuals(self, p2p: np.ndarray, pairs_file: list[tuple[int, int]], residuals) -> None:
+        """Residuals of map ``p2p`` from a run step; ``pairs_file``: its landmarks' file indices, in order."""
+        self._set_residuals(p2p, pairs_file, residuals)

@@ -24,6 +24,8 @@ from typing import NamedTuple
 import numpy as np
 from psygnal import Signal, SignalGroup
 
+from corrkit.errors import LandmarkError
+
 from . import colors as _colors
 from .model import Landmark, SessionModel
 from .tasks import TaskRunner
@@ -268,6 +270,10 @@ class Interaction:
         s, t = (first.vertex, vertex) if first.side == SOURCE else (vertex, first.vertex)
         try:
             lm = m.add_landmark(s, t)
+        except LandmarkError:
+            if first.suggested:
+                self.pending = first  # a suggestion waits for another source click
+            raise
         finally:
             self.events.changed.emit()
         self._status(f"Landmark {lm.name} added: source {lm.source} ↔ target {lm.target}.")

@@ -11,8 +11,6 @@ workbench (pipeline, plot, export) and the menus from :mod:`.actions`. File comm
 from __future__ import annotations
 
 import functools
-import os
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -503,11 +501,3 @@ class MainWindow(QMainWindow):
         for v in self.views:
             v.release()
         event.accept()
-
-
-def environment_ok() -> str | None:
-    """None if Qt can start here, else the reason (used by the command line)."""
-    if sys.platform.startswith("linux") and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
-        if os.environ.get("QT_QPA_PLATFORM", "") not in ("offscreen", "minimal", "vnc", "eglfs", "linuxfb"):
-            return "no display"
-    return None

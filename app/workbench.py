@@ -124,10 +124,11 @@ class Workbench:
         return None
 
     def run(self) -> int | None:
-        """Run (or resume) the pipeline with the panel's settings."""
+        """Run (or resume) the pipeline with the panel's settings (a running re-match stops: the run replaces it)."""
         c = self.controller
         if c.active is not None:
             return self._guard(c.run)
+        self.window.app.correction.cancel()
         return self._guard(lambda: c.run(self.panel.settings()))
 
     def step(self) -> int | None:
@@ -135,6 +136,7 @@ class Workbench:
         c = self.controller
         if c.active is not None:
             return self._guard(c.step)
+        self.window.app.correction.cancel()
         return self._guard(lambda: c.step(self.panel.settings()))
 
     def cancel(self) -> None:

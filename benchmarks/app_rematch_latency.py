@@ -15,7 +15,11 @@ landmark mode: add a pair (click on the source, then on the target), move a land
 
 - ``first``: from the click that completes the edit to the frame that shows the first new map's
   colours in the target view (IFM*);
-- ``full``: to the frame that shows the full method's map.
+- ``full``: to the frame that shows the full method's map;
+- the worker's share of ``first`` (:class:`corrkit.rematch.PairSession`: initial map plus IFM*
+  with its dense map, ``RematchResult.timings["since_edit"]``); the rest is the app's (handing
+  the map to the GUI thread, the colours' upload, the frame, and waiting for the GIL and the CPU
+  while the full method continues on the worker).
 
 The clicks go through the window's pick handler (the views' ray cast costs ~30 us, see
 ``app_frame_time.py``); the re-match runs on the app's worker thread with every core (2 here).
@@ -124,13 +128,16 @@ def measure(app, size: int, edits: int, folder: Path) -> dict:
         full = shown("full") - t
         pairs = np.stack([m.landmark_clean(0), m.landmark_clean(1)], axis=1)
         assert (m.p2p[pairs[:, 1]] == pairs[:, 0]).all(), "a landmark does not hold"
-        records.append({"edit": kind, "landmarks": len(m.landmarks), "first": first, "full": full})
-        print(f"  {size}: {kind:6s} ({len(m.landmarks)} landmarks): colours of the first map after {first:.2f} s, "
-              f"of the full method's after {full:.2f} s", flush=True)
+        worker = c.last_job.timings.get("fast", {}).get("since_edit", float("nan"))
+        records.append({"edit": kind, "landmarks": len(m.landmarks), "first": first, "full": full,
+                        "worker_first": worker})
+        print(f"  {size}: {kind:6s} ({len(m.landmarks)} landmarks): colours of the first map after {first:.2f} s "
+              f"(worker {worker:.2f} s), of the full method's after {full:.2f} s", flush=True)
     out = {"size": size, "n_source": m.source.n_vertices, "n_target": m.target.n_vertices,
            "cold_first": cold_first, "cold_full": cold_full,
            "median_first": statistics.median(r["first"] for r in records),
-           "median_full": statistics.median(r["full"] for r in records), "edits": records}
+           "median_full": statistics.median(r["full"] for r in records),
+           "median_worker_first": statistics.median(r["worker_first"] for r in records), "edits": records}
     win.interactive = False
     win.close()
     return out
@@ -150,10 +157,11 @@ def main(argv: list[str] | None = None) -> int:
         for size in (int(s) for s in args.sizes.split(",")):
             rows.append(measure(app, size, args.edits, Path(tmp)))
     print(f"\n{'target vertices':>16s} {'cold first':>11s} {'cold full':>10s} {'first (median)':>15s} "
-          f"{'full (median)':>14s} {'cold/first':>11s}")
+          f"{'of it worker':>13s} {'full (median)':>14s} {'cold/first':>11s}")
     for r in rows:
         print(f"{r['n_target']:>16d} {r['cold_first']:>10.2f}s {r['cold_full']:>9.2f}s {r['median_first']:>14.2f}s "
-              f"{r['median_full']:>13.2f}s {r['cold_first'] / r['median_first']:>10.1f}x")
+              f"{r['median_worker_first']:>12.2f}s {r['median_full']:>13.2f}s "
+              f"{r['cold_first'] / r['median_first']:>10.1f}x")
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     print(f"(seconds from the click to the frame with the new colours; load average {load:.1f} on "
           f"{os.cpu_count()} cores: a shared machine, compare ratios within this run)")

@@ -632,7 +632,10 @@ def test_menus_toolbar_and_shortcuts_come_from_the_action_table(window):
     assert acts["open"].shortcut() == QKeySequence(QKeySequence.StandardKey.Open)
     on_bar = [a for a in acts.toolbar.actions() if not a.isSeparator()]
     assert on_bar[:4] == [acts["open"], acts["landmark_mode"], acts["undo"], acts["redo"]]
-    assert [a.text() for a in on_bar[-3:]] == ["&Correspondence colours", "&Error colours", "&Plain"]
+    assert [a.text() for a in on_bar[-4:]] == ["&Correspondence colours", "C&onfidence colours", "&Error colours",
+                                               "&Plain"]
+    assert [a.iconText() for a in on_bar[-4:]] == ["Correspondence", "Confidence", "Error", "Plain"]
+    assert acts["suggest"] in on_bar and acts["suggest"].shortcut().toString() == "S"
     # enabling follows the session: nothing that needs shapes works before a pair is loaded
     assert not acts["map"].isEnabled() and not acts["export_all"].isEnabled() and acts["open"].isEnabled()
     # dock toggles join the View menu
