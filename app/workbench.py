@@ -91,6 +91,7 @@ class Workbench:
         ev.run_finished.connect(self._on_finished)
         ev.run_cancelled.connect(self._on_cancelled)
         ev.run_failed.connect(self._on_failed)
+        ev.note.connect(self._on_note)
         ev.mode.connect(self._update_buttons)
         ev.stale.connect(self._on_stale)
         m.events.pair.connect(self._on_pair_changed)
@@ -123,10 +124,11 @@ class Workbench:
         return None
 
     def run(self) -> int | None:
-        """Run (or resume) the pipeline with the panel's settings."""
+        """Run (or resume) the pipeline with the panel's settings (a running re-match stops: the run replaces it)."""
         c = self.controller
         if c.active is not None:
             return self._guard(c.run)
+        self.window.app.correction.cancel()
         return self._guard(lambda: c.run(self.panel.settings()))
 
     def step(self) -> int | None:
@@ -134,6 +136,7 @@ class Workbench:
         c = self.controller
         if c.active is not None:
             return self._guard(c.step)
+        self.window.app.correction.cancel()
         return self._guard(lambda: c.step(self.panel.settings()))
 
     def cancel(self) -> None:
@@ -170,6 +173,11 @@ class Workbench:
         self.panel.status_label.setText(f"Run {run_id}: initial map ({init.C.shape[0]}×{init.C.shape[1]}) "
                                         f"in {seconds:.2f} s; refining…")
 
+    def _on_note(self, run_id: int, text: str) -> None:
+        line = f"Run {run_id}: {text}…"
+        self.panel.status_label.setText(line)
+        self.window.status(line)
+
     def _on_step(self, res) -> None:
         st = res.state
         self._map_owner = (id(self.model.p2p), st.C, self.controller.last_settings)
@@ -192,6 +200,7 @@ class Workbench:
                 text += f"; {last.mean_error_text()}, CQC AUC {auc:.3f}"
         self.panel.status_label.setText(text + ".")
         self.window.status(text + ".")
+        self.window.show_result(text + ".")
         self._update_buttons()
 
     def _on_cancelled(self, run_id: int, last) -> None:
@@ -201,14 +210,18 @@ class Workbench:
             text = f"Run {run_id} cancelled before its first step."
         self.panel.status_label.setText(text)
         self.window.status(text)
+        self.window.show_result(text)
         self._update_buttons()
 
     def _on_failed(self, run_id: int, message: str) -> None:
         self.panel.status_label.setText(f"Run {run_id} failed: {message}")
+        self.window.show_result(f"Run {run_id} failed: {message}")
         self._update_buttons()
         self.window.show_error(message)
 
     def _on_stale(self, stale: bool) -> None:
+        if self.window.app.correction.auto:
+            stale = False  # the edit is being re-matched (Correction)
         self.panel.set_stale(stale)
         m = self.model
         if stale and m.p2p is not None and "stale" not in m.map_label:
@@ -217,6 +230,7 @@ class Workbench:
             self.window.status("Landmarks changed: the map is stale. Re-run the initial map (Pipeline panel).")
 
     def _on_pair_changed(self) -> None:
+        self.window.show_result("")
         self._map_owner = None
         self.extra_rows = []
         self.controller.history = []

@@ -74,6 +74,11 @@ def build_parser() -> argparse.ArgumentParser:
                    "coloured PLY meshes, landmarks (.txt, .pp), per-step metrics (CSV, PNG) and the session")
     m.add_argument("--session", metavar="FILE", help="write the session file (JSON) here; reopen it in the app "
                    "or re-export it with 'corrkit export'")
+    m.add_argument("--confidence", metavar="FILE", help="write the map's confidence, one value in [0, 1] per "
+                   "TARGET vertex (file order, 1 = reliable), computed without ground truth")
+    m.add_argument("--suggestions", metavar="FILE", help="write the TARGET vertices (0-based, file order) where one "
+                   "more landmark pair would help most, most useful first")
+    m.add_argument("--n-suggestions", type=int, default=5, metavar="N", help="how many suggestions (default 5)")
     m.add_argument("--gt", metavar="FILE", help="ground-truth map (same format as --out) to report the error")
     m.add_argument("--gt-one-based", action="store_true", help="the ground-truth file is 1-based")
     m.add_argument("--keep-largest", action="store_true", help="keep only the largest connected component")
@@ -209,7 +214,7 @@ def check_match_outputs(args: argparse.Namespace) -> None:
     from .atomicio import check_output_file, check_output_folder, refuse_clobber
 
     inputs = _match_inputs(args)
-    for option in ("--out", "--fmap", "--session"):
+    for option in ("--out", "--fmap", "--session", "--confidence", "--suggestions"):
         path = getattr(args, option[2:])
         if path is not None:
             check_output_file(path, option)
@@ -280,6 +285,10 @@ def _run_match_command(args, init_params, refine_params, written, check_room):
     from .shape import Shape
 
     progress = _Progress(args.quiet)
+    if args.n_suggestions < 1:
+        from .errors import ParameterError
+
+        raise ParameterError(f"--n-suggestions must be at least 1, got {args.n_suggestions}")
     t = time.perf_counter()
     source = Shape.load(args.source, keep_largest_component=args.keep_largest)
     target = Shape.load(args.target, keep_largest_component=args.keep_largest)
@@ -308,8 +317,12 @@ def _run_match_command(args, init_params, refine_params, written, check_room):
 
         evaluator = GeodesicErrorEvaluator(source, source.file_to_clean[gt], target.file_to_clean)
 
+    history: list[Any] = []  # dense maps of the last states, for the confidence's stability signal
+
     def on_step(state: Any) -> None:
         progress.step(state)
+        if (args.confidence or args.suggestions) and state.has_dense:
+            history[:] = [*history[-3:], state.p2p]
         if exporting:
             from .export import step_metrics
 
@@ -338,6 +351,8 @@ def _run_match_command(args, init_params, refine_params, written, check_room):
     if args.fmap:
         write_fmap(args.fmap, result.final.C)
         written.append(f"wrote {args.fmap}")
+    if args.confidence or args.suggestions:
+        _write_quality(args, result, [h for h in history if h is not result.p2p], progress, written)
     if exporting:
         from .export import bundle_from_match, run_exporters, write_session
 
@@ -366,6 +381,25 @@ def _test_hook(point: str) -> None:
     if name == point:
         print(f"corrkit: paused at {point}", file=sys.stderr, flush=True)
         time.sleep(float(seconds or 30))
+
+
+def _write_quality(args: argparse.Namespace, result: Any, history: list, progress: _Progress,
+                   written: list[str]) -> None:
+    """``--confidence`` and ``--suggestions``: the map's confidence and the next landmarks, in file order."""
+    from .confidence import map_confidence
+    from .mapio import write_confidence, write_suggestions
+    from .suggest import suggest_landmarks
+
+    source, target = result.source, result.target
+    conf = map_confidence(source, target, result.p2p, result.final.C, result.landmarks, history)
+    if args.confidence:
+        write_confidence(args.confidence, conf[target.file_to_clean], target.name)
+        written.append(f"wrote {args.confidence} (confidence of {target.n_file_vertices} target vertices, mean "
+                       f"{conf.mean():.3f})")
+    if args.suggestions:
+        chosen = suggest_landmarks(target, conf, result.landmarks, args.n_suggestions)
+        write_suggestions(args.suggestions, target.to_file_indices(chosen), target.name)
+        written.append(f"wrote {args.suggestions} ({len(chosen)} suggested target vertices, 0-based)")
 
 
 def _landmark_file_names(path: str, count: int) -> list[str]:

@@ -69,7 +69,7 @@ def _reduced_descriptors(shape, k: int, landmarks: np.ndarray | None, descriptor
     orientation operators grew by ~12 MB per landmark at 7k vertices; each block is reduced to
     k x k operators before the next one is built.
     """
-    from .fmap import multiplication_operators, orientation_operators
+    from .fmap import cached_operators
 
     coef, mult, rot = [], [], []
     seconds = 0.0
@@ -81,9 +81,10 @@ def _reduced_descriptors(shape, k: int, landmarks: np.ndarray | None, descriptor
             evals, phi = shape.eigenbasis(k)
         coef.append(phi.T @ (shape.mass[:, None] * desc))
         if comm:
-            mult.append(multiplication_operators(phi, shape.mass, desc))
+            # cached per shape and column: a re-fit after a landmark edit computes only the new columns
+            mult.append(cached_operators(shape, "multiplication", phi, desc))
         if orient:
-            rot.append(orientation_operators(shape.unit_vertices, shape.faces, phi, desc))  # unit-area operators
+            rot.append(cached_operators(shape, "orientation", phi, desc))
         del desc
         t = time.perf_counter()
     p = sum(c.shape[1] for c in coef)
@@ -151,6 +152,12 @@ def descriptor_fmap(
         w_desc=w_desc, w_lap=w_lap, w_comm=w_comm, w_orient=w_orient if use_orient else 0.0,
     )
     timings = {"descriptors": t_desc, "fit": time.perf_counter() - t0 - t_desc}
+    def dense() -> np.ndarray:
+        p2p = fmap_to_p2p(C, phi_M, phi_N, "adjoint")
+        if lm_N is not None:
+            p2p[lm_N] = lm_M  # every landmark pair holds in the initial map too
+        return p2p
+
     return InitialMap(C=C, info={"landmarks": landmarks, "descriptors": n_desc, "timings": timings},
-                      dense=lambda: fmap_to_p2p(C, phi_M, phi_N, "adjoint"))
+                      dense=dense)
 

@@ -17,6 +17,7 @@ from corrkit.errors import CorrkitError, LandmarkError
 MODEL_MODULES = (
     "app_model", "model", "commands", "dispatch", "tasks", "interaction", "coloring", "loading",
     "session_state", "run_controller", "files", "autosave", "colors", "camera", "geodesic", "spectral_worker",
+    "correction",
 )
 
 
@@ -197,7 +198,7 @@ def app_model(mesh_pair, app_env):
     from corrkit_app.dispatch import CallQueue
 
     q = CallQueue()
-    app = AppModel(q, eigen_k=0)
+    app = AppModel(q, eigen_k=0, auto_rematch=False)
     yield app, q
     app.shutdown()
 
@@ -328,7 +329,7 @@ def test_autosave_state_round_trip_and_restore_decisions():
     asked = []
     note = restore_landmarks(restore, fresh, None, lambda q: asked.append(q) or True)
     assert [lm.name for lm in fresh.landmarks] == ["a", "b", "1"] and fresh.dirty and not asked
-    assert note == "restored 3 unsaved landmarks"
+    assert note == "3 unsaved landmarks"
     # with a landmark file given, unsaved autosaved edits are offered, and "no" keeps the file's
     from pathlib import Path
 
