@@ -19,7 +19,8 @@ from .maps import InitialMap, RefineState, check_functional_map, check_not_colla
 from .registry import fit_to_shapes
 
 _INIT_FIX = ("Check how the initial map is made: the fmap initialiser's weights (init.w_desc, init.w_lap, "
-             "init.w_comm, init.w_orient) must be finite and w_desc, w_comm, w_orient not all zero; "
+             "init.w_comm, init.w_orient) must be finite and init.w_desc above 0 (descriptor preservation is "
+             "the only term that keeps C away from 0); "
              "check its descriptors and landmarks too.")
 _MAP_FIX = ("The initial map carried too little information or the refinement diverged: add a few "
             "landmarks, check the initialiser's weights and descriptors, or try another refiner or its defaults.")

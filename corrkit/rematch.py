@@ -183,7 +183,10 @@ class PairSession:
 
             C = resize_fmap(self.previous.C, k0, k0)
             return InitialMap(C, info={"landmarks": landmarks, "initialiser": "previous"})
+        from .pipeline import check_initial_map
+
         init = self.init_spec.load()(self.source, self.target, landmarks, **self.init_values)
+        check_initial_map(init, self.init_spec.name)  # the pipeline's degenerate-map guard
         init.info.setdefault("landmarks", landmarks)
         return init
 
@@ -227,6 +230,7 @@ class PairSession:
     def _run_stage(self, stage, values, landmarks, init, init_seconds, t0, cancel, on_step) -> RematchResult | None:
         import copy
 
+        from .pipeline import check_final_state, guard_states
         from .threads import blas_threads, thread_budget
 
         t = time.perf_counter()
@@ -234,7 +238,8 @@ class PairSession:
         run_init = copy.copy(init)
         run_init.info = dict(init.info)
         with thread_budget(self.threads), blas_threads(1):
-            iterator = self.refine_spec.load()(self.source, self.target, run_init, **values)
+            iterator = guard_states(self.refine_spec.load()(self.source, self.target, run_init, **values),
+                                    self.source.n_vertices, self.refine_spec.name)
             while True:
                 try:
                     state = next(iterator)
@@ -248,6 +253,8 @@ class PairSession:
                     return None
             if state is None:
                 raise RuntimeError(f"refiner {self.refine_spec.name} yielded no state")
+            if not state.final:  # a refiner that stopped without marking its last state
+                check_final_state(state, self.source.n_vertices, self.refine_spec.name)
             state.p2p  # noqa: B018 - the dense map, inside the timed stage
         if not history or history[-1] is not state.p2p:
             history = [*history[-3:], state.p2p]

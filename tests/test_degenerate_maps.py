@@ -171,6 +171,34 @@ def test_every_refiner_reports_a_collapsed_final_map(pair, refiner, params, coll
     assert not any(s.final for s in yielded)  # the degenerate result is never handed out
 
 
+@pytest.mark.parametrize("refiner", ["nn", "zoomout", "ifm"])
+def test_the_apps_rematch_session_is_guarded_too(pair, refiner, collapsing_pointwise_steps):
+    """The correction loop (corrkit.rematch, the app's re-match after each landmark edit) never
+    hands out a collapsed map: it raises, so the app keeps the map it shows and reports the message."""
+    from corrkit.rematch import PairSession
+
+    source, target = pair
+    params = {"k_max": 30} if refiner != "nn" else {}
+    session = PairSession(source, target, init_params=INIT, refiner=refiner, refine_params=params,
+                          fast_params=None, threads=1)
+    session.prepare()
+    results = []
+    with pytest.raises(DegenerateMapError, match=f"the map of {refiner} collapsed"):
+        for result in session.rematch(np.array([[0, 0], [150, 140]]), full=True):
+            results.append(result)
+    assert results == [] and session.previous is None
+
+
+def test_the_rematch_session_refuses_a_degenerate_initial_map(pair):
+    from corrkit.rematch import PairSession
+
+    session = PairSession(*pair, init_params=INIT, refiner="nn", fast_params=None, threads=1)
+    # past parameter parsing (which refuses NaN): what an initialiser that goes wrong hands back
+    session.init_values = {**session.init_values, "w_desc": np.nan}
+    with pytest.raises(DegenerateMapError, match="initial functional map"):
+        list(session.rematch(None, full=True))
+
+
 def test_a_nearly_empty_initial_map_collapses_nearest_neighbour(pair):
     """Without any patching: a rank-2 initial map that says almost nothing makes nn collapse."""
     source, target = pair
