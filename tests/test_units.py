@@ -211,3 +211,34 @@ def test_a_cached_eigenbasis_in_the_mesh_units_is_not_read_as_a_unit_area_one(tm
     evals, evecs = s.eigenbasis(12)
     np.testing.assert_allclose(evecs.T @ (s.mass[:, None] * evecs), np.eye(12), atol=1e-10)
     assert evals[-1] > 10.0  # unit-area eigenvalues (the raw ones are 25x smaller here)
+
+
+def test_cli_map_and_exports_with_a_target_in_millimetres(tmp_path):
+    """``corrkit match`` with the target x1000: the same map file as in metres, and the exported
+    target mesh holds the file's own (millimetre) coordinates: the normalisation never reaches the
+    user's geometry."""
+    import subprocess
+    import sys
+
+    from meshes import write_off
+
+    from corrkit.samples import sample_pair
+
+    paths = sample_pair()
+    target = Shape.load(paths["target"])
+    mm = tmp_path / "target_mm.off"
+    write_off(mm, target.vertices * 1000.0, target.faces)
+    outs = {}
+    for name, tgt in (("m", paths["target"]), ("mm", mm)):
+        out, export = tmp_path / f"map_{name}.txt", tmp_path / f"export_{name}"
+        r = subprocess.run([sys.executable, "-m", "corrkit.cli", "match", str(paths["source"]), str(tgt),
+                            "--out", str(out), "--export", str(export), "--threads", "1", "--quiet"],
+                           capture_output=True, text=True, env={**__import__("os").environ, "CORRKIT_NO_CACHE": "1"})
+        assert r.returncode == 0, r.stderr
+        outs[name] = ([line for line in out.read_text().splitlines() if not line.startswith("#")], export)
+    assert len(outs["mm"][0]) == target.n_file_vertices and outs["mm"][0] == outs["m"][0]  # the same map
+    import pymeshlab
+
+    ms = pymeshlab.MeshSet()
+    ms.load_new_mesh(str(next(p for p in outs["mm"][1].glob("*.ply") if p.name.endswith("target_mm_target.ply"))))
+    np.testing.assert_allclose(ms.current_mesh().vertex_matrix(), target.vertices * 1000.0, rtol=1e-6)
