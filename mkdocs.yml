@@ -33,6 +33,8 @@ nav:
       - File formats and index conventions: formats.md
       - Plugins: plugins.md
       - Batch matching and Dask clusters: batch.md
+      - Reliability: reliability.md
+      - Scale invariance and degenerate maps: scale_invariance.md
   - Method notes: method.md
   - Results:
       - results.md

@@ -745,3 +745,24 @@ def test_unknown_errors_are_never_the_message(corpus, tmp_path, capsys, monkeypa
         assert main(["export", str(corpus / name), str(tmp_path / "o")]) == 2
         assert "internal error" not in capsys.readouterr().err
     assert issubclass(atomicio.OutputError, CorrkitError)
+
+
+def test_an_internal_error_is_one_line_with_status_1_and_the_previous_output_kept(corpus, tmp_path, capsys,
+                                                                                  monkeypatch):
+    """Exit status 1 (a bug, not the user's): one line naming the exception, no traceback unless --debug."""
+    import corrkit.pipeline
+
+    def broken(*args, **kwargs):
+        raise RuntimeError("simulated bug in the pipeline")
+
+    monkeypatch.setenv("CORRKIT_CACHE_DIR", str(tmp_path / "cache"))
+    monkeypatch.setattr(corrkit.pipeline, "run_match", broken)
+    out = tmp_path / "map.txt"
+    out.write_text("previous\n")
+    args = ["match", str(corpus / SOURCE), str(corpus / TARGET), "--out", str(out), "--quiet"]
+    assert main(args) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("corrkit: internal error: RuntimeError: simulated bug"), err
+    assert "--debug" in err[0] and out.read_text() == "previous\n"
+    with pytest.raises(RuntimeError, match="simulated bug"):
+        main([*args, "--debug"])

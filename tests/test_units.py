@@ -124,6 +124,30 @@ def test_maps_do_not_depend_on_units_or_placement(pair, refiner, params, directi
     assert len(bad) == 0, f"{name}: {len(bad)} of {len(out.p2p)} target vertices matched differently"
 
 
+# Without landmarks (the automatic case): one scaling of each side, and both at once with a rigid motion.
+TRANSFORMS_NO_LANDMARKS = [
+    ("target x1e-3", "target", lambda V: V * 1e-3),
+    ("source x1e3", "source", lambda V: V * 1e3),
+    ("target x1e3 rotated+translated", "target", lambda V: (V @ _rotation(8).T + np.array([5.0, 1.0, -2.0])) * 1e3),
+]
+
+
+@pytest.mark.parametrize("transform", TRANSFORMS_NO_LANDMARKS, ids=[t[0] for t in TRANSFORMS_NO_LANDMARKS])
+@pytest.mark.parametrize(("refiner", "params", "direction"), REFINERS, ids=REFINER_IDS)
+def test_maps_without_landmarks_do_not_depend_on_units_or_placement(pair, refiner, params, direction, transform):
+    source, target, _ = pair
+    name, side, fn = transform
+    ref = _reference((source, target, None), f"no landmarks {refiner}{sorted(params.items())}", refiner, params)
+    if side == "source":
+        source = Shape(fn(source.vertices), source.faces)
+    else:
+        target = Shape(fn(target.vertices), target.faces)
+    out = _match(source, target, None, refiner, params)
+    assert len(np.unique(ref.p2p)) > 0.3 * len(ref.p2p)
+    bad = _untied_differences(ref, out.p2p, direction)
+    assert len(bad) == 0, f"{name}: {len(bad)} of {len(out.p2p)} target vertices matched differently"
+
+
 def test_sample_strip_target_scaled_gives_the_unscaled_map(monkeypatch):
     """The bundled strip with the defaults: the target x10 or x0.1 (issue 11: x10 once matched every
     target vertex to one source vertex)."""
