@@ -68,17 +68,19 @@ LANDMARK_OK = _ids("landmark-ok")
 GT_ERRORS = _ids("gt-error")
 SESSION_ERRORS = _ids("session-error")
 AUTOSAVE_ERRORS = _ids("autosave-error")
+PARAM_ERRORS = _ids("param-error")
 
 
 def test_corpus_covers_the_issue_list():
     names = {n for n, _ in MESH_ERRORS + MESH_OK + LANDMARK_ERRORS + LANDMARK_OK + GT_ERRORS + SESSION_ERRORS
-             + AUTOSAVE_ERRORS}
+             + AUTOSAVE_ERRORS + PARAM_ERRORS}
     for must in ["ply_nan_list_count.ply", "ply_count_nan.ply", "ply_no_format.ply", "ply_big_endian.ply",
                  "fifo.off", "zero_link.ply", "oversized.off", "lm_zero_link.txt", "lm_fifo.txt", "lm_too_many.txt",
                  "gt_base_word.txt", "gt_huge_integer.txt", "gt_fractional.npy", "session_version_string.json",
                  "session_source_string.json", "session_null.json", "session_deep.json", "session_huge_int.json",
                  "session_float_index.json", "session_landmark_3_columns.json", "autosave_view_list.json",
-                 "autosave_landmark_inf.json"]:
+                 "autosave_landmark_inf.json", "target_millimetres.off", "target_kilometres.off", "target_moved.off",
+                 "set_w_desc_nan", "set_w_lap_inf", "set_all_weights_zero"]:
         assert must in names, must
     for must in ["empty.off", "truncated.off", "random.ply", "mesh.xyz", "off_bad_counts.off", "point_cloud.ply",
                  "quads_ngons.obj", "nan.off", "inf.obj", "duplicate_vertices.off", "isolated_vertices.off",
@@ -111,6 +113,23 @@ def test_bad_mesh_gives_one_line_with_file_problem_and_fix(corpus, capsys, tmp_p
         for fragment in case.expect:
             assert fragment in line
         assert info.value.fix in line
+
+
+@pytest.mark.parametrize("name, args", PARAM_ERRORS, ids=[n for n, _ in PARAM_ERRORS])
+def test_parameters_that_would_make_a_degenerate_map_are_refused(corpus, capsys, tmp_path, name, args):
+    """Refused before any work, one line naming the parameter with its valid range; the previous map stays."""
+    out, meta, cases = corpus
+    case = cases[(name, args)]
+    mapfile = tmp_path / "map.txt"
+    mapfile.write_text("previous\n")
+    refine = ["--refine", "ifm"] if any(a.startswith("sinkhorn") for a in case.args) else []
+    code, _, err, _ = _run_cli(["match", out / SOURCE, out / TARGET, "--out", mapfile, *refine, *case.args, *FAST],
+                               capsys, tmp_path)
+    line = _one_line(err)
+    assert code == 2 and line.startswith("corrkit: error: "), line
+    for fragment in case.expect:
+        assert fragment in line
+    assert mapfile.read_text() == "previous\n"
 
 
 @pytest.mark.parametrize("name, args", LANDMARK_ERRORS, ids=[n for n, _ in LANDMARK_ERRORS])

@@ -311,6 +311,25 @@ def build(out: str | Path) -> list[Case]:
        note="30% of faces flipped at random", mirror_check=True)
     write_off(out / "colour_off.off", np.hstack([Vt, np.full((n, 4), 0.5)]), Ft, header="COFF")
     ok("colour_off.off", perm, note="COFF with per-vertex colours")
+    # --- units and placement (issue 11, item 1): the target in other units than the source, or far away
+    write_off(out / "target_millimetres.off", Vt * 1000.0, Ft)
+    ok("target_millimetres.off", perm, note="the target x 1000 (millimetres against metres)", mirror_check=True)
+    write_off(out / "target_kilometres.off", Vt * 1e-3, Ft)
+    ok("target_kilometres.off", perm, note="the target x 0.001", mirror_check=True)
+    Q, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+    Q = Q if np.linalg.det(Q) > 0 else -Q  # a rotation (det +1): a reflection would be the mirror case
+    write_off(out / "target_moved.off", (Vt @ Q.T + [2e4, -1e4, 5e3]) * 30.0, Ft)
+    ok("target_moved.off", perm, note="the target rotated, 20 km away and x 30", mirror_check=True)
+
+    # --- parameters that would make a degenerate map (issue 11, items 2 and 8): refused, exit 2
+    def bad_set(name, sets, *expect):
+        cases.append(Case(name, "param-error", tuple(expect),
+                          args=tuple(a for s in sets for a in ("--set", s))))
+
+    bad_set("set_w_desc_nan", ["init.w_desc=nan"], "w_desc", "finite")
+    bad_set("set_w_lap_inf", ["init.w_lap=inf"], "w_lap", "finite")
+    bad_set("set_all_weights_zero", ["init.w_desc=0", "init.w_lap=0", "init.w_comm=0", "init.w_orient=0"], "w_desc")
+    bad_set("set_sinkhorn_eps_nan", ["sinkhorn_eps=NaN"], "sinkhorn_eps", "finite")
 
     # --- landmark files for the pair (source.off, target.off): "source target" file indices
     inv = np.argsort(perm)  # source vertex i is target vertex inv[i]
