@@ -81,6 +81,7 @@ def main(argv: list[str] | None = None) -> int:
     r.add_argument("--out", type=Path, required=True)
     r.add_argument("--limit", type=int)
     r.add_argument("--threads", type=int, default=1)
+    r.add_argument("--decay", type=float, help="study only: corrkit.constraints.WEIGHT_DECAY for this run")
     p = sub.add_parser("report")
     p.add_argument("records", type=Path)
     args = ap.parse_args(argv)
@@ -88,6 +89,10 @@ def main(argv: list[str] | None = None) -> int:
         from corrkit.threads import set_thread_budget
 
         set_thread_budget(args.threads)
+        if args.decay is not None:
+            import corrkit.constraints
+
+            corrkit.constraints.WEIGHT_DECAY = args.decay
         run(args.set, [c for c in args.configs.split(",") if c], args.out, args.limit)
     else:
         print(report(args.records))

@@ -232,6 +232,7 @@ def main(argv: list[str] | None = None) -> int:
     r.add_argument("--seed", type=int, default=0)
     r.add_argument("--limit", type=int)
     r.add_argument("--threads", type=int, default=1)
+    r.add_argument("--decay", type=float, help="study only: corrkit.constraints.WEIGHT_DECAY for this run")
     p = sub.add_parser("report")
     p.add_argument("records", type=Path)
     p.add_argument("--config")
@@ -242,6 +243,10 @@ def main(argv: list[str] | None = None) -> int:
         from corrkit.threads import set_thread_budget
 
         set_thread_budget(args.threads)
+        if args.decay is not None:
+            import corrkit.constraints
+
+            corrkit.constraints.WEIGHT_DECAY = args.decay
         params = dict(item.split("=", 1) for item in args.set)
         run(args.sets, args.out, args.placements.split(","), args.clicks, args.stage, params, args.seed,
             args.warm_start, args.config, args.limit, tuple(int(c) for c in args.full_at.split(",") if c))

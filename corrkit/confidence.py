@@ -7,16 +7,18 @@ they are measured on, so every score is invariant to scaling either mesh.
 The signals (:func:`confidence_features`), each a non-negative number per target vertex that
 grows where the map is wrong:
 
-- ``distortion``: global metric distortion. For anchors ``a`` (farthest-point samples of the
-  target, and the landmarks), ``median_a |d_N(j, a) - d_M(p2p[j], p2p[a])|``: a vertex whose
-  distances to most anchors are not preserved lies in a misplaced region, even where the map is
-  locally smooth (an arm mapped onto the other arm);
+- ``distortion``: metric distortion against anchors ``a`` (farthest-point samples of the target,
+  and the landmarks): ``max_a |d_N(j, a) - d_M(p2p[j], p2p[a])| / (0.01 + d_N(j, a))``, the largest
+  relative change of j's geodesic distances to the anchors. Near anchors it measures the local
+  distortion; far ones catch a misplaced region even where the map is locally smooth (an arm
+  mapped onto the other arm);
 - ``stretch``: local metric distortion, ``log max(1, max_e |p2p(e)|_M / |e|_N)`` over the target
   edges e at j (a tear in the map; 0 for an isometry);
 - ``cycle``: forward/backward disagreement, ``|x_j - x_q(p2p[j])|_N`` with ``q`` the backward map
   (source -> target) recovered from ``C`` by nearest neighbour in the same spectral embedding;
-- ``entropy``: the normalised entropy of row j of a sparse Sinkhorn coupling on the final
-  embedding (an ambiguous match spreads its mass);
+- ``entropy`` and ``spread``: of row j of a sparse Sinkhorn coupling on the final embedding, its
+  normalised entropy and how far apart on the source its mass lies (an ambiguous match spreads);
+- ``descriptor``: the wave-kernel-signature mismatch between j and its match (local shape);
 - ``instability``: how far j's match moved over the last steps (``history``), when given.
 
 :func:`map_confidence` smooths them over the target (heat diffusion, so a region's signal reaches
@@ -34,9 +36,11 @@ from dataclasses import dataclass
 import numpy as np
 
 #: Signals of :func:`confidence_features`, in the order of :data:`MODEL`'s coefficients.
-FEATURES = ("distortion", "stretch", "cycle", "entropy", "instability")
+FEATURES = ("distortion", "stretch", "cycle", "entropy", "spread", "descriptor", "instability")
 #: Anchors of the distortion signal (farthest-point samples of the target).
-ANCHORS = 32
+ANCHORS = 64
+#: Offset of the distortion signal's relative deviation, in units of sqrt(area).
+DISTORTION_OFFSET = 0.01
 #: Heat-diffusion time of the smoothing, in units of area (t = SMOOTH_TIME * area).
 SMOOTH_TIME = 1e-3
 _EPS = 1e-3  # features enter the model as log(EPS + f)
@@ -80,20 +84,25 @@ def stretch_signal(source, target, p2p: np.ndarray) -> np.ndarray:
     return np.log(out)
 
 
-def distortion_signal(source, target, p2p: np.ndarray, anchors: np.ndarray) -> np.ndarray:
-    """``median_a |d_N(j, a) - d_M(p2p[j], p2p[a])|`` over target ``anchors`` (sqrt(area) units), ``(n,)``.
+def distortion_signal(source, target, p2p: np.ndarray, anchors: np.ndarray, offset: float = DISTORTION_OFFSET
+                      ) -> np.ndarray:
+    """``max_a |d_N(j, a) - d_M(p2p[j], p2p[a])| / (offset + d_N(j, a))`` over target ``anchors``, ``(n,)``.
 
-    Geodesics by the heat method; the target's rows are cached per shape, the source's are solved
-    for the anchors' images (:func:`corrkit.constraints.landmark_distances`).
+    Distances in sqrt(area) units, by the heat method; the target's rows are cached per shape, the
+    source's are solved for the anchors' images (:func:`corrkit.constraints.landmark_distances`).
+    The relative deviation weighs the anchors near j most (a local metric distortion at the
+    anchors' spacing) while any anchor whose distance the map does not keep counts (a misplaced
+    region, even one that is locally smooth); ``offset`` (about one edge) keeps the heat method's
+    error at the anchor itself from counting.
     """
     from .constraints import landmark_distances
 
     anchors = np.asarray(anchors, dtype=np.int64)
     dN = landmark_distances(target, anchors) / np.sqrt(target.area)  # (a, n)
     dM = landmark_distances(source, p2p[anchors]) / np.sqrt(source.area)  # (a, m)
-    diff = np.abs(dN - dM[:, p2p])
-    diff[~np.isfinite(diff)] = 1.0
-    return np.median(diff, axis=0)
+    rel = np.abs(dN - dM[:, p2p]) / (offset + dN)
+    rel[~np.isfinite(rel)] = 1.0 / offset  # another connected component
+    return rel.max(axis=0)
 
 
 def backward_map(C: np.ndarray, phi_M: np.ndarray, phi_N: np.ndarray) -> np.ndarray:
@@ -114,13 +123,16 @@ def cycle_signal(source, target, p2p: np.ndarray, C: np.ndarray) -> np.ndarray:
     return np.linalg.norm(V - V[q[p2p]], axis=1) / np.sqrt(target.area)
 
 
-def entropy_signal(source, target, C: np.ndarray, knn: int = 10, epsilon: float = 0.01, iterations: int = 20
-                   ) -> np.ndarray:
-    """Normalised entropy ``(n,)`` in [0, 1] of each target row of a sparse Sinkhorn coupling of ``C``.
+def coupling_signals(source, target, C: np.ndarray, knn: int = 20, epsilon: float = 0.1, iterations: int = 20
+                     ) -> dict[str, np.ndarray]:
+    """``{"entropy", "spread"}`` ``(n,)`` of a sparse Sinkhorn coupling of ``C`` (how ambiguous each match is).
 
     The coupling is the fast Sinkhorn filter's (:mod:`corrkit.sinkhorn`) between ``Phi_N`` and
-    ``Phi_M C^T`` with vertex-area marginals, the settings of IFM's pointwise step; a row's
-    entropy is divided by ``log(knn)``.
+    ``Phi_M C^T`` with vertex-area marginals (``knn`` candidates per target vertex, ``epsilon``
+    relative to the mean cost). ``entropy``: each target row's entropy divided by ``log(knn)``
+    (in [0, 1]); ``spread``: the row's coupling-weighted mean distance on the source (sqrt(area)
+    units) from its candidates to their weighted centre, i.e. how far apart on the surface the
+    plausible matches lie.
     """
     from .sinkhorn import knn_support, sinkhorn
 
@@ -130,13 +142,31 @@ def entropy_signal(source, target, C: np.ndarray, knn: int = 10, epsilon: float 
     support = knn_support(phi_N[:, :kN], phi_M[:, :kM] @ C.T, knn)
     res = sinkhorn(support, target.mass, source.mass, epsilon, True, iterations)
     s = res.support
-    logp = res.u[s.rows] + res.log_kernel + res.v[s.cols]
-    p = np.exp(logp)
+    p = np.exp(res.u[s.rows] + res.log_kernel + res.v[s.cols])
     row_sum = np.bincount(s.rows, p, minlength=s.n)
     q = p / np.maximum(row_sum[s.rows], 1e-300)
     with np.errstate(divide="ignore", invalid="ignore"):
         h = np.where(q > 0, -q * np.log(q), 0.0)
-    return np.bincount(s.rows, h, minlength=s.n) / np.log(max(knn, 2))
+    entropy = np.bincount(s.rows, h, minlength=s.n) / np.log(max(knn, 2))
+    X = source.vertices[s.cols]
+    centre = np.stack([np.bincount(s.rows, q * X[:, d], minlength=s.n) for d in range(3)], axis=1)
+    dist = np.linalg.norm(X - centre[s.rows], axis=1)
+    spread = np.bincount(s.rows, q * dist, minlength=s.n) / np.sqrt(source.area)
+    return {"entropy": entropy, "spread": spread}
+
+
+def descriptor_signal(source, target, p2p: np.ndarray, k: int = 100, energies: int = 50) -> np.ndarray:
+    """``|WKS_N(j) - WKS_M(p2p[j])|`` ``(n,)``: the local-shape mismatch of each match.
+
+    Wave kernel signatures (:func:`corrkit.descriptors.wks`) of both shapes from their first ``k``
+    eigenpairs, each column normalised to unit L2(A) norm (scale-free), compared per match.
+    """
+    from .descriptors import normalize_columns, wks
+
+    k = min(k, source.n_vertices, target.n_vertices)
+    dM = normalize_columns(wks(*source.eigenbasis(k), energies), source.mass) * np.sqrt(source.area)
+    dN = normalize_columns(wks(*target.eigenbasis(k), energies), target.mass) * np.sqrt(target.area)
+    return np.linalg.norm(dN - dM[p2p], axis=1) / np.sqrt(energies)
 
 
 def instability_signal(source, p2p: np.ndarray, history: Sequence[np.ndarray]) -> np.ndarray:
@@ -165,7 +195,7 @@ def confidence_features(source, target, p2p: np.ndarray, C: np.ndarray | None = 
                         which: Sequence[str] = FEATURES) -> dict[str, np.ndarray]:
     """The raw signals ``{name: (n,)}`` of the module docstring (``which`` of :data:`FEATURES`).
 
-    ``C`` is needed by ``cycle`` and ``entropy`` (None: fitted to ``p2p`` at size 50);
+    ``C`` is needed by ``cycle``, ``entropy`` and ``spread`` (None: fitted to ``p2p`` at size 50);
     ``landmarks`` ``(l, 2)`` join the anchors; ``history`` holds earlier dense maps.
     """
     p2p = np.asarray(p2p, dtype=np.int64)
@@ -173,7 +203,7 @@ def confidence_features(source, target, p2p: np.ndarray, C: np.ndarray | None = 
         raise ValueError(f"p2p must have one entry per target vertex ({target.n_vertices}), got {p2p.shape}")
     if (p2p < 0).any() or (p2p >= source.n_vertices).any():
         raise ValueError("p2p refers to source vertices that do not exist")
-    if C is None and ({"cycle", "entropy"} & set(which)):
+    if C is None and ({"cycle", "entropy", "spread"} & set(which)):
         from .maps import p2p_to_fmap
 
         k = min(50, source.n_vertices, target.n_vertices)
@@ -185,8 +215,10 @@ def confidence_features(source, target, p2p: np.ndarray, C: np.ndarray | None = 
         out["stretch"] = stretch_signal(source, target, p2p)
     if "cycle" in which:
         out["cycle"] = cycle_signal(source, target, p2p, C)
-    if "entropy" in which:
-        out["entropy"] = entropy_signal(source, target, C)
+    if {"entropy", "spread"} & set(which):
+        out.update({k: v for k, v in coupling_signals(source, target, C).items() if k in which})
+    if "descriptor" in which:
+        out["descriptor"] = descriptor_signal(source, target, p2p)
     if "instability" in which:
         out["instability"] = instability_signal(source, p2p, history)
     return out

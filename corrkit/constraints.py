@@ -35,6 +35,9 @@ from .maps import nearest_neighbors
 
 #: Saturation radius ``R`` of the landmark features, in units of sqrt(area).
 FEATURE_RADIUS = 0.3
+#: The features' scale is ``weight sqrt(k0 / area_N) (k0 / k_N)^WEIGHT_DECAY`` at basis size ``k_N``
+#: (``k0``: the refiner's first size), so their pull relative to the spectral rows eases as k grows.
+WEIGHT_DECAY = -0.5
 
 #: Geodesic rows kept per shape by :func:`landmark_distances`.
 ROW_CACHE_BYTES = 64 * 2**20
@@ -128,6 +131,7 @@ class LandmarkTerms:
     weight: float
     area_M: float
     area_N: float
+    k_start: int | None = None  # the refiner's first basis size (the features' scale is set there)
 
     @property
     def count(self) -> int:
@@ -138,7 +142,8 @@ class LandmarkTerms:
         """``(target columns (n', l), source columns (m', l))`` to append to the embedding, or None (weight 0)."""
         if self.weight <= 0:
             return None
-        s = self.weight * np.sqrt(k_N / self.area_N)
+        k0 = self.k_start or k_N
+        s = self.weight * np.sqrt(k0 / self.area_N) * (k0 / k_N) ** WEIGHT_DECAY
         return s * self.feat_N, s * self.feat_M
 
     def residuals(self, X: np.ndarray, Y: np.ndarray) -> np.ndarray:
@@ -183,7 +188,8 @@ class LandmarkConstraints:
     (the refiners' ``landmark_weight``).
     """
 
-    def __init__(self, source, target, landmarks, weight: float, radius: float = FEATURE_RADIUS):
+    def __init__(self, source, target, landmarks, weight: float, radius: float = FEATURE_RADIUS,
+                 k_start: int | None = None):
         lm = as_landmarks(landmarks)
         if lm is None:
             raise ValueError("LandmarkConstraints needs at least one landmark")
@@ -197,13 +203,14 @@ class LandmarkConstraints:
         self.dist_M = landmark_distances(source, lm[:, 0])
         self._dist_N = None
         self.radius = float(radius)
+        self.k_start = k_start
         self._feat: tuple[np.ndarray, np.ndarray] | None = None
 
     @classmethod
     def from_init(cls, source, target, init, weight: float) -> LandmarkConstraints | None:
         """The constraints of the landmarks an initial map carries (``init.info["landmarks"]``), or None."""
         lm = as_landmarks(getattr(init, "info", {}).get("landmarks"))
-        return None if lm is None else cls(source, target, lm, weight)
+        return None if lm is None else cls(source, target, lm, weight, k_start=int(min(np.shape(init.C))))
 
     def features(self) -> tuple[np.ndarray, np.ndarray]:
         """``(feat_M (m, l), feat_N (n, l))`` on all vertices (computed once; none needed at weight 0)."""
@@ -233,7 +240,8 @@ class LandmarkConstraints:
         pos_M, feat_M = restrict(idx_M, self.landmarks[:, 0], fM)
         pos_N, feat_N = restrict(idx_N, self.landmarks[:, 1], fN)
         return LandmarkTerms(pos_M, pos_N, feat_M, feat_N, self.dist_M,
-                             None if idx_M is None else np.asarray(idx_M), self.weight, self.area_M, self.area_N)
+                             None if idx_M is None else np.asarray(idx_M), self.weight, self.area_M, self.area_N,
+                             self.k_start)
 
     def pin_dense(self, p2p: np.ndarray) -> np.ndarray:
         """A dense map with every landmark pinned (a copy)."""
