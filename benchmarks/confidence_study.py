@@ -132,6 +132,24 @@ def fit_logistic(X: np.ndarray, y: np.ndarray, l2: float = 1e-3, iterations: int
     return w
 
 
+def fit_model(X: np.ndarray, err: np.ndarray) -> tuple[float, np.ndarray]:
+    """The model's ``(intercept, coefficients)`` from log-signals ``X (N, s)`` and true errors ``err (N,)``.
+
+    Two steps: a least-squares fit of ``log(err + 0.002)`` on ``X`` with every coefficient >= 0 (a
+    larger signal never predicts a smaller error), then a one-dimensional logistic calibration of
+    that prediction to ``P(err <= 0.05)``; the product is one logistic model on ``X``.
+    """
+    from scipy.optimize import lsq_linear
+
+    y = np.log(err + 0.002)
+    A = np.hstack([np.ones((len(X), 1)), X])
+    lb = np.r_[-np.inf, np.zeros(X.shape[1])]
+    w = lsq_linear(A, y, bounds=(lb, np.full(A.shape[1], np.inf))).x
+    pred = A @ w
+    a = fit_logistic(pred[:, None], (err <= BAD).astype(float))
+    return float(a[0] + a[1] * w[0]), a[1] * w[1:]
+
+
 def fit(method: str, settings: list[str], times: list[float], combos: list[list[str]], json_out: str | None):
     """Single-signal scores and logistic fits on the training pairs (see the module docstring)."""
     from corrkit.confidence import _EPS
@@ -151,18 +169,19 @@ def fit(method: str, settings: list[str], times: list[float], combos: list[list[
         for combo in combos:
             X = np.concatenate([np.stack([np.log(_EPS + sm[n][verts]) for n in combo], 1)
                                 for sm, (_, _, _, verts, _) in zip(smoothed, data, strict=True)])
-            y = np.concatenate([(err <= BAD).astype(float) for *_, err in data])
-            w = fit_logistic(X, y)
+            E = np.concatenate([err for *_, err in data])
+            c0, c = fit_model(X, E)
             recs, i = [], 0
             for _, _, _, verts, err in data:
-                z = np.hstack([np.ones((len(verts), 1)), X[i:i + len(verts)]]) @ w
+                z = c0 + X[i:i + len(verts)] @ c
                 recs.append((-z, err))
                 i += len(verts)
             sc = scores(recs)
-            report["fits"].append({"time": t, "signals": combo, "intercept": float(w[0]),
-                                   "coefficients": dict(zip(combo, map(float, w[1:]), strict=True)), **sc})
+            report["fits"].append({"time": t, "signals": combo, "intercept": c0,
+                                   "coefficients": dict(zip(combo, map(float, c), strict=True)), **sc})
             print(f"t={t:g} fit {'+'.join(combo):40s} spearman pair {sc['spearman_pair']:.3f} pooled "
-                  f"{sc['spearman_pooled']:.3f} auroc {sc['auroc']:.3f}  w={np.round(w, 3).tolist()}", flush=True)
+                  f"{sc['spearman_pooled']:.3f} auroc {sc['auroc']:.3f}  c0={c0:.3f} c={np.round(c, 3).tolist()}",
+                  flush=True)
     if json_out:
         Path(json_out).write_text(json.dumps(report, indent=1))
 
