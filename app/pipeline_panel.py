@@ -211,7 +211,7 @@ class PipelinePanel(QWidget):
         self.cancel_button = QPushButton("Cancel")
         self.reset_button = QPushButton("Reset")
         tips = {
-            self.run_button: "Compute the initial map and refine to the end (F5)",
+            self.run_button: "Compute the initial map and refine to the end; continues a paused or stepped run (F5)",
             self.step_button: "One step: the initial map first, then exactly one refiner iteration (F6)",
             self.pause_button: "Stop after the step in progress",
             self.resume_button: "Continue a paused run to the end",
@@ -262,7 +262,7 @@ class PipelinePanel(QWidget):
     def set_mode(self, mode: str, has_pair: bool, has_run: bool) -> None:
         """Enable the buttons that make sense in ``mode`` (idle, running, stepping, paused)."""
         active = mode in ("running", "stepping", "paused")
-        self.run_button.setEnabled(has_pair and not active)
+        self.run_button.setEnabled(has_pair and mode != "running")  # Run also continues a paused run
         self.step_button.setEnabled(has_pair and mode in ("idle", "paused", "stepping"))
         self.pause_button.setEnabled(mode in ("running", "stepping"))
         self.resume_button.setEnabled(mode == "paused")
@@ -334,20 +334,19 @@ class PipelinePanel(QWidget):
 
     def save_preset(self, path) -> Path:
         """Write the current choice as a preset JSON file."""
+        from corrkit.atomicio import write_text
+
         path = Path(path)
-        try:
-            path.write_text(json.dumps(self.preset(), indent=1) + "\n")
-        except OSError as exc:
-            raise CorrkitError(f"cannot write the preset ({exc.strerror})", path=path) from None
+        write_text(path, json.dumps(self.preset(), indent=1) + "\n")  # atomic; OutputError names the problem
         return path
 
     def load_preset(self, path) -> None:
         """Read a preset JSON file and apply it."""
+        from corrkit.inputs import read_input_bytes
+        from corrkit.jsoncheck import JsonReader
+
         path = Path(path)
-        try:
-            data = json.loads(path.read_text())
-        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-            raise CorrkitError(f"is not a readable preset file ({exc})", path=path) from None
+        data = JsonReader(path, fix="Load a file saved by 'Save preset'.").parse(read_input_bytes(path, "preset file"))
         if not isinstance(data, dict) or "corrkit_preset" not in data:
             raise CorrkitError("is not a corrkit preset file", path=path, fix="Load a file saved by 'Save preset'.")
         self.apply_preset(data, source=str(path))

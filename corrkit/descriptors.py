@@ -7,7 +7,10 @@ eigenpairs of a shape, ``evals (k,)`` ascending and ``evecs (n, k)`` A-orthonorm
 The ``descriptor`` plugins (:func:`wks_descriptor`, :func:`hks_descriptor`,
 :func:`file_descriptor`; manifest in ``plugins/descriptors.py``) take a
 :class:`~corrkit.shape.Shape` and optional landmarks (``(l,)`` cleaned vertex indices) and return
-``(n, d)`` per-vertex features over its cleaned vertices, unnormalised.
+``(n, d)`` per-vertex features over its cleaned vertices, unnormalised. They use the shape's
+unit-area eigenbasis (:meth:`~corrkit.shape.Shape.eigenbasis`), so the WKS energies, HKS times and
+landmark kernels do not depend on the units of the mesh: scaling a shape leaves its descriptors
+unchanged (up to rounding).
 """
 
 from __future__ import annotations
@@ -152,9 +155,12 @@ def read_vertex_features(path: str | os.PathLike, n_file_vertices: int) -> np.nd
     path = Path(path)
     fix = (f"Save one row per vertex of the mesh file, in the file's vertex order: an array of shape "
            f"({n_file_vertices}, features), e.g. numpy.save(path, features).")
-    if not path.is_file():
+    if not os.path.lexists(path):
         raise DescriptorError("descriptor file not found", path=path,
                               fix=f"{fix} Or point descriptor_file at it (a path template with {{stem}}).")
+    from .inputs import check_input_file
+
+    check_input_file(path, "descriptor file", DescriptorError, "mesh")  # a regular file, within the mesh limit
     try:
         features = np.load(path, allow_pickle=False)
     except Exception as exc:

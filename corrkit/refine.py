@@ -23,9 +23,11 @@ LANDMARK_WEIGHT = 1.0
 class SpectralPair:
     """Eigenbases of a source/target pair, optionally restricted to farthest-point samples.
 
-    With ``samples`` set, ``phi_M``/``phi_N`` hold only the rows of the sampled vertices and
-    functional maps are fitted by least squares on them; :meth:`dense_p2p` always uses all
-    vertices.
+    The bases are the unit-area ones (:meth:`corrkit.shape.Shape.eigenbasis`, orthonormal for
+    ``Shape.mass``), and the samples are taken on the unit-area positions, so nothing here depends
+    on the units or the placement of either shape. With ``samples`` set, ``phi_M``/``phi_N`` hold
+    only the rows of the sampled vertices and functional maps are fitted by least squares on them;
+    :meth:`dense_p2p` always uses all vertices.
     """
 
     def __init__(self, source, target, k_max: int, samples: int | None = None, seed: int = 0,
@@ -104,7 +106,7 @@ def sample_vertices(shape, count: int, seed: int) -> np.ndarray:
     cache = _sample_cache.setdefault(shape, {})
     key = (int(count), int(seed))
     if key not in cache:
-        cache[key] = farthest_point_sampling(shape.vertices, count, seed)
+        cache[key] = farthest_point_sampling(shape.unit_vertices, count, seed)
     return cache[key]
 
 

@@ -60,35 +60,66 @@ def test_relative_state_links_shapes_of_different_size():
     b.set_relative_state(a.relative_state())
     np.testing.assert_allclose(b.R, a.R, atol=1e-12)
     assert b.distance / b.radius == pytest.approx(a.distance / a.radius)
+    assert b.zoom_factor == pytest.approx(a.zoom_factor)
     # The same shape point lands on the same pixel in both views.
     np.testing.assert_allclose(b.project(3 * V[:10] + [5, 0, 1])[0], a.project(V[:10])[0], atol=1e-6)
 
 
 @pytest.mark.gui
-def test_rendered_frame_agrees_with_projection_and_picking(o3d_pool):
-    """Where Open3D draws a vertex is where the Python camera projects it and where a click picks it."""
+@pytest.mark.parametrize("image", [(800, 600), (517, 389)])
+def test_rendered_frame_agrees_with_projection_and_picking(o3d_pool, image):
+    """Where Open3D draws a point is where the Python camera projects it and where a click picks it,
+    also for an image cropped from the middle of a larger Visualizer (odd sizes: the principal point
+    falls between pixels)."""
     V, F = torus()
-    cam = _camera(V)
-    cam.orbit(60, -80)
-    r = o3d_pool.acquire()
+    r = o3d_pool.acquire(*image)
     try:
+        assert r.width >= image[0] and r.height >= image[1]
+        cam = OrbitCamera()
+        cam.fit(V)
+        cam.set_image(*image, *r.principal_point(*image))
+        cam.orbit(60, -80)
         r.set_lit(False)
         r.set_mesh(V, F, np.full((len(V), 3), 0.5))
         picker = Picker(V, F)
         px, z = cam.project(V)
+        centre = np.array(image) / 2
         # A front-facing vertex away from the silhouette.
         cand = [
-            v for v in np.argsort(np.linalg.norm(px - [400, 300], axis=1))[:300] if picker.pick(*cam.ray(*px[v])) == v
+            v for v in np.argsort(np.linalg.norm(px - centre, axis=1))[:300] if picker.pick(*cam.ray(*px[v])) == v
         ]
         v = int(cand[0])
-        r.set_markers(V[[v]], np.array([[1.0, 0.0, 0.0]]), 0.03)
+        # the marker floats in front of the surface, so that none of it is hidden
+        towards_eye = (cam.eye - V[v]) / np.linalg.norm(cam.eye - V[v])
+        marker = V[v] + 0.3 * towards_eye
+        r.set_markers(marker[None], np.array([[1.0, 0.0, 0.0]]), 0.03)
         img = r.render(cam).astype(int)
+        assert img.shape == (image[1], image[0], 3)
         red = (img[..., 0] > 200) & (img[..., 1] < 60) & (img[..., 2] < 60)
         ys, xs = np.nonzero(red)
         assert len(xs) > 10
-        np.testing.assert_allclose([xs.mean(), ys.mean()], px[v], atol=1.5)
+        np.testing.assert_allclose([xs.mean(), ys.mean()], cam.project(marker[None])[0][0], atol=0.5)
     finally:
         o3d_pool.release(r)
+
+
+def test_home_view_fills_panes_of_any_aspect():
+    """The home camera fits the shape to the pane: a tall shape fills a tall pane's height, a wide
+    pane's height too, and every vertex is inside the image; resizing keeps the zoom relative to it."""
+    V, _ = torus()
+    tall = np.stack([V[:, 0] * 0.3, V[:, 1] * 2.0, V[:, 2] * 0.3], axis=1)
+    for w, h in [(300, 800), (900, 400), (600, 600)]:
+        cam = OrbitCamera(width=w, height=h)
+        cam.fit(tall)
+        px, z = cam.project(tall)
+        assert (z > 0).all()
+        assert px[:, 0].min() >= 0 and px[:, 0].max() < w and px[:, 1].min() >= 0 and px[:, 1].max() < h
+        ext = (px.max(axis=0) - px.min(axis=0)) / [w, h]
+        assert max(ext) > 0.85, (w, h, ext)  # one side is filled
+        cam.zoom(2)
+        z0 = cam.zoom_factor
+        cam.set_image(w // 2, h // 3)
+        assert cam.zoom_factor == pytest.approx(z0)
 
 
 def test_picker_nearest_corner_and_miss():
@@ -129,9 +160,13 @@ def test_autosave_file_round_trip(tmp_path, monkeypatch):
     p = autosave.autosave_path("a/one.off", "b/two.ply")
     assert p.parent == tmp_path and p.name.startswith("one--two-") and p.suffix == ".json"
     assert autosave.autosave_path("b/two.ply", "a/one.off") != p
-    autosave.write_autosave(p, {"landmarks": [1, 2]})
-    assert autosave.read_autosave(p)["landmarks"] == [1, 2]
+    lms = [{"source": 1, "target": 2, "name": "a", "uid": 0}]
+    autosave.write_autosave(p, {"landmarks": lms, "n_source_file_vertices": 5, "n_target_file_vertices": 5})
+    assert autosave.read_autosave(p)["landmarks"] == lms
     p.write_text("{broken")
+    with pytest.raises(autosave.AutosaveDamaged) as info:  # kept aside, the pair starts fresh
+        autosave.read_autosave(p)
+    assert not p.exists() and info.value.kept.read_text() == "{broken"
     assert autosave.read_autosave(p) is None
     assert list(tmp_path.glob("*.tmp")) == []
 
@@ -148,3 +183,24 @@ def test_back_faces_drawn_only_for_meshes_with_a_border(o3d_pool):
         assert r.vis.get_render_option().mesh_show_back_face
     finally:
         o3d_pool.release(r)
+
+
+def test_framing_a_point_looks_at_it_upright_from_its_side():
+    """Suggest landmark frames the suggested vertex: centred, seen from the side its normal faces,
+    with the home view's up still up, the elevation limited, and the region of the given radius in view."""
+    V, _ = torus()
+    cam = OrbitCamera(width=600, height=400)
+    cam.fit(V)
+    up = -cam.home_R[1]
+    for normal in ([1.0, 0, 0], [0.3, 0.2, 0.93], up, -up):
+        n = np.asarray(normal, dtype=float) / np.linalg.norm(normal)
+        p = V[17]
+        cam.frame_point(p, n, 0.2)
+        px, z = cam.project(p[None])
+        np.testing.assert_allclose(px[0], [299.5, 199.5], atol=1e-6)
+        assert z[0] > 0 and n @ (cam.eye - p) > 0  # the camera is on the side the normal faces
+        assert cam.R[1] @ up < 0  # image "down" points against up: upright
+        elevation = np.degrees(np.arcsin(np.clip(-cam.R[2] @ up, -1, 1)))
+        assert abs(elevation) <= 35 + 1e-6
+        edge, _ = cam.project((p + 0.2 * cam.R[0])[None])  # the disc's rim, beside the point
+        assert np.linalg.norm(edge[0] - px[0]) == pytest.approx(0.45 * 400 / 2)  # 45% of the smaller side
