@@ -159,13 +159,13 @@ def descriptor_signal(source, target, p2p: np.ndarray, k: int = 100, energies: i
     """``|WKS_N(j) - WKS_M(p2p[j])|`` ``(n,)``: the local-shape mismatch of each match.
 
     Wave kernel signatures (:func:`corrkit.descriptors.wks`) of both shapes from their first ``k``
-    eigenpairs, each column normalised to unit L2(A) norm (scale-free), compared per match.
+    eigenpairs (unit-area shapes), each column normalised to unit L2 norm for the unit-area mass, compared per match.
     """
     from .descriptors import normalize_columns, wks
 
     k = min(k, source.n_vertices, target.n_vertices)
-    dM = normalize_columns(wks(*source.eigenbasis(k), energies), source.mass) * np.sqrt(source.area)
-    dN = normalize_columns(wks(*target.eigenbasis(k), energies), target.mass) * np.sqrt(target.area)
+    dM = normalize_columns(wks(*source.eigenbasis(k), energies), source.mass)
+    dN = normalize_columns(wks(*target.eigenbasis(k), energies), target.mass)
     return np.linalg.norm(dN - dM[p2p], axis=1) / np.sqrt(energies)
 
 

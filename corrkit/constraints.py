@@ -10,8 +10,8 @@ Every pointwise step of a refiner with landmarks does two things:
   geodesic distance from its vertex (heat method, :class:`corrkit.evaluation.HeatGeodesics`), in
   units of sqrt(area), passed through ``r -> R (1 - exp(-r / R))`` (unit slope at the landmark,
   saturating at ``R`` = :data:`FEATURE_RADIUS`, so a landmark steers its own region most). These
-  ``l`` columns, scaled by ``weight * sqrt(k_N / area_N)`` (the norm of the spectral rows they are
-  appended to), join the embedding of both shapes: a target vertex is then matched to a source
+  ``l`` columns, scaled by ``weight * sqrt(k_N)`` (the norm of the rows of the unit-area spectral
+  embedding they are appended to), join the embedding of both shapes: a target vertex is then matched to a source
   vertex at the same distances from the landmarks near it.
 - **Pinning.** After the step, ``p2p[target_landmark] = source_landmark`` for every landmark, so
   the next functional map is fitted to the landmarks too. Before pinning, each landmark's
@@ -35,7 +35,7 @@ from .maps import nearest_neighbors
 
 #: Saturation radius ``R`` of the landmark features, in units of sqrt(area).
 FEATURE_RADIUS = 0.3
-#: The features' scale is ``weight sqrt(k0 / area_N) (k0 / k_N)^WEIGHT_DECAY`` at basis size ``k_N``
+#: The features' scale is ``weight sqrt(k0) (k0 / k_N)^WEIGHT_DECAY`` at basis size ``k_N``
 #: (``k0``: the refiner's first size), so their pull relative to the spectral rows eases as k grows.
 WEIGHT_DECAY = -0.5
 
@@ -143,7 +143,7 @@ class LandmarkTerms:
         if self.weight <= 0:
             return None
         k0 = self.k_start or k_N
-        s = self.weight * np.sqrt(k0 / self.area_N) * (k0 / k_N) ** WEIGHT_DECAY
+        s = self.weight * np.sqrt(k0) * (k0 / k_N) ** WEIGHT_DECAY
         return s * self.feat_N, s * self.feat_M
 
     def residuals(self, X: np.ndarray, Y: np.ndarray) -> np.ndarray:

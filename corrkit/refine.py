@@ -17,7 +17,9 @@ from .constraints import LandmarkConstraints, LandmarkTerms, with_landmark_sampl
 from .maps import InitialMap, RefineState, fmap_to_p2p, nearest_neighbors, p2p_to_fmap, resize_fmap
 
 #: Default ``landmark_weight`` of every refiner (declared in the plugin manifests; see :mod:`corrkit.constraints`).
-LANDMARK_WEIGHT = 1.0
+#: Chosen on FAUST_r training pairs (benchmarks/results/landmark_weight_train.jsonl): IFM's mean error
+#: was 15.49 / 15.46 / 15.42 / 16.58 at weights 0 / 3 / 10 / 30 (IFM* 17.68 / 17.40 / 18.40 at 0 / 10 / 30).
+LANDMARK_WEIGHT = 10.0
 
 
 class SpectralPair:

@@ -9,7 +9,7 @@ _SAMPLES = Param(
 _SEED = Param("seed", "int", 0, "seed of the farthest-point sampling", low=0)
 #: Shared by every refiner (the default is corrkit.refine.LANDMARK_WEIGHT, chosen on FAUST_r training pairs).
 LANDMARK_WEIGHT = Param(
-    "landmark_weight", "float", 1.0,
+    "landmark_weight", "float", 10.0,
     "how strongly the landmarks steer every pointwise step: the geodesic distances from each landmark, "
     "which correspond on both shapes, join the spectral embedding with this weight (0: pins only). Every "
     "landmark pair is pinned in every step's map whatever the weight",

@@ -117,10 +117,15 @@ def test_landmarks_steer_their_region_not_only_their_vertex():
     init = InitialMap(C, info={"landmarks": landmarks})
     params = {"k_max": 30, "k_step": 5}
     pinned_only = _refine("zoomout", M, N, init, {**params, "landmark_weight": 0.0})[-1].p2p
-    steered = _refine("zoomout", M, N, init, {**params})[-1].p2p
+    default = _refine("zoomout", M, N, init, {**params})[-1].p2p
+    trusting = _refine("zoomout", M, N, init, {**params, "landmark_weight": 30.0})[-1].p2p
     correct = lambda p2p: np.mean(p2p[region] == perm[region])  # noqa: E731
     assert correct(pinned_only) < 0.2  # three pinned vertices alone leave the flipped region flipped
-    assert correct(steered) > 0.8
+    # An exactly isometric mirror flip is the hardest case: the default weight (chosen on FAUST_r,
+    # where a larger one costs accuracy) turns part of the region, a weight that trusts the
+    # landmarks more turns all of it.
+    assert correct(default) > correct(pinned_only) + 0.25
+    assert correct(trusting) > 0.8
 
 
 def test_landmark_features_are_dimensionless_and_saturate():

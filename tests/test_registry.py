@@ -34,7 +34,8 @@ def _spec(*params, target="corrkit.refine:zoomout_refiner"):
 
 
 _ZOOMOUT = (Param("k_max", "int", 100, "h"), Param("k_step", "int", 1, "h"),
-            Param("samples", "int", None, "h", optional=True), Param("seed", "int", 0, "h"))
+            Param("samples", "int", None, "h", optional=True), Param("seed", "int", 0, "h"),
+            Param("landmark_weight", "float", 10.0, "h"))
 
 
 def test_check_signature_reports_each_kind_of_disagreement():
@@ -46,14 +47,14 @@ def test_check_signature_reports_each_kind_of_disagreement():
     assert check_signature(wrong_type) == [
         "refiner 'test': parameter 'k_max' is declared with default 100.0 but corrkit.refine:zoomout_refiner has 100",
         "refiner 'test': parameter 'k_max' is declared float but corrkit.refine:zoomout_refiner annotates it int"]
-    missing = _spec(*_ZOOMOUT[:3])
+    missing = _spec(*_ZOOMOUT[:3], _ZOOMOUT[4])
     assert check_signature(missing) == [
         "refiner 'test': argument 'seed' of corrkit.refine:zoomout_refiner is not declared"]
     unknown = _spec(*_ZOOMOUT, Param("k_min", "int", 3, "h"))
     assert "'k_min' is declared but" in check_signature(unknown)[0]
-    not_optional = _spec(*_ZOOMOUT[:2], Param("samples", "int", 500, "h", low=10), _ZOOMOUT[3])
+    not_optional = _spec(*_ZOOMOUT[:2], Param("samples", "int", 500, "h", low=10), *_ZOOMOUT[3:])
     assert "default 500 but corrkit.refine:zoomout_refiner has None" in check_signature(not_optional)[0]
-    bad_choice = _spec(Param("direction", "choice", "up", "h", choices=("adjoint", "pushforward")),
+    bad_choice = _spec(Param("direction", "choice", "up", "h", choices=("adjoint", "pushforward")), _ZOOMOUT[4],
                        target="corrkit.refine:nn_refiner")
     assert len(check_signature(bad_choice)) == 2  # fails its own choices, and differs from 'pushforward'
     assert "cannot read the signature" in check_signature(_spec(target="corrkit.refine:no_such_refiner"))[0]
