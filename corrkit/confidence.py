@@ -42,7 +42,7 @@ ANCHORS = 64
 #: Offset of the distortion signal's relative deviation, in units of sqrt(area).
 DISTORTION_OFFSET = 0.01
 #: Heat-diffusion time of the smoothing, in units of area (t = SMOOTH_TIME * area).
-SMOOTH_TIME = 1e-3
+SMOOTH_TIME = 3e-3
 _EPS = 1e-3  # features enter the model as log(EPS + f)
 
 
@@ -62,7 +62,11 @@ class ConfidenceModel:
 
 
 #: The fitted model (see the module docstring); refitted by ``benchmarks/confidence_study.py fit``.
-MODEL = ConfidenceModel(0.0, {"distortion": -1.0})
+#: On the 24 training pairs (automatic setting, IFM maps), smoothing time 3e-3, it scored Spearman
+#: 0.538 (pooled over vertices; 0.421 per pair) and AUROC 0.899. Adding the cycle, coupling,
+#: descriptor and instability signals raised the AUROC to at most 0.917 but lowered the Spearman
+#: (0.52-0.53), and costs a Sinkhorn solve and WKS per call; distortion alone scored 0.538 / 0.889.
+MODEL = ConfidenceModel(-1.505, {"distortion": -2.63, "stretch": -0.933})
 
 
 def _edges(faces: np.ndarray) -> np.ndarray:
