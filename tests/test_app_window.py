@@ -78,7 +78,7 @@ def _pickable_other(view, exclude):
 
 def _add_by_clicks(qtbot, window, s, t):
     click_vertex(qtbot, window.views[0], s)
-    assert window.interaction.pending == (0, s)
+    assert window.interaction.pending[:2] == (0, s)
     click_vertex(qtbot, window.views[1], t)
     assert window.interaction.pending is None
 
