@@ -79,7 +79,7 @@ class CorrectionUI:
         k = self.correction.suggestion_index + 1
         conf = self.correction.confidence_of(m.p2p)
         note = f" (confidence there {conf[j]:.2f})" if conf is not None else ""
-        w.views[TARGET].frame_vertex(j, RADIUS * math.sqrt(m.target.area))
+        w.views[TARGET].frame_region(j, RADIUS * math.sqrt(m.target.area))
         w.status(f"Suggestion {k} of {len(self.correction.suggestions)}: target vertex {m.file_index(TARGET, j)}"
                  f"{note}. Click its match on the source (a click on the target moves it; S: next; Esc cancels).")
 

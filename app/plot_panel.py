@@ -50,8 +50,10 @@ AXIS_TITLES = {
     "confidence": "mean confidence, higher is better",
     "coverage": "coverage (fraction of source), higher is better",
     "smoothness": "Dirichlet energy (1 = isometric), lower is smoother",
-    "energy_per_k": "energy / k_N (lower is better at equal k)",
+    "energy_per_k": "refiner energy / k_N (compare runs at equal k)",
 }
+#: Metrics in [0, 1], and the smallest y-span the plot shows them with.
+FRACTIONS, FRACTION_MIN_SPAN = ("confidence", "coverage"), 0.05
 #: Metrics whose values a refiner on samples computes on the samples only (a series of their own).
 SAMPLED_METRICS = ("energy_per_k",)
 PALETTE = [(31, 119, 180), (214, 39, 40), (44, 160, 44), (255, 127, 14), (148, 103, 189), (23, 190, 207),
@@ -227,6 +229,18 @@ class PlotPanel(QWidget):
         r = self.runs[run_id]
         r["curve"].setData(*self._xy(r["rows"], sampled=False))
         r["sampled"].setData(*self._xy(r["rows"], sampled=True))
+        self._fit_y()
+
+    def _fit_y(self) -> None:
+        """Fractions (confidence, coverage) get a y-range at least :data:`FRACTION_MIN_SPAN` tall inside
+        [0, 1], so changes in the fourth decimal do not fill the plot like a trend; others autoscale."""
+        ys = [self.series(rid)[name][1] for rid in self.runs for name in ("dense", "sampled")]
+        y = np.concatenate(ys) if ys else np.zeros(0)
+        if self.shown_metric not in FRACTIONS or not len(y) or np.ptp(y) >= FRACTION_MIN_SPAN:
+            self.plot.enableAutoRange(axis="y")
+            return
+        lo = float(np.clip((y.min() + y.max() - FRACTION_MIN_SPAN) / 2, 0.0, 1.0 - FRACTION_MIN_SPAN))
+        self.plot.setYRange(lo, lo + FRACTION_MIN_SPAN, padding=0.02)
 
     def _redraw_all(self) -> None:
         self._update_axes()

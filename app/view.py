@@ -206,11 +206,26 @@ class MeshView(QWidget):
             self._normals = n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
         return self._normals[int(v)]
 
-    def frame_vertex(self, v: int, extent: float) -> None:
+    def frame_vertex(self, v: int, extent: float, fill: float = 0.45) -> None:
         """Turn and zoom to look straight at cleaned vertex ``v`` with a neighbourhood of ``extent`` around it."""
         if self.vertices is None:
             return
-        self.camera.frame_point(self.vertices[int(v)], self.vertex_normal(v), extent)
+        self.camera.frame_point(self.vertices[int(v)], self.vertex_normal(v), extent, fill=fill)
+        self.request_render()
+        self.cameraChanged.emit()
+
+    def frame_region(self, v: int, extent: float) -> None:
+        """Show the region of radius ``extent`` about cleaned vertex ``v`` with its surroundings.
+
+        The view looks along ``v``'s normal at the centroid of the surface within ``1.5 extent``,
+        not at ``v`` itself, so a vertex on a border or a tip comes with the shape around it instead
+        of half an empty image; the region spans about a third of the image.
+        """
+        if self.vertices is None:
+            return
+        V = self.vertices
+        near = np.linalg.norm(V - V[int(v)], axis=1) <= 1.5 * extent
+        self.camera.frame_point(V[near].mean(axis=0), self.vertex_normal(v), extent, fill=0.3)
         self.request_render()
         self.cameraChanged.emit()
 

@@ -154,14 +154,23 @@ def test_suggest_click_updated_map_and_undo_in_the_window(qtbot, make_window):
     # the residuals show in the table
     table = w.landmark_panel.table
     assert all(table.item(r, COL_RESIDUAL).text() != "–" for r in range(table.rowCount()))
-    # Suggest: the target view looks straight at the suggested vertex, marked, and waits for the source click
+    # Suggest: the target view frames the suggested region (the vertex near the middle, the region
+    # spanning about a third of the image), marks the vertex, and waits for the source click
     w.actions["suggest"].trigger()
     qtbot.waitUntil(lambda: it.suggested is not None, timeout=120000)
     j = it.suggested
     tv = w.views[1]
-    px, _ = tv.camera.project(tv.vertices[[j]])
-    assert np.allclose(px[0], [tv.camera.width / 2, tv.camera.height / 2], atol=2)
+    cam = tv.camera
+    px, _ = cam.project(tv.vertices[[j]])
+    side = min(cam.width, cam.height)
+    assert np.linalg.norm(px[0] - [cam.width / 2, cam.height / 2]) < 0.25 * side
     assert j in tv.visible_vertices()
+    from corrkit.suggest import RADIUS
+
+    ring = tv.vertices[np.abs(np.linalg.norm(tv.vertices - tv.vertices[j], axis=1) - RADIUS * np.sqrt(m.target.area))
+                       < 0.02 * np.sqrt(m.target.area)]
+    span = np.ptp(cam.project(ring)[0], axis=0).max() if len(ring) else 0
+    assert 0.1 * side < span < 0.9 * side  # the region with its surroundings, not a close-up
     verts, cols, _, labels = it.markers(1)
     assert j in verts.tolist() and np.allclose(cols[verts.tolist().index(j)], SUGGESTION_COLOR)
     assert "?" in [text for _, text, _ in labels]
@@ -197,7 +206,7 @@ def test_suggest_click_updated_map_and_undo_in_the_window(qtbot, make_window):
 
 
 @pytest.mark.gui
-@pytest.mark.parametrize("size", [(1600, 900), (1000, 650)])
+@pytest.mark.parametrize("size", [(1300, 700), (1000, 650)])
 def test_confidence_colours_screenshot(qtbot, make_window, size):
     """Writes tests/artifacts/app_confidence_WxH.png (the whole window): confidence colours with their
     legend, a suggestion marked; the target's pixels are the confidence colours of its vertices."""

@@ -492,6 +492,8 @@ def test_without_ground_truth_the_plot_shows_intrinsic_measures(qtbot, window, m
     # the steps carry the map's mean confidence, which Auto now shows (higher is better)
     assert all(0 <= r["confidence"] <= 1 for r in rows) and wb.plot.shown_metric == "confidence"
     assert "higher is better" in wb.plot.plot.getAxis("left").labelText
+    lo, hi = wb.plot.plot.getViewBox().viewRange()[1]  # a fraction: never a 1e-4 wiggle filling the plot
+    assert hi - lo >= 0.05 and lo >= -0.01 and hi <= 1.01
     assert not wb.plot.tabs.isTabEnabled(1)  # no CQC without ground truth
     for metric in ("coverage", "smoothness", "energy_per_k"):
         wb.plot.set_metric(metric)
@@ -520,7 +522,8 @@ def test_plot_keeps_sampled_and_dense_values_apart_with_plain_axes(qtbot, window
     assert len(series["sampled"][0]) == sum(flags) and len(series["dense"][0]) == 2
     np.testing.assert_allclose(series["dense"][1], [r["energy"] / r["k_N"] for r in rows if not r["energy_sampled"]])
     assert plot.plot.getAxis("left").labelText == AXIS_TITLES["energy_per_k"]
-    assert "lower is better at equal k" in AXIS_TITLES["energy_per_k"]
+    # the energy per k still grows with k on many pairs: its title claims no direction
+    assert "better" not in AXIS_TITLES["energy_per_k"] and "equal k" in AXIS_TITLES["energy_per_k"]
     for name in ("left", "bottom"):
         assert not plot.plot.getAxis(name).autoSIPrefix
     plot.set_x("step")
