@@ -106,6 +106,42 @@ def _commutator_normal(X: np.ndarray, Y: np.ndarray) -> np.ndarray:
     return H
 
 
+def functional_map_system(
+    evals_M: np.ndarray,
+    evals_N: np.ndarray,
+    coef_M: np.ndarray,
+    coef_N: np.ndarray,
+    comm_M: np.ndarray | None = None,
+    comm_N: np.ndarray | None = None,
+    orient_M: np.ndarray | None = None,
+    orient_N: np.ndarray | None = None,
+    w_desc: float = 1.0,
+    w_lap: float = 1e-2,
+    w_comm: float = 1.0,
+    w_orient: float = 1.0,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Normal equations ``(H (k^2, k^2), rhs (k^2,))`` of the energy of the module docstring.
+
+    The minimiser is ``vec(C) = H^-1 rhs`` in column-major order (index ``row + k * col``); see
+    :func:`fit_functional_map` for the arguments. A small ridge (1e-10 of the mean diagonal) keeps
+    ``H`` definite.
+    """
+    k = coef_M.shape[0]
+    scale = max(float(evals_N[:k].max()), 1e-12)
+    lm, ln = evals_M[:k] / scale, evals_N[:k] / scale
+    # column-major vec: index = row + k * col, entry C[row, col]
+    H = w_desc * np.kron(coef_M @ coef_M.T, np.eye(k))
+    rhs = w_desc * (coef_N @ coef_M.T).reshape(-1, order="F")
+    lap = (lm[None, :] - ln[:, None]) ** 2  # C[i, j] * (lambda_M_j - lambda_N_i)
+    H[np.diag_indices_from(H)] += w_lap * lap.reshape(-1, order="F")
+    if comm_M is not None and w_comm > 0:
+        H += w_comm * _commutator_normal(comm_M, comm_N)
+    if orient_M is not None and w_orient > 0:
+        H += w_orient * _commutator_normal(orient_M, orient_N)
+    H[np.diag_indices_from(H)] += 1e-10 * max(np.trace(H) / len(H), 1e-12)
+    return H, rhs
+
+
 def fit_functional_map(
     evals_M: np.ndarray,
     evals_N: np.ndarray,
@@ -127,17 +163,7 @@ def fit_functional_map(
     largest target eigenvalue so ``w_lap`` does not depend on the shapes' size.
     """
     k = coef_M.shape[0]
-    scale = max(float(evals_N[:k].max()), 1e-12)
-    lm, ln = evals_M[:k] / scale, evals_N[:k] / scale
-    # column-major vec: index = row + k * col, entry C[row, col]
-    H = w_desc * np.kron(coef_M @ coef_M.T, np.eye(k))
-    rhs = w_desc * (coef_N @ coef_M.T).reshape(-1, order="F")
-    lap = (lm[None, :] - ln[:, None]) ** 2  # C[i, j] * (lambda_M_j - lambda_N_i)
-    H[np.diag_indices_from(H)] += w_lap * lap.reshape(-1, order="F")
-    if comm_M is not None and w_comm > 0:
-        H += w_comm * _commutator_normal(comm_M, comm_N)
-    if orient_M is not None and w_orient > 0:
-        H += w_orient * _commutator_normal(orient_M, orient_N)
-    H[np.diag_indices_from(H)] += 1e-10 * max(np.trace(H) / len(H), 1e-12)
+    H, rhs = functional_map_system(evals_M, evals_N, coef_M, coef_N, comm_M, comm_N, orient_M, orient_N,
+                                   w_desc, w_lap, w_comm, w_orient)
     vecC = np.linalg.solve(H, rhs)
     return vecC.reshape(k, k, order="F")

@@ -1,0 +1,282 @@
+"""Several initial hypotheses for a pair, refined cheaply on samples, and ranked without ground truth.
+
+A descriptor-only initial map has three weak spots: intrinsic symmetry (left/right), the sign and
+order ambiguity of the low Laplace-Beltrami eigenfunctions, and a single fit that can land in the
+wrong basin. This module generates several candidate functional maps, refines each by a few ZoomOut
+steps on farthest-point samples (:class:`SampledPair`, :func:`coarse_zoomout`) and scores the
+refined maps by intrinsic criteria (:mod:`corrkit.map_scores`).
+
+Conventions (corrkit.maps): M = source, N = target; a pointwise map over the target ``q[a]`` gives
+the source sample matched to target sample ``a``; ``C`` is ``(k_N, k_M)`` and carries source
+coefficients to target coefficients.
+"""
+
+from __future__ import annotations
+
+import itertools
+from dataclasses import dataclass
+
+import numpy as np
+
+from .maps import nearest_neighbors
+
+
+@dataclass
+class SampledPair:
+    """Eigenbases of a pair restricted to farthest-point samples, with nested QR factors.
+
+    ``phi_M (s_M, k)``, ``phi_N (s_N, k)`` are the sampled rows of the first ``k`` eigenfunctions;
+    ``idx_M``/``idx_N`` the sampled vertices. The first ``k'`` columns of ``phi_N`` are
+    ``Q[:, :k'] R[:k', :k']``, so a least-squares functional map of any size costs one triangular solve.
+    """
+
+    source: object
+    target: object
+    evals_M: np.ndarray
+    evals_N: np.ndarray
+    phi_M: np.ndarray
+    phi_N: np.ndarray
+    idx_M: np.ndarray
+    idx_N: np.ndarray
+    Q_N: np.ndarray
+    R_N: np.ndarray
+
+    @classmethod
+    def build(cls, source, target, k: int, samples: int = 500, seed: int = 0) -> SampledPair:
+        """Sample both shapes (Euclidean farthest points, seeds ``seed`` and ``seed + 1``) and factor."""
+        from .geometry import farthest_point_sampling
+
+        evals_M, full_M = source.eigenbasis(k)
+        evals_N, full_N = target.eigenbasis(k)
+        idx_M = farthest_point_sampling(source.vertices, samples, seed)
+        idx_N = farthest_point_sampling(target.vertices, samples, seed + 1)
+        phi_M, phi_N = np.ascontiguousarray(full_M[idx_M]), np.ascontiguousarray(full_N[idx_N])
+        Q, R = np.linalg.qr(phi_N)
+        return cls(source, target, evals_M, evals_N, phi_M, phi_N, idx_M, idx_N, Q, R)
+
+    @property
+    def k(self) -> int:
+        """Largest basis size available."""
+        return self.phi_M.shape[1]
+
+    def match(self, C: np.ndarray) -> np.ndarray:
+        """Sampled pointwise map ``q (s_N,)`` from ``C (k_N, k_M)`` by ZoomOut's (adjoint) nearest neighbour."""
+        kN, kM = C.shape
+        return nearest_neighbors(self.phi_N[:, :kN], self.phi_M[:, :kM] @ C.T, threads=1)
+
+    def fmap(self, q: np.ndarray, k: int) -> np.ndarray:
+        """Least-squares ``C (k, k)`` of the sampled map ``q``: ``argmin_C ||Phi_N[:, :k] C - Phi_M[q, :k]||``."""
+        from scipy.linalg import solve_triangular
+
+        rhs = self.Q_N[:, :k].T @ self.phi_M[q, :k]
+        return solve_triangular(self.R_N[:k, :k], rhs, check_finite=False)
+
+    def dense(self, C: np.ndarray) -> np.ndarray:
+        """Dense pointwise map over every target vertex from ``C`` (adjoint nearest neighbour)."""
+        kN, kM = C.shape
+        full_M = self.source.eigenbasis(kM)[1]
+        full_N = self.target.eigenbasis(kN)[1]
+        return nearest_neighbors(full_N[:, :kN], full_M[:, :kM] @ C.T)
+
+
+def coarse_zoomout(pair: SampledPair, C: np.ndarray, k_end: int, k_step: int = 2) -> tuple[np.ndarray, np.ndarray]:
+    """A few ZoomOut steps on the samples from ``C (k0, k0)`` up to ``k_end``; returns ``(C_end, q)``.
+
+    ``q`` is the sampled map recovered from ``C_end`` (target sample -> source sample).
+    """
+    k0 = min(C.shape)
+    C = np.asarray(C, float)[:k0, :k0]
+    q = pair.match(C)
+    for k in list(range(k0 + k_step, k_end, k_step)) + ([k_end] if k_end > k0 else []):
+        C = pair.fmap(q, k)
+        q = pair.match(C)
+    return C, q
+
+
+def sign_hypotheses(k: int, free: int | None = None) -> list[np.ndarray]:
+    """All diagonal ``k x k`` maps ``diag(1, s_2, ..., s_k)`` with signs ``s_i = +-1`` (``2^(k-1)``).
+
+    The constant eigenfunction keeps its sign. Low Laplace-Beltrami eigenfunctions of near-isometric
+    shapes correspond one to one up to sign while their eigenvalues are well separated (on FAUST_r
+    training pairs the first six did on all 120 pairs; the 7th/8th swapped on 45).
+    """
+    free = k - 1 if free is None else free
+    out = []
+    for signs in itertools.product((1.0, -1.0), repeat=free):
+        d = np.ones(k)
+        d[1 : 1 + free] = signs
+        out.append(np.diag(d))
+    return out
+
+
+class DescriptorFit:
+    """The quadratic descriptor-fit problem of :func:`corrkit.initial.descriptor_fmap`, built once.
+
+    Holds the descriptor coefficients and the commutativity / orientation operator stacks, so
+    variants (orientation term on, off or with its sign flipped; other weights; a prior on the
+    signs of the first eigenfunctions) cost one ``k^2`` linear system each, and variants sharing a
+    system (different sign priors) share one factorisation.
+    """
+
+    def __init__(self, source, target, landmarks=None, k: int = 30, descriptor: str = "wks",
+                 descriptor_k: int = 100, n_descriptors: int = 100, subsample: int = 5,
+                 landmark_energies: int = 16, orientation: bool = True):
+        from .fmap import multiplication_operators, orientation_operators
+        from .initial import _common_scale, shape_descriptors
+
+        lm = None if landmarks is None or not len(landmarks) else np.asarray(landmarks)
+        desc_M = shape_descriptors(source, None if lm is None else lm[:, 0], descriptor, descriptor_k,
+                                   n_descriptors, subsample, landmark_energies)
+        desc_N = shape_descriptors(target, None if lm is None else lm[:, 1], descriptor, descriptor_k,
+                                   n_descriptors, subsample, landmark_energies)
+        self.k = k
+        self.desc_M, self.desc_N = desc_M, desc_N
+        self.evals_M, phi_M = source.eigenbasis(k)
+        self.evals_N, phi_N = target.eigenbasis(k)
+        self.coef_M = phi_M.T @ (source.mass[:, None] * desc_M)
+        self.coef_N = phi_N.T @ (target.mass[:, None] * desc_N)
+        self.comm_M, self.comm_N = _common_scale(multiplication_operators(phi_M, source.mass, desc_M),
+                                                 multiplication_operators(phi_N, target.mass, desc_N))
+        self.orient_M = self.orient_N = None
+        if orientation:
+            self.orient_M, self.orient_N = _common_scale(
+                orientation_operators(source.vertices, source.faces, phi_M, desc_M),
+                orientation_operators(target.vertices, target.faces, phi_N, desc_N))
+        self._factors: dict = {}
+
+    def system(self, w_desc: float = 1.0, w_lap: float = 1e-2, w_comm: float = 1.0, w_orient: float = 1.0,
+               orient_sign: float = 1.0, prior_k: int = 0, w_prior: float = 0.0):
+        """Cholesky factor of the normal matrix of one variant, and its right-hand side (no prior).
+
+        ``orient_sign=-1`` flips the orientation term (it then prefers orientation-reversing maps:
+        the symmetric counterpart). ``prior_k, w_prior`` add ``w_prior ||C e_i - s_i e_i||^2`` for the
+        first ``prior_k`` columns; the signs ``s`` enter only the right-hand side (:meth:`solve`).
+        """
+        from scipy.linalg import cho_factor
+
+        from .fmap import functional_map_system
+
+        key = (w_desc, w_lap, w_comm, w_orient, orient_sign, prior_k, w_prior)
+        if key not in self._factors:
+            use_orient = self.orient_M is not None and w_orient > 0
+            H, rhs = functional_map_system(
+                self.evals_M, self.evals_N, self.coef_M, self.coef_N, self.comm_M, self.comm_N,
+                self.orient_M if use_orient else None, None if not use_orient else orient_sign * self.orient_N,
+                w_desc=w_desc, w_lap=w_lap, w_comm=w_comm, w_orient=w_orient if use_orient else 0.0)
+            k = self.k
+            if prior_k and w_prior > 0:
+                cols = np.arange(prior_k)
+                for c in cols:
+                    H[np.arange(k) + k * c, np.arange(k) + k * c] += w_prior
+            self._factors[key] = (cho_factor(H), rhs)
+        return self._factors[key]
+
+    def solve(self, signs: np.ndarray | None = None, **variant) -> np.ndarray:
+        """``C (k, k)`` of one variant (keyword arguments of :meth:`system`) with prior signs ``signs``."""
+        from scipy.linalg import cho_solve
+
+        factor, rhs = self.system(**variant)
+        if signs is not None and variant.get("w_prior", 0) > 0:
+            rhs = rhs.copy()
+            idx = np.arange(len(signs))
+            rhs[idx + self.k * idx] += variant["w_prior"] * np.asarray(signs, float)
+        return cho_solve(factor, rhs).reshape(self.k, self.k, order="F")
+
+    def energies(self, C: np.ndarray) -> dict[str, float]:
+        """The terms of the fit's energy at ``C`` (truncated or zero-padded to ``k x k``), unweighted.
+
+        ``desc`` = ``||C B_M - B_N||^2 / ||B_N||^2``; ``comm`` and ``orient`` the commutator sums
+        divided by ``||C||^2``; ``orient_flip`` the orientation term with the target's sign flipped
+        (it is smaller than ``orient`` for orientation-reversing maps); ``lap`` the normalised
+        Laplacian-commutativity residual.
+        """
+        k = self.k
+        Ck = np.zeros((k, k))
+        kk = min(k, *C.shape)
+        Ck[:kk, :kk] = C[:kk, :kk]
+        norm = max(float((Ck**2).sum()), 1e-300)
+        out = {"desc": float(((Ck @ self.coef_M - self.coef_N) ** 2).sum() / max((self.coef_N**2).sum(), 1e-300))}
+        out["comm"] = float(((Ck @ self.comm_M - self.comm_N @ Ck) ** 2).sum() / norm)
+        if self.orient_M is not None:
+            CO, OC = Ck @ self.orient_M, self.orient_N @ Ck
+            out["orient"] = float(((CO - OC) ** 2).sum() / norm)
+            out["orient_flip"] = float(((CO + OC) ** 2).sum() / norm)
+        scale = max(float(self.evals_N[:k].max()), 1e-12)
+        R = Ck * (self.evals_M[None, :k] - self.evals_N[:k, None]) / scale
+        out["lap"] = float((R**2).sum() / norm)
+        return out
+
+
+@dataclass
+class Candidate:
+    """One initial hypothesis: its map ``C0 (k, k)``, the coarse refined ``C (k_end, k_end)`` and scores."""
+
+    label: str
+    C0: np.ndarray
+    C: np.ndarray | None = None
+    q: np.ndarray | None = None
+    signs: tuple[int, ...] | None = None
+    scores: dict | None = None
+    score: float = float("nan")
+
+    def summary(self) -> dict:
+        """JSON-ready description (label, signs, scores, combined score)."""
+        out = {"label": self.label, "score": float(self.score)}
+        if self.signs is not None:
+            out["signs"] = list(self.signs)
+        out.update({k: float(v) for k, v in (self.scores or {}).items()})
+        return out
+
+
+def ordered_sign_vectors(reference: np.ndarray, count: int) -> list[tuple[int, ...]]:
+    """``count`` sign vectors for the first eigenfunctions, nearest (Hamming) to ``reference`` first.
+
+    ``reference`` holds the signs the plain descriptor fit chose (its first entry, the constant
+    eigenfunction, is fixed to +1). The vector length is the smallest ``K`` with ``2^(K-1) >= count``;
+    ties are broken by flipping higher eigenfunctions first (lower ones are usually better
+    determined by the descriptors). Deterministic.
+    """
+    count = max(1, int(count))
+    free = max(1, int(np.ceil(np.log2(count))))
+    ref = np.ones(free + 1, dtype=int)
+    r = np.sign(np.asarray(reference, float)[: free + 1]).astype(int)
+    ref[1 : len(r)] = np.where(r[1:] == 0, 1, r[1:])
+    options = []
+    for flips in itertools.product((0, 1), repeat=free):
+        f = np.array((0, *flips))
+        # Hamming weight, then prefer flips of higher eigenfunctions (reverse lexicographic order)
+        key = (int(f.sum()), tuple(-f[::-1]))
+        options.append((key, tuple(int(x) for x in np.where(f == 1, -ref, ref))))
+    options.sort()
+    return [s for _, s in options[:count]]
+
+
+def selection_scores(candidates: list[Candidate], min_orientation: float = 0.6) -> np.ndarray:
+    """Combined score of every candidate (lower is better), from ``candidate.scores``.
+
+    ZoomOut's embedding residual of the coarse refined map ranks the candidates; candidates whose
+    orientation score is below ``min_orientation`` (mirror images) rank after all others.
+    """
+    emb = np.array([c.scores["embedding"] for c in candidates], float)
+    ori = np.array([c.scores["orientation"] for c in candidates], float)
+    ok = ori >= min_orientation
+    if not ok.any():
+        return emb
+    return np.where(ok, emb, emb + np.abs(emb).max() + 1.0)
+
+
+def refine_candidates(pair: SampledPair, geom, candidates: list[Candidate], k_end: int, k_step: int) -> None:
+    """Coarse ZoomOut and every score of :func:`corrkit.map_scores.all_scores`, in place."""
+    from .map_scores import all_scores
+
+    for c in candidates:
+        c.C, c.q = coarse_zoomout(pair, c.C0, k_end, k_step)
+        c.scores = all_scores(pair, geom, c.C, c.q)
+
+
+def select(candidates: list[Candidate], min_orientation: float = 0.6) -> int:
+    """Index of the best candidate by :func:`selection_scores` (ties: the first); sets ``score``."""
+    scores = selection_scores(candidates, min_orientation)
+    for c, s in zip(candidates, scores):
+        c.score = float(s)
+    return int(np.argmin(scores))

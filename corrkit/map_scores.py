@@ -1,0 +1,171 @@
+"""Ground-truth-free scores of a pointwise map between farthest-point samples of two shapes.
+
+Used to rank initial hypotheses (:mod:`corrkit.hypotheses`). Every score is computed from the
+shapes and the map alone:
+
+- ``distortion``: mean ``|d_N(a, b) - d_M(q_a, q_b)|`` over all sample pairs, in biharmonic
+  distance (Lipman et al. 2010; smooth, isometry-invariant and cheap from the eigenbasis), each
+  shape's distances divided by their mean (lower is better; an isometry gives ~0);
+- ``orientation``: the fraction of target samples around which the map keeps the orientation of
+  the surface (the sign of the determinant of the least-squares 2x2 map between the tangent planes,
+  from the sample's nearest samples and their images); 1 for an orientation-preserving map, 0 for
+  its mirror, ~0.5 for a scrambled one. It needs consistently oriented meshes, as the
+  orientation-preserving term of the initial fit does;
+- ``coverage``: the fraction of source samples hit;
+- ``cycle``: mean biharmonic distance (relative) between each source sample and its round trip
+  through the reverse map recovered from the same ``C``;
+- ``laplacian``: the Laplacian-commutativity residual ``||C L_M - L_N C|| / ||C||`` (eigenvalues
+  divided by the largest), ``embedding``: ZoomOut's residual ``||Phi_N - Pi Phi_M C^T||^2``.
+
+Conventions: ``q[a]`` is the source sample matched to target sample ``a``; ``C`` is
+``(k_N, k_M)``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .maps import nearest_neighbors
+
+
+def biharmonic_embedding(evals: np.ndarray, evecs: np.ndarray) -> np.ndarray:
+    """Rows whose Euclidean distances are biharmonic distances: ``phi_i / lambda_i``, ``i >= 2``.
+
+    ``evals (k,)`` ascending with ``evals[0] ~ 0`` (one connected component); ``evecs (n, k)``.
+    """
+    return evecs[:, 1:] / np.maximum(evals[1:], 1e-12)[None, :]
+
+
+def pairwise_distances(X: np.ndarray) -> np.ndarray:
+    """Euclidean distances between all rows of ``X``, ``(n, n)``."""
+    sq = np.einsum("ij,ij->i", X, X)
+    D2 = sq[:, None] + sq[None, :] - 2.0 * (X @ X.T)
+    np.maximum(D2, 0.0, out=D2)
+    return np.sqrt(D2)
+
+
+def _tangent_frames(normals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Two unit tangent vectors ``(t1, t2)`` per normal, with ``(t1, t2, n)`` right-handed."""
+    n = normals / np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-300)
+    helper = np.where(np.abs(n[:, :1]) < 0.9, [[1.0, 0.0, 0.0]], [[0.0, 1.0, 0.0]])
+    t1 = np.cross(n, helper)
+    t1 /= np.maximum(np.linalg.norm(t1, axis=1, keepdims=True), 1e-300)
+    return t1, np.cross(n, t1)
+
+
+@dataclass
+class SampleGeometry:
+    """Per-pair data the scores need, computed once: distances, neighbours and tangent frames.
+
+    ``D_M (s_M, s_M)``, ``D_N (s_N, s_N)``: relative biharmonic distances among samples;
+    ``nbrs_N (s_N, r)``: each target sample's ``r`` nearest target samples (Euclidean);
+    ``off_N (s_N, r, 2)``: their offsets in the target sample's tangent frame; ``pos_M (s_M, 3)``
+    and ``frame_M (s_M, 2, 3)``: source sample positions and tangent frames.
+    """
+
+    D_M: np.ndarray
+    D_N: np.ndarray
+    nbrs_N: np.ndarray
+    off_N: np.ndarray
+    pos_M: np.ndarray
+    frame_M: np.ndarray
+    desc_M: np.ndarray | None = None
+    desc_N: np.ndarray | None = None
+
+    @classmethod
+    def build(cls, pair, neighbours: int = 6, desc_M: np.ndarray | None = None,
+              desc_N: np.ndarray | None = None) -> SampleGeometry:
+        """From a :class:`corrkit.hypotheses.SampledPair`; ``desc_*`` are per-vertex descriptors ``(n, p)``
+        (columns of unit L2 norm), for the descriptor-preservation score."""
+        from scipy.spatial import cKDTree
+
+        from .geometry import vertex_normals
+
+        D_M = pairwise_distances(biharmonic_embedding(pair.evals_M, pair.phi_M))
+        D_N = pairwise_distances(biharmonic_embedding(pair.evals_N, pair.phi_N))
+        D_M /= max(D_M.mean(), 1e-300)
+        D_N /= max(D_N.mean(), 1e-300)
+        src, tgt = pair.source, pair.target
+        pos_N = tgt.vertices[pair.idx_N]
+        nbrs = cKDTree(pos_N).query(pos_N, neighbours + 1)[1][:, 1:]
+        t1, t2 = _tangent_frames(vertex_normals(tgt.vertices, tgt.faces)[pair.idx_N])
+        off = pos_N[nbrs] - pos_N[:, None, :]
+        off_N = np.stack([np.einsum("ird,id->ir", off, t1), np.einsum("ird,id->ir", off, t2)], axis=2)
+        s1, s2 = _tangent_frames(vertex_normals(src.vertices, src.faces)[pair.idx_M])
+        dM = dN = None
+        if desc_M is not None and desc_N is not None:
+            # Rows scaled by sqrt(area) so the score does not depend on the meshes' size.
+            dM = desc_M[pair.idx_M] * np.sqrt(src.area / desc_M.shape[1])
+            dN = desc_N[pair.idx_N] * np.sqrt(tgt.area / desc_N.shape[1])
+        return cls(D_M, D_N, nbrs, off_N, src.vertices[pair.idx_M], np.stack([s1, s2], axis=1), dM, dN)
+
+
+def distortion(geom: SampleGeometry, q: np.ndarray) -> float:
+    """Mean relative biharmonic-distance distortion of the sampled map ``q`` (0 for an isometry)."""
+    return float(np.abs(geom.D_N - geom.D_M[np.ix_(q, q)]).mean())
+
+
+def orientation(geom: SampleGeometry, q: np.ndarray) -> float:
+    """Fraction of target samples around which ``q`` preserves orientation (see the module docstring)."""
+    img = geom.pos_M[q[geom.nbrs_N]] - geom.pos_M[q][:, None, :]  # (s_N, r, 3)
+    frame = geom.frame_M[q]  # (s_N, 2, 3)
+    img2 = np.einsum("ird,ied->ire", img, frame)  # (s_N, r, 2)
+    # sign(det A) of the least-squares A with img2 ~ off_N A^T equals sign(det(img2^T off_N))
+    G = np.einsum("ire,irf->ief", img2, geom.off_N)
+    det = G[:, 0, 0] * G[:, 1, 1] - G[:, 0, 1] * G[:, 1, 0]
+    return float((det > 0).mean())
+
+
+def descriptor_residual(geom: SampleGeometry, q: np.ndarray) -> float:
+    """Mean squared difference of the descriptors at matched samples, relative to random pairs."""
+    diff = geom.desc_N - geom.desc_M[q]
+    ref = float(np.mean((geom.desc_N.mean(axis=0) - geom.desc_M.mean(axis=0)) ** 2) + geom.desc_N.var(axis=0).sum()
+                / geom.desc_N.shape[1] + geom.desc_M.var(axis=0).sum() / geom.desc_M.shape[1])
+    return float(np.mean(diff**2) / max(ref, 1e-300))
+
+
+def coverage(q: np.ndarray, n_source: int) -> float:
+    """Fraction of the ``n_source`` source samples that ``q`` hits."""
+    return float(len(np.unique(q)) / max(n_source, 1))
+
+
+def cycle_error(pair, geom: SampleGeometry, C: np.ndarray, q: np.ndarray) -> float:
+    """Mean relative biharmonic distance between each source sample and its round trip.
+
+    The reverse map sends source sample ``b`` to the target sample ``a`` whose ``(Phi_N C)[a]`` is
+    nearest to ``Phi_M[b]`` (the adjoint form for ``C^T``); the round trip is ``q[r[b]]``.
+    """
+    kN, kM = C.shape
+    r = nearest_neighbors(pair.phi_M[:, :kM], pair.phi_N[:, :kN] @ C, threads=1)
+    back = q[r]
+    return float(geom.D_M[back, np.arange(len(back))].mean())
+
+
+def laplacian_residual(C: np.ndarray, evals_M: np.ndarray, evals_N: np.ndarray) -> float:
+    """``||C diag(l_M) - diag(l_N) C||_F / ||C||_F`` with eigenvalues divided by the largest in use."""
+    kN, kM = C.shape
+    scale = max(float(evals_N[:kN].max()), 1e-12)
+    R = C * (evals_M[None, :kM] - evals_N[:kN, None]) / scale
+    return float(np.linalg.norm(R) / max(np.linalg.norm(C), 1e-300))
+
+
+def embedding_residual(pair, C: np.ndarray, q: np.ndarray) -> float:
+    """ZoomOut's residual: mean ``||Phi_N[a] - (Phi_M C^T)[q_a]||^2`` over target samples."""
+    kN, kM = C.shape
+    diff = pair.phi_N[:, :kN] - pair.phi_M[q, :kM] @ C.T
+    return float(np.einsum("ij,ij->", diff, diff) / len(diff))
+
+
+def all_scores(pair, geom: SampleGeometry, C: np.ndarray, q: np.ndarray) -> dict[str, float]:
+    """Every score of the module docstring for the sampled map ``q`` recovered from ``C``."""
+    return {
+        "distortion": distortion(geom, q),
+        "orientation": orientation(geom, q),
+        "coverage": coverage(q, len(geom.D_M)),
+        "cycle": cycle_error(pair, geom, C, q),
+        "laplacian": laplacian_residual(C, pair.evals_M, pair.evals_N),
+        "embedding": embedding_residual(pair, C, q),
+        **({"descriptor": descriptor_residual(geom, q)} if geom.desc_M is not None else {}),
+    }
