@@ -7,6 +7,7 @@ and swaps of the first eigenfunctions are plausible across FAUST subjects.
 
 import json
 import sys
+from collections import Counter
 
 import numpy as np
 from auto_common import RESULTS, ground_truth, load_shape, subject, train_pair_set
@@ -31,8 +32,6 @@ for upto in range(3, K + 1):
     ok = sum(r["arg"][:upto] == list(range(upto)) for r in rows)
     print(f"  first {upto}: identity permutation on {ok}/{len(rows)}, |max| min over pairs "
           f"{min(min(abs(v) for v in r['val'][:upto]) for r in rows):.2f}")
-from collections import Counter
-
 swaps = Counter()
 for r in rows:
     for a, b in enumerate(r["arg"]):

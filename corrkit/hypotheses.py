@@ -277,6 +277,6 @@ def refine_candidates(pair: SampledPair, geom, candidates: list[Candidate], k_en
 def select(candidates: list[Candidate], min_orientation: float = 0.6) -> int:
     """Index of the best candidate by :func:`selection_scores` (ties: the first); sets ``score``."""
     scores = selection_scores(candidates, min_orientation)
-    for c, s in zip(candidates, scores):
+    for c, s in zip(candidates, scores, strict=True):
         c.score = float(s)
     return int(np.argmin(scores))
