@@ -48,7 +48,7 @@ for n_pair, (i, j) in enumerate(pairs):
         Cgt = np.linalg.lstsq(phN[gt, :K], phM[gs, :K], rcond=None)[0]
         true_signs = np.sign(np.diag(Cgt)).astype(int).tolist()
         t = time.perf_counter()
-        fit = DescriptorFit(M, N)
+        fit = DescriptorFit.build(M, N)
         t_fit = time.perf_counter() - t
         t = time.perf_counter()
         pair = SampledPair.build(M, N, 100)

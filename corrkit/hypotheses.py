@@ -118,31 +118,24 @@ class DescriptorFit:
     system (different sign priors) share one factorisation.
     """
 
-    def __init__(self, source, target, landmarks=None, k: int = 30, descriptor: str = "wks",
-                 descriptor_k: int = 100, n_descriptors: int = 100, subsample: int = 5,
-                 landmark_energies: int = 16, orientation: bool = True):
-        from .fmap import multiplication_operators, orientation_operators
-        from .initial import _common_scale, shape_descriptors
-
-        lm = None if landmarks is None or not len(landmarks) else np.asarray(landmarks)
-        desc_M = shape_descriptors(source, None if lm is None else lm[:, 0], descriptor, descriptor_k,
-                                   n_descriptors, subsample, landmark_energies)
-        desc_N = shape_descriptors(target, None if lm is None else lm[:, 1], descriptor, descriptor_k,
-                                   n_descriptors, subsample, landmark_energies)
-        self.k = k
-        self.desc_M, self.desc_N = desc_M, desc_N
-        self.evals_M, phi_M = source.eigenbasis(k)
-        self.evals_N, phi_N = target.eigenbasis(k)
-        self.coef_M = phi_M.T @ (source.mass[:, None] * desc_M)
-        self.coef_N = phi_N.T @ (target.mass[:, None] * desc_N)
-        self.comm_M, self.comm_N = _common_scale(multiplication_operators(phi_M, source.mass, desc_M),
-                                                 multiplication_operators(phi_N, target.mass, desc_N))
-        self.orient_M = self.orient_N = None
-        if orientation:
-            self.orient_M, self.orient_N = _common_scale(
-                orientation_operators(source.vertices, source.faces, phi_M, desc_M),
-                orientation_operators(target.vertices, target.faces, phi_N, desc_N))
+    def __init__(self, terms):
+        """From :class:`corrkit.initial.FitTerms` (see :meth:`build`)."""
+        self.terms = terms
+        self.k = terms.coef_M.shape[0]
+        self.desc_M, self.desc_N = terms.desc_M, terms.desc_N
+        self.evals_M, self.evals_N = terms.evals_M, terms.evals_N
+        self.coef_M, self.coef_N = terms.coef_M, terms.coef_N
+        self.comm_M, self.comm_N = terms.comm_M, terms.comm_N
+        self.orient_M, self.orient_N = terms.orient_M, terms.orient_N
         self._factors: dict = {}
+
+    @classmethod
+    def build(cls, source, target, landmarks=None, k: int = 30, descriptor: str = "wks",
+              values: dict | None = None, orientation: bool = True) -> DescriptorFit:
+        """Descriptors and operators of the pair (:func:`corrkit.initial.fit_terms`)."""
+        from .initial import fit_terms
+
+        return cls(fit_terms(source, target, landmarks, k, descriptor, values or {}, True, orientation))
 
     def system(self, w_desc: float = 1.0, w_lap: float = 1e-2, w_comm: float = 1.0, w_orient: float = 1.0,
                orient_sign: float = 1.0, prior_k: int = 0, w_prior: float = 0.0):
@@ -159,10 +152,13 @@ class DescriptorFit:
         key = (w_desc, w_lap, w_comm, w_orient, orient_sign, prior_k, w_prior)
         if key not in self._factors:
             use_orient = self.orient_M is not None and w_orient > 0
+            use_comm = self.comm_M is not None and w_comm > 0
             H, rhs = functional_map_system(
-                self.evals_M, self.evals_N, self.coef_M, self.coef_N, self.comm_M, self.comm_N,
+                self.evals_M, self.evals_N, self.coef_M, self.coef_N, self.comm_M if use_comm else None,
+                self.comm_N if use_comm else None,
                 self.orient_M if use_orient else None, None if not use_orient else orient_sign * self.orient_N,
-                w_desc=w_desc, w_lap=w_lap, w_comm=w_comm, w_orient=w_orient if use_orient else 0.0)
+                w_desc=w_desc, w_lap=w_lap, w_comm=w_comm if use_comm else 0.0,
+                w_orient=w_orient if use_orient else 0.0)
             k = self.k
             if prior_k and w_prior > 0:
                 cols = np.arange(prior_k)
@@ -196,7 +192,8 @@ class DescriptorFit:
         Ck[:kk, :kk] = C[:kk, :kk]
         norm = max(float((Ck**2).sum()), 1e-300)
         out = {"desc": float(((Ck @ self.coef_M - self.coef_N) ** 2).sum() / max((self.coef_N**2).sum(), 1e-300))}
-        out["comm"] = float(((Ck @ self.comm_M - self.comm_N @ Ck) ** 2).sum() / norm)
+        if self.comm_M is not None:
+            out["comm"] = float(((Ck @ self.comm_M - self.comm_N @ Ck) ** 2).sum() / norm)
         if self.orient_M is not None:
             CO, OC = Ck @ self.orient_M, self.orient_N @ Ck
             out["orient"] = float(((CO - OC) ** 2).sum() / norm)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Mapping
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -42,6 +43,61 @@ def _common_scale(X: np.ndarray, Y: np.ndarray) -> tuple[np.ndarray, np.ndarray]
     return X / max(scale, 1e-300), Y / max(scale, 1e-300)
 
 
+@dataclass
+class FitTerms:
+    """Everything the quadratic fit of :mod:`corrkit.fmap` needs for one pair, computed once.
+
+    ``phi_*`` are the first ``k`` eigenfunctions, ``desc_*`` the ``(n, p)`` descriptors (unit
+    L2(A) columns), ``coef_* = Phi^+ desc``, ``comm_*`` and ``orient_*`` the ``(p, k, k)``
+    commutativity and orientation operator stacks scaled to a common norm (None when unused).
+    """
+
+    evals_M: np.ndarray
+    evals_N: np.ndarray
+    phi_M: np.ndarray
+    phi_N: np.ndarray
+    desc_M: np.ndarray
+    desc_N: np.ndarray
+    coef_M: np.ndarray
+    coef_N: np.ndarray
+    comm_M: np.ndarray | None
+    comm_N: np.ndarray | None
+    orient_M: np.ndarray | None
+    orient_N: np.ndarray | None
+    descriptor_seconds: float = 0.0
+
+
+def fit_terms(source, target, landmarks: np.ndarray | None, k: int, descriptor: str, values: Mapping[str, Any],
+              commutativity: bool = True, orientation: bool = True) -> FitTerms:
+    """The descriptors, their spectral coefficients and operator stacks of one pair (see :class:`FitTerms`).
+
+    ``landmarks`` is ``(l, 2)`` cleaned indices ``[source, target]`` or None; ``values`` goes to
+    the descriptor plugin (:func:`shape_descriptors`).
+    """
+    from .fmap import multiplication_operators, orientation_operators
+
+    lm_M = None if landmarks is None or not len(landmarks) else np.asarray(landmarks)[:, 0]
+    lm_N = None if landmarks is None or not len(landmarks) else np.asarray(landmarks)[:, 1]
+    t0 = time.perf_counter()
+    desc_M = shape_descriptors(source, lm_M, descriptor, values)
+    desc_N = shape_descriptors(target, lm_N, descriptor, values)
+    t_desc = time.perf_counter() - t0
+    ev_M, phi_M = source.eigenbasis(k)
+    ev_N, phi_N = target.eigenbasis(k)
+    coef_M = phi_M.T @ (source.mass[:, None] * desc_M)
+    coef_N = phi_N.T @ (target.mass[:, None] * desc_N)
+    comm_M = multiplication_operators(phi_M, source.mass, desc_M) if commutativity else None
+    comm_N = multiplication_operators(phi_N, target.mass, desc_N) if commutativity else None
+    orient_M = orientation_operators(source.vertices, source.faces, phi_M, desc_M) if orientation else None
+    orient_N = orientation_operators(target.vertices, target.faces, phi_N, desc_N) if orientation else None
+    if comm_M is not None:
+        comm_M, comm_N = _common_scale(comm_M, comm_N)
+    if orient_M is not None:
+        orient_M, orient_N = _common_scale(orient_M, orient_N)
+    return FitTerms(ev_M, ev_N, phi_M, phi_N, desc_M, desc_N, coef_M, coef_N, comm_M, comm_N, orient_M, orient_N,
+                    t_desc)
+
+
 def descriptor_fmap(
     source,
     target,
@@ -67,34 +123,19 @@ def descriptor_fmap(
     declares them (:func:`shape_descriptors`). See :mod:`corrkit.fmap` for the energy. The
     returned ``p2p`` is recovered by nearest neighbour in ZoomOut's (adjoint) form.
     """
-    from .fmap import fit_functional_map, multiplication_operators, orientation_operators
+    from .fmap import fit_functional_map
 
-    lm_M = None if landmarks is None or not len(landmarks) else np.asarray(landmarks)[:, 0]
-    lm_N = None if landmarks is None or not len(landmarks) else np.asarray(landmarks)[:, 1]
     t0 = time.perf_counter()
     values = {"descriptor_k": descriptor_k, "n_descriptors": n_descriptors, "subsample": subsample,
               "landmark_energies": landmark_energies, "descriptor_file": descriptor_file}
-    desc_M = shape_descriptors(source, lm_M, descriptor, values)
-    desc_N = shape_descriptors(target, lm_N, descriptor, values)
-    t_desc = time.perf_counter() - t0
-    ev_M, phi_M = source.eigenbasis(k)
-    ev_N, phi_N = target.eigenbasis(k)
-    coef_M = phi_M.T @ (source.mass[:, None] * desc_M)
-    coef_N = phi_N.T @ (target.mass[:, None] * desc_N)
-    comm_M = multiplication_operators(phi_M, source.mass, desc_M) if w_comm > 0 else None
-    comm_N = multiplication_operators(phi_N, target.mass, desc_N) if w_comm > 0 else None
     use_orient = orientation and w_orient > 0
-    orient_M = orientation_operators(source.vertices, source.faces, phi_M, desc_M) if use_orient else None
-    orient_N = orientation_operators(target.vertices, target.faces, phi_N, desc_N) if use_orient else None
-    if comm_M is not None:
-        comm_M, comm_N = _common_scale(comm_M, comm_N)
-    if orient_M is not None:
-        orient_M, orient_N = _common_scale(orient_M, orient_N)
+    terms = fit_terms(source, target, landmarks, k, descriptor, values, w_comm > 0, use_orient)
     C = fit_functional_map(
-        ev_M, ev_N, coef_M, coef_N, comm_M, comm_N, orient_M, orient_N,
-        w_desc=w_desc, w_lap=w_lap, w_comm=w_comm, w_orient=w_orient if use_orient else 0.0,
+        terms.evals_M, terms.evals_N, terms.coef_M, terms.coef_N, terms.comm_M, terms.comm_N, terms.orient_M,
+        terms.orient_N, w_desc=w_desc, w_lap=w_lap, w_comm=w_comm, w_orient=w_orient if use_orient else 0.0,
     )
+    t_desc = terms.descriptor_seconds
     timings = {"descriptors": t_desc, "fit": time.perf_counter() - t0 - t_desc}
-    return InitialMap(C=C, info={"landmarks": landmarks, "descriptors": desc_M.shape[1], "timings": timings},
+    phi_M, phi_N = terms.phi_M, terms.phi_N
+    return InitialMap(C=C, info={"landmarks": landmarks, "descriptors": terms.desc_M.shape[1], "timings": timings},
                       dense=lambda: fmap_to_p2p(C, phi_M, phi_N, "adjoint"))
-
