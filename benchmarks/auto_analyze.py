@@ -18,7 +18,14 @@ ap.add_argument("--pairs", default="all")
 ap.add_argument("--rules", default="")
 ap.add_argument("--pools", default="")
 ap.add_argument("--show-failures", action="store_true")
+ap.add_argument("--hamming", type=int, default=None,
+                help="prior pools: only sign vectors within this Hamming distance of the plain fit's signs")
 args = ap.parse_args()
+FIT_SIGNS = {}
+if args.hamming is not None:
+    from auto_common import RESULTS
+
+    FIT_SIGNS = json.loads((RESULTS / "auto_fit_signs.json").read_text())
 recs = [json.loads(line) for f in args.files for line in open(f)]
 if args.pairs == "intra":
     recs = [r for r in recs if not r["cross"]]
@@ -58,7 +65,7 @@ def rule_value(name, hs):
     if name == "Eorient_ratio":
         return g("E_orient") / g("E_orient_flip")
     if name.startswith("gate"):  # gate0.6:key: min key among orientation >= 0.6 (all if none)
-        thr, key = name[4:].split(":")
+        thr, key = name[4:].split(":", 1)
         v = rule_value(key, hs).astype(float)
         ok = g("orientation") >= float(thr)
         return np.where(ok, v, np.inf) if ok.any() else v
@@ -97,6 +104,9 @@ for pool in pools:
         fails = []
         for r in recs:
             hs = [h for h in r["hyps"] if POOLS[pool](h)]
+            if args.hamming is not None:
+                ref = np.array(FIT_SIGNS[f"{r['pair'][0]}-{r['pair'][1]}"])
+                hs = [h for h in hs if h["signs"] is None or (np.array(h["signs"]) != ref).sum() <= args.hamming]
             if not hs:
                 continue
             v = rule_value(rule, hs)

@@ -262,6 +262,10 @@ def cmd_match(args: argparse.Namespace) -> int:
         if args.session:
             write_session(args.session, bundle)
             progress.stage(f"wrote session {args.session}")
+    if args.debug and "search" in result.init.info:
+        from .hypotheses import format_search
+
+        print(format_search(result.init.info["search"]), file=sys.stderr)
     timing = ", ".join(f"{k} {v:.2f}s" for k, v in result.timings.items())
     print(f"corrkit: matched {target.name} -> {source.name} with {args.init} + {args.refine}; {timing}; "
           f"total {sum(result.timings.values()):.2f}s")

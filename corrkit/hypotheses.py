@@ -248,32 +248,93 @@ def ordered_sign_vectors(reference: np.ndarray, count: int) -> list[tuple[int, .
     return [s for _, s in options[:count]]
 
 
-def selection_scores(candidates: list[Candidate], min_orientation: float = 0.6) -> np.ndarray:
-    """Combined score of every candidate (lower is better), from ``candidate.scores``.
+def coarse_rank(candidates: list[Candidate], min_orientation: float = 0.6) -> np.ndarray:
+    """Stage-1 score of every candidate (lower is better), from its coarse scores.
 
-    ZoomOut's embedding residual of the coarse refined map ranks the candidates; candidates whose
-    orientation score is below ``min_orientation`` (mirror images) rank after all others.
+    The sum of ZoomOut's embedding residual and the Laplacian-commutativity residual, each divided
+    by its median over the candidates; candidates whose orientation score is below
+    ``min_orientation`` (mirror images) rank after all others.
     """
     emb = np.array([c.scores["embedding"] for c in candidates], float)
+    lap = np.array([c.scores["laplacian"] for c in candidates], float)
     ori = np.array([c.scores["orientation"] for c in candidates], float)
+    value = emb / max(float(np.median(emb)), 1e-300) + lap / max(float(np.median(lap)), 1e-300)
     ok = ori >= min_orientation
-    if not ok.any():
-        return emb
-    return np.where(ok, emb, emb + np.abs(emb).max() + 1.0)
+    if ok.any():
+        value = np.where(ok, value, value + np.abs(value).max() + 1.0)
+    return value
 
 
 def refine_candidates(pair: SampledPair, geom, candidates: list[Candidate], k_end: int, k_step: int) -> None:
-    """Coarse ZoomOut and every score of :func:`corrkit.map_scores.all_scores`, in place."""
-    from .map_scores import all_scores
+    """Coarse ZoomOut and the scores of :func:`corrkit.map_scores.ranking_scores`, in place."""
+    from .map_scores import ranking_scores
 
     for c in candidates:
         c.C, c.q = coarse_zoomout(pair, c.C0, k_end, k_step)
-        c.scores = all_scores(pair, geom, c.C, c.q)
+        c.scores = ranking_scores(pair, geom, c.C, c.q)
 
 
 def select(candidates: list[Candidate], min_orientation: float = 0.6) -> int:
-    """Index of the best candidate by :func:`selection_scores` (ties: the first); sets ``score``."""
-    scores = selection_scores(candidates, min_orientation)
-    for c, s in zip(candidates, scores, strict=True):
-        c.score = float(s)
+    """Index of the best candidate by :func:`coarse_rank` (ties: the first); sets ``score``."""
+    scores = coarse_rank(candidates, min_orientation)
+    for c, v in zip(candidates, scores, strict=True):
+        c.score = float(v)
     return int(np.argmin(scores))
+
+
+# Defaults chosen on FAUST_r training pairs (docs/auto_search.md).
+SEARCH_SAMPLES = 500  # farthest-point samples per shape for the coarse refinements
+SEARCH_K_END = 50  # coarse ZoomOut from the initial size up to this basis size ...
+SEARCH_K_STEP = 5  # ... in steps of this size
+PRIOR_WEIGHT = 10.0  # weight of the sign prior on the first eigenfunctions' columns
+MIN_ORIENTATION = 0.6  # candidates below this orientation score are mirror images
+
+
+def search_hypotheses(source, target, fit: DescriptorFit, variant: dict, hypotheses: int = 32,
+                      samples: int = SEARCH_SAMPLES, seed: int = 0, k_end: int = SEARCH_K_END,
+                      k_step: int = SEARCH_K_STEP, w_prior: float = PRIOR_WEIGHT,
+                      min_orientation: float = MIN_ORIENTATION) -> tuple[int, list[Candidate], dict]:
+    """Generate, coarsely refine and rank the initial hypotheses of one pair.
+
+    Candidates: the plain descriptor fit (``fit`` solved with the weights in ``variant``) and
+    ``hypotheses`` fits with a prior on the signs of the first eigenfunctions (the sign vectors
+    nearest to the plain fit's own signs first, :func:`ordered_sign_vectors`). Each is refined by
+    coarse ZoomOut on ``samples`` farthest-point samples up to ``k_end`` and ranked by
+    :func:`coarse_rank`. Returns ``(index of the best, candidates, timings)``. Deterministic for a
+    given ``seed`` (the samples' seed).
+    """
+    import time
+
+    from .map_scores import SampleGeometry
+
+    t0 = time.perf_counter()
+    k = fit.k
+    C_fit = fit.solve(**variant)
+    candidates = [Candidate("fit", C_fit)]
+    free = min(int(np.ceil(np.log2(max(hypotheses, 2)))), k - 1)
+    count = min(int(hypotheses), 2**free)
+    for signs in ordered_sign_vectors(np.diag(C_fit)[: free + 1], count):
+        label = "signs " + "".join("+" if s > 0 else "-" for s in signs[1:])
+        C0 = fit.solve(np.array(signs, float), prior_k=len(signs), w_prior=w_prior, **variant)
+        candidates.append(Candidate(label, C0, signs=signs))
+    t_fit = time.perf_counter() - t0
+    t = time.perf_counter()
+    k_end = max(k, int(k_end))
+    pair = SampledPair.build(source, target, k_end, samples, seed)
+    geom = SampleGeometry.build(pair, distances=False)
+    refine_candidates(pair, geom, candidates, k_end, k_step)
+    best = select(candidates, min_orientation)
+    timings = {"fits": t_fit, "coarse": time.perf_counter() - t}
+    return best, candidates, timings
+
+
+def format_search(search: dict) -> str:
+    """The candidates of a search record (``InitialMap.info["search"]``) as a text table, best marked."""
+    lines = [f"hypothesis search: {len(search['candidates'])} candidates, selected {search['label']!r} "
+             f"(" + ", ".join(f"{k} {v:.2f}s" for k, v in search.get("timings", {}).items()) + ")",
+             f"  {'candidate':<14} {'score':>7} {'embedding':>10} {'laplacian':>9} {'orient.':>7} {'coverage':>8}"]
+    for i, c in enumerate(search["candidates"]):
+        mark = "*" if i == search["selected"] else " "
+        lines.append(f"{mark} {c['label']:<14} {c['score']:7.3f} {c['embedding']:10.3f} {c['laplacian']:9.4f} "
+                     f"{c['orientation']:7.2f} {c['coverage']:8.2f}")
+    return "\n".join(lines)

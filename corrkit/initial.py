@@ -114,6 +114,9 @@ def descriptor_fmap(
     w_orient: float = 1.0,
     orientation: bool = True,
     descriptor_file: str = "{stem}.npy",
+    search: str = "auto",
+    hypotheses: int = 32,
+    seed: int = 0,
 ) -> InitialMap:
     """A ``k x k`` functional map from descriptors (+ landmarks), by one exact linear solve.
 
@@ -122,6 +125,12 @@ def descriptor_fmap(
     ``n_descriptors``, ``subsample``, ``landmark_energies`` and ``descriptor_file`` where it
     declares them (:func:`shape_descriptors`). See :mod:`corrkit.fmap` for the energy. The
     returned ``p2p`` is recovered by nearest neighbour in ZoomOut's (adjoint) form.
+
+    ``search`` (``auto``: without landmarks only; ``on``; ``off``) fits ``hypotheses`` more maps
+    with priors on the signs of the first eigenfunctions, refines each coarsely on farthest-point
+    samples (``seed``) and keeps the best by ground-truth-free scores
+    (:func:`corrkit.hypotheses.search_hypotheses`); the candidates and their scores are in
+    ``info["search"]``.
     """
     from .fmap import fit_functional_map
 
@@ -130,12 +139,28 @@ def descriptor_fmap(
               "landmark_energies": landmark_energies, "descriptor_file": descriptor_file}
     use_orient = orientation and w_orient > 0
     terms = fit_terms(source, target, landmarks, k, descriptor, values, w_comm > 0, use_orient)
-    C = fit_functional_map(
-        terms.evals_M, terms.evals_N, terms.coef_M, terms.coef_N, terms.comm_M, terms.comm_N, terms.orient_M,
-        terms.orient_N, w_desc=w_desc, w_lap=w_lap, w_comm=w_comm, w_orient=w_orient if use_orient else 0.0,
-    )
     t_desc = terms.descriptor_seconds
-    timings = {"descriptors": t_desc, "fit": time.perf_counter() - t0 - t_desc}
+    info: dict[str, Any] = {"landmarks": landmarks, "descriptors": terms.desc_M.shape[1]}
+    if search not in ("auto", "on", "off"):
+        from .errors import ParameterError
+
+        raise ParameterError(f"search must be 'auto', 'on' or 'off', not {search!r}")
+    if search == "on" or (search == "auto" and (landmarks is None or not len(landmarks))):
+        from .hypotheses import DescriptorFit, search_hypotheses
+
+        variant = {"w_desc": w_desc, "w_lap": w_lap, "w_comm": w_comm, "w_orient": w_orient if use_orient else 0.0}
+        best, candidates, search_timings = search_hypotheses(source, target, DescriptorFit(terms), variant,
+                                                             hypotheses, seed=seed)
+        C = candidates[best].C0
+        info["search"] = {"selected": best, "label": candidates[best].label,
+                          "candidates": [c.summary() for c in candidates], "timings": search_timings}
+    else:
+        C = fit_functional_map(
+            terms.evals_M, terms.evals_N, terms.coef_M, terms.coef_N, terms.comm_M, terms.comm_N, terms.orient_M,
+            terms.orient_N, w_desc=w_desc, w_lap=w_lap, w_comm=w_comm, w_orient=w_orient if use_orient else 0.0,
+        )
+    info["timings"] = {"descriptors": t_desc, "fit": time.perf_counter() - t0 - t_desc}
+    if "search" in info:
+        info["timings"]["search"] = sum(info["search"]["timings"].values())
     phi_M, phi_N = terms.phi_M, terms.phi_N
-    return InitialMap(C=C, info={"landmarks": landmarks, "descriptors": terms.desc_M.shape[1], "timings": timings},
-                      dense=lambda: fmap_to_p2p(C, phi_M, phi_N, "adjoint"))
+    return InitialMap(C=C, info=info, dense=lambda: fmap_to_p2p(C, phi_M, phi_N, "adjoint"))

@@ -65,8 +65,8 @@ class SampleGeometry:
     and ``frame_M (s_M, 2, 3)``: source sample positions and tangent frames.
     """
 
-    D_M: np.ndarray
-    D_N: np.ndarray
+    D_M: np.ndarray | None
+    D_N: np.ndarray | None
     nbrs_N: np.ndarray
     off_N: np.ndarray
     pos_M: np.ndarray
@@ -76,17 +76,20 @@ class SampleGeometry:
 
     @classmethod
     def build(cls, pair, neighbours: int = 6, desc_M: np.ndarray | None = None,
-              desc_N: np.ndarray | None = None) -> SampleGeometry:
+              desc_N: np.ndarray | None = None, distances: bool = True) -> SampleGeometry:
         """From a :class:`corrkit.hypotheses.SampledPair`; ``desc_*`` are per-vertex descriptors ``(n, p)``
-        (columns of unit L2 norm), for the descriptor-preservation score."""
+        (columns of unit L2 norm), for the descriptor-preservation score. ``distances=False`` skips
+        the biharmonic distances (``distortion`` and ``cycle`` then cannot be computed)."""
         from scipy.spatial import cKDTree
 
         from .geometry import vertex_normals
 
-        D_M = pairwise_distances(biharmonic_embedding(pair.evals_M, pair.phi_M))
-        D_N = pairwise_distances(biharmonic_embedding(pair.evals_N, pair.phi_N))
-        D_M /= max(D_M.mean(), 1e-300)
-        D_N /= max(D_N.mean(), 1e-300)
+        D_M = D_N = None
+        if distances:
+            D_M = pairwise_distances(biharmonic_embedding(pair.evals_M, pair.phi_M))
+            D_N = pairwise_distances(biharmonic_embedding(pair.evals_N, pair.phi_N))
+            D_M /= max(D_M.mean(), 1e-300)
+            D_N /= max(D_N.mean(), 1e-300)
         src, tgt = pair.source, pair.target
         pos_N = tgt.vertices[pair.idx_N]
         nbrs = cKDTree(pos_N).query(pos_N, neighbours + 1)[1][:, 1:]
@@ -158,12 +161,22 @@ def embedding_residual(pair, C: np.ndarray, q: np.ndarray) -> float:
     return float(np.einsum("ij,ij->", diff, diff) / len(diff))
 
 
+def ranking_scores(pair, geom: SampleGeometry, C: np.ndarray, q: np.ndarray) -> dict[str, float]:
+    """The scores the hypothesis search ranks by (embedding, Laplacian, orientation) and coverage."""
+    return {
+        "embedding": embedding_residual(pair, C, q),
+        "laplacian": laplacian_residual(C, pair.evals_M, pair.evals_N),
+        "orientation": orientation(geom, q),
+        "coverage": coverage(q, len(pair.idx_M)),
+    }
+
+
 def all_scores(pair, geom: SampleGeometry, C: np.ndarray, q: np.ndarray) -> dict[str, float]:
     """Every score of the module docstring for the sampled map ``q`` recovered from ``C``."""
     return {
         "distortion": distortion(geom, q),
         "orientation": orientation(geom, q),
-        "coverage": coverage(q, len(geom.D_M)),
+        "coverage": coverage(q, len(pair.idx_M)),
         "cycle": cycle_error(pair, geom, C, q),
         "laplacian": laplacian_residual(C, pair.evals_M, pair.evals_N),
         "embedding": embedding_residual(pair, C, q),

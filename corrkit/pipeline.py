@@ -50,7 +50,29 @@ def refine(
 
     spec = registry().get("refiner", name)
     fn = spec.load()
-    return fn(source, target, init, **spec.resolve(params))
+    return with_search_info(fn(source, target, init, **spec.resolve(params)), init)
+
+
+def with_search_info(states: Iterator[RefineState], init: InitialMap) -> Iterator[RefineState]:
+    """The refiner's states, each carrying the initialiser's hypothesis search in ``info["search"]``.
+
+    Returns ``states`` itself when the initial map has no search record.
+    """
+    search = init.info.get("search")
+    if search is None:
+        return states
+
+    def tagged() -> Iterator[RefineState]:
+        try:
+            for state in states:
+                state.info.setdefault("search", search)
+                yield state
+        finally:
+            close = getattr(states, "close", None)
+            if close is not None:
+                close()
+
+    return tagged()
 
 
 @dataclass
@@ -133,7 +155,7 @@ def _run_match(source, target, landmarks, init, init_params, refiner, refine_par
 
         t = time.perf_counter()
         states: list[RefineState] = []
-        for state in rspec.load()(source, target, first, **rvals):
+        for state in with_search_info(rspec.load()(source, target, first, **rvals), first):
             if on_step is not None:
                 on_step(state)
             if keep_states or not states:

@@ -16,7 +16,9 @@ MANIFEST = [
             "'Informative descriptor preservation via commutativity', CGF 2017) and the "
             "orientation-preserving term (Ren et al., 'Continuous and orientation-preserving "
             "correspondences via functional maps', SIGGRAPH Asia 2018), solved exactly as one linear "
-            "system (Ovsjanikov et al., 'Functional maps', SIGGRAPH 2012)."
+            "system (Ovsjanikov et al., 'Functional maps', SIGGRAPH 2012). Without landmarks it searches "
+            "several hypotheses over the signs of the first eigenfunctions (in the spirit of Smooth Shells, "
+            "Eisenberger et al., CVPR 2020) and keeps the one ground-truth-free scores prefer."
         ),
         target="corrkit.initial:descriptor_fmap",
         params=(
@@ -35,7 +37,17 @@ MANIFEST = [
             Param("w_orient", "float", 1.0, "weight of the orientation-preserving term", low=0.0),
             Param("orientation", "bool", True, "use the orientation-preserving term (avoids left-right flips)"),
             DESCRIPTOR_FILE,
+            Param("search", "choice", "auto",
+                  "search several initial hypotheses (fits with priors on the signs of the first "
+                  "eigenfunctions, each refined coarsely on samples) and keep the best by ground-truth-free "
+                  "scores; auto: only without landmarks",
+                  choices=("auto", "on", "off")),
+            Param("hypotheses", "int", 32,
+                  "search: number of sign hypotheses besides the plain fit (32 = all signs of eigenfunctions "
+                  "2-6)", low=1, high=256),
+            Param("seed", "int", 0, "search: seed of the farthest-point samples", low=0),
         ),
-        needs=Needs(eigenpairs=("k", "descriptor_k"), plugins=(("descriptor", "descriptor"),)),
+        # 50: the hypothesis search refines on samples up to 50 eigenfunctions (corrkit.hypotheses.SEARCH_K_END)
+        needs=Needs(eigenpairs=("k", "descriptor_k", 50), plugins=(("descriptor", "descriptor"),)),
     ),
 ]
