@@ -320,6 +320,8 @@ def _bench_pair(dataset, pair, methods, settings, init_name, init_params, landma
             timings = init.info.get("timings") if isinstance(init.info.get("timings"), dict) else {}
             rec = {"initial_map": init_seconds, "descriptors": timings.get("descriptors"),
                    "k0": int(min(init.C.shape)), "methods": {}}
+            if "search" in init.info:  # the initialiser's hypothesis search: candidates, scores, choice
+                rec["search"] = init.info["search"]
             for m in methods:
                 p2p, secs, curve = run_method(m, source, target, init, curve_fn)
                 scores = score_map(p2p, source, target, gs, gt, D, gt_sym)

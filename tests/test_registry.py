@@ -132,7 +132,9 @@ def test_run_match_computes_exactly_the_declared_eigenpairs_once():
     s = Counting(V, F)
     run_match(s, s, None, init_params={"k": 10, "descriptor_k": 30}, refiner="zoomout",
               refine_params={"k_max": 45, "k_step": 5})
-    assert calls == [45]  # one solve, before the initialiser, serving both stages
+    # one solve, before the initialiser, serving both stages (the initialiser's hypothesis search,
+    # on without landmarks, refines on samples up to 50 eigenfunctions)
+    assert calls == [50]
 
 
 def test_param_coercion_and_errors():
