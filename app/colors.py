@@ -1,4 +1,8 @@
-"""Vertex colourings: position code, map pull-back, error scale and landmark palette (numpy only)."""
+"""Vertex colourings: map pull-back, error scale and landmark palette (numpy only).
+
+The source's position colours are :func:`corrkit.export.position_colors` (the same in the views
+and in exported PLY files).
+"""
 
 from __future__ import annotations
 
@@ -25,6 +29,8 @@ LANDMARK_PALETTE = np.array(
 
 PICK_COLOR = np.array([0.05, 0.05, 0.05])
 PENDING_COLOR = np.array([1.0, 1.0, 1.0])
+#: A suggested landmark's marker (magenta: apart from the landmark palette and the error scale).
+SUGGESTION_COLOR = np.array([0.85, 0.0, 0.85])
 
 # Anchors of the error scale: 0 = pale blue (good; distinct from the white background) ... 1 = dark red.
 _ERROR_ANCHORS = np.array(
@@ -47,33 +53,6 @@ def landmark_color(i: int) -> np.ndarray:
     return LANDMARK_PALETTE[int(i) % len(LANDMARK_PALETTE)]
 
 
-def principal_frame(vertices: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """``(mean (3,), axes (3, 3) rows, (lo, hi) (2, 3))`` of the principal-axis coordinates.
-
-    ``lo``/``hi`` are the 1st and 99th percentiles of the coordinates along each axis, so that a
-    few outlying vertices do not wash out the colours.
-    """
-    v = np.asarray(vertices, dtype=np.float64)
-    mean = v.mean(axis=0)
-    _, _, vt = np.linalg.svd(v - mean, full_matrices=False)
-    coords = (v - mean) @ vt.T
-    lohi = np.percentile(coords, [1, 99], axis=0)
-    return mean, vt, lohi
-
-
-def position_colors(vertices: np.ndarray) -> np.ndarray:
-    """Smooth colour of every vertex from its position, ``(n, 3)`` in [0, 1].
-
-    The coordinates along the shape's three principal axes, each scaled to [0, 1], drive red,
-    green and blue; the range is compressed to [0.12, 0.95] so that no vertex is black or white
-    (the pick markers use those).
-    """
-    mean, axes, (lo, hi) = principal_frame(vertices)
-    coords = (np.asarray(vertices, dtype=np.float64) - mean) @ axes.T
-    t = np.clip((coords - lo) / np.maximum(hi - lo, 1e-12), 0, 1)
-    return 0.12 + 0.83 * t
-
-
 def pull_back(source_colors: np.ndarray, p2p: np.ndarray) -> np.ndarray:
     """Target colours from source colours through ``p2p`` (``p2p[j]`` = source of target ``j``)."""
     return np.asarray(source_colors)[np.asarray(p2p, dtype=np.int64)]
@@ -85,6 +64,14 @@ def error_colormap(t: np.ndarray) -> np.ndarray:
     i = np.minimum(t.astype(np.int64), len(_ERROR_ANCHORS) - 2)
     f = (t - i)[..., None]
     return (1 - f) * _ERROR_ANCHORS[i] + f * _ERROR_ANCHORS[i + 1]
+
+
+def confidence_colors(confidence: np.ndarray) -> np.ndarray:
+    """Colours for confidences in [0, 1]: 1 (reliable) pale blue to 0 (unreliable) dark red (error scale reversed)."""
+    c = np.asarray(confidence, dtype=np.float64)
+    out = error_colormap(1.0 - np.where(np.isfinite(c), c, 1.0))
+    out[~np.isfinite(c)] = NEUTRAL
+    return out
 
 
 def error_colors(errors: np.ndarray, vmax: float | None = None) -> tuple[np.ndarray, float]:

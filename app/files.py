@@ -26,7 +26,8 @@ def read_map(path: str | os.PathLike, source, target) -> np.ndarray:
 def read_ground_truth(paths: list[str | os.PathLike], source, target) -> GroundTruth:
     """Ground truth from a map file, or from two ``.vts`` files (source first; line k of each is one point).
 
-    ``.vts`` files are 1-based unless they carry an ``index-base:`` header.
+    ``.vts`` files are 1-based unless they carry an ``index-base:`` header. Every line is one row
+    of the :class:`~.model.GroundTruth` (FAUST lists some remeshed vertices on several lines).
     """
     from corrkit.mapio import read_p2p
 
@@ -36,25 +37,41 @@ def read_ground_truth(paths: list[str | os.PathLike], source, target) -> GroundT
         return GroundTruth(np.arange(target.n_vertices), dense.copy(), paths[0].name, dense)
     if len(paths) != 2:
         raise MapError("ground truth is one map file or two .vts files (source, target)")
-    s_file = read_p2p(paths[0], n_source=source.n_file_vertices)
-    t_file = read_p2p(paths[1], n_source=target.n_file_vertices)
+    s_file, t_file = read_p2p(paths[0]), read_p2p(paths[1])
     if len(s_file) != len(t_file):
         raise MapError(
             f"the two .vts files have different lengths ({len(s_file)} and {len(t_file)} lines)",
             path=paths[1],
             fix="Line k of each file must name the same point; use the files that belong together.",
         )
+    swapped_fits = bool(len(s_file)) and s_file.max() < target.n_file_vertices and t_file.max() < source.n_file_vertices
+    _check_rows_belong(paths[0], s_file, source, "source", swapped_fits)
+    _check_rows_belong(paths[1], t_file, target, "target", swapped_fits)
     s_clean = source.from_file_indices(s_file, what="ground-truth source index")
     t_clean = target.from_file_indices(t_file, what="ground-truth target index")
-    # Keep one entry per target vertex (the first).
-    _, first = np.unique(t_clean, return_index=True)
-    first.sort()
-    t_clean, s_clean = t_clean[first], s_clean[first]
+    # Every row is kept (errors are averaged over rows); the dense map takes each vertex's first row.
+    covered, first = np.unique(t_clean, return_index=True)
     dense = None
-    if len(t_clean) == target.n_vertices:
+    if len(covered) == target.n_vertices:
         dense = np.empty(target.n_vertices, np.int64)
-        dense[t_clean] = s_clean
+        dense[covered] = s_clean[first]
     return GroundTruth(t_clean, s_clean, f"{paths[0].name} + {paths[1].name}", dense)
+
+
+def _check_rows_belong(path: Path, rows: np.ndarray, shape, side: str, swapped_fits: bool) -> None:
+    """Refuse ground-truth rows that name vertices the mesh does not have (the file is another mesh's)."""
+    n = shape.n_file_vertices
+    bad = np.flatnonzero(rows >= n)
+    if not len(bad):
+        return
+    hint = (" The two files fit the meshes the other way round: give the source's .vts first."
+            if swapped_fits else " Load the .vts files of these two meshes (source first).")
+    mesh = shape.path.name if shape.path is not None else f"the {side} mesh"
+    raise MapError(
+        f"cannot belong to the loaded {side} mesh: line {int(bad[0]) + 1} names vertex {int(rows[bad[0]])} "
+        f"(0-based) but {mesh} has {n} vertices, 0..{n - 1} ({len(bad)} of {len(rows)} rows are out of range)",
+        path=path, fix="Ground truth was refused; nothing else changed." + hint,
+    )
 
 
 def parse_landmark_names(text: str) -> list[str]:
@@ -113,11 +130,14 @@ def read_landmark_files(paths: list[str | os.PathLike], source, target) -> tuple
         return pairs, names, [f"source: {s_pp.name}, target: {t_pp.name}", *notes]
     if len(paths) != 1:
         raise LandmarkError("give one landmark pair file (.txt) or two MeshLab .pp files")
+    from corrkit.errors import CorrkitError
+    from corrkit.inputs import read_input_text
+
     pairs = read_landmarks(paths[0])
     check_landmarks(pairs, source.n_file_vertices, target.n_file_vertices, path=paths[0])
     try:
-        names = parse_landmark_names(paths[0].read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError):
+        names = parse_landmark_names(read_input_text(paths[0], "landmark file", LandmarkError))
+    except CorrkitError:
         names = []
     if len(names) != len(pairs):
         names = []
@@ -133,14 +153,17 @@ def write_landmark_file(path: str | os.PathLike, pairs: np.ndarray, names: list[
 
 def is_pair_text(path: Path) -> bool:
     """True if a text file looks like landmark pairs (two integer columns) rather than a map."""
+    from corrkit.errors import CorrkitError
+    from corrkit.inputs import read_input_bytes
+
     try:
-        with open(path, encoding="utf-8", errors="replace") as f:
-            for line in f:
-                body = line.split("#", 1)[0].replace(",", " ").split()
-                if body:
-                    return len(body) == 2
-    except OSError:
+        text = read_input_bytes(path, "file").decode("utf-8", errors="replace")  # a regular file, size-capped
+    except CorrkitError:
         return False
+    for line in text.splitlines():
+        body = line.split("#", 1)[0].replace(",", " ").split()
+        if body:
+            return len(body) == 2
     return False
 
 

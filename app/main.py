@@ -49,6 +49,10 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="NAME=VALUE",
         help="with --run: a refiner parameter (repeatable); init.NAME=VALUE sets an initialiser parameter",
     )
+    p.add_argument("--colors", choices=("correspondence", "confidence", "error", "plain"), default=None,
+                   help="with --screenshot: the colour mode shown (confidence and error need a map; error needs --gt)")
+    p.add_argument("--suggest", action="store_true",
+                   help="with --screenshot: mark the first suggested landmark (needs a map: --run or --map)")
     p.add_argument("--size", default="1600x700", help="screenshot size WIDTHxHEIGHT (default 1600x700)")
     p.add_argument(
         "--eigen",
@@ -62,14 +66,42 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+#: Bounds of ``--size`` (pixels): 8192 x 8192 is a 256 MB picture, and each view renders its half.
+MIN_SIZE, MAX_SIZE = (200, 150), (8192, 8192)
+
+
 def _parse_size(text: str) -> tuple[int, int]:
     try:
         w, h = (int(v) for v in text.lower().split("x"))
-        if w < 200 or h < 150:
-            raise ValueError
-        return w, h
     except ValueError:
-        raise SystemExit(f"corrkit-app: error: --size must look like 1600x700, got {text!r}") from None
+        raise SystemExit(f"corrkit-app: error: --size must look like 1600x700, got {text[:40]!r}") from None
+    if not (MIN_SIZE[0] <= w <= MAX_SIZE[0] and MIN_SIZE[1] <= h <= MAX_SIZE[1]):
+        raise SystemExit(f"corrkit-app: error: --size {w}x{h} is outside {MIN_SIZE[0]}x{MIN_SIZE[1]} to "
+                         f"{MAX_SIZE[0]}x{MAX_SIZE[1]} pixels; give e.g. --size 1600x700")
+    return w, h
+
+
+def _check_files(args) -> str | None:
+    """The first problem with a file given on the command line, as one line naming it, or None.
+
+    Checked before Qt starts: each file must exist and be a regular file within the size limits of
+    :mod:`corrkit.inputs` (a FIFO or a device would block or never end). Content errors come later,
+    from the readers, in the same one-line form.
+    """
+    from corrkit.errors import CorrkitError
+    from corrkit.inputs import check_input_file
+
+    files = [(args.source, "source mesh", "mesh"), (args.target, "target mesh", "mesh"), (args.map, "map file", "file")]
+    files += [(p, "ground-truth file", "file") for p in args.gt or []]
+    files += [(p, "landmark file", "file") for p in args.landmarks or []]
+    for path, what, kind in files:
+        if path is None:
+            continue
+        try:
+            check_input_file(path, what, CorrkitError, kind)
+        except CorrkitError as exc:
+            return str(exc)
+    return None
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -87,7 +119,14 @@ def main(argv: list[str] | None = None) -> int:
     if args.set and not args.run:
         print("corrkit-app: error: --set needs --run", file=sys.stderr)
         return 2
+    if args.suggest and not (args.screenshot and (args.run or args.map)):
+        print("corrkit-app: error: --suggest needs --screenshot and a map (--run or --map)", file=sys.stderr)
+        return 2
     size = _parse_size(args.size)
+    problem = _check_files(args)
+    if problem:
+        print(f"corrkit-app: error: {problem}", file=sys.stderr)
+        return 2
     from corrkit.allocator import tune_allocator
 
     tune_allocator()
@@ -130,14 +169,14 @@ def main(argv: list[str] | None = None) -> int:
 
     app = QApplication.instance() or QApplication(sys.argv[:1])
     app.setApplicationName("corrkit")
-    from .main_window import MainWindow
+    from .build import build_app
 
     if headless:
         return _screenshot(app, args, source, target, gt, landmarks, size)
 
     eigen = 100 if args.eigen is None else max(0, args.eigen)
     try:
-        win = MainWindow(interactive=True, eigen_k=eigen, autosave=not args.no_autosave)
+        win = build_app(interactive=True, eigen_k=eigen, autosave=not args.no_autosave)
     except RuntimeError as exc:  # no OpenGL context for Open3D
         print(f"corrkit-app: error: {exc}", file=sys.stderr)
         return 1
@@ -194,11 +233,11 @@ def _install_excepthook(win, debug: bool) -> None:
 def _screenshot(app, args, source, target, gt, landmarks, size) -> int:
     from PySide6.QtWidgets import QToolBar
 
-    from .main_window import MainWindow
+    from .build import build_app
 
     eigen = 0 if args.eigen is None else max(0, args.eigen)
     try:
-        win = MainWindow(interactive=False, eigen_k=eigen, autosave=False)
+        win = build_app(interactive=False, eigen_k=eigen, autosave=False)
     except RuntimeError as exc:  # no OpenGL context for Open3D
         print(f"corrkit-app: error: {exc}", file=sys.stderr)
         return 1
@@ -246,12 +285,40 @@ def _screenshot(app, args, source, target, gt, landmarks, size) -> int:
         if win.model.gt is not None:
             wb.plot.tabs.setCurrentIndex(0)
         print(f"corrkit-app: {win.status_label.text()}")
+    if not _show_colors_and_suggestion(app, win, args, deadline):
+        win.close()
+        return 1
     ok = win.save_screenshot(args.screenshot)
     win.close()
     if ok:
         print(f"corrkit-app: wrote {args.screenshot}")
         return 0
     return 1
+
+
+def _show_colors_and_suggestion(app, win, args, deadline: float) -> bool:
+    """``--colors`` and ``--suggest`` of a screenshot: wait until both are shown; False after an error."""
+
+    def wait(condition) -> bool:
+        while not condition() and time.monotonic() < deadline:
+            app.processEvents()
+            time.sleep(0.01)
+        return condition()
+
+    if args.colors:
+        win.set_color_mode(args.colors)
+        if win.colouring.mode != args.colors:
+            return False
+        wait(lambda: not win.busy)
+    if args.suggest:
+        win.correction_ui.suggest_landmark()
+        if not wait(lambda: win.interaction.suggested is not None):
+            print("corrkit-app: error: no suggestion came", file=sys.stderr)
+            return False
+        print(f"corrkit-app: {win.status_label.text()}")
+    for _ in range(5):
+        app.processEvents()
+    return not [text for level, text in win.messages if level == "error"]
 
 
 if __name__ == "__main__":  # pragma: no cover

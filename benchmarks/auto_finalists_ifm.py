@@ -58,7 +58,7 @@ for n, r in enumerate(recs):
         for h in top:
             C = fit.solve(np.array(h["signs"], float), prior_k=6, w_prior=args.w_prior)
             t = time.perf_counter()
-            for state in refine(M, N, InitialMap(C), name, rparams):
+            for state in refine(M, N, InitialMap(C), name, rparams):  # noqa: B007 (the last state is used below)
                 pass
             p = state.p2p
             secs = time.perf_counter() - t

@@ -122,7 +122,6 @@ class DescriptorFit:
         """From :class:`corrkit.initial.FitTerms` (see :meth:`build`)."""
         self.terms = terms
         self.k = terms.coef_M.shape[0]
-        self.desc_M, self.desc_N = terms.desc_M, terms.desc_N
         self.evals_M, self.evals_N = terms.evals_M, terms.evals_N
         self.coef_M, self.coef_N = terms.coef_M, terms.coef_N
         self.comm_M, self.comm_N = terms.comm_M, terms.comm_N

@@ -33,6 +33,66 @@ def shape_descriptors(shape, landmarks: np.ndarray | None, descriptor: str = "wk
     return normalize_columns(features, shape.mass)
 
 
+#: Descriptor values (vertices x columns) built at once per block of landmarks in :func:`descriptor_fmap`.
+LANDMARK_BLOCK_VALUES = 1_000_000
+
+
+def _descriptor_blocks(shape, landmarks: np.ndarray | None, descriptor: str, values: Mapping[str, Any],
+                       per_block: int):
+    """The columns of :func:`shape_descriptors` in order, in blocks of ``per_block`` landmarks.
+
+    The global columns (a call without landmarks) come first, then each block's landmark kernels:
+    the columns after the global ones of a call with that block. A plugin whose output does not
+    have this layout (checked) gets one call with the remaining landmarks.
+    """
+    if landmarks is None or len(landmarks) <= per_block:
+        yield shape_descriptors(shape, landmarks, descriptor, values)
+        return
+    base = shape_descriptors(shape, None, descriptor, values)
+    yield base
+    g, energies = base.shape[1], int(values.get("landmark_energies") or 0)
+    for start in range(0, len(landmarks), per_block):
+        block = landmarks[start:start + per_block]
+        cols = shape_descriptors(shape, block, descriptor, values)
+        if cols.shape[1] != g + len(block) * energies or not np.allclose(cols[:, :g], base):
+            yield shape_descriptors(shape, landmarks[start:], descriptor, values)[:, g:]
+            return
+        yield cols[:, g:]
+
+
+def _reduced_descriptors(shape, k: int, landmarks: np.ndarray | None, descriptor: str,
+                         values: Mapping[str, Any], per_block: int, comm: bool, orient: bool):
+    """``(evals, evecs, coef (k, p), multiplication ops (p, k, k) or None, orientation ops or None,
+    seconds spent on descriptors, p)`` of one shape, with its first ``k`` eigenpairs.
+
+    Built block by block (:func:`_descriptor_blocks`): with every landmark at once, the ``(n, p)``
+    descriptors (16 columns per landmark by default) and the ``(3f, p)`` gradients of the
+    orientation operators grew by ~12 MB per landmark at 7k vertices; each block is reduced to
+    k x k operators before the next one is built.
+    """
+    from .fmap import cached_operators
+
+    coef, mult, rot = [], [], []
+    seconds = 0.0
+    evals = phi = None
+    t = time.perf_counter()
+    for desc in _descriptor_blocks(shape, landmarks, descriptor, values, per_block):
+        seconds += time.perf_counter() - t
+        if phi is None:  # after the first descriptors: one eigensolve serves both when descriptor_k >= k
+            evals, phi = shape.eigenbasis(k)
+        coef.append(phi.T @ (shape.mass[:, None] * desc))
+        if comm:
+            # cached per shape and column: a re-fit after a landmark edit computes only the new columns
+            mult.append(cached_operators(shape, "multiplication", phi, desc))
+        if orient:
+            rot.append(cached_operators(shape, "orientation", phi, desc))
+        del desc
+        t = time.perf_counter()
+    p = sum(c.shape[1] for c in coef)
+    return (evals, phi, np.hstack(coef), np.concatenate(mult) if comm else None,
+            np.concatenate(rot) if orient else None, seconds, p)
+
+
 def _common_scale(X: np.ndarray, Y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Scale two operator stacks by one factor so their mean Frobenius norm is 1.
 
@@ -47,55 +107,54 @@ def _common_scale(X: np.ndarray, Y: np.ndarray) -> tuple[np.ndarray, np.ndarray]
 class FitTerms:
     """Everything the quadratic fit of :mod:`corrkit.fmap` needs for one pair, computed once.
 
-    ``phi_*`` are the first ``k`` eigenfunctions, ``desc_*`` the ``(n, p)`` descriptors (unit
-    L2(A) columns), ``coef_* = Phi^+ desc``, ``comm_*`` and ``orient_*`` the ``(p, k, k)``
-    commutativity and orientation operator stacks scaled to a common norm (None when unused).
+    ``phi_*`` are the first ``k`` eigenfunctions (unit-area shapes), ``coef_* (k, p)`` the
+    descriptors' spectral coefficients, ``comm_*`` and ``orient_*`` the ``(p, k, k)``
+    commutativity and orientation operator stacks scaled to a common norm (None when unused),
+    ``lm_*`` the landmark vertices or None.
     """
 
     evals_M: np.ndarray
     evals_N: np.ndarray
     phi_M: np.ndarray
     phi_N: np.ndarray
-    desc_M: np.ndarray
-    desc_N: np.ndarray
     coef_M: np.ndarray
     coef_N: np.ndarray
     comm_M: np.ndarray | None
     comm_N: np.ndarray | None
     orient_M: np.ndarray | None
     orient_N: np.ndarray | None
+    lm_M: np.ndarray | None = None
+    lm_N: np.ndarray | None = None
+    n_descriptors: int = 0
     descriptor_seconds: float = 0.0
 
 
 def fit_terms(source, target, landmarks: np.ndarray | None, k: int, descriptor: str, values: Mapping[str, Any],
               commutativity: bool = True, orientation: bool = True) -> FitTerms:
-    """The descriptors, their spectral coefficients and operator stacks of one pair (see :class:`FitTerms`).
+    """The descriptors' coefficients and operator stacks of one pair (see :class:`FitTerms`).
 
     ``landmarks`` is ``(l, 2)`` cleaned indices ``[source, target]`` or None; ``values`` goes to
-    the descriptor plugin (:func:`shape_descriptors`).
+    the descriptor plugin (:func:`shape_descriptors`). Built block-wise per shape
+    (:func:`_reduced_descriptors`), so many landmarks stay within memory.
     """
-    from .fmap import multiplication_operators, orientation_operators
-
     lm_M = None if landmarks is None or not len(landmarks) else np.asarray(landmarks)[:, 0]
     lm_N = None if landmarks is None or not len(landmarks) else np.asarray(landmarks)[:, 1]
-    t0 = time.perf_counter()
-    desc_M = shape_descriptors(source, lm_M, descriptor, values)
-    desc_N = shape_descriptors(target, lm_N, descriptor, values)
-    t_desc = time.perf_counter() - t0
-    ev_M, phi_M = source.eigenbasis(k)
-    ev_N, phi_N = target.eigenbasis(k)
-    coef_M = phi_M.T @ (source.mass[:, None] * desc_M)
-    coef_N = phi_N.T @ (target.mass[:, None] * desc_N)
-    comm_M = multiplication_operators(phi_M, source.mass, desc_M) if commutativity else None
-    comm_N = multiplication_operators(phi_N, target.mass, desc_N) if commutativity else None
-    orient_M = orientation_operators(source.vertices, source.faces, phi_M, desc_M) if orientation else None
-    orient_N = orientation_operators(target.vertices, target.faces, phi_N, desc_N) if orientation else None
+    energies = int(values.get("landmark_energies") or 0)
+    per_block = max(1, LANDMARK_BLOCK_VALUES // max(1, max(source.n_vertices, target.n_vertices) * energies))
+    ev_M, phi_M, coef_M, comm_M, orient_M, t_M, n_desc = _reduced_descriptors(
+        source, k, lm_M, descriptor, values, per_block, commutativity, orientation)
+    ev_N, phi_N, coef_N, comm_N, orient_N, t_N, _ = _reduced_descriptors(
+        target, k, lm_N, descriptor, values, per_block, commutativity, orientation)
     if comm_M is not None:
         comm_M, comm_N = _common_scale(comm_M, comm_N)
     if orient_M is not None:
         orient_M, orient_N = _common_scale(orient_M, orient_N)
-    return FitTerms(ev_M, ev_N, phi_M, phi_N, desc_M, desc_N, coef_M, coef_N, comm_M, comm_N, orient_M, orient_N,
-                    t_desc)
+    return FitTerms(ev_M, ev_N, phi_M, phi_N, coef_M, coef_N, comm_M, comm_N, orient_M, orient_N, lm_M, lm_N,
+                    n_desc, t_M + t_N)
+
+
+#: Values of ``search`` of :func:`descriptor_fmap`.
+SEARCH_MODES = ("auto", "on", "off")
 
 
 def descriptor_fmap(
@@ -124,43 +183,53 @@ def descriptor_fmap(
     descriptor plugin (``wks``, ``hks``, ``file``, ...), which receives ``descriptor_k``,
     ``n_descriptors``, ``subsample``, ``landmark_energies`` and ``descriptor_file`` where it
     declares them (:func:`shape_descriptors`). See :mod:`corrkit.fmap` for the energy. The
-    returned ``p2p`` is recovered by nearest neighbour in ZoomOut's (adjoint) form.
+    returned ``p2p`` is recovered by nearest neighbour in ZoomOut's (adjoint) form. Every term
+    is computed on the unit-area shapes (eigenpairs, mass, positions), so the weights mean the
+    same whatever units the meshes come in.
 
-    ``search`` (``auto``: without landmarks only; ``on``; ``off``) fits ``hypotheses`` more maps
-    with priors on the signs of the first eigenfunctions, refines each coarsely on farthest-point
-    samples (``seed``) and keeps the best by ground-truth-free scores
+    ``search`` (``auto``: only without landmarks; ``on``; ``off``) also fits ``hypotheses`` maps
+    with priors on the signs of the first eigenfunctions, refines every candidate coarsely on
+    farthest-point samples (``seed``) and keeps the best by ground-truth-free scores
     (:func:`corrkit.hypotheses.search_hypotheses`); the candidates and their scores are in
-    ``info["search"]``.
+    ``info["search"]``. With ``off`` the map is the plain fit.
     """
     from .fmap import fit_functional_map
 
+    if search not in SEARCH_MODES:
+        from .errors import ParameterError
+
+        raise ParameterError(f"search must be one of {', '.join(SEARCH_MODES)}, not {search!r}")
     t0 = time.perf_counter()
     values = {"descriptor_k": descriptor_k, "n_descriptors": n_descriptors, "subsample": subsample,
               "landmark_energies": landmark_energies, "descriptor_file": descriptor_file}
     use_orient = orientation and w_orient > 0
     terms = fit_terms(source, target, landmarks, k, descriptor, values, w_comm > 0, use_orient)
     t_desc = terms.descriptor_seconds
-    info: dict[str, Any] = {"landmarks": landmarks, "descriptors": terms.desc_M.shape[1]}
-    if search not in ("auto", "on", "off"):
-        from .errors import ParameterError
-
-        raise ParameterError(f"search must be 'auto', 'on' or 'off', not {search!r}")
-    if search == "on" or (search == "auto" and (landmarks is None or not len(landmarks))):
+    weights = {"w_desc": w_desc, "w_lap": w_lap, "w_comm": w_comm, "w_orient": w_orient if use_orient else 0.0}
+    info: dict[str, Any] = {"landmarks": landmarks, "descriptors": terms.n_descriptors}
+    if search == "on" or (search == "auto" and terms.lm_M is None):
         from .hypotheses import DescriptorFit, search_hypotheses
 
-        variant = {"w_desc": w_desc, "w_lap": w_lap, "w_comm": w_comm, "w_orient": w_orient if use_orient else 0.0}
-        best, candidates, search_timings = search_hypotheses(source, target, DescriptorFit(terms), variant,
+        t = time.perf_counter()
+        best, candidates, search_timings = search_hypotheses(source, target, DescriptorFit(terms), weights,
                                                              hypotheses, seed=seed)
         C = candidates[best].C0
         info["search"] = {"selected": best, "label": candidates[best].label,
                           "candidates": [c.summary() for c in candidates], "timings": search_timings}
+        t_search = time.perf_counter() - t
     else:
-        C = fit_functional_map(
-            terms.evals_M, terms.evals_N, terms.coef_M, terms.coef_N, terms.comm_M, terms.comm_N, terms.orient_M,
-            terms.orient_N, w_desc=w_desc, w_lap=w_lap, w_comm=w_comm, w_orient=w_orient if use_orient else 0.0,
-        )
-    info["timings"] = {"descriptors": t_desc, "fit": time.perf_counter() - t0 - t_desc}
+        C = fit_functional_map(terms.evals_M, terms.evals_N, terms.coef_M, terms.coef_N, terms.comm_M, terms.comm_N,
+                               terms.orient_M, terms.orient_N, **weights)
+        t_search = 0.0
+    info["timings"] = {"descriptors": t_desc, "fit": time.perf_counter() - t0 - t_desc - t_search}
     if "search" in info:
-        info["timings"]["search"] = sum(info["search"]["timings"].values())
-    phi_M, phi_N = terms.phi_M, terms.phi_N
-    return InitialMap(C=C, info=info, dense=lambda: fmap_to_p2p(C, phi_M, phi_N, "adjoint"))
+        info["timings"]["search"] = t_search
+    phi_M, phi_N, lm_M, lm_N = terms.phi_M, terms.phi_N, terms.lm_M, terms.lm_N
+
+    def dense() -> np.ndarray:
+        p2p = fmap_to_p2p(C, phi_M, phi_N, "adjoint")
+        if lm_N is not None:
+            p2p[lm_N] = lm_M  # every landmark pair holds in the initial map too
+        return p2p
+
+    return InitialMap(C=C, info=info, dense=dense)
