@@ -302,6 +302,15 @@ def search_hypotheses(source, target, fit: DescriptorFit, variant: dict, hypothe
     :func:`coarse_rank`. Returns ``(index of the best, candidates, timings)``. Deterministic for a
     given ``seed`` (the samples' seed).
     """
+    from .threads import blas_threads
+
+    with blas_threads(1):  # 900 x 900 systems and 500-sample products: oversubscribed threads cost 10x
+        return _search(source, target, fit, variant, hypotheses, samples, seed, k_end, k_step, w_prior,
+                       min_orientation)
+
+
+def _search(source, target, fit, variant, hypotheses, samples, seed, k_end, k_step, w_prior, min_orientation):
+    """:func:`search_hypotheses` on one BLAS thread."""
     import time
 
     from .map_scores import SampleGeometry

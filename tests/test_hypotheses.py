@@ -102,3 +102,103 @@ def test_coarse_zoomout_keeps_an_exact_map(body_pair):
     assert C.shape == (30, 30)
     true, mirrored = _errors(M, pair.dense(C), perm, mirror)
     assert true < 0.02 < mirrored
+
+
+def test_search_matches_the_symmetric_body_to_the_identity_not_its_mirror(body_pair):
+    from corrkit.initial import descriptor_fmap
+
+    M, N, perm, mirror = body_pair
+    init = descriptor_fmap(M, N, None, descriptor_k=K_EIG)  # default: search=auto, on without landmarks
+    search = init.info["search"]
+    assert len(search["candidates"]) == 33 and search["candidates"][0]["label"] == "fit"
+    true, mirrored = _errors(M, init.p2p, perm, mirror)
+    assert true < 0.1 < 0.2 < mirrored
+    assert search["candidates"][search["selected"]]["orientation"] > 0.9
+
+
+def _sign_flipped(C: np.ndarray, signs) -> np.ndarray:
+    d = np.ones(len(C))
+    d[: len(signs)] = signs
+    return np.diag(d) @ C
+
+
+def test_selection_picks_a_planted_correct_hypothesis_among_wrong_ones(body_pair):
+    from corrkit.hypotheses import Candidate, refine_candidates, select
+
+    M, N, perm, mirror = body_pair
+    k = 8
+    evM, phM = M.eigenbasis(k)
+    evN, phN = N.eigenbasis(k)
+
+    def fmap_of(p2p):  # the k x k functional map of a pointwise map (target vertex -> source vertex)
+        return phN.T @ (N.mass[:, None] * phM[p2p])
+
+    C_true = fmap_of(perm)
+    scrambled = fmap_of(np.random.default_rng(0).permutation(len(perm)))
+    wrong = [Candidate("mirror", fmap_of(mirror[perm])), Candidate("scrambled", scrambled)] + [
+        Candidate(f"flip {s}", _sign_flipped(C_true, s))
+        for s in ([1, -1, 1, 1], [1, 1, -1, 1], [1, 1, 1, -1], [1, -1, -1, 1], [1, -1, 1, -1, -1], [1, 1, -1, -1, 1])]
+    planted = 4
+    candidates = wrong[:planted] + [Candidate("true", C_true)] + wrong[planted:]
+    pair = SampledPair.build(M, N, 24, samples=300)
+    geom = SampleGeometry.build(pair, distances=False)
+    refine_candidates(pair, geom, candidates, 24, 4)
+    # the wrong hypotheses stay wrong after the coarse refinement (else the test would prove nothing)
+    for c in wrong:
+        true, _ = _errors(M, pair.dense(c.C), perm, mirror)
+        assert true > 0.05, c.label
+    assert select(candidates) == planted
+    assert candidates[planted].score == min(c.score for c in candidates)
+
+
+def test_search_is_deterministic_for_a_fixed_seed(body_pair):
+    from corrkit.initial import descriptor_fmap
+
+    M, N, _, _ = body_pair
+    runs = [descriptor_fmap(M, N, None, descriptor_k=K_EIG, search="on", seed=seed, hypotheses=8)
+            for seed in (5, 5, 6)]
+    a, b, c = runs
+    assert np.array_equal(a.C, b.C) and np.array_equal(a.p2p, b.p2p)
+    assert a.info["search"]["candidates"] == b.info["search"]["candidates"]
+    assert len(a.info["search"]["candidates"]) == 9
+    # another seed draws other samples: the scores change
+    assert a.info["search"]["candidates"] != c.info["search"]["candidates"]
+
+
+def test_search_modes_landmarks_and_refine_states(body_pair):
+    from corrkit.errors import ParameterError
+    from corrkit.initial import descriptor_fmap
+    from corrkit.pipeline import refine
+
+    M, N, perm, _ = body_pair
+    rows = np.array([0, 100, 200, 300, 400])
+    landmarks = np.stack([perm[rows], rows], axis=1)
+    off = descriptor_fmap(M, N, None, descriptor_k=K_EIG, search="off")
+    assert "search" not in off.info
+    assert "search" not in descriptor_fmap(M, N, landmarks, descriptor_k=K_EIG).info  # auto: off with landmarks
+    on = descriptor_fmap(M, N, landmarks, descriptor_k=K_EIG, search="on", hypotheses=4)
+    assert len(on.info["search"]["candidates"]) == 5
+    assert np.array_equal(on.p2p[landmarks[:, 1]], landmarks[:, 0])  # the landmarks hold
+    with pytest.raises(ParameterError, match="search"):
+        descriptor_fmap(M, N, None, descriptor_k=K_EIG, search="yes")
+    states = list(refine(M, N, on, "zoomout", {"k_max": 40, "k_step": 5}))
+    assert all(s.info["search"] is on.info["search"] for s in states)
+    assert all("search" not in s.info for s in refine(M, N, off, "zoomout", {"k_max": 40, "k_step": 5}))
+
+
+def test_match_debug_prints_the_candidates(tmp_path, body_pair):
+    import subprocess
+    import sys
+
+    from meshes import write_off
+
+    M, N, _, _ = body_pair
+    write_off(tmp_path / "a.off", M.vertices, M.faces)
+    write_off(tmp_path / "b.off", N.vertices, N.faces)
+    a, b = str(tmp_path / "a.off"), str(tmp_path / "b.off")
+    out = subprocess.run([sys.executable, "-m", "corrkit.cli", "match", a, b,
+                          "--out", str(tmp_path / "map.txt"), "--refine", "zoomout", "--set", "k_max=40",
+                          "--set", "init.hypotheses=4", "--debug"], capture_output=True, text=True, timeout=600)
+    assert out.returncode == 0, out.stderr
+    assert "hypothesis search: 5 candidates, selected" in out.stderr
+    assert out.stderr.count("signs ") >= 4

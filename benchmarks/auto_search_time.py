@@ -1,0 +1,47 @@
+"""Issue 16: the time the hypothesis search adds to the initial map of a 5k-vertex pair.
+
+    python benchmarks/auto_search_time.py [--pair 4,15] [--repeats 5]
+
+In one process, on one thread (corrkit.threads): the eigenbases are computed first (not timed), then
+``descriptor_fmap`` with ``search=off`` and with ``search=on`` alternate ``--repeats`` times on the
+same FAUST_r training pair. Prints the median of each, the added seconds (median of the per-repeat
+differences), the ratio, and the search's own stages (its sign fits and its coarse refinements).
+"""
+
+import argparse
+import statistics
+import time
+
+from corrkit.datasets import load_dataset
+from corrkit.initial import descriptor_fmap
+from corrkit.threads import blas_threads, set_thread_budget
+
+ap = argparse.ArgumentParser()
+ap.add_argument("--pair", default="4,15")
+ap.add_argument("--repeats", type=int, default=5)
+args = ap.parse_args()
+set_thread_budget(1)
+i, j = (int(x) for x in args.pair.split(","))
+assert max(i, j) < 80, "training shapes only"
+data = load_dataset("faust_r")
+M, N = data.load(f"tr_reg_{i:03d}"), data.load(f"tr_reg_{j:03d}")
+for s in (M, N):
+    s.eigenbasis(100)
+off, on, stages = [], [], []
+with blas_threads(1):
+    descriptor_fmap(M, N, None, search="off")  # descriptors and operators cached per shape afterwards
+    for _ in range(args.repeats):
+        t = time.perf_counter()
+        descriptor_fmap(M, N, None, search="off")
+        off.append(time.perf_counter() - t)
+        t = time.perf_counter()
+        init = descriptor_fmap(M, N, None, search="on")
+        on.append(time.perf_counter() - t)
+        stages.append(init.info["search"]["timings"])
+added = [b - a for a, b in zip(off, on, strict=True)]
+print(f"pair {i}-{j} ({M.n_vertices}, {N.n_vertices} vertices), {args.repeats} repeats, 1 thread")
+print(f"search=off  median {statistics.median(off):.2f} s")
+print(f"search=on   median {statistics.median(on):.2f} s  (ratio {statistics.median(on) / statistics.median(off):.2f})")
+print(f"added       median {statistics.median(added):.2f} s  (min {min(added):.2f}, max {max(added):.2f})")
+for key in stages[0]:
+    print(f"  {key:<8} median {statistics.median(s[key] for s in stages):.2f} s")
