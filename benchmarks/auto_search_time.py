@@ -6,9 +6,12 @@ In one process, on one thread (corrkit.threads): the eigenbases are computed fir
 ``descriptor_fmap`` with ``search=off`` and with ``search=on`` alternate ``--repeats`` times on the
 same FAUST_r training pair. Prints the median of each, the added seconds (median of the per-repeat
 differences), the ratio, and the search's own stages (its sign fits and its coarse refinements).
+Wall-clock and process CPU seconds are both shown: on a shared, oversubscribed machine the CPU
+seconds of this single-threaded process are the closer estimate of the wall time on an idle one.
 """
 
 import argparse
+import os
 import statistics
 import time
 
@@ -27,21 +30,27 @@ data = load_dataset("faust_r")
 M, N = data.load(f"tr_reg_{i:03d}"), data.load(f"tr_reg_{j:03d}")
 for s in (M, N):
     s.eigenbasis(100)
-off, on, stages = [], [], []
+print(f"load average at start: {os.getloadavg()[0]:.1f} ({os.cpu_count()} cores)")
+off, on, cpu_off, cpu_on, stages = [], [], [], [], []
 with blas_threads(1):
     descriptor_fmap(M, N, None, search="off")  # descriptors and operators cached per shape afterwards
     for _ in range(args.repeats):
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.process_time()
         descriptor_fmap(M, N, None, search="off")
         off.append(time.perf_counter() - t)
-        t = time.perf_counter()
+        cpu_off.append(time.process_time() - c)
+        t, c = time.perf_counter(), time.process_time()
         init = descriptor_fmap(M, N, None, search="on")
         on.append(time.perf_counter() - t)
+        cpu_on.append(time.process_time() - c)
         stages.append(init.info["search"]["timings"])
 added = [b - a for a, b in zip(off, on, strict=True)]
 print(f"pair {i}-{j} ({M.n_vertices}, {N.n_vertices} vertices), {args.repeats} repeats, 1 thread")
 print(f"search=off  median {statistics.median(off):.2f} s")
 print(f"search=on   median {statistics.median(on):.2f} s  (ratio {statistics.median(on) / statistics.median(off):.2f})")
 print(f"added       median {statistics.median(added):.2f} s  (min {min(added):.2f}, max {max(added):.2f})")
+cpu_added = [b - a for a, b in zip(cpu_off, cpu_on, strict=True)]
+print(f"CPU seconds: search=off median {statistics.median(cpu_off):.2f}, search=on {statistics.median(cpu_on):.2f}, "
+      f"added {statistics.median(cpu_added):.2f}")
 for key in stages[0]:
     print(f"  {key:<8} median {statistics.median(s[key] for s in stages):.2f} s")

@@ -71,6 +71,17 @@ class SampledPair:
         rhs = self.Q_N[:, :k].T @ self.phi_M[q, :k]
         return solve_triangular(self.R_N[:k, :k], rhs, check_finite=False)
 
+    def fmap_many(self, qs: list[np.ndarray], k: int) -> list[np.ndarray]:
+        """:meth:`fmap` of several sampled maps with one triangular solve."""
+        from scipy.linalg import solve_triangular
+
+        if not qs:
+            return []
+        Qt = self.Q_N[:, :k].T
+        rhs = np.hstack([Qt @ self.phi_M[q, :k] for q in qs])
+        X = solve_triangular(self.R_N[:k, :k], rhs, check_finite=False)
+        return [X[:, i * k:(i + 1) * k] for i in range(len(qs))]
+
     def dense(self, C: np.ndarray) -> np.ndarray:
         """Dense pointwise map over every target vertex from ``C`` (adjoint nearest neighbour)."""
         kN, kM = C.shape
@@ -126,6 +137,7 @@ class DescriptorFit:
         self.coef_M, self.coef_N = terms.coef_M, terms.coef_N
         self.comm_M, self.comm_N = terms.comm_M, terms.comm_N
         self.orient_M, self.orient_N = terms.orient_M, terms.orient_N
+        self._systems: dict = {}
         self._factors: dict = {}
 
     @classmethod
@@ -136,46 +148,64 @@ class DescriptorFit:
 
         return cls(fit_terms(source, target, landmarks, k, descriptor, values or {}, True, orientation))
 
-    def system(self, w_desc: float = 1.0, w_lap: float = 1e-2, w_comm: float = 1.0, w_orient: float = 1.0,
-               orient_sign: float = 1.0, prior_k: int = 0, w_prior: float = 0.0):
-        """Cholesky factor of the normal matrix of one variant, and its right-hand side (no prior).
+    def normal_equations(self, w_desc: float = 1.0, w_lap: float = 1e-2, w_comm: float = 1.0,
+                         w_orient: float = 1.0, orient_sign: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
+        """``(H, rhs)`` of one variant without a prior (:func:`corrkit.fmap.functional_map_system`), cached.
 
         ``orient_sign=-1`` flips the orientation term (it then prefers orientation-reversing maps:
-        the symmetric counterpart). ``prior_k, w_prior`` add ``w_prior ||C e_i - s_i e_i||^2`` for the
-        first ``prior_k`` columns; the signs ``s`` enter only the right-hand side (:meth:`solve`).
+        the symmetric counterpart).
         """
-        from scipy.linalg import cho_factor
-
         from .fmap import functional_map_system
 
-        key = (w_desc, w_lap, w_comm, w_orient, orient_sign, prior_k, w_prior)
-        if key not in self._factors:
+        key = (w_desc, w_lap, w_comm, w_orient, orient_sign)
+        if key not in self._systems:
             use_orient = self.orient_M is not None and w_orient > 0
             use_comm = self.comm_M is not None and w_comm > 0
-            H, rhs = functional_map_system(
+            self._systems[key] = functional_map_system(
                 self.evals_M, self.evals_N, self.coef_M, self.coef_N, self.comm_M if use_comm else None,
                 self.comm_N if use_comm else None,
                 self.orient_M if use_orient else None, None if not use_orient else orient_sign * self.orient_N,
                 w_desc=w_desc, w_lap=w_lap, w_comm=w_comm if use_comm else 0.0,
                 w_orient=w_orient if use_orient else 0.0)
+        return self._systems[key]
+
+    def _prior_factor(self, prior_k: int, w_prior: float, **variant):
+        """Cholesky factor of the normal matrix plus ``w_prior`` on the first ``prior_k`` columns' diagonal."""
+        from scipy.linalg import cho_factor
+
+        key = (tuple(sorted(variant.items())), prior_k, w_prior)
+        if key not in self._factors:
+            H = self.normal_equations(**variant)[0].copy()
             k = self.k
-            if prior_k and w_prior > 0:
-                cols = np.arange(prior_k)
-                for c in cols:
-                    H[np.arange(k) + k * c, np.arange(k) + k * c] += w_prior
-            self._factors[key] = (cho_factor(H), rhs)
+            for c in range(prior_k):
+                H[np.arange(k) + k * c, np.arange(k) + k * c] += w_prior
+            self._factors[key] = cho_factor(H, check_finite=False)
         return self._factors[key]
 
-    def solve(self, signs: np.ndarray | None = None, **variant) -> np.ndarray:
-        """``C (k, k)`` of one variant (keyword arguments of :meth:`system`) with prior signs ``signs``."""
+    def solve(self, signs: np.ndarray | None = None, prior_k: int = 0, w_prior: float = 0.0,
+              **variant) -> np.ndarray:
+        """``C (k, k)`` of one variant (keyword arguments of :meth:`normal_equations`).
+
+        Without a prior this is exactly :func:`corrkit.fmap.fit_functional_map` (the same system and
+        solver). ``prior_k, w_prior`` add ``w_prior ||C e_i - s_i e_i||^2`` for the first ``prior_k``
+        columns, with the signs ``s = signs``.
+        """
+        if not (prior_k and w_prior > 0):
+            H, rhs = self.normal_equations(**variant)
+            return np.linalg.solve(H, rhs).reshape(self.k, self.k, order="F")
+        return self.solve_signs([signs], prior_k, w_prior, **variant)[0]
+
+    def solve_signs(self, signs: list, prior_k: int, w_prior: float, **variant) -> list[np.ndarray]:
+        """:meth:`solve` for several sign vectors at once (one factorisation, one multi-column solve)."""
         from scipy.linalg import cho_solve
 
-        factor, rhs = self.system(**variant)
-        if signs is not None and variant.get("w_prior", 0) > 0:
-            rhs = rhs.copy()
-            idx = np.arange(len(signs))
-            rhs[idx + self.k * idx] += variant["w_prior"] * np.asarray(signs, float)
-        return cho_solve(factor, rhs).reshape(self.k, self.k, order="F")
+        factor = self._prior_factor(prior_k, w_prior, **variant)
+        rhs = np.repeat(self.normal_equations(**variant)[1][:, None], len(signs), axis=1)
+        for col, sv in enumerate(signs):
+            idx = np.arange(len(sv))
+            rhs[idx + self.k * idx, col] += w_prior * np.asarray(sv, float)
+        X = cho_solve(factor, rhs, check_finite=False)
+        return [X[:, col].reshape(self.k, self.k, order="F") for col in range(len(signs))]
 
     def energies(self, C: np.ndarray) -> dict[str, float]:
         """The terms of the fit's energy at ``C`` (truncated or zero-padded to ``k x k``), unweighted.
@@ -265,12 +295,35 @@ def coarse_rank(candidates: list[Candidate], min_orientation: float = 0.6) -> np
 
 
 def refine_candidates(pair: SampledPair, geom, candidates: list[Candidate], k_end: int, k_step: int) -> None:
-    """Coarse ZoomOut and the scores of :func:`corrkit.map_scores.ranking_scores`, in place."""
+    """Coarse ZoomOut (:func:`coarse_zoomout`) and the scores of :func:`corrkit.map_scores.ranking_scores`, in place.
+
+    Candidates whose sampled maps coincide after a step share the rest of their refinement (the
+    next functional map depends only on the sampled map), so hypotheses that fall into the same
+    basin cost one refinement; the least-squares maps of one step are solved together.
+    """
     from .map_scores import ranking_scores
 
-    for c in candidates:
-        c.C, c.q = coarse_zoomout(pair, c.C0, k_end, k_step)
-        c.scores = ranking_scores(pair, geom, c.C, c.q)
+    if not candidates:
+        return
+    k0 = min(min(c.C0.shape) for c in candidates)
+    Cs = [np.asarray(c.C0, float)[:k0, :k0] for c in candidates]
+    qs = [pair.match(C) for C in Cs]
+    for k in list(range(k0 + k_step, k_end, k_step)) + ([k_end] if k_end > k0 else []):
+        groups: dict[bytes, list[int]] = {}
+        for i, q in enumerate(qs):
+            groups.setdefault(q.tobytes(), []).append(i)
+        members = list(groups.values())
+        new_C = pair.fmap_many([qs[idx[0]] for idx in members], k)
+        for idx, C in zip(members, new_C, strict=True):
+            q = pair.match(C)
+            for i in idx:
+                Cs[i], qs[i] = C, q
+    scored: dict[bytes, dict] = {}
+    for c, C, q in zip(candidates, Cs, qs, strict=True):
+        key = q.tobytes()
+        if key not in scored:
+            scored[key] = ranking_scores(pair, geom, C, q)
+        c.C, c.q, c.scores = C, q, dict(scored[key])
 
 
 def select(candidates: list[Candidate], min_orientation: float = 0.6) -> int:
@@ -321,9 +374,10 @@ def _search(source, target, fit, variant, hypotheses, samples, seed, k_end, k_st
     candidates = [Candidate("fit", C_fit)]
     free = min(int(np.ceil(np.log2(max(hypotheses, 2)))), k - 1)
     count = min(int(hypotheses), 2**free)
-    for signs in ordered_sign_vectors(np.diag(C_fit)[: free + 1], count):
+    sign_vectors = ordered_sign_vectors(np.diag(C_fit)[: free + 1], count)
+    fits = fit.solve_signs(sign_vectors, free + 1, w_prior, **variant)
+    for signs, C0 in zip(sign_vectors, fits, strict=True):
         label = "signs " + "".join("+" if s > 0 else "-" for s in signs[1:])
-        C0 = fit.solve(np.array(signs, float), prior_k=len(signs), w_prior=w_prior, **variant)
         candidates.append(Candidate(label, C0, signs=signs))
     t_fit = time.perf_counter() - t0
     t = time.perf_counter()
