@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Mapping
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -102,6 +103,60 @@ def _common_scale(X: np.ndarray, Y: np.ndarray) -> tuple[np.ndarray, np.ndarray]
     return X / max(scale, 1e-300), Y / max(scale, 1e-300)
 
 
+@dataclass
+class FitTerms:
+    """Everything the quadratic fit of :mod:`corrkit.fmap` needs for one pair, computed once.
+
+    ``phi_*`` are the first ``k`` eigenfunctions (unit-area shapes), ``coef_* (k, p)`` the
+    descriptors' spectral coefficients, ``comm_*`` and ``orient_*`` the ``(p, k, k)``
+    commutativity and orientation operator stacks scaled to a common norm (None when unused),
+    ``lm_*`` the landmark vertices or None.
+    """
+
+    evals_M: np.ndarray
+    evals_N: np.ndarray
+    phi_M: np.ndarray
+    phi_N: np.ndarray
+    coef_M: np.ndarray
+    coef_N: np.ndarray
+    comm_M: np.ndarray | None
+    comm_N: np.ndarray | None
+    orient_M: np.ndarray | None
+    orient_N: np.ndarray | None
+    lm_M: np.ndarray | None = None
+    lm_N: np.ndarray | None = None
+    n_descriptors: int = 0
+    descriptor_seconds: float = 0.0
+
+
+def fit_terms(source, target, landmarks: np.ndarray | None, k: int, descriptor: str, values: Mapping[str, Any],
+              commutativity: bool = True, orientation: bool = True) -> FitTerms:
+    """The descriptors' coefficients and operator stacks of one pair (see :class:`FitTerms`).
+
+    ``landmarks`` is ``(l, 2)`` cleaned indices ``[source, target]`` or None; ``values`` goes to
+    the descriptor plugin (:func:`shape_descriptors`). Built block-wise per shape
+    (:func:`_reduced_descriptors`), so many landmarks stay within memory.
+    """
+    lm_M = None if landmarks is None or not len(landmarks) else np.asarray(landmarks)[:, 0]
+    lm_N = None if landmarks is None or not len(landmarks) else np.asarray(landmarks)[:, 1]
+    energies = int(values.get("landmark_energies") or 0)
+    per_block = max(1, LANDMARK_BLOCK_VALUES // max(1, max(source.n_vertices, target.n_vertices) * energies))
+    ev_M, phi_M, coef_M, comm_M, orient_M, t_M, n_desc = _reduced_descriptors(
+        source, k, lm_M, descriptor, values, per_block, commutativity, orientation)
+    ev_N, phi_N, coef_N, comm_N, orient_N, t_N, _ = _reduced_descriptors(
+        target, k, lm_N, descriptor, values, per_block, commutativity, orientation)
+    if comm_M is not None:
+        comm_M, comm_N = _common_scale(comm_M, comm_N)
+    if orient_M is not None:
+        orient_M, orient_N = _common_scale(orient_M, orient_N)
+    return FitTerms(ev_M, ev_N, phi_M, phi_N, coef_M, coef_N, comm_M, comm_N, orient_M, orient_N, lm_M, lm_N,
+                    n_desc, t_M + t_N)
+
+
+#: Values of ``search`` of :func:`descriptor_fmap`.
+SEARCH_MODES = ("auto", "on", "off")
+
+
 def descriptor_fmap(
     source,
     target,
@@ -118,6 +173,9 @@ def descriptor_fmap(
     w_orient: float = 1.0,
     orientation: bool = True,
     descriptor_file: str = "{stem}.npy",
+    search: str = "auto",
+    hypotheses: int = 32,
+    seed: int = 0,
 ) -> InitialMap:
     """A ``k x k`` functional map from descriptors (+ landmarks), by one exact linear solve.
 
@@ -128,36 +186,50 @@ def descriptor_fmap(
     returned ``p2p`` is recovered by nearest neighbour in ZoomOut's (adjoint) form. Every term
     is computed on the unit-area shapes (eigenpairs, mass, positions), so the weights mean the
     same whatever units the meshes come in.
+
+    ``search`` (``auto``: only without landmarks; ``on``; ``off``) also fits ``hypotheses`` maps
+    with priors on the signs of the first eigenfunctions, refines every candidate coarsely on
+    farthest-point samples (``seed``) and keeps the best by ground-truth-free scores
+    (:func:`corrkit.hypotheses.search_hypotheses`); the candidates and their scores are in
+    ``info["search"]``. With ``off`` the map is the plain fit.
     """
     from .fmap import fit_functional_map
 
-    lm_M = None if landmarks is None or not len(landmarks) else np.asarray(landmarks)[:, 0]
-    lm_N = None if landmarks is None or not len(landmarks) else np.asarray(landmarks)[:, 1]
+    if search not in SEARCH_MODES:
+        from .errors import ParameterError
+
+        raise ParameterError(f"search must be one of {', '.join(SEARCH_MODES)}, not {search!r}")
     t0 = time.perf_counter()
     values = {"descriptor_k": descriptor_k, "n_descriptors": n_descriptors, "subsample": subsample,
               "landmark_energies": landmark_energies, "descriptor_file": descriptor_file}
     use_orient = orientation and w_orient > 0
-    per_block = max(1, LANDMARK_BLOCK_VALUES // max(1, max(source.n_vertices, target.n_vertices) * landmark_energies))
-    ev_M, phi_M, coef_M, comm_M, orient_M, t_M, n_desc = _reduced_descriptors(
-        source, k, lm_M, descriptor, values, per_block, w_comm > 0, use_orient)
-    ev_N, phi_N, coef_N, comm_N, orient_N, t_N, _ = _reduced_descriptors(
-        target, k, lm_N, descriptor, values, per_block, w_comm > 0, use_orient)
-    t_desc = t_M + t_N
-    if comm_M is not None:
-        comm_M, comm_N = _common_scale(comm_M, comm_N)
-    if orient_M is not None:
-        orient_M, orient_N = _common_scale(orient_M, orient_N)
-    C = fit_functional_map(
-        ev_M, ev_N, coef_M, coef_N, comm_M, comm_N, orient_M, orient_N,
-        w_desc=w_desc, w_lap=w_lap, w_comm=w_comm, w_orient=w_orient if use_orient else 0.0,
-    )
-    timings = {"descriptors": t_desc, "fit": time.perf_counter() - t0 - t_desc}
+    terms = fit_terms(source, target, landmarks, k, descriptor, values, w_comm > 0, use_orient)
+    t_desc = terms.descriptor_seconds
+    weights = {"w_desc": w_desc, "w_lap": w_lap, "w_comm": w_comm, "w_orient": w_orient if use_orient else 0.0}
+    info: dict[str, Any] = {"landmarks": landmarks, "descriptors": terms.n_descriptors}
+    if search == "on" or (search == "auto" and terms.lm_M is None):
+        from .hypotheses import DescriptorFit, search_hypotheses
+
+        t = time.perf_counter()
+        best, candidates, search_timings = search_hypotheses(source, target, DescriptorFit(terms), weights,
+                                                             hypotheses, seed=seed)
+        C = candidates[best].C0
+        info["search"] = {"selected": best, "label": candidates[best].label,
+                          "candidates": [c.summary() for c in candidates], "timings": search_timings}
+        t_search = time.perf_counter() - t
+    else:
+        C = fit_functional_map(terms.evals_M, terms.evals_N, terms.coef_M, terms.coef_N, terms.comm_M, terms.comm_N,
+                               terms.orient_M, terms.orient_N, **weights)
+        t_search = 0.0
+    info["timings"] = {"descriptors": t_desc, "fit": time.perf_counter() - t0 - t_desc - t_search}
+    if "search" in info:
+        info["timings"]["search"] = t_search
+    phi_M, phi_N, lm_M, lm_N = terms.phi_M, terms.phi_N, terms.lm_M, terms.lm_N
+
     def dense() -> np.ndarray:
         p2p = fmap_to_p2p(C, phi_M, phi_N, "adjoint")
         if lm_N is not None:
             p2p[lm_N] = lm_M  # every landmark pair holds in the initial map too
         return p2p
 
-    return InitialMap(C=C, info={"landmarks": landmarks, "descriptors": n_desc, "timings": timings},
-                      dense=dense)
-
+    return InitialMap(C=C, info=info, dense=dense)

@@ -102,8 +102,30 @@ def refine(
     fn = spec.load()
     check_initial_map(init, init.info.get("initialiser"))
     sizes = {"vertices": min(source.n_vertices, target.n_vertices), "init_k": int(min(np.shape(init.C)))}
-    return guard_states(fn(source, target, init, **fit_to_shapes(spec, spec.resolve(params), sizes)),
-                        source.n_vertices, name)
+    states = fn(source, target, init, **fit_to_shapes(spec, spec.resolve(params), sizes))
+    return guard_states(with_search_info(states, init), source.n_vertices, name)
+
+
+def with_search_info(states: Iterator[RefineState], init: InitialMap) -> Iterator[RefineState]:
+    """The refiner's states, each carrying the initialiser's hypothesis search in ``info["search"]``.
+
+    Returns ``states`` itself when the initial map has no search record.
+    """
+    search = init.info.get("search")
+    if search is None:
+        return states
+
+    def tagged() -> Iterator[RefineState]:
+        try:
+            for state in states:
+                state.info.setdefault("search", search)
+                yield state
+        finally:
+            close = getattr(states, "close", None)
+            if close is not None:
+                close()
+
+    return tagged()
 
 
 @dataclass
@@ -191,7 +213,8 @@ def _run_match(source, target, landmarks, init, init_params, refiner, refine_par
 
         t = time.perf_counter()
         states: list[RefineState] = []
-        for state in guard_states(rspec.load()(source, target, first, **rvals), source.n_vertices, refiner):
+        states_iter = with_search_info(rspec.load()(source, target, first, **rvals), first)
+        for state in guard_states(states_iter, source.n_vertices, refiner):
             if on_step is not None:
                 on_step(state)
             if keep_states or not states:

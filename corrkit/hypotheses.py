@@ -1,0 +1,402 @@
+"""Several initial hypotheses for a pair, refined cheaply on samples, and ranked without ground truth.
+
+A descriptor-only initial map has three weak spots: intrinsic symmetry (left/right), the sign and
+order ambiguity of the low Laplace-Beltrami eigenfunctions, and a single fit that can land in the
+wrong basin. This module generates several candidate functional maps, refines each by a few ZoomOut
+steps on farthest-point samples (:class:`SampledPair`, :func:`coarse_zoomout`) and scores the
+refined maps by intrinsic criteria (:mod:`corrkit.map_scores`).
+
+Conventions (corrkit.maps): M = source, N = target; a pointwise map over the target ``q[a]`` gives
+the source sample matched to target sample ``a``; ``C`` is ``(k_N, k_M)`` and carries source
+coefficients to target coefficients.
+"""
+
+from __future__ import annotations
+
+import itertools
+from dataclasses import dataclass
+
+import numpy as np
+
+from .maps import nearest_neighbors
+
+
+@dataclass
+class SampledPair:
+    """Eigenbases of a pair restricted to farthest-point samples, with nested QR factors.
+
+    ``phi_M (s_M, k)``, ``phi_N (s_N, k)`` are the sampled rows of the first ``k`` eigenfunctions;
+    ``idx_M``/``idx_N`` the sampled vertices. The first ``k'`` columns of ``phi_N`` are
+    ``Q[:, :k'] R[:k', :k']``, so a least-squares functional map of any size costs one triangular solve.
+    """
+
+    source: object
+    target: object
+    evals_M: np.ndarray
+    evals_N: np.ndarray
+    phi_M: np.ndarray
+    phi_N: np.ndarray
+    idx_M: np.ndarray
+    idx_N: np.ndarray
+    Q_N: np.ndarray
+    R_N: np.ndarray
+
+    @classmethod
+    def build(cls, source, target, k: int, samples: int = 500, seed: int = 0) -> SampledPair:
+        """Sample both shapes (Euclidean farthest points, seeds ``seed`` and ``seed + 1``) and factor."""
+        from .geometry import farthest_point_sampling
+
+        evals_M, full_M = source.eigenbasis(k)
+        evals_N, full_N = target.eigenbasis(k)
+        idx_M = farthest_point_sampling(source.vertices, samples, seed)
+        idx_N = farthest_point_sampling(target.vertices, samples, seed + 1)
+        phi_M, phi_N = np.ascontiguousarray(full_M[idx_M]), np.ascontiguousarray(full_N[idx_N])
+        Q, R = np.linalg.qr(phi_N)
+        return cls(source, target, evals_M, evals_N, phi_M, phi_N, idx_M, idx_N, Q, R)
+
+    @property
+    def k(self) -> int:
+        """Largest basis size available."""
+        return self.phi_M.shape[1]
+
+    def match(self, C: np.ndarray) -> np.ndarray:
+        """Sampled pointwise map ``q (s_N,)`` from ``C (k_N, k_M)`` by ZoomOut's (adjoint) nearest neighbour."""
+        kN, kM = C.shape
+        return nearest_neighbors(self.phi_N[:, :kN], self.phi_M[:, :kM] @ C.T, threads=1)
+
+    def fmap(self, q: np.ndarray, k: int) -> np.ndarray:
+        """Least-squares ``C (k, k)`` of the sampled map ``q``: ``argmin_C ||Phi_N[:, :k] C - Phi_M[q, :k]||``."""
+        from scipy.linalg import solve_triangular
+
+        rhs = self.Q_N[:, :k].T @ self.phi_M[q, :k]
+        return solve_triangular(self.R_N[:k, :k], rhs, check_finite=False)
+
+    def fmap_many(self, qs: list[np.ndarray], k: int) -> list[np.ndarray]:
+        """:meth:`fmap` of several sampled maps with one triangular solve."""
+        from scipy.linalg import solve_triangular
+
+        if not qs:
+            return []
+        Qt = self.Q_N[:, :k].T
+        rhs = np.hstack([Qt @ self.phi_M[q, :k] for q in qs])
+        X = solve_triangular(self.R_N[:k, :k], rhs, check_finite=False)
+        return [X[:, i * k:(i + 1) * k] for i in range(len(qs))]
+
+    def dense(self, C: np.ndarray) -> np.ndarray:
+        """Dense pointwise map over every target vertex from ``C`` (adjoint nearest neighbour)."""
+        kN, kM = C.shape
+        full_M = self.source.eigenbasis(kM)[1]
+        full_N = self.target.eigenbasis(kN)[1]
+        return nearest_neighbors(full_N[:, :kN], full_M[:, :kM] @ C.T)
+
+
+def coarse_zoomout(pair: SampledPair, C: np.ndarray, k_end: int, k_step: int = 2) -> tuple[np.ndarray, np.ndarray]:
+    """A few ZoomOut steps on the samples from ``C (k0, k0)`` up to ``k_end``; returns ``(C_end, q)``.
+
+    ``q`` is the sampled map recovered from ``C_end`` (target sample -> source sample).
+    """
+    k0 = min(C.shape)
+    C = np.asarray(C, float)[:k0, :k0]
+    q = pair.match(C)
+    for k in list(range(k0 + k_step, k_end, k_step)) + ([k_end] if k_end > k0 else []):
+        C = pair.fmap(q, k)
+        q = pair.match(C)
+    return C, q
+
+
+def sign_hypotheses(k: int, free: int | None = None) -> list[np.ndarray]:
+    """All diagonal ``k x k`` maps ``diag(1, s_2, ..., s_k)`` with signs ``s_i = +-1`` (``2^(k-1)``).
+
+    The constant eigenfunction keeps its sign. Low Laplace-Beltrami eigenfunctions of near-isometric
+    shapes correspond one to one up to sign while their eigenvalues are well separated (on FAUST_r
+    training pairs the first six did on all 120 pairs; the 7th/8th swapped on 45).
+    """
+    free = k - 1 if free is None else free
+    out = []
+    for signs in itertools.product((1.0, -1.0), repeat=free):
+        d = np.ones(k)
+        d[1 : 1 + free] = signs
+        out.append(np.diag(d))
+    return out
+
+
+class DescriptorFit:
+    """The quadratic descriptor-fit problem of :func:`corrkit.initial.descriptor_fmap`, built once.
+
+    Holds the descriptor coefficients and the commutativity / orientation operator stacks, so
+    variants (orientation term on, off or with its sign flipped; other weights; a prior on the
+    signs of the first eigenfunctions) cost one ``k^2`` linear system each, and variants sharing a
+    system (different sign priors) share one factorisation.
+    """
+
+    def __init__(self, terms):
+        """From :class:`corrkit.initial.FitTerms` (see :meth:`build`)."""
+        self.terms = terms
+        self.k = terms.coef_M.shape[0]
+        self.evals_M, self.evals_N = terms.evals_M, terms.evals_N
+        self.coef_M, self.coef_N = terms.coef_M, terms.coef_N
+        self.comm_M, self.comm_N = terms.comm_M, terms.comm_N
+        self.orient_M, self.orient_N = terms.orient_M, terms.orient_N
+        self._systems: dict = {}
+        self._factors: dict = {}
+
+    @classmethod
+    def build(cls, source, target, landmarks=None, k: int = 30, descriptor: str = "wks",
+              values: dict | None = None, orientation: bool = True) -> DescriptorFit:
+        """Descriptors and operators of the pair (:func:`corrkit.initial.fit_terms`)."""
+        from .initial import fit_terms
+
+        return cls(fit_terms(source, target, landmarks, k, descriptor, values or {}, True, orientation))
+
+    def normal_equations(self, w_desc: float = 1.0, w_lap: float = 1e-2, w_comm: float = 1.0,
+                         w_orient: float = 1.0, orient_sign: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
+        """``(H, rhs)`` of one variant without a prior (:func:`corrkit.fmap.functional_map_system`), cached.
+
+        ``orient_sign=-1`` flips the orientation term (it then prefers orientation-reversing maps:
+        the symmetric counterpart).
+        """
+        from .fmap import functional_map_system
+
+        key = (w_desc, w_lap, w_comm, w_orient, orient_sign)
+        if key not in self._systems:
+            use_orient = self.orient_M is not None and w_orient > 0
+            use_comm = self.comm_M is not None and w_comm > 0
+            self._systems[key] = functional_map_system(
+                self.evals_M, self.evals_N, self.coef_M, self.coef_N, self.comm_M if use_comm else None,
+                self.comm_N if use_comm else None,
+                self.orient_M if use_orient else None, None if not use_orient else orient_sign * self.orient_N,
+                w_desc=w_desc, w_lap=w_lap, w_comm=w_comm if use_comm else 0.0,
+                w_orient=w_orient if use_orient else 0.0)
+        return self._systems[key]
+
+    def _prior_factor(self, prior_k: int, w_prior: float, **variant):
+        """Cholesky factor of the normal matrix plus ``w_prior`` on the first ``prior_k`` columns' diagonal."""
+        from scipy.linalg import cho_factor
+
+        key = (tuple(sorted(variant.items())), prior_k, w_prior)
+        if key not in self._factors:
+            H = self.normal_equations(**variant)[0].copy()
+            k = self.k
+            for c in range(prior_k):
+                H[np.arange(k) + k * c, np.arange(k) + k * c] += w_prior
+            self._factors[key] = cho_factor(H, check_finite=False)
+        return self._factors[key]
+
+    def solve(self, signs: np.ndarray | None = None, prior_k: int = 0, w_prior: float = 0.0,
+              **variant) -> np.ndarray:
+        """``C (k, k)`` of one variant (keyword arguments of :meth:`normal_equations`).
+
+        Without a prior this is exactly :func:`corrkit.fmap.fit_functional_map` (the same system and
+        solver). ``prior_k, w_prior`` add ``w_prior ||C e_i - s_i e_i||^2`` for the first ``prior_k``
+        columns, with the signs ``s = signs``.
+        """
+        if not (prior_k and w_prior > 0):
+            H, rhs = self.normal_equations(**variant)
+            return np.linalg.solve(H, rhs).reshape(self.k, self.k, order="F")
+        return self.solve_signs([signs], prior_k, w_prior, **variant)[0]
+
+    def solve_signs(self, signs: list, prior_k: int, w_prior: float, **variant) -> list[np.ndarray]:
+        """:meth:`solve` for several sign vectors at once (one factorisation, one multi-column solve)."""
+        from scipy.linalg import cho_solve
+
+        factor = self._prior_factor(prior_k, w_prior, **variant)
+        rhs = np.repeat(self.normal_equations(**variant)[1][:, None], len(signs), axis=1)
+        for col, sv in enumerate(signs):
+            idx = np.arange(len(sv))
+            rhs[idx + self.k * idx, col] += w_prior * np.asarray(sv, float)
+        X = cho_solve(factor, rhs, check_finite=False)
+        return [X[:, col].reshape(self.k, self.k, order="F") for col in range(len(signs))]
+
+    def energies(self, C: np.ndarray) -> dict[str, float]:
+        """The terms of the fit's energy at ``C`` (truncated or zero-padded to ``k x k``), unweighted.
+
+        ``desc`` = ``||C B_M - B_N||^2 / ||B_N||^2``; ``comm`` and ``orient`` the commutator sums
+        divided by ``||C||^2``; ``orient_flip`` the orientation term with the target's sign flipped
+        (it is smaller than ``orient`` for orientation-reversing maps); ``lap`` the normalised
+        Laplacian-commutativity residual.
+        """
+        k = self.k
+        Ck = np.zeros((k, k))
+        kk = min(k, *C.shape)
+        Ck[:kk, :kk] = C[:kk, :kk]
+        norm = max(float((Ck**2).sum()), 1e-300)
+        out = {"desc": float(((Ck @ self.coef_M - self.coef_N) ** 2).sum() / max((self.coef_N**2).sum(), 1e-300))}
+        if self.comm_M is not None:
+            out["comm"] = float(((Ck @ self.comm_M - self.comm_N @ Ck) ** 2).sum() / norm)
+        if self.orient_M is not None:
+            CO, OC = Ck @ self.orient_M, self.orient_N @ Ck
+            out["orient"] = float(((CO - OC) ** 2).sum() / norm)
+            out["orient_flip"] = float(((CO + OC) ** 2).sum() / norm)
+        scale = max(float(self.evals_N[:k].max()), 1e-12)
+        R = Ck * (self.evals_M[None, :k] - self.evals_N[:k, None]) / scale
+        out["lap"] = float((R**2).sum() / norm)
+        return out
+
+
+@dataclass
+class Candidate:
+    """One initial hypothesis: its map ``C0 (k, k)``, the coarse refined ``C (k_end, k_end)`` and scores."""
+
+    label: str
+    C0: np.ndarray
+    C: np.ndarray | None = None
+    q: np.ndarray | None = None
+    signs: tuple[int, ...] | None = None
+    scores: dict | None = None
+    score: float = float("nan")
+
+    def summary(self) -> dict:
+        """JSON-ready description (label, signs, scores, combined score)."""
+        out = {"label": self.label, "score": float(self.score)}
+        if self.signs is not None:
+            out["signs"] = list(self.signs)
+        out.update({k: float(v) for k, v in (self.scores or {}).items()})
+        return out
+
+
+def ordered_sign_vectors(reference: np.ndarray, count: int) -> list[tuple[int, ...]]:
+    """``count`` sign vectors for the first eigenfunctions, nearest (Hamming) to ``reference`` first.
+
+    ``reference`` holds the signs the plain descriptor fit chose (its first entry, the constant
+    eigenfunction, is fixed to +1). The vector length is the smallest ``K`` with ``2^(K-1) >= count``;
+    ties are broken by flipping higher eigenfunctions first (lower ones are usually better
+    determined by the descriptors). Deterministic.
+    """
+    count = max(1, int(count))
+    free = max(1, int(np.ceil(np.log2(count))))
+    ref = np.ones(free + 1, dtype=int)
+    r = np.sign(np.asarray(reference, float)[: free + 1]).astype(int)
+    ref[1 : len(r)] = np.where(r[1:] == 0, 1, r[1:])
+    options = []
+    for flips in itertools.product((0, 1), repeat=free):
+        f = np.array((0, *flips))
+        # Hamming weight, then prefer flips of higher eigenfunctions (reverse lexicographic order)
+        key = (int(f.sum()), tuple(-f[::-1]))
+        options.append((key, tuple(int(x) for x in np.where(f == 1, -ref, ref))))
+    options.sort()
+    return [s for _, s in options[:count]]
+
+
+def coarse_rank(candidates: list[Candidate], min_orientation: float = 0.6) -> np.ndarray:
+    """Stage-1 score of every candidate (lower is better), from its coarse scores.
+
+    The sum of ZoomOut's embedding residual and the Laplacian-commutativity residual, each divided
+    by its median over the candidates; candidates whose orientation score is below
+    ``min_orientation`` (mirror images) rank after all others.
+    """
+    emb = np.array([c.scores["embedding"] for c in candidates], float)
+    lap = np.array([c.scores["laplacian"] for c in candidates], float)
+    ori = np.array([c.scores["orientation"] for c in candidates], float)
+    value = emb / max(float(np.median(emb)), 1e-300) + lap / max(float(np.median(lap)), 1e-300)
+    ok = ori >= min_orientation
+    if ok.any():
+        value = np.where(ok, value, value + np.abs(value).max() + 1.0)
+    return value
+
+
+def refine_candidates(pair: SampledPair, geom, candidates: list[Candidate], k_end: int, k_step: int) -> None:
+    """Coarse ZoomOut (:func:`coarse_zoomout`) and the scores of :func:`corrkit.map_scores.ranking_scores`, in place.
+
+    Candidates whose sampled maps coincide after a step share the rest of their refinement (the
+    next functional map depends only on the sampled map), so hypotheses that fall into the same
+    basin cost one refinement; the least-squares maps of one step are solved together.
+    """
+    from .map_scores import ranking_scores
+
+    if not candidates:
+        return
+    k0 = min(min(c.C0.shape) for c in candidates)
+    Cs = [np.asarray(c.C0, float)[:k0, :k0] for c in candidates]
+    qs = [pair.match(C) for C in Cs]
+    for k in list(range(k0 + k_step, k_end, k_step)) + ([k_end] if k_end > k0 else []):
+        groups: dict[bytes, list[int]] = {}
+        for i, q in enumerate(qs):
+            groups.setdefault(q.tobytes(), []).append(i)
+        members = list(groups.values())
+        new_C = pair.fmap_many([qs[idx[0]] for idx in members], k)
+        for idx, C in zip(members, new_C, strict=True):
+            q = pair.match(C)
+            for i in idx:
+                Cs[i], qs[i] = C, q
+    scored: dict[bytes, dict] = {}
+    for c, C, q in zip(candidates, Cs, qs, strict=True):
+        key = q.tobytes()
+        if key not in scored:
+            scored[key] = ranking_scores(pair, geom, C, q)
+        c.C, c.q, c.scores = C, q, dict(scored[key])
+
+
+def select(candidates: list[Candidate], min_orientation: float = 0.6) -> int:
+    """Index of the best candidate by :func:`coarse_rank` (ties: the first); sets ``score``."""
+    scores = coarse_rank(candidates, min_orientation)
+    for c, v in zip(candidates, scores, strict=True):
+        c.score = float(v)
+    return int(np.argmin(scores))
+
+
+# Defaults chosen on FAUST_r training pairs (docs/auto_search.md).
+SEARCH_SAMPLES = 500  # farthest-point samples per shape for the coarse refinements
+SEARCH_K_END = 50  # coarse ZoomOut from the initial size up to this basis size ...
+SEARCH_K_STEP = 5  # ... in steps of this size
+PRIOR_WEIGHT = 10.0  # weight of the sign prior on the first eigenfunctions' columns
+MIN_ORIENTATION = 0.6  # candidates below this orientation score are mirror images
+
+
+def search_hypotheses(source, target, fit: DescriptorFit, variant: dict, hypotheses: int = 32,
+                      samples: int = SEARCH_SAMPLES, seed: int = 0, k_end: int = SEARCH_K_END,
+                      k_step: int = SEARCH_K_STEP, w_prior: float = PRIOR_WEIGHT,
+                      min_orientation: float = MIN_ORIENTATION) -> tuple[int, list[Candidate], dict]:
+    """Generate, coarsely refine and rank the initial hypotheses of one pair.
+
+    Candidates: the plain descriptor fit (``fit`` solved with the weights in ``variant``) and
+    ``hypotheses`` fits with a prior on the signs of the first eigenfunctions (the sign vectors
+    nearest to the plain fit's own signs first, :func:`ordered_sign_vectors`). Each is refined by
+    coarse ZoomOut on ``samples`` farthest-point samples up to ``k_end`` and ranked by
+    :func:`coarse_rank`. Returns ``(index of the best, candidates, timings)``. Deterministic for a
+    given ``seed`` (the samples' seed).
+    """
+    from .threads import blas_threads
+
+    with blas_threads(1):  # 900 x 900 systems and 500-sample products: oversubscribed threads cost 10x
+        return _search(source, target, fit, variant, hypotheses, samples, seed, k_end, k_step, w_prior,
+                       min_orientation)
+
+
+def _search(source, target, fit, variant, hypotheses, samples, seed, k_end, k_step, w_prior, min_orientation):
+    """:func:`search_hypotheses` on one BLAS thread."""
+    import time
+
+    from .map_scores import SampleGeometry
+
+    t0 = time.perf_counter()
+    k = fit.k
+    C_fit = fit.solve(**variant)
+    candidates = [Candidate("fit", C_fit)]
+    free = min(int(np.ceil(np.log2(max(hypotheses, 2)))), k - 1)
+    count = min(int(hypotheses), 2**free)
+    sign_vectors = ordered_sign_vectors(np.diag(C_fit)[: free + 1], count)
+    fits = fit.solve_signs(sign_vectors, free + 1, w_prior, **variant)
+    for signs, C0 in zip(sign_vectors, fits, strict=True):
+        label = "signs " + "".join("+" if s > 0 else "-" for s in signs[1:])
+        candidates.append(Candidate(label, C0, signs=signs))
+    t_fit = time.perf_counter() - t0
+    t = time.perf_counter()
+    k_end = max(k, int(k_end))
+    pair = SampledPair.build(source, target, k_end, samples, seed)
+    geom = SampleGeometry.build(pair, distances=False)
+    refine_candidates(pair, geom, candidates, k_end, k_step)
+    best = select(candidates, min_orientation)
+    timings = {"fits": t_fit, "coarse": time.perf_counter() - t}
+    return best, candidates, timings
+
+
+def format_search(search: dict) -> str:
+    """The candidates of a search record (``InitialMap.info["search"]``) as a text table, best marked."""
+    lines = [f"hypothesis search: {len(search['candidates'])} candidates, selected {search['label']!r} "
+             f"(" + ", ".join(f"{k} {v:.2f}s" for k, v in search.get("timings", {}).items()) + ")",
+             f"  {'candidate':<14} {'score':>7} {'embedding':>10} {'laplacian':>9} {'orient.':>7} {'coverage':>8}"]
+    for i, c in enumerate(search["candidates"]):
+        mark = "*" if i == search["selected"] else " "
+        lines.append(f"{mark} {c['label']:<14} {c['score']:7.3f} {c['embedding']:10.3f} {c['laplacian']:9.4f} "
+                     f"{c['orientation']:7.2f} {c['coverage']:8.2f}")
+    return "\n".join(lines)

@@ -1,0 +1,204 @@
+"""Initial hypotheses and their ground-truth-free selection (issue 16), on small analytic meshes.
+
+The symmetric body is a deformed icosphere that is exactly mirror-symmetric in y and has no other
+(intrinsic) symmetry: its +x end is fatter and it carries a bump on the +z side. Against a permuted,
+rotated copy of itself, the identity and the mirror map are both isometries; only the identity
+preserves orientation.
+"""
+
+import numpy as np
+import pytest
+from meshes import icosphere, permuted_copy
+from scipy.spatial import cKDTree
+
+from corrkit.hypotheses import DescriptorFit, SampledPair, coarse_zoomout, ordered_sign_vectors
+from corrkit.map_scores import SampleGeometry, orientation
+from corrkit.shape import Shape
+
+K_EIG = 60
+
+
+def symmetric_body(subdivisions: int = 3):
+    """``(V, F, mirror)``: the y-symmetric body and the vertex permutation of its mirror image."""
+    V, F = icosphere(subdivisions)
+    x, y, z = V.T
+    bump = 0.6 * np.exp(-((x - 0.35) ** 2 + y**2) / 0.08) * np.clip(z, 0, None) ** 2
+    W = np.stack([1.8 * x, 0.7 * y * (1 + 0.35 * x), 0.5 * z + bump], axis=1)
+    d, mirror = cKDTree(W).query(W * [1.0, -1.0, 1.0])
+    assert d.max() < 1e-12  # the mesh is exactly symmetric
+    return W, F, mirror
+
+
+@pytest.fixture(scope="module")
+def body_pair():
+    """Source = the body; target = a permuted copy, rotated and moved. ``perm[j]`` is the source
+    vertex of target vertex j, ``mirror[perm[j]]`` its mirror image."""
+    V, F, mirror = symmetric_body()
+    V2, F2, perm = permuted_copy(V, F, seed=1)
+    Q, _ = np.linalg.qr(np.random.default_rng(3).normal(size=(3, 3)))
+    if np.linalg.det(Q) < 0:
+        Q[:, 0] *= -1  # a rotation: a reflection would reverse the orientation
+    M, N = Shape(V, F, "body"), Shape(V2 @ Q.T + [0.3, -1.0, 2.0], F2, "copy")
+    for s in (M, N):
+        s.eigenbasis(K_EIG, use_cache=False)
+    return M, N, perm, mirror
+
+
+def _errors(M, p2p, perm, mirror):
+    """Mean distance of the matches to the true and to the mirrored matches, in units of the body's size."""
+    scale = np.sqrt(M.area)
+    true = np.linalg.norm(M.vertices[p2p] - M.vertices[perm], axis=1).mean() / scale
+    mirrored = np.linalg.norm(M.vertices[p2p] - M.vertices[mirror[perm]], axis=1).mean() / scale
+    return true, mirrored
+
+
+def test_sign_vectors_nearest_to_the_fit_first():
+    ref = np.array([0.9, -0.7, 0.2, 0.5, -0.1, 0.3])
+    out = ordered_sign_vectors(ref, 32)
+    assert len(out) == 32 and len(set(out)) == 32
+    assert all(len(s) == 6 and s[0] == 1 for s in out)
+    assert out[0] == (1, -1, 1, 1, -1, 1)  # the fit's own signs
+    hamming = [int(np.sum(np.array(s) != np.array(out[0]))) for s in out]
+    assert hamming == sorted(hamming) and hamming[1:6] == [1] * 5
+    assert out[1] == (1, -1, 1, 1, -1, -1)  # single flips: highest eigenfunction first
+    assert len(ordered_sign_vectors(ref, 5)[0]) == 4  # 2^3 >= 5 vectors need three free signs
+
+
+def test_descriptor_fit_reproduces_descriptor_fmap_and_priors_hold(body_pair):
+    from corrkit.initial import descriptor_fmap
+
+    M, N, _, _ = body_pair
+    fit = DescriptorFit.build(M, N, k=12, values={"descriptor_k": K_EIG})
+    ref = descriptor_fmap(M, N, None, k=12, descriptor_k=K_EIG).C
+    np.testing.assert_allclose(fit.solve(), ref, atol=1e-9)
+    signs = np.array([1.0, -1.0, 1.0, -1.0, -1.0])
+    C = fit.solve(signs, prior_k=5, w_prior=1e6)  # a very strong prior pins the first five columns
+    np.testing.assert_allclose(C[:, :5], np.eye(12)[:, :5] * signs, atol=1e-3)
+    flipped = fit.solve(orient_sign=-1.0)
+    assert not np.allclose(flipped, fit.solve())
+
+
+def test_orientation_score_separates_the_identity_from_the_mirror(body_pair):
+    M, N, perm, mirror = body_pair
+    pair = SampledPair.build(M, N, 20, samples=150)
+    geom = SampleGeometry.build(pair)
+    # the sampled maps of the exact identity and of the exact mirror map
+    src_of_target_sample = perm[pair.idx_N]
+    to_sample = cKDTree(M.vertices[pair.idx_M])
+    q_id = to_sample.query(M.vertices[src_of_target_sample])[1]
+    q_mirror = to_sample.query(M.vertices[mirror[src_of_target_sample]])[1]
+    assert orientation(geom, q_id) > 0.95
+    assert orientation(geom, q_mirror) < 0.05
+
+
+def test_coarse_zoomout_keeps_an_exact_map(body_pair):
+    M, N, perm, mirror = body_pair
+    pair = SampledPair.build(M, N, 30, samples=200)
+    # the exact functional map of the identity, from the dense ground truth
+    evM, phM = M.eigenbasis(12)
+    evN, phN = N.eigenbasis(12)
+    C_true = phN.T @ (N.mass[:, None] * phM[perm])
+    C, q = coarse_zoomout(pair, C_true, 30, 6)
+    assert C.shape == (30, 30)
+    true, mirrored = _errors(M, pair.dense(C), perm, mirror)
+    assert true < 0.02 < mirrored
+
+
+def test_search_matches_the_symmetric_body_to_the_identity_not_its_mirror(body_pair):
+    from corrkit.initial import descriptor_fmap
+
+    M, N, perm, mirror = body_pair
+    init = descriptor_fmap(M, N, None, descriptor_k=K_EIG)  # default: search=auto, on without landmarks
+    search = init.info["search"]
+    assert len(search["candidates"]) == 33 and search["candidates"][0]["label"] == "fit"
+    true, mirrored = _errors(M, init.p2p, perm, mirror)
+    assert true < 0.1 < 0.2 < mirrored
+    assert search["candidates"][search["selected"]]["orientation"] > 0.9
+
+
+def _sign_flipped(C: np.ndarray, signs) -> np.ndarray:
+    d = np.ones(len(C))
+    d[: len(signs)] = signs
+    return np.diag(d) @ C
+
+
+def test_selection_picks_a_planted_correct_hypothesis_among_wrong_ones(body_pair):
+    from corrkit.hypotheses import Candidate, refine_candidates, select
+
+    M, N, perm, mirror = body_pair
+    k = 8
+    evM, phM = M.eigenbasis(k)
+    evN, phN = N.eigenbasis(k)
+
+    def fmap_of(p2p):  # the k x k functional map of a pointwise map (target vertex -> source vertex)
+        return phN.T @ (N.mass[:, None] * phM[p2p])
+
+    C_true = fmap_of(perm)
+    scrambled = fmap_of(np.random.default_rng(0).permutation(len(perm)))
+    wrong = [Candidate("mirror", fmap_of(mirror[perm])), Candidate("scrambled", scrambled)] + [
+        Candidate(f"flip {s}", _sign_flipped(C_true, s))
+        for s in ([1, -1, 1, 1], [1, 1, -1, 1], [1, 1, 1, -1], [1, -1, -1, 1], [1, -1, 1, -1, -1], [1, 1, -1, -1, 1])]
+    planted = 4
+    candidates = wrong[:planted] + [Candidate("true", C_true)] + wrong[planted:]
+    pair = SampledPair.build(M, N, 24, samples=300)
+    geom = SampleGeometry.build(pair, distances=False)
+    refine_candidates(pair, geom, candidates, 24, 4)
+    # the wrong hypotheses stay wrong after the coarse refinement (else the test would prove nothing)
+    for c in wrong:
+        true, _ = _errors(M, pair.dense(c.C), perm, mirror)
+        assert true > 0.05, c.label
+    assert select(candidates) == planted
+    assert candidates[planted].score == min(c.score for c in candidates)
+
+
+def test_search_is_deterministic_for_a_fixed_seed(body_pair):
+    from corrkit.initial import descriptor_fmap
+
+    M, N, _, _ = body_pair
+    runs = [descriptor_fmap(M, N, None, descriptor_k=K_EIG, search="on", seed=seed, hypotheses=8)
+            for seed in (5, 5, 6)]
+    a, b, c = runs
+    assert np.array_equal(a.C, b.C) and np.array_equal(a.p2p, b.p2p)
+    assert a.info["search"]["candidates"] == b.info["search"]["candidates"]
+    assert len(a.info["search"]["candidates"]) == 9
+    # another seed draws other samples: the scores change
+    assert a.info["search"]["candidates"] != c.info["search"]["candidates"]
+
+
+def test_search_modes_landmarks_and_refine_states(body_pair):
+    from corrkit.errors import ParameterError
+    from corrkit.initial import descriptor_fmap
+    from corrkit.pipeline import refine
+
+    M, N, perm, _ = body_pair
+    rows = np.array([0, 100, 200, 300, 400])
+    landmarks = np.stack([perm[rows], rows], axis=1)
+    off = descriptor_fmap(M, N, None, descriptor_k=K_EIG, search="off")
+    assert "search" not in off.info
+    assert "search" not in descriptor_fmap(M, N, landmarks, descriptor_k=K_EIG).info  # auto: off with landmarks
+    on = descriptor_fmap(M, N, landmarks, descriptor_k=K_EIG, search="on", hypotheses=4)
+    assert len(on.info["search"]["candidates"]) == 5
+    assert np.array_equal(on.p2p[landmarks[:, 1]], landmarks[:, 0])  # the landmarks hold
+    with pytest.raises(ParameterError, match="search"):
+        descriptor_fmap(M, N, None, descriptor_k=K_EIG, search="yes")
+    states = list(refine(M, N, on, "zoomout", {"k_max": 40, "k_step": 5}))
+    assert all(s.info["search"] is on.info["search"] for s in states)
+    assert all("search" not in s.info for s in refine(M, N, off, "zoomout", {"k_max": 40, "k_step": 5}))
+
+
+def test_match_debug_prints_the_candidates(tmp_path, body_pair):
+    import subprocess
+    import sys
+
+    from meshes import write_off
+
+    M, N, _, _ = body_pair
+    write_off(tmp_path / "a.off", M.vertices, M.faces)
+    write_off(tmp_path / "b.off", N.vertices, N.faces)
+    a, b = str(tmp_path / "a.off"), str(tmp_path / "b.off")
+    out = subprocess.run([sys.executable, "-m", "corrkit.cli", "match", a, b,
+                          "--out", str(tmp_path / "map.txt"), "--refine", "zoomout", "--set", "k_max=40",
+                          "--set", "init.hypotheses=4", "--debug"], capture_output=True, text=True, timeout=600)
+    assert out.returncode == 0, out.stderr
+    assert "hypothesis search: 5 candidates, selected" in out.stderr
+    assert out.stderr.count("signs ") >= 4
