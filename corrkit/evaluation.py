@@ -82,11 +82,8 @@ class HeatGeodesics:
         W = sp.csr_matrix(W)
         mass = np.asarray(A.diagonal() if sp.issparse(A) else A, dtype=np.float64).ravel()
         self.G, self.face_area = gradient_operator(self.V, self.F)
-        self._GT_area = (self.G.T @ sp.diags(np.repeat(self.face_area, 3))).tocsr()
         h = mean_edge_length(self.V, self.F)
-        self.t = float(t_factor) * h * h
-        heat = (sp.diags(mass) + self.t * W).tocsc()
-        self._heat = spd_lu(heat)
+        heat = self._factorise(W, mass, self.G, self.face_area, float(t_factor) * h * h)
         # Dirichlet heat step (u = 0 on the boundary), averaged with the Neumann one.
         self._interior = None
         bnd = boundary_vertices(self.F, n)
@@ -95,11 +92,29 @@ class HeatGeodesics:
             if len(interior):
                 self._interior = interior
                 self._heat_dirichlet = spd_lu(heat[interior][:, interior])
-        # Poisson step: pin one vertex per connected component (phi = 0 there).
-        self.component = connected_components(n, self.F)
+        self._pin_components(W, connected_components(n, self.F))
+
+    def _factorise(self, W: sp.csr_matrix, mass: np.ndarray, G: sp.csr_matrix, weights: np.ndarray,
+                   t: float) -> sp.csc_matrix:
+        """Set the gradient ``G`` (``(3 s, n)`` for ``s`` gradient samples with ``weights (s,)``), the
+        heat time ``t`` and the heat step's factorisation; returns ``A + t W``."""
+        from .spectral import spd_lu
+
+        self.G = G
+        self._GT_area = (G.T @ sp.diags(np.repeat(weights, 3))).tocsr()
+        self.t = float(t)
+        heat = (sp.diags(mass) + self.t * W).tocsc()
+        self._heat = spd_lu(heat)
+        return heat
+
+    def _pin_components(self, W: sp.csr_matrix, component: np.ndarray) -> None:
+        """Poisson step: pin one vertex per connected component (phi = 0 there) and factorise."""
+        from .spectral import spd_lu
+
+        self.component = component
         _, pinned = np.unique(self.component, return_index=True)
         self._n_components = len(pinned)
-        self._free = np.setdiff1d(np.arange(n), pinned)
+        self._free = np.setdiff1d(np.arange(self.n), pinned)
         self._poisson = spd_lu(W[self._free][:, self._free]) if len(self._free) else None
 
     def _heat_solve(self, rhs: np.ndarray) -> np.ndarray:
@@ -118,7 +133,7 @@ class HeatGeodesics:
         components). Sources are solved ``chunk`` at a time (default: about 64 MB per work array).
         """
         sources = np.atleast_1d(np.asarray(sources, dtype=np.int64))
-        n, nf = self.n, len(self.F)
+        n, nf = self.n, self.G.shape[0] // 3  # gradient samples: faces, or points of a cloud
         if len(sources) and (sources.min() < 0 or sources.max() >= n):
             raise IndexError("source vertex index out of range")
         if chunk is None:
@@ -156,8 +171,16 @@ def _as_V_F(shape_or_V_F: Any) -> tuple[np.ndarray, np.ndarray, Any]:
 
 
 def geodesic_solver(shape_or_V_F: Any, t_factor: float = 1.0, boundary: str = "neumann") -> HeatGeodesics:
-    """A :class:`HeatGeodesics` for a ``Shape`` (reusing its Laplacian) or a ``(V, F)`` pair."""
+    """A :class:`HeatGeodesics` for a ``Shape`` (reusing its Laplacian) or a ``(V, F)`` pair.
+
+    A point-cloud ``Shape`` gets a :class:`corrkit.pointcloud.PointCloudGeodesics` (the heat method
+    on its robust Laplacian with tangent-plane gradients).
+    """
     V, F, shape = _as_V_F(shape_or_V_F)
+    if shape is not None and getattr(shape, "is_point_cloud", False):
+        from .pointcloud import PointCloudGeodesics
+
+        return PointCloudGeodesics(V, shape.normals, *shape.laplacian, t_factor=t_factor)
     if shape is not None:
         W, A = shape.laplacian
         return HeatGeodesics(V, F, t_factor=t_factor, boundary=boundary, W=W, A=A)
@@ -211,7 +234,7 @@ def all_pairs_geodesics(
                 return found
     solver = geodesic_solver(shape if shape is not None else (V, F), t_factor=t_factor)
     D = np.empty((n, n), dtype=np.float32)
-    step = chunk or max(1, min(1024, int(8_000_000 // max(3 * len(F), 1))))
+    step = chunk or max(1, min(1024, int(8_000_000 // max(3 * max(len(F), n), 1))))
     for start in range(0, n, step):
         D[start : start + step] = solver.distances(np.arange(start, min(n, start + step)), chunk=step)
     if symmetric:

@@ -41,11 +41,39 @@ def orientation_operators(
     ``descriptors`` ``(n, p)``; returns ``(p, k, k)``. Flipping all face orientations flips the sign.
     """
     V = np.asarray(V, float)
-    nf = len(F)
     G = gradient_operator(V, F)
     n_face = np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]])
     area = 0.5 * np.linalg.norm(n_face, axis=1)
     unit = n_face / np.maximum(2 * area, 1e-300)[:, None]
+    face_phi = evecs[F].mean(axis=1) * area[:, None]  # (f, k): Phi^T A-weighted face average
+    return orientation_stack(unit, G, face_phi, evecs, descriptors)
+
+
+def shape_orientation_operators(shape, evecs: np.ndarray, descriptors: np.ndarray) -> np.ndarray:
+    """:func:`orientation_operators` of a :class:`~corrkit.shape.Shape`, mesh or point cloud.
+
+    On a point cloud the gradients are :func:`corrkit.pointcloud.tangent_gradient` in the planes
+    of :attr:`~corrkit.shape.Shape.normals` (read from the file or estimated) and the rotation
+    ``n x grad f`` uses those normals; the point areas weight the projection.
+    """
+    if not shape.is_point_cloud:
+        return orientation_operators(shape.vertices, shape.faces, evecs, descriptors)
+    from .pointcloud import tangent_gradient
+
+    G = tangent_gradient(shape.vertices, shape.normals)
+    point_phi = evecs * shape.laplacian[1].diagonal()[:, None]
+    return orientation_stack(shape.normals, G, point_phi, evecs, descriptors)
+
+
+def orientation_stack(unit: np.ndarray, G: sp.spmatrix, weighted_phi: np.ndarray, evecs: np.ndarray,
+                      descriptors: np.ndarray) -> np.ndarray:
+    """``out[p, a, b] = sum_t weighted_phi[t, a] <unit_t x grad f_p(t), grad phi_b(t)>``, ``(p, k, k)``.
+
+    ``t`` runs over the gradient samples (faces of a mesh, points of a cloud): ``unit (s, 3)`` are
+    their unit normals, ``G (3 s, n)`` the gradient operator, ``weighted_phi (s, k)`` the basis
+    at the samples times their areas.
+    """
+    nf = len(unit)
     grad_phi = (G @ evecs).reshape(nf, 3, -1)  # (f, 3, k)
     grad_f = (G @ descriptors).reshape(nf, 3, -1)  # (f, 3, p)
     # n x grad f, laid out (f, p, 3) for the batched product below (np.cross with axes was slow here)
@@ -56,7 +84,6 @@ def orientation_operators(
     rot_t[:, :, 1] = uz * gx - ux * gz
     rot_t[:, :, 2] = ux * gy - uy * gx
     del grad_f, gx, gy, gz  # (f, 3, p): 720 MB at 150k vertices
-    face_phi = evecs[F].mean(axis=1) * area[:, None]  # (f, k): Phi^T A-weighted face average
     # out[p, a, b] = sum_t face_phi[t, a] * D[t, p, b],  D[t, p, b] = sum_c rot[t, c, p] * grad_phi[t, c, b].
     # D is formed for blocks of faces by a batched (p x 3) @ (3 x k) product, and each block's sum over
     # t is one GEMM: per-descriptor loops over all faces were memory-bound (32 s at 150k vertices;
@@ -70,7 +97,7 @@ def orientation_operators(
         for start in range(0, nf, block):
             sl = slice(start, start + block)
             D = np.matmul(rot_t[sl], grad_phi[sl])  # (b, p, k)
-            acc += face_phi[sl].T @ D.reshape(len(D), p * k)
+            acc += weighted_phi[sl].T @ D.reshape(len(D), p * k)
     return np.ascontiguousarray(acc.reshape(k, p, k).transpose(1, 0, 2))
 
 

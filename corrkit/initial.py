@@ -67,7 +67,7 @@ def descriptor_fmap(
     declares them (:func:`shape_descriptors`). See :mod:`corrkit.fmap` for the energy. The
     returned ``p2p`` is recovered by nearest neighbour in ZoomOut's (adjoint) form.
     """
-    from .fmap import fit_functional_map, multiplication_operators, orientation_operators
+    from .fmap import fit_functional_map, multiplication_operators, shape_orientation_operators
 
     lm_M = None if landmarks is None or not len(landmarks) else np.asarray(landmarks)[:, 0]
     lm_N = None if landmarks is None or not len(landmarks) else np.asarray(landmarks)[:, 1]
@@ -84,8 +84,8 @@ def descriptor_fmap(
     comm_M = multiplication_operators(phi_M, source.mass, desc_M) if w_comm > 0 else None
     comm_N = multiplication_operators(phi_N, target.mass, desc_N) if w_comm > 0 else None
     use_orient = orientation and w_orient > 0
-    orient_M = orientation_operators(source.vertices, source.faces, phi_M, desc_M) if use_orient else None
-    orient_N = orientation_operators(target.vertices, target.faces, phi_N, desc_N) if use_orient else None
+    orient_M = shape_orientation_operators(source, phi_M, desc_M) if use_orient else None
+    orient_N = shape_orientation_operators(target, phi_N, desc_N) if use_orient else None
     if comm_M is not None:
         comm_M, comm_N = _common_scale(comm_M, comm_N)
     if orient_M is not None:

@@ -12,12 +12,18 @@ from .errors import ShapeError
 
 
 class Shape:
-    """A triangle mesh with cached Laplacian, eigenbasis and helpers.
+    """A triangle mesh or a point cloud, with cached Laplacian, eigenbasis and helpers.
+
+    A shape without faces (``faces`` None or empty) is a point cloud: its Laplacian is the robust
+    point-cloud Laplacian, its normals are read from the file or estimated, and everything that
+    needs triangles on a mesh has a point-cloud counterpart (:mod:`corrkit.pointcloud`).
 
     Attributes
     ----------
     vertices : (n, 3) float64 array (cleaned mesh).
-    faces : (f, 3) int64 array of 0-based indices into ``vertices``.
+    faces : (f, 3) int64 array of 0-based indices into ``vertices`` (``(0, 3)`` for a point cloud).
+    laplacian_choice : ``auto``, ``cotan`` or ``robust`` as asked; :attr:`laplacian_kind` is the
+        one used (:func:`corrkit.pointcloud.resolve_laplacian`).
     name, path : display name and source file (``path`` is None for in-memory shapes).
     clean_to_file : (n,) int64, the file's 0-based vertex index of every cleaned vertex.
     file_to_clean : (n_file,) int64, the cleaned vertex standing for every file vertex.
@@ -26,14 +32,19 @@ class Shape:
     def __init__(
         self,
         vertices: np.ndarray,
-        faces: np.ndarray,
+        faces: np.ndarray | None,
         name: str = "shape",
         path: str | os.PathLike | None = None,
         clean_to_file: np.ndarray | None = None,
         file_to_clean: np.ndarray | None = None,
         report: list[str] | None = None,
+        normals: np.ndarray | None = None,
+        laplacian: str = "auto",
     ):
+        from .pointcloud import LAPLACIANS
+
         self.vertices = np.ascontiguousarray(vertices, dtype=np.float64)
+        faces = np.zeros((0, 3), dtype=np.int64) if faces is None or np.size(faces) == 0 else faces
         self.faces = np.ascontiguousarray(faces, dtype=np.int64)
         if self.vertices.ndim != 2 or self.vertices.shape[1] != 3:
             raise ShapeError("vertices must be an (n, 3) array")
@@ -41,6 +52,14 @@ class Shape:
             raise ShapeError("faces must be an (f, 3) array of triangles")
         if len(self.faces) and (self.faces.min() < 0 or self.faces.max() >= len(self.vertices)):
             raise ShapeError("faces refer to vertices that do not exist")
+        if normals is not None:
+            normals = np.asarray(normals, dtype=np.float64)
+            if normals.shape != self.vertices.shape:
+                raise ShapeError("normals must be an (n, 3) array, one per vertex")
+        if laplacian not in LAPLACIANS:
+            raise ShapeError(f"unknown Laplacian {laplacian!r}", fix=f"Choose one of {', '.join(LAPLACIANS)}.")
+        self._given_normals = normals
+        self.laplacian_choice = laplacian
         self.name = name
         self.path = Path(path) if path is not None else None
         n = len(self.vertices)
@@ -58,7 +77,23 @@ class Shape:
         return cls(m.vertices, m.faces, Path(path).stem, path, m.clean_to_file, m.file_to_clean, m.report)
 
     def __repr__(self) -> str:
+        if self.is_point_cloud:
+            return f"Shape({self.name!r}, n={self.n_vertices}, point cloud)"
         return f"Shape({self.name!r}, n={self.n_vertices}, f={len(self.faces)})"
+
+    @property
+    def is_point_cloud(self) -> bool:
+        """True for a shape without faces."""
+        return len(self.faces) == 0
+
+    @cached_property
+    def laplacian_kind(self) -> str:
+        """The Laplacian in use, ``cotan`` or ``robust`` (``laplacian_choice`` resolved)."""
+        from .geometry import nonmanifold_edge_count
+        from .pointcloud import resolve_laplacian
+
+        bad = 0 if self.is_point_cloud or self.laplacian_choice != "auto" else nonmanifold_edge_count(self.faces)
+        return resolve_laplacian(self.laplacian_choice, self.is_point_cloud, bad)
 
     @property
     def n_vertices(self) -> int:
@@ -72,17 +107,51 @@ class Shape:
 
     @cached_property
     def content_key(self) -> str:
-        """Content hash of the cleaned mesh (positions and faces)."""
+        """Content hash of the cleaned shape (positions, faces) and of the Laplacian in use."""
         from .spectral import mesh_key
 
-        return mesh_key(self.vertices, self.faces)
+        key = mesh_key(self.vertices, self.faces)
+        if self.laplacian_kind == "cotan":
+            return key
+        from .pointcloud import POINT_CLOUD_NEIGHBORS
+
+        extra = f"robust-pc{POINT_CLOUD_NEIGHBORS}" if self.is_point_cloud else "robust"
+        return mesh_key(self.vertices, self.faces, extra)
 
     @cached_property
     def laplacian(self):
-        """``(W, A)``: cotangent stiffness and lumped mass, see :func:`corrkit.geometry.cotan_laplacian`."""
+        """``(W, A)``: stiffness and lumped mass of the :attr:`laplacian_kind` in use.
+
+        ``cotan``: :func:`corrkit.geometry.cotan_laplacian`; ``robust``:
+        :func:`corrkit.pointcloud.robust_mesh_laplacian` or, for a point cloud,
+        :func:`corrkit.pointcloud.point_cloud_laplacian`.
+        """
+        from . import pointcloud
+
+        if self.is_point_cloud:
+            return pointcloud.point_cloud_laplacian(self.vertices)
+        if self.laplacian_kind == "robust":
+            return pointcloud.robust_mesh_laplacian(self.vertices, self.faces)
         from .geometry import cotan_laplacian
 
         return cotan_laplacian(self.vertices, self.faces)
+
+    @cached_property
+    def normals(self) -> np.ndarray:
+        """Unit vertex normals ``(n, 3)``: the file's, else area-weighted face normals (meshes) or
+        PCA normals oriented consistently (point clouds, :func:`corrkit.pointcloud.estimate_normals`)."""
+        if self._given_normals is not None:
+            N = self._given_normals
+            norm = np.linalg.norm(N, axis=1, keepdims=True)
+            if (norm > 0).all() and np.isfinite(N).all():
+                return N / norm
+        if self.is_point_cloud:
+            from .pointcloud import estimate_normals
+
+            return estimate_normals(self.vertices)
+        from .geometry import vertex_normals
+
+        return vertex_normals(self.vertices, self.faces)
 
     @cached_property
     def mass(self) -> np.ndarray:
@@ -91,14 +160,20 @@ class Shape:
 
     @cached_property
     def area(self) -> float:
-        """Total surface area."""
+        """Total surface area (of a point cloud: the sum of its Laplacian's point areas)."""
+        if self.is_point_cloud:
+            return float(self.laplacian[1].diagonal().sum())
         from .geometry import face_areas
 
         return float(face_areas(self.vertices, self.faces).sum())
 
     @cached_property
     def mean_edge_length(self) -> float:
-        """Mean edge length."""
+        """Mean edge length (of a point cloud: :func:`corrkit.pointcloud.mean_spacing`)."""
+        if self.is_point_cloud:
+            from .pointcloud import mean_spacing
+
+            return mean_spacing(self.vertices)
         from .geometry import mean_edge_length
 
         return mean_edge_length(self.vertices, self.faces)

@@ -156,10 +156,16 @@ def _dense_eigh(W: sp.spmatrix, A: sp.spmatrix) -> tuple[np.ndarray, np.ndarray]
     return scipy.linalg.eigh(W.toarray(), A.toarray())
 
 
-def mesh_key(V: np.ndarray, F: np.ndarray) -> str:
-    """Content hash of a mesh (positions and triangles), used as the cache key."""
+def mesh_key(V: np.ndarray, F: np.ndarray, operator: str = "") -> str:
+    """Content hash of a mesh (positions and triangles), used as the cache key.
+
+    ``operator`` names a Laplacian other than the cotangent one (e.g. ``robust``), so that each
+    operator's eigenbasis has its own entry; the cotangent key is unchanged by it.
+    """
     h = hashlib.sha256()
     h.update(CACHE_VERSION.encode())
+    if operator:
+        h.update(operator.encode())
     for arr in (np.ascontiguousarray(V, dtype=np.float64), np.ascontiguousarray(F, dtype=np.int64)):
         h.update(str(arr.shape).encode())
         h.update(arr.tobytes())
