@@ -1,0 +1,168 @@
+"""Point clouds and the robust Laplacian on FAUST_r: IFM (default, 5 landmarks) per shape kind.
+
+Variants (both shapes of a pair of the same kind):
+
+- ``mesh``: the mesh with the cotangent Laplacian (the default);
+- ``mesh_robust``: the mesh with the robust Laplacian (Sharp & Crane 2020);
+- ``vertices``: the mesh's vertices as a point cloud (robust point-cloud Laplacian, PCA normals);
+- ``resampled``: 5000 random surface points per shape (a different sample on each shape, seed
+  1000 + shape), Gaussian noise of 0.5 % of sqrt(area); ground truth = nearest original vertex.
+
+Errors are geodesic errors on the *original source mesh* (heat method, as for meshes), in units of
+sqrt(area): a matched source point counts as its nearest original vertex, so all variants share one
+metric. Eigenbases are computed without the disk cache, once per shape, and timed; the pair times
+are the initial map and the refinement, one thread (``--threads 1``).
+
+    python benchmarks/point_clouds.py --pairs test --variants mesh,vertices,resampled,mesh_robust \
+        --out benchmarks/results/point_clouds_test.jsonl
+
+Resumes: pairs already in ``--out`` are skipped.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import ifm_common as ic  # noqa: E402
+
+VARIANTS = ("mesh", "mesh_robust", "vertices", "resampled")
+
+
+class Shapes:
+    """Each shape of each variant made once, with its ground-truth rows and its eigenbasis time."""
+
+    def __init__(self, k: int):
+        self.k = k
+        self.cache: dict[tuple[str, int], tuple] = {}
+
+    def get(self, variant: str, i: int):
+        """``(shape, original vertex of every cleaned vertex (n,), eigenbasis seconds, laplacian seconds)``."""
+        key = (variant, i)
+        if key in self.cache:
+            return self.cache[key]
+        from corrkit.derive import resample_surface, vertex_cloud
+        from corrkit.shape import Shape
+
+        mesh = ic.load_shape(i)
+        name = f"{variant}_{i:03d}"
+        if variant == "mesh":
+            shape, orig = Shape(mesh.vertices, mesh.faces, name), np.arange(mesh.n_vertices)
+        elif variant == "mesh_robust":
+            shape, orig = Shape(mesh.vertices, mesh.faces, name, laplacian="robust"), np.arange(mesh.n_vertices)
+        elif variant == "vertices":
+            shape, orig = Shape(vertex_cloud(mesh.vertices), None, name), np.arange(mesh.n_vertices)
+        elif variant == "resampled":
+            P, nearest = resample_surface(mesh.vertices, mesh.faces, 5000, 0.005, seed=1000 + i)
+            shape, orig = Shape(P, None, name), nearest
+        else:
+            raise ValueError(variant)
+        t = time.perf_counter()
+        shape.laplacian  # noqa: B018
+        t_lap = time.perf_counter() - t
+        t = time.perf_counter()
+        from corrkit.threads import blas_threads
+
+        with blas_threads(1):
+            shape.eigenbasis(self.k, use_cache=False)
+        t_eig = time.perf_counter() - t
+        if len(self.cache) > 48:
+            self.cache.pop(next(iter(self.cache)))
+        self.cache[key] = (shape, orig, t_eig, t_lap)
+        return self.cache[key]
+
+
+def correspondence_lines(i: int, j: int) -> tuple[np.ndarray, np.ndarray]:
+    """For every original vertex of target j, a source vertex of i that is the same point (ground truth)."""
+    src, tgt = ic.gt_rows(i), ic.gt_rows(j)
+    n = ic.load_shape(j).n_vertices
+    out = -np.ones(n, dtype=np.int64)
+    out[tgt[::-1]] = src[::-1]  # the first line wins
+    return out
+
+
+def landmarks_for(i: int, j: int, orig_M: np.ndarray, orig_N: np.ndarray, S, T) -> np.ndarray:
+    """The pair's 5 landmarks on these shapes: the point nearest to each landmark vertex."""
+    from scipy.spatial import cKDTree
+
+    lm = ic.landmarks(i, j)
+    VM, VN = ic.load_shape(i).vertices, ic.load_shape(j).vertices
+    if len(orig_M) == len(VM) and (orig_M == np.arange(len(VM))).all():
+        a = lm[:, 0]
+    else:
+        a = cKDTree(S.vertices).query(VM[lm[:, 0]])[1]
+    if len(orig_N) == len(VN) and (orig_N == np.arange(len(VN))).all():
+        b = lm[:, 1]
+    else:
+        b = cKDTree(T.vertices).query(VN[lm[:, 1]])[1]
+    return np.stack([a, b], axis=1).astype(np.int64)
+
+
+def run_pair(variant: str, i: int, j: int, shapes: Shapes, evaluator, refiner: str, params: dict) -> dict:
+    from corrkit.pipeline import run_match
+
+    S, orig_M, eig_M, lap_M = shapes.get(variant, i)
+    T, orig_N, eig_N, lap_N = shapes.get(variant, j)
+    lm = landmarks_for(i, j, orig_M, orig_N, S, T)
+    t = time.perf_counter()
+    result = run_match(S, T, lm, "fmap", None, refiner, params, threads=1)
+    total = time.perf_counter() - t
+    truth = correspondence_lines(i, j)[orig_N]  # source original vertex of every target point
+    ok = truth >= 0
+    D = evaluator.distances(i)
+    err = D[truth[ok], orig_M[result.p2p[ok]]] / np.sqrt(ic.load_shape(i).area)
+    return {
+        "variant": variant, "source": i, "target": j, "refiner": refiner, "mean": float(err.mean()),
+        "median": float(np.median(err)), "n_source": S.n_vertices, "n_target": T.n_vertices,
+        "eigenbasis_s": [eig_M, eig_N], "laplacian_s": [lap_M, lap_N],
+        "initial_map_s": result.timings["initial_map"], "refinement_s": result.timings["refinement"],
+        "match_s": total,
+    }
+
+
+def main(argv=None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--pairs", default="test", help="'test' (80-89, 45 pairs) or 'train:N' (N random pairs of 0-79)")
+    ap.add_argument("--variants", default=",".join(VARIANTS))
+    ap.add_argument("--refiner", default="ifm")
+    ap.add_argument("--out", required=True)
+    args = ap.parse_args(argv)
+    from corrkit.pipeline import eigenpairs_needed
+    from corrkit.registry import registry
+    from corrkit.threads import set_thread_budget
+
+    set_thread_budget(1)
+    reg = registry()
+    ispec, rspec = reg.get("initialiser", "fmap"), reg.get("refiner", args.refiner)
+    k = eigenpairs_needed(ispec, ispec.resolve({}), rspec, rspec.resolve({}))
+    if args.pairs == "test":
+        pairs = ic.test_pairs_80_89()
+    else:
+        pairs = ic.train_pairs(int(args.pairs.split(":")[1]))
+    out = Path(args.out)
+    done = set()
+    if out.is_file():
+        for line in out.read_text().splitlines():
+            r = json.loads(line)
+            done.add((r["variant"], r["source"], r["target"]))
+    shapes = Shapes(k)
+    evaluator = ic.Evaluator()
+    for i, j in pairs:  # pair-major: an interrupted run has every variant of the pairs it did
+        for variant in args.variants.split(","):
+            if (variant, i, j) in done:
+                continue
+            rec = run_pair(variant, i, j, shapes, evaluator, args.refiner, {})
+            with out.open("a") as fh:
+                fh.write(json.dumps(rec) + "\n")
+            print(f"{variant:12s} {i:03d}->{j:03d} mean {1000 * rec['mean']:6.1f} match {rec['match_s']:6.1f} s",
+                  flush=True)
+
+
+if __name__ == "__main__":
+    main()
