@@ -71,7 +71,8 @@ def ifm_refiner(
     direction: str = "adjoint", filter: str = "both", pointwise: str = "sinkhorn", sinkhorn_knn: int = 10,
     sinkhorn_eps: float = 0.01, sinkhorn_iters: int = 20, samples: int | None = None, seed: int = 0,
     topological_noise: bool = False, k_limit_M: int | None = None, smooth_steps: int = 2,
-    smooth_weight: float = 30.0, smooth_time: float = 2.0, smooth_candidates: int = 32,
+    smooth_weight: float = 30.0, smooth_time: float = 2.0, smooth_candidates: int = 32, partial: str = "auto",
+    partial_ratio: float | None = None,
 ) -> Iterator[RefineState]:
     """IFM (Algorithm 1 of Liu et al. 2022) as a step iterator of :class:`~corrkit.maps.RefineState`.
 
@@ -93,11 +94,29 @@ def ifm_refiner(
     near its smoothed image, 0: among all). The default two were chosen on FAUST_r training pairs
     (0.75x ZoomOut's error against 0.81x without them, and IFM* 0.84x against 0.91x; a third step
     gains 0.5 % and 2 % and costs a quarter more time); ``smooth_steps=0`` is the paper's method.
+
+    ``partial`` (``auto``, ``off``, ``source``, ``target``; :mod:`corrkit.partial`): a partial pair runs
+    :func:`corrkit.partial_refine.partial_ifm` (slanted sizes, part indicator, partial Sinkhorn
+    marginals, ``-1`` for target vertices without a counterpart); ``k_max`` then counts the part's
+    functions. ``partial_ratio`` replaces the measured area ratio.
     """
+    from .partial import partiality_of
+
     solver = PointwiseSolver(pointwise, direction, int(sinkhorn_knn), float(sinkhorn_eps), int(sinkhorn_iters))
     n_min = min(source.n_vertices, target.n_vertices)
     k_max = min(int(k_max), n_min)  # a mesh has only n eigenfunctions (small meshes: k_max > n)
     k0 = min(int(min(init.C.shape)), k_max)
+    found = partiality_of(source, target, init, partial, partial_ratio)
+    smooth = None
+    if int(smooth_steps) > 0:
+        smooth = SmoothSettings(int(smooth_steps), float(smooth_weight), float(smooth_time),
+                                int(smooth_candidates or 0))
+    if found is not None:
+        from .partial_refine import partial_ifm
+
+        settings = LoopSettings(int(n_scales), filter, solver, samples, int(seed), smooth, method="ifm")
+        yield from partial_ifm(source, target, init, found, int(k_step), k_max, settings)
+        return
     kM_all = None
     if topological_noise:
         kM_all = int(k_limit_M or int(np.ceil(1.5 * k_max)))
@@ -107,10 +126,6 @@ def ifm_refiner(
         kM_all = len(ev_M)
     else:
         schedule = ifm_schedule(k0, int(k_step), k_max)
-    smooth = None
-    if int(smooth_steps) > 0:
-        smooth = SmoothSettings(int(smooth_steps), float(smooth_weight), float(smooth_time),
-                                int(smooth_candidates or 0))
     settings = LoopSettings(int(n_scales), filter, solver, samples, int(seed), smooth, method="ifm")
     yield from WaveletLoop(source, target, init, schedule, settings, kM_all)
 

@@ -58,6 +58,9 @@ def descriptor_fmap(
     w_orient: float = 1.0,
     orientation: bool = True,
     descriptor_file: str = "{stem}.npy",
+    partial: str = "auto",
+    partial_ratio: float | None = None,
+    w_slant: float = 1.0,
 ) -> InitialMap:
     """A ``k x k`` functional map from descriptors (+ landmarks), by one exact linear solve.
 
@@ -66,14 +69,26 @@ def descriptor_fmap(
     ``n_descriptors``, ``subsample``, ``landmark_energies`` and ``descriptor_file`` where it
     declares them (:func:`shape_descriptors`). See :mod:`corrkit.fmap` for the energy. The
     returned ``p2p`` is recovered by nearest neighbour in ZoomOut's (adjoint) form.
+
+    ``partial`` (``auto``, ``off``, ``source``, ``target``; :mod:`corrkit.partial`): for a partial
+    pair, the partial functional map of Rodolà et al. 2017 (:mod:`corrkit.partial_init`, slanted
+    ``C`` with penalty weight ``w_slant``, the part indicator in ``info``) instead; the
+    commutativity and orientation terms are not used there. Either way ``info["partial"]`` records
+    the decision, which the refiners' ``partial="auto"`` follows.
     """
     from .fmap import fit_functional_map, multiplication_operators, shape_orientation_operators
+    from .partial import detect_partiality
 
     lm_M = None if landmarks is None or not len(landmarks) else np.asarray(landmarks)[:, 0]
     lm_N = None if landmarks is None or not len(landmarks) else np.asarray(landmarks)[:, 1]
     t0 = time.perf_counter()
     values = {"descriptor_k": descriptor_k, "n_descriptors": n_descriptors, "subsample": subsample,
               "landmark_energies": landmark_energies, "descriptor_file": descriptor_file}
+    found = detect_partiality(source, target, partial, partial_ratio)
+    if found is not None:
+        from .partial_init import partial_initial_map
+
+        return partial_initial_map(source, target, landmarks, found, k, values, descriptor, w_lap, w_slant)
     desc_M = shape_descriptors(source, lm_M, descriptor, values)
     desc_N = shape_descriptors(target, lm_N, descriptor, values)
     t_desc = time.perf_counter() - t0
@@ -95,6 +110,7 @@ def descriptor_fmap(
         w_desc=w_desc, w_lap=w_lap, w_comm=w_comm, w_orient=w_orient if use_orient else 0.0,
     )
     timings = {"descriptors": t_desc, "fit": time.perf_counter() - t0 - t_desc}
-    return InitialMap(C=C, info={"landmarks": landmarks, "descriptors": desc_M.shape[1], "timings": timings},
+    return InitialMap(C=C, info={"landmarks": landmarks, "descriptors": desc_M.shape[1], "timings": timings,
+                                 "partial": None},
                       dense=lambda: fmap_to_p2p(C, phi_M, phi_N, "adjoint"))
 

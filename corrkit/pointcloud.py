@@ -190,12 +190,7 @@ def tangent_gradient(P: np.ndarray, normals: np.ndarray, k: int = 12) -> sp.csr_
     n = len(P)
     dist, idx = knn(P, k)
     k = idx.shape[1]
-    N = np.asarray(normals, dtype=np.float64)
-    helper = np.zeros((n, 3))
-    helper[np.arange(n), np.where(np.abs(N[:, 0]) < 0.9, 0, 1)] = 1.0
-    t1 = np.cross(N, helper)
-    t1 /= np.linalg.norm(t1, axis=1, keepdims=True)
-    t2 = np.cross(N, t1)
+    t1, t2 = _tangent_frames(np.asarray(normals, dtype=np.float64))
     D = P[idx] - P[:, None, :]  # (n, k, 3)
     U = np.stack([np.einsum("nkd,nd->nk", D, t1), np.einsum("nkd,nd->nk", D, t2)], axis=-1)  # (n, k, 2)
     w = np.exp(-(dist / np.maximum(dist.mean(axis=1, keepdims=True), 1e-300)) ** 2)
@@ -209,6 +204,31 @@ def tangent_gradient(P: np.ndarray, normals: np.ndarray, k: int = 12) -> sp.csr_
     neighbours = sp.csr_matrix((G3.ravel(), (rows.ravel(), cols.ravel())), shape=(3 * n, n))
     own = sp.csr_matrix((-G3.sum(axis=2).ravel(), (np.arange(3 * n), np.repeat(np.arange(n), 3))), shape=(3 * n, n))
     return (neighbours + own).tocsr()
+
+
+def _tangent_frames(N: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Two unit tangent vectors ``(t1, t2)`` per normal, ``(n, 3)`` each, with ``t1 x t2 = n``."""
+    n = len(N)
+    helper = np.zeros((n, 3))
+    helper[np.arange(n), np.where(np.abs(N[:, 0]) < 0.9, 0, 1)] = 1.0
+    t1 = np.cross(N, helper)
+    t1 /= np.linalg.norm(t1, axis=1, keepdims=True)
+    return t1, np.cross(N, t1)
+
+
+def boundary_points(P: np.ndarray, normals: np.ndarray, k: int = 12, gap: float = 0.5 * np.pi) -> np.ndarray:
+    """Points on the boundary of a sampled surface, ``(n,)`` bool.
+
+    A point is on the boundary when its ``k`` nearest points, seen in its tangent plane, leave an
+    angular gap wider than ``gap`` (an interior point is surrounded on all sides).
+    """
+    P = np.asarray(P, dtype=np.float64)
+    _, idx = knn(P, k)
+    t1, t2 = _tangent_frames(np.asarray(normals, dtype=np.float64))
+    D = P[idx] - P[:, None, :]
+    angle = np.sort(np.arctan2(np.einsum("nkd,nd->nk", D, t2), np.einsum("nkd,nd->nk", D, t1)), axis=1)
+    gaps = np.diff(np.concatenate([angle, angle[:, :1] + 2 * np.pi], axis=1), axis=1)
+    return gaps.max(axis=1) > gap
 
 
 def graph_components(P: np.ndarray, k: int = 8, reach: float = 3.0) -> np.ndarray:

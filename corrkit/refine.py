@@ -121,15 +121,24 @@ def icp_refiner(
 
 def zoomout_refiner(
     source, target, init: InitialMap, k_max: int = 100, k_step: int = 1, samples: int | None = None,
-    seed: int = 0,
+    seed: int = 0, partial: str = "auto", partial_ratio: float | None = None,
 ) -> Iterator[RefineState]:
     """ZoomOut spectral upsampling (Melzi et al. 2019).
 
     From the initial ``k0 x k0`` map, for ``k = k0 + k_step, ..., k_max``: pointwise map by
     nearest neighbour between ``Phi_N^k`` and ``Phi_M^k C^T``, then ``C_k = Phi_N^+ Pi Phi_M``
     at size ``k``. With ``samples``, iterations run on Euclidean farthest-point samples and the
-    dense map is recovered once at the end.
+    dense map is recovered once at the end. ``partial``/``partial_ratio``: a partial pair
+    (:mod:`corrkit.partial`) runs :func:`corrkit.partial_refine.partial_zoomout`.
     """
+    from .partial import partiality_of
+
+    found = partiality_of(source, target, init, partial, partial_ratio)
+    if found is not None:
+        from .partial_refine import partial_zoomout
+
+        yield from partial_zoomout(source, target, init, found, k_max, k_step, samples, seed)
+        return
     t0 = time.perf_counter()
     k0 = min(init.C.shape)
     pair = SpectralPair(source, target, k_max, samples, seed)

@@ -218,6 +218,8 @@ class WaveletLoop:
     after step 0, each step of the schedule and each smooth step; see the module docstring.
     """
 
+    bases_type = WaveletBases  # partial matching substitutes bases with part-aware marginals
+
     def __init__(self, source, target, init: InitialMap, schedule: list[tuple[int, int]], settings: LoopSettings,
                  kM_all: int | None = None):
         self.source, self.target, self.init = source, target, init
@@ -254,7 +256,12 @@ class WaveletLoop:
         if extra is not None:
             X, Y = np.hstack([X, extra[0]]), np.hstack([Y, extra[1]])
         chosen = solver or (self.dense_solver if dense else self.settings.solver)
-        return chosen.match(X, Y, *b.marginals(dense), candidates)
+        p2p = chosen.match(X, Y, *b.marginals(dense), candidates)
+        self.matched(X, Y, p2p, dense)
+        return p2p
+
+    def matched(self, X: np.ndarray, Y: np.ndarray, p2p: np.ndarray, dense: bool) -> None:
+        """Called after every pointwise step with its rows and result (a hook for partial matching)."""
 
     def state(self, step: int, C: np.ndarray, p2p: np.ndarray, seconds: float, final: bool, **info) -> RefineState:
         """The state after a step of Algorithm 1 (working map ``p2p``; dense map lazily when sampled)."""
@@ -275,7 +282,7 @@ class WaveletLoop:
         init_C = np.asarray(self.init.C, dtype=np.float64)
         kN_all = max(max(k[0] for k in self.schedule), init_C.shape[0])
         kM_all = max(self.kM_all or 0, max(k[1] for k in self.schedule), init_C.shape[1])
-        self.bases = WaveletBases(self.source, self.target, kM_all, kN_all, s.samples, s.seed, s.n_scales)
+        self.bases = self.bases_type(self.source, self.target, kM_all, kN_all, s.samples, s.seed, s.n_scales)
         if self.smooth_steps:
             from .smooth_steps import SmoothTerms
             from .threads import in_background

@@ -3,6 +3,7 @@
 from corrkit.registry import Needs, Param, PluginSpec
 
 from .descriptors import DESCRIPTOR_FILE, DESCRIPTOR_K, LANDMARK_ENERGIES, N_DESCRIPTORS, SUBSAMPLE
+from .partial_params import PARTIAL, PARTIAL_RATIO
 
 MANIFEST = [
     PluginSpec(
@@ -35,6 +36,10 @@ MANIFEST = [
             Param("w_orient", "float", 1.0, "weight of the orientation-preserving term", low=0.0),
             Param("orientation", "bool", True, "use the orientation-preserving term (avoids left-right flips)"),
             DESCRIPTOR_FILE,
+            PARTIAL,
+            PARTIAL_RATIO,
+            Param("w_slant", "float", 1.0,
+                  "partial matching: weight of the slanted-diagonal penalty on C (Rodola et al. 2017)", low=0.0),
         ),
         needs=Needs(eigenpairs=("k", "descriptor_k"), plugins=(("descriptor", "descriptor"),)),
     ),

@@ -2,6 +2,8 @@
 
 from corrkit.registry import Needs, Param, PluginSpec
 
+from .partial_params import PARTIAL, PARTIAL_RATIO
+
 _SAMPLES = Param(
     "samples", "int", None, "run on this many farthest-point samples (none: all vertices)",
     low=10, optional=True,
@@ -52,7 +54,7 @@ MANIFEST = [
         params=(
             Param("k_max", "int", 100, "final basis size", low=2, high=1000),
             Param("k_step", "int", 1, "basis growth per iteration", low=1, high=100),
-            _SAMPLES, _SEED,
+            _SAMPLES, _SEED, PARTIAL, PARTIAL_RATIO,
         ),
         needs=Needs(eigenpairs=("k_max",)),
     ),

@@ -2,6 +2,8 @@
 
 from corrkit.registry import Needs, Param, PluginSpec
 
+from .partial_params import PARTIAL, PARTIAL_RATIO
+
 _SAMPLES = Param(
     "samples", "int", None,
     "run the iterations on this many Euclidean farthest-point samples and recover the dense map once "
@@ -97,6 +99,8 @@ MANIFEST = [
             Param("smooth_candidates", "int", 32,
                   "smooth steps: search each match among this many source vertices nearest in space to the "
                   "smoothed image (0: among all; a local search, much faster at scale)", low=0, high=10000),
+            PARTIAL,
+            PARTIAL_RATIO,
         ),
         needs=Needs(eigenpairs=("k_max",)),
         retired=_RETIRED_IFM,

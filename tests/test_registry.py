@@ -34,7 +34,8 @@ def _spec(*params, target="corrkit.refine:zoomout_refiner"):
 
 
 _ZOOMOUT = (Param("k_max", "int", 100, "h"), Param("k_step", "int", 1, "h"),
-            Param("samples", "int", None, "h", optional=True), Param("seed", "int", 0, "h"))
+            Param("samples", "int", None, "h", optional=True), Param("seed", "int", 0, "h"),
+            Param("partial", "str", "auto", "h"), Param("partial_ratio", "float", None, "h", optional=True))
 
 
 def test_check_signature_reports_each_kind_of_disagreement():
@@ -46,12 +47,12 @@ def test_check_signature_reports_each_kind_of_disagreement():
     assert check_signature(wrong_type) == [
         "refiner 'test': parameter 'k_max' is declared with default 100.0 but corrkit.refine:zoomout_refiner has 100",
         "refiner 'test': parameter 'k_max' is declared float but corrkit.refine:zoomout_refiner annotates it int"]
-    missing = _spec(*_ZOOMOUT[:3])
+    missing = _spec(*_ZOOMOUT[:3], *_ZOOMOUT[4:])
     assert check_signature(missing) == [
         "refiner 'test': argument 'seed' of corrkit.refine:zoomout_refiner is not declared"]
     unknown = _spec(*_ZOOMOUT, Param("k_min", "int", 3, "h"))
     assert "'k_min' is declared but" in check_signature(unknown)[0]
-    not_optional = _spec(*_ZOOMOUT[:2], Param("samples", "int", 500, "h", low=10), _ZOOMOUT[3])
+    not_optional = _spec(*_ZOOMOUT[:2], Param("samples", "int", 500, "h", low=10), *_ZOOMOUT[3:])
     assert "default 500 but corrkit.refine:zoomout_refiner has None" in check_signature(not_optional)[0]
     bad_choice = _spec(Param("direction", "choice", "up", "h", choices=("adjoint", "pushforward")),
                        target="corrkit.refine:nn_refiner")

@@ -1,0 +1,223 @@
+"""Partial matching: one shape is a part of the other (a partial scan, a cut, holes).
+
+Rodolà et al., "Partial functional correspondence", CGF 2017 (PFM): when a shape ``P`` is a part of
+a full shape ``F`` with area ratio ``r = area(P) / area(F) < 1``, the first ``k`` eigenfunctions of
+``P`` correspond to about the first ``k / r`` of ``F`` (Weyl's law: ``lambda_i ~ 4 pi i / area``),
+so the functional map has a *slanted* diagonal of slope ``1 / r``, and only the part of ``F`` under
+an indicator ``eta`` (area ``r area(F)``) has a counterpart.
+
+Conventions (:mod:`corrkit.maps`): M = source, N = target, ``p2p[j]`` the source vertex of target
+vertex j, ``C`` is ``(k_N, k_M)``. A *partial target* (N part of M) gives a complete map, each target
+vertex matched; a *partial source* (M part of N) leaves target vertices with no counterpart, marked
+``-1`` in ``p2p`` (and in every file written from it).
+
+How a user asks (the ``partial`` parameter of the ``fmap`` initialiser, ``ifm`` and ``zoomout``):
+``off``; ``source`` / ``target`` (that shape is the part); ``auto`` (default) detects it
+(:func:`detect_partiality`): the smaller shape has under :data:`AUTO_AREA_RATIO` of the other's area
+*and* clearly more boundary, so two complete shapes of different sizes (closed, or with the same
+openings) are never taken for a part. ``partial_ratio`` overrides the measured area ratio (for
+shapes given in different units).
+
+The spectral data of a partial pair are used in one common scale, the full shape's unit area
+(:class:`CommonScale`), so eigenvalues and areas of the two shapes compare.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+PARTIAL_MODES = ("auto", "off", "source", "target")
+#: ``auto``: the smaller shape is a part when its area is below this fraction of the other's ...
+AUTO_AREA_RATIO = 0.9
+#: ... and its boundary is longer than the other's by this many sqrt(area(full)).
+AUTO_BOUNDARY = 0.15
+#: Relative floor of the Sinkhorn marginal outside the part (marginals must stay positive).
+MARGINAL_FLOOR = 1e-3
+
+
+@dataclass(frozen=True)
+class Partiality:
+    """Which shape is the part (``side``: ``source`` or ``target``) and its area ratio ``ratio`` (< 1)."""
+
+    side: str
+    ratio: float
+
+    def full_size(self, k_part: int, available: int | None = None) -> int:
+        """Basis size on the full shape matching ``k_part`` functions of the part: ``ceil(k_part / ratio)``."""
+        k = int(math.ceil(k_part / self.ratio - 1e-9))
+        return k if available is None else min(k, int(available))
+
+    def sizes(self, k: int, available: int | None = None) -> tuple[int, int]:
+        """``(k_N, k_M)`` for ``k`` functions on the part."""
+        full = self.full_size(k, available)
+        return (full, k) if self.side == "source" else (k, full)
+
+    def split(self, source, target):
+        """``(part, full)`` of the pair."""
+        return (source, target) if self.side == "source" else (target, source)
+
+
+def boundary_length(shape) -> float:
+    """Length of a shape's boundary, in the shape's units.
+
+    Meshes: the total length of edges used by one triangle. Point clouds: the number of points on
+    the boundary (:func:`corrkit.pointcloud.boundary_points`) times the mean spacing.
+    """
+    if shape.is_point_cloud:
+        from .pointcloud import boundary_points
+
+        return float(boundary_points(shape.vertices, shape.normals).sum()) * shape.mean_edge_length
+    from .geometry import edge_counts
+
+    E, counts = edge_counts(shape.faces)
+    E = E[counts == 1]
+    return float(np.linalg.norm(shape.vertices[E[:, 0]] - shape.vertices[E[:, 1]], axis=1).sum())
+
+
+def detect_partiality(source, target, mode: str = "auto", ratio: float | None = None) -> Partiality | None:
+    """The :class:`Partiality` of a pair, or None for a complete pair (see the module docstring).
+
+    ``mode`` is one of :data:`PARTIAL_MODES`; ``ratio`` (0 < ratio <= 1) replaces the area ratio
+    measured in the shapes' units.
+    """
+    from .errors import ParameterError
+
+    if mode not in PARTIAL_MODES:
+        raise ParameterError(f"unknown partial mode {mode!r}", fix=f"Choose one of {', '.join(PARTIAL_MODES)}.")
+    if mode == "off":
+        return None
+    if ratio is not None and not 0 < float(ratio) <= 1:
+        raise ParameterError(f"partial_ratio must be in (0, 1], got {ratio}",
+                             fix="Give the part's area as a fraction of the full shape's, e.g. 0.7.")
+    a_s, a_t = float(source.area), float(target.area)
+    if mode in ("source", "target"):
+        part, full = (a_s, a_t) if mode == "source" else (a_t, a_s)
+        measured = ratio if ratio is not None else part / full
+        return Partiality(mode, float(min(max(measured, 1e-3), 1.0)))
+    side = "source" if a_s < a_t else "target"
+    measured = min(a_s, a_t) / max(a_s, a_t)
+    if measured >= AUTO_AREA_RATIO and ratio is None:
+        return None
+    part, full = (source, target) if side == "source" else (target, source)
+    extra = (boundary_length(part) - boundary_length(full)) / math.sqrt(max(full.area, 1e-300))
+    if extra < AUTO_BOUNDARY:
+        return None
+    return Partiality(side, float(ratio if ratio is not None else measured))
+
+
+def partiality_of(source, target, init, mode: str, ratio: float | None) -> Partiality | None:
+    """A refiner's partiality: the initial map's when ``mode`` is ``auto`` and it decided, else detected."""
+    if mode == "auto" and init is not None and "partial" in init.info:
+        found = init.info["partial"]
+        return None if found is None else Partiality(found["side"], float(found["ratio"]))
+    return detect_partiality(source, target, mode, ratio)
+
+
+# ---------------------------------------------------------------------------------------------
+# One scale for both shapes
+# ---------------------------------------------------------------------------------------------
+
+
+class CommonScale:
+    """A shape whose spectral data are expressed in a reference area (the full shape's).
+
+    ``mass`` sums to ``area(shape) / reference_area`` and ``eigenbasis`` is orthonormal for it (the
+    eigenvalues those of the shape with areas in that unit), whatever normalisation the wrapped
+    :class:`~corrkit.shape.Shape` uses; every other attribute is the shape's.
+    """
+
+    def __init__(self, shape, reference_area: float):
+        self._shape = shape
+        own = float(np.asarray(shape.mass).sum())
+        user = float(shape.laplacian[1].diagonal().sum())
+        self._factor = (own / user) * float(reference_area)  # shape.mass = factor * common mass
+
+    def __getattr__(self, name):
+        return getattr(self._shape, name)
+
+    @property
+    def shape(self):
+        """The wrapped shape."""
+        return self._shape
+
+    @property
+    def mass(self) -> np.ndarray:
+        """Vertex areas in units of the reference area."""
+        return self._shape.mass / self._factor
+
+    def eigenbasis(self, k: int, use_cache: bool = True) -> tuple[np.ndarray, np.ndarray]:
+        """The shape's eigenpairs rescaled to the reference area."""
+        evals, evecs = self._shape.eigenbasis(k, use_cache)
+        return evals * self._factor, evecs * math.sqrt(self._factor)
+
+
+def common_scale(source, target, partiality: Partiality):
+    """``(source, target)`` as :class:`CommonScale` shapes in the full shape's unit area."""
+    full = target if partiality.side == "source" else source
+    reference = float(full.area)
+    return CommonScale(source, reference), CommonScale(target, reference)
+
+
+# ---------------------------------------------------------------------------------------------
+# The part indicator
+# ---------------------------------------------------------------------------------------------
+
+
+class PartIndicator:
+    """The part of the full shape that has a counterpart, from where the current map lands.
+
+    :meth:`update` takes the mass that the part's points put on the full shape's vertices, smooths
+    it by a heat step of ``heat_time`` squared mean edge lengths (so the indicator is a region, not
+    a scatter of hit vertices: the perimeter term of PFM), and keeps the vertices of highest density
+    up to ``ratio`` of the full shape's area.
+    """
+
+    def __init__(self, full, ratio: float, heat_time: float = 4.0):
+        import scipy.sparse as sp
+
+        from .spectral import spd_lu
+
+        self.ratio = float(ratio)
+        W, A = full.laplacian
+        self.area = np.asarray(A.diagonal(), dtype=np.float64)
+        t = float(heat_time) * full.mean_edge_length ** 2
+        self._lu = spd_lu((sp.diags(self.area) + t * W).tocsc())
+        self.mask = np.ones(len(self.area), dtype=bool)
+
+    def update(self, hits: np.ndarray) -> np.ndarray:
+        """New indicator (bool over the full shape's vertices) from ``hits (n_full,)`` landed mass."""
+        density = self._lu.solve(self.area * np.asarray(hits, dtype=np.float64))
+        order = np.argsort(-density, kind="stable")
+        cum = np.cumsum(self.area[order])
+        count = int(np.searchsorted(cum, self.ratio * cum[-1])) + 1
+        mask = np.zeros(len(self.area), dtype=bool)
+        mask[order[:count]] = True
+        self.mask = mask
+        return mask
+
+    def weights(self, idx: np.ndarray | None = None) -> np.ndarray:
+        """The indicator as positive marginal weights (``1`` inside, :data:`MARGINAL_FLOOR` outside)."""
+        m = self.mask if idx is None else self.mask[idx]
+        return np.where(m, 1.0, MARGINAL_FLOOR)
+
+
+def slanted_mask(k_rows: int, k_cols: int, slope: float) -> np.ndarray:
+    """Squared distance of entry ``(i, j)`` from the line ``i = slope * j``, relative to the matrix size.
+
+    The penalty of PFM's slanted-diagonal structure (``slope = k_N / k_M`` of the pair's sizes).
+    """
+    i = np.arange(k_rows)[:, None]
+    j = np.arange(k_cols)[None, :]
+    return ((i - slope * j) ** 2 / (1.0 + slope**2)) / max(k_rows, k_cols) ** 2
+
+
+def mark_unmatched(p2p: np.ndarray, indicator: np.ndarray | None) -> np.ndarray:
+    """``p2p`` with ``-1`` at target vertices outside ``indicator`` (None: unchanged)."""
+    if indicator is None:
+        return p2p
+    out = np.array(p2p, dtype=np.int64, copy=True)
+    out[~np.asarray(indicator, dtype=bool)] = -1
+    return out
