@@ -20,12 +20,16 @@ import numpy as np
 from .errors import DescriptorError
 
 
-def _wks_filters(evals: np.ndarray, n_energies: int, variance: float) -> np.ndarray:
-    """Gaussian band filters ``(n_energies, k)`` on log-eigenvalues, each summing to one."""
+def _wks_filters(evals: np.ndarray, n_energies: int, variance: float,
+                 bounds: tuple[float, float] | None = None) -> np.ndarray:
+    """Gaussian band filters ``(n_energies, k)`` on log-eigenvalues, each summing to one.
+
+    ``bounds``: the log-energy range (default: ``log lambda_2`` to ``log lambda_k`` of ``evals``).
+    """
     lam = np.maximum(evals, 0)
     positive = lam > 1e-12 * max(lam.max(), 1e-300)
     loglam = np.log(np.where(positive, lam, 1.0))
-    lo, hi = loglam[positive].min(), loglam[positive].max()
+    lo, hi = (loglam[positive].min(), loglam[positive].max()) if bounds is None else bounds
     energies = np.linspace(lo, hi, n_energies)
     spacing = (hi - lo) / max(n_energies - 1, 1)
     sigma = variance * spacing if spacing > 0 else 1.0
@@ -35,27 +39,30 @@ def _wks_filters(evals: np.ndarray, n_energies: int, variance: float) -> np.ndar
     return filt
 
 
-def wks(evals: np.ndarray, evecs: np.ndarray, n_energies: int = 100, variance: float = 7.0) -> np.ndarray:
+def wks(evals: np.ndarray, evecs: np.ndarray, n_energies: int = 100, variance: float = 7.0,
+        bounds: tuple[float, float] | None = None) -> np.ndarray:
     """Wave kernel signature (Aubry, Schlickewei & Cremers 2011).
 
     Log-energies ``e_t`` evenly spaced between ``log lambda_2`` and ``log lambda_k`` (the zero
     eigenvalue is skipped), ``sigma = variance * spacing``. Column t is
     ``sum_i phi_i(x)^2 exp(-(e_t - log lambda_i)^2 / 2 sigma^2)``, normalised by the sum of the
-    filter weights. Returns ``(n, n_energies)``.
+    filter weights. ``bounds`` fixes the log-energy range instead (so two shapes share energies).
+    Returns ``(n, n_energies)``.
     """
-    filt = _wks_filters(evals, n_energies, variance)
+    filt = _wks_filters(evals, n_energies, variance, bounds)
     return (evecs**2) @ filt.T
 
 
 def landmark_wks(
-    evals: np.ndarray, evecs: np.ndarray, landmarks: np.ndarray, n_energies: int = 20, variance: float = 7.0
+    evals: np.ndarray, evecs: np.ndarray, landmarks: np.ndarray, n_energies: int = 20, variance: float = 7.0,
+    bounds: tuple[float, float] | None = None,
 ) -> np.ndarray:
     """WKS kernels centred at landmark vertices: ``sum_i phi_i(x) phi_i(l) w_t(lambda_i)``.
 
     Returns ``(n, len(landmarks) * n_energies)``, grouped by landmark (landmark-major order), so
-    the same column of two shapes refers to the same landmark and energy.
+    the same column of two shapes refers to the same landmark and energy. ``bounds``: as :func:`wks`.
     """
-    filt = _wks_filters(evals, n_energies, variance)  # (T, k)
+    filt = _wks_filters(evals, n_energies, variance, bounds)  # (T, k)
     landmarks = np.asarray(landmarks, dtype=np.int64)
     at_l = evecs[landmarks]  # (l, k)
     weights = at_l[:, None, :] * filt[None, :, :]  # (l, T, k)

@@ -189,7 +189,8 @@ class PartIndicator:
 
     def update(self, hits: np.ndarray) -> np.ndarray:
         """New indicator (bool over the full shape's vertices) from ``hits (n_full,)`` landed mass."""
-        density = self._lu.solve(self.area * np.asarray(hits, dtype=np.float64))
+        # (A + t W) u = A (hits / area): u is the heat-smoothed density of the landed mass
+        density = self._lu.solve(np.asarray(hits, dtype=np.float64))
         order = np.argsort(-density, kind="stable")
         cum = np.cumsum(self.area[order])
         count = int(np.searchsorted(cum, self.ratio * cum[-1])) + 1

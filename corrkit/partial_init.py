@@ -40,6 +40,35 @@ def _fit_rows(a: np.ndarray, b: np.ndarray, col_w: np.ndarray, penalty: np.ndarr
     return C
 
 
+def common_wks(M, N, lm_M, lm_N, partiality: Partiality, values: dict) -> tuple[np.ndarray, np.ndarray]:
+    """WKS (and landmark WKS) of a partial pair on *one* energy grid, columns unit-normalised.
+
+    The default WKS spreads its energies over each shape's own spectrum, but a part's spectrum is
+    that of a smaller shape: its ``k``-th eigenvalue is near the full shape's ``k / r``-th. Here
+    both shapes (in one scale, :class:`corrkit.partial.CommonScale`) use the log-energies between
+    the full shape's ``lambda_2`` and the part's ``lambda_k`` (``k = descriptor_k``), the full shape
+    with ``ceil(k / r)`` eigenpairs so that it covers them too.
+    """
+    from .descriptors import landmark_wks, normalize_columns, wks
+
+    k = int(values.get("descriptor_k", 100))
+    n_desc, sub = int(values.get("n_descriptors", 100)), int(values.get("subsample", 5))
+    n_lm = int(values.get("landmark_energies", 16))
+    part, full = partiality.split(M, N)
+    ev_P, phi_P = part.eigenbasis(min(k, part.n_vertices))
+    ev_F, phi_F = full.eigenbasis(partiality.full_size(k, full.n_vertices))
+    bounds = (float(np.log(max(ev_F[1], 1e-300))), float(np.log(max(ev_P[-1], 1e-300))))
+    out = []
+    for shape, (ev, phi) in ((M, (ev_P, phi_P) if part is M else (ev_F, phi_F)),
+                             (N, (ev_P, phi_P) if part is N else (ev_F, phi_F))):
+        lm = lm_M if shape is M else lm_N
+        parts = [wks(ev, phi, n_desc, bounds=bounds)[:, ::sub]]
+        if lm is not None and len(lm):
+            parts.append(landmark_wks(ev, phi, lm, n_lm, bounds=bounds))
+        out.append(normalize_columns(np.hstack(parts), shape.mass))
+    return out[0], out[1]
+
+
 def partial_fit(part, full, desc_P: np.ndarray, desc_F: np.ndarray, partiality: Partiality, k: int,
                 w_lap: float = 1e-2, w_slant: float = 1.0, iterations: int = 5) -> tuple[np.ndarray, np.ndarray]:
     """``(C_PF (k_F, k_P), eta (n_F,) bool)`` by the alternation of the module docstring.
@@ -91,8 +120,11 @@ def partial_initial_map(source, target, landmarks, partiality: Partiality, k: in
     M, N = common_scale(source, target, partiality)
     lm_M = None if landmarks is None or not len(landmarks) else np.asarray(landmarks)[:, 0]
     lm_N = None if landmarks is None or not len(landmarks) else np.asarray(landmarks)[:, 1]
-    desc_M = shape_descriptors(source, lm_M, descriptor, values)
-    desc_N = shape_descriptors(target, lm_N, descriptor, values)
+    if descriptor == "wks":
+        desc_M, desc_N = common_wks(M, N, lm_M, lm_N, partiality, values)
+    else:
+        desc_M = shape_descriptors(source, lm_M, descriptor, values)
+        desc_N = shape_descriptors(target, lm_N, descriptor, values)
     t_desc = time.perf_counter() - t0
     if partiality.side == "source":
         C_PF, eta = partial_fit(M, N, desc_M, desc_N, partiality, k, w_lap, w_slant, iterations)

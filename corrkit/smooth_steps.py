@@ -33,7 +33,7 @@ def heat_smoother(target, time_factor: float = 1.0, length: float | None = None)
     h = target.mean_edge_length if length is None else float(length)
     t = float(time_factor) * h ** 2
     S = (A + t * W).tocsr()
-    mass = target.mass[:, None]
+    mass = A.diagonal()[:, None]  # the areas of S (a rescaled shape may carry another mass)
     # Open surfaces: with a free (Neumann) boundary, heat smoothing pulls the boundary inwards and
     # the spatial term then drags matches off it (measured on the bundled strip: 0.0066 vs 0.0046).
     # Fix the boundary values instead: the minimiser of ||Y - X||_A^2 + t E_D(Y) with Y = X there.
