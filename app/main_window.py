@@ -11,18 +11,13 @@ workbench (pipeline, plot, export) and the menus from :mod:`.actions`. File comm
 from __future__ import annotations
 
 import functools
-import os
-import sys
 from pathlib import Path
 
 import numpy as np
 from PySide6.QtCore import QPointF, Qt, Signal
 from PySide6.QtWidgets import (
     QDockWidget,
-    QLabel,
     QMainWindow,
-    QProgressBar,
-    QPushButton,
     QSplitter,
     QVBoxLayout,
     QWidget,
@@ -32,22 +27,29 @@ from corrkit.errors import CorrkitError
 
 from . import colors as _colors
 from .app_model import AppModel
+from .banner import Banner
 from .camera import home_rotation
 from .dialogs import Dialogs, guarded
 from .file_commands import FileCommands
 from .interaction import SIDE_NAMES, SOURCE, TARGET, landmark_at
 from .landmark_panel import LandmarkPanel
 from .legend import LegendWidget
+from .status_bar import StatusBar
 from .view import MeshView
 from .window_autosave import Autosaver
+
+#: Keys the window handles outside the action table, as ``(what, key, tip)`` (listed by Help > Controls).
+KEY_CONTROLS = (
+    ("Cancel", "Esc", "Cancel a half-made landmark pair, a move, a suggestion or the picked point"),
+)
 
 
 class ViewPanel(QWidget):
     """A frame around one view (a place for per-view controls)."""
 
-    def __init__(self, title: str, render_size: tuple[int, int], parent: QWidget | None = None):
+    def __init__(self, title: str, parent: QWidget | None = None):
         super().__init__(parent)
-        self.view = MeshView(title, self, size=render_size)
+        self.view = MeshView(title, self)
         lay = QVBoxLayout(self)
         lay.setContentsMargins(0, 0, 0, 0)
         lay.addWidget(self.view, 1)
@@ -62,8 +64,7 @@ class MainWindow(QMainWindow):
     loaded = Signal()
     eigenReady = Signal()
 
-    def __init__(self, app: AppModel, interactive: bool = True, autosave: bool = True,
-                 render_size: tuple[int, int] = (800, 600)):
+    def __init__(self, app: AppModel, interactive: bool = True, autosave: bool = True):
         super().__init__()
         self.app = app
         self.model = app.session
@@ -73,15 +74,18 @@ class MainWindow(QMainWindow):
         self.dialogs = Dialogs(self, interactive)
         self.actions = None  # the ActionSet, attached by build_app
         self.workbench = None  # the Workbench, attached by build_app
+        self.help = None  # the Help menu's commands, attached by build_app
+        self.correction_ui = None  # Suggest landmark and re-matching, attached by build_app
         self._syncing = False
+        self._restored: str | None = None  # what the autosave restored at the last load, in words
         self._close_hooks: list = []
         self.setWindowTitle("corrkit")
         self.resize(1400, 800)
         self.setAcceptDrops(True)
-        self._build_views(render_size)
+        self._build_views()
         self._build_status()
         self.files = FileCommands(self)
-        self.landmark_panel = LandmarkPanel(self.model, self.interaction)
+        self.landmark_panel = LandmarkPanel(self.model, self.interaction, app.correction)
         self.landmark_dock = self.add_dock("Landmarks", self.landmark_panel, Qt.DockWidgetArea.RightDockWidgetArea)
         self.autosaver = Autosaver(self, enabled=autosave)
         self._wire()
@@ -90,34 +94,29 @@ class MainWindow(QMainWindow):
     # ------------------------------------------------------------------------------------------
     # construction
     # ------------------------------------------------------------------------------------------
-    def _build_views(self, render_size: tuple[int, int]) -> None:
-        self.panels = [ViewPanel("Source", render_size), ViewPanel("Target", render_size)]
+    def _build_views(self) -> None:
+        self.panels = [ViewPanel("Source"), ViewPanel("Target")]
         self.views = [p.view for p in self.panels]
         self.splitter = QSplitter(Qt.Orientation.Horizontal)
         for p in self.panels:
             self.splitter.addWidget(p)
         self.legend = LegendWidget()
+        self.banner = Banner()
         central = QWidget()
         lay = QVBoxLayout(central)
         lay.setContentsMargins(2, 2, 2, 2)
         lay.setSpacing(2)
+        lay.addWidget(self.banner)
         lay.addWidget(self.splitter, 1)
         lay.addWidget(self.legend)
         self.setCentralWidget(central)
 
     def _build_status(self) -> None:
-        sb = self.statusBar()
-        self.status_label = QLabel("Open a pair of meshes (File > Open pair, or drop two files here).")
-        sb.addWidget(self.status_label, 1)
-        self.progress = QProgressBar()
-        self.progress.setMaximumWidth(220)
-        self.progress.setTextVisible(True)
-        self.cancel_button = QPushButton("Cancel")
-        self.cancel_button.clicked.connect(self.cancel_work)
-        sb.addPermanentWidget(self.progress)
-        sb.addPermanentWidget(self.cancel_button)
-        self.progress.hide()
-        self.cancel_button.hide()
+        self.status_bar = StatusBar(self.statusBar(), self.cancel_work)
+        self.status_label = self.status_bar.label
+        self.result_label = self.status_bar.result_label
+        self.progress = self.status_bar.progress
+        self.cancel_button = self.status_bar.cancel_button
 
     def add_dock(self, title: str, widget: QWidget, area=Qt.DockWidgetArea.RightDockWidgetArea) -> QDockWidget:
         """Add a dockable panel; its show/hide toggle joins the View menu when the menus are built."""
@@ -162,6 +161,7 @@ class MainWindow(QMainWindow):
         ld.loaded.connect(self._on_loaded)
         ld.eigen_ready.connect(self.eigenReady.emit)
         ld.message.connect(self._on_message)
+        ld.notes.connect(self._on_load_notes)
         ld.status.connect(self.status)
         t = app.tasks.events
         t.progress.connect(self._on_progress)
@@ -197,7 +197,11 @@ class MainWindow(QMainWindow):
 
     def status(self, text: str) -> None:
         """Replace the status-bar message."""
-        self.status_label.setText(text)
+        self.status_bar.message(text)
+
+    def show_result(self, text: str) -> None:
+        """Keep ``text`` (a run's result line) in the status bar until the next result ("" hides it)."""
+        self.status_bar.result(text)
 
     def _on_message(self, level: str, text: str) -> None:
         if level == "warning":
@@ -236,17 +240,30 @@ class MainWindow(QMainWindow):
             view.set_shape(shape.vertices, shape.faces, np.broadcast_to(_colors.NEUTRAL, (shape.n_vertices, 3)))
         home = home_rotation(res.source.vertices)
         for view in self.views:
-            view.camera.home_R = home
-            view.camera.reset()
+            view.set_home_rotation(home)
 
     def _on_loaded(self, res) -> None:
-        self.autosaver.restore(res.request.landmarks if res.landmarks is not None else None)
+        self._restored = self.autosaver.restore(res.request.landmarks if res.landmarks is not None else None)
         self._update_markers()
         self._update_actions()
         self._update_title()
         self.loaded.emit()
         if self.loader.eigen_k > 0:
             self._show_progress("Spectral precomputation…", 0)
+
+    def _on_load_notes(self, lines: list[str]) -> None:
+        # One non-modal banner per load: the meshes' warnings, then what the autosave restored.
+        restored, self._restored = self._restored, None
+        for line in lines:
+            self.dialogs.note("warning", line)
+        names = f"{self.model.source.name} and {self.model.target.name}"
+        if lines:
+            self.banner.show_messages("warning", f"Loaded {names}, with {len(lines)} "
+                                      f"note{'s' if len(lines) > 1 else ''}:", lines + ([restored] if restored else []))
+        elif restored:
+            self.banner.show_messages("info", f"Loaded {names}.", [restored])
+        else:
+            self.banner.dismiss()
 
     @guarded
     def cancel_work(self) -> None:
@@ -256,21 +273,11 @@ class MainWindow(QMainWindow):
         self.status("Cancelled.")
 
     def _show_progress(self, text: str, fraction: float) -> None:
-        self.progress.show()
-        self.cancel_button.show()
-        if fraction < 0:
-            self.progress.setRange(0, 0)
-        else:
-            self.progress.setRange(0, 100)
-            self.progress.setValue(int(100 * fraction))
-        self.progress.setFormat(text if len(text) < 40 else text[:38] + "…")
-        self.progress.setToolTip(text)
-        self.status(text)
+        self.status_bar.show_progress(text, fraction)
 
     def _hide_progress(self, *_) -> None:
         if not self.app.tasks.foreground_busy:
-            self.progress.hide()
-            self.cancel_button.hide()
+            self.status_bar.hide_progress()
 
     def _on_progress(self, task_id: int, text: str, fraction: float) -> None:
         if self.app.tasks.shows_progress(task_id):
@@ -303,6 +310,8 @@ class MainWindow(QMainWindow):
             self.legend.show_correspondence(text)
         elif kind == "error":
             self.legend.show_error(vmax, text)
+        elif kind == "confidence":
+            self.legend.show_confidence(text)
         else:
             self.legend.show_text(text)
 
@@ -326,6 +335,7 @@ class MainWindow(QMainWindow):
         m = self.model
         self.actions.update_enabled(m.has_pair, m.p2p is not None)
         self.actions["mode_error"].setEnabled(self.colouring.available("error"))
+        self.actions["mode_confidence"].setEnabled(self.colouring.available("confidence"))
 
     def _update_title(self, *_) -> None:
         m = self.model
@@ -447,8 +457,9 @@ class MainWindow(QMainWindow):
     # screenshots, closing
     # ------------------------------------------------------------------------------------------
     def render_all(self) -> None:
-        """Render both views now (instead of waiting for the coalescing timer)."""
+        """Render both views now at their own size (instead of waiting for the resize and frame timers)."""
         for v in self.views:
+            v.fit_renderer()
             v.render_now()
 
     def grab_views(self):
@@ -465,9 +476,13 @@ class MainWindow(QMainWindow):
     @guarded
     def save_screenshot(self, path) -> bool:
         """Write both views and the legend as a PNG."""
+        from corrkit.atomicio import atomic_path
+
         pm = self.grab_views()
-        if not pm.save(str(path)):
-            raise CorrkitError("cannot write the screenshot", path=path, fix="Check the folder exists and is writable.")
+        with atomic_path(path) as tmp:  # a temporary name with the same extension, renamed on success
+            if not pm.save(str(tmp)):
+                raise CorrkitError("cannot write the screenshot", path=path,
+                                   fix="Check the folder exists and is writable.")
         self.status(f"Screenshot saved to {path}.")
         return True
 
@@ -490,11 +505,3 @@ class MainWindow(QMainWindow):
         for v in self.views:
             v.release()
         event.accept()
-
-
-def environment_ok() -> str | None:
-    """None if Qt can start here, else the reason (used by the command line)."""
-    if sys.platform.startswith("linux") and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
-        if os.environ.get("QT_QPA_PLATFORM", "") not in ("offscreen", "minimal", "vnc", "eglfs", "linuxfb"):
-            return "no display"
-    return None

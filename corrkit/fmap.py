@@ -16,6 +16,8 @@ Kronecker products of the operators themselves.
 
 from __future__ import annotations
 
+import weakref
+
 import numpy as np
 import scipy.sparse as sp
 
@@ -31,50 +33,49 @@ def gradient_operator(V: np.ndarray, F: np.ndarray) -> sp.csr_matrix:
     return _gradient(V, F)[0]
 
 
+def orientation_setup(V: np.ndarray, F: np.ndarray, evecs: np.ndarray) -> dict[str, np.ndarray]:
+    """The parts of :func:`orientation_operators` that do not depend on the descriptors (reusable)."""
+    V = np.asarray(V, float)
+    nf = len(F)
+    G = gradient_operator(V, F)
+    n_face = np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]])
+    area = 0.5 * np.linalg.norm(n_face, axis=1)
+    unit = n_face / np.maximum(2 * area, 1e-300)[:, None]
+    grad_phi = (G @ evecs).reshape(nf, 3, -1)  # (f, 3, k)
+    face_phi = evecs[F].mean(axis=1) * area[:, None]  # (f, k): Phi^T A-weighted face average
+    return {"G": G, "unit": unit, "grad_phi": grad_phi, "face_phi": face_phi}
+
+
+def shape_orientation_setup(shape, evecs: np.ndarray) -> dict[str, np.ndarray]:
+    """:func:`orientation_setup` of a :class:`~corrkit.shape.Shape`'s unit-area shape, mesh or point cloud.
+
+    On a point cloud the gradient samples are the points: :func:`corrkit.pointcloud.tangent_gradient`
+    in the planes of :attr:`~corrkit.shape.Shape.normals` (read from the file or estimated), the
+    rotation ``n x grad f`` uses those normals and the point areas (:attr:`~corrkit.shape.Shape.mass`)
+    weight the projection.
+    """
+    if not shape.is_point_cloud:
+        return orientation_setup(shape.unit_vertices, shape.faces, evecs)
+    from .pointcloud import tangent_gradient
+
+    G = tangent_gradient(shape.unit_vertices, shape.normals)
+    grad_phi = (G @ evecs).reshape(shape.n_vertices, 3, -1)
+    return {"G": G, "unit": shape.normals, "grad_phi": grad_phi, "face_phi": evecs * shape.mass[:, None]}
+
+
 def orientation_operators(
-    V: np.ndarray, F: np.ndarray, evecs: np.ndarray, descriptors: np.ndarray
+    V: np.ndarray, F: np.ndarray, evecs: np.ndarray, descriptors: np.ndarray, setup: dict | None = None,
 ) -> np.ndarray:
     """Spectral orientation operators ``Phi^+ O_f Phi`` for every descriptor column ``f``.
 
     ``O_f h = <n x grad f, grad h>`` per face, averaged to vertices with area weights, and
     projected with ``Phi^+ = Phi^T A`` (the mass cancels the averaging). ``evecs`` is ``(n, k)``,
     ``descriptors`` ``(n, p)``; returns ``(p, k, k)``. Flipping all face orientations flips the sign.
+    ``setup``: :func:`orientation_setup` of the same mesh and basis, if already computed.
     """
-    V = np.asarray(V, float)
-    G = gradient_operator(V, F)
-    n_face = np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]])
-    area = 0.5 * np.linalg.norm(n_face, axis=1)
-    unit = n_face / np.maximum(2 * area, 1e-300)[:, None]
-    face_phi = evecs[F].mean(axis=1) * area[:, None]  # (f, k): Phi^T A-weighted face average
-    return orientation_stack(unit, G, face_phi, evecs, descriptors)
-
-
-def shape_orientation_operators(shape, evecs: np.ndarray, descriptors: np.ndarray) -> np.ndarray:
-    """:func:`orientation_operators` of a :class:`~corrkit.shape.Shape`, mesh or point cloud.
-
-    On a point cloud the gradients are :func:`corrkit.pointcloud.tangent_gradient` in the planes
-    of :attr:`~corrkit.shape.Shape.normals` (read from the file or estimated) and the rotation
-    ``n x grad f`` uses those normals; the point areas weight the projection.
-    """
-    if not shape.is_point_cloud:
-        return orientation_operators(shape.vertices, shape.faces, evecs, descriptors)
-    from .pointcloud import tangent_gradient
-
-    G = tangent_gradient(shape.vertices, shape.normals)
-    point_phi = evecs * shape.laplacian[1].diagonal()[:, None]
-    return orientation_stack(shape.normals, G, point_phi, evecs, descriptors)
-
-
-def orientation_stack(unit: np.ndarray, G: sp.spmatrix, weighted_phi: np.ndarray, evecs: np.ndarray,
-                      descriptors: np.ndarray) -> np.ndarray:
-    """``out[p, a, b] = sum_t weighted_phi[t, a] <unit_t x grad f_p(t), grad phi_b(t)>``, ``(p, k, k)``.
-
-    ``t`` runs over the gradient samples (faces of a mesh, points of a cloud): ``unit (s, 3)`` are
-    their unit normals, ``G (3 s, n)`` the gradient operator, ``weighted_phi (s, k)`` the basis
-    at the samples times their areas.
-    """
-    nf = len(unit)
-    grad_phi = (G @ evecs).reshape(nf, 3, -1)  # (f, 3, k)
+    st = setup if setup is not None else orientation_setup(V, F, evecs)
+    G, unit, grad_phi, face_phi = st["G"], st["unit"], st["grad_phi"], st["face_phi"]
+    nf = len(unit)  # gradient samples: the faces, or the points of a cloud (shape_orientation_setup)
     grad_f = (G @ descriptors).reshape(nf, 3, -1)  # (f, 3, p)
     # n x grad f, laid out (f, p, 3) for the batched product below (np.cross with axes was slow here)
     rot_t = np.empty((nf, grad_f.shape[2], 3))
@@ -97,7 +98,7 @@ def orientation_stack(unit: np.ndarray, G: sp.spmatrix, weighted_phi: np.ndarray
         for start in range(0, nf, block):
             sl = slice(start, start + block)
             D = np.matmul(rot_t[sl], grad_phi[sl])  # (b, p, k)
-            acc += weighted_phi[sl].T @ D.reshape(len(D), p * k)
+            acc += face_phi[sl].T @ D.reshape(len(D), p * k)
     return np.ascontiguousarray(acc.reshape(k, p, k).transpose(1, 0, 2))
 
 
@@ -111,6 +112,73 @@ def multiplication_operators(evecs: np.ndarray, mass: np.ndarray, descriptors: n
     with blas_threads(threads_for_product(k * p, k, len(evecs))):
         for i in range(p):
             out[i] = (weighted * descriptors[:, i, None]).T @ evecs
+    return out
+
+
+def _probes(n: int) -> np.ndarray:
+    """Two fixed random vectors of length ``n`` (seeded), whose dot products fingerprint a column."""
+    return np.random.default_rng(20240613).standard_normal((2, n))
+
+
+def _fingerprint(rows: np.ndarray, probes: np.ndarray) -> tuple:
+    """A key per row of ``rows (p, n)``: its exact dot products with the probes and its sum of squares.
+
+    Each is a dot product of one row on its own, so a row gets the same key whatever else is in
+    ``rows`` (a differently rounded key would only cost a recomputation); different rows colliding
+    on all three values would need a measure-zero coincidence.
+    """
+    return tuple((float(r @ probes[0]), float(r @ probes[1]), float(r @ r)) for r in rows)
+
+
+_OPERATOR_CACHE: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+#: Per-column operators kept per shape by :func:`cached_operators` (most recently used).
+OPERATOR_CACHE_ENTRIES = 4096
+
+
+def cached_operators(shape, kind: str, evecs: np.ndarray, descriptors: np.ndarray) -> np.ndarray:
+    """:func:`multiplication_operators` (``kind="multiplication"``) or :func:`orientation_operators`
+    (``"orientation"``) of ``shape``, ``(p, k, k)``, reusing the columns computed before.
+
+    Each column's operator depends only on the shape, the basis and that column, so it is cached
+    per :class:`~corrkit.shape.Shape` object, keyed by fingerprints of the basis and of the column:
+    re-fitting an initial map after a landmark edit computes only the new landmarks' columns. The
+    columns not cached are computed in one call on their own sub-matrix (all of ``descriptors``
+    when none is cached, exactly the uncached call).
+    """
+    from collections import OrderedDict
+
+    entry = _OPERATOR_CACHE.get(shape)
+    if entry is None:
+        entry = _OPERATOR_CACHE[shape] = OrderedDict()
+    probes = _probes(len(evecs))
+    basis = (kind, evecs.shape, _fingerprint(np.ascontiguousarray(evecs.T), probes))
+    columns = np.ascontiguousarray(descriptors.T)
+    keys = [(basis, key) for key in _fingerprint(columns, probes)]
+    missing = [i for i, key in enumerate(keys) if key not in entry]
+    if missing:
+        sub = descriptors if len(missing) == len(keys) else descriptors[:, missing]
+        if kind == "multiplication":
+            ops = multiplication_operators(evecs, shape.mass, sub)
+        elif kind == "orientation":
+            setup = entry.get(("setup", basis))
+            if setup is None:
+                # the unit-area shape's operators, like every other term of the fit
+                setup = entry[("setup", basis)] = shape_orientation_setup(shape, evecs)
+            ops = orientation_operators(shape.unit_vertices, shape.faces, evecs, sub, setup)
+        else:
+            raise ValueError(f"unknown operator kind {kind!r}")
+        if len(missing) == len(keys):
+            out = ops
+        for i, op in zip(missing, ops, strict=True):
+            entry[keys[i]] = op
+    if not missing or len(missing) < len(keys):
+        out = np.stack([entry[key] for key in keys])
+    for key in keys:
+        entry.move_to_end(key)
+    if kind == "orientation":
+        entry.move_to_end(("setup", basis))
+    while len(entry) > max(OPERATOR_CACHE_ENTRIES, len(keys) + 1):
+        entry.popitem(last=False)
     return out
 
 
@@ -150,8 +218,10 @@ def fit_functional_map(
     """Minimise the quadratic energy of the module docstring exactly; returns ``C`` ``(k, k)``.
 
     ``coef_M``/``coef_N`` are ``(k, p)`` descriptor coefficients; ``comm_*`` and ``orient_*`` are
-    ``(p', k, k)`` operator stacks (or None to skip the term). Eigenvalues are scaled by the
-    largest target eigenvalue so ``w_lap`` does not depend on the shapes' size.
+    ``(p', k, k)`` operator stacks (or None to skip the term). The eigenvalues must be those of
+    the unit-area shapes (:meth:`corrkit.shape.Shape.eigenbasis`), so the two spectra compare
+    whatever units the meshes come in; they are scaled by the largest target eigenvalue so
+    ``w_lap`` weighs the term relative to the largest eigenvalue in use.
     """
     k = coef_M.shape[0]
     scale = max(float(evals_N[:k].max()), 1e-12)

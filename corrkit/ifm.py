@@ -21,6 +21,7 @@ from collections.abc import Iterator
 import numpy as np
 
 from .maps import InitialMap, RefineState
+from .refine import LANDMARK_WEIGHT
 from .wavelet_loop import LoopSettings, PointwiseSolver, SmoothSettings, WaveletLoop
 
 
@@ -48,7 +49,9 @@ def topological_schedule(
 
     ``k_N`` runs from ``k_ini`` to ``k_max``; ``k_M`` from ``k_ini^M = max{i : lambda^M_i <=
     lambda^N_k_ini}`` to ``k_max^M = max{i : lambda^M_i <= lambda^N_k_max}`` (searched within the
-    ``len(evals_M)`` eigenvalues given) by ``k_step`` (1 in the paper), and ``k_N`` grows uniformly
+    ``len(evals_M)`` eigenvalues given; compare eigenvalues of the unit-area shapes, as
+    :meth:`corrkit.shape.Shape.eigenbasis` gives, so the schedule does not depend on either
+    mesh's units) by ``k_step`` (1 in the paper), and ``k_N`` grows uniformly
     (rounded) over the same number of iterations ``n_iter = (k_max^M - k_ini^M) / k_step + 1``. The
     paper writes ``<``; ``<=`` with a 1e-9 relative tolerance makes an exact isometry give
     ``k_M = k_N`` instead of depending on rounding.
@@ -71,8 +74,8 @@ def ifm_refiner(
     direction: str = "adjoint", filter: str = "both", pointwise: str = "sinkhorn", sinkhorn_knn: int = 10,
     sinkhorn_eps: float = 0.01, sinkhorn_iters: int = 20, samples: int | None = None, seed: int = 0,
     topological_noise: bool = False, k_limit_M: int | None = None, smooth_steps: int = 2,
-    smooth_weight: float = 30.0, smooth_time: float = 2.0, smooth_candidates: int = 32, partial: str = "auto",
-    partial_ratio: float | None = None,
+    smooth_weight: float = 30.0, smooth_time: float = 2.0, smooth_candidates: int = 32,
+    landmark_weight: float = LANDMARK_WEIGHT, partial: str = "auto", partial_ratio: float | None = None,
 ) -> Iterator[RefineState]:
     """IFM (Algorithm 1 of Liu et al. 2022) as a step iterator of :class:`~corrkit.maps.RefineState`.
 
@@ -95,6 +98,11 @@ def ifm_refiner(
     (0.75x ZoomOut's error against 0.81x without them, and IFM* 0.84x against 0.91x; a third step
     gains 0.5 % and 2 % and costs a quarter more time); ``smooth_steps=0`` is the paper's method.
 
+    The landmarks of ``init.info["landmarks"]`` hold in every state's map (pinned after every
+    pointwise step, samples included) and steer every pointwise step with weight
+    ``landmark_weight`` (:mod:`corrkit.constraints`); ``info["landmark_residuals"]`` gives each
+    landmark's residual before pinning.
+
     ``partial`` (``auto``, ``off``, ``source``, ``target``; :mod:`corrkit.partial`): a partial pair runs
     :func:`corrkit.partial_refine.partial_ifm` (slanted sizes, part indicator, partial Sinkhorn
     marginals, ``-1`` for target vertices without a counterpart); ``k_max`` then counts the part's
@@ -114,7 +122,8 @@ def ifm_refiner(
     if found is not None:
         from .partial_refine import partial_ifm
 
-        settings = LoopSettings(int(n_scales), filter, solver, samples, int(seed), smooth, method="ifm")
+        settings = LoopSettings(int(n_scales), filter, solver, samples, int(seed), smooth, method="ifm",
+                                landmark_weight=float(landmark_weight))
         yield from partial_ifm(source, target, init, found, int(k_step), k_max, settings)
         return
     kM_all = None
@@ -126,7 +135,8 @@ def ifm_refiner(
         kM_all = len(ev_M)
     else:
         schedule = ifm_schedule(k0, int(k_step), k_max)
-    settings = LoopSettings(int(n_scales), filter, solver, samples, int(seed), smooth, method="ifm")
+    settings = LoopSettings(int(n_scales), filter, solver, samples, int(seed), smooth, method="ifm",
+                            landmark_weight=float(landmark_weight))
     yield from WaveletLoop(source, target, init, schedule, settings, kM_all)
 
 
@@ -134,15 +144,17 @@ def mwp_refiner(
     source, target, init: InitialMap, k: int | None = None, iterations: int = 10, n_scales: int = 7,
     direction: str = "adjoint", filter: str = "fmap", pointwise: str = "nn", sinkhorn_knn: int = 10,
     sinkhorn_eps: float = 0.1, sinkhorn_iters: int = 20, samples: int | None = None, seed: int = 0,
+    landmark_weight: float = LANDMARK_WEIGHT,
 ) -> Iterator[RefineState]:
     """MWP (Hu et al. 2021): the filtered update of Eq. (13) iterated at a fixed size ``k``.
 
     ``k`` defaults to the initial map's size (a larger ``k`` zero-pads it). Stops after
     ``iterations`` or when the pointwise map no longer changes. The pointwise step is nearest
     neighbour by default (``pointwise="sinkhorn"`` for the fast Sinkhorn filter); the other
-    parameters are IFM's (:func:`ifm_refiner`).
+    parameters are IFM's (:func:`ifm_refiner`), landmarks included.
     """
     solver = PointwiseSolver(pointwise, direction, int(sinkhorn_knn), float(sinkhorn_eps), int(sinkhorn_iters))
     k = min(int(k or min(init.C.shape)), source.n_vertices, target.n_vertices)
-    settings = LoopSettings(int(n_scales), filter, solver, samples, int(seed), stop_when_fixed=True, method="mwp")
+    settings = LoopSettings(int(n_scales), filter, solver, samples, int(seed), stop_when_fixed=True, method="mwp",
+                            landmark_weight=float(landmark_weight))
     yield from WaveletLoop(source, target, init, [(k, k)] * int(iterations), settings)

@@ -126,7 +126,9 @@ class CommonScale:
 
     ``mass`` sums to ``area(shape) / reference_area`` and ``eigenbasis`` is orthonormal for it (the
     eigenvalues those of the shape with areas in that unit), whatever normalisation the wrapped
-    :class:`~corrkit.shape.Shape` uses; every other attribute is the shape's.
+    :class:`~corrkit.shape.Shape` uses; ``area``, ``scale`` and ``unit_vertices`` are in that unit
+    too (so landmark features and smooth steps measure lengths alike on both shapes); every other
+    attribute is the shape's.
     """
 
     def __init__(self, shape, reference_area: float):
@@ -134,6 +136,7 @@ class CommonScale:
         own = float(np.asarray(shape.mass).sum())
         user = float(shape.laplacian[1].diagonal().sum())
         self._factor = (own / user) * float(reference_area)  # shape.mass = factor * common mass
+        self._reference = float(reference_area)
 
     def __getattr__(self, name):
         return getattr(self._shape, name)
@@ -147,6 +150,22 @@ class CommonScale:
     def mass(self) -> np.ndarray:
         """Vertex areas in units of the reference area."""
         return self._shape.mass / self._factor
+
+    @property
+    def area(self) -> float:
+        """The reference area: lengths on both shapes of a pair are measured in units of its root."""
+        return self._reference
+
+    @property
+    def scale(self) -> float:
+        """``1 / sqrt(reference area)`` (:attr:`corrkit.shape.Shape.scale` in the common unit)."""
+        return 1.0 / math.sqrt(self._reference)
+
+    @property
+    def unit_vertices(self) -> np.ndarray:
+        """Positions centred on the shape's centroid, in units of ``sqrt(reference area)``."""
+        V = self._shape.vertices
+        return (V - (self._shape.mass @ V)) * self.scale
 
     def eigenbasis(self, k: int, use_cache: bool = True) -> tuple[np.ndarray, np.ndarray]:
         """The shape's eigenpairs rescaled to the reference area."""

@@ -105,8 +105,13 @@ def partial_schedule(partiality: Partiality, k0: int, k_step: int, k_max: int, n
 
 
 def partial_zoomout(source, target, init: InitialMap, partiality: Partiality, k_max: int = 100, k_step: int = 1,
-                    samples: int | None = None, seed: int = 0) -> Iterator[RefineState]:
-    """ZoomOut (Melzi et al. 2019) with slanted sizes, the part indicator and ``-1`` marks."""
+                    samples: int | None = None, seed: int = 0, landmark_weight: float = 1.0) -> Iterator[RefineState]:
+    """ZoomOut (Melzi et al. 2019) with slanted sizes, the part indicator and ``-1`` marks.
+
+    Landmarks (``init.info["landmarks"]``) are pinned and steer every step as in
+    :func:`corrkit.refine.zoomout_refiner` (:mod:`corrkit.constraints`).
+    """
+    from .constraints import LandmarkConstraints
     from .refine import SpectralPair, _embedding_residual
 
     t0 = time.perf_counter()
@@ -114,13 +119,17 @@ def partial_zoomout(source, target, init: InitialMap, partiality: Partiality, k_
     k0 = min(init.C.shape)
     schedule = partial_schedule(partiality, k0, k_step, k_max, M.n_vertices, N.n_vertices)
     kN_all, kM_all = max(s[0] for s in schedule), max(s[1] for s in schedule)
-    pair = SpectralPair(M, N, kM_all, samples, seed, k_max_N=kN_all)
+    pair = SpectralPair(M, N, kM_all, samples, seed, k_max_N=kN_all,
+                        landmarks=LandmarkConstraints.from_init(M, N, init, landmark_weight))
     tracker = PartTracker(partiality, M, N, init)
     total = len(schedule)
 
     def match(C: np.ndarray) -> np.ndarray:
         X, Y = embeddings(C, pair.phi_M, pair.phi_N, "adjoint")
-        p2p = nearest_neighbors(X, Y)
+        if pair.lm_work is None:
+            p2p = nearest_neighbors(X, Y)
+        else:
+            p2p, pair.residuals = pair.lm_work.match(X, Y, C.shape[0], nearest_neighbors)
         tracker.update(X, Y, p2p, pair.idx_M, pair.idx_N)
         return p2p
 

@@ -136,7 +136,12 @@ def dialogs(monkeypatch, qapp) -> DialogRecorder:
 
 @pytest.fixture
 def make_window(qtbot, app_env, dialogs, o3d_pool):
-    """Factory of shown main windows (interactive, no eigen precomputation); closed at teardown."""
+    """Factory of shown main windows (interactive, no eigen precomputation); closed at teardown.
+
+    Re-matching after landmark edits is off unless a test asks for it (``auto_rematch=True``):
+    the other tests edit landmarks to test other things, and a background re-match would change
+    the map under them.
+    """
     from corrkit_app.build import build_app
     from PySide6.QtWidgets import QMessageBox
 
@@ -144,6 +149,7 @@ def make_window(qtbot, app_env, dialogs, o3d_pool):
 
     def make(**kwargs):
         kwargs.setdefault("eigen_k", 0)
+        kwargs.setdefault("auto_rematch", False)
         w = build_app(interactive=True, **kwargs)
         w.resize(1300, 700)
         w.show()
@@ -192,3 +198,26 @@ def click_vertex(qtbot, view, v: int) -> None:
 
     pos = view.vertex_widget_pos(v)
     qtbot.mouseClick(view, Qt.MouseButton.LeftButton, pos=pos.toPoint())
+
+
+def click_on_vertex(qtbot, view, v: int) -> int:
+    """Left-click on a widget pixel where ``view`` picks vertex ``v`` (or, if none near its projection
+    does, the vertex nearest to it); returns the vertex the pixel picks. For vertices on a mesh border,
+    where the rounded projection may fall just outside the surface."""
+    from PySide6.QtCore import QPoint, QPointF, Qt
+
+    pos = view.vertex_widget_pos(v)
+    best, best_d = None, np.inf
+    for dx in range(-3, 4):
+        for dy in range(-3, 4):
+            p = QPoint(round(pos.x()) + dx, round(pos.y()) + dy)
+            img = view.widget_to_image(QPointF(p))
+            hit = None if img is None else view.pick_pixel(*img)
+            if hit is None:
+                continue
+            d = np.linalg.norm(view.vertices[hit] - view.vertices[v]) + 1e-9 * (abs(dx) + abs(dy))
+            if d < best_d:
+                best, best_d = (p, hit), d
+    assert best is not None, "no pixel near the vertex picks the surface"
+    qtbot.mouseClick(view, Qt.MouseButton.LeftButton, pos=best[0])
+    return int(best[1])

@@ -16,7 +16,8 @@ def test_load_pair_shows_both_shapes(qtbot, window, mesh_pair):
     window.render_all()
     for view in window.views:
         img = view.frame
-        assert img is not None and img.shape == (600, 800, 3)
+        w, h = view.device_size()
+        assert img is not None and img.shape == (h, w, 3)  # the frame is the widget's own size
         assert (img.min(axis=2) < 200).mean() > 0.05  # the shape covers part of the frame
     assert "Loaded" in window.status_label.text()
 
@@ -631,7 +632,10 @@ def test_menus_toolbar_and_shortcuts_come_from_the_action_table(window):
     assert acts["open"].shortcut() == QKeySequence(QKeySequence.StandardKey.Open)
     on_bar = [a for a in acts.toolbar.actions() if not a.isSeparator()]
     assert on_bar[:4] == [acts["open"], acts["landmark_mode"], acts["undo"], acts["redo"]]
-    assert [a.text() for a in on_bar[-3:]] == ["&Correspondence colours", "&Error colours", "&Plain"]
+    assert [a.text() for a in on_bar[-4:]] == ["&Correspondence colours", "C&onfidence colours", "&Error colours",
+                                               "&Plain"]
+    assert [a.iconText() for a in on_bar[-4:]] == ["Correspondence", "Confidence", "Error", "Plain"]
+    assert acts["suggest"] in on_bar and acts["suggest"].shortcut().toString() == "S"
     # enabling follows the session: nothing that needs shapes works before a pair is loaded
     assert not acts["map"].isEnabled() and not acts["export_all"].isEnabled() and acts["open"].isEnabled()
     # dock toggles join the View menu

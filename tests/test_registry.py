@@ -35,6 +35,7 @@ def _spec(*params, target="corrkit.refine:zoomout_refiner"):
 
 _ZOOMOUT = (Param("k_max", "int", 100, "h"), Param("k_step", "int", 1, "h"),
             Param("samples", "int", None, "h", optional=True), Param("seed", "int", 0, "h"),
+            Param("landmark_weight", "float", 1.0, "h"),
             Param("partial", "str", "auto", "h"), Param("partial_ratio", "float", None, "h", optional=True))
 
 
@@ -55,7 +56,7 @@ def test_check_signature_reports_each_kind_of_disagreement():
     not_optional = _spec(*_ZOOMOUT[:2], Param("samples", "int", 500, "h", low=10), *_ZOOMOUT[3:])
     assert "default 500 but corrkit.refine:zoomout_refiner has None" in check_signature(not_optional)[0]
     bad_choice = _spec(Param("direction", "choice", "up", "h", choices=("adjoint", "pushforward")),
-                       target="corrkit.refine:nn_refiner")
+                       Param("landmark_weight", "float", 1.0, "h"), target="corrkit.refine:nn_refiner")
     assert len(check_signature(bad_choice)) == 2  # fails its own choices, and differs from 'pushforward'
     assert "cannot read the signature" in check_signature(_spec(target="corrkit.refine:no_such_refiner"))[0]
 
