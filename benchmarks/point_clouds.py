@@ -130,6 +130,7 @@ def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--pairs", default="test", help="'test' (80-89, 45 pairs) or 'train:N' (N random pairs of 0-79)")
     ap.add_argument("--variants", default=",".join(VARIANTS))
+    ap.add_argument("--every", type=int, default=1, help="run every N-th pair only (a shared machine)")
     ap.add_argument("--refiner", default="ifm")
     ap.add_argument("--out", required=True)
     args = ap.parse_args(argv)
@@ -145,6 +146,7 @@ def main(argv=None) -> None:
         pairs = ic.test_pairs_80_89()
     else:
         pairs = ic.train_pairs(int(args.pairs.split(":")[1]))
+    pairs = pairs[::max(1, args.every)]
     out = Path(args.out)
     done = set()
     if out.is_file():

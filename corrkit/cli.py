@@ -82,6 +82,12 @@ def build_parser() -> argparse.ArgumentParser:
     m.add_argument("--gt", metavar="FILE", help="ground-truth map (same format as --out) to report the error")
     m.add_argument("--gt-one-based", action="store_true", help="the ground-truth file is 1-based")
     m.add_argument("--keep-largest", action="store_true", help="keep only the largest connected component")
+    m.add_argument("--min-component", type=float, metavar="FRACTION", default=None,
+                   help="drop connected components with fewer vertices (points) than FRACTION of the largest "
+                   "one: floating debris; their vertices get -1 in the maps (default 0.1; 0 keeps every piece)")
+    m.add_argument("--laplacian", choices=("auto", "cotan", "robust"), default="auto",
+                   help="Laplace-Beltrami operator of meshes: cotan, robust (Sharp & Crane 2020, for "
+                   "non-manifold meshes) or auto (default); point clouds always use the robust one")
     m.add_argument("--threads", type=int, help="most threads any stage uses (default: all cores for the "
                    "eigensolver and large products, one for small products)")
     m.add_argument("--quiet", action="store_true", help="no progress output")
@@ -290,8 +296,10 @@ def _run_match_command(args, init_params, refine_params, written, check_room):
 
         raise ParameterError(f"--n-suggestions must be at least 1, got {args.n_suggestions}")
     t = time.perf_counter()
-    source = Shape.load(args.source, keep_largest_component=args.keep_largest)
-    target = Shape.load(args.target, keep_largest_component=args.keep_largest)
+    source = Shape.load(args.source, keep_largest_component=args.keep_largest, min_component=args.min_component,
+                        laplacian=args.laplacian)
+    target = Shape.load(args.target, keep_largest_component=args.keep_largest, min_component=args.min_component,
+                        laplacian=args.laplacian)
     t_load = time.perf_counter() - t
     progress.stage(f"loaded {source.name} ({source.n_vertices} vertices) and {target.name} "
                    f"({target.n_vertices} vertices)")

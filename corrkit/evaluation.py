@@ -399,7 +399,13 @@ def dirichlet_smoothness(
     more. The value is invariant to scaling either shape. Caveat: a map collapsing large regions
     scores *less* than 1; read it together with :func:`coverage`.
     """
-    X = np.asarray(source_vertices, dtype=np.float64)[np.asarray(p2p, dtype=np.int64)]
+    p2p = np.asarray(p2p, dtype=np.int64)
+    matched = p2p >= 0
+    if not matched.all():  # a partial map: the energy on the matched target vertices only
+        W_target = sp.csr_matrix(W_target)[matched][:, matched]
+        p2p = p2p[matched]
+        W_target = W_target - sp.diags(np.asarray(W_target.sum(axis=1)).ravel())
+    X = np.asarray(source_vertices, dtype=np.float64)[p2p]
     energy = float(np.einsum("ij,ij->", X, W_target @ X))
     return energy / (2.0 * float(source_area))
 
@@ -416,7 +422,8 @@ def coverage(p2p: np.ndarray, n_source: int, source_mass: np.ndarray | None = No
     (``(m,)`` lumped vertex areas): the area fraction of the hit vertices.
     """
     hit = np.zeros(int(n_source), dtype=bool)
-    hit[np.asarray(p2p, dtype=np.int64)] = True
+    p2p = np.asarray(p2p, dtype=np.int64)
+    hit[p2p[p2p >= 0]] = True  # -1: no counterpart
     if source_mass is None:
         return float(hit.mean())
     mass = np.asarray(source_mass, dtype=np.float64)

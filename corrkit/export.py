@@ -123,8 +123,12 @@ class MatchBundle:
 
     def reverse_p2p_file(self) -> np.ndarray:
         """Source -> target map over the source file's vertices, target file indices (0-based)."""
-        inv = inverse_p2p(self.require_map(), self.source.vertices)
-        return self.target.clean_to_file[inv[self.source.file_to_clean]]
+        inv = inverse_p2p(self.require_map(), self.source.vertices)[self.source.file_to_clean]
+        out = np.where(inv >= 0, self.target.clean_to_file[np.maximum(inv, 0)], -1)
+        removed = getattr(self.source, "removed", None)
+        if removed is not None and len(removed) == len(out):
+            out[removed] = -1
+        return out
 
     def colors(self) -> np.ndarray:
         """Source vertex colours ``(m, 3)`` (cleaned vertices)."""
@@ -133,12 +137,17 @@ class MatchBundle:
         return np.asarray(self.source_colors, dtype=np.float64)
 
 
+#: Colour of target vertices without a counterpart (``-1`` in the map) in exports and the app.
+UNMATCHED_GREY = (0.55, 0.55, 0.55)
+
+
 def inverse_p2p(p2p: np.ndarray, source_vertices: np.ndarray) -> np.ndarray:
     """A source -> target map ``(m,)`` from a target -> source map ``p2p (n,)``.
 
     Source vertex ``i`` gets the smallest target vertex mapped to it; a source vertex nothing maps
     to gets the preimage of the hit source vertex nearest to it (Euclidean), so the result is
-    defined everywhere and is the exact inverse of a bijection.
+    defined everywhere and is the exact inverse of a bijection. Target vertices marked ``-1``
+    (no counterpart) are ignored; if none is matched, every entry is ``-1``.
     """
     from scipy.spatial import cKDTree
 
@@ -146,9 +155,10 @@ def inverse_p2p(p2p: np.ndarray, source_vertices: np.ndarray) -> np.ndarray:
     V = np.asarray(source_vertices, dtype=np.float64)
     inv = np.full(len(V), -1, dtype=np.int64)
     rev = np.arange(len(p2p))[::-1]
+    rev = rev[p2p[rev] >= 0]
     inv[p2p[rev]] = rev  # later writes win: the smallest target index is kept
     missing = np.flatnonzero(inv < 0)
-    if len(missing):
+    if len(missing) and len(missing) < len(V):
         hit = np.flatnonzero(inv >= 0)
         _, k = cKDTree(V[hit]).query(V[missing])
         inv[missing] = inv[hit[k]]
@@ -204,11 +214,13 @@ class GeodesicErrorEvaluator:
     def errors(self, p2p: np.ndarray) -> np.ndarray:
         """Per-line errors ``(len(lines),)`` of a cleaned map ``p2p`` (target -> source)."""
         matched = np.asarray(p2p, dtype=np.int64)[self.gt_target]
-        return self.distances[self._row, matched].astype(np.float64) * self.scale
+        out = self.distances[self._row, np.maximum(matched, 0)].astype(np.float64) * self.scale
+        return np.where(matched >= 0, out, np.nan)  # no counterpart: no error
 
     def mean(self, p2p: np.ndarray) -> float:
-        """Mean of :meth:`errors`."""
-        return float(np.mean(self.errors(p2p)))
+        """Mean of :meth:`errors` over the lines whose target vertex is matched (NaN if none is)."""
+        err = self.errors(p2p)
+        return float(np.nanmean(err)) if np.isfinite(err).any() else float("nan")
 
 
 def step_metrics(state, p2p: np.ndarray | None, source, target, evaluator: GeodesicErrorEvaluator | None = None,
@@ -327,8 +339,9 @@ def export_ply(result: MatchBundle, path: str | os.PathLike, prefix: str | None 
     folder, name = _folder(path), _name(result, prefix)
     cols = result.colors()
     p2p = result.require_map()
+    target_cols = np.where((p2p >= 0)[:, None], cols[np.maximum(p2p, 0)], UNMATCHED_GREY)
     return [write_colored_ply(folder / f"{name}_source.ply", result.source, cols),
-            write_colored_ply(folder / f"{name}_target.ply", result.target, cols[p2p])]
+            write_colored_ply(folder / f"{name}_target.ply", result.target, target_cols)]
 
 
 def _landmark_names(result: MatchBundle) -> list[str]:
@@ -593,7 +606,7 @@ def session_dict(result: MatchBundle, session_path: str | os.PathLike) -> dict[s
     }
     if result.p2p is not None:
         data["map"] = {"direction": f"{result.target.name} -> {result.source.name}", "index_base": 0,
-                       "order": "one entry per target file vertex: its source file vertex",
+                       "order": "one entry per target file vertex: its source file vertex (-1: none)",
                        "p2p": result.p2p_file().tolist()}
     if result.C is not None:
         C = np.asarray(result.C, dtype=np.float64)
@@ -710,7 +723,8 @@ def read_session(path: str | os.PathLike) -> SessionData:
     m = read.obj(data.get("map"), "map", optional=True)
     p2p = None
     if m:
-        p2p = read.indices(m.get("p2p"), "map.p2p") - read.integer(m.get("index_base", 0), "map.index_base", 0, 1)
+        raw = read.indices(m.get("p2p"), "map.p2p")  # -1: no counterpart, in either base
+        p2p = np.where(raw == -1, -1, raw - read.integer(m.get("index_base", 0), "map.index_base", 0, 1))
     f = read.obj(data.get("fmap"), "fmap", optional=True)
     C = None
     if f:
@@ -750,7 +764,7 @@ def bundle_from_session(session: SessionData) -> MatchBundle:
     p2p = None
     if session.p2p_file is not None:
         if len(session.p2p_file) != target.n_file_vertices or (
-            len(session.p2p_file) and (session.p2p_file.min() < 0 or session.p2p_file.max() >= source.n_file_vertices)
+            len(session.p2p_file) and (session.p2p_file.min() < -1 or session.p2p_file.max() >= source.n_file_vertices)
         ):
             raise SessionError("its map does not fit the meshes", path=session.path, fix="Export the session again.")
         p2p = p2p_from_file_order(session.p2p_file, source, target)

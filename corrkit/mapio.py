@@ -13,16 +13,24 @@ from .errors import MapError
 def p2p_to_file_order(p2p: np.ndarray, source, target) -> np.ndarray:
     """A cleaned-vertex map (over target vertices) as a map over the *target file's* vertices.
 
-    Entry ``j`` is the source file's 0-based vertex index matched to target file vertex ``j``.
+    Entry ``j`` is the source file's 0-based vertex index matched to target file vertex ``j``, or
+    ``-1`` where it has no counterpart: an unmatched vertex of a partial pair (``p2p`` holds ``-1``)
+    or a vertex of a dropped connected component (``target.removed``).
     ``source``/``target`` are :class:`~corrkit.shape.Shape` objects.
     """
-    return source.clean_to_file[np.asarray(p2p)[target.file_to_clean]]
+    p = np.asarray(p2p, dtype=np.int64)[target.file_to_clean]
+    out = np.where(p >= 0, source.clean_to_file[np.maximum(p, 0)], -1)
+    removed = getattr(target, "removed", None)
+    if removed is not None and len(removed) == len(out):
+        out[removed] = -1
+    return out
 
 
 def p2p_from_file_order(p2p_file: np.ndarray, source, target) -> np.ndarray:
     """Inverse of :func:`p2p_to_file_order`: a file-order map to a cleaned-vertex map."""
     p2p_file = np.asarray(p2p_file, dtype=np.int64)
-    return source.file_to_clean[p2p_file[target.clean_to_file]]
+    src = p2p_file[target.clean_to_file]
+    return np.where(src >= 0, source.file_to_clean[np.maximum(src, 0)], -1)
 
 
 def write_p2p(
@@ -35,7 +43,8 @@ def write_p2p(
     """Write a file-order pointwise map as text (one line per target vertex) or ``.npy``.
 
     Text files get ``#`` header lines stating the direction and the index base. ``.npy`` files
-    are always 0-based.
+    are always 0-based. ``-1`` (a target vertex with no counterpart) is written as ``-1`` whatever
+    the base.
     """
     from .atomicio import save_npy, save_txt
 
@@ -48,9 +57,10 @@ def write_p2p(
     header = (
         f"corrkit point-to-point map: line j (j = 1..{len(p2p_file)}) gives the {target_name} vertex j's\n"
         f"matched vertex of {source_name}, as a {base}-based index in the mesh file's vertex order.\n"
-        f"index-base: {base}\ndirection: {target_name} -> {source_name}"
+        f"index-base: {base}\ndirection: {target_name} -> {source_name}\n"
+        "-1: no counterpart (a partial shape's unmatched vertex, or a dropped piece), in either base"
     )
-    save_txt(path, p2p_file + base, fmt="%d", header=header, comments="# ")
+    save_txt(path, np.where(p2p_file >= 0, p2p_file + base, -1), fmt="%d", header=header, comments="# ")
     return path
 
 
@@ -60,8 +70,9 @@ def read_p2p(path: str | os.PathLike, n_target: int | None = None, n_source: int
 
     The index base comes from an ``index-base:`` header line when present, else ``one_based``
     (default False; ``.vts`` files default to 1-based). Checks the length against ``n_target`` and
-    the range against ``n_source`` when given. Returns 0-based file-order indices. ``what`` names
-    the file in error messages (e.g. ``"ground-truth file"``).
+    the range against ``n_source`` when given. Returns 0-based file-order indices; ``-1`` (no
+    counterpart) stays ``-1`` in either base. ``what`` names the file in error messages (e.g.
+    ``"ground-truth file"``).
     """
     from .inputs import read_input_bytes
 
@@ -103,14 +114,16 @@ def read_p2p(path: str | os.PathLike, n_target: int | None = None, n_source: int
         arr = np.array(values, dtype=np.int64)
     if base is None:
         base = 1 if (one_based or (one_based is None and path.suffix.lower() == ".vts")) else 0
-    arr = np.asarray(arr).astype(np.int64).ravel() - base
+    arr = np.asarray(arr).astype(np.int64).ravel()
+    unmatched = arr == -1
+    arr = np.where(unmatched, -1, arr - base)
     if n_target is not None and len(arr) != n_target:
         raise MapError(
             f"has {len(arr)} entries but the target mesh has {n_target} vertices",
             path=path,
             fix="A map has one line per target vertex; check that it belongs to these meshes.",
         )
-    if len(arr) and (arr.min() < 0 or (n_source is not None and arr.max() >= n_source)):
+    if len(arr) and ((arr[~unmatched] < 0).any() or (n_source is not None and arr.max() >= n_source)):
         raise MapError(
             (f"has indices outside 0..{n_source - 1}" if n_source is not None else "has negative indices")
             + f" after applying index base {base}",

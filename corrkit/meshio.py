@@ -41,7 +41,9 @@ class CleanedMesh:
     ``clean_to_file[i]`` is the file's 0-based index of cleaned vertex ``i``; ``file_to_clean[j]`` is
     the cleaned vertex standing for file vertex ``j`` (itself, the survivor of a merged duplicate, or
     for a vertex that cleaning dropped, the nearest cleaned vertex); ``dropped[j]`` is True for the
-    latter kind. ``report`` lists what cleaning did, in words.
+    latter kind. ``report`` lists what cleaning did, in words. ``removed[j]`` is True for the file
+    vertices of dropped connected components (they get ``-1`` in exported maps); ``normals`` are the
+    file's per-vertex normals of a point cloud (cleaned order), if it has them.
     """
 
     vertices: np.ndarray
@@ -50,6 +52,8 @@ class CleanedMesh:
     file_to_clean: np.ndarray
     dropped: np.ndarray
     report: list[str]
+    removed: np.ndarray | None = None
+    normals: np.ndarray | None = None
 
 
 @dataclass
@@ -65,6 +69,7 @@ class RawMesh:
     polygons: list[np.ndarray] = field(default_factory=list)
     lines: np.ndarray | None = None
     notes: list[str] = field(default_factory=list)
+    normals: np.ndarray | None = None  # per-vertex ``nx ny nz`` of a PLY, when it has them
 
     @property
     def n_faces(self) -> int:
@@ -566,7 +571,7 @@ def _ply_ascii(body: bytes, elements: list[_PlyElement], offset: int, data: byte
         raise _Bad(f"its header declares {desc} records, but only {len(lines)} data lines follow "
                    "(the file is truncated, or the counts are wrong)")
     pos = 0
-    V = F = None
+    V = F = N = None
     vlines = None
     faces: list[np.ndarray] = []
     for el in elements:
@@ -584,6 +589,9 @@ def _ply_ascii(body: bytes, elements: list[_PlyElement], offset: int, data: byte
                     raise _Bad(f"line {lineno} should hold {len(cols)} vertex values but has {len(t)}")
             V = _floats([t[j] for t in rows for j in take], "a vertex line").reshape(el.count, 3)
             vlines = np.array([i for i, _ in block])
+            if all(a in cols for a in (b"nx", b"ny", b"nz")):
+                take = [cols.index(a) for a in (b"nx", b"ny", b"nz")]
+                N = _floats([t[j] for t in rows for j in take], "a vertex line").reshape(el.count, 3)
         elif el.name == b"face":
             fp = _face_prop(el)
             simple = len(el.props) == 1
@@ -621,11 +629,11 @@ def _ply_ascii(body: bytes, elements: list[_PlyElement], offset: int, data: byte
     for p in polys:
         _check_indices(p, nv, lambda i: "a face")
     notes = [f"{small} faces with fewer than 3 corners ignored"] if small else []
-    return RawMesh(V, F, polys, vlines, notes)
+    return RawMesh(V, F, polys, vlines, notes, N)
 
 
 def _ply_binary(data: bytes, offset: int, elements: list[_PlyElement], order: str) -> RawMesh:
-    V = None
+    V = N = None
     F = np.zeros((0, 3), np.int64)
     polys: list[np.ndarray] = []
     small = 0
@@ -644,6 +652,9 @@ def _ply_binary(data: bytes, offset: int, elements: list[_PlyElement], order: st
             if el.name == b"vertex":
                 cols = [p[0] for p in el.props]
                 V = np.stack([rec[f"p{cols.index(a)}"].astype(np.float64) for a in (b"x", b"y", b"z")], axis=1)
+                if all(a in cols for a in (b"nx", b"ny", b"nz")):
+                    N = np.stack([rec[f"p{cols.index(a)}"].astype(np.float64) for a in (b"nx", b"ny", b"nz")],
+                                 axis=1)
             continue
         if el.name == b"vertex":
             raise _Bad("its vertex element has list properties, which corrkit does not read",
@@ -718,7 +729,7 @@ def _ply_binary(data: bytes, offset: int, elements: list[_PlyElement], order: st
     for p in polys:
         _check_indices(p, nv, lambda i: "a face")
     notes = [f"{small} faces with fewer than 3 corners ignored"] if small else []
-    return RawMesh(V, F, polys, None, notes)
+    return RawMesh(V, F, polys, None, notes, N)
 
 
 _READERS = {".off": _read_off, ".obj": _read_obj, ".stl": _read_stl, ".ply": _read_ply}
@@ -736,7 +747,8 @@ def read_mesh_file(path: str | os.PathLike) -> RawMesh:
     ext = path.suffix.lower()
     if ext not in SUPPORTED_EXTENSIONS:
         check_input_file(path, "mesh file", ShapeError, "mesh")
-        fix = "Use OFF, PLY, OBJ or STL (convert with MeshLab if needed)."
+        fix = ("Use OFF, PLY, OBJ or STL for meshes, or PLY, .xyz, .pts or .pcd for point clouds (convert "
+               "with MeshLab if needed).")
         try:
             with open(path, "rb") as fh:  # a regular file: checked above
                 looks = sniff_format(fh.read(1 << 16))
@@ -867,7 +879,8 @@ def _nonfinite_problem(raw: RawMesh, path: Path) -> ShapeError:
                       fix="Repair or remove those vertices in your modelling tool before matching.")
 
 
-def load_mesh(path: str | os.PathLike, keep_largest_component: bool = False) -> CleanedMesh:
+def load_mesh(path: str | os.PathLike, keep_largest_component: bool = False, min_component: float | None = None,
+              raw: RawMesh | None = None) -> CleanedMesh:
     """Read a mesh file (OFF, PLY, OBJ, STL), check it and clean it.
 
     Cleaning merges duplicate vertices, removes unreferenced vertices, duplicate and zero-area faces,
@@ -877,11 +890,17 @@ def load_mesh(path: str | os.PathLike, keep_largest_component: bool = False) -> 
     overflowing coordinates and meshes with fewer than ``MIN_VERTICES`` vertices. Warns
     (:class:`ShapeWarning`) about several connected components (or keeps only the largest one if
     ``keep_largest_component``), non-manifold edges, re-oriented faces and non-orientable surfaces.
+    Connected components under ``min_component`` of the largest (default
+    :data:`corrkit.components.MIN_COMPONENT`) are dropped with a warning (:mod:`corrkit.components`;
+    ``CleanedMesh.removed`` marks their file vertices). ``raw``: the file already parsed.
     """
     import pymeshlab
 
+    from .components import MIN_COMPONENT
+
+    min_component = MIN_COMPONENT if min_component is None else float(min_component)
     path = Path(path)
-    raw = read_mesh_file(path)
+    raw = read_mesh_file(path) if raw is None else raw
     n_file = len(raw.vertices)
     if n_file == 0:
         raise ShapeError("contains no vertices", path=path, fix="Re-export the mesh.")
@@ -949,34 +968,27 @@ def load_mesh(path: str | os.PathLike, keep_largest_component: bool = False) -> 
     if len(F) != f0:
         report.append(f"{f0 - len(F)} duplicate or zero-area faces removed")
 
+    from .components import split_components
     from .geometry import connected_components, nonmanifold_edge_count
 
-    labels = connected_components(len(V), F)
-    n_comp = int(labels.max()) + 1
-    sizes = np.bincount(labels)
-    if n_comp > 1 and keep_largest_component:
-        keep = labels == int(np.argmax(sizes))
+    decision = split_components(connected_components(len(V), F), min_component, keep_largest_component)
+    removed = np.zeros(n_file, dtype=bool)
+    if not decision.keep.all():
+        keep = decision.keep
+        removed[clean_to_file[~keep]] = True
         remap = -np.ones(len(V), np.int64)
         remap[keep] = np.arange(int(keep.sum()))
         fkeep = keep[F[:, 0]]
         V, clean_to_file, F = V[keep], clean_to_file[keep], remap[F[fkeep]]
-        report.append(f"kept the largest of {n_comp} connected components ({int(keep.sum())} vertices)")
+    report.extend(decision.report)
     if len(V) < MIN_VERTICES:
         raise ShapeError(
             f"has only {len(V)} usable vertices (at least {MIN_VERTICES} are needed)",
             path=path,
             fix="Use a finer mesh (e.g. MeshLab: Filters > Remeshing > Subdivision).",
         )
-    if n_comp > 1:
-        if not keep_largest_component:
-            warnings.warn(
-                f"{path}: has {n_comp} connected components (sizes {sorted(sizes.tolist(), reverse=True)[:5]}). "
-                "Spectral matching treats each piece separately and maps may jump between them; "
-                "use --keep-largest (keep_largest_component=True in Python, or the app's option) to keep "
-                "only the largest.",
-                ShapeWarning,
-                stacklevel=2,
-            )
+    for message in decision.warnings:
+        warnings.warn(f"{path}: {message}.", ShapeWarning, stacklevel=2)
     bad_edges = nonmanifold_edge_count(F)
     if bad_edges:
         warnings.warn(
@@ -1017,4 +1029,4 @@ def load_mesh(path: str | os.PathLike, keep_largest_component: bool = False) -> 
         exact = np.linalg.norm(V[nearest] - raw.vertices[dropped], axis=1) == 0
         dropped_idx = np.flatnonzero(dropped)
         dropped[dropped_idx[exact]] = False  # merged duplicates are not really dropped
-    return CleanedMesh(V, F, clean_to_file, file_to_clean, dropped, report)
+    return CleanedMesh(V, F, clean_to_file, file_to_clean, dropped, report, removed)

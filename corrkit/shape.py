@@ -35,6 +35,8 @@ class Shape:
     name, path : display name and source file (``path`` is None for in-memory shapes).
     clean_to_file : (n,) int64, the file's 0-based vertex index of every cleaned vertex.
     file_to_clean : (n_file,) int64, the cleaned vertex standing for every file vertex.
+    removed : (n_file,) bool, the file vertices of dropped connected components (debris, or all but
+        the largest with ``keep_largest_component``); they get ``-1`` in exported maps.
     """
 
     def __init__(
@@ -74,15 +76,34 @@ class Shape:
         self.clean_to_file = np.arange(n) if clean_to_file is None else np.asarray(clean_to_file)
         self.file_to_clean = np.arange(n) if file_to_clean is None else np.asarray(file_to_clean)
         self.cleaning_report = list(report or [])
+        #: File vertices of dropped connected components (``-1`` in exported maps).
+        self.removed = np.zeros(len(self.file_to_clean), dtype=bool)
         self._eig: tuple[np.ndarray, np.ndarray] | None = None
 
     @classmethod
-    def load(cls, path: str | os.PathLike, keep_largest_component: bool = False) -> Shape:
-        """Load and clean a mesh file (OFF, PLY, OBJ, STL); see :func:`corrkit.meshio.load_mesh`."""
-        from .meshio import load_mesh
+    def load(cls, path: str | os.PathLike, keep_largest_component: bool = False,
+             min_component: float | None = None, laplacian: str = "auto") -> Shape:
+        """Load and clean a mesh (OFF, PLY, OBJ, STL) or a point cloud (PLY or OBJ without faces,
+        ``.xyz``, ``.pts``, ``.pcd``); see :func:`corrkit.meshio.load_mesh` and
+        :mod:`corrkit.pointio`. ``min_component``: connected components with fewer vertices than
+        this fraction of the largest are dropped (default :data:`corrkit.components.MIN_COMPONENT`).
+        """
+        from .meshio import load_mesh, read_mesh_file
+        from .pointio import POINT_CLOUD_EXTENSIONS, load_point_cloud
 
-        m = load_mesh(path, keep_largest_component=keep_largest_component)
-        return cls(m.vertices, m.faces, Path(path).stem, path, m.clean_to_file, m.file_to_clean, m.report)
+        if Path(path).suffix.lower() in POINT_CLOUD_EXTENSIONS:
+            m = load_point_cloud(path, keep_largest_component, min_component)
+        else:
+            raw = read_mesh_file(path)
+            if raw.n_faces == 0 and len(raw.vertices):
+                m = load_point_cloud(path, keep_largest_component, min_component, raw=raw)
+            else:
+                m = load_mesh(path, keep_largest_component, min_component, raw=raw)
+        shape = cls(m.vertices, m.faces, Path(path).stem, path, m.clean_to_file, m.file_to_clean, m.report,
+                    normals=m.normals, laplacian=laplacian)
+        if m.removed is not None:
+            shape.removed = np.asarray(m.removed, dtype=bool)
+        return shape
 
     def __repr__(self) -> str:
         if self.is_point_cloud:

@@ -94,9 +94,9 @@ def test_missing_empty_corrupt_and_unsupported_files(tmp_path):
     (tmp_path / "bad.off").write_text("OFF\n100 50 0\n1 2 3\n")
     msg = _message(tmp_path / "bad.off")
     assert "bad.off" in msg and ("could not be read" in msg or "no faces" in msg)
-    (tmp_path / "mesh.xyz").write_text("1 2 3\n")
-    msg = _message(tmp_path / "mesh.xyz")
-    assert "unsupported file type '.xyz'" in msg and "OFF, PLY, OBJ or STL" in msg
+    (tmp_path / "mesh.abc").write_text("1 2 3\n")
+    msg = _message(tmp_path / "mesh.abc")
+    assert "unsupported file type '.abc'" in msg and "OFF, PLY, OBJ or STL" in msg and ".xyz" in msg
     (tmp_path / "random.ply").write_bytes(np.random.default_rng(0).bytes(3000))
     assert "random.ply" in _message(tmp_path / "random.ply")
 
@@ -105,8 +105,8 @@ def test_point_cloud_nan_and_tiny_meshes(tmp_path, sphere):
     V, F = sphere
     p = tmp_path / "cloud.off"
     write_off(p, V, np.zeros((0, 3), int))
-    msg = _message(p)
-    assert "no faces (a point cloud)" in msg and "reconstruct a surface" in msg
+    cloud = Shape.load(p)  # vertices without faces: a point cloud
+    assert cloud.is_point_cloud and cloud.n_vertices == len(V)
     V2 = V.copy()
     V2[3, 1] = np.nan
     write_off(tmp_path / "nan.off", V2, F)
@@ -126,14 +126,52 @@ def test_several_components_warn_or_keep_largest(tmp_path):
     F = np.vstack([F1, F2 + len(V1)])
     p = tmp_path / "two.off"
     write_off(p, V, F)
-    with pytest.warns(ShapeWarning, match="2 connected components.*keep_largest"):
+    with pytest.warns(ShapeWarning, match="has 2 large connected components .*matched as they are.*keep_largest"):
         s = Shape.load(p)
-    assert s.n_vertices == len(V)
+    assert s.n_vertices == len(V) and not s.removed.any()
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         big = Shape.load(p, keep_largest_component=True)
     assert big.n_vertices == len(V1)
+    assert big.removed.sum() == len(V2) and big.removed[len(V1):].all()
     assert big.clean_to_file.max() < len(V1)
+
+
+def test_floating_debris_is_dropped_with_a_message_and_minus_one_in_maps(tmp_path):
+    """Two small pieces (42 and 12 vertices, under 10 % of the 800-vertex torus) are debris."""
+    from corrkit.mapio import p2p_to_file_order
+
+    V1, F1 = bumpy_torus(40, 20)
+    V2, F2 = icosphere(1)
+    V3, F3 = icosphere(0)
+    V = np.vstack([V2 * 0.1 + 5, V1, V3 * 0.1 - 5])  # debris first and last in the file
+    F = np.vstack([F2, F1 + len(V2), F3 + len(V2) + len(V1)])
+    p = tmp_path / "debris.off"
+    write_off(p, V, F)
+    with pytest.warns(ShapeWarning, match=r"dropped 2 small connected components \(54 vertices in total, each under "
+                      r"10% of the largest piece's 800\); their vertices get -1 in exported maps") as record:
+        s = Shape.load(p)
+    assert not any("large connected components" in str(w.message) for w in record)
+    assert s.n_vertices == len(V1)
+    removed = np.zeros(len(V), bool)
+    removed[:len(V2)] = removed[len(V2) + len(V1):] = True
+    np.testing.assert_array_equal(s.removed, removed)
+    ident = p2p_to_file_order(np.arange(s.n_vertices), s, s)
+    assert (ident[removed] == -1).all()
+    np.testing.assert_array_equal(ident[~removed], np.flatnonzero(~removed))
+    with pytest.warns(ShapeWarning, match=r"has 3 large connected components \(800, 42, 12 vertices"):
+        every = Shape.load(p, min_component=0)
+    assert every.n_vertices == len(V) and not every.removed.any()
+
+
+def test_point_cloud_debris_is_dropped_too(tmp_path):
+    from test_pointcloud import fibonacci_sphere
+
+    P = np.vstack([fibonacci_sphere(2000), fibonacci_sphere(60) * 0.02 + 3])
+    (tmp_path / "scan.xyz").write_text("\n".join(" ".join(repr(float(x)) for x in r) for r in P))
+    with pytest.warns(ShapeWarning, match=r"dropped 1 small connected component \(60 points in total"):
+        s = Shape.load(tmp_path / "scan.xyz")
+    assert s.n_vertices == 2000 and s.removed[2000:].all() and not s.removed[:2000].any()
 
 
 def test_non_manifold_edges_warn_but_load(tmp_path):

@@ -1,0 +1,126 @@
+"""Partial shapes on FAUST_r: partial-aware IFM and ZoomOut against the plain ones (5 landmarks).
+
+For each pair (source i, target j):
+
+- **partial target**: target j cut by a random plane (seed j) to a fraction of its area drawn in
+  [0.6, 0.8] (:func:`corrkit.derive.cut_by_plane`); IFM and ZoomOut with ``partial="auto"`` (the
+  partial functional map, slanted sizes, part indicator, partial Sinkhorn marginals) and with
+  ``partial="off"`` (the complete-shape methods). Error: the geodesic error on the source mesh, in
+  units of sqrt(area), of every kept target vertex (the kept part), to compare with the full pair's
+  error (``mesh`` rows of ``point_clouds.py`` on the same pairs).
+- **partial source**: source i cut the same way (seed i), IFM ``partial="auto"`` onto the full
+  target; precision and recall of the ``-1`` marks (a target vertex has no counterpart when its
+  ground-truth source vertex was cut away) and the error on the target vertices matched correctly
+  as having a counterpart.
+
+Landmarks on a removed vertex are dropped. One thread; results appended per run (resumes).
+
+    python benchmarks/partial_shapes.py --pairs test --every 5 --out benchmarks/results/partial_test.jsonl
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import ifm_common as ic  # noqa: E402
+from point_clouds import correspondence_lines  # noqa: E402
+
+RUNS = ("target:ifm:auto", "target:ifm:off", "target:zoomout:auto", "target:zoomout:off", "source:ifm:auto")
+
+
+def cut(i: int):
+    """``(Shape of the cut, kept original vertices, fraction)`` of shape i (plane, seed i)."""
+    from corrkit.derive import cut_by_plane
+    from corrkit.shape import Shape
+
+    mesh = ic.load_shape(i)
+    fraction = 0.6 + 0.2 * float(np.random.default_rng(10_000 + i).random())
+    V, F, kept = cut_by_plane(mesh.vertices, mesh.faces, fraction, seed=i)
+    return Shape(V, F, f"cut_{i:03d}"), kept, fraction
+
+
+def run(kind: str, i: int, j: int, evaluator) -> dict:
+    from corrkit.pipeline import run_match
+
+    side, refiner, mode = kind.split(":")
+    M, N = ic.load_shape(i), ic.load_shape(j)
+    lm = ic.landmarks(i, j)
+    truth = correspondence_lines(i, j)  # original source vertex of every original target vertex
+    if side == "target":
+        T, kept, fraction = cut(j)
+        S, orig_M, orig_N = M, np.arange(M.n_vertices), kept
+    else:
+        S, kept, fraction = cut(i)
+        T, orig_M, orig_N = N, kept, np.arange(N.n_vertices)
+    inv_M = -np.ones(M.n_vertices, np.int64)
+    inv_M[orig_M] = np.arange(len(orig_M))
+    inv_N = -np.ones(N.n_vertices, np.int64)
+    inv_N[orig_N] = np.arange(len(orig_N))
+    lm = np.stack([inv_M[lm[:, 0]], inv_N[lm[:, 1]]], axis=1)
+    lm = lm[(lm >= 0).all(axis=1)]
+    t = time.perf_counter()
+    result = run_match(S, T, lm, "fmap", {"partial": mode}, refiner, {"partial": mode}, threads=1)
+    seconds = time.perf_counter() - t
+    p2p = result.p2p
+    D = evaluator.distances(i)
+    scale = 1 / np.sqrt(M.area)
+    rec = {"run": kind, "source": i, "target": j, "fraction": fraction, "landmarks": int(len(lm)),
+           "n_source": S.n_vertices, "n_target": T.n_vertices, "match_s": seconds,
+           "partial": result.final.info.get("partial")}
+    gt = truth[orig_N]  # original source vertex of each target vertex (-1: no ground-truth line)
+    if side == "target":
+        ok = gt >= 0
+        err = D[gt[ok], orig_M[p2p[ok]]] * scale
+        rec.update(mean=float(err.mean()), median=float(np.median(err)), unmatched=int((p2p < 0).sum()))
+    else:
+        has = (gt >= 0) & (inv_M[np.maximum(gt, 0)] >= 0)
+        known = gt >= 0
+        marked = p2p < 0
+        tp = int((marked & ~has & known).sum())
+        rec["precision"] = tp / max(int((marked & known).sum()), 1)
+        rec["recall"] = tp / max(int((~has & known).sum()), 1)
+        both = has & ~marked
+        err = D[gt[both], orig_M[p2p[both]]] * scale
+        rec.update(mean=float(err.mean()), median=float(np.median(err)), unmatched=int(marked.sum()),
+                   true_unmatched=int((~has & known).sum()))
+    return rec
+
+
+def main(argv=None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--pairs", default="test", help="'test' (80-89, 45 pairs) or 'train:N'")
+    ap.add_argument("--every", type=int, default=1, help="run every N-th pair only (a shared machine)")
+    ap.add_argument("--runs", default=",".join(RUNS))
+    ap.add_argument("--out", required=True)
+    args = ap.parse_args(argv)
+    from corrkit.threads import set_thread_budget
+
+    set_thread_budget(1)
+    pairs = ic.test_pairs_80_89() if args.pairs == "test" else ic.train_pairs(int(args.pairs.split(":")[1]))
+    pairs = pairs[::max(1, args.every)]
+    out = Path(args.out)
+    done = set()
+    if out.is_file():
+        done = {(r["run"], r["source"], r["target"]) for r in map(json.loads, out.read_text().splitlines())}
+    evaluator = ic.Evaluator()
+    for i, j in pairs:
+        for kind in args.runs.split(","):
+            if (kind, i, j) in done:
+                continue
+            rec = run(kind, i, j, evaluator)
+            with out.open("a") as fh:
+                fh.write(json.dumps(rec) + "\n")
+            extra = f" P {rec['precision']:.2f} R {rec['recall']:.2f}" if "precision" in rec else ""
+            print(f"{kind:20s} {i:03d}->{j:03d} kept {rec['fraction']:.2f} mean {1000 * rec['mean']:6.1f}{extra} "
+                  f"{rec['match_s']:6.1f} s", flush=True)
+
+
+if __name__ == "__main__":
+    main()
