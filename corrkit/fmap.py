@@ -46,6 +46,23 @@ def orientation_setup(V: np.ndarray, F: np.ndarray, evecs: np.ndarray) -> dict[s
     return {"G": G, "unit": unit, "grad_phi": grad_phi, "face_phi": face_phi}
 
 
+def shape_orientation_setup(shape, evecs: np.ndarray) -> dict[str, np.ndarray]:
+    """:func:`orientation_setup` of a :class:`~corrkit.shape.Shape`'s unit-area shape, mesh or point cloud.
+
+    On a point cloud the gradient samples are the points: :func:`corrkit.pointcloud.tangent_gradient`
+    in the planes of :attr:`~corrkit.shape.Shape.normals` (read from the file or estimated), the
+    rotation ``n x grad f`` uses those normals and the point areas (:attr:`~corrkit.shape.Shape.mass`)
+    weight the projection.
+    """
+    if not shape.is_point_cloud:
+        return orientation_setup(shape.unit_vertices, shape.faces, evecs)
+    from .pointcloud import tangent_gradient
+
+    G = tangent_gradient(shape.unit_vertices, shape.normals)
+    grad_phi = (G @ evecs).reshape(shape.n_vertices, 3, -1)
+    return {"G": G, "unit": shape.normals, "grad_phi": grad_phi, "face_phi": evecs * shape.mass[:, None]}
+
+
 def orientation_operators(
     V: np.ndarray, F: np.ndarray, evecs: np.ndarray, descriptors: np.ndarray, setup: dict | None = None,
 ) -> np.ndarray:
@@ -58,7 +75,7 @@ def orientation_operators(
     """
     st = setup if setup is not None else orientation_setup(V, F, evecs)
     G, unit, grad_phi, face_phi = st["G"], st["unit"], st["grad_phi"], st["face_phi"]
-    nf = len(F)
+    nf = len(unit)  # gradient samples: the faces, or the points of a cloud (shape_orientation_setup)
     grad_f = (G @ descriptors).reshape(nf, 3, -1)  # (f, 3, p)
     # n x grad f, laid out (f, p, 3) for the batched product below (np.cross with axes was slow here)
     rot_t = np.empty((nf, grad_f.shape[2], 3))
@@ -146,7 +163,7 @@ def cached_operators(shape, kind: str, evecs: np.ndarray, descriptors: np.ndarra
             setup = entry.get(("setup", basis))
             if setup is None:
                 # the unit-area shape's operators, like every other term of the fit
-                setup = entry[("setup", basis)] = orientation_setup(shape.unit_vertices, shape.faces, evecs)
+                setup = entry[("setup", basis)] = shape_orientation_setup(shape, evecs)
             ops = orientation_operators(shape.unit_vertices, shape.faces, evecs, sub, setup)
         else:
             raise ValueError(f"unknown operator kind {kind!r}")

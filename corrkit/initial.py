@@ -176,6 +176,9 @@ def descriptor_fmap(
     search: str = "auto",
     hypotheses: int = 32,
     seed: int = 0,
+    partial: str = "auto",
+    partial_ratio: float | None = None,
+    w_slant: float = 1.0,
 ) -> InitialMap:
     """A ``k x k`` functional map from descriptors (+ landmarks), by one exact linear solve.
 
@@ -192,8 +195,14 @@ def descriptor_fmap(
     farthest-point samples (``seed``) and keeps the best by ground-truth-free scores
     (:func:`corrkit.hypotheses.search_hypotheses`); the candidates and their scores are in
     ``info["search"]``. With ``off`` the map is the plain fit.
+    ``partial`` (``auto``, ``off``, ``source``, ``target``; :mod:`corrkit.partial`): for a partial
+    pair, the partial functional map of Rodolà et al. 2017 (:mod:`corrkit.partial_init`, slanted
+    ``C`` with penalty weight ``w_slant``, the part indicator in ``info``) instead; the
+    commutativity and orientation terms are not used there. Either way ``info["partial"]`` records
+    the decision, which the refiners' ``partial="auto"`` follows.
     """
     from .fmap import fit_functional_map
+    from .partial import detect_partiality
 
     if search not in SEARCH_MODES:
         from .errors import ParameterError
@@ -202,6 +211,11 @@ def descriptor_fmap(
     t0 = time.perf_counter()
     values = {"descriptor_k": descriptor_k, "n_descriptors": n_descriptors, "subsample": subsample,
               "landmark_energies": landmark_energies, "descriptor_file": descriptor_file}
+    found = detect_partiality(source, target, partial, partial_ratio)
+    if found is not None:
+        from .partial_init import partial_initial_map
+
+        return partial_initial_map(source, target, landmarks, found, k, values, descriptor, w_lap, w_slant)
     use_orient = orientation and w_orient > 0
     terms = fit_terms(source, target, landmarks, k, descriptor, values, w_comm > 0, use_orient)
     t_desc = terms.descriptor_seconds
@@ -232,4 +246,5 @@ def descriptor_fmap(
             p2p[lm_N] = lm_M  # every landmark pair holds in the initial map too
         return p2p
 
+    info["partial"] = None
     return InitialMap(C=C, info=info, dense=dense)

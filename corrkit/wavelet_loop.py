@@ -220,6 +220,8 @@ class WaveletLoop:
     after step 0, each step of the schedule and each smooth step; see the module docstring.
     """
 
+    bases_type = WaveletBases  # partial matching substitutes bases with part-aware marginals
+
     def __init__(self, source, target, init: InitialMap, schedule: list[tuple[int, int]], settings: LoopSettings,
                  kM_all: int | None = None):
         self.source, self.target, self.init = source, target, init
@@ -260,10 +262,16 @@ class WaveletLoop:
         chosen = solver or (self.dense_solver if dense else self.settings.solver)
         terms = b.pair.lm_dense if dense else b.pair.lm_work
         if terms is None:
-            return chosen.match(X, Y, *b.marginals(dense), candidates)
-        p2p, self.residuals = terms.match(X, Y, Cf.shape[0],
-                                          lambda X, Y: chosen.match(X, Y, *b.marginals(dense), candidates), spectral)
+            p2p = chosen.match(X, Y, *b.marginals(dense), candidates)
+        else:
+            p2p, self.residuals = terms.match(X, Y, Cf.shape[0],
+                                              lambda X, Y: chosen.match(X, Y, *b.marginals(dense), candidates),
+                                              spectral)
+        self.matched(X[:, :spectral], Y[:, :spectral], p2p, dense)
         return p2p
+
+    def matched(self, X: np.ndarray, Y: np.ndarray, p2p: np.ndarray, dense: bool) -> None:
+        """Called after every pointwise step with its spectral rows and result (a hook for partial matching)."""
 
     def _dense_map(self, C: np.ndarray, info: dict) -> np.ndarray:
         """The dense map of a sampled state (its landmark residuals replace the working map's in ``info``)."""
@@ -296,7 +304,8 @@ class WaveletLoop:
         from .constraints import LandmarkConstraints
 
         landmarks = LandmarkConstraints.from_init(self.source, self.target, self.init, s.landmark_weight)
-        self.bases = WaveletBases(self.source, self.target, kM_all, kN_all, s.samples, s.seed, s.n_scales, landmarks)
+        self.bases = self.bases_type(self.source, self.target, kM_all, kN_all, s.samples, s.seed, s.n_scales,
+                                     landmarks)
         if self.smooth_steps:
             from .smooth_steps import cached_terms
             from .threads import in_background

@@ -3,6 +3,7 @@
 from corrkit.registry import Needs, Param, PluginSpec
 
 from .descriptors import DESCRIPTOR_FILE, DESCRIPTOR_K, LANDMARK_ENERGIES, N_DESCRIPTORS, SUBSAMPLE
+from .partial_params import PARTIAL, PARTIAL_RATIO
 
 MANIFEST = [
     PluginSpec(
@@ -49,6 +50,10 @@ MANIFEST = [
                   "search: number of sign hypotheses besides the plain fit (32 = all signs of eigenfunctions "
                   "2-6)", low=1, high=256),
             Param("seed", "int", 0, "search: seed of the farthest-point samples", low=0),
+            PARTIAL,
+            PARTIAL_RATIO,
+            Param("w_slant", "float", 1.0,
+                  "partial matching: weight of the slanted-diagonal penalty on C (Rodola et al. 2017)", low=0.0),
         ),
         # 50: the hypothesis search refines on samples up to 50 eigenfunctions (corrkit.hypotheses.SEARCH_K_END)
         needs=Needs(eigenpairs=("k", "descriptor_k", 50), plugins=(("descriptor", "descriptor"),)),

@@ -4,6 +4,7 @@ from dataclasses import replace
 
 from corrkit.registry import Needs, Param, PluginSpec
 
+from .partial_params import PARTIAL, PARTIAL_RATIO
 from .refiners import LANDMARK_WEIGHT
 
 _SAMPLES = Param(
@@ -102,6 +103,8 @@ MANIFEST = [
                   "smooth steps: search each match among this many source vertices nearest in space to the "
                   "smoothed image (0: among all; a local search, much faster at scale)", low=0, high=10000),
             LANDMARK_WEIGHT,
+            PARTIAL,
+            PARTIAL_RATIO,
         ),
         needs=Needs(eigenpairs=("k_max",)),
         retired=_RETIRED_IFM,

@@ -35,7 +35,8 @@ def _spec(*params, target="corrkit.refine:zoomout_refiner"):
 
 _ZOOMOUT = (Param("k_max", "int", 100, "h"), Param("k_step", "int", 1, "h"),
             Param("samples", "int", None, "h", optional=True), Param("seed", "int", 0, "h"),
-            Param("landmark_weight", "float", 10.0, "h"))
+            Param("landmark_weight", "float", 10.0, "h"),
+            Param("partial", "str", "auto", "h"), Param("partial_ratio", "float", None, "h", optional=True))
 
 
 def test_check_signature_reports_each_kind_of_disagreement():
@@ -47,7 +48,7 @@ def test_check_signature_reports_each_kind_of_disagreement():
     assert check_signature(wrong_type) == [
         "refiner 'test': parameter 'k_max' is declared with default 100.0 but corrkit.refine:zoomout_refiner has 100",
         "refiner 'test': parameter 'k_max' is declared float but corrkit.refine:zoomout_refiner annotates it int"]
-    missing = _spec(*_ZOOMOUT[:3], _ZOOMOUT[4])
+    missing = _spec(*_ZOOMOUT[:3], *_ZOOMOUT[4:])
     assert check_signature(missing) == [
         "refiner 'test': argument 'seed' of corrkit.refine:zoomout_refiner is not declared"]
     unknown = _spec(*_ZOOMOUT, Param("k_min", "int", 3, "h"))
