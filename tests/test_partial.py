@@ -1,0 +1,203 @@
+"""Partial shapes end to end: a plane cut matched against its full shape, and ``-1`` (no counterpart)
+through every writer and reader (map files, file order, reverse maps, PLY colours, sessions, CLI).
+
+The shape is the bumpy torus of ``tests/meshes.py`` (no intrinsic symmetry; 800 vertices, mean
+edge length about 0.041 sqrt(area)), cut by a plane to 70 % of its area with
+:func:`corrkit.derive.cut_by_plane`, which keeps the index map to the full shape (the ground truth).
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import warnings
+
+import numpy as np
+import pytest
+from meshes import bumpy_torus, write_off
+
+from corrkit.shape import Shape
+
+
+@pytest.fixture(scope="module")
+def cut_pair():
+    """``(full, part, kept, distances on full / sqrt(area), 4 landmark pairs [full, part])``."""
+    from corrkit.derive import cut_by_plane
+    from corrkit.evaluation import geodesic_solver
+
+    V, F = bumpy_torus(40, 20)
+    full = Shape(V, F, "full")
+    Vc, Fc, kept = cut_by_plane(V, F, 0.7, seed=0)
+    part = Shape(Vc, Fc, "part")
+    D = geodesic_solver(full).distances(np.arange(full.n_vertices)) / np.sqrt(full.area)
+    on_part = np.random.default_rng(0).choice(len(kept), 4, replace=False)
+    return full, part, kept, D, np.stack([kept[on_part], on_part], axis=1)
+
+
+def test_the_cut_keeps_its_index_map_and_area(cut_pair):
+    full, part, kept, _, _ = cut_pair
+    assert abs(part.area / full.area - 0.7) < 0.01
+    np.testing.assert_allclose(part.vertices, full.vertices[kept])
+    assert len(np.unique(kept)) == len(kept) == part.n_vertices
+
+
+@pytest.mark.parametrize("refiner", ["ifm", "zoomout"])
+def test_a_partial_target_against_its_full_shape_recovers_the_identity_on_the_kept_part(cut_pair, refiner):
+    """Partiality is detected (area ratio 0.70, the cut's boundary) and the kept part maps to itself:
+    mean geodesic error under one mean edge length, at least half of the vertices exactly."""
+    from corrkit.pipeline import run_match
+
+    full, part, kept, D, lm = cut_pair
+    edge = full.mean_edge_length / np.sqrt(full.area)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        result = run_match(full, part, lm, "fmap", None, refiner, None, threads=1)
+    assert result.final.info.get("partial") == "target"
+    p2p = result.p2p
+    assert (p2p >= 0).all()  # a partial target: every vertex of the part has a counterpart
+    assert D[kept, p2p].mean() < edge, (D[kept, p2p].mean(), edge)
+    assert (p2p == kept).mean() > 0.5
+
+
+def test_a_partial_source_marks_the_missing_region_minus_one(cut_pair):
+    """The full shape as target: vertices cut away from the source get -1 (precision >= 0.8,
+    recall >= 0.9), and the others map to themselves within one edge length on average."""
+    from corrkit.pipeline import run_match
+
+    full, part, kept, D, lm = cut_pair
+    edge = full.mean_edge_length / np.sqrt(full.area)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        result = run_match(part, full, lm[:, ::-1], "fmap", None, "ifm", None, threads=1)
+    assert result.final.info.get("partial") == "source"
+    p2p = result.p2p
+    has = np.zeros(full.n_vertices, bool)
+    has[kept] = True
+    marked = p2p < 0
+    assert (marked & ~has).sum() / marked.sum() >= 0.8
+    assert (marked & ~has).sum() / (~has).sum() >= 0.9
+    ok = has & ~marked
+    assert D[np.flatnonzero(ok), kept[p2p[ok]]].mean() < edge
+
+
+def test_plain_matching_ignores_partiality_when_told(cut_pair):
+    """``partial=off`` gives the complete-shape methods: no -1 and no partial record."""
+    from corrkit.pipeline import run_match
+
+    full, part, _, _, lm = cut_pair
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        result = run_match(part, full, lm[:, ::-1], "fmap", {"partial": "off"}, "zoomout", {"partial": "off"},
+                           threads=1)
+    assert (result.p2p >= 0).all() and not result.final.info.get("partial")
+
+
+# -- -1 through every writer and reader -------------------------------------------------------------
+
+
+@pytest.fixture()
+def files(tmp_path):
+    """The torus (source file has a duplicated and an isolated vertex, so cleaning changes the
+    order) and a map with -1 at every third target vertex."""
+    V, F = bumpy_torus(24, 12)
+    n = len(V)
+    V2 = np.vstack([V, V[5], [[4.0, 4.0, 4.0]]])
+    F2 = F.copy()
+    face = int(np.flatnonzero((F == 5).any(axis=1))[0])
+    F2[face][F2[face] == 5] = n
+    write_off(tmp_path / "src.off", V2, F2)
+    write_off(tmp_path / "tgt.off", V, F)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        S, T = Shape.load(tmp_path / "src.off"), Shape.load(tmp_path / "tgt.off")
+    p2p = np.roll(np.arange(T.n_vertices), 3) % S.n_vertices
+    p2p[::3] = -1
+    return S, T, p2p
+
+
+def test_minus_one_survives_map_files_in_both_bases_and_npy(files, tmp_path):
+    from corrkit.mapio import p2p_from_file_order, p2p_to_file_order, read_p2p, write_p2p
+
+    S, T, p2p = files
+    fo = p2p_to_file_order(p2p, S, T)
+    assert (fo == -1).sum() == (p2p == -1).sum() and fo.max() < S.n_file_vertices
+    np.testing.assert_array_equal(p2p_from_file_order(fo, S, T), p2p)
+    for one_based in (False, True):
+        path = write_p2p(tmp_path / f"m{int(one_based)}.txt", fo, one_based=one_based)
+        text = path.read_text()
+        assert "# -1: no counterpart" in text
+        rows = np.loadtxt(path, dtype=np.int64)
+        assert (rows == -1).sum() == (fo == -1).sum() and rows[rows >= 0].min() >= int(one_based)
+        np.testing.assert_array_equal(read_p2p(path, T.n_file_vertices, S.n_file_vertices), fo)
+    np.testing.assert_array_equal(read_p2p(write_p2p(tmp_path / "m.npy", fo), T.n_file_vertices), fo)
+    # a plain 1-based list (no header) keeps -1 too
+    (tmp_path / "plain.txt").write_text("\n".join(str(v + 1 if v >= 0 else -1) for v in fo))
+    np.testing.assert_array_equal(read_p2p(tmp_path / "plain.txt", one_based=True), fo)
+    with pytest.raises(Exception, match="outside|negative"):
+        (tmp_path / "bad.txt").write_text("-2\n" + "0\n" * (len(fo) - 1))
+        read_p2p(tmp_path / "bad.txt")
+
+
+def test_minus_one_survives_exports_and_sessions(files, tmp_path):
+    from test_export import _read_ply
+
+    from corrkit.export import UNMATCHED_GREY, MatchBundle, bundle_from_session, export_all, read_session
+    from corrkit.mapio import p2p_to_file_order, read_p2p
+
+    S, T, p2p = files
+    bundle = MatchBundle(S, T, p2p, np.eye(4), [[0, 1]], ["a"], "fmap", {}, "ifm", {})
+    out = tmp_path / "exp"
+    export_all(bundle, out, one_based=True)
+    fo = p2p_to_file_order(p2p, S, T)
+    np.testing.assert_array_equal(read_p2p(out / "src--tgt_target_to_source.txt"), fo)
+    np.testing.assert_array_equal(np.load(out / "src--tgt_target_to_source.npy"), fo)
+    rev = np.load(out / "src--tgt_source_to_target.npy")  # from the matched target vertices only
+    assert (rev[S.removed] == -1).all() if S.removed.any() else (rev >= 0).all()
+    matched_t = set(np.flatnonzero(fo >= 0).tolist())
+    assert set(rev[rev >= 0].tolist()) <= matched_t
+    _, _, colors = _read_ply(out / "src--tgt_target.ply")
+    grey = np.all(np.abs(colors[:, :3] - UNMATCHED_GREY) < 0.01, axis=1)
+    np.testing.assert_array_equal(grey, fo == -1)
+    s = read_session(out / "src--tgt_session.json")
+    np.testing.assert_array_equal(s.p2p_file, fo)
+    np.testing.assert_array_equal(bundle_from_session(s).p2p, p2p)
+
+
+def _cli(*args):
+    env = {**os.environ, "QT_QPA_PLATFORM": "offscreen", "OMP_NUM_THREADS": "1"}
+    return subprocess.run([sys.executable, "-m", "corrkit.cli", *map(str, args)], capture_output=True, text=True,
+                          env=env)
+
+
+def test_minus_one_through_the_cli_match_export_and_ground_truth(cut_pair, tmp_path):
+    """corrkit match of a partial source onto its full shape: the map file, the exports and the
+    session carry the same -1 lines, and ``corrkit export`` of the session writes them again; a
+    ground truth with -1 lines (no counterpart) is read and scored on the other lines."""
+    from corrkit.export import read_session
+    from corrkit.landmarks import write_landmarks
+    from corrkit.mapio import read_p2p, write_p2p
+
+    full, part, kept, _, lm = cut_pair
+    write_off(tmp_path / "part.off", part.vertices, part.faces)
+    write_off(tmp_path / "full.off", full.vertices, full.faces)
+    write_landmarks(tmp_path / "lm.txt", lm[:, ::-1], ["a", "b", "c", "d"])
+    gt = -np.ones(full.n_vertices, np.int64)
+    gt[kept] = np.arange(len(kept))
+    write_p2p(tmp_path / "gt.txt", gt)
+    out, ses, exp = tmp_path / "map.txt", tmp_path / "s.json", tmp_path / "exp"
+    r = _cli("match", tmp_path / "part.off", tmp_path / "full.off", "--landmarks", tmp_path / "lm.txt",
+             "--gt", tmp_path / "gt.txt", "--refine", "ifm", "--out", out, "--export", exp, "--session", ses,
+             "--threads", "1", "--quiet")
+    assert r.returncode == 0, r.stderr
+    got = read_p2p(out, full.n_vertices, part.n_vertices)
+    assert (got == -1).sum() > 0.2 * full.n_vertices
+    assert (got[gt < 0] == -1).mean() > 0.9
+    np.testing.assert_array_equal(read_p2p(exp / "part--full_target_to_source.txt"), got)
+    np.testing.assert_array_equal(read_session(ses).p2p_file, got)
+    again = tmp_path / "again"
+    r = _cli("export", ses, again, "--only", "maps", "--one-based")
+    assert r.returncode == 0, r.stderr
+    lines = [ln for ln in (again / "part--full_target_to_source.txt").read_text().splitlines() if ln[:1] != "#"]
+    assert lines.count("-1") == (got == -1).sum()
+    np.testing.assert_array_equal(read_p2p(again / "part--full_target_to_source.txt"), got)
