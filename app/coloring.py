@@ -67,13 +67,15 @@ class ErrorValues:
 
     @property
     def mean(self) -> float:
-        """Mean over the ground-truth rows."""
-        return float(np.mean(self.errors))
+        """Mean over the ground-truth rows (those whose target vertex is matched: a partial map's
+        ``-1`` rows have no error)."""
+        ok = np.isfinite(self.errors)
+        return float(np.mean(self.errors[ok])) if ok.any() else float("nan")
 
     @property
     def count(self) -> int:
-        """Number of ground-truth rows."""
-        return len(self.errors)
+        """Number of ground-truth rows with an error."""
+        return int(np.isfinite(self.errors).sum())
 
 
 class ColouringEvents(SignalGroup):
@@ -243,6 +245,10 @@ class Colouring:
                     self._pending_key = self._key()
                     self._start_error_task(self._pending_key)
             if colors is not None:
+                if self.mode != "plain" and dm is not None:  # a partial map's unmatched targets: grey
+                    from .point_render import unmatched_grey
+
+                    colors = (colors[0], unmatched_grey(colors[1], dm))
                 self.source_view_colors, self.target_view_colors = colors
                 self.events.colors.emit()
         self._emit_legend()
@@ -259,7 +265,7 @@ class Colouring:
                     "correspondence",
                     "Source coloured by position (principal axes → red, green, blue). Each target point takes "
                     "the colour of its matched source point, so equal colours mean matched. "
-                    f"Map: {m.display_map_label}." + lm_note,
+                    f"Map: {m.display_map_label}." + _unmatched_note(m.display_map) + lm_note,
                 )
             return Legend(
                 "correspondence",
@@ -298,6 +304,12 @@ class Colouring:
         self.errors = None
         self._spread = None
         self.source_view_colors = self.target_view_colors = None
+
+
+def _unmatched_note(p2p: np.ndarray) -> str:
+    """The legend's words for a partial map's unmatched target vertices ("" when there are none)."""
+    n = int((np.asarray(p2p) < 0).sum())
+    return f" Grey: {n} target vertices with no counterpart (a partial match)." if n else ""
 
 
 def make_error_values(key: tuple, errors: np.ndarray, gt_target: np.ndarray, n_target: int,

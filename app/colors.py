@@ -54,8 +54,12 @@ def landmark_color(i: int) -> np.ndarray:
 
 
 def pull_back(source_colors: np.ndarray, p2p: np.ndarray) -> np.ndarray:
-    """Target colours from source colours through ``p2p`` (``p2p[j]`` = source of target ``j``)."""
-    return np.asarray(source_colors)[np.asarray(p2p, dtype=np.int64)]
+    """Target colours from source colours through ``p2p`` (``p2p[j]`` = source of target ``j``);
+    ``-1`` (no counterpart, a partial map) is grey (:func:`corrkit_app.point_render.unmatched_grey`)."""
+    from .point_render import unmatched_grey
+
+    p2p = np.asarray(p2p, dtype=np.int64)
+    return unmatched_grey(np.asarray(source_colors)[np.maximum(p2p, 0)], p2p)
 
 
 def error_colormap(t: np.ndarray) -> np.ndarray:

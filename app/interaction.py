@@ -212,7 +212,10 @@ class Interaction:
                 parts.append(f"(nearest preimage; it maps to source {m.file_index(SOURCE, int(m.display_map[t]))})")
         else:
             parts.append(f"target vertex {m.file_index(TARGET, t)}")
-            parts.append(f"→ source vertex {m.file_index(SOURCE, s)}" if s is not None else "(no map: no match)")
+            if s is not None:
+                parts.append(f"→ source vertex {m.file_index(SOURCE, s)}")
+            else:
+                parts.append("(no map: no match)" if m.display_map is None else "→ no counterpart (unmatched part)")
         if m.gt is not None and t is not None and m.display_map is not None:
             if self.pick_error is not None:
                 parts.append(f"· geodesic error {self.pick_error:.4f} √area")
@@ -305,10 +308,10 @@ class Interaction:
         if self.tasks is None or self.pick is None or m.gt is None or m.display_map is None:
             return
         t = self.pick.target
-        if t is None:
+        if t is None or m.display_map[t] < 0:  # unmatched (a partial map): no error to show
             return
         true_s = m.gt.source_for_target(t)
-        if true_s is None:
+        if true_s is None or true_s < 0:
             return
         src, p2p, pick = m.source, m.display_map, self.pick
 

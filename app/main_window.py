@@ -236,8 +236,10 @@ class MainWindow(QMainWindow):
         for side, shape in enumerate((res.source, res.target)):
             view = self.views[side]
             view.title = f"{SIDE_NAMES[side].capitalize()}: {shape.path.name if shape.path else shape.name}"
-            view.info = f"{shape.n_vertices} vertices"
-            view.set_shape(shape.vertices, shape.faces, np.broadcast_to(_colors.NEUTRAL, (shape.n_vertices, 3)))
+            cloud = shape.is_point_cloud  # drawn as points (corrkit_app.point_render)
+            view.info = f"{shape.n_vertices} {'points' if cloud else 'vertices'}"
+            view.set_shape(shape.vertices, None if cloud else shape.faces,
+                           np.broadcast_to(_colors.NEUTRAL, (shape.n_vertices, 3)), shape.normals if cloud else None)
         home = home_rotation(res.source.vertices)
         for view in self.views:
             view.set_home_rotation(home)
@@ -438,6 +440,11 @@ class MainWindow(QMainWindow):
         for v in self.views:
             v.set_lit(on)
         self._schedule_autosave()
+
+    def scale_points(self, factor: float) -> None:
+        """Point clouds' points ``factor`` times larger in both views (View > Larger/Smaller points)."""
+        for v in self.views:
+            v.set_point_size(v.point_size * float(factor))
 
     # ------------------------------------------------------------------------------------------
     # autosave

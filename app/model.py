@@ -144,12 +144,13 @@ class SessionModel:
             signal.emit()
 
     def set_map(self, p2p: np.ndarray | None, label: str = "") -> None:
-        """Set the current pointwise map (cleaned indices, ``p2p[j]`` = source of target ``j``); not undoable."""
+        """Set the current pointwise map (cleaned indices, ``p2p[j]`` = source of target ``j``, ``-1``
+        where a partial map has no counterpart); not undoable."""
         if p2p is not None:
             p2p = np.asarray(p2p, dtype=np.int64)
             if self.target is None or len(p2p) != self.target.n_vertices:
                 raise MapError("the map does not have one entry per target vertex")
-            if len(p2p) and (p2p.min() < 0 or p2p.max() >= self.source.n_vertices):
+            if len(p2p) and (p2p.min() < -1 or p2p.max() >= self.source.n_vertices):
                 raise MapError("the map refers to source vertices that do not exist")
         self.p2p, self.map_label, self._inverse = p2p, label if p2p is not None else "", None
         self.events.map.emit()
@@ -210,14 +211,15 @@ class SessionModel:
         return self._inverse
 
     def match_of_target(self, j: int) -> int | None:
-        """Source vertex (cleaned) matched to target vertex ``j`` by the displayed map."""
+        """Source vertex (cleaned) matched to target vertex ``j`` by the displayed map (None without a
+        map, or where a partial map has no counterpart: ``-1``)."""
         m = self.display_map
-        return None if m is None else int(m[j])
+        return None if m is None or int(m[j]) < 0 else int(m[j])
 
     def match_of_source(self, i: int) -> int | None:
         """Target vertex (cleaned) matched to source vertex ``i`` (inverse map / nearest preimage)."""
         inv = self.inverse()
-        return None if inv is None else int(inv[i])
+        return None if inv is None or int(inv[i]) < 0 else int(inv[i])
 
     def file_index(self, side: int, clean_idx: int) -> int:
         """The file vertex index of cleaned vertex ``clean_idx`` on side 0 (source) or 1 (target)."""

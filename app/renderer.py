@@ -55,6 +55,8 @@ class Scene:
     markers: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None  # positions, colours, radii
     wireframe: bool = False
     lit: bool = True
+    normals: np.ndarray | None = None  # a point cloud's (faces None)
+    point_size: float = 4.0
 
 
 class Renderer:
@@ -114,22 +116,36 @@ class Renderer:
         self.vis.clear_geometries()
         self.mesh = None
         self.markers = None
-        self.scene = Scene(wireframe=self.scene.wireframe, lit=self.scene.lit)
+        self.scene = Scene(wireframe=self.scene.wireframe, lit=self.scene.lit, point_size=self.scene.point_size)
 
     def load_scene(self, scene: Scene) -> None:
         """Show what ``scene`` describes (the mesh, its colours, the markers and the options)."""
         self.clear()
         self.set_wireframe(scene.wireframe)
         self.set_lit(scene.lit)
+        self.set_point_size(scene.point_size)
         if scene.vertices is not None:
-            self.set_mesh(scene.vertices, scene.faces, scene.colors)
+            self.set_mesh(scene.vertices, scene.faces, scene.colors, scene.normals)
             if scene.markers is not None:
                 self.set_markers(*scene.markers)
 
-    def set_mesh(self, vertices: np.ndarray, faces: np.ndarray, colors: np.ndarray) -> None:
-        """Show a new mesh (replacing everything) with per-vertex ``colors (n, 3)`` in [0, 1]."""
+    def set_mesh(self, vertices: np.ndarray, faces: np.ndarray | None, colors: np.ndarray,
+                 normals: np.ndarray | None = None) -> None:
+        """Show a new mesh (replacing everything) with per-vertex ``colors (n, 3)`` in [0, 1].
+
+        ``faces`` None: a point cloud with ``normals`` (:mod:`corrkit_app.point_render`).
+        """
         o3d = self._o3d
         self.clear()
+        if faces is None:
+            from .point_render import cloud_normals, point_cloud_geometry
+
+            normals = cloud_normals(vertices, normals)
+            self.mesh = point_cloud_geometry(vertices, colors, normals)
+            self.vis.add_geometry(self.mesh, reset_bounding_box=True)
+            self.scene.vertices, self.scene.faces, self.scene.colors = vertices, None, colors
+            self.scene.normals = normals
+            return
         m = o3d.geometry.TriangleMesh(
             o3d.utility.Vector3dVector(np.ascontiguousarray(vertices, dtype=np.float64)),
             o3d.utility.Vector3iVector(np.ascontiguousarray(faces, dtype=np.int32)),
@@ -149,7 +165,12 @@ class Renderer:
         """Recolour the mesh in place."""
         if self.mesh is None:
             return
-        self.mesh.vertex_colors = self._o3d.utility.Vector3dVector(np.ascontiguousarray(colors, dtype=np.float64))
+        if self.scene.faces is None:  # a point cloud
+            from .point_render import set_cloud_colors
+
+            set_cloud_colors(self.mesh, colors)
+        else:
+            self.mesh.vertex_colors = self._o3d.utility.Vector3dVector(np.ascontiguousarray(colors, dtype=np.float64))
         self.vis.update_geometry(self.mesh)
         self.scene.colors = colors
 
@@ -181,6 +202,13 @@ class Renderer:
         """Overlay the triangle edges."""
         self.vis.get_render_option().mesh_show_wireframe = bool(on)
         self.scene.wireframe = bool(on)
+
+    def set_point_size(self, pixels: float) -> None:
+        """Size of a point cloud's points, in pixels of the Visualizer's frame."""
+        from .point_render import clamp_point_size
+
+        self.scene.point_size = clamp_point_size(pixels)
+        self.vis.get_render_option().point_size = self.scene.point_size
 
     def set_lit(self, on: bool) -> None:
         """Shaded (True) or exact flat vertex colours (False)."""
@@ -238,6 +266,9 @@ def release(renderer: Renderer) -> None:
         renderer.clear()
         renderer.set_wireframe(False)
         renderer.set_lit(True)
+        from .point_render import DEFAULT_POINT_SIZE
+
+        renderer.set_point_size(DEFAULT_POINT_SIZE)
         _in_use.discard(id(renderer))
 
 

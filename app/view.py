@@ -131,15 +131,23 @@ class MeshView(QWidget):
         self.request_render()
 
     # --- content ----------------------------------------------------------------------------------
-    def set_shape(self, vertices: np.ndarray, faces: np.ndarray, colors: np.ndarray) -> None:
-        """Show a new mesh and frame it."""
+    def set_shape(self, vertices: np.ndarray, faces: np.ndarray | None, colors: np.ndarray,
+                  normals: np.ndarray | None = None) -> None:
+        """Show a new mesh and frame it; ``faces`` None shows a point cloud (with ``normals`` when
+        given, else estimated; :mod:`corrkit_app.point_render`)."""
         self.fit_renderer()
         self.vertices = np.asarray(vertices, dtype=np.float64)
         self._normals = None
-        self._faces = np.asarray(faces, dtype=np.int64)
-        self.renderer.set_mesh(self.vertices, faces, colors)
+        self._faces = None if faces is None else np.asarray(faces, dtype=np.int64)
+        self.renderer.set_mesh(self.vertices, faces, colors, normals)
         self._colors = np.asarray(colors).copy()
-        self.picker = Picker(self.vertices, faces)
+        if faces is None:
+            from .point_render import PointPicker
+
+            self._normals = self.renderer.scene.normals
+            self.picker = PointPicker(self.vertices, self._normals)
+        else:
+            self.picker = Picker(self.vertices, faces)
         self.camera.fit(self.vertices)
         self.marker_radius = 0.012 * self.camera.radius * 2
         self._labels = []
@@ -188,6 +196,27 @@ class MeshView(QWidget):
         self.renderer.set_wireframe(on)
         self.request_render()
 
+    @property
+    def is_point_cloud(self) -> bool:
+        """True when the view shows a point cloud (a shape without faces)."""
+        return self.vertices is not None and self._faces is None
+
+    @property
+    def point_size(self) -> float:
+        """Point size of a point cloud, in pixels."""
+        if self.renderer is None:
+            from .point_render import DEFAULT_POINT_SIZE
+
+            return DEFAULT_POINT_SIZE
+        return self.renderer.scene.point_size
+
+    def set_point_size(self, pixels: float) -> None:
+        """Draw a point cloud's points ``pixels`` wide (kept within the allowed range)."""
+        if self.renderer is None:
+            self.fit_renderer()
+        self.renderer.set_point_size(pixels)
+        self.request_render()
+
     def set_lit(self, on: bool) -> None:
         """Shaded or flat colours."""
         if self.renderer is None:
@@ -196,7 +225,7 @@ class MeshView(QWidget):
         self.request_render()
 
     def vertex_normal(self, v: int) -> np.ndarray:
-        """The unit normal at cleaned vertex ``v`` (area-weighted over its faces)."""
+        """The unit normal at cleaned vertex ``v`` (area-weighted over its faces; a point cloud's own)."""
         if self._normals is None:
             V, F = self.vertices, self._faces
             fn = np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]])

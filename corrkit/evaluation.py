@@ -298,7 +298,7 @@ def geodesic_errors(
     ``d_M(gt_source[k], p2p[gt_target[k]]) / sqrt(area(M))``. Distances on the source come from
     ``distances``: an ``(m, m)`` all-pairs array, or a :class:`HeatGeodesics`; if omitted, the
     cached :func:`all_pairs_geodesics` of ``source`` (a ``Shape``) is used. ``area`` defaults to
-    ``source.area``.
+    ``source.area``. A line whose target vertex is unmatched (``-1`` in a partial map) gets NaN.
     """
     p2p = np.asarray(p2p, dtype=np.int64)
     gt_source = np.asarray(gt_source, dtype=np.int64)
@@ -314,12 +314,16 @@ def geodesic_errors(
             raise ValueError("give the source shape or a distance matrix")
         distances = all_pairs_geodesics(source)
     matched = p2p[gt_target]
+    unmatched = matched < 0
+    matched = np.maximum(matched, 0)  # the -1 lines are set to NaN below
     if isinstance(distances, HeatGeodesics):
         uniq, inv = np.unique(gt_source, return_inverse=True)
         rows = distances.distances(uniq)
         d = rows[inv, matched]
     else:
-        d = np.asarray(distances[gt_source, matched], dtype=np.float64)
+        d = np.array(distances[gt_source, matched], dtype=np.float64)
+    if unmatched.any():
+        d = np.where(unmatched, np.nan, d)
     return d / np.sqrt(area)
 
 
@@ -331,8 +335,10 @@ def mean_geodesic_error(
     distances: Any = None,
     area: float | None = None,
 ) -> float:
-    """Mean of :func:`geodesic_errors` (the standard FAUST_r error, unit: sqrt(area) of the source)."""
-    return float(np.mean(geodesic_errors(p2p, gt_source, gt_target, source, distances, area)))
+    """Mean of :func:`geodesic_errors` (the standard FAUST_r error, unit: sqrt(area) of the source)
+    over the matched lines (NaN when none is)."""
+    e = geodesic_errors(p2p, gt_source, gt_target, source, distances, area)
+    return float(np.nanmean(e)) if np.isfinite(e).any() else float("nan")
 
 
 def per_vertex_error(errors: np.ndarray, gt_target: np.ndarray, n_target: int) -> np.ndarray:
