@@ -37,6 +37,18 @@ def clamp_point_size(size: float) -> float:
     return float(min(max(float(size), POINT_SIZE_RANGE[0]), POINT_SIZE_RANGE[1]))
 
 
+def fitted_point_size(camera, vertices: np.ndarray, spacing: float, cover: float = 1.3,
+                      limit: float = 12.0) -> float:
+    """Point size (pixels) that makes points ``cover`` times their mean ``spacing`` wide on screen at
+    the cloud's centre through ``camera`` (an :class:`~corrkit_app.camera.OrbitCamera`), at most ``limit``.
+
+    Smaller points leave gaps through which the back of the cloud shows (dark speckles when lit).
+    """
+    c = np.asarray(vertices, dtype=np.float64).mean(axis=0)
+    px, _ = camera.project(np.stack([c, c + float(spacing) * camera.R[0]]))
+    return clamp_point_size(min(cover * float(np.linalg.norm(px[1] - px[0])), limit))
+
+
 def cloud_normals(vertices: np.ndarray, normals: np.ndarray | None = None) -> np.ndarray:
     """Unit normals of a cloud: ``normals`` when given and valid, else PCA normals oriented outward
     (:func:`corrkit.pointcloud.estimate_normals`, as the core uses for matching)."""

@@ -150,6 +150,10 @@ class MeshView(QWidget):
             self.picker = Picker(self.vertices, faces)
         self.camera.fit(self.vertices)
         self.marker_radius = 0.012 * self.camera.radius * 2
+        if faces is None:  # points about as wide as their spacing on screen, so the back shows through less
+            from .point_render import fitted_point_size
+
+            self.renderer.set_point_size(fitted_point_size(self.camera, self.vertices, self.picker.spacing))
         self._labels = []
         self.request_render()
 

@@ -260,11 +260,29 @@ def map_confidence(source, target, p2p: np.ndarray, C: np.ndarray | None = None,
     ``p2p (n,)`` target -> source (cleaned indices), ``C`` its functional map (optional),
     ``landmarks`` ``(l, 2)`` the pinned pairs (their vertices get confidence 1), ``history`` the
     dense maps of the last steps. ``model`` defaults to :data:`MODEL`. See the module docstring.
+
+    A partial map's unmatched target vertices (``-1``) get confidence 0; the signals are computed
+    with each of them standing in for its nearest matched target vertex (so neighbourhood signals
+    stay defined) and the history's ``-1`` entries filled the same way.
     """
     model = model or MODEL
     names = [n for n, c in model.coefficients.items() if c]
+    p2p = np.asarray(p2p, dtype=np.int64)
+    unmatched = p2p < 0
+    if unmatched.any():
+        if unmatched.all():
+            return np.zeros(len(p2p))
+        from scipy.spatial import cKDTree
+
+        hit = np.flatnonzero(~unmatched)
+        stand_in = np.arange(len(p2p))
+        stand_in[unmatched] = hit[cKDTree(target.vertices[hit]).query(target.vertices[unmatched])[1]]
+        p2p = p2p[stand_in]
+        history = [np.asarray(h)[stand_in] if np.shape(h) == p2p.shape else h for h in history]
+        history = [np.where(np.asarray(h) < 0, p2p, h) for h in history]
     raw = confidence_features(source, target, p2p, C, landmarks, history, which=names)
     conf = model(smooth_signals(target, raw))
     if landmarks is not None and len(landmarks):
         conf[np.asarray(landmarks)[:, 1]] = 1.0
+    conf[unmatched] = 0.0
     return np.clip(conf, 0.0, 1.0)

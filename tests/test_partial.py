@@ -201,3 +201,16 @@ def test_minus_one_through_the_cli_match_export_and_ground_truth(cut_pair, tmp_p
     lines = [ln for ln in (again / "part--full_target_to_source.txt").read_text().splitlines() if ln[:1] != "#"]
     assert lines.count("-1") == (got == -1).sum()
     np.testing.assert_array_equal(read_p2p(again / "part--full_target_to_source.txt"), got)
+
+
+def test_confidence_of_a_partial_map_is_zero_where_unmatched(cut_pair):
+    """map_confidence accepts -1 (no counterpart): 0 there, in [0, 1] elsewhere, landmarks at 1."""
+    from corrkit.confidence import map_confidence
+
+    full, part, kept, _, lm = cut_pair
+    p2p = -np.ones(full.n_vertices, np.int64)
+    p2p[kept] = np.arange(len(kept))
+    conf = map_confidence(part, full, p2p, landmarks=lm[:, ::-1])
+    unmatched = p2p < 0
+    assert (conf[unmatched] == 0).all() and np.isfinite(conf).all()
+    assert conf[~unmatched].mean() > 0.3 and (conf[lm[:, 0]] == 1).all()
