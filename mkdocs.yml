@@ -35,6 +35,7 @@ nav:
       - Batch matching and Dask clusters: batch.md
       - Reliability: reliability.md
       - Scale invariance and degenerate maps: scale_invariance.md
+      - Point clouds and partial shapes: point_clouds.md
   - Method notes: method.md
   - Results:
       - results.md

@@ -1,0 +1,121 @@
+"""Markdown tables of the point-cloud, robust-Laplacian and partial-shape benchmarks (docs/point_clouds.md).
+
+Reads the JSON lines of :mod:`point_clouds` (test and training pairs) and :mod:`partial_shapes`
+and prints the tables; errors are means over pairs of the per-pair mean geodesic error, x 1000
+sqrt(area) of the source (the unit of docs/results.md), times are medians.
+
+    python benchmarks/point_clouds_report.py
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+RESULTS = Path(__file__).resolve().parent / "results"
+MESH_REFERENCE = 15.2  # docs/results.md: IFM (default), 45 test pairs, 5 landmarks
+LABELS = {"mesh": "mesh, cotan Laplacian", "mesh_robust": "mesh, robust Laplacian",
+          "vertices": "vertices as a point cloud", "resampled": "resampled cloud (5k, σ = 0.5 %)"}
+
+
+def _rows(name: str) -> list[dict]:
+    path = RESULTS / name
+    return [json.loads(line) for line in path.read_text().splitlines()] if path.is_file() else []
+
+
+def _by(rows: list[dict], key: str) -> dict[str, dict[tuple[int, int], dict]]:
+    out: dict[str, dict[tuple[int, int], dict]] = {}
+    for r in rows:
+        out.setdefault(r[key], {})[(r["source"], r["target"])] = r
+    return out
+
+
+def clouds_table(rows: list[dict]) -> str:
+    """Per variant on the pairs every variant has: error, ratio to meshes, eigenbasis and match times."""
+    v = _by(rows, "variant")
+    if "mesh" not in v:
+        return "(no results)\n"
+    common = set.intersection(*(set(d) for d in v.values()))
+    mesh = np.mean([v["mesh"][p]["mean"] for p in common]) * 1000
+    lines = [f"{len(common)} pairs.\n", "| input | mean error | median of pair means | / mesh (this run) | "
+             "/ 15.2 | eigenbasis s per shape | Laplacian s per shape | match s per pair |",
+             "|---|---|---|---|---|---|---|---|"]
+    for name in ("mesh", "mesh_robust", "vertices", "resampled"):
+        if name not in v:
+            continue
+        d = [v[name][p] for p in sorted(common)]
+        e = np.array([r["mean"] for r in d]) * 1000
+        eig = np.median([t for r in d for t in r["eigenbasis_s"]])
+        lap = np.median([t for r in d for t in r["laplacian_s"]])
+        match = np.median([r["match_s"] for r in d])
+        lines.append(f"| {LABELS[name]} | {e.mean():.1f} | {np.median(e):.1f} | {e.mean() / mesh:.2f} | "
+                     f"{e.mean() / MESH_REFERENCE:.2f} | {eig:.2f} | {lap:.2f} | {match:.1f} |")
+    return "\n".join(lines) + "\n"
+
+
+def laplacian_table(sets: dict[str, list[dict]]) -> str:
+    """Cotan against robust: mesh cotan, mesh robust, vertex cloud (robust point-cloud Laplacian)."""
+    lines = ["| pairs | n | mesh cotan | mesh robust | robust better on | vertex cloud (robust) |",
+             "|---|---|---|---|---|---|"]
+    for label, rows in sets.items():
+        v = _by(rows, "variant")
+        if not {"mesh", "mesh_robust"} <= set(v):
+            continue
+        keys = set(v["mesh"]) & set(v["mesh_robust"]) & set(v.get("vertices", v["mesh"]))
+        c = np.array([v["mesh"][p]["mean"] for p in sorted(keys)]) * 1000
+        r = np.array([v["mesh_robust"][p]["mean"] for p in sorted(keys)]) * 1000
+        pc = (f"{np.mean([v['vertices'][p]['mean'] for p in keys]) * 1000:.1f}" if "vertices" in v else "–")
+        lines.append(f"| {label} | {len(keys)} | {c.mean():.1f} | {r.mean():.1f} | {int((r < c).sum())} of "
+                     f"{len(keys)} | {pc} |")
+    return "\n".join(lines) + "\n"
+
+
+def partial_tables(rows: list[dict], full: list[dict]) -> str:
+    """Partial targets (kept-part error against the full pair's) and partial sources (-1 precision/recall)."""
+    runs = _by(rows, "run")
+    mesh = _by(full, "variant").get("mesh", {})
+    out = []
+    kinds = [k for k in ("target:ifm:auto", "target:ifm:off", "target:zoomout:auto", "target:zoomout:off")
+             if k in runs]
+    if kinds:
+        keys = set.intersection(*(set(runs[k]) for k in kinds)) & set(mesh)
+        ref = np.array([mesh[p]["mean"] for p in sorted(keys)]) * 1000
+        frac = np.array([runs[kinds[0]][p]["fraction"] for p in sorted(keys)])
+        out += [f"Partial targets: {len(keys)} pairs, kept {frac.min():.2f}–{frac.max():.2f} of the area. "
+                f"Full-shape IFM on the same pairs: {ref.mean():.1f}.\n",
+                "| method | error on the kept part | / full-shape IFM | median / full, per pair | match s |",
+                "|---|---|---|---|---|"]
+        for k in kinds:
+            e = np.array([runs[k][p]["mean"] for p in sorted(keys)]) * 1000
+            s = np.median([runs[k][p]["match_s"] for p in keys])
+            _, refiner, mode = k.split(":")
+            name = {"ifm": "IFM", "zoomout": "ZoomOut"}[refiner] + (" partial-aware" if mode == "auto" else
+                                                                   " ignoring partiality")
+            out.append(f"| {name} | {e.mean():.1f} | {e.mean() / ref.mean():.2f} | {np.median(e / ref):.2f} | "
+                       f"{s:.1f} |")
+        out.append("")
+    if "source:ifm:auto" in runs:
+        d = list(runs["source:ifm:auto"].values())
+        P = np.array([r["precision"] for r in d])
+        R = np.array([r["recall"] for r in d])
+        e = np.array([r["mean"] for r in d]) * 1000
+        frac = np.array([r["fraction"] for r in d])
+        out += [f"Partial sources (IFM, partial-aware): {len(d)} pairs, kept {frac.min():.2f}–{frac.max():.2f}.\n",
+                "| precision of -1 | recall of -1 | worst precision | worst recall | error where both have a "
+                "counterpart |", "|---|---|---|---|---|",
+                f"| {P.mean():.3f} | {R.mean():.3f} | {P.min():.3f} | {R.min():.3f} | {e.mean():.1f} |", ""]
+    return "\n".join(out) + "\n"
+
+
+def main() -> None:
+    test, train = _rows("point_clouds_test.jsonl"), _rows("point_clouds_train.jsonl")
+    sys.stdout.write("## Point clouds (test pairs 80-89, 5 landmarks, IFM)\n\n" + clouds_table(test) + "\n")
+    sys.stdout.write("## Cotan against robust\n\n" + laplacian_table({"training": train, "test": test}) + "\n")
+    sys.stdout.write("## Partial shapes\n\n" + partial_tables(_rows("partial_test.jsonl"), test))
+
+
+if __name__ == "__main__":
+    main()
