@@ -157,6 +157,20 @@ def fit_terms(source, target, landmarks: np.ndarray | None, k: int, descriptor: 
 SEARCH_MODES = ("auto", "on", "off")
 
 
+def _check_fit_weights(**weights: float) -> None:
+    """Refuse weights that make the fit degenerate, before any work: every weight finite and >= 0,
+    and ``w_desc > 0`` (descriptor preservation is the only term that keeps ``C`` away from 0; the
+    hypothesis search's sign priors would otherwise hand back a map made of priors alone)."""
+    from .errors import ParameterError
+
+    for name, w in weights.items():
+        if not np.isfinite(w) or w < 0:
+            raise ParameterError(f"init.{name} must be a finite number >= 0, not {w!r}")
+    if weights["w_desc"] <= 0:
+        raise ParameterError("init.w_desc must be above 0: descriptor preservation is the only term that keeps "
+                             "the functional map away from 0")
+
+
 def descriptor_fmap(
     source,
     target,
@@ -204,6 +218,7 @@ def descriptor_fmap(
     from .fmap import fit_functional_map
     from .partial import detect_partiality
 
+    _check_fit_weights(w_desc=w_desc, w_lap=w_lap, w_comm=w_comm, w_orient=w_orient, w_slant=w_slant)
     if search not in SEARCH_MODES:
         from .errors import ParameterError
 

@@ -8,6 +8,9 @@ for every refiner. Honest maps between meshes of very different resolutions pass
 
 from __future__ import annotations
 
+import sys
+from types import SimpleNamespace
+
 import numpy as np
 import pytest
 from meshes import bumpy_torus
@@ -125,17 +128,19 @@ def test_run_match_refuses_a_degenerate_initial_map(pair, monkeypatch, label):
     assert steps == []  # the refiner never ran
 
 
-def test_nan_and_zero_weights_give_a_degenerate_initial_map_error(pair):
-    """The initialiser's own output, from weights that make it degenerate (also rejected earlier, when
-    parameters are parsed, by the CLI and the app)."""
+def test_the_initialiser_refuses_weights_that_would_make_a_degenerate_map(pair):
+    """NaN, infinite or negative weights, and w_desc = 0, are refused by the initialiser itself, with and
+    without the hypothesis search (whose sign priors alone would otherwise give a non-zero map made of
+    priors only); the CLI and the app refuse them earlier, when parameters are parsed."""
+    from corrkit.errors import ParameterError
     from corrkit.initial import descriptor_fmap
-    from corrkit.pipeline import check_initial_map
 
     source, target = pair
-    for weights in ({"w_desc": np.nan}, {"w_lap": np.inf}, {"w_desc": 0.0, "w_comm": 0.0, "w_orient": 0.0}):
-        init = descriptor_fmap(source, target, **INIT, **weights)
-        with pytest.raises(DegenerateMapError):
-            check_initial_map(init, "fmap")
+    for weights, name in (({"w_desc": np.nan}, "w_desc"), ({"w_lap": np.inf}, "w_lap"),
+                          ({"w_comm": -1.0}, "w_comm"), ({"w_desc": 0.0, "w_comm": 0.0, "w_orient": 0.0}, "w_desc")):
+        for search in ("off", "on"):
+            with pytest.raises(ParameterError, match=f"init.{name} must"):
+                descriptor_fmap(source, target, **INIT, search=search, **weights)
 
 
 # -- every refiner: a map that collapses during refinement -----------------------------------------
@@ -151,8 +156,10 @@ def collapsing_pointwise_steps(monkeypatch):
     def constant(X, *args, **kwargs):
         return np.zeros(len(X), dtype=np.int64)
 
-    monkeypatch.setattr(corrkit.maps, "nearest_neighbors", constant)
-    monkeypatch.setattr(corrkit.wavelet_loop, "nearest_neighbors", constant)
+    original = corrkit.maps.nearest_neighbors
+    for name, module in list(sys.modules.items()):  # every module that imported it by name
+        if name.startswith("corrkit") and getattr(module, "nearest_neighbors", None) is original:
+            monkeypatch.setattr(module, "nearest_neighbors", constant)
     monkeypatch.setattr(corrkit.sinkhorn, "fast_sinkhorn_filter", constant)
     monkeypatch.setattr(corrkit.sinkhorn, "knn_among", lambda X, Y, c, k: (np.zeros((len(X), 1), int), None))
 
@@ -193,8 +200,9 @@ def test_the_rematch_session_refuses_a_degenerate_initial_map(pair):
     from corrkit.rematch import PairSession
 
     session = PairSession(*pair, init_params=INIT, refiner="nn", fast_params=None, threads=1)
-    # past parameter parsing (which refuses NaN): what an initialiser that goes wrong hands back
-    session.init_values = {**session.init_values, "w_desc": np.nan}
+    # past the weight checks: what an initialiser that goes wrong (a third-party one, say) hands back
+    nan_map = InitialMap(np.full((INIT["k"], INIT["k"]), np.nan))
+    session.init_spec = SimpleNamespace(name="fmap", load=lambda: (lambda *args, **kwargs: nan_map))
     with pytest.raises(DegenerateMapError, match="initial functional map"):
         list(session.rematch(None, full=True))
 

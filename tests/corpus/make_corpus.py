@@ -211,8 +211,8 @@ def build(out: str | Path) -> list[Case]:
     err("truncated_binary.stl", good_stl[:-30], "truncated")
     for ext in ("off", "ply", "obj", "stl"):
         err(f"random.{ext}", rng.bytes(4096), f"could not be read as {'a' if ext == 'ply' else 'an'} {ext.upper()}")
-    err("mesh.xyz", good_off, "unsupported file type '.xyz'", "rename the file to .off",
-        note="wrong extension; the content is OFF")
+    err("mesh.xyz", good_off, "line 1 is not a row of numbers", "'x y z'",
+        note="wrong extension; the content is OFF, read as a point-cloud text file")
     err("off_content.ply", good_off, "could not be read as a PLY", "looks like OFF",
         note="an OFF file named .ply")
     err("off_bad_counts.off", good_off.replace(f"\n{n} ".encode(), f"\n{n + 500} ".encode(), 1),
@@ -226,10 +226,11 @@ def build(out: str | Path) -> list[Case]:
     err("obj_index_zero.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 0 1 2\n", "OBJ indices start at 1",
         note="crashes pymeshlab's own reader")
     err("binary.off", b"OFF BINARY\n" + b"\0" * 64, "binary OFF is not supported")
-    err("point_cloud.ply", ply_bytes(Vt, Ft, binary=True, with_faces=False), "no faces (a point cloud)",
-        "reconstruct a surface")
-    err("point_cloud.off", f"OFF\n{n} 0 0\n" + "\n".join(" ".join(_num(x) for x in v) for v in Vt) + "\n",
-        "no faces (a point cloud)")
+    (out / "point_cloud.ply").write_bytes(ply_bytes(Vt, Ft, binary=True, with_faces=False))
+    ok("point_cloud.ply", perm, note="the target's vertices without faces: matched as a point cloud")
+    (out / "point_cloud.off").write_text(f"OFF\n{n} 0 0\n" + "\n".join(" ".join(_num(x) for x in v) for v in Vt)
+                                         + "\n")
+    ok("point_cloud.off", perm, note="an OFF file with no faces: matched as a point cloud")
     Vnan = Vt.copy()
     Vnan[[3, 40], 1] = np.nan
     write_off(out / "nan.off", Vnan, Ft)
@@ -297,8 +298,8 @@ def build(out: str | Path) -> list[Case]:
     Vc = np.vstack([Vt, Vs * 0.2 + [4.0, 0, 0]])
     Fc = np.vstack([Ft, Fs + n])
     write_off(out / "two_components.off", Vc, Fc)
-    ok("two_components.off", np.concatenate([perm, -np.ones(len(Vs), int)]), warn="2 connected components",
-       note="warns; without --keep-largest the map is not checked", check_map=False)
+    ok("two_components.off", np.concatenate([perm, -np.ones(len(Vs), int)]), warn="dropped 1 small connected component",
+       note="a small floating piece (debris) is dropped with a warning that counts it")
     ok("two_components.off", np.concatenate([perm, -np.ones(len(Vs), int)]), args=("--keep-largest",))
     write_off(out / "inverted_orientation.off", Vt, Ft[:, ::-1])
     ok("inverted_orientation.off", perm, warn="faces had inconsistent or inward orientation",
