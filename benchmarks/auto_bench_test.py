@@ -27,6 +27,8 @@ from corrkit.pipeline import initial_map
 from corrkit.registry import registry
 from corrkit.threads import blas_threads, set_thread_budget
 
+GROUPS = {"all": lambda i, j: True, "within80": lambda i, j: j < 90, "within90": lambda i, j: i >= 90,
+          "across": lambda i, j: i < 90 <= j}
 CONFIGS = {"off": {"search": "off"}, "search": {}}  # {} = the default (search=auto: on without landmarks)
 
 
@@ -44,15 +46,19 @@ def main() -> None:
     ap.add_argument("--methods", default="init,zoomout:samples=500,ifm:samples=500")
     ap.add_argument("--part", type=int, default=0)
     ap.add_argument("--parts", type=int, default=1)
+    ap.add_argument("--group", choices=sorted(GROUPS), default="all",
+                    help="only the pairs within 80-89, within 90-99, or across the two groups")
+    ap.add_argument("--skip", nargs="*", default=[], help="JSON-lines files whose pairs are done already")
     args = ap.parse_args()
     set_thread_budget(1)
     data = load_dataset("faust_r")
     methods = parse_methods(args.methods)
-    pairs = test_pairs()[args.part :: args.parts]
+    pairs = [p for p in test_pairs() if GROUPS[args.group](*p)][args.part :: args.parts]
     out_path = Path(args.out)
     done = set()
-    if out_path.exists():
-        done = {(r["pair"][0], r["pair"][1]) for r in map(json.loads, out_path.read_text().splitlines()) if r}
+    for path in [out_path, *map(Path, args.skip)]:
+        if path.exists():
+            done |= {(r["pair"][0], r["pair"][1]) for r in map(json.loads, path.read_text().splitlines()) if r}
     ispec = registry().get("initialiser", "fmap")
     ivals = {c: ispec.resolve(p) for c, p in CONFIGS.items()}
     k = max(_eigenpairs_needed(ispec, v, methods) for v in ivals.values())
