@@ -3,7 +3,8 @@
 Reads the maps stored by ``benchmarks/correction_maps.py``, computes every raw signal of
 :func:`corrkit.confidence.confidence_features` once per map (kept beside the maps), and then:
 
-- ``features SET``: compute and store the raw signals and the true per-vertex errors of a set;
+- ``features SET``: compute and store the raw signals and the true per-vertex errors of a set (and
+  ``distortion_untrusted``, the distortion signal with every anchor trusted, for comparison);
 - ``fit``: on the TRAINING pairs only (both settings), score each signal alone at several smoothing
   times, fit the logistic model ``P(error <= 0.05)`` on ``log(eps + smoothed signal)`` of chosen
   signals, and print the coefficients to put in :data:`corrkit.confidence.MODEL`;
@@ -45,7 +46,7 @@ def feature_file(method: str, set_name: str, pair: str, setting: str) -> Path:
 
 def compute_features(set_name: str, method: str, settings: list[str]) -> None:
     """Raw signals and true per-vertex errors of every stored map of ``set_name``."""
-    from corrkit.confidence import confidence_features
+    from corrkit.confidence import ANCHORS, confidence_features, distortion_signal, target_anchors
 
     for spec in pair_set(set_name):
         name = _pair_name(spec)
@@ -60,6 +61,9 @@ def compute_features(set_name: str, method: str, settings: list[str]) -> None:
             lm = maps["landmarks"] if len(maps["landmarks"]) else None
             history = list(maps["history"][:-1]) if len(maps["history"]) > 1 else []
             feats = confidence_features(p.source, p.target, maps["p2p"], maps["C"], lm, history)
+            # the distortion signal without the anchor trust test, to compare the two on the training pairs
+            feats["distortion_untrusted"] = distortion_signal(
+                p.source, p.target, maps["p2p"], target_anchors(p.target, ANCHORS, lm), trust=None)
             verts, err = p.vertex_errors(maps["p2p"])
             np.savez(out, verts=verts, err=err, **feats)
             print(f"{set_name} {name} {setting}: {time.perf_counter() - t:.1f} s", flush=True)
@@ -226,7 +230,8 @@ def main(argv: list[str] | None = None) -> int:
     f.add_argument("set")
     g = sub.add_parser("fit")
     g.add_argument("--times", default="0,0.0003,0.001,0.003,0.01")
-    g.add_argument("--combos", default="distortion;distortion,stretch;distortion,stretch,cycle;"
+    g.add_argument("--combos", default="distortion;distortion,stretch;distortion_untrusted,stretch;"
+                   "distortion,stretch,cycle;"
                    "distortion,stretch,cycle,entropy;distortion,stretch,cycle,entropy,instability")
     g.add_argument("--json")
     e = sub.add_parser("evaluate")

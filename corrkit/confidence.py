@@ -43,6 +43,10 @@ ANCHORS = 64
 DISTORTION_OFFSET = 0.01
 #: Heat-diffusion time of the smoothing, in units of area (t = SMOOTH_TIME * area).
 SMOOTH_TIME = 3e-3
+#: An anchor of the distortion signal is trusted when its own median distortion against the other
+#: anchors is at most TRUST_FACTOR times the anchors' median, or at most TRUST_MIN.
+TRUST_FACTOR = 2.0
+TRUST_MIN = 0.05
 _EPS = 1e-3  # features enter the model as log(EPS + f)
 
 
@@ -88,9 +92,9 @@ def stretch_signal(source, target, p2p: np.ndarray) -> np.ndarray:
     return np.log(out)
 
 
-def distortion_signal(source, target, p2p: np.ndarray, anchors: np.ndarray, offset: float = DISTORTION_OFFSET
-                      ) -> np.ndarray:
-    """``max_a |d_N(j, a) - d_M(p2p[j], p2p[a])| / (offset + d_N(j, a))`` over target ``anchors``, ``(n,)``.
+def distortion_signal(source, target, p2p: np.ndarray, anchors: np.ndarray, offset: float = DISTORTION_OFFSET,
+                      trust: float | None = TRUST_FACTOR, pinned: np.ndarray | None = None) -> np.ndarray:
+    """``max_a |d_N(j, a) - d_M(p2p[j], p2p[a])| / (offset + d_N(j, a))`` over the trusted ``anchors``, ``(n,)``.
 
     Distances in sqrt(area) units, by the heat method; the target's rows are cached per shape, the
     source's are solved for the anchors' images (:func:`corrkit.constraints.landmark_distances`).
@@ -98,6 +102,12 @@ def distortion_signal(source, target, p2p: np.ndarray, anchors: np.ndarray, offs
     anchors' spacing) while any anchor whose distance the map does not keep counts (a misplaced
     region, even one that is locally smooth); ``offset`` (about one edge) keeps the heat method's
     error at the anchor itself from counting.
+
+    An anchor that is itself misplaced would make every vertex look distorted, so only trusted
+    anchors count: an anchor's own distortion is the median of its row over the other anchors
+    (robust while most anchors are right), and it is trusted when that is at most
+    ``trust`` times the median over all anchors, or at most :data:`TRUST_MIN`. ``pinned`` target
+    vertices (the landmarks) are always trusted; ``trust=None`` trusts every anchor.
     """
     from .constraints import landmark_distances
 
@@ -106,6 +116,13 @@ def distortion_signal(source, target, p2p: np.ndarray, anchors: np.ndarray, offs
     dM = landmark_distances(source, p2p[anchors]) / np.sqrt(source.area)  # (a, m)
     rel = np.abs(dN - dM[:, p2p]) / (offset + dN)
     rel[~np.isfinite(rel)] = 1.0 / offset  # another connected component
+    if trust is not None and len(anchors) > 2:
+        own = np.median(rel[:, anchors], axis=0)  # each anchor's distortion against the others
+        keep = own <= max(float(trust) * float(np.median(own)), TRUST_MIN)
+        if pinned is not None and len(pinned):
+            keep |= np.isin(anchors, np.asarray(pinned))
+        if keep.any():
+            rel = rel[keep]
     return rel.max(axis=0)
 
 
@@ -214,7 +231,9 @@ def confidence_features(source, target, p2p: np.ndarray, C: np.ndarray | None = 
         C = p2p_to_fmap(p2p, source.eigenbasis(k)[1], target.eigenbasis(k)[1], target.mass)
     out: dict[str, np.ndarray] = {}
     if "distortion" in which:
-        out["distortion"] = distortion_signal(source, target, p2p, target_anchors(target, ANCHORS, landmarks))
+        pinned = None if landmarks is None or not len(landmarks) else np.asarray(landmarks)[:, 1]
+        out["distortion"] = distortion_signal(source, target, p2p, target_anchors(target, ANCHORS, landmarks),
+                                              pinned=pinned)
     if "stretch" in which:
         out["stretch"] = stretch_signal(source, target, p2p)
     if "cycle" in which:

@@ -83,6 +83,9 @@ def test_the_distortion_signal_finds_a_locally_rigid_but_misplaced_region(pair):
     sig = distortion_signal(M, N, p2p, np.arange(0, N.n_vertices, 23))
     rest = np.setdiff1d(np.arange(N.n_vertices), wrong)
     assert np.median(sig[wrong]) > 5 * np.median(sig[rest])
+    # the wrong region holds misplaced anchors too: trusting them would flag the right part as well
+    untrusted = distortion_signal(M, N, p2p, np.arange(0, N.n_vertices, 23), trust=None)
+    assert np.median(untrusted[rest]) > 10 * np.median(sig[rest]) + 0.1
     assert np.median(stretch_signal(M, N, p2p)[wrong]) < 0.15  # locally it is nearly an isometry (8 % stretch)
 
 
@@ -129,7 +132,10 @@ def test_the_model_is_a_logistic_combination():
 
 def test_suggestions_start_in_the_largest_unreliable_region_and_spread(pair):
     M, N, perm = pair
-    p2p, wrong = _planted(M, N, perm)
+    # a disc of radius 0.15 sqrt(area) stays a disc: the tube is about 0.6 sqrt(area) round, so
+    # a larger one wraps around it, and the most unreliable neighbourhood is where its two sides
+    # meet, just outside it
+    p2p, wrong = _planted(M, N, perm, radius=0.15)
     conf = map_confidence(M, N, p2p)
     picks = suggest_landmarks(N, conf, count=4)
     assert len(set(picks.tolist())) == 4
