@@ -203,7 +203,7 @@ def test_linked_cameras_follow_each_other(qtbot, window, mesh_pair):
     assert not np.allclose(sv.camera.R, sv.camera.home_R)
     np.testing.assert_allclose(tv.camera.R, sv.camera.R, atol=1e-12)
     assert window.interaction.pick is None  # a drag is not a click
-    # Wheel zoom on the target moves the source too (distances relative to each shape's size).
+    # Wheel zoom on the target zooms the source by the same factor.
     before = sv.camera.distance
     qtbot.wheel = None
     from PySide6.QtCore import QPointF
@@ -221,7 +221,9 @@ def test_linked_cameras_follow_each_other(qtbot, window, mesh_pair):
     )
     tv.wheelEvent(ev)
     assert sv.camera.distance < before
-    assert sv.camera.distance / sv.camera.radius == pytest.approx(tv.camera.distance / tv.camera.radius)
+    # each view zooms relative to its own home fit (which depends on the shape and the pane's aspect)
+    assert sv.camera.zoom_factor < 1
+    assert sv.camera.zoom_factor == pytest.approx(tv.camera.zoom_factor)
 
     # Unlinked: the other view stays.
     window.actions["link"].setChecked(False)
@@ -402,6 +404,17 @@ def _screen_colours(img, window, side, vertices):
     return np.array(out)
 
 
+def _facing(view, vertices, limit=0.6):
+    """Whether each vertex's normal faces the camera (not on the silhouette, where neighbouring
+    triangles can hide what is drawn at the vertex)."""
+    V, F = view.vertices, view.picker.faces
+    normals = np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]])
+    vn = np.zeros_like(V)
+    np.add.at(vn, F.ravel(), np.repeat(normals, 3, axis=0))
+    vn /= np.linalg.norm(vn, axis=1, keepdims=True)
+    return np.abs(vn[np.asarray(vertices)] @ view.camera.R[2]) > limit
+
+
 def _sample_vertices(window, side, avoid, n=150):
     """Visible vertices facing the camera, away from markers and their labels."""
     view = window.views[side]
@@ -411,13 +424,7 @@ def _sample_vertices(window, side, avoid, n=150):
     for v in avoid:
         q, _ = view.camera.project(view.vertices[[v]])
         keep &= np.linalg.norm(px - q[0], axis=1) > 40
-    V, F = view.vertices, view.picker.faces
-    normals = np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]])
-    vn = np.zeros_like(V)
-    np.add.at(vn, F.ravel(), np.repeat(normals, 3, axis=0))
-    vn /= np.linalg.norm(vn, axis=1, keepdims=True)
-    facing = np.abs(vn[cand] @ view.camera.R[2]) > 0.6
-    cand = cand[keep & facing]
+    cand = cand[keep & _facing(view, cand)]
     assert len(cand) > 50
     return np.random.default_rng(side).choice(cand, size=min(n, len(cand)), replace=False)
 
@@ -475,9 +482,12 @@ def test_screenshot_saved(qtbot, window, mesh_pair, size):
     # the landmark markers are drawn at their vertices in their palette colours
     from corrkit_app.colors import landmark_color
 
-    lm = m.landmarks[0]
     view, central = window.views[1], window.centralWidget()
-    if lm.target in view.visible_vertices():
+    visible = set(view.visible_vertices().tolist())
+    # markers on the silhouette are partly hidden by the rim, so check those seen face-on
+    shown = [lm for lm in m.landmarks if lm.target in visible and _facing(view, [lm.target])[0]]
+    assert shown, "no landmark marker faces the camera"
+    for lm in shown:
         p = view.mapTo(central, view.vertex_widget_pos(lm.target).toPoint())
         c = QImage(str(wrong)).pixelColor(p)
         np.testing.assert_allclose([c.redF(), c.greenF(), c.blueF()], landmark_color(lm.uid - 1), atol=0.1)
