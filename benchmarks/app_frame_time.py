@@ -17,10 +17,13 @@ For comparison, in the same process: ``fixed 800x600`` renders the 800x600 image
 render whatever their size (then scaled into the pane), and ``screen-size crop`` renders the
 pane's image from one 1920x1200 Visualizer (the obvious alternative to the pool: the read-back
 of the whole window makes it slower). Ratios are against the 5k view frame at the small pane.
+``--out FILE`` appends each size's figures to ``FILE`` as a JSON line when measured.
 """
 
 from __future__ import annotations
 
+import argparse
+import json
 import os
 import statistics
 import sys
@@ -127,14 +130,22 @@ def measure(n: int, app) -> dict:
 _keep: list = []
 
 
-def main() -> None:
-    """Print a table of the figures."""
+def main(argv: list[str] | None = None) -> None:
+    """Print a table of the figures (and append them to ``--out`` as JSON lines)."""
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", type=Path, default=None, help="append one JSON line per mesh size here")
+    args = ap.parse_args(argv)
     from PySide6.QtWidgets import QApplication
 
     app = QApplication.instance() or QApplication([])
     import pymeshlab  # noqa: F401 - same libraries loaded as in the app
 
-    rows = [measure(n, app) for n in (5_000, 50_000)]
+    rows = []
+    for n in (5_000, 50_000):
+        rows.append(measure(n, app))
+        if args.out is not None:
+            with open(args.out, "a") as f:
+                f.write(json.dumps({**rows[-1], "load": os.getloadavg()[0]}) + "\n")
     base = rows[0][f"view frame {PANES[0][0]}x{PANES[0][1]}"]
     keys = [k for k in rows[0] if k != "vertices"]
     print(f"{'':30s}" + "".join(f"{r['vertices']:>12d} v" for r in rows) + "   ratios to the 5k small-pane frame")

@@ -24,11 +24,14 @@ landmark mode: add a pair (click on the source, then on the target), move a land
 The clicks go through the window's pick handler (the views' ray cast costs ~30 us, see
 ``app_frame_time.py``); the re-match runs on the app's worker thread with every core (2 here).
 Medians are printed; on a shared machine the times are noisy: compare the ratios within one run.
+With ``--out FILE`` every edit and every size's summary is appended to ``FILE`` as a JSON line when
+measured (a cut-off run keeps what it measured).
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import statistics
 import sys
@@ -75,8 +78,15 @@ def wait(app, condition, timeout: float = 1800.0) -> float:
     return time.perf_counter()
 
 
-def measure(app, size: int, edits: int, folder: Path) -> dict:
-    """Cold re-match and per-edit latencies at one size."""
+def _log(out: Path | None, record: dict) -> None:
+    """Append one JSON line to ``out`` (if given)."""
+    if out is not None:
+        with open(out, "a") as f:
+            f.write(json.dumps(record) + "\n")
+
+
+def measure(app, size: int, edits: int, folder: Path, out: Path | None = None) -> dict:
+    """Cold re-match and per-edit latencies at one size (each edit logged to ``out`` as it is measured)."""
     from corrkit_app.build import build_app
 
     files = pair_files(size, folder)
@@ -101,6 +111,8 @@ def measure(app, size: int, edits: int, folder: Path) -> dict:
     win.correction_ui.rematch_now()
     cold_first = shown("fast") - t
     cold_full = shown("full") - t
+    _log(out, {"kind": "cold", "size": size, "n_target": m.target.n_vertices, "first": cold_first,
+               "full": cold_full, "load": os.getloadavg()[0]})
     vs, vt = files["vs"], files["vt"]
     src_clean, tgt_clean = m.source.file_to_clean, m.target.file_to_clean
     win.set_landmark_mode(True)
@@ -131,16 +143,20 @@ def measure(app, size: int, edits: int, folder: Path) -> dict:
         worker = c.last_job.timings.get("fast", {}).get("since_edit", float("nan"))
         records.append({"edit": kind, "landmarks": len(m.landmarks), "first": first, "full": full,
                         "worker_first": worker})
+        _log(out, {"kind": "edit", "size": size, "n_target": m.target.n_vertices, **records[-1],
+                   "load": os.getloadavg()[0]})
         print(f"  {size}: {kind:6s} ({len(m.landmarks)} landmarks): colours of the first map after {first:.2f} s "
               f"(worker {worker:.2f} s), of the full method's after {full:.2f} s", flush=True)
-    out = {"size": size, "n_source": m.source.n_vertices, "n_target": m.target.n_vertices,
-           "cold_first": cold_first, "cold_full": cold_full,
-           "median_first": statistics.median(r["first"] for r in records),
-           "median_full": statistics.median(r["full"] for r in records),
-           "median_worker_first": statistics.median(r["worker_first"] for r in records), "edits": records}
+    summary = {"size": size, "n_source": m.source.n_vertices, "n_target": m.target.n_vertices,
+               "cold_first": cold_first, "cold_full": cold_full,
+               "median_first": statistics.median(r["first"] for r in records),
+               "median_full": statistics.median(r["full"] for r in records),
+               "median_worker_first": statistics.median(r["worker_first"] for r in records), "edits": records}
+    _log(out, {"kind": "summary", **{k: v for k, v in summary.items() if k != "edits"},
+               "threads": os.environ.get("OPENBLAS_NUM_THREADS"), "load": os.getloadavg()[0]})
     win.interactive = False
     win.close()
-    return out
+    return summary
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -148,6 +164,7 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sizes", default="5000,50000", help="target sizes (5000: FAUST_r 081 itself)")
     ap.add_argument("--edits", type=int, default=6)
+    ap.add_argument("--out", type=Path, default=None, help="append JSON lines here as they are measured")
     args = ap.parse_args(argv)
     from PySide6.QtWidgets import QApplication
 
@@ -155,7 +172,7 @@ def main(argv: list[str] | None = None) -> int:
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         for size in (int(s) for s in args.sizes.split(",")):
-            rows.append(measure(app, size, args.edits, Path(tmp)))
+            rows.append(measure(app, size, args.edits, Path(tmp), args.out))
     print(f"\n{'target vertices':>16s} {'cold first':>11s} {'cold full':>10s} {'first (median)':>15s} "
           f"{'of it worker':>13s} {'full (median)':>14s} {'cold/first':>11s}")
     for r in rows:
