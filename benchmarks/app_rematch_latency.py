@@ -96,10 +96,10 @@ def measure(app, size: int, edits: int, folder: Path, out: Path | None = None) -
     win.open_pair(files["source"], files["target"], landmarks=[files["landmarks"]])
     wait(app, lambda: not win.loading)
     m, c, tv = win.model, win.app.correction, win.views[1]
-    stages: dict[str, float] = {}
+    stages: dict[str, object] = {}
 
     def on_stage(job, stage):
-        stages[stage] = 0.0  # marked; the time is taken when the frame with its colours is drawn
+        stages[stage] = job  # marked; the time is taken when the frame with its colours is drawn
 
     c.events.stage.connect(on_stage)
 
@@ -140,7 +140,8 @@ def measure(app, size: int, edits: int, folder: Path, out: Path | None = None) -
         full = shown("full") - t
         pairs = np.stack([m.landmark_clean(0), m.landmark_clean(1)], axis=1)
         assert (m.p2p[pairs[:, 1]] == pairs[:, 0]).all(), "a landmark does not hold"
-        worker = c.last_job.timings.get("fast", {}).get("since_edit", float("nan"))
+        # the job that showed the maps (last_job is set a moment later, when its task has finished)
+        worker = stages["fast"].timings.get("fast", {}).get("since_edit", float("nan"))
         records.append({"edit": kind, "landmarks": len(m.landmarks), "first": first, "full": full,
                         "worker_first": worker})
         _log(out, {"kind": "edit", "size": size, "n_target": m.target.n_vertices, **records[-1],

@@ -206,7 +206,7 @@ def test_suggest_click_updated_map_and_undo_in_the_window(qtbot, make_window):
 
 
 @pytest.mark.gui
-@pytest.mark.parametrize("size", [(1300, 700), (1000, 650)])
+@pytest.mark.parametrize("size", [(1600, 900), (1000, 650)])
 def test_confidence_colours_screenshot(qtbot, make_window, size):
     """Writes tests/artifacts/app_confidence_WxH.png (the whole window): confidence colours with their
     legend, a suggestion marked; the target's pixels are the confidence colours of its vertices."""
