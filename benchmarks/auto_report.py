@@ -1,0 +1,306 @@
+"""Issue 16: the tables of docs/auto_search.md, recomputed from the JSON lines of the studies.
+
+Training (FAUST_r shapes 0-79, benchmarks/results/auto_*): how each default of the hypothesis
+search was chosen. Test (shapes 80-99, auto_bench_test.py records): search off vs on over the pairs
+measured so far. Prints Markdown. Errors are x10^-3 (geodesic, sqrt(area) units); a failure is a
+pair whose mean error is above 50.
+
+    python benchmarks/auto_report.py [--train] [--test] [--results DIR] [--test-files F.jsonl ...]
+
+Without ``--test-files`` the test records are every ``auto_test190*.jsonl`` under ``--results``
+(a pair found in several files counts once: the first file's record).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import numpy as np
+
+RESULTS = Path(__file__).resolve().parent / "results"
+FAIL = 0.05
+
+
+def jsonl(path: Path) -> list[dict]:
+    """The records of a JSON-lines file (a line cut by a running writer is skipped)."""
+    out = []
+    for line in path.read_text().splitlines():
+        try:
+            out.append(json.loads(line))
+        except json.JSONDecodeError:
+            pass
+    return out
+
+
+def table(head: list[str], rows: list[list]) -> str:
+    """A Markdown table."""
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    lines += ["| " + " | ".join(str(x) for x in r) + " |" for r in rows]
+    return "\n".join(lines)
+
+
+def stats(errors) -> tuple[str, str, str]:
+    """Mean, median (x1e-3) and the count above 50 of per-pair errors."""
+    e = np.asarray(list(errors), float)
+    return f"{e.mean() * 1e3:.1f}", f"{np.median(e) * 1e3:.1f}", str(int((e > FAIL).sum()))
+
+
+# --------------------------------------------------------------------------------------------
+# training
+# --------------------------------------------------------------------------------------------
+
+POOLS = {
+    "plain fit only": lambda h: h["kind"] == "fit",
+    "3 plain fits (orientation +1, -1, off)": lambda h: h["kind"].startswith("fit"),
+    "32 sign priors": lambda h: h["kind"] == "prior",
+    "plain fit + 32 sign priors (default)": lambda h: h["kind"] in ("prior", "fit"),
+    "every hypothesis (67)": lambda h: True,
+}
+
+
+def rank_value(hs: list[dict], rule: str, gate: float | None) -> np.ndarray:
+    """Lower is better: one score, or ``emb+lap`` (each divided by its median over the pool, as
+    :func:`corrkit.hypotheses.coarse_rank`); ``gate`` ranks candidates below it last."""
+    g = lambda key: np.array([h[key] for h in hs], float)  # noqa: E731
+    if rule == "emb+lap":
+        v = g("embedding") / max(np.median(g("embedding")), 1e-300) + g("laplacian") / max(
+            np.median(g("laplacian")), 1e-300)
+    elif rule in ("orientation", "coverage"):
+        v = -g(rule)
+    else:
+        v = g(rule)
+    if gate is not None:
+        ok = g("orientation") >= gate
+        if ok.any():
+            v = np.where(ok, v, v + np.abs(v).max() + 1.0)
+    return v
+
+
+def select_coarse(recs: list[dict], pool, rule: str, gate: float | None, err: str = "e1") -> tuple[list, list]:
+    """Per pair: the coarse error of the selected hypothesis and the best one (oracle)."""
+    sel, orc = [], []
+    for r in recs:
+        hs = [h for h in r["hyps"] if pool(h)]
+        sel.append(hs[int(np.argmin(rank_value(hs, rule, gate)))][err])
+        orc.append(min(h[err] for h in hs))
+    return sel, orc
+
+
+def gt_structure() -> str:
+    """How many training pairs have a ground-truth functional map whose first K rows peak on the diagonal."""
+    path = RESULTS / "auto_gt_structure_k12.json"
+    rows = json.loads(path.read_text())
+    out = []
+    for upto in (4, 5, 6, 7, 8, 10, 12):
+        ok = sum(r["arg"][:upto] == list(range(upto)) for r in rows)
+        ok_x = sum(r["arg"][:upto] == list(range(upto)) for r in rows if r["cross"])
+        out.append([upto, f"{ok}/{len(rows)}", f"{ok_x}/{sum(r['cross'] for r in rows)}"])
+    return (f"Ground-truth functional maps ({path.name}): first K eigenfunctions matched one to one (up to sign)\n\n"
+            + table(["K", "pairs", "cross-subject pairs"], out))
+
+
+def study_r1() -> str:
+    """Pools x selection rules on the 120 round-1 training pairs (coarse errors)."""
+    recs = jsonl(RESULTS / "auto_study_r1.jsonl")
+    n_cross = sum(r["cross"] for r in recs)
+    out = [f"Round 1 (auto_study_r1.jsonl): {len(recs)} training pairs ({len(recs) - n_cross} within a subject, "
+           f"{n_cross} across), each hypothesis refined by coarse ZoomOut on 500 samples (30 -> 50, step 5); "
+           "error of the coarse map, x10^-3\n"]
+    rows = []
+    plain = [r["hyps"][0]["e0"] for r in recs]
+    rows.append(["plain fit, before the coarse refinement", "-", *stats(plain), "-", "-"])
+    for pname, pool in POOLS.items():
+        rules = [("emb+lap", 0.6)] if pname.startswith("plain fit only") else [
+            ("embedding", None), ("laplacian", None), ("distortion", None), ("cycle", None), ("orientation", None),
+            ("emb+lap", None), ("emb+lap", 0.5), ("emb+lap", 0.6), ("emb+lap", 0.7)]
+        for rule, gate in rules:
+            sel, orc = select_coarse(recs, pool, rule, gate)
+            label = rule + ("" if gate is None else f", orientation >= {gate}")
+            if pname.startswith("plain fit only"):
+                label = "-"
+            rows.append([pname, label, *stats(sel), f"{np.mean(orc) * 1e3:.1f}", int((np.array(orc) > FAIL).sum())])
+    out.append(table(["pool", "selection rule", "mean", "median", "> 50", "oracle mean", "oracle > 50"], rows))
+    # the default, within and across subjects
+    pool = POOLS["plain fit + 32 sign priors (default)"]
+    rows = []
+    for name, sub in (("within a subject", [r for r in recs if not r["cross"]]),
+                      ("across subjects", [r for r in recs if r["cross"]])):
+        sel, orc = select_coarse(sub, pool, "emb+lap", 0.6)
+        fit = [r["hyps"][0]["e1"] for r in sub]
+        rows.append([name, len(sub), *stats(fit), *stats(sel), *stats(orc)])
+    out.append("\nThe default (plain fit + 32 sign priors, emb+lap, orientation >= 0.6), coarse errors\n")
+    out.append(table(["pairs", "n", "plain fit mean", "median", "> 50", "selected mean", "median", "> 50",
+                      "oracle mean", "median", "> 50"], rows))
+    sel, _ = select_coarse(recs, pool, "emb+lap", 0.6)
+    fails = [(r["pair"], s) for r, s in zip(recs, sel, strict=True) if s > FAIL]
+    sym = {tuple(r["pair"]): r for r in recs}
+    desc = []
+    for p, s in fails:
+        r = sym[tuple(p)]
+        hs = [h for h in r["hyps"] if pool(h)]
+        h = hs[int(np.argmin(rank_value(hs, "emb+lap", 0.6)))]
+        desc.append(f"{p[0]}-{p[1]} ({s * 1e3:.0f}, mirrored gt {h['sym1'] * 1e3:.0f})")
+    out.append("\nTraining pairs the default still leaves above 50 after the coarse stage (error, error against "
+               "the mirrored ground truth): " + (", ".join(desc) or "none"))
+    return "\n".join(out)
+
+
+def study_r2() -> str:
+    """Prior weight 3 vs 10 and the coarse depth (k_end 40, 50, 60) on the round-2 pairs."""
+    recs = jsonl(RESULTS / "auto_study_r2.jsonl")
+    rows = []
+    for kind in ("prior3", "prior10"):
+        for level in ("40", "50", "60"):
+            sel, orc = [], []
+            for r in recs:
+                hs = [h for h in r["hyps"] if h["kind"] in (kind, "fit")]
+                flat = [{**h[level], "kind": h["kind"]} for h in hs]
+                sel.append(flat[int(np.argmin(rank_value(flat, "emb+lap", 0.6)))]["e"])
+                orc.append(min(h["e"] for h in flat))
+            rows.append([kind.replace("prior", "w_prior = "), level, *stats(sel), f"{np.mean(orc) * 1e3:.1f}"])
+    return (f"Round 2 (auto_study_r2.jsonl): {len(recs)} training pairs (all within a subject); plain fit + 32 "
+            "sign priors, emb+lap with orientation >= 0.6, error on every 10th ground-truth line\n\n"
+            + table(["prior weight", "k_end", "mean", "median", "> 50", "oracle mean"], rows))
+
+
+def finalists() -> str:
+    """Deeper coarse refinements (to k = 70, 100; 500 or 2000 samples) and fully refined finalists."""
+    out = []
+    rows = []
+    for fname, samples in (("auto_finalists_r1.jsonl", 500), ("auto_finalists_r1_s2000.jsonl", 2000)):
+        recs = jsonl(RESULTS / fname)
+        first = [r["finalists"][0]["50"]["e"] for r in recs]
+        rows.append([samples, "k = 50, round-1 first choice", *stats(first)])
+        for level in ("70", "100"):
+            sel = []
+            for r in recs:
+                flat = [f[level] for f in r["finalists"]]
+                sel.append(flat[int(np.argmin(rank_value(flat, "emb+lap", 0.6)))]["e"])
+            rows.append([samples, f"k = {level}, re-ranked among the top 4", *stats(sel)])
+        orc = [min(f["100"]["e"] for f in r["finalists"]) for r in recs]
+        rows.append([samples, "oracle among the top 4 at k = 100", *stats(orc)])
+    out.append("Finalists (auto_finalists_r1*.jsonl): the round-1 top 4 sign priors refined further on the samples; "
+               f"{len(recs)} training pairs\n")
+    out.append(table(["samples", "selection", "mean", "median", "> 50"], rows))
+    recs = jsonl(RESULTS / "auto_finalists_ifm_r1.jsonl")
+    rows = [["round-1 first choice", *stats(r["finalists"][0]["e"] for r in recs)],
+            ["oracle among the top 3", *stats(min(f["e"] for f in r["finalists"]) for r in recs)]]
+    for key, sign in (("smooth", 1), ("energy", 1), ("coverage", -1)):
+        rows.append([f"lowest {key if sign > 0 else '-' + key} among the top 3",
+                     *stats(min(r["finalists"][:3], key=lambda f: sign * f[key])["e"] for r in recs)])
+    out.append(f"\nFinalists refined by IFM* (auto_finalists_ifm_r1.jsonl): {len(recs)} training pairs, top 3 sign "
+               "priors each\n")
+    out.append(table(["final map", "mean", "median", "> 50"], rows))
+    return "\n".join(out)
+
+
+def train_final() -> str:
+    """The product's search end to end on the training pairs done (auto_train_final.jsonl)."""
+    recs = jsonl(RESULTS / "auto_train_final.jsonl")
+    keys = ["fit/zoomout*", "sel/zoomout*", "fit/ifm*", "sel/ifm*", "sel_C1/ifm*"]
+    rows = [[k, *stats(r["results"][k]["e"] for r in recs if k in r["results"])] for k in keys]
+    return (f"End to end (auto_train_final.jsonl): {len(recs)} of 120 training pairs (the run was cut short)\n\n"
+            + table(["initial map / refiner", "mean", "median", "> 50"], rows))
+
+
+# --------------------------------------------------------------------------------------------
+# test
+# --------------------------------------------------------------------------------------------
+
+METHODS = [("init", "initial map"), ("zoomout:samples=500", "ZoomOut*"), ("ifm:samples=500", "IFM*")]
+GROUPS = {"all measured": lambda i, j: True, "within 80-89": lambda i, j: j < 90,
+          "within 90-99": lambda i, j: i >= 90, "across": lambda i, j: i < 90 <= j}
+TOTAL = {"all measured": 190, "within 80-89": 45, "within 90-99": 45, "across": 100}
+
+
+def test_records(files: list[Path]) -> tuple[list[dict], list[str]]:
+    """The test records of ``files``, one per pair, and a line per file with its count."""
+    seen, recs, notes = set(), [], []
+    for f in files:
+        rs = jsonl(f)
+        notes.append(f"{f} ({len(rs)} pairs)")
+        for r in rs:
+            p = tuple(r["pair"])
+            if p not in seen:
+                seen.add(p)
+                recs.append(r)
+    return recs, notes
+
+
+def reason(m: dict) -> str:
+    """A wrong map's reason: a symmetric flip (good against the mirrored ground truth) or scrambled."""
+    return "symmetric flip" if m.get("sym_mean", np.inf) <= FAIL else "scrambled"
+
+
+def test_report(files: list[Path]) -> str:
+    """Search off vs on over the measured test pairs, the pairs still wrong, and the issue's targets."""
+    recs, notes = test_records(files)
+    out = [f"Test records: {len(recs)} of 190 pairs measured; files: " + "; ".join(notes) + "\n"]
+    for gname, g in GROUPS.items():
+        sub = [r for r in recs if g(*r["pair"])]
+        if not sub:
+            continue
+        rows = []
+        for m, label in METHODS:
+            for config, cname in (("off", "off"), ("search", "on")):
+                rows.append([label, cname, *stats(r["settings"][config]["methods"][m]["mean"] for r in sub)])
+        out.append(f"\n{gname}: {len(sub)} of {TOTAL[gname]} pairs\n")
+        out.append(table(["method", "search", "mean", "median", "> 50"], rows))
+    wrong = []
+    for r in recs:
+        for m, label in METHODS[1:]:
+            s = r["settings"]["search"]["methods"][m]
+            if s["mean"] > FAIL:
+                o = r["settings"]["off"]["methods"][m]["mean"]
+                wrong.append([f"{r['pair'][0]}-{r['pair'][1]}", label, f"{s['mean'] * 1e3:.0f}",
+                              f"{s['sym_mean'] * 1e3:.0f}", reason(s), f"{o * 1e3:.0f}",
+                              r["settings"]["search"]["search"]["label"]])
+    out.append("\nPairs still above 50 with the search (ZoomOut*, IFM*)\n")
+    out.append(table(["pair", "method", "error", "vs mirrored gt", "reason", "search off", "selected"], wrong)
+               if wrong else "none")
+    out.append("\n" + targets(recs))
+    return "\n".join(out)
+
+
+def targets(recs: list[dict]) -> str:
+    """The issue's Done-means figures over the measured pairs."""
+    n = len(recs)
+    ifm = np.array([r["settings"]["search"]["methods"]["ifm:samples=500"]["mean"] for r in recs])
+    zo = np.array([r["settings"]["search"]["methods"]["zoomout:samples=500"]["mean"] for r in recs])
+    w80 = [r for r in recs if r["pair"][1] < 90]
+    f80 = sum(r["settings"]["search"]["methods"]["ifm:samples=500"]["mean"] > FAIL for r in w80)
+    r8788 = next((r for r in recs if tuple(r["pair"]) == (87, 88)), None)
+    e8788 = "not measured" if r8788 is None else \
+        f"{r8788['settings']['search']['methods']['ifm:samples=500']['mean'] * 1e3:.0f} (IFM*)"
+    rows = [
+        ["IFM* pairs > 50 <= 2 %", f"{(ifm > FAIL).sum()}/{n} = {100 * (ifm > FAIL).mean():.1f} %"],
+        ["ZoomOut* pairs > 50 <= 2 %", f"{(zo > FAIL).sum()}/{n} = {100 * (zo > FAIL).mean():.1f} %"],
+        ["IFM* mean <= 20", f"{ifm.mean() * 1e3:.1f}"],
+        ["45 pairs among 80-89: 0 failures (IFM*)", f"{f80} failures over {len(w80)} of 45 pairs"],
+        ["87-88", e8788],
+    ]
+    return "Targets of issue 16 over the measured pairs\n\n" + table(["target", "measured"], rows)
+
+
+def main() -> None:
+    """Print the training and/or test tables."""
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--train", action="store_true")
+    ap.add_argument("--test", action="store_true")
+    ap.add_argument("--results", type=Path, default=RESULTS, help="folder of the test records")
+    ap.add_argument("--test-files", type=Path, nargs="*")
+    args = ap.parse_args()
+    both = not (args.train or args.test)
+    if args.train or both:
+        for part in (gt_structure, study_r1, study_r2, finalists, train_final):
+            print(part() + "\n")
+        print("Added time (auto_search_time.log)\n\n```\n" + (RESULTS / "auto_search_time.log").read_text() + "```\n")
+    if args.test or both:
+        files = args.test_files or sorted(args.results.glob("auto_test190*.jsonl"))
+        print(test_report(files))
+
+
+if __name__ == "__main__":
+    main()
