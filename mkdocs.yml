@@ -39,6 +39,7 @@ nav:
   - Results:
       - results.md
       - IFM study: ifm.md
+      - Automatic matching (hypothesis search): auto_search.md
       - Scale: scale.md
       - Eigensolvers: scale_eigensolvers.md
   - API reference:

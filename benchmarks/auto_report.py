@@ -6,6 +6,7 @@ measured so far. Prints Markdown. Errors are x10^-3 (geodesic, sqrt(area) units)
 pair whose mean error is above 50.
 
     python benchmarks/auto_report.py [--train] [--test] [--results DIR] [--test-files F.jsonl ...]
+                                     [--write-docs docs/auto_search.md]
 
 Without ``--test-files`` the test records are every ``auto_test190*.jsonl`` under ``--results``
 (a pair found in several files counts once: the first file's record).
@@ -209,7 +210,7 @@ def train_final() -> str:
 # test
 # --------------------------------------------------------------------------------------------
 
-METHODS = [("init", "initial map"), ("zoomout:samples=500", "ZoomOut*"), ("ifm:samples=500", "IFM*")]
+METHODS = [("init", "initial map"), ("zoomout:samples=500", "ZoomOut\\*"), ("ifm:samples=500", "IFM\\*")]
 GROUPS = {"all measured": lambda i, j: True, "within 80-89": lambda i, j: j < 90,
           "within 90-99": lambda i, j: i >= 90, "across": lambda i, j: i < 90 <= j}
 TOTAL = {"all measured": 190, "within 80-89": 45, "within 90-99": 45, "across": 100}
@@ -220,7 +221,7 @@ def test_records(files: list[Path]) -> tuple[list[dict], list[str]]:
     seen, recs, notes = set(), [], []
     for f in files:
         rs = jsonl(f)
-        notes.append(f"{f} ({len(rs)} pairs)")
+        notes.append(f"`{f.name}` ({len(rs)} pairs)")
         for r in rs:
             p = tuple(r["pair"])
             if p not in seen:
@@ -237,7 +238,13 @@ def reason(m: dict) -> str:
 def test_report(files: list[Path]) -> str:
     """Search off vs on over the measured test pairs, the pairs still wrong, and the issue's targets."""
     recs, notes = test_records(files)
-    out = [f"Test records: {len(recs)} of 190 pairs measured; files: " + "; ".join(notes) + "\n"]
+    n_across = sum(r["cross"] for r in recs)
+    out = [f"**{len(recs)} of 190 test pairs measured** ({n_across} of the 100 across subjects); files: "
+           + "; ".join(notes) + "."]
+    if len(recs) < 190:
+        out.append("The pairs run in a fixed order, the easier within-subject pairs first, so the figures over the "
+                   "pairs measured so far are not comparable with the issue's 190-pair figures (initial map "
+                   "125.7 / ZoomOut\\* 61.1 / IFM\\* 54.1 mean; 139 / 61 / 33 pairs above 50).")
     for gname, g in GROUPS.items():
         sub = [r for r in recs if g(*r["pair"])]
         if not sub:
@@ -246,7 +253,7 @@ def test_report(files: list[Path]) -> str:
         for m, label in METHODS:
             for config, cname in (("off", "off"), ("search", "on")):
                 rows.append([label, cname, *stats(r["settings"][config]["methods"][m]["mean"] for r in sub)])
-        out.append(f"\n{gname}: {len(sub)} of {TOTAL[gname]} pairs\n")
+        out.append(f"\n**{gname}: {len(sub)} of {TOTAL[gname]} pairs**\n")
         out.append(table(["method", "search", "mean", "median", "> 50"], rows))
     wrong = []
     for r in recs:
@@ -257,7 +264,7 @@ def test_report(files: list[Path]) -> str:
                 wrong.append([f"{r['pair'][0]}-{r['pair'][1]}", label, f"{s['mean'] * 1e3:.0f}",
                               f"{s['sym_mean'] * 1e3:.0f}", reason(s), f"{o * 1e3:.0f}",
                               r["settings"]["search"]["search"]["label"]])
-    out.append("\nPairs still above 50 with the search (ZoomOut*, IFM*)\n")
+    out.append("\n**Pairs still above 50 with the search** (ZoomOut\\*, IFM\\*)\n")
     out.append(table(["pair", "method", "error", "vs mirrored gt", "reason", "search off", "selected"], wrong)
                if wrong else "none")
     out.append("\n" + targets(recs))
@@ -265,23 +272,49 @@ def test_report(files: list[Path]) -> str:
 
 
 def targets(recs: list[dict]) -> str:
-    """The issue's Done-means figures over the measured pairs."""
+    """The issue's Done-means figures over the measured pairs, each marked met / missed / not measured."""
     n = len(recs)
     ifm = np.array([r["settings"]["search"]["methods"]["ifm:samples=500"]["mean"] for r in recs])
     zo = np.array([r["settings"]["search"]["methods"]["zoomout:samples=500"]["mean"] for r in recs])
     w80 = [r for r in recs if r["pair"][1] < 90]
-    f80 = sum(r["settings"]["search"]["methods"]["ifm:samples=500"]["mean"] > FAIL for r in w80)
+    f80 = sum(r["settings"]["search"]["methods"][m]["mean"] > FAIL for r in w80
+              for m in ("ifm:samples=500",))
     r8788 = next((r for r in recs if tuple(r["pair"]) == (87, 88)), None)
-    e8788 = "not measured" if r8788 is None else \
-        f"{r8788['settings']['search']['methods']['ifm:samples=500']['mean'] * 1e3:.0f} (IFM*)"
+    part = "" if n == 190 else f" (so far: {n} of 190 pairs)"
+
+    def mark(ok: bool, complete: bool) -> str:
+        if not complete:
+            return "met so far (partial)" if ok else "missed"
+        return "met" if ok else "missed"
+
     rows = [
-        ["IFM* pairs > 50 <= 2 %", f"{(ifm > FAIL).sum()}/{n} = {100 * (ifm > FAIL).mean():.1f} %"],
-        ["ZoomOut* pairs > 50 <= 2 %", f"{(zo > FAIL).sum()}/{n} = {100 * (zo > FAIL).mean():.1f} %"],
-        ["IFM* mean <= 20", f"{ifm.mean() * 1e3:.1f}"],
-        ["45 pairs among 80-89: 0 failures (IFM*)", f"{f80} failures over {len(w80)} of 45 pairs"],
-        ["87-88", e8788],
+        ["190 test pairs, ZoomOut\\* and IFM\\*, search off and on", "met" if n == 190 else "partly measured",
+         f"{n} of 190 pairs measured; full IFM not run"],
+        ["IFM\\* pairs > 50: at most 2 % (today 17 %)" + part, mark((ifm > FAIL).mean() <= 0.02, n == 190),
+         f"{(ifm > FAIL).sum()}/{n} = {100 * (ifm > FAIL).mean():.1f} %"],
+        ["ZoomOut\\* pairs > 50: at most 2 %" + part, mark((zo > FAIL).mean() <= 0.02, n == 190),
+         f"{(zo > FAIL).sum()}/{n} = {100 * (zo > FAIL).mean():.1f} %"],
+        ["IFM\\* mean <= 20 (today 54.1)" + part, mark(ifm.mean() <= 0.020, n == 190), f"{ifm.mean() * 1e3:.1f}"],
+        ["the 45 pairs among 80-89: 0 failures (IFM\\*; full IFM not run)",
+         mark(f80 == 0, len(w80) == 45), f"{f80} failures over {len(w80)} of 45 pairs"],
+        ["87-88 (full IFM: 169 before)", "not measured" if r8788 is None else mark(
+            r8788["settings"]["search"]["methods"]["ifm:samples=500"]["mean"] <= FAIL, True),
+         "not measured yet" if r8788 is None else "IFM\\* {:.0f}, ZoomOut\\* {:.0f}, initial map {:.0f}".format(
+             *(r8788["settings"]["search"]["methods"][m]["mean"] * 1e3 for m, _ in METHODS[::-1]))],
     ]
-    return "Targets of issue 16 over the measured pairs\n\n" + table(["target", "measured"], rows)
+    return "**Targets of issue 16 measured on the test pairs**\n\n" + table(["target", "status", "figure"], rows)
+
+
+START, END = "<!-- test-tables:start -->", "<!-- test-tables:end -->"
+
+
+def write_into(page: Path, text: str) -> None:
+    """Replace the text between the test-table markers of ``page`` (atomically)."""
+    from corrkit.atomicio import write_text
+
+    doc = page.read_text()
+    a, b = doc.index(START) + len(START), doc.index(END)
+    write_text(page, doc[:a] + "\n" + text + "\n" + doc[b:])
 
 
 def main() -> None:
@@ -291,6 +324,7 @@ def main() -> None:
     ap.add_argument("--test", action="store_true")
     ap.add_argument("--results", type=Path, default=RESULTS, help="folder of the test records")
     ap.add_argument("--test-files", type=Path, nargs="*")
+    ap.add_argument("--write-docs", type=Path, help="also put the test tables into this page (docs/auto_search.md)")
     args = ap.parse_args()
     both = not (args.train or args.test)
     if args.train or both:
@@ -299,7 +333,10 @@ def main() -> None:
         print("Added time (auto_search_time.log)\n\n```\n" + (RESULTS / "auto_search_time.log").read_text() + "```\n")
     if args.test or both:
         files = args.test_files or sorted(args.results.glob("auto_test190*.jsonl"))
-        print(test_report(files))
+        text = test_report(files)
+        print(text)
+        if args.write_docs:
+            write_into(args.write_docs, text)
 
 
 if __name__ == "__main__":
