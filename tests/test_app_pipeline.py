@@ -533,3 +533,23 @@ def test_plot_keeps_sampled_and_dense_values_apart_with_plain_axes(qtbot, window
     # every other metric is computed on the dense map: one series
     plot.set_metric("coverage")
     assert len(plot.series()["sampled"][0]) == 0 and len(plot.series()["dense"][0]) == len(rows)
+
+
+def test_initialiser_form_shows_the_hypothesis_search(qtbot, window):
+    """Issue 16: the fmap form carries the search's declared parameters, typed, and they reach the run."""
+    from PySide6.QtWidgets import QComboBox, QSpinBox
+
+    panel = window.workbench.panel
+    assert panel.init_chooser.select("fmap")
+    form = panel.init_chooser.form()
+    search, hyp, seed = (form.editors[n].widget for n in ("search", "hypotheses", "seed"))
+    assert isinstance(search, QComboBox)
+    assert [search.itemText(i) for i in range(search.count())] == ["auto", "on", "off"]
+    assert search.currentText() == "auto" and "only without landmarks" in search.toolTip()
+    assert isinstance(hyp, QSpinBox) and (hyp.minimum(), hyp.maximum(), hyp.value()) == (1, 256, 32)
+    assert isinstance(seed, QSpinBox) and seed.value() == 0
+    assert all(w.isVisibleTo(window) for w in (search, hyp, seed))
+    search.setCurrentIndex(2)
+    hyp.setValue(8)
+    params = panel.settings().init_params
+    assert (params["search"], params["hypotheses"], params["seed"]) == ("off", 8, 0)
