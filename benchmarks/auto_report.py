@@ -142,9 +142,13 @@ def study_r1() -> str:
         r = sym[tuple(p)]
         hs = [h for h in r["hyps"] if pool(h)]
         h = hs[int(np.argmin(rank_value(hs, "emb+lap", 0.6)))]
-        desc.append(f"{p[0]}-{p[1]} ({s * 1e3:.0f}, mirrored gt {h['sym1'] * 1e3:.0f})")
-    out.append("\nTraining pairs the default still leaves above 50 after the coarse stage (error, error against "
-               "the mirrored ground truth): " + (", ".join(desc) or "none"))
+        b = min(hs, key=lambda x: x["e1"])
+        desc.append([f"{p[0]}-{p[1]}", f"{s * 1e3:.0f}", f"{h['sym1'] * 1e3:.0f}", reason(s, h["sym1"]),
+                     f"{h['orientation']:.2f}", f"{h['embedding']:.2f}", f"{b['e1'] * 1e3:.0f}",
+                     f"{b['orientation']:.2f}", f"{b['embedding']:.2f}"])
+    out.append("\nTraining pairs the default still leaves above 50 after the coarse stage\n")
+    out.append(table(["pair", "error", "vs mirrored gt", "reason", "orientation", "embedding", "best hypothesis: error",
+                      "orientation", "embedding"], desc) if desc else "none")
     return "\n".join(out)
 
 
@@ -230,9 +234,16 @@ def test_records(files: list[Path]) -> tuple[list[dict], list[str]]:
     return recs, notes
 
 
-def reason(m: dict) -> str:
-    """A wrong map's reason: a symmetric flip (good against the mirrored ground truth) or scrambled."""
-    return "symmetric flip" if m.get("sym_mean", np.inf) <= FAIL else "scrambled"
+def reason(mean: float, sym: float) -> str:
+    """Why a map is wrong, from its error ``mean`` and its error ``sym`` against the mirrored ground truth.
+
+    ``symmetric flip``: nearer the mirrored ground truth than the true one (``clean`` when the mirror
+    error is at most 50); else ``scrambled`` when the error is at least 100, and ``inaccurate`` (the
+    right orientation, an error between 50 and 100) otherwise.
+    """
+    if sym < mean:
+        return "symmetric flip" + (" (clean)" if sym <= FAIL else "")
+    return "scrambled" if mean >= 2 * FAIL else "inaccurate"
 
 
 def test_report(files: list[Path]) -> str:
@@ -262,7 +273,7 @@ def test_report(files: list[Path]) -> str:
             if s["mean"] > FAIL:
                 o = r["settings"]["off"]["methods"][m]["mean"]
                 wrong.append([f"{r['pair'][0]}-{r['pair'][1]}", label, f"{s['mean'] * 1e3:.0f}",
-                              f"{s['sym_mean'] * 1e3:.0f}", reason(s), f"{o * 1e3:.0f}",
+                              f"{s['sym_mean'] * 1e3:.0f}", reason(s["mean"], s["sym_mean"]), f"{o * 1e3:.0f}",
                               r["settings"]["search"]["search"]["label"]])
     out.append("\n**Pairs still above 50 with the search** (ZoomOut\\*, IFM\\*)\n")
     out.append(table(["pair", "method", "error", "vs mirrored gt", "reason", "search off", "selected"], wrong)
