@@ -288,8 +288,8 @@ def targets(recs: list[dict]) -> str:
     ifm = np.array([r["settings"]["search"]["methods"]["ifm:samples=500"]["mean"] for r in recs])
     zo = np.array([r["settings"]["search"]["methods"]["zoomout:samples=500"]["mean"] for r in recs])
     w80 = [r for r in recs if r["pair"][1] < 90]
-    f80 = sum(r["settings"]["search"]["methods"][m]["mean"] > FAIL for r in w80
-              for m in ("ifm:samples=500",))
+    f80 = sum(r["settings"]["search"]["methods"]["ifm:samples=500"]["mean"] > FAIL for r in w80)
+    z80 = sum(r["settings"]["search"]["methods"]["zoomout:samples=500"]["mean"] > FAIL for r in w80)
     r8788 = next((r for r in recs if tuple(r["pair"]) == (87, 88)), None)
     part = "" if n == 190 else f" (so far: {n} of 190 pairs)"
 
@@ -307,8 +307,8 @@ def targets(recs: list[dict]) -> str:
          f"{(zo > FAIL).sum()}/{n} = {100 * (zo > FAIL).mean():.1f} %"],
         ["IFM\\* mean <= 20 (today 54.1)" + part, mark(ifm.mean() <= 0.020, n == 190), f"{ifm.mean() * 1e3:.1f}"],
         ["the 45 pairs among 80-89: 0 failures (IFM\\*; full IFM not run)",
-         mark(f80 == 0, len(w80) == 45), f"{f80} failures over {len(w80)} of 45 pairs"],
-        ["87-88 (full IFM: 169 before)", "not measured" if r8788 is None else mark(
+         mark(f80 == 0, len(w80) == 45), f"IFM\\* {f80}, ZoomOut\\* {z80} failures over {len(w80)} of 45 pairs"],
+        ["87-88 (before: initial map 169, full IFM failed)", "not measured" if r8788 is None else mark(
             r8788["settings"]["search"]["methods"]["ifm:samples=500"]["mean"] <= FAIL, True),
          "not measured yet" if r8788 is None else "IFM\\* {:.0f}, ZoomOut\\* {:.0f}, initial map {:.0f}".format(
              *(r8788["settings"]["search"]["methods"][m]["mean"] * 1e3 for m, _ in METHODS[::-1]))],
