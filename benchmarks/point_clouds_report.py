@@ -40,9 +40,11 @@ def clouds_table(rows: list[dict]) -> str:
         return "(no results)\n"
     common = set.intersection(*(set(d) for d in v.values()))
     mesh = np.mean([v["mesh"][p]["mean"] for p in common]) * 1000
+    no87 = sorted(p for p in common if 87 not in p)
+    mesh87 = np.mean([v["mesh"][p]["mean"] for p in no87]) * 1000
     lines = [f"{len(common)} pairs.\n", "| input | mean error | median of pair means | / mesh (this run) | "
-             "/ 15.2 | eigenbasis s per shape | Laplacian s per shape | match s per pair |",
-             "|---|---|---|---|---|---|---|---|"]
+             "/ 15.2 | pairs within 1.3x mesh | without shape 87 (/ mesh) | eigenbasis s per shape | "
+             "Laplacian s per shape | match s per pair |", "|---|---|---|---|---|---|---|---|---|---|"]
     for name in ("mesh", "mesh_robust", "vertices", "resampled"):
         if name not in v:
             continue
@@ -51,8 +53,12 @@ def clouds_table(rows: list[dict]) -> str:
         eig = np.median([t for r in d for t in r["eigenbasis_s"]])
         lap = np.median([t for r in d for t in r["laplacian_s"]])
         match = np.median([r["match_s"] for r in d])
+        ref = np.array([v["mesh"][p]["mean"] for p in sorted(common)]) * 1000
+        within = int((e <= 1.3 * ref).sum())
+        e87 = np.mean([v[name][p]["mean"] for p in no87]) * 1000
         lines.append(f"| {LABELS[name]} | {e.mean():.1f} | {np.median(e):.1f} | {e.mean() / mesh:.2f} | "
-                     f"{e.mean() / MESH_REFERENCE:.2f} | {eig:.2f} | {lap:.2f} | {match:.1f} |")
+                     f"{e.mean() / MESH_REFERENCE:.2f} | {within} of {len(common)} | {e87:.1f} ({e87 / mesh87:.2f}) | "
+                     f"{eig:.2f} | {lap:.2f} | {match:.1f} |")
     return "\n".join(lines) + "\n"
 
 
