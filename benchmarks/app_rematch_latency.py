@@ -16,6 +16,9 @@ landmark mode: add a pair (click on the source, then on the target), move a land
 - ``first``: from the click that completes the edit to the frame that shows the first new map's
   colours in the target view (IFM*);
 - ``full``: to the frame that shows the full method's map;
+- ``cpu_first``: the CPU seconds this process used from the click to that frame (all its threads;
+  on a loaded machine a rough estimate of ``first`` with a core to itself, since the re-match runs
+  on one BLAS thread and the GUI thread mostly waits);
 - the worker's share of ``first`` (:class:`corrkit.rematch.PairSession`: initial map plus IFM*
   with its dense map, ``RematchResult.timings["since_edit"]``); the rest is the app's (handing
   the map to the GUI thread, the colours' upload, the frame, and waiting for the GIL and the CPU
@@ -124,26 +127,29 @@ def measure(app, size: int, edits: int, folder: Path, out: Path | None = None) -
         if kind == "add":
             row = extra.pop(0)
             win.on_pick(0, int(src_clean[vs[row]]))
-            t = time.perf_counter()
+            t, cpu0 = time.perf_counter(), time.process_time()
             win.on_pick(1, int(tgt_clean[vt[row]]))
         elif kind == "move":
             row = extra.pop(0)
             m.select(m.landmarks[-1].uid)
             win.interaction.set_move(1)
-            t = time.perf_counter()
+            t, cpu0 = time.perf_counter(), time.process_time()
             win.on_pick(1, int(tgt_clean[vt[row]]))
         else:
             m.select(m.landmarks[1].uid)
-            t = time.perf_counter()
+            t, cpu0 = time.perf_counter(), time.process_time()
             win.delete_selected_landmark()
         first = shown("fast") - t
+        cpu_first = time.process_time() - cpu0
         full = shown("full") - t
         pairs = np.stack([m.landmark_clean(0), m.landmark_clean(1)], axis=1)
         assert (m.p2p[pairs[:, 1]] == pairs[:, 0]).all(), "a landmark does not hold"
         # the job that showed the maps (last_job is set a moment later, when its task has finished)
-        worker = stages["fast"].timings.get("fast", {}).get("since_edit", float("nan"))
+        fast = stages["fast"].timings.get("fast", {})
+        worker = fast.get("since_edit", float("nan"))
         records.append({"edit": kind, "landmarks": len(m.landmarks), "first": first, "full": full,
-                        "worker_first": worker})
+                        "worker_first": worker, "worker_initial_map": fast.get("initial_map"),
+                        "worker_refinement": fast.get("refinement"), "cpu_first": cpu_first})
         _log(out, {"kind": "edit", "size": size, "n_target": m.target.n_vertices, **records[-1],
                    "load": os.getloadavg()[0]})
         print(f"  {size}: {kind:6s} ({len(m.landmarks)} landmarks): colours of the first map after {first:.2f} s "
