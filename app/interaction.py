@@ -227,7 +227,7 @@ class Interaction:
         """``(cleaned vertices, colours (l, 3), size factors, labels)`` of the markers on ``side``.
 
         One sphere per landmark (the selected one larger), the explored point, and the first click
-        of a pair being added (a suggestion: larger, in its own colour, labelled "?"); labels are
+        of a pair being added (a suggestion: in its own colour, labelled "?"); labels are
         ``(vertex, name, colour)``.
         """
         m = self.model
@@ -246,7 +246,8 @@ class Interaction:
             if self.pending is not None and self.pending.side == side:
                 verts.append(self.pending.vertex)
                 cols.append(_colors.SUGGESTION_COLOR if self.pending.suggested else _colors.PENDING_COLOR)
-                scales.append(1.6 if self.pending.suggested else 1.3)
+                # a suggestion is shown close up (framed): a larger sphere would hide the colours around it
+                scales.append(1.0 if self.pending.suggested else 1.3)
                 if self.pending.suggested:
                     labels.append((self.pending.vertex, "?", _colors.SUGGESTION_COLOR))
         return np.array(verts, dtype=np.int64), np.array(cols).reshape(-1, 3), np.array(scales), labels
