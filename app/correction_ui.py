@@ -80,8 +80,10 @@ class CorrectionUI:
         conf = self.correction.confidence_of(m.p2p)
         note = f" (confidence there {conf[j]:.2f})" if conf is not None else ""
         w.views[TARGET].frame_region(j, RADIUS * math.sqrt(m.target.area))
-        w.status(f"Suggestion {k} of {len(self.correction.suggestions)}: target vertex {m.file_index(TARGET, j)}"
-                 f"{note}. Click its match on the source (a click on the target moves it; S: next; Esc cancels).")
+        # what to do first: a narrow window's status bar cuts the end of the line
+        w.status(f"Suggestion {k} of {len(self.correction.suggestions)}: click its match on the source "
+                 f"(S: next; Esc: cancel; a click on the target moves it). Target vertex "
+                 f"{m.file_index(TARGET, j)}{note}.")
 
     # --- re-matching -------------------------------------------------------------------------------
     def set_auto(self, on: bool) -> None:

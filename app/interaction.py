@@ -149,9 +149,10 @@ class Interaction:
         self.pending = Pending(TARGET, int(target_vertex), True)
         self.move_side = None
         self._clear_pick()
-        what = "Suggestion moved to" if moved else "Suggested landmark:"
-        self._status(f"{what} target vertex {m.file_index(TARGET, target_vertex)}. Click its match on the source "
-                     "(a click on the target moves it; S suggests the next; Esc cancels).")
+        what = "Suggestion moved" if moved else "Suggested landmark"
+        # what to do first: a narrow window's status bar cuts the end of the line
+        self._status(f"{what}: click its match on the source (S: next; Esc: cancel; a click on the target "
+                     f"moves it). Target vertex {m.file_index(TARGET, target_vertex)}.")
         self.events.changed.emit()
 
     @property

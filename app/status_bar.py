@@ -35,8 +35,9 @@ class StatusBar:
         self.cancel_button.hide()
 
     def message(self, text: str) -> None:
-        """Replace the message on the left."""
+        """Replace the message on the left (its tooltip holds the whole text when a narrow bar cuts it)."""
         self.label.setText(text)
+        self.label.setToolTip(text)
 
     def result(self, text: str) -> None:
         """Keep ``text`` (a run's result line) until the next result ("" hides it)."""

@@ -174,7 +174,10 @@ def test_suggest_click_updated_map_and_undo_in_the_window(qtbot, make_window):
     verts, cols, _, labels = it.markers(1)
     assert j in verts.tolist() and np.allclose(cols[verts.tolist().index(j)], SUGGESTION_COLOR)
     assert "?" in [text for _, text, _ in labels]
-    assert "Click its match on the source" in w.status_label.text()
+    assert "click its match on the source" in w.status_label.text()
+    # the instruction comes first, inside what a 1300 px window's status bar shows
+    label = w.status_label
+    assert label.fontMetrics().horizontalAdvance(label.text().split(")")[0]) < label.width()
     # the user finds the matching point on the source and clicks it
     s = m.gt.source_for_target(j)
     sv = w.views[0]
