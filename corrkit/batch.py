@@ -34,7 +34,6 @@ from .batch_output import (
     SUMMARY_FORMAT,
     SUMMARY_VERSION,
     check_not_inputs,
-    file_sha256,
     finished_row,
     prepare_out_dir,
     record_path,
@@ -45,6 +44,7 @@ from .batch_output import (
 from .batch_plan import BatchError, Collection, pair_name, plan_pairs, read_collection
 from .batch_tasks import PairJob
 from .errors import CorrkitError
+from .session import file_sha256
 
 __all__ = ["match_collection", "BatchError", "read_collection", "plan_pairs"]
 

@@ -27,6 +27,7 @@ from typing import Any
 
 from .atomicio import atomic_path, clean_stale_temps, write_text
 from .batch_plan import BatchError
+from .session import file_sha256
 
 RECORD_FORMAT = "corrkit-batch-record"
 RECORD_VERSION = 1
@@ -103,15 +104,6 @@ def check_not_inputs(outputs: Iterable[Path], inputs: Iterable[Path]) -> None:
         if hit is not None:
             raise BatchError(f"the batch would overwrite its input {hit}", path=out,
                              fix="Write the outputs into another folder (--out).")
-
-
-def file_sha256(path: Path) -> str:
-    """SHA-256 of a file's bytes."""
-    h = hashlib.sha256()
-    with open(path, "rb") as fh:
-        for block in iter(lambda: fh.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
 
 
 def settings_key(settings: Mapping[str, Any]) -> str:

@@ -11,7 +11,6 @@ from corrkit.batch_output import (
     RECORD_FORMAT,
     RECORD_VERSION,
     check_not_inputs,
-    file_sha256,
     finished_row,
     prepare_out_dir,
     record_path,
@@ -22,6 +21,7 @@ from corrkit.batch_output import (
 from corrkit.batch_plan import BatchError, plan_pairs, read_collection
 from corrkit.cli import main
 from corrkit.datasets import DatasetError
+from corrkit.session import file_sha256
 
 
 @pytest.fixture
