@@ -25,13 +25,18 @@ MARKER = "<!-- corrkit:plugin-reference -->"
 
 #: Reference sections and the modules they hold, in reading order.
 GROUPS: dict[str, list[str]] = {
-    "Shapes and meshes": ["shape", "meshio", "geometry", "samples"],
+    "Shapes and meshes": ["shape", "meshio", "meshformats", "plyio", "polygons", "components", "geometry",
+                          "samples", "derive"],
+    "Point clouds and partial shapes": ["pointio", "pointcloud", "partial", "partial_init", "partial_refine"],
     "Spectral geometry": ["spectral", "descriptors", "wavelets"],
-    "Maps": ["maps", "fmap", "initial", "sinkhorn"],
-    "Refiners": ["refine", "ifm"],
+    "Maps": ["maps", "fmap", "initial", "hypotheses", "map_scores", "sinkhorn", "constraints"],
+    "Refiners": ["refine", "ifm", "wavelet_loop", "smooth_steps"],
+    "Correcting maps": ["confidence", "suggest", "rematch"],
     "Pipeline and plugins": ["pipeline", "registry"],
-    "Evaluation and benchmarks": ["evaluation", "bench", "datasets"],
-    "Files and exports": ["mapio", "landmarks", "pickpoints", "export"],
+    "Evaluation and benchmarks": ["evaluation", "bench", "bench_report", "datasets"],
+    "Many shapes": ["batch", "batch_plan", "batch_tasks", "batch_output", "batch_progress", "batch_cli"],
+    "Files and exports": ["mapio", "landmarks", "pickpoints", "export", "session", "atomicio", "inputs",
+                          "jsoncheck"],
     "Runtime": ["threads", "allocator", "errors", "cli"],
 }
 OTHER = "More modules"
