@@ -54,6 +54,16 @@ def pair_set(name: str) -> list:
     return list(sets[name])
 
 
+def select(specs: list, stride: int | None = None, limit: int | None = None) -> list:
+    """Every ``stride``-th pair of ``specs`` (from the first), then the first ``limit`` of those.
+
+    A stride spreads a cut-down run over the whole set (every source shape of faust45 appears
+    with stride 5), where a limit alone would keep the pairs of the first source only.
+    """
+    specs = list(specs)[:: max(int(stride or 1), 1)]
+    return specs[:limit] if limit else specs
+
+
 @dataclass
 class Pair:
     """A loaded pair with its ground truth: ``p2p[gt_target[k]]`` should be ``gt_source[k]`` (cleaned indices)."""

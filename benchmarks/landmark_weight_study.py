@@ -22,10 +22,10 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from correction_common import load_pair, pair_set  # noqa: E402
+from correction_common import load_pair, pair_set, select  # noqa: E402
 
 
-def run(set_name: str, configs: list[str], out: Path, limit: int | None) -> None:
+def run(set_name: str, configs: list[str], out: Path, limit: int | None, stride: int | None = None) -> None:
     from corrkit.bench import parse_method, run_method
     from corrkit.pipeline import initial_map
 
@@ -33,8 +33,7 @@ def run(set_name: str, configs: list[str], out: Path, limit: int | None) -> None
     if out.exists():
         done = {(r["set"], r["pair"], r["config"]) for r in map(json.loads, out.read_text().splitlines()) if r}
     out.parent.mkdir(parents=True, exist_ok=True)
-    specs = pair_set(set_name)[:limit] if limit else pair_set(set_name)
-    for spec in specs:
+    for spec in select(pair_set(set_name), stride, limit):
         name = f"{spec[0]:03d}-{spec[1]:03d}"
         todo = [c for c in configs if (set_name, name, c) not in done]
         if not todo:
@@ -56,19 +55,38 @@ def run(set_name: str, configs: list[str], out: Path, limit: int | None) -> None
         print(f"{set_name} {name}: " + "; ".join(line), flush=True)
 
 
-def report(path: Path) -> str:
+def baseline_means(bench_json: Path, setting: str = "landmarks", method: str = "ifm") -> dict[str, float]:
+    """``{"080-081": mean error}`` of ``method`` in ``setting`` from a ``corrkit bench --json`` file."""
+    d = json.loads(bench_json.read_text())
+    out = {}
+    for rec in d["per_pair"]:
+        name = f"{int(rec['source'][-3:]):03d}-{int(rec['target'][-3:]):03d}"
+        m = rec["settings"].get(setting, {}).get("methods", {}).get(method)
+        if m is not None:
+            out[name] = float(m["mean"])
+    return out
+
+
+def report(path: Path, baseline: Path | None = None) -> str:
+    """The markdown table of the records; with ``baseline`` (a bench JSON) its IFM mean on the same pairs too."""
     recs = [json.loads(x) for x in path.read_text().splitlines() if x.strip()]
     by: dict = {}
     for r in recs:
         by.setdefault((r["set"], r["config"]), []).append(r)
-    lines = ["| set | configuration | pairs | mean | median | > 50 | all landmarks hold | median s |",
-             "|---|---|---|---|---|---|---|---|"]
+    base = baseline_means(baseline) if baseline else {}
+    lines = ["| set | configuration | pairs | mean | median | > 50 | all landmarks hold | median s |"
+             + (" baseline mean, same pairs |" if base else ""),
+             "|---|---|---|---|---|---|---|---|" + ("---|" if base else "")]
     for (set_name, config), rs in by.items():
         e = 1000 * np.array([r["mean"] for r in rs])
         held = sum(r["landmarks_hold"] for r in rs)
         secs = np.median([r["seconds"] for r in rs])
-        lines.append(f"| {set_name} | `{config}` | {len(rs)} | {e.mean():.1f} | {np.median(e):.1f} | "
-                     f"{(e > 50).sum()} | {held}/{len(rs)} | {secs:.1f} |")
+        row = (f"| {set_name} | `{config}` | {len(rs)} | {e.mean():.1f} | {np.median(e):.1f} | "
+               f"{(e > 50).sum()} | {held}/{len(rs)} | {secs:.1f} |")
+        if base:
+            b = [base[r["pair"]] for r in rs if r["pair"] in base]
+            row += f" {1000 * np.mean(b):.1f} ({len(b)}) |" if b else " – |"
+        lines.append(row)
     return "\n".join(lines)
 
 
@@ -80,10 +98,12 @@ def main(argv: list[str] | None = None) -> int:
     r.add_argument("--configs", required=True)
     r.add_argument("--out", type=Path, required=True)
     r.add_argument("--limit", type=int)
+    r.add_argument("--stride", type=int, help="every STRIDE-th pair of the set (a cut-down run over the whole set)")
     r.add_argument("--threads", type=int, default=1)
     r.add_argument("--decay", type=float, help="study only: corrkit.constraints.WEIGHT_DECAY for this run")
     p = sub.add_parser("report")
     p.add_argument("records", type=Path)
+    p.add_argument("--baseline", type=Path, help="a corrkit bench --json file: its IFM landmark mean on the same pairs")
     args = ap.parse_args(argv)
     if args.command == "run":
         from corrkit.threads import set_thread_budget
@@ -93,9 +113,9 @@ def main(argv: list[str] | None = None) -> int:
             import corrkit.constraints
 
             corrkit.constraints.WEIGHT_DECAY = args.decay
-        run(args.set, [c for c in args.configs.split(",") if c], args.out, args.limit)
+        run(args.set, [c for c in args.configs.split(",") if c], args.out, args.limit, args.stride)
     else:
-        print(report(args.records))
+        print(report(args.records, args.baseline))
     return 0
 
 

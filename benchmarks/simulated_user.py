@@ -37,7 +37,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from correction_common import load_pair, pair_set  # noqa: E402
+from correction_common import load_pair, pair_set, select  # noqa: E402
 
 PLACEMENTS = ("suggested", "random", "fps")
 
@@ -119,12 +119,12 @@ def run_pair(pair, placements, clicks: int, stage: str, refine_params: dict, see
 
 
 def run(sets: list[str], out: Path, placements: list[str], clicks: int, stage: str, refine_params: dict,
-        seed: int, warm_start: str, config: str, limit: int | None, full_at: tuple[int, ...] = ()) -> None:
+        seed: int, warm_start: str, config: str, limit: int | None, full_at: tuple[int, ...] = (),
+        stride: int | None = None) -> None:
     done = _done(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     for set_name in sets:
-        specs = pair_set(set_name)[:limit] if limit else pair_set(set_name)
-        for spec in specs:
+        for spec in select(pair_set(set_name), stride, limit):
             name = spec if isinstance(spec, str) else f"{spec[0]:03d}-{spec[1]:03d}"
             todo = [p for p in placements if (set_name, name, p, config) not in done]
             if not todo:
@@ -231,6 +231,7 @@ def main(argv: list[str] | None = None) -> int:
     r.add_argument("--config", default="default", help="label of this configuration in the records")
     r.add_argument("--seed", type=int, default=0)
     r.add_argument("--limit", type=int)
+    r.add_argument("--stride", type=int, help="every STRIDE-th pair of each set (a cut-down run over the whole set)")
     r.add_argument("--threads", type=int, default=1)
     r.add_argument("--decay", type=float, help="study only: corrkit.constraints.WEIGHT_DECAY for this run")
     p = sub.add_parser("report")
@@ -249,7 +250,8 @@ def main(argv: list[str] | None = None) -> int:
             corrkit.constraints.WEIGHT_DECAY = args.decay
         params = dict(item.split("=", 1) for item in args.set)
         run(args.sets, args.out, args.placements.split(","), args.clicks, args.stage, params, args.seed,
-            args.warm_start, args.config, args.limit, tuple(int(c) for c in args.full_at.split(",") if c))
+            args.warm_start, args.config, args.limit, tuple(int(c) for c in args.full_at.split(",") if c),
+            args.stride)
         return 0
     table = summary(load_records(args.records, args.config))
     print(markdown(table))

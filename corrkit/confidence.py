@@ -66,11 +66,12 @@ class ConfidenceModel:
 
 
 #: The fitted model (see the module docstring); refitted by ``benchmarks/confidence_study.py fit``.
-#: On the 24 training pairs (automatic setting, IFM maps), smoothing time 3e-3, it scored Spearman
-#: 0.538 (pooled over vertices; 0.421 per pair) and AUROC 0.899. Adding the cycle, coupling,
-#: descriptor and instability signals raised the AUROC to at most 0.917 but lowered the Spearman
-#: (0.52-0.53), and costs a Sinkhorn solve and WKS per call; distortion alone scored 0.538 / 0.889.
-MODEL = ConfidenceModel(-1.505, {"distortion": -2.63, "stretch": -0.933})
+#: On the 24 training pairs (automatic setting, IFM maps), smoothing time 3e-3, with the anchor
+#: trust test: Spearman 0.448 pooled over vertices (0.366 per pair), AUROC 0.810; without it
+#: (every anchor trusted) 0.427 / 0.353 / 0.786. Adding the cycle, coupling and descriptor signals
+#: raised the AUROC to 0.832 but lowered the Spearman (0.437), and costs a Sinkhorn solve and WKS
+#: per call (docs/correction.md).
+MODEL = ConfidenceModel(-1.785, {"distortion": -2.778, "stretch": -0.596})
 
 
 def _edges(faces: np.ndarray) -> np.ndarray:
