@@ -155,6 +155,10 @@ def fit_terms(source, target, landmarks: np.ndarray | None, k: int, descriptor: 
 
 #: Values of ``search`` of :func:`descriptor_fmap`.
 SEARCH_MODES = ("auto", "on", "off")
+#: ``search="auto"`` searches with at most this many landmarks: one or two landmarks (on a body's
+#: plane of symmetry, say) do not tell a map from its mirror image, and without the search one
+#: correct landmark turned FAUST_r 086 -> 096 into a flipped map (error 0.014 -> 0.156).
+SEARCH_MAX_LANDMARKS = 2
 
 
 def descriptor_fmap(
@@ -190,8 +194,8 @@ def descriptor_fmap(
     is computed on the unit-area shapes (eigenpairs, mass, positions), so the weights mean the
     same whatever units the meshes come in.
 
-    ``search`` (``auto``: only without landmarks; ``on``; ``off``) also fits ``hypotheses`` maps
-    with priors on the signs of the first eigenfunctions, refines every candidate coarsely on
+    ``search`` (``auto``: with at most :data:`SEARCH_MAX_LANDMARKS` landmarks; ``on``; ``off``) also
+    fits ``hypotheses`` maps with priors on the signs of the first eigenfunctions, refines every candidate coarsely on
     farthest-point samples (``seed``) and keeps the best by ground-truth-free scores
     (:func:`corrkit.hypotheses.search_hypotheses`); the candidates and their scores are in
     ``info["search"]``. With ``off`` the map is the plain fit.
@@ -221,7 +225,8 @@ def descriptor_fmap(
     t_desc = terms.descriptor_seconds
     weights = {"w_desc": w_desc, "w_lap": w_lap, "w_comm": w_comm, "w_orient": w_orient if use_orient else 0.0}
     info: dict[str, Any] = {"landmarks": landmarks, "descriptors": terms.n_descriptors}
-    if search == "on" or (search == "auto" and terms.lm_M is None):
+    few_landmarks = terms.lm_M is None or len(terms.lm_M) <= SEARCH_MAX_LANDMARKS
+    if search == "on" or (search == "auto" and few_landmarks):
         from .hypotheses import DescriptorFit, search_hypotheses
 
         t = time.perf_counter()

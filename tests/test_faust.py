@@ -43,3 +43,21 @@ def test_automatic_initial_map_is_not_flipped(pair):
     sym_N = d.vts("tr_reg_081", symmetric=True, shape=N)
     err_sym = float(np.mean(geodesic_errors(res.p2p, gt_M, sym_N, M)))
     assert err < 0.05 and err < err_sym
+
+
+def test_one_correct_landmark_does_not_flip_the_initial_map():
+    """FAUST_r 086 -> 096 with one ground-truth landmark pair: the plain landmark fit is the mirror
+    image (error about 0.13); ``search="auto"`` searches with one or two landmarks and is not."""
+    from corrkit.initial import descriptor_fmap
+
+    d = ds.load_dataset("faust_r")
+    src, tgt = "tr_reg_086", "tr_reg_096"
+    M, N = d.load(src), d.load(tgt)
+    gt_M, gt_N = d.vts(src, shape=M), d.vts(tgt, shape=N)
+    landmarks = np.array([[3796, 3560]])  # a ground-truth pair (the simulated user's random click)
+    errors = {}
+    for search in ("auto", "off"):
+        init = descriptor_fmap(M, N, landmarks, search=search)
+        assert init.p2p[3560] == 3796
+        errors[search] = float(np.mean(geodesic_errors(init.p2p, gt_M, gt_N, M)))
+    assert errors["auto"] < 0.08 < 0.1 < errors["off"]
