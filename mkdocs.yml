@@ -29,6 +29,7 @@ nav:
       - Install: install.md
       - Command line: cli.md
       - Desktop app: app.md
+      - Correcting a map: correction.md
       - Library: library.md
       - File formats and index conventions: formats.md
       - Plugins: plugins.md

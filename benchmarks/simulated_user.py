@@ -156,7 +156,8 @@ def summary(records: list[dict]) -> dict:
         for placement, curves in by.items():
             width = min(len(c) for c in curves)
             E = 1000 * np.array([c[:width] for c in curves])
-            table[set_name][placement] = {"mean": E.mean(0).tolist(), "max": E.max(0).tolist(),
+            table[set_name][placement] = {"mean": E.mean(0).tolist(), "median": np.median(E, 0).tolist(),
+                                          "max": E.max(0).tolist(),
                                           "above50": (E > 50).sum(0).tolist(), "pairs": len(curves)}
             full = [r.get("errors_full") or {} for r in records if r["set"] == set_name and r["placement"] == placement]
             for click in sorted({k for f in full for k in f}, key=int):
@@ -171,16 +172,17 @@ def markdown(table: dict) -> str:
     lines = []
     for set_name, by in table.items():
         width = min(len(v["mean"]) for v in by.values())
-        lines.append(f"**{set_name}** ({next(iter(by.values()))['pairs']} pairs): mean error (x 10^-3 sqrt(area)) "
-                     "after 0, 1, ... clicks; worst pair in brackets")
+        lines.append(f"**{set_name}** ({next(iter(by.values()))['pairs']} pairs): mean / median error "
+                     "(x 10^-3 sqrt(area)) after 0, 1, ... clicks; worst pair in brackets")
         lines.append("")
         lines.append("| placement | " + " | ".join(str(c) for c in range(width)) + " |")
         lines.append("|---|" + "---|" * width)
         for placement in PLACEMENTS:
             if placement in by:
                 v = by[placement]
-                lines.append(f"| {placement} | " + " | ".join(f"{m:.1f} ({x:.0f})" for m, x in
-                                                          zip(v["mean"][:width], v["max"][:width], strict=True)) + " |")
+                lines.append(f"| {placement} | " + " | ".join(
+                    f"{m:.1f} / {d:.1f} ({x:.0f})" for m, d, x in
+                    zip(v["mean"][:width], v["median"][:width], v["max"][:width], strict=True)) + " |")
         lines.append("")
         fulls = [(p, by[p]["full"]) for p in PLACEMENTS if p in by and by[p].get("full")]
         if fulls:
