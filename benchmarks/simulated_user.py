@@ -37,7 +37,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from correction_common import load_pair, pair_set  # noqa: E402
+from correction_common import load_pair, pair_set, select  # noqa: E402
 
 PLACEMENTS = ("suggested", "random", "fps")
 
@@ -119,12 +119,12 @@ def run_pair(pair, placements, clicks: int, stage: str, refine_params: dict, see
 
 
 def run(sets: list[str], out: Path, placements: list[str], clicks: int, stage: str, refine_params: dict,
-        seed: int, warm_start: str, config: str, limit: int | None, full_at: tuple[int, ...] = ()) -> None:
+        seed: int, warm_start: str, config: str, limit: int | None, full_at: tuple[int, ...] = (),
+        stride: int | None = None) -> None:
     done = _done(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     for set_name in sets:
-        specs = pair_set(set_name)[:limit] if limit else pair_set(set_name)
-        for spec in specs:
+        for spec in select(pair_set(set_name), stride, limit):
             name = spec if isinstance(spec, str) else f"{spec[0]:03d}-{spec[1]:03d}"
             todo = [p for p in placements if (set_name, name, p, config) not in done]
             if not todo:
@@ -156,7 +156,8 @@ def summary(records: list[dict]) -> dict:
         for placement, curves in by.items():
             width = min(len(c) for c in curves)
             E = 1000 * np.array([c[:width] for c in curves])
-            table[set_name][placement] = {"mean": E.mean(0).tolist(), "max": E.max(0).tolist(),
+            table[set_name][placement] = {"mean": E.mean(0).tolist(), "median": np.median(E, 0).tolist(),
+                                          "max": E.max(0).tolist(),
                                           "above50": (E > 50).sum(0).tolist(), "pairs": len(curves)}
             full = [r.get("errors_full") or {} for r in records if r["set"] == set_name and r["placement"] == placement]
             for click in sorted({k for f in full for k in f}, key=int):
@@ -171,16 +172,17 @@ def markdown(table: dict) -> str:
     lines = []
     for set_name, by in table.items():
         width = min(len(v["mean"]) for v in by.values())
-        lines.append(f"**{set_name}** ({next(iter(by.values()))['pairs']} pairs): mean error (x 10^-3 sqrt(area)) "
-                     "after 0, 1, ... clicks; worst pair in brackets")
+        lines.append(f"**{set_name}** ({next(iter(by.values()))['pairs']} pairs): mean / median error "
+                     "(x 10^-3 sqrt(area)) after 0, 1, ... clicks; worst pair in brackets")
         lines.append("")
         lines.append("| placement | " + " | ".join(str(c) for c in range(width)) + " |")
         lines.append("|---|" + "---|" * width)
         for placement in PLACEMENTS:
             if placement in by:
                 v = by[placement]
-                lines.append(f"| {placement} | " + " | ".join(f"{m:.1f} ({x:.0f})" for m, x in
-                                                          zip(v["mean"][:width], v["max"][:width], strict=True)) + " |")
+                lines.append(f"| {placement} | " + " | ".join(
+                    f"{m:.1f} / {d:.1f} ({x:.0f})" for m, d, x in
+                    zip(v["mean"][:width], v["median"][:width], v["max"][:width], strict=True)) + " |")
         lines.append("")
         fulls = [(p, by[p]["full"]) for p in PLACEMENTS if p in by and by[p].get("full")]
         if fulls:
@@ -231,6 +233,7 @@ def main(argv: list[str] | None = None) -> int:
     r.add_argument("--config", default="default", help="label of this configuration in the records")
     r.add_argument("--seed", type=int, default=0)
     r.add_argument("--limit", type=int)
+    r.add_argument("--stride", type=int, help="every STRIDE-th pair of each set (a cut-down run over the whole set)")
     r.add_argument("--threads", type=int, default=1)
     r.add_argument("--decay", type=float, help="study only: corrkit.constraints.WEIGHT_DECAY for this run")
     p = sub.add_parser("report")
@@ -249,7 +252,8 @@ def main(argv: list[str] | None = None) -> int:
             corrkit.constraints.WEIGHT_DECAY = args.decay
         params = dict(item.split("=", 1) for item in args.set)
         run(args.sets, args.out, args.placements.split(","), args.clicks, args.stage, params, args.seed,
-            args.warm_start, args.config, args.limit, tuple(int(c) for c in args.full_at.split(",") if c))
+            args.warm_start, args.config, args.limit, tuple(int(c) for c in args.full_at.split(",") if c),
+            args.stride)
         return 0
     table = summary(load_records(args.records, args.config))
     print(markdown(table))
