@@ -265,7 +265,24 @@ def test_report(files: list[Path]) -> str:
             for config, cname in (("off", "off"), ("search", "on")):
                 rows.append([label, cname, *stats(r["settings"][config]["methods"][m]["mean"] for r in sub)])
         out.append(f"\n**{gname}: {len(sub)} of {TOTAL[gname]} pairs**\n")
+        if len(sub) < TOTAL[gname] and gname != "all measured":
+            src, tgt = sorted({r["pair"][0] for r in sub}), sorted({r["pair"][1] for r in sub})
+            out.append(f"Measured so far: sources {', '.join(map(str, src))}; targets {', '.join(map(str, tgt))}"
+                       + (" (not a random sample of the group)" if len(tgt) < 5 or len(src) < 5 else "") + ".\n")
         out.append(table(["method", "search", "mean", "median", "> 50"], rows))
+    across = [r for r in recs if r["cross"]]
+    if 0 < len(across) <= 30:
+        rows = []
+        for r in across:
+            o, s = r["settings"]["off"]["methods"], r["settings"]["search"]["methods"]
+            rows.append([f"{r['pair'][0]}-{r['pair'][1]}", *(f"{o[m]['mean'] * 1e3:.0f} → {s[m]['mean'] * 1e3:.0f}"
+                                                            for m, _ in METHODS),
+                         r["settings"]["search"]["search"]["label"]])
+        out.append("\n**Across subjects, per pair** (search off → on)\n")
+        out.append(table(["pair", *(label for _, label in METHODS), "selected"], rows))
+    t = np.array([sum(r["settings"]["search"]["search"]["timings"].values()) for r in recs])
+    out.append(f"\nThe search's own stages per test pair (sign fits + coarse refinements, wall seconds on the shared "
+               f"machine): median {np.median(t):.2f} s, range {t.min():.2f}-{t.max():.2f} s.")
     wrong = []
     for r in recs:
         for m, label in METHODS[1:]:
