@@ -259,6 +259,7 @@ def test_report(files: list[Path]) -> str:
     for gname, g in GROUPS.items():
         sub = [r for r in recs if g(*r["pair"])]
         if not sub:
+            out.append(f"\n**{gname}: 0 of {TOTAL[gname]} pairs measured**")
             continue
         rows = []
         for m, label in METHODS:
