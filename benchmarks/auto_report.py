@@ -313,11 +313,11 @@ def targets(recs: list[dict]) -> str:
 
     def mark(ok: bool, complete: bool) -> str:
         if not complete:
-            return "met so far (partial)" if ok else "missed"
+            return f"not measured on all pairs; {'met' if ok else 'missed'} on the {n} measured"
         return "met" if ok else "missed"
 
     rows = [
-        ["190 test pairs, ZoomOut\\* and IFM\\*, search off and on", "met" if n == 190 else "partly measured",
+        ["190 test pairs, ZoomOut\\* and IFM\\*, search off and on", "met" if n == 190 else "not measured (partly)",
          f"{n} of 190 pairs measured; full IFM not run"],
         ["IFM\\* pairs > 50: at most 2 % (today 17 %)" + part, mark((ifm > FAIL).mean() <= 0.02, n == 190),
          f"{(ifm > FAIL).sum()}/{n} = {100 * (ifm > FAIL).mean():.1f} %"],
