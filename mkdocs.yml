@@ -29,16 +29,19 @@ nav:
       - Install: install.md
       - Command line: cli.md
       - Desktop app: app.md
+      - Correcting a map: correction.md
       - Library: library.md
       - File formats and index conventions: formats.md
       - Plugins: plugins.md
       - Batch matching and Dask clusters: batch.md
       - Reliability: reliability.md
       - Scale invariance and degenerate maps: scale_invariance.md
+      - Point clouds and partial shapes: point_clouds.md
   - Method notes: method.md
   - Results:
       - results.md
       - IFM study: ifm.md
+      - Automatic matching (hypothesis search): auto_search.md
       - Scale: scale.md
       - Eigensolvers: scale_eigensolvers.md
   - API reference:

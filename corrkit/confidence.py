@@ -43,6 +43,10 @@ ANCHORS = 64
 DISTORTION_OFFSET = 0.01
 #: Heat-diffusion time of the smoothing, in units of area (t = SMOOTH_TIME * area).
 SMOOTH_TIME = 3e-3
+#: An anchor of the distortion signal is trusted when its own median distortion against the other
+#: anchors is at most TRUST_FACTOR times the anchors' median, or at most TRUST_MIN.
+TRUST_FACTOR = 2.0
+TRUST_MIN = 0.05
 _EPS = 1e-3  # features enter the model as log(EPS + f)
 
 
@@ -62,11 +66,12 @@ class ConfidenceModel:
 
 
 #: The fitted model (see the module docstring); refitted by ``benchmarks/confidence_study.py fit``.
-#: On the 24 training pairs (automatic setting, IFM maps), smoothing time 3e-3, it scored Spearman
-#: 0.538 (pooled over vertices; 0.421 per pair) and AUROC 0.899. Adding the cycle, coupling,
-#: descriptor and instability signals raised the AUROC to at most 0.917 but lowered the Spearman
-#: (0.52-0.53), and costs a Sinkhorn solve and WKS per call; distortion alone scored 0.538 / 0.889.
-MODEL = ConfidenceModel(-1.505, {"distortion": -2.63, "stretch": -0.933})
+#: On the 24 training pairs (automatic setting, IFM maps), smoothing time 3e-3, with the anchor
+#: trust test: Spearman 0.448 pooled over vertices (0.366 per pair), AUROC 0.810; without it
+#: (every anchor trusted) 0.427 / 0.353 / 0.786. Adding the cycle, coupling and descriptor signals
+#: raised the AUROC to 0.832 but lowered the Spearman (0.437), and costs a Sinkhorn solve and WKS
+#: per call (docs/correction.md).
+MODEL = ConfidenceModel(-1.785, {"distortion": -2.778, "stretch": -0.596})
 
 
 def _edges(faces: np.ndarray) -> np.ndarray:
@@ -88,9 +93,9 @@ def stretch_signal(source, target, p2p: np.ndarray) -> np.ndarray:
     return np.log(out)
 
 
-def distortion_signal(source, target, p2p: np.ndarray, anchors: np.ndarray, offset: float = DISTORTION_OFFSET
-                      ) -> np.ndarray:
-    """``max_a |d_N(j, a) - d_M(p2p[j], p2p[a])| / (offset + d_N(j, a))`` over target ``anchors``, ``(n,)``.
+def distortion_signal(source, target, p2p: np.ndarray, anchors: np.ndarray, offset: float = DISTORTION_OFFSET,
+                      trust: float | None = TRUST_FACTOR, pinned: np.ndarray | None = None) -> np.ndarray:
+    """``max_a |d_N(j, a) - d_M(p2p[j], p2p[a])| / (offset + d_N(j, a))`` over the trusted ``anchors``, ``(n,)``.
 
     Distances in sqrt(area) units, by the heat method; the target's rows are cached per shape, the
     source's are solved for the anchors' images (:func:`corrkit.constraints.landmark_distances`).
@@ -98,6 +103,12 @@ def distortion_signal(source, target, p2p: np.ndarray, anchors: np.ndarray, offs
     anchors' spacing) while any anchor whose distance the map does not keep counts (a misplaced
     region, even one that is locally smooth); ``offset`` (about one edge) keeps the heat method's
     error at the anchor itself from counting.
+
+    An anchor that is itself misplaced would make every vertex look distorted, so only trusted
+    anchors count: an anchor's own distortion is the median of its row over the other anchors
+    (robust while most anchors are right), and it is trusted when that is at most
+    ``trust`` times the median over all anchors, or at most :data:`TRUST_MIN`. ``pinned`` target
+    vertices (the landmarks) are always trusted; ``trust=None`` trusts every anchor.
     """
     from .constraints import landmark_distances
 
@@ -106,6 +117,13 @@ def distortion_signal(source, target, p2p: np.ndarray, anchors: np.ndarray, offs
     dM = landmark_distances(source, p2p[anchors]) / np.sqrt(source.area)  # (a, m)
     rel = np.abs(dN - dM[:, p2p]) / (offset + dN)
     rel[~np.isfinite(rel)] = 1.0 / offset  # another connected component
+    if trust is not None and len(anchors) > 2:
+        own = np.median(rel[:, anchors], axis=0)  # each anchor's distortion against the others
+        keep = own <= max(float(trust) * float(np.median(own)), TRUST_MIN)
+        if pinned is not None and len(pinned):
+            keep |= np.isin(anchors, np.asarray(pinned))
+        if keep.any():
+            rel = rel[keep]
     return rel.max(axis=0)
 
 
@@ -214,7 +232,9 @@ def confidence_features(source, target, p2p: np.ndarray, C: np.ndarray | None = 
         C = p2p_to_fmap(p2p, source.eigenbasis(k)[1], target.eigenbasis(k)[1], target.mass)
     out: dict[str, np.ndarray] = {}
     if "distortion" in which:
-        out["distortion"] = distortion_signal(source, target, p2p, target_anchors(target, ANCHORS, landmarks))
+        pinned = None if landmarks is None or not len(landmarks) else np.asarray(landmarks)[:, 1]
+        out["distortion"] = distortion_signal(source, target, p2p, target_anchors(target, ANCHORS, landmarks),
+                                              pinned=pinned)
     if "stretch" in which:
         out["stretch"] = stretch_signal(source, target, p2p)
     if "cycle" in which:
@@ -260,11 +280,29 @@ def map_confidence(source, target, p2p: np.ndarray, C: np.ndarray | None = None,
     ``p2p (n,)`` target -> source (cleaned indices), ``C`` its functional map (optional),
     ``landmarks`` ``(l, 2)`` the pinned pairs (their vertices get confidence 1), ``history`` the
     dense maps of the last steps. ``model`` defaults to :data:`MODEL`. See the module docstring.
+
+    A partial map's unmatched target vertices (``-1``) get confidence 0; the signals are computed
+    with each of them standing in for its nearest matched target vertex (so neighbourhood signals
+    stay defined) and the history's ``-1`` entries filled the same way.
     """
     model = model or MODEL
     names = [n for n, c in model.coefficients.items() if c]
+    p2p = np.asarray(p2p, dtype=np.int64)
+    unmatched = p2p < 0
+    if unmatched.any():
+        if unmatched.all():
+            return np.zeros(len(p2p))
+        from scipy.spatial import cKDTree
+
+        hit = np.flatnonzero(~unmatched)
+        stand_in = np.arange(len(p2p))
+        stand_in[unmatched] = hit[cKDTree(target.vertices[hit]).query(target.vertices[unmatched])[1]]
+        p2p = p2p[stand_in]
+        history = [np.asarray(h)[stand_in] if np.shape(h) == p2p.shape else h for h in history]
+        history = [np.where(np.asarray(h) < 0, p2p, h) for h in history]
     raw = confidence_features(source, target, p2p, C, landmarks, history, which=names)
     conf = model(smooth_signals(target, raw))
     if landmarks is not None and len(landmarks):
         conf[np.asarray(landmarks)[:, 1]] = 1.0
+    conf[unmatched] = 0.0
     return np.clip(conf, 0.0, 1.0)

@@ -155,6 +155,24 @@ def fit_terms(source, target, landmarks: np.ndarray | None, k: int, descriptor: 
 
 #: Values of ``search`` of :func:`descriptor_fmap`.
 SEARCH_MODES = ("auto", "on", "off")
+#: ``search="auto"`` searches with at most this many landmarks: one or two landmarks (on a body's
+#: plane of symmetry, say) do not tell a map from its mirror image, and without the search one
+#: correct landmark turned FAUST_r 086 -> 096 into a flipped map (error 0.014 -> 0.156).
+SEARCH_MAX_LANDMARKS = 2
+
+
+def _check_fit_weights(**weights: float) -> None:
+    """Refuse weights that make the fit degenerate, before any work: every weight finite and >= 0,
+    and ``w_desc > 0`` (descriptor preservation is the only term that keeps ``C`` away from 0; the
+    hypothesis search's sign priors would otherwise hand back a map made of priors alone)."""
+    from .errors import ParameterError
+
+    for name, w in weights.items():
+        if not np.isfinite(w) or w < 0:
+            raise ParameterError(f"init.{name} must be a finite number >= 0, not {w!r}")
+    if weights["w_desc"] <= 0:
+        raise ParameterError("init.w_desc must be above 0: descriptor preservation is the only term that keeps "
+                             "the functional map away from 0")
 
 
 def descriptor_fmap(
@@ -190,8 +208,8 @@ def descriptor_fmap(
     is computed on the unit-area shapes (eigenpairs, mass, positions), so the weights mean the
     same whatever units the meshes come in.
 
-    ``search`` (``auto``: only without landmarks; ``on``; ``off``) also fits ``hypotheses`` maps
-    with priors on the signs of the first eigenfunctions, refines every candidate coarsely on
+    ``search`` (``auto``: with at most :data:`SEARCH_MAX_LANDMARKS` landmarks; ``on``; ``off``) also
+    fits ``hypotheses`` maps with priors on the signs of the first eigenfunctions, refines every candidate coarsely on
     farthest-point samples (``seed``) and keeps the best by ground-truth-free scores
     (:func:`corrkit.hypotheses.search_hypotheses`); the candidates and their scores are in
     ``info["search"]``. With ``off`` the map is the plain fit.
@@ -204,6 +222,7 @@ def descriptor_fmap(
     from .fmap import fit_functional_map
     from .partial import detect_partiality
 
+    _check_fit_weights(w_desc=w_desc, w_lap=w_lap, w_comm=w_comm, w_orient=w_orient, w_slant=w_slant)
     if search not in SEARCH_MODES:
         from .errors import ParameterError
 
@@ -221,7 +240,8 @@ def descriptor_fmap(
     t_desc = terms.descriptor_seconds
     weights = {"w_desc": w_desc, "w_lap": w_lap, "w_comm": w_comm, "w_orient": w_orient if use_orient else 0.0}
     info: dict[str, Any] = {"landmarks": landmarks, "descriptors": terms.n_descriptors}
-    if search == "on" or (search == "auto" and terms.lm_M is None):
+    few_landmarks = terms.lm_M is None or len(terms.lm_M) <= SEARCH_MAX_LANDMARKS
+    if search == "on" or (search == "auto" and few_landmarks):
         from .hypotheses import DescriptorFit, search_hypotheses
 
         t = time.perf_counter()
