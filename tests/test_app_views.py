@@ -20,9 +20,13 @@ def _shape_box(view) -> tuple[float, float]:
 def test_views_render_at_the_device_pixel_ratio(qtbot, make_window, mesh_pair, monkeypatch):
     """On a screen with two device pixels per widget unit the frame has twice the widget's size (no
     blurry upscaling), the shape still fills it, and a click picks the vertex under the cursor."""
+    from corrkit_app import renderer
     from corrkit_app.view import MeshView
 
     monkeypatch.setattr(MeshView, "devicePixelRatioF", lambda self: 2.0)
+    # room in the renderer pool for this window's two views (earlier tests of the session may
+    # have filled it, and a full pool scales a smaller renderer up, by design)
+    monkeypatch.setattr(renderer, "POOL_LIMIT", renderer.pool_size() + 2)
     w = make_window()
     w.resize(1000, 650)
     open_and_wait(qtbot, w, mesh_pair.source, mesh_pair.target)

@@ -199,7 +199,8 @@ def test_interrupted_batch_keeps_finished_maps_and_resumes(collection, cluster, 
     on_disk = len(list((out / "records").glob("*.json")))
     rerun = match_collection(collection, out, refine_params=FAST, scheduler=cluster, threads_per_worker=1,
                              evaluate=False, progress=False)
-    assert 1 <= rerun["counts"]["skipped"] == on_disk < 6 and finished <= on_disk
+    # a record may land between the signal and the summary, so every pair can be on disk
+    assert 1 <= rerun["counts"]["skipped"] == on_disk <= 6 and finished <= on_disk
     assert rerun["counts"]["done"] == 6 - on_disk
     assert _maps(out) == _maps(reference[0])
 

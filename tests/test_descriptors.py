@@ -99,7 +99,10 @@ def test_wks_saved_in_file_order_gives_the_same_initial_map_as_wks(tmp_path):
         clean = wks_descriptor(s, None, 40, 30, 3)
         np.save(tmp_path / f"{s.name}.npy", clean[s.file_to_clean])
     lm = np.array([[5, 9], [100, 20]])
-    common = {"k": 12, "descriptor_k": 40, "n_descriptors": 30, "subsample": 3, "landmark_energies": 4}
+    # search off: the plain fit, so the descriptors are the only difference (the search's own
+    # determinism is tested in test_hypotheses.py)
+    common = {"k": 12, "descriptor_k": 40, "n_descriptors": 30, "subsample": 3, "landmark_energies": 4,
+              "search": "off"}
     a = descriptor_fmap(M, N, lm, descriptor="wks", **common)
     b = descriptor_fmap(M, N, lm, descriptor="file", descriptor_file=str(tmp_path / "{stem}.npy"), **common)
     np.testing.assert_array_equal(a.C, b.C)
