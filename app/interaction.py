@@ -149,9 +149,10 @@ class Interaction:
         self.pending = Pending(TARGET, int(target_vertex), True)
         self.move_side = None
         self._clear_pick()
-        what = "Suggestion moved to" if moved else "Suggested landmark:"
-        self._status(f"{what} target vertex {m.file_index(TARGET, target_vertex)}. Click its match on the source "
-                     "(a click on the target moves it; S suggests the next; Esc cancels).")
+        what = "Suggestion moved" if moved else "Suggested landmark"
+        # what to do first: a narrow window's status bar cuts the end of the line
+        self._status(f"{what}: click its match on the source (S: next; Esc: cancel; a click on the target "
+                     f"moves it). Target vertex {m.file_index(TARGET, target_vertex)}.")
         self.events.changed.emit()
 
     @property
@@ -230,7 +231,7 @@ class Interaction:
         """``(cleaned vertices, colours (l, 3), size factors, labels)`` of the markers on ``side``.
 
         One sphere per landmark (the selected one larger), the explored point, and the first click
-        of a pair being added (a suggestion: larger, in its own colour, labelled "?"); labels are
+        of a pair being added (a suggestion: in its own colour, labelled "?"); labels are
         ``(vertex, name, colour)``.
         """
         m = self.model
@@ -249,7 +250,8 @@ class Interaction:
             if self.pending is not None and self.pending.side == side:
                 verts.append(self.pending.vertex)
                 cols.append(_colors.SUGGESTION_COLOR if self.pending.suggested else _colors.PENDING_COLOR)
-                scales.append(1.6 if self.pending.suggested else 1.3)
+                # a suggestion is shown close up (framed): a larger sphere would hide the colours around it
+                scales.append(1.0 if self.pending.suggested else 1.3)
                 if self.pending.suggested:
                     labels.append((self.pending.vertex, "?", _colors.SUGGESTION_COLOR))
         return np.array(verts, dtype=np.int64), np.array(cols).reshape(-1, 3), np.array(scales), labels
