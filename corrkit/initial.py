@@ -155,10 +155,11 @@ def fit_terms(source, target, landmarks: np.ndarray | None, k: int, descriptor: 
 
 #: Values of ``search`` of :func:`descriptor_fmap`.
 SEARCH_MODES = ("auto", "on", "off")
-#: ``search="auto"`` searches with at most this many landmarks: one or two landmarks (on a body's
-#: plane of symmetry, say) do not tell a map from its mirror image, and without the search one
-#: correct landmark turned FAUST_r 086 -> 096 into a flipped map (error 0.014 -> 0.156).
-SEARCH_MAX_LANDMARKS = 2
+#: ``search="auto"`` searches with at most this many landmarks: a few landmarks (on a body's plane
+#: of symmetry, or close together) do not tell a map from its mirror image. In the simulated user
+#: (benchmarks/simulated_user.py) the plain fit with 1, 3 or 4 correct landmarks flipped FAUST_r
+#: pairs (error 0.014 -> 0.156 on 086 -> 096 with one); with 5 or more it never did.
+SEARCH_MAX_LANDMARKS = 4
 
 
 def descriptor_fmap(

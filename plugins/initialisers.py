@@ -17,7 +17,7 @@ MANIFEST = [
             "'Informative descriptor preservation via commutativity', CGF 2017) and the "
             "orientation-preserving term (Ren et al., 'Continuous and orientation-preserving "
             "correspondences via functional maps', SIGGRAPH Asia 2018), solved exactly as one linear "
-            "system (Ovsjanikov et al., 'Functional maps', SIGGRAPH 2012). With fewer than three landmarks it searches "
+            "system (Ovsjanikov et al., 'Functional maps', SIGGRAPH 2012). With fewer than five landmarks it searches "
             "several hypotheses over the signs of the first eigenfunctions (in the spirit of Smooth Shells, "
             "Eisenberger et al., CVPR 2020) and keeps the one ground-truth-free scores prefer."
         ),
@@ -44,7 +44,7 @@ MANIFEST = [
             Param("search", "choice", "auto",
                   "search several initial hypotheses (fits with priors on the signs of the first "
                   "eigenfunctions, each refined coarsely on samples) and keep the best by ground-truth-free "
-                  "scores; auto: with at most two landmarks (one or two do not rule out a mirrored map)",
+                  "scores; auto: with at most four landmarks (a few do not rule out a mirrored map)",
                   choices=("auto", "on", "off")),
             Param("hypotheses", "int", 32,
                   "search: number of sign hypotheses besides the plain fit (32 = all signs of eigenfunctions "

@@ -47,7 +47,7 @@ def test_automatic_initial_map_is_not_flipped(pair):
 
 def test_one_correct_landmark_does_not_flip_the_initial_map():
     """FAUST_r 086 -> 096 with one ground-truth landmark pair: the plain landmark fit is the mirror
-    image (error about 0.13); ``search="auto"`` searches with one or two landmarks and is not."""
+    image (error about 0.13); ``search="auto"`` searches with up to four landmarks and is not."""
     from corrkit.initial import descriptor_fmap
 
     d = ds.load_dataset("faust_r")

@@ -175,8 +175,8 @@ def test_search_modes_landmarks_and_refine_states(body_pair):
     landmarks = np.stack([perm[rows], rows], axis=1)
     off = descriptor_fmap(M, N, None, descriptor_k=K_EIG, search="off")
     assert "search" not in off.info
-    assert "search" not in descriptor_fmap(M, N, landmarks, descriptor_k=K_EIG).info  # auto: off with 3 or more
-    assert "search" not in descriptor_fmap(M, N, landmarks[:3], descriptor_k=K_EIG).info
+    assert "search" not in descriptor_fmap(M, N, landmarks, descriptor_k=K_EIG).info  # auto: off with 5 or more
+    assert "search" in descriptor_fmap(M, N, landmarks[:4], descriptor_k=K_EIG, hypotheses=4).info
     on = descriptor_fmap(M, N, landmarks, descriptor_k=K_EIG, search="on", hypotheses=4)
     assert len(on.info["search"]["candidates"]) == 5
     assert np.array_equal(on.p2p[landmarks[:, 1]], landmarks[:, 0])  # the landmarks hold
@@ -206,13 +206,13 @@ def test_match_debug_prints_the_candidates(tmp_path, body_pair):
 
 
 def test_one_landmark_on_the_plane_of_symmetry_still_searches_and_is_not_mirrored(body_pair):
-    """One or two landmarks do not rule out the mirror image, so ``search="auto"`` still searches."""
+    """A few landmarks do not rule out the mirror image, so ``search="auto"`` still searches."""
     from corrkit.initial import SEARCH_MAX_LANDMARKS, descriptor_fmap
 
     M, N, perm, mirror = body_pair
     inv = np.argsort(perm)
     on_plane = np.flatnonzero(mirror == np.arange(M.n_vertices))  # source vertices the mirror fixes
-    assert len(on_plane) and SEARCH_MAX_LANDMARKS == 2
+    assert len(on_plane) and SEARCH_MAX_LANDMARKS == 4
     for count in (1, 2):
         src = on_plane[:: max(len(on_plane) // count, 1)][:count]
         landmarks = np.stack([src, inv[src]], axis=1)
