@@ -200,6 +200,9 @@ def markdown(table: dict) -> str:
 def plot(table: dict, path: Path) -> None:
     """Mean error against clicks, one panel per set (matplotlib Figure, no backend switch)."""
     from matplotlib.figure import Figure
+    from matplotlib.ticker import FuncFormatter
+
+    plain = FuncFormatter(lambda v, _: f"{v:g}")
 
     fig = Figure(figsize=(4.2 * len(table), 3.4), layout="constrained")
     axes = fig.subplots(1, len(table), squeeze=False)[0]
@@ -207,12 +210,18 @@ def plot(table: dict, path: Path) -> None:
         for placement in PLACEMENTS:
             if placement in by:
                 m = by[placement]["mean"]
-                ax.plot(range(len(m)), m, marker="o", ms=3, label=placement)
+                line, = ax.plot(range(len(m)), m, marker="o", ms=3, label=f"{placement}, mean")
+                if "median" in by[placement] and by[placement]["pairs"] > 1:
+                    ax.plot(range(len(m)), by[placement]["median"], ls="--", color=line.get_color(), lw=1,
+                            label=f"{placement}, median")
         ax.set_title(f"{set_name} ({next(iter(by.values()))['pairs']} pairs)")
         ax.set_xlabel("clicks (landmark pairs placed)")
-        ax.set_ylabel("mean geodesic error (x 0.001 sqrt(area))")
+        ax.set_ylabel("geodesic error (x 0.001 sqrt(area))")
+        ax.set_yscale("log")
+        ax.yaxis.set_major_formatter(plain)
+        ax.yaxis.set_minor_formatter(plain)  # plain numbers on the axis, not 3 x 10^1
         ax.grid(alpha=0.3)
-        ax.legend()
+        ax.legend(fontsize=7)
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=110)
 
