@@ -11,7 +11,8 @@ grows where the map is wrong:
   and the landmarks): ``max_a |d_N(j, a) - d_M(p2p[j], p2p[a])| / (0.01 + d_N(j, a))``, the largest
   relative change of j's geodesic distances to the anchors. Near anchors it measures the local
   distortion; far ones catch a misplaced region even where the map is locally smooth (an arm
-  mapped onto the other arm);
+  mapped onto the other arm). Only trusted anchors count (:data:`TRUST_FACTOR`): a misplaced
+  anchor would make every vertex look distorted;
 - ``stretch``: local metric distortion, ``log max(1, max_e |p2p(e)|_M / |e|_N)`` over the target
   edges e at j (a tear in the map; 0 for an isometry);
 - ``cycle``: forward/backward disagreement, ``|x_j - x_q(p2p[j])|_N`` with ``q`` the backward map
@@ -23,8 +24,8 @@ grows where the map is wrong:
 
 :func:`map_confidence` smooths them over the target (heat diffusion, so a region's signal reaches
 all of it) and combines them by a logistic model, ``P(error <= 0.05 sqrt(area))``, whose
-coefficients were fitted on FAUST_r training pairs (shapes 0-79) in the automatic and the landmark
-setting (``benchmarks/confidence_study.py``; docs/correction.md).
+coefficients were fitted on FAUST_r training pairs (shapes 0-79) in the automatic setting
+(``benchmarks/confidence_study.py``, ``benchmarks/confidence_trust_study.py``; docs/correction.md).
 """
 
 from __future__ import annotations
