@@ -145,6 +145,7 @@ def test_nan_and_zero_weights_give_a_degenerate_initial_map_error(pair):
 def collapsing_pointwise_steps(monkeypatch):
     """Every pointwise step (nearest neighbour, local search, Sinkhorn) matches all targets to source 0."""
     import corrkit.maps
+    import corrkit.refine
     import corrkit.sinkhorn
     import corrkit.wavelet_loop
 
@@ -152,6 +153,9 @@ def collapsing_pointwise_steps(monkeypatch):
         return np.zeros(len(X), dtype=np.int64)
 
     monkeypatch.setattr(corrkit.maps, "nearest_neighbors", constant)
+    # corrkit.refine binds it at import and hands it to the landmark step (nn, zoomout with
+    # landmarks): unpatched there, the test passed only when run alone (refine imported after the patch)
+    monkeypatch.setattr(corrkit.refine, "nearest_neighbors", constant)
     monkeypatch.setattr(corrkit.wavelet_loop, "nearest_neighbors", constant)
     monkeypatch.setattr(corrkit.sinkhorn, "fast_sinkhorn_filter", constant)
     monkeypatch.setattr(corrkit.sinkhorn, "knn_among", lambda X, Y, c, k: (np.zeros((len(X), 1), int), None))
