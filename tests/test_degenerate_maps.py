@@ -150,7 +150,6 @@ def test_the_initialiser_refuses_weights_that_would_make_a_degenerate_map(pair):
 def collapsing_pointwise_steps(monkeypatch):
     """Every pointwise step (nearest neighbour, local search, Sinkhorn) matches all targets to source 0."""
     import corrkit.maps
-    import corrkit.refine  # noqa: F401  (imported before the patch, so its binding is patched too)
     import corrkit.refine
     import corrkit.sinkhorn
     import corrkit.wavelet_loop
