@@ -272,7 +272,7 @@ def test_report(files: list[Path]) -> str:
                        + (" (not a random sample of the group)" if len(tgt) < 5 or len(src) < 5 else "") + ".\n")
         out.append(table(["method", "search", "mean", "median", "> 50"], rows))
     across = [r for r in recs if r["cross"]]
-    if 0 < len(across) <= 30:
+    if across:
         rows = []
         for r in across:
             o, s = r["settings"]["off"]["methods"], r["settings"]["search"]["methods"]
@@ -284,6 +284,26 @@ def test_report(files: list[Path]) -> str:
     t = np.array([sum(r["settings"]["search"]["search"]["timings"].values()) for r in recs])
     out.append(f"\nThe search's own stages per test pair (sign fits + coarse refinements, wall seconds on the shared "
                f"machine): median {np.median(t):.2f} s, range {t.min():.2f}-{t.max():.2f} s.")
+    worse = []
+    for r in recs:
+        for m, label in METHODS[1:]:
+            o, s = (r["settings"][c]["methods"][m]["mean"] for c in ("off", "search"))
+            worse.append((s - o, f"{r['pair'][0]}-{r['pair'][1]}", label, f"{o * 1e3:.1f} → {s * 1e3:.1f}"))
+    worse.sort(reverse=True)
+    out.append("\n**Largest changes for the worse with the search** (ZoomOut\\*, IFM\\*)\n")
+    out.append(table(["pair", "method", "off → on", "change"],
+                     [[p, lab, ch, f"{d * 1e3:+.1f}"] for d, p, lab, ch in worse[:5]]))
+    fixed = [r for r in recs if any(r["settings"]["off"]["methods"][m]["mean"] > FAIL for m, _ in METHODS[1:])]
+    rows = []
+    for r in fixed:
+        row = [f"{r['pair'][0]}-{r['pair'][1]}"]
+        for m, _ in METHODS[1:]:
+            o, s = r["settings"]["off"]["methods"][m], r["settings"]["search"]["methods"][m]
+            why = f" ({reason(o['mean'], o['sym_mean'])})" if o["mean"] > FAIL else ""
+            row.append(f"{o['mean'] * 1e3:.0f}{why} → {s['mean'] * 1e3:.0f}")
+        rows.append(row)
+    out.append(f"\n**Pairs above 50 without the search** ({len(fixed)}; ZoomOut\\* or IFM\\*), off → on\n")
+    out.append(table(["pair", "ZoomOut\\*", "IFM\\*"], rows) if rows else "none")
     wrong = []
     for r in recs:
         for m, label in METHODS[1:]:
