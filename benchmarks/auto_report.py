@@ -237,11 +237,11 @@ def test_records(files: list[Path]) -> tuple[list[dict], list[str]]:
 def reason(mean: float, sym: float) -> str:
     """Why a map is wrong, from its error ``mean`` and its error ``sym`` against the mirrored ground truth.
 
-    ``symmetric flip``: nearer the mirrored ground truth than the true one (``clean`` when the mirror
-    error is at most 50); else ``scrambled`` when the error is at least 100, and ``inaccurate`` (the
-    right orientation, an error between 50 and 100) otherwise.
+    ``symmetric flip``: nearer the mirrored ground truth than the true one and within 150 of it
+    (``clean`` when within 50); else ``scrambled`` when the error is at least 100, and
+    ``inaccurate`` (an error between 50 and 100, the right orientation) otherwise.
     """
-    if sym < mean:
+    if sym < mean and sym <= 3 * FAIL:
         return "symmetric flip" + (" (clean)" if sym <= FAIL else "")
     return "scrambled" if mean >= 2 * FAIL else "inaccurate"
 
@@ -304,6 +304,13 @@ def test_report(files: list[Path]) -> str:
         rows.append(row)
     out.append(f"\n**Pairs above 50 without the search** ({len(fixed)}; ZoomOut\\* or IFM\\*), off → on\n")
     out.append(table(["pair", "ZoomOut\\*", "IFM\\*"], rows) if rows else "none")
+    rows = []
+    for m, label in METHODS[1:]:
+        o = np.array([r["settings"]["off"]["methods"][m]["mean"] > FAIL for r in recs])
+        w = np.array([r["settings"]["search"]["methods"][m]["mean"] > FAIL for r in recs])
+        rows.append([label, int(o.sum()), int((o & ~w).sum()), int((o & w).sum()), int((~o & w).sum()), int(w.sum())])
+    out.append("\n**Failures without and with the search**\n")
+    out.append(table(["method", "off", "repaired", "still wrong", "made wrong by the search", "on"], rows))
     wrong = []
     for r in recs:
         for m, label in METHODS[1:]:
