@@ -237,11 +237,11 @@ def test_records(files: list[Path]) -> tuple[list[dict], list[str]]:
 def reason(mean: float, sym: float) -> str:
     """Why a map is wrong, from its error ``mean`` and its error ``sym`` against the mirrored ground truth.
 
-    ``symmetric flip``: nearer the mirrored ground truth than the true one (``clean`` when the mirror
-    error is at most 50); else ``scrambled`` when the error is at least 100, and ``inaccurate`` (the
-    right orientation, an error between 50 and 100) otherwise.
+    ``symmetric flip``: nearer the mirrored ground truth than the true one and within 150 of it
+    (``clean`` when within 50); else ``scrambled`` when the error is at least 100, and
+    ``inaccurate`` (an error between 50 and 100, the right orientation) otherwise.
     """
-    if sym < mean:
+    if sym < mean and sym <= 3 * FAIL:
         return "symmetric flip" + (" (clean)" if sym <= FAIL else "")
     return "scrambled" if mean >= 2 * FAIL else "inaccurate"
 
@@ -272,7 +272,7 @@ def test_report(files: list[Path]) -> str:
                        + (" (not a random sample of the group)" if len(tgt) < 5 or len(src) < 5 else "") + ".\n")
         out.append(table(["method", "search", "mean", "median", "> 50"], rows))
     across = [r for r in recs if r["cross"]]
-    if 0 < len(across) <= 30:
+    if across:
         rows = []
         for r in across:
             o, s = r["settings"]["off"]["methods"], r["settings"]["search"]["methods"]
@@ -284,6 +284,33 @@ def test_report(files: list[Path]) -> str:
     t = np.array([sum(r["settings"]["search"]["search"]["timings"].values()) for r in recs])
     out.append(f"\nThe search's own stages per test pair (sign fits + coarse refinements, wall seconds on the shared "
                f"machine): median {np.median(t):.2f} s, range {t.min():.2f}-{t.max():.2f} s.")
+    worse = []
+    for r in recs:
+        for m, label in METHODS[1:]:
+            o, s = (r["settings"][c]["methods"][m]["mean"] for c in ("off", "search"))
+            worse.append((s - o, f"{r['pair'][0]}-{r['pair'][1]}", label, f"{o * 1e3:.1f} → {s * 1e3:.1f}"))
+    worse.sort(reverse=True)
+    out.append("\n**Largest changes for the worse with the search** (ZoomOut\\*, IFM\\*)\n")
+    out.append(table(["pair", "method", "off → on", "change"],
+                     [[p, lab, ch, f"{d * 1e3:+.1f}"] for d, p, lab, ch in worse[:5]]))
+    fixed = [r for r in recs if any(r["settings"]["off"]["methods"][m]["mean"] > FAIL for m, _ in METHODS[1:])]
+    rows = []
+    for r in fixed:
+        row = [f"{r['pair'][0]}-{r['pair'][1]}"]
+        for m, _ in METHODS[1:]:
+            o, s = r["settings"]["off"]["methods"][m], r["settings"]["search"]["methods"][m]
+            why = f" ({reason(o['mean'], o['sym_mean'])})" if o["mean"] > FAIL else ""
+            row.append(f"{o['mean'] * 1e3:.0f}{why} → {s['mean'] * 1e3:.0f}")
+        rows.append(row)
+    out.append(f"\n**Pairs above 50 without the search** ({len(fixed)}; ZoomOut\\* or IFM\\*), off → on\n")
+    out.append(table(["pair", "ZoomOut\\*", "IFM\\*"], rows) if rows else "none")
+    rows = []
+    for m, label in METHODS[1:]:
+        o = np.array([r["settings"]["off"]["methods"][m]["mean"] > FAIL for r in recs])
+        w = np.array([r["settings"]["search"]["methods"][m]["mean"] > FAIL for r in recs])
+        rows.append([label, int(o.sum()), int((o & ~w).sum()), int((o & w).sum()), int((~o & w).sum()), int(w.sum())])
+    out.append("\n**Failures without and with the search**\n")
+    out.append(table(["method", "off", "repaired", "still wrong", "made wrong by the search", "on"], rows))
     wrong = []
     for r in recs:
         for m, label in METHODS[1:]:
