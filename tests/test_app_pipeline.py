@@ -545,7 +545,7 @@ def test_initialiser_form_shows_the_hypothesis_search(qtbot, window):
     search, hyp, seed = (form.editors[n].widget for n in ("search", "hypotheses", "seed"))
     assert isinstance(search, QComboBox)
     assert [search.itemText(i) for i in range(search.count())] == ["auto", "on", "off"]
-    assert search.currentText() == "auto" and "at most two landmarks" in search.toolTip()
+    assert search.currentText() == "auto" and "at most four landmarks" in search.toolTip()
     assert isinstance(hyp, QSpinBox) and (hyp.minimum(), hyp.maximum(), hyp.value()) == (1, 256, 32)
     assert isinstance(seed, QSpinBox) and seed.value() == 0
     assert all(w.isVisibleTo(window) for w in (search, hyp, seed))
