@@ -24,6 +24,7 @@ def build_app(
     and writes the per-pair autosave; ``auto_rematch`` re-runs the pipeline after each landmark
     edit (the Pipeline menu's toggle). The views render at their own size.
     """
+    from . import gc_pin
     from .actions import ActionSet
     from .app_model import AppModel
     from .correction_ui import CorrectionUI
@@ -33,6 +34,7 @@ def build_app(
     from .qt_bridge import QtDispatcher
     from .workbench import Workbench
 
+    gc_pin.install()  # collections on the GUI thread only: workers must never destroy Qt objects
     dispatcher = QtDispatcher()
     app = AppModel(dispatcher, eigen_k=eigen_k, auto_rematch=auto_rematch)
     warm_up_pymeshlab()

@@ -11,6 +11,7 @@
 from __future__ import annotations
 
 import os
+import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -164,6 +165,10 @@ def make_window(qtbot, app_env, dialogs, o3d_pool):
         if w.isVisible():
             w.close()
         w.deleteLater()
+    qtbot.wait(10)  # deleteLater runs in the event loop
+    from corrkit_app import gc_pin
+
+    gc_pin.uninstall()  # this test's garbage collected here, on the GUI thread; the next window pins again
 
 
 @pytest.fixture
@@ -221,3 +226,13 @@ def click_on_vertex(qtbot, view, v: int) -> int:
     assert best is not None, "no pixel near the vertex picks the surface"
     qtbot.mouseClick(view, Qt.MouseButton.LeftButton, pos=best[0])
     return int(best[1])
+
+
+@pytest.fixture(autouse=True)
+def _garbage_collection_given_back():
+    """After every test: automatic garbage collection is on again if a window pinned it to the GUI
+    thread (a test that builds its own window may leave it pinned; later tests run no event loop)."""
+    yield
+    pinned = sys.modules.get("corrkit_app.gc_pin")
+    if pinned is not None and pinned.installed():
+        pinned.uninstall()

@@ -1,0 +1,65 @@
+"""Garbage collection pinned to the GUI thread: a worker never finalises objects caught in cycles."""
+
+import gc
+import threading
+
+import pytest
+
+pytest.importorskip("PySide6")
+
+
+class _Cycle:
+    """An object in a reference cycle that records the thread that finalised it."""
+
+    finalised_in: list[str] = []
+
+    def __init__(self):
+        self.me = self
+
+    def __del__(self):
+        _Cycle.finalised_in.append(threading.current_thread().name)
+
+
+def test_cycles_are_collected_on_the_gui_thread_only(qtbot):
+    from corrkit_app import gc_pin
+
+    _Cycle.finalised_in.clear()
+    gc.collect()
+    gc_pin.install()
+    try:
+        assert gc_pin.installed() and not gc.isenabled()
+        _Cycle()  # garbage, reachable only from itself
+
+        kept = []
+
+        def allocate():  # crosses the collection thresholds, and keeps what it made (as a loader does)
+            for _ in range(200_000):
+                kept.append([[]])
+
+        worker = threading.Thread(target=allocate, name="worker")
+        worker.start()
+        worker.join()
+        assert _Cycle.finalised_in == []  # without the pin the worker would have collected it
+        qtbot.waitUntil(lambda: bool(_Cycle.finalised_in), timeout=5000)
+        assert _Cycle.finalised_in == [threading.current_thread().name]
+    finally:
+        gc_pin.uninstall()
+    assert gc.isenabled() and not gc_pin.installed()
+
+
+def test_without_the_pin_a_worker_would_collect_the_cycle():
+    """The hazard is real: with automatic collection a worker thread finalises the cycle."""
+    _Cycle.finalised_in.clear()
+    gc.collect()
+    assert gc.isenabled()
+    _Cycle()
+
+    def allocate():
+        junk = []
+        for _ in range(200_000):
+            junk.append([[]])
+
+    worker = threading.Thread(target=allocate, name="worker")
+    worker.start()
+    worker.join()
+    assert _Cycle.finalised_in == ["worker"]
