@@ -31,8 +31,15 @@ class QtDispatcher(QObject):
         self._posted.connect(self._run, Qt.ConnectionType.QueuedConnection)
 
     def post(self, fn: Callable[[], object]) -> None:
-        """Queue ``fn`` for the GUI thread (safe from any thread)."""
-        self._posted.emit(fn)
+        """Queue ``fn`` for the GUI thread (safe from any thread).
+
+        After the window (this object's parent) is gone, nothing is left to deliver to: a worker
+        that finishes late drops its result instead of raising in its thread.
+        """
+        try:
+            self._posted.emit(fn)
+        except RuntimeError:  # "Signal source has been deleted": the window was closed meanwhile
+            pass
 
     def _run(self, fn: Callable[[], object]) -> None:
         # a bound method: the queued call is delivered to this object's (the GUI) thread

@@ -1,4 +1,4 @@
-"""Garbage collection pinned to the GUI thread: a worker never finalises objects caught in cycles."""
+"""Worker threads and Qt object lifetimes: collection on the GUI thread only, late results dropped."""
 
 import gc
 import threading
@@ -63,3 +63,18 @@ def test_without_the_pin_a_worker_would_collect_the_cycle():
     worker.start()
     worker.join()
     assert _Cycle.finalised_in == ["worker"]
+
+
+def test_a_result_posted_after_the_window_is_gone_is_dropped(qtbot):
+    """A worker that finishes after its window was closed must not raise in its thread."""
+    from corrkit_app.qt_bridge import QtDispatcher
+    from shiboken6 import delete
+
+    dispatcher = QtDispatcher()
+    ran = []
+    dispatcher.post(lambda: ran.append(1))
+    qtbot.waitUntil(lambda: ran == [1], timeout=2000)
+    delete(dispatcher)  # what closing the window does to its dispatcher
+    dispatcher.post(lambda: ran.append(2))  # no RuntimeError
+    qtbot.wait(50)
+    assert ran == [1]
