@@ -7,6 +7,7 @@ cached on disk) over the ground-truth lines, in units of sqrt(area of the source
 
 from __future__ import annotations
 
+import json
 import sys
 from functools import cache
 from pathlib import Path
@@ -116,3 +117,25 @@ class Scorer:
         if e <= threshold:
             return "ok"
         return "flip" if self.sym_error(p2p) <= threshold else "scrambled"
+
+
+def open_resumable(out: str):
+    """``(done, file)``: the pairs already in the JSON-lines file ``out`` (a name in ``RESULTS`` or a
+    path) and the file opened for appending, so an interrupted study resumes where it stopped."""
+    path = RESULTS / out if "/" not in out else Path(out)
+    done = set()
+    if path.exists():
+        done = {tuple(json.loads(line)["pair"]) for line in path.read_text().splitlines() if line}
+    return done, open(path, "a")
+
+
+def stage1_top(hyps: list[dict], top: int) -> list[dict]:
+    """The ``top`` sign-prior hypotheses of a study record by the search's stage-1 rule
+    (:func:`corrkit.hypotheses.coarse_rank`: embedding + Laplacian residuals over their medians,
+    orientation below 0.6 ranked after the rest)."""
+    hs = [h for h in hyps if h["kind"] == "prior"]
+    emb = np.array([h["embedding"] for h in hs])
+    lap = np.array([h["laplacian"] for h in hs])
+    v = emb / np.median(emb) + lap / np.median(lap)
+    v = np.where(np.array([h["orientation"] for h in hs]) >= 0.6, v, v + 100)
+    return [hs[t] for t in np.argsort(v)[:top]]

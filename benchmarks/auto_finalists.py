@@ -14,7 +14,7 @@ import sys
 import time
 
 import numpy as np
-from auto_common import RESULTS, Scorer, load_shape
+from auto_common import Scorer, load_shape, open_resumable, stage1_top
 
 from corrkit.hypotheses import DescriptorFit, SampledPair
 from corrkit.map_scores import SampleGeometry, all_scores
@@ -29,23 +29,13 @@ ap.add_argument("--w-prior", type=float, default=10.0)
 args = ap.parse_args()
 set_thread_budget(1)
 recs = [json.loads(line) for line in open(args.study)]
-out_path = RESULTS / args.out if "/" not in args.out else args.out
-try:
-    done = {tuple(json.loads(line)["pair"]) for line in open(out_path)}
-except FileNotFoundError:
-    done = set()
-out = open(out_path, "a")
+done, out = open_resumable(args.out)
 for n, r in enumerate(recs):
     i, j = r["pair"]
     if (i, j) in done:
         continue
     t0 = time.perf_counter()
-    hs = [h for h in r["hyps"] if h["kind"] == "prior"]
-    emb = np.array([h["embedding"] for h in hs])
-    lap = np.array([h["laplacian"] for h in hs])
-    v = emb / np.median(emb) + lap / np.median(lap)
-    v = np.where(np.array([h["orientation"] for h in hs]) >= 0.6, v, v + 100)
-    top = [hs[t] for t in np.argsort(v)[: args.top]]
+    top = stage1_top(r["hyps"], args.top)
     M, N = load_shape(i), load_shape(j)
     with blas_threads(1):
         fit = DescriptorFit.build(M, N)

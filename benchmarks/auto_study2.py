@@ -15,7 +15,7 @@ import sys
 import time
 
 import numpy as np
-from auto_common import RESULTS, Scorer, load_shape, subject, train_pair_set
+from auto_common import Scorer, load_shape, open_resumable, subject, train_pair_set
 
 from corrkit.hypotheses import DescriptorFit, SampledPair, sign_hypotheses
 from corrkit.map_scores import SampleGeometry, coverage, embedding_residual, laplacian_residual, orientation
@@ -35,13 +35,7 @@ set_thread_budget(1)
 levels = [int(x) for x in args.levels.split(",")]
 weights = [float(x) for x in args.weights.split(",")]
 pairs = train_pair_set()[:: args.every][: args.limit]
-out_path = RESULTS / args.out if "/" not in args.out else args.out
-done = set()
-try:
-    done = {tuple(json.loads(line)["pair"]) for line in open(out_path)}
-except FileNotFoundError:
-    pass
-out = open(out_path, "a")
+done, out = open_resumable(args.out)
 K = args.prior_k
 for n_pair, (i, j) in enumerate(pairs):
     if (i, j) in done:

@@ -15,7 +15,7 @@ import sys
 import time
 
 import numpy as np
-from auto_common import RESULTS, Scorer, load_shape, subject, train_pair_set
+from auto_common import Scorer, load_shape, open_resumable, subject, train_pair_set
 
 from corrkit.hypotheses import DescriptorFit, search_hypotheses
 from corrkit.maps import InitialMap
@@ -32,12 +32,7 @@ set_thread_budget(1)
 pairs = train_pair_set()[:: args.every]
 if args.reverse:
     pairs = pairs[::-1]
-out_path = RESULTS / args.out if "/" not in args.out else args.out
-try:
-    done = {tuple(json.loads(line)["pair"]) for line in open(out_path)}
-except FileNotFoundError:
-    done = set()
-out = open(out_path, "a")
+done, out = open_resumable(args.out)
 METHODS = {"ifm*": ("ifm", {"samples": 500}), "zoomout*": ("zoomout", {"samples": 500})}
 VARIANT = {"w_desc": 1.0, "w_lap": 1e-2, "w_comm": 1.0, "w_orient": 1.0}
 
