@@ -246,9 +246,9 @@ class Colouring:
                     self._start_error_task(self._pending_key)
             if colors is not None:
                 if self.mode != "plain" and dm is not None:  # a partial map's unmatched targets: grey
-                    from .point_render import unmatched_grey
+                    from corrkit.export import grey_unmatched
 
-                    colors = (colors[0], unmatched_grey(colors[1], dm))
+                    colors = (colors[0], grey_unmatched(colors[1], dm))
                 self.source_view_colors, self.target_view_colors = colors
                 self.events.colors.emit()
         self._emit_legend()

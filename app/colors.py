@@ -55,11 +55,11 @@ def landmark_color(i: int) -> np.ndarray:
 
 def pull_back(source_colors: np.ndarray, p2p: np.ndarray) -> np.ndarray:
     """Target colours from source colours through ``p2p`` (``p2p[j]`` = source of target ``j``);
-    ``-1`` (no counterpart, a partial map) is grey (:func:`corrkit_app.point_render.unmatched_grey`)."""
-    from .point_render import unmatched_grey
+    ``-1`` (no counterpart, a partial map) is grey, as in the exported PLY
+    (:func:`corrkit.export.pull_back_colors`)."""
+    from corrkit.export import pull_back_colors
 
-    p2p = np.asarray(p2p, dtype=np.int64)
-    return unmatched_grey(np.asarray(source_colors)[np.maximum(p2p, 0)], p2p)
+    return pull_back_colors(source_colors, p2p)
 
 
 def error_colormap(t: np.ndarray) -> np.ndarray:

@@ -1,4 +1,4 @@
-"""Point clouds in the 3D views: Open3D points of adjustable size, picking, and unmatched greys.
+"""Point clouds in the 3D views: Open3D points of adjustable size and picking.
 
 A shape without faces (a scan loaded as a point cloud, :mod:`corrkit.pointio`) is drawn as an
 ``open3d.geometry.PointCloud`` with normals (so the shaded mode lights it like a surface) and one
@@ -17,8 +17,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from corrkit.export import UNMATCHED_GREY
-
 from .picking import Picker
 
 #: Point size (pixels) of a newly shown cloud, and the range the View menu's larger/smaller keeps to.
@@ -28,8 +26,6 @@ POINT_SIZE_RANGE = (1.0, 20.0)
 SPLAT_RADIUS = 0.9
 #: Corners of a splat (a hexagon: 6 triangles per point).
 SPLAT_SIDES = 6
-#: Colour of target points without a counterpart (``-1`` in a partial map), as in the PLY exports.
-UNMATCHED = UNMATCHED_GREY
 
 
 def clamp_point_size(size: float) -> float:
@@ -152,16 +148,3 @@ class PointPicker(Picker):
         surface's curvature, may cross the ray just in front of it.
         """
         return super().visible(eye, points, max(float(tolerance), 2.0 * self.spacing))
-
-
-def unmatched_grey(colors: np.ndarray, p2p: np.ndarray | None) -> np.ndarray:
-    """``colors`` with :data:`UNMATCHED` where ``p2p`` is ``-1`` (a partial map's target vertices
-    with no counterpart); unchanged without a map or without ``-1``."""
-    if p2p is None:
-        return colors
-    p2p = np.asarray(p2p)
-    if len(p2p) != len(colors) or not (p2p < 0).any():
-        return colors
-    out = np.array(colors, dtype=np.float64, copy=True)
-    out[p2p < 0] = UNMATCHED
-    return out

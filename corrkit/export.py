@@ -154,6 +154,26 @@ class MatchBundle:
 UNMATCHED_GREY = (0.55, 0.55, 0.55)
 
 
+def grey_unmatched(colors: np.ndarray, p2p: np.ndarray | None) -> np.ndarray:
+    """Target ``colors`` ``(n, 3)`` with :data:`UNMATCHED_GREY` where ``p2p`` is ``-1`` (a partial
+    map's target vertices with no counterpart); returned as given without a map or without ``-1``."""
+    if p2p is None:
+        return colors
+    p2p = np.asarray(p2p)
+    if len(p2p) != len(colors) or not (p2p < 0).any():
+        return colors
+    out = np.array(colors, dtype=np.float64, copy=True)
+    out[p2p < 0] = UNMATCHED_GREY
+    return out
+
+
+def pull_back_colors(source_colors: np.ndarray, p2p: np.ndarray) -> np.ndarray:
+    """Target colours ``(n, 3)``: each target vertex ``j`` takes the colour of its source vertex
+    ``p2p[j]``, and :data:`UNMATCHED_GREY` where ``p2p[j]`` is ``-1``."""
+    p2p = np.asarray(p2p, dtype=np.int64)
+    return grey_unmatched(np.asarray(source_colors)[np.maximum(p2p, 0)], p2p)
+
+
 def inverse_p2p(p2p: np.ndarray, source_vertices: np.ndarray) -> np.ndarray:
     """A source -> target map ``(m,)`` from a target -> source map ``p2p (n,)``.
 
@@ -352,9 +372,8 @@ def export_ply(result: MatchBundle, path: str | os.PathLike, prefix: str | None 
     folder, name = _folder(path), _name(result, prefix)
     cols = result.colors()
     p2p = result.require_map()
-    target_cols = np.where((p2p >= 0)[:, None], cols[np.maximum(p2p, 0)], UNMATCHED_GREY)
     return [write_colored_ply(folder / f"{name}_source.ply", result.source, cols),
-            write_colored_ply(folder / f"{name}_target.ply", result.target, target_cols)]
+            write_colored_ply(folder / f"{name}_target.ply", result.target, pull_back_colors(cols, p2p))]
 
 
 def export_landmarks(result: MatchBundle, path: str | os.PathLike, prefix: str | None = None) -> list[Path]:

@@ -109,7 +109,7 @@ def partial_pair(tmp_path_factory):
 
 
 def test_unmatched_target_vertices_are_grey(qtbot, window, partial_pair):
-    from corrkit_app.point_render import UNMATCHED
+    from corrkit.export import UNMATCHED_GREY
 
     part, full, map_path, kept = partial_pair
     open_and_wait(qtbot, window, part, full, map=map_path)
@@ -117,7 +117,7 @@ def test_unmatched_target_vertices_are_grey(qtbot, window, partial_pair):
     assert (m.p2p < 0).sum() == m.target.n_vertices - len(kept)
     tv = window.views[1]
     cols = np.asarray(tv.colors)
-    grey = np.all(np.abs(cols - UNMATCHED) < 1e-9, axis=1)
+    grey = np.all(np.abs(cols - UNMATCHED_GREY) < 1e-9, axis=1)
     unmatched = np.ones(m.target.n_vertices, bool)
     unmatched[kept] = False
     np.testing.assert_array_equal(grey, unmatched)
