@@ -34,6 +34,16 @@ def vertex_normals(V: np.ndarray, F: np.ndarray) -> np.ndarray:
     return out / np.maximum(norm, 1e-300)
 
 
+def tangent_frames(normals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Two unit tangent vectors ``(t1, t2)``, ``(n, 3)`` each, per normal ``(n, 3)`` (any length),
+    with ``(t1, t2, n)`` right-handed: ``t1 x t2`` is the unit normal."""
+    n = normals / np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-300)
+    helper = np.where(np.abs(n[:, :1]) < 0.9, [[1.0, 0.0, 0.0]], [[0.0, 1.0, 0.0]])
+    t1 = np.cross(n, helper)
+    t1 /= np.maximum(np.linalg.norm(t1, axis=1, keepdims=True), 1e-300)
+    return t1, np.cross(n, t1)
+
+
 def edge_counts(F: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Unique undirected edges ``(e, 2)`` with ``i < j``, sorted, and how many triangles use each ``(e,)``."""
     E = np.concatenate([F[:, [0, 1]], F[:, [1, 2]], F[:, [2, 0]]]).astype(np.int64)

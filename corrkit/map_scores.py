@@ -46,15 +46,6 @@ def pairwise_distances(X: np.ndarray) -> np.ndarray:
     return np.sqrt(D2)
 
 
-def _tangent_frames(normals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Two unit tangent vectors ``(t1, t2)`` per normal, with ``(t1, t2, n)`` right-handed."""
-    n = normals / np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-300)
-    helper = np.where(np.abs(n[:, :1]) < 0.9, [[1.0, 0.0, 0.0]], [[0.0, 1.0, 0.0]])
-    t1 = np.cross(n, helper)
-    t1 /= np.maximum(np.linalg.norm(t1, axis=1, keepdims=True), 1e-300)
-    return t1, np.cross(n, t1)
-
-
 @dataclass
 class SampleGeometry:
     """Per-pair data the scores need, computed once: distances, neighbours and tangent frames.
@@ -82,7 +73,7 @@ class SampleGeometry:
         the biharmonic distances (``distortion`` and ``cycle`` then cannot be computed)."""
         from scipy.spatial import cKDTree
 
-        from .geometry import vertex_normals
+        from .geometry import tangent_frames, vertex_normals
 
         D_M = D_N = None
         if distances:
@@ -93,10 +84,10 @@ class SampleGeometry:
         src, tgt = pair.source, pair.target
         pos_N = tgt.vertices[pair.idx_N]
         nbrs = cKDTree(pos_N).query(pos_N, neighbours + 1)[1][:, 1:]
-        t1, t2 = _tangent_frames(vertex_normals(tgt.vertices, tgt.faces)[pair.idx_N])
+        t1, t2 = tangent_frames(vertex_normals(tgt.vertices, tgt.faces)[pair.idx_N])
         off = pos_N[nbrs] - pos_N[:, None, :]
         off_N = np.stack([np.einsum("ird,id->ir", off, t1), np.einsum("ird,id->ir", off, t2)], axis=2)
-        s1, s2 = _tangent_frames(vertex_normals(src.vertices, src.faces)[pair.idx_M])
+        s1, s2 = tangent_frames(vertex_normals(src.vertices, src.faces)[pair.idx_M])
         dM = dN = None
         if desc_M is not None and desc_N is not None:
             # Rows scaled by sqrt(area) so the score does not depend on the meshes' size.

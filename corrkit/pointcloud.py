@@ -18,6 +18,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from .evaluation import HeatGeodesics
+from .geometry import tangent_frames
 
 #: Laplacian choices of a :class:`~corrkit.shape.Shape`: ``cotan`` (meshes only), ``robust``
 #: (Sharp & Crane 2020; meshes and point clouds) and ``auto`` (see :func:`resolve_laplacian`).
@@ -190,7 +191,7 @@ def tangent_gradient(P: np.ndarray, normals: np.ndarray, k: int = 12) -> sp.csr_
     n = len(P)
     dist, idx = knn(P, k)
     k = idx.shape[1]
-    t1, t2 = _tangent_frames(np.asarray(normals, dtype=np.float64))
+    t1, t2 = tangent_frames(np.asarray(normals, dtype=np.float64))
     D = P[idx] - P[:, None, :]  # (n, k, 3)
     U = np.stack([np.einsum("nkd,nd->nk", D, t1), np.einsum("nkd,nd->nk", D, t2)], axis=-1)  # (n, k, 2)
     w = np.exp(-(dist / np.maximum(dist.mean(axis=1, keepdims=True), 1e-300)) ** 2)
@@ -206,16 +207,6 @@ def tangent_gradient(P: np.ndarray, normals: np.ndarray, k: int = 12) -> sp.csr_
     return (neighbours + own).tocsr()
 
 
-def _tangent_frames(N: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Two unit tangent vectors ``(t1, t2)`` per normal, ``(n, 3)`` each, with ``t1 x t2 = n``."""
-    n = len(N)
-    helper = np.zeros((n, 3))
-    helper[np.arange(n), np.where(np.abs(N[:, 0]) < 0.9, 0, 1)] = 1.0
-    t1 = np.cross(N, helper)
-    t1 /= np.linalg.norm(t1, axis=1, keepdims=True)
-    return t1, np.cross(N, t1)
-
-
 def boundary_points(P: np.ndarray, normals: np.ndarray, k: int = 12, gap: float = 0.5 * np.pi) -> np.ndarray:
     """Points on the boundary of a sampled surface, ``(n,)`` bool.
 
@@ -224,7 +215,7 @@ def boundary_points(P: np.ndarray, normals: np.ndarray, k: int = 12, gap: float 
     """
     P = np.asarray(P, dtype=np.float64)
     _, idx = knn(P, k)
-    t1, t2 = _tangent_frames(np.asarray(normals, dtype=np.float64))
+    t1, t2 = tangent_frames(np.asarray(normals, dtype=np.float64))
     D = P[idx] - P[:, None, :]
     angle = np.sort(np.arctan2(np.einsum("nkd,nd->nk", D, t2), np.einsum("nkd,nd->nk", D, t1)), axis=1)
     gaps = np.diff(np.concatenate([angle, angle[:, :1] + 2 * np.pi], axis=1), axis=1)

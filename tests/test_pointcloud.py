@@ -175,3 +175,44 @@ def test_a_point_cloud_and_its_mesh_give_maps_within_tolerance():
         assert err < err_mesh + 0.01, (name, err, err_mesh)
         gap = _error(p2p, mesh, S)  # distance between the two maps' images
         assert gap < 0.02, (name, gap)
+
+
+def test_tangent_frames_are_orthonormal_and_right_handed():
+    from corrkit.geometry import tangent_frames
+
+    rng = np.random.default_rng(0)
+    N = rng.normal(size=(200, 3)) * rng.uniform(0.1, 10, size=(200, 1))  # any length
+    N[0], N[1] = [1.0, 0, 0], [0, 0, -3.0]  # both helper branches
+    t1, t2 = tangent_frames(N)
+    unit = N / np.linalg.norm(N, axis=1, keepdims=True)
+    for a, b in ((t1, t1), (t2, t2)):
+        np.testing.assert_allclose(np.einsum("ij,ij->i", a, b), 1.0, atol=1e-12)
+    np.testing.assert_allclose(np.einsum("ij,ij->i", t1, t2), 0.0, atol=1e-12)
+    np.testing.assert_allclose(np.einsum("ij,ij->i", t1, unit), 0.0, atol=1e-12)
+    np.testing.assert_allclose(np.cross(t1, t2), unit, atol=1e-12)
+
+
+def test_tangent_gradient_of_a_linear_function_on_a_plane_is_exact():
+    """On a plane the gradient of f(x) = a . x is a's projection onto the plane, at every point."""
+    from corrkit.pointcloud import tangent_gradient
+
+    rng = np.random.default_rng(1)
+    uv = rng.uniform(-1, 1, size=(400, 2))
+    normal = np.array([1.0, 2.0, 2.0]) / 3.0
+    e1 = np.array([2.0, -1.0, 0.0]) / np.sqrt(5.0)
+    e2 = np.cross(normal, e1)
+    P = uv[:, :1] * e1 + uv[:, 1:] * e2 + [0.3, -0.2, 5.0]
+    a = np.array([0.7, -1.3, 2.1])
+    G = tangent_gradient(P, np.tile(normal, (len(P), 1)))
+    g = (G @ (P @ a)).reshape(-1, 3)
+    np.testing.assert_allclose(g, np.tile(a - (a @ normal) * normal, (len(P), 1)), atol=1e-9)
+
+
+def test_estimated_normals_of_a_sphere_are_radial_and_outward():
+    from corrkit.pointcloud import estimate_normals
+
+    rng = np.random.default_rng(2)
+    X = rng.normal(size=(2000, 3))
+    X /= np.linalg.norm(X, axis=1, keepdims=True)
+    n = estimate_normals(2.0 * X + [1.0, 0, 0])
+    assert np.min(np.einsum("ij,ij->i", n, X)) > 0.95  # radial, and every one outward
