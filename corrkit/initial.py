@@ -163,16 +163,17 @@ SEARCH_MAX_LANDMARKS = 4
 
 
 def _check_fit_weights(**weights: float) -> None:
-    """Refuse weights that make the fit degenerate, before any work, by the ``fmap`` initialiser's own
-    declared ranges (:meth:`corrkit.registry.Param.coerce`: finite, >= 0, and ``w_desc > 0``, as
-    descriptor preservation is the only term that keeps ``C`` away from 0), also for callers of this
-    function that bypass parameter parsing (the hypothesis search's sign priors alone would otherwise
-    hand back a map made of priors only)."""
-    from .registry import registry
+    """Refuse weights that make the fit degenerate, before any work: every weight finite and >= 0,
+    and ``w_desc > 0`` (descriptor preservation is the only term that keeps ``C`` away from 0; the
+    hypothesis search's sign priors would otherwise hand back a map made of priors alone)."""
+    from .errors import ParameterError
 
-    declared = {p.name: p for p in registry().get("initialiser", "fmap").params}
     for name, w in weights.items():
-        declared[name].coerce(w, "init")
+        if not np.isfinite(w) or w < 0:
+            raise ParameterError(f"init.{name} must be a finite number >= 0, not {w!r}")
+    if weights["w_desc"] <= 0:
+        raise ParameterError("init.w_desc must be above 0: descriptor preservation is the only term that keeps "
+                             "the functional map away from 0")
 
 
 def descriptor_fmap(

@@ -139,8 +139,7 @@ def test_the_initialiser_refuses_weights_that_would_make_a_degenerate_map(pair):
     for weights, name in (({"w_desc": np.nan}, "w_desc"), ({"w_lap": np.inf}, "w_lap"),
                           ({"w_comm": -1.0}, "w_comm"), ({"w_desc": 0.0, "w_comm": 0.0, "w_orient": 0.0}, "w_desc")):
         for search in ("off", "on"):
-            refused = f"init: parameter '{name}' (must be a finite number|= .* is outside)"
-            with pytest.raises(ParameterError, match=refused):
+            with pytest.raises(ParameterError, match=f"init.{name} must"):
                 descriptor_fmap(source, target, **INIT, search=search, **weights)
 
 
