@@ -45,6 +45,10 @@ from .tasks import TaskRunner
 
 #: How many suggestions one request computes (Suggest again walks through them).
 SUGGESTIONS = 5
+#: At most this long (s) the worker waits, after handing over the first map, for the GUI thread to
+#: apply it before the full method starts: the full method's threads would otherwise take both
+#: cores (and the GIL) while the first map's colours are set.
+HANDOVER_SECONDS = 1.0
 
 
 @dataclass
@@ -60,6 +64,7 @@ class Job:
     stages: list[str] = field(default_factory=list)  # stages applied so far
     seconds: dict[str, float] = field(default_factory=dict)  # stage -> seconds from the edit to the map shown
     timings: dict[str, dict] = field(default_factory=dict)  # stage -> the worker's timings (RematchResult.timings)
+    applied: threading.Event = field(default_factory=threading.Event)  # set once a posted stage was handled
 
 
 class CorrectionEvents(SignalGroup):
@@ -263,11 +268,16 @@ class Correction:
             ctx.report("Re-match: initial map…", 0.0)
             for result in session.rematch(job.pairs, full=True, cancel=lambda: ctx.cancelled, on_step=on_step):
                 last = result.stage == "full" or session.fast_values is None
+                job.applied.clear()
                 self._post(partial(self._apply_stage, job, result))
                 if last or fast_confidence:
-                    ctx.report("Re-match: confidence…", -1.0)
+                    ctx.report("Re-match: confidence…", -1.0)  # (raises if a new edit cancelled the job)
                     conf = session.confidence(result)
                     self._post(partial(self._apply_confidence, job, result.p2p, conf))
+                if not last:  # let the GUI thread show the first map before the full method starts
+                    deadline = time.monotonic() + HANDOVER_SECONDS
+                    while not job.applied.wait(0.02) and time.monotonic() < deadline:
+                        ctx.check()
             ctx.check()
             return job
         finally:
@@ -279,6 +289,12 @@ class Correction:
                 and (job.trigger is None or stack.is_applied(job.trigger)))
 
     def _apply_stage(self, job: Job, result) -> None:
+        try:
+            self._show_stage(job, result)
+        finally:
+            job.applied.set()
+
+    def _show_stage(self, job: Job, result) -> None:
         if not self._mine(job):
             return  # superseded, cancelled or undone
         p2p = np.asarray(result.p2p, dtype=np.int64)

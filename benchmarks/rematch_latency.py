@@ -9,12 +9,17 @@ confidence colours' values (:meth:`PairSession.confidence`). The baseline, in th
 the whole pipeline for the same landmarks without the session's caches (``run_match`` on fresh
 shapes whose eigenbases come from the disk cache): the speed-up is that ratio.
 
+Each edit's CPU seconds (``time.process_time``: every thread of the process) are recorded with
+its wall time. ``--fast-threads 1,2`` times every edit once per thread count of the fast stage
+(``PairSession.fast_threads``; the order alternates from edit to edit), in the same process and
+on the same session, so their ratio is fair on a loaded machine; the maps must be identical.
+
 Pairs: FAUST_r 080 -> 081 (5k vertices each), and 080 (5k) -> 081 remeshed to 50k vertices (the
 target of ``benchmarks/scale.py``, by Loop subdivision and quadric decimation, cached outside the
 repository); ``--both-large`` also remeshes the source. Ground truth of a remeshed shape: each
 ``.vts`` point moved to the nearest remeshed vertex.
 
-    python benchmarks/rematch_latency.py --sizes 5000,50000 --edits 6 --threads 2 \\
+    python benchmarks/rematch_latency.py --sizes 5000,50000 --edits 6 --threads 2 --fast-threads 1,2 \\
         --json benchmarks/results/rematch_latency.json
 
 Timings on a shared machine are noisy: compare the ratio within one run.
@@ -84,11 +89,14 @@ def _edits(count: int) -> list[list[int]]:
     return out
 
 
-def measure(size: int, edits: int, threads: int, both_large: bool, samples: int) -> dict:
+def measure(size: int, edits: int, threads: int, both_large: bool, samples: int,
+            fast_threads: list[int] | None = None) -> list[dict]:
+    """One row per fast-stage thread count: the prepare, each edit's timings and the medians."""
     from corrkit.export import position_colors
     from corrkit.pipeline import run_match
-    from corrkit.rematch import PairSession
+    from corrkit.rematch import FAST_THREADS, PairSession
 
+    fast_threads = fast_threads or [FAST_THREADS]
     src_path, tgt_path, vs, vt = _pair(size, both_large)
     source, target = _shape(src_path), _shape(tgt_path)
 
@@ -103,36 +111,46 @@ def measure(size: int, edits: int, threads: int, both_large: bool, samples: int)
     (first,) = session.rematch(landmarks(list(LANDMARK_ROWS)))
     first_seconds = time.perf_counter() - t
     src_colors = position_colors(source.vertices)
-    records = []
-    for rows in _edits(edits):
+    records: dict[int, list[dict]] = {ft: [] for ft in fast_threads}
+    for i, rows in enumerate(_edits(edits)):
         lm = landmarks(rows)
-        t = time.perf_counter()
-        (result,) = session.rematch(lm)
-        colors = src_colors[result.p2p]
-        t_map = time.perf_counter() - t
-        t2 = time.perf_counter()
-        conf = session.confidence(result)
-        t_conf = time.perf_counter() - t2
-        assert np.array_equal(result.p2p[lm[:, 1]], lm[:, 0]) and colors.shape == (target.n_vertices, 3)
-        records.append({"landmarks": len(rows), "map_and_colours": t_map, "initial_map": result.timings["initial_map"],
-                        "refinement": result.timings["refinement"], "confidence": t_conf,
-                        "mean_confidence": float(conf.mean())})
-        print(f"  {size}: {len(rows)} landmarks: map + colours {t_map:.2f} s (initial map "
-              f"{result.timings['initial_map']:.2f}, IFM* {result.timings['refinement']:.2f}), confidence "
-              f"{t_conf:.2f} s", flush=True)
+        maps = []
+        for ft in fast_threads if i % 2 == 0 else fast_threads[::-1]:
+            session.fast_threads = ft
+            t, c = time.perf_counter(), time.process_time()
+            (result,) = session.rematch(lm)
+            colors = src_colors[result.p2p]
+            t_map, c_map = time.perf_counter() - t, time.process_time() - c
+            t2 = time.perf_counter()
+            conf = session.confidence(result)
+            t_conf = time.perf_counter() - t2
+            assert np.array_equal(result.p2p[lm[:, 1]], lm[:, 0]) and colors.shape == (target.n_vertices, 3)
+            maps.append(result.p2p)
+            records[ft].append({"landmarks": len(rows), "map_and_colours": t_map, "cpu_map_and_colours": c_map,
+                                "initial_map": result.timings["initial_map"],
+                                "refinement": result.timings["refinement"], "confidence": t_conf,
+                                "mean_confidence": float(conf.mean()), "load": os.getloadavg()[0]})
+            print(f"  {size}, fast_threads {ft}: {len(rows)} landmarks: map + colours {t_map:.2f} s "
+                  f"({c_map:.2f} CPU s; initial map {result.timings['initial_map']:.2f}, IFM* "
+                  f"{result.timings['refinement']:.2f}), confidence {t_conf:.2f} s", flush=True)
+        assert all(np.array_equal(maps[0], m) for m in maps[1:]), "the thread count changed the map"
     # The baseline: the same pipeline on fresh shapes (eigenbases from the disk cache, nothing else reused).
     fresh_s, fresh_t = _shape(src_path), _shape(tgt_path)
     lm = landmarks(_edits(edits)[-1], fresh_s, fresh_t)
     t = time.perf_counter()
     run_match(fresh_s, fresh_t, lm, refiner="ifm", refine_params={"samples": samples}, threads=threads)
     cold = time.perf_counter() - t
-    med = float(np.median([r["map_and_colours"] for r in records]))
-    return {"size": size, "n_source": source.n_vertices, "n_target": target.n_vertices, "prepare": prep,
-            "first_match": first_seconds, "edits": records, "median_map_and_colours": med,
-            "median_confidence": float(np.median([r["confidence"] for r in records])),
-            "median_initial_map": float(np.median([r["initial_map"] for r in records])),
-            "median_refinement": float(np.median([r["refinement"] for r in records])),
-            "cold_pipeline": cold, "speedup": cold / med}
+    out = []
+    for ft, recs in records.items():
+        med = float(np.median([r["map_and_colours"] for r in recs]))
+        out.append({"size": size, "fast_threads": ft, "n_source": source.n_vertices, "n_target": target.n_vertices,
+                    "prepare": prep, "first_match": first_seconds, "edits": recs, "median_map_and_colours": med,
+                    "median_cpu_map_and_colours": float(np.median([r["cpu_map_and_colours"] for r in recs])),
+                    "median_confidence": float(np.median([r["confidence"] for r in recs])),
+                    "median_initial_map": float(np.median([r["initial_map"] for r in recs])),
+                    "median_refinement": float(np.median([r["refinement"] for r in recs])),
+                    "cold_pipeline": cold, "speedup": cold / med})
+    return out
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -141,6 +159,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--edits", type=int, default=6)
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--samples", type=int, default=500)
+    ap.add_argument("--fast-threads", default=None, help="thread counts of the fast stage to compare, e.g. 1,2 "
+                    "(default: PairSession's)")
     ap.add_argument("--both-large", action="store_true", help="remesh the source to the size too")
     ap.add_argument("--json", type=Path)
     args = ap.parse_args(argv)
@@ -148,21 +168,25 @@ def main(argv: list[str] | None = None) -> int:
 
     set_thread_budget(args.threads)
     load0 = os.getloadavg()[0]
-    rows = [measure(int(s), args.edits, args.threads, args.both_large, args.samples) for s in args.sizes.split(",")]
+    fast = [int(x) for x in args.fast_threads.split(",")] if args.fast_threads else None
+    rows = []
+    for size in args.sizes.split(","):
+        rows += measure(int(size), args.edits, args.threads, args.both_large, args.samples, fast)
+        if args.json:  # after each size, so a cut-off run keeps what it measured
+            args.json.parent.mkdir(parents=True, exist_ok=True)
+            args.json.write_text(json.dumps({"rows": rows, "load": [load0, os.getloadavg()[0]],
+                                             "threads": args.threads}, indent=1))
     load1 = os.getloadavg()[0]
-    print("| source n | target n | prepare s (once) | edit -> map + colours, median s | initial map s | IFM* s | "
-          "confidence s | whole pipeline s (same process) | speed-up |")
-    print("|---|---|---|---|---|---|---|---|---|")
+    print("| source n | target n | fast threads | prepare s (once) | edit -> map + colours, median s | CPU s | "
+          "initial map s | IFM* s | confidence s | whole pipeline s (same process) | speed-up |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
     for r in rows:
-        print(f"| {r['n_source']} | {r['n_target']} | {r['prepare']['total']:.2f} | "
-              f"**{r['median_map_and_colours']:.2f}** | "
+        print(f"| {r['n_source']} | {r['n_target']} | {r['fast_threads']} | {r['prepare']['total']:.2f} | "
+              f"**{r['median_map_and_colours']:.2f}** | {r['median_cpu_map_and_colours']:.2f} | "
               f"{r['median_initial_map']:.2f} | {r['median_refinement']:.2f} | {r['median_confidence']:.2f} | "
               f"{r['cold_pipeline']:.2f} | {r['speedup']:.1f}x |")
     print(f"\nLoad average (1 min) at start / end: {load0:.1f} / {load1:.1f} on {os.cpu_count()} cores; "
           f"--threads {args.threads}.")
-    if args.json:
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps({"rows": rows, "load": [load0, load1], "threads": args.threads}, indent=1))
     return 0
 
 

@@ -52,6 +52,11 @@ from .maps import InitialMap, RefineState
 STAGES = ("fast", "full")
 #: The refiner parameters of the fast stage (IFM*: the accelerated variant on 500 samples).
 FAST_PARAMS = {"samples": 500}
+#: Threads of the initial map and the fast stage. One: at 5k vertices a second thread (two-thread
+#: BLAS products, row blocks on a thread pool) gave no shorter map and doubled the CPU seconds
+#: (measured on 2 shared cores at load 8: 1.35 vs 0.64 CPU s, 2.99 vs 1.61 s wall, the same map),
+#: and in the app the core it leaves free draws the new colours.
+FAST_THREADS = 1
 
 
 @dataclass
@@ -94,13 +99,16 @@ class PairSession:
     ``init``/``init_params``: the initialiser plugin (default ``fmap``); ``refiner``/``refine_params``:
     the full method (default ``ifm``); ``fast_params``: parameters overriding ``refine_params`` in
     the fast stage (default :data:`FAST_PARAMS`; None, or a refiner that declares none of them: no
-    fast stage, the full method only); ``threads``: the thread
-    budget of every stage (None: all cores, as ``corrkit match``).
+    fast stage, the full method only); ``threads``: the thread budget of the full stage and of
+    :meth:`prepare` (None: all cores, as ``corrkit match``); ``fast_threads``: that of the initial
+    map and the fast stage (default :data:`FAST_THREADS`, capped by ``threads``). The thread counts
+    change no result, only the time.
     """
 
     def __init__(self, source, target, init: str = "fmap", init_params: Mapping[str, Any] | None = None,
                  refiner: str = "ifm", refine_params: Mapping[str, Any] | None = None,
-                 fast_params: Mapping[str, Any] | None = FAST_PARAMS, threads: int | None = None):
+                 fast_params: Mapping[str, Any] | None = FAST_PARAMS, threads: int | None = None,
+                 fast_threads: int | None = FAST_THREADS):
         from .registry import registry
 
         reg = registry()
@@ -113,6 +121,7 @@ class PairSession:
         # A refiner without the fast stage's parameters (nn, or one that declares no samples) runs once.
         self.fast_values = self.refine_spec.resolve({**(refine_params or {}), **fast}) if fast else None
         self.threads = threads
+        self.fast_threads = fast_threads
         self.cancelled = False
         self.prepared = False
         self.previous: RematchResult | None = None
@@ -213,7 +222,7 @@ class PairSession:
         if full or not stages:
             stages.append(("full", self.full_values))
         t0 = time.perf_counter()
-        with thread_budget(self.threads), blas_threads(1):
+        with thread_budget(self.threads), thread_budget(self._stage_threads(stages[0][0])), blas_threads(1):
             init = self._initial(landmarks, warm_start)
             init_seconds = time.perf_counter() - t0
         for stage, values in stages:
@@ -227,6 +236,10 @@ class PairSession:
             self.previous = result
             yield result
 
+    def _stage_threads(self, stage: str) -> int | None:
+        """The thread budget of ``stage`` (nested inside ``threads``, which caps it)."""
+        return self.fast_threads if stage == "fast" else self.threads
+
     def _run_stage(self, stage, values, landmarks, init, init_seconds, t0, cancel, on_step) -> RematchResult | None:
         import copy
 
@@ -237,7 +250,7 @@ class PairSession:
         state, history = None, []
         run_init = copy.copy(init)
         run_init.info = dict(init.info)
-        with thread_budget(self.threads), blas_threads(1):
+        with thread_budget(self.threads), thread_budget(self._stage_threads(stage)), blas_threads(1):
             iterator = guard_states(self.refine_spec.load()(self.source, self.target, run_init, **values),
                                     self.source.n_vertices, self.refine_spec.name)
             while True:

@@ -52,6 +52,28 @@ def test_fast_then_full_stage_with_every_landmark_pinned(pair):
     assert len(picks) == 3 and not set(picks.tolist()) & set(lm[:, 1].tolist())
 
 
+def test_the_fast_stages_thread_count_changes_no_map():
+    # The fast stage runs on fast_threads (default 1) inside the session's budget: the same maps as
+    # with two threads (row blocks on the pool: 1152 rows make two blocks on two cores) and as a
+    # one-thread session.
+    V, F = bumpy_torus(48, 24)
+    V2, F2, perm = permuted_copy(V, F, seed=3)
+    M, N = Shape(V, F), Shape(V2, F2)
+    lm = _landmarks(perm, [3, 150, 301, 800])
+    maps = []
+    for threads, fast_threads in ((2, 1), (2, 2), (1, None)):
+        session = PairSession(M, N, init_params=INIT, refine_params=PARAMS, fast_params={"samples": 200},
+                              threads=threads, fast_threads=fast_threads)
+        session.prepare()
+        maps.append([(r.stage, r.p2p, r.C) for r in session.rematch(lm, full=True)])
+    assert PairSession(M, N).fast_threads == 1
+    for other in maps[1:]:
+        for (stage, p2p, C), (stage2, p2p2, C2) in zip(maps[0], other, strict=True):
+            assert stage == stage2
+            np.testing.assert_array_equal(p2p, p2p2)
+            np.testing.assert_allclose(C, C2, rtol=0, atol=1e-12)
+
+
 def test_an_edit_computes_only_the_new_landmarks_descriptor_columns(pair, monkeypatch):
     M, N, perm = pair
     session = PairSession(M, N, init_params=INIT, refine_params=PARAMS, fast_params={"samples": 200}, threads=1)
