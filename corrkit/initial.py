@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import time
-import weakref
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
@@ -36,42 +35,6 @@ def shape_descriptors(shape, landmarks: np.ndarray | None, descriptor: str = "wk
 
 #: Descriptor values (vertices x columns) built at once per block of landmarks in :func:`descriptor_fmap`.
 LANDMARK_BLOCK_VALUES = 1_000_000
-#: Descriptors whose columns depend only on the shape and its eigenbasis, so :func:`_descriptor_blocks`
-#: may keep them between calls (a ``file`` descriptor reads a file that may change).
-CACHED_DESCRIPTORS = ("wks", "hks")
-#: At most this many descriptor values (float64) kept per shape by :func:`_descriptor_blocks` (64 MB).
-DESCRIPTOR_CACHE_VALUES = 8_000_000
-
-_BLOCK_CACHE: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
-
-
-def _cached_descriptors(shape, landmarks: np.ndarray | None, descriptor: str, values: Mapping[str, Any]
-                        ) -> tuple[np.ndarray, bool]:
-    """``(shape_descriptors(shape, landmarks, ...), cached)``: from the shape's cache for the
-    :data:`CACHED_DESCRIPTORS`, keyed by the landmark vertices (in order) and the values.
-
-    A landmark edit at 50k vertices then computes only the blocks holding a new landmark, instead
-    of every block and, with each, the global columns again (~0.1 s a block). The entries are the
-    arrays a call returned (the same call gives the same array), least recently used dropped first.
-    """
-    from collections import OrderedDict
-
-    if descriptor not in CACHED_DESCRIPTORS:
-        return shape_descriptors(shape, landmarks, descriptor, values), False
-    entry = _BLOCK_CACHE.get(shape)
-    if entry is None:
-        entry = _BLOCK_CACHE[shape] = OrderedDict()
-    key = (descriptor, tuple(sorted((k, repr(v)) for k, v in values.items())),
-           None if landmarks is None else tuple(int(i) for i in landmarks))
-    cols = entry.get(key)
-    cached = cols is not None
-    if cols is None:
-        cols = entry[key] = shape_descriptors(shape, landmarks, descriptor, values)
-        cols.flags.writeable = False  # shared between calls
-    entry.move_to_end(key)
-    while len(entry) > 1 and sum(a.size for a in entry.values()) > DESCRIPTOR_CACHE_VALUES:
-        entry.popitem(last=False)
-    return cols, cached
 
 
 def _descriptor_blocks(shape, landmarks: np.ndarray | None, descriptor: str, values: Mapping[str, Any],
@@ -80,21 +43,18 @@ def _descriptor_blocks(shape, landmarks: np.ndarray | None, descriptor: str, val
 
     The global columns (a call without landmarks) come first, then each block's landmark kernels:
     the columns after the global ones of a call with that block. A plugin whose output does not
-    have this layout (checked) gets one call with the remaining landmarks. With more landmarks
-    than one block, the global columns and each block's columns are kept per shape
-    (:func:`_cached_descriptors`), so an edit computes only the blocks it changed.
+    have this layout (checked) gets one call with the remaining landmarks.
     """
     if landmarks is None or len(landmarks) <= per_block:
         yield shape_descriptors(shape, landmarks, descriptor, values)
         return
-    base, _ = _cached_descriptors(shape, None, descriptor, values)
+    base = shape_descriptors(shape, None, descriptor, values)
     yield base
     g, energies = base.shape[1], int(values.get("landmark_energies") or 0)
     for start in range(0, len(landmarks), per_block):
         block = landmarks[start:start + per_block]
-        cols, cached = _cached_descriptors(shape, block, descriptor, values)
-        if not cached and (cols.shape[1] != g + len(block) * energies or not np.allclose(cols[:, :g], base)):
-            _BLOCK_CACHE.get(shape, {}).clear()  # a layout this function cannot split: keep nothing
+        cols = shape_descriptors(shape, block, descriptor, values)
+        if cols.shape[1] != g + len(block) * energies or not np.allclose(cols[:, :g], base):
             yield shape_descriptors(shape, landmarks[start:], descriptor, values)[:, g:]
             return
         yield cols[:, g:]

@@ -92,41 +92,6 @@ def test_an_edit_computes_only_the_new_landmarks_descriptor_columns(pair, monkey
     assert computed == [16, 16]
 
 
-def test_cached_descriptor_blocks_give_the_same_maps_as_a_fresh_session(pair, monkeypatch):
-    # With one landmark per block (as at 50k vertices), an edit computes the new landmark's block
-    # only; every map equals the one of a session on fresh shapes (nothing cached).
-    from corrkit import initial
-
-    V, F = bumpy_torus(32, 14)
-    V2, F2, perm = permuted_copy(V, F, seed=6)
-    M, N = Shape(V, F), Shape(V2, F2)
-    monkeypatch.setattr(initial, "LANDMARK_BLOCK_VALUES", 1)
-    session = PairSession(M, N, init_params=INIT, refine_params=PARAMS, fast_params={"samples": 200}, threads=1)
-    session.prepare()
-    calls = []
-    real = initial.shape_descriptors
-
-    def spy(shape, landmarks, descriptor, values):
-        calls.append(None if landmarks is None else tuple(int(i) for i in landmarks))
-        return real(shape, landmarks, descriptor, values)
-
-    monkeypatch.setattr(initial, "shape_descriptors", spy)
-    edits = [[3, 150, 301], [3, 150, 301, 77], [3, 150, 301, 200], [3, 301, 200]]  # then add, move, delete
-    for i, targets in enumerate(edits):
-        lm = _landmarks(perm, targets)
-        calls.clear()
-        (result,) = session.rematch(lm)
-        if i == 1:  # the added landmark's block on each shape, nothing else
-            assert calls == [(int(perm[77]),), (77,)]
-        if i == 3:  # a delete: every block known
-            assert calls == []
-        fresh = PairSession(Shape(V, F), Shape(V2, F2), init_params=INIT, refine_params=PARAMS,
-                            fast_params={"samples": 200}, threads=1)
-        (ref,) = fresh.rematch(lm)
-        np.testing.assert_array_equal(result.init.C, ref.init.C)
-        np.testing.assert_array_equal(result.p2p, ref.p2p)
-
-
 def test_a_cancelled_rematch_stops_between_steps(pair):
     M, N, perm = pair
     session = PairSession(M, N, init_params=INIT, refine_params=PARAMS, threads=1)
