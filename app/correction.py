@@ -5,7 +5,8 @@ landmarks are (add, move, delete, load; not a rename), when the shown map was no
 these landmarks, it re-runs the pipeline on a worker (:class:`corrkit.rematch.PairSession`, which
 keeps every per-shape quantity between edits: eigenbases, descriptor operators, geodesic solvers,
 samples, smooth-step factorisations). The first map (IFM*: the refiner on 500 samples) replaces
-the shown one as soon as it is ready, then the full method continues and replaces it in turn.
+the shown one as soon as it is ready, then the full method continues and replaces it in turn
+(once the GUI thread has applied the first map, or after :data:`HANDOVER_SECONDS`).
 Both maps are *attached* to the edit in the undo history (:meth:`SessionModel.commit_map`), so
 one undo restores the landmarks and the map that went with them, and redo puts both back. A new
 edit cancels the running re-match and starts another; so does undo (its results would belong to
@@ -276,7 +277,8 @@ class Correction:
                     self._post(partial(self._apply_confidence, job, result.p2p, conf))
                 if not last:  # let the GUI thread show the first map before the full method starts
                     deadline = time.monotonic() + HANDOVER_SECONDS
-                    while not job.applied.wait(0.02) and time.monotonic() < deadline:
+                    while not job.applied.is_set() and (left := deadline - time.monotonic()) > 0:
+                        job.applied.wait(min(left, 0.02))
                         ctx.check()
             ctx.check()
             return job

@@ -29,6 +29,12 @@ The clicks go through the window's pick handler (the views' ray cast costs ~30 u
 Medians are printed; on a shared machine the times are noisy: compare the ratios within one run.
 With ``--out FILE`` every edit and every size's summary is appended to ``FILE`` as a JSON line when
 measured (a cut-off run keeps what it measured).
+
+``--ab N`` measures each size N times in each of two settings, alternating in one process: ``before``,
+the re-match as it was before the fast stage got its own thread count (the initial map and IFM*
+on every core, ``PairSession.fast_threads = None``, and the full method starting as soon as the
+first map is handed over, ``corrkit_app.correction.HANDOVER_SECONDS = 0``), and ``after``, the
+app's defaults; the records carry ``variant``. The maps are the same in both (tests/test_rematch.py).
 """
 
 from __future__ import annotations
@@ -88,9 +94,27 @@ def _log(out: Path | None, record: dict) -> None:
             f.write(json.dumps(record) + "\n")
 
 
-def measure(app, size: int, edits: int, folder: Path, out: Path | None = None) -> dict:
+def set_variant(variant: str) -> None:
+    """``before``: the fast stage on every core and no hand-over wait; ``after``: the app's defaults."""
+    import corrkit_app.correction as correction
+
+    from corrkit.rematch import FAST_THREADS
+
+    before = variant == "before"
+    correction.HANDOVER_SECONDS = 0.0 if before else _DEFAULTS["handover"]
+    _DEFAULTS["fast_threads"] = None if before else FAST_THREADS
+
+
+_DEFAULTS: dict = {}
+
+
+def measure(app, size: int, edits: int, folder: Path, out: Path | None = None, variant: str = "after") -> dict:
     """Cold re-match and per-edit latencies at one size (each edit logged to ``out`` as it is measured)."""
+    import corrkit_app.correction as correction
     from corrkit_app.build import build_app
+
+    _DEFAULTS.setdefault("handover", correction.HANDOVER_SECONDS)
+    set_variant(variant)
 
     files = pair_files(size, folder)
     win = build_app(interactive=False, eigen_k=0, autosave=False, auto_rematch=True)
@@ -100,6 +124,14 @@ def measure(app, size: int, edits: int, folder: Path, out: Path | None = None) -
     wait(app, lambda: not win.loading)
     m, c, tv = win.model, win.app.correction, win.views[1]
     stages: dict[str, object] = {}
+    session_for = c._session_for
+
+    def with_variant(settings):
+        session = session_for(settings)
+        session.fast_threads = _DEFAULTS["fast_threads"]
+        return session
+
+    c._session_for = with_variant
 
     def on_stage(job, stage):
         stages[stage] = job  # marked; the time is taken when the frame with its colours is drawn
@@ -114,7 +146,7 @@ def measure(app, size: int, edits: int, folder: Path, out: Path | None = None) -
     win.correction_ui.rematch_now()
     cold_first = shown("fast") - t
     cold_full = shown("full") - t
-    _log(out, {"kind": "cold", "size": size, "n_target": m.target.n_vertices, "first": cold_first,
+    _log(out, {"kind": "cold", "variant": variant, "size": size, "n_target": m.target.n_vertices, "first": cold_first,
                "full": cold_full, "load": os.getloadavg()[0]})
     vs, vt = files["vs"], files["vt"]
     src_clean, tgt_clean = m.source.file_to_clean, m.target.file_to_clean
@@ -150,15 +182,16 @@ def measure(app, size: int, edits: int, folder: Path, out: Path | None = None) -
         records.append({"edit": kind, "landmarks": len(m.landmarks), "first": first, "full": full,
                         "worker_first": worker, "worker_initial_map": fast.get("initial_map"),
                         "worker_refinement": fast.get("refinement"), "cpu_first": cpu_first})
-        _log(out, {"kind": "edit", "size": size, "n_target": m.target.n_vertices, **records[-1],
+        _log(out, {"kind": "edit", "variant": variant, "size": size, "n_target": m.target.n_vertices, **records[-1],
                    "load": os.getloadavg()[0]})
         print(f"  {size}: {kind:6s} ({len(m.landmarks)} landmarks): colours of the first map after {first:.2f} s "
               f"(worker {worker:.2f} s), of the full method's after {full:.2f} s", flush=True)
-    summary = {"size": size, "n_source": m.source.n_vertices, "n_target": m.target.n_vertices,
+    summary = {"variant": variant, "size": size, "n_source": m.source.n_vertices, "n_target": m.target.n_vertices,
                "cold_first": cold_first, "cold_full": cold_full,
                "median_first": statistics.median(r["first"] for r in records),
                "median_full": statistics.median(r["full"] for r in records),
-               "median_worker_first": statistics.median(r["worker_first"] for r in records), "edits": records}
+               "median_worker_first": statistics.median(r["worker_first"] for r in records),
+               "median_cpu_first": statistics.median(r["cpu_first"] for r in records), "edits": records}
     _log(out, {"kind": "summary", **{k: v for k, v in summary.items() if k != "edits"},
                "threads": os.environ.get("OPENBLAS_NUM_THREADS"), "load": os.getloadavg()[0]})
     win.interactive = False
@@ -172,19 +205,23 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--sizes", default="5000,50000", help="target sizes (5000: FAUST_r 081 itself)")
     ap.add_argument("--edits", type=int, default=6)
     ap.add_argument("--out", type=Path, default=None, help="append JSON lines here as they are measured")
+    ap.add_argument("--ab", type=int, default=0, help="N rounds of the 'before' and 'after' settings, alternating")
     args = ap.parse_args(argv)
+    variants = ["before", "after"] * args.ab or ["after"]
     from PySide6.QtWidgets import QApplication
 
     app = QApplication.instance() or QApplication([])
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         for size in (int(s) for s in args.sizes.split(",")):
-            rows.append(measure(app, size, args.edits, Path(tmp), args.out))
-    print(f"\n{'target vertices':>16s} {'cold first':>11s} {'cold full':>10s} {'first (median)':>15s} "
-          f"{'of it worker':>13s} {'full (median)':>14s} {'cold/first':>11s}")
+            for variant in variants:
+                rows.append(measure(app, size, args.edits, Path(tmp), args.out, variant))
+    print(f"\n{'target vertices':>16s} {'variant':>8s} {'cold first':>11s} {'cold full':>10s} {'first (median)':>15s} "
+          f"{'of it worker':>13s} {'CPU s':>6s} {'full (median)':>14s} {'cold/first':>11s}")
     for r in rows:
-        print(f"{r['n_target']:>16d} {r['cold_first']:>10.2f}s {r['cold_full']:>9.2f}s {r['median_first']:>14.2f}s "
-              f"{r['median_worker_first']:>12.2f}s {r['median_full']:>13.2f}s "
+        print(f"{r['n_target']:>16d} {r['variant']:>8s} {r['cold_first']:>10.2f}s {r['cold_full']:>9.2f}s "
+              f"{r['median_first']:>14.2f}s {r['median_worker_first']:>12.2f}s {r['median_cpu_first']:>6.2f} "
+              f"{r['median_full']:>13.2f}s "
               f"{r['cold_first'] / r['median_first']:>10.1f}x")
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     print(f"(seconds from the click to the frame with the new colours; load average {load:.1f} on "

@@ -83,6 +83,29 @@ def test_edit_rematches_pins_every_landmark_and_undo_restores_map_and_landmarks(
     assert m.p2p is moved and not c.running
 
 
+def test_the_full_method_starts_after_the_first_map_was_applied(sample_model, monkeypatch):
+    # The worker hands the first map (IFM*) to the owning thread and starts the full method only
+    # once it was applied there (the CallQueue applies it when the test processes the queue).
+    from corrkit.rematch import PairSession
+
+    app, q = sample_model
+    m, c = app.session, app.correction
+    seen = []
+    real = PairSession._run_stage
+
+    def spy(self, stage, *args):
+        seen.append((stage, c.job.applied.is_set(), list(c.job.stages)))
+        return real(self, stage, *args)
+
+    monkeypatch.setattr(PairSession, "_run_stage", spy)
+    monkeypatch.setattr("corrkit_app.correction.HANDOVER_SECONDS", 600.0)
+    gt = m.gt
+    m.add_landmark(gt.source_for_target(900), 900)
+    assert q.wait_until(lambda: not c.running, 600)
+    assert seen == [("fast", False, []), ("full", True, ["fast"])]
+    assert _pinned(m) and c.up_to_date
+
+
 def test_suggestions_and_confidence_without_qt(sample_model):
     app, q = sample_model
     m, c, colouring = app.session, app.correction, app.colouring
