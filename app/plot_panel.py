@@ -312,7 +312,7 @@ class PlotPanel(QWidget):
 
     def load_rows(self, rows: list[dict[str, Any]]) -> None:
         """Show the curves of saved runs (a restored session)."""
-        from corrkit.export import runs_of
+        from corrkit.metrics import runs_of
 
         for rid, rs in runs_of(rows).items():
             rid = int(rid)

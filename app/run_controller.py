@@ -13,7 +13,7 @@ map and metrics (energy, coverage, Dirichlet smoothness, the mean confidence of
 owning thread only applies them (``SessionModel.set_map``, plot point), so the UI never waits for
 the numerics.
 
-Errors per step come from a :class:`corrkit.export.GeodesicErrorEvaluator`. It covers every
+Errors per step come from a :class:`corrkit.metrics.GeodesicErrorEvaluator`. It covers every
 ground-truth row unless there are more than :attr:`RunController.evaluator_sources` distinct
 source vertices; then the steps' values are estimates from evenly chosen rows, and the last step's
 errors are computed at every row, so the result's mean is the one :mod:`corrkit.evaluation` defines.
@@ -310,7 +310,7 @@ class RunController:
     def _work(self, run: _Run) -> None:
         from functools import partial
 
-        from corrkit.export import GeodesicErrorEvaluator, step_metrics
+        from corrkit.metrics import GeodesicErrorEvaluator, step_metrics
         from corrkit.pipeline import initial_map, refine
         from corrkit.threads import blas_threads
 

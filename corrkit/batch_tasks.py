@@ -345,12 +345,12 @@ class _StepMetrics:
         self.seconds = 0.0
         self.evaluator = None
         if gt_clean is not None:
-            from .export import GeodesicErrorEvaluator
+            from .metrics import GeodesicErrorEvaluator
 
             self.evaluator = GeodesicErrorEvaluator(src, gt_clean[0], gt_clean[1])
 
     def add(self, state) -> None:
-        from .export import step_metrics
+        from .metrics import step_metrics
 
         t = time.perf_counter()
         try:

@@ -325,7 +325,7 @@ def _run_match_command(args, init_params, refine_params, written, check_room):
     metric_time = [0.0]
     evaluator = None
     if exporting and gt is not None:
-        from .export import GeodesicErrorEvaluator
+        from .metrics import GeodesicErrorEvaluator
 
         evaluator = GeodesicErrorEvaluator(source, source.file_to_clean[gt], target.file_to_clean)
 
@@ -336,7 +336,7 @@ def _run_match_command(args, init_params, refine_params, written, check_room):
         if (args.confidence or args.suggestions) and state.has_dense:
             history[:] = [*history[-3:], state.p2p]
         if exporting:
-            from .export import step_metrics
+            from .metrics import step_metrics
 
             t0 = time.perf_counter()
             try:

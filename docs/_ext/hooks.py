@@ -33,9 +33,9 @@ GROUPS: dict[str, list[str]] = {
     "Refiners": ["refine", "ifm", "wavelet_loop", "smooth_steps"],
     "Correcting maps": ["confidence", "suggest", "rematch"],
     "Pipeline and plugins": ["pipeline", "registry"],
-    "Evaluation and benchmarks": ["evaluation", "bench", "bench_report", "datasets"],
+    "Evaluation and benchmarks": ["evaluation", "metrics", "bench", "bench_report", "datasets"],
     "Many shapes": ["batch", "batch_plan", "batch_tasks", "batch_output", "batch_progress", "batch_cli"],
-    "Files and exports": ["mapio", "landmarks", "pickpoints", "export", "session", "atomicio", "inputs",
+    "Files and exports": ["mapio", "landmarks", "pickpoints", "export", "session", "atomicio", "output_checks", "inputs",
                           "jsoncheck"],
     "Runtime": ["threads", "allocator", "errors", "cli"],
 }
