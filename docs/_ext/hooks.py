@@ -32,11 +32,11 @@ GROUPS: dict[str, list[str]] = {
     "Maps": ["maps", "fmap", "initial", "hypotheses", "map_scores", "sinkhorn", "constraints"],
     "Refiners": ["refine", "ifm", "wavelet_loop", "smooth_steps"],
     "Correcting maps": ["confidence", "suggest", "rematch"],
-    "Pipeline and plugins": ["pipeline", "registry"],
+    "Pipeline and plugins": ["pipeline", "plugin_spec", "registry"],
     "Evaluation and benchmarks": ["evaluation", "metrics", "bench", "bench_report", "datasets"],
     "Many shapes": ["batch", "batch_plan", "batch_tasks", "batch_output", "batch_progress", "batch_cli"],
-    "Files and exports": ["mapio", "landmarks", "pickpoints", "export", "session", "atomicio", "output_checks", "inputs",
-                          "jsoncheck"],
+    "Files and exports": ["mapio", "landmarks", "pickpoints", "export", "session", "atomicio", "output_checks",
+                          "inputs", "jsoncheck"],
     "Runtime": ["threads", "allocator", "errors", "cli"],
 }
 OTHER = "More modules"
