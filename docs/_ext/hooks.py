@@ -37,7 +37,7 @@ GROUPS: dict[str, list[str]] = {
     "Many shapes": ["batch", "batch_plan", "batch_tasks", "batch_output", "batch_progress", "batch_cli"],
     "Files and exports": ["mapio", "landmarks", "pickpoints", "export", "session", "atomicio", "output_checks",
                           "inputs", "jsoncheck"],
-    "Runtime": ["threads", "allocator", "errors", "cli"],
+    "Runtime": ["threads", "allocator", "errors", "cli", "cli_match"],
 }
 OTHER = "More modules"
 

@@ -1,0 +1,326 @@
+"""``corrkit match``: one pair from the command line, its checks, progress and outputs.
+
+The parser lives in :mod:`corrkit.cli`; this module runs the command. Output paths are checked
+before any work, every file is written in one output transaction (all or nothing), and the
+confidence and suggested landmarks are written in the target file's vertex order.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+
+class _Progress:
+    """Stage lines and a refinement bar (tqdm) on stderr; nothing with ``--quiet``.
+
+    The bar's total is the step count the refiner declares (``state.info["total_steps"]``); without
+    one it counts steps. It writes to stderr whether or not that is a terminal, so logs keep the
+    final ``done/total`` line.
+    """
+
+    def __init__(self, quiet: bool):
+        self.quiet = quiet
+        self.start = time.perf_counter()
+        self._bar: Any = None
+
+    def stage(self, text: str) -> None:
+        if not self.quiet:
+            self.close()
+            print(f"[{time.perf_counter() - self.start:6.2f}s] {text}", file=sys.stderr, flush=True)
+
+    def step(self, state: Any) -> None:
+        if self.quiet:
+            return
+        if self._bar is None:
+            from tqdm import tqdm
+
+            self._bar = tqdm(total=state.info.get("total_steps") or None, desc="  refine", unit="step",
+                             file=sys.stderr, dynamic_ncols=True, leave=True)
+        self._bar.update(state.step - self._bar.n)
+        self._bar.set_postfix_str(f"k={state.k} energy={state.energy:.4g}", refresh=False)
+        if state.final:
+            self.close()
+
+    def close(self) -> None:
+        """End the bar (after the last step, or when the run stops early)."""
+        if self._bar is not None:
+            self._bar.close()
+            self._bar = None
+
+
+def route_parameters(items: Sequence[str], init_spec: Any, refine_spec: Any) -> tuple[dict[str, str], dict[str, str]]:
+    """Route ``NAME=VALUE`` items to the initialiser or the refiner by their declared names.
+
+    ``init.NAME`` and ``refine.NAME`` force a side; a bare name goes to the refiner if it declares it, else
+    to the initialiser. Raises :class:`~corrkit.errors.ParameterError` for malformed or unknown names. Shared by
+    ``corrkit match --set`` and ``corrkit-app --set``.
+    """
+    from .errors import ParameterError
+
+    inames, rnames = {p.name for p in init_spec.params}, {p.name for p in refine_spec.params}
+    init_params: dict[str, str] = {}
+    refine_params: dict[str, str] = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        key = key.strip()
+        if not sep or not key:
+            raise ParameterError(f"--set expects NAME=VALUE, got {item!r}")
+        if key.startswith("init."):
+            init_params[key[5:]] = value
+        elif key.startswith("refine."):
+            refine_params[key[7:]] = value
+        elif key in rnames:
+            refine_params[key] = value
+        elif key in inames:
+            init_params[key] = value
+        else:
+            raise ParameterError(
+                f"unknown parameter '{key}' for refiner '{refine_spec.name}' and initialiser '{init_spec.name}'",
+                fix=f"Known: {', '.join(sorted(rnames | inames))}. See 'corrkit match --help'.",
+            )
+    return init_params, refine_params
+
+
+def _split_sets(items: Sequence[str], init_name: str, refine_name: str) -> tuple[dict[str, str], dict[str, str]]:
+    """Route ``--set`` items (see :func:`route_parameters`) and check every value against its declaration."""
+    from .registry import registry
+
+    reg = registry()
+    ispec, rspec = reg.get("initialiser", init_name), reg.get("refiner", refine_name)
+    init_params, refine_params = route_parameters(items, ispec, rspec)
+    # Validate now, so a typo fails before any heavy work.
+    ispec.resolve(init_params)
+    rspec.resolve(refine_params)
+    return init_params, refine_params
+
+
+def _match_inputs(args: argparse.Namespace) -> dict[str, str | None]:
+    """The input files of ``corrkit match``, by what they are (outputs must not overwrite them)."""
+    return {"source mesh": args.source, "target mesh": args.target, "landmark file": args.landmarks,
+            "ground-truth file": args.gt}
+
+
+def check_match_outputs(args: argparse.Namespace) -> None:
+    """Check every output of ``corrkit match`` before any work (see :mod:`corrkit.atomicio`).
+
+    Each output must be writable (folder exists, is writable, is not a device or a folder) and
+    must not be one of the inputs; in the ``--export`` folder, no input may carry the name of a file
+    the built-in exporters write.
+    """
+    from .atomicio import check_output_file, check_output_folder, refuse_clobber
+
+    inputs = _match_inputs(args)
+    for option in ("--out", "--fmap", "--session", "--confidence", "--suggestions"):
+        path = getattr(args, option[2:])
+        if path is not None:
+            check_output_file(path, option)
+            refuse_clobber(path, option, inputs)
+    if args.export is not None:
+        folder = check_output_folder(args.export, "--export")
+        prefix = f"{Path(args.source).stem}--{Path(args.target).stem}_"
+        for label, inp in inputs.items():
+            if inp and Path(inp).exists() and Path(os.path.realpath(inp)).parent == folder \
+                    and Path(inp).name.startswith(prefix):
+                from .atomicio import OutputError
+
+                raise OutputError(f"--export would overwrite the {label} {inp} (exports are named {prefix}*)",
+                                  path=args.export, fix="Export into another folder.")
+
+
+def _estimated_sizes(args: argparse.Namespace, source: Any, target: Any) -> dict[str, int]:
+    """Rough sizes of the outputs in bytes (a lower bound), to refuse a full disk before the work."""
+    digits = len(str(source.n_file_vertices)) + 1
+    maps = target.n_file_vertices * digits
+    sizes: dict[str, int] = {}
+    if args.out:
+        sizes[args.out] = 8 * target.n_file_vertices if args.out.lower().endswith(".npy") else maps
+    if args.session:
+        sizes[args.session] = maps
+    if args.export:
+        folder = Path(args.export)
+        sizes[str(folder / "maps")] = 2 * maps + 8 * (source.n_file_vertices + target.n_file_vertices)
+        sizes[str(folder / "ply")] = 12 * (source.n_file_vertices + target.n_file_vertices)
+    return sizes
+
+
+def cmd_match(args: argparse.Namespace) -> int:
+    """``corrkit match``: outputs are checked first, then written together at the end (atomically)."""
+    from .atomicio import check_room, output_transaction, protected_inputs
+
+    init_params, refine_params = _split_sets(args.set, args.init, args.refine)
+    check_match_outputs(args)
+    written: list[str] = []
+    with protected_inputs(_match_inputs(args)), output_transaction():
+        result, source, target, gt, p2p_file, progress = _run_match_command(args, init_params, refine_params,
+                                                                             written, check_room)
+    for line in written:
+        progress.stage(line)
+    if args.debug and "search" in result.init.info:
+        from .hypotheses import format_search
+
+        print(format_search(result.init.info["search"]), file=sys.stderr)
+    timing = ", ".join(f"{k} {v:.2f}s" for k, v in result.timings.items())
+    print(f"corrkit: matched {target.name} -> {source.name} with {args.init} + {args.refine}; {timing}; "
+          f"total {sum(result.timings.values()):.2f}s")
+    if gt is not None:
+        import numpy as np
+
+        from .evaluation import geodesic_errors
+
+        gt_lines = np.arange(target.n_file_vertices)
+        err = geodesic_errors(result.p2p, source.file_to_clean[gt], target.file_to_clean[gt_lines], source)
+        exact = float(np.mean(p2p_file == gt))
+        print(f"corrkit: mean geodesic error {np.mean(err):.4f} (x sqrt(source area)), median "
+              f"{np.median(err):.4f}, exact matches {100 * exact:.1f}%")
+    return 0
+
+
+def _run_match_command(args, init_params, refine_params, written, check_room):
+    """Load, match and write the outputs of ``corrkit match`` (inside its output transaction)."""
+    import numpy as np
+
+    from .landmarks import check_landmarks, read_landmarks
+    from .mapio import p2p_to_file_order, read_p2p, write_fmap, write_p2p
+    from .pipeline import run_match
+    from .shape import Shape
+
+    progress = _Progress(args.quiet)
+    if args.n_suggestions < 1:
+        from .errors import ParameterError
+
+        raise ParameterError(f"--n-suggestions must be at least 1, got {args.n_suggestions}")
+    t = time.perf_counter()
+    source = Shape.load(args.source, keep_largest_component=args.keep_largest, min_component=args.min_component,
+                        laplacian=args.laplacian)
+    target = Shape.load(args.target, keep_largest_component=args.keep_largest, min_component=args.min_component,
+                        laplacian=args.laplacian)
+    t_load = time.perf_counter() - t
+    progress.stage(f"loaded {source.name} ({source.n_vertices} vertices) and {target.name} "
+                   f"({target.n_vertices} vertices)")
+    landmarks = None
+    if args.landmarks:
+        pairs = read_landmarks(args.landmarks, one_based=args.landmarks_one_based)
+        check_landmarks(pairs, source.n_file_vertices, target.n_file_vertices, path=args.landmarks)
+        landmarks = np.stack([source.file_to_clean[pairs[:, 0]], target.file_to_clean[pairs[:, 1]]], axis=1)
+        progress.stage(f"{len(landmarks)} landmarks")
+    gt = None
+    if args.gt:
+        gt = read_p2p(args.gt, n_target=target.n_file_vertices, n_source=source.n_file_vertices,
+                      one_based=args.gt_one_based or None, what="ground-truth file")
+    check_room(_estimated_sizes(args, source, target))
+
+    progress.stage(f"initial map ({args.init}) and refinement ({args.refine})")
+    exporting = bool(args.export or args.session)
+    metrics: list[dict[str, Any]] = []
+    metric_time = [0.0]
+    evaluator = None
+    if exporting and gt is not None:
+        from .metrics import GeodesicErrorEvaluator
+
+        evaluator = GeodesicErrorEvaluator(source, source.file_to_clean[gt], target.file_to_clean)
+
+    history: list[Any] = []  # dense maps of the last states, for the confidence's stability signal
+
+    def on_step(state: Any) -> None:
+        progress.step(state)
+        if (args.confidence or args.suggestions) and state.has_dense:
+            history[:] = [*history[-3:], state.p2p]
+        if exporting:
+            from .metrics import step_metrics
+
+            t0 = time.perf_counter()
+            try:
+                dense = state.p2p
+            except ValueError:
+                dense = None
+            metrics.append(step_metrics(state, dense, source, target, evaluator, run=1, label=args.refine))
+            metric_time[0] += time.perf_counter() - t0
+
+    try:
+        result = run_match(source, target, landmarks, args.init, init_params, args.refine, refine_params,
+                           on_step=on_step, threads=args.threads)
+    finally:
+        progress.close()
+    result.timings = {"load": t_load, **result.timings}
+    if exporting:
+        result.timings["refinement"] -= metric_time[0]
+        result.timings["metrics"] = metric_time[0]
+    p2p_file = p2p_to_file_order(result.p2p, source, target)
+    _test_hook("before-write")
+    if args.out:
+        write_p2p(args.out, p2p_file, one_based=args.one_based, source_name=source.name, target_name=target.name)
+        written.append(f"wrote {args.out} ({len(p2p_file)} lines, {'1' if args.one_based else '0'}-based)")
+    if args.fmap:
+        write_fmap(args.fmap, result.final.C)
+        written.append(f"wrote {args.fmap}")
+    if args.confidence or args.suggestions:
+        _write_quality(args, result, [h for h in history if h is not result.p2p], progress, written)
+    if exporting:
+        from .export import bundle_from_match, run_exporters, write_session
+
+        names = _landmark_file_names(args.landmarks, len(pairs)) if args.landmarks else []
+        bundle = bundle_from_match(result, pairs if args.landmarks else None, names, args.init, init_params,
+                                   args.refine, refine_params, metrics, ground_truth=args.gt,
+                                   keep_largest_component=args.keep_largest)
+        if args.export:
+            files = run_exporters(bundle, args.export, params={"maps": {"one_based": args.one_based}})
+            written.append(f"exported {len(files)} files into {args.export}")
+        if args.session:
+            write_session(args.session, bundle)
+            written.append(f"wrote session {args.session}")
+    _test_hook("after-write")
+    return result, source, target, gt, p2p_file, progress
+
+
+def _test_hook(point: str) -> None:
+    """Pause at ``point`` when ``CORRKIT_TEST_PAUSE=point:seconds`` is set (the signal tests aim there).
+
+    The tests send SIGINT, SIGTERM or SIGKILL while ``corrkit match`` sits between writing its
+    temporary output files and renaming them; it prints ``corrkit: paused at <point>`` first.
+    """
+    spec = os.environ.get("CORRKIT_TEST_PAUSE", "")
+    name, _, seconds = spec.partition(":")
+    if name == point:
+        print(f"corrkit: paused at {point}", file=sys.stderr, flush=True)
+        time.sleep(float(seconds or 30))
+
+
+def _write_quality(args: argparse.Namespace, result: Any, history: list, progress: _Progress,
+                   written: list[str]) -> None:
+    """``--confidence`` and ``--suggestions``: the map's confidence and the next landmarks, in file order."""
+    from .confidence import map_confidence
+    from .mapio import write_confidence, write_suggestions
+    from .suggest import suggest_landmarks
+
+    source, target = result.source, result.target
+    conf = map_confidence(source, target, result.p2p, result.final.C, result.landmarks, history)
+    if args.confidence:
+        write_confidence(args.confidence, conf[target.file_to_clean], target.name)
+        written.append(f"wrote {args.confidence} (confidence of {target.n_file_vertices} target vertices, mean "
+                       f"{conf.mean():.3f})")
+    if args.suggestions:
+        chosen = suggest_landmarks(target, conf, result.landmarks, args.n_suggestions)
+        write_suggestions(args.suggestions, target.to_file_indices(chosen), target.name)
+        written.append(f"wrote {args.suggestions} ({len(chosen)} suggested target vertices, 0-based)")
+
+
+def _landmark_file_names(path: str, count: int) -> list[str]:
+    """Names from trailing ``# name`` comments of a landmark pair file (empty when they do not fit)."""
+    from .errors import CorrkitError
+    from .inputs import read_input_text
+
+    names = []
+    try:
+        for raw in read_input_text(path, "landmark file").splitlines():
+            body, _, comment = raw.partition("#")
+            if body.replace(",", " ").strip():
+                names.append(comment.strip())
+    except CorrkitError:
+        return []
+    return names if len(names) == count else []
