@@ -6,6 +6,7 @@ import argparse
 import sys
 import warnings
 from collections.abc import Sequence
+from typing import Any
 
 from . import __version__
 
@@ -116,6 +117,52 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def route_parameters(items: Sequence[str], init_spec: Any, refine_spec: Any) -> tuple[dict[str, str], dict[str, str]]:
+    """Route ``NAME=VALUE`` items to the initialiser or the refiner by their declared names.
+
+    ``init.NAME`` and ``refine.NAME`` force a side; a bare name goes to the refiner if it declares it, else
+    to the initialiser. Raises :class:`~corrkit.errors.ParameterError` for malformed or unknown names. Shared by
+    ``corrkit match --set`` and ``corrkit-app --set``.
+    """
+    from .errors import ParameterError
+
+    inames, rnames = {p.name for p in init_spec.params}, {p.name for p in refine_spec.params}
+    init_params: dict[str, str] = {}
+    refine_params: dict[str, str] = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        key = key.strip()
+        if not sep or not key:
+            raise ParameterError(f"--set expects NAME=VALUE, got {item!r}")
+        if key.startswith("init."):
+            init_params[key[5:]] = value
+        elif key.startswith("refine."):
+            refine_params[key[7:]] = value
+        elif key in rnames:
+            refine_params[key] = value
+        elif key in inames:
+            init_params[key] = value
+        else:
+            raise ParameterError(
+                f"unknown parameter '{key}' for refiner '{refine_spec.name}' and initialiser '{init_spec.name}'",
+                fix=f"Known: {', '.join(sorted(rnames | inames))}. See 'corrkit match --help'.",
+            )
+    return init_params, refine_params
+
+
+def _split_sets(items: Sequence[str], init_name: str, refine_name: str) -> tuple[dict[str, str], dict[str, str]]:
+    """Route ``--set`` items (see :func:`route_parameters`) and check every value against its declaration."""
+    from .registry import registry
+
+    reg = registry()
+    ispec, rspec = reg.get("initialiser", init_name), reg.get("refiner", refine_name)
+    init_params, refine_params = route_parameters(items, ispec, rspec)
+    # Validate now, so a typo fails before any heavy work.
+    ispec.resolve(init_params)
+    rspec.resolve(refine_params)
+    return init_params, refine_params
+
+
 def cmd_export(args: argparse.Namespace) -> int:
     """``corrkit export``: re-export a saved session (all files written together at the end)."""
     from .atomicio import check_output_folder, output_transaction, protected_inputs
@@ -193,7 +240,7 @@ def _main(argv: list[str]) -> int:
     debug = "--debug" in argv
     if argv[:1] == ["bench"]:
         def bench() -> int:
-            from .bench import main as bench_main
+            from .bench_cli import main as bench_main
 
             return bench_main([a for a in argv[1:] if a != "--debug"])
 

@@ -11,7 +11,6 @@ import argparse
 import os
 import sys
 import time
-from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -52,52 +51,6 @@ class _Progress:
         if self._bar is not None:
             self._bar.close()
             self._bar = None
-
-
-def route_parameters(items: Sequence[str], init_spec: Any, refine_spec: Any) -> tuple[dict[str, str], dict[str, str]]:
-    """Route ``NAME=VALUE`` items to the initialiser or the refiner by their declared names.
-
-    ``init.NAME`` and ``refine.NAME`` force a side; a bare name goes to the refiner if it declares it, else
-    to the initialiser. Raises :class:`~corrkit.errors.ParameterError` for malformed or unknown names. Shared by
-    ``corrkit match --set`` and ``corrkit-app --set``.
-    """
-    from .errors import ParameterError
-
-    inames, rnames = {p.name for p in init_spec.params}, {p.name for p in refine_spec.params}
-    init_params: dict[str, str] = {}
-    refine_params: dict[str, str] = {}
-    for item in items:
-        key, sep, value = item.partition("=")
-        key = key.strip()
-        if not sep or not key:
-            raise ParameterError(f"--set expects NAME=VALUE, got {item!r}")
-        if key.startswith("init."):
-            init_params[key[5:]] = value
-        elif key.startswith("refine."):
-            refine_params[key[7:]] = value
-        elif key in rnames:
-            refine_params[key] = value
-        elif key in inames:
-            init_params[key] = value
-        else:
-            raise ParameterError(
-                f"unknown parameter '{key}' for refiner '{refine_spec.name}' and initialiser '{init_spec.name}'",
-                fix=f"Known: {', '.join(sorted(rnames | inames))}. See 'corrkit match --help'.",
-            )
-    return init_params, refine_params
-
-
-def _split_sets(items: Sequence[str], init_name: str, refine_name: str) -> tuple[dict[str, str], dict[str, str]]:
-    """Route ``--set`` items (see :func:`route_parameters`) and check every value against its declaration."""
-    from .registry import registry
-
-    reg = registry()
-    ispec, rspec = reg.get("initialiser", init_name), reg.get("refiner", refine_name)
-    init_params, refine_params = route_parameters(items, ispec, rspec)
-    # Validate now, so a typo fails before any heavy work.
-    ispec.resolve(init_params)
-    rspec.resolve(refine_params)
-    return init_params, refine_params
 
 
 def _match_inputs(args: argparse.Namespace) -> dict[str, str | None]:
@@ -152,6 +105,7 @@ def _estimated_sizes(args: argparse.Namespace, source: Any, target: Any) -> dict
 def cmd_match(args: argparse.Namespace) -> int:
     """``corrkit match``: outputs are checked first, then written together at the end (atomically)."""
     from .atomicio import check_room, output_transaction, protected_inputs
+    from .cli import _split_sets
 
     init_params, refine_params = _split_sets(args.set, args.init, args.refine)
     check_match_outputs(args)
