@@ -32,6 +32,17 @@ MOLLIFY_FACTOR = 1e-5
 #: ``auto`` picks the robust Laplacian for meshes with non-manifold edges when this is True. It is
 #: the comparison on FAUST_r training pairs in docs/point_clouds.md that sets it.
 ROBUST_FOR_NONMANIFOLD = False
+#: Largest angle (degrees) between a neighbour's direction and the tangent planes for it to count
+#: as a surface neighbour (:func:`surface_neighbours`); chosen on FAUST_r training pairs.
+MAX_TILT = 30.0
+#: How a point cloud's Laplacian is built: ``surface`` (:func:`surface_point_cloud_laplacian`,
+#: shortcut-free neighbourhoods) or ``package`` (:func:`point_cloud_laplacian`, all k nearest).
+POINT_CLOUD_CONSTRUCTION = "surface"
+#: With oriented normals: drop neighbours whose normals' dot product is below this (None: off).
+MIN_NORMAL_DOT: float | None = None
+#: The outside decides the normals' signs only when it decides them for at least this fraction
+#: of the points (a closed surface; FAUST_r's vertex clouds: about 0.8; an open strip: 0.03).
+CLOSED_FRACTION = 0.5
 
 
 def _robust():
@@ -81,6 +92,93 @@ def point_cloud_laplacian(P: np.ndarray, n_neighbors: int = POINT_CLOUD_NEIGHBOR
     P = np.ascontiguousarray(P, dtype=np.float64)
     L, M = _robust().point_cloud_laplacian(P, float(mollify_factor), int(min(n_neighbors, len(P) - 1)))
     return _as_corrkit(L, M)
+
+
+def surface_neighbours(P: np.ndarray, normals: np.ndarray, k: int, max_tilt: float | None = None,
+                       oriented: bool = True) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The ``k`` nearest points of every point and which of them lie along the surface.
+
+    Returns ``(distances (n, k), indices (n, k), keep (n, k) bool)``. A neighbour ``j`` of ``i`` is
+    kept when the direction ``p_j - p_i`` makes an angle of at most ``max_tilt`` degrees (default
+    :data:`MAX_TILT`) with *both* tangent planes (of ``normals[i]`` and ``normals[j]``; the normals'
+    signs do not matter). On a smooth, well sampled surface every near neighbour passes (a chord of
+    length ``r`` on a sphere of radius ``R`` tilts by ``asin(r / 2R)``). Across two body parts
+    that touch, the neighbour lies along the normal, and it is dropped: a *shortcut* of the plain
+    k-nearest-neighbour graph. ``max_tilt >= 90`` keeps every neighbour. With ``oriented``
+    normals, a neighbour whose normal's dot product with the point's is below
+    :data:`MIN_NORMAL_DOT` is dropped too: the two sides of a contact face each other.
+    """
+    P = np.asarray(P, dtype=np.float64)
+    dist, idx = knn(P, k)
+    tilt = MAX_TILT if max_tilt is None else float(max_tilt)
+    if tilt >= 90.0 and not (oriented and MIN_NORMAL_DOT is not None):
+        return dist, idx, np.ones(idx.shape, dtype=bool)
+    N = np.asarray(normals, dtype=np.float64)
+    N = N / np.maximum(np.linalg.norm(N, axis=1, keepdims=True), 1e-300)
+    E = (P[idx] - P[:, None, :]) / np.maximum(dist, 1e-300)[..., None]
+    limit = np.sin(np.radians(tilt))
+    keep = (np.abs(np.einsum("nkd,nd->nk", E, N)) <= limit) & (np.abs(np.einsum("nkd,nkd->nk", E, N[idx])) <= limit)
+    if oriented and MIN_NORMAL_DOT is not None:
+        keep &= np.einsum("nd,nkd->nk", N, N[idx]) >= MIN_NORMAL_DOT
+    return dist, idx, keep
+
+
+def surface_point_cloud_laplacian(P: np.ndarray, normals: np.ndarray, n_neighbors: int | None = None,
+                                  max_tilt: float | None = None,
+                                  mollify_factor: float = MOLLIFY_FACTOR) -> tuple[sp.csr_matrix, sp.csr_matrix]:
+    """The robust point-cloud Laplacian on shortcut-free neighbourhoods, ``(W, A)``.
+
+    The construction of Sharp & Crane (2020, section 5.7), with one change: each point's local
+    Delaunay triangulation (in its tangent plane) uses only the neighbours that
+    :func:`surface_neighbours` keeps, so no triangle bridges two parts of the body that touch.
+    The union of the points' one-ring triangles is a non-manifold triangle soup in which every
+    triangle appears up to three times; its tufted intrinsic Delaunay Laplacian
+    (``robust_laplacian.mesh_laplacian``) divided by 3 is ``(W, A)``, as in the package. With
+    ``max_tilt >= 90`` this is the package's construction (up to the tangent planes, which here
+    come from ``normals``).
+    """
+    from scipy.spatial import Delaunay, QhullError
+
+    P = np.ascontiguousarray(P, dtype=np.float64)
+    k = POINT_CLOUD_NEIGHBORS if n_neighbors is None else int(n_neighbors)
+    _, idx, keep = surface_neighbours(P, normals, min(k, len(P) - 1), max_tilt)
+    t1, t2 = tangent_frames(np.asarray(normals, dtype=np.float64))
+    faces = []
+    for i in range(len(P)):
+        ring = idx[i][keep[i]]
+        if len(ring) < 2:
+            continue  # an isolated point: no triangle, its mass is patched in _as_corrkit
+        D = P[ring] - P[i]
+        uv = np.concatenate([[[0.0, 0.0]], np.stack([D @ t1[i], D @ t2[i]], axis=1)])
+        try:
+            tri = Delaunay(uv).simplices
+        except QhullError:  # all neighbours on one line in the tangent plane
+            continue
+        tri = tri[(tri == 0).any(axis=1)]  # the point's own one ring
+        faces.append(np.concatenate([[i], ring])[tri])
+    if not faces:
+        from .errors import ShapeError
+
+        raise ShapeError("the point cloud has no surface neighbourhoods (all points on a line?)")
+    L, M = _robust().mesh_laplacian(P, np.ascontiguousarray(np.concatenate(faces), dtype=np.int64),
+                                    float(mollify_factor))
+    return _as_corrkit(L / 3.0, M / 3.0)
+
+
+def shape_point_cloud_laplacian(P: np.ndarray, normals: np.ndarray) -> tuple[sp.csr_matrix, sp.csr_matrix]:
+    """The Laplacian a point-cloud :class:`~corrkit.shape.Shape` uses, ``(W, A)``:
+    :func:`surface_point_cloud_laplacian` when :data:`POINT_CLOUD_CONSTRUCTION` is ``surface``,
+    else the package's :func:`point_cloud_laplacian`."""
+    if POINT_CLOUD_CONSTRUCTION == "surface":
+        return surface_point_cloud_laplacian(P, normals)
+    return point_cloud_laplacian(P)
+
+
+def point_cloud_laplacian_tag() -> str:
+    """The part of a point cloud's cache key that names its Laplacian's construction."""
+    if POINT_CLOUD_CONSTRUCTION == "surface":
+        return f"robust-pc{POINT_CLOUD_NEIGHBORS}-tilt{MAX_TILT:g}-dot{MIN_NORMAL_DOT}-outside"
+    return f"robust-pc{POINT_CLOUD_NEIGHBORS}"
 
 
 def resolve_laplacian(kind: str, is_point_cloud: bool, nonmanifold_edges: int = 0) -> str:
@@ -134,7 +232,8 @@ def estimate_normals(P: np.ndarray, k: int = 12) -> np.ndarray:
     The normal is the direction of least variance of the neighbourhood. Signs are propagated
     along a minimum spanning tree of the neighbourhood graph weighted by ``1 - |n_i . n_j|`` (Hoppe
     et al. 1992), then each connected piece is turned outward (positive mean ``n . (p - centroid)``).
-    Returns ``(n, 3)``.
+    Signs are propagated between surface neighbours (:func:`surface_neighbours`) wherever the
+    tree can. Returns ``(n, 3)``.
     """
     P = np.asarray(P, dtype=np.float64)
     _, idx = knn(P, k)
@@ -142,12 +241,74 @@ def estimate_normals(P: np.ndarray, k: int = 12) -> np.ndarray:
     X = nb - nb.mean(axis=1, keepdims=True)
     cov = np.einsum("nki,nkj->nij", X, X)
     normals = np.linalg.eigh(cov)[1][:, :, 0]
-    return orient_normals(P, normals, idx)
+    # Orient over surface neighbours only: across two touching parts the unoriented normals are
+    # parallel, so the spanning tree would happily cross there and flip one part.
+    # Other neighbours stay in the graph at a high cost, so that it stays connected.
+    _, _, keep = surface_neighbours(P, normals, k, oriented=False)
+    N = orient_normals(P, normals, idx, penalty=np.where(keep, 0.0, 10.0))
+    # A spanning tree still crosses where two parts touch (about 5-12 % of FAUST_r's vertex
+    # clouds came out flipped, measured against the meshes' normals). Where the sampled surface
+    # is closed, the outside decides the sign instead.
+    vote = exterior_votes(P, N)
+    if np.mean(vote != 0) < CLOSED_FRACTION:  # an open surface: "outside" is everywhere, the tree's signs stay
+        return N
+    same = np.sign(np.einsum("nd,nkd->nk", N, N[idx])) * keep  # +1: neighbour's sign agrees
+    for _ in range(3):  # majority over surface neighbours: isolated wrong votes lose
+        vote = np.sign(vote + (same * vote[idx]).sum(axis=1))
+    for _ in range(50):  # undecided points follow their decided surface neighbours
+        undecided = vote == 0
+        if not undecided.any():
+            break
+        new = np.sign((same * vote[idx]).sum(axis=1))
+        if not (new[undecided] != 0).any():
+            break
+        vote[undecided] = new[undecided]
+    vote[vote == 0] = 1.0  # no closed surface around them: the tree's sign stays
+    return N * vote[:, None]
 
 
-def orient_normals(P: np.ndarray, normals: np.ndarray, neighbours: np.ndarray) -> np.ndarray:
+def exterior_votes(P: np.ndarray, normals: np.ndarray, reach: tuple[float, ...] = (3.0, 4.0)) -> np.ndarray:
+    """Per point, ``+1`` if its normal points out of the sampled closed surface, ``-1`` if in, ``0``
+    if undecided.
+
+    The points are voxelised at the :func:`mean_spacing` ``h``, dilated by two voxels (closing the
+    gaps between samples), and the empty voxels connected to the grid's border are the outside.
+    A point votes ``+1`` when ``p + r h n`` is outside and ``p - r h n`` is not, for one of the
+    distances ``r`` in ``reach`` (the first that decides), and ``-1`` the other way round. Open
+    surfaces, parts thinner than the probes and the gap where two parts touch stay undecided.
+    """
+    from scipy import ndimage
+
+    P = np.asarray(P, dtype=np.float64)
+    N = np.asarray(normals, dtype=np.float64)
+    h = mean_spacing(P)
+    pad = (max(reach) + 3.0) * h
+    lo = P.min(axis=0) - pad
+    dims = np.ceil((P.max(axis=0) + pad - lo) / h).astype(np.int64) + 1
+    if np.prod(dims) > 64_000_000:  # very fine or very spread clouds: no vote rather than no memory
+        return np.zeros(len(P))
+    occupied = np.zeros(tuple(dims), dtype=bool)
+    occupied[tuple(np.floor((P - lo) / h).astype(np.int64).T)] = True
+    occupied = ndimage.binary_dilation(occupied, iterations=2)
+    labels, _ = ndimage.label(~occupied)
+    outside = labels == labels[0, 0, 0]
+
+    def is_outside(Q: np.ndarray) -> np.ndarray:
+        ijk = np.clip(np.floor((Q - lo) / h).astype(np.int64), 0, dims - 1)
+        return outside[tuple(ijk.T)]
+
+    vote = np.zeros(len(P))
+    for r in reach:
+        fwd, back = is_outside(P + r * h * N), is_outside(P - r * h * N)
+        decided = (vote == 0) & (fwd != back)
+        vote[decided] = np.where(fwd[decided], 1.0, -1.0)
+    return vote
+
+
+def orient_normals(P: np.ndarray, normals: np.ndarray, neighbours: np.ndarray,
+                   penalty: np.ndarray | None = None) -> np.ndarray:
     """``normals`` with signs made consistent over the graph ``neighbours (n, k)`` and outward (see
-    :func:`estimate_normals`)."""
+    :func:`estimate_normals`). ``penalty (n, k)`` is added to the edges' costs (none: 0)."""
     from scipy.sparse.csgraph import breadth_first_order, connected_components, minimum_spanning_tree
 
     N = np.array(normals, dtype=np.float64)
@@ -155,7 +316,8 @@ def orient_normals(P: np.ndarray, normals: np.ndarray, neighbours: np.ndarray) -
     n, k = neighbours.shape
     rows = np.repeat(np.arange(n), k)
     cols = neighbours.ravel()
-    weight = 1.0 - np.abs(np.einsum("ij,ij->i", N[rows], N[cols])) + 1e-9
+    extra = np.zeros(n * k) if penalty is None else np.asarray(penalty, dtype=np.float64).ravel()
+    weight = 1.0 - np.abs(np.einsum("ij,ij->i", N[rows], N[cols])) + 1e-9 + extra
     G = sp.coo_matrix((weight, (rows, cols)), shape=(n, n)).tocsr()
     G = G.maximum(G.T)
     tree = minimum_spanning_tree(G)
@@ -178,23 +340,26 @@ def orient_normals(P: np.ndarray, normals: np.ndarray, neighbours: np.ndarray) -
     return N
 
 
-def tangent_gradient(P: np.ndarray, normals: np.ndarray, k: int = 12) -> sp.csr_matrix:
+def tangent_gradient(P: np.ndarray, normals: np.ndarray, k: int = 12,
+                     max_tilt: float | None = None) -> sp.csr_matrix:
     """Least-squares gradient of point-sampled functions in each point's tangent plane, ``(3 n, n)``.
 
     For point ``i``, the gradient ``g`` (in the plane orthogonal to ``normals[i]``) minimises
     ``sum_j w_ij (f_j - f_i - g . (p_j - p_i))^2`` over its ``k`` nearest points, with Gaussian
     weights ``w_ij = exp(-(d_ij / dbar_i)^2)``. Row block ``3 i + c`` holds component ``c``, like
     :func:`corrkit.geometry.gradient_operator` per face. Exact for linear functions of the tangent
-    coordinates.
+    coordinates. Neighbours that :func:`surface_neighbours` drops at ``max_tilt`` (default
+    :data:`MAX_TILT`; ``90``: none) get no weight, unless fewer than two would remain.
     """
     P = np.asarray(P, dtype=np.float64)
     n = len(P)
-    dist, idx = knn(P, k)
+    dist, idx, keep = surface_neighbours(P, normals, k, max_tilt)
+    keep[keep.sum(axis=1) < 2] = True  # too few surface neighbours: a rough gradient beats none
     k = idx.shape[1]
     t1, t2 = tangent_frames(np.asarray(normals, dtype=np.float64))
     D = P[idx] - P[:, None, :]  # (n, k, 3)
     U = np.stack([np.einsum("nkd,nd->nk", D, t1), np.einsum("nkd,nd->nk", D, t2)], axis=-1)  # (n, k, 2)
-    w = np.exp(-(dist / np.maximum(dist.mean(axis=1, keepdims=True), 1e-300)) ** 2)
+    w = np.exp(-(dist / np.maximum(dist.mean(axis=1, keepdims=True), 1e-300)) ** 2) * keep
     UW = U * w[..., None]
     normal_eq = np.einsum("nki,nkj->nij", UW, U)
     normal_eq += 1e-12 * np.trace(normal_eq, axis1=1, axis2=2)[:, None, None] * np.eye(2)
@@ -248,14 +413,15 @@ class PointCloudGeodesics(HeatGeodesics):
     """The heat method (Crane et al. 2013) on a point cloud.
 
     As :class:`corrkit.evaluation.HeatGeodesics`, with the point cloud's robust Laplacian ``(W, A)``
-    for the heat and Poisson steps and :func:`tangent_gradient` for the gradient; the divergence is
+    for the heat and Poisson steps and :func:`tangent_gradient` (over surface neighbours only,
+    ``max_tilt``) for the gradient; the divergence is
     its adjoint weighted by the point areas. The heat time is ``t_factor * h^2`` with ``h`` the
     :func:`mean_spacing`. Components are those of ``W``'s graph. On a sphere sampled at 5000 points
     the mean relative error against great-circle distances is about 3 % (tests/test_pointcloud.py).
     """
 
     def __init__(self, P: np.ndarray, normals: np.ndarray, W: sp.spmatrix, A: sp.spmatrix,
-                 t_factor: float = 1.0, k: int = 12):
+                 t_factor: float = 1.0, k: int = 12, max_tilt: float | None = None):
         from scipy.sparse.csgraph import connected_components
 
         self.V = np.asarray(P, dtype=np.float64)
@@ -264,7 +430,7 @@ class PointCloudGeodesics(HeatGeodesics):
         W = sp.csr_matrix(W)
         mass = np.asarray(A.diagonal() if sp.issparse(A) else A, dtype=np.float64).ravel()
         self.face_area = mass
-        self._factorise(W, mass, tangent_gradient(self.V, normals, k), mass,
+        self._factorise(W, mass, tangent_gradient(self.V, normals, k, max_tilt), mass,
                         float(t_factor) * mean_spacing(self.V) ** 2)
         self._interior = None
         self._pin_components(W, connected_components(W, directed=False)[1])

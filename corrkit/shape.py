@@ -142,9 +142,9 @@ class Shape:
         key = mesh_key(self.vertices, self.faces)
         if self.laplacian_kind == "cotan":
             return key
-        from .pointcloud import POINT_CLOUD_NEIGHBORS
+        from .pointcloud import point_cloud_laplacian_tag
 
-        extra = f"robust-pc{POINT_CLOUD_NEIGHBORS}" if self.is_point_cloud else "robust"
+        extra = point_cloud_laplacian_tag() if self.is_point_cloud else "robust"
         return mesh_key(self.vertices, self.faces, extra)
 
     @cached_property
@@ -154,13 +154,13 @@ class Shape:
 
         ``cotan``: :func:`corrkit.geometry.cotan_laplacian`; ``robust``:
         :func:`corrkit.pointcloud.robust_mesh_laplacian` or, for a point cloud,
-        :func:`corrkit.pointcloud.point_cloud_laplacian`. The matching uses ``W`` with the
+        :func:`corrkit.pointcloud.shape_point_cloud_laplacian`. The matching uses ``W`` with the
         unit-area :attr:`mass` instead of ``A``.
         """
         from . import pointcloud
 
         if self.is_point_cloud:
-            return pointcloud.point_cloud_laplacian(self.vertices)
+            return pointcloud.shape_point_cloud_laplacian(self.vertices, self.normals)
         if self.laplacian_kind == "robust":
             return pointcloud.robust_mesh_laplacian(self.vertices, self.faces)
         from .geometry import cotan_laplacian

@@ -216,3 +216,69 @@ def test_estimated_normals_of_a_sphere_are_radial_and_outward():
     X /= np.linalg.norm(X, axis=1, keepdims=True)
     n = estimate_normals(2.0 * X + [1.0, 0, 0])
     assert np.min(np.einsum("ij,ij->i", n, X)) > 0.95  # radial, and every one outward
+
+
+# -- shortcut-free neighbourhoods ----------------------------------------------------------------
+
+
+def _two_sheets(gap: float = 0.12) -> tuple[np.ndarray, np.ndarray]:
+    """Two parallel jittered 21 x 21 grids (spacing 0.05, unit squares) ``gap`` apart, and their
+    (+z) normals. The jitter keeps the local Delaunay triangulations unique."""
+    u = np.linspace(0.0, 1.0, 21)
+    X, Y = np.meshgrid(u, u)
+    sheet = np.stack([X.ravel(), Y.ravel(), np.zeros(X.size)], axis=1)
+    sheet[:, :2] = np.clip(sheet[:, :2] + np.random.default_rng(0).uniform(-0.01, 0.01, (len(sheet), 2)), 0, 1)
+    P = np.vstack([sheet, sheet + [0.0, 0.0, gap]])
+    return P, np.tile([0.0, 0.0, 1.0], (len(P), 1))
+
+
+def test_the_surface_laplacian_has_no_shortcut_between_two_nearby_sheets():
+    """Two sheets closer than the neighbourhoods' radius: the package's Laplacian couples them, the
+    surface construction keeps them apart (two zero eigenvalues, no stiffness between them)."""
+    import scipy.sparse.linalg as sla
+
+    from corrkit.pointcloud import point_cloud_laplacian, surface_neighbours, surface_point_cloud_laplacian
+
+    P, N = _two_sheets()
+    half = len(P) // 2
+    W0, _ = point_cloud_laplacian(P)
+    assert abs(W0[:half, half:]).sum() > 0  # the shortcut the construction removes
+    _, idx, keep = surface_neighbours(P, N, 30)
+    assert not ((idx[:half] >= half) & keep[:half]).any() and not ((idx[half:] < half) & keep[half:]).any()
+    assert keep[:half][idx[:half] < half].mean() > 0.95  # within a sheet nearly all stay
+    W, A = surface_point_cloud_laplacian(P, N)
+    assert abs(W[:half, half:]).sum() == 0
+    evals = np.sort(sla.eigsh(W, 3, A, sigma=-1e-3)[0])
+    assert abs(evals[0]) < 1e-8 and abs(evals[1]) < 1e-8 and evals[2] > 1.0
+    assert abs(A.diagonal()[:half].sum() - 1.0) < 0.03  # each sheet keeps its own area
+
+
+def test_touching_spheres_get_outward_normals_and_separate_laplacians():
+    """Two unit spheres half a point spacing apart: a spanning tree alone orients one of them
+    inward; the outside vote turns both outward. With oriented normals the Laplacian does not join
+    the spheres where they touch."""
+    from scipy.sparse.csgraph import connected_components
+
+    from corrkit import pointcloud as pc
+
+    A = fibonacci_sphere(1500)
+    B = A + [2.0 + 0.5 * pc.mean_spacing(A), 0.0, 0.0]
+    P = np.vstack([A, B])
+    outward = np.vstack([A, A])
+    _, idx = pc.knn(P, 12)
+    tree_only = pc.orient_normals(P, pc.estimate_normals(P), idx)
+    assert min(np.mean((tree_only * outward).sum(1) > 0), np.mean((tree_only * outward).sum(1) < 0)) > 0.4
+    N = pc.estimate_normals(P)
+    assert np.mean((N * outward).sum(axis=1) > 0) > 0.999
+    W, _ = pc.surface_point_cloud_laplacian(P, N)
+    assert connected_components(W, directed=False)[0] == 2
+
+
+def test_open_surfaces_keep_the_spanning_tree_orientation():
+    """On an open sheet there is no outside to vote: the normals stay consistent (one sign)."""
+    from corrkit.pointcloud import estimate_normals
+
+    P, _ = _two_sheets()
+    sheet = P[: len(P) // 2] + np.array([0, 0, 1.0]) * 0.1 * np.sin(3 * P[: len(P) // 2, :1])
+    dots = estimate_normals(sheet)[:, 2]
+    assert (dots > 0.5).all() or (dots < -0.5).all()
