@@ -18,7 +18,12 @@ import numpy as np
 RESULTS = Path(__file__).resolve().parent / "results"
 MESH_REFERENCE = 15.2  # docs/results.md: IFM (default), 45 test pairs, 5 landmarks
 LABELS = {"mesh": "mesh, cotan Laplacian", "mesh_robust": "mesh, robust Laplacian",
-          "vertices": "vertices as a point cloud", "resampled": "resampled cloud (5k, σ = 0.5 %)"}
+          "vertices": "vertices as a point cloud, before (all 30 neighbours, tree normals)",
+          "vertices_surface": "vertices as a point cloud (surface neighbourhoods, outside vote; default)",
+          "resampled": "resampled cloud (5k, σ = 0.5 %)"}
+#: Runs of the current point-cloud default (docs/point_clouds.md), kept apart from the earlier runs:
+#: their "vertices" rows become "vertices_surface".
+SURFACE_RUNS = {"test": "point_clouds_test_surface.jsonl", "train": "point_clouds_train_surface.jsonl"}
 
 
 def _rows(name: str) -> list[dict]:
@@ -45,7 +50,7 @@ def clouds_table(rows: list[dict]) -> str:
     lines = [f"{len(common)} pairs.\n", "| input | mean error | median of pair means | / mesh (this run) | "
              "/ 15.2 | pairs within 1.3x mesh | without shape 87 (/ mesh) | eigenbasis s per shape | "
              "Laplacian s per shape | match s per pair |", "|---|---|---|---|---|---|---|---|---|---|"]
-    for name in ("mesh", "mesh_robust", "vertices", "resampled"):
+    for name in ("mesh", "mesh_robust", "vertices", "vertices_surface", "resampled"):
         if name not in v:
             continue
         d = [v[name][p] for p in sorted(common)]
@@ -116,9 +121,18 @@ def partial_tables(rows: list[dict], full: list[dict]) -> str:
     return "\n".join(out) + "\n"
 
 
+def _with_surface(rows: list[dict], which: str) -> list[dict]:
+    """``rows`` and the surface-neighbourhood run's vertex-cloud rows as variant ``vertices_surface``."""
+    extra = [{**r, "variant": "vertices_surface"} for r in _rows(SURFACE_RUNS[which]) if r["variant"] == "vertices"]
+    return rows + extra
+
+
 def main() -> None:
     test, train = _rows("point_clouds_test.jsonl"), _rows("point_clouds_train.jsonl")
-    sys.stdout.write("## Point clouds (test pairs 80-89, 5 landmarks, IFM)\n\n" + clouds_table(test) + "\n")
+    sys.stdout.write("## Point clouds (test pairs 80-89, 5 landmarks, IFM)\n\n"
+                     + clouds_table(_with_surface(test, "test")) + "\n")
+    sys.stdout.write("## Point clouds (training pairs, 5 landmarks, IFM)\n\n"
+                     + clouds_table(_with_surface(train, "train")) + "\n")
     sys.stdout.write("## Cotan against robust\n\n" + laplacian_table({"training": train, "test": test}) + "\n")
     sys.stdout.write("## Partial shapes\n\n" + partial_tables(_rows("partial_test.jsonl"), test))
 
