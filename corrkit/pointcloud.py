@@ -9,7 +9,10 @@ semi-definite stiffness matrix (zero row sums), ``A`` the diagonal lumped mass; 
 The robust Laplacians are those of Sharp & Crane, "A Laplacian for Nonmanifold Triangle Meshes"
 (SGP 2020), from the ``robust-laplacian`` package: the intrinsic Delaunay Laplacian of the tufted
 cover of a mesh, and of the union of local Delaunay triangulations of a point cloud's
-neighbourhoods. Both are well defined on non-manifold, degenerate and face-less input.
+neighbourhoods. Both are well defined on non-manifold, degenerate and face-less input. For point
+clouds corrkit builds the latter on *surface neighbourhoods* (:func:`surface_neighbours`), which
+leave out the shortcuts between body parts that touch, and orients estimated normals by the
+outside of the closed surface (:func:`exterior_votes`); docs/point_clouds.md has the measurements.
 """
 
 from __future__ import annotations
@@ -33,8 +36,9 @@ MOLLIFY_FACTOR = 1e-5
 #: the comparison on FAUST_r training pairs in docs/point_clouds.md that sets it.
 ROBUST_FOR_NONMANIFOLD = False
 #: Largest angle (degrees) between a neighbour's direction and the tangent planes for it to count
-#: as a surface neighbour (:func:`surface_neighbours`); chosen on FAUST_r training pairs.
-MAX_TILT = 30.0
+#: as a surface neighbour (:func:`surface_neighbours`); chosen on FAUST_r training pairs (45 against
+#: 30: 45.4 against 46.7 on 20 pairs, docs/point_clouds.md).
+MAX_TILT = 45.0
 #: How a point cloud's Laplacian is built: ``surface`` (:func:`surface_point_cloud_laplacian`,
 #: shortcut-free neighbourhoods) or ``package`` (:func:`point_cloud_laplacian`, all k nearest).
 POINT_CLOUD_CONSTRUCTION = "surface"
