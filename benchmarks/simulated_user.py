@@ -120,12 +120,14 @@ def run_pair(pair, placements, clicks: int, stage: str, refine_params: dict, see
 
 def run(sets: list[str], out: Path, placements: list[str], clicks: int, stage: str, refine_params: dict,
         seed: int, warm_start: str, config: str, limit: int | None, full_at: tuple[int, ...] = (),
-        stride: int | None = None) -> None:
+        stride: int | None = None, only: set[str] | None = None) -> None:
     done = _done(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     for set_name in sets:
         for spec in select(pair_set(set_name), stride, limit):
             name = spec if isinstance(spec, str) else f"{spec[0]:03d}-{spec[1]:03d}"
+            if only and name not in only:
+                continue
             todo = [p for p in placements if (set_name, name, p, config) not in done]
             if not todo:
                 continue
@@ -245,6 +247,9 @@ def main(argv: list[str] | None = None) -> int:
     r.add_argument("--stride", type=int, help="every STRIDE-th pair of each set (a cut-down run over the whole set)")
     r.add_argument("--threads", type=int, default=1)
     r.add_argument("--decay", type=float, help="study only: corrkit.constraints.WEIGHT_DECAY for this run")
+    r.add_argument("--only", default="", help="comma-separated pair names (e.g. 083-087,cat_lion): only these")
+    r.add_argument("--no-landmark-rank", action="store_true", help="study only: the hypothesis search ranks "
+                   "without its landmark term (corrkit.hypotheses.LANDMARK_WEIGHT = 0, no margin), as before")
     p = sub.add_parser("report")
     p.add_argument("records", type=Path)
     p.add_argument("--config")
@@ -259,10 +264,14 @@ def main(argv: list[str] | None = None) -> int:
             import corrkit.constraints
 
             corrkit.constraints.WEIGHT_DECAY = args.decay
+        if args.no_landmark_rank:
+            import corrkit.hypotheses
+
+            corrkit.hypotheses.LANDMARK_WEIGHT, corrkit.hypotheses.LANDMARK_MARGIN = 0.0, float("inf")
         params = dict(item.split("=", 1) for item in args.set)
         run(args.sets, args.out, args.placements.split(","), args.clicks, args.stage, params, args.seed,
             args.warm_start, args.config, args.limit, tuple(int(c) for c in args.full_at.split(",") if c),
-            args.stride)
+            args.stride, {n for n in args.only.split(",") if n} or None)
         return 0
     table = summary(load_records(args.records, args.config))
     print(markdown(table))

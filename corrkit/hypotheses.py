@@ -277,12 +277,18 @@ def ordered_sign_vectors(reference: np.ndarray, count: int) -> list[tuple[int, .
     return [s for _, s in options[:count]]
 
 
-def coarse_rank(candidates: list[Candidate], min_orientation: float = 0.6) -> np.ndarray:
+def coarse_rank(candidates: list[Candidate], min_orientation: float = 0.6, landmark_weight: float | None = None,
+                landmark_margin: float | None = None) -> np.ndarray:
     """Stage-1 score of every candidate (lower is better), from its coarse scores.
 
     The sum of ZoomOut's embedding residual and the Laplacian-commutativity residual, each divided
     by its median over the candidates; candidates whose orientation score is below
-    ``min_orientation`` (mirror images) rank after all others.
+    ``min_orientation`` (mirror images) rank after all others. When the candidates carry a
+    ``landmarks`` score (the user gave landmarks, :func:`corrkit.map_scores.landmark_residuals`),
+    ``landmark_weight`` times it is added, and candidates whose residual exceeds the smallest one by
+    more than ``landmark_margin`` rank after every candidate that agrees with the landmarks
+    (defaults :data:`LANDMARK_WEIGHT`, :data:`LANDMARK_MARGIN`). Without that score the rank is
+    the landmark-free one, unchanged.
     """
     emb = np.array([c.scores["embedding"] for c in candidates], float)
     lap = np.array([c.scores["laplacian"] for c in candidates], float)
@@ -291,11 +297,22 @@ def coarse_rank(candidates: list[Candidate], min_orientation: float = 0.6) -> np
     ok = ori >= min_orientation
     if ok.any():
         value = np.where(ok, value, value + np.abs(value).max() + 1.0)
+    if all("landmarks" in c.scores for c in candidates):
+        weight = LANDMARK_WEIGHT if landmark_weight is None else landmark_weight
+        margin = LANDMARK_MARGIN if landmark_margin is None else landmark_margin
+        res = np.array([c.scores["landmarks"] for c in candidates], float)
+        value = value + weight * res
+        if np.isfinite(margin):
+            agree = res <= res.min() + margin
+            value = np.where(agree, value, value + np.abs(value).max() + 1.0)
     return value
 
 
-def refine_candidates(pair: SampledPair, geom, candidates: list[Candidate], k_end: int, k_step: int) -> None:
+def refine_candidates(pair: SampledPair, geom, candidates: list[Candidate], k_end: int, k_step: int,
+                      landmarks=None) -> None:
     """Coarse ZoomOut (:func:`coarse_zoomout`) and the scores of :func:`corrkit.map_scores.ranking_scores`, in place.
+
+    ``landmarks`` (a :class:`corrkit.map_scores.LandmarkGeometry` or None) adds the landmark score.
 
     Candidates whose sampled maps coincide after a step share the rest of their refinement (the
     next functional map depends only on the sampled map), so hypotheses that fall into the same
@@ -322,13 +339,16 @@ def refine_candidates(pair: SampledPair, geom, candidates: list[Candidate], k_en
     for c, C, q in zip(candidates, Cs, qs, strict=True):
         key = q.tobytes()
         if key not in scored:
-            scored[key] = ranking_scores(pair, geom, C, q)
+            scored[key] = ranking_scores(pair, geom, C, q, landmarks)
         c.C, c.q, c.scores = C, q, dict(scored[key])
 
 
-def select(candidates: list[Candidate], min_orientation: float = 0.6) -> int:
-    """Index of the best candidate by :func:`coarse_rank` (ties: the first); sets ``score``."""
-    scores = coarse_rank(candidates, min_orientation)
+def select(candidates: list[Candidate], min_orientation: float = 0.6, **landmark_rule) -> int:
+    """Index of the best candidate by :func:`coarse_rank` (ties: the first); sets ``score``.
+
+    ``landmark_rule``: ``landmark_weight`` / ``landmark_margin`` of :func:`coarse_rank`.
+    """
+    scores = coarse_rank(candidates, min_orientation, **landmark_rule)
     for c, v in zip(candidates, scores, strict=True):
         c.score = float(v)
     return int(np.argmin(scores))
@@ -340,33 +360,39 @@ SEARCH_K_END = 50  # coarse ZoomOut from the initial size up to this basis size 
 SEARCH_K_STEP = 5  # ... in steps of this size
 PRIOR_WEIGHT = 10.0  # weight of the sign prior on the first eigenfunctions' columns
 MIN_ORIENTATION = 0.6  # candidates below this orientation score are mirror images
+LANDMARK_WEIGHT = 0.0  # weight of the mean landmark residual in the rank (with landmarks)
+LANDMARK_MARGIN = float("inf")  # residual above the smallest + this: the candidate contradicts the landmarks
 
 
 def search_hypotheses(source, target, fit: DescriptorFit, variant: dict, hypotheses: int = 32,
                       samples: int = SEARCH_SAMPLES, seed: int = 0, k_end: int = SEARCH_K_END,
                       k_step: int = SEARCH_K_STEP, w_prior: float = PRIOR_WEIGHT,
-                      min_orientation: float = MIN_ORIENTATION) -> tuple[int, list[Candidate], dict]:
+                      min_orientation: float = MIN_ORIENTATION,
+                      landmarks: np.ndarray | None = None) -> tuple[int, list[Candidate], dict]:
     """Generate, coarsely refine and rank the initial hypotheses of one pair.
 
     Candidates: the plain descriptor fit (``fit`` solved with the weights in ``variant``) and
     ``hypotheses`` fits with a prior on the signs of the first eigenfunctions (the sign vectors
     nearest to the plain fit's own signs first, :func:`ordered_sign_vectors`). Each is refined by
     coarse ZoomOut on ``samples`` farthest-point samples up to ``k_end`` and ranked by
-    :func:`coarse_rank`. Returns ``(index of the best, candidates, timings)``. Deterministic for a
-    given ``seed`` (the samples' seed).
+    :func:`coarse_rank`. ``landmarks`` ``(l, 2)`` ``[source, target]`` (the user's, or None): each
+    candidate is also scored by how far its coarse map sends every target landmark from its source
+    landmark, and the rank takes that into account. Returns ``(index of the best, candidates,
+    timings)``. Deterministic for a given ``seed`` (the samples' seed).
     """
     from .threads import blas_threads
 
     with blas_threads(1):  # 900 x 900 systems and 500-sample products: oversubscribed threads cost 10x
         return _search(source, target, fit, variant, hypotheses, samples, seed, k_end, k_step, w_prior,
-                       min_orientation)
+                       min_orientation, landmarks)
 
 
-def _search(source, target, fit, variant, hypotheses, samples, seed, k_end, k_step, w_prior, min_orientation):
+def _search(source, target, fit, variant, hypotheses, samples, seed, k_end, k_step, w_prior, min_orientation,
+            landmarks=None):
     """:func:`search_hypotheses` on one BLAS thread."""
     import time
 
-    from .map_scores import SampleGeometry
+    from .map_scores import LandmarkGeometry, SampleGeometry
 
     t0 = time.perf_counter()
     k = fit.k
@@ -384,7 +410,8 @@ def _search(source, target, fit, variant, hypotheses, samples, seed, k_end, k_st
     k_end = max(k, int(k_end))
     pair = SampledPair.build(source, target, k_end, samples, seed)
     geom = SampleGeometry.build(pair, distances=False)
-    refine_candidates(pair, geom, candidates, k_end, k_step)
+    lm = None if landmarks is None or not len(landmarks) else LandmarkGeometry.build(pair, landmarks)
+    refine_candidates(pair, geom, candidates, k_end, k_step, lm)
     best = select(candidates, min_orientation)
     timings = {"fits": t_fit, "coarse": time.perf_counter() - t}
     return best, candidates, timings
@@ -392,11 +419,14 @@ def _search(source, target, fit, variant, hypotheses, samples, seed, k_end, k_st
 
 def format_search(search: dict) -> str:
     """The candidates of a search record (``InitialMap.info["search"]``) as a text table, best marked."""
+    with_lm = all("landmarks" in c for c in search["candidates"])
     lines = [f"hypothesis search: {len(search['candidates'])} candidates, selected {search['label']!r} "
-             f"(" + ", ".join(f"{k} {v:.2f}s" for k, v in search.get("timings", {}).items()) + ")",
-             f"  {'candidate':<14} {'score':>7} {'embedding':>10} {'laplacian':>9} {'orient.':>7} {'coverage':>8}"]
+             f"(" + ", ".join(f"{k} {v:.2f}s" for k, v in search.get("timings", {}).items()) + ")"
+             + (f", {search.get('n_landmarks', '?')} landmarks" if with_lm else ""),
+             f"  {'candidate':<14} {'score':>7} {'embedding':>10} {'laplacian':>9} {'orient.':>7} {'coverage':>8}"
+             + (f" {'landmarks':>9}" if with_lm else "")]
     for i, c in enumerate(search["candidates"]):
         mark = "*" if i == search["selected"] else " "
         lines.append(f"{mark} {c['label']:<14} {c['score']:7.3f} {c['embedding']:10.3f} {c['laplacian']:9.4f} "
-                     f"{c['orientation']:7.2f} {c['coverage']:8.2f}")
+                     f"{c['orientation']:7.2f} {c['coverage']:8.2f}" + (f" {c['landmarks']:9.3f}" if with_lm else ""))
     return "\n".join(lines)

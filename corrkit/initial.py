@@ -246,11 +246,15 @@ def descriptor_fmap(
         from .hypotheses import DescriptorFit, search_hypotheses
 
         t = time.perf_counter()
+        lm = None if terms.lm_M is None else np.stack([terms.lm_M, terms.lm_N], axis=1)
         best, candidates, search_timings = search_hypotheses(source, target, DescriptorFit(terms), weights,
-                                                             hypotheses, seed=seed)
+                                                             hypotheses, seed=seed, landmarks=lm)
         C = candidates[best].C0
         info["search"] = {"selected": best, "label": candidates[best].label,
                           "candidates": [c.summary() for c in candidates], "timings": search_timings}
+        if lm is not None:  # the ranking used them (corrkit.hypotheses.coarse_rank)
+            info["search"]["n_landmarks"] = len(lm)
+            info["search"]["landmarks"] = lm.tolist()
         t_search = time.perf_counter() - t
     else:
         C = fit_functional_map(terms.evals_M, terms.evals_N, terms.coef_M, terms.coef_N, terms.comm_M, terms.comm_N,

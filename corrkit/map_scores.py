@@ -15,7 +15,11 @@ shapes and the map alone:
 - ``cycle``: mean biharmonic distance (relative) between each source sample and its round trip
   through the reverse map recovered from the same ``C``;
 - ``laplacian``: the Laplacian-commutativity residual ``||C L_M - L_N C|| / ||C||`` (eigenvalues
-  divided by the largest), ``embedding``: ZoomOut's residual ``||Phi_N - Pi Phi_M C^T||^2``.
+  divided by the largest), ``embedding``: ZoomOut's residual ``||Phi_N - Pi Phi_M C^T||^2``;
+- ``landmarks`` (only when the user gave landmarks, :class:`LandmarkGeometry`): the mean
+  biharmonic distance (relative to the mean among source samples) between each source landmark and
+  the source sample the map sends its target landmark to. The landmarks are user input, not
+  ground truth: a candidate that contradicts them (e.g. a mirror image) scores high.
 
 Conventions: ``q[a]`` is the source sample matched to target sample ``a``; ``C`` is
 ``(k_N, k_M)``.
@@ -152,14 +156,54 @@ def embedding_residual(pair, C: np.ndarray, q: np.ndarray) -> float:
     return float(np.einsum("ij,ij->", diff, diff) / len(diff))
 
 
-def ranking_scores(pair, geom: SampleGeometry, C: np.ndarray, q: np.ndarray) -> dict[str, float]:
-    """The scores the hypothesis search ranks by (embedding, Laplacian, orientation) and coverage."""
-    return {
+@dataclass
+class LandmarkGeometry:
+    """What :func:`landmark_residuals` needs for one pair and its landmarks, computed once.
+
+    ``phi_N (l, k)``: the target landmarks' eigenfunction rows; ``B_lm (l, k-1)`` and
+    ``B_samples (s_M, k-1)``: biharmonic embeddings of the source landmarks and of the source
+    samples, divided by the mean biharmonic distance among the source samples (so the residual is
+    unitless and the same for any mesh size or resolution).
+    """
+
+    phi_N: np.ndarray
+    B_lm: np.ndarray
+    B_samples: np.ndarray
+
+    @classmethod
+    def build(cls, pair, landmarks: np.ndarray) -> LandmarkGeometry:
+        """From a :class:`corrkit.hypotheses.SampledPair` and ``(l, 2)`` landmarks ``[source, target]``."""
+        landmarks = np.asarray(landmarks, dtype=np.int64).reshape(-1, 2)
+        k = pair.k
+        full_M = pair.source.eigenbasis(k)[1]
+        full_N = pair.target.eigenbasis(k)[1]
+        B_samples = biharmonic_embedding(pair.evals_M, pair.phi_M)
+        scale = max(float(pairwise_distances(B_samples).mean()), 1e-300)
+        B_lm = biharmonic_embedding(pair.evals_M, full_M[landmarks[:, 0], :k])
+        return cls(np.ascontiguousarray(full_N[landmarks[:, 1], :k]), B_lm / scale, B_samples / scale)
+
+
+def landmark_residuals(pair, lm: LandmarkGeometry, C: np.ndarray) -> np.ndarray:
+    """Per landmark ``(l,)``: relative biharmonic distance from the source landmark to the source
+    sample that ``C (k_N, k_M)`` sends its target landmark to (ZoomOut's adjoint nearest neighbour)."""
+    kN, kM = C.shape
+    image = nearest_neighbors(lm.phi_N[:, :kN], pair.phi_M[:, :kM] @ C.T, threads=1)
+    return np.linalg.norm(lm.B_samples[image] - lm.B_lm, axis=1)
+
+
+def ranking_scores(pair, geom: SampleGeometry, C: np.ndarray, q: np.ndarray,
+                   landmarks: LandmarkGeometry | None = None) -> dict[str, float]:
+    """The scores the hypothesis search ranks by (embedding, Laplacian, orientation, and with
+    ``landmarks`` their mean residual :func:`landmark_residuals`) and coverage."""
+    out = {
         "embedding": embedding_residual(pair, C, q),
         "laplacian": laplacian_residual(C, pair.evals_M, pair.evals_N),
         "orientation": orientation(geom, q),
         "coverage": coverage(q, len(pair.idx_M)),
     }
+    if landmarks is not None:
+        out["landmarks"] = float(landmark_residuals(pair, landmarks, C).mean())
+    return out
 
 
 def all_scores(pair, geom: SampleGeometry, C: np.ndarray, q: np.ndarray) -> dict[str, float]:
