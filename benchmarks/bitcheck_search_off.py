@@ -9,6 +9,7 @@ truth; exits with status 1 on any difference.
 """
 
 import importlib.util
+import inspect
 import sys
 
 import numpy as np
@@ -20,7 +21,9 @@ from corrkit.threads import set_thread_budget
 set_thread_budget(1)
 spec = importlib.util.spec_from_file_location("corrkit._reference_initial", sys.argv[1])
 reference = importlib.util.module_from_spec(spec)
+sys.modules[spec.name] = reference  # dataclasses (FitTerms) look their module up there
 spec.loader.exec_module(reference)
+params = inspect.signature(reference.descriptor_fmap).parameters
 data = load_dataset("faust_r")
 bad = 0
 for i, j in [(4, 15), (7, 8), (30, 62)]:
@@ -28,7 +31,8 @@ for i, j in [(4, 15), (7, 8), (30, 62)]:
     gt_M, gt_N = data.ground_truth(f"tr_reg_{i:03d}", f"tr_reg_{j:03d}")
     rows = np.linspace(0, len(gt_N) - 1, 5).astype(int)
     for landmarks in (None, np.stack([gt_M[rows], gt_N[rows]], axis=1)):
-        ref = reference.descriptor_fmap(M, N, landmarks)
+        # a reference that has the search too is asked for its plain fit; an older one has only that
+        ref = reference.descriptor_fmap(M, N, landmarks, **({"search": "off"} if "search" in params else {}))
         new = descriptor_fmap(M, N, landmarks, search="off")
         same_C = np.array_equal(ref.C, new.C)
         same_p2p = np.array_equal(ref.p2p, new.p2p)

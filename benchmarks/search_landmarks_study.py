@@ -39,6 +39,7 @@ PLACEMENTS = ("fps", "random", "gt")
 PAIRS = TRAIN_INTER + TRAIN_INTRA
 VALUES = {"descriptor_k": 100, "n_descriptors": 100, "subsample": 5, "landmark_energies": 16,
           "descriptor_file": "{stem}.npy"}  # descriptor_fmap's defaults
+KINDS = ("absolute", "relative", "rank")  # landmark_residuals variants recorded per candidate
 VARIANT = {"w_desc": 1.0, "w_lap": 1e-2, "w_comm": 1.0, "w_orient": 1.0}
 
 
@@ -108,7 +109,7 @@ def run(out: Path, limit: int | None) -> None:
                         p2p[lm[:, 1]] = lm[:, 0]
                         cache[key] = (mean_geodesic_error(p2p, pair.gt_source, pair.gt_target, pair.source),
                                       mean_geodesic_error(p2p, ms, mt, pair.source),
-                                      landmark_residuals(sp, lmg, c.C).tolist())
+                                      {kind: landmark_residuals(lmg, c.q, kind).tolist() for kind in KINDS})
                     err, mir, res = cache[key]
                     rec["candidates"].append({"label": c.label, **c.scores, "residuals": res, "error": err,
                                               "mirrored": mir})
@@ -120,26 +121,36 @@ def run(out: Path, limit: int | None) -> None:
                       f"({rec['seconds']:.1f} s)", flush=True)
 
 
-def rules() -> dict[str, dict]:
-    """The landmark rules compared: weight on the mean residual, margin gate (``inf``: none)."""
-    out = {"no landmark term (before)": {"landmark_weight": 0.0, "landmark_margin": float("inf")}}
-    for w in (0.5, 1.0, 2.0, 4.0, 8.0):
-        out[f"weight {w:g}"] = {"landmark_weight": w, "landmark_margin": float("inf")}
-    for m in (0.1, 0.2, 0.3, 0.5):
-        out[f"margin {m:g}"] = {"landmark_weight": 0.0, "landmark_margin": m}
-        for w in (1.0, 2.0):
-            out[f"margin {m:g} + weight {w:g}"] = {"landmark_weight": w, "landmark_margin": m}
+def rules() -> dict[str, tuple[str | None, dict]]:
+    """The landmark rules compared: ``(residual kind, coarse_rank keywords)``: the weight of the mean
+    residual's excess over ``(1 + tolerance)`` times the smallest, over its median; the margin a
+    relative hard gate (``inf``: none)."""
+    out: dict[str, tuple[str | None, dict]] = {
+        "no landmark term (before)": (None, {"landmark_weight": 0.0, "landmark_margin": float("inf")})}
+    for kind in KINDS:
+        for w in (0.5, 1.0, 2.0, 4.0):
+            for tol in (0.0, 0.1, 0.25, 0.5):
+                out[f"{kind}, weight {w:g}, tolerance {tol:g}"] = (
+                    kind, {"landmark_weight": w, "landmark_tolerance": tol, "landmark_margin": float("inf")})
+        for m in (0.25, 0.5, 1.0):
+            out[f"{kind}, margin {m:g}"] = (kind, {"landmark_weight": 0.0, "landmark_margin": m})
     return out
 
 
-def evaluate(recs: list[dict], rule: dict) -> list[tuple[float, float]]:
+def evaluate(recs: list[dict], rule: tuple[str | None, dict]) -> list[tuple[float, float]]:
     """``[(error, mirrored error)]`` of the candidate ``rule`` selects, per record."""
     from corrkit.hypotheses import Candidate, coarse_rank
 
+    kind, params = rule
     out = []
     for r in recs:
-        cands = [Candidate(c["label"], np.zeros((1, 1)), scores=c) for c in r["candidates"]]
-        best = int(np.argmin(coarse_rank(cands, **rule)))
+        cands = []
+        for c in r["candidates"]:
+            scores = {k: c[k] for k in ("embedding", "laplacian", "orientation")}
+            if kind is not None:
+                scores["landmarks"] = float(np.mean(c["residuals"][kind]))
+            cands.append(Candidate(c["label"], np.zeros((1, 1)), scores=scores))
+        best = int(np.argmin(coarse_rank(cands, **params)))
         out.append((r["candidates"][best]["error"], r["candidates"][best]["mirrored"]))
     return out
 
@@ -155,6 +166,13 @@ def report(path: Path, by: str = "placement") -> None:
     print(f"{len({tuple(r['pair']) for r in recs})} pairs, {len(recs)} landmark sets\n")
     print("| rule | " + " | ".join(f"l={c}" for c in COUNTS) + " | all: mean | > 50 | flips |")
     print("|---|" + "---|" * (len(COUNTS) + 3))
+    fit_rows = {c: [(r["candidates"][0]["error"], r["candidates"][0]["mirrored"]) for r in recs
+                    if r["landmarks"] == c] for c in COUNTS}
+    every = [x for v in fit_rows.values() for x in v]
+    print("| plain fit only (search off), its coarse map | " + " | ".join(
+        f"{1e3 * np.mean([e for e, _ in v]):.1f} ({sum(is_flip(*x) for x in v)})" if v else "-"
+        for v in fit_rows.values()) + f" | {1e3 * np.mean([e for e, _ in every]):.1f} | "
+        f"{sum(e > 0.05 for e, _ in every)} | {sum(is_flip(*x) for x in every)} |")
     for name, rule in rules().items():
         cells = []
         for c in COUNTS:

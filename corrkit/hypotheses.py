@@ -278,17 +278,22 @@ def ordered_sign_vectors(reference: np.ndarray, count: int) -> list[tuple[int, .
 
 
 def coarse_rank(candidates: list[Candidate], min_orientation: float = 0.6, landmark_weight: float | None = None,
-                landmark_margin: float | None = None) -> np.ndarray:
+                landmark_tolerance: float | None = None, landmark_margin: float | None = None) -> np.ndarray:
     """Stage-1 score of every candidate (lower is better), from its coarse scores.
 
     The sum of ZoomOut's embedding residual and the Laplacian-commutativity residual, each divided
     by its median over the candidates; candidates whose orientation score is below
-    ``min_orientation`` (mirror images) rank after all others. When the candidates carry a
-    ``landmarks`` score (the user gave landmarks, :func:`corrkit.map_scores.landmark_residuals`),
-    ``landmark_weight`` times it is added, and candidates whose residual exceeds the smallest one by
-    more than ``landmark_margin`` rank after every candidate that agrees with the landmarks
-    (defaults :data:`LANDMARK_WEIGHT`, :data:`LANDMARK_MARGIN`). Without that score the rank is
-    the landmark-free one, unchanged.
+    ``min_orientation`` (mirror images) rank after all others.
+
+    When the candidates carry a ``landmarks`` score (the user gave landmarks,
+    :func:`corrkit.map_scores.landmark_residuals`), a candidate whose residual ``r`` exceeds
+    ``(1 + landmark_tolerance)`` times the smallest one ``r_min`` gets
+    ``landmark_weight * (r - (1 + landmark_tolerance) r_min) / median(r)`` added: candidates that
+    agree with the landmarks about as well as the best keep the landmark-free order among
+    themselves (their residuals differ by noise only), the others are pushed back in proportion.
+    Candidates above ``(1 + landmark_margin) r_min`` rank after all the others (a hard gate; off
+    when infinite). Defaults: :data:`LANDMARK_WEIGHT`, :data:`LANDMARK_TOLERANCE`,
+    :data:`LANDMARK_MARGIN`. Without that score the rank is the landmark-free one, unchanged.
     """
     emb = np.array([c.scores["embedding"] for c in candidates], float)
     lap = np.array([c.scores["laplacian"] for c in candidates], float)
@@ -299,11 +304,13 @@ def coarse_rank(candidates: list[Candidate], min_orientation: float = 0.6, landm
         value = np.where(ok, value, value + np.abs(value).max() + 1.0)
     if all("landmarks" in c.scores for c in candidates):
         weight = LANDMARK_WEIGHT if landmark_weight is None else landmark_weight
+        tol = LANDMARK_TOLERANCE if landmark_tolerance is None else landmark_tolerance
         margin = LANDMARK_MARGIN if landmark_margin is None else landmark_margin
         res = np.array([c.scores["landmarks"] for c in candidates], float)
-        value = value + weight * res
+        excess = np.maximum(res - (1.0 + tol) * res.min(), 0.0)
+        value = value + weight * excess / max(float(np.median(res)), 1e-300)
         if np.isfinite(margin):
-            agree = res <= res.min() + margin
+            agree = res <= res.min() * (1.0 + margin)
             value = np.where(agree, value, value + np.abs(value).max() + 1.0)
     return value
 
@@ -346,7 +353,7 @@ def refine_candidates(pair: SampledPair, geom, candidates: list[Candidate], k_en
 def select(candidates: list[Candidate], min_orientation: float = 0.6, **landmark_rule) -> int:
     """Index of the best candidate by :func:`coarse_rank` (ties: the first); sets ``score``.
 
-    ``landmark_rule``: ``landmark_weight`` / ``landmark_margin`` of :func:`coarse_rank`.
+    ``landmark_rule``: ``landmark_weight``, ``landmark_tolerance``, ``landmark_margin`` of :func:`coarse_rank`.
     """
     scores = coarse_rank(candidates, min_orientation, **landmark_rule)
     for c, v in zip(candidates, scores, strict=True):
@@ -360,8 +367,9 @@ SEARCH_K_END = 50  # coarse ZoomOut from the initial size up to this basis size 
 SEARCH_K_STEP = 5  # ... in steps of this size
 PRIOR_WEIGHT = 10.0  # weight of the sign prior on the first eigenfunctions' columns
 MIN_ORIENTATION = 0.6  # candidates below this orientation score are mirror images
-LANDMARK_WEIGHT = 0.0  # weight of the mean landmark residual in the rank (with landmarks)
-LANDMARK_MARGIN = float("inf")  # residual above the smallest + this: the candidate contradicts the landmarks
+LANDMARK_WEIGHT = 1.0  # weight of the landmark residual's excess (over its median) in the rank, with landmarks
+LANDMARK_TOLERANCE = 0.1  # residuals within (1 + this) x the smallest count as agreeing (no penalty)
+LANDMARK_MARGIN = float("inf")  # residual above (1 + this) x the smallest: contradicts (no gate: inf)
 
 
 def search_hypotheses(source, target, fit: DescriptorFit, variant: dict, hypotheses: int = 32,

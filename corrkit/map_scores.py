@@ -16,10 +16,10 @@ shapes and the map alone:
   through the reverse map recovered from the same ``C``;
 - ``laplacian``: the Laplacian-commutativity residual ``||C L_M - L_N C|| / ||C||`` (eigenvalues
   divided by the largest), ``embedding``: ZoomOut's residual ``||Phi_N - Pi Phi_M C^T||^2``;
-- ``landmarks`` (only when the user gave landmarks, :class:`LandmarkGeometry`): the mean
-  biharmonic distance (relative to the mean among source samples) between each source landmark and
-  the source sample the map sends its target landmark to. The landmarks are user input, not
-  ground truth: a candidate that contradicts them (e.g. a mirror image) scores high.
+- ``landmarks`` (only when the user gave landmarks, :class:`LandmarkGeometry`): how much the map
+  changes each sample's geodesic distance to each landmark (in sqrt(area) units), averaged
+  (:func:`landmark_residuals`). The landmarks are user input, not ground truth: a candidate that
+  contradicts them (e.g. a mirror image) scores high.
 
 Conventions: ``q[a]`` is the source sample matched to target sample ``a``; ``C`` is
 ``(k_N, k_M)``.
@@ -156,39 +156,87 @@ def embedding_residual(pair, C: np.ndarray, q: np.ndarray) -> float:
     return float(np.einsum("ij,ij->", diff, diff) / len(diff))
 
 
+def edge_graph(shape, neighbours: int = 8):
+    """Sparse symmetric graph of a shape's edges weighted by their length (user units), ``(n, n)`` CSR.
+
+    A mesh's unique edges; a point cloud's ``neighbours`` nearest neighbours.
+    """
+    import scipy.sparse as sp
+
+    from .geometry import edges
+
+    V = np.asarray(shape.vertices, float)
+    if shape.is_point_cloud:
+        from scipy.spatial import cKDTree
+
+        nbrs = cKDTree(V).query(V, neighbours + 1)[1][:, 1:]
+        E = np.stack([np.repeat(np.arange(len(V)), neighbours), nbrs.ravel()], axis=1)
+    else:
+        E = edges(np.asarray(shape.faces, dtype=np.int64))
+    w = np.linalg.norm(V[E[:, 0]] - V[E[:, 1]], axis=1)
+    G = sp.coo_matrix((w, (E[:, 0], E[:, 1])), shape=(len(V), len(V))).tocsr()
+    return G.maximum(G.T)
+
+
 @dataclass
 class LandmarkGeometry:
     """What :func:`landmark_residuals` needs for one pair and its landmarks, computed once.
 
-    ``phi_N (l, k)``: the target landmarks' eigenfunction rows; ``B_lm (l, k-1)`` and
-    ``B_samples (s_M, k-1)``: biharmonic embeddings of the source landmarks and of the source
-    samples, divided by the mean biharmonic distance among the source samples (so the residual is
-    unitless and the same for any mesh size or resolution).
+    ``D_M (s_M, l)`` and ``D_N (s_N, l)``: graph-geodesic distances (Dijkstra along the edges) from
+    every source (target) sample to each source (target) landmark, divided by the square root of
+    that shape's area, so both are in the units of the FAUST error and do not depend on the meshes'
+    units. Geodesic rather than biharmonic: biharmonic distances are dominated by the lowest
+    eigenfunctions, which are left/right symmetric on a body, so they barely tell a side from the
+    other.
     """
 
-    phi_N: np.ndarray
-    B_lm: np.ndarray
-    B_samples: np.ndarray
+    D_M: np.ndarray
+    D_N: np.ndarray
 
     @classmethod
     def build(cls, pair, landmarks: np.ndarray) -> LandmarkGeometry:
         """From a :class:`corrkit.hypotheses.SampledPair` and ``(l, 2)`` landmarks ``[source, target]``."""
+        from scipy.sparse.csgraph import dijkstra
+
         landmarks = np.asarray(landmarks, dtype=np.int64).reshape(-1, 2)
-        k = pair.k
-        full_M = pair.source.eigenbasis(k)[1]
-        full_N = pair.target.eigenbasis(k)[1]
-        B_samples = biharmonic_embedding(pair.evals_M, pair.phi_M)
-        scale = max(float(pairwise_distances(B_samples).mean()), 1e-300)
-        B_lm = biharmonic_embedding(pair.evals_M, full_M[landmarks[:, 0], :k])
-        return cls(np.ascontiguousarray(full_N[landmarks[:, 1], :k]), B_lm / scale, B_samples / scale)
+        out = []
+        for shape, idx, lm in ((pair.source, pair.idx_M, landmarks[:, 0]), (pair.target, pair.idx_N, landmarks[:, 1])):
+            D = dijkstra(edge_graph(shape), directed=False, indices=np.unique(lm))
+            rows = np.searchsorted(np.unique(lm), lm)
+            D = D[rows][:, idx].T  # (samples, l)
+            # another component than the landmark's: as far as anything on the shape (never inf)
+            finite = np.isfinite(D)
+            D = np.where(finite, D, D[finite].max(initial=0.0))
+            out.append(D / np.sqrt(max(float(shape.area), 1e-300)))
+        return cls(*out)
 
 
-def landmark_residuals(pair, lm: LandmarkGeometry, C: np.ndarray) -> np.ndarray:
-    """Per landmark ``(l,)``: relative biharmonic distance from the source landmark to the source
-    sample that ``C (k_N, k_M)`` sends its target landmark to (ZoomOut's adjoint nearest neighbour)."""
-    kN, kM = C.shape
-    image = nearest_neighbors(lm.phi_N[:, :kN], pair.phi_M[:, :kM] @ C.T, threads=1)
-    return np.linalg.norm(lm.B_samples[image] - lm.B_lm, axis=1)
+def landmark_residuals(lm: LandmarkGeometry, q: np.ndarray, kind: str = "relative") -> np.ndarray:
+    """Per landmark ``(l,)``: how much the sampled map ``q`` changes the distances to the landmark.
+
+    For the landmark pair ``(s, t)``, over target samples ``a``: ``absolute`` is the mean of
+    ``|d_N(a, t) - d_M(q_a, s)|`` (sqrt(area) units, :class:`LandmarkGeometry`); ``relative`` the
+    same with each shape's distances to its landmark divided by their mean over the samples (so a
+    shape whose distances are all longer, e.g. another body or a mesh with a shortcut where two
+    parts touch, does not count against every candidate); ``rank`` is ``1 - `` the Spearman
+    correlation of the two distances. A near-isometric map keeps every point's distance to each
+    landmark; a mirror image or a scrambled map that still fits the landmarks themselves (the fit's
+    landmark descriptors pull their neighbourhoods right) does not, unless the landmark lies on the
+    plane of symmetry.
+    """
+    dN, dM = lm.D_N, lm.D_M[q]
+    if kind == "absolute":
+        return np.abs(dN - dM).mean(axis=0)
+    if kind == "relative":
+        return np.abs(dN / np.maximum(dN.mean(axis=0), 1e-300) - dM / np.maximum(dM.mean(axis=0), 1e-300)).mean(axis=0)
+    if kind == "rank":
+        rN = np.argsort(np.argsort(dN, axis=0), axis=0).astype(float)
+        rM = np.argsort(np.argsort(dM, axis=0, kind="stable"), axis=0).astype(float)
+        rN -= rN.mean(axis=0)
+        rM -= rM.mean(axis=0)
+        rho = (rN * rM).sum(axis=0) / np.maximum(np.sqrt((rN**2).sum(axis=0) * (rM**2).sum(axis=0)), 1e-300)
+        return 1.0 - rho
+    raise ValueError(f"kind must be absolute, relative or rank, not {kind!r}")
 
 
 def ranking_scores(pair, geom: SampleGeometry, C: np.ndarray, q: np.ndarray,
@@ -202,7 +250,7 @@ def ranking_scores(pair, geom: SampleGeometry, C: np.ndarray, q: np.ndarray,
         "coverage": coverage(q, len(pair.idx_M)),
     }
     if landmarks is not None:
-        out["landmarks"] = float(landmark_residuals(pair, landmarks, C).mean())
+        out["landmarks"] = float(landmark_residuals(landmarks, q).mean())
     return out
 
 

@@ -221,3 +221,77 @@ def test_one_landmark_on_the_plane_of_symmetry_still_searches_and_is_not_mirrore
         assert np.array_equal(init.p2p[landmarks[:, 1]], landmarks[:, 0])
         true, mirrored = _errors(M, init.p2p, perm, mirror)
         assert true < 0.1 and mirrored > 2 * true + 0.05
+
+
+def _scored(label, embedding, laplacian, orientation=0.9, landmarks=None):
+    from corrkit.hypotheses import Candidate
+
+    scores = {"embedding": embedding, "laplacian": laplacian, "orientation": orientation, "coverage": 0.8}
+    if landmarks is not None:
+        scores["landmarks"] = landmarks
+    return Candidate(label, np.eye(2), scores=scores)
+
+
+def test_a_candidate_that_agrees_with_the_landmarks_beats_a_slightly_better_one_that_contradicts_them():
+    from corrkit.hypotheses import select
+
+    # 'mirror' has the best embedding and Laplacian residuals and keeps the orientation, but sends
+    # the landmarks far from their partners; 'agrees' is slightly worse on both and fits them
+    plain = [("mirror", 1.00, 0.040, 0.62), ("agrees", 1.03, 0.041, 0.04), ("scrambled", 1.40, 0.060, 0.45),
+             ("other", 1.10, 0.050, 0.50)]
+    without = [_scored(name, e, lap) for name, e, lap, _ in plain]
+    assert without[select(without)].label == "mirror"  # the landmark-free rank keeps the contradicting map
+    with_lm = [_scored(name, e, lap, landmarks=r) for name, e, lap, r in plain]
+    assert with_lm[select(with_lm)].label == "agrees"
+    # the landmark term is what decides: the other scores are the same
+    assert [c.scores["embedding"] for c in with_lm] == [c.scores["embedding"] for c in without]
+
+
+def test_landmark_residuals_tell_the_identity_from_the_mirror_in_the_coarse_ranking(body_pair):
+    from corrkit.hypotheses import Candidate, refine_candidates, select
+    from corrkit.map_scores import LandmarkGeometry, landmark_residuals
+
+    M, N, perm, mirror = body_pair
+    k = 8
+    evM, phM = M.eigenbasis(k)
+    evN, phN = N.eigenbasis(k)
+    inv = np.argsort(perm)
+
+    def fmap_of(p2p):
+        return phN.T @ (N.mass[:, None] * phM[p2p])
+
+    # two landmarks far from the plane of symmetry (y = 0), on opposite sides
+    y = M.vertices[:, 1]
+    src = np.array([int(np.argmax(y)), int(np.argmin(y))])
+    landmarks = np.stack([src, inv[src]], axis=1)
+    pair = SampledPair.build(M, N, 24, samples=300)
+    geom = SampleGeometry.build(pair, distances=False)
+    lm = LandmarkGeometry.build(pair, landmarks)
+    candidates = [Candidate("mirror", fmap_of(mirror[perm])), Candidate("true", fmap_of(perm))]
+    refine_candidates(pair, geom, candidates, 24, 4, lm)
+    res = {c.label: landmark_residuals(lm, c.q) for c in candidates}
+    assert res["true"].max() < 0.05 < 0.2 < res["mirror"].min()
+    assert candidates[1].scores["landmarks"] == pytest.approx(res["true"].mean())
+    # with the orientation gate off, the landmarks alone pick the identity over its mirror (an isometry too)
+    assert select(candidates, min_orientation=0.0) == 1
+
+
+def test_search_records_the_landmarks_and_is_deterministic_with_them(body_pair):
+    from corrkit.hypotheses import format_search
+    from corrkit.initial import descriptor_fmap
+
+    M, N, perm, _ = body_pair
+    inv = np.argsort(perm)
+    landmarks = np.stack([np.array([10, 500]), inv[[10, 500]]], axis=1)
+    runs = [descriptor_fmap(M, N, landmarks, descriptor_k=K_EIG, hypotheses=8, seed=seed) for seed in (2, 2, 3)]
+    search = runs[0].info["search"]
+    assert search["n_landmarks"] == 2 and search["landmarks"] == landmarks.tolist()
+    assert all(np.isfinite(c["landmarks"]) and c["landmarks"] >= 0 for c in search["candidates"])
+    assert "landmarks" in format_search(search).splitlines()[1]
+    a, b, c = runs
+    assert np.array_equal(a.C, b.C) and np.array_equal(a.p2p, b.p2p)
+    assert a.info["search"]["candidates"] == b.info["search"]["candidates"]
+    assert a.info["search"]["candidates"] != c.info["search"]["candidates"]
+    # without landmarks nothing about them is recorded and the rank is the landmark-free one
+    plain = descriptor_fmap(M, N, None, descriptor_k=K_EIG, hypotheses=8, seed=2).info["search"]
+    assert "n_landmarks" not in plain and all("landmarks" not in c for c in plain["candidates"])
