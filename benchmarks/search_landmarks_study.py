@@ -17,7 +17,10 @@ the error of the candidate each rule selects, and the flips (error > 50 x 1e-3 a
 mirrored ground truth than the true one).
 
     python benchmarks/search_landmarks_study.py --out benchmarks/results/search_landmarks_study.jsonl
-    python benchmarks/search_landmarks_study.py --report benchmarks/results/search_landmarks_study.jsonl
+    python benchmarks/search_landmarks_study.py --report benchmarks/results/search_landmarks_study.jsonl [--compact]
+
+``selected_old`` in a record is the selection of the code that ran it: the landmark-free rule for
+the first 166 records, the landmark term for the later ones; the report recomputes every rule.
 """
 
 from __future__ import annotations
@@ -160,9 +163,18 @@ def is_flip(err: float, mir: float) -> bool:
     return err > 0.05 and mir < err
 
 
-def report(path: Path, by: str = "placement") -> None:
+#: The rows of ``--report --compact`` (docs/auto_search.md): the chosen rule and its neighbours.
+COMPACT = ("no landmark term (before)", "relative, weight 1, tolerance 0.1", "relative, weight 1, tolerance 0",
+           "relative, weight 2, tolerance 0.1", "absolute, weight 1, tolerance 0.1", "rank, weight 1, tolerance 0.1",
+           "relative, margin 0.5")
+
+
+def report(path: Path, compact: bool = False) -> None:
     """Markdown tables: per rule, per landmark count and per placement, mean coarse error, > 50 and flips."""
     recs = [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+    table = rules()
+    if compact:
+        table = {name: table[name] for name in COMPACT}
     print(f"{len({tuple(r['pair']) for r in recs})} pairs, {len(recs)} landmark sets\n")
     print("| rule | " + " | ".join(f"l={c}" for c in COUNTS) + " | all: mean | > 50 | flips |")
     print("|---|" + "---|" * (len(COUNTS) + 3))
@@ -173,7 +185,7 @@ def report(path: Path, by: str = "placement") -> None:
         f"{1e3 * np.mean([e for e, _ in v]):.1f} ({sum(is_flip(*x) for x in v)})" if v else "-"
         for v in fit_rows.values()) + f" | {1e3 * np.mean([e for e, _ in every]):.1f} | "
         f"{sum(e > 0.05 for e, _ in every)} | {sum(is_flip(*x) for x in every)} |")
-    for name, rule in rules().items():
+    for name, rule in table.items():
         cells = []
         for c in COUNTS:
             sel = evaluate([r for r in recs if r["landmarks"] == c], rule)
@@ -189,7 +201,7 @@ def report(path: Path, by: str = "placement") -> None:
     print("\nper placement (mean coarse error, flips):\n")
     print("| rule | " + " | ".join(PLACEMENTS) + " |")
     print("|---|" + "---|" * len(PLACEMENTS))
-    for name, rule in rules().items():
+    for name, rule in table.items():
         cells = []
         for p in PLACEMENTS:
             sel = evaluate([r for r in recs if r["placement"] == p], rule)
@@ -202,8 +214,9 @@ if __name__ == "__main__":
     ap.add_argument("--out", type=Path)
     ap.add_argument("--report", type=Path)
     ap.add_argument("--limit", type=int)
+    ap.add_argument("--compact", action="store_true", help="with --report: the chosen rule and its neighbours only")
     args = ap.parse_args()
     if args.report:
-        report(args.report)
+        report(args.report, args.compact)
     else:
         run(args.out, args.limit)
