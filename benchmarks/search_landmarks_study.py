@@ -18,6 +18,7 @@ mirrored ground truth than the true one).
 
     python benchmarks/search_landmarks_study.py --out benchmarks/results/search_landmarks_study.jsonl
     python benchmarks/search_landmarks_study.py --report benchmarks/results/search_landmarks_study.jsonl [--compact]
+    python benchmarks/search_landmarks_study.py --simuser benchmarks/results/simulated_user_train.jsonl
 
 ``selected_old`` in a record is the selection of the code that ran it: the landmark-free rule for
 the first 166 records, the landmark term for the later ones; the report recomputes every rule.
@@ -209,14 +210,45 @@ def report(path: Path, compact: bool = False) -> None:
         print(f"| {name} | " + " | ".join(cells) + " |")
 
 
+def simuser_compare(path: Path, on: str = "train_fast4_lmrank", off: str = "train_fast4_lmrank_off") -> None:
+    """The simulated user on training pairs with and without the landmark term (``simulated_user.py
+    run train ... --config on`` and ``--config off --no-landmark-rank``): per placement and click,
+    mean error, worst pair and pairs above 50, over the pairs measured in both configurations."""
+    recs = [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+    by = {(r["config"], r["pair"], r["placement"]): r["errors"] for r in recs}
+    keys = sorted({(p, pl) for c, p, pl in by if c == on} & {(p, pl) for c, p, pl in by if c == off})
+    print(f"{len({p for p, _ in keys})} training pairs; errors x 1e-3 after 0..4 clicks: mean (worst, pairs > 50), "
+          "without -> with the landmark term\n")
+    print("| placement | pairs | " + " | ".join(f"{c} clicks" for c in range(5)) + " |")
+    print("|---|---|" + "---|" * 5)
+    for placement in ("suggested", "random", "fps"):
+        ks = [k for k in keys if k[1] == placement]
+        if not ks:
+            continue
+        cells = []
+        for c in range(5):
+            a = 1e3 * np.array([by[(off, *k)][c] for k in ks])
+            b = 1e3 * np.array([by[(on, *k)][c] for k in ks])
+            cells.append(f"{a.mean():.1f} ({a.max():.0f}, {(a > 50).sum()}) → "
+                         f"{b.mean():.1f} ({b.max():.0f}, {(b > 50).sum()})")
+        print(f"| {placement} | {len(ks)} | " + " | ".join(cells) + " |")
+    changed = [(k, c, by[(off, *k)][c], by[(on, *k)][c]) for k in keys for c in range(5)
+               if abs(by[(off, *k)][c] - by[(on, *k)][c]) > 0.005]
+    print("\nchanges above 5: " + (", ".join(f"{p} {pl} {c} clicks {1e3 * a:.0f} → {1e3 * b:.0f}"
+                                               for (p, pl), c, a, b in changed) or "none"))
+
+
 if __name__ == "__main__":
     ap = argparse.ArgumentParser()
     ap.add_argument("--out", type=Path)
     ap.add_argument("--report", type=Path)
     ap.add_argument("--limit", type=int)
     ap.add_argument("--compact", action="store_true", help="with --report: the chosen rule and its neighbours only")
+    ap.add_argument("--simuser", type=Path, help="compare the simulated user's training records with/without the term")
     args = ap.parse_args()
-    if args.report:
+    if args.simuser:
+        simuser_compare(args.simuser)
+    elif args.report:
         report(args.report, args.compact)
     else:
         run(args.out, args.limit)
