@@ -15,7 +15,11 @@ shapes and the map alone:
 - ``cycle``: mean biharmonic distance (relative) between each source sample and its round trip
   through the reverse map recovered from the same ``C``;
 - ``laplacian``: the Laplacian-commutativity residual ``||C L_M - L_N C|| / ||C||`` (eigenvalues
-  divided by the largest), ``embedding``: ZoomOut's residual ``||Phi_N - Pi Phi_M C^T||^2``.
+  divided by the largest), ``embedding``: ZoomOut's residual ``||Phi_N - Pi Phi_M C^T||^2``;
+- ``landmarks`` (only when the user gave landmarks, :class:`LandmarkGeometry`): how much the map
+  changes each sample's geodesic distance to each landmark (in sqrt(area) units), averaged
+  (:func:`landmark_residuals`). The landmarks are user input, not ground truth: a candidate that
+  contradicts them (e.g. a mirror image) scores high.
 
 Conventions: ``q[a]`` is the source sample matched to target sample ``a``; ``C`` is
 ``(k_N, k_M)``.
@@ -152,14 +156,102 @@ def embedding_residual(pair, C: np.ndarray, q: np.ndarray) -> float:
     return float(np.einsum("ij,ij->", diff, diff) / len(diff))
 
 
-def ranking_scores(pair, geom: SampleGeometry, C: np.ndarray, q: np.ndarray) -> dict[str, float]:
-    """The scores the hypothesis search ranks by (embedding, Laplacian, orientation) and coverage."""
-    return {
+def edge_graph(shape, neighbours: int = 8):
+    """Sparse symmetric graph of a shape's edges weighted by their length (user units), ``(n, n)`` CSR.
+
+    A mesh's unique edges; a point cloud's ``neighbours`` nearest neighbours.
+    """
+    import scipy.sparse as sp
+
+    from .geometry import edges
+
+    V = np.asarray(shape.vertices, float)
+    if shape.is_point_cloud:
+        from scipy.spatial import cKDTree
+
+        nbrs = cKDTree(V).query(V, neighbours + 1)[1][:, 1:]
+        E = np.stack([np.repeat(np.arange(len(V)), neighbours), nbrs.ravel()], axis=1)
+    else:
+        E = edges(np.asarray(shape.faces, dtype=np.int64))
+    w = np.linalg.norm(V[E[:, 0]] - V[E[:, 1]], axis=1)
+    G = sp.coo_matrix((w, (E[:, 0], E[:, 1])), shape=(len(V), len(V))).tocsr()
+    return G.maximum(G.T)
+
+
+@dataclass
+class LandmarkGeometry:
+    """What :func:`landmark_residuals` needs for one pair and its landmarks, computed once.
+
+    ``D_M (s_M, l)`` and ``D_N (s_N, l)``: graph-geodesic distances (Dijkstra along the edges) from
+    every source (target) sample to each source (target) landmark, divided by the square root of
+    that shape's area, so both are in the units of the FAUST error and do not depend on the meshes'
+    units. Geodesic rather than biharmonic: biharmonic distances are dominated by the lowest
+    eigenfunctions, which are left/right symmetric on a body, so they barely tell a side from the
+    other.
+    """
+
+    D_M: np.ndarray
+    D_N: np.ndarray
+
+    @classmethod
+    def build(cls, pair, landmarks: np.ndarray) -> LandmarkGeometry:
+        """From a :class:`corrkit.hypotheses.SampledPair` and ``(l, 2)`` landmarks ``[source, target]``."""
+        from scipy.sparse.csgraph import dijkstra
+
+        landmarks = np.asarray(landmarks, dtype=np.int64).reshape(-1, 2)
+        out = []
+        for shape, idx, lm in ((pair.source, pair.idx_M, landmarks[:, 0]), (pair.target, pair.idx_N, landmarks[:, 1])):
+            D = dijkstra(edge_graph(shape), directed=False, indices=np.unique(lm))
+            rows = np.searchsorted(np.unique(lm), lm)
+            D = D[rows][:, idx].T  # (samples, l)
+            # another component than the landmark's: as far as anything on the shape (never inf)
+            finite = np.isfinite(D)
+            D = np.where(finite, D, D[finite].max(initial=0.0))
+            out.append(D / np.sqrt(max(float(shape.area), 1e-300)))
+        return cls(*out)
+
+
+def landmark_residuals(lm: LandmarkGeometry, q: np.ndarray, kind: str = "relative") -> np.ndarray:
+    """Per landmark ``(l,)``: how much the sampled map ``q`` changes the distances to the landmark.
+
+    For the landmark pair ``(s, t)``, over target samples ``a``: ``absolute`` is the mean of
+    ``|d_N(a, t) - d_M(q_a, s)|`` (sqrt(area) units, :class:`LandmarkGeometry`); ``relative`` the
+    same with each shape's distances to its landmark divided by their mean over the samples (so a
+    shape whose distances are all longer, e.g. another body or a mesh with a shortcut where two
+    parts touch, does not count against every candidate); ``rank`` is ``1 - `` the Spearman
+    correlation of the two distances. A near-isometric map keeps every point's distance to each
+    landmark; a mirror image or a scrambled map that still fits the landmarks themselves (the fit's
+    landmark descriptors pull their neighbourhoods right) does not, unless the landmark lies on the
+    plane of symmetry.
+    """
+    dN, dM = lm.D_N, lm.D_M[q]
+    if kind == "absolute":
+        return np.abs(dN - dM).mean(axis=0)
+    if kind == "relative":
+        return np.abs(dN / np.maximum(dN.mean(axis=0), 1e-300) - dM / np.maximum(dM.mean(axis=0), 1e-300)).mean(axis=0)
+    if kind == "rank":
+        rN = np.argsort(np.argsort(dN, axis=0), axis=0).astype(float)
+        rM = np.argsort(np.argsort(dM, axis=0, kind="stable"), axis=0).astype(float)
+        rN -= rN.mean(axis=0)
+        rM -= rM.mean(axis=0)
+        rho = (rN * rM).sum(axis=0) / np.maximum(np.sqrt((rN**2).sum(axis=0) * (rM**2).sum(axis=0)), 1e-300)
+        return 1.0 - rho
+    raise ValueError(f"kind must be absolute, relative or rank, not {kind!r}")
+
+
+def ranking_scores(pair, geom: SampleGeometry, C: np.ndarray, q: np.ndarray,
+                   landmarks: LandmarkGeometry | None = None) -> dict[str, float]:
+    """The scores the hypothesis search ranks by (embedding, Laplacian, orientation, and with
+    ``landmarks`` their mean residual :func:`landmark_residuals`) and coverage."""
+    out = {
         "embedding": embedding_residual(pair, C, q),
         "laplacian": laplacian_residual(C, pair.evals_M, pair.evals_N),
         "orientation": orientation(geom, q),
         "coverage": coverage(q, len(pair.idx_M)),
     }
+    if landmarks is not None:
+        out["landmarks"] = float(landmark_residuals(landmarks, q).mean())
+    return out
 
 
 def all_scores(pair, geom: SampleGeometry, C: np.ndarray, q: np.ndarray) -> dict[str, float]:
