@@ -198,6 +198,7 @@ def descriptor_fmap(
     partial: str = "auto",
     partial_ratio: float | None = None,
     w_slant: float = 1.0,
+    partial_start: str = "auto",
 ) -> InitialMap:
     """A ``k x k`` functional map from descriptors (+ landmarks), by one exact linear solve.
 
@@ -217,8 +218,10 @@ def descriptor_fmap(
     ``partial`` (``auto``, ``off``, ``source``, ``target``; :mod:`corrkit.partial`): for a partial
     pair, the partial functional map of Rodolà et al. 2017 (:mod:`corrkit.partial_init`, slanted
     ``C`` with penalty weight ``w_slant``, the part indicator in ``info``) instead; the
-    commutativity and orientation terms are not used there. Either way ``info["partial"]`` records
-    the decision, which the refiners' ``partial="auto"`` follows.
+    commutativity and orientation terms are not used there; ``partial_start="auto"`` starts instead
+    from the landmarks' geodesic distances when at least two landmarks lie on the part
+    (:func:`corrkit.partial_init.geodesic_initial_map`), ``pfm`` always fits. Either way
+    ``info["partial"]`` records the decision, which the refiners' ``partial="auto"`` follows.
     """
     from .fmap import fit_functional_map
     from .partial import detect_partiality
@@ -235,7 +238,10 @@ def descriptor_fmap(
     if found is not None:
         from .partial_init import partial_initial_map
 
-        return partial_initial_map(source, target, landmarks, found, k, values, descriptor, w_lap, w_slant)
+        init = partial_initial_map(source, target, landmarks, found, k, values, descriptor, w_lap, w_slant,
+                                   start=partial_start, estimate_ratio=partial_ratio is None)
+        init.info["partial"]["given"] = partial_ratio is not None  # the refiners then keep it
+        return init
     use_orient = orientation and w_orient > 0
     terms = fit_terms(source, target, landmarks, k, descriptor, values, w_comm > 0, use_orient)
     t_desc = terms.descriptor_seconds

@@ -109,11 +109,28 @@ def detect_partiality(source, target, mode: str = "auto", ratio: float | None = 
 
 
 def partiality_of(source, target, init, mode: str, ratio: float | None) -> Partiality | None:
-    """A refiner's partiality: the initial map's when ``mode`` is ``auto`` and it decided, else detected."""
-    if mode == "auto" and init is not None and "partial" in init.info:
-        found = init.info["partial"]
+    """A refiner's partiality: the initial map's when ``mode`` is ``auto`` and it decided, else detected.
+
+    With ``mode`` naming the initial map's side and no ``ratio``, the initial map's ratio (given,
+    or estimated by its start) is kept too.
+    """
+    found = None if init is None else init.info.get("partial", False)
+    if mode == "auto" and found is not False:
         return None if found is None else Partiality(found["side"], float(found["ratio"]))
+    if found and ratio is None and mode == found.get("side"):
+        return Partiality(found["side"], float(found["ratio"]))
     return detect_partiality(source, target, mode, ratio)
+
+
+def ratio_given(init, mode: str, ratio: float | None) -> bool:
+    """Whether a refiner's area ratio was given by the user (then no pass re-estimates it).
+
+    Given: ``ratio`` itself, or with ``mode`` ``auto`` the initial map's (``info["partial"]["given"]``).
+    """
+    if ratio is not None:
+        return True
+    found = None if init is None or mode != "auto" else init.info.get("partial")
+    return bool(found and found.get("given"))
 
 
 # ---------------------------------------------------------------------------------------------
@@ -174,10 +191,18 @@ class CommonScale:
 
 
 def common_scale(source, target, partiality: Partiality):
-    """``(source, target)`` as :class:`CommonScale` shapes in the full shape's unit area."""
-    full = target if partiality.side == "source" else source
-    reference = float(full.area)
-    return CommonScale(source, reference), CommonScale(target, reference)
+    """``(source, target)`` as :class:`CommonScale` shapes in the full shape's unit area.
+
+    The full shape is scaled to unit area and the part to area ``partiality.ratio``: with the
+    measured ratio the two shapes keep their relative size, with a given (or estimated) one the part
+    is rescaled to it (shapes in different units, or bodies of different sizes: a part that is 70 %
+    of a body 20 % smaller than the full shape is not 56 % of the full shape's area).
+    """
+    part, full = partiality.split(source, target)
+    ref_full = float(full.area)
+    ref_part = float(part.area) / float(partiality.ratio)
+    ref_s, ref_t = (ref_part, ref_full) if partiality.side == "source" else (ref_full, ref_part)
+    return CommonScale(source, ref_s), CommonScale(target, ref_t)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -241,3 +266,38 @@ def mark_unmatched(p2p: np.ndarray, indicator: np.ndarray | None) -> np.ndarray:
     out = np.array(p2p, dtype=np.int64, copy=True)
     out[~np.asarray(indicator, dtype=bool)] = -1
     return out
+
+
+def map_area_ratio(part, full, part_idx: np.ndarray, full_idx: np.ndarray, samples: int = 24,
+                   seed: int = 0, quantile: float = 0.5) -> float:
+    """The part's area as a fraction of the full shape's, read off correspondences ``part_idx[c] <-> full_idx[c]``.
+
+    Two bodies of different sizes (people, animals of one kind) make the measured area ratio wrong:
+    a part holding 70 % of a body 25 % smaller in area than the full shape measures 53 %. A map
+    gives the length scale ``s`` between them: the median over pairs of ``samples`` correspondences
+    (farthest-point samples of their part vertices) of ``d_full / d_part`` (heat-method geodesics,
+    :mod:`corrkit.evaluation`; pairs closer than a tenth of the largest distance are left out, their
+    ratio is dominated by the map's error). The ratio is ``s^2 area(part) / area(full)``, clipped to
+    ``[0.02, 1]``. Units cancel, so the shapes may be in any units. Cuts lengthen some geodesics on
+    the part, so ``s`` and the ratio come out slightly low (on FAUST_r training cuts with the
+    ground-truth map: 0.04 below the true fraction on average).
+    """
+    from .evaluation import geodesic_solver
+    from .geometry import farthest_point_sampling
+
+    part_idx = np.asarray(part_idx, dtype=np.int64)
+    full_idx = np.asarray(full_idx, dtype=np.int64)
+    measured = float(min(max(part.area / full.area, 0.02), 1.0))
+    if len(part_idx) < 4:
+        return measured
+    chosen = farthest_point_sampling(part.vertices[part_idx], min(int(samples), len(part_idx)), seed)
+    a, b = part_idx[chosen], full_idx[chosen]
+    D_P = geodesic_solver(part).distances(a)[:, a]
+    D_F = geodesic_solver(full).distances(b)[:, b]
+    iu = np.triu_indices(len(a), 1)
+    d_p, d_f = 0.5 * (D_P[iu] + D_P.T[iu]), 0.5 * (D_F[iu] + D_F.T[iu])  # heat geodesics are not symmetric
+    keep = d_p > 0.1 * d_p.max()
+    if keep.sum() < 3:
+        return measured
+    s = float(np.quantile(d_f[keep] / d_p[keep], quantile))
+    return float(min(max(s**2 * part.area / full.area, 0.02), 1.0))

@@ -54,6 +54,11 @@ MANIFEST = [
             PARTIAL_RATIO,
             Param("w_slant", "float", 1.0,
                   "partial matching: weight of the slanted-diagonal penalty on C (Rodola et al. 2017)", low=0.0),
+            Param("partial_start", "choice", "auto",
+                  "partial matching: auto starts from the landmarks' geodesic distances when two or more "
+                  "landmarks lie on the part (far better than the descriptor fit on FAUST_r cuts), else fits "
+                  "the partial functional map; pfm always fits it",
+                  choices=("auto", "pfm")),
         ),
         # 50: the hypothesis search refines on samples up to 50 eigenfunctions (corrkit.hypotheses.SEARCH_K_END)
         needs=Needs(eigenpairs=("k", "descriptor_k", 50), plugins=(("descriptor", "descriptor"),)),

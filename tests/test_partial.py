@@ -214,3 +214,67 @@ def test_confidence_of_a_partial_map_is_zero_where_unmatched(cut_pair):
     unmatched = p2p < 0
     assert (conf[unmatched] == 0).all() and np.isfinite(conf).all()
     assert conf[~unmatched].mean() > 0.3 and (conf[lm[:, 0]] == 1).all()
+
+
+# -- bodies of different sizes, few landmarks -------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def smaller_cut(cut_pair):
+    """The cut part scaled by 0.8 in length (a smaller body): its measured area ratio is 0.45, not 0.70."""
+    full, part, kept, D, lm = cut_pair
+    small = Shape(part.vertices * 0.8, part.faces, "small part")
+    return full, small, kept, D, lm
+
+
+def test_common_scale_rescales_the_part_to_the_given_ratio(smaller_cut):
+    from corrkit.partial import Partiality, common_scale
+
+    full, small, *_ = smaller_cut
+    measured = small.area / full.area
+    assert abs(measured - 0.7 * 0.64) < 0.01
+    for ratio in (measured, 0.7):
+        M, N = common_scale(full, small, Partiality("target", ratio))
+        assert abs(M.mass.sum() - 1.0) < 1e-9 and abs(N.mass.sum() - ratio) < 1e-9
+        # lengths in one unit: the part's geodesic scale follows the ratio
+        assert abs(N.scale / M.scale - np.sqrt(ratio * full.area / small.area)) < 1e-9
+
+
+def test_the_area_ratio_read_off_a_map_sees_through_a_change_of_size(smaller_cut):
+    """The true map of the smaller cut gives back its 70 % of the full shape (not the measured 45 %)."""
+    from corrkit.partial import map_area_ratio
+
+    full, small, kept, _, _ = smaller_cut
+    ratio = map_area_ratio(small, full, np.arange(small.n_vertices), kept)
+    assert abs(ratio - 0.7) < 0.05, ratio
+    # a partial source: the same correspondences read from the full side
+    assert abs(map_area_ratio(small, full, np.arange(small.n_vertices)[::-1], kept[::-1]) - 0.7) < 0.05
+
+
+@pytest.mark.parametrize("refiner", ["ifm", "zoomout"])
+def test_a_smaller_cut_with_two_landmarks_recovers_the_identity(smaller_cut, refiner):
+    """Two landmarks on the part: the landmark-geodesic start, with the area ratio read off its map,
+    recovers the identity within one edge length, and the ratio within 0.05 of 0.70."""
+    from corrkit.pipeline import run_match
+
+    full, small, kept, D, lm = smaller_cut
+    edge = full.mean_edge_length / np.sqrt(full.area)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        result = run_match(full, small, lm[:2], "fmap", {"partial": "target"}, refiner, None, threads=1)
+    assert result.init.info["start"] == "landmark geodesics"
+    assert D[kept, result.init.p2p].mean() < 3 * edge  # the start alone is already close
+    assert abs(result.init.info["partial"]["ratio"] - 0.7) < 0.05  # read off the start, not 0.45
+    assert abs(result.final.info["partial_ratio"] - 0.7) < 0.05  # and checked again after the refinement
+    assert D[kept, result.p2p].mean() < edge, (D[kept, result.p2p].mean(), edge)
+
+
+def test_the_partial_functional_map_is_still_there_on_request(smaller_cut):
+    """``partial_start=pfm`` fits the partial functional map even with landmarks (no geodesic start)."""
+    from corrkit.pipeline import initial_map
+
+    full, small, _, _, lm = smaller_cut
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        init = initial_map(full, small, lm, "fmap", {"partial": "target", "partial_start": "pfm"})
+    assert "start" not in init.info and init.info["descriptors"] > 0
