@@ -145,9 +145,8 @@ def geodesic_initial_map(source, target, landmarks: np.ndarray, partiality: Part
     the start does not assume a ratio, so its map is not biased towards one) and replaces
     ``partiality``'s; ``info["partial"]["measured"]`` keeps the measured one.
     """
-    from .partial import map_area_ratio
-
     from .maps import nearest_neighbors
+    from .partial import map_area_ratio
     from .partial_refine import init_from_map
 
     t0 = time.perf_counter()
