@@ -3,7 +3,8 @@
 For each pair (source i, target j):
 
 - **partial target**: target j cut by a random plane (seed j) to a fraction of its area drawn in
-  [0.6, 0.8] (:func:`corrkit.derive.cut_by_plane`); IFM and ZoomOut with ``partial="auto"`` (the
+  [0.6, 0.8] (:func:`corrkit.derive.cut_by_plane`; ``--cut holes``: three geodesic balls removed
+  instead, :func:`corrkit.derive.cut_holes`); IFM and ZoomOut with ``partial="auto"`` (the
   partial functional map, slanted sizes, part indicator, partial Sinkhorn marginals) and with
   ``partial="off"`` (the complete-shape methods). Error: the geodesic error on the source mesh, in
   units of sqrt(area), of every kept target vertex (the kept part), to compare with the full pair's
@@ -16,6 +17,7 @@ For each pair (source i, target j):
 Landmarks on a removed vertex are dropped. One thread; results appended per run (resumes).
 
     python benchmarks/partial_shapes.py --pairs test --every 5 --out benchmarks/results/partial_test.jsonl
+    python benchmarks/partial_shapes.py --pairs test --cut holes --runs target:ifm:auto --out ...holes.jsonl
 """
 
 from __future__ import annotations
@@ -35,14 +37,21 @@ from point_clouds import correspondence_lines  # noqa: E402
 RUNS = ("target:ifm:auto", "target:ifm:off", "target:zoomout:auto", "target:zoomout:off", "source:ifm:auto")
 
 
-def cut(i: int):
-    """``(Shape of the cut, kept original vertices, fraction)`` of shape i (plane, seed i)."""
-    from corrkit.derive import cut_by_plane
+CUT = "plane"  # --cut: 'plane' (cut_by_plane) or 'holes' (3 geodesic balls, cut_holes)
+
+
+def cut(i: int, kind: str | None = None):
+    """``(Shape of the cut, kept original vertices, fraction)`` of shape i (plane or holes, seed i)."""
+    from corrkit.derive import cut_by_plane, cut_holes
     from corrkit.shape import Shape
 
+    kind = kind or CUT
     mesh = ic.load_shape(i)
     fraction = 0.6 + 0.2 * float(np.random.default_rng(10_000 + i).random())
-    V, F, kept = cut_by_plane(mesh.vertices, mesh.faces, fraction, seed=i)
+    if kind == "holes":
+        V, F, kept = cut_holes(mesh.vertices, mesh.faces, fraction, holes=3, seed=i)
+    else:
+        V, F, kept = cut_by_plane(mesh.vertices, mesh.faces, fraction, seed=i)
     return Shape(V, F, f"cut_{i:03d}"), kept, fraction
 
 
@@ -71,7 +80,7 @@ def run(kind: str, i: int, j: int, evaluator) -> dict:
     p2p = result.p2p
     D = evaluator.distances(i)
     scale = 1 / np.sqrt(M.area)
-    rec = {"run": kind, "source": i, "target": j, "fraction": fraction, "landmarks": int(len(lm)),
+    rec = {"run": kind, "cut": CUT, "source": i, "target": j, "fraction": fraction, "landmarks": int(len(lm)),
            "n_source": S.n_vertices, "n_target": T.n_vertices, "match_s": seconds,
            "partial": result.final.info.get("partial")}
     gt = truth[orig_N]  # original source vertex of each target vertex (-1: no ground-truth line)
@@ -98,8 +107,11 @@ def main(argv=None) -> None:
     ap.add_argument("--pairs", default="test", help="'test' (80-89, 45 pairs) or 'train:N'")
     ap.add_argument("--every", type=int, default=1, help="run every N-th pair only (a shared machine)")
     ap.add_argument("--runs", default=",".join(RUNS))
+    ap.add_argument("--cut", default="plane", choices=("plane", "holes"))
     ap.add_argument("--out", required=True)
     args = ap.parse_args(argv)
+    global CUT
+    CUT = args.cut
     from corrkit.threads import set_thread_budget
 
     set_thread_budget(1)

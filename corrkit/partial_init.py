@@ -107,14 +107,45 @@ def partial_fit(part, full, desc_P: np.ndarray, desc_F: np.ndarray, partiality: 
 
 #: The landmark-geodesic start needs at least this many landmarks left on the part.
 GEODESIC_MIN_LANDMARKS = 2
+#: Weight of the side terms (:func:`_side_terms`) against the distances, in median landmark distances.
+SIDE_WEIGHT = 0.1  # chosen on 20 FAUST_r training cuts (start error 0.075 -> 0.049; 0.05-0.15 alike)
 
 
-def geodesic_coordinates(part, full, lm_part: np.ndarray, lm_full: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """``(X_part (n_P, l), X_full (n_F, l))``: each vertex's geodesic distances to the landmarks.
+def _side_terms(shape, X: np.ndarray) -> np.ndarray:
+    """``(n, l (l - 1) / 2)``: for each pair ``(a, b)`` of distance functions (columns of ``X``), the
+    sine of the angle from ``grad X_a`` to ``grad X_b`` about the outward normal, per vertex.
+
+    Distances to landmarks fix a point only up to a mirror image (two landmarks: its reflection
+    across the geodesic between them); this sign says on which side the point is.
+    """
+    from .geometry import gradient_operator
+
+    V, F = shape.vertices, shape.faces
+    G, area = gradient_operator(V, F)
+    grads = [np.asarray(G @ X[:, c]).reshape(-1, 3) for c in range(X.shape[1])]
+    normal = np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]])
+    normal /= np.maximum(np.linalg.norm(normal, axis=1), 1e-300)[:, None]
+    weight = np.bincount(F.ravel(), weights=np.repeat(area, 3), minlength=len(V))
+    out = []
+    for a in range(len(grads)):
+        for b in range(a + 1, len(grads)):
+            ga, gb = grads[a], grads[b]
+            sine = np.einsum("ij,ij->i", np.cross(ga, gb), normal)
+            sine /= np.maximum(np.linalg.norm(ga, axis=1) * np.linalg.norm(gb, axis=1), 1e-300)
+            per_vertex = np.bincount(F.ravel(), weights=np.repeat(sine * area, 3), minlength=len(V))
+            out.append(per_vertex / np.maximum(weight, 1e-300))
+    return np.stack(out, axis=1) if out else np.zeros((len(V), 0))
+
+
+def geodesic_coordinates(part, full, lm_part: np.ndarray, lm_full: np.ndarray,
+                         side_weight: float = SIDE_WEIGHT) -> tuple[np.ndarray, np.ndarray]:
+    """``(X_part (n_P, d), X_full (n_F, d))``: each vertex's geodesic distances to the landmarks.
 
     Heat-method geodesics (:mod:`corrkit.evaluation`). The part's distances are rescaled by the
     median ratio of the landmarks' pairwise distances on the two shapes, so that two bodies of
-    different sizes compare (one landmark pair: their one ratio).
+    different sizes compare (one landmark pair: their one ratio). On meshes, ``side_weight`` times
+    the median landmark distance times :func:`_side_terms` is appended (which side of each
+    landmark pair a point lies on: distances alone cannot tell a point from its mirror image).
     """
     from .evaluation import geodesic_solver
 
@@ -125,7 +156,13 @@ def geodesic_coordinates(part, full, lm_part: np.ndarray, lm_full: np.ndarray) -
     d_F = 0.5 * (X_F[lm_full][iu] + X_F[lm_full].T[iu])
     ok = d_P > 1e-12
     scale = float(np.median(d_F[ok] / d_P[ok])) if ok.any() else 1.0
-    return X_P * scale, X_F
+    X_P = X_P * scale
+    meshes = not (part.is_point_cloud or full.is_point_cloud)
+    if side_weight > 0 and meshes and ok.any():
+        w = float(side_weight) * float(np.median(d_F[ok]))
+        X_P = np.hstack([X_P, w * _side_terms(part, X_P)])
+        X_F = np.hstack([X_F, w * _side_terms(full, X_F)])
+    return X_P, X_F
 
 
 def geodesic_initial_map(source, target, landmarks: np.ndarray, partiality: Partiality, k: int,

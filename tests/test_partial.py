@@ -278,3 +278,23 @@ def test_the_partial_functional_map_is_still_there_on_request(smaller_cut):
         warnings.simplefilter("ignore")
         init = initial_map(full, small, lm, "fmap", {"partial": "target", "partial_start": "pfm"})
     assert "start" not in init.info and init.info["descriptors"] > 0
+
+
+def test_side_terms_tell_a_point_from_its_mirror_image():
+    """On a plane with two landmarks on the x axis, points at (x, y) and (x, -y) have the same
+    distances to both but side terms of opposite signs (+ above the axis for a +z normal)."""
+    from corrkit.partial_init import _side_terms
+
+    n = 21
+    xs, ys = np.meshgrid(np.linspace(-1, 1, n), np.linspace(-1, 1, n))
+    V = np.stack([xs.ravel(), ys.ravel(), np.zeros(n * n)], axis=1)
+    idx = np.arange(n * n).reshape(n, n)
+    a, b, c, d = idx[:-1, :-1].ravel(), idx[:-1, 1:].ravel(), idx[1:, :-1].ravel(), idx[1:, 1:].ravel()
+    F = np.concatenate([np.stack([a, b, d], 1), np.stack([a, d, c], 1)])  # counter-clockwise: normal +z
+    plane = Shape(V, F, "plane")
+    left, right = np.array([-0.5, 0, 0]), np.array([0.5, 0, 0])
+    X = np.stack([np.linalg.norm(V - left, axis=1), np.linalg.norm(V - right, axis=1)], axis=1)
+    side = _side_terms(plane, X)[:, 0]
+    above, below = idx[15, 10], idx[5, 10]  # (0, 0.5) and (0, -0.5)
+    assert np.allclose(X[above], X[below])
+    assert side[above] > 0.5 and side[below] < -0.5
