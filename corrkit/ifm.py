@@ -76,7 +76,7 @@ def ifm_refiner(
     topological_noise: bool = False, k_limit_M: int | None = None, smooth_steps: int = 2,
     smooth_weight: float = 30.0, smooth_time: float = 2.0, smooth_candidates: int = 32,
     landmark_weight: float = LANDMARK_WEIGHT, partial: str = "auto", partial_ratio: float | None = None,
-    partial_passes: int = 2,
+    partial_passes: int = 1,
 ) -> Iterator[RefineState]:
     """IFM (Algorithm 1 of Liu et al. 2022) as a step iterator of :class:`~corrkit.maps.RefineState`.
 

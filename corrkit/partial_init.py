@@ -107,6 +107,10 @@ def partial_fit(part, full, desc_P: np.ndarray, desc_F: np.ndarray, partiality: 
 
 #: The landmark-geodesic start needs at least this many landmarks left on the part.
 GEODESIC_MIN_LANDMARKS = 2
+#: The ratio read off the start is raised by this fraction: an indicator too large costs the
+#: refinement less than one too small (FAUST_r training cuts, ratio off by -12 % / +12 %: IFM error
+#: 0.033 / 0.020 against 0.014 at the true ratio), and the reading is off by 0.08 on average.
+RATIO_MARGIN = 0.08  # chosen on 5 training cuts: mean IFM error 0.035 (margin 0), 0.026 (0.08), 0.028 (0.15)
 #: Weight of the side terms (:func:`_side_terms`) against the distances, in median landmark distances.
 SIDE_WEIGHT = 0.1  # chosen on 20 FAUST_r training cuts (start error 0.075 -> 0.049; 0.05-0.15 alike)
 
@@ -179,8 +183,9 @@ def geodesic_initial_map(source, target, landmarks: np.ndarray, partiality: Part
     ``C`` is fitted to the map (:func:`corrkit.partial_refine.init_from_map`).
 
     ``estimate_ratio``: the area ratio is read off this map (:func:`corrkit.partial.map_area_ratio`;
-    the start does not assume a ratio, so its map is not biased towards one) and replaces
-    ``partiality``'s; ``info["partial"]["measured"]`` keeps the measured one.
+    the start does not assume a ratio, so its map is not biased towards one), raised by
+    :data:`RATIO_MARGIN`, and replaces ``partiality``'s; ``info["partial"]["measured"]`` keeps the
+    measured one.
     """
     from .maps import nearest_neighbors
     from .partial import map_area_ratio
@@ -194,7 +199,8 @@ def geodesic_initial_map(source, target, landmarks: np.ndarray, partiality: Part
     land = nearest_neighbors(X_P, X_F)  # part vertex -> full vertex
     measured = partiality.ratio
     if estimate_ratio:
-        partiality = Partiality(partiality.side, map_area_ratio(part, full, np.arange(part.n_vertices), land))
+        read = map_area_ratio(part, full, np.arange(part.n_vertices), land)
+        partiality = Partiality(partiality.side, float(min(read * (1.0 + RATIO_MARGIN), 1.0)))
     if partiality.side == "target":
         p2p = land
     else:

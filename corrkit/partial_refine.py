@@ -288,7 +288,8 @@ def with_ratio_pass(run, source, target, init: InitialMap, partiality: Partialit
                     passes: int) -> Iterator[RefineState]:
     """The states of ``run(init, partiality)`` and, with ``passes >= 2``, of a second run.
 
-    The second run starts from the first run's final map with the area ratio read off that map
+    The final state's ``info["partial_ratio"]`` is the ratio its run used. The second run starts
+    from the first run's final map with the area ratio read off that map
     (:func:`map_ratio`); its steps continue the first run's numbering and carry ``info["pass"]``
     and ``info["partial_ratio"]``. Skipped (the first run's last state is final) when the ratio
     moves by under 0.01.
@@ -300,11 +301,11 @@ def with_ratio_pass(run, source, target, init: InitialMap, partiality: Partialit
         last = state
     if last is None:
         return
+    last.info["partial_ratio"] = partiality.ratio
     if int(passes) < 2:
         yield last
         return
     ratio = map_ratio(source, target, partiality, last.p2p)
-    last.info["partial_ratio"] = partiality.ratio
     if abs(ratio - partiality.ratio) < 0.01:
         yield last
         return

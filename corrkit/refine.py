@@ -191,7 +191,7 @@ def icp_refiner(
 def zoomout_refiner(
     source, target, init: InitialMap, k_max: int = 100, k_step: int = 1, samples: int | None = None,
     seed: int = 0, landmark_weight: float = LANDMARK_WEIGHT, partial: str = "auto",
-    partial_ratio: float | None = None, partial_passes: int = 2,
+    partial_ratio: float | None = None, partial_passes: int = 1,
 ) -> Iterator[RefineState]:
     """ZoomOut spectral upsampling (Melzi et al. 2019).
 

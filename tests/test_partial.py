@@ -254,7 +254,7 @@ def test_the_area_ratio_read_off_a_map_sees_through_a_change_of_size(smaller_cut
 @pytest.mark.parametrize("refiner", ["ifm", "zoomout"])
 def test_a_smaller_cut_with_two_landmarks_recovers_the_identity(smaller_cut, refiner):
     """Two landmarks on the part: the landmark-geodesic start, with the area ratio read off its map,
-    recovers the identity within one edge length, and the ratio within 0.05 of 0.70."""
+    recovers the identity within one edge length, and the ratio (0.70 plus the margin) within 0.05."""
     from corrkit.pipeline import run_match
 
     full, small, kept, D, lm = smaller_cut
@@ -264,8 +264,11 @@ def test_a_smaller_cut_with_two_landmarks_recovers_the_identity(smaller_cut, ref
         result = run_match(full, small, lm[:2], "fmap", {"partial": "target"}, refiner, None, threads=1)
     assert result.init.info["start"] == "landmark geodesics"
     assert D[kept, result.init.p2p].mean() < 3 * edge  # the start alone is already close
-    assert abs(result.init.info["partial"]["ratio"] - 0.7) < 0.05  # read off the start, not 0.45
-    assert abs(result.final.info["partial_ratio"] - 0.7) < 0.05  # and checked again after the refinement
+    from corrkit.partial_init import RATIO_MARGIN
+
+    expected = 0.7 * (1 + RATIO_MARGIN)  # read off the start (not the measured 0.45), raised by the margin
+    assert abs(result.init.info["partial"]["ratio"] - expected) < 0.05
+    assert result.final.info["partial_ratio"] == result.init.info["partial"]["ratio"]  # the refiner keeps it
     assert D[kept, result.p2p].mean() < edge, (D[kept, result.p2p].mean(), edge)
 
 

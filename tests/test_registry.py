@@ -37,7 +37,7 @@ _ZOOMOUT = (Param("k_max", "int", 100, "h"), Param("k_step", "int", 1, "h"),
             Param("samples", "int", None, "h", optional=True), Param("seed", "int", 0, "h"),
             Param("landmark_weight", "float", 10.0, "h"),
             Param("partial", "str", "auto", "h"), Param("partial_ratio", "float", None, "h", optional=True),
-            Param("partial_passes", "int", 2, "h"))
+            Param("partial_passes", "int", 1, "h"))
 
 
 def test_check_signature_reports_each_kind_of_disagreement():
