@@ -327,7 +327,8 @@ def test_map_reader_on_map_like_text(lines, n_target, n_source, one_based, suffi
     except MapError as exc:
         assert path.name in str(exc)
         return
-    assert arr.dtype == np.int64 and arr.ndim == 1 and (arr >= 0).all()
+    # -1 is a target vertex with no counterpart (partial pairs); nothing below it may come back
+    assert arr.dtype == np.int64 and arr.ndim == 1 and (arr >= -1).all()
     assert n_target is None or len(arr) == n_target
     assert n_source is None or not len(arr) or arr.max() < n_source
 
@@ -364,7 +365,7 @@ def test_map_reader_on_mutated_npy(seed, edits, cut, tmp_path_factory):
     except MapError as exc:
         assert "m.npy" in str(exc)
         return
-    assert arr.dtype == np.int64 and arr.ndim == 1 and (arr >= 0).all() and (not len(arr) or arr.max() < 40)
+    assert arr.dtype == np.int64 and arr.ndim == 1 and (arr >= -1).all() and (not len(arr) or arr.max() < 40)
 
 
 # --------------------------------------------------------------------------------------------------
