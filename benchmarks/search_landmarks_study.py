@@ -75,7 +75,7 @@ def run(out: Path, limit: int | None) -> None:
     from corrkit.evaluation import mean_geodesic_error
     from corrkit.hypotheses import DescriptorFit, SampledPair, search_hypotheses
     from corrkit.initial import fit_terms
-    from corrkit.map_scores import LandmarkGeometry, landmark_residuals
+    from corrkit.map_scores import LandmarkGeometry
     from corrkit.maps import nearest_neighbors
     from corrkit.threads import set_thread_budget
 
@@ -113,7 +113,7 @@ def run(out: Path, limit: int | None) -> None:
                         p2p[lm[:, 1]] = lm[:, 0]
                         cache[key] = (mean_geodesic_error(p2p, pair.gt_source, pair.gt_target, pair.source),
                                       mean_geodesic_error(p2p, ms, mt, pair.source),
-                                      {kind: landmark_residuals(lmg, c.q, kind).tolist() for kind in KINDS})
+                                      {kind: study_residuals(lmg, c.q, kind).tolist() for kind in KINDS})
                     err, mir, res = cache[key]
                     rec["candidates"].append({"label": c.label, **c.scores, "residuals": res, "error": err,
                                               "mirrored": mir})
@@ -125,17 +125,39 @@ def run(out: Path, limit: int | None) -> None:
                       f"({rec['seconds']:.1f} s)", flush=True)
 
 
+def study_residuals(lmg, q: np.ndarray, kind: str) -> np.ndarray:
+    """Per-landmark residuals of ``kind``: ``relative`` is the product's
+    (:func:`corrkit.map_scores.landmark_residuals`); ``absolute`` is the mean of
+    ``|d_N(a, t) - d_M(q_a, s)|`` without the per-shape normalisation; ``rank`` is ``1 -`` the
+    Spearman correlation of the two distances. Both lost on training and live here only."""
+    from corrkit.map_scores import landmark_residuals
+
+    dN, dM = lmg.D_N, lmg.D_M[q]
+    if kind == "relative":
+        return landmark_residuals(lmg, q)
+    if kind == "absolute":
+        return np.abs(dN - dM).mean(axis=0)
+    if kind == "rank":
+        rN = np.argsort(np.argsort(dN, axis=0), axis=0).astype(float)
+        rM = np.argsort(np.argsort(dM, axis=0, kind="stable"), axis=0).astype(float)
+        rN -= rN.mean(axis=0)
+        rM -= rM.mean(axis=0)
+        rho = (rN * rM).sum(axis=0) / np.maximum(np.sqrt((rN**2).sum(axis=0) * (rM**2).sum(axis=0)), 1e-300)
+        return 1.0 - rho
+    raise ValueError(f"kind must be absolute, relative or rank, not {kind!r}")
+
+
 def rules() -> dict[str, tuple[str | None, dict]]:
     """The landmark rules compared: ``(residual kind, coarse_rank keywords)``: the weight of the mean
     residual's excess over ``(1 + tolerance)`` times the smallest, over its median; the margin a
     relative hard gate (``inf``: none)."""
     out: dict[str, tuple[str | None, dict]] = {
-        "no landmark term (before)": (None, {"landmark_weight": 0.0, "landmark_margin": float("inf")})}
+        "no landmark term (before)": (None, {"landmark_weight": 0.0})}
     for kind in KINDS:
         for w in (0.5, 1.0, 2.0, 4.0):
             for tol in (0.0, 0.1, 0.25, 0.5):
                 out[f"{kind}, weight {w:g}, tolerance {tol:g}"] = (
-                    kind, {"landmark_weight": w, "landmark_tolerance": tol, "landmark_margin": float("inf")})
+                    kind, {"landmark_weight": w, "landmark_tolerance": tol})
         for m in (0.25, 0.5, 1.0):
             out[f"{kind}, margin {m:g}"] = (kind, {"landmark_weight": 0.0, "landmark_margin": m})
     return out
@@ -154,7 +176,12 @@ def evaluate(recs: list[dict], rule: tuple[str | None, dict]) -> list[tuple[floa
             if kind is not None:
                 scores["landmarks"] = float(np.mean(c["residuals"][kind]))
             cands.append(Candidate(c["label"], np.zeros((1, 1)), scores=scores))
-        best = int(np.argmin(coarse_rank(cands, **params)))
+        margin = params.get("landmark_margin")
+        value = coarse_rank(cands, **{k: v for k, v in params.items() if k != "landmark_margin"})
+        if margin is not None:  # the hard gate that lost: contradicting candidates rank last
+            res = np.array([c.scores["landmarks"] for c in cands])
+            value = np.where(res <= res.min() * (1.0 + margin), value, value + np.abs(value).max() + 1.0)
+        best = int(np.argmin(value))
         out.append((r["candidates"][best]["error"], r["candidates"][best]["mirrored"]))
     return out
 

@@ -267,7 +267,7 @@ def main(argv: list[str] | None = None) -> int:
         if args.no_landmark_rank:
             import corrkit.hypotheses
 
-            corrkit.hypotheses.LANDMARK_WEIGHT, corrkit.hypotheses.LANDMARK_MARGIN = 0.0, float("inf")
+            corrkit.hypotheses.LANDMARK_WEIGHT = 0.0
         params = dict(item.split("=", 1) for item in args.set)
         run(args.sets, args.out, args.placements.split(","), args.clicks, args.stage, params, args.seed,
             args.warm_start, args.config, args.limit, tuple(int(c) for c in args.full_at.split(",") if c),

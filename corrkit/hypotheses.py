@@ -278,7 +278,7 @@ def ordered_sign_vectors(reference: np.ndarray, count: int) -> list[tuple[int, .
 
 
 def coarse_rank(candidates: list[Candidate], min_orientation: float = 0.6, landmark_weight: float | None = None,
-                landmark_tolerance: float | None = None, landmark_margin: float | None = None) -> np.ndarray:
+                landmark_tolerance: float | None = None) -> np.ndarray:
     """Stage-1 score of every candidate (lower is better), from its coarse scores.
 
     The sum of ZoomOut's embedding residual and the Laplacian-commutativity residual, each divided
@@ -291,9 +291,9 @@ def coarse_rank(candidates: list[Candidate], min_orientation: float = 0.6, landm
     ``landmark_weight * (r - (1 + landmark_tolerance) r_min) / median(r)`` added: candidates that
     agree with the landmarks about as well as the best keep the landmark-free order among
     themselves (their residuals differ by noise only), the others are pushed back in proportion.
-    Candidates above ``(1 + landmark_margin) r_min`` rank after all the others (a hard gate; off
-    when infinite). Defaults: :data:`LANDMARK_WEIGHT`, :data:`LANDMARK_TOLERANCE`,
-    :data:`LANDMARK_MARGIN`. Without that score the rank is the landmark-free one, unchanged.
+    Defaults: :data:`LANDMARK_WEIGHT`, :data:`LANDMARK_TOLERANCE`. Without that score the rank is
+    the landmark-free one, unchanged. (A hard gate on the residual lost on training,
+    ``benchmarks/search_landmarks_study.py``.)
     """
     emb = np.array([c.scores["embedding"] for c in candidates], float)
     lap = np.array([c.scores["laplacian"] for c in candidates], float)
@@ -305,13 +305,9 @@ def coarse_rank(candidates: list[Candidate], min_orientation: float = 0.6, landm
     if all("landmarks" in c.scores for c in candidates):
         weight = LANDMARK_WEIGHT if landmark_weight is None else landmark_weight
         tol = LANDMARK_TOLERANCE if landmark_tolerance is None else landmark_tolerance
-        margin = LANDMARK_MARGIN if landmark_margin is None else landmark_margin
         res = np.array([c.scores["landmarks"] for c in candidates], float)
         excess = np.maximum(res - (1.0 + tol) * res.min(), 0.0)
         value = value + weight * excess / max(float(np.median(res)), 1e-300)
-        if np.isfinite(margin):
-            agree = res <= res.min() * (1.0 + margin)
-            value = np.where(agree, value, value + np.abs(value).max() + 1.0)
     return value
 
 
@@ -353,7 +349,7 @@ def refine_candidates(pair: SampledPair, geom, candidates: list[Candidate], k_en
 def select(candidates: list[Candidate], min_orientation: float = 0.6, **landmark_rule) -> int:
     """Index of the best candidate by :func:`coarse_rank` (ties: the first); sets ``score``.
 
-    ``landmark_rule``: ``landmark_weight``, ``landmark_tolerance``, ``landmark_margin`` of :func:`coarse_rank`.
+    ``landmark_rule``: ``landmark_weight``, ``landmark_tolerance`` of :func:`coarse_rank`.
     """
     scores = coarse_rank(candidates, min_orientation, **landmark_rule)
     for c, v in zip(candidates, scores, strict=True):
@@ -369,7 +365,6 @@ PRIOR_WEIGHT = 10.0  # weight of the sign prior on the first eigenfunctions' col
 MIN_ORIENTATION = 0.6  # candidates below this orientation score are mirror images
 LANDMARK_WEIGHT = 1.0  # weight of the landmark residual's excess (over its median) in the rank, with landmarks
 LANDMARK_TOLERANCE = 0.1  # residuals within (1 + this) x the smallest count as agreeing (no penalty)
-LANDMARK_MARGIN = float("inf")  # residual above (1 + this) x the smallest: contradicts (no gate: inf)
 
 
 def search_hypotheses(source, target, fit: DescriptorFit, variant: dict, hypotheses: int = 32,

@@ -211,32 +211,21 @@ class LandmarkGeometry:
         return cls(*out)
 
 
-def landmark_residuals(lm: LandmarkGeometry, q: np.ndarray, kind: str = "relative") -> np.ndarray:
+def landmark_residuals(lm: LandmarkGeometry, q: np.ndarray) -> np.ndarray:
     """Per landmark ``(l,)``: how much the sampled map ``q`` changes the distances to the landmark.
 
-    For the landmark pair ``(s, t)``, over target samples ``a``: ``absolute`` is the mean of
-    ``|d_N(a, t) - d_M(q_a, s)|`` (sqrt(area) units, :class:`LandmarkGeometry`); ``relative`` the
-    same with each shape's distances to its landmark divided by their mean over the samples (so a
-    shape whose distances are all longer, e.g. another body or a mesh with a shortcut where two
-    parts touch, does not count against every candidate); ``rank`` is ``1 - `` the Spearman
-    correlation of the two distances. A near-isometric map keeps every point's distance to each
-    landmark; a mirror image or a scrambled map that still fits the landmarks themselves (the fit's
-    landmark descriptors pull their neighbourhoods right) does not, unless the landmark lies on the
-    plane of symmetry.
+    For the landmark pair ``(s, t)``, over target samples ``a``: the mean of
+    ``|d_N(a, t) / mean_a d_N(a, t) - d_M(q_a, s) / mean_a d_M(q_a, s)|`` (:class:`LandmarkGeometry`).
+    Each shape's distances to its landmark are divided by their mean over the samples, so a shape
+    whose distances are all longer (another body, or a mesh with a shortcut where two parts touch)
+    does not count against every candidate. A near-isometric map keeps every point's distance to
+    each landmark; a mirror image or a scrambled map that still fits the landmarks themselves (the
+    fit's landmark descriptors pull their neighbourhoods right) does not, unless the landmark lies
+    on the plane of symmetry. The absolute and rank-correlation variants lost on training
+    (``benchmarks/search_landmarks_study.py``, docs/auto_search.md).
     """
     dN, dM = lm.D_N, lm.D_M[q]
-    if kind == "absolute":
-        return np.abs(dN - dM).mean(axis=0)
-    if kind == "relative":
-        return np.abs(dN / np.maximum(dN.mean(axis=0), 1e-300) - dM / np.maximum(dM.mean(axis=0), 1e-300)).mean(axis=0)
-    if kind == "rank":
-        rN = np.argsort(np.argsort(dN, axis=0), axis=0).astype(float)
-        rM = np.argsort(np.argsort(dM, axis=0, kind="stable"), axis=0).astype(float)
-        rN -= rN.mean(axis=0)
-        rM -= rM.mean(axis=0)
-        rho = (rN * rM).sum(axis=0) / np.maximum(np.sqrt((rN**2).sum(axis=0) * (rM**2).sum(axis=0)), 1e-300)
-        return 1.0 - rho
-    raise ValueError(f"kind must be absolute, relative or rank, not {kind!r}")
+    return np.abs(dN / np.maximum(dN.mean(axis=0), 1e-300) - dM / np.maximum(dM.mean(axis=0), 1e-300)).mean(axis=0)
 
 
 def ranking_scores(pair, geom: SampleGeometry, C: np.ndarray, q: np.ndarray,
