@@ -122,13 +122,12 @@ def _side_terms(shape, X: np.ndarray) -> np.ndarray:
     Distances to landmarks fix a point only up to a mirror image (two landmarks: its reflection
     across the geodesic between them); this sign says on which side the point is.
     """
-    from .geometry import gradient_operator
+    from .geometry import face_normals, gradient_operator
 
     V, F = shape.vertices, shape.faces
     G, area = gradient_operator(V, F)
     grads = [np.asarray(G @ X[:, c]).reshape(-1, 3) for c in range(X.shape[1])]
-    normal = np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]])
-    normal /= np.maximum(np.linalg.norm(normal, axis=1), 1e-300)[:, None]
+    normal = face_normals(V, F)
     weight = np.bincount(F.ravel(), weights=np.repeat(area, 3), minlength=len(V))
     out = []
     for a in range(len(grads)):
