@@ -42,8 +42,6 @@ MAX_TILT = 45.0
 #: How a point cloud's Laplacian is built: ``surface`` (:func:`surface_point_cloud_laplacian`,
 #: shortcut-free neighbourhoods) or ``package`` (:func:`point_cloud_laplacian`, all k nearest).
 POINT_CLOUD_CONSTRUCTION = "surface"
-#: With oriented normals: drop neighbours whose normals' dot product is below this (None: off).
-MIN_NORMAL_DOT: float | None = None
 #: The outside decides the normals' signs only when it decides them for at least this fraction
 #: of the points (a closed surface; FAUST_r's vertex clouds: about 0.8; an open strip: 0.03).
 CLOSED_FRACTION = 0.5
@@ -98,8 +96,8 @@ def point_cloud_laplacian(P: np.ndarray, n_neighbors: int = POINT_CLOUD_NEIGHBOR
     return _as_corrkit(L, M)
 
 
-def surface_neighbours(P: np.ndarray, normals: np.ndarray, k: int, max_tilt: float | None = None,
-                       oriented: bool = True) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def surface_neighbours(P: np.ndarray, normals: np.ndarray, k: int,
+                       max_tilt: float | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The ``k`` nearest points of every point and which of them lie along the surface.
 
     Returns ``(distances (n, k), indices (n, k), keep (n, k) bool)``. A neighbour ``j`` of ``i`` is
@@ -108,22 +106,19 @@ def surface_neighbours(P: np.ndarray, normals: np.ndarray, k: int, max_tilt: flo
     signs do not matter). On a smooth, well sampled surface every near neighbour passes (a chord of
     length ``r`` on a sphere of radius ``R`` tilts by ``asin(r / 2R)``). Across two body parts
     that touch, the neighbour lies along the normal, and it is dropped: a *shortcut* of the plain
-    k-nearest-neighbour graph. ``max_tilt >= 90`` keeps every neighbour. With ``oriented``
-    normals, a neighbour whose normal's dot product with the point's is below
-    :data:`MIN_NORMAL_DOT` is dropped too: the two sides of a contact face each other.
+    k-nearest-neighbour graph. ``max_tilt >= 90`` keeps every neighbour. (Dropping neighbours
+    whose oriented normals disagree lost on training: docs/point_clouds.md.)
     """
     P = np.asarray(P, dtype=np.float64)
     dist, idx = knn(P, k)
     tilt = MAX_TILT if max_tilt is None else float(max_tilt)
-    if tilt >= 90.0 and not (oriented and MIN_NORMAL_DOT is not None):
+    if tilt >= 90.0:
         return dist, idx, np.ones(idx.shape, dtype=bool)
     N = np.asarray(normals, dtype=np.float64)
     N = N / np.maximum(np.linalg.norm(N, axis=1, keepdims=True), 1e-300)
     E = (P[idx] - P[:, None, :]) / np.maximum(dist, 1e-300)[..., None]
     limit = np.sin(np.radians(tilt))
     keep = (np.abs(np.einsum("nkd,nd->nk", E, N)) <= limit) & (np.abs(np.einsum("nkd,nkd->nk", E, N[idx])) <= limit)
-    if oriented and MIN_NORMAL_DOT is not None:
-        keep &= np.einsum("nd,nkd->nk", N, N[idx]) >= MIN_NORMAL_DOT
     return dist, idx, keep
 
 
@@ -181,7 +176,7 @@ def shape_point_cloud_laplacian(P: np.ndarray, normals: np.ndarray) -> tuple[sp.
 def point_cloud_laplacian_tag() -> str:
     """The part of a point cloud's cache key that names its Laplacian's construction."""
     if POINT_CLOUD_CONSTRUCTION == "surface":
-        return f"robust-pc{POINT_CLOUD_NEIGHBORS}-tilt{MAX_TILT:g}-dot{MIN_NORMAL_DOT}-outside"
+        return f"robust-pc{POINT_CLOUD_NEIGHBORS}-tilt{MAX_TILT:g}-outside"
     return f"robust-pc{POINT_CLOUD_NEIGHBORS}"
 
 
@@ -248,7 +243,7 @@ def estimate_normals(P: np.ndarray, k: int = 12) -> np.ndarray:
     # Orient over surface neighbours only: across two touching parts the unoriented normals are
     # parallel, so the spanning tree would happily cross there and flip one part.
     # Other neighbours stay in the graph at a high cost, so that it stays connected.
-    _, _, keep = surface_neighbours(P, normals, k, oriented=False)
+    _, _, keep = surface_neighbours(P, normals, k)
     N = orient_normals(P, normals, idx, penalty=np.where(keep, 0.0, 10.0))
     # A spanning tree still crosses where two parts touch (about 5-12 % of FAUST_r's vertex
     # clouds came out flipped, measured against the meshes' normals). Where the sampled surface
