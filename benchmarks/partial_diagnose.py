@@ -14,7 +14,8 @@ IFM (``mean``), and the number of the 5 landmarks left on the cut:
   vertices farthest from them): what the lost landmarks cost;
 - ``two_pass``: the default, then IFM again from its map with the area ratio read off it;
 - further variants (``--variants``, ';'-separated) pass parameters to the initialiser and IFM,
-  e.g. ``init:partial_start=auto|ifm:partial_passes=2`` (the defaults after this study).
+  e.g. ``init:partial_start=auto|ifm:k_max=80``. (The ``partial_passes=2`` rows of the records ran
+  with a refiner option that lost and was removed.)
 
     python benchmarks/partial_diagnose.py --pairs 10 --out benchmarks/results/partial_diagnose.jsonl
 """
@@ -97,7 +98,7 @@ def run(variant: str, i: int, j: int, evaluator) -> dict:
     t = time.perf_counter()
     # the defaults before this study (the partial functional map fit, one refinement pass)
     init_params: dict = {"partial": "auto", "partial_start": "pfm"}
-    ifm_params: dict = {"partial": "auto", "partial_passes": 1}
+    ifm_params: dict = {"partial": "auto"}
     use_lm = lm
     name = variant
     for part_spec in (variant.split("|") if ":" in variant else []):  # 'init:a=1,b=2|ifm:c=3'
@@ -118,7 +119,7 @@ def run(variant: str, i: int, j: int, evaluator) -> dict:
         from corrkit.partial import map_area_ratio
 
         init = initial_map(M, T, lm, "fmap", {**init_params, "partial_start": "pfm"})
-        last = deque(refine(M, T, init, "ifm", {**ifm_params, "partial_passes": 1}), maxlen=1)[0]
+        last = deque(refine(M, T, init, "ifm", ifm_params), maxlen=1)[0]
         extra["pass1"] = error(last.p2p)
         ratio = map_area_ratio(T, M, last.p2p)
         extra.update(ratio=ratio, measured=T.area / M.area)
@@ -128,7 +129,7 @@ def run(variant: str, i: int, j: int, evaluator) -> dict:
         variant = "_custom"
     if variant in ("oracle_C", "oracle_true", "off_init"):
         part = detect_partiality(M, T, "target", fraction if variant == "oracle_true" else None)
-        ifm_params = {"partial": "target", "partial_passes": 1, "partial_ratio": part.ratio}
+        ifm_params = {"partial": "target", "partial_ratio": part.ratio}
         if variant.startswith("oracle"):
             init = init_from_p2p(M, T, np.where(ok, gt, 0), np.flatnonzero(ok), part, 30, lm)
         else:

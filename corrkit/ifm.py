@@ -76,7 +76,6 @@ def ifm_refiner(
     topological_noise: bool = False, k_limit_M: int | None = None, smooth_steps: int = 2,
     smooth_weight: float = 30.0, smooth_time: float = 2.0, smooth_candidates: int = 32,
     landmark_weight: float = LANDMARK_WEIGHT, partial: str = "auto", partial_ratio: float | None = None,
-    partial_passes: int = 1,
 ) -> Iterator[RefineState]:
     """IFM (Algorithm 1 of Liu et al. 2022) as a step iterator of :class:`~corrkit.maps.RefineState`.
 
@@ -107,9 +106,7 @@ def ifm_refiner(
     ``partial`` (``auto``, ``off``, ``source``, ``target``; :mod:`corrkit.partial`): a partial pair runs
     :func:`corrkit.partial_refine.partial_ifm` (slanted sizes, part indicator, partial Sinkhorn
     marginals, ``-1`` for target vertices without a counterpart); ``k_max`` then counts the part's
-    functions. ``partial_ratio`` replaces the measured area ratio; without it, ``partial_passes=2``
-    runs IFM again from the final map with the ratio read off that map
-    (:func:`corrkit.partial_refine.with_ratio_pass`).
+    functions. ``partial_ratio`` replaces the measured area ratio.
     """
     from .partial import partiality_of
 
@@ -127,10 +124,7 @@ def ifm_refiner(
 
         settings = LoopSettings(int(n_scales), filter, solver, samples, int(seed), smooth, method="ifm",
                                 landmark_weight=float(landmark_weight))
-        from .partial import ratio_given
-
-        passes = 1 if ratio_given(init, partial, partial_ratio) else int(partial_passes)
-        yield from partial_ifm(source, target, init, found, int(k_step), k_max, settings, passes)
+        yield from partial_ifm(source, target, init, found, int(k_step), k_max, settings)
         return
     kM_all = None
     if topological_noise:

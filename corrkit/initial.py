@@ -238,10 +238,8 @@ def descriptor_fmap(
     if found is not None:
         from .partial_init import partial_initial_map
 
-        init = partial_initial_map(source, target, landmarks, found, k, values, descriptor, w_lap, w_slant,
+        return partial_initial_map(source, target, landmarks, found, k, values, descriptor, w_lap, w_slant,
                                    start=partial_start, estimate_ratio=partial_ratio is None)
-        init.info["partial"]["given"] = partial_ratio is not None  # the refiners then keep it
-        return init
     use_orient = orientation and w_orient > 0
     terms = fit_terms(source, target, landmarks, k, descriptor, values, w_comm > 0, use_orient)
     t_desc = terms.descriptor_seconds

@@ -122,17 +122,6 @@ def partiality_of(source, target, init, mode: str, ratio: float | None) -> Parti
     return detect_partiality(source, target, mode, ratio)
 
 
-def ratio_given(init, mode: str, ratio: float | None) -> bool:
-    """Whether a refiner's area ratio was given by the user (then no pass re-estimates it).
-
-    Given: ``ratio`` itself, or with ``mode`` ``auto`` the initial map's (``info["partial"]["given"]``).
-    """
-    if ratio is not None:
-        return True
-    found = None if init is None or mode != "auto" else init.info.get("partial")
-    return bool(found and found.get("given"))
-
-
 # ---------------------------------------------------------------------------------------------
 # One scale for both shapes
 # ---------------------------------------------------------------------------------------------

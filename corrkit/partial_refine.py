@@ -105,18 +105,16 @@ def partial_schedule(partiality: Partiality, k0: int, k_step: int, k_max: int, n
 
 
 def partial_zoomout(source, target, init: InitialMap, partiality: Partiality, k_max: int = 100, k_step: int = 1,
-                    samples: int | None = None, seed: int = 0, landmark_weight: float = 1.0,
-                    passes: int = 1) -> Iterator[RefineState]:
+                    samples: int | None = None, seed: int = 0, landmark_weight: float = 1.0) -> Iterator[RefineState]:
     """ZoomOut (Melzi et al. 2019) with slanted sizes, the part indicator and ``-1`` marks.
 
     Landmarks (``init.info["landmarks"]``) are pinned and steer every step as in
-    :func:`corrkit.refine.zoomout_refiner` (:mod:`corrkit.constraints`). ``passes=2``: again from
-    the final map with the area ratio read off it (:func:`with_ratio_pass`).
+    :func:`corrkit.refine.zoomout_refiner` (:mod:`corrkit.constraints`). The final state's
+    ``info["partial_ratio"]`` is the area ratio used.
     """
-    def run(start: InitialMap, found: Partiality) -> Iterator[RefineState]:
-        return _partial_zoomout(source, target, start, found, k_max, k_step, samples, seed, landmark_weight)
-
-    yield from with_ratio_pass(run, source, target, init, partiality, passes)
+    yield from with_final_ratio(
+        _partial_zoomout(source, target, init, partiality, k_max, k_step, samples, seed, landmark_weight),
+        partiality.ratio)
 
 
 def _partial_zoomout(source, target, init: InitialMap, partiality: Partiality, k_max: int, k_step: int,
@@ -231,34 +229,21 @@ class PartialWaveletLoop(WaveletLoop):
 
 
 def partial_ifm(source, target, init: InitialMap, partiality: Partiality, k_step: int, k_max: int,
-                settings, passes: int = 1) -> Iterator[RefineState]:
+                settings) -> Iterator[RefineState]:
     """IFM on a partial pair: :class:`PartialWaveletLoop` over the slanted schedule.
 
-    ``passes=2``: again from the final map with the area ratio read off it (:func:`with_ratio_pass`).
+    The final state's ``info["partial_ratio"]`` is the area ratio used.
     """
-    def run(start: InitialMap, found: Partiality) -> Iterator[RefineState]:
-        M, N = common_scale(source, target, found)
-        k0 = min(int(min(start.C.shape)), k_max)
-        schedule = partial_schedule(found, k0, k_step, k_max, M.n_vertices, N.n_vertices)
-        return iter(PartialWaveletLoop(M, N, start, schedule, settings, found))
-
-    yield from with_ratio_pass(run, source, target, init, partiality, passes)
+    M, N = common_scale(source, target, partiality)
+    k0 = min(int(min(init.C.shape)), k_max)
+    schedule = partial_schedule(partiality, k0, k_step, k_max, M.n_vertices, N.n_vertices)
+    yield from with_final_ratio(iter(PartialWaveletLoop(M, N, init, schedule, settings, partiality)),
+                                partiality.ratio)
 
 
 # ---------------------------------------------------------------------------------------------
-# A second pass at the area ratio read off the first pass's map
+# Initial maps from dense maps, and the ratio on the final state
 # ---------------------------------------------------------------------------------------------
-
-
-def map_ratio(source, target, partiality: Partiality, p2p: np.ndarray) -> float:
-    """The area ratio of a partial pair read off its dense map (:func:`corrkit.partial.map_area_ratio`)."""
-    from .partial import map_area_ratio
-
-    p2p = np.asarray(p2p, dtype=np.int64)
-    if partiality.side == "target":  # every target (part) vertex lands on the full source
-        return map_area_ratio(target, source, np.arange(len(p2p)), p2p)
-    matched = np.flatnonzero(p2p >= 0)  # the target vertices the part reaches
-    return map_area_ratio(source, target, p2p[matched], matched)
 
 
 def init_from_map(source, target, p2p: np.ndarray, partiality: Partiality, k: int, landmarks) -> InitialMap:
@@ -284,39 +269,13 @@ def init_from_map(source, target, p2p: np.ndarray, partiality: Partiality, k: in
     return InitialMap(C=C, info=info, dense=lambda: p2p)
 
 
-def with_ratio_pass(run, source, target, init: InitialMap, partiality: Partiality,
-                    passes: int) -> Iterator[RefineState]:
-    """The states of ``run(init, partiality)`` and, with ``passes >= 2``, of a second run.
-
-    The final state's ``info["partial_ratio"]`` is the ratio its run used. The second run starts
-    from the first run's final map with the area ratio read off that map
-    (:func:`map_ratio`); its steps continue the first run's numbering and carry ``info["pass"]``
-    and ``info["partial_ratio"]``. Skipped (the first run's last state is final) when the ratio
-    moves by under 0.01.
-    """
+def with_final_ratio(states: Iterator[RefineState], ratio: float) -> Iterator[RefineState]:
+    """``states`` unchanged, the last with ``info["partial_ratio"] = ratio`` (the area ratio the run used)."""
     last = None
-    for state in run(init, partiality):
+    for state in states:
         if last is not None:
             yield last
         last = state
-    if last is None:
-        return
-    last.info["partial_ratio"] = partiality.ratio
-    if int(passes) < 2:
+    if last is not None:
+        last.info["partial_ratio"] = ratio
         yield last
-        return
-    ratio = map_ratio(source, target, partiality, last.p2p)
-    if abs(ratio - partiality.ratio) < 0.01:
-        yield last
-        return
-    last.final = False
-    yield last
-    second = Partiality(partiality.side, ratio)
-    k0 = int(min(init.C.shape))
-    again = init_from_map(source, target, last.p2p, second, k0, init.info.get("landmarks"))
-    offset = last.step + 1
-    for state in run(again, second):
-        state.step += offset
-        state.info["pass"] = 2
-        state.info["partial_ratio"] = ratio
-        yield state

@@ -191,7 +191,7 @@ def icp_refiner(
 def zoomout_refiner(
     source, target, init: InitialMap, k_max: int = 100, k_step: int = 1, samples: int | None = None,
     seed: int = 0, landmark_weight: float = LANDMARK_WEIGHT, partial: str = "auto",
-    partial_ratio: float | None = None, partial_passes: int = 1,
+    partial_ratio: float | None = None,
 ) -> Iterator[RefineState]:
     """ZoomOut spectral upsampling (Melzi et al. 2019).
 
@@ -200,19 +200,15 @@ def zoomout_refiner(
     at size ``k``. With ``samples``, iterations run on Euclidean farthest-point samples and the
     dense map is recovered once at the end. Landmarks: see :func:`nn_refiner`. ``partial``/
     ``partial_ratio``: a partial pair (:mod:`corrkit.partial`) runs
-    :func:`corrkit.partial_refine.partial_zoomout`; without ``partial_ratio``, ``partial_passes=2``
-    runs it again from the final map with the area ratio read off that map.
+    :func:`corrkit.partial_refine.partial_zoomout`.
     """
     from .partial import partiality_of
 
     found = partiality_of(source, target, init, partial, partial_ratio)
     if found is not None:
-        from .partial import ratio_given
         from .partial_refine import partial_zoomout
 
-        passes = 1 if ratio_given(init, partial, partial_ratio) else int(partial_passes)
-        yield from partial_zoomout(source, target, init, found, k_max, k_step, samples, seed, landmark_weight,
-                                   passes)
+        yield from partial_zoomout(source, target, init, found, k_max, k_step, samples, seed, landmark_weight)
         return
     t0 = time.perf_counter()
     k0 = min(init.C.shape)

@@ -16,10 +16,3 @@ PARTIAL_RATIO = Param(
     "shapes in the same units)",
     low=0.01, high=1.0, optional=True,
 )
-PARTIAL_PASSES = Param(
-    "partial_passes", "int", 1,
-    "partial matching: 2 runs the refiner again from its final map with the part's area ratio read off that "
-    "map (bodies of different sizes make the measured ratio wrong); 1 (default: on FAUST_r training cuts the "
-    "second run helped as often as it hurt, at twice the time) runs once. Ignored when partial_ratio is given",
-    low=1, high=2,
-)

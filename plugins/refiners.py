@@ -2,7 +2,7 @@
 
 from corrkit.registry import Needs, Param, PluginSpec
 
-from .partial_params import PARTIAL, PARTIAL_PASSES, PARTIAL_RATIO
+from .partial_params import PARTIAL, PARTIAL_RATIO
 
 _SAMPLES = Param(
     "samples", "int", None, "run on this many farthest-point samples (none: all vertices)",
@@ -64,7 +64,7 @@ MANIFEST = [
         params=(
             Param("k_max", "int", 100, "final basis size", low=2, high=1000, at_most=("vertices",)),
             Param("k_step", "int", 1, "basis growth per iteration", low=1, high=100),
-            _SAMPLES, _SEED, LANDMARK_WEIGHT, PARTIAL, PARTIAL_RATIO, PARTIAL_PASSES,
+            _SAMPLES, _SEED, LANDMARK_WEIGHT, PARTIAL, PARTIAL_RATIO,
         ),
         needs=Needs(eigenpairs=("k_max",)),
     ),

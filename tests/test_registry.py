@@ -36,8 +36,7 @@ def _spec(*params, target="corrkit.refine:zoomout_refiner"):
 _ZOOMOUT = (Param("k_max", "int", 100, "h"), Param("k_step", "int", 1, "h"),
             Param("samples", "int", None, "h", optional=True), Param("seed", "int", 0, "h"),
             Param("landmark_weight", "float", 10.0, "h"),
-            Param("partial", "str", "auto", "h"), Param("partial_ratio", "float", None, "h", optional=True),
-            Param("partial_passes", "int", 1, "h"))
+            Param("partial", "str", "auto", "h"), Param("partial_ratio", "float", None, "h", optional=True))
 
 
 def test_check_signature_reports_each_kind_of_disagreement():
