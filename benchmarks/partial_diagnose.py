@@ -121,7 +121,7 @@ def run(variant: str, i: int, j: int, evaluator) -> dict:
         init = initial_map(M, T, lm, "fmap", {**init_params, "partial_start": "pfm"})
         last = deque(refine(M, T, init, "ifm", ifm_params), maxlen=1)[0]
         extra["pass1"] = error(last.p2p)
-        ratio = map_area_ratio(T, M, last.p2p)
+        ratio = map_area_ratio(T, M, np.arange(T.n_vertices), last.p2p)
         extra.update(ratio=ratio, measured=T.area / M.area)
         part = detect_partiality(M, T, "target", ratio)
         ifm_params = {"partial": "target", "partial_ratio": ratio}  # given: one pass
