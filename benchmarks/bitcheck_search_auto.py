@@ -8,6 +8,12 @@ Loads the given files as modules of the corrkit package (the reference search im
 reference scores), runs ``search_hypotheses`` of both on FAUST_r training pairs (shapes 0-79)
 without landmarks, and compares the selected index, every candidate's ``C0``, coarse ``C`` and
 scores; exits with status 1 on any difference.
+
+With ``--band-off`` the new code runs with ``WKS_BAND_WEIGHT = 0`` (the band term not computed) and
+must match the reference bit for bit, scores included. Without it (the product's default, the band
+term on), every candidate's ``C0``, coarse ``C`` and the scores both versions compute must still be
+identical; the combined rank differs by the band term, and the selection is reported (it may change
+only through that term).
 """
 
 import importlib.util
@@ -30,7 +36,13 @@ def load(name: str, path: str):
 
 
 set_thread_budget(1)
-ref_hyp, ref_scores = load("_reference_hypotheses", sys.argv[1]), load("_reference_map_scores", sys.argv[2])
+band_off = "--band-off" in sys.argv
+argv = [a for a in sys.argv[1:] if a != "--band-off"]
+if band_off:
+    import corrkit.hypotheses as _hyp
+
+    _hyp.WKS_BAND_WEIGHT = 0.0
+ref_hyp, ref_scores = load("_reference_hypotheses", argv[0]), load("_reference_map_scores", argv[1])
 variant = {"w_desc": 1.0, "w_lap": 1e-2, "w_comm": 1.0, "w_orient": 1.0}
 data = load_dataset("faust_r")
 bad = 0
@@ -44,9 +56,15 @@ for i, j in [(4, 15), (7, 8)]:
         ref = ref_hyp.search_hypotheses(M, N, fit, variant)
     finally:
         sys.modules["corrkit.map_scores"] = current
-    same = new[0] == ref[0] and all(
-        np.array_equal(a.C0, b.C0) and np.array_equal(a.C, b.C) and a.scores == b.scores and a.score == b.score
-        for a, b in zip(new[1], ref[1], strict=True))
+    if band_off:
+        same = new[0] == ref[0] and all(
+            np.array_equal(a.C0, b.C0) and np.array_equal(a.C, b.C) and a.scores == b.scores and a.score == b.score
+            for a, b in zip(new[1], ref[1], strict=True))
+    else:
+        same = all(np.array_equal(a.C0, b.C0) and np.array_equal(a.C, b.C)
+                   and {k: v for k, v in a.scores.items() if k != "wks_band"} == b.scores
+                   for a, b in zip(new[1], ref[1], strict=True))
     bad += not same
-    print(f"{i}-{j}: selected {new[0]} / {ref[0]}, every candidate identical: {same}")
+    print(f"{i}-{j}: selected {new[0]} / {ref[0]}, every candidate identical"
+          f"{'' if band_off else ' (but the band term)'}: {same}")
 sys.exit(1 if bad else 0)

@@ -278,7 +278,7 @@ def ordered_sign_vectors(reference: np.ndarray, count: int) -> list[tuple[int, .
 
 
 def coarse_rank(candidates: list[Candidate], min_orientation: float = 0.6, landmark_weight: float | None = None,
-                landmark_tolerance: float | None = None) -> np.ndarray:
+                landmark_tolerance: float | None = None, band_weight: float | None = None) -> np.ndarray:
     """Stage-1 score of every candidate (lower is better), from its coarse scores.
 
     The sum of ZoomOut's embedding residual and the Laplacian-commutativity residual, each divided
@@ -294,11 +294,20 @@ def coarse_rank(candidates: list[Candidate], min_orientation: float = 0.6, landm
     Defaults: :data:`LANDMARK_WEIGHT`, :data:`LANDMARK_TOLERANCE`. Without that score the rank is
     the landmark-free one, unchanged. (A hard gate on the residual lost on training,
     ``benchmarks/search_landmarks_study.py``.)
+
+    When the candidates carry a ``wks_band`` score (:func:`corrkit.map_scores.band_residual`),
+    ``band_weight`` (default :data:`WKS_BAND_WEIGHT`) times it over its median is added before the
+    orientation gate: it tells a correct map from the orientation-preserving left-right swap that
+    the low-frequency residuals rank alike (docs/auto_search.md).
     """
     emb = np.array([c.scores["embedding"] for c in candidates], float)
     lap = np.array([c.scores["laplacian"] for c in candidates], float)
     ori = np.array([c.scores["orientation"] for c in candidates], float)
     value = emb / max(float(np.median(emb)), 1e-300) + lap / max(float(np.median(lap)), 1e-300)
+    if all("wks_band" in c.scores for c in candidates):
+        bw = WKS_BAND_WEIGHT if band_weight is None else band_weight
+        band = np.array([c.scores["wks_band"] for c in candidates], float)
+        value = value + bw * band / max(float(np.median(band)), 1e-300)
     ok = ori >= min_orientation
     if ok.any():
         value = np.where(ok, value, value + np.abs(value).max() + 1.0)
@@ -312,10 +321,11 @@ def coarse_rank(candidates: list[Candidate], min_orientation: float = 0.6, landm
 
 
 def refine_candidates(pair: SampledPair, geom, candidates: list[Candidate], k_end: int, k_step: int,
-                      landmarks=None) -> None:
+                      landmarks=None, band=None) -> None:
     """Coarse ZoomOut (:func:`coarse_zoomout`) and the scores of :func:`corrkit.map_scores.ranking_scores`, in place.
 
-    ``landmarks`` (a :class:`corrkit.map_scores.LandmarkGeometry` or None) adds the landmark score.
+    ``landmarks`` (a :class:`corrkit.map_scores.LandmarkGeometry` or None) adds the landmark score,
+    ``band`` (a :class:`corrkit.map_scores.DescriptorBand` or None) the WKS band residual.
 
     Candidates whose sampled maps coincide after a step share the rest of their refinement (the
     next functional map depends only on the sampled map), so hypotheses that fall into the same
@@ -342,16 +352,16 @@ def refine_candidates(pair: SampledPair, geom, candidates: list[Candidate], k_en
     for c, C, q in zip(candidates, Cs, qs, strict=True):
         key = q.tobytes()
         if key not in scored:
-            scored[key] = ranking_scores(pair, geom, C, q, landmarks)
+            scored[key] = ranking_scores(pair, geom, C, q, landmarks, band)
         c.C, c.q, c.scores = C, q, dict(scored[key])
 
 
-def select(candidates: list[Candidate], min_orientation: float = 0.6, **landmark_rule) -> int:
+def select(candidates: list[Candidate], min_orientation: float = 0.6, **rule) -> int:
     """Index of the best candidate by :func:`coarse_rank` (ties: the first); sets ``score``.
 
-    ``landmark_rule``: ``landmark_weight``, ``landmark_tolerance`` of :func:`coarse_rank`.
+    ``rule``: ``landmark_weight``, ``landmark_tolerance``, ``band_weight`` of :func:`coarse_rank`.
     """
-    scores = coarse_rank(candidates, min_orientation, **landmark_rule)
+    scores = coarse_rank(candidates, min_orientation, **rule)
     for c, v in zip(candidates, scores, strict=True):
         c.score = float(v)
     return int(np.argmin(scores))
@@ -365,6 +375,8 @@ PRIOR_WEIGHT = 10.0  # weight of the sign prior on the first eigenfunctions' col
 MIN_ORIENTATION = 0.6  # candidates below this orientation score are mirror images
 LANDMARK_WEIGHT = 1.0  # weight of the landmark residual's excess (over its median) in the rank, with landmarks
 LANDMARK_TOLERANCE = 0.1  # residuals within (1 + this) x the smallest count as agreeing (no penalty)
+WKS_BAND_WEIGHT = 0.0  # weight of the WKS band residual (over its median) in the rank; 0 = not computed
+WKS_BAND = (20, 40)  # the middle third of 60 WKS energies on 100 eigenpairs (map_scores.DescriptorBand)
 
 
 def search_hypotheses(source, target, fit: DescriptorFit, variant: dict, hypotheses: int = 32,
@@ -395,7 +407,7 @@ def _search(source, target, fit, variant, hypotheses, samples, seed, k_end, k_st
     """:func:`search_hypotheses` on one BLAS thread."""
     import time
 
-    from .map_scores import LandmarkGeometry, SampleGeometry
+    from .map_scores import DescriptorBand, LandmarkGeometry, SampleGeometry
 
     t0 = time.perf_counter()
     k = fit.k
@@ -414,7 +426,8 @@ def _search(source, target, fit, variant, hypotheses, samples, seed, k_end, k_st
     pair = SampledPair.build(source, target, k_end, samples, seed)
     geom = SampleGeometry.build(pair, distances=False)
     lm = None if landmarks is None or not len(landmarks) else LandmarkGeometry.build(pair, landmarks)
-    refine_candidates(pair, geom, candidates, k_end, k_step, lm)
+    band = DescriptorBand.build(pair, band=WKS_BAND) if WKS_BAND_WEIGHT > 0 else None
+    refine_candidates(pair, geom, candidates, k_end, k_step, lm, band)
     best = select(candidates, min_orientation)
     timings = {"fits": t_fit, "coarse": time.perf_counter() - t}
     return best, candidates, timings

@@ -16,6 +16,10 @@ shapes and the map alone:
   through the reverse map recovered from the same ``C``;
 - ``laplacian``: the Laplacian-commutativity residual ``||C L_M - L_N C|| / ||C||`` (eigenvalues
   divided by the largest), ``embedding``: ZoomOut's residual ``||Phi_N - Pi Phi_M C^T||^2``;
+- ``wks_band`` (:class:`DescriptorBand`): how well the map keeps the wave kernel signature of the
+  samples in a middle band of energies, relative to random sample pairs. It sees what the
+  low-frequency scores miss on human bodies: a left-right swap combined with a front-back turn of
+  the torso (an orientation-preserving map that keeps the low eigenfunctions, docs/auto_search.md);
 - ``landmarks`` (only when the user gave landmarks, :class:`LandmarkGeometry`): how much the map
   changes each sample's geodesic distance to each landmark (in sqrt(area) units), averaged
   (:func:`landmark_residuals`). The landmarks are user input, not ground truth: a candidate that
@@ -211,6 +215,47 @@ class LandmarkGeometry:
         return cls(*out)
 
 
+@dataclass
+class DescriptorBand:
+    """Sampled wave kernel signatures of a pair in one band of energies (for :func:`band_residual`).
+
+    ``d_M (s_M, b)``, ``d_N (s_N, b)``: the WKS (:func:`corrkit.descriptors.wks`) of the samples on
+    ``k`` eigenpairs, at ``n_energies`` log-energies spread over the *source's* spectrum (both shapes
+    are unit-area, so one set of energies means the same scale on both) and kept in columns
+    ``band = (start, stop)``; each column divided by its root mean square over both shapes.
+    ``ref``: the mean squared difference of all (target, source) sample pairs, the residual of a
+    map that ignores the descriptors.
+    """
+
+    d_M: np.ndarray
+    d_N: np.ndarray
+    ref: float
+
+    @classmethod
+    def build(cls, pair, k: int = 100, n_energies: int = 60, band: tuple[int, int] = (20, 40)) -> DescriptorBand:
+        """From a :class:`corrkit.hypotheses.SampledPair` (its shapes' first ``k`` eigenpairs)."""
+        from .descriptors import wks
+
+        eM, pM = pair.source.eigenbasis(k)
+        eN, pN = pair.target.eigenbasis(k)
+        lam = eM[eM > 1e-9 * max(float(eM.max()), 1e-300)]
+        bounds = (float(np.log(lam.min())), float(np.log(lam.max())))
+        a, b = band
+        dM = wks(eM, pM[pair.idx_M], n_energies, bounds=bounds)[:, a:b]
+        dN = wks(eN, pN[pair.idx_N], n_energies, bounds=bounds)[:, a:b]
+        scale = np.sqrt((dN**2).mean(axis=0) + (dM**2).mean(axis=0)) + 1e-300
+        dM, dN = dM / scale, dN / scale
+        # mean over all pairs of ||dN[a] - dM[b]||^2, without forming the (s_N, s_M) matrix
+        ref = float((dN**2).sum(1).mean() + (dM**2).sum(1).mean() - 2.0 * dN.mean(0) @ dM.mean(0))
+        return cls(dM, dN, max(ref, 1e-300))
+
+
+def band_residual(band: DescriptorBand, q: np.ndarray) -> float:
+    """Mean squared WKS difference of the matched samples ``(a, q[a])`` over that of random pairs."""
+    diff = band.d_N - band.d_M[q]
+    return float(np.einsum("ij,ij->", diff, diff) / len(diff) / band.ref)
+
+
 def landmark_residuals(lm: LandmarkGeometry, q: np.ndarray) -> np.ndarray:
     """Per landmark ``(l,)``: how much the sampled map ``q`` changes the distances to the landmark.
 
@@ -229,15 +274,18 @@ def landmark_residuals(lm: LandmarkGeometry, q: np.ndarray) -> np.ndarray:
 
 
 def ranking_scores(pair, geom: SampleGeometry, C: np.ndarray, q: np.ndarray,
-                   landmarks: LandmarkGeometry | None = None) -> dict[str, float]:
-    """The scores the hypothesis search ranks by (embedding, Laplacian, orientation, and with
-    ``landmarks`` their mean residual :func:`landmark_residuals`) and coverage."""
+                   landmarks: LandmarkGeometry | None = None, band: DescriptorBand | None = None) -> dict[str, float]:
+    """The scores the hypothesis search ranks by (embedding, Laplacian, orientation, with ``band``
+    the WKS band residual :func:`band_residual`, and with ``landmarks`` their mean residual
+    :func:`landmark_residuals`) and coverage."""
     out = {
         "embedding": embedding_residual(pair, C, q),
         "laplacian": laplacian_residual(C, pair.evals_M, pair.evals_N),
         "orientation": orientation(geom, q),
         "coverage": coverage(q, len(pair.idx_M)),
     }
+    if band is not None:
+        out["wks_band"] = band_residual(band, q)
     if landmarks is not None:
         out["landmarks"] = float(landmark_residuals(landmarks, q).mean())
     return out

@@ -295,3 +295,36 @@ def test_search_records_the_landmarks_and_is_deterministic_with_them(body_pair):
     # without landmarks nothing about them is recorded and the rank is the landmark-free one
     plain = descriptor_fmap(M, N, None, descriptor_k=K_EIG, hypotheses=8, seed=2).info["search"]
     assert "n_landmarks" not in plain and all("landmarks" not in c for c in plain["candidates"])
+
+
+def test_wks_band_prefers_the_planted_map_over_an_orientation_preserving_turn(body_pair):
+    """The search's left-right swaps on human bodies are turns: orientation-preserving maps that the
+    low-frequency scores rank like the true map. On the body, the turn by 180 degrees about the x
+    axis is an isometry except at the bump; the WKS band residual sees the bump, the orientation
+    score does not, and the rank with the band term picks the planted map."""
+    from corrkit.hypotheses import Candidate, coarse_rank
+    from corrkit.map_scores import DescriptorBand, band_residual, ranking_scores
+
+    M, N, perm, mirror = body_pair
+    pair = SampledPair.build(M, N, 30, samples=300)
+    geom = SampleGeometry.build(pair, distances=False)
+    band = DescriptorBand.build(pair, k=K_EIG)
+    to_sample = cKDTree(M.vertices[pair.idx_M])
+    src = M.vertices[perm[pair.idx_N]]
+    q_true = to_sample.query(src)[1]
+    q_turn = to_sample.query(src * [1.0, -1.0, -1.0])[1]
+    q_mirror = to_sample.query(M.vertices[mirror[perm[pair.idx_N]]])[1]
+    assert orientation(geom, q_turn) > 0.9  # the gate cannot see the turn
+    assert band_residual(band, q_true) < 0.5 * band_residual(band, q_turn)
+    assert band_residual(band, q_mirror) < 0.5 * band_residual(band, q_turn)  # the mirror is an isometry
+    cands = []
+    for label, q in (("turn", q_turn), ("true", q_true)):
+        C = pair.fmap(q, 30)
+        c = Candidate(label, C, C=C, q=q, scores=ranking_scores(pair, geom, C, q, band=band))
+        cands.append(c)
+    without = coarse_rank([Candidate(c.label, c.C0, c.C, c.q, scores={k: v for k, v in c.scores.items()
+                                                                      if k != "wks_band"}) for c in cands])
+    with_band = coarse_rank(cands, band_weight=3.0)
+    assert with_band[1] < with_band[0]
+    # the band term is what decides: it moves the turn back by more than the low-frequency scores separate them
+    assert with_band[0] - with_band[1] > without[0] - without[1]
