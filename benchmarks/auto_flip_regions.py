@@ -95,7 +95,8 @@ def region_table(i: int, j: int, p2p: np.ndarray, sc: Scorer) -> list[tuple[str,
     for reg in sorted(set(lab_rows)):
         m = lab_rows[rows] == reg
         vals, counts = np.unique(img[m], return_counts=True)
-        top = ", ".join(f"{v} {c / m.sum():.0%}" for v, c in sorted(zip(vals, counts), key=lambda t: -t[1])[:2])
+        ranked = sorted(zip(vals, counts, strict=True), key=lambda t: -t[1])[:2]
+        top = ", ".join(f"{v} {c / m.sum():.0%}" for v, c in ranked)
         out.append((reg, int(m.sum()), float(err[m].mean()), float(err_s[m].mean()), float(err_t[m].mean()), top))
     return out
 

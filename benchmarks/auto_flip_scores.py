@@ -30,7 +30,7 @@ import numpy as np
 from auto_common import Scorer, load_shape, open_resumable, subject, train_pair_set
 from scipy.sparse.csgraph import dijkstra
 
-from corrkit.descriptors import hks, wks
+from corrkit.descriptors import wks
 from corrkit.hypotheses import DescriptorFit, SampledPair, search_hypotheses
 from corrkit.map_scores import edge_graph
 from corrkit.threads import blas_threads, set_thread_budget
@@ -84,7 +84,8 @@ def main() -> None:
     set_thread_budget(1)
     rest = [p for p in train_pair_set() if p not in FAILS]
     # cross-subject pairs first: the search's failures are all there
-    pairs = FAILS + [p for p in rest if subject(p[0]) != subject(p[1])] + [p for p in rest if subject(p[0]) == subject(p[1])]
+    cross = [p for p in rest if subject(p[0]) != subject(p[1])]
+    pairs = FAILS + cross + [p for p in rest if p not in cross]
     pairs = pairs[: args.limit]
     done, out = open_resumable(args.out)
     for n, (i, j) in enumerate(pairs):
