@@ -49,18 +49,25 @@ def main() -> None:
     ap.add_argument("--group", choices=sorted(GROUPS), default="all",
                     help="only the pairs within 80-89, within 90-99, or across the two groups")
     ap.add_argument("--skip", nargs="*", default=[], help="JSON-lines files whose pairs are done already")
+    ap.add_argument("--configs", default="off,search", help="which configurations to run (comma-separated)")
+    ap.add_argument("--only", help="only these pairs, e.g. 80-93,85-91 (or a file with one pair a line)")
     args = ap.parse_args()
+    configs = {c: CONFIGS[c] for c in args.configs.split(",")}
     set_thread_budget(1)
     data = load_dataset("faust_r")
     methods = parse_methods(args.methods)
     pairs = [p for p in test_pairs() if GROUPS[args.group](*p)][args.part :: args.parts]
+    if args.only:
+        text = Path(args.only).read_text() if Path(args.only).exists() else args.only.replace(",", " ")
+        wanted = {tuple(int(a) for a in tok.split("-")) for tok in text.split()}
+        pairs = [p for p in pairs if p in wanted]
     out_path = Path(args.out)
     done = set()
     for path in [out_path, *map(Path, args.skip)]:
         if path.exists():
             done |= {(r["pair"][0], r["pair"][1]) for r in map(json.loads, path.read_text().splitlines()) if r}
     ispec = registry().get("initialiser", "fmap")
-    ivals = {c: ispec.resolve(p) for c, p in CONFIGS.items()}
+    ivals = {c: ispec.resolve(p) for c, p in configs.items()}
     k = max(_eigenpairs_needed(ispec, v, methods) for v in ivals.values())
     geodesics = GeodesicCache()
     with open(out_path, "a") as out:
@@ -77,7 +84,7 @@ def main() -> None:
                 gt_sym = data.vts(tgt, symmetric=True, shape=target)
                 D = geodesics.get(source)
                 rec = {"pair": [i, j], "cross": (i < 90) != (j < 90), "settings": {}}
-                for config in CONFIGS:
+                for config in configs:
                     t = time.perf_counter()
                     init = initial_map(source, target, None, "fmap", ivals[config])
                     block = {"initial_map": time.perf_counter() - t, "timings": init.info.get("timings"),
@@ -95,7 +102,7 @@ def main() -> None:
             out.flush()
             line = "; ".join(c + " " + " ".join(f"{lab}={v['mean'] * 1e3:.0f}" for lab, v in b["methods"].items())
                              for c, b in rec["settings"].items())
-            sel = rec["settings"]["search"].get("search", {}).get("label", "-")
+            sel = rec["settings"].get("search", {}).get("search", {}).get("label", "-")
             print(f"[{n}/{len(pairs)}] {i}-{j} {line} (selected {sel}; {time.perf_counter() - t0:.0f} s)",
                   file=sys.stderr, flush=True)
 

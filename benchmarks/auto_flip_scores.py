@@ -16,7 +16,14 @@ distinct coarse candidate gets, besides its search scores, candidate scores comp
 and, for the study only, its error and mirrored error on every 5th ground-truth line. One JSON line
 per pair; resumable.
 
-    python benchmarks/auto_flip_scores.py OUT.jsonl [--limit N]
+    python benchmarks/auto_flip_scores.py OUT.jsonl [--limit N] [--no-geo]
+    python benchmarks/auto_flip_scores.py OUT.jsonl --report     # the tables of docs/auto_search.md
+
+The report replays selection rules offline on the records: the search's rank (embedding + Laplacian
+residuals over their medians, orientation gate 0.6) plus ``w`` times a candidate score over its
+median; or the rule the product adopted (corrkit.hypotheses.coarse_rank): among the candidates
+within a tolerance of the best rank, the lowest score wins. Per rule: the mean coarse error, the
+pairs above 50, and how many of those the rule repairs (+) and breaks (-) against the search.
 """
 
 from __future__ import annotations
@@ -75,12 +82,68 @@ def desc_residual(dM: np.ndarray, dN: np.ndarray, q: np.ndarray) -> float:
     return float(((a - b[q]) ** 2).sum(-1).mean() / ref)
 
 
+def _pick(cands: list[dict], key: str | None, weight: float = 0.0, tolerance: float | None = None) -> int:
+    """The candidate a rule selects (see the module docstring)."""
+    emb = np.array([c["embedding"] for c in cands])
+    lap = np.array([c["laplacian"] for c in cands])
+    ok = np.array([c["orientation"] for c in cands]) >= 0.6
+    v = emb / np.median(emb) + lap / np.median(lap)
+    if key is None:
+        return int(np.argmin(np.where(ok, v, v + 100)))
+    score = np.array([c[key] for c in cands])
+    if tolerance is not None:
+        base = np.where(ok, v, v + 100)
+        near = base <= base.min() * (1 + tolerance)
+        return int(np.argmin(np.where(near, score, np.inf)))
+    v = v + weight * score / np.median(score)
+    return int(np.argmin(np.where(ok, v, v + 100)))
+
+
+def report(path: str) -> None:
+    """Print the rule tables (Markdown) of the records in ``path``."""
+    recs = [json.loads(x) for x in open(path) if x.strip()]
+    recs = [r for r in recs if "wks_mid" in r["candidates"][0]]
+
+    def cell(rs, key, **rule) -> str:
+        e = np.array([r["candidates"][_pick(r["candidates"], key, **rule)]["e"] for r in rs])
+        e0 = np.array([r["candidates"][_pick(r["candidates"], None)]["e"] for r in rs])
+        rep, brk = int(((e0 > 0.05) & (e <= 0.05)).sum()), int(((e0 <= 0.05) & (e > 0.05)).sum())
+        return f"{e.mean() * 1e3:.1f}, {int((e > 0.05).sum())} (+{rep} −{brk})"
+
+    n_cross = sum(r["cross"] for r in recs)
+    print(f"{len(recs)} training pairs ({n_cross} across subjects); the search: {cell(recs, None)}\n")
+    weights = (0.5, 1, 2, 3, 4, 6)
+    print("| score added with weight w | " + " | ".join(f"w = {w}" for w in weights) + " |")
+    print("|---|" + "---|" * len(weights))
+    for key in ("wks_lo", "wks_mid", "wks_hi", "hks_lo", "hks_hi", "E_desc", "E_comm", "E_orient", "E_lap"):
+        print(f"| `{key}` | " + " | ".join(cell(recs, key, weight=w) for w in weights) + " |")
+    tols = (0.02, 0.05, 0.1, 0.2, 0.5)
+    print("\n| lowest score within a tolerance of the best rank | " + " | ".join(f"{t}" for t in tols) + " |")
+    print("|---|" + "---|" * len(tols))
+    for key in ("wks_lo", "wks_mid", "wks_hi", "hks_hi", "E_desc"):
+        print(f"| `{key}` | " + " | ".join(cell(recs, key, tolerance=t) for t in tols) + " |")
+    print("\nwithin subjects / across subjects, `wks_mid` within 0.05:",
+          cell([r for r in recs if not r["cross"]], "wks_mid", tolerance=0.05), "/",
+          cell([r for r in recs if r["cross"]], "wks_mid", tolerance=0.05))
+    print("\nselection changes of `wks_mid` within 0.05 (coarse error before -> after):")
+    for r in recs:
+        c = r["candidates"]
+        a, b = _pick(c, None), _pick(c, "wks_mid", tolerance=0.05)
+        if abs(c[a]["e"] - c[b]["e"]) > 0.003 or c[b]["e"] > 0.05:
+            print(f"- {r['pair'][0]}-{r['pair'][1]}: {c[a]['e'] * 1e3:.0f} -> {c[b]['e'] * 1e3:.0f} "
+                  f"(best candidate {min(x['e'] for x in c) * 1e3:.0f})")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("out")
+    ap.add_argument("--report", action="store_true")
     ap.add_argument("--limit", type=int)
     ap.add_argument("--no-geo", action="store_true", help="skip the geodesic scores (the slow part)")
     args = ap.parse_args()
+    if args.report:
+        report(args.out)
+        return
     set_thread_budget(1)
     rest = [p for p in train_pair_set() if p not in FAILS]
     # cross-subject pairs first: the search's failures are all there

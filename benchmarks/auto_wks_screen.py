@@ -8,6 +8,11 @@ same ``C0``); the pairs whose selection changed are re-run with the refiners by
 ``auto_bench_test.py --configs search --only ...``. One JSON line per pair; resumable.
 
     python benchmarks/auto_wks_screen.py OUT.jsonl [--weight W]
+    python benchmarks/auto_wks_screen.py --merge SEARCH_ONLY.jsonl MERGED.jsonl
+
+``--merge`` writes full test records for auto_report.py: each pair's ``off`` block from the records
+before the band term (``search=off`` does not run the search, so it is unchanged) and its ``search``
+block from the ``--configs search`` run of auto_bench_test.py with the band term.
 """
 
 from __future__ import annotations
@@ -43,13 +48,39 @@ def recorded_selection() -> dict[tuple[int, int], str]:
     return out
 
 
+def merge(search_only: Path, merged: Path) -> None:
+    """Full records: the old ``off`` blocks with the new ``search`` blocks (pairs in ``search_only`` only)."""
+    old = {}
+    for path in sorted(RESULTS.glob("auto_test190*.jsonl")):
+        for line in path.read_text().splitlines():
+            if line:
+                r = json.loads(line)
+                old.setdefault(tuple(r["pair"]), r)
+    merged.parent.mkdir(parents=True, exist_ok=True)
+    n = 0
+    with open(merged, "w") as out:
+        for line in search_only.read_text().splitlines():
+            if not line:
+                continue
+            r = json.loads(line)
+            base = old[tuple(r["pair"])]
+            rec = {"pair": r["pair"], "cross": r["cross"],
+                   "settings": {"off": base["settings"]["off"], "search": r["settings"]["search"]}}
+            out.write(json.dumps(rec) + "\n")
+            n += 1
+    print(f"{n} pairs -> {merged}", file=sys.stderr)
+
+
 def main() -> None:
+    if sys.argv[1:2] == ["--merge"]:
+        merge(Path(sys.argv[2]), Path(sys.argv[3]))
+        return
     ap = argparse.ArgumentParser()
     ap.add_argument("out")
-    ap.add_argument("--weight", type=float, default=None, help="WKS_BAND_WEIGHT (default: the product's)")
+    ap.add_argument("--weight", type=float, default=None, help="WKS_BAND_TOLERANCE (default: the product's)")
     args = ap.parse_args()
     if args.weight is not None:
-        hypotheses.WKS_BAND_WEIGHT = args.weight
+        hypotheses.WKS_BAND_TOLERANCE = args.weight
     set_thread_budget(1)
     data = load_dataset("faust_r")
     before = recorded_selection()
@@ -67,7 +98,7 @@ def main() -> None:
             with blas_threads(1):
                 init = initial_map(source, target, None, "fmap", ivals)
             s = init.info["search"]
-            rec = {"pair": [i, j], "weight": hypotheses.WKS_BAND_WEIGHT, "label": s["label"],
+            rec = {"pair": [i, j], "tolerance": hypotheses.WKS_BAND_TOLERANCE, "label": s["label"],
                    "before": before.get((i, j)), "changed": s["label"] != before.get((i, j)),
                    "C0_norm": float(np.linalg.norm(init.C)), "timings": s["timings"], "candidates": s["candidates"]}
             out.write(json.dumps(rec) + "\n")

@@ -9,7 +9,7 @@ reference scores), runs ``search_hypotheses`` of both on FAUST_r training pairs 
 without landmarks, and compares the selected index, every candidate's ``C0``, coarse ``C`` and
 scores; exits with status 1 on any difference.
 
-With ``--band-off`` the new code runs with ``WKS_BAND_WEIGHT = 0`` (the band term not computed) and
+With ``--band-off`` the new code runs with ``WKS_BAND_TOLERANCE = 0`` (the band term not computed) and
 must match the reference bit for bit, scores included. Without it (the product's default, the band
 term on), every candidate's ``C0``, coarse ``C`` and the scores both versions compute must still be
 identical; the combined rank differs by the band term, and the selection is reported (it may change
@@ -41,7 +41,7 @@ argv = [a for a in sys.argv[1:] if a != "--band-off"]
 if band_off:
     import corrkit.hypotheses as _hyp
 
-    _hyp.WKS_BAND_WEIGHT = 0.0
+    _hyp.WKS_BAND_TOLERANCE = 0.0
 ref_hyp, ref_scores = load("_reference_hypotheses", argv[0]), load("_reference_map_scores", argv[1])
 variant = {"w_desc": 1.0, "w_lap": 1e-2, "w_comm": 1.0, "w_orient": 1.0}
 data = load_dataset("faust_r")

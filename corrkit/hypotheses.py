@@ -278,7 +278,7 @@ def ordered_sign_vectors(reference: np.ndarray, count: int) -> list[tuple[int, .
 
 
 def coarse_rank(candidates: list[Candidate], min_orientation: float = 0.6, landmark_weight: float | None = None,
-                landmark_tolerance: float | None = None, band_weight: float | None = None) -> np.ndarray:
+                landmark_tolerance: float | None = None, band_tolerance: float | None = None) -> np.ndarray:
     """Stage-1 score of every candidate (lower is better), from its coarse scores.
 
     The sum of ZoomOut's embedding residual and the Laplacian-commutativity residual, each divided
@@ -295,19 +295,19 @@ def coarse_rank(candidates: list[Candidate], min_orientation: float = 0.6, landm
     the landmark-free one, unchanged. (A hard gate on the residual lost on training,
     ``benchmarks/search_landmarks_study.py``.)
 
-    When the candidates carry a ``wks_band`` score (:func:`corrkit.map_scores.band_residual`),
-    ``band_weight`` (default :data:`WKS_BAND_WEIGHT`) times it over its median is added before the
-    orientation gate: it tells a correct map from the orientation-preserving left-right swap that
-    the low-frequency residuals rank alike (docs/auto_search.md).
+    When the candidates carry a ``wks_band`` score (:func:`corrkit.map_scores.band_residual`), it
+    breaks near-ties: among the candidates whose rank is within ``band_tolerance`` (default
+    :data:`WKS_BAND_TOLERANCE`) of the best one, the lowest band residual wins. Their ranks become
+    ``v_min (1 + band_tolerance * r / r_max)`` (``r`` their band residuals, ``r_max`` the largest
+    among them), so they keep their place before every other candidate and the order among them
+    is the band's. It tells a correct map from the orientation-preserving left-right swap (a turn)
+    that the low-frequency residuals rank alike; applied to all candidates it also picks scrambled
+    maps, so it only decides among near-equals (docs/auto_search.md).
     """
     emb = np.array([c.scores["embedding"] for c in candidates], float)
     lap = np.array([c.scores["laplacian"] for c in candidates], float)
     ori = np.array([c.scores["orientation"] for c in candidates], float)
     value = emb / max(float(np.median(emb)), 1e-300) + lap / max(float(np.median(lap)), 1e-300)
-    if all("wks_band" in c.scores for c in candidates):
-        bw = WKS_BAND_WEIGHT if band_weight is None else band_weight
-        band = np.array([c.scores["wks_band"] for c in candidates], float)
-        value = value + bw * band / max(float(np.median(band)), 1e-300)
     ok = ori >= min_orientation
     if ok.any():
         value = np.where(ok, value, value + np.abs(value).max() + 1.0)
@@ -317,6 +317,13 @@ def coarse_rank(candidates: list[Candidate], min_orientation: float = 0.6, landm
         res = np.array([c.scores["landmarks"] for c in candidates], float)
         excess = np.maximum(res - (1.0 + tol) * res.min(), 0.0)
         value = value + weight * excess / max(float(np.median(res)), 1e-300)
+    if all("wks_band" in c.scores for c in candidates):
+        tol = WKS_BAND_TOLERANCE if band_tolerance is None else band_tolerance
+        band = np.array([c.scores["wks_band"] for c in candidates], float)
+        v_min = float(value.min())
+        near = value <= v_min * (1.0 + tol)
+        r_max = max(float(band[near].max()), 1e-300)
+        value = np.where(near, v_min * (1.0 + tol * band / r_max), value)
     return value
 
 
@@ -359,7 +366,7 @@ def refine_candidates(pair: SampledPair, geom, candidates: list[Candidate], k_en
 def select(candidates: list[Candidate], min_orientation: float = 0.6, **rule) -> int:
     """Index of the best candidate by :func:`coarse_rank` (ties: the first); sets ``score``.
 
-    ``rule``: ``landmark_weight``, ``landmark_tolerance``, ``band_weight`` of :func:`coarse_rank`.
+    ``rule``: ``landmark_weight``, ``landmark_tolerance``, ``band_tolerance`` of :func:`coarse_rank`.
     """
     scores = coarse_rank(candidates, min_orientation, **rule)
     for c, v in zip(candidates, scores, strict=True):
@@ -375,7 +382,7 @@ PRIOR_WEIGHT = 10.0  # weight of the sign prior on the first eigenfunctions' col
 MIN_ORIENTATION = 0.6  # candidates below this orientation score are mirror images
 LANDMARK_WEIGHT = 1.0  # weight of the landmark residual's excess (over its median) in the rank, with landmarks
 LANDMARK_TOLERANCE = 0.1  # residuals within (1 + this) x the smallest count as agreeing (no penalty)
-WKS_BAND_WEIGHT = 0.0  # weight of the WKS band residual (over its median) in the rank; 0 = not computed
+WKS_BAND_TOLERANCE = 0.05  # within (1 + this) x the best rank, the lowest WKS band residual wins; 0 = not computed
 WKS_BAND = (20, 40)  # the middle third of 60 WKS energies on 100 eigenpairs (map_scores.DescriptorBand)
 
 
@@ -426,7 +433,8 @@ def _search(source, target, fit, variant, hypotheses, samples, seed, k_end, k_st
     pair = SampledPair.build(source, target, k_end, samples, seed)
     geom = SampleGeometry.build(pair, distances=False)
     lm = None if landmarks is None or not len(landmarks) else LandmarkGeometry.build(pair, landmarks)
-    band = DescriptorBand.build(pair, band=WKS_BAND) if WKS_BAND_WEIGHT > 0 else None
+    # without landmarks only: the landmark term was chosen without it (benchmarks/search_landmarks_study.py)
+    band = DescriptorBand.build(pair, band=WKS_BAND) if WKS_BAND_TOLERANCE > 0 and lm is None else None
     refine_candidates(pair, geom, candidates, k_end, k_step, lm, band)
     best = select(candidates, min_orientation)
     timings = {"fits": t_fit, "coarse": time.perf_counter() - t}

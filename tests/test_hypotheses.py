@@ -324,7 +324,7 @@ def test_wks_band_prefers_the_planted_map_over_an_orientation_preserving_turn(bo
         cands.append(c)
     without = coarse_rank([Candidate(c.label, c.C0, c.C, c.q, scores={k: v for k, v in c.scores.items()
                                                                       if k != "wks_band"}) for c in cands])
-    with_band = coarse_rank(cands, band_weight=3.0)
+    with_band = coarse_rank(cands, band_tolerance=10.0)  # a wide tolerance: the two are not near-equals here
     assert with_band[1] < with_band[0]
     # the band term is what decides: it moves the turn back by more than the low-frequency scores separate them
     assert with_band[0] - with_band[1] > without[0] - without[1]
