@@ -302,7 +302,9 @@ def coarse_rank(candidates: list[Candidate], min_orientation: float = 0.6, landm
     among them), so they keep their place before every other candidate and the order among them
     is the band's. It tells a correct map from the orientation-preserving left-right swap (a turn)
     that the low-frequency residuals rank alike; applied to all candidates it also picks scrambled
-    maps, so it only decides among near-equals (docs/auto_search.md).
+    maps, so it only decides among near-equals (docs/auto_search.md). When the best candidate's
+    band residual is below :data:`WKS_BAND_FLOOR` (an isometric copy: what is left is the samples'
+    noise, and a symmetric shape's symmetries tie with it), the rank is left as it is.
     """
     emb = np.array([c.scores["embedding"] for c in candidates], float)
     lap = np.array([c.scores["laplacian"] for c in candidates], float)
@@ -317,9 +319,10 @@ def coarse_rank(candidates: list[Candidate], min_orientation: float = 0.6, landm
         res = np.array([c.scores["landmarks"] for c in candidates], float)
         excess = np.maximum(res - (1.0 + tol) * res.min(), 0.0)
         value = value + weight * excess / max(float(np.median(res)), 1e-300)
-    if all("wks_band" in c.scores for c in candidates):
+    band = np.array([c.scores.get("wks_band", np.nan) for c in candidates], float)
+    # a best map that keeps the band at the samples' noise level (an isometric copy) needs no tie-break
+    if not np.isnan(band).any() and band[int(np.argmin(value))] >= WKS_BAND_FLOOR:
         tol = WKS_BAND_TOLERANCE if band_tolerance is None else band_tolerance
-        band = np.array([c.scores["wks_band"] for c in candidates], float)
         v_min = float(value.min())
         near = value <= v_min * (1.0 + tol)
         r_max = max(float(band[near].max()), 1e-300)
@@ -383,6 +386,7 @@ MIN_ORIENTATION = 0.6  # candidates below this orientation score are mirror imag
 LANDMARK_WEIGHT = 1.0  # weight of the landmark residual's excess (over its median) in the rank, with landmarks
 LANDMARK_TOLERANCE = 0.1  # residuals within (1 + this) x the smallest count as agreeing (no penalty)
 WKS_BAND_TOLERANCE = 0.05  # within (1 + this) x the best rank, the lowest WKS band residual wins; 0 = not computed
+WKS_BAND_FLOOR = 0.01  # ... unless the best candidate's band residual is below this (noise: an isometric copy)
 WKS_BAND = (20, 40)  # the middle third of 60 WKS energies on 100 eigenpairs (map_scores.DescriptorBand)
 
 

@@ -328,3 +328,27 @@ def test_wks_band_prefers_the_planted_map_over_an_orientation_preserving_turn(bo
     assert with_band[1] < with_band[0]
     # the band term is what decides: it moves the turn back by more than the low-frequency scores separate them
     assert with_band[0] - with_band[1] > without[0] - without[1]
+
+
+def test_wks_band_breaks_only_near_ties_of_the_rank():
+    from corrkit.hypotheses import Candidate, coarse_rank, select
+
+    def cands(with_band: bool):
+        # ranks (emb/median + lap/median): 2.0, 2.04, 2.6 and a gated mirror image; band: worst for the first
+        rows = [(1.0, 1.0, 0.9, 0.5), (1.02, 1.02, 0.9, 0.2), (1.3, 1.3, 0.9, 0.1), (0.5, 0.5, 0.1, 0.05)]
+        out = []
+        for emb, lap, ori, band in rows:
+            scores = {"embedding": emb, "laplacian": lap, "orientation": ori}
+            if with_band:
+                scores["wks_band"] = band
+            out.append(Candidate("c", np.eye(2), scores=scores))
+        return out
+
+    assert select(cands(False)) == 0
+    # within 5 % of the best rank the lower band residual wins; the third (30 % behind) and the
+    # mirror image (below the orientation gate), with lower band residuals still, do not
+    assert select(cands(True), band_tolerance=0.05) == 1
+    v = coarse_rank(cands(True), band_tolerance=0.05)
+    assert v[1] < v[0] < v[2] < v[3]
+    assert select(cands(True), band_tolerance=0.0) == 0  # no tolerance: the rank of before
+    assert select(cands(True), band_tolerance=0.5) == 2
