@@ -1,6 +1,6 @@
 """Issue 16: the time the hypothesis search adds to the initial map of a 5k-vertex pair.
 
-    python benchmarks/auto_search_time.py [--pair 4,15] [--repeats 5]
+    python benchmarks/auto_search_time.py [--pair 4,15] [--repeats 5] [--band]
 
 In one process, on one thread (corrkit.threads): the eigenbases are computed first (not timed), then
 ``descriptor_fmap`` with ``search=off`` and with ``search=on`` alternate ``--repeats`` times on the
@@ -8,6 +8,8 @@ same FAUST_r training pair. Prints the median of each, the added seconds (median
 differences), the ratio, and the search's own stages (its sign fits and its coarse refinements).
 Wall-clock and process CPU seconds are both shown: on a shared, oversubscribed machine the CPU
 seconds of this single-threaded process are the closer estimate of the wall time on an idle one.
+``--band`` also times ``search=on`` without the WKS band tie-break (``WKS_BAND_TOLERANCE = 0``) in
+the same loop, for the band's own cost.
 """
 
 import argparse
@@ -22,6 +24,7 @@ from corrkit.threads import blas_threads, set_thread_budget
 ap = argparse.ArgumentParser()
 ap.add_argument("--pair", default="4,15")
 ap.add_argument("--repeats", type=int, default=5)
+ap.add_argument("--band", action="store_true")
 args = ap.parse_args()
 set_thread_budget(1)
 i, j = (int(x) for x in args.pair.split(","))
@@ -31,7 +34,7 @@ M, N = data.load(f"tr_reg_{i:03d}"), data.load(f"tr_reg_{j:03d}")
 for s in (M, N):
     s.eigenbasis(100)
 print(f"load average at start: {os.getloadavg()[0]:.1f} ({os.cpu_count()} cores)")
-off, on, cpu_off, cpu_on, stages = [], [], [], [], []
+off, on, cpu_off, cpu_on, stages, noband = [], [], [], [], [], []
 with blas_threads(1):
     descriptor_fmap(M, N, None, search="off")  # descriptors and operators cached per shape afterwards
     for _ in range(args.repeats):
@@ -44,7 +47,19 @@ with blas_threads(1):
         on.append(time.perf_counter() - t)
         cpu_on.append(time.process_time() - c)
         stages.append(init.info["search"]["timings"])
+        if args.band:
+            import corrkit.hypotheses as hyp
+
+            tol, hyp.WKS_BAND_TOLERANCE = hyp.WKS_BAND_TOLERANCE, 0.0
+            t = time.perf_counter()
+            descriptor_fmap(M, N, None, search="on")
+            noband.append(time.perf_counter() - t)
+            hyp.WKS_BAND_TOLERANCE = tol
 added = [b - a for a, b in zip(off, on, strict=True)]
+if noband:
+    band_cost = [b - a for a, b in zip(noband, on, strict=True)]
+    print(f"search=on without the WKS band: median {statistics.median(noband):.2f} s; the band adds "
+          f"{statistics.median(band_cost):.3f} s (median of the per-repeat differences)")
 print(f"pair {i}-{j} ({M.n_vertices}, {N.n_vertices} vertices), {args.repeats} repeats, 1 thread")
 print(f"search=off  median {statistics.median(off):.2f} s")
 print(f"search=on   median {statistics.median(on):.2f} s  (ratio {statistics.median(on) / statistics.median(off):.2f})")

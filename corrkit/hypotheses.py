@@ -387,7 +387,8 @@ LANDMARK_WEIGHT = 1.0  # weight of the landmark residual's excess (over its medi
 LANDMARK_TOLERANCE = 0.1  # residuals within (1 + this) x the smallest count as agreeing (no penalty)
 WKS_BAND_TOLERANCE = 0.05  # within (1 + this) x the best rank, the lowest WKS band residual wins; 0 = not computed
 WKS_BAND_FLOOR = 0.01  # ... unless the best candidate's band residual is below this (noise: an isometric copy)
-WKS_BAND = (20, 40)  # the middle third of 60 WKS energies on 100 eigenpairs (map_scores.DescriptorBand)
+WKS_BAND = (20, 40)  # the middle third of 60 WKS energies (map_scores.DescriptorBand) ...
+WKS_BAND_EIGENPAIRS = 100  # ... on at most this many eigenpairs (those in memory; at least the search's k_end)
 
 
 def search_hypotheses(source, target, fit: DescriptorFit, variant: dict, hypotheses: int = 32,
@@ -438,7 +439,11 @@ def _search(source, target, fit, variant, hypotheses, samples, seed, k_end, k_st
     geom = SampleGeometry.build(pair, distances=False)
     lm = None if landmarks is None or not len(landmarks) else LandmarkGeometry.build(pair, landmarks)
     # without landmarks only: the landmark term was chosen without it (benchmarks/search_landmarks_study.py)
-    band = DescriptorBand.build(pair, band=WKS_BAND) if WKS_BAND_TOLERANCE > 0 and lm is None else None
+    band = None
+    if WKS_BAND_TOLERANCE > 0 and lm is None:
+        # the eigenpairs the shapes already hold (the descriptors' 100 by default), never a new solve
+        held = min(source.eigenpairs_in_memory, target.eigenpairs_in_memory)
+        band = DescriptorBand.build(pair, k=min(WKS_BAND_EIGENPAIRS, max(pair.k, held)), band=WKS_BAND)
     refine_candidates(pair, geom, candidates, k_end, k_step, lm, band)
     best = select(candidates, min_orientation)
     timings = {"fits": t_fit, "coarse": time.perf_counter() - t}
