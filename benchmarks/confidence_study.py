@@ -40,8 +40,13 @@ def _pair_name(spec) -> str:
     return spec if isinstance(spec, str) else f"{spec[0]:03d}-{spec[1]:03d}"
 
 
+#: Version of the stored signals: 2 = 128 distortion anchors and the residual signal (1: 64 anchors).
+FEATURE_VERSION = 2
+
+
 def feature_file(method: str, set_name: str, pair: str, setting: str) -> Path:
-    return store_dir(method, set_name) / f"{pair}__{setting}__features.npz"
+    suffix = "" if FEATURE_VERSION == 1 else f"_v{FEATURE_VERSION}"
+    return store_dir(method, set_name) / f"{pair}__{setting}__features{suffix}.npz"
 
 
 def compute_features(set_name: str, method: str, settings: list[str]) -> None:
@@ -181,11 +186,17 @@ def fit(method: str, settings: list[str], times: list[float], combos: list[list[
                 recs.append((-z, err))
                 i += len(verts)
             sc = scores(recs)
+            # the same fit scored on the one-subject pairs (like the faust45 test set) and the cross-subject ones
+            intra = set(pair_set("train_intra"))
+            sub = {name: scores([r for r, (spec, *_) in zip(recs, data, strict=True) if (spec in intra) == want])
+                   for name, want in (("intra", True), ("inter", False))}
             report["fits"].append({"time": t, "signals": combo, "intercept": c0,
-                                   "coefficients": dict(zip(combo, map(float, c), strict=True)), **sc})
+                                   "coefficients": dict(zip(combo, map(float, c), strict=True)), **sc,
+                                   "subsets": sub})
             print(f"t={t:g} fit {'+'.join(combo):40s} spearman pair {sc['spearman_pair']:.3f} pooled "
-                  f"{sc['spearman_pooled']:.3f} auroc {sc['auroc']:.3f}  c0={c0:.3f} c={np.round(c, 3).tolist()}",
-                  flush=True)
+                  f"{sc['spearman_pooled']:.3f} auroc {sc['auroc']:.3f}  c0={c0:.3f} c={np.round(c, 3).tolist()}"
+                  f"  intra {sub['intra']['spearman_pooled']:.3f}/{sub['intra']['spearman_pair']:.3f}/"
+                  f"{sub['intra']['auroc']:.3f}", flush=True)
     if json_out:
         Path(json_out).write_text(json.dumps(report, indent=1))
 
@@ -230,9 +241,10 @@ def main(argv: list[str] | None = None) -> int:
     f.add_argument("set")
     g = sub.add_parser("fit")
     g.add_argument("--times", default="0,0.0003,0.001,0.003,0.01")
-    g.add_argument("--combos", default="distortion;distortion,stretch;distortion_untrusted,stretch;"
-                   "distortion,stretch,cycle;"
-                   "distortion,stretch,cycle,entropy;distortion,stretch,cycle,entropy,instability")
+    g.add_argument("--combos", default="distortion;residual;distortion,stretch;distortion,residual;"
+                   "distortion_untrusted,residual;distortion,residual,stretch;distortion,residual,stretch,cycle;"
+                   "distortion,residual,cycle,entropy,spread,descriptor;"
+                   "distortion,residual,stretch,cycle,entropy,spread,descriptor,instability")
     g.add_argument("--json")
     e = sub.add_parser("evaluate")
     e.add_argument("set")

@@ -13,6 +13,11 @@ grows where the map is wrong:
   distortion; far ones catch a misplaced region even where the map is locally smooth (an arm
   mapped onto the other arm). Only trusted anchors count (:data:`TRUST_FACTOR`): a misplaced
   anchor would make every vertex look distorted;
+- ``residual``: how badly the functional map ``C`` predicts j's match, ``|Phi_N(j) C - Phi_M(p2p[j])|
+  / |Phi_M(p2p[j])|`` (spectral coefficients of the unit-area shapes). Where the map is right, the
+  pointwise map and its functional map agree; a region whose match the low-frequency map cannot
+  explain (a misplaced or sliding region, or a pointwise step that disagreed with ``C``) gets a
+  large residual;
 - ``stretch``: local metric distortion, ``log max(1, max_e |p2p(e)|_M / |e|_N)`` over the target
   edges e at j (a tear in the map; 0 for an isometry);
 - ``cycle``: forward/backward disagreement, ``|x_j - x_q(p2p[j])|_N`` with ``q`` the backward map
@@ -37,9 +42,10 @@ from dataclasses import dataclass
 import numpy as np
 
 #: Signals of :func:`confidence_features`, in the order of :data:`MODEL`'s coefficients.
-FEATURES = ("distortion", "stretch", "cycle", "entropy", "spread", "descriptor", "instability")
-#: Anchors of the distortion signal (farthest-point samples of the target).
-ANCHORS = 64
+FEATURES = ("distortion", "residual", "stretch", "cycle", "entropy", "spread", "descriptor", "instability")
+#: Anchors of the distortion signal (farthest-point samples of the target). 128 against 64 raised the
+#: training Spearman of the model from 0.487 to 0.498 (256: 0.499) at twice the geodesic solves.
+ANCHORS = 128
 #: Offset of the distortion signal's relative deviation, in units of sqrt(area).
 DISTORTION_OFFSET = 0.01
 #: Heat-diffusion time of the smoothing, in units of area (t = SMOOTH_TIME * area).
@@ -67,12 +73,12 @@ class ConfidenceModel:
 
 
 #: The fitted model (see the module docstring); refitted by ``benchmarks/confidence_study.py fit``.
-#: On the 24 training pairs (automatic setting, IFM maps), smoothing time 3e-3, with the anchor
-#: trust test: Spearman 0.448 pooled over vertices (0.366 per pair), AUROC 0.810; without it
-#: (every anchor trusted) 0.427 / 0.353 / 0.786. Adding the cycle, coupling and descriptor signals
-#: raised the AUROC to 0.832 but lowered the Spearman (0.437), and costs a Sinkhorn solve and WKS
-#: per call (docs/correction.md).
-MODEL = ConfidenceModel(-1.785, {"distortion": -2.778, "stretch": -0.596})
+#: On the 24 training pairs (automatic setting, IFM maps), smoothing time 3e-3: Spearman 0.498 pooled
+#: over vertices (0.416 per pair), AUROC 0.830. The model before (distortion at 64 anchors and
+#: stretch) scored 0.448 / 0.366 / 0.810; stretch, the descriptor-flatness and cycle, coupling and
+#: descriptor signals add at most 0.003 to this one (``benchmarks/confidence_signals_study.py``,
+#: docs/correction.md).
+MODEL = ConfidenceModel(-1.725, {"distortion": -2.223, "residual": -1.390})
 
 
 def _edges(faces: np.ndarray) -> np.ndarray:
@@ -126,6 +132,21 @@ def distortion_signal(source, target, p2p: np.ndarray, anchors: np.ndarray, offs
         if keep.any():
             rel = rel[keep]
     return rel.max(axis=0)
+
+
+def residual_signal(source, target, p2p: np.ndarray, C: np.ndarray) -> np.ndarray:
+    """``|Phi_N(j) C - Phi_M(p2p[j])| / |Phi_M(p2p[j])|`` ``(n,)``: how far j's match is from ``C``'s prediction.
+
+    ``C (k_N, k_M)`` maps source coefficients to target ones (``Pi Phi_M ~ Phi_N C``), so row j of
+    ``Phi_N C`` is where ``C`` expects j's match in the source's spectral embedding. Both embeddings
+    are of the unit-area shapes (scale-invariant); ``|Phi_M(i)| >= 1`` (the constant eigenfunction is
+    1 on a unit-area shape), so the ratio is always defined. 0 for an exact map whose ``C`` is exact.
+    """
+    kN, kM = C.shape
+    _, phi_M = source.eigenbasis(kM)
+    _, phi_N = target.eigenbasis(kN)
+    matched = phi_M[p2p, :kM]
+    return np.linalg.norm(phi_N[:, :kN] @ C - matched, axis=1) / np.maximum(np.linalg.norm(matched, axis=1), 1e-12)
 
 
 def backward_map(C: np.ndarray, phi_M: np.ndarray, phi_N: np.ndarray) -> np.ndarray:
@@ -218,7 +239,8 @@ def confidence_features(source, target, p2p: np.ndarray, C: np.ndarray | None = 
                         which: Sequence[str] = FEATURES) -> dict[str, np.ndarray]:
     """The raw signals ``{name: (n,)}`` of the module docstring (``which`` of :data:`FEATURES`).
 
-    ``C`` is needed by ``cycle``, ``entropy`` and ``spread`` (None: fitted to ``p2p`` at size 50);
+    ``C`` is needed by ``residual``, ``cycle``, ``entropy`` and ``spread`` (None: fitted to ``p2p``
+    at size 50);
     ``landmarks`` ``(l, 2)`` join the anchors; ``history`` holds earlier dense maps.
     """
     p2p = np.asarray(p2p, dtype=np.int64)
@@ -226,7 +248,7 @@ def confidence_features(source, target, p2p: np.ndarray, C: np.ndarray | None = 
         raise ValueError(f"p2p must have one entry per target vertex ({target.n_vertices}), got {p2p.shape}")
     if (p2p < 0).any() or (p2p >= source.n_vertices).any():
         raise ValueError("p2p refers to source vertices that do not exist")
-    if C is None and ({"cycle", "entropy", "spread"} & set(which)):
+    if C is None and ({"residual", "cycle", "entropy", "spread"} & set(which)):
         from .maps import p2p_to_fmap
 
         k = min(50, source.n_vertices, target.n_vertices)
@@ -236,6 +258,8 @@ def confidence_features(source, target, p2p: np.ndarray, C: np.ndarray | None = 
         pinned = None if landmarks is None or not len(landmarks) else np.asarray(landmarks)[:, 1]
         out["distortion"] = distortion_signal(source, target, p2p, target_anchors(target, ANCHORS, landmarks),
                                               pinned=pinned)
+    if "residual" in which:
+        out["residual"] = residual_signal(source, target, p2p, C)
     if "stretch" in which:
         out["stretch"] = stretch_signal(source, target, p2p)
     if "cycle" in which:

@@ -11,6 +11,7 @@ from corrkit.confidence import (
     confidence_features,
     distortion_signal,
     map_confidence,
+    residual_signal,
     stretch_signal,
 )
 from corrkit.constraints import landmark_distances
@@ -59,6 +60,7 @@ def test_an_exact_isometry_is_reliable_everywhere(pair):
     assert set(feats) == set(FEATURES)
     assert np.abs(feats["distortion"]).max() < 1e-9  # same mesh: geodesics are preserved exactly
     assert np.abs(feats["stretch"]).max() < 1e-9  # every edge keeps its length
+    assert np.abs(feats["residual"]).max() < 1e-6  # the exact C predicts every match
     assert np.abs(feats["cycle"]).max() < 1e-9  # the backward map of the exact C inverts it
     conf = map_confidence(M, N, perm, C)
     assert conf.min() > 0.9
@@ -87,6 +89,26 @@ def test_the_distortion_signal_finds_a_locally_rigid_but_misplaced_region(pair):
     untrusted = distortion_signal(M, N, p2p, np.arange(0, N.n_vertices, 23), trust=None)
     assert np.median(untrusted[rest]) > 10 * np.median(sig[rest]) + 0.1
     assert np.median(stretch_signal(M, N, p2p)[wrong]) < 0.15  # locally it is nearly an isometry (8 % stretch)
+
+
+def test_the_residual_signal_finds_matches_their_functional_map_does_not_explain(pair):
+    M, N, perm = pair
+    p2p, wrong = _planted(M, N, perm)
+    rest = np.setdiff1d(np.arange(N.n_vertices), wrong)
+    # the functional map of the exact correspondence: the planted matches are half way round the
+    # torus from where it puts them, the others exactly where it puts them
+    C_true = p2p_to_fmap(perm, M.eigenbasis(30)[1], N.eigenbasis(30)[1], N.mass)
+    res = residual_signal(M, N, p2p, C_true)
+    assert np.abs(res[rest]).max() < 1e-6
+    assert res[wrong].min() > 0.05
+    # the functional map fitted to the planted map itself: 30 eigenfunctions cannot follow the jump
+    # in and out of the disc, so the residual still singles out the wrong region
+    C_fit = p2p_to_fmap(p2p, M.eigenbasis(30)[1], N.eigenbasis(30)[1], N.mass)
+    res_fit = residual_signal(M, N, p2p, C_fit)
+    assert np.median(res_fit[wrong]) > 2 * np.median(res_fit[rest])
+    # scale-invariant: the unit-area eigenbases do not change when either mesh is scaled
+    M2, N2, _ = _pair(scale_M=0.2, scale_N=3.0)
+    np.testing.assert_allclose(residual_signal(M2, N2, p2p, C_fit), res_fit, atol=1e-6)
 
 
 def test_confidence_is_in_the_unit_interval_for_any_map(pair):
