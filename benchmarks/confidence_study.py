@@ -11,11 +11,13 @@ Reads the maps stored by ``benchmarks/correction_maps.py``, computes every raw s
 - ``evaluate SET``: score :func:`corrkit.confidence.map_confidence` (the product's model) against
   the true error: Spearman rank correlation of (1 - confidence) with the geodesic error, per pair
   (mean over pairs) and pooled over all vertices, and the AUROC of (1 - confidence) for detecting
-  vertices with error > 0.05 sqrt(area) (pooled).
+  vertices with error > 0.05 sqrt(area) (pooled);
+- ``cost SET``: seconds per confidence call, the product's model against the previous one.
 
     python benchmarks/confidence_study.py features train --method ifm
     python benchmarks/confidence_study.py fit --method ifm --json benchmarks/results/confidence_fit.json
     python benchmarks/confidence_study.py evaluate faust45 --method ifm --settings auto
+    python benchmarks/confidence_study.py cost faust45 --pairs 10
 """
 
 from __future__ import annotations
@@ -234,6 +236,49 @@ def evaluate(set_name: str, method: str, settings: list[str], json_out: str | No
     return result
 
 
+#: The model before the residual signal (64 anchors, distortion + stretch), for the cost comparison.
+PREVIOUS = (64, {"distortion": -2.778, "stretch": -0.596}, -1.785)
+
+
+def cost(set_name: str, method: str, pairs: int, json_out: str | None) -> dict:
+    """Seconds per :func:`map_confidence` call, the product's model against :data:`PREVIOUS`, in one process.
+
+    For each of the first ``pairs`` stored automatic-setting maps, both models run on freshly loaded
+    shapes (``first``: the target's anchor distances are solved too) and then on an earlier map of
+    the same run on the same shapes (``again``: the target's rows and smoother cached, the source's
+    rows solved for the new anchor images, as after an edit in the app's session); the order of
+    the two models alternates per pair so the machine's load affects both alike.
+    """
+    import corrkit.confidence as cf
+
+    product = (cf.ANCHORS, dict(cf.MODEL.coefficients), cf.MODEL.intercept)
+    times: dict = {"product": {"first": [], "again": []}, "previous": {"first": [], "again": []}}
+    for i, spec in enumerate(pair_set(set_name)[:pairs]):
+        maps = load_maps(method, set_name, _pair_name(spec), "auto")
+        if maps is None:
+            continue
+        order = [("product", product), ("previous", PREVIOUS)]
+        for label, (anchors, coefficients, intercept) in order[::1 if i % 2 == 0 else -1]:
+            p = load_pair(spec)
+            cf.ANCHORS = anchors
+            model = cf.ConfidenceModel(intercept, coefficients)
+            earlier = maps["history"][0] if len(maps["history"]) > 1 else maps["p2p"]
+            for key, p2p in (("first", maps["p2p"]), ("again", earlier)):
+                t = time.perf_counter()
+                cf.map_confidence(p.source, p.target, p2p, maps["C"], model=model)
+                times[label][key].append(time.perf_counter() - t)
+        cf.ANCHORS = product[0]
+        print(f"{_pair_name(spec)}: " + ", ".join(f"{k} {v['first'][-1]:.2f}/{v['again'][-1]:.2f} s"
+                                                for k, v in times.items()), flush=True)
+    out = {k: {key: float(np.median(v)) for key, v in d.items()} for k, d in times.items()}
+    out["pairs"] = len(times["product"]["first"])
+    print(f"median seconds (first call / again): product {out['product']['first']:.2f} / "
+          f"{out['product']['again']:.2f}, previous {out['previous']['first']:.2f} / {out['previous']['again']:.2f}")
+    if json_out:
+        Path(json_out).write_text(json.dumps(out, indent=1))
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     sub = ap.add_subparsers(dest="command", required=True)
@@ -249,7 +294,11 @@ def main(argv: list[str] | None = None) -> int:
     e = sub.add_parser("evaluate")
     e.add_argument("set")
     e.add_argument("--json")
-    for p in (f, g, e):
+    c = sub.add_parser("cost")
+    c.add_argument("set")
+    c.add_argument("--pairs", type=int, default=10)
+    c.add_argument("--json")
+    for p in (f, g, e, c):
         p.add_argument("--method", default="ifm")
         p.add_argument("--settings", default="auto,landmarks")
         p.add_argument("--threads", type=int, default=1)
@@ -263,6 +312,8 @@ def main(argv: list[str] | None = None) -> int:
     elif args.command == "fit":
         fit(args.method, settings, [float(t) for t in args.times.split(",")],
             [c.split(",") for c in args.combos.split(";")], args.json)
+    elif args.command == "cost":
+        cost(args.set, args.method, args.pairs, args.json)
     else:
         evaluate(args.set, args.method, settings, args.json)
     return 0

@@ -11,7 +11,10 @@ placements:
   and the landmarks already placed; no ground truth is used to choose);
 - ``random``: a target vertex drawn uniformly (seeded per pair), not already a landmark;
 - ``fps``: farthest-point order on the target (:func:`corrkit.geometry.farthest_point_sampling`,
-  seed 0): a fixed, well-spread order.
+  seed 0): a fixed, well-spread order;
+- ``oracle`` (study only, not a user's option): the suggestion rule of :mod:`corrkit.suggest` fed
+  with the TRUE per-vertex error of the current map instead of the confidence (uncertainty
+  ``min(error / 0.05, 1)``), i.e. what suggestions could gain with a perfect confidence.
 
 Sets: ``faust45`` (the 45 test pairs among FAUST_r 80-89), ``cross20`` (20 cross-subject test pairs,
 ``correction_common.CROSS20``), ``cat_lion`` (source cat, target lion, ``lion2cat`` ground truth),
@@ -39,7 +42,9 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from correction_common import load_pair, pair_set, select  # noqa: E402
 
-PLACEMENTS = ("suggested", "random", "fps")
+PLACEMENTS = ("suggested", "random", "fps", "oracle")
+#: The oracle's uncertainty is the true error over this (sqrt(area) units), clipped to 1.
+ORACLE_BAD = 0.05
 
 
 def _done(path: Path) -> set[tuple]:
@@ -95,6 +100,11 @@ def run_pair(pair, placements, clicks: int, stage: str, refine_params: dict, see
             taken = {t for _, t in landmarks}
             if placement == "suggested":
                 j = int(session.suggestions(result, 1)[0])
+            elif placement == "oracle":
+                verts, err = pair.vertex_errors(result.p2p)
+                conf = np.ones(n)
+                conf[verts] = 1.0 - np.minimum(err / ORACLE_BAD, 1.0)
+                j = int(session.suggestions(result, 1, confidence=conf)[0])
             elif placement == "random":
                 j = int(rng.integers(n))
                 while j in taken:
@@ -234,7 +244,7 @@ def main(argv: list[str] | None = None) -> int:
     r = sub.add_parser("run")
     r.add_argument("sets", nargs="+")
     r.add_argument("--out", type=Path, default=Path("benchmarks/results/simulated_user.jsonl"))
-    r.add_argument("--placements", default=",".join(PLACEMENTS))
+    r.add_argument("--placements", default="suggested,random,fps")
     r.add_argument("--clicks", type=int, default=8)
     r.add_argument("--stage", choices=("fast", "full"), default="full")
     r.add_argument("--set", action="append", default=[], metavar="NAME=VALUE", help="refiner parameter")

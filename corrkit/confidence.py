@@ -30,7 +30,9 @@ grows where the map is wrong:
 :func:`map_confidence` smooths them over the target (heat diffusion, so a region's signal reaches
 all of it) and combines them by a logistic model, ``P(error <= 0.05 sqrt(area))``, whose
 coefficients were fitted on FAUST_r training pairs (shapes 0-79) in the automatic setting
-(``benchmarks/confidence_study.py``, ``benchmarks/confidence_trust_study.py``; docs/correction.md).
+(``benchmarks/confidence_study.py``, ``benchmarks/confidence_signals_study.py``,
+``benchmarks/confidence_trust_study.py``; docs/correction.md). The model uses ``distortion`` and
+``residual``; the other signals lost on training and stay for studies.
 """
 
 from __future__ import annotations
