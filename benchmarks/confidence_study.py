@@ -203,9 +203,24 @@ def fit(method: str, settings: list[str], times: list[float], combos: list[list[
         Path(json_out).write_text(json.dumps(report, indent=1))
 
 
-def evaluate(set_name: str, method: str, settings: list[str], json_out: str | None) -> dict:
-    """Score the product's :func:`corrkit.confidence.map_confidence` on the stored maps of ``set_name``."""
-    from corrkit.confidence import map_confidence
+#: The model before the residual signal (64 anchors, distortion + stretch), for the cost comparison.
+PREVIOUS = (64, {"distortion": -2.778, "stretch": -0.596}, -1.785)
+
+
+def evaluate(set_name: str, method: str, settings: list[str], json_out: str | None, previous: bool = False) -> dict:
+    """Score the product's :func:`corrkit.confidence.map_confidence` on the stored maps of ``set_name``.
+
+    ``previous``: score :data:`PREVIOUS` (the model before the residual signal) instead.
+    """
+    import corrkit.confidence as cf
+
+    model = None
+    if previous:
+        cf.ANCHORS = PREVIOUS[0]
+        model = cf.ConfidenceModel(PREVIOUS[2], PREVIOUS[1])
+
+    def map_confidence(*args):
+        return cf.map_confidence(*args, model=model)
 
     result = {"set": set_name, "method": method, "settings": {}}
     for setting in settings:
@@ -234,10 +249,6 @@ def evaluate(set_name: str, method: str, settings: list[str], json_out: str | No
     if json_out:
         Path(json_out).write_text(json.dumps(result, indent=1))
     return result
-
-
-#: The model before the residual signal (64 anchors, distortion + stretch), for the cost comparison.
-PREVIOUS = (64, {"distortion": -2.778, "stretch": -0.596}, -1.785)
 
 
 def cost(set_name: str, method: str, pairs: int, json_out: str | None) -> dict:
@@ -294,6 +305,7 @@ def main(argv: list[str] | None = None) -> int:
     e = sub.add_parser("evaluate")
     e.add_argument("set")
     e.add_argument("--json")
+    e.add_argument("--previous", action="store_true", help="score the model before the residual signal")
     c = sub.add_parser("cost")
     c.add_argument("set")
     c.add_argument("--pairs", type=int, default=10)
@@ -315,7 +327,7 @@ def main(argv: list[str] | None = None) -> int:
     elif args.command == "cost":
         cost(args.set, args.method, args.pairs, args.json)
     else:
-        evaluate(args.set, args.method, settings, args.json)
+        evaluate(args.set, args.method, settings, args.json, args.previous)
     return 0
 
 

@@ -260,6 +260,8 @@ def main(argv: list[str] | None = None) -> int:
     r.add_argument("--only", default="", help="comma-separated pair names (e.g. 083-087,cat_lion): only these")
     r.add_argument("--no-landmark-rank", action="store_true", help="study only: the hypothesis search ranks "
                    "without its landmark term (corrkit.hypotheses.LANDMARK_WEIGHT = 0, no margin), as before")
+    r.add_argument("--suggest-radius", type=float, help="study only: the suggestions' length scale "
+                   "(corrkit.suggest.RADIUS, sqrt(area) units) for this run")
     p = sub.add_parser("report")
     p.add_argument("records", type=Path)
     p.add_argument("--config")
@@ -278,6 +280,13 @@ def main(argv: list[str] | None = None) -> int:
             import corrkit.hypotheses
 
             corrkit.hypotheses.LANDMARK_WEIGHT = 0.0
+        if args.suggest_radius is not None:
+            import functools
+
+            import corrkit.suggest
+
+            corrkit.suggest.suggest_landmarks = functools.partial(corrkit.suggest.suggest_landmarks,
+                                                                  radius=args.suggest_radius)
         params = dict(item.split("=", 1) for item in args.set)
         run(args.sets, args.out, args.placements.split(","), args.clicks, args.stage, params, args.seed,
             args.warm_start, args.config, args.limit, tuple(int(c) for c in args.full_at.split(",") if c),
