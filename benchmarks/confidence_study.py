@@ -18,6 +18,7 @@ Reads the maps stored by ``benchmarks/correction_maps.py``, computes every raw s
     python benchmarks/confidence_study.py fit --method ifm --json benchmarks/results/confidence_fit.json
     python benchmarks/confidence_study.py evaluate faust45 --method ifm --settings auto
     python benchmarks/confidence_study.py cost faust45 --pairs 10
+    python benchmarks/confidence_study.py cost-large --size 50000
 """
 
 from __future__ import annotations
@@ -290,6 +291,56 @@ def cost(set_name: str, method: str, pairs: int, json_out: str | None) -> dict:
     return out
 
 
+def cost_large(size: int, json_out: str | None) -> dict:
+    """Seconds per confidence call at ``size`` target vertices, the product's model against :data:`PREVIOUS`.
+
+    FAUST_r 080 (5k) -> 081 remeshed to about ``size`` vertices (``benchmarks/scale.py``'s remesher,
+    cached); the map is the stored faust45 IFM map of 080 -> 081 carried to the remeshed target by
+    nearest vertex, and the second call takes the run's earliest stored map the same way. No
+    ``C`` is passed (the residual fits one at size 50), so a call does a little more than in a
+    session. ``first``: fresh shapes (solvers factorised, the target's anchor rows solved);
+    ``again``: the other map on the same shapes.
+    """
+    import warnings
+
+    from scale import remeshed
+    from scipy.spatial import cKDTree
+
+    import corrkit.confidence as cf
+    from corrkit.datasets import load_dataset, resolve_dataset
+    from corrkit.errors import ShapeWarning
+    from corrkit.shape import Shape
+
+    maps = load_maps("ifm", "faust45", "080-081", "auto")
+    if maps is None:
+        raise SystemExit("run benchmarks/correction_maps.py faust45 --settings auto first")
+    data = load_dataset("faust_r", cache_shapes=False)
+    small = data.load("tr_reg_081")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ShapeWarning)
+        big = Shape.load(remeshed(resolve_dataset("faust_r") / "tr_reg_081.off", size))
+    nearest = cKDTree(small.vertices).query(big.vertices)[1]
+    first_map, earlier = maps["p2p"][nearest], maps["history"][0][nearest]
+    product = (cf.ANCHORS, dict(cf.MODEL.coefficients), cf.MODEL.intercept)
+    out: dict = {"target_vertices": big.n_vertices}
+    for label, (anchors, coefficients, intercept) in (("product", product), ("previous", PREVIOUS)):
+        source, target = data.load("tr_reg_080"), Shape(big.vertices, big.faces)
+        for shape in (source, target):
+            shape.eigenbasis(100)
+        cf.ANCHORS = anchors
+        model = cf.ConfidenceModel(intercept, coefficients)
+        out[label] = {}
+        for key, p2p in (("first", first_map), ("again", earlier)):
+            t = time.perf_counter()
+            cf.map_confidence(source, target, p2p, None, model=model)
+            out[label][key] = time.perf_counter() - t
+        print(f"{label}: first {out[label]['first']:.2f} s, again {out[label]['again']:.2f} s", flush=True)
+    cf.ANCHORS = product[0]
+    if json_out:
+        Path(json_out).write_text(json.dumps(out, indent=1))
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     sub = ap.add_subparsers(dest="command", required=True)
@@ -310,7 +361,10 @@ def main(argv: list[str] | None = None) -> int:
     c.add_argument("set")
     c.add_argument("--pairs", type=int, default=10)
     c.add_argument("--json")
-    for p in (f, g, e, c):
+    large = sub.add_parser("cost-large")
+    large.add_argument("--size", type=int, default=50000)
+    large.add_argument("--json")
+    for p in (f, g, e, c, large):
         p.add_argument("--method", default="ifm")
         p.add_argument("--settings", default="auto,landmarks")
         p.add_argument("--threads", type=int, default=1)
@@ -324,6 +378,8 @@ def main(argv: list[str] | None = None) -> int:
     elif args.command == "fit":
         fit(args.method, settings, [float(t) for t in args.times.split(",")],
             [c.split(",") for c in args.combos.split(";")], args.json)
+    elif args.command == "cost-large":
+        cost_large(args.size, args.json)
     elif args.command == "cost":
         cost(args.set, args.method, args.pairs, args.json)
     else:
