@@ -24,7 +24,9 @@ Signals (all lengths in sqrt(area) units of their shape):
   (a flat descriptor landscape leaves the position along it ambiguous);
 - ``edge``: the mean edge length at ``p2p[j]`` (the resolution floor of a vertex-to-vertex map);
 - ``centrality``: ``median / mean geodesic distance to the anchors`` (large in the middle of the shape);
-- ``hks``: ``median / HKS(t = 0.01)`` (small HKS: flat, central regions).
+- ``hks``: ``median / HKS(t = 0.01)`` (small HKS: flat, central regions);
+- ``oracle_true_error`` (not a signal: it uses the ground truth): the true error smoothed like the
+  signals, an upper bound for what a smooth signal can reach.
 
     python benchmarks/confidence_signals_study.py > benchmarks/results/confidence_signals_train.log
 """
@@ -135,7 +137,13 @@ def main() -> int:
             continue
         p = load_pair(spec)
         verts, err = p.vertex_errors(maps["p2p"])
-        sm = smooth_signals(p.target, signals(p, maps), 3e-3)
+        raw = signals(p, maps)
+        # the oracle: the TRUE error smoothed like the signals (how far any smooth signal could go)
+        truth, has = np.zeros(p.target.n_vertices), np.zeros(p.target.n_vertices)
+        truth[verts], has[verts] = err, 1.0
+        raw.update({"oracle_true_error": truth, "_has": has})
+        sm = smooth_signals(p.target, raw, 3e-3)
+        sm["oracle_true_error"] = sm["oracle_true_error"] / np.maximum(sm.pop("_has"), 1e-12)
         data.append((spec in intra, {k: v[verts] for k, v in sm.items()}, err))
         print(f"# {p.name} done", file=sys.stderr, flush=True)
     print(f"{len(data)} training maps (automatic setting, IFM), smoothing 3e-3; "

@@ -77,9 +77,9 @@ class ConfidenceModel:
 #: The fitted model (see the module docstring); refitted by ``benchmarks/confidence_study.py fit``.
 #: On the 24 training pairs (automatic setting, IFM maps), smoothing time 3e-3: Spearman 0.498 pooled
 #: over vertices (0.416 per pair), AUROC 0.830. The model before (distortion at 64 anchors and
-#: stretch) scored 0.448 / 0.366 / 0.810; stretch, the descriptor-flatness and cycle, coupling and
-#: descriptor signals add at most 0.003 to this one (``benchmarks/confidence_signals_study.py``,
-#: docs/correction.md).
+#: stretch) scored 0.448 / 0.366 / 0.810. Stretch, WKS flatness, edge length, ring distortion and
+#: density together add 0.01 to this one; the cycle, coupling and descriptor signals lower it
+#: (``benchmarks/confidence_signals_study.py``, docs/correction.md).
 MODEL = ConfidenceModel(-1.725, {"distortion": -2.223, "residual": -1.390})
 
 
