@@ -28,6 +28,9 @@ Signals (all lengths in sqrt(area) units of their shape):
 - ``oracle_true_error`` (not a signal: it uses the ground truth): the true error smoothed like the
   signals, an upper bound for what a smooth signal can reach.
 
+Also: the model's two signals at several smoothing times at once (``MULTISCALE``) and the ratio of
+their two coefficients (``RATIOS``; only the ratio matters to the rank scores).
+
     python benchmarks/confidence_signals_study.py > benchmarks/results/confidence_signals_train.log
 """
 
@@ -49,6 +52,15 @@ COMBOS = ["distortion64", "distortion64,stretch", "distortion128", "distortion25
           "distortion128,residual,ring", "distortion128,residual,density", "distortion128,residual,relocation",
           "distortion128,residual,centrality", "distortion128,residual,hks",
           "distortion128,residual,stretch,flatness,edge,ring,density"]
+
+
+#: Other smoothing times of the model's two signals, fitted next to 3e-3 (multi-scale variants).
+SCALES = (3e-4, 1e-2)
+MULTISCALE = ["distortion128,residual,distortion128@0.0003,residual@0.0003",
+              "distortion128,residual,distortion128@0.01,residual@0.01",
+              "distortion128,residual,distortion128@0.0003,residual@0.0003,distortion128@0.01,residual@0.01"]
+#: Ratios residual / distortion of the two coefficients (the fit's ratio is 0.63).
+RATIOS = (0.3, 0.5, 0.625, 1.0, 2.0, 3.0)
 
 
 def _distortion(source, target, p2p, count: int):
@@ -144,14 +156,18 @@ def main() -> int:
         raw.update({"oracle_true_error": truth, "_has": has})
         sm = smooth_signals(p.target, raw, 3e-3)
         sm["oracle_true_error"] = sm["oracle_true_error"] / np.maximum(sm.pop("_has"), 1e-12)
+        # the model's two signals at other smoothing times, for the multi-scale fits
+        product = {"distortion128": raw["distortion128"], "residual": raw["residual"]}
+        for t in SCALES:
+            sm.update({f"{k}@{t:g}": v for k, v in smooth_signals(p.target, product, t).items()})
         data.append((spec in intra, {k: v[verts] for k, v in sm.items()}, err))
         print(f"# {p.name} done", file=sys.stderr, flush=True)
     print(f"{len(data)} training maps (automatic setting, IFM), smoothing 3e-3; "
           "fits: all pairs, then the same fit on the one-subject pairs (intra)")
-    for name in data[0][1]:
+    for name in [n for n in data[0][1] if "@" not in n]:
         recs = [(f[name], e) for _, f, e in data]
         print(_line(name, scores(recs), _good(recs)))
-    for combo in COMBOS:
+    for combo in COMBOS + MULTISCALE:
         names = combo.split(",")
         X = [np.stack([np.log(_EPS + f[n]) for n in names], 1) for _, f, _ in data]
         c0, c = fit_model(np.concatenate(X), np.concatenate([e for *_, e in data]))
@@ -161,6 +177,12 @@ def main() -> int:
         print(_line("fit " + "+".join(names), scores(recs), _good(recs),
                     f" | intra {si['spearman_pooled']:.3f}/{si['spearman_pair']:.3f}/{si['auroc']:.3f}"
                     f"  c0={c0:.3f} c={np.round(c, 3).tolist()}"), flush=True)
+    for ratio in RATIOS:  # Spearman and AUROC depend only on the ratio of the two coefficients
+        recs = [(np.log(_EPS + f["distortion128"]) + ratio * np.log(_EPS + f["residual"]), e) for _, f, e in data]
+        sub = [r for r, (is_intra, *_) in zip(recs, data, strict=True) if is_intra]
+        si = scores(sub)
+        print(_line(f"distortion128 + {ratio:g} x residual (log)", scores(recs), _good(recs),
+                    f" | intra {si['spearman_pooled']:.3f}/{si['spearman_pair']:.3f}/{si['auroc']:.3f}"), flush=True)
     return 0
 
 
