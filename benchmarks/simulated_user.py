@@ -202,7 +202,7 @@ def markdown(table: dict) -> str:
 def plot(table: dict, path: Path) -> None:
     """Mean error against clicks, one panel per set (matplotlib Figure, no backend switch)."""
     from matplotlib.figure import Figure
-    from matplotlib.ticker import FuncFormatter
+    from matplotlib.ticker import FuncFormatter, LogLocator
 
     plain = FuncFormatter(lambda v, _: f"{v:g}")
 
@@ -221,6 +221,9 @@ def plot(table: dict, path: Path) -> None:
         ax.set_ylabel("geodesic error (x 0.001 sqrt(area))")
         ax.set_yscale("log")
         ax.yaxis.set_major_formatter(plain)
+        low, high = ax.get_ylim()
+        if high > 10 * low:  # over a decade, every minor tick's number would crowd the axis
+            ax.yaxis.set_minor_locator(LogLocator(subs=(2.0, 5.0)))
         ax.yaxis.set_minor_formatter(plain)  # plain numbers on the axis, not 3 x 10^1
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7)
