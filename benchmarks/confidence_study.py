@@ -11,11 +11,14 @@ Reads the maps stored by ``benchmarks/correction_maps.py``, computes every raw s
 - ``evaluate SET``: score :func:`corrkit.confidence.map_confidence` (the product's model) against
   the true error: Spearman rank correlation of (1 - confidence) with the geodesic error, per pair
   (mean over pairs) and pooled over all vertices, and the AUROC of (1 - confidence) for detecting
-  vertices with error > 0.05 sqrt(area) (pooled).
+  vertices with error > 0.05 sqrt(area) (pooled);
+- ``cost SET``: seconds per confidence call, the product's model against the previous one.
 
     python benchmarks/confidence_study.py features train --method ifm
     python benchmarks/confidence_study.py fit --method ifm --json benchmarks/results/confidence_fit.json
     python benchmarks/confidence_study.py evaluate faust45 --method ifm --settings auto
+    python benchmarks/confidence_study.py cost faust45 --pairs 10
+    python benchmarks/confidence_study.py cost-large --size 50000
 """
 
 from __future__ import annotations
@@ -40,8 +43,13 @@ def _pair_name(spec) -> str:
     return spec if isinstance(spec, str) else f"{spec[0]:03d}-{spec[1]:03d}"
 
 
+#: Version of the stored signals: 2 = 128 distortion anchors and the residual signal (1: 64 anchors).
+FEATURE_VERSION = 2
+
+
 def feature_file(method: str, set_name: str, pair: str, setting: str) -> Path:
-    return store_dir(method, set_name) / f"{pair}__{setting}__features.npz"
+    suffix = "" if FEATURE_VERSION == 1 else f"_v{FEATURE_VERSION}"
+    return store_dir(method, set_name) / f"{pair}__{setting}__features{suffix}.npz"
 
 
 def compute_features(set_name: str, method: str, settings: list[str]) -> None:
@@ -181,18 +189,39 @@ def fit(method: str, settings: list[str], times: list[float], combos: list[list[
                 recs.append((-z, err))
                 i += len(verts)
             sc = scores(recs)
+            # the same fit scored on the one-subject pairs (like the faust45 test set) and the cross-subject ones
+            intra = set(pair_set("train_intra"))
+            sub = {name: scores([r for r, (spec, *_) in zip(recs, data, strict=True) if (spec in intra) == want])
+                   for name, want in (("intra", True), ("inter", False))}
             report["fits"].append({"time": t, "signals": combo, "intercept": c0,
-                                   "coefficients": dict(zip(combo, map(float, c), strict=True)), **sc})
+                                   "coefficients": dict(zip(combo, map(float, c), strict=True)), **sc,
+                                   "subsets": sub})
             print(f"t={t:g} fit {'+'.join(combo):40s} spearman pair {sc['spearman_pair']:.3f} pooled "
-                  f"{sc['spearman_pooled']:.3f} auroc {sc['auroc']:.3f}  c0={c0:.3f} c={np.round(c, 3).tolist()}",
-                  flush=True)
+                  f"{sc['spearman_pooled']:.3f} auroc {sc['auroc']:.3f}  c0={c0:.3f} c={np.round(c, 3).tolist()}"
+                  f"  intra {sub['intra']['spearman_pooled']:.3f}/{sub['intra']['spearman_pair']:.3f}/"
+                  f"{sub['intra']['auroc']:.3f}", flush=True)
     if json_out:
         Path(json_out).write_text(json.dumps(report, indent=1))
 
 
-def evaluate(set_name: str, method: str, settings: list[str], json_out: str | None) -> dict:
-    """Score the product's :func:`corrkit.confidence.map_confidence` on the stored maps of ``set_name``."""
-    from corrkit.confidence import map_confidence
+#: The model before the residual signal (64 anchors, distortion + stretch), for the cost comparison.
+PREVIOUS = (64, {"distortion": -2.778, "stretch": -0.596}, -1.785)
+
+
+def evaluate(set_name: str, method: str, settings: list[str], json_out: str | None, previous: bool = False) -> dict:
+    """Score the product's :func:`corrkit.confidence.map_confidence` on the stored maps of ``set_name``.
+
+    ``previous``: score :data:`PREVIOUS` (the model before the residual signal) instead.
+    """
+    import corrkit.confidence as cf
+
+    model = None
+    if previous:
+        cf.ANCHORS = PREVIOUS[0]
+        model = cf.ConfidenceModel(PREVIOUS[2], PREVIOUS[1])
+
+    def map_confidence(*args):
+        return cf.map_confidence(*args, model=model)
 
     result = {"set": set_name, "method": method, "settings": {}}
     for setting in settings:
@@ -223,6 +252,95 @@ def evaluate(set_name: str, method: str, settings: list[str], json_out: str | No
     return result
 
 
+def cost(set_name: str, method: str, pairs: int, json_out: str | None) -> dict:
+    """Seconds per :func:`map_confidence` call, the product's model against :data:`PREVIOUS`, in one process.
+
+    For each of the first ``pairs`` stored automatic-setting maps, both models run on freshly loaded
+    shapes (``first``: the target's anchor distances are solved too) and then on an earlier map of
+    the same run on the same shapes (``again``: the target's rows and smoother cached, the source's
+    rows solved for the new anchor images, as after an edit in the app's session); the order of
+    the two models alternates per pair so the machine's load affects both alike.
+    """
+    import corrkit.confidence as cf
+
+    product = (cf.ANCHORS, dict(cf.MODEL.coefficients), cf.MODEL.intercept)
+    times: dict = {"product": {"first": [], "again": []}, "previous": {"first": [], "again": []}}
+    for i, spec in enumerate(pair_set(set_name)[:pairs]):
+        maps = load_maps(method, set_name, _pair_name(spec), "auto")
+        if maps is None:
+            continue
+        order = [("product", product), ("previous", PREVIOUS)]
+        for label, (anchors, coefficients, intercept) in order[::1 if i % 2 == 0 else -1]:
+            p = load_pair(spec)
+            cf.ANCHORS = anchors
+            model = cf.ConfidenceModel(intercept, coefficients)
+            earlier = maps["history"][0] if len(maps["history"]) > 1 else maps["p2p"]
+            for key, p2p in (("first", maps["p2p"]), ("again", earlier)):
+                t = time.perf_counter()
+                cf.map_confidence(p.source, p.target, p2p, maps["C"], model=model)
+                times[label][key].append(time.perf_counter() - t)
+        cf.ANCHORS = product[0]
+        print(f"{_pair_name(spec)}: " + ", ".join(f"{k} {v['first'][-1]:.2f}/{v['again'][-1]:.2f} s"
+                                                for k, v in times.items()), flush=True)
+    out = {k: {key: float(np.median(v)) for key, v in d.items()} for k, d in times.items()}
+    out["pairs"] = len(times["product"]["first"])
+    print(f"median seconds (first call / again): product {out['product']['first']:.2f} / "
+          f"{out['product']['again']:.2f}, previous {out['previous']['first']:.2f} / {out['previous']['again']:.2f}")
+    if json_out:
+        Path(json_out).write_text(json.dumps(out, indent=1))
+    return out
+
+
+def cost_large(size: int, json_out: str | None) -> dict:
+    """Seconds per confidence call at ``size`` target vertices, the product's model against :data:`PREVIOUS`.
+
+    FAUST_r 080 (5k) -> 081 remeshed to about ``size`` vertices (``benchmarks/scale.py``'s remesher,
+    cached); the map is the stored faust45 IFM map of 080 -> 081 carried to the remeshed target by
+    nearest vertex, and the second call takes the run's earliest stored map the same way. No
+    ``C`` is passed (the residual fits one at size 50), so a call does a little more than in a
+    session. ``first``: fresh shapes (solvers factorised, the target's anchor rows solved);
+    ``again``: the other map on the same shapes.
+    """
+    import warnings
+
+    from scale import remeshed
+    from scipy.spatial import cKDTree
+
+    import corrkit.confidence as cf
+    from corrkit.datasets import load_dataset, resolve_dataset
+    from corrkit.errors import ShapeWarning
+    from corrkit.shape import Shape
+
+    maps = load_maps("ifm", "faust45", "080-081", "auto")
+    if maps is None:
+        raise SystemExit("run benchmarks/correction_maps.py faust45 --settings auto first")
+    data = load_dataset("faust_r", cache_shapes=False)
+    small = data.load("tr_reg_081")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ShapeWarning)
+        big = Shape.load(remeshed(resolve_dataset("faust_r") / "tr_reg_081.off", size))
+    nearest = cKDTree(small.vertices).query(big.vertices)[1]
+    first_map, earlier = maps["p2p"][nearest], maps["history"][0][nearest]
+    product = (cf.ANCHORS, dict(cf.MODEL.coefficients), cf.MODEL.intercept)
+    out: dict = {"target_vertices": big.n_vertices}
+    for label, (anchors, coefficients, intercept) in (("product", product), ("previous", PREVIOUS)):
+        source, target = data.load("tr_reg_080"), Shape(big.vertices, big.faces)
+        for shape in (source, target):
+            shape.eigenbasis(100)
+        cf.ANCHORS = anchors
+        model = cf.ConfidenceModel(intercept, coefficients)
+        out[label] = {}
+        for key, p2p in (("first", first_map), ("again", earlier)):
+            t = time.perf_counter()
+            cf.map_confidence(source, target, p2p, None, model=model)
+            out[label][key] = time.perf_counter() - t
+        print(f"{label}: first {out[label]['first']:.2f} s, again {out[label]['again']:.2f} s", flush=True)
+    cf.ANCHORS = product[0]
+    if json_out:
+        Path(json_out).write_text(json.dumps(out, indent=1))
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     sub = ap.add_subparsers(dest="command", required=True)
@@ -230,14 +348,23 @@ def main(argv: list[str] | None = None) -> int:
     f.add_argument("set")
     g = sub.add_parser("fit")
     g.add_argument("--times", default="0,0.0003,0.001,0.003,0.01")
-    g.add_argument("--combos", default="distortion;distortion,stretch;distortion_untrusted,stretch;"
-                   "distortion,stretch,cycle;"
-                   "distortion,stretch,cycle,entropy;distortion,stretch,cycle,entropy,instability")
+    g.add_argument("--combos", default="distortion;residual;distortion,stretch;distortion,residual;"
+                   "distortion_untrusted,residual;distortion,residual,stretch;distortion,residual,stretch,cycle;"
+                   "distortion,residual,cycle,entropy,spread,descriptor;"
+                   "distortion,residual,stretch,cycle,entropy,spread,descriptor,instability")
     g.add_argument("--json")
     e = sub.add_parser("evaluate")
     e.add_argument("set")
     e.add_argument("--json")
-    for p in (f, g, e):
+    e.add_argument("--previous", action="store_true", help="score the model before the residual signal")
+    c = sub.add_parser("cost")
+    c.add_argument("set")
+    c.add_argument("--pairs", type=int, default=10)
+    c.add_argument("--json")
+    large = sub.add_parser("cost-large")
+    large.add_argument("--size", type=int, default=50000)
+    large.add_argument("--json")
+    for p in (f, g, e, c, large):
         p.add_argument("--method", default="ifm")
         p.add_argument("--settings", default="auto,landmarks")
         p.add_argument("--threads", type=int, default=1)
@@ -251,8 +378,12 @@ def main(argv: list[str] | None = None) -> int:
     elif args.command == "fit":
         fit(args.method, settings, [float(t) for t in args.times.split(",")],
             [c.split(",") for c in args.combos.split(";")], args.json)
+    elif args.command == "cost-large":
+        cost_large(args.size, args.json)
+    elif args.command == "cost":
+        cost(args.set, args.method, args.pairs, args.json)
     else:
-        evaluate(args.set, args.method, settings, args.json)
+        evaluate(args.set, args.method, settings, args.json, args.previous)
     return 0
 
 

@@ -11,7 +11,10 @@ placements:
   and the landmarks already placed; no ground truth is used to choose);
 - ``random``: a target vertex drawn uniformly (seeded per pair), not already a landmark;
 - ``fps``: farthest-point order on the target (:func:`corrkit.geometry.farthest_point_sampling`,
-  seed 0): a fixed, well-spread order.
+  seed 0): a fixed, well-spread order;
+- ``oracle`` (study only, not a user's option): the suggestion rule of :mod:`corrkit.suggest` fed
+  with the TRUE per-vertex error of the current map instead of the confidence (uncertainty
+  ``min(error / 0.05, 1)``), i.e. what suggestions could gain with a perfect confidence.
 
 Sets: ``faust45`` (the 45 test pairs among FAUST_r 80-89), ``cross20`` (20 cross-subject test pairs,
 ``correction_common.CROSS20``), ``cat_lion`` (source cat, target lion, ``lion2cat`` ground truth),
@@ -39,7 +42,9 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from correction_common import load_pair, pair_set, select  # noqa: E402
 
-PLACEMENTS = ("suggested", "random", "fps")
+PLACEMENTS = ("suggested", "random", "fps", "oracle")
+#: The oracle's uncertainty is the true error over this (sqrt(area) units), clipped to 1.
+ORACLE_BAD = 0.05
 
 
 def _done(path: Path) -> set[tuple]:
@@ -95,6 +100,11 @@ def run_pair(pair, placements, clicks: int, stage: str, refine_params: dict, see
             taken = {t for _, t in landmarks}
             if placement == "suggested":
                 j = int(session.suggestions(result, 1)[0])
+            elif placement == "oracle":
+                verts, err = pair.vertex_errors(result.p2p)
+                conf = np.ones(n)
+                conf[verts] = 1.0 - np.minimum(err / ORACLE_BAD, 1.0)
+                j = int(session.suggestions(result, 1, confidence=conf)[0])
             elif placement == "random":
                 j = int(rng.integers(n))
                 while j in taken:
@@ -202,7 +212,7 @@ def markdown(table: dict) -> str:
 def plot(table: dict, path: Path) -> None:
     """Mean error against clicks, one panel per set (matplotlib Figure, no backend switch)."""
     from matplotlib.figure import Figure
-    from matplotlib.ticker import FuncFormatter
+    from matplotlib.ticker import FuncFormatter, LogLocator
 
     plain = FuncFormatter(lambda v, _: f"{v:g}")
 
@@ -221,6 +231,9 @@ def plot(table: dict, path: Path) -> None:
         ax.set_ylabel("geodesic error (x 0.001 sqrt(area))")
         ax.set_yscale("log")
         ax.yaxis.set_major_formatter(plain)
+        low, high = ax.get_ylim()
+        if high > 10 * low:  # over a decade, every minor tick's number would crowd the axis
+            ax.yaxis.set_minor_locator(LogLocator(subs=(2.0, 5.0)))
         ax.yaxis.set_minor_formatter(plain)  # plain numbers on the axis, not 3 x 10^1
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7)
@@ -234,7 +247,7 @@ def main(argv: list[str] | None = None) -> int:
     r = sub.add_parser("run")
     r.add_argument("sets", nargs="+")
     r.add_argument("--out", type=Path, default=Path("benchmarks/results/simulated_user.jsonl"))
-    r.add_argument("--placements", default=",".join(PLACEMENTS))
+    r.add_argument("--placements", default="suggested,random,fps")
     r.add_argument("--clicks", type=int, default=8)
     r.add_argument("--stage", choices=("fast", "full"), default="full")
     r.add_argument("--set", action="append", default=[], metavar="NAME=VALUE", help="refiner parameter")
@@ -250,6 +263,8 @@ def main(argv: list[str] | None = None) -> int:
     r.add_argument("--only", default="", help="comma-separated pair names (e.g. 083-087,cat_lion): only these")
     r.add_argument("--no-landmark-rank", action="store_true", help="study only: the hypothesis search ranks "
                    "without its landmark term (corrkit.hypotheses.LANDMARK_WEIGHT = 0, no margin), as before")
+    r.add_argument("--suggest-radius", type=float, help="study only: the suggestions' length scale "
+                   "(corrkit.suggest.RADIUS, sqrt(area) units) for this run")
     p = sub.add_parser("report")
     p.add_argument("records", type=Path)
     p.add_argument("--config")
@@ -268,6 +283,13 @@ def main(argv: list[str] | None = None) -> int:
             import corrkit.hypotheses
 
             corrkit.hypotheses.LANDMARK_WEIGHT = 0.0
+        if args.suggest_radius is not None:
+            import functools
+
+            import corrkit.suggest
+
+            corrkit.suggest.suggest_landmarks = functools.partial(corrkit.suggest.suggest_landmarks,
+                                                                  radius=args.suggest_radius)
         params = dict(item.split("=", 1) for item in args.set)
         run(args.sets, args.out, args.placements.split(","), args.clicks, args.stage, params, args.seed,
             args.warm_start, args.config, args.limit, tuple(int(c) for c in args.full_at.split(",") if c),
