@@ -136,25 +136,18 @@ def surface_point_cloud_laplacian(P: np.ndarray, normals: np.ndarray, n_neighbor
     ``max_tilt >= 90`` this is the package's construction (up to the tangent planes, which here
     come from ``normals``).
     """
-    from scipy.spatial import Delaunay, QhullError
+    from .local_delaunay import local_delaunay_faces
 
     P = np.ascontiguousarray(P, dtype=np.float64)
     k = POINT_CLOUD_NEIGHBORS if n_neighbors is None else int(n_neighbors)
     _, idx, keep = surface_neighbours(P, normals, min(k, len(P) - 1), max_tilt)
     t1, t2 = tangent_frames(np.asarray(normals, dtype=np.float64))
-    faces = []
-    for i in range(len(P)):
-        ring = idx[i][keep[i]]
-        if len(ring) < 2:
-            continue  # an isolated point: no triangle, its mass is patched in _as_corrkit
-        D = P[ring] - P[i]
-        uv = np.concatenate([[[0.0, 0.0]], np.stack([D @ t1[i], D @ t2[i]], axis=1)])
-        try:
-            tri = Delaunay(uv).simplices
-        except QhullError:  # all neighbours on one line in the tangent plane
-            continue
-        tri = tri[(tri == 0).any(axis=1)]  # the point's own one ring
-        faces.append(np.concatenate([[i], ring])[tri])
+    D = P[idx] - P[:, None, :]
+    uv = np.stack([np.einsum("nkd,nd->nk", D, t1), np.einsum("nkd,nd->nk", D, t2)], axis=-1)
+    # All points' local triangulations at once (corrkit.local_delaunay; a loop of one Qhull call
+    # per point gave the same matrix at about 10x the time).
+    rows, a, b = local_delaunay_faces(uv, keep)
+    faces = [np.stack([rows, idx[rows, a], idx[rows, b]], axis=1)] if len(rows) else []
     if not faces:
         from .errors import ShapeError
 
