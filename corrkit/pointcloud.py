@@ -45,6 +45,9 @@ POINT_CLOUD_CONSTRUCTION = "surface"
 #: The outside decides the normals' signs only when it decides them for at least this fraction
 #: of the points (a closed surface; FAUST_r's vertex clouds: about 0.8; an open strip: 0.03).
 CLOSED_FRACTION = 0.5
+#: Largest residual (in point spacings) of a neighbour off its point's local quadric for it to be
+#: on the same layer of the surface (:func:`layer_neighbours`).
+LAYER_TAU = 0.2
 
 
 def _robust():
@@ -120,6 +123,41 @@ def surface_neighbours(P: np.ndarray, normals: np.ndarray, k: int,
     limit = np.sin(np.radians(tilt))
     keep = (np.abs(np.einsum("nkd,nd->nk", E, N)) <= limit) & (np.abs(np.einsum("nkd,nkd->nk", E, N[idx])) <= limit)
     return dist, idx, keep
+
+
+def layer_neighbours(P: np.ndarray, normals: np.ndarray, idx: np.ndarray, keep: np.ndarray,
+                     tau: float | None = None, iterations: int = 6) -> np.ndarray:
+    """Which neighbours ``idx (n, k)`` lie on their point's own layer of the surface, ``(n, k)`` bool.
+
+    Around each point, a quadric height function over its tangent plane, through the point, is
+    fitted robustly (Cauchy-weighted least squares) to the neighbours ``keep`` marks. Where two
+    parts of the surface touch, the other part lies off that quadric by the gap between them,
+    while the point's own layer lies on it. A neighbour counts as on the layer when its residual
+    is at most ``tau`` (default :data:`LAYER_TAU`) times the point's mean spacing, or four times
+    the cloud's typical residual (noise), whichever is larger.
+    """
+    P = np.asarray(P, dtype=np.float64)
+    tau = LAYER_TAU if tau is None else float(tau)
+    t1, t2 = tangent_frames(np.asarray(normals, dtype=np.float64))
+    N = np.asarray(normals, dtype=np.float64)
+    N = N / np.maximum(np.linalg.norm(N, axis=1, keepdims=True), 1e-300)
+    D = P[idx] - P[:, None, :]
+    r = np.linalg.norm(D, axis=2)
+    h = np.maximum(r[:, :6].mean(axis=1), 1e-300)[:, None]
+    u, v = np.einsum("nkd,nd->nk", D, t1) / h, np.einsum("nkd,nd->nk", D, t2) / h
+    z = np.einsum("nkd,nd->nk", D, N) / h
+    X = np.stack([u * u, u * v, v * v, u, v], axis=-1)  # (n, k, 5): through the point itself
+    w0 = keep * np.exp(-((r / h) / 3.0) ** 2)
+    w = w0.copy()
+    for _ in range(iterations):
+        XW = X * w[..., None]
+        lhs = np.einsum("nki,nkj->nij", XW, X) + 1e-6 * np.eye(5)
+        beta = np.linalg.solve(lhs, np.einsum("nki,nk->ni", XW, z)[..., None])[..., 0]
+        res = z - np.einsum("nki,ni->nk", X, beta)
+        w = w0 / (1.0 + (res / 0.1) ** 2)  # Cauchy weights: the other layer, 0.2+ spacings off, counts little
+    near = keep[:, :6]
+    noise = 1.4826 * float(np.median(np.abs(res[:, :6][near]))) if near.any() else 0.0
+    return np.abs(res) <= max(tau, 4.0 * noise)
 
 
 def surface_point_cloud_laplacian(P: np.ndarray, normals: np.ndarray, n_neighbors: int | None = None,

@@ -1,0 +1,166 @@
+"""Contacts in point clouds: which neighbourhood construction keeps touching body parts apart.
+
+For FAUST_r vertex clouds (``--shapes``; the pose-7 shapes 7, 57, 67 touch themselves, 0 does
+not), each variant's Laplacian is compared with the mesh's cotangent Laplacian:
+
+- ``ratio``: mean of the first ten non-zero eigenvalues, cloud over mesh (both unit area);
+- ``shortcuts``: edges of the Laplacian's graph whose mesh geodesic is over 3x their length;
+- ``edges``: all its edges.
+
+Variants (``--variants``): ``package`` (all 30 nearest), ``tilt`` (the surface neighbourhoods, the
+default), ``layer`` (``tilt`` plus a robust local quadric fit that drops neighbours off the
+point's own layer, ``corrkit.pointcloud.layer_neighbours``), ``mutual`` (``tilt``, kept both ways),
+``mesh_normals`` (``tilt`` with the mesh's normals, an oracle).
+
+    python benchmarks/point_cloud_contacts.py --shapes 0,7,57,67 --out benchmarks/results/point_cloud_contacts.jsonl
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as sla
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import ifm_common as ic  # noqa: E402
+from point_cloud_laplacian_speed import soup_laplacian  # noqa: E402
+
+
+def spectrum(W, A, area: float, count: int = 10) -> np.ndarray:
+    """The first ``count`` non-zero eigenvalues, scaled to unit area."""
+    ev = np.sort(sla.eigsh(sp.csr_matrix(W), count + 1, sp.csr_matrix(A), sigma=-1e-4)[0])
+    return ev[1:] * area
+
+
+def laplacian_from_keep(P, N, idx, keep):
+    """The surface Laplacian on the neighbourhoods ``keep`` (n, k) of ``idx``."""
+    from corrkit.geometry import tangent_frames
+    from corrkit.local_delaunay import local_delaunay_faces
+
+    t1, t2 = tangent_frames(N)
+    D = P[idx] - P[:, None, :]
+    uv = np.stack([np.einsum("nkd,nd->nk", D, t1), np.einsum("nkd,nd->nk", D, t2)], -1)
+    rows, a, b = local_delaunay_faces(uv, keep)
+    return soup_laplacian(P, np.stack([rows, idx[rows, a], idx[rows, b]], 1))
+
+
+def graph_consistent(P, N, idx, keep, g: int, c: float, chunk: int = 500) -> np.ndarray:
+    """Neighbours ``j`` of ``i`` (``idx``, ``keep``) whose shortest path in the graph of the ``g``
+    nearest surface neighbours is at most ``c`` times ``|p_i - p_j|``."""
+    from scipy.sparse.csgraph import dijkstra
+
+    from corrkit import pointcloud as pc
+
+    n, k = idx.shape
+    d_g, idx_g, keep_g = pc.surface_neighbours(P, N, g)
+    r = np.repeat(np.arange(n), g)[keep_g.ravel()]
+    G = sp.coo_matrix((d_g.ravel()[keep_g.ravel()], (r, idx_g.ravel()[keep_g.ravel()])), shape=(n, n)).tocsr()
+    G = G.maximum(G.T)
+    dist = np.linalg.norm(P[idx] - P[:, None, :], axis=2)
+    limit = c * float(dist.max())
+    ok = np.zeros((n, k), dtype=bool)
+    for s0 in range(0, n, chunk):
+        rows = np.arange(s0, min(n, s0 + chunk))
+        Dg = dijkstra(G, directed=False, indices=rows, limit=limit)
+        ok[rows] = Dg[np.arange(len(rows))[:, None], idx[rows]] <= c * dist[rows]
+    return ok
+
+
+def layer_oriented_normals(P):
+    """:func:`corrkit.pointcloud.estimate_normals` with its sign propagation over neighbours on
+    the same layer (:func:`corrkit.pointcloud.layer_neighbours`) instead of all surface ones."""
+    from corrkit import pointcloud as pc
+
+    plain = pc.surface_neighbours
+
+    def layered(P_, N_, k_, max_tilt=None):
+        dist, idx, keep = plain(P_, N_, k_, max_tilt)
+        return dist, idx, keep & pc.layer_neighbours(P_, N_, idx, keep)
+
+    pc.surface_neighbours = layered
+    try:
+        return pc.estimate_normals(P)
+    finally:
+        pc.surface_neighbours = plain
+
+
+def variant_keep(name: str, P, N, N_mesh):
+    from corrkit import pointcloud as pc
+
+    k = pc.POINT_CLOUD_NEIGHBORS
+    if name == "package":
+        _, idx = pc.knn(P, k)
+        return N, idx, np.ones(idx.shape, bool)
+    if name == "mesh_normals":
+        _, idx, keep = pc.surface_neighbours(P, N_mesh, k)
+        return N_mesh, idx, keep
+    if name == "dot_mesh":  # an oracle: the meshes' oriented normals must agree
+        _, idx, keep = pc.surface_neighbours(P, N_mesh, k)
+        return N_mesh, idx, keep & (np.einsum("nd,nkd->nk", N_mesh, N_mesh[idx]) >= 0.5)
+    if name.startswith("dot"):  # oriented normals must agree ("dot_layer": oriented on layers)
+        Nd = layer_oriented_normals(P) if name == "dot_layer" else N
+        _, idx, keep = pc.surface_neighbours(P, Nd, k)
+        return Nd, idx, keep & (np.einsum("nd,nkd->nk", Nd, Nd[idx]) >= 0.5)
+    _, idx, keep = pc.surface_neighbours(P, N, k)
+    if name == "tilt":
+        return N, idx, keep
+    if name.startswith("tilt"):  # fewer neighbours: "tilt<k>"
+        _, idx, keep = pc.surface_neighbours(P, N, int(name[4:]))
+        return N, idx, keep
+    if name == "mutual":
+        n = len(P)
+        G = sp.csr_matrix((keep.ravel().astype(float), (np.repeat(np.arange(n), k), idx.ravel())), shape=(n, n))
+        both = np.asarray(G.multiply(G.T)[np.repeat(np.arange(n), k), idx.ravel()]).reshape(idx.shape) > 0
+        return N, idx, keep & both
+    if name.startswith("graph"):  # graph-geodesic consistency: "graph<k>_<c>"
+        g, c = name[5:].split("_")
+        return N, idx, keep & graph_consistent(P, N, idx, keep, int(g), float(c))
+    if name.startswith("layer"):
+        tau = float(name[5:]) if len(name) > 5 else None
+        return N, idx, keep & pc.layer_neighbours(P, N, idx, keep, tau)
+    raise ValueError(name)
+
+
+def main(argv=None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--shapes", default="0,7,57,67")
+    ap.add_argument("--variants", default="package,tilt,layer,mutual,mesh_normals")
+    ap.add_argument("--out", default=None)
+    args = ap.parse_args(argv)
+    from corrkit.derive import vertex_cloud
+    from corrkit.evaluation import all_pairs_geodesics
+    from corrkit.geometry import cotan_laplacian, vertex_normals
+    from corrkit.pointcloud import estimate_normals
+
+    for s in map(int, args.shapes.split(",")):
+        mesh = ic.load_shape(s)
+        V, F = mesh.vertices, mesh.faces
+        ref = spectrum(*cotan_laplacian(V, F), mesh.area)
+        D = all_pairs_geodesics(mesh)
+        P = vertex_cloud(V)
+        N, N_mesh = estimate_normals(P), vertex_normals(V, F)
+        N_mesh /= np.linalg.norm(N_mesh, axis=1, keepdims=True)
+        for name in args.variants.split(","):
+            Nv, idx, keep = variant_keep(name, P, N, N_mesh)
+            W, A = laplacian_from_keep(P, Nv, idx, keep) if name != "package" else \
+                __import__("corrkit.pointcloud", fromlist=["x"]).point_cloud_laplacian(P)
+            Wc = sp.triu(sp.csr_matrix(W), 1).tocoo()
+            on = Wc.data != 0
+            r, c = Wc.row[on], Wc.col[on]
+            short = D[r, c] > 3 * np.linalg.norm(P[r] - P[c], axis=1)
+            rec = {"shape": s, "variant": name, "flipped": float(np.mean((Nv * N_mesh).sum(1) < 0)), "ratio": float(np.mean(spectrum(W, A, mesh.area) / ref)),
+                   "shortcuts": int(short.sum()), "edges": int(len(r)),
+                   "kept": float(keep.mean()), "area_ratio": float(A.diagonal().sum() / mesh.area)}
+            print(json.dumps(rec), flush=True)
+            if args.out:
+                with Path(args.out).open("a") as fh:
+                    fh.write(json.dumps(rec) + "\n")
+
+
+if __name__ == "__main__":
+    main()
