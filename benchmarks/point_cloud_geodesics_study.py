@@ -6,7 +6,9 @@ measures, per training shape, the mean relative error of the distances from the 
 training pair against the mesh's own (heat-method) geodesics: ``mean |d - d_mesh| / mean d_mesh``.
 
 Methods: ``heat`` (the product), ``dijkstra_lap`` (Dijkstra over the Laplacian's edges, Euclidean
-lengths), ``dijkstra_knn12`` (over the 12 nearest surface neighbours).
+lengths), ``dijkstra_knn12`` (over the 12 nearest surface neighbours), ``heat_given`` (the heat
+method on the cloud with the mesh's normals given, as a file's normals: its Laplacian then drops
+neighbours whose normals disagree).
 
     python benchmarks/point_cloud_geodesics_study.py --shapes 0,7,14,57,66,67 \
         --out benchmarks/results/point_cloud_geodesics_study.jsonl
@@ -63,6 +65,10 @@ def main(argv=None) -> None:
         _, idx, keep = pc.surface_neighbours(P, N, 12)
         r = np.repeat(np.arange(len(P)), 12)[keep.ravel()]
         out["dijkstra_knn12"] = graph_distances(P, r, idx.ravel()[keep.ravel()], lm)
+        from corrkit.geometry import vertex_normals
+
+        given = Shape(vertex_cloud(mesh.vertices), None, f"cloud_n_{s}", normals=vertex_normals(mesh.vertices, mesh.faces))
+        out["heat_given"] = pc.PointCloudGeodesics(given.vertices, given.normals, *given.laplacian).distances(lm)
         for name, d in out.items():
             d = np.where(np.isfinite(d), d, D.max())
             rec = {"shape": s, "method": name, "rel_error": float(np.abs(d - D).mean() / D.mean()),

@@ -5,6 +5,7 @@ Variants (both shapes of a pair of the same kind):
 - ``mesh``: the mesh with the cotangent Laplacian (the default);
 - ``mesh_robust``: the mesh with the robust Laplacian (Sharp & Crane 2020);
 - ``vertices``: the mesh's vertices as a point cloud (robust point-cloud Laplacian, PCA normals);
+- ``vertices_normals``: the same cloud with the mesh's vertex normals given (as a file's normals);
 - ``resampled``: 5000 random surface points per shape (a different sample on each shape, seed
   1000 + shape), Gaussian noise of 0.5 % of sqrt(area); ground truth = nearest original vertex.
 
@@ -32,7 +33,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import ifm_common as ic  # noqa: E402
 
-VARIANTS = ("mesh", "mesh_robust", "vertices", "resampled")
+VARIANTS = ("mesh", "mesh_robust", "vertices", "vertices_normals", "resampled")
 
 
 class Shapes:
@@ -58,6 +59,11 @@ class Shapes:
             shape, orig = Shape(mesh.vertices, mesh.faces, name, laplacian="robust"), np.arange(mesh.n_vertices)
         elif variant == "vertices":
             shape, orig = Shape(vertex_cloud(mesh.vertices), None, name), np.arange(mesh.n_vertices)
+        elif variant == "vertices_normals":
+            from corrkit.geometry import vertex_normals
+
+            shape = Shape(vertex_cloud(mesh.vertices), None, name, normals=vertex_normals(mesh.vertices, mesh.faces))
+            orig = np.arange(mesh.n_vertices)
         elif variant == "resampled":
             P, nearest = resample_surface(mesh.vertices, mesh.faces, 5000, 0.005, seed=1000 + i)
             shape, orig = Shape(P, None, name), nearest
@@ -117,8 +123,11 @@ def run_pair(variant: str, i: int, j: int, shapes: Shapes, evaluator, refiner: s
     ok = truth >= 0
     D = evaluator.distances(i)
     err = D[truth[ok], orig_M[result.p2p[ok]]] / np.sqrt(ic.load_shape(i).area)
+    from corrkit import pointcloud
+
     return {
-        "variant": variant, "source": i, "target": j, "refiner": refiner, "mean": float(err.mean()),
+        "variant": variant, "source": i, "target": j, "refiner": refiner,
+        "given_normal_dot": pointcloud.GIVEN_NORMAL_AGREEMENT, "mean": float(err.mean()),
         "median": float(np.median(err)), "n_source": S.n_vertices, "n_target": T.n_vertices,
         "eigenbasis_s": [eig_M, eig_N], "laplacian_s": [lap_M, lap_N],
         "initial_map_s": result.timings["initial_map"], "refinement_s": result.timings["refinement"],
@@ -132,6 +141,8 @@ def main(argv=None) -> None:
     ap.add_argument("--variants", default=",".join(VARIANTS))
     ap.add_argument("--every", type=int, default=1, help="run every N-th pair only (a shared machine)")
     ap.add_argument("--refiner", default="ifm")
+    ap.add_argument("--given-normal-dot", default=None,
+                    help="corrkit.pointcloud.GIVEN_NORMAL_AGREEMENT for this run ('none': no filter)")
     ap.add_argument("--out", required=True)
     args = ap.parse_args(argv)
     from corrkit.pipeline import eigenpairs_needed
@@ -139,6 +150,10 @@ def main(argv=None) -> None:
     from corrkit.threads import set_thread_budget
 
     set_thread_budget(1)
+    if args.given_normal_dot is not None:
+        from corrkit import pointcloud
+
+        pointcloud.GIVEN_NORMAL_AGREEMENT = None if args.given_normal_dot == "none" else float(args.given_normal_dot)
     reg = registry()
     ispec, rspec = reg.get("initialiser", "fmap"), reg.get("refiner", args.refiner)
     k = eigenpairs_needed(ispec, ispec.resolve({}), rspec, rspec.resolve({}))

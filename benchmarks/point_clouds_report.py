@@ -20,7 +20,16 @@ MESH_REFERENCE = 15.2  # docs/results.md: IFM (default), 45 test pairs, 5 landma
 LABELS = {"mesh": "mesh, cotan Laplacian", "mesh_robust": "mesh, robust Laplacian",
           "vertices": "vertices as a point cloud, before (all 30 neighbours, tree normals)",
           "vertices_surface": "vertices as a point cloud (surface neighbourhoods, outside vote; default)",
-          "resampled": "resampled cloud (5k, σ = 0.5 %)"}
+          "resampled": "resampled cloud (5k, σ = 0.5 %)",
+          "vertices_current": "vertices as a point cloud (default; vectorised one rings)",
+          "resampled_current": "resampled cloud (5k, σ = 0.5 %; surface neighbourhoods, outside vote)",
+          "vertices_normals_nodot": "vertices with the meshes' normals given, tilt filter only",
+          "vertices_normals_dot0": "vertices with the meshes' normals given, + normal agreement (dot ≥ 0)"}
+#: Runs after the vectorised one rings (docs/point_clouds.md): file and the variant names they add.
+CURRENT_RUNS = {"test": {"point_clouds_test_current.jsonl": {"vertices": "vertices_current",
+                                                              "resampled": "resampled_current"}},
+                "train": {"point_clouds_train_normals_nodot.jsonl": {"vertices_normals": "vertices_normals_nodot"},
+                          "point_clouds_train_normals_dot0.jsonl": {"vertices_normals": "vertices_normals_dot0"}}}
 #: Runs of the current point-cloud default (docs/point_clouds.md), kept apart from the earlier runs:
 #: their "vertices" rows become "vertices_surface".
 SURFACE_RUNS = {"test": "point_clouds_test_surface.jsonl", "train": "point_clouds_train_surface.jsonl"}
@@ -50,7 +59,8 @@ def clouds_table(rows: list[dict]) -> str:
     lines = [f"{len(common)} pairs.\n", "| input | mean error | median of pair means | / mesh (this run) | "
              "/ 15.2 | pairs within 1.3x mesh | without shape 87 (/ mesh) | eigenbasis s per shape | "
              "Laplacian s per shape | match s per pair |", "|---|---|---|---|---|---|---|---|---|---|"]
-    for name in ("mesh", "mesh_robust", "vertices", "vertices_surface", "resampled"):
+    for name in ("mesh", "mesh_robust", "vertices", "vertices_surface", "resampled", "vertices_current",
+                 "resampled_current", "vertices_normals_nodot", "vertices_normals_dot0"):
         if name not in v:
             continue
         d = [v[name][p] for p in sorted(common)]
@@ -127,12 +137,29 @@ def _with_surface(rows: list[dict], which: str) -> list[dict]:
     return rows + extra
 
 
+def _current(rows: list[dict], which: str, names: tuple[str, ...]) -> list[dict]:
+    """The mesh rows of ``rows`` and the later runs' rows (:data:`CURRENT_RUNS`) named ``names``."""
+    out = [r for r in rows if r["variant"] == "mesh"]
+    for file, rename in CURRENT_RUNS[which].items():
+        out += [{**r, "variant": rename[r["variant"]]} for r in _rows(file)
+                if r["variant"] in rename and rename[r["variant"]] in names]
+    return out
+
+
 def main() -> None:
     test, train = _rows("point_clouds_test.jsonl"), _rows("point_clouds_train.jsonl")
     sys.stdout.write("## Point clouds (test pairs 80-89, 5 landmarks, IFM)\n\n"
                      + clouds_table(_with_surface(test, "test")) + "\n")
     sys.stdout.write("## Point clouds (training pairs, 5 landmarks, IFM)\n\n"
                      + clouds_table(_with_surface(train, "train")) + "\n")
+    sys.stdout.write("## After the vectorised one rings (test pairs)\n\n"
+                     + clouds_table(_current(test, "test", ("vertices_current", "resampled_current"))) + "\n"
+                     + clouds_table(_current(test, "test", ("resampled_current",))) + "\n")
+    sys.stdout.write("## Normals given with the cloud (training pairs)\n\n"
+                     + clouds_table(_current(_with_surface(train, "train"), "train",
+                                             ("vertices_normals_nodot", "vertices_normals_dot0"))
+                                    + [{**r, "variant": "vertices_surface"} for r in _rows(SURFACE_RUNS["train"])
+                                       if r["variant"] == "vertices"]) + "\n")
     sys.stdout.write("## Cotan against robust\n\n" + laplacian_table({"training": train, "test": test}) + "\n")
     sys.stdout.write("## Partial shapes\n\n" + partial_tables(_rows("partial_test.jsonl"), test))
 

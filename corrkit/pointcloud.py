@@ -45,9 +45,11 @@ POINT_CLOUD_CONSTRUCTION = "surface"
 #: The outside decides the normals' signs only when it decides them for at least this fraction
 #: of the points (a closed surface; FAUST_r's vertex clouds: about 0.8; an open strip: 0.03).
 CLOSED_FRACTION = 0.5
-#: Largest residual (in point spacings) of a neighbour off its point's local quadric for it to be
-#: on the same layer of the surface (:func:`layer_neighbours`).
-LAYER_TAU = 0.2
+#: When a point cloud's normals come with it (from its file), neighbours whose normals differ by
+#: more than this (the smallest dot product kept) are not surface neighbours for the Laplacian:
+#: two parts that touch face each other, so their normals are opposite. ``None``: no such filter.
+#: Estimated normals never use it (their signs flip where parts touch; docs/point_clouds.md).
+GIVEN_NORMAL_AGREEMENT: float | None = 0.0
 
 
 def _robust():
@@ -125,44 +127,9 @@ def surface_neighbours(P: np.ndarray, normals: np.ndarray, k: int,
     return dist, idx, keep
 
 
-def layer_neighbours(P: np.ndarray, normals: np.ndarray, idx: np.ndarray, keep: np.ndarray,
-                     tau: float | None = None, iterations: int = 6) -> np.ndarray:
-    """Which neighbours ``idx (n, k)`` lie on their point's own layer of the surface, ``(n, k)`` bool.
-
-    Around each point, a quadric height function over its tangent plane, through the point, is
-    fitted robustly (Cauchy-weighted least squares) to the neighbours ``keep`` marks. Where two
-    parts of the surface touch, the other part lies off that quadric by the gap between them,
-    while the point's own layer lies on it. A neighbour counts as on the layer when its residual
-    is at most ``tau`` (default :data:`LAYER_TAU`) times the point's mean spacing, or four times
-    the cloud's typical residual (noise), whichever is larger.
-    """
-    P = np.asarray(P, dtype=np.float64)
-    tau = LAYER_TAU if tau is None else float(tau)
-    t1, t2 = tangent_frames(np.asarray(normals, dtype=np.float64))
-    N = np.asarray(normals, dtype=np.float64)
-    N = N / np.maximum(np.linalg.norm(N, axis=1, keepdims=True), 1e-300)
-    D = P[idx] - P[:, None, :]
-    r = np.linalg.norm(D, axis=2)
-    h = np.maximum(r[:, :6].mean(axis=1), 1e-300)[:, None]
-    u, v = np.einsum("nkd,nd->nk", D, t1) / h, np.einsum("nkd,nd->nk", D, t2) / h
-    z = np.einsum("nkd,nd->nk", D, N) / h
-    X = np.stack([u * u, u * v, v * v, u, v], axis=-1)  # (n, k, 5): through the point itself
-    w0 = keep * np.exp(-((r / h) / 3.0) ** 2)
-    w = w0.copy()
-    for _ in range(iterations):
-        XW = X * w[..., None]
-        lhs = np.einsum("nki,nkj->nij", XW, X) + 1e-6 * np.eye(5)
-        beta = np.linalg.solve(lhs, np.einsum("nki,nk->ni", XW, z)[..., None])[..., 0]
-        res = z - np.einsum("nki,ni->nk", X, beta)
-        w = w0 / (1.0 + (res / 0.1) ** 2)  # Cauchy weights: the other layer, 0.2+ spacings off, counts little
-    near = keep[:, :6]
-    noise = 1.4826 * float(np.median(np.abs(res[:, :6][near]))) if near.any() else 0.0
-    return np.abs(res) <= max(tau, 4.0 * noise)
-
-
 def surface_point_cloud_laplacian(P: np.ndarray, normals: np.ndarray, n_neighbors: int | None = None,
-                                  max_tilt: float | None = None,
-                                  mollify_factor: float = MOLLIFY_FACTOR) -> tuple[sp.csr_matrix, sp.csr_matrix]:
+                                  max_tilt: float | None = None, mollify_factor: float = MOLLIFY_FACTOR,
+                                  min_dot: float | None = None) -> tuple[sp.csr_matrix, sp.csr_matrix]:
     """The robust point-cloud Laplacian on shortcut-free neighbourhoods, ``(W, A)``.
 
     The construction of Sharp & Crane (2020, section 5.7), with one change: each point's local
@@ -172,13 +139,18 @@ def surface_point_cloud_laplacian(P: np.ndarray, normals: np.ndarray, n_neighbor
     triangle appears up to three times; its tufted intrinsic Delaunay Laplacian
     (``robust_laplacian.mesh_laplacian``) divided by 3 is ``(W, A)``, as in the package. With
     ``max_tilt >= 90`` this is the package's construction (up to the tangent planes, which here
-    come from ``normals``).
+    come from ``normals``). With ``min_dot``, the ``normals`` count as oriented, and neighbours
+    whose normals have a smaller dot product are left out too.
     """
     from .local_delaunay import local_delaunay_faces
 
     P = np.ascontiguousarray(P, dtype=np.float64)
     k = POINT_CLOUD_NEIGHBORS if n_neighbors is None else int(n_neighbors)
     _, idx, keep = surface_neighbours(P, normals, min(k, len(P) - 1), max_tilt)
+    if min_dot is not None:
+        N = np.asarray(normals, dtype=np.float64)
+        N = N / np.maximum(np.linalg.norm(N, axis=1, keepdims=True), 1e-300)
+        keep &= np.einsum("nd,nkd->nk", N, N[idx]) >= float(min_dot)
     t1, t2 = tangent_frames(np.asarray(normals, dtype=np.float64))
     D = P[idx] - P[:, None, :]
     uv = np.stack([np.einsum("nkd,nd->nk", D, t1), np.einsum("nkd,nd->nk", D, t2)], axis=-1)
@@ -195,20 +167,29 @@ def surface_point_cloud_laplacian(P: np.ndarray, normals: np.ndarray, n_neighbor
     return _as_corrkit(L / 3.0, M / 3.0)
 
 
-def shape_point_cloud_laplacian(P: np.ndarray, normals: np.ndarray) -> tuple[sp.csr_matrix, sp.csr_matrix]:
+def shape_point_cloud_laplacian(P: np.ndarray, normals: np.ndarray,
+                                given_normals: bool = False) -> tuple[sp.csr_matrix, sp.csr_matrix]:
     """The Laplacian a point-cloud :class:`~corrkit.shape.Shape` uses, ``(W, A)``:
-    :func:`surface_point_cloud_laplacian` when :data:`POINT_CLOUD_CONSTRUCTION` is ``surface``,
-    else the package's :func:`point_cloud_laplacian`."""
+    :func:`surface_point_cloud_laplacian` when :data:`POINT_CLOUD_CONSTRUCTION` is ``surface``
+    (with the normal-agreement filter :data:`GIVEN_NORMAL_AGREEMENT` when ``given_normals``: the
+    normals came with the cloud), else the package's :func:`point_cloud_laplacian`."""
     if POINT_CLOUD_CONSTRUCTION == "surface":
-        return surface_point_cloud_laplacian(P, normals)
+        return surface_point_cloud_laplacian(P, normals, min_dot=GIVEN_NORMAL_AGREEMENT if given_normals else None)
     return point_cloud_laplacian(P)
 
 
-def point_cloud_laplacian_tag() -> str:
-    """The part of a point cloud's cache key that names its Laplacian's construction."""
-    if POINT_CLOUD_CONSTRUCTION == "surface":
-        return f"robust-pc{POINT_CLOUD_NEIGHBORS}-tilt{MAX_TILT:g}-outside"
-    return f"robust-pc{POINT_CLOUD_NEIGHBORS}"
+def point_cloud_laplacian_tag(given_normals: np.ndarray | None = None) -> str:
+    """The part of a point cloud's cache key that names its Laplacian's construction, and the
+    normals that came with the cloud (they set its tangent planes)."""
+    if POINT_CLOUD_CONSTRUCTION != "surface":
+        return f"robust-pc{POINT_CLOUD_NEIGHBORS}"
+    tag = f"robust-pc{POINT_CLOUD_NEIGHBORS}-tilt{MAX_TILT:g}-outside"
+    if given_normals is not None:
+        import hashlib
+
+        digest = hashlib.sha1(np.ascontiguousarray(given_normals, dtype=np.float64).tobytes()).hexdigest()[:12]
+        tag += f"-given{GIVEN_NORMAL_AGREEMENT}-{digest}"
+    return tag
 
 
 def resolve_laplacian(kind: str, is_point_cloud: bool, nonmanifold_edges: int = 0) -> str:

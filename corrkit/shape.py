@@ -144,7 +144,7 @@ class Shape:
             return key
         from .pointcloud import point_cloud_laplacian_tag
 
-        extra = point_cloud_laplacian_tag() if self.is_point_cloud else "robust"
+        extra = point_cloud_laplacian_tag(self._given_normals) if self.is_point_cloud else "robust"
         return mesh_key(self.vertices, self.faces, extra)
 
     @cached_property
@@ -160,7 +160,8 @@ class Shape:
         from . import pointcloud
 
         if self.is_point_cloud:
-            return pointcloud.shape_point_cloud_laplacian(self.vertices, self.normals)
+            return pointcloud.shape_point_cloud_laplacian(self.vertices, self.normals,
+                                                          given_normals=self._given_normals is not None)
         if self.laplacian_kind == "robust":
             return pointcloud.robust_mesh_laplacian(self.vertices, self.faces)
         from .geometry import cotan_laplacian
