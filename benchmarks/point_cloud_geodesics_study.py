@@ -67,7 +67,8 @@ def main(argv=None) -> None:
         out["dijkstra_knn12"] = graph_distances(P, r, idx.ravel()[keep.ravel()], lm)
         from corrkit.geometry import vertex_normals
 
-        given = Shape(vertex_cloud(mesh.vertices), None, f"cloud_n_{s}", normals=vertex_normals(mesh.vertices, mesh.faces))
+        given = Shape(vertex_cloud(mesh.vertices), None, f"cloud_n_{s}",
+                      normals=vertex_normals(mesh.vertices, mesh.faces))
         out["heat_given"] = pc.PointCloudGeodesics(given.vertices, given.normals, *given.laplacian).distances(lm)
         for name, d in out.items():
             d = np.where(np.isfinite(d), d, D.max())
