@@ -186,6 +186,9 @@ def variant_keep(name: str, P, N, N_mesh):
         agree = keep & (np.einsum("nd,nkd->nk", N, N[idx]) >= 0.5)
         ok = max_gap(P, N, idx, agree) < np.radians(float(name[6:]))
         return N, idx, np.where(ok[:, None], agree, keep)
+    if name.startswith("dotest"):  # the estimated normals must agree: "dotest<min dot>"
+        _, idx, keep = pc.surface_neighbours(P, N, k)
+        return N, idx, keep & (np.einsum("nd,nkd->nk", N, N[idx]) >= float(name[6:]))
     if name.startswith("dot"):  # oriented normals must agree ("dot_layer": oriented on layers)
         Nd = layer_oriented_normals(P) if name == "dot_layer" else N
         _, idx, keep = pc.surface_neighbours(P, Nd, k)

@@ -27,7 +27,8 @@ LABELS = {"mesh": "mesh, cotan Laplacian", "mesh_robust": "mesh, robust Laplacia
           "vertices_normals_dot0": "vertices with the meshes' normals given, + normal agreement (dot ≥ 0)"}
 #: Runs after the vectorised one rings (docs/point_clouds.md): file and the variant names they add.
 CURRENT_RUNS = {"test": {"point_clouds_test_current.jsonl": {"vertices": "vertices_current",
-                                                              "resampled": "resampled_current"}},
+                                                              "resampled": "resampled_current"},
+                         "point_clouds_test_normals_dot0.jsonl": {"vertices_normals": "vertices_normals_dot0"}},
                 "train": {"point_clouds_train_normals_nodot.jsonl": {"vertices_normals": "vertices_normals_nodot"},
                           "point_clouds_train_normals_dot0.jsonl": {"vertices_normals": "vertices_normals_dot0"}}}
 #: Runs of the current point-cloud default (docs/point_clouds.md), kept apart from the earlier runs:
@@ -155,6 +156,10 @@ def main() -> None:
     sys.stdout.write("## After the vectorised one rings (test pairs)\n\n"
                      + clouds_table(_current(test, "test", ("vertices_current", "resampled_current"))) + "\n"
                      + clouds_table(_current(test, "test", ("resampled_current",))) + "\n")
+    sys.stdout.write("## Normals given with the cloud (test pairs)\n\n"
+                     + clouds_table(_current(test, "test", ("vertices_normals_dot0",))
+                                    + [{**r, "variant": "vertices_surface"} for r in _rows(SURFACE_RUNS["test"])
+                                       if r["variant"] == "vertices"]) + "\n")
     sys.stdout.write("## Normals given with the cloud (training pairs)\n\n"
                      + clouds_table(_current(_with_surface(train, "train"), "train",
                                              ("vertices_normals_nodot", "vertices_normals_dot0"))
