@@ -57,6 +57,7 @@ def local_delaunay_faces(uv: np.ndarray, valid: np.ndarray) -> tuple[np.ndarray,
     order = np.argsort(angle, axis=1, kind="stable")  # valid neighbours first, by angle
     count = valid.sum(axis=1)
     ang = np.take_along_axis(angle, order, axis=1)
+    ang = np.where(np.isfinite(ang), ang, 0.0)  # the invalid tail takes no part in the gaps
     # The widest angular gap between consecutive valid neighbours (cyclic) decides whether the
     # centre lies on the hull of its neighbourhood; the rows are rotated to start after it.
     cols = np.arange(k)
