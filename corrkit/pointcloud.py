@@ -50,6 +50,10 @@ CLOSED_FRACTION = 0.5
 #: two parts that touch face each other, so their normals are opposite. ``None``: no such filter.
 #: Estimated normals never use it (their signs flip where parts touch; docs/point_clouds.md).
 GIVEN_NORMAL_AGREEMENT: float | None = 0.0
+#: Given normals count as oriented unless more than this fraction of the points that the outside
+#: vote decides (:func:`exterior_votes`) face the other way from the rest (random signs: about
+#: half). Open surfaces, where the vote decides under a tenth of the points, always count.
+UNORIENTED_FRACTION = 0.25
 
 
 def _robust():
@@ -150,7 +154,21 @@ def surface_point_cloud_laplacian(P: np.ndarray, normals: np.ndarray, n_neighbor
     if min_dot is not None:
         N = np.asarray(normals, dtype=np.float64)
         N = N / np.maximum(np.linalg.norm(N, axis=1, keepdims=True), 1e-300)
-        keep &= np.einsum("nd,nkd->nk", N, N[idx]) >= float(min_dot)
+        # Oriented normals point out of a closed surface everywhere (or in everywhere); random
+        # signs point out at half of the points that the outside vote decides.
+        vote = exterior_votes(P, N)
+        decided = vote != 0
+        mixed = min(np.mean(vote[decided] > 0), np.mean(vote[decided] < 0)) if decided.sum() > 0.1 * len(P) else 0.0
+        if mixed <= UNORIENTED_FRACTION:
+            keep &= np.einsum("nd,nkd->nk", N, N[idx]) >= float(min_dot)
+        else:
+            import warnings
+
+            from .errors import ShapeWarning
+
+            warnings.warn(ShapeWarning(
+                f"the point cloud's normals are not consistently oriented ({100 * mixed:.0f} % of the points "
+                "face the other way), so they are not used to part touching surfaces"), stacklevel=2)
     t1, t2 = tangent_frames(np.asarray(normals, dtype=np.float64))
     D = P[idx] - P[:, None, :]
     uv = np.stack([np.einsum("nkd,nd->nk", D, t1), np.einsum("nkd,nd->nk", D, t2)], axis=-1)

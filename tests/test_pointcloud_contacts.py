@@ -61,3 +61,30 @@ def test_given_normals_are_part_of_the_cache_key():
     flipped = Shape(P, None, "a", normals=-N)
     assert len({plain.content_key, given.content_key, flipped.content_key}) == 3
     assert given.content_key == Shape(P.copy(), None, "b", normals=N.copy()).content_key
+
+
+def test_normals_with_random_signs_are_not_used_to_part_surfaces():
+    """A file's normals that are not oriented (random signs) would shred the surface under the
+    agreement filter; corrkit says so and keeps the tilt filter alone."""
+    import pytest
+
+    from corrkit.errors import ShapeWarning
+    from corrkit.pointcloud import surface_point_cloud_laplacian
+
+    from test_pointcloud import fibonacci_sphere
+
+    P = fibonacci_sphere(2000)
+    signs = np.where(np.random.default_rng(1).uniform(size=len(P)) < 0.5, -1.0, 1.0)
+    with pytest.warns(ShapeWarning, match="not consistently oriented"):
+        W, _ = Shape(P, None, "sphere", normals=P * signs[:, None]).laplacian
+    W0, _ = surface_point_cloud_laplacian(P, P * signs[:, None])
+    assert abs(W - W0).max() == 0  # the same as without the filter
+    # Outward (or all inward) normals are oriented: no warning, and the filter keeps the sphere whole.
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", ShapeWarning)
+        for sign in (1.0, -1.0):
+            W1, A1 = Shape(P, None, "sphere", normals=sign * P).laplacian
+            assert abs(A1.diagonal().sum() - 4 * np.pi) < 0.05 * 4 * np.pi
+            assert np.sort(sla.eigsh(W1, 2, A1, sigma=-1e-3)[0])[1] > 1.0  # one piece
