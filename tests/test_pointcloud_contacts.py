@@ -67,11 +67,10 @@ def test_normals_with_random_signs_are_not_used_to_part_surfaces():
     """A file's normals that are not oriented (random signs) would shred the surface under the
     agreement filter; corrkit says so and keeps the tilt filter alone."""
     import pytest
+    from test_pointcloud import fibonacci_sphere
 
     from corrkit.errors import ShapeWarning
     from corrkit.pointcloud import surface_point_cloud_laplacian
-
-    from test_pointcloud import fibonacci_sphere
 
     P = fibonacci_sphere(2000)
     signs = np.where(np.random.default_rng(1).uniform(size=len(P)) < 0.5, -1.0, 1.0)
