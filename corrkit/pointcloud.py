@@ -143,8 +143,9 @@ def surface_point_cloud_laplacian(P: np.ndarray, normals: np.ndarray, n_neighbor
     triangle appears up to three times; its tufted intrinsic Delaunay Laplacian
     (``robust_laplacian.mesh_laplacian``) divided by 3 is ``(W, A)``, as in the package. With
     ``max_tilt >= 90`` this is the package's construction (up to the tangent planes, which here
-    come from ``normals``). With ``min_dot``, the ``normals`` count as oriented, and neighbours
-    whose normals have a smaller dot product are left out too.
+    come from ``normals``). With ``min_dot``, neighbours whose normals have a smaller dot product
+    are left out too, provided the ``normals`` are oriented (:data:`UNORIENTED_FRACTION`; if not,
+    a :class:`~corrkit.errors.ShapeWarning` says so and they are kept).
     """
     from .local_delaunay import local_delaunay_faces
 
