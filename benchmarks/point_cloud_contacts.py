@@ -10,7 +10,8 @@ not), each variant's Laplacian is compared with the mesh's cotangent Laplacian:
 Variants (``--variants``): ``package`` (all 30 nearest), ``tilt`` (the surface neighbourhoods, the
 default), ``layer`` (``tilt`` plus a robust local quadric fit that drops neighbours off the
 point's own layer, :func:`layer_neighbours`), ``mutual`` (``tilt``, kept both ways),
-``mesh_normals`` (``tilt`` with the mesh's normals, an oracle).
+``mesh_normals`` (``tilt`` with the mesh's normals, an oracle), ``ball_pivoting`` (Open3D's
+ball-pivoting surface, radii 0.6-2 spacings), and the others in :func:`variant_keep`.
 
     python benchmarks/point_cloud_contacts.py --shapes 0,7,57,67 --out benchmarks/results/point_cloud_contacts.jsonl
 """
@@ -148,6 +149,20 @@ def max_gap(P, N, idx, keep) -> np.ndarray:
     return np.where(cnt >= 2, gap.max(axis=1), 2 * np.pi)
 
 
+def ball_pivoting_laplacian(P, N, radii=(0.6, 1.0, 1.5, 2.0)):
+    """The robust Laplacian of Open3D's ball-pivoting surface (radii in mean spacings)."""
+    import open3d as o3d
+
+    from corrkit import pointcloud as pc
+
+    h = pc.mean_spacing(P)
+    cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(P))
+    cloud.normals = o3d.utility.Vector3dVector(N)
+    mesh = o3d.geometry.TriangleMesh.create_from_point_cloud_ball_pivoting(
+        cloud, o3d.utility.DoubleVector([r * h for r in radii]))
+    return pc.robust_mesh_laplacian(P, np.asarray(mesh.triangles))
+
+
 def layer_oriented_normals(P):
     """:func:`corrkit.pointcloud.estimate_normals` with its sign propagation over neighbours on
     the same layer (:func:`layer_neighbours`) instead of all surface ones."""
@@ -241,9 +256,13 @@ def main(argv=None) -> None:
         N, N_mesh = estimate_normals(P), vertex_normals(V, F)
         N_mesh /= np.linalg.norm(N_mesh, axis=1, keepdims=True)
         for name in args.variants.split(","):
-            Nv, idx, keep = variant_keep(name, P, N, N_mesh)
-            W, A = laplacian_from_keep(P, Nv, idx, keep) if name != "package" else \
-                __import__("corrkit.pointcloud", fromlist=["x"]).point_cloud_laplacian(P)
+            if name == "ball_pivoting":
+                Nv, keep = N, np.ones((1, 1), bool)
+                W, A = ball_pivoting_laplacian(P, N)
+            else:
+                Nv, idx, keep = variant_keep(name, P, N, N_mesh)
+                W, A = laplacian_from_keep(P, Nv, idx, keep) if name != "package" else \
+                    __import__("corrkit.pointcloud", fromlist=["x"]).point_cloud_laplacian(P)
             Wc = sp.triu(sp.csr_matrix(W), 1).tocoo()
             on = Wc.data != 0
             r, c = Wc.row[on], Wc.col[on]
