@@ -45,6 +45,15 @@ POINT_CLOUD_CONSTRUCTION = "surface"
 #: The outside decides the normals' signs only when it decides them for at least this fraction
 #: of the points (a closed surface; FAUST_r's vertex clouds: about 0.8; an open strip: 0.03).
 CLOSED_FRACTION = 0.5
+#: When a point cloud's normals come with it (from its file), neighbours whose normals differ by
+#: more than this (the smallest dot product kept) are not surface neighbours for the Laplacian:
+#: two parts that touch face each other, so their normals are opposite. ``None``: no such filter.
+#: Estimated normals never use it (their signs flip where parts touch; docs/point_clouds.md).
+GIVEN_NORMAL_AGREEMENT: float | None = 0.0
+#: Given normals count as oriented unless more than this fraction of the points that the outside
+#: vote decides (:func:`exterior_votes`) face the other way from the rest (random signs: about
+#: half). Open surfaces, where the vote decides under a tenth of the points, always count.
+UNORIENTED_FRACTION = 0.25
 
 
 def _robust():
@@ -123,8 +132,8 @@ def surface_neighbours(P: np.ndarray, normals: np.ndarray, k: int,
 
 
 def surface_point_cloud_laplacian(P: np.ndarray, normals: np.ndarray, n_neighbors: int | None = None,
-                                  max_tilt: float | None = None,
-                                  mollify_factor: float = MOLLIFY_FACTOR) -> tuple[sp.csr_matrix, sp.csr_matrix]:
+                                  max_tilt: float | None = None, mollify_factor: float = MOLLIFY_FACTOR,
+                                  min_dot: float | None = None) -> tuple[sp.csr_matrix, sp.csr_matrix]:
     """The robust point-cloud Laplacian on shortcut-free neighbourhoods, ``(W, A)``.
 
     The construction of Sharp & Crane (2020, section 5.7), with one change: each point's local
@@ -134,27 +143,40 @@ def surface_point_cloud_laplacian(P: np.ndarray, normals: np.ndarray, n_neighbor
     triangle appears up to three times; its tufted intrinsic Delaunay Laplacian
     (``robust_laplacian.mesh_laplacian``) divided by 3 is ``(W, A)``, as in the package. With
     ``max_tilt >= 90`` this is the package's construction (up to the tangent planes, which here
-    come from ``normals``).
+    come from ``normals``). With ``min_dot``, neighbours whose normals have a smaller dot product
+    are left out too, provided the ``normals`` are oriented (:data:`UNORIENTED_FRACTION`; if not,
+    a :class:`~corrkit.errors.ShapeWarning` says so and they are kept).
     """
-    from scipy.spatial import Delaunay, QhullError
+    from .local_delaunay import local_delaunay_faces
 
     P = np.ascontiguousarray(P, dtype=np.float64)
     k = POINT_CLOUD_NEIGHBORS if n_neighbors is None else int(n_neighbors)
     _, idx, keep = surface_neighbours(P, normals, min(k, len(P) - 1), max_tilt)
+    if min_dot is not None:
+        N = np.asarray(normals, dtype=np.float64)
+        N = N / np.maximum(np.linalg.norm(N, axis=1, keepdims=True), 1e-300)
+        # Oriented normals point out of a closed surface everywhere (or in everywhere); random
+        # signs point out at half of the points that the outside vote decides.
+        vote = exterior_votes(P, N)
+        decided = vote != 0
+        mixed = min(np.mean(vote[decided] > 0), np.mean(vote[decided] < 0)) if decided.sum() > 0.1 * len(P) else 0.0
+        if mixed <= UNORIENTED_FRACTION:
+            keep &= np.einsum("nd,nkd->nk", N, N[idx]) >= float(min_dot)
+        else:
+            import warnings
+
+            from .errors import ShapeWarning
+
+            warnings.warn(ShapeWarning(
+                f"the point cloud's normals are not consistently oriented ({100 * mixed:.0f} % of the points "
+                "face the other way), so they are not used to part touching surfaces"), stacklevel=2)
     t1, t2 = tangent_frames(np.asarray(normals, dtype=np.float64))
-    faces = []
-    for i in range(len(P)):
-        ring = idx[i][keep[i]]
-        if len(ring) < 2:
-            continue  # an isolated point: no triangle, its mass is patched in _as_corrkit
-        D = P[ring] - P[i]
-        uv = np.concatenate([[[0.0, 0.0]], np.stack([D @ t1[i], D @ t2[i]], axis=1)])
-        try:
-            tri = Delaunay(uv).simplices
-        except QhullError:  # all neighbours on one line in the tangent plane
-            continue
-        tri = tri[(tri == 0).any(axis=1)]  # the point's own one ring
-        faces.append(np.concatenate([[i], ring])[tri])
+    D = P[idx] - P[:, None, :]
+    uv = np.stack([np.einsum("nkd,nd->nk", D, t1), np.einsum("nkd,nd->nk", D, t2)], axis=-1)
+    # All points' local triangulations at once (corrkit.local_delaunay; a loop of one Qhull call
+    # per point gave the same matrix at about 10x the time).
+    rows, a, b = local_delaunay_faces(uv, keep)
+    faces = [np.stack([rows, idx[rows, a], idx[rows, b]], axis=1)] if len(rows) else []
     if not faces:
         from .errors import ShapeError
 
@@ -164,20 +186,29 @@ def surface_point_cloud_laplacian(P: np.ndarray, normals: np.ndarray, n_neighbor
     return _as_corrkit(L / 3.0, M / 3.0)
 
 
-def shape_point_cloud_laplacian(P: np.ndarray, normals: np.ndarray) -> tuple[sp.csr_matrix, sp.csr_matrix]:
+def shape_point_cloud_laplacian(P: np.ndarray, normals: np.ndarray,
+                                given_normals: bool = False) -> tuple[sp.csr_matrix, sp.csr_matrix]:
     """The Laplacian a point-cloud :class:`~corrkit.shape.Shape` uses, ``(W, A)``:
-    :func:`surface_point_cloud_laplacian` when :data:`POINT_CLOUD_CONSTRUCTION` is ``surface``,
-    else the package's :func:`point_cloud_laplacian`."""
+    :func:`surface_point_cloud_laplacian` when :data:`POINT_CLOUD_CONSTRUCTION` is ``surface``
+    (with the normal-agreement filter :data:`GIVEN_NORMAL_AGREEMENT` when ``given_normals``: the
+    normals came with the cloud), else the package's :func:`point_cloud_laplacian`."""
     if POINT_CLOUD_CONSTRUCTION == "surface":
-        return surface_point_cloud_laplacian(P, normals)
+        return surface_point_cloud_laplacian(P, normals, min_dot=GIVEN_NORMAL_AGREEMENT if given_normals else None)
     return point_cloud_laplacian(P)
 
 
-def point_cloud_laplacian_tag() -> str:
-    """The part of a point cloud's cache key that names its Laplacian's construction."""
-    if POINT_CLOUD_CONSTRUCTION == "surface":
-        return f"robust-pc{POINT_CLOUD_NEIGHBORS}-tilt{MAX_TILT:g}-outside"
-    return f"robust-pc{POINT_CLOUD_NEIGHBORS}"
+def point_cloud_laplacian_tag(given_normals: np.ndarray | None = None) -> str:
+    """The part of a point cloud's cache key that names its Laplacian's construction, and the
+    normals that came with the cloud (they set its tangent planes)."""
+    if POINT_CLOUD_CONSTRUCTION != "surface":
+        return f"robust-pc{POINT_CLOUD_NEIGHBORS}"
+    tag = f"robust-pc{POINT_CLOUD_NEIGHBORS}-tilt{MAX_TILT:g}-outside"
+    if given_normals is not None:
+        import hashlib
+
+        digest = hashlib.sha1(np.ascontiguousarray(given_normals, dtype=np.float64).tobytes()).hexdigest()[:12]
+        tag += f"-given{GIVEN_NORMAL_AGREEMENT}-{digest}"
+    return tag
 
 
 def resolve_laplacian(kind: str, is_point_cloud: bool, nonmanifold_edges: int = 0) -> str:
