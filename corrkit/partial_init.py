@@ -113,31 +113,50 @@ GEODESIC_MIN_LANDMARKS = 2
 RATIO_MARGIN = 0.08  # chosen on 5 training cuts: mean IFM error 0.035 (margin 0), 0.026 (0.08), 0.028 (0.15)
 #: Weight of the side terms (:func:`_side_terms`) against the distances, in median landmark distances.
 SIDE_WEIGHT = 0.1  # chosen on 20 FAUST_r training cuts (start error 0.075 -> 0.049; 0.05-0.15 alike)
+#: Anchors grown from the landmarks by the start (:func:`grown_anchors`; 0: the landmarks alone).
+ANCHOR_ROUNDS = 16  # 14 FAUST_r training cuts keeping 2 landmarks: start 0.058 -> 0.041, after IFM 0.041 -> 0.037
+
+
+class SideTerms:
+    """The side terms of one shape's distance functions (:func:`_side_terms`), each gradient computed once.
+
+    Distances to landmarks fix a point only up to a mirror image (two landmarks: its reflection
+    across the geodesic between them). For a pair ``(a, b)`` of distance functions, the sine of the
+    angle from ``grad X_a`` to ``grad X_b`` about the outward normal says on which side a point is.
+    """
+
+    def __init__(self, shape):
+        from .geometry import face_normals, gradient_operator
+
+        V, self.faces = shape.vertices, shape.faces
+        self.G, self.area = gradient_operator(V, self.faces)
+        self.normal = face_normals(V, self.faces)
+        self.n = len(V)
+        self.weight = np.bincount(self.faces.ravel(), weights=np.repeat(self.area, 3), minlength=self.n)
+        self.grads: list[np.ndarray] = []
+        self._sines: dict[tuple[int, int], np.ndarray] = {}
+
+    def sines(self, X: np.ndarray, pairs: list[tuple[int, int]]) -> np.ndarray:
+        """``(n, len(pairs))`` per-vertex sines for the column pairs of ``X`` (columns are appended
+        only: a column's gradient is reused, so a rescaled ``X`` must keep its columns' order)."""
+        while len(self.grads) < X.shape[1]:
+            self.grads.append(np.asarray(self.G @ X[:, len(self.grads)]).reshape(-1, 3))
+        out = []
+        for a, b in pairs:
+            if (a, b) not in self._sines:
+                ga, gb = self.grads[a], self.grads[b]
+                sine = np.einsum("ij,ij->i", np.cross(ga, gb), self.normal)
+                sine /= np.maximum(np.linalg.norm(ga, axis=1) * np.linalg.norm(gb, axis=1), 1e-300)
+                per_vertex = np.bincount(self.faces.ravel(), weights=np.repeat(sine * self.area, 3), minlength=self.n)
+                self._sines[(a, b)] = per_vertex / np.maximum(self.weight, 1e-300)
+            out.append(self._sines[(a, b)])
+        return np.stack(out, axis=1) if out else np.zeros((self.n, 0))
 
 
 def _side_terms(shape, X: np.ndarray) -> np.ndarray:
-    """``(n, l (l - 1) / 2)``: for each pair ``(a, b)`` of distance functions (columns of ``X``), the
-    sine of the angle from ``grad X_a`` to ``grad X_b`` about the outward normal, per vertex.
-
-    Distances to landmarks fix a point only up to a mirror image (two landmarks: its reflection
-    across the geodesic between them); this sign says on which side the point is.
-    """
-    from .geometry import face_normals, gradient_operator
-
-    V, F = shape.vertices, shape.faces
-    G, area = gradient_operator(V, F)
-    grads = [np.asarray(G @ X[:, c]).reshape(-1, 3) for c in range(X.shape[1])]
-    normal = face_normals(V, F)
-    weight = np.bincount(F.ravel(), weights=np.repeat(area, 3), minlength=len(V))
-    out = []
-    for a in range(len(grads)):
-        for b in range(a + 1, len(grads)):
-            ga, gb = grads[a], grads[b]
-            sine = np.einsum("ij,ij->i", np.cross(ga, gb), normal)
-            sine /= np.maximum(np.linalg.norm(ga, axis=1) * np.linalg.norm(gb, axis=1), 1e-300)
-            per_vertex = np.bincount(F.ravel(), weights=np.repeat(sine * area, 3), minlength=len(V))
-            out.append(per_vertex / np.maximum(weight, 1e-300))
-    return np.stack(out, axis=1) if out else np.zeros((len(V), 0))
+    """``(n, l (l - 1) / 2)``: the side terms (:class:`SideTerms`) of every pair of columns of ``X``."""
+    pairs = [(a, b) for a in range(X.shape[1]) for b in range(a + 1, X.shape[1])]
+    return SideTerms(shape).sines(X, pairs)
 
 
 def geodesic_coordinates(part, full, lm_part: np.ndarray, lm_full: np.ndarray,
@@ -154,6 +173,18 @@ def geodesic_coordinates(part, full, lm_part: np.ndarray, lm_full: np.ndarray,
 
     X_P = geodesic_solver(part).distances(lm_part).T
     X_F = geodesic_solver(full).distances(lm_full).T
+    return landmark_coordinates(part, full, X_P, X_F, lm_part, lm_full, side_weight)
+
+
+def landmark_coordinates(part, full, X_P: np.ndarray, X_F: np.ndarray, lm_part: np.ndarray, lm_full: np.ndarray,
+                         side_weight: float = SIDE_WEIGHT, sides: tuple | None = None,
+                         pairs: list[tuple[int, int]] | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`geodesic_coordinates` from the distances ``X_P (n_P, l)``/``X_F (n_F, l)`` to the landmarks.
+
+    ``sides``: the two shapes' :class:`SideTerms` (reused across calls); ``pairs``: the column pairs
+    that get side terms (default: all).
+    """
+    lm_part, lm_full = np.asarray(lm_part), np.asarray(lm_full)
     iu = np.triu_indices(len(lm_part), 1)
     d_P = 0.5 * (X_P[lm_part][iu] + X_P[lm_part].T[iu])
     d_F = 0.5 * (X_F[lm_full][iu] + X_F[lm_full].T[iu])
@@ -163,13 +194,60 @@ def geodesic_coordinates(part, full, lm_part: np.ndarray, lm_full: np.ndarray,
     meshes = not (part.is_point_cloud or full.is_point_cloud)
     if side_weight > 0 and meshes and ok.any():
         w = float(side_weight) * float(np.median(d_F[ok]))
-        X_P = np.hstack([X_P, w * _side_terms(part, X_P)])
-        X_F = np.hstack([X_F, w * _side_terms(full, X_F)])
+        if pairs is None:
+            pairs = [(a, b) for a in range(X_P.shape[1]) for b in range(a + 1, X_P.shape[1])]
+        side_P, side_F = sides if sides is not None else (SideTerms(part), SideTerms(full))
+        X_P = np.hstack([X_P, w * side_P.sines(X_P, pairs)])
+        X_F = np.hstack([X_F, w * side_F.sines(X_F, pairs)])
     return X_P, X_F
 
 
+def grown_anchors(part, full, lm_part: np.ndarray, lm_full: np.ndarray, rounds: int = 4, cycle: float = 2.0,
+                  side_weight: float = SIDE_WEIGHT, all_sides: int = 0) -> tuple[np.ndarray, ...]:
+    """``(X_part, X_full, anchors on the part, anchors on the full shape)`` by growing the landmarks.
+
+    Each round matches by :func:`landmark_coordinates` of the current anchors, then adds one anchor:
+    the part vertex farthest (geodesically) from the anchors among those whose match is cycle
+    consistent (the full vertex's nearest part vertex in the same coordinates lies within ``cycle``
+    mean edge lengths of it), with its match. Far from two landmarks their distance gradients are
+    nearly parallel, so neither distances nor side terms place a point there; an anchor there does.
+    Side terms pair each anchor with the given landmarks (``all_sides``: every pair of anchors).
+    ``X_*`` are the last round's :func:`landmark_coordinates`; ``rounds=0`` gives
+    :func:`geodesic_coordinates`.
+    """
+    from .evaluation import geodesic_solver
+    from .maps import nearest_neighbors
+
+    sol_P, sol_F = geodesic_solver(part), geodesic_solver(full)
+    meshes = not (part.is_point_cloud or full.is_point_cloud)
+    sides = (SideTerms(part), SideTerms(full)) if meshes else None
+    given = len(lm_part)
+    a_P, a_F = [int(v) for v in lm_part], [int(v) for v in lm_full]
+    R_P, R_F = sol_P.distances(a_P).T, sol_F.distances(a_F).T
+    edge = float(part.mean_edge_length)
+    for r in range(int(rounds) + 1):
+        m = len(a_P)
+        pairs = [(a, b) for a in range(m) for b in range(a + 1, m) if all_sides or a < given]
+        X_P, X_F = landmark_coordinates(part, full, R_P, R_F, np.array(a_P), np.array(a_F), side_weight,
+                                        sides, pairs)
+        land = nearest_neighbors(X_P, X_F)
+        if r == int(rounds):
+            break
+        back = nearest_neighbors(X_F, X_P)
+        loop = np.linalg.norm(part.vertices[back[land]] - part.vertices, axis=1)
+        candidates = np.flatnonzero(loop <= cycle * edge)
+        if not len(candidates):
+            break
+        p = int(candidates[np.argmax(R_P[candidates].min(axis=1))])
+        a_P.append(p)
+        a_F.append(int(land[p]))
+        R_P = np.hstack([R_P, sol_P.distances([p]).T])
+        R_F = np.hstack([R_F, sol_F.distances([int(land[p])]).T])
+    return X_P, X_F, np.array(a_P), np.array(a_F)
+
+
 def geodesic_initial_map(source, target, landmarks: np.ndarray, partiality: Partiality, k: int,
-                         estimate_ratio: bool = True) -> InitialMap:
+                         estimate_ratio: bool = True, anchors: int = ANCHOR_ROUNDS) -> InitialMap:
     """The initial map of a partial pair from its landmarks: match vertices by their distances to them.
 
     Every vertex of the part is matched to the vertex of the full shape whose geodesic distances to
@@ -179,7 +257,9 @@ def geodesic_initial_map(source, target, landmarks: np.ndarray, partiality: Part
     this start had a mean error of 0.05-0.10 against 0.4-0.6 for the partial functional map fit.
     A partial target's map is that match; a partial source's target vertices are matched to the
     nearest source vertex in the same coordinates and marked ``-1`` outside the part indicator.
-    ``C`` is fitted to the map (:func:`corrkit.partial_refine.init_from_map`).
+    ``C`` is fitted to the map (:func:`corrkit.partial_refine.init_from_map`). ``anchors`` extra
+    anchors are grown from the landmarks first (:func:`grown_anchors`): with two landmarks, the
+    distances leave the regions far from both ambiguous.
 
     ``estimate_ratio``: the area ratio is read off this map (:func:`corrkit.partial.map_area_ratio`;
     the start does not assume a ratio, so its map is not biased towards one), raised by
@@ -194,7 +274,7 @@ def geodesic_initial_map(source, target, landmarks: np.ndarray, partiality: Part
     lm = np.asarray(landmarks, dtype=np.int64)
     lm_part, lm_full = (lm[:, 0], lm[:, 1]) if partiality.side == "source" else (lm[:, 1], lm[:, 0])
     part, full = partiality.split(source, target)
-    X_P, X_F = geodesic_coordinates(part, full, lm_part, lm_full)
+    X_P, X_F, a_P, _ = grown_anchors(part, full, lm_part, lm_full, rounds=int(anchors))
     land = nearest_neighbors(X_P, X_F)  # part vertex -> full vertex
     measured = partiality.ratio
     if estimate_ratio:
@@ -209,14 +289,15 @@ def geodesic_initial_map(source, target, landmarks: np.ndarray, partiality: Part
     t_map = time.perf_counter() - t0
     init = init_from_map(source, target, p2p, partiality, k, landmarks)
     init.info["partial"]["measured"] = measured
-    init.info.update(descriptors=0, start="landmark geodesics",
+    init.info.update(descriptors=0, start="landmark geodesics", anchors=int(len(a_P) - len(lm)),
                      timings={"descriptors": t_map, "fit": time.perf_counter() - t0 - t_map})
     return init
 
 
 def partial_initial_map(source, target, landmarks, partiality: Partiality, k: int, values: dict,
                         descriptor: str = "wks", w_lap: float = 1e-2, w_slant: float = 1.0,
-                        iterations: int = 5, start: str = "auto", estimate_ratio: bool = True) -> InitialMap:
+                        iterations: int = 5, start: str = "auto", estimate_ratio: bool = True,
+                        anchors: int = ANCHOR_ROUNDS) -> InitialMap:
     """The :class:`~corrkit.maps.InitialMap` of a partial pair (see the module docstring).
 
     ``landmarks`` are ``(l, 2)`` cleaned indices ``[source, target]``; ``values`` the descriptor
@@ -225,13 +306,14 @@ def partial_initial_map(source, target, landmarks, partiality: Partiality, k: in
 
     ``start``: ``auto`` (:func:`geodesic_initial_map` with at least :data:`GEODESIC_MIN_LANDMARKS`
     landmarks, else the fit above) or ``pfm`` (always the fit); ``estimate_ratio`` (the ratio was
-    not given) lets the geodesic start read the area ratio off its map.
+    not given) lets the geodesic start read the area ratio off its map; ``anchors`` is its
+    :func:`grown_anchors` rounds.
     """
     from .initial import shape_descriptors
 
     count = 0 if landmarks is None else len(landmarks)
     if start == "auto" and count >= GEODESIC_MIN_LANDMARKS:
-        return geodesic_initial_map(source, target, landmarks, partiality, k, estimate_ratio)
+        return geodesic_initial_map(source, target, landmarks, partiality, k, estimate_ratio, anchors)
 
     t0 = time.perf_counter()
     M, N = common_scale(source, target, partiality)

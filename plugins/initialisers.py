@@ -59,6 +59,9 @@ MANIFEST = [
                   "landmarks lie on the part (far better than the descriptor fit on FAUST_r cuts), else fits "
                   "the partial functional map; pfm always fits it",
                   choices=("auto", "pfm")),
+            Param("partial_anchors", "int", 16,
+                  "partial matching, landmark start: extra anchors grown from the landmarks (each a "
+                  "cycle-consistent match far from the anchors so far; 0: the landmarks alone)", low=0, high=64),
         ),
         # 50: the hypothesis search refines on samples up to 50 eigenfunctions (corrkit.hypotheses.SEARCH_K_END)
         needs=Needs(eigenpairs=("k", "descriptor_k", 50), plugins=(("descriptor", "descriptor"),)),

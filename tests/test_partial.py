@@ -301,3 +301,25 @@ def test_side_terms_tell_a_point_from_its_mirror_image():
     above, below = idx[15, 10], idx[5, 10]  # (0, 0.5) and (0, -0.5)
     assert np.allclose(X[above], X[below])
     assert side[above] > 0.5 and side[below] < -0.5
+
+
+def test_grown_anchors_fix_a_two_landmark_start_that_the_landmarks_alone_get_wrong(cut_pair):
+    """Two landmarks on the 70 % cut (seed 2 draw): their distances and side terms alone leave the
+    far side of the torus ambiguous (mean start error over 2 edge lengths); the start that grows 16
+    anchors from them (the default) is within one edge length, and partial-aware IFM from it too."""
+    from corrkit.pipeline import initial_map, run_match
+
+    full, part, kept, D, _ = cut_pair
+    edge = full.mean_edge_length / np.sqrt(full.area)
+    on = np.random.default_rng(2).choice(len(kept), 2, replace=False)
+    lm = np.stack([kept[on], on], axis=1)
+    errors = {}
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        for anchors in (0, 16):
+            init = initial_map(full, part, lm, "fmap", {"partial_anchors": anchors})
+            assert init.info["start"] == "landmark geodesics" and init.info["anchors"] == anchors
+            errors[anchors] = D[kept, init.p2p].mean() / edge
+        result = run_match(full, part, lm, "fmap", None, "ifm", None, threads=1)
+    assert errors[0] > 2.0 and errors[16] < 1.0, errors
+    assert D[kept, result.p2p].mean() < edge
