@@ -126,7 +126,8 @@ def main(argv=None) -> None:
     key = "refined" if args.refine else "start"
     done = set()
     if out.is_file():
-        done = {(r["variant"], r["source"], r["target"], "mean" in r) for r in map(json.loads, out.read_text().splitlines())}
+        rows = map(json.loads, out.read_text().splitlines())
+        done = {(r["variant"], r["source"], r["target"], "mean" in r) for r in rows}
     evaluator = ic.Evaluator()
     variants = args.variants.split(";")
     for i, j in ic.train_pairs(args.pairs):
