@@ -9,7 +9,12 @@ error from that start (``mean``). Variants:
 - ``anchors``: :func:`corrkit.partial_init.grown_anchors` (confident matches far from the landmarks
   become extra landmarks, then re-match);
 - ``wks=W``: the base coordinates with ``W`` times the part's common-grid WKS appended;
-- parameters after ``anchors:`` (``anchors:rounds=6,cycle=2``) are passed to ``grown_anchors``.
+- parameters after ``anchors:`` (``anchors:rounds=6,cycle=2``) are passed to ``grown_anchors``;
+  ``pin=1`` also hands the grown anchors to IFM as landmarks. (The records' ``all_sides=1`` rows
+  paired every two anchors in the side terms, and the ``distinct=`` rows asked each new anchor to
+  pass a ratio test against matches far from it; both were options of ``grown_anchors`` that did
+  not win and were removed; the ``anchors``/``anchors:rounds=N`` rows without ``all_sides=0`` ran
+  with every pair.)
 
     python benchmarks/partial_start_study.py --pairs 40 --only-landmarks 2 --variants base,anchors \\
         --out benchmarks/results/partial_start_train.jsonl
@@ -28,6 +33,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import ifm_common as ic  # noqa: E402
+import partial_shapes  # noqa: E402
 from partial_shapes import cut  # noqa: E402
 from point_clouds import correspondence_lines  # noqa: E402
 
@@ -100,7 +106,8 @@ def run(variant: str, i: int, j: int, evaluator, refine: bool) -> dict:
 
     t = time.perf_counter()
     land, lm_ifm = start_map(variant, M, T, lm)
-    rec = {"variant": variant, "source": i, "target": j, "fraction": fraction, "landmarks": int(len(lm)),
+    rec = {"variant": variant, "cut": partial_shapes.CUT, "source": i, "target": j, "fraction": fraction,
+           "landmarks": int(len(lm)),
            "init": error(land), "start_s": time.perf_counter() - t}
     if refine:
         ratio = min(map_area_ratio(T, M, np.arange(T.n_vertices), land) * (1 + RATIO_MARGIN), 1.0)
@@ -117,8 +124,10 @@ def main(argv=None) -> None:
     ap.add_argument("--only-landmarks", type=int, default=0, help="only cuts keeping this many landmarks (0: all)")
     ap.add_argument("--variants", default="base,anchors", help="';'-separated variants")
     ap.add_argument("--refine", action="store_true", help="also run partial-aware IFM from each start")
+    ap.add_argument("--cut", default="plane", choices=("plane", "holes"))
     ap.add_argument("--out", required=True)
     args = ap.parse_args(argv)
+    partial_shapes.CUT = args.cut
     from corrkit.threads import set_thread_budget
 
     set_thread_budget(1)

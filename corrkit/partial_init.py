@@ -114,7 +114,9 @@ RATIO_MARGIN = 0.08  # chosen on 5 training cuts: mean IFM error 0.035 (margin 0
 #: Weight of the side terms (:func:`_side_terms`) against the distances, in median landmark distances.
 SIDE_WEIGHT = 0.1  # chosen on 20 FAUST_r training cuts (start error 0.075 -> 0.049; 0.05-0.15 alike)
 #: Anchors grown from the landmarks by the start (:func:`grown_anchors`; 0: the landmarks alone).
-ANCHOR_ROUNDS = 16  # 14 FAUST_r training cuts keeping 2 landmarks: start 0.058 -> 0.041, after IFM 0.041 -> 0.037
+ANCHOR_ROUNDS = 16  # FAUST_r training cuts, after IFM: 2 landmarks 0.041 -> 0.038 (14 cuts), 3: 0.035 -> 0.032 (12)
+#: A match is cycle consistent within this many mean edge lengths of the part (1 and 4: alike).
+ANCHOR_CYCLE = 2.0
 
 
 class SideTerms:
@@ -202,8 +204,8 @@ def landmark_coordinates(part, full, X_P: np.ndarray, X_F: np.ndarray, lm_part: 
     return X_P, X_F
 
 
-def grown_anchors(part, full, lm_part: np.ndarray, lm_full: np.ndarray, rounds: int = 4, cycle: float = 2.0,
-                  side_weight: float = SIDE_WEIGHT, all_sides: int = 0) -> tuple[np.ndarray, ...]:
+def grown_anchors(part, full, lm_part: np.ndarray, lm_full: np.ndarray, rounds: int = ANCHOR_ROUNDS,
+                  cycle: float = ANCHOR_CYCLE, side_weight: float = SIDE_WEIGHT) -> tuple[np.ndarray, ...]:
     """``(X_part, X_full, anchors on the part, anchors on the full shape)`` by growing the landmarks.
 
     Each round matches by :func:`landmark_coordinates` of the current anchors, then adds one anchor:
@@ -211,9 +213,9 @@ def grown_anchors(part, full, lm_part: np.ndarray, lm_full: np.ndarray, rounds: 
     consistent (the full vertex's nearest part vertex in the same coordinates lies within ``cycle``
     mean edge lengths of it), with its match. Far from two landmarks their distance gradients are
     nearly parallel, so neither distances nor side terms place a point there; an anchor there does.
-    Side terms pair each anchor with the given landmarks (``all_sides``: every pair of anchors).
-    ``X_*`` are the last round's :func:`landmark_coordinates`; ``rounds=0`` gives
-    :func:`geodesic_coordinates`.
+    Side terms pair each anchor with the given landmarks only (every pair of anchors: about as
+    accurate on training cuts, 3-4 times slower). ``X_*`` are the last round's
+    :func:`landmark_coordinates`; ``rounds=0`` gives :func:`geodesic_coordinates`.
     """
     from .evaluation import geodesic_solver
     from .maps import nearest_neighbors
@@ -227,7 +229,7 @@ def grown_anchors(part, full, lm_part: np.ndarray, lm_full: np.ndarray, rounds: 
     edge = float(part.mean_edge_length)
     for r in range(int(rounds) + 1):
         m = len(a_P)
-        pairs = [(a, b) for a in range(m) for b in range(a + 1, m) if all_sides or a < given]
+        pairs = [(a, b) for a in range(m) for b in range(a + 1, m) if a < given]
         X_P, X_F = landmark_coordinates(part, full, R_P, R_F, np.array(a_P), np.array(a_F), side_weight,
                                         sides, pairs)
         land = nearest_neighbors(X_P, X_F)
@@ -239,10 +241,11 @@ def grown_anchors(part, full, lm_part: np.ndarray, lm_full: np.ndarray, rounds: 
         if not len(candidates):
             break
         p = int(candidates[np.argmax(R_P[candidates].min(axis=1))])
+        f = int(land[p])
         a_P.append(p)
-        a_F.append(int(land[p]))
+        a_F.append(f)
         R_P = np.hstack([R_P, sol_P.distances([p]).T])
-        R_F = np.hstack([R_F, sol_F.distances([int(land[p])]).T])
+        R_F = np.hstack([R_F, sol_F.distances([f]).T])
     return X_P, X_F, np.array(a_P), np.array(a_F)
 
 
