@@ -1,9 +1,11 @@
-"""Tables of the partial-shape benchmark after the landmark start (issue 14), for docs/point_clouds.md.
+"""Tables of the partial-shape benchmark (issue 14), for docs/point_clouds.md.
 
-Runs whose code changed (partial-aware ``target:*:auto`` and ``source:ifm:auto``) come from
-``partial_test_v3.jsonl``; the runs that ignore partiality (``partial=off``, code unchanged) from the
-earlier ``partial_test.jsonl``. Each table is over the pairs all its rows share. Hole cuts:
-``partial_test_holes.jsonl``.
+Partial-aware IFM on partial targets, test pairs: with the grown anchors (the default,
+``partial_test_v4.jsonl``, holes ``partial_test_holes_v4.jsonl``), from the landmarks alone
+(``partial_test_v3.jsonl``, holes ``partial_test_holes.jsonl``), and ignoring partiality (the
+earlier ``partial_test.jsonl``, holes ``partial_test_holes.jsonl``). Each table is over the pairs
+all its rows share; the full-shape reference is the ``mesh`` rows of ``point_clouds_test.jsonl``.
+The older tables (ZoomOut, partial sources) are printed by ``point_clouds_report.partial_tables``.
 
     python benchmarks/partial_report.py
 """
@@ -13,20 +15,63 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
+import numpy as np
+
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from point_clouds_report import _rows, partial_tables  # noqa: E402
 
 
+def _pairs(rows: list[dict], run: str) -> dict[tuple[int, int], dict]:
+    return {(r["source"], r["target"]): r for r in rows if r["run"] == run}
+
+
+def comparison(runs: dict[str, dict], full: list[dict]) -> str:
+    """One row per named run (``{name: {pair: record}}``) over the pairs they share."""
+    mesh = {(r["source"], r["target"]): r for r in full if r["variant"] == "mesh"}
+    keys = sorted(set.intersection(*(set(d) for d in runs.values())) & set(mesh))
+    if not keys:
+        return "(no shared pairs)\n"
+    ref = np.array([mesh[p]["mean"] for p in keys]) * 1000
+    first = next(iter(runs.values()))
+    lms = np.array([first[p]["landmarks"] for p in keys])
+    no87 = np.array([87 not in p for p in keys])
+    out = [f"{len(keys)} pairs; full-shape IFM on them: {ref.mean():.1f}.\n",
+           "| method | error on the kept part | / full | median / full, per pair | pairs within 1.5x | "
+           + " | ".join(f"{n} landmarks ({(lms == n).sum()})" for n in sorted(set(lms)))
+           + f" | without target 87 ({no87.sum()}) | match s |",
+           "|---|---|---|---|---|" + "---|" * len(set(lms)) + "---|---|"]
+    for name, d in runs.items():
+        e = np.array([d[p]["mean"] for p in keys]) * 1000
+        by_lm = " | ".join(f"{e[lms == n].mean():.1f}" for n in sorted(set(lms)))
+        within = int((e <= 1.5 * ref).sum())
+        s = np.median([d[p]["match_s"] for p in keys])
+        out.append(f"| {name} | {e.mean():.1f} | {e.mean() / ref.mean():.2f} | {np.median(e / ref):.2f} | "
+                   f"{within} of {len(keys)} | {by_lm} | {e[no87].mean():.1f} | {s:.1f} |")
+    return "\n".join(out) + "\n\n"
+
+
 def main() -> None:
     full = _rows("point_clouds_test.jsonl")
-    new = _rows("partial_test_v3.jsonl")
-    old = [r for r in _rows("partial_test.jsonl") if r["run"].endswith(":off")]
-    sys.stdout.write("## Partial shapes, plane cuts: partial-aware IFM alone\n\n")
-    sys.stdout.write(partial_tables([r for r in new if r["run"] == "target:ifm:auto"], full))
-    sys.stdout.write("## Partial shapes, plane cuts: every run\n\n" + partial_tables(new + old, full))
-    holes = _rows("partial_test_holes.jsonl")
-    if holes:
-        sys.stdout.write("## Partial shapes, hole cuts (3 geodesic balls)\n\n" + partial_tables(holes, full))
+    v4, v3, old = _rows("partial_test_v4.jsonl"), _rows("partial_test_v3.jsonl"), _rows("partial_test.jsonl")
+    sys.stdout.write("## Partial targets, plane cuts\n\n" + comparison({
+        "IFM partial-aware, grown anchors (default)": _pairs(v4, "target:ifm:auto"),
+        "IFM partial-aware, landmarks alone (before)": _pairs(v3, "target:ifm:auto"),
+    }, full))
+    sys.stdout.write("## Partial targets, plane cuts, with the runs ignoring partiality\n\n" + comparison({
+        "IFM partial-aware, grown anchors (default)": _pairs(v4, "target:ifm:auto"),
+        "IFM ignoring partiality": _pairs(old, "target:ifm:off"),
+        "ZoomOut ignoring partiality": _pairs(old, "target:zoomout:off"),
+    }, full))
+    h4, h3 = _rows("partial_test_holes_v4.jsonl"), _rows("partial_test_holes.jsonl")
+    if h4 and h3:
+        sys.stdout.write("## Partial targets, hole cuts (3 geodesic balls)\n\n" + comparison({
+            "IFM partial-aware, grown anchors (default)": _pairs(h4, "target:ifm:auto"),
+            "IFM partial-aware, landmarks alone (before)": _pairs(h3, "target:ifm:auto"),
+            "IFM ignoring partiality": _pairs(h3, "target:ifm:off"),
+        }, full))
+    sources = [r for r in v4 if r["run"] == "source:ifm:auto"]
+    if sources:
+        sys.stdout.write("## Partial sources, grown anchors\n\n" + partial_tables(sources, full))
 
 
 if __name__ == "__main__":

@@ -12,7 +12,8 @@ error from that start (``mean``). Variants:
 - parameters after ``anchors:`` (``anchors:rounds=6,cycle=2``) are passed to ``grown_anchors``;
   ``pin=1`` also hands the grown anchors to IFM as landmarks. (The records' ``all_sides=1`` rows
   paired every two anchors in the side terms, and the ``distinct=`` rows asked each new anchor to
-  pass a ratio test against matches far from it; both were options of ``grown_anchors`` that did
+  pass a ratio test against matches far from it, and the ``guard=`` rows took an anchor back when
+the map's residual in the given landmarks' coordinates grew; all were options of ``grown_anchors`` that did
   not win and were removed; the ``anchors``/``anchors:rounds=N`` rows without ``all_sides=0`` ran
   with every pair.)
 
