@@ -10,14 +10,15 @@ error from that start (``mean``). Variants:
   become extra landmarks, then re-match);
 - ``wks=W``: the base coordinates with ``W`` times the part's common-grid WKS appended;
 - parameters after ``anchors:`` (``anchors:rounds=6,cycle=2``) are passed to ``grown_anchors``;
-  ``pin=1`` also hands the grown anchors to IFM as landmarks. (The records' ``all_sides=1`` rows
-  paired every two anchors in the side terms, and the ``distinct=`` rows asked each new anchor to
-  pass a ratio test against matches far from it, and the ``guard=`` rows took an anchor back when
-the map's residual in the given landmarks' coordinates grew; all were options of ``grown_anchors`` that did
-  not win and were removed; the ``anchors``/``anchors:rounds=N`` rows without ``all_sides=0`` ran
-  with every pair.)
+  ``pin=1`` also hands the grown anchors to IFM as landmarks.
 
-    python benchmarks/partial_start_study.py --pairs 40 --only-landmarks 2 --variants base,anchors \\
+Removed options of ``grown_anchors`` that did not win, whose rows stay in the records:
+``all_sides=1`` (side terms for every pair of anchors; the ``anchors`` and ``anchors:rounds=N``
+rows without ``all_sides=0`` ran that way, ``anchors`` with 4 rounds), ``distinct=`` (a ratio test on each new anchor against
+the best match far from it) and ``guard=`` (an anchor taken back when the map's residual in the
+given landmarks' own coordinates grew).
+
+    python benchmarks/partial_start_study.py --pairs 40 --only-landmarks 2 --variants 'base;anchors' \\
         --out benchmarks/results/partial_start_train.jsonl
 """
 
