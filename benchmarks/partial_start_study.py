@@ -15,8 +15,8 @@ error from that start (``mean``). Variants:
 Removed options of ``grown_anchors`` that did not win, whose rows stay in the records:
 ``all_sides=1`` (side terms for every pair of anchors; the ``anchors`` and ``anchors:rounds=N``
 rows without ``all_sides=0`` ran that way, ``anchors`` with 4 rounds), ``distinct=`` (a ratio
-test on each new anchor against the best match far from it) and ``guard=`` (an anchor taken back when the map's residual in the
-given landmarks' own coordinates grew).
+test on each new anchor against the best match far from it) and ``guard=`` (an anchor taken
+back when the map's residual in the given landmarks' own coordinates grew).
 
     python benchmarks/partial_start_study.py --pairs 40 --only-landmarks 2 --variants 'base;anchors' \\
         --out benchmarks/results/partial_start_train.jsonl
