@@ -36,17 +36,21 @@ def comparison(runs: dict[str, dict], full: list[dict]) -> str:
     lms = np.array([first[p]["landmarks"] for p in keys])
     no87 = np.array([87 not in p for p in keys])
     out = [f"{len(keys)} pairs; full-shape IFM on them: {ref.mean():.1f}.\n",
-           "| method | error on the kept part | / full | median / full, per pair | pairs within 1.5x | "
+           "| method | error on the kept part | / full | median / full, per pair | pairs within 1.5x own full | "
+           f"pairs under {1.5 * ref.mean():.1f} | median pair | "
            + " | ".join(f"{n} landmarks ({(lms == n).sum()})" for n in sorted(set(lms)))
            + f" | without target 87 ({no87.sum()}) | match s |",
-           "|---|---|---|---|---|" + "---|" * len(set(lms)) + "---|---|"]
+           "|---|---|---|---|---|---|---|" + "---|" * len(set(lms)) + "---|---|"]
     for name, d in runs.items():
         e = np.array([d[p]["mean"] for p in keys]) * 1000
         by_lm = " | ".join(f"{e[lms == n].mean():.1f}" for n in sorted(set(lms)))
         within = int((e <= 1.5 * ref).sum())
+        under = int((e <= 1.5 * ref.mean()).sum())
         s = np.median([d[p]["match_s"] for p in keys])
-        out.append(f"| {name} | {e.mean():.1f} | {e.mean() / ref.mean():.2f} | {np.median(e / ref):.2f} | "
-                   f"{within} of {len(keys)} | {by_lm} | {e[no87].mean():.1f} | {s:.1f} |")
+        ratio = e.mean() / ref.mean()
+        out.append(f"| {name} | {e.mean():.1f} | {ratio:.2f} | {np.median(e / ref):.2f} | "
+                   f"{within} of {len(keys)} | {under} | {np.median(e):.1f} | {by_lm} | {e[no87].mean():.1f} | "
+                   f"{s:.1f} |")
     return "\n".join(out) + "\n\n"
 
 
