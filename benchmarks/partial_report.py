@@ -39,7 +39,7 @@ def comparison(runs: dict[str, dict], full: list[dict]) -> str:
            "| method | error on the kept part | / full | median / full, per pair | pairs within 1.5x own full | "
            f"pairs under {1.5 * ref.mean():.1f} | median pair | "
            + " | ".join(f"{n} landmarks ({(lms == n).sum()})" for n in sorted(set(lms)))
-           + f" | without target 87 ({no87.sum()}) | match s |",
+           + f" | without shape 87 ({no87.sum()}) | match s |",
            "|---|---|---|---|---|---|---|" + "---|" * len(set(lms)) + "---|---|"]
     for name, d in runs.items():
         e = np.array([d[p]["mean"] for p in keys]) * 1000
@@ -73,9 +73,18 @@ def main() -> None:
             "IFM partial-aware, landmarks alone (before)": _pairs(h3, "target:ifm:auto"),
             "IFM ignoring partiality": _pairs(h3, "target:ifm:off"),
         }, full))
-    sources = [r for r in v4 if r["run"] == "source:ifm:auto"]
+    if _pairs(v4, "target:zoomout:auto"):
+        sys.stdout.write("## Partial targets, plane cuts, ZoomOut\n\n" + comparison({
+            "ZoomOut partial-aware, grown anchors (default)": _pairs(v4, "target:zoomout:auto"),
+            "ZoomOut partial-aware, landmarks alone (before)": _pairs(v3, "target:zoomout:auto"),
+        }, full))
+    sources = _pairs(v4, "source:ifm:auto")
     if sources:
-        sys.stdout.write("## Partial sources, grown anchors\n\n" + partial_tables(sources, full))
+        before = _pairs(v3, "source:ifm:auto")
+        shared = sorted(set(sources) & set(before))
+        for name, d in (("grown anchors", sources), ("landmarks alone", before)):
+            sys.stdout.write(f"## Partial sources, {name} (the pairs both ran)\n\n"
+                             + partial_tables([d[p] for p in shared], full))
 
 
 if __name__ == "__main__":
