@@ -153,8 +153,18 @@ def run(sets: list[str], out: Path, placements: list[str], clicks: int, stage: s
 
 
 def load_records(path: Path, config: str | None = None) -> list[dict]:
+    """The records of ``config`` (all when None). ``config`` may list several labels, comma-separated:
+    a later label's record replaces an earlier one's for the same set, pair and placement (a re-run
+    of one placement after a change that affects only it)."""
     recs = [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
-    return [r for r in recs if config is None or r["config"] == config]
+    if config is None:
+        return recs
+    chosen: dict[tuple, dict] = {}
+    for label in config.split(","):
+        for r in recs:
+            if r["config"] == label:
+                chosen[(r["set"], r["pair"], r["placement"])] = r
+    return list(chosen.values())
 
 
 def summary(records: list[dict]) -> dict:
@@ -267,7 +277,8 @@ def main(argv: list[str] | None = None) -> int:
                    "(corrkit.suggest.RADIUS, sqrt(area) units) for this run")
     p = sub.add_parser("report")
     p.add_argument("records", type=Path)
-    p.add_argument("--config")
+    p.add_argument("--config", help="the records' label; several, comma-separated: later ones replace earlier "
+                   "ones' records of the same placement")
     p.add_argument("--plot", type=Path)
     p.add_argument("--json", type=Path)
     args = ap.parse_args(argv)
