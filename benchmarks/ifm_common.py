@@ -145,3 +145,14 @@ def run_refiner(name: str, M, N, init, params: dict | None = None, keep: bool = 
             states.append(st)
     last.p2p  # noqa: B018
     return last, time.perf_counter() - t, states
+
+
+def emit_record(rec: dict, out: str | Path | None) -> None:
+    """Print one result as a JSON line and append it to ``out`` (when given), so a cut-off run keeps it."""
+    import json
+
+    line = json.dumps(rec)
+    print(line, flush=True)
+    if out:
+        with Path(out).open("a") as fh:
+            fh.write(line + "\n")

@@ -19,7 +19,6 @@ ball-pivoting surface, radii 0.6-2 spacings), and the others in :func:`variant_k
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from pathlib import Path
 
@@ -271,10 +270,7 @@ def main(argv=None) -> None:
                    "ratio": float(np.mean(spectrum(W, A, mesh.area) / ref)),
                    "shortcuts": int(short.sum()), "edges": int(len(r)),
                    "kept": float(keep.mean()), "area_ratio": float(A.diagonal().sum() / mesh.area)}
-            print(json.dumps(rec), flush=True)
-            if args.out:
-                with Path(args.out).open("a") as fh:
-                    fh.write(json.dumps(rec) + "\n")
+            ic.emit_record(rec, args.out)
 
 
 if __name__ == "__main__":

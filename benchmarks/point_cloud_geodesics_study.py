@@ -17,7 +17,6 @@ neighbours whose normals disagree).
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from pathlib import Path
 
@@ -74,10 +73,7 @@ def main(argv=None) -> None:
             d = np.where(np.isfinite(d), d, D.max())
             rec = {"shape": s, "method": name, "rel_error": float(np.abs(d - D).mean() / D.mean()),
                    "scale": float(np.median(d[D > 0] / D[D > 0]))}
-            print(json.dumps(rec), flush=True)
-            if args.out:
-                with Path(args.out).open("a") as fh:
-                    fh.write(json.dumps(rec) + "\n")
+            ic.emit_record(rec, args.out)
 
 
 if __name__ == "__main__":

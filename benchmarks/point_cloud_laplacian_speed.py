@@ -12,7 +12,6 @@ one run (one thread). Shapes: FAUST_r vertex clouds (``--shapes``) and a random 
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import time
 from pathlib import Path
@@ -134,10 +133,7 @@ def main(argv=None) -> None:
             clouds.append((f"FAUST_r {i:03d} vertices", vertex_cloud(ic.load_shape(i).vertices)))
     for name, P in clouds:
         rec = compare(name, P, estimate_normals(P))
-        print(json.dumps(rec), flush=True)
-        if args.out:
-            with Path(args.out).open("a") as fh:
-                fh.write(json.dumps(rec) + "\n")
+        ic.emit_record(rec, args.out)
 
 
 if __name__ == "__main__":

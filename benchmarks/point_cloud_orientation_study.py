@@ -16,7 +16,6 @@ Measured: the fraction of points whose sign disagrees with the mesh's vertex nor
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from pathlib import Path
 
@@ -80,10 +79,7 @@ def main(argv=None) -> None:
         for b in args.betas.split(","):
             N = facing_normals(mesh.vertices, None if b == "none" else float(b))
             rec = {"shape": s, "beta": b, "flipped": float(np.mean(np.einsum("nd,nd->n", N, Nm) < 0))}
-            print(json.dumps(rec), flush=True)
-            if args.out:
-                with Path(args.out).open("a") as fh:
-                    fh.write(json.dumps(rec) + "\n")
+            ic.emit_record(rec, args.out)
 
 
 if __name__ == "__main__":
