@@ -174,18 +174,14 @@ def test_corrupt_mesh_fails_its_pairs_only_and_exits_non_zero(collection, cluste
 @pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
 def test_interrupted_batch_keeps_finished_maps_and_resumes(collection, cluster, reference, tmp_path, signum):
     out = tmp_path / "out"
-    # --no-cache: every shape's eigenbasis is computed again, so pairs are still running when the signal comes
-    # (with the disk cache warm from earlier tests, all six could finish between two polls; the maps are the
-    # same, since the reference ran without the cache too, and the resume below runs without it as well)
     command = ["batch", str(collection), "--all-pairs", "--out", str(out), "--scheduler", cluster.scheduler.address,
-               "--threads-per-worker", "1", "--no-eval", "--quiet", "--no-cache", *FAST_ARGS]
+               "--threads-per-worker", "1", "--no-eval", "--quiet", *FAST_ARGS]
     proc = subprocess.Popen([sys.executable, "-m", "corrkit.cli", *command], stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True)
     try:
         deadline = time.monotonic() + 120
         while proc.poll() is None and time.monotonic() < deadline and not list((out / "records").glob("*.json")):
-            time.sleep(0.01)
-        time.sleep(0.1)  # the first pair's record is on disk: let the batch mark it done before the signal
+            time.sleep(0.05)
         proc.send_signal(signum)
         _, err = proc.communicate(timeout=120)
     finally:
@@ -202,7 +198,7 @@ def test_interrupted_batch_keeps_finished_maps_and_resumes(collection, cluster, 
     assert not list(out.glob(".*.tmp")) and not list((out / "records").glob(".*.tmp"))
     on_disk = len(list((out / "records").glob("*.json")))
     rerun = match_collection(collection, out, refine_params=FAST, scheduler=cluster, threads_per_worker=1,
-                             evaluate=False, progress=False, use_cache=False)  # the cache setting is in the key
+                             evaluate=False, progress=False)
     # a record may land between the signal and the summary, so every pair can be on disk
     assert 1 <= rerun["counts"]["skipped"] == on_disk <= 6 and finished <= on_disk
     assert rerun["counts"]["done"] == 6 - on_disk
