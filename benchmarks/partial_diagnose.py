@@ -33,8 +33,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import ifm_common as ic  # noqa: E402
-from partial_shapes import cut  # noqa: E402
-from point_clouds import correspondence_lines  # noqa: E402
+from partial_shapes import cut_target_pair  # noqa: E402
 
 VARIANTS = ("default", "oracle_C", "off_init", "lm5")
 
@@ -79,15 +78,7 @@ def run(variant: str, i: int, j: int, evaluator) -> dict:
     from corrkit.partial import detect_partiality
     from corrkit.pipeline import initial_map, refine
 
-    M = ic.load_shape(i)
-    T, kept, fraction = cut(j)
-    truth = correspondence_lines(i, j)
-    inv_N = -np.ones(ic.load_shape(j).n_vertices, np.int64)
-    inv_N[kept] = np.arange(len(kept))
-    lm_full = ic.landmarks(i, j)
-    lm = np.stack([lm_full[:, 0], inv_N[lm_full[:, 1]]], axis=1)
-    lm = lm[lm[:, 1] >= 0]
-    gt = truth[kept]
+    M, T, kept, inv_N, lm, gt, fraction = cut_target_pair(i, j)
     ok = gt >= 0
     D = evaluator.distances(i)
     scale = 1 / np.sqrt(M.area)

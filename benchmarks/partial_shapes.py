@@ -55,6 +55,22 @@ def cut(i: int, kind: str | None = None):
     return Shape(V, F, f"cut_{i:03d}"), kept, fraction
 
 
+def cut_target_pair(i: int, j: int):
+    """Source i against the cut of target j: ``(M, T, kept, inv, lm, gt, fraction)``.
+
+    ``kept`` are T's original vertices of j, ``inv`` maps j's vertices to T's (-1: cut away),
+    ``lm`` the benchmark landmarks that survive the cut as ``[source, cut vertex]`` rows, and ``gt``
+    the original source vertex of every cut vertex (-1: no ground truth).
+    """
+    M = ic.load_shape(i)
+    T, kept, fraction = cut(j)
+    inv = -np.ones(ic.load_shape(j).n_vertices, np.int64)
+    inv[kept] = np.arange(len(kept))
+    lm = ic.landmarks(i, j)
+    lm = np.stack([lm[:, 0], inv[lm[:, 1]]], axis=1)
+    lm = lm[lm[:, 1] >= 0]
+    return M, T, kept, inv, lm, correspondence_lines(i, j)[kept], fraction
+
 def run(kind: str, i: int, j: int, evaluator) -> dict:
     from corrkit.pipeline import run_match
 

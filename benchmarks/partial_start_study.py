@@ -36,20 +36,13 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import ifm_common as ic  # noqa: E402
 import partial_shapes  # noqa: E402
-from partial_shapes import cut  # noqa: E402
-from point_clouds import correspondence_lines  # noqa: E402
+from partial_shapes import cut_target_pair  # noqa: E402
 
 
 def pair_data(i: int, j: int):
     """``(M, T, lm [source, cut], gt original source vertex per cut vertex (-1 none), fraction)``."""
-    M = ic.load_shape(i)
-    T, kept, fraction = cut(j)
-    inv = -np.ones(ic.load_shape(j).n_vertices, np.int64)
-    inv[kept] = np.arange(len(kept))
-    lm = ic.landmarks(i, j)
-    lm = np.stack([lm[:, 0], inv[lm[:, 1]]], axis=1)
-    lm = lm[lm[:, 1] >= 0]
-    return M, T, lm, correspondence_lines(i, j)[kept], fraction
+    M, T, _, _, lm, gt, fraction = cut_target_pair(i, j)
+    return M, T, lm, gt, fraction
 
 
 def parse(spec: str) -> dict:
