@@ -105,6 +105,12 @@ def point_cloud_laplacian(P: np.ndarray, n_neighbors: int = POINT_CLOUD_NEIGHBOR
     return _as_corrkit(L, M)
 
 
+def unit_normals(normals: np.ndarray) -> np.ndarray:
+    """``normals (n, 3)`` as float64 rows of unit length (zero rows stay zero); a new array."""
+    N = np.array(normals, dtype=np.float64)
+    N /= np.maximum(np.linalg.norm(N, axis=1, keepdims=True), 1e-300)
+    return N
+
 def surface_neighbours(P: np.ndarray, normals: np.ndarray, k: int,
                        max_tilt: float | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The ``k`` nearest points of every point and which of them lie along the surface.
@@ -123,8 +129,7 @@ def surface_neighbours(P: np.ndarray, normals: np.ndarray, k: int,
     tilt = MAX_TILT if max_tilt is None else float(max_tilt)
     if tilt >= 90.0:
         return dist, idx, np.ones(idx.shape, dtype=bool)
-    N = np.asarray(normals, dtype=np.float64)
-    N = N / np.maximum(np.linalg.norm(N, axis=1, keepdims=True), 1e-300)
+    N = unit_normals(normals)
     E = (P[idx] - P[:, None, :]) / np.maximum(dist, 1e-300)[..., None]
     limit = np.sin(np.radians(tilt))
     keep = (np.abs(np.einsum("nkd,nd->nk", E, N)) <= limit) & (np.abs(np.einsum("nkd,nkd->nk", E, N[idx])) <= limit)
@@ -153,8 +158,7 @@ def surface_point_cloud_laplacian(P: np.ndarray, normals: np.ndarray, n_neighbor
     k = POINT_CLOUD_NEIGHBORS if n_neighbors is None else int(n_neighbors)
     _, idx, keep = surface_neighbours(P, normals, min(k, len(P) - 1), max_tilt)
     if min_dot is not None:
-        N = np.asarray(normals, dtype=np.float64)
-        N = N / np.maximum(np.linalg.norm(N, axis=1, keepdims=True), 1e-300)
+        N = unit_normals(normals)
         # Oriented normals point out of a closed surface everywhere (or in everywhere); random
         # signs point out at half of the points that the outside vote decides.
         vote = exterior_votes(P, N)
@@ -176,13 +180,13 @@ def surface_point_cloud_laplacian(P: np.ndarray, normals: np.ndarray, n_neighbor
     # All points' local triangulations at once (corrkit.local_delaunay; a loop of one Qhull call
     # per point gave the same matrix at about 10x the time).
     rows, a, b = local_delaunay_faces(uv, keep)
-    faces = [np.stack([rows, idx[rows, a], idx[rows, b]], axis=1)] if len(rows) else []
-    if not faces:
+    if not len(rows):
         from .errors import ShapeError
 
-        raise ShapeError("the point cloud has no surface neighbourhoods (all points on a line?)")
-    L, M = _robust().mesh_laplacian(P, np.ascontiguousarray(np.concatenate(faces), dtype=np.int64),
-                                    float(mollify_factor))
+        raise ShapeError("the point cloud has no surface neighbourhoods: its points lie on a line (or a few "
+                         "points)", fix="Match a cloud that samples a surface, with thousands of points.")
+    faces = np.stack([rows, idx[rows, a], idx[rows, b]], axis=1)
+    L, M = _robust().mesh_laplacian(P, np.ascontiguousarray(faces, dtype=np.int64), float(mollify_factor))
     return _as_corrkit(L / 3.0, M / 3.0)
 
 
@@ -341,8 +345,7 @@ def orient_normals(P: np.ndarray, normals: np.ndarray, neighbours: np.ndarray,
     :func:`estimate_normals`). ``penalty (n, k)`` is added to the edges' costs (none: 0)."""
     from scipy.sparse.csgraph import breadth_first_order, connected_components, minimum_spanning_tree
 
-    N = np.array(normals, dtype=np.float64)
-    N /= np.maximum(np.linalg.norm(N, axis=1, keepdims=True), 1e-300)
+    N = unit_normals(normals)
     n, k = neighbours.shape
     rows = np.repeat(np.arange(n), k)
     cols = neighbours.ravel()

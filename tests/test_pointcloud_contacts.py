@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 import scipy.sparse.linalg as sla
 
 from corrkit.shape import Shape
@@ -87,3 +88,15 @@ def test_normals_with_random_signs_are_not_used_to_part_surfaces():
             W1, A1 = Shape(P, None, "sphere", normals=sign * P).laplacian
             assert abs(A1.diagonal().sum() - 4 * np.pi) < 0.05 * 4 * np.pi
             assert np.sort(sla.eigsh(W1, 2, A1, sigma=-1e-3)[0])[1] > 1.0  # one piece
+
+
+def test_a_cloud_on_a_line_is_refused_with_what_to_do():
+    """No local triangulation exists on collinear points: a ShapeError that says why and what to do."""
+    from corrkit.errors import ShapeError
+    from corrkit.pointcloud import surface_point_cloud_laplacian
+
+    P = np.c_[np.linspace(0.0, 1.0, 50), np.zeros(50), np.zeros(50)]
+    with pytest.raises(ShapeError) as err:
+        surface_point_cloud_laplacian(P, np.tile([0.0, 0.0, 1.0], (50, 1)))
+    text = str(err.value)
+    assert "no surface neighbourhoods" in text and "line" in text and "samples a surface" in text
