@@ -257,6 +257,13 @@ def mark_unmatched(p2p: np.ndarray, indicator: np.ndarray | None) -> np.ndarray:
     return out
 
 
+def pairwise_distances(D: np.ndarray) -> np.ndarray:
+    """The distances of every pair ``a < b`` of a square ``(m, m)`` matrix, in ``np.triu_indices`` order,
+    each the mean of ``D[a, b]`` and ``D[b, a]`` (heat-method geodesics are not exactly symmetric)."""
+    iu = np.triu_indices(len(D), 1)
+    return 0.5 * (D[iu] + D.T[iu])
+
+
 def map_area_ratio(part, full, part_idx: np.ndarray, full_idx: np.ndarray, samples: int = 24,
                    seed: int = 0, quantile: float = 0.5) -> float:
     """The part's area as a fraction of the full shape's, read off correspondences ``part_idx[c] <-> full_idx[c]``.
@@ -283,8 +290,7 @@ def map_area_ratio(part, full, part_idx: np.ndarray, full_idx: np.ndarray, sampl
     a, b = part_idx[chosen], full_idx[chosen]
     D_P = geodesic_solver(part).distances(a)[:, a]
     D_F = geodesic_solver(full).distances(b)[:, b]
-    iu = np.triu_indices(len(a), 1)
-    d_p, d_f = 0.5 * (D_P[iu] + D_P.T[iu]), 0.5 * (D_F[iu] + D_F.T[iu])  # heat geodesics are not symmetric
+    d_p, d_f = pairwise_distances(D_P), pairwise_distances(D_F)
     keep = d_p > 0.1 * d_p.max()
     if keep.sum() < 3:
         return measured

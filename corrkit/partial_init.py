@@ -25,7 +25,7 @@ import time
 import numpy as np
 
 from .maps import InitialMap, fmap_to_p2p
-from .partial import Partiality, PartIndicator, common_scale, mark_unmatched, slanted_mask
+from .partial import Partiality, PartIndicator, common_scale, mark_unmatched, pairwise_distances, slanted_mask
 
 
 def _fit_rows(a: np.ndarray, b: np.ndarray, col_w: np.ndarray, penalty: np.ndarray) -> np.ndarray:
@@ -187,9 +187,7 @@ def landmark_coordinates(part, full, X_P: np.ndarray, X_F: np.ndarray, lm_part: 
     that get side terms (default: all).
     """
     lm_part, lm_full = np.asarray(lm_part), np.asarray(lm_full)
-    iu = np.triu_indices(len(lm_part), 1)
-    d_P = 0.5 * (X_P[lm_part][iu] + X_P[lm_part].T[iu])
-    d_F = 0.5 * (X_F[lm_full][iu] + X_F[lm_full].T[iu])
+    d_P, d_F = pairwise_distances(X_P[lm_part]), pairwise_distances(X_F[lm_full])
     ok = d_P > 1e-12
     scale = float(np.median(d_F[ok] / d_P[ok])) if ok.any() else 1.0
     X_P = X_P * scale
