@@ -109,10 +109,10 @@ def partial_zoomout(source, target, init: InitialMap, partiality: Partiality, k_
     """ZoomOut (Melzi et al. 2019) with slanted sizes, the part indicator and ``-1`` marks.
 
     Landmarks (``init.info["landmarks"]``) are pinned and steer every step as in
-    :func:`corrkit.refine.zoomout_refiner` (:mod:`corrkit.constraints`). The final state's
+    :func:`corrkit.refine.zoomout_refiner` (:mod:`corrkit.constraints`). Every state's
     ``info["partial_ratio"]`` is the area ratio used.
     """
-    yield from with_final_ratio(
+    yield from with_ratio(
         _partial_zoomout(source, target, init, partiality, k_max, k_step, samples, seed, landmark_weight),
         partiality.ratio)
 
@@ -232,17 +232,17 @@ def partial_ifm(source, target, init: InitialMap, partiality: Partiality, k_step
                 settings) -> Iterator[RefineState]:
     """IFM on a partial pair: :class:`PartialWaveletLoop` over the slanted schedule.
 
-    The final state's ``info["partial_ratio"]`` is the area ratio used.
+    Every state's ``info["partial_ratio"]`` is the area ratio used.
     """
     M, N = common_scale(source, target, partiality)
     k0 = min(int(min(init.C.shape)), k_max)
     schedule = partial_schedule(partiality, k0, k_step, k_max, M.n_vertices, N.n_vertices)
-    yield from with_final_ratio(iter(PartialWaveletLoop(M, N, init, schedule, settings, partiality)),
+    yield from with_ratio(iter(PartialWaveletLoop(M, N, init, schedule, settings, partiality)),
                                 partiality.ratio)
 
 
 # ---------------------------------------------------------------------------------------------
-# Initial maps from dense maps, and the ratio on the final state
+# Initial maps from dense maps, and the ratio on the states
 # ---------------------------------------------------------------------------------------------
 
 
@@ -269,13 +269,12 @@ def init_from_map(source, target, p2p: np.ndarray, partiality: Partiality, k: in
     return InitialMap(C=C, info=info, dense=lambda: p2p)
 
 
-def with_final_ratio(states: Iterator[RefineState], ratio: float) -> Iterator[RefineState]:
-    """``states`` unchanged, the last with ``info["partial_ratio"] = ratio`` (the area ratio the run used)."""
-    last = None
+def with_ratio(states: Iterator[RefineState], ratio: float) -> Iterator[RefineState]:
+    """``states`` as they come, each with ``info["partial_ratio"] = ratio`` (the area ratio the run uses).
+
+    The ratio is fixed before the first step, so every state can carry it; none is held back (a
+    consumer stepping the iterator, such as the app's Step, gets each state when it is computed).
+    """
     for state in states:
-        if last is not None:
-            yield last
-        last = state
-    if last is not None:
-        last.info["partial_ratio"] = ratio
-        yield last
+        state.info["partial_ratio"] = ratio
+        yield state
