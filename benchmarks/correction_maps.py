@@ -24,7 +24,9 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from correction_common import load_pair, pair_set  # noqa: E402
 
-METHODS = {"ifm": ("ifm", {}), "ifm_star": ("ifm", {"samples": 500}), "zoomout": ("zoomout", {})}
+METHODS = {"ifm": ("ifm", {}), "ifm_star": ("ifm", {"samples": 500}), "zoomout": ("zoomout", {}),
+           # IFM* on other farthest-point samples: an ensemble for benchmarks/confidence_ensemble_study.py
+           "ifm_star_s1": ("ifm", {"samples": 500, "seed": 1}), "ifm_star_s2": ("ifm", {"samples": 500, "seed": 2})}
 HISTORY = 4
 
 
