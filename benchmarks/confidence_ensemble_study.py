@@ -61,7 +61,13 @@ COMBOS = ["distortion,residual", "distortion,residual,disagree_star_euc", "disto
           "distortion,residual,disagree_star_euc@0.001", "distortion,residual,disagree_star_euc,gn_step",
           "distortion,residual,disagree_star_euc,resolution_100,margin_0.06,extent_0.3",
           "distortion,residual,disagree_seeds", "distortion,residual,spread_seeds",
-          "distortion,residual,disagree_seeds,spread_seeds"]
+          "distortion,residual,disagree_seeds,spread_seeds",
+          "commute", "residual,commute", "distortion,commute", "distortion,residual,commute",
+          "distortion,residual,commute_15", "distortion,residual,commute_20", "distortion,residual,commute_40",
+          "distortion,residual,commute_50", "distortion,residual,commute,margin_0.12",
+          "distortion,residual,commute,disagree_star_euc"]
+#: Other eigenpair counts of the commute-time distortion (the product's is corrkit.confidence.COMMUTE_K).
+COMMUTE_VARIANTS = (15, 20, 40, 50)
 
 
 def signal_file(pair: str) -> Path:
@@ -182,7 +188,7 @@ def compute_signals() -> None:
 
 def fit() -> int:
     """Single-signal scores and fits next to the product's two signals (see the module docstring)."""
-    from corrkit.confidence import _EPS, smooth_signals
+    from corrkit.confidence import _EPS, ANCHORS, commute_signal, smooth_signals, target_anchors
 
     intra = set(pair_set("train_intra"))
     data = []
@@ -198,6 +204,9 @@ def fit() -> int:
             verts, err = b["verts"], b["err"]
         maps = load_maps("ifm", "train", name, "auto")
         raw.update(ensemble_signals(p, maps["p2p"], maps["history"]))
+        raw["commute"] = commute_signal(p.source, p.target, maps["p2p"], target_anchors(p.target, ANCHORS))
+        for k in COMMUTE_VARIANTS:
+            raw[f"commute_{k}"] = commute_signal(p.source, p.target, maps["p2p"], target_anchors(p.target, ANCHORS), k)
         sm = smooth_signals(p.target, raw, 3e-3)
         sm.update({f"{k}@0.001": v for k, v in smooth_signals(p.target, raw, 1e-3).items()})
         data.append((spec in intra, {k: v[verts] for k, v in sm.items()}, err))

@@ -204,14 +204,17 @@ def fit(method: str, settings: list[str], times: list[float], combos: list[list[
         Path(json_out).write_text(json.dumps(report, indent=1))
 
 
-#: The model before the residual signal (64 anchors, distortion + stretch), for the cost comparison.
-PREVIOUS = (64, {"distortion": -2.778, "stretch": -0.596}, -1.785)
+#: The model before the commute-time signal (128 anchors, distortion + residual), for ``--previous`` and
+#: the cost comparison. (Until the commute signal: the model before the residual signal, 64 anchors,
+#: ``(64, {"distortion": -2.778, "stretch": -0.596}, -1.785)``, which the ``*_previous.json`` results of
+#: that time score.)
+PREVIOUS = (128, {"distortion": -2.223, "residual": -1.390}, -1.725)
 
 
 def evaluate(set_name: str, method: str, settings: list[str], json_out: str | None, previous: bool = False) -> dict:
     """Score the product's :func:`corrkit.confidence.map_confidence` on the stored maps of ``set_name``.
 
-    ``previous``: score :data:`PREVIOUS` (the model before the residual signal) instead.
+    ``previous``: score :data:`PREVIOUS` (the model before the commute-time signal) instead.
     """
     import corrkit.confidence as cf
 
@@ -356,7 +359,7 @@ def main(argv: list[str] | None = None) -> int:
     e = sub.add_parser("evaluate")
     e.add_argument("set")
     e.add_argument("--json")
-    e.add_argument("--previous", action="store_true", help="score the model before the residual signal")
+    e.add_argument("--previous", action="store_true", help="score the model before the commute-time signal")
     c = sub.add_parser("cost")
     c.add_argument("set")
     c.add_argument("--pairs", type=int, default=10)

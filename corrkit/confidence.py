@@ -18,6 +18,11 @@ grows where the map is wrong:
   pointwise map and its functional map agree; a region whose match the low-frequency map cannot
   explain (a misplaced or sliding region, or a pointwise step that disagreed with ``C``) gets a
   large residual;
+- ``commute``: the same relative change of j's distances to the anchors as ``distortion``, with the
+  commute-time distance of the first :data:`COMMUTE_K` eigenfunctions, ``|sum_k (phi_k(j) -
+  phi_k(a))^2 / lambda_k|^(1/2)``, instead of the geodesic one. It sees only the coarse geometry
+  (a smooth drift of the map that keeps the geodesics at the anchors' spacing still changes it)
+  and costs no geodesic solve;
 - ``stretch``: local metric distortion, ``log max(1, max_e |p2p(e)|_M / |e|_N)`` over the target
   edges e at j (a tear in the map; 0 for an isometry);
 - ``cycle``: forward/backward disagreement, ``|x_j - x_q(p2p[j])|_N`` with ``q`` the backward map
@@ -31,8 +36,9 @@ grows where the map is wrong:
 all of it) and combines them by a logistic model, ``P(error <= 0.05 sqrt(area))``, whose
 coefficients were fitted on FAUST_r training pairs (shapes 0-79) in the automatic setting
 (``benchmarks/confidence_study.py``, ``benchmarks/confidence_signals_study.py``,
-``benchmarks/confidence_trust_study.py``; docs/correction.md). The model uses ``distortion`` and
-``residual``; the other signals lost on training and stay for studies.
+``benchmarks/confidence_trust_study.py``, ``benchmarks/confidence_ensemble_study.py``;
+docs/correction.md). The model uses ``distortion``, ``residual`` and ``commute``; the other signals
+lost on training and stay for studies.
 """
 
 from __future__ import annotations
@@ -44,7 +50,7 @@ from dataclasses import dataclass
 import numpy as np
 
 #: Signals of :func:`confidence_features`, in the order of :data:`MODEL`'s coefficients.
-FEATURES = ("distortion", "residual", "stretch", "cycle", "entropy", "spread", "descriptor", "instability")
+FEATURES = ("distortion", "residual", "commute", "stretch", "cycle", "entropy", "spread", "descriptor", "instability")
 #: Anchors of the distortion signal (farthest-point samples of the target). 128 against 64 raised the
 #: training Spearman of the model from 0.487 to 0.498 (256: 0.499) at twice the geodesic solves.
 ANCHORS = 128
@@ -56,6 +62,12 @@ SMOOTH_TIME = 3e-3
 #: anchors is at most TRUST_FACTOR times the anchors' median, or at most TRUST_MIN.
 TRUST_FACTOR = 2.0
 TRUST_MIN = 0.05
+#: Eigenpairs of the commute-time distortion signal (the constant one excluded) and its offset,
+#: relative to the median commute-time distance between the target's anchors and its vertices.
+#: On the training pairs every k from 15 to 40 and offset from 0.05 to 0.2 scored within 0.01 of
+#: each other; these are the middle of that plateau (docs/correction.md).
+COMMUTE_K = 30
+COMMUTE_OFFSET = 0.1
 _EPS = 1e-3  # features enter the model as log(EPS + f)
 
 
@@ -75,12 +87,15 @@ class ConfidenceModel:
 
 
 #: The fitted model (see the module docstring); refitted by ``benchmarks/confidence_study.py fit``.
-#: On the 24 training pairs (automatic setting, IFM maps), smoothing time 3e-3: Spearman 0.498 pooled
-#: over vertices (0.416 per pair), AUROC 0.830. The model before (distortion at 64 anchors and
-#: stretch) scored 0.448 / 0.366 / 0.810. Stretch, WKS flatness, edge length, ring distortion and
-#: density together add 0.01 to this one; the cycle, coupling and descriptor signals lower it
-#: (``benchmarks/confidence_signals_study.py``, docs/correction.md).
-MODEL = ConfidenceModel(-1.725, {"distortion": -2.223, "residual": -1.390})
+#: On the 24 training pairs (automatic setting, IFM maps), smoothing time 3e-3: Spearman 0.512 pooled
+#: over vertices (0.430 per pair), AUROC 0.836. The model before (distortion at 128 anchors and the
+#: residual) scored 0.498 / 0.416 / 0.830, the one before that (distortion at 64 anchors and
+#: stretch) 0.448 / 0.366 / 0.810. Stretch, WKS flatness, edge length, ring distortion and density
+#: together added 0.01 to the two-signal model; the cycle, coupling and descriptor signals lowered
+#: it; disagreement with a second map (IFM*, ZoomOut), the spectral resolution at the match and the
+#: cost margin of the pointwise step added at most 0.003 (``benchmarks/confidence_signals_study.py``,
+#: ``benchmarks/confidence_ensemble_study.py``, docs/correction.md).
+MODEL = ConfidenceModel(-2.175, {"distortion": -1.661, "residual": -0.801, "commute": -1.185})
 
 
 def _edges(faces: np.ndarray) -> np.ndarray:
@@ -126,6 +141,16 @@ def distortion_signal(source, target, p2p: np.ndarray, anchors: np.ndarray, offs
     dM = landmark_distances(source, p2p[anchors]) / np.sqrt(source.area)  # (a, m)
     rel = np.abs(dN - dM[:, p2p]) / (offset + dN)
     rel[~np.isfinite(rel)] = 1.0 / offset  # another connected component
+    return _trusted_max(rel, anchors, trust, pinned)
+
+
+def _trusted_max(rel: np.ndarray, anchors: np.ndarray, trust: float | None, pinned: np.ndarray | None) -> np.ndarray:
+    """The maximum over the trusted anchors (rows of ``rel (a, n)``) of the relative deviations, ``(n,)``.
+
+    An anchor's own distortion is the median of its row over the other anchors; it is trusted when
+    that is at most ``trust`` times the anchors' median or at most :data:`TRUST_MIN`, and always
+    when it is ``pinned`` (see :func:`distortion_signal`); ``trust=None`` trusts every anchor.
+    """
     if trust is not None and len(anchors) > 2:
         own = np.median(rel[:, anchors], axis=0)  # each anchor's distortion against the others
         keep = own <= max(float(trust) * float(np.median(own)), TRUST_MIN)
@@ -134,6 +159,46 @@ def distortion_signal(source, target, p2p: np.ndarray, anchors: np.ndarray, offs
         if keep.any():
             rel = rel[keep]
     return rel.max(axis=0)
+
+
+def commute_embedding(shape, k: int = COMMUTE_K) -> np.ndarray:
+    """``(n, k')``: ``phi_i / sqrt(lambda_i)`` of the unit-area shape's first ``k`` eigenpairs, zero eigenvalues dropped.
+
+    Euclidean distances between its rows are the commute-time distances truncated to ``k``
+    eigenpairs (scale-invariant: the unit-area shape's); the constant eigenfunction (and one per
+    further connected component, whose eigenvalue is also 0) carries no distance and is left out.
+    """
+    evals, evecs = shape.eigenbasis(min(int(k), shape.n_vertices))
+    keep = evals > 1e-9 * max(float(evals.max()), 1e-300)
+    return evecs[:, keep] / np.sqrt(evals[keep])
+
+
+def _row_distances(X: np.ndarray, Y: np.ndarray) -> np.ndarray:
+    """Euclidean distances ``(len(X), len(Y))`` between the rows of two embeddings."""
+    d2 = (X ** 2).sum(1)[:, None] + (Y ** 2).sum(1)[None] - 2.0 * X @ Y.T
+    return np.sqrt(np.maximum(d2, 0.0))
+
+
+def commute_signal(source, target, p2p: np.ndarray, anchors: np.ndarray, k: int = COMMUTE_K,
+                   offset: float = COMMUTE_OFFSET, trust: float | None = TRUST_FACTOR,
+                   pinned: np.ndarray | None = None) -> np.ndarray:
+    """``max_a |c_N(j, a) - c_M(p2p[j], p2p[a])| / (offset * s + c_N(j, a))`` over the trusted ``anchors``, ``(n,)``.
+
+    ``c`` is the commute-time distance of the first ``k`` eigenpairs (:func:`commute_embedding`),
+    ``s`` the median of ``c_N`` between the anchors and the target's vertices (so ``offset`` is
+    relative and the signal is scale-invariant). The anchors, the trust test and ``pinned`` are
+    those of :func:`distortion_signal`. The distances need only the eigenbases: ``(a, n)``
+    products in ``k`` dimensions, no geodesic solve.
+    """
+    anchors = np.asarray(anchors, dtype=np.int64)
+    EN, EM = commute_embedding(target, k), commute_embedding(source, k)
+    width = min(EN.shape[1], EM.shape[1])  # a small or disconnected mesh may keep fewer columns
+    EN, EM = EN[:, :width], EM[:, :width]
+    dN = _row_distances(EN[anchors], EN)  # (a, n)
+    dM = _row_distances(EM[p2p[anchors]], EM[p2p])  # (a, n): between the images
+    scale = max(float(np.median(dN)), 1e-12)
+    rel = np.abs(dN - dM) / (float(offset) * scale + dN)
+    return _trusted_max(rel, anchors, trust, pinned)
 
 
 def residual_signal(source, target, p2p: np.ndarray, C: np.ndarray) -> np.ndarray:
@@ -256,10 +321,13 @@ def confidence_features(source, target, p2p: np.ndarray, C: np.ndarray | None = 
         k = min(50, source.n_vertices, target.n_vertices)
         C = p2p_to_fmap(p2p, source.eigenbasis(k)[1], target.eigenbasis(k)[1], target.mass)
     out: dict[str, np.ndarray] = {}
+    pinned = None if landmarks is None or not len(landmarks) else np.asarray(landmarks)[:, 1]
+    if {"distortion", "commute"} & set(which):
+        anchors = target_anchors(target, ANCHORS, landmarks)
     if "distortion" in which:
-        pinned = None if landmarks is None or not len(landmarks) else np.asarray(landmarks)[:, 1]
-        out["distortion"] = distortion_signal(source, target, p2p, target_anchors(target, ANCHORS, landmarks),
-                                              pinned=pinned)
+        out["distortion"] = distortion_signal(source, target, p2p, anchors, pinned=pinned)
+    if "commute" in which:
+        out["commute"] = commute_signal(source, target, p2p, anchors, pinned=pinned)
     if "residual" in which:
         out["residual"] = residual_signal(source, target, p2p, C)
     if "stretch" in which:

@@ -8,6 +8,8 @@ from corrkit.confidence import (
     FEATURES,
     MODEL,
     ConfidenceModel,
+    commute_embedding,
+    commute_signal,
     confidence_features,
     distortion_signal,
     map_confidence,
@@ -62,6 +64,7 @@ def test_an_exact_isometry_is_reliable_everywhere(pair):
     assert np.abs(feats["stretch"]).max() < 1e-9  # every edge keeps its length
     assert np.abs(feats["residual"]).max() < 1e-6  # the exact C predicts every match
     assert np.abs(feats["cycle"]).max() < 1e-9  # the backward map of the exact C inverts it
+    assert np.abs(feats["commute"]).max() < 1e-5  # the same spectrum: commute-time distances are kept
     conf = map_confidence(M, N, perm, C)
     assert conf.min() > 0.9
 
@@ -89,6 +92,34 @@ def test_the_distortion_signal_finds_a_locally_rigid_but_misplaced_region(pair):
     untrusted = distortion_signal(M, N, p2p, np.arange(0, N.n_vertices, 23), trust=None)
     assert np.median(untrusted[rest]) > 10 * np.median(sig[rest]) + 0.1
     assert np.median(stretch_signal(M, N, p2p)[wrong]) < 0.15  # locally it is nearly an isometry (8 % stretch)
+
+
+def test_the_commute_signal_finds_the_misplaced_region_and_trusts_only_right_anchors(pair):
+    M, N, perm = pair
+    p2p, wrong = _planted(M, N, perm)
+    anchors = np.arange(0, N.n_vertices, 23)
+    rest = np.setdiff1d(np.arange(N.n_vertices), wrong)
+    sig = commute_signal(M, N, p2p, anchors)
+    assert np.median(sig[wrong]) > 0.3  # a region half way round the torus: its coarse distances all change
+    assert np.median(sig[rest]) < 1e-6  # the right part, measured against the trusted (right) anchors only
+    untrusted = commute_signal(M, N, p2p, anchors, trust=None)
+    assert np.median(untrusted[rest]) > 0.1  # the misplaced anchors would flag the right part too
+    # scale-invariant, even with different scales on the two shapes
+    M2, N2, _ = _pair(scale_M=0.2, scale_N=3.0)
+    np.testing.assert_allclose(commute_signal(M2, N2, p2p, anchors), sig, atol=1e-6)
+
+
+def test_the_commute_embedding_gives_the_effective_resistance_with_the_full_spectrum():
+    # sum_i (phi_i(x) - phi_i(y))^2 / lambda_i over all eigenpairs = (e_x - e_y)^T W^+ (e_x - e_y):
+    # the effective resistance between x and y in the cotangent network, whatever the mass
+    V, F = bumpy_torus(8, 6)
+    S = Shape(V, F)
+    E = commute_embedding(S, S.n_vertices)
+    assert E.shape == (S.n_vertices, S.n_vertices - 1)  # the constant eigenfunction is left out
+    G = np.linalg.pinv(S.laplacian[0].toarray())
+    x, y = np.array([0, 3, 17, 22]), np.array([40, 5, 29, 23])
+    resistance = G[x, x] + G[y, y] - 2 * G[x, y]
+    np.testing.assert_allclose(np.linalg.norm(E[x] - E[y], axis=1) ** 2, resistance, rtol=1e-6)
 
 
 def test_the_residual_signal_finds_matches_their_functional_map_does_not_explain(pair):
