@@ -1,14 +1,16 @@
-"""Training-only study of confidence signals from a second map and from the spectral embedding (issue 13).
+"""Training-only study of confidence signals from a second map, the spectral embedding and commute times (issue 13).
 
 The product's confidence (:mod:`corrkit.confidence`: distortion against 128 trusted anchors and the
 residual against ``C``) finds the wrong vertices but ranks the small errors of the ~96 % right
-ones weakly. This study tries three families not covered by ``confidence_signals_study.py``:
+ones weakly. This study tries families not covered by ``confidence_signals_study.py``:
 
 1. **Ensemble disagreement**: the distance on the source (sqrt(area) units; Euclidean ``_euc``
    or geodesic ``_geo``) between j's match under the full IFM map and under a second map of the
    same pair from the same initial map: the fast IFM* (500 samples, what ``corrkit.rematch.PairSession``
-   shows first) ``disagree_star``, ZoomOut ``disagree_zoomout``, and the earliest stored state of
-   the IFM run ``disagree_history`` (the product's ``instability`` over one state);
+   shows first) ``disagree_star``, ZoomOut ``disagree_zoomout``, the earliest stored state of
+   the IFM run ``disagree_history`` (the product's ``instability`` over one state), and IFM* on
+   three sample seeds (``disagree_seeds``: mean distance to the IFM match; ``spread_seeds``: the
+   three matches' mean distance to their centroid);
 2. **Spectral resolution**: ``resolution_k``: ``1 / sigma_min`` of the Jacobian of the source's
    first ``k`` eigenfunctions (unit-area shape) at ``p2p[j]``, over the tangent plane: where every
    low eigenfunction is flat in some direction the pointwise step cannot pin the match along it;
@@ -20,7 +22,13 @@ ones weakly. This study tries three families not covered by ``confidence_signals
    (near 1: a source vertex beyond ``r`` is as good a match), ``extent_d``: the mean distance from
    ``p2p[j]`` of the source vertices with ``c_i <= (1 + d) c(p2p[j])`` (the size of the
    near-optimal region, i.e. sliding), ``softspread``: the mean distance under the weights
-   ``exp(-(c_i - c_min) / (0.2 c_min))``.
+   ``exp(-(c_i - c_min) / (0.2 c_min))``;
+4. **Maps at several k** from the same ``C`` (``nn_k``: the nearest neighbour of ``Phi_N(j) C[:k, :k]``
+   against ``p2p[j]``; ``nn_spread``), and **map-level** signals in ``grid`` (a smoothed signal's
+   median, mean or 90th percentile over the pair, one value for all its vertices, for the pooled rank);
+5. **Commute-time distortion** ``commute`` (:func:`corrkit.confidence.commute_signal`): the product's
+   distortion form with the truncated commute-time distance instead of the geodesic one, and in
+   ``grid`` its variants ``phi_i / lambda_i^(p/2)`` (p = 2: biharmonic) at several k and offsets.
 
 Every signal is smoothed like the product's (3e-3; also 1e-3 as ``name@0.001``), scored alone and
 fitted next to the product's two with ``confidence_study.fit_model``; scores as in
@@ -30,6 +38,11 @@ auto`` and the product's signals ``confidence_study.py features train --settings
 
     python benchmarks/confidence_ensemble_study.py signals        # per-pair signals, cached beside the maps
     python benchmarks/confidence_ensemble_study.py fit > benchmarks/results/confidence_ensemble_train.log
+    python benchmarks/confidence_ensemble_study.py grid > benchmarks/results/confidence_ensemble_grid_train.log
+
+The ``commute`` signal (:func:`corrkit.confidence.commute_signal`) won and joined the product's model
+with the coefficients of the ``fit distortion+residual+commute`` line; ``grid`` holds the variants
+it was chosen from (eigenpairs, the power of the eigenvalue weights, the offset).
 """
 
 from __future__ import annotations
@@ -54,7 +67,8 @@ ENSEMBLE = ("ifm_star", "ifm_star_s1", "ifm_star_s2", "zoomout")
 COMBOS = ["distortion,residual", "distortion,residual,disagree_star_euc", "distortion,residual,disagree_star_geo",
           "distortion,residual,disagree_zoomout_euc", "distortion,residual,disagree_history_euc",
           "distortion,residual,disagree_star_euc,disagree_zoomout_euc",
-          "distortion,residual,resolution_20", "distortion,residual,resolution_50", "distortion,residual,resolution_100",
+          "distortion,residual,resolution_20", "distortion,residual,resolution_50",
+          "distortion,residual,resolution_100",
           "distortion,residual,gn_step", "distortion,residual,margin_0.03", "distortion,residual,margin_0.06",
           "distortion,residual,margin_0.12", "distortion,residual,extent_0.1", "distortion,residual,extent_0.3",
           "distortion,residual,extent_1", "distortion,residual,softspread",
@@ -65,9 +79,18 @@ COMBOS = ["distortion,residual", "distortion,residual,disagree_star_euc", "disto
           "commute", "residual,commute", "distortion,commute", "distortion,residual,commute",
           "distortion,residual,commute_15", "distortion,residual,commute_20", "distortion,residual,commute_40",
           "distortion,residual,commute_50", "distortion,residual,commute,margin_0.12",
-          "distortion,residual,commute,disagree_star_euc"]
+          "distortion,residual,commute,disagree_star_euc",
+          "distortion,residual,nn_20", "distortion,residual,nn_50", "distortion,residual,nn_100",
+          "distortion,residual,nn_spread"]
 #: Other eigenpair counts of the commute-time distortion (the product's is corrkit.confidence.COMMUTE_K).
 COMMUTE_VARIANTS = (15, 20, 40, 50)
+#: Sizes of the maps at several k (``multik_signals``).
+MULTI_K = (20, 35, 50, 75, 100)
+#: Signals also scored at smoothing time 1e-3.
+AT_1E3 = ("disagree_star_euc", "margin_0.12", "commute")
+#: ``grid``: spectral distortion variants ``(k, power, offset)`` and the extras of the weight grid.
+GRID = [(k, pw, o) for k in (10, 15, 20, 30, 40, 50, 70) for pw in (0.5, 1, 2) for o in (0.05, 0.1, 0.2)]
+WEIGHT_GRID = ("disagree_star_euc", "disagree_zoomout_euc", "margin_0.12", "extent_1", "softspread", "resolution_20")
 
 
 def signal_file(pair: str) -> Path:
@@ -186,44 +209,149 @@ def compute_signals() -> None:
         print(f"{name}: {time.perf_counter() - t:.1f} s", file=sys.stderr, flush=True)
 
 
-def fit() -> int:
-    """Single-signal scores and fits next to the product's two signals (see the module docstring)."""
-    from corrkit.confidence import _EPS, ANCHORS, commute_signal, smooth_signals, target_anchors
+def multik_signals(pair, p2p: np.ndarray, C: np.ndarray) -> dict[str, np.ndarray]:
+    """``nn_k``: distance on the source between ``p2p[j]`` and the nearest neighbour of ``Phi_N(j) C[:k, :k]``.
+
+    Maps at several k from the same ``C`` (cheap: one nearest-neighbour query each); ``nn_spread``:
+    the mean distance of those matches to their centroid.
+    """
+    from corrkit.maps import nearest_neighbors
+
+    _, pM = pair.source.eigenbasis(C.shape[1])
+    _, pN = pair.target.eigenbasis(C.shape[0])
+    V = pair.source.unit_vertices
+    out, points = {}, []
+    for k in MULTI_K:
+        q = nearest_neighbors(pN[:, :k] @ C[:k, :k], pM[:, :k])
+        out[f"nn_{k}"] = np.linalg.norm(V[p2p] - V[q], axis=1)
+        points.append(V[q])
+    P = np.stack(points)
+    out["nn_spread"] = np.linalg.norm(P - P.mean(0), axis=2).mean(0)
+    return out
+
+
+def spectral_distortion(source, target, p2p: np.ndarray, anchors: np.ndarray, k: int, power: float,
+                        offset: float) -> np.ndarray:
+    """The commute-time signal's form with ``phi_i / lambda_i^(power / 2)``: power 1 is the product's
+    :func:`corrkit.confidence.commute_signal`, 2 the biharmonic distance, 0.5 a flatter weighting."""
+    from corrkit.confidence import TRUST_FACTOR, _row_distances, _trusted_max
+
+    def embed(shape):
+        ev, phi = shape.eigenbasis(k)
+        return phi[:, 1:k] / ev[1:k] ** (power / 2)
+
+    EN, EM = embed(target), embed(source)
+    dN = _row_distances(EN[anchors], EN)
+    dM = _row_distances(EM[p2p[anchors]], EM[p2p])
+    rel = np.abs(dN - dM) / (offset * np.median(dN) + dN)
+    return _trusted_max(rel, anchors, TRUST_FACTOR, None)
+
+
+def _training_data(extra) -> list:
+    """``[(is_intra, {signal: smoothed (verts,)}, err)]`` of the training maps (``extra(pair, maps)``: raw signals)."""
+    from corrkit.confidence import smooth_signals
 
     intra = set(pair_set("train_intra"))
     data = []
     for spec in pair_set("train"):
         name = f"{spec[0]:03d}-{spec[1]:03d}"
-        path, base = signal_file(name), feature_file("ifm", "train", name, "auto")
-        if not path.exists() or not base.exists():
+        base = feature_file("ifm", "train", name, "auto")
+        maps = load_maps("ifm", "train", name, "auto")
+        if maps is None or not base.exists():
             continue
         p = load_pair(spec)
-        with np.load(path) as d, np.load(base) as b:
-            raw = {k: d[k] for k in d.files}
-            raw.update(distortion=b["distortion"], residual=b["residual"])
+        with np.load(base) as b:
+            raw = {"distortion": b["distortion"], "residual": b["residual"]}
             verts, err = b["verts"], b["err"]
-        maps = load_maps("ifm", "train", name, "auto")
-        raw.update(ensemble_signals(p, maps["p2p"], maps["history"]))
-        raw["commute"] = commute_signal(p.source, p.target, maps["p2p"], target_anchors(p.target, ANCHORS))
-        for k in COMMUTE_VARIANTS:
-            raw[f"commute_{k}"] = commute_signal(p.source, p.target, maps["p2p"], target_anchors(p.target, ANCHORS), k)
+        raw.update(extra(p, maps))
         sm = smooth_signals(p.target, raw, 3e-3)
-        sm.update({f"{k}@0.001": v for k, v in smooth_signals(p.target, raw, 1e-3).items()})
+        sm.update({f"{k}@0.001": v for k, v in smooth_signals(p.target, raw, 1e-3).items() if k in AT_1E3})
         data.append((spec in intra, {k: v[verts] for k, v in sm.items()}, err))
+        print(f"# {name}", file=sys.stderr, flush=True)
+    return data
+
+
+def _fit_line(data, names: list[str]) -> str:
+    from corrkit.confidence import _EPS
+
+    X = [np.stack([np.log(_EPS + f[n]) for n in names], 1) for _, f, _ in data]
+    c0, c = fit_model(np.concatenate(X), np.concatenate([e for *_, e in data]))
+    recs = [(-(c0 + x @ c), e) for x, (_, _, e) in zip(X, data, strict=True)]
+    si = scores([r for r, (is_intra, *_) in zip(recs, data, strict=True) if is_intra])
+    return _line("fit " + "+".join(names), scores(recs), _good(recs),
+                 f" | intra {si['spearman_pooled']:.3f}/{si['spearman_pair']:.3f}/{si['auroc']:.3f}"
+                 f"  c0={c0:.3f} c={np.round(c, 3).tolist()}")
+
+
+def fit() -> int:
+    """Single-signal scores and fits next to distortion + residual (see the module docstring)."""
+    from corrkit.confidence import ANCHORS, commute_signal, target_anchors
+
+    def extra(p, maps):
+        name = p.name
+        raw = {}
+        path = signal_file(name)
+        if path.exists():
+            with np.load(path) as d:
+                raw.update({k: d[k] for k in d.files})
+        raw.update(ensemble_signals(p, maps["p2p"], maps["history"]))
+        raw.update(multik_signals(p, maps["p2p"], maps["C"]))
+        anchors = target_anchors(p.target, ANCHORS)
+        raw["commute"] = commute_signal(p.source, p.target, maps["p2p"], anchors)
+        for k in COMMUTE_VARIANTS:
+            raw[f"commute_{k}"] = commute_signal(p.source, p.target, maps["p2p"], anchors, k)
+        return raw
+
+    data = _training_data(extra)
     print(f"{len(data)} training maps (automatic setting, IFM), smoothing 3e-3 (@0.001: 1e-3); "
           "fits: all pairs, then the same fit on the one-subject pairs (intra)")
     for name in sorted(data[0][1]):
         recs = [(f[name], e) for _, f, e in data]
         print(_line(name, scores(recs), _good(recs)), flush=True)
     for combo in COMBOS:
-        names = combo.split(",")
-        X = [np.stack([np.log(_EPS + f[n]) for n in names], 1) for _, f, _ in data]
-        c0, c = fit_model(np.concatenate(X), np.concatenate([e for *_, e in data]))
-        recs = [(-(c0 + x @ c), e) for x, (_, _, e) in zip(X, data, strict=True)]
-        si = scores([r for r, (is_intra, *_) in zip(recs, data, strict=True) if is_intra])
-        print(_line("fit " + "+".join(names), scores(recs), _good(recs),
-                    f" | intra {si['spearman_pooled']:.3f}/{si['spearman_pair']:.3f}/{si['auroc']:.3f}"
-                    f"  c0={c0:.3f} c={np.round(c, 3).tolist()}"), flush=True)
+        print(_fit_line(data, combo.split(",")), flush=True)
+    return 0
+
+
+def grid() -> int:
+    """The spectral-distance variants (k, power, offset), map-level signals, and weight grids of the extras."""
+    from corrkit.confidence import _EPS, ANCHORS, target_anchors
+
+    def extra(p, maps):
+        anchors = target_anchors(p.target, ANCHORS)
+        raw = {f"spectral_p{pw:g}_k{k}_o{o:g}": spectral_distortion(p.source, p.target, maps["p2p"], anchors, k, pw, o)
+               for k, pw, o in GRID}
+        path = signal_file(p.name)
+        if path.exists():
+            with np.load(path) as d:
+                raw.update({k: d[k] for k in d.files if k in WEIGHT_GRID})
+        raw.update({k: v for k, v in ensemble_signals(p, maps["p2p"], maps["history"]).items() if k in WEIGHT_GRID})
+        return raw
+
+    data = _training_data(extra)
+    print(f"{len(data)} training maps; spectral distortion variants added to distortion + residual")
+    for name in sorted(n for n in data[0][1] if n.startswith("spectral")):
+        alone = scores([(f[name], e) for _, f, e in data])["spearman_pooled"]
+        print(f"alone {alone:.3f} | " + _fit_line(data, ["distortion", "residual", name]), flush=True)
+    # map-level signals: the median / mean / 90th percentile of a smoothed signal over the pair, per vertex
+    for name in ("distortion", "residual"):
+        for label, fn in (("median", np.median), ("mean", np.mean), ("q90", lambda x: np.quantile(x, 0.9))):
+            for _, f, _ in data:
+                f[f"{name}_{label}"] = np.full(len(f[name]), fn(f[name]))
+            print(_fit_line(data, ["distortion", "residual", f"{name}_{label}"]), flush=True)
+    # weights of an extra signal next to the fixed ratio 0.625 of the two (Spearman depends on ratios only)
+    base = [(np.log(_EPS + f["distortion"]) + 0.625 * np.log(_EPS + f["residual"]), e) for _, f, e in data]
+    for name in WEIGHT_GRID:
+        for w in (-0.1, 0.05, 0.1, 0.2, 0.5):
+            recs = [(b + w * np.log(_EPS + f[name]), e) for (b, e), (_, f, _) in zip(base, data, strict=True)]
+            sc = scores(recs)
+            print(f"weight {name} {w:+.2f}: pooled {sc['spearman_pooled']:.3f} per pair {sc['spearman_pair']:.3f} "
+                  f"AUROC {sc['auroc']:.3f}", flush=True)
+    for w in (-0.2, 0.1, 0.2):  # an interaction term of the two
+        recs = [(b + w * np.log(_EPS + f["distortion"]) * np.log(_EPS + f["residual"]), e)
+                for (b, e), (_, f, _) in zip(base, data, strict=True)]
+        sc = scores(recs)
+        print(f"interaction {w:+.2f}: pooled {sc['spearman_pooled']:.3f} per pair {sc['spearman_pair']:.3f}")
     return 0
 
 
@@ -235,7 +363,7 @@ def main(argv: list[str] | None = None) -> int:
     if command == "signals":
         compute_signals()
         return 0
-    return fit()
+    return grid() if command == "grid" else fit()
 
 
 if __name__ == "__main__":

@@ -162,7 +162,7 @@ def _trusted_max(rel: np.ndarray, anchors: np.ndarray, trust: float | None, pinn
 
 
 def commute_embedding(shape, k: int = COMMUTE_K) -> np.ndarray:
-    """``(n, k')``: ``phi_i / sqrt(lambda_i)`` of the unit-area shape's first ``k`` eigenpairs, zero eigenvalues dropped.
+    """``(n, k')``: ``phi_i / sqrt(lambda_i)`` of the unit-area shape's first ``k`` eigenpairs (zero ones dropped).
 
     Euclidean distances between its rows are the commute-time distances truncated to ``k``
     eigenpairs (scale-invariant: the unit-area shape's); the constant eigenfunction (and one per
