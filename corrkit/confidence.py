@@ -175,8 +175,12 @@ def commute_embedding(shape, k: int = COMMUTE_K) -> np.ndarray:
 
 def _row_distances(X: np.ndarray, Y: np.ndarray) -> np.ndarray:
     """Euclidean distances ``(len(X), len(Y))`` between the rows of two embeddings."""
-    d2 = (X ** 2).sum(1)[:, None] + (Y ** 2).sum(1)[None] - 2.0 * X @ Y.T
-    return np.sqrt(np.maximum(d2, 0.0))
+    d = X @ Y.T  # in place from here: at 50k vertices each (a, n) temporary costs tens of ms
+    d *= -2.0
+    d += (X ** 2).sum(1)[:, None]
+    d += (Y ** 2).sum(1)[None]
+    np.maximum(d, 0.0, out=d)
+    return np.sqrt(d, out=d)
 
 
 def commute_signal(source, target, p2p: np.ndarray, anchors: np.ndarray, k: int = COMMUTE_K,
@@ -191,14 +195,36 @@ def commute_signal(source, target, p2p: np.ndarray, anchors: np.ndarray, k: int 
     products in ``k`` dimensions, no geodesic solve.
     """
     anchors = np.asarray(anchors, dtype=np.int64)
-    EN, EM = commute_embedding(target, k), commute_embedding(source, k)
-    width = min(EN.shape[1], EM.shape[1])  # a small or disconnected mesh may keep fewer columns
-    EN, EM = EN[:, :width], EM[:, :width]
-    dN = _row_distances(EN[anchors], EN)  # (a, n)
-    dM = _row_distances(EM[p2p[anchors]], EM[p2p])  # (a, n): between the images
-    scale = max(float(np.median(dN)), 1e-12)
-    rel = np.abs(dN - dM) / (float(offset) * scale + dN)
+    EM = commute_embedding(source, k)
+    dN, scale, width = _target_commute_rows(target, anchors, k, EM.shape[1])
+    EM = EM[:, :width]
+    rel = _row_distances(EM[p2p[anchors]], EM[p2p])  # (a, n): between the images
+    rel -= dN  # rel = |d_M - d_N| / (offset * scale + d_N), in place
+    np.abs(rel, out=rel)
+    rel /= float(offset) * scale + dN
     return _trusted_max(rel, anchors, trust, pinned)
+
+
+_COMMUTE_ROWS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def _target_commute_rows(target, anchors: np.ndarray, k: int, source_width: int) -> tuple[np.ndarray, float, int]:
+    """The target's ``(a, n)`` commute-time rows of ``anchors``, their median and the width used, cached per shape.
+
+    They depend only on the target and the anchors, so a session's later calls (another map of
+    the same pair) reuse them; the width is that of the narrower embedding of the two shapes (a
+    small or disconnected mesh may keep fewer columns).
+    """
+    EN = commute_embedding(target, k)
+    width = min(EN.shape[1], int(source_width))
+    key = (int(k), width, anchors.tobytes())
+    entry = _COMMUTE_ROWS.setdefault(target, {})
+    if key not in entry:
+        entry.clear()  # one anchor set per target at a time (the anchors change only with the landmarks)
+        EN = EN[:, :width]
+        dN = _row_distances(EN[anchors], EN)
+        entry[key] = (dN, max(float(np.median(dN)), 1e-12), width)
+    return entry[key]
 
 
 def residual_signal(source, target, p2p: np.ndarray, C: np.ndarray) -> np.ndarray:
