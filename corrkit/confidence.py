@@ -86,7 +86,8 @@ class ConfidenceModel:
         return 1.0 / (1.0 + np.exp(-np.clip(z, -50, 50)))
 
 
-#: The fitted model (see the module docstring); refitted by ``benchmarks/confidence_study.py fit``.
+#: The fitted model (see the module docstring): the ``fit distortion+residual+commute`` line of
+#: ``benchmarks/confidence_ensemble_study.py fit`` (the fit of ``benchmarks/confidence_study.py``).
 #: On the 24 training pairs (automatic setting, IFM maps), smoothing time 3e-3: Spearman 0.512 pooled
 #: over vertices (0.430 per pair), AUROC 0.836. The model before (distortion at 128 anchors and the
 #: residual) scored 0.498 / 0.416 / 0.830, the one before that (distortion at 64 anchors and
