@@ -200,6 +200,7 @@ def descriptor_fmap(
     w_slant: float = 1.0,
     partial_start: str = "auto",
     partial_anchors: int = 16,
+    partial_hypotheses: str = "mirror",
 ) -> InitialMap:
     """A ``k x k`` functional map from descriptors (+ landmarks), by one exact linear solve.
 
@@ -222,7 +223,8 @@ def descriptor_fmap(
     commutativity and orientation terms are not used there; ``partial_start="auto"`` starts instead
     from the landmarks' geodesic distances when at least two landmarks lie on the part
     (:func:`corrkit.partial_init.geodesic_initial_map`, growing ``partial_anchors`` extra anchors
-    from the landmarks), ``pfm`` always fits. Either way
+    from the landmarks; ``partial_hypotheses`` names the alternatives scored against it without
+    ground truth, :mod:`corrkit.partial_select`), ``pfm`` always fits. Either way
     ``info["partial"]`` records the decision, which the refiners' ``partial="auto"`` follows.
     """
     from .fmap import fit_functional_map
@@ -242,7 +244,7 @@ def descriptor_fmap(
 
         return partial_initial_map(source, target, landmarks, found, k, values, descriptor, w_lap, w_slant,
                                    start=partial_start, estimate_ratio=partial_ratio is None,
-                                   anchors=partial_anchors)
+                                   anchors=partial_anchors, hypotheses=partial_hypotheses)
     use_orient = orientation and w_orient > 0
     terms = fit_terms(source, target, landmarks, k, descriptor, values, w_comm > 0, use_orient)
     t_desc = terms.descriptor_seconds

@@ -180,11 +180,13 @@ def geodesic_coordinates(part, full, lm_part: np.ndarray, lm_full: np.ndarray,
 
 def landmark_coordinates(part, full, X_P: np.ndarray, X_F: np.ndarray, lm_part: np.ndarray, lm_full: np.ndarray,
                          side_weight: float = SIDE_WEIGHT, sides: tuple | None = None,
-                         pairs: list[tuple[int, int]] | None = None) -> tuple[np.ndarray, np.ndarray]:
+                         pairs: list[tuple[int, int]] | None = None,
+                         mirror: bool = False) -> tuple[np.ndarray, np.ndarray]:
     """:func:`geodesic_coordinates` from the distances ``X_P (n_P, l)``/``X_F (n_F, l)`` to the landmarks.
 
     ``sides``: the two shapes' :class:`SideTerms` (reused across calls); ``pairs``: the column pairs
-    that get side terms (default: all).
+    that get side terms (default: all); ``mirror``: the part's side terms change sign, so that its
+    points match the mirror images of theirs (a hypothesis of :mod:`corrkit.partial_select`).
     """
     lm_part, lm_full = np.asarray(lm_part), np.asarray(lm_full)
     d_P, d_F = pairwise_distances(X_P[lm_part]), pairwise_distances(X_F[lm_full])
@@ -197,13 +199,14 @@ def landmark_coordinates(part, full, X_P: np.ndarray, X_F: np.ndarray, lm_part: 
         if pairs is None:
             pairs = [(a, b) for a in range(X_P.shape[1]) for b in range(a + 1, X_P.shape[1])]
         side_P, side_F = sides if sides is not None else (SideTerms(part), SideTerms(full))
-        X_P = np.hstack([X_P, w * side_P.sines(X_P, pairs)])
+        X_P = np.hstack([X_P, (-w if mirror else w) * side_P.sines(X_P, pairs)])
         X_F = np.hstack([X_F, w * side_F.sines(X_F, pairs)])
     return X_P, X_F
 
 
 def grown_anchors(part, full, lm_part: np.ndarray, lm_full: np.ndarray, rounds: int = ANCHOR_ROUNDS,
-                  cycle: float = ANCHOR_CYCLE, side_weight: float = SIDE_WEIGHT) -> tuple[np.ndarray, ...]:
+                  cycle: float = ANCHOR_CYCLE, side_weight: float = SIDE_WEIGHT,
+                  mirror: bool = False) -> tuple[np.ndarray, ...]:
     """``(X_part, X_full, anchors on the part, anchors on the full shape)`` by growing the landmarks.
 
     Each round matches by :func:`landmark_coordinates` of the current anchors, then adds one anchor:
@@ -213,7 +216,8 @@ def grown_anchors(part, full, lm_part: np.ndarray, lm_full: np.ndarray, rounds: 
     nearly parallel, so neither distances nor side terms place a point there; an anchor there does.
     Side terms pair each anchor with the given landmarks only (every pair of anchors: about as
     accurate on training cuts, 3-4 times slower). ``X_*`` are the last round's
-    :func:`landmark_coordinates`; ``rounds=0`` gives :func:`geodesic_coordinates`.
+    :func:`landmark_coordinates`; ``rounds=0`` gives :func:`geodesic_coordinates`; ``mirror`` is
+    :func:`landmark_coordinates`' (the mirror-image hypothesis, grown the same way).
     """
     from .evaluation import geodesic_solver
     from .maps import nearest_neighbors
@@ -229,7 +233,7 @@ def grown_anchors(part, full, lm_part: np.ndarray, lm_full: np.ndarray, rounds: 
         m = len(a_P)
         pairs = [(a, b) for a in range(m) for b in range(a + 1, m) if a < given]
         X_P, X_F = landmark_coordinates(part, full, R_P, R_F, np.array(a_P), np.array(a_F), side_weight,
-                                        sides, pairs)
+                                        sides, pairs, mirror)
         land = nearest_neighbors(X_P, X_F)
         if r == int(rounds):
             break
@@ -247,8 +251,14 @@ def grown_anchors(part, full, lm_part: np.ndarray, lm_full: np.ndarray, rounds: 
     return X_P, X_F, np.array(a_P), np.array(a_F)
 
 
+#: Which start hypotheses :func:`geodesic_initial_map` scores (:mod:`corrkit.partial_select`).
+HYPOTHESES = {"off": (), "mirror": ("anchors", "mirror"), "all": ("anchors", "landmarks", "mirror", "drop")}
+HYPOTHESES_DEFAULT = "mirror"
+
+
 def geodesic_initial_map(source, target, landmarks: np.ndarray, partiality: Partiality, k: int,
-                         estimate_ratio: bool = True, anchors: int = ANCHOR_ROUNDS) -> InitialMap:
+                         estimate_ratio: bool = True, anchors: int = ANCHOR_ROUNDS,
+                         hypotheses: str = HYPOTHESES_DEFAULT) -> InitialMap:
     """The initial map of a partial pair from its landmarks: match vertices by their distances to them.
 
     Every vertex of the part is matched to the vertex of the full shape whose geodesic distances to
@@ -261,6 +271,11 @@ def geodesic_initial_map(source, target, landmarks: np.ndarray, partiality: Part
     ``C`` is fitted to the map (:func:`corrkit.partial_refine.init_from_map`). ``anchors`` extra
     anchors are grown from the landmarks first (:func:`grown_anchors`): with two landmarks, the
     distances leave the regions far from both ambiguous.
+
+    ``hypotheses`` (a key of :data:`HYPOTHESES`; ``off``: the grown anchors alone): the start's
+    alternatives (:func:`corrkit.partial_select.start_hypotheses`) are scored without ground truth
+    (:func:`corrkit.partial_select.choose_start`) and the best one is kept; ``info["hypotheses"]``
+    lists their scores and ``info["start"]`` names the one chosen.
 
     ``estimate_ratio``: the area ratio is read off this map (:func:`corrkit.partial.map_area_ratio`;
     the start does not assume a ratio, so its map is not biased towards one), raised by
@@ -275,8 +290,23 @@ def geodesic_initial_map(source, target, landmarks: np.ndarray, partiality: Part
     lm = np.asarray(landmarks, dtype=np.int64)
     lm_part, lm_full = (lm[:, 0], lm[:, 1]) if partiality.side == "source" else (lm[:, 1], lm[:, 0])
     part, full = partiality.split(source, target)
-    X_P, X_F, a_P, _ = grown_anchors(part, full, lm_part, lm_full, rounds=int(anchors))
-    land = nearest_neighbors(X_P, X_F)  # part vertex -> full vertex
+    kinds = HYPOTHESES.get(hypotheses)
+    if kinds is None:
+        from .errors import ParameterError
+
+        raise ParameterError(f"unknown partial_hypotheses {hypotheses!r}",
+                             fix=f"Choose one of {', '.join(HYPOTHESES)}.")
+    table, name = None, "anchors"
+    if kinds and len(lm_part) >= 2:
+        from .partial_select import MapDistortion, choose_start, start_hypotheses
+
+        found = start_hypotheses(part, full, lm_part, lm_full, int(anchors), kinds)
+        best, table = choose_start(found, MapDistortion(part, full, lm_part=lm_part, lm_full=lm_full))
+        name, land, grown, X_P, X_F = found[best]
+    else:
+        X_P, X_F, a_P, _ = grown_anchors(part, full, lm_part, lm_full, rounds=int(anchors))
+        land = nearest_neighbors(X_P, X_F)  # part vertex -> full vertex
+        grown = int(len(a_P) - len(lm))
     measured = partiality.ratio
     if estimate_ratio:
         read = map_area_ratio(part, full, np.arange(part.n_vertices), land)
@@ -290,7 +320,8 @@ def geodesic_initial_map(source, target, landmarks: np.ndarray, partiality: Part
     t_map = time.perf_counter() - t0
     init = init_from_map(source, target, p2p, partiality, k, landmarks)
     init.info["partial"]["measured"] = measured
-    init.info.update(descriptors=0, start="landmark geodesics", anchors=int(len(a_P) - len(lm)),
+    init.info.update(descriptors=0, start="landmark geodesics" + ("" if name == "anchors" else f" ({name})"),
+                     anchors=grown, hypotheses=table,
                      timings={"descriptors": t_map, "fit": time.perf_counter() - t0 - t_map})
     return init
 
@@ -298,7 +329,7 @@ def geodesic_initial_map(source, target, landmarks: np.ndarray, partiality: Part
 def partial_initial_map(source, target, landmarks, partiality: Partiality, k: int, values: dict,
                         descriptor: str = "wks", w_lap: float = 1e-2, w_slant: float = 1.0,
                         iterations: int = 5, start: str = "auto", estimate_ratio: bool = True,
-                        anchors: int = ANCHOR_ROUNDS) -> InitialMap:
+                        anchors: int = ANCHOR_ROUNDS, hypotheses: str = HYPOTHESES_DEFAULT) -> InitialMap:
     """The :class:`~corrkit.maps.InitialMap` of a partial pair (see the module docstring).
 
     ``landmarks`` are ``(l, 2)`` cleaned indices ``[source, target]``; ``values`` the descriptor
@@ -308,13 +339,13 @@ def partial_initial_map(source, target, landmarks, partiality: Partiality, k: in
     ``start``: ``auto`` (:func:`geodesic_initial_map` with at least :data:`GEODESIC_MIN_LANDMARKS`
     landmarks, else the fit above) or ``pfm`` (always the fit); ``estimate_ratio`` (the ratio was
     not given) lets the geodesic start read the area ratio off its map; ``anchors`` is its
-    :func:`grown_anchors` rounds.
+    :func:`grown_anchors` rounds and ``hypotheses`` its alternatives (:func:`geodesic_initial_map`).
     """
     from .initial import shape_descriptors
 
     count = 0 if landmarks is None else len(landmarks)
     if start == "auto" and count >= GEODESIC_MIN_LANDMARKS:
-        return geodesic_initial_map(source, target, landmarks, partiality, k, estimate_ratio, anchors)
+        return geodesic_initial_map(source, target, landmarks, partiality, k, estimate_ratio, anchors, hypotheses)
 
     t0 = time.perf_counter()
     M, N = common_scale(source, target, partiality)

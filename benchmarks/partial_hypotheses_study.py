@@ -1,0 +1,169 @@
+"""Several starts for a partial target, chosen by the geodesic distortion (issue 14, training pairs).
+
+For each random training pair (source i, target j cut by ``partial_shapes.cut``), one JSON line per
+start hypothesis (:func:`corrkit.partial_select.start_hypotheses`: grown anchors, landmarks alone,
+mirror image, each landmark left out) with its error on the kept part (``init``, ground truth) and
+its distortion (``score``, :class:`corrkit.partial_select.MapDistortion`, no ground truth). With
+``--refine``, partial-aware IFM runs from each start (the ratio read off its map, as the product)
+and every state's error, distortion and IFM energy are kept (``states``), so that rules choosing a
+start, or a state, by the distortion can be compared offline (``--report``).
+
+    python benchmarks/partial_hypotheses_study.py --pairs 20 --refine \\
+        --out benchmarks/results/partial_hypotheses_train.jsonl
+    python benchmarks/partial_hypotheses_study.py --report benchmarks/results/partial_hypotheses_train.jsonl
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import ifm_common as ic  # noqa: E402
+import partial_shapes  # noqa: E402
+from partial_shapes import cut_target_pair  # noqa: E402
+
+#: Orientation weights of the candidate start rules (distortion + w (1 - orientation)): only the
+#: default, the landmarks alone and the starts one of these rules picks are refined (time).
+CANDIDATE_WEIGHTS = (0.0, 0.02, 0.05, 0.2)
+
+
+def run_pair(i: int, j: int, evaluator, refine: bool, rounds: int) -> list[dict]:
+    """The records of every hypothesis of the pair (source i, cut of target j)."""
+    from corrkit.partial import Partiality, map_area_ratio
+    from corrkit.partial_init import RATIO_MARGIN
+    from corrkit.partial_refine import init_from_map
+    from corrkit.partial_select import MapDistortion, start_hypotheses
+    from corrkit.pipeline import refine as run_refiner
+
+    M, T, _, _, lm, gt, fraction = cut_target_pair(i, j)
+    ok = gt >= 0
+    D = evaluator.distances(i)
+    scale = 1 / np.sqrt(M.area)
+
+    def error(p2p):
+        return float((D[gt[ok], p2p[ok]] * scale).mean())
+
+    t = time.perf_counter()
+    score = MapDistortion(T, M, lm_part=lm[:, 1], lm_full=lm[:, 0])
+    hyps = start_hypotheses(T, M, lm[:, 1], lm[:, 0], rounds)
+    start_s = time.perf_counter() - t
+    out = []
+    scored = [(score(land), score.orientation(land)) for _, land, *_ in hyps]
+    chosen = {"anchors", "landmarks"} | {hyps[int(np.argmin([d + w * (1 - o) for d, o in scored]))][0]
+                                         for w in CANDIDATE_WEIGHTS}
+    for (name, land, *_), (dist, orient) in zip(hyps, scored, strict=True):
+        rec = {"hypothesis": name, "cut": partial_shapes.CUT, "source": i, "target": j, "fraction": fraction,
+               "landmarks": int(len(lm)), "init": error(land), "score": dist, "orient": orient,
+               "start_s": start_s}
+        if refine and name in chosen:
+            t = time.perf_counter()
+            ratio = min(map_area_ratio(T, M, np.arange(T.n_vertices), land) * (1 + RATIO_MARGIN), 1.0)
+            init = init_from_map(M, T, land, Partiality("target", ratio), 30, lm)
+            states = []
+            for st in run_refiner(M, T, init, "ifm", {"partial": "target", "partial_ratio": ratio}):
+                p2p = st.p2p
+                states.append({"step": st.step, "k": st.k, "energy": float(st.energy), "error": error(p2p),
+                               "score": score(p2p), "orient": score.orientation(p2p)})
+            rec.update(ratio=ratio, mean=states[-1]["error"], final_score=states[-1]["score"],
+                       final_orient=states[-1]["orient"], states=states,
+                       seconds=time.perf_counter() - t)
+        out.append(rec)
+    return out
+
+
+def _pick(hs: list[dict], w: float, final: bool = False) -> dict:
+    """The hypothesis of least distortion + ``w`` (1 - orientation), at the start or after IFM."""
+    if final:
+        hs = [h for h in hs if "mean" in h]
+        return min(hs, key=lambda h: h["final_score"] + w * (1 - h["final_orient"]))
+    return min(hs, key=lambda h: h["score"] + w * (1 - h["orient"]))
+
+
+def _best_state(states: list[dict], w: float, margin: float) -> dict:
+    """The final state, unless an earlier one scores lower by more than ``margin`` (relative)."""
+    def value(s):
+        return s["score"] + w * (1 - s["orient"])
+    best = min(states, key=value)
+    return best if value(best) < (1 - margin) * value(states[-1]) else states[-1]
+
+
+def report(path: str) -> None:
+    """Print the selection rules' mean errors (kept part, x 1000) over the pairs of the records."""
+    rows = [json.loads(line) for line in Path(path).read_text().splitlines()]
+    pairs: dict = {}
+    for r in rows:
+        pairs.setdefault((r["source"], r["target"]), []).append(r)
+    res: dict = {}
+    for key, hs in sorted(pairs.items()):
+        by = {h["hypothesis"]: h for h in hs}
+        base = by["anchors"]
+        line = {"default start": base["init"], "start oracle": min(h["init"] for h in hs)}
+        for w in CANDIDATE_WEIGHTS:
+            line[f"start by score w={w}"] = _pick(hs, w)["init"]
+        if "mean" in base:
+            line["default IFM"] = base["mean"]
+            line["IFM oracle (refined ones)"] = min(h["mean"] for h in hs if "mean" in h)
+            for w in CANDIDATE_WEIGHTS:
+                line[f"IFM from start by score w={w}"] = _pick(hs, w).get("mean", np.nan)
+            for w in CANDIDATE_WEIGHTS:
+                some = [h for h in hs if h["hypothesis"] in ("anchors", "landmarks") or h is _pick(hs, w)]
+                line[f"IFM of {{anchors, landmarks, start pick}}, by final score w={w}"] = _pick(some, w, True)["mean"]
+            for w in (0.0, 0.05):
+                for margin in (0.0, 0.1):
+                    line[f"default IFM, best state w={w} margin={margin}"] = _best_state(
+                        base["states"], w, margin)["error"]
+        print(f"{key[0]:02d}->{key[1]:02d} lm {base['landmarks']} default {1000 * base.get('mean', np.nan):5.1f} "
+              + " ".join(f"{h['hypothesis']}:{1000 * h['init']:.0f}/{h['score']:.3f}/{h['orient']:.2f}"
+                         + (f">{1000 * h['mean']:.0f}/{h['final_score']:.3f}/{h['final_orient']:.2f}"
+                            if "mean" in h else "") for h in hs))
+        for k, v in line.items():
+            res.setdefault(k, []).append(v)
+    print(f"{len(pairs)} pairs")
+    for k, v in res.items():
+        v = np.array(v)
+        print(f"{k:70s} {1000 * np.nanmean(v):6.1f}  (n={int(np.isfinite(v).sum())})")
+
+
+def main(argv=None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--pairs", type=int, default=20, help="first N random training pairs (ifm_common.train_pairs)")
+    ap.add_argument("--skip", type=int, default=0, help="skip the first N of them")
+    ap.add_argument("--refine", action="store_true", help="also run partial-aware IFM from each start")
+    ap.add_argument("--rounds", type=int, default=16)
+    ap.add_argument("--cut", default="plane", choices=("plane", "holes"))
+    ap.add_argument("--out")
+    ap.add_argument("--report")
+    args = ap.parse_args(argv)
+    if args.report:
+        report(args.report)
+        return
+    partial_shapes.CUT = args.cut
+    from corrkit.threads import set_thread_budget
+
+    set_thread_budget(1)
+    out = Path(args.out)
+    done = set()
+    if out.is_file():
+        done = {(r["source"], r["target"]) for r in map(json.loads, out.read_text().splitlines())}
+    evaluator = ic.Evaluator()
+    for i, j in ic.train_pairs(args.pairs)[args.skip:]:
+        if (i, j) in done:
+            continue
+        recs = run_pair(i, j, evaluator, args.refine, args.rounds)
+        with out.open("a") as fh:
+            for rec in recs:
+                fh.write(json.dumps(rec) + "\n")
+        print(f"{i:03d}->{j:03d} lm {recs[0]['landmarks']} " + " ".join(
+            f"{r['hypothesis']}: {1000 * r['init']:.0f}/{r['score']:.3f}/{r['orient']:.2f}"
+            + (f"->{1000 * r['mean']:.0f}/{r['final_score']:.3f}/{r['final_orient']:.2f}" if "mean" in r else "")
+            for r in recs), flush=True)
+
+
+if __name__ == "__main__":
+    main()
