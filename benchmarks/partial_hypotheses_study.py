@@ -33,12 +33,17 @@ from partial_shapes import cut_target_pair  # noqa: E402
 CANDIDATE_WEIGHTS = (0.0, 0.02, 0.05, 0.2)
 
 
-def run_pair(i: int, j: int, evaluator, refine: bool, rounds: int) -> list[dict]:
-    """The records of every hypothesis of the pair (source i, cut of target j)."""
+def run_pair(i: int, j: int, evaluator, refine: bool, rounds: int, cheap: bool) -> list[dict]:
+    """The records of every hypothesis of the pair (source i, cut of target j).
+
+    ``cheap``: each start is also refined by :func:`corrkit.partial_select.cheaply_refined` and scored
+    (``cheap_*``); the full IFM then runs from the default and from the starts the candidate rules
+    pick by the cheap scores, without per-state scores (time).
+    """
     from corrkit.partial import Partiality, map_area_ratio
     from corrkit.partial_init import RATIO_MARGIN
     from corrkit.partial_refine import init_from_map
-    from corrkit.partial_select import MapDistortion, start_hypotheses
+    from corrkit.partial_select import MapDistortion, cheaply_refined, start_hypotheses
     from corrkit.pipeline import refine as run_refiner
 
     M, T, _, _, lm, gt, fraction = cut_target_pair(i, j)
@@ -49,6 +54,9 @@ def run_pair(i: int, j: int, evaluator, refine: bool, rounds: int) -> list[dict]
     def error(p2p):
         return float((D[gt[ok], p2p[ok]] * scale).mean())
 
+    def ratio_of(land):
+        return min(map_area_ratio(T, M, np.arange(T.n_vertices), land) * (1 + RATIO_MARGIN), 1.0)
+
     t = time.perf_counter()
     score = MapDistortion(T, M, lm_part=lm[:, 1], lm_full=lm[:, 0])
     hyps = start_hypotheses(T, M, lm[:, 1], lm[:, 0], rounds)
@@ -57,16 +65,29 @@ def run_pair(i: int, j: int, evaluator, refine: bool, rounds: int) -> list[dict]
     scored = [(score(land), score.orientation(land)) for _, land, *_ in hyps]
     chosen = {"anchors", "landmarks"} | {hyps[int(np.argmin([d + w * (1 - o) for d, o in scored]))][0]
                                          for w in CANDIDATE_WEIGHTS}
-    for (name, land, *_), (dist, orient) in zip(hyps, scored, strict=True):
+    refined = []
+    if cheap:
+        chosen = {"anchors"}
+        for _, land, *_ in hyps:
+            t = time.perf_counter()
+            p = cheaply_refined(M, T, land, lm, ratio_of(land), 30)
+            refined.append((p, score(p), score.orientation(p), time.perf_counter() - t))
+        chosen |= {hyps[int(np.argmin([r[1] + w * (1 - r[2]) for r in refined]))][0] for w in CANDIDATE_WEIGHTS}
+    for n, ((name, land, *_), (dist, orient)) in enumerate(zip(hyps, scored, strict=True)):
         rec = {"hypothesis": name, "cut": partial_shapes.CUT, "source": i, "target": j, "fraction": fraction,
                "landmarks": int(len(lm)), "init": error(land), "score": dist, "orient": orient,
                "start_s": start_s}
+        if cheap:
+            p, d, o, sec = refined[n]
+            rec.update(cheap_error=error(p), cheap_score=d, cheap_orient=o, cheap_s=sec)
         if refine and name in chosen:
             t = time.perf_counter()
-            ratio = min(map_area_ratio(T, M, np.arange(T.n_vertices), land) * (1 + RATIO_MARGIN), 1.0)
+            ratio = ratio_of(land)
             init = init_from_map(M, T, land, Partiality("target", ratio), 30, lm)
             states = []
             for st in run_refiner(M, T, init, "ifm", {"partial": "target", "partial_ratio": ratio}):
+                if cheap and not st.final:
+                    continue
                 p2p = st.p2p
                 states.append({"step": st.step, "k": st.k, "energy": float(st.energy), "error": error(p2p),
                                "score": score(p2p), "orient": score.orientation(p2p)})
@@ -106,8 +127,16 @@ def report(path: str) -> None:
         line = {"default start": base["init"], "start oracle": min(h["init"] for h in hs)}
         for w in CANDIDATE_WEIGHTS:
             line[f"start by score w={w}"] = _pick(hs, w)["init"]
-        if "mean" in base:
+        if "cheap_score" in base:
+            for w in CANDIDATE_WEIGHTS:
+                pick = min(hs, key=lambda h: h["cheap_score"] + w * (1 - h["cheap_orient"]))
+                line[f"cheap: IFM from the start whose cheap refinement scores best, w={w}"] = pick.get("mean", np.nan)
+            line["cheap: oracle of the cheap refinements"] = min(h["cheap_error"] for h in hs)
+        if "mean" in base and "cheap_score" not in base:
             line["default IFM"] = base["mean"]
+        if "mean" in base:
+            line["default IFM (all)"] = base["mean"]
+        if "mean" in base and "cheap_score" not in base:
             line["IFM oracle (refined ones)"] = min(h["mean"] for h in hs if "mean" in h)
             for w in CANDIDATE_WEIGHTS:
                 line[f"IFM from start by score w={w}"] = _pick(hs, w).get("mean", np.nan)
@@ -136,6 +165,7 @@ def main(argv=None) -> None:
     ap.add_argument("--skip", type=int, default=0, help="skip the first N of them")
     ap.add_argument("--refine", action="store_true", help="also run partial-aware IFM from each start")
     ap.add_argument("--rounds", type=int, default=16)
+    ap.add_argument("--cheap", action="store_true", help="score each start after the cheap refinement")
     ap.add_argument("--cut", default="plane", choices=("plane", "holes"))
     ap.add_argument("--out")
     ap.add_argument("--report")
@@ -155,7 +185,7 @@ def main(argv=None) -> None:
     for i, j in ic.train_pairs(args.pairs)[args.skip:]:
         if (i, j) in done:
             continue
-        recs = run_pair(i, j, evaluator, args.refine, args.rounds)
+        recs = run_pair(i, j, evaluator, args.refine, args.rounds, args.cheap)
         with out.open("a") as fh:
             for rec in recs:
                 fh.write(json.dumps(rec) + "\n")

@@ -200,7 +200,7 @@ def descriptor_fmap(
     w_slant: float = 1.0,
     partial_start: str = "auto",
     partial_anchors: int = 16,
-    partial_hypotheses: str = "mirror",
+    partial_hypotheses: str = "refined",
 ) -> InitialMap:
     """A ``k x k`` functional map from descriptors (+ landmarks), by one exact linear solve.
 

@@ -252,8 +252,10 @@ def grown_anchors(part, full, lm_part: np.ndarray, lm_full: np.ndarray, rounds: 
 
 
 #: Which start hypotheses :func:`geodesic_initial_map` scores (:mod:`corrkit.partial_select`).
-HYPOTHESES = {"off": (), "mirror": ("anchors", "mirror"), "all": ("anchors", "landmarks", "mirror", "drop")}
-HYPOTHESES_DEFAULT = "mirror"
+HYPOTHESES = {"off": (), "mirror": ("anchors", "mirror"), "all": ("anchors", "landmarks", "mirror", "drop"),
+              "refined": ("anchors", "landmarks", "mirror", "drop")}
+#: FAUST_r training cuts (20 pairs, 2-4 landmarks): IFM error on the kept part, see docs/point_clouds.md.
+HYPOTHESES_DEFAULT = "refined"
 
 
 def geodesic_initial_map(source, target, landmarks: np.ndarray, partiality: Partiality, k: int,
@@ -275,7 +277,9 @@ def geodesic_initial_map(source, target, landmarks: np.ndarray, partiality: Part
     ``hypotheses`` (a key of :data:`HYPOTHESES`; ``off``: the grown anchors alone): the start's
     alternatives (:func:`corrkit.partial_select.start_hypotheses`) are scored without ground truth
     (:func:`corrkit.partial_select.choose_start`) and the best one is kept; ``info["hypotheses"]``
-    lists their scores and ``info["start"]`` names the one chosen.
+    lists their scores and ``info["start"]`` names the one chosen. With ``refined`` (partial targets;
+    a partial source scores the starts as they are), each start is scored after a cheap partial IFM
+    (:func:`corrkit.partial_select.cheaply_refined`) and the start whose refinement scores best is kept.
 
     ``estimate_ratio``: the area ratio is read off this map (:func:`corrkit.partial.map_area_ratio`;
     the start does not assume a ratio, so its map is not biased towards one), raised by
@@ -301,7 +305,17 @@ def geodesic_initial_map(source, target, landmarks: np.ndarray, partiality: Part
         from .partial_select import MapDistortion, choose_start, start_hypotheses
 
         found = start_hypotheses(part, full, lm_part, lm_full, int(anchors), kinds)
-        best, table = choose_start(found, MapDistortion(part, full, lm_part=lm_part, lm_full=lm_full))
+        scorer = MapDistortion(part, full, lm_part=lm_part, lm_full=lm_full)
+        scored = found
+        if hypotheses == "refined" and partiality.side == "target":
+            from .partial_select import cheaply_refined
+
+            def ratio_of(land):
+                read = map_area_ratio(part, full, np.arange(part.n_vertices), land)
+                return min(read * (1.0 + RATIO_MARGIN), 1.0) if estimate_ratio else partiality.ratio
+
+            scored = [(h[0], cheaply_refined(source, target, h[1], lm, ratio_of(h[1]), k)) for h in found]
+        best, table = choose_start(scored, scorer)
         name, land, grown, X_P, X_F = found[best]
     else:
         X_P, X_F, a_P, _ = grown_anchors(part, full, lm_part, lm_full, rounds=int(anchors))

@@ -19,6 +19,8 @@ the grown anchors, the landmarks alone, the mirror image, and each landmark left
 
 from __future__ import annotations
 
+from collections import deque
+
 import numpy as np
 
 #: Part samples of the distortion (each a heat-method solve on both shapes).
@@ -139,3 +141,24 @@ def choose_start(hypotheses: list[tuple], scorer: MapDistortion,
         score, dist, orient = map_score(scorer, land, weight)
         table.append({"name": name, "score": score, "distortion": dist, "orientation": orient})
     return int(np.argmin([row["score"] for row in table])), table
+
+
+#: The cheap refinement of every start hypothesis before it is scored: partial-aware IFM on samples,
+#: fewer functions, no smooth steps (1.5-4 s a hypothesis on FAUST_r cuts; its error and score
+#: track those of the full IFM run from the same start).
+CHEAP_IFM = {"samples": 1000, "k_max": 60, "smooth_steps": 0}
+
+
+def cheaply_refined(source, target, land: np.ndarray, landmarks: np.ndarray, ratio: float, k: int) -> np.ndarray:
+    """A partial target's start ``land`` (target vertex -> source vertex) after :data:`CHEAP_IFM`.
+
+    ``ratio`` is the area ratio the refinement uses; ``landmarks`` ``(l, 2)`` ``[source, target]``.
+    """
+    from .ifm import ifm_refiner
+    from .partial import Partiality
+    from .partial_refine import init_from_map
+
+    init = init_from_map(source, target, land, Partiality("target", float(ratio)), int(k), landmarks)
+    states = ifm_refiner(source, target, init, partial="target", partial_ratio=float(ratio), **CHEAP_IFM)
+    last = deque(states, maxlen=1)[0]  # only the final state counts
+    return np.asarray(last.p2p, dtype=np.int64)

@@ -262,7 +262,7 @@ def test_a_smaller_cut_with_two_landmarks_recovers_the_identity(smaller_cut, ref
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         result = run_match(full, small, lm[:2], "fmap", {"partial": "target"}, refiner, None, threads=1)
-    assert result.init.info["start"] == "landmark geodesics"
+    assert result.init.info["start"].startswith("landmark geodesics")
     assert D[kept, result.init.p2p].mean() < 3 * edge  # the start alone is already close
     from corrkit.partial_init import RATIO_MARGIN
 

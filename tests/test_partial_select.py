@@ -70,26 +70,52 @@ def test_the_distortion_sees_a_map_that_is_not_an_isometry(torus):
     assert scorer(turned) > 10 * max(scorer(identity), 0.005)
 
 
-def test_the_partial_start_scores_its_mirror_image_and_keeps_the_right_one(torus):
-    """A 70 % cut with two landmarks: the default start scores the grown anchors and their mirror
-    image, keeps the grown anchors (side agreement near 1, the mirror's negative) and still
-    recovers the identity within one edge length."""
+@pytest.fixture(scope="module")
+def two_landmark_cut(torus):
+    """``(part, kept, landmarks [full, part], distances on the torus / sqrt(area), edge / sqrt(area))``."""
     from corrkit.derive import cut_by_plane
     from corrkit.evaluation import geodesic_solver
-    from corrkit.pipeline import initial_map
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         Vc, Fc, kept = cut_by_plane(torus.vertices, torus.faces, 0.7, seed=0)
         part = Shape(Vc, Fc, "part")
-        on = np.random.default_rng(2).choice(len(kept), 2, replace=False)
-        lm = np.stack([kept[on], on], axis=1)
-        init = initial_map(torus, part, lm, "fmap", {})
+    on = np.random.default_rng(2).choice(len(kept), 2, replace=False)
+    D = geodesic_solver(torus).distances(np.arange(torus.n_vertices)) / np.sqrt(torus.area)
+    return part, kept, np.stack([kept[on], on], axis=1), D, torus.mean_edge_length / np.sqrt(torus.area)
+
+
+def test_the_partial_start_scores_its_mirror_image_and_keeps_the_right_one(torus, two_landmark_cut):
+    """A 70 % cut with two landmarks, ``partial_hypotheses=mirror``: the grown anchors and their
+    mirror image are scored, the grown anchors kept (side agreement near 1, the mirror's negative),
+    the same map as without hypotheses, within one edge length of the identity."""
+    from corrkit.pipeline import initial_map
+
+    part, kept, lm, D, edge = two_landmark_cut
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        init = initial_map(torus, part, lm, "fmap", {"partial_hypotheses": "mirror"})
         off = initial_map(torus, part, lm, "fmap", {"partial_hypotheses": "off"})
     table = {row["name"]: row for row in init.info["hypotheses"]}
     assert set(table) == {"anchors", "mirror"}
     assert table["anchors"]["orientation"] > 0.5 > 0 > table["mirror"]["orientation"]
     assert init.info["start"] == "landmark geodesics" and off.info["hypotheses"] is None
     np.testing.assert_array_equal(init.p2p, off.p2p)
-    D = geodesic_solver(torus).distances(np.arange(torus.n_vertices)) / np.sqrt(torus.area)
-    assert D[kept, init.p2p].mean() < torus.mean_edge_length / np.sqrt(torus.area)
+    assert D[kept, init.p2p].mean() < edge
+
+
+def test_the_default_start_scores_cheaply_refined_hypotheses_and_recovers_the_identity(torus, two_landmark_cut):
+    """The default (``refined``): grown anchors, landmarks alone and mirror image, each scored after a
+    cheap partial IFM; the mirror image is not kept (its refinement keeps the flipped sides), and
+    partial-aware IFM from the start kept recovers the identity within one edge length."""
+    from corrkit.pipeline import run_match
+
+    part, kept, lm, D, edge = two_landmark_cut
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        result = run_match(torus, part, lm, "fmap", None, "ifm", None, threads=1)
+    table = {row["name"]: row for row in result.init.info["hypotheses"]}
+    assert set(table) == {"anchors", "landmarks", "mirror"}
+    assert table["mirror"]["orientation"] < 0 < min(table["anchors"]["orientation"], table["landmarks"]["orientation"])
+    assert "mirror" not in result.init.info["start"]
+    assert D[kept, result.p2p].mean() < edge
