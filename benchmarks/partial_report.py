@@ -1,6 +1,7 @@
 """Tables of the partial-shape benchmark (issue 14), for docs/point_clouds.md.
 
-Partial-aware IFM on partial targets, test pairs: with the grown anchors (the default,
+Partial-aware IFM on partial targets, test pairs: with the refined start hypotheses (the default,
+``partial_test_v5.jsonl``, holes ``partial_test_holes_v5.jsonl``), with the grown anchors (before,
 ``partial_test_v4.jsonl``, holes ``partial_test_holes_v4.jsonl``), from the landmarks alone
 (``partial_test_v3.jsonl``, holes ``partial_test_holes.jsonl``), and ignoring partiality (the
 earlier ``partial_test.jsonl``, holes ``partial_test_holes.jsonl``). Each table is over the pairs
@@ -57,6 +58,18 @@ def comparison(runs: dict[str, dict], full: list[dict]) -> str:
 def main() -> None:
     full = _rows("point_clouds_test.jsonl")
     v4, v3, old = _rows("partial_test_v4.jsonl"), _rows("partial_test_v3.jsonl"), _rows("partial_test.jsonl")
+    v5, h5 = _rows("partial_test_v5.jsonl"), _rows("partial_test_holes_v5.jsonl")
+    if v5:
+        sys.stdout.write("## Partial targets, plane cuts, start hypotheses\n\n" + comparison({
+            "IFM partial-aware, refined start hypotheses (default)": _pairs(v5, "target:ifm:auto"),
+            "IFM partial-aware, grown anchors (before)": _pairs(v4, "target:ifm:auto"),
+        }, full))
+    if h5:
+        h4 = _rows("partial_test_holes_v4.jsonl")
+        sys.stdout.write("## Partial targets, hole cuts, start hypotheses\n\n" + comparison({
+            "IFM partial-aware, refined start hypotheses (default)": _pairs(h5, "target:ifm:auto"),
+            "IFM partial-aware, grown anchors (before)": _pairs(h4, "target:ifm:auto"),
+        }, full))
     sys.stdout.write("## Partial targets, plane cuts\n\n" + comparison({
         "IFM partial-aware, grown anchors (default)": _pairs(v4, "target:ifm:auto"),
         "IFM partial-aware, landmarks alone (before)": _pairs(v3, "target:ifm:auto"),

@@ -116,7 +116,7 @@ def start_hypotheses(part, full, lm_part: np.ndarray, lm_full: np.ndarray, round
 
 
 #: Weight of the side disagreement ``1 - orientation`` against the distortion in :func:`map_score`.
-ORIENTATION_WEIGHT = 0.05
+ORIENTATION_WEIGHT = 0.02  # 15 FAUST_r training cuts: 0.02-0.2 alike (IFM 27.3-27.6e-3), 0 picks mirror images
 
 
 def map_score(scorer: MapDistortion, land: np.ndarray,

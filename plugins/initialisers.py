@@ -64,9 +64,10 @@ MANIFEST = [
                   "cycle-consistent match far from the anchors so far; 0: the landmarks alone)", low=0, high=64),
             Param("partial_hypotheses", "choice", "refined",
                   "partial matching, landmark start: alternatives scored against it without ground truth "
-                  "(geodesic distortion and side agreement; the best is kept): 'refined' the landmarks alone, "
-                  "the mirror image and each landmark left out in turn, each scored after a cheap partial IFM "
-                  "(partial targets); 'all' the same scored as they are; 'mirror' only the mirror image; 'off' none",
+                  "(geodesic distortion and side agreement; the best is kept): 'refined' the mirror image and "
+                  "each landmark left out in turn, each scored after a cheap partial IFM (partial targets; a "
+                  "partial source scores them as they are); 'all' also the landmarks alone, scored as they are; "
+                  "'mirror' only the mirror image; 'off' none",
                   choices=("refined", "all", "mirror", "off")),
         ),
         # 50: the hypothesis search refines on samples up to 50 eigenfunctions (corrkit.hypotheses.SEARCH_K_END)
