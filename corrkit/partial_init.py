@@ -277,9 +277,10 @@ def geodesic_initial_map(source, target, landmarks: np.ndarray, partiality: Part
     ``hypotheses`` (a key of :data:`HYPOTHESES`; ``off``: the grown anchors alone): the start's
     alternatives (:func:`corrkit.partial_select.start_hypotheses`) are scored without ground truth
     (:func:`corrkit.partial_select.choose_start`) and the best one is kept; ``info["hypotheses"]``
-    lists their scores and ``info["start"]`` names the one chosen. With ``refined`` (partial targets;
-    a partial source scores the starts as they are), each start is scored after a cheap partial IFM
-    (:func:`corrkit.partial_select.cheaply_refined`) and the start whose refinement scores best is kept.
+    lists their scores and ``info["start"]`` names the one chosen. With ``refined``, each start of a
+    partial target is scored after a cheap partial IFM (:func:`corrkit.partial_select.cheaply_refined`)
+    and the start whose refinement scores best is kept; a partial source (whose states do not give
+    a part-to-full map to score) compares the grown anchors with their mirror image as they are.
 
     ``estimate_ratio``: the area ratio is read off this map (:func:`corrkit.partial.map_area_ratio`;
     the start does not assume a ratio, so its map is not biased towards one), raised by
@@ -304,6 +305,8 @@ def geodesic_initial_map(source, target, landmarks: np.ndarray, partiality: Part
     if kinds and len(lm_part) >= 2:
         from .partial_select import MapDistortion, choose_start, start_hypotheses
 
+        if hypotheses == "refined" and partiality.side == "source":
+            kinds = HYPOTHESES["mirror"]  # no cheap refinement of a partial source: only the mirror's test
         found = start_hypotheses(part, full, lm_part, lm_full, int(anchors), kinds)
         scorer = MapDistortion(part, full, lm_part=lm_part, lm_full=lm_full)
         scored = found

@@ -65,8 +65,8 @@ MANIFEST = [
             Param("partial_hypotheses", "choice", "refined",
                   "partial matching, landmark start: alternatives scored against it without ground truth "
                   "(geodesic distortion and side agreement; the best is kept): 'refined' the mirror image and "
-                  "each landmark left out in turn, each scored after a cheap partial IFM (partial targets; a "
-                  "partial source scores them as they are); 'all' also the landmarks alone, scored as they are; "
+                  "each landmark left out in turn, each scored after a cheap partial IFM (a partial source: the "
+                  "mirror image only, scored as it is); 'all' also the landmarks alone, scored as they are; "
                   "'mirror' only the mirror image; 'off' none",
                   choices=("refined", "all", "mirror", "off")),
         ),
