@@ -163,6 +163,7 @@ def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--pairs", type=int, default=20, help="first N random training pairs (ifm_common.train_pairs)")
     ap.add_argument("--skip", type=int, default=0, help="skip the first N of them")
+    ap.add_argument("--only-landmarks", type=int, default=0, help="only cuts keeping this many landmarks (0: all)")
     ap.add_argument("--refine", action="store_true", help="also run partial-aware IFM from each start")
     ap.add_argument("--rounds", type=int, default=16)
     ap.add_argument("--cheap", action="store_true", help="score each start after the cheap refinement")
@@ -184,6 +185,8 @@ def main(argv=None) -> None:
     evaluator = ic.Evaluator()
     for i, j in ic.train_pairs(args.pairs)[args.skip:]:
         if (i, j) in done:
+            continue
+        if args.only_landmarks and len(cut_target_pair(i, j)[4]) != args.only_landmarks:
             continue
         recs = run_pair(i, j, evaluator, args.refine, args.rounds, args.cheap)
         with out.open("a") as fh:
