@@ -26,7 +26,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import ifm_common as ic  # noqa: E402
 import partial_shapes  # noqa: E402
-from partial_shapes import cut_target_pair  # noqa: E402
+from partial_shapes import cut_target_pair, kept_error  # noqa: E402
 
 #: Orientation weights of the candidate start rules (distortion + w (1 - orientation)): only the
 #: default, the landmarks alone and the starts one of these rules picks are refined (time).
@@ -47,12 +47,7 @@ def run_pair(i: int, j: int, evaluator, refine: bool, rounds: int, cheap: bool) 
     from corrkit.pipeline import refine as run_refiner
 
     M, T, _, _, lm, gt, fraction = cut_target_pair(i, j)
-    ok = gt >= 0
-    D = evaluator.distances(i)
-    scale = 1 / np.sqrt(M.area)
-
-    def error(p2p):
-        return float((D[gt[ok], p2p[ok]] * scale).mean())
+    error = kept_error(evaluator, i, M, gt)
 
     def ratio_of(land):
         return min(map_area_ratio(T, M, np.arange(T.n_vertices), land) * (1 + RATIO_MARGIN), 1.0)

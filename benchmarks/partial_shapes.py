@@ -71,6 +71,19 @@ def cut_target_pair(i: int, j: int):
     lm = lm[lm[:, 1] >= 0]
     return M, T, kept, inv, lm, correspondence_lines(i, j)[kept], fraction
 
+def kept_error(evaluator, i: int, M, gt: np.ndarray):
+    """``error(p2p)``: the mean geodesic error on source i (unit sqrt(area)) of the cut vertices with
+    a ground truth ``gt`` (>= 0), for a map cut vertex -> source vertex."""
+    ok = gt >= 0
+    D = evaluator.distances(i)
+    scale = 1 / np.sqrt(M.area)
+
+    def error(p2p: np.ndarray) -> float:
+        return float((D[gt[ok], p2p[ok]] * scale).mean())
+
+    return error
+
+
 def run(kind: str, i: int, j: int, evaluator) -> dict:
     from corrkit.pipeline import run_match
 
