@@ -1,0 +1,81 @@
+"""Issue 16 study: where a coarse map reverses the surface orientation, per body region (training only).
+
+For the search's choice and the best candidate by ground truth of a few training pairs (the turns
+first), the fraction of target samples around which the coarse sampled map reverses orientation,
+per body region (auto_flip_regions.vertex_labels: torso, legs, arms, feet, head), by two local
+estimates:
+
+- ``knn``: the search's own estimate (corrkit.map_scores.orientation: least-squares 2x2 map on the
+  6 nearest samples), which on thin parts takes samples from the other side of the limb;
+- ``filtered``: the same from the first 6 of the 16 nearest samples whose normals, and whose
+  images' normals, are within 60 degrees of the sample's (and of its image's); samples with fewer
+  than 3 such neighbours are not counted (their share is ``thin``).
+
+    python benchmarks/auto_turn_orientation.py [PAIRS like 7-23,3-15 ...]
+"""
+
+from __future__ import annotations
+
+import sys
+
+import numpy as np
+from auto_common import Scorer, load_shape
+from auto_flip_regions import vertex_labels
+from auto_local_scores import VARIANT, local_maps
+from scipy.spatial import cKDTree
+
+from corrkit.geometry import tangent_frames
+from corrkit.hypotheses import DescriptorFit, SampledPair, search_hypotheses
+from corrkit.map_scores import SampleGeometry
+from corrkit.threads import blas_threads, set_thread_budget
+
+PAIRS = [(7, 23), (6, 24), (6, 79), (3, 15), (38, 69), (13, 42), (2, 8)]
+REGIONS = ("torso", "leg", "arm", "foot", "head")
+
+
+def filtered_reversal(pair: SampledPair, q: np.ndarray, pool: int = 16, keep: int = 6,
+                      cos: float = 0.5) -> tuple[np.ndarray, np.ndarray]:
+    """``(reversed (s,), counted (s,))``: the ``filtered`` estimate of the module docstring."""
+    src, tgt = pair.source, pair.target
+    pN, nN = tgt.vertices[pair.idx_N], tgt.normals[pair.idx_N]
+    pM, nM = src.vertices[pair.idx_M], src.normals[pair.idx_M]
+    nb = cKDTree(pN).query(pN, pool + 1)[1][:, 1:]
+    ok = (np.einsum("ijd,id->ij", nN[nb], nN) > cos) & (np.einsum("ijd,id->ij", nM[q[nb]], nM[q]) > cos)
+    ok &= np.cumsum(ok, axis=1) <= keep
+    t1, t2 = tangent_frames(nN)
+    s1, s2 = tangent_frames(nM[q])
+    off, img = pN[nb] - pN[:, None], pM[q[nb]] - pM[q][:, None]
+    o = np.stack([np.einsum("ird,id->ir", off, t1), np.einsum("ird,id->ir", off, t2)], 2) * ok[..., None]
+    m = np.stack([np.einsum("ird,id->ir", img, s1), np.einsum("ird,id->ir", img, s2)], 2) * ok[..., None]
+    G = np.einsum("ire,irf->ief", m, o)
+    det = G[:, 0, 0] * G[:, 1, 1] - G[:, 0, 1] * G[:, 1, 0]
+    counted = ok.sum(1) >= 3
+    return (det < 0) & counted, counted
+
+
+def main() -> None:
+    pairs = [tuple(int(x) for x in a.split("-")) for a in sys.argv[1:]] or PAIRS
+    set_thread_budget(1)
+    print("| pair | map | coarse error | estimate | all | thin | " + " | ".join(REGIONS) + " |")
+    print("|---|---|---|---|---|---|" + "---|" * len(REGIONS))
+    for i, j in pairs:
+        M, N = load_shape(i), load_shape(j)
+        sc = Scorer(i, j)
+        with blas_threads(1):
+            best, cands, _ = search_hypotheses(M, N, DescriptorFit.build(M, N), VARIANT)
+            pair = SampledPair.build(M, N, 50, 500, 0)
+            geom = SampleGeometry.build(pair, neighbours=6, distances=False)
+        errs = [sc.lines_error(pair, c.C, 5)[0] for c in cands]
+        lab = np.array([x.split()[0] for x in vertex_labels(j)[pair.idx_N]])
+        for name, k in (("selected", best), ("best", int(np.argmin(errs)))):
+            q = cands[k].q
+            knn = local_maps(geom, q)[0] < 0
+            filt, counted = filtered_reversal(pair, q)
+            for est, rev, thin in (("knn", knn, 0.0), ("filtered", filt, 1 - counted.mean())):
+                cells = " | ".join(f"{rev[lab == r].mean():.2f}" for r in REGIONS)
+                print(f"| {i}-{j} | {name} | {errs[k] * 1e3:.0f} | {est} | {rev.mean():.2f} | {thin:.2f} | {cells} |",
+                      flush=True)
+
+
+if __name__ == "__main__":
+    main()
