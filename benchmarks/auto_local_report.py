@@ -9,6 +9,7 @@ one local score ``X`` (see auto_local_scores.py), *before* the band tie-break:
 - ``rel f``: candidates with ``X > f * min(X)`` over the candidates within 20 % of the best rank
   rank after the others;
 - ``tie t``: the band tie-break with ``X`` instead of the mean band residual, within ``t``;
+- ``tie2 t``: within ``t`` of the best rank, the lowest ``band / max + X / max`` (over those candidates);
 - ``cyc``: (reverse search) ``+ w * min_j (cyc_ij + rank_j / 10)`` over the reverse candidates.
 
 Per rule: mean coarse error, pairs above 50, failures repaired (+) and right pairs broken (-)
@@ -64,6 +65,12 @@ def pick(rec: dict, rule: str | None = None, key: str | None = None, par: float 
         return tie_break(c, v)
     if rule == "tie":
         return tie_break(c, v, par, key)
+    if rule == "tie2":
+        near = v <= v.min() * (1 + par)
+        band = np.array([cc["wks_band"] for cc in c])
+        x = np.array([cc[key] for cc in c])
+        both = band / band[near].max() + x / max(float(x[near].max()), 1e-300)
+        return int(np.argmin(np.where(near, both, np.inf)))
     x = np.array([cc[key] for cc in c])
     big = np.abs(v).max() + 1.0
     if rule == "add":
@@ -92,7 +99,8 @@ def cell(recs: list[dict], *rule) -> tuple[str, list[str]]:
 
 KEYS = ("rev_6", "rev_12", "rev_20", "lcc", "maj", "patch_16", "patch_32", "st_p90", "st_p95", "st_p99",
         "st_f3", "aniso_p95", "wb_p75", "wb_p90", "wb_top25", "wb_pmax_16", "wb_ptop_16", "wb_pmax_32",
-        "wb_ptop_32", "mc", "mc_lo", "mc_hi")
+        "wb_ptop_32", "mc", "mc_lo", "mc_hi", "tw_p95", "tw_p99", "tw_f90", "tw_f135", "pr_raw", "pr_s10",
+        "pr_s30", "pr_s10_top")
 
 
 def diagnose(recs: list[dict]) -> None:
@@ -125,7 +133,8 @@ def report(path: str) -> None:
     diagnose(recs)
     keys = [k for k in KEYS if k in recs[0]["candidates"][0]]
     rules = [("add", k, w) for k in keys for w in (0.25, 0.5, 1, 2, 3, 4)]
-    rules += [("tie", k, t) for k in keys if k.startswith(("wb_", "mc")) for t in (0.05, 0.1, 0.15, 0.2)]
+    rules += [(r, k, t) for r in ("tie", "tie2") for k in keys if k.startswith(("wb_", "mc", "tw_", "pr_"))
+              for t in (0.05, 0.1, 0.15, 0.2)]
     rules += [("rel", k, f) for k in ("lcc", "maj", "patch_16", "patch_32", "st_f3", "rev_12", "rev_20")
               for f in (1.5, 2, 3)]
     rules += [("gate", k, t) for k, ts in (("lcc", (0.03, 0.05, 0.08)), ("maj", (0.05, 0.1, 0.15)),
