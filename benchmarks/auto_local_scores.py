@@ -136,10 +136,12 @@ def study_pairs(limit: int | None = None) -> list[tuple[int, int]]:
     return (FAILS + mixed)[:limit]
 
 
-def run_study(out_path: str, limit: int | None, make_scorer, show: tuple[str, ...]) -> None:
+def run_study(out_path: str, limit: int | None, make_scorer, show: tuple[str, ...], extra=None) -> None:
     """For every study pair: the product's search, and ``make_scorer(M, N, pair)(q) -> dict`` on every
     distinct coarse candidate (``pair`` = the search's samples); errors ``e``, ``s`` from
-    results/auto_flip_scores.jsonl (checked by the embedding residual). One JSON line per pair."""
+    results/auto_flip_scores.jsonl (checked by the embedding residual). ``extra(M, N, pair, cands,
+    rec)``, if given, may add to the pair's record ``rec`` (its rows are ``rec["candidates"]``). One
+    JSON line per pair."""
     set_thread_budget(1)
     old = {tuple(r["pair"]): r for r in map(json.loads, open(RESULTS / "auto_flip_scores.jsonl")) if r}
     pairs = study_pairs(limit)
@@ -160,8 +162,10 @@ def run_study(out_path: str, limit: int | None, make_scorer, show: tuple[str, ..
                 if key not in seen:
                     seen[key] = score(c.q)
                 rows.append({**c.summary(), **seen[key], "e": o["e"], "s": o["s"]})
-        out.write(json.dumps({"pair": [i, j], "cross": subject(i) != subject(j), "selected": best,
-                              "candidates": rows}) + "\n")
+            rec = {"pair": [i, j], "cross": subject(i) != subject(j), "selected": best, "candidates": rows}
+            if extra is not None:
+                extra(M, N, pair, cands, rec)
+        out.write(json.dumps(rec) + "\n")
         out.flush()
         b = int(np.argmin([r["e"] for r in rows]))
 
@@ -184,61 +188,38 @@ def main() -> None:
 
         report(args.out)
         return
-    set_thread_budget(1)
-    old = {tuple(r["pair"]): r for r in map(json.loads, open(RESULTS / "auto_flip_scores.jsonl")) if r}
-    pairs = study_pairs(args.limit)
-    done, out = open_resumable(args.out)
-    for n, (i, j) in enumerate(pairs):
-        if (i, j) in done:
-            continue
-        t0 = time.perf_counter()
-        M, N = load_shape(i), load_shape(j)
-        with blas_threads(1):
-            fit = DescriptorFit.build(M, N)
-            best, cands, _ = search_hypotheses(M, N, fit, VARIANT)
-            pair = SampledPair.build(M, N, 50, 500, 0)  # the search's samples (same seed)
-            geoms = {r: SampleGeometry.build(pair, neighbours=r, distances=False) for r in (6, 12, 20)}
-            posN = N.vertices[pair.idx_N]
-            patches = {}
-            for P in (16, 32):
-                centres = farthest_point_sampling(posN, P, 0)
-                patches[P] = cKDTree(posN[centres]).query(posN)[1]
-            held = min(M.eigenpairs_in_memory, N.eigenpairs_in_memory)
-            band = DescriptorBand.build(pair, k=min(100, max(pair.k, held)), band=WKS_BAND)
-            rec_old = old[(i, j)]["candidates"]
-            rows, seen = [], {}
-            for c, o in zip(cands, rec_old, strict=True):
-                assert c.label == o["label"] and abs(c.scores["embedding"] - o["embedding"]) < 1e-6 * o["embedding"]
-                key = c.q.tobytes()
-                if key not in seen:
-                    seen[key] = local_scores(pair, geoms, patches, c.q, band)
-                rows.append({**c.summary(), **seen[key], "e": o["e"], "s": o["s"]})
-            rec = {"pair": [i, j], "cross": subject(i) != subject(j), "selected": best, "candidates": rows}
-            if args.reverse:
-                fit_r = DescriptorFit.build(N, M)
-                best_r, cands_r, _ = search_hypotheses(N, M, fit_r, VARIANT)
-                pair_r = SampledPair.build(N, M, 50, 500, 0)
-                order = np.argsort([c.score for c in cands_r], kind="stable")
-                top, qs = [], []
-                for idx in order:
-                    if not any(np.array_equal(cands_r[idx].q, x) for x in qs):
-                        qs.append(cands_r[idx].q)
-                        top.append(int(idx))
-                    if len(top) == 5:
-                        break
-                rec["rev_scores"] = [float(cands_r[t].score) for t in top]
-                cyc: dict[bytes, list[float]] = {}
-                for row, c in zip(rows, cands, strict=True):
-                    key = c.q.tobytes()
-                    if key not in cyc:
-                        cyc[key] = [round_trips(pair, pair_r, c.q, cands_r[t].q) for t in top]
-                    row["cyc_rev"] = cyc[key]
-        out.write(json.dumps(rec) + "\n")
-        out.flush()
-        sel = rows[best]
-        print(f"[{n + 1}/{len(pairs)}] {i}-{j} sel {sel['label']} e {sel['e'] * 1e3:.0f} "
-              f"best {min(r['e'] for r in rows) * 1e3:.0f} ({time.perf_counter() - t0:.1f}s)",
-              file=sys.stderr, flush=True)
+    run_study(args.out, args.limit, make_scorer, ("orientation", "wks_band"), reverse if args.reverse else None)
+
+
+def make_scorer(M, N, pair):
+    """The q -> local scores function of one pair."""
+    geoms = {r: SampleGeometry.build(pair, neighbours=r, distances=False) for r in (6, 12, 20)}
+    posN = N.vertices[pair.idx_N]
+    patches = {P: cKDTree(posN[farthest_point_sampling(posN, P, 0)]).query(posN)[1] for P in (16, 32)}
+    held = min(M.eigenpairs_in_memory, N.eigenpairs_in_memory)
+    band = DescriptorBand.build(pair, k=min(100, max(pair.k, held)), band=WKS_BAND)
+    return lambda q: local_scores(pair, geoms, patches, q, band)
+
+
+def reverse(M, N, pair, cands, rec) -> None:
+    """The reverse search (target -> source): its 5 best distinct candidates' ranks (``rev_scores``) and
+    every forward candidate's round trip through each (``cyc_rev``)."""
+    best_r, cands_r, _ = search_hypotheses(N, M, DescriptorFit.build(N, M), VARIANT)
+    pair_r = SampledPair.build(N, M, 50, 500, 0)
+    top, qs = [], []
+    for idx in np.argsort([c.score for c in cands_r], kind="stable"):
+        if not any(np.array_equal(cands_r[idx].q, x) for x in qs):
+            qs.append(cands_r[idx].q)
+            top.append(int(idx))
+        if len(top) == 5:
+            break
+    rec["rev_scores"] = [float(cands_r[t].score) for t in top]
+    cyc: dict[bytes, list[float]] = {}
+    for row, c in zip(rec["candidates"], cands, strict=True):
+        key = c.q.tobytes()
+        if key not in cyc:
+            cyc[key] = [round_trips(pair, pair_r, c.q, cands_r[t].q) for t in top]
+        row["cyc_rev"] = cyc[key]
 
 
 if __name__ == "__main__":

@@ -36,9 +36,14 @@ PAIRS = [(7, 23), (6, 24), (6, 79), (3, 15), (38, 69), (13, 42), (2, 8)]
 REGIONS = ("torso", "leg", "arm", "foot", "head")
 
 
-def filtered_reversal(pair: SampledPair, q: np.ndarray, pool: int = 16, keep: int = 6,
-                      cos: float = 0.5) -> tuple[np.ndarray, np.ndarray]:
-    """``(reversed (s,), counted (s,))``: the ``filtered`` estimate of the module docstring."""
+def filtered_local_maps(pair: SampledPair, q: np.ndarray, pool: int = 16, keep: int = 6, cos: float = 0.5) -> dict:
+    """Least-squares 2x2 maps between the tangent planes on the filtered neighbourhoods (module docstring).
+
+    Returns ``nb (s, pool)`` the nearest target samples, ``ok (s, pool)`` those kept, ``A (s, 2, 2)``
+    the local maps (target tangent coordinates -> source tangent coordinates), ``counted (s,)``
+    (at least 3 neighbours kept) and the frames ``FN``, ``FM`` ``(s, 3, 3)`` (columns: two tangents
+    and the normal, at the target sample and at its image).
+    """
     src, tgt = pair.source, pair.target
     pN, nN = tgt.vertices[pair.idx_N], tgt.normals[pair.idx_N]
     pM, nM = src.vertices[pair.idx_M], src.normals[pair.idx_M]
@@ -50,10 +55,15 @@ def filtered_reversal(pair: SampledPair, q: np.ndarray, pool: int = 16, keep: in
     off, img = pN[nb] - pN[:, None], pM[q[nb]] - pM[q][:, None]
     o = np.stack([np.einsum("ird,id->ir", off, t1), np.einsum("ird,id->ir", off, t2)], 2) * ok[..., None]
     m = np.stack([np.einsum("ird,id->ir", img, s1), np.einsum("ird,id->ir", img, s2)], 2) * ok[..., None]
-    G = np.einsum("ire,irf->ief", m, o)
-    det = G[:, 0, 0] * G[:, 1, 1] - G[:, 0, 1] * G[:, 1, 0]
-    counted = ok.sum(1) >= 3
-    return (det < 0) & counted, counted
+    A = np.einsum("ire,irf->ief", m, o) @ np.linalg.pinv(np.einsum("ire,irf->ief", o, o))
+    return {"nb": nb, "ok": ok, "A": A, "counted": ok.sum(1) >= 3,
+            "FN": np.stack([t1, t2, nN], axis=2), "FM": np.stack([s1, s2, nM[q]], axis=2)}
+
+
+def filtered_reversal(pair: SampledPair, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(reversed (s,), counted (s,))``: the ``filtered`` estimate of the module docstring."""
+    loc = filtered_local_maps(pair, q)
+    return (np.linalg.det(loc["A"]) < 0) & loc["counted"], loc["counted"]
 
 
 def dense_reversal(pair: SampledPair, C: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -23,35 +23,21 @@ import argparse
 
 import numpy as np
 from auto_local_scores import run_study
-from scipy.spatial import cKDTree
+from auto_turn_orientation import filtered_local_maps
 
-from corrkit.geometry import tangent_frames
 from corrkit.hypotheses import SampledPair
 
 
-def twist_scores(pair: SampledPair, q: np.ndarray, pool: int = 16, keep: int = 6, cos: float = 0.5) -> dict:
+def twist_scores(pair: SampledPair, q: np.ndarray) -> dict:
     """The scores of the module docstring for the sampled map ``q``."""
-    src, tgt = pair.source, pair.target
-    pN, nN = tgt.vertices[pair.idx_N], tgt.normals[pair.idx_N]
-    pM, nM = src.vertices[pair.idx_M], src.normals[pair.idx_M]
-    nb = cKDTree(pN).query(pN, pool + 1)[1][:, 1:]
-    ok = (np.einsum("ijd,id->ij", nN[nb], nN) > cos) & (np.einsum("ijd,id->ij", nM[q[nb]], nM[q]) > cos)
-    ok &= np.cumsum(ok, axis=1) <= keep
-    t1, t2 = tangent_frames(nN)
-    s1, s2 = tangent_frames(nM[q])
-    off, img = pN[nb] - pN[:, None], pM[q[nb]] - pM[q][:, None]
-    o = np.stack([np.einsum("ird,id->ir", off, t1), np.einsum("ird,id->ir", off, t2)], 2) * ok[..., None]
-    m = np.stack([np.einsum("ird,id->ir", img, s1), np.einsum("ird,id->ir", img, s2)], 2) * ok[..., None]
-    A = np.einsum("ire,irf->ief", m, o) @ np.linalg.pinv(np.einsum("ire,irf->ief", o, o))
+    loc = filtered_local_maps(pair, q)
+    A, ok, nb = loc["A"], loc["ok"], loc["nb"]
     W, _, Vt = np.linalg.svd(A)
-    U = W @ Vt
-    good = (ok.sum(1) >= 3) & (np.linalg.det(A) > 0)
+    good = loc["counted"] & (np.linalg.det(A) > 0)
     R2 = np.zeros((len(q), 3, 3))
-    R2[:, :2, :2] = U
+    R2[:, :2, :2] = W @ Vt  # the rotation part (polar decomposition)
     R2[:, 2, 2] = 1.0
-    FN = np.stack([t1, t2, nN], axis=2)  # columns: target frame
-    FM = np.stack([s1, s2, nM[q]], axis=2)
-    R = FM @ R2 @ np.transpose(FN, (0, 2, 1))
+    R = loc["FM"] @ R2 @ np.transpose(loc["FN"], (0, 2, 1))
     a, j = np.nonzero(ok)
     b = nb[a, j]
     use = good[a] & good[b]
