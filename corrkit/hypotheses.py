@@ -330,6 +330,57 @@ def coarse_rank(candidates: list[Candidate], min_orientation: float = 0.6, landm
     return value
 
 
+def twist_rerank(source, target, candidates: list[Candidate], seed: int = 0, weight: float | None = None,
+                 finalists: int | None = None, samples: int | None = None) -> int:
+    """Re-rank the best distinct candidates by how much their coarse maps twist; returns the new best.
+
+    After :func:`select`: the ``finalists`` (default :data:`TWIST_FINALISTS`) best candidates with
+    distinct sampled maps are re-sampled on ``samples`` (:data:`TWIST_SAMPLES`) farthest-point
+    samples per shape (seeds ``seed``, ``seed + 1``; their coarse ``C``, adjoint nearest neighbour)
+    and scored by :func:`corrkit.map_scores.twist_score`; each gets ``weight`` (:data:`TWIST_WEIGHT`)
+    times its twist over the finalists' median added to its ``score``, every other candidate the
+    largest such term (its rank is no better than a finalist's, so it stays behind). Candidates
+    sharing a sampled map share the score; it is recorded as ``scores["twist"]``.
+
+    Why: the left-right swaps of a human body that the search still chose were 180-degree turns
+    (torso and legs turned, feet and face held by the descriptors). They keep the orientation and
+    rank like the right map on the low-frequency scores; they twist at the ankles and neck, which
+    500 samples do not resolve and 2000 do (docs/auto_search.md). Nothing is done when the best
+    candidate's WKS band residual is below :data:`WKS_BAND_FLOOR` (an isometric copy, where a
+    symmetric shape's symmetries tie with the identity).
+    """
+    from .map_scores import twist_score
+
+    weight = TWIST_WEIGHT if weight is None else weight
+    finalists = TWIST_FINALISTS if finalists is None else finalists
+    samples = TWIST_SAMPLES if samples is None else samples
+    value = np.array([c.score for c in candidates], float)
+    order = np.argsort(value, kind="stable")
+    best = int(order[0])
+    band = candidates[best].scores.get("wks_band")
+    if weight <= 0 or finalists < 2 or (band is not None and band < WKS_BAND_FLOOR):
+        return best
+    top: dict[bytes, int] = {}
+    for i in order:
+        top.setdefault(candidates[i].q.tobytes(), int(i))
+        if len(top) == finalists:
+            break
+    if len(top) < 2:
+        return best
+    k = min(candidates[best].C.shape)
+    n = min(samples, source.n_vertices, target.n_vertices)
+    dense = SampledPair.build(source, target, k, n, seed)
+    twist = {key: twist_score(dense, dense.match(candidates[i].C)) for key, i in top.items()}
+    med = max(float(np.median(list(twist.values()))), 1e-12)
+    last = weight * max(twist.values()) / med
+    for c, v in zip(candidates, value, strict=True):
+        t = twist.get(c.q.tobytes())
+        if t is not None:
+            c.scores["twist"] = t
+        c.score = float(v + (weight * t / med if t is not None else last))
+    return int(np.argmin([c.score for c in candidates]))
+
+
 def refine_candidates(pair: SampledPair, geom, candidates: list[Candidate], k_end: int, k_step: int,
                       landmarks=None, band=None) -> None:
     """Coarse ZoomOut (:func:`coarse_zoomout`) and the scores of :func:`corrkit.map_scores.ranking_scores`, in place.
@@ -389,6 +440,9 @@ WKS_BAND_TOLERANCE = 0.05  # within (1 + this) x the best rank, the lowest WKS b
 WKS_BAND_FLOOR = 0.01  # ... unless the best candidate's band residual is below this (noise: an isometric copy)
 WKS_BAND = (20, 40)  # the middle third of 60 WKS energies (map_scores.DescriptorBand) ...
 WKS_BAND_EIGENPAIRS = 100  # ... on at most this many eigenpairs (those in memory; at least the search's k_end)
+TWIST_WEIGHT = 2.0  # without landmarks: the finalists' twist (over its median) is added to their rank with this weight
+TWIST_FINALISTS = 3  # ... for the best this many distinct candidates (fewer than 2: no twist)
+TWIST_SAMPLES = 2000  # ... measured on this many farthest-point samples per shape
 
 
 def search_hypotheses(source, target, fit: DescriptorFit, variant: dict, hypotheses: int = 32,
@@ -447,19 +501,25 @@ def _search(source, target, fit, variant, hypotheses, samples, seed, k_end, k_st
     refine_candidates(pair, geom, candidates, k_end, k_step, lm, band)
     best = select(candidates, min_orientation)
     timings = {"fits": t_fit, "coarse": time.perf_counter() - t}
+    if lm is None:  # chosen without landmarks, like the band
+        t = time.perf_counter()
+        best = twist_rerank(source, target, candidates, seed)
+        timings["twist"] = time.perf_counter() - t
     return best, candidates, timings
 
 
 def format_search(search: dict) -> str:
     """The candidates of a search record (``InitialMap.info["search"]``) as a text table, best marked."""
     with_lm = all("landmarks" in c for c in search["candidates"])
+    with_tw = any("twist" in c for c in search["candidates"])  # the finalists of the twist re-ranking
     lines = [f"hypothesis search: {len(search['candidates'])} candidates, selected {search['label']!r} "
              f"(" + ", ".join(f"{k} {v:.2f}s" for k, v in search.get("timings", {}).items()) + ")"
              + (f", {search.get('n_landmarks', '?')} landmarks" if with_lm else ""),
              f"  {'candidate':<14} {'score':>7} {'embedding':>10} {'laplacian':>9} {'orient.':>7} {'coverage':>8}"
-             + (f" {'landmarks':>9}" if with_lm else "")]
+             + (f" {'landmarks':>9}" if with_lm else "") + (f" {'twist':>6}" if with_tw else "")]
     for i, c in enumerate(search["candidates"]):
         mark = "*" if i == search["selected"] else " "
         lines.append(f"{mark} {c['label']:<14} {c['score']:7.3f} {c['embedding']:10.3f} {c['laplacian']:9.4f} "
-                     f"{c['orientation']:7.2f} {c['coverage']:8.2f}" + (f" {c['landmarks']:9.3f}" if with_lm else ""))
+                     f"{c['orientation']:7.2f} {c['coverage']:8.2f}" + (f" {c['landmarks']:9.3f}" if with_lm else "")
+                     + ((f" {c['twist']:6.1f}" if "twist" in c else f" {'':6}") if with_tw else ""))
     return "\n".join(lines)

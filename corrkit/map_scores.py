@@ -20,6 +20,10 @@ shapes and the map alone:
   samples in a middle band of energies, relative to random sample pairs. It sees what the
   low-frequency scores miss on human bodies: a left-right swap combined with a front-back turn of
   the torso (an orientation-preserving map that keeps the low eigenfunctions, docs/auto_search.md);
+- ``twist`` (:func:`twist_score`, on denser samples, for the best few candidates): the 95th
+  percentile of the angle between the local rotations of the map at neighbouring samples. A
+  180-degree turn of a body keeps the orientation and the low eigenfunctions but must twist where
+  its turned parts meet the parts the descriptors hold in place (ankles, neck);
 - ``landmarks`` (only when the user gave landmarks, :class:`LandmarkGeometry`): how much the map
   changes each sample's geodesic distance to each landmark (in sqrt(area) units), averaged
   (:func:`landmark_residuals`). The landmarks are user input, not ground truth: a candidate that
@@ -255,6 +259,54 @@ def band_residual(band: DescriptorBand, q: np.ndarray) -> float:
     diff = band.d_N - band.d_M[q]
     return float(np.einsum("ij,ij->", diff, diff) / len(diff) / band.ref)
 
+
+def twist_score(pair, q: np.ndarray, percentile: float = 95.0, pool: int = 16, keep: int = 6,
+                cos: float = 0.5) -> float:
+    """How much the sampled map ``q`` twists: a high percentile of the local rotations' differences (degrees).
+
+    For every target sample ``a``: its neighbours among the ``pool`` nearest target samples whose
+    normals, and whose images' normals, are within ``arccos(cos)`` of those of ``a`` and of ``q[a]``
+    (the first ``keep`` of them; nearest samples across a thin limb are left out); the
+    least-squares 2x2 map between the tangent planes; its rotation part ``U`` (polar
+    decomposition) and the 3D rotation ``R_a = F_M diag(U, 1) F_N^T`` from the target's frame at
+    ``a`` to the source's at ``q[a]``. Over the kept neighbour pairs ``(a, b)`` of samples with at
+    least 3 kept neighbours and a local map that keeps the orientation: the angle of
+    ``R_a^T R_b``, and its ``percentile`` (180 when there is no such pair). A smooth map between
+    two poses changes its rotation slowly (the bending at the joints); a map that turns one part of
+    a body against another (a left-right swap of a human that keeps the orientation) twists where
+    they meet. ``pair`` is a
+    :class:`corrkit.hypotheses.SampledPair` (positions and normals of its samples are used).
+    """
+    from scipy.spatial import cKDTree
+
+    from .geometry import tangent_frames
+
+    src, tgt = pair.source, pair.target
+    pN, nN = tgt.vertices[pair.idx_N], tgt.normals[pair.idx_N]
+    pM, nM = src.vertices[pair.idx_M], src.normals[pair.idx_M]
+    nb = cKDTree(pN).query(pN, min(pool, len(pN) - 1) + 1)[1][:, 1:]
+    ok = (np.einsum("ijd,id->ij", nN[nb], nN) > cos) & (np.einsum("ijd,id->ij", nM[q[nb]], nM[q]) > cos)
+    ok &= np.cumsum(ok, axis=1) <= keep
+    t1, t2 = tangent_frames(nN)
+    s1, s2 = tangent_frames(nM[q])
+    off, img = pN[nb] - pN[:, None], pM[q[nb]] - pM[q][:, None]
+    o = np.stack([np.einsum("ird,id->ir", off, t1), np.einsum("ird,id->ir", off, t2)], 2) * ok[..., None]
+    m = np.stack([np.einsum("ird,id->ir", img, s1), np.einsum("ird,id->ir", img, s2)], 2) * ok[..., None]
+    A = np.einsum("ire,irf->ief", m, o) @ np.linalg.pinv(np.einsum("ire,irf->ief", o, o))
+    W, _, Vt = np.linalg.svd(A)
+    good = (ok.sum(1) >= 3) & (np.linalg.det(A) > 0)
+    R2 = np.zeros((len(q), 3, 3))
+    R2[:, :2, :2] = W @ Vt
+    R2[:, 2, 2] = 1.0
+    R = np.stack([s1, s2, nM[q]], axis=2) @ R2 @ np.stack([t1, t2, nN], axis=1)  # F_M diag(U, 1) F_N^T
+    a, j = np.nonzero(ok)
+    b = nb[a, j]
+    use = good[a] & good[b]
+    rel = np.einsum("pji,pjk->pik", R[a[use]], R[b[use]])  # R_a^T R_b
+    if not len(rel):  # no neighbourhood where the map keeps the orientation (a mirror image): the worst
+        return 180.0
+    ang = np.degrees(np.arccos(np.clip((np.trace(rel, axis1=1, axis2=2) - 1.0) / 2.0, -1.0, 1.0)))
+    return float(np.percentile(ang, percentile))
 
 def landmark_residuals(lm: LandmarkGeometry, q: np.ndarray) -> np.ndarray:
     """Per landmark ``(l,)``: how much the sampled map ``q`` changes the distances to the landmark.

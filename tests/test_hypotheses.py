@@ -352,3 +352,62 @@ def test_wks_band_breaks_only_near_ties_of_the_rank():
     assert v[1] < v[0] < v[2] < v[3]
     assert select(cands(True), band_tolerance=0.0) == 0  # no tolerance: the rank of before
     assert select(cands(True), band_tolerance=0.5) == 2
+
+
+def _twisted(points: np.ndarray) -> np.ndarray:
+    """The body's points turned about its long (x) axis by an angle growing from 0 at x = -0.3 to
+    180 degrees at x = -1.1: a map that keeps the orientation everywhere and twists the thin end."""
+    th = np.pi * np.clip((-0.3 - points[:, 0]) / 0.8, 0.0, 1.0)
+    c, s = np.cos(th), np.sin(th)
+    x, y, z = points.T
+    return np.stack([x, c * y - s * z, s * y + c * z], axis=1)
+
+
+def test_twist_score_sees_a_twist_that_the_orientation_score_cannot(body_pair):
+    from corrkit.map_scores import twist_score
+
+    M, N, perm, _ = body_pair
+    pair = SampledPair.build(M, N, 30, samples=500)
+    geom = SampleGeometry.build(pair, distances=False)
+    to_sample = cKDTree(M.vertices[pair.idx_M])
+    src = M.vertices[perm[pair.idx_N]]
+    q_true, q_twist = to_sample.query(src)[1], to_sample.query(_twisted(src))[1]
+    assert orientation(geom, q_twist) > 0.95 and orientation(geom, q_true) > 0.95
+    t_true, t_twist = twist_score(pair, q_true), twist_score(pair, q_twist)
+    assert t_twist > 1.5 * t_true
+    assert twist_score(pair, q_true) == t_true  # deterministic
+
+
+def test_twist_rerank_picks_the_untwisted_candidate_among_near_equals(body_pair):
+    """A planted twisted candidate ranks 3 % ahead of the true one on the coarse scores; the twist
+    re-ranking picks the true one, leaves a third candidate far behind, and does nothing with
+    weight 0 or on an isometric copy (band residual below the floor)."""
+    from corrkit.hypotheses import WKS_BAND_FLOOR, Candidate, twist_rerank
+
+    M, N, perm, mirror = body_pair
+    k = 30
+    phM, phN = M.eigenbasis(k)[1], N.eigenbasis(k)[1]
+    to_vertex = cKDTree(M.vertices)
+
+    def candidate(label, p2p, score, band=0.1):
+        C = phN.T @ (N.mass[:, None] * phM[p2p])
+        sampled = SampledPair.build(M, N, k, samples=300)
+        c = Candidate(label, C, C=C, q=sampled.match(C), scores={"wks_band": band})
+        c.score = score
+        return c
+
+    twisted = to_vertex.query(_twisted(M.vertices[perm]))[1]
+
+    def pool(band=0.1):
+        return [candidate("twisted", twisted, 1.00, band), candidate("true", perm, 1.03, band),
+                candidate("mirror", mirror[perm], 3.0, band)]
+
+    cands = pool()
+    assert twist_rerank(M, N, cands, samples=500) == 1
+    assert cands[1].scores["twist"] < cands[0].scores["twist"]
+    assert cands[2].score > max(cands[0].score, cands[1].score)  # the rest stays behind the finalists
+    assert twist_rerank(M, N, pool(), samples=500, weight=0.0) == 0
+    assert twist_rerank(M, N, pool(0.5 * WKS_BAND_FLOOR), samples=500) == 0
+    again = pool()
+    twist_rerank(M, N, again, samples=500)
+    assert [c.score for c in again] == [c.score for c in cands]  # deterministic
