@@ -9,7 +9,8 @@ differences), the ratio, and the search's own stages (its sign fits and its coar
 Wall-clock and process CPU seconds are both shown: on a shared, oversubscribed machine the CPU
 seconds of this single-threaded process are the closer estimate of the wall time on an idle one.
 ``--band`` also times ``search=on`` without the WKS band tie-break (``WKS_BAND_TOLERANCE = 0``) in
-the same loop, for the band's own cost.
+the same loop, for the band's own cost; ``--twist`` likewise without the twist re-ranking
+(``TWIST_WEIGHT = 0``).
 """
 
 import argparse
@@ -25,6 +26,7 @@ ap = argparse.ArgumentParser()
 ap.add_argument("--pair", default="4,15")
 ap.add_argument("--repeats", type=int, default=5)
 ap.add_argument("--band", action="store_true")
+ap.add_argument("--twist", action="store_true", help="also time search=on without the twist re-ranking")
 args = ap.parse_args()
 set_thread_budget(1)
 i, j = (int(x) for x in args.pair.split(","))
@@ -34,7 +36,7 @@ M, N = data.load(f"tr_reg_{i:03d}"), data.load(f"tr_reg_{j:03d}")
 for s in (M, N):
     s.eigenbasis(100)
 print(f"load average at start: {os.getloadavg()[0]:.1f} ({os.cpu_count()} cores)")
-off, on, cpu_off, cpu_on, stages, noband = [], [], [], [], [], []
+off, on, cpu_off, cpu_on, stages, noband, notwist = [], [], [], [], [], [], []
 with blas_threads(1):
     descriptor_fmap(M, N, None, search="off")  # descriptors and operators cached per shape afterwards
     for _ in range(args.repeats):
@@ -55,11 +57,23 @@ with blas_threads(1):
             descriptor_fmap(M, N, None, search="on")
             noband.append(time.perf_counter() - t)
             hyp.WKS_BAND_TOLERANCE = tol
+        if args.twist:
+            import corrkit.hypotheses as hyp
+
+            w, hyp.TWIST_WEIGHT = hyp.TWIST_WEIGHT, 0.0
+            t = time.perf_counter()
+            descriptor_fmap(M, N, None, search="on")
+            notwist.append(time.perf_counter() - t)
+            hyp.TWIST_WEIGHT = w
 added = [b - a for a, b in zip(off, on, strict=True)]
 if noband:
     band_cost = [b - a for a, b in zip(noband, on, strict=True)]
     print(f"search=on without the WKS band: median {statistics.median(noband):.2f} s; the band adds "
           f"{statistics.median(band_cost):.3f} s (median of the per-repeat differences)")
+if notwist:
+    twist_cost = [b - a for a, b in zip(notwist, on, strict=True)]
+    print(f"search=on without the twist re-ranking: median {statistics.median(notwist):.2f} s; the twist adds "
+          f"{statistics.median(twist_cost):.3f} s (median of the per-repeat differences)")
 print(f"pair {i}-{j} ({M.n_vertices}, {N.n_vertices} vertices), {args.repeats} repeats, 1 thread")
 print(f"search=off  median {statistics.median(off):.2f} s")
 print(f"search=on   median {statistics.median(on):.2f} s  (ratio {statistics.median(on) / statistics.median(off):.2f})")
