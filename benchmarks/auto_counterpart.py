@@ -39,6 +39,7 @@ from corrkit.hypotheses import (
     SampledPair,
     coarse_rank,
     coarse_zoomout,
+    distinct_best,
     search_hypotheses,
 )
 from corrkit.map_scores import DescriptorBand, SampleGeometry, orientation, ranking_scores
@@ -91,14 +92,7 @@ def main() -> None:
             geom = SampleGeometry.build(pair, distances=False)
             held = min(M.eigenpairs_in_memory, N.eigenpairs_in_memory)
             band = DescriptorBand.build(pair, k=min(100, max(pair.k, held)), band=WKS_BAND)
-            order = np.argsort(coarse_rank(cands), kind="stable")
-            tops, seen = [], []
-            for idx in order:
-                if not any(np.array_equal(cands[idx].q, x) for x in seen):
-                    seen.append(cands[idx].q)
-                    tops.append(int(idx))
-                if len(tops) == args.top:
-                    break
+            tops = distinct_best(cands, args.top, coarse_rank(cands))
             extra = []
             for t in tops:
                 Cc = cands[t].C @ C_S

@@ -25,7 +25,7 @@ from auto_local_scores import VARIANT, study_pairs
 from auto_turn_orientation import filtered_reversal
 from auto_twist_scores import twist_scores
 
-from corrkit.hypotheses import DescriptorFit, SampledPair, coarse_rank, search_hypotheses
+from corrkit.hypotheses import DescriptorFit, SampledPair, coarse_rank, distinct_best, search_hypotheses
 from corrkit.threads import blas_threads, set_thread_budget
 
 FIRST = [(7, 23), (6, 79), (3, 15), (38, 69), (7, 46), (7, 60), (7, 8), (13, 42), (6, 68), (26, 69), (32, 66),
@@ -98,13 +98,7 @@ def main() -> None:
             _, cands, _ = search_hypotheses(M, N, DescriptorFit.build(M, N), VARIANT)
             dense = SampledPair.build(M, N, 50, args.samples, 0)
             rank = coarse_rank(cands)
-            top, seen = [], []
-            for idx in np.argsort(rank, kind="stable"):
-                if not any(np.array_equal(cands[idx].q, x) for x in seen):
-                    seen.append(cands[idx].q)
-                    top.append(int(idx))
-                if len(top) == args.top:
-                    break
+            top = distinct_best(cands, args.top, rank)
             rows = []
             for t in top:
                 q = dense.match(cands[t].C)

@@ -46,7 +46,7 @@ from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
 from corrkit.geometry import farthest_point_sampling
-from corrkit.hypotheses import WKS_BAND, DescriptorFit, SampledPair, search_hypotheses
+from corrkit.hypotheses import WKS_BAND, DescriptorFit, SampledPair, distinct_best, search_hypotheses
 from corrkit.map_scores import DescriptorBand, SampleGeometry
 from corrkit.threads import blas_threads, set_thread_budget
 
@@ -206,13 +206,7 @@ def reverse(M, N, pair, cands, rec) -> None:
     every forward candidate's round trip through each (``cyc_rev``)."""
     best_r, cands_r, _ = search_hypotheses(N, M, DescriptorFit.build(N, M), VARIANT)
     pair_r = SampledPair.build(N, M, 50, 500, 0)
-    top, qs = [], []
-    for idx in np.argsort([c.score for c in cands_r], kind="stable"):
-        if not any(np.array_equal(cands_r[idx].q, x) for x in qs):
-            qs.append(cands_r[idx].q)
-            top.append(int(idx))
-        if len(top) == 5:
-            break
+    top = distinct_best(cands_r, 5)
     rec["rev_scores"] = [float(cands_r[t].score) for t in top]
     cyc: dict[bytes, list[float]] = {}
     for row, c in zip(rec["candidates"], cands, strict=True):

@@ -25,39 +25,13 @@ import numpy as np
 from auto_common import Scorer, load_shape
 from auto_flip_regions import vertex_labels
 from auto_local_scores import VARIANT, local_maps
-from scipy.spatial import cKDTree
 
-from corrkit.geometry import tangent_frames
 from corrkit.hypotheses import DescriptorFit, SampledPair, search_hypotheses
-from corrkit.map_scores import SampleGeometry
+from corrkit.map_scores import SampleGeometry, filtered_local_maps
 from corrkit.threads import blas_threads, set_thread_budget
 
 PAIRS = [(7, 23), (6, 24), (6, 79), (3, 15), (38, 69), (13, 42), (2, 8)]
 REGIONS = ("torso", "leg", "arm", "foot", "head")
-
-
-def filtered_local_maps(pair: SampledPair, q: np.ndarray, pool: int = 16, keep: int = 6, cos: float = 0.5) -> dict:
-    """Least-squares 2x2 maps between the tangent planes on the filtered neighbourhoods (module docstring).
-
-    Returns ``nb (s, pool)`` the nearest target samples, ``ok (s, pool)`` those kept, ``A (s, 2, 2)``
-    the local maps (target tangent coordinates -> source tangent coordinates), ``counted (s,)``
-    (at least 3 neighbours kept) and the frames ``FN``, ``FM`` ``(s, 3, 3)`` (columns: two tangents
-    and the normal, at the target sample and at its image).
-    """
-    src, tgt = pair.source, pair.target
-    pN, nN = tgt.vertices[pair.idx_N], tgt.normals[pair.idx_N]
-    pM, nM = src.vertices[pair.idx_M], src.normals[pair.idx_M]
-    nb = cKDTree(pN).query(pN, pool + 1)[1][:, 1:]
-    ok = (np.einsum("ijd,id->ij", nN[nb], nN) > cos) & (np.einsum("ijd,id->ij", nM[q[nb]], nM[q]) > cos)
-    ok &= np.cumsum(ok, axis=1) <= keep
-    t1, t2 = tangent_frames(nN)
-    s1, s2 = tangent_frames(nM[q])
-    off, img = pN[nb] - pN[:, None], pM[q[nb]] - pM[q][:, None]
-    o = np.stack([np.einsum("ird,id->ir", off, t1), np.einsum("ird,id->ir", off, t2)], 2) * ok[..., None]
-    m = np.stack([np.einsum("ird,id->ir", img, s1), np.einsum("ird,id->ir", img, s2)], 2) * ok[..., None]
-    A = np.einsum("ire,irf->ief", m, o) @ np.linalg.pinv(np.einsum("ire,irf->ief", o, o))
-    return {"nb": nb, "ok": ok, "A": A, "counted": ok.sum(1) >= 3,
-            "FN": np.stack([t1, t2, nN], axis=2), "FM": np.stack([s1, s2, nM[q]], axis=2)}
 
 
 def filtered_reversal(pair: SampledPair, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -23,27 +23,14 @@ import argparse
 
 import numpy as np
 from auto_local_scores import run_study
-from auto_turn_orientation import filtered_local_maps
 
 from corrkit.hypotheses import SampledPair
+from corrkit.map_scores import rotation_angles
 
 
 def twist_scores(pair: SampledPair, q: np.ndarray) -> dict:
-    """The scores of the module docstring for the sampled map ``q``."""
-    loc = filtered_local_maps(pair, q)
-    A, ok, nb = loc["A"], loc["ok"], loc["nb"]
-    W, _, Vt = np.linalg.svd(A)
-    good = loc["counted"] & (np.linalg.det(A) > 0)
-    R2 = np.zeros((len(q), 3, 3))
-    R2[:, :2, :2] = W @ Vt  # the rotation part (polar decomposition)
-    R2[:, 2, 2] = 1.0
-    R = loc["FM"] @ R2 @ np.transpose(loc["FN"], (0, 2, 1))
-    a, j = np.nonzero(ok)
-    b = nb[a, j]
-    use = good[a] & good[b]
-    a, b = a[use], b[use]
-    rel = np.einsum("pji,pjk->pik", R[a], R[b])  # R_a^T R_b
-    ang = np.degrees(np.arccos(np.clip((np.trace(rel, axis1=1, axis2=2) - 1) / 2, -1, 1)))
+    """The scores of the module docstring for the sampled map ``q`` (corrkit.map_scores.rotation_angles)."""
+    ang = rotation_angles(pair, q)
     if not len(ang):
         return {"tw_p95": 0.0, "tw_p99": 0.0, "tw_f90": 0.0, "tw_f135": 0.0}
     return {"tw_p95": float(np.percentile(ang, 95)), "tw_p99": float(np.percentile(ang, 99)),

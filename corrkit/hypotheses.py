@@ -330,6 +330,24 @@ def coarse_rank(candidates: list[Candidate], min_orientation: float = 0.6, landm
     return value
 
 
+def distinct_best(candidates: list[Candidate], count: int, value=None) -> list[int]:
+    """Indices of the ``count`` best candidates with distinct sampled maps ``q``, best first.
+
+    ``value`` (lower is better; default the candidates' ``score``); ties keep the candidates' order.
+    """
+    value = np.array([c.score for c in candidates] if value is None else value, float)
+    seen: set[bytes] = set()
+    out: list[int] = []
+    for i in np.argsort(value, kind="stable"):
+        key = candidates[i].q.tobytes()
+        if key not in seen:
+            seen.add(key)
+            out.append(int(i))
+            if len(out) == count:
+                break
+    return out
+
+
 def twist_rerank(source, target, candidates: list[Candidate], seed: int = 0, weight: float | None = None,
                  finalists: int | None = None, samples: int | None = None) -> int:
     """Re-rank the best distinct candidates by how much their coarse maps twist; returns the new best.
@@ -355,16 +373,11 @@ def twist_rerank(source, target, candidates: list[Candidate], seed: int = 0, wei
     finalists = TWIST_FINALISTS if finalists is None else finalists
     samples = TWIST_SAMPLES if samples is None else samples
     value = np.array([c.score for c in candidates], float)
-    order = np.argsort(value, kind="stable")
-    best = int(order[0])
+    best = int(np.argmin(value))  # the first of equal lowest, as select() picks
     band = candidates[best].scores.get("wks_band")
     if weight <= 0 or finalists < 2 or (band is not None and band < WKS_BAND_FLOOR):
         return best
-    top: dict[bytes, int] = {}
-    for i in order:
-        top.setdefault(candidates[i].q.tobytes(), int(i))
-        if len(top) == finalists:
-            break
+    top = {candidates[i].q.tobytes(): i for i in distinct_best(candidates, finalists, value)}
     if len(top) < 2:
         return best
     k = min(candidates[best].C.shape)

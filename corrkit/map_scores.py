@@ -260,22 +260,18 @@ def band_residual(band: DescriptorBand, q: np.ndarray) -> float:
     return float(np.einsum("ij,ij->", diff, diff) / len(diff) / band.ref)
 
 
-def twist_score(pair, q: np.ndarray, percentile: float = 95.0, pool: int = 16, keep: int = 6,
-                cos: float = 0.5) -> float:
-    """How much the sampled map ``q`` twists: a high percentile of the local rotations' differences (degrees).
+def filtered_local_maps(pair, q: np.ndarray, pool: int = 16, keep: int = 6, cos: float = 0.5) -> dict:
+    """Least-squares 2x2 maps between the tangent planes of the sampled map ``q``, on filtered neighbourhoods.
 
     For every target sample ``a``: its neighbours among the ``pool`` nearest target samples whose
     normals, and whose images' normals, are within ``arccos(cos)`` of those of ``a`` and of ``q[a]``
-    (the first ``keep`` of them; nearest samples across a thin limb are left out); the
-    least-squares 2x2 map between the tangent planes; its rotation part ``U`` (polar
-    decomposition) and the 3D rotation ``R_a = F_M diag(U, 1) F_N^T`` from the target's frame at
-    ``a`` to the source's at ``q[a]``. Over the kept neighbour pairs ``(a, b)`` of samples with at
-    least 3 kept neighbours and a local map that keeps the orientation: the angle of
-    ``R_a^T R_b``, and its ``percentile`` (180 when there is no such pair). A smooth map between
-    two poses changes its rotation slowly (the bending at the joints); a map that turns one part of
-    a body against another (a left-right swap of a human that keeps the orientation) twists where
-    they meet. ``pair`` is a
+    (the first ``keep`` of them: nearest samples across a thin limb are left out, which makes the
+    unfiltered estimate of :func:`orientation` noise on arms and feet). ``pair`` is a
     :class:`corrkit.hypotheses.SampledPair` (positions and normals of its samples are used).
+    Returns ``nb (s, pool)`` the nearest target samples, ``ok (s, pool)`` those kept, ``A (s, 2, 2)``
+    the local maps (target tangent coordinates -> source tangent coordinates), ``counted (s,)``
+    (at least 3 neighbours kept) and the frames ``FN``, ``FM`` ``(s, 3, 3)`` (columns: two tangents
+    and the normal, at the target sample and at its image).
     """
     from scipy.spatial import cKDTree
 
@@ -293,20 +289,43 @@ def twist_score(pair, q: np.ndarray, percentile: float = 95.0, pool: int = 16, k
     o = np.stack([np.einsum("ird,id->ir", off, t1), np.einsum("ird,id->ir", off, t2)], 2) * ok[..., None]
     m = np.stack([np.einsum("ird,id->ir", img, s1), np.einsum("ird,id->ir", img, s2)], 2) * ok[..., None]
     A = np.einsum("ire,irf->ief", m, o) @ np.linalg.pinv(np.einsum("ire,irf->ief", o, o))
+    return {"nb": nb, "ok": ok, "A": A, "counted": ok.sum(1) >= 3,
+            "FN": np.stack([t1, t2, nN], axis=2), "FM": np.stack([s1, s2, nM[q]], axis=2)}
+
+
+def rotation_angles(pair, q: np.ndarray) -> np.ndarray:
+    """Angles (degrees) between the local rotations of the sampled map ``q`` at neighbouring samples.
+
+    From :func:`filtered_local_maps`: the rotation part ``U`` of each local map (polar
+    decomposition) and the 3D rotation ``R_a = F_M diag(U, 1) F_N^T`` from the target's frame at
+    ``a`` to the source's at ``q[a]``; over the kept neighbour pairs ``(a, b)`` of samples with at
+    least 3 kept neighbours and a local map that keeps the orientation, the angle of ``R_a^T R_b``.
+    """
+    loc = filtered_local_maps(pair, q)
+    A, ok, nb = loc["A"], loc["ok"], loc["nb"]
     W, _, Vt = np.linalg.svd(A)
-    good = (ok.sum(1) >= 3) & (np.linalg.det(A) > 0)
+    good = loc["counted"] & (np.linalg.det(A) > 0)
     R2 = np.zeros((len(q), 3, 3))
     R2[:, :2, :2] = W @ Vt
     R2[:, 2, 2] = 1.0
-    R = np.stack([s1, s2, nM[q]], axis=2) @ R2 @ np.stack([t1, t2, nN], axis=1)  # F_M diag(U, 1) F_N^T
+    R = loc["FM"] @ R2 @ np.transpose(loc["FN"], (0, 2, 1))
     a, j = np.nonzero(ok)
     b = nb[a, j]
     use = good[a] & good[b]
     rel = np.einsum("pji,pjk->pik", R[a[use]], R[b[use]])  # R_a^T R_b
-    if not len(rel):  # no neighbourhood where the map keeps the orientation (a mirror image): the worst
-        return 180.0
-    ang = np.degrees(np.arccos(np.clip((np.trace(rel, axis1=1, axis2=2) - 1.0) / 2.0, -1.0, 1.0)))
-    return float(np.percentile(ang, percentile))
+    return np.degrees(np.arccos(np.clip((np.trace(rel, axis1=1, axis2=2) - 1.0) / 2.0, -1.0, 1.0)))
+
+
+def twist_score(pair, q: np.ndarray, percentile: float = 95.0) -> float:
+    """How much the sampled map ``q`` twists: the ``percentile`` of :func:`rotation_angles` (degrees).
+
+    A smooth map between two poses changes its local rotation slowly (the bending at the joints);
+    a map that turns one part of a body against another (a left-right swap of a human that keeps
+    the orientation) twists where they meet. 180 when no neighbourhood keeps the orientation (a
+    mirror image).
+    """
+    ang = rotation_angles(pair, q)
+    return float(np.percentile(ang, percentile)) if len(ang) else 180.0
 
 def landmark_residuals(lm: LandmarkGeometry, q: np.ndarray) -> np.ndarray:
     """Per landmark ``(l,)``: how much the sampled map ``q`` changes the distances to the landmark.
