@@ -469,10 +469,12 @@ def search_hypotheses(source, target, fit: DescriptorFit, variant: dict, hypothe
     ``hypotheses`` fits with a prior on the signs of the first eigenfunctions (the sign vectors
     nearest to the plain fit's own signs first, :func:`ordered_sign_vectors`). Each is refined by
     coarse ZoomOut on ``samples`` farthest-point samples up to ``k_end`` and ranked by
-    :func:`coarse_rank`. ``landmarks`` ``(l, 2)`` ``[source, target]`` (the user's, or None): each
-    candidate is also scored by how far its coarse map sends every target landmark from its source
-    landmark, and the rank takes that into account. Returns ``(index of the best, candidates,
-    timings)``. Deterministic for a given ``seed`` (the samples' seed).
+    :func:`coarse_rank`; without landmarks the best few are then re-ranked by how much their maps
+    twist (:func:`twist_rerank`, on denser samples). ``landmarks`` ``(l, 2)`` ``[source, target]``
+    (the user's, or None): each candidate is also scored by how far its coarse map sends every
+    target landmark from its source landmark, and the rank takes that into account. Returns
+    ``(index of the best, candidates, timings)``. Deterministic for a given ``seed`` (the samples'
+    seed).
     """
     from .threads import blas_threads
 
