@@ -252,7 +252,8 @@ def descriptor_fmap(
     info: dict[str, Any] = {"landmarks": landmarks, "descriptors": terms.n_descriptors}
     few_landmarks = terms.lm_M is None or len(terms.lm_M) <= SEARCH_MAX_LANDMARKS
     if search == "on" or (search == "auto" and few_landmarks):
-        from .hypotheses import DescriptorFit, search_hypotheses
+        from .descriptor_fit import DescriptorFit
+        from .hypotheses import search_hypotheses
 
         t = time.perf_counter()
         lm = None if terms.lm_M is None else np.stack([terms.lm_M, terms.lm_N], axis=1)

@@ -11,7 +11,8 @@ import pytest
 from meshes import icosphere, permuted_copy
 from scipy.spatial import cKDTree
 
-from corrkit.hypotheses import DescriptorFit, SampledPair, coarse_zoomout, ordered_sign_vectors
+from corrkit.descriptor_fit import DescriptorFit
+from corrkit.hypotheses import SampledPair, coarse_zoomout, ordered_sign_vectors
 from corrkit.map_scores import SampleGeometry, orientation
 from corrkit.shape import Shape
 
