@@ -153,8 +153,6 @@ def fit_terms(source, target, landmarks: np.ndarray | None, k: int, descriptor: 
                     n_desc, t_M + t_N)
 
 
-#: Values of ``search`` of :func:`descriptor_fmap`.
-SEARCH_MODES = ("auto", "on", "off")
 #: ``search="auto"`` searches with at most this many landmarks: a few landmarks (on a body's plane
 #: of symmetry, or close together) do not tell a map from its mirror image. In the simulated user
 #: (benchmarks/simulated_user.py) the plain fit with 1, 3 or 4 correct landmarks flipped FAUST_r
@@ -162,18 +160,19 @@ SEARCH_MODES = ("auto", "on", "off")
 SEARCH_MAX_LANDMARKS = 4
 
 
-def _check_fit_weights(**weights: float) -> None:
-    """Refuse weights that make the fit degenerate, before any work: every weight finite and >= 0,
-    and ``w_desc > 0`` (descriptor preservation is the only term that keeps ``C`` away from 0; the
-    hypothesis search's sign priors would otherwise hand back a map made of priors alone)."""
-    from .errors import ParameterError
+def _check_declared(**values) -> None:
+    """Refuse values outside the ``fmap`` declaration (plugins/initialisers.py), before any work.
 
-    for name, w in weights.items():
-        if not np.isfinite(w) or w < 0:
-            raise ParameterError(f"init.{name} must be a finite number >= 0, not {w!r}")
-    if weights["w_desc"] <= 0:
-        raise ParameterError("init.w_desc must be above 0: descriptor preservation is the only term that keeps "
-                             "the functional map away from 0")
+    A direct call skips the CLI's and the app's parsing, so the declaration's ranges are checked
+    here too (one source of truth: e.g. ``w_desc`` must be above 0, since descriptor preservation
+    is the only term that keeps ``C`` away from 0 and the hypothesis search's sign priors would
+    otherwise hand back a map made of priors alone).
+    """
+    from .registry import registry
+
+    spec = registry().get("initialiser", "fmap")
+    for name, value in values.items():
+        spec.param(name).coerce(value, plugin="init")
 
 
 def descriptor_fmap(
@@ -228,11 +227,7 @@ def descriptor_fmap(
     from .fmap import fit_functional_map
     from .partial import detect_partiality
 
-    _check_fit_weights(w_desc=w_desc, w_lap=w_lap, w_comm=w_comm, w_orient=w_orient, w_slant=w_slant)
-    if search not in SEARCH_MODES:
-        from .errors import ParameterError
-
-        raise ParameterError(f"search must be one of {', '.join(SEARCH_MODES)}, not {search!r}")
+    _check_declared(w_desc=w_desc, w_lap=w_lap, w_comm=w_comm, w_orient=w_orient, w_slant=w_slant, search=search)
     t0 = time.perf_counter()
     values = {"descriptor_k": descriptor_k, "n_descriptors": n_descriptors, "subsample": subsample,
               "landmark_energies": landmark_energies, "descriptor_file": descriptor_file}

@@ -137,10 +137,36 @@ def test_the_initialiser_refuses_weights_that_would_make_a_degenerate_map(pair):
 
     source, target = pair
     for weights, name in (({"w_desc": np.nan}, "w_desc"), ({"w_lap": np.inf}, "w_lap"),
-                          ({"w_comm": -1.0}, "w_comm"), ({"w_desc": 0.0, "w_comm": 0.0, "w_orient": 0.0}, "w_desc")):
+                          ({"w_comm": -1.0}, "w_comm"), ({"w_desc": 0.0, "w_comm": 0.0, "w_orient": 0.0}, "w_desc"),
+                          ({"w_slant": -0.5}, "w_slant")):
         for search in ("off", "on"):
-            with pytest.raises(ParameterError, match=f"init.{name} must"):
+            with pytest.raises(ParameterError, match=f"init: parameter '{name}'"):
                 descriptor_fmap(source, target, **INIT, search=search, **weights)
+    with pytest.raises(ParameterError, match="'search' must be one of auto, on, off"):
+        descriptor_fmap(source, target, **INIT, search="sometimes")
+
+
+def test_the_initialiser_checks_the_ranges_its_declaration_states(pair, monkeypatch):
+    """The direct call's check is the declaration's: a tighter declared range is enforced at once."""
+    import dataclasses
+
+    import corrkit.registry
+    from corrkit.errors import ParameterError
+    from corrkit.initial import descriptor_fmap
+    from corrkit.registry import registry
+
+    spec = registry().get("initialiser", "fmap")
+    params = tuple(dataclasses.replace(p, high=0.5) if p.name == "w_orient" else p for p in spec.params)
+    tighter = dataclasses.replace(spec, params=params)
+
+    class Registry:
+        def get(self, kind, name):
+            return tighter if (kind, name) == ("initialiser", "fmap") else registry().get(kind, name)
+
+    monkeypatch.setattr(corrkit.registry, "registry", Registry)
+    source, target = pair
+    with pytest.raises(ParameterError, match=r"'w_orient' = 1.0 is outside \[0.0, 0.5\]"):
+        descriptor_fmap(source, target, **INIT, search="off", w_orient=1.0)
 
 
 # -- every refiner: a map that collapses during refinement -----------------------------------------
