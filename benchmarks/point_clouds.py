@@ -17,7 +17,9 @@ are the initial map and the refinement, one thread (``--threads 1``).
     python benchmarks/point_clouds.py --pairs test --variants mesh,vertices,resampled,mesh_robust \
         --out benchmarks/results/point_clouds_test.jsonl
 
-Resumes: pairs already in ``--out`` are skipped.
+Resumes: pairs already in ``--out`` are skipped. A pair whose match fails (e.g. a degenerate
+initial map on one shape kind) is recorded with ``"error"`` (the exception's type and message)
+instead of its errors, and the run goes on with the next one.
 """
 
 from __future__ import annotations
@@ -135,6 +137,12 @@ def run_pair(variant: str, i: int, j: int, shapes: Shapes, evaluator, refiner: s
     }
 
 
+def failure_record(variant: str, i: int, j: int, refiner: str, exc: BaseException) -> dict:
+    """The record of a pair whose match raised ``exc``: the pair and ``error`` (type and message)."""
+    return {"variant": variant, "source": i, "target": j, "refiner": refiner,
+            "error": f"{type(exc).__name__}: {exc}".strip()}
+
+
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--pairs", default="test", help="'test' (80-89, 45 pairs) or 'train:N' (N random pairs of 0-79)")
@@ -174,11 +182,17 @@ def main(argv=None) -> None:
         for variant in args.variants.split(","):
             if (variant, i, j) in done:
                 continue
-            rec = run_pair(variant, i, j, shapes, evaluator, args.refiner, {})
+            try:
+                rec = run_pair(variant, i, j, shapes, evaluator, args.refiner, {})
+            except Exception as exc:  # one pair's failure must not stop the study; it is recorded
+                rec = failure_record(variant, i, j, args.refiner, exc)
             with out.open("a") as fh:
                 fh.write(json.dumps(rec) + "\n")
-            print(f"{variant:12s} {i:03d}->{j:03d} mean {1000 * rec['mean']:6.1f} match {rec['match_s']:6.1f} s",
-                  flush=True)
+            if "error" in rec:
+                print(f"{variant:12s} {i:03d}->{j:03d} FAILED: {rec['error']}", flush=True)
+            else:
+                print(f"{variant:12s} {i:03d}->{j:03d} mean {1000 * rec['mean']:6.1f} match {rec['match_s']:6.1f} s",
+                      flush=True)
 
 
 if __name__ == "__main__":

@@ -39,8 +39,14 @@ SURFACE_RUNS = {"test": "point_clouds_test_surface.jsonl", "train": "point_cloud
 
 
 def _rows(name: str) -> list[dict]:
+    """The records of ``name`` that have errors; failed pairs (``"error"``) are listed on stderr and left
+    out, so every table compares the variants on the pairs all of them matched."""
     path = RESULTS / name
-    return [json.loads(line) for line in path.read_text().splitlines()] if path.is_file() else []
+    rows = [json.loads(line) for line in path.read_text().splitlines()] if path.is_file() else []
+    for r in rows:
+        if "error" in r:
+            sys.stderr.write(f"{name}: {r['variant']} {r['source']:03d}->{r['target']:03d} failed: {r['error']}\n")
+    return [r for r in rows if "error" not in r]
 
 
 def _by(rows: list[dict], key: str) -> dict[str, dict[tuple[int, int], dict]]:
