@@ -3,7 +3,7 @@
 Order matters and lives here only: the plain-Python :class:`~.app_model.AppModel` (with a Qt
 dispatcher) first, pymeshlab initialised on the GUI thread, then the window and its views, the
 workbench (pipeline dock, live plot), and last the actions, menus and toolbar from the one table in
-:mod:`.actions`, whose handlers are the window's, its file commands' and the workbench's methods.
+:mod:`.actions`, whose handlers are the window's, its views', its file commands' and the workbench's methods.
 """
 
 from __future__ import annotations
@@ -44,8 +44,9 @@ def build_app(
     window.workbench = workbench
     window.help = Help(window)
     window.correction_ui = CorrectionUI(window, app, workbench)
-    actions = ActionSet(window, {"window": window, "files": window.files, "workbench": workbench,
-                                 "help": window.help, "correction": window.correction_ui}, app.session.undo_stack)
+    actions = ActionSet(window, {"window": window, "views": window.view_pair, "files": window.files,
+                                 "workbench": workbench, "help": window.help, "correction": window.correction_ui},
+                        app.session.undo_stack)
     window.attach_actions(actions)
     workbench.attach_actions(actions)
     window.correction_ui.attach_actions(actions)

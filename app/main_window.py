@@ -3,7 +3,8 @@
 The window is a view of an :class:`~corrkit_app.app_model.AppModel`: it draws what the model's
 objects announce (colours, markers, legend, title) and turns mouse clicks, keys and menu actions
 into calls on them. It is made by :func:`corrkit_app.build.build_app`, which also adds the
-workbench (pipeline, plot, export) and the menus from :mod:`.actions`. File commands live in
+workbench (pipeline, plot, export) and the menus from :mod:`.actions`. The two views, their
+linked cameras and display options live in :mod:`.view_pair`, file commands in
 :mod:`.file_commands`, message boxes in :mod:`.dialogs`, the autosave in :mod:`.window_autosave`
 (what it holds: :mod:`.session_state`).
 """
@@ -18,7 +19,6 @@ from PySide6.QtCore import QPointF, Qt, Signal
 from PySide6.QtWidgets import (
     QDockWidget,
     QMainWindow,
-    QSplitter,
     QVBoxLayout,
     QWidget,
 )
@@ -35,24 +35,13 @@ from .interaction import SIDE_NAMES, SOURCE, TARGET, landmark_at
 from .landmark_panel import LandmarkPanel
 from .legend import LegendWidget
 from .status_bar import StatusBar
-from .view import MeshView
+from .view_pair import ViewPair
 from .window_autosave import Autosaver
 
 #: Keys the window handles outside the action table, as ``(what, key, tip)`` (listed by Help > Controls).
 KEY_CONTROLS = (
     ("Cancel", "Esc", "Cancel a half-made landmark pair, a move, a suggestion or the picked point"),
 )
-
-
-class ViewPanel(QWidget):
-    """A frame around one view (a place for per-view controls)."""
-
-    def __init__(self, title: str, parent: QWidget | None = None):
-        super().__init__(parent)
-        self.view = MeshView(title, self)
-        lay = QVBoxLayout(self)
-        lay.setContentsMargins(0, 0, 0, 0)
-        lay.addWidget(self.view, 1)
 
 
 class MainWindow(QMainWindow):
@@ -95,11 +84,9 @@ class MainWindow(QMainWindow):
     # construction
     # ------------------------------------------------------------------------------------------
     def _build_views(self) -> None:
-        self.panels = [ViewPanel("Source"), ViewPanel("Target")]
-        self.views = [p.view for p in self.panels]
-        self.splitter = QSplitter(Qt.Orientation.Horizontal)
-        for p in self.panels:
-            self.splitter.addWidget(p)
+        self.view_pair = ViewPair(lambda: self.actions is not None and self.actions["link"].isChecked(),
+                                  self._schedule_autosave)
+        self.panels, self.views, self.splitter = self.view_pair.panels, self.view_pair.views, self.view_pair.splitter
         self.legend = LegendWidget()
         self.banner = Banner()
         central = QWidget()
@@ -144,7 +131,6 @@ class MainWindow(QMainWindow):
         for side, view in enumerate(self.views):
             view.picked.connect(functools.partial(self.on_pick, side))
             view.pickMissed.connect(functools.partial(self.interaction.miss, side))
-            view.cameraChanged.connect(functools.partial(self._on_camera_changed, side))
         m, app = self.model, self.app
         m.events.landmarks.connect(self._on_landmarks_changed)
         m.events.map.connect(self._update_actions)
@@ -400,53 +386,6 @@ class MainWindow(QMainWindow):
         return None
 
     # ------------------------------------------------------------------------------------------
-    # cameras and display options
-    # ------------------------------------------------------------------------------------------
-    def _on_camera_changed(self, side: int) -> None:
-        if self._syncing:
-            return
-        if self.actions is not None and self.actions["link"].isChecked():
-            other = self.views[1 - side]
-            if other.vertices is not None:
-                self._syncing = True
-                try:
-                    other.camera.set_relative_state(self.views[side].camera.relative_state())
-                    other.request_render()
-                finally:
-                    self._syncing = False
-        self._schedule_autosave()
-
-    def set_linked(self, on: bool) -> None:
-        """Link the cameras (the target follows the source now, and each follows the other later)."""
-        if on and self.views[SOURCE].vertices is not None and self.views[TARGET].vertices is not None:
-            self._on_camera_changed(SOURCE)
-        self._schedule_autosave()
-
-    def reset_views(self) -> None:
-        """Reset both cameras."""
-        for v in self.views:
-            v.camera.reset()
-            v.request_render()
-        self._schedule_autosave()
-
-    def set_wireframe(self, on: bool) -> None:
-        """Show triangle edges in both views."""
-        for v in self.views:
-            v.set_wireframe(on)
-        self._schedule_autosave()
-
-    def set_lit(self, on: bool) -> None:
-        """Shaded (lit) or flat colours."""
-        for v in self.views:
-            v.set_lit(on)
-        self._schedule_autosave()
-
-    def scale_points(self, factor: float) -> None:
-        """Point clouds' points ``factor`` times larger in both views (View > Larger/Smaller points)."""
-        for v in self.views:
-            v.set_point_size(v.point_size * float(factor))
-
-    # ------------------------------------------------------------------------------------------
     # autosave
     # ------------------------------------------------------------------------------------------
     def autosave_file(self) -> Path | None:
@@ -464,21 +403,12 @@ class MainWindow(QMainWindow):
     # screenshots, closing
     # ------------------------------------------------------------------------------------------
     def render_all(self) -> None:
-        """Render both views now at their own size (instead of waiting for the resize and frame timers)."""
-        for v in self.views:
-            v.fit_renderer()
-            v.render_now()
+        """Render both views now at their own size (:meth:`.view_pair.ViewPair.render_all`)."""
+        self.view_pair.render_all()
 
     def grab_views(self):
         """A QPixmap of both views and the legend as shown (without the reset buttons)."""
-        self.render_all()
-        for v in self.views:
-            v.reset_button.hide()
-        try:
-            return self.centralWidget().grab()
-        finally:
-            for v in self.views:
-                v.reset_button.show()
+        return self.view_pair.grab(self.centralWidget())
 
     @guarded
     def save_screenshot(self, path) -> bool:

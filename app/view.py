@@ -8,7 +8,8 @@ frame) and changes renderer a moment after the pane was resized (until then the 
 image is cropped or scaled to the new size). The camera's image size and principal point follow
 the renderer's crop, so projection, picking and labels agree with the pixels exactly. Redraws
 are coalesced: any number of camera changes between two event-loop passes cost one frame, and
-frames are spaced at least :attr:`MeshView.min_frame_ms` apart.
+frames are spaced at least :attr:`MeshView.min_frame_ms` apart. The labels and the title drawn over
+the image are :mod:`.view_overlay`'s.
 """
 
 from __future__ import annotations
@@ -17,12 +18,13 @@ import time
 
 import numpy as np
 from PySide6.QtCore import QElapsedTimer, QPointF, QRectF, Qt, QTimer, Signal
-from PySide6.QtGui import QColor, QFont, QFontMetrics, QImage, QPainter, QPen
+from PySide6.QtGui import QColor, QImage, QPainter
 from PySide6.QtWidgets import QSizePolicy, QToolButton, QWidget
 
 from . import renderer as _renderer
 from .camera import OrbitCamera
 from .picking import Picker
+from .view_overlay import draw_labels, draw_title, unhidden_markers
 
 CLICK_SLOP = 4  # pixels a press may move and still count as a click
 
@@ -364,16 +366,7 @@ class MeshView(QWidget):
             return
         verts = np.array([v for v, _, _ in self._labels], dtype=np.int64)
         pts = self.vertices[verts]
-        # A label shows when any of five points of its marker sphere (front, left, right, top,
-        # bottom as seen from the camera) is not hidden by the surface.
-        r = self.marker_radius
-        R = self.camera.R
-        to_eye = self.camera.eye - pts
-        to_eye /= np.maximum(np.linalg.norm(to_eye, axis=1, keepdims=True), 1e-300)
-        probes = [pts + r * to_eye] + [pts + 0.5 * r * to_eye + r * s * R[a] for a in (0, 1) for s in (-1, 1)]
-        vis = np.zeros(len(pts), bool)
-        for probe in probes:
-            vis |= self.picker.visible(self.camera.eye, probe, 0.05 * r)
+        vis = unhidden_markers(self.camera, self.picker, pts, self.marker_radius)
         px, z = self.camera.project(pts)
         inside = self.image_contains(px)  # a label whose marker is outside the image is hidden
         for k, (_, text, rgb) in enumerate(self._labels):
@@ -387,43 +380,12 @@ class MeshView(QWidget):
         if self._image is not None and self.vertices is not None:
             p.setRenderHint(QPainter.RenderHint.SmoothPixmapTransform, True)
             p.drawImage(self.image_rect(), self._image)
-            font = QFont(self.font())
-            font.setBold(True)
-            p.setFont(font)
-            fm = QFontMetrics(font)
-            for pos, text, rgb in self._visible_labels:
-                # beside the marker on the right, or on its left where the text would leave the view
-                right = pos.x() + 7 + fm.horizontalAdvance(text) <= self.width() - 2
-                off = QPointF(7, -7) if right else QPointF(-7 - fm.horizontalAdvance(text), -7)
-                p.setPen(QPen(QColor(255, 255, 255)))
-                for dx, dy in ((-1, 0), (1, 0), (0, -1), (0, 1)):
-                    p.drawText(pos + off + QPointF(dx, dy), text)
-                p.setPen(QPen(QColor.fromRgbF(*[float(c) for c in rgb])))
-                p.drawText(pos + off, text)
+            draw_labels(p, self._visible_labels, self.width())
         else:
             p.setPen(QColor(110, 110, 110))
             p.drawText(self.rect(), Qt.AlignmentFlag.AlignCenter, self.placeholder)
-        self._paint_title(p)
+        draw_title(p, self.title, self.info, self.width(), self.reset_button.x())
         p.end()
-
-    def _paint_title(self, p: QPainter) -> None:
-        # The title on the left and the vertex count on the right share the first line when both
-        # fit; otherwise the count moves to the second line (left, beside the Reset button) and the
-        # title is elided, so nothing overlaps in a narrow pane.
-        fm = QFontMetrics(p.font())
-        w = self.width() - 16
-        info_w = fm.horizontalAdvance(self.info) if self.info else 0
-        one_line = not self.info or fm.horizontalAdvance(self.title) + 16 + info_w <= w
-        title_w = w - (info_w + 16 if one_line and self.info else 0)
-        p.setPen(QColor(60, 60, 60))
-        p.drawText(QRectF(8, 6, title_w, 20), Qt.AlignmentFlag.AlignLeft,
-                   fm.elidedText(self.title, Qt.TextElideMode.ElideMiddle, int(title_w)))
-        if self.info:
-            p.setPen(QColor(90, 90, 90))
-            room = self.reset_button.x() - 14 if not one_line else w
-            rect = QRectF(8, 6, w, 20) if one_line else QRectF(8, 6 + fm.lineSpacing() + 2, max(room, 0), 20)
-            align = Qt.AlignmentFlag.AlignRight if one_line else Qt.AlignmentFlag.AlignLeft
-            p.drawText(rect, align, fm.elidedText(self.info, Qt.TextElideMode.ElideRight, int(rect.width())))
 
     # --- mouse -----------------------------------------------------------------------------------
     def mousePressEvent(self, event) -> None:  # noqa: N802
