@@ -257,7 +257,7 @@ class Correction:
                 # in a child process, one solver per shape (see spectral_worker)
                 ensure_eigenbases((session.source, session.target), session.eigenpairs(), lambda: ctx.cancelled)
                 ctx.report("Re-match: descriptors and geodesic solvers (once per pair)…", -1.0)
-                session.prepare()
+                session.prepare(confidence=False)  # the first map before the confidence's anchor rows
             stages = 2 if session.fast_values is not None else 1
 
             def on_step(stage: str, state) -> None:
@@ -272,6 +272,9 @@ class Correction:
                 job.applied.clear()
                 self._post(partial(self._apply_stage, job, result))
                 if last or fast_confidence:
+                    if not session.confidence_prepared:
+                        ctx.report("Re-match: confidence anchors (once per pair)…", -1.0)
+                        session.prepare_confidence()
                     ctx.report("Re-match: confidence…", -1.0)  # (raises if a new edit cancelled the job)
                     conf = session.confidence(result)
                     self._post(partial(self._apply_confidence, job, result.p2p, conf))

@@ -259,12 +259,16 @@ def cost(set_name: str, method: str, pairs: int, json_out: str | None) -> dict:
     shapes (``first``: the target's anchor distances are solved too) and then on an earlier map of
     the same run on the same shapes (``again``: the target's rows and smoother cached, the source's
     rows solved for the new anchor images, as after an edit in the app's session); the order of
-    the two models alternates per pair so the machine's load affects both alike.
+    the two models alternates per pair so the machine's load affects both alike. For the product's
+    model, also on fresh shapes: ``prepare`` (:meth:`corrkit.rematch.PairSession.prepare_confidence`,
+    which the session runs once per pair) and ``after_prepare``, the first map's call after it.
     """
     import corrkit.confidence as cf
+    from corrkit.rematch import PairSession
 
     product = (cf.ANCHORS, dict(cf.MODEL.coefficients), cf.MODEL.intercept)
-    times: dict = {"product": {"first": [], "again": []}, "previous": {"first": [], "again": []}}
+    times: dict = {"product": {"first": [], "again": [], "prepare": [], "after_prepare": []},
+                   "previous": {"first": [], "again": []}}
     for i, spec in enumerate(pair_set(set_name)[:pairs]):
         maps = load_maps(method, set_name, _pair_name(spec), "auto")
         if maps is None:
@@ -280,12 +284,25 @@ def cost(set_name: str, method: str, pairs: int, json_out: str | None) -> dict:
                 cf.map_confidence(p.source, p.target, p2p, maps["C"], model=model)
                 times[label][key].append(time.perf_counter() - t)
         cf.ANCHORS = product[0]
+        p = load_pair(spec)
+        for shape in (p.source, p.target):  # a session's prepare() has the eigenbases already
+            shape.eigenbasis(max(maps["C"].shape))
+        t = time.perf_counter()
+        PairSession(p.source, p.target, threads=1).prepare_confidence()
+        times["product"]["prepare"].append(time.perf_counter() - t)
+        t = time.perf_counter()
+        cf.map_confidence(p.source, p.target, maps["p2p"], maps["C"])
+        times["product"]["after_prepare"].append(time.perf_counter() - t)
         print(f"{_pair_name(spec)}: " + ", ".join(f"{k} {v['first'][-1]:.2f}/{v['again'][-1]:.2f} s"
-                                                for k, v in times.items()), flush=True)
+                                                for k, v in times.items())
+              + f"; product after prepare_confidence ({times['product']['prepare'][-1]:.2f} s) "
+              f"{times['product']['after_prepare'][-1]:.2f} s", flush=True)
     out = {k: {key: float(np.median(v)) for key, v in d.items()} for k, d in times.items()}
     out["pairs"] = len(times["product"]["first"])
     print(f"median seconds (first call / again): product {out['product']['first']:.2f} / "
-          f"{out['product']['again']:.2f}, previous {out['previous']['first']:.2f} / {out['previous']['again']:.2f}")
+          f"{out['product']['again']:.2f}, previous {out['previous']['first']:.2f} / {out['previous']['again']:.2f}; "
+          f"product after prepare_confidence ({out['product']['prepare']:.2f} s): "
+          f"{out['product']['after_prepare']:.2f}")
     if json_out:
         Path(json_out).write_text(json.dumps(out, indent=1))
     return out
@@ -299,7 +316,9 @@ def cost_large(size: int, json_out: str | None) -> dict:
     nearest vertex, and the second call takes the run's earliest stored map the same way. No
     ``C`` is passed (the residual fits one at size 50), so a call does a little more than in a
     session. ``first``: fresh shapes (solvers factorised, the target's anchor rows solved);
-    ``again``: the other map on the same shapes.
+    ``again``: the other map on the same shapes. For the product's model, also on fresh shapes:
+    ``prepare``, :meth:`corrkit.rematch.PairSession.prepare_confidence` (what the session now does
+    once per pair), and ``after_prepare``, the first map's call after it.
     """
     import warnings
 
@@ -336,6 +355,19 @@ def cost_large(size: int, json_out: str | None) -> dict:
             out[label][key] = time.perf_counter() - t
         print(f"{label}: first {out[label]['first']:.2f} s, again {out[label]['again']:.2f} s", flush=True)
     cf.ANCHORS = product[0]
+    from corrkit.rematch import PairSession
+
+    source, target = data.load("tr_reg_080"), Shape(big.vertices, big.faces)
+    for shape in (source, target):
+        shape.eigenbasis(100)
+    t = time.perf_counter()
+    PairSession(source, target, threads=1).prepare_confidence()
+    out["product"]["prepare"] = time.perf_counter() - t
+    t = time.perf_counter()
+    cf.map_confidence(source, target, first_map, None)
+    out["product"]["after_prepare"] = time.perf_counter() - t
+    print(f"product, session: prepare_confidence {out['product']['prepare']:.2f} s, then the first map's call "
+          f"{out['product']['after_prepare']:.2f} s", flush=True)
     if json_out:
         Path(json_out).write_text(json.dumps(out, indent=1))
     return out

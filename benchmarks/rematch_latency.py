@@ -5,9 +5,11 @@ once per pair and matched with 5 ground-truth landmarks; then a sequence of edit
 move one to another ground-truth point, delete one, ...) is timed, each from the call of
 ``rematch`` to the first (IFM*) dense map, plus the correspondence colours the views show
 (:func:`corrkit.export.position_colors` pulled back through the map) and, separately, the
-confidence colours' values (:meth:`PairSession.confidence`). The baseline, in the same process, is
-the whole pipeline for the same landmarks without the session's caches (``run_match`` on fresh
-shapes whose eigenbases come from the disk cache): the speed-up is that ratio.
+confidence colours' values (:meth:`PairSession.confidence`; ``prepare()`` has solved the target's
+anchor rows, so a call solves only the source's rows of anchor images not seen before; the first
+edit's call is printed apart). The baseline, in the same process, is the whole pipeline for the
+same landmarks without the session's caches (``run_match`` on fresh shapes whose eigenbases come
+from the disk cache): the speed-up is that ratio.
 
 Each edit's CPU seconds (``time.process_time``: every thread of the process) are recorded with
 its wall time. ``--fast-threads 1,2`` times every edit once per thread count of the fast stage
@@ -147,6 +149,7 @@ def measure(size: int, edits: int, threads: int, both_large: bool, samples: int,
                     "prepare": prep, "first_match": first_seconds, "edits": recs, "median_map_and_colours": med,
                     "median_cpu_map_and_colours": float(np.median([r["cpu_map_and_colours"] for r in recs])),
                     "median_confidence": float(np.median([r["confidence"] for r in recs])),
+                    "first_edit_confidence": recs[0]["confidence"],
                     "median_initial_map": float(np.median([r["initial_map"] for r in recs])),
                     "median_refinement": float(np.median([r["refinement"] for r in recs])),
                     "cold_pipeline": cold, "speedup": cold / med})
@@ -185,6 +188,11 @@ def main(argv: list[str] | None = None) -> int:
               f"**{r['median_map_and_colours']:.2f}** | {r['median_cpu_map_and_colours']:.2f} | "
               f"{r['median_initial_map']:.2f} | {r['median_refinement']:.2f} | {r['median_confidence']:.2f} | "
               f"{r['cold_pipeline']:.2f} | {r['speedup']:.1f}x |")
+    for r in rows:
+        print(f"{r['n_target']} target vertices, fast threads {r['fast_threads']}: prepare "
+              + ", ".join(f"{k} {v:.2f} s" for k, v in r["prepare"].items())
+              + f"; the first edit's confidence {r['first_edit_confidence']:.2f} s "
+              f"(median {r['median_confidence']:.2f})")
     print(f"\nLoad average (1 min) at start / end: {load0:.1f} / {load1:.1f} on {os.cpu_count()} cores; "
           f"--threads {args.threads}.")
     return 0

@@ -19,7 +19,9 @@ sessions on the same shapes share it too):
   which steer the refiners and give the landmark residuals;
 - the farthest-point samples (:func:`corrkit.refine.sample_vertices`);
 - the heat factorisation and kd-trees of the smooth steps (:func:`corrkit.smooth_steps.cached_terms`);
-- the confidence's anchors and smoother (:mod:`corrkit.confidence`).
+- the confidence's anchors, the target's geodesic rows to them and its smoother
+  (:mod:`corrkit.confidence`; :meth:`PairSession.prepare_confidence`), so that every confidence
+  call after :meth:`PairSession.prepare` solves only the source's rows for the anchors' images.
 
 Warm start: ``warm_start="previous"`` starts from the previous result's functional map (truncated
 to the initial size) instead of re-fitting the initial map; see docs/correction.md for when it
@@ -124,6 +126,7 @@ class PairSession:
         self.fast_threads = fast_threads
         self.cancelled = False
         self.prepared = False
+        self.confidence_prepared = False
         self.previous: RematchResult | None = None
 
     # -- once per pair -----------------------------------------------------------------------------
@@ -138,12 +141,13 @@ class PairSession:
                                                  self.fast_values))
         return count
 
-    def prepare(self) -> dict[str, float]:
+    def prepare(self, confidence: bool = True) -> dict[str, float]:
         """Compute what no landmark edit changes; returns seconds per part. Idempotent.
 
         The eigenbases (from the disk cache when there), the initial map's per-column operators of
         the landmark-free descriptors, the geodesic solvers, the samples and the smooth steps'
-        factorisation.
+        factorisation; with ``confidence`` also :meth:`prepare_confidence` (else it runs at the
+        first :meth:`confidence` call: a GUI that wants the first map before it passes False).
         """
         from .threads import blas_threads, thread_budget
 
@@ -164,7 +168,35 @@ class PairSession:
                 self._warm_refiner_caches()
                 timings["refiner_setup"] = time.perf_counter() - t
         self.prepared = True
+        if confidence:
+            timings["confidence"] = self.prepare_confidence()
         return timings
+
+    def prepare_confidence(self) -> float:
+        """Compute what every :meth:`confidence` call shares; returns the seconds taken. Idempotent.
+
+        The model's distortion anchors on the target (its farthest-point samples; the landmarks
+        join them per call) with their geodesic rows, the source's geodesic solver (its rows, for
+        the anchors' images, depend on the map) and the target's heat smoother, all cached
+        per shape by :mod:`corrkit.confidence` and :func:`corrkit.constraints.landmark_distances`.
+        Without this the first call solves the target's rows (14.9 s at 50k target vertices,
+        1.7 s at 5k, against 0.6 and 0.13 s for a call after it); the values are the same.
+        """
+        from . import confidence as cf
+        from .constraints import landmark_distances
+        from .threads import blas_threads, thread_budget
+
+        if self.confidence_prepared:
+            return 0.0
+        t = time.perf_counter()
+        with thread_budget(self.threads), blas_threads(1):
+            if cf.MODEL.coefficients.get("distortion"):
+                landmark_distances(self.target, cf.target_anchors(self.target, cf.ANCHORS))
+                landmark_distances(self.source, [0])  # the source's solver (prepare() builds it too)
+            # one column through smooth_signals builds the smoother it caches for the target
+            cf.smooth_signals(self.target, {"prepare": np.zeros(self.target.n_vertices)})
+        self.confidence_prepared = True
+        return time.perf_counter() - t
 
     def _warm_refiner_caches(self) -> None:
         from .constraints import landmark_distances
@@ -282,6 +314,7 @@ class PairSession:
         from .confidence import map_confidence
         from .threads import blas_threads, thread_budget
 
+        self.prepare_confidence()
         with thread_budget(self.threads), blas_threads(1):
             return map_confidence(self.source, self.target, result.p2p, result.C, result.landmarks, result.history)
 

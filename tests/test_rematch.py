@@ -92,6 +92,36 @@ def test_an_edit_computes_only_the_new_landmarks_descriptor_columns(pair, monkey
     assert computed == [16, 16]
 
 
+def test_after_prepare_a_confidence_call_solves_no_target_row_and_gives_the_fresh_value():
+    # prepare() solves the target's anchor rows and builds its smoother, so a confidence call only
+    # solves the source's rows for the anchors' images; the values equal map_confidence on fresh
+    # shapes (nothing cached), for the first map and for a later one with other landmarks.
+    from corrkit import constraints
+    from corrkit.confidence import map_confidence
+
+    V, F = bumpy_torus(32, 14)
+    V2, F2, perm = permuted_copy(V, F, seed=6)
+    M, N = Shape(V, F), Shape(V2, F2)
+    session = PairSession(M, N, init_params=INIT, refine_params=PARAMS, fast_params={"samples": 200}, threads=1)
+    timings = session.prepare()
+    assert session.confidence_prepared and timings["confidence"] > 0
+    solved = []
+    solver = constraints._geodesic_cache[N]["solver"]
+    original = solver.distances
+    solver.distances = lambda rows: (solved.append(list(rows)), original(rows))[1]
+    try:
+        for landmarks in (_landmarks(perm, [3, 150, 301]), _landmarks(perm, [3, 77])):
+            result = next(session.rematch(landmarks))
+            solved.clear()  # the refiner's new landmark rows are not the confidence's
+            conf = session.confidence(result)
+            assert solved == []
+            fresh_M, fresh_N = Shape(V, F), Shape(V2, F2)
+            ref = map_confidence(fresh_M, fresh_N, result.p2p, result.C, result.landmarks, result.history)
+            np.testing.assert_allclose(conf, ref, rtol=0, atol=1e-12)
+    finally:
+        solver.distances = original
+
+
 def test_a_cancelled_rematch_stops_between_steps(pair):
     M, N, perm = pair
     session = PairSession(M, N, init_params=INIT, refine_params=PARAMS, threads=1)
