@@ -7,10 +7,18 @@ while the GUI thread waits for the worker, and the app freezes (seen in the GUI 
 thread stuck in ``QObject::~QObject`` under ``gc_collect_main``). The remedy, from pyqtgraph (a
 dependency of the app) and used by calibre too: disable automatic collection and collect from a
 timer on the GUI thread, with the interpreter's own per-generation thresholds.
+
+At exit, collection is given back (:func:`uninstall`, registered with :mod:`atexit`, so it runs
+before PySide's own exit handlers): otherwise the windows and views still caught in cycles were
+destroyed by PySide's teardown, which called back into Python while the interpreter was shutting
+down and left an exception set that the final flush of stdout reported
+(``Exception ignored in: <_io.TextIOWrapper name='<stdout>'> TypeError: an integer is required``,
+exit status 120, seen at the end of ``benchmarks/app_rematch_latency.py``).
 """
 
 from __future__ import annotations
 
+import atexit
 import gc
 
 #: How often the GUI thread checks whether a collection is due (seconds).
@@ -37,6 +45,8 @@ def install() -> None:
         raise RuntimeError("gc_pin.install needs a QApplication")
     _was_enabled = gc.isenabled()
     _collector = GarbageCollector(interval=INTERVAL)  # disables automatic collection
+    atexit.unregister(uninstall)  # once, however often the app pins and unpins
+    atexit.register(uninstall)
 
 
 def uninstall() -> None:
@@ -44,8 +54,11 @@ def uninstall() -> None:
     global _collector
     if _collector is None:
         return
-    _collector.timer.stop()
-    _collector.timer.deleteLater()
+    try:
+        _collector.timer.stop()
+        _collector.timer.deleteLater()
+    except RuntimeError:  # the QApplication (and the timer with it) is already gone
+        pass
     _collector = None
     gc.collect()
     if _was_enabled:

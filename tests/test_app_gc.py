@@ -78,3 +78,38 @@ def test_a_result_posted_after_the_window_is_gone_is_dropped(qtbot):
     dispatcher.post(lambda: ran.append(2))  # no RuntimeError
     qtbot.wait(50)
     assert ran == [1]
+
+
+def test_at_exit_the_pin_collects_first_while_the_app_is_alive(tmp_path):
+    """A process that pinned collection gives it back at exit, before PySide's and pyqtgraph's exit
+    handlers: Qt objects caught in cycles are destroyed then, with the QApplication alive, not in
+    PySide's teardown (which left an exception that made the exit status 120 at the end of
+    benchmarks/app_rematch_latency.py)."""
+    import os
+    import subprocess
+    import sys
+
+    script = tmp_path / "pinned.py"
+    script.write_text(
+        "import atexit, gc\n"
+        "from PySide6.QtCore import QObject\n"
+        "from PySide6.QtWidgets import QApplication\n"
+        "app = QApplication([])\n"
+        "atexit.register(lambda: print('after the pin: collection on', gc.isenabled(), flush=True))\n"
+        "from corrkit_app import gc_pin\n"
+        "gc_pin.install()\n"
+        "o = QObject()\n"
+        "o.destroyed.connect(lambda *_: print('destroyed, app alive', QApplication.instance() is not None, "
+        "flush=True))\n"
+        "o.cycle = o\n"
+        "del o\n"
+        "print('exiting', flush=True)\n"
+    )
+    env = {**os.environ, "QT_QPA_PLATFORM": "offscreen"}
+    proc = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, env=env, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    lines = proc.stdout.splitlines()
+    assert lines[0] == "exiting"
+    assert "destroyed, app alive True" in lines[1:]
+    assert lines.index("destroyed, app alive True") < lines.index("after the pin: collection on True")
+    assert "Exception ignored" not in proc.stderr
