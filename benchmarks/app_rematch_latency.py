@@ -35,6 +35,10 @@ the re-match as it was before the fast stage got its own thread count (the initi
 on every core, ``PairSession.fast_threads = None``, and the full method starting as soon as the
 first map is handed over, ``corrkit_app.correction.HANDOVER_SECONDS = 0``), and ``after``, the
 app's defaults; the records carry ``variant``. The maps are the same in both (tests/test_rematch.py).
+With ``--ab-what energy`` the two settings are instead: ``before``, every refiner state's energy
+computed when the state is made (as before the energy became lazy), and ``after``, computed when
+first read (:class:`corrkit.maps.RefineState`; a re-match never reads it); the maps are the same
+(tests/test_ifm.py).
 """
 
 from __future__ import annotations
@@ -94,27 +98,38 @@ def _log(out: Path | None, record: dict) -> None:
             f.write(json.dumps(record) + "\n")
 
 
-def set_variant(variant: str) -> None:
-    """``before``: the fast stage on every core and no hand-over wait; ``after``: the app's defaults."""
+def set_variant(variant: str, what: str = "threads") -> None:
+    """``what="threads"``: ``before``, the fast stage on every core and no hand-over wait; ``energy``:
+    ``before``, every state's energy computed when the state is made. ``after``: the app's defaults."""
     import corrkit_app.correction as correction
 
+    from corrkit.maps import RefineState
     from corrkit.rematch import FAST_THREADS
 
     before = variant == "before"
-    correction.HANDOVER_SECONDS = 0.0 if before else _DEFAULTS["handover"]
-    _DEFAULTS["fast_threads"] = None if before else FAST_THREADS
+    _DEFAULTS.setdefault("state_init", RefineState.__init__)
+    RefineState.__init__ = _eager_energy if before and what == "energy" else _DEFAULTS["state_init"]
+    before_threads = before and what == "threads"
+    correction.HANDOVER_SECONDS = 0.0 if before_threads else _DEFAULTS["handover"]
+    _DEFAULTS["fast_threads"] = None if before_threads else FAST_THREADS
+
+
+def _eager_energy(self, *args, **kwargs) -> None:
+    _DEFAULTS["state_init"](self, *args, **kwargs)
+    self.energy  # noqa: B018 - computed now, where the refiner makes the state
 
 
 _DEFAULTS: dict = {}
 
 
-def measure(app, size: int, edits: int, folder: Path, out: Path | None = None, variant: str = "after") -> dict:
+def measure(app, size: int, edits: int, folder: Path, out: Path | None = None, variant: str = "after",
+            what: str = "threads") -> dict:
     """Cold re-match and per-edit latencies at one size (each edit logged to ``out`` as it is measured)."""
     import corrkit_app.correction as correction
     from corrkit_app.build import build_app
 
     _DEFAULTS.setdefault("handover", correction.HANDOVER_SECONDS)
-    set_variant(variant)
+    set_variant(variant, what)
 
     files = pair_files(size, folder)
     win = build_app(interactive=False, eigen_k=0, autosave=False, auto_rematch=True)
@@ -192,7 +207,7 @@ def measure(app, size: int, edits: int, folder: Path, out: Path | None = None, v
                "median_full": statistics.median(r["full"] for r in records),
                "median_worker_first": statistics.median(r["worker_first"] for r in records),
                "median_cpu_first": statistics.median(r["cpu_first"] for r in records), "edits": records}
-    _log(out, {"kind": "summary", **{k: v for k, v in summary.items() if k != "edits"},
+    _log(out, {"kind": "summary", "ab_what": what, **{k: v for k, v in summary.items() if k != "edits"},
                "threads": os.environ.get("OPENBLAS_NUM_THREADS"), "load": os.getloadavg()[0]})
     win.interactive = False
     win.close()
@@ -206,6 +221,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--edits", type=int, default=6)
     ap.add_argument("--out", type=Path, default=None, help="append JSON lines here as they are measured")
     ap.add_argument("--ab", type=int, default=0, help="N rounds of the 'before' and 'after' settings, alternating")
+    ap.add_argument("--ab-what", choices=("threads", "energy"), default="threads",
+                    help="what 'before' changes: the fast stage's threads (default) or eager energies")
     args = ap.parse_args(argv)
     variants = ["before", "after"] * args.ab or ["after"]
     from PySide6.QtWidgets import QApplication
@@ -215,7 +232,7 @@ def main(argv: list[str] | None = None) -> int:
     with tempfile.TemporaryDirectory() as tmp:
         for size in (int(s) for s in args.sizes.split(",")):
             for variant in variants:
-                rows.append(measure(app, size, args.edits, Path(tmp), args.out, variant))
+                rows.append(measure(app, size, args.edits, Path(tmp), args.out, variant, args.ab_what))
     print(f"\n{'target vertices':>16s} {'variant':>8s} {'cold first':>11s} {'cold full':>10s} {'first (median)':>15s} "
           f"{'of it worker':>13s} {'CPU s':>6s} {'full (median)':>14s} {'cold/first':>11s}")
     for r in rows:

@@ -232,6 +232,28 @@ class InitialMap:
         return f"InitialMap(C={self.C.shape}, p2p={state})"
 
 
+class _LazyEnergy:
+    """The ``energy`` field of :class:`RefineState`: a plain float, or computed by ``_energy()`` when first read.
+
+    A refiner whose energy costs a product per step (IFM's Eq. 6: 0.09 s of a 0.75 CPU s re-match
+    at 5k vertices) passes ``_energy`` so that a consumer that never reads it (the app's re-match
+    after an edit) does not pay for it. Setting ``energy`` drops the pending computation.
+    """
+
+    def __get__(self, obj, objtype=None) -> float:
+        if obj is None:
+            return float("nan")  # the dataclass default
+        compute = obj.__dict__.get("_energy")
+        if compute is not None:
+            obj.__dict__["_energy"] = None
+            obj.__dict__["_energy_value"] = float(compute())
+        return obj.__dict__.get("_energy_value", float("nan"))
+
+    def __set__(self, obj, value: float) -> None:
+        obj.__dict__["_energy"] = None
+        obj.__dict__["_energy_value"] = value
+
+
 @dataclass
 class RefineState:
     """What a refiner yields after each step.
@@ -239,7 +261,8 @@ class RefineState:
     ``step`` counts from 0 (the state before the first update); ``k`` is the basis size in use
     (``k_N, k_M`` may differ, see ``C.shape``); ``p2p`` is the dense pointwise map over all target
     vertices, computed lazily via ``dense`` when the refiner works on samples; ``energy`` is the
-    refiner's own objective (lower is better); ``seconds`` the time the step took.
+    refiner's own objective (lower is better), computed on first read when the refiner passes
+    ``_energy`` (a callable) instead; ``seconds`` the time the step took.
     ``info["total_steps"]``, when a refiner sets it, is the number of the last step it plans
     (it may stop earlier, with ``final`` set).
     """
@@ -247,12 +270,13 @@ class RefineState:
     step: int
     k: int
     C: np.ndarray
-    energy: float = float("nan")
+    energy: float = _LazyEnergy()  # type: ignore[assignment]
     seconds: float = 0.0
     final: bool = False
     info: dict[str, Any] = field(default_factory=dict)
     _p2p: np.ndarray | None = None
     _dense: Callable[[], np.ndarray] | None = None
+    _energy: Callable[[], float] | None = None
 
     @property
     def p2p(self) -> np.ndarray:

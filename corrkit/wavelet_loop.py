@@ -23,6 +23,7 @@ by the main solver on all vertices.
 
 from __future__ import annotations
 
+import functools
 import time
 from collections.abc import Iterator
 from dataclasses import dataclass, field
@@ -286,10 +287,12 @@ class WaveletLoop:
         if self.residuals is not None:
             info["landmark_residuals"] = self.residuals
         k = int(max(C.shape))
-        energy = self.bases.energy(C, p2p)
+        # Eq. (6) when first read (a re-match after an edit never reads it; the live plot does)
+        energy = functools.partial(self.bases.energy, C, p2p)
         if not self.bases.sampled:
-            return RefineState(step, k, C, energy, seconds, final, info, _p2p=p2p)
-        state = RefineState(step, k, C, energy, seconds, final, info, _dense=lambda: self._dense_map(C, info))
+            return RefineState(step, k, C, seconds=seconds, final=final, info=info, _p2p=p2p, _energy=energy)
+        state = RefineState(step, k, C, seconds=seconds, final=final, info=info,
+                            _dense=lambda: self._dense_map(C, info), _energy=energy)
         info["p2p_samples"] = p2p
         return state
 
@@ -354,12 +357,12 @@ class WaveletLoop:
             # the smoothing gains rely on the plan's balance (measured: with nearest neighbour it loses).
             dense = self.pointwise(C, dense=True, extra=extra, candidates=candidates, solver=self.settings.solver)
             C = self.filtered_fmap(p2p_to_fmap(dense, full_M[:, :kM], full_N[:, :kN], self.target.mass))
-            energy = self.bases.energy(C, dense, full=True)
+            energy = functools.partial(self.bases.energy, C, dense, full=True)  # when first read
             final = extra_step == self.smooth_steps
             info = {"k_N": kN, "k_M": kM, "method": self.settings.method, "smooth_step": extra_step,
                     "total_steps": self.total_steps}
             if self.residuals is not None:
                 info["landmark_residuals"] = self.residuals
-            yield RefineState(step + extra_step, int(max(C.shape)), C, energy, time.perf_counter() - t0, final,
-                              info, _p2p=dense)
+            yield RefineState(step + extra_step, int(max(C.shape)), C, seconds=time.perf_counter() - t0, final=final,
+                              info=info, _p2p=dense, _energy=energy)
             t0 = time.perf_counter()

@@ -76,6 +76,23 @@ def test_ifm_protocol_steps_sizes_and_energy(isometric_pair):
     assert states[1].energy <= states[0].energy + 1e-12  # the C-step never increases Eq. (6) here
 
 
+@pytest.mark.parametrize("samples", [None, 300])
+def test_the_energy_is_computed_when_first_read_and_is_the_same_then(isometric_pair, samples):
+    # Each state's Eq. (6) is computed on first read (a re-match after an edit never reads it):
+    # read at once while stepping, or only after the whole run (the later states' C and map made
+    # meanwhile), it is the same number, for Algorithm 1's steps and the smooth steps.
+    M, N, perm, C_true = isometric_pair
+    init = _noisy_init(C_true, 10, 0.2)
+    params = dict(k_step=10, k_max=30, smooth_steps=2, samples=samples)
+    eager = []
+    for state in ifm_refiner(M, N, init, **params):
+        eager.append(state.energy)
+    late = list(ifm_refiner(M, N, init, **params))
+    assert all(s.__dict__.get("_energy") is not None for s in late)  # nothing computed yet
+    assert [s.energy for s in late] == eager
+    assert all(np.isfinite(e) for e in eager) and len(eager) == len(late) > 4
+
+
 def test_default_adds_smooth_steps_at_k_max_and_keeps_an_isometry_exact(isometric_pair):
     M, N, perm, C_true = isometric_pair
     init = _noisy_init(C_true, 10, 0.2)
