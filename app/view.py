@@ -75,6 +75,7 @@ class MeshView(QWidget):
         self._drag_button = Qt.MouseButton.NoButton
         self._moved = False
         self._labels: list[tuple[int, str, np.ndarray]] = []
+        self._pending_markers: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None  # for the next frame
         self._visible_labels: list[tuple[QPointF, str, np.ndarray]] = []
         self.marker_radius = 0.01
         self.placeholder = "No shape loaded.\nFile > Open pair, or drop two mesh files here."
@@ -157,6 +158,7 @@ class MeshView(QWidget):
 
             self.renderer.set_point_size(fitted_point_size(self.camera, self.vertices, self.picker.spacing))
         self._labels = []
+        self._pending_markers = None  # they belonged to the shape before
         self.request_render()
 
     def clear_shape(self) -> None:
@@ -166,6 +168,7 @@ class MeshView(QWidget):
         self.vertices, self.picker, self._image = None, None, None
         self._colors = None
         self._labels = []
+        self._pending_markers = None
         self.update()
 
     def set_colors(self, colors: np.ndarray) -> None:
@@ -180,19 +183,29 @@ class MeshView(QWidget):
             self.request_render()
 
     def set_markers(self, vertices: np.ndarray, colors: np.ndarray, scales: np.ndarray) -> None:
-        """Spheres at cleaned vertices ``vertices (l,)`` with ``colors (l, 3)`` and radius factors."""
+        """Spheres at cleaned vertices ``vertices (l,)`` with ``colors (l, 3)`` and radius factors.
+
+        They go to the renderer with the next frame: one landmark edit sets the markers two or
+        three times (the landmarks, the selection, the pending pair), and the click that makes it
+        should start the re-match without waiting for geometry it would replace at once.
+        """
         if self.vertices is None:
             return
-        vertices = np.asarray(vertices, dtype=np.int64)
-        self.renderer.set_markers(
-            self.vertices[vertices], colors, self.marker_radius * np.asarray(scales, dtype=np.float64)
-        )
+        self._pending_markers = (np.asarray(vertices, dtype=np.int64), np.asarray(colors),
+                                 np.asarray(scales, dtype=np.float64))
         self.request_render()
+
+    def _apply_markers(self) -> None:
+        if self._pending_markers is not None and self.renderer is not None and self.vertices is not None:
+            vertices, colors, scales = self._pending_markers
+            self.renderer.set_markers(self.vertices[vertices], colors, self.marker_radius * scales)
+        self._pending_markers = None
 
     def set_labels(self, labels: list[tuple[int, str, np.ndarray]]) -> None:
         """Text labels ``(vertex, text, rgb)`` drawn beside visible vertices."""
         self._labels = list(labels)
-        self._update_label_positions()
+        if not self._dirty:  # else the coming frame places them (ray casting them now would be in vain)
+            self._update_label_positions()
         self.update()
 
     def set_wireframe(self, on: bool) -> None:
@@ -295,6 +308,7 @@ class MeshView(QWidget):
         if self._released or self.vertices is None or self.renderer is None:
             self.update()
             return
+        self._apply_markers()
         t0 = time.perf_counter()
         pix = self.renderer.render(self.camera)
         self._pixels = pix

@@ -35,10 +35,12 @@ the re-match as it was before the fast stage got its own thread count (the initi
 on every core, ``PairSession.fast_threads = None``, and the full method starting as soon as the
 first map is handed over, ``corrkit_app.correction.HANDOVER_SECONDS = 0``), and ``after``, the
 app's defaults; the records carry ``variant``. The maps are the same in both (tests/test_rematch.py).
-With ``--ab-what energy`` the two settings are instead: ``before``, every refiner state's energy
-computed when the state is made (as before the energy became lazy), and ``after``, computed when
-first read (:class:`corrkit.maps.RefineState`; a re-match never reads it); the maps are the same
-(tests/test_ifm.py).
+``--ab-what`` names what ``before`` changes, comma-separated: ``threads`` (the above, the
+default), ``energy`` (every refiner state's energy computed when the state is made, as before it
+became lazy; :class:`corrkit.maps.RefineState`, a re-match never reads it; the maps are the same,
+tests/test_ifm.py) and ``markers`` (the views' landmark markers sent to the renderer and their
+labels ray-cast at every change, as before they waited for the next frame; the click that
+completes an edit set them two or three times before the re-match started).
 """
 
 from __future__ import annotations
@@ -99,24 +101,39 @@ def _log(out: Path | None, record: dict) -> None:
 
 
 def set_variant(variant: str, what: str = "threads") -> None:
-    """``what="threads"``: ``before``, the fast stage on every core and no hand-over wait; ``energy``:
-    ``before``, every state's energy computed when the state is made. ``after``: the app's defaults."""
+    """``before`` with what ``what`` lists (comma-separated, see the module docstring), or ``after``: the app's
+    defaults."""
     import corrkit_app.correction as correction
+    from corrkit_app.view import MeshView
 
     from corrkit.maps import RefineState
     from corrkit.rematch import FAST_THREADS
 
-    before = variant == "before"
+    parts = set(what.split(",")) if variant == "before" else set()
     _DEFAULTS.setdefault("state_init", RefineState.__init__)
-    RefineState.__init__ = _eager_energy if before and what == "energy" else _DEFAULTS["state_init"]
-    before_threads = before and what == "threads"
-    correction.HANDOVER_SECONDS = 0.0 if before_threads else _DEFAULTS["handover"]
-    _DEFAULTS["fast_threads"] = None if before_threads else FAST_THREADS
+    _DEFAULTS.setdefault("set_markers", MeshView.set_markers)
+    _DEFAULTS.setdefault("set_labels", MeshView.set_labels)
+    RefineState.__init__ = _eager_energy if "energy" in parts else _DEFAULTS["state_init"]
+    MeshView.set_markers = _eager_markers if "markers" in parts else _DEFAULTS["set_markers"]
+    MeshView.set_labels = _eager_labels if "markers" in parts else _DEFAULTS["set_labels"]
+    correction.HANDOVER_SECONDS = 0.0 if "threads" in parts else _DEFAULTS["handover"]
+    _DEFAULTS["fast_threads"] = None if "threads" in parts else FAST_THREADS
 
 
 def _eager_energy(self, *args, **kwargs) -> None:
     _DEFAULTS["state_init"](self, *args, **kwargs)
     self.energy  # noqa: B018 - computed now, where the refiner makes the state
+
+
+def _eager_markers(self, vertices, colors, scales) -> None:
+    _DEFAULTS["set_markers"](self, vertices, colors, scales)
+    self._apply_markers()  # to the renderer now
+
+
+def _eager_labels(self, labels) -> None:
+    self._labels = list(labels)
+    self._update_label_positions()  # ray cast now
+    self.update()
 
 
 _DEFAULTS: dict = {}
@@ -221,8 +238,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--edits", type=int, default=6)
     ap.add_argument("--out", type=Path, default=None, help="append JSON lines here as they are measured")
     ap.add_argument("--ab", type=int, default=0, help="N rounds of the 'before' and 'after' settings, alternating")
-    ap.add_argument("--ab-what", choices=("threads", "energy"), default="threads",
-                    help="what 'before' changes: the fast stage's threads (default) or eager energies")
+    ap.add_argument("--ab-what", default="threads",
+                    help="what 'before' changes, comma-separated: threads (default), energy, markers")
     args = ap.parse_args(argv)
     variants = ["before", "after"] * args.ab or ["after"]
     from PySide6.QtWidgets import QApplication
