@@ -28,6 +28,10 @@ from .model import SessionModel
 from .run_controller import RunController, StepResult
 from .tasks import TaskRunner
 
+#: Seconds the app waits at close for cancelled tasks to stop (a task in a long library call may
+#: take longer; it is then left running, as a daemon thread).
+SHUTDOWN_WAIT = 3.0
+
 
 class AppModel:
     """Session, loading, colours, clicks and runs of one window, composed (see the module docstring)."""
@@ -84,7 +88,8 @@ class AppModel:
         self.correction.cancel()
 
     def shutdown(self) -> None:
-        """Stop runs and tasks (the window is closing)."""
+        """Stop runs and tasks (the window is closing), waiting up to :data:`SHUTDOWN_WAIT` s for them."""
         self.runs.shutdown()
         self.correction.cancel()
         self.tasks.cancel_all()
+        self.tasks.join_all(SHUTDOWN_WAIT)

@@ -70,6 +70,7 @@ class TaskRunner:
         self._post = dispatcher.post
         self._next = 1
         self._running: dict[int, TaskContext] = {}
+        self._threads: list[threading.Thread] = []  # started and maybe still alive (join_all)
 
     def report(self, task_id: int, text: str, fraction: float) -> None:
         """Relay a progress report (any thread)."""
@@ -125,8 +126,26 @@ class TaskRunner:
                 else:
                     self._end(task_id, "failed", f"{type(exc).__name__}: {exc}", traceback.format_exc())
 
-        threading.Thread(target=run, name=f"corrkit-{name}-{task_id}", daemon=True).start()
+        thread = threading.Thread(target=run, name=f"corrkit-{name}-{task_id}", daemon=True)
+        self._threads = [t for t in self._threads if t.is_alive()] + [thread]
+        thread.start()
         return task_id
+
+    def join_all(self, timeout: float) -> bool:
+        """Wait up to ``timeout`` seconds in all for the task threads to end; True if none is left.
+
+        For closing: a worker still running when the interpreter exits (a re-match's confidence
+        at 50k takes seconds) posts into a Qt that is being torn down, which left an exception
+        set that the exit reported (``TypeError: an integer is required`` on stdout, status 120).
+        Cancel first (:meth:`cancel_all`): a cancelled task stops at its next check.
+        """
+        import time
+
+        deadline = time.monotonic() + max(float(timeout), 0.0)
+        for thread in list(self._threads):
+            thread.join(max(deadline - time.monotonic(), 0.0))
+        self._threads = [t for t in self._threads if t.is_alive()]
+        return not self._threads
 
     def cancel(self, task_id: int | None) -> None:
         """Ask a task to stop; its result, if it still arrives, is reported as cancelled."""

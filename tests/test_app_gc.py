@@ -113,3 +113,37 @@ def test_at_exit_the_pin_collects_first_while_the_app_is_alive(tmp_path):
     assert "destroyed, app alive True" in lines[1:]
     assert lines.index("destroyed, app alive True") < lines.index("after the pin: collection on True")
     assert "Exception ignored" not in proc.stderr
+
+
+def test_closing_waits_for_cancelled_tasks_to_stop():
+    """TaskRunner.join_all (called by AppModel.shutdown after cancelling): a cancelled task that
+    checks stops before it returns; one stuck in a call it cannot leave is waited for only until
+    the timeout."""
+    import time
+
+    from corrkit_app.dispatch import CallQueue
+    from corrkit_app.tasks import TaskRunner
+
+    runner = TaskRunner(CallQueue())
+    stopped = threading.Event()
+
+    def cooperative(ctx):
+        try:
+            while True:
+                ctx.check()
+                time.sleep(0.01)
+        finally:
+            stopped.set()
+
+    runner.start(cooperative, "cooperative")
+    time.sleep(0.05)
+    runner.cancel_all()
+    assert runner.join_all(5.0) and stopped.is_set()
+    release = threading.Event()
+    runner.start(lambda ctx: release.wait(10.0), "stuck")
+    runner.cancel_all()
+    t = time.monotonic()
+    assert not runner.join_all(0.2)  # still in its call: the wait ends at the timeout
+    assert time.monotonic() - t < 2.0
+    release.set()
+    assert runner.join_all(5.0)
