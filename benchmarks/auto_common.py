@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import sys
+import time
 from functools import cache
 from pathlib import Path
 
@@ -127,6 +128,16 @@ def open_resumable(out: str):
     if path.exists():
         done = {tuple(json.loads(line)["pair"]) for line in path.read_text().splitlines() if line}
     return done, open(path, "a")
+
+
+def pending_pairs(pairs, done):
+    """``(n, i, j, t0, M, N)`` for each pair of ``pairs`` not in ``done`` (:func:`open_resumable`): its
+    index in ``pairs``, the time its work starts and the two shapes loaded."""
+    for n, (i, j) in enumerate(pairs):
+        if (i, j) in done:
+            continue
+        t0 = time.perf_counter()
+        yield n, i, j, t0, load_shape(i), load_shape(j)
 
 
 def stage1_top(hyps: list[dict], top: int) -> list[dict]:

@@ -29,7 +29,7 @@ import sys
 import time
 
 import numpy as np
-from auto_common import Scorer, load_shape, open_resumable, subject
+from auto_common import Scorer, open_resumable, pending_pairs, subject
 from auto_local_scores import VARIANT, study_pairs
 
 from corrkit.hypotheses import (
@@ -77,11 +77,7 @@ def main() -> None:
     set_thread_budget(1)
     pairs = study_pairs(args.limit)
     done, out = open_resumable(args.out)
-    for n, (i, j) in enumerate(pairs):
-        if (i, j) in done:
-            continue
-        t0 = time.perf_counter()
-        M, N = load_shape(i), load_shape(j)
+    for n, i, j, t0, M, N in pending_pairs(pairs, done):
         sc = Scorer(i, j)
         with blas_threads(1):
             fit = DescriptorFit.build(M, N)

@@ -20,7 +20,7 @@ import sys
 import time
 
 import numpy as np
-from auto_common import RESULTS, load_shape, open_resumable
+from auto_common import RESULTS, open_resumable, pending_pairs
 from auto_local_scores import VARIANT, study_pairs
 from auto_turn_orientation import filtered_reversal
 from auto_twist_scores import twist_scores
@@ -89,11 +89,7 @@ def main() -> None:
     old = {tuple(r["pair"]): r for r in map(json.loads, open(RESULTS / "auto_flip_scores.jsonl")) if r}
     pairs = (FIRST + [p for p in study_pairs() if p not in FIRST])[: args.limit]
     done, out = open_resumable(args.out)
-    for n, (i, j) in enumerate(pairs):
-        if (i, j) in done:
-            continue
-        t0 = time.perf_counter()
-        M, N = load_shape(i), load_shape(j)
+    for n, i, j, t0, M, N in pending_pairs(pairs, done):
         with blas_threads(1):
             _, cands, _ = search_hypotheses(M, N, DescriptorFit.build(M, N), VARIANT)
             dense = SampledPair.build(M, N, 50, args.samples, 0)

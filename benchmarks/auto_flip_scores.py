@@ -34,7 +34,7 @@ import sys
 import time
 
 import numpy as np
-from auto_common import Scorer, load_shape, open_resumable, subject, train_pair_set
+from auto_common import Scorer, open_resumable, pending_pairs, subject, train_pair_set
 from scipy.sparse.csgraph import dijkstra
 
 from corrkit.descriptors import wks
@@ -151,11 +151,7 @@ def main() -> None:
     pairs = FAILS + cross + [p for p in rest if p not in cross]
     pairs = pairs[: args.limit]
     done, out = open_resumable(args.out)
-    for n, (i, j) in enumerate(pairs):
-        if (i, j) in done:
-            continue
-        t0 = time.perf_counter()
-        M, N = load_shape(i), load_shape(j)
+    for n, i, j, t0, M, N in pending_pairs(pairs, done):
         sc = Scorer(i, j)
         with blas_threads(1):
             fit = DescriptorFit.build(M, N)

@@ -23,7 +23,7 @@ import time
 from types import SimpleNamespace
 
 import numpy as np
-from auto_common import RESULTS, Scorer, load_shape, open_resumable, subject
+from auto_common import RESULTS, Scorer, open_resumable, pending_pairs, subject
 from auto_local_scores import VARIANT, study_pairs
 
 from corrkit.hypotheses import DescriptorFit, search_hypotheses
@@ -69,11 +69,7 @@ def main() -> None:
     old = {tuple(r["pair"]): r for r in map(json.loads, open(RESULTS / "auto_flip_scores.jsonl")) if r}
     pairs = study_pairs(args.limit)
     done, out = open_resumable(args.out)
-    for n, (i, j) in enumerate(pairs):
-        if (i, j) in done:
-            continue
-        t0 = time.perf_counter()
-        M, N = load_shape(i), load_shape(j)
+    for n, i, j, t0, M, N in pending_pairs(pairs, done):
         sc = Scorer(i, j)
         o = old[(i, j)]
         rec = {"pair": [i, j], "cross": subject(i) != subject(j),

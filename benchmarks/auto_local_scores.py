@@ -40,7 +40,7 @@ import sys
 import time
 
 import numpy as np
-from auto_common import RESULTS, load_shape, open_resumable, subject, train_pair_set
+from auto_common import RESULTS, open_resumable, pending_pairs, subject, train_pair_set
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
@@ -146,11 +146,7 @@ def run_study(out_path: str, limit: int | None, make_scorer, show: tuple[str, ..
     old = {tuple(r["pair"]): r for r in map(json.loads, open(RESULTS / "auto_flip_scores.jsonl")) if r}
     pairs = study_pairs(limit)
     done, out = open_resumable(out_path)
-    for n, (i, j) in enumerate(pairs):
-        if (i, j) in done:
-            continue
-        t0 = time.perf_counter()
-        M, N = load_shape(i), load_shape(j)
+    for n, i, j, t0, M, N in pending_pairs(pairs, done):
         with blas_threads(1):
             best, cands, _ = search_hypotheses(M, N, DescriptorFit.build(M, N), VARIANT)
             pair = SampledPair.build(M, N, 50, 500, 0)  # the search's samples (same seed)
