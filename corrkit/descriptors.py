@@ -16,6 +16,7 @@ unchanged (up to rounding).
 from __future__ import annotations
 
 import os
+import weakref
 from pathlib import Path
 
 import numpy as np
@@ -107,10 +108,40 @@ def normalize_columns(desc: np.ndarray, mass: np.ndarray) -> np.ndarray:
     return desc / np.maximum(norms, 1e-300)
 
 
+_GLOBAL_KERNELS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def _same_memory(a: np.ndarray, b: np.ndarray) -> bool:
+    """Whether two arrays view the same memory with the same layout (so hold the same values)."""
+    return (a.shape == b.shape and a.strides == b.strides and a.dtype == b.dtype
+            and a.__array_interface__["data"][0] == b.__array_interface__["data"][0])
+
+
+def _global_kernels(shape, kernels, evals: np.ndarray, evecs: np.ndarray, n_descriptors: int,
+                    subsample: int) -> np.ndarray:
+    """``kernels(evals, evecs, n_descriptors)[:, ::subsample]``, cached per shape (read-only).
+
+    The landmark-free columns do not change when a landmark is edited, yet every re-fit of the
+    initial map asked for them (6-13 ms per shape at 5k vertices). A cached value is used only
+    while ``evals`` are bit-identical and ``evecs`` is a view of the very memory it was computed
+    from (the entry keeps that view, so the memory cannot be reused; eigenbases are never written
+    in place), so it cannot go stale.
+    """
+    entry = _GLOBAL_KERNELS.setdefault(shape, {})
+    key = (kernels, int(n_descriptors), int(subsample))
+    hit = entry.get(key)
+    if hit is not None and np.array_equal(hit[0], evals) and _same_memory(hit[1], evecs):
+        return hit[2]
+    out = np.ascontiguousarray(kernels(evals, evecs, n_descriptors)[:, ::subsample])
+    out.flags.writeable = False
+    entry[key] = (np.array(evals, copy=True), evecs, out)
+    return out
+
+
 def _spectral_descriptor(shape, landmarks, kernels, landmark_kernels, descriptor_k: int, n_descriptors: int,
                          subsample: int, landmark_energies: int) -> np.ndarray:
     evals, evecs = shape.eigenbasis(descriptor_k)
-    parts = [kernels(evals, evecs, n_descriptors)[:, ::subsample]]
+    parts = [_global_kernels(shape, kernels, evals, evecs, n_descriptors, subsample)]
     if landmarks is not None and len(landmarks):
         parts.append(landmark_kernels(evals, evecs, landmarks, landmark_energies))
     return np.hstack(parts)

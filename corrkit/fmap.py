@@ -16,6 +16,7 @@ Kronecker products of the operators themselves.
 
 from __future__ import annotations
 
+import functools
 import weakref
 
 import numpy as np
@@ -115,9 +116,15 @@ def multiplication_operators(evecs: np.ndarray, mass: np.ndarray, descriptors: n
     return out
 
 
+@functools.lru_cache(maxsize=8)
 def _probes(n: int) -> np.ndarray:
-    """Two fixed random vectors of length ``n`` (seeded), whose dot products fingerprint a column."""
-    return np.random.default_rng(20240613).standard_normal((2, n))
+    """Two fixed random vectors of length ``n`` (seeded), whose dot products fingerprint a column.
+
+    Read-only and cached: every :func:`cached_operators` call of an edit asks for the same ones.
+    """
+    probes = np.random.default_rng(20240613).standard_normal((2, n))
+    probes.flags.writeable = False
+    return probes
 
 
 def _fingerprint(rows: np.ndarray, probes: np.ndarray) -> tuple:

@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import functools
 import time
+from collections import OrderedDict
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 
@@ -120,6 +121,32 @@ class LoopSettings:
             raise ValueError(f"unknown filter placement {self.filter!r}")
 
 
+_FRAMES: OrderedDict = OrderedDict()
+#: Frames kept by :func:`cached_frame` (most recently used): a schedule needs ~30 per pair.
+FRAME_CACHE_ENTRIES = 512
+
+
+def cached_frame(evals: np.ndarray, n_scales: int) -> np.ndarray:
+    """``meyer_frame(evals, n_scales, evals[-1])``, read-only, cached by the exact eigenvalues.
+
+    A re-match after a landmark edit builds new :class:`WaveletBases` on the same spectra and asked
+    for the same ~30 frames again (9 ms of a 5k edit). The key is the eigenvalues' bytes, so a
+    frame is reused only for bit-identical input and cannot go stale.
+    """
+    ev = np.ascontiguousarray(evals, dtype=np.float64)
+    key = (ev.tobytes(), int(n_scales))
+    frame = _FRAMES.get(key)
+    if frame is None:
+        frame = meyer_frame(ev, n_scales, float(ev[-1]))
+        frame.flags.writeable = False  # shared between runs
+        _FRAMES[key] = frame
+        while len(_FRAMES) > FRAME_CACHE_ENTRIES:
+            _FRAMES.popitem(last=False)
+    else:
+        _FRAMES.move_to_end(key)
+    return frame
+
+
 class WaveletBases:
     """Spectral data of a pair for the wavelet loop: bases (full or sampled), pseudo-inverses, frames."""
 
@@ -157,7 +184,7 @@ class WaveletBases:
         key = (which, k)
         if key not in self._frames:
             ev = (self.evals_M if which == "M" else self.evals_N)[:k]
-            self._frames[key] = meyer_frame(ev, self.n_scales, float(ev[-1]))
+            self._frames[key] = cached_frame(ev, self.n_scales)
         return self._frames[key]
 
     def mask(self, kN: int, kM: int) -> np.ndarray:

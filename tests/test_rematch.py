@@ -92,6 +92,60 @@ def test_an_edit_computes_only_the_new_landmarks_descriptor_columns(pair, monkey
     assert computed == [16, 16]
 
 
+def test_the_edit_independent_caches_change_no_map(monkeypatch):
+    # The same edits on one session, with the caches warm and with them bypassed (what each edit
+    # computed before they existed): bit-identical maps, in both stages.
+    from corrkit import descriptors, wavelet_loop
+    from corrkit.wavelets import meyer_frame
+
+    V, F = bumpy_torus(32, 14)
+    V2, F2, perm = permuted_copy(V, F, seed=6)
+    M, N = Shape(V, F), Shape(V2 * [1.0, 1.08, 0.95], F2)  # stretched: the two spectra differ
+    session = PairSession(M, N, init_params=INIT, refine_params=PARAMS, fast_params={"samples": 200}, threads=1)
+    session.prepare()
+    edits = [[3, 150], [3, 150, 77], [3, 150, 301], [3, 301]]
+    warm = [list(session.rematch(_landmarks(perm, rows), full=True)) for rows in edits]
+    monkeypatch.setattr(wavelet_loop, "cached_frame", lambda ev, n: meyer_frame(ev, n, float(ev[-1])))
+    monkeypatch.setattr(descriptors, "_global_kernels",
+                        lambda shape, kernels, ev, vecs, n, sub: kernels(ev, vecs, n)[:, ::sub])
+    monkeypatch.setattr(fmap, "_probes", fmap._probes.__wrapped__)
+    for rows, expected in zip(edits, warm, strict=True):
+        fresh = list(session.rematch(_landmarks(perm, rows), full=True))
+        for a, b in zip(expected, fresh, strict=True):
+            np.testing.assert_array_equal(a.p2p, b.p2p)
+            np.testing.assert_array_equal(a.C, b.C)
+            np.testing.assert_array_equal(a.init.C, b.init.C)
+
+
+def test_a_cached_frame_is_the_frame_of_exactly_its_eigenvalues():
+    from corrkit.wavelet_loop import cached_frame
+    from corrkit.wavelets import meyer_frame
+
+    a = np.array([0.0, 0.5, 1.0, 2.0])
+    b = np.array([0.0, 0.5, 1.0, 2.0 + 1e-9])  # same length, one ulp-scale change: its own frame
+    for ev in (a, b, a):
+        frame = cached_frame(ev, 5)
+        np.testing.assert_array_equal(frame, meyer_frame(ev, 5, float(ev[-1])))
+        assert not frame.flags.writeable
+    assert cached_frame(a, 5) is cached_frame(a.copy(), 5) and cached_frame(a, 4).shape == (4, 4)
+
+
+def test_the_cached_descriptor_columns_follow_a_new_eigenbasis():
+    from corrkit.descriptors import wks, wks_descriptor
+
+    V, F = bumpy_torus(16, 8)
+    shape = Shape(V, F)
+    evals, evecs = shape.eigenbasis(20)
+    first = wks_descriptor(shape, None, descriptor_k=20, n_descriptors=10, subsample=2)
+    np.testing.assert_array_equal(first, wks(evals, evecs, 10)[:, ::2])
+    assert wks_descriptor(shape, None, descriptor_k=20, n_descriptors=10, subsample=2) is not first  # a copy
+    # another eigenbasis with the same eigenvalues (here scaled vectors): recomputed, not the cached value
+    shape._eig = (evals.copy(), 2.0 * evecs)
+    again = wks_descriptor(shape, np.array([0]), descriptor_k=20, n_descriptors=10, subsample=2)
+    np.testing.assert_array_equal(again[:, :5], wks(evals, 2.0 * evecs, 10)[:, ::2])
+    assert not np.allclose(again[:, :5], first)
+
+
 def test_after_prepare_a_confidence_call_solves_no_target_row_and_gives_the_fresh_value():
     # prepare() solves the target's anchor rows and builds its smoother, so a confidence call only
     # solves the source's rows for the anchors' images; the values equal map_confidence on fresh
