@@ -12,9 +12,12 @@ set and yields a :class:`RematchResult` per stage:
 What is reused between edits (each cached per :class:`~corrkit.shape.Shape` object, so two
 sessions on the same shapes share it too):
 
-- the eigenbases (``Shape.eigenbasis``) and the descriptors' per-column operators of the initial
-  map (:func:`corrkit.fmap.cached_operators`: after an edit only the new landmarks' columns are
-  computed);
+- the eigenbases (``Shape.eigenbasis``), the landmark-free descriptor columns (WKS/HKS, cached
+  per shape by :mod:`corrkit.descriptors`) and the descriptors' per-column operators of the
+  initial map (:func:`corrkit.fmap.cached_operators`: after an edit only the new landmarks'
+  columns are computed);
+- the Meyer frames of the wavelet filter (:func:`corrkit.wavelet_loop.cached_frame`, keyed by the
+  exact eigenvalues);
 - the geodesic solvers and the rows of the landmarks (:func:`corrkit.constraints.landmark_distances`),
   which steer the refiners and give the landmark residuals;
 - the farthest-point samples (:func:`corrkit.refine.sample_vertices`);
