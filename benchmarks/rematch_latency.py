@@ -18,7 +18,8 @@ on the same session, so their ratio is fair on a loaded machine; the maps must b
 
 ``--ab-caches`` times every edit on two sessions (shapes loaded twice), alternating the order:
 ``before`` recomputes the work no edit changes as every edit did before it was cached (the
-landmark-free descriptor columns per shape, the Meyer frames, the fingerprint probes;
+landmark-free descriptor columns per shape, the Meyer frames, the fingerprint probes, the
+equality check before ``allclose`` of each descriptor block;
 :func:`bypassed_caches`), ``after`` reuses it. The maps must be identical. (The prepare and
 first-match figures printed are the last session's.)
 
@@ -103,20 +104,22 @@ def bypassed_caches(active: bool = True):
     """Inside: the work no landmark edit changes is recomputed, as before it was cached (``--ab-caches``).
 
     The landmark-free descriptor columns per shape, the Meyer frames and the fingerprint probes
-    are computed as the code did before those caches (the same functions, the same values).
+    are computed as the code did before those caches (the same functions, the same values), and
+    each descriptor block's global columns are compared by ``np.allclose`` alone.
     """
-    from corrkit import descriptors, fmap, wavelet_loop
+    from corrkit import descriptors, fmap, initial, wavelet_loop
     from corrkit.wavelets import meyer_frame
 
-    saved = (wavelet_loop.cached_frame, descriptors._global_kernels, fmap._probes)
+    saved = (wavelet_loop.cached_frame, descriptors._global_kernels, fmap._probes, initial._same_columns)
     if active:
         wavelet_loop.cached_frame = lambda ev, n: meyer_frame(ev, n, float(ev[-1]))
         descriptors._global_kernels = lambda shape, kernels, ev, vecs, n, sub: kernels(ev, vecs, n)[:, ::sub]
         fmap._probes = fmap._probes.__wrapped__
+        initial._same_columns = lambda cols, base: bool(np.allclose(cols, base))
     try:
         yield
     finally:
-        wavelet_loop.cached_frame, descriptors._global_kernels, fmap._probes = saved
+        wavelet_loop.cached_frame, descriptors._global_kernels, fmap._probes, initial._same_columns = saved
 
 
 def measure(size: int, edits: int, threads: int, both_large: bool, samples: int,

@@ -37,6 +37,16 @@ def shape_descriptors(shape, landmarks: np.ndarray | None, descriptor: str = "wk
 LANDMARK_BLOCK_VALUES = 1_000_000
 
 
+def _same_columns(cols: np.ndarray, base: np.ndarray) -> bool:
+    """Whether a block call's leading columns are the global ones (``np.allclose``).
+
+    Equal arrays first: they are the usual case (the global columns come from the same cache and
+    are normalised column by column), and the check costs a tenth of ``allclose``'s (14 ms per
+    block at 50k vertices, one block per landmark there).
+    """
+    return bool(np.array_equal(cols, base) or np.allclose(cols, base))
+
+
 def _descriptor_blocks(shape, landmarks: np.ndarray | None, descriptor: str, values: Mapping[str, Any],
                        per_block: int):
     """The columns of :func:`shape_descriptors` in order, in blocks of ``per_block`` landmarks.
@@ -54,7 +64,7 @@ def _descriptor_blocks(shape, landmarks: np.ndarray | None, descriptor: str, val
     for start in range(0, len(landmarks), per_block):
         block = landmarks[start:start + per_block]
         cols = shape_descriptors(shape, block, descriptor, values)
-        if cols.shape[1] != g + len(block) * energies or not np.allclose(cols[:, :g], base):
+        if cols.shape[1] != g + len(block) * energies or not _same_columns(cols[:, :g], base):
             yield shape_descriptors(shape, landmarks[start:], descriptor, values)[:, g:]
             return
         yield cols[:, g:]
