@@ -301,7 +301,15 @@ def geodesic_initial_map(source, target, landmarks: np.ndarray, partiality: Part
 
         raise ParameterError(f"unknown partial_hypotheses {hypotheses!r}",
                              fix=f"Choose one of {', '.join(HYPOTHESES)}.")
-    table, name = None, "anchors"
+
+    def ratio_of(land: np.ndarray) -> float:
+        """The area ratio of a part-to-full map: read off it (raised by the margin) or the given one."""
+        if not estimate_ratio:
+            return partiality.ratio
+        read = map_area_ratio(part, full, np.arange(part.n_vertices), land)
+        return float(min(read * (1.0 + RATIO_MARGIN), 1.0))
+
+    table, name, ratio = None, "anchors", None
     if kinds and len(lm_part) >= 2:
         from .partial_select import MapDistortion, choose_start, start_hypotheses
 
@@ -309,25 +317,24 @@ def geodesic_initial_map(source, target, landmarks: np.ndarray, partiality: Part
             kinds = HYPOTHESES["mirror"]  # no cheap refinement of a partial source: only the mirror's test
         found = start_hypotheses(part, full, lm_part, lm_full, int(anchors), kinds)
         scorer = MapDistortion(part, full, lm_part=lm_part, lm_full=lm_full)
-        scored = found
+        scored, ratios = found, None
         if hypotheses == "refined" and partiality.side == "target":
             from .partial_select import cheaply_refined
 
-            def ratio_of(land):
-                read = map_area_ratio(part, full, np.arange(part.n_vertices), land)
-                return min(read * (1.0 + RATIO_MARGIN), 1.0) if estimate_ratio else partiality.ratio
-
-            scored = [(h[0], cheaply_refined(source, target, h[1], lm, ratio_of(h[1]), k)) for h in found]
+            ratios = [ratio_of(h[1]) for h in found]
+            scored = [(h[0], cheaply_refined(source, target, h[1], lm, r, k))
+                      for h, r in zip(found, ratios, strict=True)]
         best, table = choose_start(scored, scorer)
         name, land, grown, X_P, X_F = found[best]
+        if ratios is not None:
+            ratio = ratios[best]  # read off the chosen start already
     else:
         X_P, X_F, a_P, _ = grown_anchors(part, full, lm_part, lm_full, rounds=int(anchors))
         land = nearest_neighbors(X_P, X_F)  # part vertex -> full vertex
         grown = int(len(a_P) - len(lm))
     measured = partiality.ratio
     if estimate_ratio:
-        read = map_area_ratio(part, full, np.arange(part.n_vertices), land)
-        partiality = Partiality(partiality.side, float(min(read * (1.0 + RATIO_MARGIN), 1.0)))
+        partiality = Partiality(partiality.side, ratio_of(land) if ratio is None else ratio)
     if partiality.side == "target":
         p2p = land
     else:
