@@ -22,6 +22,21 @@ from corrkit.datasets import load_dataset
 from corrkit.initial import descriptor_fmap
 from corrkit.threads import blas_threads, set_thread_budget
 
+
+def search_seconds_without(M, N, constant: str) -> float:
+    """Seconds of ``search=on`` with ``corrkit.hypotheses.<constant>`` set to 0 (that stage off)."""
+    import corrkit.hypotheses as hyp
+
+    saved = getattr(hyp, constant)
+    setattr(hyp, constant, 0.0)
+    try:
+        t = time.perf_counter()
+        descriptor_fmap(M, N, None, search="on")
+        return time.perf_counter() - t
+    finally:
+        setattr(hyp, constant, saved)
+
+
 ap = argparse.ArgumentParser()
 ap.add_argument("--pair", default="4,15")
 ap.add_argument("--repeats", type=int, default=5)
@@ -50,21 +65,9 @@ with blas_threads(1):
         cpu_on.append(time.process_time() - c)
         stages.append(init.info["search"]["timings"])
         if args.band:
-            import corrkit.hypotheses as hyp
-
-            tol, hyp.WKS_BAND_TOLERANCE = hyp.WKS_BAND_TOLERANCE, 0.0
-            t = time.perf_counter()
-            descriptor_fmap(M, N, None, search="on")
-            noband.append(time.perf_counter() - t)
-            hyp.WKS_BAND_TOLERANCE = tol
+            noband.append(search_seconds_without(M, N, "WKS_BAND_TOLERANCE"))
         if args.twist:
-            import corrkit.hypotheses as hyp
-
-            w, hyp.TWIST_WEIGHT = hyp.TWIST_WEIGHT, 0.0
-            t = time.perf_counter()
-            descriptor_fmap(M, N, None, search="on")
-            notwist.append(time.perf_counter() - t)
-            hyp.TWIST_WEIGHT = w
+            notwist.append(search_seconds_without(M, N, "TWIST_WEIGHT"))
 added = [b - a for a, b in zip(off, on, strict=True)]
 if noband:
     band_cost = [b - a for a, b in zip(noband, on, strict=True)]
