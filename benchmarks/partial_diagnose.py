@@ -33,7 +33,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import ifm_common as ic  # noqa: E402
-from partial_shapes import cut_target_pair  # noqa: E402
+from partial_shapes import cut_target_pair, kept_error  # noqa: E402
 
 VARIANTS = ("default", "oracle_C", "off_init", "lm5")
 
@@ -80,11 +80,7 @@ def run(variant: str, i: int, j: int, evaluator) -> dict:
 
     M, T, kept, inv_N, lm, gt, fraction = cut_target_pair(i, j)
     ok = gt >= 0
-    D = evaluator.distances(i)
-    scale = 1 / np.sqrt(M.area)
-
-    def error(p2p):
-        return float((D[gt[ok], p2p[ok]] * scale).mean())
+    error = kept_error(evaluator, i, M, gt)
 
     t = time.perf_counter()
     # the defaults before this study (the partial functional map fit, one refinement pass)

@@ -36,7 +36,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import ifm_common as ic  # noqa: E402
 import partial_shapes  # noqa: E402
-from partial_shapes import cut_target_pair  # noqa: E402
+from partial_shapes import cut_target_pair, kept_error  # noqa: E402
 
 
 def pair_data(i: int, j: int):
@@ -92,12 +92,7 @@ def run(variant: str, i: int, j: int, evaluator, refine: bool) -> dict:
     from corrkit.pipeline import refine as run_refiner
 
     M, T, lm, gt, fraction = pair_data(i, j)
-    ok = gt >= 0
-    D = evaluator.distances(i)
-    scale = 1 / np.sqrt(M.area)
-
-    def error(p2p):
-        return float((D[gt[ok], p2p[ok]] * scale).mean())
+    error = kept_error(evaluator, i, M, gt)
 
     t = time.perf_counter()
     land, lm_ifm = start_map(variant, M, T, lm)
