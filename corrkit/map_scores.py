@@ -327,6 +327,7 @@ def twist_score(pair, q: np.ndarray, percentile: float = 95.0) -> float:
     ang = rotation_angles(pair, q)
     return float(np.percentile(ang, percentile)) if len(ang) else 180.0
 
+
 def landmark_residuals(lm: LandmarkGeometry, q: np.ndarray) -> np.ndarray:
     """Per landmark ``(l,)``: how much the sampled map ``q`` changes the distances to the landmark.
 

@@ -111,6 +111,7 @@ def unit_normals(normals: np.ndarray) -> np.ndarray:
     N /= np.maximum(np.linalg.norm(N, axis=1, keepdims=True), 1e-300)
     return N
 
+
 def surface_neighbours(P: np.ndarray, normals: np.ndarray, k: int,
                        max_tilt: float | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The ``k`` nearest points of every point and which of them lie along the surface.
