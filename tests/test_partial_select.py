@@ -120,3 +120,19 @@ def test_the_default_start_scores_cheaply_refined_hypotheses_and_recovers_the_id
     assert table["mirror"]["orientation"] < 0 < table["anchors"]["orientation"]
     assert result.init.info["start"] == "landmark geodesics"  # the grown anchors
     assert D[kept, result.p2p].mean() < edge
+
+
+def test_an_unknown_partial_hypotheses_value_is_refused_with_the_choices(torus, two_landmark_cut):
+    """A direct library call with a wrong ``hypotheses`` names the value and the choices; through
+    the plugin the declaration refuses it first, naming the parameter."""
+    from corrkit.errors import ParameterError
+    from corrkit.partial import Partiality
+    from corrkit.partial_init import geodesic_initial_map
+    from corrkit.pipeline import initial_map
+
+    part, _, lm, _, _ = two_landmark_cut
+    with pytest.raises(ParameterError) as direct:
+        geodesic_initial_map(torus, part, lm, Partiality("target", 0.7), 20, hypotheses="mirrors")
+    assert "'mirrors'" in str(direct.value) and "Choose one of off, mirror, all, refined" in str(direct.value)
+    with pytest.raises(ParameterError, match="partial_hypotheses"):
+        initial_map(torus, part, lm, "fmap", {"partial_hypotheses": "mirrors"})
