@@ -204,18 +204,24 @@ def fit(method: str, settings: list[str], times: list[float], combos: list[list[
         Path(json_out).write_text(json.dumps(report, indent=1))
 
 
-#: The model before the commute-time signal (128 anchors, distortion + residual), for ``--previous`` and
-#: the cost comparison. (Until the commute signal: the model before the residual signal, 64 anchors,
+#: The model before the fold-over signal (128 anchors, distortion + residual + commute), for
+#: ``--previous`` and the cost comparison. (Until the fold signal: the model before the commute
+#: signal, ``(128, {"distortion": -2.223, "residual": -1.390}, -1.725)``, which the ``*_v2.json``
+#: results score; until the commute signal: the model before the residual signal, 64 anchors,
 #: ``(64, {"distortion": -2.778, "stretch": -0.596}, -1.785)``, which the ``*_previous.json`` results of
 #: that time score.)
-PREVIOUS = (128, {"distortion": -2.223, "residual": -1.390}, -1.725)
+PREVIOUS = (128, {"distortion": -1.661, "residual": -0.801, "commute": -1.185}, -2.175)
 
 
 def evaluate(set_name: str, method: str, settings: list[str], json_out: str | None, previous: bool = False) -> dict:
     """Score the product's :func:`corrkit.confidence.map_confidence` on the stored maps of ``set_name``.
 
-    ``previous``: score :data:`PREVIOUS` (the model before the commute-time signal) instead.
+    ``previous``: score :data:`PREVIOUS` (the model before the fold-over signal) instead. FAUST_r
+    sets are also scored over the ground-truth rows not flagged by ``benchmarks/faust_gt_check.py``
+    (``clean``; :mod:`gt_flags`).
     """
+    from gt_flags import clean_vertex_errors
+
     import corrkit.confidence as cf
 
     model = None
@@ -228,7 +234,7 @@ def evaluate(set_name: str, method: str, settings: list[str], json_out: str | No
 
     result = {"set": set_name, "method": method, "settings": {}}
     for setting in settings:
-        recs, per_pair = [], []
+        recs, per_pair, clean = [], [], []
         for spec in pair_set(set_name):
             name = _pair_name(spec)
             maps = load_maps(method, set_name, name, setting)
@@ -242,14 +248,18 @@ def evaluate(set_name: str, method: str, settings: list[str], json_out: str | No
             secs = time.perf_counter() - t
             verts, err = p.vertex_errors(maps["p2p"])
             recs.append((1 - conf[verts], err))
+            cverts, cerr = clean_vertex_errors(p, spec, maps["p2p"])
+            clean.append((1 - conf[cverts], cerr))
             per_pair.append({"pair": name, "mean_error": float(maps["mean_error"]), "seconds": secs,
                              "spearman": spearman(1 - conf[verts], err), "mean_confidence": float(conf.mean())})
             print(f"{set_name} {setting} {name}: error {1000 * float(maps['mean_error']):.1f} spearman "
                   f"{per_pair[-1]['spearman']:.3f} mean confidence {conf.mean():.3f} ({secs:.2f} s)", flush=True)
-        sc = scores(recs)
-        result["settings"][setting] = {**sc, "per_pair": per_pair}
+        sc, sc_clean = scores(recs), scores(clean)
+        result["settings"][setting] = {**sc, "clean": sc_clean, "per_pair": per_pair}
         print(f"{set_name} {setting}: spearman per pair {sc['spearman_pair']:.3f}, pooled {sc['spearman_pooled']:.3f}, "
-              f"AUROC {sc['auroc']:.3f} ({sc['pairs']} pairs, {100 * sc['bad_fraction']:.1f} % of vertices > 0.05)")
+              f"AUROC {sc['auroc']:.3f} ({sc['pairs']} pairs, {100 * sc['bad_fraction']:.1f} % of vertices > 0.05); "
+              f"without the flagged ground-truth rows: spearman per pair {sc_clean['spearman_pair']:.3f}, pooled "
+              f"{sc_clean['spearman_pooled']:.3f}, AUROC {sc_clean['auroc']:.3f}")
     if json_out:
         Path(json_out).write_text(json.dumps(result, indent=1))
     return result
@@ -391,7 +401,7 @@ def main(argv: list[str] | None = None) -> int:
     e = sub.add_parser("evaluate")
     e.add_argument("set")
     e.add_argument("--json")
-    e.add_argument("--previous", action="store_true", help="score the model before the commute-time signal")
+    e.add_argument("--previous", action="store_true", help="score the model before the fold-over signal")
     c = sub.add_parser("cost")
     c.add_argument("set")
     c.add_argument("--pairs", type=int, default=10)

@@ -23,6 +23,11 @@ grows where the map is wrong:
   phi_k(a))^2 / lambda_k|^(1/2)``, instead of the geodesic one. It sees only the coarse geometry
   (a smooth drift of the map that keeps the geodesics at the anchors' spacing still changes it)
   and costs no geodesic solve;
+- ``fold``: fold-over, the share of the image area of j's one-ring (its faces mapped vertex by vertex
+  onto the source) whose orientation disagrees with the source's normals there: 0 where the map
+  keeps the orientation, 1 where it mirrors it (an arm mapped onto the other arm, a body turned
+  inside out). It enters the model as ``max(0, smoothed fold - FOLD_THRESHOLD)``: a region most of
+  whose image is flipped, not the flips a vertex-to-vertex map makes anywhere at its resolution;
 - ``stretch``: local metric distortion, ``log max(1, max_e |p2p(e)|_M / |e|_N)`` over the target
   edges e at j (a tear in the map; 0 for an isometry);
 - ``cycle``: forward/backward disagreement, ``|x_j - x_q(p2p[j])|_N`` with ``q`` the backward map
@@ -37,8 +42,8 @@ all of it) and combines them by a logistic model, ``P(error <= 0.05 sqrt(area))`
 coefficients were fitted on FAUST_r training pairs (shapes 0-79) in the automatic setting
 (``benchmarks/confidence_study.py``, ``benchmarks/confidence_signals_study.py``,
 ``benchmarks/confidence_trust_study.py``, ``benchmarks/confidence_ensemble_study.py``;
-docs/correction.md). The model uses ``distortion``, ``residual`` and ``commute``; the other signals
-lost on training and stay for studies.
+``benchmarks/confidence_fold_study.py``; docs/correction.md). The model uses ``distortion``,
+``residual``, ``commute`` and ``fold``; the other signals lost on training and stay for studies.
 """
 
 from __future__ import annotations
@@ -50,7 +55,8 @@ from dataclasses import dataclass
 import numpy as np
 
 #: Signals of :func:`confidence_features`, in the order of :data:`MODEL`'s coefficients.
-FEATURES = ("distortion", "residual", "commute", "stretch", "cycle", "entropy", "spread", "descriptor", "instability")
+FEATURES = ("distortion", "residual", "commute", "fold", "stretch", "cycle", "entropy", "spread", "descriptor",
+            "instability")
 #: Anchors of the distortion signal (farthest-point samples of the target). 128 against 64 raised the
 #: training Spearman of the model from 0.487 to 0.498 (256: 0.499) at twice the geodesic solves.
 ANCHORS = 128
@@ -68,6 +74,9 @@ TRUST_MIN = 0.05
 #: each other; these are the middle of that plateau (docs/correction.md).
 COMMUTE_K = 30
 COMMUTE_OFFSET = 0.1
+#: The fold signal counts in the model only beyond this share of flipped image area, after smoothing
+#: (on the training pairs, leave-one-subject-out, 0.4-0.6 scored within 0.005 of each other).
+FOLD_THRESHOLD = 0.5
 _EPS = 1e-3  # features enter the model as log(EPS + f)
 
 
@@ -86,17 +95,19 @@ class ConfidenceModel:
         return 1.0 / (1.0 + np.exp(-np.clip(z, -50, 50)))
 
 
-#: The fitted model (see the module docstring): the ``fit distortion+residual+commute`` line of
-#: ``benchmarks/confidence_ensemble_study.py fit`` (the fit of ``benchmarks/confidence_study.py``).
-#: On the 24 training pairs (automatic setting, IFM maps), smoothing time 3e-3: Spearman 0.512 pooled
-#: over vertices (0.430 per pair), AUROC 0.836. The model before (distortion at 128 anchors and the
+#: The fitted model (see the module docstring): the ``+ fold beyond 0.5 (smoothed 0.003)`` line of
+#: ``benchmarks/confidence_fold_study.py fit`` (the fit of ``benchmarks/confidence_study.py``). On
+#: the 24 training pairs (automatic setting, IFM maps), smoothing time 3e-3: Spearman 0.532 pooled
+#: over vertices (0.453 per pair), AUROC 0.883; left out by subject 0.502 / 0.446 / 0.838. The model
+#: before it (distortion, residual, commute) scored 0.512 / 0.430 / 0.836 (left out by subject
+#: 0.488 / 0.425 / 0.785). The one before that (distortion at 128 anchors and the
 #: residual) scored 0.498 / 0.416 / 0.830, the one before that (distortion at 64 anchors and
 #: stretch) 0.448 / 0.366 / 0.810. Stretch, WKS flatness, edge length, ring distortion and density
 #: together added 0.01 to the two-signal model; the cycle, coupling and descriptor signals lowered
 #: it; disagreement with a second map (IFM*, ZoomOut), the spectral resolution at the match and the
 #: cost margin of the pointwise step added at most 0.003 (``benchmarks/confidence_signals_study.py``,
 #: ``benchmarks/confidence_ensemble_study.py``, docs/correction.md).
-MODEL = ConfidenceModel(-2.175, {"distortion": -1.661, "residual": -0.801, "commute": -1.185})
+MODEL = ConfidenceModel(-3.987, {"distortion": -0.932, "residual": -0.735, "commute": -0.866, "fold": -0.520})
 
 
 def _edges(faces: np.ndarray) -> np.ndarray:
@@ -116,6 +127,42 @@ def stretch_signal(source, target, p2p: np.ndarray) -> np.ndarray:
     np.maximum.at(out, E[:, 0], ratio)
     np.maximum.at(out, E[:, 1], ratio)
     return np.log(out)
+
+
+def orientation_sign(shape) -> float:
+    """``-1`` when the mesh's faces wind inwards (negative signed volume about its centroid), else ``+1``.
+
+    So two meshes wound in opposite senses still compare as one orientation; a mesh whose signed
+    volume is nearly 0 (an open patch) counts as wound as given.
+    """
+    V = shape.vertices - shape.vertices.mean(0)
+    F = shape.faces
+    volume = float(np.einsum("ij,ij->i", V[F[:, 0]], np.cross(V[F[:, 1]], V[F[:, 2]])).sum()) / 6.0
+    return -1.0 if volume < -1e-3 * shape.area ** 1.5 else 1.0
+
+
+def fold_signal(source, target, p2p: np.ndarray) -> np.ndarray:
+    """``(n,)`` in [0, 1]: the share of the image area of j's one-ring whose orientation is flipped on the source.
+
+    Each target face is mapped vertex by vertex (``p2p``) to a triangle of source points; its
+    normal is compared with the sum of the source's vertex normals at those points, with both
+    meshes' windings made outward (:func:`orientation_sign`). Per vertex: the flipped image area of
+    its faces over their whole image area (0 where every image is degenerate). Scale-invariant.
+    """
+    from .geometry import vertex_normals
+
+    F = target.faces
+    img = p2p[F]
+    Y = source.vertices[img]
+    normal = np.cross(Y[:, 1] - Y[:, 0], Y[:, 2] - Y[:, 0])
+    area = np.linalg.norm(normal, axis=1)
+    ref = vertex_normals(source.vertices, source.faces)[img].sum(1)
+    sign = orientation_sign(source) * orientation_sign(target)
+    flipped = sign * np.einsum("ij,ij->i", normal, ref) < 0
+    n = target.n_vertices
+    total = np.bincount(F.ravel(), np.repeat(area, 3), minlength=n)
+    bad = np.bincount(F.ravel(), np.repeat(area * flipped, 3), minlength=n)
+    return bad / np.maximum(total, 1e-300)
 
 
 def distortion_signal(source, target, p2p: np.ndarray, anchors: np.ndarray, offset: float = DISTORTION_OFFSET,
@@ -357,6 +404,8 @@ def confidence_features(source, target, p2p: np.ndarray, C: np.ndarray | None = 
         out["commute"] = commute_signal(source, target, p2p, anchors, pinned=pinned)
     if "residual" in which:
         out["residual"] = residual_signal(source, target, p2p, C)
+    if "fold" in which:
+        out["fold"] = fold_signal(source, target, p2p)
     if "stretch" in which:
         out["stretch"] = stretch_signal(source, target, p2p)
     if "cycle" in which:
@@ -378,6 +427,14 @@ def smooth_signals(target, features: dict[str, np.ndarray], time: float = SMOOTH
     stacked = _smoother(target, time * target.area / target.mean_edge_length ** 2)(
         np.stack([features[n] for n in names], axis=1))
     return {n: np.maximum(stacked[:, i], 0.0) for i, n in enumerate(names)}
+
+
+def model_inputs(target, features: dict[str, np.ndarray], time: float = SMOOTH_TIME) -> dict[str, np.ndarray]:
+    """The signals as the model takes them: :func:`smooth_signals`, then ``fold`` beyond :data:`FOLD_THRESHOLD`."""
+    out = smooth_signals(target, features, time)
+    if "fold" in out:
+        out["fold"] = np.maximum(out["fold"] - FOLD_THRESHOLD, 0.0)
+    return out
 
 
 _SMOOTHERS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
@@ -423,7 +480,7 @@ def map_confidence(source, target, p2p: np.ndarray, C: np.ndarray | None = None,
         history = [np.asarray(h)[stand_in] if np.shape(h) == p2p.shape else h for h in history]
         history = [np.where(np.asarray(h) < 0, p2p, h) for h in history]
     raw = confidence_features(source, target, p2p, C, landmarks, history, which=names)
-    conf = model(smooth_signals(target, raw))
+    conf = model(model_inputs(target, raw))
     if landmarks is not None and len(landmarks):
         conf[np.asarray(landmarks)[:, 1]] = 1.0
     conf[unmatched] = 0.0

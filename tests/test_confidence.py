@@ -12,7 +12,9 @@ from corrkit.confidence import (
     commute_signal,
     confidence_features,
     distortion_signal,
+    fold_signal,
     map_confidence,
+    model_inputs,
     residual_signal,
     stretch_signal,
 )
@@ -65,6 +67,7 @@ def test_an_exact_isometry_is_reliable_everywhere(pair):
     assert np.abs(feats["residual"]).max() < 1e-6  # the exact C predicts every match
     assert np.abs(feats["cycle"]).max() < 1e-9  # the backward map of the exact C inverts it
     assert np.abs(feats["commute"]).max() < 1e-5  # the same spectrum: commute-time distances are kept
+    assert feats["fold"].max() == 0.0  # every face keeps its orientation
     conf = map_confidence(M, N, perm, C)
     assert conf.min() > 0.9
 
@@ -107,6 +110,46 @@ def test_the_commute_signal_finds_the_misplaced_region_and_trusts_only_right_anc
     # scale-invariant, even with different scales on the two shapes
     M2, N2, _ = _pair(scale_M=0.2, scale_N=3.0)
     np.testing.assert_allclose(commute_signal(M2, N2, p2p, anchors), sig, atol=1e-6)
+
+
+def _reflected(perm):
+    """The exact map composed with the torus's reflection v -> -v (z -> -z): orientation-reversing everywhere."""
+    a, b = np.divmod(np.arange(N_MAJOR * N_MINOR), N_MINOR)
+    return (a * N_MINOR + (-b) % N_MINOR)[perm]
+
+
+def test_the_fold_signal_finds_a_mirrored_map_whatever_the_windings(pair):
+    M, N, perm = pair
+    mirrored = _reflected(perm)
+    assert fold_signal(M, N, perm).max() == 0.0
+    assert fold_signal(M, N, mirrored).min() > 0.99  # every image triangle is flipped
+    # the target wound the other way round (inward normals): the same meshes, the same answer
+    N_in = Shape(N.vertices, N.faces[:, ::-1])
+    assert fold_signal(M, N_in, perm).max() == 0.0
+    assert fold_signal(M, N_in, mirrored).min() > 0.99
+    # a map that is an exact isometry but mirrored still scores below the exact map (the other
+    # signals see nothing, and the model adds up log-signals, so it cannot go low)
+    assert map_confidence(M, N, mirrored).mean() < map_confidence(M, N, perm).mean() - 0.03
+    M2, N2, _ = _pair(scale_M=0.2, scale_N=3.0)
+    np.testing.assert_allclose(fold_signal(M2, N2, mirrored), fold_signal(M, N, mirrored), atol=1e-12)
+
+
+def test_a_planted_mirrored_region_gets_low_confidence_through_the_fold_signal(pair):
+    M, N, perm = pair
+    inv = np.argsort(perm)
+    centre = 20 * N_MINOR  # on the reflection's fixed circle v = 0: the disc is mirrored onto itself
+    disc = np.flatnonzero(landmark_distances(M, [centre])[0] / np.sqrt(M.area) < 0.25)
+    p2p, wrong = perm.copy(), inv[disc]
+    p2p[wrong] = _reflected(perm)[wrong]
+    far = landmark_distances(N, [inv[centre]])[0] / np.sqrt(N.area) > 0.45
+    fold = fold_signal(M, N, p2p)
+    assert fold[wrong].mean() > 0.9 and fold[far].max() == 0.0
+    conf = map_confidence(M, N, p2p)
+    assert conf[wrong].mean() < 0.4 and conf[far].mean() > 0.9
+    # the same map with its fold signal taken away: the other signals alone leave the disc far more reliable
+    inputs = model_inputs(N, confidence_features(M, N, p2p, which=tuple(MODEL.coefficients)))
+    inputs["fold"][:] = 0.0
+    assert MODEL(inputs)[wrong].mean() > conf[wrong].mean() + 0.3
 
 
 def test_the_commute_embedding_gives_the_effective_resistance_with_the_full_spectrum():
