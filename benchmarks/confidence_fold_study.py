@@ -285,6 +285,9 @@ def fit_all(json_out: str | None) -> None:
     runs += [("product signals, fitted on clean rows", base, "plain", True)]
     runs += [(f"+ fold beyond {tau:g} (smoothed {t:g})", base + [f"fold>{tau:g}@{t:g}"], "plain", False)
              for t in FOLD_TIMES for tau in FOLD_TAUS]
+    fold = "fold>0.5@0.003"  # the chosen form (the middle of the plateau above), then with the others
+    runs += [(f"+ fold beyond 0.5, + {n}", base + [fold, n], "plain", False) for n in NEW if n != "fold"]
+    runs += [("+ fold beyond 0.5, fitted on clean rows", base + [fold], "plain", True)]
     runs = [(*r, "log:0.002") for r in runs]
     runs += [(f"product signals, regression target {t}", base, "plain", False, t)
              for t in ("log:0.0005", "log:0.005", "log:0.01", "log:0.02", "rank")]
@@ -325,20 +328,30 @@ def cost() -> None:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", ShapeWarning)
         big = Shape.load(remeshed(resolve_dataset("faust_r") / "tr_reg_081.off", 50000))
+    from corrkit.confidence import fold_signal, map_confidence
+
     for label, target, p2p in (("5k", small, maps["p2p"]),
                                ("50k", big, maps["p2p"][cKDTree(small.vertices).query(big.vertices)[1]])):
-        best = []
+        best, fold = [], []
         for _ in range(3):
             t = time.perf_counter()
             face_signals(source, target, p2p)
             best.append(time.perf_counter() - t)
+            t = time.perf_counter()
+            fold_signal(source, target, p2p)
+            fold.append(time.perf_counter() - t)
+        map_confidence(source, target, p2p)  # warm: solvers, anchor rows, smoother
+        t = time.perf_counter()
+        map_confidence(source, target, p2p)
+        whole = time.perf_counter() - t
         anchors = target_anchors(target)
         landmark_distances(target, anchors)  # cached in the product's distortion signal
         t = time.perf_counter()
-        dN = landmark_distances(target, anchors)
+        landmark_distances(target, anchors)
         gap = time.perf_counter() - t
-        print(f"{label} ({target.n_vertices} vertices): face signals {min(best):.3f} s (best of 3); gap signal's "
-              f"rows (cached) {gap:.3f} s, {dN.shape}", flush=True)
+        print(f"{label} ({target.n_vertices} vertices): the product's fold signal {min(fold):.3f} s, all four face "
+              f"signals {min(best):.3f} s (best of 3); gap signal's rows (cached) {gap:.3f} s; a warm map_confidence "
+              f"call (the product, fold included) {whole:.3f} s", flush=True)
 
 
 def main(argv: list[str] | None = None) -> int:
