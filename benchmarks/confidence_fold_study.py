@@ -28,6 +28,7 @@ its held-out predictions are averaged), against all rows and against the unflagg
     python benchmarks/confidence_fold_study.py features          # caches the signals per pair
     python benchmarks/confidence_fold_study.py fit --json benchmarks/results/confidence_fold_train.json
     python benchmarks/confidence_fold_study.py cost
+    python benchmarks/confidence_fold_study.py suggest-check --stride 2 --clicks 3
 """
 
 from __future__ import annotations
@@ -354,11 +355,38 @@ def cost() -> None:
               f"call (the product, fold included) {whole:.3f} s", flush=True)
 
 
+def suggest_check(out: Path, stride: int, clicks: int) -> None:
+    """Suggested clicks on training pairs with the product's confidence and with the model before the fold signal.
+
+    ``benchmarks/simulated_user.py``'s suggested placement (fast stage, no ground truth in the
+    choice) on every ``stride``-th training pair, once with :data:`corrkit.confidence.MODEL` and once
+    with ``confidence_study.PREVIOUS`` (records labelled ``fold`` and ``before_fold`` in ``out``).
+    """
+    import simulated_user as su
+    from confidence_study import PREVIOUS
+
+    import corrkit.confidence as cf
+
+    product = cf.MODEL
+    for label, model in (("fold", product), ("before_fold", cf.ConfidenceModel(PREVIOUS[2], PREVIOUS[1]))):
+        cf.MODEL = model
+        su.run(["train"], out, ["suggested"], clicks, "fast", {}, 0, "init", label, None, stride=stride)
+    cf.MODEL = product
+    for label in ("fold", "before_fold"):
+        table = su.summary(su.load_records(out, label))["train"]["suggested"]
+        print(f"{label}: mean error after 0..{clicks} suggested clicks "
+              + " ".join(f"{v:.1f}" for v in table["mean"]) + f" ({table['pairs']} pairs; median "
+              + " ".join(f"{v:.1f}" for v in table["median"]) + ")", flush=True)
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("command", choices=["features", "fit", "cost"])
+    ap.add_argument("command", choices=["features", "fit", "cost", "suggest-check"])
     ap.add_argument("set", nargs="?", default="train")
     ap.add_argument("--json")
+    ap.add_argument("--out", type=Path, default=Path("benchmarks/results/confidence_fold_suggest_train.jsonl"))
+    ap.add_argument("--stride", type=int, default=2)
+    ap.add_argument("--clicks", type=int, default=3)
     args = ap.parse_args(argv)
     from corrkit.threads import set_thread_budget
 
@@ -367,6 +395,8 @@ def main(argv: list[str] | None = None) -> int:
         compute()
     elif args.command == "fit":
         fit_all(args.json)
+    elif args.command == "suggest-check":
+        suggest_check(args.out, args.stride, args.clicks)
     else:
         cost()
     return 0
