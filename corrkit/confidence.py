@@ -148,6 +148,8 @@ def fold_signal(source, target, p2p: np.ndarray) -> np.ndarray:
     normal is compared with the sum of the source's vertex normals at those points, with both
     meshes' windings made outward (:func:`orientation_sign`). Per vertex: the flipped image area of
     its faces over their whole image area (0 where every image is degenerate). Scale-invariant.
+    Silent (0 everywhere) when either shape is a point cloud: no faces to map, or no face normals
+    to compare with.
     """
     from .geometry import vertex_normals
 
