@@ -93,6 +93,33 @@ def face_signals(source, target, p2p: np.ndarray) -> dict[str, np.ndarray]:
             "collapse": ring(aN * collapse_f) / np.maximum(ringN, 1e-30)}
 
 
+def knn_fold_signal(source, target, p2p: np.ndarray, k: int = 16) -> np.ndarray:
+    """1 where the least-squares tangent Jacobian over j's ``k`` nearest target neighbours reverses orientation, else 0.
+
+    A coarser-scale fold-over than the product's one-ring test: the neighbours' offsets in j's
+    tangent plane against their images' offsets in the source's tangent plane at ``p2p[j]``; the
+    sign of ``det(B^T A)`` is the orientation of the fitted linear map. Windings as in
+    :func:`corrkit.confidence.fold_signal`.
+    """
+    from scipy.spatial import cKDTree
+
+    from corrkit.confidence import orientation_sign
+    from corrkit.geometry import tangent_frames, vertex_normals
+
+    XN, XM = target.vertices, source.vertices
+    nN = vertex_normals(XN, target.faces) * orientation_sign(target)
+    nM = vertex_normals(XM, source.faces)[p2p] * orientation_sign(source)
+    t1N, t2N = tangent_frames(nN)
+    t1M, t2M = tangent_frames(nM)
+    idx = cKDTree(XN).query(XN, k + 1)[1][:, 1:]
+    dN = XN[idx] - XN[:, None]
+    dM = XM[p2p[idx]] - XM[p2p][:, None]
+    A = np.stack([np.einsum("nkc,nc->nk", dN, t1N), np.einsum("nkc,nc->nk", dN, t2N)], 2)
+    B = np.stack([np.einsum("nkc,nc->nk", dM, t1M), np.einsum("nkc,nc->nk", dM, t2M)], 2)
+    BA = np.einsum("nki,nkj->nij", B, A)
+    return (np.linalg.det(BA) < 0).astype(float)
+
+
 def gap_signal(target, anchors: np.ndarray, rel: np.ndarray, pinned=None) -> np.ndarray:
     """Geodesic distance (sqrt(area)) from each target vertex to its nearest trusted anchor; ``rel (a, n)``."""
     from corrkit.confidence import TRUST_FACTOR, TRUST_MIN
@@ -171,7 +198,9 @@ def load_all() -> list[dict]:
             continue
         with np.load(path) as d:
             raw = {k: d[k] for k in d.files}
-        T = load_pair(spec).target
+        pair = load_pair(spec)
+        S, T = pair.source, pair.target
+        maps = load_maps("ifm", "train", name, "auto")
         names = list(BASE + NEW)
         sm = smooth_signals(T, {k: raw[k] for k in names})
         lo = smooth_signals(T, {k: raw[k] for k in BASE}, 1e-3)
@@ -186,6 +215,10 @@ def load_all() -> list[dict]:
             ea = np.maximum(_edge_aware(T, stack, guide, kappa, 3e-3), 0.0)
             for i, k in enumerate(BASE):
                 sm[f"{k}@edge{kappa:g}"] = ea[:, i]
+        knn = smooth_signals(T, {"k": knn_fold_signal(S, T, maps["p2p"])})["k"]
+        sm["knnfold"] = knn
+        for tau in (0.3, 0.5, 0.7):
+            sm[f"knnfold>{tau:g}"] = np.maximum(knn - tau, 0.0)
         for t in FOLD_TIMES:
             coarse = smooth_signals(T, {"fold": raw["fold"]}, t)["fold"]
             for tau in FOLD_TAUS:
@@ -289,6 +322,10 @@ def fit_all(json_out: str | None) -> None:
     fold = "fold>0.5@0.003"  # the chosen form (the middle of the plateau above), then with the others
     runs += [(f"+ fold beyond 0.5, + {n}", base + [fold, n], "plain", False) for n in NEW if n != "fold"]
     runs += [("+ fold beyond 0.5, fitted on clean rows", base + [fold], "plain", True)]
+    runs += [(f"+ 16-neighbour fold{label}", base + [f"knnfold{key}"], "plain", False)
+             for label, key in (("", ""), (" beyond 0.3", ">0.3"), (" beyond 0.5", ">0.5"), (" beyond 0.7", ">0.7"))]
+    runs += [(f"the model + 16-neighbour fold beyond {tau:g}", base + [fold, f"knnfold>{tau:g}"], "plain", False)
+             for tau in (0.3, 0.5, 0.7)]
     runs = [(*r, "log:0.002") for r in runs]
     runs += [(f"product signals, regression target {t}", base, "plain", False, t)
              for t in ("log:0.0005", "log:0.005", "log:0.01", "log:0.02", "rank")]
