@@ -9,9 +9,13 @@ signals (distortion, residual, commute). This study, on the 24 training pairs of
   in sqrt(area) units): ``area``, ``|log|`` of the one-ring's image area over its area (many-to-one
   and tears, at the resolution of a face rather than of a source vertex); ``fold``, the image area
   of the one-ring whose orientation disagrees with the source's vertex normals there, over the
-  whole image area (a fold-over; a mirrored map flips every face); ``aniso``, the mean
+  whole image area (a fold-over; a mirrored map flips every face), raw and beyond the thresholds
+  :data:`FOLD_TAUS` after smoothing at :data:`FOLD_TIMES` (the winner, beyond 0.5 at 3e-3, is the
+  product's ``fold`` term: :func:`corrkit.confidence.fold_signal`, ``FOLD_THRESHOLD``); ``aniso``, the mean
   ``log((s1 + 0.05) / (s2 + 0.05))`` of the Jacobian's singular values (angle distortion);
   ``collapse``, the share of one-ring faces whose image repeats a vertex;
+- ``knnfold``: a coarser fold-over, 1 where the least-squares tangent Jacobian over j's 16 nearest
+  neighbours reverses orientation (taken beyond 0.3, 0.5, 0.7 after smoothing, like the product's);
 - ``gap``: the geodesic distance from j to its nearest *trusted* anchor of the distortion signal
   (errors grow away from the anchors the map keeps);
 - per-pair normalisation of the model's log signals (``centred``: minus the pair's median, with the
