@@ -52,6 +52,9 @@ AXIS_TITLES = {
     "smoothness": "Dirichlet energy (1 = isometric), lower is smoother",
     "energy_per_k": "refiner energy / k_N (compare runs at equal k)",
 }
+#: Metrics whose curves rise as the map improves: their legend sits bottom right, out of the way of
+#: the curve's end (which the other metrics' falling curves reach there instead).
+RISING_METRICS = ("confidence", "coverage")
 #: Metrics in [0, 1], and the smallest y-span the plot shows them with.
 FRACTIONS, FRACTION_MIN_SPAN = ("confidence", "coverage"), 0.05
 #: Metrics whose values a refiner on samples computes on the samples only (a series of their own).
@@ -86,7 +89,7 @@ class PlotPanel(QWidget):
         self.runs: dict[int, dict[str, Any]] = {}
         self.current: int | None = None
         self.has_gt = False
-        self.metric = "auto"
+        self.metric_key = "auto"
         self.x_key = "k"
         lay = QVBoxLayout(self)
         lay.setContentsMargins(2, 2, 2, 2)
@@ -116,7 +119,9 @@ class PlotPanel(QWidget):
         self.plot.showGrid(x=True, y=True, alpha=0.25)
         for name in ("left", "bottom"):
             self.plot.getAxis(name).enableAutoSIPrefix(False)  # plain numbers, never "850 (x0.001)"
-        self.legend = self.plot.addLegend(offset=(-8, 8), labelTextSize="8pt")
+        # A light box keeps the legend readable where a curve passes under it.
+        legend_box = {"labelTextSize": "8pt", "brush": pg.mkBrush(255, 255, 255, 200), "pen": pg.mkPen(200, 200, 200)}
+        self.legend = self.plot.addLegend(offset=(-8, 8), **legend_box)
         self.cqc = pg.PlotWidget()
         self.cqc.showGrid(x=True, y=True, alpha=0.25)
         for name in ("left", "bottom"):
@@ -124,7 +129,7 @@ class PlotPanel(QWidget):
         self.cqc.setLabel("bottom", "geodesic error threshold (√area)")
         self.cqc.setLabel("left", "fraction of points below it")
         self.cqc.setYRange(0, 1.0)
-        self.cqc_legend = self.cqc.addLegend(offset=(-8, -8), labelTextSize="8pt")
+        self.cqc_legend = self.cqc.addLegend(offset=(-8, -8), **legend_box)
         self.tabs.addTab(self.plot, "Live")
         self.tabs.addTab(self.cqc, "CQC")
         self.tabs.setTabEnabled(1, False)
@@ -140,8 +145,8 @@ class PlotPanel(QWidget):
     @property
     def shown_metric(self) -> str:
         """The metric key plotted now (``auto`` resolved)."""
-        if self.metric != "auto":
-            return self.metric
+        if self.metric_key != "auto":
+            return self.metric_key
         if self.has_gt:
             return "mean_error"
         rows = [r for run in self.runs.values() for r in run["rows"]]
@@ -154,7 +159,7 @@ class PlotPanel(QWidget):
 
     def set_metric(self, key: str) -> None:
         """Plot ``key`` (one of :data:`METRICS`)."""
-        self.metric = key
+        self.metric_key = key
         i = self.metric_box.findData(key)
         if i >= 0 and i != self.metric_box.currentIndex():
             self.metric_box.setCurrentIndex(i)
@@ -171,6 +176,8 @@ class PlotPanel(QWidget):
     def _update_axes(self) -> None:
         self.plot.setLabel("bottom", "basis size k" if self.x_key == "k" else "iteration")
         self.plot.setLabel("left", AXIS_TITLES[self.shown_metric])
+        corner = (1, 1) if self.shown_metric in RISING_METRICS else (1, 0)
+        self.legend.anchor(itemPos=corner, parentPos=corner, offset=(-8, -8 if corner[1] else 8))
 
     # --- runs ----------------------------------------------------------------------------------
     def _pen(self, run_id: int, current: bool):
@@ -205,7 +212,7 @@ class PlotPanel(QWidget):
             self.begin_run(run_id, str(row.get("label", "")))
         r = self.runs[run_id]
         r["rows"].append(dict(row))
-        self._redraw_all() if self.metric == "auto" else self._redraw(run_id)
+        self._redraw_all() if self.metric_key == "auto" else self._redraw(run_id)
         key = self.shown_metric
         value = metric_value(row, key)
         shown = f"{value:.4g}" if math.isfinite(value) else "n/a"
