@@ -129,7 +129,9 @@ def run_pair(variant: str, i: int, j: int, shapes: Shapes, evaluator, refiner: s
 
     return {
         "variant": variant, "source": i, "target": j, "refiner": refiner,
-        "given_normal_dot": pointcloud.GIVEN_NORMAL_AGREEMENT, "mean": float(err.mean()),
+        "given_normal_dot": pointcloud.GIVEN_NORMAL_AGREEMENT,
+        "estimated_normal_dot": pointcloud.ESTIMATED_NORMAL_AGREEMENT,
+        "normal_orientation": pointcloud.NORMAL_ORIENTATION, "mean": float(err.mean()),
         "median": float(np.median(err)), "n_source": S.n_vertices, "n_target": T.n_vertices,
         "eigenbasis_s": [eig_M, eig_N], "laplacian_s": [lap_M, lap_N],
         "initial_map_s": result.timings["initial_map"], "refinement_s": result.timings["refinement"],
@@ -151,6 +153,10 @@ def main(argv=None) -> None:
     ap.add_argument("--refiner", default="ifm")
     ap.add_argument("--given-normal-dot", default=None,
                     help="corrkit.pointcloud.GIVEN_NORMAL_AGREEMENT for this run ('none': no filter)")
+    ap.add_argument("--estimated-normal-dot", default=None,
+                    help="corrkit.pointcloud.ESTIMATED_NORMAL_AGREEMENT for this run ('none': no filter)")
+    ap.add_argument("--orientation", default=None, choices=("global", "outside"),
+                    help="corrkit.pointcloud.NORMAL_ORIENTATION for this run (estimated normals' signs)")
     ap.add_argument("--out", required=True)
     args = ap.parse_args(argv)
     from corrkit.pipeline import eigenpairs_needed
@@ -162,6 +168,13 @@ def main(argv=None) -> None:
         from corrkit import pointcloud
 
         pointcloud.GIVEN_NORMAL_AGREEMENT = None if args.given_normal_dot == "none" else float(args.given_normal_dot)
+    from corrkit import pointcloud
+
+    if args.estimated_normal_dot is not None:
+        pointcloud.ESTIMATED_NORMAL_AGREEMENT = (None if args.estimated_normal_dot == "none"
+                                                 else float(args.estimated_normal_dot))
+    if args.orientation is not None:
+        pointcloud.NORMAL_ORIENTATION = args.orientation
     reg = registry()
     ispec, rspec = reg.get("initialiser", "fmap"), reg.get("refiner", args.refiner)
     k = eigenpairs_needed(ispec, ispec.resolve({}), rspec, rspec.resolve({}))

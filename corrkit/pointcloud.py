@@ -50,6 +50,14 @@ CLOSED_FRACTION = 0.5
 #: two parts that touch face each other, so their normals are opposite. ``None``: no such filter.
 #: Estimated normals never use it (their signs flip where parts touch; docs/point_clouds.md).
 GIVEN_NORMAL_AGREEMENT: float | None = 0.0
+#: How :func:`estimate_normals` settles the signs on a closed surface: ``global`` (the outside
+#: vote, then :func:`corrkit.orientation.orient_globally`: visibility votes and the winding-number
+#: dipole consistency) or ``outside`` (the outside vote alone, before). Chosen on FAUST_r training
+#: shapes (docs/point_clouds.md, "Globally consistent orientation").
+NORMAL_ORIENTATION = "global"
+#: The normal-agreement filter (as :data:`GIVEN_NORMAL_AGREEMENT`) for *estimated* normals;
+#: ``None``: none.
+ESTIMATED_NORMAL_AGREEMENT: float | None = None
 #: Given normals count as oriented unless more than this fraction of the points that the outside
 #: vote decides (:func:`exterior_votes`) face the other way from the rest (random signs: about
 #: half). Open surfaces, where the vote decides under a tenth of the points, always count.
@@ -198,7 +206,8 @@ def shape_point_cloud_laplacian(P: np.ndarray, normals: np.ndarray,
     (with the normal-agreement filter :data:`GIVEN_NORMAL_AGREEMENT` when ``given_normals``: the
     normals came with the cloud), else the package's :func:`point_cloud_laplacian`."""
     if POINT_CLOUD_CONSTRUCTION == "surface":
-        return surface_point_cloud_laplacian(P, normals, min_dot=GIVEN_NORMAL_AGREEMENT if given_normals else None)
+        return surface_point_cloud_laplacian(
+            P, normals, min_dot=GIVEN_NORMAL_AGREEMENT if given_normals else ESTIMATED_NORMAL_AGREEMENT)
     return point_cloud_laplacian(P)
 
 
@@ -207,7 +216,9 @@ def point_cloud_laplacian_tag(given_normals: np.ndarray | None = None) -> str:
     normals that came with the cloud (they set its tangent planes)."""
     if POINT_CLOUD_CONSTRUCTION != "surface":
         return f"robust-pc{POINT_CLOUD_NEIGHBORS}"
-    tag = f"robust-pc{POINT_CLOUD_NEIGHBORS}-tilt{MAX_TILT:g}-outside"
+    tag = f"robust-pc{POINT_CLOUD_NEIGHBORS}-tilt{MAX_TILT:g}-{NORMAL_ORIENTATION}"
+    if given_normals is None and ESTIMATED_NORMAL_AGREEMENT is not None:
+        tag += f"-agree{ESTIMATED_NORMAL_AGREEMENT}"
     if given_normals is not None:
         import hashlib
 
@@ -299,7 +310,12 @@ def estimate_normals(P: np.ndarray, k: int = 12) -> np.ndarray:
             break
         vote[undecided] = new[undecided]
     vote[vote == 0] = 1.0  # no closed surface around them: the tree's sign stays
-    return N * vote[:, None]
+    N = N * vote[:, None]
+    if NORMAL_ORIENTATION == "global":  # where parts touch, the local signs above still flip
+        from .orientation import orient_globally
+
+        N = orient_globally(P, N)
+    return N
 
 
 def exterior_votes(P: np.ndarray, normals: np.ndarray, reach: tuple[float, ...] = (3.0, 4.0)) -> np.ndarray:
