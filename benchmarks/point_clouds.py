@@ -112,14 +112,15 @@ def landmarks_for(i: int, j: int, orig_M: np.ndarray, orig_N: np.ndarray, S, T) 
     return np.stack([a, b], axis=1).astype(np.int64)
 
 
-def run_pair(variant: str, i: int, j: int, shapes: Shapes, evaluator, refiner: str, params: dict) -> dict:
+def run_pair(variant: str, i: int, j: int, shapes: Shapes, evaluator, refiner: str, params: dict,
+             init_params: dict | None = None) -> dict:
     from corrkit.pipeline import run_match
 
     S, orig_M, eig_M, lap_M = shapes.get(variant, i)
     T, orig_N, eig_N, lap_N = shapes.get(variant, j)
     lm = landmarks_for(i, j, orig_M, orig_N, S, T)
     t = time.perf_counter()
-    result = run_match(S, T, lm, "fmap", None, refiner, params, threads=1)
+    result = run_match(S, T, lm, "fmap", init_params, refiner, params, threads=1)
     total = time.perf_counter() - t
     truth = correspondence_lines(i, j)[orig_N]  # source original vertex of every target point
     ok = truth >= 0
@@ -131,7 +132,8 @@ def run_pair(variant: str, i: int, j: int, shapes: Shapes, evaluator, refiner: s
         "variant": variant, "source": i, "target": j, "refiner": refiner,
         "given_normal_dot": pointcloud.GIVEN_NORMAL_AGREEMENT,
         "estimated_normal_dot": pointcloud.ESTIMATED_NORMAL_AGREEMENT,
-        "normal_orientation": pointcloud.NORMAL_ORIENTATION, "mean": float(err.mean()),
+        "normal_orientation": pointcloud.NORMAL_ORIENTATION, "partial": params.get("partial", "auto"),
+        "mean": float(err.mean()),
         "median": float(np.median(err)), "n_source": S.n_vertices, "n_target": T.n_vertices,
         "eigenbasis_s": [eig_M, eig_N], "laplacian_s": [lap_M, lap_N],
         "initial_map_s": result.timings["initial_map"], "refinement_s": result.timings["refinement"],
@@ -157,6 +159,9 @@ def main(argv=None) -> None:
                     help="corrkit.pointcloud.ESTIMATED_NORMAL_AGREEMENT for this run ('none': no filter)")
     ap.add_argument("--orientation", default=None, choices=("global", "outside"),
                     help="corrkit.pointcloud.NORMAL_ORIENTATION for this run (estimated normals' signs)")
+    ap.add_argument("--partial", default=None, choices=("auto", "off"),
+                    help="'off': the initial map and the refiner treat every pair as complete (vertex "
+                         "clouds of closed shapes can be taken for parts by 'auto')")
     ap.add_argument("--out", required=True)
     args = ap.parse_args(argv)
     from corrkit.pipeline import eigenpairs_needed
@@ -196,7 +201,8 @@ def main(argv=None) -> None:
             if (variant, i, j) in done:
                 continue
             try:
-                rec = run_pair(variant, i, j, shapes, evaluator, args.refiner, {})
+                extra = {} if args.partial is None else {"partial": args.partial}
+                rec = run_pair(variant, i, j, shapes, evaluator, args.refiner, dict(extra), dict(extra))
             except Exception as exc:  # one pair's failure must not stop the study; it is recorded
                 rec = failure_record(variant, i, j, args.refiner, exc)
             with out.open("a") as fh:

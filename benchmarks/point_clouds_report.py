@@ -25,14 +25,23 @@ LABELS = {"mesh": "mesh, cotan Laplacian", "mesh_robust": "mesh, robust Laplacia
           "resampled_current": "resampled cloud (5k, σ = 0.5 %; surface neighbourhoods, outside vote)",
           "vertices_normals_nodot": "vertices with the meshes' normals given, tilt filter only",
           "vertices_normals_dot0": "vertices with the meshes' normals given, + normal agreement (dot ≥ 0; default)",
-          "vertices_normals_dot05": "vertices with the meshes' normals given, + normal agreement (dot ≥ 0.5)"}
+          "vertices_normals_dot05": "vertices with the meshes' normals given, + normal agreement (dot ≥ 0.5)",
+          "vertices_outside": "vertices, outside vote only (the signs before), partial=off",
+          "vertices_global": "vertices, globally oriented normals (visibility + dipole), tilt filter only, partial=off",
+          "vertices_global_dot0": "vertices, globally oriented normals + normal agreement (dot ≥ 0), partial=off"}
 #: Runs after the vectorised one rings (docs/point_clouds.md): file and the variant names they add.
 CURRENT_RUNS = {"test": {"point_clouds_test_current.jsonl": {"vertices": "vertices_current",
                                                               "resampled": "resampled_current"},
                          "point_clouds_test_normals_dot0.jsonl": {"vertices_normals": "vertices_normals_dot0"}},
                 "train": {"point_clouds_train_normals_nodot.jsonl": {"vertices_normals": "vertices_normals_nodot"},
                           "point_clouds_train_normals_dot0.jsonl": {"vertices_normals": "vertices_normals_dot0"},
-                          "point_clouds_train_normals_dot0.5.jsonl": {"vertices_normals": "vertices_normals_dot05"}}}
+                          "point_clouds_train_normals_dot0.5.jsonl": {"vertices_normals": "vertices_normals_dot05"},
+                          "point_clouds_train_outside.jsonl": {"vertices": "vertices_outside"},
+                          "point_clouds_train_global.jsonl": {"vertices": "vertices_global"},
+                          "point_clouds_train_global_dot0.jsonl": {"vertices": "vertices_global_dot0"}}}
+#: The globally oriented normals' test run (docs/point_clouds.md, "Globally consistent orientation").
+CURRENT_RUNS["test"]["point_clouds_test_global.jsonl"] = {"vertices": "vertices_global_default"}
+LABELS["vertices_global_default"] = "vertices as a point cloud (globally oriented normals; default)"
 #: Runs of the current point-cloud default (docs/point_clouds.md), kept apart from the earlier runs:
 #: their "vertices" rows become "vertices_surface".
 SURFACE_RUNS = {"test": "point_clouds_test_surface.jsonl", "train": "point_clouds_train_surface.jsonl"}
@@ -69,7 +78,8 @@ def clouds_table(rows: list[dict]) -> str:
              "/ 15.2 | pairs within 1.3x mesh | without shape 87 (/ mesh) | eigenbasis s per shape | "
              "Laplacian s per shape | match s per pair |", "|---|---|---|---|---|---|---|---|---|---|"]
     for name in ("mesh", "mesh_robust", "vertices", "vertices_surface", "resampled", "vertices_current",
-                 "resampled_current", "vertices_normals_nodot", "vertices_normals_dot0", "vertices_normals_dot05"):
+                 "resampled_current", "vertices_normals_nodot", "vertices_normals_dot0", "vertices_normals_dot05",
+                 "vertices_outside", "vertices_global", "vertices_global_dot0", "vertices_global_default"):
         if name not in v:
             continue
         d = [v[name][p] for p in sorted(common)]
@@ -176,6 +186,15 @@ def main() -> None:
     sys.stdout.write("## Given normals, agreement threshold (training pairs)\n\n"
                      + clouds_table(_current(train, "train", ("vertices_normals_dot0", "vertices_normals_dot05")))
                      + "\n")
+    surface = {w: [{**r, "variant": "vertices_surface"} for r in _rows(SURFACE_RUNS[w]) if r["variant"] == "vertices"]
+               for w in ("test", "train")}
+    sys.stdout.write("## Globally oriented normals (training pairs)\n\n"
+                     + clouds_table(_current(train, "train", ("vertices_outside", "vertices_global",
+                                                                     "vertices_global_dot0"))
+                                    + surface["train"]) + "\n")
+    sys.stdout.write("## Globally oriented normals (test pairs)\n\n"
+                     + clouds_table(_current(test, "test", ("vertices_global_default", "vertices_normals_dot0"))
+                                    + surface["test"]) + "\n")
     sys.stdout.write("## Cotan against robust\n\n" + laplacian_table({"training": train, "test": test}) + "\n")
     sys.stdout.write("## Partial shapes\n\n" + partial_tables(_rows("partial_test.jsonl"), test))
 

@@ -279,7 +279,10 @@ def estimate_normals(P: np.ndarray, k: int = 12) -> np.ndarray:
     along a minimum spanning tree of the neighbourhood graph weighted by ``1 - |n_i . n_j|`` (Hoppe
     et al. 1992), then each connected piece is turned outward (positive mean ``n . (p - centroid)``).
     Signs are propagated between surface neighbours (:func:`surface_neighbours`) wherever the
-    tree can. Returns ``(n, 3)``.
+    tree can. On a closed surface the outside (:func:`exterior_votes`) then decides the signs, and
+    with :data:`NORMAL_ORIENTATION` ``global`` (the default) visibility votes and the winding-number
+    consistency make them globally consistent (:func:`corrkit.orientation.orient_globally`).
+    Returns ``(n, 3)``.
     """
     P = np.asarray(P, dtype=np.float64)
     _, idx = knn(P, k)
