@@ -48,16 +48,18 @@ CLOSED_FRACTION = 0.5
 #: When a point cloud's normals come with it (from its file), neighbours whose normals differ by
 #: more than this (the smallest dot product kept) are not surface neighbours for the Laplacian:
 #: two parts that touch face each other, so their normals are opposite. ``None``: no such filter.
-#: Estimated normals never use it (their signs flip where parts touch; docs/point_clouds.md).
+#: Estimated normals use :data:`ESTIMATED_NORMAL_AGREEMENT` instead.
 GIVEN_NORMAL_AGREEMENT: float | None = 0.0
 #: How :func:`estimate_normals` settles the signs on a closed surface: ``global`` (the outside
 #: vote, then :func:`corrkit.orientation.orient_globally`: visibility votes and the winding-number
 #: dipole consistency) or ``outside`` (the outside vote alone, before). Chosen on FAUST_r training
 #: shapes (docs/point_clouds.md, "Globally consistent orientation").
 NORMAL_ORIENTATION = "global"
-#: The normal-agreement filter (as :data:`GIVEN_NORMAL_AGREEMENT`) for *estimated* normals;
-#: ``None``: none.
-ESTIMATED_NORMAL_AGREEMENT: float | None = None
+#: The normal-agreement filter (as :data:`GIVEN_NORMAL_AGREEMENT`) for *estimated* normals, once
+#: they are oriented globally (:data:`NORMAL_ORIENTATION`); ``None``: none. On 20 FAUST_r training
+#: pairs it took vertex clouds from 42.3 to 37.4 (docs/point_clouds.md); with the signs of the
+#: outside vote alone it cut the surface apart.
+ESTIMATED_NORMAL_AGREEMENT: float | None = 0.0
 #: Given normals count as oriented unless more than this fraction of the points that the outside
 #: vote decides (:func:`exterior_votes`) face the other way from the rest (random signs: about
 #: half). Open surfaces, where the vote decides under a tenth of the points, always count.

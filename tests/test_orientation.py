@@ -113,3 +113,22 @@ def test_an_open_sheet_keeps_one_orientation_in_both_modes(monkeypatch, mode):
     P = np.c_[x.ravel(), y.ravel(), 0.1 * np.sin(3 * x.ravel())]
     dots = pc.estimate_normals(P)[:, 2]
     assert (dots > 0.5).all() or (dots < -0.5).all()
+
+
+def test_the_default_laplacian_of_estimated_normals_parts_stacked_shapes(monkeypatch):
+    """With the globally oriented normals, the agreement filter (the default for estimated normals)
+    cuts the stiffness between two stacked parts to under 0.3 x that of the tilt filter alone
+    (measured 64 against 280); with the outside vote's signs it stays at 0.84 x (235), because the
+    flipped points at the contact agree with the part they face."""
+    P, _ = stacked_pancakes()
+    half = len(P) // 2
+    N = pc.estimate_normals(P)
+    assert pc.ESTIMATED_NORMAL_AGREEMENT == 0.0
+    W_tilt, _ = pc.surface_point_cloud_laplacian(P, N)
+    W, A = pc.shape_point_cloud_laplacian(P, N)
+    across = abs(W[:half, half:]).sum()
+    assert across < 0.3 * abs(W_tilt[:half, half:]).sum()
+    assert abs(A.diagonal()[:half].sum() - A.diagonal()[half:].sum()) < 0.02 * A.diagonal().sum()
+    monkeypatch.setattr(pc, "NORMAL_ORIENTATION", "outside")
+    W_out, _ = pc.shape_point_cloud_laplacian(P, pc.estimate_normals(P))
+    assert abs(W_out[:half, half:]).sum() > 2.0 * across
