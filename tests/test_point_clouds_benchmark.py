@@ -18,7 +18,7 @@ def run_script(argv: list[str]) -> None:
 def test_a_failing_pair_is_recorded_and_the_run_goes_on(tmp_path, monkeypatch, capsys):
     from corrkit.errors import DegenerateMapError
 
-    def run_pair(variant, i, j, shapes, evaluator, refiner, params):
+    def run_pair(variant, i, j, shapes, evaluator, refiner, params, init_params=None):
         if (i, j) == (80, 82):
             raise DegenerateMapError("the initial functional map (fmap) is degenerate: rank 1")
         return {"variant": variant, "source": i, "target": j, "refiner": refiner, "mean": float(j), "match_s": 0.5}
