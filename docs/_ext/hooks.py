@@ -27,7 +27,8 @@ MARKER = "<!-- corrkit:plugin-reference -->"
 GROUPS: dict[str, list[str]] = {
     "Shapes and meshes": ["shape", "meshio", "meshformats", "plyio", "polygons", "components", "geometry",
                           "samples", "derive"],
-    "Point clouds and partial shapes": ["pointio", "pointcloud", "partial", "partial_init", "partial_refine"],
+    "Point clouds and partial shapes": ["pointio", "pointcloud", "orientation", "partial", "partial_init",
+                                        "partial_refine"],
     "Spectral geometry": ["spectral", "descriptors", "wavelets"],
     "Maps": ["maps", "fmap", "initial", "hypotheses", "map_scores", "sinkhorn", "constraints"],
     "Refiners": ["refine", "ifm", "wavelet_loop", "smooth_steps"],
