@@ -48,8 +48,18 @@ CLOSED_FRACTION = 0.5
 #: When a point cloud's normals come with it (from its file), neighbours whose normals differ by
 #: more than this (the smallest dot product kept) are not surface neighbours for the Laplacian:
 #: two parts that touch face each other, so their normals are opposite. ``None``: no such filter.
-#: Estimated normals never use it (their signs flip where parts touch; docs/point_clouds.md).
+#: Estimated normals use :data:`ESTIMATED_NORMAL_AGREEMENT` instead.
 GIVEN_NORMAL_AGREEMENT: float | None = 0.0
+#: How :func:`estimate_normals` settles the signs on a closed surface: ``global`` (the outside
+#: vote, then :func:`corrkit.orientation.orient_globally`: visibility votes and the winding-number
+#: dipole consistency) or ``outside`` (the outside vote alone, before). Chosen on FAUST_r training
+#: shapes (docs/point_clouds.md, "Globally consistent orientation").
+NORMAL_ORIENTATION = "global"
+#: The normal-agreement filter (as :data:`GIVEN_NORMAL_AGREEMENT`) for *estimated* normals, once
+#: they are oriented globally (:data:`NORMAL_ORIENTATION`); ``None``: none. On 20 FAUST_r training
+#: pairs it took vertex clouds from 42.3 to 37.4 (docs/point_clouds.md); with the signs of the
+#: outside vote alone it cut the surface apart.
+ESTIMATED_NORMAL_AGREEMENT: float | None = 0.0
 #: Given normals count as oriented unless more than this fraction of the points that the outside
 #: vote decides (:func:`exterior_votes`) face the other way from the rest (random signs: about
 #: half). Open surfaces, where the vote decides under a tenth of the points, always count.
@@ -198,7 +208,8 @@ def shape_point_cloud_laplacian(P: np.ndarray, normals: np.ndarray,
     (with the normal-agreement filter :data:`GIVEN_NORMAL_AGREEMENT` when ``given_normals``: the
     normals came with the cloud), else the package's :func:`point_cloud_laplacian`."""
     if POINT_CLOUD_CONSTRUCTION == "surface":
-        return surface_point_cloud_laplacian(P, normals, min_dot=GIVEN_NORMAL_AGREEMENT if given_normals else None)
+        return surface_point_cloud_laplacian(
+            P, normals, min_dot=GIVEN_NORMAL_AGREEMENT if given_normals else ESTIMATED_NORMAL_AGREEMENT)
     return point_cloud_laplacian(P)
 
 
@@ -207,7 +218,9 @@ def point_cloud_laplacian_tag(given_normals: np.ndarray | None = None) -> str:
     normals that came with the cloud (they set its tangent planes)."""
     if POINT_CLOUD_CONSTRUCTION != "surface":
         return f"robust-pc{POINT_CLOUD_NEIGHBORS}"
-    tag = f"robust-pc{POINT_CLOUD_NEIGHBORS}-tilt{MAX_TILT:g}-outside"
+    tag = f"robust-pc{POINT_CLOUD_NEIGHBORS}-tilt{MAX_TILT:g}-{NORMAL_ORIENTATION}"
+    if given_normals is None and ESTIMATED_NORMAL_AGREEMENT is not None:
+        tag += f"-agree{ESTIMATED_NORMAL_AGREEMENT}"
     if given_normals is not None:
         import hashlib
 
@@ -268,7 +281,10 @@ def estimate_normals(P: np.ndarray, k: int = 12) -> np.ndarray:
     along a minimum spanning tree of the neighbourhood graph weighted by ``1 - |n_i . n_j|`` (Hoppe
     et al. 1992), then each connected piece is turned outward (positive mean ``n . (p - centroid)``).
     Signs are propagated between surface neighbours (:func:`surface_neighbours`) wherever the
-    tree can. Returns ``(n, 3)``.
+    tree can. On a closed surface the outside (:func:`exterior_votes`) then decides the signs, and
+    with :data:`NORMAL_ORIENTATION` ``global`` (the default) visibility votes and the winding-number
+    consistency make them globally consistent (:func:`corrkit.orientation.orient_globally`).
+    Returns ``(n, 3)``.
     """
     P = np.asarray(P, dtype=np.float64)
     _, idx = knn(P, k)
@@ -299,7 +315,12 @@ def estimate_normals(P: np.ndarray, k: int = 12) -> np.ndarray:
             break
         vote[undecided] = new[undecided]
     vote[vote == 0] = 1.0  # no closed surface around them: the tree's sign stays
-    return N * vote[:, None]
+    N = N * vote[:, None]
+    if NORMAL_ORIENTATION == "global":  # where parts touch, the local signs above still flip
+        from .orientation import orient_globally
+
+        N = orient_globally(P, N)
+    return N
 
 
 def exterior_votes(P: np.ndarray, normals: np.ndarray, reach: tuple[float, ...] = (3.0, 4.0)) -> np.ndarray:
