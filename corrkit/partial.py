@@ -15,7 +15,10 @@ How a user asks (the ``partial`` parameter of the ``fmap`` initialiser, ``ifm`` 
 ``off``; ``source`` / ``target`` (that shape is the part); ``auto`` (default) detects it
 (:func:`detect_partiality`): the smaller shape has under :data:`AUTO_AREA_RATIO` of the other's area
 *and* clearly more boundary, so two complete shapes of different sizes (closed, or with the same
-openings) are never taken for a part. ``partial_ratio`` overrides the measured area ratio (for
+openings) are never taken for a part. A pair with a point cloud is matched as complete unless the
+user names the part: a sampled surface's boundary cannot be told from its thin parts (closed FAUST_r
+vertex clouds show 400-530 boundary points, in clusters of about 100 at the hands, as many as a
+plane cut's boundary), so ``auto`` warns instead of guessing. ``partial_ratio`` overrides the measured area ratio (for
 shapes given in different units).
 
 The spectral data of a partial pair are used in one common scale, the full shape's unit area
@@ -34,16 +37,28 @@ PARTIAL_MODES = ("auto", "off", "source", "target")
 AUTO_AREA_RATIO = 0.9
 #: ... and its boundary is longer than the other's by this many sqrt(area(full)).
 AUTO_BOUNDARY = 0.15
+#: The smallest area ratio a part is matched with. Below it a part is too small for its functions
+#: to be read off the full shape's (and ``k / ratio`` eigenpairs would be thousands); a smaller
+#: measured or read-off ratio is raised to it.
+MIN_RATIO = 0.25
 #: Relative floor of the Sinkhorn marginal outside the part (marginals must stay positive).
 MARGINAL_FLOOR = 1e-3
 
 
 @dataclass(frozen=True)
 class Partiality:
-    """Which shape is the part (``side``: ``source`` or ``target``) and its area ratio ``ratio`` (< 1)."""
+    """Which shape is the part (``side``: ``source`` or ``target``) and its area ratio ``ratio``.
+
+    ``ratio`` is kept within ``[MIN_RATIO, 1]``.
+    """
 
     side: str
     ratio: float
+
+    def __post_init__(self) -> None:
+        # A ratio read off a poor start map can be tiny; the part's functions would then be read off
+        # thousands of the full shape's (a 5k cloud once asked ARPACK for 1,389 eigenpairs).
+        object.__setattr__(self, "ratio", float(min(max(self.ratio, MIN_RATIO), 1.0)))
 
     def full_size(self, k_part: int, available: int | None = None) -> int:
         """Basis size on the full shape matching ``k_part`` functions of the part: ``ceil(k_part / ratio)``."""
@@ -100,6 +115,16 @@ def detect_partiality(source, target, mode: str = "auto", ratio: float | None = 
     side = "source" if a_s < a_t else "target"
     measured = min(a_s, a_t) / max(a_s, a_t)
     if measured >= AUTO_AREA_RATIO and ratio is None:
+        return None
+    if source.is_point_cloud or target.is_point_cloud:
+        import warnings
+
+        from .errors import ShapeWarning
+
+        warnings.warn(ShapeWarning(
+            f"one shape has {100 * measured:.0f} % of the other's area, but with a point cloud a part cannot "
+            "be told from a smaller complete shape, so the pair is matched as complete; for a partial scan, "
+            "set partial=source or partial=target (--set init.partial=...)"), stacklevel=2)
         return None
     part, full = (source, target) if side == "source" else (target, source)
     extra = (boundary_length(part) - boundary_length(full)) / math.sqrt(max(full.area, 1e-300))

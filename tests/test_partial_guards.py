@@ -1,0 +1,59 @@
+"""Guards of partial matching: point-cloud pairs are not guessed to be partial, and tiny area ratios
+cannot ask for thousands of eigenpairs."""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pytest
+from meshes import bumpy_torus
+
+from corrkit.errors import ShapeWarning
+from corrkit.partial import MIN_RATIO, Partiality, detect_partiality
+from corrkit.shape import Shape
+
+
+@pytest.fixture(scope="module")
+def plane_cut():
+    """``(full mesh, its 70 % plane cut)`` of the bumpy torus."""
+    from corrkit.derive import cut_by_plane
+
+    V, F = bumpy_torus(40, 20)
+    Vc, Fc, _ = cut_by_plane(V, F, 0.7, seed=0)
+    return Shape(V, F, "full"), Shape(Vc, Fc, "part")
+
+
+def test_auto_still_detects_a_cut_mesh(plane_cut):
+    full, part = plane_cut
+    found = detect_partiality(full, part)
+    assert found is not None and found.side == "target" and 0.6 < found.ratio < 0.8
+
+
+def test_auto_matches_a_point_cloud_pair_as_complete_and_says_how_to_ask(plane_cut):
+    full, part = plane_cut
+    cloud = Shape(part.vertices, None, "part cloud")
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        assert detect_partiality(full, cloud) is None
+    messages = [str(w.message) for w in caught if issubclass(w.category, ShapeWarning)]
+    assert len(messages) == 1 and "partial=target" in messages[0] and "% of the other's area" in messages[0]
+    named = detect_partiality(full, cloud, mode="target")  # the user's word is taken
+    assert named is not None and named.side == "target" and 0.5 < named.ratio < 0.9
+
+
+def test_a_complete_pair_of_equal_size_gives_no_warning(plane_cut):
+    full, _ = plane_cut
+    cloud = Shape(full.vertices, None, "full cloud")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", ShapeWarning)
+        assert detect_partiality(full, cloud) is None
+
+
+@pytest.mark.parametrize("ratio", [1e-3, 0.072, MIN_RATIO / 2])
+def test_a_tiny_area_ratio_is_raised_so_the_full_basis_stays_small(ratio):
+    p = Partiality("target", ratio)
+    assert p.ratio == MIN_RATIO
+    assert p.full_size(100) == int(np.ceil(100 / MIN_RATIO))
+    assert Partiality("source", 1.5).ratio == 1.0
+    assert Partiality("source", 0.7).full_size(100) == 143  # ratios in range are kept as given
