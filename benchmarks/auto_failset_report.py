@@ -5,7 +5,7 @@ Each rule picks one of a pair's distinct coarse candidates from ground-truth-fre
 pairs above 50, and the failures it repairs (+) and right pairs it breaks (−) against the product's
 rule (replayed: 3 finalists, ``tw2000``, weight 2; checked against the recorded selection).
 
-    python benchmarks/auto_failset_report.py results/auto_failset.jsonl [--pairs-out FILE]
+    python benchmarks/auto_failset_report.py results/auto_failset.jsonl results/auto_failset_study120.jsonl
 """
 
 from __future__ import annotations
@@ -107,25 +107,12 @@ def rules() -> dict:
     return out
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser()
-    ap.add_argument("path")
-    ap.add_argument("--detail", action="store_true", help="print the product's failures with their finalists")
-    args = ap.parse_args()
-    recs = [json.loads(x) for x in open(args.path) if x.strip()]
+def table(recs: list[dict]) -> list[dict]:
+    """Per rule: mean, pairs above 50, turns, scrambled, repaired, broken and the changed pairs."""
     cands = [r["candidates"] for r in recs]
-    for cs in cands:
-        for c in cs:
-            if "r_tw" in c:
-                c["tw_sum"] = c["tw2000"] + c["r_tw"]
-                c["tw_sum3"] = c["tw2000"] + c["tw1000"] + c["r_tw"]
     prod = [twist_pick(c) for c in cands]
-    agree = sum(c[p]["selected"] for c, p in zip(cands, prod, strict=True))
-    n_cross = sum(r["cross"] for r in recs)
-    print(f"{len(recs)} pairs ({n_cross} across subjects); the replayed product rule matches the search's "
-          f"selection on {agree}")
     e0 = np.array([c[p]["e"] for c, p in zip(cands, prod, strict=True)])
-    print("| rule | mean | > 50 | turns | scrambled | + − | changed |\n|---|---|---|---|---|---|---|")
+    rows = []
     for name, rule in rules().items():
         pick = [rule(c) for c in cands]
         e = np.array([c[p]["e"] for c, p in zip(cands, pick, strict=True)])
@@ -133,8 +120,40 @@ def main() -> None:
         rep, brk = (e0 > FAIL) & (e <= FAIL), (e0 <= FAIL) & (e > FAIL)
         ch = [f"{r['pair'][0]}-{r['pair'][1]} {a * 1e3:.0f}→{b * 1e3:.0f}"
               for r, a, b in zip(recs, e0, e, strict=True) if (a > FAIL) != (b > FAIL)]
-        print(f"| {name} | {e.mean() * 1e3:.1f} | {int((e > FAIL).sum())} | {kinds.count('turn')} | "
-              f"{kinds.count('scrambled')} | +{int(rep.sum())} −{int(brk.sum())} | {'; '.join(ch[:8])} |")
+        rows.append({"rule": name, "mean": e.mean() * 1e3, "fail": int((e > FAIL).sum()), "turn": kinds.count("turn"),
+                     "scr": kinds.count("scrambled"), "rep": int(rep.sum()), "brk": int(brk.sum()), "ch": ch})
+    return rows
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("paths", nargs="+", help="record files of auto_failset.py (each a column group)")
+    ap.add_argument("--detail", action="store_true", help="print the product's failures with their finalists")
+    args = ap.parse_args()
+    sets = []
+    for path in args.paths:
+        recs = [json.loads(x) for x in open(path) if x.strip()]
+        for r in recs:
+            for c in r["candidates"]:
+                if "r_tw" in c:
+                    c["tw_sum"] = c["tw2000"] + c["r_tw"]
+                    c["tw_sum3"] = c["tw2000"] + c["tw1000"] + c["r_tw"]
+        agree = sum(r["candidates"][twist_pick(r["candidates"])]["selected"] for r in recs)
+        print(f"{path}: {len(recs)} pairs ({sum(r['cross'] for r in recs)} across subjects); the replayed "
+              f"product rule matches the search's selection on {agree}")
+        sets.append(recs)
+    if len(sets) > 1:
+        sets.append([r for recs in sets for r in recs])
+    tables = [table(recs) for recs in sets]
+    names = [f"set {n + 1}" for n in range(len(args.paths))] + (["all"] if len(sets) > 1 else [])
+    print("| rule | " + " | ".join(f"{n}: mean, > 50 (turns/scrambled), + −" for n in names) + " | changed (last) |")
+    print("|---|" + "---|" * len(names) + "---|")
+    for rows in zip(*tables, strict=True):
+        cells = [f"{r['mean']:.1f}, **{r['fail']}** ({r['turn']}/{r['scr']}), +{r['rep']} −{r['brk']}" for r in rows]
+        print(f"| {rows[0]['rule']} | " + " | ".join(cells) + f" | {'; '.join(rows[-1]['ch'][:10])} |")
+    recs = sets[-1]
+    cands = [r["candidates"] for r in recs]
+    prod = [twist_pick(c) for c in cands]
     if args.detail:
         keys = ("stage1", "e", "s", "orientation", "coverage", "wks_band", "tw2000", "tw1000", "rev2000",
                 "cnt2000", "cov2000", "r_emb", "r_cov", "r_tw", "r_e")
