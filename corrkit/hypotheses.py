@@ -237,27 +237,21 @@ def distinct_best(candidates: list[Candidate], count: int, value=None) -> list[i
 
 
 def twist_rerank(source, target, candidates: list[Candidate], seed: int = 0, weight: float | None = None,
-                 finalists: int | None = None, samples: int | None = None, k_end: int | None = None) -> int:
+                 finalists: int | None = None, samples: int | None = None) -> int:
     """Re-rank the best distinct candidates by how much their coarse maps twist; returns the new best.
 
     After :func:`select`: the ``finalists`` (default :data:`TWIST_FINALISTS`) best candidates with
     distinct sampled maps are re-sampled on ``samples`` (:data:`TWIST_SAMPLES`) farthest-point
-    samples per shape (seeds ``seed``, ``seed + 1``; their coarse ``C``, adjoint nearest neighbour),
-    refined there by ZoomOut up to ``k_end`` (default :data:`TWIST_K_END`, capped at the eigenpairs
-    both shapes hold in memory; none when it is not above their size) in steps of
-    :data:`TWIST_K_STEP` (:func:`coarse_zoomout`), and scored by
-    :func:`corrkit.map_scores.twist_score`; each gets ``weight`` (:data:`TWIST_WEIGHT`) times its
-    twist over the finalists' median added to its ``score``, every other candidate the largest such
-    term (its rank is no better than a finalist's, so it stays behind). Candidates sharing a sampled
-    map share the score; it is recorded as ``scores["twist"]``.
+    samples per shape (seeds ``seed``, ``seed + 1``; their coarse ``C``, adjoint nearest neighbour)
+    and scored by :func:`corrkit.map_scores.twist_score`; each gets ``weight`` (:data:`TWIST_WEIGHT`)
+    times its twist over the finalists' median added to its ``score``, every other candidate the
+    largest such term (its rank is no better than a finalist's, so it stays behind). Candidates
+    sharing a sampled map share the score; it is recorded as ``scores["twist"]``.
 
     Why: the left-right swaps of a human body that the search still chose were 180-degree turns
     (torso and legs turned, feet and face held by the descriptors). They keep the orientation and
     rank like the right map on the low-frequency scores; they twist at the ankles and neck, which
-    500 samples do not resolve and 2000 do. Measured on the coarse maps as they are, the twist also
-    favoured scrambled maps over right ones whose k = 50 map is still rough; after the dense
-    ZoomOut to k = 80 a right map smooths out and a wrong one does not (docs/auto_search.md,
-    *Refining the finalists before the twist*). Nothing is done when the best
+    500 samples do not resolve and 2000 do (docs/auto_search.md). Nothing is done when the best
     candidate's WKS band residual is below :data:`WKS_BAND_FLOOR` (an isometric copy, where a
     symmetric shape's symmetries tie with the identity).
     """
@@ -275,19 +269,9 @@ def twist_rerank(source, target, candidates: list[Candidate], seed: int = 0, wei
     if len(top) < 2:
         return best
     k = min(candidates[best].C.shape)
-    k_end = TWIST_K_END if k_end is None else k_end
-    # the eigenpairs the shapes already hold (the descriptors' 100 by default), never a new solve
-    k_end = max(k, min(int(k_end), source.eigenpairs_in_memory, target.eigenpairs_in_memory))
     n = min(samples, source.n_vertices, target.n_vertices)
-    dense = SampledPair.build(source, target, k_end, n, seed)
-
-    def measured(C: np.ndarray) -> float:
-        # refined on the dense samples: a right map smooths out there, a turn or a scrambled map
-        # keeps its twist (docs/auto_search.md, round 7)
-        q = coarse_zoomout(dense, C, k_end, TWIST_K_STEP)[1] if k_end > k else dense.match(C)
-        return twist_score(dense, q)
-
-    twist = {key: measured(candidates[i].C) for key, i in top.items()}
+    dense = SampledPair.build(source, target, k, n, seed)
+    twist = {key: twist_score(dense, dense.match(candidates[i].C)) for key, i in top.items()}
     med = max(float(np.median(list(twist.values()))), 1e-12)
     last = weight * max(twist.values()) / med
     for c, v in zip(candidates, value, strict=True):
@@ -360,8 +344,6 @@ WKS_BAND_EIGENPAIRS = 100  # ... on at most this many eigenpairs (those in memor
 TWIST_WEIGHT = 2.0  # without landmarks: the finalists' twist (over its median) is added to their rank with this weight
 TWIST_FINALISTS = 3  # ... for the best this many distinct candidates (fewer than 2: no twist)
 TWIST_SAMPLES = 2000  # ... measured on this many farthest-point samples per shape
-TWIST_K_END = 80  # ... after ZoomOut on those samples up to this basis size (at most the search's k_end: none)
-TWIST_K_STEP = 10  # ... in steps of this size
 
 
 def search_hypotheses(source, target, fit: DescriptorFit, variant: dict, hypotheses: int = 32,

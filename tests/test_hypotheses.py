@@ -412,36 +412,3 @@ def test_twist_rerank_picks_the_untwisted_candidate_among_near_equals(body_pair)
     again = pool()
     twist_rerank(M, N, again, samples=500)
     assert [c.score for c in again] == [c.score for c in cands]  # deterministic
-
-
-def test_twist_rerank_refines_the_finalists_before_measuring_them(body_pair):
-    """A right map whose coarse functional map is rough (noise on its columns 7-30) twists more than
-    a planted map that turns the body's thin end; refined by ZoomOut on the dense samples first
-    (the default ``TWIST_K_END``, capped here at the 60 eigenpairs in memory) it smooths out and
-    wins, while without the refinement (``k_end`` = its size) the twisted map is selected."""
-    from corrkit.hypotheses import TWIST_K_END, Candidate, twist_rerank
-
-    assert TWIST_K_END > 50  # the default refines the search's k = 50 maps
-    M, N, perm, _ = body_pair
-    k = 30
-    phM, phN = M.eigenbasis(k)[1], N.eigenbasis(k)[1]
-    twisted = cKDTree(M.vertices).query(_twisted(M.vertices[perm]))[1]
-    C_true = phN.T @ (N.mass[:, None] * phM[perm])
-    rough = C_true + 0.3 * np.random.default_rng(0).normal(size=C_true.shape) * (np.arange(k) >= 6)[None, :]
-    sampled = SampledPair.build(M, N, k, samples=300)
-
-    def pool():
-        out = []
-        for label, C, score in (("twisted", phN.T @ (N.mass[:, None] * phM[twisted]), 1.00), ("rough", rough, 1.03)):
-            c = Candidate(label, C, C=C, q=sampled.match(C), scores={"wks_band": 0.1})
-            c.score = score
-            out.append(c)
-        return out
-
-    assert twist_rerank(M, N, pool(), samples=500, k_end=k) == 0  # unrefined: the rough right map twists more
-    cands = pool()
-    assert twist_rerank(M, N, cands, samples=500) == 1
-    assert cands[1].scores["twist"] < cands[0].scores["twist"]
-    again = pool()
-    twist_rerank(M, N, again, samples=500)
-    assert [c.score for c in again] == [c.score for c in cands]  # deterministic
