@@ -7,11 +7,14 @@ the kept part (ground truth), the ratio used, and per state its error and the gr
 score of :mod:`corrkit.partial_select` (``--scores``; for rules that keep the best state, read
 offline by ``--report``). The variants:
 
-- ``default``: the product's IFM;
+- ``default``: the product's IFM (run through :func:`partial_variants.variant_ifm`, state for state
+  the product's);
 - ``kl<t>``: unbalanced (KL-relaxed) Sinkhorn marginal on the full shape, exponent ``t = rho / (rho
-  + eps)`` (Chizat et al. 2018; ``t = 1`` is balanced);
+  + eps)`` (Chizat et al. 2018; ``t = 1`` is balanced; :mod:`partial_variants`);
 - ``reratio<n>``: the area ratio re-read off the current map every ``n`` outer steps
-  (:func:`corrkit.partial.map_area_ratio`, raised by the margin as the start's);
+  (:func:`corrkit.partial.map_area_ratio`, raised by the margin as the start's; :mod:`partial_variants`);
+- ``reratio<n>up``: the same, but the ratio never goes below the start's (too small an indicator
+  costs more than too large a one);
 - ``ratio<f>``: the start's ratio multiplied by ``f`` (a wrong ratio: what a variant must survive);
 - combinations joined by ``+``.
 
@@ -54,16 +57,17 @@ def start_of(i: int, j: int, folder: Path, M, T, lm) -> tuple[np.ndarray, float,
 
 
 def parse(variant: str) -> tuple[dict, float]:
-    """``(ifm_refiner keyword arguments, ratio factor)`` of a variant name."""
+    """``(partial_variants.variant_ifm keyword arguments, ratio factor)`` of a variant name."""
     kw: dict = {}
     factor = 1.0
     for part in variant.split("+"):
         if part == "default":
             continue
         if part.startswith("kl"):
-            kw["partial_relax"] = float(part[2:])
+            kw["relax"] = float(part[2:])
         elif part.startswith("reratio"):
-            kw["partial_reratio"] = int(part[7:])
+            kw["reratio"] = int(part[7:].removesuffix("up"))
+            kw["upward"] = part.endswith("up")
         elif part.startswith("ratio"):
             factor = float(part[5:])
         else:
@@ -73,7 +77,8 @@ def parse(variant: str) -> tuple[dict, float]:
 
 def run_variant(M, T, lm, start: np.ndarray, ratio: float, variant: str, error, scorer) -> dict:
     """One IFM run from ``start``; per-state errors (and scores with a ``scorer``)."""
-    from corrkit.ifm import ifm_refiner
+    from partial_variants import variant_ifm
+
     from corrkit.partial import Partiality
     from corrkit.partial_refine import init_from_map
 
@@ -82,7 +87,7 @@ def run_variant(M, T, lm, start: np.ndarray, ratio: float, variant: str, error, 
     t = time.perf_counter()
     init = init_from_map(M, T, start, Partiality("target", r), 30, lm)
     states = []
-    for st in ifm_refiner(M, T, init, partial="target", partial_ratio=r, **kw):
+    for st in variant_ifm(M, T, init, "target", r, **kw):
         p2p = np.asarray(st.p2p)
         row = {"step": st.step, "k": st.k, "error": error(p2p), "ratio": st.info.get("partial_ratio")}
         if scorer is not None:

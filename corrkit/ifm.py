@@ -76,7 +76,6 @@ def ifm_refiner(
     topological_noise: bool = False, k_limit_M: int | None = None, smooth_steps: int = 2,
     smooth_weight: float = 30.0, smooth_time: float = 2.0, smooth_candidates: int = 32,
     landmark_weight: float = LANDMARK_WEIGHT, partial: str = "auto", partial_ratio: float | None = None,
-    partial_relax: float = 1.0, partial_reratio: int = 0,
 ) -> Iterator[RefineState]:
     """IFM (Algorithm 1 of Liu et al. 2022) as a step iterator of :class:`~corrkit.maps.RefineState`.
 
@@ -107,9 +106,7 @@ def ifm_refiner(
     ``partial`` (``auto``, ``off``, ``source``, ``target``; :mod:`corrkit.partial`): a partial pair runs
     :func:`corrkit.partial_refine.partial_ifm` (slanted sizes, part indicator, partial Sinkhorn
     marginals, ``-1`` for target vertices without a counterpart); ``k_max`` then counts the part's
-    functions. ``partial_ratio`` replaces the measured area ratio. ``partial_relax`` < 1 relaxes the
-    full shape's Sinkhorn marginal (unbalanced transport) and ``partial_reratio`` > 0 re-reads the
-    area ratio off the map every that many steps (:class:`corrkit.partial_refine.PartialWaveletLoop`).
+    functions. ``partial_ratio`` replaces the measured area ratio.
     """
     from .partial import partiality_of
 
@@ -127,8 +124,7 @@ def ifm_refiner(
 
         settings = LoopSettings(int(n_scales), filter, solver, samples, int(seed), smooth, method="ifm",
                                 landmark_weight=float(landmark_weight))
-        yield from partial_ifm(source, target, init, found, int(k_step), k_max, settings, float(partial_relax),
-                               int(partial_reratio))
+        yield from partial_ifm(source, target, init, found, int(k_step), k_max, settings)
         return
     kM_all = None
     if topological_noise:

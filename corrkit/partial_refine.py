@@ -201,28 +201,12 @@ class PartialBases(WaveletBases):
 
 
 class PartialWaveletLoop(WaveletLoop):
-    """IFM's loop (:class:`~corrkit.wavelet_loop.WaveletLoop`) for a partial pair; see the module docstring.
-
-    ``relax`` < 1: the full shape's Sinkhorn marginal (the part indicator) is KL-relaxed with that
-    exponent (:func:`corrkit.sinkhorn.unbalanced_sinkhorn`), so a wrong indicator area bends the
-    plan less. ``reratio`` > 0: every ``reratio`` outer steps the area ratio is read off the current
-    map (:func:`corrkit.partial.map_area_ratio`, raised by :data:`corrkit.partial_init.RATIO_MARGIN`)
-    and replaces the indicator's area and the full shape's sizes of the steps left.
-    """
+    """IFM's loop (:class:`~corrkit.wavelet_loop.WaveletLoop`) for a partial pair; see the module docstring."""
 
     bases_type = PartialBases
 
-    def __init__(self, source, target, init, schedule, settings, partiality: Partiality, kM_all=None,
-                 relax: float = 1.0, reratio: int = 0, kN_all=None):
-        import dataclasses
-
-        if relax < 1.0:
-            side = {"relax_source": relax} if partiality.side == "target" else {"relax_target": relax}
-            settings = dataclasses.replace(settings, solver=dataclasses.replace(settings.solver, **side))
+    def __init__(self, source, target, init, schedule, settings, partiality: Partiality, kM_all=None):
         super().__init__(source, target, init, schedule, settings, kM_all)
-        self.reratio = int(reratio)
-        self.kN_all = kN_all  # target eigenpairs to load (None: the schedule's largest)
-        self.ratio = partiality.ratio
         self.tracker = tracker = PartTracker(partiality, source, target, init)
 
         def bases(*args) -> PartialBases:
@@ -241,65 +225,20 @@ class PartialWaveletLoop(WaveletLoop):
 
     def __iter__(self) -> Iterator[RefineState]:
         for state in super().__iter__():
-            state.info["partial_ratio"] = self.ratio
             yield marked_state(state, self.tracker)
-            step = state.step
-            if (self.reratio and 0 < step < len(self.schedule) and step % self.reratio == 0
-                    and "smooth_step" not in state.info):
-                self._reread_ratio(state, step)
-
-    def _reread_ratio(self, state: RefineState, step: int) -> None:
-        """The ratio read off ``state``'s working map; the steps after ``step`` resized to it."""
-        from .partial import map_area_ratio
-        from .partial_init import RATIO_MARGIN
-
-        p = self.bases.pair
-        partiality = self.tracker.partiality
-        part, full = partiality.split(self.source, self.target)
-        sampled = self.bases.sampled
-        p2p = np.asarray(state.info["p2p_samples"] if sampled else state.p2p, dtype=np.int64)
-        if partiality.side == "target":  # rows are the part's vertices, p2p their full-shape matches
-            part_idx = p.idx_N if sampled else np.arange(len(p2p))
-            full_idx = p.idx_M[p2p] if sampled else p2p
-        else:  # a partial source: the target vertices under the indicator and their source vertices
-            rows = self.tracker.mask if not sampled else self.tracker.mask[p.idx_N]
-            full_idx = (p.idx_N if sampled else np.arange(len(p2p)))[rows]
-            part_idx = (p.idx_M[p2p] if sampled else p2p)[rows]
-        read = map_area_ratio(part.shape, full.shape, part_idx, full_idx)
-        ratio = float(min(read * (1.0 + RATIO_MARGIN), 1.0))
-        new = Partiality(partiality.side, ratio)
-        self.ratio = ratio
-        self.tracker.partiality = new
-        self.tracker.indicator.ratio = ratio
-        loaded_N, loaded_M = len(p.evals_N), len(p.evals_M)
-        for at in range(step, len(self.schedule)):  # the list the loop reads its next sizes from
-            kN, kM = self.schedule[at]
-            k = kM if partiality.side == "source" else kN
-            nN, nM = new.sizes(k)
-            self.schedule[at] = (min(nN, loaded_N), min(nM, loaded_M))
-
-
-#: How far below the start's ratio a re-read ratio may go (the full shape's eigenpairs are loaded
-#: for it before the loop starts).
-RERATIO_FLOOR = 0.8
 
 
 def partial_ifm(source, target, init: InitialMap, partiality: Partiality, k_step: int, k_max: int,
-                settings, relax: float = 1.0, reratio: int = 0) -> Iterator[RefineState]:
+                settings) -> Iterator[RefineState]:
     """IFM on a partial pair: :class:`PartialWaveletLoop` over the slanted schedule.
 
-    Every state's ``info["partial_ratio"]`` is the area ratio used (with ``reratio``, the one of
-    that step). ``relax``/``reratio``: see :class:`PartialWaveletLoop`.
+    Every state's ``info["partial_ratio"]`` is the area ratio used.
     """
     M, N = common_scale(source, target, partiality)
     k0 = min(int(min(init.C.shape)), k_max)
     schedule = partial_schedule(partiality, k0, k_step, k_max, M.n_vertices, N.n_vertices)
-    kM_all = kN_all = None
-    if reratio:  # room for a smaller ratio: more functions on the full shape
-        low = Partiality(partiality.side, max(partiality.ratio * RERATIO_FLOOR, 1e-3))
-        kN_all, kM_all = partial_schedule(low, k0, k_step, k_max, M.n_vertices, N.n_vertices)[-1]
-    loop = PartialWaveletLoop(M, N, init, schedule, settings, partiality, kM_all, relax, reratio, kN_all)
-    yield from with_ratio(iter(loop), partiality.ratio)
+    yield from with_ratio(iter(PartialWaveletLoop(M, N, init, schedule, settings, partiality)),
+                                partiality.ratio)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -337,5 +276,5 @@ def with_ratio(states: Iterator[RefineState], ratio: float) -> Iterator[RefineSt
     consumer stepping the iterator, such as the app's Step, gets each state when it is computed).
     """
     for state in states:
-        state.info.setdefault("partial_ratio", ratio)
+        state.info["partial_ratio"] = ratio
         yield state

@@ -308,8 +308,6 @@ def sinkhorn(
     n_iter: int = 50,
     tol: float = 0.0,
     check_every: int = 5,
-    relax_a: float = 1.0,
-    relax_b: float = 1.0,
 ) -> SinkhornResult:
     """Stabilised Sinkhorn scaling of ``exp(-cost / eps)`` on a sparse support.
 
@@ -325,14 +323,7 @@ def sinkhorn(
     ``log alpha``/``log beta`` whenever those leave ``[-50, 50]``, and an update whose kernel sums
     would underflow is done exactly in the log domain instead (absorption, Schmitzer 2019). So
     nothing overflows or underflows, at the cost of two sparse products per iteration.
-
-    ``relax_a``/``relax_b`` < 1 replace the row/column marginal constraint by a KL penalty of
-    weight ``rho`` (unbalanced transport, Chizat et al. 2018, "Scaling algorithms for unbalanced
-    optimal transport problems", Algorithm 2): the exponent ``rho / (rho + eps)`` on that update,
-    computed by :func:`unbalanced_sinkhorn` (log domain; ``1``: the constraint holds exactly).
     """
-    if relax_a < 1.0 or relax_b < 1.0:
-        return unbalanced_sinkhorn(support, a, b, epsilon, relative, n_iter, relax_a, relax_b)
     s = support
     if (s.row_counts == 0).any():
         raise ValueError("every target row needs at least one kernel entry")
@@ -405,55 +396,6 @@ def sinkhorn(
     return SinkhornResult(s, logK, u, v, it, err, eps)
 
 
-def unbalanced_sinkhorn(
-    support: SparseCost,
-    a: np.ndarray | None = None,
-    b: np.ndarray | None = None,
-    epsilon: float = 0.1,
-    relative: bool = True,
-    n_iter: int = 50,
-    relax_a: float = 1.0,
-    relax_b: float = 1.0,
-) -> SinkhornResult:
-    """Sinkhorn scaling with KL-relaxed marginals (Chizat et al. 2018), in the log domain.
-
-    ``u = t_a (log a - LSE_i(log K + v))``, ``v = t_b (log b - LSE_j(log K + u))`` from ``v = 0``,
-    ``n_iter`` times; ``t = rho / (rho + eps)`` in (0, 1] for each side (``1``: that marginal is a
-    constraint, as in :func:`sinkhorn`; towards ``0``: it is ignored and the plan tends to the
-    kernel's nearest neighbours). Marginals and ``epsilon`` as in :func:`sinkhorn`. The log domain
-    keeps it stable for any exponent (a scaling form would need ``exp((t - 1) u)`` factors, which
-    underflow); on kNN supports of a few ten thousand entries its cost is small next to the support.
-    ``marginal_error`` is the L1 error of the row marginals (non-zero by design when relaxed).
-    """
-    ta, tb = float(relax_a), float(relax_b)
-    if not (0.0 < ta <= 1.0 and 0.0 < tb <= 1.0):
-        raise ValueError("relax_a and relax_b must be in (0, 1]")
-    s = support
-    if (s.row_counts == 0).any():
-        raise ValueError("every target row needs at least one kernel entry")
-    a = _normalised(a, s.n)
-    b = _normalised(b, s.m)
-    covered = s.col_counts > 0
-    scale = float(np.mean(s.cost)) if relative else 1.0
-    eps = float(epsilon) * (scale if scale > 0 else 1.0)
-    if eps <= 0:
-        raise ValueError("epsilon must be positive")
-    logK = -s.cost / eps
-    loga = np.log(a)
-    logb = np.log(np.where(covered, b, 1.0))
-    cstarts, ccounts = s.col_starts[covered], s.col_counts[covered]
-    logK_c = logK[s.col_order]
-    rows_c = s.rows[s.col_order]
-    u = np.zeros(s.n)
-    v = np.zeros(s.m)
-    for _ in range(int(n_iter)):
-        u = ta * (loga - _segment_lse(logK + v[s.cols], s.row_starts, s.row_counts))
-        v[covered] = tb * (logb[covered] - _segment_lse(logK_c + u[rows_c], cstarts, ccounts))
-    rows = np.exp(u + _segment_lse(logK + v[s.cols], s.row_starts, s.row_counts))
-    v[~covered] = -np.inf
-    return SinkhornResult(s, logK, u, v, int(n_iter), float(np.abs(rows - a).sum()), eps)
-
-
 def fast_sinkhorn_filter(
     X: np.ndarray,
     Y: np.ndarray,
@@ -466,8 +408,6 @@ def fast_sinkhorn_filter(
     reverse: str = "uncovered",
     return_result: bool = False,
     candidates: tuple[np.ndarray, np.ndarray | Callable[[np.ndarray], np.ndarray]] | None = None,
-    relax_a: float = 1.0,
-    relax_b: float = 1.0,
 ):
     """Pointwise map from target rows ``X (n, d)`` to source rows ``Y (m, d)`` by a sparse Sinkhorn plan.
 
@@ -475,9 +415,8 @@ def fast_sinkhorn_filter(
     :class:`SinkhornResult` if ``return_result``). ``a``/``b`` are the target/source marginals
     (e.g. vertex areas), ``epsilon`` is relative to the mean kernel cost (see :func:`sinkhorn`).
     With ``n_iter = 0`` this is plain nearest neighbour. ``candidates``: see :func:`knn_support`.
-    ``relax_a``/``relax_b``: KL-relaxed marginals (see :func:`sinkhorn`).
     """
     support = knn_support(X, Y, k, reverse, candidates)
-    res = sinkhorn(support, a, b, epsilon, True, n_iter, tol, relax_a=relax_a, relax_b=relax_b)
+    res = sinkhorn(support, a, b, epsilon, True, n_iter, tol)
     p2p = res.p2p()
     return (p2p, res) if return_result else p2p

@@ -68,8 +68,6 @@ class PointwiseSolver:
     knn: int = 10
     epsilon: float = 0.01
     iterations: int = 20
-    relax_target: float = 1.0  # KL-relaxed marginals (corrkit.sinkhorn.unbalanced_sinkhorn); 1: exact
-    relax_source: float = 1.0
 
     def __post_init__(self):
         if self.method not in ("sinkhorn", "nn"):
@@ -91,7 +89,7 @@ class PointwiseSolver:
                 return knn_among(X, Y, candidates[0], 1)[0][:, 0]
             return nearest_neighbors(X, Y)
         return fast_sinkhorn_filter(X, Y, self.knn, self.epsilon, self.iterations, 0.0, a, b, "uncovered",
-                                    candidates=candidates, relax_a=self.relax_target, relax_b=self.relax_source)
+                                    candidates=candidates)
 
 
 @dataclass(frozen=True)
@@ -258,7 +256,6 @@ class WaveletLoop:
         self.schedule = schedule
         self.settings = settings
         self.kM_all = kM_all
-        self.kN_all: int | None = None  # target eigenpairs to load (None: the schedule's largest)
         smooth = settings.smooth
         self.smooth_steps = smooth.steps if smooth is not None else 0
         self.total_steps = len(schedule) + self.smooth_steps  # the number of the last step planned
@@ -332,7 +329,7 @@ class WaveletLoop:
         t0 = time.perf_counter()
         s = self.settings
         init_C = np.asarray(self.init.C, dtype=np.float64)
-        kN_all = max(self.kN_all or 0, max(k[0] for k in self.schedule), init_C.shape[0])
+        kN_all = max(max(k[0] for k in self.schedule), init_C.shape[0])
         kM_all = max(self.kM_all or 0, max(k[1] for k in self.schedule), init_C.shape[1])
         from .constraints import LandmarkConstraints
 

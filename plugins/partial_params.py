@@ -16,14 +16,3 @@ PARTIAL_RATIO = Param(
     "shapes in the same units)",
     low=0.01, high=1.0, optional=True,
 )
-PARTIAL_RELAX = Param(
-    "partial_relax", "float", 1.0,
-    "partial matching, IFM: exponent rho / (rho + eps) of the KL-relaxed (unbalanced) Sinkhorn marginal on the "
-    "full shape (Chizat et al. 2018); 1 keeps the part indicator as a hard marginal, smaller values lean less on it",
-    low=0.01, high=1.0,
-)
-PARTIAL_RERATIO = Param(
-    "partial_reratio", "int", 0,
-    "partial matching, IFM: re-read the area ratio off the current map every this many steps (0: keep the start's)",
-    low=0, high=100,
-)

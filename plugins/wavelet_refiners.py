@@ -4,7 +4,7 @@ from dataclasses import replace
 
 from corrkit.registry import Needs, Param, PluginSpec
 
-from .partial_params import PARTIAL, PARTIAL_RATIO, PARTIAL_RELAX, PARTIAL_RERATIO
+from .partial_params import PARTIAL, PARTIAL_RATIO
 from .refiners import LANDMARK_WEIGHT
 
 _SAMPLES = Param(
@@ -105,8 +105,6 @@ MANIFEST = [
             LANDMARK_WEIGHT,
             PARTIAL,
             PARTIAL_RATIO,
-            PARTIAL_RELAX,
-            PARTIAL_RERATIO,
         ),
         needs=Needs(eigenpairs=("k_max",)),
         retired=_RETIRED_IFM,

@@ -208,37 +208,3 @@ def test_support_assembly_is_sorted_unique_and_its_column_order_is_a_stable_sort
             assert np.all(np.diff(keys) > 0)  # sorted by (row, col), no repeated entry
             np.testing.assert_allclose(s.cost, ((X[s.rows] - Y[s.cols]) ** 2).sum(1), rtol=1e-12)
             np.testing.assert_array_equal(s.col_order, np.argsort(s.cols, kind="stable"))
-
-
-def test_unbalanced_sinkhorn_tends_to_the_balanced_plan_and_relaxes_only_the_side_asked():
-    """KL-relaxed marginals (Chizat et al. 2018): exponent 1 - 1e-9 gives the balanced plan; exponent
-    0.5 on the columns keeps the row marginals exact but lets the column sums leave ``b``."""
-    rng = np.random.default_rng(3)
-    X, Y = rng.normal(size=(200, 4)), rng.normal(size=(250, 4))
-    b = rng.uniform(0.1, 1.0, 250)
-    s = knn_support(X, Y, 10)
-    balanced = sinkhorn(s, None, b, 0.05, True, 300)
-    near = sinkhorn(s, None, b, 0.05, True, 300, relax_b=1 - 1e-9)
-    assert abs(balanced.plan() - near.plan()).sum() < 1e-6
-    relaxed = sinkhorn(s, None, b, 0.05, True, 300, relax_b=0.5).plan()
-    rows, cols = np.asarray(relaxed.sum(1)).ravel(), np.asarray(relaxed.sum(0)).ravel()
-    np.testing.assert_allclose(rows, 1 / 200, rtol=1e-9)
-    assert np.abs(cols - b / b.sum()).sum() > 0.1  # the column constraint is relaxed
-    cols_balanced = np.asarray(balanced.plan().sum(0)).ravel()
-    assert np.abs(cols_balanced - b / b.sum()).sum() < 1e-6
-
-
-def test_unbalanced_columns_ignore_a_misleading_marginal_and_tend_to_nearest_neighbour():
-    """A column marginal that puts almost no mass on the true matches drags the balanced plan away
-    from them; a strongly relaxed one (exponent 0.05) recovers the nearest neighbours."""
-    rng = np.random.default_rng(4)
-    Y = rng.normal(size=(300, 3))
-    X = Y[:150] + 0.01 * rng.normal(size=(150, 3))
-    b = np.where(np.arange(300) < 150, 1e-3, 1.0)  # the wrong half carries the mass
-    nn = nearest_neighbors(X, Y)
-    balanced = fast_sinkhorn_filter(X, Y, 10, 0.05, 100, b=b)
-    relaxed = fast_sinkhorn_filter(X, Y, 10, 0.05, 100, b=b, relax_b=0.05)
-    assert (balanced == nn).mean() < 0.8
-    assert (relaxed == nn).mean() > 0.95
-    with pytest.raises(ValueError):
-        sinkhorn(knn_support(X, Y, 5), relax_a=0.0)
