@@ -228,17 +228,58 @@ class PartialWaveletLoop(WaveletLoop):
             yield marked_state(state, self.tracker)
 
 
+#: A partial target's IFM result is replaced by its start when the result's geodesic distortion
+#: (:class:`corrkit.partial_select.MapDistortion`, no ground truth) exceeds the start's by more than
+#: this. IFM raises the distortion of the landmark start by 0.005-0.025 when it improves the map (the
+#: start's nearest neighbours in landmark coordinates keep distances by construction), so the gap is
+#: absolute, above that offset. On 29 FAUST_r training plane cuts (the gap chosen on the first 20,
+#: checked on 9 more) it replaced 3 results, each worse than its start (32.6 -> 30.8 on average);
+#: 0.02 replaced 9 (6 wrongly), 0.04 replaced 2 (docs/point_clouds.md, "Refiner variants").
+KEEP_START_GAP = 0.03
+
+
+def keep_better_start(states: Iterator[RefineState], part, full, start: np.ndarray,
+                      gap: float = KEEP_START_GAP) -> Iterator[RefineState]:
+    """``states`` as they come; the final one replaced by the start map ``start`` (part vertex -> full
+    vertex) when its distortion exceeds the start's by more than ``gap``.
+
+    Both scores go to the final state's ``info["start_check"]`` (``kept_start`` says which map won).
+    """
+    from .partial_select import MapDistortion
+
+    for state in states:
+        if not state.final:
+            yield state
+            continue
+        scorer = MapDistortion(part, full)
+        start_score, final_score = scorer(start), scorer(np.asarray(state.p2p, dtype=np.int64))
+        kept = final_score - start_score > gap
+        check = {"start": start_score, "final": final_score, "gap": float(gap), "kept_start": bool(kept)}
+        info = dict(state.info, start_check=check)
+        if not kept:
+            state.info["start_check"] = check
+            yield state
+            continue
+        yield RefineState(state.step, state.k, state.C, seconds=state.seconds, final=True, info=info,
+                          _p2p=np.asarray(start, dtype=np.int64).copy())
+
+
 def partial_ifm(source, target, init: InitialMap, partiality: Partiality, k_step: int, k_max: int,
-                settings) -> Iterator[RefineState]:
+                settings, keep_start: bool = True) -> Iterator[RefineState]:
     """IFM on a partial pair: :class:`PartialWaveletLoop` over the slanted schedule.
 
-    Every state's ``info["partial_ratio"]`` is the area ratio used.
+    Every state's ``info["partial_ratio"]`` is the area ratio used. ``keep_start``: a partial
+    target's result is checked against its start (:func:`keep_better_start`; a start with ``-1`` or
+    of another size is not).
     """
     M, N = common_scale(source, target, partiality)
     k0 = min(int(min(init.C.shape)), k_max)
     schedule = partial_schedule(partiality, k0, k_step, k_max, M.n_vertices, N.n_vertices)
-    yield from with_ratio(iter(PartialWaveletLoop(M, N, init, schedule, settings, partiality)),
-                                partiality.ratio)
+    states = with_ratio(iter(PartialWaveletLoop(M, N, init, schedule, settings, partiality)), partiality.ratio)
+    start = init.p2p if keep_start and partiality.side == "target" else None
+    if start is not None and len(start) == target.n_vertices and (np.asarray(start) >= 0).all():
+        states = keep_better_start(states, target, source, np.asarray(start, dtype=np.int64))
+    yield from states
 
 
 # ---------------------------------------------------------------------------------------------

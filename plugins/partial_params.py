@@ -16,3 +16,8 @@ PARTIAL_RATIO = Param(
     "shapes in the same units)",
     low=0.01, high=1.0, optional=True,
 )
+PARTIAL_KEEP_START = Param(
+    "partial_keep_start", "bool", True,
+    "partial matching, IFM, partial target: keep the start instead of the result when the result's geodesic "
+    "distortion is worse than the start's by more than 0.03 (IFM sometimes ends worse than a good start)",
+)

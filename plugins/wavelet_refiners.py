@@ -4,7 +4,7 @@ from dataclasses import replace
 
 from corrkit.registry import Needs, Param, PluginSpec
 
-from .partial_params import PARTIAL, PARTIAL_RATIO
+from .partial_params import PARTIAL, PARTIAL_KEEP_START, PARTIAL_RATIO
 from .refiners import LANDMARK_WEIGHT
 
 _SAMPLES = Param(
@@ -105,6 +105,7 @@ MANIFEST = [
             LANDMARK_WEIGHT,
             PARTIAL,
             PARTIAL_RATIO,
+            PARTIAL_KEEP_START,
         ),
         needs=Needs(eigenpairs=("k_max",)),
         retired=_RETIRED_IFM,

@@ -323,3 +323,29 @@ def test_grown_anchors_fix_a_two_landmark_start_that_the_landmarks_alone_get_wro
         result = run_match(full, part, lm, "fmap", None, "ifm", None, threads=1)
     assert errors[0] > 2.0 and errors[16] < 1.0, errors
     assert D[kept, result.p2p].mean() < edge
+
+
+def test_a_final_map_far_more_distorted_than_the_start_gives_way_to_the_start(cut_pair):
+    """``keep_better_start``: a final state whose map is the true one stays; one whose map is a
+    shuffle (distortion far above the start's) is replaced by the start, flagged in its info."""
+    from corrkit.maps import RefineState
+    from corrkit.partial_refine import keep_better_start
+
+    full, part, kept, _, _ = cut_pair
+    rng = np.random.default_rng(1)
+    start = kept.copy()
+    start[rng.choice(len(kept), 40, replace=False)] = rng.integers(0, full.n_vertices, 40)  # a few errors
+
+    def run(final_map):
+        states = [RefineState(0, 10, np.eye(3), 0.0, _p2p=start),
+                  RefineState(1, 20, np.eye(3), 0.0, final=True, info={"k_N": 20}, _p2p=final_map)]
+        return list(keep_better_start(iter(states), part, full, start))
+
+    good = run(kept)
+    assert len(good) == 2 and good[-1].final and good[-1].p2p is kept
+    assert not good[-1].info["start_check"]["kept_start"]
+    shuffled = run(rng.integers(0, full.n_vertices, len(kept)))
+    check = shuffled[-1].info["start_check"]
+    assert shuffled[-1].final and check["kept_start"] and check["final"] - check["start"] > 0.03
+    np.testing.assert_array_equal(shuffled[-1].p2p, start)
+    assert shuffled[-1].info["k_N"] == 20  # the rest of the final state's record is kept
