@@ -1,6 +1,7 @@
 """Tables of the partial-shape benchmark (issue 14), for docs/point_clouds.md.
 
-Partial-aware IFM on partial targets, test pairs: with the refined start hypotheses (the default,
+Partial-aware IFM on partial targets, test pairs: with the start kept when IFM's result is clearly
+more distorted (the default, ``partial_test_v6.jsonl``, plane cuts), with the refined start hypotheses (before,
 ``partial_test_v5.jsonl``, holes ``partial_test_holes_v5.jsonl``), with the grown anchors (before,
 ``partial_test_v4.jsonl``, holes ``partial_test_holes_v4.jsonl``), from the landmarks alone
 (``partial_test_v3.jsonl``, holes ``partial_test_holes.jsonl``), and ignoring partiality (the
@@ -59,6 +60,14 @@ def main() -> None:
     full = _rows("point_clouds_test.jsonl")
     v4, v3, old = _rows("partial_test_v4.jsonl"), _rows("partial_test_v3.jsonl"), _rows("partial_test.jsonl")
     v5, h5 = _rows("partial_test_v5.jsonl"), _rows("partial_test_holes_v5.jsonl")
+    v6 = _rows("partial_test_v6.jsonl")
+    if v6:
+        sys.stdout.write("## Partial targets, plane cuts, the start kept when IFM's result is more distorted\n\n"
+                         + comparison({
+                             "IFM partial-aware, start kept when clearly less distorted (default)":
+                                 _pairs(v6, "target:ifm:auto"),
+                             "IFM partial-aware, refined start hypotheses (before)": _pairs(v5, "target:ifm:auto"),
+                         }, full))
     if v5:
         sys.stdout.write("## Partial targets, plane cuts, start hypotheses\n\n" + comparison({
             "IFM partial-aware, refined start hypotheses (default)": _pairs(v5, "target:ifm:auto"),

@@ -111,7 +111,8 @@ def run(kind: str, i: int, j: int, evaluator) -> dict:
     scale = 1 / np.sqrt(M.area)
     rec = {"run": kind, "cut": CUT, "source": i, "target": j, "fraction": fraction, "landmarks": int(len(lm)),
            "n_source": S.n_vertices, "n_target": T.n_vertices, "match_s": seconds,
-           "partial": result.final.info.get("partial"), "start": result.init.info.get("start")}
+           "partial": result.final.info.get("partial"), "start": result.init.info.get("start"),
+           "start_check": result.final.info.get("start_check")}
     gt = truth[orig_N]  # original source vertex of each target vertex (-1: no ground-truth line)
     if side == "target":
         ok = gt >= 0
