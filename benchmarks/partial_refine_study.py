@@ -40,7 +40,10 @@ from partial_shapes import cut_target_pair, kept_error  # noqa: E402
 
 def start_of(i: int, j: int, folder: Path, M, T, lm) -> tuple[np.ndarray, float, str, float]:
     """``(start map cut vertex -> source vertex, ratio, start name, seconds)``, computed once and kept."""
-    path = folder / f"start_{i:03d}_{j:03d}.npz"
+    import partial_shapes
+
+    tag = "" if partial_shapes.CUT == "plane" else f"{partial_shapes.CUT}_"
+    path = folder / f"start_{tag}{i:03d}_{j:03d}.npz"
     if path.is_file():
         z = np.load(path)
         return z["p2p"], float(z["ratio"]), str(z["name"]), float(z["seconds"])
@@ -106,8 +109,12 @@ def main(argv=None) -> None:
     ap.add_argument("--only-starts", action="store_true")
     ap.add_argument("--variants", default="default")
     ap.add_argument("--scores", default="", help="variants whose every state is scored (ground-truth free)")
+    ap.add_argument("--cut", default="plane", choices=("plane", "holes"))
     ap.add_argument("--out")
     args = ap.parse_args(argv)
+    import partial_shapes
+
+    partial_shapes.CUT = args.cut
     from corrkit.threads import set_thread_budget
 
     set_thread_budget(1)
@@ -138,7 +145,8 @@ def main(argv=None) -> None:
             if (variant, i, j) in done:
                 continue
             sc = scorer if variant in scored else None
-            rec = {"variant": variant, "source": i, "target": j, "fraction": fraction, "landmarks": int(len(lm)),
+            rec = {"variant": variant, "cut": args.cut, "source": i, "target": j, "fraction": fraction,
+                   "landmarks": int(len(lm)),
                    "start": name, "start_error": error(start), "start_score": None}
             if sc is not None:
                 rec["start_score"], rec["start_orient"] = sc(start), sc.orientation(start)
