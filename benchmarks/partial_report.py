@@ -68,6 +68,14 @@ def main() -> None:
                                  _pairs(v6, "target:ifm:auto"),
                              "IFM partial-aware, refined start hypotheses (before)": _pairs(v5, "target:ifm:auto"),
                          }, full))
+    h6 = _rows("partial_test_holes_v6.jsonl")
+    if h6:
+        sys.stdout.write("## Partial targets, hole cuts, the start kept when IFM's result is more distorted\n\n"
+                         + comparison({
+                             "IFM partial-aware, start kept when clearly less distorted (default)":
+                                 _pairs(h6, "target:ifm:auto"),
+                             "IFM partial-aware, refined start hypotheses (before)": _pairs(h5, "target:ifm:auto"),
+                         }, full))
     if v5:
         sys.stdout.write("## Partial targets, plane cuts, start hypotheses\n\n" + comparison({
             "IFM partial-aware, refined start hypotheses (default)": _pairs(v5, "target:ifm:auto"),
