@@ -1,9 +1,8 @@
 """Partial shapes end to end: a plane cut matched against its full shape, and ``-1`` (no counterpart)
 through every writer and reader (map files, file order, reverse maps, PLY colours, sessions, CLI).
 
-The shape is the bumpy torus of ``tests/meshes.py`` (no intrinsic symmetry; 800 vertices, mean
-edge length about 0.041 sqrt(area)), cut by a plane to 70 % of its area with
-:func:`corrkit.derive.cut_by_plane`, which keeps the index map to the full shape (the ground truth).
+The shape is the bumpy torus cut by a plane to 70 % of its area (``cut_pair``,
+``tests/partial_fixtures.py``).
 """
 
 from __future__ import annotations
@@ -18,21 +17,6 @@ import pytest
 from meshes import bumpy_torus, write_off
 
 from corrkit.shape import Shape
-
-
-@pytest.fixture(scope="module")
-def cut_pair():
-    """``(full, part, kept, distances on full / sqrt(area), 4 landmark pairs [full, part])``."""
-    from corrkit.derive import cut_by_plane
-    from corrkit.evaluation import geodesic_solver
-
-    V, F = bumpy_torus(40, 20)
-    full = Shape(V, F, "full")
-    Vc, Fc, kept = cut_by_plane(V, F, 0.7, seed=0)
-    part = Shape(Vc, Fc, "part")
-    D = geodesic_solver(full).distances(np.arange(full.n_vertices)) / np.sqrt(full.area)
-    on_part = np.random.default_rng(0).choice(len(kept), 4, replace=False)
-    return full, part, kept, D, np.stack([kept[on_part], on_part], axis=1)
 
 
 def test_the_cut_keeps_its_index_map_and_area(cut_pair):

@@ -7,31 +7,20 @@ import warnings
 
 import numpy as np
 import pytest
-from meshes import bumpy_torus
 
 from corrkit.errors import ShapeWarning
 from corrkit.partial import MIN_RATIO, Partiality, detect_partiality
 from corrkit.shape import Shape
 
 
-@pytest.fixture(scope="module")
-def plane_cut():
-    """``(full mesh, its 70 % plane cut)`` of the bumpy torus."""
-    from corrkit.derive import cut_by_plane
-
-    V, F = bumpy_torus(40, 20)
-    Vc, Fc, _ = cut_by_plane(V, F, 0.7, seed=0)
-    return Shape(V, F, "full"), Shape(Vc, Fc, "part")
-
-
-def test_auto_still_detects_a_cut_mesh(plane_cut):
-    full, part = plane_cut
+def test_auto_still_detects_a_cut_mesh(cut_pair):
+    full, part, *_ = cut_pair
     found = detect_partiality(full, part)
     assert found is not None and found.side == "target" and 0.6 < found.ratio < 0.8
 
 
-def test_auto_matches_a_point_cloud_pair_as_complete_and_says_how_to_ask(plane_cut):
-    full, part = plane_cut
+def test_auto_matches_a_point_cloud_pair_as_complete_and_says_how_to_ask(cut_pair):
+    full, part, *_ = cut_pair
     cloud = Shape(part.vertices, None, "part cloud")
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
@@ -42,8 +31,8 @@ def test_auto_matches_a_point_cloud_pair_as_complete_and_says_how_to_ask(plane_c
     assert named is not None and named.side == "target" and 0.5 < named.ratio < 0.9
 
 
-def test_a_complete_pair_of_equal_size_gives_no_warning(plane_cut):
-    full, _ = plane_cut
+def test_a_complete_pair_of_equal_size_gives_no_warning(cut_pair):
+    full, *_ = cut_pair
     cloud = Shape(full.vertices, None, "full cloud")
     with warnings.catch_warnings():
         warnings.simplefilter("error", ShapeWarning)

@@ -14,13 +14,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from meshes import bumpy_torus
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
 import partial_variants as pv  # noqa: E402
 
 from corrkit.maps import nearest_neighbors  # noqa: E402
-from corrkit.shape import Shape  # noqa: E402
 from corrkit.sinkhorn import fast_sinkhorn_filter, knn_support, sinkhorn  # noqa: E402
 
 
@@ -55,20 +53,6 @@ def test_relaxed_columns_ignore_a_misleading_marginal_and_tend_to_nearest_neighb
     assert (relaxed == nn).mean() > 0.95
 
 
-@pytest.fixture(scope="module")
-def torus_cut():
-    from corrkit.derive import cut_by_plane
-    from corrkit.evaluation import geodesic_solver
-
-    V, F = bumpy_torus(40, 20)
-    full = Shape(V, F, "full")
-    Vc, Fc, kept = cut_by_plane(V, F, 0.7, seed=0)
-    part = Shape(Vc, Fc, "part")
-    D = geodesic_solver(full).distances(np.arange(full.n_vertices)) / np.sqrt(full.area)
-    on_part = np.random.default_rng(0).choice(len(kept), 4, replace=False)
-    return full, part, kept, D, np.stack([kept[on_part], on_part], axis=1)
-
-
 def _final(full, part, lm, ratio, **variant):
     from corrkit.partial import Partiality
     from corrkit.partial_init import geodesic_initial_map
@@ -79,12 +63,12 @@ def _final(full, part, lm, ratio, **variant):
         return deque(pv.variant_ifm(full, part, init, "target", ratio, **variant), maxlen=1)[0]
 
 
-def test_the_default_variant_is_the_products_ifm(torus_cut):
+def test_the_default_variant_is_the_products_ifm(cut_pair):
     from corrkit.ifm import ifm_refiner
     from corrkit.partial import Partiality
     from corrkit.partial_init import geodesic_initial_map
 
-    full, part, kept, D, lm = torus_cut
+    full, part, kept, D, lm = cut_pair
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         init = geodesic_initial_map(full, part, lm, Partiality("target", 0.7), 30, estimate_ratio=False)
@@ -92,12 +76,12 @@ def test_the_default_variant_is_the_products_ifm(torus_cut):
     np.testing.assert_array_equal(_final(full, part, lm, 0.7).p2p, product.p2p)
 
 
-def test_a_ratio_given_15_percent_too_small_is_read_again_off_the_map(torus_cut):
+def test_a_ratio_given_15_percent_too_small_is_read_again_off_the_map(cut_pair):
     """With the ratio 0.85 x 0.70 kept, IFM drags the part onto too small a region (error over half an
     edge length); re-read at every step it ends at 0.70 plus the margin, within a fifth of an edge."""
     from corrkit.partial_init import RATIO_MARGIN
 
-    full, part, kept, D, lm = torus_cut
+    full, part, kept, D, lm = cut_pair
     edge = full.mean_edge_length / np.sqrt(full.area)
     wrong = 0.85 * 0.7
     kept_ratio = _final(full, part, lm, wrong)
