@@ -19,6 +19,7 @@ One JSON line per pair, resumable.
 
     python benchmarks/auto_failset.py OUT.jsonl [--pairs 400] [--seed 7] [--top 5] [--limit N]
     python benchmarks/auto_failset.py OUT.jsonl --study     # the same records for the 120 study pairs
+    python benchmarks/auto_failset.py OUT.jsonl --seed 8 --exclude results/auto_failset.jsonl   # fresh pairs
 """
 
 from __future__ import annotations
@@ -37,12 +38,13 @@ from corrkit.map_scores import coverage, embedding_residual, rotation_angles
 from corrkit.threads import blas_threads, set_thread_budget
 
 
-def failset_pairs(count: int, seed: int = 7) -> list[tuple[int, int]]:
-    """``count`` random training pairs (source < target, shapes 0-79) not in the 120 study pairs."""
+def failset_pairs(count: int, seed: int = 7, exclude: set | None = None) -> list[tuple[int, int]]:
+    """``count`` random training pairs (source < target, shapes 0-79) not in the 120 study pairs
+    nor in ``exclude``."""
     rng = np.random.default_rng(seed)
     study = set(train_pair_set())
     out: list[tuple[int, int]] = []
-    seen = set(study)
+    seen = study | (exclude or set())
     while len(out) < count:
         i, j = sorted(rng.choice(80, 2, replace=False).tolist())
         if (i, j) not in seen:
@@ -73,9 +75,13 @@ def main() -> None:
     ap.add_argument("--top", type=int, default=5)
     ap.add_argument("--limit", type=int)
     ap.add_argument("--study", action="store_true", help="the 120 study pairs (auto_common.train_pair_set) instead")
+    ap.add_argument("--exclude", nargs="*", default=[],
+                    help="record files of this script whose pairs are left out (fresh pairs for a held-out check)")
     args = ap.parse_args()
     set_thread_budget(1)
-    pairs = (train_pair_set() if args.study else failset_pairs(args.pairs, args.seed))[: args.limit]
+    # Pairs already recorded elsewhere must not count again as held out.
+    exclude = {tuple(json.loads(x)["pair"]) for path in args.exclude for x in open(path) if x.strip()}
+    pairs = (train_pair_set() if args.study else failset_pairs(args.pairs, args.seed, exclude))[: args.limit]
     done, out = open_resumable(args.out)
     for n, i, j, t0, M, N in pending_pairs(pairs, done):
         geodesics.cache_clear()  # 100 MB a source shape: keep one
