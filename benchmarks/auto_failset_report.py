@@ -116,7 +116,11 @@ def table(recs: list[dict]) -> list[dict]:
     e0 = np.array([c[p]["e"] for c, p in zip(cands, prod, strict=True)])
     rows = []
     for name, rule in rules().items():
-        pick = [rule(c) for c in cands]
+        try:
+            pick = [rule(c) for c in cands]
+        except KeyError:  # a rule on more finalists than the records measured (auto_failset.py --top)
+            rows.append({"rule": name, "na": True})
+            continue
         e = np.array([c[p]["e"] for c, p in zip(cands, pick, strict=True)])
         kinds = [kind(c[p]) for c, p in zip(cands, pick, strict=True)]
         rep, brk = (e0 > FAIL) & (e <= FAIL), (e0 <= FAIL) & (e > FAIL)
@@ -151,8 +155,9 @@ def main() -> None:
     print("| rule | " + " | ".join(f"{n}: mean, > 50 (turns/scrambled), + −" for n in names) + " | changed (last) |")
     print("|---|" + "---|" * len(names) + "---|")
     for rows in zip(*tables, strict=True):
-        cells = [f"{r['mean']:.1f}, **{r['fail']}** ({r['turn']}/{r['scr']}), +{r['rep']} −{r['brk']}" for r in rows]
-        print(f"| {rows[0]['rule']} | " + " | ".join(cells) + f" | {'; '.join(rows[-1]['ch'][:10])} |")
+        cells = ["n/a" if r.get("na") else
+                 f"{r['mean']:.1f}, **{r['fail']}** ({r['turn']}/{r['scr']}), +{r['rep']} −{r['brk']}" for r in rows]
+        print(f"| {rows[0]['rule']} | " + " | ".join(cells) + f" | {'; '.join(rows[-1].get('ch', [])[:10])} |")
     recs = sets[-1]
     cands = [r["candidates"] for r in recs]
     prod = [twist_pick(c) for c in cands]
