@@ -42,6 +42,11 @@ CURRENT_RUNS = {"test": {"point_clouds_test_current.jsonl": {"vertices": "vertic
 #: The globally oriented normals' test run (docs/point_clouds.md, "Globally consistent orientation").
 CURRENT_RUNS["test"]["point_clouds_test_global.jsonl"] = {"vertices": "vertices_global_default"}
 LABELS["vertices_global_default"] = "vertices as a point cloud (globally oriented normals; default)"
+#: The resampled clouds with the globally oriented normals and partial=auto (complete for clouds), run with
+#: the meshes in one run so that the times compare (docs/point_clouds.md, "Resampled clouds, 2026-12-21").
+RESAMPLED_GLOBAL_RUN = "point_clouds_test_resampled_global.jsonl"
+LABELS["resampled_global"] = ("resampled cloud (5k, σ = 0.5 %; globally oriented normals + agreement, "
+                              "partial=auto; default, 2026-12-21)")
 #: Runs of the current point-cloud default (docs/point_clouds.md), kept apart from the earlier runs:
 #: their "vertices" rows become "vertices_surface".
 SURFACE_RUNS = {"test": "point_clouds_test_surface.jsonl", "train": "point_clouds_train_surface.jsonl"}
@@ -79,7 +84,8 @@ def clouds_table(rows: list[dict]) -> str:
              "Laplacian s per shape | match s per pair |", "|---|---|---|---|---|---|---|---|---|---|"]
     for name in ("mesh", "mesh_robust", "vertices", "vertices_surface", "resampled", "vertices_current",
                  "resampled_current", "vertices_normals_nodot", "vertices_normals_dot0", "vertices_normals_dot05",
-                 "vertices_outside", "vertices_global", "vertices_global_dot0", "vertices_global_default"):
+                 "vertices_outside", "vertices_global", "vertices_global_dot0", "vertices_global_default",
+                 "resampled_global"):
         if name not in v:
             continue
         d = [v[name][p] for p in sorted(common)]
@@ -195,6 +201,9 @@ def main() -> None:
     sys.stdout.write("## Globally oriented normals (test pairs)\n\n"
                      + clouds_table(_current(test, "test", ("vertices_global_default", "vertices_normals_dot0"))
                                     + surface["test"]) + "\n")
+    sys.stdout.write("## Resampled clouds with the current default, meshes in the same run (test pairs)\n\n"
+                     + clouds_table([{**r, "variant": "resampled_global"} if r["variant"] == "resampled" else r
+                                     for r in _rows(RESAMPLED_GLOBAL_RUN)]) + "\n")
     sys.stdout.write("## Cotan against robust\n\n" + laplacian_table({"training": train, "test": test}) + "\n")
     sys.stdout.write("## Partial shapes\n\n" + partial_tables(_rows("partial_test.jsonl"), test))
 
