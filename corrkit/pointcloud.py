@@ -60,6 +60,12 @@ NORMAL_ORIENTATION = "global"
 #: pairs it took vertex clouds from 42.3 to 37.4 (docs/point_clouds.md); with the signs of the
 #: outside vote alone it cut the surface apart.
 ESTIMATED_NORMAL_AGREEMENT: float | None = 0.0
+#: The agreement filter on estimated normals is dropped when it cuts off more than this share of
+#: the points (outside the pieces the unfiltered graph has). On noisy clouds the estimated signs
+#: flip in patches, and the filter cut 0.56-3.6 % of the points off, in up to 47 pieces (25 FAUST_r
+#: training shapes resampled at sigma = 0.5 %); on their vertex clouds it cut off at most 3 single
+#: points of 5,000 (0.06 %). 0.2 % lies between the two (docs/point_clouds.md).
+MAX_AGREEMENT_CUT = 0.002
 #: Given normals count as oriented unless more than this fraction of the points that the outside
 #: vote decides (:func:`exterior_votes`) face the other way from the rest (random signs: about
 #: half). Open surfaces, where the vote decides under a tenth of the points, always count.
@@ -207,10 +213,32 @@ def shape_point_cloud_laplacian(P: np.ndarray, normals: np.ndarray,
     :func:`surface_point_cloud_laplacian` when :data:`POINT_CLOUD_CONSTRUCTION` is ``surface``
     (with the normal-agreement filter :data:`GIVEN_NORMAL_AGREEMENT` when ``given_normals``: the
     normals came with the cloud), else the package's :func:`point_cloud_laplacian`."""
-    if POINT_CLOUD_CONSTRUCTION == "surface":
-        return surface_point_cloud_laplacian(
-            P, normals, min_dot=GIVEN_NORMAL_AGREEMENT if given_normals else ESTIMATED_NORMAL_AGREEMENT)
-    return point_cloud_laplacian(P)
+    if POINT_CLOUD_CONSTRUCTION != "surface":
+        return point_cloud_laplacian(P)
+    if given_normals:
+        return surface_point_cloud_laplacian(P, normals, min_dot=GIVEN_NORMAL_AGREEMENT)
+    W, A = surface_point_cloud_laplacian(P, normals, min_dot=ESTIMATED_NORMAL_AGREEMENT)
+    if ESTIMATED_NORMAL_AGREEMENT is None or _piece_sizes(W).size == 1:
+        return W, A
+    plain = surface_point_cloud_laplacian(P, normals, min_dot=None)
+    if agreement_cut_share(W, plain[0]) > MAX_AGREEMENT_CUT:
+        return plain  # the estimated signs flip in patches (noise): the filter would cut the surface
+    return W, A
+
+
+def _piece_sizes(W: sp.spmatrix) -> np.ndarray:
+    """Sizes of the connected pieces of the graph of ``W``'s off-diagonal entries, largest first."""
+    from scipy.sparse.csgraph import connected_components
+
+    labels = connected_components(W != 0, directed=False)[1]
+    return np.sort(np.bincount(labels))[::-1]
+
+
+def agreement_cut_share(W_filtered: sp.spmatrix, W_plain: sp.spmatrix) -> float:
+    """Share of the points that a normal-agreement filter cuts off: outside the largest pieces of
+    the filtered graph, as many pieces as the unfiltered graph has."""
+    plain, filtered = _piece_sizes(W_plain), _piece_sizes(W_filtered)
+    return 1.0 - float(filtered[:plain.size].sum()) / float(filtered.sum())
 
 
 def point_cloud_laplacian_tag(given_normals: np.ndarray | None = None) -> str:
@@ -220,7 +248,7 @@ def point_cloud_laplacian_tag(given_normals: np.ndarray | None = None) -> str:
         return f"robust-pc{POINT_CLOUD_NEIGHBORS}"
     tag = f"robust-pc{POINT_CLOUD_NEIGHBORS}-tilt{MAX_TILT:g}-{NORMAL_ORIENTATION}"
     if given_normals is None and ESTIMATED_NORMAL_AGREEMENT is not None:
-        tag += f"-agree{ESTIMATED_NORMAL_AGREEMENT}"
+        tag += f"-agree{ESTIMATED_NORMAL_AGREEMENT}-cut{MAX_AGREEMENT_CUT:g}"
     if given_normals is not None:
         import hashlib
 
