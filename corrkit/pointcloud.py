@@ -61,11 +61,14 @@ NORMAL_ORIENTATION = "global"
 #: outside vote alone it cut the surface apart.
 ESTIMATED_NORMAL_AGREEMENT: float | None = 0.0
 #: The agreement filter on estimated normals is dropped when it cuts off more than this share of
-#: the points (outside the pieces the unfiltered graph has). On noisy clouds the estimated signs
+#: the points in scraps (:func:`agreement_cut_share`). On noisy clouds the estimated signs
 #: flip in patches, and the filter cut 0.56-3.6 % of the points off, in up to 47 pieces (25 FAUST_r
 #: training shapes resampled at sigma = 0.5 %); on their vertex clouds it cut off at most 3 single
 #: points of 5,000 (0.06 %). 0.2 % lies between the two (docs/point_clouds.md).
 MAX_AGREEMENT_CUT = 0.002
+#: A piece of a point cloud's graph with at least this share of the points is a part of the shape
+#: (two parts that touch, parted by the filter), not a scrap cut off (:func:`agreement_cut_share`).
+PART_FRACTION = 0.05
 #: Given normals count as oriented unless more than this fraction of the points that the outside
 #: vote decides (:func:`exterior_votes`) face the other way from the rest (random signs: about
 #: half). Open surfaces, where the vote decides under a tenth of the points, always count.
@@ -235,10 +238,14 @@ def _piece_sizes(W: sp.spmatrix) -> np.ndarray:
 
 
 def agreement_cut_share(W_filtered: sp.spmatrix, W_plain: sp.spmatrix) -> float:
-    """Share of the points that a normal-agreement filter cuts off: outside the largest pieces of
-    the filtered graph, as many pieces as the unfiltered graph has."""
-    plain, filtered = _piece_sizes(W_plain), _piece_sizes(W_filtered)
-    return 1.0 - float(filtered[:plain.size].sum()) / float(filtered.sum())
+    """Share of the points that a normal-agreement filter cuts off in scraps: in pieces under
+    :data:`PART_FRACTION` of the points, beyond those the unfiltered graph has. Parting two large
+    pieces (two parts that touch, the filter's purpose) cuts nothing off."""
+    def in_scraps(W: sp.spmatrix) -> float:
+        sizes = _piece_sizes(W)
+        return float(sizes[sizes < PART_FRACTION * sizes.sum()].sum()) / float(sizes.sum())
+
+    return max(in_scraps(W_filtered) - in_scraps(W_plain), 0.0)
 
 
 def point_cloud_laplacian_tag(given_normals: np.ndarray | None = None) -> str:
