@@ -158,7 +158,8 @@ def surface_neighbours(P: np.ndarray, normals: np.ndarray, k: int,
 
 def surface_point_cloud_laplacian(P: np.ndarray, normals: np.ndarray, n_neighbors: int | None = None,
                                   max_tilt: float | None = None, mollify_factor: float = MOLLIFY_FACTOR,
-                                  min_dot: float | None = None) -> tuple[sp.csr_matrix, sp.csr_matrix]:
+                                  min_dot: float | None = None,
+                                  max_cut: float | None = None) -> tuple[sp.csr_matrix, sp.csr_matrix]:
     """The robust point-cloud Laplacian on shortcut-free neighbourhoods, ``(W, A)``.
 
     The construction of Sharp & Crane (2020, section 5.7), with one change: each point's local
@@ -170,13 +171,15 @@ def surface_point_cloud_laplacian(P: np.ndarray, normals: np.ndarray, n_neighbor
     ``max_tilt >= 90`` this is the package's construction (up to the tangent planes, which here
     come from ``normals``). With ``min_dot``, neighbours whose normals have a smaller dot product
     are left out too, provided the ``normals`` are oriented (:data:`UNORIENTED_FRACTION`; if not,
-    a :class:`~corrkit.errors.ShapeWarning` says so and they are kept).
+    a :class:`~corrkit.errors.ShapeWarning` says so and they are kept). With ``max_cut`` too, they
+    are kept when leaving them out would cut more than that share of the points off in scraps
+    (:func:`agreement_cut_share`; the signs flip in patches on noisy clouds).
     """
-    from .local_delaunay import local_delaunay_faces
 
     P = np.ascontiguousarray(P, dtype=np.float64)
     k = POINT_CLOUD_NEIGHBORS if n_neighbors is None else int(n_neighbors)
     _, idx, keep = surface_neighbours(P, normals, min(k, len(P) - 1), max_tilt)
+    along_surface = keep.copy()
     if min_dot is not None:
         N = unit_normals(normals)
         # Oriented normals point out of a closed surface everywhere (or in everywhere); random
@@ -197,6 +200,19 @@ def surface_point_cloud_laplacian(P: np.ndarray, normals: np.ndarray, n_neighbor
     t1, t2 = tangent_frames(np.asarray(normals, dtype=np.float64))
     D = P[idx] - P[:, None, :]
     uv = np.stack([np.einsum("nkd,nd->nk", D, t1), np.einsum("nkd,nd->nk", D, t2)], axis=-1)
+    W, A = _one_ring_laplacian(P, idx, uv, keep, mollify_factor)
+    if max_cut is None or (keep == along_surface).all() or _piece_sizes(W).size == 1:
+        return W, A
+    plain = _one_ring_laplacian(P, idx, uv, along_surface, mollify_factor)
+    return plain if agreement_cut_share(W, plain[0]) > max_cut else (W, A)
+
+
+def _one_ring_laplacian(P: np.ndarray, idx: np.ndarray, uv: np.ndarray, keep: np.ndarray,
+                        mollify_factor: float) -> tuple[sp.csr_matrix, sp.csr_matrix]:
+    """:func:`surface_point_cloud_laplacian`'s ``(W, A)`` from the kept neighbours ``idx[keep]``
+    and their tangent-plane coordinates ``uv`` ``(n, k, 2)``."""
+    from .local_delaunay import local_delaunay_faces
+
     # All points' local triangulations at once (corrkit.local_delaunay; a loop of one Qhull call
     # per point gave the same matrix at about 10x the time).
     rows, a, b = local_delaunay_faces(uv, keep)
@@ -215,18 +231,13 @@ def shape_point_cloud_laplacian(P: np.ndarray, normals: np.ndarray,
     """The Laplacian a point-cloud :class:`~corrkit.shape.Shape` uses, ``(W, A)``:
     :func:`surface_point_cloud_laplacian` when :data:`POINT_CLOUD_CONSTRUCTION` is ``surface``
     (with the normal-agreement filter :data:`GIVEN_NORMAL_AGREEMENT` when ``given_normals``: the
-    normals came with the cloud), else the package's :func:`point_cloud_laplacian`."""
+    normals came with the cloud; else :data:`ESTIMATED_NORMAL_AGREEMENT`, dropped where it would cut
+    off over :data:`MAX_AGREEMENT_CUT`), else the package's :func:`point_cloud_laplacian`."""
     if POINT_CLOUD_CONSTRUCTION != "surface":
         return point_cloud_laplacian(P)
     if given_normals:
         return surface_point_cloud_laplacian(P, normals, min_dot=GIVEN_NORMAL_AGREEMENT)
-    W, A = surface_point_cloud_laplacian(P, normals, min_dot=ESTIMATED_NORMAL_AGREEMENT)
-    if ESTIMATED_NORMAL_AGREEMENT is None or _piece_sizes(W).size == 1:
-        return W, A
-    plain = surface_point_cloud_laplacian(P, normals, min_dot=None)
-    if agreement_cut_share(W, plain[0]) > MAX_AGREEMENT_CUT:
-        return plain  # the estimated signs flip in patches (noise): the filter would cut the surface
-    return W, A
+    return surface_point_cloud_laplacian(P, normals, min_dot=ESTIMATED_NORMAL_AGREEMENT, max_cut=MAX_AGREEMENT_CUT)
 
 
 def _piece_sizes(W: sp.spmatrix) -> np.ndarray:
