@@ -111,7 +111,7 @@ def detect_partiality(source, target, mode: str = "auto", ratio: float | None = 
     if mode in ("source", "target"):
         part, full = (a_s, a_t) if mode == "source" else (a_t, a_s)
         measured = ratio if ratio is not None else part / full
-        return Partiality(mode, float(min(max(measured, 1e-3), 1.0)))
+        return Partiality(mode, float(measured))  # kept within [MIN_RATIO, 1] by Partiality
     side = "source" if a_s < a_t else "target"
     measured = min(a_s, a_t) / max(a_s, a_t)
     if measured >= AUTO_AREA_RATIO and ratio is None:

@@ -255,13 +255,12 @@ def keep_better_start(states: Iterator[RefineState], part, full, start: np.ndarr
         start_score, final_score = scorer(start), scorer(np.asarray(state.p2p, dtype=np.int64))
         kept = final_score - start_score > gap
         check = {"start": start_score, "final": final_score, "gap": float(gap), "kept_start": bool(kept)}
-        info = dict(state.info, start_check=check)
         if not kept:
             state.info["start_check"] = check
             yield state
             continue
-        yield RefineState(state.step, state.k, state.C, seconds=state.seconds, final=True, info=info,
-                          _p2p=np.asarray(start, dtype=np.int64).copy())
+        yield RefineState(state.step, state.k, state.C, seconds=state.seconds, final=True,
+                          info=dict(state.info, start_check=check), _p2p=np.asarray(start, dtype=np.int64).copy())
 
 
 def partial_ifm(source, target, init: InitialMap, partiality: Partiality, k_step: int, k_max: int,
