@@ -140,6 +140,21 @@ def visibility_votes(P: np.ndarray, N: np.ndarray, views: int = 64) -> np.ndarra
     return vote
 
 
+def dipole_orient_spectral(P: np.ndarray, N0: np.ndarray) -> np.ndarray:
+    """The dipole descent (:func:`corrkit.orientation.dipole_orient`) started from the signs of the
+    coupling's lowest eigenvector (a relaxation of the sign problem) instead of ``N0``'s own signs."""
+    import scipy.sparse.linalg as sla
+
+    from corrkit import orientation
+    from corrkit.pointcloud import unit_normals
+
+    N = unit_normals(N0)
+    a = orientation.point_areas(P)
+    M = orientation.dipole_coupling(P, N, orientation.DIPOLE_NEIGHBOURS, a)
+    s = orientation.descend_signs(M, np.sign(sla.eigsh(M, 1, which="SA")[1][:, 0]))
+    return orientation.outward_pieces(P, N * s[:, None], M, a)
+
+
 def orient(method: str, P: np.ndarray, N0: np.ndarray) -> np.ndarray:
     """The normals of ``method`` for the cloud ``P`` (``N0``: :func:`estimate_normals`)."""
     from corrkit import orientation
@@ -151,7 +166,7 @@ def orient(method: str, P: np.ndarray, N0: np.ndarray) -> np.ndarray:
     if method.startswith("wn"):
         return winding_iterate(P, N0, float(method[2:]))
     if method == "dipole_spectral":
-        return orientation.dipole_orient(P, N0, start="spectral")
+        return dipole_orient_spectral(P, N0)
     if method.startswith("dipole"):
         k = int(method[6:]) if len(method) > 6 else orientation.DIPOLE_NEIGHBOURS
         return orientation.dipole_orient(P, N0, k=k)

@@ -107,28 +107,18 @@ def outward_pieces(P: np.ndarray, N: np.ndarray, M: sp.csr_matrix, areas: np.nda
     return N
 
 
-def dipole_orient(P: np.ndarray, normals: np.ndarray, k: int = DIPOLE_NEIGHBOURS,
-                  start: str = "given") -> np.ndarray:
+def dipole_orient(P: np.ndarray, normals: np.ndarray, k: int = DIPOLE_NEIGHBOURS) -> np.ndarray:
     """``normals`` with signs that make the cloud's winding-number field increase inward everywhere
-    (module docstring), each piece outward. ``start``: ``given`` descends from ``normals``' own
-    signs; ``spectral`` from the signs of ``M``'s lowest eigenvector (a relaxation of the sign
-    problem). The result does not depend on the points' order."""
+    (module docstring), each piece outward: a descent from ``normals``' own signs. The result does
+    not depend on the points' order."""
     from .pointcloud import unit_normals
 
     P = np.asarray(P, dtype=np.float64)
     N = unit_normals(normals)
     a = point_areas(P)
     M = dipole_coupling(P, N, k, a)
-    if start == "spectral":
-        import scipy.sparse.linalg as sla
-
-        v = sla.eigsh(M, 1, which="SA")[1][:, 0]
-        s0 = np.sign(v)
-    else:
-        s0 = np.ones(len(P))
-    s = descend_signs(M, s0)
+    s = descend_signs(M, np.ones(len(P)))
     return outward_pieces(P, N * s[:, None], M, a)
-
 
 
 #: Views of :func:`visibility_votes` (a Fibonacci sphere of directions).
