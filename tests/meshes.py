@@ -17,6 +17,14 @@ def icosphere(subdivisions: int = 3) -> tuple[np.ndarray, np.ndarray]:
     return V, np.array(m.face_matrix(), np.int64)
 
 
+def fibonacci_sphere(n: int) -> np.ndarray:
+    """``n`` nearly uniform points on the unit sphere (a point cloud, ``(n, 3)``)."""
+    i = np.arange(n) + 0.5
+    phi = np.arccos(1 - 2 * i / n)
+    theta = np.pi * (1 + 5**0.5) * i
+    return np.stack([np.cos(theta) * np.sin(phi), np.sin(theta) * np.sin(phi), np.cos(phi)], axis=1)
+
+
 def grid(nx: int, ny: int, width: float = 1.0, height: float = 1.0, jitter: float = 0.0, seed: int = 0):
     """A triangulated flat rectangle ``[0, width] x [0, height]`` in the z = 0 plane."""
     xs, ys = np.linspace(0, width, nx), np.linspace(0, height, ny)

@@ -165,7 +165,7 @@ def test_floating_debris_is_dropped_with_a_message_and_minus_one_in_maps(tmp_pat
 
 
 def test_point_cloud_debris_is_dropped_too(tmp_path):
-    from test_pointcloud import fibonacci_sphere
+    from meshes import fibonacci_sphere
 
     P = np.vstack([fibonacci_sphere(2000), fibonacci_sphere(60) * 0.02 + 3])
     (tmp_path / "scan.xyz").write_text("\n".join(" ".join(repr(float(x)) for x in r) for r in P))

@@ -5,17 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import scipy.sparse as sp
+from meshes import fibonacci_sphere
 
 from corrkit import orientation as ori
 from corrkit import pointcloud as pc
-
-
-def fibonacci_sphere(n: int) -> np.ndarray:
-    """``n`` nearly uniform points on the unit sphere."""
-    i = np.arange(n) + 0.5
-    phi = np.arccos(1 - 2 * i / n)
-    theta = np.pi * (1 + 5**0.5) * i
-    return np.stack([np.cos(theta) * np.sin(phi), np.sin(theta) * np.sin(phi), np.cos(phi)], axis=1)
 
 
 def stacked_pancakes(gap: float = 0.3, flat: float = 0.25, n: int = 2500) -> tuple[np.ndarray, np.ndarray]:

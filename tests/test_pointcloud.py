@@ -6,19 +6,10 @@ import warnings
 
 import numpy as np
 import pytest
-from meshes import grid, icosphere
+from meshes import fibonacci_sphere, grid, icosphere
 
 from corrkit.errors import ShapeError
 from corrkit.shape import Shape
-
-
-def fibonacci_sphere(n: int) -> np.ndarray:
-    """``n`` nearly uniform points on the unit sphere."""
-    i = np.arange(n) + 0.5
-    phi = np.arccos(1 - 2 * i / n)
-    theta = np.pi * (1 + 5**0.5) * i
-    return np.stack([np.cos(theta) * np.sin(phi), np.sin(theta) * np.sin(phi), np.cos(phi)], axis=1)
-
 
 # -- readers ------------------------------------------------------------------------------------
 

@@ -4,18 +4,10 @@
 from __future__ import annotations
 
 import numpy as np
+from meshes import fibonacci_sphere
 from scipy.sparse.csgraph import connected_components
 
 from corrkit import pointcloud
-
-
-def fibonacci_sphere(n: int) -> np.ndarray:
-    """``n`` nearly uniform points on the unit sphere."""
-    i = np.arange(n) + 0.5
-    z = 1 - 2 * i / n
-    r = np.sqrt(1 - z ** 2)
-    phi = np.pi * (1 + 5 ** 0.5) * i
-    return np.stack([r * np.cos(phi), r * np.sin(phi), z], axis=1)
 
 
 def _pieces(W) -> int:

@@ -68,7 +68,7 @@ def test_normals_with_random_signs_are_not_used_to_part_surfaces():
     """A file's normals that are not oriented (random signs) would shred the surface under the
     agreement filter; corrkit says so and keeps the tilt filter alone."""
     import pytest
-    from test_pointcloud import fibonacci_sphere
+    from meshes import fibonacci_sphere
 
     from corrkit.errors import ShapeWarning
     from corrkit.pointcloud import surface_point_cloud_laplacian
