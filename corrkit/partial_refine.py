@@ -19,11 +19,11 @@ Everything is computed in the full shape's unit area (:class:`corrkit.partial.Co
 from __future__ import annotations
 
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 
 import numpy as np
 
-from .maps import InitialMap, RefineState, nearest_neighbors, resize_fmap
+from .maps import InitialMap, RefineState, nearest_neighbors, p2p_to_fmap, resize_fmap
 from .partial import Partiality, PartIndicator, common_scale, mark_unmatched
 from .wavelet_loop import WaveletBases, WaveletLoop, embeddings
 
@@ -239,11 +239,16 @@ KEEP_START_GAP = 0.03
 
 
 def keep_better_start(states: Iterator[RefineState], part, full, start: np.ndarray,
-                      gap: float = KEEP_START_GAP) -> Iterator[RefineState]:
+                      gap: float = KEEP_START_GAP,
+                      refit: Callable[[np.ndarray, tuple[int, int]], np.ndarray] | None = None,
+                      ) -> Iterator[RefineState]:
     """``states`` as they come; the final one replaced by the start map ``start`` (part vertex -> full
     vertex) when its distortion exceeds the start's by more than ``gap``.
 
-    Both scores go to the final state's ``info["start_check"]`` (``kept_start`` says which map won).
+    ``refit(p2p, shape)`` gives the replacing state the functional map of the start map at the final
+    state's ``C.shape``, so that its ``C`` and ``p2p`` describe one map (the confidence residual and
+    the ``C`` export read both); without it the final state's ``C`` is kept. Both scores go to the
+    final state's ``info["start_check"]`` (``kept_start`` says which map won).
     """
     from .partial_select import MapDistortion
 
@@ -259,8 +264,10 @@ def keep_better_start(states: Iterator[RefineState], part, full, start: np.ndarr
             state.info["start_check"] = check
             yield state
             continue
-        yield RefineState(state.step, state.k, state.C, seconds=state.seconds, final=True,
-                          info=dict(state.info, start_check=check), _p2p=np.asarray(start, dtype=np.int64).copy())
+        start_map = np.asarray(start, dtype=np.int64).copy()
+        C = state.C if refit is None else refit(start_map, tuple(np.shape(state.C)))
+        yield RefineState(state.step, state.k, C, seconds=state.seconds, final=True,
+                          info=dict(state.info, start_check=check), _p2p=start_map)
 
 
 def partial_ifm(source, target, init: InitialMap, partiality: Partiality, k_step: int, k_max: int,
@@ -277,7 +284,10 @@ def partial_ifm(source, target, init: InitialMap, partiality: Partiality, k_step
     states = with_ratio(iter(PartialWaveletLoop(M, N, init, schedule, settings, partiality)), partiality.ratio)
     start = init.p2p if keep_start and partiality.side == "target" else None
     if start is not None and len(start) == target.n_vertices and (np.asarray(start) >= 0).all():
-        states = keep_better_start(states, target, source, np.asarray(start, dtype=np.int64))
+        def refit(p2p: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
+            return p2p_to_fmap(p2p, M.eigenbasis(shape[1])[1], N.eigenbasis(shape[0])[1], N.mass)
+
+        states = keep_better_start(states, target, source, np.asarray(start, dtype=np.int64), refit=refit)
     yield from states
 
 

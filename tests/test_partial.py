@@ -333,3 +333,31 @@ def test_a_final_map_far_more_distorted_than_the_start_gives_way_to_the_start(cu
     assert shuffled[-1].final and check["kept_start"] and check["final"] - check["start"] > 0.03
     np.testing.assert_array_equal(shuffled[-1].p2p, start)
     assert shuffled[-1].info["k_N"] == 20  # the rest of the final state's record is kept
+
+
+def test_a_kept_start_carries_the_functional_map_of_the_start_map(cut_pair, monkeypatch):
+    """When the partial IFM's final map gives way to its start, the final state's ``C`` is the start
+    map's own functional map ``Phi_N^T A_N Pi Phi_M`` (in the pair's common scale, at the final
+    state's size), not the last IFM step's, so ``C`` and ``p2p`` describe one map."""
+    import functools
+    import warnings
+
+    from corrkit import partial_refine
+    from corrkit.maps import p2p_to_fmap
+    from corrkit.partial import Partiality, common_scale
+    from corrkit.pipeline import run_match
+
+    full, part, kept, _, lm = cut_pair
+    # a negative gap: every final map gives way to its start
+    monkeypatch.setattr(partial_refine, "keep_better_start",
+                        functools.partial(partial_refine.keep_better_start, gap=-1.0))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        result = run_match(full, part, lm, "fmap", {"partial": "target"}, "ifm", None, threads=1)
+    final = result.final
+    assert final.info["start_check"]["kept_start"]
+    ratio = final.info["partial_ratio"]
+    M, N = common_scale(full, part, Partiality("target", ratio))
+    kN, kM = final.C.shape
+    expected = p2p_to_fmap(final.p2p, M.eigenbasis(kM)[1], N.eigenbasis(kN)[1], N.mass)
+    np.testing.assert_allclose(final.C, expected, atol=1e-10)
