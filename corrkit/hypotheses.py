@@ -83,6 +83,28 @@ class SampledPair:
         X = solve_triangular(self.R_N[:k, :k], rhs, check_finite=False)
         return [X[:, i * k:(i + 1) * k] for i in range(len(qs))]
 
+    def match_both(self, C: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Both sampled nearest-neighbour maps of ``C``: ``q`` (target -> source, as :meth:`match`) and
+        ``p`` (source -> target), in the same embedding (``Phi_N`` against ``Phi_M C^T``)."""
+        kN, kM = C.shape
+        X, Y = self.phi_N[:, :kN], self.phi_M[:, :kM] @ C.T
+        return nearest_neighbors(X, Y, threads=1), nearest_neighbors(Y, X, threads=1)
+
+    def fmap_both(self, q: np.ndarray, p: np.ndarray, k: int) -> np.ndarray:
+        """``C (k, k)`` fitted to a sampled map and its inverse together (two-sided ZoomOut step).
+
+        ``argmin_C ||Phi_N C - Phi_M[q]||^2 + ||Phi_N[p] C - Phi_M||^2`` (``q`` target -> source,
+        ``p`` source -> target samples), by its normal equations: the Gram matrix of the target
+        samples is ``R^T R`` of the QR factors, so only the ``p`` rows cost a product.
+        """
+        from scipy.linalg import cho_factor, cho_solve
+
+        R = self.R_N[:k, :k]
+        A = self.phi_N[p, :k]
+        G = R.T @ R + A.T @ A
+        rhs = self.phi_N[:, :k].T @ self.phi_M[q, :k] + A.T @ self.phi_M[:, :k]
+        return cho_solve(cho_factor(G, check_finite=False), rhs, check_finite=False)
+
     def dense(self, C: np.ndarray) -> np.ndarray:
         """Dense pointwise map over every target vertex from ``C`` (adjoint nearest neighbour)."""
         kN, kM = C.shape
@@ -283,7 +305,7 @@ def twist_rerank(source, target, candidates: list[Candidate], seed: int = 0, wei
 
 
 def refine_candidates(pair: SampledPair, geom, candidates: list[Candidate], k_end: int, k_step: int,
-                      landmarks=None, band=None) -> None:
+                      landmarks=None, band=None, two_sided: bool = False) -> None:
     """Coarse ZoomOut (:func:`coarse_zoomout`) and the scores of :func:`corrkit.map_scores.ranking_scores`, in place.
 
     ``landmarks`` (a :class:`corrkit.map_scores.LandmarkGeometry` or None) adds the landmark score,
@@ -292,6 +314,11 @@ def refine_candidates(pair: SampledPair, geom, candidates: list[Candidate], k_en
     Candidates whose sampled maps coincide after a step share the rest of their refinement (the
     next functional map depends only on the sampled map), so hypotheses that fall into the same
     basin cost one refinement; the least-squares maps of one step are solved together.
+
+    ``two_sided``: each step fits ``C`` to both nearest-neighbour maps, target -> source and
+    source -> target (:meth:`SampledPair.match_both`, :meth:`SampledPair.fmap_both`), a
+    bijectivity coupling as in Ren et al. (SGP 2021); the scores are taken on the usual
+    (target -> source) map of the last ``C``.
     """
     from .map_scores import ranking_scores
 
@@ -299,17 +326,24 @@ def refine_candidates(pair: SampledPair, geom, candidates: list[Candidate], k_en
         return
     k0 = min(min(c.C0.shape) for c in candidates)
     Cs = [np.asarray(c.C0, float)[:k0, :k0] for c in candidates]
-    qs = [pair.match(C) for C in Cs]
+    match = pair.match_both if two_sided else pair.match
+    qs = [match(C) for C in Cs]
     for k in list(range(k0 + k_step, k_end, k_step)) + ([k_end] if k_end > k0 else []):
         groups: dict[bytes, list[int]] = {}
         for i, q in enumerate(qs):
-            groups.setdefault(q.tobytes(), []).append(i)
+            key = b"".join(x.tobytes() for x in q) if two_sided else q.tobytes()
+            groups.setdefault(key, []).append(i)
         members = list(groups.values())
-        new_C = pair.fmap_many([qs[idx[0]] for idx in members], k)
+        if two_sided:
+            new_C = [pair.fmap_both(*qs[idx[0]], k) for idx in members]
+        else:
+            new_C = pair.fmap_many([qs[idx[0]] for idx in members], k)
         for idx, C in zip(members, new_C, strict=True):
-            q = pair.match(C)
+            q = match(C)
             for i in idx:
                 Cs[i], qs[i] = C, q
+    if two_sided:  # the scores use the target -> source map
+        qs = [q[0] for q in qs]
     scored: dict[bytes, dict] = {}
     for c, C, q in zip(candidates, Cs, qs, strict=True):
         key = q.tobytes()
