@@ -378,13 +378,15 @@ WKS_BAND_EIGENPAIRS = 100  # ... on at most this many eigenpairs (those in memor
 TWIST_WEIGHT = 2.0  # without landmarks: the finalists' twist (over its median) is added to their rank with this weight
 TWIST_FINALISTS = 3  # ... for the best this many distinct candidates (fewer than 2: no twist)
 TWIST_SAMPLES = 2000  # ... measured on this many farthest-point samples per shape
+SEARCH_TWO_SIDED = True  # without landmarks: the coarse ZoomOut fits C to both nearest-neighbour maps
 
 
 def search_hypotheses(source, target, fit: DescriptorFit, variant: dict, hypotheses: int = 32,
                       samples: int = SEARCH_SAMPLES, seed: int = 0, k_end: int = SEARCH_K_END,
                       k_step: int = SEARCH_K_STEP, w_prior: float = PRIOR_WEIGHT,
                       min_orientation: float = MIN_ORIENTATION,
-                      landmarks: np.ndarray | None = None) -> tuple[int, list[Candidate], dict]:
+                      landmarks: np.ndarray | None = None,
+                      two_sided: bool | None = None) -> tuple[int, list[Candidate], dict]:
     """Generate, coarsely refine and rank the initial hypotheses of one pair.
 
     Candidates: the plain descriptor fit (``fit`` solved with the weights in ``variant``) and
@@ -396,17 +398,19 @@ def search_hypotheses(source, target, fit: DescriptorFit, variant: dict, hypothe
     (the user's, or None): each candidate is also scored by how far its coarse map sends every
     target landmark from its source landmark, and the rank takes that into account. Returns
     ``(index of the best, candidates, timings)``. Deterministic for a given ``seed`` (the samples'
-    seed).
+    seed). ``two_sided`` (None: :data:`SEARCH_TWO_SIDED` without landmarks, one-sided with them):
+    the coarse ZoomOut fits each step's ``C`` to the target -> source and the source -> target
+    nearest-neighbour maps together (:func:`refine_candidates`).
     """
     from .threads import blas_threads
 
     with blas_threads(1):  # 900 x 900 systems and 500-sample products: oversubscribed threads cost 10x
         return _search(source, target, fit, variant, hypotheses, samples, seed, k_end, k_step, w_prior,
-                       min_orientation, landmarks)
+                       min_orientation, landmarks, two_sided)
 
 
 def _search(source, target, fit, variant, hypotheses, samples, seed, k_end, k_step, w_prior, min_orientation,
-            landmarks=None):
+            landmarks=None, two_sided=None):
     """:func:`search_hypotheses` on one BLAS thread."""
     import time
 
@@ -435,7 +439,9 @@ def _search(source, target, fit, variant, hypotheses, samples, seed, k_end, k_st
         # the eigenpairs the shapes already hold (the descriptors' 100 by default), never a new solve
         held = min(source.eigenpairs_in_memory, target.eigenpairs_in_memory)
         band = DescriptorBand.build(pair, k=min(WKS_BAND_EIGENPAIRS, max(pair.k, held)), band=WKS_BAND)
-    refine_candidates(pair, geom, candidates, k_end, k_step, lm, band)
+    if two_sided is None:  # chosen without landmarks (docs/auto9.md); with them the one-sided step stays
+        two_sided = bool(SEARCH_TWO_SIDED) and lm is None
+    refine_candidates(pair, geom, candidates, k_end, k_step, lm, band, two_sided=two_sided)
     best = select(candidates, min_orientation)
     timings = {"fits": t_fit, "coarse": time.perf_counter() - t}
     if lm is None:  # chosen without landmarks, like the band
