@@ -56,6 +56,13 @@ class SampledPair:
         return cls(source, target, evals_M, evals_N, phi_M, phi_N, idx_M, idx_N, Q, R)
 
     @property
+    def gram_N(self) -> np.ndarray:
+        """``Phi_N^T Phi_N`` of the target samples (``R^T R``), computed once."""
+        if getattr(self, "_gram_N", None) is None:
+            self._gram_N = self.R_N.T @ self.R_N
+        return self._gram_N
+
+    @property
     def k(self) -> int:
         """Largest basis size available."""
         return self.phi_M.shape[1]
@@ -87,8 +94,14 @@ class SampledPair:
         """Both sampled nearest-neighbour maps of ``C``: ``q`` (target -> source, as :meth:`match`) and
         ``p`` (source -> target), in the same embedding (``Phi_N`` against ``Phi_M C^T``)."""
         kN, kM = C.shape
-        X, Y = self.phi_N[:, :kN], self.phi_M[:, :kM] @ C.T
-        return nearest_neighbors(X, Y, threads=1), nearest_neighbors(Y, X, threads=1)
+        X = np.ascontiguousarray(self.phi_N[:, :kN], dtype=np.float32)
+        Y = np.ascontiguousarray(self.phi_M[:, :kM] @ C.T, dtype=np.float32)
+        # one product for both directions, in float32 like nearest_neighbors: |x - y|^2 = |x|^2 + |y|^2 - 2 x.y
+        G = X @ Y.T
+        G *= -2.0
+        q = np.argmin(G + np.einsum("ij,ij->i", Y, Y)[None, :], axis=1)
+        p = np.argmin(G + np.einsum("ij,ij->i", X, X)[:, None], axis=0)
+        return q, p
 
     def fmap_both(self, q: np.ndarray, p: np.ndarray, k: int) -> np.ndarray:
         """``C (k, k)`` fitted to a sampled map and its inverse together (two-sided ZoomOut step).
@@ -99,9 +112,8 @@ class SampledPair:
         """
         from scipy.linalg import cho_factor, cho_solve
 
-        R = self.R_N[:k, :k]
         A = self.phi_N[p, :k]
-        G = R.T @ R + A.T @ A
+        G = self.gram_N[:k, :k] + A.T @ A
         rhs = self.phi_N[:, :k].T @ self.phi_M[q, :k] + A.T @ self.phi_M[:, :k]
         return cho_solve(cho_factor(G, check_finite=False), rhs, check_finite=False)
 
@@ -342,8 +354,9 @@ def refine_candidates(pair: SampledPair, geom, candidates: list[Candidate], k_en
             q = match(C)
             for i in idx:
                 Cs[i], qs[i] = C, q
-    if two_sided:  # the scores use the target -> source map
-        qs = [q[0] for q in qs]
+    if two_sided:  # the scores use the target -> source map of the product's match (float32, as elsewhere)
+        final: dict[int, np.ndarray] = {}
+        qs = [final.setdefault(id(C), pair.match(C)) for C in Cs]
     scored: dict[bytes, dict] = {}
     for c, C, q in zip(candidates, Cs, qs, strict=True):
         key = q.tobytes()
