@@ -8,6 +8,7 @@ candidates, the stage-1 first candidate's failures and the median coarse-stage t
 (``--fails N``: the first N records are the failures).
 
     python benchmarks/auto_coarse_report.py results/auto_coarse_variants.jsonl [--fails 35]
+    python benchmarks/auto_coarse_report.py results/auto_coarse_sink_e02.jsonl results/auto_coarse_sink_e1.jsonl
 """
 
 from __future__ import annotations
@@ -49,8 +50,19 @@ def main() -> None:
     ap.add_argument("--fails", type=int, default=0, help="the first N records are the recorded failures")
     ap.add_argument("--pairs", action="store_true", help="also list the pairs whose selection changes")
     args = ap.parse_args()
-    recs = [json.loads(x) for p in args.paths for x in open(p) if x.strip()]
-    variants = [k for k in recs[0] if isinstance(recs[0][k], dict)]
+    # several files: records of the same pair are merged (variants of one file beside another's),
+    # a variant name that recurs is suffixed with its file's position
+    merged: dict[tuple, dict] = {}
+    for n, p in enumerate(args.paths):
+        for x in open(p):
+            if x.strip():
+                r = json.loads(x)
+                rec = merged.setdefault(tuple(r["pair"]), {"pair": r["pair"]})
+                for k, v in r.items():
+                    if isinstance(v, dict):
+                        rec[k if k not in rec else f"{k}#{n}"] = v
+    recs = list(merged.values())
+    variants = list(dict.fromkeys(k for r in recs for k in r if isinstance(r[k], dict)))
     print(table(recs, variants, "all"))
     if args.fails:
         print(table(recs[: args.fails], variants, "recorded failures"))
