@@ -10,7 +10,7 @@ is done, so that a run cut short still leaves its results (re-running skips the 
 
 Pairs come in a fixed order: the 45 among shapes 80-89 first (the issue's subset), then the 45 among
 90-99, then the 100 across the two groups; ``--part i --parts n`` takes every n-th pair from i.
-No parameter is chosen here: the defaults were chosen on training shapes 0-79 (docs/auto_search.md).
+No parameter is chosen here: the defaults were chosen on training shapes 0-79 (docs/studies/auto_search.md).
 """
 
 from __future__ import annotations

@@ -5,7 +5,7 @@ Each rule picks one of a pair's distinct coarse candidates from ground-truth-fre
 pairs above 50, and the failures it repairs (+) and right pairs it breaks (−) against the product's
 rule (replayed: 3 finalists, ``tw2000``, weight 2; checked against the recorded selection: lines
 190-400 of results/auto_failset.jsonl were recorded while the refined twist, ``r_tw``, was the
-product's rule, so there the check matches that rule instead; see docs/auto_search.md).
+product's rule, so there the check matches that rule instead; see docs/studies/auto_search.md).
 
     python benchmarks/auto_failset_report.py results/auto_failset.jsonl results/auto_failset_study120.jsonl
 """

@@ -17,7 +17,7 @@ and, for the study only, its error and mirrored error on every 5th ground-truth 
 per pair; resumable.
 
     python benchmarks/auto_flip_scores.py OUT.jsonl [--limit N] [--no-geo]
-    python benchmarks/auto_flip_scores.py OUT.jsonl --report     # the tables of docs/auto_search.md
+    python benchmarks/auto_flip_scores.py OUT.jsonl --report     # the tables of docs/studies/auto_search.md
 
 The report replays selection rules offline on the records: the search's rank (embedding + Laplacian
 residuals over their medians, orientation gate 0.6) plus ``w`` times a candidate score over its

@@ -1,7 +1,7 @@
 """Issue 16 study: local scores (orientation reversal, stretch) and a reverse search against the turns.
 
 The search's remaining failures are 180-degree turns about the vertical axis: torso and legs
-turned, the feet mirrored, the map twisted at the ankles (docs/auto_search.md). The global
+turned, the feet mirrored, the map twisted at the ankles (docs/studies/auto_search.md). The global
 orientation score (fraction of samples keeping the orientation) cannot see them: about 15-25 % of
 the samples of a right map are reversed by noise, as many as the turn's feet. This study measures,
 for every distinct coarse candidate of the product's search (corrkit.hypotheses.search_hypotheses,

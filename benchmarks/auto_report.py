@@ -1,4 +1,4 @@
-"""Issue 16: the tables of docs/auto_search.md, recomputed from the JSON lines of the studies.
+"""Issue 16: the tables of docs/studies/auto_search.md, recomputed from the JSON lines of the studies.
 
 Training (FAUST_r shapes 0-79, benchmarks/results/auto_*): how each default of the hypothesis
 search was chosen. Test (shapes 80-99, auto_bench_test.py records): search off vs on over the pairs
@@ -6,7 +6,7 @@ measured so far. Prints Markdown. Errors are x10^-3 (geodesic, sqrt(area) units)
 pair whose mean error is above 50.
 
     python benchmarks/auto_report.py [--train] [--test] [--results DIR] [--test-files F.jsonl ...]
-                                     [--write-docs docs/auto_search.md]
+                                     [--write-docs docs/studies/auto_search.md]
 
 Without ``--test-files`` the test records are every ``auto_test190*.jsonl`` under ``--results``
 (a pair found in several files counts once: the first file's record).
@@ -380,7 +380,7 @@ def main() -> None:
     ap.add_argument("--test", action="store_true")
     ap.add_argument("--results", type=Path, default=RESULTS, help="folder of the test records")
     ap.add_argument("--test-files", type=Path, nargs="*")
-    ap.add_argument("--write-docs", type=Path, help="also put the test tables into this page (docs/auto_search.md)")
+    ap.add_argument("--write-docs", type=Path, help="also put the test tables into this page")
     args = ap.parse_args()
     both = not (args.train or args.test)
     if args.train or both:

@@ -191,7 +191,7 @@ def is_flip(err: float, mir: float) -> bool:
     return err > 0.05 and mir < err
 
 
-#: The rows of ``--report --compact`` (docs/auto_search.md): the chosen rule and its neighbours.
+#: The rows of ``--report --compact`` (docs/studies/auto_search.md): the chosen rule and its neighbours.
 COMPACT = ("no landmark term (before)", "relative, weight 1, tolerance 0.1", "relative, weight 1, tolerance 0",
            "relative, weight 2, tolerance 0.1", "absolute, weight 1, tolerance 0.1", "rank, weight 1, tolerance 0.1",
            "relative, margin 0.5")

@@ -339,7 +339,7 @@ def landmark_residuals(lm: LandmarkGeometry, q: np.ndarray) -> np.ndarray:
     each landmark; a mirror image or a scrambled map that still fits the landmarks themselves (the
     fit's landmark descriptors pull their neighbourhoods right) does not, unless the landmark lies
     on the plane of symmetry. The absolute and rank-correlation variants lost on training
-    (``benchmarks/search_landmarks_study.py``, docs/auto_search.md).
+    (``benchmarks/search_landmarks_study.py``, docs/studies/auto_search.md).
     """
     dN, dM = lm.D_N, lm.D_M[q]
     return np.abs(dN / np.maximum(dN.mean(axis=0), 1e-300) - dM / np.maximum(dM.mean(axis=0), 1e-300)).mean(axis=0)
