@@ -1,4 +1,4 @@
-"""Tables of the partial-shape benchmark (issue 14), for docs/point_clouds.md.
+"""Tables of the partial-shape benchmark (issue 14), for docs/studies/point_clouds.md.
 
 Partial-aware IFM on partial targets, test pairs: with the start kept when IFM's result is clearly
 more distorted (the default, ``partial_test_v6.jsonl``, plane cuts), with the refined start hypotheses (before,

@@ -12,7 +12,7 @@
   indicator and the full shape's basis sizes of the steps left.
 
 :func:`variant_ifm` runs partial-aware IFM with either, for a partial target or source; with
-``relax=1`` and ``reratio=0`` it is the product's IFM state for state. Figures: docs/point_clouds.md,
+``relax=1`` and ``reratio=0`` it is the product's IFM state for state. Figures: docs/studies/point_clouds.md,
 "Refiner variants for partial targets".
 """
 

@@ -1,4 +1,4 @@
-"""Markdown tables of the point-cloud, robust-Laplacian and partial-shape benchmarks (docs/point_clouds.md).
+"""Markdown tables of the point-cloud, robust-Laplacian and partial-shape benchmarks (docs/studies/point_clouds.md).
 
 Reads the JSON lines of :mod:`point_clouds` (test and training pairs) and :mod:`partial_shapes`
 and prints the tables; errors are means over pairs of the per-pair mean geodesic error, x 1000
@@ -29,7 +29,7 @@ LABELS = {"mesh": "mesh, cotan Laplacian", "mesh_robust": "mesh, robust Laplacia
           "vertices_outside": "vertices, outside vote only (the signs before), partial=off",
           "vertices_global": "vertices, globally oriented normals (visibility + dipole), tilt filter only, partial=off",
           "vertices_global_dot0": "vertices, globally oriented normals + normal agreement (dot ≥ 0), partial=off"}
-#: Runs after the vectorised one rings (docs/point_clouds.md): file and the variant names they add.
+#: Runs after the vectorised one rings (docs/studies/point_clouds.md): file and the variant names they add.
 CURRENT_RUNS = {"test": {"point_clouds_test_current.jsonl": {"vertices": "vertices_current",
                                                               "resampled": "resampled_current"},
                          "point_clouds_test_normals_dot0.jsonl": {"vertices_normals": "vertices_normals_dot0"}},
@@ -39,15 +39,15 @@ CURRENT_RUNS = {"test": {"point_clouds_test_current.jsonl": {"vertices": "vertic
                           "point_clouds_train_outside.jsonl": {"vertices": "vertices_outside"},
                           "point_clouds_train_global.jsonl": {"vertices": "vertices_global"},
                           "point_clouds_train_global_dot0.jsonl": {"vertices": "vertices_global_dot0"}}}
-#: The globally oriented normals' test run (docs/point_clouds.md, "Globally consistent orientation").
+#: The globally oriented normals' test run (docs/studies/point_clouds.md, "Globally consistent orientation").
 CURRENT_RUNS["test"]["point_clouds_test_global.jsonl"] = {"vertices": "vertices_global_default"}
 LABELS["vertices_global_default"] = "vertices as a point cloud (globally oriented normals; default)"
 #: The resampled clouds with the globally oriented normals and partial=auto (complete for clouds), run with
-#: the meshes in one run so that the times compare (docs/point_clouds.md, "Resampled clouds, 2026-12-21").
+#: the meshes in one run so that the times compare (docs/studies/point_clouds.md, "Resampled clouds, 2026-12-21").
 RESAMPLED_GLOBAL_RUN = "point_clouds_test_resampled_global.jsonl"
 LABELS["resampled_global"] = ("resampled cloud (5k, σ = 0.5 %; globally oriented normals + agreement, "
                               "partial=auto; default, 2026-12-21)")
-#: Runs of the current point-cloud default (docs/point_clouds.md), kept apart from the earlier runs:
+#: Runs of the current point-cloud default (docs/studies/point_clouds.md), kept apart from the earlier runs:
 #: their "vertices" rows become "vertices_surface".
 SURFACE_RUNS = {"test": "point_clouds_test_surface.jsonl", "train": "point_clouds_train_surface.jsonl"}
 

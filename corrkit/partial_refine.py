@@ -234,7 +234,7 @@ class PartialWaveletLoop(WaveletLoop):
 #: start's nearest neighbours in landmark coordinates keep distances by construction), so the gap is
 #: absolute, above that offset. On 29 FAUST_r training plane cuts (the gap chosen on the first 20,
 #: checked on 9 more) it replaced 3 results, each worse than its start (32.6 -> 30.8 on average);
-#: 0.02 replaced 9 (6 wrongly), 0.04 replaced 2 (docs/point_clouds.md, "Refiner variants").
+#: 0.02 replaced 9 (6 wrongly), 0.04 replaced 2 (docs/studies/point_clouds.md, "Refiner variants").
 KEEP_START_GAP = 0.03
 
 

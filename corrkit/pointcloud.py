@@ -53,7 +53,7 @@ GIVEN_NORMAL_AGREEMENT: float | None = 0.0
 #: How :func:`estimate_normals` settles the signs on a closed surface: ``global`` (the outside
 #: vote, then :func:`corrkit.orientation.orient_globally`: visibility votes and the winding-number
 #: dipole consistency) or ``outside`` (the outside vote alone, before). Chosen on FAUST_r training
-#: shapes (docs/point_clouds.md, "Globally consistent orientation").
+#: shapes (docs/studies/point_clouds.md, "Globally consistent orientation").
 NORMAL_ORIENTATION = "global"
 #: The normal-agreement filter (as :data:`GIVEN_NORMAL_AGREEMENT`) for *estimated* normals, once
 #: they are oriented globally (:data:`NORMAL_ORIENTATION`); ``None``: none. On 20 FAUST_r training

@@ -1,5 +1,5 @@
 """The partial-refiner variants of the training study (``benchmarks/partial_variants.py``; they lost
-on FAUST_r training cuts, see docs/point_clouds.md): their unbalanced Sinkhorn and ratio re-reading
+on FAUST_r training cuts, see docs/studies/point_clouds.md): their unbalanced Sinkhorn and ratio re-reading
 do what the study says they do, so its figures measure those methods.
 
 The shape is the bumpy torus of ``tests/meshes.py`` cut by a plane to 70 % (as ``test_partial.py``).
