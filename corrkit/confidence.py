@@ -42,7 +42,7 @@ all of it) and combines them by a logistic model, ``P(error <= 0.05 sqrt(area))`
 coefficients were fitted on FAUST_r training pairs (shapes 0-79) in the automatic setting
 (``benchmarks/confidence_study.py``, ``benchmarks/confidence_signals_study.py``,
 ``benchmarks/confidence_trust_study.py``, ``benchmarks/confidence_ensemble_study.py``;
-``benchmarks/confidence_fold_study.py``; docs/correction.md). The model uses ``distortion``,
+``benchmarks/confidence_fold_study.py``; docs/studies/correction.md). The model uses ``distortion``,
 ``residual``, ``commute`` and ``fold``; the other signals lost on training and stay for studies.
 """
 
@@ -71,7 +71,7 @@ TRUST_MIN = 0.05
 #: Eigenpairs of the commute-time distortion signal (the constant one excluded) and its offset,
 #: relative to the median commute-time distance between the target's anchors and its vertices.
 #: On the training pairs every k from 15 to 40 and offset from 0.05 to 0.2 scored within 0.01 of
-#: each other; these are the middle of that plateau (docs/correction.md).
+#: each other; these are the middle of that plateau (docs/studies/correction.md).
 COMMUTE_K = 30
 COMMUTE_OFFSET = 0.1
 #: The fold signal counts in the model only beyond this share of flipped image area, after smoothing
@@ -106,7 +106,7 @@ class ConfidenceModel:
 #: together added 0.01 to the two-signal model; the cycle, coupling and descriptor signals lowered
 #: it; disagreement with a second map (IFM*, ZoomOut), the spectral resolution at the match and the
 #: cost margin of the pointwise step added at most 0.003 (``benchmarks/confidence_signals_study.py``,
-#: ``benchmarks/confidence_ensemble_study.py``, docs/correction.md).
+#: ``benchmarks/confidence_ensemble_study.py``, docs/studies/correction.md).
 MODEL = ConfidenceModel(-3.987, {"distortion": -0.932, "residual": -0.735, "commute": -0.866, "fold": -0.520})
 
 

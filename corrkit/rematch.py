@@ -27,7 +27,7 @@ sessions on the same shapes share it too):
   call after :meth:`PairSession.prepare` solves only the source's rows for the anchors' images.
 
 Warm start: ``warm_start="previous"`` starts from the previous result's functional map (truncated
-to the initial size) instead of re-fitting the initial map; see docs/correction.md for when it
+to the initial size) instead of re-fitting the initial map; see docs/studies/correction.md for when it
 helps. The default re-fits (measured better after an edit that fixes a wrong region).
 
 For a GUI: run :meth:`PairSession.rematch` in a worker thread and pass ``cancel`` (a callable
