@@ -4,7 +4,7 @@ Source ``tr_reg_000`` (5k) against ``tr_reg_005`` remeshed to 500 and 20k vertic
 pymeshlab remeshing as ``scale.py``), and the 20k copy of 000 against the 5k 005. Compares the
 default (heat time in squared edge lengths of the finer mesh) with no smooth steps; error over the
 .vts lines (each moved to the nearest remeshed vertex), x1e-3 of sqrt(source area). The heat time
-measured on the target's or the source's mesh lost to the finer mesh's (docs/ifm.md). Usage::
+measured on the target's or the source's mesh lost to the finer mesh's (docs/studies/ifm.md). Usage::
 
     python benchmarks/ifm_resolution_train.py [--json OUT]
 """
