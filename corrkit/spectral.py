@@ -40,7 +40,7 @@ def fix_signs(evecs: np.ndarray, mass: np.ndarray) -> np.ndarray:
 
 #: Factorisations of ``W - sigma A`` for the shift-invert Lanczos solve, fastest first.
 EIGEN_SOLVERS = ("cholespy", "superlu")
-# Below this size SuperLU was as fast or faster (docs/scale_eigensolvers.md: 0.68x at 5k, 1.18x at 20k).
+# Below this size SuperLU was as fast or faster (docs/studies/scale_eigensolvers.md: 0.68x at 5k, 1.18x at 20k).
 CHOLESPY_MIN_VERTICES = 10_000
 
 
