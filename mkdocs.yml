@@ -25,27 +25,39 @@ theme:
 # completed by docs/_ext/hooks.py with one page per public module of corrkit.
 nav:
   - Home: index.md
-  - User guide:
+  - Getting started:
       - Install: install.md
       - Command line: cli.md
       - Desktop app: app.md
+  - Using corrkit:
       - Correcting a map: correction.md
-      - Library: library.md
-      - File formats and index conventions: formats.md
-      - Plugins: plugins.md
-      - Batch matching and Dask clusters: batch.md
-      - Reliability: reliability.md
-      - Scale invariance and degenerate maps: scale_invariance.md
-      - Point clouds and partial shapes: point_clouds.md
-  - Method notes: method.md
-  - Results:
-      - results.md
-      - IFM study: ifm.md
       - Automatic matching (hypothesis search): auto_search.md
-      - Scale: scale.md
-      - Eigensolvers: scale_eigensolvers.md
-  - API reference:
-      - api/index.md
+      - Point clouds and partial shapes: point_clouds.md
+      - Batch matching and Dask clusters: batch.md
+      - Library: library.md
+      - Plugins: plugins.md
+  - How it works:
+      - Architecture: architecture.md
+      - Method notes: method.md
+      - IFM: ifm.md
+      - Scale invariance and degenerate maps: scale_invariance.md
+      - Large meshes: large_meshes.md
+  - Results: results.md
+  - Studies:
+      - studies/index.md
+      - Automatic matching: studies/auto_search.md
+      - Point clouds and partial shapes: studies/point_clouds.md
+      - Correcting a map: studies/correction.md
+      - IFM: studies/ifm.md
+      - Desktop app speed: studies/app_speed.md
+      - Results, full record: studies/results.md
+      - Eigensolvers: studies/scale_eigensolvers.md
+      - Scale runs (one core): scale.md
+  - Reference:
+      - File formats and index conventions: formats.md
+      - Reliability: reliability.md
+      - API reference:
+          - api/index.md
 
 not_in_nav: |
   /bench/*.md

@@ -89,14 +89,24 @@ def _api_index() -> str:
     return "\n".join(lines)
 
 
+def _complete_api_section(items: list) -> None:
+    """Fill every "API reference" section of ``items`` (at any depth of the nav) with the module pages."""
+    for item in items:
+        if not isinstance(item, dict):
+            continue
+        for key, value in item.items():
+            if key == "API reference":
+                section = [entry for entry in value if entry == "api/index.md"] or ["api/index.md"]
+                for title, mods in grouped_modules().items():
+                    section.append({title: [{f"corrkit.{m}": f"api/{m}.md"} for m in mods]})
+                item[key] = section
+            elif isinstance(value, list):
+                _complete_api_section(value)
+
+
 def on_config(config: Any, **kwargs: Any) -> Any:
     """Complete the "API reference" nav section with one entry per module, by group."""
-    for item in config["nav"] or []:
-        if isinstance(item, dict) and "API reference" in item:
-            section = [entry for entry in item["API reference"] if entry == "api/index.md"] or ["api/index.md"]
-            for title, mods in grouped_modules().items():
-                section.append({title: [{f"corrkit.{m}": f"api/{m}.md"} for m in mods]})
-            item["API reference"] = section
+    _complete_api_section(config["nav"] or [])
     return config
 
 
