@@ -17,7 +17,7 @@ about 20 s at 5k vertices), which is about 0.02 for a correct line.
 Reports every line above ``--threshold`` (default 0.1 sqrt(area)) and what it does to the usual
 error of a pair: a map exact everywhere else is charged, at that line, the geodesic distance on
 the source between the line's vertex and the true point's (about the deviation), divided by the
-5,000 lines. Results: one JSON line per flagged (shape, line) in ``--out`` (docs/results.md,
+5,000 lines. Results: one JSON line per flagged (shape, line) in ``--out`` (docs/studies/results.md,
 "Known issues of the datasets").
 
 ``--impact SET`` (after a check, from its ``--out`` file): for each pair of the set

@@ -2,7 +2,7 @@
 
 ``faust_gt_check_all.jsonl`` holds every line (1-based) whose vertex lies more than 0.1 sqrt(area)
 along the surface from its template neighbours' vertices, on the 58 shapes checked: 000-007, the
-29 other shapes of the confidence study's training pairs, 077 and 080-099 (docs/results.md, "Known
+29 other shapes of the confidence study's training pairs, 077 and 080-099 (docs/studies/results.md, "Known
 issues of the datasets"). Every shape of ``correction_common``'s train, faust45 and cross20 pairs
 is among them. A pair's row k is flawed when line k + 1 is flagged on its source or its target.
 """

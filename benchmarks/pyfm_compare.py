@@ -18,7 +18,7 @@ pyFM runs with 1 BLAS thread and ``n_jobs=1``, as for the reference figures it i
 runs as ``corrkit match`` does (its own per-stage thread settings) unless ``--threads`` is given.
 Both are scored by :func:`corrkit.bench.score_map` with the same cached heat-method geodesics.
 
-Example (the side-by-side table of docs/results.md, first 20 pairs for pyFM's ZoomOut)::
+Example (the side-by-side table of docs/studies/results.md, first 20 pairs for pyFM's ZoomOut)::
 
     python benchmarks/pyfm_compare.py --json pyfm_compare.json --pyfm-zoomout-pairs 20
 

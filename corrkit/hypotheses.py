@@ -190,7 +190,7 @@ def coarse_rank(candidates: list[Candidate], min_orientation: float = 0.6, landm
     among them), so they keep their place before every other candidate and the order among them
     is the band's. It tells a correct map from the orientation-preserving left-right swap (a turn)
     that the low-frequency residuals rank alike; applied to all candidates it also picks scrambled
-    maps, so it only decides among near-equals (docs/auto_search.md). When the best candidate's
+    maps, so it only decides among near-equals (docs/studies/auto_search.md). When the best candidate's
     band residual is below :data:`WKS_BAND_FLOOR` (an isometric copy: what is left is the samples'
     noise, and a symmetric shape's symmetries tie with it), the rank is left as it is.
     """
@@ -251,7 +251,7 @@ def twist_rerank(source, target, candidates: list[Candidate], seed: int = 0, wei
     Why: the left-right swaps of a human body that the search still chose were 180-degree turns
     (torso and legs turned, feet and face held by the descriptors). They keep the orientation and
     rank like the right map on the low-frequency scores; they twist at the ankles and neck, which
-    500 samples do not resolve and 2000 do (docs/auto_search.md). Nothing is done when the best
+    500 samples do not resolve and 2000 do (docs/studies/auto_search.md). Nothing is done when the best
     candidate's WKS band residual is below :data:`WKS_BAND_FLOOR` (an isometric copy, where a
     symmetric shape's symmetries tie with the identity).
     """

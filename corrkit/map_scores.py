@@ -19,7 +19,7 @@ shapes and the map alone:
 - ``wks_band`` (:class:`DescriptorBand`): how well the map keeps the wave kernel signature of the
   samples in a middle band of energies, relative to random sample pairs. It sees what the
   low-frequency scores miss on human bodies: a left-right swap combined with a front-back turn of
-  the torso (an orientation-preserving map that keeps the low eigenfunctions, docs/auto_search.md);
+  the torso (an orientation-preserving map that keeps the low eigenfunctions, docs/studies/auto_search.md);
 - ``twist`` (:func:`twist_score`, on denser samples, for the best few candidates): the 95th
   percentile of the angle between the local rotations of the map at neighbouring samples. A
   180-degree turn of a body keeps the orientation and the low eigenfunctions but must twist where

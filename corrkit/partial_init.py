@@ -254,7 +254,7 @@ def grown_anchors(part, full, lm_part: np.ndarray, lm_full: np.ndarray, rounds: 
 #: Which start hypotheses :func:`geodesic_initial_map` scores (:mod:`corrkit.partial_select`).
 HYPOTHESES = {"off": (), "mirror": ("anchors", "mirror"), "all": ("anchors", "landmarks", "mirror", "drop"),
               "refined": ("anchors", "mirror", "drop")}
-#: FAUST_r training cuts (20 pairs, 2-4 landmarks): IFM error on the kept part, see docs/point_clouds.md.
+#: FAUST_r training cuts (20 pairs, 2-4 landmarks): IFM error on the kept part, see docs/studies/point_clouds.md.
 HYPOTHESES_DEFAULT = "refined"
 
 

@@ -12,7 +12,7 @@ cover of a mesh, and of the union of local Delaunay triangulations of a point cl
 neighbourhoods. Both are well defined on non-manifold, degenerate and face-less input. For point
 clouds corrkit builds the latter on *surface neighbourhoods* (:func:`surface_neighbours`), which
 leave out the shortcuts between body parts that touch, and orients estimated normals by the
-outside of the closed surface (:func:`exterior_votes`); docs/point_clouds.md has the measurements.
+outside of the closed surface (:func:`exterior_votes`); docs/studies/point_clouds.md has the measurements.
 """
 
 from __future__ import annotations
@@ -33,11 +33,11 @@ POINT_CLOUD_NEIGHBORS = 30
 #: usable (the package's default).
 MOLLIFY_FACTOR = 1e-5
 #: ``auto`` picks the robust Laplacian for meshes with non-manifold edges when this is True. It is
-#: the comparison on FAUST_r training pairs in docs/point_clouds.md that sets it.
+#: the comparison on FAUST_r training pairs in docs/studies/point_clouds.md that sets it.
 ROBUST_FOR_NONMANIFOLD = False
 #: Largest angle (degrees) between a neighbour's direction and the tangent planes for it to count
 #: as a surface neighbour (:func:`surface_neighbours`); chosen on FAUST_r training pairs (45 against
-#: 30: 45.4 against 46.7 on 20 pairs, docs/point_clouds.md).
+#: 30: 45.4 against 46.7 on 20 pairs, docs/studies/point_clouds.md).
 MAX_TILT = 45.0
 #: How a point cloud's Laplacian is built: ``surface`` (:func:`surface_point_cloud_laplacian`,
 #: shortcut-free neighbourhoods) or ``package`` (:func:`point_cloud_laplacian`, all k nearest).
@@ -57,14 +57,14 @@ GIVEN_NORMAL_AGREEMENT: float | None = 0.0
 NORMAL_ORIENTATION = "global"
 #: The normal-agreement filter (as :data:`GIVEN_NORMAL_AGREEMENT`) for *estimated* normals, once
 #: they are oriented globally (:data:`NORMAL_ORIENTATION`); ``None``: none. On 20 FAUST_r training
-#: pairs it took vertex clouds from 42.3 to 37.4 (docs/point_clouds.md); with the signs of the
+#: pairs it took vertex clouds from 42.3 to 37.4 (docs/studies/point_clouds.md); with the signs of the
 #: outside vote alone it cut the surface apart.
 ESTIMATED_NORMAL_AGREEMENT: float | None = 0.0
 #: The agreement filter on estimated normals is dropped when it cuts off more than this share of
 #: the points in scraps (:func:`agreement_cut_share`). On noisy clouds the estimated signs
 #: flip in patches, and the filter cut 0.56-3.6 % of the points off, in up to 47 pieces (25 FAUST_r
 #: training shapes resampled at sigma = 0.5 %); on their vertex clouds it cut off at most 3 single
-#: points of 5,000 (0.06 %). 0.2 % lies between the two (docs/point_clouds.md).
+#: points of 5,000 (0.06 %). 0.2 % lies between the two (docs/studies/point_clouds.md).
 MAX_AGREEMENT_CUT = 0.002
 #: A piece of a point cloud's graph with at least this share of the points is a part of the shape
 #: (two parts that touch, parted by the filter), not a scrap cut off (:func:`agreement_cut_share`).
@@ -142,7 +142,7 @@ def surface_neighbours(P: np.ndarray, normals: np.ndarray, k: int,
     length ``r`` on a sphere of radius ``R`` tilts by ``asin(r / 2R)``). Across two body parts
     that touch, the neighbour lies along the normal, and it is dropped: a *shortcut* of the plain
     k-nearest-neighbour graph. ``max_tilt >= 90`` keeps every neighbour. (Dropping neighbours
-    whose oriented normals disagree lost on training: docs/point_clouds.md.)
+    whose oriented normals disagree lost on training: docs/studies/point_clouds.md.)
     """
     P = np.asarray(P, dtype=np.float64)
     dist, idx = knn(P, k)
