@@ -380,7 +380,8 @@ def main() -> None:
     ap.add_argument("--test", action="store_true")
     ap.add_argument("--results", type=Path, default=RESULTS, help="folder of the test records")
     ap.add_argument("--test-files", type=Path, nargs="*")
-    ap.add_argument("--write-docs", type=Path, help="also put the test tables into this page")
+    ap.add_argument("--write-docs", type=Path,
+                    help="also put the test tables into this page (docs/studies/auto_search.md)")
     args = ap.parse_args()
     both = not (args.train or args.test)
     if args.train or both:
