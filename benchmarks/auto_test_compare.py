@@ -65,7 +65,8 @@ def main() -> None:
     for p in pairs:
         m = new[p]["methods"][last]
         if m["mean"] > FAIL:
-            print(f"- {p[0]}-{p[1]}: {m['mean'] * 1e3:.1f} ({reason(m)}; old {old[p]['methods'][last]['mean'] * 1e3:.1f})")
+            before = old[p]["methods"][last]["mean"] * 1e3
+            print(f"- {p[0]}-{p[1]}: {m['mean'] * 1e3:.1f} ({reason(m)}; old {before:.1f})")
     print(f"\n{last}: failure status changed (new / old)")
     for p in pairs:
         a, b = new[p]["methods"][last]["mean"], old[p]["methods"][last]["mean"]
