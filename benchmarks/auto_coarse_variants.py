@@ -5,7 +5,8 @@ adjoint nearest neighbour target -> source). Round 8 found right basins left at 
 maps ranked first. This script swaps the coarse refinement for one of
 
 - ``nn``: the product's (``corrkit.hypotheses.refine_candidates``), as a check of the replay;
-- ``bij``: a two-sided ZoomOut: at each step the target -> source nearest neighbours ``q`` and the
+- ``bij`` / ``bij2`` (dense least squares / normal equations with shared refinements, the same
+  maps): a two-sided ZoomOut: at each step the target -> source nearest neighbours ``q`` and the
   source -> target nearest neighbours ``p`` in the same spectral embedding (``Phi_N`` against
   ``Phi_M C^T``) and ``C`` fitted to both by one least-squares problem
   ``[Phi_N; Phi_N[p]] C = [Phi_M[q]; Phi_M]`` (the bijectivity coupling of Ren et al., SGP 2021, in
@@ -70,6 +71,58 @@ def bij_zoomout(pair: H.SampledPair, C: np.ndarray, k_end: int, k_step: int) -> 
     return C
 
 
+def match_both(pair: H.SampledPair, C: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Both sampled nearest-neighbour maps of ``C``: ``q`` (target -> source, as ``pair.match``) and
+    ``p`` (source -> target), in the same embedding (``Phi_N`` against ``Phi_M C^T``), from one
+    float32 product (the indices equal two ``nearest_neighbors`` calls on 132k checked queries)."""
+    kN, kM = C.shape
+    X = np.ascontiguousarray(pair.phi_N[:, :kN], dtype=np.float32)
+    Y = np.ascontiguousarray(pair.phi_M[:, :kM] @ C.T, dtype=np.float32)
+    G = X @ Y.T  # |x - y|^2 = |x|^2 + |y|^2 - 2 x.y
+    G *= -2.0
+    q = np.argmin(G + np.einsum("ij,ij->i", Y, Y)[None, :], axis=1)
+    p = np.argmin(G + np.einsum("ij,ij->i", X, X)[:, None], axis=0)
+    return q, p
+
+
+def fmap_both(pair: H.SampledPair, gram_N: np.ndarray, q: np.ndarray, p: np.ndarray, k: int) -> np.ndarray:
+    """``argmin_C ||Phi_N C - Phi_M[q]||^2 + ||Phi_N[p] C - Phi_M||^2`` (``k x k``) by its normal
+    equations; ``gram_N = Phi_N^T Phi_N`` of the target samples."""
+    from scipy.linalg import cho_factor, cho_solve
+
+    A = pair.phi_N[p, :k]
+    G = gram_N[:k, :k] + A.T @ A
+    rhs = pair.phi_N[:, :k].T @ pair.phi_M[q, :k] + A.T @ pair.phi_M[:, :k]
+    return cho_solve(cho_factor(G, check_finite=False), rhs, check_finite=False)
+
+
+def refine_two_sided(pair: H.SampledPair, geom, cands: list[H.Candidate], k_end: int, k_step: int, band) -> None:
+    """``corrkit.hypotheses.refine_candidates`` with the two-sided step (``bij2``; it was the product's
+    default at commit 5139b7d): candidates whose two maps coincide share the rest of the refinement,
+    the scores are taken on ``pair.match`` of the last ``C``."""
+    gram_N = pair.R_N.T @ pair.R_N
+    k0 = min(min(c.C0.shape) for c in cands)
+    Cs = [np.asarray(c.C0, float)[:k0, :k0] for c in cands]
+    qs = [match_both(pair, C) for C in Cs]
+    for k in steps(k0, k_end, k_step):
+        groups: dict[bytes, list[int]] = {}
+        for i, (q, p) in enumerate(qs):
+            groups.setdefault(q.tobytes() + p.tobytes(), []).append(i)
+        for idx in groups.values():
+            C = fmap_both(pair, gram_N, *qs[idx[0]], k)
+            qp = match_both(pair, C)
+            for i in idx:
+                Cs[i], qs[i] = C, qp
+    scored: dict[bytes, dict] = {}
+    final: dict[int, np.ndarray] = {}
+    for c, C in zip(cands, Cs, strict=True):
+        q = final.setdefault(id(C), pair.match(C))
+        key = q.tobytes()
+        if key not in scored:
+            scored[key] = ranking_scores(pair, geom, C, q, None, band)
+        c.C, c.q, c.scores = C, q, dict(scored[key])
+
+
 def sinkhorn_plan(D: np.ndarray, eps: float, iters: int = 30) -> np.ndarray:
     """Entropic transport plan with uniform marginals for the cost ``D (n, m)`` (rows: target)."""
     n, m = D.shape
@@ -110,8 +163,10 @@ def run_variant(M, N, base: list[H.Candidate], pair, geom, band, name: str, args
     """Refine copies of ``base`` with variant ``name``, score, rank and twist; ``(best, cands, times)``."""
     cands = [copy.deepcopy(c) for c in base]
     t = time.perf_counter()
-    if name in ("nn", "bij2"):  # bij2: the two-sided step as implemented in corrkit.hypotheses
-        H.refine_candidates(pair, geom, cands, H.SEARCH_K_END, H.SEARCH_K_STEP, None, band, two_sided=name == "bij2")
+    if name == "nn":
+        H.refine_candidates(pair, geom, cands, H.SEARCH_K_END, H.SEARCH_K_STEP, None, band)
+    elif name == "bij2":
+        refine_two_sided(pair, geom, cands, H.SEARCH_K_END, H.SEARCH_K_STEP, band)
     else:
         scored: dict[bytes, dict] = {}
         for c in cands:

@@ -10,8 +10,7 @@ Wall-clock and process CPU seconds are both shown: on a shared, oversubscribed m
 seconds of this single-threaded process are the closer estimate of the wall time on an idle one.
 ``--band`` also times ``search=on`` without the WKS band tie-break (``WKS_BAND_TOLERANCE = 0``) in
 the same loop, for the band's own cost; ``--twist`` likewise without the twist re-ranking
-(``TWIST_WEIGHT = 0``); ``--one-sided`` likewise with the one-sided coarse ZoomOut
-(``SEARCH_TWO_SIDED = False``, the default before round 9), for the two-sided step's own cost.
+(``TWIST_WEIGHT = 0``).
 """
 
 import argparse
@@ -43,7 +42,6 @@ ap.add_argument("--pair", default="4,15")
 ap.add_argument("--repeats", type=int, default=5)
 ap.add_argument("--band", action="store_true")
 ap.add_argument("--twist", action="store_true", help="also time search=on without the twist re-ranking")
-ap.add_argument("--one-sided", action="store_true", help="also time search=on with the one-sided coarse ZoomOut")
 args = ap.parse_args()
 set_thread_budget(1)
 i, j = (int(x) for x in args.pair.split(","))
@@ -53,7 +51,7 @@ M, N = data.load(f"tr_reg_{i:03d}"), data.load(f"tr_reg_{j:03d}")
 for s in (M, N):
     s.eigenbasis(100)
 print(f"load average at start: {os.getloadavg()[0]:.1f} ({os.cpu_count()} cores)")
-off, on, cpu_off, cpu_on, stages, noband, notwist, onesided = [], [], [], [], [], [], [], []
+off, on, cpu_off, cpu_on, stages, noband, notwist = [], [], [], [], [], [], []
 with blas_threads(1):
     descriptor_fmap(M, N, None, search="off")  # descriptors and operators cached per shape afterwards
     for _ in range(args.repeats):
@@ -70,8 +68,6 @@ with blas_threads(1):
             noband.append(search_seconds_without(M, N, "WKS_BAND_TOLERANCE"))
         if args.twist:
             notwist.append(search_seconds_without(M, N, "TWIST_WEIGHT"))
-        if args.one_sided:
-            onesided.append(search_seconds_without(M, N, "SEARCH_TWO_SIDED"))
 added = [b - a for a, b in zip(off, on, strict=True)]
 if noband:
     band_cost = [b - a for a, b in zip(noband, on, strict=True)]
@@ -81,10 +77,6 @@ if notwist:
     twist_cost = [b - a for a, b in zip(notwist, on, strict=True)]
     print(f"search=on without the twist re-ranking: median {statistics.median(notwist):.2f} s; the twist adds "
           f"{statistics.median(twist_cost):.3f} s (median of the per-repeat differences)")
-if onesided:
-    cost = [b - a for a, b in zip(onesided, on, strict=True)]
-    print(f"search=on with the one-sided coarse ZoomOut: median {statistics.median(onesided):.2f} s; the two-sided "
-          f"step adds {statistics.median(cost):.3f} s (median of the per-repeat differences)")
 print(f"pair {i}-{j} ({M.n_vertices}, {N.n_vertices} vertices), {args.repeats} repeats, 1 thread")
 print(f"search=off  median {statistics.median(off):.2f} s")
 print(f"search=on   median {statistics.median(on):.2f} s  (ratio {statistics.median(on) / statistics.median(off):.2f})")

@@ -56,13 +56,6 @@ class SampledPair:
         return cls(source, target, evals_M, evals_N, phi_M, phi_N, idx_M, idx_N, Q, R)
 
     @property
-    def gram_N(self) -> np.ndarray:
-        """``Phi_N^T Phi_N`` of the target samples (``R^T R``), computed once."""
-        if getattr(self, "_gram_N", None) is None:
-            self._gram_N = self.R_N.T @ self.R_N
-        return self._gram_N
-
-    @property
     def k(self) -> int:
         """Largest basis size available."""
         return self.phi_M.shape[1]
@@ -89,33 +82,6 @@ class SampledPair:
         rhs = np.hstack([Qt @ self.phi_M[q, :k] for q in qs])
         X = solve_triangular(self.R_N[:k, :k], rhs, check_finite=False)
         return [X[:, i * k:(i + 1) * k] for i in range(len(qs))]
-
-    def match_both(self, C: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Both sampled nearest-neighbour maps of ``C``: ``q`` (target -> source, as :meth:`match`) and
-        ``p`` (source -> target), in the same embedding (``Phi_N`` against ``Phi_M C^T``)."""
-        kN, kM = C.shape
-        X = np.ascontiguousarray(self.phi_N[:, :kN], dtype=np.float32)
-        Y = np.ascontiguousarray(self.phi_M[:, :kM] @ C.T, dtype=np.float32)
-        # one product for both directions, in float32 like nearest_neighbors: |x - y|^2 = |x|^2 + |y|^2 - 2 x.y
-        G = X @ Y.T
-        G *= -2.0
-        q = np.argmin(G + np.einsum("ij,ij->i", Y, Y)[None, :], axis=1)
-        p = np.argmin(G + np.einsum("ij,ij->i", X, X)[:, None], axis=0)
-        return q, p
-
-    def fmap_both(self, q: np.ndarray, p: np.ndarray, k: int) -> np.ndarray:
-        """``C (k, k)`` fitted to a sampled map and its inverse together (two-sided ZoomOut step).
-
-        ``argmin_C ||Phi_N C - Phi_M[q]||^2 + ||Phi_N[p] C - Phi_M||^2`` (``q`` target -> source,
-        ``p`` source -> target samples), by its normal equations: the Gram matrix of the target
-        samples is ``R^T R`` of the QR factors, so only the ``p`` rows cost a product.
-        """
-        from scipy.linalg import cho_factor, cho_solve
-
-        A = self.phi_N[p, :k]
-        G = self.gram_N[:k, :k] + A.T @ A
-        rhs = self.phi_N[:, :k].T @ self.phi_M[q, :k] + A.T @ self.phi_M[:, :k]
-        return cho_solve(cho_factor(G, check_finite=False), rhs, check_finite=False)
 
     def dense(self, C: np.ndarray) -> np.ndarray:
         """Dense pointwise map over every target vertex from ``C`` (adjoint nearest neighbour)."""
@@ -317,7 +283,7 @@ def twist_rerank(source, target, candidates: list[Candidate], seed: int = 0, wei
 
 
 def refine_candidates(pair: SampledPair, geom, candidates: list[Candidate], k_end: int, k_step: int,
-                      landmarks=None, band=None, two_sided: bool = False) -> None:
+                      landmarks=None, band=None) -> None:
     """Coarse ZoomOut (:func:`coarse_zoomout`) and the scores of :func:`corrkit.map_scores.ranking_scores`, in place.
 
     ``landmarks`` (a :class:`corrkit.map_scores.LandmarkGeometry` or None) adds the landmark score,
@@ -326,11 +292,6 @@ def refine_candidates(pair: SampledPair, geom, candidates: list[Candidate], k_en
     Candidates whose sampled maps coincide after a step share the rest of their refinement (the
     next functional map depends only on the sampled map), so hypotheses that fall into the same
     basin cost one refinement; the least-squares maps of one step are solved together.
-
-    ``two_sided``: each step fits ``C`` to both nearest-neighbour maps, target -> source and
-    source -> target (:meth:`SampledPair.match_both`, :meth:`SampledPair.fmap_both`), a
-    bijectivity coupling as in Ren et al. (SGP 2021); the scores are taken on the usual
-    (target -> source) map of the last ``C``.
     """
     from .map_scores import ranking_scores
 
@@ -338,25 +299,17 @@ def refine_candidates(pair: SampledPair, geom, candidates: list[Candidate], k_en
         return
     k0 = min(min(c.C0.shape) for c in candidates)
     Cs = [np.asarray(c.C0, float)[:k0, :k0] for c in candidates]
-    match = pair.match_both if two_sided else pair.match
-    qs = [match(C) for C in Cs]
+    qs = [pair.match(C) for C in Cs]
     for k in list(range(k0 + k_step, k_end, k_step)) + ([k_end] if k_end > k0 else []):
         groups: dict[bytes, list[int]] = {}
         for i, q in enumerate(qs):
-            key = b"".join(x.tobytes() for x in q) if two_sided else q.tobytes()
-            groups.setdefault(key, []).append(i)
+            groups.setdefault(q.tobytes(), []).append(i)
         members = list(groups.values())
-        if two_sided:
-            new_C = [pair.fmap_both(*qs[idx[0]], k) for idx in members]
-        else:
-            new_C = pair.fmap_many([qs[idx[0]] for idx in members], k)
+        new_C = pair.fmap_many([qs[idx[0]] for idx in members], k)
         for idx, C in zip(members, new_C, strict=True):
-            q = match(C)
+            q = pair.match(C)
             for i in idx:
                 Cs[i], qs[i] = C, q
-    if two_sided:  # the scores use the target -> source map of the product's match (float32, as elsewhere)
-        final: dict[int, np.ndarray] = {}
-        qs = [final.setdefault(id(C), pair.match(C)) for C in Cs]
     scored: dict[bytes, dict] = {}
     for c, C, q in zip(candidates, Cs, qs, strict=True):
         key = q.tobytes()
@@ -391,15 +344,13 @@ WKS_BAND_EIGENPAIRS = 100  # ... on at most this many eigenpairs (those in memor
 TWIST_WEIGHT = 2.0  # without landmarks: the finalists' twist (over its median) is added to their rank with this weight
 TWIST_FINALISTS = 3  # ... for the best this many distinct candidates (fewer than 2: no twist)
 TWIST_SAMPLES = 2000  # ... measured on this many farthest-point samples per shape
-SEARCH_TWO_SIDED = True  # without landmarks: the coarse ZoomOut fits C to both nearest-neighbour maps
 
 
 def search_hypotheses(source, target, fit: DescriptorFit, variant: dict, hypotheses: int = 32,
                       samples: int = SEARCH_SAMPLES, seed: int = 0, k_end: int = SEARCH_K_END,
                       k_step: int = SEARCH_K_STEP, w_prior: float = PRIOR_WEIGHT,
                       min_orientation: float = MIN_ORIENTATION,
-                      landmarks: np.ndarray | None = None,
-                      two_sided: bool | None = None) -> tuple[int, list[Candidate], dict]:
+                      landmarks: np.ndarray | None = None) -> tuple[int, list[Candidate], dict]:
     """Generate, coarsely refine and rank the initial hypotheses of one pair.
 
     Candidates: the plain descriptor fit (``fit`` solved with the weights in ``variant``) and
@@ -411,19 +362,17 @@ def search_hypotheses(source, target, fit: DescriptorFit, variant: dict, hypothe
     (the user's, or None): each candidate is also scored by how far its coarse map sends every
     target landmark from its source landmark, and the rank takes that into account. Returns
     ``(index of the best, candidates, timings)``. Deterministic for a given ``seed`` (the samples'
-    seed). ``two_sided`` (None: :data:`SEARCH_TWO_SIDED` without landmarks, one-sided with them):
-    the coarse ZoomOut fits each step's ``C`` to the target -> source and the source -> target
-    nearest-neighbour maps together (:func:`refine_candidates`).
+    seed).
     """
     from .threads import blas_threads
 
     with blas_threads(1):  # 900 x 900 systems and 500-sample products: oversubscribed threads cost 10x
         return _search(source, target, fit, variant, hypotheses, samples, seed, k_end, k_step, w_prior,
-                       min_orientation, landmarks, two_sided)
+                       min_orientation, landmarks)
 
 
 def _search(source, target, fit, variant, hypotheses, samples, seed, k_end, k_step, w_prior, min_orientation,
-            landmarks=None, two_sided=None):
+            landmarks=None):
     """:func:`search_hypotheses` on one BLAS thread."""
     import time
 
@@ -452,9 +401,7 @@ def _search(source, target, fit, variant, hypotheses, samples, seed, k_end, k_st
         # the eigenpairs the shapes already hold (the descriptors' 100 by default), never a new solve
         held = min(source.eigenpairs_in_memory, target.eigenpairs_in_memory)
         band = DescriptorBand.build(pair, k=min(WKS_BAND_EIGENPAIRS, max(pair.k, held)), band=WKS_BAND)
-    if two_sided is None:  # chosen without landmarks (docs/auto9.md); with them the one-sided step stays
-        two_sided = bool(SEARCH_TWO_SIDED) and lm is None
-    refine_candidates(pair, geom, candidates, k_end, k_step, lm, band, two_sided=two_sided)
+    refine_candidates(pair, geom, candidates, k_end, k_step, lm, band)
     best = select(candidates, min_orientation)
     timings = {"fits": t_fit, "coarse": time.perf_counter() - t}
     if lm is None:  # chosen without landmarks, like the band

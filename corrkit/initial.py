@@ -204,7 +204,6 @@ def descriptor_fmap(
     search: str = "auto",
     hypotheses: int = 32,
     seed: int = 0,
-    search_coarse: str = "auto",
     partial: str = "auto",
     partial_ratio: float | None = None,
     w_slant: float = 1.0,
@@ -226,10 +225,7 @@ def descriptor_fmap(
     fits ``hypotheses`` maps with priors on the signs of the first eigenfunctions, refines every candidate coarsely on
     farthest-point samples (``seed``) and keeps the best by ground-truth-free scores
     (:func:`corrkit.hypotheses.search_hypotheses`); the candidates and their scores are in
-    ``info["search"]``. With ``off`` the map is the plain fit. ``search_coarse`` (``auto``:
-    ``two_sided`` without landmarks, ``one_sided`` with them): the coarse ZoomOut of the search fits
-    each step to both nearest-neighbour maps (target -> source and source -> target) or to the
-    target -> source one only.
+    ``info["search"]``. With ``off`` the map is the plain fit.
     ``partial`` (``auto``, ``off``, ``source``, ``target``; :mod:`corrkit.partial`): for a partial
     pair, the partial functional map of Rodolà et al. 2017 (:mod:`corrkit.partial_init`, slanted
     ``C`` with penalty weight ``w_slant``, the part indicator in ``info``) instead; the
@@ -243,8 +239,7 @@ def descriptor_fmap(
     from .fmap import fit_functional_map
     from .partial import detect_partiality
 
-    _check_declared(w_desc=w_desc, w_lap=w_lap, w_comm=w_comm, w_orient=w_orient, w_slant=w_slant, search=search,
-                    search_coarse=search_coarse)
+    _check_declared(w_desc=w_desc, w_lap=w_lap, w_comm=w_comm, w_orient=w_orient, w_slant=w_slant, search=search)
     t0 = time.perf_counter()
     values = {"descriptor_k": descriptor_k, "n_descriptors": n_descriptors, "subsample": subsample,
               "landmark_energies": landmark_energies, "descriptor_file": descriptor_file}
@@ -268,9 +263,7 @@ def descriptor_fmap(
         t = time.perf_counter()
         lm = None if terms.lm_M is None else np.stack([terms.lm_M, terms.lm_N], axis=1)
         best, candidates, search_timings = search_hypotheses(source, target, DescriptorFit(terms), weights,
-                                                             hypotheses, seed=seed, landmarks=lm,
-                                                             two_sided={"two_sided": True, "one_sided": False}
-                                                             .get(search_coarse))
+                                                             hypotheses, seed=seed, landmarks=lm)
         C = candidates[best].C0
         info["search"] = {"selected": best, "label": candidates[best].label,
                           "candidates": [c.summary() for c in candidates], "timings": search_timings}

@@ -50,11 +50,6 @@ MANIFEST = [
                   "search: number of sign hypotheses besides the plain fit (32 = all signs of eigenfunctions "
                   "2-6)", low=1, high=256),
             Param("seed", "int", 0, "search: seed of the farthest-point samples", low=0),
-            Param("search_coarse", "choice", "auto",
-                  "search: the coarse ZoomOut of every hypothesis fits C to both nearest-neighbour maps "
-                  "(two_sided: target to source and source to target, a bijectivity coupling) or to the "
-                  "target-to-source one only (one_sided); auto: two_sided without landmarks",
-                  choices=("auto", "two_sided", "one_sided")),
             PARTIAL,
             PARTIAL_RATIO,
             Param("w_slant", "float", 1.0,
