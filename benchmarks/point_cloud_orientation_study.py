@@ -1,7 +1,7 @@
 """Normal orientation at contacts: the outside vote, and a *facing* rule for the points it leaves
 undecided.
 
-Where two parts touch, the outside vote (``corrkit.pointcloud.exterior_votes``) cannot decide:
+Where two parts touch, the outside vote (``corrkit.orientation.exterior_votes``) cannot decide:
 both probes along the normal end inside. Those points take their signs from decided surface
 neighbours, including neighbours on the other part, which face the opposite way. The facing rule:
 a decided neighbour ``j`` that ``i`` lies in front of (``(p_i - p_j) . n_j > beta |p_i - p_j|``,
@@ -26,7 +26,8 @@ import ifm_common as ic  # noqa: E402
 
 
 def facing_normals(P: np.ndarray, beta: float | None, parallel: float = 0.7, k: int = 12) -> np.ndarray:
-    """:func:`corrkit.pointcloud.estimate_normals` with the facing rule at ``beta`` (None: without)."""
+    """:func:`corrkit.orientation.estimate_normals` with the facing rule at ``beta`` (None: without)."""
+    from corrkit import orientation
     from corrkit import pointcloud as pc
 
     P = np.asarray(P, dtype=np.float64)
@@ -35,9 +36,9 @@ def facing_normals(P: np.ndarray, beta: float | None, parallel: float = 0.7, k: 
     X = nb - nb.mean(axis=1, keepdims=True)
     normals = np.linalg.eigh(np.einsum("nki,nkj->nij", X, X))[1][:, :, 0]
     _, _, keep = pc.surface_neighbours(P, normals, k)
-    N = pc.orient_normals(P, normals, idx, penalty=np.where(keep, 0.0, 10.0))
-    vote = pc.exterior_votes(P, N)
-    if np.mean(vote != 0) < pc.CLOSED_FRACTION:
+    N = orientation.orient_normals(P, normals, idx, penalty=np.where(keep, 0.0, 10.0))
+    vote = orientation.exterior_votes(P, N)
+    if np.mean(vote != 0) < orientation.CLOSED_FRACTION:
         return N
     dots = np.einsum("nd,nkd->nk", N, N[idx])
     same = np.sign(dots) * keep

@@ -1,4 +1,9 @@
-"""Globally consistent signs for a point cloud's normals, from its winding-number field.
+"""A point cloud's normals: estimated by PCA, their signs set locally, then made globally consistent.
+
+:func:`estimate_normals` is the whole chain. Locally, the signs follow a spanning tree of the
+neighbourhood graph (:func:`orient_normals`, Hoppe et al. 1992), then the outside of the closed
+surface where there is one (:func:`exterior_votes`). Globally (:func:`orient_globally`), the
+signs come from the winding-number field:
 
 An oriented point cloud with areas ``a_j`` defines the generalized winding number (Jacobson et al.
 2013; Barill et al., "Fast winding numbers for soups and clouds", 2018)
@@ -27,8 +32,147 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
+#: The outside decides the normals' signs only when it decides them for at least this fraction
+#: of the points (a closed surface; FAUST_r's vertex clouds: about 0.8; an open strip: 0.03).
+CLOSED_FRACTION = 0.5
 #: Neighbours whose dipole coupling is kept (the near field).
 DIPOLE_NEIGHBOURS = 30
+
+
+# ---------------------------------------------------------------------------------------------
+# Local signs: PCA normals, a spanning tree, the outside
+# ---------------------------------------------------------------------------------------------
+
+
+def estimate_normals(P: np.ndarray, k: int = 12) -> np.ndarray:
+    """Unit normals by PCA of each point's ``k`` nearest neighbours, oriented consistently.
+
+    The normal is the direction of least variance of the neighbourhood. Signs are propagated
+    along a minimum spanning tree of the neighbourhood graph weighted by ``1 - |n_i . n_j|`` (Hoppe
+    et al. 1992), then each connected piece is turned outward (positive mean ``n . (p - centroid)``).
+    Signs are propagated between surface neighbours (:func:`corrkit.pointcloud.surface_neighbours`) wherever the
+    tree can. On a closed surface the outside (:func:`exterior_votes`) then decides the signs, and
+    with :data:`corrkit.pointcloud.NORMAL_ORIENTATION` ``global`` (the default) visibility votes and the winding-number
+    consistency make them globally consistent (:func:`orient_globally`).
+    Returns ``(n, 3)``.
+    """
+    from . import pointcloud  # read at call time: NORMAL_ORIENTATION also names the Laplacian's cache key
+    from .pointcloud import knn, surface_neighbours
+
+    P = np.asarray(P, dtype=np.float64)
+    _, idx = knn(P, k)
+    nb = np.concatenate([P[:, None, :], P[idx]], axis=1)
+    X = nb - nb.mean(axis=1, keepdims=True)
+    cov = np.einsum("nki,nkj->nij", X, X)
+    normals = np.linalg.eigh(cov)[1][:, :, 0]
+    # Orient over surface neighbours only: across two touching parts the unoriented normals are
+    # parallel, so the spanning tree would happily cross there and flip one part.
+    # Other neighbours stay in the graph at a high cost, so that it stays connected.
+    _, _, keep = surface_neighbours(P, normals, k)
+    N = orient_normals(P, normals, idx, penalty=np.where(keep, 0.0, 10.0))
+    # A spanning tree still crosses where two parts touch (about 5-12 % of FAUST_r's vertex
+    # clouds came out flipped, measured against the meshes' normals). Where the sampled surface
+    # is closed, the outside decides the sign instead.
+    vote = exterior_votes(P, N)
+    if np.mean(vote != 0) < CLOSED_FRACTION:  # an open surface: "outside" is everywhere, the tree's signs stay
+        return N
+    same = np.sign(np.einsum("nd,nkd->nk", N, N[idx])) * keep  # +1: neighbour's sign agrees
+    for _ in range(3):  # majority over surface neighbours: isolated wrong votes lose
+        vote = np.sign(vote + (same * vote[idx]).sum(axis=1))
+    for _ in range(50):  # undecided points follow their decided surface neighbours
+        undecided = vote == 0
+        if not undecided.any():
+            break
+        new = np.sign((same * vote[idx]).sum(axis=1))
+        if not (new[undecided] != 0).any():
+            break
+        vote[undecided] = new[undecided]
+    vote[vote == 0] = 1.0  # no closed surface around them: the tree's sign stays
+    N = N * vote[:, None]
+    if pointcloud.NORMAL_ORIENTATION == "global":  # where parts touch, the local signs above still flip
+        N = orient_globally(P, N)
+    return N
+
+
+def orient_normals(P: np.ndarray, normals: np.ndarray, neighbours: np.ndarray,
+                   penalty: np.ndarray | None = None) -> np.ndarray:
+    """``normals`` with signs made consistent over the graph ``neighbours (n, k)`` and outward (see
+    :func:`estimate_normals`). ``penalty (n, k)`` is added to the edges' costs (none: 0)."""
+    from scipy.sparse.csgraph import breadth_first_order, connected_components, minimum_spanning_tree
+
+    from .pointcloud import unit_normals
+
+    N = unit_normals(normals)
+    n, k = neighbours.shape
+    rows = np.repeat(np.arange(n), k)
+    cols = neighbours.ravel()
+    extra = np.zeros(n * k) if penalty is None else np.asarray(penalty, dtype=np.float64).ravel()
+    weight = 1.0 - np.abs(np.einsum("ij,ij->i", N[rows], N[cols])) + 1e-9 + extra
+    G = sp.coo_matrix((weight, (rows, cols)), shape=(n, n)).tocsr()
+    G = G.maximum(G.T)
+    tree = minimum_spanning_tree(G)
+    tree = (tree + tree.T).tocsr()
+    n_comp, labels = connected_components(tree, directed=False)
+    flip = np.zeros(n, dtype=bool)
+    for c in range(n_comp):
+        members = np.flatnonzero(labels == c)
+        order, pred = breadth_first_order(tree, int(members[0]), directed=False, return_predecessors=True)
+        for i in order[1:]:  # parents come before children in breadth-first order
+            parent = pred[i]
+            aligned = float(N[i] @ N[parent]) * (-1.0 if flip[parent] else 1.0)
+            flip[i] = aligned < 0
+    N[flip] *= -1.0
+    for c in range(n_comp):
+        members = labels == c
+        centre = P[members].mean(axis=0)
+        if np.einsum("ij,ij->", N[members], P[members] - centre) < 0:
+            N[members] *= -1.0
+    return N
+
+
+def exterior_votes(P: np.ndarray, normals: np.ndarray, reach: tuple[float, ...] = (3.0, 4.0)) -> np.ndarray:
+    """Per point, ``+1`` if its normal points out of the sampled closed surface, ``-1`` if in, ``0``
+    if undecided.
+
+    The points are voxelised at the :func:`corrkit.pointcloud.mean_spacing` ``h``, dilated by two voxels (closing the
+    gaps between samples), and the empty voxels connected to the grid's border are the outside.
+    A point votes ``+1`` when ``p + r h n`` is outside and ``p - r h n`` is not, for one of the
+    distances ``r`` in ``reach`` (the first that decides), and ``-1`` the other way round. Open
+    surfaces, parts thinner than the probes and the gap where two parts touch stay undecided.
+    """
+    from scipy import ndimage
+
+    from .pointcloud import mean_spacing
+
+    P = np.asarray(P, dtype=np.float64)
+    N = np.asarray(normals, dtype=np.float64)
+    h = mean_spacing(P)
+    pad = (max(reach) + 3.0) * h
+    lo = P.min(axis=0) - pad
+    dims = np.ceil((P.max(axis=0) + pad - lo) / h).astype(np.int64) + 1
+    if np.prod(dims) > 64_000_000:  # very fine or very spread clouds: no vote rather than no memory
+        return np.zeros(len(P))
+    occupied = np.zeros(tuple(dims), dtype=bool)
+    occupied[tuple(np.floor((P - lo) / h).astype(np.int64).T)] = True
+    occupied = ndimage.binary_dilation(occupied, iterations=2)
+    labels, _ = ndimage.label(~occupied)
+    outside = labels == labels[0, 0, 0]
+
+    def is_outside(Q: np.ndarray) -> np.ndarray:
+        ijk = np.clip(np.floor((Q - lo) / h).astype(np.int64), 0, dims - 1)
+        return outside[tuple(ijk.T)]
+
+    vote = np.zeros(len(P))
+    for r in reach:
+        fwd, back = is_outside(P + r * h * N), is_outside(P - r * h * N)
+        decided = (vote == 0) & (fwd != back)
+        vote[decided] = np.where(fwd[decided], 1.0, -1.0)
+    return vote
+
+
+# ---------------------------------------------------------------------------------------------
+# Global signs: visibility and the winding-number dipoles
+# ---------------------------------------------------------------------------------------------
 
 
 def point_areas(P: np.ndarray, k: int = 6) -> np.ndarray:

@@ -12,7 +12,10 @@ cover of a mesh, and of the union of local Delaunay triangulations of a point cl
 neighbourhoods. Both are well defined on non-manifold, degenerate and face-less input. For point
 clouds corrkit builds the latter on *surface neighbourhoods* (:func:`surface_neighbours`), which
 leave out the shortcuts between body parts that touch, and orients estimated normals by the
-outside of the closed surface (:func:`exterior_votes`); docs/point_clouds.md has the measurements.
+outside of the closed surface (:func:`corrkit.orientation.exterior_votes`); docs/point_clouds.md
+has the measurements. Normal estimation and orientation live in :mod:`corrkit.orientation`;
+its :func:`estimate_normals`, :func:`exterior_votes` and :func:`orient_normals` are importable from here
+too (app/ and docs/point_clouds.md name them here).
 """
 
 from __future__ import annotations
@@ -22,6 +25,7 @@ import scipy.sparse as sp
 
 from .evaluation import HeatGeodesics
 from .geometry import tangent_frames
+from .orientation import estimate_normals, exterior_votes, orient_normals  # noqa: F401
 
 #: Laplacian choices of a :class:`~corrkit.shape.Shape`: ``cotan`` (meshes only), ``robust``
 #: (Sharp & Crane 2020; meshes and point clouds) and ``auto`` (see :func:`resolve_laplacian`).
@@ -42,15 +46,12 @@ MAX_TILT = 45.0
 #: How a point cloud's Laplacian is built: ``surface`` (:func:`surface_point_cloud_laplacian`,
 #: shortcut-free neighbourhoods) or ``package`` (:func:`point_cloud_laplacian`, all k nearest).
 POINT_CLOUD_CONSTRUCTION = "surface"
-#: The outside decides the normals' signs only when it decides them for at least this fraction
-#: of the points (a closed surface; FAUST_r's vertex clouds: about 0.8; an open strip: 0.03).
-CLOSED_FRACTION = 0.5
 #: When a point cloud's normals come with it (from its file), neighbours whose normals differ by
 #: more than this (the smallest dot product kept) are not surface neighbours for the Laplacian:
 #: two parts that touch face each other, so their normals are opposite. ``None``: no such filter.
 #: Estimated normals use :data:`ESTIMATED_NORMAL_AGREEMENT` instead.
 GIVEN_NORMAL_AGREEMENT: float | None = 0.0
-#: How :func:`estimate_normals` settles the signs on a closed surface: ``global`` (the outside
+#: How :func:`~corrkit.orientation.estimate_normals` settles the signs on a closed surface: ``global`` (the outside
 #: vote, then :func:`corrkit.orientation.orient_globally`: visibility votes and the winding-number
 #: dipole consistency) or ``outside`` (the outside vote alone, before). Chosen on FAUST_r training
 #: shapes (docs/point_clouds.md, "Globally consistent orientation").
@@ -70,7 +71,7 @@ MAX_AGREEMENT_CUT = 0.002
 #: (two parts that touch, parted by the filter), not a scrap cut off (:func:`agreement_cut_share`).
 PART_FRACTION = 0.05
 #: Given normals count as oriented unless more than this fraction of the points that the outside
-#: vote decides (:func:`exterior_votes`) face the other way from the rest (random signs: about
+#: vote decides (:func:`~corrkit.orientation.exterior_votes`) face the other way from the rest (random signs: about
 #: half). Open surfaces, where the vote decides under a tenth of the points, always count.
 UNORIENTED_FRACTION = 0.25
 
@@ -297,7 +298,7 @@ def resolve_laplacian(kind: str, is_point_cloud: bool, nonmanifold_edges: int = 
 
 
 # ---------------------------------------------------------------------------------------------
-# Neighbourhoods, spacing, normals
+# Neighbourhoods, spacing, tangent gradients, boundaries
 # ---------------------------------------------------------------------------------------------
 
 
@@ -318,127 +319,6 @@ def mean_spacing(P: np.ndarray, k: int = 6) -> float:
     has six neighbours at one edge length.
     """
     return float(knn(P, k)[0].mean())
-
-
-def estimate_normals(P: np.ndarray, k: int = 12) -> np.ndarray:
-    """Unit normals by PCA of each point's ``k`` nearest neighbours, oriented consistently.
-
-    The normal is the direction of least variance of the neighbourhood. Signs are propagated
-    along a minimum spanning tree of the neighbourhood graph weighted by ``1 - |n_i . n_j|`` (Hoppe
-    et al. 1992), then each connected piece is turned outward (positive mean ``n . (p - centroid)``).
-    Signs are propagated between surface neighbours (:func:`surface_neighbours`) wherever the
-    tree can. On a closed surface the outside (:func:`exterior_votes`) then decides the signs, and
-    with :data:`NORMAL_ORIENTATION` ``global`` (the default) visibility votes and the winding-number
-    consistency make them globally consistent (:func:`corrkit.orientation.orient_globally`).
-    Returns ``(n, 3)``.
-    """
-    P = np.asarray(P, dtype=np.float64)
-    _, idx = knn(P, k)
-    nb = np.concatenate([P[:, None, :], P[idx]], axis=1)
-    X = nb - nb.mean(axis=1, keepdims=True)
-    cov = np.einsum("nki,nkj->nij", X, X)
-    normals = np.linalg.eigh(cov)[1][:, :, 0]
-    # Orient over surface neighbours only: across two touching parts the unoriented normals are
-    # parallel, so the spanning tree would happily cross there and flip one part.
-    # Other neighbours stay in the graph at a high cost, so that it stays connected.
-    _, _, keep = surface_neighbours(P, normals, k)
-    N = orient_normals(P, normals, idx, penalty=np.where(keep, 0.0, 10.0))
-    # A spanning tree still crosses where two parts touch (about 5-12 % of FAUST_r's vertex
-    # clouds came out flipped, measured against the meshes' normals). Where the sampled surface
-    # is closed, the outside decides the sign instead.
-    vote = exterior_votes(P, N)
-    if np.mean(vote != 0) < CLOSED_FRACTION:  # an open surface: "outside" is everywhere, the tree's signs stay
-        return N
-    same = np.sign(np.einsum("nd,nkd->nk", N, N[idx])) * keep  # +1: neighbour's sign agrees
-    for _ in range(3):  # majority over surface neighbours: isolated wrong votes lose
-        vote = np.sign(vote + (same * vote[idx]).sum(axis=1))
-    for _ in range(50):  # undecided points follow their decided surface neighbours
-        undecided = vote == 0
-        if not undecided.any():
-            break
-        new = np.sign((same * vote[idx]).sum(axis=1))
-        if not (new[undecided] != 0).any():
-            break
-        vote[undecided] = new[undecided]
-    vote[vote == 0] = 1.0  # no closed surface around them: the tree's sign stays
-    N = N * vote[:, None]
-    if NORMAL_ORIENTATION == "global":  # where parts touch, the local signs above still flip
-        from .orientation import orient_globally
-
-        N = orient_globally(P, N)
-    return N
-
-
-def exterior_votes(P: np.ndarray, normals: np.ndarray, reach: tuple[float, ...] = (3.0, 4.0)) -> np.ndarray:
-    """Per point, ``+1`` if its normal points out of the sampled closed surface, ``-1`` if in, ``0``
-    if undecided.
-
-    The points are voxelised at the :func:`mean_spacing` ``h``, dilated by two voxels (closing the
-    gaps between samples), and the empty voxels connected to the grid's border are the outside.
-    A point votes ``+1`` when ``p + r h n`` is outside and ``p - r h n`` is not, for one of the
-    distances ``r`` in ``reach`` (the first that decides), and ``-1`` the other way round. Open
-    surfaces, parts thinner than the probes and the gap where two parts touch stay undecided.
-    """
-    from scipy import ndimage
-
-    P = np.asarray(P, dtype=np.float64)
-    N = np.asarray(normals, dtype=np.float64)
-    h = mean_spacing(P)
-    pad = (max(reach) + 3.0) * h
-    lo = P.min(axis=0) - pad
-    dims = np.ceil((P.max(axis=0) + pad - lo) / h).astype(np.int64) + 1
-    if np.prod(dims) > 64_000_000:  # very fine or very spread clouds: no vote rather than no memory
-        return np.zeros(len(P))
-    occupied = np.zeros(tuple(dims), dtype=bool)
-    occupied[tuple(np.floor((P - lo) / h).astype(np.int64).T)] = True
-    occupied = ndimage.binary_dilation(occupied, iterations=2)
-    labels, _ = ndimage.label(~occupied)
-    outside = labels == labels[0, 0, 0]
-
-    def is_outside(Q: np.ndarray) -> np.ndarray:
-        ijk = np.clip(np.floor((Q - lo) / h).astype(np.int64), 0, dims - 1)
-        return outside[tuple(ijk.T)]
-
-    vote = np.zeros(len(P))
-    for r in reach:
-        fwd, back = is_outside(P + r * h * N), is_outside(P - r * h * N)
-        decided = (vote == 0) & (fwd != back)
-        vote[decided] = np.where(fwd[decided], 1.0, -1.0)
-    return vote
-
-
-def orient_normals(P: np.ndarray, normals: np.ndarray, neighbours: np.ndarray,
-                   penalty: np.ndarray | None = None) -> np.ndarray:
-    """``normals`` with signs made consistent over the graph ``neighbours (n, k)`` and outward (see
-    :func:`estimate_normals`). ``penalty (n, k)`` is added to the edges' costs (none: 0)."""
-    from scipy.sparse.csgraph import breadth_first_order, connected_components, minimum_spanning_tree
-
-    N = unit_normals(normals)
-    n, k = neighbours.shape
-    rows = np.repeat(np.arange(n), k)
-    cols = neighbours.ravel()
-    extra = np.zeros(n * k) if penalty is None else np.asarray(penalty, dtype=np.float64).ravel()
-    weight = 1.0 - np.abs(np.einsum("ij,ij->i", N[rows], N[cols])) + 1e-9 + extra
-    G = sp.coo_matrix((weight, (rows, cols)), shape=(n, n)).tocsr()
-    G = G.maximum(G.T)
-    tree = minimum_spanning_tree(G)
-    tree = (tree + tree.T).tocsr()
-    n_comp, labels = connected_components(tree, directed=False)
-    flip = np.zeros(n, dtype=bool)
-    for c in range(n_comp):
-        members = np.flatnonzero(labels == c)
-        order, pred = breadth_first_order(tree, int(members[0]), directed=False, return_predecessors=True)
-        for i in order[1:]:  # parents come before children in breadth-first order
-            parent = pred[i]
-            aligned = float(N[i] @ N[parent]) * (-1.0 if flip[parent] else 1.0)
-            flip[i] = aligned < 0
-    N[flip] *= -1.0
-    for c in range(n_comp):
-        members = labels == c
-        centre = P[members].mean(axis=0)
-        if np.einsum("ij,ij->", N[members], P[members] - centre) < 0:
-            N[members] *= -1.0
-    return N
 
 
 def tangent_gradient(P: np.ndarray, normals: np.ndarray, k: int = 12,

@@ -171,14 +171,14 @@ class Shape:
     @cached_property
     def normals(self) -> np.ndarray:
         """Unit vertex normals ``(n, 3)``: the file's, else area-weighted face normals (meshes) or
-        PCA normals oriented consistently (point clouds, :func:`corrkit.pointcloud.estimate_normals`)."""
+        PCA normals oriented consistently (point clouds, :func:`corrkit.orientation.estimate_normals`)."""
         if self._given_normals is not None:
             N = self._given_normals
             norm = np.linalg.norm(N, axis=1, keepdims=True)
             if (norm > 0).all() and np.isfinite(N).all():
                 return N / norm
         if self.is_point_cloud:
-            from .pointcloud import estimate_normals
+            from .orientation import estimate_normals
 
             return estimate_normals(self.vertices)
         from .geometry import vertex_normals
