@@ -288,6 +288,19 @@ class _Pending:
         with contextlib.suppress(OSError):
             os.unlink(self.tmp)
 
+    @contextlib.contextmanager
+    def removed_on_failure(self) -> Iterator[None]:
+        """Any exception in the block removes the temporary file (``path`` stays as it was); an OS
+        failure is raised as :class:`OutputError`."""
+        try:
+            yield
+        except OSError as exc:
+            self.discard()
+            raise os_error(exc, self.shown) from None
+        except BaseException:
+            self.discard()
+            raise
+
 
 def _begin(path: str | os.PathLike) -> _Pending:
     final = _destination(path)
@@ -329,7 +342,7 @@ def atomic_write(path: str | os.PathLike, mode: str = "w", encoding: str = "utf-
         os.close(fd)
         item.discard()
         raise
-    try:
+    with item.removed_on_failure():
         with raw:
             fh: IO[Any] = raw if mode == "wb" else io.TextIOWrapper(raw, encoding=encoding, newline=newline)
             try:
@@ -340,12 +353,6 @@ def atomic_write(path: str | os.PathLike, mode: str = "w", encoding: str = "utf-
                 if fh is not raw:
                     fh.detach()
         _finish(item)
-    except OSError as exc:
-        item.discard()
-        raise os_error(exc, path) from None
-    except BaseException:
-        item.discard()
-        raise
 
 
 @contextlib.contextmanager
@@ -358,18 +365,12 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
     item = _begin(path)
     fd = item.open_fd()  # reserve the name (O_EXCL), then let the writer replace it
     os.close(fd)
-    try:
+    with item.removed_on_failure():
         yield item.tmp
         if not item.tmp.is_file() or item.tmp.stat().st_size == 0:
             raise OutputError("the writer produced no data", path=path, fix="Check the disk and try again.")
         item.sync()
         _finish(item)
-    except OSError as exc:
-        item.discard()
-        raise os_error(exc, path) from None
-    except BaseException:
-        item.discard()
-        raise
 
 
 def write_bytes(path: str | os.PathLike, data: bytes) -> Path:

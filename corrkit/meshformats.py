@@ -83,28 +83,27 @@ def _text_lines(data: bytes) -> list[bytes]:
     return lines
 
 
-def _floats(tokens: list[bytes], what: str) -> np.ndarray:
+def _numbers(tokens: list[bytes], what: str, parse: type[float] | type[int], kind: str, otherwise: str) -> np.ndarray:
+    """``tokens`` as a float64 (``parse`` float) or int64 (``parse`` int) array; else a
+    :class:`MeshParseError` naming the first token that ``parse`` refuses (``which is not <kind>``),
+    or saying ``what holds <otherwise>`` when each token parses alone (too large an integer)."""
     try:
-        return np.array(tokens, dtype=np.float64)
-    except ValueError:
-        for t in tokens:
-            try:
-                float(t)
-            except ValueError:
-                raise MeshParseError(f"{what} holds {t[:30].decode('latin-1')!r}, which is not a number") from None
-        raise MeshParseError(f"{what} holds values that are not numbers") from None
-
-
-def _ints(tokens: list[bytes], what: str) -> np.ndarray:
-    try:
-        return np.array(tokens, dtype=np.int64)
+        return np.array(tokens, dtype=np.float64 if parse is float else np.int64)
     except (ValueError, OverflowError):
         for t in tokens:
             try:
-                int(t)
+                parse(t)
             except ValueError:
-                raise MeshParseError(f"{what} holds {t[:30].decode('latin-1')!r}, which is not an integer") from None
-        raise MeshParseError(f"{what} holds integers that are too large") from None
+                raise MeshParseError(f"{what} holds {t[:30].decode('latin-1')!r}, which is not {kind}") from None
+        raise MeshParseError(f"{what} holds {otherwise}") from None
+
+
+def _floats(tokens: list[bytes], what: str) -> np.ndarray:
+    return _numbers(tokens, what, float, "a number", "values that are not numbers")
+
+
+def _ints(tokens: list[bytes], what: str) -> np.ndarray:
+    return _numbers(tokens, what, int, "an integer", "integers that are too large")
 
 
 def _split_polygons(faces: list[np.ndarray]) -> tuple[np.ndarray, list[np.ndarray], int]:
@@ -119,6 +118,11 @@ def _split_polygons(faces: list[np.ndarray]) -> tuple[np.ndarray, list[np.ndarra
             small += 1
     T = np.array(tris, dtype=np.int64).reshape(-1, 3)
     return T, polys, small
+
+
+def _small_face_notes(small: int) -> list[str]:
+    """The reader's note for ``small`` faces of fewer than 3 corners, dropped (none when 0)."""
+    return [f"{small} faces with fewer than 3 corners ignored"] if small else []
 
 
 def _check_indices(idx: np.ndarray, n: int, where) -> None:
@@ -235,7 +239,7 @@ def _read_off(data: bytes) -> RawMesh:
         _check_indices(f, nv, lambda i, lineno=lineno: f"line {lineno} (a face)")
         faces.append(f)
     T, polys, small = _split_polygons(faces)
-    notes = [f"{small} faces with fewer than 3 corners ignored"] if small else []
+    notes = _small_face_notes(small)
     return RawMesh(V, T, polys, np.array([i for i, _ in vlines]), notes)
 
 
@@ -310,7 +314,7 @@ def _read_obj(data: bytes) -> RawMesh:
             tris = idx
         else:
             polys.extend(idx)
-    notes = [f"{small} faces with fewer than 3 corners ignored"] if small else []
+    notes = _small_face_notes(small)
     return RawMesh(V, tris, polys, np.array(vlines), notes)
 
 

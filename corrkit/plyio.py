@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .meshformats import MeshParseError, RawMesh, _check_indices, _floats, _ints, _split_polygons
+from .meshformats import MeshParseError, RawMesh, _check_indices, _floats, _ints, _small_face_notes, _split_polygons
 
 # --------------------------------------------------------------------------------------------------
 # PLY
@@ -168,6 +168,16 @@ def _face_prop(el: _PlyElement) -> int:
     return lists[0]
 
 
+def _ply_mesh(V: np.ndarray, F: np.ndarray, polys: list[np.ndarray], small: int, lines: np.ndarray | None,
+              N: np.ndarray | None) -> RawMesh:
+    """The mesh of a PLY body (ASCII or binary), its faces' vertex indices checked."""
+    nv = len(V)
+    _check_indices(F, nv, lambda i: "a face")
+    for p in polys:
+        _check_indices(p, nv, lambda i: "a face")
+    return RawMesh(V, F, polys, lines, _small_face_notes(small), N)
+
+
 def _ply_ascii(body: bytes, elements: list[_PlyElement], offset: int, data: bytes) -> RawMesh:
     header_lines = data[:offset].count(b"\n")
     lines = [(i, ln) for i, ln in enumerate(body.split(b"\n"), start=header_lines + 1) if ln.strip()]
@@ -230,12 +240,7 @@ def _ply_ascii(body: bytes, elements: list[_PlyElement], offset: int, data: byte
         F, polys, small = _split_polygons(faces)
     else:
         polys, small = [], 0
-    nv = len(V)
-    _check_indices(F, nv, lambda i: "a face")
-    for p in polys:
-        _check_indices(p, nv, lambda i: "a face")
-    notes = [f"{small} faces with fewer than 3 corners ignored"] if small else []
-    return RawMesh(V, F, polys, vlines, notes, N)
+    return _ply_mesh(V, F, polys, small, vlines, N)
 
 
 def _ply_binary(data: bytes, offset: int, elements: list[_PlyElement], order: str) -> RawMesh:
@@ -333,9 +338,4 @@ def _ply_binary(data: bytes, offset: int, elements: list[_PlyElement], order: st
             F, polys, small = _split_polygons(faces)
     if V is None:
         raise MeshParseError("it has no vertices")
-    nv = len(V)
-    _check_indices(F, nv, lambda i: "a face")
-    for p in polys:
-        _check_indices(p, nv, lambda i: "a face")
-    notes = [f"{small} faces with fewer than 3 corners ignored"] if small else []
-    return RawMesh(V, F, polys, None, notes, N)
+    return _ply_mesh(V, F, polys, small, None, N)

@@ -139,6 +139,19 @@ def _initial_C(init: InitialMap, k: int) -> np.ndarray:
     return resize_fmap(np.asarray(init.C, float), k, k)
 
 
+def _start(source, target, init: InitialMap, landmark_weight: float, k_basis: int | None = None,
+           samples: int | None = None, seed: int = 0,
+           direction: str = "adjoint") -> tuple[SpectralPair, int, np.ndarray, np.ndarray]:
+    """A refiner's start: ``(pair, k0, C, p2p)``, the spectral pair of ``k_basis`` eigenfunctions
+    (default: the initial map's size ``k0``) steered by ``init``'s landmarks, the initial ``C`` at
+    ``k0 x k0`` and its pointwise map."""
+    k0 = min(init.C.shape)
+    pair = SpectralPair(source, target, k0 if k_basis is None else k_basis, samples, seed,
+                        landmarks=LandmarkConstraints.from_init(source, target, init, landmark_weight))
+    C = _initial_C(init, k0)
+    return pair, k0, C, pair.p2p(C, direction)
+
+
 def nn_refiner(source, target, init: InitialMap, direction: str = "pushforward",
                landmark_weight: float = LANDMARK_WEIGHT) -> Iterator[RefineState]:
     """Nearest-neighbour recovery of the pointwise map from the initial ``C`` (no iterations).
@@ -148,11 +161,7 @@ def nn_refiner(source, target, init: InitialMap, direction: str = "pushforward",
     ``landmark_weight`` (:mod:`corrkit.constraints`), as in every refiner.
     """
     t0 = time.perf_counter()
-    k = min(init.C.shape)
-    pair = SpectralPair(source, target, k, landmarks=LandmarkConstraints.from_init(source, target, init,
-                                                                                     landmark_weight))
-    C = _initial_C(init, k)
-    p2p = pair.p2p(C, direction)
+    pair, k, C, p2p = _start(source, target, init, landmark_weight, direction=direction)
     yield pair.state(0, k, C, p2p, _embedding_residual(C, pair, p2p), time.perf_counter() - t0, final=True,
                      total_steps=0)
 
@@ -167,11 +176,7 @@ def icp_refiner(
     initial map's size. Landmarks: see :func:`nn_refiner`.
     """
     t0 = time.perf_counter()
-    k = min(init.C.shape)
-    pair = SpectralPair(source, target, k, samples, seed,
-                        landmarks=LandmarkConstraints.from_init(source, target, init, landmark_weight))
-    C = _initial_C(init, k)
-    p2p = pair.p2p(C)
+    pair, k, C, p2p = _start(source, target, init, landmark_weight, samples=samples, seed=seed)
     yield pair.state(0, k, C, p2p, _embedding_residual(C, pair, p2p), time.perf_counter() - t0,
                      total_steps=iterations)
     previous = np.inf
@@ -211,11 +216,7 @@ def zoomout_refiner(
         yield from partial_zoomout(source, target, init, found, k_max, k_step, samples, seed, landmark_weight)
         return
     t0 = time.perf_counter()
-    k0 = min(init.C.shape)
-    pair = SpectralPair(source, target, k_max, samples, seed,
-                        landmarks=LandmarkConstraints.from_init(source, target, init, landmark_weight))
-    C = _initial_C(init, k0)
-    p2p = pair.p2p(C)
+    pair, k0, C, p2p = _start(source, target, init, landmark_weight, k_max, samples, seed)
     ks = list(range(k0 + k_step, k_max + 1, k_step))
     if ks and ks[-1] != k_max:
         ks.append(k_max)

@@ -8,7 +8,10 @@ _SAMPLES = Param(
     "samples", "int", None, "run on this many farthest-point samples (none: all vertices)",
     low=10, optional=True, at_most=("vertices",),
 )
-_SEED = Param("seed", "int", 0, "seed of the farthest-point sampling", low=0)
+#: Shared by the refiners that sample (ICP, ZoomOut, IFM, MWP).
+SEED = Param("seed", "int", 0, "seed of the farthest-point sampling", low=0)
+#: Shared by the refiners that grow the basis (ZoomOut, IFM).
+K_MAX = Param("k_max", "int", 100, "final basis size", low=2, high=1000, at_most=("vertices",))
 #: Shared by every refiner (the default is corrkit.refine.LANDMARK_WEIGHT, chosen on FAUST_r training pairs).
 LANDMARK_WEIGHT = Param(
     "landmark_weight", "float", 10.0,
@@ -46,7 +49,7 @@ MANIFEST = [
         ),
         target="corrkit.refine:icp_refiner",
         params=(Param("iterations", "int", 10, "maximum number of iterations", low=1, high=1000),
-                _SAMPLES, _SEED,
+                _SAMPLES, SEED,
                 Param("tol", "float", 1e-10,
                       "stop when the embedding residual changes by less than this fraction of itself", low=0.0),
                 LANDMARK_WEIGHT),
@@ -62,9 +65,9 @@ MANIFEST = [
         ),
         target="corrkit.refine:zoomout_refiner",
         params=(
-            Param("k_max", "int", 100, "final basis size", low=2, high=1000, at_most=("vertices",)),
+            K_MAX,
             Param("k_step", "int", 1, "basis growth per iteration", low=1, high=100),
-            _SAMPLES, _SEED, LANDMARK_WEIGHT, PARTIAL, PARTIAL_RATIO,
+            _SAMPLES, SEED, LANDMARK_WEIGHT, PARTIAL, PARTIAL_RATIO,
         ),
         needs=Needs(eigenpairs=("k_max",)),
     ),

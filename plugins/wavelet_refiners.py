@@ -5,7 +5,7 @@ from dataclasses import replace
 from corrkit.registry import Needs, Param, PluginSpec
 
 from .partial_params import PARTIAL, PARTIAL_KEEP_START, PARTIAL_RATIO
-from .refiners import LANDMARK_WEIGHT
+from .refiners import K_MAX, LANDMARK_WEIGHT, SEED
 
 _SAMPLES = Param(
     "samples", "int", None,
@@ -13,7 +13,6 @@ _SAMPLES = Param(
     "at the end (the accelerated variant, e.g. 500; none: all vertices)",
     low=10, optional=True, at_most=("vertices",),
 )
-_SEED = Param("seed", "int", 0, "seed of the farthest-point sampling", low=0)
 _N_SCALES = Param("n_scales", "int", 7, "number of Meyer filters L+1 (one scaling kernel and L wavelets)",
                   low=2, high=20)
 _DIRECTION = Param(
@@ -74,7 +73,7 @@ MANIFEST = [
         ),
         target="corrkit.ifm:ifm_refiner",
         params=(
-            Param("k_max", "int", 100, "final basis size", low=2, high=1000, at_most=("vertices",)),
+            K_MAX,
             Param("k_step", "int", 5, "basis growth per iteration", low=1, high=100),
             _N_SCALES,
             _DIRECTION,
@@ -84,7 +83,7 @@ MANIFEST = [
                   choices=_FILTER_CHOICES),
             *_sinkhorn_params("sinkhorn"),
             replace(_SAMPLES, at_least=("k_max",)),  # the sampled basis needs at least k_max rows
-            _SEED,
+            SEED,
             Param("topological_noise", "bool", False,
                   "grow k_M and k_N on different schedules chosen by eigenvalue ranges (section 5.3 of Liu "
                   "et al.), for shapes with topological noise"),
@@ -131,7 +130,7 @@ MANIFEST = [
                   choices=_FILTER_CHOICES),
             *_sinkhorn_params("nn", 0.1),
             replace(_SAMPLES, at_least=("k", "init_k")),
-            _SEED,
+            SEED,
             LANDMARK_WEIGHT,
         ),
         needs=Needs(eigenpairs=("k",)),

@@ -263,3 +263,51 @@ def test_a_non_simple_pentagon_loads_in_bounded_time(tmp_path):
             "m = load_mesh(sys.argv[1]); print(len(m.vertices))")
     r = subprocess.run([sys.executable, "-c", code, str(path)], capture_output=True, text=True, timeout=120)
     assert r.returncode == 0 and int(r.stdout) == 162, r.stderr
+
+
+def test_number_tokens_name_the_bad_token_in_every_text_format(tmp_path):
+    # One parser of number tokens serves OFF, OBJ and ASCII PLY: floats and integers each name the
+    # first token they refuse, and an integer too large for int64 says so.
+    tri = "3 0 1 2\n"
+    (tmp_path / "word.off").write_text("OFF\n3 1 0\n0 0 0\n1 0 x7\n0 1 0\n" + tri)
+    assert "holds 'x7', which is not a number" in _message(tmp_path / "word.off")
+    (tmp_path / "face.off").write_text("OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 two\n")
+    assert "(a face) holds 'two', which is not an integer" in _message(tmp_path / "face.off")
+    (tmp_path / "huge.off").write_text("OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 99999999999999999999\n")
+    assert "(a face) holds integers that are too large" in _message(tmp_path / "huge.off")
+    (tmp_path / "word.obj").write_text("v 0 0 0\nv 1 0 nan?\nv 0 1 0\nf 1 2 3\n")
+    assert "holds 'nan?', which is not a number" in _message(tmp_path / "word.obj")
+    header = "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\n" \
+             "element face 1\nproperty list uchar int vertex_indices\nend_header\n"
+    (tmp_path / "word.ply").write_text(header + "0 0 0\n1 0 0\n0 1 zero\n3 0 1 2\n")
+    assert "holds 'zero', which is not a number" in _message(tmp_path / "word.ply")
+
+
+@pytest.mark.parametrize("binary", [False, True])
+def test_ply_bodies_check_face_indices_and_note_small_faces_alike(tmp_path, binary):
+    # ASCII and binary PLY bodies end in one check: a face index beyond the vertices is an error,
+    # and faces of fewer than 3 corners are dropped with a note.
+    import struct
+
+    from corrkit.meshio import read_mesh_file
+
+    def ply(faces, path):
+        head = (f"ply\nformat {'binary_little_endian' if binary else 'ascii'} 1.0\nelement vertex 4\n"
+                "property float x\nproperty float y\nproperty float z\n"
+                f"element face {len(faces)}\nproperty list uchar int vertex_indices\nend_header\n").encode()
+        V = [(0, 0, 0), (1, 0, 0), (0, 1, 0), (0, 0, 1)]
+        if binary:
+            body = b"".join(struct.pack("<3f", *v) for v in V)
+            body += b"".join(struct.pack("<B", len(f)) + struct.pack(f"<{len(f)}i", *f) for f in faces)
+        else:
+            body = "".join(" ".join(map(str, v)) + "\n" for v in V).encode()
+            body += "".join(f"{len(f)} " + " ".join(map(str, f)) + "\n" for f in faces).encode()
+        path.write_bytes(head + body)
+        return path
+
+    raw = read_mesh_file(ply([(0, 1, 2), (0, 2, 3), (1, 3)], tmp_path / "small.ply"))
+    assert len(raw.triangles) == 2 and raw.notes == ["1 faces with fewer than 3 corners ignored"]
+    assert (raw.lines is None) == binary
+    assert read_mesh_file(ply([(0, 1, 2)], tmp_path / "clean.ply")).notes == []
+    msg = _message(ply([(0, 1, 2), (0, 2, 4)], tmp_path / "beyond.ply"))
+    assert "a face refers to vertex 4, but there are only 4 vertices" in msg

@@ -68,3 +68,17 @@ def test_refiners_are_deterministic(isometric_pair):
     a = list(zoomout_refiner(M, N, InitialMap(C), k_max=20, k_step=4, samples=200, seed=3))[-1].p2p
     b = list(zoomout_refiner(M, N, InitialMap(C), k_max=20, k_step=4, samples=200, seed=3))[-1].p2p
     np.testing.assert_array_equal(a, b)
+
+
+def test_the_baseline_refiners_share_one_start(isometric_pair):
+    # nn (adjoint), ICP and ZoomOut start from the same step: the initial C at its own size and the
+    # pointwise map of it, with the landmarks pinned, whatever basis ZoomOut grows into.
+    M, N, perm, C = isometric_pair
+    init = InitialMap(_noisy(C, 0.1), info={"landmarks": np.array([[perm[5], 5], [perm[300], 300]])})
+    first = [next(iter(run)) for run in (nn_refiner(M, N, init, direction="adjoint"), icp_refiner(M, N, init),
+                                         zoomout_refiner(M, N, init, k_max=24, k_step=4, partial="off"))]
+    for state in first:
+        assert state.step == 0 and state.C.shape == (8, 8)
+        np.testing.assert_array_equal(state.C, first[0].C)
+        np.testing.assert_array_equal(state.p2p, first[0].p2p)
+        assert state.p2p[5] == perm[5] and state.p2p[300] == perm[300]
