@@ -20,7 +20,6 @@ from corrkit.cli import main
 # Output paths: checked before the work starts, one line naming the path, the problem and the fix
 
 
-
 @pytest.mark.parametrize("option", ["--out", "--fmap", "--session", "--export"])
 @pytest.mark.parametrize("case", ["missing folder", "folder as file", "parent is a file", "empty", "dev full"])
 def test_bad_output_paths_fail_before_any_work(corpus, tmp_path, capsys, monkeypatch, option, case):
