@@ -60,22 +60,14 @@ os.environ.setdefault("QT_QPA_PLATFORM", "offscreen")
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
-SOURCE, TARGET = "tr_reg_080", "tr_reg_081"
-EXTRA_ROWS = (2500, 1200, 3800, 600, 4200, 1900, 3100, 250)  # .vts rows the edits add or move to
+from rematch_latency import EXTRA_ROWS, faust_pair  # noqa: E402  (the pair and the edits of the core's benchmark)
 
 
 def pair_files(size: int, folder: Path) -> dict:
     """Mesh paths, .vts rows (file indices) and the 5-landmark pair file for one size."""
-    from corrkit.datasets import LANDMARK_ROWS, read_vts, resolve_dataset
+    from corrkit.datasets import LANDMARK_ROWS
 
-    data = resolve_dataset("faust_r")
-    src, tgt = data / f"{SOURCE}.off", data / f"{TARGET}.off"
-    vs, vt = read_vts(data / "corres" / f"{SOURCE}.vts"), read_vts(data / "corres" / f"{TARGET}.vts")
-    if size > 6000:
-        from scale import ground_truth_lines, remeshed
-
-        big = remeshed(tgt, size)
-        vt, tgt = ground_truth_lines(tgt, big, vt), big
+    src, tgt, vs, vt = faust_pair(size)
     rows = np.array(LANDMARK_ROWS)
     lm = folder / f"landmarks_{size}.txt"
     np.savetxt(lm, np.stack([vs[rows], vt[rows]], axis=1), fmt="%d", header="index-base: 0", comments="# ")

@@ -10,6 +10,7 @@ from __future__ import annotations
 import os
 import sys
 import time
+from collections.abc import Callable
 from functools import cache
 from pathlib import Path
 
@@ -145,6 +146,16 @@ def run_refiner(name: str, M, N, init, params: dict | None = None, keep: bool = 
             states.append(st)
     last.p2p  # noqa: B018
     return last, time.perf_counter() - t, states
+
+
+def recorded_keys(out: str | Path | None, key: Callable[[dict], tuple]) -> set[tuple]:
+    """``key`` of every record already in the JSON-lines file ``out`` (none when there is no such file),
+    so that a resumed run skips what a cut-off run measured; blank lines are passed over."""
+    import json
+
+    if not out or not Path(out).is_file():
+        return set()
+    return {key(json.loads(line)) for line in Path(out).read_text().splitlines() if line.strip()}
 
 
 def emit_record(rec: dict, out: str | Path | None) -> None:

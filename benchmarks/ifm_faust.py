@@ -24,7 +24,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import numpy as np  # noqa: E402
-from ifm_common import ROOT, Evaluator, initial, load_shape, run_refiner, test_pairs_80_89  # noqa: E402
+from ifm_common import ROOT, Evaluator, initial, load_shape, recorded_keys, run_refiner, test_pairs_80_89  # noqa: E402
 from ifm_tune import limit_threads  # noqa: E402
 
 # Chosen on training pairs (benchmarks/ifm_tune.py); the paper's defaults otherwise.
@@ -73,11 +73,7 @@ def run(out: str, setting: str, pairs: list[tuple[int, int]], methods: list[str]
     import os
 
     n = int(os.environ.get("CORRKIT_BENCH_THREADS", "1"))
-    done = set()
-    if Path(out).is_file():
-        for line in open(out):
-            r = json.loads(line)
-            done.add((r["pair"][0], r["pair"][1], r["method"]))
+    done = recorded_keys(out, lambda r: (r["pair"][0], r["pair"][1], r["method"]))
     ev = Evaluator()
     for i, j in pairs:
         todo = [m for m in ["Ini", *methods] if (i, j, m) not in done]

@@ -17,7 +17,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import numpy as np  # noqa: E402
-from ifm_common import Evaluator, initial, load_shape, run_refiner  # noqa: E402
+from ifm_common import Evaluator, initial, load_shape, recorded_keys, run_refiner  # noqa: E402
 
 # Training pairs (source, target): four sources with cached geodesics, same and other subjects.
 TRAIN_PAIRS = [(0, 5), (0, 23), (0, 71), (13, 17), (13, 34), (13, 62), (26, 21), (26, 48), (26, 77),
@@ -113,11 +113,7 @@ def main(out: str, config_set: str, pairs_arg: str | None = None) -> None:
     configs = CONFIGS[config_set]
     pairs = TRAIN_PAIRS if not pairs_arg else [tuple(int(x) for x in p.split("-")) for p in pairs_arg.split(",")]
     assert all(i < 80 and j < 80 for i, j in pairs), "tuning uses training shapes 0-79 only"
-    done = set()
-    if Path(out).is_file():
-        for line in open(out):
-            r = json.loads(line)
-            done.add((r["pair"][0], r["pair"][1], r["config"]))
+    done = recorded_keys(out, lambda r: (r["pair"][0], r["pair"][1], r["config"]))
     ev = Evaluator()
     n = int(os.environ.get("CORRKIT_BENCH_THREADS", "1"))
     for i, j in pairs:

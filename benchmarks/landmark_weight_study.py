@@ -23,15 +23,14 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from correction_common import load_pair, pair_set, select  # noqa: E402
+from ifm_common import recorded_keys  # noqa: E402
 
 
 def run(set_name: str, configs: list[str], out: Path, limit: int | None, stride: int | None = None) -> None:
     from corrkit.bench import parse_method, run_method
     from corrkit.pipeline import initial_map
 
-    done = set()
-    if out.exists():
-        done = {(r["set"], r["pair"], r["config"]) for r in map(json.loads, out.read_text().splitlines()) if r}
+    done = recorded_keys(out, lambda r: (r["set"], r["pair"], r["config"]))
     out.parent.mkdir(parents=True, exist_ok=True)
     for spec in select(pair_set(set_name), stride, limit):
         name = f"{spec[0]:03d}-{spec[1]:03d}"

@@ -189,11 +189,7 @@ def main(argv=None) -> None:
         pairs = ic.train_pairs(int(args.pairs.split(":")[1]))
     pairs = pairs[::max(1, args.every)]
     out = Path(args.out)
-    done = set()
-    if out.is_file():
-        for line in out.read_text().splitlines():
-            r = json.loads(line)
-            done.add((r["variant"], r["source"], r["target"]))
+    done = ic.recorded_keys(out, lambda r: (r["variant"], r["source"], r["target"]))
     shapes = Shapes(k)
     evaluator = ic.Evaluator()
     for i, j in pairs:  # pair-major: an interrupted run has every variant of the pairs it did

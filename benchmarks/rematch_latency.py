@@ -67,8 +67,9 @@ def _shape(path: Path):
         return Shape.load(path)
 
 
-def _pair(size: int, both_large: bool):
-    """``(source path, target path, gt rows of source (file idx), gt rows of target (file idx))``."""
+def faust_pair(size: int, both_large: bool = False):
+    """FAUST_r 080 -> 081 at ``size`` target vertices (above 6,000: remeshed, and the source too with
+    ``both_large``): ``(source path, target path, gt rows of source (file idx), gt rows of target (file idx))``."""
     from scale import ground_truth_lines, remeshed
 
     data = resolve_dataset("faust_r")
@@ -130,7 +131,7 @@ def measure(size: int, edits: int, threads: int, both_large: bool, samples: int,
     from corrkit.rematch import FAST_THREADS, PairSession
 
     fast_threads = fast_threads or [FAST_THREADS]
-    src_path, tgt_path, vs, vt = _pair(size, both_large)
+    src_path, tgt_path, vs, vt = faust_pair(size, both_large)
     source, target = _shape(src_path), _shape(tgt_path)
 
     def landmarks(rows, s=source, t=target):

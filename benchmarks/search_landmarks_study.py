@@ -36,6 +36,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from correction_common import TRAIN_INTER, TRAIN_INTRA, load_pair  # noqa: E402
+from ifm_common import recorded_keys  # noqa: E402
 
 COUNTS = (1, 2, 3, 4, 5)
 PLACEMENTS = ("fps", "random", "gt")
@@ -81,10 +82,7 @@ def run(out: Path, limit: int | None) -> None:
 
     set_thread_budget(1)
     data = load_dataset("faust_r", cache_shapes=False)
-    done = set()
-    if out.exists():
-        done = {(tuple(r["pair"]), r["placement"], r["landmarks"])
-                for r in map(json.loads, out.read_text().splitlines())}
+    done = recorded_keys(out, lambda r: (tuple(r["pair"]), r["placement"], r["landmarks"]))
     for i, j in PAIRS[:limit]:
         assert i < 80 and j < 80  # training shapes only
         if all(((i, j), p, c) in done for p in PLACEMENTS for c in COUNTS):

@@ -23,6 +23,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from correction_common import TRAIN_PAIRS  # noqa: E402
+from ifm_common import recorded_keys  # noqa: E402
 
 from corrkit.datasets import load_dataset  # noqa: E402
 from corrkit.evaluation import mean_geodesic_error  # noqa: E402
@@ -36,9 +37,7 @@ def run(out: Path) -> None:
     """Append one JSON line per (pair, landmark count)."""
     set_thread_budget(1)
     data = load_dataset("faust_r")
-    done = set()
-    if out.exists():
-        done = {(r["pair"][0], r["pair"][1], r["landmarks"]) for r in map(json.loads, out.read_text().splitlines())}
+    done = recorded_keys(out, lambda r: (r["pair"][0], r["pair"][1], r["landmarks"]))
     for i, j in TRAIN_PAIRS:
         src, tgt = f"tr_reg_{i:03d}", f"tr_reg_{j:03d}"
         source, target = data.load(src), data.load(tgt)

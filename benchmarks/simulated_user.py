@@ -41,6 +41,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from correction_common import load_pair, pair_set, select  # noqa: E402
+from ifm_common import recorded_keys  # noqa: E402
 
 PLACEMENTS = ("suggested", "random", "fps", "oracle")
 #: The oracle's uncertainty is the true error over this (sqrt(area) units), clipped to 1.
@@ -48,13 +49,7 @@ ORACLE_BAD = 0.05
 
 
 def _done(path: Path) -> set[tuple]:
-    out = set()
-    if path.exists():
-        for line in path.read_text().splitlines():
-            if line.strip():
-                r = json.loads(line)
-                out.add((r["set"], r["pair"], r["placement"], r["config"]))
-    return out
+    return recorded_keys(path, lambda r: (r["set"], r["pair"], r["placement"], r["config"]))
 
 
 def run_pair(pair, placements, clicks: int, stage: str, refine_params: dict, seed: int,

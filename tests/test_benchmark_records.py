@@ -1,0 +1,24 @@
+"""The study scripts' JSON-lines records (``benchmarks/ifm_common.py``): what a cut-off run wrote is
+what a resumed run skips."""
+
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+
+from ifm_common import emit_record, recorded_keys  # noqa: E402
+
+
+def test_a_resumed_run_sees_the_keys_of_the_records_written(tmp_path, capsys):
+    out = tmp_path / "run.jsonl"
+    def key(r):
+        return (r["pair"][0], r["pair"][1], r["method"])
+    assert recorded_keys(out, key) == set() and recorded_keys(None, key) == set()
+    emit_record({"pair": [0, 1], "method": "ifm", "error": 0.02}, out)
+    emit_record({"pair": [2, 3], "method": "zoomout", "error": 0.03}, out)
+    with out.open("a") as fh:
+        fh.write("\n")  # a blank line (an editor's, or a cut-off write) is passed over
+    emit_record({"pair": [0, 1], "method": "ifm", "error": 0.02}, str(out))
+    assert recorded_keys(out, key) == {(0, 1, "ifm"), (2, 3, "zoomout")}
+    assert recorded_keys(str(out), lambda r: r["method"]) == {"ifm", "zoomout"}
+    assert capsys.readouterr().out.count("\n") == 3  # every record is printed too
