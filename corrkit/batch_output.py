@@ -23,11 +23,14 @@ import shutil
 import tempfile
 from collections.abc import Callable, Iterable, Mapping
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from .atomicio import atomic_path, clean_stale_temps, write_text
 from .batch_plan import BatchError
 from .session import file_sha256
+
+if TYPE_CHECKING:
+    from .batch_tasks import PairOutcome
 
 RECORD_FORMAT = "corrkit-batch-record"
 RECORD_VERSION = 1
@@ -135,7 +138,7 @@ def finished_row(out: Path, stem: str, key: str) -> dict[str, Any] | None:
     return record["row"]
 
 
-def write_pair(out: Path, stem: str, key: str, outcome, one_based: bool, row: Mapping[str, Any]) -> None:
+def write_pair(out: Path, stem: str, key: str, outcome: PairOutcome, one_based: bool, row: Mapping[str, Any]) -> None:
     """Write a pair's map (``corrkit match``'s format), then its record, each atomically."""
     from .mapio import write_p2p
 

@@ -164,7 +164,8 @@ class CorrkitWorkerPlugin(WorkerPlugin):  # type: ignore[misc,valid-type]
 
     name = "corrkit-batch"
 
-    def setup(self, worker) -> None:
+    def setup(self, worker: Any) -> None:
+        """Called by dask when ``worker`` starts (or restarts): prepare its process."""
         setup_worker_process()
 
 

@@ -29,12 +29,18 @@ from collections import OrderedDict
 from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, TextIO
+from typing import TYPE_CHECKING, Any, TextIO
 
 import numpy as np
 
 from . import evaluation as ev
 from .bench_report import ERROR_SCALE, format_table, summarize, write_plots
+
+if TYPE_CHECKING:
+    from .datasets import CorrespondenceDataset
+    from .evaluation import HeatGeodesics
+    from .maps import InitialMap
+    from .shape import Shape
 
 SETTINGS = ("landmarks", "auto")
 DEFAULT_METHODS = ("init", "icp", "zoomout")
@@ -57,7 +63,7 @@ class Method:
     refiner: str | Callable[..., Iterator[Any]] | None
     params: dict[str, Any] = field(default_factory=dict)
 
-    def iterate(self, source, target, init) -> Iterator[Any]:
+    def iterate(self, source: Shape, target: Shape, init: InitialMap) -> Iterator[Any]:
         """The refiner's step iterator on (a copy of) ``init``."""
         if callable(self.refiner):
             return self.refiner(source, target, init, **self.params)
@@ -135,7 +141,7 @@ class GeodesicCache:
         self._items: OrderedDict[str, np.ndarray] = OrderedDict()
         self.seconds = 0.0
 
-    def get(self, shape) -> np.ndarray:
+    def get(self, shape: Shape) -> np.ndarray:
         """The (n, n) float32 distance matrix of ``shape``."""
         key = shape.content_key
         if key in self._items:
@@ -150,7 +156,8 @@ class GeodesicCache:
         return D
 
 
-def score_map(p2p, source, target, gt_source, gt_target, D, gt_target_sym=None) -> dict[str, Any]:
+def score_map(p2p: np.ndarray, source: Shape, target: Shape, gt_source: np.ndarray, gt_target: np.ndarray,
+              D: np.ndarray | HeatGeodesics, gt_target_sym: np.ndarray | None = None) -> dict[str, Any]:
     """Metrics of one map (``p2p``: target -> source): errors, AUC, smoothness, coverage, flips.
 
     Returns a dict with ``mean``, ``median``, ``auc``, ``smoothness``, ``coverage`` (vertex
@@ -193,8 +200,8 @@ def _copy_init(init):
     return out
 
 
-def run_method(method: Method, source, target, init, curve_fn: Callable[[np.ndarray], float] | None = None
-               ) -> tuple[np.ndarray, float, list[dict[str, Any]]]:
+def run_method(method: Method, source: Shape, target: Shape, init: InitialMap,
+               curve_fn: Callable[[np.ndarray], float] | None = None) -> tuple[np.ndarray, float, list[dict[str, Any]]]:
     """Consume one method's iterator; returns ``(final p2p, refinement seconds, curve)``.
 
     The seconds count the iterator's own work and the dense map of the last state. ``curve`` has
@@ -240,7 +247,7 @@ def run_method(method: Method, source, target, init, curve_fn: Callable[[np.ndar
 
 
 def bench_pair(
-    dataset,
+    dataset: CorrespondenceDataset,
     pair: tuple[str, str],
     methods: Sequence[Method],
     settings: Sequence[str] = SETTINGS,

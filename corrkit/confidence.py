@@ -51,8 +51,12 @@ from __future__ import annotations
 import weakref
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from .shape import Shape
 
 #: Signals of :func:`confidence_features`, in the order of :data:`MODEL`'s coefficients.
 FEATURES = ("distortion", "residual", "commute", "fold", "stretch", "cycle", "entropy", "spread", "descriptor",
@@ -116,7 +120,7 @@ def _edges(faces: np.ndarray) -> np.ndarray:
     return edges(faces)
 
 
-def stretch_signal(source, target, p2p: np.ndarray) -> np.ndarray:
+def stretch_signal(source: Shape, target: Shape, p2p: np.ndarray) -> np.ndarray:
     """``log max(1, max over target edges e at j of |p2p(e)|_M / |e|_N)`` (lengths in sqrt(area) units), ``(n,)``."""
     E = _edges(target.faces)
     VN, VM = target.vertices, source.vertices
@@ -129,7 +133,7 @@ def stretch_signal(source, target, p2p: np.ndarray) -> np.ndarray:
     return np.log(out)
 
 
-def orientation_sign(shape) -> float:
+def orientation_sign(shape: Shape) -> float:
     """``-1`` when the mesh's faces wind inwards (negative signed volume about its centroid), else ``+1``.
 
     So two meshes wound in opposite senses still compare as one orientation; a mesh whose signed
@@ -141,7 +145,7 @@ def orientation_sign(shape) -> float:
     return -1.0 if volume < -1e-3 * shape.area ** 1.5 else 1.0
 
 
-def fold_signal(source, target, p2p: np.ndarray) -> np.ndarray:
+def fold_signal(source: Shape, target: Shape, p2p: np.ndarray) -> np.ndarray:
     """``(n,)`` in [0, 1]: the share of the image area of j's one-ring whose orientation is flipped on the source.
 
     Each target face is mapped vertex by vertex (``p2p``) to a triangle of source points; its
@@ -167,8 +171,9 @@ def fold_signal(source, target, p2p: np.ndarray) -> np.ndarray:
     return bad / np.maximum(total, 1e-300)
 
 
-def distortion_signal(source, target, p2p: np.ndarray, anchors: np.ndarray, offset: float = DISTORTION_OFFSET,
-                      trust: float | None = TRUST_FACTOR, pinned: np.ndarray | None = None) -> np.ndarray:
+def distortion_signal(source: Shape, target: Shape, p2p: np.ndarray, anchors: np.ndarray,
+                      offset: float = DISTORTION_OFFSET, trust: float | None = TRUST_FACTOR,
+                      pinned: np.ndarray | None = None) -> np.ndarray:
     """``max_a |d_N(j, a) - d_M(p2p[j], p2p[a])| / (offset + d_N(j, a))`` over the trusted ``anchors``, ``(n,)``.
 
     Distances in sqrt(area) units, by the heat method; the target's rows are cached per shape, the
@@ -211,7 +216,7 @@ def _trusted_max(rel: np.ndarray, anchors: np.ndarray, trust: float | None, pinn
     return rel.max(axis=0)
 
 
-def commute_embedding(shape, k: int = COMMUTE_K) -> np.ndarray:
+def commute_embedding(shape: Shape, k: int = COMMUTE_K) -> np.ndarray:
     """``(n, k')``: ``phi_i / sqrt(lambda_i)`` of the unit-area shape's first ``k`` eigenpairs (zero ones dropped).
 
     Euclidean distances between its rows are the commute-time distances truncated to ``k``
@@ -233,7 +238,7 @@ def _row_distances(X: np.ndarray, Y: np.ndarray) -> np.ndarray:
     return np.sqrt(d, out=d)
 
 
-def commute_signal(source, target, p2p: np.ndarray, anchors: np.ndarray, k: int = COMMUTE_K,
+def commute_signal(source: Shape, target: Shape, p2p: np.ndarray, anchors: np.ndarray, k: int = COMMUTE_K,
                    offset: float = COMMUTE_OFFSET, trust: float | None = TRUST_FACTOR,
                    pinned: np.ndarray | None = None) -> np.ndarray:
     """``max_a |c_N(j, a) - c_M(p2p[j], p2p[a])| / (offset * s + c_N(j, a))`` over the trusted ``anchors``, ``(n,)``.
@@ -277,7 +282,7 @@ def _target_commute_rows(target, anchors: np.ndarray, k: int, source_width: int)
     return entry[key]
 
 
-def residual_signal(source, target, p2p: np.ndarray, C: np.ndarray) -> np.ndarray:
+def residual_signal(source: Shape, target: Shape, p2p: np.ndarray, C: np.ndarray) -> np.ndarray:
     """``|Phi_N(j) C - Phi_M(p2p[j])| / |Phi_M(p2p[j])|`` ``(n,)``: how far j's match is from ``C``'s prediction.
 
     ``C (k_N, k_M)`` maps source coefficients to target ones (``Pi Phi_M ~ Phi_N C``), so row j of
@@ -300,7 +305,7 @@ def backward_map(C: np.ndarray, phi_M: np.ndarray, phi_N: np.ndarray) -> np.ndar
     return nearest_neighbors(phi_M[:, :kM] @ C.T, phi_N[:, :kN])
 
 
-def cycle_signal(source, target, p2p: np.ndarray, C: np.ndarray) -> np.ndarray:
+def cycle_signal(source: Shape, target: Shape, p2p: np.ndarray, C: np.ndarray) -> np.ndarray:
     """``|x_j - x_q(p2p[j])|`` on the target (sqrt(area) units) with ``q`` = :func:`backward_map`, ``(n,)``."""
     kN, kM = C.shape
     _, phi_M = source.eigenbasis(kM)
@@ -310,8 +315,8 @@ def cycle_signal(source, target, p2p: np.ndarray, C: np.ndarray) -> np.ndarray:
     return np.linalg.norm(V - V[q[p2p]], axis=1) / np.sqrt(target.area)
 
 
-def coupling_signals(source, target, C: np.ndarray, knn: int = 20, epsilon: float = 0.1, iterations: int = 20
-                     ) -> dict[str, np.ndarray]:
+def coupling_signals(source: Shape, target: Shape, C: np.ndarray, knn: int = 20, epsilon: float = 0.1,
+                     iterations: int = 20) -> dict[str, np.ndarray]:
     """``{"entropy", "spread"}`` ``(n,)`` of a sparse Sinkhorn coupling of ``C`` (how ambiguous each match is).
 
     The coupling is the fast Sinkhorn filter's (:mod:`corrkit.sinkhorn`) between ``Phi_N`` and
@@ -342,7 +347,7 @@ def coupling_signals(source, target, C: np.ndarray, knn: int = 20, epsilon: floa
     return {"entropy": entropy, "spread": spread}
 
 
-def descriptor_signal(source, target, p2p: np.ndarray, k: int = 100, energies: int = 50) -> np.ndarray:
+def descriptor_signal(source: Shape, target: Shape, p2p: np.ndarray, k: int = 100, energies: int = 50) -> np.ndarray:
     """``|WKS_N(j) - WKS_M(p2p[j])|`` ``(n,)``: the local-shape mismatch of each match.
 
     Wave kernel signatures (:func:`corrkit.descriptors.wks`) of both shapes from their first ``k``
@@ -356,7 +361,7 @@ def descriptor_signal(source, target, p2p: np.ndarray, k: int = 100, energies: i
     return np.linalg.norm(dN - dM[p2p], axis=1) / np.sqrt(energies)
 
 
-def instability_signal(source, p2p: np.ndarray, history: Sequence[np.ndarray]) -> np.ndarray:
+def instability_signal(source: Shape, p2p: np.ndarray, history: Sequence[np.ndarray]) -> np.ndarray:
     """The largest distance on the source (sqrt(area) units) between ``p2p[j]`` and j's match in ``history``."""
     out = np.zeros(len(p2p))
     V = source.vertices
@@ -367,7 +372,7 @@ def instability_signal(source, p2p: np.ndarray, history: Sequence[np.ndarray]) -
     return out / np.sqrt(source.area)
 
 
-def target_anchors(target, count: int = ANCHORS, landmarks: np.ndarray | None = None) -> np.ndarray:
+def target_anchors(target: Shape, count: int = ANCHORS, landmarks: np.ndarray | None = None) -> np.ndarray:
     """Anchors of :func:`distortion_signal`: ``count`` farthest-point samples of the target and the landmarks."""
     from .refine import sample_vertices
 
@@ -377,7 +382,7 @@ def target_anchors(target, count: int = ANCHORS, landmarks: np.ndarray | None = 
     return anchors
 
 
-def confidence_features(source, target, p2p: np.ndarray, C: np.ndarray | None = None,
+def confidence_features(source: Shape, target: Shape, p2p: np.ndarray, C: np.ndarray | None = None,
                         landmarks: np.ndarray | None = None, history: Sequence[np.ndarray] = (),
                         which: Sequence[str] = FEATURES) -> dict[str, np.ndarray]:
     """The raw signals ``{name: (n,)}`` of the module docstring (``which`` of :data:`FEATURES`).
@@ -421,7 +426,7 @@ def confidence_features(source, target, p2p: np.ndarray, C: np.ndarray | None = 
     return out
 
 
-def smooth_signals(target, features: dict[str, np.ndarray], time: float = SMOOTH_TIME) -> dict[str, np.ndarray]:
+def smooth_signals(target: Shape, features: dict[str, np.ndarray], time: float = SMOOTH_TIME) -> dict[str, np.ndarray]:
     """Each signal diffused over the target by one implicit heat step of time ``time * area`` (cached LU)."""
     if not features:
         return {}
@@ -431,7 +436,7 @@ def smooth_signals(target, features: dict[str, np.ndarray], time: float = SMOOTH
     return {n: np.maximum(stacked[:, i], 0.0) for i, n in enumerate(names)}
 
 
-def model_inputs(target, features: dict[str, np.ndarray], time: float = SMOOTH_TIME) -> dict[str, np.ndarray]:
+def model_inputs(target: Shape, features: dict[str, np.ndarray], time: float = SMOOTH_TIME) -> dict[str, np.ndarray]:
     """The signals as the model takes them: :func:`smooth_signals`, then ``fold`` beyond :data:`FOLD_THRESHOLD`."""
     out = smooth_signals(target, features, time)
     if "fold" in out:
@@ -453,7 +458,7 @@ def _smoother(target, factor: float):
     return entry[key]
 
 
-def map_confidence(source, target, p2p: np.ndarray, C: np.ndarray | None = None,
+def map_confidence(source: Shape, target: Shape, p2p: np.ndarray, C: np.ndarray | None = None,
                    landmarks: np.ndarray | None = None, history: Sequence[np.ndarray] = (),
                    model: ConfidenceModel | None = None) -> np.ndarray:
     """Confidence ``(n,)`` in [0, 1] of every target vertex's match (1 = reliable), without ground truth.

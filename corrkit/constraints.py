@@ -27,11 +27,19 @@ on the working map as well as on the dense one.
 from __future__ import annotations
 
 import weakref
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from .maps import nearest_neighbors
+
+if TYPE_CHECKING:
+    from numpy.typing import ArrayLike
+
+    from .maps import InitialMap
+    from .shape import Shape
 
 #: Saturation radius ``R`` of the landmark features, in units of sqrt(area).
 FEATURE_RADIUS = 0.3
@@ -44,7 +52,7 @@ ROW_CACHE_BYTES = 64 * 2**20
 _geodesic_cache: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
 
-def as_landmarks(landmarks) -> np.ndarray | None:
+def as_landmarks(landmarks: ArrayLike | None) -> np.ndarray | None:
     """``landmarks`` as an ``(l, 2)`` int64 array, or None when there are none."""
     if landmarks is None:
         return None
@@ -52,7 +60,7 @@ def as_landmarks(landmarks) -> np.ndarray | None:
     return arr if len(arr) else None
 
 
-def landmark_distances(shape, vertices: np.ndarray) -> np.ndarray:
+def landmark_distances(shape: Shape, vertices: np.ndarray) -> np.ndarray:
     """Heat-method geodesic distances ``(len(vertices), n)`` from each vertex to every vertex of ``shape``.
 
     The solver (two sparse factorisations) and the most recent rows (up to :data:`ROW_CACHE_BYTES`
@@ -165,8 +173,8 @@ class LandmarkTerms:
         out[self.pos_N] = self.pos_M
         return out
 
-    def match(self, X: np.ndarray, Y: np.ndarray, k_N: int, solve, spectral: int | None = None
-              ) -> tuple[np.ndarray, np.ndarray]:
+    def match(self, X: np.ndarray, Y: np.ndarray, k_N: int, solve: Callable[[np.ndarray, np.ndarray], np.ndarray],
+              spectral: int | None = None) -> tuple[np.ndarray, np.ndarray]:
         """``(pinned map, residuals)`` of one pointwise step: ``solve(X', Y')`` on the embedding with the features.
 
         ``X``, ``Y``: the step's rows without landmark columns, whose first ``spectral`` columns
@@ -207,7 +215,7 @@ class LandmarkConstraints:
         self._feat: tuple[np.ndarray, np.ndarray] | None = None
 
     @classmethod
-    def from_init(cls, source, target, init, weight: float) -> LandmarkConstraints | None:
+    def from_init(cls, source: Shape, target: Shape, init: InitialMap, weight: float) -> LandmarkConstraints | None:
         """The constraints of the landmarks an initial map carries (``init.info["landmarks"]``), or None."""
         lm = as_landmarks(getattr(init, "info", {}).get("landmarks"))
         return None if lm is None else cls(source, target, lm, weight, k_start=int(min(np.shape(init.C))))

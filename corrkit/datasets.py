@@ -20,6 +20,7 @@ import re
 from collections.abc import Iterable, Sequence
 from itertools import combinations
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -260,7 +261,7 @@ class CorrespondenceDataset:
         return out
 
 
-def load_dataset(path_or_name: str | os.PathLike = "faust_r", **kwargs) -> CorrespondenceDataset:
+def load_dataset(path_or_name: str | os.PathLike = "faust_r", **kwargs: Any) -> CorrespondenceDataset:
     """Open a dataset by path or by name under :func:`datasets_root`."""
     return CorrespondenceDataset(path_or_name, **kwargs)
 

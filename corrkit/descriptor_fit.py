@@ -10,7 +10,12 @@ coefficients to target coefficients.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING, Any
+
 import numpy as np
+
+if TYPE_CHECKING:
+    from .shape import Shape
 
 
 class DescriptorFit:
@@ -34,8 +39,8 @@ class DescriptorFit:
         self._factors: dict = {}
 
     @classmethod
-    def build(cls, source, target, landmarks=None, k: int = 30, descriptor: str = "wks",
-              values: dict | None = None, orientation: bool = True) -> DescriptorFit:
+    def build(cls, source: Shape, target: Shape, landmarks: np.ndarray | None = None, k: int = 30,
+              descriptor: str = "wks", values: dict | None = None, orientation: bool = True) -> DescriptorFit:
         """Descriptors and operators of the pair (:func:`corrkit.initial.fit_terms`)."""
         from .initial import fit_terms
 
@@ -76,7 +81,7 @@ class DescriptorFit:
         return self._factors[key]
 
     def solve(self, signs: np.ndarray | None = None, prior_k: int = 0, w_prior: float = 0.0,
-              **variant) -> np.ndarray:
+              **variant: Any) -> np.ndarray:
         """``C (k, k)`` of one variant (keyword arguments of :meth:`normal_equations`).
 
         Without a prior this is exactly :func:`corrkit.fmap.fit_functional_map` (the same system and
@@ -88,7 +93,7 @@ class DescriptorFit:
             return np.linalg.solve(H, rhs).reshape(self.k, self.k, order="F")
         return self.solve_signs([signs], prior_k, w_prior, **variant)[0]
 
-    def solve_signs(self, signs: list, prior_k: int, w_prior: float, **variant) -> list[np.ndarray]:
+    def solve_signs(self, signs: list, prior_k: int, w_prior: float, **variant: Any) -> list[np.ndarray]:
         """:meth:`solve` for several sign vectors at once (one factorisation, one multi-column solve)."""
         from scipy.linalg import cho_solve
 

@@ -18,10 +18,14 @@ from __future__ import annotations
 import os
 import weakref
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from .errors import DescriptorError
+
+if TYPE_CHECKING:
+    from .shape import Shape
 
 
 def _wks_filters(evals: np.ndarray, n_energies: int, variance: float,
@@ -147,7 +151,7 @@ def _spectral_descriptor(shape, landmarks, kernels, landmark_kernels, descriptor
     return np.hstack(parts)
 
 
-def wks_descriptor(shape, landmarks: np.ndarray | None = None, descriptor_k: int = 100, n_descriptors: int = 100,
+def wks_descriptor(shape: Shape, landmarks: np.ndarray | None = None, descriptor_k: int = 100, n_descriptors: int = 100,
                    subsample: int = 5, landmark_energies: int = 16) -> np.ndarray:
     """WKS of ``shape`` (every ``subsample``-th of ``n_descriptors`` energies), plus landmark kernels.
 
@@ -158,7 +162,7 @@ def wks_descriptor(shape, landmarks: np.ndarray | None = None, descriptor_k: int
                                 landmark_energies)
 
 
-def hks_descriptor(shape, landmarks: np.ndarray | None = None, descriptor_k: int = 100, n_descriptors: int = 100,
+def hks_descriptor(shape: Shape, landmarks: np.ndarray | None = None, descriptor_k: int = 100, n_descriptors: int = 100,
                    subsample: int = 5, landmark_energies: int = 16) -> np.ndarray:
     """HKS of ``shape`` (every ``subsample``-th of ``n_descriptors`` times), plus landmark heat kernels.
 
@@ -168,7 +172,7 @@ def hks_descriptor(shape, landmarks: np.ndarray | None = None, descriptor_k: int
                                 landmark_energies)
 
 
-def descriptor_path(shape, template: str) -> Path:
+def descriptor_path(shape: Shape, template: str) -> Path:
     """The feature file of ``shape`` named by ``template`` (see :func:`file_descriptor`)."""
     stem = shape.path.stem if shape.path is not None else shape.name
     try:
@@ -226,7 +230,7 @@ def read_vertex_features(path: str | os.PathLike, n_file_vertices: int) -> np.nd
     return features
 
 
-def file_descriptor(shape, landmarks: np.ndarray | None = None, descriptor_file: str = "{stem}.npy",
+def file_descriptor(shape: Shape, landmarks: np.ndarray | None = None, descriptor_file: str = "{stem}.npy",
                     descriptor_k: int = 100, landmark_energies: int = 16) -> np.ndarray:
     """Per-vertex features from a ``.npy`` file (e.g. learned ones), plus landmark WKS kernels.
 

@@ -31,7 +31,7 @@ import warnings
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -55,6 +55,10 @@ from .session import (  # noqa: F401  (re-exported: sessions are one of the expo
     session_dict,
     write_session,
 )
+
+if TYPE_CHECKING:
+    from .pipeline import MatchResult
+    from .shape import Shape
 
 
 class ExportError(CorrkitError):
@@ -270,7 +274,7 @@ def _file_positions(shape) -> np.ndarray:
     return shape.vertices[shape.file_to_clean]
 
 
-def write_colored_ply(path: str | os.PathLike, shape, colors_clean: np.ndarray) -> Path:
+def write_colored_ply(path: str | os.PathLike, shape: Shape, colors_clean: np.ndarray) -> Path:
     """Write ``shape`` as a binary PLY with vertex colours, in the file's vertex order (pymeshlab).
 
     ``colors_clean`` is ``(n, 3)`` in [0, 1] over the cleaned vertices; file vertex j gets the
@@ -390,7 +394,7 @@ def export_all(result: MatchBundle, path: str | os.PathLike, one_based: bool = F
 
 
 
-def bundle_from_match(result, landmarks_file: np.ndarray | None = None, landmark_names: Sequence[str] = (),
+def bundle_from_match(result: MatchResult, landmarks_file: np.ndarray | None = None, landmark_names: Sequence[str] = (),
                       init: str = "fmap", init_params: Mapping[str, Any] | None = None, refiner: str = "",
                       refine_params: Mapping[str, Any] | None = None, metrics: Sequence[Mapping] = (),
                       ground_truth: str | os.PathLike | None = None,

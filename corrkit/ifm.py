@@ -17,12 +17,16 @@ default :mod:`corrkit.smooth_steps`.
 from __future__ import annotations
 
 from collections.abc import Iterator
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from .maps import InitialMap, RefineState
 from .refine import LANDMARK_WEIGHT
 from .wavelet_loop import LoopSettings, PointwiseSolver, SmoothSettings, WaveletLoop
+
+if TYPE_CHECKING:
+    from .shape import Shape
 
 
 def ifm_schedule(k0: int, k_step: int, k_max: int) -> list[tuple[int, int]]:
@@ -70,7 +74,7 @@ def topological_schedule(
 
 
 def ifm_refiner(
-    source, target, init: InitialMap, k_step: int = 5, k_max: int = 100, n_scales: int = 7,
+    source: Shape, target: Shape, init: InitialMap, k_step: int = 5, k_max: int = 100, n_scales: int = 7,
     direction: str = "adjoint", filter: str = "both", pointwise: str = "sinkhorn", sinkhorn_knn: int = 10,
     sinkhorn_eps: float = 0.01, sinkhorn_iters: int = 20, samples: int | None = None, seed: int = 0,
     topological_noise: bool = False, k_limit_M: int | None = None, smooth_steps: int = 2,
@@ -144,7 +148,7 @@ def ifm_refiner(
 
 
 def mwp_refiner(
-    source, target, init: InitialMap, k: int | None = None, iterations: int = 10, n_scales: int = 7,
+    source: Shape, target: Shape, init: InitialMap, k: int | None = None, iterations: int = 10, n_scales: int = 7,
     direction: str = "adjoint", filter: str = "fmap", pointwise: str = "nn", sinkhorn_knn: int = 10,
     sinkhorn_eps: float = 0.1, sinkhorn_iters: int = 20, samples: int | None = None, seed: int = 0,
     landmark_weight: float = LANDMARK_WEIGHT,

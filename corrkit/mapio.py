@@ -4,13 +4,17 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from .errors import MapError
 
+if TYPE_CHECKING:
+    from .shape import Shape
 
-def p2p_to_file_order(p2p: np.ndarray, source, target) -> np.ndarray:
+
+def p2p_to_file_order(p2p: np.ndarray, source: Shape, target: Shape) -> np.ndarray:
     """A cleaned-vertex map (over target vertices) as a map over the *target file's* vertices.
 
     Entry ``j`` is the source file's 0-based vertex index matched to target file vertex ``j``, or
@@ -26,7 +30,7 @@ def p2p_to_file_order(p2p: np.ndarray, source, target) -> np.ndarray:
     return out
 
 
-def p2p_from_file_order(p2p_file: np.ndarray, source, target) -> np.ndarray:
+def p2p_from_file_order(p2p_file: np.ndarray, source: Shape, target: Shape) -> np.ndarray:
     """Inverse of :func:`p2p_to_file_order`: a file-order map to a cleaned-vertex map."""
     p2p_file = np.asarray(p2p_file, dtype=np.int64)
     src = p2p_file[target.clean_to_file]

@@ -13,9 +13,13 @@ import math
 import os
 from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from .maps import RefineState
+    from .shape import Shape
 
 #: Columns of the per-step metrics CSV, in order.
 METRIC_FIELDS = (
@@ -68,8 +72,8 @@ class GeodesicErrorEvaluator:
         return float(np.nanmean(err)) if np.isfinite(err).any() else float("nan")
 
 
-def step_metrics(state, p2p: np.ndarray | None, source, target, evaluator: GeodesicErrorEvaluator | None = None,
-                 run: int = 1, label: str = "") -> dict[str, Any]:
+def step_metrics(state: RefineState, p2p: np.ndarray | None, source: Shape, target: Shape,
+                 evaluator: GeodesicErrorEvaluator | None = None, run: int = 1, label: str = "") -> dict[str, Any]:
     """One row of the metrics table for a :class:`~corrkit.maps.RefineState` and its dense map.
 
     Intrinsic measures (energy, coverage, Dirichlet smoothness) always; the mean geodesic error

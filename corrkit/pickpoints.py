@@ -25,11 +25,15 @@ import warnings
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 from xml.sax.saxutils import quoteattr
 
 import numpy as np
 
 from .errors import LandmarkError
+
+if TYPE_CHECKING:
+    from .shape import Shape
 
 #: Snap distances above this multiple of the mean edge length give a :class:`SnapWarning`.
 SNAP_WARN_FACTOR = 2.0
@@ -138,7 +142,7 @@ def write_pp(
 
 
 def snap_to_vertices(
-    shape,
+    shape: Shape,
     positions: np.ndarray,
     names: list[str] | None = None,
     warn_factor: float = SNAP_WARN_FACTOR,
@@ -229,8 +233,8 @@ def pair_by_name(
 def read_pp_pair(
     source_pp: str | os.PathLike,
     target_pp: str | os.PathLike,
-    source,
-    target,
+    source: Shape,
+    target: Shape,
     warn_factor: float = SNAP_WARN_FACTOR,
 ) -> tuple[np.ndarray, list[str], list[str]]:
     """Landmark pairs from two ``.pp`` files (one per shape), matched by point name.
@@ -260,8 +264,8 @@ def write_pp_pair(
     target_pp: str | os.PathLike,
     pairs: np.ndarray,
     names: list[str],
-    source,
-    target,
+    source: Shape,
+    target: Shape,
 ) -> tuple[Path, Path]:
     """Write landmark pairs (0-based file indices) as two ``.pp`` files, one per shape.
 

@@ -11,12 +11,16 @@ from __future__ import annotations
 import time
 from collections.abc import Callable, Iterable, Iterator, Mapping
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from .maps import InitialMap, RefineState, check_functional_map, check_not_collapsed
 from .registry import fit_to_shapes
+
+if TYPE_CHECKING:
+    from .plugin_spec import PluginSpec
+    from .shape import Shape
 
 _INIT_FIX = ("Check how the initial map is made: the fmap initialiser's weights (init.w_desc, init.w_lap, "
              "init.w_comm, init.w_orient) must be finite and init.w_desc above 0 (descriptor preservation is "
@@ -53,8 +57,8 @@ def guard_states(states: Iterable[RefineState], n_source: int, refiner: str = "t
         yield state
 
 
-def eigenpairs_needed(init_spec, init_values: Mapping[str, Any] | None, refine_spec=None,
-                      refine_values: Mapping[str, Any] | None = None) -> int:
+def eigenpairs_needed(init_spec: PluginSpec, init_values: Mapping[str, Any] | None,
+                      refine_spec: PluginSpec | None = None, refine_values: Mapping[str, Any] | None = None) -> int:
     """Eigenpairs of each shape a run of these two plugins asks for, from their declarations.
 
     The largest of :meth:`corrkit.registry.PluginSpec.eigenpairs` of the initialiser (with its
@@ -70,7 +74,8 @@ def eigenpairs_needed(init_spec, init_values: Mapping[str, Any] | None, refine_s
 
 
 def initial_map(
-    source, target, landmarks: np.ndarray | None = None, name: str = "fmap", params: Mapping[str, Any] | None = None
+    source: Shape, target: Shape, landmarks: np.ndarray | None = None, name: str = "fmap",
+    params: Mapping[str, Any] | None = None,
 ) -> InitialMap:
     """Run the initialiser plugin ``name``; ``landmarks`` are ``(l, 2)`` cleaned indices.
 
@@ -89,7 +94,7 @@ def initial_map(
 
 
 def refine(
-    source, target, init: InitialMap, name: str = "zoomout", params: Mapping[str, Any] | None = None
+    source: Shape, target: Shape, init: InitialMap, name: str = "zoomout", params: Mapping[str, Any] | None = None
 ) -> Iterator[RefineState]:
     """The step iterator of refiner plugin ``name``, guarded against degenerate maps.
 
@@ -151,8 +156,8 @@ class MatchResult:
 
 
 def run_match(
-    source,
-    target,
+    source: Shape,
+    target: Shape,
     landmarks: np.ndarray | None = None,
     init: str = "fmap",
     init_params: Mapping[str, Any] | None = None,

@@ -20,10 +20,15 @@ from __future__ import annotations
 import os
 import warnings
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from .errors import ShapeError, ShapeWarning
+
+if TYPE_CHECKING:
+    from .meshformats import RawMesh
+    from .meshio import CleanedMesh
 
 #: Extensions read as point clouds only (a PLY is a point cloud when it has no faces).
 POINT_CLOUD_EXTENSIONS = (".xyz", ".pts", ".pcd")
@@ -104,7 +109,7 @@ def read_point_cloud_file(path: str | os.PathLike) -> tuple[np.ndarray, np.ndarr
 
 
 def clean_point_cloud(P: np.ndarray, normals: np.ndarray | None, path: Path | None,
-                      keep_largest_component: bool = False, min_component: float | None = None):
+                      keep_largest_component: bool = False, min_component: float | None = None) -> CleanedMesh:
     """A :class:`corrkit.meshio.CleanedMesh` (no faces) from a file's points; see the module docstring."""
     from .components import MIN_COMPONENT, split_components
     from .meshio import MAX_COORDINATE, MIN_VERTICES, CleanedMesh
@@ -164,7 +169,7 @@ def clean_point_cloud(P: np.ndarray, normals: np.ndarray | None, path: Path | No
 
 
 def load_point_cloud(path: str | os.PathLike, keep_largest_component: bool = False,
-                     min_component: float | None = None, raw=None):
+                     min_component: float | None = None, raw: RawMesh | None = None) -> CleanedMesh:
     """Read and clean a point-cloud file (``raw``: a PLY already parsed by :mod:`corrkit.meshio`)."""
     path = Path(path)
     if raw is not None:

@@ -10,11 +10,15 @@ from __future__ import annotations
 import time
 import weakref
 from collections.abc import Iterator
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from .constraints import LandmarkConstraints, LandmarkTerms, with_landmark_samples
 from .maps import InitialMap, RefineState, fmap_to_p2p, nearest_neighbors, p2p_to_fmap, resize_fmap
+
+if TYPE_CHECKING:
+    from .shape import Shape
 
 #: Default ``landmark_weight`` of every refiner (declared in the plugin manifests; see :mod:`corrkit.constraints`).
 #: Chosen on FAUST_r training pairs (benchmarks/results/landmark_weight_train.jsonl): IFM's mean error
@@ -82,7 +86,7 @@ class SpectralPair:
         return p2p
 
     def state(self, step: int, k: int, C: np.ndarray, p2p_work: np.ndarray | None, energy: float,
-              seconds: float, final: bool = False, direction: str = "adjoint", **info) -> RefineState:
+              seconds: float, final: bool = False, direction: str = "adjoint", **info: Any) -> RefineState:
         """A :class:`RefineState` whose dense map is computed lazily when sampled.
 
         With landmarks, ``info["landmark_residuals"]`` holds each landmark's residual before
@@ -97,7 +101,7 @@ class SpectralPair:
         return RefineState(step, k, C, energy, seconds, final, info, _p2p=p2p_work)
 
 
-def sample_vertices(shape, count: int, seed: int) -> np.ndarray:
+def sample_vertices(shape: Shape, count: int, seed: int) -> np.ndarray:
     """``count`` Euclidean farthest-point samples of ``shape`` from seed ``seed``, cached per shape object.
 
     The same as :func:`corrkit.geometry.farthest_point_sampling`; re-matching a pair after a
@@ -152,7 +156,7 @@ def _start(source, target, init: InitialMap, landmark_weight: float, k_basis: in
     return pair, k0, C, pair.p2p(C, direction)
 
 
-def nn_refiner(source, target, init: InitialMap, direction: str = "pushforward",
+def nn_refiner(source: Shape, target: Shape, init: InitialMap, direction: str = "pushforward",
                landmark_weight: float = LANDMARK_WEIGHT) -> Iterator[RefineState]:
     """Nearest-neighbour recovery of the pointwise map from the initial ``C`` (no iterations).
 
@@ -167,7 +171,7 @@ def nn_refiner(source, target, init: InitialMap, direction: str = "pushforward",
 
 
 def icp_refiner(
-    source, target, init: InitialMap, iterations: int = 10, samples: int | None = None, seed: int = 0,
+    source: Shape, target: Shape, init: InitialMap, iterations: int = 10, samples: int | None = None, seed: int = 0,
     tol: float = 1e-10, landmark_weight: float = LANDMARK_WEIGHT,
 ) -> Iterator[RefineState]:
     """Iterative closest point in the spectral embedding (Ovsjanikov et al. 2012).
@@ -194,7 +198,7 @@ def icp_refiner(
 
 
 def zoomout_refiner(
-    source, target, init: InitialMap, k_max: int = 100, k_step: int = 1, samples: int | None = None,
+    source: Shape, target: Shape, init: InitialMap, k_max: int = 100, k_step: int = 1, samples: int | None = None,
     seed: int = 0, landmark_weight: float = LANDMARK_WEIGHT, partial: str = "auto",
     partial_ratio: float | None = None,
 ) -> Iterator[RefineState]:

@@ -5,10 +5,14 @@ from __future__ import annotations
 import os
 from functools import cached_property
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from .errors import ShapeError
+
+if TYPE_CHECKING:
+    import scipy.sparse as sp
 
 
 class Shape:
@@ -148,7 +152,7 @@ class Shape:
         return mesh_key(self.vertices, self.faces, extra)
 
     @cached_property
-    def laplacian(self):
+    def laplacian(self) -> tuple[sp.csr_matrix, sp.csr_matrix]:
         """``(W, A)`` in the user's units: stiffness (unitless) and lumped mass (areas) of the
         :attr:`laplacian_kind` in use.
 

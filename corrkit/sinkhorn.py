@@ -26,6 +26,8 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
+#: Candidates that restrict a pointwise search: ``(fwd, rev)``, see :func:`knn_support`.
+Candidates = tuple[np.ndarray, np.ndarray | Callable[[np.ndarray], np.ndarray]]
 
 @dataclass
 class SparseCost:
@@ -175,7 +177,7 @@ def knn_among(query: np.ndarray, data: np.ndarray, candidates: np.ndarray, k: in
 
 def knn_support(
     X: np.ndarray, Y: np.ndarray, k: int = 10, reverse: str = "uncovered",
-    candidates: tuple[np.ndarray, np.ndarray | Callable[[np.ndarray], np.ndarray]] | None = None,
+    candidates: Candidates | None = None,
 ) -> SparseCost:
     """Sparse squared-distance support between target rows ``X (n, d)`` and source rows ``Y (m, d)``.
 
@@ -407,8 +409,8 @@ def fast_sinkhorn_filter(
     b: np.ndarray | None = None,
     reverse: str = "uncovered",
     return_result: bool = False,
-    candidates: tuple[np.ndarray, np.ndarray | Callable[[np.ndarray], np.ndarray]] | None = None,
-):
+    candidates: Candidates | None = None,
+) -> np.ndarray | tuple[np.ndarray, SinkhornResult]:
     """Pointwise map from target rows ``X (n, d)`` to source rows ``Y (m, d)`` by a sparse Sinkhorn plan.
 
     Returns ``p2p (n,)`` with ``p2p[j]`` the source row matched to target row j (and the

@@ -19,11 +19,17 @@ from __future__ import annotations
 import weakref
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
+if TYPE_CHECKING:
+    from .shape import Shape
+    from .sinkhorn import Candidates
 
-def heat_smoother(target, time_factor: float = 1.0, length: float | None = None) -> Callable[[np.ndarray], np.ndarray]:
+
+def heat_smoother(target: Shape, time_factor: float = 1.0,
+                  length: float | None = None) -> Callable[[np.ndarray], np.ndarray]:
     """``f (n, c) -> (A_N + t W_N)^{-1} A_N f`` with ``t = time_factor * h^2``, factorised once.
 
     Computed on the unit-area target (``A_N`` is :attr:`~corrkit.shape.Shape.mass`): ``h`` is
@@ -84,7 +90,7 @@ class SmoothTerms:
     neighbourhoods: np.ndarray | None = None  # (m, c): each source vertex's c nearest source vertices
 
     @classmethod
-    def build(cls, source, target, weight: float, heat_time: float, candidates: int) -> SmoothTerms:
+    def build(cls, source: Shape, target: Shape, weight: float, heat_time: float, candidates: int) -> SmoothTerms:
         """Factorise the smoother and, with ``candidates``, the source neighbourhoods (once per run)."""
         # Heat smoothing shrinks the image by ~t x curvature, and that bias must stay below the
         # source's sampling (the precision of a match): t is measured in squared edges of the finer
@@ -100,7 +106,7 @@ class SmoothTerms:
         return cls(source, target, float(weight), smooth, tree,
                    tree.query(source.unit_vertices, c)[1].reshape(-1, c))
 
-    def terms(self, dense: np.ndarray, k_N: int):
+    def terms(self, dense: np.ndarray, k_N: int) -> tuple[tuple[np.ndarray, np.ndarray], Candidates | None]:
         """``((extra target rows (n, 3), extra source rows (m, 3)), candidates or None)`` for map ``dense``.
 
         ``dense (n,)`` is the current target -> source map on all vertices, ``k_N`` the target basis
@@ -132,7 +138,7 @@ class SmoothTerms:
 _TERMS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
 
-def cached_terms(source, target, weight: float, heat_time: float, candidates: int) -> SmoothTerms:
+def cached_terms(source: Shape, target: Shape, weight: float, heat_time: float, candidates: int) -> SmoothTerms:
     """:meth:`SmoothTerms.build`, cached per (source, target) Shape objects and settings.
 
     The factorisation and the kd-trees depend only on the shapes, so a re-match after a landmark

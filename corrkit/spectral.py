@@ -88,7 +88,7 @@ def _cholespy_inverse(M: sp.spmatrix) -> sla.LinearOperator:
     return sla.LinearOperator((n, n), matvec=solve, matmat=solve, dtype=np.float64)
 
 
-def spd_lu(M: sp.spmatrix):
+def spd_lu(M: sp.spmatrix) -> sla.SuperLU:
     """Sparse LU (SuperLU) of a symmetric positive definite matrix: symmetric ordering, no pivoting.
 
     5-45% faster than the default COLAMD ordering with pivoting (benchmarks/eigensolvers.py; the

@@ -19,7 +19,12 @@ The order is the greedy one: the most useful first. Indices are cleaned target v
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
+
+if TYPE_CHECKING:
+    from .shape import Shape
 
 #: Length scale of the unreliable mass and of the spreading, in units of sqrt(area(target)).
 RADIUS = 0.15
@@ -27,7 +32,7 @@ RADIUS = 0.15
 FLOOR = 0.02
 
 
-def unreliable_mass(target, confidence: np.ndarray, radius: float = RADIUS) -> np.ndarray:
+def unreliable_mass(target: Shape, confidence: np.ndarray, radius: float = RADIUS) -> np.ndarray:
     """``H(a (1 - confidence)) / H(a)`` ``(n,)``: the area-weighted uncertainty around each vertex."""
     from .confidence import _smoother
 
@@ -39,7 +44,7 @@ def unreliable_mass(target, confidence: np.ndarray, radius: float = RADIUS) -> n
     return np.clip(num / np.maximum(den, 1e-300), 0.0, 1.0)
 
 
-def suggest_landmarks(target, confidence: np.ndarray, landmarks: np.ndarray | None = None, count: int = 5,
+def suggest_landmarks(target: Shape, confidence: np.ndarray, landmarks: np.ndarray | None = None, count: int = 5,
                       radius: float = RADIUS, floor: float = FLOOR) -> np.ndarray:
     """``count`` target vertices (cleaned, 0-based), most useful first, for the next landmark pairs.
 
@@ -74,6 +79,6 @@ def suggest_landmarks(target, confidence: np.ndarray, landmarks: np.ndarray | No
     return np.asarray(chosen, dtype=np.int64)
 
 
-def to_file_order(shape, vertices: np.ndarray) -> np.ndarray:
+def to_file_order(shape: Shape, vertices: np.ndarray) -> np.ndarray:
     """Cleaned vertex indices of ``shape`` as 0-based indices of its file."""
     return shape.to_file_indices(np.asarray(vertices, dtype=np.int64))

@@ -9,11 +9,19 @@ from __future__ import annotations
 
 import contextlib
 import os
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextvars import ContextVar
+from typing import TYPE_CHECKING, Any, TypeVar
+
+if TYPE_CHECKING:
+    from concurrent.futures import Future
+
+    import numpy as np
 
 # The most threads any corrkit stage may use in the current context (None: all cores).
 _budget: ContextVar[int | None] = ContextVar("corrkit_thread_budget", default=None)
+
+T = TypeVar("T")  # the result of the function :func:`in_background` runs
 
 
 def available_cores() -> int:
@@ -90,7 +98,7 @@ def threads_for_product(rows: int, cols: int, inner: int) -> int:
     return 1 if rows * cols * inner < 1e7 else thread_budget_size()
 
 
-def matmul(a, b):
+def matmul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """``a @ b`` on :func:`threads_for_product` threads (2-D operands)."""
     with blas_threads(threads_for_product(a.shape[0], b.shape[1], a.shape[1])):
         return a @ b
@@ -99,7 +107,7 @@ def matmul(a, b):
 _executor = None
 
 
-def in_row_blocks(rows: int, work, threads: int, min_rows: int = 256) -> None:
+def in_row_blocks(rows: int, work: Callable[[int, int], object], threads: int, min_rows: int = 256) -> None:
     """Run ``work(start, stop)`` over ``[0, rows)``: in ``threads`` contiguous blocks on Python threads.
 
     For numpy kernels that release the GIL (products, gathers, partitions): one block per thread,
@@ -131,7 +139,7 @@ def in_row_blocks(rows: int, work, threads: int, min_rows: int = 256) -> None:
 _background = None
 
 
-def in_background(fn, *args):
+def in_background(fn: Callable[..., T], *args: Any) -> Future[T]:
     """``fn(*args)`` on a background thread when the budget has a second thread, else right here.
 
     Returns a :class:`concurrent.futures.Future`. For setup work that releases the GIL (sparse

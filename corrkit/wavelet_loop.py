@@ -28,11 +28,15 @@ import time
 from collections import OrderedDict
 from collections.abc import Iterator
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from .maps import InitialMap, RefineState, nearest_neighbors, resize_fmap
 from .wavelets import filter_mask, meyer_frame
+
+if TYPE_CHECKING:
+    from .sinkhorn import Candidates
 
 DIRECTIONS = ("adjoint", "pushforward")
 FILTERS = ("both", "fmap", "off")
@@ -76,7 +80,7 @@ class PointwiseSolver:
             raise ValueError(f"unknown direction {self.direction!r}")
 
     def match(self, X: np.ndarray, Y: np.ndarray, a: np.ndarray | None = None, b: np.ndarray | None = None,
-              candidates=None) -> np.ndarray:
+              candidates: Candidates | None = None) -> np.ndarray:
         """Target rows ``X (n, d)`` to source rows ``Y (m, d)``: ``p2p (n,)``.
 
         ``a (n,)``/``b (m,)``: Sinkhorn marginals (None: uniform); ``candidates``: optional
@@ -273,7 +277,7 @@ class WaveletLoop:
         return self.bases.mask(*C.shape) * C if self.settings.filter in ("both", "fmap") else C
 
     def pointwise(self, C: np.ndarray, dense: bool = False, extra: tuple[np.ndarray, np.ndarray] | None = None,
-                  candidates=None, solver: PointwiseSolver | None = None) -> np.ndarray:
+                  candidates: Candidates | None = None, solver: PointwiseSolver | None = None) -> np.ndarray:
         """The pointwise map of ``C`` (working vertices, or all with ``dense``), Eq. (11).
 
         ``extra``: columns appended to the target and source rows (the smooth steps' terms);
@@ -308,7 +312,7 @@ class WaveletLoop:
             info["landmark_residuals"] = self.residuals
         return p2p
 
-    def state(self, step: int, C: np.ndarray, p2p: np.ndarray, seconds: float, final: bool, **info) -> RefineState:
+    def state(self, step: int, C: np.ndarray, p2p: np.ndarray, seconds: float, final: bool, **info: Any) -> RefineState:
         """The state after a step of Algorithm 1 (working map ``p2p``; dense map lazily when sampled)."""
         info.update(k_N=C.shape[0], k_M=C.shape[1], method=self.settings.method, total_steps=self.total_steps)
         if self.residuals is not None:
