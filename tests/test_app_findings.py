@@ -204,8 +204,15 @@ def test_views_fill_their_panes_and_nothing_overlaps(qtbot, window, size):
         assert view.reset_button.geometry().top() >= 20
     # a resize: the views follow and the shapes still fill them
     window.resize(size[0] - 250, size[1] - 120)
-    qtbot.waitUntil(lambda: not any(v.resizing for v in window.views), timeout=5000)
-    window.render_all()
+
+    def frames_follow_the_views() -> bool:
+        # on a loaded machine the layout's resize events can arrive after the first check
+        if any(v.resizing for v in window.views):
+            return False
+        window.render_all()
+        return all(v.frame.shape[:2] == (v.device_size()[1], v.device_size()[0]) for v in window.views)
+
+    qtbot.waitUntil(frames_follow_the_views, timeout=10000)
     for view in window.views:
         w, h = view.device_size()
         assert view.frame.shape[:2] == (h, w) and view.camera.width == w and view.camera.height == h
