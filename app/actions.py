@@ -107,6 +107,9 @@ BASE_ACTIONS = (
       "Maps, C, coloured PLY meshes, landmarks, metrics and plots, session", needs="map"),
 )
 TAIL_ACTIONS = (
+    A("export_confidence", "&Confidence…", "Export", "correction.ask_export_confidence",
+      tip="The map's confidence per target vertex in [0, 1] (1: reliable), in file order, as 'corrkit match "
+      "--confidence' writes it", needs="map"),
     A("one_based", "&1-based indices in text maps", "Export", "workbench.set_one_based",
       tip="Text map files list 1-based vertex indices (the header says so)", checkable=True, separator=True),
     A("save_session", "Save &session…", "Export", "workbench.ask_save_session",

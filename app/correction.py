@@ -66,6 +66,8 @@ class Job:
     seconds: dict[str, float] = field(default_factory=dict)  # stage -> seconds from the edit to the map shown
     timings: dict[str, dict] = field(default_factory=dict)  # stage -> the worker's timings (RematchResult.timings)
     applied: threading.Event = field(default_factory=threading.Event)  # set once a posted stage was handled
+    confidence_before: float | None = None  # the mean confidence of the map shown at the edit (None: unknown)
+    confidence: dict[str, float] = field(default_factory=dict)  # stage -> the mean confidence of its map
 
 
 class CorrectionEvents(SignalGroup):
@@ -232,6 +234,8 @@ class Correction:
         session = self._session_for(settings)
         pairs = np.stack([m.landmark_clean(0), m.landmark_clean(1)], axis=1) if m.landmarks else None
         job = Job(0, self.landmark_key(), pairs, m.undo_stack.top if trigger == "top" else trigger, settings)
+        before = self.confidence_of(m.p2p)  # so the user is told whether the edit helped
+        job.confidence_before = None if before is None else float(before.mean())
         want_fast_confidence = self.wants_confidence()
         job.task = self.tasks.start(partial(self._work, session, job, want_fast_confidence), "rematch")
         self.job = job
@@ -330,6 +334,8 @@ class Correction:
         if job is not None and job.key != self.landmark_key():
             return
         self.confidence_values = (weakref.ref(target), np.asarray(values, dtype=np.float64))
+        if job is not None and job.stages:  # posted after its stage's map: the map shown is that stage's
+            job.confidence[job.stages[-1]] = float(self.confidence_values[1].mean())
         self.events.confidence.emit()
 
     def provide_confidence(self, p2p: np.ndarray, values: np.ndarray) -> None:

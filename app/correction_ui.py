@@ -15,6 +15,7 @@
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 from .interaction import TARGET
 
@@ -29,6 +30,8 @@ class CorrectionUI:
         self.workbench = workbench
         self.actions = None
         self._waiting_for_suggestion = False
+        self._told = None  # the job whose confidence the status line reported
+        self._pending_export: Path | None = None  # where the confidence goes once it is computed
         if workbench is not None:  # a re-match uses the pipeline panel's methods and parameters
             self.correction.settings_provider = workbench.panel.settings
         ev = self.correction.events
@@ -36,6 +39,7 @@ class CorrectionUI:
         ev.stage.connect(self._on_stage)
         ev.failed.connect(self._on_failed)
         ev.suggestions.connect(self._on_suggestions)
+        ev.confidence.connect(self._on_confidence)
         window.landmark_panel.suggestRequested.connect(self.suggest_landmark)
         app.session.events.map.connect(self._update_actions)
 
@@ -104,12 +108,67 @@ class CorrectionUI:
             self.workbench.panel.status_label.setText(text)
 
     def _on_stage(self, job, stage: str) -> None:
+        self._tell(self.stage_text(job, stage))
+
+    @staticmethod
+    def stage_text(job, stage: str) -> str:
+        """What a re-match stage did, and (once its confidence is known) whether the edit helped the map."""
         seconds = job.seconds.get(stage, float("nan"))
         if stage == "fast":
-            text = f"Re-matched: the first map (IFM*) {seconds:.1f} s after the edit; the full method continues…"
-        else:
-            text = f"Re-matched with the full method ({job.settings.label or job.settings.refiner}), " \
-                   f"{seconds:.1f} s after the edit."
+            return f"Re-matched: the first map (IFM*) {seconds:.1f} s after the edit; the full method continues…"
+        text = f"Re-matched with the full method ({job.settings.label or job.settings.refiner})"
+        after = job.confidence.get(stage)
+        if after is not None:  # without ground truth, the one sign of whether the edit helped (first: bars cut)
+            before = job.confidence_before
+            text += f": mean confidence {after:.2f}" + (f" (was {before:.2f})" if before is not None else "")
+        return text + f", {seconds:.1f} s after the edit."
+
+    # --- export -----------------------------------------------------------------------------------
+    def ask_export_confidence(self) -> None:
+        """Export > Confidence: the map's confidence per target vertex, as ``corrkit match --confidence`` writes it."""
+        m = self.app.session
+        if m.p2p is None:
+            self.window.show_error("There is no map yet: run the pipeline, or load a map.")
+            return
+        start = Path(self.app.loader.start_dir() or ".") / f"{m.source.name}--{m.target.name}_confidence.txt"
+        p = self.window.dialogs.save_file("Export confidence", str(start), "Text (*.txt);;All files (*)")
+        if p:
+            self.export_confidence(p)
+
+    def export_confidence(self, path) -> Path | None:
+        """Write the shown map's confidence (target file order, after a ``#`` header) to ``path``; returns it.
+
+        When the confidence is not known yet it is computed off the UI thread and written once it
+        arrives (returns None then; the status bar says so).
+        """
+        from corrkit.mapio import write_confidence
+
+        m = self.app.session
+        conf = self.correction.confidence_of(m.p2p)
+        if conf is None:
+            self._pending_export = Path(path)
+            if self.correction.request_confidence() is not None:
+                self.window.status(f"Computing the map's confidence; it is written to {path} when ready…")
+            return None
+        self._pending_export = None
+        try:
+            out = write_confidence(path, conf[m.target.file_to_clean], m.target.name)
+        except OSError as exc:
+            self.window.show_error(f"Could not write {path}: {exc}")
+            return None
+        self.window.status(f"Wrote {out} (confidence of {len(conf[m.target.file_to_clean])} target vertices, "
+                           f"mean {conf.mean():.3f}).")
+        return out
+
+    def _on_confidence(self) -> None:
+        if self._pending_export is not None and self.correction.confidence_of(self.app.session.p2p) is not None:
+            self.export_confidence(self._pending_export)
+        job = self.correction.job or self.correction.last_job
+        if job is not None and job is not self._told and "full" in job.confidence and job.stages[-1:] == ["full"]:
+            self._told = job  # once: the confidence event also follows colour-mode requests
+            self._tell(self.stage_text(job, "full"))
+
+    def _tell(self, text: str) -> None:
         self.window.status(text)
         self.window.show_result(text)
         if self.workbench is not None:

@@ -231,7 +231,8 @@ class MainWindow(QMainWindow):
             view.set_home_rotation(home)
 
     def _on_loaded(self, res) -> None:
-        self._restored = self.autosaver.restore(res.request.landmarks if res.landmarks is not None else None)
+        session = getattr(getattr(self, "workbench", None), "pending_session", None)  # its landmarks win
+        self._restored = self.autosaver.restore(res.request.landmarks if res.landmarks is not None else None, session)
         self._update_markers()
         self._update_actions()
         self._update_title()

@@ -7,8 +7,10 @@ mode) and the session's landmarks, and writes them with :mod:`.autosave` through
 
 from __future__ import annotations
 
+import time
 from pathlib import Path
 
+import numpy as np
 from PySide6.QtCore import QTimer
 
 from . import autosave as _autosave
@@ -73,12 +75,14 @@ class Autosaver:
         self.closing = True
         self.write()
 
-    def restore(self, explicit_landmarks: list[Path] | None) -> str | None:
+    def restore(self, explicit_landmarks: list[Path] | None, session=None) -> str | None:
         """Put back the view and the landmarks of the loaded pair's autosave, if it has one.
 
         Returns a sentence saying what was restored (None when nothing was). Landmark mode is
         never restored: the session comes back exploring, and the sentence says so when the
-        autosave had it on.
+        autosave had it on. With ``session`` (a :class:`corrkit.session` file being opened) its
+        landmarks and map win: the autosave's differing unsaved landmarks are written to a pair
+        file beside the autosave (the next autosave replaces them), and the sentence names it.
         """
         if not self.enabled:
             return None
@@ -100,7 +104,10 @@ class Autosaver:
             w.dialogs.note("warning", f"autosave {path} is damaged ({exc}); ignored")
             return None
         parts = self.apply_view_state(restored.view)
-        note = restore_landmarks(restored, w.model, explicit_landmarks, w.dialogs.yes_no)
+        if session is not None:
+            note = self._keep_unsaved(restored, session, path)
+        else:
+            note = restore_landmarks(restored, w.model, explicit_landmarks, w.dialogs.yes_no)
         if note:
             parts.insert(0, note)
         text = f"Restored from the autosave of {restored.saved_at}: " + ", ".join(parts) + "."
@@ -108,6 +115,22 @@ class Autosaver:
             text += " Landmark mode is off (press L to place landmarks)."
         w.dialogs.note("info", f"{text} ({path})")
         return text
+
+    def _keep_unsaved(self, restored, session, path: Path) -> str | None:
+        """The autosave's unsaved landmarks, when they differ from the opened session's, kept in a pair file."""
+        keys = [(lm.source, lm.target) for lm in restored.current]
+        if not restored.unsaved or keys == [tuple(int(i) for i in row) for row in session.landmarks]:
+            return None
+        from .files import write_landmark_file
+
+        kept = path.with_name(f"{path.stem}.unsaved-{time.strftime('%Y%m%d-%H%M%S')}.txt")
+        try:
+            write_landmark_file(kept, np.array(keys, dtype=np.int64).reshape(-1, 2),
+                                [lm.name for lm in restored.current])
+        except OSError as exc:
+            return f"the autosave's {len(keys)} unsaved landmarks were not restored and could not be kept ({exc})"
+        return (f"not the autosave's {len(keys)} unsaved landmarks: the session's {len(session.landmarks)} are "
+                f"shown; those are kept in {kept} (File > Load landmarks)")
 
     def apply_view_state(self, view: ViewState) -> list[str]:
         """Cameras, linking, wireframe, shading and colour mode from ``view``; returns what was set, in words.

@@ -303,6 +303,10 @@ class Workbench:
 
         files = run_exporters(self.bundle(), folder, names,
                               params={"maps": {"one_based": self.one_based}, "metrics": {"x": self.plot.x_key}})
+        cui = getattr(self.window, "correction_ui", None)
+        if cui is not None and names is None:  # everything: with the confidence the colours show
+            conf = cui.export_confidence(Path(folder) / f"{self.bundle().prefix}_confidence.txt")
+            files += [conf] if conf is not None else []
         self.window.status(f"Exported {len(files)} files to {folder}.")
         return files
 
@@ -359,6 +363,11 @@ class Workbench:
         self._pending_session = session
         return self.window.open_pair(session.source, session.target,
                                      gt=[session.ground_truth] if session.ground_truth else None)
+
+    @property
+    def pending_session(self):
+        """The session file being opened (its meshes loading), or None."""
+        return self._pending_session
 
     def _on_loaded(self, _result=None) -> None:
         s, self._pending_session = self._pending_session, None

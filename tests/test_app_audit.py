@@ -1,0 +1,119 @@
+"""Findings of a new user's audit of the correction loop (docs/ux9.md), each checked in the real window:
+the re-match says whether the edit helped (mean confidence before and after), the confidence the
+colours show can be exported, and opening a session is not overridden by the pair's autosave."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from app_fixtures import open_and_wait
+
+
+def _open_sample(qtbot, window):
+    from corrkit.samples import sample_pair
+
+    files = sample_pair()
+    open_and_wait(qtbot, window, files["source"], files["target"], gt=[files["gt"]], landmarks=[files["landmarks"]])
+    panel = window.workbench.panel
+    assert panel.refiner_chooser.select("ifm")
+    c = panel.refiner_chooser.current()
+    c.form.set_values({**c.overrides, "k_max": 40})  # a short run: the test is about the window
+    return files
+
+
+def _rematched(qtbot, w):
+    c = w.app.correction
+    qtbot.waitUntil(lambda: c.last_job is not None and not c.running, timeout=600000)
+    qtbot.wait(20)
+
+
+@pytest.mark.gui
+def test_a_rematch_says_the_mean_confidence_before_and_after_the_edit(qtbot, make_window):
+    # Without ground truth the user cannot tell whether a click helped: the result line says the
+    # new map's mean confidence and the one of the map the edit started from.
+    w = make_window(auto_rematch=True)
+    _open_sample(qtbot, w)
+    m, c = w.model, w.app.correction
+    w.actions["rematch_now"].trigger()
+    _rematched(qtbot, w)
+    before = c.confidence_of(m.p2p)
+    assert before is not None
+    j = 900
+    m.add_landmark(m.gt.source_for_target(j), j)
+    assert c.running
+    job = c.job
+    _rematched(qtbot, w)
+    after = c.confidence_of(m.p2p)
+    assert c.last_job is job and after is not None and m.p2p[j] == m.gt.source_for_target(j)
+    text = w.result_label.toolTip()
+    assert text.startswith("Re-matched with the full method")
+    assert f"mean confidence {after.mean():.2f} (was {before.mean():.2f})" in text
+    assert text == w.workbench.panel.status_label.text()
+    # the start of the line, which a narrow window's bar keeps, holds the figure
+    assert text.index("mean confidence") < 60
+
+
+def _read_confidence(path):
+    lines = path.read_text().splitlines()
+    assert lines[0].startswith("# corrkit confidence")
+    return np.loadtxt(path, comments="#")
+
+
+@pytest.mark.gui
+def test_the_confidence_shown_can_be_exported_in_file_order(qtbot, make_window, tmp_path):
+    w = make_window(auto_rematch=True)
+    _open_sample(qtbot, w)
+    m, c, ui = w.model, w.app.correction, w.correction_ui
+    assert w.actions["export_confidence"].text().replace("&", "") == "Confidence…"
+    w.actions["rematch_now"].trigger()
+    _rematched(qtbot, w)
+    conf = c.confidence_of(m.p2p)
+    out = ui.export_confidence(tmp_path / "conf.txt")
+    values = _read_confidence(out)
+    assert values.shape == (m.target.n_file_vertices,)
+    np.testing.assert_allclose(values, conf[m.target.file_to_clean], atol=1e-6)
+    # Export > Everything writes it beside the maps
+    files = w.workbench.export_to(tmp_path / "all")
+    names = [p.name for p in files]
+    assert f"{m.source.name}--{m.target.name}_confidence.txt" in names
+    # a loaded map's confidence is not known yet: computed off the UI thread, then written
+    mapfile = tmp_path / "map.txt"
+    np.savetxt(mapfile, m.source.to_file_indices(m.p2p)[m.target.file_to_clean], fmt="%d")
+    w.files.load_map(mapfile)
+    qtbot.wait(20)
+    assert c.confidence_of(m.p2p) is None
+    late = tmp_path / "late.txt"
+    assert ui.export_confidence(late) is None and not late.exists()
+    qtbot.waitUntil(late.exists, timeout=120000)
+    np.testing.assert_allclose(_read_confidence(late), c.confidence_of(m.p2p)[m.target.file_to_clean], atol=1e-6)
+
+
+@pytest.mark.gui
+def test_opening_a_session_keeps_its_landmarks_and_map_over_the_autosave(qtbot, make_window, tmp_path):
+    w = make_window(autosave=True)
+    _open_sample(qtbot, w)
+    m = w.model
+    w.workbench.run()
+    qtbot.waitUntil(lambda: m.p2p is not None and w.workbench.idle, timeout=600000)
+    session = w.workbench.save_session(tmp_path / "s.json")
+    saved_map = m.p2p.copy()
+    m.add_landmark(10, 20)  # an unsaved edit after the session: the autosave has 6 landmarks
+    w.write_autosave()
+    w.autosaver.enabled = False  # the app is killed: no last write, no question at close
+    w.close()
+    w2 = make_window(autosave=True)
+    w2.workbench.open_session(session)
+    qtbot.waitUntil(lambda: not w2.loading and w2.model.p2p is not None, timeout=60000)
+    qtbot.wait(50)
+    m2 = w2.model
+    assert len(m2.landmarks) == 5 and np.array_equal(m2.p2p, saved_map)
+    # the banner does not claim the autosave's landmarks; it says where they were kept
+    text = w2.banner.text
+    assert "6 unsaved landmarks, " not in text and "not the autosave's 6 unsaved landmarks" in text
+    kept = Path(text.split("kept in ")[1].split(" (File > Load landmarks)")[0])
+    w2.files.load_landmarks([kept])
+    qtbot.wait(20)
+    assert len(m2.landmarks) == 6 and (m2.landmarks[-1].source, m2.landmarks[-1].target) == (
+        m.file_index(0, 10), m.file_index(1, 20))
