@@ -393,7 +393,11 @@ class Correction:
                 ctx.report("Confidence of the map…", -1.0)
                 values = map_confidence(source, target, p2p, None, pairs)
             ctx.report("Suggesting landmarks…", -1.0)
-            return p2p, values, suggest_landmarks(target, values, pairs, SUGGESTIONS)
+            matched = p2p >= 0  # a partial map's unmatched targets have no point on the source to click
+            if matched.all():
+                return p2p, values, suggest_landmarks(target, values, pairs, SUGGESTIONS)
+            chosen = suggest_landmarks(target, np.where(matched, values, 1.0), pairs, 3 * SUGGESTIONS)
+            return p2p, values, chosen[matched[chosen]][:SUGGESTIONS]
 
         self.suggest_task = self.tasks.start(run, "suggest")
         return None

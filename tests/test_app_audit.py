@@ -117,3 +117,50 @@ def test_opening_a_session_keeps_its_landmarks_and_map_over_the_autosave(qtbot, 
     qtbot.wait(20)
     assert len(m2.landmarks) == 6 and (m2.landmarks[-1].source, m2.landmarks[-1].target) == (
         m.file_index(0, 10), m.file_index(1, 20))
+
+
+@pytest.mark.gui
+def test_hiding_the_live_plot_gives_a_narrow_windows_views_its_width(qtbot, window):
+    # At 1000 x 650 the live plot (at its minimum width) and the dock leave each view about 200 px:
+    # View > Live plot (P) hides it and the views share its width; the shapes still fill them.
+    from corrkit.samples import sample_pair
+
+    files = sample_pair()
+    window.resize(1000, 650)
+    open_and_wait(qtbot, window, files["source"], files["target"], map=files["gt"])
+    widths = [v.width() for v in window.views]
+    act = window.actions["plot"]
+    assert act.isChecked() and act.shortcut().toString() == "P"
+    act.trigger()
+    qtbot.waitUntil(lambda: not window.workbench.plot.isVisible(), timeout=5000)
+    qtbot.waitUntil(lambda: not any(v.resizing for v in window.views), timeout=5000)
+    window.render_all()
+    for v, before in zip(window.views, widths, strict=True):
+        assert v.width() > 1.4 * before, (v.width(), before)
+        w, h = v.device_size()
+        assert v.frame.shape[:2] == (h, w) and v.camera.width == w
+    act.trigger()
+    qtbot.waitUntil(lambda: window.workbench.plot.isVisible(), timeout=5000)
+    qtbot.wait(50)
+    assert all(abs(v.width() - before) <= 0.1 * before for v, before in zip(window.views, widths, strict=True))
+
+
+@pytest.mark.gui
+def test_suggestions_skip_a_partial_maps_unmatched_target_vertices(qtbot, window, tmp_path):
+    # A partial map gives -1 (no counterpart) to part of the target; their confidence is 0, so they
+    # were suggested first, asking for a click on a source point that does not exist.
+    from corrkit.samples import sample_pair
+
+    files = sample_pair()
+    open_and_wait(qtbot, window, files["source"], files["target"], gt=[files["gt"]])
+    m, c = window.model, window.app.correction
+    gt = np.loadtxt(files["gt"], comments="#").astype(int)
+    gt[:400] = -1  # target file vertices 0..399 unmatched
+    path = tmp_path / "partial_map.txt"
+    np.savetxt(path, gt, fmt="%d", header="index-base: 0", comments="# ")
+    window.files.load_map(path)
+    qtbot.wait(20)
+    assert (m.p2p < 0).sum() == 400
+    window.correction_ui.suggest_landmark()
+    qtbot.waitUntil(lambda: window.interaction.suggested is not None, timeout=120000)
+    assert len(c.suggestions) == 5 and all(m.p2p[j] >= 0 for j in c.suggestions)
