@@ -20,6 +20,10 @@ from pathlib import Path
 from .interaction import TARGET
 
 
+#: The status bar's left message once a re-match is done (its result is on the right).
+NEXT_STEP = "Map updated. S: where one more landmark helps most; Ctrl+Z: undo the edit with its map."
+
+
 class CorrectionUI:
     """Suggestions and re-matching for one :class:`~.main_window.MainWindow`."""
 
@@ -108,7 +112,7 @@ class CorrectionUI:
             self.workbench.panel.status_label.setText(text)
 
     def _on_stage(self, job, stage: str) -> None:
-        self._tell(self.stage_text(job, stage))
+        self._tell(self.stage_text(job, stage), final=stage == "full")
 
     @staticmethod
     def stage_text(job, stage: str) -> str:
@@ -166,10 +170,11 @@ class CorrectionUI:
         job = self.correction.job or self.correction.last_job
         if job is not None and job is not self._told and "full" in job.confidence and job.stages[-1:] == ["full"]:
             self._told = job  # once: the confidence event also follows colour-mode requests
-            self._tell(self.stage_text(job, "full"))
+            self._tell(self.stage_text(job, "full"), final=True)
 
-    def _tell(self, text: str) -> None:
-        self.window.status(text)
+    def _tell(self, text: str, final: bool = False) -> None:
+        # the result stays on the right; once the full method is done the left says what to do next
+        self.window.status(NEXT_STEP if final else text)
         self.window.show_result(text)
         if self.workbench is not None:
             self.workbench.panel.status_label.setText(text)

@@ -53,6 +53,10 @@ def test_a_rematch_says_the_mean_confidence_before_and_after_the_edit(qtbot, mak
     assert text == w.workbench.panel.status_label.text()
     # the start of the line, which a narrow window's bar keeps, holds the figure
     assert text.index("mean confidence") < 60
+    # the left of the status bar does not repeat it: it says what to do next
+    from corrkit_app.correction_ui import NEXT_STEP
+
+    assert w.status_label.text() == NEXT_STEP
 
 
 def _read_confidence(path):
@@ -132,17 +136,18 @@ def test_hiding_the_live_plot_gives_a_narrow_windows_views_its_width(qtbot, wind
     act = window.actions["plot"]
     assert act.isChecked() and act.shortcut().toString() == "P"
     act.trigger()
-    qtbot.waitUntil(lambda: not window.workbench.plot.isVisible(), timeout=5000)
+    assert not window.workbench.plot.isVisible()
+    # the layout follows in the event loop
+    qtbot.waitUntil(lambda: all(v.width() > 1.4 * b for v, b in zip(window.views, widths, strict=True)), timeout=5000)
     qtbot.waitUntil(lambda: not any(v.resizing for v in window.views), timeout=5000)
     window.render_all()
-    for v, before in zip(window.views, widths, strict=True):
-        assert v.width() > 1.4 * before, (v.width(), before)
+    for v in window.views:
         w, h = v.device_size()
         assert v.frame.shape[:2] == (h, w) and v.camera.width == w
     act.trigger()
-    qtbot.waitUntil(lambda: window.workbench.plot.isVisible(), timeout=5000)
-    qtbot.wait(50)
-    assert all(abs(v.width() - before) <= 0.1 * before for v, before in zip(window.views, widths, strict=True))
+    assert window.workbench.plot.isVisible()
+    qtbot.waitUntil(lambda: all(abs(v.width() - b) <= 0.1 * b for v, b in zip(window.views, widths, strict=True)),
+                    timeout=5000)
 
 
 @pytest.mark.gui
