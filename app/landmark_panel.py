@@ -70,7 +70,11 @@ class LandmarkPanel(QWidget):
             | QAbstractItemView.EditTrigger.EditKeyPressed
             | QAbstractItemView.EditTrigger.SelectedClicked
         )
-        self.table.horizontalHeader().setSectionResizeMode(COL_NAME, QHeaderView.ResizeMode.Stretch)
+        header = self.table.horizontalHeader()
+        header.setSectionResizeMode(COL_NAME, QHeaderView.ResizeMode.Stretch)
+        # the numbers take what they need, so a narrow dock still shows the residual column
+        for col in (COL_SOURCE, COL_TARGET, COL_RESIDUAL):
+            header.setSectionResizeMode(col, QHeaderView.ResizeMode.ResizeToContents)
         self.table.verticalHeader().setVisible(False)
         self.table.setToolTip(
             "Indices are 0-based, in each mesh file's own vertex order. Double-click a name to rename."

@@ -169,3 +169,25 @@ def test_suggestions_skip_a_partial_maps_unmatched_target_vertices(qtbot, window
     window.correction_ui.suggest_landmark()
     qtbot.waitUntil(lambda: window.interaction.suggested is not None, timeout=120000)
     assert len(c.suggestions) == 5 and all(m.p2p[j] >= 0 for j in c.suggestions)
+
+
+@pytest.mark.gui
+def test_the_landmark_table_shows_every_column_in_a_narrow_window(qtbot, window):
+    # At 1000 x 650 the dock is about 310 px wide: the Residual column (which landmarks the map
+    # disagrees with) was cut off behind a horizontal scroll bar, the names cut to a letter.
+    from corrkit_app.landmark_panel import COL_NAME, COL_RESIDUAL
+
+    from corrkit.samples import sample_pair
+
+    files = sample_pair()
+    window.resize(1000, 650)
+    open_and_wait(qtbot, window, files["source"], files["target"], landmarks=[files["landmarks"]])
+    window.landmark_dock.raise_()
+    qtbot.waitUntil(window.landmark_panel.table.isVisible, timeout=5000)
+    qtbot.wait(50)
+    table = window.landmark_panel.table
+    header = table.horizontalHeader()
+    assert table.rowCount() == 5
+    right = header.sectionViewportPosition(COL_RESIDUAL) + header.sectionSize(COL_RESIDUAL)
+    assert right <= table.viewport().width() and not table.horizontalScrollBar().isVisible()
+    assert header.sectionSize(COL_NAME) >= 80  # room for a name, not only its colour swatch
