@@ -19,7 +19,6 @@ from pathlib import Path
 
 from .interaction import TARGET
 
-
 #: The status bar's left message once a re-match is done (its result is on the right).
 NEXT_STEP = "Map updated. S: where one more landmark helps most; Ctrl+Z: undo the edit with its map."
 

@@ -113,6 +113,8 @@ class Autosaver:
         text = f"Restored from the autosave of {restored.saved_at}: " + ", ".join(parts) + "."
         if restored.view.landmark_mode:
             text += " Landmark mode is off (press L to place landmarks)."
+        if note and session is None and w.model.landmarks and w.model.p2p is None:  # maps are not autosaved
+            text += " Their map is not kept: Re-match now (Ctrl+R) computes it."
         w.dialogs.note("info", f"{text} ({path})")
         return text
 

@@ -191,3 +191,23 @@ def test_the_landmark_table_shows_every_column_in_a_narrow_window(qtbot, window)
     right = header.sectionViewportPosition(COL_RESIDUAL) + header.sectionSize(COL_RESIDUAL)
     assert right <= table.viewport().width() and not table.horizontalScrollBar().isVisible()
     assert header.sectionSize(COL_NAME) >= 80  # room for a name, not only its colour swatch
+
+
+@pytest.mark.gui
+def test_a_restored_autosave_says_how_to_get_the_map_of_its_landmarks_back(qtbot, make_window):
+    # After a crash the landmarks come back but not their map (maps are not autosaved): the banner
+    # said only "Restored ... 6 unsaved landmarks", and the views showed no map.
+    from corrkit.samples import sample_pair
+
+    files = sample_pair()
+    w = make_window(autosave=True)
+    open_and_wait(qtbot, w, files["source"], files["target"], landmarks=[files["landmarks"]])
+    w.model.add_landmark(10, 20)
+    w.write_autosave()
+    w.autosaver.enabled = False  # killed: no last write, no question
+    w.close()
+    w2 = make_window(autosave=True)
+    open_and_wait(qtbot, w2, files["source"], files["target"])
+    assert len(w2.model.landmarks) == 6 and w2.model.p2p is None
+    assert "Re-match now (Ctrl+R)" in w2.banner.text
+    assert w2.actions["rematch_now"].shortcut().toString() == "Ctrl+R"
