@@ -317,7 +317,8 @@ def test_export_menu_writes_every_file_and_they_read_back(qtbot, window, sample_
     expected = {f"{pre}_{x}" for x in (
         "target_to_source.txt", "target_to_source.npy", "source_to_target.txt", "source_to_target.npy",
         "fmap.npy", "fmap.txt", "source.ply", "target.ply", "landmarks.txt", "source.pp", "target.pp",
-        "metrics.csv", "mean_error.png", "energy.png", "coverage.png", "smoothness.png", "session.json")}
+        "metrics.csv", "mean_error.png", "energy.png", "coverage.png", "smoothness.png", "session.json",
+        "confidence.txt")}  # the run's confidence, which the colours show (written by the app, not an exporter)
     assert names == expected
     d = tmp_path / "all"
     fwd = read_p2p(d / f"{pre}_target_to_source.txt", T.n_file_vertices, S.n_file_vertices)
