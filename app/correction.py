@@ -50,6 +50,8 @@ SUGGESTIONS = 5
 #: apply it before the full method starts: the full method's threads would otherwise take both
 #: cores (and the GIL) while the first map's colours are set.
 HANDOVER_SECONDS = 1.0
+#: Maps whose confidence is kept (an undo shows the earlier map's confidence colours at once).
+KEEP_CONFIDENCE = 8
 
 
 @dataclass
@@ -107,6 +109,7 @@ class Correction:
         self.job: Job | None = None
         self.last_job: Job | None = None
         self.confidence_values: tuple[Any, np.ndarray] | None = None  # (weakref to the map, (n,) values)
+        self._confidence_kept: list[tuple[Any, np.ndarray]] = []  # the same for the last KEEP_CONFIDENCE maps
         self.suggestions: list[int] = []  # cleaned target vertices, most useful first
         self.suggestion_index = -1
         self._suggest_for: Any = None  # weakref to the map the suggestions were made for
@@ -193,6 +196,7 @@ class Correction:
         self._map_keys.clear()
         self._residuals.clear()
         self.confidence_values = None
+        self._confidence_kept = []
         self._clear_suggestions()
         self.events.residuals.emit()
         self.events.confidence.emit()
@@ -322,8 +326,9 @@ class Correction:
     # --- confidence --------------------------------------------------------------------------------
     def confidence_of(self, p2p: np.ndarray | None) -> np.ndarray | None:
         """The confidence ``(n,)`` of map ``p2p`` when it is known (None otherwise)."""
-        cv = self.confidence_values
-        return cv[1] if cv is not None and p2p is not None and cv[0]() is p2p else None
+        if p2p is None:
+            return None
+        return next((values for ref, values in reversed(self._confidence_kept) if ref() is p2p), None)
 
     def _apply_confidence(self, job: Job | None, p2p: np.ndarray, values: np.ndarray) -> None:
         m = self.model
@@ -334,6 +339,9 @@ class Correction:
         if job is not None and job.key != self.landmark_key():
             return
         self.confidence_values = (weakref.ref(target), np.asarray(values, dtype=np.float64))
+        # the last few maps' values too: undo and redo bring their maps back (the undo history holds them)
+        kept = [kv for kv in self._confidence_kept if kv[0]() is not None and kv[0]() is not target]
+        self._confidence_kept = [*kept[-(KEEP_CONFIDENCE - 1):], self.confidence_values]
         if job is not None and job.stages:  # posted after its stage's map: the map shown is that stage's
             job.confidence[job.stages[-1]] = float(self.confidence_values[1].mean())
         self.events.confidence.emit()

@@ -121,7 +121,7 @@ class CorrectionUI:
             return f"Re-matched: the first map (IFM*) {seconds:.1f} s after the edit; the full method continues…"
         text = f"Re-matched with the full method ({job.settings.label or job.settings.refiner})"
         after = job.confidence.get(stage)
-        if after is not None:  # without ground truth, the one sign of whether the edit helped (first: bars cut)
+        if after is not None:  # without ground truth, the sign the edit helped (early: bars cut the end)
             before = job.confidence_before
             text += f": mean confidence {after:.2f}" + (f" (was {before:.2f})" if before is not None else "")
         return text + f", {seconds:.1f} s after the edit."

@@ -82,7 +82,7 @@ class Autosaver:
         never restored: the session comes back exploring, and the sentence says so when the
         autosave had it on. With ``session`` (a :class:`corrkit.session` file being opened) its
         landmarks and map win: the autosave's differing unsaved landmarks are written to a pair
-        file beside the autosave (the next autosave replaces them), and the sentence names it.
+        file beside the autosave (its next write would lose them), and the sentence names it.
         """
         if not self.enabled:
             return None

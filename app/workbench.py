@@ -139,6 +139,10 @@ class Workbench:
         self.window.app.correction.cancel()
         return self._guard(lambda: c.step(self.panel.settings()))
 
+    def set_plot_visible(self, on: bool) -> None:
+        """View > Live plot: show or hide the plot beside the views (hidden, the views share its width)."""
+        self.plot.setVisible(bool(on))
+
     def cancel(self) -> None:
         """Cancel the run; the last completed map stays."""
         self.controller.cancel()
@@ -269,10 +273,6 @@ class Workbench:
     # ------------------------------------------------------------------------------------------
     # export
     # ------------------------------------------------------------------------------------------
-    def set_plot_visible(self, on: bool) -> None:
-        """View > Live plot: show or hide the plot beside the views (hidden, the views share its width)."""
-        self.plot.setVisible(bool(on))
-
     def set_one_based(self, on: bool) -> None:
         """Text map files list 1-based indices (Export menu option)."""
         self.one_based = bool(on)

@@ -211,3 +211,28 @@ def test_a_restored_autosave_says_how_to_get_the_map_of_its_landmarks_back(qtbot
     assert len(w2.model.landmarks) == 6 and w2.model.p2p is None
     assert "Re-match now (Ctrl+R)" in w2.banner.text
     assert w2.actions["rematch_now"].shortcut().toString() == "Ctrl+R"
+
+
+@pytest.mark.gui
+def test_undo_brings_back_the_earlier_maps_confidence(qtbot, make_window):
+    # Only the newest map's confidence was kept: after Ctrl+Z the confidence colours had to be
+    # computed again, and the next edit's result line had no "(was …)" to compare with.
+    w = make_window(auto_rematch=True)
+    _open_sample(qtbot, w)
+    m, c = w.model, w.app.correction
+    w.actions["rematch_now"].trigger()
+    _rematched(qtbot, w)
+    first, conf_first = m.p2p, c.confidence_of(m.p2p)
+    m.add_landmark(m.gt.source_for_target(900), 900)
+    _rematched(qtbot, w)
+    assert m.p2p is not first
+    w.actions["mode_confidence"].trigger()
+    w.actions["undo"].trigger()
+    assert m.p2p is first and not c.running
+    np.testing.assert_array_equal(c.confidence_of(m.p2p), conf_first)
+    from corrkit_app.colors import confidence_colors
+
+    np.testing.assert_allclose(w.colouring.target_view_colors, confidence_colors(conf_first))
+    m.add_landmark(m.gt.source_for_target(300), 300)  # a new edit from the restored map
+    _rematched(qtbot, w)
+    assert f"(was {conf_first.mean():.2f})" in w.result_label.toolTip()
