@@ -50,9 +50,11 @@ nav:
       - Correcting a map: studies/correction.md
       - IFM: studies/ifm.md
       - Desktop app speed: studies/app_speed.md
+      - Desktop app, a new user's audit: studies/app_audit.md
       - Results, full record: studies/results.md
       - Eigensolvers: studies/scale_eigensolvers.md
       - Scale runs (one core): scale.md
+      - Code standards pass: studies/code_standards.md
   - Reference:
       - File formats and index conventions: formats.md
       - Reliability: reliability.md

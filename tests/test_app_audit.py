@@ -1,4 +1,4 @@
-"""Findings of a new user's audit of the correction loop (docs/ux9.md), each checked in the real window:
+"""Findings of a new user's audit of the correction loop (docs/studies/app_audit.md), each checked in the real window:
 the re-match says whether the edit helped (mean confidence before and after), the confidence the
 colours show can be exported, and opening a session is not overridden by the pair's autosave."""
 
