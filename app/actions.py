@@ -89,6 +89,9 @@ BASE_ACTIONS = (
     A("points_smaller", "S&maller points", "View", "views.scale_points", "[", "Point clouds: draw the points smaller",
       arg=0.8),
     A("reset", "&Reset views", "View", "views.reset", "R", toolbar=3.2, short="Reset"),
+    A("plot", "Live &plot", "View", "workbench.set_plot_visible", "P",
+      "Show the live plot beside the views (hide it to give a narrow window's views its width)",
+      checkable=True, checked=True),
     A("run", "&Run", "Pipeline", "workbench.run", "F5",
       "Initial map, then refine to the end; continues a paused or stepped run"),
     A("step", "&Step", "Pipeline", "workbench.step", "F6", "One step (the initial map first)"),
@@ -107,6 +110,9 @@ BASE_ACTIONS = (
       "Maps, C, coloured PLY meshes, landmarks, metrics and plots, session", needs="map"),
 )
 TAIL_ACTIONS = (
+    A("export_confidence", "&Confidence…", "Export", "correction.ask_export_confidence",
+      tip="The map's confidence per target vertex in [0, 1] (1: reliable), in file order, as 'corrkit match "
+      "--confidence' writes it", needs="map"),
     A("one_based", "&1-based indices in text maps", "Export", "workbench.set_one_based",
       tip="Text map files list 1-based vertex indices (the header says so)", checkable=True, separator=True),
     A("save_session", "Save &session…", "Export", "workbench.ask_save_session",

@@ -50,6 +50,8 @@ SUGGESTIONS = 5
 #: apply it before the full method starts: the full method's threads would otherwise take both
 #: cores (and the GIL) while the first map's colours are set.
 HANDOVER_SECONDS = 1.0
+#: Maps whose confidence is kept (an undo shows the earlier map's confidence colours at once).
+KEEP_CONFIDENCE = 8
 
 
 @dataclass
@@ -66,6 +68,8 @@ class Job:
     seconds: dict[str, float] = field(default_factory=dict)  # stage -> seconds from the edit to the map shown
     timings: dict[str, dict] = field(default_factory=dict)  # stage -> the worker's timings (RematchResult.timings)
     applied: threading.Event = field(default_factory=threading.Event)  # set once a posted stage was handled
+    confidence_before: float | None = None  # the mean confidence of the map shown at the edit (None: unknown)
+    confidence: dict[str, float] = field(default_factory=dict)  # stage -> the mean confidence of its map
 
 
 class CorrectionEvents(SignalGroup):
@@ -105,6 +109,7 @@ class Correction:
         self.job: Job | None = None
         self.last_job: Job | None = None
         self.confidence_values: tuple[Any, np.ndarray] | None = None  # (weakref to the map, (n,) values)
+        self._confidence_kept: list[tuple[Any, np.ndarray]] = []  # the same for the last KEEP_CONFIDENCE maps
         self.suggestions: list[int] = []  # cleaned target vertices, most useful first
         self.suggestion_index = -1
         self._suggest_for: Any = None  # weakref to the map the suggestions were made for
@@ -191,6 +196,7 @@ class Correction:
         self._map_keys.clear()
         self._residuals.clear()
         self.confidence_values = None
+        self._confidence_kept = []
         self._clear_suggestions()
         self.events.residuals.emit()
         self.events.confidence.emit()
@@ -232,6 +238,8 @@ class Correction:
         session = self._session_for(settings)
         pairs = np.stack([m.landmark_clean(0), m.landmark_clean(1)], axis=1) if m.landmarks else None
         job = Job(0, self.landmark_key(), pairs, m.undo_stack.top if trigger == "top" else trigger, settings)
+        before = self.confidence_of(m.p2p)  # so the user is told whether the edit helped
+        job.confidence_before = None if before is None else float(before.mean())
         want_fast_confidence = self.wants_confidence()
         job.task = self.tasks.start(partial(self._work, session, job, want_fast_confidence), "rematch")
         self.job = job
@@ -318,8 +326,9 @@ class Correction:
     # --- confidence --------------------------------------------------------------------------------
     def confidence_of(self, p2p: np.ndarray | None) -> np.ndarray | None:
         """The confidence ``(n,)`` of map ``p2p`` when it is known (None otherwise)."""
-        cv = self.confidence_values
-        return cv[1] if cv is not None and p2p is not None and cv[0]() is p2p else None
+        if p2p is None:
+            return None
+        return next((values for ref, values in reversed(self._confidence_kept) if ref() is p2p), None)
 
     def _apply_confidence(self, job: Job | None, p2p: np.ndarray, values: np.ndarray) -> None:
         m = self.model
@@ -330,6 +339,11 @@ class Correction:
         if job is not None and job.key != self.landmark_key():
             return
         self.confidence_values = (weakref.ref(target), np.asarray(values, dtype=np.float64))
+        # the last few maps' values too: undo and redo bring their maps back (the undo history holds them)
+        kept = [kv for kv in self._confidence_kept if kv[0]() is not None and kv[0]() is not target]
+        self._confidence_kept = [*kept[-(KEEP_CONFIDENCE - 1):], self.confidence_values]
+        if job is not None and job.stages:  # posted after its stage's map: the map shown is that stage's
+            job.confidence[job.stages[-1]] = float(self.confidence_values[1].mean())
         self.events.confidence.emit()
 
     def provide_confidence(self, p2p: np.ndarray, values: np.ndarray) -> None:
@@ -387,7 +401,11 @@ class Correction:
                 ctx.report("Confidence of the map…", -1.0)
                 values = map_confidence(source, target, p2p, None, pairs)
             ctx.report("Suggesting landmarks…", -1.0)
-            return p2p, values, suggest_landmarks(target, values, pairs, SUGGESTIONS)
+            matched = p2p >= 0  # a partial map's unmatched targets have no point on the source to click
+            if matched.all():
+                return p2p, values, suggest_landmarks(target, values, pairs, SUGGESTIONS)
+            chosen = suggest_landmarks(target, np.where(matched, values, 1.0), pairs, 3 * SUGGESTIONS)
+            return p2p, values, chosen[matched[chosen]][:SUGGESTIONS]
 
         self.suggest_task = self.tasks.start(run, "suggest")
         return None

@@ -10,11 +10,15 @@ from __future__ import annotations
 import time
 import weakref
 from collections.abc import Iterator
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from .constraints import LandmarkConstraints, LandmarkTerms, with_landmark_samples
 from .maps import InitialMap, RefineState, fmap_to_p2p, nearest_neighbors, p2p_to_fmap, resize_fmap
+
+if TYPE_CHECKING:
+    from .shape import Shape
 
 #: Default ``landmark_weight`` of every refiner (declared in the plugin manifests; see :mod:`corrkit.constraints`).
 #: Chosen on FAUST_r training pairs (benchmarks/results/landmark_weight_train.jsonl): IFM's mean error
@@ -82,7 +86,7 @@ class SpectralPair:
         return p2p
 
     def state(self, step: int, k: int, C: np.ndarray, p2p_work: np.ndarray | None, energy: float,
-              seconds: float, final: bool = False, direction: str = "adjoint", **info) -> RefineState:
+              seconds: float, final: bool = False, direction: str = "adjoint", **info: Any) -> RefineState:
         """A :class:`RefineState` whose dense map is computed lazily when sampled.
 
         With landmarks, ``info["landmark_residuals"]`` holds each landmark's residual before
@@ -97,7 +101,7 @@ class SpectralPair:
         return RefineState(step, k, C, energy, seconds, final, info, _p2p=p2p_work)
 
 
-def sample_vertices(shape, count: int, seed: int) -> np.ndarray:
+def sample_vertices(shape: Shape, count: int, seed: int) -> np.ndarray:
     """``count`` Euclidean farthest-point samples of ``shape`` from seed ``seed``, cached per shape object.
 
     The same as :func:`corrkit.geometry.farthest_point_sampling`; re-matching a pair after a
@@ -139,7 +143,20 @@ def _initial_C(init: InitialMap, k: int) -> np.ndarray:
     return resize_fmap(np.asarray(init.C, float), k, k)
 
 
-def nn_refiner(source, target, init: InitialMap, direction: str = "pushforward",
+def _start(source, target, init: InitialMap, landmark_weight: float, k_basis: int | None = None,
+           samples: int | None = None, seed: int = 0,
+           direction: str = "adjoint") -> tuple[SpectralPair, int, np.ndarray, np.ndarray]:
+    """A refiner's start: ``(pair, k0, C, p2p)``, the spectral pair of ``k_basis`` eigenfunctions
+    (default: the initial map's size ``k0``) steered by ``init``'s landmarks, the initial ``C`` at
+    ``k0 x k0`` and its pointwise map."""
+    k0 = min(init.C.shape)
+    pair = SpectralPair(source, target, k0 if k_basis is None else k_basis, samples, seed,
+                        landmarks=LandmarkConstraints.from_init(source, target, init, landmark_weight))
+    C = _initial_C(init, k0)
+    return pair, k0, C, pair.p2p(C, direction)
+
+
+def nn_refiner(source: Shape, target: Shape, init: InitialMap, direction: str = "pushforward",
                landmark_weight: float = LANDMARK_WEIGHT) -> Iterator[RefineState]:
     """Nearest-neighbour recovery of the pointwise map from the initial ``C`` (no iterations).
 
@@ -148,17 +165,13 @@ def nn_refiner(source, target, init: InitialMap, direction: str = "pushforward",
     ``landmark_weight`` (:mod:`corrkit.constraints`), as in every refiner.
     """
     t0 = time.perf_counter()
-    k = min(init.C.shape)
-    pair = SpectralPair(source, target, k, landmarks=LandmarkConstraints.from_init(source, target, init,
-                                                                                     landmark_weight))
-    C = _initial_C(init, k)
-    p2p = pair.p2p(C, direction)
+    pair, k, C, p2p = _start(source, target, init, landmark_weight, direction=direction)
     yield pair.state(0, k, C, p2p, _embedding_residual(C, pair, p2p), time.perf_counter() - t0, final=True,
                      total_steps=0)
 
 
 def icp_refiner(
-    source, target, init: InitialMap, iterations: int = 10, samples: int | None = None, seed: int = 0,
+    source: Shape, target: Shape, init: InitialMap, iterations: int = 10, samples: int | None = None, seed: int = 0,
     tol: float = 1e-10, landmark_weight: float = LANDMARK_WEIGHT,
 ) -> Iterator[RefineState]:
     """Iterative closest point in the spectral embedding (Ovsjanikov et al. 2012).
@@ -167,11 +180,7 @@ def icp_refiner(
     initial map's size. Landmarks: see :func:`nn_refiner`.
     """
     t0 = time.perf_counter()
-    k = min(init.C.shape)
-    pair = SpectralPair(source, target, k, samples, seed,
-                        landmarks=LandmarkConstraints.from_init(source, target, init, landmark_weight))
-    C = _initial_C(init, k)
-    p2p = pair.p2p(C)
+    pair, k, C, p2p = _start(source, target, init, landmark_weight, samples=samples, seed=seed)
     yield pair.state(0, k, C, p2p, _embedding_residual(C, pair, p2p), time.perf_counter() - t0,
                      total_steps=iterations)
     previous = np.inf
@@ -189,7 +198,7 @@ def icp_refiner(
 
 
 def zoomout_refiner(
-    source, target, init: InitialMap, k_max: int = 100, k_step: int = 1, samples: int | None = None,
+    source: Shape, target: Shape, init: InitialMap, k_max: int = 100, k_step: int = 1, samples: int | None = None,
     seed: int = 0, landmark_weight: float = LANDMARK_WEIGHT, partial: str = "auto",
     partial_ratio: float | None = None,
 ) -> Iterator[RefineState]:
@@ -211,11 +220,7 @@ def zoomout_refiner(
         yield from partial_zoomout(source, target, init, found, k_max, k_step, samples, seed, landmark_weight)
         return
     t0 = time.perf_counter()
-    k0 = min(init.C.shape)
-    pair = SpectralPair(source, target, k_max, samples, seed,
-                        landmarks=LandmarkConstraints.from_init(source, target, init, landmark_weight))
-    C = _initial_C(init, k0)
-    p2p = pair.p2p(C)
+    pair, k0, C, p2p = _start(source, target, init, landmark_weight, k_max, samples, seed)
     ks = list(range(k0 + k_step, k_max + 1, k_step))
     if ks and ks[-1] != k_max:
         ks.append(k_max)

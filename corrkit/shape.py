@@ -5,10 +5,14 @@ from __future__ import annotations
 import os
 from functools import cached_property
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from .errors import ShapeError
+
+if TYPE_CHECKING:
+    import scipy.sparse as sp
 
 
 class Shape:
@@ -148,7 +152,7 @@ class Shape:
         return mesh_key(self.vertices, self.faces, extra)
 
     @cached_property
-    def laplacian(self):
+    def laplacian(self) -> tuple[sp.csr_matrix, sp.csr_matrix]:
         """``(W, A)`` in the user's units: stiffness (unitless) and lumped mass (areas) of the
         :attr:`laplacian_kind` in use.
 
@@ -171,14 +175,14 @@ class Shape:
     @cached_property
     def normals(self) -> np.ndarray:
         """Unit vertex normals ``(n, 3)``: the file's, else area-weighted face normals (meshes) or
-        PCA normals oriented consistently (point clouds, :func:`corrkit.pointcloud.estimate_normals`)."""
+        PCA normals oriented consistently (point clouds, :func:`corrkit.orientation.estimate_normals`)."""
         if self._given_normals is not None:
             N = self._given_normals
             norm = np.linalg.norm(N, axis=1, keepdims=True)
             if (norm > 0).all() and np.isfinite(N).all():
                 return N / norm
         if self.is_point_cloud:
-            from .pointcloud import estimate_normals
+            from .orientation import estimate_normals
 
             return estimate_normals(self.vertices)
         from .geometry import vertex_normals
