@@ -46,6 +46,7 @@ nav:
   - Studies:
       - studies/index.md
       - Automatic matching: studies/auto_search.md
+      - Automatic matching, round 9 (coarse refinements): studies/auto_search_round9.md
       - Point clouds and partial shapes: studies/point_clouds.md
       - Correcting a map: studies/correction.md
       - IFM: studies/ifm.md
