@@ -5,10 +5,10 @@ For each random training pair (source i, target j cut by ``partial_shapes.cut``)
 
 - ``anchors``, ``mirror``: the product's (:func:`corrkit.partial_select.start_hypotheses`);
 - ``sym<signs>``: the grown anchors composed with a near-symmetry of the complete full shape
-  (:func:`corrkit.partial_spectral.full_symmetries`: sign priors on eigenfunctions 2-6 and coarse
+  (:func:`partial_spectral.full_symmetries`: sign priors on eigenfunctions 2-6 and coarse
   ZoomOut on the full shape against itself, kept below a geodesic distortion), at most ``--syms``;
 - with ``--signs N``: the N best coarse spectral sign hypotheses of the part
-  (:func:`corrkit.partial_spectral.ranked_sign_hypotheses`).
+  (:func:`partial_spectral.ranked_sign_hypotheses`).
 
 Each is refined by the product's cheap partial IFM (:func:`corrkit.partial_select.cheaply_refined`,
 the ratio read off its map) and scored (:func:`corrkit.partial_select.map_score`; the product
@@ -50,11 +50,12 @@ def landmark_residual(full, land: np.ndarray, lm_part: np.ndarray, lm_full: np.n
 
 def run_pair(i: int, j: int, evaluator, syms: int, signs: int, refine: bool) -> list[dict]:
     """The records of every hypothesis of the pair (source i, cut of target j)."""
+    from partial_spectral import full_symmetries, ranked_sign_hypotheses
+
     from corrkit.partial import Partiality, map_area_ratio
     from corrkit.partial_init import RATIO_MARGIN
     from corrkit.partial_refine import init_from_map
     from corrkit.partial_select import MapDistortion, cheaply_refined, map_score, start_hypotheses
-    from corrkit.partial_spectral import full_symmetries, ranked_sign_hypotheses
     from corrkit.pipeline import refine as run_refiner
 
     M, T, _, _, lm, gt, fraction = cut_target_pair(i, j)

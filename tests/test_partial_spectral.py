@@ -1,4 +1,4 @@
-"""Start hypotheses from the full shape's symmetries (:mod:`corrkit.partial_spectral`).
+"""Start hypotheses from the full shape's symmetries (``benchmarks/partial_spectral.py``, a study).
 
 An ellipsoid with three distinct axes has exactly seven non-trivial isometries, the sign flips of
 the coordinates (the icosphere it is made of keeps them exactly: every flip is a vertex
@@ -9,13 +9,17 @@ three reflections and nothing that is not one of the seven.
 from __future__ import annotations
 
 import itertools
+import sys
 import warnings
+from pathlib import Path
 
 import numpy as np
 import pytest
 from meshes import icosphere
 
 from corrkit.shape import Shape
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
 
 
 @pytest.fixture(scope="module")
@@ -33,7 +37,7 @@ def _displacement(shape, sigma, flip):
 
 
 def test_the_ellipsoid_symmetries_are_found_and_nothing_else(ellipsoid):
-    from corrkit.partial_spectral import full_symmetries
+    from partial_spectral import full_symmetries
 
     found = full_symmetries(ellipsoid)
     flips = [np.array(s) for s in itertools.product((1.0, -1.0), repeat=3) if min(s) < 0]
@@ -46,7 +50,7 @@ def test_the_ellipsoid_symmetries_are_found_and_nothing_else(ellipsoid):
 
 
 def test_the_identity_and_repeats_are_left_out(ellipsoid):
-    from corrkit.partial_spectral import full_symmetries
+    from partial_spectral import full_symmetries
 
     found = full_symmetries(ellipsoid)
     for _, sigma, _ in found:

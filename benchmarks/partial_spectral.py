@@ -1,4 +1,4 @@
-"""Spectral start hypotheses for a partial target: the full shape's low eigenfunctions with other signs.
+"""Spectral start hypotheses for a partial target (a study, not in the product): other eigenfunction signs.
 
 A body's low Laplace-Beltrami eigenfunctions are, to a good approximation, even or odd under its
 near-symmetries (left-right, and the coarse swaps of limbs that a few eigenfunctions cannot tell
@@ -54,7 +54,7 @@ def sign_vectors(free: int = SIGN_FREE) -> list[np.ndarray]:
 
 def _bases(part, full, ratio: float, k_part: int):
     """``(phi_P, phi_F, mass_P)`` in the common scale (the full shape's unit area, the part's area ``ratio``)."""
-    from .partial import Partiality, common_scale
+    from corrkit.partial import Partiality, common_scale
 
     partiality = Partiality("target", float(ratio))
     F, P = common_scale(full, part, partiality)  # source = full, target = part
@@ -73,7 +73,7 @@ def coarse_partial_zoomout(phi_P: np.ndarray, phi_F: np.ndarray, s_P: np.ndarray
     ``pins = (a, b)``: part samples ``a`` are matched to full samples ``b`` whatever the embedding
     says, and weigh ``weight`` in every fit (the landmarks).
     """
-    from .maps import nearest_neighbors
+    from corrkit.maps import nearest_neighbors
 
     P, F = phi_P[s_P], phi_F[s_F]
     w = np.ones(len(s_P))
@@ -106,9 +106,9 @@ def sign_hypotheses(part, full, land: np.ndarray, lm_part: np.ndarray, lm_full: 
     ``name`` is ``signs`` and one ``+``/``-`` per varied eigenfunction (``signs+++++`` is the start
     refined the same way); ``ratio`` the area ratio of the slanted sizes.
     """
-    from .geometry import farthest_point_sampling
-    from .maps import nearest_neighbors
-    from .partial import PartIndicator
+    from corrkit.geometry import farthest_point_sampling
+    from corrkit.maps import nearest_neighbors
+    from corrkit.partial import PartIndicator
 
     ratio = float(min(max(ratio, 0.25), 1.0))
     k_end = min(int(k_end), part.n_vertices - 1)
@@ -153,7 +153,7 @@ def ranked_sign_hypotheses(part, full, land: np.ndarray, lm_part: np.ndarray, lm
     """The ``keep`` sign hypotheses (:func:`sign_hypotheses`) of least score, best first, as
     ``(name, land_s, score)``: :func:`corrkit.partial_select.map_score` with a ``samples``-point
     distortion (a cheap pre-selection before the cheap IFM)."""
-    from .partial_select import MapDistortion, map_score
+    from corrkit.partial_select import MapDistortion, map_score
 
     found = sign_hypotheses(part, full, land, lm_part, lm_full, ratio, **options)
     scorer = MapDistortion(part, full, samples=samples, lm_part=lm_part, lm_full=lm_full)
@@ -180,8 +180,8 @@ def full_symmetries(full, free: int = SIGN_FREE, k_end: int = SYM_K_END, samples
     differs from the self-maps kept before (mean displacement between them over 0.05).
     Unlike a part's, a complete body's low eigenfunctions are clean enough for this (issue 16).
     """
-    from .hypotheses import SampledPair, coarse_zoomout
-    from .partial_select import MapDistortion
+    from corrkit.hypotheses import SampledPair, coarse_zoomout
+    from corrkit.partial_select import MapDistortion
 
     pair = SampledPair.build(full, full, int(k_end), min(int(samples), full.n_vertices), seed)
     seen, out = set(), []
