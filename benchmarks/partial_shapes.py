@@ -38,20 +38,24 @@ RUNS = ("target:ifm:auto", "target:ifm:off", "target:zoomout:auto", "target:zoom
 
 
 CUT = "plane"  # --cut: 'plane' (cut_by_plane) or 'holes' (3 geodesic balls, cut_holes)
+#: Added to every cut's seeds (0: the benchmark's cuts); studies set it for other cuts of the same shapes.
+CUT_SEED = 0
 
 
 def cut(i: int, kind: str | None = None):
-    """``(Shape of the cut, kept original vertices, fraction)`` of shape i (plane or holes, seed i)."""
+    """``(Shape of the cut, kept original vertices, fraction)`` of shape i (plane or holes, seed i;
+    :data:`CUT_SEED` ``c`` adds ``100000 c`` to the seeds)."""
     from corrkit.derive import cut_by_plane, cut_holes
     from corrkit.shape import Shape
 
     kind = kind or CUT
     mesh = ic.load_shape(i)
-    fraction = 0.6 + 0.2 * float(np.random.default_rng(10_000 + i).random())
+    seed = i + 100_000 * CUT_SEED
+    fraction = 0.6 + 0.2 * float(np.random.default_rng(10_000 + seed).random())
     if kind == "holes":
-        V, F, kept = cut_holes(mesh.vertices, mesh.faces, fraction, holes=3, seed=i)
+        V, F, kept = cut_holes(mesh.vertices, mesh.faces, fraction, holes=3, seed=seed)
     else:
-        V, F, kept = cut_by_plane(mesh.vertices, mesh.faces, fraction, seed=i)
+        V, F, kept = cut_by_plane(mesh.vertices, mesh.faces, fraction, seed=seed)
     return Shape(V, F, f"cut_{i:03d}"), kept, fraction
 
 

@@ -84,7 +84,8 @@ def run_pair(i: int, j: int, evaluator, syms: int, signs: int, refine: bool) -> 
         ratio = ratio_of(start)
         cheap = cheaply_refined(M, T, start, lm, ratio, 30)
         score, dist, orient = map_score(scorer, cheap)
-        rec = {"hypothesis": name, "cut": partial_shapes.CUT, "source": i, "target": j, "fraction": fraction,
+        rec = {"hypothesis": name, "cut": partial_shapes.CUT, "cut_seed": partial_shapes.CUT_SEED,
+               "source": i, "target": j, "fraction": fraction,
                "landmarks": int(len(lm)), "init": error(start), "ratio": ratio, "cheap_error": error(cheap),
                "cheap_flip": error(flip[cheap]), "cheap_score": score, "cheap_distortion": dist,
                "cheap_orient": orient, "cheap_residual": landmark_residual(M, cheap, lm_P, lm_F),
@@ -153,6 +154,7 @@ def main(argv=None) -> None:
     ap.add_argument("--signs", type=int, default=0, help="this many coarse spectral sign hypotheses")
     ap.add_argument("--refine", action="store_true", help="full IFM from the starts the rules pick")
     ap.add_argument("--cut", default="plane", choices=("plane", "holes"))
+    ap.add_argument("--cut-seed", type=int, default=0, help="other cuts of the same shapes (partial_shapes.CUT_SEED)")
     ap.add_argument("--out")
     ap.add_argument("--report")
     args = ap.parse_args(argv)
@@ -160,6 +162,7 @@ def main(argv=None) -> None:
         report(args.report)
         return
     partial_shapes.CUT = args.cut
+    partial_shapes.CUT_SEED = args.cut_seed
     from corrkit.threads import set_thread_budget
 
     set_thread_budget(1)
