@@ -48,6 +48,7 @@ nav:
       - Automatic matching: studies/auto_search.md
       - Automatic matching, round 9 (coarse refinements): studies/auto_search_round9.md
       - Point clouds and partial shapes: studies/point_clouds.md
+      - Partial cuts with two landmarks, round 9: studies/partial_round9.md
       - Correcting a map: studies/correction.md
       - IFM: studies/ifm.md
       - Desktop app speed: studies/app_speed.md
