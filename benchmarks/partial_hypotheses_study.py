@@ -170,27 +170,16 @@ def main(argv=None) -> None:
         report(args.report)
         return
     partial_shapes.CUT = args.cut
-    from corrkit.threads import set_thread_budget
-
-    set_thread_budget(1)
-    out = Path(args.out)
-    done = set()
-    if out.is_file():
-        done = {(r["source"], r["target"]) for r in map(json.loads, out.read_text().splitlines())}
     evaluator = ic.Evaluator()
-    for i, j in ic.train_pairs(args.pairs)[args.skip:]:
-        if (i, j) in done:
-            continue
-        if args.only_landmarks and len(cut_target_pair(i, j)[4]) != args.only_landmarks:
-            continue
-        recs = run_pair(i, j, evaluator, args.refine, args.rounds, args.cheap)
-        with out.open("a") as fh:
-            for rec in recs:
-                fh.write(json.dumps(rec) + "\n")
-        print(f"{i:03d}->{j:03d} lm {recs[0]['landmarks']} " + " ".join(
+
+    def describe(recs: list[dict]) -> str:
+        return " ".join(
             f"{r['hypothesis']}: {1000 * r['init']:.0f}/{r['score']:.3f}/{r['orient']:.2f}"
             + (f"->{1000 * r['mean']:.0f}/{r['final_score']:.3f}/{r['final_orient']:.2f}" if "mean" in r else "")
-            for r in recs), flush=True)
+            for r in recs)
+
+    partial_shapes.run_training_cuts(
+        args, lambda i, j: run_pair(i, j, evaluator, args.refine, args.rounds, args.cheap), describe)
 
 
 if __name__ == "__main__":

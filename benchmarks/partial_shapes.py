@@ -87,6 +87,28 @@ def kept_error(evaluator, i: int, M, gt: np.ndarray):
 
     return error
 
+def run_training_cuts(args, run_pair, describe) -> None:
+    """Run ``run_pair(i, j) -> [records]`` over the training pairs ``ic.train_pairs(args.pairs)[args.skip:]``
+    whose cut keeps ``args.only_landmarks`` landmarks (0: every cut), appending the records to the
+    JSON-lines file ``args.out`` and printing ``describe(records)`` per pair; pairs already in the file
+    are skipped, so a cut-off study resumes where it stopped. One BLAS thread."""
+    from corrkit.threads import set_thread_budget
+
+    set_thread_budget(1)
+    out = Path(args.out)
+    done = ic.recorded_keys(out, lambda r: (r["source"], r["target"]))
+    for i, j in ic.train_pairs(args.pairs)[args.skip:]:
+        if (i, j) in done:
+            continue
+        if args.only_landmarks and len(cut_target_pair(i, j)[4]) != args.only_landmarks:
+            continue
+        recs = run_pair(i, j)
+        with out.open("a") as fh:
+            for rec in recs:
+                fh.write(json.dumps(rec) + "\n")
+        print(f"{i:03d}->{j:03d} lm {recs[0]['landmarks']} " + describe(recs), flush=True)
+
+
 
 def run(kind: str, i: int, j: int, evaluator) -> dict:
     from corrkit.pipeline import run_match

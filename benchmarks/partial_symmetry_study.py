@@ -163,27 +163,16 @@ def main(argv=None) -> None:
         return
     partial_shapes.CUT = args.cut
     partial_shapes.CUT_SEED = args.cut_seed
-    from corrkit.threads import set_thread_budget
-
-    set_thread_budget(1)
-    out = Path(args.out)
-    done = set()
-    if out.is_file():
-        done = {(r["source"], r["target"]) for r in map(json.loads, out.read_text().splitlines())}
     evaluator = ic.Evaluator()
-    for i, j in ic.train_pairs(args.pairs)[args.skip:]:
-        if (i, j) in done:
-            continue
-        if args.only_landmarks and len(cut_target_pair(i, j)[4]) != args.only_landmarks:
-            continue
-        recs = run_pair(i, j, evaluator, args.syms, args.signs, args.refine)
-        with out.open("a") as fh:
-            for rec in recs:
-                fh.write(json.dumps(rec) + "\n")
-        print(f"{i:03d}->{j:03d} lm {recs[0]['landmarks']} " + " ".join(
+
+    def describe(recs: list[dict]) -> str:
+        return " ".join(
             f"{r['hypothesis']}:{1000 * r['init']:.0f}>{1000 * r['cheap_error']:.0f}(f{1000 * r['cheap_flip']:.0f})"
             f"/{r['cheap_score']:.3f}/r{r['cheap_residual']:.3f}"
-            + (f">{1000 * r['mean']:.0f}" if "mean" in r else "") for r in recs), flush=True)
+            + (f">{1000 * r['mean']:.0f}" if "mean" in r else "") for r in recs)
+
+    partial_shapes.run_training_cuts(
+        args, lambda i, j: run_pair(i, j, evaluator, args.syms, args.signs, args.refine), describe)
 
 
 if __name__ == "__main__":
