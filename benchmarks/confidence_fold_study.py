@@ -190,11 +190,8 @@ def _edge_aware(target, f: np.ndarray, guide: np.ndarray, kappa: float, time_: f
     return splu(S).solve(target.mass[:, None] * f)
 
 
-def load_all() -> list[dict]:
-    """Per training pair: smoothed signals (several variants) at its error vertices, and the errors."""
-    from corrkit.confidence import _EPS, MODEL, smooth_signals
-
-    data = []
+def cached_training_pairs():
+    """Per training pair whose signals are cached: ``(spec, name, raw signals, pair, automatic IFM maps)``."""
     for spec in pair_set("train"):
         name = f"{spec[0]:03d}-{spec[1]:03d}"
         path = _feature_file(name)
@@ -202,9 +199,16 @@ def load_all() -> list[dict]:
             continue
         with np.load(path) as d:
             raw = {k: d[k] for k in d.files}
-        pair = load_pair(spec)
+        yield spec, name, raw, load_pair(spec), load_maps("ifm", "train", name, "auto")
+
+
+def load_all() -> list[dict]:
+    """Per training pair: smoothed signals (several variants) at its error vertices, and the errors."""
+    from corrkit.confidence import _EPS, MODEL, smooth_signals
+
+    data = []
+    for spec, name, raw, pair, maps in cached_training_pairs():
         S, T = pair.source, pair.target
-        maps = load_maps("ifm", "train", name, "auto")
         names = list(BASE + NEW)
         sm = smooth_signals(T, {k: raw[k] for k in names})
         lo = smooth_signals(T, {k: raw[k] for k in BASE}, 1e-3)

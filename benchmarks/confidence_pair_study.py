@@ -34,10 +34,8 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from confidence_fold_study import _feature_file, _fmt, fit_target  # noqa: E402
+from confidence_fold_study import _fmt, cached_training_pairs, fit_target  # noqa: E402
 from confidence_study import scores  # noqa: E402
-from correction_common import load_pair, pair_set  # noqa: E402
-from correction_maps import load as load_maps  # noqa: E402
 
 VERTEX = ("distortion", "residual", "commute", "fold")
 LOGGED = ("distortion", "residual", "commute")
@@ -72,15 +70,7 @@ def load_all() -> list[dict]:
     from corrkit.confidence import _EPS, model_inputs
 
     data = []
-    for spec in pair_set("train"):
-        name = f"{spec[0]:03d}-{spec[1]:03d}"
-        path = _feature_file(name)
-        if not path.exists():
-            continue
-        with np.load(path) as d:
-            raw = {k: d[k] for k in d.files}
-        pair = load_pair(spec)
-        maps = load_maps("ifm", "train", name, "auto")
+    for spec, name, raw, pair, maps in cached_training_pairs():
         inputs = model_inputs(pair.target, {k: raw[k] for k in VERTEX})
         logs = {k: np.log(_EPS + v) for k, v in inputs.items()}
         pf = pair_features(pair.source, pair.target, maps["p2p"], inputs, logs)
