@@ -45,17 +45,18 @@ def test_the_plugin_guide_example_is_a_working_third_party_plugin(tmp_path):
     text = (ROOT / "docs" / "plugins.md").read_text(encoding="utf-8")
     files = dict(re.findall(r'^```(?:python|toml) title="([^" ]+)[^"]*"\n(.*?)^```', text, flags=re.S | re.M))
     assert {"my_refiner/manifest.py", "my_refiner/impl.py", "pyproject.toml"} <= set(files)
+    package = tmp_path / "my-refiner"  # the folder layout the guide shows
+    for name in ("my_refiner/manifest.py", "my_refiner/impl.py", "pyproject.toml"):
+        (package / name).parent.mkdir(parents=True, exist_ok=True)
+        (package / name).write_text(files[name], encoding="utf-8")
+    (package / "my_refiner" / "__init__.py").write_text("")
+    # Installed by pip from that pyproject.toml, as the guide says (offline: no build isolation, no deps;
+    # into a folder of its own so the test environment is left as it was).
     site = tmp_path / "site"
-    for name in ("my_refiner/manifest.py", "my_refiner/impl.py"):
-        (site / name).parent.mkdir(parents=True, exist_ok=True)
-        (site / name).write_text(files[name], encoding="utf-8")
-    (site / "my_refiner" / "__init__.py").write_text("")
-    # The entry point as the pyproject snippet declares it, installed the way pip would (a dist-info).
-    group, entry = re.search(r'\[project\.entry-points\."([^"]+)"\]\n(.+)', files["pyproject.toml"]).groups()
-    info = site / "my_refiner-0.1.dist-info"
-    info.mkdir()
-    (info / "METADATA").write_text("Metadata-Version: 2.1\nName: my-refiner\nVersion: 0.1\n")
-    (info / "entry_points.txt").write_text(f"[{group}]\n{entry.replace(chr(34), '').strip()}\n")
+    r = subprocess.run([sys.executable, "-m", "pip", "install", "--quiet", "--no-deps", "--no-build-isolation",
+                        "--no-index", "--target", str(site), str(package)], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    assert any(site.glob("my_refiner-0.1.dist-info/entry_points.txt"))
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(site), os.environ.get("PYTHONPATH", "")])}
     from corrkit.samples import sample_pair
 
