@@ -1,8 +1,8 @@
 """Refinement time of IFM* against ZoomOut* (both 500 samples) in the same process (run by hand).
 
-Usage: ``python benchmarks/ifm_speed.py [n_pairs] [threads] [repeats]`` (default 10 1 3). Uses the frozen 5-landmark initial
-maps of the FAUST_r test benchmark (``ifm_faust.py``), eigenbases already cached; methods are
-interleaved per pair and repeated, so machine load affects both alike. Prints the median seconds
+Usage: ``python benchmarks/ifm_speed.py [n_pairs] [threads] [repeats]`` (default 10 1 3). Uses the
+frozen 5-landmark initial maps of the FAUST_r test benchmark (``ifm_faust.py``), eigenbases already
+cached; methods are interleaved per pair and repeated, so machine load affects both alike. Prints the median seconds
 and the ratio IFM*/ZoomOut*. Timings include farthest-point sampling and the dense recovery.
 """
 

@@ -260,9 +260,9 @@ class RefineState:
 
     ``step`` counts from 0 (the state before the first update); ``k`` is the basis size in use
     (``k_N, k_M`` may differ, see ``C.shape``); ``p2p`` is the dense pointwise map over all target
-    vertices, computed lazily via ``dense`` when the refiner works on samples; ``energy`` is the
-    refiner's own objective (lower is better), computed on first read when the refiner passes
-    ``_energy`` (a callable) instead; ``seconds`` the time the step took.
+    vertices, given as ``_p2p`` or computed on first read via ``_dense`` (a callable) when the refiner
+    works on samples; ``energy`` is the refiner's own objective (lower is better), computed on first
+    read when the refiner passes ``_energy`` (a callable) instead; ``seconds`` the time the step took.
     ``info["total_steps"]``, when a refiner sets it, is the number of the last step it plans
     (it may stop earlier, with ``final`` set).
     """
