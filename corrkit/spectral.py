@@ -181,7 +181,8 @@ def mesh_key(V: np.ndarray, F: np.ndarray, operator: str = "") -> str:
 
 
 def cache_dir() -> Path | None:
-    """Directory of the eigenbasis cache (``CORRKIT_CACHE_DIR``, default ``~/.cache/corrkit``).
+    """Directory of the eigenbasis cache: ``eigen`` under ``CORRKIT_CACHE_DIR`` (default
+    ``$XDG_CACHE_HOME/corrkit``, else ``~/.cache/corrkit``).
 
     Returns None when caching is disabled with ``CORRKIT_NO_CACHE=1``.
     """
