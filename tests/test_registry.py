@@ -11,11 +11,23 @@ from corrkit.errors import ParameterError, PluginError
 from corrkit.registry import KINDS, Param, PluginSpec, check_signature, registry
 
 
+def _builtin_specs(reg) -> list:
+    """The registry's built-in plugins: a developer's environment may hold third-party ones too."""
+    return [s for s in reg if s.is_builtin]
+
+
 def test_builtins_are_registered_through_entry_points():
+    import importlib
+
     reg = registry(refresh=True)
-    assert {s.kind for s in reg} == set(KINDS)
-    for spec in reg:
-        assert spec.is_builtin, spec.source
+    builtins = _builtin_specs(reg)
+    # Every declaration of every manifest module in plugins/ is found through its entry point.
+    declared = {(s.kind, s.name) for module in ("descriptors", "initialisers", "refiners", "wavelet_refiners",
+                                                "exporters")
+                for s in importlib.import_module(f"corrkit_plugins.{module}").MANIFEST}
+    assert {(s.kind, s.name) for s in builtins} == declared
+    assert {s.kind for s in builtins} == set(KINDS)
+    for spec in builtins:
         assert spec.description and all(p.help for p in spec.params)
     with pytest.raises(PluginError, match="no refiner called 'zoom'.*zoomout"):
         reg.get("refiner", "zoom")
@@ -23,7 +35,7 @@ def test_builtins_are_registered_through_entry_points():
 
 def test_every_builtin_manifest_matches_its_signature():
     """Names, defaults and types of every declaration against the implementation's signature."""
-    specs = list(registry(refresh=True))
+    specs = _builtin_specs(registry(refresh=True))
     assert len(specs) >= 15
     problems = [problem for spec in specs for problem in check_signature(spec)]
     assert problems == []
