@@ -22,8 +22,9 @@ def build_parser() -> argparse.ArgumentParser:
         "(.vts files: 1-based). Landmarks and the view are autosaved per pair under "
         "$CORRKIT_AUTOSAVE_DIR or ~/.local/state/corrkit/autosave.",
     )
-    p.add_argument("source", nargs="?", help="source mesh (OFF, PLY, OBJ, STL)")
-    p.add_argument("target", nargs="?", help="target mesh")
+    p.add_argument("source", nargs="?", help="source mesh (OFF, PLY, OBJ, STL) or point cloud "
+                   "(PLY or OBJ without faces, XYZ, PTS, PCD)")
+    p.add_argument("target", nargs="?", help="target mesh or point cloud (the same formats)")
     p.add_argument("--map", help="pointwise map file: one line per target vertex (see corrkit.mapio)")
     p.add_argument(
         "--landmarks",

@@ -55,8 +55,10 @@ def build_parser() -> argparse.ArgumentParser:
                        "CORRKIT_MAX_FILE_BYTES (256M), CORRKIT_MAX_LANDMARKS (1000); see docs/reliability.md.",
                        formatter_class=argparse.RawDescriptionHelpFormatter)
     m.epilog_kinds = ("initialiser", "refiner")
-    m.add_argument("source", help="source mesh (OFF, PLY, OBJ, STL)")
-    m.add_argument("target", help="target mesh (OFF, PLY, OBJ, STL)")
+    m.add_argument("source", help="source mesh (OFF, PLY, OBJ, STL) or point cloud "
+                   "(PLY or OBJ without faces, XYZ, PTS, PCD)")
+    m.add_argument("target", help="target mesh (OFF, PLY, OBJ, STL) or point cloud "
+                   "(PLY or OBJ without faces, XYZ, PTS, PCD)")
     m.add_argument("--landmarks", metavar="FILE", help="landmark pairs 'source target' per line, 0-based")
     m.add_argument("--landmarks-one-based", action="store_true", help="the landmark file is 1-based")
     m.add_argument("--init", default="fmap", help="initialiser plugin (default fmap)")

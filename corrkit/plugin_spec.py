@@ -64,7 +64,7 @@ class Param:
         if value is None or (isinstance(value, str) and value.strip().lower() in ("none", "null", "")):
             if self.optional:
                 return None
-            raise ParameterError(f"{where}parameter '{self.name}' needs a value", fix=self.help)
+            raise ParameterError(f"{where}parameter '{self.name}' needs a value", fix=self._fix())
         try:
             if self.type == "bool":
                 if isinstance(value, str):
@@ -88,23 +88,30 @@ class Param:
         except (TypeError, ValueError, OverflowError):
             raise ParameterError(
                 f"{where}parameter '{self.name}' must be {self.type}{self._range_text()}, got {str(value)[:40]!r}",
-                fix=self.help,
+                fix=self._fix(),
             ) from None
         if self.type == "float" and not math.isfinite(out):
             raise ParameterError(f"{where}parameter '{self.name}' must be a finite number{self._range_text()}, "
-                                 f"got {out}", fix=self.help)
+                                 f"got {out}", fix=self._fix())
         if self.type in ("int", "float"):
             below = self.low is not None and (out < self.low or (self.low_exclusive and out == self.low))
             if below or self.high is not None and out > self.high:
                 raise ParameterError(
                     f"{where}parameter '{self.name}' = {out} is outside {self._interval()}",
-                    fix=self.help,
+                    fix=self._fix(),
                 )
         if self.type == "choice" and out not in self.choices:
             raise ParameterError(
                 f"{where}parameter '{self.name}' must be one of {', '.join(self.choices)}, got {out!r}"
             )
         return out
+
+    def _fix(self) -> str:
+        """What to do about a bad value: give one of the declared type and range, with what it means."""
+        article = "an" if self.type[:1] in "aeiou" else "a"
+        wanted = f"{article} {self.type} value{self._range_text()}"
+        meaning = f" ('{self.name}': {self.help.rstrip('.')})" if self.help else ""
+        return f"Give {wanted}{meaning}."
 
     def _interval(self) -> str:
         """``[low, high]`` (``(low, high]`` when ``low_exclusive``), empty without bounds."""

@@ -154,8 +154,10 @@ def test_run_match_computes_exactly_the_declared_eigenpairs_once():
 def test_param_coercion_and_errors():
     p = Param("k", "int", 5, "basis size", low=2, high=10)
     assert p.coerce("7") == 7
-    with pytest.raises(ParameterError, match="'k' = 11 is outside"):
+    with pytest.raises(ParameterError, match="'k' = 11 is outside") as info:
         p.coerce("11")
+    # the fix says what to give, then what the parameter means (not the meaning alone, as if it were the fix)
+    assert info.value.fix == "Give an int value in [2, 10] ('k': basis size)."
     with pytest.raises(ParameterError, match="must be int"):
         p.coerce("seven")
     b = Param("flag", "bool", True, "a flag")
