@@ -8,7 +8,9 @@ signed by the outside vote, then by the visibility votes, then by one of these g
 - ``keep_votes``: the dipole result, but points whose visibility vote is confident
   (``|vote| >= c``) keep the vote's sign;
 - ``skip_if_noisy``: no dipole step when the cloud's noise ratio (:func:`noise_ratio`) is over a
-  threshold (reported as the ratio itself, the threshold is read off the table);
+  threshold (reported as the ratio itself; the flipped rate is then ``visibility``'s). The variant
+  itself is :func:`orient_globally_skip_noisy`; ``benchmarks/point_clouds.py --noise-limit 0.15``
+  matches with it (:func:`use_skip_noisy`);
 - ``projected``: the dipole coupling computed on the points projected onto their local PCA planes
   (denoised positions), the normals unchanged;
 - ``wide``: the dipole coupling over 60 neighbours instead of 30.
@@ -51,10 +53,37 @@ def local_planes(P: np.ndarray, k: int = 12) -> tuple[np.ndarray, np.ndarray, np
 
 
 def noise_ratio(P: np.ndarray, k: int = 12) -> float:
-    """Median rms residual of the local PCA plane fits over the mean point spacing."""
+    """Median rms residual of the local PCA plane fits (a point and its ``k`` nearest) over the mean
+    point spacing. With ``k = 6`` (:data:`NOISE_NEIGHBOURS`): 0.091-0.109 on the 80 training vertex
+    clouds, 0.05 on noise-free random samples, 0.13 / 0.17 / 0.20 at noise 0.25 / 0.375 / 0.5 %."""
     from corrkit.pointcloud import mean_spacing
 
     return float(np.median(local_planes(P, k)[2]) / mean_spacing(P))
+
+
+#: The variant "skip the dipole step on noisy clouds": its limit on :func:`noise_ratio` at
+#: :data:`NOISE_NEIGHBOURS`, between the vertex clouds (at most 0.109) and 0.5 % noise (0.20).
+NOISE_RATIO_LIMIT = 0.15
+NOISE_NEIGHBOURS = 6
+
+
+def orient_globally_skip_noisy(P: np.ndarray, normals: np.ndarray, limit: float = NOISE_RATIO_LIMIT) -> np.ndarray:
+    """:func:`corrkit.orientation.orient_globally`, but on a cloud whose :func:`noise_ratio` (6
+    neighbours) exceeds ``limit`` only the visibility votes sign the normals (no dipole step)."""
+    from corrkit import orientation as o
+
+    N = np.asarray(normals, dtype=np.float64)
+    vote = o.visibility_votes(P, N)
+    N = N * np.where(vote < 0, -1.0, 1.0)[:, None]
+    return N if noise_ratio(P, NOISE_NEIGHBOURS) > limit else o.dipole_orient(P, N)
+
+
+def use_skip_noisy(limit: float) -> None:
+    """Make :func:`corrkit.pointcloud.estimate_normals` use :func:`orient_globally_skip_noisy` in
+    this process (the variant; point clouds' cache keys do not name it, so only for in-memory runs)."""
+    from corrkit import orientation as o
+
+    o.orient_globally = lambda P, normals: orient_globally_skip_noisy(P, normals, limit)
 
 
 def quadric_noise_ratio(P: np.ndarray, N: np.ndarray, k: int = 20) -> float:
@@ -70,7 +99,8 @@ def quadric_noise_ratio(P: np.ndarray, N: np.ndarray, k: int = 20) -> float:
     b = np.cross(n, a)
     x, y, z = (np.einsum("nkd,nd->nk", nb, e) for e in (a, b, n))
     A = np.stack([x * x, x * y, y * y, x, y, np.ones_like(x)], axis=2)
-    coef = np.linalg.solve(np.einsum("nki,nkj->nij", A, A) + 1e-12 * np.eye(6), np.einsum("nki,nk->ni", A, z)[:, :, None])[:, :, 0]
+    rhs = np.einsum("nki,nk->ni", A, z)[:, :, None]
+    coef = np.linalg.solve(np.einsum("nki,nkj->nij", A, A) + 1e-12 * np.eye(6), rhs)[:, :, 0]
     res = np.sqrt(np.mean((np.einsum("nki,ni->nk", A, coef) - z) ** 2, axis=1) * (k + 1) / (k + 1 - 6))
     return float(np.median(res) / mean_spacing(P))
 

@@ -132,13 +132,22 @@ def run_pair(variant: str, i: int, j: int, shapes: Shapes, evaluator, refiner: s
         "variant": variant, "source": i, "target": j, "refiner": refiner,
         "given_normal_dot": pointcloud.GIVEN_NORMAL_AGREEMENT,
         "estimated_normal_dot": pointcloud.ESTIMATED_NORMAL_AGREEMENT,
-        "normal_orientation": pointcloud.NORMAL_ORIENTATION, "partial": params.get("partial", "auto"),
+        "normal_orientation": pointcloud.NORMAL_ORIENTATION, "noise_limit": _noise_limit(),
+        "partial": params.get("partial", "auto"),
         "mean": float(err.mean()),
         "median": float(np.median(err)), "n_source": S.n_vertices, "n_target": T.n_vertices,
         "eigenbasis_s": [eig_M, eig_N], "laplacian_s": [lap_M, lap_N],
         "initial_map_s": result.timings["initial_map"], "refinement_s": result.timings["refinement"],
         "match_s": total,
     }
+
+
+_NOISE_LIMIT = [float("inf")]
+
+
+def _noise_limit() -> float:
+    """The ``--noise-limit`` of this run (inf, the product: the dipole step is never skipped)."""
+    return _NOISE_LIMIT[0]
 
 
 def failure_record(variant: str, i: int, j: int, refiner: str, exc: BaseException) -> dict:
@@ -159,6 +168,9 @@ def main(argv=None) -> None:
                     help="corrkit.pointcloud.ESTIMATED_NORMAL_AGREEMENT for this run ('none': no filter)")
     ap.add_argument("--orientation", default=None, choices=("global", "outside"),
                     help="corrkit.pointcloud.NORMAL_ORIENTATION for this run (estimated normals' signs)")
+    ap.add_argument("--noise-limit", default=None,
+                    help="the study variant of point_cloud_noise_robust_orientation.py: skip the dipole step "
+                         "of the global orientation on clouds whose noise ratio exceeds this (default: never)")
     ap.add_argument("--partial", default=None, choices=("auto", "off"),
                     help="'off': the initial map and the refiner treat every pair as complete (vertex "
                          "clouds of closed shapes can be taken for parts by 'auto')")
@@ -180,6 +192,11 @@ def main(argv=None) -> None:
                                                  else float(args.estimated_normal_dot))
     if args.orientation is not None:
         pointcloud.NORMAL_ORIENTATION = args.orientation
+    if args.noise_limit is not None and float(args.noise_limit) != float("inf"):
+        import point_cloud_noise_robust_orientation as noisy
+
+        noisy.use_skip_noisy(float(args.noise_limit))
+        _NOISE_LIMIT[0] = float(args.noise_limit)
     reg = registry()
     ispec, rspec = reg.get("initialiser", "fmap"), reg.get("refiner", args.refiner)
     k = eigenpairs_needed(ispec, ispec.resolve({}), rspec, rspec.resolve({}))

@@ -37,13 +37,6 @@ import scipy.sparse as sp
 CLOSED_FRACTION = 0.5
 #: Neighbours whose dipole coupling is kept (the near field).
 DIPOLE_NEIGHBOURS = 30
-#: The dipole step is skipped on clouds whose :func:`noise_ratio` exceeds this. On 8 FAUST_r
-#: training shapes: vertex clouds 0.09-0.11, random surface samples without noise 0.05, with noise
-#: of 0.25 % of sqrt(area) 0.13, of 0.5 % 0.20 (where the dipole step flips 13-15 % of the signs
-#: that the visibility votes had right; ``benchmarks/point_cloud_noise_robust_orientation.py``).
-NOISE_RATIO_LIMIT = 0.15
-#: Neighbours of the local plane fits of :func:`noise_ratio`.
-NOISE_NEIGHBOURS = 6
 
 
 # ---------------------------------------------------------------------------------------------
@@ -313,35 +306,11 @@ def visibility_votes(P: np.ndarray, normals: np.ndarray, views: int = VISIBILITY
     return vote
 
 
-def noise_ratio(P: np.ndarray, k: int = NOISE_NEIGHBOURS) -> float:
-    """How noisy a cloud is, from the cloud alone: the median over the points of the rms distance
-    of a point and its ``k`` nearest to their least-squares plane, over the mean point spacing
-    (:func:`corrkit.pointcloud.mean_spacing`). Curvature adds little at small ``k``; Gaussian
-    noise of a third of the spacing gives about 0.2."""
-    from .pointcloud import knn, mean_spacing
-
-    P = np.asarray(P, dtype=np.float64)
-    _, idx = knn(P, k)
-    nb = np.concatenate([P[:, None, :], P[idx]], axis=1)
-    X = nb - nb.mean(axis=1, keepdims=True)
-    least = np.linalg.eigvalsh(np.einsum("nki,nkj->nij", X, X))[:, 0]
-    return float(np.median(np.sqrt(np.maximum(least, 0.0) / nb.shape[1])) / mean_spacing(P))
-
-
-def orient_globally(P: np.ndarray, normals: np.ndarray, noise_limit: float | None = None) -> np.ndarray:
+def orient_globally(P: np.ndarray, normals: np.ndarray) -> np.ndarray:
     """``normals`` (signs from a local method) re-signed globally: each point seen from outside
     (:func:`visibility_votes`) takes the sign the views vote for, the others keep theirs, then
     :func:`dipole_orient` makes the whole field consistent (where two parts touch, the points
-    facing each other get opposite signs) and each piece outward.
-
-    On a noisy cloud (:func:`noise_ratio` over ``noise_limit``, default
-    :data:`NOISE_RATIO_LIMIT`) the dipole step is skipped: neighbours scattered above and below
-    each other along the normal couple like two parts facing each other, and the descent flips
-    patches of correct signs."""
+    facing each other get opposite signs) and each piece outward."""
     N = np.asarray(normals, dtype=np.float64)
     vote = visibility_votes(P, N)
-    N = N * np.where(vote < 0, -1.0, 1.0)[:, None]
-    limit = NOISE_RATIO_LIMIT if noise_limit is None else noise_limit
-    if noise_ratio(P) > limit:
-        return N
-    return dipole_orient(P, N)
+    return dipole_orient(P, N * np.where(vote < 0, -1.0, 1.0)[:, None])

@@ -266,10 +266,6 @@ def point_cloud_laplacian_tag(given_normals: np.ndarray | None = None) -> str:
     if POINT_CLOUD_CONSTRUCTION != "surface":
         return f"robust-pc{POINT_CLOUD_NEIGHBORS}"
     tag = f"robust-pc{POINT_CLOUD_NEIGHBORS}-tilt{MAX_TILT:g}-{NORMAL_ORIENTATION}"
-    if NORMAL_ORIENTATION == "global" and given_normals is None:  # noisy clouds skip the dipole step
-        from .orientation import NOISE_RATIO_LIMIT
-
-        tag += f"-noise{NOISE_RATIO_LIMIT:g}"
     if given_normals is None and ESTIMATED_NORMAL_AGREEMENT is not None:
         tag += f"-agree{ESTIMATED_NORMAL_AGREEMENT}-cut{MAX_AGREEMENT_CUT:g}"
     if given_normals is not None:
