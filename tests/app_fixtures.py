@@ -184,6 +184,31 @@ def open_and_wait(qtbot, window, *args, timeout: int = 60000, **kwargs) -> None:
     qtbot.wait(20)
 
 
+def open_sample_for_ifm(qtbot, window, k_max: int = 40) -> dict:
+    """Open the bundled sample pair with its ground truth and landmarks, and choose a short IFM run
+    (``k_max``: the tests are about the window, not the map). Returns the sample's files."""
+    from corrkit.samples import sample_pair
+
+    files = sample_pair()
+    open_and_wait(qtbot, window, files["source"], files["target"], gt=[files["gt"]], landmarks=[files["landmarks"]])
+    panel = window.workbench.panel
+    assert panel.refiner_chooser.select("ifm")
+    chosen = panel.refiner_chooser.current()
+    chosen.form.set_values({**chosen.overrides, "k_max": k_max})
+    return files
+
+
+def screen_colours(img, window, side: int, vertices) -> np.ndarray:
+    """RGB in [0, 1] of ``img`` (a grab of the window's central widget) where each vertex of view
+    ``side`` (0 source, 1 target) is drawn."""
+    view, central = window.views[side], window.centralWidget()
+    out = []
+    for v in vertices:
+        c = img.pixelColor(view.mapTo(central, view.vertex_widget_pos(int(v)).toPoint()))
+        out.append((c.redF(), c.greenF(), c.blueF()))
+    return np.array(out)
+
+
 def front_vertex(view) -> int:
     """A vertex near the image centre that ray casting picks at and around its projection."""
     cand = view.visible_vertices()

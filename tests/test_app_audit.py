@@ -8,19 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from app_fixtures import open_and_wait
-
-
-def _open_sample(qtbot, window):
-    from corrkit.samples import sample_pair
-
-    files = sample_pair()
-    open_and_wait(qtbot, window, files["source"], files["target"], gt=[files["gt"]], landmarks=[files["landmarks"]])
-    panel = window.workbench.panel
-    assert panel.refiner_chooser.select("ifm")
-    c = panel.refiner_chooser.current()
-    c.form.set_values({**c.overrides, "k_max": 40})  # a short run: the test is about the window
-    return files
+from app_fixtures import open_and_wait, open_sample_for_ifm
 
 
 def _rematched(qtbot, w):
@@ -34,7 +22,7 @@ def test_a_rematch_says_the_mean_confidence_before_and_after_the_edit(qtbot, mak
     # Without ground truth the user cannot tell whether a click helped: the result line says the
     # new map's mean confidence and the one of the map the edit started from.
     w = make_window(auto_rematch=True)
-    _open_sample(qtbot, w)
+    open_sample_for_ifm(qtbot, w)
     m, c = w.model, w.app.correction
     w.actions["rematch_now"].trigger()
     _rematched(qtbot, w)
@@ -68,7 +56,7 @@ def _read_confidence(path):
 @pytest.mark.gui
 def test_the_confidence_shown_can_be_exported_in_file_order(qtbot, make_window, tmp_path):
     w = make_window(auto_rematch=True)
-    _open_sample(qtbot, w)
+    open_sample_for_ifm(qtbot, w)
     m, c, ui = w.model, w.app.correction, w.correction_ui
     assert w.actions["export_confidence"].text().replace("&", "") == "Confidence…"
     w.actions["rematch_now"].trigger()
@@ -97,7 +85,7 @@ def test_the_confidence_shown_can_be_exported_in_file_order(qtbot, make_window, 
 @pytest.mark.gui
 def test_opening_a_session_keeps_its_landmarks_and_map_over_the_autosave(qtbot, make_window, tmp_path):
     w = make_window(autosave=True)
-    _open_sample(qtbot, w)
+    open_sample_for_ifm(qtbot, w)
     m = w.model
     w.workbench.run()
     qtbot.waitUntil(lambda: m.p2p is not None and w.workbench.idle, timeout=600000)
@@ -218,7 +206,7 @@ def test_undo_brings_back_the_earlier_maps_confidence(qtbot, make_window):
     # Only the newest map's confidence was kept: after Ctrl+Z the confidence colours had to be
     # computed again, and the next edit's result line had no "(was …)" to compare with.
     w = make_window(auto_rematch=True)
-    _open_sample(qtbot, w)
+    open_sample_for_ifm(qtbot, w)
     m, c = w.model, w.app.correction
     w.actions["rematch_now"].trigger()
     _rematched(qtbot, w)

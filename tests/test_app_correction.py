@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from app_fixtures import ARTIFACTS, click_on_vertex, open_and_wait
+from app_fixtures import ARTIFACTS, click_on_vertex, open_sample_for_ifm, screen_colours
 
 
 def _settings(k_max=40):
@@ -140,33 +140,13 @@ def test_suggestions_and_confidence_without_qt(sample_model):
     assert q.wait_until(lambda: not c.running, 600) and _pinned(m)
 
 
-def _screen_colours(img, view, central, vertices):
-    out = []
-    for v in vertices:
-        p = view.mapTo(central, view.vertex_widget_pos(int(v)).toPoint())
-        c = img.pixelColor(p)
-        out.append((c.redF(), c.greenF(), c.blueF()))
-    return np.array(out)
-
-
-def _open_sample(qtbot, window):
-    from corrkit.samples import sample_pair
-
-    files = sample_pair()
-    open_and_wait(qtbot, window, files["source"], files["target"], gt=[files["gt"]], landmarks=[files["landmarks"]])
-    panel = window.workbench.panel
-    assert panel.refiner_chooser.select("ifm")
-    c = panel.refiner_chooser.current()
-    c.form.set_values({**c.overrides, "k_max": 40})
-
-
 @pytest.mark.gui
 def test_suggest_click_updated_map_and_undo_in_the_window(qtbot, make_window):
     from corrkit_app.colors import SUGGESTION_COLOR
     from corrkit_app.landmark_panel import COL_RESIDUAL
 
     w = make_window(auto_rematch=True)
-    _open_sample(qtbot, w)
+    open_sample_for_ifm(qtbot, w)
     m, c, it = w.model, w.app.correction, w.interaction
     assert w.actions["auto_rematch"].isChecked() and not w.actions["suggest"].isEnabled()
     w.actions["rematch_now"].trigger()
@@ -240,7 +220,7 @@ def test_confidence_colours_screenshot(qtbot, make_window, size):
 
     w = make_window(auto_rematch=True)
     w.resize(*size)
-    _open_sample(qtbot, w)
+    open_sample_for_ifm(qtbot, w)
     m, c = w.model, w.app.correction
     for lm in list(m.landmarks)[2:]:
         m.delete_landmark(lm.uid)  # fewer landmarks: a map with unsure regions
@@ -263,6 +243,6 @@ def test_confidence_colours_screenshot(qtbot, make_window, size):
     cand = tv.visible_vertices()
     rng = np.random.default_rng(0)
     verts = rng.choice(cand, size=min(150, len(cand)), replace=False)
-    got = _screen_colours(img, tv, central, verts)
+    got = screen_colours(img, w, 1, verts)
     err = np.abs(got - want[verts]).max(axis=1)
     assert np.median(err) < 0.03, np.percentile(err, [50, 80])

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from app_fixtures import ARTIFACTS, open_and_wait
+from app_fixtures import ARTIFACTS, open_and_wait, screen_colours
 
 pytestmark = pytest.mark.gui
 
@@ -88,17 +88,6 @@ def test_error_colours_with_vts_ground_truth(qtbot, window, mesh_pair):
     assert "no ground truth at this target vertex" in window.status_label.text()
 
 
-def _screen_colours(img, window, side, vertices):
-    """RGB in [0, 1] of the screenshot ``img`` (a grab of the central widget) where each vertex is drawn."""
-    view, central = window.views[side], window.centralWidget()
-    out = []
-    for v in vertices:
-        p = view.mapTo(central, view.vertex_widget_pos(int(v)).toPoint())
-        c = img.pixelColor(p)
-        out.append((c.redF(), c.greenF(), c.blueF()))
-    return np.array(out)
-
-
 def _facing(view, vertices, limit=0.6):
     """Whether each vertex's normal faces the camera (not on the silhouette, where neighbouring
     triangles can hide what is drawn at the vertex)."""
@@ -157,7 +146,7 @@ def test_screenshot_saved(qtbot, window, mesh_pair, size):
     avoid = {0: [*src, 300], 1: [*inv[src], inv[300]]}
     for side in (0, 1):
         verts = _sample_vertices(window, side, avoid[side])
-        got = _screen_colours(img, window, side, verts)
+        got = screen_colours(img, window, side, verts)
         err = np.abs(got - expect[side][verts]).max(axis=1)
         # the views are drawn scaled down, so a pixel blends neighbouring colours a little
         assert np.median(err) < 0.03 and np.mean(err < 0.08) > 0.8, (side, np.percentile(err, [50, 80, 95]))
@@ -169,7 +158,7 @@ def test_screenshot_saved(qtbot, window, mesh_pair, size):
     wrong = ARTIFACTS / f"app_screenshot_wrong_{size[0]}x{size[1]}.png"
     assert window.save_screenshot(wrong)
     verts = _sample_vertices(window, 1, avoid[1])
-    got = _screen_colours(QImage(str(wrong)), window, 1, verts)
+    got = screen_colours(QImage(str(wrong)), window, 1, verts)
     err = np.abs(got - expect[1][verts]).max(axis=1)
     assert np.median(err) > 0.1 and np.mean(err < 0.08) < 0.3, np.percentile(err, [20, 50])
     shown = np.abs(got - colours[turned][verts]).max(axis=1)
