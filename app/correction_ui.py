@@ -45,6 +45,7 @@ class CorrectionUI:
         ev.confidence.connect(self._on_confidence)
         window.landmark_panel.suggestRequested.connect(self.suggest_landmark)
         app.session.events.map.connect(self._update_actions)
+        app.session.events.pair.connect(self._on_pair)
 
     def attach_actions(self, actions) -> None:
         """Take the :class:`~.actions.ActionSet` (the toggle's state follows the model)."""
@@ -144,6 +145,7 @@ class CorrectionUI:
         When the confidence is not known yet it is computed off the UI thread and written once it
         arrives (returns None then; the status bar says so).
         """
+        from corrkit.errors import CorrkitError
         from corrkit.mapio import write_confidence
 
         m = self.app.session
@@ -156,12 +158,19 @@ class CorrectionUI:
         self._pending_export = None
         try:
             out = write_confidence(path, conf[m.target.file_to_clean], m.target.name)
-        except OSError as exc:
-            self.window.show_error(f"Could not write {path}: {exc}")
+        except CorrkitError as exc:  # atomicio reports a bad path or a full disk as OutputError
+            self.window.show_error(str(exc))
             return None
         self.window.status(f"Wrote {out} (confidence of {len(conf[m.target.file_to_clean])} target vertices, "
                            f"mean {conf.mean():.3f}).")
         return out
+
+    def _on_pair(self) -> None:
+        # a confidence export still waiting belongs to the pair it was asked for: another pair's
+        # confidence must not land in that file
+        if self._pending_export is not None:
+            self.window.status(f"The confidence was not written to {self._pending_export}: another pair was opened.")
+        self._pending_export = None
 
     def _on_confidence(self) -> None:
         if self._pending_export is not None and self.correction.confidence_of(self.app.session.p2p) is not None:

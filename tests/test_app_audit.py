@@ -236,3 +236,36 @@ def test_undo_brings_back_the_earlier_maps_confidence(qtbot, make_window):
     m.add_landmark(m.gt.source_for_target(300), 300)  # a new edit from the restored map
     _rematched(qtbot, w)
     assert f"(was {conf_first.mean():.2f})" in w.result_label.toolTip()
+
+
+def _sample_with_map(qtbot, window):
+    from corrkit.samples import sample_pair
+
+    files = sample_pair()
+    open_and_wait(qtbot, window, files["source"], files["target"], map=files["gt"])
+    return files
+
+
+@pytest.mark.gui
+def test_a_confidence_export_to_a_bad_path_is_an_error_message(qtbot, window, dialogs, tmp_path):
+    # atomicio reports a path it cannot write as OutputError (not OSError): it reached the
+    # excepthook as an "Unexpected error" instead of the error dialog
+    _sample_with_map(qtbot, window)
+    m, c = window.model, window.app.correction
+    c.provide_confidence(m.p2p, np.full(m.target.n_vertices, 0.5))
+    assert window.correction_ui.export_confidence(tmp_path) is None  # a folder, not a file
+    assert dialogs.kinds() == ["critical"] and "is a folder" in dialogs.calls[0][1]
+
+
+@pytest.mark.gui
+def test_a_waiting_confidence_export_is_dropped_when_another_pair_is_opened(qtbot, window, tmp_path, monkeypatch):
+    files = _sample_with_map(qtbot, window)
+    m, c, ui = window.model, window.app.correction, window.correction_ui
+    monkeypatch.setattr(c, "request_confidence", lambda: 1)  # the first map's confidence never arrives
+    out = tmp_path / "first_pair_confidence.txt"
+    assert ui.export_confidence(out) is None
+    open_and_wait(qtbot, window, files["target"], files["source"])  # another pair
+    m.set_map(np.zeros(m.target.n_vertices, dtype=np.int64))
+    c.provide_confidence(m.p2p, np.full(m.target.n_vertices, 0.5))
+    assert c.confidence_of(m.p2p) is not None
+    assert not out.exists()  # the other pair's confidence is not written under the first pair's name
