@@ -102,14 +102,18 @@ class Param:
                 )
         if self.type == "choice" and out not in self.choices:
             raise ParameterError(
-                f"{where}parameter '{self.name}' must be one of {', '.join(self.choices)}, got {out!r}"
+                f"{where}parameter '{self.name}' must be one of {', '.join(self.choices)}, got {out!r}",
+                fix=self._fix(),
             )
         return out
 
     def _fix(self) -> str:
         """What to do about a bad value: give one of the declared type and range, with what it means."""
-        article = "an" if self.type[:1] in "aeiou" else "a"
-        wanted = f"{article} {self.type} value{self._range_text()}"
+        if self.type == "choice":  # "a choice value" would not say which
+            wanted = f"one of {', '.join(self.choices)}"
+        else:
+            article = "an" if self.type[:1] in "aeiou" else "a"
+            wanted = f"{article} {self.type} value{self._range_text()}"
         meaning = f" ('{self.name}': {self.help.rstrip('.')})" if self.help else ""
         return f"Give {wanted}{meaning}."
 

@@ -152,7 +152,7 @@ class Shape:
         return mesh_key(self.vertices, self.faces, extra)
 
     @cached_property
-    def laplacian(self) -> tuple[sp.csr_matrix, sp.csr_matrix]:
+    def laplacian(self) -> tuple[sp.csr_matrix, sp.spmatrix]:
         """``(W, A)`` in the user's units: stiffness (unitless) and lumped mass (areas) of the
         :attr:`laplacian_kind` in use.
 

@@ -165,8 +165,12 @@ def test_param_coercion_and_errors():
     o = Param("samples", "int", None, "n", optional=True)
     assert o.coerce("none") is None
     c = Param("dir", "choice", "a", "d", choices=("a", "b"))
-    with pytest.raises(ParameterError, match="one of a, b"):
+    with pytest.raises(ParameterError, match="one of a, b") as info:
         c.coerce("z")
+    assert info.value.fix == "Give one of a, b ('dir': d)."
+    with pytest.raises(ParameterError, match="'dir' needs a value") as info:
+        c.coerce(None)
+    assert info.value.fix == "Give one of a, b ('dir': d)."  # not "a choice value", which names none
     spec = PluginSpec("refiner", "x", "d", "m:f", (p,))
     with pytest.raises(ParameterError, match="has no parameter 'q'"):
         spec.resolve({"q": 1})
