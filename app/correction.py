@@ -108,8 +108,8 @@ class Correction:
         self.wants_confidence: Callable[[], bool] = lambda: False
         self.job: Job | None = None
         self.last_job: Job | None = None
-        self.confidence_values: tuple[Any, np.ndarray] | None = None  # (weakref to the map, (n,) values)
-        self._confidence_kept: list[tuple[Any, np.ndarray]] = []  # the same for the last KEEP_CONFIDENCE maps
+        # (weakref to the map, its (n,) values) of the last KEEP_CONFIDENCE maps, newest last
+        self._confidence_kept: list[tuple[Any, np.ndarray]] = []
         self.suggestions: list[int] = []  # cleaned target vertices, most useful first
         self.suggestion_index = -1
         self._suggest_for: Any = None  # weakref to the map the suggestions were made for
@@ -195,7 +195,6 @@ class Correction:
         self._session, self._session_key = None, None
         self._map_keys.clear()
         self._residuals.clear()
-        self.confidence_values = None
         self._confidence_kept = []
         self._clear_suggestions()
         self.events.residuals.emit()
@@ -338,12 +337,12 @@ class Correction:
             return
         if job is not None and job.key != self.landmark_key():
             return
-        self.confidence_values = (weakref.ref(target), np.asarray(values, dtype=np.float64))
-        # the last few maps' values too: undo and redo bring their maps back (the undo history holds them)
+        values = np.asarray(values, dtype=np.float64)
+        # the last few maps' values, not only the newest: undo and redo bring their maps back
         kept = [kv for kv in self._confidence_kept if kv[0]() is not None and kv[0]() is not target]
-        self._confidence_kept = [*kept[-(KEEP_CONFIDENCE - 1):], self.confidence_values]
+        self._confidence_kept = [*kept[-(KEEP_CONFIDENCE - 1):], (weakref.ref(target), values)]
         if job is not None and job.stages:  # posted after its stage's map: the map shown is that stage's
-            job.confidence[job.stages[-1]] = float(self.confidence_values[1].mean())
+            job.confidence[job.stages[-1]] = float(values.mean())
         self.events.confidence.emit()
 
     def provide_confidence(self, p2p: np.ndarray, values: np.ndarray) -> None:
