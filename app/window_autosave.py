@@ -123,13 +123,15 @@ class Autosaver:
         keys = [(lm.source, lm.target) for lm in restored.current]
         if not restored.unsaved or keys == [tuple(int(i) for i in row) for row in session.landmarks]:
             return None
+        from corrkit.errors import CorrkitError
+
         from .files import write_landmark_file
 
         kept = path.with_name(f"{path.stem}.unsaved-{time.strftime('%Y%m%d-%H%M%S')}.txt")
         try:
             write_landmark_file(kept, np.array(keys, dtype=np.int64).reshape(-1, 2),
                                 [lm.name for lm in restored.current])
-        except OSError as exc:
+        except (CorrkitError, OSError) as exc:  # atomicio raises OutputError, a CorrkitError
             return f"the autosave's {len(keys)} unsaved landmarks were not restored and could not be kept ({exc})"
         return (f"not the autosave's {len(keys)} unsaved landmarks: the session's {len(session.landmarks)} are "
                 f"shown; those are kept in {kept} (File > Load landmarks)")

@@ -269,3 +269,33 @@ def test_a_waiting_confidence_export_is_dropped_when_another_pair_is_opened(qtbo
     c.provide_confidence(m.p2p, np.full(m.target.n_vertices, 0.5))
     assert c.confidence_of(m.p2p) is not None
     assert not out.exists()  # the other pair's confidence is not written under the first pair's name
+
+
+@pytest.mark.gui
+def test_unsaved_landmarks_that_cannot_be_kept_beside_an_opened_session_are_reported(qtbot, make_window, tmp_path,
+                                                                                    monkeypatch):
+    # The pair file is written through atomicio, which reports a failure as OutputError, not
+    # OSError: it escaped the restore, so the banner and the markers of the session never came.
+    from corrkit.atomicio import OutputError
+
+    w = make_window(autosave=True)
+    files = _sample_with_map(qtbot, w)
+    w.files.load_landmarks([files["landmarks"]])
+    qtbot.wait(20)
+    session = w.workbench.save_session(tmp_path / "s.json")
+    w.model.add_landmark(10, 20)
+    w.write_autosave()
+    w.autosaver.enabled = False
+    w.close()
+
+    def refuse(path, *args, **kwargs):
+        raise OutputError("the disk is full", path=path)
+
+    monkeypatch.setattr("corrkit_app.files.write_landmark_file", refuse)
+    w2 = make_window(autosave=True)
+    w2.workbench.open_session(session)
+    qtbot.waitUntil(lambda: not w2.loading and w2.model.p2p is not None, timeout=60000)
+    qtbot.wait(50)
+    assert len(w2.model.landmarks) == 5
+    assert "6 unsaved landmarks were not restored and could not be kept" in w2.banner.text
+    assert "the disk is full" in w2.banner.text
