@@ -13,6 +13,8 @@ from pathlib import Path
 import numpy as np
 from PySide6.QtCore import QTimer
 
+from corrkit.errors import CorrkitError
+
 from . import autosave as _autosave
 from .session_state import ViewState, belongs_to, build_state, parse_state, restore_landmarks
 
@@ -66,7 +68,7 @@ class Autosaver:
             return
         try:
             _autosave.write_autosave(self.file(), self.state())
-        except OSError as exc:
+        except (CorrkitError, OSError) as exc:  # atomicio reports a full disk or a bad folder as OutputError
             w.dialogs.note("warning", f"autosave failed: {exc}")
             w.status(f"Autosave failed: {exc}")
 
@@ -123,8 +125,6 @@ class Autosaver:
         keys = [(lm.source, lm.target) for lm in restored.current]
         if not restored.unsaved or keys == [tuple(int(i) for i in row) for row in session.landmarks]:
             return None
-        from corrkit.errors import CorrkitError
-
         from .files import write_landmark_file
 
         kept = path.with_name(f"{path.stem}.unsaved-{time.strftime('%Y%m%d-%H%M%S')}.txt")

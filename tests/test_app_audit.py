@@ -299,3 +299,23 @@ def test_unsaved_landmarks_that_cannot_be_kept_beside_an_opened_session_are_repo
     assert len(w2.model.landmarks) == 5
     assert "6 unsaved landmarks were not restored and could not be kept" in w2.banner.text
     assert "the disk is full" in w2.banner.text
+
+
+@pytest.mark.gui
+def test_an_autosave_that_cannot_be_written_is_a_warning(qtbot, make_window, monkeypatch):
+    # atomicio reports a full disk as OutputError, not OSError: the autosave timer's write reached
+    # the excepthook ("Unexpected error") instead of the warning
+    from corrkit.atomicio import OutputError
+
+    w = make_window(autosave=True)
+    _sample_with_map(qtbot, w)
+
+    def refuse(path, *args, **kwargs):
+        raise OutputError("the disk is full", path=path)
+
+    monkeypatch.setattr("corrkit_app.autosave.write_autosave", refuse)
+    w.write_autosave()
+    level, text = w.dialogs.messages[-1]
+    assert level == "warning" and text.startswith("autosave failed") and "the disk is full" in text
+    assert w.status_label.text().startswith("Autosave failed")
+    w.autosaver.enabled = False
