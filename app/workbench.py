@@ -370,16 +370,20 @@ class Workbench:
 
     @property
     def pending_session(self):
-        """The session file being opened (its meshes loading), or None."""
-        return self._pending_session
+        """The session file being opened when the pair just loaded is its pair (its landmarks and map
+        follow), else None: a pair opened meanwhile cancelled the session's load."""
+        s, m = self._pending_session, self.model
+        if s is None or not m.has_pair or m.source.path is None:
+            return None
+        if Path(m.source.path).resolve() != s.source or Path(m.target.path).resolve() != s.target:
+            return None
+        return s
 
     def _on_loaded(self, _result=None) -> None:
-        s, self._pending_session = self._pending_session, None
+        s, self._pending_session = self.pending_session, None
+        if s is None:
+            return
         m = self.model
-        if s is None or not m.has_pair or m.source.path is None:
-            return
-        if Path(m.source.path).resolve() != s.source or Path(m.target.path).resolve() != s.target:
-            return
         try:
             from corrkit.mapio import p2p_from_file_order
 

@@ -319,3 +319,24 @@ def test_an_autosave_that_cannot_be_written_is_a_warning(qtbot, make_window, mon
     assert level == "warning" and text.startswith("autosave failed") and "the disk is full" in text
     assert w.status_label.text().startswith("Autosave failed")
     w.autosaver.enabled = False
+
+
+@pytest.mark.gui
+def test_a_session_open_replaced_by_another_pair_does_not_hide_that_pairs_autosave(qtbot, make_window, tmp_path):
+    # Opening a pair while a session's meshes load cancels that load, but the session stayed
+    # pending: the other pair's autosave was then treated as overridden by the session, its
+    # unsaved landmarks put aside and not shown.
+    w = make_window(autosave=True)
+    files = _sample_with_map(qtbot, w)
+    session = w.workbench.save_session(tmp_path / "s.json")
+    open_and_wait(qtbot, w, files["target"], files["source"])  # the other pair, swapped
+    w.model.add_landmark(10, 20)
+    w.model.add_landmark(30, 40)
+    w.write_autosave()
+    w.autosaver.enabled = False
+    w.close()
+    w2 = make_window(autosave=True)
+    w2.workbench.open_session(session)
+    open_and_wait(qtbot, w2, files["target"], files["source"])  # before the session's meshes arrive
+    assert w2.workbench.pending_session is None
+    assert len(w2.model.landmarks) == 2 and "not the autosave's" not in w2.banner.text
