@@ -19,9 +19,11 @@ Alongside each map it keeps:
   its source vertex), per map and keyed by the pairs' file indices, for the landmark table (an
   undo shows the residuals of the map it brings back);
 - the map's **confidence** per target vertex (:func:`corrkit.confidence.map_confidence`), for the
-  confidence colours, computed with the map or on request (:meth:`Correction.request_confidence`);
+  confidence colours, computed with the map or on request (:meth:`Correction.request_confidence`),
+  for the last :data:`KEEP_CONFIDENCE` maps (an undo shows the confidence of the map it brings back);
 - **suggestions** (:func:`corrkit.suggest.suggest_landmarks`): target vertices where one more
-  landmark would help most, computed on request (:meth:`Correction.suggest`), most useful first.
+  landmark would help most, computed on request (:meth:`Correction.suggest`), most useful first;
+  never a target vertex a partial map leaves unmatched (it has no source point to click).
 
 Which map belongs to which landmarks is remembered per map object (:meth:`landmarks_of_map`); a
 map set by anything else (a run, a file) counts as made for the landmarks present when it was set.
