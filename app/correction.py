@@ -116,6 +116,7 @@ class Correction:
         self.suggestion_index = -1
         self._suggest_for: Any = None  # weakref to the map the suggestions were made for
         self.confidence_task: int | None = None
+        self._confidence_for: Any = None  # weakref to the map confidence_task computes the confidence of
         self.suggest_task: int | None = None
         self._session = None
         self._session_key: tuple | None = None
@@ -358,7 +359,10 @@ class Correction:
         if p2p is None or self.confidence_of(p2p) is not None:
             return None
         if self.confidence_task is not None and self.tasks.is_running(self.confidence_task):
-            return self.confidence_task
+            if self._confidence_for is not None and self._confidence_for() is p2p:
+                return self.confidence_task
+            # a map no longer shown: its result would be dropped, and this map's never computed
+            self.tasks.cancel(self.confidence_task)
         source, target = m.source, m.target
         pairs = np.stack([m.landmark_clean(0), m.landmark_clean(1)], axis=1) if m.landmarks else None
 
@@ -369,6 +373,7 @@ class Correction:
             return p2p, map_confidence(source, target, p2p, None, pairs)
 
         self.confidence_task = self.tasks.start(run, "confidence")
+        self._confidence_for = weakref.ref(p2p)
         return self.confidence_task
 
     # --- suggestions -------------------------------------------------------------------------------

@@ -340,3 +340,20 @@ def test_a_session_open_replaced_by_another_pair_does_not_hide_that_pairs_autosa
     open_and_wait(qtbot, w2, files["target"], files["source"])  # before the session's meshes arrive
     assert w2.workbench.pending_session is None
     assert len(w2.model.landmarks) == 2 and "not the autosave's" not in w2.banner.text
+
+
+@pytest.mark.gui
+def test_the_confidence_of_a_new_map_is_computed_while_the_previous_maps_runs(qtbot, window, tmp_path):
+    # A request for the shown map's confidence while the previous map's was still computing was
+    # answered with that task: its result belongs to a map no longer shown and was dropped, so the
+    # new map's confidence (its colours, a waiting export) never came.
+    _sample_with_map(qtbot, window)
+    m, c = window.model, window.app.correction
+    first = c.request_confidence()
+    assert first is not None and c.tasks.is_running(first)
+    m.set_map(np.roll(m.p2p, 1))  # another map, before the first one's confidence arrives
+    out = tmp_path / "conf.txt"
+    assert window.correction_ui.export_confidence(out) is None
+    assert c.confidence_task != first
+    qtbot.waitUntil(out.exists, timeout=120000)
+    assert c.confidence_of(m.p2p) is not None
