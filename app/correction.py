@@ -19,9 +19,11 @@ Alongside each map it keeps:
   its source vertex), per map and keyed by the pairs' file indices, for the landmark table (an
   undo shows the residuals of the map it brings back);
 - the map's **confidence** per target vertex (:func:`corrkit.confidence.map_confidence`), for the
-  confidence colours, computed with the map or on request (:meth:`Correction.request_confidence`);
+  confidence colours, computed with the map or on request (:meth:`Correction.request_confidence`),
+  for the last :data:`KEEP_CONFIDENCE` maps (an undo shows the confidence of the map it brings back);
 - **suggestions** (:func:`corrkit.suggest.suggest_landmarks`): target vertices where one more
-  landmark would help most, computed on request (:meth:`Correction.suggest`), most useful first.
+  landmark would help most, computed on request (:meth:`Correction.suggest`), most useful first;
+  never a target vertex a partial map leaves unmatched (it has no source point to click).
 
 Which map belongs to which landmarks is remembered per map object (:meth:`landmarks_of_map`); a
 map set by anything else (a run, a file) counts as made for the landmarks present when it was set.
@@ -108,12 +110,13 @@ class Correction:
         self.wants_confidence: Callable[[], bool] = lambda: False
         self.job: Job | None = None
         self.last_job: Job | None = None
-        self.confidence_values: tuple[Any, np.ndarray] | None = None  # (weakref to the map, (n,) values)
-        self._confidence_kept: list[tuple[Any, np.ndarray]] = []  # the same for the last KEEP_CONFIDENCE maps
+        # (weakref to the map, its (n,) values) of the last KEEP_CONFIDENCE maps, newest last
+        self._confidence_kept: list[tuple[Any, np.ndarray]] = []
         self.suggestions: list[int] = []  # cleaned target vertices, most useful first
         self.suggestion_index = -1
         self._suggest_for: Any = None  # weakref to the map the suggestions were made for
         self.confidence_task: int | None = None
+        self._confidence_for: Any = None  # weakref to the map confidence_task computes the confidence of
         self.suggest_task: int | None = None
         self._session = None
         self._session_key: tuple | None = None
@@ -195,7 +198,6 @@ class Correction:
         self._session, self._session_key = None, None
         self._map_keys.clear()
         self._residuals.clear()
-        self.confidence_values = None
         self._confidence_kept = []
         self._clear_suggestions()
         self.events.residuals.emit()
@@ -338,12 +340,12 @@ class Correction:
             return
         if job is not None and job.key != self.landmark_key():
             return
-        self.confidence_values = (weakref.ref(target), np.asarray(values, dtype=np.float64))
-        # the last few maps' values too: undo and redo bring their maps back (the undo history holds them)
+        values = np.asarray(values, dtype=np.float64)
+        # the last few maps' values, not only the newest: undo and redo bring their maps back
         kept = [kv for kv in self._confidence_kept if kv[0]() is not None and kv[0]() is not target]
-        self._confidence_kept = [*kept[-(KEEP_CONFIDENCE - 1):], self.confidence_values]
+        self._confidence_kept = [*kept[-(KEEP_CONFIDENCE - 1):], (weakref.ref(target), values)]
         if job is not None and job.stages:  # posted after its stage's map: the map shown is that stage's
-            job.confidence[job.stages[-1]] = float(self.confidence_values[1].mean())
+            job.confidence[job.stages[-1]] = float(values.mean())
         self.events.confidence.emit()
 
     def provide_confidence(self, p2p: np.ndarray, values: np.ndarray) -> None:
@@ -357,7 +359,10 @@ class Correction:
         if p2p is None or self.confidence_of(p2p) is not None:
             return None
         if self.confidence_task is not None and self.tasks.is_running(self.confidence_task):
-            return self.confidence_task
+            if self._confidence_for is not None and self._confidence_for() is p2p:
+                return self.confidence_task
+            # a map no longer shown: its result would be dropped, and this map's never computed
+            self.tasks.cancel(self.confidence_task)
         source, target = m.source, m.target
         pairs = np.stack([m.landmark_clean(0), m.landmark_clean(1)], axis=1) if m.landmarks else None
 
@@ -368,6 +373,7 @@ class Correction:
             return p2p, map_confidence(source, target, p2p, None, pairs)
 
         self.confidence_task = self.tasks.start(run, "confidence")
+        self._confidence_for = weakref.ref(p2p)
         return self.confidence_task
 
     # --- suggestions -------------------------------------------------------------------------------

@@ -13,6 +13,8 @@ from pathlib import Path
 import numpy as np
 from PySide6.QtCore import QTimer
 
+from corrkit.errors import CorrkitError
+
 from . import autosave as _autosave
 from .session_state import ViewState, belongs_to, build_state, parse_state, restore_landmarks
 
@@ -66,7 +68,7 @@ class Autosaver:
             return
         try:
             _autosave.write_autosave(self.file(), self.state())
-        except OSError as exc:
+        except (CorrkitError, OSError) as exc:  # atomicio reports a full disk or a bad folder as OutputError
             w.dialogs.note("warning", f"autosave failed: {exc}")
             w.status(f"Autosave failed: {exc}")
 
@@ -129,7 +131,7 @@ class Autosaver:
         try:
             write_landmark_file(kept, np.array(keys, dtype=np.int64).reshape(-1, 2),
                                 [lm.name for lm in restored.current])
-        except OSError as exc:
+        except (CorrkitError, OSError) as exc:  # atomicio raises OutputError, a CorrkitError
             return f"the autosave's {len(keys)} unsaved landmarks were not restored and could not be kept ({exc})"
         return (f"not the autosave's {len(keys)} unsaved landmarks: the session's {len(session.landmarks)} are "
                 f"shown; those are kept in {kept} (File > Load landmarks)")

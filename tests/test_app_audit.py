@@ -224,3 +224,124 @@ def test_undo_brings_back_the_earlier_maps_confidence(qtbot, make_window):
     m.add_landmark(m.gt.source_for_target(300), 300)  # a new edit from the restored map
     _rematched(qtbot, w)
     assert f"(was {conf_first.mean():.2f})" in w.result_label.toolTip()
+
+
+def _sample_with_map(qtbot, window):
+    from corrkit.samples import sample_pair
+
+    files = sample_pair()
+    open_and_wait(qtbot, window, files["source"], files["target"], map=files["gt"])
+    return files
+
+
+@pytest.mark.gui
+def test_a_confidence_export_to_a_bad_path_is_an_error_message(qtbot, window, dialogs, tmp_path):
+    # atomicio reports a path it cannot write as OutputError (not OSError): it reached the
+    # excepthook as an "Unexpected error" instead of the error dialog
+    _sample_with_map(qtbot, window)
+    m, c = window.model, window.app.correction
+    c.provide_confidence(m.p2p, np.full(m.target.n_vertices, 0.5))
+    assert window.correction_ui.export_confidence(tmp_path) is None  # a folder, not a file
+    assert dialogs.kinds() == ["critical"] and "is a folder" in dialogs.calls[0][1]
+
+
+@pytest.mark.gui
+def test_a_waiting_confidence_export_is_dropped_when_another_pair_is_opened(qtbot, window, tmp_path, monkeypatch):
+    files = _sample_with_map(qtbot, window)
+    m, c, ui = window.model, window.app.correction, window.correction_ui
+    monkeypatch.setattr(c, "request_confidence", lambda: 1)  # the first map's confidence never arrives
+    out = tmp_path / "first_pair_confidence.txt"
+    assert ui.export_confidence(out) is None
+    open_and_wait(qtbot, window, files["target"], files["source"])  # another pair
+    m.set_map(np.zeros(m.target.n_vertices, dtype=np.int64))
+    c.provide_confidence(m.p2p, np.full(m.target.n_vertices, 0.5))
+    assert c.confidence_of(m.p2p) is not None
+    assert not out.exists()  # the other pair's confidence is not written under the first pair's name
+
+
+@pytest.mark.gui
+def test_unsaved_landmarks_that_cannot_be_kept_beside_an_opened_session_are_reported(qtbot, make_window, tmp_path,
+                                                                                    monkeypatch):
+    # The pair file is written through atomicio, which reports a failure as OutputError, not
+    # OSError: it escaped the restore, so the banner and the markers of the session never came.
+    from corrkit.atomicio import OutputError
+
+    w = make_window(autosave=True)
+    files = _sample_with_map(qtbot, w)
+    w.files.load_landmarks([files["landmarks"]])
+    qtbot.wait(20)
+    session = w.workbench.save_session(tmp_path / "s.json")
+    w.model.add_landmark(10, 20)
+    w.write_autosave()
+    w.autosaver.enabled = False
+    w.close()
+
+    def refuse(path, *args, **kwargs):
+        raise OutputError("the disk is full", path=path)
+
+    monkeypatch.setattr("corrkit_app.files.write_landmark_file", refuse)
+    w2 = make_window(autosave=True)
+    w2.workbench.open_session(session)
+    qtbot.waitUntil(lambda: not w2.loading and w2.model.p2p is not None, timeout=60000)
+    qtbot.wait(50)
+    assert len(w2.model.landmarks) == 5
+    assert "6 unsaved landmarks were not restored and could not be kept" in w2.banner.text
+    assert "the disk is full" in w2.banner.text
+
+
+@pytest.mark.gui
+def test_an_autosave_that_cannot_be_written_is_a_warning(qtbot, make_window, monkeypatch):
+    # atomicio reports a full disk as OutputError, not OSError: the autosave timer's write reached
+    # the excepthook ("Unexpected error") instead of the warning
+    from corrkit.atomicio import OutputError
+
+    w = make_window(autosave=True)
+    _sample_with_map(qtbot, w)
+
+    def refuse(path, *args, **kwargs):
+        raise OutputError("the disk is full", path=path)
+
+    monkeypatch.setattr("corrkit_app.autosave.write_autosave", refuse)
+    w.write_autosave()
+    level, text = w.dialogs.messages[-1]
+    assert level == "warning" and text.startswith("autosave failed") and "the disk is full" in text
+    assert w.status_label.text().startswith("Autosave failed")
+    w.autosaver.enabled = False
+
+
+@pytest.mark.gui
+def test_a_session_open_replaced_by_another_pair_does_not_hide_that_pairs_autosave(qtbot, make_window, tmp_path):
+    # Opening a pair while a session's meshes load cancels that load, but the session stayed
+    # pending: the other pair's autosave was then treated as overridden by the session, its
+    # unsaved landmarks put aside and not shown.
+    w = make_window(autosave=True)
+    files = _sample_with_map(qtbot, w)
+    session = w.workbench.save_session(tmp_path / "s.json")
+    open_and_wait(qtbot, w, files["target"], files["source"])  # the other pair, swapped
+    w.model.add_landmark(10, 20)
+    w.model.add_landmark(30, 40)
+    w.write_autosave()
+    w.autosaver.enabled = False
+    w.close()
+    w2 = make_window(autosave=True)
+    w2.workbench.open_session(session)
+    open_and_wait(qtbot, w2, files["target"], files["source"])  # before the session's meshes arrive
+    assert w2.workbench.pending_session is None
+    assert len(w2.model.landmarks) == 2 and "not the autosave's" not in w2.banner.text
+
+
+@pytest.mark.gui
+def test_the_confidence_of_a_new_map_is_computed_while_the_previous_maps_runs(qtbot, window, tmp_path):
+    # A request for the shown map's confidence while the previous map's was still computing was
+    # answered with that task: its result belongs to a map no longer shown and was dropped, so the
+    # new map's confidence (its colours, a waiting export) never came.
+    _sample_with_map(qtbot, window)
+    m, c = window.model, window.app.correction
+    first = c.request_confidence()
+    assert first is not None and c.tasks.is_running(first)
+    m.set_map(np.roll(m.p2p, 1))  # another map, before the first one's confidence arrives
+    out = tmp_path / "conf.txt"
+    assert window.correction_ui.export_confidence(out) is None
+    assert c.confidence_task != first
+    qtbot.waitUntil(out.exists, timeout=120000)
+    assert c.confidence_of(m.p2p) is not None
