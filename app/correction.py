@@ -118,6 +118,7 @@ class Correction:
         self.confidence_task: int | None = None
         self._confidence_for: Any = None  # weakref to the map confidence_task computes the confidence of
         self.suggest_task: int | None = None
+        self._suggest_task_for: Any = None  # weakref to the map suggest_task suggests landmarks for
         self._session = None
         self._session_key: tuple | None = None
         self._map_keys: dict[int, tuple[Any, tuple]] = {}  # id(p2p) -> (weakref(p2p), landmark key)
@@ -393,7 +394,10 @@ class Correction:
             self.suggestion_index = (self.suggestion_index + 1) % len(self.suggestions)
             return self.suggestions[self.suggestion_index]
         if self.suggest_task is not None and self.tasks.is_running(self.suggest_task):
-            return None
+            if self._suggest_task_for is not None and self._suggest_task_for() is m.p2p:
+                return None
+            # a map no longer shown: its suggestions would be dropped, and this map's never made
+            self.tasks.cancel(self.suggest_task)
         p2p, source, target = m.p2p, m.source, m.target
         conf = self.confidence_of(p2p)
         pairs = np.stack([m.landmark_clean(0), m.landmark_clean(1)], axis=1) if m.landmarks else None
@@ -414,6 +418,7 @@ class Correction:
             return p2p, values, chosen[matched[chosen]][:SUGGESTIONS]
 
         self.suggest_task = self.tasks.start(run, "suggest")
+        self._suggest_task_for = weakref.ref(p2p)
         return None
 
     # --- tasks ---------------------------------------------------------------------------------------

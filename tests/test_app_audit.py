@@ -345,3 +345,19 @@ def test_the_confidence_of_a_new_map_is_computed_while_the_previous_maps_runs(qt
     assert c.confidence_task != first
     qtbot.waitUntil(out.exists, timeout=120000)
     assert c.confidence_of(m.p2p) is not None
+
+
+@pytest.mark.gui
+def test_suggest_for_a_new_map_while_the_previous_maps_suggestions_run(qtbot, window):
+    # S pressed while the previous map's suggestions were still computing did nothing: that task's
+    # result belongs to a map no longer shown and was dropped, and the new map got none.
+    _sample_with_map(qtbot, window)
+    m, c = window.model, window.app.correction
+    assert c.suggest() is None
+    first = c.suggest_task
+    assert first is not None and c.tasks.is_running(first)
+    m.set_map(np.roll(m.p2p, 1))  # another map, before the first one's suggestions arrive
+    assert c.suggest() is None
+    assert c.suggest_task is not None and c.suggest_task != first
+    qtbot.waitUntil(lambda: bool(c.suggestions), timeout=120000)
+    assert c._suggest_for() is m.p2p
