@@ -86,12 +86,13 @@ def read_autosave(path: Path) -> dict | None:
             read.integer(data.get("version"), "version")
         return _checked(read, data)
     except _Error as exc:
-        raise AutosaveDamaged(exc.problem, path, _keep_aside(path)) from None
+        raise AutosaveDamaged(exc.problem, path, keep_aside(path)) from None
 
 
-def _keep_aside(path: Path) -> Path | None:
-    """Rename a damaged autosave so the next write does not replace it; None if that fails."""
-    kept = path.with_name(f"{path.stem}.broken-{time.strftime('%Y%m%d-%H%M%S')}{path.suffix}")
+def keep_aside(path: Path, why: str = "broken") -> Path | None:
+    """Rename an autosave (``<stem>.<why>-<time><suffix>``) so the next write does not replace it;
+    None if that fails."""
+    kept = path.with_name(f"{path.stem}.{why}-{time.strftime('%Y%m%d-%H%M%S')}{path.suffix}")
     try:
         os.replace(path, kept)
     except OSError:

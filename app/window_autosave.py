@@ -132,7 +132,13 @@ class Autosaver:
             write_landmark_file(kept, np.array(keys, dtype=np.int64).reshape(-1, 2),
                                 [lm.name for lm in restored.current])
         except (CorrkitError, OSError) as exc:  # atomicio raises OutputError, a CorrkitError
-            return f"the autosave's {len(keys)} unsaved landmarks were not restored and could not be kept ({exc})"
+            # a rename needs no free space: the autosave itself keeps them, out of the next write's way
+            moved = _autosave.keep_aside(path, "unsaved")
+            if moved is None:
+                return f"the autosave's {len(keys)} unsaved landmarks were not restored and could not be kept ({exc})"
+            return (f"not the autosave's {len(keys)} unsaved landmarks: the session's {len(session.landmarks)} are "
+                    f"shown; a pair file could not be written ({exc}), so the autosave holding them was renamed "
+                    f"to {moved}")
         return (f"not the autosave's {len(keys)} unsaved landmarks: the session's {len(session.landmarks)} are "
                 f"shown; those are kept in {kept} (File > Load landmarks)")
 

@@ -285,8 +285,13 @@ def test_unsaved_landmarks_that_cannot_be_kept_beside_an_opened_session_are_repo
     qtbot.waitUntil(lambda: not w2.loading and w2.model.p2p is not None, timeout=60000)
     qtbot.wait(50)
     assert len(w2.model.landmarks) == 5
-    assert "6 unsaved landmarks were not restored and could not be kept" in w2.banner.text
     assert "the disk is full" in w2.banner.text
+    # the autosave that holds them was renamed out of the next write's way (a rename needs no space)
+    kept = list(w2.autosaver.file().parent.glob(f"{w2.autosaver.file().stem}.unsaved-*.json"))
+    assert len(kept) == 1 and str(kept[0]) in w2.banner.text
+    from corrkit_app.autosave import read_autosave
+
+    assert len(read_autosave(kept[0])["landmarks"]) == 6
 
 
 @pytest.mark.gui
