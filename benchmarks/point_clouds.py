@@ -133,6 +133,7 @@ def run_pair(variant: str, i: int, j: int, shapes: Shapes, evaluator, refiner: s
         "given_normal_dot": pointcloud.GIVEN_NORMAL_AGREEMENT,
         "estimated_normal_dot": pointcloud.ESTIMATED_NORMAL_AGREEMENT,
         "normal_orientation": pointcloud.NORMAL_ORIENTATION, "noise_limit": _noise_limit(),
+        "tangent_variant": _TANGENT[0],
         "partial": params.get("partial", "auto"),
         "mean": float(err.mean()),
         "median": float(np.median(err)), "n_source": S.n_vertices, "n_target": T.n_vertices,
@@ -143,6 +144,7 @@ def run_pair(variant: str, i: int, j: int, shapes: Shapes, evaluator, refiner: s
 
 
 _NOISE_LIMIT = [float("inf")]
+_TANGENT = ["default"]
 
 
 def _noise_limit() -> float:
@@ -171,6 +173,9 @@ def main(argv=None) -> None:
     ap.add_argument("--noise-limit", default=None,
                     help="the study variant of point_cloud_noise_robust_orientation.py: skip the dipole step "
                          "of the global orientation on clouds whose noise ratio exceeds this (default: never)")
+    ap.add_argument("--tangent-variant", default=None,
+                    help="a variant of point_cloud_noisy_tangent_planes.py for noisy clouds (pca24, tilt90, "
+                         "package...; default: the product)")
     ap.add_argument("--partial", default=None, choices=("auto", "off"),
                     help="'off': the initial map and the refiner treat every pair as complete (vertex "
                          "clouds of closed shapes can be taken for parts by 'auto')")
@@ -197,6 +202,11 @@ def main(argv=None) -> None:
 
         noisy.use_skip_noisy(float(args.noise_limit))
         _NOISE_LIMIT[0] = float(args.noise_limit)
+    if args.tangent_variant is not None:
+        import point_cloud_noisy_tangent_planes as tangent
+
+        tangent.use_variant(args.tangent_variant)
+        _TANGENT[0] = args.tangent_variant
     reg = registry()
     ispec, rspec = reg.get("initialiser", "fmap"), reg.get("refiner", args.refiner)
     k = eigenpairs_needed(ispec, ispec.resolve({}), rspec, rspec.resolve({}))
