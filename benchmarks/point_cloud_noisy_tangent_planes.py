@@ -12,7 +12,9 @@ vertex clouds (at most 0.109) are untouched:
 - ``tiltT``: the Laplacian's tilt filter at T degrees instead of 45 (90: no filter; the
   orientation's surface neighbours keep 45);
 - ``pcaK_tiltT``: both;
-- ``package``: ``robust_laplacian.point_cloud_laplacian`` (all 30 nearest, its own PCA planes).
+- ``package``: ``robust_laplacian.point_cloud_laplacian`` (all 30 nearest, its own PCA planes);
+- ``projectK``: the Laplacian (the default construction) built on the points projected onto their
+  local PCA planes over K neighbours (denoised positions; the shape keeps its points).
 
 The spectrum check: the first ten non-zero eigenvalues of the cloud (unit area) over the mesh's
 (cotan), their mean; and the mean unsigned angle between the estimated normals and the mesh's
@@ -67,6 +69,18 @@ def use_variant(name: str) -> None:
             return _ORIGINAL["laplacian"](P, normals, given_normals)
 
         pointcloud.shape_point_cloud_laplacian = package_if_noisy
+        return
+    if name.startswith("project"):
+        k_plane = int(name[len("project"):])
+
+        def projected(P, normals, given_normals=False):
+            if given_normals or not is_noisy(P):
+                return _ORIGINAL["laplacian"](P, normals, given_normals)
+            c, n, _ = noisy.local_planes(np.asarray(P, dtype=np.float64), k_plane)
+            Q = P - np.einsum("nd,nd->n", P - c, n)[:, None] * n
+            return _ORIGINAL["laplacian"](Q, normals, given_normals)
+
+        pointcloud.shape_point_cloud_laplacian = projected
         return
     m = re.fullmatch(r"(?:pca(\d+))?_?(?:tilt(\d+))?", name)
     if not m or not (m.group(1) or m.group(2)):

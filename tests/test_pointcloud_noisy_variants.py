@@ -30,7 +30,7 @@ def test_the_variants_touch_noisy_clouds_only():
     try:
         tangent.use_variant("default")
         before = laplacian_sum(clean), laplacian_sum(noisy)
-        for variant in ("tilt90", "pca24", "package"):
+        for variant in ("tilt90", "pca24", "package", "project12"):
             tangent.use_variant(variant)
             after = laplacian_sum(clean), laplacian_sum(noisy)
             assert after[0] == before[0], variant
