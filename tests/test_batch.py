@@ -171,6 +171,13 @@ def test_corrupt_mesh_fails_its_pairs_only_and_exits_non_zero(collection, cluste
                                                             "strip_source__strip_target.txt"]
 
 
+def _records(out: Path) -> list[Path]:
+    """The finished pairs' records in ``out``; not an atomic write's temporary file
+    (``.<name>.corrkit-tmp-<pid>-<token>.json``, which pathlib's ``*.json`` also matches: a signal
+    sent when only that file existed interrupted the write, and no pair had finished)."""
+    return [p for p in (out / "records").glob("*.json") if not p.name.startswith(".")]
+
+
 @pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
 def test_interrupted_batch_keeps_finished_maps_and_resumes(collection, cluster, reference, tmp_path, signum):
     out = tmp_path / "out"
@@ -180,7 +187,7 @@ def test_interrupted_batch_keeps_finished_maps_and_resumes(collection, cluster, 
                             stderr=subprocess.PIPE, text=True)
     try:
         deadline = time.monotonic() + 120
-        while proc.poll() is None and time.monotonic() < deadline and not list((out / "records").glob("*.json")):
+        while proc.poll() is None and time.monotonic() < deadline and not _records(out):
             time.sleep(0.05)
         proc.send_signal(signum)
         _, err = proc.communicate(timeout=120)
@@ -196,7 +203,7 @@ def test_interrupted_batch_keeps_finished_maps_and_resumes(collection, cluster, 
         if row["status"] == "done":
             assert (out / row["map"]).read_bytes() == (reference[0] / row["map"]).read_bytes()
     assert not list(out.glob(".*.tmp")) and not list((out / "records").glob(".*.tmp"))
-    on_disk = len(list((out / "records").glob("*.json")))
+    on_disk = len(_records(out))
     rerun = match_collection(collection, out, refine_params=FAST, scheduler=cluster, threads_per_worker=1,
                              evaluate=False, progress=False)
     # a record may land between the signal and the summary, so every pair can be on disk
