@@ -359,11 +359,8 @@ class Correction:
         p2p = m.p2p
         if p2p is None or self.confidence_of(p2p) is not None:
             return None
-        if self.confidence_task is not None and self.tasks.is_running(self.confidence_task):
-            if self._confidence_for is not None and self._confidence_for() is p2p:
-                return self.confidence_task
-            # a map no longer shown: its result would be dropped, and this map's never computed
-            self.tasks.cancel(self.confidence_task)
+        if self._running_for(self.confidence_task, self._confidence_for, p2p):
+            return self.confidence_task
         source, target = m.source, m.target
         pairs = np.stack([m.landmark_clean(0), m.landmark_clean(1)], axis=1) if m.landmarks else None
 
@@ -393,11 +390,8 @@ class Correction:
         if self.suggestions and self._suggest_for is not None and self._suggest_for() is m.p2p:
             self.suggestion_index = (self.suggestion_index + 1) % len(self.suggestions)
             return self.suggestions[self.suggestion_index]
-        if self.suggest_task is not None and self.tasks.is_running(self.suggest_task):
-            if self._suggest_task_for is not None and self._suggest_task_for() is m.p2p:
-                return None
-            # a map no longer shown: its suggestions would be dropped, and this map's never made
-            self.tasks.cancel(self.suggest_task)
+        if self._running_for(self.suggest_task, self._suggest_task_for, m.p2p):
+            return None
         p2p, source, target = m.p2p, m.source, m.target
         conf = self.confidence_of(p2p)
         pairs = np.stack([m.landmark_clean(0), m.landmark_clean(1)], axis=1) if m.landmarks else None
@@ -422,6 +416,17 @@ class Correction:
         return None
 
     # --- tasks ---------------------------------------------------------------------------------------
+    def _running_for(self, task: int | None, made_for: Any, p2p: np.ndarray) -> bool:
+        """Whether ``task`` is running for the map ``p2p`` (``made_for``: a weakref to its map). A task
+        running for a map no longer shown is cancelled: its result would be dropped, and the shown
+        map's would never come."""
+        if task is None or not self.tasks.is_running(task):
+            return False
+        if made_for is not None and made_for() is p2p:
+            return True
+        self.tasks.cancel(task)
+        return False
+
     def _on_task_finished(self, task_id: int, result) -> None:
         if self.job is not None and task_id == self.job.task:
             job, self.job = self.job, None
