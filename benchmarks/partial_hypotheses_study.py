@@ -16,7 +16,6 @@ start, or a state, by the distortion can be compared offline (``--report``).
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import time
 from pathlib import Path
@@ -111,10 +110,7 @@ def _best_state(states: list[dict], w: float, margin: float) -> dict:
 
 def report(path: str) -> None:
     """Print the selection rules' mean errors (kept part, x 1000) over the pairs of the records."""
-    rows = [json.loads(line) for line in Path(path).read_text().splitlines()]
-    pairs: dict = {}
-    for r in rows:
-        pairs.setdefault((r["source"], r["target"]), []).append(r)
+    pairs = partial_shapes.records_by_pair(path)
     res: dict = {}
     for key, hs in sorted(pairs.items()):
         by = {h["hypothesis"]: h for h in hs}

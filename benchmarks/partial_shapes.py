@@ -87,6 +87,16 @@ def kept_error(evaluator, i: int, M, gt: np.ndarray):
 
     return error
 
+def records_by_pair(path) -> dict[tuple[int, int], list[dict]]:
+    """The JSON-lines records of ``path`` grouped by ``(source, target)``, in file order."""
+    pairs: dict[tuple[int, int], list[dict]] = {}
+    for line in Path(path).read_text().splitlines():
+        if line.strip():
+            r = json.loads(line)
+            pairs.setdefault((r["source"], r["target"]), []).append(r)
+    return pairs
+
+
 def run_training_cuts(args, run_pair, describe) -> None:
     """Run ``run_pair(i, j) -> [records]`` over the training pairs ``ic.train_pairs(args.pairs)[args.skip:]``
     whose cut keeps ``args.only_landmarks`` landmarks (0: every cut), appending the records to the

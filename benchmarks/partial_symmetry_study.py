@@ -26,7 +26,6 @@ from the starts that the product's rule and the new rule pick.
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import time
 from pathlib import Path
@@ -115,10 +114,7 @@ def _pick(hs: list[dict], w: float, base: bool = False) -> dict:
 
 def report(path: str) -> None:
     """Print each pair's hypotheses and the rules' mean errors (kept part, x 1000)."""
-    rows = [json.loads(line) for line in Path(path).read_text().splitlines()]
-    pairs: dict = {}
-    for r in rows:
-        pairs.setdefault((r["source"], r["target"]), []).append(r)
+    pairs = partial_shapes.records_by_pair(path)
     res: dict = {}
     for key, hs in sorted(pairs.items()):
         base = _pick(hs, 0.0, base=True)
