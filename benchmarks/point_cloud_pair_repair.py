@@ -84,6 +84,8 @@ def main(argv=None) -> None:
     ap.add_argument("--stretch", default="8")
     ap.add_argument("--rounds", type=int, default=1)
     ap.add_argument("--oracle", action="store_true")
+    ap.add_argument("--oracle-target", action="store_true",
+                    help="also cut the true shortcuts of the target only (the source left as it is)")
     ap.add_argument("--oracle-fractions", default="",
                     help="comma-separated shares: also cut a random share of the true shortcuts (seed 0)")
     ap.add_argument("--out", required=True)
@@ -109,6 +111,7 @@ def main(argv=None) -> None:
     shapes, evaluator = Shapes(k), ic.Evaluator()
     variants = [f"stretch{float(s):g}" for s in args.stretch.split(",") if s] + (["oracle"] if args.oracle else [])
     variants += [f"oracle{float(f):g}" for f in args.oracle_fractions.split(",") if f]
+    variants += ["oracle_target"] if args.oracle_target else []
     for i, j in pairs:
         todo = [v for v in ["product"] + variants if (v, i, j) not in done]
         if not todo:
@@ -126,7 +129,10 @@ def main(argv=None) -> None:
             if (v, i, j) in done:
                 continue
             t = time.perf_counter()
-            if v.startswith("oracle"):
+            if v == "oracle_target":
+                S2, T2 = RepairedCloud(S, np.zeros((0, 2), dtype=np.int64)), RepairedCloud(T, truth[1])
+                rounds = 1
+            elif v.startswith("oracle"):
                 share = float(v[len("oracle"):] or 1.0)
                 rng = np.random.default_rng(0)
                 S2, T2 = (RepairedCloud(X, t[rng.random(len(t)) < share]) for X, t in ((S, truth[0]), (T, truth[1])))
