@@ -89,6 +89,37 @@ def stretched_pairs(points: np.ndarray, images: np.ndarray, partner_spacing: flo
     return np.unique(pairs, axis=0) if len(pairs) else np.zeros((0, 2), dtype=np.int64)
 
 
+def region_pairs(points: np.ndarray, normals: np.ndarray, images: np.ndarray, partner_spacing: float,
+                 stretch: float = STRETCH, radius: float = 3.0, max_tilt: float = 0.3, min_dot: float = 0.5,
+                 k: int = NEIGHBOURS) -> np.ndarray:
+    """Neighbour pairs across a contact region, ``(m, 2)`` with ``i < j``.
+
+    The region: every point within ``radius`` mean spacings of a point of a
+    :func:`stretched_pairs` pair. Inside it, every pair of ``k`` nearest neighbours (both ends in
+    the region) whose direction leaves either tangent plane by more than ``max_tilt`` (a sine), or
+    whose normals' dot product is under ``min_dot``, is cut: a cut of the pairs that look like
+    crossings, wherever the partner says there is a contact nearby.
+    """
+    from scipy.spatial import cKDTree
+
+    from corrkit.pointcloud import knn, mean_spacing, unit_normals
+
+    points = np.asarray(points, dtype=np.float64)
+    seeds = np.unique(stretched_pairs(points, images, partner_spacing, stretch, k))
+    if not len(seeds):
+        return np.zeros((0, 2), dtype=np.int64)
+    inside = cKDTree(points[seeds]).query(points)[0] < radius * mean_spacing(points)
+    dist, idx = knn(points, k)
+    N = unit_normals(normals)
+    E = (points[idx] - points[:, None, :]) / np.maximum(dist, 1e-300)[..., None]
+    tilt = np.maximum(np.abs(np.einsum("nkd,nd->nk", E, N)), np.abs(np.einsum("nkd,nkd->nk", E, N[idx])))
+    crossing = (tilt > max_tilt) | (np.einsum("nd,nkd->nk", N, N[idx]) < min_dot)
+    bad = inside[:, None] & inside[idx] & crossing
+    rows = np.repeat(np.arange(len(points)), idx.shape[1])[bad.ravel()]
+    cols = idx.ravel()[bad.ravel()]
+    return np.unique(np.stack([np.minimum(rows, cols), np.maximum(rows, cols)], axis=1), axis=0)
+
+
 class RepairedCloud(Shape):
     """A point-cloud :class:`~corrkit.shape.Shape` whose Laplacian leaves out the point pairs ``cut``.
 
@@ -141,25 +172,30 @@ def source_images(source: Shape, target: Shape, C: np.ndarray) -> np.ndarray:
 
 
 def repair_pair(source: Shape, target: Shape, p2p: np.ndarray, C: np.ndarray | None = None,
-                stretch: float = STRETCH, source_map: np.ndarray | None = None) -> tuple[Shape, Shape]:
+                stretch: float = STRETCH, source_map: np.ndarray | None = None,
+                region: bool = False) -> tuple[Shape, Shape]:
     """Both shapes of a matched pair with the shortcuts their partner reveals cut (point clouds
     only; a mesh comes back as it is).
 
     ``p2p (n,)`` is the first map (target vertex -> source vertex); the source's images come from
     ``source_map (m,)`` (source vertex -> target vertex) if given, else from ``C``
-    (:func:`source_images`).
+    (:func:`source_images`). ``region``: cut :func:`region_pairs` instead of the stretched pairs.
     """
     from corrkit.pointcloud import mean_spacing
 
     new_target, new_source = target, source
     if target.is_point_cloud:
-        cut = stretched_pairs(target.vertices, source.vertices[p2p], mean_spacing(source.vertices), stretch)
+        images, h = source.vertices[p2p], mean_spacing(source.vertices)
+        cut = (region_pairs(target.vertices, target.normals, images, h, stretch) if region
+               else stretched_pairs(target.vertices, images, h, stretch))
         new_target = RepairedCloud(target, cut)
     if source.is_point_cloud:
         if source_map is None:
             if C is None:
                 raise ValueError("the source's images need source_map or C")
             source_map = source_images(source, target, C)
-        cut = stretched_pairs(source.vertices, target.vertices[source_map], mean_spacing(target.vertices), stretch)
+        images, h = target.vertices[source_map], mean_spacing(target.vertices)
+        cut = (region_pairs(source.vertices, source.normals, images, h, stretch) if region
+               else stretched_pairs(source.vertices, images, h, stretch))
         new_source = RepairedCloud(source, cut)
     return new_source, new_target

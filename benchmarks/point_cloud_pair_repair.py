@@ -84,6 +84,7 @@ def main(argv=None) -> None:
     ap.add_argument("--stretch", default="8")
     ap.add_argument("--rounds", type=int, default=1)
     ap.add_argument("--oracle", action="store_true")
+    ap.add_argument("--region", default="", help="comma-separated stretch thresholds of region_pairs variants")
     ap.add_argument("--oracle-target", action="store_true",
                     help="also cut the true shortcuts of the target only (the source left as it is)")
     ap.add_argument("--oracle-fractions", default="",
@@ -112,6 +113,7 @@ def main(argv=None) -> None:
     variants = [f"stretch{float(s):g}" for s in args.stretch.split(",") if s] + (["oracle"] if args.oracle else [])
     variants += [f"oracle{float(f):g}" for f in args.oracle_fractions.split(",") if f]
     variants += ["oracle_target"] if args.oracle_target else []
+    variants += [f"region{float(c):g}" for c in args.region.split(",") if c]
     for i, j in pairs:
         todo = [v for v in ["product"] + variants if (v, i, j) not in done]
         if not todo:
@@ -136,6 +138,9 @@ def main(argv=None) -> None:
                 share = float(v[len("oracle"):] or 1.0)
                 rng = np.random.default_rng(0)
                 S2, T2 = (RepairedCloud(X, t[rng.random(len(t)) < share]) for X, t in ((S, truth[0]), (T, truth[1])))
+                rounds = 1
+            elif v.startswith("region"):
+                S2, T2 = repair_pair(S, T, first.p2p, first.final.C, float(v[len("region"):]), region=True)
                 rounds = 1
             else:
                 S2, T2 = repair_pair(S, T, first.p2p, first.final.C, float(v[len("stretch"):]))
