@@ -85,6 +85,8 @@ def main(argv=None) -> None:
     ap.add_argument("--rounds", type=int, default=1)
     ap.add_argument("--oracle", action="store_true")
     ap.add_argument("--region", default="", help="comma-separated stretch thresholds of region_pairs variants")
+    ap.add_argument("--region-one", default="",
+                    help="as --region, but only the shape with more cut pairs is repaired")
     ap.add_argument("--oracle-target", action="store_true",
                     help="also cut the true shortcuts of the target only (the source left as it is)")
     ap.add_argument("--oracle-fractions", default="",
@@ -114,6 +116,7 @@ def main(argv=None) -> None:
     variants += [f"oracle{float(f):g}" for f in args.oracle_fractions.split(",") if f]
     variants += ["oracle_target"] if args.oracle_target else []
     variants += [f"region{float(c):g}" for c in args.region.split(",") if c]
+    variants += [f"region_one{float(c):g}" for c in args.region_one.split(",") if c]
     for i, j in pairs:
         todo = [v for v in ["product"] + variants if (v, i, j) not in done]
         if not todo:
@@ -138,6 +141,11 @@ def main(argv=None) -> None:
                 share = float(v[len("oracle"):] or 1.0)
                 rng = np.random.default_rng(0)
                 S2, T2 = (RepairedCloud(X, t[rng.random(len(t)) < share]) for X, t in ((S, truth[0]), (T, truth[1])))
+                rounds = 1
+            elif v.startswith("region_one"):
+                S2, T2 = repair_pair(S, T, first.p2p, first.final.C, float(v[len("region_one"):]), region=True)
+                none = np.zeros((0, 2), dtype=np.int64)
+                S2, T2 = (S2, RepairedCloud(T, none)) if len(S2.cut) > len(T2.cut) else (RepairedCloud(S, none), T2)
                 rounds = 1
             elif v.startswith("region"):
                 S2, T2 = repair_pair(S, T, first.p2p, first.final.C, float(v[len("region"):]), region=True)

@@ -16,7 +16,8 @@ from pathlib import Path
 RESULTS = Path(__file__).resolve().parent / "results"
 FILES = ("point_cloud_pair_repair_train.jsonl", "point_cloud_pair_repair_oracle_share_train.jsonl",
          "point_cloud_pair_geodesics_train.jsonl", "point_cloud_pair_repair_rounds2_train.jsonl",
-         "point_cloud_pair_repair_oracle_target_train.jsonl", "point_cloud_pair_repair_region_train.jsonl")
+         "point_cloud_pair_repair_oracle_target_train.jsonl", "point_cloud_pair_repair_region_train.jsonl",
+         "point_cloud_pair_repair_region_one_train.jsonl")
 #: The training pairs that fail on vertex clouds at 3-7 x the mesh error (docs/studies/point_clouds.md).
 CONTACT_PAIRS = {(50, 67), (50, 57), (14, 66), (54, 76), (6, 23), (30, 36)}
 
