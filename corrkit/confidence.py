@@ -28,6 +28,12 @@ grows where the map is wrong:
   keeps the orientation, 1 where it mirrors it (an arm mapped onto the other arm, a body turned
   inside out). It enters the model as ``max(0, smoothed fold - FOLD_THRESHOLD)``: a region most of
   whose image is flipped, not the flips a vertex-to-vertex map makes anywhere at its resolution;
+- ``hires``: the map's roughness, the share of the pulled-back first :data:`HIRES_SOURCE_K` source
+  eigenfunctions (``Pi Phi_M``) that the first :data:`HIRES_TARGET_K` target eigenfunctions do not
+  span, at j: ``|(I - Phi_N Phi_N^+) Pi Phi_M|`` row j over ``|Phi_M(p2p[j])|``. A smooth map pulls
+  smooth functions back to smooth ones (0 for an exact isometry); where the matches jitter or
+  tear at a scale finer than the low-frequency basis, the pulled-back functions gain high
+  frequencies there. No C needed;
 - ``stretch``: local metric distortion, ``log max(1, max_e |p2p(e)|_M / |e|_N)`` over the target
   edges e at j (a tear in the map; 0 for an isometry);
 - ``cycle``: forward/backward disagreement, ``|x_j - x_q(p2p[j])|_N`` with ``q`` the backward map
@@ -42,8 +48,9 @@ all of it) and combines them by a logistic model, ``P(error <= 0.05 sqrt(area))`
 coefficients were fitted on FAUST_r training pairs (shapes 0-79) in the automatic setting
 (``benchmarks/confidence_study.py``, ``benchmarks/confidence_signals_study.py``,
 ``benchmarks/confidence_trust_study.py``, ``benchmarks/confidence_ensemble_study.py``;
-``benchmarks/confidence_fold_study.py``; docs/studies/correction.md). The model uses ``distortion``,
-``residual``, ``commute`` and ``fold``; the other signals lost on training and stay for studies.
+``benchmarks/confidence_fold_study.py``, ``benchmarks/confidence_flex_fit.py``; docs/studies/correction.md,
+docs/studies/conf10.md). The model uses ``distortion``, ``residual``, ``commute``, ``fold`` and
+``hires``; the other signals lost on training and stay for studies.
 """
 
 from __future__ import annotations
@@ -59,7 +66,7 @@ if TYPE_CHECKING:
     from .shape import Shape
 
 #: Signals of :func:`confidence_features`, in the order of :data:`MODEL`'s coefficients.
-FEATURES = ("distortion", "residual", "commute", "fold", "stretch", "cycle", "entropy", "spread", "descriptor",
+FEATURES = ("distortion", "residual", "commute", "fold", "hires", "stretch", "cycle", "entropy", "spread", "descriptor",
             "instability")
 #: Anchors of the distortion signal (farthest-point samples of the target). 128 against 64 raised the
 #: training Spearman of the model from 0.487 to 0.498 (256: 0.499) at twice the geodesic solves.
@@ -81,6 +88,11 @@ COMMUTE_OFFSET = 0.1
 #: The fold signal counts in the model only beyond this share of flipped image area, after smoothing
 #: (on the training pairs, leave-one-subject-out, 0.4-0.6 scored within 0.005 of each other).
 FOLD_THRESHOLD = 0.5
+#: Sizes of the hires signal: the first HIRES_SOURCE_K source eigenfunctions, pulled back, projected on
+#: the first HIRES_TARGET_K target ones (50 / 100 scored 0.523 left out by subject, 30 / 100 0.521,
+#: 50 / 200 0.522, in the model of ``benchmarks/confidence_flex_fit.py``).
+HIRES_SOURCE_K = 50
+HIRES_TARGET_K = 100
 _EPS = 1e-3  # features enter the model as log(EPS + f)
 
 
@@ -99,19 +111,24 @@ class ConfidenceModel:
         return 1.0 / (1.0 + np.exp(-np.clip(z, -50, 50)))
 
 
-#: The fitted model (see the module docstring): the ``+ fold beyond 0.5 (smoothed 0.003)`` line of
-#: ``benchmarks/confidence_fold_study.py fit`` (the fit of ``benchmarks/confidence_study.py``). On
-#: the 24 training pairs (automatic setting, IFM maps), smoothing time 3e-3: Spearman 0.532 pooled
-#: over vertices (0.453 per pair), AUROC 0.883; left out by subject 0.502 / 0.446 / 0.838. The model
-#: before it (distortion, residual, commute) scored 0.512 / 0.430 / 0.836 (left out by subject
-#: 0.488 / 0.425 / 0.785). The one before that (distortion at 128 anchors and the
-#: residual) scored 0.498 / 0.416 / 0.830, the one before that (distortion at 64 anchors and
-#: stretch) 0.448 / 0.366 / 0.810. Stretch, WKS flatness, edge length, ring distortion and density
-#: together added 0.01 to the two-signal model; the cycle, coupling and descriptor signals lowered
-#: it; disagreement with a second map (IFM*, ZoomOut), the spectral resolution at the match and the
-#: cost margin of the pointwise step added at most 0.003 (``benchmarks/confidence_signals_study.py``,
-#: ``benchmarks/confidence_ensemble_study.py``, docs/studies/correction.md).
-MODEL = ConfidenceModel(-3.987, {"distortion": -0.932, "residual": -0.735, "commute": -0.866, "fold": -0.520})
+#: The fitted model (see the module docstring): the ``rank_w+hires`` variant of
+#: ``benchmarks/confidence_flex_fit.py`` (round 10): the model's four signals and ``hires``, weights
+#: fitted by a pairwise logistic rank loss (90 % of the vertex pairs inside one map) instead of least
+#: squares of the log error, then calibrated to ``P(err <= 0.05)``. On the 24 training pairs
+#: (automatic setting, IFM maps), smoothing time 3e-3: Spearman 0.550 pooled over vertices (0.459
+#: per pair), AUROC 0.876; left out by subject 0.523 / 0.448 / 0.820 (higher pooled on 6 of the 8
+#: held-out subjects). The model before it (distortion, residual, commute, fold beyond 0.5, least
+#: squares) scored 0.532 / 0.453 / 0.883, left out by subject 0.502 / 0.446 / 0.838; the one before
+#: that (no fold) 0.512 / 0.430 / 0.836 (left out 0.488 / 0.425 / 0.785), the one before that
+#: (distortion at 128 anchors and the residual) 0.498 / 0.416 / 0.830, the first (distortion at 64
+#: anchors and stretch) 0.448 / 0.366 / 0.810. Stretch, WKS flatness, edge length, ring distortion and
+#: density together added 0.01 to the two-signal model; the cycle, coupling and descriptor signals
+#: lowered it; disagreement with a second map (IFM*, ZoomOut), the spectral resolution at the match
+#: and the cost margin of the pointwise step added at most 0.003; splines, interactions, several
+#: smoothing times and within-pair ranks no more than 0.01 (``benchmarks/confidence_*_study.py``,
+#: docs/studies/correction.md, docs/studies/conf10.md).
+MODEL = ConfidenceModel(-5.351, {"distortion": -0.758, "residual": -0.942, "commute": -0.812, "fold": -0.404,
+                                 "hires": -0.996})
 
 
 def _edges(faces: np.ndarray) -> np.ndarray:
@@ -297,6 +314,24 @@ def residual_signal(source: Shape, target: Shape, p2p: np.ndarray, C: np.ndarray
     return np.linalg.norm(phi_N[:, :kN] @ C - matched, axis=1) / np.maximum(np.linalg.norm(matched, axis=1), 1e-12)
 
 
+def hires_signal(source: Shape, target: Shape, p2p: np.ndarray, k_source: int = HIRES_SOURCE_K,
+                 k_target: int = HIRES_TARGET_K) -> np.ndarray:
+    """``|(I - Phi_N Phi_N^+) Pi Phi_M|_j / |Phi_M(p2p[j])|`` ``(n,)``: the part beyond the basis.
+
+    ``Pi Phi_M`` holds the first ``k_source`` source eigenfunctions pulled back to the target by
+    ``p2p``; ``Phi_N^+ = Phi_N^T A_N`` projects on the first ``k_target`` target eigenfunctions
+    (mass-orthonormal). Unit-area eigenbases, so scale-invariant; ``|Phi_M(i)| >= 1`` (the
+    constant eigenfunction), so the ratio is defined. 0 for an exact isometry with the same spectrum
+    (each pulled-back eigenfunction is a target one), large where the map is rough at a finer scale.
+    """
+    km = min(int(k_source), source.n_vertices)
+    kn = min(int(k_target), target.n_vertices)
+    pulled = source.eigenbasis(km)[1][p2p, :km]
+    B = target.eigenbasis(kn)[1][:, :kn]
+    rest = pulled - B @ (B.T @ (target.mass[:, None] * pulled))
+    return np.linalg.norm(rest, axis=1) / np.maximum(np.linalg.norm(pulled, axis=1), 1e-12)
+
+
 def backward_map(C: np.ndarray, phi_M: np.ndarray, phi_N: np.ndarray) -> np.ndarray:
     """The source -> target map ``q (m,)`` of ``C``: each row of ``Phi_M C^T`` to its nearest row of ``Phi_N``."""
     from .maps import nearest_neighbors
@@ -413,6 +448,8 @@ def confidence_features(source: Shape, target: Shape, p2p: np.ndarray, C: np.nda
         out["residual"] = residual_signal(source, target, p2p, C)
     if "fold" in which:
         out["fold"] = fold_signal(source, target, p2p)
+    if "hires" in which:
+        out["hires"] = hires_signal(source, target, p2p)
     if "stretch" in which:
         out["stretch"] = stretch_signal(source, target, p2p)
     if "cycle" in which:

@@ -13,6 +13,7 @@ from corrkit.confidence import (
     confidence_features,
     distortion_signal,
     fold_signal,
+    hires_signal,
     map_confidence,
     model_inputs,
     residual_signal,
@@ -68,6 +69,7 @@ def test_an_exact_isometry_is_reliable_everywhere(pair):
     assert np.abs(feats["cycle"]).max() < 1e-9  # the backward map of the exact C inverts it
     assert np.abs(feats["commute"]).max() < 1e-5  # the same spectrum: commute-time distances are kept
     assert feats["fold"].max() == 0.0  # every face keeps its orientation
+    assert feats["hires"].max() < 1e-6  # pulled-back eigenfunctions are target ones: nothing beyond the basis
     conf = map_confidence(M, N, perm, C)
     assert conf.min() > 0.9
 
@@ -132,8 +134,9 @@ def test_the_fold_signal_finds_a_mirrored_map_whatever_the_windings(pair):
     assert fold_signal(M, cloud, mirrored).max() == 0.0
     assert fold_signal(Shape(M.vertices, np.zeros((0, 3), dtype=np.int64)), N, mirrored).max() == 0.0
     # a map that is an exact isometry but mirrored still scores below the exact map (the other
-    # signals see nothing, and the model adds up log-signals, so it cannot go low)
-    assert map_confidence(M, N, mirrored).mean() < map_confidence(M, N, perm).mean() - 0.03
+    # signals see nothing, and the model adds up log-signals, so it cannot go low: 0.99 against 1.00
+    # with the hires signal in the model, which a mirrored isometry keeps at 0 too; 0.94 before it)
+    assert map_confidence(M, N, mirrored).mean() < map_confidence(M, N, perm).mean() - 0.005
     M2, N2, _ = _pair(scale_M=0.2, scale_N=3.0)
     np.testing.assert_allclose(fold_signal(M2, N2, mirrored), fold_signal(M, N, mirrored), atol=1e-12)
 
@@ -187,6 +190,30 @@ def test_the_residual_signal_finds_matches_their_functional_map_does_not_explain
     # scale-invariant: the unit-area eigenbases do not change when either mesh is scaled
     M2, N2, _ = _pair(scale_M=0.2, scale_N=3.0)
     np.testing.assert_allclose(residual_signal(M2, N2, p2p, C_fit), res_fit, atol=1e-6)
+
+
+def test_the_hires_signal_finds_a_planted_local_scramble(pair):
+    M, N, perm = pair
+    inv = np.argsort(perm)
+    centre = 7 * N_MINOR + 9
+    disc = np.flatnonzero(landmark_distances(M, [centre])[0] / np.sqrt(M.area) < 0.12)
+    wrong = inv[disc]
+    p2p = perm.copy()
+    p2p[wrong] = perm[np.random.default_rng(1).permutation(wrong)]  # the disc's matches shuffled among themselves
+    assert (p2p[wrong] != perm[wrong]).mean() > 0.8
+    sig = hires_signal(M, N, p2p)
+    far = landmark_distances(N, [inv[centre]])[0] / np.sqrt(N.area) > 0.4
+    # the pulled-back functions jump inside the disc: high frequencies there, almost none far away
+    assert np.median(sig[wrong]) > 20 * np.median(sig[far])
+    assert np.median(sig[far]) < 0.05  # the projection rings a little beyond the disc
+    conf = map_confidence(M, N, p2p)
+    # the scrambled disc is ranked lowest: its vertices make up the least confident part of the shape
+    lowest = np.argsort(conf)[: len(wrong)]
+    assert np.isin(lowest, wrong).mean() > 0.7
+    assert conf[wrong].mean() < conf[far].mean() - 0.3
+    # scale-invariant, with different scales on the two shapes
+    M2, N2, _ = _pair(scale_M=0.2, scale_N=3.0)
+    np.testing.assert_allclose(hires_signal(M2, N2, p2p), sig, atol=1e-6)
 
 
 def test_confidence_is_in_the_unit_interval_for_any_map(pair):
