@@ -52,6 +52,8 @@ def load() -> list[dict]:
         sm = smooth_signals(T, {k: new[k] for k in NEW})
         for k, v in sm.items():
             cols[k] = np.log(_EPS + v)[verts]
+        for t in (1e-3, 1e-2):
+            cols[f"hires50_100@{t:g}"] = np.log(_EPS + smooth_signals(T, {"h": new["hires50_100"]}, t)["h"])[verts]
         for t in (1e-2, 3e-2):
             sm = smooth_signals(T, {k: raw[k] for k in ("area", "aniso")}, t)
             for k, v in sm.items():
@@ -232,6 +234,14 @@ def variants() -> dict[str, Variant]:
         if n != h:
             out[f"rank_w+hires+{n}"] = Variant(f"the four + hires50_100 + {n}, rank loss (90 % within)",
                                                mono=b + [h, n], loss="rank", within=0.9)
+    out["rank_w+spline_inter+hires"] = Variant("splines + interactions + hires50_100, rank loss (90 % within)",
+                                               mono=b[3:] + [h], splines=b[:3], inter=pairs_, loss="rank", within=0.9)
+    out["rank_w+hires_all"] = Variant("the four + hires 30/100, 50/100, 50/200, rank loss (90 % within)",
+                                      mono=b + ["hires30_100", h, "hires50_200"], loss="rank", within=0.9)
+    out["rank_w+hires_scales"] = Variant("the four + hires50_100 at 1e-3, 3e-3, 1e-2, rank loss (90 % within)",
+                                         mono=b + [f"{h}@0.001", h, f"{h}@0.01"], loss="rank", within=0.9)
+    out["rank_w+hires_spline"] = Variant("the four + a monotone spline of hires50_100, rank loss (90 % within)",
+                                         mono=b, splines=[h], loss="rank", within=0.9)
     for w in (0.5, 0.7, 1.0):
         out[f"rank{w:g}+hires"] = Variant(f"the four + hires50_100, rank loss ({w:.0%} within)", mono=b + [h],
                                           loss="rank", within=w)

@@ -25,6 +25,7 @@ that the gap is the ranking *inside* each pair. This study tries, on the 24 trai
 
     python benchmarks/confidence_flex_study.py features      # caches the new raw signals per pair
     python benchmarks/confidence_flex_fit.py --json benchmarks/results/confidence_flex_train.json
+    python benchmarks/confidence_flex_study.py cost          # seconds of a call, the product against the model before
 """
 
 from __future__ import annotations
@@ -135,7 +136,62 @@ def compute() -> None:
         print(f"{name}: {time.perf_counter() - t:.1f} s", flush=True)
 
 
+#: The model before round 10 (distortion, residual, commute, fold beyond 0.5; least squares).
+BEFORE = (-3.987, {"distortion": -0.932, "residual": -0.735, "commute": -0.866, "fold": -0.520})
+
+
+def cost(rounds: int = 3) -> None:
+    """Seconds of a confidence call at 5k (080 -> 081), the product against :data:`BEFORE`, and of the hires signal.
+
+    Fresh shapes per round (the first call solves the geodesic rows), then a second call on the
+    same shapes (the app's case after an edit); the two models alternate. The hires signal alone
+    at 5k and at 50k (081 remeshed, the map carried over by nearest vertex), its eigenbases
+    computed before the clock starts (the pipeline has them).
+    """
+    import warnings
+
+    from correction_maps import load as load_maps
+    from scale import remeshed
+    from scipy.spatial import cKDTree
+
+    import corrkit.confidence as cf
+    from corrkit.datasets import load_dataset, resolve_dataset
+    from corrkit.errors import ShapeWarning
+    from corrkit.shape import Shape
+    from corrkit.threads import set_thread_budget
+
+    set_thread_budget(1)
+    maps = load_maps("ifm", "faust45", "080-081", "auto")
+    data = load_dataset("faust_r", cache_shapes=False)
+    times: dict[str, list] = {"product first": [], "product again": [], "before first": [], "before again": []}
+    for i in range(rounds):
+        for label, model in (("product", cf.MODEL), ("before", cf.ConfidenceModel(*BEFORE)))[:: 1 - 2 * (i % 2)]:
+            source, target = data.load("tr_reg_080"), data.load("tr_reg_081")
+            for key in ("first", "again"):
+                t = time.perf_counter()
+                cf.map_confidence(source, target, maps["p2p"], maps["C"], model=model)
+                times[f"{label} {key}"].append(time.perf_counter() - t)
+    print(" | ".join(f"{k} {np.median(v):.3f} s" for k, v in times.items()), "(medians, 5k)", flush=True)
+    source, small = data.load("tr_reg_080"), data.load("tr_reg_081")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ShapeWarning)
+        big = Shape.load(remeshed(resolve_dataset("faust_r") / "tr_reg_081.off", 50000))
+    for label, target, p2p in (("5k", small, maps["p2p"]),
+                               ("50k", big, maps["p2p"][cKDTree(small.vertices).query(big.vertices)[1]])):
+        source.eigenbasis(cf.HIRES_SOURCE_K)
+        target.eigenbasis(cf.HIRES_TARGET_K)
+        best = []
+        for _ in range(3):
+            t = time.perf_counter()
+            cf.hires_signal(source, target, p2p)
+            best.append(time.perf_counter() - t)
+        print(f"hires signal at {label} ({target.n_vertices} vertices): {min(best):.3f} s (best of 3)", flush=True)
+
+
 if __name__ == "__main__":
-    if sys.argv[1:] != ["features"]:
+    if sys.argv[1:] == ["features"]:
+        compute()
+    elif sys.argv[1:] == ["cost"]:
+        cost()
+    else:
         raise SystemExit(__doc__)
-    compute()
