@@ -29,7 +29,7 @@ from confidence_study import scores  # noqa: E402
 BASE = ("distortion", "residual", "commute", "fold")
 TIMES = (1e-3, 3e-3, 1e-2)
 NEW = ("lapcomm", "res30", "res50", "hires30_100", "hires30_200", "hires50_100", "hires50_200", "ecc", "stretch",
-       "dev_mean", "dev_rms", "dev_med", "dev_band", "cdev_mean")
+       "dev_mean", "dev_rms", "dev_med", "dev_band", "cdev_mean", "lapmap", "xhires")
 KNOTS = (0.1, 0.3, 0.5, 0.7, 0.9)  # quantiles of the training fold: knots of the monotone ramp splines
 
 
@@ -242,6 +242,11 @@ def variants() -> dict[str, Variant]:
                                          mono=b + [f"{h}@0.001", h, f"{h}@0.01"], loss="rank", within=0.9)
     out["rank_w+hires_spline"] = Variant("the four + a monotone spline of hires50_100, rank loss (90 % within)",
                                          mono=b, splines=[h], loss="rank", within=0.9)
+    out["rank_w+lapmap+xhires"] = Variant("the four + lapmap + xhires, rank loss (90 % within)",
+                                          mono=b + ["lapmap", "xhires"], loss="rank", within=0.9)
+    out["rank_w+hires+lapmap+xhires"] = Variant("the four + hires + lapmap + xhires, rank loss (90 % within)",
+                                                mono=b + [h, "lapmap", "xhires"], loss="rank", within=0.9)
+    out["lsq+lapmap+xhires"] = Variant("the four + lapmap + xhires, least squares", mono=b + ["lapmap", "xhires"])
     for w in (0.5, 0.7, 1.0):
         out[f"rank{w:g}+hires"] = Variant(f"the four + hires50_100, rank loss ({w:.0%} within)", mono=b + [h],
                                           loss="rank", within=w)

@@ -119,6 +119,31 @@ def deviation_signals(source, target, p2p: np.ndarray) -> dict[str, np.ndarray]:
     return out
 
 
+def laplacian_signals(source, target, p2p: np.ndarray) -> dict[str, np.ndarray]:
+    """``lapmap``: ``|Delta_N (X_M o p2p) - (Delta_M X_M) o p2p|`` at j; ``xhires``: the pulled-back coordinates' high pass.
+
+    For an isometry the Laplacian commutes with the map, so the Laplacian of the pulled-back
+    source coordinates equals the source's mean-curvature vector at the image: ``lapmap`` is 0
+    there, and grows where the map jitters or is locally not isometric. Coordinates in sqrt(area)
+    units, unit-area masses (scale-invariant). ``xhires``: ``|(I - Phi_N Phi_N^+) X_M o p2p|`` at j
+    (100 target eigenfunctions), minus the same high pass of the target's own coordinates (its
+    details, which an exact map carries over), floored at 0.
+    """
+    XM = source.vertices / np.sqrt(source.area)
+    XN = target.vertices / np.sqrt(target.area)
+    WN, WM = target.laplacian[0], source.laplacian[0]
+    pulled = XM[p2p]
+    lapN = (WN @ pulled) / target.mass[:, None]
+    lapM = (WM @ XM) / source.mass[:, None]
+    B = target.eigenbasis(100)[1]
+
+    def high(X):
+        return np.linalg.norm(X - B @ (B.T @ (target.mass[:, None] * X)), axis=1)
+
+    return {"lapmap": np.linalg.norm(lapN - lapM[p2p], axis=1),
+            "xhires": np.maximum(high(pulled) - high(XN), 0.0)}
+
+
 def compute() -> None:
     """Cache the new signals of every cached training pair."""
     from corrkit.threads import set_thread_budget
@@ -127,11 +152,13 @@ def compute() -> None:
     for _spec, name, _raw, pair, maps in cached_training_pairs():
         out = flex_file(name)
         old = dict(np.load(out)) if out.exists() else {}
-        if "dev_mean" in old:
+        if "lapmap" in old:
             continue
         t = time.perf_counter()
         sig = old or new_signals(pair.source, pair.target, maps["p2p"], maps["C"])
-        sig.update(deviation_signals(pair.source, pair.target, maps["p2p"]))
+        if "dev_mean" not in sig:
+            sig.update(deviation_signals(pair.source, pair.target, maps["p2p"]))
+        sig.update(laplacian_signals(pair.source, pair.target, maps["p2p"]))
         np.savez(out, **sig)
         print(f"{name}: {time.perf_counter() - t:.1f} s", flush=True)
 
