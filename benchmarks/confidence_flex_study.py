@@ -120,7 +120,7 @@ def deviation_signals(source, target, p2p: np.ndarray) -> dict[str, np.ndarray]:
 
 
 def laplacian_signals(source, target, p2p: np.ndarray) -> dict[str, np.ndarray]:
-    """``lapmap``: ``|Delta_N (X_M o p2p) - (Delta_M X_M) o p2p|`` at j; ``xhires``: the pulled-back coordinates' high pass.
+    """``lapmap``: ``|Delta_N (X_M o p2p) - (Delta_M X_M) o p2p|`` at j; ``xhires``: the coordinates' high pass.
 
     For an isometry the Laplacian commutes with the map, so the Laplacian of the pulled-back
     source coordinates equals the source's mean-curvature vector at the image: ``lapmap`` is 0
