@@ -25,5 +25,18 @@ if command -v apt-get >/dev/null 2>&1; then
     DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq --no-install-recommends "${missing[@]}"
   fi
 fi
+# A system Python under PEP 668 refuses pip; say what to do instead of failing halfway.
+if python3 - <<'PY'
+import os, sys, sysconfig
+managed = os.path.exists(os.path.join(sysconfig.get_path("stdlib"), "EXTERNALLY-MANAGED"))
+in_venv = sys.prefix != sys.base_prefix
+sys.exit(0 if managed and not in_venv and not os.environ.get("PIP_BREAK_SYSTEM_PACKAGES") else 1)
+PY
+then
+  echo "setup.sh: $(command -v python3) is a system Python that refuses pip installs (PEP 668)." >&2
+  echo "Create and activate a virtual environment, then run ./setup.sh again:" >&2
+  echo "  sudo apt-get install python3-venv && python3 -m venv ~/.venvs/corrkit && . ~/.venvs/corrkit/bin/activate" >&2
+  exit 1
+fi
 python3 -m pip install --quiet --upgrade pip setuptools wheel
 python3 -m pip install --quiet -e ".[dev]"

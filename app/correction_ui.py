@@ -17,6 +17,8 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
+import numpy as np
+
 from .interaction import TARGET
 
 #: The status bar's left message once a re-match is done (its result is on the right).
@@ -35,6 +37,7 @@ class CorrectionUI:
         self._waiting_for_suggestion = False
         self._told = None  # the job whose confidence the status line reported
         self._pending_export: Path | None = None  # where the confidence goes once it is computed
+        self._pending_map = None  # the map shown when that export was asked for
         if workbench is not None:  # a re-match uses the pipeline panel's methods and parameters
             self.correction.settings_provider = workbench.panel.settings
         ev = self.correction.events
@@ -45,6 +48,7 @@ class CorrectionUI:
         ev.confidence.connect(self._on_confidence)
         window.landmark_panel.suggestRequested.connect(self.suggest_landmark)
         app.session.events.map.connect(self._update_actions)
+        app.session.events.map.connect(self._on_map)
         app.session.events.pair.connect(self._on_pair)
 
     def attach_actions(self, actions) -> None:
@@ -151,11 +155,11 @@ class CorrectionUI:
         m = self.app.session
         conf = self.correction.confidence_of(m.p2p)
         if conf is None:
-            self._pending_export = Path(path)
+            self._pending_export, self._pending_map = Path(path), m.p2p
             if self.correction.request_confidence() is not None:
                 self.window.status(f"Computing the map's confidence; it is written to {path} when ready…")
             return None
-        self._pending_export = None
+        self._pending_export = self._pending_map = None
         try:
             out = write_confidence(path, conf[m.target.file_to_clean], m.target.name)
         except CorrkitError as exc:  # atomicio reports a bad path or a full disk as OutputError
@@ -170,7 +174,20 @@ class CorrectionUI:
         # confidence must not land in that file
         if self._pending_export is not None:
             self.window.status(f"The confidence was not written to {self._pending_export}: another pair was opened.")
-        self._pending_export = None
+        self._pending_export = self._pending_map = None
+
+    def _on_map(self) -> None:
+        # a waiting export is of the map shown when it was asked for; a newer map's values must not
+        # land in that file under the old map's name
+        shown = self.app.session.p2p
+        pending = self._pending_map
+        if self._pending_export is None or shown is pending:
+            return
+        if shown is not None and pending is not None and np.array_equal(shown, pending):
+            return
+        self.window.status(f"The confidence was not written to {self._pending_export}: the map changed before "
+                           "its confidence was ready. Export it again for the map shown now.")
+        self._pending_export = self._pending_map = None
 
     def _on_confidence(self) -> None:
         if self._pending_export is not None and self.correction.confidence_of(self.app.session.p2p) is not None:

@@ -238,16 +238,15 @@ class PartialWaveletLoop(WaveletLoop):
 KEEP_START_GAP = 0.03
 
 
-def keep_better_start(states: Iterator[RefineState], part, full, start: np.ndarray,
-                      gap: float = KEEP_START_GAP,
-                      refit: Callable[[np.ndarray, tuple[int, int]], np.ndarray] | None = None,
-                      ) -> Iterator[RefineState]:
+def keep_better_start(states: Iterator[RefineState], part, full, start: np.ndarray, *,
+                      refit: Callable[[np.ndarray, tuple[int, int]], np.ndarray],
+                      gap: float = KEEP_START_GAP) -> Iterator[RefineState]:
     """``states`` as they come; the final one replaced by the start map ``start`` (part vertex -> full
     vertex) when its distortion exceeds the start's by more than ``gap``.
 
     ``refit(p2p, shape)`` gives the replacing state the functional map of the start map at the final
     state's ``C.shape``, so that its ``C`` and ``p2p`` describe one map (the confidence residual and
-    the ``C`` export read both); without it the final state's ``C`` is kept. Both scores go to the
+    the ``C`` export read both). Both scores go to the
     final state's ``info["start_check"]`` (``kept_start`` says which map won).
     """
     from .partial_select import MapDistortion
@@ -265,7 +264,7 @@ def keep_better_start(states: Iterator[RefineState], part, full, start: np.ndarr
             yield state
             continue
         start_map = np.asarray(start, dtype=np.int64).copy()
-        C = state.C if refit is None else refit(start_map, tuple(np.shape(state.C)))
+        C = refit(start_map, tuple(np.shape(state.C)))
         yield RefineState(state.step, state.k, C, seconds=state.seconds, final=True,
                           info=dict(state.info, start_check=check), _p2p=start_map)
 

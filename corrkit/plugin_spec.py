@@ -87,7 +87,8 @@ class Param:
                 out = str(value)
         except (TypeError, ValueError, OverflowError):
             raise ParameterError(
-                f"{where}parameter '{self.name}' must be {self.type}{self._range_text()}, got {str(value)[:40]!r}",
+                f"{where}parameter '{self.name}' must be {'true or false' if self.type == 'bool' else self.type}"
+                f"{self._range_text()}, got {str(value)[:40]!r}",
                 fix=self._fix(),
             ) from None
         if self.type == "float" and not math.isfinite(out):
@@ -111,6 +112,8 @@ class Param:
         """What to do about a bad value: give one of the declared type and range, with what it means."""
         if self.type == "choice":  # "a choice value" would not say which
             wanted = f"one of {', '.join(self.choices)}"
+        elif self.type == "bool":  # "a bool value" would not say how to write one
+            wanted = "true or false (also yes/no, on/off, 1/0)"
         else:
             article = "an" if self.type[:1] in "aeiou" else "a"
             wanted = f"{article} {self.type} value{self._range_text()}"

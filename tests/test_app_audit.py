@@ -260,6 +260,24 @@ def test_a_waiting_confidence_export_is_dropped_when_another_pair_is_opened(qtbo
 
 
 @pytest.mark.gui
+def test_a_waiting_confidence_export_is_dropped_when_the_map_changes(qtbot, window, tmp_path, monkeypatch):
+    # The export was asked for the map shown then; a re-match's newer map and its confidence used to
+    # land in that file instead.
+    _sample_with_map(qtbot, window)
+    m, c, ui = window.model, window.app.correction, window.correction_ui
+    monkeypatch.setattr(c, "request_confidence", lambda: 1)  # the asked map's confidence is not ready yet
+    out = tmp_path / "conf.txt"
+    assert ui.export_confidence(out) is None
+    m.set_map(m.p2p.copy())  # the same map again (undo/redo copies): the export still waits
+    assert ui._pending_export == out
+    m.set_map(np.roll(m.p2p, 1))  # another map
+    assert "the map changed" in window.status_label.text()
+    c.provide_confidence(m.p2p, np.full(m.target.n_vertices, 0.5))
+    assert c.confidence_of(m.p2p) is not None
+    assert not out.exists()
+
+
+@pytest.mark.gui
 def test_unsaved_landmarks_that_cannot_be_kept_beside_an_opened_session_are_reported(qtbot, make_window, tmp_path,
                                                                                     monkeypatch):
     # The pair file is written through atomicio, which reports a failure as OutputError, not

@@ -323,7 +323,7 @@ def test_a_final_map_far_more_distorted_than_the_start_gives_way_to_the_start(cu
     def run(final_map):
         states = [RefineState(0, 10, np.eye(3), 0.0, _p2p=start),
                   RefineState(1, 20, np.eye(3), 0.0, final=True, info={"k_N": 20}, _p2p=final_map)]
-        return list(keep_better_start(iter(states), part, full, start))
+        return list(keep_better_start(iter(states), part, full, start, refit=lambda p2p, shape: np.full(shape, 7.0)))
 
     good = run(kept)
     assert len(good) == 2 and good[-1].final and good[-1].p2p is kept
@@ -333,6 +333,8 @@ def test_a_final_map_far_more_distorted_than_the_start_gives_way_to_the_start(cu
     assert shuffled[-1].final and check["kept_start"] and check["final"] - check["start"] > 0.03
     np.testing.assert_array_equal(shuffled[-1].p2p, start)
     assert shuffled[-1].info["k_N"] == 20  # the rest of the final state's record is kept
+    np.testing.assert_array_equal(shuffled[-1].C, np.full((3, 3), 7.0))  # C refitted to the start map
+    np.testing.assert_array_equal(good[-1].C, np.eye(3))
 
 
 def test_a_kept_start_carries_the_functional_map_of_the_start_map(cut_pair, monkeypatch):

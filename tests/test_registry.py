@@ -162,6 +162,9 @@ def test_param_coercion_and_errors():
         p.coerce("seven")
     b = Param("flag", "bool", True, "a flag")
     assert b.coerce("off") is False and b.coerce("yes") is True
+    with pytest.raises(ParameterError, match="'flag' must be true or false, got 'maybe'") as info:
+        b.coerce("maybe")
+    assert info.value.fix == "Give true or false (also yes/no, on/off, 1/0) ('flag': a flag)."
     o = Param("samples", "int", None, "n", optional=True)
     assert o.coerce("none") is None
     c = Param("dir", "choice", "a", "d", choices=("a", "b"))
