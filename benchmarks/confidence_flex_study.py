@@ -26,6 +26,8 @@ that the gap is the ranking *inside* each pair. This study tries, on the 24 trai
     python benchmarks/confidence_flex_study.py features      # caches the new raw signals per pair
     python benchmarks/confidence_flex_fit.py --json benchmarks/results/confidence_flex_train.json
     python benchmarks/confidence_flex_study.py cost          # seconds of a call, the product against the model before
+    python benchmarks/confidence_flex_study.py suggest-check # suggested clicks on every 2nd training pair, both models
+    python benchmarks/confidence_flex_study.py suggest-check --all   # then all 24
 """
 
 from __future__ import annotations
@@ -215,9 +217,40 @@ def cost(rounds: int = 3) -> None:
         print(f"hires signal at {label} ({target.n_vertices} vertices): {min(best):.3f} s (best of 3)", flush=True)
 
 
+def suggest_check(out: Path, stride: int = 2, clicks: int = 3) -> None:
+    """Suggested clicks on training pairs with the product's confidence and with :data:`BEFORE`.
+
+    ``benchmarks/simulated_user.py``'s suggested placement (fast stage, no ground truth in the
+    choice) on every ``stride``-th training pair, records labelled ``hires`` and ``before_hires``.
+    """
+    import simulated_user as su
+
+    import corrkit.confidence as cf
+
+    product = cf.MODEL
+    for label, model in (("hires", product), ("before_hires", cf.ConfidenceModel(*BEFORE))):
+        cf.MODEL = model
+        su.run(["train"], out, ["suggested"], clicks, "fast", {}, 0, "init", label, None, stride=stride)
+    cf.MODEL = product
+    for label in ("hires", "before_hires"):
+        table = su.summary(su.load_records(out, label))["train"]["suggested"]
+        print(f"{label}: mean error after 0..{clicks} suggested clicks " + " ".join(f"{v:.1f}" for v in table["mean"])
+              + f" ({table['pairs']} pairs)", flush=True)
+
+
 if __name__ == "__main__":
     if sys.argv[1:] == ["features"]:
         compute()
+    elif sys.argv[1:] == ["suggest-check"]:
+        from corrkit.threads import set_thread_budget
+
+        set_thread_budget(1)
+        suggest_check(Path("benchmarks/results/confidence_flex_suggest_train.jsonl"))
+    elif sys.argv[1:] == ["suggest-check", "--all"]:  # the other 12 training pairs too (the records above are kept)
+        from corrkit.threads import set_thread_budget
+
+        set_thread_budget(1)
+        suggest_check(Path("benchmarks/results/confidence_flex_suggest_train.jsonl"), stride=1)
     elif sys.argv[1:] == ["cost"]:
         cost()
     else:
