@@ -50,6 +50,7 @@ nav:
       - Point clouds and partial shapes: studies/point_clouds.md
       - Partial cuts with two landmarks, round 9: studies/partial_round9.md
       - Correcting a map: studies/correction.md
+      - Confidence, round 10 (rank loss, hires): studies/conf10.md
       - IFM: studies/ifm.md
       - Desktop app speed: studies/app_speed.md
       - Desktop app, a new user's audit: studies/app_audit.md

@@ -25,8 +25,8 @@ that the gap is the ranking *inside* each pair. This study tries, on the 24 trai
 
     python benchmarks/confidence_flex_study.py features      # caches the new raw signals per pair
     python benchmarks/confidence_flex_fit.py --json benchmarks/results/confidence_flex_train.json
-    python benchmarks/confidence_flex_study.py cost          # seconds of a call, the product against the model before
-    python benchmarks/confidence_flex_study.py suggest-check # suggested clicks on every 2nd training pair, both models
+    python benchmarks/confidence_flex_study.py cost          # seconds of a call, HIRES_MODEL against the product (MODEL)
+    python benchmarks/confidence_flex_study.py suggest-check # suggested clicks on every 2nd training pair, HIRES_MODEL and MODEL
     python benchmarks/confidence_flex_study.py suggest-check --all   # then all 24
 """
 
@@ -170,7 +170,7 @@ BEFORE = (-3.987, {"distortion": -0.932, "residual": -0.735, "commute": -0.866, 
 
 
 def cost(rounds: int = 3) -> None:
-    """Seconds of a confidence call at 5k (080 -> 081), the product against :data:`BEFORE`, and of the hires signal.
+    """Seconds of a confidence call at 5k (080 -> 081), HIRES_MODEL against :data:`BEFORE` (the product), and of the hires signal.
 
     Fresh shapes per round (the first call solves the geodesic rows), then a second call on the
     same shapes (the app's case after an edit); the two models alternate. The hires signal alone
@@ -194,7 +194,7 @@ def cost(rounds: int = 3) -> None:
     data = load_dataset("faust_r", cache_shapes=False)
     times: dict[str, list] = {"product first": [], "product again": [], "before first": [], "before again": []}
     for i in range(rounds):
-        for label, model in (("product", cf.MODEL), ("before", cf.ConfidenceModel(*BEFORE)))[:: 1 - 2 * (i % 2)]:
+        for label, model in (("product", cf.HIRES_MODEL), ("before", cf.ConfidenceModel(*BEFORE)))[:: 1 - 2 * (i % 2)]:
             source, target = data.load("tr_reg_080"), data.load("tr_reg_081")
             for key in ("first", "again"):
                 t = time.perf_counter()
@@ -218,7 +218,7 @@ def cost(rounds: int = 3) -> None:
 
 
 def suggest_check(out: Path, stride: int = 2, clicks: int = 3) -> None:
-    """Suggested clicks on training pairs with the product's confidence and with :data:`BEFORE`.
+    """Suggested clicks on training pairs with HIRES_MODEL and with :data:`BEFORE` (the product).
 
     ``benchmarks/simulated_user.py``'s suggested placement (fast stage, no ground truth in the
     choice) on every ``stride``-th training pair, records labelled ``hires`` and ``before_hires``.
@@ -228,7 +228,7 @@ def suggest_check(out: Path, stride: int = 2, clicks: int = 3) -> None:
     import corrkit.confidence as cf
 
     product = cf.MODEL
-    for label, model in (("hires", product), ("before_hires", cf.ConfidenceModel(*BEFORE))):
+    for label, model in (("hires", cf.HIRES_MODEL), ("before_hires", cf.ConfidenceModel(*BEFORE))):
         cf.MODEL = model
         su.run(["train"], out, ["suggested"], clicks, "fast", {}, 0, "init", label, None, stride=stride)
     cf.MODEL = product

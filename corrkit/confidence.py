@@ -49,8 +49,8 @@ coefficients were fitted on FAUST_r training pairs (shapes 0-79) in the automati
 (``benchmarks/confidence_study.py``, ``benchmarks/confidence_signals_study.py``,
 ``benchmarks/confidence_trust_study.py``, ``benchmarks/confidence_ensemble_study.py``;
 ``benchmarks/confidence_fold_study.py``, ``benchmarks/confidence_flex_fit.py``; docs/studies/correction.md,
-docs/studies/conf10.md). The model uses ``distortion``, ``residual``, ``commute``, ``fold`` and
-``hires``; the other signals lost on training and stay for studies.
+docs/studies/conf10.md). The model uses ``distortion``, ``residual``, ``commute`` and ``fold``; the
+other signals (``hires`` too, see :data:`HIRES_MODEL`) stay for studies.
 """
 
 from __future__ import annotations
@@ -111,24 +111,24 @@ class ConfidenceModel:
         return 1.0 / (1.0 + np.exp(-np.clip(z, -50, 50)))
 
 
-#: The fitted model (see the module docstring): the ``rank_w+hires`` variant of
-#: ``benchmarks/confidence_flex_fit.py`` (round 10): the model's four signals and ``hires``, weights
-#: fitted by a pairwise logistic rank loss (90 % of the vertex pairs inside one map) instead of least
-#: squares of the log error, then calibrated to ``P(err <= 0.05)``. On the 24 training pairs
-#: (automatic setting, IFM maps), smoothing time 3e-3: Spearman 0.550 pooled over vertices (0.459
-#: per pair), AUROC 0.876; left out by subject 0.523 / 0.448 / 0.820 (higher pooled on 6 of the 8
-#: held-out subjects). The model before it (distortion, residual, commute, fold beyond 0.5, least
-#: squares) scored 0.532 / 0.453 / 0.883, left out by subject 0.502 / 0.446 / 0.838; the one before
-#: that (no fold) 0.512 / 0.430 / 0.836 (left out 0.488 / 0.425 / 0.785), the one before that
-#: (distortion at 128 anchors and the residual) 0.498 / 0.416 / 0.830, the first (distortion at 64
-#: anchors and stretch) 0.448 / 0.366 / 0.810. Stretch, WKS flatness, edge length, ring distortion and
-#: density together added 0.01 to the two-signal model; the cycle, coupling and descriptor signals
-#: lowered it; disagreement with a second map (IFM*, ZoomOut), the spectral resolution at the match
-#: and the cost margin of the pointwise step added at most 0.003; splines, interactions, several
-#: smoothing times and within-pair ranks no more than 0.01 (``benchmarks/confidence_*_study.py``,
-#: docs/studies/correction.md, docs/studies/conf10.md).
-MODEL = ConfidenceModel(-5.351, {"distortion": -0.758, "residual": -0.942, "commute": -0.812, "fold": -0.404,
-                                 "hires": -0.996})
+#: The fitted model (see the module docstring): the ``+ fold beyond 0.5 (smoothed 0.003)`` line of
+#: ``benchmarks/confidence_fold_study.py fit`` (the fit of ``benchmarks/confidence_study.py``). On
+#: the 24 training pairs (automatic setting, IFM maps), smoothing time 3e-3: Spearman 0.532 pooled
+#: over vertices (0.453 per pair), AUROC 0.883; left out by subject 0.502 / 0.446 / 0.838. The model
+#: before it (distortion, residual, commute) scored 0.512 / 0.430 / 0.836 (left out by subject
+#: 0.488 / 0.425 / 0.785). Stretch, WKS flatness, edge length, ring distortion and density together
+#: added 0.01 to the two-signal model; the cycle, coupling and descriptor signals lowered it;
+#: disagreement with a second map (IFM*, ZoomOut), the spectral resolution at the match and the cost
+#: margin of the pointwise step added at most 0.003 (``benchmarks/confidence_signals_study.py``,
+#: ``benchmarks/confidence_ensemble_study.py``, docs/studies/correction.md).
+#: :data:`HIRES_MODEL` (with ``hires``, weights from a rank loss) scored 0.523 left out by subject but
+#: made 3 suggested clicks worse on 17 of 24 training pairs, a mirrored isometry look reliable (mean
+#: 0.99) and the search's confidence stage was chosen with this model: kept for studies
+#: (docs/studies/conf10.md).
+MODEL = ConfidenceModel(-3.987, {"distortion": -0.932, "residual": -0.735, "commute": -0.866, "fold": -0.520})
+#: The round-10 study model (``rank_w+hires`` of ``benchmarks/confidence_flex_fit.py``); not the default.
+HIRES_MODEL = ConfidenceModel(-5.351, {"distortion": -0.758, "residual": -0.942, "commute": -0.812,
+                                       "fold": -0.404, "hires": -0.996})
 
 
 def _edges(faces: np.ndarray) -> np.ndarray:

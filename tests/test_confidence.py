@@ -134,9 +134,8 @@ def test_the_fold_signal_finds_a_mirrored_map_whatever_the_windings(pair):
     assert fold_signal(M, cloud, mirrored).max() == 0.0
     assert fold_signal(Shape(M.vertices, np.zeros((0, 3), dtype=np.int64)), N, mirrored).max() == 0.0
     # a map that is an exact isometry but mirrored still scores below the exact map (the other
-    # signals see nothing, and the model adds up log-signals, so it cannot go low: 0.99 against 1.00
-    # with the hires signal in the model, which a mirrored isometry keeps at 0 too; 0.94 before it)
-    assert map_confidence(M, N, mirrored).mean() < map_confidence(M, N, perm).mean() - 0.005
+    # signals see nothing, and the model adds up log-signals, so it cannot go low)
+    assert map_confidence(M, N, mirrored).mean() < map_confidence(M, N, perm).mean() - 0.03
     M2, N2, _ = _pair(scale_M=0.2, scale_N=3.0)
     np.testing.assert_allclose(fold_signal(M2, N2, mirrored), fold_signal(M, N, mirrored), atol=1e-12)
 
