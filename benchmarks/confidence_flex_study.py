@@ -25,8 +25,8 @@ that the gap is the ranking *inside* each pair. This study tries, on the 24 trai
 
     python benchmarks/confidence_flex_study.py features      # caches the new raw signals per pair
     python benchmarks/confidence_flex_fit.py --json benchmarks/results/confidence_flex_train.json
-    python benchmarks/confidence_flex_study.py cost          # seconds of a call, HIRES_MODEL against the product (MODEL)
-    python benchmarks/confidence_flex_study.py suggest-check # suggested clicks on every 2nd training pair, HIRES_MODEL and MODEL
+    python benchmarks/confidence_flex_study.py cost          # seconds of a call, HIRES_MODEL against MODEL
+    python benchmarks/confidence_flex_study.py suggest-check # every 2nd training pair, HIRES_MODEL and MODEL
     python benchmarks/confidence_flex_study.py suggest-check --all   # then all 24
 """
 
