@@ -170,7 +170,7 @@ BEFORE = (-3.987, {"distortion": -0.932, "residual": -0.735, "commute": -0.866, 
 
 
 def cost(rounds: int = 3) -> None:
-    """Seconds of a confidence call at 5k (080 -> 081), HIRES_MODEL against :data:`BEFORE` (the product), and of the hires signal.
+    """Seconds of a confidence call at 5k (080 -> 081), HIRES_MODEL against BEFORE (the product), and the hires signal.
 
     Fresh shapes per round (the first call solves the geodesic rows), then a second call on the
     same shapes (the app's case after an edit); the two models alternate. The hires signal alone
