@@ -282,6 +282,76 @@ def twist_rerank(source, target, candidates: list[Candidate], seed: int = 0, wei
     return int(np.argmin([c.score for c in candidates]))
 
 
+def probe_map(source, target, C0: np.ndarray, seed: int = 0, probe: tuple[str, dict] | None = None) -> np.ndarray:
+    """The dense map ``(n_target,)`` the probe refiner (:data:`CONFIDENCE_PROBE`) reaches from ``C0``.
+
+    The registry's refiner with the probe's parameters (and ``seed`` for its samples), through
+    :func:`corrkit.pipeline.refine`: the same map the product's IFM* gives from that hypothesis.
+    Its basis grows up to the refiner's ``k_max`` (100) or the eigenpairs both shapes already hold,
+    whichever is fewer (the descriptors' 100 by default): the probe never costs a new eigensolve.
+    """
+    from .maps import InitialMap
+    from .pipeline import refine
+    from .registry import registry
+
+    name, params = CONFIDENCE_PROBE if probe is None else probe
+    params = {**params, "seed": seed}
+    k_max = registry().get("refiner", name).resolve(params).get("k_max")
+    if k_max is not None:
+        held = min(source.eigenpairs_in_memory, target.eigenpairs_in_memory)
+        params["k_max"] = max(2, min(int(k_max), held))
+    state = None
+    for state in refine(source, target, InitialMap(np.asarray(C0, float)), name, params):  # noqa: B007
+        pass
+    return np.asarray(state.p2p)
+
+
+def confidence_rerank(source, target, candidates: list[Candidate], best: int, seed: int = 0,
+                      finalists: int | None = None, threshold: float | None = None) -> tuple[int, dict]:
+    """Refine the best distinct finalists by the probe and keep the map the confidence model trusts most.
+
+    After :func:`twist_rerank`: the winner ``best`` is refined by :func:`probe_map` from its ``C0``
+    and scored by :func:`corrkit.map_scores.probe_confidence` (the mean confidence of the
+    correction loop's model over the target, without its geodesic term). When that is below
+    ``threshold`` (default :data:`CONFIDENCE_THRESHOLD`), the next distinct candidates by ``score``,
+    up to ``finalists`` (default :data:`CONFIDENCE_FINALISTS`) in all, are refined and scored too,
+    and the most confident one wins (ties: the earlier). Candidates sharing a sampled map share the
+    value, recorded as ``scores["confidence"]``. Returns ``(new best, record)``; the record lists
+    the refined candidates' indices and values and whether the runner-up was refined. Fewer than 2
+    finalists: nothing is done.
+
+    Why: a scrambled or mirrored map that the coarse scores rank first keeps its errors through the
+    refinement, and the refined map shows them (flipped one-rings, a functional map that does not
+    explain the pointwise one); the right basin refines into a smooth map. On FAUST_r training
+    pairs the refined maps' confidence told right from wrong with AUROC 0.975, the coarse maps' did
+    not (docs/studies/auto10.md).
+    """
+    from .map_scores import probe_confidence
+
+    finalists = CONFIDENCE_FINALISTS if finalists is None else int(finalists)
+    threshold = CONFIDENCE_THRESHOLD if threshold is None else float(threshold)
+    record: dict = {"refined": [], "confidence": [], "rescue": False}
+    if finalists < 2:
+        return best, record
+    order = [best] + [i for i in distinct_best(candidates, finalists + 1)
+                      if candidates[i].q.tobytes() != candidates[best].q.tobytes()]
+    values: list[float] = []
+    for r, i in enumerate(order[:finalists]):
+        if r == 1:
+            if values[0] >= threshold:
+                break
+            record["rescue"] = True
+        p2p = probe_map(source, target, candidates[i].C0, seed)
+        values.append(probe_confidence(source, target, p2p))
+        key = candidates[i].q.tobytes()
+        for c in candidates:
+            if c.q.tobytes() == key:
+                c.scores["confidence"] = values[-1]
+    record["refined"] = [int(i) for i in order[:len(values)]]
+    record["confidence"] = [float(v) for v in values]
+    return record["refined"][int(np.argmax(values))], record
+
+
 def refine_candidates(pair: SampledPair, geom, candidates: list[Candidate], k_end: int, k_step: int,
                       landmarks=None, band=None) -> None:
     """Coarse ZoomOut (:func:`coarse_zoomout`) and the scores of :func:`corrkit.map_scores.ranking_scores`, in place.
@@ -344,13 +414,17 @@ WKS_BAND_EIGENPAIRS = 100  # ... on at most this many eigenpairs (those in memor
 TWIST_WEIGHT = 2.0  # without landmarks: the finalists' twist (over its median) is added to their rank with this weight
 TWIST_FINALISTS = 3  # ... for the best this many distinct candidates (fewer than 2: no twist)
 TWIST_SAMPLES = 2000  # ... measured on this many farthest-point samples per shape
+CONFIDENCE_FINALISTS = 2  # without landmarks: refine up to this many distinct finalists by the probe ...
+CONFIDENCE_THRESHOLD = 0.8  # ... the runner-up only when the winner's mean confidence is below this ...
+CONFIDENCE_PROBE = ("ifm", {"samples": 500})  # ... with this refiner (IFM*), and keep the most confident map
 
 
 def search_hypotheses(source, target, fit: DescriptorFit, variant: dict, hypotheses: int = 32,
                       samples: int = SEARCH_SAMPLES, seed: int = 0, k_end: int = SEARCH_K_END,
                       k_step: int = SEARCH_K_STEP, w_prior: float = PRIOR_WEIGHT,
                       min_orientation: float = MIN_ORIENTATION,
-                      landmarks: np.ndarray | None = None) -> tuple[int, list[Candidate], dict]:
+                      landmarks: np.ndarray | None = None, confidence_finalists: int | None = None,
+                      info: dict | None = None) -> tuple[int, list[Candidate], dict]:
     """Generate, coarsely refine and rank the initial hypotheses of one pair.
 
     Candidates: the plain descriptor fit (``fit`` solved with the weights in ``variant``) and
@@ -358,7 +432,10 @@ def search_hypotheses(source, target, fit: DescriptorFit, variant: dict, hypothe
     nearest to the plain fit's own signs first, :func:`ordered_sign_vectors`). Each is refined by
     coarse ZoomOut on ``samples`` farthest-point samples up to ``k_end`` and ranked by
     :func:`coarse_rank`; without landmarks the best few are then re-ranked by how much their maps
-    twist (:func:`twist_rerank`, on denser samples). ``landmarks`` ``(l, 2)`` ``[source, target]``
+    twist (:func:`twist_rerank`, on denser samples), and the winner (with the runner-up when the
+    winner's refined map is not confident) is refined by IFM* and the most confident refined map
+    kept (:func:`confidence_rerank`, ``confidence_finalists``; its record goes to
+    ``info["confidence"]`` when ``info`` is a dict). ``landmarks`` ``(l, 2)`` ``[source, target]``
     (the user's, or None): each candidate is also scored by how far its coarse map sends every
     target landmark from its source landmark, and the rank takes that into account. Returns
     ``(index of the best, candidates, timings)``. Deterministic for a given ``seed`` (the samples'
@@ -368,11 +445,11 @@ def search_hypotheses(source, target, fit: DescriptorFit, variant: dict, hypothe
 
     with blas_threads(1):  # 900 x 900 systems and 500-sample products: oversubscribed threads cost 10x
         return _search(source, target, fit, variant, hypotheses, samples, seed, k_end, k_step, w_prior,
-                       min_orientation, landmarks)
+                       min_orientation, landmarks, confidence_finalists, info)
 
 
 def _search(source, target, fit, variant, hypotheses, samples, seed, k_end, k_step, w_prior, min_orientation,
-            landmarks=None):
+            landmarks=None, confidence_finalists=None, info=None):
     """:func:`search_hypotheses` on one BLAS thread."""
     import time
 
@@ -408,6 +485,13 @@ def _search(source, target, fit, variant, hypotheses, samples, seed, k_end, k_st
         t = time.perf_counter()
         best = twist_rerank(source, target, candidates, seed)
         timings["twist"] = time.perf_counter() - t
+        finalists = CONFIDENCE_FINALISTS if confidence_finalists is None else int(confidence_finalists)
+        if finalists >= 2:
+            t = time.perf_counter()
+            best, record = confidence_rerank(source, target, candidates, best, seed, finalists)
+            timings["confidence"] = time.perf_counter() - t
+            if info is not None:
+                info["confidence"] = record
     return best, candidates, timings
 
 
@@ -415,14 +499,17 @@ def format_search(search: dict) -> str:
     """The candidates of a search record (``InitialMap.info["search"]``) as a text table, best marked."""
     with_lm = all("landmarks" in c for c in search["candidates"])
     with_tw = any("twist" in c for c in search["candidates"])  # the finalists of the twist re-ranking
+    with_cf = any("confidence" in c for c in search["candidates"])  # those refined by the confidence probe
     lines = [f"hypothesis search: {len(search['candidates'])} candidates, selected {search['label']!r} "
              f"(" + ", ".join(f"{k} {v:.2f}s" for k, v in search.get("timings", {}).items()) + ")"
              + (f", {search.get('n_landmarks', '?')} landmarks" if with_lm else ""),
              f"  {'candidate':<14} {'score':>7} {'embedding':>10} {'laplacian':>9} {'orient.':>7} {'coverage':>8}"
-             + (f" {'landmarks':>9}" if with_lm else "") + (f" {'twist':>6}" if with_tw else "")]
+             + (f" {'landmarks':>9}" if with_lm else "") + (f" {'twist':>6}" if with_tw else "")
+             + (f" {'confid.':>7}" if with_cf else "")]
     for i, c in enumerate(search["candidates"]):
         mark = "*" if i == search["selected"] else " "
         lines.append(f"{mark} {c['label']:<14} {c['score']:7.3f} {c['embedding']:10.3f} {c['laplacian']:9.4f} "
                      f"{c['orientation']:7.2f} {c['coverage']:8.2f}" + (f" {c['landmarks']:9.3f}" if with_lm else "")
-                     + ((f" {c['twist']:6.1f}" if "twist" in c else f" {'':6}") if with_tw else ""))
+                     + ((f" {c['twist']:6.1f}" if "twist" in c else f" {'':6}") if with_tw else "")
+                     + ((f" {c['confidence']:7.3f}" if "confidence" in c else f" {'':7}") if with_cf else ""))
     return "\n".join(lines)

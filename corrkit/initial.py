@@ -204,6 +204,7 @@ def descriptor_fmap(
     search: str = "auto",
     hypotheses: int = 32,
     seed: int = 0,
+    confidence_finalists: int = 0,
     partial: str = "auto",
     partial_ratio: float | None = None,
     w_slant: float = 1.0,
@@ -225,7 +226,11 @@ def descriptor_fmap(
     fits ``hypotheses`` maps with priors on the signs of the first eigenfunctions, refines every candidate coarsely on
     farthest-point samples (``seed``) and keeps the best by ground-truth-free scores
     (:func:`corrkit.hypotheses.search_hypotheses`); the candidates and their scores are in
-    ``info["search"]``. With ``off`` the map is the plain fit.
+    ``info["search"]``. Without landmarks the search then refines its winner by IFM* (and, when that
+    map's confidence is low, the runner-up, up to ``confidence_finalists`` candidates; 0 or 1: not
+    at all) and keeps the hypothesis whose refined map the confidence model trusts most
+    (:func:`corrkit.hypotheses.confidence_rerank`; ``info["search"]["confidence"]``). With ``off``
+    the map is the plain fit.
     ``partial`` (``auto``, ``off``, ``source``, ``target``; :mod:`corrkit.partial`): for a partial
     pair, the partial functional map of Rodolà et al. 2017 (:mod:`corrkit.partial_init`, slanted
     ``C`` with penalty weight ``w_slant``, the part indicator in ``info``) instead; the
@@ -239,7 +244,8 @@ def descriptor_fmap(
     from .fmap import fit_functional_map
     from .partial import detect_partiality
 
-    _check_declared(w_desc=w_desc, w_lap=w_lap, w_comm=w_comm, w_orient=w_orient, w_slant=w_slant, search=search)
+    _check_declared(w_desc=w_desc, w_lap=w_lap, w_comm=w_comm, w_orient=w_orient, w_slant=w_slant, search=search,
+                    confidence_finalists=confidence_finalists)
     t0 = time.perf_counter()
     values = {"descriptor_k": descriptor_k, "n_descriptors": n_descriptors, "subsample": subsample,
               "landmark_energies": landmark_energies, "descriptor_file": descriptor_file}
@@ -262,11 +268,13 @@ def descriptor_fmap(
 
         t = time.perf_counter()
         lm = None if terms.lm_M is None else np.stack([terms.lm_M, terms.lm_N], axis=1)
+        extra: dict[str, Any] = {}
         best, candidates, search_timings = search_hypotheses(source, target, DescriptorFit(terms), weights,
-                                                             hypotheses, seed=seed, landmarks=lm)
+                                                             hypotheses, seed=seed, landmarks=lm,
+                                                             confidence_finalists=confidence_finalists, info=extra)
         C = candidates[best].C0
         info["search"] = {"selected": best, "label": candidates[best].label,
-                          "candidates": [c.summary() for c in candidates], "timings": search_timings}
+                          "candidates": [c.summary() for c in candidates], "timings": search_timings, **extra}
         if lm is not None:  # the ranking used them (corrkit.hypotheses.coarse_rank)
             info["search"]["n_landmarks"] = len(lm)
             info["search"]["landmarks"] = lm.tolist()

@@ -374,3 +374,22 @@ def all_scores(pair, geom: SampleGeometry, C: np.ndarray, q: np.ndarray) -> dict
         "embedding": embedding_residual(pair, C, q),
         **({"descriptor": descriptor_residual(geom, q)} if geom.desc_M is not None else {}),
     }
+
+
+def probe_confidence(source, target, p2p: np.ndarray) -> float:
+    """Mean over the target of the correction loop's confidence of the dense map ``p2p``, without its geodesic term.
+
+    :data:`corrkit.confidence.MODEL` with its coefficients for the residual, commute-time and
+    fold-over signals and its intercept, the distortion term left out: that term needs geodesic
+    distances from 128 anchors (1.7 s at 5k vertices the first time, against about 0.05 s for the
+    others), and on FAUST_r training pairs the model without it told right refined maps from wrong
+    ones as well as the full model (AUROC 0.975 against 0.955; docs/studies/auto10.md). Used by
+    :func:`corrkit.hypotheses.confidence_rerank`.
+    """
+    from . import confidence as cf
+
+    model = cf.ConfidenceModel(cf.MODEL.intercept,
+                               {k: v for k, v in cf.MODEL.coefficients.items() if k != "distortion"})
+    names = [k for k, v in model.coefficients.items() if v]
+    raw = cf.confidence_features(source, target, np.asarray(p2p, dtype=np.int64), None, which=names)
+    return float(model(cf.model_inputs(target, raw)).mean())
