@@ -8,7 +8,7 @@ less confident than the true one's; the stage is skipped, or stops after the win
 import numpy as np
 import pytest
 from meshes import permuted_copy
-from test_hypotheses import K_EIG, _errors, _sign_flipped, symmetric_body
+from test_hypotheses import K_EIG, _errors, symmetric_body
 
 from corrkit.hypotheses import Candidate, SampledPair, confidence_rerank, probe_map
 from corrkit.map_scores import probe_confidence
