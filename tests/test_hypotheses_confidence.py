@@ -1,8 +1,9 @@
 """The confidence stage of the hypothesis search (issue 16, round 10): refined finalists, the most confident kept.
 
 On the y-symmetric body of test_hypotheses against a permuted, rotated copy of itself: a planted
-scrambled (sign-flipped) hypothesis ranked first by its score is rejected because its refined map is
-less confident than the true one's; the stage is skipped, or stops after the winner, as declared.
+scrambled hypothesis (the functional map of a random pointwise map) ranked first by its score is
+rejected because its refined map is less confident; the true map beats the mirror image; the stage
+is skipped, or stops after the winner, as declared.
 """
 
 import numpy as np
