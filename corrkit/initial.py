@@ -204,7 +204,7 @@ def descriptor_fmap(
     search: str = "auto",
     hypotheses: int = 32,
     seed: int = 0,
-    confidence_finalists: int = 0,
+    confidence_finalists: int = 2,
     partial: str = "auto",
     partial_ratio: float | None = None,
     w_slant: float = 1.0,

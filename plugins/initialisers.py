@@ -50,7 +50,7 @@ MANIFEST = [
                   "search: number of sign hypotheses besides the plain fit (32 = all signs of eigenfunctions "
                   "2-6)", low=1, high=256),
             Param("seed", "int", 0, "search: seed of the farthest-point samples", low=0),
-            Param("confidence_finalists", "int", 0,
+            Param("confidence_finalists", "int", 2,
                   "search without landmarks: refine the winner by IFM* (500 samples) and, when the confidence "
                   "model does not trust its map (mean below 0.8), also the next distinct candidates up to this "
                   "many in all, keeping the most confident; 0 or 1: off", low=0, high=5),
