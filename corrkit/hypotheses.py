@@ -296,6 +296,8 @@ def probe_map(source, target, C0: np.ndarray, seed: int = 0, probe: tuple[str, d
 
     name, params = CONFIDENCE_PROBE if probe is None else probe
     params = {**params, "seed": seed}
+    if params.get("samples") is not None:  # a small mesh: all its vertices, without the refiner's warning
+        params["samples"] = min(int(params["samples"]), source.n_vertices, target.n_vertices)
     k_max = registry().get("refiner", name).resolve(params).get("k_max")
     if k_max is not None:
         held = min(source.eigenpairs_in_memory, target.eigenpairs_in_memory)
