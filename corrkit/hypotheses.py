@@ -328,6 +328,7 @@ def confidence_rerank(source, target, candidates: list[Candidate], best: int, se
     pairs the refined maps' confidence told right from wrong with AUROC 0.975, the coarse maps' did
     not (docs/studies/auto10.md).
     """
+    from .errors import DegenerateMapError
     from .map_scores import probe_confidence
 
     finalists = CONFIDENCE_FINALISTS if finalists is None else int(finalists)
@@ -343,8 +344,10 @@ def confidence_rerank(source, target, candidates: list[Candidate], best: int, se
             if values[0] >= threshold:
                 break
             record["rescue"] = True
-        p2p = probe_map(source, target, candidates[i].C0, seed)
-        values.append(probe_confidence(source, target, p2p))
+        try:
+            values.append(probe_confidence(source, target, probe_map(source, target, candidates[i].C0, seed)))
+        except DegenerateMapError:  # a probe that collapsed is the least trusted; the refiner reports its own
+            values.append(0.0)
         key = candidates[i].q.tobytes()
         for c in candidates:
             if c.q.tobytes() == key:
