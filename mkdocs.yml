@@ -47,6 +47,7 @@ nav:
       - studies/index.md
       - Automatic matching: studies/auto_search.md
       - Automatic matching, round 9 (coarse refinements): studies/auto_search_round9.md
+      - Automatic matching, round 10 (confidence check): studies/auto10.md
       - Point clouds and partial shapes: studies/point_clouds.md
       - Partial cuts with two landmarks, round 9: studies/partial_round9.md
       - Correcting a map: studies/correction.md
