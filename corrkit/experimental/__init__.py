@@ -1,0 +1,1 @@
+"""Experimental methods: studied in ``benchmarks/`` and not on the product path (no plugin declares them)."""
