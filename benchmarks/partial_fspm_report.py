@@ -1,5 +1,6 @@
 """Tables of ``partial_fspm.py`` records: per variant, mean error on the kept part of the start and after
-IFM, seconds, and the cuts on which it beats / loses to the product (by more than 0.5e-3 sqrt(area)).
+IFM, median after IFM, seconds, the cuts on which it beats / loses to the product (by more than 0.5e-3 sqrt(area)),
+and the mean of the better of it and the product on each cut (an oracle choice).
 
     python benchmarks/partial_fspm_report.py benchmarks/results/partial_fspm_train_lm2.jsonl ...
 """
@@ -26,17 +27,21 @@ def table(path: str) -> str:
     full = {p: {r["variant"]: r for r in recs} for p, recs in pairs.items()}
     full = {p: v for p, v in full.items() if all(x in v for x in variants)}
     lines = [f"{Path(path).name}: {len(full)} cuts", "",
-             "| variant | start | after IFM | seconds | better / worse than the product |", "|---|---|---|---|---|"]
+             "| variant | start | after IFM | median after IFM | seconds | better / worse than the product | "
+             "oracle of it and the product |", "|---|---|---|---|---|---|---|"]
     for v in variants:
         init = np.mean([c[v]["init"] for c in full.values()]) * 1000
         mean = np.mean([c[v]["mean"] for c in full.values()]) * 1000
         secs = np.mean([c[v]["seconds"] for c in full.values()])
+        median = np.median([c[v]["mean"] for c in full.values()]) * 1000
+        oracle = ""
         if v == "product" or "product" not in variants:
             vs = ""
         else:
             d = np.array([c[v]["mean"] - c["product"]["mean"] for c in full.values()]) * 1000
             vs = f"{int((d < -0.5).sum())} / {int((d > 0.5).sum())}"
-        lines.append(f"| {v} | {init:.1f} | {mean:.1f} | {secs:.0f} | {vs} |")
+            oracle = f"{np.mean([min(c[v]['mean'], c['product']['mean']) for c in full.values()]) * 1000:.1f}"
+        lines.append(f"| {v} | {init:.1f} | {mean:.1f} | {median:.1f} | {secs:.0f} | {vs} | {oracle} |")
     return "\n".join(lines)
 
 
