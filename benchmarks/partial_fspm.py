@@ -16,7 +16,9 @@ IFM from that start (``mean``), and the seconds of each:
 IFM from an FSPM start is run as the product runs it from its own start: the area ratio read off the
 start (:func:`corrkit.partial.map_area_ratio`, raised by ``RATIO_MARGIN``), ``init_from_map``, then
 ``ifm`` with ``partial=target``. The FSPM fit itself uses the measured area ratio of the two meshes.
-``--no-landmarks``: every variant without landmarks (``fspm_anchors`` is skipped).
+``--no-landmarks``: every variant without landmarks (``fspm_anchors`` is skipped). ``product_target``
+(not in the default list): the product with ``partial=target`` named, for the cuts that ``auto`` missed
+(``--only-pairs``).
 
     python benchmarks/partial_fspm.py --pairs 100 --only-landmarks 2 \\
         --out benchmarks/results/partial_fspm_train_lm2.jsonl
@@ -37,7 +39,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import ifm_common as ic  # noqa: E402
 from partial_shapes import cut_target_pair, kept_error, run_training_cuts  # noqa: E402
 
-VARIANTS = ("product", "fspm", "fspm_anchors")
+VARIANTS = ("product", "fspm", "fspm_anchors")  # also "product_target": the product told partial=target
 EVALUATOR = ic.Evaluator()
 
 
@@ -75,8 +77,9 @@ def run_pair(i: int, j: int, variants, use_landmarks: bool) -> list[dict]:
         t = time.perf_counter()
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            if v == "product":
-                res = run_match(M, T, lm, "fmap", {"partial": "auto"}, "ifm", {"partial": "auto"}, threads=1)
+            if v in ("product", "product_target"):
+                mode = {"partial": "auto" if v == "product" else "target"}
+                res = run_match(M, T, lm, "fmap", mode, "ifm", mode, threads=1)
                 rec.update(init=error(res.init.p2p), mean=error(res.p2p), start=res.init.info.get("start"),
                            seconds=time.perf_counter() - t)
             else:
@@ -107,9 +110,20 @@ def main(argv=None) -> None:
     ap.add_argument("--only-landmarks", type=int, default=0, help="only cuts keeping this many landmarks (0: all)")
     ap.add_argument("--variants", default=",".join(VARIANTS))
     ap.add_argument("--no-landmarks", action="store_true", help="run every variant without landmarks")
+    ap.add_argument("--only-pairs", default="", help="'i-j,i-j': these training pairs only (no filter, no resume)")
     ap.add_argument("--out", required=True)
     args = ap.parse_args(argv)
     variants = args.variants.split(",")
+    if args.only_pairs:
+        from corrkit.threads import set_thread_budget
+
+        set_thread_budget(1)
+        for item in args.only_pairs.split(","):
+            i, j = map(int, item.split("-"))
+            recs = run_pair(i, j, variants, not args.no_landmarks)
+            for rec in recs:
+                ic.emit_record(rec, args.out)
+        return
     run_training_cuts(args, lambda i, j: run_pair(i, j, variants, not args.no_landmarks), describe)
 
 
