@@ -32,7 +32,8 @@ def spectra(cut_pair):
 
 def test_the_ground_truth_latent_basis_reads_back_the_identity(spectra):
     """The part's eigenfunctions extended by zero, projected on the full shape's basis (Q of the true map):
-    the pointwise read-out of :func:`fspm_map` is the identity within a fifth of an edge on average, most vertices exactly."""
+    the pointwise read-out of :func:`fspm_map` is the identity within a fifth of an edge on average, and
+    exact on over 60 % of the vertices."""
     full, part, kept, D, _, phi_F, _, phi_P, _, mass_F = spectra
     ext = np.zeros((full.n_vertices, phi_P.shape[1]))
     ext[kept] = phi_P
