@@ -51,6 +51,7 @@ nav:
       - Point clouds and partial shapes: studies/point_clouds.md
       - Vertex clouds with contacts, round 10 (partner repair): studies/pcpair10.md
       - Partial cuts with two landmarks, round 9: studies/partial_round9.md
+      - Fully spectral partial matching, round 10: studies/fspm10.md
       - Correcting a map: studies/correction.md
       - Confidence, round 10 (rank loss, hires): studies/conf10.md
       - IFM: studies/ifm.md
