@@ -15,7 +15,9 @@ How a user asks (the ``partial`` parameter of the ``fmap`` initialiser, ``ifm`` 
 ``off``; ``source`` / ``target`` (that shape is the part); ``auto`` (default) detects it
 (:func:`detect_partiality`): the smaller shape has under :data:`AUTO_AREA_RATIO` of the other's area
 *and* clearly more boundary, so two complete shapes of different sizes (closed, or with the same
-openings) are never taken for a part. A pair with a point cloud is matched as complete unless the
+openings) are never taken for a part. A mesh whose boundary alone is much longer than the other's
+(:data:`AUTO_BOUNDARY_ALONE`, each over the square root of its own area) is a part whatever the
+areas: a cut of a larger body can have the area of the complete smaller one. A pair with a point cloud is matched as complete unless the
 user names the part: a sampled surface's boundary cannot be told from its thin parts (closed FAUST_r
 vertex clouds show 400-530 boundary points, in clusters of about 100 at the hands, as many as a
 plane cut's boundary), so ``auto`` warns instead of guessing. ``partial_ratio`` overrides the measured area ratio (for
@@ -37,6 +39,11 @@ PARTIAL_MODES = ("auto", "off", "source", "target")
 AUTO_AREA_RATIO = 0.9
 #: ... and its boundary is longer than the other's by this many sqrt(area(full)).
 AUTO_BOUNDARY = 0.15
+#: Otherwise (similar areas, or the shape with the boundary is the larger: a cut of a larger body)
+#: a mesh is a part when its boundary, over the square root of its own area, exceeds the other's by
+#: this much. On 100 FAUST_r training pairs the complete pairs differ by at most 0.019, the plane
+#: and hole cuts by at least 0.94 (``benchmarks/partial_detection_study.py``).
+AUTO_BOUNDARY_ALONE = 0.5
 #: The smallest area ratio a part is matched with. Below it a part is too small for its functions
 #: to be read off the full shape's (and ``k / ratio`` eigenpairs would be thousands); a smaller
 #: measured or read-off ratio is raised to it.
@@ -115,7 +122,7 @@ def detect_partiality(source, target, mode: str = "auto", ratio: float | None = 
     side = "source" if a_s < a_t else "target"
     measured = min(a_s, a_t) / max(a_s, a_t)
     if measured >= AUTO_AREA_RATIO and ratio is None:
-        return None
+        return _part_by_boundary(source, target, ratio)
     if source.is_point_cloud or target.is_point_cloud:
         import warnings
 
@@ -129,8 +136,26 @@ def detect_partiality(source, target, mode: str = "auto", ratio: float | None = 
     part, full = (source, target) if side == "source" else (target, source)
     extra = (boundary_length(part) - boundary_length(full)) / math.sqrt(max(full.area, 1e-300))
     if extra < AUTO_BOUNDARY:
-        return None
+        return _part_by_boundary(source, target, ratio)
     return Partiality(side, float(ratio if ratio is not None else measured))
+
+
+def _part_by_boundary(source, target, ratio: float | None) -> Partiality | None:
+    """The part of a mesh pair told by its boundary alone (:data:`AUTO_BOUNDARY_ALONE`), or None.
+
+    For pairs the area test leaves undecided: a cut of a larger body can have as much area as the
+    complete smaller one. The ratio is the raw area ratio (at most 1), which a landmark start
+    re-reads off its map.
+    """
+    if source.is_point_cloud or target.is_point_cloud:
+        return None
+    b_s = boundary_length(source) / math.sqrt(max(float(source.area), 1e-300))
+    b_t = boundary_length(target) / math.sqrt(max(float(target.area), 1e-300))
+    if abs(b_s - b_t) < AUTO_BOUNDARY_ALONE:
+        return None
+    side = "source" if b_s > b_t else "target"
+    part, full = (source, target) if side == "source" else (target, source)
+    return Partiality(side, float(ratio if ratio is not None else part.area / full.area))
 
 
 def partiality_of(source, target, init, mode: str, ratio: float | None) -> Partiality | None:

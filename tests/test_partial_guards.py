@@ -19,6 +19,21 @@ def test_auto_still_detects_a_cut_mesh(cut_pair):
     assert found is not None and found.side == "target" and 0.6 < found.ratio < 0.8
 
 
+@pytest.mark.parametrize("scale", [1.3, 2.0])
+def test_auto_detects_the_cut_of_a_larger_body_by_its_boundary(cut_pair, scale):
+    """A cut of a body larger than the complete shape can have more area than it (a tall person's
+    partial scan against a small template): the boundary alone tells the part, on either side."""
+    full, part, *_ = cut_pair
+    big_part = Shape(part.vertices * scale, part.faces, "big part")
+    assert big_part.area > 0.9 * full.area  # the area test alone would call the pair complete
+    found = detect_partiality(full, big_part)
+    assert found is not None and found.side == "target" and found.ratio == 1.0  # a start re-reads it
+    found = detect_partiality(big_part, full)
+    assert found is not None and found.side == "source"
+    # two complete shapes of different sizes stay complete
+    assert detect_partiality(full, Shape(full.vertices * scale, full.faces, "big full")) is None
+
+
 def test_auto_matches_a_point_cloud_pair_as_complete_and_says_how_to_ask(cut_pair):
     full, part, *_ = cut_pair
     cloud = Shape(part.vertices, None, "part cloud")
