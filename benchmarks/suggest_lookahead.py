@@ -297,7 +297,32 @@ def analyse(path: Path) -> str:
         cells = [f"{np.mean(rho[f]):+.2f}" if rho[f] else "-" for f in feats]
         lines.append(f"| {c + 1} | {len(recs)} | " + " | ".join(cells)
                      + f" | {100 * np.mean(in_sugg):.0f} % | {100 * np.mean(spread):.0f} % |")
+    lines += ["", best_of_k(recs)]
     return "\n".join(lines)
+
+
+def best_of_k(recs: list[dict], ks: tuple[int, ...] = (1, 2, 5, 10, 20, 35)) -> str:
+    """Click 1 (every candidate starts from the same map): the expected best error among k candidates
+    drawn without replacement, mean over pairs, against the click-0 error. If it flattens by
+    k = 35, more candidates would not lower the look-ahead bound much."""
+    from math import comb
+
+    out = {k: [] for k in ks}
+    e0 = []
+    for r in recs:
+        err = np.sort([x["error"] for x in r["candidates"][0]])
+        n = len(err)
+        e0.append(r["errors"][0])
+        for k in ks:
+            if k > n:
+                continue
+            # P(the i-th smallest is the minimum of k drawn) = C(n-1-i, k-1) / C(n, k)
+            w = np.array([comb(n - 1 - i, k - 1) for i in range(n)], dtype=float) / comb(n, k)
+            out[k].append(float(w @ err))
+    cells = " | ".join(f"{1000 * np.mean(v):.2f}" for v in out.values() if v)
+    return ("| click 1 | click 0 | " + " | ".join(f"best of {k}" for k in ks if out[k]) + " |\n|---|---|"
+            + "---|" * sum(1 for k in ks if out[k]) + f"\n| mean over {len(recs)} pairs | {1000 * np.mean(e0):.2f} | "
+            + cells + " |")
 
 
 def main(argv: list[str] | None = None) -> int:

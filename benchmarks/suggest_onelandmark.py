@@ -6,10 +6,11 @@ re-match with the fast stage (IFM*) in variants that each switch off one way the
 
 - ``default``: the product (initial map re-fitted with the landmark, search with its landmark
   ranking, IFM* steered by the landmark's geodesic features and pinned);
+  (each pair also gets the product's first suggestion on the click-0 map as one more landmark,
+  flagged ``suggested`` and left out of the random rows of the report);
 - ``previous``: the initial map is the click-0 result's functional map (``warm_start="previous"``),
   so the landmark enters only the refiner;
 - ``no_steer``: refiner ``landmark_weight=0`` (pinned, not steered);
-- ``no_lm_desc``: initialiser ``landmark_energies=0`` (no landmark-centred descriptor columns);
 - ``search_off``: initialiser ``search="off"`` (the plain landmark fit, no hypothesis search).
 
 Per landmark it records the error after each variant, the landmark's residual (how far the map
@@ -38,7 +39,6 @@ VARIANTS = {
     "default": ({}, {}, "init"),
     "previous": ({}, {}, "previous"),
     "no_steer": ({}, {"landmark_weight": 0.0}, "init"),
-    "no_lm_desc": ({"landmark_energies": 0}, {}, "init"),
     "search_off": ({"search": "off"}, {}, "init"),
 }
 
@@ -60,10 +60,12 @@ def run_pair(spec, n_landmarks: int, variants: list[str], seed: int) -> dict:
     err_at = dict(zip(verts.tolist(), err0.tolist(), strict=True))
     rng = np.random.default_rng(seed + sum(map(ord, pair.name)))
     rows = []
-    for _ in range(n_landmarks):
-        j = int(rng.integers(pair.target.n_vertices))
+    # the random vertices, then the product's first suggestion on the click-0 map
+    clicks = [int(rng.integers(pair.target.n_vertices)) for _ in range(n_landmarks)]
+    clicks.append(int(sessions["default"].suggestions(start, 1)[0]))
+    for c, j in enumerate(clicks):
         src, tgt = pair.true_match(j)
-        row = {"j": j, "src": src, "tgt": tgt, "err_here": err_at.get(tgt)}
+        row = {"j": j, "src": src, "tgt": tgt, "err_here": err_at.get(tgt), "suggested": c == n_landmarks}
         for v in variants:
             s = sessions[v]
             s.previous = start
@@ -90,10 +92,10 @@ def report(path: Path) -> str:
         sel = [r for r in recs if kind == "all" or r["kind"] == kind]
         if not sel:
             continue
-        e0 = np.array([r["error0"] for r in sel for _ in r["landmarks"]])
+        e0 = np.array([r["error0"] for r in sel for row in r["landmarks"] if not row.get("suggested")])
         cells = []
         for v in variants:
-            e = np.array([row[v] for r in sel for row in r["landmarks"]])
+            e = np.array([row[v] for r in sel for row in r["landmarks"] if not row.get("suggested")])
             worse = 100 * (e > e0 + 5e-4).mean()  # worse by more than 0.5e-3
             cells.append(f"{1000 * e.mean():.1f} / {1000 * np.median(e):.1f} (worse {worse:.0f} %)")
         lines.append(f"| {kind} ({len(sel)}) | {len(e0)} | {1000 * e0.mean():.1f} / {1000 * np.median(e0):.1f} | "
