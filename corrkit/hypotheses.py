@@ -429,7 +429,8 @@ def search_hypotheses(source, target, fit: DescriptorFit, variant: dict, hypothe
                       k_step: int = SEARCH_K_STEP, w_prior: float = PRIOR_WEIGHT,
                       min_orientation: float = MIN_ORIENTATION,
                       landmarks: np.ndarray | None = None, confidence_finalists: int | None = None,
-                      info: dict | None = None) -> tuple[int, list[Candidate], dict]:
+                      info: dict | None = None, extra: list[tuple[str, np.ndarray]] | None = None
+                      ) -> tuple[int, list[Candidate], dict]:
     """Generate, coarsely refine and rank the initial hypotheses of one pair.
 
     Candidates: the plain descriptor fit (``fit`` solved with the weights in ``variant``) and
@@ -444,17 +445,30 @@ def search_hypotheses(source, target, fit: DescriptorFit, variant: dict, hypothe
     (the user's, or None): each candidate is also scored by how far its coarse map sends every
     target landmark from its source landmark, and the rank takes that into account. Returns
     ``(index of the best, candidates, timings)``. Deterministic for a given ``seed`` (the samples'
-    seed).
+    seed). ``extra``: more ``(label, C0)`` candidates, appended after the fits and ranked with them
+    (:func:`extra_candidates`; a re-match passes the previous map's functional map).
     """
     from .threads import blas_threads
 
     with blas_threads(1):  # 900 x 900 systems and 500-sample products: oversubscribed threads cost 10x
         return _search(source, target, fit, variant, hypotheses, samples, seed, k_end, k_step, w_prior,
-                       min_orientation, landmarks, confidence_finalists, info)
+                       min_orientation, landmarks, confidence_finalists, info, extra)
+
+
+def extra_candidates(extra: list[tuple[str, np.ndarray]] | None, k: int) -> list[Candidate]:
+    """Candidates from given ``(label, C0)`` maps, each truncated (or zero-padded) to ``k x k``.
+
+    A re-match after a landmark edit offers the previous result's functional map this way, so a
+    map the new landmark does not contradict can win against a re-fit that a few landmarks cannot
+    tell from its mirror image (docs/studies/rematch11.md).
+    """
+    from .maps import resize_fmap
+
+    return [Candidate(str(label), resize_fmap(np.asarray(C0, float), k, k)) for label, C0 in (extra or ())]
 
 
 def _search(source, target, fit, variant, hypotheses, samples, seed, k_end, k_step, w_prior, min_orientation,
-            landmarks=None, confidence_finalists=None, info=None):
+            landmarks=None, confidence_finalists=None, info=None, extra=None):
     """:func:`search_hypotheses` on one BLAS thread."""
     import time
 
@@ -471,6 +485,7 @@ def _search(source, target, fit, variant, hypotheses, samples, seed, k_end, k_st
     for signs, C0 in zip(sign_vectors, fits, strict=True):
         label = "signs " + "".join("+" if s > 0 else "-" for s in signs[1:])
         candidates.append(Candidate(label, C0, signs=signs))
+    candidates += extra_candidates(extra, k)
     t_fit = time.perf_counter() - t0
     t = time.perf_counter()
     k_end = max(k, int(k_end))

@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import time
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping
+from contextlib import contextmanager
+from contextvars import ContextVar
 from dataclasses import dataclass
 from typing import Any
 
@@ -170,6 +172,26 @@ def fit_terms(source, target, landmarks: np.ndarray | None, k: int, descriptor: 
 SEARCH_MAX_LANDMARKS = 4
 
 
+#: ``(label, C0)`` maps the hypothesis search of :func:`descriptor_fmap` ranks with its own
+#: candidates, set for a block by :func:`search_candidates` (a re-match's previous map).
+_EXTRA_CANDIDATES: ContextVar[tuple] = ContextVar("corrkit_search_candidates", default=())
+
+
+@contextmanager
+def search_candidates(*candidates: tuple[str, np.ndarray]) -> Iterator[None]:
+    """Within this block (this thread/context only), the search also ranks these ``(label, C0)`` maps.
+
+    :class:`corrkit.rematch.PairSession` (``warm_start="candidate"``) offers the previous
+    result's functional map this way: it competes under the same rank, landmark term included
+    (:func:`corrkit.hypotheses.search_hypotheses`, ``extra``). A plain fit (no search) ignores them.
+    """
+    token = _EXTRA_CANDIDATES.set(tuple(candidates))
+    try:
+        yield
+    finally:
+        _EXTRA_CANDIDATES.reset(token)
+
+
 def _check_declared(**values) -> None:
     """Refuse values outside the ``fmap`` declaration (plugins/initialisers.py), before any work.
 
@@ -271,7 +293,8 @@ def descriptor_fmap(
         extra: dict[str, Any] = {}
         best, candidates, search_timings = search_hypotheses(source, target, DescriptorFit(terms), weights,
                                                              hypotheses, seed=seed, landmarks=lm,
-                                                             confidence_finalists=confidence_finalists, info=extra)
+                                                             confidence_finalists=confidence_finalists, info=extra,
+                                                             extra=list(_EXTRA_CANDIDATES.get()) or None)
         C = candidates[best].C0
         info["search"] = {"selected": best, "label": candidates[best].label,
                           "candidates": [c.summary() for c in candidates], "timings": search_timings, **extra}

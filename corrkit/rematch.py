@@ -28,7 +28,12 @@ sessions on the same shapes share it too):
 
 Warm start: ``warm_start="previous"`` starts from the previous result's functional map (truncated
 to the initial size) instead of re-fitting the initial map; see docs/studies/correction.md for when it
-helps. The default re-fits (measured better after an edit that fixes a wrong region).
+helps. ``"init"`` re-fits (measured better after an edit that fixes a wrong region).
+``"candidate"`` re-fits too, but offers the previous functional map to the initialiser's
+hypothesis search as one more candidate, ranked with the fits by the same ground-truth-free rank
+and landmark term (:func:`corrkit.initial.search_candidates`): a few landmarks cannot tell a map
+from its mirror image, and without it a correct click could replace a good map by a mirrored
+re-fit (docs/studies/rematch11.md). An initialiser without the search ignores the offer.
 
 For a GUI: run :meth:`PairSession.rematch` in a worker thread and pass ``cancel`` (a callable
 returning True to stop, e.g. ``threading.Event().is_set``), checked between refiner steps; a
@@ -55,6 +60,8 @@ import numpy as np
 from .maps import InitialMap, RefineState
 
 STAGES = ("fast", "full")
+#: How :meth:`PairSession.rematch` gets the initial map after an edit (see the module docstring).
+WARM_STARTS = ("init", "previous", "candidate")
 #: The refiner parameters of the fast stage (IFM*: the accelerated variant on 500 samples).
 FAST_PARAMS = {"samples": 500}
 #: Threads of the initial map and the fast stage. One: at 5k vertices a second thread (two-thread
@@ -221,18 +228,33 @@ class PairSession:
     # -- per edit ----------------------------------------------------------------------------------
 
     def _initial(self, landmarks: np.ndarray | None, warm_start: str = "init") -> InitialMap:
-        if warm_start == "previous" and self.previous is not None:
-            k0 = int(self.init_values.get("k", min(self.previous.init.C.shape)))
-            from .maps import resize_fmap
+        from .maps import resize_fmap
 
+        k0 = int(self.init_values.get("k", 0)) or (None if self.previous is None else min(self.previous.init.C.shape))
+        if warm_start == "previous" and self.previous is not None:
             C = resize_fmap(self.previous.C, k0, k0)
             return InitialMap(C, info={"landmarks": landmarks, "initialiser": "previous"})
         from .pipeline import check_initial_map
 
-        init = self.init_spec.load()(self.source, self.target, landmarks, **self.init_values)
+        offered = ()
+        if warm_start == "candidate" and self.previous is not None and landmarks is not None:
+            offered = (("previous", resize_fmap(self.previous.C, k0, k0)),)
+        init = self._fit(landmarks, offered)
         check_initial_map(init, self.init_spec.name)  # the pipeline's degenerate-map guard
+        if offered:
+            init.info["warm_start"] = "candidate"
         init.info.setdefault("landmarks", landmarks)
         return init
+
+    def _fit(self, landmarks: np.ndarray | None, offered: tuple) -> InitialMap:
+        """The initialiser's map; ``offered`` ``(label, C0)`` maps join its hypothesis search."""
+        from .initial import search_candidates
+
+        fit = self.init_spec.load()
+        if not offered:
+            return fit(self.source, self.target, landmarks, **self.init_values)
+        with search_candidates(*offered):
+            return fit(self.source, self.target, landmarks, **self.init_values)
 
     def rematch(self, landmarks: np.ndarray | None, full: bool = False, warm_start: str = "init",
                 cancel: Callable[[], bool] | None = None,
@@ -245,8 +267,8 @@ class PairSession:
         from .constraints import as_landmarks
         from .threads import blas_threads, thread_budget
 
-        if warm_start not in ("init", "previous"):
-            raise ValueError(f"warm_start must be 'init' or 'previous', got {warm_start!r}")
+        if warm_start not in WARM_STARTS:
+            raise ValueError(f"warm_start must be one of {', '.join(map(repr, WARM_STARTS))}, got {warm_start!r}")
         landmarks = as_landmarks(landmarks)
         if landmarks is not None:
             from .landmarks import check_landmarks
