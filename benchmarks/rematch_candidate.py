@@ -17,7 +17,10 @@ previous map (for an exact landmark: the click-0 error at its vertex) is below 0
 else "init" (and ``rule_ab``: else "candidate")::
 
     python benchmarks/rematch_candidate.py onelandmark --out benchmarks/results/rematch_candidate_one.jsonl
-    python benchmarks/rematch_candidate.py clicks --out benchmarks/results/rematch_candidate_clicks.jsonl
+    python benchmarks/rematch_candidate.py clicks --warm init,candidate,previous \\
+        --out benchmarks/results/rematch_candidate_clicks.jsonl
+    python benchmarks/rematch_candidate.py clicks --pairs bad_start \\
+        --out benchmarks/results/rematch_candidate_badstart.jsonl
     python benchmarks/rematch_candidate.py report benchmarks/results/rematch_candidate_one.jsonl \\
         benchmarks/results/rematch_candidate_clicks.jsonl
 """
@@ -40,7 +43,11 @@ from correction_common import TRAIN_PAIRS, load_pair  # noqa: E402
 FRESH_INTRA = [(1, 4), (12, 15), (23, 28), (34, 36), (51, 57)]
 FRESH_INTER = [(3, 25), (14, 47), (31, 66), (53, 79), (42, 18)]
 FRESH = FRESH_INTRA + FRESH_INTER
-assert not set(FRESH) & set(TRAIN_PAIRS)
+#: Training pairs whose automatic map was wrong (> 50) in docs/studies/auto10's records
+#: (benchmarks/results/auto10/auto_conf_fresh11.jsonl): can the re-fit still fix them with "candidate"?
+BAD_START = [(1, 46), (9, 44), (49, 60), (6, 72), (3, 45), (0, 37)]
+SETS = {"fresh": FRESH, "bad_start": BAD_START}
+assert not (set(FRESH) | set(BAD_START)) & set(TRAIN_PAIRS)
 WARM = ("init", "candidate", "previous")
 FLIP = 0.05  # an error above this after the click(s), on a start below it, is a flip
 AGREE = 0.05  # rule B: the previous map is kept when the landmark's residual under it is below this
@@ -77,17 +84,17 @@ def run_onelandmark(out: Path, landmarks: int, seed: int) -> None:
               flush=True)
 
 
-def run_clicks(out: Path, clicks: int, seed: int, warm: list[str]) -> None:
+def run_clicks(out: Path, clicks: int, seed: int, warm: list[str], pairs: str = "fresh") -> None:
     """One record per fresh pair: the error after 0..clicks suggested clicks, per warm start."""
     import simulated_user
 
     done = _done(out)
-    for spec in FRESH:
+    for spec in SETS[pairs]:
         if _name(spec) in done:
             continue
         pair = load_pair(spec)
         t = time.perf_counter()
-        rec = {"pair": pair.name, "kind": _kind(spec)}
+        rec = {"pair": pair.name, "kind": _kind(spec), "set": pairs}
         for w in warm:
             (r,) = simulated_user.run_pair(pair, ["suggested"], clicks, "fast", {}, seed, w)
             rec[w] = r["errors"]
@@ -138,8 +145,14 @@ def report(paths: list[Path]) -> str:
                     e = np.array([r[w][-1] for r in sel])
                     # a flip at any click: above FLIP after a click on a start below it
                     flips = sum(any(a < FLIP < b for a, b in zip(r[w][:-1], r[w][1:], strict=True)) for r in sel)
-                    cells.append(f"{1000 * e.mean():.1f} / {1000 * np.median(e):.1f}, flips {flips}")
+                    cells.append(f"{1000 * e.mean():.1f} / {1000 * np.median(e):.1f}, flips {flips}, "
+                                 f"above 50 at the end {int((e > FLIP).sum())}")
                 lines.append(f"| {kind} | {len(sel)} | {1000 * e0.mean():.1f} | " + " | ".join(cells) + " |")
+            lines += ["", "| mean after click 0, 1, 2, ... (all pairs) | " + " | ".join(warm) + " |",
+                      "|---|" + "---|" * len(warm)]
+            curves = {w: 1000 * np.array([r[w] for r in recs]).mean(axis=0) for w in warm}
+            lines.append(f"| {path.name} | " + " | ".join(" ".join(f"{v:.1f}" for v in curves[w]) for w in warm)
+                         + " |")
     return "\n".join(lines)
 
 
@@ -154,6 +167,7 @@ def main(argv: list[str] | None = None) -> int:
     c.add_argument("--clicks", type=int, default=3)
     c.add_argument("--seed", type=int, default=0)
     c.add_argument("--warm", default="init,candidate")
+    c.add_argument("--pairs", default="fresh", choices=tuple(SETS))
     c.add_argument("--out", type=Path, default=Path("benchmarks/results/rematch_candidate_clicks.jsonl"))
     p = sub.add_parser("report")
     p.add_argument("records", type=Path, nargs="+")
@@ -168,7 +182,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.command == "onelandmark":
         run_onelandmark(args.out, args.landmarks, args.seed)
     else:
-        run_clicks(args.out, args.clicks, args.seed, args.warm.split(","))
+        run_clicks(args.out, args.clicks, args.seed, args.warm.split(","), args.pairs)
     return 0
 
 

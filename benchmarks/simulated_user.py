@@ -256,7 +256,8 @@ def main(argv: list[str] | None = None) -> int:
     r.add_argument("--clicks", type=int, default=8)
     r.add_argument("--stage", choices=("fast", "full"), default="full")
     r.add_argument("--set", action="append", default=[], metavar="NAME=VALUE", help="refiner parameter")
-    r.add_argument("--warm-start", choices=("init", "previous"), default="init")
+    r.add_argument("--warm-start", choices=("init", "previous", "candidate"), default="candidate",
+                   help="PairSession.rematch's warm start (default: the product's, corrkit.rematch.WARM_START)")
     r.add_argument("--full-at", default="", help="with --stage fast: click counts at which the full method's "
                    "error is recorded too (e.g. 0,3)")
     r.add_argument("--config", default="default", help="label of this configuration in the records")

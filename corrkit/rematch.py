@@ -29,7 +29,7 @@ sessions on the same shapes share it too):
 Warm start: ``warm_start="previous"`` starts from the previous result's functional map (truncated
 to the initial size) instead of re-fitting the initial map; see docs/studies/correction.md for when it
 helps. ``"init"`` re-fits (measured better after an edit that fixes a wrong region).
-``"candidate"`` re-fits too, but offers the previous functional map to the initialiser's
+``"candidate"`` (the default, :data:`WARM_START`) re-fits too, but offers the previous functional map to the initialiser's
 hypothesis search as one more candidate, ranked with the fits by the same ground-truth-free rank
 and landmark term (:func:`corrkit.initial.search_candidates`): a few landmarks cannot tell a map
 from its mirror image, and without it a correct click could replace a good map by a mirrored
@@ -62,6 +62,9 @@ from .maps import InitialMap, RefineState
 STAGES = ("fast", "full")
 #: How :meth:`PairSession.rematch` gets the initial map after an edit (see the module docstring).
 WARM_STARTS = ("init", "previous", "candidate")
+#: The default warm start: the previous map competes in the re-fit's search (chosen on fresh
+#: FAUST_r training pairs, benchmarks/rematch_candidate.py, docs/studies/rematch11.md).
+WARM_START = "candidate"
 #: The refiner parameters of the fast stage (IFM*: the accelerated variant on 500 samples).
 FAST_PARAMS = {"samples": 500}
 #: Threads of the initial map and the fast stage. One: at 5k vertices a second thread (two-thread
@@ -256,7 +259,7 @@ class PairSession:
         with search_candidates(*offered):
             return fit(self.source, self.target, landmarks, **self.init_values)
 
-    def rematch(self, landmarks: np.ndarray | None, full: bool = False, warm_start: str = "init",
+    def rematch(self, landmarks: np.ndarray | None, full: bool = False, warm_start: str = WARM_START,
                 cancel: Callable[[], bool] | None = None,
                 on_step: Callable[[str, RefineState], None] | None = None) -> Iterator[RematchResult]:
         """Re-run the pipeline for ``landmarks`` (``(l, 2)`` cleaned ``[source, target]``, or None).
