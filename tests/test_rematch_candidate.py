@@ -1,5 +1,7 @@
 """The previous map as a candidate of the hypothesis search after an edit (warm_start="candidate")."""
 
+import inspect
+
 import numpy as np
 import pytest
 from meshes import icosphere, permuted_copy
@@ -9,7 +11,7 @@ from corrkit import descriptor_fit
 from corrkit.hypotheses import extra_candidates
 from corrkit.initial import _EXTRA_CANDIDATES, search_candidates
 from corrkit.maps import p2p_to_fmap
-from corrkit.rematch import WARM_STARTS, PairSession
+from corrkit.rematch import WARM_START, WARM_STARTS, PairSession
 from corrkit.shape import Shape
 
 PARAMS = {"k_max": 24, "k_step": 4, "smooth_steps": 1}
@@ -90,6 +92,8 @@ def test_candidate_is_deterministic_and_the_first_match_is_unchanged(mirrored):
     np.testing.assert_array_equal(runs[0].C, runs[1].C)
     assert runs[0].init.info["search"]["candidates"][-1]["label"] == "previous"
     assert "candidate" in WARM_STARTS
+    # the product's re-match (the app, the simulated user) offers the previous map by default
+    assert inspect.signature(PairSession.rematch).parameters["warm_start"].default == WARM_START == "candidate"
 
 
 def test_extra_candidates_are_resized_and_the_offer_is_scoped():
