@@ -29,11 +29,12 @@ sessions on the same shapes share it too):
 Warm start: ``warm_start="previous"`` starts from the previous result's functional map (truncated
 to the initial size) instead of re-fitting the initial map; see docs/studies/correction.md for when it
 helps. ``"init"`` re-fits (measured better after an edit that fixes a wrong region).
-``"candidate"`` (the default, :data:`WARM_START`) re-fits too, but offers the previous functional map to the initialiser's
-hypothesis search as one more candidate, ranked with the fits by the same ground-truth-free rank
-and landmark term (:func:`corrkit.initial.search_candidates`): a few landmarks cannot tell a map
-from its mirror image, and without it a correct click could replace a good map by a mirrored
-re-fit (docs/studies/rematch11.md). An initialiser without the search ignores the offer.
+``"candidate"`` (the default, :data:`WARM_START`) re-fits too, but offers the previous
+functional map to the initialiser's hypothesis search as one more candidate, ranked with the fits
+by the same ground-truth-free rank and landmark term (:func:`corrkit.initial.search_candidates`):
+a few landmarks cannot tell a map from its mirror image, and without it a correct click could
+replace a good map by a mirrored re-fit (docs/studies/rematch11.md). An initialiser without the
+search (or more than ``SEARCH_MAX_LANDMARKS`` landmarks) ignores the offer.
 
 For a GUI: run :meth:`PairSession.rematch` in a worker thread and pass ``cancel`` (a callable
 returning True to stop, e.g. ``threading.Event().is_set``), checked between refiner steps; a
