@@ -21,6 +21,7 @@ else "init" (and ``rule_ab``: else "candidate")::
         --out benchmarks/results/rematch_candidate_clicks.jsonl
     python benchmarks/rematch_candidate.py clicks --pairs bad_start \\
         --out benchmarks/results/rematch_candidate_badstart.jsonl
+    python benchmarks/rematch_candidate.py latency     # seconds per fast re-match, init vs candidate
     python benchmarks/rematch_candidate.py report benchmarks/results/rematch_candidate_one.jsonl \\
         benchmarks/results/rematch_candidate_clicks.jsonl
 """
@@ -104,6 +105,29 @@ def run_clicks(out: Path, clicks: int, seed: int, warm: list[str], pairs: str = 
               + "; ".join(f"{w} " + " ".join(f"{1000 * e:.1f}" for e in rec[w]) for w in warm), flush=True)
 
 
+def run_latency(spec, edits: int, seed: int) -> None:
+    """Seconds of one fast re-match per warm start (medians over ``edits`` single landmarks, alternating order)."""
+    from corrkit.rematch import PairSession
+
+    pair = load_pair(spec)
+    session = PairSession(pair.source, pair.target)
+    session.prepare()
+    (start,) = session.rematch(None)
+    rng = np.random.default_rng(seed)
+    seconds: dict[str, list] = {"init": [], "candidate": []}
+    for i in range(edits):
+        src, tgt = pair.true_match(int(rng.integers(pair.target.n_vertices)))
+        for warm in ("init", "candidate") if i % 2 else ("candidate", "init"):
+            session.previous = start
+            t = time.perf_counter()
+            (r,) = session.rematch(np.array([(src, tgt)]), warm_start=warm)
+            seconds[warm].append((time.perf_counter() - t, r.timings["initial_map"]))
+    for warm, v in seconds.items():
+        total, init = np.median(np.array(v), axis=0)
+        print(f"{pair.name} ({pair.target.n_vertices} vertices) {warm}: median {total:.3f} s per re-match, "
+              f"initial map {init:.3f} s", flush=True)
+
+
 def _stats(e0: np.ndarray, e: np.ndarray) -> str:
     flips = int(((e0 < FLIP) & (e > FLIP)).sum())
     return f"{1000 * e.mean():.1f} / {1000 * np.median(e):.1f}, flips {flips}"
@@ -169,6 +193,9 @@ def main(argv: list[str] | None = None) -> int:
     c.add_argument("--warm", default="init,candidate")
     c.add_argument("--pairs", default="fresh", choices=tuple(SETS))
     c.add_argument("--out", type=Path, default=Path("benchmarks/results/rematch_candidate_clicks.jsonl"))
+    t = sub.add_parser("latency")
+    t.add_argument("--edits", type=int, default=6)
+    t.add_argument("--seed", type=int, default=3)
     p = sub.add_parser("report")
     p.add_argument("records", type=Path, nargs="+")
     args = ap.parse_args(argv)
@@ -178,6 +205,9 @@ def main(argv: list[str] | None = None) -> int:
     from corrkit.threads import set_thread_budget
 
     set_thread_budget(1)
+    if args.command == "latency":
+        run_latency(FRESH_INTRA[1], args.edits, args.seed)
+        return 0
     args.out.parent.mkdir(parents=True, exist_ok=True)
     if args.command == "onelandmark":
         run_onelandmark(args.out, args.landmarks, args.seed)
