@@ -22,6 +22,7 @@ import numpy as np
 from auto_common import RESULTS
 
 FAIL = 0.05
+SWAP = 0.15  # mirrored error at most this: a left-right swap
 
 
 def choose(rec: dict, finalists: int) -> int:
@@ -50,24 +51,31 @@ def main() -> None:
     err = {n: np.array([r["probes"][choose(r, n)]["e"] for r in recs]) for n in (1, 2, 3)}
     cross = np.array([r["cross"] for r in recs])
     rescue = np.array([r["rescue"] for r in recs])
+    # a failure whose mirrored error is small is a left-right swap; the rest are scrambled maps
+    swaps = {n: sum(r["probes"][choose(r, n)]["e"] > FAIL and r["probes"][choose(r, n)]["s"] <= SWAP for r in recs)
+             for n in (1, 2, 3)}
     print(f"{len(recs)} pairs ({int(cross.sum())} across subjects); runner-up refined on {int(rescue.sum())}\n")
-    print("| finalists | mean | median | > 50 | + / − vs 2 | mean, across | > 50, across | mean, within | > 50, within |")
-    print("|---|---|---|---|---|---|---|---|---|")
+    print("| finalists | mean | median | > 50 | + / − vs 2 | mean, across | > 50, across | mean, within | > 50, within "
+          "| failures: swaps / scrambled |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
     for n in (1, 2, 3):
         e = err[n]
         plus = int(((err[2] > FAIL) & (e <= FAIL)).sum())
         minus = int(((err[2] <= FAIL) & (e > FAIL)).sum())
         print(f"| {n} | {stats(e)} | +{plus} −{minus} | {e[cross].mean() * 1e3:.1f} | {int((e[cross] > FAIL).sum())}"
-              f" | {e[~cross].mean() * 1e3:.1f} | {int((e[~cross] > FAIL).sum())} |")
+              f" | {e[~cross].mean() * 1e3:.1f} | {int((e[~cross] > FAIL).sum())} | {swaps[n]} / "
+              f"{int((e > FAIL).sum()) - swaps[n]} |")
     cpu = [[p["cpu"] for p in r["probes"]] for r in recs]
     first = np.array([c[0] for c in cpu])
     second = np.array([c[1] for c, r in zip(cpu, recs, strict=True) if r["rescue"] and len(c) > 1])
     third = np.array([c[2] for c, r in zip(cpu, recs, strict=True) if r["rescue"] and len(c) > 2])
     search = np.array([r["search_cpu"] for r in recs])
-    print(f"\nCPU s (one thread, nice 5, shared machine): the search {np.median(search):.2f} median; "
-          f"probe of the winner {np.median(first):.2f} median; on the {len(second)} rescue pairs the runner-up's "
-          f"probe {np.median(second) if len(second) else float('nan'):.2f} and the third's "
-          f"{np.median(third) if len(third) else float('nan'):.2f} median (mean {third.mean() if len(third) else float('nan'):.2f})")
+    def med(x: np.ndarray) -> float:
+        return float(np.median(x)) if len(x) else float("nan")
+
+    print(f"\nCPU s (one thread, nice 5, shared machine): the search {med(search):.2f} median; "
+          f"probe of the winner {med(first):.2f} median; on the {len(second)} rescue pairs the runner-up's "
+          f"probe {med(second):.2f} and the third's {med(third):.2f} median")
     changed = [k for k, r in enumerate(recs) if choose(r, 2) != choose(r, 3)]
     print(f"\nthe choice differs between 2 and 3 finalists on {len(changed)} pairs")
     if args.pairs:
