@@ -9,6 +9,7 @@ vertices (:func:`corrkit.maps.check_not_collapsed`), raise
 from __future__ import annotations
 
 import hashlib
+import threading
 import time
 import weakref
 from collections import OrderedDict
@@ -101,6 +102,7 @@ def initial_map(
 # (IFM* from the search's winner). A few entries, tied to the shapes by weak references.
 _FINAL_STATES: OrderedDict[tuple, tuple[Any, Any, RefineState]] = OrderedDict()
 _FINAL_STATES_SIZE = 6  # the probe refines at most confidence_finalists (<= 5) candidates a pair
+_FINAL_STATES_LOCK = threading.Lock()  # pairs matched in threads (a threaded batch) share the memory
 
 
 def _final_state_key(source: Shape, target: Shape, init: InitialMap, name: str, values: Mapping[str, Any]) -> tuple:
@@ -124,10 +126,11 @@ def _remember_final(states: Iterator[RefineState], key: tuple, source: Shape, ta
         yield last
     if last is not None:
         last.p2p  # noqa: B018 - the dense map is part of what is reused
-        _FINAL_STATES[key] = (weakref.ref(source), weakref.ref(target), last)
-        _FINAL_STATES.move_to_end(key)
-        while len(_FINAL_STATES) > _FINAL_STATES_SIZE:
-            _FINAL_STATES.popitem(last=False)
+        with _FINAL_STATES_LOCK:
+            _FINAL_STATES[key] = (weakref.ref(source), weakref.ref(target), last)
+            _FINAL_STATES.move_to_end(key)
+            while len(_FINAL_STATES) > _FINAL_STATES_SIZE:
+                _FINAL_STATES.popitem(last=False)
 
 
 def take_final_state(source: Shape, target: Shape, init: InitialMap, name: str,
@@ -140,16 +143,18 @@ def take_final_state(source: Shape, target: Shape, init: InitialMap, name: str,
     if not _reusable(init):
         return None
     key = _final_state_key(source, target, init, name, values)
-    entry = _FINAL_STATES.get(key)
-    if entry is None or entry[0]() is not source or entry[1]() is not target:
-        return None
-    del _FINAL_STATES[key]
+    with _FINAL_STATES_LOCK:
+        entry = _FINAL_STATES.get(key)
+        if entry is None or entry[0]() is not source or entry[1]() is not target:
+            return None
+        del _FINAL_STATES[key]
     return entry[2]
 
 
 def forget_final_states() -> None:
     """Drop every remembered final state (their lazy dense maps and energies may hold the shapes)."""
-    _FINAL_STATES.clear()
+    with _FINAL_STATES_LOCK:
+        _FINAL_STATES.clear()
 
 
 def refine(
