@@ -48,6 +48,7 @@ nav:
       - Automatic matching: studies/auto_search.md
       - Automatic matching, round 9 (coarse refinements): studies/auto_search_round9.md
       - Automatic matching, round 10 (confidence check): studies/auto10.md
+      - Automatic matching, round 11 (a third finalist): studies/auto11.md
       - Point clouds and partial shapes: studies/point_clouds.md
       - Vertex clouds with contacts, round 10 (partner repair): studies/pcpair10.md
       - Partial cuts with two landmarks, round 9: studies/partial_round9.md

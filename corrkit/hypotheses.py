@@ -303,8 +303,7 @@ def probe_map(source, target, C0: np.ndarray, seed: int = 0, probe: tuple[str, d
         held = min(source.eigenpairs_in_memory, target.eigenpairs_in_memory)
         params["k_max"] = max(2, min(int(k_max), held))
     state = None
-    # remembered: when the pipeline then refines the chosen C0 with the same refiner, it reuses the result
-    for state in refine(source, target, InitialMap(np.asarray(C0, float)), name, params, remember=True):  # noqa: B007
+    for state in refine(source, target, InitialMap(np.asarray(C0, float)), name, params):  # noqa: B007
         pass
     return np.asarray(state.p2p)
 
@@ -331,9 +330,6 @@ def confidence_rerank(source, target, candidates: list[Candidate], best: int, se
     """
     from .errors import DegenerateMapError
     from .map_scores import probe_confidence
-    from .pipeline import forget_final_states
-
-    forget_final_states()  # an earlier pair's probes: this search's refiner will not reuse them
 
     finalists = CONFIDENCE_FINALISTS if finalists is None else int(finalists)
     threshold = CONFIDENCE_THRESHOLD if threshold is None else float(threshold)

@@ -8,11 +8,7 @@ vertices (:func:`corrkit.maps.check_not_collapsed`), raise
 
 from __future__ import annotations
 
-import hashlib
-import threading
 import time
-import weakref
-from collections import OrderedDict
 from collections.abc import Callable, Iterable, Iterator, Mapping
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
@@ -97,76 +93,13 @@ def initial_map(
     return init
 
 
-# Final states of refinements that the hypothesis search's confidence probe ran (corrkit.hypotheses.probe_map),
-# so that run_match does not repeat the one it then refines with the same refiner and parameters
-# (IFM* from the search's winner). A few entries, tied to the shapes by weak references.
-_FINAL_STATES: OrderedDict[tuple, tuple[Any, Any, RefineState]] = OrderedDict()
-_FINAL_STATES_SIZE = 6  # the probe refines at most confidence_finalists (<= 5) candidates a pair
-_FINAL_STATES_LOCK = threading.Lock()  # pairs matched in threads (a threaded batch) share the memory
-
-
-def _final_state_key(source: Shape, target: Shape, init: InitialMap, name: str, values: Mapping[str, Any]) -> tuple:
-    """What makes a refinement's result: the shapes, the initial ``C``, the refiner and its values."""
-    C = np.ascontiguousarray(init.C)
-    digest = hashlib.sha1(C.tobytes()).hexdigest()
-    return id(source), id(target), C.shape, str(C.dtype), digest, name, repr(sorted(values.items()))
-
-
-def _reusable(init: InitialMap) -> bool:
-    """Whether a remembered state can stand for a refinement of ``init``: the refiners also read its
-    landmarks and partiality (the probe's initial maps have neither)."""
-    return init.info.get("landmarks") is None and not init.info.get("partial")
-
-
-def _remember_final(states: Iterator[RefineState], key: tuple, source: Shape, target: Shape
-                    ) -> Iterator[RefineState]:
-    """``states``, remembering the last one (with its dense map) under ``key`` once they are exhausted."""
-    last = None
-    for last in states:  # noqa: B007
-        yield last
-    if last is not None:
-        last.p2p  # noqa: B018 - the dense map is part of what is reused
-        with _FINAL_STATES_LOCK:
-            _FINAL_STATES[key] = (weakref.ref(source), weakref.ref(target), last)
-            _FINAL_STATES.move_to_end(key)
-            while len(_FINAL_STATES) > _FINAL_STATES_SIZE:
-                _FINAL_STATES.popitem(last=False)
-
-
-def take_final_state(source: Shape, target: Shape, init: InitialMap, name: str,
-                     values: Mapping[str, Any]) -> RefineState | None:
-    """The final state a ``refine(..., remember=True)`` reached with exactly these inputs (taken out of
-    the memory: it is handed over, not copied), or None.
-
-    ``values`` are the refiner's parameter values as it receives them (after :func:`fit_to_shapes`).
-    """
-    if not _reusable(init):
-        return None
-    key = _final_state_key(source, target, init, name, values)
-    with _FINAL_STATES_LOCK:
-        entry = _FINAL_STATES.get(key)
-        if entry is None or entry[0]() is not source or entry[1]() is not target:
-            return None
-        del _FINAL_STATES[key]
-    return entry[2]
-
-
-def forget_final_states() -> None:
-    """Drop every remembered final state (their lazy dense maps and energies may hold the shapes)."""
-    with _FINAL_STATES_LOCK:
-        _FINAL_STATES.clear()
-
-
 def refine(
-    source: Shape, target: Shape, init: InitialMap, name: str = "zoomout", params: Mapping[str, Any] | None = None,
-    remember: bool = False,
+    source: Shape, target: Shape, init: InitialMap, name: str = "zoomout", params: Mapping[str, Any] | None = None
 ) -> Iterator[RefineState]:
     """The step iterator of refiner plugin ``name``, guarded against degenerate maps.
 
     Raises :class:`~corrkit.errors.DegenerateMapError` at once if ``init.C`` is non-finite, zero or of rank 1,
     and, instead of yielding it, if the final state's map is unusable (:func:`check_final_state`).
-    ``remember``: keep the final state for :func:`run_match` to reuse when it refines the same initial
-    map of the same shapes with the same refiner and values (the search's confidence probe).
     """
     from .registry import registry
 
@@ -174,11 +107,8 @@ def refine(
     fn = spec.load()
     check_initial_map(init, init.info.get("initialiser"))
     sizes = {"vertices": min(source.n_vertices, target.n_vertices), "init_k": int(min(np.shape(init.C)))}
-    values = fit_to_shapes(spec, spec.resolve(params), sizes)
-    states = guard_states(with_search_info(fn(source, target, init, **values), init), source.n_vertices, name)
-    if remember and _reusable(init):
-        return _remember_final(states, _final_state_key(source, target, init, name, values), source, target)
-    return states
+    states = fn(source, target, init, **fit_to_shapes(spec, spec.resolve(params), sizes))
+    return guard_states(with_search_info(states, init), source.n_vertices, name)
 
 
 def with_search_info(states: Iterator[RefineState], init: InitialMap) -> Iterator[RefineState]:
@@ -288,16 +218,7 @@ def _run_match(source, target, landmarks, init, init_params, refiner, refine_par
 
         t = time.perf_counter()
         states: list[RefineState] = []
-        # the search's probe may have run this very refinement already (IFM* from its winner); only the
-        # final state is kept there, so not when every state is wanted
-        known = None if on_step is not None or keep_states else take_final_state(
-            source, target, first, refiner, rvals)
-        forget_final_states()  # the probes of this pair's search: not needed beyond this refinement
-        if known is not None:
-            known.info["reused"] = "the hypothesis search's confidence probe"
-            states_iter = with_search_info(iter([known]), first)
-        else:
-            states_iter = with_search_info(rspec.load()(source, target, first, **rvals), first)
+        states_iter = with_search_info(rspec.load()(source, target, first, **rvals), first)
         for state in guard_states(states_iter, source.n_vertices, refiner):
             if on_step is not None:
                 on_step(state)

@@ -108,25 +108,3 @@ def test_search_records_the_confidence_stage_and_is_deterministic(body_pair):
     assert "confidence" not in off.info["search"] and "confidence" not in off.info["search"]["timings"]
     with pytest.raises(Exception, match="confidence_finalists"):
         descriptor_fmap(M, N, None, descriptor_k=K_EIG, confidence_finalists=-1)
-
-
-def test_run_match_reuses_the_probes_refinement_bit_identically(body_pair):
-    """IFM* from the search's winner is what the probe already ran: run_match reuses its final state,
-    and the map is the same, bit for bit, as a refinement that does not."""
-    from corrkit import pipeline
-
-    M, N, perm, mirror = body_pair
-    held = min(M.eigenpairs_in_memory, N.eigenpairs_in_memory)
-    init = {"descriptor_k": K_EIG, "hypotheses": 8, "seed": 5}
-    probe = {"samples": min(500, M.n_vertices, N.n_vertices), "seed": 5, "k_max": held}  # as probe_map's
-    reused = pipeline.run_match(M, N, None, "fmap", init, "ifm", probe)
-    assert "reused" in reused.final.info and "search" in reused.final.info
-    assert not pipeline._FINAL_STATES  # nothing is held once the match is done
-    seen = []
-    fresh = pipeline.run_match(M, N, None, "fmap", init, "ifm", probe, on_step=seen.append)  # every step wanted
-    assert "reused" not in fresh.final.info and len(seen) > 1
-    assert np.array_equal(reused.p2p, fresh.p2p) and np.array_equal(reused.final.C, fresh.final.C)
-    other = pipeline.run_match(M, N, None, "fmap", init, "ifm", {**probe, "seed": 6})  # not what the probe ran
-    assert "reused" not in other.final.info
-    kept = pipeline.run_match(M, N, None, "fmap", init, "ifm", probe, keep_states=True)
-    assert "reused" not in kept.final.info and len(kept.states) > 1
