@@ -475,6 +475,7 @@ def _search(source, target, fit, variant, hypotheses, samples, seed, k_end, k_st
     t = time.perf_counter()
     k_end = max(k, int(k_end))
     pair = SampledPair.build(source, target, k_end, samples, seed)
+    k_end = min(k_end, pair.k)  # a mesh of fewer vertices holds fewer eigenpairs than asked for
     geom = SampleGeometry.build(pair, distances=False)
     lm = None if landmarks is None or not len(landmarks) else LandmarkGeometry.build(pair, landmarks)
     # without landmarks only: the landmark term was chosen without it (benchmarks/search_landmarks_study.py)
