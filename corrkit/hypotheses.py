@@ -289,6 +289,7 @@ def probe_map(source, target, C0: np.ndarray, seed: int = 0, probe: tuple[str, d
     :func:`corrkit.pipeline.refine`: the same map the product's IFM* gives from that hypothesis.
     Its basis grows up to the refiner's ``k_max`` (100) or the eigenpairs both shapes already hold,
     whichever is fewer (the descriptors' 100 by default): the probe never costs a new eigensolve.
+    The pair is refined as complete, as the search matched it (``partial`` decided: None).
     """
     from .maps import InitialMap
     from .pipeline import refine
@@ -303,7 +304,11 @@ def probe_map(source, target, C0: np.ndarray, seed: int = 0, probe: tuple[str, d
         held = min(source.eigenpairs_in_memory, target.eigenpairs_in_memory)
         params["k_max"] = max(2, min(int(k_max), held))
     state = None
-    for state in refine(source, target, InitialMap(np.asarray(C0, float)), name, params):  # noqa: B007
+    # the search matches the pair as complete (a partial pair gets the partial start instead), so the
+    # probe must too: an undecided start would let the refiner's partial="auto" re-detect a part the
+    # user switched off (partial="off") and hand back a map of the part's convention
+    start = InitialMap(np.asarray(C0, float), info={"partial": None})
+    for state in refine(source, target, start, name, params):  # noqa: B007
         pass
     return np.asarray(state.p2p)
 

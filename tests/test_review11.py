@@ -1,7 +1,8 @@
 """Edge inputs of today's automatic search and partial detection (review of round 11).
 
 Each test failed before its fix: a mesh of fewer vertices than the search's coarse basis size
-crashed the search, ...
+crashed the search; a partial pair matched with ``partial="off"`` crashed the search's confidence
+probe (its IFM* re-detected the part and returned a map in the part's convention).
 """
 
 import warnings
@@ -24,3 +25,11 @@ def test_search_on_a_mesh_with_fewer_vertices_than_its_coarse_basis_size():
     search = init.info["search"]
     assert 0 <= search["selected"] < len(search["candidates"])
     assert np.all(np.isfinite(init.C))
+
+
+def test_the_confidence_probe_matches_a_partial_pair_as_complete_when_partial_is_off(cut_pair):
+    full, part, kept, D, lm = cut_pair
+    init = initial_map(part, full, None, "fmap", {"partial": "off"})
+    assert init.info["partial"] is None
+    record = init.info["search"]["confidence"]
+    assert record["refined"] and all(0.0 <= v <= 1.0 for v in record["confidence"])
