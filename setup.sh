@@ -27,10 +27,22 @@ if command -v apt-get >/dev/null 2>&1; then
 fi
 # A system Python under PEP 668 refuses pip; say what to do instead of failing halfway.
 if python3 - <<'PY'
-import os, sys, sysconfig
+import os, subprocess, sys, sysconfig
+def yes(value):  # pip's reading of a boolean option (strtobool): PIP_BREAK_SYSTEM_PACKAGES=0 is no
+    return value.strip().strip("'\"").lower() in ("1", "y", "yes", "t", "true", "on")
+def allowed():  # the override pip itself honours: the environment variable, else pip.conf's break-system-packages
+    if "PIP_BREAK_SYSTEM_PACKAGES" in os.environ:
+        return yes(os.environ["PIP_BREAK_SYSTEM_PACKAGES"])
+    try:
+        out = subprocess.run([sys.executable, "-m", "pip", "config", "list"], capture_output=True, text=True,
+                             timeout=120).stdout
+    except (OSError, subprocess.SubprocessError):
+        return False
+    rows = [line.split("=", 1) for line in out.splitlines() if "=" in line]
+    return any(key.endswith(".break-system-packages") and yes(value) for key, value in rows)
 managed = os.path.exists(os.path.join(sysconfig.get_path("stdlib"), "EXTERNALLY-MANAGED"))
 in_venv = sys.prefix != sys.base_prefix
-sys.exit(0 if managed and not in_venv and not os.environ.get("PIP_BREAK_SYSTEM_PACKAGES") else 1)
+sys.exit(0 if managed and not in_venv and not allowed() else 1)
 PY
 then
   echo "setup.sh: $(command -v python3) is a system Python that refuses pip installs (PEP 668)." >&2
