@@ -145,8 +145,9 @@ def _part_by_boundary(source, target, ratio: float | None) -> Partiality | None:
     """The part of a mesh pair told by its boundary alone (:data:`AUTO_BOUNDARY_ALONE`), or None.
 
     For pairs the area test leaves undecided: a cut of a larger body can have as much area as the
-    complete smaller one. The ratio is the raw area ratio (at most 1), which a landmark start
-    re-reads off its map.
+    complete smaller one. The ratio is the part's area over the full shape's (``ratio`` when given),
+    which :class:`Partiality` keeps within ``[MIN_RATIO, 1]`` (the part may be the larger shape, e.g.
+    in other units) and a landmark start re-reads off its map.
     """
     if source.is_point_cloud or target.is_point_cloud:
         return None
