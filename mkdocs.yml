@@ -63,6 +63,7 @@ nav:
       - Eigensolvers: studies/scale_eigensolvers.md
       - Scale runs (one core): scale.md
       - Code standards pass: studies/code_standards.md
+      - Review of round 10-11 product changes: studies/review11.md
   - Reference:
       - File formats and index conventions: formats.md
       - Reliability: reliability.md

@@ -16,8 +16,8 @@ How a user asks (the ``partial`` parameter of the ``fmap`` initialiser, ``ifm`` 
 (:func:`detect_partiality`): the smaller shape has under :data:`AUTO_AREA_RATIO` of the other's area
 *and* clearly more boundary, so two complete shapes of different sizes (closed, or with the same
 openings) are never taken for a part. A mesh whose boundary alone is much longer than the other's
-(:data:`AUTO_BOUNDARY_ALONE`, each over the square root of its own area) is a part whatever the
-areas: a cut of a larger body can have the area of the complete smaller one. A pair with a point
+(:data:`AUTO_BOUNDARY_ALONE`, each over the square root of its own area) while the other is closed
+is a part whatever the areas: a cut of a larger body can have the area of the complete smaller one. A pair with a point
 cloud is matched as complete unless the user names the part: a sampled surface's boundary cannot
 be told from its thin parts (closed FAUST_r vertex clouds show 400-530 boundary points, in clusters
 of about 100 at the hands, as many as a plane cut's boundary), so ``auto`` warns instead of
@@ -45,6 +45,10 @@ AUTO_BOUNDARY = 0.15
 #: this much. On 100 FAUST_r training pairs the complete pairs differ by at most 0.019, the plane
 #: and hole cuts by at least 0.94 (``benchmarks/partial_detection_study.py``).
 AUTO_BOUNDARY_ALONE = 0.5
+#: ... provided the other shape is closed or nearly so (its boundary under this many square roots of
+#: its own area): two open surfaces of different outlines (a square and a strip) are not told apart
+#: by their boundaries, so such pairs are left to the area test.
+AUTO_CLOSED_BOUNDARY = 0.1
 #: The smallest area ratio a part is matched with. Below it a part is too small for its functions
 #: to be read off the full shape's (and ``k / ratio`` eigenpairs would be thousands); a smaller
 #: measured or read-off ratio is raised to it.
@@ -142,7 +146,8 @@ def detect_partiality(source, target, mode: str = "auto", ratio: float | None = 
 
 
 def _part_by_boundary(source, target, ratio: float | None) -> Partiality | None:
-    """The part of a mesh pair told by its boundary alone (:data:`AUTO_BOUNDARY_ALONE`), or None.
+    """The part of a mesh pair told by its boundary alone (:data:`AUTO_BOUNDARY_ALONE`, against a closed
+    shape, :data:`AUTO_CLOSED_BOUNDARY`), or None.
 
     For pairs the area test leaves undecided: a cut of a larger body can have as much area as the
     complete smaller one. The ratio is the part's area over the full shape's (``ratio`` when given),
@@ -153,7 +158,7 @@ def _part_by_boundary(source, target, ratio: float | None) -> Partiality | None:
         return None
     b_s = boundary_length(source) / math.sqrt(max(float(source.area), 1e-300))
     b_t = boundary_length(target) / math.sqrt(max(float(target.area), 1e-300))
-    if abs(b_s - b_t) < AUTO_BOUNDARY_ALONE:
+    if abs(b_s - b_t) < AUTO_BOUNDARY_ALONE or min(b_s, b_t) >= AUTO_CLOSED_BOUNDARY:
         return None
     side = "source" if b_s > b_t else "target"
     part, full = (source, target) if side == "source" else (target, source)

@@ -7,6 +7,7 @@ import warnings
 
 import numpy as np
 import pytest
+from meshes import grid
 
 from corrkit.errors import ShapeWarning
 from corrkit.partial import MIN_RATIO, Partiality, detect_partiality
@@ -32,6 +33,16 @@ def test_auto_detects_the_cut_of_a_larger_body_by_its_boundary(cut_pair, scale):
     assert found is not None and found.side == "source"
     # two complete shapes of different sizes stay complete
     assert detect_partiality(full, Shape(full.vertices * scale, full.faces, "big full")) is None
+
+
+def test_two_open_surfaces_of_different_outlines_are_not_told_apart_by_their_boundaries():
+    """A square and a strip of the same area: the strip has more boundary (5 against 4 over the
+    square root of the area), but neither is closed, so the boundary alone does not make a part."""
+    Vs, Fs = grid(12, 12, 1.0, 1.0)
+    Vr, Fr = grid(24, 6, 2.0, 0.5)
+    square, strip = Shape(Vs, Fs, "square"), Shape(Vr, Fr, "strip")
+    assert abs(square.area - strip.area) < 1e-9
+    assert detect_partiality(square, strip) is None and detect_partiality(strip, square) is None
 
 
 def test_auto_matches_a_point_cloud_pair_as_complete_and_says_how_to_ask(cut_pair):
