@@ -330,6 +330,8 @@ class RunController:
                     init = initial_map(run.source, run.target, run.landmarks, s.initialiser, s.init_params)
                     run.init = init
                     post(partial(self._on_init, run.run_id, init, run.init_key, time.perf_counter() - t0))
+                if run.cancelled:  # cancelled during the initial map: no evaluator, no refiner to set up
+                    return
                 if run.gt is not None and run.evaluator is None:
                     run.evaluator = GeodesicErrorEvaluator(run.source, run.gt.source, run.gt.target,
                                                            max_sources=self.evaluator_sources)

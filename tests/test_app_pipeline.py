@@ -271,3 +271,41 @@ def test_initialiser_form_shows_the_hypothesis_search(qtbot, window):
     hyp.setValue(8)
     params = panel.settings().init_params
     assert (params["search"], params["hypotheses"], params["seed"]) == ("off", 8, 0)
+
+
+def test_a_run_cancelled_during_its_initial_map_sets_nothing_more_up(qtbot, window, sample_copy, monkeypatch):
+    # The worker went on to build the ground truth's geodesic evaluator (and the refiner) for a run
+    # cancelled while its initial map was computing: seconds of work nobody would see.
+    import corrkit.metrics
+    import corrkit.pipeline
+
+    open_sample_pair(qtbot, window, sample_copy)
+    wb = window.workbench
+    started, release, returned, built = threading.Event(), threading.Event(), threading.Event(), []
+    real_initial_map = corrkit.pipeline.initial_map
+
+    def slow_initial_map(*args, **kwargs):
+        started.set()
+        release.wait(30)
+        try:
+            return real_initial_map(*args, **kwargs)
+        finally:
+            returned.set()
+
+    class Evaluator(corrkit.metrics.GeodesicErrorEvaluator):
+        def __init__(self, *args, **kwargs):
+            built.append(1)
+            super().__init__(*args, **kwargs)
+
+    monkeypatch.setattr(corrkit.pipeline, "initial_map", slow_initial_map)
+    monkeypatch.setattr(corrkit.metrics, "GeodesicErrorEvaluator", Evaluator)
+    wb.panel.run_button.click()
+    qtbot.waitUntil(started.is_set, timeout=60000)
+    wb.panel.cancel_button.click()
+    assert not wb.controller.running
+    release.set()
+    qtbot.waitUntil(returned.is_set, timeout=120000)  # the worker returns from the initial map
+    qtbot.wait(500)
+    assert built == []
+    wait_until_idle(qtbot, wb)
+    assert wb.panel.run_button.isEnabled()
