@@ -199,6 +199,20 @@ def record_pairs(paths: list[str], successes: int, seed: int) -> list[tuple[int,
     return fails + [ok[i] for i in sorted(pick)]
 
 
+def study_pairs(args) -> list[tuple[int, int]]:
+    """The pairs of a coarse or confidence study: ``--from-records`` (:func:`record_pairs`), else
+    ``--fresh`` random training pairs (seed ``--seed``) none of which is in the ``--exclude`` records;
+    the first ``--limit``."""
+    if args.from_records:
+        pairs = record_pairs(args.from_records, args.successes, args.seed)
+    else:
+        exclude = {tuple(json.loads(x)["pair"]) for p in args.exclude
+                   for x in open(RESULTS / p if "/" not in p else p) if x.strip()}
+        pairs = failset_pairs(args.fresh, args.seed, exclude)
+        assert not set(pairs) & exclude
+    return pairs[: args.limit]
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("out")
@@ -213,14 +227,7 @@ def main() -> None:
     ap.add_argument("--limit", type=int)
     args = ap.parse_args()
     set_thread_budget(1)
-    if args.from_records:
-        pairs = record_pairs(args.from_records, args.successes, args.seed)
-    else:
-        exclude = {tuple(json.loads(x)["pair"]) for p in args.exclude
-                   for x in open(RESULTS / p if "/" not in p else p) if x.strip()}
-        pairs = failset_pairs(args.fresh, args.seed, exclude)
-        assert not set(pairs) & exclude
-    pairs = pairs[: args.limit]
+    pairs = study_pairs(args)
     variants = args.variants.split(",")
     done, out = open_resumable(args.out)
     for n, i, j, t0, M, N in pending_pairs(pairs, done):

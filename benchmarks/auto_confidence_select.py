@@ -39,12 +39,12 @@ import sys
 import time
 
 import numpy as np
-from auto_common import RESULTS, Scorer, geodesics, open_resumable, pending_pairs, subject
-from auto_failset import failset_pairs
+from auto_common import Scorer, geodesics, open_resumable, pending_pairs, subject
 from auto_local_scores import VARIANT
 
 from corrkit import confidence as cf
 from corrkit import hypotheses as H
+from corrkit.map_scores import probe_model
 from corrkit.maps import InitialMap, fmap_to_p2p
 from corrkit.threads import blas_threads, set_thread_budget
 
@@ -63,9 +63,7 @@ def measure(M, N, p2p: np.ndarray, geodesic: bool = True) -> dict:
         raw.update(cf.confidence_features(M, N, p2p, None, which=("distortion",)))
     t_dist = time.perf_counter() - t
     inputs = cf.model_inputs(N, raw)
-    cheap_model = cf.ConfidenceModel(cf.MODEL.intercept,
-                                     {k: v for k, v in cf.MODEL.coefficients.items() if k != "distortion"})
-    cheap = cheap_model(inputs)
+    cheap = probe_model()(inputs)
     out = {"cheap": float(cheap.mean()), "fold_raw": float(raw["fold"].mean()), "t_cheap": t_cheap, "t_dist": t_dist}
     if geodesic:
         conf = cf.MODEL(inputs)
@@ -75,7 +73,7 @@ def measure(M, N, p2p: np.ndarray, geodesic: bool = True) -> dict:
 
 
 def main() -> None:
-    from auto_coarse_variants import record_pairs
+    from auto_coarse_variants import study_pairs
 
     from corrkit.bench import parse_methods, run_method
 
@@ -92,14 +90,7 @@ def main() -> None:
     ap.add_argument("--cheap-only", action="store_true", help="no geodesic distortion term (faster)")
     args = ap.parse_args()
     set_thread_budget(1)
-    if args.from_records:
-        pairs = record_pairs(args.from_records, args.successes, args.seed)
-    else:
-        exclude = {tuple(json.loads(x)["pair"]) for p in args.exclude
-                   for x in open(RESULTS / p if "/" not in p else p) if x.strip()}
-        pairs = failset_pairs(args.fresh, args.seed, exclude)
-        assert not set(pairs) & exclude
-    pairs = pairs[: args.limit]
+    pairs = study_pairs(args)
     (ifm,) = parse_methods("ifm:samples=500")
     done, out = open_resumable(args.out)
     for n, i, j, t0, M, N in pending_pairs(pairs, done):

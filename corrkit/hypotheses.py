@@ -511,10 +511,9 @@ def _search(source, target, fit, variant, hypotheses, samples, seed, k_end, k_st
         t = time.perf_counter()
         best = twist_rerank(source, target, candidates, seed)
         timings["twist"] = time.perf_counter() - t
-        finalists = CONFIDENCE_FINALISTS if confidence_finalists is None else int(confidence_finalists)
-        if finalists >= 2:
-            t = time.perf_counter()
-            best, record = confidence_rerank(source, target, candidates, best, seed, finalists)
+        t = time.perf_counter()
+        best, record = confidence_rerank(source, target, candidates, best, seed, confidence_finalists)
+        if record["refined"]:  # fewer than 2 finalists: the stage is off
             timings["confidence"] = time.perf_counter() - t
             if info is not None:
                 info["confidence"] = record

@@ -290,14 +290,14 @@ def descriptor_fmap(
 
         t = time.perf_counter()
         lm = None if terms.lm_M is None else np.stack([terms.lm_M, terms.lm_N], axis=1)
-        extra: dict[str, Any] = {}
+        stages: dict[str, Any] = {}  # the search's later stages' records (the confidence check)
         best, candidates, search_timings = search_hypotheses(source, target, DescriptorFit(terms), weights,
                                                              hypotheses, seed=seed, landmarks=lm,
-                                                             confidence_finalists=confidence_finalists, info=extra,
+                                                             confidence_finalists=confidence_finalists, info=stages,
                                                              extra=list(_EXTRA_CANDIDATES.get()) or None)
         C = candidates[best].C0
         info["search"] = {"selected": best, "label": candidates[best].label,
-                          "candidates": [c.summary() for c in candidates], "timings": search_timings, **extra}
+                          "candidates": [c.summary() for c in candidates], "timings": search_timings, **stages}
         if lm is not None:  # the ranking used them (corrkit.hypotheses.coarse_rank)
             info["search"]["n_landmarks"] = len(lm)
             info["search"]["landmarks"] = lm.tolist()

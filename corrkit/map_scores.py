@@ -388,8 +388,14 @@ def probe_confidence(source, target, p2p: np.ndarray) -> float:
     """
     from . import confidence as cf
 
-    model = cf.ConfidenceModel(cf.MODEL.intercept,
-                               {k: v for k, v in cf.MODEL.coefficients.items() if k != "distortion"})
+    model = probe_model()
     names = [k for k, v in model.coefficients.items() if v]
     raw = cf.confidence_features(source, target, np.asarray(p2p, dtype=np.int64), None, which=names)
     return float(model(cf.model_inputs(target, raw)).mean())
+
+
+def probe_model():
+    """:data:`corrkit.confidence.MODEL` without its geodesic distortion term (:func:`probe_confidence`)."""
+    from . import confidence as cf
+
+    return cf.ConfidenceModel(cf.MODEL.intercept, {k: v for k, v in cf.MODEL.coefficients.items() if k != "distortion"})

@@ -17,12 +17,12 @@ How a user asks (the ``partial`` parameter of the ``fmap`` initialiser, ``ifm`` 
 *and* clearly more boundary, so two complete shapes of different sizes (closed, or with the same
 openings) are never taken for a part. A mesh whose boundary alone is much longer than the other's
 (:data:`AUTO_BOUNDARY_ALONE`, each over the square root of its own area) while the other is closed
-is a part whatever the areas: a cut of a larger body can have the area of the complete smaller one. A pair with a point
-cloud is matched as complete unless the user names the part: a sampled surface's boundary cannot
-be told from its thin parts (closed FAUST_r vertex clouds show 400-530 boundary points, in clusters
-of about 100 at the hands, as many as a plane cut's boundary), so ``auto`` warns instead of
-guessing. ``partial_ratio`` overrides the measured area ratio (for shapes given in different
-units).
+is a part whatever the areas: a cut of a larger body can have the area of the complete smaller
+one. A pair with a point cloud is matched as complete unless the user names the part: a sampled
+surface's boundary cannot be told from its thin parts (closed FAUST_r vertex clouds show 400-530
+boundary points, in clusters of about 100 at the hands, as many as a plane cut's boundary), so
+``auto`` warns instead of guessing. ``partial_ratio`` overrides the measured area ratio (for shapes
+given in different units).
 
 The spectral data of a partial pair are used in one common scale, the full shape's unit area
 (:class:`CommonScale`), so eigenvalues and areas of the two shapes compare.

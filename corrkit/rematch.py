@@ -232,33 +232,25 @@ class PairSession:
     # -- per edit ----------------------------------------------------------------------------------
 
     def _initial(self, landmarks: np.ndarray | None, warm_start: str = "init") -> InitialMap:
+        from .initial import search_candidates
         from .maps import resize_fmap
-
-        k0 = int(self.init_values.get("k", 0)) or (None if self.previous is None else min(self.previous.init.C.shape))
-        if warm_start == "previous" and self.previous is not None:
-            C = resize_fmap(self.previous.C, k0, k0)
-            return InitialMap(C, info={"landmarks": landmarks, "initialiser": "previous"})
         from .pipeline import check_initial_map
 
-        offered = ()
-        if warm_start == "candidate" and self.previous is not None and landmarks is not None:
-            offered = (("previous", resize_fmap(self.previous.C, k0, k0)),)
-        init = self._fit(landmarks, offered)
+        previous = None  # the previous result's functional map at the initial size
+        if self.previous is not None and warm_start in ("previous", "candidate"):
+            k0 = int(self.init_values.get("k", min(self.previous.init.C.shape)))
+            previous = resize_fmap(self.previous.C, k0, k0)
+        if warm_start == "previous" and previous is not None:
+            return InitialMap(previous, info={"landmarks": landmarks, "initialiser": "previous"})
+        # offered to the initialiser's hypothesis search, which ranks it with its own fits
+        offered = (("previous", previous),) if previous is not None and landmarks is not None else ()
+        with search_candidates(*offered):
+            init = self.init_spec.load()(self.source, self.target, landmarks, **self.init_values)
         check_initial_map(init, self.init_spec.name)  # the pipeline's degenerate-map guard
         if offered:
             init.info["warm_start"] = "candidate"
         init.info.setdefault("landmarks", landmarks)
         return init
-
-    def _fit(self, landmarks: np.ndarray | None, offered: tuple) -> InitialMap:
-        """The initialiser's map; ``offered`` ``(label, C0)`` maps join its hypothesis search."""
-        from .initial import search_candidates
-
-        fit = self.init_spec.load()
-        if not offered:
-            return fit(self.source, self.target, landmarks, **self.init_values)
-        with search_candidates(*offered):
-            return fit(self.source, self.target, landmarks, **self.init_values)
 
     def rematch(self, landmarks: np.ndarray | None, full: bool = False, warm_start: str = WARM_START,
                 cancel: Callable[[], bool] | None = None,
