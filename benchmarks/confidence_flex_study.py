@@ -42,6 +42,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from confidence_fold_study import cached_training_pairs  # noqa: E402
 from correction_maps import store_dir  # noqa: E402
 
+from corrkit.confidence import ConfidenceModel  # noqa: E402
+
 
 def flex_file(name: str) -> Path:
     """Where the new raw signals of one training pair are cached."""
@@ -167,6 +169,10 @@ def compute() -> None:
 
 #: The model before round 10 (distortion, residual, commute, fold beyond 0.5; least squares).
 BEFORE = (-3.987, {"distortion": -0.932, "residual": -0.735, "commute": -0.866, "fold": -0.520})
+#: The round-10 model (``rank_w+hires`` of ``confidence_flex_fit.py``): won on training left out by
+#: subject, not adopted (docs/studies/conf10.md).
+HIRES_MODEL = ConfidenceModel(-5.351, {"distortion": -0.758, "residual": -0.942, "commute": -0.812, "fold": -0.404,
+                                      "hires": -0.996})
 
 
 def cost(rounds: int = 3) -> None:
@@ -194,7 +200,7 @@ def cost(rounds: int = 3) -> None:
     data = load_dataset("faust_r", cache_shapes=False)
     times: dict[str, list] = {"product first": [], "product again": [], "before first": [], "before again": []}
     for i in range(rounds):
-        for label, model in (("product", cf.HIRES_MODEL), ("before", cf.ConfidenceModel(*BEFORE)))[:: 1 - 2 * (i % 2)]:
+        for label, model in (("product", HIRES_MODEL), ("before", cf.ConfidenceModel(*BEFORE)))[:: 1 - 2 * (i % 2)]:
             source, target = data.load("tr_reg_080"), data.load("tr_reg_081")
             for key in ("first", "again"):
                 t = time.perf_counter()
@@ -228,7 +234,7 @@ def suggest_check(out: Path, stride: int = 2, clicks: int = 3) -> None:
     import corrkit.confidence as cf
 
     product = cf.MODEL
-    for label, model in (("hires", cf.HIRES_MODEL), ("before_hires", cf.ConfidenceModel(*BEFORE))):
+    for label, model in (("hires", HIRES_MODEL), ("before_hires", cf.ConfidenceModel(*BEFORE))):
         cf.MODEL = model
         su.run(["train"], out, ["suggested"], clicks, "fast", {}, 0, "init", label, None, stride=stride)
     cf.MODEL = product

@@ -50,7 +50,7 @@ coefficients were fitted on FAUST_r training pairs (shapes 0-79) in the automati
 ``benchmarks/confidence_trust_study.py``, ``benchmarks/confidence_ensemble_study.py``;
 ``benchmarks/confidence_fold_study.py``, ``benchmarks/confidence_flex_fit.py``; docs/studies/correction.md,
 docs/studies/conf10.md). The model uses ``distortion``, ``residual``, ``commute`` and ``fold``; the
-other signals (``hires`` too, see :data:`HIRES_MODEL`) stay for studies.
+other signals (``hires`` too) stay for studies.
 """
 
 from __future__ import annotations
@@ -121,14 +121,11 @@ class ConfidenceModel:
 #: disagreement with a second map (IFM*, ZoomOut), the spectral resolution at the match and the cost
 #: margin of the pointwise step added at most 0.003 (``benchmarks/confidence_signals_study.py``,
 #: ``benchmarks/confidence_ensemble_study.py``, docs/studies/correction.md).
-#: :data:`HIRES_MODEL` (with ``hires``, weights from a rank loss) scored 0.523 left out by subject but
-#: made 3 suggested clicks worse on 17 of 24 training pairs, a mirrored isometry look reliable (mean
-#: 0.99) and the search's confidence stage was chosen with this model: kept for studies
-#: (docs/studies/conf10.md).
+#: A model with ``hires`` and weights from a rank loss (``HIRES_MODEL`` of
+#: ``benchmarks/confidence_flex_study.py``) scored 0.523 left out by subject but made 3 suggested
+#: clicks worse on 17 of 24 training pairs and a mirrored isometry look reliable (mean 0.99), and the
+#: search's confidence stage was chosen with this model (docs/studies/conf10.md).
 MODEL = ConfidenceModel(-3.987, {"distortion": -0.932, "residual": -0.735, "commute": -0.866, "fold": -0.520})
-#: The round-10 study model (``rank_w+hires`` of ``benchmarks/confidence_flex_fit.py``); not the default.
-HIRES_MODEL = ConfidenceModel(-5.351, {"distortion": -0.758, "residual": -0.942, "commute": -0.812,
-                                       "fold": -0.404, "hires": -0.996})
 
 
 def _edges(faces: np.ndarray) -> np.ndarray:
