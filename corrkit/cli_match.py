@@ -127,11 +127,19 @@ def cmd_match(args: argparse.Namespace) -> int:
 
         from .evaluation import geodesic_errors
 
-        gt_lines = np.arange(target.n_file_vertices)
-        err = geodesic_errors(result.p2p, source.file_to_clean[gt], target.file_to_clean[gt_lines], source)
-        exact = float(np.mean(p2p_file == gt))
-        print(f"corrkit: mean geodesic error {np.mean(err):.4f} (x sqrt(source area)), median "
-              f"{np.median(err):.4f}, exact matches {100 * exact:.1f}%")
+        gt_lines = _gt_lines(gt)
+        err = geodesic_errors(result.p2p, source.file_to_clean[gt[gt_lines]], target.file_to_clean[gt_lines], source)
+        err[p2p_file[gt_lines] < 0] = np.nan  # a dropped target piece has no match, as in the map file
+        matched = np.isfinite(err)
+        if not matched.any():
+            print(f"corrkit: no ground-truth error: none of the {len(gt_lines)} ground-truth target vertices "
+                  "is matched by the map")
+            return 0
+        exact = float(np.mean(p2p_file[gt_lines] == gt[gt_lines]))
+        unmatched = "" if matched.all() else (f"; {int((~matched).sum())} of the {len(gt_lines)} ground-truth "
+                                              "target vertices have no match in the map and are left out")
+        print(f"corrkit: mean geodesic error {np.mean(err[matched]):.4f} (x sqrt(source area)), median "
+              f"{np.median(err[matched]):.4f}, exact matches {100 * exact:.1f}%{unmatched}")
     return 0
 
 
@@ -177,7 +185,8 @@ def _run_match_command(args, init_params, refine_params, written, check_room):
     if exporting and gt is not None:
         from .metrics import GeodesicErrorEvaluator
 
-        evaluator = GeodesicErrorEvaluator(source, source.file_to_clean[gt], target.file_to_clean)
+        lines = _gt_lines(gt)
+        evaluator = GeodesicErrorEvaluator(source, source.file_to_clean[gt[lines]], target.file_to_clean[lines])
 
     history: list[Any] = []  # dense maps of the last states, for the confidence's stability signal
 
@@ -230,6 +239,14 @@ def _run_match_command(args, init_params, refine_params, written, check_room):
             written.append(f"wrote session {args.session}")
     _test_hook("after-write")
     return result, source, target, gt, p2p_file, progress
+
+
+def _gt_lines(gt: Any) -> Any:
+    """The target file vertices whose ground truth names a source vertex: a ``-1`` line (no
+    counterpart, e.g. the unmatched part of a partial pair) has no error to measure."""
+    import numpy as np
+
+    return np.flatnonzero(np.asarray(gt) >= 0)
 
 
 def _test_hook(point: str) -> None:

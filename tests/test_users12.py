@@ -1,0 +1,74 @@
+"""Defects found by the round-12 new-user pass (docs/studies/users12.md), one test each."""
+
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from corrkit.mapio import read_p2p
+from corrkit.samples import sample_pair
+
+FAST = ["--refine", "nn", "--quiet"]
+
+
+def run(*args, env=None):
+    env = {**os.environ, "QT_QPA_PLATFORM": "offscreen", **(env or {})}
+    return subprocess.run([sys.executable, "-m", "corrkit.cli", *map(str, args)], capture_output=True, text=True,
+                          env=env)
+
+
+def _error(stdout: str) -> float:
+    return float(stdout.split("mean geodesic error")[1].split()[0])
+
+
+@pytest.fixture(scope="module")
+def sample():
+    return sample_pair()
+
+
+def test_ground_truth_lines_without_counterpart_are_left_out_of_the_error(tmp_path, sample):
+    """A -1 line of a --gt map (no counterpart) was evaluated as the source's last vertex."""
+    gt = read_p2p(sample["gt"])
+    holed = gt.copy()
+    holed[: len(gt) // 2] = -1
+    holed_path = tmp_path / "gt_holed.txt"
+    np.savetxt(holed_path, holed, fmt="%d")
+    full = run("match", sample["source"], sample["target"], "--landmarks", sample["landmarks"], "--gt", sample["gt"],
+               "--out", tmp_path / "a.txt", *FAST)
+    part = run("match", sample["source"], sample["target"], "--landmarks", sample["landmarks"], "--gt", holed_path,
+               "--out", tmp_path / "b.txt", "--export", tmp_path / "exp", *FAST)
+    assert full.returncode == 0 and part.returncode == 0, part.stderr
+    p2p = read_p2p(tmp_path / "b.txt")
+    keep = holed >= 0
+    assert f"exact matches {100 * np.mean(p2p[keep] == gt[keep]):.1f}%" in part.stdout
+    # the kept half of a good map: the error stays of the full map's order, not inflated by -1 lines
+    assert _error(part.stdout) < 3 * _error(full.stdout) + 0.01
+    csv = next((tmp_path / "exp").glob("*_metrics.csv")).read_text().splitlines()
+    last = float(csv[-1].split(",")[-1])
+    assert last == pytest.approx(_error(part.stdout), rel=0.15)  # heat-method rows vs the cached matrix
+
+
+def test_error_of_a_partial_source_map_is_a_number(tmp_path, sample):
+    """A partial source leaves -1 in the map; the printed error was NaN (the mean over every line)."""
+    from meshes import write_off
+
+    from corrkit.derive import cut_by_plane
+    from corrkit.meshio import read_mesh_file
+
+    raw = read_mesh_file(sample["source"])
+    V, F, kept = cut_by_plane(raw.vertices, raw.triangles, 0.6, direction=np.array([1.0, 0.0, 0.0]))
+    kept = np.flatnonzero(kept) if kept.dtype == bool else np.asarray(kept)
+    part = tmp_path / "part.off"
+    write_off(part, V, F)
+    new_index = -np.ones(len(raw.vertices), np.int64)
+    new_index[kept] = np.arange(len(kept))
+    gt = read_p2p(sample["gt"])
+    gt_part = np.where(gt >= 0, new_index[gt], -1)  # target vertices over the cut-off part: no counterpart
+    gt_path = tmp_path / "gt_part.txt"
+    np.savetxt(gt_path, gt_part, fmt="%d")
+    r = run("match", part, sample["target"], "--set", "init.partial=source", "--gt", gt_path,
+            "--out", tmp_path / "m.txt", "--refine", "zoomout", "--set", "k_max=30", "--quiet")
+    assert r.returncode == 0, r.stderr
+    assert np.isfinite(_error(r.stdout)), r.stdout
