@@ -95,6 +95,9 @@ class MatchBundle:
     source_colors: np.ndarray | None = None
     ground_truth: Path | None = None
     keep_largest_component: bool = False
+    #: The ``min_component`` the meshes were loaded with (None: the default); the session records it
+    #: so that re-opening it drops the same pieces and the map keeps its meaning.
+    min_component: float | None = None
 
     def __post_init__(self):
         self.landmarks = np.asarray(self.landmarks, dtype=np.int64).reshape(-1, 2)
@@ -398,7 +401,7 @@ def bundle_from_match(result: MatchResult, landmarks_file: np.ndarray | None = N
                       init: str = "fmap", init_params: Mapping[str, Any] | None = None, refiner: str = "",
                       refine_params: Mapping[str, Any] | None = None, metrics: Sequence[Mapping] = (),
                       ground_truth: str | os.PathLike | None = None,
-                      keep_largest_component: bool = False) -> MatchBundle:
+                      keep_largest_component: bool = False, min_component: float | None = None) -> MatchBundle:
     """A :class:`MatchBundle` from a :class:`corrkit.pipeline.MatchResult` (parameters resolved)."""
     from .registry import registry
 
@@ -409,4 +412,4 @@ def bundle_from_match(result: MatchResult, landmarks_file: np.ndarray | None = N
     return MatchBundle(result.source, result.target, result.p2p, result.final.C, lms, list(landmark_names), init,
                        ivals, refiner, rvals, [dict(m) for m in metrics],
                        ground_truth=Path(ground_truth) if ground_truth else None,
-                       keep_largest_component=keep_largest_component)
+                       keep_largest_component=keep_largest_component, min_component=min_component)

@@ -89,6 +89,7 @@ def session_dict(result: MatchBundle, session_path: str | os.PathLike) -> dict[s
         "source": _mesh_entry(result.source, session_dir),
         "target": _mesh_entry(result.target, session_dir),
         "keep_largest_component": bool(result.keep_largest_component),
+        "min_component": None if result.min_component is None else float(result.min_component),
         "ground_truth": gt,
         "landmarks": {"index_base": 0, "order": "mesh files' vertex order",
                       "pairs": result.landmarks.tolist(), "names": names},
@@ -140,6 +141,7 @@ class SessionData:
     corrkit_version: str
     keep_largest_component: bool = False
     notes: list[str] = field(default_factory=list)
+    min_component: float | None = None  # None: the default (sessions before round 12 hold none)
 
 
 def _resolve_mesh(entry: Mapping[str, Any], session_path: Path, side: str, read) -> Path:
@@ -242,8 +244,18 @@ def read_session(path: str | os.PathLike) -> SessionData:
         refine_params=read.scalars(ref.get("params", {}), "refiner.params"),
         p2p_file=p2p, C=C, metrics=metrics, corrkit_version=corrkit_version,
         keep_largest_component=read.boolean(data.get("keep_largest_component", False), "keep_largest_component"),
-        notes=notes,
+        notes=notes, min_component=_min_component(data.get("min_component"), read),
     )
+
+
+def _min_component(value: Any, read) -> float | None:
+    """The session's ``min_component`` (None when absent), checked to lie in [0, 1]."""
+    if value is None:
+        return None
+    number = read.number(value, "min_component")
+    if not 0 <= number <= 1:
+        raise read.fail(f"min_component is {number}, not a fraction in [0, 1]")
+    return number
 
 
 def bundle_from_session(session: SessionData) -> MatchBundle:
@@ -253,8 +265,8 @@ def bundle_from_session(session: SessionData) -> MatchBundle:
     from .mapio import p2p_from_file_order
     from .shape import Shape
 
-    source = Shape.load(session.source, keep_largest_component=session.keep_largest_component)
-    target = Shape.load(session.target, keep_largest_component=session.keep_largest_component)
+    kw = {"keep_largest_component": session.keep_largest_component, "min_component": session.min_component}
+    source, target = Shape.load(session.source, **kw), Shape.load(session.target, **kw)
     check_landmarks(session.landmarks, source.n_file_vertices, target.n_file_vertices, path=session.path)
     p2p = None
     if session.p2p_file is not None:
@@ -267,4 +279,5 @@ def bundle_from_session(session: SessionData) -> MatchBundle:
         source, target, p2p, session.C, session.landmarks, list(session.landmark_names), session.initialiser,
         dict(session.init_params), session.refiner, dict(session.refine_params), list(session.metrics),
         ground_truth=session.ground_truth, keep_largest_component=session.keep_largest_component,
+        min_component=session.min_component,
     )

@@ -72,3 +72,29 @@ def test_error_of_a_partial_source_map_is_a_number(tmp_path, sample):
             "--out", tmp_path / "m.txt", "--refine", "zoomout", "--set", "k_max=30", "--quiet")
     assert r.returncode == 0, r.stderr
     assert np.isfinite(_error(r.stdout)), r.stdout
+
+
+def test_session_keeps_min_component_so_corrkit_export_keeps_the_map(tmp_path, sample):
+    """A session written with --min-component 0 was re-exported with the default 0.1: the pieces the
+    run had matched came back as -1 (the map changed between match --export and corrkit export)."""
+    from meshes import write_off
+
+    from corrkit.meshio import read_mesh_file
+
+    raw = read_mesh_file(sample["target"])
+    V, F = raw.vertices, raw.triangles
+    scale = np.ptp(V, axis=0).max()
+    tet = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]]) * 0.02 * scale + V.max(axis=0) + 0.5 * scale
+    target = tmp_path / "target_debris.off"
+    tet_faces = np.array([[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]]) + len(V)
+    write_off(target, np.vstack([V, tet]), np.vstack([F, tet_faces]))
+    session, out = tmp_path / "s.json", tmp_path / "m.txt"
+    r = run("match", sample["source"], target, "--landmarks", sample["landmarks"], "--min-component", "0",
+            "--out", out, "--session", session, *FAST)
+    assert r.returncode == 0, r.stderr
+    matched = read_p2p(out)
+    assert (matched[-4:] >= 0).all()  # the piece was kept and matched
+    r = run("export", session, tmp_path / "again", "--only", "maps")
+    assert r.returncode == 0, r.stderr
+    again = read_p2p(next((tmp_path / "again").glob("*_target_to_source.txt")))
+    np.testing.assert_array_equal(again, matched)
