@@ -168,7 +168,8 @@ def _run_match_command(args, init_params, refine_params, written, check_room):
     landmarks = None
     if args.landmarks:
         pairs = read_landmarks(args.landmarks, one_based=args.landmarks_one_based)
-        check_landmarks(pairs, source.n_file_vertices, target.n_file_vertices, path=args.landmarks)
+        check_landmarks(pairs, source.n_file_vertices, target.n_file_vertices, path=args.landmarks,
+                        one_based=args.landmarks_one_based)
         landmarks = np.stack([source.file_to_clean[pairs[:, 0]], target.file_to_clean[pairs[:, 1]]], axis=1)
         progress.stage(f"{len(landmarks)} landmarks")
     gt = None

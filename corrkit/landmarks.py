@@ -38,7 +38,8 @@ def parse_landmarks(text: str, path: str | os.PathLike | None = None, one_based:
         parts = line.split()
         if len(parts) != 2:
             raise LandmarkError(
-                f"line {lineno} has {len(parts)} columns, expected 2 ('source_index target_index')",
+                f"line {lineno} has {len(parts)} column{'s' if len(parts) != 1 else ''}, expected 2 "
+                "('source_index target_index')",
                 path=path,
                 fix="Write one pair of vertex indices per line; use # for comments.",
             )
@@ -56,14 +57,21 @@ def parse_landmarks(text: str, path: str | os.PathLike | None = None, one_based:
                 path=path,
                 fix="Check that the file holds vertex indices, 'source target' per line.",
             )
-        if one_based:
-            a, b = a - 1, b - 1
         if a < 0 or b < 0:
             raise LandmarkError(
-                f"line {lineno} has a negative index",
+                f"line {lineno} has a negative index: {raw.strip()[:60]!r}",
                 path=path,
-                fix="Indices are 0-based" + (" (1-based with --one-based)" if not one_based else "") + ".",
+                fix="Vertex indices start at 0 (at 1 in a 1-based file, read with --landmarks-one-based).",
             )
+        if one_based:
+            if a == 0 or b == 0:
+                raise LandmarkError(
+                    f"line {lineno} holds index 0, but the file is read as 1-based (--landmarks-one-based), "
+                    "where indices start at 1",
+                    path=path,
+                    fix="If the file is 0-based, leave out --landmarks-one-based.",
+                )
+            a, b = a - 1, b - 1
         rows.append((a, b))
         lines_of.append(lineno)
         if len(rows) > limit:
@@ -131,19 +139,29 @@ def read_landmarks(path: str | os.PathLike, one_based: bool = False) -> np.ndarr
     return parse_landmarks(text, path=path, one_based=one_based)
 
 
-def check_landmarks(pairs: np.ndarray, n_source: int, n_target: int, path: str | os.PathLike | None = None) -> None:
-    """Raise :class:`LandmarkError` if a pair refers to a vertex beyond either mesh file."""
+def check_landmarks(pairs: np.ndarray, n_source: int, n_target: int, path: str | os.PathLike | None = None,
+                    one_based: bool = False) -> None:
+    """Raise :class:`LandmarkError` if a pair refers to a vertex beyond either mesh file.
+
+    ``pairs`` are 0-based; ``one_based`` says the file was 1-based, so that the message quotes the
+    index as the file holds it.
+    """
     pairs = np.asarray(pairs).reshape(-1, 2)
     check_landmark_count(len(pairs), path)
+    base = 1 if one_based else 0
     for side, n, label in ((0, n_source, "source"), (1, n_target, "target")):
         bad = pairs[:, side] >= n
         if bad.any():
             i = int(np.flatnonzero(bad)[0])
+            fix = f"Check that the landmarks belong to these meshes and are {base}-based."
+            if not one_based and int(pairs[:, side].max()) == n and (pairs[:, side] > 0).all():
+                fix = ("The largest index equals the vertex count and none is 0: the file looks 1-based; "
+                       "read it with --landmarks-one-based.")
             raise LandmarkError(
-                f"landmark {i + 1} uses {label} vertex {int(pairs[i, side])}, but the {label} mesh has "
-                f"only {n} vertices (0-based indices 0..{n - 1})",
+                f"landmark {i + 1} uses {label} vertex {int(pairs[i, side]) + base}, but the {label} mesh has "
+                f"only {n} vertices ({base}-based indices {base}..{n - 1 + base})",
                 path=path,
-                fix="Check that the landmarks belong to these meshes and are 0-based.",
+                fix=fix,
             )
 
 

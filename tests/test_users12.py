@@ -98,3 +98,25 @@ def test_session_keeps_min_component_so_corrkit_export_keeps_the_map(tmp_path, s
     assert r.returncode == 0, r.stderr
     again = read_p2p(next((tmp_path / "again").glob("*_target_to_source.txt")))
     np.testing.assert_array_equal(again, matched)
+
+
+def test_landmark_messages_speak_the_files_index_base():
+    """A 0 in a file read as 1-based was reported as 'a negative index. Indices are 0-based'; an index out
+    of range in a 1-based file was quoted minus one; a negative index pointed to --one-based (the output
+    option) instead of --landmarks-one-based."""
+    from corrkit.errors import LandmarkError
+    from corrkit.landmarks import check_landmarks, parse_landmarks
+
+    with pytest.raises(LandmarkError) as e:
+        parse_landmarks("0 0\n", one_based=True)
+    assert "index 0" in str(e.value) and "1-based" in str(e.value) and "negative" not in str(e.value)
+    with pytest.raises(LandmarkError) as e:
+        parse_landmarks("-3 5\n")
+    assert "--landmarks-one-based" in str(e.value) and " --one-based" not in str(e.value)
+    pairs = parse_landmarks("1 1\n1200 5\n", one_based=True)
+    with pytest.raises(LandmarkError) as e:
+        check_landmarks(pairs, 1157, 1634, one_based=True)
+    assert "vertex 1200" in str(e.value) and "1..1157" in str(e.value)
+    with pytest.raises(LandmarkError) as e:  # a 1-based file read as 0-based: the top index is the count
+        check_landmarks(parse_landmarks("1 1\n1157 5\n"), 1157, 1634)
+    assert "--landmarks-one-based" in str(e.value)
