@@ -125,13 +125,20 @@ def _small_face_notes(small: int) -> list[str]:
     return [f"{small} faces with fewer than 3 corners ignored"] if small else []
 
 
-def _check_indices(idx: np.ndarray, n: int, where) -> None:
+def _check_indices(idx: np.ndarray, n: int, where, written: np.ndarray | None = None) -> None:
+    """Refuse 0-based ``idx`` outside ``0..n-1``. ``written``: the indices as the file holds them, for a
+    1-based format (OBJ), so that the message quotes what the user sees in the file."""
     bad = (idx < 0) | (idx >= n)
     if bad.any():
         i = int(np.flatnonzero(bad.ravel())[0])
+        if written is None:
+            raise MeshParseError(
+                f"{where(i)} refers to vertex {int(idx.ravel()[i])}, but there are only {n} vertices "
+                f"(valid indices 0 to {n - 1})"
+            )
         raise MeshParseError(
-            f"{where(i)} refers to vertex {int(idx.ravel()[i])}, but there are only {n} vertices "
-            f"(valid indices 0 to {n - 1})"
+            f"{where(i)} refers to vertex {int(written.ravel()[i])}, but the file has only {n} vertices "
+            f"(OBJ indices run from 1 to {n}; negative ones count back from the last vertex read)"
         )
 
 
@@ -308,8 +315,8 @@ def _read_obj(data: bytes) -> RawMesh:
             for r in rows:
                 _obj_face(frows[r], flines[r], fcount_v[r], nv)
             raise MeshParseError("it has a face that cannot be read")  # pragma: no cover - the loop raised
-        idx = np.where(idx > 0, idx - 1, seen_all[rows, None] + idx)
-        _check_indices(idx, nv, lambda i, rows=rows, size=size: f"line {flines[rows[i // size]]} (a face)")
+        written, idx = idx, np.where(idx > 0, idx - 1, seen_all[rows, None] + idx)
+        _check_indices(idx, nv, lambda i, rows=rows, size=size: f"line {flines[rows[i // size]]} (a face)", written)
         if size == 3:
             tris = idx
         else:
@@ -324,8 +331,8 @@ def _obj_face(row: list[bytes], lineno: int, seen: int, nv: int) -> np.ndarray:
     if (idx == 0).any():
         raise MeshParseError(f"line {lineno} uses vertex index 0, but OBJ indices start at 1",
                    "Write 1-based indices (or negative ones, relative to the last vertex).")
-    idx = np.where(idx > 0, idx - 1, seen + idx)
-    _check_indices(idx, nv, lambda i: f"line {lineno} (a face)")
+    written, idx = idx, np.where(idx > 0, idx - 1, seen + idx)
+    _check_indices(idx, nv, lambda i: f"line {lineno} (a face)", written)
     return idx
 
 

@@ -120,3 +120,17 @@ def test_landmark_messages_speak_the_files_index_base():
     with pytest.raises(LandmarkError) as e:  # a 1-based file read as 0-based: the top index is the count
         check_landmarks(parse_landmarks("1 1\n1157 5\n"), 1157, 1634)
     assert "--landmarks-one-based" in str(e.value)
+
+
+@pytest.mark.parametrize("face, shown",
+                         [("f 1 2 4", "vertex 4,"), ("f 1 2 5/1/1", "vertex 5,"), ("f -1 -2 -5", "vertex -5,")])
+def test_obj_face_out_of_range_is_quoted_as_the_file_writes_it(tmp_path, face, shown):
+    """OBJ is 1-based, but a bad face index was reported 0-based ('vertex 3 ... valid 0 to 2' for 'f 1 2 4')."""
+    from corrkit.errors import ShapeError
+    from corrkit.shape import Shape
+
+    path = tmp_path / "bad.obj"
+    path.write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\n" + face + "\n")
+    with pytest.raises(ShapeError) as e:
+        Shape.load(path)
+    assert shown in str(e.value) and "from 1 to 3" in str(e.value), str(e.value)
