@@ -78,8 +78,10 @@ def build_parser() -> argparse.ArgumentParser:
     m.add_argument("--suggestions", metavar="FILE", help="write the TARGET vertices (0-based, file order) where one "
                    "more landmark pair would help most, most useful first")
     m.add_argument("--n-suggestions", type=int, default=5, metavar="N", help="how many suggestions (default 5)")
-    m.add_argument("--gt", metavar="FILE", help="ground-truth map (same format as --out) to report the error")
-    m.add_argument("--gt-one-based", action="store_true", help="the ground-truth file is 1-based")
+    m.add_argument("--gt", metavar="FILE", nargs="+",
+                   help="ground truth to report the error: a map (same format as --out), or the source's and "
+                        "the target's .vts files (FAUST layout: line k of both is one point; 1-based)")
+    m.add_argument("--gt-one-based", action="store_true", help="the ground-truth map is 1-based")
     m.add_argument("--keep-largest", action="store_true", help="keep only the largest connected component")
     m.add_argument("--min-component", type=float, metavar="FRACTION", default=None,
                    help="drop connected components with fewer vertices (points) than FRACTION of the largest "

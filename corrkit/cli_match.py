@@ -55,8 +55,10 @@ class _Progress:
 
 def _match_inputs(args: argparse.Namespace) -> dict[str, str | None]:
     """The input files of ``corrkit match``, by what they are (outputs must not overwrite them)."""
+    gt = list(args.gt or [])
+    names = ["ground-truth file"] if len(gt) < 2 else ["source ground-truth file", "target ground-truth file"]
     return {"source mesh": args.source, "target mesh": args.target, "landmark file": args.landmarks,
-            "ground-truth file": args.gt}
+            **dict(zip(names, gt, strict=False))}
 
 
 def check_match_outputs(args: argparse.Namespace) -> None:
@@ -127,16 +129,16 @@ def cmd_match(args: argparse.Namespace) -> int:
 
         from .evaluation import geodesic_errors
 
-        gt_lines = _gt_lines(gt)
-        err = geodesic_errors(result.p2p, source.file_to_clean[gt[gt_lines]], target.file_to_clean[gt_lines], source)
-        err[p2p_file[gt_lines] < 0] = np.nan  # a dropped target piece has no match, as in the map file
+        gt_source, gt_target = gt
+        err = geodesic_errors(result.p2p, source.file_to_clean[gt_source], target.file_to_clean[gt_target], source)
+        err[p2p_file[gt_target] < 0] = np.nan  # a dropped target piece has no match, as in the map file
         matched = np.isfinite(err)
         if not matched.any():
-            print(f"corrkit: no ground-truth error: none of the {len(gt_lines)} ground-truth target vertices "
+            print(f"corrkit: no ground-truth error: none of the {len(gt_target)} ground-truth target vertices "
                   "is matched by the map")
             return 0
-        exact = float(np.mean(p2p_file[gt_lines] == gt[gt_lines]))
-        unmatched = "" if matched.all() else (f"; {int((~matched).sum())} of the {len(gt_lines)} ground-truth "
+        exact = float(np.mean(p2p_file[gt_target] == gt_source))
+        unmatched = "" if matched.all() else (f"; {int((~matched).sum())} of the {len(gt_target)} ground-truth "
                                               "target vertices have no match in the map and are left out")
         print(f"corrkit: mean geodesic error {np.mean(err[matched]):.4f} (x sqrt(source area)), median "
               f"{np.median(err[matched]):.4f}, exact matches {100 * exact:.1f}%{unmatched}")
@@ -148,7 +150,7 @@ def _run_match_command(args, init_params, refine_params, written, check_room):
     import numpy as np
 
     from .landmarks import check_landmarks, read_landmarks
-    from .mapio import p2p_to_file_order, read_p2p, write_fmap, write_p2p
+    from .mapio import p2p_to_file_order, write_fmap, write_p2p
     from .pipeline import run_match
     from .shape import Shape
 
@@ -172,10 +174,7 @@ def _run_match_command(args, init_params, refine_params, written, check_room):
                         one_based=args.landmarks_one_based)
         landmarks = np.stack([source.file_to_clean[pairs[:, 0]], target.file_to_clean[pairs[:, 1]]], axis=1)
         progress.stage(f"{len(landmarks)} landmarks")
-    gt = None
-    if args.gt:
-        gt = read_p2p(args.gt, n_target=target.n_file_vertices, n_source=source.n_file_vertices,
-                      one_based=args.gt_one_based or None, what="ground-truth file")
+    gt = _read_ground_truth(args, source, target) if args.gt else None
     check_room(_estimated_sizes(args, source, target))
 
     progress.stage(f"initial map ({args.init}) and refinement ({args.refine})")
@@ -186,8 +185,7 @@ def _run_match_command(args, init_params, refine_params, written, check_room):
     if exporting and gt is not None:
         from .metrics import GeodesicErrorEvaluator
 
-        lines = _gt_lines(gt)
-        evaluator = GeodesicErrorEvaluator(source, source.file_to_clean[gt[lines]], target.file_to_clean[lines])
+        evaluator = GeodesicErrorEvaluator(source, source.file_to_clean[gt[0]], target.file_to_clean[gt[1]])
 
     history: list[Any] = []  # dense maps of the last states, for the confidence's stability signal
 
@@ -230,7 +228,8 @@ def _run_match_command(args, init_params, refine_params, written, check_room):
 
         names = _landmark_file_names(args.landmarks, len(pairs)) if args.landmarks else []
         bundle = bundle_from_match(result, pairs if args.landmarks else None, names, args.init, init_params,
-                                   args.refine, refine_params, metrics, ground_truth=args.gt,
+                                   args.refine, refine_params, metrics,
+                                   ground_truth=args.gt[0] if args.gt and len(args.gt) == 1 else None,
                                    keep_largest_component=args.keep_largest, min_component=args.min_component)
         if args.export:
             files = run_exporters(bundle, args.export, params={"maps": {"one_based": args.one_based}})
@@ -242,12 +241,43 @@ def _run_match_command(args, init_params, refine_params, written, check_room):
     return result, source, target, gt, p2p_file, progress
 
 
-def _gt_lines(gt: Any) -> Any:
-    """The target file vertices whose ground truth names a source vertex: a ``-1`` line (no
-    counterpart, e.g. the unmatched part of a partial pair) has no error to measure."""
+def _read_ground_truth(args: argparse.Namespace, source: Any, target: Any) -> tuple[Any, Any]:
+    """``--gt`` as aligned file indices ``(gt_source, gt_target)``: line k says that source file vertex
+    ``gt_source[k]`` matches target file vertex ``gt_target[k]``.
+
+    One file is a map over the target's vertices; its ``-1`` lines (no counterpart, e.g. the unmatched
+    part of a partial pair) have no error to measure and are left out. Two files are the source's and
+    the target's ``.vts`` files (1-based unless they say otherwise), line k of each naming one point.
+    """
     import numpy as np
 
-    return np.flatnonzero(np.asarray(gt) >= 0)
+    from .errors import MapError
+    from .mapio import read_p2p
+
+    if len(args.gt) == 1:
+        gt = read_p2p(args.gt[0], n_target=target.n_file_vertices, n_source=source.n_file_vertices,
+                      one_based=args.gt_one_based or None, what="ground-truth file")
+        lines = np.flatnonzero(gt >= 0)
+        return gt[lines], lines
+    if len(args.gt) != 2:
+        raise MapError(f"--gt takes one map file or two .vts files (source, target), got {len(args.gt)} files",
+                       fix="Give a map file, or the source's and then the target's .vts file.")
+    one_based = True if args.gt_one_based else None
+    rows = [read_p2p(p, one_based=one_based, what="ground-truth file") for p in args.gt]
+    if len(rows[0]) != len(rows[1]):
+        raise MapError(f"has {len(rows[1])} lines but the source's {Path(args.gt[0]).name} has {len(rows[0])}",
+                       path=args.gt[1], fix="Line k of both .vts files names one point: give files that belong "
+                                            "together (the source's first).")
+    for path, arr, shape, side in ((args.gt[0], rows[0], source, "source"), (args.gt[1], rows[1], target, "target")):
+        n = shape.n_file_vertices
+        if len(arr) and (arr.min() < 0 or arr.max() >= n):
+            other = target if side == "source" else source
+            swapped = arr.min() >= 0 and arr.max() < other.n_file_vertices
+            fix = ("The two files fit the meshes the other way round: give the source's .vts first." if swapped
+                   else "Give the .vts files of these two meshes, the source's first.")
+            raise MapError(f"names {side} vertex {int(arr.max())} (0-based) but the {side} mesh {shape.name} has "
+                           f"{n} vertices", path=path, fix=fix)
+    return rows[0], rows[1]
 
 
 def _test_hook(point: str) -> None:

@@ -134,3 +134,23 @@ def test_obj_face_out_of_range_is_quoted_as_the_file_writes_it(tmp_path, face, s
     with pytest.raises(ShapeError) as e:
         Shape.load(path)
     assert shown in str(e.value) and "from 1 to 3" in str(e.value), str(e.value)
+
+
+def test_match_takes_the_source_and_target_vts_files_as_ground_truth(tmp_path, sample):
+    """docs/app.md passes '--gt SRC.vts TGT.vts' to corrkit-app; corrkit match refused the second file."""
+    gt = read_p2p(sample["gt"])
+    s_vts, t_vts = tmp_path / "s.vts", tmp_path / "t.vts"
+    rows = np.arange(0, len(gt), 2)
+    np.savetxt(s_vts, gt[rows] + 1, fmt="%d")  # FAUST layout: 1-based, line k of both files is one point
+    np.savetxt(t_vts, rows + 1, fmt="%d")
+    subset = -np.ones(len(gt), np.int64)
+    subset[rows] = gt[rows]
+    np.savetxt(tmp_path / "subset.txt", subset, fmt="%d")
+    common = ["match", sample["source"], sample["target"], "--landmarks", sample["landmarks"], *FAST]
+    by_map = run(*common, "--gt", tmp_path / "subset.txt", "--out", tmp_path / "a.txt")
+    by_vts = run(*common, "--gt", s_vts, t_vts, "--out", tmp_path / "b.txt")
+    assert by_map.returncode == 0 and by_vts.returncode == 0, by_vts.stderr
+    assert "mean geodesic error" in by_vts.stdout
+    assert by_vts.stdout.splitlines()[-1] == by_map.stdout.splitlines()[-1]
+    swapped = run(*common, "--gt", t_vts, s_vts, "--out", tmp_path / "c.txt")
+    assert swapped.returncode == 2 and "the source's .vts first" in swapped.stderr, swapped.stderr
