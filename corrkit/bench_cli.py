@@ -26,6 +26,7 @@ def _kv(items: Sequence[str] | None) -> dict[str, str]:
 def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
     """Add the ``corrkit bench`` options to ``parser`` (a sub-parser of the CLI)."""
     from .bench import DEFAULT_METHODS, SETTINGS
+    from .cli_match import positive_int
 
     parser.add_argument("--dataset", default="faust_r",
                         help="dataset folder, or a name under $CORRKIT_DATASETS (default faust_r)")
@@ -44,9 +45,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
                         help="0-based .vts rows used as landmarks (default 1,4537,307,3,783)")
     parser.add_argument("--json", metavar="OUT", help="write all results as JSON")
     parser.add_argument("--plots", metavar="DIR", help="write CQC and error-vs-iteration PNGs here")
-    parser.add_argument("--threads", type=int, help="BLAS threads in every stage (default: as corrkit match)")
-    parser.add_argument("--limit", type=int, help="only the first N pairs")
-    parser.add_argument("--jobs", type=int, default=1,
+    parser.add_argument("--threads", type=positive_int, help="BLAS threads in every stage (default: as corrkit match)")
+    parser.add_argument("--limit", type=positive_int, help="only the first N pairs")
+    parser.add_argument("--jobs", type=positive_int, default=1,
                         help="pairs benchmarked at once in worker processes (default 1; each gets one thread)")
     parser.add_argument("--no-curves", action="store_true", help="skip the per-iteration error curves")
     parser.add_argument("--eig-cache", action="store_true",

@@ -39,6 +39,8 @@ class _LazyEpilogParser(argparse.ArgumentParser):
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of every sub-command."""
+    from .cli_match import positive_int
+
     parser = argparse.ArgumentParser(
         prog="corrkit",
         description="Dense correspondences between deformable 3D shapes (incremental functional maps).",
@@ -77,7 +79,8 @@ def build_parser() -> argparse.ArgumentParser:
                    "TARGET vertex (file order, 1 = reliable), computed without ground truth")
     m.add_argument("--suggestions", metavar="FILE", help="write the TARGET vertices (0-based, file order) where one "
                    "more landmark pair would help most, most useful first")
-    m.add_argument("--n-suggestions", type=int, default=5, metavar="N", help="how many suggestions (default 5)")
+    m.add_argument("--n-suggestions", type=positive_int, default=5, metavar="N",
+                   help="how many suggestions (default 5)")
     m.add_argument("--gt", metavar="FILE", nargs="+",
                    help="ground truth to report the error: a map (same format as --out), or the source's and "
                         "the target's .vts files (FAUST layout: line k of both is one point; 1-based)")
@@ -89,7 +92,7 @@ def build_parser() -> argparse.ArgumentParser:
     m.add_argument("--laplacian", choices=("auto", "cotan", "robust"), default="auto",
                    help="Laplace-Beltrami operator of meshes: cotan, robust (Sharp & Crane 2020, for "
                    "non-manifold meshes) or auto (default); point clouds always use the robust one")
-    m.add_argument("--threads", type=int, help="most threads any stage uses (default: all cores for the "
+    m.add_argument("--threads", type=positive_int, help="most threads any stage uses (default: all cores for the "
                    "eigensolver and large products, one for small products)")
     m.add_argument("--quiet", action="store_true", help="no progress output")
     m.add_argument("--debug", action="store_true", help="show tracebacks")

@@ -15,6 +15,18 @@ from pathlib import Path
 from typing import Any
 
 
+def positive_int(text: str) -> int:
+    """An argparse type: a whole number of at least 1 (``--threads 0`` or ``--limit -1`` had silent
+    meanings: one thread, every pair but the last)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be at least 1, got {value}")
+    return value
+
+
 class _Progress:
     """Stage lines and a refinement bar (tqdm) on stderr; nothing with ``--quiet``.
 

@@ -154,3 +154,12 @@ def test_match_takes_the_source_and_target_vts_files_as_ground_truth(tmp_path, s
     assert by_vts.stdout.splitlines()[-1] == by_map.stdout.splitlines()[-1]
     swapped = run(*common, "--gt", t_vts, s_vts, "--out", tmp_path / "c.txt")
     assert swapped.returncode == 2 and "the source's .vts first" in swapped.stderr, swapped.stderr
+
+
+@pytest.mark.parametrize("args", [("match", "a.off", "b.off", "--threads", "0"),
+                                  ("bench", "--limit", "0"), ("bench", "--limit", "-1"), ("bench", "--jobs", "0")])
+def test_counts_below_one_are_refused_before_any_work(args):
+    """--limit 0 ran every pair and --limit -1 every pair but the last (a Python slice); --threads 0 and
+    --jobs 0 were silently one."""
+    r = run(*args)
+    assert r.returncode == 2 and "must be at least 1" in r.stderr, r.stderr
