@@ -34,7 +34,8 @@ def read_ground_truth(paths: list[str | os.PathLike], source, target) -> GroundT
     paths = [Path(p) for p in paths]
     if len(paths) == 1:
         dense = read_map(paths[0], source, target)
-        return GroundTruth(np.arange(target.n_vertices), dense.copy(), paths[0].name, dense)
+        rows = np.flatnonzero(dense >= 0)  # a -1 line has no counterpart: no row, no error to measure
+        return GroundTruth(rows, dense[rows], paths[0].name, dense)
     if len(paths) != 2:
         raise MapError("ground truth is one map file or two .vts files (source, target)")
     s_file, t_file = read_p2p(paths[0]), read_p2p(paths[1])

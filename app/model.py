@@ -55,7 +55,8 @@ class GroundTruth:
     def source_for_target(self, j: int) -> int | None:
         """The true source vertex of target vertex ``j`` (its first row), or None without ground truth."""
         if self.dense is not None:
-            return int(self.dense[j])
+            s = int(self.dense[j])
+            return s if s >= 0 else None  # -1: no counterpart
         if not self._lookup:
             for t, s in zip(self.target[::-1], self.source[::-1], strict=True):
                 self._lookup[int(t)] = int(s)  # reversed: the first row wins
