@@ -215,7 +215,8 @@ class _GroundTruth:
                 from .mapio import read_p2p
 
                 gs = read_p2p(path, one_based=self.one_based or None)
-                return (gs, np.arange(len(gs))), str(path), None
+                lines = np.flatnonzero(gs >= 0)  # a -1 line has no counterpart: nothing to measure
+                return (gs[lines], lines), str(path), None
             vs, vt = self._read_vts(source), self._read_vts(target)
             if vs is None or vt is None:
                 return None, None, None

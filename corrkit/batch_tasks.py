@@ -310,9 +310,10 @@ def _ground_truth(job: PairJob, src, tgt) -> tuple[tuple[np.ndarray, np.ndarray]
     if len(gs) != len(gt):
         return None, f"{where}ground truth has {len(gs)} source lines but {len(gt)} target lines"
     for arr, n, side in ((gs, src.n_file_vertices, "source"), (gt, tgt.n_file_vertices, "target")):
-        if len(arr) and (arr.min() < 0 or arr.max() >= n):
-            return None, (f"{where}ground truth refers to {side} vertex {int(arr.max())} but the {side} mesh has "
-                          f"{n} vertices; no ground-truth error for this pair")
+        outside = arr[(arr < 0) | (arr >= n)]
+        if len(outside):
+            return None, (f"{where}ground truth refers to {side} vertex {int(outside[0])} but the {side} mesh has "
+                          f"{n} vertices (0..{n - 1}); no ground-truth error for this pair")
     return (src.file_to_clean[gs], tgt.file_to_clean[gt]), None
 
 

@@ -163,3 +163,26 @@ def test_counts_below_one_are_refused_before_any_work(args):
     --jobs 0 were silently one."""
     r = run(*args)
     assert r.returncode == 2 and "must be at least 1" in r.stderr, r.stderr
+
+
+def test_batch_ground_truth_maps_may_hold_lines_without_counterpart(tmp_path, sample):
+    """corrkit batch --gt-dir refused a map with -1 lines ('refers to source vertex 1156 but the source
+    mesh has 1157 vertices') and reported no error for the pair."""
+    import json
+    import shutil
+
+    col, gt_dir = tmp_path / "col", tmp_path / "gt"
+    col.mkdir()
+    gt_dir.mkdir()
+    for key in ("source", "target"):
+        shutil.copy(sample[key], col)
+    gt = read_p2p(sample["gt"])
+    gt[::3] = -1
+    np.savetxt(gt_dir / "strip_source__strip_target.txt", gt, fmt="%d")
+    (tmp_path / "pairs.txt").write_text("strip_source strip_target\n")
+    r = run("batch", col, "--pairs", tmp_path / "pairs.txt", "--gt-dir", gt_dir, "--refine", "nn",
+            "--scheduler", "local", "--out", tmp_path / "maps", "--quiet")
+    assert r.returncode == 0, r.stderr
+    pair = json.loads((tmp_path / "maps" / "summary.json").read_text())["pairs"][0]
+    assert not pair["warnings"], pair["warnings"]
+    assert np.isfinite(pair["metrics"]["mean_error"])
