@@ -185,6 +185,13 @@ def _run_match_command(args, init_params, refine_params, written, check_room):
         check_landmarks(pairs, source.n_file_vertices, target.n_file_vertices, path=args.landmarks,
                         one_based=args.landmarks_one_based)
         landmarks = np.stack([source.file_to_clean[pairs[:, 0]], target.file_to_clean[pairs[:, 1]]], axis=1)
+        if not len(landmarks):  # an empty or all-comment file: say so rather than match silently without
+            import warnings
+
+            from .landmarks import LandmarkWarning
+
+            warnings.warn(f"{args.landmarks}: holds no landmark pairs; matching without landmarks.", LandmarkWarning,
+                          stacklevel=2)
         progress.stage(f"{len(landmarks)} landmarks")
     gt = _read_ground_truth(args, source, target) if args.gt else None
     check_room(_estimated_sizes(args, source, target))

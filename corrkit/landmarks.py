@@ -13,6 +13,11 @@ import numpy as np
 
 from .errors import LandmarkError
 
+
+class LandmarkWarning(UserWarning):
+    """A landmark file that can be used but probably not as meant (e.g. it holds no pairs)."""
+
+
 #: The most landmark pairs accepted. Each landmark adds ``landmark_energies`` (default 16) kernel
 #: columns to the initial map's descriptors, so its time grows linearly with their number (about
 #: 0.35 s per landmark at 7k vertices on a shared 2-core machine); beyond a few hundred, a

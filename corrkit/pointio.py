@@ -82,12 +82,16 @@ def _read_pcd(path: Path) -> tuple[np.ndarray, np.ndarray | None]:
     from .inputs import check_input_file
 
     check_input_file(path, "point-cloud file", ShapeError, "mesh")
+    if path.stat().st_size == 0:  # Open3D would print its own colour-coded warning and read nothing
+        raise ShapeError("file is empty", path=path, fix="Re-export the point cloud.")
     try:
         import open3d as o3d
     except ImportError:
         raise ShapeError("PCD files are read through Open3D, which is not installed", path=path,
                          fix="pip install open3d (or corrkit[app]), or save the cloud as PLY or .xyz.") from None
-    pcd = o3d.io.read_point_cloud(str(path), format="pcd")
+    # Open3D's own "[Open3D WARNING] Read PCD failed" lines would precede corrkit's one-line message.
+    with o3d.utility.VerbosityContextManager(o3d.utility.VerbosityLevel.Error):
+        pcd = o3d.io.read_point_cloud(str(path), format="pcd")
     P = np.asarray(pcd.points, dtype=np.float64)
     if len(P) == 0:
         raise ShapeError("could not be read as a PCD point cloud, or holds no points", path=path,

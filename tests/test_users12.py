@@ -186,3 +186,25 @@ def test_batch_ground_truth_maps_may_hold_lines_without_counterpart(tmp_path, sa
     pair = json.loads((tmp_path / "maps" / "summary.json").read_text())["pairs"][0]
     assert not pair["warnings"], pair["warnings"]
     assert np.isfinite(pair["metrics"]["mean_error"])
+
+
+def test_an_empty_landmark_file_is_said_not_silently_ignored(tmp_path, sample):
+    """A landmark file with only comments matched without landmarks and said nothing."""
+    empty = tmp_path / "lm.txt"
+    empty.write_text("# no pairs yet\n")
+    r = run("match", sample["source"], sample["target"], "--landmarks", empty, "--out", tmp_path / "m.txt", *FAST)
+    assert r.returncode == 0 and "holds no landmark pairs" in r.stderr, r.stderr
+
+
+def test_an_empty_pcd_file_gets_corrkits_one_line_only(tmp_path):
+    """An empty .pcd went to Open3D, which printed its own colour-coded warning before corrkit's message."""
+    path = tmp_path / "cloud.pcd"
+    path.write_bytes(b"")
+    code = f"from corrkit.pointio import read_point_cloud_file as r; r({str(path)!r})"
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert "file is empty" in r.stderr and "Open3D" not in r.stderr + r.stdout, r.stderr
+    bad = tmp_path / "truncated.pcd"
+    bad.write_text("# .PCD v0.7\nVERSION 0.7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\nWIDTH 10\n"
+                   "HEIGHT 1\nPOINTS 10\nDATA binary\n" + "x" * 12)
+    r = run("match", bad, bad, "--out", tmp_path / "m.txt", "--quiet")
+    assert r.returncode == 2 and "Open3D WARNING" not in r.stderr + r.stdout, r.stderr
