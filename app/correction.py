@@ -258,42 +258,47 @@ class Correction:
 
     def _work(self, session, job: Job, fast_confidence: bool, ctx) -> Job:
         """The re-match task (worker thread): prepare once, then each stage's map, residuals and confidence."""
+        from corrkit.cancel import cancellable
+
         from .spectral_worker import ensure_eigenbases
 
         while not self._worker_lock.acquire(timeout=0.05):  # a cancelled job may still finish its step
             ctx.check()
         try:
-            if not session.prepared:
-                ctx.report("Re-match: eigenbases…", -1.0)
-                # in a child process, one solver per shape (see spectral_worker)
-                ensure_eigenbases((session.source, session.target), session.eigenpairs(), lambda: ctx.cancelled)
-                ctx.report("Re-match: descriptors and geodesic solvers (once per pair)…", -1.0)
-                session.prepare(confidence=False)  # the first map before the confidence's anchor rows
-            stages = 2 if session.fast_values is not None else 1
+            # a new edit or Cancel stops the initial map (and its hypothesis search, which prepare() runs
+            # too) at its next checkpoint (corrkit.cancel); the search's stages show as progress
+            with cancellable(lambda: ctx.cancelled, lambda text, _f: ctx.report(f"Re-match: {text}…", -1.0)):
+                if not session.prepared:
+                    ctx.report("Re-match: eigenbases…", -1.0)
+                    # in a child process, one solver per shape (see spectral_worker)
+                    ensure_eigenbases((session.source, session.target), session.eigenpairs(), lambda: ctx.cancelled)
+                    ctx.report("Re-match: descriptors and geodesic solvers (once per pair)…", -1.0)
+                    session.prepare(confidence=False)  # the first map before the confidence's anchor rows
+                stages = 2 if session.fast_values is not None else 1
 
-            def on_step(stage: str, state) -> None:
-                total = max(int(state.info.get("total_steps") or 1), 1)
-                done = (0 if stage == "fast" or stages == 1 else 1) + min(state.step / total, 1.0)
-                name = "IFM* (first map)" if stage == "fast" else "full method"
-                ctx.report(f"Re-match: {name}, step {state.step}/{total}…", done / stages)
+                def on_step(stage: str, state) -> None:
+                    total = max(int(state.info.get("total_steps") or 1), 1)
+                    done = (0 if stage == "fast" or stages == 1 else 1) + min(state.step / total, 1.0)
+                    name = "IFM* (first map)" if stage == "fast" else "full method"
+                    ctx.report(f"Re-match: {name}, step {state.step}/{total}…", done / stages)
 
-            ctx.report("Re-match: initial map…", 0.0)
-            for result in session.rematch(job.pairs, full=True, cancel=lambda: ctx.cancelled, on_step=on_step):
-                last = result.stage == "full" or session.fast_values is None
-                job.applied.clear()
-                self._post(partial(self._apply_stage, job, result))
-                if last or fast_confidence:
-                    if not session.confidence_prepared:
-                        ctx.report("Re-match: confidence anchors (once per pair)…", -1.0)
-                        session.prepare_confidence()
-                    ctx.report("Re-match: confidence…", -1.0)  # (raises if a new edit cancelled the job)
-                    conf = session.confidence(result)
-                    self._post(partial(self._apply_confidence, job, result.p2p, conf))
-                if not last:  # let the GUI thread show the first map before the full method starts
-                    deadline = time.monotonic() + HANDOVER_SECONDS
-                    while not job.applied.is_set() and (left := deadline - time.monotonic()) > 0:
-                        job.applied.wait(min(left, 0.02))
-                        ctx.check()
+                ctx.report("Re-match: initial map…", 0.0)
+                for result in session.rematch(job.pairs, full=True, cancel=lambda: ctx.cancelled, on_step=on_step):
+                    last = result.stage == "full" or session.fast_values is None
+                    job.applied.clear()
+                    self._post(partial(self._apply_stage, job, result))
+                    if last or fast_confidence:
+                        if not session.confidence_prepared:
+                            ctx.report("Re-match: confidence anchors (once per pair)…", -1.0)
+                            session.prepare_confidence()
+                        ctx.report("Re-match: confidence…", -1.0)  # (raises if a new edit cancelled the job)
+                        conf = session.confidence(result)
+                        self._post(partial(self._apply_confidence, job, result.p2p, conf))
+                    if not last:  # let the GUI thread show the first map before the full method starts
+                        deadline = time.monotonic() + HANDOVER_SECONDS
+                        while not job.applied.is_set() and (left := deadline - time.monotonic()) > 0:
+                            job.applied.wait(min(left, 0.02))
+                            ctx.check()
             ctx.check()
             return job
         finally:

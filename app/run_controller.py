@@ -7,11 +7,13 @@ settings are unchanged), then consumes the refiner's step iterator
 (:func:`corrkit.pipeline.refine`) one state at a time. Before each step it waits for a *step
 budget*: **Step** adds one, **Run**/**Resume** make it unlimited, **Pause** sets it to zero (the
 step in progress finishes and is shown). **Cancel** stops the worker after the step in progress and
-the UI forgets the run at once, so the map of the last *completed* step stays. Each step's dense
-map and metrics (energy, coverage, Dirichlet smoothness, the mean confidence of
-:mod:`corrkit.confidence`, mean geodesic error with ground truth) are computed on the worker; the
-owning thread only applies them (``SessionModel.set_map``, plot point), so the UI never waits for
-the numerics.
+the UI forgets the run at once, so the map of the last *completed* step stays. During the initial
+map, Cancel stops it at its next checkpoint (:mod:`corrkit.cancel`: between the descriptors'
+operator blocks, the hypothesis search's candidates and stages, the confidence probe's IFM* steps);
+the search's stages show as notes. Each step's dense map and metrics (energy, coverage, Dirichlet
+smoothness, the mean confidence of :mod:`corrkit.confidence`, mean geodesic error with ground
+truth) are computed on the worker; the owning thread only applies them (``SessionModel.set_map``,
+plot point), so the UI never waits for the numerics.
 
 Errors per step come from a :class:`corrkit.metrics.GeodesicErrorEvaluator`. It covers every
 ground-truth row unless there are more than :attr:`RunController.evaluator_sources` distinct
@@ -34,7 +36,7 @@ from typing import Any
 import numpy as np
 from psygnal import Signal, SignalGroup
 
-from corrkit.errors import CorrkitError
+from corrkit.errors import CancelledError, CorrkitError
 
 from .dispatch import Dispatcher
 
@@ -310,6 +312,7 @@ class RunController:
     def _work(self, run: _Run) -> None:
         from functools import partial
 
+        from corrkit.cancel import cancellable
         from corrkit.metrics import GeodesicErrorEvaluator, step_metrics
         from corrkit.pipeline import initial_map, refine
         from corrkit.threads import blas_threads
@@ -327,7 +330,13 @@ class RunController:
             with blas_threads(1):
                 if run.init is None:
                     t0 = time.perf_counter()
-                    init = initial_map(run.source, run.target, run.landmarks, s.initialiser, s.init_params)
+
+                    def stage(text: str, _fraction: float) -> None:  # the search's stages, as notes
+                        post(partial(self._on_note, run.run_id, text))
+
+                    # a Cancel stops the initial map (descriptors, hypothesis search) at its next checkpoint
+                    with cancellable(lambda: run.cancelled, stage):
+                        init = initial_map(run.source, run.target, run.landmarks, s.initialiser, s.init_params)
                     run.init = init
                     post(partial(self._on_init, run.run_id, init, run.init_key, time.perf_counter() - t0))
                 if run.cancelled:  # cancelled during the initial map: no evaluator, no refiner to set up
@@ -374,6 +383,8 @@ class RunController:
                     if state.final:
                         post(partial(self._on_finished, run.run_id))
                         return
+        except CancelledError:
+            return  # the UI forgot the run when Cancel was pressed (cancel()); nothing to report
         except CorrkitError as exc:
             post(partial(self._on_failed, run.run_id, str(exc), ""))
         except Exception as exc:  # noqa: BLE001 - report, never crash the UI

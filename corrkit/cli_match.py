@@ -139,6 +139,7 @@ def _run_match_command(args, init_params, refine_params, written, check_room):
     """Load, match and write the outputs of ``corrkit match`` (inside its output transaction)."""
     import numpy as np
 
+    from .cancel import cancellable
     from .landmarks import check_landmarks, read_landmarks
     from .mapio import p2p_to_file_order, read_p2p, write_fmap, write_p2p
     from .pipeline import run_match
@@ -196,9 +197,16 @@ def _run_match_command(args, init_params, refine_params, written, check_room):
             metrics.append(step_metrics(state, dense, source, target, evaluator, run=1, label=args.refine))
             metric_time[0] += time.perf_counter() - t0
 
+    def on_stage(text: str, _fraction: float) -> None:  # the initial map's stages (hypothesis search)
+        progress.stage(f"  {text}")
+        if text.startswith("hypothesis search"):
+            _test_hook("search")  # the signal tests interrupt the search here
+
     try:
-        result = run_match(source, target, landmarks, args.init, init_params, args.refine, refine_params,
-                           on_step=on_step, threads=args.threads)
+        # nothing to cancel here (Ctrl-C interrupts anywhere); the block only shows the search's stages
+        with cancellable(progress=on_stage):
+            result = run_match(source, target, landmarks, args.init, init_params, args.refine, refine_params,
+                               on_step=on_step, threads=args.threads)
     finally:
         progress.close()
     result.timings = {"load": t_load, **result.timings}

@@ -32,6 +32,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from .cancel import checkpoint
+
 # the signals and their constants, importable from here as before the split
 from .confidence_signals import (  # noqa: F401
     COMMUTE_K,
@@ -142,6 +144,7 @@ def confidence_features(source: Shape, target: Shape, p2p: np.ndarray, C: np.nda
         anchors = target_anchors(target, ANCHORS, landmarks)
     if "distortion" in which:
         out["distortion"] = distortion_signal(source, target, p2p, anchors, pinned=pinned)
+        checkpoint()  # after the geodesic solves, the slow part (cancel; a no-op outside corrkit.cancel.cancellable)
     if "commute" in which:
         out["commute"] = commute_signal(source, target, p2p, anchors, pinned=pinned)
     if "residual" in which:

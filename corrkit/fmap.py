@@ -90,6 +90,7 @@ def orientation_operators(
     # D is formed for blocks of faces by a batched (p x 3) @ (3 x k) product, and each block's sum over
     # t is one GEMM: per-descriptor loops over all faces were memory-bound (32 s at 150k vertices;
     # measured: the batched product is 3.5x faster than broadcasting the three terms).
+    from .cancel import checkpoint
     from .threads import blas_threads, threads_for_product
 
     p, k = descriptors.shape[1], evecs.shape[1]
@@ -97,6 +98,7 @@ def orientation_operators(
     block = max(16, int(4_000_000 // max(p * k, 1)))
     with blas_threads(threads_for_product(k, p * k, nf)):
         for start in range(0, nf, block):
+            checkpoint()  # the initial map's slowest part: a Cancel stops here (corrkit.cancel)
             sl = slice(start, start + block)
             D = np.matmul(rot_t[sl], grad_phi[sl])  # (b, p, k)
             acc += face_phi[sl].T @ D.reshape(len(D), p * k)
@@ -105,6 +107,7 @@ def orientation_operators(
 
 def multiplication_operators(evecs: np.ndarray, mass: np.ndarray, descriptors: np.ndarray) -> np.ndarray:
     """Spectral multiplication operators ``Phi^T A diag(f) Phi`` for every column; ``(p, k, k)``."""
+    from .cancel import checkpoint
     from .threads import blas_threads, threads_for_product
 
     weighted = evecs * mass[:, None]
@@ -112,6 +115,7 @@ def multiplication_operators(evecs: np.ndarray, mass: np.ndarray, descriptors: n
     out = np.empty((p, k, k))
     with blas_threads(threads_for_product(k * p, k, len(evecs))):
         for i in range(p):
+            checkpoint()  # a Cancel of the initial map stops here too (corrkit.cancel)
             out[i] = (weighted * descriptors[:, i, None]).T @ evecs
     return out
 

@@ -18,6 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .cancel import checkpoint
 from .descriptor_fit import DescriptorFit
 from .maps import nearest_neighbors
 
@@ -271,7 +272,10 @@ def twist_rerank(source, target, candidates: list[Candidate], seed: int = 0, wei
     k = min(candidates[best].C.shape)
     n = min(samples, source.n_vertices, target.n_vertices)
     dense = SampledPair.build(source, target, k, n, seed)
-    twist = {key: twist_score(dense, dense.match(candidates[i].C)) for key, i in top.items()}
+    twist = {}
+    for key, i in top.items():
+        checkpoint()  # between finalists (cancel)
+        twist[key] = twist_score(dense, dense.match(candidates[i].C))
     med = max(float(np.median(list(twist.values()))), 1e-12)
     last = weight * max(twist.values()) / med
     for c, v in zip(candidates, value, strict=True):
@@ -309,7 +313,7 @@ def probe_map(source, target, C0: np.ndarray, seed: int = 0, probe: tuple[str, d
     # user switched off (partial="off") and hand back a map of the part's convention
     start = InitialMap(np.asarray(C0, float), info={"partial": None})
     for state in refine(source, target, start, name, params):  # noqa: B007
-        pass
+        checkpoint()  # between the probe's IFM* steps (cancel)
     return np.asarray(state.p2p)
 
 
@@ -349,6 +353,7 @@ def confidence_rerank(source, target, candidates: list[Candidate], best: int, se
             if values[0] >= threshold:
                 break
             record["rescue"] = True
+        checkpoint("hypothesis search: confidence check" + (" of the runner-up" if r else ""))
         try:
             values.append(probe_confidence(source, target, probe_map(source, target, candidates[i].C0, seed)))
         except DegenerateMapError:  # a probe that collapsed is the least trusted; the refiner reports its own
@@ -381,6 +386,7 @@ def refine_candidates(pair: SampledPair, geom, candidates: list[Candidate], k_en
     Cs = [np.asarray(c.C0, float)[:k0, :k0] for c in candidates]
     qs = [pair.match(C) for C in Cs]
     for k in list(range(k0 + k_step, k_end, k_step)) + ([k_end] if k_end > k0 else []):
+        checkpoint()  # between coarse ZoomOut steps (cancel)
         groups: dict[bytes, list[int]] = {}
         for i, q in enumerate(qs):
             groups.setdefault(q.tobytes(), []).append(i)
@@ -394,6 +400,7 @@ def refine_candidates(pair: SampledPair, geom, candidates: list[Candidate], k_en
     for c, C, q in zip(candidates, Cs, qs, strict=True):
         key = q.tobytes()
         if key not in scored:
+            checkpoint()  # between candidates' scores (cancel)
             scored[key] = ranking_scores(pair, geom, C, q, landmarks, band)
         c.C, c.q, c.scores = C, q, dict(scored[key])
 
@@ -480,6 +487,7 @@ def _search(source, target, fit, variant, hypotheses, samples, seed, k_end, k_st
     from .map_scores import DescriptorBand, LandmarkGeometry, SampleGeometry
 
     t0 = time.perf_counter()
+    checkpoint("hypothesis search: fits")
     k = fit.k
     C_fit = fit.solve(**variant)
     candidates = [Candidate("fit", C_fit)]
@@ -492,6 +500,7 @@ def _search(source, target, fit, variant, hypotheses, samples, seed, k_end, k_st
         candidates.append(Candidate(label, C0, signs=signs))
     candidates += extra_candidates(extra, k)
     t_fit = time.perf_counter() - t0
+    checkpoint(f"hypothesis search: coarse refinement of {len(candidates)} candidates")
     t = time.perf_counter()
     k_end = max(k, int(k_end))
     pair = SampledPair.build(source, target, k_end, samples, seed)
@@ -508,6 +517,7 @@ def _search(source, target, fit, variant, hypotheses, samples, seed, k_end, k_st
     best = select(candidates, min_orientation)
     timings = {"fits": t_fit, "coarse": time.perf_counter() - t}
     if lm is None:  # chosen without landmarks, like the band
+        checkpoint("hypothesis search: twist of the finalists")
         t = time.perf_counter()
         best = twist_rerank(source, target, candidates, seed)
         timings["twist"] = time.perf_counter() - t

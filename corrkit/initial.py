@@ -11,6 +11,7 @@ from typing import Any
 
 import numpy as np
 
+from .cancel import checkpoint
 from .maps import InitialMap, fmap_to_p2p
 
 
@@ -90,15 +91,18 @@ def _reduced_descriptors(shape, k: int, landmarks: np.ndarray | None, descriptor
     t = time.perf_counter()
     for desc in _descriptor_blocks(shape, landmarks, descriptor, values, per_block):
         seconds += time.perf_counter() - t
+        checkpoint()  # between the descriptors and each operator stack (cancel)
         if phi is None:  # after the first descriptors: one eigensolve serves both when descriptor_k >= k
             evals, phi = shape.eigenbasis(k)
         coef.append(phi.T @ (shape.mass[:, None] * desc))
         if comm:
             # cached per shape and column: a re-fit after a landmark edit computes only the new columns
             mult.append(cached_operators(shape, "multiplication", phi, desc))
+            checkpoint()
         if orient:
             rot.append(cached_operators(shape, "orientation", phi, desc))
         del desc
+        checkpoint()
         t = time.perf_counter()
     p = sum(c.shape[1] for c in coef)
     return (evals, phi, np.hstack(coef), np.concatenate(mult) if comm else None,
@@ -279,6 +283,7 @@ def descriptor_fmap(
                                    start=partial_start, estimate_ratio=partial_ratio is None,
                                    anchors=partial_anchors, hypotheses=partial_hypotheses)
     use_orient = orientation and w_orient > 0
+    checkpoint("initial map: descriptors")
     terms = fit_terms(source, target, landmarks, k, descriptor, values, w_comm > 0, use_orient)
     t_desc = terms.descriptor_seconds
     weights = {"w_desc": w_desc, "w_lap": w_lap, "w_comm": w_comm, "w_orient": w_orient if use_orient else 0.0}

@@ -387,7 +387,9 @@ def probe_confidence(source, target, p2p: np.ndarray) -> float:
     :func:`corrkit.hypotheses.confidence_rerank`.
     """
     from . import confidence as cf
+    from .cancel import checkpoint
 
+    checkpoint()  # after the probe's last step, before its score (cancel)
     model = probe_model()
     names = [k for k, v in model.coefficients.items() if v]
     raw = cf.confidence_features(source, target, np.asarray(p2p, dtype=np.int64), None, which=names)

@@ -140,6 +140,7 @@ def _wait_for(proc, text, timeout=300):
     (signal.SIGINT, 130, "after-write"),
     (signal.SIGTERM, 143, "after-write"),
     (signal.SIGINT, 130, "before-write"),
+    (signal.SIGINT, 130, "search"),  # Ctrl-C during the initial map's hypothesis search
 ])
 def test_a_signal_leaves_the_previous_outputs_intact(corpus, tmp_path, sig, status, point):
     folder = tmp_path / "outs"
