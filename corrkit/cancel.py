@@ -23,7 +23,7 @@ import threading
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from contextvars import ContextVar
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from .errors import CancelledError
 
@@ -33,6 +33,13 @@ class _Hook:
     cancelled: Callable[[], bool] | None
     progress: Callable[[str, float], None] | None
     outer: _Hook | None
+    stage: list[str] = field(default_factory=list)  # the last named stage, for the error message
+
+    def stage_name(self) -> str | None:
+        hook: _Hook | None = self
+        while hook is not None and not hook.stage:
+            hook = hook.outer
+        return hook.stage[-1] if hook is not None else None
 
     def stop_requested(self) -> bool:
         hook: _Hook | None = self
@@ -75,8 +82,10 @@ def checkpoint(stage: str | None = None, fraction: float = -1.0) -> None:
     if hook is None:
         return
     if hook.stop_requested():
-        raise CancelledError(f"cancelled by the user{f' during {stage}' if stage else ''}")
+        where = stage or hook.stage_name()
+        raise CancelledError(f"cancelled by the user{f' during {where}' if where else ''}")
     if stage is not None:
+        hook.stage[:] = [stage]
         h: _Hook | None = hook
         while h is not None and h.progress is None:  # the innermost block that shows progress
             h = h.outer

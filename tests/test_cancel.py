@@ -141,7 +141,8 @@ def test_a_cancel_during_the_confidence_probe_stops_between_its_ifm_steps(pair, 
 
     monkeypatch.setattr("corrkit.pipeline.refine", stop_after_first_step)
     with cancellable(stop, on_stage):
-        with pytest.raises(CancelledError):
+        # the message names the stage it stopped in, although the step checkpoint has no name of its own
+        with pytest.raises(CancelledError, match="during hypothesis search: confidence check"):
             descriptor_fmap(M, N, None, **SEARCH)
     assert len(steps) == 1 < full_steps and probes == []
     assert stages[-1] == "hypothesis search: confidence check"
