@@ -32,14 +32,14 @@ GROUPS: dict[str, list[str]] = {
     "Spectral geometry": ["spectral", "descriptors", "wavelets"],
     "Maps": ["maps", "fmap", "initial", "hypotheses", "map_scores", "sinkhorn", "constraints"],
     "Refiners": ["refine", "ifm", "wavelet_loop", "smooth_steps"],
-    "Correcting maps": ["confidence", "suggest", "rematch"],
+    "Correcting maps": ["confidence", "confidence_signals", "suggest", "rematch"],
     "Pipeline and plugins": ["pipeline", "plugin_spec", "registry"],
     "Evaluation and benchmarks": ["evaluation", "metrics", "bench", "bench_cli", "bench_report", "datasets"],
     "Many shapes": ["batch", "batch_scheduler", "batch_plan", "batch_tasks", "batch_output", "batch_progress",
                     "batch_cli"],
     "Files and exports": ["mapio", "landmarks", "pickpoints", "export", "session", "atomicio", "output_checks",
                           "inputs", "jsoncheck"],
-    "Runtime": ["threads", "allocator", "errors", "cli", "cli_match"],
+    "Runtime": ["threads", "cancel", "allocator", "errors", "cli", "cli_match"],
 }
 OTHER = "More modules"
 
