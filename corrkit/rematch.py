@@ -176,7 +176,7 @@ class PairSession:
             timings["eigenbasis"] = time.perf_counter() - t
             with blas_threads(1):
                 t = time.perf_counter()
-                self._initial(None)  # caches the landmark-free descriptor operators
+                self._warm_descriptor_operators()
                 timings["descriptors"] = time.perf_counter() - t
                 t = time.perf_counter()
                 self._warm_refiner_caches()
@@ -211,6 +211,15 @@ class PairSession:
             cf.smooth_signals(self.target, {"prepare": np.zeros(self.target.n_vertices)})
         self.confidence_prepared = True
         return time.perf_counter() - t
+
+    def _warm_descriptor_operators(self) -> None:
+        # one plain descriptor fit caches the per-column operators of the landmark-free descriptors,
+        # which every later fit (with landmarks, or each hypothesis of the search) reuses; the
+        # hypothesis search itself would cost seconds here for a map nobody uses
+        values = dict(self.init_values)
+        if any(p.name == "search" for p in self.init_spec.params):
+            values["search"] = "off"
+        self.init_spec.load()(self.source, self.target, None, **values)
 
     def _warm_refiner_caches(self) -> None:
         from .constraints import landmark_distances

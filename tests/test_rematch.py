@@ -245,3 +245,31 @@ def test_a_refiner_without_samples_runs_one_stage(pair):
     results = list(session.rematch(_landmarks(perm, [3, 9])))
     assert [r.stage for r in results] == ["full"]
     assert results[0].p2p[9] == perm[9]
+
+
+def test_prepare_warms_the_descriptor_operators_without_a_hypothesis_search(pair, monkeypatch):
+    # prepare() used to run the whole landmark-free search only for its cached operators
+    from corrkit import hypotheses
+
+    M, N, perm = pair
+    M, N = Shape(M.vertices, M.faces), Shape(N.vertices, N.faces)  # fresh caches
+    searches = []
+    original_search = hypotheses.search_hypotheses
+    monkeypatch.setattr(hypotheses, "search_hypotheses",
+                        lambda *a, **kw: searches.append(1) or original_search(*a, **kw))
+    session = PairSession(M, N, init_params={**INIT, "search": "auto"}, refine_params=PARAMS,
+                          fast_params={"samples": 200}, threads=1)
+    session.prepare(confidence=False)
+    assert searches == []
+    computed = []
+    original = fmap.orientation_operators
+
+    def counting(V, F, evecs, descriptors, setup=None):
+        computed.append(descriptors.shape[1])
+        return original(V, F, evecs, descriptors, setup)
+
+    monkeypatch.setattr(fmap, "orientation_operators", counting)
+    list(session.rematch(_landmarks(perm, [3, 150])))
+    assert searches == [1]  # two landmarks: the re-fit searches
+    # only the two new landmarks' columns (16 each) on each shape: the landmark-free ones were warm
+    assert computed == [32, 32]
