@@ -434,7 +434,8 @@ def search_hypotheses(source, target, fit: DescriptorFit, variant: dict, hypothe
                       k_step: int = SEARCH_K_STEP, w_prior: float = PRIOR_WEIGHT,
                       min_orientation: float = MIN_ORIENTATION,
                       landmarks: np.ndarray | None = None, confidence_finalists: int | None = None,
-                      info: dict | None = None, extra: list[tuple[str, np.ndarray]] | None = None
+                      info: dict | None = None, extra: list[tuple[str, np.ndarray]] | None = None,
+                      escalate_below: float | None = None, alternative_fit=None
                       ) -> tuple[int, list[Candidate], dict]:
     """Generate, coarsely refine and rank the initial hypotheses of one pair.
 
@@ -452,12 +453,15 @@ def search_hypotheses(source, target, fit: DescriptorFit, variant: dict, hypothe
     ``(index of the best, candidates, timings)``. Deterministic for a given ``seed`` (the samples'
     seed). ``extra``: more ``(label, C0)`` candidates, appended after the fits and ranked with them
     (:func:`extra_candidates`; a re-match passes the previous map's functional map).
+    ``escalate_below`` (None: :data:`corrkit.escalation.ESCALATE_BELOW`; 0: off) and
+    ``alternative_fit`` (a callable giving another descriptor's fit, or None): when the kept map's
+    confidence is below that, more hypotheses are probed (:func:`corrkit.escalation.escalate`).
     """
     from .threads import blas_threads
 
     with blas_threads(1):  # 900 x 900 systems and 500-sample products: oversubscribed threads cost 10x
         return _search(source, target, fit, variant, hypotheses, samples, seed, k_end, k_step, w_prior,
-                       min_orientation, landmarks, confidence_finalists, info, extra)
+                       min_orientation, landmarks, confidence_finalists, info, extra, escalate_below, alternative_fit)
 
 
 def extra_candidates(extra: list[tuple[str, np.ndarray]] | None, k: int) -> list[Candidate]:
@@ -473,7 +477,8 @@ def extra_candidates(extra: list[tuple[str, np.ndarray]] | None, k: int) -> list
 
 
 def _search(source, target, fit, variant, hypotheses, samples, seed, k_end, k_step, w_prior, min_orientation,
-            landmarks=None, confidence_finalists=None, info=None, extra=None):
+            landmarks=None, confidence_finalists=None, info=None, extra=None, escalate_below=None,
+            alternative_fit=None):
     """:func:`search_hypotheses` on one BLAS thread."""
     import time
 
@@ -515,6 +520,18 @@ def _search(source, target, fit, variant, hypotheses, samples, seed, k_end, k_st
         best, record = confidence_rerank(source, target, candidates, best, seed, confidence_finalists)
         if record["refined"]:  # fewer than 2 finalists: the stage is off
             timings["confidence"] = time.perf_counter() - t
+            if escalate_below is None or escalate_below > 0:  # only below it (corrkit.escalation)
+                from .escalation import ESCALATE_BELOW, escalate
+
+                t = time.perf_counter()
+                inner = {"hypotheses": hypotheses, "samples": samples, "k_end": k_end, "k_step": k_step,
+                         "w_prior": w_prior, "min_orientation": min_orientation,
+                         "confidence_finalists": confidence_finalists}
+                best = escalate(source, target, fit, variant, candidates, best, record, seed,
+                                lambda new: refine_candidates(pair, geom, new, k_end, k_step, None, band),
+                                ESCALATE_BELOW if escalate_below is None else escalate_below, alternative_fit, inner)
+                if "escalation" in record:
+                    timings["escalation"] = time.perf_counter() - t
             if info is not None:
                 info["confidence"] = record
     return best, candidates, timings

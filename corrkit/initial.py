@@ -227,6 +227,7 @@ def descriptor_fmap(
     hypotheses: int = 32,
     seed: int = 0,
     confidence_finalists: int = 2,
+    escalate_below: float = 0.7,
     partial: str = "auto",
     partial_ratio: float | None = None,
     w_slant: float = 1.0,
@@ -251,8 +252,11 @@ def descriptor_fmap(
     ``info["search"]``. Without landmarks the search then refines its winner by IFM* (and, when that
     map's confidence is low, the runner-up, up to ``confidence_finalists`` candidates; 0 or 1: not
     at all) and keeps the hypothesis whose refined map the confidence model trusts most
-    (:func:`corrkit.hypotheses.confidence_rerank`; ``info["search"]["confidence"]``). With ``off``
-    the map is the plain fit.
+    (:func:`corrkit.hypotheses.confidence_rerank`; ``info["search"]["confidence"]``). When even the
+    kept map's confidence is below ``escalate_below`` (0: never), more hypotheses are probed (the
+    next candidates, the reverse direction's search, the search on the other descriptor of WKS /
+    HKS) and the most confident kept (:func:`corrkit.escalation.escalate`;
+    ``info["search"]["confidence"]["escalation"]``). With ``off`` the map is the plain fit.
     ``partial`` (``auto``, ``off``, ``source``, ``target``; :mod:`corrkit.partial`): for a partial
     pair, the partial functional map of Rodolà et al. 2017 (:mod:`corrkit.partial_init`, slanted
     ``C`` with penalty weight ``w_slant``, the part indicator in ``info``) instead; the
@@ -267,7 +271,7 @@ def descriptor_fmap(
     from .partial import detect_partiality
 
     _check_declared(w_desc=w_desc, w_lap=w_lap, w_comm=w_comm, w_orient=w_orient, w_slant=w_slant, search=search,
-                    confidence_finalists=confidence_finalists)
+                    confidence_finalists=confidence_finalists, escalate_below=escalate_below)
     t0 = time.perf_counter()
     values = {"descriptor_k": descriptor_k, "n_descriptors": n_descriptors, "subsample": subsample,
               "landmark_energies": landmark_energies, "descriptor_file": descriptor_file}
@@ -291,10 +295,16 @@ def descriptor_fmap(
         t = time.perf_counter()
         lm = None if terms.lm_M is None else np.stack([terms.lm_M, terms.lm_N], axis=1)
         stages: dict[str, Any] = {}  # the search's later stages' records (the confidence check)
+        other = "wks" if descriptor == "hks" else "hks"  # the escalation's alternative fit, built only if needed
+
+        def alternative() -> DescriptorFit:
+            return DescriptorFit(fit_terms(source, target, None, k, other, values, w_comm > 0, use_orient))
+
         best, candidates, search_timings = search_hypotheses(source, target, DescriptorFit(terms), weights,
                                                              hypotheses, seed=seed, landmarks=lm,
                                                              confidence_finalists=confidence_finalists, info=stages,
-                                                             extra=list(_EXTRA_CANDIDATES.get()) or None)
+                                                             extra=list(_EXTRA_CANDIDATES.get()) or None,
+                                                             escalate_below=escalate_below, alternative_fit=alternative)
         C = candidates[best].C0
         info["search"] = {"selected": best, "label": candidates[best].label,
                           "candidates": [c.summary() for c in candidates], "timings": search_timings, **stages}
