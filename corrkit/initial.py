@@ -254,8 +254,8 @@ def descriptor_fmap(
     at all) and keeps the hypothesis whose refined map the confidence model trusts most
     (:func:`corrkit.hypotheses.confidence_rerank`; ``info["search"]["confidence"]``). When even the
     kept map's confidence is below ``escalate_below`` (0: never), more hypotheses are probed (the
-    next candidates, the reverse direction's search, the search on the other descriptor of WKS /
-    HKS) and the most confident kept (:func:`corrkit.escalation.escalate`;
+    reverse direction's search and the search on the other descriptor of WKS / HKS) and the most
+    confident kept (:func:`corrkit.escalation.escalate`;
     ``info["search"]["confidence"]["escalation"]``). With ``off`` the map is the plain fit.
     ``partial`` (``auto``, ``off``, ``source``, ``target``; :mod:`corrkit.partial`): for a partial
     pair, the partial functional map of Rodolà et al. 2017 (:mod:`corrkit.partial_init`, slanted
