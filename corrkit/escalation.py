@@ -77,6 +77,7 @@ def escalate(source, target, fit, variant: dict, candidates: list, best: int, re
     only when more confident than the kept one by more than ``margin``; ties: the earlier.
     Returns the new best index; ``record["escalation"]`` lists what was probed.
     """
+    from .cancel import checkpoint
     from .hypotheses import Candidate, distinct_best, search_hypotheses
 
     below = ESCALATE_BELOW if below is None else float(below)
@@ -94,19 +95,23 @@ def escalate(source, target, fit, variant: dict, candidates: list, best: int, re
         refined = set(record["refined"])
         order = [i for i in distinct_best(candidates, len(refined) + ESCALATE_NEXT + 1) if i not in refined]
         for i in order[:ESCALATE_NEXT]:
+            checkpoint("hypothesis search: escalation, next candidates")
             value = _probe(source, target, candidates[i].C0, seed)
             tried.append(("next", i, value))
             candidates[i].scores["confidence"] = value
     if "reverse" in sources:
         # its own confidence check is left out: its finalists are probed in this direction below
+        checkpoint("hypothesis search: escalation, the reverse direction's search")
         rbest, rcands, _ = search_hypotheses(target, source, reverse_fit(fit), variant,
                                              **{**args, "confidence_finalists": 0})
         order = [rbest] + [i for i in distinct_best(rcands, ESCALATE_REVERSE + 1) if i != rbest]
         for i in order[:ESCALATE_REVERSE]:
+            checkpoint("hypothesis search: escalation, probe of a reverse finalist")
             c = Candidate("reverse " + rcands[i].label, np.ascontiguousarray(rcands[i].C0.T))
             new.append(c)
             tried.append(("reverse", len(candidates) + len(new) - 1, _probe(source, target, c.C0, seed)))
     if "alternative" in sources and alternative is not None:
+        checkpoint("hypothesis search: escalation, the other descriptor's search")
         info: dict = {}
         abest, acands, _ = search_hypotheses(source, target, alternative(), variant, info=info, **args)
         rec = info.get("confidence")
