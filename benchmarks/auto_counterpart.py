@@ -32,17 +32,9 @@ import numpy as np
 from auto_common import Scorer, open_resumable, pending_pairs, subject
 from auto_local_scores import VARIANT, study_pairs
 
-from corrkit.hypotheses import (
-    WKS_BAND,
-    Candidate,
-    DescriptorFit,
-    SampledPair,
-    coarse_rank,
-    coarse_zoomout,
-    distinct_best,
-    search_hypotheses,
-)
+from corrkit.hypotheses import WKS_BAND, Candidate, DescriptorFit, coarse_rank, distinct_best, search_hypotheses
 from corrkit.map_scores import DescriptorBand, SampleGeometry, orientation, ranking_scores
+from corrkit.sampled_pair import SampledPair, coarse_zoomout
 from corrkit.threads import blas_threads, set_thread_budget
 
 

@@ -25,7 +25,8 @@ from auto_local_scores import VARIANT, study_pairs
 from auto_turn_orientation import filtered_reversal
 from auto_twist_scores import twist_scores
 
-from corrkit.hypotheses import DescriptorFit, SampledPair, coarse_rank, distinct_best, search_hypotheses
+from corrkit.hypotheses import DescriptorFit, coarse_rank, distinct_best, search_hypotheses
+from corrkit.sampled_pair import SampledPair
 from corrkit.threads import blas_threads, set_thread_budget
 
 FIRST = [(7, 23), (6, 79), (3, 15), (38, 69), (7, 46), (7, 60), (7, 8), (13, 42), (6, 68), (26, 69), (32, 66),

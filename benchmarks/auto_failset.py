@@ -33,8 +33,9 @@ import numpy as np
 from auto_common import Scorer, geodesics, open_resumable, pending_pairs, subject, train_pair_set
 from auto_local_scores import VARIANT
 
-from corrkit.hypotheses import DescriptorFit, SampledPair, coarse_rank, coarse_zoomout, search_hypotheses
+from corrkit.hypotheses import DescriptorFit, coarse_rank, search_hypotheses
 from corrkit.map_scores import coverage, embedding_residual, rotation_angles
+from corrkit.sampled_pair import SampledPair, coarse_zoomout
 from corrkit.threads import blas_threads, set_thread_budget
 
 

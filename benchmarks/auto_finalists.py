@@ -16,8 +16,9 @@ import time
 import numpy as np
 from auto_common import Scorer, load_shape, open_resumable, stage1_top
 
-from corrkit.hypotheses import DescriptorFit, SampledPair
+from corrkit.hypotheses import DescriptorFit
 from corrkit.map_scores import SampleGeometry, all_scores
+from corrkit.sampled_pair import SampledPair
 from corrkit.threads import blas_threads, set_thread_budget
 
 ap = argparse.ArgumentParser()

@@ -19,7 +19,8 @@ import numpy as np
 from auto_common import Scorer, dataset, load_shape, name
 from scipy.spatial import cKDTree
 
-from corrkit.hypotheses import DescriptorFit, SampledPair, coarse_zoomout
+from corrkit.hypotheses import DescriptorFit
+from corrkit.sampled_pair import SampledPair, coarse_zoomout
 from corrkit.threads import blas_threads, set_thread_budget
 
 VARIANT = {"w_desc": 1.0, "w_lap": 1e-2, "w_comm": 1.0, "w_orient": 1.0}

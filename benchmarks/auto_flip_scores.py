@@ -38,8 +38,9 @@ from auto_common import Scorer, open_resumable, pending_pairs, subject, train_pa
 from scipy.sparse.csgraph import dijkstra
 
 from corrkit.descriptors import wks
-from corrkit.hypotheses import DescriptorFit, SampledPair, search_hypotheses
+from corrkit.hypotheses import DescriptorFit, search_hypotheses
 from corrkit.map_scores import edge_graph
+from corrkit.sampled_pair import SampledPair
 from corrkit.threads import blas_threads, set_thread_budget
 
 VARIANT = {"w_desc": 1.0, "w_lap": 1e-2, "w_comm": 1.0, "w_orient": 1.0}

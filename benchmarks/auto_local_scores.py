@@ -46,8 +46,9 @@ from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
 from corrkit.geometry import farthest_point_sampling
-from corrkit.hypotheses import WKS_BAND, DescriptorFit, SampledPair, distinct_best, search_hypotheses
+from corrkit.hypotheses import WKS_BAND, DescriptorFit, distinct_best, search_hypotheses
 from corrkit.map_scores import DescriptorBand, SampleGeometry
+from corrkit.sampled_pair import SampledPair
 from corrkit.threads import blas_threads, set_thread_budget
 
 VARIANT = {"w_desc": 1.0, "w_lap": 1e-2, "w_comm": 1.0, "w_orient": 1.0}

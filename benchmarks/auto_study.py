@@ -17,8 +17,9 @@ import time
 import numpy as np
 from auto_common import RESULTS, Scorer, ground_truth, load_shape, subject, train_pair_set
 
-from corrkit.hypotheses import DescriptorFit, SampledPair, coarse_zoomout, sign_hypotheses
+from corrkit.hypotheses import DescriptorFit, sign_hypotheses
 from corrkit.map_scores import SampleGeometry, all_scores
+from corrkit.sampled_pair import SampledPair, coarse_zoomout
 from corrkit.threads import blas_threads, set_thread_budget
 
 ap = argparse.ArgumentParser()

@@ -17,8 +17,9 @@ import time
 import numpy as np
 from auto_common import Scorer, load_shape, open_resumable, subject, train_pair_set
 
-from corrkit.hypotheses import DescriptorFit, SampledPair, sign_hypotheses
+from corrkit.hypotheses import DescriptorFit, sign_hypotheses
 from corrkit.map_scores import SampleGeometry, coverage, embedding_residual, laplacian_residual, orientation
+from corrkit.sampled_pair import SampledPair
 from corrkit.threads import blas_threads, set_thread_budget
 
 ap = argparse.ArgumentParser()

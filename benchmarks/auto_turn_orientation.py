@@ -26,8 +26,9 @@ from auto_common import Scorer, load_shape
 from auto_flip_regions import vertex_labels
 from auto_local_scores import VARIANT, local_maps
 
-from corrkit.hypotheses import DescriptorFit, SampledPair, search_hypotheses
+from corrkit.hypotheses import DescriptorFit, search_hypotheses
 from corrkit.map_scores import SampleGeometry, filtered_local_maps
+from corrkit.sampled_pair import SampledPair
 from corrkit.threads import blas_threads, set_thread_budget
 
 PAIRS = [(7, 23), (6, 24), (6, 79), (3, 15), (38, 69), (13, 42), (2, 8)]

@@ -24,8 +24,8 @@ import argparse
 import numpy as np
 from auto_local_scores import run_study
 
-from corrkit.hypotheses import SampledPair
 from corrkit.map_scores import rotation_angles
+from corrkit.sampled_pair import SampledPair
 
 
 def twist_scores(pair: SampledPair, q: np.ndarray) -> dict:

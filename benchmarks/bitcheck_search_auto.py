@@ -62,7 +62,8 @@ for i, j in [(4, 15), (7, 8)]:
             for a, b in zip(new[1], ref[1], strict=True))
     else:
         same = all(np.array_equal(a.C0, b.C0) and np.array_equal(a.C, b.C)
-                   and {k: v for k, v in a.scores.items() if k != "wks_band"} == b.scores
+                   and {k: v for k, v in a.scores.items() if k != "wks_band"}
+                   == {k: v for k, v in b.scores.items() if k != "wks_band"}
                    for a, b in zip(new[1], ref[1], strict=True))
     bad += not same
     print(f"{i}-{j}: selected {new[0]} / {ref[0]}, every candidate identical"

@@ -180,8 +180,8 @@ def full_symmetries(full, free: int = SIGN_FREE, k_end: int = SYM_K_END, samples
     differs from the self-maps kept before (mean displacement between them over 0.05).
     Unlike a part's, a complete body's low eigenfunctions are clean enough for this (issue 16).
     """
-    from corrkit.hypotheses import SampledPair, coarse_zoomout
     from corrkit.partial_select import MapDistortion
+    from corrkit.sampled_pair import SampledPair, coarse_zoomout
 
     pair = SampledPair.build(full, full, int(k_end), min(int(samples), full.n_vertices), seed)
     seen, out = set(), []

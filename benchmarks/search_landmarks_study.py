@@ -74,10 +74,11 @@ def run(out: Path, limit: int | None) -> None:
     """Append one JSON line per (pair, placement, count) with every candidate's scores and errors."""
     from corrkit.datasets import load_dataset
     from corrkit.evaluation import mean_geodesic_error
-    from corrkit.hypotheses import DescriptorFit, SampledPair, search_hypotheses
+    from corrkit.hypotheses import DescriptorFit, search_hypotheses
     from corrkit.initial import fit_terms
     from corrkit.map_scores import LandmarkGeometry
     from corrkit.maps import nearest_neighbors
+    from corrkit.sampled_pair import SampledPair
     from corrkit.threads import set_thread_budget
 
     set_thread_budget(1)

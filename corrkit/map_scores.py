@@ -80,7 +80,7 @@ class SampleGeometry:
     @classmethod
     def build(cls, pair, neighbours: int = 6, desc_M: np.ndarray | None = None,
               desc_N: np.ndarray | None = None, distances: bool = True) -> SampleGeometry:
-        """From a :class:`corrkit.hypotheses.SampledPair`; ``desc_*`` are per-vertex descriptors ``(n, p)``
+        """From a :class:`corrkit.sampled_pair.SampledPair`; ``desc_*`` are per-vertex descriptors ``(n, p)``
         (columns of unit L2 norm), for the descriptor-preservation score. ``distances=False`` skips
         the biharmonic distances (``distortion`` and ``cycle`` then cannot be computed)."""
         from scipy.spatial import cKDTree
@@ -203,7 +203,7 @@ class LandmarkGeometry:
 
     @classmethod
     def build(cls, pair, landmarks: np.ndarray) -> LandmarkGeometry:
-        """From a :class:`corrkit.hypotheses.SampledPair` and ``(l, 2)`` landmarks ``[source, target]``."""
+        """From a :class:`corrkit.sampled_pair.SampledPair` and ``(l, 2)`` landmarks ``[source, target]``."""
         from scipy.sparse.csgraph import dijkstra
 
         landmarks = np.asarray(landmarks, dtype=np.int64).reshape(-1, 2)
@@ -237,7 +237,7 @@ class DescriptorBand:
 
     @classmethod
     def build(cls, pair, k: int = 100, n_energies: int = 60, band: tuple[int, int] = (20, 40)) -> DescriptorBand:
-        """From a :class:`corrkit.hypotheses.SampledPair` (its shapes' first ``k`` eigenpairs)."""
+        """From a :class:`corrkit.sampled_pair.SampledPair` (its shapes' first ``k`` eigenpairs)."""
         from .descriptors import wks
 
         eM, pM = pair.source.eigenbasis(k)
@@ -267,7 +267,7 @@ def filtered_local_maps(pair, q: np.ndarray, pool: int = 16, keep: int = 6, cos:
     normals, and whose images' normals, are within ``arccos(cos)`` of those of ``a`` and of ``q[a]``
     (the first ``keep`` of them: nearest samples across a thin limb are left out, which makes the
     unfiltered estimate of :func:`orientation` noise on arms and feet). ``pair`` is a
-    :class:`corrkit.hypotheses.SampledPair` (positions and normals of its samples are used).
+    :class:`corrkit.sampled_pair.SampledPair` (positions and normals of its samples are used).
     Returns ``nb (s, pool)`` the nearest target samples, ``ok (s, pool)`` those kept, ``A (s, 2, 2)``
     the local maps (target tangent coordinates -> source tangent coordinates), ``counted (s,)``
     (at least 3 neighbours kept) and the frames ``FN``, ``FM`` ``(s, 3, 3)`` (columns: two tangents

@@ -14,8 +14,9 @@ from test_hypotheses_confidence import _candidates
 
 from corrkit.descriptor_fit import DescriptorFit
 from corrkit.escalation import escalate, reverse_fit
-from corrkit.hypotheses import SampledPair, confidence_rerank, probe_map, refine_candidates
+from corrkit.hypotheses import confidence_rerank, probe_map
 from corrkit.map_scores import SampleGeometry
+from corrkit.sampled_pair import SampledPair, refine_candidates
 from corrkit.shape import Shape
 
 

@@ -12,8 +12,9 @@ from meshes import icosphere, permuted_copy
 from scipy.spatial import cKDTree
 
 from corrkit.descriptor_fit import DescriptorFit
-from corrkit.hypotheses import SampledPair, coarse_zoomout, ordered_sign_vectors
+from corrkit.hypotheses import ordered_sign_vectors
 from corrkit.map_scores import SampleGeometry, orientation
+from corrkit.sampled_pair import SampledPair, coarse_zoomout
 from corrkit.shape import Shape
 
 K_EIG = 60
@@ -124,7 +125,8 @@ def _sign_flipped(C: np.ndarray, signs) -> np.ndarray:
 
 
 def test_selection_picks_a_planted_correct_hypothesis_among_wrong_ones(body_pair):
-    from corrkit.hypotheses import Candidate, refine_candidates, select
+    from corrkit.hypotheses import Candidate, select
+    from corrkit.sampled_pair import refine_candidates
 
     M, N, perm, mirror = body_pair
     k = 8
@@ -249,8 +251,9 @@ def test_a_candidate_that_agrees_with_the_landmarks_beats_a_slightly_better_one_
 
 
 def test_landmark_residuals_tell_the_identity_from_the_mirror_in_the_coarse_ranking(body_pair):
-    from corrkit.hypotheses import Candidate, refine_candidates, select
+    from corrkit.hypotheses import Candidate, select
     from corrkit.map_scores import LandmarkGeometry, landmark_residuals
+    from corrkit.sampled_pair import refine_candidates
 
     M, N, perm, mirror = body_pair
     k = 8

@@ -11,8 +11,9 @@ import pytest
 from meshes import permuted_copy
 from test_hypotheses import K_EIG, _errors, symmetric_body
 
-from corrkit.hypotheses import Candidate, SampledPair, confidence_rerank, probe_map
+from corrkit.hypotheses import Candidate, confidence_rerank, probe_map
 from corrkit.map_scores import probe_confidence
+from corrkit.sampled_pair import SampledPair
 from corrkit.shape import Shape
 
 
