@@ -101,6 +101,18 @@ def app_env(tmp_path, monkeypatch):
     return tmp_path
 
 
+@pytest.fixture
+def app_model(mesh_pair, app_env):
+    """A Qt-free ``AppModel`` (no eigenbasis precompute, no automatic re-match) and its call queue."""
+    from corrkit_app.app_model import AppModel
+    from corrkit_app.dispatch import CallQueue
+
+    q = CallQueue()
+    app = AppModel(q, eigen_k=0, auto_rematch=False)
+    yield app, q
+    app.shutdown()
+
+
 @dataclass
 class DialogRecorder:
     """Records QMessageBox calls; ``answers`` are returned by ``question`` in order (then ``default``)."""

@@ -192,17 +192,6 @@ def test_interaction_explore_add_move_escape():
     assert landmark_at(V, np.array([0]), 1, 0.6) == 0 and landmark_at(V, np.array([0]), 2, 0.6) is None
 
 
-@pytest.fixture
-def app_model(mesh_pair, app_env):
-    from corrkit_app.app_model import AppModel
-    from corrkit_app.dispatch import CallQueue
-
-    q = CallQueue()
-    app = AppModel(q, eigen_k=0, auto_rematch=False)
-    yield app, q
-    app.shutdown()
-
-
 def _load(app, q, *args, **kwargs):
     app.loader.open_pair(*args, **kwargs)
     assert q.wait_until(lambda: not app.loader.loading, 60)

@@ -6,17 +6,6 @@ import numpy as np
 import pytest
 
 
-@pytest.fixture
-def app_model(mesh_pair, app_env):
-    from corrkit_app.app_model import AppModel
-    from corrkit_app.dispatch import CallQueue
-
-    q = CallQueue()
-    app = AppModel(q, eigen_k=0, auto_rematch=False)
-    yield app, q
-    app.shutdown()
-
-
 def test_ground_truth_map_lines_without_counterpart_have_no_error(app_model, mesh_pair, tmp_path):
     """A -1 line (no counterpart) became a ground-truth row pointing at source vertex -1: the error
     colours never came, and a pick there waited for an error forever."""
