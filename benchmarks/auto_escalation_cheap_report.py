@@ -160,7 +160,7 @@ def summary(recs: list[dict], rule: Rule, product_e: np.ndarray, base_e: np.ndar
     """One rule's figures over the records (see the module docstring)."""
     out = [replay(r, rule) for r in recs]
     e = np.array([m["e"] for m, _, _ in out])
-    cpu = [c for _, c, _ in out]
+    cpu = [c for r, (_, c, _) in zip(recs, out, strict=True) if r["kept"]["conf"] < BELOW]  # escalating pairs
     rescues = (base_e > FAIL) & (product_e <= FAIL)
     return {"rule": rule, "kept_rescues": int((rescues & (e <= FAIL)).sum()), "rescues": int(rescues.sum()),
             "losses": int(((product_e <= FAIL) & (e > FAIL)).sum()),
@@ -189,8 +189,10 @@ def main() -> None:
     args = ap.parse_args()
     path = RESULTS / args.record if "/" not in args.record else Path(args.record)
     recs = [json.loads(x) for x in open(path) if x.strip()]
-    lines = [f"{len(recs)} escalating training pairs (kept confidence below {BELOW}); errors x 10^-3 sqrt(area); "
-             f"CPU seconds added by the escalation (replayed from the probes' and searches' records)", ""]
+    below = sum(r["kept"]["conf"] < BELOW for r in recs)
+    lines = [f"{len(recs)} training pairs escalating in round 12's records, {below} of them here (kept confidence "
+             f"below {BELOW}); errors x 10^-3 sqrt(area); CPU seconds added by the escalation on those {below} "
+             f"(replayed from the probes' and searches' records)", ""]
     lines += check_product(recs)
     base_e = np.array([r["kept"]["e"] for r in recs])
     product = summary(recs, PRODUCT, np.zeros(len(recs)), base_e)
