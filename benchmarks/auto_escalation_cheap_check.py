@@ -94,7 +94,8 @@ def save_or_compare(action: str, file: str, count: int) -> int:
         same_off = np.array_equal(on.C, off.C) and np.array_equal(on.p2p, off.p2p)
         key = f"{i}_{j}"
         out |= {key + "_C": on.C, key + "_p2p": on.p2p, key + "_record": np.array(text)}
-        line = f"{i}-{j}: kept confidence {max(on.info['search']['confidence']['confidence']):.3f}; on == off: {same_off}"
+        kept = max(on.info["search"]["confidence"]["confidence"])
+        line = f"{i}-{j}: kept confidence {kept:.3f}; on == off: {same_off}"
         if action == "compare":
             same = (np.array_equal(saved[key + "_C"], on.C) and np.array_equal(saved[key + "_p2p"], on.p2p)
                     and str(saved[key + "_record"]) == text)

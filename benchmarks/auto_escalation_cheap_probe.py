@@ -33,7 +33,8 @@ from corrkit import hypotheses as H
 from corrkit.map_scores import probe_confidence
 from corrkit.threads import blas_threads, set_thread_budget
 
-PROBES = {"product": H.CONFIDENCE_PROBE, "s250k60": ("ifm", {"samples": 250, "k_max": 60}), "s500k60": ("ifm", {"samples": 500, "k_max": 60})}
+PROBES = {"product": H.CONFIDENCE_PROBE, "s250k60": ("ifm", {"samples": 250, "k_max": 60}),
+          "s500k60": ("ifm", {"samples": 500, "k_max": 60})}
 
 
 def main() -> None:

@@ -231,8 +231,8 @@ def main() -> None:
     if args.out:
         out = RESULTS / args.out if "/" not in args.out else args.out
         with open(out, "w") as f:
-            f.write("# " + path.name + ": cheaper escalation rules replayed (benchmarks/auto_escalation_cheap_report.py)\n\n"
-                    + text + "\n")
+            f.write(f"# {path.name}: cheaper escalation rules replayed (benchmarks/auto_escalation_cheap_report.py)"
+                    + "\n\n" + text + "\n")
 
 
 if __name__ == "__main__":
