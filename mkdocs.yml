@@ -50,6 +50,7 @@ nav:
       - Automatic matching, round 10 (confidence check): studies/auto10.md
       - Automatic matching, round 11 (a third finalist): studies/auto11.md
       - Escalation on low confidence (round 12): studies/auto12.md
+      - A cheaper escalation, round 13 (not found): studies/esc13.md
       - Point clouds and partial shapes: studies/point_clouds.md
       - Vertex clouds with contacts, round 10 (partner repair): studies/pcpair10.md
       - Partial cuts with two landmarks, round 9: studies/partial_round9.md
