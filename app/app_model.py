@@ -60,17 +60,17 @@ class AppModel:
         self.colouring.set_source_colors(result.source_colors)
 
     def _on_step_computed(self, res: StepResult) -> None:
-        # the worker's errors colour the step's map at once (no geodesic task per step)
+        # the worker's errors and confidence colour the step's map at once (no task of their own per step)
         if res.p2p is not None and res.errors is not None and res.errors_exact:
             self.colouring.provide_errors(res.p2p, res.errors)
+        if res.p2p is not None and res.confidence is not None:
+            self.correction.provide_confidence(res.p2p, res.confidence)
 
     def _on_step_applied(self, res: StepResult) -> None:
-        # the worker's confidence and landmark residuals of the step's map (colours, suggestions, table)
+        # the worker's landmark residuals of the step's map (the table); its confidence came with the map
         m, run = self.session, self.runs.active
         if res.p2p is None or m.p2p is not res.p2p:
             return
-        if res.confidence is not None:
-            self.correction.provide_confidence(res.p2p, res.confidence)
         residuals = res.state.info.get("landmark_residuals")
         if residuals is not None and run is not None and run.landmarks is not None:
             keys = [(m.file_index(0, s), m.file_index(1, t)) for s, t in run.landmarks]

@@ -21,6 +21,7 @@ Alongside each map it keeps:
 - the map's **confidence** per target vertex (:func:`corrkit.confidence.map_confidence`), for the
   confidence colours, computed with the map or on request (:meth:`Correction.request_confidence`),
   for the last :data:`KEEP_CONFIDENCE` maps (an undo shows the confidence of the map it brings back);
+  the map a re-match or a run step shows gets the one its worker computes, never a second one;
 - **suggestions** (:func:`corrkit.suggest.suggest_landmarks`): target vertices where one more
   landmark would help most, computed on request (:meth:`Correction.suggest`), most useful first;
   never a target vertex a partial map leaves unmatched (it has no source point to click).
@@ -43,6 +44,7 @@ import numpy as np
 from psygnal import Signal, SignalGroup
 
 from .dispatch import Dispatcher
+from .map_memory import MapMemory
 from .model import SessionModel
 from .tasks import TaskRunner
 
@@ -54,6 +56,8 @@ SUGGESTIONS = 5
 HANDOVER_SECONDS = 1.0
 #: Maps whose confidence is kept (an undo shows the earlier map's confidence colours at once).
 KEEP_CONFIDENCE = 8
+#: ``Job.confidence_due`` while the stage map is being set (the colours ask for its confidence then).
+SHOWING = "showing"
 
 
 @dataclass
@@ -72,6 +76,9 @@ class Job:
     applied: threading.Event = field(default_factory=threading.Event)  # set once a posted stage was handled
     confidence_before: float | None = None  # the mean confidence of the map shown at the edit (None: unknown)
     confidence: dict[str, float] = field(default_factory=dict)  # stage -> the mean confidence of its map
+    fast_confidence: bool = False  # the worker computes the first map's confidence too (not only the full map's)
+    # the shown stage map whose confidence the worker computes: SHOWING while it is set, then a weakref
+    confidence_due: Any = None
 
 
 class CorrectionEvents(SignalGroup):
@@ -110,8 +117,7 @@ class Correction:
         self.wants_confidence: Callable[[], bool] = lambda: False
         self.job: Job | None = None
         self.last_job: Job | None = None
-        # (weakref to the map, its (n,) values) of the last KEEP_CONFIDENCE maps, newest last
-        self._confidence_kept: list[tuple[Any, np.ndarray]] = []
+        self.memory = MapMemory(KEEP_CONFIDENCE)  # landmarks, residuals and confidence of each map seen
         self.suggestions: list[int] = []  # cleaned target vertices, most useful first
         self.suggestion_index = -1
         self._suggest_for: Any = None  # weakref to the map the suggestions were made for
@@ -121,8 +127,6 @@ class Correction:
         self._suggest_task_for: Any = None  # weakref to the map suggest_task suggests landmarks for
         self._session = None
         self._session_key: tuple | None = None
-        self._map_keys: dict[int, tuple[Any, tuple]] = {}  # id(p2p) -> (weakref(p2p), landmark key)
-        self._residuals: dict[int, tuple[Any, dict]] = {}  # id(p2p) -> (weakref(p2p), {(s, t): residual})
         self._worker_lock = threading.Lock()  # one PairSession user at a time
         model.undo_stack.applied.connect(self._on_history)
         model.events.pair.connect(self._on_pair)
@@ -138,30 +142,16 @@ class Correction:
 
     def landmarks_of_map(self, p2p: np.ndarray | None) -> tuple | None:
         """The landmark key ``p2p`` was computed for (None: no map, or one not seen)."""
-        if p2p is None:
-            return None
-        entry = self._map_keys.get(id(p2p))
-        return entry[1] if entry is not None and entry[0]() is p2p else None
-
-    def _register(self, p2p: np.ndarray | None, key: tuple) -> None:
-        if p2p is not None:
-            self._map_keys = {k: v for k, v in self._map_keys.items() if v[0]() is not None}
-            self._map_keys[id(p2p)] = (weakref.ref(p2p), key)
+        return self.memory.landmarks_of(p2p)
 
     def _set_residuals(self, p2p: np.ndarray, keys, residuals) -> None:
-        if residuals is None or len(residuals) != len(keys):
-            return
-        self._residuals = {k: v for k, v in self._residuals.items() if v[0]() is not None}
-        values = {tuple(map(int, k)): float(r) for k, r in zip(keys, residuals, strict=True)}
-        self._residuals[id(p2p)] = (weakref.ref(p2p), values)
-        self.events.residuals.emit()
+        if self.memory.set_residuals(p2p, keys, residuals):
+            self.events.residuals.emit()
 
     @property
     def residuals(self) -> dict[tuple[int, int], float]:
         """``{(source_file, target_file): residual}`` of the shown map's landmarks (empty when unknown)."""
-        p2p = self.model.p2p
-        entry = self._residuals.get(id(p2p)) if p2p is not None else None
-        return entry[1] if entry is not None and entry[0]() is p2p else {}
+        return self.memory.residuals_of(self.model.p2p)
 
     @property
     def up_to_date(self) -> bool:
@@ -197,9 +187,7 @@ class Correction:
     def _on_pair(self) -> None:
         self.cancel()
         self._session, self._session_key = None, None
-        self._map_keys.clear()
-        self._residuals.clear()
-        self._confidence_kept = []
+        self.memory.clear()
         self._clear_suggestions()
         self.events.residuals.emit()
         self.events.confidence.emit()
@@ -207,7 +195,7 @@ class Correction:
     def _on_map(self) -> None:
         p2p = self.model.p2p
         if p2p is not None and self.landmarks_of_map(p2p) is None:
-            self._register(p2p, self.landmark_key())
+            self.memory.register(p2p, self.landmark_key())
         if self._suggest_for is not None and self._suggest_for() is not p2p:
             self._clear_suggestions()
         self.events.residuals.emit()  # the table shows the residuals of the map shown
@@ -243,8 +231,8 @@ class Correction:
         job = Job(0, self.landmark_key(), pairs, m.undo_stack.top if trigger == "top" else trigger, settings)
         before = self.confidence_of(m.p2p)  # so the user is told whether the edit helped
         job.confidence_before = None if before is None else float(before.mean())
-        want_fast_confidence = self.wants_confidence()
-        job.task = self.tasks.start(partial(self._work, session, job, want_fast_confidence), "rematch")
+        job.fast_confidence = self.wants_confidence()
+        job.task = self.tasks.start(partial(self._work, session, job, job.fast_confidence), "rematch")
         self.job = job
         self.events.started.emit(job)
         return job
@@ -255,6 +243,15 @@ class Correction:
         if job is not None:
             self.tasks.cancel(job.task)
             self.events.cancelled.emit(job)
+            self._job_ended(job)
+
+    def _job_ended(self, job: Job) -> None:
+        if job.confidence_due is not None:  # the shown map's confidence will not come from its worker
+            self._post(self._ask_confidence_again)
+
+    def _ask_confidence_again(self) -> None:
+        if self.job is None and self.model.p2p is not None and self.confidence_of(self.model.p2p) is None:
+            self.events.confidence.emit()  # the colours ask for it (request_confidence)
 
     def _work(self, session, job: Job, fast_confidence: bool, ctx) -> Job:
         """The re-match task (worker thread): prepare once, then each stage's map, residuals and confidence."""
@@ -321,10 +318,14 @@ class Correction:
         p2p = np.asarray(result.p2p, dtype=np.int64)
         name = "IFM*" if result.stage == "fast" else (job.settings.label or job.settings.refiner)
         text = job.trigger.text if job.trigger is not None else "the landmarks"
-        self._register(p2p, job.key)
+        self.memory.register(p2p, job.key)
+        # the worker computes this map's confidence: the colours must not compute another one meanwhile
+        due = result.stage == "full" or job.fast_confidence
+        job.confidence_due = SHOWING if due else None
         self.model.commit_map(p2p, f"re-matched after “{text}” ({name})", attach=job.trigger is not None,
                               to=job.trigger)
-        self._register(self.model.p2p, job.key)
+        job.confidence_due = weakref.ref(self.model.p2p) if due else None
+        self.memory.register(self.model.p2p, job.key)
         self._set_residuals(self.model.p2p, job.key, result.residuals)
         job.stages.append(result.stage)
         job.seconds[result.stage] = time.perf_counter() - job.started
@@ -334,9 +335,7 @@ class Correction:
     # --- confidence --------------------------------------------------------------------------------
     def confidence_of(self, p2p: np.ndarray | None) -> np.ndarray | None:
         """The confidence ``(n,)`` of map ``p2p`` when it is known (None otherwise)."""
-        if p2p is None:
-            return None
-        return next((values for ref, values in reversed(self._confidence_kept) if ref() is p2p), None)
+        return self.memory.confidence_of(p2p)
 
     def _apply_confidence(self, job: Job | None, p2p: np.ndarray, values: np.ndarray) -> None:
         m = self.model
@@ -347,16 +346,19 @@ class Correction:
         if job is not None and job.key != self.landmark_key():
             return
         values = np.asarray(values, dtype=np.float64)
-        # the last few maps' values, not only the newest: undo and redo bring their maps back
-        kept = [kv for kv in self._confidence_kept if kv[0]() is not None and kv[0]() is not target]
-        self._confidence_kept = [*kept[-(KEEP_CONFIDENCE - 1):], (weakref.ref(target), values)]
+        self.memory.keep_confidence(target, values)  # (the last few: undo and redo bring their maps back)
         if job is not None and job.stages:  # posted after its stage's map: the map shown is that stage's
             job.confidence[job.stages[-1]] = float(values.mean())
+            job.confidence_due = None
         self.events.confidence.emit()
 
     def provide_confidence(self, p2p: np.ndarray, values: np.ndarray) -> None:
-        """The confidence of map ``p2p``, computed elsewhere (a pipeline run's worker)."""
-        self._apply_confidence(None, p2p, values)
+        """The confidence of map ``p2p``, computed elsewhere (a pipeline run's worker). Given before the
+        map is shown, the colours find it when it is (and compute no other)."""
+        if p2p is self.model.p2p:
+            self._apply_confidence(None, p2p, values)
+        else:
+            self.memory.keep_confidence(p2p, values)
 
     def request_confidence(self) -> int | None:
         """Compute the shown map's confidence on a worker unless known; returns the task id (None: known or no map)."""
@@ -364,6 +366,10 @@ class Correction:
         p2p = m.p2p
         if p2p is None or self.confidence_of(p2p) is not None:
             return None
+        job = self.job
+        if job is not None and job.confidence_due is not None and self._mine(job):
+            if job.confidence_due is SHOWING or job.confidence_due() is p2p:
+                return None  # its re-match computes it (the values its result line quotes), 0.05 s after prepare
         if self._running_for(self.confidence_task, self._confidence_for, p2p):
             return self.confidence_task
         source, target = m.source, m.target
@@ -437,6 +443,7 @@ class Correction:
             job, self.job = self.job, None
             self.last_job = job
             self.events.finished.emit(job)
+            self._job_ended(job)
         elif task_id == self.confidence_task:
             self.confidence_task = None
             self._apply_confidence(None, *result)
@@ -460,6 +467,7 @@ class Correction:
 
                 print(details, file=sys.stderr)
             self.events.failed.emit(job, message)
+            self._job_ended(job)
         elif task_id == self.confidence_task:
             self.confidence_task = None
         elif task_id == self.suggest_task:

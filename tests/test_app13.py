@@ -1,0 +1,78 @@
+"""Findings of round 13's new-user pass through the app's correction loop (docs/studies/app13.md),
+each checked in the real window; each test fails without its fix."""
+
+from __future__ import annotations
+
+import pytest
+from app_fixtures import open_sample_for_ifm
+
+
+def _count_tasks(w) -> list[str]:
+    """Record the name of every task the window's task runner starts from now on."""
+    tasks, started = w.app.tasks, []
+    start = tasks.start
+
+    def recording(fn, name, *args, **kwargs):
+        started.append(name)
+        return start(fn, name, *args, **kwargs)
+
+    tasks.start = recording
+    return started
+
+
+def _idle(w) -> bool:
+    return not w.loading and not w.busy and w.workbench.idle and not w.app.correction.running
+
+
+@pytest.mark.gui
+def test_confidence_colours_take_the_workers_confidence_and_compute_none_twice(qtbot, make_window):
+    # In confidence colours, every map a run step or a re-match showed started a second confidence
+    # computation of its own (1.4 s at 5k on fresh shapes, competing with the run for the cores), and
+    # the colours and legend then showed that one: "mean 0.63" in the legend beside "mean confidence
+    # 0.65" in the re-match's result line, for the same map.
+    w = make_window(auto_rematch=True)
+    open_sample_for_ifm(qtbot, w)
+    m, c = w.model, w.app.correction
+    w.workbench.run()
+    qtbot.waitUntil(lambda: _idle(w) and m.p2p is not None, timeout=600000)
+    w.set_color_mode("confidence")
+    qtbot.waitUntil(lambda: _idle(w) and c.confidence_of(m.p2p) is not None, timeout=600000)
+    started = _count_tasks(w)
+    w.workbench.run()  # a run in confidence colours: each step's confidence comes from the run's worker
+    qtbot.waitUntil(lambda: _idle(w), timeout=600000)
+    assert "confidence" not in started
+    run_conf = w.workbench.controller.last.confidence
+    assert c.confidence_of(m.p2p) is run_conf
+    j = 900
+    m.add_landmark(m.gt.source_for_target(j), j)  # a re-match: its worker computes each map's confidence
+    qtbot.waitUntil(lambda: c.last_job is not None and _idle(w), timeout=600000)
+    qtbot.wait(50)
+    assert "confidence" not in started
+    job = c.last_job
+    shown = c.confidence_of(m.p2p)
+    assert shown is not None and f"{shown.mean():.2f}" == f"{job.confidence['full']:.2f}"
+    assert f"mean {shown.mean():.2f}," in w.colouring.legend()[1]
+    assert f"mean confidence {shown.mean():.2f}" in w.result_label.toolTip()
+
+
+@pytest.mark.gui
+def test_a_cancelled_rematch_still_gets_its_shown_maps_confidence_colours(qtbot, make_window):
+    # The re-match's worker is trusted with the confidence of the map it shows; when it is cancelled
+    # before that arrives, the colours must not wait for it forever.
+    w = make_window(auto_rematch=True)
+    open_sample_for_ifm(qtbot, w)
+    m, c = w.model, w.app.correction
+    w.workbench.run()
+    qtbot.waitUntil(lambda: _idle(w) and m.p2p is not None, timeout=600000)
+    w.set_color_mode("confidence")
+    qtbot.waitUntil(lambda: _idle(w) and c.confidence_of(m.p2p) is not None, timeout=600000)
+    shown_before = m.p2p
+    j = 900
+    m.add_landmark(m.gt.source_for_target(j), j)
+    job = c.job
+    qtbot.waitUntil(lambda: job.stages != [] or not c.running, timeout=600000)
+    c.cancel()
+    qtbot.waitUntil(lambda: _idle(w), timeout=600000)
+    assert m.p2p is not shown_before
+    qtbot.waitUntil(lambda: c.confidence_of(m.p2p) is not None, timeout=600000)
+    assert "mean " in w.colouring.legend()[1]
