@@ -50,6 +50,8 @@ class CorrectionUI:
         app.session.events.map.connect(self._update_actions)
         app.session.events.map.connect(self._on_map)
         app.session.events.pair.connect(self._on_pair)
+        # after the Correction's own handler (which may start a re-match): the lines describe the result
+        app.session.undo_stack.applied.connect(self._on_history)
 
     def attach_actions(self, actions) -> None:
         """Take the :class:`~.actions.ActionSet` (the toggle's state follows the model)."""
@@ -203,6 +205,25 @@ class CorrectionUI:
         self.window.show_result(text)
         if self.workbench is not None:
             self.workbench.panel.status_label.setText(text)
+
+    def _on_history(self, kind: str) -> None:
+        # after Ctrl+Z / Ctrl+Shift+Z the status lines must describe the map shown now, not the one taken back
+        m = self.app.session
+        if kind not in ("undo", "redo") or not m.has_pair:
+            return
+        c = self.correction
+        edit = m.undo_stack.redo_text() if kind == "undo" else m.undo_stack.undo_text()
+        line = f"{'Undid' if kind == 'undo' else 'Redid'} “{edit}”"
+        if c.running:
+            line += ": re-matching…"
+        elif m.p2p is not None and m.landmarks:
+            conf = c.confidence_of(m.p2p)
+            line += (": the map shown is the one made for these landmarks" if c.up_to_date else
+                     ": the map shown was made for other landmarks (Ctrl+R: re-match now)")
+            line += f", mean confidence {conf.mean():.2f}." if conf is not None else "."
+        else:
+            line += "."
+        self._tell(line, final=False)
 
     def _on_failed(self, job, message: str) -> None:
         self.window.show_error(f"Re-matching failed: {message}")

@@ -76,3 +76,33 @@ def test_a_cancelled_rematch_still_gets_its_shown_maps_confidence_colours(qtbot,
     assert m.p2p is not shown_before
     qtbot.waitUntil(lambda: c.confidence_of(m.p2p) is not None, timeout=600000)
     assert "mean " in w.colouring.legend()[1]
+
+
+@pytest.mark.gui
+def test_undo_and_redo_say_what_they_did_and_which_map_is_shown(qtbot, make_window):
+    # After Ctrl+Z the status bar still said "Map updated. …" and the result line "Re-matched with
+    # the full method (ifm): mean confidence 0.65 (was 0.57)", about the map the undo took away.
+    w = make_window(auto_rematch=True)
+    open_sample_for_ifm(qtbot, w)
+    m, c = w.model, w.app.correction
+    w.actions["rematch_now"].trigger()
+    qtbot.waitUntil(lambda: c.last_job is not None and _idle(w), timeout=600000)
+    before = c.confidence_of(m.p2p)
+    j = 900
+    m.add_landmark(m.gt.source_for_target(j), j)
+    job = c.job
+    qtbot.waitUntil(lambda: c.last_job is job and _idle(w), timeout=600000)
+    qtbot.wait(50)
+    after = c.confidence_of(m.p2p)
+    edit = m.undo_stack.undo_text()
+    w.actions["undo"].trigger()
+    qtbot.wait(50)
+    assert not c.running
+    line = w.status_label.text()
+    assert line.startswith(f"Undid “{edit}”") and f"mean confidence {before.mean():.2f}" in line
+    assert "the one made for these landmarks" in line
+    assert w.result_label.toolTip() == line and "Re-matched" not in w.result_label.toolTip()
+    w.actions["redo"].trigger()
+    qtbot.wait(50)
+    line = w.status_label.text()
+    assert line.startswith(f"Redid “{edit}”") and f"mean confidence {after.mean():.2f}" in line
