@@ -26,7 +26,7 @@ class StatusBar:
         bar.addPermanentWidget(self.result_label)
         self.progress = QProgressBar()
         self.progress.setMaximumWidth(220)
-        self.progress.setTextVisible(True)
+        self.progress.setFormat("%p%")  # the message on the left says what runs (a narrow bar cannot)
         self.cancel_button = QPushButton("Cancel")
         self.cancel_button.clicked.connect(cancel)
         bar.addPermanentWidget(self.progress)
@@ -50,7 +50,7 @@ class StatusBar:
         self.result_label.setVisible(bool(text))
 
     def show_progress(self, text: str, fraction: float) -> None:
-        """Show the progress bar with ``text`` (``fraction`` < 0: busy without a known fraction)."""
+        """Show ``text`` on the left and the progress bar (``fraction`` < 0: busy without a known fraction)."""
         self.progress.show()
         self.cancel_button.show()
         if fraction < 0:
@@ -58,7 +58,7 @@ class StatusBar:
         else:
             self.progress.setRange(0, 100)
             self.progress.setValue(int(100 * fraction))
-        self.progress.setFormat(text if len(text) < 40 else text[:38] + "…")
+        self.progress.setTextVisible(fraction >= 0)
         self.progress.setToolTip(text)
         self.message(text)
 

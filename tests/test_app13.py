@@ -106,3 +106,22 @@ def test_undo_and_redo_say_what_they_did_and_which_map_is_shown(qtbot, make_wind
     qtbot.wait(50)
     line = w.status_label.text()
     assert line.startswith(f"Redid “{edit}”") and f"mean confidence {after.mean():.2f}" in line
+
+
+@pytest.mark.gui
+def test_a_narrow_windows_progress_bar_holds_no_text_it_cannot_show(qtbot, make_window):
+    # At 1000 px the progress bar is squeezed beside the result line; its text ("Eigenbases of
+    # tr_reg_012 and tr_reg_047…") was wrapped into an unreadable box. The message on the left
+    # already says what runs; the bar shows how far it is, as a percentage when that is known.
+    w = make_window()
+    w.resize(1000, 650)
+    w.show_result("Run 1 finished after 17 steps (k = 100); mean error 0.0049, CQC AUC 0.980.")
+    text = "Eigenbases of tr_reg_012 and tr_reg_047 (k=100)…"
+    for fraction in (-1.0, 0.25):
+        w.status_bar.show_progress(text, fraction)
+        qtbot.wait(20)
+        bar = w.progress
+        shown = bar.text() if bar.isTextVisible() else ""
+        assert bar.fontMetrics().horizontalAdvance(shown) <= bar.width() - 8
+        assert w.status_label.text() == text and bar.toolTip() == text
+    assert w.progress.text() == "25%"
