@@ -88,7 +88,7 @@ class PluginChooser(QGroupBox):
         self.scroll.setWidgetResizable(True)
         self.scroll.setFrameShape(QFrame.Shape.NoFrame)
         self.scroll.setHorizontalScrollBarPolicy(Qt.ScrollBarPolicy.ScrollBarAlwaysOff)
-        self.scroll.setMinimumHeight(120)
+        self.scroll.setMinimumHeight(80)  # the window fits 1000x650 with both forms
         self.scroll.setWidget(self.stack)
         lay.addWidget(self.scroll, 1)
         self.reload()

@@ -125,3 +125,16 @@ def test_a_narrow_windows_progress_bar_holds_no_text_it_cannot_show(qtbot, make_
         assert bar.fontMetrics().horizontalAdvance(shown) <= bar.width() - 8
         assert w.status_label.text() == text and bar.toolTip() == text
     assert w.progress.text() == "25%"
+
+
+@pytest.mark.gui
+def test_the_window_fits_a_1000_by_650_screen_area(qtbot, make_window):
+    # The pipeline dock's minimum height (two parameter forms of at least 120 px each, and the
+    # buttons) held the window at 687 px or more: it did not fit a 1280x720 screen with a panel.
+    w = make_window()
+    w.resize(1000, 650)
+    qtbot.wait(20)
+    assert w.height() <= 650 and w.width() <= 1000
+    panel = w.workbench.panel
+    for chooser in (panel.init_chooser, panel.refiner_chooser):
+        assert chooser.scroll.height() >= 60  # a few parameter rows stay visible, the rest scroll
