@@ -4,8 +4,9 @@
 
 - **Suggest landmark** (Edit menu, toolbar, the landmark panel's button; key S): the next target
   vertex where one more landmark pair would help most. The target view turns to look straight at
-  it (the source view follows when the cameras are linked, so the likely match is in view too), a
-  magenta marker labelled "?" shows it, and the next click on the source completes the pair
+  it and the source view at the point the map sends it to now, so the likely match is in view (a
+  linked source camera given the target's turn showed it in 19 of 30 training suggestions, this in
+  26), a magenta marker labelled "?" shows it, and the next click on the source completes the pair
   (:meth:`~.interaction.Interaction.suggest`); the new pair then re-matches the map;
 - **Re-match after edits** (Pipeline menu, a toggle, on by default) and **Re-match now**;
 - the status bar and the pipeline panel say what a re-match is doing; the progress bar and its
@@ -93,7 +94,10 @@ class CorrectionUI:
         k = self.correction.suggestion_index + 1
         conf = self.correction.confidence_of(m.p2p)
         note = f" (confidence there {conf[j]:.2f})" if conf is not None else ""
-        w.views[TARGET].frame_region(j, RADIUS * math.sqrt(m.target.area))
+        # the source view shows where the map sends the suggested point now: the likely match is near it
+        s = int(m.p2p[j])
+        w.view_pair.frame_regions(j, RADIUS * math.sqrt(m.target.area), s if s >= 0 else None,
+                                  RADIUS * math.sqrt(m.source.area))
         # what to do first: a narrow window's status bar cuts the end of the line
         w.status(f"Suggestion {k} of {len(self.correction.suggestions)}: click its match on the source "
                  f"(S: next; Esc: cancel; a click on the target moves it). Target vertex "

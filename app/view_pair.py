@@ -69,6 +69,26 @@ class ViewPair:
             self._on_camera_changed(SOURCE)
         self._changed()
 
+    def frame_regions(self, target_vertex: int, target_extent: float, source_vertex: int | None,
+                      source_extent: float) -> None:
+        """Frame a target region and its counterpart on the source, each in its own view.
+
+        Linked cameras would give the source the target's turn, which in another pose shows some
+        other part of the shape; with ``source_vertex`` None (no counterpart) the source follows
+        as linked.
+        """
+        self._syncing = True
+        try:
+            self.views[TARGET].frame_region(target_vertex, target_extent)
+            if source_vertex is not None and self.views[SOURCE].vertices is not None:
+                self.views[SOURCE].frame_region(source_vertex, source_extent)
+        finally:
+            self._syncing = False
+        if source_vertex is None:
+            self._on_camera_changed(TARGET)
+        else:
+            self._changed()
+
     def reset(self) -> None:
         """Reset both cameras."""
         for v in self.views:

@@ -3,6 +3,7 @@ each checked in the real window; each test fails without its fix."""
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 from app_fixtures import open_sample_for_ifm
 
@@ -138,3 +139,34 @@ def test_the_window_fits_a_1000_by_650_screen_area(qtbot, make_window):
     panel = w.workbench.panel
     for chooser in (panel.init_chooser, panel.refiner_chooser):
         assert chooser.scroll.height() >= 60  # a few parameter rows stay visible, the rest scroll
+
+
+@pytest.mark.gui
+def test_suggest_frames_the_maps_current_match_on_the_source(qtbot, make_window):
+    # With linked cameras the source view took the target's turn: in another pose that showed some
+    # other part of the body (the true match of 11 of 30 suggestions on 6 FAUST_r training pairs was
+    # not in the source view). Now the source view looks at where the map sends the suggested point.
+    import math
+
+    from corrkit.suggest import RADIUS
+
+    w = make_window()
+    open_sample_for_ifm(qtbot, w)
+    m = w.model
+    w.workbench.run()
+    qtbot.waitUntil(lambda: _idle(w) and m.p2p is not None, timeout=600000)
+    assert w.actions["link"].isChecked()
+    w.correction_ui.suggest_landmark()
+    qtbot.waitUntil(lambda: w.interaction.suggested is not None, timeout=600000)
+    j = w.interaction.suggested
+    s = int(m.p2p[j])
+    src, tgt = w.views
+    V = src.vertices
+    extent = RADIUS * math.sqrt(m.source.area)
+    centre = V[np.linalg.norm(V - V[s], axis=1) <= 1.5 * extent].mean(axis=0)
+    assert np.allclose(src.camera.center, centre)
+    assert s in set(src.visible_vertices().tolist())
+    # the target view still frames the suggestion itself
+    Vt = tgt.vertices
+    et = RADIUS * math.sqrt(m.target.area)
+    assert np.allclose(tgt.camera.center, Vt[np.linalg.norm(Vt - Vt[j], axis=1) <= 1.5 * et].mean(axis=0))
