@@ -12,7 +12,7 @@ from pathlib import Path
 from corrkit.errors import CorrkitError, LandmarkError
 
 from .dialogs import MESH_FILTER, guarded
-from .files import MESH_EXTENSIONS, classify_drop, write_landmark_file
+from .files import MESH_EXTENSIONS, classify_drop, looks_one_based, write_landmark_file
 from .interaction import SOURCE, TARGET
 
 
@@ -104,8 +104,24 @@ class FileCommands:
 
     @guarded
     def load_landmarks(self, paths) -> None:
-        """Replace the landmarks by those in a pair file or two ``.pp`` files (undoable)."""
-        self.loader.load_landmarks(paths)
+        """Replace the landmarks by those in a pair file or two ``.pp`` files (undoable).
+
+        A pair file refused as 0-based that reads as 1-based (:func:`.files.looks_one_based`) is
+        offered to be read so: the app has no ``--landmarks-one-based`` switch.
+        """
+        try:
+            self.loader.load_landmarks(paths)
+        except LandmarkError as exc:
+            m = self.model
+            if len(paths) != 1 or not looks_one_based(paths[0], m.source, m.target):
+                raise
+            n_s, n_t = m.source.n_file_vertices, m.target.n_file_vertices
+            if not self.dialogs.yes_no(
+                    f"{Path(paths[0]).name} does not fit these meshes as a 0-based file ({exc.problem}), but it "
+                    f"looks 1-based: no index is 0 and the largest reaches the vertex count ({n_s} source, {n_t} "
+                    "target vertices). Read it as 1-based?", default_yes=True):
+                raise
+            self.loader.load_landmarks(paths, one_based=True)
 
     # --- saving -------------------------------------------------------------------------------------
     @guarded

@@ -109,8 +109,9 @@ def assign_pp_files(paths: list[Path], source, target) -> tuple[Path, Path]:
     return a, b
 
 
-def read_landmark_files(paths: list[str | os.PathLike], source, target) -> tuple[np.ndarray, list[str], list[str]]:
-    """Landmarks from one pair text file or two MeshLab ``.pp`` files.
+def read_landmark_files(paths: list[str | os.PathLike], source, target,
+                        one_based: bool = False) -> tuple[np.ndarray, list[str], list[str]]:
+    """Landmarks from one pair text file (``one_based``: its indices start at 1) or two MeshLab ``.pp`` files.
 
     Returns ``(pairs (l, 2) 0-based file indices, names, notes)``; raises LandmarkError.
     """
@@ -134,8 +135,8 @@ def read_landmark_files(paths: list[str | os.PathLike], source, target) -> tuple
     from corrkit.errors import CorrkitError
     from corrkit.inputs import read_input_text
 
-    pairs = read_landmarks(paths[0])
-    check_landmarks(pairs, source.n_file_vertices, target.n_file_vertices, path=paths[0])
+    pairs = read_landmarks(paths[0], one_based=one_based)
+    check_landmarks(pairs, source.n_file_vertices, target.n_file_vertices, path=paths[0], one_based=one_based)
     try:
         names = parse_landmark_names(read_input_text(paths[0], "landmark file", LandmarkError))
     except CorrkitError:
@@ -143,6 +144,23 @@ def read_landmark_files(paths: list[str | os.PathLike], source, target) -> tuple
     if len(names) != len(pairs):
         names = []
     return pairs, names, []
+
+
+def looks_one_based(path: str | os.PathLike, source, target) -> bool:
+    """True when a pair text file refused as 0-based reads as 1-based: no index is 0, one reaches a
+    mesh's vertex count, and none goes beyond it (a MATLAB export, for example)."""
+    from corrkit.errors import CorrkitError
+    from corrkit.landmarks import read_landmarks
+
+    try:
+        pairs = read_landmarks(path)
+    except CorrkitError:
+        return False
+    if not len(pairs) or (pairs == 0).any():
+        return False
+    n = np.array([source.n_file_vertices, target.n_file_vertices])
+    top = pairs.max(axis=0)
+    return bool((top <= n).all() and (top == n).any())
 
 
 def write_landmark_file(path: str | os.PathLike, pairs: np.ndarray, names: list[str]) -> Path:

@@ -256,18 +256,19 @@ class Loader:
         self.model.set_ground_truth(gt)
         self.events.status.emit(f"Ground truth {gt.label} loaded ({gt.n_rows} points).")
 
-    def load_landmarks(self, paths) -> None:
-        """Replace the landmarks by those in a pair file or two ``.pp`` files (undoable)."""
+    def load_landmarks(self, paths, one_based: bool = False) -> None:
+        """Replace the landmarks by those in a pair file (``one_based``: 1-based) or two ``.pp`` files (undoable)."""
         self._require_pair()
         paths = [Path(p) for p in paths]
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
-            pairs, names, notes = read_landmark_files(paths, self.model.source, self.model.target)
+            pairs, names, notes = read_landmark_files(paths, self.model.source, self.model.target, one_based)
         self.model.set_landmarks(pairs, names, text=f"load landmarks from {paths[0].name}")
         self.model.mark_saved(paths[0] if len(paths) == 1 else None)
         for w in caught:
             self.events.message.emit("warning", str(w.message))
-        self.events.status.emit(f"{len(pairs)} landmarks loaded." + (" " + "; ".join(notes) if notes else ""))
+        base = " (read as 1-based)" if one_based else ""
+        self.events.status.emit(f"{len(pairs)} landmarks loaded{base}." + (" " + "; ".join(notes) if notes else ""))
 
     def start_dir(self) -> str:
         """Folder of the loaded source mesh ("" without one): where file dialogs start."""

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from app_fixtures import open_sample_for_ifm
+from app_fixtures import open_and_wait, open_sample_for_ifm
 
 
 def _count_tasks(w) -> list[str]:
@@ -170,3 +170,36 @@ def test_suggest_frames_the_maps_current_match_on_the_source(qtbot, make_window)
     Vt = tgt.vertices
     et = RADIUS * math.sqrt(m.target.area)
     assert np.allclose(tgt.camera.center, Vt[np.linalg.norm(Vt - Vt[j], axis=1) <= 1.5 * et].mean(axis=0))
+
+
+@pytest.mark.gui
+def test_a_one_based_landmark_file_can_be_read_in_the_app(qtbot, make_window, dialogs, tmp_path):
+    # A 1-based pair file (a MATLAB export) was refused with "read it with --landmarks-one-based",
+    # a switch the app does not have: the file could not be loaded at all. Now the app asks.
+    from PySide6.QtWidgets import QMessageBox
+
+    from corrkit.samples import sample_pair
+
+    files = sample_pair()
+    w = make_window()
+    open_and_wait(qtbot, w, files["source"], files["target"])
+    m = w.model
+    n_s, n_t = m.source.n_file_vertices, m.target.n_file_vertices
+    one = tmp_path / "lm_1based.txt"
+    one.write_text(f"1 1\n{n_s} 7\n300 {n_t}\n")
+    dialogs.answers = [QMessageBox.StandardButton.Yes]
+    w.files.load_landmarks([one])
+    assert [k for k, _ in dialogs.calls] == ["question"] and "looks 1-based" in dialogs.calls[0][1]
+    assert [(lm.source, lm.target) for lm in m.landmarks] == [(0, 0), (n_s - 1, 6), (299, n_t - 1)]
+    assert "read as 1-based" in w.status_label.text()
+    # declined: the error, and the landmarks stay
+    dialogs.calls.clear()
+    dialogs.answers = [QMessageBox.StandardButton.No]
+    w.files.load_landmarks([one])
+    assert [k for k, _ in dialogs.calls] == ["question", "critical"] and len(m.landmarks) == 3
+    # a file that is simply out of range is refused without a question
+    dialogs.calls.clear()
+    bad = tmp_path / "lm_bad.txt"
+    bad.write_text(f"1 1\n{n_s + 5} 7\n")
+    w.files.load_landmarks([bad])
+    assert [k for k, _ in dialogs.calls] == ["critical"] and len(m.landmarks) == 3
