@@ -12,6 +12,8 @@ import numpy as np
 from PySide6.QtCore import QPointF, QRectF, Qt
 from PySide6.QtGui import QColor, QFont, QFontMetrics, QPainter, QPen
 
+from .renderer import BACKGROUND
+
 
 def unhidden_markers(camera, picker, points: np.ndarray, radius: float) -> np.ndarray:
     """True for each marker sphere (centres ``points (l, 3)``, ``radius``) the surface does not fully hide.
@@ -56,19 +58,31 @@ def draw_title(p: QPainter, title: str, info: str, width: int, button_x: int) ->
     """The ``title`` on the left and ``info`` (the vertex count) on the right of a view ``width`` wide.
 
     They share the first line when both fit; otherwise ``info`` moves to the second line (left,
-    up to the Reset button at ``button_x``) and the title is elided, so nothing overlaps.
+    up to the Reset button at ``button_x``) and the title is elided, so nothing overlaps. Each text
+    sits on a translucent box of the background colour: a shape that reaches the top of a narrow
+    pane (or a zoomed one) runs under the text instead of through it.
     """
     fm = QFontMetrics(p.font())
     w = width - 16
     info_w = fm.horizontalAdvance(info) if info else 0
     one_line = not info or fm.horizontalAdvance(title) + 16 + info_w <= w
     title_w = w - (info_w + 16 if one_line and info else 0)
-    p.setPen(QColor(60, 60, 60))
-    p.drawText(QRectF(8, 6, title_w, 20), Qt.AlignmentFlag.AlignLeft,
-               fm.elidedText(title, Qt.TextElideMode.ElideMiddle, int(title_w)))
+    _boxed_text(p, QRectF(8, 6, title_w, 20), Qt.AlignmentFlag.AlignLeft,
+                fm.elidedText(title, Qt.TextElideMode.ElideMiddle, int(title_w)), QColor(60, 60, 60))
     if info:
-        p.setPen(QColor(90, 90, 90))
         room = button_x - 14 if not one_line else w
         rect = QRectF(8, 6, w, 20) if one_line else QRectF(8, 6 + fm.lineSpacing() + 2, max(room, 0), 20)
         align = Qt.AlignmentFlag.AlignRight if one_line else Qt.AlignmentFlag.AlignLeft
-        p.drawText(rect, align, fm.elidedText(info, Qt.TextElideMode.ElideRight, int(rect.width())))
+        _boxed_text(p, rect, align, fm.elidedText(info, Qt.TextElideMode.ElideRight, int(rect.width())),
+                    QColor(90, 90, 90))
+
+
+def _boxed_text(p: QPainter, rect: QRectF, align, text: str, colour: QColor) -> None:
+    if not text:
+        return
+    used = p.boundingRect(rect, align, text)
+    box = QColor.fromRgbF(*BACKGROUND)
+    box.setAlpha(200)
+    p.fillRect(used.adjusted(-3, -1, 3, 1), box)
+    p.setPen(colour)
+    p.drawText(rect, align, text)
