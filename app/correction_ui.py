@@ -220,9 +220,10 @@ class CorrectionUI:
         line = f"{'Undid' if kind == 'undo' else 'Redid'} “{edit}”"
         if c.running:
             line += ": re-matching…"
-        elif m.p2p is not None and m.landmarks:
+        elif m.p2p is not None:
             conf = c.confidence_of(m.p2p)
-            line += (": the map shown is the one made for these landmarks" if c.up_to_date else
+            these = "these landmarks" if m.landmarks else "no landmarks"
+            line += (f": the map shown is the one made for {these}" if c.up_to_date else
                      ": the map shown was made for other landmarks (Ctrl+R: re-match now)")
             line += f", mean confidence {conf.mean():.2f}." if conf is not None else "."
         else:

@@ -203,3 +203,44 @@ def test_a_one_based_landmark_file_can_be_read_in_the_app(qtbot, make_window, di
     bad.write_text(f"1 1\n{n_s + 5} 7\n")
     w.files.load_landmarks([bad])
     assert [k for k, _ in dialogs.calls] == ["critical"] and len(m.landmarks) == 3
+
+
+@pytest.mark.gui
+def test_a_views_title_stays_legible_over_a_shape_that_reaches_the_top(qapp):
+    # In a 1000x650 window a tall body fills its narrow pane to the top, and the title's second
+    # line ("4998 vertices") ran through the head. Each title text now sits on a light box.
+    from PySide6.QtGui import QColor, QImage, QPainter
+
+    from corrkit_app.view_overlay import draw_title
+
+    img = QImage(200, 60, QImage.Format.Format_RGB32)
+    img.fill(QColor(0, 0, 0))  # a dark shape under the whole title area
+    p = QPainter(img)
+    draw_title(p, "Source: tr_reg_012.off", "4998 vertices", 200, 150)
+    fm = p.fontMetrics()
+    p.end()
+    for y0, text in ((6, "Source: tr_reg_012.off"), (6 + fm.lineSpacing() + 2, "4998 vertices")):
+        x1 = 8 + fm.horizontalAdvance(text)
+        rows = range(y0 + 1, y0 + fm.height() - 1)
+        bright = [img.pixelColor(x, y).lightnessF() > 0.6 for x in range(8, x1) for y in rows]
+        assert np.mean(bright) > 0.5, text
+
+
+@pytest.mark.gui
+def test_undoing_the_first_landmark_says_the_map_shown_was_made_without_landmarks(qtbot, make_window):
+    w = make_window(auto_rematch=True)
+    open_sample_for_ifm(qtbot, w)
+    m, c = w.model, w.app.correction
+    m.restore_landmarks([], [], None)
+    w.workbench.run()
+    qtbot.waitUntil(lambda: _idle(w) and m.p2p is not None, timeout=600000)
+    w.set_color_mode("confidence")
+    qtbot.waitUntil(lambda: _idle(w) and c.confidence_of(m.p2p) is not None, timeout=600000)
+    before = c.confidence_of(m.p2p)
+    m.add_landmark(m.gt.source_for_target(900), 900)
+    qtbot.waitUntil(lambda: c.last_job is not None and _idle(w), timeout=600000)
+    w.actions["undo"].trigger()
+    qtbot.wait(50)
+    assert not m.landmarks
+    assert w.status_label.text() == ("Undid “add landmark 1”: the map shown is the one made for no landmarks, "
+                                     f"mean confidence {before.mean():.2f}.")
