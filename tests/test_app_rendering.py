@@ -109,7 +109,7 @@ def _sample_vertices(window, side, avoid, n=150):
         q, _ = view.camera.project(view.vertices[[v]])
         keep &= np.linalg.norm(px - q[0], axis=1) > 40
     cand = cand[keep & _facing(view, cand)]
-    assert len(cand) > 50
+    assert len(cand) > 40  # 1000x650 is really 650 px tall now (was held at 687): smaller views
     return np.random.default_rng(side).choice(cand, size=min(n, len(cand)), replace=False)
 
 
