@@ -33,7 +33,15 @@ def read_ground_truth(paths: list[str | os.PathLike], source, target) -> GroundT
 
     paths = [Path(p) for p in paths]
     if len(paths) == 1:
-        dense = read_map(paths[0], source, target)
+        try:
+            dense = read_map(paths[0], source, target)
+        except MapError:
+            if paths[0].suffix.lower() != ".vts":
+                raise
+            # not a map: a .vts lists points of its own mesh, and only its partner says what they match
+            raise MapError("a .vts file alone is not ground truth: it lists points of one mesh", path=paths[0],
+                           fix="Select the source's and the target's .vts files together (line k of each is one "
+                               "point).") from None
         rows = np.flatnonzero(dense >= 0)  # a -1 line has no counterpart: no row, no error to measure
         return GroundTruth(rows, dense[rows], paths[0].name, dense)
     if len(paths) != 2:

@@ -244,3 +244,22 @@ def test_undoing_the_first_landmark_says_the_map_shown_was_made_without_landmark
     assert not m.landmarks
     assert w.status_label.text() == ("Undid “add landmark 1”: the map shown is the one made for no landmarks, "
                                      f"mean confidence {before.mean():.2f}.")
+
+
+@pytest.mark.gui
+def test_a_single_vts_file_as_ground_truth_is_refused_as_such(qtbot, make_window, dialogs, tmp_path):
+    # One .vts chosen in File > Load ground truth was read as a map: "has 5000 entries but the
+    # target mesh has 1634 vertices. A map has one line per target vertex".
+    from corrkit.samples import sample_pair
+
+    vts = tmp_path / "tr_reg_012.vts"
+    vts.write_text("".join(f"{k % 1000 + 1}\n" for k in range(5000)))
+    files = sample_pair()
+    w = make_window()
+    open_and_wait(qtbot, w, files["source"], files["target"], gt=[files["gt"]])
+    gt = w.model.gt
+    w.files.load_ground_truth([vts])
+    qtbot.wait(20)
+    kinds = [k for k, _ in dialogs.calls]
+    assert kinds == ["critical"] and "a .vts file alone is not ground truth" in dialogs.calls[0][1]
+    assert "together" in dialogs.calls[0][1] and w.model.gt is gt
