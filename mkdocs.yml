@@ -63,6 +63,7 @@ nav:
       - Desktop app speed: studies/app_speed.md
       - Desktop app, a new user's audit: studies/app_audit.md
       - Command line, a new user's pass (round 12): studies/users12.md
+      - Desktop app, the correction workflow as a new user (round 13): studies/app13.md
       - Results, full record: studies/results.md
       - Eigensolvers: studies/scale_eigensolvers.md
       - Scale runs (one core): scale.md
