@@ -179,6 +179,11 @@ def main(argv=None) -> None:
     ap.add_argument("--partial", default=None, choices=("auto", "off"),
                     help="'off': the initial map and the refiner treat every pair as complete (vertex "
                          "clouds of closed shapes can be taken for parts by 'auto')")
+    ap.add_argument("--refiner-params", default=None,
+                    help="JSON object of extra refiner parameters, e.g. '{\"topological_noise\": true}' "
+                         "(recorded as refiner_params)")
+    ap.add_argument("--only", default=None,
+                    help="comma-separated pairs 'i-j' to run instead of --pairs (e.g. 50-67,14-66)")
     ap.add_argument("--out", required=True)
     args = ap.parse_args(argv)
     from corrkit.pipeline import eigenpairs_needed
@@ -214,7 +219,10 @@ def main(argv=None) -> None:
         pairs = ic.test_pairs_80_89()
     else:
         pairs = ic.train_pairs(int(args.pairs.split(":")[1]))
+    if args.only:
+        pairs = [tuple(int(x) for x in p.split("-")) for p in args.only.split(",")]
     pairs = pairs[::max(1, args.every)]
+    extra_refiner = json.loads(args.refiner_params) if args.refiner_params else {}
     out = Path(args.out)
     done = ic.recorded_keys(out, lambda r: (r["variant"], r["source"], r["target"]))
     shapes = Shapes(k)
@@ -225,7 +233,9 @@ def main(argv=None) -> None:
                 continue
             try:
                 extra = {} if args.partial is None else {"partial": args.partial}
-                rec = run_pair(variant, i, j, shapes, evaluator, args.refiner, dict(extra), dict(extra))
+                rec = run_pair(variant, i, j, shapes, evaluator, args.refiner, {**extra, **extra_refiner},
+                               dict(extra))
+                rec["refiner_params"] = extra_refiner
             except Exception as exc:  # one pair's failure must not stop the study; it is recorded
                 rec = failure_record(variant, i, j, args.refiner, exc)
             with out.open("a") as fh:
