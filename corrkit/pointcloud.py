@@ -74,6 +74,12 @@ PART_FRACTION = 0.05
 #: vote decides (:func:`~corrkit.orientation.exterior_votes`) face the other way from the rest (random signs: about
 #: half). Open surfaces, where the vote decides under a tenth of the points, always count.
 UNORIENTED_FRACTION = 0.25
+#: Where the agreement filter on *estimated* normals is in use (kept by the guard), each edge
+#: ``(i, j)`` of the Laplacian is then weighted by ``max(n_i . n_j, 0) (1 - tilt^2)``
+#: (:func:`agreement_weighted`): the edges across a contact, whose normals agree less and which
+#: leave the tangent planes more, couple the parts less. On the six FAUST_r training pairs whose
+#: limbs touch: 83.1 -> 58.5; on 20 training pairs: see docs/studies/pc12.md. ``False``: unweighted.
+AGREEMENT_WEIGHTS = True
 
 
 def _robust():
@@ -159,8 +165,8 @@ def surface_neighbours(P: np.ndarray, normals: np.ndarray, k: int,
 
 def surface_point_cloud_laplacian(P: np.ndarray, normals: np.ndarray, n_neighbors: int | None = None,
                                   max_tilt: float | None = None, mollify_factor: float = MOLLIFY_FACTOR,
-                                  min_dot: float | None = None,
-                                  max_cut: float | None = None) -> tuple[sp.csr_matrix, sp.csr_matrix]:
+                                  min_dot: float | None = None, max_cut: float | None = None,
+                                  weights: bool = False) -> tuple[sp.csr_matrix, sp.csr_matrix]:
     """The robust point-cloud Laplacian on shortcut-free neighbourhoods, ``(W, A)``.
 
     The construction of Sharp & Crane (2020, section 5.7), with one change: each point's local
@@ -174,13 +180,15 @@ def surface_point_cloud_laplacian(P: np.ndarray, normals: np.ndarray, n_neighbor
     are left out too, provided the ``normals`` are oriented (:data:`UNORIENTED_FRACTION`; if not,
     a :class:`~corrkit.errors.ShapeWarning` says so and they are kept). With ``max_cut`` too, they
     are kept when leaving them out would cut more than that share of the points off in scraps
-    (:func:`agreement_cut_share`; the signs flip in patches on noisy clouds).
+    (:func:`agreement_cut_share`; the signs flip in patches on noisy clouds). With ``weights``, a
+    Laplacian built with the filter has its edges weighted by :func:`agreement_weighted`.
     """
 
     P = np.ascontiguousarray(P, dtype=np.float64)
     k = POINT_CLOUD_NEIGHBORS if n_neighbors is None else int(n_neighbors)
     _, idx, keep = surface_neighbours(P, normals, min(k, len(P) - 1), max_tilt)
     along_surface = keep.copy()
+    filtered = False
     if min_dot is not None:
         N = unit_normals(normals)
         # Oriented normals point out of a closed surface everywhere (or in everywhere); random
@@ -190,6 +198,7 @@ def surface_point_cloud_laplacian(P: np.ndarray, normals: np.ndarray, n_neighbor
         mixed = min(np.mean(vote[decided] > 0), np.mean(vote[decided] < 0)) if decided.sum() > 0.1 * len(P) else 0.0
         if mixed <= UNORIENTED_FRACTION:
             keep &= np.einsum("nd,nkd->nk", N, N[idx]) >= float(min_dot)
+            filtered = True
         else:
             import warnings
 
@@ -202,10 +211,29 @@ def surface_point_cloud_laplacian(P: np.ndarray, normals: np.ndarray, n_neighbor
     D = P[idx] - P[:, None, :]
     uv = np.stack([np.einsum("nkd,nd->nk", D, t1), np.einsum("nkd,nd->nk", D, t2)], axis=-1)
     W, A = _one_ring_laplacian(P, idx, uv, keep, mollify_factor)
-    if max_cut is None or (keep == along_surface).all() or _piece_sizes(W).size == 1:
-        return W, A
-    plain = _one_ring_laplacian(P, idx, uv, along_surface, mollify_factor)
-    return plain if agreement_cut_share(W, plain[0]) > max_cut else (W, A)
+    if max_cut is not None and not (keep == along_surface).all() and _piece_sizes(W).size > 1:
+        plain = _one_ring_laplacian(P, idx, uv, along_surface, mollify_factor)
+        if agreement_cut_share(W, plain[0]) > max_cut:
+            return plain
+    return (agreement_weighted(W, P, normals), A) if (weights and filtered) else (W, A)
+
+
+def agreement_weighted(W: sp.spmatrix, P: np.ndarray, normals: np.ndarray) -> sp.csr_matrix:
+    """``W`` with each off-diagonal entry ``(i, j)`` times ``max(n_i . n_j, 0) (1 - t^2)``, ``t`` the
+    larger sine of the edge's direction against the two tangent planes; the diagonal changes by what
+    its row's entries lose. Applied after the one rings are built, so no neighbour replaces a
+    weakened one (cutting a share of the shortcuts before the one rings were built did nothing:
+    docs/studies/pcpair10.md)."""
+    C = sp.coo_matrix(W)
+    off = C.row != C.col
+    r, c = C.row[off], C.col[off]
+    N = unit_normals(normals)
+    E = P[c] - P[r]
+    E /= np.maximum(np.linalg.norm(E, axis=1, keepdims=True), 1e-300)
+    tilt = np.maximum(np.abs(np.einsum("nd,nd->n", E, N[r])), np.abs(np.einsum("nd,nd->n", E, N[c])))
+    factor = np.maximum(np.einsum("nd,nd->n", N[r], N[c]), 0.0) * (1.0 - tilt ** 2)
+    change = sp.csr_matrix((C.data[off] * (factor - 1.0), (r, c)), shape=W.shape)
+    return (sp.csr_matrix(W) + change - sp.diags(np.asarray(change.sum(axis=1)).ravel())).tocsr()
 
 
 def _one_ring_laplacian(P: np.ndarray, idx: np.ndarray, uv: np.ndarray, keep: np.ndarray,
@@ -238,7 +266,8 @@ def shape_point_cloud_laplacian(P: np.ndarray, normals: np.ndarray,
         return point_cloud_laplacian(P)
     if given_normals:
         return surface_point_cloud_laplacian(P, normals, min_dot=GIVEN_NORMAL_AGREEMENT)
-    return surface_point_cloud_laplacian(P, normals, min_dot=ESTIMATED_NORMAL_AGREEMENT, max_cut=MAX_AGREEMENT_CUT)
+    return surface_point_cloud_laplacian(P, normals, min_dot=ESTIMATED_NORMAL_AGREEMENT, max_cut=MAX_AGREEMENT_CUT,
+                                         weights=AGREEMENT_WEIGHTS)
 
 
 def _piece_sizes(W: sp.spmatrix) -> np.ndarray:
@@ -267,7 +296,7 @@ def point_cloud_laplacian_tag(given_normals: np.ndarray | None = None) -> str:
         return f"robust-pc{POINT_CLOUD_NEIGHBORS}"
     tag = f"robust-pc{POINT_CLOUD_NEIGHBORS}-tilt{MAX_TILT:g}-{NORMAL_ORIENTATION}"
     if given_normals is None and ESTIMATED_NORMAL_AGREEMENT is not None:
-        tag += f"-agree{ESTIMATED_NORMAL_AGREEMENT}-cut{MAX_AGREEMENT_CUT:g}"
+        tag += f"-agree{ESTIMATED_NORMAL_AGREEMENT}-cut{MAX_AGREEMENT_CUT:g}" + ("-w" if AGREEMENT_WEIGHTS else "")
     if given_normals is not None:
         import hashlib
 

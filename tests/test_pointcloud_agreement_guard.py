@@ -28,7 +28,8 @@ def _flipped_patches(P: np.ndarray, count: int, size: int, seed: int = 0) -> np.
 def test_oriented_normals_keep_the_filter_and_one_piece():
     P = fibonacci_sphere(1500)
     W, _ = pointcloud.shape_point_cloud_laplacian(P, P.copy())
-    Wf, _ = pointcloud.surface_point_cloud_laplacian(P, P.copy(), min_dot=pointcloud.ESTIMATED_NORMAL_AGREEMENT)
+    Wf, _ = pointcloud.surface_point_cloud_laplacian(P, P.copy(), min_dot=pointcloud.ESTIMATED_NORMAL_AGREEMENT,
+                                                     weights=pointcloud.AGREEMENT_WEIGHTS)
     assert _pieces(W) == 1 and abs(W - Wf).max() == 0
 
 
@@ -50,4 +51,6 @@ def test_a_single_stray_point_cut_off_does_not_drop_the_filter():
     Wp, _ = pointcloud.surface_point_cloud_laplacian(P, normals, min_dot=None)
     assert pointcloud.agreement_cut_share(Wf, Wp) <= pointcloud.MAX_AGREEMENT_CUT
     W, _ = pointcloud.shape_point_cloud_laplacian(P, normals)
+    if pointcloud.AGREEMENT_WEIGHTS:  # the filter is kept, so its Laplacian is weighted
+        Wf = pointcloud.agreement_weighted(Wf, P, normals)
     assert abs(W - Wf).max() == 0
