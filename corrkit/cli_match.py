@@ -15,6 +15,18 @@ from pathlib import Path
 from typing import Any
 
 
+def positive_int(text: str) -> int:
+    """An argparse type: a whole number of at least 1 (``--threads 0`` or ``--limit -1`` had silent
+    meanings: one thread, every pair but the last)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be at least 1, got {value}")
+    return value
+
+
 class _Progress:
     """Stage lines and a refinement bar (tqdm) on stderr; nothing with ``--quiet``.
 
@@ -55,8 +67,10 @@ class _Progress:
 
 def _match_inputs(args: argparse.Namespace) -> dict[str, str | None]:
     """The input files of ``corrkit match``, by what they are (outputs must not overwrite them)."""
+    gt = list(args.gt or [])
+    names = ["ground-truth file"] if len(gt) < 2 else ["source ground-truth file", "target ground-truth file"]
     return {"source mesh": args.source, "target mesh": args.target, "landmark file": args.landmarks,
-            "ground-truth file": args.gt}
+            **dict(zip(names, gt, strict=False))}
 
 
 def check_match_outputs(args: argparse.Namespace) -> None:
@@ -127,11 +141,19 @@ def cmd_match(args: argparse.Namespace) -> int:
 
         from .evaluation import geodesic_errors
 
-        gt_lines = np.arange(target.n_file_vertices)
-        err = geodesic_errors(result.p2p, source.file_to_clean[gt], target.file_to_clean[gt_lines], source)
-        exact = float(np.mean(p2p_file == gt))
-        print(f"corrkit: mean geodesic error {np.mean(err):.4f} (x sqrt(source area)), median "
-              f"{np.median(err):.4f}, exact matches {100 * exact:.1f}%")
+        gt_source, gt_target = gt
+        err = geodesic_errors(result.p2p, source.file_to_clean[gt_source], target.file_to_clean[gt_target], source)
+        err[p2p_file[gt_target] < 0] = np.nan  # a dropped target piece has no match, as in the map file
+        matched = np.isfinite(err)
+        if not matched.any():
+            print(f"corrkit: no ground-truth error: none of the {len(gt_target)} ground-truth target vertices "
+                  "is matched by the map")
+            return 0
+        exact = float(np.mean(p2p_file[gt_target] == gt_source))
+        unmatched = "" if matched.all() else (f"; {int((~matched).sum())} of the {len(gt_target)} ground-truth "
+                                              "target vertices have no match in the map and are left out")
+        print(f"corrkit: mean geodesic error {np.mean(err[matched]):.4f} (x sqrt(source area)), median "
+              f"{np.median(err[matched]):.4f}, exact matches {100 * exact:.1f}%{unmatched}")
     return 0
 
 
@@ -139,8 +161,9 @@ def _run_match_command(args, init_params, refine_params, written, check_room):
     """Load, match and write the outputs of ``corrkit match`` (inside its output transaction)."""
     import numpy as np
 
+    from .cancel import cancellable
     from .landmarks import check_landmarks, read_landmarks
-    from .mapio import p2p_to_file_order, read_p2p, write_fmap, write_p2p
+    from .mapio import p2p_to_file_order, write_fmap, write_p2p
     from .pipeline import run_match
     from .shape import Shape
 
@@ -160,13 +183,18 @@ def _run_match_command(args, init_params, refine_params, written, check_room):
     landmarks = None
     if args.landmarks:
         pairs = read_landmarks(args.landmarks, one_based=args.landmarks_one_based)
-        check_landmarks(pairs, source.n_file_vertices, target.n_file_vertices, path=args.landmarks)
+        check_landmarks(pairs, source.n_file_vertices, target.n_file_vertices, path=args.landmarks,
+                        one_based=args.landmarks_one_based)
         landmarks = np.stack([source.file_to_clean[pairs[:, 0]], target.file_to_clean[pairs[:, 1]]], axis=1)
+        if not len(landmarks):  # an empty or all-comment file: say so rather than match silently without
+            import warnings
+
+            from .landmarks import LandmarkWarning
+
+            warnings.warn(f"{args.landmarks}: holds no landmark pairs; matching without landmarks.", LandmarkWarning,
+                          stacklevel=2)
         progress.stage(f"{len(landmarks)} landmarks")
-    gt = None
-    if args.gt:
-        gt = read_p2p(args.gt, n_target=target.n_file_vertices, n_source=source.n_file_vertices,
-                      one_based=args.gt_one_based or None, what="ground-truth file")
+    gt = _read_ground_truth(args, source, target) if args.gt else None
     check_room(_estimated_sizes(args, source, target))
 
     progress.stage(f"initial map ({args.init}) and refinement ({args.refine})")
@@ -177,7 +205,7 @@ def _run_match_command(args, init_params, refine_params, written, check_room):
     if exporting and gt is not None:
         from .metrics import GeodesicErrorEvaluator
 
-        evaluator = GeodesicErrorEvaluator(source, source.file_to_clean[gt], target.file_to_clean)
+        evaluator = GeodesicErrorEvaluator(source, source.file_to_clean[gt[0]], target.file_to_clean[gt[1]])
 
     history: list[Any] = []  # dense maps of the last states, for the confidence's stability signal
 
@@ -196,9 +224,16 @@ def _run_match_command(args, init_params, refine_params, written, check_room):
             metrics.append(step_metrics(state, dense, source, target, evaluator, run=1, label=args.refine))
             metric_time[0] += time.perf_counter() - t0
 
+    def on_stage(text: str, _fraction: float) -> None:  # the initial map's stages (hypothesis search)
+        progress.stage(f"  {text}")
+        if text.startswith("hypothesis search"):
+            _test_hook("search")  # the signal tests interrupt the search here
+
     try:
-        result = run_match(source, target, landmarks, args.init, init_params, args.refine, refine_params,
-                           on_step=on_step, threads=args.threads)
+        # nothing to cancel here (Ctrl-C interrupts anywhere); the block only shows the search's stages
+        with cancellable(progress=on_stage):
+            result = run_match(source, target, landmarks, args.init, init_params, args.refine, refine_params,
+                               on_step=on_step, threads=args.threads)
     finally:
         progress.close()
     result.timings = {"load": t_load, **result.timings}
@@ -220,8 +255,9 @@ def _run_match_command(args, init_params, refine_params, written, check_room):
 
         names = _landmark_file_names(args.landmarks, len(pairs)) if args.landmarks else []
         bundle = bundle_from_match(result, pairs if args.landmarks else None, names, args.init, init_params,
-                                   args.refine, refine_params, metrics, ground_truth=args.gt,
-                                   keep_largest_component=args.keep_largest)
+                                   args.refine, refine_params, metrics,
+                                   ground_truth=args.gt[0] if args.gt and len(args.gt) == 1 else None,
+                                   keep_largest_component=args.keep_largest, min_component=args.min_component)
         if args.export:
             files = run_exporters(bundle, args.export, params={"maps": {"one_based": args.one_based}})
             written.append(f"exported {len(files)} files into {args.export}")
@@ -230,6 +266,45 @@ def _run_match_command(args, init_params, refine_params, written, check_room):
             written.append(f"wrote session {args.session}")
     _test_hook("after-write")
     return result, source, target, gt, p2p_file, progress
+
+
+def _read_ground_truth(args: argparse.Namespace, source: Any, target: Any) -> tuple[Any, Any]:
+    """``--gt`` as aligned file indices ``(gt_source, gt_target)``: line k says that source file vertex
+    ``gt_source[k]`` matches target file vertex ``gt_target[k]``.
+
+    One file is a map over the target's vertices; its ``-1`` lines (no counterpart, e.g. the unmatched
+    part of a partial pair) have no error to measure and are left out. Two files are the source's and
+    the target's ``.vts`` files (1-based unless they say otherwise), line k of each naming one point.
+    """
+    import numpy as np
+
+    from .errors import MapError
+    from .mapio import read_p2p
+
+    if len(args.gt) == 1:
+        gt = read_p2p(args.gt[0], n_target=target.n_file_vertices, n_source=source.n_file_vertices,
+                      one_based=args.gt_one_based or None, what="ground-truth file")
+        lines = np.flatnonzero(gt >= 0)
+        return gt[lines], lines
+    if len(args.gt) != 2:
+        raise MapError(f"--gt takes one map file or two .vts files (source, target), got {len(args.gt)} files",
+                       fix="Give a map file, or the source's and then the target's .vts file.")
+    one_based = True if args.gt_one_based else None
+    rows = [read_p2p(p, one_based=one_based, what="ground-truth file") for p in args.gt]
+    if len(rows[0]) != len(rows[1]):
+        raise MapError(f"has {len(rows[1])} lines but the source's {Path(args.gt[0]).name} has {len(rows[0])}",
+                       path=args.gt[1], fix="Line k of both .vts files names one point: give files that belong "
+                                            "together (the source's first).")
+    for path, arr, shape, side in ((args.gt[0], rows[0], source, "source"), (args.gt[1], rows[1], target, "target")):
+        n = shape.n_file_vertices
+        if len(arr) and (arr.min() < 0 or arr.max() >= n):
+            other = target if side == "source" else source
+            swapped = arr.min() >= 0 and arr.max() < other.n_file_vertices
+            fix = ("The two files fit the meshes the other way round: give the source's .vts first." if swapped
+                   else "Give the .vts files of these two meshes, the source's first.")
+            raise MapError(f"names {side} vertex {int(arr.max())} (0-based) but the {side} mesh {shape.name} has "
+                           f"{n} vertices", path=path, fix=fix)
+    return rows[0], rows[1]
 
 
 def _test_hook(point: str) -> None:

@@ -18,6 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .cancel import checkpoint
 from .descriptor_fit import DescriptorFit
 from .maps import nearest_neighbors
 
@@ -271,7 +272,10 @@ def twist_rerank(source, target, candidates: list[Candidate], seed: int = 0, wei
     k = min(candidates[best].C.shape)
     n = min(samples, source.n_vertices, target.n_vertices)
     dense = SampledPair.build(source, target, k, n, seed)
-    twist = {key: twist_score(dense, dense.match(candidates[i].C)) for key, i in top.items()}
+    twist = {}
+    for key, i in top.items():
+        checkpoint()  # between finalists (cancel)
+        twist[key] = twist_score(dense, dense.match(candidates[i].C))
     med = max(float(np.median(list(twist.values()))), 1e-12)
     last = weight * max(twist.values()) / med
     for c, v in zip(candidates, value, strict=True):
@@ -309,7 +313,7 @@ def probe_map(source, target, C0: np.ndarray, seed: int = 0, probe: tuple[str, d
     # user switched off (partial="off") and hand back a map of the part's convention
     start = InitialMap(np.asarray(C0, float), info={"partial": None})
     for state in refine(source, target, start, name, params):  # noqa: B007
-        pass
+        checkpoint()  # between the probe's IFM* steps (cancel)
     return np.asarray(state.p2p)
 
 
@@ -349,6 +353,7 @@ def confidence_rerank(source, target, candidates: list[Candidate], best: int, se
             if values[0] >= threshold:
                 break
             record["rescue"] = True
+        checkpoint("hypothesis search: confidence check" + (" of the runner-up" if r else ""))
         try:
             values.append(probe_confidence(source, target, probe_map(source, target, candidates[i].C0, seed)))
         except DegenerateMapError:  # a probe that collapsed is the least trusted; the refiner reports its own
@@ -381,6 +386,7 @@ def refine_candidates(pair: SampledPair, geom, candidates: list[Candidate], k_en
     Cs = [np.asarray(c.C0, float)[:k0, :k0] for c in candidates]
     qs = [pair.match(C) for C in Cs]
     for k in list(range(k0 + k_step, k_end, k_step)) + ([k_end] if k_end > k0 else []):
+        checkpoint()  # between coarse ZoomOut steps (cancel)
         groups: dict[bytes, list[int]] = {}
         for i, q in enumerate(qs):
             groups.setdefault(q.tobytes(), []).append(i)
@@ -394,6 +400,7 @@ def refine_candidates(pair: SampledPair, geom, candidates: list[Candidate], k_en
     for c, C, q in zip(candidates, Cs, qs, strict=True):
         key = q.tobytes()
         if key not in scored:
+            checkpoint()  # between candidates' scores (cancel)
             scored[key] = ranking_scores(pair, geom, C, q, landmarks, band)
         c.C, c.q, c.scores = C, q, dict(scored[key])
 
@@ -434,7 +441,8 @@ def search_hypotheses(source, target, fit: DescriptorFit, variant: dict, hypothe
                       k_step: int = SEARCH_K_STEP, w_prior: float = PRIOR_WEIGHT,
                       min_orientation: float = MIN_ORIENTATION,
                       landmarks: np.ndarray | None = None, confidence_finalists: int | None = None,
-                      info: dict | None = None, extra: list[tuple[str, np.ndarray]] | None = None
+                      info: dict | None = None, extra: list[tuple[str, np.ndarray]] | None = None,
+                      escalate_below: float | None = None, alternative_fit=None
                       ) -> tuple[int, list[Candidate], dict]:
     """Generate, coarsely refine and rank the initial hypotheses of one pair.
 
@@ -452,12 +460,15 @@ def search_hypotheses(source, target, fit: DescriptorFit, variant: dict, hypothe
     ``(index of the best, candidates, timings)``. Deterministic for a given ``seed`` (the samples'
     seed). ``extra``: more ``(label, C0)`` candidates, appended after the fits and ranked with them
     (:func:`extra_candidates`; a re-match passes the previous map's functional map).
+    ``escalate_below`` (None: :data:`corrkit.escalation.ESCALATE_BELOW`; 0: off) and
+    ``alternative_fit`` (a callable giving another descriptor's fit, or None): when the kept map's
+    confidence is below that, more hypotheses are probed (:func:`corrkit.escalation.escalate`).
     """
     from .threads import blas_threads
 
     with blas_threads(1):  # 900 x 900 systems and 500-sample products: oversubscribed threads cost 10x
         return _search(source, target, fit, variant, hypotheses, samples, seed, k_end, k_step, w_prior,
-                       min_orientation, landmarks, confidence_finalists, info, extra)
+                       min_orientation, landmarks, confidence_finalists, info, extra, escalate_below, alternative_fit)
 
 
 def extra_candidates(extra: list[tuple[str, np.ndarray]] | None, k: int) -> list[Candidate]:
@@ -473,13 +484,15 @@ def extra_candidates(extra: list[tuple[str, np.ndarray]] | None, k: int) -> list
 
 
 def _search(source, target, fit, variant, hypotheses, samples, seed, k_end, k_step, w_prior, min_orientation,
-            landmarks=None, confidence_finalists=None, info=None, extra=None):
+            landmarks=None, confidence_finalists=None, info=None, extra=None, escalate_below=None,
+            alternative_fit=None):
     """:func:`search_hypotheses` on one BLAS thread."""
     import time
 
     from .map_scores import DescriptorBand, LandmarkGeometry, SampleGeometry
 
     t0 = time.perf_counter()
+    checkpoint("hypothesis search: fits")
     k = fit.k
     C_fit = fit.solve(**variant)
     candidates = [Candidate("fit", C_fit)]
@@ -492,6 +505,7 @@ def _search(source, target, fit, variant, hypotheses, samples, seed, k_end, k_st
         candidates.append(Candidate(label, C0, signs=signs))
     candidates += extra_candidates(extra, k)
     t_fit = time.perf_counter() - t0
+    checkpoint(f"hypothesis search: coarse refinement of {len(candidates)} candidates")
     t = time.perf_counter()
     k_end = max(k, int(k_end))
     pair = SampledPair.build(source, target, k_end, samples, seed)
@@ -508,6 +522,7 @@ def _search(source, target, fit, variant, hypotheses, samples, seed, k_end, k_st
     best = select(candidates, min_orientation)
     timings = {"fits": t_fit, "coarse": time.perf_counter() - t}
     if lm is None:  # chosen without landmarks, like the band
+        checkpoint("hypothesis search: twist of the finalists")
         t = time.perf_counter()
         best = twist_rerank(source, target, candidates, seed)
         timings["twist"] = time.perf_counter() - t
@@ -515,6 +530,18 @@ def _search(source, target, fit, variant, hypotheses, samples, seed, k_end, k_st
         best, record = confidence_rerank(source, target, candidates, best, seed, confidence_finalists)
         if record["refined"]:  # fewer than 2 finalists: the stage is off
             timings["confidence"] = time.perf_counter() - t
+            if escalate_below is None or escalate_below > 0:  # only below it (corrkit.escalation)
+                from .escalation import ESCALATE_BELOW, escalate
+
+                t = time.perf_counter()
+                inner = {"hypotheses": hypotheses, "samples": samples, "k_end": k_end, "k_step": k_step,
+                         "w_prior": w_prior, "min_orientation": min_orientation,
+                         "confidence_finalists": confidence_finalists}
+                best = escalate(source, target, fit, variant, candidates, best, record, seed,
+                                lambda new: refine_candidates(pair, geom, new, k_end, k_step, None, band),
+                                ESCALATE_BELOW if escalate_below is None else escalate_below, alternative_fit, inner)
+                if "escalation" in record:
+                    timings["escalation"] = time.perf_counter() - t
             if info is not None:
                 info["confidence"] = record
     return best, candidates, timings
