@@ -133,6 +133,7 @@ def run_pair(variant: str, i: int, j: int, shapes: Shapes, evaluator, refiner: s
         "given_normal_dot": pointcloud.GIVEN_NORMAL_AGREEMENT,
         "estimated_normal_dot": pointcloud.ESTIMATED_NORMAL_AGREEMENT,
         "normal_orientation": pointcloud.NORMAL_ORIENTATION, "noise_limit": _noise_limit(),
+        "agreement_weights": pointcloud.AGREEMENT_WEIGHTS,
         "tangent_variant": _TANGENT[0],
         "partial": params.get("partial", "auto"),
         "mean": float(err.mean()),
@@ -179,6 +180,8 @@ def main(argv=None) -> None:
     ap.add_argument("--partial", default=None, choices=("auto", "off"),
                     help="'off': the initial map and the refiner treat every pair as complete (vertex "
                          "clouds of closed shapes can be taken for parts by 'auto')")
+    ap.add_argument("--agreement-weights", default=None, choices=("on", "off"),
+                    help="corrkit.pointcloud.AGREEMENT_WEIGHTS for this run (default: the product's)")
     ap.add_argument("--refiner-params", default=None,
                     help="JSON object of extra refiner parameters, e.g. '{\"topological_noise\": true}' "
                          "(recorded as refiner_params)")
@@ -200,6 +203,8 @@ def main(argv=None) -> None:
     if args.estimated_normal_dot is not None:
         pointcloud.ESTIMATED_NORMAL_AGREEMENT = (None if args.estimated_normal_dot == "none"
                                                  else float(args.estimated_normal_dot))
+    if args.agreement_weights is not None:
+        pointcloud.AGREEMENT_WEIGHTS = args.agreement_weights == "on"
     if args.orientation is not None:
         pointcloud.NORMAL_ORIENTATION = args.orientation
     if args.noise_limit is not None and float(args.noise_limit) != float("inf"):
