@@ -77,8 +77,9 @@ UNORIENTED_FRACTION = 0.25
 #: Where the agreement filter on *estimated* normals is in use (kept by the guard), each edge
 #: ``(i, j)`` of the Laplacian is then weighted by ``max(n_i . n_j, 0) (1 - tilt^2)``
 #: (:func:`agreement_weighted`): the edges across a contact, whose normals agree less and which
-#: leave the tangent planes more, couple the parts less. On the six FAUST_r training pairs whose
-#: limbs touch: 83.1 -> 58.5; on 20 training pairs: see docs/studies/pc12.md. ``False``: unweighted.
+#: leave the tangent planes more, couple the parts less. FAUST_r vertex clouds, training: the six pairs
+#: whose limbs touch 83.1 -> 58.5, 20 fresh pairs 43.0 -> 32.8; resampled clouds unchanged (the guard
+#: drops the filter there) (docs/studies/pc13.md). ``False``: unweighted.
 AGREEMENT_WEIGHTS = True
 
 
@@ -223,7 +224,9 @@ def agreement_weighted(W: sp.spmatrix, P: np.ndarray, normals: np.ndarray) -> sp
     larger sine of the edge's direction against the two tangent planes; the diagonal changes by what
     its row's entries lose. Applied after the one rings are built, so no neighbour replaces a
     weakened one (cutting a share of the shortcuts before the one rings were built did nothing:
-    docs/studies/pcpair10.md)."""
+    docs/studies/pcpair10.md). It also reaches edges the agreement filter cannot see: a third point's
+    one ring joins two of its neighbours whatever their normals (about 1 % of a FAUST_r vertex cloud's
+    edges have normals over 90 degrees apart and get 0; docs/studies/pc13.md)."""
     C = sp.coo_matrix(W)
     off = C.row != C.col
     r, c = C.row[off], C.col[off]
