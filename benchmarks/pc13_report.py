@@ -160,6 +160,10 @@ def main() -> None:
     print(study_table("smooth steps", {"0": c8["smooth0"], "4": c8["smooth4"]}, eight))
     print(stage_swap_table())
     print(landmark_geodesics_table())
+    print("\n## Landmark heat geodesics on vertex clouds, without and with the weights\n")
+    print(weighted_geodesics_table())
+    print("\n## The weights for the eigenbasis only or the geodesics only (training)\n")
+    print(geodesic_split_table())
 
 
 def stage_swap_table() -> str:
@@ -174,6 +178,39 @@ def stage_swap_table() -> str:
     for p, row in got.items():
         lines.append(f"| {p[0]} → {p[1]} | " + " | ".join(f"{row[n][0]:.0f} → {row[n][1]:.1f}" for n in runs) + " |")
     return "\n".join(lines) + "\n"
+
+
+def weighted_geodesics_table() -> str:
+    """Landmark heat geodesics on vertex clouds without (pc12) and with the weights (pc13), same shapes."""
+    def load(path: Path) -> dict[int, dict]:
+        if not path.is_file():
+            return {}
+        return {r["shape"]: r["cloud"] for r in map(json.loads, path.read_text().splitlines())}
+
+    before, after = load(PC12 / "landmark_geodesics.jsonl"), load(PC13 / "landmark_geodesics_weights.jsonl")
+    lines = ["| shape | relative error, without → with | shorter than 0.7 × | longer than 1.3 × |",
+             "|---|---|---|---|"]
+    for shape, a in after.items():
+        b = before[shape]
+        lines.append(f"| {shape} | {b['rel_error']:.3f} → **{a['rel_error']:.3f}** | {100 * b['short']:.1f} → "
+                     f"{100 * a['short']:.1f} % | {100 * b['long']:.1f} → {100 * a['long']:.1f} % |")
+    return "\n".join(lines)
+
+
+def geodesic_split_table() -> str:
+    """The weights for the eigenbasis only / the geodesics only against both and neither (training)."""
+    cols = {"neither": records(PC13 / "train40_vertices_noweights.jsonl", variant="vertices"),
+            "both (product)": records(PC13 / "train40_vertices_weights.jsonl", variant="vertices"),
+            "eigenbasis only": records(PC13 / "train_vertices_unweighted_geodesics.jsonl", variant="vertices"),
+            "geodesics only": records(PC13 / "train_vertices_weighted_geodesics_only.jsonl", variant="vertices")}
+    pairs = [p for p in cols["eigenbasis only"] if p in cols["geodesics only"]]
+    lines = [per_pair(cols, pairs)]
+    for label, group in (("pc12's six contact pairs", [p for p in pairs if p in CONTACT]),
+                         ("the fresh pairs", [p for p in pairs if p not in CONTACT])):
+        if group:
+            lines.append(f"| **mean, {label} ({len(group)})** | "
+                         + " | ".join(f"**{mean(c[p] for p in group)}**" for c in cols.values()) + " |")
+    return "\n".join(lines)
 
 
 def landmark_geodesics_table() -> str:
