@@ -31,10 +31,11 @@ def use_other_geodesics() -> None:
     original = evaluation.geodesic_solver
     built: dict[int, tuple] = {}
 
-    def solver(shape_or_V_F, t_factor: float = 1.0, boundary: str = "neumann"):
+    def solver(shape_or_V_F, t_factor: float = 1.0, boundary: str = "neumann", for_matching: bool = False):
+        # every geodesic, the matching's (for_matching) and the reported ones alike, as in round 13's runs
         shape = shape_or_V_F if hasattr(shape_or_V_F, "is_point_cloud") else None
         if shape is None or not shape.is_point_cloud or shape._given_normals is not None:
-            return original(shape_or_V_F, t_factor=t_factor, boundary=boundary)
+            return original(shape_or_V_F, t_factor=t_factor, boundary=boundary, for_matching=for_matching)
         if id(shape) not in built:
             built[id(shape)] = (shape, pointcloud.surface_point_cloud_laplacian(
                 shape.vertices, shape.normals, min_dot=pointcloud.ESTIMATED_NORMAL_AGREEMENT,

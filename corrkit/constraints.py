@@ -73,7 +73,7 @@ def landmark_distances(shape: Shape, vertices: np.ndarray) -> np.ndarray:
 
     entry = _geodesic_cache.get(shape)
     if entry is None:
-        entry = _geodesic_cache[shape] = {"solver": geodesic_solver(shape), "rows": OrderedDict()}
+        entry = _geodesic_cache[shape] = {"solver": geodesic_solver(shape, for_matching=True), "rows": OrderedDict()}
     rows: OrderedDict[int, np.ndarray] = entry["rows"]
     vertices = np.asarray(vertices, dtype=np.int64).ravel()
     if not len(vertices):

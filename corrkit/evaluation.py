@@ -168,17 +168,22 @@ def _as_V_F(shape_or_V_F: Any) -> tuple[np.ndarray, np.ndarray, Any]:
     return np.asarray(V, dtype=np.float64), np.asarray(F, dtype=np.int64), None
 
 
-def geodesic_solver(shape_or_V_F: Any, t_factor: float = 1.0, boundary: str = "neumann") -> HeatGeodesics:
+def geodesic_solver(shape_or_V_F: Any, t_factor: float = 1.0, boundary: str = "neumann",
+                    for_matching: bool = False) -> HeatGeodesics:
     """A :class:`HeatGeodesics` for a ``Shape`` (reusing its Laplacian) or a ``(V, F)`` pair.
 
     A point-cloud ``Shape`` gets a :class:`corrkit.pointcloud.PointCloudGeodesics` (the heat method
-    on its robust Laplacian with tangent-plane gradients).
+    on its robust Laplacian with tangent-plane gradients), on the Laplacian distances are measured
+    on (:attr:`corrkit.shape.Shape.measure_laplacian`) unless ``for_matching``: the matching's own
+    geodesics (landmark terms, partial starts) run on the matching Laplacian, whose agreement weights
+    lengthen them. On a mesh the two are the same.
     """
     V, F, shape = _as_V_F(shape_or_V_F)
     if shape is not None and getattr(shape, "is_point_cloud", False):
         from .pointcloud import PointCloudGeodesics
 
-        return PointCloudGeodesics(V, shape.normals, *shape.laplacian, t_factor=t_factor)
+        W, A = shape.laplacian if for_matching else shape.measure_laplacian
+        return PointCloudGeodesics(V, shape.normals, W, A, t_factor=t_factor)
     if shape is not None:
         W, A = shape.laplacian
         return HeatGeodesics(V, F, t_factor=t_factor, boundary=boundary, W=W, A=A)
@@ -226,6 +231,8 @@ def all_pairs_geodesics(
         directory = geodesic_cache_dir()
         if directory is not None:
             tag = f"{GEODESIC_CACHE_VERSION}_t{t_factor:g}_{'sym' if symmetric else 'raw'}"
+            if getattr(shape, "is_point_cloud", False):
+                tag += "_measure"  # the cloud's measuring Laplacian, not the matching one (the content key's)
             path = directory / f"{shape.content_key}_{tag}.npy"
             found = _load_matrix(path, n)
             if found is not None:

@@ -345,8 +345,8 @@ def map_area_ratio(part, full, part_idx: np.ndarray, full_idx: np.ndarray, sampl
         return measured
     chosen = farthest_point_sampling(part.vertices[part_idx], min(int(samples), len(part_idx)), seed)
     a, b = part_idx[chosen], full_idx[chosen]
-    D_P = geodesic_solver(part).distances(a)[:, a]
-    D_F = geodesic_solver(full).distances(b)[:, b]
+    D_P = geodesic_solver(part, for_matching=True).distances(a)[:, a]
+    D_F = geodesic_solver(full, for_matching=True).distances(b)[:, b]
     d_p, d_f = pairwise_distances(D_P), pairwise_distances(D_F)
     keep = d_p > 0.1 * d_p.max()
     if keep.sum() < 3:

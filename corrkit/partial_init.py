@@ -173,8 +173,8 @@ def geodesic_coordinates(part, full, lm_part: np.ndarray, lm_full: np.ndarray,
     """
     from .evaluation import geodesic_solver
 
-    X_P = geodesic_solver(part).distances(lm_part).T
-    X_F = geodesic_solver(full).distances(lm_full).T
+    X_P = geodesic_solver(part, for_matching=True).distances(lm_part).T
+    X_F = geodesic_solver(full, for_matching=True).distances(lm_full).T
     return landmark_coordinates(part, full, X_P, X_F, lm_part, lm_full, side_weight)
 
 
@@ -222,7 +222,7 @@ def grown_anchors(part, full, lm_part: np.ndarray, lm_full: np.ndarray, rounds: 
     from .evaluation import geodesic_solver
     from .maps import nearest_neighbors
 
-    sol_P, sol_F = geodesic_solver(part), geodesic_solver(full)
+    sol_P, sol_F = geodesic_solver(part, for_matching=True), geodesic_solver(full, for_matching=True)
     meshes = not (part.is_point_cloud or full.is_point_cloud)
     sides = (SideTerms(part), SideTerms(full)) if meshes else None
     given = len(lm_part)

@@ -41,9 +41,9 @@ class MapDistortion:
         from .geometry import farthest_point_sampling
 
         self.samples = farthest_point_sampling(part.vertices, min(int(samples), part.n_vertices), seed)
-        sol_P = geodesic_solver(part)
+        sol_P = geodesic_solver(part, for_matching=True)
         self.D_P = sol_P.distances(self.samples)  # (S, n_P)
-        self._full = geodesic_solver(full)
+        self._full = geodesic_solver(full, for_matching=True)
         finite = np.isfinite(self.D_P)
         self._far = finite & (self.D_P > 0.1 * float(self.D_P[finite].max()))
         self.mass = np.asarray(part.mass, dtype=np.float64)

@@ -167,7 +167,7 @@ def surface_neighbours(P: np.ndarray, normals: np.ndarray, k: int,
 def surface_point_cloud_laplacian(P: np.ndarray, normals: np.ndarray, n_neighbors: int | None = None,
                                   max_tilt: float | None = None, mollify_factor: float = MOLLIFY_FACTOR,
                                   min_dot: float | None = None, max_cut: float | None = None,
-                                  weights: bool = False) -> tuple[sp.csr_matrix, sp.csr_matrix]:
+                                  weights: bool = False, keep_unweighted: bool = False) -> tuple:
     """The robust point-cloud Laplacian on shortcut-free neighbourhoods, ``(W, A)``.
 
     The construction of Sharp & Crane (2020, section 5.7), with one change: each point's local
@@ -183,6 +183,8 @@ def surface_point_cloud_laplacian(P: np.ndarray, normals: np.ndarray, n_neighbor
     are kept when leaving them out would cut more than that share of the points off in scraps
     (:func:`agreement_cut_share`; the signs flip in patches on noisy clouds). With ``weights``, a
     Laplacian built with the filter has its edges weighted by :func:`agreement_weighted`.
+    With ``keep_unweighted``, returns ``(W, A, W_unweighted)``: ``W_unweighted`` is ``W`` before the
+    weights (``W`` itself where none apply), the Laplacian distances are measured on.
     """
 
     P = np.ascontiguousarray(P, dtype=np.float64)
@@ -215,8 +217,11 @@ def surface_point_cloud_laplacian(P: np.ndarray, normals: np.ndarray, n_neighbor
     if max_cut is not None and not (keep == along_surface).all() and _piece_sizes(W).size > 1:
         plain = _one_ring_laplacian(P, idx, uv, along_surface, mollify_factor)
         if agreement_cut_share(W, plain[0]) > max_cut:
-            return plain
-    return (agreement_weighted(W, P, normals), A) if (weights and filtered) else (W, A)
+            return (*plain, plain[0]) if keep_unweighted else plain
+    if weights and filtered:
+        weighted = agreement_weighted(W, P, normals)
+        return (weighted, A, W) if keep_unweighted else (weighted, A)
+    return (W, A, W) if keep_unweighted else (W, A)
 
 
 def agreement_weighted(W: sp.spmatrix, P: np.ndarray, normals: np.ndarray) -> sp.csr_matrix:
@@ -260,17 +265,34 @@ def _one_ring_laplacian(P: np.ndarray, idx: np.ndarray, uv: np.ndarray, keep: np
 
 def shape_point_cloud_laplacian(P: np.ndarray, normals: np.ndarray,
                                 given_normals: bool = False) -> tuple[sp.csr_matrix, sp.csr_matrix]:
-    """The Laplacian a point-cloud :class:`~corrkit.shape.Shape` uses, ``(W, A)``:
-    :func:`surface_point_cloud_laplacian` when :data:`POINT_CLOUD_CONSTRUCTION` is ``surface``
-    (with the normal-agreement filter :data:`GIVEN_NORMAL_AGREEMENT` when ``given_normals``: the
-    normals came with the cloud; else :data:`ESTIMATED_NORMAL_AGREEMENT`, dropped where it would cut
-    off over :data:`MAX_AGREEMENT_CUT`), else the package's :func:`point_cloud_laplacian`."""
+    """The Laplacian a point-cloud :class:`~corrkit.shape.Shape` matches with, ``(W, A)``: the first two
+    of :func:`shape_point_cloud_laplacians`."""
+    W, A, _ = shape_point_cloud_laplacians(P, normals, given_normals)
+    return W, A
+
+
+def shape_point_cloud_laplacians(P: np.ndarray, normals: np.ndarray,
+                                 given_normals: bool = False) -> tuple[sp.csr_matrix, sp.csr_matrix, sp.csr_matrix]:
+    """The Laplacians of a point-cloud :class:`~corrkit.shape.Shape`, ``(W, A, W_measure)``.
+
+    ``(W, A)`` is what the matching uses: :func:`surface_point_cloud_laplacian` when
+    :data:`POINT_CLOUD_CONSTRUCTION` is ``surface`` (with the normal-agreement filter
+    :data:`GIVEN_NORMAL_AGREEMENT` when ``given_normals``: the normals came with the cloud; else
+    :data:`ESTIMATED_NORMAL_AGREEMENT`, dropped where it would cut off over
+    :data:`MAX_AGREEMENT_CUT`, and the :data:`AGREEMENT_WEIGHTS`), else the package's
+    :func:`point_cloud_laplacian`. ``W_measure`` is ``W`` without the agreement weights: they weaken
+    edges across contacts, which helps the matching but lengthens heat-method geodesics (relative
+    error against mesh geodesics 0.03-0.17 -> 0.14-0.50 on 15 FAUST_r training shapes,
+    docs/studies/pc13.md), so reported distances and errors are measured on ``W_measure``.
+    """
     if POINT_CLOUD_CONSTRUCTION != "surface":
-        return point_cloud_laplacian(P)
+        W, A = point_cloud_laplacian(P)
+        return W, A, W
     if given_normals:
-        return surface_point_cloud_laplacian(P, normals, min_dot=GIVEN_NORMAL_AGREEMENT)
+        W, A = surface_point_cloud_laplacian(P, normals, min_dot=GIVEN_NORMAL_AGREEMENT)
+        return W, A, W
     return surface_point_cloud_laplacian(P, normals, min_dot=ESTIMATED_NORMAL_AGREEMENT, max_cut=MAX_AGREEMENT_CUT,
-                                         weights=AGREEMENT_WEIGHTS)
+                                         weights=AGREEMENT_WEIGHTS, keep_unweighted=True)
 
 
 def _piece_sizes(W: sp.spmatrix) -> np.ndarray:

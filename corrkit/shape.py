@@ -164,13 +164,31 @@ class Shape:
         from . import pointcloud
 
         if self.is_point_cloud:
-            return pointcloud.shape_point_cloud_laplacian(self.vertices, self.normals,
-                                                          given_normals=self._given_normals is not None)
+            return self._point_cloud_laplacians[:2]
         if self.laplacian_kind == "robust":
             return pointcloud.robust_mesh_laplacian(self.vertices, self.faces)
         from .geometry import cotan_laplacian
 
         return cotan_laplacian(self.vertices, self.faces)
+
+    @cached_property
+    def _point_cloud_laplacians(self) -> tuple[sp.csr_matrix, sp.spmatrix, sp.csr_matrix]:
+        from .pointcloud import shape_point_cloud_laplacians
+
+        return shape_point_cloud_laplacians(self.vertices, self.normals, given_normals=self._given_normals is not None)
+
+    @property
+    def measure_laplacian(self) -> tuple[sp.csr_matrix, sp.spmatrix]:
+        """``(W, A)`` that distances are measured on (geodesic errors, the app's distances).
+
+        :attr:`laplacian`, except on a point cloud whose matching Laplacian carries the agreement
+        weights (:func:`corrkit.pointcloud.shape_point_cloud_laplacians`): those lengthen geodesics,
+        so the unweighted one is used.
+        """
+        if self.is_point_cloud:
+            W, A, W_measure = self._point_cloud_laplacians
+            return W_measure, A
+        return self.laplacian
 
     @cached_property
     def normals(self) -> np.ndarray:

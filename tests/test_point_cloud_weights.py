@@ -166,3 +166,37 @@ def test_a_clouds_eigenbasis_cache_key_names_the_weights_and_a_given_normals_key
         monkeypatch.setattr(pointcloud, "AGREEMENT_WEIGHTS", on)
         keys[on] = (Shape(P, None, "cloud").content_key, Shape(P, None, "given", normals=P.copy()).content_key)
     assert keys[True][0] != keys[False][0] and keys[True][1] == keys[False][1]
+
+
+def test_distances_are_measured_without_the_weights_and_the_matching_keeps_them(monkeypatch):
+    """The weights lengthen a body cloud's heat geodesics (relative error against the mesh's 0.03-0.17
+    -> 0.14-0.50 on 15 training shapes, docs/studies/pc13.md): errors and the app's distances are
+    measured on the unweighted Laplacian, the matching's landmark geodesics keep the weighted one."""
+    from corrkit.evaluation import geodesic_solver
+    from corrkit.shape import Shape
+
+    P = fibonacci_sphere(2000)
+    cloud = Shape(P, None, "cloud")
+    W_match, A = cloud.laplacian
+    W_measure, A_measure = cloud.measure_laplacian
+    assert abs(W_match - W_measure).max() > 1e-3 and A_measure is A  # the weights apply on this cloud
+    monkeypatch.setattr(pointcloud, "AGREEMENT_WEIGHTS", False)
+    assert abs(Shape(P, None, "unweighted").laplacian[0] - W_measure).max() == 0
+    sources = [0, 700, 1400]
+    true = np.arccos(np.clip(P[sources] @ P.T, -1.0, 1.0))  # the unit sphere's great-circle distances
+    measured = geodesic_solver(cloud).distances(sources)
+    matching = geodesic_solver(cloud, for_matching=True).distances(sources)
+    reference = pointcloud.PointCloudGeodesics(P, cloud.normals, W_measure, A).distances(sources)
+    assert np.array_equal(measured, reference) and not np.allclose(measured, matching)
+    far = true > 0.3
+    assert np.median(np.abs(measured[far] / true[far] - 1)) < 0.06
+
+
+def test_a_meshs_measuring_laplacian_is_its_laplacian():
+    from meshes import icosphere
+
+    from corrkit.shape import Shape
+
+    V, F = icosphere(2)
+    mesh = Shape(V, F, "mesh")
+    assert mesh.measure_laplacian is mesh.laplacian

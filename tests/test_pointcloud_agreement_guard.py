@@ -54,3 +54,10 @@ def test_a_single_stray_point_cut_off_does_not_drop_the_filter():
     if pointcloud.AGREEMENT_WEIGHTS:  # the filter is kept, so its Laplacian is weighted
         Wf = pointcloud.agreement_weighted(Wf, P, normals)
     assert abs(W - Wf).max() == 0
+
+
+def test_a_dropped_filter_measures_on_the_laplacian_it_matches_with():
+    P = fibonacci_sphere(1500)
+    normals = _flipped_patches(P, count=6, size=15)
+    W, A, W_measure = pointcloud.shape_point_cloud_laplacians(P, normals)
+    assert W_measure is W and abs(W - pointcloud.shape_point_cloud_laplacian(P, normals)[0]).max() == 0

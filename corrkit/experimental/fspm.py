@@ -180,8 +180,8 @@ def geodesic_descriptors(part, full, lm_part, lm_full, widths=GEODESIC_WIDTHS) -
     from ..evaluation import geodesic_solver
 
     unit = 1.0 / math.sqrt(float(full.area))
-    d_P = geodesic_solver(part).distances(np.asarray(lm_part)).T * unit
-    d_F = geodesic_solver(full).distances(np.asarray(lm_full)).T * unit
+    d_P = geodesic_solver(part, for_matching=True).distances(np.asarray(lm_part)).T * unit
+    d_F = geodesic_solver(full, for_matching=True).distances(np.asarray(lm_full)).T * unit
     f = np.hstack([np.exp(-d_F**2 / (2 * s * s)) for s in widths])
     g = np.hstack([np.exp(-d_P**2 / (2 * s * s)) for s in widths])
     return f, g
