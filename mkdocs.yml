@@ -53,6 +53,7 @@ nav:
       - A cheaper escalation, round 13 (not found): studies/esc13.md
       - Point clouds and partial shapes: studies/point_clouds.md
       - Vertex clouds with contacts, round 10 (partner repair): studies/pcpair10.md
+      - Agreement weights on cloud Laplacians, rounds 12-13: studies/pc13.md
       - Partial cuts with two landmarks, round 9: studies/partial_round9.md
       - Fully spectral partial matching, round 10: studies/fspm10.md
       - Correcting a map: studies/correction.md
