@@ -45,13 +45,19 @@ def warm_up_pymeshlab() -> None:
 
 @dataclass
 class LoadRequest:
-    """What to open: mesh paths and optional map, ground truth and landmark files."""
+    """What to open: mesh paths and optional map, ground truth and landmark files.
+
+    ``keep_largest_component`` and ``min_component`` clean both meshes as :meth:`corrkit.shape.Shape.load`
+    does (a session records them: its map refers to the meshes cleaned that way).
+    """
 
     source: Path
     target: Path
     map: Path | None = None
     gt: list[Path] = field(default_factory=list)
     landmarks: list[Path] = field(default_factory=list)
+    keep_largest_component: bool = False
+    min_component: float | None = None
 
 
 @dataclass
@@ -73,10 +79,11 @@ def load_pair(req: LoadRequest, ctx) -> LoadResult:
     from corrkit.export import position_colors
     from corrkit.shape import Shape
 
+    cleaning = {"keep_largest_component": req.keep_largest_component, "min_component": req.min_component}
     ctx.report(f"Loading {req.source.name}…", 0.05)
-    source = Shape.load(req.source)
+    source = Shape.load(req.source, **cleaning)
     ctx.report(f"Loading {req.target.name}…", 0.4)
-    target = Shape.load(req.target)
+    target = Shape.load(req.target, **cleaning)
     p2p = gt = lms = None
     if req.map is not None:
         ctx.report(f"Reading map {req.map.name}…", 0.7)
@@ -152,8 +159,12 @@ class Loader:
         return self.load_task is not None
 
     # --- pairs --------------------------------------------------------------------------------------
-    def open_pair(self, source, target, map=None, gt=None, landmarks=None) -> int:  # noqa: A002
-        """Load a pair off the UI thread; returns the task id. The current session stays until it succeeds."""
+    def open_pair(self, source, target, map=None, gt=None, landmarks=None,  # noqa: A002
+                  keep_largest_component: bool = False, min_component: float | None = None) -> int:
+        """Load a pair off the UI thread; returns the task id. The current session stays until it succeeds.
+
+        ``keep_largest_component``/``min_component``: the meshes' cleaning (:class:`LoadRequest`).
+        """
         from functools import partial
 
         warm_up_pymeshlab()
@@ -163,6 +174,8 @@ class Loader:
             Path(map) if map else None,
             [Path(p) for p in (gt or [])],
             [Path(p) for p in (landmarks or [])],
+            bool(keep_largest_component),
+            min_component,
         )
         if self.load_task is not None:
             self.tasks.cancel(self.load_task)

@@ -198,9 +198,12 @@ class MainWindow(QMainWindow):
     # ------------------------------------------------------------------------------------------
     # loading and tasks
     # ------------------------------------------------------------------------------------------
-    def open_pair(self, source, target, map=None, gt=None, landmarks=None) -> int:  # noqa: A002
-        """Load a pair off the UI thread; returns the task id. The current session stays until it succeeds."""
-        task = self.loader.open_pair(source, target, map=map, gt=gt, landmarks=landmarks)
+    def open_pair(self, source, target, map=None, gt=None, landmarks=None, **cleaning) -> int:  # noqa: A002
+        """Load a pair off the UI thread; returns the task id. The current session stays until it succeeds.
+
+        ``cleaning``: ``keep_largest_component``/``min_component`` (:meth:`.loading.Loader.open_pair`).
+        """
+        task = self.loader.open_pair(source, target, map=map, gt=gt, landmarks=landmarks, **cleaning)
         self._show_progress(f"Loading {Path(source).name} and {Path(target).name}…", 0)
         return task
 

@@ -3,7 +3,7 @@
 Measured here (SciPy 1.17): ``scipy.sparse.linalg.eigsh`` in shift-invert mode holds the GIL for
 its whole run, about 2 s per shape at 1-2k vertices, so a worker *thread* computing an eigenbasis
 freezes the window for that long. :func:`ensure_eigenbases` therefore runs the solver in a child
-Python process (``Shape.load(path).eigenbasis(k)``, which writes corrkit's eigenbasis disk cache)
+Python process (``Shape.load(path, **shape.cleaning).eigenbasis(k)``, which writes corrkit's eigenbasis disk cache)
 and then loads the result from the cache in this process. When the cache is disabled
 (``CORRKIT_NO_CACHE=1``), a shape has no file, or the child fails, the eigenbasis is solved in
 this process instead.
@@ -28,12 +28,15 @@ from corrkit.errors import CancelledError
 _locks: dict[str, threading.Lock] = {}
 _locks_guard = threading.Lock()
 
+# argv: k, then a JSON list of [path, cleaning]: each mesh is cleaned as the app loaded it, else the
+# child would solve another mesh (its content key would not be the app's) and the app would solve
+# this one on its own thread
 _CHILD = (
-    "import sys\n"
+    "import json, sys\n"
     "from corrkit.shape import Shape\n"
     "k = int(sys.argv[1])\n"
-    "for p in sys.argv[2:]:\n"
-    "    s = Shape.load(p)\n"
+    "for p, cleaning in json.loads(sys.argv[2]):\n"
+    "    s = Shape.load(p, **cleaning)\n"
     "    s.eigenbasis(k)\n"
     "    print(s.content_key, flush=True)\n"
 )
@@ -104,7 +107,10 @@ def _solve_in_child(shapes: Sequence, k: int, cancelled: Callable[[], bool], tim
     todo = [s for s in shapes if s.path is not None and needs_eigenbasis(s, k)]
     if not todo:
         return []
-    proc = subprocess.Popen([sys.executable, "-c", _CHILD, str(int(k)), *[str(s.path) for s in todo]],
+    import json
+
+    meshes = json.dumps([[str(s.path), dict(getattr(s, "cleaning", {}))] for s in todo])
+    proc = subprocess.Popen([sys.executable, "-c", _CHILD, str(int(k)), meshes],
                             stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
     deadline = time.monotonic() + timeout
     try:

@@ -293,12 +293,14 @@ class Workbench:
         if settings is None:
             settings = self.panel.settings()
         pairs, names = m.landmark_arrays()
-        gt_paths = self.loader.gt_paths
+        gt_paths, req = self.loader.gt_paths, self.loader.request
         return MatchBundle(
             m.source, m.target, m.p2p, C, pairs, names, settings.initialiser, dict(settings.init_params),
             settings.refiner, dict(settings.refine_params), self.extra_rows + list(self.controller.history),
             source_colors=self.colouring.source_colors,
             ground_truth=gt_paths[0] if len(gt_paths) == 1 else None,
+            keep_largest_component=req is not None and req.keep_largest_component,
+            min_component=req.min_component if req is not None else None,
         )
 
     def export_to(self, folder, names: list[str] | None = None) -> list[Path]:
@@ -365,8 +367,11 @@ class Workbench:
             return None
         self.controller.cancel()
         self._pending_session = session
+        # the session's map refers to its meshes cleaned as they were when it was saved
         return self.window.open_pair(session.source, session.target,
-                                     gt=[session.ground_truth] if session.ground_truth else None)
+                                     gt=[session.ground_truth] if session.ground_truth else None,
+                                     keep_largest_component=session.keep_largest_component,
+                                     min_component=session.min_component)
 
     @property
     def pending_session(self):
@@ -434,8 +439,13 @@ class Workbench:
             if s.refine_params.get(p.name) != p.default:
                 args += ["--set", f"{p.name}={_fmt(s.refine_params[p.name])}"]
         gt_paths = self.loader.gt_paths
-        if len(gt_paths) == 1:
-            args += ["--gt", str(Path(gt_paths[0]).resolve())]
+        if gt_paths:  # a map file, or the source's and the target's .vts files
+            args += ["--gt", *(str(Path(p).resolve()) for p in gt_paths)]
+        cleaning = getattr(m.source, "cleaning", {})
+        if cleaning.get("keep_largest_component"):
+            args += ["--keep-largest"]
+        if cleaning.get("min_component") is not None:
+            args += ["--min-component", _fmt(cleaning["min_component"])]
         prefix = f"{m.source.name}--{m.target.name}"
         args += ["--out", f"{prefix}_map.txt"]
         if self.one_based:

@@ -82,6 +82,9 @@ class Shape:
         self.cleaning_report = list(report or [])
         #: File vertices of dropped connected components (``-1`` in exported maps).
         self.removed = np.zeros(len(self.file_to_clean), dtype=bool)
+        #: The cleaning :meth:`load` applied (its keyword arguments), so that another process can load
+        #: the same cleaned shape from :attr:`path` (the app's eigenbasis child does).
+        self.cleaning: dict[str, bool | float | None] = {"keep_largest_component": False, "min_component": None}
         self._eig: tuple[np.ndarray, np.ndarray] | None = None
 
     @classmethod
@@ -107,6 +110,7 @@ class Shape:
                     normals=m.normals, laplacian=laplacian)
         if m.removed is not None:
             shape.removed = np.asarray(m.removed, dtype=bool)
+        shape.cleaning = {"keep_largest_component": bool(keep_largest_component), "min_component": min_component}
         return shape
 
     def __repr__(self) -> str:
