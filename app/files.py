@@ -60,8 +60,16 @@ def read_ground_truth(paths: list[str | os.PathLike], source, target) -> GroundT
 
 
 def _check_rows_belong(path: Path, rows: np.ndarray, shape, side: str, swapped_fits: bool) -> None:
-    """Refuse ground-truth rows that name vertices the mesh does not have (the file is another mesh's)."""
+    """Refuse ground-truth rows that name vertices the mesh does not have (the file is another mesh's) or -1."""
     n = shape.n_file_vertices
+    unmatched = np.flatnonzero(rows < 0)
+    if len(unmatched):  # read_p2p keeps a map's -1 (no counterpart); a .vts line names one point of each
+        raise MapError(
+            f"line {int(unmatched[0]) + 1} holds -1 (no counterpart), but line k of both .vts files names one "
+            f"point of each mesh ({len(unmatched)} such lines)",
+            path=path, fix="Ground truth was refused; nothing else changed. Remove those lines from both files, "
+                           "or give the ground truth as one map file (-1 lines are left out there).",
+        )
     bad = np.flatnonzero(rows >= n)
     if not len(bad):
         return

@@ -297,13 +297,20 @@ def _read_ground_truth(args: argparse.Namespace, source: Any, target: Any) -> tu
                                             "together (the source's first).")
     for path, arr, shape, side in ((args.gt[0], rows[0], source, "source"), (args.gt[1], rows[1], target, "target")):
         n = shape.n_file_vertices
-        if len(arr) and (arr.min() < 0 or arr.max() >= n):
+        unmatched = np.flatnonzero(arr < 0)
+        if len(unmatched):  # read_p2p keeps a map's -1 (no counterpart); a .vts line names one point of each
+            raise MapError(f"line {int(unmatched[0]) + 1} holds -1 (no counterpart), but line k of both .vts files "
+                           f"names one point of each mesh ({len(unmatched)} such lines)", path=path,
+                           fix="Remove those lines from both files, or give the ground truth as one map file "
+                               "(-1 lines are left out there).")
+        beyond = np.flatnonzero(arr >= n)  # the first line that does not fit, not the largest index
+        if len(beyond):
             other = target if side == "source" else source
-            swapped = arr.min() >= 0 and arr.max() < other.n_file_vertices
+            swapped = arr.max() < other.n_file_vertices
             fix = ("The two files fit the meshes the other way round: give the source's .vts first." if swapped
                    else "Give the .vts files of these two meshes, the source's first.")
-            raise MapError(f"names {side} vertex {int(arr.max())} (0-based) but the {side} mesh {shape.name} has "
-                           f"{n} vertices", path=path, fix=fix)
+            raise MapError(f"line {int(beyond[0]) + 1} names {side} vertex {int(arr[beyond[0]])} (0-based) but the "
+                           f"{side} mesh {shape.name} has {n} vertices, 0..{n - 1}", path=path, fix=fix)
     return rows[0], rows[1]
 
 
