@@ -10,7 +10,8 @@ from other sources, each probed like the finalists, and the most confident map o
   ranking, not yet refined;
 - ``reverse``: the search run from the target to the source (another set of fits and another coarse
   basin); its best distinct candidates' ``C0`` transposed, which inverts a near-orthogonal map;
-- ``alternative``: the search on another descriptor's fit (HKS for WKS), with its own check.
+- ``alternative``: the search on another descriptor's fit (the caller's; :func:`corrkit.initial.descriptor_fmap`
+  gives WKS for HKS and HKS for any other descriptor), with its own check.
 
 Above the threshold nothing is done and the search's result is bit for bit what it was.
 """

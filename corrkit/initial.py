@@ -258,7 +258,7 @@ def descriptor_fmap(
     at all) and keeps the hypothesis whose refined map the confidence model trusts most
     (:func:`corrkit.hypotheses.confidence_rerank`; ``info["search"]["confidence"]``). When even the
     kept map's confidence is below ``escalate_below`` (0: never), more hypotheses are probed (the
-    reverse direction's search and the search on the other descriptor of WKS / HKS) and the most
+    reverse direction's search and the search on another descriptor: WKS for HKS, HKS for any other) and the most
     confident kept (:func:`corrkit.escalation.escalate`;
     ``info["search"]["confidence"]["escalation"]``). With ``off`` the map is the plain fit.
     ``partial`` (``auto``, ``off``, ``source``, ``target``; :mod:`corrkit.partial`): for a partial

@@ -56,8 +56,8 @@ MANIFEST = [
                   "many in all, keeping the most confident; 0 or 1: off", low=0, high=5),
             Param("escalate_below", "float", 0.7,
                   "search without landmarks: when even the kept map's confidence is below this, also probe the "
-                  "next candidates, the reverse direction's search and the search on the other descriptor "
-                  "(HKS / WKS), keeping the most confident map; 0: off", low=0.0, high=1.0),
+                  "reverse direction's search and the search on another descriptor (WKS for HKS, HKS for any "
+                  "other), keeping the most confident map; 0: off", low=0.0, high=1.0),
             PARTIAL,
             PARTIAL_RATIO,
             Param("w_slant", "float", 1.0,

@@ -61,3 +61,15 @@ def test_the_apps_two_vts_ground_truth_says_which_line_holds_minus_one(tmp_path,
         read_ground_truth([src, tgt], M, N)
     assert "line 1 holds -1" in str(e.value) and "out of range" not in str(e.value)
     assert read_ground_truth([tgt, tgt], M, N).n_rows == n
+
+
+def test_the_escalation_parameters_help_names_only_the_sources_it_probes():
+    """The ``escalate_below`` help said it also probes 'the next candidates', a study source that is not
+    among :data:`corrkit.escalation.ESCALATE_SOURCES` (round 12 left it out)."""
+    from corrkit.escalation import ESCALATE_SOURCES
+    from corrkit.registry import registry
+
+    spec = registry().get("initialiser", "fmap")
+    text = next(p for p in spec.params if p.name == "escalate_below").help
+    assert ("next candidates" in text) == ("next" in ESCALATE_SOURCES)
+    assert "reverse direction" in text and "other descriptor" in text
