@@ -150,7 +150,7 @@ class CorrectionUI:
         arrives (returns None then; the status bar says so).
         """
         from corrkit.errors import CorrkitError
-        from corrkit.mapio import write_confidence
+        from corrkit.mapio import confidence_to_file_order, write_confidence
 
         m = self.app.session
         conf = self.correction.confidence_of(m.p2p)
@@ -161,11 +161,11 @@ class CorrectionUI:
             return None
         self._pending_export = self._pending_map = None
         try:
-            out = write_confidence(path, conf[m.target.file_to_clean], m.target.name)
+            out = write_confidence(path, confidence_to_file_order(conf, m.target), m.target.name)
         except CorrkitError as exc:  # atomicio reports a bad path or a full disk as OutputError
             self.window.show_error(str(exc))
             return None
-        self.window.status(f"Wrote {out} (confidence of {len(conf[m.target.file_to_clean])} target vertices, "
+        self.window.status(f"Wrote {out} (confidence of {m.target.n_file_vertices} target vertices, "
                            f"mean {conf.mean():.3f}).")
         return out
 

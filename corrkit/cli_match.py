@@ -331,13 +331,13 @@ def _write_quality(args: argparse.Namespace, result: Any, history: list, progres
                    written: list[str]) -> None:
     """``--confidence`` and ``--suggestions``: the map's confidence and the next landmarks, in file order."""
     from .confidence import map_confidence
-    from .mapio import write_confidence, write_suggestions
+    from .mapio import confidence_to_file_order, write_confidence, write_suggestions
     from .suggest import suggest_landmarks
 
     source, target = result.source, result.target
     conf = map_confidence(source, target, result.p2p, result.final.C, result.landmarks, history)
     if args.confidence:
-        write_confidence(args.confidence, conf[target.file_to_clean], target.name)
+        write_confidence(args.confidence, confidence_to_file_order(conf, target), target.name)
         written.append(f"wrote {args.confidence} (confidence of {target.n_file_vertices} target vertices, mean "
                        f"{conf.mean():.3f})")
     if args.suggestions:

@@ -30,6 +30,20 @@ def p2p_to_file_order(p2p: np.ndarray, source: Shape, target: Shape) -> np.ndarr
     return out
 
 
+def confidence_to_file_order(confidence: np.ndarray, target: Shape) -> np.ndarray:
+    """A per-cleaned-vertex confidence ``(n,)`` as one value per *target file* vertex.
+
+    Vertices of dropped connected components (``target.removed``: ``-1`` in the map file, see
+    :func:`p2p_to_file_order`) get 0, like a partial map's unmatched vertices; every other file vertex
+    gets the value of the cleaned vertex standing for it.
+    """
+    out = np.asarray(confidence, dtype=np.float64)[target.file_to_clean]
+    removed = getattr(target, "removed", None)
+    if removed is not None and len(removed) == len(out):
+        out[removed] = 0.0  # no match in the map file: not "reliable"
+    return out
+
+
 def p2p_from_file_order(p2p_file: np.ndarray, source: Shape, target: Shape) -> np.ndarray:
     """Inverse of :func:`p2p_to_file_order`: a file-order map to a cleaned-vertex map."""
     p2p_file = np.asarray(p2p_file, dtype=np.int64)

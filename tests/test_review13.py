@@ -73,3 +73,44 @@ def test_the_escalation_parameters_help_names_only_the_sources_it_probes():
     text = next(p for p in spec.params if p.name == "escalate_below").help
     assert ("next candidates" in text) == ("next" in ESCALATE_SOURCES)
     assert "reverse direction" in text and "other descriptor" in text
+
+
+def _two_piece_target(folder):
+    """A torus (800 vertices) and the same torus stretched, with a smaller torus beside it (200 vertices)."""
+    from app_fixtures import _write_off, torus
+
+    V, F = torus()
+    v2, f2 = torus(20, 10, R=0.3, r=0.1)
+    src, tgt = folder / "one.off", folder / "two.off"
+    _write_off(src, V, F)
+    _write_off(tgt, np.vstack([V * [1.2, 1.0, 1.0], v2 + [4.0, 0.0, 0.0]]), np.vstack([F, f2 + len(V)]))
+    return src, tgt, len(V), len(v2)
+
+
+def test_the_confidence_file_gives_0_where_the_map_file_gives_minus_1(tmp_path):
+    """Target vertices of a dropped piece are -1 in the map file, but the confidence file gave them
+    their nearest kept vertex's confidence (0.70-0.77, above the map's mean): a dropped vertex read
+    as reliable. A partial map's unmatched vertices already got 0 (corrkit.confidence)."""
+    import subprocess
+    import sys
+
+    src, tgt, n, n_small = _two_piece_target(tmp_path)
+    out, conf = tmp_path / "m.txt", tmp_path / "c.txt"
+    r = subprocess.run([sys.executable, "-m", "corrkit.cli", "match", src, tgt, "--out", out, "--keep-largest",
+                        "--confidence", conf, "--refine", "nn", "--quiet"], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    from corrkit.mapio import read_p2p
+
+    p2p, values = read_p2p(out), np.loadtxt(conf)
+    assert len(values) == len(p2p) == n + n_small and (p2p[n:] == -1).all()
+    assert (values[p2p < 0] == 0).all() and (values[p2p >= 0] > 0).all()
+
+
+def test_confidence_in_file_order_marks_the_dropped_pieces_0(tmp_path):
+    from corrkit.mapio import confidence_to_file_order
+
+    _, tgt, n, n_small = _two_piece_target(tmp_path)
+    shape = Shape.load(tgt, keep_largest_component=True)
+    values = confidence_to_file_order(np.linspace(0.5, 1.0, n), shape)
+    np.testing.assert_array_equal(values[:n], np.linspace(0.5, 1.0, n))
+    assert (values[n:] == 0).all() and len(values) == n + n_small
