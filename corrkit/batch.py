@@ -246,7 +246,7 @@ def _pair_job(coll: Collection, source: str, target: str, stem: str, settings: M
     job = PairJob(source, target, settings["init"], dict(settings["init_params"]), settings["refine"],
                   dict(settings["refine_params"]), None, landmarks, lm_path, gt, gt_path, gt_problem,
                   str(export_root / stem) if export_root is not None else None, settings["one_based"],
-                  settings["keep_largest"])
+                  settings["keep_largest"], landmarks_one_based)
     return job, key
 
 

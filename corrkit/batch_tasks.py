@@ -44,7 +44,8 @@ class PreparedShape:
 class PairJob:
     """Everything a pair task needs besides its two shapes (plain data, built by the client).
 
-    ``landmarks`` are ``(l, 2)`` 0-based *file* indices ``[source, target]``. ``gt`` holds aligned
+    ``landmarks`` are ``(l, 2)`` 0-based *file* indices ``[source, target]`` (``landmarks_one_based``: the
+    file held them 1-based, which the messages quote). ``gt`` holds aligned
     0-based file indices ``(gt_source (k,), gt_target (k,))``: line k of the target corresponds to
     line k of the source. ``export_dir`` is the folder the exports go to (None: no exports).
     """
@@ -64,6 +65,7 @@ class PairJob:
     export_dir: str | None = None
     one_based: bool = False
     keep_largest: bool = False
+    landmarks_one_based: bool = False
 
 
 @dataclass
@@ -265,7 +267,8 @@ def match_pair(source: PreparedShape, target: PreparedShape, job: PairJob,
         landmarks = None
         if job.landmarks is not None:
             pairs = np.asarray(job.landmarks, dtype=np.int64).reshape(-1, 2)
-            check_landmarks(pairs, src.n_file_vertices, tgt.n_file_vertices, path=job.landmarks_path)
+            check_landmarks(pairs, src.n_file_vertices, tgt.n_file_vertices, path=job.landmarks_path,
+                            one_based=job.landmarks_one_based)
             landmarks = np.stack([src.file_to_clean[pairs[:, 0]], tgt.file_to_clean[pairs[:, 1]]], axis=1)
         gt_clean, problem = _ground_truth(job, src, tgt)
         if problem:

@@ -114,3 +114,20 @@ def test_confidence_in_file_order_marks_the_dropped_pieces_0(tmp_path):
     values = confidence_to_file_order(np.linspace(0.5, 1.0, n), shape)
     np.testing.assert_array_equal(values[:n], np.linspace(0.5, 1.0, n))
     assert (values[n:] == 0).all() and len(values) == n + n_small
+
+
+def test_a_batch_landmark_beyond_the_mesh_is_quoted_as_the_1_based_file_holds_it(tmp_path):
+    """Round 12 made ``corrkit match --landmarks-one-based`` quote an out-of-range landmark as the file
+    holds it; ``corrkit batch --landmarks-one-based`` still quoted it minus one, as '0-based indices
+    0..n-1', and told the user to check that the file is 0-based."""
+    from corrkit.batch_tasks import PairJob, match_pair_unshared
+    from corrkit.errors import LandmarkError
+
+    src, tgt, n, n_small = _two_piece_target(tmp_path)
+    # read from a 1-based file holding "1 1", "6 1001": target 1001 is one past the target's 1000 vertices
+    job = PairJob("one", "two", "fmap", {}, "nn", {}, 1, landmarks=np.array([[0, 0], [5, n + n_small]]),
+                  landmarks_path=str(tmp_path / "one__two.txt"), landmarks_one_based=True)
+    with pytest.raises(LandmarkError) as e:
+        match_pair_unshared(str(src), str(tgt), job, 30, False, False)
+    text = str(e.value)
+    assert f"target vertex {n + n_small + 1}" in text and f"1-based indices 1..{n + n_small}" in text
