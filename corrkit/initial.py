@@ -257,9 +257,9 @@ def descriptor_fmap(
     map's confidence is low, the runner-up, up to ``confidence_finalists`` candidates; 0 or 1: not
     at all) and keeps the hypothesis whose refined map the confidence model trusts most
     (:func:`corrkit.hypotheses.confidence_rerank`; ``info["search"]["confidence"]``). When even the
-    kept map's confidence is below ``escalate_below`` (0: never), more hypotheses are probed (the
-    reverse direction's search and the search on another descriptor: WKS for HKS, HKS for any other) and the most
-    confident kept (:func:`corrkit.escalation.escalate`;
+    kept map's confidence is below ``escalate_below`` (0: never; nor without that check), more
+    hypotheses are probed (the reverse direction's search and the search on another descriptor: WKS
+    for HKS, HKS for any other) and the most confident kept (:func:`corrkit.escalation.escalate`;
     ``info["search"]["confidence"]["escalation"]``). With ``off`` the map is the plain fit.
     ``partial`` (``auto``, ``off``, ``source``, ``target``; :mod:`corrkit.partial`): for a partial
     pair, the partial functional map of Rodolà et al. 2017 (:mod:`corrkit.partial_init`, slanted

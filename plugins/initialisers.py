@@ -57,7 +57,8 @@ MANIFEST = [
             Param("escalate_below", "float", 0.7,
                   "search without landmarks: when even the kept map's confidence is below this, also probe the "
                   "reverse direction's search and the search on another descriptor (WKS for HKS, HKS for any "
-                  "other), keeping the most confident map; 0: off", low=0.0, high=1.0),
+                  "other), keeping the most confident map; 0: off (off too without the confidence check, "
+                  "confidence_finalists 0 or 1)", low=0.0, high=1.0),
             PARTIAL,
             PARTIAL_RATIO,
             Param("w_slant", "float", 1.0,

@@ -73,6 +73,7 @@ def test_the_escalation_parameters_help_names_only_the_sources_it_probes():
     text = next(p for p in spec.params if p.name == "escalate_below").help
     assert ("next candidates" in text) == ("next" in ESCALATE_SOURCES)
     assert "reverse direction" in text and "other descriptor" in text
+    assert "confidence_finalists 0 or 1" in text  # escalate() needs the confidence check's record
 
 
 def _two_piece_target(folder):
