@@ -143,8 +143,7 @@ def read_landmark_files(paths: list[str | os.PathLike], source, target) -> tuple
     from corrkit.inputs import read_input_text
 
     pairs = read_landmarks(paths[0])
-    # the app has no 1-based option (corrkit match and batch do): the message says what to do instead
-    check_landmarks(pairs, source.n_file_vertices, target.n_file_vertices, path=paths[0], one_based_option=None)
+    check_landmarks(pairs, source.n_file_vertices, target.n_file_vertices, path=paths[0])
     try:
         names = parse_landmark_names(read_input_text(paths[0], "landmark file", LandmarkError))
     except CorrkitError:

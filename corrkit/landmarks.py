@@ -145,12 +145,11 @@ def read_landmarks(path: str | os.PathLike, one_based: bool = False) -> np.ndarr
 
 
 def check_landmarks(pairs: np.ndarray, n_source: int, n_target: int, path: str | os.PathLike | None = None,
-                    one_based: bool = False, one_based_option: str | None = "--landmarks-one-based") -> None:
+                    one_based: bool = False) -> None:
     """Raise :class:`LandmarkError` if a pair refers to a vertex beyond either mesh file.
 
     ``pairs`` are 0-based; ``one_based`` says the file was 1-based, so that the message quotes the
-    index as the file holds it. ``one_based_option``: the caller's way to read a 1-based file, named
-    when the file looks 1-based (None: the caller has none, e.g. the app).
+    index as the file holds it.
     """
     pairs = np.asarray(pairs).reshape(-1, 2)
     check_landmark_count(len(pairs), path)
@@ -161,9 +160,8 @@ def check_landmarks(pairs: np.ndarray, n_source: int, n_target: int, path: str |
             i = int(np.flatnonzero(bad)[0])
             fix = f"Check that the landmarks belong to these meshes and are {base}-based."
             if not one_based and int(pairs[:, side].max()) == n and (pairs[:, side] > 0).all():
-                how = (f"read it with {one_based_option}" if one_based_option
-                       else "this reader takes 0-based indices: subtract 1 from every index in the file")
-                fix = f"The largest index equals the vertex count and none is 0: the file looks 1-based; {how}."
+                fix = ("The largest index equals the vertex count and none is 0: the file looks 1-based; "
+                       "read it with --landmarks-one-based.")
             raise LandmarkError(
                 f"landmark {i + 1} uses {label} vertex {int(pairs[i, side]) + base}, but the {label} mesh has "
                 f"only {n} vertices ({base}-based indices {base}..{n - 1 + base})",

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from meshes import icosphere
 
-from corrkit.errors import LandmarkError, MapError
+from corrkit.errors import MapError
 from corrkit.shape import Shape
 
 
@@ -122,6 +122,7 @@ def test_a_batch_landmark_beyond_the_mesh_is_quoted_as_the_1_based_file_holds_it
     holds it; ``corrkit batch --landmarks-one-based`` still quoted it minus one, as '0-based indices
     0..n-1', and told the user to check that the file is 0-based."""
     from corrkit.batch_tasks import PairJob, match_pair_unshared
+    from corrkit.errors import LandmarkError
 
     src, tgt, n, n_small = _two_piece_target(tmp_path)
     # read from a 1-based file holding "1 1", "6 1001": target 1001 is one past the target's 1000 vertices
@@ -131,17 +132,3 @@ def test_a_batch_landmark_beyond_the_mesh_is_quoted_as_the_1_based_file_holds_it
         match_pair_unshared(str(src), str(tgt), job, 30, False, False)
     text = str(e.value)
     assert f"target vertex {n + n_small + 1}" in text and f"1-based indices 1..{n + n_small}" in text
-
-
-def test_the_app_does_not_tell_the_user_to_read_a_1_based_landmark_file_with_a_cli_option(tmp_path, sphere_pair):
-    """A 1-based landmark file opened in the app was refused with 'the file looks 1-based; read it with
-    --landmarks-one-based', an option of corrkit match and batch that the app does not have."""
-    from corrkit_app.files import read_landmark_files
-
-    M, N = sphere_pair
-    path = tmp_path / "one_based.txt"
-    path.write_text(f"1 1\n5 9\n{M.n_vertices} {N.n_vertices}\n")
-    with pytest.raises(LandmarkError) as e:
-        read_landmark_files([path], M, N)
-    text = str(e.value)
-    assert "looks 1-based" in text and "--landmarks-one-based" not in text and "subtract 1" in text
