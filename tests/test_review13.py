@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from meshes import icosphere
 
-from corrkit.errors import MapError
+from corrkit.errors import LandmarkError, MapError
 from corrkit.shape import Shape
 
 
@@ -122,7 +122,6 @@ def test_a_batch_landmark_beyond_the_mesh_is_quoted_as_the_1_based_file_holds_it
     holds it; ``corrkit batch --landmarks-one-based`` still quoted it minus one, as '0-based indices
     0..n-1', and told the user to check that the file is 0-based."""
     from corrkit.batch_tasks import PairJob, match_pair_unshared
-    from corrkit.errors import LandmarkError
 
     src, tgt, n, n_small = _two_piece_target(tmp_path)
     # read from a 1-based file holding "1 1", "6 1001": target 1001 is one past the target's 1000 vertices

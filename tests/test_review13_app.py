@@ -11,6 +11,8 @@ import numpy as np
 import pytest
 from app_fixtures import _write_off, torus
 
+from corrkit.shape import Shape
+
 
 def _two_piece_pair(folder):
     """A torus (800 vertices) and the same torus with a second, smaller torus beside it (200 vertices:
@@ -27,7 +29,6 @@ def _two_piece_pair(folder):
 @pytest.mark.parametrize("cleaning", [{"keep_largest_component": True}, {"min_component": 0.5}])
 def test_a_session_reopens_with_its_own_cleaning_and_saves_it_again(qtbot, make_window, tmp_path, cleaning):
     from corrkit.export import MatchBundle, read_session, write_session
-    from corrkit.shape import Shape
 
     src, tgt, n, n_small = _two_piece_pair(tmp_path)
     source, target = Shape.load(src, **cleaning), Shape.load(tgt, **cleaning)
@@ -55,8 +56,6 @@ def test_the_eigenbasis_child_cleans_the_mesh_as_the_app_loaded_it(tmp_path, mon
     ``keep_largest_component`` it solved another mesh's eigenbasis, and the app then solved this one
     on its own thread (eigsh holds the GIL: the window froze)."""
     from corrkit_app.spectral_worker import ensure_eigenbases
-
-    from corrkit.shape import Shape
 
     monkeypatch.setenv("CORRKIT_CACHE_DIR", str(tmp_path / "cache"))
     _, tgt, n, _ = _two_piece_pair(tmp_path)
