@@ -336,8 +336,15 @@ def _metrics(p2p, p2p_file, src, tgt, job: PairJob, gt_clean, distances, notes: 
         notes.append(distances.get("problem") or "no geodesic distances")
         return out
     err = geodesic_errors(p2p, gt_clean[0], gt_clean[1], distances=distances["distances"], area=src.area)
-    out["mean_error"] = float(np.mean(err))
-    out["median_error"] = float(np.median(err))
+    # as corrkit match: lines whose target has no match (a partial map, a dropped piece) are left out
+    err[p2p_file[gt_file] < 0] = np.nan
+    matched = np.isfinite(err)
+    if not matched.all():
+        notes.append(f"{int((~matched).sum())} of the {len(err)} ground-truth target vertices have no match in the "
+                     "map and are left out of the error")
+    if matched.any():
+        out["mean_error"] = float(np.mean(err[matched]))
+        out["median_error"] = float(np.median(err[matched]))
     return out
 
 

@@ -131,3 +131,28 @@ def test_a_batch_landmark_beyond_the_mesh_is_quoted_as_the_1_based_file_holds_it
         match_pair_unshared(str(src), str(tgt), job, 30, False, False)
     text = str(e.value)
     assert f"target vertex {n + n_small + 1}" in text and f"1-based indices 1..{n + n_small}" in text
+
+
+def test_batch_ground_truth_error_leaves_out_unmatched_lines_as_corrkit_match_does(sphere_pair):
+    """``corrkit batch`` averaged the errors of every ground-truth line: one unmatched target vertex of a
+    partial map (its error NaN) made the pair's mean error NaN, where ``corrkit match`` prints the mean
+    over the matched lines and says how many were left out (round 12)."""
+    from corrkit.batch_tasks import PairJob, _metrics
+    from corrkit.evaluation import all_pairs_geodesics
+    from corrkit.mapio import p2p_to_file_order
+
+    M, N = sphere_pair
+    n = N.n_vertices
+    p2p = np.roll(np.arange(n), 1)  # every target vertex matched one vertex off
+    p2p[:10] = -1  # ... but the first ten, unmatched (a partial map)
+    lines = np.arange(n)
+    job = PairJob("a", "b", "fmap", {}, "nn", {}, 1, gt=(lines, lines))
+    distances = {"distances": all_pairs_geodesics(M, use_cache=False)}
+    notes: list[str] = []
+    out = _metrics(p2p, p2p_to_file_order(p2p, M, N), M, N, job, (lines, lines), distances, notes)
+    from corrkit.evaluation import geodesic_errors
+
+    expected = geodesic_errors(p2p[10:], lines[10:], np.arange(n - 10), M, distances=distances["distances"])
+    assert out["mean_error"] == pytest.approx(float(np.mean(expected)))
+    assert out["median_error"] == pytest.approx(float(np.median(expected)))
+    assert any("10 of the 162 ground-truth target vertices have no match" in note for note in notes)
