@@ -27,7 +27,8 @@ def read_ground_truth(paths: list[str | os.PathLike], source, target) -> GroundT
     """Ground truth from a map file, or from two ``.vts`` files (source first; line k of each is one point).
 
     ``.vts`` files are 1-based unless they carry an ``index-base:`` header. Every line is one row
-    of the :class:`~.model.GroundTruth` (FAUST lists some remeshed vertices on several lines).
+    of the :class:`~.model.GroundTruth` (FAUST lists some remeshed vertices on several lines), but
+    for a target vertex dropped with its piece (no match to measure).
     """
     from corrkit.mapio import read_p2p
 
@@ -48,8 +49,12 @@ def read_ground_truth(paths: list[str | os.PathLike], source, target) -> GroundT
     swapped_fits = bool(len(s_file)) and s_file.max() < target.n_file_vertices and t_file.max() < source.n_file_vertices
     _check_rows_belong(paths[0], s_file, source, "source", swapped_fits)
     _check_rows_belong(paths[1], t_file, target, "target", swapped_fits)
-    s_clean = source.from_file_indices(s_file, what="ground-truth source index")
-    t_clean = target.from_file_indices(t_file, what="ground-truth target index")
+    source.from_file_indices(s_file, what="ground-truth source index")  # range checks
+    target.from_file_indices(t_file, what="ground-truth target index")
+    from corrkit.metrics import kept_ground_truth
+
+    # a row whose target vertex was dropped with its piece has no match to measure (as in corrkit match)
+    s_clean, t_clean = kept_ground_truth(s_file, t_file, source, target)
     # Every row is kept (errors are averaged over rows); the dense map takes each vertex's first row.
     covered, first = np.unique(t_clean, return_index=True)
     dense = None

@@ -357,9 +357,10 @@ class _StepMetrics:
         self.seconds = 0.0
         self.evaluator = None
         if gt_clean is not None:
-            from .metrics import GeodesicErrorEvaluator
+            from .metrics import GeodesicErrorEvaluator, kept_ground_truth
 
-            self.evaluator = GeodesicErrorEvaluator(src, gt_clean[0], gt_clean[1])
+            # job.gt (file indices) without the dropped target piece's lines, like the pair's final error
+            self.evaluator = GeodesicErrorEvaluator(src, *kept_ground_truth(job.gt[0], job.gt[1], src, tgt))
 
     def add(self, state) -> None:
         from .metrics import step_metrics

@@ -203,9 +203,10 @@ def _run_match_command(args, init_params, refine_params, written, check_room):
     metric_time = [0.0]
     evaluator = None
     if exporting and gt is not None:
-        from .metrics import GeodesicErrorEvaluator
+        from .metrics import GeodesicErrorEvaluator, kept_ground_truth
 
-        evaluator = GeodesicErrorEvaluator(source, source.file_to_clean[gt[0]], target.file_to_clean[gt[1]])
+        # without the dropped target piece's lines, like the final error below
+        evaluator = GeodesicErrorEvaluator(source, *kept_ground_truth(gt[0], gt[1], source, target))
 
     history: list[Any] = []  # dense maps of the last states, for the confidence's stability signal
 

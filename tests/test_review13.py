@@ -156,3 +156,39 @@ def test_batch_ground_truth_error_leaves_out_unmatched_lines_as_corrkit_match_do
     assert out["mean_error"] == pytest.approx(float(np.mean(expected)))
     assert out["median_error"] == pytest.approx(float(np.median(expected)))
     assert any("10 of the 162 ground-truth target vertices have no match" in note for note in notes)
+
+
+def test_per_step_errors_leave_out_the_dropped_target_piece_as_the_final_error_does(tmp_path):
+    """``corrkit match --keep-largest --gt … --export``: the final error left the dropped piece's lines out
+    (0.4164 in this case) but the exported per-step metrics measured them at the nearest kept vertex
+    (0.3878 for the same final map). The app's two-.vts ground truth and batch's per-step rows did the same."""
+    import csv
+    import re
+    import subprocess
+    import sys
+
+    src, tgt, n, n_small = _two_piece_target(tmp_path)
+    gt = tmp_path / "gt.txt"  # the big tori are vertex for vertex the same; the small one matches the start
+    np.savetxt(gt, np.r_[np.arange(n), np.arange(n_small)], fmt="%d")
+    r = subprocess.run([sys.executable, "-m", "corrkit.cli", "match", src, tgt, "--out", tmp_path / "m.txt",
+                        "--keep-largest", "--gt", gt, "--export", tmp_path / "exp", "--refine", "zoomout",
+                        "--set", "k_max=40"], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    printed = float(re.search(r"mean geodesic error ([0-9.]+)", r.stdout).group(1))
+    rows = list(csv.DictReader(open(next((tmp_path / "exp").glob("*_metrics.csv")))))
+    assert float(rows[-1]["mean_error"]) == pytest.approx(printed, abs=1e-4)
+
+    from corrkit_app.files import read_ground_truth
+
+    source, target = Shape.load(src, keep_largest_component=True), Shape.load(tgt, keep_largest_component=True)
+    vs, vt = tmp_path / "s.vts", tmp_path / "t.vts"
+    np.savetxt(vs, np.r_[np.arange(n), np.arange(n_small)] + 1, fmt="%d")
+    np.savetxt(vt, np.arange(n + n_small) + 1, fmt="%d")
+    assert read_ground_truth([vs, vt], source, target).n_rows == n
+
+    from corrkit.batch_tasks import PairJob, _StepMetrics
+
+    lines = (np.r_[np.arange(n), np.arange(n_small)], np.arange(n + n_small))
+    job = PairJob("one", "two", "fmap", {}, "nn", {}, 1, gt=lines)
+    gt_clean = (source.file_to_clean[lines[0]], target.file_to_clean[lines[1]])
+    assert len(_StepMetrics(source, target, gt_clean, job).evaluator.gt_target) == n
