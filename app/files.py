@@ -34,7 +34,15 @@ def read_ground_truth(paths: list[str | os.PathLike], source, target) -> GroundT
 
     paths = [Path(p) for p in paths]
     if len(paths) == 1:
-        dense = read_map(paths[0], source, target)
+        try:
+            dense = read_map(paths[0], source, target)
+        except MapError:
+            if paths[0].suffix.lower() != ".vts":
+                raise
+            # not a map: a .vts lists points of its own mesh, and only its partner says what they match
+            raise MapError("a .vts file alone is not ground truth: it lists points of one mesh", path=paths[0],
+                           fix="Select the source's and the target's .vts files together (line k of each is one "
+                               "point).") from None
         rows = np.flatnonzero(dense >= 0)  # a -1 line has no counterpart: no row, no error to measure
         return GroundTruth(rows, dense[rows], paths[0].name, dense)
     if len(paths) != 2:
@@ -122,8 +130,9 @@ def assign_pp_files(paths: list[Path], source, target) -> tuple[Path, Path]:
     return a, b
 
 
-def read_landmark_files(paths: list[str | os.PathLike], source, target) -> tuple[np.ndarray, list[str], list[str]]:
-    """Landmarks from one pair text file or two MeshLab ``.pp`` files.
+def read_landmark_files(paths: list[str | os.PathLike], source, target,
+                        one_based: bool = False) -> tuple[np.ndarray, list[str], list[str]]:
+    """Landmarks from one pair text file (``one_based``: its indices start at 1) or two MeshLab ``.pp`` files.
 
     Returns ``(pairs (l, 2) 0-based file indices, names, notes)``; raises LandmarkError.
     """
@@ -147,8 +156,8 @@ def read_landmark_files(paths: list[str | os.PathLike], source, target) -> tuple
     from corrkit.errors import CorrkitError
     from corrkit.inputs import read_input_text
 
-    pairs = read_landmarks(paths[0])
-    check_landmarks(pairs, source.n_file_vertices, target.n_file_vertices, path=paths[0])
+    pairs = read_landmarks(paths[0], one_based=one_based)
+    check_landmarks(pairs, source.n_file_vertices, target.n_file_vertices, path=paths[0], one_based=one_based)
     try:
         names = parse_landmark_names(read_input_text(paths[0], "landmark file", LandmarkError))
     except CorrkitError:
@@ -156,6 +165,23 @@ def read_landmark_files(paths: list[str | os.PathLike], source, target) -> tuple
     if len(names) != len(pairs):
         names = []
     return pairs, names, []
+
+
+def looks_one_based(path: str | os.PathLike, source, target) -> bool:
+    """True when a pair text file refused as 0-based reads as 1-based: no index is 0, one reaches a
+    mesh's vertex count, and none goes beyond it (a MATLAB export, for example)."""
+    from corrkit.errors import CorrkitError
+    from corrkit.landmarks import read_landmarks
+
+    try:
+        pairs = read_landmarks(path)
+    except CorrkitError:
+        return False
+    if not len(pairs) or (pairs == 0).any():
+        return False
+    n = np.array([source.n_file_vertices, target.n_file_vertices])
+    top = pairs.max(axis=0)
+    return bool((top <= n).all() and (top == n).any())
 
 
 def write_landmark_file(path: str | os.PathLike, pairs: np.ndarray, names: list[str]) -> Path:
