@@ -157,7 +157,9 @@ def read_landmark_files(paths: list[str | os.PathLike], source, target,
     from corrkit.inputs import read_input_text
 
     pairs = read_landmarks(paths[0], one_based=one_based)
-    check_landmarks(pairs, source.n_file_vertices, target.n_file_vertices, path=paths[0], one_based=one_based)
+    # corrkit-app has no --landmarks-one-based: its way is the question File > Load landmarks asks
+    check_landmarks(pairs, source.n_file_vertices, target.n_file_vertices, path=paths[0], one_based=one_based,
+                    one_based_option="File > Load landmarks once the pair is open (it asks to read it as 1-based)")
     try:
         names = parse_landmark_names(read_input_text(paths[0], "landmark file", LandmarkError))
     except CorrkitError:

@@ -145,11 +145,12 @@ def read_landmarks(path: str | os.PathLike, one_based: bool = False) -> np.ndarr
 
 
 def check_landmarks(pairs: np.ndarray, n_source: int, n_target: int, path: str | os.PathLike | None = None,
-                    one_based: bool = False) -> None:
+                    one_based: bool = False, one_based_option: str = "--landmarks-one-based") -> None:
     """Raise :class:`LandmarkError` if a pair refers to a vertex beyond either mesh file.
 
     ``pairs`` are 0-based; ``one_based`` says the file was 1-based, so that the message quotes the
-    index as the file holds it.
+    index as the file holds it. ``one_based_option``: how the caller reads a 1-based file, named when
+    the file looks 1-based (the CLI's option by default; the app passes its menu command).
     """
     pairs = np.asarray(pairs).reshape(-1, 2)
     check_landmark_count(len(pairs), path)
@@ -161,7 +162,7 @@ def check_landmarks(pairs: np.ndarray, n_source: int, n_target: int, path: str |
             fix = f"Check that the landmarks belong to these meshes and are {base}-based."
             if not one_based and int(pairs[:, side].max()) == n and (pairs[:, side] > 0).all():
                 fix = ("The largest index equals the vertex count and none is 0: the file looks 1-based; "
-                       "read it with --landmarks-one-based.")
+                       f"read it with {one_based_option}.")
             raise LandmarkError(
                 f"landmark {i + 1} uses {label} vertex {int(pairs[i, side]) + base}, but the {label} mesh has "
                 f"only {n} vertices ({base}-based indices {base}..{n - 1 + base})",

@@ -192,3 +192,19 @@ def test_per_step_errors_leave_out_the_dropped_target_piece_as_the_final_error_d
     job = PairJob("one", "two", "fmap", {}, "nn", {}, 1, gt=lines)
     gt_clean = (source.file_to_clean[lines[0]], target.file_to_clean[lines[1]])
     assert len(_StepMetrics(source, target, gt_clean, job).evaluator.gt_target) == n
+
+
+def test_a_1_based_landmark_file_given_with_the_pair_is_not_told_to_use_a_cli_option(tmp_path, sphere_pair):
+    """app13 made File > Load landmarks offer to read a 1-based file so, but a 1-based file given with the
+    pair (``corrkit-app A B --landmarks FILE``, a drop of meshes and landmarks) still failed the load with
+    'read it with --landmarks-one-based', an option corrkit-app does not have."""
+    from corrkit_app.files import read_landmark_files
+
+    M, N = sphere_pair
+    path = tmp_path / "one_based.txt"
+    path.write_text(f"1 1\n5 9\n{M.n_vertices} {N.n_vertices}\n")
+    with pytest.raises(LandmarkError) as e:
+        read_landmark_files([path], M, N)
+    text = str(e.value)
+    assert "looks 1-based" in text and "--landmarks-one-based" not in text and "Load landmarks" in text
+    assert len(read_landmark_files([path], M, N, one_based=True)[0]) == 3
