@@ -27,7 +27,8 @@ def read_ground_truth(paths: list[str | os.PathLike], source, target) -> GroundT
     """Ground truth from a map file, or from two ``.vts`` files (source first; line k of each is one point).
 
     ``.vts`` files are 1-based unless they carry an ``index-base:`` header. Every line is one row
-    of the :class:`~.model.GroundTruth` (FAUST lists some remeshed vertices on several lines).
+    of the :class:`~.model.GroundTruth` (FAUST lists some remeshed vertices on several lines), but
+    for a target vertex dropped with its piece (no match to measure).
     """
     from corrkit.mapio import read_p2p
 
@@ -56,8 +57,12 @@ def read_ground_truth(paths: list[str | os.PathLike], source, target) -> GroundT
     swapped_fits = bool(len(s_file)) and s_file.max() < target.n_file_vertices and t_file.max() < source.n_file_vertices
     _check_rows_belong(paths[0], s_file, source, "source", swapped_fits)
     _check_rows_belong(paths[1], t_file, target, "target", swapped_fits)
-    s_clean = source.from_file_indices(s_file, what="ground-truth source index")
-    t_clean = target.from_file_indices(t_file, what="ground-truth target index")
+    source.from_file_indices(s_file, what="ground-truth source index")  # range checks
+    target.from_file_indices(t_file, what="ground-truth target index")
+    from corrkit.metrics import kept_ground_truth
+
+    # a row whose target vertex was dropped with its piece has no match to measure (as in corrkit match)
+    s_clean, t_clean = kept_ground_truth(s_file, t_file, source, target)
     # Every row is kept (errors are averaged over rows); the dense map takes each vertex's first row.
     covered, first = np.unique(t_clean, return_index=True)
     dense = None
@@ -68,8 +73,16 @@ def read_ground_truth(paths: list[str | os.PathLike], source, target) -> GroundT
 
 
 def _check_rows_belong(path: Path, rows: np.ndarray, shape, side: str, swapped_fits: bool) -> None:
-    """Refuse ground-truth rows that name vertices the mesh does not have (the file is another mesh's)."""
+    """Refuse ground-truth rows that name vertices the mesh does not have (the file is another mesh's) or -1."""
     n = shape.n_file_vertices
+    unmatched = np.flatnonzero(rows < 0)
+    if len(unmatched):  # read_p2p keeps a map's -1 (no counterpart); a .vts line names one point of each
+        raise MapError(
+            f"line {int(unmatched[0]) + 1} holds -1 (no counterpart), but line k of both .vts files names one "
+            f"point of each mesh ({len(unmatched)} such lines)",
+            path=path, fix="Ground truth was refused; nothing else changed. Remove those lines from both files, "
+                           "or give the ground truth as one map file (-1 lines are left out there).",
+        )
     bad = np.flatnonzero(rows >= n)
     if not len(bad):
         return
@@ -144,7 +157,9 @@ def read_landmark_files(paths: list[str | os.PathLike], source, target,
     from corrkit.inputs import read_input_text
 
     pairs = read_landmarks(paths[0], one_based=one_based)
-    check_landmarks(pairs, source.n_file_vertices, target.n_file_vertices, path=paths[0], one_based=one_based)
+    # corrkit-app has no --landmarks-one-based: its way is the question File > Load landmarks asks
+    check_landmarks(pairs, source.n_file_vertices, target.n_file_vertices, path=paths[0], one_based=one_based,
+                    one_based_option="File > Load landmarks once the pair is open (it asks to read it as 1-based)")
     try:
         names = parse_landmark_names(read_input_text(paths[0], "landmark file", LandmarkError))
     except CorrkitError:

@@ -44,7 +44,8 @@ class PreparedShape:
 class PairJob:
     """Everything a pair task needs besides its two shapes (plain data, built by the client).
 
-    ``landmarks`` are ``(l, 2)`` 0-based *file* indices ``[source, target]``. ``gt`` holds aligned
+    ``landmarks`` are ``(l, 2)`` 0-based *file* indices ``[source, target]`` (``landmarks_one_based``: the
+    file held them 1-based, which the messages quote). ``gt`` holds aligned
     0-based file indices ``(gt_source (k,), gt_target (k,))``: line k of the target corresponds to
     line k of the source. ``export_dir`` is the folder the exports go to (None: no exports).
     """
@@ -64,6 +65,7 @@ class PairJob:
     export_dir: str | None = None
     one_based: bool = False
     keep_largest: bool = False
+    landmarks_one_based: bool = False
 
 
 @dataclass
@@ -265,7 +267,8 @@ def match_pair(source: PreparedShape, target: PreparedShape, job: PairJob,
         landmarks = None
         if job.landmarks is not None:
             pairs = np.asarray(job.landmarks, dtype=np.int64).reshape(-1, 2)
-            check_landmarks(pairs, src.n_file_vertices, tgt.n_file_vertices, path=job.landmarks_path)
+            check_landmarks(pairs, src.n_file_vertices, tgt.n_file_vertices, path=job.landmarks_path,
+                            one_based=job.landmarks_one_based)
             landmarks = np.stack([src.file_to_clean[pairs[:, 0]], tgt.file_to_clean[pairs[:, 1]]], axis=1)
         gt_clean, problem = _ground_truth(job, src, tgt)
         if problem:
@@ -333,8 +336,15 @@ def _metrics(p2p, p2p_file, src, tgt, job: PairJob, gt_clean, distances, notes: 
         notes.append(distances.get("problem") or "no geodesic distances")
         return out
     err = geodesic_errors(p2p, gt_clean[0], gt_clean[1], distances=distances["distances"], area=src.area)
-    out["mean_error"] = float(np.mean(err))
-    out["median_error"] = float(np.median(err))
+    # as corrkit match: lines whose target has no match (a partial map, a dropped piece) are left out
+    err[p2p_file[gt_file] < 0] = np.nan
+    matched = np.isfinite(err)
+    if not matched.all():
+        notes.append(f"{int((~matched).sum())} of the {len(err)} ground-truth target vertices have no match in the "
+                     "map and are left out of the error")
+    if matched.any():
+        out["mean_error"] = float(np.mean(err[matched]))
+        out["median_error"] = float(np.median(err[matched]))
     return out
 
 
@@ -347,9 +357,10 @@ class _StepMetrics:
         self.seconds = 0.0
         self.evaluator = None
         if gt_clean is not None:
-            from .metrics import GeodesicErrorEvaluator
+            from .metrics import GeodesicErrorEvaluator, kept_ground_truth
 
-            self.evaluator = GeodesicErrorEvaluator(src, gt_clean[0], gt_clean[1])
+            # job.gt (file indices) without the dropped target piece's lines, like the pair's final error
+            self.evaluator = GeodesicErrorEvaluator(src, *kept_ground_truth(job.gt[0], job.gt[1], src, tgt))
 
     def add(self, state) -> None:
         from .metrics import step_metrics

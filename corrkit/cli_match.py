@@ -203,9 +203,10 @@ def _run_match_command(args, init_params, refine_params, written, check_room):
     metric_time = [0.0]
     evaluator = None
     if exporting and gt is not None:
-        from .metrics import GeodesicErrorEvaluator
+        from .metrics import GeodesicErrorEvaluator, kept_ground_truth
 
-        evaluator = GeodesicErrorEvaluator(source, source.file_to_clean[gt[0]], target.file_to_clean[gt[1]])
+        # without the dropped target piece's lines, like the final error below
+        evaluator = GeodesicErrorEvaluator(source, *kept_ground_truth(gt[0], gt[1], source, target))
 
     history: list[Any] = []  # dense maps of the last states, for the confidence's stability signal
 
@@ -297,13 +298,20 @@ def _read_ground_truth(args: argparse.Namespace, source: Any, target: Any) -> tu
                                             "together (the source's first).")
     for path, arr, shape, side in ((args.gt[0], rows[0], source, "source"), (args.gt[1], rows[1], target, "target")):
         n = shape.n_file_vertices
-        if len(arr) and (arr.min() < 0 or arr.max() >= n):
+        unmatched = np.flatnonzero(arr < 0)
+        if len(unmatched):  # read_p2p keeps a map's -1 (no counterpart); a .vts line names one point of each
+            raise MapError(f"line {int(unmatched[0]) + 1} holds -1 (no counterpart), but line k of both .vts files "
+                           f"names one point of each mesh ({len(unmatched)} such lines)", path=path,
+                           fix="Remove those lines from both files, or give the ground truth as one map file "
+                               "(-1 lines are left out there).")
+        beyond = np.flatnonzero(arr >= n)  # the first line that does not fit, not the largest index
+        if len(beyond):
             other = target if side == "source" else source
-            swapped = arr.min() >= 0 and arr.max() < other.n_file_vertices
+            swapped = arr.max() < other.n_file_vertices
             fix = ("The two files fit the meshes the other way round: give the source's .vts first." if swapped
                    else "Give the .vts files of these two meshes, the source's first.")
-            raise MapError(f"names {side} vertex {int(arr.max())} (0-based) but the {side} mesh {shape.name} has "
-                           f"{n} vertices", path=path, fix=fix)
+            raise MapError(f"line {int(beyond[0]) + 1} names {side} vertex {int(arr[beyond[0]])} (0-based) but the "
+                           f"{side} mesh {shape.name} has {n} vertices, 0..{n - 1}", path=path, fix=fix)
     return rows[0], rows[1]
 
 
@@ -324,13 +332,13 @@ def _write_quality(args: argparse.Namespace, result: Any, history: list, progres
                    written: list[str]) -> None:
     """``--confidence`` and ``--suggestions``: the map's confidence and the next landmarks, in file order."""
     from .confidence import map_confidence
-    from .mapio import write_confidence, write_suggestions
+    from .mapio import confidence_to_file_order, write_confidence, write_suggestions
     from .suggest import suggest_landmarks
 
     source, target = result.source, result.target
     conf = map_confidence(source, target, result.p2p, result.final.C, result.landmarks, history)
     if args.confidence:
-        write_confidence(args.confidence, conf[target.file_to_clean], target.name)
+        write_confidence(args.confidence, confidence_to_file_order(conf, target), target.name)
         written.append(f"wrote {args.confidence} (confidence of {target.n_file_vertices} target vertices, mean "
                        f"{conf.mean():.3f})")
     if args.suggestions:
