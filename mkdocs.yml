@@ -70,6 +70,7 @@ nav:
       - Scale runs (one core): scale.md
       - Code standards pass: studies/code_standards.md
       - Review of round 10-11 product changes: studies/review11.md
+      - Review of round 12-13 product changes: studies/review13.md
       - Cancel during the search, file splits (round 12): studies/tidy12.md
   - Reference:
       - File formats and index conventions: formats.md
