@@ -25,19 +25,25 @@ def _idle(w) -> bool:
     return not w.loading and not w.busy and w.workbench.idle and not w.app.correction.running
 
 
+def _run_in_confidence_colours(qtbot, make_window):
+    """A window with automatic re-match, the sample pair run with IFM, shown in confidence colours."""
+    w = make_window(auto_rematch=True)
+    open_sample_for_ifm(qtbot, w)
+    w.workbench.run()
+    qtbot.waitUntil(lambda: _idle(w) and w.model.p2p is not None, timeout=600000)
+    w.set_color_mode("confidence")
+    qtbot.waitUntil(lambda: _idle(w) and w.app.correction.confidence_of(w.model.p2p) is not None, timeout=600000)
+    return w
+
+
 @pytest.mark.gui
 def test_confidence_colours_take_the_workers_confidence_and_compute_none_twice(qtbot, make_window):
     # In confidence colours, every map a run step or a re-match showed started a second confidence
     # computation of its own (1.4 s at 5k on fresh shapes, competing with the run for the cores), and
     # the colours and legend then showed that one: "mean 0.63" in the legend beside "mean confidence
     # 0.65" in the re-match's result line, for the same map.
-    w = make_window(auto_rematch=True)
-    open_sample_for_ifm(qtbot, w)
+    w = _run_in_confidence_colours(qtbot, make_window)
     m, c = w.model, w.app.correction
-    w.workbench.run()
-    qtbot.waitUntil(lambda: _idle(w) and m.p2p is not None, timeout=600000)
-    w.set_color_mode("confidence")
-    qtbot.waitUntil(lambda: _idle(w) and c.confidence_of(m.p2p) is not None, timeout=600000)
     started = _count_tasks(w)
     w.workbench.run()  # a run in confidence colours: each step's confidence comes from the run's worker
     qtbot.waitUntil(lambda: _idle(w), timeout=600000)
@@ -60,13 +66,8 @@ def test_confidence_colours_take_the_workers_confidence_and_compute_none_twice(q
 def test_a_cancelled_rematch_still_gets_its_shown_maps_confidence_colours(qtbot, make_window):
     # The re-match's worker is trusted with the confidence of the map it shows; when it is cancelled
     # before that arrives, the colours must not wait for it forever.
-    w = make_window(auto_rematch=True)
-    open_sample_for_ifm(qtbot, w)
+    w = _run_in_confidence_colours(qtbot, make_window)
     m, c = w.model, w.app.correction
-    w.workbench.run()
-    qtbot.waitUntil(lambda: _idle(w) and m.p2p is not None, timeout=600000)
-    w.set_color_mode("confidence")
-    qtbot.waitUntil(lambda: _idle(w) and c.confidence_of(m.p2p) is not None, timeout=600000)
     shown_before = m.p2p
     j = 900
     m.add_landmark(m.gt.source_for_target(j), j)
