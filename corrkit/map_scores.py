@@ -85,7 +85,7 @@ class SampleGeometry:
         the biharmonic distances (``distortion`` and ``cycle`` then cannot be computed)."""
         from scipy.spatial import cKDTree
 
-        from .geometry import tangent_frames, vertex_normals
+        from .geometry import tangent_frames
 
         D_M = D_N = None
         if distances:
@@ -96,16 +96,31 @@ class SampleGeometry:
         src, tgt = pair.source, pair.target
         pos_N = tgt.vertices[pair.idx_N]
         nbrs = cKDTree(pos_N).query(pos_N, neighbours + 1)[1][:, 1:]
-        t1, t2 = tangent_frames(vertex_normals(tgt.vertices, tgt.faces)[pair.idx_N])
+        t1, t2 = tangent_frames(sample_normals(tgt, pair.idx_N))
         off = pos_N[nbrs] - pos_N[:, None, :]
         off_N = np.stack([np.einsum("ird,id->ir", off, t1), np.einsum("ird,id->ir", off, t2)], axis=2)
-        s1, s2 = tangent_frames(vertex_normals(src.vertices, src.faces)[pair.idx_M])
+        s1, s2 = tangent_frames(sample_normals(src, pair.idx_M))
         dM = dN = None
         if desc_M is not None and desc_N is not None:
             # Rows scaled by sqrt(area) so the score does not depend on the meshes' size.
             dM = desc_M[pair.idx_M] * np.sqrt(src.area / desc_M.shape[1])
             dN = desc_N[pair.idx_N] * np.sqrt(tgt.area / desc_N.shape[1])
         return cls(D_M, D_N, nbrs, off_N, src.vertices[pair.idx_M], np.stack([s1, s2], axis=1), dM, dN)
+
+
+def sample_normals(shape, idx: np.ndarray) -> np.ndarray:
+    """Unit normals ``(len(idx), 3)`` at vertices ``idx``: area-weighted face normals of a mesh, and
+    of a point cloud its :attr:`~corrkit.shape.Shape.normals` (the file's, or PCA normals turned
+    outward), the normals the initial fit's orientation term uses (:mod:`corrkit.fmap`).
+
+    A cloud has no faces: its face normals are all zero, every tangent frame collapses and
+    :func:`orientation` scores 0 for every map, so the search cannot tell a map from its mirror.
+    """
+    from .geometry import vertex_normals
+
+    if len(shape.faces) == 0:
+        return np.asarray(shape.normals)[idx]
+    return vertex_normals(shape.vertices, shape.faces)[idx]
 
 
 def distortion(geom: SampleGeometry, q: np.ndarray) -> float:

@@ -93,6 +93,22 @@ def test_orientation_score_separates_the_identity_from_the_mirror(body_pair):
     assert orientation(geom, q_mirror) < 0.05
 
 
+def test_orientation_score_separates_the_mirror_on_a_point_cloud_target(body_pair):
+    # the target as a point cloud (its vertices only): the score must use the cloud's own normals,
+    # not its (absent) faces, whose zero normals scored every map 0 (flip13: a mirror re-fit won)
+    M, N, perm, mirror = body_pair
+    cloud = Shape(N.vertices, np.zeros((0, 3), dtype=np.int64), "copy cloud")
+    cloud.eigenbasis(K_EIG, use_cache=False)
+    pair = SampledPair.build(M, cloud, 20, samples=150)
+    geom = SampleGeometry.build(pair)
+    src_of_target_sample = perm[pair.idx_N]
+    to_sample = cKDTree(M.vertices[pair.idx_M])
+    q_id = to_sample.query(M.vertices[src_of_target_sample])[1]
+    q_mirror = to_sample.query(M.vertices[mirror[src_of_target_sample]])[1]
+    assert orientation(geom, q_id) > 0.9
+    assert orientation(geom, q_mirror) < 0.1
+
+
 def test_coarse_zoomout_keeps_an_exact_map(body_pair):
     M, N, perm, mirror = body_pair
     pair = SampledPair.build(M, N, 30, samples=200)
