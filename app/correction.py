@@ -79,6 +79,8 @@ class Job:
     fast_confidence: bool = False  # the worker computes the first map's confidence too (not only the full map's)
     # the shown stage map whose confidence the worker computes: SHOWING while it is set, then a weakref
     confidence_due: Any = None
+    # the map shown at the edit: the re-match's warm start offers it (PairSession.rematch's shown)
+    shown: np.ndarray | None = None
 
 
 class CorrectionEvents(SignalGroup):
@@ -232,6 +234,9 @@ class Correction:
         before = self.confidence_of(m.p2p)  # so the user is told whether the edit helped
         job.confidence_before = None if before is None else float(before.mean())
         job.fast_confidence = self.wants_confidence()
+        # after a Run (or an undo) the map shown is not the session's last result; without it the
+        # first click after a Run had no previous map to compete with the re-fit (flip13)
+        job.shown = None if m.p2p is None else np.asarray(m.p2p)
         job.task = self.tasks.start(partial(self._work, session, job, job.fast_confidence), "rematch")
         self.job = job
         self.events.started.emit(job)
@@ -280,7 +285,9 @@ class Correction:
                     ctx.report(f"Re-match: {name}, step {state.step}/{total}…", done / stages)
 
                 ctx.report("Re-match: initial map…", 0.0)
-                for result in session.rematch(job.pairs, full=True, cancel=lambda: ctx.cancelled, on_step=on_step):
+                results = session.rematch(job.pairs, full=True, cancel=lambda: ctx.cancelled, on_step=on_step,
+                                          shown=job.shown)
+                for result in results:
                     last = result.stage == "full" or session.fast_values is None
                     job.applied.clear()
                     self._post(partial(self._apply_stage, job, result))

@@ -6,17 +6,21 @@ faces, no normals; cleaned indices equal the mesh's, checked). Per pair: the aut
 suggestion on it, its TRUE match (ground truth) as one landmark, then the re-match (fast + full)
 
 - ``app``: as the app does after a Run: a fresh session (no previous result: nothing offered);
-- ``candidate``: the session's previous result = the automatic map (offered to the search).
+- ``candidate``: the session's previous result = the automatic map (offered to the search);
+- ``shown``: a fresh session given the automatic map as ``shown`` (what the app passes since
+  flip13: the shown map's own functional map is offered).
 
 Per variant: the fast/full errors, the kept hypothesis (label, coarse score) and whether the full
 map is closer to the mirror ground truth. Errors in 1e-3 sqrt(area(source))::
 
     python benchmarks/flip13.py --pairs 12-47 --target cloud,mesh --normals faces \\
         --out benchmarks/results/flip13/repro.jsonl          # before the fix (faces' normals)
-    python benchmarks/flip13.py --pairs 12-47,1-4,14-47,31-66,53-79 --target cloud --normals faces \\
+    python benchmarks/flip13.py --pairs 1-4,14-47,31-66 --target cloud --normals faces \\
         --out benchmarks/results/flip13/before.jsonl
-    python benchmarks/flip13.py --pairs 12-47,1-4,14-47,31-66,53-79 --target cloud \\
+    python benchmarks/flip13.py --pairs 12-47,1-4,14-47,31-66 --target cloud \\
         --out benchmarks/results/flip13/after.jsonl
+    python benchmarks/flip13.py --pairs 12-47 --target cloud,mesh --variants app,shown \\
+        --out benchmarks/results/flip13/shown.jsonl
 
 ``--normals faces`` scores the search's orientation with the faces' normals, as before the fix
 (:func:`corrkit.map_scores.sample_normals`; a point cloud's are all zero).
@@ -79,7 +83,7 @@ def search_summary(init) -> dict:
     return out
 
 
-def run(i: int, j: int, target_kind: str) -> dict:
+def run(i: int, j: int, target_kind: str, variants: tuple[str, ...] = ("app", "candidate")) -> dict:
     from corrkit.rematch import PairSession
 
     pair, gt_mirror = load(i, j, target_kind)
@@ -103,13 +107,13 @@ def run(i: int, j: int, target_kind: str) -> dict:
     rec = {"pair": pair.name, "target": target_kind, "error0": err(start.p2p), "mirror0": mirror_err(start.p2p),
            "confidence0": round(float(conf0.mean()), 3), "suggested": j0, "landmark": [src, tgt],
            "search0": search_summary(start.init)}
-    for variant in ("app", "candidate"):
+    for variant in variants:
         s = PairSession(pair.source, pair.target)
         s.prepare()
         if variant == "candidate":
             s.previous = start
         rows = {}
-        for r in s.rematch(lm, full=True):
+        for r in s.rematch(lm, full=True, shown=start.p2p if variant == "shown" else None):
             rows[r.stage] = {"error": err(r.p2p), "mirror": mirror_err(r.p2p),
                              "confidence": round(float(s.confidence(r).mean()), 3),
                              "init_error": err(r.init.p2p), "init_mirror": mirror_err(r.init.p2p)}
@@ -123,6 +127,7 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--pairs", default="12-47")
     p.add_argument("--target", default="cloud")
+    p.add_argument("--variants", default="app,candidate", help="app, candidate, shown (comma-separated)")
     p.add_argument("--normals", choices=("shape", "faces"), default="shape")
     p.add_argument("--out", type=Path, required=True)
     a = p.parse_args(argv)
@@ -139,7 +144,7 @@ def main(argv: list[str] | None = None) -> int:
         for kind in a.target.split(","):
             if (f"{i:03d}-{j:03d}", kind) in done:
                 continue
-            rec = run(i, j, kind)
+            rec = run(i, j, kind, tuple(a.variants.split(",")))
             rec["normals"] = a.normals
             print(json.dumps(rec, default=str), flush=True)
             with a.out.open("a") as f:

@@ -34,7 +34,9 @@ functional map to the initialiser's hypothesis search as one more candidate, ran
 by the same ground-truth-free rank and landmark term (:func:`corrkit.initial.search_candidates`):
 a few landmarks cannot tell a map from its mirror image, and without it a correct click could
 replace a good map by a mirrored re-fit (docs/studies/rematch11.md). An initialiser without the
-search (or more than ``SEARCH_MAX_LANDMARKS`` landmarks) ignores the offer.
+search (or more than ``SEARCH_MAX_LANDMARKS`` landmarks) ignores the offer. A caller whose map on
+screen did not come from this session (the app after a Run) passes it as ``shown``: without it the
+first click after a Run had no previous map to offer (docs/studies/flip13.md).
 
 For a GUI: run :meth:`PairSession.rematch` in a worker thread and pass ``cancel`` (a callable
 returning True to stop, e.g. ``threading.Event().is_set``), checked between refiner steps; a
@@ -240,15 +242,34 @@ class PairSession:
 
     # -- per edit ----------------------------------------------------------------------------------
 
-    def _initial(self, landmarks: np.ndarray | None, warm_start: str = "init") -> InitialMap:
+    def shown_fmap(self, p2p: np.ndarray, k: int) -> np.ndarray:
+        """The ``(k, k)`` functional map of a dense map ``p2p`` (``(n,)``, cleaned source vertex per
+        target vertex): ``Phi_N^T A_N Phi_M[p2p]`` on the shapes' first ``k`` eigenfunctions."""
+        from .maps import p2p_to_fmap
+
+        p2p = np.asarray(p2p, dtype=np.int64)
+        if p2p.shape != (self.target.n_vertices,) or p2p.min() < 0 or p2p.max() >= self.source.n_vertices:
+            raise ValueError(f"the shown map must hold one source vertex per target vertex "
+                             f"({self.target.n_vertices}), got shape {p2p.shape}")
+        _, phi_M = self.source.eigenbasis(k)
+        _, phi_N = self.target.eigenbasis(k)
+        return p2p_to_fmap(p2p, phi_M[:, :k], phi_N[:, :k], self.target.mass)
+
+    def _initial(self, landmarks: np.ndarray | None, warm_start: str = "init",
+                 shown: np.ndarray | None = None) -> InitialMap:
         from .initial import search_candidates
         from .maps import resize_fmap
         from .pipeline import check_initial_map
 
         previous = None  # the previous result's functional map at the initial size
-        if self.previous is not None and warm_start in ("previous", "candidate"):
-            k0 = int(self.init_values.get("k", min(self.previous.init.C.shape)))
-            previous = resize_fmap(self.previous.C, k0, k0)
+        if warm_start in ("previous", "candidate"):
+            k0 = int(self.init_values.get("k", 30 if self.previous is None else min(self.previous.init.C.shape)))
+            if shown is not None and (self.previous is None or not np.array_equal(shown, self.previous.p2p)):
+                # the map on screen is not this session's last result (a Run's, or one undone back
+                # to): it is the map a correct click must not lose, so it is the one offered
+                previous = self.shown_fmap(shown, k0)
+            elif self.previous is not None:
+                previous = resize_fmap(self.previous.C, k0, k0)
         if warm_start == "previous" and previous is not None:
             return InitialMap(previous, info={"landmarks": landmarks, "initialiser": "previous"})
         # offered to the initialiser's hypothesis search, which ranks it with its own fits
@@ -263,11 +284,15 @@ class PairSession:
 
     def rematch(self, landmarks: np.ndarray | None, full: bool = False, warm_start: str = WARM_START,
                 cancel: Callable[[], bool] | None = None,
-                on_step: Callable[[str, RefineState], None] | None = None) -> Iterator[RematchResult]:
+                on_step: Callable[[str, RefineState], None] | None = None,
+                shown: np.ndarray | None = None) -> Iterator[RematchResult]:
         """Re-run the pipeline for ``landmarks`` (``(l, 2)`` cleaned ``[source, target]``, or None).
 
         Yields the ``"fast"`` result (unless the session has no fast stage), then, with ``full``, the
         ``"full"`` one; see the module docstring for ``warm_start``, ``cancel`` and ``on_step``.
+        ``shown``: the dense map the user sees, when it may not be this session's last result (after
+        a Run of the whole pipeline, an undo, a restore); the warm start then uses its functional map
+        (:meth:`shown_fmap`) in place of the last result's.
         """
         from .constraints import as_landmarks
         from .threads import blas_threads, thread_budget
@@ -285,7 +310,7 @@ class PairSession:
             stages.append(("full", self.full_values))
         t0 = time.perf_counter()
         with thread_budget(self.threads), thread_budget(self._stage_threads(stages[0][0])), blas_threads(1):
-            init = self._initial(landmarks, warm_start)
+            init = self._initial(landmarks, warm_start, shown)
             init_seconds = time.perf_counter() - t0
         for stage, values in stages:
             if cancel is not None and cancel():

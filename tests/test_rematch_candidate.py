@@ -107,3 +107,47 @@ def test_extra_candidates_are_resized_and_the_offer_is_scoped():
         with search_candidates():
             assert _EXTRA_CANDIDATES.get() == ()
     assert _EXTRA_CANDIDATES.get() == ()
+
+
+def test_the_shown_map_is_offered_when_the_session_has_no_previous_result(mirrored, monkeypatch):
+    # The app's Run computes the automatic map outside the correction's session: before flip13 the
+    # first click after a Run re-fitted with nothing offered, and a planted mirror fit won.
+    M, N, perm, mirror = mirrored
+    (first,) = _session(M, N).rematch(None)  # "the Run", in another session
+    assert _error(M, perm, first.p2p) < 0.1
+    k = INIT["k"]
+    C_mirror = p2p_to_fmap(mirror[perm], M.eigenbasis(k)[1], N.eigenbasis(k)[1], None)
+    monkeypatch.setattr(descriptor_fit.DescriptorFit, "solve", lambda self, *a, **kw: C_mirror.copy())
+    monkeypatch.setattr(descriptor_fit.DescriptorFit, "solve_signs",
+                        lambda self, signs, *a, **kw: [C_mirror.copy() for _ in signs])
+    j = int(np.flatnonzero(np.abs(N.vertices[:, 0]) < 1e-9)[0])
+    lm = np.array([[perm[j], j]])
+    (without,) = _session(M, N).rematch(lm)
+    assert _error(M, perm, without.p2p) > 0.5  # nothing offered: the mirror re-fit
+    session = _session(M, N)
+    (kept,) = session.rematch(lm, shown=first.p2p)
+    assert _error(M, perm, kept.p2p) < 0.1
+    assert kept.init.info["search"]["label"] == "previous"
+    # the offered map is the shown map's own functional map: an isometric copy's is orthogonal
+    C = session.shown_fmap(first.p2p, k)
+    assert np.abs(C.T @ C - np.eye(k)).max() < 0.2
+    with pytest.raises(ValueError, match="one source vertex per target vertex"):
+        session.shown_fmap(first.p2p[:-1], k)
+
+
+def test_the_session_own_last_result_is_offered_as_before_when_it_is_the_map_shown(mirrored, monkeypatch):
+    M, N, perm, _ = mirrored
+    session = _session(M, N)
+    (first,) = session.rematch(None)
+    offered = []
+    real = search_candidates
+
+    def spy(*candidates):
+        offered.extend(candidates)
+        return real(*candidates)
+
+    monkeypatch.setattr("corrkit.initial.search_candidates", spy)
+    list(session.rematch(np.array([[perm[5], 5]]), shown=first.p2p.copy()))
+    assert len(offered) == 1
+    k = INIT["k"]
+    np.testing.assert_array_equal(offered[0][1], first.C[:k, :k])  # the truncated C, not a projection
