@@ -264,6 +264,8 @@ class PairSession:
         previous = None  # the previous result's functional map at the initial size
         if warm_start in ("previous", "candidate"):
             k0 = int(self.init_values.get("k", 30 if self.previous is None else min(self.previous.init.C.shape)))
+            if shown is not None and (np.asarray(shown) < 0).any():
+                shown = None  # a map with unmatched vertices (-1) has no functional map to offer
             if shown is not None and (self.previous is None or not np.array_equal(shown, self.previous.p2p)):
                 # the map on screen is not this session's last result (a Run's, or one undone back
                 # to): it is the map a correct click must not lose, so it is the one offered
@@ -292,7 +294,7 @@ class PairSession:
         ``"full"`` one; see the module docstring for ``warm_start``, ``cancel`` and ``on_step``.
         ``shown``: the dense map the user sees, when it may not be this session's last result (after
         a Run of the whole pipeline, an undo, a restore); the warm start then uses its functional map
-        (:meth:`shown_fmap`) in place of the last result's.
+        (:meth:`shown_fmap`) in place of the last result's (not when it leaves vertices unmatched, -1).
         """
         from .constraints import as_landmarks
         from .threads import blas_threads, thread_budget

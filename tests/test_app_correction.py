@@ -246,3 +246,26 @@ def test_confidence_colours_screenshot(qtbot, make_window, size):
     got = screen_colours(img, w, 1, verts)
     err = np.abs(got - want[verts]).max(axis=1)
     assert np.median(err) < 0.03, np.percentile(err, [50, 80])
+
+
+def test_the_first_rematch_after_a_run_offers_the_map_shown(sample_model, monkeypatch):
+    # flip13: a Run computes its map outside the correction's PairSession, so the first click
+    # after it re-fitted with no previous map to compete (a point-cloud pair flipped, 30 -> 252).
+    from corrkit.rematch import PairSession
+
+    app, q = sample_model
+    m, c = app.session, app.correction
+    gt = m.gt
+    run_map = np.array([gt.source_for_target(j) or 0 for j in range(m.target.n_vertices)])
+    m.set_map(run_map, "IFM, step 9")  # as the Run controller shows its result
+    seen = []
+    real = PairSession.rematch
+
+    def spy(self, landmarks, *args, **kwargs):
+        seen.append(kwargs.get("shown"))
+        return real(self, landmarks, *args, **kwargs)
+
+    monkeypatch.setattr(PairSession, "rematch", spy)
+    m.add_landmark(gt.source_for_target(900), 900)
+    assert q.wait_until(lambda: not c.running, 600)
+    assert len(seen) == 1 and np.array_equal(seen[0], run_map)

@@ -151,3 +151,9 @@ def test_the_session_own_last_result_is_offered_as_before_when_it_is_the_map_sho
     assert len(offered) == 1
     k = INIT["k"]
     np.testing.assert_array_equal(offered[0][1], first.C[:k, :k])  # the truncated C, not a projection
+    # a shown map with unmatched vertices (-1) is not offered (and is no error)
+    partial_map = first.p2p.copy()
+    partial_map[:10] = -1
+    offered.clear()
+    list(_session(M, N).rematch(np.array([[perm[5], 5]]), shown=partial_map))
+    assert offered == []
