@@ -60,6 +60,7 @@ nav:
       - Confidence, round 10 (rank loss, hires): studies/conf10.md
       - Suggestions, round 10 (look-ahead bound): studies/sugg10.md
       - Re-matching without flips, round 11: studies/rematch11.md
+      - The first re-match after a Run, round 13: studies/flip13.md
       - IFM: studies/ifm.md
       - Desktop app speed: studies/app_speed.md
       - Desktop app, a new user's audit: studies/app_audit.md
