@@ -8,8 +8,7 @@ bit; the escalated search is deterministic for a seed and its record says what w
 
 import numpy as np
 import pytest
-from meshes import permuted_copy
-from test_hypotheses import K_EIG, _errors, symmetric_body
+from test_hypotheses import K_EIG, _errors, rotated_body_pair
 from test_hypotheses_confidence import _candidates
 
 from corrkit.descriptor_fit import DescriptorFit
@@ -17,22 +16,12 @@ from corrkit.escalation import escalate, reverse_fit
 from corrkit.hypotheses import confidence_rerank, probe_map
 from corrkit.map_scores import SampleGeometry
 from corrkit.sampled_pair import SampledPair, refine_candidates
-from corrkit.shape import Shape
 
 
 @pytest.fixture(scope="module")
 def body_pair():
-    """``(M, N, perm, mirror)``: the symmetric body and a permuted, rotated, moved copy (as in
-    test_hypotheses_confidence)."""
-    V, F, mirror = symmetric_body()
-    V2, F2, perm = permuted_copy(V, F, seed=1)
-    Q, _ = np.linalg.qr(np.random.default_rng(3).normal(size=(3, 3)))
-    if np.linalg.det(Q) < 0:
-        Q[:, 0] *= -1
-    M, N = Shape(V, F, "body"), Shape(V2 @ Q.T + [0.3, -1.0, 2.0], F2, "copy")
-    for s in (M, N):
-        s.eigenbasis(K_EIG, use_cache=False)
-    return M, N, perm, mirror
+    """The symmetric body and a permuted, rotated, moved copy: ``(M, N, perm, mirror)``."""
+    return rotated_body_pair()
 
 
 def _coarse(M, N):

@@ -31,10 +31,9 @@ def symmetric_body(subdivisions: int = 3):
     return W, F, mirror
 
 
-@pytest.fixture(scope="module")
-def body_pair():
+def rotated_body_pair():
     """Source = the body; target = a permuted copy, rotated and moved. ``perm[j]`` is the source
-    vertex of target vertex j, ``mirror[perm[j]]`` its mirror image."""
+    vertex of target vertex j, ``mirror[perm[j]]`` its mirror image. Returns ``(M, N, perm, mirror)``."""
     V, F, mirror = symmetric_body()
     V2, F2, perm = permuted_copy(V, F, seed=1)
     Q, _ = np.linalg.qr(np.random.default_rng(3).normal(size=(3, 3)))
@@ -44,6 +43,12 @@ def body_pair():
     for s in (M, N):
         s.eigenbasis(K_EIG, use_cache=False)
     return M, N, perm, mirror
+
+
+@pytest.fixture(scope="module")
+def body_pair():
+    """:func:`rotated_body_pair`, once per module."""
+    return rotated_body_pair()
 
 
 def _errors(M, p2p, perm, mirror):
@@ -80,15 +85,19 @@ def test_descriptor_fit_reproduces_descriptor_fmap_and_priors_hold(body_pair):
     assert not np.allclose(flipped, fit.solve())
 
 
+def _sampled_identity_and_mirror(M, pair, perm, mirror):
+    """The sampled maps ``(q_id, q_mirror)`` of the exact identity and of the exact mirror map."""
+    src_of_target_sample = perm[pair.idx_N]
+    to_sample = cKDTree(M.vertices[pair.idx_M])
+    return (to_sample.query(M.vertices[src_of_target_sample])[1],
+            to_sample.query(M.vertices[mirror[src_of_target_sample]])[1])
+
+
 def test_orientation_score_separates_the_identity_from_the_mirror(body_pair):
     M, N, perm, mirror = body_pair
     pair = SampledPair.build(M, N, 20, samples=150)
     geom = SampleGeometry.build(pair)
-    # the sampled maps of the exact identity and of the exact mirror map
-    src_of_target_sample = perm[pair.idx_N]
-    to_sample = cKDTree(M.vertices[pair.idx_M])
-    q_id = to_sample.query(M.vertices[src_of_target_sample])[1]
-    q_mirror = to_sample.query(M.vertices[mirror[src_of_target_sample]])[1]
+    q_id, q_mirror = _sampled_identity_and_mirror(M, pair, perm, mirror)
     assert orientation(geom, q_id) > 0.95
     assert orientation(geom, q_mirror) < 0.05
 
@@ -101,10 +110,7 @@ def test_orientation_score_separates_the_mirror_on_a_point_cloud_target(body_pai
     cloud.eigenbasis(K_EIG, use_cache=False)
     pair = SampledPair.build(M, cloud, 20, samples=150)
     geom = SampleGeometry.build(pair)
-    src_of_target_sample = perm[pair.idx_N]
-    to_sample = cKDTree(M.vertices[pair.idx_M])
-    q_id = to_sample.query(M.vertices[src_of_target_sample])[1]
-    q_mirror = to_sample.query(M.vertices[mirror[src_of_target_sample]])[1]
+    q_id, q_mirror = _sampled_identity_and_mirror(M, pair, perm, mirror)
     assert orientation(geom, q_id) > 0.9
     assert orientation(geom, q_mirror) < 0.1
 

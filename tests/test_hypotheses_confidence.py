@@ -8,26 +8,17 @@ is skipped, or stops after the winner, as declared.
 
 import numpy as np
 import pytest
-from meshes import permuted_copy
-from test_hypotheses import K_EIG, _errors, symmetric_body
+from test_hypotheses import K_EIG, _errors, rotated_body_pair
 
 from corrkit.hypotheses import Candidate, confidence_rerank, probe_map
 from corrkit.map_scores import probe_confidence
 from corrkit.sampled_pair import SampledPair
-from corrkit.shape import Shape
 
 
 @pytest.fixture(scope="module")
 def body_pair():
-    V, F, mirror = symmetric_body()
-    V2, F2, perm = permuted_copy(V, F, seed=1)
-    Q, _ = np.linalg.qr(np.random.default_rng(3).normal(size=(3, 3)))
-    if np.linalg.det(Q) < 0:
-        Q[:, 0] *= -1
-    M, N = Shape(V, F, "body"), Shape(V2 @ Q.T + [0.3, -1.0, 2.0], F2, "copy")
-    for s in (M, N):
-        s.eigenbasis(K_EIG, use_cache=False)
-    return M, N, perm, mirror
+    """The symmetric body and a permuted, rotated, moved copy: ``(M, N, perm, mirror)``."""
+    return rotated_body_pair()
 
 
 def _candidates(M, N, perm, mirror, k: int = 20):
