@@ -14,7 +14,9 @@ keeps it when the pane is resized, so the shape keeps filling the view.
 Two cameras are *linked* through their normalised state (:meth:`OrbitCamera.relative_state`):
 rotation, pan offset in units of each shape's own bounding radius, and zoom relative to each
 view's own home fit, so that linking two shapes of different size and position turns and zooms
-them alike.
+them alike. While linked, a drag or wheel step on one view moves the other by the same motion
+(:meth:`OrbitCamera.follow_motion`), so a view framed on its own region (a suggestion) keeps that
+framing; switching the link on, or a programmatic move, copies the state.
 """
 
 from __future__ import annotations
@@ -227,6 +229,22 @@ class OrbitCamera:
             self.distance = float(state["zoom"]) * self.home_distance()
         else:
             self.distance = float(state["distance"]) * self.radius
+
+    def follow_motion(self, before: dict, after: dict) -> None:
+        """Move as a linked camera moved from relative state ``before`` to ``after``, keeping this view's framing.
+
+        The same turn in camera coordinates (so a drag to the right turns both shapes to the right
+        on screen), the same pan in units of each shape's bounding radius along the screen axes,
+        and the same zoom ratio. Two cameras in the same relative state stay in the same state.
+        """
+        R_before = np.asarray(before["R"], dtype=np.float64).reshape(3, 3)
+        R_after = np.asarray(after["R"], dtype=np.float64).reshape(3, 3)
+        offset_change = np.asarray(after["offset"], dtype=np.float64) - np.asarray(before["offset"], dtype=np.float64)
+        shift = R_before @ offset_change  # along the moved camera's screen axes, in its radius
+        self.center = self.center + self.R.T @ shift * self.radius
+        self.R = _orthonormalise((R_after @ R_before.T) @ self.R)
+        ratio = float(after["zoom"]) / max(float(before["zoom"]), 1e-300)
+        self.distance = float(np.clip(self.distance * ratio, 0.02 * self.radius, 50 * self.radius))
 
 
 def home_rotation(vertices: np.ndarray) -> np.ndarray:

@@ -55,6 +55,8 @@ class MeshView(QWidget):
         self.title = title
         self.renderer: _renderer.Renderer | None = None  # taken from the pool for the widget's size
         self.camera = OrbitCamera()
+        #: ``(before, after)`` relative camera states while a mouse move's ``cameraChanged`` is emitted, else None.
+        self.last_motion: tuple[dict, dict] | None = None
         self.picker: Picker | None = None
         self.vertices: np.ndarray | None = None
         self._faces: np.ndarray | None = None
@@ -422,13 +424,22 @@ class MeshView(QWidget):
         sx, sy = self._scale()
         dx, dy = (pos.x() - self._last_pos.x()) * sx, (pos.y() - self._last_pos.y()) * sy
         self._last_pos = pos
+        before = self.camera.relative_state()
         if self._drag_button == Qt.MouseButton.LeftButton:
             self.camera.orbit(dx, dy)
         else:
             self.camera.pan(dx, dy)
         self.request_render()
-        self.cameraChanged.emit()
+        self._emit_motion(before)
         event.accept()
+
+    def _emit_motion(self, before: dict) -> None:
+        """Emit ``cameraChanged`` for a user move, with :attr:`last_motion` telling a linked view what it was."""
+        self.last_motion = (before, self.camera.relative_state())
+        try:
+            self.cameraChanged.emit()
+        finally:
+            self.last_motion = None
 
     def mouseReleaseEvent(self, event) -> None:  # noqa: N802
         was_click = not self._moved and self._press_pos is not None and self._drag_button == Qt.MouseButton.LeftButton
@@ -442,9 +453,10 @@ class MeshView(QWidget):
             return
         steps = event.angleDelta().y() / 120.0
         if steps:
+            before = self.camera.relative_state()
             self.camera.zoom(steps)
             self.request_render()
-            self.cameraChanged.emit()
+            self._emit_motion(before)
         event.accept()
 
     def pick_at(self, pos: QPointF) -> int | None:

@@ -57,7 +57,11 @@ class ViewPair:
             if other.vertices is not None:
                 self._syncing = True
                 try:
-                    other.camera.set_relative_state(self.views[side].camera.relative_state())
+                    motion = self.views[side].last_motion
+                    if motion is None:  # switching the link on, a reset, a framed point: copy the state
+                        other.camera.set_relative_state(self.views[side].camera.relative_state())
+                    else:  # a drag or wheel step: the same motion, each view keeps its own framing
+                        other.camera.follow_motion(*motion)
                     other.request_render()
                 finally:
                     self._syncing = False

@@ -65,6 +65,34 @@ def test_relative_state_links_shapes_of_different_size():
     np.testing.assert_allclose(b.project(3 * V[:10] + [5, 0, 1])[0], a.project(V[:10])[0], atol=1e-6)
 
 
+def test_a_linked_camera_follows_the_motion_and_keeps_its_own_framing():
+    V, _ = torus()
+    lead, same, framed = _camera(V), _camera(3 * V + [5, 0, 1]), _camera(3 * V + [5, 0, 1])
+    framed.frame_point(framed.home_center + [3.0, 0, 0], np.array([1.0, 0.3, 0.2]), extent=0.5)
+    framed_state = framed.relative_state()
+    for move in (lambda c: c.orbit(40, 25), lambda c: c.zoom(2), lambda c: c.pan(10, 5), lambda c: c.orbit(-7, 60)):
+        before = lead.relative_state()
+        R_framed, c_framed, d_framed = framed.R.copy(), framed.center.copy(), framed.distance
+        move(lead)
+        after = lead.relative_state()
+        same.follow_motion(before, after)
+        framed.follow_motion(before, after)
+        # From the same relative state the follower stays in the leader's state (what a copy gives) ...
+        b = _camera(3 * V + [5, 0, 1])
+        b.set_relative_state(after)
+        np.testing.assert_allclose(same.R, b.R, atol=1e-9)
+        np.testing.assert_allclose(same.center, b.center, atol=1e-9)
+        assert same.distance == pytest.approx(b.distance)
+        # ... and a view framed elsewhere gets the same turn on screen, zoom ratio and pan, not the state.
+        Rb, Ra = np.asarray(before["R"]), np.asarray(after["R"])
+        np.testing.assert_allclose(framed.R @ R_framed.T, Ra @ Rb.T, atol=1e-9)
+        assert framed.distance / d_framed == pytest.approx(after["zoom"] / before["zoom"])
+        shift_lead = Rb @ (np.asarray(after["offset"]) - np.asarray(before["offset"]))
+        np.testing.assert_allclose(R_framed @ (framed.center - c_framed) / framed.radius, shift_lead, atol=1e-9)
+    assert not np.allclose(framed.relative_state()["offset"], lead.relative_state()["offset"])
+    assert not np.allclose(framed_state["R"], framed.R)
+
+
 @pytest.mark.gui
 @pytest.mark.parametrize("image", [(800, 600), (517, 389)])
 def test_rendered_frame_agrees_with_projection_and_picking(o3d_pool, image):

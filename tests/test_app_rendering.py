@@ -46,6 +46,21 @@ def test_linked_cameras_follow_each_other(qtbot, window, mesh_pair):
     assert sv.camera.zoom_factor < 1
     assert sv.camera.zoom_factor == pytest.approx(tv.camera.zoom_factor)
 
+    # A drag after each view was framed on its own region (a suggestion) turns the other view about
+    # its own framing; it used to snap to the dragged view's relative state.
+    t_vertex, s_vertex = 3, 40
+    extent = 0.1 * float(np.ptp(sv.vertices, axis=0).max())
+    window.view_pair.frame_regions(t_vertex, extent, s_vertex, extent)
+    centre, R_s, R_t0 = sv.camera.center.copy(), sv.camera.R.copy(), tv.camera.R.copy()
+    c = tv.rect().center()
+    qtbot.mousePress(tv, Qt.MouseButton.LeftButton, pos=c)
+    for k in range(1, 4):
+        qtbot.mouseMove(tv, QPoint(c.x() + 15 * k, c.y()))
+    qtbot.mouseRelease(tv, Qt.MouseButton.LeftButton, pos=QPoint(c.x() + 45, c.y()))
+    np.testing.assert_allclose(sv.camera.center, centre, atol=1e-12)  # still on its region
+    np.testing.assert_allclose(sv.camera.R @ R_s.T, tv.camera.R @ R_t0.T, atol=1e-9)  # the same turn
+    assert not np.allclose(sv.camera.R, tv.camera.R)
+
     # Unlinked: the other view stays.
     window.actions["link"].setChecked(False)
     R_t = tv.camera.R.copy()
