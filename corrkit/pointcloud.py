@@ -167,7 +167,7 @@ def surface_neighbours(P: np.ndarray, normals: np.ndarray, k: int,
 def surface_point_cloud_laplacian(P: np.ndarray, normals: np.ndarray, n_neighbors: int | None = None,
                                   max_tilt: float | None = None, mollify_factor: float = MOLLIFY_FACTOR,
                                   min_dot: float | None = None, max_cut: float | None = None,
-                                  weights: bool = False, keep_unweighted: bool = False) -> tuple:
+                                  weights: bool = False) -> tuple[sp.csr_matrix, sp.csr_matrix]:
     """The robust point-cloud Laplacian on shortcut-free neighbourhoods, ``(W, A)``.
 
     The construction of Sharp & Crane (2020, section 5.7), with one change: each point's local
@@ -183,9 +183,17 @@ def surface_point_cloud_laplacian(P: np.ndarray, normals: np.ndarray, n_neighbor
     are kept when leaving them out would cut more than that share of the points off in scraps
     (:func:`agreement_cut_share`; the signs flip in patches on noisy clouds). With ``weights``, a
     Laplacian built with the filter has its edges weighted by :func:`agreement_weighted`.
-    With ``keep_unweighted``, returns ``(W, A, W_unweighted)``: ``W_unweighted`` is ``W`` before the
-    weights (``W`` itself where none apply), the Laplacian distances are measured on.
     """
+    W, A, filtered = _surface_laplacian_and_filter(P, normals, n_neighbors, max_tilt, mollify_factor, min_dot,
+                                                   max_cut)
+    return (agreement_weighted(W, P, normals), A) if weights and filtered else (W, A)
+
+
+def _surface_laplacian_and_filter(P: np.ndarray, normals: np.ndarray, n_neighbors: int | None,
+                                  max_tilt: float | None, mollify_factor: float, min_dot: float | None,
+                                  max_cut: float | None) -> tuple[sp.csr_matrix, sp.csr_matrix, bool]:
+    """:func:`surface_point_cloud_laplacian` without the weights, ``(W, A, filtered)``: ``filtered``
+    tells whether the normal-agreement filter was kept (the weights apply only then)."""
 
     P = np.ascontiguousarray(P, dtype=np.float64)
     k = POINT_CLOUD_NEIGHBORS if n_neighbors is None else int(n_neighbors)
@@ -217,11 +225,8 @@ def surface_point_cloud_laplacian(P: np.ndarray, normals: np.ndarray, n_neighbor
     if max_cut is not None and not (keep == along_surface).all() and _piece_sizes(W).size > 1:
         plain = _one_ring_laplacian(P, idx, uv, along_surface, mollify_factor)
         if agreement_cut_share(W, plain[0]) > max_cut:
-            return (*plain, plain[0]) if keep_unweighted else plain
-    if weights and filtered:
-        weighted = agreement_weighted(W, P, normals)
-        return (weighted, A, W) if keep_unweighted else (weighted, A)
-    return (W, A, W) if keep_unweighted else (W, A)
+            return (*plain, False)
+    return W, A, filtered
 
 
 def agreement_weighted(W: sp.spmatrix, P: np.ndarray, normals: np.ndarray) -> sp.csr_matrix:
@@ -291,8 +296,9 @@ def shape_point_cloud_laplacians(P: np.ndarray, normals: np.ndarray,
     if given_normals:
         W, A = surface_point_cloud_laplacian(P, normals, min_dot=GIVEN_NORMAL_AGREEMENT)
         return W, A, W
-    return surface_point_cloud_laplacian(P, normals, min_dot=ESTIMATED_NORMAL_AGREEMENT, max_cut=MAX_AGREEMENT_CUT,
-                                         weights=AGREEMENT_WEIGHTS, keep_unweighted=True)
+    W, A, filtered = _surface_laplacian_and_filter(P, normals, None, None, MOLLIFY_FACTOR,
+                                                   ESTIMATED_NORMAL_AGREEMENT, MAX_AGREEMENT_CUT)
+    return (agreement_weighted(W, P, normals) if AGREEMENT_WEIGHTS and filtered else W), A, W
 
 
 def _piece_sizes(W: sp.spmatrix) -> np.ndarray:
