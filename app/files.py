@@ -26,74 +26,30 @@ def read_map(path: str | os.PathLike, source, target) -> np.ndarray:
 def read_ground_truth(paths: list[str | os.PathLike], source, target) -> GroundTruth:
     """Ground truth from a map file, or from two ``.vts`` files (source first; line k of each is one point).
 
-    ``.vts`` files are 1-based unless they carry an ``index-base:`` header. Every line is one row
-    of the :class:`~.model.GroundTruth` (FAUST lists some remeshed vertices on several lines), but
-    for a target vertex dropped with its piece (no match to measure).
+    Read and checked by :func:`corrkit.ground_truth.read_ground_truth` (``.vts`` files are 1-based
+    unless they carry an ``index-base:`` header). Every line is one row of the
+    :class:`~.model.GroundTruth` (FAUST lists some remeshed vertices on several lines), but for a
+    line with a vertex dropped with its piece (no error to measure, as in ``corrkit match``).
     """
-    from corrkit.mapio import read_p2p
+    from corrkit.ground_truth import measurable_lines
+    from corrkit.ground_truth import read_ground_truth as read_rows
 
     paths = [Path(p) for p in paths]
-    if len(paths) == 1:
-        try:
-            dense = read_map(paths[0], source, target)
-        except MapError:
-            if paths[0].suffix.lower() != ".vts":
-                raise
-            # not a map: a .vts lists points of its own mesh, and only its partner says what they match
-            raise MapError("a .vts file alone is not ground truth: it lists points of one mesh", path=paths[0],
-                           fix="Select the source's and the target's .vts files together (line k of each is one "
-                               "point).") from None
-        rows = np.flatnonzero(dense >= 0)  # a -1 line has no counterpart: no row, no error to measure
-        return GroundTruth(rows, dense[rows], paths[0].name, dense)
-    if len(paths) != 2:
-        raise MapError("ground truth is one map file or two .vts files (source, target)")
-    s_file, t_file = read_p2p(paths[0]), read_p2p(paths[1])
-    if len(s_file) != len(t_file):
-        raise MapError(
-            f"the two .vts files have different lengths ({len(s_file)} and {len(t_file)} lines)",
-            path=paths[1],
-            fix="Line k of each file must name the same point; use the files that belong together.",
-        )
-    swapped_fits = bool(len(s_file)) and s_file.max() < target.n_file_vertices and t_file.max() < source.n_file_vertices
-    _check_rows_belong(paths[0], s_file, source, "source", swapped_fits)
-    _check_rows_belong(paths[1], t_file, target, "target", swapped_fits)
-    source.from_file_indices(s_file, what="ground-truth source index")  # range checks
-    target.from_file_indices(t_file, what="ground-truth target index")
-    from corrkit.metrics import kept_ground_truth
-
-    # a row whose target vertex was dropped with its piece has no match to measure (as in corrkit match)
-    s_clean, t_clean = kept_ground_truth(s_file, t_file, source, target)
+    try:
+        gs_file, gt_file = read_rows(paths, source, target)
+    except MapError as exc:  # the app's message says that the pair on screen is untouched
+        raise MapError(exc.problem, path=exc.path, fix=f"Ground truth was refused; nothing else changed. {exc.fix}"
+                       ) from None
+    keep = measurable_lines(gs_file, gt_file, source, target)
+    s_clean, t_clean = source.file_to_clean[gs_file[keep]], target.file_to_clean[gt_file[keep]]
     # Every row is kept (errors are averaged over rows); the dense map takes each vertex's first row.
     covered, first = np.unique(t_clean, return_index=True)
     dense = None
     if len(covered) == target.n_vertices:
         dense = np.empty(target.n_vertices, np.int64)
         dense[covered] = s_clean[first]
-    return GroundTruth(t_clean, s_clean, f"{paths[0].name} + {paths[1].name}", dense)
-
-
-def _check_rows_belong(path: Path, rows: np.ndarray, shape, side: str, swapped_fits: bool) -> None:
-    """Refuse ground-truth rows that name vertices the mesh does not have (the file is another mesh's) or -1."""
-    n = shape.n_file_vertices
-    unmatched = np.flatnonzero(rows < 0)
-    if len(unmatched):  # read_p2p keeps a map's -1 (no counterpart); a .vts line names one point of each
-        raise MapError(
-            f"line {int(unmatched[0]) + 1} holds -1 (no counterpart), but line k of both .vts files names one "
-            f"point of each mesh ({len(unmatched)} such lines)",
-            path=path, fix="Ground truth was refused; nothing else changed. Remove those lines from both files, "
-                           "or give the ground truth as one map file (-1 lines are left out there).",
-        )
-    bad = np.flatnonzero(rows >= n)
-    if not len(bad):
-        return
-    hint = (" The two files fit the meshes the other way round: give the source's .vts first."
-            if swapped_fits else " Load the .vts files of these two meshes (source first).")
-    mesh = shape.path.name if shape.path is not None else f"the {side} mesh"
-    raise MapError(
-        f"cannot belong to the loaded {side} mesh: line {int(bad[0]) + 1} names vertex {int(rows[bad[0]])} "
-        f"(0-based) but {mesh} has {n} vertices, 0..{n - 1} ({len(bad)} of {len(rows)} rows are out of range)",
-        path=path, fix="Ground truth was refused; nothing else changed." + hint,
-    )
+    label = paths[0].name if len(paths) == 1 else f"{paths[0].name} + {paths[1].name}"
+    return GroundTruth(t_clean, s_clean, label, dense)
 
 
 def parse_landmark_names(text: str) -> list[str]:

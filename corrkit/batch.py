@@ -189,43 +189,48 @@ def _check_paths(coll: Collection, planned, out: Path, pairs, landmarks_dir, gt_
 
 
 class _GroundTruth:
-    """Ground truth of pairs: ``GT_DIR/SOURCE__TARGET.txt`` maps, else the collection's ``corres/*.vts``."""
+    """Ground truth of pairs: ``GT_DIR/SOURCE__TARGET.txt`` maps, else the collection's ``corres/*.vts``.
+
+    Read with :mod:`corrkit.ground_truth` (its messages); the range checks need the meshes and run in
+    the pair task. Each shape's ``.vts`` file is read once (all-pairs batches reuse it).
+    """
 
     def __init__(self, coll: Collection, gt_dir, one_based: bool):
         self.coll, self.gt_dir, self.one_based = coll, Path(gt_dir) if gt_dir else None, one_based
         self._vts: dict[str, Any] = {}
 
     def _read_vts(self, name: str):
+        """The shape's ``.vts`` rows, None without a file; a file that cannot be read is re-raised per pair."""
         if name not in self._vts:
-            from .datasets import read_vts
+            from .ground_truth import read_vts_rows
 
             path = self.coll.shapes[name].vts_path
-            self._vts[name] = read_vts(path) if path.is_file() else None
-        return self._vts[name]
+            try:
+                self._vts[name] = read_vts_rows(path) if path.is_file() else None
+            except CorrkitError as exc:
+                self._vts[name] = exc
+        found = self._vts[name]
+        if isinstance(found, CorrkitError):
+            raise found
+        return found
 
-    def of(self, source: str, target: str, stem: str) -> tuple[Any, str | None, str | None]:
-        """``(gt arrays or None, path or None, problem or None)``; a problem never fails the pair."""
-        import numpy as np
+    def of(self, source: str, target: str, stem: str) -> tuple[Any, tuple[str, ...], str | None]:
+        """``(gt arrays or None, their paths, problem or None)``; a problem never fails the pair."""
+        from .ground_truth import pair_vts_rows, read_map_rows
 
         try:
             if self.gt_dir is not None:
                 path = self.gt_dir / f"{stem}.txt"
                 if not path.is_file():
-                    return None, None, f"no ground-truth file {path}"
-                from .mapio import read_p2p
-
-                gs = read_p2p(path, one_based=self.one_based or None)
-                lines = np.flatnonzero(gs >= 0)  # a -1 line has no counterpart: nothing to measure
-                return (gs[lines], lines), str(path), None
+                    return None, (), f"no ground-truth file {path}"
+                return read_map_rows(path, one_based=self.one_based or None), (str(path),), None
             vs, vt = self._read_vts(source), self._read_vts(target)
             if vs is None or vt is None:
-                return None, None, None
-            path = str(self.coll.shapes[target].vts_path)
-            if len(vs) != len(vt):
-                return None, path, f"{source} has {len(vs)} ground-truth rows but {target} has {len(vt)}"
-            return (vs, vt), path, None
+                return None, (), None
+            paths = (str(self.coll.shapes[source].vts_path), str(self.coll.shapes[target].vts_path))
+            return pair_vts_rows(vs, vt, *paths), paths, None
         except CorrkitError as exc:
-            return None, None, str(exc)
+            return None, (), str(exc)
 
 
 def _pair_job(coll: Collection, source: str, target: str, stem: str, settings: Mapping[str, Any], landmarks_dir,
@@ -240,11 +245,11 @@ def _pair_job(coll: Collection, source: str, target: str, stem: str, settings: M
             raise BatchError("no landmark file for this pair", path=path,
                              fix="With --landmarks-dir every pair needs its SOURCE__TARGET.txt file.")
         landmarks, lm_path, lm_hash = read_landmarks(path, one_based=landmarks_one_based), str(path), file_sha256(path)
-    gt, gt_path, gt_problem = gt_files.of(source, target, stem)
+    gt, gt_paths, gt_problem = gt_files.of(source, target, stem)
     key = settings_key({**settings, "source": coll.shapes[source].fingerprint(),
                         "target": coll.shapes[target].fingerprint(), "landmarks": lm_hash})
     job = PairJob(source, target, settings["init"], dict(settings["init_params"]), settings["refine"],
-                  dict(settings["refine_params"]), None, landmarks, lm_path, gt, gt_path, gt_problem,
+                  dict(settings["refine_params"]), None, landmarks, lm_path, gt, gt_paths, gt_problem,
                   str(export_root / stem) if export_root is not None else None, settings["one_based"],
                   settings["keep_largest"], landmarks_one_based)
     return job, key

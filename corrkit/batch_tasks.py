@@ -47,7 +47,8 @@ class PairJob:
     ``landmarks`` are ``(l, 2)`` 0-based *file* indices ``[source, target]`` (``landmarks_one_based``: the
     file held them 1-based, which the messages quote). ``gt`` holds aligned
     0-based file indices ``(gt_source (k,), gt_target (k,))``: line k of the target corresponds to
-    line k of the source. ``export_dir`` is the folder the exports go to (None: no exports).
+    line k of the source; ``gt_paths`` the file they came from (a map) or the source's and the target's
+    ``.vts`` files. ``export_dir`` is the folder the exports go to (None: no exports).
     """
 
     source: str
@@ -60,7 +61,7 @@ class PairJob:
     landmarks: np.ndarray | None = None
     landmarks_path: str | None = None
     gt: tuple[np.ndarray, np.ndarray] | None = None
-    gt_path: str | None = None
+    gt_paths: tuple[str, ...] = ()
     gt_problem: str | None = None
     export_dir: str | None = None
     one_based: bool = False
@@ -308,15 +309,15 @@ def _ground_truth(job: PairJob, src, tgt) -> tuple[tuple[np.ndarray, np.ndarray]
         return None, job.gt_problem
     if job.gt is None:
         return None, None
+    from .errors import MapError
+    from .ground_truth import check_rows_fit
+
     gs, gt = (np.asarray(a, dtype=np.int64) for a in job.gt)
-    where = f"{job.gt_path}: " if job.gt_path else ""
-    if len(gs) != len(gt):
-        return None, f"{where}ground truth has {len(gs)} source lines but {len(gt)} target lines"
-    for arr, n, side in ((gs, src.n_file_vertices, "source"), (gt, tgt.n_file_vertices, "target")):
-        outside = arr[(arr < 0) | (arr >= n)]
-        if len(outside):
-            return None, (f"{where}ground truth refers to {side} vertex {int(outside[0])} but the {side} mesh has "
-                          f"{n} vertices (0..{n - 1}); no ground-truth error for this pair")
+    paths = tuple(job.gt_paths) or ("ground truth",)
+    try:
+        check_rows_fit(gs, gt, src, tgt, paths[0], paths[-1])
+    except MapError as exc:
+        return None, f"{exc} No ground-truth error for this pair."
     return (src.file_to_clean[gs], tgt.file_to_clean[gt]), None
 
 
@@ -382,8 +383,9 @@ def _export(result, job: PairJob, metrics: list[dict[str, Any]]) -> None:
     final.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(dir=final.parent, prefix=f".{final.name}.", suffix=".tmp"))
     try:
+        one_map = job.gt_paths[0] if len(job.gt_paths) == 1 else None
         bundle = bundle_from_match(result, job.landmarks, [], job.init, job.init_params, job.refine,
-                                   job.refine_params, metrics, ground_truth=job.gt_path,
+                                   job.refine_params, metrics, ground_truth=one_map,
                                    keep_largest_component=job.keep_largest)
         run_exporters(bundle, tmp, params={"maps": {"one_based": job.one_based}})
         old = None

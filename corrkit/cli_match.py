@@ -270,49 +270,11 @@ def _run_match_command(args, init_params, refine_params, written, check_room):
 
 
 def _read_ground_truth(args: argparse.Namespace, source: Any, target: Any) -> tuple[Any, Any]:
-    """``--gt`` as aligned file indices ``(gt_source, gt_target)``: line k says that source file vertex
-    ``gt_source[k]`` matches target file vertex ``gt_target[k]``.
+    """``--gt`` as aligned file indices ``(gt_source, gt_target)`` (:func:`corrkit.ground_truth.read_ground_truth`):
+    one map file (its ``-1`` lines left out) or the source's and the target's ``.vts`` files."""
+    from .ground_truth import read_ground_truth
 
-    One file is a map over the target's vertices; its ``-1`` lines (no counterpart, e.g. the unmatched
-    part of a partial pair) have no error to measure and are left out. Two files are the source's and
-    the target's ``.vts`` files (1-based unless they say otherwise), line k of each naming one point.
-    """
-    import numpy as np
-
-    from .errors import MapError
-    from .mapio import read_p2p
-
-    if len(args.gt) == 1:
-        gt = read_p2p(args.gt[0], n_target=target.n_file_vertices, n_source=source.n_file_vertices,
-                      one_based=args.gt_one_based or None, what="ground-truth file")
-        lines = np.flatnonzero(gt >= 0)
-        return gt[lines], lines
-    if len(args.gt) != 2:
-        raise MapError(f"--gt takes one map file or two .vts files (source, target), got {len(args.gt)} files",
-                       fix="Give a map file, or the source's and then the target's .vts file.")
-    one_based = True if args.gt_one_based else None
-    rows = [read_p2p(p, one_based=one_based, what="ground-truth file") for p in args.gt]
-    if len(rows[0]) != len(rows[1]):
-        raise MapError(f"has {len(rows[1])} lines but the source's {Path(args.gt[0]).name} has {len(rows[0])}",
-                       path=args.gt[1], fix="Line k of both .vts files names one point: give files that belong "
-                                            "together (the source's first).")
-    for path, arr, shape, side in ((args.gt[0], rows[0], source, "source"), (args.gt[1], rows[1], target, "target")):
-        n = shape.n_file_vertices
-        unmatched = np.flatnonzero(arr < 0)
-        if len(unmatched):  # read_p2p keeps a map's -1 (no counterpart); a .vts line names one point of each
-            raise MapError(f"line {int(unmatched[0]) + 1} holds -1 (no counterpart), but line k of both .vts files "
-                           f"names one point of each mesh ({len(unmatched)} such lines)", path=path,
-                           fix="Remove those lines from both files, or give the ground truth as one map file "
-                               "(-1 lines are left out there).")
-        beyond = np.flatnonzero(arr >= n)  # the first line that does not fit, not the largest index
-        if len(beyond):
-            other = target if side == "source" else source
-            swapped = arr.max() < other.n_file_vertices
-            fix = ("The two files fit the meshes the other way round: give the source's .vts first." if swapped
-                   else "Give the .vts files of these two meshes, the source's first.")
-            raise MapError(f"line {int(beyond[0]) + 1} names {side} vertex {int(arr[beyond[0]])} (0-based) but the "
-                           f"{side} mesh {shape.name} has {n} vertices, 0..{n - 1}", path=path, fix=fix)
-    return rows[0], rows[1]
+    return read_ground_truth(args.gt, source, target, one_based=True if args.gt_one_based else None)
 
 
 def _test_hook(point: str) -> None:
