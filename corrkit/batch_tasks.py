@@ -329,23 +329,38 @@ def _metrics(p2p, p2p_file, src, tgt, job: PairJob, gt_clean, distances, notes: 
            "smoothness": map_smoothness(p2p, src, tgt)}
     if gt_clean is None:
         return out
+    from .ground_truth import measurable_lines
+
     gs_file, gt_file = (np.asarray(a, dtype=np.int64) for a in job.gt)
-    out["exact_matches"] = float(np.mean(p2p_file[gt_file] == gs_file))
+    # as corrkit match: lines whose target has no match (a partial map, a dropped piece) or whose source
+    # vertex was dropped with its piece are left out of the error and of the exact matches
+    unmatched = p2p_file[gt_file] < 0
+    dropped = ~measurable_lines(gs_file, gt_file, src, tgt) & ~unmatched
+    measured = ~unmatched & ~dropped
+    if unmatched.any():
+        notes.append(f"{int(unmatched.sum())} of the {len(gt_file)} ground-truth target vertices have no match in "
+                     "the map and are left out of the error")
+    if dropped.any():
+        notes.append(f"{int(dropped.sum())} of the {len(gt_file)} ground-truth lines have their source vertex in "
+                     "a dropped piece and are left out of the error")
+    if not measured.any():
+        return out
+    out["exact_matches"] = float(np.mean(p2p_file[gt_file[measured]] == gs_file[measured]))
     if distances is None:
         return out
     if distances.get("distances") is None:
         notes.append(distances.get("problem") or "no geodesic distances")
         return out
-    err = geodesic_errors(p2p, gt_clean[0], gt_clean[1], distances=distances["distances"], area=src.area)
-    # as corrkit match: lines whose target has no match (a partial map, a dropped piece) are left out
-    err[p2p_file[gt_file] < 0] = np.nan
-    matched = np.isfinite(err)
-    if not matched.all():
-        notes.append(f"{int((~matched).sum())} of the {len(err)} ground-truth target vertices have no match in the "
-                     "map and are left out of the error")
-    if matched.any():
-        out["mean_error"] = float(np.mean(err[matched]))
-        out["median_error"] = float(np.median(err[matched]))
+    err = geodesic_errors(p2p, gt_clean[0][measured], gt_clean[1][measured], distances=distances["distances"],
+                          area=src.area)
+    finite = np.isfinite(err)  # a source vertex on another connected component has no distance
+    if not finite.all():
+        notes.append(f"{int((~finite).sum())} ground-truth lines have no finite geodesic error and are left out")
+        lines = np.flatnonzero(measured)[finite]
+        out["exact_matches"] = float(np.mean(p2p_file[gt_file[lines]] == gs_file[lines])) if len(lines) else 0.0
+    if finite.any():
+        out["mean_error"] = float(np.mean(err[finite]))
+        out["median_error"] = float(np.median(err[finite]))
     return out
 
 

@@ -137,24 +137,52 @@ def cmd_match(args: argparse.Namespace) -> int:
     print(f"corrkit: matched {target.name} -> {source.name} with {args.init} + {args.refine}; {timing}; "
           f"total {sum(result.timings.values()):.2f}s")
     if gt is not None:
-        import numpy as np
-
-        from .evaluation import geodesic_errors
-
-        gt_source, gt_target = gt
-        err = geodesic_errors(result.p2p, source.file_to_clean[gt_source], target.file_to_clean[gt_target], source)
-        err[p2p_file[gt_target] < 0] = np.nan  # a dropped target piece has no match, as in the map file
-        matched = np.isfinite(err)
-        if not matched.any():
-            print(f"corrkit: no ground-truth error: none of the {len(gt_target)} ground-truth target vertices "
-                  "is matched by the map")
-            return 0
-        exact = float(np.mean(p2p_file[gt_target] == gt_source))
-        unmatched = "" if matched.all() else (f"; {int((~matched).sum())} of the {len(gt_target)} ground-truth "
-                                              "target vertices have no match in the map and are left out")
-        print(f"corrkit: mean geodesic error {np.mean(err[matched]):.4f} (x sqrt(source area)), median "
-              f"{np.median(err[matched]):.4f}, exact matches {100 * exact:.1f}%{unmatched}")
+        _print_ground_truth_error(result, source, target, gt, p2p_file)
     return 0
+
+
+def _print_ground_truth_error(result: Any, source: Any, target: Any, gt: tuple[Any, Any], p2p_file: Any) -> None:
+    """The final line: mean and median geodesic error and exact matches, over the same measured lines.
+
+    A line is left out when its target vertex has no match in the map (a partial map, a dropped target
+    piece: ``-1`` in the map file) or its source vertex was dropped with its piece: the error there
+    would be measured at the nearest kept vertex, a point the map could never have matched.
+    """
+    import numpy as np
+
+    from .evaluation import geodesic_errors
+    from .ground_truth import measurable_lines
+
+    gt_source, gt_target = gt
+    unmatched = p2p_file[gt_target] < 0
+    dropped_source = ~measurable_lines(gt_source, gt_target, source, target) & ~unmatched
+    measured = ~unmatched & ~dropped_source
+    total = len(gt_target)
+    if not measured.any():
+        print(f"corrkit: no ground-truth error: none of the {total} ground-truth lines can be measured "
+              f"({int(unmatched.sum())} target vertices have no match in the map, {int(dropped_source.sum())} "
+              "source vertices are in a dropped piece)")
+        return
+    err = geodesic_errors(result.p2p, source.file_to_clean[gt_source[measured]],
+                          target.file_to_clean[gt_target[measured]], source)
+    finite = np.isfinite(err)  # defensive: a distance the solver could not give is no error either
+    lines = np.flatnonzero(measured)[finite]
+    err = err[finite]
+    if not len(lines):
+        print(f"corrkit: no ground-truth error: none of the {total} ground-truth lines has a finite geodesic error")
+        return
+    exact = float(np.mean(p2p_file[gt_target[lines]] == gt_source[lines]))
+    left = ""
+    if unmatched.any():
+        left += (f"; {int(unmatched.sum())} of the {total} ground-truth target vertices have no match in the map "
+                 "and are left out")
+    if dropped_source.any():
+        left += (f"; {int(dropped_source.sum())} of the {total} ground-truth lines have their source vertex in a "
+                 "dropped piece and are left out")
+    if not finite.all():
+        left += f"; {int((~finite).sum())} lines have no finite geodesic error and are left out"
+    print(f"corrkit: mean geodesic error {np.mean(err):.4f} (x sqrt(source area)), median "
+          f"{np.median(err):.4f}, exact matches {100 * exact:.1f}%{left}")
 
 
 def _run_match_command(args, init_params, refine_params, written, check_room):

@@ -38,16 +38,16 @@ def kept_ground_truth(gt_source: np.ndarray, gt_target: np.ndarray, source: Shap
                       target: Shape) -> tuple[np.ndarray, np.ndarray]:
     """Aligned 0-based *file* ground truth ``(gt_source, gt_target)`` as cleaned indices for an evaluator.
 
-    Lines whose target file vertex was dropped with its piece (``target.removed``; ``-1`` in the map
-    file) are left out: the map has no match there, so there is no error to measure, as the final error
-    of ``corrkit match`` leaves them out (``file_to_clean`` would stand the nearest kept vertex in).
+    Lines with a vertex dropped with its piece (``Shape.removed``: a dropped target vertex is ``-1`` in
+    the map file, a dropped source vertex could never be matched) are left out, as the final error of
+    ``corrkit match`` leaves them out (:func:`corrkit.ground_truth.measurable_lines`; ``file_to_clean``
+    would stand the nearest kept vertex in).
     """
+    from .ground_truth import measurable_lines
+
     gs, gt = np.asarray(gt_source, dtype=np.int64), np.asarray(gt_target, dtype=np.int64)
-    removed = getattr(target, "removed", None)
-    if removed is not None and len(removed) == len(target.file_to_clean):
-        kept = ~np.asarray(removed, dtype=bool)[gt]
-        gs, gt = gs[kept], gt[kept]
-    return source.file_to_clean[gs], target.file_to_clean[gt]
+    kept = measurable_lines(gs, gt, source, target)
+    return source.file_to_clean[gs[kept]], target.file_to_clean[gt[kept]]
 
 
 class GeodesicErrorEvaluator:

@@ -90,3 +90,66 @@ def test_the_shared_reader_returns_0_based_file_rows_of_both_kinds(tmp_path, une
     np.testing.assert_array_equal(gt2, target_rows)
     with pytest.raises(MapError, match="has 10 lines but the source's s.vts has"):
         read_ground_truth([tmp_path / "s.vts", _vts(tmp_path / "short.vts", np.arange(10))], small, big)
+
+
+def _two_piece(folder):
+    """A torus (800 vertices) beside a small torus (200 vertices); the small one goes with --min-component 0.5."""
+    from app_fixtures import _write_off, torus
+
+    V, F = torus()
+    v2, f2 = torus(20, 10, R=0.3, r=0.1)
+    path = folder / "two.off"
+    _write_off(path, np.vstack([V, v2 + [4.0, 0.0, 0.0]]), np.vstack([F, f2 + len(V)]))
+    return path, len(V), len(v2)
+
+
+def _match(*args):
+    import subprocess
+    import sys
+
+    r = subprocess.run([sys.executable, "-m", "corrkit.cli", "match", *map(str, args)], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    return r.stdout
+
+
+def test_lines_whose_source_vertex_is_dropped_are_left_out_and_exact_matches_use_the_same_lines(tmp_path):
+    """With ``--min-component``, a ground-truth line whose source vertex is in a dropped piece was measured at the
+    nearest kept vertex (an error the map could never avoid), and 'exact matches' counted the lines whose target
+    vertex has no match (the mean left those out): both now use the measured lines only, and the line says how
+    many were left out."""
+    import re
+
+    from corrkit.evaluation import geodesic_errors
+    from corrkit.mapio import p2p_from_file_order, read_p2p
+
+    mesh, n, n_small = _two_piece(tmp_path)
+    gt = np.r_[np.arange(n), np.arange(n_small)]  # the small target piece (dropped) names big-piece vertices
+    gt[:50] = n + np.arange(50)  # 50 kept target vertices whose true source is on the dropped small piece
+    np.savetxt(tmp_path / "gt.txt", gt, fmt="%d")
+    out = _match(mesh, mesh, "--min-component", "0.5", "--gt", tmp_path / "gt.txt", "--out", tmp_path / "m.txt",
+                 "--refine", "nn", "--quiet")
+    p2p = read_p2p(tmp_path / "m.txt")
+    assert (p2p[n:] == -1).all() and (p2p[:n] >= 0).all()
+    measured = np.arange(50, n)  # not the dropped target piece, not the lines into the dropped source piece
+    line = out.splitlines()[-1]
+    assert f"exact matches {100 * np.mean(p2p[measured] == gt[measured]):.1f}%" in line, line
+    assert f"{n_small} of the {n + n_small} ground-truth target vertices have no match" in line
+    assert f"50 of the {n + n_small} ground-truth lines have their source vertex in a dropped piece" in line
+    src = Shape.load(mesh, min_component=0.5)
+    err = geodesic_errors(p2p_from_file_order(p2p, src, src), src.file_to_clean[gt[measured]],
+                          src.file_to_clean[measured], src)
+    assert float(re.search(r"mean geodesic error ([0-9.]+)", line).group(1)) == pytest.approx(np.mean(err), abs=2e-4)
+
+
+def test_kept_ground_truth_leaves_out_lines_into_a_dropped_source_piece(tmp_path):
+    """The per-step errors (``--export``), batch's and the app's rows measured such lines at the nearest kept
+    vertex too (``corrkit.metrics.kept_ground_truth`` only dropped the target side)."""
+    from corrkit.metrics import kept_ground_truth
+    from corrkit_app.files import read_ground_truth
+
+    mesh, n, n_small = _two_piece(tmp_path)
+    shape = Shape.load(mesh, min_component=0.5)
+    gs, gt = n + np.arange(n_small), np.arange(n_small)  # every line's source vertex is on the dropped piece
+    assert len(kept_ground_truth(np.r_[gs, 7], np.r_[gt, 7], shape, shape)[0]) == 1
+    s_vts, t_vts = _vts(tmp_path / "s.vts", np.r_[gs, 7]), _vts(tmp_path / "t.vts", np.r_[gt, 7])
+    assert read_ground_truth([s_vts, t_vts], shape, shape).n_rows == 1
