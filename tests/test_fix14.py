@@ -153,3 +153,32 @@ def test_kept_ground_truth_leaves_out_lines_into_a_dropped_source_piece(tmp_path
     assert len(kept_ground_truth(np.r_[gs, 7], np.r_[gt, 7], shape, shape)[0]) == 1
     s_vts, t_vts = _vts(tmp_path / "s.vts", np.r_[gs, 7]), _vts(tmp_path / "t.vts", np.r_[gt, 7])
     assert read_ground_truth([s_vts, t_vts], shape, shape).n_rows == 1
+
+
+def test_batch_leaves_out_lines_into_a_dropped_source_piece_as_corrkit_match_does(tmp_path):
+    """``corrkit batch`` (``--keep-largest``) measured such lines at the nearest kept vertex too, and its
+    ``exact_matches`` counted every line."""
+    from corrkit.batch_tasks import PairJob, _ground_truth, _metrics
+    from corrkit.evaluation import all_pairs_geodesics, geodesic_errors
+    from corrkit.mapio import p2p_to_file_order
+
+    mesh, n, n_small = _two_piece(tmp_path)
+    shape = Shape.load(mesh, min_component=0.5)
+    gt = np.r_[np.arange(n), np.arange(n_small)]
+    gt[:50] = n + np.arange(50)
+    lines = np.arange(n + n_small)
+    job = PairJob("a", "a", "fmap", {}, "nn", {}, 1, gt=(gt, lines), gt_paths=(str(tmp_path / "gt.txt"),))
+    gt_clean, problem = _ground_truth(job, shape, shape)
+    assert problem is None
+    p2p = np.roll(np.arange(n), 3)  # every kept target vertex matched three vertices off
+    p2p[100:110] = np.arange(100, 110)  # ... but ten, matched exactly
+    distances = {"distances": all_pairs_geodesics(shape, use_cache=False)}
+    notes: list[str] = []
+    p2p_file = p2p_to_file_order(p2p, shape, shape)
+    out = _metrics(p2p, p2p_file, shape, shape, job, gt_clean, distances, notes)
+    measured = np.arange(50, n)
+    expected = geodesic_errors(p2p, gt[measured], measured, distances=distances["distances"], area=shape.area)
+    assert out["mean_error"] == pytest.approx(float(np.mean(expected)))
+    assert out["exact_matches"] == pytest.approx(10 / len(measured))
+    assert any(f"50 of the {n + n_small} ground-truth lines have their source vertex in a dropped piece" in note
+               for note in notes), notes
