@@ -298,7 +298,7 @@ class Workbench:
             m.source, m.target, m.p2p, C, pairs, names, settings.initialiser, dict(settings.init_params),
             settings.refiner, dict(settings.refine_params), self.extra_rows + list(self.controller.history),
             source_colors=self.colouring.source_colors,
-            ground_truth=gt_paths[0] if len(gt_paths) == 1 else None,
+            ground_truth=tuple(gt_paths),
             keep_largest_component=req is not None and req.keep_largest_component,
             min_component=req.min_component if req is not None else None,
         )
@@ -369,7 +369,7 @@ class Workbench:
         self._pending_session = session
         # the session's map refers to its meshes cleaned as they were when it was saved
         return self.window.open_pair(session.source, session.target,
-                                     gt=[session.ground_truth] if session.ground_truth else None,
+                                     gt=list(session.ground_truth) or None,
                                      keep_largest_component=session.keep_largest_component,
                                      min_component=session.min_component)
 

@@ -398,9 +398,8 @@ def _export(result, job: PairJob, metrics: list[dict[str, Any]]) -> None:
     final.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(dir=final.parent, prefix=f".{final.name}.", suffix=".tmp"))
     try:
-        one_map = job.gt_paths[0] if len(job.gt_paths) == 1 else None
         bundle = bundle_from_match(result, job.landmarks, [], job.init, job.init_params, job.refine,
-                                   job.refine_params, metrics, ground_truth=one_map,
+                                   job.refine_params, metrics, ground_truth=job.gt_paths,
                                    keep_largest_component=job.keep_largest)
         run_exporters(bundle, tmp, params={"maps": {"one_based": job.one_based}})
         old = None

@@ -181,7 +181,7 @@ def cmd_export(args: argparse.Namespace) -> int:
     for note in session.notes:
         print(f"corrkit: note: {note}", file=sys.stderr)
     inputs = {"session file": args.session, "source mesh": session.source, "target mesh": session.target,
-              "ground-truth file": session.ground_truth}
+              **{f"ground-truth file {i + 1}": g for i, g in enumerate(session.ground_truth)}}
     with protected_inputs(inputs), output_transaction():
         bundle = bundle_from_session(session)
         names = [n.strip() for n in args.only.split(",") if n.strip()] if args.only else None

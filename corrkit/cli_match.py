@@ -285,7 +285,7 @@ def _run_match_command(args, init_params, refine_params, written, check_room):
         names = _landmark_file_names(args.landmarks, len(pairs)) if args.landmarks else []
         bundle = bundle_from_match(result, pairs if args.landmarks else None, names, args.init, init_params,
                                    args.refine, refine_params, metrics,
-                                   ground_truth=args.gt[0] if args.gt and len(args.gt) == 1 else None,
+                                   ground_truth=args.gt,
                                    keep_largest_component=args.keep_largest, min_component=args.min_component)
         if args.export:
             files = run_exporters(bundle, args.export, params={"maps": {"one_based": args.one_based}})

@@ -93,7 +93,9 @@ class MatchBundle:
     refine_params: dict[str, Any] = field(default_factory=dict)
     metrics: list[dict[str, Any]] = field(default_factory=list)
     source_colors: np.ndarray | None = None
-    ground_truth: Path | None = None
+    #: The ground-truth files: one map file, or the source's and the target's ``.vts`` (() without);
+    #: a path or None is taken too.
+    ground_truth: tuple[Path, ...] = ()
     keep_largest_component: bool = False
     #: The ``min_component`` the meshes were loaded with (None: the default); the session records it
     #: so that re-opening it drops the same pieces and the map keeps its meaning.
@@ -101,6 +103,7 @@ class MatchBundle:
 
     def __post_init__(self):
         self.landmarks = np.asarray(self.landmarks, dtype=np.int64).reshape(-1, 2)
+        self.ground_truth = ground_truth_paths(self.ground_truth)
         if self.p2p is not None:
             self.p2p = np.asarray(self.p2p, dtype=np.int64)
             if len(self.p2p) != self.target.n_vertices:
@@ -397,10 +400,19 @@ def export_all(result: MatchBundle, path: str | os.PathLike, one_based: bool = F
 
 
 
+def ground_truth_paths(value: str | os.PathLike | Sequence[str | os.PathLike] | None) -> tuple[Path, ...]:
+    """Ground-truth files as a tuple of paths: None is none, one path is a map file, two are ``.vts`` files."""
+    if value is None:
+        return ()
+    if isinstance(value, (str, os.PathLike)):
+        return (Path(value),)
+    return tuple(Path(p) for p in value)
+
+
 def bundle_from_match(result: MatchResult, landmarks_file: np.ndarray | None = None, landmark_names: Sequence[str] = (),
                       init: str = "fmap", init_params: Mapping[str, Any] | None = None, refiner: str = "",
                       refine_params: Mapping[str, Any] | None = None, metrics: Sequence[Mapping] = (),
-                      ground_truth: str | os.PathLike | None = None,
+                      ground_truth: str | os.PathLike | Sequence[str | os.PathLike] | None = None,
                       keep_largest_component: bool = False, min_component: float | None = None) -> MatchBundle:
     """A :class:`MatchBundle` from a :class:`corrkit.pipeline.MatchResult` (parameters resolved)."""
     from .registry import registry
@@ -411,5 +423,5 @@ def bundle_from_match(result: MatchResult, landmarks_file: np.ndarray | None = N
     lms = np.zeros((0, 2), np.int64) if landmarks_file is None else np.asarray(landmarks_file, np.int64)
     return MatchBundle(result.source, result.target, result.p2p, result.final.C, lms, list(landmark_names), init,
                        ivals, refiner, rvals, [dict(m) for m in metrics],
-                       ground_truth=Path(ground_truth) if ground_truth else None,
+                       ground_truth=ground_truth_paths(ground_truth),
                        keep_largest_component=keep_largest_component, min_component=min_component)

@@ -27,7 +27,11 @@ if TYPE_CHECKING:
     from .export import MatchBundle
 
 SESSION_FORMAT = "corrkit-session"
-SESSION_VERSION = 1
+#: 2 (round 14): ``ground_truth`` lists its files (one map, or the source's and the target's ``.vts``);
+#: version 1 held one ``path``. Both are read.
+SESSION_VERSION = 2
+#: Most ground-truth files a session lists (a map file, or two ``.vts`` files).
+MAX_GROUND_TRUTH_FILES = 2
 
 
 class SessionError(CorrkitError):
@@ -77,9 +81,10 @@ def session_dict(result: MatchBundle, session_path: str | os.PathLike) -> dict[s
 
     session_dir = Path(session_path).parent
     gt = None
-    if result.ground_truth is not None and Path(result.ground_truth).exists():
-        g = Path(result.ground_truth).resolve()
-        gt = {"path": str(g), "sha256": file_sha256(g)}
+    files = [Path(g) for g in result.ground_truth]
+    if files and all(g.is_file() for g in files):  # both .vts files or neither: one alone is no ground truth
+        gt = {"files": [{"path": str(g.resolve()), "sha256": file_sha256(g)} for g in files],
+              "order": "one map file, or the source's and then the target's .vts file"}
     names = result.unique_landmark_names() if len(result.landmarks) else []
     data: dict[str, Any] = {
         "format": SESSION_FORMAT,
@@ -128,7 +133,7 @@ class SessionData:
     path: Path
     source: Path
     target: Path
-    ground_truth: Path | None
+    ground_truth: tuple[Path, ...]  # one map file, or the source's and the target's .vts; () without
     landmarks: np.ndarray  # (l, 2) 0-based file indices
     landmark_names: list[str]
     initialiser: str
@@ -197,18 +202,8 @@ def read_session(path: str | os.PathLike) -> SessionData:
                            fix=f"Update corrkit (it was saved by corrkit {corrkit_version}).")
     source = _resolve_mesh(data.get("source"), path, "source", read)
     target = _resolve_mesh(data.get("target"), path, "target", read)
-    notes = []
-    gt = None
-    g = read.obj(data.get("ground_truth"), "ground_truth", optional=True)
-    if g and read.string(g.get("path"), "ground_truth.path", optional=True):
-        gp = Path(g["path"])
-        digest = read.string(g.get("sha256"), "ground_truth.sha256", optional=True)
-        if not gp.is_file():
-            notes.append(f"ground truth {gp} not found; not loaded")
-        elif digest and file_sha256(gp) != digest:
-            notes.append(f"ground truth {gp} changed since the session was saved; not loaded")
-        else:
-            gt = gp
+    notes: list[str] = []
+    gt = _ground_truth_files(data.get("ground_truth"), read, notes)
     lm = read.obj(data.get("landmarks"), "landmarks", optional=True) or {}
     base = read.integer(lm.get("index_base", 0), "landmarks.index_base", 0, 1)
     pairs = read.indices(lm.get("pairs", []), "landmarks.pairs", width=2) - base
@@ -246,6 +241,38 @@ def read_session(path: str | os.PathLike) -> SessionData:
         keep_largest_component=read.boolean(data.get("keep_largest_component", False), "keep_largest_component"),
         notes=notes, min_component=_min_component(data.get("min_component"), read),
     )
+
+
+def _ground_truth_files(value: Any, read, notes: list[str]) -> tuple[Path, ...]:
+    """The session's ground-truth files, each found and unchanged, else none (with a note).
+
+    Version 2 lists ``files`` (``path`` and ``sha256`` each); version 1 held one ``path`` and ``sha256``.
+    """
+    g = read.obj(value, "ground_truth", optional=True)
+    if not g:
+        return ()
+    if "files" in g:
+        items = read.sequence(g.get("files"), "ground_truth.files")
+        if not 1 <= len(items) <= MAX_GROUND_TRUTH_FILES:
+            raise read.fail(f"ground_truth.files lists {len(items)} files, not 1 (a map) or 2 (.vts files)")
+        entries = [(read.obj(item, f"ground_truth.files[{i}]"), f"ground_truth.files[{i}]")
+                   for i, item in enumerate(items)]
+    else:
+        entries = [(g, "ground_truth")]
+    found = []
+    for entry, where in entries:
+        if not read.string(entry.get("path"), f"{where}.path", optional=True):
+            return ()
+        gp = Path(entry["path"])
+        digest = read.string(entry.get("sha256"), f"{where}.sha256", optional=True)
+        if not gp.is_file():
+            notes.append(f"ground truth {gp} not found; not loaded")
+            return ()
+        if digest and file_sha256(gp) != digest:
+            notes.append(f"ground truth {gp} changed since the session was saved; not loaded")
+            return ()
+        found.append(gp)
+    return tuple(found)
 
 
 def _min_component(value: Any, read) -> float | None:

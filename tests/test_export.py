@@ -301,7 +301,7 @@ def test_cli_match_export_and_session_then_corrkit_export(tmp_path):
     assert all(np.isfinite(r["mean_error"]) for r in rows)
     s = read_session(ses)
     assert s.refiner == "ifm" and s.refine_params["samples"] == 300 and s.init_params["k"] == 30
-    assert len(s.landmarks) == 5 and s.landmark_names[-1] == "middle" and s.ground_truth is not None
+    assert len(s.landmarks) == 5 and s.landmark_names[-1] == "middle" and len(s.ground_truth) == 1
     np.testing.assert_array_equal(s.p2p_file, read_p2p(out))
 
     again = tmp_path / "again"

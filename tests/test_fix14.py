@@ -182,3 +182,35 @@ def test_batch_leaves_out_lines_into_a_dropped_source_piece_as_corrkit_match_doe
     assert out["exact_matches"] == pytest.approx(10 / len(measured))
     assert any(f"50 of the {n + n_small} ground-truth lines have their source vertex in a dropped piece" in note
                for note in notes), notes
+
+
+def test_a_session_keeps_two_vts_ground_truth_files_and_still_reads_version_1(tmp_path, mesh_pair):
+    """``corrkit match --gt SRC.vts TGT.vts --session`` recorded no ground truth (the schema held one path)."""
+    import json
+
+    from corrkit.export import bundle_from_session, read_session
+
+    vs, vt = mesh_pair.vts
+    _match(mesh_pair.source, mesh_pair.target, "--gt", vs, vt, "--session", tmp_path / "s.json", "--refine", "nn",
+           "--quiet")
+    data = json.loads((tmp_path / "s.json").read_text())
+    assert data["version"] == 2
+    session = read_session(tmp_path / "s.json")
+    assert session.ground_truth == (vs.resolve(), vt.resolve())
+    assert bundle_from_session(session).ground_truth == session.ground_truth
+    # a version-1 session (one map file) still opens with its ground truth
+    from corrkit.session import file_sha256
+
+    data["version"] = 1
+    data["ground_truth"] = {"path": str(mesh_pair.gt), "sha256": file_sha256(mesh_pair.gt)}
+    (tmp_path / "v1.json").write_text(json.dumps(data))
+    assert read_session(tmp_path / "v1.json").ground_truth == (mesh_pair.gt,)
+    # one of the two files changed: neither is loaded, and a note says so
+    changed = tmp_path / "t.vts"
+    changed.write_text(vt.read_text() + "1\n")
+    data["version"] = 2
+    data["ground_truth"] = {"files": [{"path": str(vs), "sha256": file_sha256(vs)},
+                                      {"path": str(changed), "sha256": file_sha256(vt)}]}
+    (tmp_path / "changed.json").write_text(json.dumps(data))
+    session = read_session(tmp_path / "changed.json")
+    assert session.ground_truth == () and "changed since the session was saved" in session.notes[0]

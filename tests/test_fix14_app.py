@@ -1,0 +1,25 @@
+"""Round 14 fixes in the app (docs/studies/fix14.md): defects that rounds 12-13's reviews noticed and left."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from app_fixtures import open_and_wait
+
+
+def test_a_session_of_two_vts_ground_truth_files_restores_them(qtbot, make_window, mesh_pair, tmp_path):
+    """The app's session recorded None for two-file .vts ground truth, so reopening it lost the ground truth."""
+    from corrkit.export import read_session
+
+    vs, vt = mesh_pair.vts
+    w1 = make_window()
+    open_and_wait(qtbot, w1, mesh_pair.source, mesh_pair.target, gt=[vs, vt])
+    rows = w1.model.gt.n_rows
+    w1.model.set_map(mesh_pair.perm.copy(), "exact")
+    path = w1.workbench.save_session(tmp_path / "s.json")
+    assert read_session(path).ground_truth == (vs.resolve(), vt.resolve())
+    w2 = make_window()
+    w2.workbench.open_session(path)
+    qtbot.waitUntil(lambda: not w2.loading, timeout=60000)
+    assert w2.model.gt is not None and w2.model.gt.n_rows == rows
+    assert [Path(p) for p in w2.workbench.loader.gt_paths] == [vs.resolve(), vt.resolve()]
