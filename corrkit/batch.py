@@ -101,6 +101,8 @@ def match_collection(
     from .registry import registry
 
     started = time.perf_counter()
+    if threads_per_worker is not None and int(threads_per_worker) < 1:  # before any output is written
+        raise BatchError(f"--threads-per-worker must be at least 1, got {threads_per_worker}")
     coll = collection if isinstance(collection, Collection) else read_collection(collection)
     planned = plan_pairs(coll, pairs, template)
     reg = registry()
@@ -113,8 +115,6 @@ def match_collection(
     out = Path(out)
     _check_paths(coll, planned, out, pairs, landmarks_dir, gt_dir, export)
     prepare_out_dir(out)
-    if threads_per_worker is not None and int(threads_per_worker) < 1:
-        raise BatchError("--threads-per-worker must be at least 1")
 
     settings = {"init": init, "init_params": ivals, "refine": refine, "refine_params": rvals, "basis_size": k,
                 "keep_largest": keep_largest, "one_based": one_based, "export": export}

@@ -214,3 +214,25 @@ def test_a_session_keeps_two_vts_ground_truth_files_and_still_reads_version_1(tm
     (tmp_path / "changed.json").write_text(json.dumps(data))
     session = read_session(tmp_path / "changed.json")
     assert session.ground_truth == () and "changed since the session was saved" in session.notes[0]
+
+
+def _collection(folder):
+    """A folder of two meshes: the two-piece torus twice (the small piece goes with --min-component 0.5)."""
+    import shutil
+
+    col = folder / "col"
+    col.mkdir()
+    mesh, n, n_small = _two_piece(folder)
+    shutil.copy(mesh, col / "a.off")
+    shutil.copy(mesh, col / "b.off")
+    return col, n, n_small
+
+
+def test_batch_refuses_threads_per_worker_0_before_making_the_output_folder(tmp_path):
+    """``corrkit batch --threads-per-worker 0`` was refused only after the output folder was made."""
+    from corrkit.batch import BatchError, match_collection
+
+    col, _, _ = _collection(tmp_path)
+    with pytest.raises(BatchError, match="at least 1"):
+        match_collection(col, tmp_path / "out", threads_per_worker=0, scheduler="local", progress=False)
+    assert not (tmp_path / "out").exists()
