@@ -67,6 +67,7 @@ def match_collection(
     export: bool = False,
     one_based: bool = False,
     keep_largest: bool = False,
+    min_component: float | None = None,
     scheduler: Any = "processes",
     workers: int | None = None,
     threads_per_worker: int | None = None,
@@ -118,6 +119,8 @@ def match_collection(
 
     settings = {"init": init, "init_params": ivals, "refine": refine, "refine_params": rvals, "basis_size": k,
                 "keep_largest": keep_largest, "one_based": one_based, "export": export}
+    if min_component is not None:  # only when given: the settings keys of earlier batches stay valid
+        settings["min_component"] = float(min_component)
     rows: dict[str, dict[str, Any]] = {}
     pending: list[tuple[str, str, str, PairJob, str]] = []
     gt_files = _GroundTruth(coll, gt_dir, gt_one_based)
@@ -251,7 +254,7 @@ def _pair_job(coll: Collection, source: str, target: str, stem: str, settings: M
     job = PairJob(source, target, settings["init"], dict(settings["init_params"]), settings["refine"],
                   dict(settings["refine_params"]), None, landmarks, lm_path, gt, gt_paths, gt_problem,
                   str(export_root / stem) if export_root is not None else None, settings["one_based"],
-                  settings["keep_largest"], landmarks_one_based)
+                  settings["keep_largest"], landmarks_one_based, settings.get("min_component"))
     return job, key
 
 
@@ -312,7 +315,7 @@ class _Run:
             else:
                 for n in (s, t):
                     if n not in shapes:
-                        shapes[n] = client.submit(prepare_shape, paths[n], job.keep_largest, self.k, self.use_cache,
+                        shapes[n] = client.submit(prepare_shape, paths[n], job.cleaning, self.k, self.use_cache,
                                                   job.threads, key=(f"shape-{token}", n), priority=priority,
                                                   pure=False)
                 dist = None
@@ -407,7 +410,8 @@ def _summary(run: _Run, coll, planned, pairs, template, settings, info, landmark
         "format": SUMMARY_FORMAT, "version": SUMMARY_VERSION, "corrkit": version,
         "created": datetime.now(timezone.utc).isoformat(timespec="seconds"),
         "collection": coll.origin, "out": str(run.out), "mode": mode, "template": template,
-        "settings": {**settings, "landmarks_dir": None if landmarks_dir is None else str(landmarks_dir),
+        "settings": {**settings, "min_component": settings.get("min_component"),
+                     "landmarks_dir": None if landmarks_dir is None else str(landmarks_dir),
                      "gt_dir": None if gt_dir is None else str(gt_dir), "evaluate": evaluate,
                      "use_cache": use_cache, "share_shapes": share_shapes},
         "scheduler": dict(info),

@@ -67,6 +67,12 @@ class PairJob:
     one_based: bool = False
     keep_largest: bool = False
     landmarks_one_based: bool = False
+    min_component: float | None = None  # None: Shape.load's default
+
+    @property
+    def cleaning(self) -> dict[str, Any]:
+        """The component settings both meshes are loaded with (``Shape.load`` keywords)."""
+        return {"keep_largest_component": self.keep_largest, "min_component": self.min_component}
 
 
 @dataclass
@@ -180,8 +186,12 @@ def worker_info() -> dict[str, Any]:
     return {"corrkit": __version__, "cores": available_cores(), "host": socket.gethostname(), "pid": os.getpid()}
 
 
-def prepare_shape(path: str, keep_largest: bool, k: int, use_cache: bool, threads: int | None) -> PreparedShape:
+def prepare_shape(path: str, cleaning: dict[str, Any] | bool, k: int, use_cache: bool,
+                  threads: int | None) -> PreparedShape:
     """Load and clean ``path`` (as ``corrkit match`` does), then its Laplacian and ``k`` eigenpairs.
+
+    ``cleaning`` holds the ``Shape.load`` component keywords (:attr:`PairJob.cleaning`; a bool is
+    ``keep_largest_component`` alone).
 
     ``use_cache`` False bypasses the on-disk eigenbasis cache (reads and writes). Mesh warnings
     (several components, non-manifold edges) are returned, not printed on the worker.
@@ -194,7 +204,7 @@ def prepare_shape(path: str, keep_largest: bool, k: int, use_cache: bool, thread
     with thread_budget(task_threads(threads)), warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         t = time.perf_counter()
-        shape = Shape.load(path, keep_largest_component=keep_largest)
+        shape = Shape.load(path, **(cleaning if isinstance(cleaning, dict) else {"keep_largest_component": cleaning}))
         timings["load"] = time.perf_counter() - t
         t = time.perf_counter()
         shape.laplacian  # noqa: B018 - cached property, computed here to time it
@@ -233,8 +243,8 @@ def match_pair_unshared(source_path: str, target_path: str, job: PairJob, k: int
                         evaluate: bool) -> PairOutcome:
     """One pair computing its own per-shape work (the baseline the shared task graph is measured against)."""
     t = time.perf_counter()
-    source = prepare_shape(source_path, job.keep_largest, k, use_cache, job.threads)
-    target = prepare_shape(target_path, job.keep_largest, k, use_cache, job.threads)
+    source = prepare_shape(source_path, job.cleaning, k, use_cache, job.threads)
+    target = prepare_shape(target_path, job.cleaning, k, use_cache, job.threads)
     distances = source_distances(source, use_cache, job.threads) if evaluate and job.gt is not None else None
     prep = time.perf_counter() - t
     outcome = match_pair(source, target, job, distances)
@@ -400,7 +410,7 @@ def _export(result, job: PairJob, metrics: list[dict[str, Any]]) -> None:
     try:
         bundle = bundle_from_match(result, job.landmarks, [], job.init, job.init_params, job.refine,
                                    job.refine_params, metrics, ground_truth=job.gt_paths,
-                                   keep_largest_component=job.keep_largest)
+                                   keep_largest_component=job.keep_largest, min_component=job.min_component)
         run_exporters(bundle, tmp, params={"maps": {"one_based": job.one_based}})
         old = None
         if final.exists():

@@ -39,7 +39,7 @@ class _LazyEpilogParser(argparse.ArgumentParser):
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of every sub-command."""
-    from .cli_match import positive_int
+    from .cli_match import add_min_component_argument, positive_int
 
     parser = argparse.ArgumentParser(
         prog="corrkit",
@@ -86,9 +86,7 @@ def build_parser() -> argparse.ArgumentParser:
                         "the target's .vts files (FAUST layout: line k of both is one point; 1-based)")
     m.add_argument("--gt-one-based", action="store_true", help="the ground-truth map is 1-based")
     m.add_argument("--keep-largest", action="store_true", help="keep only the largest connected component")
-    m.add_argument("--min-component", type=float, metavar="FRACTION", default=None,
-                   help="drop connected components with fewer vertices (points) than FRACTION of the largest "
-                   "one: floating debris; their vertices get -1 in the maps (default 0.1; 0 keeps every piece)")
+    add_min_component_argument(m)
     m.add_argument("--laplacian", choices=("auto", "cotan", "robust"), default="auto",
                    help="Laplace-Beltrami operator of meshes: cotan, robust (Sharp & Crane 2020, for "
                    "non-manifold meshes) or auto (default); point clouds always use the robust one")

@@ -27,6 +27,13 @@ def positive_int(text: str) -> int:
     return value
 
 
+def add_min_component_argument(parser: argparse.ArgumentParser) -> None:
+    """``--min-component``, declared once for ``corrkit match`` and ``corrkit batch``."""
+    parser.add_argument("--min-component", type=float, metavar="FRACTION", default=None,
+                        help="drop connected components with fewer vertices (points) than FRACTION of the largest "
+                        "one: floating debris; their vertices get -1 in the maps (default 0.1; 0 keeps every piece)")
+
+
 class _Progress:
     """Stage lines and a refinement bar (tqdm) on stderr; nothing with ``--quiet``.
 

@@ -236,3 +236,33 @@ def test_batch_refuses_threads_per_worker_0_before_making_the_output_folder(tmp_
     with pytest.raises(BatchError, match="at least 1"):
         match_collection(col, tmp_path / "out", threads_per_worker=0, scheduler="local", progress=False)
     assert not (tmp_path / "out").exists()
+
+
+def test_batch_takes_min_component_as_match_does_and_records_it(tmp_path):
+    """``corrkit batch`` had no ``--min-component`` (``match`` has one) and its exported sessions recorded None."""
+    import json
+    import subprocess
+    import sys
+
+    from corrkit.cli import build_parser
+    from corrkit.export import read_session
+    from corrkit.mapio import read_p2p
+
+    helps = []
+    for command in ("match", "batch"):
+        sub = next(a for a in build_parser()._subparsers._group_actions[0].choices.values()
+                   if a.prog.endswith(command))
+        helps.append(next(a.help for a in sub._actions if "--min-component" in a.option_strings))
+    assert helps[0] == helps[1]
+    col, n, n_small = _collection(tmp_path)
+    (tmp_path / "pairs.txt").write_text("a b\n")
+    r = subprocess.run([sys.executable, "-m", "corrkit.cli", "batch", str(col), "--pairs", str(tmp_path / "pairs.txt"),
+                        "--min-component", "0.5", "--refine", "nn", "--scheduler", "local", "--export", "--quiet",
+                        "--out", str(tmp_path / "out")], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    p2p = read_p2p(tmp_path / "out" / "a__b.txt")
+    assert (p2p[n:] == -1).all() and (p2p[:n] >= 0).all()  # the small piece was dropped
+    summary = json.loads((tmp_path / "out" / "summary.json").read_text())
+    assert summary["settings"]["min_component"] == 0.5
+    session = read_session(next((tmp_path / "out" / "a__b").glob("*_session.json")))
+    assert session.min_component == 0.5
