@@ -11,7 +11,7 @@ Maps, ground truth and landmarks can also be read later for the loaded pair.
 from __future__ import annotations
 
 import warnings
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -72,6 +72,8 @@ class LoadResult:
     landmarks: tuple | None
     source_colors: np.ndarray
     warnings: list[str]
+    #: Why the landmark file given with the pair was not loaded (None: it was, or none was given).
+    landmark_error: str | None = None
 
 
 def load_pair(req: LoadRequest, ctx) -> LoadResult:
@@ -91,24 +93,32 @@ def load_pair(req: LoadRequest, ctx) -> LoadResult:
     if req.gt:
         ctx.report("Reading ground truth…", 0.75)
         gt = read_ground_truth(req.gt, source, target)
+    landmark_error = None
     if req.landmarks:
         ctx.report("Reading landmarks…", 0.8)
-        lms = read_landmark_files(req.landmarks, source, target)
+        try:
+            lms = read_landmark_files(req.landmarks, source, target)
+        except CorrkitError as exc:  # the meshes stay: the user can load a corrected file from the menu
+            landmark_error = str(exc)
+            req = replace(req, landmarks=[])  # the pair is open as without a landmark file
     ctx.report("Preparing views…", 0.9)
     colors = position_colors(source.vertices)
     source.mean_edge_length  # noqa: B018 - warm the cache off the UI thread
-    return LoadResult(req, source, target, p2p, gt, lms, colors, ctx.warnings)
+    return LoadResult(req, source, target, p2p, gt, lms, colors, ctx.warnings, landmark_error)
 
 
 def load_notes(res: LoadResult) -> list[str]:
     """The load's warnings (non-manifold edges, flipped faces, several components, ...), one line each,
-    with each mesh named by its file name instead of its full path."""
+    with each mesh named by its file name instead of its full path; then why the landmarks were not loaded."""
     out = []
     for w in res.warnings:
         text = str(w)
         for p in (res.request.source, res.request.target):
             text = text.replace(f"{p}: ", f"{p.name}: ")
         out.append(text)
+    if res.landmark_error:
+        out.append(f"Landmarks not loaded: {res.landmark_error} The pair is open without them; File > Load "
+                   "landmarks reads a corrected file.")
     return out
 
 

@@ -23,3 +23,20 @@ def test_a_session_of_two_vts_ground_truth_files_restores_them(qtbot, make_windo
     qtbot.waitUntil(lambda: not w2.loading, timeout=60000)
     assert w2.model.gt is not None and w2.model.gt.n_rows == rows
     assert [Path(p) for p in w2.workbench.loader.gt_paths] == [vs.resolve(), vt.resolve()]
+
+
+def test_a_landmark_file_that_fails_keeps_the_pair_and_says_why_in_the_banner(qtbot, make_window, mesh_pair,
+                                                                             dialogs, tmp_path):
+    """A landmark file given with the pair that failed to open failed the whole load: the meshes were not
+    opened, so the user had to open the pair again without it and then load a corrected file."""
+    bad = tmp_path / "bad.txt"
+    bad.write_text("1 1\n2 99999\n")
+    w = make_window()
+    open_and_wait(qtbot, w, mesh_pair.source, mesh_pair.target, landmarks=[bad])
+    assert w.model.has_pair and w.model.landmarks == []
+    assert "critical" not in dialogs.kinds()
+    assert "Landmarks not loaded" in w.banner.text and "99999" in w.banner.text and "bad.txt" in w.banner.text
+    good = tmp_path / "good.txt"
+    good.write_text("1 1\n2 2\n")
+    w.files.load_landmarks([good])
+    assert len(w.model.landmarks) == 2
