@@ -81,6 +81,7 @@ class Job:
     confidence_due: Any = None
     # the map shown at the edit: the re-match's warm start offers it (PairSession.rematch's shown)
     shown: np.ndarray | None = None
+    warnings: list[str] = field(default_factory=list)  # the worker's warnings (ShapeWarning ...), for the banner
 
 
 class CorrectionEvents(SignalGroup):
@@ -263,13 +264,15 @@ class Correction:
         from corrkit.cancel import cancellable
 
         from .spectral_worker import ensure_eigenbases
+        from .thread_warnings import thread_warnings
 
         while not self._worker_lock.acquire(timeout=0.05):  # a cancelled job may still finish its step
             ctx.check()
         try:
             # a new edit or Cancel stops the initial map (and its hypothesis search, which prepare() runs
             # too) at its next checkpoint (corrkit.cancel); the search's stages show as progress
-            with cancellable(lambda: ctx.cancelled, lambda text, _f: ctx.report(f"Re-match: {text}…", -1.0)):
+            with cancellable(lambda: ctx.cancelled, lambda text, _f: ctx.report(f"Re-match: {text}…", -1.0)), \
+                    thread_warnings() as caught:
                 if not session.prepared:
                     ctx.report("Re-match: eigenbases…", -1.0)
                     # in a child process, one solver per shape (see spectral_worker)
@@ -290,6 +293,7 @@ class Correction:
                 for result in results:
                     last = result.stage == "full" or session.fast_values is None
                     job.applied.clear()
+                    job.warnings = list(caught)  # (a copy: the worker may add to it while the stage shows)
                     self._post(partial(self._apply_stage, job, result))
                     if last or fast_confidence:
                         if not session.confidence_prepared:

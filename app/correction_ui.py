@@ -37,6 +37,7 @@ class CorrectionUI:
         self.actions = None
         self._waiting_for_suggestion = False
         self._told = None  # the job whose confidence the status line reported
+        self._warned: tuple | None = None  # (job id, count) of the warnings the banner shows
         self._pending_export: Path | None = None  # where the confidence goes once it is computed
         self._pending_map = None  # the map shown when that export was asked for
         if workbench is not None:  # a re-match uses the pipeline panel's methods and parameters
@@ -123,6 +124,17 @@ class CorrectionUI:
 
     def _on_stage(self, job, stage: str) -> None:
         self._tell(self.stage_text(job, stage), final=stage == "full")
+        self._show_warnings(job)
+
+    def _show_warnings(self, job) -> None:
+        """The re-match's warnings (a ShapeWarning: "... matched as complete") in the banner, as a load's are."""
+        if not job.warnings or self._warned == (id(job), len(job.warnings)):
+            return
+        self._warned = (id(job), len(job.warnings))
+        for line in job.warnings:
+            self.window.dialogs.note("warning", line)
+        n = len(job.warnings)
+        self.window.banner.show_messages("warning", f"Re-matched, with {n} note{'s' if n > 1 else ''}:", job.warnings)
 
     @staticmethod
     def stage_text(job, stage: str) -> str:

@@ -40,3 +40,52 @@ def test_a_landmark_file_that_fails_keeps_the_pair_and_says_why_in_the_banner(qt
     good.write_text("1 1\n2 2\n")
     w.files.load_landmarks([good])
     assert len(w.model.landmarks) == 2
+
+
+def _idle(w) -> bool:
+    return not w.loading and not w.busy and w.workbench.idle and not w.app.correction.running
+
+
+def test_a_rematchs_shape_warnings_reach_the_banner(qtbot, make_window, monkeypatch):
+    """The re-match's ShapeWarning (app13: "90 % of the area, matched as complete") went to stderr only."""
+    import warnings
+
+    from app_fixtures import open_sample_for_ifm
+
+    from corrkit.errors import ShapeWarning
+    from corrkit.rematch import PairSession
+
+    original = PairSession.rematch
+
+    def warning_rematch(self, *args, **kwargs):
+        warnings.warn(ShapeWarning("one shape has 90 % of the other's area ... matched as complete"), stacklevel=2)
+        yield from original(self, *args, **kwargs)
+
+    monkeypatch.setattr(PairSession, "rematch", warning_rematch)
+    w = make_window(auto_rematch=True)
+    open_sample_for_ifm(qtbot, w)
+    c = w.app.correction
+    w.actions["rematch_now"].trigger()
+    qtbot.waitUntil(lambda: c.last_job is not None and _idle(w), timeout=600000)
+    assert "matched as complete" in w.banner.text and "Re-matched, with 1 note" in w.banner.text
+    assert any("matched as complete" in t for level, t in w.messages if level == "warning")
+
+
+def test_thread_warnings_takes_only_its_own_threads_warnings():
+    """The collector must not take another thread's warnings (catch_warnings would: it is process-global)."""
+    import threading
+    import warnings
+
+    from corrkit_app.thread_warnings import thread_warnings
+
+    seen: list[str] = []
+    with warnings.catch_warnings(record=True) as outside:
+        warnings.simplefilter("always")
+        with thread_warnings() as mine:
+            warnings.warn("on the worker")
+            t = threading.Thread(target=lambda: warnings.warn("on another thread"))
+            t.start()
+            t.join()
+            seen = list(mine)
+    assert seen == ["on the worker"]
+    assert [str(x.message) for x in outside] == ["on another thread"]
