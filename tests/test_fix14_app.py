@@ -82,8 +82,8 @@ def test_thread_warnings_takes_only_its_own_threads_warnings():
     with warnings.catch_warnings(record=True) as outside:
         warnings.simplefilter("always")
         with thread_warnings() as mine:
-            warnings.warn("on the worker")
-            t = threading.Thread(target=lambda: warnings.warn("on another thread"))
+            warnings.warn("on the worker", stacklevel=1)
+            t = threading.Thread(target=lambda: warnings.warn("on another thread", stacklevel=1))
             t.start()
             t.join()
             seen = list(mine)
