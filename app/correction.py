@@ -36,7 +36,6 @@ import threading
 import time
 import weakref
 from collections.abc import Callable
-from dataclasses import dataclass, field
 from functools import partial
 from typing import Any
 
@@ -46,6 +45,7 @@ from psygnal import Signal, SignalGroup
 from .dispatch import Dispatcher
 from .map_memory import MapMemory
 from .model import SessionModel
+from .rematch_job import SHOWING, Job
 from .tasks import TaskRunner
 
 #: How many suggestions one request computes (Suggest again walks through them).
@@ -56,34 +56,6 @@ SUGGESTIONS = 5
 HANDOVER_SECONDS = 1.0
 #: Maps whose confidence is kept (an undo shows the earlier map's confidence colours at once).
 KEEP_CONFIDENCE = 8
-#: ``Job.confidence_due`` while the stage map is being set (the colours ask for its confidence then).
-SHOWING = "showing"
-
-
-@dataclass
-class Job:
-    """One re-match: the landmarks it matches (cleaned pairs and their file keys) and the edit that caused it."""
-
-    task: int
-    key: tuple  # the landmarks as ((source_file, target_file), ...)
-    pairs: np.ndarray | None  # (l, 2) cleaned [source, target], or None
-    trigger: Any  # the undo-history command the maps attach to
-    settings: Any  # RunSettings
-    started: float = field(default_factory=time.perf_counter)
-    stages: list[str] = field(default_factory=list)  # stages applied so far
-    seconds: dict[str, float] = field(default_factory=dict)  # stage -> seconds from the edit to the map shown
-    timings: dict[str, dict] = field(default_factory=dict)  # stage -> the worker's timings (RematchResult.timings)
-    applied: threading.Event = field(default_factory=threading.Event)  # set once a posted stage was handled
-    confidence_before: float | None = None  # the mean confidence of the map shown at the edit (None: unknown)
-    confidence: dict[str, float] = field(default_factory=dict)  # stage -> the mean confidence of its map
-    fast_confidence: bool = False  # the worker computes the first map's confidence too (not only the full map's)
-    # the shown stage map whose confidence the worker computes: SHOWING while it is set, then a weakref
-    confidence_due: Any = None
-    # the map shown at the edit: the re-match's warm start offers it (PairSession.rematch's shown)
-    shown: np.ndarray | None = None
-    warnings: list[str] = field(default_factory=list)  # the worker's warnings (ShapeWarning ...), for the banner
-
-
 class CorrectionEvents(SignalGroup):
     """What a :class:`Correction` announces (on the owning thread)."""
 
@@ -94,6 +66,7 @@ class CorrectionEvents(SignalGroup):
     cancelled = Signal(object)  # Job
     residuals = Signal()
     confidence = Signal()
+    errors = Signal(object, object, object)  # Job, the map shown, its errors at every ground-truth row
     suggestions = Signal()
     status = Signal(str)
 
@@ -238,6 +211,7 @@ class Correction:
         # after a Run (or an undo) the map shown is not the session's last result; without it the
         # first click after a Run had no previous map to compete with the re-fit (flip13)
         job.shown = None if m.p2p is None else np.asarray(m.p2p)
+        job.gt = m.gt  # the last map's error at every row, as a Run's final line reports it
         job.task = self.tasks.start(partial(self._work, session, job, job.fast_confidence), "rematch")
         self.job = job
         self.events.started.emit(job)
@@ -302,6 +276,13 @@ class Correction:
                         ctx.report("Re-match: confidence…", -1.0)  # (raises if a new edit cancelled the job)
                         conf = session.confidence(result)
                         self._post(partial(self._apply_confidence, job, result.p2p, conf))
+                    if last and job.gt is not None:
+                        from .geodesic import map_errors
+
+                        ctx.report("Re-match: geodesic error…", -1.0)
+                        errors = map_errors(session.source, job.gt.source, job.gt.target, result.p2p,
+                                            progress=lambda _f: ctx.check())
+                        self._post(partial(self._apply_errors, job, result, errors))
                     if not last:  # let the GUI thread show the first map before the full method starts
                         deadline = time.monotonic() + HANDOVER_SECONDS
                         while not job.applied.is_set() and (left := deadline - time.monotonic()) > 0:
@@ -342,6 +323,11 @@ class Correction:
         job.seconds[result.stage] = time.perf_counter() - job.started
         job.timings[result.stage] = dict(result.timings)
         self.events.stage.emit(job, result.stage)
+
+    def _apply_errors(self, job: Job, result, errors: np.ndarray) -> None:
+        if self._mine(job) and job.stages[-1:] == [result.stage] and len(errors):
+            job.error[result.stage] = float(np.mean(errors))
+            self.events.errors.emit(job, self.model.p2p, errors)
 
     # --- confidence --------------------------------------------------------------------------------
     def confidence_of(self, p2p: np.ndarray | None) -> np.ndarray | None:

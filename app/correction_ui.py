@@ -48,6 +48,7 @@ class CorrectionUI:
         ev.failed.connect(self._on_failed)
         ev.suggestions.connect(self._on_suggestions)
         ev.confidence.connect(self._on_confidence)
+        ev.errors.connect(self._on_errors)
         window.landmark_panel.suggestRequested.connect(self.suggest_landmark)
         app.session.events.map.connect(self._update_actions)
         app.session.events.map.connect(self._on_map)
@@ -147,6 +148,9 @@ class CorrectionUI:
         if after is not None:  # without ground truth, the sign the edit helped (early: bars cut the end)
             before = job.confidence_before
             text += f": mean confidence {after:.2f}" + (f" (was {before:.2f})" if before is not None else "")
+        error = job.error.get(stage)
+        if error is not None:  # with ground truth: the mean over every row, as a Run's final line
+            text += f", mean error {error:.4f}"
         return text + f", {seconds:.1f} s after the edit."
 
     # --- export -----------------------------------------------------------------------------------
@@ -214,6 +218,11 @@ class CorrectionUI:
         if job is not None and job is not self._told and "full" in job.confidence and job.stages[-1:] == ["full"]:
             self._told = job  # once: the confidence event also follows colour-mode requests
             self._tell(self.stage_text(job, "full"), final=True)
+
+    def _on_errors(self, job, p2p, errors) -> None:
+        self.app.colouring.provide_errors(p2p, errors)  # the error colours need not compute them again
+        if job.stages:  # (the errors are the last stage's)
+            self._tell(self.stage_text(job, job.stages[-1]), final=True)
 
     def _tell(self, text: str, final: bool = False) -> None:
         # the result stays on the right; once the full method is done the left says what to do next

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import pytest
 from app_fixtures import open_and_wait
 
 
@@ -89,3 +90,25 @@ def test_thread_warnings_takes_only_its_own_threads_warnings():
             seen = list(mine)
     assert seen == ["on the worker"]
     assert [str(x.message) for x in outside] == ["on another thread"]
+
+
+def test_a_rematch_with_ground_truth_reports_the_mean_error_over_every_row(qtbot, make_window):
+    """With ground truth loaded, a re-match reported the mean confidence but not the mean error, which a Run
+    reports (the mean over every ground-truth row)."""
+    import numpy as np
+    from app_fixtures import open_sample_for_ifm
+
+    from corrkit.evaluation import geodesic_errors
+
+    w = make_window(auto_rematch=True)
+    open_sample_for_ifm(qtbot, w)
+    m, c = w.model, w.app.correction
+    j = 900
+    m.add_landmark(m.gt.source_for_target(j), j)
+    qtbot.waitUntil(lambda: c.last_job is not None and _idle(w), timeout=600000)
+    qtbot.wait(50)
+    job = c.last_job
+    expected = float(np.mean(geodesic_errors(m.p2p, m.gt.source, m.gt.target, m.source)))
+    print(f"re-match mean error {job.error['full']:.4f}, corrkit.evaluation {expected:.4f}")
+    assert job.error["full"] == pytest.approx(expected, rel=0.05)  # heat method vs exact rows
+    assert f"mean error {job.error['full']:.4f}" in w.result_label.toolTip()
