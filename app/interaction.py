@@ -139,6 +139,8 @@ class Interaction:
         self._clear_pick()
         if on:
             self._status("Landmark mode: click a vertex on the source, then its match on the target.")
+        else:  # the previous line ("Cancelled.", "Landmark mode: click …") no longer applies
+            self._status("Landmark mode off: a click explores the map.")
         self.events.changed.emit()
 
     def suggest(self, target_vertex: int, moved: bool = False) -> None:

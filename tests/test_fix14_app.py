@@ -112,3 +112,13 @@ def test_a_rematch_with_ground_truth_reports_the_mean_error_over_every_row(qtbot
     print(f"re-match mean error {job.error['full']:.4f}, corrkit.evaluation {expected:.4f}")
     assert job.error["full"] == pytest.approx(expected, rel=0.05)  # heat method vs exact rows
     assert f"mean error {job.error['full']:.4f}" in w.result_label.toolTip()
+
+
+def test_turning_landmark_mode_off_replaces_the_previous_status(qtbot, window, mesh_pair):
+    """Toggling landmark mode off left the previous status ("Cancelled.", or "Landmark mode: click …")."""
+    open_and_wait(qtbot, window, mesh_pair.source, mesh_pair.target)
+    window.actions["landmark_mode"].setChecked(True)
+    window.interaction.escape()
+    assert window.status_label.text() == "Cancelled."
+    window.actions["landmark_mode"].setChecked(False)
+    assert "Landmark mode off" in window.status_label.text()
