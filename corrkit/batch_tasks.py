@@ -47,7 +47,8 @@ class PairJob:
     ``landmarks`` are ``(l, 2)`` 0-based *file* indices ``[source, target]`` (``landmarks_one_based``: the
     file held them 1-based, which the messages quote). ``gt`` holds aligned
     0-based file indices ``(gt_source (k,), gt_target (k,))``: line k of the target corresponds to
-    line k of the source. ``export_dir`` is the folder the exports go to (None: no exports).
+    line k of the source; ``gt_paths`` the file they came from (a map) or the source's and the target's
+    ``.vts`` files. ``export_dir`` is the folder the exports go to (None: no exports).
     """
 
     source: str
@@ -60,12 +61,18 @@ class PairJob:
     landmarks: np.ndarray | None = None
     landmarks_path: str | None = None
     gt: tuple[np.ndarray, np.ndarray] | None = None
-    gt_path: str | None = None
+    gt_paths: tuple[str, ...] = ()
     gt_problem: str | None = None
     export_dir: str | None = None
     one_based: bool = False
     keep_largest: bool = False
     landmarks_one_based: bool = False
+    min_component: float | None = None  # None: Shape.load's default
+
+    @property
+    def cleaning(self) -> dict[str, Any]:
+        """The component settings both meshes are loaded with (``Shape.load`` keywords)."""
+        return {"keep_largest_component": self.keep_largest, "min_component": self.min_component}
 
 
 @dataclass
@@ -179,8 +186,12 @@ def worker_info() -> dict[str, Any]:
     return {"corrkit": __version__, "cores": available_cores(), "host": socket.gethostname(), "pid": os.getpid()}
 
 
-def prepare_shape(path: str, keep_largest: bool, k: int, use_cache: bool, threads: int | None) -> PreparedShape:
+def prepare_shape(path: str, cleaning: dict[str, Any] | bool, k: int, use_cache: bool,
+                  threads: int | None) -> PreparedShape:
     """Load and clean ``path`` (as ``corrkit match`` does), then its Laplacian and ``k`` eigenpairs.
+
+    ``cleaning`` holds the ``Shape.load`` component keywords (:attr:`PairJob.cleaning`; a bool is
+    ``keep_largest_component`` alone).
 
     ``use_cache`` False bypasses the on-disk eigenbasis cache (reads and writes). Mesh warnings
     (several components, non-manifold edges) are returned, not printed on the worker.
@@ -193,7 +204,7 @@ def prepare_shape(path: str, keep_largest: bool, k: int, use_cache: bool, thread
     with thread_budget(task_threads(threads)), warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         t = time.perf_counter()
-        shape = Shape.load(path, keep_largest_component=keep_largest)
+        shape = Shape.load(path, **(cleaning if isinstance(cleaning, dict) else {"keep_largest_component": cleaning}))
         timings["load"] = time.perf_counter() - t
         t = time.perf_counter()
         shape.laplacian  # noqa: B018 - cached property, computed here to time it
@@ -232,8 +243,8 @@ def match_pair_unshared(source_path: str, target_path: str, job: PairJob, k: int
                         evaluate: bool) -> PairOutcome:
     """One pair computing its own per-shape work (the baseline the shared task graph is measured against)."""
     t = time.perf_counter()
-    source = prepare_shape(source_path, job.keep_largest, k, use_cache, job.threads)
-    target = prepare_shape(target_path, job.keep_largest, k, use_cache, job.threads)
+    source = prepare_shape(source_path, job.cleaning, k, use_cache, job.threads)
+    target = prepare_shape(target_path, job.cleaning, k, use_cache, job.threads)
     distances = source_distances(source, use_cache, job.threads) if evaluate and job.gt is not None else None
     prep = time.perf_counter() - t
     outcome = match_pair(source, target, job, distances)
@@ -308,15 +319,15 @@ def _ground_truth(job: PairJob, src, tgt) -> tuple[tuple[np.ndarray, np.ndarray]
         return None, job.gt_problem
     if job.gt is None:
         return None, None
+    from .errors import MapError
+    from .ground_truth import check_rows_fit
+
     gs, gt = (np.asarray(a, dtype=np.int64) for a in job.gt)
-    where = f"{job.gt_path}: " if job.gt_path else ""
-    if len(gs) != len(gt):
-        return None, f"{where}ground truth has {len(gs)} source lines but {len(gt)} target lines"
-    for arr, n, side in ((gs, src.n_file_vertices, "source"), (gt, tgt.n_file_vertices, "target")):
-        outside = arr[(arr < 0) | (arr >= n)]
-        if len(outside):
-            return None, (f"{where}ground truth refers to {side} vertex {int(outside[0])} but the {side} mesh has "
-                          f"{n} vertices (0..{n - 1}); no ground-truth error for this pair")
+    paths = tuple(job.gt_paths) or ("ground truth",)
+    try:
+        check_rows_fit(gs, gt, src, tgt, paths[0], paths[-1])
+    except MapError as exc:
+        return None, f"{exc} No ground-truth error for this pair."
     return (src.file_to_clean[gs], tgt.file_to_clean[gt]), None
 
 
@@ -328,23 +339,38 @@ def _metrics(p2p, p2p_file, src, tgt, job: PairJob, gt_clean, distances, notes: 
            "smoothness": map_smoothness(p2p, src, tgt)}
     if gt_clean is None:
         return out
+    from .ground_truth import measurable_lines
+
     gs_file, gt_file = (np.asarray(a, dtype=np.int64) for a in job.gt)
-    out["exact_matches"] = float(np.mean(p2p_file[gt_file] == gs_file))
+    # as corrkit match: lines whose target has no match (a partial map, a dropped piece) or whose source
+    # vertex was dropped with its piece are left out of the error and of the exact matches
+    unmatched = p2p_file[gt_file] < 0
+    dropped = ~measurable_lines(gs_file, gt_file, src, tgt) & ~unmatched
+    measured = ~unmatched & ~dropped
+    if unmatched.any():
+        notes.append(f"{int(unmatched.sum())} of the {len(gt_file)} ground-truth target vertices have no match in "
+                     "the map and are left out of the error")
+    if dropped.any():
+        notes.append(f"{int(dropped.sum())} of the {len(gt_file)} ground-truth lines have their source vertex in "
+                     "a dropped piece and are left out of the error")
+    if not measured.any():
+        return out
+    out["exact_matches"] = float(np.mean(p2p_file[gt_file[measured]] == gs_file[measured]))
     if distances is None:
         return out
     if distances.get("distances") is None:
         notes.append(distances.get("problem") or "no geodesic distances")
         return out
-    err = geodesic_errors(p2p, gt_clean[0], gt_clean[1], distances=distances["distances"], area=src.area)
-    # as corrkit match: lines whose target has no match (a partial map, a dropped piece) are left out
-    err[p2p_file[gt_file] < 0] = np.nan
-    matched = np.isfinite(err)
-    if not matched.all():
-        notes.append(f"{int((~matched).sum())} of the {len(err)} ground-truth target vertices have no match in the "
-                     "map and are left out of the error")
-    if matched.any():
-        out["mean_error"] = float(np.mean(err[matched]))
-        out["median_error"] = float(np.median(err[matched]))
+    err = geodesic_errors(p2p, gt_clean[0][measured], gt_clean[1][measured], distances=distances["distances"],
+                          area=src.area)
+    finite = np.isfinite(err)  # a source vertex on another connected component has no distance
+    if not finite.all():
+        notes.append(f"{int((~finite).sum())} ground-truth lines have no finite geodesic error and are left out")
+        lines = np.flatnonzero(measured)[finite]
+        out["exact_matches"] = float(np.mean(p2p_file[gt_file[lines]] == gs_file[lines])) if len(lines) else 0.0
+    if finite.any():
+        out["mean_error"] = float(np.mean(err[finite]))
+        out["median_error"] = float(np.median(err[finite]))
     return out
 
 
@@ -383,8 +409,8 @@ def _export(result, job: PairJob, metrics: list[dict[str, Any]]) -> None:
     tmp = Path(tempfile.mkdtemp(dir=final.parent, prefix=f".{final.name}.", suffix=".tmp"))
     try:
         bundle = bundle_from_match(result, job.landmarks, [], job.init, job.init_params, job.refine,
-                                   job.refine_params, metrics, ground_truth=job.gt_path,
-                                   keep_largest_component=job.keep_largest)
+                                   job.refine_params, metrics, ground_truth=job.gt_paths,
+                                   keep_largest_component=job.keep_largest, min_component=job.min_component)
         run_exporters(bundle, tmp, params={"maps": {"one_based": job.one_based}})
         old = None
         if final.exists():

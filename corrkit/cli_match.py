@@ -27,6 +27,13 @@ def positive_int(text: str) -> int:
     return value
 
 
+def add_min_component_argument(parser: argparse.ArgumentParser) -> None:
+    """``--min-component``, declared once for ``corrkit match`` and ``corrkit batch``."""
+    parser.add_argument("--min-component", type=float, metavar="FRACTION", default=None,
+                        help="drop connected components with fewer vertices (points) than FRACTION of the largest "
+                        "one: floating debris; their vertices get -1 in the maps (default 0.1; 0 keeps every piece)")
+
+
 class _Progress:
     """Stage lines and a refinement bar (tqdm) on stderr; nothing with ``--quiet``.
 
@@ -137,24 +144,52 @@ def cmd_match(args: argparse.Namespace) -> int:
     print(f"corrkit: matched {target.name} -> {source.name} with {args.init} + {args.refine}; {timing}; "
           f"total {sum(result.timings.values()):.2f}s")
     if gt is not None:
-        import numpy as np
-
-        from .evaluation import geodesic_errors
-
-        gt_source, gt_target = gt
-        err = geodesic_errors(result.p2p, source.file_to_clean[gt_source], target.file_to_clean[gt_target], source)
-        err[p2p_file[gt_target] < 0] = np.nan  # a dropped target piece has no match, as in the map file
-        matched = np.isfinite(err)
-        if not matched.any():
-            print(f"corrkit: no ground-truth error: none of the {len(gt_target)} ground-truth target vertices "
-                  "is matched by the map")
-            return 0
-        exact = float(np.mean(p2p_file[gt_target] == gt_source))
-        unmatched = "" if matched.all() else (f"; {int((~matched).sum())} of the {len(gt_target)} ground-truth "
-                                              "target vertices have no match in the map and are left out")
-        print(f"corrkit: mean geodesic error {np.mean(err[matched]):.4f} (x sqrt(source area)), median "
-              f"{np.median(err[matched]):.4f}, exact matches {100 * exact:.1f}%{unmatched}")
+        _print_ground_truth_error(result, source, target, gt, p2p_file)
     return 0
+
+
+def _print_ground_truth_error(result: Any, source: Any, target: Any, gt: tuple[Any, Any], p2p_file: Any) -> None:
+    """The final line: mean and median geodesic error and exact matches, over the same measured lines.
+
+    A line is left out when its target vertex has no match in the map (a partial map, a dropped target
+    piece: ``-1`` in the map file) or its source vertex was dropped with its piece: the error there
+    would be measured at the nearest kept vertex, a point the map could never have matched.
+    """
+    import numpy as np
+
+    from .evaluation import geodesic_errors
+    from .ground_truth import measurable_lines
+
+    gt_source, gt_target = gt
+    unmatched = p2p_file[gt_target] < 0
+    dropped_source = ~measurable_lines(gt_source, gt_target, source, target) & ~unmatched
+    measured = ~unmatched & ~dropped_source
+    total = len(gt_target)
+    if not measured.any():
+        print(f"corrkit: no ground-truth error: none of the {total} ground-truth lines can be measured "
+              f"({int(unmatched.sum())} target vertices have no match in the map, {int(dropped_source.sum())} "
+              "source vertices are in a dropped piece)")
+        return
+    err = geodesic_errors(result.p2p, source.file_to_clean[gt_source[measured]],
+                          target.file_to_clean[gt_target[measured]], source)
+    finite = np.isfinite(err)  # defensive: a distance the solver could not give is no error either
+    lines = np.flatnonzero(measured)[finite]
+    err = err[finite]
+    if not len(lines):
+        print(f"corrkit: no ground-truth error: none of the {total} ground-truth lines has a finite geodesic error")
+        return
+    exact = float(np.mean(p2p_file[gt_target[lines]] == gt_source[lines]))
+    left = ""
+    if unmatched.any():
+        left += (f"; {int(unmatched.sum())} of the {total} ground-truth target vertices have no match in the map "
+                 "and are left out")
+    if dropped_source.any():
+        left += (f"; {int(dropped_source.sum())} of the {total} ground-truth lines have their source vertex in a "
+                 "dropped piece and are left out")
+    if not finite.all():
+        left += f"; {int((~finite).sum())} lines have no finite geodesic error and are left out"
+    print(f"corrkit: mean geodesic error {np.mean(err):.4f} (x sqrt(source area)), median "
+          f"{np.median(err):.4f}, exact matches {100 * exact:.1f}%{left}")
 
 
 def _run_match_command(args, init_params, refine_params, written, check_room):
@@ -257,7 +292,7 @@ def _run_match_command(args, init_params, refine_params, written, check_room):
         names = _landmark_file_names(args.landmarks, len(pairs)) if args.landmarks else []
         bundle = bundle_from_match(result, pairs if args.landmarks else None, names, args.init, init_params,
                                    args.refine, refine_params, metrics,
-                                   ground_truth=args.gt[0] if args.gt and len(args.gt) == 1 else None,
+                                   ground_truth=args.gt,
                                    keep_largest_component=args.keep_largest, min_component=args.min_component)
         if args.export:
             files = run_exporters(bundle, args.export, params={"maps": {"one_based": args.one_based}})
@@ -270,49 +305,11 @@ def _run_match_command(args, init_params, refine_params, written, check_room):
 
 
 def _read_ground_truth(args: argparse.Namespace, source: Any, target: Any) -> tuple[Any, Any]:
-    """``--gt`` as aligned file indices ``(gt_source, gt_target)``: line k says that source file vertex
-    ``gt_source[k]`` matches target file vertex ``gt_target[k]``.
+    """``--gt`` as aligned file indices ``(gt_source, gt_target)`` (:func:`corrkit.ground_truth.read_ground_truth`):
+    one map file (its ``-1`` lines left out) or the source's and the target's ``.vts`` files."""
+    from .ground_truth import read_ground_truth
 
-    One file is a map over the target's vertices; its ``-1`` lines (no counterpart, e.g. the unmatched
-    part of a partial pair) have no error to measure and are left out. Two files are the source's and
-    the target's ``.vts`` files (1-based unless they say otherwise), line k of each naming one point.
-    """
-    import numpy as np
-
-    from .errors import MapError
-    from .mapio import read_p2p
-
-    if len(args.gt) == 1:
-        gt = read_p2p(args.gt[0], n_target=target.n_file_vertices, n_source=source.n_file_vertices,
-                      one_based=args.gt_one_based or None, what="ground-truth file")
-        lines = np.flatnonzero(gt >= 0)
-        return gt[lines], lines
-    if len(args.gt) != 2:
-        raise MapError(f"--gt takes one map file or two .vts files (source, target), got {len(args.gt)} files",
-                       fix="Give a map file, or the source's and then the target's .vts file.")
-    one_based = True if args.gt_one_based else None
-    rows = [read_p2p(p, one_based=one_based, what="ground-truth file") for p in args.gt]
-    if len(rows[0]) != len(rows[1]):
-        raise MapError(f"has {len(rows[1])} lines but the source's {Path(args.gt[0]).name} has {len(rows[0])}",
-                       path=args.gt[1], fix="Line k of both .vts files names one point: give files that belong "
-                                            "together (the source's first).")
-    for path, arr, shape, side in ((args.gt[0], rows[0], source, "source"), (args.gt[1], rows[1], target, "target")):
-        n = shape.n_file_vertices
-        unmatched = np.flatnonzero(arr < 0)
-        if len(unmatched):  # read_p2p keeps a map's -1 (no counterpart); a .vts line names one point of each
-            raise MapError(f"line {int(unmatched[0]) + 1} holds -1 (no counterpart), but line k of both .vts files "
-                           f"names one point of each mesh ({len(unmatched)} such lines)", path=path,
-                           fix="Remove those lines from both files, or give the ground truth as one map file "
-                               "(-1 lines are left out there).")
-        beyond = np.flatnonzero(arr >= n)  # the first line that does not fit, not the largest index
-        if len(beyond):
-            other = target if side == "source" else source
-            swapped = arr.max() < other.n_file_vertices
-            fix = ("The two files fit the meshes the other way round: give the source's .vts first." if swapped
-                   else "Give the .vts files of these two meshes, the source's first.")
-            raise MapError(f"line {int(beyond[0]) + 1} names {side} vertex {int(arr[beyond[0]])} (0-based) but the "
-                           f"{side} mesh {shape.name} has {n} vertices, 0..{n - 1}", path=path, fix=fix)
-    return rows[0], rows[1]
+    return read_ground_truth(args.gt, source, target, one_based=True if args.gt_one_based else None)
 
 
 def _test_hook(point: str) -> None:
