@@ -27,7 +27,8 @@ target vertex that grows where the map is wrong:
   onto the source) whose orientation disagrees with the source's normals there: 0 where the map
   keeps the orientation, 1 where it mirrors it (an arm mapped onto the other arm, a body turned
   inside out). It enters the model as ``max(0, smoothed fold - FOLD_THRESHOLD)``: a region most of
-  whose image is flipped, not the flips a vertex-to-vertex map makes anywhere at its resolution;
+  whose image is flipped, not the flips a vertex-to-vertex map makes anywhere at its resolution.
+  A point cloud's faces are its one-ring triangles, its normals its own (:mod:`corrkit.local_triangles`);
 - ``hires``: the map's roughness, the share of the pulled-back first :data:`HIRES_SOURCE_K` source
   eigenfunctions (``Pi Phi_M``) that the first :data:`HIRES_TARGET_K` target eigenfunctions do not
   span, at j: ``|(I - Phi_N Phi_N^+) Pi Phi_M|`` row j over ``|Phi_M(p2p[j])|``. A smooth map pulls
@@ -35,7 +36,7 @@ target vertex that grows where the map is wrong:
   tear at a scale finer than the low-frequency basis, the pulled-back functions gain high
   frequencies there. No C needed;
 - ``stretch``: local metric distortion, ``log max(1, max_e |p2p(e)|_M / |e|_N)`` over the target
-  edges e at j (a tear in the map; 0 for an isometry);
+  edges e at j (a tear in the map; 0 for an isometry; a point cloud's one-ring edges);
 - ``cycle``: forward/backward disagreement, ``|x_j - x_q(p2p[j])|_N`` with ``q`` the backward map
   (source -> target) recovered from ``C`` by nearest neighbour in the same spectral embedding;
 - ``entropy`` and ``spread``: of row j of a sparse Sinkhorn coupling on the final embedding, its
@@ -76,15 +77,14 @@ HIRES_SOURCE_K = 50
 HIRES_TARGET_K = 100
 
 
-def _edges(faces: np.ndarray) -> np.ndarray:
-    from .geometry import edges
-
-    return edges(faces)
-
-
 def stretch_signal(source: Shape, target: Shape, p2p: np.ndarray) -> np.ndarray:
-    """``log max(1, max over target edges e at j of |p2p(e)|_M / |e|_N)`` (lengths in sqrt(area) units), ``(n,)``."""
-    E = _edges(target.faces)
+    """``log max(1, max over target edges e at j of |p2p(e)|_M / |e|_N)`` (lengths in sqrt(area) units), ``(n,)``.
+
+    The edges are the mesh's, or a point cloud's one-ring edges (:func:`corrkit.local_triangles.shape_edges`).
+    """
+    from .local_triangles import shape_edges
+
+    E = shape_edges(target)
     VN, VM = target.vertices, source.vertices
     len_N = np.linalg.norm(VN[E[:, 0]] - VN[E[:, 1]], axis=1) / np.sqrt(target.area)
     len_M = np.linalg.norm(VM[p2p[E[:, 0]]] - VM[p2p[E[:, 1]]], axis=1) / np.sqrt(source.area)
@@ -99,10 +99,14 @@ def orientation_sign(shape: Shape) -> float:
     """``-1`` when the mesh's faces wind inwards (negative signed volume about its centroid), else ``+1``.
 
     So two meshes wound in opposite senses still compare as one orientation; a mesh whose signed
-    volume is nearly 0 (an open patch) counts as wound as given.
+    volume is nearly 0 (an open patch) counts as wound as given. A point cloud's triangles
+    (:func:`corrkit.local_triangles.shape_triangles`) are wound by its normals, so this tells whether
+    they point outwards (each triangle counts up to three times: only the sign matters).
     """
+    from .local_triangles import shape_triangles
+
     V = shape.vertices - shape.vertices.mean(0)
-    F = shape.faces
+    F = shape_triangles(shape)
     volume = float(np.einsum("ij,ij->i", V[F[:, 0]], np.cross(V[F[:, 1]], V[F[:, 2]])).sum()) / 6.0
     return -1.0 if volume < -1e-3 * shape.area ** 1.5 else 1.0
 
@@ -114,17 +118,17 @@ def fold_signal(source: Shape, target: Shape, p2p: np.ndarray) -> np.ndarray:
     normal is compared with the sum of the source's vertex normals at those points, with both
     meshes' windings made outward (:func:`orientation_sign`). Per vertex: the flipped image area of
     its faces over their whole image area (0 where every image is degenerate). Scale-invariant.
-    Silent (0 everywhere) when either shape is a point cloud: no faces to map, or no face normals
-    to compare with.
+    On a point cloud the faces are its one-ring triangles and the normals its own
+    (:mod:`corrkit.local_triangles`: a target cloud's triangles, a source cloud's normals).
     """
-    from .geometry import vertex_normals
+    from .local_triangles import shape_normals, shape_triangles
 
-    F = target.faces
+    F = shape_triangles(target)
     img = p2p[F]
     Y = source.vertices[img]
     normal = np.cross(Y[:, 1] - Y[:, 0], Y[:, 2] - Y[:, 0])
     area = np.linalg.norm(normal, axis=1)
-    ref = vertex_normals(source.vertices, source.faces)[img].sum(1)
+    ref = shape_normals(source)[img].sum(1)
     sign = orientation_sign(source) * orientation_sign(target)
     flipped = sign * np.einsum("ij,ij->i", normal, ref) < 0
     n = target.n_vertices
@@ -156,9 +160,25 @@ def distortion_signal(source: Shape, target: Shape, p2p: np.ndarray, anchors: np
     anchors = np.asarray(anchors, dtype=np.int64)
     dN = landmark_distances(target, anchors) / np.sqrt(target.area)  # (a, n)
     dM = landmark_distances(source, p2p[anchors]) / np.sqrt(source.area)  # (a, m)
-    rel = np.abs(dN - dM[:, p2p]) / (offset + dN)
-    rel[~np.isfinite(rel)] = 1.0 / offset  # another connected component
-    return _trusted_max(rel, anchors, trust, pinned)
+    return _trusted_max(_relative_deviation(dN, dM[:, p2p], offset), anchors, trust, pinned)
+
+
+def _relative_deviation(dN: np.ndarray, dM: np.ndarray, offset: float) -> np.ndarray:
+    """``|dN - dM| / (offset + dN)`` elementwise, where a distance is infinite (another connected component):
+    ``1 / offset`` when only one of the two is, 0 when both are (the map keeps the two apart).
+
+    A point cloud's graph can leave single points apart (a FAUST_r vertex cloud: up to 3 of 5000,
+    :data:`corrkit.pointcloud.MAX_AGREEMENT_CUT`); computing ``inf / inf`` there gave NaN and a
+    RuntimeWarning on every call.
+    """
+    apart_N, apart_M = ~np.isfinite(dN), ~np.isfinite(dM)
+    if not (apart_N.any() or apart_M.any()):
+        return np.abs(dN - dM) / (offset + dN)
+    both = ~(apart_N | apart_M)
+    rel = np.full(dN.shape, 1.0 / offset)
+    rel[both] = np.abs(dN[both] - dM[both]) / (offset + dN[both])
+    rel[apart_N & apart_M] = 0.0
+    return rel
 
 
 def _trusted_max(rel: np.ndarray, anchors: np.ndarray, trust: float | None, pinned: np.ndarray | None) -> np.ndarray:

@@ -129,10 +129,11 @@ def test_the_fold_signal_finds_a_mirrored_map_whatever_the_windings(pair):
     N_in = Shape(N.vertices, N.faces[:, ::-1])
     assert fold_signal(M, N_in, perm).max() == 0.0
     assert fold_signal(M, N_in, mirrored).min() > 0.99
-    # a point cloud has no faces to map (target) or to compare with (source): the signal is silent
+    # a point cloud's one-ring triangles (target) and its own normals (source) see it too (conf14;
+    # before, the signal was 0 on any cloud)
     cloud = Shape(N.vertices, np.zeros((0, 3), dtype=np.int64))
-    assert fold_signal(M, cloud, mirrored).max() == 0.0
-    assert fold_signal(Shape(M.vertices, np.zeros((0, 3), dtype=np.int64)), N, mirrored).max() == 0.0
+    assert fold_signal(M, cloud, mirrored).mean() > 0.9 and fold_signal(M, cloud, perm).mean() < 0.05
+    assert fold_signal(Shape(M.vertices, np.zeros((0, 3), dtype=np.int64)), N, mirrored).mean() > 0.9
     # a map that is an exact isometry but mirrored still scores below the exact map (the other
     # signals see nothing, and the model adds up log-signals, so it cannot go low)
     assert map_confidence(M, N, mirrored).mean() < map_confidence(M, N, perm).mean() - 0.03
