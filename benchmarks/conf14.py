@@ -6,7 +6,8 @@ and setting (``auto``: no landmarks, the app's Run; ``lm5``: the pair's 5 landma
 :class:`corrkit.rematch.PairSession`, its error (mean geodesic error on the source *mesh*, 1e-3
 sqrt(area)), its mean confidence, the search's kept (probe) confidence and escalation, and which
 raw signals are silent (0 everywhere) or not finite. The map (p2p, C, landmarks) and the per-vertex
-errors are saved to ``<out dir>/maps/<pair>_<kind>_<setting>.npz`` for ``benchmarks/conf14_signals.py``.
+errors are saved to ``<out dir>/maps_<out stem>/<pair>_<kind>_<setting>.npz`` for
+``benchmarks/conf14_signals.py`` (not committed: 4 MB per 90 maps, remade by the run).
 
     python benchmarks/conf14.py --pairs train15 --kinds mesh,mc,cc --settings auto \\
         --out benchmarks/results/conf14/maps.jsonl
@@ -84,7 +85,8 @@ def signal_summary(raw: dict[str, np.ndarray]) -> dict:
     return out
 
 
-def run(shapes: Shapes, i: int, j: int, kind: str, setting: str, maps_dir: Path) -> dict:
+def run(shapes: Shapes, i: int, j: int, kind: str, setting: str, maps_dir: Path,
+        init_params: dict | None = None) -> dict:
     from corrkit.confidence import confidence_features
     from corrkit.rematch import PairSession
 
@@ -96,7 +98,7 @@ def run(shapes: Shapes, i: int, j: int, kind: str, setting: str, maps_dir: Path)
     t = time.perf_counter()
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", RuntimeWarning)
-        session = PairSession(S, T, threads=1, fast_threads=1)
+        session = PairSession(S, T, init_params=init_params, threads=1, fast_threads=1)
         r = list(session.rematch(lm, full=True))[-1]
         match_s = time.perf_counter() - t
         conf = session.confidence(r)
@@ -121,10 +123,13 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--pairs", default="train15")
     ap.add_argument("--kinds", default="mesh,mc,cc")
     ap.add_argument("--settings", default="auto,lm5")
+    ap.add_argument("--init-params", default=None,
+                    help="JSON of initialiser parameters for a diagnostic run, e.g. '{\"escalate_below\": 0.75}'")
     ap.add_argument("--out", type=Path, required=True)
     a = ap.parse_args(argv)
     set_thread_budget(1)
-    maps_dir = a.out.parent / "maps"
+    init_params = json.loads(a.init_params) if a.init_params else None
+    maps_dir = a.out.parent / f"maps_{a.out.stem}"
     maps_dir.mkdir(parents=True, exist_ok=True)
     done = set()
     if a.out.exists():
@@ -135,7 +140,8 @@ def main(argv: list[str] | None = None) -> int:
             for kind in a.kinds.split(","):
                 if (f"{i:03d}-{j:03d}", kind, setting) in done:
                     continue
-                rec = run(shapes, i, j, kind, setting, maps_dir)
+                rec = run(shapes, i, j, kind, setting, maps_dir, init_params)
+                rec["init_params"] = init_params
                 with a.out.open("a") as fh:
                     fh.write(json.dumps(rec) + "\n")
                 print(f"{rec['pair']} {kind:4s} {setting:4s} err {rec['error']:6.1f} conf {rec['confidence']:.3f} "
