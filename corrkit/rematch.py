@@ -193,7 +193,8 @@ class PairSession:
 
         The model's distortion anchors on the target (its farthest-point samples; the landmarks
         join them per call) with their geodesic rows, the source's geodesic solver (its rows, for
-        the anchors' images, depend on the map) and the target's heat smoother, all cached
+        the anchors' images, depend on the map), the target's heat smoother and, on a point-cloud
+        target, the fold-over's one-ring triangles (:mod:`corrkit.local_triangles`), all cached
         per shape by :mod:`corrkit.confidence` and :func:`corrkit.constraints.landmark_distances`.
         Without this the first call solves the target's rows (14.9 s at 50k target vertices,
         1.7 s at 5k, against 0.6 and 0.13 s for a call after it); the values are the same.
@@ -211,6 +212,10 @@ class PairSession:
                 landmark_distances(self.source, [0])  # the source's solver (prepare() builds it too)
             # one column through smooth_signals builds the smoother it caches for the target
             cf.smooth_signals(self.target, {"prepare": np.zeros(self.target.n_vertices)})
+            if cf.MODEL.coefficients.get("fold"):
+                from .local_triangles import shape_triangles
+
+                shape_triangles(self.target)  # a point cloud's one-ring triangles (0.6 s at 5k; a mesh: its faces)
         self.confidence_prepared = True
         return time.perf_counter() - t
 
