@@ -1,8 +1,9 @@
 """The map's confidence on point-cloud targets: maps of FAUST_r pairs as meshes and as vertex clouds.
 
-Per pair and shape kind (``mesh``: mesh -> mesh; ``mc``: mesh -> vertex cloud of the target; ``cc``:
-vertex cloud -> vertex cloud, :func:`corrkit.derive.vertex_cloud`, cleaned indices equal the mesh's)
-and setting (``auto``: no landmarks, the app's Run; ``lm5``: the pair's 5 landmarks), the full map of
+Per pair and shape kind (``mesh``: mesh -> mesh; ``mc``: mesh -> vertex cloud of the target;
+``cm``: vertex cloud of the source -> mesh; ``cc``: vertex cloud -> vertex cloud;
+:func:`corrkit.derive.vertex_cloud`, cleaned indices equal the mesh's) and setting (``auto``: no
+landmarks, the app's Run; ``lm5``: the pair's 5 landmarks), the full map of
 :class:`corrkit.rematch.PairSession`, its error (mean geodesic error on the source *mesh*, 1e-3
 sqrt(area)), its mean confidence, the search's kept (probe) confidence and escalation, and which
 raw signals are silent (0 everywhere) or not finite. The map (p2p, C, landmarks) and the per-vertex
@@ -11,6 +12,9 @@ errors are saved to ``<out dir>/maps_<out stem>/<pair>_<kind>_<setting>.npz`` fo
 
     python benchmarks/conf14.py --pairs train15 --kinds mesh,mc,cc --settings auto \\
         --out benchmarks/results/conf14/maps.jsonl
+
+``--signals before`` runs with the confidence signals of the branch point patched in
+(``benchmarks/conf14_signals.py``), for a before/after of the search in one checkout.
 
 Resumes: runs already in ``--out`` are skipped.
 """
@@ -34,6 +38,7 @@ from correction_common import Pair, faust45  # noqa: E402
 TRAIN15 = [(7, 9), (22, 29), (45, 47), (61, 68), (70, 76), (74, 78), (2, 10), (6, 46), (29, 55), (50, 70),
            (38, 74), (67, 72), (10, 17), (6, 76), (39, 45)]
 SIGNALS = ("distortion", "residual", "commute", "fold", "stretch")
+KINDS = {"mesh": ("mesh", "mesh"), "mc": ("mesh", "cloud"), "cm": ("cloud", "mesh"), "cc": ("cloud", "cloud")}
 
 
 def pair_list(name: str) -> list[tuple[int, int]]:
@@ -91,7 +96,7 @@ def run(shapes: Shapes, i: int, j: int, kind: str, setting: str, maps_dir: Path,
     from corrkit.rematch import PairSession
 
     pair = shapes.pair(i, j)
-    ks, kt = {"mesh": ("mesh", "mesh"), "mc": ("mesh", "cloud"), "cc": ("cloud", "cloud")}[kind]
+    ks, kt = KINDS[kind]
     S, T = shapes.get(i, ks), shapes.get(j, kt)
     assert S.n_vertices == pair.source.n_vertices and T.n_vertices == pair.target.n_vertices
     lm = None if setting == "auto" else pair.landmarks
@@ -125,8 +130,17 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--settings", default="auto,lm5")
     ap.add_argument("--init-params", default=None,
                     help="JSON of initialiser parameters for a diagnostic run, e.g. '{\"escalate_below\": 0.75}'")
+    ap.add_argument("--signals", default="now", choices=("now", "before"))
     ap.add_argument("--out", type=Path, required=True)
     a = ap.parse_args(argv)
+    if a.signals == "before":
+        from conf14_signals import PATCHED, old_signals
+
+        from corrkit import confidence as cf
+
+        old = old_signals()
+        for name in PATCHED:
+            setattr(cf, name, getattr(old, name))
     set_thread_budget(1)
     init_params = json.loads(a.init_params) if a.init_params else None
     maps_dir = a.out.parent / f"maps_{a.out.stem}"
@@ -142,6 +156,7 @@ def main(argv: list[str] | None = None) -> int:
                     continue
                 rec = run(shapes, i, j, kind, setting, maps_dir, init_params)
                 rec["init_params"] = init_params
+                rec["signals_of"] = a.signals
                 with a.out.open("a") as fh:
                     fh.write(json.dumps(rec) + "\n")
                 print(f"{rec['pair']} {kind:4s} {setting:4s} err {rec['error']:6.1f} conf {rec['confidence']:.3f} "

@@ -18,10 +18,9 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from conf14 import Shapes  # noqa: E402
+from conf14 import KINDS, Shapes  # noqa: E402
 from confidence_study import scores  # noqa: E402
 
-KIND_SHAPES = {"mesh": ("mesh", "mesh"), "mc": ("mesh", "cloud"), "cc": ("cloud", "cloud")}
 BEFORE = "296ba7a"  # the branch point of conf14
 PATCHED = ("fold_signal", "stretch_signal", "distortion_signal", "orientation_sign")
 
@@ -73,7 +72,7 @@ def main(argv: list[str] | None = None) -> int:
         i, j = (int(x) for x in pair.split("-"))
         with np.load(path) as d:
             rec = {k: d[k] for k in d.files}
-        S, T = shapes.get(i, KIND_SHAPES[kind][0]), shapes.get(j, KIND_SHAPES[kind][1])
+        S, T = shapes.get(i, KINDS[kind][0]), shapes.get(j, KINDS[kind][1])
         lm = rec["landmarks"] if len(rec["landmarks"]) else None
         before = confidence_before(old, S, T, rec["p2p"], rec["C"], lm)
         after = map_confidence(S, T, rec["p2p"], rec["C"], lm)
