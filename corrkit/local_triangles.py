@@ -14,7 +14,8 @@ per corner's fan); counting a triangle once per fan that holds it is what the pe
 want (a vertex's own fan is its one ring).
 
 :func:`shape_normals` gives the vertex normals the fold-over compares with: a mesh's area-weighted
-face normals, a cloud's :attr:`~corrkit.shape.Shape.normals`. Results are cached per shape object.
+face normals, a cloud's :attr:`~corrkit.shape.Shape.normals`. A cloud's triangles are cached per shape
+object (0.6 s at 5,000 points).
 """
 
 from __future__ import annotations
