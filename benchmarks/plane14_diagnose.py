@@ -1,7 +1,8 @@
 """Where the product loses on partial targets cut by a plane (round 14, training cuts only).
 
-For each training pair (source i, target j cut by ``partial_shapes.cut``), the product
-(``fmap partial=auto``, ``ifm partial=auto``) is run once and one JSON line records:
+For each training pair (source i, target j cut by ``partial_shapes.cut``), the product of round 13
+(``fmap partial=auto``, ``ifm partial=auto partial_boundary=false``; ``--boundary``: round 14's) is run
+once and one JSON line records:
 
 - the landmarks left on the cut, the kept fraction, the area ratio IFM used and the one read off the
   start (``measured``, the ratio without :data:`corrkit.partial_init.RATIO_MARGIN`);
@@ -84,24 +85,27 @@ def describe_errors(T, err: np.ndarray, dist: np.ndarray, scale: float) -> dict:
                       "share": float((mass[m] * err[m]).sum() / max(total, 1e-300))})
     bad = err > BAD
     labels, count = regions(T, bad)
-    out = {"mass": float(mass[bad].sum() / mass.sum()), "share": float((mass[bad] * err[bad]).sum() / max(total, 1e-300)),
+    share = float((mass[bad] * err[bad]).sum() / max(total, 1e-300))
+    out = {"mass": float(mass[bad].sum() / mass.sum()), "share": share,
            "regions": count, "largest": 0.0, "largest_share": 0.0, "largest_min_dist": None}
     if count:
         sizes = np.bincount(labels[bad], weights=mass[bad])
         big = int(np.argmax(sizes))
         m = labels == big
-        out.update(largest=float(sizes[big] / mass.sum()), largest_share=float((mass[m] * err[m]).sum() / max(total, 1e-300)),
+        out.update(largest=float(sizes[big] / mass.sum()),
+                   largest_share=float((mass[m] * err[m]).sum() / max(total, 1e-300)),
                    largest_min_dist=float(d[m].min()), largest_mean_dist=float(d[m].mean()))
     return {"bands": bands, "bad": out}
 
 
-def run_pair(i: int, j: int, evaluator, maps: Path) -> list[dict]:
+def run_pair(i: int, j: int, evaluator, maps: Path, boundary: bool = False) -> list[dict]:
     from corrkit.pipeline import run_match
 
     M, T, kept, inv, lm, gt, fraction = cut_target_pair(i, j)
     error = kept_error(evaluator, i, M, gt)
     t = time.perf_counter()
-    result = run_match(M, T, lm, "fmap", {"partial": "auto"}, "ifm", {"partial": "auto"}, threads=1)
+    ifm = {"partial": "auto", "partial_boundary": boundary}
+    result = run_match(M, T, lm, "fmap", {"partial": "auto"}, "ifm", ifm, threads=1)
     seconds = time.perf_counter() - t
     start = np.asarray(result.init.p2p, dtype=np.int64)
     final = np.asarray(result.p2p, dtype=np.int64)
@@ -141,11 +145,17 @@ def main(argv=None) -> None:
     ap.add_argument("--skip", type=int, default=0)
     ap.add_argument("--only-landmarks", type=int, default=0)
     ap.add_argument("--maps", default="/tmp/plane14")
+    ap.add_argument("--boundary", action="store_true",
+                    help="with the boundary re-match (partial_boundary; off: the product before round 14)")
+    ap.add_argument("--cut", default="plane", choices=("plane", "holes"))
     ap.add_argument("--out", required=True)
     args = ap.parse_args(argv)
+    import partial_shapes
+
+    partial_shapes.CUT = args.cut
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     evaluator = ic.Evaluator()
-    run_training_cuts(args, lambda i, j: run_pair(i, j, evaluator, Path(args.maps)), describe)
+    run_training_cuts(args, lambda i, j: run_pair(i, j, evaluator, Path(args.maps), args.boundary), describe)
 
 
 if __name__ == "__main__":

@@ -35,7 +35,8 @@ def diagnosis(recs: list[dict]) -> str:
                    f"{np.nanmean(ratio):+.3f} (abs {np.nanmean(np.abs(ratio)):.3f}) | "
                    f"{np.nanmean(read):+.3f} (abs {np.nanmean(np.abs(read)):.3f}) |")
     for key, title in (("final", "result"), ("start_split", "start")):
-        out += ["", f"Error of the {title} against the distance to the cut's boundary (sqrt(area); means over cuts)", "",
+        out += ["", f"Error of the {title} against the distance to the cut's boundary (sqrt(area); means over cuts)",
+                "",
                 "| band | part's mass | mean error | share of the error |", "|---|---|---|---|"]
         for b in range(len(recs[0][key]["bands"])):
             rows = [r[key]["bands"][b] for r in recs]
@@ -54,7 +55,8 @@ def diagnosis(recs: list[dict]) -> str:
             "|---|---|---|---|---|---|---|---|---|"]
     for r in sorted(recs, key=lambda r: -r["mean"]):
         f = r["final"]
-        out.append(f"| {r['source']} -> {r['target']} | {r['landmarks']} | {r['fraction']:.2f} | {r['ratio'] or 0:.2f} | "
+        out.append(f"| {r['source']} -> {r['target']} | {r['landmarks']} | {r['fraction']:.2f} | "
+                   f"{r['ratio'] or 0:.2f} | "
                    f"{1000 * r['start']:.1f} | {1000 * r['mean']:.1f} | {f['bands'][0]['share']:.2f} | "
                    f"{f['bad']['share']:.2f} | {f['bad']['largest']:.3f} |")
     return "\n".join(out)

@@ -12,7 +12,8 @@ kept part:
 - ``band<b>``: each band vertex re-matched by its geodesic distances to the nearest trusted
   anchors (:func:`band_rematch`; anchors: farthest-point samples of the result beyond the band, and
   the landmarks), over the full-shape vertices within a window of its current match;
-- ``band<b>w<w>k<k>``: the same with window ``w`` and ``k`` nearest anchors.
+- ``band<b>w<w>k<k>a<a>i<i>``: the same with window ``w``, ``k`` nearest anchors, ``a`` anchors, anchors
+  beyond ``i`` only; a final ``g``: the anchors matched by the ground truth (an oracle).
 
     python benchmarks/plane14_variants.py --maps /tmp/plane14 --variants product,start0.1,band0.1,band0.2 \
         --out benchmarks/results/plane14/variants_train.jsonl
@@ -40,16 +41,18 @@ WINDOW = 0.1  # sqrt(area) of the full shape, Euclidean, around the current matc
 
 def band_rematch(part, full, land: np.ndarray, dist: np.ndarray, band: float, ratio: float, lm_part: np.ndarray,
                  lm_full: np.ndarray, anchors: int = ANCHORS, nearest: int = NEAREST,
-                 window: float = WINDOW) -> np.ndarray:
+                 window: float = WINDOW, truth: np.ndarray | None = None, inner: float | None = None) -> np.ndarray:
     """``land`` with the part vertices closer than ``band`` to the cut re-matched by local geodesic coordinates.
 
-    ``dist`` is each part vertex's distance to the boundary (part units), ``ratio`` the area ratio; ``band`` and ``window``
-    are in units of the full shape's sqrt(area) (the part's distances are brought to the full
-    shape's scale by the median ratio of the anchors' pairwise distances). For a band vertex ``x``
+    ``dist`` is each part vertex's distance to the boundary (part units), ``ratio`` the area ratio;
+    ``band`` and ``window`` are in units of the full shape's sqrt(area) (the part's distances are
+    brought to the full shape's scale by the median ratio of the anchors' pairwise distances). For a band vertex ``x``
     with nearest anchors ``a_k`` (geodesic on the part), the new match minimises over the full-shape
     vertices ``y`` within ``window`` of ``land[x]``: ``sum_k ((d_F(f(a_k), y) - s d_P(a_k, x)) /
     (s d_P(a_k, x) + h))^2`` (``h`` the full shape's mean edge length): relative residuals, so the
-    nearest anchors, whose distances the cut changes least, count most.
+    nearest anchors, whose distances the cut changes least, count most. ``inner``: anchors only
+    beyond this distance from the cut (default ``band``). ``truth`` (an oracle):
+    the anchors' matches from the ground truth instead of ``land``.
     """
     from corrkit.evaluation import geodesic_solver
     from corrkit.geometry import farthest_point_sampling
@@ -57,13 +60,13 @@ def band_rematch(part, full, land: np.ndarray, dist: np.ndarray, band: float, ra
     unit_F = float(np.sqrt(full.area))
     # the part's own length scale: sqrt(part area / ratio) is the full body's in the part's units
     unit_P = float(np.sqrt(part.area / min(max(ratio, 0.25), 1.0)))
-    inside = np.flatnonzero(dist >= band * unit_P)
+    inside = np.flatnonzero(dist >= (band if inner is None else inner) * unit_P)
     todo = np.flatnonzero(dist < band * unit_P)
     if len(inside) < nearest or not len(todo):
         return land.copy()
     picked = inside[farthest_point_sampling(part.vertices[inside], min(anchors, len(inside)), 0)]
     a_P = np.concatenate([np.asarray(lm_part, np.int64), picked])
-    a_F = np.concatenate([np.asarray(lm_full, np.int64), land[picked]])
+    a_F = np.concatenate([np.asarray(lm_full, np.int64), (land if truth is None else truth)[picked]])
     D_P = geodesic_solver(part, for_matching=True).distances(a_P)  # (A, n_P)
     D_F = geodesic_solver(full, for_matching=True).distances(a_F)  # (A, n_F)
     pair_P, pair_F = D_P[:, a_P], D_F[:, a_F]
@@ -106,7 +109,7 @@ def parse(name: str) -> tuple[str, dict]:
     m = re.fullmatch(r"start([\d.]+)", name)
     if m:
         return "start", {"band": float(m[1])}
-    m = re.fullmatch(r"band([\d.]+)(?:w([\d.]+))?(?:k(\d+))?(?:a(\d+))?", name)
+    m = re.fullmatch(r"band([\d.]+)(?:w([\d.]+))?(?:k(\d+))?(?:a(\d+))?(?:i([\d.]+))?(g?)", name)
     if m:
         kw = {"band": float(m[1])}
         if m[2]:
@@ -115,6 +118,10 @@ def parse(name: str) -> tuple[str, dict]:
             kw["nearest"] = int(m[3])
         if m[4]:
             kw["anchors"] = int(m[4])
+        if m[5]:
+            kw["inner"] = float(m[5])
+        if m[6]:
+            kw["oracle"] = True
         return "band", kw
     raise SystemExit(f"unknown variant {name!r}")
 
@@ -125,8 +132,12 @@ def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--maps", default="/tmp/plane14")
     ap.add_argument("--variants", default="product,start0.1,band0.1,band0.2")
+    ap.add_argument("--cut", default="plane", choices=("plane", "holes"))
     ap.add_argument("--out", required=True)
     args = ap.parse_args(argv)
+    import partial_shapes
+
+    partial_shapes.CUT = args.cut
     set_thread_budget(1)
     evaluator = ic.Evaluator()
     out = Path(args.out)
@@ -149,7 +160,9 @@ def main(argv=None) -> None:
                 band = z["dist"] < kw["band"] * np.sqrt(M.area)
                 land[band] = z["start"][band]
             elif kind == "band":
-                land = band_rematch(T, M, land, z["dist"], ratio=float(z["ratio"]), lm_part=lm[:, 1], lm_full=lm[:, 0], **kw)
+                truth = np.where(gt >= 0, gt, land) if kw.pop("oracle", False) else None
+                land = band_rematch(T, M, land, z["dist"], ratio=float(z["ratio"]), lm_part=lm[:, 1],
+                                    lm_full=lm[:, 0], truth=truth, **kw)
             seconds = time.perf_counter() - t
             err = D[gt[ok], land[ok]] * scale
             band_mask = (z["dist"] < 0.1 * np.sqrt(M.area))[ok]
@@ -160,7 +173,8 @@ def main(argv=None) -> None:
                    **outside(D, gt, land, T.mass, scale)}
             with out.open("a") as fh:
                 fh.write(json.dumps(rec) + "\n")
-            print(f"{i:03d}->{j:03d} lm {len(lm)} {name:16s} {1000 * rec['mean']:6.1f} band {1000 * (rec['band0.1'] or 0):6.1f} "
+            print(f"{i:03d}->{j:03d} lm {len(lm)} {name:16s} {1000 * rec['mean']:6.1f} "
+                  f"band {1000 * (rec['band0.1'] or 0):6.1f} "
                   f"{seconds:.1f} s", flush=True)
 
 

@@ -80,7 +80,7 @@ def ifm_refiner(
     topological_noise: bool = False, k_limit_M: int | None = None, smooth_steps: int = 2,
     smooth_weight: float = 30.0, smooth_time: float = 2.0, smooth_candidates: int = 32,
     landmark_weight: float = LANDMARK_WEIGHT, partial: str = "auto", partial_ratio: float | None = None,
-    partial_keep_start: bool = True,
+    partial_keep_start: bool = True, partial_boundary: bool = True,
 ) -> Iterator[RefineState]:
     """IFM (Algorithm 1 of Liu et al. 2022) as a step iterator of :class:`~corrkit.maps.RefineState`.
 
@@ -113,7 +113,9 @@ def ifm_refiner(
     marginals, ``-1`` for target vertices without a counterpart); ``k_max`` then counts the part's
     functions. ``partial_ratio`` replaces the measured area ratio. ``partial_keep_start``: a partial
     target's result is replaced by its start when its geodesic distortion is clearly worse
-    (:func:`corrkit.partial_refine.keep_better_start`).
+    (:func:`corrkit.partial_refine.keep_better_start`). ``partial_boundary``: then a partial target's
+    vertices near its cut are re-matched by geodesic distances to anchors inside the part
+    (:func:`corrkit.partial_band.boundary_rematch`; meshes).
     """
     from .partial import partiality_of
 
@@ -131,7 +133,8 @@ def ifm_refiner(
 
         settings = LoopSettings(int(n_scales), filter, solver, samples, int(seed), smooth, method="ifm",
                                 landmark_weight=float(landmark_weight))
-        yield from partial_ifm(source, target, init, found, int(k_step), k_max, settings, bool(partial_keep_start))
+        yield from partial_ifm(source, target, init, found, int(k_step), k_max, settings, bool(partial_keep_start),
+                               bool(partial_boundary))
         return
     kM_all = None
     if topological_noise:

@@ -269,24 +269,51 @@ def keep_better_start(states: Iterator[RefineState], part, full, start: np.ndarr
                           info=dict(state.info, start_check=check), _p2p=start_map)
 
 
+def rematched_boundary(states: Iterator[RefineState], part, full, ratio: float, landmarks,
+                       refit: Callable[[np.ndarray, tuple[int, int]], np.ndarray]) -> Iterator[RefineState]:
+    """``states`` as they come; the final one's matches of the part's vertices near its cut redone by
+    :func:`corrkit.partial_band.boundary_rematch` (a partial target of meshes; ``landmarks`` ``(l, 2)``
+    ``[source, target]`` or None). ``refit`` as in :func:`keep_better_start`; the number of vertices
+    re-matched goes to ``info["boundary_rematched"]``."""
+    from .partial_band import boundary_rematch
+
+    lm = None if landmarks is None or not len(landmarks) else np.asarray(landmarks, dtype=np.int64)
+    for state in states:
+        if not state.final:
+            yield state
+            continue
+        land, count = boundary_rematch(part, full, np.asarray(state.p2p, dtype=np.int64), ratio,
+                                       None if lm is None else lm[:, 1], None if lm is None else lm[:, 0])
+        if not count:
+            yield state
+            continue
+        C = refit(land, tuple(np.shape(state.C)))
+        yield RefineState(state.step, state.k, C, seconds=state.seconds, final=True,
+                          info=dict(state.info, boundary_rematched=count), _p2p=land)
+
+
 def partial_ifm(source, target, init: InitialMap, partiality: Partiality, k_step: int, k_max: int,
-                settings, keep_start: bool = True) -> Iterator[RefineState]:
+                settings, keep_start: bool = True, boundary: bool = True) -> Iterator[RefineState]:
     """IFM on a partial pair: :class:`PartialWaveletLoop` over the slanted schedule.
 
     Every state's ``info["partial_ratio"]`` is the area ratio used. ``keep_start``: a partial
     target's result is checked against its start (:func:`keep_better_start`; a start with ``-1`` or
-    of another size is not).
+    of another size is not). ``boundary``: then a partial target's vertices near its cut are
+    re-matched (:func:`rematched_boundary`; meshes only).
     """
     M, N = common_scale(source, target, partiality)
     k0 = min(int(min(init.C.shape)), k_max)
     schedule = partial_schedule(partiality, k0, k_step, k_max, M.n_vertices, N.n_vertices)
     states = with_ratio(iter(PartialWaveletLoop(M, N, init, schedule, settings, partiality)), partiality.ratio)
+    def refit(p2p: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
+        return p2p_to_fmap(p2p, M.eigenbasis(shape[1])[1], N.eigenbasis(shape[0])[1], N.mass)
+
     start = init.p2p if keep_start and partiality.side == "target" else None
     if start is not None and len(start) == target.n_vertices and (np.asarray(start) >= 0).all():
-        def refit(p2p: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
-            return p2p_to_fmap(p2p, M.eigenbasis(shape[1])[1], N.eigenbasis(shape[0])[1], N.mass)
-
         states = keep_better_start(states, target, source, np.asarray(start, dtype=np.int64), refit=refit)
+    meshes = not (source.is_point_cloud or target.is_point_cloud)
+    if boundary and partiality.side == "target" and meshes:
+        states = rematched_boundary(states, target, source, partiality.ratio, init.info.get("landmarks"), refit)
     yield from states
 
 

@@ -146,7 +146,8 @@ def choose_start(hypotheses: list[tuple], scorer: MapDistortion,
 #: The cheap refinement of every start hypothesis before it is scored: partial-aware IFM on samples,
 #: fewer functions, no smooth steps (1.5-4 s a hypothesis on FAUST_r cuts; its error and score
 #: track those of the full IFM run from the same start).
-CHEAP_IFM = {"samples": 1000, "k_max": 60, "smooth_steps": 0, "partial_keep_start": False}
+CHEAP_IFM = {"samples": 1000, "k_max": 60, "smooth_steps": 0, "partial_keep_start": False,
+             "partial_boundary": False}
 
 
 def cheaply_refined(source, target, land: np.ndarray, landmarks: np.ndarray, ratio: float, k: int) -> np.ndarray:

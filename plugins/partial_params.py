@@ -21,3 +21,8 @@ PARTIAL_KEEP_START = Param(
     "partial matching, IFM, partial target: keep the start instead of the result when the result's geodesic "
     "distortion is worse than the start's by more than 0.03 (IFM sometimes ends worse than a good start)",
 )
+PARTIAL_BOUNDARY = Param(
+    "partial_boundary", "bool", True,
+    "partial matching, IFM, partial target (meshes): re-match the part's vertices within 0.05 sqrt(area) of "
+    "its cut by their geodesic distances to anchors inside the part (a spectral map is worst next to a cut)",
+)

@@ -4,7 +4,7 @@ from dataclasses import replace
 
 from corrkit.registry import Needs, Param, PluginSpec
 
-from .partial_params import PARTIAL, PARTIAL_KEEP_START, PARTIAL_RATIO
+from .partial_params import PARTIAL, PARTIAL_BOUNDARY, PARTIAL_KEEP_START, PARTIAL_RATIO
 from .refiners import K_MAX, LANDMARK_WEIGHT, SEED
 
 _SAMPLES = Param(
@@ -105,6 +105,7 @@ MANIFEST = [
             PARTIAL,
             PARTIAL_RATIO,
             PARTIAL_KEEP_START,
+            PARTIAL_BOUNDARY,
         ),
         needs=Needs(eigenpairs=("k_max",)),
         retired=_RETIRED_IFM,
