@@ -2,7 +2,9 @@
 
 From the product's saved start and result (``plane14_diagnose.py --maps``), per cut:
 
-- ``true``: the area of the source covered by the ground-truth map's image (``cover`` of the truth);
+- ``truth``: the source's area whose FAUST_r template points (the ``.vts`` lines) lie on the kept part
+  of target j, over the source's area (:func:`true_ratio`); ``true``: the ``cover`` of the
+  ground-truth map (biased high by the reach);
 - ``read``: :func:`corrkit.partial.map_area_ratio` of a map (the product reads it off the start and
   raises it by :data:`corrkit.partial_init.RATIO_MARGIN`);
 - ``local``: the same length scale from sample pairs at most 0.4 of the largest distance apart and
@@ -13,6 +15,7 @@ From the product's saved start and result (``plane14_diagnose.py --maps``), per 
 each from the start, the result and the ground truth.
 
     python benchmarks/plane14_ratio.py --maps /tmp/plane14 --out benchmarks/results/plane14/ratio_train.jsonl
+    python benchmarks/plane14_ratio.py --report benchmarks/results/plane14/ratio_train.jsonl
 """
 
 from __future__ import annotations
@@ -26,6 +29,34 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from partial_shapes import cut_target_pair  # noqa: E402
+
+
+def true_ratio(i: int, j: int) -> float:
+    """The area ratio of source i against the plane cut of target j from the template correspondence:
+    each ``.vts`` line's source vertex, weighted by its area over the lines sharing it, counts when the
+    line's target vertex is kept."""
+    import ifm_common as ic
+    from partial_shapes import cut
+
+    M = ic.load_shape(i)
+    _, kept, _ = cut(j)
+    src, tgt = ic.gt_rows(i), ic.gt_rows(j)
+    keep = np.zeros(ic.load_shape(j).n_vertices, dtype=bool)
+    keep[kept] = True
+    w = np.asarray(M.mass)[src] / np.bincount(src, minlength=M.n_vertices)[src]
+    return float((w * keep[tgt]).sum() / w.sum())
+
+
+def report(path: str) -> str:
+    """Each estimate's mean signed and absolute difference from ``truth`` (raised by the margin, too)."""
+    recs = [json.loads(line) for line in Path(path).read_text().splitlines() if line.strip()]
+    out = [f"{len(recs)} cuts", "", "| estimate | mean - truth | mean abs | x 1.08: mean - truth | mean abs |",
+           "|---|---|---|---|---|"]
+    for k in ["used", "fraction"] + [f"{a}_{b}" for a in ("read", "local", "cover") for b in ("start", "final", "gt")]:
+        d = np.array([r[k] - r["truth"] for r in recs])
+        m = np.array([r[k] * 1.08 - r["truth"] for r in recs])
+        out.append(f"| {k} | {d.mean():+.3f} | {np.abs(d).mean():.3f} | {m.mean():+.3f} | {np.abs(m).mean():.3f} |")
+    return "\n".join(out)
 
 
 def cover_ratio(full, land: np.ndarray, reach: float = 2.0) -> float:
@@ -62,8 +93,12 @@ def main(argv=None) -> None:
 
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--maps", default="/tmp/plane14")
-    ap.add_argument("--out", required=True)
+    ap.add_argument("--out")
+    ap.add_argument("--report")
     args = ap.parse_args(argv)
+    if args.report:
+        print(report(args.report))
+        return
     set_thread_budget(1)
     out = Path(args.out)
     done = set()
@@ -78,7 +113,7 @@ def main(argv=None) -> None:
         truth = gt.copy()
         truth[truth < 0] = z["final"][truth < 0]  # the few cut vertices without a ground-truth line
         rec = {"source": i, "target": j, "landmarks": int(len(lm)), "fraction": fraction,
-               "used": float(z["ratio"]), "true": cover_ratio(M, truth)}
+               "used": float(z["ratio"]), "true": cover_ratio(M, truth), "truth": true_ratio(i, j)}
         for name, land in (("start", z["start"]), ("final", z["final"]), ("gt", truth)):
             rec[f"read_{name}"] = map_area_ratio(T, M, np.arange(T.n_vertices), land)
             rec[f"local_{name}"] = local_ratio(T, M, land, z["dist"])

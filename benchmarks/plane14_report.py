@@ -18,7 +18,7 @@ def load(path: str) -> list[dict]:
 
 
 def diagnosis(recs: list[dict]) -> str:
-    out = [f"{len(recs)} training plane cuts", "",
+    out = [f"{len(recs)} training cuts", "",
            "| landmarks on the cut | cuts | start | result | median result | IFM better / worse than start | "
            "start kept | ratio used - kept fraction | read-off ratio - kept fraction |",
            "|---|---|---|---|---|---|---|---|---|"]
