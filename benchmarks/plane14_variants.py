@@ -13,7 +13,8 @@ kept part:
   anchors (:func:`band_rematch`; anchors: farthest-point samples of the result beyond the band, and
   the landmarks), over the full-shape vertices within a window of its current match;
 - ``band<b>w<w>k<k>a<a>i<i>``: the same with window ``w``, ``k`` nearest anchors, ``a`` anchors, anchors
-  beyond ``i`` only; a final ``g``: the anchors matched by the ground truth (an oracle).
+  beyond ``i`` only; ``c``: anchors only where the start and the result agree; a final ``g``: the
+  anchors matched by the ground truth (an oracle).
 
     python benchmarks/plane14_variants.py --maps /tmp/plane14 --variants product,start0.1,band0.1,band0.2 \
         --out benchmarks/results/plane14/variants_train.jsonl
@@ -41,7 +42,8 @@ WINDOW = 0.1  # sqrt(area) of the full shape, Euclidean, around the current matc
 
 def band_rematch(part, full, land: np.ndarray, dist: np.ndarray, band: float, ratio: float, lm_part: np.ndarray,
                  lm_full: np.ndarray, anchors: int = ANCHORS, nearest: int = NEAREST,
-                 window: float = WINDOW, truth: np.ndarray | None = None, inner: float | None = None) -> np.ndarray:
+                 window: float = WINDOW, truth: np.ndarray | None = None, inner: float | None = None,
+                 agree: np.ndarray | None = None) -> np.ndarray:
     """``land`` with the part vertices closer than ``band`` to the cut re-matched by local geodesic coordinates.
 
     ``dist`` is each part vertex's distance to the boundary (part units), ``ratio`` the area ratio;
@@ -51,7 +53,8 @@ def band_rematch(part, full, land: np.ndarray, dist: np.ndarray, band: float, ra
     vertices ``y`` within ``window`` of ``land[x]``: ``sum_k ((d_F(f(a_k), y) - s d_P(a_k, x)) /
     (s d_P(a_k, x) + h))^2`` (``h`` the full shape's mean edge length): relative residuals, so the
     nearest anchors, whose distances the cut changes least, count most. ``inner``: anchors only
-    beyond this distance from the cut (default ``band``). ``truth`` (an oracle):
+    beyond this distance from the cut (default ``band``); ``agree``: only among the part vertices
+    where this second map (the start) lands within 0.02 sqrt(area(full)) of ``land``. ``truth`` (an oracle):
     the anchors' matches from the ground truth instead of ``land``.
     """
     from corrkit.evaluation import geodesic_solver
@@ -60,7 +63,10 @@ def band_rematch(part, full, land: np.ndarray, dist: np.ndarray, band: float, ra
     unit_F = float(np.sqrt(full.area))
     # the part's own length scale: sqrt(part area / ratio) is the full body's in the part's units
     unit_P = float(np.sqrt(part.area / min(max(ratio, 0.25), 1.0)))
-    inside = np.flatnonzero(dist >= (band if inner is None else inner) * unit_P)
+    far = dist >= (band if inner is None else inner) * unit_P
+    if agree is not None:
+        far &= np.linalg.norm(full.vertices[agree] - full.vertices[land], axis=1) < 0.02 * unit_F
+    inside = np.flatnonzero(far)
     todo = np.flatnonzero(dist < band * unit_P)
     if len(inside) < nearest or not len(todo):
         return land.copy()
@@ -109,7 +115,7 @@ def parse(name: str) -> tuple[str, dict]:
     m = re.fullmatch(r"start([\d.]+)", name)
     if m:
         return "start", {"band": float(m[1])}
-    m = re.fullmatch(r"band([\d.]+)(?:w([\d.]+))?(?:k(\d+))?(?:a(\d+))?(?:i([\d.]+))?(g?)", name)
+    m = re.fullmatch(r"band([\d.]+)(?:w([\d.]+))?(?:k(\d+))?(?:a(\d+))?(?:i([\d.]+))?(c?)(g?)", name)
     if m:
         kw = {"band": float(m[1])}
         if m[2]:
@@ -121,6 +127,8 @@ def parse(name: str) -> tuple[str, dict]:
         if m[5]:
             kw["inner"] = float(m[5])
         if m[6]:
+            kw["consensus"] = True
+        if m[7]:
             kw["oracle"] = True
         return "band", kw
     raise SystemExit(f"unknown variant {name!r}")
@@ -161,6 +169,8 @@ def main(argv=None) -> None:
                 land[band] = z["start"][band]
             elif kind == "band":
                 truth = np.where(gt >= 0, gt, land) if kw.pop("oracle", False) else None
+                if kw.pop("consensus", False):
+                    kw["agree"] = z["start"]
                 land = band_rematch(T, M, land, z["dist"], ratio=float(z["ratio"]), lm_part=lm[:, 1],
                                     lm_full=lm[:, 0], truth=truth, **kw)
             seconds = time.perf_counter() - t
