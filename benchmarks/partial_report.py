@@ -1,6 +1,8 @@
 """Tables of the partial-shape benchmark (issue 14), for docs/studies/point_clouds.md.
 
-Partial-aware IFM on partial targets, test pairs: with the start kept when IFM's result is clearly
+Partial-aware IFM on partial targets, test pairs: with the band along the cut re-matched (the
+default since round 14, ``plane14/partial_test_plane.jsonl``, holes
+``plane14/partial_test_holes.jsonl``), with the start kept when IFM's result is clearly
 more distorted (the default, ``partial_test_v6.jsonl``, plane cuts), with the refined start hypotheses (before,
 ``partial_test_v5.jsonl``, holes ``partial_test_holes_v5.jsonl``), with the grown anchors (before,
 ``partial_test_v4.jsonl``, holes ``partial_test_holes_v4.jsonl``), from the landmarks alone
@@ -61,6 +63,23 @@ def main() -> None:
     v4, v3, old = _rows("partial_test_v4.jsonl"), _rows("partial_test_v3.jsonl"), _rows("partial_test.jsonl")
     v5, h5 = _rows("partial_test_v5.jsonl"), _rows("partial_test_holes_v5.jsonl")
     v6 = _rows("partial_test_v6.jsonl")
+    p14, h14 = _rows("plane14/partial_test_plane.jsonl"), _rows("plane14/partial_test_holes.jsonl")
+    if p14:
+        sys.stdout.write("## Partial targets, plane cuts, the band along the cut re-matched (round 14)\n\n"
+                         + comparison({
+                             "IFM partial-aware, band along the cut re-matched (default)":
+                                 _pairs(p14, "target:ifm:auto"),
+                             "IFM partial-aware, start kept when clearly less distorted (before)":
+                                 _pairs(v6, "target:ifm:auto"),
+                         }, full))
+    if h14:
+        sys.stdout.write("## Partial targets, hole cuts, the band along the cut re-matched (round 14)\n\n"
+                         + comparison({
+                             "IFM partial-aware, band along the cut re-matched (default)":
+                                 _pairs(h14, "target:ifm:auto"),
+                             "IFM partial-aware, start kept when clearly less distorted (before)":
+                                 _pairs(_rows("partial_test_holes_v6.jsonl"), "target:ifm:auto"),
+                         }, full))
     if v6:
         sys.stdout.write("## Partial targets, plane cuts, the start kept when IFM's result is more distorted\n\n"
                          + comparison({
