@@ -3,7 +3,7 @@
 Partial-aware IFM on partial targets, test pairs: with the band along the cut re-matched (the
 default since round 14, ``plane14/partial_test_plane.jsonl``, holes
 ``plane14/partial_test_holes.jsonl``), with the start kept when IFM's result is clearly
-more distorted (the default, ``partial_test_v6.jsonl``, plane cuts), with the refined start hypotheses (before,
+more distorted (round 13's default, ``partial_test_v6.jsonl``, plane cuts), with the refined start hypotheses (before,
 ``partial_test_v5.jsonl``, holes ``partial_test_holes_v5.jsonl``), with the grown anchors (before,
 ``partial_test_v4.jsonl``, holes ``partial_test_holes_v4.jsonl``), from the landmarks alone
 (``partial_test_v3.jsonl``, holes ``partial_test_holes.jsonl``), and ignoring partiality (the
