@@ -72,7 +72,9 @@ def test_the_default_variant_is_the_products_ifm(cut_pair):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         init = geodesic_initial_map(full, part, lm, Partiality("target", 0.7), 30, estimate_ratio=False)
-        product = deque(ifm_refiner(full, part, init, partial="target", partial_ratio=0.7), maxlen=1)[0]
+        # the product's IFM loop; the re-match along the cut after it (partial_boundary) is not a loop variant
+        product = deque(ifm_refiner(full, part, init, partial="target", partial_ratio=0.7, partial_boundary=False),
+                        maxlen=1)[0]
     np.testing.assert_array_equal(_final(full, part, lm, 0.7).p2p, product.p2p)
 
 
