@@ -56,6 +56,8 @@ nav:
       - Agreement weights on cloud Laplacians, rounds 12-13: studies/pc13.md
       - Partial cuts with two landmarks, round 9: studies/partial_round9.md
       - Fully spectral partial matching, round 10: studies/fspm10.md
+      - Plane cuts, round 14 (a re-match along the cut): studies/plane14.md
+      - Confidence on point clouds, round 14: studies/conf14.md
       - Correcting a map: studies/correction.md
       - Confidence, round 10 (rank loss, hires): studies/conf10.md
       - Suggestions, round 10 (look-ahead bound): studies/sugg10.md
@@ -72,6 +74,7 @@ nav:
       - Code standards pass: studies/code_standards.md
       - Review of round 10-11 product changes: studies/review11.md
       - Review of round 12-13 product changes: studies/review13.md
+      - Leftover defects of rounds 12-13 (round 14): studies/fix14.md
       - Cancel during the search, file splits (round 12): studies/tidy12.md
   - Reference:
       - File formats and index conventions: formats.md
