@@ -50,6 +50,10 @@ class AppModel:
         self.colouring.request_confidence = c.request_confidence
         c.wants_confidence = lambda: self.colouring.mode == "confidence"
         c.events.confidence.connect(self.colouring.refresh)
+        # one error computation per map: the re-match's errors colour its map (the colours wait for them)
+        self.colouring.errors_due = c.errors_due
+        c.events.errors.connect(self._on_rematch_errors)
+        c.events.errors_dropped.connect(self.colouring.refresh)
         c.events.started.connect(lambda _job: self.runs.cancel())  # a run's map would miss the new landmarks
         self.loader.events.loaded.connect(self._on_loaded)
         self.runs.events.step_computed.connect(self._on_step_computed)
@@ -58,6 +62,11 @@ class AppModel:
     def _on_loaded(self, result) -> None:
         # after the views took the new shapes (Loader.events.shapes): colours can be shown
         self.colouring.set_source_colors(result.source_colors)
+
+    def _on_rematch_errors(self, _job, p2p, errors) -> None:
+        self.colouring.provide_errors(p2p, errors)
+        if self.colouring.mode == "error":
+            self.colouring.refresh()
 
     def _on_step_computed(self, res: StepResult) -> None:
         # the worker's errors and confidence colour the step's map at once (no task of their own per step)

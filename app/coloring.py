@@ -16,8 +16,9 @@ rows, as :func:`corrkit.evaluation.mean_geodesic_error` and the FAUST protocol d
 
 from __future__ import annotations
 
+import weakref
 from dataclasses import dataclass
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 from psygnal import Signal, SignalGroup
@@ -27,6 +28,9 @@ from corrkit.errors import CorrkitError
 from . import colors as _colors
 from .model import SessionModel
 from .tasks import TaskRunner
+
+#: The errors of this many maps are kept (an undo or redo brings its map's error colours back at once).
+KEEP_ERRORS = 8
 
 
 class ColorMode(NamedTuple):
@@ -115,6 +119,10 @@ class Colouring:
         self.target_view_colors: np.ndarray | None = None
         self._spread: tuple[int, np.ndarray] | None = None
         self._pending_key: tuple | None = None
+        self._kept: list[tuple[Any, int, ErrorValues]] = []  # (weakref(map), id(gt), values), newest last
+        self._task_map: Any = None  # weakref to the map error_task computes the errors of
+        #: ``(p2p) -> bool``: True while a re-match computes the errors of ``p2p`` (set by the AppModel).
+        self.errors_due = lambda p2p: False
         #: ``(p2p) -> (n,) confidence or None`` and ``() -> None`` to have it computed (set by the AppModel).
         self.confidence_of = lambda p2p: None
         self.request_confidence = lambda: None
@@ -171,10 +179,22 @@ class Colouring:
         return make_error_values((id(p2p), id(gt)), errors, gt.target, m.target.n_vertices, self._spread[1])
 
     def provide_errors(self, p2p: np.ndarray, errors: np.ndarray) -> None:
-        """Errors of map ``p2p`` at every ground-truth row, computed elsewhere (a run's worker)."""
+        """Errors of map ``p2p`` at every ground-truth row, computed elsewhere (a run's or a re-match's worker)."""
         if self.model.gt is None or len(errors) != self.model.gt.n_rows:
             return
         self.errors = self.error_values(p2p, errors)
+        self._keep(p2p, self.errors)
+
+    def _keep(self, p2p: np.ndarray, values: ErrorValues) -> None:
+        """Remember the errors of the last :data:`KEEP_ERRORS` maps (an undo shows its map's at once)."""
+        gt = id(self.model.gt)
+        kept = [e for e in self._kept if e[0]() is not None and not (e[0]() is p2p and e[1] == gt)]
+        self._kept = [*kept[-(KEEP_ERRORS - 1):], (weakref.ref(p2p), gt, values)]
+
+    def _recall(self) -> ErrorValues | None:
+        """The kept errors of the map shown against the ground truth loaded (None: not computed)."""
+        dm, gt = self.model.display_map, id(self.model.gt)
+        return next((v for ref, g, v in reversed(self._kept) if ref() is dm and g == gt and dm is not None), None)
 
     def _start_error_task(self, key: tuple) -> None:
         m = self.model
@@ -192,11 +212,15 @@ class Colouring:
             return make_error_values(key, err, gt.target, n_target, spread)
 
         self.error_task = self.tasks.start(run, "errors")
+        self._task_map = weakref.ref(p2p)
 
     def _on_task_finished(self, task_id: int, result) -> None:
         if task_id != self.error_task:
             return
         self.error_task = None
+        p2p = self._task_map() if self._task_map is not None else None
+        if p2p is not None and result.key == (id(p2p), id(self.model.gt)):
+            self._keep(p2p, result)
         if result.key == self._key():
             self.errors = result
             if self.mode == "error":
@@ -220,6 +244,8 @@ class Colouring:
         m = self.model
         if self.errors is not None and self.errors.key != self._key():
             self.errors = None
+        if self.errors is None:
+            self.errors = self._recall()
         if m.has_pair and self.source_colors is not None:
             if self.mode in ("error", "confidence") and not self.available(self.mode):
                 self.mode = "correspondence"
@@ -240,8 +266,8 @@ class Colouring:
             elif self.errors is not None:
                 colors = (neutral_s, self.errors.colors)
             else:
-                colors = None
-                if self.error_task is None or self._pending_key != self._key():
+                colors = None  # (a re-match computing this map's errors gives them: errors_due)
+                if not self.errors_due(dm) and (self.error_task is None or self._pending_key != self._key()):
                     self._pending_key = self._key()
                     self._start_error_task(self._pending_key)
             if colors is not None:
@@ -302,6 +328,7 @@ class Colouring:
     def _on_pair(self) -> None:
         self.source_colors = None  # no colours until the views hold the new meshes
         self.errors = None
+        self._kept = []
         self._spread = None
         self.source_view_colors = self.target_view_colors = None
 

@@ -67,6 +67,7 @@ class CorrectionEvents(SignalGroup):
     residuals = Signal()
     confidence = Signal()
     errors = Signal(object, object, object)  # Job, the map shown, its errors at every ground-truth row
+    errors_dropped = Signal()  # the errors a re-match was to compute for the map shown will not come
     suggestions = Signal()
     status = Signal(str)
 
@@ -228,6 +229,9 @@ class Correction:
     def _job_ended(self, job: Job) -> None:
         if job.confidence_due is not None:  # the shown map's confidence will not come from its worker
             self._post(self._ask_confidence_again)
+        if job.errors_due is not None:  # nor its errors: the colours compute them
+            job.errors_due = None
+            self._post(self.events.errors_dropped.emit)
 
     def _ask_confidence_again(self) -> None:
         if self.job is None and self.model.p2p is not None and self.confidence_of(self.model.p2p) is None:
@@ -268,6 +272,7 @@ class Correction:
                     last = result.stage == "full" or session.fast_values is None
                     job.applied.clear()
                     job.warnings = list(caught)  # (a copy: the worker may add to it while the stage shows)
+                    job.errors_stage = result.stage if last and job.gt is not None else job.errors_stage
                     self._post(partial(self._apply_stage, job, result))
                     if last or fast_confidence:
                         if not session.confidence_prepared:
@@ -312,11 +317,12 @@ class Correction:
         text = job.trigger.text if job.trigger is not None else "the landmarks"
         self.memory.register(p2p, job.key)
         # the worker computes this map's confidence: the colours must not compute another one meanwhile
-        due = result.stage == "full" or job.fast_confidence
-        job.confidence_due = SHOWING if due else None
+        due, errors_due = result.stage == "full" or job.fast_confidence, job.errors_stage == result.stage
+        job.confidence_due, job.errors_due = SHOWING if due else None, SHOWING if errors_due else None
         self.model.commit_map(p2p, f"re-matched after “{text}” ({name})", attach=job.trigger is not None,
                               to=job.trigger)
         job.confidence_due = weakref.ref(self.model.p2p) if due else None
+        job.errors_due = weakref.ref(self.model.p2p) if errors_due else None  # (colours wait: errors_due)
         self.memory.register(self.model.p2p, job.key)
         self._set_residuals(self.model.p2p, job.key, result.residuals)
         job.stages.append(result.stage)
@@ -325,9 +331,22 @@ class Correction:
         self.events.stage.emit(job, result.stage)
 
     def _apply_errors(self, job: Job, result, errors: np.ndarray) -> None:
-        if self._mine(job) and job.stages[-1:] == [result.stage] and len(errors):
+        due, job.errors_due, p2p = job.errors_due, None, self.model.p2p
+        if self._mine(job) and job.stages[-1:] == [result.stage] and len(errors) and self._is_map(due, p2p):
             job.error[result.stage] = float(np.mean(errors))
-            self.events.errors.emit(job, self.model.p2p, errors)
+            self.events.errors.emit(job, p2p, errors)
+        elif due is not None:
+            self.events.errors_dropped.emit()
+
+    @staticmethod
+    def _is_map(ref: Any, p2p: np.ndarray | None) -> bool:
+        return ref is not None and ref is not SHOWING and p2p is not None and ref() is p2p
+
+    def errors_due(self, p2p: np.ndarray | None) -> bool:
+        """True while the running re-match computes the errors of ``p2p`` (the colours wait for them)."""
+        job = self.job
+        due = job.errors_due if job is not None and self._mine(job) else None
+        return due is SHOWING or self._is_map(due, p2p)
 
     # --- confidence --------------------------------------------------------------------------------
     def confidence_of(self, p2p: np.ndarray | None) -> np.ndarray | None:

@@ -220,7 +220,7 @@ class CorrectionUI:
             self._tell(self.stage_text(job, "full"), final=True)
 
     def _on_errors(self, job, p2p, errors) -> None:
-        self.app.colouring.provide_errors(p2p, errors)  # the error colours need not compute them again
+        # (the AppModel gave the errors to the colours: they compute none of their own)
         if job.stages:  # (the errors are the last stage's)
             self._tell(self.stage_text(job, job.stages[-1]), final=True)
 

@@ -2,29 +2,100 @@
 
 The definition is :func:`corrkit.evaluation.geodesic_errors`: one value per ground-truth row,
 ``d_M(gt_source[k], p2p[gt_target[k]]) / sqrt(area(M))``, with heat-method distances. Here it is
-evaluated in chunks of source rows, so memory stays at ``chunk * n`` floats and a worker can report
-progress and stop between chunks. The heat solver of each shape is built once and kept while the
-shape lives.
+evaluated in chunks of source rows, so a worker can report progress and stop between chunks. The
+heat solver of each shape is built once and kept while the shape lives.
+
+The distance rows from the ground truth's source vertices do not depend on the map, only the look-up
+does: they are kept in a :class:`GroundTruthDistances` table (one per source shape, for its latest
+ground truth) when it fits :data:`TABLE_BYTES`, so every map after the first costs a look-up (err14:
+FAUST_r, 3,462 source vertices: 6.4 s for the first map, milliseconds after). A cancelled fill keeps
+its finished chunks; the next call goes on from there.
 """
 
 from __future__ import annotations
 
+import threading
 import weakref
 from collections.abc import Callable
 
 import numpy as np
 
+#: The largest distance table kept per source shape (float64 ``sources x n``; FAUST_r: 138 MB).
+TABLE_BYTES = 256 * 2**20
+
 _solvers: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+_tables: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+_tables_lock = threading.Lock()
 
 
 def solver_for(shape):
     """The :func:`corrkit.evaluation.geodesic_solver` of ``shape`` (built on first use, then reused)."""
-    solver = _solvers.get(shape)
-    if solver is None:
-        from corrkit.evaluation import geodesic_solver
+    with _tables_lock:  # the re-match and the colours may ask at once: one factorisation
+        solver = _solvers.get(shape)
+        if solver is None:
+            from corrkit.evaluation import geodesic_solver
 
-        solver = _solvers[shape] = geodesic_solver(shape)
+            solver = _solvers[shape] = geodesic_solver(shape)
     return solver
+
+
+class GroundTruthDistances:
+    """Heat distances ``(sources, n)`` from the distinct ground-truth source vertices, filled once.
+
+    Rows are computed ``chunk`` sources at a time, in the order and grouping :func:`map_errors`
+    always used, so the values are those of the per-map computation bit for bit. Thread-safe: one
+    caller fills, another waits (still calling its ``progress``, so it can be cancelled).
+    """
+
+    def __init__(self, source, gt_source: np.ndarray, chunk: int = 64):
+        self.source = weakref.ref(source)
+        self.gt_source = np.asarray(gt_source, dtype=np.int64).ravel().copy()
+        self.sources, self.row_of = np.unique(self.gt_source, return_inverse=True)
+        self.chunk = int(chunk)
+        self.scale = np.sqrt(float(source.area))
+        self.table = np.empty((len(self.sources), source.n_vertices))
+        self.filled = 0  # rows [0, filled) are computed
+        self._lock = threading.Lock()
+
+    def fill(self, progress: Callable[[float], None] | None = None) -> None:
+        """Compute the missing rows (``progress(fraction)`` after each chunk; it may raise to cancel)."""
+        while not self._lock.acquire(timeout=0.05):
+            if progress is not None:
+                progress(self.filled / max(len(self.sources), 1))
+        try:
+            solver = solver_for(self.source())
+            while self.filled < len(self.sources):
+                stop = min(self.filled + self.chunk, len(self.sources))
+                self.table[self.filled:stop] = solver.distances(self.sources[self.filled:stop])
+                self.filled = stop
+                if progress is not None:
+                    progress(stop / len(self.sources))
+        finally:
+            self._lock.release()
+
+    def errors(self, gt_target: np.ndarray, p2p: np.ndarray, progress: Callable[[float], None] | None = None
+               ) -> np.ndarray:
+        """:func:`map_errors` of ``p2p`` at the rows ``(gt_source, gt_target)`` (filling the table first)."""
+        self.fill(progress)
+        matched = np.asarray(p2p, dtype=np.int64)[np.asarray(gt_target, dtype=np.int64).ravel()]
+        d = self.table[self.row_of, np.maximum(matched, 0)]
+        d = np.where(matched < 0, np.nan, d) if (matched < 0).any() else d
+        return d / self.scale
+
+
+def table_for(source, gt_source: np.ndarray) -> GroundTruthDistances | None:
+    """The kept :class:`GroundTruthDistances` of ``source`` for these rows (made, replacing another
+    ground truth's, on first use); None when it would exceed :data:`TABLE_BYTES`."""
+    gs = np.asarray(gt_source, dtype=np.int64).ravel()
+    with _tables_lock:
+        table = _tables.get(source)
+        if table is not None and np.array_equal(table.gt_source, gs):
+            return table
+        if 8 * len(np.unique(gs)) * source.n_vertices > TABLE_BYTES:
+            return None
+        _tables.pop(source, None)  # (free the previous ground truth's table before allocating)
+        table = _tables[source] = GroundTruthDistances(source, gs)
+        return table
 
 
 def map_errors(
@@ -34,12 +105,26 @@ def map_errors(
     p2p: np.ndarray,
     chunk: int = 64,
     progress: Callable[[float], None] | None = None,
+    remember: bool = True,
 ) -> np.ndarray:
     """Geodesic error of ``p2p`` at every ground-truth row ``(rows,)``, in units of sqrt(area) of the source.
 
     ``progress(fraction)`` is called after each chunk of ``chunk`` distinct source vertices (it may
-    raise to cancel).
+    raise to cancel). With ``remember`` (the default chunk only) the distance rows are kept for the
+    next map of the same rows (:func:`table_for`); ``remember=False`` (a single picked point) leaves
+    the kept table alone.
     """
+    gs = np.asarray(gt_source, dtype=np.int64).ravel()
+    gt = np.asarray(gt_target, dtype=np.int64).ravel()
+    table = table_for(source, gs) if remember and chunk == 64 else None
+    if table is not None:
+        return table.errors(gt, p2p, progress)
+    return map_errors_per_map(source, gs, gt, p2p, chunk, progress)
+
+
+def map_errors_per_map(source, gt_source: np.ndarray, gt_target: np.ndarray, p2p: np.ndarray, chunk: int = 64,
+                       progress: Callable[[float], None] | None = None) -> np.ndarray:
+    """:func:`map_errors` computed for this map alone (the path before err14; memory ``chunk * n``)."""
     from corrkit.evaluation import geodesic_errors
 
     gs = np.asarray(gt_source, dtype=np.int64).ravel()

@@ -322,7 +322,7 @@ class Interaction:
         def run(ctx):
             from .geodesic import map_errors
 
-            return pick, float(map_errors(src, [true_s], [t], p2p)[0])
+            return pick, float(map_errors(src, [true_s], [t], p2p, remember=False)[0])
 
         self.pick_task = self.tasks.start(run, "pick-error", background=True)
 

@@ -146,9 +146,12 @@ class HeatGeodesics:
             grad = (self.G @ u).reshape(nf, 3, c)
             norm = np.sqrt(np.einsum("fdc,fdc->fc", grad, grad))
             tiny = norm <= 1e-300
-            norm[tiny] = 1.0
+            any_tiny = bool(tiny.any())  # (rare: skip two masked writes over every chunk)
+            if any_tiny:
+                norm[tiny] = 1.0
             grad /= -norm[:, None, :]
-            grad[np.broadcast_to(tiny[:, None, :], grad.shape)] = 0.0
+            if any_tiny:
+                grad[np.broadcast_to(tiny[:, None, :], grad.shape)] = 0.0
             div = self._GT_area @ grad.reshape(3 * nf, c)
             phi = np.zeros((n, c))
             if self._poisson is not None:
