@@ -119,7 +119,7 @@ class Colouring:
         self.target_view_colors: np.ndarray | None = None
         self._spread: tuple[int, np.ndarray] | None = None
         self._pending_key: tuple | None = None
-        self._kept: list[tuple[Any, int, ErrorValues]] = []  # (weakref(map), id(gt), values), newest last
+        self._kept: list[tuple[Any, Any, ErrorValues]] = []  # (weakref(map), weakref(gt), values), newest last
         self._task_map: Any = None  # weakref to the map error_task computes the errors of
         #: ``(p2p) -> bool``: True while a re-match computes the errors of ``p2p`` (set by the AppModel).
         self.errors_due = lambda p2p: False
@@ -187,14 +187,17 @@ class Colouring:
 
     def _keep(self, p2p: np.ndarray, values: ErrorValues) -> None:
         """Remember the errors of the last :data:`KEEP_ERRORS` maps (an undo shows its map's at once)."""
-        gt = id(self.model.gt)
-        kept = [e for e in self._kept if e[0]() is not None and not (e[0]() is p2p and e[1] == gt)]
-        self._kept = [*kept[-(KEEP_ERRORS - 1):], (weakref.ref(p2p), gt, values)]
+        gt = self.model.gt
+        kept = [(m, g, v) for m, g, v in self._kept
+                if m() is not None and g() is not None and not (m() is p2p and g() is gt)]
+        self._kept = [*kept[-(KEEP_ERRORS - 1):], (weakref.ref(p2p), weakref.ref(gt), values)]
 
     def _recall(self) -> ErrorValues | None:
         """The kept errors of the map shown against the ground truth loaded (None: not computed)."""
-        dm, gt = self.model.display_map, id(self.model.gt)
-        return next((v for ref, g, v in reversed(self._kept) if ref() is dm and g == gt and dm is not None), None)
+        dm, gt = self.model.display_map, self.model.gt
+        if dm is None or gt is None:
+            return None
+        return next((v for ref, g, v in reversed(self._kept) if ref() is dm and g() is gt), None)
 
     def _start_error_task(self, key: tuple) -> None:
         m = self.model
@@ -242,10 +245,7 @@ class Colouring:
     def refresh(self) -> None:
         """Recompute the views' colours (starting an error task when needed) and the legend."""
         m = self.model
-        if self.errors is not None and self.errors.key != self._key():
-            self.errors = None
-        if self.errors is None:
-            self.errors = self._recall()
+        self.errors = self._recall()  # (by weakrefs: a recycled id never brings another map's errors)
         if m.has_pair and self.source_colors is not None:
             if self.mode in ("error", "confidence") and not self.available(self.mode):
                 self.mode = "correspondence"
