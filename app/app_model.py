@@ -63,7 +63,10 @@ class AppModel:
         # after the views took the new shapes (Loader.events.shapes): colours can be shown
         self.colouring.set_source_colors(result.source_colors)
 
-    def _on_rematch_errors(self, _job, p2p, errors) -> None:
+    def _on_rematch_errors(self, job, p2p, errors) -> None:
+        if job.gt is not self.session.gt:  # ground truth loaded meanwhile: these rows are another's
+            self.colouring.refresh()
+            return
         self.colouring.provide_errors(p2p, errors)
         if self.colouring.mode == "error":
             self.colouring.refresh()

@@ -345,7 +345,7 @@ class Correction:
     def errors_due(self, p2p: np.ndarray | None) -> bool:
         """True while the running re-match computes the errors of ``p2p`` (the colours wait for them)."""
         job = self.job
-        due = job.errors_due if job is not None and self._mine(job) else None
+        due = job.errors_due if job is not None and self._mine(job) and job.gt is self.model.gt else None
         return due is SHOWING or self._is_map(due, p2p)
 
     # --- confidence --------------------------------------------------------------------------------
