@@ -153,3 +153,25 @@ def test_the_window_result_line_and_error_legend_quote_the_same_errors(qtbot, ma
     assert f"mean error {mean:.4f}" in w.result_label.toolTip()
     assert f"(mean {mean:.4f} over" in w.colouring.legend()[1]
     assert max(calls.values()) == 1
+
+
+def test_errors_of_a_ground_truth_replaced_during_the_rematch_are_not_shown(torus_model, counted, mesh_pair,
+                                                                           tmp_path):
+    app, q = torus_model
+    _, hold = counted
+    m, c, col = app.session, app.correction, app.colouring
+    col.set_mode("error")
+    assert q.wait_until(lambda: col.errors is not None, 120)
+    other = mesh_pair.perm.copy()
+    other[:100] = np.roll(other[:100], 7)  # another ground truth with as many rows
+    path = tmp_path / "other_gt.txt"
+    np.savetxt(path, other, fmt="%d", header="index-base: 0", comments="# ")
+    hold.set()
+    _add_landmark(m, 10)
+    assert q.wait_until(lambda: c.job is not None and "full" in c.job.stages, 600)
+    app.loader.load_ground_truth([path])  # while the re-match's errors (against the first) are due
+    assert not c.errors_due(m.p2p)
+    hold.clear()
+    assert q.wait_until(lambda: not c.running and col.error_task is None and col.errors is not None, 600)
+    q.process(0.2)
+    _shown_errors_are_of_the_map_shown(app)  # against the ground truth loaded now
