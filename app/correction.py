@@ -45,7 +45,7 @@ from psygnal import Signal, SignalGroup
 from .dispatch import Dispatcher
 from .map_memory import MapMemory
 from .model import SessionModel
-from .rematch_job import SHOWING, Job
+from .rematch_job import SHOWING, Job, is_due_map
 from .tasks import TaskRunner
 
 #: How many suggestions one request computes (Suggest again walks through them).
@@ -332,21 +332,17 @@ class Correction:
 
     def _apply_errors(self, job: Job, result, errors: np.ndarray) -> None:
         due, job.errors_due, p2p = job.errors_due, None, self.model.p2p
-        if self._mine(job) and job.stages[-1:] == [result.stage] and len(errors) and self._is_map(due, p2p):
+        if self._mine(job) and job.stages[-1:] == [result.stage] and len(errors) and is_due_map(due, p2p):
             job.error[result.stage] = float(np.mean(errors))
             self.events.errors.emit(job, p2p, errors)
         elif due is not None:
             self.events.errors_dropped.emit()
 
-    @staticmethod
-    def _is_map(ref: Any, p2p: np.ndarray | None) -> bool:
-        return ref is not None and ref is not SHOWING and p2p is not None and ref() is p2p
-
     def errors_due(self, p2p: np.ndarray | None) -> bool:
         """True while the running re-match computes the errors of ``p2p`` (the colours wait for them)."""
         job = self.job
         due = job.errors_due if job is not None and self._mine(job) and job.gt is self.model.gt else None
-        return due is SHOWING or self._is_map(due, p2p)
+        return due is SHOWING or is_due_map(due, p2p)
 
     # --- confidence --------------------------------------------------------------------------------
     def confidence_of(self, p2p: np.ndarray | None) -> np.ndarray | None:

@@ -13,6 +13,11 @@ import numpy as np
 SHOWING = "showing"
 
 
+def is_due_map(due: Any, p2p: np.ndarray | None) -> bool:
+    """True when ``due`` (a Job's ``confidence_due`` or ``errors_due``) is a weakref to the map ``p2p``."""
+    return due is not None and due is not SHOWING and p2p is not None and due() is p2p
+
+
 @dataclass
 class Job:
     """One re-match: the landmarks it matches (cleaned pairs and their file keys) and the edit that caused it."""
