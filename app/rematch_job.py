@@ -13,6 +13,11 @@ import numpy as np
 SHOWING = "showing"
 
 
+def is_due_map(due: Any, p2p: np.ndarray | None) -> bool:
+    """True when ``due`` (a Job's ``confidence_due`` or ``errors_due``) is a weakref to the map ``p2p``."""
+    return due is not None and due is not SHOWING and p2p is not None and due() is p2p
+
+
 @dataclass
 class Job:
     """One re-match: the landmarks it matches (cleaned pairs and their file keys) and the edit that caused it."""
@@ -37,3 +42,6 @@ class Job:
     warnings: list[str] = field(default_factory=list)  # the worker's warnings (ShapeWarning ...), for the banner
     gt: Any = None  # the ground truth loaded at the edit (GroundTruth), or None
     error: dict[str, float] = field(default_factory=dict)  # stage -> mean geodesic error at every ground-truth row
+    errors_stage: str | None = None  # the stage whose map's errors the worker computes (the last, with ground truth)
+    # the shown map whose errors the worker computes (the colours wait for them): SHOWING, then a weakref
+    errors_due: Any = None
