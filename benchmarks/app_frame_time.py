@@ -59,11 +59,10 @@ PANES = ((200, 540), (400, 800))
 
 def measure(n: int, app) -> dict:
     """All figures for one mesh size."""
+    from corrkit.export import position_colors
     from corrkit_app.camera import OrbitCamera
     from corrkit_app.renderer import Renderer
     from corrkit_app.view import MeshView
-
-    from corrkit.export import position_colors
 
     V, F = torus_with(n)
     cols = position_colors(V)

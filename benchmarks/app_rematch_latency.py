@@ -96,10 +96,9 @@ def set_variant(variant: str, what: str = "threads") -> None:
     """``before`` with what ``what`` lists (comma-separated, see the module docstring), or ``after``: the app's
     defaults."""
     import corrkit_app.correction as correction
-    from corrkit_app.view import MeshView
-
     from corrkit.maps import RefineState
     from corrkit.rematch import FAST_THREADS
+    from corrkit_app.view import MeshView
 
     parts = set(what.split(",")) if variant == "before" else set()
     _DEFAULTS.setdefault("state_init", RefineState.__init__)

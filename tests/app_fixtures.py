@@ -155,8 +155,9 @@ def make_window(qtbot, app_env, dialogs, o3d_pool):
     the other tests edit landmarks to test other things, and a background re-match would change
     the map under them.
     """
-    from corrkit_app.build import build_app
     from PySide6.QtWidgets import QMessageBox
+
+    from corrkit_app.build import build_app
 
     made = []
 

@@ -210,8 +210,9 @@ def test_a_one_based_landmark_file_can_be_read_in_the_app(qtbot, make_window, di
 def test_a_views_title_stays_legible_over_a_shape_that_reaches_the_top(qapp):
     # In a 1000x650 window a tall body fills its narrow pane to the top, and the title's second
     # line ("4998 vertices") ran through the head. Each title text now sits on a light box.
-    from corrkit_app.view_overlay import draw_title
     from PySide6.QtGui import QColor, QImage, QPainter
+
+    from corrkit_app.view_overlay import draw_title
 
     img = QImage(200, 60, QImage.Format.Format_RGB32)
     img.fill(QColor(0, 0, 0))  # a dark shape under the whole title area

@@ -163,9 +163,8 @@ def test_suggestions_skip_a_partial_maps_unmatched_target_vertices(qtbot, window
 def test_the_landmark_table_shows_every_column_in_a_narrow_window(qtbot, window):
     # At 1000 x 650 the dock is about 310 px wide: the Residual column (which landmarks the map
     # disagrees with) was cut off behind a horizontal scroll bar, the names cut to a letter.
-    from corrkit_app.landmark_panel import COL_NAME, COL_RESIDUAL
-
     from corrkit.samples import sample_pair
+    from corrkit_app.landmark_panel import COL_NAME, COL_RESIDUAL
 
     files = sample_pair()
     window.resize(1000, 650)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from app_fixtures import torus
+
 from corrkit_app.camera import OrbitCamera
 from corrkit_app.picking import Picker
 

@@ -23,10 +23,9 @@ def _pinned(m) -> bool:
 @pytest.fixture
 def sample_model(app_env):
     """A Qt-free AppModel with the bundled sample pair (ground truth, 5 landmarks), re-matching on."""
+    from corrkit.samples import sample_pair
     from corrkit_app.app_model import AppModel
     from corrkit_app.dispatch import CallQueue
-
-    from corrkit.samples import sample_pair
 
     files = sample_pair()
     q = CallQueue()

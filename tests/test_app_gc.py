@@ -67,8 +67,9 @@ def test_without_the_pin_a_worker_would_collect_the_cycle():
 
 def test_a_result_posted_after_the_window_is_gone_is_dropped(qtbot):
     """A worker that finishes after its window was closed must not raise in its thread."""
-    from corrkit_app.qt_bridge import QtDispatcher
     from shiboken6 import delete
+
+    from corrkit_app.qt_bridge import QtDispatcher
 
     dispatcher = QtDispatcher()
     ran = []

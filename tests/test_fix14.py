@@ -27,10 +27,9 @@ def _vts(path, rows_0_based) -> str:
 
 def _three_messages(paths, source, target) -> list[str]:
     """The message of the CLI's, the app's and batch's ground-truth readers for the same files."""
-    from corrkit_app.files import read_ground_truth
-
     from corrkit.batch_tasks import PairJob, _ground_truth
     from corrkit.cli_match import _read_ground_truth
+    from corrkit_app.files import read_ground_truth
 
     texts = []
     for read in (lambda: _read_ground_truth(argparse.Namespace(gt=paths, gt_one_based=False), source, target),
@@ -145,9 +144,8 @@ def test_lines_whose_source_vertex_is_dropped_are_left_out_and_exact_matches_use
 def test_kept_ground_truth_leaves_out_lines_into_a_dropped_source_piece(tmp_path):
     """The per-step errors (``--export``), batch's and the app's rows measured such lines at the nearest kept
     vertex too (``corrkit.metrics.kept_ground_truth`` only dropped the target side)."""
-    from corrkit_app.files import read_ground_truth
-
     from corrkit.metrics import kept_ground_truth
+    from corrkit_app.files import read_ground_truth
 
     mesh, n, n_small = _two_piece(tmp_path)
     shape = Shape.load(mesh, min_component=0.5)
