@@ -1,43 +1,54 @@
 """Warnings raised on one worker thread, collected for the window instead of going to stderr.
 
-``warnings.catch_warnings`` is process-global (only the loader uses it, one load at a time), so a
-re-match running beside a load or a Run needs another way: :func:`thread_warnings` routes the
-warnings shown on *its own thread* into a list and leaves every other thread's as they were.
+``warnings.catch_warnings`` is process-global (the loader and a landmark load record with it), so a
+re-match running beside them needs another way: :func:`thread_warnings` routes the warnings shown on
+*its own thread* into a list and leaves every other thread's as they were.
+
+The router replaces ``warnings._showwarnmsg`` (the hook every shown warning passes through, which the
+module invites replacing), not ``warnings.showwarning``: a ``catch_warnings(record=True)`` block on
+another thread swaps ``showwarning`` for the default while it lasts and restores, on exit, the one it
+found on entry, so a router there took the re-match's warnings into that block's list and was lost
+when a block begun before it ended. ``catch_warnings`` leaves ``_showwarnmsg`` alone.
 
 Python shows a warning once per place by default, and the Run (or an earlier re-match) may have
-shown it already; the first use therefore shows every :class:`~corrkit.errors.ShapeWarning`
-(``always``), so each re-match's notes reach the window.
+shown it already; every use therefore makes sure every :class:`~corrkit.errors.ShapeWarning` is shown
+(``always``; a ``catch_warnings`` block on another thread may have dropped that filter on exit), so
+each re-match's notes reach the window.
 """
 
 from __future__ import annotations
 
 import threading
 import warnings
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
+from typing import Any
 
 _sinks: dict[int, list[str]] = {}
-_original_show = None
+_install_lock = threading.Lock()
+_next_show: Callable[[Any], None] | None = None  # the hook the router found (other threads' warnings go there)
 
 
-def _show(message, category, filename, lineno, file=None, line=None) -> None:
+def _route(msg: Any) -> None:
     sink = _sinks.get(threading.get_ident())
-    if sink is not None:
-        text = str(message)
-        if text not in sink:
-            sink.append(text)
+    if sink is None:
+        (_next_show or warnings._showwarnmsg_impl)(msg)
         return
-    (_original_show or warnings.showwarning)(message, category, filename, lineno, file, line)
+    text = str(msg.message)
+    if text not in sink:
+        sink.append(text)
 
 
 def _install() -> None:
-    global _original_show
-    if warnings.showwarning is not _show:  # (a catch_warnings block may have put the previous one back)
-        from corrkit.errors import ShapeWarning
+    global _next_show
+    from corrkit.errors import ShapeWarning
 
-        _original_show = warnings.showwarning
-        warnings.showwarning = _show
-        warnings.filterwarnings("always", category=ShapeWarning)
+    with _install_lock:
+        if warnings._showwarnmsg is not _route:
+            _next_show = warnings._showwarnmsg
+            warnings._showwarnmsg = _route
+        if not any(f[0] == "always" and f[2] is ShapeWarning for f in warnings.filters):
+            warnings.filterwarnings("always", category=ShapeWarning)
 
 
 @contextmanager
