@@ -56,6 +56,8 @@ def boundary_rematch(part, full, land: np.ndarray, ratio: float, lm_part: np.nda
     ``sum_k ((d_F(f(a_k), y) - s d_P(a_k, x)) / (s d_P(a_k, x) + h))^2``, with ``s`` the median ratio
     of the anchors' pairwise distances on the two shapes and ``h`` the full shape's mean edge length:
     relative residuals, so the nearest anchors, whose distances the cut changes least, count most.
+    Only anchors at a finite distance count; a band vertex that none reaches (a piece of the part lying
+    wholly in the band) keeps its match and is not counted.
     Heat-method geodesics on both shapes (:func:`corrkit.evaluation.geodesic_solver`).
     """
     from .evaluation import geodesic_solver
@@ -83,14 +85,23 @@ def boundary_rematch(part, full, land: np.ndarray, ratio: float, lm_part: np.nda
     out = land.copy()
     V_F = full.vertices
     k = min(int(nearest), len(a_P))
+    unreached = 0
     for start in range(0, len(todo), 64):
         xs = todo[start:start + 64]
         dP = s * D_P[:, xs]  # (A, c)
         near = np.argsort(dP, axis=0)[:k]  # (k, c)
         for c, x in enumerate(xs):
-            cand = np.flatnonzero(np.linalg.norm(V_F - V_F[land[x]], axis=1) < window * unit_F)
             rows = near[:, c]
+            rows = rows[np.isfinite(dP[rows, c])]  # an anchor in another piece of the part says nothing
+            if not len(rows):  # a piece without anchors (all of it in the band): keep the map's match
+                unreached += 1
+                continue
+            cand = np.flatnonzero(np.linalg.norm(V_F - V_F[land[x]], axis=1) < window * unit_F)
             want = dP[rows, c][:, None]
-            cost = (((D_F[rows][:, cand] - want) / (want + h)) ** 2).sum(axis=0)
-            out[x] = cand[int(np.argmin(cost))]
-    return out, int(len(todo))
+            with np.errstate(invalid="ignore"):  # an infinite D_F (another piece of the full shape): no candidate
+                cost = (((D_F[rows][:, cand] - want) / (want + h)) ** 2).sum(axis=0)
+            if np.isfinite(cost).any():
+                out[x] = cand[int(np.nanargmin(np.where(np.isfinite(cost), cost, np.nan)))]
+            else:
+                unreached += 1
+    return out, int(len(todo)) - unreached
