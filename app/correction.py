@@ -327,7 +327,10 @@ class Correction:
     def _apply_errors(self, job: Job, result, errors: np.ndarray) -> None:
         if self._mine(job) and job.stages[-1:] == [result.stage] and len(errors):
             job.error[result.stage] = float(np.mean(errors))
-            self.events.errors.emit(job, self.model.p2p, errors)
+            shown = self.model.p2p
+            # the errors are the stage map's: another map shown since (a map loaded) must not get them
+            if shown is not None and np.array_equal(shown, result.p2p):
+                self.events.errors.emit(job, shown, errors)
 
     # --- confidence --------------------------------------------------------------------------------
     def confidence_of(self, p2p: np.ndarray | None) -> np.ndarray | None:
