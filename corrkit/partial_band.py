@@ -58,8 +58,10 @@ def boundary_rematch(part, full, land: np.ndarray, ratio: float, lm_part: np.nda
     relative residuals, so the nearest anchors, whose distances the cut changes least, count most.
     Only anchors at a finite distance count; a band vertex that none reaches (a piece of the part lying
     wholly in the band) keeps its match and is not counted.
-    Heat-method geodesics on both shapes (:func:`corrkit.evaluation.geodesic_solver`).
+    Heat-method geodesics on both shapes (:func:`corrkit.evaluation.geodesic_solver`). Stops at a cancel
+    (:func:`corrkit.cancel.checkpoint`: raises CancelledError within a cancelled block).
     """
+    from .cancel import checkpoint
     from .evaluation import geodesic_solver
     from .geometry import farthest_point_sampling
 
@@ -73,11 +75,14 @@ def boundary_rematch(part, full, land: np.ndarray, ratio: float, lm_part: np.nda
     todo = np.setdiff1d(np.flatnonzero(dist < band * unit_P), lm_part)
     if len(inside) < max(int(nearest), 4) or not len(todo):
         return land.copy(), 0
+    checkpoint("partial target: re-matching the vertices near the cut")  # after IFM, before its last state
     picked = inside[farthest_point_sampling(part.vertices[inside], min(int(anchors), len(inside)), 0)]
     a_P = np.concatenate([lm_part, picked])
     a_F = np.concatenate([lm_full, land[picked]])
     D_P = geodesic_solver(part, for_matching=True).distances(a_P)  # (A, n_part)
+    checkpoint()
     D_F = geodesic_solver(full, for_matching=True).distances(a_F)  # (A, n_full)
+    checkpoint()
     pair_P, pair_F = D_P[:, a_P], D_F[:, a_F]
     ok = (pair_P > 0.1 * unit_P) & np.isfinite(pair_P) & np.isfinite(pair_F)
     s = float(np.median(pair_F[ok] / pair_P[ok])) if ok.any() else 1.0
@@ -87,6 +92,7 @@ def boundary_rematch(part, full, land: np.ndarray, ratio: float, lm_part: np.nda
     k = min(int(nearest), len(a_P))
     unreached = 0
     for start in range(0, len(todo), 64):
+        checkpoint()
         xs = todo[start:start + 64]
         dP = s * D_P[:, xs]  # (A, c)
         near = np.argsort(dP, axis=0)[:k]  # (k, c)

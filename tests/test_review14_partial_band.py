@@ -33,3 +33,23 @@ def test_a_piece_no_anchor_reaches_keeps_its_matches():
     assert on_island.sum() == 25
     assert np.array_equal(out[on_island], kept[on_island])
     assert count > 0 and np.linalg.norm(V[out] - V[kept], axis=1).max() < 0.05
+
+
+def test_the_boundary_rematch_stops_at_a_cancel():
+    """The step runs after IFM's last step, inside the refiner (about 1 s a FAUST_r cut, two geodesic
+    solvers and a search per band vertex), with no checkpoint: a re-match's Cancel or a new edit waited
+    for it. Within a cancelled :func:`corrkit.cancel.cancellable` block it must stop."""
+    import pytest
+
+    from corrkit.cancel import cancellable
+    from corrkit.errors import CancelledError
+
+    V, F = grid(21, 21)
+    full = Shape(V, F, "square")
+    Fp = F[V[F].mean(1)[:, 0] < 0.6]
+    kept = np.unique(Fp)
+    remap = np.full(len(V), -1)
+    remap[kept] = np.arange(len(kept))
+    part = Shape(V[kept], remap[Fp], "part")
+    with cancellable(lambda: True), pytest.raises(CancelledError):
+        boundary_rematch(part, full, kept, part.area / full.area)
