@@ -40,9 +40,8 @@ def cloud_triangles(P: np.ndarray, normals: np.ndarray, k: int | None = None,
     :data:`corrkit.pointcloud.MAX_TILT`). Row ``[i, a, b]``: centre ``i`` first, wound so that
     ``(p_a - p_i) x (p_b - p_i)`` has a non-negative dot product with ``normals[i]``.
     """
-    from .geometry import tangent_frames
     from .local_delaunay import local_delaunay_faces
-    from .pointcloud import POINT_CLOUD_NEIGHBORS, surface_neighbours, unit_normals
+    from .pointcloud import POINT_CLOUD_NEIGHBORS, surface_neighbours, tangent_coordinates, unit_normals
 
     P = np.ascontiguousarray(P, dtype=np.float64)
     if len(P) < 3:
@@ -51,10 +50,7 @@ def cloud_triangles(P: np.ndarray, normals: np.ndarray, k: int | None = None,
     k = POINT_CLOUD_NEIGHBORS if k is None else int(k)
     _, idx, keep = surface_neighbours(P, N, min(k, len(P) - 1), max_tilt)
     keep &= np.einsum("nd,nkd->nk", N, N[idx]) >= 0.0
-    t1, t2 = tangent_frames(N)
-    D = P[idx] - P[:, None, :]
-    uv = np.stack([np.einsum("nkd,nd->nk", D, t1), np.einsum("nkd,nd->nk", D, t2)], axis=-1)
-    rows, a, b = local_delaunay_faces(uv, keep)
+    rows, a, b = local_delaunay_faces(tangent_coordinates(P, N, idx), keep)
     T = np.stack([rows, idx[rows, a], idx[rows, b]], axis=1).astype(np.int64)
     normal = np.cross(P[T[:, 1]] - P[T[:, 0]], P[T[:, 2]] - P[T[:, 0]])
     flip = np.einsum("ij,ij->i", normal, N[T[:, 0]]) < 0

@@ -164,6 +164,15 @@ def surface_neighbours(P: np.ndarray, normals: np.ndarray, k: int,
     return dist, idx, keep
 
 
+def tangent_coordinates(P: np.ndarray, normals: np.ndarray, idx: np.ndarray) -> np.ndarray:
+    """``(n, k, 2)``: neighbour ``idx[i, j]``'s offset from point ``i`` in ``i``'s tangent plane, in the
+    frame :func:`corrkit.geometry.tangent_frames` gives ``normals[i]`` (the local Delaunay triangulations
+    of the Laplacian and of :mod:`corrkit.local_triangles`)."""
+    t1, t2 = tangent_frames(np.asarray(normals, dtype=np.float64))
+    D = P[idx] - P[:, None, :]
+    return np.stack([np.einsum("nkd,nd->nk", D, t1), np.einsum("nkd,nd->nk", D, t2)], axis=-1)
+
+
 def surface_point_cloud_laplacian(P: np.ndarray, normals: np.ndarray, n_neighbors: int | None = None,
                                   max_tilt: float | None = None, mollify_factor: float = MOLLIFY_FACTOR,
                                   min_dot: float | None = None, max_cut: float | None = None,
@@ -218,9 +227,7 @@ def _surface_laplacian_and_filter(P: np.ndarray, normals: np.ndarray, n_neighbor
             warnings.warn(ShapeWarning(
                 f"the point cloud's normals are not consistently oriented ({100 * mixed:.0f} % of the points "
                 "face the other way), so they are not used to part touching surfaces"), stacklevel=2)
-    t1, t2 = tangent_frames(np.asarray(normals, dtype=np.float64))
-    D = P[idx] - P[:, None, :]
-    uv = np.stack([np.einsum("nkd,nd->nk", D, t1), np.einsum("nkd,nd->nk", D, t2)], axis=-1)
+    uv = tangent_coordinates(P, normals, idx)
     W, A = _one_ring_laplacian(P, idx, uv, keep, mollify_factor)
     if max_cut is not None and not (keep == along_surface).all() and _piece_sizes(W).size > 1:
         plain = _one_ring_laplacian(P, idx, uv, along_surface, mollify_factor)
