@@ -41,6 +41,11 @@ def read_ground_truth(paths: list[str | os.PathLike], source, target) -> GroundT
         raise MapError(exc.problem, path=exc.path, fix=f"Ground truth was refused; nothing else changed. {exc.fix}"
                        ) from None
     keep = measurable_lines(gs_file, gt_file, source, target)
+    if not keep.any():  # no row to colour or average (the error colours failed on none)
+        raise MapError("has no line that can be measured: every line is -1 (no counterpart) or names a vertex "
+                       "in a piece dropped at load", path=paths[-1],
+                       fix="Ground truth was refused; nothing else changed. Give the ground truth of these two "
+                           "meshes (lower Min component in the pipeline panel to keep small pieces).")
     s_clean, t_clean = source.file_to_clean[gs_file[keep]], target.file_to_clean[gt_file[keep]]
     # Every row is kept (errors are averaged over rows); the dense map takes each vertex's first row.
     covered, first = np.unique(t_clean, return_index=True)
