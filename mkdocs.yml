@@ -75,6 +75,8 @@ nav:
       - Review of round 10-11 product changes: studies/review11.md
       - Review of round 12-13 product changes: studies/review13.md
       - Leftover defects of rounds 12-13 (round 14): studies/fix14.md
+      - Review of round 14 product changes: studies/review14.md
+      - The app's errors against ground truth, once per map (round 14): studies/err14.md
       - Cancel during the search, file splits (round 12): studies/tidy12.md
   - Reference:
       - File formats and index conventions: formats.md
