@@ -28,7 +28,8 @@ if TYPE_CHECKING:
 
 SESSION_FORMAT = "corrkit-session"
 #: 2 (round 14): ``ground_truth`` lists its files (one map, or the source's and the target's ``.vts``);
-#: version 1 held one ``path``. Both are read.
+#: version 1 held one ``path``. Both are read; a session is written as version 1 unless it holds two
+#: ``.vts`` files, so corrkit before round 14 still opens it.
 SESSION_VERSION = 2
 #: Most ground-truth files a session lists (a map file, or two ``.vts`` files).
 MAX_GROUND_TRUTH_FILES = 2
@@ -80,15 +81,18 @@ def session_dict(result: MatchBundle, session_path: str | os.PathLike) -> dict[s
     from . import __version__
 
     session_dir = Path(session_path).parent
-    gt = None
+    gt, version = None, 1
     files = [Path(g) for g in result.ground_truth]
     if files and all(g.is_file() for g in files):  # both .vts files or neither: one alone is no ground truth
-        gt = {"files": [{"path": str(g.resolve()), "sha256": file_sha256(g)} for g in files],
-              "order": "one map file, or the source's and then the target's .vts file"}
+        entries = [{"path": str(g.resolve()), "sha256": file_sha256(g)} for g in files]
+        if len(entries) == 1:  # one map file: version 1 holds it, so older corrkit still opens the session
+            gt = entries[0]
+        else:
+            gt, version = {"files": entries, "order": "the source's and then the target's .vts file"}, 2
     names = result.unique_landmark_names() if len(result.landmarks) else []
     data: dict[str, Any] = {
         "format": SESSION_FORMAT,
-        "version": SESSION_VERSION,
+        "version": version,  # the oldest that holds this session (SESSION_VERSION is the newest read)
         "corrkit_version": __version__,
         "saved_at": _dt.datetime.now().isoformat(timespec="seconds"),
         "source": _mesh_entry(result.source, session_dir),

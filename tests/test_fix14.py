@@ -205,6 +205,14 @@ def test_a_session_keeps_two_vts_ground_truth_files_and_still_reads_version_1(tm
     data["ground_truth"] = {"path": str(mesh_pair.gt), "sha256": file_sha256(mesh_pair.gt)}
     (tmp_path / "v1.json").write_text(json.dumps(data))
     assert read_session(tmp_path / "v1.json").ground_truth == (mesh_pair.gt,)
+    # a session without two .vts files is written as version 1, which corrkit before round 14 reads
+    _match(mesh_pair.source, mesh_pair.target, "--gt", mesh_pair.gt, "--session", tmp_path / "one.json", "--refine",
+           "nn", "--quiet")
+    one = json.loads((tmp_path / "one.json").read_text())
+    assert one["version"] == 1 and set(one["ground_truth"]) == {"path", "sha256"}
+    assert read_session(tmp_path / "one.json").ground_truth == (mesh_pair.gt.resolve(),)
+    _match(mesh_pair.source, mesh_pair.target, "--session", tmp_path / "none.json", "--refine", "nn", "--quiet")
+    assert json.loads((tmp_path / "none.json").read_text())["version"] == 1
     # one of the two files changed: neither is loaded, and a note says so
     changed = tmp_path / "t.vts"
     changed.write_text(vt.read_text() + "1\n")
