@@ -38,6 +38,18 @@ def _error(M, perm, p2p):
     return float(np.linalg.norm(M.vertices[p2p] - M.vertices[perm], axis=1).mean())
 
 
+def _plant_mirror_fits(monkeypatch, M, N, perm, mirror):
+    """Make every fit of a re-match the mirror image; returns a one-landmark pair ``(1, 2)`` on the
+    symmetry plane, which the mirror fits exactly as well as the right map does, and its target vertex."""
+    k = INIT["k"]
+    C_mirror = p2p_to_fmap(mirror[perm], M.eigenbasis(k)[1], N.eigenbasis(k)[1], None)
+    monkeypatch.setattr(descriptor_fit.DescriptorFit, "solve", lambda self, *a, **kw: C_mirror.copy())
+    monkeypatch.setattr(descriptor_fit.DescriptorFit, "solve_signs",
+                        lambda self, signs, *a, **kw: [C_mirror.copy() for _ in signs])
+    j = int(np.flatnonzero(np.abs(N.vertices[:, 0]) < 1e-9)[0])
+    return np.array([[perm[j], j]]), j
+
+
 def test_a_landmark_the_mirror_also_fits_keeps_the_good_previous_map(mirrored, monkeypatch):
     M, N, perm, mirror = mirrored
     session = _session(M, N)
@@ -45,13 +57,7 @@ def test_a_landmark_the_mirror_also_fits_keeps_the_good_previous_map(mirrored, m
     assert _error(M, perm, first.p2p) < 0.1  # the automatic map is right (the mirror is ~1.0 off)
     # Plant the failure: every fit of the re-match is the mirror image, which fits a landmark on
     # the symmetry plane exactly as well as the right map does.
-    k = INIT["k"]
-    C_mirror = p2p_to_fmap(mirror[perm], M.eigenbasis(k)[1], N.eigenbasis(k)[1], None)
-    monkeypatch.setattr(descriptor_fit.DescriptorFit, "solve", lambda self, *a, **kw: C_mirror.copy())
-    monkeypatch.setattr(descriptor_fit.DescriptorFit, "solve_signs",
-                        lambda self, signs, *a, **kw: [C_mirror.copy() for _ in signs])
-    j = int(np.flatnonzero(np.abs(N.vertices[:, 0]) < 1e-9)[0])
-    lm = np.array([[perm[j], j]])
+    lm, j = _plant_mirror_fits(monkeypatch, M, N, perm, mirror)
     assert mirror[perm[j]] == perm[j]
     results = {}
     for warm in ("init", "candidate"):
@@ -115,13 +121,7 @@ def test_the_shown_map_is_offered_when_the_session_has_no_previous_result(mirror
     M, N, perm, mirror = mirrored
     (first,) = _session(M, N).rematch(None)  # "the Run", in another session
     assert _error(M, perm, first.p2p) < 0.1
-    k = INIT["k"]
-    C_mirror = p2p_to_fmap(mirror[perm], M.eigenbasis(k)[1], N.eigenbasis(k)[1], None)
-    monkeypatch.setattr(descriptor_fit.DescriptorFit, "solve", lambda self, *a, **kw: C_mirror.copy())
-    monkeypatch.setattr(descriptor_fit.DescriptorFit, "solve_signs",
-                        lambda self, signs, *a, **kw: [C_mirror.copy() for _ in signs])
-    j = int(np.flatnonzero(np.abs(N.vertices[:, 0]) < 1e-9)[0])
-    lm = np.array([[perm[j], j]])
+    lm, _ = _plant_mirror_fits(monkeypatch, M, N, perm, mirror)
     (without,) = _session(M, N).rematch(lm)
     assert _error(M, perm, without.p2p) > 0.5  # nothing offered: the mirror re-fit
     session = _session(M, N)
@@ -129,6 +129,7 @@ def test_the_shown_map_is_offered_when_the_session_has_no_previous_result(mirror
     assert _error(M, perm, kept.p2p) < 0.1
     assert kept.init.info["search"]["label"] == "previous"
     # the offered map is the shown map's own functional map: an isometric copy's is orthogonal
+    k = INIT["k"]
     C = session.shown_fmap(first.p2p, k)
     assert np.abs(C.T @ C - np.eye(k)).max() < 0.2
     with pytest.raises(ValueError, match="one source vertex per target vertex"):
