@@ -5,7 +5,8 @@ Runs ``benchmarks/point_clouds.py`` (``--variants vertices``) with
 
 - ``signoracle``: the product's normals, each sign set by the mesh's vertex normal (ground truth:
   the ceiling of any sign repair; the directions stay the PCA ones);
-- ``bend``: the product's normals with :func:`pc15_bending.repair_signs` applied (no ground truth).
+- ``meshnormals``: the mesh's vertex normals, directions and signs (ground truth), through the
+  estimated-normal path (agreement filter, guard and weights), unlike ``vertices_normals``.
 
     python benchmarks/pc15_normal_variants.py signoracle --only 50-67,50-57 --variants vertices \
         --partial off --out benchmarks/results/pc15/signoracle.jsonl
@@ -42,14 +43,12 @@ def use_variant(name: str) -> None:
         mesh_normals[_key(mesh.vertices)] = (i, vertex_normals(mesh.vertices, mesh.faces))
 
     def variant(P: np.ndarray, k: int = 12) -> np.ndarray:
+        if name == "meshnormals":
+            return mesh_normals[_key(P)][1].copy()
         N = original(P, k)
         if name == "signoracle":
             _, Nm = mesh_normals[_key(P)]
             return N * np.where((N * Nm).sum(1) < 0, -1.0, 1.0)[:, None]
-        if name == "bend":
-            import pc15_bending
-
-            return pc15_bending.repair_signs(P, N)
         raise ValueError(name)
 
     orientation.estimate_normals = variant
