@@ -5,6 +5,13 @@ Runs ``benchmarks/point_clouds.py`` (``--variants vertices``) with
 
 - ``signoracle``: the product's normals, each sign set by the mesh's vertex normal (ground truth:
   the ceiling of any sign repair; the directions stay the PCA ones);
+- ``pcaK`` (e.g. ``pca6``): the product's estimation and orientation with ``K`` nearest points
+  instead of 12 (no ground truth); ``pcaKoJ`` (e.g. ``pca6o12``): directions by PCA of ``K``, signs
+  by the product's orientation over ``J`` neighbours (:func:`oriented`);
+- ``irlsS`` (e.g. ``irls0.25``): directions by a plane fit through each point, iteratively
+  reweighted (Gaussian in the height off the plane, width ``S`` x the point's spacing): neighbours
+  on another sheet across a contact lose their weight; then the product's orientation
+  (:func:`oriented`; no ground truth);
 - ``meshnormals``: the mesh's vertex normals, directions and signs (ground truth), through the
   estimated-normal path (agreement filter, guard and weights), unlike ``vertices_normals``.
 
@@ -31,6 +38,68 @@ def _key(P: np.ndarray) -> str:
     return hashlib.sha1(np.ascontiguousarray(P, dtype=np.float64).tobytes()).hexdigest()
 
 
+def pca_directions(P: np.ndarray, k: int) -> np.ndarray:
+    """Unoriented unit normals ``(n, 3)`` by the product's PCA of each point and its ``k`` nearest."""
+    from corrkit.pointcloud import knn
+
+    nb = np.concatenate([P[:, None, :], P[knn(P, k)[1]]], axis=1)
+    nb -= nb.mean(axis=1, keepdims=True)
+    return np.linalg.eigh(np.einsum("nki,nkj->nij", nb, nb))[1][:, :, 0]
+
+
+def irls_directions(P: np.ndarray, k: int = 12, width: float = 0.25, rounds: int = 5) -> np.ndarray:
+    """Unoriented unit normals ``(n, 3)``: PCA of the ``k`` nearest, then ``rounds`` weighted plane fits
+    through each point, weights ``exp(-(d / dbar)^2) exp(-(h / (width s))^2)`` (``d`` distance, ``dbar``
+    its mean over the neighbours, ``h`` height off the current plane, ``s`` the mean distance to the 6
+    nearest)."""
+    from corrkit.pointcloud import knn
+
+    dist, idx = knn(P, k)
+    s = dist[:, :6].mean(axis=1)
+    X = P[idx] - P[:, None, :]
+    near = np.exp(-(dist / dist.mean(axis=1, keepdims=True)) ** 2)
+    nb = np.concatenate([np.zeros((len(P), 1, 3)), X], axis=1)
+    nb -= nb.mean(axis=1, keepdims=True)
+    N = np.linalg.eigh(np.einsum("nki,nkj->nij", nb, nb))[1][:, :, 0]  # the product's PCA
+    for _ in range(rounds):
+        h = np.einsum("nkd,nd->nk", X, N)
+        w = near * np.exp(-(h / (width * s[:, None])) ** 2)
+        cov = np.einsum("nk,nki,nkj->nij", w, X, X)  # planes through the point itself
+        N = np.linalg.eigh(cov)[1][:, :, 0]
+    return N
+
+
+def oriented(P: np.ndarray, directions: np.ndarray, k: int = 12) -> np.ndarray:
+    """``directions`` signed as :func:`corrkit.orientation.estimate_normals` signs its PCA directions
+    (the same steps, in the same order; a copy of that function's second half)."""
+    from corrkit import pointcloud
+    from corrkit.orientation import CLOSED_FRACTION, exterior_votes, orient_globally, orient_normals
+    from corrkit.pointcloud import knn, surface_neighbours
+
+    _, idx = knn(P, k)
+    _, _, keep = surface_neighbours(P, directions, k)
+    N = orient_normals(P, directions, idx, penalty=np.where(keep, 0.0, 10.0))
+    vote = exterior_votes(P, N)
+    if np.mean(vote != 0) < CLOSED_FRACTION:
+        return N
+    same = np.sign(np.einsum("nd,nkd->nk", N, N[idx])) * keep
+    for _ in range(3):
+        vote = np.sign(vote + (same * vote[idx]).sum(axis=1))
+    for _ in range(50):
+        undecided = vote == 0
+        if not undecided.any():
+            break
+        new = np.sign((same * vote[idx]).sum(axis=1))
+        if not (new[undecided] != 0).any():
+            break
+        vote[undecided] = new[undecided]
+    vote[vote == 0] = 1.0
+    N = N * vote[:, None]
+    if pointcloud.NORMAL_ORIENTATION == "global":
+        N = orient_globally(P, N)
+    return N
+
+
 def use_variant(name: str) -> None:
     """Replace corrkit.orientation.estimate_normals for this process by the variant ``name``."""
     from corrkit import orientation
@@ -45,6 +114,13 @@ def use_variant(name: str) -> None:
     def variant(P: np.ndarray, k: int = 12) -> np.ndarray:
         if name == "meshnormals":
             return mesh_normals[_key(P)][1].copy()
+        if name.startswith("irls"):
+            return oriented(P, irls_directions(np.asarray(P, dtype=np.float64), k, float(name[4:])), k)
+        if name.startswith("pca") and "o" in name:
+            pca, over = (int(x) for x in name[3:].split("o"))
+            return oriented(np.asarray(P, dtype=np.float64), pca_directions(np.asarray(P, dtype=np.float64), pca), over)
+        if name.startswith("pca"):
+            return original(P, int(name[3:]))
         N = original(P, k)
         if name == "signoracle":
             _, Nm = mesh_normals[_key(P)]

@@ -62,7 +62,9 @@ def main() -> None:
         "true shortcuts cut (oracle)": errors("pc15/cut_oracle_contact6.jsonl"),
     }
     extra = {n: errors(f) for n, f in (("landmark weight 3", "pc15/train_lw3.jsonl"),
-                                       ("detour cut", "pc15/train_detour.jsonl"))}
+                                       ("detour cut", "pc15/train_detour.jsonl"),
+                                       ("PCA of 6", "pc15/train_pca6.jsonl"), ("PCA of 8", "pc15/train_pca8.jsonl"),
+                                       ("PCA of 6, signs over 12", "pc15/train_pca6o12.jsonl"))}
     variants.update({n: e for n, e in extra.items() if e})
     table(variants, CONTACT, "contact pairs (pose 6 or 7)")
     table({n: v for n, v in variants.items() if any(p in v for p in CONTROL)}, CONTROL, "control pairs (relaxed)")
