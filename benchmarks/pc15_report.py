@@ -19,6 +19,11 @@ CONTROL = [(21, 24), (1, 5), (51, 64), (39, 48), (44, 74), (53, 64), (31, 68), (
 
 def errors(*files: str) -> dict[tuple[int, int], float]:
     """``(source, target) -> mean error x 1000`` of the vertex-cloud records in ``files`` (first wins)."""
+    return errors_of(*files)
+
+
+def errors_of(*files: str, variant: str = "vertices") -> dict[tuple[int, int], float]:
+    """As :func:`errors`, for the records of ``variant``."""
     out: dict[tuple[int, int], float] = {}
     for f in files:
         path = HERE / f
@@ -27,7 +32,7 @@ def errors(*files: str) -> dict[tuple[int, int], float]:
         for line in path.read_text().splitlines():
             if line.strip():
                 r = json.loads(line)
-                if r.get("variant") == "vertices" and "mean" in r:
+                if r.get("variant") == variant and "mean" in r:
                     out.setdefault((r["source"], r["target"]), 1000 * r["mean"])
     return out
 
@@ -68,6 +73,9 @@ def main() -> None:
     variants.update({n: e for n, e in extra.items() if e})
     table(variants, CONTACT, "contact pairs (pose 6 or 7)")
     table({n: v for n, v in variants.items() if any(p in v for p in CONTROL)}, CONTROL, "control pairs (relaxed)")
+    resampled = {"product": errors_of("pc13/train12_resampled_weights.jsonl", variant="resampled"),
+                 "PCA of 6": errors_of("pc15/train12_resampled_pca6.jsonl", variant="resampled")}
+    table(resampled, list(resampled["product"]), "resampled clouds (train:12)")
 
 
 if __name__ == "__main__":
