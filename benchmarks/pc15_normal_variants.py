@@ -8,6 +8,9 @@ Runs ``benchmarks/point_clouds.py`` (``--variants vertices``) with
 - ``pcaK`` (e.g. ``pca6``): the product's estimation and orientation with ``K`` nearest points
   instead of 12 (no ground truth); ``pcaKoJ`` (e.g. ``pca6o12``): directions by PCA of ``K``, signs
   by the product's orientation over ``J`` neighbours (:func:`oriented`);
+- ``mixA`` (e.g. ``mix10``): the PCA of 12's directions, except where the PCA of 6 differs by over
+  ``A`` degrees (near contacts, and where the surface bends sharply): there the PCA of 6's; signs by
+  the product's orientation over 12 (no ground truth);
 - ``irlsS`` (e.g. ``irls0.25``): directions by a plane fit through each point, iteratively
   reweighted (Gaussian in the height off the plane, width ``S`` x the point's spacing): neighbours
   on another sheet across a contact lose their weight; then the product's orientation
@@ -45,6 +48,13 @@ def pca_directions(P: np.ndarray, k: int) -> np.ndarray:
     nb = np.concatenate([P[:, None, :], P[knn(P, k)[1]]], axis=1)
     nb -= nb.mean(axis=1, keepdims=True)
     return np.linalg.eigh(np.einsum("nki,nkj->nij", nb, nb))[1][:, :, 0]
+
+
+def mixed_directions(P: np.ndarray, degrees: float) -> np.ndarray:
+    """The PCA of 12's unit directions, replaced by the PCA of 6's where the two differ by over ``degrees``."""
+    wide, narrow = pca_directions(P, 12), pca_directions(P, 6)
+    far = np.abs(np.einsum("nd,nd->n", wide, narrow)) < np.cos(np.radians(degrees))
+    return np.where(far[:, None], narrow, wide)
 
 
 def irls_directions(P: np.ndarray, k: int = 12, width: float = 0.25, rounds: int = 5) -> np.ndarray:
@@ -116,6 +126,9 @@ def use_variant(name: str) -> None:
             return mesh_normals[_key(P)][1].copy()
         if name.startswith("irls"):
             return oriented(P, irls_directions(np.asarray(P, dtype=np.float64), k, float(name[4:])), k)
+        if name.startswith("mix"):
+            return oriented(np.asarray(P, dtype=np.float64), mixed_directions(np.asarray(P, dtype=np.float64),
+                                                                               float(name[3:])), 12)
         if name.startswith("pca") and "o" in name:
             pca, over = (int(x) for x in name[3:].split("o"))
             return oriented(np.asarray(P, dtype=np.float64), pca_directions(np.asarray(P, dtype=np.float64), pca), over)

@@ -58,6 +58,10 @@ def table(columns: dict[str, dict], pairs: list[tuple[int, int]], title: str) ->
 
 
 def main() -> None:
+    other18 = errors("pc15/train_pca6_other18.jsonl")
+    if other18:
+        base = errors("pc13/train40_vertices_weights.jsonl")
+        table({"product": base, "PCA of 6": other18}, sorted(other18), "pc13's other 18 training pairs")
     product = errors("pc15/train_product.jsonl", "pc13/train40_vertices_weights.jsonl")
     variants = {
         "product": product,
@@ -69,12 +73,15 @@ def main() -> None:
     extra = {n: errors(f) for n, f in (("landmark weight 3", "pc15/train_lw3.jsonl"),
                                        ("detour cut", "pc15/train_detour.jsonl"),
                                        ("PCA of 6", "pc15/train_pca6.jsonl"), ("PCA of 8", "pc15/train_pca8.jsonl"),
-                                       ("PCA of 6, signs over 12", "pc15/train_pca6o12.jsonl"))}
+                                       ("PCA of 6, signs over 12", "pc15/train_pca6o12.jsonl"),
+                                       ("PCA of 12, of 6 where over 20 degrees off", "pc15/train_mix20.jsonl"))}
     variants.update({n: e for n, e in extra.items() if e})
     table(variants, CONTACT, "contact pairs (pose 6 or 7)")
     table({n: v for n, v in variants.items() if any(p in v for p in CONTROL)}, CONTROL, "control pairs (relaxed)")
     resampled = {"product": errors_of("pc13/train12_resampled_weights.jsonl", variant="resampled"),
-                 "PCA of 6": errors_of("pc15/train12_resampled_pca6.jsonl", variant="resampled")}
+                 "PCA of 6": errors_of("pc15/train12_resampled_pca6.jsonl", variant="resampled"),
+                 "PCA of 12, of 6 where over 20 degrees off": errors_of("pc15/train12_resampled_mix20.jsonl",
+                                                                        variant="resampled")}
     table(resampled, list(resampled["product"]), "resampled clouds (train:12)")
 
 
