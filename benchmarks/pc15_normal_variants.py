@@ -1,4 +1,4 @@
-"""Round 15: vertex clouds matched with a variant of the estimated normals' signs (a study; not the product).
+"""Round 15: vertex clouds matched with a variant of the estimated normals (a study; not the product).
 
 Runs ``benchmarks/point_clouds.py`` (``--variants vertices``) with
 :func:`corrkit.orientation.estimate_normals` replaced:
@@ -11,10 +11,15 @@ Runs ``benchmarks/point_clouds.py`` (``--variants vertices``) with
 - ``mixA`` (e.g. ``mix10``): the PCA of 12's directions, except where the PCA of 6 differs by over
   ``A`` degrees (near contacts, and where the surface bends sharply): there the PCA of 6's; signs by
   the product's orientation over 12 (no ground truth);
+- ``refitK`` (e.g. ``refit6``): the PCA of ``K``'s normals (the product's chain over ``K``), then each
+  direction fitted again by PCA of the point and its ``K`` nearest among the 30 nearest that the
+  product's tilt and agreement filters keep for those normals (neighbours across a contact that
+  face the other way drop out); signs by the product's chain over 12 (no ground truth);
 - ``irlsS`` (e.g. ``irls0.25``): directions by a plane fit through each point, iteratively
   reweighted (Gaussian in the height off the plane, width ``S`` x the point's spacing): neighbours
   on another sheet across a contact lose their weight; then the product's orientation
   (:func:`oriented`; no ground truth);
+- ``signoracle6``: the PCA of 6's normals, each sign set by the mesh's vertex normal (ground truth);
 - ``meshnormals``: the mesh's vertex normals, directions and signs (ground truth), through the
   estimated-normal path (agreement filter, guard and weights), unlike ``vertices_normals``.
 
@@ -55,6 +60,25 @@ def mixed_directions(P: np.ndarray, degrees: float) -> np.ndarray:
     wide, narrow = pca_directions(P, 12), pca_directions(P, 6)
     far = np.abs(np.einsum("nd,nd->n", wide, narrow)) < np.cos(np.radians(degrees))
     return np.where(far[:, None], narrow, wide)
+
+
+def refit_directions(P: np.ndarray, N: np.ndarray, k: int) -> np.ndarray:
+    """Unit directions ``(n, 3)``: PCA of each point and its ``k`` nearest among the 30 nearest that the
+    tilt filter and the agreement filter (dot >= 0) keep for the oriented normals ``N``."""
+    from corrkit.pointcloud import surface_neighbours
+
+    dist, idx, keep = surface_neighbours(P, N, 30)
+    keep &= np.einsum("nd,nkd->nk", N, N[idx]) >= 0.0
+    rank = np.cumsum(keep, axis=1)
+    use = keep & (rank <= k)
+    few = use.sum(axis=1) < 3  # too few kept: the first k, as before
+    use[few] = False
+    use[few, :k] = True
+    X = np.concatenate([np.zeros((len(P), 1, 3)), P[idx] - P[:, None, :]], axis=1)
+    w = np.concatenate([np.ones((len(P), 1)), use.astype(float)], axis=1)
+    c = (w[..., None] * X).sum(1) / w.sum(1)[:, None]
+    Y = (X - c[:, None, :]) * np.sqrt(w)[..., None]
+    return np.linalg.eigh(np.einsum("nki,nkj->nij", Y, Y))[1][:, :, 0]
 
 
 def irls_directions(P: np.ndarray, k: int = 12, width: float = 0.25, rounds: int = 5) -> np.ndarray:
@@ -126,6 +150,13 @@ def use_variant(name: str) -> None:
             return mesh_normals[_key(P)][1].copy()
         if name.startswith("irls"):
             return oriented(P, irls_directions(np.asarray(P, dtype=np.float64), k, float(name[4:])), k)
+        if name == "signoracle6":
+            N6 = original(P, 6)
+            return N6 * np.where((N6 * mesh_normals[_key(P)][1]).sum(1) < 0, -1.0, 1.0)[:, None]
+        if name.startswith("refit"):
+            return oriented(np.asarray(P, dtype=np.float64), refit_directions(np.asarray(P, dtype=np.float64),
+                                                                               original(P, int(name[5:])),
+                                                                               int(name[5:])), 12)
         if name.startswith("mix"):
             return oriented(np.asarray(P, dtype=np.float64), mixed_directions(np.asarray(P, dtype=np.float64),
                                                                                float(name[3:])), 12)

@@ -67,7 +67,8 @@ def main() -> None:
         "product": product,
         "k_max 200": errors("pc15/train_kmax200.jsonl"),
         "mesh signs (oracle)": errors("pc15/signoracle_contact6.jsonl"),
-        "mesh normals (oracle)": errors("pc15/meshnormals_contact6.jsonl"),
+        "mesh normals (oracle)": errors("pc15/meshnormals_contact6.jsonl"),  # all 26 pairs, despite the name
+        "PCA of 6, mesh signs (oracle)": errors("pc15/signoracle6_contact6.jsonl"),
         "true shortcuts cut (oracle)": errors("pc15/cut_oracle_contact6.jsonl"),
     }
     extra = {n: errors(f) for n, f in (("landmark weight 3", "pc15/train_lw3.jsonl"),
@@ -77,6 +78,7 @@ def main() -> None:
                                        ("PCA of 12, of 6 where over 20 degrees off", "pc15/train_mix20.jsonl"))}
     variants.update({n: e for n, e in extra.items() if e})
     table(variants, CONTACT, "contact pairs (pose 6 or 7)")
+    table(variants, CONTACT6, "pc12's six contact pairs")
     table({n: v for n, v in variants.items() if any(p in v for p in CONTROL)}, CONTROL, "control pairs (relaxed)")
     resampled = {"product": errors_of("pc13/train12_resampled_weights.jsonl", variant="resampled"),
                  "PCA of 6": errors_of("pc15/train12_resampled_pca6.jsonl", variant="resampled"),
