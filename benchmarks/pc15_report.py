@@ -46,6 +46,7 @@ def table(columns: dict[str, dict], pairs: list[tuple[int, int]], title: str) ->
         cells = [f"{columns[n][p]:.1f}" if p in columns[n] else "–" for n in names]
         print(f"| {p[0]} → {p[1]} | " + " | ".join(cells) + " |")
     base = columns[names[0]]
+    print()
     for n in names:
         common = [p for p in pairs if p in columns[n] and p in base]
         if common:
