@@ -1,4 +1,5 @@
-"""The tables of docs/studies/pc12.md from benchmarks/results/pc12/ (and the product's earlier records).
+"""The tables of pc12's studies, recorded on docs/studies/pc13.md, from benchmarks/results/pc12/
+(and the product's earlier records).
 
     python benchmarks/pc12_report.py
 """
