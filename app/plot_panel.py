@@ -328,4 +328,4 @@ class PlotPanel(QWidget):
             self.begin_run(rid, str(rs[0].get("label", "")) + " (saved)")
             for row in rs:
                 self.runs[rid]["rows"].append(dict(row))
-            self._redraw(rid)
+        self._redraw_all()  # the axis too: Auto resolves to what the saved rows hold

@@ -1,0 +1,31 @@
+"""Findings of round 15's walk through the correction workflow on real data (docs/studies/user15.md),
+each checked in the real window; each test fails without its fix."""
+
+from __future__ import annotations
+
+import pytest
+from app_fixtures import open_and_wait
+from workbench_fixtures import choose_refiner, wait_until_idle
+
+pytestmark = pytest.mark.gui
+
+
+def test_a_reopened_sessions_plot_axis_names_the_curve_it_shows(qtbot, make_window, mesh_pair, tmp_path):
+    # Without ground truth, Auto plots the steps' mean confidence. A reopened session drew its saved
+    # run's confidence under the axis title of an empty plot: "coverage (fraction of source)".
+    from corrkit_app.plot_panel import AXIS_TITLES
+
+    w = make_window()
+    open_and_wait(qtbot, w, mesh_pair.source, mesh_pair.target)
+    choose_refiner(w, "zoomout", k_max=30, k_step=10)
+    w.workbench.panel.run_button.click()
+    wait_until_idle(qtbot, w.workbench)
+    assert w.workbench.plot.shown_metric == "confidence"
+    session = w.workbench.save_session(tmp_path / "s.json")
+    w2 = make_window()
+    w2.workbench.open_session(session)
+    qtbot.waitUntil(lambda: not w2.loading and w2.model.p2p is not None, timeout=60000)
+    qtbot.wait(20)
+    plot = w2.workbench.plot
+    assert plot.point_count() == 2 and plot.shown_metric == "confidence"
+    assert plot.plot.getAxis("left").labelText == AXIS_TITLES["confidence"]
