@@ -376,6 +376,8 @@ class RunController:
                         errors, errors_exact = run.evaluator.errors(p2p), exact
                         if state.final and not exact:
                             errors, errors_exact = self._all_row_errors(run, p2p), True
+                            # the plot, its caption and the exported metrics give the result line's mean
+                            row["mean_error"] = float(np.mean(errors))
                     if run.cancelled:
                         return
                     post(partial(self._on_step, StepResult(run.run_id, state, p2p, row, time.perf_counter() - t0,

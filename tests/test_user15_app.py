@@ -29,3 +29,32 @@ def test_a_reopened_sessions_plot_axis_names_the_curve_it_shows(qtbot, make_wind
     plot = w2.workbench.plot
     assert plot.point_count() == 2 and plot.shown_metric == "confidence"
     assert plot.plot.getAxis("left").labelText == AXIS_TITLES["confidence"]
+
+
+def test_a_finished_runs_last_point_carries_the_mean_error_its_result_line_gives(qtbot, window, sample_copy, tmp_path):
+    # With more ground-truth sources than the per-step evaluator keeps, the steps' errors are
+    # estimates and the last step's are computed at every row. The result line gave that exact mean
+    # (FAUST_r 012 -> 047: "mean error 0.0248"), while the plot's last point, its caption and the
+    # exported metrics kept the estimate ("mean geodesic error 0.0235").
+    import csv
+
+    from workbench_fixtures import open_sample_pair
+
+    open_sample_pair(qtbot, window, sample_copy)
+    wb = window.workbench
+    wb.controller.evaluator_sources = 100
+    choose_refiner(window, "ifm*", k_max=35)
+    wb.panel.run_button.click()
+    wait_until_idle(qtbot, wb)
+    last = wb.controller.last
+    assert last.state.final and last.errors_exact
+    exact = last.mean_error
+    assert f"mean error {exact:.4f}" in window.result_label.toolTip()
+    assert wb.controller.history[-1]["mean_error"] == pytest.approx(exact, rel=1e-9)
+    _, y = wb.plot.series()["dense"]
+    assert y[-1] == pytest.approx(exact, rel=1e-9)
+    assert f"mean geodesic error {exact:.4g}" in wb.plot.caption.text()
+    files = wb.export_to(tmp_path / "out", ["metrics"])
+    with open([p for p in files if p.suffix == ".csv"][0]) as fh:
+        rows = list(csv.DictReader(fh))
+    assert float(rows[-1]["mean_error"]) == pytest.approx(exact, rel=1e-9)
