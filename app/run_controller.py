@@ -114,6 +114,8 @@ class _Run:
     steps_done: int = 0
     finished: bool = False
     worker_thread_id: int | None = None
+    warnings: list[str] = field(default_factory=list)  # raised on the run's thread (thread_warnings)
+    warnings_told: int = 0
 
     def give(self, n: float) -> None:
         with self.cond:
@@ -146,6 +148,7 @@ class RunEvents(SignalGroup):
     run_finished = Signal(int, object)  # run id, last StepResult or None
     run_failed = Signal(int, str)
     note = Signal(int, str)  # run id, a line about what the run is doing (e.g. waiting for an eigenbasis)
+    warnings = Signal(int, object)  # run id, the texts of every warning the run raised so far (list of str)
     run_cancelled = Signal(int, object)  # run id, last StepResult or None
     mode = Signal(str)
     stale = Signal(bool)
@@ -310,6 +313,23 @@ class RunController:
         run.thread.start()
 
     def _work(self, run: _Run) -> None:
+        """The run's thread: every warning it raises is collected and relayed (a GUI user never sees stderr)."""
+        from .thread_warnings import thread_warnings
+
+        with thread_warnings() as caught:
+            run.warnings = caught
+            try:
+                self._steps(run)
+            finally:
+                self._relay_warnings(run)
+
+    def _relay_warnings(self, run: _Run) -> None:
+        """Post the run's warnings when there are new ones (worker thread)."""
+        if len(run.warnings) > run.warnings_told:
+            run.warnings_told, texts = len(run.warnings), list(run.warnings)
+            self._post(lambda: self._on_warnings(run.run_id, texts))
+
+    def _steps(self, run: _Run) -> None:
         from functools import partial
 
         from corrkit.cancel import cancellable
@@ -339,6 +359,7 @@ class RunController:
                         init = initial_map(run.source, run.target, run.landmarks, s.initialiser, s.init_params)
                     run.init = init
                     post(partial(self._on_init, run.run_id, init, run.init_key, time.perf_counter() - t0))
+                    self._relay_warnings(run)
                 if run.cancelled:  # cancelled during the initial map: no evaluator, no refiner to set up
                     return
                 if run.gt is not None and run.evaluator is None:
@@ -380,6 +401,7 @@ class RunController:
                             row["mean_error"] = float(np.mean(errors))
                     if run.cancelled:
                         return
+                    self._relay_warnings(run)
                     post(partial(self._on_step, StepResult(run.run_id, state, p2p, row, time.perf_counter() - t0,
                                                            errors, errors_exact, rows, confidence)))
                     if state.final:
@@ -424,6 +446,10 @@ class RunController:
     def _on_note(self, run_id: int, text: str) -> None:
         if self._mine(run_id):
             self.events.note.emit(run_id, text)
+
+    def _on_warnings(self, run_id: int, texts: list[str]) -> None:
+        if run_id == self.next_run_id - 1:  # the latest run, running or just ended (its last warnings count too)
+            self.events.warnings.emit(run_id, texts)
 
     def _on_step(self, res: StepResult) -> None:
         if not self._mine(res.run_id):

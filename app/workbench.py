@@ -92,6 +92,7 @@ class Workbench:
         ev.run_cancelled.connect(self._on_cancelled)
         ev.run_failed.connect(self._on_failed)
         ev.note.connect(self._on_note)
+        ev.warnings.connect(self._on_warnings)
         ev.mode.connect(self._update_buttons)
         ev.stale.connect(self._on_stale)
         m.events.pair.connect(self._on_pair_changed)
@@ -181,6 +182,15 @@ class Workbench:
         line = f"Run {run_id}: {text}…"
         self.panel.status_label.setText(line)
         self.window.status(line)
+
+    def _on_warnings(self, run_id: int, texts: list[str]) -> None:
+        """A run's warnings (a ShapeWarning from its initial map) in the banner, as a load's and a re-match's are."""
+        w = self.window
+        for line in texts:
+            if ("warning", line) not in w.messages:
+                w.dialogs.note("warning", line)
+        n = len(texts)
+        w.banner.show_messages("warning", f"Run {run_id}, with {n} note{'s' if n > 1 else ''}:", texts)
 
     def _on_step(self, res) -> None:
         st = res.state

@@ -58,3 +58,30 @@ def test_a_finished_runs_last_point_carries_the_mean_error_its_result_line_gives
     with open([p for p in files if p.suffix == ".csv"][0]) as fh:
         rows = list(csv.DictReader(fh))
     assert float(rows[-1]["mean_error"]) == pytest.approx(exact, rel=1e-9)
+
+
+def test_a_runs_warnings_reach_the_banner_as_a_rematchs_do(qtbot, make_window, mesh_pair, monkeypatch):
+    # A ShapeWarning raised while a Run computes its initial map ("... so the pair is matched as
+    # complete", FAUST_r 012 against 047 as an .xyz cloud) went to stderr, which an app user never
+    # sees; the same warning from a re-match shows in the banner.
+    import warnings
+
+    import corrkit.pipeline
+    from corrkit.errors import ShapeWarning
+
+    real = corrkit.pipeline.initial_map
+
+    def warning_initial_map(*args, **kwargs):
+        warnings.warn("the pair is matched as complete (a test's note)", ShapeWarning, stacklevel=2)
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(corrkit.pipeline, "initial_map", warning_initial_map)
+    w = make_window()
+    open_and_wait(qtbot, w, mesh_pair.source, mesh_pair.target)
+    choose_refiner(w, "zoomout", k_max=30, k_step=10)
+    w.workbench.panel.run_button.click()
+    wait_until_idle(qtbot, w.workbench)
+    qtbot.waitUntil(lambda: "a test's note" in w.banner.text, timeout=5000)
+    assert w.banner.text.startswith("Run 1, with 1 note:")
+    assert ("warning", "the pair is matched as complete (a test's note)") in w.messages
+
