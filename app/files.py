@@ -97,7 +97,7 @@ def read_landmark_files(paths: list[str | os.PathLike], source, target,
 
     Returns ``(pairs (l, 2) 0-based file indices, names, notes)``; raises LandmarkError.
     """
-    from corrkit.landmarks import check_landmarks, read_landmarks
+    from corrkit.landmarks import check_landmarks, drop_landmarks_on_removed_vertices, read_landmarks
 
     paths = [Path(p) for p in paths]
     if all(p.suffix.lower() == ".pp" for p in paths):
@@ -111,6 +111,8 @@ def read_landmark_files(paths: list[str | os.PathLike], source, target,
 
         s_pp, t_pp = assign_pp_files(paths, source, target)
         pairs, names, notes = read_pp_pair(s_pp, t_pp, source, target)
+        pairs, keep = drop_landmarks_on_removed_vertices(pairs, source, target)
+        names = [n for n, k in zip(names, keep, strict=True) if k] if len(names) == len(keep) else names
         return pairs, names, [f"source: {s_pp.name}, target: {t_pp.name}", *notes]
     if len(paths) != 1:
         raise LandmarkError("give one landmark pair file (.txt) or two MeshLab .pp files")
@@ -127,6 +129,9 @@ def read_landmark_files(paths: list[str | os.PathLike], source, target,
         names = []
     if len(names) != len(pairs):
         names = []
+    # a pair on a dropped piece would pin the kept vertex standing for it: left out, with a warning
+    pairs, keep = drop_landmarks_on_removed_vertices(pairs, source, target, int(one_based), paths[0].name)
+    names = [n for n, k in zip(names, keep, strict=True) if k] if names else names
     return pairs, names, []
 
 

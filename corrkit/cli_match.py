@@ -220,6 +220,10 @@ def _run_match_command(args, init_params, refine_params, written, check_room):
         pairs = read_landmarks(args.landmarks, one_based=args.landmarks_one_based)
         check_landmarks(pairs, source.n_file_vertices, target.n_file_vertices, path=args.landmarks,
                         one_based=args.landmarks_one_based)
+        from .landmarks import drop_landmarks_on_removed_vertices
+
+        pairs, _ = drop_landmarks_on_removed_vertices(pairs, source, target, int(args.landmarks_one_based),
+                                                      args.landmarks)
         landmarks = np.stack([source.file_to_clean[pairs[:, 0]], target.file_to_clean[pairs[:, 1]]], axis=1)
         if not len(landmarks):  # an empty or all-comment file: say so rather than match silently without
             import warnings

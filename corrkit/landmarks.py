@@ -7,6 +7,7 @@ vertices with :meth:`corrkit.shape.Shape.from_file_indices`.
 from __future__ import annotations
 
 import os
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -169,6 +170,28 @@ def check_landmarks(pairs: np.ndarray, n_source: int, n_target: int, path: str |
                 path=path,
                 fix=fix,
             )
+
+
+def drop_landmarks_on_removed_vertices(pairs: np.ndarray, source, target, base: int = 0,
+                                       path: str | os.PathLike | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Leave out the pairs whose vertex is in a piece dropped at load, with one :class:`LandmarkWarning` each.
+
+    ``pairs (l, 2)``: 0-based file indices, already range-checked; ``source``, ``target``: the loaded
+    :class:`~corrkit.shape.Shape` objects. A dropped file vertex stands for the nearest kept one
+    (``file_to_clean``), so such a landmark would silently pin another place. Returns
+    ``(kept pairs, kept mask (l,))``; ``base`` only changes how the message quotes the indices.
+    """
+    pairs = np.asarray(pairs, dtype=np.int64).reshape(-1, 2)
+    keep = np.ones(len(pairs), dtype=bool)
+    where = f"{path}: " if path else ""
+    for side, shape, label in ((0, source, "source"), (1, target, "target")):
+        on_removed = shape.removed[pairs[:, side]] if len(pairs) else keep[:0]
+        for i in np.flatnonzero(on_removed & keep):
+            warnings.warn(f"{where}landmark {i + 1} left out: its {label} vertex {int(pairs[i, side]) + base} is in a "
+                          f"small piece dropped at load (debris); keep such pieces with min_component=0 "
+                          "(--min-component 0), or place the landmark on the shape", LandmarkWarning, stacklevel=2)
+        keep &= ~on_removed
+    return pairs[keep], keep
 
 
 def write_landmarks(path: str | os.PathLike, pairs: np.ndarray, names: list[str] | None = None) -> Path:

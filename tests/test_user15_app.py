@@ -85,3 +85,30 @@ def test_a_runs_warnings_reach_the_banner_as_a_rematchs_do(qtbot, make_window, m
     assert w.banner.text.startswith("Run 1, with 1 note:")
     assert ("warning", "the pair is matched as complete (a test's note)") in w.messages
 
+
+def test_a_landmark_on_a_piece_dropped_at_load_is_left_out_and_said(qtbot, make_window, mesh_pair, tmp_path):
+    # A landmark file's pair whose target vertex is in a tiny debris piece (dropped at load) was kept:
+    # the dropped vertex stands for the nearest kept one, so the landmark silently pinned another
+    # place of the target (FAUST_r 000 -> 001 with a tetrahedron added far away).
+    import numpy as np
+    from app_fixtures import _write_off, torus
+
+    V, F = torus()
+    n = len(V)
+    debris = np.array([[5.0, 5.0, 5.0], [5.01, 5.0, 5.0], [5.0, 5.01, 5.0], [5.0, 5.0, 5.01]])
+    tet = n + np.array([[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]])
+    target = tmp_path / "with_debris.off"
+    _write_off(target, np.vstack([V * [1.25, 1, 1], debris]), np.vstack([F, tet]))
+    lm = tmp_path / "lm.txt"
+    lm.write_text(f"0 0\n100 100\n200 200\n300 {n + 1}\n")
+    w = make_window()
+    open_and_wait(qtbot, w, mesh_pair.source.parent / "torus_src.off", target, landmarks=[lm])
+    m = w.model
+    assert m.target.removed[n + 1] and m.target.n_vertices == n
+    assert [(lm.source, lm.target) for lm in m.landmarks] == [(0, 0), (100, 100), (200, 200)]
+    assert "landmark 4 left out: its target vertex 801 is in a small piece dropped at load" in w.banner.text
+    # File > Load landmarks says it too
+    w.files.load_landmarks([lm])
+    qtbot.wait(20)
+    assert len(m.landmarks) == 3
+    assert any("landmark 4 left out" in text for level, text in w.messages if level == "warning")

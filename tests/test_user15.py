@@ -1,0 +1,57 @@
+"""Core side of round 15's walk through the app (docs/studies/user15.md): a landmark on a vertex of
+a piece dropped at load is left out with a warning, in the library and in ``corrkit match``."""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pytest
+
+
+def _torus_with_debris(tmp_path):
+    from app_fixtures import _write_off, torus
+
+    V, F = torus()
+    n = len(V)
+    debris = np.array([[5.0, 5.0, 5.0], [5.01, 5.0, 5.0], [5.0, 5.01, 5.0], [5.0, 5.0, 5.01]])
+    tet = n + np.array([[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]])
+    src, tgt = tmp_path / "src.off", tmp_path / "tgt.off"
+    _write_off(src, V, F)
+    _write_off(tgt, np.vstack([V * [1.25, 1, 1], debris]), np.vstack([F, tet]))
+    return src, tgt, n
+
+
+def test_a_landmark_on_a_dropped_piece_is_left_out_with_a_warning(tmp_path):
+    from corrkit.landmarks import LandmarkWarning, drop_landmarks_on_removed_vertices
+    from corrkit.shape import Shape
+
+    src, tgt, n = _torus_with_debris(tmp_path)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        source, target = Shape.load(src), Shape.load(tgt)
+    # the dropped vertex stands for a kept one: kept, the landmark would pin that vertex instead
+    assert target.removed[n + 1] and 0 <= target.file_to_clean[n + 1] < n
+    pairs = np.array([[0, 0], [100, 100], [300, n + 1]])
+    with pytest.warns(LandmarkWarning, match=f"landmark 3 left out: its target vertex {n + 2} is in a small piece"):
+        kept, keep = drop_landmarks_on_removed_vertices(pairs, source, target, base=1)
+    np.testing.assert_array_equal(kept, pairs[:2])
+    np.testing.assert_array_equal(keep, [True, True, False])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        same, _ = drop_landmarks_on_removed_vertices(pairs[:2], source, target)  # nothing to say
+    np.testing.assert_array_equal(same, pairs[:2])
+
+
+def test_corrkit_match_leaves_out_a_landmark_on_a_dropped_piece(tmp_path, capsys):
+    from corrkit.cli import main
+
+    src, tgt, n = _torus_with_debris(tmp_path)
+    lm = tmp_path / "lm.txt"
+    lm.write_text(f"0 0\n100 100\n200 200\n300 {n + 1}\n")
+    out = tmp_path / "map.txt"
+    from corrkit.landmarks import LandmarkWarning
+
+    with pytest.warns(LandmarkWarning, match=f"landmark 4 left out: its target vertex {n + 1} is in a small piece"):
+        assert main(["match", str(src), str(tgt), "--landmarks", str(lm), "--refine", "nn", "--out", str(out)]) == 0
+    assert "3 landmarks" in capsys.readouterr().err
