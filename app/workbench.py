@@ -313,16 +313,24 @@ class Workbench:
             min_component=req.min_component if req is not None else None,
         )
 
+    def export_params(self) -> dict[str, dict[str, Any]]:
+        """The exporters' parameters the Export menu sets (index base, the metrics' x axis)."""
+        return {"maps": {"one_based": self.one_based}, "metrics": {"x": self.plot.x_key}}
+
     def export_to(self, folder, names: list[str] | None = None) -> list[Path]:
-        """Run exporters (all with data, or ``names``) into ``folder``; returns the files written."""
+        """Run exporters (all with data, or ``names``) into ``folder`` now (the menu: on a worker); returns files."""
         from corrkit.export import run_exporters
 
-        files = run_exporters(self.bundle(), folder, names,
-                              params={"maps": {"one_based": self.one_based}, "metrics": {"x": self.plot.x_key}})
+        bundle = self.bundle()
+        return self.finish_export(folder, run_exporters(bundle, folder, names, params=self.export_params()),
+                                  bundle.prefix if names is None else None)
+
+    def finish_export(self, folder, files: list[Path], confidence_prefix: str | None) -> list[Path]:
+        """Add the confidence the colours show (Export > Everything: ``confidence_prefix``) and say what was written."""
         cui = getattr(self.window, "correction_ui", None)
-        if cui is not None and names is None:  # everything: with the confidence the colours show
-            conf = cui.export_confidence(Path(folder) / f"{self.bundle().prefix}_confidence.txt")
-            files += [conf] if conf is not None else []
+        if cui is not None and confidence_prefix is not None:
+            conf = cui.export_confidence(Path(folder) / f"{confidence_prefix}_confidence.txt")
+            files = [*files, conf] if conf is not None else list(files)
         self.window.status(f"Exported {len(files)} files to {folder}.")
         return files
 
@@ -335,9 +343,11 @@ class Workbench:
 
     def ask_export(self, names: list[str] | None) -> None:
         """Export > one exporter (or all): asks for a folder."""
+        from .export_task import start_export
+
         folder = self._ask_folder()
         if folder:
-            self._guard(self.export_to, folder, names)
+            self._guard(start_export, self, folder, names)
 
     # ------------------------------------------------------------------------------------------
     # sessions

@@ -112,3 +112,68 @@ def test_a_landmark_on_a_piece_dropped_at_load_is_left_out_and_said(qtbot, make_
     qtbot.wait(20)
     assert len(m.landmarks) == 3
     assert any("landmark 4 left out" in text for level, text in w.messages if level == "warning")
+
+
+def _export_everything_from_the_menu(qtbot, w, folder, monkeypatch):
+    """Export > Everything into ``folder``, recording the thread each exporter ran on."""
+    import threading
+
+    import corrkit.export
+
+    threads = []
+    real = corrkit.export.run_exporters
+
+    def recording(*args, **kwargs):
+        threads.append(threading.current_thread())
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(corrkit.export, "run_exporters", recording)
+    monkeypatch.setattr(w.dialogs, "folder", lambda *a, **k: str(folder))
+    w.actions["export_all"].trigger()
+    return threads
+
+
+def test_export_everything_writes_its_files_off_the_ui_thread(qtbot, make_window, mesh_pair, tmp_path, monkeypatch):
+    # Export > Everything wrote 16 files on the UI thread: the window froze 2.5-3.3 s on FAUST_r
+    # (matplotlib's metric plots, the PLYs) with no progress shown.
+    import threading
+
+    w = make_window()
+    open_and_wait(qtbot, w, mesh_pair.source, mesh_pair.target)
+    choose_refiner(w, "zoomout", k_max=30, k_step=10)
+    w.workbench.panel.run_button.click()
+    wait_until_idle(qtbot, w.workbench)
+    folder = tmp_path / "all"
+    folder.mkdir()
+    threads = _export_everything_from_the_menu(qtbot, w, folder, monkeypatch)
+    qtbot.waitUntil(lambda: w.status_label.text().startswith("Exported "), timeout=60000)
+    assert threads and threads[0] is not threading.main_thread()
+    names = sorted(p.name for p in folder.iterdir())
+    m = w.model
+    assert f"{m.source.name}--{m.target.name}_target_to_source.txt" in names
+    assert f"{m.source.name}--{m.target.name}_confidence.txt" in names
+    assert w.status_label.text() == f"Exported {len(names)} files to {folder}."
+
+
+def test_a_full_disk_during_a_background_export_is_an_error_and_leaves_no_file(qtbot, make_window, mesh_pair, dialogs,
+                                                                               tmp_path, monkeypatch):
+    import os
+
+    import corrkit.atomicio as atomicio
+
+    w = make_window()
+    open_and_wait(qtbot, w, mesh_pair.source, mesh_pair.target)
+    choose_refiner(w, "zoomout", k_max=30, k_step=10)
+    w.workbench.panel.run_button.click()
+    wait_until_idle(qtbot, w.workbench)
+
+    if not os.path.exists("/dev/full"):
+        pytest.skip("no /dev/full")
+    monkeypatch.setattr(atomicio._Pending, "open_fd", lambda self: os.open("/dev/full", os.O_WRONLY))
+    folder = tmp_path / "full"
+    folder.mkdir()
+    _export_everything_from_the_menu(qtbot, w, folder, monkeypatch)
+    qtbot.waitUntil(lambda: "critical" in dialogs.kinds(), timeout=60000)
+    assert "the disk is full" in dialogs.calls[-1][1]
+    qtbot.wait(50)
+    assert list(folder.iterdir()) == [] and not w.status_label.text().startswith("Exported ")

@@ -1,0 +1,50 @@
+"""The Export menu's files written on a worker thread: Export > Everything takes seconds (the metric
+plots, the PLY meshes; 2.5-3.3 s at 5k vertices), which froze the window when it ran on the UI thread.
+
+The bundle (map, landmarks, settings, metrics) is taken on the UI thread when the menu entry is
+chosen, so a later edit does not change what is written; a failure (a full disk) is the task's error
+dialog, and nothing is reported as written.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+
+def start_export(workbench, folder, names: list[str] | None = None) -> int:
+    """Write the exporters' files (all with data, or ``names``) into ``folder`` on a worker; returns the task id.
+
+    When the files are written, Export > Everything adds the confidence the colours show and the
+    status bar says how many files went where (:meth:`.workbench.Workbench.finish_export`).
+    """
+    from corrkit.export import run_exporters
+
+    bundle = workbench.bundle()  # raises (no map) before anything starts
+    params = workbench.export_params()
+    folder = Path(folder)
+    tasks = workbench.window.app.tasks
+
+    def work(ctx):
+        ctx.report(f"Exporting to {folder.name}…", -1.0)
+        return run_exporters(bundle, folder, names, params=params)
+
+    task_id = tasks.start(work, "export")
+
+    ev = tasks.events
+
+    def finished(tid: int, files) -> None:
+        if tid == task_id:
+            ended(tid)
+            workbench.finish_export(folder, list(files), bundle.prefix if names is None else None)
+
+    def ended(tid: int, *_args) -> None:  # the failure's dialog is the window's (every task's)
+        if tid == task_id:
+            ev.finished.disconnect(finished)
+            ev.failed.disconnect(ended)
+            ev.cancelled.disconnect(ended)
+
+    ev.finished.connect(finished)
+    ev.failed.connect(ended)
+    ev.cancelled.connect(ended)
+    workbench.window.status(f"Exporting to {folder}…")
+    return task_id
