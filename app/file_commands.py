@@ -9,10 +9,10 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from corrkit.errors import CorrkitError, LandmarkError
+from corrkit.errors import CorrkitError, LandmarkError, MapError
 
 from .dialogs import MESH_FILTER, guarded
-from .files import MESH_EXTENSIONS, classify_drop, looks_one_based, write_landmark_file
+from .files import MESH_EXTENSIONS, classify_drop, looks_one_based, map_looks_one_based, write_landmark_file
 from .interaction import SOURCE, TARGET
 
 
@@ -70,8 +70,18 @@ class FileCommands:
 
     @guarded
     def load_map(self, path) -> None:
-        """Read a pointwise map (file vertex order) and show it."""
-        self.loader.load_map(path)
+        """Read a pointwise map (file vertex order) and show it; one refused as 0-based that reads as
+        1-based (:func:`.files.map_looks_one_based`) is offered to be read so, as a landmark file is."""
+        try:
+            self.loader.load_map(path)
+        except MapError as exc:
+            m = self.model
+            if not map_looks_one_based(path, m.source, m.target) or not self.dialogs.yes_no(
+                    f"{Path(path).name} does not fit these meshes as a 0-based map ({exc.problem}), but it looks "
+                    f"1-based: no index is 0 and the largest is the source's vertex count ({m.source.n_file_vertices})."
+                    " Read it as 1-based?", default_yes=True):
+                raise
+            self.loader.load_map(path, one_based=True)
 
     @guarded
     def ask_load_gt(self) -> None:

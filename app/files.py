@@ -15,12 +15,28 @@ MESH_EXTENSIONS = (".off", ".ply", ".obj", ".stl")
 MAP_EXTENSIONS = (".map", ".npy", ".p2p")
 
 
-def read_map(path: str | os.PathLike, source, target) -> np.ndarray:
-    """A map file (one line per target file vertex, see :func:`corrkit.mapio.read_p2p`) as a cleaned map."""
+def read_map(path: str | os.PathLike, source, target, one_based: bool | None = None) -> np.ndarray:
+    """A map file (one line per target file vertex, see :func:`corrkit.mapio.read_p2p`) as a cleaned map.
+
+    ``one_based``: the file's indices start at 1 (an ``index-base:`` header line decides when present)."""
     from corrkit.mapio import p2p_from_file_order, read_p2p
 
-    p2p_file = read_p2p(path, target.n_file_vertices, source.n_file_vertices)
+    p2p_file = read_p2p(path, target.n_file_vertices, source.n_file_vertices, one_based=one_based)
     return p2p_from_file_order(p2p_file, source, target)
+
+
+def map_looks_one_based(path: str | os.PathLike, source, target) -> bool:
+    """True when a map file refused as 0-based reads as 1-based: one line per target vertex, no index 0,
+    the largest equal to the source's vertex count (a MATLAB export, for example)."""
+    from corrkit.errors import CorrkitError
+    from corrkit.mapio import read_p2p
+
+    try:
+        values = read_p2p(path, target.n_file_vertices)
+    except CorrkitError:
+        return False
+    matched = values[values >= 0]
+    return bool(len(matched)) and int(matched.min()) >= 1 and int(matched.max()) == source.n_file_vertices
 
 
 def read_ground_truth(paths: list[str | os.PathLike], source, target) -> GroundTruth:

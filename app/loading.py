@@ -263,12 +263,12 @@ class Loader:
         if not self.model.has_pair:
             raise CorrkitError("no shapes are loaded", fix="Open a pair first (File > Open pair).")
 
-    def load_map(self, path) -> None:
-        """Read a pointwise map (file vertex order) and show it."""
+    def load_map(self, path, one_based: bool | None = None) -> None:
+        """Read a pointwise map (file vertex order; ``one_based``: its indices start at 1) and show it."""
         self._require_pair()
-        p2p = read_map(path, self.model.source, self.model.target)
+        p2p = read_map(path, self.model.source, self.model.target, one_based)
         self.model.set_map(p2p, Path(path).name)
-        self.events.status.emit(f"Map {Path(path).name} loaded.")
+        self.events.status.emit(f"Map {Path(path).name} loaded{' (read as 1-based)' if one_based else ''}.")
 
     def load_ground_truth(self, paths) -> None:
         """Read ground truth (one map file, or source and target ``.vts`` files in either order)."""

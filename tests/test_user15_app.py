@@ -177,3 +177,36 @@ def test_a_full_disk_during_a_background_export_is_an_error_and_leaves_no_file(q
     assert "the disk is full" in dialogs.calls[-1][1]
     qtbot.wait(50)
     assert list(folder.iterdir()) == [] and not w.status_label.text().startswith("Exported ")
+
+
+def test_a_one_based_map_file_can_be_read_in_the_app(qtbot, make_window, mesh_pair, dialogs, tmp_path):
+    # A 1-based map file (one source index per target vertex, MATLAB-style) was refused with "Check
+    # the map's index base (0- or 1-based)", and the app had no way to read it as 1-based. Now it
+    # asks, as it does for a landmark file.
+    import numpy as np
+    from PySide6.QtWidgets import QMessageBox
+
+    w = make_window()
+    open_and_wait(qtbot, w, mesh_pair.source, mesh_pair.target)
+    m = w.model
+    one = tmp_path / "map_1based.txt"
+    np.savetxt(one, mesh_pair.perm + 1, fmt="%d")  # the exact map, 1-based, no header
+    dialogs.answers = [QMessageBox.StandardButton.Yes]
+    w.files.load_map(one)
+    assert dialogs.kinds() == ["question"] and "looks 1-based" in dialogs.calls[0][1]
+    np.testing.assert_array_equal(m.source.to_file_indices(m.p2p)[m.target.file_to_clean], mesh_pair.perm)
+    assert "read as 1-based" in w.status_label.text()
+    # declined: the error, and the map stays
+    shown = m.p2p
+    dialogs.calls.clear()
+    dialogs.answers = [QMessageBox.StandardButton.No]
+    w.files.load_map(one)
+    assert dialogs.kinds() == ["question", "critical"] and m.p2p is shown
+    # a map that is simply out of range is refused without a question
+    dialogs.calls.clear()
+    bad = tmp_path / "map_bad.txt"
+    values = mesh_pair.perm.copy()
+    values[10] = len(values) + 7
+    np.savetxt(bad, values, fmt="%d")
+    w.files.load_map(bad)
+    assert dialogs.kinds() == ["critical"] and m.p2p is shown
