@@ -104,6 +104,9 @@ def load_pair(req: LoadRequest, ctx) -> LoadResult:
     ctx.report("Preparing views…", 0.9)
     colors = position_colors(source.vertices)
     source.mean_edge_length  # noqa: B018 - warm the cache off the UI thread
+    for shape in (source, target):
+        if shape.is_point_cloud:  # the views draw a cloud with its normals: an oriented PCA, seconds at 5k
+            shape.normals  # noqa: B018
     return LoadResult(req, source, target, p2p, gt, lms, colors, ctx.warnings, landmark_error)
 
 

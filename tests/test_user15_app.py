@@ -210,3 +210,32 @@ def test_a_one_based_map_file_can_be_read_in_the_app(qtbot, make_window, mesh_pa
     np.savetxt(bad, values, fmt="%d")
     w.files.load_map(bad)
     assert dialogs.kinds() == ["critical"] and m.p2p is shown
+
+
+def test_opening_a_point_cloud_estimates_its_normals_off_the_ui_thread(qtbot, make_window, mesh_pair, tmp_path,
+                                                                     monkeypatch):
+    # The views draw a cloud with its normals, which the UI thread estimated when the pair was shown
+    # (an oriented PCA over the cloud): the window froze 1.2-4 s opening FAUST_r 012 against 047 as
+    # an .xyz cloud of 5,001 points, and again reopening its session.
+    import threading
+
+    import numpy as np
+
+    import corrkit.orientation
+
+    threads = []
+    real = corrkit.orientation.estimate_normals
+
+    def recording(*args, **kwargs):
+        threads.append(threading.current_thread())
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(corrkit.orientation, "estimate_normals", recording)
+    from app_fixtures import torus
+
+    cloud = tmp_path / "cloud.xyz"
+    np.savetxt(cloud, torus()[0] * [1.25, 1, 1], fmt="%.7f")
+    w = make_window()
+    open_and_wait(qtbot, w, mesh_pair.source, cloud)
+    assert w.model.target.is_point_cloud and w.views[1].is_point_cloud
+    assert threads and all(t is not threading.main_thread() for t in threads)
