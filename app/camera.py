@@ -247,6 +247,23 @@ class OrbitCamera:
         self.distance = float(np.clip(self.distance * ratio, 0.02 * self.radius, 50 * self.radius))
 
 
+def framing_directions(normal: np.ndarray, up: np.ndarray) -> list[np.ndarray]:
+    """Directions to look at a point from, best first: its ``normal``, then turned about ``up`` by
+    30-120 degrees either way and tilted 40 degrees up or down (for :meth:`OrbitCamera.frame_point`,
+    when the normal's view is blocked, as by an arm hanging over the flank a suggestion is on)."""
+    n = np.asarray(normal, dtype=np.float64)
+    u = np.asarray(up, dtype=np.float64) / max(np.linalg.norm(up), 1e-300)
+    out = [n]
+    for degrees in (30, -30, 60, -60, 90, -90, 120, -120):
+        a = math.radians(degrees)  # Rodrigues' rotation of n about u
+        out.append(n * math.cos(a) + np.cross(u, n) * math.sin(a) + u * (u @ n) * (1 - math.cos(a)))
+    for tilt in (40, -40):
+        horizontal = n - (n @ u) * u
+        h = horizontal / max(np.linalg.norm(horizontal), 1e-300)
+        out.append(math.cos(math.radians(tilt)) * h + math.sin(math.radians(tilt)) * u)
+    return out
+
+
 def home_rotation(vertices: np.ndarray) -> np.ndarray:
     """World-to-camera rotation looking along the shape's thinnest principal axis, world up kept up."""
     v = np.asarray(vertices, dtype=np.float64)

@@ -273,9 +273,15 @@ class MeshView(QWidget):
         """
         if self.vertices is None:
             return
-        V = self.vertices
-        near = np.linalg.norm(V - V[int(v)], axis=1) <= 1.5 * extent
-        self.camera.frame_point(V[near].mean(axis=0), self.vertex_normal(v), extent, fill=0.3)
+        from .camera import framing_directions
+
+        V, cam = self.vertices, self.camera
+        centre = V[np.linalg.norm(V - V[int(v)], axis=1) <= 1.5 * extent].mean(axis=0)
+        # along the normal unless another part of the shape hides v from there (an arm over the flank)
+        for n in [*framing_directions(self.vertex_normal(v), -cam.home_R[1]), self.vertex_normal(v)]:
+            cam.frame_point(centre, n, extent, fill=0.3)
+            if self.picker is None or self.picker.visible(cam.eye, V[int(v)], 1e-3 * cam.radius)[0]:
+                break
         self.request_render()
         self.cameraChanged.emit()
 

@@ -55,3 +55,18 @@ def test_corrkit_match_leaves_out_a_landmark_on_a_dropped_piece(tmp_path, capsys
     with pytest.warns(LandmarkWarning, match=f"landmark 4 left out: its target vertex {n + 1} is in a small piece"):
         assert main(["match", str(src), str(tgt), "--landmarks", str(lm), "--refine", "nn", "--out", str(out)]) == 0
     assert "3 landmarks" in capsys.readouterr().err
+
+
+def test_framing_directions_start_with_the_normal_and_keep_turning_about_up():
+    from corrkit_app.camera import framing_directions
+
+    normal = np.array([0.6, 0.0, 0.8])
+    up = np.array([0.0, 1.0, 0.0])
+    dirs = framing_directions(normal, up)
+    np.testing.assert_allclose(dirs[0], normal)
+    np.testing.assert_allclose(np.linalg.norm(dirs, axis=1), 1.0)
+    turned = np.array(dirs[1:9])
+    np.testing.assert_allclose(turned @ up, 0.0, atol=1e-12)  # about the up axis: the same elevation
+    angles = np.degrees(np.arccos(np.clip(turned @ normal, -1, 1)))
+    np.testing.assert_allclose(angles, [30, 30, 60, 60, 90, 90, 120, 120], atol=1e-9)
+    np.testing.assert_allclose(np.degrees(np.arcsin(np.array(dirs[9:]) @ up)), [40, -40], atol=1e-9)

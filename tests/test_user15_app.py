@@ -239,3 +239,40 @@ def test_opening_a_point_cloud_estimates_its_normals_off_the_ui_thread(qtbot, ma
     open_and_wait(qtbot, w, mesh_pair.source, cloud)
     assert w.model.target.is_point_cloud and w.views[1].is_point_cloud
     assert threads and all(t is not threading.main_thread() for t in threads)
+
+
+def _grid(n: int, half: float, z: float) -> tuple:
+    """An n x n vertex grid square of half-width ``half`` in the plane at height ``z``, facing +z."""
+    import numpy as np
+
+    u = np.linspace(-half, half, n)
+    xx, yy = np.meshgrid(u, u, indexing="ij")
+    V = np.stack([xx.ravel(), yy.ravel(), np.full(n * n, z)], axis=1)
+    idx = np.arange(n * n).reshape(n, n)
+    a, b, c, d = idx[:-1, :-1], idx[1:, :-1], idx[:-1, 1:], idx[1:, 1:]
+    F = np.concatenate([np.stack([a, b, d], -1).reshape(-1, 3), np.stack([a, d, c], -1).reshape(-1, 3)])
+    return V, F
+
+
+def test_a_suggestion_is_framed_from_where_its_marker_is_not_hidden(qtbot, make_window):
+    # The first suggestion on FAUST_r 000 -> 001 (target vertex 3922, the flank under the hanging
+    # arm) was framed along its normal, from where the arm hides it: neither its "?" marker nor the
+    # source's region could be seen, and nothing said where to click. A plate with a small plate
+    # floating above its centre stands in for the flank and the arm.
+    import numpy as np
+
+    from corrkit.suggest import RADIUS
+
+    plate, pf = _grid(21, 0.5, 0.0)
+    cover, cf = _grid(7, 0.12, 0.18)
+    V = np.vstack([plate, cover])
+    F = np.vstack([pf, cf + len(plate)])
+    w = make_window()
+    view = w.views[1]
+    view.set_shape(V, F, np.full((len(V), 3), 0.7))
+    view.set_home_rotation(np.diag([1.0, -1.0, -1.0]))  # looking down -z at the plates, +y up
+    centre = int(np.argmin(np.linalg.norm(plate, axis=1)))
+    area = 1.0
+    view.frame_region(centre, RADIUS * np.sqrt(area))
+    assert view.camera.eye[2] > 0  # in front of the plate, where the marker and its surroundings are
+    assert centre in set(view.visible_vertices().tolist())
