@@ -185,11 +185,9 @@ class Workbench:
 
     def _on_warnings(self, run_id: int, texts: list[str]) -> None:
         """A run's warnings (a ShapeWarning from its initial map) in the banner, as a load's and a re-match's are."""
-        w = self.window
-        for line in texts:
-            if ("warning", line) not in w.messages:
-                w.dialogs.note("warning", line)
-        n = len(texts)
+        w, n = self.window, len(texts)
+        for line in (t for t in texts if ("warning", t) not in w.messages):
+            w.dialogs.note("warning", line)
         w.banner.show_messages("warning", f"Run {run_id}, with {n} note{'s' if n > 1 else ''}:", texts)
 
     def _on_step(self, res) -> None:
@@ -250,6 +248,7 @@ class Workbench:
         self.controller.history = []
         self.plot.clear_all()
         self.panel.set_stale(False)
+        self.panel.status_label.setText("Choose the methods, then Run (F5) or Step (F6).")
         self._update_buttons()
 
     def _on_map_changed(self) -> None:
@@ -428,7 +427,10 @@ class Workbench:
                                                   max(int(r["run"]) for r in self.extra_rows) + 1)
             for note in s.notes:
                 self.window.show_warning(note)
-            self.window.status(f"Session {s.path.name} restored (saved by corrkit {s.corrkit_version}).")
+            text = f"Session {s.path.name} restored (saved by corrkit {s.corrkit_version})."
+            self.window.status(text)  # the result line keeps it when a later message takes the status bar
+            self.window.show_result(text)
+            self.panel.status_label.setText(text)
         except CorrkitError as exc:
             self.window.show_error(str(exc))
         self._update_buttons()

@@ -10,11 +10,8 @@ from workbench_fixtures import choose_refiner, wait_until_idle
 pytestmark = pytest.mark.gui
 
 
-def test_a_reopened_sessions_plot_axis_names_the_curve_it_shows(qtbot, make_window, mesh_pair, tmp_path):
-    # Without ground truth, Auto plots the steps' mean confidence. A reopened session drew its saved
-    # run's confidence under the axis title of an empty plot: "coverage (fraction of source)".
-    from corrkit_app.plot_panel import AXIS_TITLES
-
+def _reopened_session(qtbot, make_window, mesh_pair, tmp_path):
+    """A ZoomOut run on the torus pair without ground truth, saved as a session and reopened in a new window."""
     w = make_window()
     open_and_wait(qtbot, w, mesh_pair.source, mesh_pair.target)
     choose_refiner(w, "zoomout", k_max=30, k_step=10)
@@ -26,9 +23,30 @@ def test_a_reopened_sessions_plot_axis_names_the_curve_it_shows(qtbot, make_wind
     w2.workbench.open_session(session)
     qtbot.waitUntil(lambda: not w2.loading and w2.model.p2p is not None, timeout=60000)
     qtbot.wait(20)
+    return w, w2
+
+
+def test_a_reopened_sessions_plot_axis_names_the_curve_it_shows(qtbot, make_window, mesh_pair, tmp_path):
+    # Without ground truth, Auto plots the steps' mean confidence. A reopened session drew its saved
+    # run's confidence under the axis title of an empty plot: "coverage (fraction of source)".
+    from corrkit_app.plot_panel import AXIS_TITLES
+
+    _, w2 = _reopened_session(qtbot, make_window, mesh_pair, tmp_path)
     plot = w2.workbench.plot
     assert plot.point_count() == 2 and plot.shown_metric == "confidence"
     assert plot.plot.getAxis("left").labelText == AXIS_TITLES["confidence"]
+
+
+def test_an_open_pair_and_a_reopened_session_say_what_comes_next(qtbot, make_window, mesh_pair, tmp_path):
+    # The pipeline panel said "Open a pair, choose the methods, then Run or Step." with a pair open and
+    # after a session was restored; the status bar's "Session s.json restored" was overwritten at
+    # once by "Spectral precomputation done.", so nothing said the map shown was the session's.
+    w, w2 = _reopened_session(qtbot, make_window, mesh_pair, tmp_path)
+    w3 = make_window()
+    open_and_wait(qtbot, w3, mesh_pair.source, mesh_pair.target)
+    assert w3.workbench.panel.status_label.text() == "Choose the methods, then Run (F5) or Step (F6)."
+    text = w2.result_label.toolTip()
+    assert text.startswith("Session s.json restored") and w2.workbench.panel.status_label.text() == text
 
 
 def test_a_finished_runs_last_point_carries_the_mean_error_its_result_line_gives(qtbot, window, sample_copy, tmp_path):
