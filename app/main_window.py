@@ -431,6 +431,7 @@ class MainWindow(QMainWindow):
         m = self.model
         if m.dirty and self.interactive:
             answer = self.dialogs.save_discard_cancel(
+                "1 landmark has unsaved changes. Save it before closing?" if len(m.landmarks) == 1 else
                 f"{len(m.landmarks)} landmarks have unsaved changes. Save them before closing?"
             )
             if answer == "cancel" or (answer == "save" and not self.files.save_landmarks_default()):

@@ -294,3 +294,15 @@ def test_a_suggestion_is_framed_from_where_its_marker_is_not_hidden(qtbot, make_
     view.frame_region(centre, RADIUS * np.sqrt(area))
     assert view.camera.eye[2] > 0  # in front of the plate, where the marker and its surroundings are
     assert centre in set(view.visible_vertices().tolist())
+
+
+def test_closing_with_one_unsaved_landmark_asks_in_the_singular(qtbot, make_window, mesh_pair, dialogs):
+    # "1 landmarks have unsaved changes. Save them before closing?"
+    from PySide6.QtWidgets import QMessageBox
+
+    w = make_window()
+    open_and_wait(qtbot, w, mesh_pair.source, mesh_pair.target)
+    w.model.add_landmark(0, 0)
+    dialogs.answers = [QMessageBox.StandardButton.Discard]
+    w.close()
+    assert dialogs.calls[-1] == ("question", "1 landmark has unsaved changes. Save it before closing?")
