@@ -104,6 +104,9 @@ def load_pair(req: LoadRequest, ctx) -> LoadResult:
     ctx.report("Preparing views…", 0.9)
     colors = position_colors(source.vertices)
     source.mean_edge_length  # noqa: B018 - warm the cache off the UI thread
+    for shape in (source, target):
+        if shape.is_point_cloud:  # the views draw a cloud with its normals: an oriented PCA, seconds at 5k
+            shape.normals  # noqa: B018
     return LoadResult(req, source, target, p2p, gt, lms, colors, ctx.warnings, landmark_error)
 
 
@@ -263,12 +266,12 @@ class Loader:
         if not self.model.has_pair:
             raise CorrkitError("no shapes are loaded", fix="Open a pair first (File > Open pair).")
 
-    def load_map(self, path) -> None:
-        """Read a pointwise map (file vertex order) and show it."""
+    def load_map(self, path, one_based: bool | None = None) -> None:
+        """Read a pointwise map (file vertex order; ``one_based``: its indices start at 1) and show it."""
         self._require_pair()
-        p2p = read_map(path, self.model.source, self.model.target)
+        p2p = read_map(path, self.model.source, self.model.target, one_based)
         self.model.set_map(p2p, Path(path).name)
-        self.events.status.emit(f"Map {Path(path).name} loaded.")
+        self.events.status.emit(f"Map {Path(path).name} loaded{' (read as 1-based)' if one_based else ''}.")
 
     def load_ground_truth(self, paths) -> None:
         """Read ground truth (one map file, or source and target ``.vts`` files in either order)."""

@@ -92,6 +92,7 @@ class Workbench:
         ev.run_cancelled.connect(self._on_cancelled)
         ev.run_failed.connect(self._on_failed)
         ev.note.connect(self._on_note)
+        ev.warnings.connect(self._on_warnings)
         ev.mode.connect(self._update_buttons)
         ev.stale.connect(self._on_stale)
         m.events.pair.connect(self._on_pair_changed)
@@ -182,6 +183,13 @@ class Workbench:
         self.panel.status_label.setText(line)
         self.window.status(line)
 
+    def _on_warnings(self, run_id: int, texts: list[str]) -> None:
+        """A run's warnings (a ShapeWarning from its initial map) in the banner, as a load's and a re-match's are."""
+        w, n = self.window, len(texts)
+        for line in (t for t in texts if ("warning", t) not in w.messages):
+            w.dialogs.note("warning", line)
+        w.banner.show_messages("warning", f"Run {run_id}, with {n} note{'s' if n > 1 else ''}:", texts)
+
     def _on_step(self, res) -> None:
         st = res.state
         self._map_owner = (id(self.model.p2p), st.C, self.controller.last_settings)
@@ -240,6 +248,7 @@ class Workbench:
         self.controller.history = []
         self.plot.clear_all()
         self.panel.set_stale(False)
+        self.panel.status_label.setText("Choose the methods, then Run (F5) or Step (F6).")
         self._update_buttons()
 
     def _on_map_changed(self) -> None:
@@ -303,16 +312,24 @@ class Workbench:
             min_component=req.min_component if req is not None else None,
         )
 
+    def export_params(self) -> dict[str, dict[str, Any]]:
+        """The exporters' parameters the Export menu sets (index base, the metrics' x axis)."""
+        return {"maps": {"one_based": self.one_based}, "metrics": {"x": self.plot.x_key}}
+
     def export_to(self, folder, names: list[str] | None = None) -> list[Path]:
-        """Run exporters (all with data, or ``names``) into ``folder``; returns the files written."""
+        """Run exporters (all with data, or ``names``) into ``folder`` now (the menu: on a worker); returns files."""
         from corrkit.export import run_exporters
 
-        files = run_exporters(self.bundle(), folder, names,
-                              params={"maps": {"one_based": self.one_based}, "metrics": {"x": self.plot.x_key}})
+        bundle = self.bundle()
+        return self.finish_export(folder, run_exporters(bundle, folder, names, params=self.export_params()),
+                                  bundle.prefix if names is None else None)
+
+    def finish_export(self, folder, files: list[Path], confidence_prefix: str | None) -> list[Path]:
+        """Add the confidence the colours show (Export > Everything: ``confidence_prefix``) and say what was written."""
         cui = getattr(self.window, "correction_ui", None)
-        if cui is not None and names is None:  # everything: with the confidence the colours show
-            conf = cui.export_confidence(Path(folder) / f"{self.bundle().prefix}_confidence.txt")
-            files += [conf] if conf is not None else []
+        if cui is not None and confidence_prefix is not None:
+            conf = cui.export_confidence(Path(folder) / f"{confidence_prefix}_confidence.txt")
+            files = [*files, conf] if conf is not None else list(files)
         self.window.status(f"Exported {len(files)} files to {folder}.")
         return files
 
@@ -325,9 +342,11 @@ class Workbench:
 
     def ask_export(self, names: list[str] | None) -> None:
         """Export > one exporter (or all): asks for a folder."""
+        from .export_task import start_export
+
         folder = self._ask_folder()
         if folder:
-            self._guard(self.export_to, folder, names)
+            self._guard(start_export, self, folder, names)
 
     # ------------------------------------------------------------------------------------------
     # sessions
@@ -408,7 +427,10 @@ class Workbench:
                                                   max(int(r["run"]) for r in self.extra_rows) + 1)
             for note in s.notes:
                 self.window.show_warning(note)
-            self.window.status(f"Session {s.path.name} restored (saved by corrkit {s.corrkit_version}).")
+            text = f"Session {s.path.name} restored (saved by corrkit {s.corrkit_version})."
+            self.window.status(text)  # the result line keeps it when a later message takes the status bar
+            self.window.show_result(text)
+            self.panel.status_label.setText(text)
         except CorrkitError as exc:
             self.window.show_error(str(exc))
         self._update_buttons()
