@@ -15,7 +15,7 @@ def start_export(workbench, folder, names: list[str] | None = None) -> int:
     """Write the exporters' files (all with data, or ``names``) into ``folder`` on a worker; returns the task id.
 
     When the files are written, Export > Everything adds the confidence the colours show and the
-    status bar says how many files went where (:meth:`.workbench.Workbench.finish_export`).
+    status bar says how many files went where (:func:`finish_export`).
     """
     from corrkit.export import run_exporters
 
@@ -35,7 +35,7 @@ def start_export(workbench, folder, names: list[str] | None = None) -> int:
     def finished(tid: int, files) -> None:
         if tid == task_id:
             ended(tid)
-            workbench.finish_export(folder, list(files), bundle.prefix if names is None else None)
+            finish_export(workbench, folder, list(files), bundle if names is None else None)
 
     def ended(tid: int, *_args) -> None:  # the failure's dialog is the window's (every task's)
         if tid == task_id:
@@ -48,3 +48,18 @@ def start_export(workbench, folder, names: list[str] | None = None) -> int:
     ev.cancelled.connect(ended)
     workbench.window.status(f"Exporting to {folder}…")
     return task_id
+
+
+def finish_export(workbench, folder, files: list[Path], everything=None) -> list[Path]:
+    """Say what was written; Export > Everything (``everything``: the bundle it wrote) adds the confidence
+    the colours show, unless the map or pair shown is no longer the bundle's (changed while it wrote)."""
+    cui, m, note = getattr(workbench.window, "correction_ui", None), workbench.model, ""
+    if cui is not None and everything is not None:
+        if m.p2p is everything.p2p and m.target is everything.target:
+            conf = cui.export_confidence(Path(folder) / f"{everything.prefix}_confidence.txt")
+            files = [*files, conf] if conf is not None else list(files)
+        else:  # the colours' confidence is another map's: it must not join these files
+            note = (" Its confidence was not written: the map changed while the files were written"
+                    " (Export > Confidence writes the map shown now's).")
+    workbench.window.status(f"Exported {len(files)} files to {folder}.{note}")
+    return files

@@ -320,18 +320,11 @@ class Workbench:
         """Run exporters (all with data, or ``names``) into ``folder`` now (the menu: on a worker); returns files."""
         from corrkit.export import run_exporters
 
-        bundle = self.bundle()
-        return self.finish_export(folder, run_exporters(bundle, folder, names, params=self.export_params()),
-                                  bundle.prefix if names is None else None)
+        from .export_task import finish_export
 
-    def finish_export(self, folder, files: list[Path], confidence_prefix: str | None) -> list[Path]:
-        """Add the confidence the colours show (Export > Everything: ``confidence_prefix``) and say what was written."""
-        cui = getattr(self.window, "correction_ui", None)
-        if cui is not None and confidence_prefix is not None:
-            conf = cui.export_confidence(Path(folder) / f"{confidence_prefix}_confidence.txt")
-            files = [*files, conf] if conf is not None else list(files)
-        self.window.status(f"Exported {len(files)} files to {folder}.")
-        return files
+        bundle = self.bundle()
+        return finish_export(self, folder, run_exporters(bundle, folder, names, params=self.export_params()),
+                             bundle if names is None else None)
 
     def _ask_folder(self) -> str:
         return self.window.dialogs.folder("Export into folder", self.loader.start_dir() or ".")

@@ -1,0 +1,65 @@
+"""Defects found by review15 in round 15's app changes (docs/studies/review15.md); each test fails
+without its fix."""
+
+from __future__ import annotations
+
+import threading
+
+import numpy as np
+import pytest
+from app_fixtures import open_and_wait
+from workbench_fixtures import choose_refiner, wait_until_idle
+
+pytestmark = pytest.mark.gui
+
+
+def _held_export_everything(qtbot, w, folder, monkeypatch) -> threading.Event:
+    """Export > Everything into ``folder`` with its worker held before it writes; set the event to let it go."""
+    import corrkit.export
+
+    go, started = threading.Event(), threading.Event()
+    real = corrkit.export.run_exporters
+
+    def held(*args, **kwargs):
+        started.set()
+        assert go.wait(60)
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(corrkit.export, "run_exporters", held)
+    monkeypatch.setattr(w.dialogs, "folder", lambda *a, **k: str(folder))
+    w.actions["export_all"].trigger()
+    qtbot.waitUntil(started.is_set, timeout=10000)
+    return go
+
+
+def test_a_map_changed_during_export_everything_does_not_give_the_export_its_confidence(
+        qtbot, make_window, mesh_pair, tmp_path, monkeypatch):
+    # Export > Everything takes its bundle (map, landmarks, ...) when chosen, but added the confidence
+    # of the map shown when the worker finished: a map loaded or a step run meanwhile had its
+    # confidence written as <prefix>_confidence.txt next to the other map's files.
+    from corrkit.mapio import confidence_to_file_order
+
+    w = make_window()
+    open_and_wait(qtbot, w, mesh_pair.source, mesh_pair.target)
+    choose_refiner(w, "zoomout", k_max=30, k_step=10)
+    w.workbench.panel.run_button.click()
+    wait_until_idle(qtbot, w.workbench)
+    m = w.model
+    exported = m.p2p
+    qtbot.waitUntil(lambda: w.correction_ui.correction.confidence_of(exported) is not None, timeout=60000)
+    expected = confidence_to_file_order(w.correction_ui.correction.confidence_of(exported), m.target)
+    folder = tmp_path / "all"
+    folder.mkdir()
+    go = _held_export_everything(qtbot, w, folder, monkeypatch)
+    m.set_map(np.roll(exported, 7), "another map")  # (File > Load map, a step) while the export writes
+    go.set()
+    seen = []  # the status bar's texts (a confidence written later takes it)
+    qtbot.waitUntil(lambda: seen.append(w.status_label.text()) or (
+        any(t.startswith("Exported ") for t in seen) and not w.app.tasks.busy), timeout=60000)
+    qtbot.wait(50)
+    conf = folder / f"{m.source.name}--{m.target.name}_confidence.txt"
+    if conf.exists():
+        written = np.loadtxt(conf, comments="#")
+        np.testing.assert_allclose(written, expected, atol=1e-5)
+    else:
+        assert any("confidence was not written" in t for t in seen)
