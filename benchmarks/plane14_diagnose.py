@@ -41,22 +41,6 @@ BANDS = (0.0, 0.05, 0.1, 0.2, 0.3, np.inf)
 BAD = 0.1
 
 
-def boundary_distance(T) -> np.ndarray:
-    """Graph-geodesic (edge-length Dijkstra) distance of every vertex of ``T`` to its boundary."""
-    import scipy.sparse as sp
-    from scipy.sparse.csgraph import dijkstra
-
-    from corrkit.geometry import boundary_vertices
-
-    F = T.faces
-    e = np.concatenate([F[:, [0, 1]], F[:, [1, 2]], F[:, [2, 0]]])
-    w = np.linalg.norm(T.vertices[e[:, 0]] - T.vertices[e[:, 1]], axis=1)
-    G = sp.coo_matrix((w, (e[:, 0], e[:, 1])), shape=(T.n_vertices,) * 2).tocsr()
-    G = G.maximum(G.T)
-    bnd = boundary_vertices(F, T.n_vertices)
-    return dijkstra(G, directed=False, indices=bnd, min_only=True)
-
-
 def regions(T, bad: np.ndarray) -> tuple[np.ndarray, int]:
     """``(label per vertex (-1: not bad), number of regions)``: connected regions of ``bad`` vertices."""
     import scipy.sparse as sp
@@ -99,6 +83,7 @@ def describe_errors(T, err: np.ndarray, dist: np.ndarray, scale: float) -> dict:
 
 
 def run_pair(i: int, j: int, evaluator, maps: Path, boundary: bool = False) -> list[dict]:
+    from corrkit.partial_band import boundary_distance
     from corrkit.pipeline import run_match
 
     M, T, kept, inv, lm, gt, fraction = cut_target_pair(i, j)
@@ -109,7 +94,7 @@ def run_pair(i: int, j: int, evaluator, maps: Path, boundary: bool = False) -> l
     seconds = time.perf_counter() - t
     start = np.asarray(result.init.p2p, dtype=np.int64)
     final = np.asarray(result.p2p, dtype=np.int64)
-    dist = boundary_distance(T)
+    dist = boundary_distance(T)  # the product's (round 15: one edge graph, corrkit.map_scores.edge_graph)
     scale = 1 / np.sqrt(M.area)
     ok = gt >= 0
     D = evaluator.distances(i)

@@ -14,7 +14,14 @@ kept part:
   the landmarks), over the full-shape vertices within a window of its current match;
 - ``band<b>w<w>k<k>a<a>i<i>``: the same with window ``w``, ``k`` nearest anchors, ``a`` anchors, anchors
   beyond ``i`` only; ``c``: anchors only where the start and the result agree; a final ``g``: the
-  anchors matched by the ground truth (an oracle).
+  anchors matched by the ground truth (an oracle);
+- ``rematch``: the product's own :func:`corrkit.partial_band.boundary_rematch` on the saved result
+  (the saved maps are the product without it, ``partial_boundary`` off), so ``rematch`` is the
+  product of round 14 on; ``rematch_summed``: the same with round 14's boundary distance, whose edge
+  graph summed an edge listed twice in one direction (:func:`summed_boundary_distance`; fixed in
+  round 15, kept to measure the fix). Their records also carry ``dist_change``, the largest change of
+  a part vertex's boundary distance between the two graphs (sqrt(area) of the full shape), and
+  ``dist_changed``, how many vertices' distances changed.
 
     python benchmarks/plane14_variants.py --maps /tmp/plane14 --variants product,start0.1,band0.1,band0.2 \
         --out benchmarks/results/plane14/variants_train.jsonl
@@ -94,6 +101,34 @@ def band_rematch(part, full, land: np.ndarray, dist: np.ndarray, band: float, ra
     return out
 
 
+def summed_boundary_distance(shape) -> np.ndarray:
+    """Round 14's :func:`corrkit.partial_band.boundary_distance`: the three edges of every triangle as
+    sparse entries, so an edge listed twice in one direction (two neighbours of opposite orientation,
+    a non-manifold edge) weighed the sum of its lengths."""
+    import scipy.sparse as sp
+    from scipy.sparse.csgraph import dijkstra
+
+    from corrkit.geometry import boundary_vertices
+
+    F = np.asarray(shape.faces)
+    n = shape.n_vertices
+    e = np.concatenate([F[:, [0, 1]], F[:, [1, 2]], F[:, [2, 0]]])
+    w = np.linalg.norm(shape.vertices[e[:, 0]] - shape.vertices[e[:, 1]], axis=1)
+    G = sp.coo_matrix((w, (e[:, 0], e[:, 1])), shape=(n, n)).tocsr()
+    return dijkstra(G.maximum(G.T), directed=False, indices=boundary_vertices(F, n), min_only=True)
+
+
+def product_rematch(T, M, land: np.ndarray, ratio: float, lm: np.ndarray, summed: bool) -> np.ndarray:
+    """The product's boundary re-match of ``land``; ``summed``: with round 14's boundary distance."""
+    from unittest import mock
+
+    import corrkit.partial_band as pb
+
+    distance = summed_boundary_distance if summed else pb.boundary_distance
+    with mock.patch.object(pb, "boundary_distance", distance):
+        return pb.boundary_rematch(T, M, land, ratio, lm[:, 1], lm[:, 0])[0]
+
+
 def outside(D: np.ndarray, gt: np.ndarray, land: np.ndarray, mass: np.ndarray, scale: float) -> dict:
     """How much of the part lands off the true image of the part (the region the cut removed, by the
     ground truth): the part's mass whose match is over 0.02 sqrt(area) from the true image, its share
@@ -110,8 +145,8 @@ def outside(D: np.ndarray, gt: np.ndarray, land: np.ndarray, mass: np.ndarray, s
 
 
 def parse(name: str) -> tuple[str, dict]:
-    if name == "product":
-        return "product", {}
+    if name in ("product", "rematch", "rematch_summed"):
+        return name, {}
     m = re.fullmatch(r"start([\d.]+)", name)
     if m:
         return "start", {"band": float(m[1])}
@@ -141,6 +176,7 @@ def main(argv=None) -> None:
     ap.add_argument("--maps", default="/tmp/plane14")
     ap.add_argument("--variants", default="product,start0.1,band0.1,band0.2")
     ap.add_argument("--cut", default="plane", choices=("plane", "holes"))
+    ap.add_argument("--cuts", type=int, default=0, help="the first N training pairs that have saved maps (0: all)")
     ap.add_argument("--out", required=True)
     args = ap.parse_args(argv)
     import partial_shapes
@@ -150,7 +186,11 @@ def main(argv=None) -> None:
     evaluator = ic.Evaluator()
     out = Path(args.out)
     done = ic.recorded_keys(out, lambda r: (r["source"], r["target"], r["variant"]))
-    for path in sorted(Path(args.maps).glob("maps_*.npz")):
+    paths = sorted(Path(args.maps).glob("maps_*.npz"))
+    if args.cuts:
+        order = {f"maps_{i:03d}_{j:03d}.npz": k for k, (i, j) in enumerate(ic.train_pairs(200))}
+        paths = sorted((p for p in paths if p.name in order), key=lambda p: order[p.name])[:args.cuts]
+    for path in paths:
         i, j = (int(x) for x in path.stem.split("_")[1:])
         names = [n for n in args.variants.split(",") if (i, j, n) not in done]
         if not names:
@@ -173,6 +213,8 @@ def main(argv=None) -> None:
                     kw["agree"] = z["start"]
                 land = band_rematch(T, M, land, z["dist"], ratio=float(z["ratio"]), lm_part=lm[:, 1],
                                     lm_full=lm[:, 0], truth=truth, **kw)
+            elif kind.startswith("rematch"):
+                land = product_rematch(T, M, land, float(z["ratio"]), lm, summed=kind == "rematch_summed")
             seconds = time.perf_counter() - t
             err = D[gt[ok], land[ok]] * scale
             band_mask = (z["dist"] < 0.1 * np.sqrt(M.area))[ok]
@@ -181,6 +223,11 @@ def main(argv=None) -> None:
                    "seconds": seconds, "ratio": float(z["ratio"]),
                    "true_ratio": float(M.mass[np.unique(gt[ok])].sum() / M.mass.sum()),
                    **outside(D, gt, land, T.mass, scale)}
+            if kind.startswith("rematch"):
+                from corrkit.partial_band import boundary_distance
+
+                change = np.abs(boundary_distance(T) - summed_boundary_distance(T))
+                rec.update(dist_change=float(change.max() * scale), dist_changed=int((change > 1e-12).sum()))
             with out.open("a") as fh:
                 fh.write(json.dumps(rec) + "\n")
             print(f"{i:03d}->{j:03d} lm {len(lm)} {name:16s} {1000 * rec['mean']:6.1f} "

@@ -27,21 +27,16 @@ WINDOW = 0.1
 
 def boundary_distance(shape) -> np.ndarray:
     """``(n,)`` edge-graph (Dijkstra) distance of every vertex of a mesh to its boundary (``inf``
-    without a boundary)."""
-    import scipy.sparse as sp
+    without a boundary); the graph is :func:`corrkit.map_scores.edge_graph`."""
     from scipy.sparse.csgraph import dijkstra
 
     from .geometry import boundary_vertices
+    from .map_scores import edge_graph
 
-    F = np.asarray(shape.faces)
-    n = shape.n_vertices
-    bnd = boundary_vertices(F, n)
+    bnd = boundary_vertices(np.asarray(shape.faces), shape.n_vertices)
     if not len(bnd):
-        return np.full(n, np.inf)
-    e = np.concatenate([F[:, [0, 1]], F[:, [1, 2]], F[:, [2, 0]]])
-    w = np.linalg.norm(shape.vertices[e[:, 0]] - shape.vertices[e[:, 1]], axis=1)
-    G = sp.coo_matrix((w, (e[:, 0], e[:, 1])), shape=(n, n)).tocsr()
-    return dijkstra(G.maximum(G.T), directed=False, indices=bnd, min_only=True)
+        return np.full(shape.n_vertices, np.inf)
+    return dijkstra(edge_graph(shape), directed=False, indices=bnd, min_only=True)
 
 
 def boundary_rematch(part, full, land: np.ndarray, ratio: float, lm_part: np.ndarray | None = None,

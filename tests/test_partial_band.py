@@ -25,6 +25,18 @@ def test_the_boundary_distance_of_a_square_grid_is_the_distance_to_its_nearest_s
     np.testing.assert_allclose(d, np.minimum.reduce([x, 1 - x, y, 1 - y]), atol=1e-12)
 
 
+def test_the_boundary_distance_weighs_an_edge_by_its_length_however_its_triangles_are_oriented():
+    """Every other triangle of the grid reversed: an inner edge is then listed twice in the same
+    direction (as is a non-manifold edge, used by three triangles). Its weight stays its length, so
+    the distances are the oriented grid's exactly (a graph that sums repeated entries doubles them)."""
+    V, F = grid(21, 21)
+    F = F.copy()
+    F[::2] = F[::2, ::-1]
+    d = boundary_distance(Shape(V, F, "square"))
+    x, y = V[:, 0], V[:, 1]
+    np.testing.assert_allclose(d, np.minimum.reduce([x, 1 - x, y, 1 - y]), atol=1e-12)
+
+
 def test_a_closed_mesh_has_no_boundary_and_nothing_is_rematched(cut_pair):
     """The full torus is closed: infinite distances, the map comes back unchanged."""
     full, _, _, _, _ = cut_pair
