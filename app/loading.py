@@ -10,7 +10,6 @@ Maps, ground truth and landmarks can also be read later for the loaded pair.
 
 from __future__ import annotations
 
-import warnings
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
@@ -22,6 +21,7 @@ from corrkit.errors import CorrkitError
 from .files import read_ground_truth, read_landmark_files, read_map
 from .model import SessionModel
 from .tasks import TaskRunner
+from .thread_warnings import thread_warnings
 
 DEFAULT_EIGEN_K = 100
 
@@ -283,13 +283,12 @@ class Loader:
         """Replace the landmarks by those in a pair file (``one_based``: 1-based) or two ``.pp`` files (undoable)."""
         self._require_pair()
         paths = [Path(p) for p in paths]
-        with warnings.catch_warnings(record=True) as caught:
-            warnings.simplefilter("always")
+        with thread_warnings() as caught:  # this thread's alone (a re-match may be warning beside it)
             pairs, names, notes = read_landmark_files(paths, self.model.source, self.model.target, one_based)
         self.model.set_landmarks(pairs, names, text=f"load landmarks from {paths[0].name}")
         self.model.mark_saved(paths[0] if len(paths) == 1 else None)
-        for w in caught:
-            self.events.message.emit("warning", str(w.message))
+        for text in caught:
+            self.events.message.emit("warning", text)
         base = " (read as 1-based)" if one_based else ""
         self.events.status.emit(f"{len(pairs)} landmarks loaded{base}." + (" " + "; ".join(notes) if notes else ""))
 

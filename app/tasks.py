@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import threading
 import traceback
-import warnings
 from collections.abc import Callable
 from typing import Any
 
@@ -22,6 +21,7 @@ from psygnal import Signal, SignalGroup
 from corrkit.errors import CancelledError, CorrkitError
 
 from .dispatch import Dispatcher
+from .thread_warnings import thread_warnings
 
 
 class TaskContext:
@@ -91,9 +91,8 @@ class TaskRunner:
         A ``background`` task (a quick read-out) shows no progress and is not cancelled by
         :meth:`cancel_foreground` (the Cancel button).
 
-        With ``capture_warnings``, warnings raised by ``fn`` are collected as text in
-        ``ctx.warnings`` (``warnings.catch_warnings`` is process-global, so only one task at a time
-        should ask for this: the loader).
+        With ``capture_warnings``, the warnings raised by ``fn`` on its thread are collected as text in
+        ``ctx.warnings`` (:func:`.thread_warnings.thread_warnings`: another thread's stay its own).
         A :class:`CorrkitError` fails with its own message; any other exception fails with its text
         and traceback (the app never dies of it).
         """
@@ -106,10 +105,9 @@ class TaskRunner:
         def run():
             try:
                 if capture_warnings:
-                    with warnings.catch_warnings(record=True) as caught:
-                        warnings.simplefilter("always")
+                    with thread_warnings() as caught:
                         result = fn(ctx)
-                    ctx.warnings.extend(str(w.message) for w in caught)
+                    ctx.warnings.extend(caught)
                 else:
                     result = fn(ctx)
                 if ctx.cancelled:
