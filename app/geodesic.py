@@ -22,6 +22,10 @@ import numpy as np
 
 #: The largest distance table kept per source shape (float64 ``sources x n``; FAUST_r: 138 MB).
 TABLE_BYTES = 256 * 2**20
+#: Distinct ground-truth source vertices whose heat distances are solved at once (between two
+#: progress reports). A table is kept with the chunk it was filled by: the grouping of a multi-source
+#: solve can change the last bits, and a table's values are the per-map path's for its chunk exactly.
+CHUNK = 64
 
 _solvers: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 _tables: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
@@ -47,7 +51,7 @@ class GroundTruthDistances:
     caller fills, another waits (still calling its ``progress``, so it can be cancelled).
     """
 
-    def __init__(self, source, gt_source: np.ndarray, chunk: int = 64):
+    def __init__(self, source, gt_source: np.ndarray, chunk: int = CHUNK):
         self.source = weakref.ref(source)
         self.gt_source = np.asarray(gt_source, dtype=np.int64).ravel().copy()
         self.sources, self.row_of = np.unique(self.gt_source, return_inverse=True)
@@ -83,18 +87,19 @@ class GroundTruthDistances:
         return d / self.scale
 
 
-def table_for(source, gt_source: np.ndarray) -> GroundTruthDistances | None:
-    """The kept :class:`GroundTruthDistances` of ``source`` for these rows (made, replacing another
-    ground truth's, on first use); None when it would exceed :data:`TABLE_BYTES`."""
+def table_for(source, gt_source: np.ndarray, chunk: int = CHUNK) -> GroundTruthDistances | None:
+    """The kept :class:`GroundTruthDistances` of ``source`` for these rows, filled ``chunk`` sources at a
+    time (made, replacing another ground truth's or chunk's, on first use); None when it would exceed
+    :data:`TABLE_BYTES`."""
     gs = np.asarray(gt_source, dtype=np.int64).ravel()
     with _tables_lock:
         table = _tables.get(source)
-        if table is not None and np.array_equal(table.gt_source, gs):
+        if table is not None and table.chunk == int(chunk) and np.array_equal(table.gt_source, gs):
             return table
         if 8 * len(np.unique(gs)) * source.n_vertices > TABLE_BYTES:
             return None
         _tables.pop(source, None)  # (free the previous ground truth's table before allocating)
-        table = _tables[source] = GroundTruthDistances(source, gs)
+        table = _tables[source] = GroundTruthDistances(source, gs, chunk)
         return table
 
 
@@ -103,26 +108,26 @@ def map_errors(
     gt_source: np.ndarray,
     gt_target: np.ndarray,
     p2p: np.ndarray,
-    chunk: int = 64,
+    chunk: int = CHUNK,
     progress: Callable[[float], None] | None = None,
     remember: bool = True,
 ) -> np.ndarray:
     """Geodesic error of ``p2p`` at every ground-truth row ``(rows,)``, in units of sqrt(area) of the source.
 
     ``progress(fraction)`` is called after each chunk of ``chunk`` distinct source vertices (it may
-    raise to cancel). With ``remember`` (the default chunk only) the distance rows are kept for the
-    next map of the same rows (:func:`table_for`); ``remember=False`` (a single picked point) leaves
-    the kept table alone.
+    raise to cancel). With ``remember`` the distance rows are kept for the next map of the same rows
+    and chunk (:func:`table_for`); ``remember=False`` (a single picked point) leaves the kept table
+    alone. Either way the values are :func:`map_errors_per_map`'s for this ``chunk``, bit for bit.
     """
     gs = np.asarray(gt_source, dtype=np.int64).ravel()
     gt = np.asarray(gt_target, dtype=np.int64).ravel()
-    table = table_for(source, gs) if remember and chunk == 64 else None
+    table = table_for(source, gs, chunk) if remember else None
     if table is not None:
         return table.errors(gt, p2p, progress)
     return map_errors_per_map(source, gs, gt, p2p, chunk, progress)
 
 
-def map_errors_per_map(source, gt_source: np.ndarray, gt_target: np.ndarray, p2p: np.ndarray, chunk: int = 64,
+def map_errors_per_map(source, gt_source: np.ndarray, gt_target: np.ndarray, p2p: np.ndarray, chunk: int = CHUNK,
                        progress: Callable[[float], None] | None = None) -> np.ndarray:
     """:func:`map_errors` computed for this map alone (the path before err14; memory ``chunk * n``)."""
     from corrkit.evaluation import geodesic_errors

@@ -100,3 +100,19 @@ def test_a_picked_point_and_a_table_too_large_leave_the_kept_table_alone(geo, mo
     assert geo.table_for(S, big) is None  # too large: computed per map, the kept table stays
     assert np.array_equal(geo.map_errors(S, big, big, p2p), geo.map_errors_per_map(S, big, big, p2p))
     assert geo._tables[S] is table
+
+
+@pytest.mark.parametrize("chunk", [64, 7])
+def test_both_paths_give_the_same_errors_at_any_chunk_and_the_table_is_kept_at_it(geo, chunk):
+    """fix15: the table was used only when ``chunk == 64`` (the literal of its own default), so another
+    chunk silently computed every map afresh; now the table is kept with the chunk it was filled by."""
+    S = _sphere(3)
+    rng = np.random.default_rng(4)
+    gs = rng.integers(0, S.n_vertices, 300)
+    gt = rng.permutation(S.n_vertices)[:300]
+    for _ in range(2):
+        p2p = rng.integers(0, S.n_vertices, S.n_vertices)
+        kept = geo.map_errors(S, gs, gt, p2p, chunk=chunk)
+        assert np.array_equal(kept, geo.map_errors_per_map(S, gs, gt, p2p, chunk=chunk))
+        assert np.array_equal(kept, geo.map_errors(S, gs, gt, p2p, chunk=chunk, remember=False))
+    assert geo._tables[S].chunk == chunk and geo.table_for(S, gs, chunk) is geo._tables[S]
