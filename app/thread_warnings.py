@@ -14,7 +14,7 @@ when a block begun before it ended. ``catch_warnings`` leaves ``_showwarnmsg`` a
 
 Python shows a warning once per place by default, and the Run (or an earlier load or re-match) may
 have shown it already; every use therefore makes sure every warning of :data:`SHOWN_ALWAYS` (corrkit's
-notes about a file: a mesh, landmarks, picked points, parameters) is shown (``always``; a
+notes about a file: a mesh, landmarks, picked points, parameters, a session) is shown (``always``; a
 ``catch_warnings`` block elsewhere, a test's, may have dropped that filter on exit), so each load's
 and re-match's notes reach the window.
 """
@@ -47,8 +47,9 @@ def _shown_always() -> tuple[type[Warning], ...]:
     from corrkit.landmarks import LandmarkWarning
     from corrkit.pickpoints import SnapWarning
     from corrkit.plugin_spec import ParameterWarning
+    from corrkit.session import SessionWarning
 
-    return ShapeWarning, LandmarkWarning, SnapWarning, ParameterWarning
+    return ShapeWarning, LandmarkWarning, SnapWarning, ParameterWarning, SessionWarning
 
 
 def _install() -> None:

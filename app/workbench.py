@@ -26,6 +26,7 @@ from corrkit.errors import CorrkitError
 from .pipeline_panel import PipelinePanel
 from .plot_panel import PlotPanel
 from .run_controller import IDLE, RunSettings
+from .thread_warnings import thread_warnings
 
 
 def _fmt(value: Any) -> str:
@@ -307,8 +308,11 @@ class Workbench:
         """Run exporters (all with data, or ``names``) into ``folder``; returns the files written."""
         from corrkit.export import run_exporters
 
-        files = run_exporters(self.bundle(), folder, names,
-                              params={"maps": {"one_based": self.one_based}, "metrics": {"x": self.plot.x_key}})
+        with thread_warnings() as notes:  # e.g. the session written without a ground-truth file that is gone
+            files = run_exporters(self.bundle(), folder, names,
+                                  params={"maps": {"one_based": self.one_based}, "metrics": {"x": self.plot.x_key}})
+        for note in notes:
+            self.window.show_warning(note)
         cui = getattr(self.window, "correction_ui", None)
         if cui is not None and names is None:  # everything: with the confidence the colours show
             conf = cui.export_confidence(Path(folder) / f"{self.bundle().prefix}_confidence.txt")
@@ -336,8 +340,11 @@ class Workbench:
         """Write the session file (mesh paths and hashes, landmarks, settings, map, C, metrics)."""
         from corrkit.export import write_session
 
-        out = write_session(path, self.bundle())
-        self.window.status(f"Session saved to {out}.")
+        with thread_warnings() as notes:  # a ground-truth file gone since the load: saved without it
+            out = write_session(path, self.bundle())
+        for note in notes:
+            self.window.show_warning(note)
+        self.window.status(f"Session saved to {out}" + (f", with {len(notes)} warning(s)." if notes else "."))
         return out
 
     def ask_save_session(self) -> None:

@@ -14,6 +14,7 @@ import hashlib
 import json
 import math
 import os
+import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -37,6 +38,10 @@ MAX_GROUND_TRUTH_FILES = 2
 
 class SessionError(CorrkitError):
     """A session file cannot be read or no longer matches its mesh files."""
+
+
+class SessionWarning(UserWarning):
+    """A session was written without part of what it was given (a ground-truth file that is gone)."""
 
 
 def file_sha256(path: str | os.PathLike) -> str:
@@ -77,13 +82,22 @@ def _mesh_entry(shape, session_dir: Path) -> dict[str, Any]:
 
 
 def session_dict(result: MatchBundle, session_path: str | os.PathLike) -> dict[str, Any]:
-    """The JSON content of a session file for ``result`` (see :func:`write_session`)."""
+    """The JSON content of a session file for ``result`` (see :func:`write_session`).
+
+    A ground-truth file that no longer exists: the session holds no ground truth, the rest as given,
+    and a :class:`SessionWarning` says so."""
     from . import __version__
 
     session_dir = Path(session_path).parent
     gt, version = None, 1
     files = [Path(g) for g in result.ground_truth]
-    if files and all(g.is_file() for g in files):  # both .vts files or neither: one alone is no ground truth
+    gone = [g for g in files if not g.is_file()]
+    if gone:  # both .vts files or neither: one alone is no ground truth; the rest is saved all the same
+        warnings.warn(f"the session is saved without its ground truth: {', '.join(str(g) for g in gone)} "
+                      f"no longer exist{'s' if len(gone) == 1 else ''} (moved or deleted since it was loaded); "
+                      "load the ground truth again and save the session again to keep it.",
+                      SessionWarning, stacklevel=3)
+    elif files:
         entries = [{"path": str(g.resolve()), "sha256": file_sha256(g)} for g in files]
         if len(entries) == 1:  # one map file: version 1 holds it, so older corrkit still opens the session
             gt = entries[0]

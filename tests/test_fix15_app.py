@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import threading
 import warnings
+from pathlib import Path
 
+import numpy as np
 import pytest
 
 from corrkit.errors import ShapeWarning
@@ -102,3 +104,32 @@ def test_a_collector_inside_another_on_one_thread_hands_back_to_it():
             warnings.warn("inside", ShapeWarning, stacklevel=1)
         warnings.warn("after", ShapeWarning, stacklevel=1)
     assert outer == ["before", "after"] and inner == ["inside"]
+
+
+def test_a_session_saved_after_a_vts_file_vanished_says_so_and_keeps_the_rest(qtbot, make_window, mesh_pair,
+                                                                               dialogs, tmp_path):
+    """With one of two ``.vts`` files gone since the load, Save session wrote the session without
+    ground truth and said nothing: now a warning (and the status) says so; map and landmarks are kept."""
+    import shutil
+
+    from app_fixtures import open_and_wait
+
+    from corrkit.export import read_session
+
+    vs, vt = (Path(shutil.copy(p, tmp_path / p.name)) for p in mesh_pair.vts)
+    w = make_window()
+    open_and_wait(qtbot, w, mesh_pair.source, mesh_pair.target, gt=[vs, vt])
+    w.model.set_map(mesh_pair.perm.copy(), "exact")
+    w.model.add_landmark(3, int(np.flatnonzero(mesh_pair.perm == 3)[0]))
+    vt.unlink()
+    path = w.workbench.save_session(tmp_path / "s.json")
+    warned = [t for level, t in w.messages if level == "warning"]
+    assert len(warned) == 1 and "without its ground truth" in warned[0] and vt.name in warned[0]
+    assert ("warning", warned[0]) in dialogs.calls
+    assert "1 warning" in w.status_bar.label.text()
+    s = read_session(path)
+    assert s.ground_truth == ()
+    assert np.array_equal(s.p2p_file, mesh_pair.perm) and len(s.landmarks) == 1
+    exported = w.workbench.export_to(tmp_path / "out", ["session"])  # Export > Session: the same warning
+    assert [t for level, t in w.messages if level == "warning"] == warned * 2
+    assert read_session(exported[0]).ground_truth == ()
