@@ -17,6 +17,7 @@ import numpy as np
 from psygnal import Signal, SignalGroup
 
 from corrkit.errors import CorrkitError
+from corrkit.ground_truth import order_vts
 
 from .files import read_ground_truth, read_landmark_files, read_map
 from .model import SessionModel
@@ -92,6 +93,7 @@ def load_pair(req: LoadRequest, ctx) -> LoadResult:
         p2p = read_map(req.map, source, target)
     if req.gt:
         ctx.report("Reading ground truth…", 0.75)
+        req = replace(req, gt=order_vts(req.gt, source, target))  # (dropped files come in any order)
         gt = read_ground_truth(req.gt, source, target)
     landmark_error = None
     if req.landmarks:
@@ -120,18 +122,6 @@ def load_notes(res: LoadResult) -> list[str]:
         out.append(f"Landmarks not loaded: {res.landmark_error} The pair is open without them; File > Load "
                    "landmarks reads a corrected file.")
     return out
-
-
-def order_vts(paths, model: SessionModel) -> list[Path]:
-    """Order two .vts files as (source, target) by matching their names to the meshes'."""
-    paths = [Path(p) for p in paths]
-    if len(paths) != 2 or not model.has_pair:
-        return paths
-    t_stem = model.target.name
-    s_stem = model.source.name
-    if paths[0].stem == t_stem or (paths[1].stem == s_stem and paths[0].stem != s_stem):
-        return [paths[1], paths[0]]
-    return paths
 
 
 class LoaderEvents(SignalGroup):
@@ -273,7 +263,7 @@ class Loader:
     def load_ground_truth(self, paths) -> None:
         """Read ground truth (one map file, or source and target ``.vts`` files in either order)."""
         self._require_pair()
-        paths = order_vts(paths, self.model)
+        paths = order_vts(paths, self.model.source, self.model.target)  # (a dialog or a drop gives no order)
         gt = read_ground_truth(paths, self.model.source, self.model.target)
         self.gt_paths = list(paths)
         self.model.set_ground_truth(gt)

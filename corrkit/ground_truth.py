@@ -22,7 +22,7 @@ import numpy as np
 from .errors import MapError
 
 __all__ = ["read_ground_truth", "read_map_rows", "read_vts_rows", "pair_vts_rows", "check_rows_fit",
-           "measurable_lines"]
+           "order_vts", "measurable_lines"]
 
 WHAT = "ground-truth file"
 
@@ -100,9 +100,54 @@ def check_rows_fit(gt_source: np.ndarray, gt_target: np.ndarray, source: Any, ta
                        f"({len(bad)} of {len(rows)} rows are out of range)", path=path, fix=fix)
 
 
+def _order_by_name(paths: list[Path], source_name: str, target_name: str) -> list[Path] | None:
+    """The two ``.vts`` files as [the source's, the target's] when their names tell (one is named as
+    one mesh, the other not as that mesh too), None when they do not (the meshes or the files share a name)."""
+    if source_name == target_name:
+        return None
+    sides = ["source" if p.stem == source_name else "target" if p.stem == target_name else None for p in paths]
+    if sides[0] == sides[1]:  # both named as one mesh, or neither as any
+        return None
+    if sides[0] == "target" or sides[1] == "source":
+        return [paths[1], paths[0]]
+    return list(paths)
+
+
+def order_vts(paths: list[str | os.PathLike], source: Any, target: Any, one_based: bool | None = None
+              ) -> list[Path]:
+    """Two ``.vts`` files as [the source's, the target's]; any other ground truth as given.
+
+    By their names where those tell (a file named as the source's or the target's mesh, the other
+    not as the same mesh); else by their rows: the other order only when the given one names vertices
+    a mesh does not have and the other does not (:func:`check_rows_fit` then refuses what fits neither).
+    ``source``/``target`` have ``n_file_vertices`` and ``name``. Files it cannot read stay as given
+    (:func:`read_ground_truth` then says what is wrong with them).
+    """
+    paths = [Path(p) for p in paths]
+    if len(paths) != 2:
+        return paths
+    by_name = _order_by_name(paths, source.name, target.name)
+    if by_name is not None:
+        return by_name
+    try:
+        first, second = (read_vts_rows(p, one_based) for p in paths)
+    except (MapError, OSError):  # unreadable: read_ground_truth says why, in the order given
+        return paths
+    ns, nt = source.n_file_vertices, target.n_file_vertices
+
+    def fits(rows: np.ndarray, n: int) -> bool:
+        return bool(len(rows) == 0 or (rows.min() >= 0 and rows.max() < n))
+
+    if not (fits(first, ns) and fits(second, nt)) and fits(second, ns) and fits(first, nt):
+        return [paths[1], paths[0]]
+    return paths
+
+
 def read_ground_truth(paths: list[str | os.PathLike], source: Any, target: Any,
                       one_based: bool | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """Ground truth from one map file or two ``.vts`` files (source first), checked against the meshes.
+    """Ground truth from one map file or two ``.vts`` files (source first), checked against the meshes:
+    ``.vts`` rows a mesh does not have are refused (:func:`check_rows_fit`), and so are two files whose
+    names say they are the target's and then the source's (as :func:`order_vts` reads names).
 
     Returns aligned 0-based file indices ``(gt_source, gt_target)``. ``one_based`` True reads the
     files as 1-based; None uses each file's ``index-base:`` header, else 0 for a map and 1 for a
@@ -115,7 +160,12 @@ def read_ground_truth(paths: list[str | os.PathLike], source: Any, target: Any,
         raise MapError(f"ground truth is one map file or two .vts files (source, target), got {len(paths)} files",
                        fix="Give a map file, or the source's and then the target's .vts file.")
     gs, gt = pair_vts_rows(read_vts_rows(paths[0], one_based), read_vts_rows(paths[1], one_based), *paths)
-    check_rows_fit(gs, gt, source, target, *paths)
+    check_rows_fit(gs, gt, source, target, *paths)  # rows that cannot fit first: the message batch gives too
+    named = _order_by_name(paths, source.name, target.name)
+    if named is not None and named != paths:  # rows in range either way (meshes of similar sizes): the names tell
+        raise MapError(f"the names say this is the target's file and {paths[1].name} the source's (source mesh "
+                       f"{source.name}, target mesh {target.name}): the .vts files are given the other way round",
+                       path=paths[0], fix="Give the source's .vts file first, then the target's.")
     return gs, gt
 
 
