@@ -81,55 +81,71 @@ def test_ifm_star_by_step_then_by_run(qtbot, window, sample_copy):
     assert list(x) == list(range(18)) and np.all(y > 0.5)
 
 
-def test_cancel_mid_run_keeps_the_last_map_and_ui_stays_live(qtbot, window, sample_copy):
-    from PySide6.QtCore import QElapsedTimer, QTimer
+def test_cancel_mid_run_keeps_the_last_map_and_ui_stays_live(qtbot, window, sample_copy, monkeypatch):
+    """While the worker is held inside a step (the refiner waits on an event before handing over step
+    6), the UI thread must go on handling events: a timer ticks and Cancel takes effect at once. Had
+    the run worked on the UI thread, no tick could fall inside the hold (the test fails). No wall-clock
+    bound: a loaded machine slows the ticks, it does not stop them (round 15; the bound of 1 s on the
+    longest gap between ticks failed under load)."""
+    from PySide6.QtCore import QTimer
 
+    import corrkit.pipeline
+
+    hold_at = 6
+    inside, holding, release = threading.Event(), threading.Event(), threading.Event()
+    real_refine = corrkit.pipeline.refine
+
+    def held_refine(*args, **kwargs):
+        for state in real_refine(*args, **kwargs):
+            if state.step == hold_at and not inside.is_set():
+                inside.set()
+                holding.set()
+                release.wait(60)
+                holding.clear()
+            yield state
+
+    monkeypatch.setattr(corrkit.pipeline, "refine", held_refine)
     open_sample_pair(qtbot, window, sample_copy)
     wb = window.workbench
     panel, plot, ctl = wb.panel, wb.plot, wb.controller
-    choose_refiner(window, "ifm", k_step=1)  # 71 full-resolution steps: long enough to cancel midway
-    ticks, gaps, clock = [], [], QElapsedTimer()
-    clock.start()
-
-    def tick():
-        gaps.append(clock.restart())
-        ticks.append(1)
-
+    choose_refiner(window, "ifm", k_step=1)  # 71 full-resolution steps: the hold comes midway
+    held_ticks: list[int] = []
     timer = QTimer()
-    timer.timeout.connect(tick)
+    timer.timeout.connect(lambda: held_ticks.append(1) if holding.is_set() else None)
     timer.start(20)
-    panel.run_button.click()
-    assert ctl.mode == "running" and panel.cancel_button.isEnabled()
-    wait_for_step(qtbot, wb, 4)
-    # mid-run screenshot of the whole window (views, pipeline panel, live plot)
-    ARTIFACTS.mkdir(exist_ok=True)
-    shot_at = len(gaps)
-    window.render_all()
-    assert window.grab().save(str(ARTIFACTS / "app_pipeline_midrun.png"))
-    qtbot.wait(30)
-    skip = set(range(shot_at, len(gaps) + 1))  # the test's own screenshot work on the GUI thread
-    wait_for_step(qtbot, wb, 6)
-    panel.cancel_button.click()
-    timer.stop()
-    kept = ctl.last
-    assert not ctl.running and ctl.mode == "idle" and not kept.state.final
-    assert "cancelled" in panel.status_label.text() and f"step {kept.state.step}" in panel.status_label.text()
-    n_points, n_rows = plot.point_count(), len(ctl.history)
-    run = None
-    qtbot.wait(1500)  # the worker finishes its step in progress; its result is dropped
+    try:
+        panel.run_button.click()
+        assert ctl.mode == "running" and panel.cancel_button.isEnabled()
+        wait_for_step(qtbot, wb, 4)
+        # mid-run screenshot of the whole window (views, pipeline panel, live plot)
+        ARTIFACTS.mkdir(exist_ok=True)
+        window.render_all()
+        assert window.grab().save(str(ARTIFACTS / "app_pipeline_midrun.png"))
+        qtbot.waitUntil(inside.is_set, timeout=120000)
+        qtbot.waitUntil(lambda: len(held_ticks) >= 3, timeout=60000)  # the event loop runs during the step
+        wait_for_step(qtbot, wb, hold_at - 1)
+        worker = ctl.active.thread
+        panel.cancel_button.click()  # honoured at once, the worker still inside its step
+        assert worker.is_alive() and holding.is_set()
+        kept = ctl.last
+        assert not ctl.running and ctl.mode == "idle" and not kept.state.final and kept.state.step == hold_at - 1
+        assert "cancelled" in panel.status_label.text() and f"step {kept.state.step}" in panel.status_label.text()
+        n_points, n_rows = plot.point_count(), len(ctl.history)
+    finally:
+        release.set()
+        timer.stop()
+    qtbot.waitUntil(lambda: not worker.is_alive(), timeout=120000)  # it finishes its step and stops
+    qtbot.wait(50)  # anything it posted before it ended is handled (and dropped)
     assert plot.point_count() == n_points and len(ctl.history) == n_rows and ctl.last is kept
     np.testing.assert_array_equal(window.model.p2p, kept.p2p)
     assert_target_colours_follow_map(window)
     assert panel.run_button.isEnabled() and panel.reset_button.isEnabled()
-    # the event loop kept running while the refinement worked
-    longest = max(g for i, g in enumerate(gaps) if i > 0 and i not in skip)
-    assert len(ticks) > 10 and longest < 1000, (len(ticks), longest)
-    print(f"UI timer: {len(ticks)} ticks, longest gap {longest} ms; UI per step "
+    print(f"UI timer: {len(held_ticks)} ticks while the worker was held; UI per step "
           f"{1000 * np.median(ctl.ui_seconds):.1f} ms median")
     # Reset shows the initial map again
     panel.reset_button.click()
     np.testing.assert_array_equal(window.model.p2p, ctl.init_cache[1].p2p)
-    assert window.model.map_label == "initial map" and run is None
+    assert window.model.map_label == "initial map"
 
 
 def test_pause_and_resume(qtbot, window, sample_copy):
