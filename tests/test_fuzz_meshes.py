@@ -2,10 +2,10 @@
 error, never another exception, a hang or a crash.
 
 Mesh files are loaded in a separate worker process, so that a crash inside a native library would
-be caught as a failure of the property (with the offending file kept) instead of killing pytest; a
-load that takes longer than ``TIMEOUT`` seconds counts as a hang. Inputs are random bytes and
-mutations (truncations, replaced bytes, inserted tokens) of small valid files of each format, and
-mutations of PLY header lines.
+be caught as a failure of the property (with the offending file kept, in the test's pytest temporary
+folder, which pytest rotates) instead of killing pytest; a load that takes longer than ``TIMEOUT``
+seconds counts as a hang. Inputs are random bytes and mutations (truncations, replaced bytes,
+inserted tokens) of small valid files of each format, and mutations of PLY header lines.
 """
 
 from __future__ import annotations
@@ -14,7 +14,6 @@ import json
 import select
 import subprocess
 import sys
-import tempfile
 from pathlib import Path
 
 import pytest
@@ -55,12 +54,13 @@ for line in sys.stdin:
 
 
 class Worker:
-    """A loader process answering one path per line; restarted after a crash or a hang."""
+    """A loader process answering one path per line; restarted after a crash or a hang. ``folder`` (a
+    pytest temporary folder) holds the cases, and the inputs that crashed or hung the loader."""
 
-    def __init__(self, script: str = _WORKER, timeout: float = TIMEOUT):
+    def __init__(self, folder: Path, script: str = _WORKER, timeout: float = TIMEOUT):
         self.script, self.timeout = script, timeout
         self.proc = None
-        self.dir = Path(tempfile.mkdtemp(prefix="corrkit-fuzz-"))
+        self.dir = Path(folder)
         self.count = 0
 
     def _start(self):
@@ -96,15 +96,11 @@ class Worker:
         if self.proc is not None:
             self.proc.kill()
             self.proc.wait()
-        if not list(self.dir.glob("failure*")):  # keep the files that failed, for the report
-            import shutil
-
-            shutil.rmtree(self.dir, ignore_errors=True)
 
 
 @pytest.fixture(scope="module")
-def worker():
-    w = Worker()
+def worker(tmp_path_factory):
+    w = Worker(tmp_path_factory.mktemp("fuzz"))
     yield w
     w.close()
 
@@ -188,8 +184,10 @@ def test_seeds_load(worker):
     ("import os, sys; sys.stdin.readline(); os.abort()", "crash"),
     ("import sys, time; sys.stdin.readline(); time.sleep(60)", "hang"),
 ])
-def test_the_harness_sees_crashes_and_hangs(script, status):
-    w = Worker(script, timeout=2.0)
+def test_the_harness_sees_crashes_and_hangs(script, status, tmp_path):
+    """(Its dirs were ``tempfile.mkdtemp`` ones, kept for the failure it makes on purpose: two left in
+    /tmp per run, 38 on this machine by round 15.)"""
+    w = Worker(tmp_path, script, timeout=2.0)
     try:
         assert w.load(b"OFF\n", ".off")["status"] == status
     finally:
