@@ -407,18 +407,22 @@ def _export(result, job: PairJob, metrics: list[dict[str, Any]]) -> None:
     final = Path(job.export_dir)
     final.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(dir=final.parent, prefix=f".{final.name}.", suffix=".tmp"))
+    old: Path | None = None  # the previous exports, moved aside while the new ones are swapped in
     try:
         bundle = bundle_from_match(result, job.landmarks, [], job.init, job.init_params, job.refine,
                                    job.refine_params, metrics, ground_truth=job.gt_paths,
                                    keep_largest_component=job.keep_largest, min_component=job.min_component)
         run_exporters(bundle, tmp, params={"maps": {"one_based": job.one_based}})
-        old = None
         if final.exists():
             old = final.parent / f".{final.name}.{os.getpid()}.old.tmp"
             os.replace(final, old)
         os.replace(tmp, final)
-        if old is not None:
-            shutil.rmtree(old, ignore_errors=True)
     except BaseException:
+        if old is not None and not final.exists():  # the swap failed half-way: the previous exports come back
+            back, old = old, None  # (kept, not deleted below, should even this fail)
+            os.replace(back, final)
         shutil.rmtree(tmp, ignore_errors=True)
         raise
+    finally:
+        if old is not None:  # (a stale-temp sweep of the next run would delete it, the exports with it)
+            shutil.rmtree(old, ignore_errors=True)

@@ -127,3 +127,46 @@ def test_the_app_orders_vts_files_by_rows_when_their_names_are_one(app_model, sp
     for given in ([s_vts, t_vts], [t_vts, s_vts]):  # the first was swapped (both are named as the target)
         app.loader.load_ground_truth(given)
         assert app.loader.gt_paths == [s_vts, t_vts] and app.session.gt.n_rows == 150
+
+
+@pytest.mark.parametrize("fail", ["exporter", "swap"])
+def test_a_failed_batch_export_keeps_the_previous_exports_and_leaves_no_temporary_folder(tmp_path, monkeypatch,
+                                                                                         fail):
+    """``corrkit batch --export`` builds a pair's exports in a temporary folder and swaps it in. When the swap
+    failed half-way, the previous exports stayed moved aside as ``.NAME.PID.old.tmp``, which the next
+    run's sweep of stale temporary files deleted."""
+    import os
+    from types import SimpleNamespace
+
+    import corrkit.batch_tasks as bt
+    import corrkit.export as export
+
+    final = tmp_path / "out" / "a__b"
+    final.mkdir(parents=True)
+    (final / "map.txt").write_text("previous")
+
+    def exporters(bundle, folder, params=None):
+        if fail == "exporter":
+            raise OSError(28, "No space left on device")
+        (folder / "map.txt").write_text("new")
+
+    real_replace = os.replace
+
+    def replace(src, dst):  # (os.replace itself: the restore must still work)
+        if fail == "swap" and os.fspath(dst) == os.fspath(final) and not os.fspath(src).endswith(".old.tmp"):
+            raise OSError(28, "No space left on device")
+        real_replace(src, dst)
+
+    monkeypatch.setattr(export, "bundle_from_match", lambda *a, **k: None)
+    monkeypatch.setattr(export, "run_exporters", exporters)
+    monkeypatch.setattr(bt.os, "replace", replace)
+    job = SimpleNamespace(export_dir=str(final), landmarks=None, init="fmap", init_params={}, refine="ifm",
+                          refine_params={}, gt_paths=(), keep_largest=False, min_component=None, one_based=False)
+    with pytest.raises(OSError, match="No space"):
+        bt._export(None, job, [])
+    assert (final / "map.txt").read_text() == "previous"
+    assert sorted(p.name for p in final.parent.iterdir()) == ["a__b"]
+    monkeypatch.setattr(bt.os, "replace", real_replace)
+    fail = "nothing"
+    bt._export(None, job, [])
+    assert (final / "map.txt").read_text() == "new" and sorted(p.name for p in final.parent.iterdir()) == ["a__b"]
