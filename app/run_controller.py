@@ -356,10 +356,8 @@ class RunController:
                     if state is None:
                         post(partial(self._on_finished, run.run_id))
                         return
-                    try:
-                        p2p = np.asarray(state.p2p, dtype=np.int64)
-                    except ValueError:
-                        p2p = previous
+                    p2p = state.p2p_or_none  # (a state without a map shows the previous one)
+                    p2p = previous if p2p is None else np.asarray(p2p, dtype=np.int64)
                     previous = p2p
                     row = step_metrics(state, p2p, run.source, run.target, run.evaluator, run=run.run_id,
                                        label=s.label)

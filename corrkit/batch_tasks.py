@@ -392,11 +392,8 @@ class _StepMetrics:
         from .metrics import step_metrics
 
         t = time.perf_counter()
-        try:
-            dense = state.p2p
-        except ValueError:
-            dense = None
-        self.rows.append(step_metrics(state, dense, self.src, self.tgt, self.evaluator, run=1, label=self.label))
+        self.rows.append(step_metrics(state, state.p2p_or_none, self.src, self.tgt, self.evaluator, run=1,
+                                      label=self.label))
         self.seconds += time.perf_counter() - t
 
 

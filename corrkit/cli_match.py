@@ -253,11 +253,7 @@ def _run_match_command(args, init_params, refine_params, written, check_room):
             from .metrics import step_metrics
 
             t0 = time.perf_counter()
-            try:
-                dense = state.p2p
-            except ValueError:
-                dense = None
-            metrics.append(step_metrics(state, dense, source, target, evaluator, run=1, label=args.refine))
+            metrics.append(step_metrics(state, state.p2p_or_none, source, target, evaluator, run=1, label=args.refine))
             metric_time[0] += time.perf_counter() - t0
 
     def on_stage(text: str, _fraction: float) -> None:  # the initial map's stages (hypothesis search)

@@ -288,6 +288,15 @@ class RefineState:
         return self._p2p
 
     @property
+    def p2p_or_none(self) -> np.ndarray | None:
+        """:attr:`p2p` (computed on first access if sampled), or None for a state that carries no map
+        (also one wrapping another state that carries none: its ``_dense`` raises the same error)."""
+        try:
+            return self.p2p
+        except ValueError:
+            return None
+
+    @property
     def has_dense(self) -> bool:
         """True if the dense map is already computed (no cost to read)."""
         return self._p2p is not None

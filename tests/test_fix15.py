@@ -170,3 +170,18 @@ def test_a_failed_batch_export_keeps_the_previous_exports_and_leaves_no_temporar
     fail = "nothing"
     bt._export(None, job, [])
     assert (final / "map.txt").read_text() == "new" and sorted(p.name for p in final.parent.iterdir()) == ["a__b"]
+
+
+def test_a_state_without_a_map_has_none_for_the_metrics():
+    """``corrkit match``, ``corrkit batch`` and the app each caught the ValueError of a state without a
+    map to measure it as None: now one property, :attr:`RefineState.p2p_or_none`."""
+    from corrkit.maps import RefineState
+
+    C = np.eye(3)
+    assert RefineState(0, 3, C).p2p_or_none is None
+    inner = RefineState(0, 3, C)
+    assert RefineState(0, 3, C, _dense=lambda: inner.p2p).p2p_or_none is None  # (partial_refine wraps states)
+    calls = []
+    state = RefineState(0, 3, C, _dense=lambda: calls.append(1) or np.arange(4))
+    assert np.array_equal(state.p2p_or_none, np.arange(4)) and np.array_equal(state.p2p_or_none, state.p2p)
+    assert calls == [1]
