@@ -1,8 +1,9 @@
 """The re-match's warning collector beside another thread's ``catch_warnings(record=True)`` (review14).
 
-The loader (a task with ``capture_warnings``) and ``load_landmarks`` (the UI thread) record warnings with
-``catch_warnings``, which swaps the process-global ``warnings.showwarning`` for the default and restores,
-on exit, the one it found on entry.
+The loader (a task with ``capture_warnings``) and ``load_landmarks`` (the UI thread) recorded warnings
+with ``catch_warnings`` until round 15, which swaps the process-global ``warnings.showwarning`` for the
+default and restores, on exit, the one it found on entry. They use the collector now too (fix15); a
+``catch_warnings`` block elsewhere (a library, a test) still must not take the collector's warnings.
 """
 
 from __future__ import annotations
