@@ -10,6 +10,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from .thread_warnings import thread_warnings
+
 
 def start_export(workbench, folder, names: list[str] | None = None) -> int:
     """Write the exporters' files (all with data, or ``names``) into ``folder`` on a worker; returns the task id.
@@ -26,16 +28,19 @@ def start_export(workbench, folder, names: list[str] | None = None) -> int:
 
     def work(ctx):
         ctx.report(f"Exporting to {folder.name}…", -1.0)
-        return run_exporters(bundle, folder, names, params=params)
+        with thread_warnings() as notes:  # e.g. the session written without a ground-truth file that is gone
+            files = run_exporters(bundle, folder, names, params=params)
+        return files, list(notes)
 
     task_id = tasks.start(work, "export")
 
     ev = tasks.events
 
-    def finished(tid: int, files) -> None:
+    def finished(tid: int, result) -> None:
         if tid == task_id:
             ended(tid)
-            workbench.finish_export(folder, list(files), bundle.prefix if names is None else None)
+            files, notes = result
+            workbench.finish_export(folder, list(files), bundle.prefix if names is None else None, notes)
 
     def ended(tid: int, *_args) -> None:  # the failure's dialog is the window's (every task's)
         if tid == task_id:

@@ -26,6 +26,7 @@ from corrkit.errors import CorrkitError
 from .pipeline_panel import PipelinePanel
 from .plot_panel import PlotPanel
 from .run_controller import IDLE, RunSettings
+from .thread_warnings import thread_warnings
 
 
 def _fmt(value: Any) -> str:
@@ -321,11 +322,16 @@ class Workbench:
         from corrkit.export import run_exporters
 
         bundle = self.bundle()
-        return self.finish_export(folder, run_exporters(bundle, folder, names, params=self.export_params()),
-                                  bundle.prefix if names is None else None)
+        with thread_warnings() as notes:  # e.g. the session written without a ground-truth file that is gone
+            files = run_exporters(bundle, folder, names, params=self.export_params())
+        return self.finish_export(folder, files, bundle.prefix if names is None else None, notes)
 
-    def finish_export(self, folder, files: list[Path], confidence_prefix: str | None) -> list[Path]:
-        """Add the confidence the colours show (Export > Everything: ``confidence_prefix``) and say what was written."""
+    def finish_export(self, folder, files: list[Path], confidence_prefix: str | None,
+                      notes: list[str] = ()) -> list[Path]:
+        """Show the exporters' warnings ``notes``, add the confidence the colours show (Export > Everything:
+        ``confidence_prefix``) and say what was written."""
+        for note in notes:
+            self.window.show_warning(note)
         cui = getattr(self.window, "correction_ui", None)
         if cui is not None and confidence_prefix is not None:
             conf = cui.export_confidence(Path(folder) / f"{confidence_prefix}_confidence.txt")
@@ -355,8 +361,11 @@ class Workbench:
         """Write the session file (mesh paths and hashes, landmarks, settings, map, C, metrics)."""
         from corrkit.export import write_session
 
-        out = write_session(path, self.bundle())
-        self.window.status(f"Session saved to {out}.")
+        with thread_warnings() as notes:  # a ground-truth file gone since the load: saved without it
+            out = write_session(path, self.bundle())
+        for note in notes:
+            self.window.show_warning(note)
+        self.window.status(f"Session saved to {out}" + (f", with {len(notes)} warning(s)." if notes else "."))
         return out
 
     def ask_save_session(self) -> None:
