@@ -10,6 +10,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from .thread_warnings import thread_warnings
+
 
 def start_export(workbench, folder, names: list[str] | None = None) -> int:
     """Write the exporters' files (all with data, or ``names``) into ``folder`` on a worker; returns the task id.
@@ -26,16 +28,19 @@ def start_export(workbench, folder, names: list[str] | None = None) -> int:
 
     def work(ctx):
         ctx.report(f"Exporting to {folder.name}…", -1.0)
-        return run_exporters(bundle, folder, names, params=params)
+        with thread_warnings() as notes:  # e.g. the session written without a ground-truth file that is gone
+            files = run_exporters(bundle, folder, names, params=params)
+        return files, list(notes)
 
     task_id = tasks.start(work, "export")
 
     ev = tasks.events
 
-    def finished(tid: int, files) -> None:
+    def finished(tid: int, result) -> None:
         if tid == task_id:
             ended(tid)
-            finish_export(workbench, folder, list(files), bundle if names is None else None)
+            files, notes = result
+            finish_export(workbench, folder, list(files), bundle if names is None else None, notes)
 
     def ended(tid: int, *_args) -> None:  # the failure's dialog is the window's (every task's)
         if tid == task_id:
@@ -50,9 +55,12 @@ def start_export(workbench, folder, names: list[str] | None = None) -> int:
     return task_id
 
 
-def finish_export(workbench, folder, files: list[Path], everything=None) -> list[Path]:
-    """Say what was written; Export > Everything (``everything``: the bundle it wrote) adds the confidence
-    the colours show, unless the map or pair shown is no longer the bundle's (changed while it wrote)."""
+def finish_export(workbench, folder, files: list[Path], everything=None, notes: list[str] = ()) -> list[Path]:
+    """Show the exporters' warnings ``notes`` and say what was written; Export > Everything (``everything``:
+    the bundle it wrote) adds the confidence the colours show, unless the map or pair shown is no longer
+    the bundle's (changed while it wrote)."""
+    for line in notes:
+        workbench.window.show_warning(line)
     cui, m, note = getattr(workbench.window, "correction_ui", None), workbench.model, ""
     if cui is not None and everything is not None:
         if m.p2p is everything.p2p and m.target is everything.target:

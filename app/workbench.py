@@ -26,6 +26,7 @@ from corrkit.errors import CorrkitError
 from .pipeline_panel import PipelinePanel
 from .plot_panel import PlotPanel
 from .run_controller import IDLE, RunSettings
+from .thread_warnings import thread_warnings
 
 
 def _fmt(value: Any) -> str:
@@ -323,8 +324,9 @@ class Workbench:
         from .export_task import finish_export
 
         bundle = self.bundle()
-        return finish_export(self, folder, run_exporters(bundle, folder, names, params=self.export_params()),
-                             bundle if names is None else None)
+        with thread_warnings() as notes:  # e.g. the session written without a ground-truth file that is gone
+            files = run_exporters(bundle, folder, names, params=self.export_params())
+        return finish_export(self, folder, files, bundle if names is None else None, notes)
 
     def _ask_folder(self) -> str:
         return self.window.dialogs.folder("Export into folder", self.loader.start_dir() or ".")
@@ -348,8 +350,11 @@ class Workbench:
         """Write the session file (mesh paths and hashes, landmarks, settings, map, C, metrics)."""
         from corrkit.export import write_session
 
-        out = write_session(path, self.bundle())
-        self.window.status(f"Session saved to {out}.")
+        with thread_warnings() as notes:  # a ground-truth file gone since the load: saved without it
+            out = write_session(path, self.bundle())
+        for note in notes:
+            self.window.show_warning(note)
+        self.window.status(f"Session saved to {out}" + (f", with {len(notes)} warning(s)." if notes else "."))
         return out
 
     def ask_save_session(self) -> None:
