@@ -134,8 +134,9 @@ def detect_partiality(source, target, mode: str = "auto", ratio: float | None = 
         from .errors import ShapeWarning
 
         warnings.warn(ShapeWarning(
-            f"one shape has {100 * measured:.0f} % of the other's area, but with a point cloud a part cannot "
-            "be told from a smaller complete shape, so the pair is matched as complete; for a partial scan, "
+            f"one shape has {math.floor(1000 * measured) / 10:.1f} % of the other's area (under "
+            f"{100 * AUTO_AREA_RATIO:.0f} %), but with a point cloud a part cannot be told from a smaller "
+            "complete shape, so the pair is matched as complete; for a partial scan, "
             "set partial=source or partial=target (--set init.partial=...)"), stacklevel=2)
         return None
     part, full = (source, target) if side == "source" else (target, source)
