@@ -1,0 +1,151 @@
+"""Branching the grown anchors of a 2-landmark partial start at a far anchor (round 15, training cuts only).
+
+With two landmarks close together on the body's midline (the head's top and the chin, as on the
+test's shape-87 cuts), the distances to them are nearly the same at a point and at its left-right
+mirror image, and the side terms fade far from them. :func:`corrkit.partial_init.grown_anchors`
+then places its first far anchors (feet, hands) on either side, and every later round builds on
+that choice: the failures of ``plane15_flips.py`` have the legs matched turned or swapped.
+
+Here the growth branches: at round ``b`` (0-based: the ``b``-th grown anchor), the new anchor's
+match ``f`` is replaced by its *second mode*: the full vertex nearest in the current coordinates
+among those geodesically farther than :data:`SECOND_MODE` (sqrt(area) of the full shape) from
+``f``; the growth then goes on as usual. Each branch and the product's hypotheses (anchors, mirror)
+are refined cheaply and scored by the product's score (:func:`corrkit.partial_select.map_score`);
+one JSON line per cut records every hypothesis's error (start, cheap), score, distortion and
+orientation, and the full IFM result of the product's pick and of the new pick.
+
+    python benchmarks/plane15_branch.py --from benchmarks/results/plane15/flips_seed87_train.jsonl \
+        --out benchmarks/results/plane15/branch_seed87_train.jsonl
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import ifm_common as ic  # noqa: E402
+from partial_shapes import kept_error  # noqa: E402
+from plane15_flips import cut_pair  # noqa: E402
+
+#: The second mode lies at least this far (geodesic, sqrt(area) of the full shape) from the first.
+SECOND_MODE = 0.2
+
+
+def branched_anchors(part, full, lm_part, lm_full, branch: int, rounds: int = 16,
+                     far: float = SECOND_MODE) -> np.ndarray:
+    """:func:`corrkit.partial_init.grown_anchors`' map with the ``branch``-th grown anchor's match
+    replaced by its second mode (module docstring); ``part -> full`` vertex map."""
+    from corrkit.evaluation import geodesic_solver
+    from corrkit.maps import nearest_neighbors
+    from corrkit.partial_init import ANCHOR_CYCLE, SIDE_WEIGHT, SideTerms, landmark_coordinates
+
+    sol_P, sol_F = geodesic_solver(part, for_matching=True), geodesic_solver(full, for_matching=True)
+    sides = (SideTerms(part), SideTerms(full))
+    given = len(lm_part)
+    a_P, a_F = [int(v) for v in lm_part], [int(v) for v in lm_full]
+    R_P, R_F = sol_P.distances(a_P).T, sol_F.distances(a_F).T
+    edge = float(part.mean_edge_length)
+    reach = far * np.sqrt(float(full.area))
+    for r in range(int(rounds) + 1):
+        m = len(a_P)
+        pairs = [(a, b) for a in range(m) for b in range(a + 1, m) if a < given]
+        X_P, X_F = landmark_coordinates(part, full, R_P, R_F, np.array(a_P), np.array(a_F), SIDE_WEIGHT,
+                                        sides, pairs, False)
+        land = nearest_neighbors(X_P, X_F)
+        if r == int(rounds):
+            break
+        back = nearest_neighbors(X_F, X_P)
+        loop = np.linalg.norm(part.vertices[back[land]] - part.vertices, axis=1)
+        candidates = np.flatnonzero(loop <= ANCHOR_CYCLE * edge)
+        if not len(candidates):
+            break
+        p = int(candidates[np.argmax(R_P[candidates].min(axis=1))])
+        f = int(land[p])
+        if r == branch:
+            away = np.flatnonzero(sol_F.distances([f]).ravel() > reach)
+            if len(away):
+                f = int(away[np.argmin(np.linalg.norm(X_F[away] - X_P[p], axis=1))])
+        a_P.append(p)
+        a_F.append(f)
+        R_P = np.hstack([R_P, sol_P.distances([p]).T])
+        R_F = np.hstack([R_F, sol_F.distances([f]).T])
+    return land
+
+
+def run_cut(i: int, t: int, seed: int, evaluator, branches: int, full_ifm: bool) -> dict:
+    from corrkit.partial import Partiality, map_area_ratio
+    from corrkit.partial_init import RATIO_MARGIN
+    from corrkit.partial_refine import init_from_map
+    from corrkit.partial_select import MapDistortion, cheaply_refined, map_score, start_hypotheses
+    from corrkit.pipeline import refine as run_refiner
+
+    M, T, lm, gt, fraction = cut_pair(i, t, seed)
+    error = kept_error(evaluator, i, M, gt)
+    lm_P, lm_F = lm[:, 1], lm[:, 0]
+    t0 = time.perf_counter()
+    hyps = [(h[0], h[1]) for h in start_hypotheses(T, M, lm_P, lm_F, 16, ("anchors", "mirror"))]
+    hyps += [(f"branch{b}", branched_anchors(T, M, lm_P, lm_F, b)) for b in range(branches)]
+    scorer = MapDistortion(T, M, lm_part=lm_P, lm_full=lm_F)
+    rows, cheap_maps = [], []
+    for name, start in hyps:
+        ratio = min(map_area_ratio(T, M, np.arange(T.n_vertices), start) * (1 + RATIO_MARGIN), 1.0)
+        cheap = cheaply_refined(M, T, start, lm, ratio, 30)
+        score, dist, orient = map_score(scorer, cheap)
+        rows.append({"name": name, "start": error(start), "cheap": error(cheap), "score": score,
+                     "distortion": dist, "orientation": orient, "ratio": ratio})
+        cheap_maps.append(start)
+    rec = {"source": i, "target": t, "seed": seed, "landmarks": int(len(lm)), "hypotheses": rows,
+           "seconds": time.perf_counter() - t0}
+    product = int(np.argmin([r["score"] for r in rows[:2]]))
+    new = int(np.argmin([r["score"] for r in rows]))
+    rec.update(product_pick=rows[product]["name"], new_pick=rows[new]["name"])
+    if full_ifm:
+        for key, h in (("product_final", product), ("new_final", new)):
+            if key == "new_final" and new == product:
+                rec[key] = rec["product_final"]
+                continue
+            ratio = rows[h]["ratio"]
+            init = init_from_map(M, T, cheap_maps[h], Partiality("target", ratio), 30, lm)
+            final = None
+            for st in run_refiner(M, T, init, "ifm", {"partial": "target", "partial_ratio": ratio}):
+                final = st
+            rec[key] = error(final.p2p)
+    return rec
+
+
+def main(argv=None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--from", dest="source", required=True, help="plane15_flips.py records (the cuts to run)")
+    ap.add_argument("--branches", type=int, default=3)
+    ap.add_argument("--full", action="store_true", help="run full IFM from the product's and the new pick")
+    ap.add_argument("--out", required=True)
+    args = ap.parse_args(argv)
+    from corrkit.threads import set_thread_budget
+
+    set_thread_budget(1)
+    out = Path(args.out)
+    done = ic.recorded_keys(out, lambda r: (r["source"], r["target"], r["seed"]))
+    evaluator = ic.Evaluator()
+    for line in Path(args.source).read_text().splitlines():
+        r = json.loads(line)
+        key = (r["source"], r["target"], r["seed"])
+        if key in done:
+            continue
+        rec = run_cut(*key, evaluator, args.branches, args.full)
+        with out.open("a") as fh:
+            fh.write(json.dumps(rec) + "\n")
+        print(f"{key} product {r['mean'] * 1000:.0f} | " + " ".join(
+            f"{h['name']}:{1000 * h['start']:.0f}>{1000 * h['cheap']:.0f}/{h['score']:.3f}/{h['orientation']:.2f}"
+            for h in rec["hypotheses"]) + f" | pick {rec['new_pick']}"
+            + (f" final {1000 * rec['product_final']:.0f} -> {1000 * rec['new_final']:.0f}" if args.full else ""),
+            flush=True)
+
+
+if __name__ == "__main__":
+    main()
