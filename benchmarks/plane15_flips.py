@@ -38,14 +38,21 @@ POSE67 = tuple(10 * s + p for s in range(8) for p in (6, 7))
 FLIP_ERROR = 0.1
 
 
+#: ``--cut``: 'plane' (the benchmark's plane recipe) or 'holes' (its three geodesic balls).
+CUT = "plane"
+
+
 def cut_with_seed(t: int, seed: int):
-    """``(Shape, kept, fraction)``: target ``t`` cut by the benchmark's plane recipe with ``seed``."""
-    from corrkit.derive import cut_by_plane
+    """``(Shape, kept, fraction)``: target ``t`` cut by the benchmark's recipe (:data:`CUT`) with ``seed``."""
+    from corrkit.derive import cut_by_plane, cut_holes
     from corrkit.shape import Shape
 
     mesh = ic.load_shape(t)
     fraction = 0.6 + 0.2 * float(np.random.default_rng(10_000 + seed).random())
-    V, F, kept = cut_by_plane(mesh.vertices, mesh.faces, fraction, seed=seed)
+    if CUT == "holes":
+        V, F, kept = cut_holes(mesh.vertices, mesh.faces, fraction, holes=3, seed=seed)
+    else:
+        V, F, kept = cut_by_plane(mesh.vertices, mesh.faces, fraction, seed=seed)
     return Shape(V, F, f"cut_{t:03d}_{seed}"), kept, fraction
 
 
@@ -74,27 +81,30 @@ def left_right(i: int) -> np.ndarray:
     return _SYMMETRY[i]
 
 
-def run_one(i: int, t: int, seed: int, evaluator, maps: Path, ifm: dict | None = None) -> dict:
-    """The product (or IFM with ``ifm``'s extra values) on source i and target t cut with ``seed``."""
+def run_one(i: int, t: int, seed: int, evaluator, maps: Path, ifm: dict | None = None,
+            fmap: dict | None = None) -> dict:
+    """The product (or with ``fmap``'s / ``ifm``'s extra values) on source i and target t cut with ``seed``."""
     from corrkit.pipeline import run_match
 
     M, T, lm, gt, fraction = cut_pair(i, t, seed)
     error = kept_error(evaluator, i, M, gt)
     sigma = left_right(i)
     t0 = time.perf_counter()
-    result = run_match(M, T, lm, "fmap", {"partial": "auto"}, "ifm", {"partial": "auto", **(ifm or {})}, threads=1)
+    result = run_match(M, T, lm, "fmap", {"partial": "auto", **(fmap or {})}, "ifm",
+                       {"partial": "auto", **(ifm or {})}, threads=1)
     seconds = time.perf_counter() - t0
     start = np.asarray(result.init.p2p, dtype=np.int64)
     final = np.asarray(result.p2p, dtype=np.int64)
     info = result.final.info
-    rec = {"source": i, "target": t, "seed": seed, "landmarks": int(len(lm)), "fraction": fraction,
+    rec = {"source": i, "target": t, "seed": seed, "cut": CUT, "landmarks": int(len(lm)), "fraction": fraction,
            "seconds": seconds, "start_name": result.init.info.get("start"),
            "hypotheses": result.init.info.get("hypotheses"), "start_check": info.get("start_check"),
            "ratio": info.get("partial_ratio"), "start": error(start), "start_flip": error(sigma[start]),
            "mean": error(final), "flip": error(sigma[final])}
     rec["flipped"] = bool(rec["mean"] > FLIP_ERROR and rec["flip"] < rec["mean"])
     maps.mkdir(parents=True, exist_ok=True)
-    np.savez(maps / f"maps_{i:03d}_{t:03d}_{seed}.npz", start=start, final=final)
+    tag = "" if not (ifm or fmap) else "_" + "_".join(f"{k}-{v}" for k, v in {**(fmap or {}), **(ifm or {})}.items())
+    np.savez(maps / f"maps_{CUT}_{i:03d}_{t:03d}_{seed}{tag}.npz", start=start, final=final)
     return rec
 
 
@@ -126,6 +136,11 @@ def main(argv=None) -> None:
     ap.add_argument("--per-cut", type=int, default=2, help="sources per cut")
     ap.add_argument("--same-subject", action="store_true", help="sources of the target's subject (as 80-86 -> 87)")
     ap.add_argument("--ifm", default="{}", help="extra IFM values (JSON)")
+    ap.add_argument("--fmap", default="{}",
+                    help="extra initialiser values (JSON), e.g. '{\"partial_hypotheses\": \"branched\"}'")
+    ap.add_argument("--from", dest="records", default=None,
+                    help="run the (source, target, seed) of these records instead of the plan")
+    ap.add_argument("--cut", default="plane", choices=("plane", "holes"))
     ap.add_argument("--maps", default="/tmp/plane15")
     ap.add_argument("--dry", action="store_true", help="print the plan only")
     ap.add_argument("--out", required=True)
@@ -133,9 +148,15 @@ def main(argv=None) -> None:
     from corrkit.threads import set_thread_budget
 
     set_thread_budget(1)
+    global CUT
+    CUT = args.cut
     targets = [int(v) for v in args.targets.split(",")]
     seeds = [int(v) for v in args.seeds.split(",")]
-    todo = plan(targets, seeds, args.seed_of, args.only_landmarks, args.per_cut, args.same_subject)
+    if args.records:
+        records = map(json.loads, Path(args.records).read_text().splitlines())
+        todo = [(r["source"], r["target"], r["seed"]) for r in records]
+    else:
+        todo = plan(targets, seeds, args.seed_of, args.only_landmarks, args.per_cut, args.same_subject)
     print(f"{len(todo)} runs", flush=True)
     if args.dry:
         print(todo)
@@ -147,7 +168,7 @@ def main(argv=None) -> None:
     for i, t, seed in todo:
         if (i, t, seed) in done:
             continue
-        rec = run_one(i, t, seed, evaluator, Path(args.maps), json.loads(args.ifm))
+        rec = run_one(i, t, seed, evaluator, Path(args.maps), json.loads(args.ifm), json.loads(args.fmap))
         with out.open("a") as fh:
             fh.write(json.dumps(rec) + "\n")
         print(f"{i:03d}->{t:03d} seed {seed} lm {rec['landmarks']} start {1000 * rec['start']:6.1f} "

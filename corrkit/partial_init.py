@@ -117,6 +117,9 @@ SIDE_WEIGHT = 0.1  # chosen on 20 FAUST_r training cuts (start error 0.075 -> 0.
 ANCHOR_ROUNDS = 16  # FAUST_r training cuts, after IFM: 2 landmarks 0.041 -> 0.038 (14 cuts), 3: 0.035 -> 0.032 (12)
 #: A match is cycle consistent within this many mean edge lengths of the part (1 and 4: alike).
 ANCHOR_CYCLE = 2.0
+#: A branched growth's second mode lies at least this far (geodesic, sqrt(area) of the full shape)
+#: from the first (:func:`grown_anchors`; a foot's mirror image is about 0.6 away, a hand's 0.9).
+SECOND_MODE = 0.2
 
 
 class SideTerms:
@@ -206,7 +209,7 @@ def landmark_coordinates(part, full, X_P: np.ndarray, X_F: np.ndarray, lm_part: 
 
 def grown_anchors(part, full, lm_part: np.ndarray, lm_full: np.ndarray, rounds: int = ANCHOR_ROUNDS,
                   cycle: float = ANCHOR_CYCLE, side_weight: float = SIDE_WEIGHT,
-                  mirror: bool = False) -> tuple[np.ndarray, ...]:
+                  mirror: bool = False, branch: int | None = None) -> tuple[np.ndarray, ...]:
     """``(X_part, X_full, anchors on the part, anchors on the full shape)`` by growing the landmarks.
 
     Each round matches by :func:`landmark_coordinates` of the current anchors, then adds one anchor:
@@ -218,6 +221,12 @@ def grown_anchors(part, full, lm_part: np.ndarray, lm_full: np.ndarray, rounds: 
     accurate on training cuts, 3-4 times slower). ``X_*`` are the last round's
     :func:`landmark_coordinates`; ``rounds=0`` gives :func:`geodesic_coordinates`; ``mirror`` is
     :func:`landmark_coordinates`' (the mirror-image hypothesis, grown the same way).
+
+    ``branch`` (0-based round): that round's new anchor is matched to its *second mode* instead, the
+    full vertex nearest in the coordinates among those farther than :data:`SECOND_MODE` from the
+    first match. Two landmarks close together on a body's midline (the top of the head and the chin)
+    have nearly the same distances at a point and at its mirror image, so the first far anchor (a
+    foot) may land on the wrong side, and every later round builds on it.
     """
     from .evaluation import geodesic_solver
     from .maps import nearest_neighbors
@@ -244,6 +253,10 @@ def grown_anchors(part, full, lm_part: np.ndarray, lm_full: np.ndarray, rounds: 
             break
         p = int(candidates[np.argmax(R_P[candidates].min(axis=1))])
         f = int(land[p])
+        if r == branch:
+            away = np.flatnonzero(sol_F.distances([f]).ravel() > SECOND_MODE * np.sqrt(float(full.area)))
+            if len(away):
+                f = int(away[np.argmin(np.linalg.norm(X_F[away] - X_P[p], axis=1))])
         a_P.append(p)
         a_F.append(f)
         R_P = np.hstack([R_P, sol_P.distances([p]).T])
@@ -253,7 +266,9 @@ def grown_anchors(part, full, lm_part: np.ndarray, lm_full: np.ndarray, rounds: 
 
 #: Which start hypotheses :func:`geodesic_initial_map` scores (:mod:`corrkit.partial_select`).
 HYPOTHESES = {"off": (), "mirror": ("anchors", "mirror"), "all": ("anchors", "landmarks", "mirror", "drop"),
-              "refined": ("anchors", "mirror", "drop")}
+              "refined": ("anchors", "mirror", "drop"), "branched": ("anchors", "mirror", "drop", "branch")}
+#: The hypothesis sets whose starts are scored after a cheap refinement (:func:`geodesic_initial_map`).
+REFINED = ("refined", "branched")
 #: FAUST_r training cuts (20 pairs, 2-4 landmarks): IFM error on the kept part, see docs/studies/point_clouds.md.
 HYPOTHESES_DEFAULT = "refined"
 
@@ -311,20 +326,21 @@ def geodesic_initial_map(source, target, landmarks: np.ndarray, partiality: Part
 
     table, name, ratio = None, "anchors", None
     if kinds and len(lm_part) >= 2:
-        from .partial_select import MapDistortion, choose_start, start_hypotheses
+        from .partial_select import MapDistortion, choose_start, kept_branch, start_hypotheses
 
-        if hypotheses == "refined" and partiality.side == "source":
+        if hypotheses in REFINED and partiality.side == "source":
             kinds = HYPOTHESES["mirror"]  # no cheap refinement of a partial source: only the mirror's test
         found = start_hypotheses(part, full, lm_part, lm_full, int(anchors), kinds)
         scorer = MapDistortion(part, full, lm_part=lm_part, lm_full=lm_full)
         scored, ratios = found, None
-        if hypotheses == "refined" and partiality.side == "target":
+        if hypotheses in REFINED and partiality.side == "target":
             from .partial_select import cheaply_refined
 
             ratios = [ratio_of(h[1]) for h in found]
             scored = [(h[0], cheaply_refined(source, target, h[1], lm, r, k))
                       for h, r in zip(found, ratios, strict=True)]
         best, table = choose_start(scored, scorer)
+        best = kept_branch(found, table, best, full)
         name, land, grown, X_P, X_F = found[best]
         if ratios is not None:
             ratio = ratios[best]  # read off the chosen start already

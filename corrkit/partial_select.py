@@ -81,6 +81,10 @@ class MapDistortion:
         return float(np.abs(D_F[both] - scaled).mean() / max(float(scaled.mean()), 1e-300))
 
 
+#: The ``branch`` hypotheses of :func:`start_hypotheses`: the growth branched at each of these rounds.
+BRANCH_ROUNDS = (0, 1, 2)
+
+
 def start_hypotheses(part, full, lm_part: np.ndarray, lm_full: np.ndarray, rounds: int,
                      kinds: tuple[str, ...] = ("anchors", "landmarks", "mirror", "drop")) -> list[tuple]:
     """``[(name, land (n_P,), anchors grown, X_part, X_full)]``: the landmark start's alternatives.
@@ -90,7 +94,9 @@ def start_hypotheses(part, full, lm_part: np.ndarray, lm_full: np.ndarray, round
 
     ``anchors``: :func:`~corrkit.partial_init.grown_anchors` with ``rounds``; ``landmarks``: the
     landmarks alone (``rounds=0``); ``mirror``: the grown anchors of the mirror image; ``drop``:
-    with three or more landmarks, the grown anchors with each landmark left out in turn (``drop<i>``).
+    with three or more landmarks, the grown anchors with each landmark left out in turn (``drop<i>``);
+    ``branch``: with exactly two landmarks, the growth branched at each round of :data:`BRANCH_ROUNDS`
+    (``branch<r>``, :func:`~corrkit.partial_init.grown_anchors`' ``branch``).
     """
     from .maps import nearest_neighbors
     from .partial_init import grown_anchors
@@ -98,8 +104,9 @@ def start_hypotheses(part, full, lm_part: np.ndarray, lm_full: np.ndarray, round
     lm_part, lm_full = np.asarray(lm_part), np.asarray(lm_full)
     out = []
 
-    def add(name, keep, r, mirror=False):
-        X_P, X_F, a_P, _ = grown_anchors(part, full, lm_part[keep], lm_full[keep], rounds=r, mirror=mirror)
+    def add(name, keep, r, mirror=False, branch=None):
+        X_P, X_F, a_P, _ = grown_anchors(part, full, lm_part[keep], lm_full[keep], rounds=r, mirror=mirror,
+                                         branch=branch)
         out.append((name, nearest_neighbors(X_P, X_F), int(len(a_P) - len(keep)), X_P, X_F))
 
     every = np.arange(len(lm_part))
@@ -112,6 +119,10 @@ def start_hypotheses(part, full, lm_part: np.ndarray, lm_full: np.ndarray, round
     if "drop" in kinds and len(lm_part) >= 3:
         for i in range(len(lm_part)):
             add(f"drop{i}", every[every != i], int(rounds))
+    if "branch" in kinds and len(lm_part) == 2:
+        for b in BRANCH_ROUNDS:
+            if b < int(rounds):
+                add(f"branch{b}", every, int(rounds), branch=b)
     return out
 
 
@@ -141,6 +152,29 @@ def choose_start(hypotheses: list[tuple], scorer: MapDistortion,
         score, dist, orient = map_score(scorer, land, weight)
         table.append({"name": name, "score": score, "distortion": dist, "orientation": orient})
     return int(np.argmin([row["score"] for row in table])), table
+
+
+#: A branched start (``branch<r>``) is kept only when it moves the part's matches by more than this
+#: on average (Euclidean, sqrt(area) of the full shape) from the best other start: a different
+#: basin (set before the runs; on 10 FAUST_r training cuts where a branch scored best, a branch within
+#: 0.024-0.041 of the plain start changed the result by -43 to +6, docs/studies/plane15.md).
+BRANCH_DISTINCT = 0.1
+
+
+def kept_branch(hypotheses: list[tuple], table: list[dict], best: int, full,
+                distinct: float = BRANCH_DISTINCT) -> int:
+    """``best`` (an index of :func:`choose_start`), or the best plain hypothesis when ``best`` is a
+    branch whose map lies within ``distinct`` of that one's; ``table`` rows get ``moved``."""
+    if not table[best]["name"].startswith("branch"):
+        return best
+    plain = [i for i, row in enumerate(table) if not row["name"].startswith("branch")]
+    if not plain:
+        return best
+    other = min(plain, key=lambda i: table[i]["score"])
+    a, b = np.asarray(hypotheses[best][1]), np.asarray(hypotheses[other][1])
+    moved = float(np.linalg.norm(full.vertices[a] - full.vertices[b], axis=1).mean() / np.sqrt(float(full.area)))
+    table[best]["moved"] = moved
+    return best if moved > float(distinct) else other
 
 
 #: The cheap refinement of every start hypothesis before it is scored: partial-aware IFM on samples,

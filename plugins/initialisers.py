@@ -76,8 +76,9 @@ MANIFEST = [
                   "(geodesic distortion and side agreement; the best is kept): 'refined' the mirror image and "
                   "each landmark left out in turn, each scored after a cheap partial IFM (a partial source: the "
                   "mirror image only, scored as it is); 'all' also the landmarks alone, scored as they are; "
-                  "'mirror' only the mirror image; 'off' none",
-                  choices=("refined", "all", "mirror", "off")),
+                  "'mirror' only the mirror image; 'off' none; 'branched' as 'refined' and, with two landmarks, "
+                  "the anchors' growth with each of its first far anchors matched to its second mode",
+                  choices=("refined", "all", "mirror", "off", "branched")),
         ),
         # 50: the hypothesis search refines on samples up to 50 eigenfunctions (corrkit.hypotheses.SEARCH_K_END)
         needs=Needs(eigenpairs=("k", "descriptor_k", 50), plugins=(("descriptor", "descriptor"),)),
