@@ -1,7 +1,8 @@
 """Tables of the partial-shape benchmark (issue 14), for docs/studies/point_clouds.md.
 
-Partial-aware IFM on partial targets, test pairs: with the band along the cut re-matched (the
-default since round 14, ``plane14/partial_test_plane.jsonl``, holes
+Partial-aware IFM on partial targets, test pairs: with the branched start hypotheses (the default
+since round 15, ``plane15/partial_test_plane.jsonl``, holes ``plane15/partial_test_holes.jsonl``),
+with the band along the cut re-matched (the default of round 14, ``plane14/partial_test_plane.jsonl``, holes
 ``plane14/partial_test_holes.jsonl``), with the start kept when IFM's result is clearly
 more distorted (round 13's default, ``partial_test_v6.jsonl``, plane cuts), with the refined start hypotheses (before,
 ``partial_test_v5.jsonl``, holes ``partial_test_holes_v5.jsonl``), with the grown anchors (before,
@@ -64,6 +65,13 @@ def main() -> None:
     v5, h5 = _rows("partial_test_v5.jsonl"), _rows("partial_test_holes_v5.jsonl")
     v6 = _rows("partial_test_v6.jsonl")
     p14, h14 = _rows("plane14/partial_test_plane.jsonl"), _rows("plane14/partial_test_holes.jsonl")
+    p15, h15 = _rows("plane15/partial_test_plane.jsonl"), _rows("plane15/partial_test_holes.jsonl")
+    for title, now, before in (("plane cuts", p15, p14), ("hole cuts", h15, h14)):
+        if now:
+            sys.stdout.write(f"## Partial targets, {title}, the branched start (round 15)\n\n" + comparison({
+                "IFM partial-aware, branched start hypotheses (default)": _pairs(now, "target:ifm:auto"),
+                "IFM partial-aware, band along the cut re-matched (before)": _pairs(before, "target:ifm:auto"),
+            }, full))
     if p14:
         sys.stdout.write("## Partial targets, plane cuts, the band along the cut re-matched (round 14)\n\n"
                          + comparison({

@@ -237,7 +237,7 @@ def descriptor_fmap(
     w_slant: float = 1.0,
     partial_start: str = "auto",
     partial_anchors: int = 16,
-    partial_hypotheses: str = "refined",
+    partial_hypotheses: str = "branched",
 ) -> InitialMap:
     """A ``k x k`` functional map from descriptors (+ landmarks), by one exact linear solve.
 

@@ -269,8 +269,9 @@ HYPOTHESES = {"off": (), "mirror": ("anchors", "mirror"), "all": ("anchors", "la
               "refined": ("anchors", "mirror", "drop"), "branched": ("anchors", "mirror", "drop", "branch")}
 #: The hypothesis sets whose starts are scored after a cheap refinement (:func:`geodesic_initial_map`).
 REFINED = ("refined", "branched")
-#: FAUST_r training cuts (20 pairs, 2-4 landmarks): IFM error on the kept part, see docs/studies/point_clouds.md.
-HYPOTHESES_DEFAULT = "refined"
+#: FAUST_r training cuts (20 pairs, 2-4 landmarks): IFM error on the kept part, see docs/studies/point_clouds.md;
+#: ``branched`` since round 15 (21 flip analogues: 123.0 -> 30.2, docs/studies/plane15.md).
+HYPOTHESES_DEFAULT = "branched"
 
 
 def geodesic_initial_map(source, target, landmarks: np.ndarray, partiality: Partiality, k: int,

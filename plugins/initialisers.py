@@ -71,14 +71,15 @@ MANIFEST = [
             Param("partial_anchors", "int", 16,
                   "partial matching, landmark start: extra anchors grown from the landmarks (each a "
                   "cycle-consistent match far from the anchors so far; 0: the landmarks alone)", low=0, high=64),
-            Param("partial_hypotheses", "choice", "refined",
+            Param("partial_hypotheses", "choice", "branched",
                   "partial matching, landmark start: alternatives scored against it without ground truth "
-                  "(geodesic distortion and side agreement; the best is kept): 'refined' the mirror image and "
-                  "each landmark left out in turn, each scored after a cheap partial IFM (a partial source: the "
-                  "mirror image only, scored as it is); 'all' also the landmarks alone, scored as they are; "
-                  "'mirror' only the mirror image; 'off' none; 'branched' as 'refined' and, with two landmarks, "
-                  "the anchors' growth with each of its first far anchors matched to its second mode",
-                  choices=("refined", "all", "mirror", "off", "branched")),
+                  "(geodesic distortion and side agreement; the best is kept): 'branched' the mirror image, "
+                  "each landmark left out in turn and, with two landmarks, the anchors' growth with each of its "
+                  "first three far anchors matched to its second mode (kept only if it is a different map), each "
+                  "scored after a cheap partial IFM (a partial source: the mirror image only, scored as it is); "
+                  "'refined' the same without the branches; 'all' the landmarks alone too, scored as they are; "
+                  "'mirror' only the mirror image; 'off' none",
+                  choices=("branched", "refined", "all", "mirror", "off")),
         ),
         # 50: the hypothesis search refines on samples up to 50 eigenfunctions (corrkit.hypotheses.SEARCH_K_END)
         needs=Needs(eigenpairs=("k", "descriptor_k", 50), plugins=(("descriptor", "descriptor"),)),

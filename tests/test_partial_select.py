@@ -105,10 +105,10 @@ def test_the_partial_start_scores_its_mirror_image_and_keeps_the_right_one(torus
 
 
 def test_the_default_start_scores_cheaply_refined_hypotheses_and_recovers_the_identity(torus, two_landmark_cut):
-    """The default (``refined``): grown anchors and their mirror image (two landmarks: none to leave
-    out), each scored after a cheap partial IFM; the mirror image is not kept (its refinement keeps
-    the flipped sides), and partial-aware IFM from the start kept recovers the identity within one
-    edge length."""
+    """The default (``branched``): grown anchors, their mirror image and the branched growths (two
+    landmarks: none to leave out), each scored after a cheap partial IFM; the mirror image is not
+    kept (its refinement keeps the flipped sides), and partial-aware IFM from the start kept
+    recovers the identity within one edge length."""
     from corrkit.pipeline import run_match
 
     part, kept, lm, D, edge = two_landmark_cut
@@ -116,7 +116,7 @@ def test_the_default_start_scores_cheaply_refined_hypotheses_and_recovers_the_id
         warnings.simplefilter("ignore")
         result = run_match(torus, part, lm, "fmap", None, "ifm", None, threads=1)
     table = {row["name"]: row for row in result.init.info["hypotheses"]}
-    assert set(table) == {"anchors", "mirror"}
+    assert set(table) == {"anchors", "mirror", "branch0", "branch1", "branch2"}
     assert table["mirror"]["orientation"] < 0 < table["anchors"]["orientation"]
     assert result.init.info["start"] == "landmark geodesics"  # the grown anchors
     assert D[kept, result.p2p].mean() < edge
