@@ -58,6 +58,8 @@ nav:
       - Fully spectral partial matching, round 10: studies/fspm10.md
       - Plane cuts, round 14 (a re-match along the cut): studies/plane14.md
       - Confidence on point clouds, round 14: studies/conf14.md
+      - Vertex clouds whose limbs touch, round 15 (normals; nothing adopted): studies/pc15.md
+      - Plane cuts with two landmarks, round 15 (branched starts): studies/plane15.md
       - Correcting a map: studies/correction.md
       - Confidence, round 10 (rank loss, hires): studies/conf10.md
       - Suggestions, round 10 (look-ahead bound): studies/sugg10.md
@@ -68,6 +70,7 @@ nav:
       - Desktop app, a new user's audit: studies/app_audit.md
       - Command line, a new user's pass (round 12): studies/users12.md
       - Desktop app, the correction workflow as a new user (round 13): studies/app13.md
+      - Desktop app, the correction workflow on real data (round 15): studies/user15.md
       - Results, full record: studies/results.md
       - Eigensolvers: studies/scale_eigensolvers.md
       - Scale runs (one core): scale.md
@@ -77,6 +80,7 @@ nav:
       - Leftover defects of rounds 12-13 (round 14): studies/fix14.md
       - Review of round 14 product changes: studies/review14.md
       - The app's errors against ground truth, once per map (round 14): studies/err14.md
+      - Leftover defects (round 15): studies/fix15.md
       - Cancel during the search, file splits (round 12): studies/tidy12.md
   - Reference:
       - File formats and index conventions: formats.md
