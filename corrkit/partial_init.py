@@ -338,7 +338,7 @@ def geodesic_initial_map(source, target, landmarks: np.ndarray, partiality: Part
             from .partial_select import cheaply_refined
 
             ratios = [ratio_of(h[1]) for h in found]
-            scored = [(h[0], cheaply_refined(source, target, h[1], lm, r, k))
+            scored = [(h[0], cheaply_refined(source, target, h[1], lm, r, k))  # (checkpoints: cancel)
                       for h, r in zip(found, ratios, strict=True)]
         best, table = choose_start(scored, scorer)
         best = kept_branch(found, table, best, full)

@@ -19,8 +19,6 @@ the grown anchors, the landmarks alone, the mirror image, and each landmark left
 
 from __future__ import annotations
 
-from collections import deque
-
 import numpy as np
 
 #: Part samples of the distortion (each a heat-method solve on both shapes).
@@ -192,11 +190,16 @@ def cheaply_refined(source, target, land: np.ndarray, landmarks: np.ndarray, rat
 
     ``ratio`` is the area ratio the refinement uses; ``landmarks`` ``(l, 2)`` ``[source, target]``.
     """
+    from .cancel import checkpoint
     from .ifm import ifm_refiner
     from .partial import Partiality
     from .partial_refine import init_from_map
 
+    checkpoint("partial target: refining the start hypotheses")  # each is seconds: a Cancel stops between them
     init = init_from_map(source, target, land, Partiality("target", float(ratio)), int(k), landmarks)
     states = ifm_refiner(source, target, init, partial="target", partial_ratio=float(ratio), **CHEAP_IFM)
-    last = deque(states, maxlen=1)[0]  # only the final state counts
+    last = None
+    for state in states:  # only the final state counts
+        checkpoint()
+        last = state
     return np.asarray(last.p2p, dtype=np.int64)

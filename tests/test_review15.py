@@ -38,3 +38,35 @@ def test_the_point_cloud_area_warning_never_rounds_up_to_the_threshold(ratio, sa
                           SimpleNamespace(area=ratio, is_point_cloud=False))
     (w,) = [c for c in caught if issubclass(c.category, ShapeWarning)]
     assert f"one shape has {said} of the other's area" in str(w.message)
+
+
+def test_a_cancel_during_a_partial_targets_start_hypotheses_stops_before_the_next_one(cut_pair, monkeypatch):
+    # partial_hypotheses=branched (the default since round 15) refines up to five starts of a
+    # 2-landmark partial target cheaply (1.5-4 s each on FAUST_r cuts) with no checkpoint between
+    # them: a Cancel during the initial map waited for all of them.
+    import threading
+
+    import numpy as np
+
+    import corrkit.partial_select as partial_select
+    from corrkit.cancel import cancellable
+    from corrkit.errors import CancelledError
+    from corrkit.pipeline import initial_map
+
+    full, part, kept, _, _ = cut_pair
+    on = np.random.default_rng(2).choice(len(kept), 2, replace=False)
+    lm = np.stack([kept[on], on], axis=1)
+    stop, calls, real = threading.Event(), [], partial_select.cheaply_refined
+
+    def refined_then_cancelled(*args, **kwargs):
+        out = real(*args, **kwargs)
+        calls.append(1)  # one hypothesis refined
+        stop.set()  # the user presses Cancel during the first hypothesis's refinement
+        return out
+
+    monkeypatch.setattr(partial_select, "cheaply_refined", refined_then_cancelled)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        with pytest.raises(CancelledError), cancellable(stop.is_set):
+            initial_map(full, part, lm, "fmap", {"partial_hypotheses": "branched"})
+    assert len(calls) == 1
