@@ -27,16 +27,20 @@ def read_map(path: str | os.PathLike, source, target, one_based: bool | None = N
 
 def map_looks_one_based(path: str | os.PathLike, source, target) -> bool:
     """True when a map file refused as 0-based reads as 1-based: one line per target vertex, no index 0,
-    the largest equal to the source's vertex count (a MATLAB export, for example)."""
+    the largest equal to the source's vertex count (a MATLAB export, for example), and read as 1-based
+    it fits (not so a ``.npy`` or a file whose ``index-base: 0`` header fixes its base)."""
     from corrkit.errors import CorrkitError
     from corrkit.mapio import read_p2p
 
     try:
         values = read_p2p(path, target.n_file_vertices)
+        matched = values[values >= 0]
+        if not len(matched) or int(matched.min()) < 1 or int(matched.max()) != source.n_file_vertices:
+            return False
+        read_p2p(path, target.n_file_vertices, source.n_file_vertices, one_based=True)  # a fixed base 0 raises
+        return True
     except CorrkitError:
         return False
-    matched = values[values >= 0]
-    return bool(len(matched)) and int(matched.min()) >= 1 and int(matched.max()) == source.n_file_vertices
 
 
 def read_ground_truth(paths: list[str | os.PathLike], source, target) -> GroundTruth:

@@ -70,3 +70,27 @@ def test_a_cancel_during_a_partial_targets_start_hypotheses_stops_before_the_nex
         with pytest.raises(CancelledError), cancellable(stop.is_set):
             initial_map(full, part, lm, "fmap", {"partial_hypotheses": "branched"})
     assert len(calls) == 1
+
+
+@pytest.mark.parametrize("kind", ["header", "npy"])
+def test_a_map_file_whose_base_is_fixed_at_0_is_not_offered_as_1_based(tmp_path, kind):
+    # The app offers to read a map refused as 0-based as 1-based when it looks so (no index 0, the
+    # largest = the source's vertex count). A file that says '# index-base: 0', or a .npy (always
+    # 0-based), is read 0-based whatever is asked: a 'Yes' read it the same way and failed again
+    # with the same error.
+    import numpy as np
+
+    from corrkit_app.files import map_looks_one_based
+
+    source, target = SimpleNamespace(n_file_vertices=5), SimpleNamespace(n_file_vertices=6)
+    values = np.array([1, 2, 3, 4, 5, 5])
+    if kind == "header":
+        path = tmp_path / "map.txt"
+        path.write_text("# index-base: 0\n" + "\n".join(map(str, values)) + "\n")
+    else:
+        path = tmp_path / "map.npy"
+        np.save(path, values)
+    assert not map_looks_one_based(path, source, target)
+    plain = tmp_path / "plain.txt"
+    plain.write_text("\n".join(map(str, values)) + "\n")
+    assert map_looks_one_based(plain, source, target)  # no header: the offer stands
