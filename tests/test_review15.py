@@ -94,3 +94,39 @@ def test_a_map_file_whose_base_is_fixed_at_0_is_not_offered_as_1_based(tmp_path,
     plain = tmp_path / "plain.txt"
     plain.write_text("\n".join(map(str, values)) + "\n")
     assert map_looks_one_based(plain, source, target)  # no header: the offer stands
+
+
+def test_corrkit_batch_leaves_out_a_landmark_on_a_dropped_piece_as_match_does(tmp_path, capsys):
+    # user15 left a landmark on a piece dropped at load out (with a warning) in the app and in
+    # `corrkit match`; `corrkit batch` still mapped it to the kept vertex standing for it
+    # (file_to_clean), pinning another place, and said nothing.
+    import shutil
+
+    import numpy as np
+    from test_user15 import _torus_with_debris
+
+    from corrkit.batch import match_collection
+    from corrkit.cli import main
+
+    src, tgt, n = _torus_with_debris(tmp_path)
+    folder = tmp_path / "shapes"
+    folder.mkdir()
+    for p in (src, tgt):
+        shutil.copy(p, folder / p.name)
+    lm_dir = tmp_path / "lm"
+    lm_dir.mkdir()
+    (lm_dir / "src__tgt.txt").write_text(f"0 0\n100 100\n200 200\n300 {n + 1}\n")
+    out = tmp_path / "out"
+    summary = match_collection(folder, out, [("src", "tgt")], refine="nn", landmarks_dir=lm_dir, evaluate=False,
+                               scheduler="local", threads_per_worker=1, progress=False, dashboard=False)
+    (record,) = summary["pairs"]
+    assert record["status"] == "done", record
+    assert any("landmark 4 left out" in note for note in record["warnings"]), record
+    expected = tmp_path / "expected.txt"
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        assert main(["match", str(src), str(tgt), "--landmarks", str(lm_dir / "src__tgt.txt"), "--refine", "nn",
+                     "--threads", "1", "--quiet", "--out", str(expected)]) == 0
+    capsys.readouterr()
+    np.testing.assert_array_equal(np.loadtxt(out / "src__tgt.txt", comments="#", dtype=np.int64),
+                                  np.loadtxt(expected, comments="#", dtype=np.int64))
