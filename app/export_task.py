@@ -16,15 +16,20 @@ from .thread_warnings import thread_warnings
 def start_export(workbench, folder, names: list[str] | None = None) -> int:
     """Write the exporters' files (all with data, or ``names``) into ``folder`` on a worker; returns the task id.
 
-    When the files are written, Export > Everything adds the confidence the colours show and the
-    status bar says how many files went where (:func:`finish_export`).
+    Refused while another export is being written. When the files are written, Export > Everything adds
+    the confidence the colours show and the status bar says how many files went where (:func:`finish_export`).
     """
+    from corrkit.errors import CorrkitError
     from corrkit.export import run_exporters
 
+    tasks = workbench.window.app.tasks
+    running = getattr(workbench, "running_export", None)
+    if running is not None and tasks.is_running(running[0]):  # two bundles' files would mix in one folder
+        raise CorrkitError(f"an export to {running[1]} is still being written",
+                           fix="Wait until the status bar says it is done, then export again.")
     bundle = workbench.bundle()  # raises (no map) before anything starts
     params = workbench.export_params()
     folder = Path(folder)
-    tasks = workbench.window.app.tasks
 
     def work(ctx):
         ctx.report(f"Exporting to {folder.name}…", -1.0)
@@ -33,6 +38,7 @@ def start_export(workbench, folder, names: list[str] | None = None) -> int:
         return files, list(notes)
 
     task_id = tasks.start(work, "export")
+    workbench.running_export = (task_id, folder)
 
     ev = tasks.events
 

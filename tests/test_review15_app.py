@@ -63,3 +63,29 @@ def test_a_map_changed_during_export_everything_does_not_give_the_export_its_con
         np.testing.assert_allclose(written, expected, atol=1e-5)
     else:
         assert any("confidence was not written" in t for t in seen)
+
+
+def test_a_second_export_while_the_first_writes_is_refused(qtbot, make_window, mesh_pair, dialogs, tmp_path,
+                                                            monkeypatch):
+    # The Export menu's worker (user15) let a second export start while the first was writing: into
+    # one folder the files ended as a mix of the two bundles (each file whole, from either).
+    import corrkit.export
+
+    w = make_window()
+    open_and_wait(qtbot, w, mesh_pair.source, mesh_pair.target)
+    choose_refiner(w, "zoomout", k_max=30, k_step=10)
+    w.workbench.panel.run_button.click()
+    wait_until_idle(qtbot, w.workbench)
+    folder = tmp_path / "all"
+    folder.mkdir()
+    go = _held_export_everything(qtbot, w, folder, monkeypatch)
+    calls, held = [], corrkit.export.run_exporters
+    monkeypatch.setattr(corrkit.export, "run_exporters", lambda *a, **k: (calls.append(1), held(*a, **k))[1])
+    w.actions["export_all"].trigger()  # again, while the first is held
+    qtbot.wait(100)
+    go.set()
+    qtbot.waitUntil(lambda: not w.app.tasks.busy, timeout=60000)
+    assert calls == []
+    assert "critical" in dialogs.kinds() and "still being written" in dialogs.calls[-1][1]
+    w.actions["export_all"].trigger()  # once the first is done, exporting again works
+    qtbot.waitUntil(lambda: calls == [1] and not w.app.tasks.busy, timeout=60000)
