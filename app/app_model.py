@@ -31,6 +31,9 @@ from .tasks import TaskRunner
 #: Seconds the app waits at close for cancelled tasks to stop (a task in a long library call may
 #: take longer; it is then left running, as a daemon thread).
 SHUTDOWN_WAIT = 3.0
+#: Seconds the app waits at close for an export being written (it does not stop at a cancel, and
+#: Export > Everything takes seconds: a close would leave the user's folder with part of the files).
+EXPORT_CLOSE_WAIT = 60.0
 
 
 class AppModel:
@@ -100,8 +103,10 @@ class AppModel:
         self.correction.cancel()
 
     def shutdown(self) -> None:
-        """Stop runs and tasks (the window is closing), waiting up to :data:`SHUTDOWN_WAIT` s for them."""
+        """Stop runs and tasks (the window is closing), waiting up to :data:`SHUTDOWN_WAIT` s for them, after
+        up to :data:`EXPORT_CLOSE_WAIT` s for an export being written to finish."""
         self.runs.shutdown()
         self.correction.cancel()
+        self.tasks.join_all(EXPORT_CLOSE_WAIT, name="export")  # (app/export_task.py) the files the user asked for
         self.tasks.cancel_all()
         self.tasks.join_all(SHUTDOWN_WAIT)

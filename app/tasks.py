@@ -129,8 +129,9 @@ class TaskRunner:
         thread.start()
         return task_id
 
-    def join_all(self, timeout: float) -> bool:
-        """Wait up to ``timeout`` seconds in all for the task threads to end; True if none is left.
+    def join_all(self, timeout: float, name: str | None = None) -> bool:
+        """Wait up to ``timeout`` seconds in all for the task threads (``name``: that ``start`` name's
+        only) to end; True if none is left.
 
         For closing: a worker still running when the interpreter exits (a re-match's confidence
         at 50k takes seconds) posts into a Qt that is being torn down, which left an exception
@@ -140,10 +141,11 @@ class TaskRunner:
         import time
 
         deadline = time.monotonic() + max(float(timeout), 0.0)
-        for thread in list(self._threads):
+        waited = [t for t in self._threads if name is None or t.name.startswith(f"corrkit-{name}-")]
+        for thread in waited:
             thread.join(max(deadline - time.monotonic(), 0.0))
         self._threads = [t for t in self._threads if t.is_alive()]
-        return not self._threads
+        return not any(t.is_alive() for t in waited)
 
     def cancel(self, task_id: int | None) -> None:
         """Ask a task to stop; its result, if it still arrives, is reported as cancelled."""

@@ -89,3 +89,25 @@ def test_a_second_export_while_the_first_writes_is_refused(qtbot, make_window, m
     assert "critical" in dialogs.kinds() and "still being written" in dialogs.calls[-1][1]
     w.actions["export_all"].trigger()  # once the first is done, exporting again works
     qtbot.waitUntil(lambda: calls == [1] and not w.app.tasks.busy, timeout=60000)
+
+
+def test_closing_the_window_while_an_export_writes_lets_it_finish(qtbot, make_window, mesh_pair, tmp_path,
+                                                                  monkeypatch):
+    # Closing cancelled every task and waited SHUTDOWN_WAIT (3 s) for them; the export worker does not
+    # stop at a cancel and Export > Everything takes 2.5-3.3 s on FAUST_r, so a close could end the
+    # process with part of the user's files written, and nothing said.
+    import corrkit_app.app_model as app_model
+
+    w = make_window()
+    open_and_wait(qtbot, w, mesh_pair.source, mesh_pair.target)
+    choose_refiner(w, "zoomout", k_max=30, k_step=10)
+    w.workbench.panel.run_button.click()
+    wait_until_idle(qtbot, w.workbench)
+    folder = tmp_path / "all"
+    folder.mkdir()
+    go = _held_export_everything(qtbot, w, folder, monkeypatch)
+    monkeypatch.setattr(app_model, "SHUTDOWN_WAIT", 0.2)  # a writer slower than the wait for cancelled tasks
+    threading.Timer(1.0, go.set).start()
+    w.close()
+    m = w.model
+    assert (folder / f"{m.source.name}--{m.target.name}_target_to_source.txt").is_file()
