@@ -222,16 +222,16 @@ def _run_match_command(args, init_params, refine_params, written, check_room):
                         one_based=args.landmarks_one_based)
         from .landmarks import drop_landmarks_on_removed_vertices
 
-        pairs, _ = drop_landmarks_on_removed_vertices(pairs, source, target, int(args.landmarks_one_based),
-                                                      args.landmarks)
+        pairs, keep = drop_landmarks_on_removed_vertices(pairs, source, target, int(args.landmarks_one_based),
+                                                         args.landmarks)
         landmarks = np.stack([source.file_to_clean[pairs[:, 0]], target.file_to_clean[pairs[:, 1]]], axis=1)
-        if not len(landmarks):  # an empty or all-comment file: say so rather than match silently without
+        if not len(landmarks):  # an empty or all-comment file, or all left out: say so rather than match silently
             import warnings
 
             from .landmarks import LandmarkWarning
 
-            warnings.warn(f"{args.landmarks}: holds no landmark pairs; matching without landmarks.", LandmarkWarning,
-                          stacklevel=2)
+            what = f"all its {len(keep)} landmark pairs were left out" if len(keep) else "holds no landmark pairs"
+            warnings.warn(f"{args.landmarks}: {what}; matching without landmarks.", LandmarkWarning, stacklevel=2)
         progress.stage(f"{len(landmarks)} landmarks")
     gt = _read_ground_truth(args, source, target) if args.gt else None
     check_room(_estimated_sizes(args, source, target))

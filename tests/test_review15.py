@@ -130,3 +130,23 @@ def test_corrkit_batch_leaves_out_a_landmark_on_a_dropped_piece_as_match_does(tm
     capsys.readouterr()
     np.testing.assert_array_equal(np.loadtxt(out / "src__tgt.txt", comments="#", dtype=np.int64),
                                   np.loadtxt(expected, comments="#", dtype=np.int64))
+
+
+def test_corrkit_match_says_when_every_landmark_was_left_out(tmp_path, capsys):
+    # With every landmark on a dropped piece, corrkit match warned "landmark i left out" for each and
+    # then "holds no landmark pairs", which is not true of the file.
+    from test_user15 import _torus_with_debris
+
+    from corrkit.cli import main
+    from corrkit.landmarks import LandmarkWarning
+
+    src, tgt, n = _torus_with_debris(tmp_path)
+    lm = tmp_path / "lm.txt"
+    lm.write_text(f"0 {n}\n100 {n + 1}\n")
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        assert main(["match", str(src), str(tgt), "--landmarks", str(lm), "--refine", "nn", "--quiet",
+                     "--out", str(tmp_path / "map.txt")]) == 0
+    texts = [str(w.message) for w in caught if issubclass(w.category, LandmarkWarning)]
+    assert not any("holds no landmark pairs" in t for t in texts), texts
+    assert any("all its 2 landmark pairs were left out" in t for t in texts), texts
