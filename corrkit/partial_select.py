@@ -155,11 +155,12 @@ def choose_start(hypotheses: list[tuple], scorer: MapDistortion,
 #: A branched start (``branch<r>``) is kept only when it moves the part's matches by more than this
 #: on average (Euclidean, sqrt(area) of the full shape) from the best other start: a different
 #: basin. The score alone cannot separate nearby maps: on 15 FAUST_r training cuts where a branch
-#: scored best but lay 0.018-0.041 from the plain start, it changed the result by -43.6 to +11.4
-#: (on the benchmark's 12 two-landmark cuts: 3 better, 5 worse), while the branches that fixed the
-#: 10 failed flip analogues lay 0.091-0.128 from it. 0.1, set before those were measured, missed 5
-#: of the 10; 0.06 lies between the two groups (docs/studies/plane15.md).
-BRANCH_DISTINCT = 0.06
+#: scored best but lay 0.018-0.041 from the plain start, it changed the result by -43.6 to +11.4.
+#: On 96 training plane cuts with two landmarks (pose-6/7 targets, seeds 0-7 and a seed-87 plane)
+#: the 13 branches that fixed a failed start lay 0.091-0.128 from it, and the two that broke a good
+#: one (52 -> 122, 42 -> 112; fresh seeds 4-7) 0.066 and 0.076. 0.08 keeps every fix and neither
+#: break (0.06, chosen before seeds 4-7 were run, kept both breaks; docs/studies/plane15.md).
+BRANCH_DISTINCT = 0.08
 
 
 def kept_branch(hypotheses: list[tuple], table: list[dict], best: int, full,
