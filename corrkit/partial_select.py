@@ -156,10 +156,11 @@ def choose_start(hypotheses: list[tuple], scorer: MapDistortion,
 #: on average (Euclidean, sqrt(area) of the full shape) from the best other start: a different
 #: basin. The score alone cannot separate nearby maps: on 15 FAUST_r training cuts where a branch
 #: scored best but lay 0.018-0.041 from the plain start, it changed the result by -43.6 to +11.4.
-#: On 96 training plane cuts with two landmarks (pose-6/7 targets, seeds 0-7 and a seed-87 plane)
-#: the 13 branches that fixed a failed start lay 0.091-0.128 from it, and the two that broke a good
-#: one (52 -> 122, 42 -> 112; fresh seeds 4-7) 0.066 and 0.076. 0.08 keeps every fix and neither
-#: break (0.06, chosen before seeds 4-7 were run, kept both breaks; docs/studies/plane15.md).
+#: On 109 training plane cuts with two landmarks (pose-6/7 targets: a seed-87 plane, seeds 0-7) and
+#: the 4 two-landmark training hole cuts, the 14 branches that fixed a failed start lay 0.085-0.128
+#: from it, and the three that made a start worse (fresh seeds 4-7: 52 -> 122, 42 -> 112, 46 -> 77)
+#: 0.066-0.076. 0.08 keeps every fix and no loss; the gap is thin (0.076 against 0.085). 0.06,
+#: chosen before seeds 4-7 were run, kept the three losses (docs/studies/plane15.md).
 BRANCH_DISTINCT = 0.08
 
 
