@@ -130,9 +130,8 @@ def read_landmark_files(paths: list[str | os.PathLike], source, target,
         from corrkit.pickpoints import read_pp_pair
 
         s_pp, t_pp = assign_pp_files(paths, source, target)
+        # (picked points snap to kept vertices: none can lie on a piece dropped at load)
         pairs, names, notes = read_pp_pair(s_pp, t_pp, source, target)
-        pairs, keep = drop_landmarks_on_removed_vertices(pairs, source, target)
-        names = [n for n, k in zip(names, keep, strict=True) if k] if len(names) == len(keep) else names
         return pairs, names, [f"source: {s_pp.name}, target: {t_pp.name}", *notes]
     if len(paths) != 1:
         raise LandmarkError("give one landmark pair file (.txt) or two MeshLab .pp files")
