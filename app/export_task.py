@@ -13,6 +13,17 @@ from pathlib import Path
 from .thread_warnings import thread_warnings
 
 
+def write_exports(bundle, folder, names: list[str] | None, params: dict) -> tuple[list[Path], list[str]]:
+    """Run the exporters (all with data, or ``names``) into ``folder``: ``(files written, the texts of
+    the warnings they raised on this thread)``, e.g. a session written without a ground-truth file
+    that is gone."""
+    from corrkit.export import run_exporters
+
+    with thread_warnings() as notes:
+        files = run_exporters(bundle, folder, names, params=params)
+    return list(files), list(notes)
+
+
 def start_export(workbench, folder, names: list[str] | None = None) -> int:
     """Write the exporters' files (all with data, or ``names``) into ``folder`` on a worker; returns the task id.
 
@@ -20,7 +31,6 @@ def start_export(workbench, folder, names: list[str] | None = None) -> int:
     the confidence the colours show and the status bar says how many files went where (:func:`finish_export`).
     """
     from corrkit.errors import CorrkitError
-    from corrkit.export import run_exporters
 
     tasks = workbench.window.app.tasks
     running = getattr(workbench, "running_export", None)
@@ -33,9 +43,7 @@ def start_export(workbench, folder, names: list[str] | None = None) -> int:
 
     def work(ctx):
         ctx.report(f"Exporting to {folder.name}…", -1.0)
-        with thread_warnings() as notes:  # e.g. the session written without a ground-truth file that is gone
-            files = run_exporters(bundle, folder, names, params=params)
-        return files, list(notes)
+        return write_exports(bundle, folder, names, params)
 
     task_id = tasks.start(work, "export")
     workbench.running_export = (task_id, folder)

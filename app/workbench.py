@@ -319,13 +319,10 @@ class Workbench:
 
     def export_to(self, folder, names: list[str] | None = None) -> list[Path]:
         """Run exporters (all with data, or ``names``) into ``folder`` now (the menu: on a worker); returns files."""
-        from corrkit.export import run_exporters
-
-        from .export_task import finish_export
+        from .export_task import finish_export, write_exports
 
         bundle = self.bundle()
-        with thread_warnings() as notes:  # e.g. the session written without a ground-truth file that is gone
-            files = run_exporters(bundle, folder, names, params=self.export_params())
+        files, notes = write_exports(bundle, folder, names, self.export_params())
         return finish_export(self, folder, files, bundle if names is None else None, notes)
 
     def _ask_folder(self) -> str:
