@@ -263,7 +263,7 @@ def match_pair(source: PreparedShape, target: PreparedShape, job: PairJob,
     The shapes are shallow-copied first: a refiner that enlarges a basis or caches a property does so on
     its own copy, so one pair can never change what another pair on this worker sees.
     """
-    from .landmarks import check_landmarks, drop_landmarks_on_removed_vertices
+    from .landmarks import cleaned_landmarks
     from .mapio import p2p_to_file_order
     from .pipeline import run_match
     from .threads import thread_budget
@@ -277,13 +277,7 @@ def match_pair(source: PreparedShape, target: PreparedShape, job: PairJob,
         warnings.simplefilter("always")
         landmarks = None
         if job.landmarks is not None:
-            pairs = np.asarray(job.landmarks, dtype=np.int64).reshape(-1, 2)
-            check_landmarks(pairs, src.n_file_vertices, tgt.n_file_vertices, path=job.landmarks_path,
-                            one_based=job.landmarks_one_based)
-            # on a dropped piece a landmark would pin the kept vertex standing for it (as corrkit match)
-            pairs, _ = drop_landmarks_on_removed_vertices(pairs, src, tgt, int(job.landmarks_one_based),
-                                                          job.landmarks_path)
-            landmarks = np.stack([src.file_to_clean[pairs[:, 0]], tgt.file_to_clean[pairs[:, 1]]], axis=1)
+            landmarks, _ = cleaned_landmarks(job.landmarks, src, tgt, job.landmarks_path, job.landmarks_one_based)
         gt_clean, problem = _ground_truth(job, src, tgt)
         if problem:
             notes.append(problem)

@@ -194,10 +194,8 @@ def _print_ground_truth_error(result: Any, source: Any, target: Any, gt: tuple[A
 
 def _run_match_command(args, init_params, refine_params, written, check_room):
     """Load, match and write the outputs of ``corrkit match`` (inside its output transaction)."""
-    import numpy as np
-
     from .cancel import cancellable
-    from .landmarks import check_landmarks, read_landmarks
+    from .landmarks import cleaned_landmarks, read_landmarks
     from .mapio import p2p_to_file_order, write_fmap, write_p2p
     from .pipeline import run_match
     from .shape import Shape
@@ -218,13 +216,7 @@ def _run_match_command(args, init_params, refine_params, written, check_room):
     landmarks = None
     if args.landmarks:
         pairs = read_landmarks(args.landmarks, one_based=args.landmarks_one_based)
-        check_landmarks(pairs, source.n_file_vertices, target.n_file_vertices, path=args.landmarks,
-                        one_based=args.landmarks_one_based)
-        from .landmarks import drop_landmarks_on_removed_vertices
-
-        pairs, keep = drop_landmarks_on_removed_vertices(pairs, source, target, int(args.landmarks_one_based),
-                                                         args.landmarks)
-        landmarks = np.stack([source.file_to_clean[pairs[:, 0]], target.file_to_clean[pairs[:, 1]]], axis=1)
+        landmarks, keep = cleaned_landmarks(pairs, source, target, args.landmarks, args.landmarks_one_based)
         if not len(landmarks):  # an empty or all-comment file, or all left out: say so rather than match silently
             import warnings
 

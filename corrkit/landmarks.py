@@ -194,6 +194,20 @@ def drop_landmarks_on_removed_vertices(pairs: np.ndarray, source, target, base: 
     return pairs[keep], keep
 
 
+def cleaned_landmarks(pairs: np.ndarray, source, target, path: str | os.PathLike | None = None,
+                      one_based: bool = False) -> tuple[np.ndarray, np.ndarray]:
+    """Landmark pairs of file indices as cleaned-vertex pairs for matching: ``(landmarks (l', 2), kept (l,))``.
+
+    The pairs (0-based file indices) are range-checked (:func:`check_landmarks`), those on a piece
+    dropped at load are left out with a warning (:func:`drop_landmarks_on_removed_vertices`), and the
+    rest are translated with ``file_to_clean``. ``one_based`` only changes how messages quote indices.
+    """
+    pairs = np.asarray(pairs, dtype=np.int64).reshape(-1, 2)
+    check_landmarks(pairs, source.n_file_vertices, target.n_file_vertices, path=path, one_based=one_based)
+    pairs, kept = drop_landmarks_on_removed_vertices(pairs, source, target, int(one_based), path)
+    return np.stack([source.file_to_clean[pairs[:, 0]], target.file_to_clean[pairs[:, 1]]], axis=1), kept
+
+
 def write_landmarks(path: str | os.PathLike, pairs: np.ndarray, names: list[str] | None = None) -> Path:
     """Write pairs (0-based file indices) as text, with a header stating the convention."""
     path = Path(path)

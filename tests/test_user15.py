@@ -70,3 +70,26 @@ def test_framing_directions_start_with_the_normal_and_keep_turning_about_up():
     angles = np.degrees(np.arccos(np.clip(turned @ normal, -1, 1)))
     np.testing.assert_allclose(angles, [30, 30, 60, 60, 90, 90, 120, 120], atol=1e-9)
     np.testing.assert_allclose(np.degrees(np.arcsin(np.array(dirs[9:]) @ up)), [40, -40], atol=1e-9)
+
+
+def test_cleaned_landmarks_checks_range_drops_debris_and_translates():
+    """The one path corrkit match and corrkit batch take from landmark file indices to cleaned ones."""
+    import warnings
+
+    from corrkit.landmarks import LandmarkError, LandmarkWarning, cleaned_landmarks
+
+    class Loaded:  # file vertices 0..4; vertex 3 was in a dropped piece, the rest renumbered
+        n_file_vertices = 5
+        removed = np.array([False, False, False, True, False])
+        file_to_clean = np.array([0, 1, 2, 2, 3])
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        landmarks, kept = cleaned_landmarks([[0, 4], [3, 1], [4, 2]], Loaded(), Loaded(), "lm.txt", one_based=True)
+    assert landmarks.tolist() == [[0, 3], [3, 2]] and kept.tolist() == [True, False, True]
+    assert [type(w.message) for w in caught] == [LandmarkWarning]
+    assert "landmark 2 left out: its source vertex 4" in str(caught[0].message)  # quoted 1-based
+    empty, none = cleaned_landmarks(np.zeros((0, 2), np.int64), Loaded(), Loaded())
+    assert empty.shape == (0, 2) and none.shape == (0,)
+    with pytest.raises(LandmarkError):
+        cleaned_landmarks([[5, 0]], Loaded(), Loaded())
