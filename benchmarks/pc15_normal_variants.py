@@ -105,33 +105,12 @@ def irls_directions(P: np.ndarray, k: int = 12, width: float = 0.25, rounds: int
 
 def oriented(P: np.ndarray, directions: np.ndarray, k: int = 12) -> np.ndarray:
     """``directions`` signed as :func:`corrkit.orientation.estimate_normals` signs its PCA directions
-    (the same steps, in the same order; a copy of that function's second half)."""
-    from corrkit import pointcloud
-    from corrkit.orientation import CLOSED_FRACTION, exterior_votes, orient_globally, orient_normals
-    from corrkit.pointcloud import knn, surface_neighbours
+    (:func:`corrkit.orientation.signed_normals`)."""
+    from corrkit.orientation import signed_normals
+    from corrkit.pointcloud import knn
 
     _, idx = knn(P, k)
-    _, _, keep = surface_neighbours(P, directions, k)
-    N = orient_normals(P, directions, idx, penalty=np.where(keep, 0.0, 10.0))
-    vote = exterior_votes(P, N)
-    if np.mean(vote != 0) < CLOSED_FRACTION:
-        return N
-    same = np.sign(np.einsum("nd,nkd->nk", N, N[idx])) * keep
-    for _ in range(3):
-        vote = np.sign(vote + (same * vote[idx]).sum(axis=1))
-    for _ in range(50):
-        undecided = vote == 0
-        if not undecided.any():
-            break
-        new = np.sign((same * vote[idx]).sum(axis=1))
-        if not (new[undecided] != 0).any():
-            break
-        vote[undecided] = new[undecided]
-    vote[vote == 0] = 1.0
-    N = N * vote[:, None]
-    if pointcloud.NORMAL_ORIENTATION == "global":
-        N = orient_globally(P, N)
-    return N
+    return signed_normals(P, directions, idx, k)
 
 
 def use_variant(name: str) -> None:

@@ -56,8 +56,7 @@ def estimate_normals(P: np.ndarray, k: int = 12) -> np.ndarray:
     consistency make them globally consistent (:func:`orient_globally`).
     Returns ``(n, 3)``.
     """
-    from . import pointcloud  # read at call time: NORMAL_ORIENTATION also names the Laplacian's cache key
-    from .pointcloud import knn, surface_neighbours
+    from .pointcloud import knn
 
     P = np.asarray(P, dtype=np.float64)
     _, idx = knn(P, k)
@@ -65,11 +64,21 @@ def estimate_normals(P: np.ndarray, k: int = 12) -> np.ndarray:
     X = nb - nb.mean(axis=1, keepdims=True)
     cov = np.einsum("nki,nkj->nij", X, X)
     normals = np.linalg.eigh(cov)[1][:, :, 0]
+    return signed_normals(P, normals, idx, k)
+
+
+def signed_normals(P: np.ndarray, directions: np.ndarray, idx: np.ndarray, k: int = 12) -> np.ndarray:
+    """Unit normal ``directions (n, 3)`` (of either sign) signed as :func:`estimate_normals` signs its PCA
+    directions: over the surface neighbours of the ``k`` nearest neighbours ``idx (n, k)``, then by the
+    outside where the surface is closed, then globally (:data:`corrkit.pointcloud.NORMAL_ORIENTATION`)."""
+    from . import pointcloud  # read at call time: NORMAL_ORIENTATION also names the Laplacian's cache key
+    from .pointcloud import surface_neighbours
+
     # Orient over surface neighbours only: across two touching parts the unoriented normals are
     # parallel, so the spanning tree would happily cross there and flip one part.
     # Other neighbours stay in the graph at a high cost, so that it stays connected.
-    _, _, keep = surface_neighbours(P, normals, k)
-    N = orient_normals(P, normals, idx, penalty=np.where(keep, 0.0, 10.0))
+    _, _, keep = surface_neighbours(P, directions, k)
+    N = orient_normals(P, directions, idx, penalty=np.where(keep, 0.0, 10.0))
     # A spanning tree still crosses where two parts touch (about 5-12 % of FAUST_r's vertex
     # clouds came out flipped, measured against the meshes' normals). Where the sampled surface
     # is closed, the outside decides the sign instead.
