@@ -41,6 +41,16 @@ def test_random_signs_on_a_sphere_all_end_outward():
     assert inward(N, P) == 0.0
 
 
+def test_signed_normals_turns_the_true_directions_with_random_signs_outward():
+    """Given directions (here the sphere's exact normals, each with a random sign), ``signed_normals``
+    gives back the outward normals: the sign steps of ``estimate_normals`` on any directions."""
+    P = fibonacci_sphere(3000)
+    flipped = P * np.random.default_rng(1).choice([-1.0, 1.0], len(P))[:, None]
+    _, idx = pc.knn(P, 12)
+    N = ori.signed_normals(P, flipped, idx, 12)
+    assert np.allclose(np.abs(N), np.abs(P)) and inward(N, P) == 0.0
+
+
 def test_visible_points_face_the_camera():
     """Hidden point removal on a sphere: a far camera sees (about) its hemisphere and nothing behind."""
     P = fibonacci_sphere(2000)
