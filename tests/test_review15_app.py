@@ -8,7 +8,7 @@ import threading
 import numpy as np
 import pytest
 from app_fixtures import open_and_wait
-from workbench_fixtures import choose_refiner, wait_until_idle
+from workbench_fixtures import run_small_zoomout
 
 pytestmark = pytest.mark.gui
 
@@ -41,9 +41,7 @@ def test_a_map_changed_during_export_everything_does_not_give_the_export_its_con
 
     w = make_window()
     open_and_wait(qtbot, w, mesh_pair.source, mesh_pair.target)
-    choose_refiner(w, "zoomout", k_max=30, k_step=10)
-    w.workbench.panel.run_button.click()
-    wait_until_idle(qtbot, w.workbench)
+    run_small_zoomout(qtbot, w)
     m = w.model
     exported = m.p2p
     qtbot.waitUntil(lambda: w.correction_ui.correction.confidence_of(exported) is not None, timeout=60000)
@@ -73,9 +71,7 @@ def test_a_second_export_while_the_first_writes_is_refused(qtbot, make_window, m
 
     w = make_window()
     open_and_wait(qtbot, w, mesh_pair.source, mesh_pair.target)
-    choose_refiner(w, "zoomout", k_max=30, k_step=10)
-    w.workbench.panel.run_button.click()
-    wait_until_idle(qtbot, w.workbench)
+    run_small_zoomout(qtbot, w)
     folder = tmp_path / "all"
     folder.mkdir()
     go = _held_export_everything(qtbot, w, folder, monkeypatch)
@@ -100,9 +96,7 @@ def test_closing_the_window_while_an_export_writes_lets_it_finish(qtbot, make_wi
 
     w = make_window()
     open_and_wait(qtbot, w, mesh_pair.source, mesh_pair.target)
-    choose_refiner(w, "zoomout", k_max=30, k_step=10)
-    w.workbench.panel.run_button.click()
-    wait_until_idle(qtbot, w.workbench)
+    run_small_zoomout(qtbot, w)
     folder = tmp_path / "all"
     folder.mkdir()
     go = _held_export_everything(qtbot, w, folder, monkeypatch)

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import pytest
 from app_fixtures import open_and_wait
-from workbench_fixtures import choose_refiner, wait_until_idle
+from workbench_fixtures import choose_refiner, run_small_zoomout, wait_until_idle
 
 pytestmark = pytest.mark.gui
 
@@ -14,9 +14,7 @@ def _reopened_session(qtbot, make_window, mesh_pair, tmp_path):
     """A ZoomOut run on the torus pair without ground truth, saved as a session and reopened in a new window."""
     w = make_window()
     open_and_wait(qtbot, w, mesh_pair.source, mesh_pair.target)
-    choose_refiner(w, "zoomout", k_max=30, k_step=10)
-    w.workbench.panel.run_button.click()
-    wait_until_idle(qtbot, w.workbench)
+    run_small_zoomout(qtbot, w)
     assert w.workbench.plot.shown_metric == "confidence"
     session = w.workbench.save_session(tmp_path / "s.json")
     w2 = make_window()
@@ -96,9 +94,7 @@ def test_a_runs_warnings_reach_the_banner_as_a_rematchs_do(qtbot, make_window, m
     monkeypatch.setattr(corrkit.pipeline, "initial_map", warning_initial_map)
     w = make_window()
     open_and_wait(qtbot, w, mesh_pair.source, mesh_pair.target)
-    choose_refiner(w, "zoomout", k_max=30, k_step=10)
-    w.workbench.panel.run_button.click()
-    wait_until_idle(qtbot, w.workbench)
+    run_small_zoomout(qtbot, w)
     qtbot.waitUntil(lambda: "a test's note" in w.banner.text, timeout=5000)
     assert w.banner.text.startswith("Run 1, with 1 note:")
     assert ("warning", "the pair is matched as complete (a test's note)") in w.messages
@@ -158,9 +154,7 @@ def test_export_everything_writes_its_files_off_the_ui_thread(qtbot, make_window
 
     w = make_window()
     open_and_wait(qtbot, w, mesh_pair.source, mesh_pair.target)
-    choose_refiner(w, "zoomout", k_max=30, k_step=10)
-    w.workbench.panel.run_button.click()
-    wait_until_idle(qtbot, w.workbench)
+    run_small_zoomout(qtbot, w)
     folder = tmp_path / "all"
     folder.mkdir()
     threads = _export_everything_from_the_menu(qtbot, w, folder, monkeypatch)
@@ -181,9 +175,7 @@ def test_a_full_disk_during_a_background_export_is_an_error_and_leaves_no_file(q
 
     w = make_window()
     open_and_wait(qtbot, w, mesh_pair.source, mesh_pair.target)
-    choose_refiner(w, "zoomout", k_max=30, k_step=10)
-    w.workbench.panel.run_button.click()
-    wait_until_idle(qtbot, w.workbench)
+    run_small_zoomout(qtbot, w)
 
     if not os.path.exists("/dev/full"):
         pytest.skip("no /dev/full")

@@ -56,6 +56,13 @@ def assert_target_colours_follow_map(window):
     np.testing.assert_array_equal(tv.colors, pull_back(window.colouring.source_colors, window.model.p2p))
 
 
+def run_small_zoomout(qtbot, window):
+    """Run ZoomOut to k = 30 (steps of 10) to the end: a quick finished map, as before an export."""
+    choose_refiner(window, "zoomout", k_max=30, k_step=10)
+    window.workbench.panel.run_button.click()
+    wait_until_idle(qtbot, window.workbench)
+
+
 def run_ifm_star(qtbot, window, **values):
     """Run IFM* (``ifm`` on 500 samples) to the end, with ``values`` in its form."""
     choose_refiner(window, "ifm*", **values)
