@@ -272,7 +272,8 @@ def _run_match_command(args, init_params, refine_params, written, check_room):
     _test_hook("before-write")
     if args.out:
         write_p2p(args.out, p2p_file, one_based=args.one_based, source_name=source.name, target_name=target.name)
-        written.append(f"wrote {args.out} ({len(p2p_file)} lines, {'1' if args.one_based else '0'}-based)")
+        written.append(f"wrote {args.out} ({len(p2p_file)} lines, {'1' if args.one_based else '0'}-based"
+                       f"{_unmatched_note(p2p_file)})")
     if args.fmap:
         write_fmap(args.fmap, result.final.C)
         written.append(f"wrote {args.fmap}")
@@ -350,3 +351,18 @@ def _landmark_file_names(path: str, count: int) -> list[str]:
     except CorrkitError:
         return []
     return names if len(names) == count else []
+
+
+def _unmatched_note(p2p_file) -> str:
+    """``"; 1527 of them -1: ..."`` for the summary of a map with unmatched target vertices, else ``""``.
+
+    Without it nothing in ``corrkit match``'s output said that a partial source left part of the target
+    unmatched, nor how much of it.
+    """
+    import numpy as np
+
+    unmatched = int((np.asarray(p2p_file) < 0).sum())
+    if not unmatched:
+        return ""
+    return (f"; {unmatched} of them ({unmatched / len(p2p_file):.0%}) -1: target vertices with no counterpart "
+            "on the source (a partial source, or a piece dropped at load)")

@@ -1,0 +1,36 @@
+"""Findings of round 16's walk through partial scans, point-cloud files and batch as a new user
+(docs/studies/user16.md), outside the app; each test fails without its fix."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+
+import numpy as np
+from meshes import write_off
+
+
+def _cli(*args):
+    env = {**os.environ, "QT_QPA_PLATFORM": "offscreen", "OMP_NUM_THREADS": "1"}
+    return subprocess.run([sys.executable, "-m", "corrkit.cli", *map(str, args)], capture_output=True, text=True,
+                          env=env)
+
+
+def test_corrkit_match_says_how_many_target_vertices_a_partial_source_left_unmatched(cut_pair, tmp_path):
+    # FAUST_r 010 cut to 70 % onto 011: the map file had 1527 of 4999 lines -1, and the only line about
+    # it was "wrote map.txt (4999 lines, 0-based)": nothing said the pair was matched as partial.
+    from corrkit.mapio import read_p2p
+
+    full, part, _, _, lm = cut_pair
+    write_off(tmp_path / "part.off", part.vertices, part.faces)
+    write_off(tmp_path / "full.off", full.vertices, full.faces)
+    np.savetxt(tmp_path / "lm.txt", lm[:, ::-1], fmt="%d")
+    out = tmp_path / "map.txt"
+    r = _cli("match", tmp_path / "part.off", tmp_path / "full.off", "--landmarks", tmp_path / "lm.txt",
+             "--refine", "zoomout", "--set", "k_max=30", "--out", out, "--threads", "1")
+    assert r.returncode == 0, r.stderr
+    unmatched = int((read_p2p(out) < 0).sum())
+    assert unmatched > 0.2 * full.n_vertices
+    line = next(ln for ln in r.stderr.splitlines() if f"wrote {out}" in ln)
+    assert f"{unmatched} of them" in line and "no counterpart" in line
