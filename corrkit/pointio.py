@@ -4,7 +4,8 @@ Every file is opened through :mod:`corrkit.inputs` (regular files only, size lim
 
 - **PLY** with a ``vertex`` element and no faces (optional ``nx ny nz`` normals);
 - **.xyz** / **.pts**: one point per line, ``x y z`` then optional columns; a first line holding a
-  single integer (the point count of the ``.pts`` convention) is checked against the rows; lines
+  single integer (the point count of the ``.pts`` convention) is checked against the rows; a first
+  line of column names (``x y z``, ``X,Y,Z,Nx,Ny,Nz``: no token is a number) is skipped; lines
   starting with ``#`` or ``//`` are comments. Columns 4-6 are used as normals when every row has
   them and they all have unit length (otherwise they are colours or intensities and are ignored);
 - **PCD** (Point Cloud Library): read by Open3D (``pip install open3d``, in the ``app`` extra).
@@ -34,18 +35,32 @@ if TYPE_CHECKING:
 POINT_CLOUD_EXTENSIONS = (".xyz", ".pts", ".pcd")
 
 
+def _is_column_header(parts: list[str]) -> bool:
+    """True for a line of column names only (no token reads as a number), such as ``x y z``."""
+    for token in parts:
+        try:
+            float(token)
+            return False
+        except ValueError:
+            pass
+    return len(parts) >= 3
+
+
 def _read_text_points(path: Path) -> tuple[np.ndarray, np.ndarray | None]:
     """``(points (n, 3), normals (n, 3) or None)`` of an ``.xyz``/``.pts`` file."""
     from .inputs import read_input_text
 
     text = read_input_text(path, "point-cloud file", ShapeError, "mesh")
     rows, lines = [], []
-    declared = None
+    declared = header = None
     for lineno, line in enumerate(text.splitlines(), start=1):
         t = line.strip()
         if not t or t.startswith("#") or t.startswith("//"):
             continue
         parts = t.replace(",", " ").split()
+        if not rows and declared is None and header is None and _is_column_header(parts):
+            header = lineno  # "x y z" or "X,Y,Z,Nx,Ny,Nz", as spreadsheets and many scanners write them
+            continue
         if not rows and declared is None and len(parts) == 1:
             try:
                 declared = int(parts[0])

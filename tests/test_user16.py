@@ -34,3 +34,33 @@ def test_corrkit_match_says_how_many_target_vertices_a_partial_source_left_unmat
     assert unmatched > 0.2 * full.n_vertices
     line = next(ln for ln in r.stderr.splitlines() if f"wrote {out}" in ln)
     assert f"{unmatched} of them" in line and "no counterpart" in line
+
+
+def test_an_xyz_file_with_a_line_of_column_names_reads_as_its_points(tmp_path):
+    # "x y z" or "X,Y,Z,Nx,Ny,Nz" on the first line, as spreadsheets and scanner software write them,
+    # was refused: "line 1 is not a row of numbers: 'x y z'. A point-cloud text file holds 'x y z' ...".
+    from meshes import fibonacci_sphere
+
+    from corrkit.shape import Shape
+
+    P = fibonacci_sphere(300)
+    rows = "\n".join(" ".join(f"{x:.9f}" for x in r) for r in np.hstack([P, P]))  # unit normals: the points
+    (tmp_path / "header.xyz").write_text("x y z\n" + "\n".join(ln.rsplit(" ", 3)[0] for ln in rows.splitlines()))
+    (tmp_path / "header6.xyz").write_text("X,Y,Z,Nx,Ny,Nz\n" + rows.replace(" ", ","))
+    plain = Shape.load(tmp_path / "header.xyz")
+    assert plain.n_vertices == 300
+    np.testing.assert_allclose(plain.vertices, P, atol=1e-8)
+    with_normals = Shape.load(tmp_path / "header6.xyz")
+    np.testing.assert_allclose(with_normals.vertices, P, atol=1e-8)
+    np.testing.assert_allclose(with_normals.normals, P, atol=1e-6)  # columns 4-6 read as the normals
+
+
+def test_a_word_in_a_later_line_of_an_xyz_file_is_still_refused(tmp_path):
+    import pytest
+
+    from corrkit.errors import ShapeError
+    from corrkit.shape import Shape
+
+    (tmp_path / "words.xyz").write_text("x y z\n0 0 0\nthe end of it\n1 0 0\n")
+    with pytest.raises(ShapeError, match="line 3 is not a row of numbers"):
+        Shape.load(tmp_path / "words.xyz")
