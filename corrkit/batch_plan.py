@@ -1,6 +1,6 @@
 """What a batch run works on: the collection of shapes and the list of pairs (see :mod:`corrkit.batch`).
 
-A collection is a folder of meshes, a glob pattern, or a text file with one mesh path per line (relative
+A collection is a folder of meshes and point clouds, a glob pattern, or a text file with one path per line (relative
 paths are relative to that file's folder). Shapes are named by their file stems. A shape ``NAME`` has
 ground truth when ``corres/NAME.vts`` (1-based, template-aligned as in FAUST_r) lies beside its mesh.
 """
@@ -13,8 +13,9 @@ from dataclasses import dataclass
 from itertools import combinations
 from pathlib import Path
 
-from .datasets import MESH_EXTENSIONS, CorrespondenceDataset
+from .datasets import CorrespondenceDataset
 from .errors import CorrkitError
+from .meshio import SHAPE_EXTENSIONS
 
 
 class BatchError(CorrkitError):
@@ -53,7 +54,7 @@ class Collection:
                                  fix="Shapes are named by their file stems; rename one of them.")
             by_name[s.name] = s
         if not by_name:
-            raise BatchError(f"no meshes ({', '.join(MESH_EXTENSIONS)}) in the collection {origin}",
+            raise BatchError(f"no meshes or point clouds ({', '.join(SHAPE_EXTENSIONS)}) in the collection {origin}",
                              fix="Give a folder of meshes, a glob such as 'scans/*.ply', or a text file of paths.")
         self.shapes = dict(sorted(by_name.items()))
         self.origin = origin
@@ -78,7 +79,7 @@ class Collection:
 
 
 def _mesh_files(paths) -> list[CollectionShape]:
-    return [CollectionShape(p.stem, p) for p in paths if p.suffix.lower() in MESH_EXTENSIONS and p.is_file()]
+    return [CollectionShape(p.stem, p) for p in paths if p.suffix.lower() in SHAPE_EXTENSIONS and p.is_file()]
 
 
 def read_collection(spec: str | os.PathLike) -> Collection:
@@ -87,7 +88,7 @@ def read_collection(spec: str | os.PathLike) -> Collection:
     path = Path(text)
     if path.is_dir():
         return Collection(_mesh_files(sorted(path.iterdir())), text)
-    if path.is_file() and path.suffix.lower() not in MESH_EXTENSIONS:
+    if path.is_file() and path.suffix.lower() not in SHAPE_EXTENSIONS:
         return Collection(_read_list(path), text, list_file=path)
     if glob.has_magic(text):
         return Collection(_mesh_files(sorted(Path(p) for p in glob.glob(text))), text)
@@ -111,8 +112,9 @@ def _read_list(path: Path) -> list[CollectionShape]:
             continue
         p = Path(line).expanduser()
         p = p if p.is_absolute() else path.parent / p
-        if p.suffix.lower() not in MESH_EXTENSIONS:
-            raise BatchError(f"line {lineno}: {line!r} is not a mesh file ({', '.join(MESH_EXTENSIONS)})", path=path)
+        if p.suffix.lower() not in SHAPE_EXTENSIONS:
+            raise BatchError(f"line {lineno}: {line!r} is not a mesh or point-cloud file "
+                             f"({', '.join(SHAPE_EXTENSIONS)})", path=path)
         out.append(CollectionShape(p.stem, p))
     return out
 

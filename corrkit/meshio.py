@@ -26,8 +26,11 @@ import numpy as np
 from .errors import ShapeError, ShapeWarning
 from .meshformats import MeshParseError, RawMesh, _read_obj, _read_off, _read_stl, sniff_format
 from .plyio import _read_ply
+from .pointio import POINT_CLOUD_EXTENSIONS
 
 SUPPORTED_EXTENSIONS = (".off", ".ply", ".obj", ".stl")
+#: Every file type :meth:`corrkit.shape.Shape.load` reads: the meshes above and the point clouds.
+SHAPE_EXTENSIONS = SUPPORTED_EXTENSIONS + POINT_CLOUD_EXTENSIONS
 MIN_VERTICES = 50
 #: Coordinates beyond this magnitude overflow areas and cotangents (squared twice).
 MAX_COORDINATE = 1e75

@@ -63,7 +63,7 @@ def test_collection_errors(folder, tmp_path):
     with pytest.raises(BatchError, match="both named 'a_01'"):
         read_collection(listing)
     bad = tmp_path / "bad.txt"
-    bad.write_text("scan.xyz\n")
+    bad.write_text("scan.e57\n")  # a scanner format corrkit does not read (.xyz is read since round 16)
     with pytest.raises(BatchError, match="line 1"):
         read_collection(bad)
 

@@ -64,3 +64,31 @@ def test_a_word_in_a_later_line_of_an_xyz_file_is_still_refused(tmp_path):
     (tmp_path / "words.xyz").write_text("x y z\n0 0 0\nthe end of it\n1 0 0\n")
     with pytest.raises(ShapeError, match="line 3 is not a row of numbers"):
         Shape.load(tmp_path / "words.xyz")
+
+
+def test_corrkit_batch_takes_the_point_clouds_of_a_folder(tmp_path):
+    # A folder of full_011.off, cut_010.ply, cloud_012.xyz and tr_reg_013.off gave 3 pairs: the .xyz was
+    # skipped without a word, and a list file naming it was refused ("is not a mesh file").
+    import shutil
+
+    from corrkit.batch import match_collection
+    from corrkit.batch_plan import read_collection
+    from corrkit.mapio import read_p2p
+    from corrkit.meshio import read_mesh_file
+    from corrkit.samples import sample_pair
+
+    paths = sample_pair()
+    coll = tmp_path / "coll"
+    coll.mkdir()
+    shutil.copy(paths["source"], coll / "strip_source.off")
+    V = np.asarray(read_mesh_file(paths["target"]).vertices, float)
+    np.savetxt(coll / "strip_cloud.xyz", V, fmt="%.9f")
+    (tmp_path / "list.txt").write_text("coll/strip_source.off\ncoll/strip_cloud.xyz\n")
+    assert read_collection(coll).names == ["strip_cloud", "strip_source"]
+    assert read_collection(tmp_path / "list.txt").names == ["strip_cloud", "strip_source"]
+    summary = match_collection(coll, tmp_path / "out", [("strip_source", "strip_cloud")],
+                               refine_params={"k_max": 30, "k_step": 10}, scheduler="local", progress=False,
+                               use_cache=False)
+    row = summary["pairs"][0]
+    assert row["status"] == "done", row
+    assert len(read_p2p(tmp_path / "out" / "strip_source__strip_cloud.txt")) == len(V)
