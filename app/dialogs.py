@@ -15,8 +15,9 @@ import traceback
 from PySide6.QtWidgets import QFileDialog, QMessageBox, QWidget
 
 from corrkit.errors import CorrkitError
+from corrkit.meshio import SHAPE_EXTENSIONS
 
-MESH_FILTER = "Meshes (*.off *.ply *.obj *.stl);;All files (*)"
+MESH_FILTER = f"Meshes and point clouds ({' '.join('*' + e for e in SHAPE_EXTENSIONS)});;All files (*)"
 
 
 def error_text(exc: BaseException) -> tuple[str, str]:

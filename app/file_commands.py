@@ -12,7 +12,7 @@ from pathlib import Path
 from corrkit.errors import CorrkitError, LandmarkError, MapError
 
 from .dialogs import MESH_FILTER, guarded
-from .files import MESH_EXTENSIONS, classify_drop, looks_one_based, map_looks_one_based, write_landmark_file
+from .files import SHAPE_EXTENSIONS, classify_drop, looks_one_based, map_looks_one_based, write_landmark_file
 from .interaction import SOURCE, TARGET
 
 
@@ -45,10 +45,10 @@ class FileCommands:
     @guarded
     def ask_open_pair(self) -> None:
         """File > Open pair: choose the source, then the target."""
-        s = self.dialogs.open_file("Open source mesh", self.start_dir(), MESH_FILTER)
+        s = self.dialogs.open_file("Open source mesh or point cloud", self.start_dir(), MESH_FILTER)
         if not s:
             return
-        t = self.dialogs.open_file("Open target mesh", str(Path(s).parent), MESH_FILTER)
+        t = self.dialogs.open_file("Open target mesh or point cloud", str(Path(s).parent), MESH_FILTER)
         if t:
             self.window.open_pair(s, t)
 
@@ -210,7 +210,8 @@ class FileCommands:
         if kinds["other"]:
             raise CorrkitError(
                 f"cannot open {kinds['other'][0].name}: unknown file type",
-                fix=f"Drop meshes ({', '.join(MESH_EXTENSIONS)}), maps, landmark files (.txt, .pp) or .vts files.",
+                fix=f"Drop meshes or point clouds ({', '.join(SHAPE_EXTENSIONS)}), maps, landmark files (.txt, .pp) "
+                    "or .vts files.",
             )
         meshes = kinds["meshes"]
         if len(meshes) > 2:

@@ -8,10 +8,10 @@ from pathlib import Path
 import numpy as np
 
 from corrkit.errors import LandmarkError, MapError
+from corrkit.meshio import SHAPE_EXTENSIONS
 
 from .model import GroundTruth
 
-MESH_EXTENSIONS = (".off", ".ply", ".obj", ".stl")
 MAP_EXTENSIONS = (".map", ".npy", ".p2p")
 
 
@@ -195,11 +195,11 @@ def is_pair_text(path: Path) -> bool:
 
 
 def classify_drop(paths: list[Path]) -> dict[str, list[Path]]:
-    """Sort dropped files into ``meshes``, ``landmarks``, ``maps``, ``vts`` and ``other``."""
+    """Sort dropped files into ``meshes`` (meshes and point clouds), ``landmarks``, ``maps``, ``vts`` and ``other``."""
     out: dict[str, list[Path]] = {"meshes": [], "landmarks": [], "maps": [], "vts": [], "other": []}
     for p in paths:
         ext = p.suffix.lower()
-        if ext in MESH_EXTENSIONS:
+        if ext in SHAPE_EXTENSIONS:
             out["meshes"].append(p)
         elif ext == ".pp":
             out["landmarks"].append(p)

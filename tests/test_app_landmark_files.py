@@ -78,7 +78,7 @@ def test_bad_file_gives_dialog_and_keeps_session(qtbot, window, mesh_pair, tmp_p
     lm_bad.write_text("1 2 3\n")
     window.files.load_landmarks([lm_bad])
     assert "line 1 has 3 columns" in dialogs.calls[-1][1]
-    window.files.handle_dropped([tmp_path / "thing.xyz"])
+    window.files.handle_dropped([tmp_path / "thing.e57"])  # a scanner format corrkit does not read
     assert "unknown file type" in dialogs.calls[-1][1]
     assert [lm.name for lm in m.landmarks] == ["keep me"]
 
