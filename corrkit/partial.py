@@ -136,8 +136,9 @@ def detect_partiality(source, target, mode: str = "auto", ratio: float | None = 
         warnings.warn(ShapeWarning(
             f"one shape has {math.floor(1000 * measured) / 10:.1f} % of the other's area (under "
             f"{100 * AUTO_AREA_RATIO:.0f} %), but with a point cloud a part cannot be told from a smaller "
-            "complete shape, so the pair is matched as complete; for a partial scan, "
-            "set partial=source or partial=target (--set init.partial=...)"), stacklevel=2)
+            f"complete shape, so the pair is matched as complete; if the {side} is a partial scan, set "
+            f"partial={side} (corrkit match --set init.partial={side}; in the app, the initial map's partial "
+            "field in the Pipeline panel)"), stacklevel=2)
         return None
     part, full = (source, target) if side == "source" else (target, source)
     extra = (boundary_length(part) - boundary_length(full)) / math.sqrt(max(full.area, 1e-300))

@@ -92,3 +92,24 @@ def test_corrkit_batch_takes_the_point_clouds_of_a_folder(tmp_path):
     row = summary["pairs"][0]
     assert row["status"] == "done", row
     assert len(read_p2p(tmp_path / "out" / "strip_source__strip_cloud.txt")) == len(V)
+
+
+def test_a_partial_mesh_against_a_cloud_is_told_which_side_to_name_and_where(cut_pair):
+    # FAUST_r 010 cut to 70 % against 011's vertex cloud: "... so the pair is matched as complete; for a
+    # partial scan, set partial=source or partial=target (--set init.partial=...)". The message knows which
+    # shape is the smaller one, and an app user has no --set.
+    import pytest
+
+    from corrkit.errors import ShapeWarning
+    from corrkit.partial import detect_partiality
+    from corrkit.shape import Shape
+
+    full, part, _, _, _ = cut_pair
+    cloud = Shape(full.vertices, None, "cloud")
+    with pytest.warns(ShapeWarning) as seen:
+        assert detect_partiality(part, cloud) is None
+    text = str(seen[0].message)
+    assert "set partial=source (corrkit match --set init.partial=source;" in text
+    assert "in the app, the initial map's partial field" in text
+    with pytest.warns(ShapeWarning, match="set partial=target"):
+        detect_partiality(cloud, part)
