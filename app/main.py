@@ -15,6 +15,8 @@ import time
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser (no heavy imports)."""
+    from corrkit.cli_match import add_min_component_argument  # argparse only
+
     p = argparse.ArgumentParser(
         prog="corrkit-app",
         description="Explore dense correspondences between two shapes and place landmarks.",
@@ -62,6 +64,9 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="K",
         help="eigenpairs to precompute in the background after loading (default 100; 0 = none)",
     )
+    p.add_argument("--keep-largest", action="store_true",
+                   help="keep only the largest connected component of each shape, as corrkit match does")
+    add_min_component_argument(p)
     p.add_argument("--no-autosave", action="store_true", help="neither restore nor write the autosave")
     p.add_argument("--debug", action="store_true", help="print tracebacks")
     return p
@@ -69,6 +74,12 @@ def build_parser() -> argparse.ArgumentParser:
 
 #: Bounds of ``--size`` (pixels): 8192 x 8192 is a 256 MB picture, and each view renders its half.
 MIN_SIZE, MAX_SIZE = (200, 150), (8192, 8192)
+
+
+def _cleaning(args) -> dict:
+    """The component options for :meth:`.main_window.MainWindow.open_pair`: the load banner's advice for
+    debris and several large pieces names ``--keep-largest`` and ``--min-component``."""
+    return {"keep_largest_component": args.keep_largest, "min_component": args.min_component}
 
 
 def _parse_size(text: str) -> tuple[int, int]:
@@ -195,7 +206,7 @@ def main(argv: list[str] | None = None) -> int:
                 win.workbench.run()
 
             win.loaded.connect(start_run)
-        win.open_pair(source, target, map=args.map, gt=gt, landmarks=landmarks)
+        win.open_pair(source, target, map=args.map, gt=gt, landmarks=landmarks, **_cleaning(args))
     return app.exec()
 
 
@@ -251,7 +262,7 @@ def _screenshot(app, args, source, target, gt, landmarks, size) -> int:
         tb.hide()
     win.resize(*size)
     win.show()
-    win.open_pair(source, target, map=args.map, gt=gt, landmarks=landmarks)
+    win.open_pair(source, target, map=args.map, gt=gt, landmarks=landmarks, **_cleaning(args))
     deadline = time.monotonic() + 600
     while (win.loading or win.busy) and time.monotonic() < deadline:
         app.processEvents()
