@@ -41,11 +41,11 @@ RECORDS = "records"
 #: Columns of ``summary.csv``, one row per pair (metrics and timings in seconds; blank when absent).
 CSV_FIELDS = (
     "source", "target", "status", "map", "worker", "n_source", "n_target",
-    "mean_error", "median_error", "exact_matches", "coverage", "bijectivity", "smoothness",
+    "mean_error", "median_error", "exact_matches", "coverage", "bijectivity", "smoothness", "unmatched",
     "initial_map_s", "descriptors_s", "refinement_s", "evaluation_s", "export_s", "pair_s",
     "load_s", "laplacian_s", "eigenbasis_s", "geodesics_s", "warnings", "message",
 )
-_METRICS = ("mean_error", "median_error", "exact_matches", "coverage", "bijectivity", "smoothness")
+_METRICS = ("mean_error", "median_error", "exact_matches", "coverage", "bijectivity", "smoothness", "unmatched")
 _STAGES = ("initial_map", "descriptors", "refinement", "evaluation", "export", "pair", "load", "laplacian",
            "eigenbasis", "geodesics")
 

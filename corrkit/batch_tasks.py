@@ -332,8 +332,9 @@ def _metrics(p2p, p2p_file, src, tgt, job: PairJob, gt_clean, distances, notes: 
     """Map measures needing no ground truth, and the ground-truth error as ``corrkit match`` prints it."""
     from .evaluation import bijectivity, coverage, geodesic_errors, map_smoothness
 
+    # unmatched: the map file's -1 lines (a partial source, a dropped target piece), as corrkit match counts them
     out = {"coverage": coverage(p2p, src.n_vertices), "bijectivity": bijectivity(p2p, src.n_vertices),
-           "smoothness": map_smoothness(p2p, src, tgt)}
+           "smoothness": map_smoothness(p2p, src, tgt), "unmatched": int((p2p_file < 0).sum())}
     if gt_clean is None:
         return out
     from .ground_truth import measurable_lines

@@ -192,7 +192,7 @@ def test_pair_task_runs_in_process_and_equals_run_match(tmp_path):
     job = PairJob("strip_source", "strip_target", "fmap", {}, "zoomout", params, 1)
     outcome = match_pair(src, tgt, job)
     assert outcome.shared_basis and outcome.worker
-    assert set(outcome.metrics) == {"coverage", "bijectivity", "smoothness"}
+    assert set(outcome.metrics) == {"coverage", "bijectivity", "smoothness", "unmatched"}
     s, t = Shape.load(paths["source"]), Shape.load(paths["target"])
     expected = p2p_to_file_order(run_match(s, t, refine_params=params, threads=1).p2p, s, t)
     np.testing.assert_array_equal(outcome.p2p_file, expected)

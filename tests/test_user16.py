@@ -113,3 +113,25 @@ def test_a_partial_mesh_against_a_cloud_is_told_which_side_to_name_and_where(cut
     assert "in the app, the initial map's partial field" in text
     with pytest.warns(ShapeWarning, match="set partial=target"):
         detect_partiality(cloud, part)
+
+
+def test_corrkit_batch_counts_the_unmatched_lines_of_each_map(cut_pair, tmp_path):
+    # corrkit batch on cut_010 and full_011 wrote a map with 2142 of 4999 lines -1, and summary.csv had no
+    # column that said so (coverage is of the source).
+    import csv
+
+    from corrkit.batch import match_collection
+    from corrkit.mapio import read_p2p
+
+    full, part, _, _, _ = cut_pair
+    coll = tmp_path / "coll"
+    coll.mkdir()
+    write_off(coll / "part.off", part.vertices, part.faces)
+    write_off(coll / "full.off", full.vertices, full.faces)
+    summary = match_collection(coll, tmp_path / "out", [("part", "full")], refine_params={"k_max": 30, "k_step": 10},
+                               scheduler="local", progress=False, use_cache=False)
+    unmatched = int((read_p2p(tmp_path / "out" / "part__full.txt") < 0).sum())
+    assert unmatched > 0.1 * full.n_vertices
+    assert summary["pairs"][0]["metrics"]["unmatched"] == unmatched
+    with open(tmp_path / "out" / "summary.csv") as fh:
+        assert int(next(csv.DictReader(fh))["unmatched"]) == unmatched
