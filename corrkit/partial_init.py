@@ -181,6 +181,24 @@ def geodesic_coordinates(part, full, lm_part: np.ndarray, lm_full: np.ndarray,
     return landmark_coordinates(part, full, X_P, X_F, lm_part, lm_full, side_weight)
 
 
+def finite_distances(R: np.ndarray) -> np.ndarray:
+    """``R (n, l)`` with each column's ``inf`` (no path: another connected component of the matching
+    Laplacian) replaced by that column's largest finite distance (0 when it has none).
+
+    On a point cloud the agreement weights of the matching Laplacian cut a few points off (FAUST_r
+    021's vertex cloud: 6 of 5,000); their ``inf`` made the landmark coordinates NaN, every part vertex
+    then matched full vertex 0, and a partial mesh against such a cloud failed with "the initial
+    functional map has rank 1".
+    """
+    R = np.asarray(R, dtype=np.float64)
+    bad = ~np.isfinite(R)
+    if not bad.any():
+        return R
+    cap = np.where(bad, -np.inf, R).max(axis=0)
+    cap = np.where(np.isfinite(cap), cap, 0.0)
+    return np.where(bad, cap[None, :], R)
+
+
 def landmark_coordinates(part, full, X_P: np.ndarray, X_F: np.ndarray, lm_part: np.ndarray, lm_full: np.ndarray,
                          side_weight: float = SIDE_WEIGHT, sides: tuple | None = None,
                          pairs: list[tuple[int, int]] | None = None,
@@ -192,6 +210,7 @@ def landmark_coordinates(part, full, X_P: np.ndarray, X_F: np.ndarray, lm_part: 
     points match the mirror images of theirs (a hypothesis of :mod:`corrkit.partial_select`).
     """
     lm_part, lm_full = np.asarray(lm_part), np.asarray(lm_full)
+    X_P, X_F = finite_distances(X_P), finite_distances(X_F)
     d_P, d_F = pairwise_distances(X_P[lm_part]), pairwise_distances(X_F[lm_full])
     ok = d_P > 1e-12
     scale = float(np.median(d_F[ok] / d_P[ok])) if ok.any() else 1.0

@@ -135,3 +135,24 @@ def test_corrkit_batch_counts_the_unmatched_lines_of_each_map(cut_pair, tmp_path
     assert summary["pairs"][0]["metrics"]["unmatched"] == unmatched
     with open(tmp_path / "out" / "summary.csv") as fh:
         assert int(next(csv.DictReader(fh))["unmatched"]) == unmatched
+
+
+def test_landmark_coordinates_stay_finite_where_a_cloud_point_has_no_path(cut_pair):
+    # cut_020 (70 % of FAUST_r 020) against 021's vertex cloud with partial=source: the agreement-weighted
+    # Laplacian of the cloud leaves 6 of 5,000 points without a path (geodesic distance inf), the landmark
+    # coordinates became NaN, and corrkit match failed with "the initial functional map (fmap) has rank 1".
+    from corrkit.evaluation import geodesic_solver
+    from corrkit.partial_init import landmark_coordinates
+    from corrkit.shape import Shape
+
+    full, part, _, _, lm = cut_pair
+    cloud = Shape(full.vertices, None, "cloud")
+    X_P = geodesic_solver(part).distances(lm[:, 1]).T
+    X_F = geodesic_solver(full).distances(lm[:, 0]).T
+    cut_off = X_F.copy()
+    cut_off[5] = np.inf
+    C_P, C_F = landmark_coordinates(part, cloud, X_P, cut_off, lm[:, 1], lm[:, 0])
+    assert np.isfinite(C_P).all() and np.isfinite(C_F).all()
+    np.testing.assert_allclose(C_F[5], np.delete(X_F, 5, axis=0).max(axis=0))  # as far as the farthest reachable
+    np.testing.assert_array_equal(np.delete(C_F, 5, axis=0), np.delete(X_F, 5, axis=0))
+    np.testing.assert_allclose(C_P, landmark_coordinates(part, cloud, X_P, X_F, lm[:, 1], lm[:, 0])[0])
