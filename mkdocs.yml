@@ -71,6 +71,7 @@ nav:
       - Command line, a new user's pass (round 12): studies/users12.md
       - Desktop app, the correction workflow as a new user (round 13): studies/app13.md
       - Desktop app, the correction workflow on real data (round 15): studies/user15.md
+      - Partial scans, point-cloud files and batch as a new user (round 16): studies/user16.md
       - Results, full record: studies/results.md
       - Eigensolvers: studies/scale_eigensolvers.md
       - Scale runs (one core): scale.md
