@@ -240,9 +240,9 @@ class Correction:
     def _work(self, session, job: Job, fast_confidence: bool, ctx) -> Job:
         """The re-match task (worker thread): prepare once, then each stage's map, residuals and confidence."""
         from corrkit.cancel import cancellable
+        from corrkit.thread_warnings import thread_warnings
 
         from .spectral_worker import ensure_eigenbases
-        from .thread_warnings import thread_warnings
 
         while not self._worker_lock.acquire(timeout=0.05):  # a cancelled job may still finish its step
             ctx.check()

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from .thread_warnings import thread_warnings
+from corrkit.thread_warnings import thread_warnings
 
 
 def write_exports(bundle, folder, names: list[str] | None, params: dict) -> tuple[list[Path], list[str]]:

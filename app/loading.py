@@ -18,11 +18,11 @@ from psygnal import Signal, SignalGroup
 
 from corrkit.errors import CorrkitError
 from corrkit.ground_truth import order_vts
+from corrkit.thread_warnings import thread_warnings
 
 from .files import read_ground_truth, read_landmark_files, read_map
 from .model import SessionModel
 from .tasks import TaskRunner
-from .thread_warnings import thread_warnings
 
 DEFAULT_EIGEN_K = 100
 

@@ -314,7 +314,7 @@ class RunController:
 
     def _work(self, run: _Run) -> None:
         """The run's thread: every warning it raises is collected and relayed (a GUI user never sees stderr)."""
-        from .thread_warnings import thread_warnings
+        from corrkit.thread_warnings import thread_warnings
 
         with thread_warnings() as caught:
             run.warnings = caught

@@ -19,9 +19,9 @@ from typing import Any
 from psygnal import Signal, SignalGroup
 
 from corrkit.errors import CancelledError, CorrkitError
+from corrkit.thread_warnings import thread_warnings
 
 from .dispatch import Dispatcher
-from .thread_warnings import thread_warnings
 
 
 class TaskContext:
@@ -92,7 +92,7 @@ class TaskRunner:
         :meth:`cancel_foreground` (the Cancel button).
 
         With ``capture_warnings``, the warnings raised by ``fn`` on its thread are collected as text in
-        ``ctx.warnings`` (:func:`.thread_warnings.thread_warnings`: another thread's stay its own).
+        ``ctx.warnings`` (:func:`corrkit.thread_warnings.thread_warnings`: another thread's stay its own).
         A :class:`CorrkitError` fails with its own message; any other exception fails with its text
         and traceback (the app never dies of it).
         """

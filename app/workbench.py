@@ -22,11 +22,11 @@ from PySide6.QtCore import Qt
 from PySide6.QtGui import QGuiApplication
 
 from corrkit.errors import CorrkitError
+from corrkit.thread_warnings import thread_warnings
 
 from .pipeline_panel import PipelinePanel
 from .plot_panel import PlotPanel
 from .run_controller import IDLE, RunSettings
-from .thread_warnings import thread_warnings
 
 
 def _fmt(value: Any) -> str:

@@ -10,7 +10,9 @@ Three kinds of task, each a plain function of picklable arguments:
   :func:`corrkit.pipeline.run_match` exactly as ``corrkit match`` runs it.
 
 Every task runs inside corrkit's thread budget (:func:`corrkit.threads.thread_budget`), so workers never
-oversubscribe the cores. Imports are local: a worker unpickles these functions by reference.
+oversubscribe the cores, and collects its warnings with :func:`corrkit.thread_warnings.thread_warnings`
+(a worker may run several tasks at once on its threads: each keeps its own). Imports are local: a worker
+unpickles these functions by reference.
 """
 
 from __future__ import annotations
@@ -21,7 +23,6 @@ import shutil
 import socket
 import tempfile
 import time
-import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -197,12 +198,12 @@ def prepare_shape(path: str, cleaning: dict[str, Any] | bool, k: int, use_cache:
     (several components, non-manifold edges) are returned, not printed on the worker.
     """
     from .shape import Shape
+    from .thread_warnings import thread_warnings
     from .threads import blas_threads, thread_budget
 
     _setup_worker()
     timings: dict[str, float] = {}
-    with thread_budget(task_threads(threads)), warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
+    with thread_budget(task_threads(threads)), thread_warnings(every_time=True) as caught:
         t = time.perf_counter()
         shape = Shape.load(path, **(cleaning if isinstance(cleaning, dict) else {"keep_largest_component": cleaning}))
         timings["load"] = time.perf_counter() - t
@@ -215,7 +216,7 @@ def prepare_shape(path: str, cleaning: dict[str, Any] | bool, k: int, use_cache:
             with blas_threads(None):  # the whole budget for the eigensolver, as corrkit match
                 shape.eigenbasis(k, use_cache=use_cache)
         timings["eigenbasis"] = time.perf_counter() - t
-    notes = sorted({str(w.message) for w in caught})
+    notes = sorted(caught)
     return PreparedShape(shape, timings, notes, worker_name(), int(k))
 
 
@@ -266,6 +267,7 @@ def match_pair(source: PreparedShape, target: PreparedShape, job: PairJob,
     from .landmarks import cleaned_landmarks
     from .mapio import p2p_to_file_order
     from .pipeline import run_match
+    from .thread_warnings import thread_warnings
     from .threads import thread_budget
 
     _setup_worker()
@@ -273,8 +275,7 @@ def match_pair(source: PreparedShape, target: PreparedShape, job: PairJob,
     src, tgt = copy.copy(source.shape), copy.copy(target.shape)
     notes: list[str] = []
     threads = task_threads(job.threads)
-    with thread_budget(threads), warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
+    with thread_budget(threads), thread_warnings(every_time=True) as caught:
         landmarks = None
         if job.landmarks is not None:
             landmarks, _ = cleaned_landmarks(job.landmarks, src, tgt, job.landmarks_path, job.landmarks_one_based)
@@ -298,7 +299,7 @@ def match_pair(source: PreparedShape, target: PreparedShape, job: PairJob,
             t = time.perf_counter()
             _export(result, job, exporter.rows)
             timings["export"] = time.perf_counter() - t
-    notes += sorted({str(w.message) for w in caught})
+    notes += sorted(caught)
     shared = src._eig is source.shape._eig and tgt._eig is target.shape._eig
     if not shared:
         notes.append("the refiner needed a larger eigenbasis than the shared one and computed it in the pair task")

@@ -155,13 +155,12 @@ class CorrespondenceDataset:
         name = self.resolve_name(name)
         if self.cache_shapes and name in self._shapes:
             return self._shapes[name]
-        import warnings
-
         from .errors import ShapeWarning
+        from .thread_warnings import thread_warnings
 
-        with warnings.catch_warnings():
-            # FAUST_r has a few non-manifold edges; the benchmark knows, don't warn 45 times.
-            warnings.simplefilter("ignore", ShapeWarning)
+        # FAUST_r has a few non-manifold edges; the benchmark knows, don't warn 45 times. Dropped on this
+        # thread alone (a catch_warnings filter would drop every other thread's mesh notes meanwhile).
+        with thread_warnings(ShapeWarning):
             shape = Shape.load(self._meshes[name])
         if self.cache_shapes:
             self._shapes[name] = shape

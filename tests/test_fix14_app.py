@@ -77,7 +77,7 @@ def test_thread_warnings_takes_only_its_own_threads_warnings():
     import threading
     import warnings
 
-    from corrkit_app.thread_warnings import thread_warnings
+    from corrkit.thread_warnings import thread_warnings
 
     seen: list[str] = []
     with warnings.catch_warnings(record=True) as outside:

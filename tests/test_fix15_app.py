@@ -15,7 +15,7 @@ from corrkit.errors import ShapeWarning
 def _warn_beside(collect: bool) -> list[str]:
     """Warn on another thread and wait for it: ``collect``, inside its own collector (a re-match, whose
     collected warnings are returned: its banner's), else with none (its warning goes to stderr)."""
-    from corrkit_app.thread_warnings import thread_warnings
+    from corrkit.thread_warnings import thread_warnings
 
     own: list[str] = []
 
@@ -96,7 +96,7 @@ def test_another_threads_warning_during_a_landmark_load_stays_out_of_its_message
 
 def test_a_collector_inside_another_on_one_thread_hands_back_to_it():
     """A load task's collector around a block that collects again (a nested use) lost the rest."""
-    from corrkit_app.thread_warnings import thread_warnings
+    from corrkit.thread_warnings import thread_warnings
 
     with thread_warnings() as outer:
         warnings.warn("before", ShapeWarning, stacklevel=1)

@@ -11,7 +11,7 @@ from __future__ import annotations
 import threading
 import warnings
 
-from corrkit_app.thread_warnings import thread_warnings
+from corrkit.thread_warnings import thread_warnings
 
 
 def _in_thread(fn) -> None:
