@@ -7,7 +7,6 @@ correspondence (for the orientation cases: the true map, not its mirror image).
 
 from __future__ import annotations
 
-import atexit
 import os
 import shutil
 import subprocess
@@ -30,15 +29,17 @@ from corrkit.shape import Shape  # noqa: E402
 FAST = ["--set", "k_max=30", "--set", "k_step=5", "--set", "init.descriptor_k=50", "--quiet"]
 
 
-_DIR = Path(tempfile.mkdtemp(prefix="corrkit-corpus-"))
-atexit.register(shutil.rmtree, _DIR, True)
-_CASES = build(_DIR)  # once per session: ids for the parametrisation, files for the tests
+with tempfile.TemporaryDirectory(prefix="corrkit-corpus-ids-") as _ids_dir:
+    _CASES = build(_ids_dir)  # the ids of the parametrisation (collected before any fixture); deleted at once
 
 
 @pytest.fixture(scope="module")
-def corpus():
-    meta, cases = load_cases(_DIR)
-    return _DIR, meta, {(c.name, c.args): c for c in cases}
+def corpus(tmp_path_factory):
+    """The corpus files, written once for this module into pytest's temporary folder."""
+    folder = tmp_path_factory.mktemp("corpus")
+    build(folder)
+    meta, cases = load_cases(folder)
+    return folder, meta, {(c.name, c.args): c for c in cases}
 
 
 def _ids(kind):
