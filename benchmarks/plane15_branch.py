@@ -8,7 +8,7 @@ that choice: the failures of ``plane15_flips.py`` have the legs matched turned o
 
 Here the growth branches: at round ``b`` (0-based: the ``b``-th grown anchor), the new anchor's
 match ``f`` is replaced by its *second mode*: the full vertex nearest in the current coordinates
-among those geodesically farther than :data:`SECOND_MODE` (sqrt(area) of the full shape) from
+among those geodesically farther than :data:`corrkit.partial_init.SECOND_MODE` (sqrt(area) of the full shape) from
 ``f``; the growth then goes on as usual. Each branch and the product's hypotheses (anchors, mirror)
 are refined cheaply and scored by the product's score (:func:`corrkit.partial_select.map_score`);
 one JSON line per cut records every hypothesis's error (start, cheap), score, distortion and
@@ -33,49 +33,16 @@ import ifm_common as ic  # noqa: E402
 from partial_shapes import kept_error  # noqa: E402
 from plane15_flips import cut_pair  # noqa: E402
 
-#: The second mode lies at least this far (geodesic, sqrt(area) of the full shape) from the first.
-SECOND_MODE = 0.2
 
-
-def branched_anchors(part, full, lm_part, lm_full, branch: int, rounds: int = 16,
-                     far: float = SECOND_MODE) -> np.ndarray:
-    """:func:`corrkit.partial_init.grown_anchors`' map with the ``branch``-th grown anchor's match
-    replaced by its second mode (module docstring); ``part -> full`` vertex map."""
-    from corrkit.evaluation import geodesic_solver
+def branched_anchors(part, full, lm_part, lm_full, branch: int) -> np.ndarray:
+    """The ``part -> full`` vertex map of :func:`corrkit.partial_init.grown_anchors` with the
+    ``branch``-th grown anchor's match replaced by its second mode (the product's ``branch``; this
+    script's own copy of the growth until round 16)."""
     from corrkit.maps import nearest_neighbors
-    from corrkit.partial_init import ANCHOR_CYCLE, SIDE_WEIGHT, SideTerms, landmark_coordinates
+    from corrkit.partial_init import grown_anchors
 
-    sol_P, sol_F = geodesic_solver(part, for_matching=True), geodesic_solver(full, for_matching=True)
-    sides = (SideTerms(part), SideTerms(full))
-    given = len(lm_part)
-    a_P, a_F = [int(v) for v in lm_part], [int(v) for v in lm_full]
-    R_P, R_F = sol_P.distances(a_P).T, sol_F.distances(a_F).T
-    edge = float(part.mean_edge_length)
-    reach = far * np.sqrt(float(full.area))
-    for r in range(int(rounds) + 1):
-        m = len(a_P)
-        pairs = [(a, b) for a in range(m) for b in range(a + 1, m) if a < given]
-        X_P, X_F = landmark_coordinates(part, full, R_P, R_F, np.array(a_P), np.array(a_F), SIDE_WEIGHT,
-                                        sides, pairs, False)
-        land = nearest_neighbors(X_P, X_F)
-        if r == int(rounds):
-            break
-        back = nearest_neighbors(X_F, X_P)
-        loop = np.linalg.norm(part.vertices[back[land]] - part.vertices, axis=1)
-        candidates = np.flatnonzero(loop <= ANCHOR_CYCLE * edge)
-        if not len(candidates):
-            break
-        p = int(candidates[np.argmax(R_P[candidates].min(axis=1))])
-        f = int(land[p])
-        if r == branch:
-            away = np.flatnonzero(sol_F.distances([f]).ravel() > reach)
-            if len(away):
-                f = int(away[np.argmin(np.linalg.norm(X_F[away] - X_P[p], axis=1))])
-        a_P.append(p)
-        a_F.append(f)
-        R_P = np.hstack([R_P, sol_P.distances([p]).T])
-        R_F = np.hstack([R_F, sol_F.distances([f]).T])
-    return land
+    X_P, X_F, _, _ = grown_anchors(part, full, lm_part, lm_full, branch=branch)
+    return nearest_neighbors(X_P, X_F)
 
 
 def run_cut(i: int, t: int, seed: int, evaluator, branches: int, full_ifm: bool) -> dict:
