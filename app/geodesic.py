@@ -33,11 +33,11 @@ _tables_lock = threading.Lock()
 
 
 def solver_for(shape):
-    """The :func:`corrkit.evaluation.geodesic_solver` of ``shape`` (built on first use, then reused)."""
+    """The :func:`corrkit.geodesics.geodesic_solver` of ``shape`` (built on first use, then reused)."""
     with _tables_lock:  # the re-match and the colours may ask at once: one factorisation
         solver = _solvers.get(shape)
         if solver is None:
-            from corrkit.evaluation import geodesic_solver
+            from corrkit.geodesics import geodesic_solver
 
             solver = _solvers[shape] = geodesic_solver(shape)
     return solver

@@ -12,7 +12,7 @@ The pair lists are fixed here so every study and its report use the same ones:
 
 Errors are geodesic on the source in units of sqrt(area(source)), per ground-truth row (the FAUST
 protocol of :mod:`corrkit.evaluation`); the source's all-pairs heat geodesics come from the disk
-cache of :func:`corrkit.evaluation.all_pairs_geodesics`.
+cache of :func:`corrkit.geodesics.all_pairs_geodesics`.
 
     python benchmarks/correction_common.py warm [--sets train,faust45,cross20,cat_lion]
 
@@ -80,7 +80,7 @@ class Pair:
     def D(self) -> np.ndarray:
         """All-pairs heat geodesics of the source ``(m, m)`` float32 (disk-cached)."""
         if self._D is None:
-            from corrkit.evaluation import all_pairs_geodesics
+            from corrkit.geodesics import all_pairs_geodesics
 
             self._D = all_pairs_geodesics(self.source)
         return self._D

@@ -66,7 +66,7 @@ def main() -> None:
 
     threadpool_limits(threads)
     import corrkit_app.geodesic as geo
-    from corrkit.evaluation import HeatGeodesics
+    from corrkit.geodesics import HeatGeodesics
     from corrkit.ground_truth import read_ground_truth
     from corrkit.shape import Shape
 

@@ -68,7 +68,7 @@ def deviations(i: int, neighbours: np.ndarray) -> np.ndarray:
 
 def geodesic_deviations(i: int, neighbours: np.ndarray, chunk: int = 500) -> np.ndarray:
     """``(5000,)``: each line's median geodesic distance on shape i to its neighbours' vertices (sqrt(area))."""
-    from corrkit.evaluation import geodesic_solver
+    from corrkit.geodesics import geodesic_solver
 
     shape = ic.load_shape(i)
     rows = ic.gt_rows(i)

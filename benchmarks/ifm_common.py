@@ -106,7 +106,7 @@ class Evaluator:
         self._D: dict[int, np.ndarray] = {}
 
     def distances(self, i: int) -> np.ndarray:
-        from corrkit.evaluation import all_pairs_geodesics
+        from corrkit.geodesics import all_pairs_geodesics
 
         if i not in self._D:
             if len(self._D) > 3:

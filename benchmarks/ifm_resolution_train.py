@@ -30,7 +30,8 @@ VARIANTS = {"default (heat time in edges of the finer mesh)": {}, "no smooth ste
 
 def main(argv: list[str] | None = None) -> int:
     """Run every variant on the three resolution pairs and print the error table."""
-    from corrkit.evaluation import HeatGeodesics, geodesic_errors
+    from corrkit.evaluation import geodesic_errors
+    from corrkit.geodesics import HeatGeodesics
     from corrkit.pipeline import initial_map, refine
     from corrkit.shape import Shape
     from corrkit.threads import set_thread_budget

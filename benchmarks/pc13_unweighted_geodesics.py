@@ -3,7 +3,7 @@
 With ``AGREEMENT_WEIGHTS`` every heat geodesic on a vertex cloud (IFM's landmark term, the error
 colours, evaluation on clouds) runs on the weighted Laplacian, and their error against the mesh's
 geodesics grows (benchmarks/results/pc13/landmark_geodesics_weights.jsonl against pc12's). This
-variant gives :func:`corrkit.evaluation.geodesic_solver` on point clouds with estimated normals
+variant gives :func:`corrkit.geodesics.geodesic_solver` on point clouds with estimated normals
 the Laplacian with the other setting: with ``--agreement-weights on`` (the default) the eigenbasis is
 weighted and the geodesics are not; with ``--agreement-weights off``, the other way round. It takes
 benchmarks/point_clouds.py's arguments; records get ``"geodesics": "unweighted"`` or ``"weighted"``.
@@ -24,11 +24,11 @@ import point_clouds as pc  # noqa: E402
 
 
 def use_other_geodesics() -> None:
-    """Patch :func:`corrkit.evaluation.geodesic_solver`: clouds with estimated normals get the
+    """Patch :func:`corrkit.geodesics.geodesic_solver`: clouds with estimated normals get the
     Laplacian with the weights set the other way from ``AGREEMENT_WEIGHTS`` (built once per shape)."""
-    from corrkit import evaluation, pointcloud
+    from corrkit import geodesics, pointcloud
 
-    original = evaluation.geodesic_solver
+    original = geodesics.geodesic_solver
     built: dict[int, tuple] = {}
 
     def solver(shape_or_V_F, t_factor: float = 1.0, boundary: str = "neumann", for_matching: bool = False):
@@ -43,7 +43,7 @@ def use_other_geodesics() -> None:
         return pointcloud.PointCloudGeodesics(shape.vertices, shape.normals, *built[id(shape)][1],
                                               t_factor=t_factor)
 
-    evaluation.geodesic_solver = solver
+    geodesics.geodesic_solver = solver
     run_pair = pc.run_pair
 
     def tagged(*args, **kwargs):

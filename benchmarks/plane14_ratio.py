@@ -73,7 +73,7 @@ def local_ratio(part, full, land: np.ndarray, dist: np.ndarray, samples: int = 2
                 away: float = 0.05) -> float:
     """:func:`corrkit.partial.map_area_ratio` from samples farther than ``away`` sqrt(area(part)) from
     the cut and pairs at most ``near`` of the largest distance apart."""
-    from corrkit.evaluation import geodesic_solver
+    from corrkit.geodesics import geodesic_solver
     from corrkit.geometry import farthest_point_sampling
     from corrkit.partial import pairwise_distances
 

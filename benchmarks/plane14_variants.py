@@ -64,7 +64,7 @@ def band_rematch(part, full, land: np.ndarray, dist: np.ndarray, band: float, ra
     where this second map (the start) lands within 0.02 sqrt(area(full)) of ``land``. ``truth`` (an oracle):
     the anchors' matches from the ground truth instead of ``land``.
     """
-    from corrkit.evaluation import geodesic_solver
+    from corrkit.geodesics import geodesic_solver
     from corrkit.geometry import farthest_point_sampling
 
     unit_F = float(np.sqrt(full.area))

@@ -242,7 +242,7 @@ def main(argv=None) -> None:
     ap.add_argument("--out", default=None)
     args = ap.parse_args(argv)
     from corrkit.derive import vertex_cloud
-    from corrkit.evaluation import all_pairs_geodesics
+    from corrkit.geodesics import all_pairs_geodesics
     from corrkit.geometry import cotan_laplacian, vertex_normals
     from corrkit.pointcloud import estimate_normals
 

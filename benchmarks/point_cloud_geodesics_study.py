@@ -45,7 +45,7 @@ def main(argv=None) -> None:
     args = ap.parse_args(argv)
     from corrkit import pointcloud as pc
     from corrkit.derive import vertex_cloud
-    from corrkit.evaluation import all_pairs_geodesics
+    from corrkit.geodesics import all_pairs_geodesics
     from corrkit.shape import Shape
 
     pairs = ic.train_pairs(20)

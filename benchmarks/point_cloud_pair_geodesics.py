@@ -44,7 +44,7 @@ def fresh(shape):
 def seed_rows(shape, vertices: np.ndarray, rows: np.ndarray) -> None:
     """Make :func:`corrkit.constraints.landmark_distances` return ``rows`` for ``vertices`` of ``shape``."""
     from corrkit import constraints
-    from corrkit.evaluation import geodesic_solver
+    from corrkit.geodesics import geodesic_solver
 
     constraints._geodesic_cache[shape] = {"solver": geodesic_solver(shape),
                                           "rows": OrderedDict((int(v), r) for v, r in zip(vertices, rows, strict=True))}

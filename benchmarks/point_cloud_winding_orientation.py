@@ -186,7 +186,7 @@ def orient(method: str, P: np.ndarray, N0: np.ndarray) -> np.ndarray:
 
 def contact_points(mesh, P: np.ndarray, k: int = 30) -> np.ndarray:
     """Points with a shortcut neighbour (mesh geodesic over 3x the distance) among their ``k`` nearest."""
-    from corrkit.evaluation import all_pairs_geodesics
+    from corrkit.geodesics import all_pairs_geodesics
     from corrkit.pointcloud import knn
 
     D = all_pairs_geodesics(mesh)

@@ -131,7 +131,8 @@ def match(source: Path, target: Path, landmarks: Path, work: Path, threads: int,
 def errors(map_file: str, source: Path, target: Path, gt_source: np.ndarray, gt_target: np.ndarray,
            sample: int | None = None) -> float:
     """Mean geodesic error (x sqrt(source area)) of a map file over the ground-truth lines."""
-    from corrkit.evaluation import HeatGeodesics, geodesic_errors
+    from corrkit.evaluation import geodesic_errors
+    from corrkit.geodesics import HeatGeodesics
     from corrkit.shape import Shape
 
     src, tgt = Shape.load(source), Shape.load(target)

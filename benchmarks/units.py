@@ -27,7 +27,8 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from corrkit.datasets import load_dataset  # noqa: E402
-from corrkit.evaluation import all_pairs_geodesics, mean_geodesic_error  # noqa: E402
+from corrkit.evaluation import mean_geodesic_error  # noqa: E402
+from corrkit.geodesics import all_pairs_geodesics  # noqa: E402
 from corrkit.pipeline import run_match  # noqa: E402
 from corrkit.shape import Shape  # noqa: E402
 

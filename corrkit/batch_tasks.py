@@ -226,7 +226,7 @@ def source_distances(prepared: PreparedShape, use_cache: bool, threads: int | No
     Never raises: a shape too large for the ``n x n`` matrix leaves its pairs without a ground-truth
     error (with the reason in their records) instead of failing them.
     """
-    from .evaluation import all_pairs_geodesics
+    from .geodesics import all_pairs_geodesics
     from .threads import thread_budget
 
     _setup_worker()

@@ -38,7 +38,7 @@ from .bench_report import ERROR_SCALE, format_table, summarize, write_plots
 
 if TYPE_CHECKING:
     from .datasets import CorrespondenceDataset
-    from .evaluation import HeatGeodesics
+    from .geodesics import HeatGeodesics
     from .maps import InitialMap
     from .shape import Shape
 

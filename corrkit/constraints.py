@@ -7,7 +7,7 @@ the source vertex of target vertex j; landmarks are an ``(l, 2)`` array of clean
 Every pointwise step of a refiner with landmarks does two things:
 
 - **Steering.** Each landmark gives one function on each shape that corresponds between them: the
-  geodesic distance from its vertex (heat method, :class:`corrkit.evaluation.HeatGeodesics`), in
+  geodesic distance from its vertex (heat method, :class:`corrkit.geodesics.HeatGeodesics`), in
   units of sqrt(area), passed through ``r -> R (1 - exp(-r / R))`` (unit slope at the landmark,
   saturating at ``R`` = :data:`FEATURE_RADIUS`, so a landmark steers its own region most). These
   ``l`` columns, scaled by ``weight * sqrt(k_N)`` (the norm of the rows of the unit-area spectral
@@ -69,7 +69,7 @@ def landmark_distances(shape: Shape, vertices: np.ndarray) -> np.ndarray:
     """
     from collections import OrderedDict
 
-    from .evaluation import geodesic_solver
+    from .geodesics import geodesic_solver
 
     entry = _geodesic_cache.get(shape)
     if entry is None:

@@ -84,7 +84,7 @@ def cut_holes(V: np.ndarray, F: np.ndarray, fraction: float, holes: int = 3,
     connected piece is kept). Distances are heat-method geodesics (:mod:`corrkit.evaluation`).
     Returns ``(V_cut, F_cut, kept)``.
     """
-    from .evaluation import geodesic_distances_from
+    from .geodesics import geodesic_distances_from
 
     rng = np.random.default_rng(seed)
     n = len(V)

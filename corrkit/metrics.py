@@ -61,7 +61,7 @@ class GeodesicErrorEvaluator:
     """
 
     def __init__(self, source, gt_source: np.ndarray, gt_target: np.ndarray, max_sources: int = 2000):
-        from .evaluation import geodesic_solver
+        from .geodesics import geodesic_solver
 
         gt_source = np.asarray(gt_source, dtype=np.int64)
         gt_target = np.asarray(gt_target, dtype=np.int64)

@@ -336,7 +336,7 @@ def map_area_ratio(part, full, part_idx: np.ndarray, full_idx: np.ndarray, sampl
     the part, so ``s`` and the ratio come out slightly low (on FAUST_r training cuts with the
     ground-truth map: 0.04 below the true fraction on average).
     """
-    from .evaluation import geodesic_solver
+    from .geodesics import geodesic_solver
     from .geometry import farthest_point_sampling
 
     part_idx = np.asarray(part_idx, dtype=np.int64)

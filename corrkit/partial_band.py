@@ -53,11 +53,11 @@ def boundary_rematch(part, full, land: np.ndarray, ratio: float, lm_part: np.nda
     relative residuals, so the nearest anchors, whose distances the cut changes least, count most.
     Only anchors at a finite distance count; a band vertex that none reaches (a piece of the part lying
     wholly in the band) keeps its match and is not counted.
-    Heat-method geodesics on both shapes (:func:`corrkit.evaluation.geodesic_solver`). Stops at a cancel
+    Heat-method geodesics on both shapes (:func:`corrkit.geodesics.geodesic_solver`). Stops at a cancel
     (:func:`corrkit.cancel.checkpoint`: raises CancelledError within a cancelled block).
     """
     from .cancel import checkpoint
-    from .evaluation import geodesic_solver
+    from .geodesics import geodesic_solver
     from .geometry import farthest_point_sampling
 
     land = np.asarray(land, dtype=np.int64)

@@ -174,7 +174,7 @@ def geodesic_coordinates(part, full, lm_part: np.ndarray, lm_full: np.ndarray,
     the median landmark distance times :func:`_side_terms` is appended (which side of each
     landmark pair a point lies on: distances alone cannot tell a point from its mirror image).
     """
-    from .evaluation import geodesic_solver
+    from .geodesics import geodesic_solver
 
     X_P = geodesic_solver(part, for_matching=True).distances(lm_part).T
     X_F = geodesic_solver(full, for_matching=True).distances(lm_full).T
@@ -228,7 +228,7 @@ def grown_anchors(part, full, lm_part: np.ndarray, lm_full: np.ndarray, rounds: 
     have nearly the same distances at a point and at its mirror image, so the first far anchor (a
     foot) may land on the wrong side, and every later round builds on it.
     """
-    from .evaluation import geodesic_solver
+    from .geodesics import geodesic_solver
     from .maps import nearest_neighbors
 
     sol_P, sol_F = geodesic_solver(part, for_matching=True), geodesic_solver(full, for_matching=True)

@@ -35,7 +35,7 @@ class MapDistortion:
 
     def __init__(self, part, full, samples: int = DISTORTION_SAMPLES, seed: int = 0,
                  lm_part: np.ndarray | None = None, lm_full: np.ndarray | None = None):
-        from .evaluation import geodesic_solver
+        from .geodesics import geodesic_solver
         from .geometry import farthest_point_sampling
 
         self.samples = farthest_point_sampling(part.vertices, min(int(samples), part.n_vertices), seed)

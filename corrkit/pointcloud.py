@@ -23,7 +23,7 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
-from .evaluation import HeatGeodesics
+from .geodesics import HeatGeodesics
 from .geometry import tangent_frames
 from .orientation import estimate_normals, exterior_votes, orient_normals  # noqa: F401
 
@@ -460,7 +460,7 @@ def graph_components(P: np.ndarray, k: int = 8, reach: float = 3.0) -> np.ndarra
 class PointCloudGeodesics(HeatGeodesics):
     """The heat method (Crane et al. 2013) on a point cloud.
 
-    As :class:`corrkit.evaluation.HeatGeodesics`, with the point cloud's robust Laplacian ``(W, A)``
+    As :class:`corrkit.geodesics.HeatGeodesics`, with the point cloud's robust Laplacian ``(W, A)``
     for the heat and Poisson steps and :func:`tangent_gradient` (over surface neighbours only,
     ``max_tilt``) for the gradient; the divergence is
     its adjoint weighted by the point areas. The heat time is ``t_factor * h^2`` with ``h`` the

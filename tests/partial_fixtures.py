@@ -18,7 +18,7 @@ from corrkit.shape import Shape
 def cut_pair():
     """``(full, part, kept, distances on full / sqrt(area), 4 landmark pairs [full, part])``."""
     from corrkit.derive import cut_by_plane
-    from corrkit.evaluation import geodesic_solver
+    from corrkit.geodesics import geodesic_solver
 
     V, F = bumpy_torus(40, 20)
     full = Shape(V, F, "full")

@@ -15,7 +15,8 @@ pytestmark = pytest.mark.gui
 
 
 def test_error_colours_follow_each_step(qtbot, window, sample_copy):
-    from corrkit.evaluation import geodesic_errors, geodesic_solver, mean_geodesic_error
+    from corrkit.evaluation import geodesic_errors, mean_geodesic_error
+    from corrkit.geodesics import geodesic_solver
 
     open_sample_pair(qtbot, window, sample_copy)
     window.set_color_mode("error")
@@ -46,7 +47,8 @@ def test_error_colours_follow_each_step(qtbot, window, sample_copy):
 def test_mean_error_over_all_rows_when_the_steps_estimate_it(qtbot, window, sample_copy):
     """With more ground-truth sources than the per-step evaluator keeps, steps say "≈" and the
     finished run reports the mean over every row, which the error legend shows too."""
-    from corrkit.evaluation import geodesic_solver, mean_geodesic_error
+    from corrkit.evaluation import mean_geodesic_error
+    from corrkit.geodesics import geodesic_solver
 
     open_sample_pair(qtbot, window, sample_copy)
     wb, m = window.workbench, window.model

@@ -199,7 +199,8 @@ def _load(app, q, *args, **kwargs):
 
 
 def test_loading_colours_and_error_legend_without_qt(app_model, mesh_pair):
-    from corrkit.evaluation import geodesic_solver, mean_geodesic_error
+    from corrkit.evaluation import mean_geodesic_error
+    from corrkit.geodesics import geodesic_solver
 
     app, q = app_model
     said = []
@@ -232,7 +233,8 @@ def test_loading_colours_and_error_legend_without_qt(app_model, mesh_pair):
 
 def test_ground_truth_rows_are_kept_and_averaged(app_model, mesh_pair, tmp_path):
     """FAUST's .vts files name some target vertices on several rows: every row counts in the mean."""
-    from corrkit.evaluation import geodesic_errors, geodesic_solver
+    from corrkit.evaluation import geodesic_errors
+    from corrkit.geodesics import geodesic_solver
 
     app, q = app_model
     _load(app, q, mesh_pair.source, mesh_pair.target, map=mesh_pair.gt)
@@ -263,7 +265,7 @@ def test_pick_error_read_out(app_model, mesh_pair):
     it.explore(1, 10)
     assert "geodesic error …" in it.pick_text()
     assert q.wait_until(lambda: it.pick_error is not None, 30)
-    from corrkit.evaluation import geodesic_distances_from
+    from corrkit.geodesics import geodesic_distances_from
 
     d = geodesic_distances_from(m.source, [mesh_pair.perm[10]])[0, m.p2p[10]]
     assert it.pick_error == pytest.approx(d / np.sqrt(m.source.area), rel=1e-9) and it.pick_error > 0

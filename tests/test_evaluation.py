@@ -297,3 +297,11 @@ def test_all_pairs_refuses_huge_meshes():
     V, F = icosphere(1)
     with pytest.raises(ValueError, match="GB"):
         ev.all_pairs_geodesics((V, F), max_vertices=10)
+
+
+def test_the_geodesic_solvers_keep_their_public_path():
+    """They live in corrkit.geodesics since tidy16; docs/library.md lists them under corrkit.evaluation."""
+    from corrkit import geodesics
+
+    for name in ("HeatGeodesics", "geodesic_solver", "geodesic_distances_from", "all_pairs_geodesics"):
+        assert getattr(ev, name) is getattr(geodesics, name)

@@ -260,7 +260,8 @@ def test_export_all_through_the_registry(pair, tmp_path):
 
 
 def test_error_evaluator_matches_the_evaluation_module():
-    from corrkit.evaluation import geodesic_errors, geodesic_solver
+    from corrkit.evaluation import geodesic_errors
+    from corrkit.geodesics import geodesic_solver
     from corrkit.samples import sample_pair
 
     p = sample_pair()

@@ -159,7 +159,8 @@ def test_batch_leaves_out_lines_into_a_dropped_source_piece_as_corrkit_match_doe
     """``corrkit batch`` (``--keep-largest``) measured such lines at the nearest kept vertex too, and its
     ``exact_matches`` counted every line."""
     from corrkit.batch_tasks import PairJob, _ground_truth, _metrics
-    from corrkit.evaluation import all_pairs_geodesics, geodesic_errors
+    from corrkit.evaluation import geodesic_errors
+    from corrkit.geodesics import all_pairs_geodesics
     from corrkit.mapio import p2p_to_file_order
 
     mesh, n, n_small = _two_piece(tmp_path)

@@ -74,7 +74,7 @@ def test_the_distortion_sees_a_map_that_is_not_an_isometry(torus):
 def two_landmark_cut(torus):
     """``(part, kept, landmarks [full, part], distances on the torus / sqrt(area), edge / sqrt(area))``."""
     from corrkit.derive import cut_by_plane
-    from corrkit.evaluation import geodesic_solver
+    from corrkit.geodesics import geodesic_solver
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")

@@ -172,7 +172,7 @@ def test_distances_are_measured_without_the_weights_and_the_matching_keeps_them(
     """The weights lengthen a body cloud's heat geodesics (relative error against the mesh's 0.03-0.17
     -> 0.14-0.50 on 15 training shapes, docs/studies/pc13.md): errors and the app's distances are
     measured on the unweighted Laplacian, the matching's landmark geodesics keep the weighted one."""
-    from corrkit.evaluation import geodesic_solver
+    from corrkit.geodesics import geodesic_solver
     from corrkit.shape import Shape
 
     P = fibonacci_sphere(2000)

@@ -114,7 +114,7 @@ def test_robust_laplacian_spectrum_matches_the_unit_square(kind):
 
 def test_point_cloud_geodesics_follow_great_circles():
     """Evaluation geodesics on a point cloud: the heat method on its robust Laplacian."""
-    from corrkit.evaluation import geodesic_solver
+    from corrkit.geodesics import geodesic_solver
 
     P = fibonacci_sphere(5000)
     s = Shape(P, None)
@@ -143,7 +143,7 @@ def _strip():
 
 
 def _error(p2p, gt, S):
-    from corrkit.evaluation import geodesic_solver
+    from corrkit.geodesics import geodesic_solver
 
     D = geodesic_solver(S).distances(np.arange(S.n_vertices))
     return float(D[gt, p2p].mean() / np.sqrt(S.area))

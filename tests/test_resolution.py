@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 
 from corrkit.datasets import datasets_root
-from corrkit.evaluation import HeatGeodesics, geodesic_errors
+from corrkit.evaluation import geodesic_errors
+from corrkit.geodesics import HeatGeodesics
 from corrkit.pipeline import run_match
 from corrkit.shape import Shape
 

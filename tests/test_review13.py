@@ -138,7 +138,7 @@ def test_batch_ground_truth_error_leaves_out_unmatched_lines_as_corrkit_match_do
     partial map (its error NaN) made the pair's mean error NaN, where ``corrkit match`` prints the mean
     over the matched lines and says how many were left out (round 12)."""
     from corrkit.batch_tasks import PairJob, _metrics
-    from corrkit.evaluation import all_pairs_geodesics
+    from corrkit.geodesics import all_pairs_geodesics
     from corrkit.mapio import p2p_to_file_order
 
     M, N = sphere_pair

@@ -9,7 +9,8 @@ import pytest
 def test_ground_truth_map_lines_without_counterpart_have_no_error(app_model, mesh_pair, tmp_path):
     """A -1 line (no counterpart) became a ground-truth row pointing at source vertex -1: the error
     colours never came, and a pick there waited for an error forever."""
-    from corrkit.evaluation import geodesic_errors, geodesic_solver
+    from corrkit.evaluation import geodesic_errors
+    from corrkit.geodesics import geodesic_solver
 
     app, q = app_model
     app.loader.open_pair(mesh_pair.source, mesh_pair.target)
