@@ -25,7 +25,8 @@ from .dispatch import Dispatcher
 from .interaction import Interaction
 from .loading import DEFAULT_EIGEN_K, Loader
 from .model import SessionModel
-from .run_controller import RunController, StepResult
+from .run_controller import RunController
+from .run_settings import StepResult
 from .tasks import TaskRunner
 
 #: Seconds the app waits at close for cancelled tasks to stop (a task in a long library call may

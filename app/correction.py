@@ -74,7 +74,7 @@ class CorrectionEvents(SignalGroup):
 
 def default_settings():
     """The pipeline's defaults (fmap + IFM), as the pipeline panel starts."""
-    from .run_controller import RunSettings
+    from .run_settings import RunSettings
 
     return RunSettings("fmap", {}, "ifm", {}, "ifm")
 

@@ -284,8 +284,8 @@ class PipelinePanel(QWidget):
 
     # --- settings ----------------------------------------------------------------------------------
     def settings(self):
-        """The chosen plugins and their parameters as a :class:`~.run_controller.RunSettings`."""
-        from .run_controller import RunSettings
+        """The chosen plugins and their parameters as a :class:`~.run_settings.RunSettings`."""
+        from .run_settings import RunSettings
 
         ic, rc = self.init_chooser.current(), self.refiner_chooser.current()
         if ic is None or rc is None:

@@ -39,61 +39,9 @@ from psygnal import Signal, SignalGroup
 from corrkit.errors import CancelledError, CorrkitError
 
 from .dispatch import Dispatcher
+from .run_settings import RunSettings, StepResult, eigenpairs_needed
 
 IDLE, RUNNING, PAUSED, STEPPING = "idle", "running", "paused", "stepping"
-
-
-@dataclass
-class RunSettings:
-    """What one run does: plugin names and parameters (resolved), and a label for the plot."""
-
-    initialiser: str
-    init_params: dict[str, Any]
-    refiner: str
-    refine_params: dict[str, Any]
-    label: str = ""
-
-
-def eigenpairs_needed(settings: RunSettings) -> int:
-    """Eigenpairs of each shape the run will ask for, as the plugins declare them.
-
-    The core's rule (:func:`corrkit.pipeline.eigenpairs_needed`); they are computed in a child
-    process before the run (see :mod:`.spectral_worker`).
-    """
-    from corrkit.pipeline import eigenpairs_needed as needed
-    from corrkit.registry import registry
-
-    reg = registry()
-    return needed(reg.get("initialiser", settings.initialiser), settings.init_params,
-                  reg.get("refiner", settings.refiner), settings.refine_params)
-
-
-@dataclass
-class StepResult:
-    """One completed step, as computed on the worker."""
-
-    run_id: int
-    state: Any  # corrkit.maps.RefineState
-    p2p: np.ndarray | None  # dense cleaned map (target -> source)
-    metrics: dict[str, Any]
-    worker_seconds: float  # refiner step + dense map + metrics
-    errors: np.ndarray | None = None  # per ground-truth row used (all rows when errors_exact)
-    errors_exact: bool = False  # True when ``errors`` covers every ground-truth row
-    gt_rows: int = 0  # number of ground-truth rows
-    confidence: np.ndarray | None = None  # (n,) per target vertex, :func:`corrkit.confidence.map_confidence`
-
-    @property
-    def mean_error(self) -> float | None:
-        """Mean of :attr:`errors` (None without ground truth)."""
-        return None if self.errors is None else float(np.mean(self.errors))
-
-    def mean_error_text(self) -> str:
-        """``"mean error 0.0123"``, marked as an estimate when not every row was evaluated ("" without)."""
-        if self.errors is None:
-            return ""
-        if self.errors_exact:
-            return f"mean error {self.mean_error:.4f}"
-        return f"mean error ≈{self.mean_error:.4f} (estimate from {len(self.errors)} of {self.gt_rows} points)"
 
 
 @dataclass

@@ -14,7 +14,6 @@
 
 from __future__ import annotations
 
-import shlex
 from pathlib import Path
 from typing import Any
 
@@ -26,17 +25,8 @@ from corrkit.thread_warnings import thread_warnings
 
 from .pipeline_panel import PipelinePanel
 from .plot_panel import PlotPanel
-from .run_controller import IDLE, RunSettings
-
-
-def _fmt(value: Any) -> str:
-    if value is None:
-        return "none"
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, float):
-        return repr(value)
-    return str(value)
+from .run_controller import IDLE
+from .run_settings import RunSettings
 
 
 class Workbench:
@@ -434,57 +424,10 @@ class Workbench:
     # batch command
     # ------------------------------------------------------------------------------------------
     def command(self) -> str:
-        """The ``corrkit match …`` line that reproduces the current settings (non-default values only)."""
-        from corrkit.registry import registry
+        """The ``corrkit match …`` line that reproduces the current settings (:func:`.match_command.match_command`)."""
+        from .match_command import match_command
 
-        m = self.model
-        if not m.has_pair or m.source.path is None or m.target.path is None:
-            raise CorrkitError("no shapes are loaded from files", fix="Open a pair first (File > Open pair).")
-        s = self.panel.settings()
-        reg = registry()
-        ispec, rspec = reg.get("initialiser", s.initialiser), reg.get("refiner", s.refiner)
-        args = ["corrkit", "match", str(Path(m.source.path).resolve()), str(Path(m.target.path).resolve())]
-        lm = self._landmark_file_for_command()
-        if lm is not None:
-            args += ["--landmarks", str(lm)]
-        args += ["--init", s.initialiser]
-        for p in ispec.params:
-            if s.init_params.get(p.name) != p.default:
-                args += ["--set", f"init.{p.name}={_fmt(s.init_params[p.name])}"]
-        args += ["--refine", s.refiner]
-        for p in rspec.params:
-            if s.refine_params.get(p.name) != p.default:
-                args += ["--set", f"{p.name}={_fmt(s.refine_params[p.name])}"]
-        gt_paths = self.loader.gt_paths
-        if gt_paths:  # a map file, or the source's and the target's .vts files
-            args += ["--gt", *(str(Path(p).resolve()) for p in gt_paths)]
-        cleaning = getattr(m.source, "cleaning", {})
-        if cleaning.get("keep_largest_component"):
-            args += ["--keep-largest"]
-        if cleaning.get("min_component") is not None:
-            args += ["--min-component", _fmt(cleaning["min_component"])]
-        prefix = f"{m.source.name}--{m.target.name}"
-        args += ["--out", f"{prefix}_map.txt"]
-        if self.one_based:
-            args += ["--one-based"]
-        return shlex.join(args)
-
-    def _landmark_file_for_command(self) -> Path | None:
-        m = self.model
-        if not m.landmarks:
-            return None
-        p = m.landmark_path
-        if p is not None and not m.dirty and p.suffix.lower() == ".txt" and p.exists():
-            return p.resolve()
-        from . import autosave
-        from .files import write_landmark_file
-
-        folder = autosave.autosave_dir() / "commands"
-        folder.mkdir(parents=True, exist_ok=True)
-        out = folder / f"{m.source.name}--{m.target.name}_landmarks.txt"
-        pairs, names = m.landmark_arrays()
-        write_landmark_file(out, pairs, names)
-        return out.resolve()
+        return match_command(self.model, self.panel.settings(), self.loader.gt_paths, self.one_based)
 
     def copy_command(self) -> str | None:
         """Put :meth:`command` on the clipboard (and show it in the status bar)."""

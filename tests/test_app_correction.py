@@ -10,7 +10,7 @@ from app_fixtures import ARTIFACTS, click_on_vertex, open_sample_for_ifm, screen
 
 
 def _settings(k_max=40):
-    from corrkit_app.run_controller import RunSettings
+    from corrkit_app.run_settings import RunSettings
 
     return RunSettings("fmap", {}, "ifm", {"k_max": k_max}, f"ifm (k_max={k_max})")
 

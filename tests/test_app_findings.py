@@ -99,7 +99,7 @@ def test_step_during_the_eigenbasis_precomputation_starts_no_second_solver(qtbot
     assert wb.panel.refiner_chooser.select("zoomout")
     c = wb.panel.refiner_chooser.current()
     c.form.set_values({**c.overrides, "k_max": 30, "k_step": 10})
-    from corrkit_app.run_controller import eigenpairs_needed
+    from corrkit_app.run_settings import eigenpairs_needed
 
     assert eigenpairs_needed(wb.panel.settings()) <= 100
     wb.step()

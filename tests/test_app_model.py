@@ -273,7 +273,7 @@ def test_pick_error_read_out(app_model, mesh_pair):
 
 def test_run_controller_without_qt(app_model, mesh_pair):
     from corrkit.registry import registry
-    from corrkit_app.run_controller import RunSettings, eigenpairs_needed
+    from corrkit_app.run_settings import RunSettings, eigenpairs_needed
 
     app, q = app_model
     _load(app, q, mesh_pair.source, mesh_pair.target, gt=[mesh_pair.gt])

@@ -11,7 +11,7 @@ import pytest
 
 
 def _settings():
-    from corrkit_app.run_controller import RunSettings
+    from corrkit_app.run_settings import RunSettings
 
     return RunSettings("fmap", {}, "ifm", {"k_max": 20}, "ifm (k_max=20)")
 
