@@ -3,7 +3,7 @@
 The keys come from the action table (:meth:`~.actions.ActionSet.shortcut_rows`, so a new action
 with a shortcut appears here by itself) plus the few keys handled outside actions
 (:data:`corrkit_app.main_window.KEY_CONTROLS`); the mouse from the views' own bindings
-(:data:`corrkit_app.view.MOUSE_CONTROLS`). The dialog is not modal: it can stay open beside the views.
+(:data:`corrkit_app.view_mouse.MOUSE_CONTROLS`). The dialog is not modal: it can stay open beside the views.
 """
 
 from __future__ import annotations
@@ -44,7 +44,7 @@ class Help:
 
     def html(self) -> str:
         """The Controls page."""
-        from .view import MOUSE_CONTROLS
+        from .view_mouse import MOUSE_CONTROLS
 
         return controls_html(MOUSE_CONTROLS, self.key_rows())
 

@@ -1,6 +1,6 @@
 """A QWidget showing one shape rendered offscreen by Open3D, with its own orbit camera.
 
-The mouse controls are declared once in :data:`MOUSE_CONTROLS` (the Help menu lists them).
+The mouse controls are declared once in :data:`.view_mouse.MOUSE_CONTROLS` (the Help menu lists them).
 The frame is rendered at the widget's own size in device pixels (its size times the device pixel
 ratio), so the shape fills the pane: the view takes a pooled renderer close to that size
 (:func:`corrkit_app.renderer.acquire`, which crops the image from the middle of a Visualizer's
@@ -24,23 +24,13 @@ from PySide6.QtWidgets import QSizePolicy, QToolButton, QWidget
 from . import renderer as _renderer
 from .camera import OrbitCamera
 from .picking import Picker
+from .view_mouse import MouseNavigation
 from .view_overlay import draw_labels, draw_title, unhidden_markers
 
-CLICK_SLOP = 4  # pixels a press may move and still count as a click
 
-#: What the mouse does in a view, as ``(gesture, effect)`` (listed by Help > Controls).
-MOUSE_CONTROLS = (
-    ("Left drag", "orbit (turn the shape)"),
-    ("Right or middle drag, Shift + left drag", "pan"),
-    ("Wheel", "zoom"),
-    ("Click", "pick a vertex: show its match; in landmark mode, place a landmark"),
-    ("Click on a landmark marker", "select that landmark"),
-    ("Click beside the shape", "clear the picked point"),
-)
-
-
-class MeshView(QWidget):
-    """One 3D view. Emits ``picked(vertex)`` (cleaned index) and ``cameraChanged()`` on user moves."""
+class MeshView(MouseNavigation, QWidget):
+    """One 3D view. Emits ``picked(vertex)`` (cleaned index) and ``cameraChanged()`` on user moves
+    (the mouse: :class:`~.view_mouse.MouseNavigation`)."""
 
     picked = Signal(int)
     pickMissed = Signal()
@@ -72,10 +62,7 @@ class MeshView(QWidget):
         self._settle_timer.setSingleShot(True)
         self._settle_timer.timeout.connect(self.fit_renderer)
         self._since_frame = QElapsedTimer()
-        self._press_pos: QPointF | None = None
-        self._last_pos: QPointF | None = None
-        self._drag_button = Qt.MouseButton.NoButton
-        self._moved = False
+        self._init_mouse()
         self._labels: list[tuple[int, str, np.ndarray]] = []
         self._pending_markers: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None  # for the next frame
         self._visible_labels: list[tuple[QPointF, str, np.ndarray]] = []
@@ -248,12 +235,9 @@ class MeshView(QWidget):
     def vertex_normal(self, v: int) -> np.ndarray:
         """The unit normal at cleaned vertex ``v`` (area-weighted over its faces; a point cloud's own)."""
         if self._normals is None:
-            V, F = self.vertices, self._faces
-            fn = np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]])
-            n = np.zeros_like(V)
-            for k in range(3):
-                np.add.at(n, F[:, k], fn)
-            self._normals = n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
+            from corrkit.geometry import vertex_normals
+
+            self._normals = vertex_normals(self.vertices, self._faces)
         return self._normals[int(v)]
 
     def frame_vertex(self, v: int, extent: float, fill: float = 0.45) -> None:
@@ -408,84 +392,6 @@ class MeshView(QWidget):
             p.drawText(self.rect(), Qt.AlignmentFlag.AlignCenter, self.placeholder)
         draw_title(p, self.title, self.info, self.width(), self.reset_button.x())
         p.end()
-
-    # --- mouse -----------------------------------------------------------------------------------
-    def mousePressEvent(self, event) -> None:  # noqa: N802
-        self._press_pos = event.position()
-        self._last_pos = event.position()
-        self._drag_button = event.button()
-        if event.button() == Qt.MouseButton.LeftButton and event.modifiers() & Qt.KeyboardModifier.ShiftModifier:
-            self._drag_button = Qt.MouseButton.MiddleButton
-        self._moved = False
-        event.accept()
-
-    def mouseMoveEvent(self, event) -> None:  # noqa: N802
-        if self._last_pos is None or self.vertices is None:
-            return
-        pos = event.position()
-        if (pos - self._press_pos).manhattanLength() > CLICK_SLOP:
-            self._moved = True
-        if not self._moved:
-            return
-        sx, sy = self._scale()
-        dx, dy = (pos.x() - self._last_pos.x()) * sx, (pos.y() - self._last_pos.y()) * sy
-        self._last_pos = pos
-        before = self.camera.relative_state()
-        if self._drag_button == Qt.MouseButton.LeftButton:
-            self.camera.orbit(dx, dy)
-        else:
-            self.camera.pan(dx, dy)
-        self.request_render()
-        self._emit_motion(before)
-        event.accept()
-
-    def _emit_motion(self, before: dict) -> None:
-        """Emit ``cameraChanged`` for a user move, with :attr:`last_motion` telling a linked view what it was."""
-        self.last_motion = (before, self.camera.relative_state())
-        try:
-            self.cameraChanged.emit()
-        finally:
-            self.last_motion = None
-
-    def mouseReleaseEvent(self, event) -> None:  # noqa: N802
-        was_click = not self._moved and self._press_pos is not None and self._drag_button == Qt.MouseButton.LeftButton
-        self._press_pos = self._last_pos = None
-        if was_click:
-            self.pick_at(event.position())
-        event.accept()
-
-    def wheelEvent(self, event) -> None:  # noqa: N802
-        if self.vertices is None:
-            return
-        steps = event.angleDelta().y() / 120.0
-        if steps:
-            before = self.camera.relative_state()
-            self.camera.zoom(steps)
-            self.request_render()
-            self._emit_motion(before)
-        event.accept()
-
-    def pick_at(self, pos: QPointF) -> int | None:
-        """Pick the vertex under a widget position; emits ``picked`` or ``pickMissed``."""
-        if self.picker is None:
-            return None
-        img = self.widget_to_image(pos)
-        if img is None:
-            self.pickMissed.emit()
-            return None
-        v = self.pick_pixel(*img)
-        if v is None:
-            self.pickMissed.emit()
-        else:
-            self.picked.emit(v)
-        return v
-
-    def pick_pixel(self, px: float, py: float) -> int | None:
-        """Cleaned vertex under render pixel ``(px, py)`` (nearest corner of the hit triangle)."""
-        if self.picker is None:
-            return None
-        o, d = self.camera.ray(px, py)
-        return self.picker.pick(o, d)
 
     # --- life ------------------------------------------------------------------------------------
     def release(self) -> None:

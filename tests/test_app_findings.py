@@ -147,7 +147,7 @@ def test_status_bar_keeps_the_runs_result_line(qtbot, window, mesh_pair):
 
 def test_help_lists_every_control_from_the_action_table(qtbot, window):
     from corrkit_app.main_window import KEY_CONTROLS
-    from corrkit_app.view import MOUSE_CONTROLS
+    from corrkit_app.view_mouse import MOUSE_CONTROLS
 
     window.actions["help_controls"].trigger()
     dlg = window.help.dialog
