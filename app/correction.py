@@ -23,8 +23,9 @@ Alongside each map it keeps:
   for the last :data:`KEEP_CONFIDENCE` maps (an undo shows the confidence of the map it brings back);
   the map a re-match or a run step shows gets the one its worker computes, never a second one;
 - **suggestions** (:func:`corrkit.suggest.suggest_landmarks`): target vertices where one more
-  landmark would help most, computed on request (:meth:`Correction.suggest`), most useful first;
-  never a target vertex a partial map leaves unmatched (it has no source point to click).
+  landmark would help most, computed on request (:meth:`Correction.suggest`, from
+  :class:`~.suggestions.LandmarkSuggestions`), most useful first; never a target vertex a partial map
+  leaves unmatched (it has no source point to click).
 
 Which map belongs to which landmarks is remembered per map object (:meth:`landmarks_of_map`); a
 map set by anything else (a run, a file) counts as made for the landmarks present when it was set.
@@ -46,10 +47,9 @@ from .dispatch import Dispatcher
 from .map_memory import MapMemory
 from .model import SessionModel
 from .rematch_job import SHOWING, Job, is_due_map
+from .suggestions import LandmarkSuggestions
 from .tasks import TaskRunner
 
-#: How many suggestions one request computes (Suggest again walks through them).
-SUGGESTIONS = 5
 #: At most this long (s) the worker waits, after handing over the first map, for the GUI thread to
 #: apply it before the full method starts: the full method's threads would otherwise take both
 #: cores (and the GIL) while the first map's colours are set.
@@ -79,7 +79,7 @@ def default_settings():
     return RunSettings("fmap", {}, "ifm", {}, "ifm")
 
 
-class Correction:
+class Correction(LandmarkSuggestions):
     """Re-match after landmark edits, residuals, confidence and suggestions for one :class:`SessionModel`."""
 
     def __init__(self, model: SessionModel, tasks: TaskRunner, dispatcher: Dispatcher, auto: bool = True):
@@ -95,13 +95,9 @@ class Correction:
         self.job: Job | None = None
         self.last_job: Job | None = None
         self.memory = MapMemory(KEEP_CONFIDENCE)  # landmarks, residuals and confidence of each map seen
-        self.suggestions: list[int] = []  # cleaned target vertices, most useful first
-        self.suggestion_index = -1
-        self._suggest_for: Any = None  # weakref to the map the suggestions were made for
         self.confidence_task: int | None = None
         self._confidence_for: Any = None  # weakref to the map confidence_task computes the confidence of
-        self.suggest_task: int | None = None
-        self._suggest_task_for: Any = None  # weakref to the map suggest_task suggests landmarks for
+        self._init_suggestions()
         self._session = None
         self._session_key: tuple | None = None
         self._worker_lock = threading.Lock()  # one PairSession user at a time
@@ -397,47 +393,6 @@ class Correction:
         self._confidence_for = weakref.ref(p2p)
         return self.confidence_task
 
-    # --- suggestions -------------------------------------------------------------------------------
-    def _clear_suggestions(self) -> None:
-        self.suggestions, self.suggestion_index, self._suggest_for = [], -1, None
-
-    def suggest(self) -> int | None:
-        """The next suggested target vertex (cleaned) for the shown map, or None while it is computed.
-
-        The first call computes :data:`SUGGESTIONS` of them (after the confidence if needed);
-        ``events.suggestions`` fires when they are ready. Later calls walk through the list.
-        """
-        m = self.model
-        if m.p2p is None:
-            return None
-        if self.suggestions and self._suggest_for is not None and self._suggest_for() is m.p2p:
-            self.suggestion_index = (self.suggestion_index + 1) % len(self.suggestions)
-            return self.suggestions[self.suggestion_index]
-        if self._running_for(self.suggest_task, self._suggest_task_for, m.p2p):
-            return None
-        p2p, source, target = m.p2p, m.source, m.target
-        conf = self.confidence_of(p2p)
-        pairs = np.stack([m.landmark_clean(0), m.landmark_clean(1)], axis=1) if m.landmarks else None
-
-        def run(ctx):
-            from corrkit.confidence import map_confidence
-            from corrkit.suggest import suggest_landmarks
-
-            values = conf
-            if values is None:
-                ctx.report("Confidence of the map…", -1.0)
-                values = map_confidence(source, target, p2p, None, pairs)
-            ctx.report("Suggesting landmarks…", -1.0)
-            matched = p2p >= 0  # a partial map's unmatched targets have no point on the source to click
-            if matched.all():
-                return p2p, values, suggest_landmarks(target, values, pairs, SUGGESTIONS)
-            chosen = suggest_landmarks(target, np.where(matched, values, 1.0), pairs, 3 * SUGGESTIONS)
-            return p2p, values, chosen[matched[chosen]][:SUGGESTIONS]
-
-        self.suggest_task = self.tasks.start(run, "suggest")
-        self._suggest_task_for = weakref.ref(p2p)
-        return None
-
     # --- tasks ---------------------------------------------------------------------------------------
     def _running_for(self, task: int | None, made_for: Any, p2p: np.ndarray) -> bool:
         """Whether ``task`` is running for the map ``p2p`` (``made_for``: a weakref to its map). A task
@@ -461,15 +416,7 @@ class Correction:
             self._apply_confidence(None, *result)
         elif task_id == self.suggest_task:
             self.suggest_task = None
-            p2p, values, chosen = result
-            if self.model.p2p is not p2p:
-                return
-            if self.confidence_of(p2p) is None:
-                self._apply_confidence(None, p2p, values)
-            self.suggestions = [int(j) for j in chosen]
-            self.suggestion_index = 0
-            self._suggest_for = weakref.ref(p2p)
-            self.events.suggestions.emit()
+            self._suggestions_ready(*result)
 
     def _on_task_failed(self, task_id: int, message: str, details: str) -> None:
         if self.job is not None and task_id == self.job.task:
