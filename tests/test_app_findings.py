@@ -99,7 +99,7 @@ def test_step_during_the_eigenbasis_precomputation_starts_no_second_solver(qtbot
     assert wb.panel.refiner_chooser.select("zoomout")
     c = wb.panel.refiner_chooser.current()
     c.form.set_values({**c.overrides, "k_max": 30, "k_step": 10})
-    from corrkit_app.run_controller import eigenpairs_needed
+    from corrkit_app.run_settings import eigenpairs_needed
 
     assert eigenpairs_needed(wb.panel.settings()) <= 100
     wb.step()
@@ -147,7 +147,7 @@ def test_status_bar_keeps_the_runs_result_line(qtbot, window, mesh_pair):
 
 def test_help_lists_every_control_from_the_action_table(qtbot, window):
     from corrkit_app.main_window import KEY_CONTROLS
-    from corrkit_app.view import MOUSE_CONTROLS
+    from corrkit_app.view_mouse import MOUSE_CONTROLS
 
     window.actions["help_controls"].trigger()
     dlg = window.help.dialog
