@@ -22,8 +22,10 @@ import numpy as np
 import scipy.sparse as sp
 
 from .geodesics import (  # noqa: F401 - the public path of the geodesic solvers (docs/library.md)
+    GEODESIC_CACHE_VERSION,
     HeatGeodesics,
     all_pairs_geodesics,
+    geodesic_cache_dir,
     geodesic_distances_from,
     geodesic_solver,
 )
