@@ -18,10 +18,11 @@ Only a warning that the filters let through is shown, and Python shows a warning
 default: the Run (or an earlier load, or the previous pair on this worker) may have shown it already.
 Every use therefore makes sure every warning of corrkit's own categories (notes about a file: a mesh,
 landmarks, picked points, parameters, a session) is shown (``always``; a ``catch_warnings`` block
-elsewhere, a test's, may have dropped that filter on exit). ``every_time=True`` (the batch tasks,
-which report every warning of each pair) also shows every other warning each time while such a block
-is open anywhere, as the ``simplefilter("always")`` of their former record blocks did; the last block
-to close takes that filter away again.
+elsewhere, a test's, may have dropped that filter on exit), unless the caller chose ``ignore`` or
+``error`` for that category itself. ``every_time=True`` (the batch tasks, which report every warning
+of each pair) also shows every other warning each time while such a block is open anywhere, as the
+``simplefilter("always")`` of their former record blocks did; the last block to close takes that
+filter away again.
 """
 
 from __future__ import annotations
@@ -68,8 +69,21 @@ def _install() -> None:
             _next_show = warnings._showwarnmsg
             warnings._showwarnmsg = _route
         for category in _shown_always():
-            if not any(f[0] == "always" and f[2] is category for f in warnings.filters):
+            if _own_choice(category) is None:
                 warnings.filterwarnings("always", category=category)
+
+
+def _own_choice(category: type[Warning]) -> str | None:
+    """The action of the first filter of ``warnings.filters`` naming ``category`` or another corrkit category
+    it derives from, for every message and module, if it is ``always`` (ours, or the caller's) or the
+    caller's ``ignore`` / ``error`` (a script's ``filterwarnings('ignore', category=ShapeWarning)``:
+    respected, not overridden); else None. Blanket filters (``PYTHONWARNINGS=ignore``: category
+    ``Warning``) do not count: the app's banners need corrkit's notes under them too."""
+    for action, message, cat, module, lineno in warnings.filters:
+        if (message is None and module is None and not lineno and issubclass(category, cat)
+                and getattr(cat, "__module__", "").startswith("corrkit")):
+            return action if action in ("always", "ignore", "error") else None
+    return None
 
 
 def _every_time(on: bool) -> None:
