@@ -18,6 +18,7 @@ import hashlib
 import io
 import json
 import math
+import numbers
 import os
 import shutil
 import tempfile
@@ -171,7 +172,8 @@ def csv_row(row: Mapping[str, Any]) -> dict[str, Any]:
     timings = row.get("timings") or {}
     for m in _METRICS:
         v = metrics.get(m)
-        flat[m] = "" if v is None else f"{v:.6g}"
+        # a count (unmatched) exactly: '.6g' wrote 1,234,567 as 1.23457e+06
+        flat[m] = "" if v is None else str(int(v)) if isinstance(v, numbers.Integral) else f"{v:.6g}"
     for s in _STAGES:
         v = timings.get(s)
         flat[f"{s}_s"] = "" if v is None else f"{v:.4f}"

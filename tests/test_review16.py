@@ -51,3 +51,13 @@ def test_evaluation_keeps_every_public_name_it_had_before_the_split():
     for name in ("HeatGeodesics", "all_pairs_geodesics", "geodesic_distances_from", "geodesic_solver",
                  "geodesic_cache_dir", "GEODESIC_CACHE_VERSION"):
         assert getattr(evaluation, name) is getattr(geodesics, name), name
+
+
+def test_summary_csv_writes_the_unmatched_count_exactly():
+    # 'unmatched' (round 16) is a count of map lines; summary.csv printed every metric with '.6g', so a
+    # scan of 1,234,567 unmatched target vertices read '1.23457e+06' there (summary.json had it right).
+    from corrkit.batch_output import csv_row
+
+    row = csv_row({"metrics": {"unmatched": 1_234_567, "mean_error": 0.0123456789}})
+    assert row["unmatched"] == "1234567"
+    assert row["mean_error"] == "0.0123457"
