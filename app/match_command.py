@@ -58,12 +58,14 @@ def match_command(m, s: RunSettings, gt_paths, one_based: bool) -> str:
 
 
 def landmark_file_for_command(m) -> Path | None:
-    """The landmark file the command names: the one loaded when it is unedited, else a copy written
-    into the autosave folder (None without landmarks)."""
+    """The landmark file the command names: the one loaded when it is unedited and reads back (0-based,
+    as ``corrkit match`` reads it) as these landmarks, else a copy written into the autosave folder (None
+    without landmarks). A file the app read as 1-based is copied: named as it is, every index was one off."""
     if not m.landmarks:
         return None
+    pairs, names = m.landmark_arrays()
     p = m.landmark_path
-    if p is not None and not m.dirty and p.suffix.lower() == ".txt" and p.exists():
+    if p is not None and not m.dirty and p.suffix.lower() == ".txt" and p.exists() and _reads_as(p, pairs):
         return p.resolve()
     from . import autosave
     from .files import write_landmark_file
@@ -71,6 +73,17 @@ def landmark_file_for_command(m) -> Path | None:
     folder = autosave.autosave_dir() / "commands"
     folder.mkdir(parents=True, exist_ok=True)
     out = folder / f"{m.source.name}--{m.target.name}_landmarks.txt"
-    pairs, names = m.landmark_arrays()
     write_landmark_file(out, pairs, names)
     return out.resolve()
+
+
+def _reads_as(path: Path, pairs) -> bool:
+    """True if the pair file ``path`` read 0-based holds exactly ``pairs``."""
+    import numpy as np
+
+    from corrkit.landmarks import read_landmarks
+
+    try:
+        return bool(np.array_equal(read_landmarks(path), pairs))
+    except CorrkitError:
+        return False
