@@ -1,4 +1,4 @@
-"""The time cost of ``partial_hypotheses=branched`` against ``refined`` on 2-landmark plane cuts, in one process (round 16).
+"""The time cost of ``partial_hypotheses=branched`` against ``refined`` on 2-landmark plane cuts, in one process.
 
 Round 15 compared the two from separate runs on a loaded machine, which is no measurement. Here each
 cut is matched by the product (``fmap partial=auto``, ``ifm partial=auto``) with both settings in

@@ -63,7 +63,8 @@ def by_start(rows: list[dict]) -> None:
     se = np.array([1000 * r["start_error"] for r in raw])
     d = np.array([1000 * (r["ifm_error"] - r["start_error"]) for r in raw])
     gap = np.array([dist(r, "ifm") - dist(r, "start") for r in raw])
-    print("\n| start error | cuts | IFM - start (mean) | worse by > 5 | better by > 5 | distortion rise (10 / 50 / 90 %) |")
+    print("\n| start error | cuts | IFM - start (mean) | worse by > 5 | better by > 5 "
+          "| distortion rise (10 / 50 / 90 %) |")
     print("|---|---|---|---|---|---|")
     for lo, hi in ((0, 25), (25, 35), (35, 50), (50, 80), (80, 1e9)):
         m = (se >= lo) & (se < hi)
