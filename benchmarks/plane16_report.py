@@ -56,6 +56,14 @@ def table(rows: list[dict]) -> None:
         d = 1000 * (v - base)
         print(f"| {name} | {1000 * v.mean():.1f} | {100 * (v.mean() / base.mean() - 1):+.1f} % | "
               f"{int((np.abs(d) > 1e-9).sum())} | {(d < -0.5).sum()} / {(d > 0.5).sum()} | {max(d.max(), 0):+.1f} |")
+    if all(r.get("raw") for r in rows):  # a raw run: IFM's result always, and the better of the two
+        for name, v in (("keep-start off", [r["ifm_boundary_error"] for r in rows]),
+                        ("a perfect keep-start (oracle)",
+                         [min(r["ifm_boundary_error"], r["start_boundary_error"]) for r in rows])):
+            v = np.array(v)
+            d = 1000 * (v - base)
+            print(f"| {name} | {1000 * v.mean():.1f} | {100 * (v.mean() / base.mean() - 1):+.1f} % | – | "
+                  f"{(d < -0.5).sum()} / {(d > 0.5).sum()} | {max(d.max(), 0):+.1f} |")
 
 
 def by_start(rows: list[dict]) -> None:
