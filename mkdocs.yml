@@ -83,7 +83,7 @@ nav:
       - Review of round 14 product changes: studies/review14.md
       - The app's errors against ground truth, once per map (round 14): studies/err14.md
       - Leftover defects (round 15): studies/fix15.md
-      - Code health: warnings on threads, files split (round 16): studies/tidy16.md
+      - Code health, warnings on threads and files split (round 16): studies/tidy16.md
       - Cancel during the search, file splits (round 12): studies/tidy12.md
   - Reference:
       - File formats and index conventions: formats.md
