@@ -44,9 +44,45 @@ DIPOLE_NEIGHBOURS = 30
 # ---------------------------------------------------------------------------------------------
 
 
-def estimate_normals(P: np.ndarray, k: int = 12) -> np.ndarray:
-    """Unit normals by PCA of each point's ``k`` nearest neighbours, oriented consistently.
+#: The noise gate of :func:`estimate_normals`: a cloud whose :func:`local_fit_noise` is at most this is
+#: *clean* and gets the PCA of :data:`CLEAN_NEIGHBOURS`, else :data:`NOISY_NEIGHBOURS`. The ratio is
+#: 0.091-0.109 on FAUST_r's 80 training vertex clouds, 0.05 on noise-free random samples and 0.20 at
+#: noise 0.5 % of sqrt(area) (benchmarks/point_cloud_noise_robust_orientation.py).
+NOISE_GATE = 0.15
+#: PCA neighbours on a clean cloud: about a vertex cloud's one ring, so its normals come within a
+#: median 1.4-2.9 degrees of the mesh's (12: 6.2-7.1; docs/studies/pc15.md).
+CLEAN_NEIGHBOURS = 6
+#: PCA neighbours on a noisy cloud: 6 points average noise of a third of the spacing too little.
+NOISY_NEIGHBOURS = 12
 
+
+def _pca(P: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(idx (n, k), unit directions of least variance (n, 3), rms distance to the fitted plane (n,))``
+    of each point and its ``k`` nearest."""
+    from .pointcloud import knn
+
+    _, idx = knn(P, k)
+    nb = np.concatenate([P[:, None, :], P[idx]], axis=1)
+    X = nb - nb.mean(axis=1, keepdims=True)
+    w, v = np.linalg.eigh(np.einsum("nki,nkj->nij", X, X))
+    return idx, v[:, :, 0], np.sqrt(np.maximum(w[:, 0], 0.0) / nb.shape[1])
+
+
+def local_fit_noise(P: np.ndarray) -> float:
+    """The median rms residual of the PCA planes of each point and its :data:`CLEAN_NEIGHBOURS` nearest,
+    over the mean point spacing (:func:`corrkit.pointcloud.mean_spacing`): about ``sigma / h`` for noise
+    ``sigma``; curvature alone leaves about ``h / (4 R)`` at spacing ``h`` and radius ``R``. No ground truth."""
+    from .pointcloud import mean_spacing
+
+    P = np.asarray(P, dtype=np.float64)
+    return float(np.median(_pca(P, CLEAN_NEIGHBOURS)[2]) / mean_spacing(P))
+
+
+def estimate_normals(P: np.ndarray, k: int | None = None) -> np.ndarray:
+    """Unit normals by PCA of each point and its ``k`` nearest neighbours, oriented consistently.
+
+    ``k`` None: the noise gate chooses it from the cloud (:data:`CLEAN_NEIGHBOURS` when
+    :func:`local_fit_noise` is at most :data:`NOISE_GATE`, else :data:`NOISY_NEIGHBOURS`).
     The normal is the direction of least variance of the neighbourhood. Signs are propagated
     along a minimum spanning tree of the neighbourhood graph weighted by ``1 - |n_i . n_j|`` (Hoppe
     et al. 1992), then each connected piece is turned outward (positive mean ``n . (p - centroid)``).
@@ -56,14 +92,15 @@ def estimate_normals(P: np.ndarray, k: int = 12) -> np.ndarray:
     consistency make them globally consistent (:func:`orient_globally`).
     Returns ``(n, 3)``.
     """
-    from .pointcloud import knn
+    from .pointcloud import mean_spacing
 
     P = np.asarray(P, dtype=np.float64)
-    _, idx = knn(P, k)
-    nb = np.concatenate([P[:, None, :], P[idx]], axis=1)
-    X = nb - nb.mean(axis=1, keepdims=True)
-    cov = np.einsum("nki,nkj->nij", X, X)
-    normals = np.linalg.eigh(cov)[1][:, :, 0]
+    if k is None:
+        idx, normals, residual = _pca(P, CLEAN_NEIGHBOURS)
+        if float(np.median(residual)) / mean_spacing(P) <= NOISE_GATE:
+            return signed_normals(P, normals, idx, CLEAN_NEIGHBOURS)
+        k = NOISY_NEIGHBOURS
+    idx, normals, _ = _pca(P, k)
     return signed_normals(P, normals, idx, k)
 
 
