@@ -3,9 +3,9 @@
 For each pair (``--only i-j,...``), the vertex-cloud match of ``benchmarks/point_clouds.py``
 (5 landmarks, ``fmap`` start, IFM, partial off) with the estimated normals of ``--normals``:
 
-- ``gate``: the product's :func:`corrkit.orientation.estimate_normals` (the noise gate: PCA of 6 on
-  a clean cloud, 12 on a noisy one);
-- ``pca12``: the PCA of 12 on every cloud (the product before round 16).
+- ``gate``: :func:`corrkit.orientation.estimate_normals` with ``k`` None (the noise gate: PCA of 6
+  on a clean cloud, 12 on a noisy one);
+- ``pca12``: the PCA of 12 on every cloud (the product).
 
 Each record has the mean geodesic error (x 1000 in the printout, as point_clouds.py) of the start
 and of the result, and ground-truth-free signals of both maps: the correction loop's confidence
@@ -33,11 +33,9 @@ import ifm_common as ic  # noqa: E402
 
 def use_normals(name: str) -> None:
     """Make every estimated normal of this process the setting ``name`` (``gate`` or ``pcaK``)."""
-    if name == "gate":
-        return
     from corrkit import orientation
 
-    original, k = orientation.estimate_normals, int(name[3:])
+    original, k = orientation.estimate_normals, None if name == "gate" else int(name[3:])
     orientation.estimate_normals = lambda P, _k=None: original(P, k)
 
 

@@ -44,7 +44,7 @@ DIPOLE_NEIGHBOURS = 30
 # ---------------------------------------------------------------------------------------------
 
 
-#: The noise gate of :func:`estimate_normals`: a cloud whose :func:`local_fit_noise` is at most this is
+#: The noise gate of :func:`estimate_normals` (``k`` None): a cloud whose :func:`local_fit_noise` is at most this is
 #: *clean* and gets the PCA of :data:`CLEAN_NEIGHBOURS`, else :data:`NOISY_NEIGHBOURS`. The ratio is
 #: 0.091-0.109 on FAUST_r's 80 training vertex clouds, 0.05 on noise-free random samples and 0.20 at
 #: noise 0.5 % of sqrt(area) (benchmarks/point_cloud_noise_robust_orientation.py).
@@ -78,11 +78,13 @@ def local_fit_noise(P: np.ndarray) -> float:
     return float(np.median(_pca(P, CLEAN_NEIGHBOURS)[2]) / mean_spacing(P))
 
 
-def estimate_normals(P: np.ndarray, k: int | None = None) -> np.ndarray:
+def estimate_normals(P: np.ndarray, k: int | None = 12) -> np.ndarray:
     """Unit normals by PCA of each point and its ``k`` nearest neighbours, oriented consistently.
 
     ``k`` None: the noise gate chooses it from the cloud (:data:`CLEAN_NEIGHBOURS` when
-    :func:`local_fit_noise` is at most :data:`NOISE_GATE`, else :data:`NOISY_NEIGHBOURS`).
+    :func:`local_fit_noise` is at most :data:`NOISE_GATE`, else :data:`NOISY_NEIGHBOURS`). Not the
+    default: alone it lost on training vertex clouds (two whole-body flips); matching with it *and*
+    with 12 and keeping the map of higher confidence won, but is not wired in (docs/studies/cloud16.md).
     The normal is the direction of least variance of the neighbourhood. Signs are propagated
     along a minimum spanning tree of the neighbourhood graph weighted by ``1 - |n_i . n_j|`` (Hoppe
     et al. 1992), then each connected piece is turned outward (positive mean ``n . (p - centroid)``).

@@ -335,10 +335,6 @@ def point_cloud_laplacian_tag(given_normals: np.ndarray | None = None) -> str:
     tag = f"robust-pc{POINT_CLOUD_NEIGHBORS}-tilt{MAX_TILT:g}-{NORMAL_ORIENTATION}"
     if given_normals is None and ESTIMATED_NORMAL_AGREEMENT is not None:
         tag += f"-agree{ESTIMATED_NORMAL_AGREEMENT}-cut{MAX_AGREEMENT_CUT:g}" + ("-w" if AGREEMENT_WEIGHTS else "")
-    if given_normals is None:  # the estimated normals' neighbourhoods (the noise gate)
-        from . import orientation as o  # read at call time, as NORMAL_ORIENTATION is
-
-        tag += f"-pca{o.CLEAN_NEIGHBOURS}or{o.NOISY_NEIGHBOURS}at{o.NOISE_GATE:g}"
     if given_normals is not None:
         import hashlib
 

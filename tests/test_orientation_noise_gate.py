@@ -1,4 +1,4 @@
-"""The noise gate of corrkit.orientation.estimate_normals: PCA of 6 on clean clouds, 12 on noisy ones.
+"""The noise gate of corrkit.orientation.estimate_normals (k None): PCA of 6 on clean clouds, 12 on noisy ones.
 
 Truths independent of the code: a sphere's and a plane's exact normals, and the noise added by the
 test itself (the gate must separate clouds by it, whatever their scale)."""
@@ -46,13 +46,13 @@ def test_the_gate_tells_clean_from_noisy_spheres_and_planes_at_any_scale(scale):
 def test_the_gate_gives_the_pca_of_6_on_a_clean_cloud_and_of_12_on_a_noisy_one():
     clean, _ = random_sphere(2000)
     noisy, _ = random_sphere(2000, noise=0.01)
-    assert np.array_equal(ori.estimate_normals(clean), ori.estimate_normals(clean, ori.CLEAN_NEIGHBOURS))
-    assert np.array_equal(ori.estimate_normals(noisy), ori.estimate_normals(noisy, ori.NOISY_NEIGHBOURS))
+    assert np.array_equal(ori.estimate_normals(clean, None), ori.estimate_normals(clean, ori.CLEAN_NEIGHBOURS))
+    assert np.array_equal(ori.estimate_normals(noisy, None), ori.estimate_normals(noisy, ori.NOISY_NEIGHBOURS))
 
 
 def test_on_a_noisy_sphere_the_gates_choice_is_the_closer_one():
     P, truth = random_sphere(5000, noise=0.005)
-    gated = ori.estimate_normals(P)
+    gated = ori.estimate_normals(P, None)
     narrow = ori._pca(P, ori.CLEAN_NEIGHBOURS)[1]
     assert median_angle(gated, truth) < 0.6 * median_angle(narrow, truth)  # measured: 8 against 19 degrees
 
@@ -69,16 +69,13 @@ def test_two_clean_spheres_a_spacing_apart_get_exact_normals_at_the_contact():
     near = np.linalg.norm(P - [1.0 + 0.5 * h, 0.0, 0.0], axis=1) < 3.0 * h
     assert near.sum() > 40
     assert ori.local_fit_noise(P) < ori.NOISE_GATE
-    gated = ori.estimate_normals(P)
+    gated = ori.estimate_normals(P, None)
     wide = ori._pca(P, ori.NOISY_NEIGHBOURS)[1]
     assert median_angle(gated[near], truth[near]) < 1.0  # measured: 0.01 degrees
     assert median_angle(wide[near], truth[near]) > 10.0  # measured: 28 degrees
     assert np.mean(np.einsum("nd,nd->n", gated, truth) > 0) > 0.99  # and outward
 
 
-def test_the_cache_key_of_estimated_normals_names_the_gate(monkeypatch):
-    before = pc.point_cloud_laplacian_tag()
-    monkeypatch.setattr(ori, "NOISE_GATE", 0.2)
-    assert pc.point_cloud_laplacian_tag() != before
-    given = np.ones((4, 3))
-    assert "pca6" not in pc.point_cloud_laplacian_tag(given)  # given normals: the gate does not apply
+def test_the_default_stays_the_pca_of_12():
+    clean, _ = random_sphere(2000)
+    assert np.array_equal(ori.estimate_normals(clean), ori.estimate_normals(clean, 12))
