@@ -70,12 +70,17 @@ def _pca(P: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 def local_fit_noise(P: np.ndarray) -> float:
     """The median rms residual of the PCA planes of each point and its :data:`CLEAN_NEIGHBOURS` nearest,
-    over the mean point spacing (:func:`corrkit.pointcloud.mean_spacing`): about ``sigma / h`` for noise
-    ``sigma``; curvature alone leaves about ``h / (4 R)`` at spacing ``h`` and radius ``R``. No ground truth."""
+    over the mean point spacing (:func:`corrkit.pointcloud.mean_spacing`): it grows with the noise over
+    the spacing; curvature alone leaves little (5000 random points of a sphere: 0.015). No ground truth."""
+    P = np.asarray(P, dtype=np.float64)
+    return _fit_noise(P, _pca(P, CLEAN_NEIGHBOURS)[2])
+
+
+def _fit_noise(P: np.ndarray, residual: np.ndarray) -> float:
+    """:func:`local_fit_noise` from the residuals ``(n,)`` of :func:`_pca` at :data:`CLEAN_NEIGHBOURS`."""
     from .pointcloud import mean_spacing
 
-    P = np.asarray(P, dtype=np.float64)
-    return float(np.median(_pca(P, CLEAN_NEIGHBOURS)[2]) / mean_spacing(P))
+    return float(np.median(residual) / mean_spacing(P))
 
 
 def estimate_normals(P: np.ndarray, k: int | None = 12) -> np.ndarray:
@@ -94,12 +99,10 @@ def estimate_normals(P: np.ndarray, k: int | None = 12) -> np.ndarray:
     consistency make them globally consistent (:func:`orient_globally`).
     Returns ``(n, 3)``.
     """
-    from .pointcloud import mean_spacing
-
     P = np.asarray(P, dtype=np.float64)
     if k is None:
         idx, normals, residual = _pca(P, CLEAN_NEIGHBOURS)
-        if float(np.median(residual)) / mean_spacing(P) <= NOISE_GATE:
+        if _fit_noise(P, residual) <= NOISE_GATE:
             return signed_normals(P, normals, idx, CLEAN_NEIGHBOURS)
         k = NOISY_NEIGHBOURS
     idx, normals, _ = _pca(P, k)
