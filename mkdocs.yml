@@ -59,7 +59,9 @@ nav:
       - Plane cuts, round 14 (a re-match along the cut): studies/plane14.md
       - Confidence on point clouds, round 14: studies/conf14.md
       - Vertex clouds whose limbs touch, round 15 (normals; nothing adopted): studies/pc15.md
+      - Vertex clouds, round 16 (a noise gate for the normals, the choice by confidence): studies/cloud16.md
       - Plane cuts with two landmarks, round 15 (branched starts): studies/plane15.md
+      - Plane cuts, round 16 (keep-start, error near the cut; nothing adopted): studies/plane16.md
       - Correcting a map: studies/correction.md
       - Confidence, round 10 (rank loss, hires): studies/conf10.md
       - Suggestions, round 10 (look-ahead bound): studies/sugg10.md
@@ -82,7 +84,7 @@ nav:
       - Review of round 14 product changes: studies/review14.md
       - The app's errors against ground truth, once per map (round 14): studies/err14.md
       - Leftover defects (round 15): studies/fix15.md
-      - Code health: warnings on threads, files split (round 16): studies/tidy16.md
+      - Code health, warnings on threads and files split (round 16): studies/tidy16.md
       - Cancel during the search, file splits (round 12): studies/tidy12.md
   - Reference:
       - File formats and index conventions: formats.md
