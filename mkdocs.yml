@@ -82,6 +82,8 @@ nav:
       - Review of round 12-13 product changes: studies/review13.md
       - Leftover defects of rounds 12-13 (round 14): studies/fix14.md
       - Review of round 14 product changes: studies/review14.md
+      - Review of round 15 product changes: studies/review15.md
+      - Review of round 16 product changes: studies/review16.md
       - The app's errors against ground truth, once per map (round 14): studies/err14.md
       - Leftover defects (round 15): studies/fix15.md
       - Code health, warnings on threads and files split (round 16): studies/tidy16.md
