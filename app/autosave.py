@@ -119,6 +119,7 @@ def _checked(read, data) -> dict:
             read.string(lm.get("name", ""), f"{key}[{i}].name")
     read.boolean(data.get("dirty", False), "dirty")
     read.string(data.get("landmark_path"), "landmark_path", optional=True)
+    read.boolean(data.get("landmark_one_based", False), "landmark_one_based")
     read.string(data.get("saved_at", "?"), "saved_at")
     view = read.obj(data.get("view", {}), "view")
     for i, cam in enumerate(read.sequence(view.get("cameras", []), "view.cameras")):

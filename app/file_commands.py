@@ -152,16 +152,20 @@ class FileCommands:
 
     @guarded
     def save_landmarks(self, path) -> bool:
-        """Write the landmarks as a pair text file (0-based file indices)."""
+        """Write the landmarks as a pair text file: 0-based file indices, except into the 1-based file
+        they were read from, which stays 1-based (a tool that reads it so would otherwise be one off)."""
         self._require_pair()
-        pairs, names = self.model.landmark_arrays()
+        m = self.model
+        pairs, names = m.landmark_arrays()
+        one_based = m.landmark_one_based and m.landmark_path is not None and _same_file(Path(path), m.landmark_path)
         try:
-            write_landmark_file(path, pairs, names)
+            write_landmark_file(path, pairs, names, one_based=one_based)
         except OSError as exc:
             raise LandmarkError(f"cannot write the landmark file ({exc.strerror})", path=path) from None
-        self.model.mark_saved(Path(path))
+        m.mark_saved(Path(path), one_based=one_based)
         self.window.write_autosave()
-        self._status(f"{len(pairs)} landmarks saved to {path}.")
+        base = " (1-based, as the file was)" if one_based else ""
+        self._status(f"{len(pairs)} landmarks saved to {path}{base}.")
         return True
 
     @guarded
@@ -237,3 +241,11 @@ class FileCommands:
             self.load_ground_truth(kinds["vts"])
         if kinds["landmarks"]:
             self.load_landmarks(kinds["landmarks"])
+
+
+def _same_file(a: Path, b: Path) -> bool:
+    """True if ``a`` and ``b`` name one file (either may not exist yet)."""
+    try:
+        return a.resolve() == b.resolve()
+    except OSError:
+        return a == b

@@ -171,11 +171,12 @@ def looks_one_based(path: str | os.PathLike, source, target) -> bool:
     return bool((top <= n).all() and (top == n).any())
 
 
-def write_landmark_file(path: str | os.PathLike, pairs: np.ndarray, names: list[str]) -> Path:
-    """Write the plain pair text file (0-based file indices; names as trailing comments)."""
+def write_landmark_file(path: str | os.PathLike, pairs: np.ndarray, names: list[str], one_based: bool = False) -> Path:
+    """Write the plain pair text file (``pairs`` 0-based file indices, written 1-based if ``one_based``;
+    names as trailing comments)."""
     from corrkit.landmarks import write_landmarks
 
-    return write_landmarks(path, pairs, names)
+    return write_landmarks(path, pairs, names, one_based=one_based)
 
 
 def is_pair_text(path: Path) -> bool:

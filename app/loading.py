@@ -279,7 +279,7 @@ class Loader:
         with thread_warnings() as caught:  # this thread's alone (a re-match may be warning beside it)
             pairs, names, notes = read_landmark_files(paths, self.model.source, self.model.target, one_based)
         self.model.set_landmarks(pairs, names, text=f"load landmarks from {paths[0].name}")
-        self.model.mark_saved(paths[0] if len(paths) == 1 else None)
+        self.model.mark_saved(paths[0] if len(paths) == 1 else None, one_based=one_based)
         for text in caught:
             self.events.message.emit("warning", text)
         base = " (read as 1-based)" if one_based else ""

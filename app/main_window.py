@@ -439,7 +439,8 @@ class MainWindow(QMainWindow):
                 return
             if answer == "discard":
                 # Discarding is deliberate: the next start restores the last saved landmarks.
-                m.restore_landmarks(list(m.saved_landmarks), list(m.saved_landmarks), m.landmark_path)
+                m.restore_landmarks(list(m.saved_landmarks), list(m.saved_landmarks), m.landmark_path,
+                                    m.landmark_one_based)
         self.autosaver.close()
         self.app.shutdown()
         for hook in self._close_hooks:

@@ -119,6 +119,8 @@ class SessionModel:
         self.landmarks: list[Landmark] = []
         self.saved_landmarks: list[Landmark] = []
         self.landmark_path: Path | None = None
+        #: True if :attr:`landmark_path` holds 1-based indices (the app read it so): saving to it keeps them 1-based
+        self.landmark_one_based = False
         self.selected_uid: int | None = None
         self.undo_stack = CommandStack()
         self._next_uid = 1
@@ -137,6 +139,7 @@ class SessionModel:
         self.p2p, self.map_label, self.gt, self._inverse = None, "", None, None
         self.undo_stack.clear()
         self.landmarks, self.saved_landmarks, self.landmark_path = [], [], None
+        self.landmark_one_based = False
         self.selected_uid = None
         self._next_uid = 1
         self._update_dirty()
@@ -390,18 +393,23 @@ class SessionModel:
         pairs = np.array([(lm.source, lm.target) for lm in self.landmarks], dtype=np.int64).reshape(-1, 2)
         return pairs, [lm.name for lm in self.landmarks]
 
-    def mark_saved(self, path: Path | None = None) -> None:
-        """Record the current landmarks as saved (clears the dirty flag)."""
+    def mark_saved(self, path: Path | None = None, one_based: bool = False) -> None:
+        """Record the current landmarks as saved (clears the dirty flag); ``path``: the file they are in
+        now, 1-based if ``one_based``."""
         self.saved_landmarks = list(self.landmarks)
         if path is not None:
             self.landmark_path = Path(path)
+            self.landmark_one_based = bool(one_based)
         self._update_dirty()
 
-    def restore_landmarks(self, current: list[Landmark], saved: list[Landmark], path: Path | None) -> None:
-        """Set landmarks and their saved snapshot directly (autosave restore; clears undo)."""
+    def restore_landmarks(self, current: list[Landmark], saved: list[Landmark], path: Path | None,
+                          one_based: bool = False) -> None:
+        """Set landmarks and their saved snapshot directly (autosave restore; clears undo); ``path``
+        the landmark file, 1-based if ``one_based``."""
         self.undo_stack.clear()
         self.saved_landmarks = list(saved)
         self.landmark_path = path
+        self.landmark_one_based = bool(one_based) and path is not None
         uids = [lm.uid for lm in current + saved]
         self._next_uid = max([self._next_uid, *[u + 1 for u in uids]])
         self.replace_landmarks(current, None)

@@ -38,6 +38,7 @@ class AutosaveRestore:
     landmark_path: Path | None
     unsaved: bool
     saved_at: str
+    landmark_one_based: bool = False
 
 
 def landmarks_to_state(items: list[Landmark]) -> list[dict]:
@@ -61,6 +62,7 @@ def build_state(model: SessionModel, mesh_paths: tuple[Path, Path], view: ViewSt
         "saved_landmarks": landmarks_to_state(model.saved_landmarks),
         "dirty": model.dirty,
         "landmark_path": str(model.landmark_path) if model.landmark_path else None,
+        "landmark_one_based": model.landmark_one_based,
         "view": {
             "cameras": list(view.cameras),
             "linked": view.linked,
@@ -99,7 +101,8 @@ def parse_state(data: dict, model: SessionModel) -> AutosaveRestore:
         if not (0 <= lm.source < model.source.n_file_vertices and 0 <= lm.target < model.target.n_file_vertices):
             raise ValueError("landmark index out of range")
     lm_path = Path(data["landmark_path"]) if data.get("landmark_path") else None
-    return AutosaveRestore(view, current, saved, lm_path, bool(data.get("dirty")), str(data.get("saved_at", "?")))
+    return AutosaveRestore(view, current, saved, lm_path, bool(data.get("dirty")), str(data.get("saved_at", "?")),
+                           bool(data.get("landmark_one_based", False)))
 
 
 def restore_landmarks(
@@ -124,10 +127,10 @@ def restore_landmarks(
                 f"Restore them instead of the {len(model.landmarks)} landmarks from {explicit[0].name}?"
             )
             if ask(question):
-                model.restore_landmarks(current, model.saved_landmarks, model.landmark_path)
+                model.restore_landmarks(current, model.saved_landmarks, model.landmark_path, model.landmark_one_based)
                 return f"{len(current)} unsaved landmarks (instead of {explicit[0].name})"
         return None
-    model.restore_landmarks(current, restore.saved, restore.landmark_path)
+    model.restore_landmarks(current, restore.saved, restore.landmark_path, restore.landmark_one_based)
     if current:
         return f"{len(current)} {'unsaved ' if restore.unsaved else ''}landmark{'s' if len(current) > 1 else ''}"
     return None

@@ -208,11 +208,17 @@ def cleaned_landmarks(pairs: np.ndarray, source, target, path: str | os.PathLike
     return np.stack([source.file_to_clean[pairs[:, 0]], target.file_to_clean[pairs[:, 1]]], axis=1), kept
 
 
-def write_landmarks(path: str | os.PathLike, pairs: np.ndarray, names: list[str] | None = None) -> Path:
-    """Write pairs (0-based file indices) as text, with a header stating the convention."""
+def write_landmarks(path: str | os.PathLike, pairs: np.ndarray, names: list[str] | None = None,
+                    one_based: bool = False) -> Path:
+    """Write pairs (0-based file indices) as text, with a header stating the convention.
+
+    ``one_based`` writes every index plus one (a file that was 1-based stays so; it is read back with
+    ``--landmarks-one-based``) and says so in the header.
+    """
     path = Path(path)
-    pairs = np.asarray(pairs, dtype=np.int64).reshape(-1, 2)
-    lines = ["# corrkit landmarks: source_index target_index (0-based, mesh files' vertex order)"]
+    pairs = np.asarray(pairs, dtype=np.int64).reshape(-1, 2) + int(one_based)
+    base = "1-based: read with --landmarks-one-based" if one_based else "0-based"
+    lines = [f"# corrkit landmarks: source_index target_index ({base}, mesh files' vertex order)"]
     for i, (a, b) in enumerate(pairs):
         name = f"  # {names[i]}" if names and i < len(names) and names[i] else ""
         lines.append(f"{a} {b}{name}")
