@@ -364,5 +364,7 @@ def _unmatched_note(p2p_file) -> str:
     unmatched = int((np.asarray(p2p_file) < 0).sum())
     if not unmatched:
         return ""
-    return (f"; {unmatched} of them ({unmatched / len(p2p_file):.0%}) -1: target vertices with no counterpart "
+    share = unmatched / len(p2p_file)
+    share_text = f"{share:.0%}" if share >= 0.005 else "under 1%"  # ".0%" says "0%" for a few lines
+    return (f"; {unmatched} of them ({share_text}) -1: target vertices with no counterpart "
             "on the source (a partial source, or a piece dropped at load)")

@@ -156,3 +156,15 @@ def test_landmark_coordinates_stay_finite_where_a_cloud_point_has_no_path(cut_pa
     np.testing.assert_allclose(C_F[5], np.delete(X_F, 5, axis=0).max(axis=0))  # as far as the farthest reachable
     np.testing.assert_array_equal(np.delete(C_F, 5, axis=0), np.delete(X_F, 5, axis=0))
     np.testing.assert_allclose(C_P, landmark_coordinates(part, cloud, X_P, X_F, lm[:, 1], lm[:, 0])[0])
+
+
+def test_the_unmatched_note_never_says_zero_percent():
+    # 3 lines of 4999 are -1: ".0%" wrote "(0%)", which reads as none
+    from corrkit.cli_match import _unmatched_note
+
+    p2p = np.zeros(4999, dtype=int)
+    p2p[:3] = -1
+    assert "3 of them (under 1%) -1" in _unmatched_note(p2p)
+    p2p[:1527] = -1
+    assert "1527 of them (31%) -1" in _unmatched_note(p2p)
+    assert _unmatched_note(np.zeros(5, dtype=int)) == ""
