@@ -4,7 +4,9 @@ Variants (both shapes of a pair of the same kind):
 
 - ``mesh``: the mesh with the cotangent Laplacian (the default);
 - ``mesh_robust``: the mesh with the robust Laplacian (Sharp & Crane 2020);
-- ``vertices``: the mesh's vertices as a point cloud (robust point-cloud Laplacian, PCA normals);
+- ``vertices``: the mesh's vertices as a point cloud (robust point-cloud Laplacian, PCA normals; with
+  ``--cloud-normals`` choose, the product's default, matched with the noise gate's normals and the PCA
+  of 12 and the map of higher confidence kept, :mod:`corrkit.cloud_normals`);
 - ``vertices_normals``: the same cloud with the mesh's vertex normals given (as a file's normals);
 - ``resampled``: 5000 random surface points per shape (a different sample on each shape, seed
   1000 + shape), Gaussian noise of 0.5 % of sqrt(area); ground truth = nearest original vertex.
@@ -120,7 +122,7 @@ def run_pair(variant: str, i: int, j: int, shapes: Shapes, evaluator, refiner: s
     T, orig_N, eig_N, lap_N = shapes.get(variant, j)
     lm = landmarks_for(i, j, orig_M, orig_N, S, T)
     t = time.perf_counter()
-    result = run_match(S, T, lm, "fmap", init_params, refiner, params, threads=1)
+    result = run_match(S, T, lm, "fmap", init_params, refiner, params, threads=1, cloud_normals=_CLOUD_NORMALS[0])
     total = time.perf_counter() - t
     truth = correspondence_lines(i, j)[orig_N]  # source original vertex of every target point
     ok = truth >= 0
@@ -140,12 +142,13 @@ def run_pair(variant: str, i: int, j: int, shapes: Shapes, evaluator, refiner: s
         "median": float(np.median(err)), "n_source": S.n_vertices, "n_target": T.n_vertices,
         "eigenbasis_s": [eig_M, eig_N], "laplacian_s": [lap_M, lap_N],
         "initial_map_s": result.timings["initial_map"], "refinement_s": result.timings["refinement"],
-        "match_s": total,
+        "match_s": total, "cloud_normals": result.cloud_normals,
     }
 
 
 _NOISE_LIMIT = [float("inf")]
 _TANGENT = ["default"]
+_CLOUD_NORMALS: list[str | None] = [None]  # --cloud-normals (None: the product's default, choose)
 
 
 def _noise_limit() -> float:
@@ -185,6 +188,8 @@ def main(argv=None) -> None:
     ap.add_argument("--refiner-params", default=None,
                     help="JSON object of extra refiner parameters, e.g. '{\"topological_noise\": true}' "
                          "(recorded as refiner_params)")
+    ap.add_argument("--cloud-normals", default=None, choices=("choose", "gate", "pca12"),
+                    help="corrkit.cloud_normals setting of the clouds' estimated normals (default: the product's)")
     ap.add_argument("--only", default=None,
                     help="comma-separated pairs 'i-j' to run instead of --pairs (e.g. 50-67,14-66)")
     ap.add_argument("--out", required=True)
@@ -212,6 +217,7 @@ def main(argv=None) -> None:
 
         noisy.use_skip_noisy(float(args.noise_limit))
         _NOISE_LIMIT[0] = float(args.noise_limit)
+    _CLOUD_NORMALS[0] = args.cloud_normals
     if args.tangent_variant is not None:
         import point_cloud_noisy_tangent_planes as tangent
 

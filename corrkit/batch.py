@@ -68,6 +68,7 @@ def match_collection(
     one_based: bool = False,
     keep_largest: bool = False,
     min_component: float | None = None,
+    cloud_normals: str | None = None,
     scheduler: Any = "processes",
     workers: int | None = None,
     threads_per_worker: int | None = None,
@@ -87,6 +88,7 @@ def match_collection(
     fails); ``gt_dir`` holds ground-truth maps named the same way (else ``corres/NAME.vts`` beside the
     meshes is used when present). ``evaluate`` False skips the geodesic error (the exact-match rate is
     still reported). ``export`` writes every other product into ``OUT/SOURCE__TARGET/``.
+    ``cloud_normals``: the estimated normals of point clouds (:mod:`corrkit.cloud_normals`; None: ``choose``).
 
     ``scheduler``: ``"processes"`` (a local cluster of worker processes, ``workers`` of them, default one
     per ``threads_per_worker`` cores), ``"local"`` (one worker inside this process), a scheduler address
@@ -104,6 +106,9 @@ def match_collection(
     started = time.perf_counter()
     if threads_per_worker is not None and int(threads_per_worker) < 1:  # before any output is written
         raise BatchError(f"--threads-per-worker must be at least 1, got {threads_per_worker}")
+    from .cloud_normals import DEFAULT_CLOUD_NORMALS, check_cloud_normals
+
+    cloud_normals = check_cloud_normals(cloud_normals)
     coll = collection if isinstance(collection, Collection) else read_collection(collection)
     planned = plan_pairs(coll, pairs, template)
     reg = registry()
@@ -121,6 +126,8 @@ def match_collection(
                 "keep_largest": keep_largest, "one_based": one_based, "export": export}
     if min_component is not None:  # only when given: the settings keys of earlier batches stay valid
         settings["min_component"] = float(min_component)
+    if cloud_normals != DEFAULT_CLOUD_NORMALS:  # likewise (meshes never change with it)
+        settings["cloud_normals"] = cloud_normals
     rows: dict[str, dict[str, Any]] = {}
     pending: list[tuple[str, str, str, PairJob, str]] = []
     gt_files = _GroundTruth(coll, gt_dir, gt_one_based)
@@ -254,7 +261,8 @@ def _pair_job(coll: Collection, source: str, target: str, stem: str, settings: M
     job = PairJob(source, target, settings["init"], dict(settings["init_params"]), settings["refine"],
                   dict(settings["refine_params"]), None, landmarks, lm_path, gt, gt_paths, gt_problem,
                   str(export_root / stem) if export_root is not None else None, settings["one_based"],
-                  settings["keep_largest"], landmarks_one_based, settings.get("min_component"))
+                  settings["keep_largest"], landmarks_one_based, settings.get("min_component"),
+                  settings.get("cloud_normals"))
     return job, key
 
 
@@ -380,6 +388,8 @@ class _Run:
                 "n_source": outcome.n_source, "n_target": outcome.n_target, "metrics": outcome.metrics,
                 "timings": outcome.timings, "warnings": list(outcome.warnings),
                 "shared_basis": outcome.shared_basis, "message": ""}
+        if outcome.cloud_normals:  # point clouds only: which estimated normals the map was made with
+            done["cloud_normals"] = outcome.cloud_normals
         for name, report in outcome.shapes.items():
             known = self.shape_rows.setdefault(name, {"name": name, "path": str(self.coll.shapes[name].path),
                                                       "status": "done", **report})

@@ -20,7 +20,7 @@ DESCRIPTION = (
 
 def add_parser(sub: Any) -> argparse.ArgumentParser:
     """Mount ``batch`` on the ``corrkit`` sub-parsers."""
-    from .cli_match import add_min_component_argument
+    from .cli_match import add_cloud_normals_argument, add_min_component_argument
 
     b = sub.add_parser("batch", help="match the pairs of a shape collection (locally or on a Dask cluster)",
                        description=DESCRIPTION, formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -48,6 +48,7 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
     b.add_argument("--one-based", action="store_true", help="write 1-based indices (default 0-based)")
     b.add_argument("--keep-largest", action="store_true", help="keep only each mesh's largest component")
     add_min_component_argument(b)
+    add_cloud_normals_argument(b)
     b.add_argument("--export", action="store_true", help="also write every other product of each pair (C, PLY, "
                    "landmarks, metrics, session) into OUT/SOURCE__TARGET/")
     b.add_argument("--scheduler", default="processes", metavar="processes|local|tcp://HOST:PORT",
@@ -82,7 +83,7 @@ def run(args: argparse.Namespace) -> int:
             landmarks_dir=args.landmarks_dir, landmarks_one_based=args.landmarks_one_based, gt_dir=args.gt_dir,
             gt_one_based=args.gt_one_based, evaluate=not args.no_eval, export=args.export,
             one_based=args.one_based, keep_largest=args.keep_largest, min_component=args.min_component,
-            scheduler=args.scheduler,
+            cloud_normals=args.cloud_normals, scheduler=args.scheduler,
             workers=args.workers, threads_per_worker=args.threads_per_worker, use_cache=not args.no_cache,
             force=args.force, progress=not args.quiet)
     finally:

@@ -68,6 +68,7 @@ class PairJob:
     keep_largest: bool = False
     landmarks_one_based: bool = False
     min_component: float | None = None  # None: Shape.load's default
+    cloud_normals: str | None = None  # None: corrkit.cloud_normals.DEFAULT_CLOUD_NORMALS
 
     @property
     def cleaning(self) -> dict[str, Any]:
@@ -90,6 +91,7 @@ class PairOutcome:
     warnings: list[str] = field(default_factory=list)
     shared_basis: bool = True
     shapes: dict[str, dict[str, Any]] = field(default_factory=dict)
+    cloud_normals: str = ""  # which estimated normals the clouds were matched with ("" for meshes)
 
 
 def shape_report(prepared: PreparedShape) -> dict[str, Any]:
@@ -283,7 +285,8 @@ def match_pair(source: PreparedShape, target: PreparedShape, job: PairJob,
             notes.append(problem)
         exporter = _StepMetrics(src, tgt, gt_clean, job) if job.export_dir else None
         result = run_match(src, tgt, landmarks, job.init, job.init_params, job.refine, job.refine_params,
-                           on_step=exporter.add if exporter else None, threads=threads)
+                           on_step=exporter.add if exporter else None, threads=threads,
+                           cloud_normals=job.cloud_normals)
         timings = {k: v for k, v in result.timings.items() if k not in ("laplacian", "eigenbasis")}
         if exporter:
             timings["refinement"] -= exporter.seconds
@@ -307,7 +310,8 @@ def match_pair(source: PreparedShape, target: PreparedShape, job: PairJob,
     if distances is not None:
         shapes[source.shape.name]["timings"]["geodesics"] = distances["seconds"]
     return PairOutcome(np.asarray(p2p_file, dtype=np.int64), src.name, tgt.name, src.n_file_vertices,
-                       tgt.n_file_vertices, metrics, timings, worker_name(), notes, shared, shapes)
+                       tgt.n_file_vertices, metrics, timings, worker_name(), notes, shared, shapes,
+                       result.cloud_normals)
 
 
 def _ground_truth(job: PairJob, src, tgt) -> tuple[tuple[np.ndarray, np.ndarray] | None, str | None]:

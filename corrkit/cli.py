@@ -39,7 +39,7 @@ class _LazyEpilogParser(argparse.ArgumentParser):
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of every sub-command."""
-    from .cli_match import add_min_component_argument, positive_int
+    from .cli_match import add_cloud_normals_argument, add_min_component_argument, positive_int
 
     parser = argparse.ArgumentParser(
         prog="corrkit",
@@ -90,6 +90,7 @@ def build_parser() -> argparse.ArgumentParser:
     m.add_argument("--laplacian", choices=("auto", "cotan", "robust"), default="auto",
                    help="Laplace-Beltrami operator of meshes: cotan, robust (Sharp & Crane 2020, for "
                    "non-manifold meshes) or auto (default); point clouds always use the robust one")
+    add_cloud_normals_argument(m)
     m.add_argument("--threads", type=positive_int, help="most threads any stage uses (default: all cores for the "
                    "eigensolver and large products, one for small products)")
     m.add_argument("--quiet", action="store_true", help="no progress output")

@@ -34,6 +34,14 @@ def add_min_component_argument(parser: argparse.ArgumentParser) -> None:
                         "one: floating debris; their vertices get -1 in the maps (default 0.1; 0 keeps every piece)")
 
 
+def add_cloud_normals_argument(parser: argparse.ArgumentParser) -> None:
+    """``--cloud-normals``, declared once for ``corrkit match`` and ``corrkit batch`` (:mod:`corrkit.cloud_normals`)."""
+    from .cloud_normals import CLOUD_NORMALS, CLOUD_NORMALS_HELP, DEFAULT_CLOUD_NORMALS
+
+    parser.add_argument("--cloud-normals", choices=tuple(CLOUD_NORMALS), default=DEFAULT_CLOUD_NORMALS,
+                        help=CLOUD_NORMALS_HELP)
+
+
 class _Progress:
     """Stage lines and a refinement bar (tqdm) on stderr; nothing with ``--quiet``.
 
@@ -141,7 +149,8 @@ def cmd_match(args: argparse.Namespace) -> int:
 
         print(format_search(result.init.info["search"]), file=sys.stderr)
     timing = ", ".join(f"{k} {v:.2f}s" for k, v in result.timings.items())
-    print(f"corrkit: matched {target.name} -> {source.name} with {args.init} + {args.refine}; {timing}; "
+    normals = f"; cloud normals {result.cloud_normals}" if result.cloud_normals else ""
+    print(f"corrkit: matched {target.name} -> {source.name} with {args.init} + {args.refine}{normals}; {timing}; "
           f"total {sum(result.timings.values()):.2f}s")
     if gt is not None:
         _print_ground_truth_error(result, source, target, gt, p2p_file)
@@ -261,9 +270,11 @@ def _run_match_command(args, init_params, refine_params, written, check_room):
         # nothing to cancel here (Ctrl-C interrupts anywhere); the block only shows the search's stages
         with cancellable(progress=on_stage):
             result = run_match(source, target, landmarks, args.init, init_params, args.refine, refine_params,
-                               on_step=on_step, threads=args.threads)
+                               on_step=on_step, threads=args.threads, cloud_normals=args.cloud_normals)
     finally:
         progress.close()
+    if result.cloud_normals:
+        progress.stage(f"cloud normals: {result.cloud_normals}")
     result.timings = {"load": t_load, **result.timings}
     if exporting:
         result.timings["refinement"] -= metric_time[0]

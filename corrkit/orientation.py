@@ -76,6 +76,12 @@ def local_fit_noise(P: np.ndarray) -> float:
     return _fit_noise(P, _pca(P, CLEAN_NEIGHBOURS)[2])
 
 
+def gate_neighbours(P: np.ndarray) -> int:
+    """The PCA neighbours the noise gate gives the cloud ``P (n, 3)``: :data:`CLEAN_NEIGHBOURS` when
+    :func:`local_fit_noise` is at most :data:`NOISE_GATE`, else :data:`NOISY_NEIGHBOURS`."""
+    return CLEAN_NEIGHBOURS if local_fit_noise(P) <= NOISE_GATE else NOISY_NEIGHBOURS
+
+
 def _fit_noise(P: np.ndarray, residual: np.ndarray) -> float:
     """:func:`local_fit_noise` from the residuals ``(n,)`` of :func:`_pca` at :data:`CLEAN_NEIGHBOURS`."""
     from .pointcloud import mean_spacing
@@ -87,9 +93,10 @@ def estimate_normals(P: np.ndarray, k: int | None = 12) -> np.ndarray:
     """Unit normals by PCA of each point and its ``k`` nearest neighbours, oriented consistently.
 
     ``k`` None: the noise gate chooses it from the cloud (:data:`CLEAN_NEIGHBOURS` when
-    :func:`local_fit_noise` is at most :data:`NOISE_GATE`, else :data:`NOISY_NEIGHBOURS`). Not the
-    default: alone it lost on training vertex clouds (two whole-body flips); matching with it *and*
-    with 12 and keeping the map of higher confidence won, but is not wired in (docs/studies/cloud16.md).
+    :func:`local_fit_noise` is at most :data:`NOISE_GATE`, else :data:`NOISY_NEIGHBOURS`; the same
+    normals as ``estimate_normals(P, gate_neighbours(P))``). Not the default: alone it lost on training
+    vertex clouds (two whole-body flips); the matching uses it through :mod:`corrkit.cloud_normals`, which
+    matches with it *and* with 12 and keeps the map of higher confidence (docs/studies/cloud16.md).
     The normal is the direction of least variance of the neighbourhood. Signs are propagated
     along a minimum spanning tree of the neighbourhood graph weighted by ``1 - |n_i . n_j|`` (Hoppe
     et al. 1992), then each connected piece is turned outward (positive mean ``n . (p - centroid)``).

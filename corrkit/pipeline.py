@@ -143,6 +143,8 @@ class MatchResult:
     init: InitialMap
     states: list[RefineState]
     timings: dict[str, float] = field(default_factory=dict)
+    #: Which estimated normals the point clouds were matched with (:mod:`corrkit.cloud_normals`); "" for meshes.
+    cloud_normals: str = ""
 
     @property
     def final(self) -> RefineState:
@@ -166,19 +168,28 @@ def run_match(
     on_step: Callable[[RefineState], None] | None = None,
     keep_states: bool = False,
     threads: int | None = None,
+    cloud_normals: str | None = None,
 ) -> MatchResult:
     """Laplacian, eigenbasis, initial map and refinement, timing each stage.
+
+    ``cloud_normals``: the estimated normals of point clouds (:data:`corrkit.cloud_normals.CLOUD_NORMALS`,
+    None: ``choose``, which may match a clean cloud pair twice and keep one map; see
+    :func:`corrkit.cloud_normals.match_with_cloud_normals`). The result's ``source`` and ``target`` are
+    the shapes of the kept match. Meshes and clouds with normals from their file are matched once, as given.
 
     ``on_step`` sees every refiner state as it is produced. Only the final state is kept unless
     ``keep_states``. ``threads`` caps every thread pool of every stage (None: the eigensolver and
     large products use all cores, small products one thread). A degenerate initial or final map
     raises :class:`~corrkit.errors.DegenerateMapError` (see the module docstring).
     """
+    from .cloud_normals import match_with_cloud_normals
     from .threads import thread_budget
 
+    def match(S: Shape, T: Shape, step: Callable[[RefineState], None] | None) -> MatchResult:
+        return _run_match(S, T, landmarks, init, init_params, refiner, refine_params, step, keep_states)
+
     with thread_budget(threads):
-        return _run_match(source, target, landmarks, init, init_params, refiner, refine_params, on_step,
-                          keep_states)
+        return match_with_cloud_normals(source, target, cloud_normals, match, on_step)
 
 
 def _run_match(source, target, landmarks, init, init_params, refiner, refine_params, on_step,

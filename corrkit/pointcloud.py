@@ -327,14 +327,18 @@ def agreement_cut_share(W_filtered: sp.spmatrix, W_plain: sp.spmatrix) -> float:
     return max(in_scraps(W_filtered) - in_scraps(W_plain), 0.0)
 
 
-def point_cloud_laplacian_tag(given_normals: np.ndarray | None = None) -> str:
+def point_cloud_laplacian_tag(given_normals: np.ndarray | None = None, normal_neighbours: int = 12) -> str:
     """The part of a point cloud's cache key that names its Laplacian's construction, and the
-    normals that came with the cloud (they set its tangent planes)."""
+    normals that came with the cloud or the PCA neighbours of the estimated ones (they set its tangent
+    planes; ``normal_neighbours`` 12, the default of :func:`corrkit.orientation.estimate_normals`, adds
+    nothing, so the keys of earlier versions stay valid)."""
     if POINT_CLOUD_CONSTRUCTION != "surface":
         return f"robust-pc{POINT_CLOUD_NEIGHBORS}"
     tag = f"robust-pc{POINT_CLOUD_NEIGHBORS}-tilt{MAX_TILT:g}-{NORMAL_ORIENTATION}"
     if given_normals is None and ESTIMATED_NORMAL_AGREEMENT is not None:
         tag += f"-agree{ESTIMATED_NORMAL_AGREEMENT}-cut{MAX_AGREEMENT_CUT:g}" + ("-w" if AGREEMENT_WEIGHTS else "")
+    if given_normals is None and int(normal_neighbours) != 12:
+        tag += f"-pca{int(normal_neighbours)}"
     if given_normals is not None:
         import hashlib
 

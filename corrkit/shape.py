@@ -54,6 +54,7 @@ class Shape:
         report: list[str] | None = None,
         normals: np.ndarray | None = None,
         laplacian: str = "auto",
+        normal_neighbours: int = 12,
     ):
         from .pointcloud import LAPLACIANS
 
@@ -73,6 +74,9 @@ class Shape:
         if laplacian not in LAPLACIANS:
             raise ShapeError(f"unknown Laplacian {laplacian!r}", fix=f"Choose one of {', '.join(LAPLACIANS)}.")
         self._given_normals = normals
+        #: PCA neighbours of a point cloud's estimated normals (:func:`corrkit.orientation.estimate_normals`;
+        #: unused for meshes and for normals from the file). Part of the cache key when not 12.
+        self.normal_neighbours = int(normal_neighbours)
         self.laplacian_choice = laplacian
         self.name = name
         self.path = Path(path) if path is not None else None
@@ -123,6 +127,20 @@ class Shape:
         """True for a shape without faces."""
         return len(self.faces) == 0
 
+    @property
+    def normals_estimated(self) -> bool:
+        """True for a point cloud whose normals are estimated (the file gave none)."""
+        return self.is_point_cloud and self._given_normals is None
+
+    def with_normal_neighbours(self, k: int) -> Shape:
+        """This shape with its estimated normals from the PCA of ``k`` neighbours: a new Shape (own normals,
+        Laplacian, eigenbasis and cache key) with the same points, cleaning and index maps."""
+        other = Shape(self.vertices, self.faces, self.name, self.path, self.clean_to_file, self.file_to_clean,
+                      self.cleaning_report, normals=self._given_normals, laplacian=self.laplacian_choice,
+                      normal_neighbours=k)
+        other.removed, other.cleaning = self.removed, dict(self.cleaning)
+        return other
+
     @cached_property
     def laplacian_kind(self) -> str:
         """The Laplacian in use, ``cotan`` or ``robust`` (``laplacian_choice`` resolved)."""
@@ -152,7 +170,8 @@ class Shape:
             return key
         from .pointcloud import point_cloud_laplacian_tag
 
-        extra = point_cloud_laplacian_tag(self._given_normals) if self.is_point_cloud else "robust"
+        extra = (point_cloud_laplacian_tag(self._given_normals, self.normal_neighbours) if self.is_point_cloud
+                 else "robust")
         return mesh_key(self.vertices, self.faces, extra)
 
     @cached_property
@@ -206,7 +225,7 @@ class Shape:
         if self.is_point_cloud:
             from .orientation import estimate_normals
 
-            return estimate_normals(self.vertices)
+            return estimate_normals(self.vertices, self.normal_neighbours)
         from .geometry import vertex_normals
 
         return vertex_normals(self.vertices, self.faces)
