@@ -10,10 +10,11 @@ step in progress finishes and is shown). **Cancel** stops the worker after the s
 the UI forgets the run at once, so the map of the last *completed* step stays. During the initial
 map, Cancel stops it at its next checkpoint (:mod:`corrkit.cancel`: between the descriptors'
 operator blocks, the hypothesis search's candidates and stages, the confidence probe's IFM* steps);
-the search's stages show as notes. Each step's dense map and metrics (energy, coverage, Dirichlet
-smoothness, the mean confidence of :mod:`corrkit.confidence`, mean geodesic error with ground
-truth) are computed on the worker; the owning thread only applies them (``SessionModel.set_map``,
-plot point), so the UI never waits for the numerics.
+the search's stages show as notes. Clouds follow the core's ``cloud_normals`` (:mod:`.cloud_choice`:
+a second match after the final step). Each step's dense map and metrics (energy, coverage, Dirichlet
+smoothness, the mean confidence of :mod:`corrkit.confidence`, mean geodesic error with ground truth)
+are computed on the worker; the owning thread only applies them (``SessionModel.set_map``, plot
+point), so the UI never waits for the numerics.
 
 Errors per step come from a :class:`corrkit.metrics.GeodesicErrorEvaluator`. It covers every
 ground-truth row unless there are more than :attr:`RunController.evaluator_sources` distinct
@@ -333,30 +334,29 @@ class RunController:
         from functools import partial
 
         from corrkit.cancel import cancellable
+        from corrkit.confidence import map_confidence
         from corrkit.metrics import GeodesicErrorEvaluator, step_metrics
         from corrkit.pipeline import initial_map, refine
         from corrkit.threads import blas_threads
 
+        from .cloud_choice import run_plan, with_choice
+
         run.worker_thread_id = threading.get_ident()
         s = run.settings
         post = self._post
+        note = lambda text: post(partial(self._on_note, run.run_id, text))  # noqa: E731
         try:
-            if run.init is None:
-                from .spectral_worker import ensure_eigenbases
-
-                ensure_eigenbases((run.source, run.target), eigenpairs_needed(s), lambda: run.cancelled,
-                                  on_wait=lambda: post(partial(self._on_note, run.run_id,
-                                                               "waiting for the eigenbasis precomputation")))
+            # the shapes of the cloud-normals setting, every eigenbasis ready (the model's from a child process)
+            plan = run_plan(run.init, run.source, run.target, eigenpairs_needed(s), lambda: run.cancelled, note)
+            S, T = plan.source, plan.target
             with blas_threads(1):
                 if run.init is None:
                     t0 = time.perf_counter()
 
-                    def stage(text: str, _fraction: float) -> None:  # the search's stages, as notes
-                        post(partial(self._on_note, run.run_id, text))
-
                     # a Cancel stops the initial map (descriptors, hypothesis search) at its next checkpoint
-                    with cancellable(lambda: run.cancelled, stage):
-                        init = initial_map(run.source, run.target, run.landmarks, s.initialiser, s.init_params)
+                    with cancellable(lambda: run.cancelled, lambda text, _fraction: note(text)):
+                        init = initial_map(S, T, run.landmarks, s.initialiser, s.init_params)
+                    init.info["cloud_plan"] = plan  # a later run from this initial map matches the same shapes
                     run.init = init
                     post(partial(self._on_init, run.run_id, init, run.init_key, time.perf_counter() - t0))
                     self._relay_warnings(run)
@@ -367,42 +367,42 @@ class RunController:
                                                            max_sources=self.evaluator_sources)
                 rows = run.gt.n_rows if run.gt is not None else 0
                 exact = run.evaluator is not None and len(run.evaluator.lines) == rows
-                iterator = refine(run.source, run.target, run.init, s.refiner, s.refine_params)
+                iterator = refine(S, T, run.init, s.refiner, s.refine_params)
                 previous = run.init.p2p
                 while True:
                     if not run.wait_turn():
                         return
                     t0 = time.perf_counter()
-                    state = next(iterator, None)
-                    if state is None:
+                    step = next(iterator, None)
+                    if step is None:
                         post(partial(self._on_finished, run.run_id))
                         return
-                    p2p = state.p2p_or_none  # (a state without a map shows the previous one)
-                    p2p = previous if p2p is None else np.asarray(p2p, dtype=np.int64)
-                    previous = p2p
-                    row = step_metrics(state, p2p, run.source, run.target, run.evaluator, run=run.run_id,
-                                       label=s.label)
-                    # a refiner on samples computes its energy on the samples (its own plot series)
-                    row["energy_sampled"] = "p2p_samples" in state.info
-                    confidence = None
-                    if p2p is not None:  # quality without ground truth, for the plot and the colours
-                        from corrkit.confidence import map_confidence
-
-                        confidence = map_confidence(run.source, run.target, p2p, state.C, run.landmarks)
-                        row["confidence"] = float(np.mean(confidence))
-                    errors, errors_exact = None, False
-                    if run.evaluator is not None and p2p is not None:
-                        errors, errors_exact = run.evaluator.errors(p2p), exact
-                        if state.final and not exact:
-                            errors, errors_exact = self._all_row_errors(run, p2p), True
-                            # the plot, its caption and the exported metrics give the result line's mean
-                            row["mean_error"] = float(np.mean(errors))
-                    if run.cancelled:
-                        return
-                    self._relay_warnings(run)
-                    post(partial(self._on_step, StepResult(run.run_id, state, p2p, row, time.perf_counter() - t0,
-                                                           errors, errors_exact, rows, confidence)))
-                    if state.final:
+                    # the step, then (cloud normals "choose") after the final one the PCA of 12's map if kept
+                    for state, S, T in with_choice(plan, step, run.landmarks, s, lambda: run.cancelled, note):
+                        p2p = state.p2p_or_none  # (a state without a map shows the previous one)
+                        p2p = previous if p2p is None else np.asarray(p2p, dtype=np.int64)
+                        previous = p2p
+                        row = step_metrics(state, p2p, run.source, run.target, run.evaluator, run=run.run_id,
+                                           label=s.label)
+                        # a refiner on samples computes its energy on the samples (its own plot series)
+                        row["energy_sampled"] = "p2p_samples" in state.info
+                        confidence = None
+                        if p2p is not None:  # quality without ground truth, for the plot and the colours
+                            confidence = map_confidence(S, T, p2p, state.C, run.landmarks)
+                            row["confidence"] = float(np.mean(confidence))
+                        errors, errors_exact = None, False
+                        if run.evaluator is not None and p2p is not None:
+                            errors, errors_exact = run.evaluator.errors(p2p), exact
+                            if state.final and not exact:
+                                errors, errors_exact = self._all_row_errors(run, p2p), True
+                                # the plot, its caption and the exported metrics give the result line's mean
+                                row["mean_error"] = float(np.mean(errors))
+                        if run.cancelled:
+                            return
+                        self._relay_warnings(run)
+                        post(partial(self._on_step, StepResult(run.run_id, state, p2p, row, time.perf_counter() - t0,
+                                                               errors, errors_exact, rows, confidence)))
+                    if step.final:
                         post(partial(self._on_finished, run.run_id))
                         return
         except CancelledError:

@@ -70,7 +70,8 @@ def normals_name(shape: Shape) -> str:
     return f"PCA of {shape.normal_neighbours}" if shape.normals_estimated else "from the file"
 
 
-def _pair_name(source: Shape, target: Shape) -> str:
+def pair_normals_name(source: Shape, target: Shape) -> str:
+    """How the pair's normals were made: one name when both agree, else the source's and the target's."""
     a, b = normals_name(source), normals_name(target)
     return a if a == b else f"source {a}, target {b}"
 
@@ -95,7 +96,7 @@ def match_with_cloud_normals(source: Shape, target: Shape, setting: str | None, 
         else:
             return _choose(source, target, gs, gt, match, on_step)
     if result.source.is_point_cloud or result.target.is_point_cloud:
-        result.cloud_normals = f"{_pair_name(result.source, result.target)} ({setting})"
+        result.cloud_normals = f"{pair_normals_name(result.source, result.target)} ({setting})"
     return result
 
 
@@ -118,6 +119,6 @@ def _choose(source: Shape, target: Shape, gate_source: Shape, gate_target: Shape
             on_step(state)
     timings = {k: gate.timings.get(k, 0.0) + wide.timings.get(k, 0.0) for k in {**gate.timings, **wide.timings}}
     kept.timings = {**timings, "normals_choice": t_gate + t_wide}
-    kept.cloud_normals = (f"{_pair_name(kept.source, kept.target)} (choose: confidence {c_gate:.3f} with the gate's "
-                          f"normals, {c_wide:.3f} with the PCA of 12)")
+    kept.cloud_normals = (f"{pair_normals_name(kept.source, kept.target)} (choose: confidence {c_gate:.3f} with "
+                          f"the gate's normals, {c_wide:.3f} with the PCA of 12)")
     return kept

@@ -1,0 +1,112 @@
+"""The app's Run with the core's ``cloud_normals`` setting (:mod:`corrkit.cloud_normals`), on its worker thread.
+
+A run on a clean point-cloud pair (the noise gate gives some cloud the PCA of 6) first matches, step
+by step as any run, the shapes with the gate's normals (:class:`CloudPlan`'s ``source``/``target``:
+own Laplacian and eigenbasis, solved on the run's thread). With ``choose`` (the default), after its
+final state it matches the pair's own shapes (the PCA of 12) in one go (:func:`second_match`) and
+shows that map instead when its :func:`corrkit.map_scores.probe_confidence` is higher, which is
+what ``corrkit match`` keeps. A Cancel during the second match keeps the first's result (its final
+state is already shown) and drops the second. Meshes, clouds with normals from their file and
+noisy clouds run once, exactly as before.
+"""
+
+from __future__ import annotations
+
+import warnings
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass
+from typing import Any
+
+from corrkit.cloud_normals import check_cloud_normals, gate_shape, normals_name, pair_normals_name
+
+
+@dataclass
+class CloudPlan:
+    """The shapes a run matches: ``source``/``target`` step by step, then ``second`` (the PCA of 12's) once
+    when the choice needs it (None: one match)."""
+
+    source: Any
+    target: Any
+    second: tuple[Any, Any] | None = None
+
+
+def plan_for(source: Any, target: Any, setting: str | None = None) -> CloudPlan:
+    """The run's :class:`CloudPlan` for the model's shapes under ``setting`` (None: the default, ``choose``)."""
+    setting = check_cloud_normals(setting)
+    if setting == "pca12":
+        return CloudPlan(source, target)
+    gs, gt = gate_shape(source), gate_shape(target)
+    if setting == "gate" or (gs is source and gt is target):
+        return CloudPlan(gs, gt)
+    return CloudPlan(gs, gt, (source, target))
+
+
+def run_plan(init: Any, source: Any, target: Any, k: int, cancelled: Callable[[], bool],
+             note: Callable[[str], None]) -> CloudPlan:
+    """The plan a run's cached initial map ``init`` was made with, else (``init`` None) a new one with the
+    ``k`` eigenpairs of every shape ready: the model's from the child process, the gate shapes' here."""
+    if init is not None:
+        return init.info.get("cloud_plan") or CloudPlan(source, target)
+    from .spectral_worker import ensure_eigenbases
+
+    ensure_eigenbases((source, target), k, cancelled, on_wait=lambda: note("waiting for the eigenbasis precomputation"))
+    plan = plan_for(source, target)
+    prepare(plan, k, cancelled, note)
+    return plan
+
+
+def prepare(plan: CloudPlan, k: int, cancelled: Callable[[], bool], note: Callable[[str], None]) -> None:
+    """``k`` eigenpairs of the plan's gate shapes (the model's own come from the child process before)."""
+    from corrkit.errors import CancelledError
+    from corrkit.threads import blas_threads
+
+    for shape in (plan.source, plan.target):
+        if k and shape.eigenpairs_in_memory < k:
+            note(f"eigenbasis of {shape.name} with the noise gate's normals ({normals_name(shape)})")
+            with blas_threads(None):
+                shape.eigenbasis(k)
+        if cancelled():
+            raise CancelledError()
+
+
+def second_match(plan: CloudPlan, first: Any, landmarks: Any, settings: Any,
+                 cancelled: Callable[[], bool]) -> tuple[Any, Any, str]:
+    """After the first match's final state ``first``: the PCA of 12's match, and ``(state, shapes, note)``
+    where ``state`` is its final state when its confidence is higher (else None) and ``note`` says which
+    normals were kept. Raises :class:`~corrkit.errors.CancelledError` when cancelled."""
+    from corrkit.cancel import cancellable
+    from corrkit.errors import CancelledError
+    from corrkit.map_scores import probe_confidence
+    from corrkit.pipeline import initial_map, refine
+
+    S, T = plan.second
+    c_gate = probe_confidence(plan.source, plan.target, first.p2p)
+    with cancellable(cancelled):
+        init = initial_map(S, T, landmarks, settings.initialiser, settings.init_params)
+    last = None
+    for state in refine(S, T, init, settings.refiner, settings.refine_params):
+        if cancelled():
+            raise CancelledError()
+        last = state
+        if state.final:
+            break
+    c_wide = probe_confidence(S, T, last.p2p)
+    wide = c_wide > c_gate  # a tie keeps the gate's, as corrkit.cloud_normals
+    kept = pair_normals_name(*((S, T) if wide else (plan.source, plan.target)))
+    text = (f"cloud normals: {kept} kept (choose: confidence {c_gate:.3f} with the gate's normals, "
+            f"{c_wide:.3f} with the PCA of 12)")
+    return (last if wide else None), (S, T), text
+
+
+def with_choice(plan: CloudPlan, state: Any, landmarks: Any, settings: Any, cancelled: Callable[[], bool],
+                note: Callable[[str], None]) -> Iterator[tuple[Any, Any, Any]]:
+    """``(state, source, target)`` of a refiner state to show: ``state`` itself, and after a final one with a
+    planned second match (run only once the caller has shown the first), the PCA of 12's final state when
+    kept. The run's warnings (its banner) get the line saying which normals were kept."""
+    yield state, plan.source, plan.target
+    if state.final and plan.second is not None:
+        note("second match with the PCA of 12's normals (cloud normals: choose)")
+        wide, (S, T), text = second_match(plan, state, landmarks, settings, cancelled)
+        warnings.warn(text, stacklevel=1)
+        if wide is not None:
+            yield wide, S, T
