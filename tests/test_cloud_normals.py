@@ -158,3 +158,28 @@ def test_corrkit_match_on_a_clean_cloud_pair_says_which_normals_it_used(tmp_path
                         "--cloud-normals", "pca12", "--quiet"], capture_output=True, text=True, env=env)
     assert r.returncode == 0, r.stderr
     assert "cloud normals PCA of 12 (pca12)" in r.stdout
+
+
+def test_corrkit_batch_matches_a_clean_cloud_pair_as_run_match_and_records_the_normals(tmp_path):
+    from corrkit.batch import match_collection
+    from corrkit.mapio import read_p2p
+
+    P = fibonacci_sphere(600) * AXES
+    folder = tmp_path / "clouds"
+    folder.mkdir()
+    for name, Q in (("a.ply", P), ("b.ply", P[::-1] * 1.1)):  # point clouds: PLY without faces
+        header = f"ply\nformat ascii 1.0\nelement vertex {len(Q)}\n" + "".join(f"property float {c}\n" for c in "xyz")
+        rows = "\n".join(" ".join(map(repr, q)) for q in Q.tolist())
+        (folder / name).write_text(header + "end_header\n" + rows + "\n")
+    params = {"k_max": 30}
+    summary = match_collection(folder, tmp_path / "out", [("a", "b")], refine="zoomout", refine_params=params,
+                               scheduler="local", evaluate=False, progress=False, dashboard=False)
+    (row,) = summary["pairs"] if "pairs" in summary else summary["rows"]
+    assert row["status"] == "done" and "(choose: confidence" in row["cloud_normals"]
+    assert "cloud_normals" not in summary["settings"]  # the default: earlier batches' settings keys stay valid
+    core = run_match(Shape.load(folder / "a.ply"), Shape.load(folder / "b.ply"), None, "fmap", None, "zoomout", params)
+    assert row["cloud_normals"] == core.cloud_normals
+    np.testing.assert_array_equal(read_p2p(tmp_path / "out" / row["map"]), core.p2p)
+    with pytest.raises(Exception, match="cloud normals setting"):
+        match_collection(folder, tmp_path / "out2", [("a", "b")], cloud_normals="pca6", scheduler="local")
+    assert not (tmp_path / "out2").exists()  # refused before any output
