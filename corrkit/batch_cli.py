@@ -74,8 +74,10 @@ def run(args: argparse.Namespace) -> int:
     init_params, refine_params = route_parameters(args.set, reg.get("initialiser", args.init),
                                                   reg.get("refiner", args.refine))
     pairs: Any = "all" if args.all_pairs else args.pairs
-    previous = signal.getsignal(signal.SIGTERM)
-    signal.signal(signal.SIGTERM, _interrupt)  # like Ctrl-C: the summary is written, finished maps are kept
+    stop = _StopRequest()
+    previous = {signum: signal.getsignal(signum) for signum in (signal.SIGTERM, signal.SIGINT)}
+    for signum in previous:  # SIGTERM like Ctrl-C: the summary is written, finished maps are kept
+        signal.signal(signum, stop.handle)
     try:
         summary = match_collection(
             args.collection, args.out, None if args.to_template else pairs, template=args.to_template,
@@ -85,14 +87,33 @@ def run(args: argparse.Namespace) -> int:
             one_based=args.one_based, keep_largest=args.keep_largest, min_component=args.min_component,
             cloud_normals=args.cloud_normals, scheduler=args.scheduler,
             workers=args.workers, threads_per_worker=args.threads_per_worker, use_cache=not args.no_cache,
-            force=args.force, progress=not args.quiet)
+            force=args.force, progress=not args.quiet, on_pair=stop.check)
     finally:
-        signal.signal(signal.SIGTERM, previous)
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)
     return report(summary, args.out)
 
 
-def _interrupt(signum, frame) -> None:
-    raise KeyboardInterrupt
+class _StopRequest:
+    """SIGTERM and SIGINT stop the batch, even when the first ``KeyboardInterrupt`` is lost.
+
+    Python swallows an exception raised in a ``__del__`` ("Exception ignored in"): a signal that lands
+    while the Dask client releases a future there was lost, and the batch ran on to the end (exit 0,
+    seen under load). The request is kept, and the next finished pair raises it again.
+    """
+
+    def __init__(self) -> None:
+        self.requested = False
+
+    def handle(self, signum, frame) -> None:
+        """The signal handler: remember the request, then interrupt where the main thread is."""
+        self.requested = True
+        raise KeyboardInterrupt
+
+    def check(self, row: dict[str, Any]) -> None:
+        """``on_pair`` of :func:`corrkit.batch.match_collection`: raise a request that was lost."""
+        if self.requested:
+            raise KeyboardInterrupt
 
 
 def report(summary: dict[str, Any], out: str) -> int:
