@@ -60,6 +60,7 @@ nav:
       - Confidence on point clouds, round 14: studies/conf14.md
       - Vertex clouds whose limbs touch, round 15 (normals; nothing adopted): studies/pc15.md
       - Vertex clouds, round 16 (a noise gate for the normals, the choice by confidence): studies/cloud16.md
+      - Vertex clouds, round 16 (the normals choice in the product): studies/wire16.md
       - Plane cuts with two landmarks, round 15 (branched starts): studies/plane15.md
       - Plane cuts, round 16 (keep-start, error near the cut; nothing adopted): studies/plane16.md
       - Correcting a map: studies/correction.md
