@@ -58,8 +58,8 @@ def _read_text_points(path: Path) -> tuple[np.ndarray, np.ndarray | None]:
         if not t or t.startswith("#") or t.startswith("//"):
             continue
         parts = t.replace(",", " ").split()
-        if not rows and declared is None and header is None and _is_column_header(parts):
-            header = lineno  # "x y z" or "X,Y,Z,Nx,Ny,Nz", as spreadsheets and many scanners write them
+        if not rows and header is None and _is_column_header(parts):
+            header = lineno  # "x y z" or "X,Y,Z,Nx,Ny,Nz" (scanners, spreadsheets), before or after a count
             continue
         if not rows and declared is None and len(parts) == 1:
             try:

@@ -168,3 +168,20 @@ def test_the_unmatched_note_never_says_zero_percent():
     p2p[:1527] = -1
     assert "1527 of them (31%) -1" in _unmatched_note(p2p)
     assert _unmatched_note(np.zeros(5, dtype=int)) == ""
+
+
+def test_a_pts_file_with_a_count_and_then_a_line_of_column_names_reads_as_its_points(tmp_path):
+    # "300" then "x y z" was refused: the column names were only looked for before a count
+    import pytest
+    from meshes import fibonacci_sphere
+
+    from corrkit.errors import ShapeError
+    from corrkit.shape import Shape
+
+    P = fibonacci_sphere(300)
+    rows = "\n".join(" ".join(f"{x:.9f}" for x in r) for r in P)
+    (tmp_path / "count_header.pts").write_text("300\nx y z\n" + rows + "\n")
+    np.testing.assert_allclose(Shape.load(tmp_path / "count_header.pts").vertices, P, atol=1e-8)
+    (tmp_path / "short.pts").write_text("301\nx y z\n" + rows + "\n")
+    with pytest.raises(ShapeError, match="declares 301 points but 300 follow"):
+        Shape.load(tmp_path / "short.pts")
