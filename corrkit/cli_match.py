@@ -150,7 +150,9 @@ def cmd_match(args: argparse.Namespace) -> int:
         print(format_search(result.init.info["search"]), file=sys.stderr)
     timing = ", ".join(f"{k} {v:.2f}s" for k, v in result.timings.items())
     normals = f"; cloud normals {result.cloud_normals}" if result.cloud_normals else ""
-    print(f"corrkit: matched {target.name} -> {source.name} with {args.init} + {args.refine}{normals}; {timing}; "
+    # source first, as typed; "target -> source" (the map's direction) read as the pair reversed
+    print(f"corrkit: matched {source.name} and {target.name} (a {source.name} vertex for each {target.name} "
+          f"vertex) with {args.init} + {args.refine}{normals}; {timing}; "
           f"total {sum(result.timings.values()):.2f}s")
     if gt is not None:
         _print_ground_truth_error(result, source, target, gt, p2p_file)

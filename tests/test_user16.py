@@ -34,6 +34,8 @@ def test_corrkit_match_says_how_many_target_vertices_a_partial_source_left_unmat
     assert unmatched > 0.2 * full.n_vertices
     line = next(ln for ln in r.stderr.splitlines() if f"wrote {out}" in ln)
     assert f"{unmatched} of them" in line and "no counterpart" in line
+    # the closing line names the pair as typed, source first ("matched full -> part" read reversed)
+    assert "corrkit: matched part and full (a part vertex for each full vertex)" in r.stdout + r.stderr
 
 
 def test_an_xyz_file_with_a_line_of_column_names_reads_as_its_points(tmp_path):
