@@ -17,7 +17,7 @@ from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from typing import Any
 
-from corrkit.cloud_normals import check_cloud_normals, gate_shape, normals_name, pair_normals_name
+from corrkit.cloud_normals import choice_confidences, keeps_second, normals_name, normals_plan, pair_normals_name
 
 
 @dataclass
@@ -32,13 +32,8 @@ class CloudPlan:
 
 def plan_for(source: Any, target: Any, setting: str | None = None) -> CloudPlan:
     """The run's :class:`CloudPlan` for the model's shapes under ``setting`` (None: the default, ``choose``)."""
-    setting = check_cloud_normals(setting)
-    if setting == "pca12":
-        return CloudPlan(source, target)
-    gs, gt = gate_shape(source), gate_shape(target)
-    if setting == "gate" or (gs is source and gt is target):
-        return CloudPlan(gs, gt)
-    return CloudPlan(gs, gt, (source, target))
+    (gs, gt), second = normals_plan(source, target, setting)
+    return CloudPlan(gs, gt, second)
 
 
 def run_plan(init: Any, source: Any, target: Any, k: int, cancelled: Callable[[], bool],
@@ -91,10 +86,9 @@ def second_match(plan: CloudPlan, first: Any, landmarks: Any, settings: Any,
         if state.final:
             break
     c_wide = probe_confidence(S, T, last.p2p)
-    wide = c_wide > c_gate  # a tie keeps the gate's, as corrkit.cloud_normals
+    wide = keeps_second(c_gate, c_wide)
     kept = pair_normals_name(*((S, T) if wide else (plan.source, plan.target)))
-    text = (f"cloud normals: {kept} kept (choose: confidence {c_gate:.3f} with the gate's normals, "
-            f"{c_wide:.3f} with the PCA of 12)")
+    text = f"cloud normals: {kept} kept ({choice_confidences(c_gate, c_wide)})"
     return (last if wide else None), (S, T), text
 
 

@@ -76,6 +76,29 @@ def pair_normals_name(source: Shape, target: Shape) -> str:
     return a if a == b else f"source {a}, target {b}"
 
 
+def normals_plan(source: Shape, target: Shape, setting: str | None
+                 ) -> tuple[tuple[Shape, Shape], tuple[Shape, Shape] | None]:
+    """``(first, second)``: the shapes to match under ``setting``, and the pair's own shapes (the PCA of
+    12's) to match after them when ``choose`` has two maps to compare, else None (one match)."""
+    setting = check_cloud_normals(setting)
+    if setting == "pca12":
+        return (source, target), None
+    gs, gt = gate_shape(source), gate_shape(target)
+    if setting == "gate" or (gs is source and gt is target):
+        return (gs, gt), None
+    return (gs, gt), (source, target)
+
+
+def keeps_second(gate_confidence: float, wide_confidence: float) -> bool:
+    """True if ``choose`` keeps the PCA of 12's map: its confidence is higher (a tie keeps the gate's)."""
+    return wide_confidence > gate_confidence
+
+
+def choice_confidences(gate_confidence: float, wide_confidence: float) -> str:
+    """Both confidences of a ``choose``, as the result line and the app's banner say them."""
+    return f"choose: confidence {gate_confidence:.3f} with the gate's normals, {wide_confidence:.3f} with the PCA of 12"
+
+
 def match_with_cloud_normals(source: Shape, target: Shape, setting: str | None, match: Match,
                              on_step: Callable[[Any], None] | None = None) -> MatchResult:
     """``match(source, target, on_step)`` with the clouds' normals of ``setting`` (:data:`CLOUD_NORMALS`).
@@ -87,14 +110,10 @@ def match_with_cloud_normals(source: Shape, target: Shape, setting: str | None, 
     its timings are the sums of both matches' plus ``normals_choice`` (the two confidences).
     """
     setting = check_cloud_normals(setting)
-    if setting == "pca12":
-        result = match(source, target, on_step)
-    else:
-        gs, gt = gate_shape(source), gate_shape(target)
-        if setting == "gate" or (gs is source and gt is target):
-            result = match(gs, gt, on_step)
-        else:
-            return _choose(source, target, gs, gt, match, on_step)
+    (gs, gt), second = normals_plan(source, target, setting)
+    if second is not None:
+        return _choose(source, target, gs, gt, match, on_step)
+    result = match(gs, gt, on_step)
     if result.source.is_point_cloud or result.target.is_point_cloud:
         result.cloud_normals = f"{pair_normals_name(result.source, result.target)} ({setting})"
     return result
@@ -113,12 +132,11 @@ def _choose(source: Shape, target: Shape, gate_source: Shape, gate_target: Shape
         confidence = probe_confidence(S, T, result.p2p)
         runs.append((result, states, confidence, time.perf_counter() - t))
     (gate, gate_states, c_gate, t_gate), (wide, wide_states, c_wide, t_wide) = runs
-    kept, states = (wide, wide_states) if c_wide > c_gate else (gate, gate_states)
+    kept, states = (wide, wide_states) if keeps_second(c_gate, c_wide) else (gate, gate_states)
     if on_step is not None:
         for state in states:
             on_step(state)
     timings = {k: gate.timings.get(k, 0.0) + wide.timings.get(k, 0.0) for k in {**gate.timings, **wide.timings}}
     kept.timings = {**timings, "normals_choice": t_gate + t_wide}
-    kept.cloud_normals = (f"{pair_normals_name(kept.source, kept.target)} (choose: confidence {c_gate:.3f} with "
-                          f"the gate's normals, {c_wide:.3f} with the PCA of 12)")
+    kept.cloud_normals = f"{pair_normals_name(kept.source, kept.target)} ({choice_confidences(c_gate, c_wide)})"
     return kept
