@@ -21,8 +21,24 @@ landmarks, picked points, parameters, a session) is shown (``always``; a ``catch
 elsewhere, a test's, may have dropped that filter on exit), unless the caller chose ``ignore`` or
 ``error`` for that category itself. ``every_time=True`` (the batch tasks, which report every warning
 of each pair) also shows every other warning each time while such a block is open anywhere, as the
-``simplefilter("always")`` of their former record blocks did; the last block to close takes that
-filter away again.
+``simplefilter("always")`` of their former record blocks did.
+
+That filter is installed once and never removed: its message pattern matches every text while an
+every_time block is open and none otherwise. Until round 17 the blocks inserted a plain ``always`` filter
+and the last one removed it, and ``catch_warnings`` (which puts back on exit the filters of its entry)
+on another thread undid either step: the filter was left behind for the whole process, or it vanished
+under an open block, whose next pair then lost a note shared with the previous one. Now a left-behind
+filter is inert, and each block's entry puts it first again if it is missing. One overlap remains: a
+``catch_warnings`` block that was open when the filter was *first* installed, and ends while an
+every_time block is open, takes it away until the next block's entry.
+
+Code on corrkit's helper threads (:func:`corrkit.threads.in_background`, :func:`corrkit.threads.in_row_blocks`)
+runs under :func:`held_warnings`: its warnings are held back and shown on the caller's thread when the
+caller takes the result, so the caller's block collects them.
+
+A ``catch_warnings(record=True)`` (``pytest.warns``, a library's own record block) *inside* a block on the
+same thread records nothing of the block's categories: the block takes them first. A record block cannot
+be told apart by thread, so this is by design; put the record block outside, or read the block's list.
 """
 
 from __future__ import annotations
@@ -31,23 +47,38 @@ import threading
 import warnings
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
-from typing import Any
+from typing import Any, TypeVar
 
-_Sink = tuple[list[str], tuple[type[Warning], ...]]
+T = TypeVar("T")  # the result of a held call
+
+_Sink = tuple[list[Any], tuple[type[Warning], ...], bool]  # (texts or messages, categories, keeps messages)
 _sinks: dict[int, list[_Sink]] = {}  # thread id -> its open blocks, innermost last
 _lock = threading.Lock()
 _next_show: Callable[[Any], None] | None = None  # the hook the router found (unrouted warnings go there)
-_EVERY_TIME = ("always", None, Warning, None, 0)  # the filter of the every_time blocks
 _every_time_blocks = 0
-_every_time_ours = False  # the filter was put there by the first block (not the caller's own)
+
+
+class _WhileEveryTimeBlocksAreOpen:
+    """The message pattern of the every_time filter: it matches every text while such a block is open
+    anywhere, and none otherwise (the filters call ``match`` on it as on a compiled pattern)."""
+
+    def match(self, text: str) -> bool:
+        return _every_time_blocks > 0
+
+    def __repr__(self) -> str:
+        return "<while corrkit every_time blocks are open>"
+
+
+_EVERY_TIME = ("always", _WhileEveryTimeBlocksAreOpen(), Warning, None, 0)  # installed once, never removed
 
 
 def _route(msg: Any) -> None:
-    for sink, categories in reversed(_sinks.get(threading.get_ident(), ())):
+    for sink, categories, keeps_messages in reversed(_sinks.get(threading.get_ident(), ())):
         if issubclass(msg.category, categories):
-            text = str(msg.message)
-            if text not in sink:
-                sink.append(text)
+            if keeps_messages:
+                sink.append(msg)
+            elif str(msg.message) not in sink:
+                sink.append(str(msg.message))
             return
     (_next_show or warnings._showwarnmsg_impl)(msg)
 
@@ -62,12 +93,17 @@ def _shown_always() -> tuple[type[Warning], ...]:
     return ShapeWarning, LandmarkWarning, SnapWarning, ParameterWarning, SessionWarning
 
 
-def _install() -> None:
+def _install_router() -> None:
     global _next_show
     with _lock:
         if warnings._showwarnmsg is not _route:
             _next_show = warnings._showwarnmsg
             warnings._showwarnmsg = _route
+
+
+def _install() -> None:
+    _install_router()
+    with _lock:
         for category in _shown_always():
             if _own_choice(category) is None:
                 warnings.filterwarnings("always", category=category)
@@ -87,23 +123,16 @@ def _own_choice(category: type[Warning]) -> str | None:
 
 
 def _every_time(on: bool) -> None:
-    """Count the open ``every_time`` blocks; the first puts :data:`_EVERY_TIME` first, the last removes it."""
-    global _every_time_blocks, _every_time_ours
+    """Count the open ``every_time`` blocks; each entry makes sure :data:`_EVERY_TIME` comes first."""
+    global _every_time_blocks
     with _lock:
         _every_time_blocks += 1 if on else -1
         if on and warnings.filters[:1] != [_EVERY_TIME]:
-            if _EVERY_TIME in warnings.filters:  # (the caller's, further down: moved first, as simplefilter does)
+            if _EVERY_TIME in warnings.filters:  # (behind a filter added since: moved first, as simplefilter does)
                 warnings.filters.remove(_EVERY_TIME)
-            else:
-                _every_time_ours = True
             warnings.filters.insert(0, _EVERY_TIME)
-        elif not on and _every_time_blocks == 0 and _every_time_ours:
-            _every_time_ours = False
-            if _EVERY_TIME in warnings.filters:
-                warnings.filters.remove(_EVERY_TIME)
-        else:
-            return
-        warnings._filters_mutated()  # the once-per-place registries are out of date
+        if on and _every_time_blocks == 1:
+            warnings._filters_mutated()  # the once-per-place registries are out of date
 
 
 @contextmanager
@@ -119,11 +148,20 @@ def thread_warnings(categories: tuple[type[Warning], ...] | type[Warning] = Warn
     if every_time:
         _every_time(True)
     sink: list[str] = []
-    entry: _Sink = (sink, categories if isinstance(categories, tuple) else (categories,))
+    try:
+        with _sink((sink, categories if isinstance(categories, tuple) else (categories,), False)):
+            yield sink
+    finally:
+        if every_time:
+            _every_time(False)
+
+
+@contextmanager
+def _sink(entry: _Sink) -> Iterator[None]:
     key = threading.get_ident()
     _sinks.setdefault(key, []).append(entry)
     try:
-        yield sink
+        yield
     finally:
         stack = _sinks.get(key, [])
         for i in range(len(stack) - 1, -1, -1):  # by identity: two empty sinks are equal lists
@@ -132,5 +170,24 @@ def thread_warnings(categories: tuple[type[Warning], ...] | type[Warning] = Warn
                 break
         if not stack:
             _sinks.pop(key, None)
-        if every_time:
-            _every_time(False)
+
+
+def held_warnings(fn: Callable[..., T], *args: Any) -> tuple[Callable[[], T], list[warnings.WarningMessage]]:
+    """For a helper thread: a call of ``fn(*args)`` that holds back every warning it shows, and the list
+    they go into; the caller's thread passes the list to :func:`reissue` (:mod:`corrkit.threads`)."""
+    held: list[warnings.WarningMessage] = []
+
+    def call() -> T:
+        _install_router()
+        with _sink((held, (Warning,), True)):
+            return fn(*args)
+
+    return call, held
+
+
+def reissue(held: list[warnings.WarningMessage]) -> None:
+    """Show on this thread, in order, the warnings a helper held back: this thread's block takes them, or
+    the hook behind it (stderr, a ``catch_warnings(record=True)``). The filters chose on the helper,
+    where each was raised (its once-per-place registry, an ``error`` filter raising there)."""
+    while held:
+        warnings._showwarnmsg(held.pop(0))

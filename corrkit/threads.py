@@ -10,12 +10,11 @@ from __future__ import annotations
 import contextlib
 import os
 from collections.abc import Callable, Iterator
+from concurrent.futures import Future
 from contextvars import ContextVar
 from typing import TYPE_CHECKING, Any, TypeVar
 
 if TYPE_CHECKING:
-    from concurrent.futures import Future
-
     import numpy as np
 
 # The most threads any corrkit stage may use in the current context (None: all cores).
@@ -130,22 +129,50 @@ def in_row_blocks(rows: int, work: Callable[[int, int], object], threads: int, m
 
             _executor = ThreadPoolExecutor(max_workers=max(count, available_cores()),
                                            thread_name_prefix="corrkit-rows")
+        from .thread_warnings import held_warnings, reissue
+
         bounds = [rows * i // count for i in range(count + 1)]
-        futures = [_executor.submit(work, a, b) for a, b in zip(bounds[:-1], bounds[1:], strict=True)]
-        for future in futures:
-            future.result()
+        calls = [held_warnings(work, a, b) for a, b in zip(bounds[:-1], bounds[1:], strict=True)]
+        futures = [_executor.submit(call) for call, _held in calls]
+        try:
+            for future in futures:
+                future.result()
+        finally:  # the blocks' warnings, shown on this thread (its thread_warnings block takes them)
+            for future in futures:
+                future.exception()  # (waits for every block: none is still adding to its list)
+            for _call, held in calls:
+                reissue(held)
 
 
 _background = None
+
+
+class WarningsAtResult(Future):
+    """A future whose ``result()`` first shows, on the thread calling it, the warnings its work held back."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.held: list = []  # (corrkit.thread_warnings.held_warnings)
+
+    def result(self, timeout: float | None = None) -> Any:
+        try:
+            return super().result(timeout)
+        finally:
+            if self.done():
+                from .thread_warnings import reissue
+
+                reissue(self.held)  # (empties the list: a second result() shows nothing again)
 
 
 def in_background(fn: Callable[..., T], *args: Any) -> Future[T]:
     """``fn(*args)`` on a background thread when the budget has a second thread, else right here.
 
     Returns a :class:`concurrent.futures.Future`. For setup work that releases the GIL (sparse
-    factorisations, kd-tree queries) and overlaps the caller's own work on the other core.
+    factorisations, kd-tree queries) and overlaps the caller's own work on the other core. The warnings
+    ``fn`` raises are held back and shown on the thread that first calls ``result()`` (so that thread's
+    :func:`corrkit.thread_warnings.thread_warnings` block takes them); a result never asked for drops them.
     """
-    from concurrent.futures import Future, ThreadPoolExecutor
+    from concurrent.futures import ThreadPoolExecutor
 
     global _background
     import threading
@@ -154,10 +181,22 @@ def in_background(fn: Callable[..., T], *args: Any) -> Future[T]:
     if thread_budget_size() > 1 and not nested:
         if _background is None:
             _background = ThreadPoolExecutor(max_workers=1, thread_name_prefix="corrkit-background")
-        return _background.submit(fn, *args)
-    done: Future = Future()
+        from .thread_warnings import held_warnings
+
+        done = WarningsAtResult()
+        call, done.held = held_warnings(fn, *args)
+        _background.submit(_settle, done, call)
+        return done
+    done = WarningsAtResult()
     try:
         done.set_result(fn(*args))
     except BaseException as exc:  # noqa: BLE001 - delivered by result(), as from a thread
         done.set_exception(exc)
     return done
+
+
+def _settle(done: Future, call: Callable[[], Any]) -> None:
+    try:
+        done.set_result(call())
+    except BaseException as exc:  # noqa: BLE001 - delivered by result(), as from a thread
+        done.set_exception(exc)

@@ -50,12 +50,13 @@ def test_a_block_of_some_categories_passes_the_others_on():
 
 
 def test_every_time_filter_lasts_while_a_block_is_open():
-    assert ("always", None, Warning, None, 0) not in warnings.filters
+    from corrkit.thread_warnings import _EVERY_TIME  # (tidy17: installed once, matching while blocks are open)
+
     with thread_warnings(every_time=True):
         with thread_warnings(every_time=True):
             pass
-        assert warnings.filters[0] == ("always", None, Warning, None, 0)
-    assert ("always", None, Warning, None, 0) not in warnings.filters
+        assert warnings.filters[0] is _EVERY_TIME and _EVERY_TIME[1].match("any text")
+    assert not _EVERY_TIME[1].match("any text")
 
 
 def _fake_load(both_in: threading.Barrier, both_warned: threading.Barrier):
