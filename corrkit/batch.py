@@ -23,10 +23,10 @@ import sys
 import time
 import uuid
 from collections import Counter
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from datetime import datetime, timezone
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
 from .batch_output import (
     SUMMARY_FORMAT,
@@ -78,6 +78,7 @@ def match_collection(
     dashboard: bool = True,
     progress: bool = True,
     on_pair: Callable[[dict[str, Any]], None] | None = None,
+    stop: StopFlag | None = None,
 ) -> dict[str, Any]:
     """Match the pairs of a collection and return the summary (the content of ``OUT/summary.json``).
 
@@ -98,6 +99,13 @@ def match_collection(
     the disk caches (eigenbases, geodesics);
     ``share_shapes`` False makes every pair recompute its shapes (the baseline of the benchmark).
     Finished pairs are skipped unless ``force``. ``on_pair(row)`` sees every finished pair's row.
+
+    ``stop``: a :class:`threading.Event` (anything with ``is_set()``) that stops the batch once set, from a
+    signal handler or another thread: no further pair is handled (it is checked after every finished pair
+    and every 0.1 s while waiting), the pairs still running are dropped, and the summary of what finished is
+    written and returned with ``"interrupted": true``. A caller's own signal handler should set it rather
+    than rely on its ``KeyboardInterrupt`` alone: Python swallows an exception raised inside a ``__del__``
+    (the Dask client releasing a future), so an interrupt can be lost.
     """
     from . import __version__
     from .pipeline import eigenpairs_needed
@@ -156,15 +164,16 @@ def match_collection(
         return summary
 
     run = _Run(coll, out, rows, pending, k, use_cache, share_shapes, evaluate, one_based, progress, on_pair,
-               checkpoint=summarise)
+               checkpoint=summarise, stop=stop)
     interrupted = False
     try:
-        if pending:
+        if pending and not _stopped(stop):
             with open_scheduler(scheduler, workers, threads_per_worker, dashboard) as (client, opened):
                 info = opened
                 for _, _, _, job, _ in pending:
                     job.threads = info["task_threads"]
                 run.execute(client, info)
+        interrupted = _stopped(stop) and any(r["status"] == "remaining" for r in rows.values())
     except KeyboardInterrupt:
         interrupted = True
         raise
@@ -284,6 +293,31 @@ def _one_line(exc: BaseException) -> str:
     return text if len(text) <= 400 else text[:397] + "..."
 
 
+class StopFlag(Protocol):
+    """What ``match_collection(stop=...)`` takes: a :class:`threading.Event`, or anything with ``is_set()``."""
+
+    def is_set(self) -> bool: ...
+
+
+def _stopped(stop: StopFlag | None) -> bool:
+    return stop is not None and stop.is_set()
+
+
+def _as_finished(futures: list[Any], stop: StopFlag | None) -> Iterator[Any]:
+    """The futures as they finish, until ``stop`` is set (looked at every 0.1 s while none finishes)."""
+    from distributed import as_completed
+
+    finished = as_completed(futures)
+    while not _stopped(stop) and not finished.is_empty():
+        batch = finished.next_batch(block=stop is None)
+        if not batch:
+            time.sleep(0.1)
+        for i, future in enumerate(batch):
+            if i and _stopped(stop):
+                return
+            yield future
+
+
 class _Run:
     """The state of one batch run: pending pairs, finished rows, per-shape facts, progress."""
 
@@ -291,17 +325,16 @@ class _Run:
     CHECKPOINT_SECONDS = 60.0
 
     def __init__(self, coll, out, rows, pending, k, use_cache, share_shapes, evaluate, one_based, progress, on_pair,
-                 checkpoint: Callable[[], Any] | None = None):
+                 checkpoint: Callable[[], Any] | None = None, stop: StopFlag | None = None):
         self.coll, self.out, self.rows, self.pending = coll, out, rows, pending
         self.k, self.use_cache, self.share, self.evaluate = k, use_cache, share_shapes, evaluate
         self.one_based, self.progress, self.on_pair, self.checkpoint = one_based, progress, on_pair, checkpoint
+        self.stop = stop
         self.shape_rows: dict[str, dict[str, Any]] = {}
         self.compute_seconds: float | None = None
 
     def execute(self, client, info: Mapping[str, Any]) -> None:
-        """Submit the graph and handle each pair as it finishes."""
-        from distributed import as_completed
-
+        """Submit the graph and handle each pair as it finishes (until the stop flag is set)."""
         from .batch_progress import BatchProgress
         from .batch_tasks import match_pair, match_pair_unshared, prepare_shape, source_distances
 
@@ -339,7 +372,7 @@ class _Run:
                             failed_before=self._count("failed"))
         last_checkpoint = time.monotonic()
         try:
-            for fut in as_completed(list(futures)):
+            for fut in _as_finished(list(futures), self.stop):
                 stem, s, t, job, key = futures.pop(fut)
                 row = self._finish(fut, stem, s, t, job, key, shapes)
                 bar.update(row["status"] == "done")

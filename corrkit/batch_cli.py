@@ -8,6 +8,7 @@ from __future__ import annotations
 import argparse
 import signal
 import sys
+import threading
 from typing import Any
 
 DESCRIPTION = (
@@ -87,10 +88,12 @@ def run(args: argparse.Namespace) -> int:
             one_based=args.one_based, keep_largest=args.keep_largest, min_component=args.min_component,
             cloud_normals=args.cloud_normals, scheduler=args.scheduler,
             workers=args.workers, threads_per_worker=args.threads_per_worker, use_cache=not args.no_cache,
-            force=args.force, progress=not args.quiet, on_pair=stop.check)
+            force=args.force, progress=not args.quiet, stop=stop.flag)
     finally:
         for signum, handler in previous.items():
             signal.signal(signum, handler)
+    if stop.flag.is_set():  # the interrupt was lost, the flag stopped the batch: the same exit as Ctrl-C
+        raise KeyboardInterrupt
     return report(summary, args.out)
 
 
@@ -99,21 +102,17 @@ class _StopRequest:
 
     Python swallows an exception raised in a ``__del__`` ("Exception ignored in"): a signal that lands
     while the Dask client releases a future there was lost, and the batch ran on to the end (exit 0,
-    seen under load). The request is kept, and the next finished pair raises it again.
+    seen under load). The handler therefore also sets the batch's stop flag
+    (:func:`corrkit.batch.match_collection`'s ``stop``).
     """
 
     def __init__(self) -> None:
-        self.requested = False
+        self.flag = threading.Event()
 
     def handle(self, signum, frame) -> None:
-        """The signal handler: remember the request, then interrupt where the main thread is."""
-        self.requested = True
+        """The signal handler: set the flag, then interrupt where the main thread is."""
+        self.flag.set()
         raise KeyboardInterrupt
-
-    def check(self, row: dict[str, Any]) -> None:
-        """``on_pair`` of :func:`corrkit.batch.match_collection`: raise a request that was lost."""
-        if self.requested:
-            raise KeyboardInterrupt
 
 
 def report(summary: dict[str, Any], out: str) -> int:

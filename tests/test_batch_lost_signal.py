@@ -29,13 +29,15 @@ def _args(tmp_path) -> argparse.Namespace:
 def test_a_signal_lost_in_a_del_stops_the_batch_at_the_next_finished_pair(tmp_path, monkeypatch):
     finished = []
 
-    def fake_match_collection(*args, on_pair=None, **kwargs):
+    def fake_match_collection(*args, stop=None, **kwargs):
         for i in range(3):
+            if stop.is_set():  # (as the batch reads its stop flag after every finished pair)
+                break
             if i == 0:
                 _ReleasedFuture()  # freed at once: the signal arrives inside __del__
             finished.append(i)
-            on_pair({"status": "done"})
-        return {"counts": {"pairs": 3, "done": 3, "skipped": 0, "failed": 0}, "pairs": [], "failures": []}
+        return {"counts": {"pairs": 3, "done": len(finished), "skipped": 0, "failed": 0}, "pairs": [],
+                "failures": [], "interrupted": stop.is_set()}
 
     monkeypatch.setattr(corrkit.batch, "match_collection", fake_match_collection)
     before = signal.getsignal(signal.SIGTERM), signal.getsignal(signal.SIGINT)
@@ -46,9 +48,8 @@ def test_a_signal_lost_in_a_del_stops_the_batch_at_the_next_finished_pair(tmp_pa
 
 
 def test_without_a_signal_the_batch_runs_to_the_end(tmp_path, monkeypatch, capsys):
-    def fake_match_collection(*args, on_pair=None, **kwargs):
-        for _ in range(3):
-            on_pair({"status": "done"})
+    def fake_match_collection(*args, stop=None, **kwargs):
+        assert not stop.is_set()
         return {"counts": {"pairs": 3, "done": 3, "skipped": 0, "failed": 0}, "pairs": [], "failures": []}
 
     monkeypatch.setattr(corrkit.batch, "match_collection", fake_match_collection)
