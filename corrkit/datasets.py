@@ -1,8 +1,8 @@
 """Correspondence datasets laid out like FAUST_r (meshes plus template-aligned ``.vts`` ground truth).
 
-Layout: meshes ``DIR/NAME.off`` (or .ply/.obj/.stl) and ground truth ``DIR/corres/NAME.vts``,
-one **1-based** vertex index of ``NAME``'s file per line; line k of every file is the same point
-(of a common template), so the ground truth of a pair is ``src.vts[k] <-> tgt.vts[k]``. Optional
+Layout: meshes ``DIR/NAME.off`` (or .ply/.obj/.stl, or point clouds .xyz/.pts/.pcd) and ground truth
+``DIR/corres/NAME.vts``, one **1-based** vertex index of ``NAME``'s file per line; line k of every file is the
+same point (of a common template), so the ground truth of a pair is ``src.vts[k] <-> tgt.vts[k]``. Optional
 ``corres/NAME.sym.vts`` holds the left-right mirrored points.
 
 Everything this module returns is in *cleaned* vertex indices (see :class:`corrkit.shape.Shape`),
@@ -25,9 +25,9 @@ from typing import Any
 import numpy as np
 
 from .errors import CorrkitError
+from .meshio import SHAPE_EXTENSIONS
 from .shape import Shape
 
-MESH_EXTENSIONS = (".off", ".ply", ".obj", ".stl")
 #: 0-based ``.vts`` rows of the 5 ground-truth landmarks of the FAUST_r benchmark.
 LANDMARK_ROWS = (1, 4537, 307, 3, 783)
 #: Shape numbers of the default benchmark (45 pairs) and of the usual FAUST test split (190 pairs).
@@ -110,10 +110,11 @@ class CorrespondenceDataset:
         self._vts: dict[tuple[str, bool], np.ndarray] = {}
         meshes = {}
         for p in sorted(self.directory.iterdir()):
-            if p.suffix.lower() in MESH_EXTENSIONS and p.is_file():
+            if p.suffix.lower() in SHAPE_EXTENSIONS and p.is_file():
                 meshes.setdefault(p.stem, p)
         if not meshes:
-            raise DatasetError("no meshes (.off, .ply, .obj, .stl) in the dataset folder", path=self.directory)
+            raise DatasetError(f"no meshes or point clouds ({', '.join(SHAPE_EXTENSIONS)}) in the dataset folder",
+                               path=self.directory)
         self._meshes = meshes
 
     def __repr__(self) -> str:
@@ -131,7 +132,7 @@ class CorrespondenceDataset:
     def resolve_name(self, token: str | int) -> str:
         """A shape name from a name, a file name with extension, or a shape number (``80``)."""
         tok = str(token).strip()
-        stem = Path(tok).stem if Path(tok).suffix.lower() in MESH_EXTENSIONS else tok
+        stem = Path(tok).stem if Path(tok).suffix.lower() in SHAPE_EXTENSIONS else tok
         if stem in self._meshes:
             return stem
         if re.fullmatch(r"\d+", tok):
