@@ -21,8 +21,9 @@ is a part whatever the areas: a cut of a larger body can have the area of the co
 one. A pair with a point cloud is matched as complete unless the user names the part: a sampled
 surface's boundary cannot be told from its thin parts (closed FAUST_r vertex clouds show 400-530
 boundary points, in clusters of about 100 at the hands, as many as a plane cut's boundary), so
-``auto`` warns instead of guessing. ``partial_ratio`` overrides the measured area ratio (for shapes
-given in different units).
+``auto`` warns instead of guessing (a given ``partial_ratio`` does not name the part either: the note
+says it was not used). ``partial_ratio`` overrides the measured area ratio (for shapes given in
+different units).
 
 The spectral data of a partial pair are used in one common scale, the full shape's unit area
 (:class:`CommonScale`), so eigenvalues and areas of the two shapes compare.
@@ -133,18 +134,30 @@ def detect_partiality(source, target, mode: str = "auto", ratio: float | None = 
 
         from .errors import ShapeWarning
 
-        warnings.warn(ShapeWarning(
-            f"one shape has {math.floor(1000 * measured) / 10:.1f} % of the other's area (under "
-            f"{100 * AUTO_AREA_RATIO:.0f} %), but with a point cloud a part cannot be told from a smaller "
-            f"complete shape, so the pair is matched as complete; if the {side} is a partial scan, set "
-            f"partial={side} (corrkit match --set init.partial={side}; in the app, the initial map's partial "
-            "field in the Pipeline panel)"), stacklevel=2)
+        warnings.warn(ShapeWarning(_point_cloud_note(measured, side, ratio)), stacklevel=2)
         return None
     part, full = (source, target) if side == "source" else (target, source)
     extra = (boundary_length(part) - boundary_length(full)) / math.sqrt(max(full.area, 1e-300))
     if extra < AUTO_BOUNDARY:
         return _part_by_boundary(source, target, ratio)
     return Partiality(side, float(ratio if ratio is not None else measured))
+
+
+def _point_cloud_note(measured: float, side: str, ratio: float | None) -> str:
+    """Why ``auto`` matched a pair with a point cloud as complete, and how to name the part.
+
+    With a given ``ratio`` the user thinks the pair is partial, but not which shape is the part, and the
+    areas cannot say (the ratio is there for shapes in other units): the note names the ratio, not used."""
+    where = "corrkit match --set init.partial=...; in the app, the initial map's partial field in the Pipeline panel"
+    if ratio is not None:
+        return (f"partial_ratio {float(ratio):g} was given, but with a point cloud partial=auto cannot tell which "
+                "shape is the part, so the pair is matched as complete and the ratio is not used; set "
+                f"partial=source or partial=target to match it as a part ({where})")
+    return (f"one shape has {math.floor(1000 * measured) / 10:.1f} % of the other's area (under "
+            f"{100 * AUTO_AREA_RATIO:.0f} %), but with a point cloud a part cannot be told from a smaller "
+            f"complete shape, so the pair is matched as complete; if the {side} is a partial scan, set "
+            f"partial={side} (corrkit match --set init.partial={side}; in the app, the initial map's partial "
+            "field in the Pipeline panel)")
 
 
 def _part_by_boundary(source, target, ratio: float | None) -> Partiality | None:

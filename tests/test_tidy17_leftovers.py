@@ -30,3 +30,40 @@ def test_a_folder_of_point_clouds_alone_is_a_dataset(tmp_path):
 
     np.savetxt(tmp_path / "a.xyz", fibonacci_sphere(50))
     assert CorrespondenceDataset(tmp_path).names(with_ground_truth=False) == ["a"]
+
+
+def _cloud_note(source_area: float, target_area: float, ratio: float | None) -> tuple[object, str]:
+    import warnings
+    from types import SimpleNamespace
+
+    from corrkit.errors import ShapeWarning
+    from corrkit.partial import detect_partiality
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        found = detect_partiality(SimpleNamespace(area=source_area, is_point_cloud=True),
+                                  SimpleNamespace(area=target_area, is_point_cloud=False), "auto", ratio)
+    notes = [str(c.message) for c in caught if issubclass(c.category, ShapeWarning)]
+    assert len(notes) == 1, notes
+    return found, notes[0]
+
+
+def test_a_given_ratio_with_a_point_cloud_is_named_in_the_note_not_the_measured_one():
+    """partial=auto, partial_ratio=0.7, areas 95 % apart: the note said "95.0 % of the other's area (under
+    90 %)", false, and never mentioned the ratio the user typed. Which shape is the part is still unknown
+    (the ratio exists for shapes in other units, so the areas cannot say), so the pair stays complete."""
+    found, note = _cloud_note(0.95, 1.0, 0.7)
+    assert found is None
+    assert "partial_ratio 0.7" in note and "not used" in note
+    assert "95.0 %" not in note and "under 90 %" not in note
+    assert "partial=source" in note and "partial=target" in note
+
+
+def test_a_given_ratio_with_a_smaller_point_cloud_quotes_the_given_ratio():
+    found, note = _cloud_note(0.6, 1.0, 0.8)
+    assert found is None and "partial_ratio 0.8" in note and "60.0 %" not in note
+
+
+def test_without_a_ratio_the_point_cloud_note_is_unchanged():
+    found, note = _cloud_note(0.6, 1.0, None)
+    assert found is None and "one shape has 60.0 % of the other's area" in note and "partial=source" in note
