@@ -232,9 +232,10 @@ def grown_anchors(part, full, lm_part: np.ndarray, lm_full: np.ndarray, rounds: 
     """``(X_part, X_full, anchors on the part, anchors on the full shape)`` by growing the landmarks.
 
     Each round matches by :func:`landmark_coordinates` of the current anchors, then adds one anchor:
-    the part vertex farthest (geodesically) from the anchors among those whose match is cycle
-    consistent (the full vertex's nearest part vertex in the same coordinates lies within ``cycle``
-    mean edge lengths of it), with its match. Far from two landmarks their distance gradients are
+    the part vertex farthest (geodesically) from the anchors among those with a path to one (not a
+    point cut off from the rest of a cloud) and whose match is cycle consistent (the full vertex's
+    nearest part vertex in the same coordinates lies within ``cycle`` mean edge lengths of it), with
+    its match. Far from two landmarks their distance gradients are
     nearly parallel, so neither distances nor side terms place a point there; an anchor there does.
     Side terms pair each anchor with the given landmarks only (every pair of anchors: about as
     accurate on training cuts, 3-4 times slower). ``X_*`` are the last round's
@@ -267,10 +268,11 @@ def grown_anchors(part, full, lm_part: np.ndarray, lm_full: np.ndarray, rounds: 
             break
         back = nearest_neighbors(X_F, X_P)
         loop = np.linalg.norm(part.vertices[back[land]] - part.vertices, axis=1)
-        candidates = np.flatnonzero(loop <= cycle * edge)
+        nearest = R_P.min(axis=1)  # each part vertex's distance to the anchors: inf with no path to any
+        candidates = np.flatnonzero((loop <= cycle * edge) & np.isfinite(nearest))
         if not len(candidates):
             break
-        p = int(candidates[np.argmax(R_P[candidates].min(axis=1))])
+        p = int(candidates[np.argmax(nearest[candidates])])
         f = int(land[p])
         if r == branch:
             away = np.flatnonzero(sol_F.distances([f]).ravel() > SECOND_MODE * np.sqrt(float(full.area)))

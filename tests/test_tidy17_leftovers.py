@@ -67,3 +67,21 @@ def test_a_given_ratio_with_a_smaller_point_cloud_quotes_the_given_ratio():
 def test_without_a_ratio_the_point_cloud_note_is_unchanged():
     found, note = _cloud_note(0.6, 1.0, None)
     assert found is None and "one shape has 60.0 % of the other's area" in note and "partial=source" in note
+
+
+def test_grown_anchors_never_take_a_point_with_no_path_as_the_farthest():
+    """A cloud point far from the rest has no path (its own piece of the matching Laplacian): its
+    distance to the anchors is inf, which ``argmax`` took as the farthest. The cycle check kept it out on
+    FAUST_r (review16); with the check open (``cycle`` huge) every point is a candidate."""
+    from corrkit.geodesics import geodesic_solver
+    from corrkit.partial_init import grown_anchors
+    from corrkit.shape import Shape
+
+    V, F = icosphere(3)
+    points = V.copy()
+    points[7] += [10.0, 0.0, 0.0]
+    part, full = Shape(points, None, "cloud with a stray point"), Shape(V, F, "sphere")
+    assert np.isinf(geodesic_solver(part, for_matching=True).distances([0]).ravel()[7])
+    landmarks = np.array([0, 300])
+    _, _, on_part, on_full = grown_anchors(part, full, landmarks, landmarks, rounds=4, cycle=1e9)
+    assert len(on_part) == 6 and 7 not in on_part.tolist()
