@@ -10,7 +10,7 @@ from __future__ import annotations
 import os
 import sys
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from functools import cache
 from pathlib import Path
 
@@ -156,6 +156,31 @@ def recorded_keys(out: str | Path | None, key: Callable[[dict], tuple]) -> set[t
     if not out or not Path(out).is_file():
         return set()
     return {key(json.loads(line)) for line in Path(out).read_text().splitlines() if line.strip()}
+
+
+def pair_seed(r: dict) -> tuple:
+    """The key of a cut pair's record: ``(source, target, seed)``."""
+    return r["source"], r["target"], r["seed"]
+
+
+def pending_records(records: str | Path, out: str | Path | None,
+                    key: Callable[[dict], tuple] = pair_seed) -> Iterator[dict]:
+    """The records of the JSON-lines file ``records`` whose ``key`` is not yet in ``out``, in order: the
+    loop of a resumable run over an earlier run's records (a cut-off run goes on where it stopped)."""
+    import json
+
+    done = recorded_keys(out, key)
+    for line in Path(records).read_text().splitlines():
+        if line.strip() and key(rec := json.loads(line)) not in done:
+            yield rec
+
+
+def append_record(rec: dict, out: str | Path) -> None:
+    """Append one result to the JSON-lines file ``out`` at once (a cut-off run keeps it)."""
+    import json
+
+    with Path(out).open("a") as fh:
+        fh.write(json.dumps(rec) + "\n")
 
 
 def emit_record(rec: dict, out: str | Path | None) -> None:

@@ -21,7 +21,6 @@ orientation, and the full IFM result of the product's pick and of the new pick.
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import time
 from pathlib import Path
@@ -97,16 +96,11 @@ def main(argv=None) -> None:
 
     set_thread_budget(1)
     out = Path(args.out)
-    done = ic.recorded_keys(out, lambda r: (r["source"], r["target"], r["seed"]))
     evaluator = ic.Evaluator()
-    for line in Path(args.source).read_text().splitlines():
-        r = json.loads(line)
-        key = (r["source"], r["target"], r["seed"])
-        if key in done:
-            continue
+    for r in ic.pending_records(args.source, out):
+        key = ic.pair_seed(r)
         rec = run_cut(*key, evaluator, args.branches, args.full)
-        with out.open("a") as fh:
-            fh.write(json.dumps(rec) + "\n")
+        ic.append_record(rec, out)
         print(f"{key} product {r['mean'] * 1000:.0f} | " + " ".join(
             f"{h['name']}:{1000 * h['start']:.0f}>{1000 * h['cheap']:.0f}/{h['score']:.3f}/{h['orientation']:.2f}"
             for h in rec["hypotheses"]) + f" | pick {rec['new_pick']}"

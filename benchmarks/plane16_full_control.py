@@ -13,7 +13,6 @@ profiled in the same bands of distance to the cut (:data:`plane16_scores.BANDS`)
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from pathlib import Path
 
@@ -37,12 +36,10 @@ def main(argv=None) -> None:
 
     set_thread_budget(1)
     out = Path(args.out)
-    done = ic.recorded_keys(out, lambda r: (r["source"], r["target"], r["seed"]))
     evaluator = ic.Evaluator()
-    for line in Path(args.records).read_text().splitlines():
-        r = json.loads(line)
+    for r in ic.pending_records(args.records, out):
         i, t, seed = r["source"], r["target"], r["seed"]
-        if r["landmarks"] != args.landmarks or (i, t, seed) in done:
+        if r["landmarks"] != args.landmarks:
             continue
         pf.CUT = r.get("cut") or "plane"
         M = ic.load_shape(i)
@@ -58,8 +55,7 @@ def main(argv=None) -> None:
         err[ok] = evaluator.distances(i)[gt[ok], p2p[ok]] / np.sqrt(M.area)
         row = {"source": i, "target": t, "seed": seed, "landmarks": int(len(lm)),
                "full_on_kept": float(np.nanmean(err)), "profile": band_profile(T, r["ratio"], err)}
-        with out.open("a") as fh:
-            fh.write(json.dumps(row) + "\n")
+        ic.append_record(row, out)
         print(f"{i:03d}->{t:03d} full map on the kept part {1000 * row['full_on_kept']:.1f}",
               [None if e is None else round(1000 * e, 1) for e, _ in row["profile"]], flush=True)
 

@@ -22,7 +22,6 @@ map is the product's answer; where keep-start fired, IFM's raw result is unknown
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from pathlib import Path
 
@@ -130,15 +129,10 @@ def main(argv=None) -> None:
 
     set_thread_budget(1)
     out = Path(args.out)
-    done = ic.recorded_keys(out, lambda r: (r["source"], r["target"], r["seed"]))
     evaluator = ic.Evaluator()
-    for line in Path(args.records).read_text().splitlines():
-        rec = json.loads(line)
-        if (rec["source"], rec["target"], rec["seed"]) in done:
-            continue
+    for rec in ic.pending_records(args.records, out):
         row = score_record(rec, Path(args.maps), evaluator, args.raw, args.tag)
-        with out.open("a") as fh:
-            fh.write(json.dumps(row) + "\n")
+        ic.append_record(row, out)
         s, f = row["start_scores"], row["ifm_scores"]
         print(f"{row['source']:03d}->{row['target']:03d} lm {row['landmarks']} start {1000 * row['start_error']:6.1f} "
               f"ifm {1000 * row['ifm_error']:6.1f} dist {s['distortion_product']:.4f} {f['distortion_product']:.4f} "

@@ -6,7 +6,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
 
-from ifm_common import emit_record, recorded_keys  # noqa: E402
+from ifm_common import append_record, emit_record, pending_records, recorded_keys  # noqa: E402
 
 
 def test_a_resumed_run_sees_the_keys_of_the_records_written(tmp_path, capsys):
@@ -22,3 +22,16 @@ def test_a_resumed_run_sees_the_keys_of_the_records_written(tmp_path, capsys):
     assert recorded_keys(out, key) == {(0, 1, "ifm"), (2, 3, "zoomout")}
     assert recorded_keys(str(out), lambda r: r["method"]) == {"ifm", "zoomout"}
     assert capsys.readouterr().out.count("\n") == 3  # every record is printed too
+
+
+def test_pending_records_are_those_of_the_input_not_yet_in_the_output(tmp_path):
+    records, out = tmp_path / "in.jsonl", tmp_path / "out.jsonl"
+    rows = [{"source": 0, "target": t, "seed": 8, "ratio": 0.7} for t in (1, 2, 3)]
+    for r in rows:
+        append_record(r, records)
+    with records.open("a") as fh:
+        fh.write("\n")  # blank lines are passed over
+    assert list(pending_records(records, out)) == rows  # no output yet
+    append_record({"source": 0, "target": 2, "seed": 8, "score": 1.0}, out)  # a cut-off run wrote one
+    assert [r["target"] for r in pending_records(records, out)] == [1, 3]
+    assert [r["target"] for r in pending_records(records, out, key=lambda r: (r["source"],))] == []
