@@ -306,6 +306,10 @@ class Shape:
                 found = laplacian_eigenbasis(W, sp.diags(self.mass).tocsr(), k)
             if use_cache:
                 store_cached(self.content_key, *found)
+        # Rows contiguous, as the disk cache serves them (the solver's are columns contiguous): BLAS products
+        # of the two layouts differ in their last bits, so a map depended on where its basis came from; and
+        # the refiners' row gathers (Phi[p2p]) are 2-4x faster on rows.
+        found = found[0], np.ascontiguousarray(found[1])
         self._eig = found
         return found
 

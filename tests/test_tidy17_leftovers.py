@@ -85,3 +85,24 @@ def test_grown_anchors_never_take_a_point_with_no_path_as_the_farthest():
     landmarks = np.array([0, 300])
     _, _, on_part, on_full = grown_anchors(part, full, landmarks, landmarks, rounds=4, cycle=1e9)
     assert len(on_part) == 6 and 7 not in on_part.tolist()
+
+
+def test_a_map_is_bit_identical_with_its_eigenbases_from_the_disk_cache(tmp_path, monkeypatch):
+    """The first run solved the eigenbases (columns contiguous, as ARPACK gives them), the second read them
+    from the disk cache (rows contiguous): equal values in another memory layout, and BLAS products of two
+    layouts differ in the last bits, so C did (by up to 1.8e-15 here; the point map was equal; wire16)."""
+    from meshes import bumpy_torus
+
+    from corrkit.pipeline import run_match
+    from corrkit.shape import Shape
+
+    monkeypatch.setenv("CORRKIT_CACHE_DIR", str(tmp_path))
+    monkeypatch.delenv("CORRKIT_NO_CACHE", raising=False)
+    V, F = bumpy_torus(24, 12)
+    runs = []
+    for _ in range(2):
+        S, T = Shape(V, F, "S"), Shape(V[::-1].copy(), F.max() - F[:, ::-1], "T")
+        runs.append(run_match(S, T, None, "fmap", None, "zoomout", {"k_max": 30}))
+    assert len(list(tmp_path.rglob("*.npz"))) == 2  # the second run's bases came from the cache
+    assert np.array_equal(runs[0].p2p, runs[1].p2p)
+    assert np.array_equal(runs[0].init.C, runs[1].init.C) and np.array_equal(runs[0].final.C, runs[1].final.C)
