@@ -113,6 +113,37 @@ def app_model(mesh_pair, app_env):
     app.shutdown()
 
 
+#: The eigenpairs a Run of the sample pair asks for (fmap + ifm or zoomout, any k_max up to 100).
+SAMPLE_EIGENPAIRS = 100
+
+
+@pytest.fixture(scope="session")
+def sample_eigen_files(tmp_path_factory) -> Path:
+    """The disk-cache folder holding the sample pair's :data:`SAMPLE_EIGENPAIRS` eigenpairs, solved once."""
+    from corrkit.samples import sample_pair
+    from corrkit.shape import Shape
+
+    folder = tmp_path_factory.mktemp("sample_eigen")
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("CORRKIT_CACHE_DIR", str(folder))
+        mp.delenv("CORRKIT_NO_CACHE", raising=False)
+        files = sample_pair()
+        for name in ("source", "target"):
+            Shape.load(files[name]).eigenbasis(SAMPLE_EIGENPAIRS)
+    return folder / "eigen"
+
+
+@pytest.fixture
+def warm_sample_cache(app_env, sample_eigen_files) -> None:
+    """This test's cache holds the sample pair's eigenbases, as after a first Run: the app reads them
+    instead of solving them in a child process (a Python start and 1.8 CPU s a test). A cache hit gives
+    the solver's numbers bit for bit (the same k, the same layout), so for tests about the window nothing
+    else changes. Not for tests of the precomputation itself, which need a cold cache."""
+    import shutil
+
+    shutil.copytree(sample_eigen_files, app_env / "cache" / "eigen", dirs_exist_ok=True)
+
+
 @dataclass
 class DialogRecorder:
     """Records QMessageBox calls; ``answers`` are returned by ``question`` in order (then ``default``)."""

@@ -7,6 +7,8 @@ import numpy as np
 import pytest
 from app_fixtures import open_and_wait, open_sample_for_ifm
 
+pytestmark = pytest.mark.usefixtures("warm_sample_cache")  # (the tests are about the window)
+
 
 def _count_tasks(w) -> list[str]:
     """Record the name of every task the window's task runner starts from now on."""

@@ -10,6 +10,8 @@ import numpy as np
 import pytest
 from app_fixtures import open_and_wait, open_sample_for_ifm
 
+pytestmark = pytest.mark.usefixtures("warm_sample_cache")  # (the tests are about the window)
+
 
 def _rematched(qtbot, w):
     c = w.app.correction

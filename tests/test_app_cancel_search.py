@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 from workbench_fixtures import open_sample_pair, run_ifm_star, wait_until_idle
 
-pytestmark = pytest.mark.gui
+pytestmark = [pytest.mark.gui, pytest.mark.usefixtures("warm_sample_cache")]  # (the tests are about the window)
 
 
 def _blocking_scores(monkeypatch):

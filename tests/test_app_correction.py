@@ -8,6 +8,8 @@ import numpy as np
 import pytest
 from app_fixtures import ARTIFACTS, click_on_vertex, open_sample_for_ifm, screen_colours
 
+pytestmark = pytest.mark.usefixtures("warm_sample_cache")  # (the tests are about the window)
+
 
 def _settings(k_max=40):
     from corrkit_app.run_settings import RunSettings

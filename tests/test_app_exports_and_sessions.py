@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 from workbench_fixtures import open_sample_pair, run_ifm_star, wait_until_idle
 
-pytestmark = pytest.mark.gui
+pytestmark = [pytest.mark.gui, pytest.mark.usefixtures("warm_sample_cache")]  # (the tests are about the window)
 
 
 def test_export_menu_writes_every_file_and_they_read_back(qtbot, window, sample_copy, tmp_path):

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from workbench_fixtures import choose_refiner, open_sample_pair, wait_for_step, wait_until_idle
 
-pytestmark = pytest.mark.gui
+pytestmark = [pytest.mark.gui, pytest.mark.usefixtures("warm_sample_cache")]  # (the tests are about the window)
 
 
 def test_error_colours_follow_each_step(qtbot, window, sample_copy):

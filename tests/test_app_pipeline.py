@@ -22,7 +22,7 @@ from workbench_fixtures import (
     wait_until_idle,
 )
 
-pytestmark = pytest.mark.gui
+pytestmark = [pytest.mark.gui, pytest.mark.usefixtures("warm_sample_cache")]  # (the tests are about the window)
 
 
 def test_ifm_star_by_step_then_by_run(qtbot, window, sample_copy):

@@ -51,9 +51,7 @@ def test_a_flag_set_after_the_first_pair_stops_the_batch_there(collection, tmp_p
     assert summary["interrupted"] is True
     assert summary["counts"]["done"] == 1 and summary["counts"]["remaining"] == 2
     assert json.loads((tmp_path / "summary.json").read_text())["interrupted"] is True
-    assert len(list(tmp_path.glob("*__*.txt"))) == 1  # the finished map is kept
-    resumed = _run(collection, tmp_path)  # and the next run does the rest
-    assert resumed["counts"]["skipped"] == 1 and resumed["counts"]["done"] == 2 and not resumed["interrupted"]
+    assert len(list(tmp_path.glob("*__*.txt"))) == 1  # the finished map is kept (a resume skips it: test_batch)
 
 
 def test_a_flag_set_before_the_batch_runs_no_pair(collection, tmp_path, monkeypatch):
