@@ -26,6 +26,7 @@ import numpy as np
 
 from .errors import CorrkitError
 from .meshio import SHAPE_EXTENSIONS
+from .pointio import POINT_CLOUD_EXTENSIONS
 from .shape import Shape
 
 #: 0-based ``.vts`` rows of the 5 ground-truth landmarks of the FAUST_r benchmark.
@@ -109,13 +110,14 @@ class CorrespondenceDataset:
         self._shapes: dict[str, Shape] = {}
         self._vts: dict[tuple[str, bool], np.ndarray] = {}
         meshes = {}
-        for p in sorted(self.directory.iterdir()):
+        # meshes first: a point cloud beside a mesh of the same stem (a scan of it) never takes its name
+        for p in sorted(self.directory.iterdir(), key=lambda p: (p.suffix.lower() in POINT_CLOUD_EXTENSIONS, p)):
             if p.suffix.lower() in SHAPE_EXTENSIONS and p.is_file():
                 meshes.setdefault(p.stem, p)
         if not meshes:
             raise DatasetError(f"no meshes or point clouds ({', '.join(SHAPE_EXTENSIONS)}) in the dataset folder",
                                path=self.directory)
-        self._meshes = meshes
+        self._meshes = dict(sorted(meshes.items(), key=lambda item: item[1]))  # in file-name order, as before
 
     def __repr__(self) -> str:
         return f"CorrespondenceDataset({str(self.directory)!r}, {len(self._meshes)} shapes)"
