@@ -196,6 +196,8 @@ def in_background(fn: Callable[..., T], *args: Any) -> Future[T]:
 
 
 def _settle(done: Future, call: Callable[[], Any]) -> None:
+    if not done.set_running_or_notify_cancel():  # cancelled while queued: never run (as the pool's own futures)
+        return
     try:
         done.set_result(call())
     except BaseException as exc:  # noqa: BLE001 - delivered by result(), as from a thread

@@ -26,3 +26,43 @@ def test_a_mesh_keeps_its_name_when_a_point_cloud_of_the_same_stem_sits_beside_i
     assert dataset.mesh_path("shape_01").name == "shape_01.ply"
     assert not dataset.load("shape_01").is_point_cloud
     assert dataset.mesh_path("shape_03").name == "shape_03.pts"
+
+
+def test_a_running_background_call_cannot_be_cancelled_and_still_delivers_its_result():
+    """tidy17's ``in_background`` returns its own future, set by a wrapper on the pool: ``cancel()`` said
+    True while the call ran on (the executor's future says False), ``running()`` was never True, and the
+    wrapper's ``set_result`` on the cancelled future raised InvalidStateError on the pool, unseen."""
+    import threading
+
+    from corrkit.threads import in_background, thread_budget
+
+    started, release = threading.Event(), threading.Event()
+
+    def work() -> int:
+        started.set()
+        release.wait(10)
+        return 7
+
+    with thread_budget(2):
+        future = in_background(work)
+        assert started.wait(10)
+        assert future.running()
+        assert not future.cancel() and not future.cancelled()
+        release.set()
+        assert future.result(10) == 7
+
+
+def test_a_background_call_cancelled_before_it_starts_never_runs():
+    import threading
+
+    from corrkit.threads import in_background, thread_budget
+
+    release, ran = threading.Event(), []
+    with thread_budget(2):
+        blocker = in_background(release.wait, 10)  # (the pool has one thread: the next call queues)
+        queued = in_background(ran.append, 1)
+        assert queued.cancel() and queued.cancelled()
+        release.set()
+        blocker.result(10)
+        in_background(lambda: None).result(10)  # (the pool has passed the cancelled call)
+    assert ran == []
