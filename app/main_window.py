@@ -27,7 +27,7 @@ from corrkit.errors import CorrkitError
 
 from . import colors as _colors
 from .app_model import AppModel
-from .banner import Banner
+from .banner import Banner, merge_equal_notes
 from .camera import home_rotation
 from .dialogs import Dialogs, guarded
 from .file_commands import FileCommands
@@ -249,6 +249,7 @@ class MainWindow(QMainWindow):
         for line in lines:
             self.dialogs.note("warning", line)
         names = f"{self.model.source.name} and {self.model.target.name}"
+        lines = merge_equal_notes(lines)  # one note for both files when they say the same
         if lines:
             self.banner.show_messages("warning", f"Loaded {names}, with {len(lines)} "
                                       f"note{'s' if len(lines) > 1 else ''}:", lines + ([restored] if restored else []))

@@ -34,8 +34,9 @@ def test_load_notes_are_one_non_modal_banner(qtbot, window, non_manifold_pair, m
     assert "warning" not in dialogs.kinds() and "critical" not in dialogs.kinds()  # no modal dialog
     banner = window.banner
     assert banner.isVisible() and banner.level == "warning"
-    assert len(banner.lines) == 2 and all("non-manifold" in line for line in banner.lines)
-    assert "nm_src.off:" in banner.text and "nm_tgt.off:" in banner.text and "/" not in banner.lines[0].split(":")[0]
+    # the same note of both files is one note naming both (round 17)
+    assert len(banner.lines) == 1 and "non-manifold" in banner.lines[0]
+    assert "nm_src.off, nm_tgt.off:" in banner.text and "/" not in banner.lines[0].split(":")[0]
     assert [lvl for lvl, _ in window.messages].count("warning") == 2  # kept for the record
     # the window stays usable with the banner up; a clean load replaces it (one banner per load)
     window.interaction.explore(1, 3)

@@ -1,0 +1,65 @@
+"""Round 17: the app's leftovers from user16 (docs/studies/app17.md): the load banner stays small
+at 1000x650 with every note reachable, ..."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from app_fixtures import _write_off, open_and_wait, torus
+
+pytestmark = pytest.mark.gui
+
+
+def _with_non_manifold_edge(V: np.ndarray, F: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(V, F)`` plus one triangle on the existing edge of face 0 (a non-manifold edge)."""
+    a, b = F[0, 0], F[0, 1]
+    return np.vstack([V, (V[a] + V[b]) / 2 + [0.0, 0.0, 0.3]]), np.vstack([F, [[a, b, len(V)]]])
+
+
+@pytest.fixture
+def noisy_pair(tmp_path):
+    """A torus and a file of two tori, both with a non-manifold edge: three load notes, two of them
+    the same note of each file."""
+    V, F = torus()
+    V1, F1 = _with_non_manifold_edge(V, F)
+    V2, F2 = _with_non_manifold_edge(np.vstack([V, V + [3.0, 0.0, 0.0]]), np.vstack([F, F + len(V)]))
+    _write_off(tmp_path / "one.off", V1, F1)
+    _write_off(tmp_path / "two_pieces.off", V2, F2)
+    return tmp_path / "one.off", tmp_path / "two_pieces.off"
+
+
+def test_the_banner_merges_equal_notes_and_stays_small_at_1000x650(qtbot, window, noisy_pair):
+    window.resize(1000, 650)
+    open_and_wait(qtbot, window, *noisy_pair)
+    qtbot.wait(50)
+    banner = window.banner
+    assert banner.isVisible()
+    # the non-manifold note of both files is one note naming both; the components note stays
+    assert len(banner.lines) == 2, banner.lines
+    merged = next(line for line in banner.lines if "non-manifold" in line)
+    assert merged.startswith("one.off, two_pieces.off: has 1 non-manifold edges")
+    assert any("connected components" in line for line in banner.lines)
+    assert "with 2 notes" in banner.text
+    # capped: at most about a tenth of the window, the views keep the rest
+    collapsed = banner.height()
+    assert collapsed <= 0.14 * window.height(), (collapsed, window.height())
+    # every note is reachable: the whole text is in the banner, and Show all grows it
+    assert all(line in banner.text for line in banner.lines)
+    assert banner.more_button.isVisible()
+    banner.more_button.click()
+    qtbot.wait(50)
+    assert banner.height() > collapsed and banner.more_button.text() == "Show less"
+    banner.more_button.click()
+    qtbot.wait(50)
+    assert banner.height() == collapsed
+    banner.close_button.click()
+    assert not banner.isVisible()
+
+
+def test_merge_equal_notes_keeps_different_notes_apart():
+    from corrkit_app.banner import merge_equal_notes
+
+    lines = ["a.off: has 2 non-manifold edges.", "b.off: has 2 non-manifold edges.",
+             "b.off: has 3 non-manifold edges.", "Restored from the autosave.", "Restored from the autosave."]
+    assert merge_equal_notes(lines) == ["a.off, b.off: has 2 non-manifold edges.", "b.off: has 3 non-manifold edges.",
+                                        "Restored from the autosave."]
