@@ -271,10 +271,10 @@ class Colouring:
                     self._pending_key = self._key()
                     self._start_error_task(self._pending_key)
             if colors is not None:
-                if self.mode != "plain" and dm is not None:  # a partial map's unmatched targets: grey
+                if self.mode != "plain" and dm is not None:  # a partial map's unmatched vertices: grey
                     from corrkit.export import grey_unmatched
 
-                    colors = (colors[0], grey_unmatched(colors[1], dm))
+                    colors = (grey_source_unmatched(colors[0], m.source_unmatched()), grey_unmatched(colors[1], dm))
                 self.source_view_colors, self.target_view_colors = colors
                 self.events.colors.emit()
         self._emit_legend()
@@ -291,7 +291,7 @@ class Colouring:
                     "correspondence",
                     "Source coloured by position (principal axes → red, green, blue). Each target point takes "
                     "the colour of its matched source point, so equal colours mean matched. "
-                    f"Map: {m.display_map_label}." + _unmatched_note(m.display_map) + lm_note,
+                    f"Map: {m.display_map_label}." + _unmatched_note(m.display_map, m.source_unmatched()) + lm_note,
                 )
             return Legend(
                 "correspondence",
@@ -333,10 +333,31 @@ class Colouring:
         self.source_view_colors = self.target_view_colors = None
 
 
-def _unmatched_note(p2p: np.ndarray) -> str:
-    """The legend's words for a partial map's unmatched target vertices ("" when there are none)."""
+def _unmatched_note(p2p: np.ndarray, source_unmatched: np.ndarray | None) -> str:
+    """The legend's words for a partial map's unmatched target vertices and the source vertices no
+    target vertex maps to or near ("" when there are none)."""
     n = int((np.asarray(p2p) < 0).sum())
-    return f" Grey: {n} target vertices with no counterpart (a partial match)." if n else ""
+    n_source = 0 if source_unmatched is None else int(np.count_nonzero(source_unmatched))
+    if n and n_source:
+        return (f" Grey: no counterpart (a partial match): {n} target vertices, and {n_source} source vertices "
+                "that no target vertex maps to or near.")
+    if n:
+        return f" Grey: {n} target vertices with no counterpart (a partial match)."
+    if n_source:
+        return f" Grey: {n_source} source vertices with no counterpart (no target vertex maps to or near them)."
+    return ""
+
+
+def grey_source_unmatched(colors: np.ndarray, unmatched: np.ndarray | None) -> np.ndarray:
+    """Source ``colors`` ``(m, 3)`` with the unmatched grey of the exports where ``unmatched`` is True
+    (:meth:`.model.SessionModel.source_unmatched`); returned as given where nothing is."""
+    if unmatched is None or not np.any(unmatched):
+        return colors
+    from corrkit.export import UNMATCHED_GREY
+
+    out = np.array(colors, dtype=np.float64, copy=True)
+    out[unmatched] = UNMATCHED_GREY
+    return out
 
 
 def make_error_values(key: tuple, errors: np.ndarray, gt_target: np.ndarray, n_target: int,

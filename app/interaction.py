@@ -192,7 +192,8 @@ class Interaction:
         """Show the match of cleaned ``vertex`` on ``side`` (and its error when there is ground truth)."""
         m = self.model
         if side == SOURCE:
-            s, t = vertex, m.match_of_source(vertex)
+            unmatched = m.source_unmatched()  # outside the map's image: its nearest preimage is no match
+            s, t = vertex, None if unmatched is not None and unmatched[vertex] else m.match_of_source(vertex)
         else:
             s, t = m.match_of_target(vertex), vertex
         self.pick = Pick(s, t, side)
@@ -210,7 +211,11 @@ class Interaction:
         parts = []
         if side == SOURCE:
             parts.append(f"source vertex {m.file_index(SOURCE, s)}")
-            parts.append(f"→ target vertex {m.file_index(TARGET, t)}" if t is not None else "(no map: no match)")
+            if t is not None:
+                parts.append(f"→ target vertex {m.file_index(TARGET, t)}")
+            else:
+                parts.append("(no map: no match)" if m.display_map is None
+                             else "→ no counterpart (no target vertex maps to or near it)")
             if t is not None and m.display_map is not None and int(m.display_map[t]) != s:
                 parts.append(f"(nearest preimage; it maps to source {m.file_index(SOURCE, int(m.display_map[t]))})")
         else:

@@ -125,6 +125,7 @@ class SessionModel:
         self.undo_stack = CommandStack()
         self._next_uid = 1
         self._inverse: np.ndarray | None = None
+        self._source_unmatched: np.ndarray | None = None
         self._dirty = False
 
     # --- pair, map, ground truth ------------------------------------------------------------------
@@ -137,6 +138,7 @@ class SessionModel:
         """Replace the shapes; clears map, ground truth, landmarks and the undo history."""
         self.source, self.target = source, target
         self.p2p, self.map_label, self.gt, self._inverse = None, "", None, None
+        self._source_unmatched = None
         self.undo_stack.clear()
         self.landmarks, self.saved_landmarks, self.landmark_path = [], [], None
         self.landmark_one_based = False
@@ -157,6 +159,7 @@ class SessionModel:
             if len(p2p) and (p2p.min() < -1 or p2p.max() >= self.source.n_vertices):
                 raise MapError("the map refers to source vertices that do not exist")
         self.p2p, self.map_label, self._inverse = p2p, label if p2p is not None else "", None
+        self._source_unmatched = None
         self.events.map.emit()
 
     def set_map_label(self, label: str) -> None:
@@ -181,7 +184,7 @@ class SessionModel:
         """Set (or clear) the ground truth."""
         self.gt = gt
         if self.p2p is None:
-            self._inverse = None
+            self._inverse = self._source_unmatched = None
         self.events.ground_truth.emit()
         self.events.map.emit()
 
@@ -213,6 +216,18 @@ class SessionModel:
 
             self._inverse = inverse_p2p(m, self.source.vertices)
         return self._inverse
+
+    def source_unmatched(self) -> np.ndarray | None:
+        """Bool per source vertex: no target vertex maps to or near it (the displayed map's image,
+        :func:`corrkit.partial.source_without_counterpart`); None without a map."""
+        m = self.display_map
+        if m is None:
+            return None
+        if self._source_unmatched is None:
+            from corrkit.partial import source_without_counterpart
+
+            self._source_unmatched = source_without_counterpart(m, self.source.vertices)
+        return self._source_unmatched
 
     def match_of_target(self, j: int) -> int | None:
         """Source vertex (cleaned) matched to target vertex ``j`` by the displayed map (None without a

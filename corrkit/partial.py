@@ -355,3 +355,45 @@ def map_area_ratio(part, full, part_idx: np.ndarray, full_idx: np.ndarray, sampl
         return measured
     s = float(np.quantile(d_f[keep] / d_p[keep], quantile))
     return float(min(max(s**2 * part.area / full.area, 0.02), 1.0))
+
+
+# ---------------------------------------------------------------------------------------------
+# The source region a map leaves without a counterpart
+# ---------------------------------------------------------------------------------------------
+
+#: A source vertex farther than this many image spacings from the map's image has no counterpart.
+COUNTERPART_SPACINGS = 2.0
+
+
+def source_without_counterpart(p2p: np.ndarray, source_vertices: np.ndarray,
+                               spacings: float = COUNTERPART_SPACINGS) -> np.ndarray:
+    """Source vertices that no target vertex maps to or near: bool ``(m,)``.
+
+    ``p2p (n,)`` target -> source (``-1``: no counterpart), ``source_vertices (m, 3)``. The map's
+    *image* is the set of source vertices some target vertex maps to. It is a sample of the region
+    the target covers, with holes where the map is not onto (a nearest-neighbour map hits about
+    two thirds of the vertices of a region of the same resolution), so the region is the image
+    dilated by ``spacings`` times its sampling spacing ``h`` (the median distance from an image
+    vertex to the nearest other one: about one edge at equal resolutions, more when the target is
+    coarser). A source vertex farther than ``spacings * h`` (Euclidean) from every image vertex is
+    outside: for a partial *target* (a complete map of a part), the part of the source that was cut
+    away, up to a band ``spacings * h`` wide along the cut. Everything is outside when nothing is
+    matched; nothing is when every source vertex is hit.
+    """
+    from scipy.spatial import cKDTree
+
+    V = np.asarray(source_vertices, dtype=np.float64)
+    p2p = np.asarray(p2p, dtype=np.int64)
+    image = np.unique(p2p[p2p >= 0])
+    if len(image) == 0:
+        return np.ones(len(V), dtype=bool)
+    if len(image) == len(V):
+        return np.zeros(len(V), dtype=bool)
+    tree = cKDTree(V[image])
+    h = float(np.median(tree.query(V[image], k=2)[0][:, 1])) if len(image) > 1 else 0.0
+    outside = np.ones(len(V), dtype=bool)
+    outside[image] = False
+    rest = np.flatnonzero(outside)
+    dist = tree.query(V[rest])[0]
+    outside[rest] = dist > spacings * h
+    return outside

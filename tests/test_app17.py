@@ -1,5 +1,6 @@
 """Round 17: the app's leftovers from user16 (docs/studies/app17.md): the load banner stays small
-at 1000x650 with every note reachable, ..."""
+at 1000x650 with every note reachable; the source region a partial target's map leaves without a
+counterpart is grey and named in the legend and the status bar; ..."""
 
 from __future__ import annotations
 
@@ -63,3 +64,43 @@ def test_merge_equal_notes_keeps_different_notes_apart():
              "b.off: has 3 non-manifold edges.", "Restored from the autosave.", "Restored from the autosave."]
     assert merge_equal_notes(lines) == ["a.off, b.off: has 2 non-manifold edges.", "b.off: has 3 non-manifold edges.",
                                         "Restored from the autosave."]
+
+
+@pytest.fixture
+def cut_files(tmp_path):
+    """The bumpy torus and its cut to 70 % of the area (files), with each part vertex's full vertex."""
+    from meshes import bumpy_torus
+
+    from corrkit.derive import cut_by_plane
+
+    V, F = bumpy_torus(40, 20)
+    Vc, Fc, kept = cut_by_plane(V, F, 0.7, seed=0)
+    _write_off(tmp_path / "full.off", V, F)
+    _write_off(tmp_path / "part.off", Vc, Fc)
+    return tmp_path / "full.off", tmp_path / "part.off", kept
+
+
+def test_the_source_region_a_partial_target_leaves_is_grey_and_said(qtbot, window, cut_files):
+    from corrkit.export import UNMATCHED_GREY
+    from corrkit.partial import source_without_counterpart
+
+    full, part, kept = cut_files
+    open_and_wait(qtbot, window, full, part)
+    window.model.set_map(kept, "the cut's own map")  # part vertex k is full vertex kept[k]: complete, no -1
+    qtbot.wait(20)
+    colours = window.colouring.source_view_colors
+    grey = np.all(np.isclose(colours, UNMATCHED_GREY), axis=1)
+    expected = source_without_counterpart(kept, window.model.source.vertices)
+    assert expected.sum() > 50 and np.array_equal(grey, expected) and not grey[kept].any()
+    legend = window.colouring.legend().text
+    assert f"{int(expected.sum())} source vertices with no counterpart" in legend
+    # a click on the grey region says so, instead of naming the nearest preimage
+    away = int(np.flatnonzero(expected)[0])
+    window.interaction.explore(0, away)
+    assert window.interaction.pick.target is None
+    assert "no counterpart" in window.interaction.pick_text()
+    window.interaction.explore(0, int(kept[0]))
+    assert "→ target vertex" in window.interaction.pick_text()
+    # plain colours stay plain
+    window.actions["mode_plain"].trigger()
+    assert not np.all(np.isclose(window.colouring.source_view_colors, UNMATCHED_GREY), axis=1).any()
