@@ -46,6 +46,7 @@ class Workbench:
         self.extra_rows: list[dict[str, Any]] = []  # metric rows restored from a session
         self._map_owner: tuple[int, Any, RunSettings | None] | None = None  # (id(p2p), C, settings)
         self._pending_session = None
+        self._run_notes: tuple[int, list[str], str | None] = (0, [], None)  # (run, warnings, start hint)
         window.splitter.addWidget(self.plot)
         window.splitter.setStretchFactor(0, 4)
         window.splitter.setStretchFactor(1, 4)
@@ -176,10 +177,28 @@ class Workbench:
 
     def _on_warnings(self, run_id: int, texts: list[str]) -> None:
         """A run's warnings (a ShapeWarning from its initial map) in the banner, as a load's and a re-match's are."""
-        w, n = self.window, len(texts)
+        w = self.window
         for line in (t for t in texts if ("warning", t) not in w.messages):
             w.dialogs.note("warning", line)
-        w.banner.show_messages("warning", f"Run {run_id}, with {n} note{'s' if n > 1 else ''}:", texts)
+        hint = self._run_notes[2] if self._run_notes[0] == run_id else None
+        self._run_notes = (run_id, list(texts), hint)
+        self._show_run_notes()
+
+    def _hint_start(self, res) -> None:
+        """After a start of low mean confidence, the banner says to add landmarks (:mod:`.start_hint`)."""
+        from .start_hint import start_hint
+
+        hint = start_hint(res.metrics.get("confidence"), len(self.model.landmarks))
+        if hint is not None:
+            texts = self._run_notes[1] if self._run_notes[0] == res.run_id else []
+            self._run_notes = (res.run_id, texts, hint)
+            self._show_run_notes()
+
+    def _show_run_notes(self) -> None:
+        run_id, texts, hint = self._run_notes
+        lines = texts + ([hint] if hint else [])
+        n = len(lines)
+        self.window.banner.show_messages("warning", f"Run {run_id}, with {n} note{'s' if n > 1 else ''}:", lines)
 
     def _on_step(self, res) -> None:
         st = res.state
@@ -188,6 +207,8 @@ class Workbench:
         ui = self.controller.ui_seconds[-1] * 1000 if self.controller.ui_seconds else None
         self.panel.show_step(st.k, st.step, float(st.seconds), ui)
         what = "initial map" if st.step == 0 else f"step {st.step}"
+        if st.step == 0:
+            self._hint_start(res)
         err_text = res.mean_error_text()
         text = f"Run {res.run_id}: {what}, k = {st.k}" + (f", {err_text}" if err_text else "")
         self.panel.status_label.setText(text)

@@ -1,6 +1,7 @@
 """Round 17: the app's leftovers from user16 (docs/studies/app17.md): the load banner stays small
 at 1000x650 with every note reachable; the source region a partial target's map leaves without a
-counterpart is grey and named in the legend and the status bar; ..."""
+counterpart is grey and named in the legend and the status bar; a start of low mean confidence gets
+a hint to add landmarks; ..."""
 
 from __future__ import annotations
 
@@ -104,3 +105,28 @@ def test_the_source_region_a_partial_target_leaves_is_grey_and_said(qtbot, windo
     # plain colours stay plain
     window.actions["mode_plain"].trigger()
     assert not np.all(np.isclose(window.colouring.source_view_colors, UNMATCHED_GREY), axis=1).any()
+
+
+@pytest.mark.parametrize("confidence, hinted", [(0.05, True), (0.6, False)])
+def test_a_start_of_low_confidence_gets_a_hint_to_add_landmarks(qtbot, window, mesh_pair, monkeypatch,
+                                                                confidence, hinted):
+    from workbench_fixtures import wait_for_step
+
+    import corrkit.confidence
+    from corrkit_app.start_hint import LOW_START_CONFIDENCE
+
+    # the confidence model is not the point here: every map gets the given confidence
+    monkeypatch.setattr(corrkit.confidence, "map_confidence",
+                        lambda source, target, p2p, *args, **kwargs: np.full(len(p2p), confidence))
+    open_and_wait(qtbot, window, mesh_pair.source, mesh_pair.target)
+    assert not window.model.landmarks
+    wb = window.workbench
+    wb.step()
+    wait_for_step(qtbot, wb, 0)
+    qtbot.wait(20)
+    assert (confidence < LOW_START_CONFIDENCE) == hinted
+    text = window.banner.text
+    if hinted:
+        assert "add 2–3 landmarks (L), or Suggest (S)" in text and f"mean confidence {confidence:.2f}" in text
+    else:
+        assert "landmarks (L)" not in text
