@@ -66,7 +66,9 @@ class MeshView(MouseNavigation, QWidget):
         self._labels: list[tuple[int, str, np.ndarray]] = []
         self._pending_markers: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None  # for the next frame
         self._visible_labels: list[tuple[QPointF, str, np.ndarray]] = []
-        self.marker_radius = 0.01
+        self._marker_base = 0.01  # the marker spheres' radius at the fitted point size
+        self._fitted_point_size: float | None = None  # a cloud's point size when it was framed
+        self._last_markers: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None  # as last applied
         self.placeholder = "No shape loaded.\nFile > Open pair, or drop two mesh files here."
         self.info = ""
         self.frame_times: list[float] = []
@@ -141,13 +143,15 @@ class MeshView(MouseNavigation, QWidget):
         else:
             self.picker = Picker(self.vertices, faces)
         self.camera.fit(self.vertices)
-        self.marker_radius = 0.012 * self.camera.radius * 2
+        self._marker_base = 0.012 * self.camera.radius * 2
+        self._fitted_point_size = None
         if faces is None:  # points about as wide as their spacing on screen, so the back shows through less
             from .point_render import fitted_point_size
 
             self.renderer.set_point_size(fitted_point_size(self.camera, self.vertices, self.picker.spacing))
+            self._fitted_point_size = self.renderer.scene.point_size
         self._labels = []
-        self._pending_markers = None  # they belonged to the shape before
+        self._pending_markers = self._last_markers = None  # they belonged to the shape before
         self.request_render()
 
     def clear_shape(self) -> None:
@@ -157,7 +161,7 @@ class MeshView(MouseNavigation, QWidget):
         self.vertices, self.picker, self._image = None, None, None
         self._colors = None
         self._labels = []
-        self._pending_markers = None
+        self._pending_markers = self._last_markers = None
         self.update()
 
     def set_colors(self, colors: np.ndarray) -> None:
@@ -186,9 +190,18 @@ class MeshView(MouseNavigation, QWidget):
 
     def _apply_markers(self) -> None:
         if self._pending_markers is not None and self.renderer is not None and self.vertices is not None:
-            vertices, colors, scales = self._pending_markers
+            vertices, colors, scales = self._last_markers = self._pending_markers
             self.renderer.set_markers(self.vertices[vertices], colors, self.marker_radius * scales)
         self._pending_markers = None
+
+    @property
+    def marker_radius(self) -> float:
+        """The landmark spheres' radius (world units): a fixed share of the shape's size, grown with a
+        cloud's points beyond their fitted size so that larger points do not bury the spheres."""
+        fitted = self._fitted_point_size
+        if fitted is None or not self.is_point_cloud:
+            return self._marker_base
+        return self._marker_base * max(1.0, self.point_size / fitted)
 
     def set_labels(self, labels: list[tuple[int, str, np.ndarray]]) -> None:
         """Text labels ``(vertex, text, rgb)`` drawn beside visible vertices."""
@@ -223,6 +236,9 @@ class MeshView(MouseNavigation, QWidget):
         if self.renderer is None:
             self.fit_renderer()
         self.renderer.set_point_size(pixels)
+        if self._pending_markers is None and self._last_markers is not None:
+            self._pending_markers = self._last_markers  # the spheres follow the points' size
+        self._update_label_positions()
         self.request_render()
 
     def set_lit(self, on: bool) -> None:

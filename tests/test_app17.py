@@ -1,7 +1,7 @@
 """Round 17: the app's leftovers from user16 (docs/studies/app17.md): the load banner stays small
 at 1000x650 with every note reachable; the source region a partial target's map leaves without a
 counterpart is grey and named in the legend and the status bar; a start of low mean confidence gets
-a hint to add landmarks; ..."""
+a hint to add landmarks; a cloud's landmark spheres grow with its points."""
 
 from __future__ import annotations
 
@@ -130,3 +130,23 @@ def test_a_start_of_low_confidence_gets_a_hint_to_add_landmarks(qtbot, window, m
         assert "add 2–3 landmarks (L), or Suggest (S)" in text and f"mean confidence {confidence:.2f}" in text
     else:
         assert "landmarks (L)" not in text
+
+
+def test_larger_points_do_not_bury_the_landmark_spheres(qtbot, window, tmp_path):
+    V, _ = torus()
+    cloud = tmp_path / "torus.xyz"
+    cloud.write_text("\n".join(f"{x!r} {y!r} {z!r}" for x, y, z in V.tolist()) + "\n")
+    open_and_wait(qtbot, window, cloud, cloud)
+    window.model.set_landmarks(np.array([(4, 4), (300, 300)]), ["a", "b"])
+    window.render_all()
+    view = window.views[1]
+    assert view.is_point_cloud
+    radius, size = view.renderer.scene.markers[2].copy(), view.point_size
+    window.actions["points_larger"].trigger()
+    window.actions["points_larger"].trigger()
+    window.render_all()
+    grown = view.point_size / size
+    assert grown > 1.5
+    # the spheres grow with the points (they stuck out of the points at the fitted size)
+    np.testing.assert_allclose(view.renderer.scene.markers[2], radius * grown, rtol=1e-6)
+    assert view.marker_radius == pytest.approx(radius.min() * grown)  # what a click on a sphere picks by
