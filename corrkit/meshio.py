@@ -202,7 +202,7 @@ def _nonfinite_problem(raw: RawMesh, path: Path) -> ShapeError:
         first = ", ".join(str(int(x)) for x in raw.lines[bad][:3])
         problem = f"{n_bad} line(s) hold NaN or infinite coordinates (line {first}{', ...' if n_bad > 3 else ''})"
     else:
-        problem = f"{n_bad} vertices have NaN or infinite coordinates"
+        problem = f"{n_bad} {'vertex has' if n_bad == 1 else 'vertices have'} NaN or infinite coordinates"
     return ShapeError(problem, path=path,
                       fix="Repair or remove those vertices in your modelling tool before matching.")
 

@@ -140,7 +140,8 @@ def clean_point_cloud(P: np.ndarray, normals: np.ndarray | None, path: Path | No
         raise ShapeError("contains no points", path=path, fix="Re-export the point cloud.")
     bad = ~np.isfinite(P).all(axis=1)
     if bad.any():
-        raise ShapeError(f"{int(bad.sum())} points have NaN or infinite coordinates (point "
+        n_bad = int(bad.sum())
+        raise ShapeError(f"{n_bad} {'point has' if n_bad == 1 else 'points have'} NaN or infinite coordinates (point "
                          f"{int(np.flatnonzero(bad)[0])}, 0-based)", path=path,
                          fix="Remove those points before matching.")
     if np.abs(P).max() > MAX_COORDINATE:
