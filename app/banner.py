@@ -119,9 +119,9 @@ class Banner(QFrame):
         # the scroll area as tall as the text, capped (collapsed or expanded); Show all only when it helps
         spacing = self.fontMetrics().lineSpacing()
         needed = self.label.heightForWidth(max(self.scroll.viewport().width(), 50))
-        cap = (EXPANDED_LINES if self.expanded else COLLAPSED_LINES) * spacing + 4
-        self.scroll.setFixedHeight(max(min(needed + 2, cap), spacing + 4))
-        self.more_button.setVisible(self.expanded or needed + 2 > COLLAPSED_LINES * spacing + 4)
+        cap = (EXPANDED_LINES if self.expanded else COLLAPSED_LINES) * spacing + 1  # whole lines, no sliver
+        self.scroll.setFixedHeight(max(min(needed + 1, cap), spacing + 1))
+        self.more_button.setVisible(self.expanded or needed > COLLAPSED_LINES * spacing)
         self.more_button.setText("Show less" if self.expanded else "Show all")
 
     def resizeEvent(self, event) -> None:  # noqa: N802
