@@ -13,7 +13,7 @@ from __future__ import annotations
 import math
 
 #: A start whose mean confidence is below this gets the hint (chosen on FAUST_r training pairs).
-LOW_START_CONFIDENCE = 0.2
+LOW_START_CONFIDENCE = 0.3
 
 
 def start_hint(mean_confidence: float | None, landmarks: int) -> str | None:
