@@ -152,7 +152,12 @@ def test_interaction_explore_add_move_escape():
     it.click(0, 2)  # source side: the inverse map
     assert it.pick == Pick(2, 17, 0)
     m.set_map(np.zeros(20, np.int64), "constant")  # the explored point follows a new map
-    assert it.pick == Pick(2, 0, 0) and "nearest preimage; it maps to source 0" in said[-1]
+    # nothing maps to or near source 2 (corrkit.partial.source_without_counterpart): no counterpart
+    assert it.pick == Pick(2, None, 0) and "no counterpart (no target vertex maps to or near it)" in said[-1]
+    near = np.arange(20)[::-1].copy()
+    near[near == 2] = 4  # source 4 is source 2's nearest vertex: 2 is missed but near the image
+    m.set_map(near, "misses source 2")
+    assert it.pick == Pick(2, 15, 0) and "nearest preimage; it maps to source 4" in said[-1]
     it.miss(0)
     assert it.pick is None
     # landmark mode: first click waits, a second click on the same side replaces it, the other side adds
