@@ -71,6 +71,8 @@ class OrbitCamera:
     cx: float | None = None
     cy: float | None = None
     points: np.ndarray | None = field(default=None, repr=False)  # the shape, relative to home_center
+    #: Image rows at the top that the home view leaves free (a view's title lines are drawn there).
+    top_margin: float = 0.0
 
     # --- set-up -------------------------------------------------------------------------------
     def fit(self, vertices: np.ndarray) -> None:
@@ -98,11 +100,12 @@ class OrbitCamera:
         """Distance at which every vertex, seen from the home orientation, fits the image.
 
         The shape covers :data:`HOME_FILL` of the image's half-width or half-height, whichever
-        binds, so a tall body fills a tall pane and a wide one a wide pane. Without vertices the
-        bounding sphere is fitted into the smaller image side.
+        binds, so a tall body fills a tall pane and a wide one a wide pane; the height is the one
+        below :attr:`top_margin`. Without vertices the bounding sphere is fitted into the smaller
+        image side.
         """
-        tan_y = math.tan(math.radians(self.fov_deg) / 2) * HOME_FILL
-        tan_x = tan_y * self.width / self.height
+        tan_y = math.tan(math.radians(self.fov_deg) / 2) * HOME_FILL * self._free_height / self.height
+        tan_x = math.tan(math.radians(self.fov_deg) / 2) * HOME_FILL * self.width / self.height
         if self.points is None or not len(self.points):
             return self.radius / math.sin(math.atan(min(tan_x, tan_y)))
         p = self.points @ self.home_R.T  # camera axes: x right, y down, z away from the camera
@@ -114,11 +117,18 @@ class OrbitCamera:
         """Distance relative to the home fit (1 at home; smaller is closer)."""
         return self.distance / max(self.home_distance(), 1e-300)
 
+    @property
+    def _free_height(self) -> float:
+        # the image rows below the top margin (at least half the image: a tiny pane keeps its shape)
+        return max(self.height - self.top_margin, 0.5 * self.height)
+
     def reset(self) -> None:
-        """Back to the home view."""
+        """Back to the home view: the shape fits the image below :attr:`top_margin`, centred there."""
         self.R = self.home_R.copy()
-        self.center = np.array(self.home_center, dtype=np.float64)
         self.distance = self.home_distance()
+        # moving the camera up by half the margin moves the shape down by as many pixels
+        shift = 0.5 * (self.height - self._free_height) * self.distance / self.focal
+        self.center = np.array(self.home_center, dtype=np.float64) - shift * self.R[1]
 
     # --- matrices -----------------------------------------------------------------------------
     @property

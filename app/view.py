@@ -25,7 +25,7 @@ from . import renderer as _renderer
 from .camera import OrbitCamera
 from .picking import Picker
 from .view_mouse import MouseNavigation
-from .view_overlay import draw_labels, draw_title, unhidden_markers
+from .view_overlay import draw_labels, draw_title, title_margin, unhidden_markers
 
 
 class MeshView(MouseNavigation, QWidget):
@@ -113,6 +113,11 @@ class MeshView(MouseNavigation, QWidget):
             self.renderer = new
         self._update_image_size()
 
+    def _update_top_margin(self, image_height: int) -> None:
+        # the home view keeps the shape below the title lines (in image pixels)
+        rows = title_margin(self.font(), self.title, self.info, self.width())
+        self.camera.top_margin = rows * image_height / max(self.height(), 1)
+
     @property
     def resizing(self) -> bool:
         """True between a resize and the renderer change that follows it."""
@@ -120,6 +125,7 @@ class MeshView(MouseNavigation, QWidget):
 
     def _update_image_size(self) -> None:
         w, h = self.renderer.image_size(*self.device_size())
+        self._update_top_margin(h)
         self.camera.set_image(w, h, *self.renderer.principal_point(w, h))
         self._update_label_positions()
         self.request_render()
@@ -142,6 +148,7 @@ class MeshView(MouseNavigation, QWidget):
             self.picker = PointPicker(self.vertices, self._normals)
         else:
             self.picker = Picker(self.vertices, faces)
+        self._update_top_margin(self.camera.height)
         self.camera.fit(self.vertices)
         self._marker_base = 0.012 * self.camera.radius * 2
         self._fitted_point_size = None

@@ -54,6 +54,25 @@ def draw_labels(p: QPainter, labels: list[tuple[QPointF, str, np.ndarray]], widt
         p.drawText(pos + off, text)
 
 
+def title_lines(fm: QFontMetrics, title: str, info: str, width: int) -> int:
+    """How many lines :func:`draw_title` takes in a view ``width`` wide: 1 when the title and ``info``
+    share the first line, else 2."""
+    info_w = fm.horizontalAdvance(info) if info else 0
+    return 1 if not info or fm.horizontalAdvance(title) + 16 + info_w <= width - 16 else 2
+
+
+def title_margin(font: QFont, title: str, info: str, width: int) -> float:
+    """Widget rows at the top a view's home framing leaves free for its title: the two lines when
+    the vertex count goes to the second line (a narrow pane, where the shape's head would run under
+    it), else none (a wide pane's title sits beside a centred shape)."""
+    bold = QFont(font)
+    bold.setBold(True)  # as drawn over a shape (draw_labels leaves the painter bold)
+    fm = QFontMetrics(bold)
+    if title_lines(fm, title, info, width) == 1:
+        return 0.0
+    return 6 + fm.lineSpacing() + 2 + 20 + 4
+
+
 def draw_title(p: QPainter, title: str, info: str, width: int, button_x: int) -> None:
     """The ``title`` on the left and ``info`` (the vertex count) on the right of a view ``width`` wide.
 
@@ -65,7 +84,7 @@ def draw_title(p: QPainter, title: str, info: str, width: int, button_x: int) ->
     fm = QFontMetrics(p.font())
     w = width - 16
     info_w = fm.horizontalAdvance(info) if info else 0
-    one_line = not info or fm.horizontalAdvance(title) + 16 + info_w <= w
+    one_line = title_lines(fm, title, info, width) == 1
     title_w = w - (info_w + 16 if one_line and info else 0)
     _boxed_text(p, QRectF(8, 6, title_w, 20), Qt.AlignmentFlag.AlignLeft,
                 fm.elidedText(title, Qt.TextElideMode.ElideMiddle, int(title_w)), QColor(60, 60, 60))
