@@ -1,7 +1,8 @@
 """Round 17: the app's leftovers from user16 (docs/studies/app17.md): the load banner stays small
 at 1000x650 with every note reachable; the source region a partial target's map leaves without a
 counterpart is grey and named in the legend and the status bar; a start of low mean confidence gets
-a hint to add landmarks; a cloud's landmark spheres grow with its points."""
+a hint to add landmarks; a cloud's landmark spheres grow with its points; a narrow view's home
+framing keeps the shape below its two title lines."""
 
 from __future__ import annotations
 
@@ -150,3 +151,30 @@ def test_larger_points_do_not_bury_the_landmark_spheres(qtbot, window, tmp_path)
     # the spheres grow with the points (they stuck out of the points at the fitted size)
     np.testing.assert_allclose(view.renderer.scene.markers[2], radius * grown, rtol=1e-6)
     assert view.marker_radius == pytest.approx(radius.min() * grown)  # what a click on a sphere picks by
+
+
+def test_a_narrow_views_home_framing_keeps_the_shape_below_its_title_lines(qtbot, window, tmp_path):
+    from PySide6.QtGui import QFont, QFontMetrics
+
+    from corrkit_app.view_overlay import title_lines
+
+    V, F = torus()
+    V = V * np.array([0.5, 4.0, 0.5])  # a tall shape: the pane's height binds, as for a standing body
+    _write_off(tmp_path / "tall_source_with_a_long_name.off", V, F)
+    _write_off(tmp_path / "tall_target_with_a_long_name.off", V, F)
+    window.resize(1000, 650)
+    open_and_wait(qtbot, window, tmp_path / "tall_source_with_a_long_name.off",
+                  tmp_path / "tall_target_with_a_long_name.off")
+    window.render_all()
+    for view in window.views:
+        bold = QFont(view.font())
+        bold.setBold(True)
+        fm = QFontMetrics(bold)
+        assert title_lines(fm, view.title, view.info, view.width()) == 2  # the count on the second line
+        count_bottom = 6 + fm.lineSpacing() + 2 + 20  # where draw_title's second line ends
+        px, _ = view.camera.project(view.vertices)
+        top = min(view.image_to_widget(0.0, float(y)).y() for y in px[:, 1])
+        assert top >= count_bottom, (top, count_bottom)
+        # and the shape still fills the pane's height below the title
+        bottom = max(view.image_to_widget(0.0, float(y)).y() for y in px[:, 1])
+        assert bottom - top > 0.8 * (view.height() - count_bottom)
