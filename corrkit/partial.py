@@ -363,6 +363,8 @@ def map_area_ratio(part, full, part_idx: np.ndarray, full_idx: np.ndarray, sampl
 
 #: A source vertex farther than this many image spacings from the map's image has no counterpart.
 COUNTERPART_SPACINGS = 2.0
+#: At most about twice this many image vertices measure the image's spacing.
+SPACING_PROBES = 2000
 
 
 def source_without_counterpart(p2p: np.ndarray, source_vertices: np.ndarray,
@@ -389,11 +391,13 @@ def source_without_counterpart(p2p: np.ndarray, source_vertices: np.ndarray,
         return np.ones(len(V), dtype=bool)
     if len(image) == len(V):
         return np.zeros(len(V), dtype=bool)
-    tree = cKDTree(V[image])
-    h = float(np.median(tree.query(V[image], k=2)[0][:, 1])) if len(image) > 1 else 0.0
+    tree = cKDTree(V[image], balanced_tree=False, compact_nodes=False)  # built per displayed map: build fast
+    # the spacing's median from at most ~4,000 image vertices (evenly strided: it is a median)
+    probe = image[:: max(1, len(image) // SPACING_PROBES)]
+    h = float(np.median(tree.query(V[probe], k=2)[0][:, 1])) if len(image) > 1 else 0.0
     outside = np.ones(len(V), dtype=bool)
     outside[image] = False
     rest = np.flatnonzero(outside)
-    dist = tree.query(V[rest])[0]
-    outside[rest] = dist > spacings * h
+    if h > 0:  # a bounded search: a vertex with no image vertex within the radius gets inf
+        outside[rest] = ~np.isfinite(tree.query(V[rest], distance_upper_bound=spacings * h)[0])
     return outside
