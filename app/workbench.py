@@ -47,6 +47,7 @@ class Workbench:
         self._map_owner: tuple[int, Any, RunSettings | None] | None = None  # (id(p2p), C, settings)
         self._pending_session = None
         self._run_notes: tuple[int, list[str], str | None] = (0, [], None)  # (run, warnings, start hint)
+        self._final_of_run = 0  # the run whose final map was shown last
         window.splitter.addWidget(self.plot)
         window.splitter.setStretchFactor(0, 4)
         window.splitter.setStretchFactor(1, 4)
@@ -194,6 +195,15 @@ class Workbench:
             self._run_notes = (res.run_id, texts, hint)
             self._show_run_notes()
 
+    def _drop_start_hint(self, run_id: int) -> None:
+        """The map shown is no longer the refinement of the start the hint spoke of (its confidence unknown)."""
+        if self._run_notes[0] == run_id and self._run_notes[2] is not None:
+            self._run_notes = (run_id, self._run_notes[1], None)
+            if self._run_notes[1]:
+                self._show_run_notes()
+            else:  # the hint was the run's only note
+                self.window.banner.dismiss()
+
     def _show_run_notes(self) -> None:
         run_id, texts, hint = self._run_notes
         lines = texts + ([hint] if hint else [])
@@ -209,6 +219,10 @@ class Workbench:
         what = "initial map" if st.step == 0 else f"step {st.step}"
         if st.step == 0:
             self._hint_start(res)
+        elif st.final and self._final_of_run == res.run_id:
+            self._drop_start_hint(res.run_id)  # a second final map: cloud_normals choose kept its other match
+        if st.final:
+            self._final_of_run = res.run_id
         err_text = res.mean_error_text()
         text = f"Run {res.run_id}: {what}, k = {st.k}" + (f", {err_text}" if err_text else "")
         self.panel.status_label.setText(text)

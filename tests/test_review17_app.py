@@ -1,0 +1,48 @@
+"""Defects found by review17 in the window (each test failed before its fix)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from app_fixtures import open_and_wait, torus
+from workbench_fixtures import choose_refiner, wait_until_idle
+
+pytestmark = pytest.mark.gui
+
+
+@pytest.fixture(scope="module")
+def clouds(tmp_path_factory):
+    """A torus vertex cloud and a permuted, stretched copy."""
+    folder = tmp_path_factory.mktemp("review17_clouds")
+    V, _ = torus(40, 20)
+    W = V[np.random.default_rng(3).permutation(len(V))] * np.array([1.25, 1.0, 1.0])
+    for name, P in (("src.xyz", V), ("tgt.xyz", W)):
+        np.savetxt(folder / name, P)
+    return folder / "src.xyz", folder / "tgt.xyz"
+
+
+@pytest.mark.parametrize("kept", ["pca12", "gate"])
+def test_the_start_hint_goes_when_choose_shows_the_other_match(qtbot, window, clouds, monkeypatch, kept):
+    """cloud_normals ``choose`` shows the gate's match step by step, then the PCA of 12's final map when its
+    confidence is higher. app17's hint spoke of the gate match's start (step 0) and stayed in the banner
+    after the map shown became the other match's, whose start it never saw (a FAUST_r 2000-point cloud
+    pair: the gate's start 0.002, the PCA of 12's 0.359). It stays when the gate's map is kept."""
+    import corrkit.confidence
+    import corrkit.map_scores
+    import corrkit.orientation
+
+    monkeypatch.setattr(corrkit.orientation, "gate_neighbours", lambda P, *a, **k: 6)  # two matches
+    monkeypatch.setattr(corrkit.confidence, "map_confidence",  # every start looks hopeless
+                        lambda source, target, p2p, *args, **kwargs: np.full(len(p2p), 0.05))
+    wide_wins = kept == "pca12"
+    monkeypatch.setattr(corrkit.map_scores, "probe_confidence",
+                        lambda S, T, p2p: 0.9 if (S.normal_neighbours == 12) == wide_wins else 0.1)
+    open_and_wait(qtbot, window, *clouds)
+    wb = window.workbench
+    choose_refiner(window, "zoomout", k_max=30)
+    wb.panel.run_button.click()
+    wait_until_idle(qtbot, wb)
+    qtbot.wait(50)
+    text = window.banner.text
+    assert "PCA of 12 kept" in text if wide_wins else "PCA of 6 kept" in text
+    assert ("add 2–3 landmarks (L)" in text) == (not wide_wins)
