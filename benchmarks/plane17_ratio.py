@@ -110,18 +110,43 @@ def rerun_ifm(M, T, lm: np.ndarray, start: np.ndarray, ratio: float, indicator_r
     return np.asarray(last.p2p, dtype=np.int64)
 
 
+def report(paths: list[str]) -> None:
+    """Per-variant means of a ``--rerun`` output against the saved run (``saved``), cut by cut."""
+    rows = [json.loads(line) for p in paths for line in Path(p).read_text().splitlines() if line.strip()]
+    names = [k for k in RATIOS if all(k in r for r in rows)]
+    base = np.array([r["saved"]["answer"] for r in rows])
+    truth = np.array([r["ratios"]["truth"] for r in rows])
+    print(f"{len(rows)} cuts")
+    print("| ratio given to IFM | abs ratio error | IFM raw | product's answer (replayed) | change | better / worse (> 0.5) | largest loss |")
+    print("|---|---|---|---|---|---|---|")
+    for n in names:
+        v = np.array([r[n]["answer"] for r in rows])
+        raw = np.array([r[n]["raw"] for r in rows])
+        ind = [r[n].get("indicator_ratio") for r in rows]
+        err = np.abs(np.array([r[n]["ratio"] if i is None else i for r, i in zip(rows, ind, strict=True)]) - truth)
+        d = 1000 * (v - base)
+        print(f"| {n} | {err.mean():.3f} | {1000 * raw.mean():.1f} | {1000 * v.mean():.1f} | "
+              f"{100 * (v.mean() / base.mean() - 1):+.1f} % | {(d < -0.5).sum()} / {(d > 0.5).sum()} | {max(d.max(), 0):+.1f} |")
+    if "used" in names:
+        print("re-run with the used ratio reproduces the saved map:", all(r["used"]["same_as_saved"] for r in rows))
+
+
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("records", nargs="+")
-    ap.add_argument("--maps", required=True)
+    ap.add_argument("--maps")
+    ap.add_argument("--report", action="store_true", help="tables of --rerun outputs (the records)")
     ap.add_argument("--tag", default="")
-    ap.add_argument("--out", required=True)
+    ap.add_argument("--out")
     ap.add_argument("--estimators", action="store_true")
     ap.add_argument("--rerun", action="store_true")
     ap.add_argument("--ratios", default=",".join(RATIOS))
     ap.add_argument("--limit", type=int, default=0)
     ap.add_argument("--min-landmarks", type=int, default=2)
     args = ap.parse_args(argv)
+    if args.report:
+        report(args.records)
+        return
     from corrkit.partial_band import boundary_rematch
     from corrkit.partial_select import MapDistortion
     from corrkit.threads import set_thread_budget
