@@ -80,10 +80,10 @@ def slide_correct(part, full, land: np.ndarray, ratio: float, lm_part: np.ndarra
     ``far`` and ``far + shell``: 'offset' subtracts its median (the image set's noise makes the
     distance to it short), 'affine' its least-squares ``b + a psi`` (an offset and a length scale).
     """
+    from plane17_slide import vertex_gradients
     from scipy.spatial import cKDTree
 
     from corrkit.partial_band import boundary_distance
-    from plane17_slide import vertex_gradients
 
     land = np.asarray(land, dtype=np.int64)
     unit_F = float(np.sqrt(full.area))
@@ -166,7 +166,8 @@ def replay(rec: dict, maps: Path, evaluator, tag: str) -> dict:
     for far, smooth, gain in VARIANTS:
         name = f"far{far}_s{smooth}_g{gain}"
         corrected, info = slide_correct(T, M, ifm, ratio, lm_t, far, smooth, gain)
-        out[name] = {"raw": error(corrected), **dict(zip(("answer", "kept"), answer(corrected))), **info}
+        out[name] = {"raw": error(corrected), **dict(zip(("answer", "kept"), answer(corrected), strict=True)),
+                     **info}
     return out
 
 
@@ -218,7 +219,8 @@ def report(paths: list[str], min_landmarks: int = 2) -> None:
         screen_report(rows)
         return
     base = np.array([r["product"] for r in rows])
-    print(f"{len(rows)} cuts; product (replayed) {1000 * base.mean():.1f}; IFM raw {1000 * np.mean([r['ifm_raw'] for r in rows]):.1f}; "
+    raw_mean = 1000 * np.mean([r["ifm_raw"] for r in rows])
+    print(f"{len(rows)} cuts; product (replayed) {1000 * base.mean():.1f}; IFM raw {raw_mean:.1f}; "
           f"keep-start off {1000 * np.mean([r['keep_off'] for r in rows]):.1f}")
     sv = [r["residual_vs_slide"] for r in rows if r.get("residual_vs_slide")]
     est, true = np.array([s["est"] for s in sv]), np.array([s["true"] for s in sv])
@@ -232,8 +234,9 @@ def report(paths: list[str], min_landmarks: int = 2) -> None:
         raw = np.array([r[name]["raw"] for r in rows])
         v = np.array([r[name]["answer"] for r in rows])
         d = 1000 * (v - base)
-        print(f"| {name} | {1000 * raw.mean():.1f} | {1000 * v.mean():.1f} | {100 * (v.mean() / base.mean() - 1):+.1f} % | "
-              f"{(d < -0.5).sum()} / {(d > 0.5).sum()} | {max(d.max(), 0):+.1f} |")
+        print(f"| {name} | {1000 * raw.mean():.1f} | {1000 * v.mean():.1f} | "
+              f"{100 * (v.mean() / base.mean() - 1):+.1f} % | {(d < -0.5).sum()} / {(d > 0.5).sum()} | "
+              f"{max(d.max(), 0):+.1f} |")
 
 
 def main(argv=None) -> None:

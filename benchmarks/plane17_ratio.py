@@ -12,10 +12,12 @@ too large makes the kept part's image spill over the cut. This script
   with each ratio of :data:`RATIOS`, and scores the raw result, ``boundary(result)`` and the product's
   replay ``boundary(keep(start, result))``. The ``used`` row must reproduce the saved raw result.
 
-    python benchmarks/plane17_ratio.py --estimators benchmarks/results/plane16/fresh_seed8_raw.jsonl --maps /tmp/plane16/A \
-        --tag _partial_keep_start-False_partial_boundary-False --out benchmarks/results/plane17/ratio_est_seed8.jsonl
+    python benchmarks/plane17_ratio.py --estimators benchmarks/results/plane16/fresh_seed8_raw.jsonl \
+        --maps /tmp/plane16/A --tag _partial_keep_start-False_partial_boundary-False \
+        --out benchmarks/results/plane17/ratio_est_seed8.jsonl
     python benchmarks/plane17_ratio.py --rerun benchmarks/results/plane16/fresh_seed8_raw.jsonl --maps /tmp/plane16/A \
-        --tag _partial_keep_start-False_partial_boundary-False --limit 8 --out benchmarks/results/plane17/ratio_rerun_seed8.jsonl
+        --tag _partial_keep_start-False_partial_boundary-False --limit 8 --ratios saved,truth \
+        --out benchmarks/results/plane17/ratio_rerun_seed8.jsonl
 """
 
 from __future__ import annotations
@@ -72,8 +74,9 @@ def load(rec: dict, maps: Path, tag: str):
 
 def estimates(rec: dict, M, T, start: np.ndarray, ifm: np.ndarray) -> dict:
     """The ratio's truth and estimates (module docstring)."""
-    from corrkit.partial import map_area_ratio
     from plane17_slide import source_region
+
+    from corrkit.partial import map_area_ratio
 
     _, kept, _ = pf.cut_with_seed(rec["target"], rec["seed"])
     inside = source_region(rec["source"], rec["target"], kept)
@@ -84,7 +87,8 @@ def estimates(rec: dict, M, T, start: np.ndarray, ifm: np.ndarray) -> dict:
             "ifm_cover0": image_cover(M, ifm, 0)}
 
 
-def rerun_ifm(M, T, lm: np.ndarray, start: np.ndarray, ratio: float, indicator_ratio: float | None = None) -> np.ndarray:
+def rerun_ifm(M, T, lm: np.ndarray, start: np.ndarray, ratio: float,
+              indicator_ratio: float | None = None) -> np.ndarray:
     """The product's IFM on a partial target from the saved ``start`` with area ratio ``ratio`` (raw result).
 
     ``indicator_ratio``: the part indicator keeps this share of the source's area instead (the part's
@@ -98,7 +102,8 @@ def rerun_ifm(M, T, lm: np.ndarray, start: np.ndarray, ratio: float, indicator_r
     init = pr.init_from_map(M, T, start, Partiality("target", ratio), 30, lm)
     if indicator_ratio is not None:
         r_ind = float(min(max(indicator_ratio, 0.25), 1.0))
-        init.info["indicator"] = PartIndicator(M, r_ind).update(np.bincount(start, weights=T.mass, minlength=M.n_vertices))
+        hits = np.bincount(start, weights=T.mass, minlength=M.n_vertices)
+        init.info["indicator"] = PartIndicator(M, r_ind).update(hits)
         pr.PartIndicator = lambda full, _ratio, *a, **k: PartIndicator(full, r_ind, *a, **k)
     try:
         last = None
@@ -117,7 +122,8 @@ def report(paths: list[str]) -> None:
     base = np.array([r["saved"]["answer"] for r in rows])
     truth = np.array([r["ratios"]["truth"] for r in rows])
     print(f"{len(rows)} cuts")
-    print("| ratio given to IFM | abs ratio error | IFM raw | product's answer (replayed) | change | better / worse (> 0.5) | largest loss |")
+    print("| ratio given to IFM | abs ratio error | IFM raw | product's answer (replayed) | change "
+          "| better / worse (> 0.5) | largest loss |")
     print("|---|---|---|---|---|---|---|")
     for n in names:
         v = np.array([r[n]["answer"] for r in rows])
@@ -126,7 +132,8 @@ def report(paths: list[str]) -> None:
         err = np.abs(np.array([r[n]["ratio"] if i is None else i for r, i in zip(rows, ind, strict=True)]) - truth)
         d = 1000 * (v - base)
         print(f"| {n} | {err.mean():.3f} | {1000 * raw.mean():.1f} | {1000 * v.mean():.1f} | "
-              f"{100 * (v.mean() / base.mean() - 1):+.1f} % | {(d < -0.5).sum()} / {(d > 0.5).sum()} | {max(d.max(), 0):+.1f} |")
+              f"{100 * (v.mean() / base.mean() - 1):+.1f} % | {(d < -0.5).sum()} / {(d > 0.5).sum()} | "
+              f"{max(d.max(), 0):+.1f} |")
     if "used" in names:
         print("re-run with the used ratio reproduces the saved map:", all(r["used"]["same_as_saved"] for r in rows))
 
@@ -181,7 +188,8 @@ def main(argv=None) -> None:
                     banded = error(boundary_rematch(T, M, res, r, lm_t, lm_s)[0])
                     keep = score(res) - d_start > GAP
                     answer = error(boundary_rematch(T, M, start, r, lm_t, lm_s)[0]) if keep else banded
-                    row[name] = {"ratio": r, "indicator_ratio": r_ind, "raw": error(res), "boundary": banded, "answer": answer, "kept": bool(keep),
+                    row[name] = {"ratio": r, "indicator_ratio": r_ind, "raw": error(res), "boundary": banded,
+                                 "answer": answer, "kept": bool(keep),
                                  "same_as_saved": bool((res == ifm).all()) if name == "used" else None}
             with out.open("a") as fh:
                 fh.write(json.dumps(row) + "\n")

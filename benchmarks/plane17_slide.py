@@ -157,8 +157,9 @@ def report(paths: list[str], min_landmarks: int = 2) -> None:
     """Tables of the per-band means over cuts (module docstring)."""
     rows = [json.loads(line) for p in paths for line in Path(p).read_text().splitlines() if line.strip()]
     rows = [r for r in rows if r["landmarks"] >= min_landmarks]
-    print(f"{len(rows)} cuts; result {1000 * np.mean([r['final_error'] for r in rows]):.1f}, "
-          f"start {1000 * np.mean([r['start_error'] for r in rows]):.1f}; region area {np.mean([r['region_area'] for r in rows]):.3f}")
+    result, start = (1000 * np.mean([r[k] for r in rows]) for k in ("final_error", "start_error"))
+    print(f"{len(rows)} cuts; result {result:.1f}, start {start:.1f}; "
+          f"region area {np.mean([r['region_area'] for r in rows]):.3f}")
     nb = len(BANDS) - 1
 
     def band_mean(name, key, b, f=lambda v: v):
@@ -167,8 +168,8 @@ def report(paths: list[str], min_landmarks: int = 2) -> None:
 
     for name in ("final", "start"):
         print(f"\n{name} (10^-3 sqrt(area); slide = d_R(map) - d_R(truth), < 0: towards / over the cut's image)")
-        print("| band | error | chord | slide | |slide| per cut | abs slide | share outside R | E.n | rms E.n | E.tau | |E.tau| per cut "
-              "| rms E.tau | rms |E| | coherence (band) | local coherence |")
+        print("| band | error | chord | slide | |slide| per cut | abs slide | share outside R | E.n | rms E.n | E.tau "
+              "| |E.tau| per cut | rms E.tau | rms |E| | coherence (band) | local coherence |")
         print("|" + "---|" * 15)
         for b in range(nb):
             hi = "" if not np.isfinite(BANDS[b + 1]) else f"{BANDS[b + 1]:.2f}"
@@ -177,7 +178,8 @@ def report(paths: list[str], min_landmarks: int = 2) -> None:
             outside = np.mean([r[name][b]["outside"] for r in rows if r[name][b] is not None])
             rest = [band_mean(name, "en", b), band_mean(name, "rms_n", b), band_mean(name, "et", b),
                     band_mean(name, "et", b, abs), band_mean(name, "rms_t", b), band_mean(name, "rms", b)]
-            coh = [np.mean([r[name][b][k] for r in rows if r[name][b] is not None]) for k in ("coherence", "local_coherence")]
+            coh = [np.mean([r[name][b][k] for r in rows if r[name][b] is not None])
+                   for k in ("coherence", "local_coherence")]
             print(f"| {BANDS[b]:.2f}–{hi} | " + " | ".join(f"{v:.1f}" for v in out) + f" | {outside:.3f} | "
                   + " | ".join(f"{v:.1f}" for v in rest) + f" | {coh[0]:.2f} | {coh[1]:.2f} |")
     print("\nboundary distances (sqrt(area)): part d_N, truth d_R(g), result d_R(p)")
@@ -190,7 +192,8 @@ def report(paths: list[str], min_landmarks: int = 2) -> None:
     print("\ncuts whose result slides towards the cut (slide < -0.005) / away (> 0.005), per band:")
     for b in range(nb):
         col = sl[:, b][np.isfinite(sl[:, b])]
-        print(f"band {b}: {(col < -0.005).sum()} / {(col > 0.005).sum()} of {len(col)}; median {1000 * np.median(col):+.1f}")
+        print(f"band {b}: {(col < -0.005).sum()} / {(col > 0.005).sum()} of {len(col)}; "
+              f"median {1000 * np.median(col):+.1f}")
 
 
 def main(argv=None) -> None:
@@ -221,8 +224,9 @@ def main(argv=None) -> None:
             with out.open("a") as fh:
                 fh.write(json.dumps(row) + "\n")
             f = row["final"]
-            print(f"{row['source']:03d}->{row['target']:03d} lm {row['landmarks']} result {1000 * row['final_error']:.1f} "
-                  f"slide by band " + " ".join(f"{1000 * x['slide']:+.1f}" if x else "-" for x in f), flush=True)
+            print(f"{row['source']:03d}->{row['target']:03d} lm {row['landmarks']} "
+                  f"result {1000 * row['final_error']:.1f} slide by band "
+                  + " ".join(f"{1000 * x['slide']:+.1f}" if x else "-" for x in f), flush=True)
 
 
 if __name__ == "__main__":
