@@ -116,10 +116,11 @@ def rerun_ifm(M, T, lm: np.ndarray, start: np.ndarray, ratio: float,
 
 
 def report(paths: list[str]) -> None:
-    """Per-variant means of a ``--rerun`` output against the saved run (``saved``), cut by cut."""
+    """Per-variant means of a ``--rerun`` output against the saved run (``saved``, else ``used``), cut by cut."""
     rows = [json.loads(line) for p in paths for line in Path(p).read_text().splitlines() if line.strip()]
     names = [k for k in RATIOS if all(k in r for r in rows)]
-    base = np.array([r["saved"]["answer"] for r in rows])
+    ref = "saved" if all("saved" in r for r in rows) else "used"  # hole records: re-run with the used ratio
+    base = np.array([r[ref]["answer"] for r in rows])
     truth = np.array([r["ratios"]["truth"] for r in rows])
     print(f"{len(rows)} cuts")
     print("| ratio given to IFM | abs ratio error | IFM raw | product's answer (replayed) | change "
