@@ -45,7 +45,21 @@ RATIOS = {
     "truth_scale": lambda rec, est: (est["truth"], rec["ratio"]),  # the scale and sizes, not the indicator
     "no_margin": lambda rec, est: (est["start_read"], None),
     "cover2": lambda rec, est: (est["start_cover2"], None),  # the start's image grown by two edge rings
+    "cover_edges": lambda rec, est: (est["start_cover_edges"], None),  # ... by 2.5 of the part's mean edges
 }
+
+
+def radius_cover(M, T, land: np.ndarray, ratio: float, edges: float = 2.5) -> float:
+    """The share of ``M``'s area within ``edges`` of the part's mean edge lengths (in ``M``'s units through
+    the length scale of ``ratio``; edge-graph distances) of the vertices ``land`` hits
+    (``plane17_cover_radius.py``)."""
+    from scipy.sparse.csgraph import dijkstra
+
+    from corrkit.map_scores import edge_graph
+
+    h = T.mean_edge_length * np.sqrt(M.area * ratio / T.area)
+    d = dijkstra(edge_graph(M), directed=False, indices=np.unique(land), min_only=True, limit=2 * edges * h)
+    return float(M.mass[d <= edges * h].sum() / M.mass.sum())
 
 
 def image_cover(M, land: np.ndarray, rings: int = 2) -> float:
@@ -84,7 +98,7 @@ def estimates(rec: dict, M, T, start: np.ndarray, ifm: np.ndarray) -> dict:
     return {"truth": float(M.mass[inside].sum() / M.mass.sum()), "used": float(rec["ratio"]),
             "start_read": float(map_area_ratio(T, M, part, start)), "ifm_read": float(map_area_ratio(T, M, part, ifm)),
             "measured": float(T.area / M.area), "start_cover2": image_cover(M, start, 2),
-            "ifm_cover0": image_cover(M, ifm, 0)}
+            "ifm_cover0": image_cover(M, ifm, 0), "start_cover_edges": radius_cover(M, T, start, rec["ratio"])}
 
 
 def rerun_ifm(M, T, lm: np.ndarray, start: np.ndarray, ratio: float,
