@@ -8,44 +8,85 @@ shows that map instead when its :func:`corrkit.map_scores.probe_confidence` is h
 what ``corrkit match`` keeps. A Cancel during the second match keeps the first's result (its final
 state is already shown) and drops the second. Meshes, clouds with normals from their file and
 noisy clouds run once, exactly as before.
+
+The re-match after a landmark edit (:class:`~.correction.Correction`) matches the shapes of the map the
+last Run showed on the pair under the same setting (:func:`rematch_shapes`: one match per click, on
+the normals that Run kept), and before any Run those of the setting's first match (the gate's for
+``choose`` and ``gate``, the model's own for ``pca12``). One plan per pair and setting is kept
+(:func:`plan_for`), so the Run and the re-match share the gate shapes and their eigenbases.
 """
 
 from __future__ import annotations
 
 import warnings
+import weakref
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from typing import Any
 
-from corrkit.cloud_normals import choice_confidences, keeps_second, normals_name, normals_plan, pair_normals_name
+from corrkit.cloud_normals import (
+    check_cloud_normals,
+    choice_confidences,
+    keeps_second,
+    normals_name,
+    normals_plan,
+    pair_normals_name,
+)
 
 
 @dataclass
 class CloudPlan:
     """The shapes a run matches: ``source``/``target`` step by step, then ``second`` (the PCA of 12's) once
-    when the choice needs it (None: one match)."""
+    when the choice needs it (None: one match). ``shown``: the shapes of the last map a Run showed from
+    this plan (the normals ``choose`` kept), None before."""
 
     source: Any
     target: Any
     second: tuple[Any, Any] | None = None
+    shown: tuple[Any, Any] | None = None
+
+
+#: model source -> {(id(target), setting): (weakref to the target, plan)}: one plan per pair and setting.
+_PLANS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
 
 def plan_for(source: Any, target: Any, setting: str | None = None) -> CloudPlan:
-    """The run's :class:`CloudPlan` for the model's shapes under ``setting`` (None: the default, ``choose``)."""
+    """The :class:`CloudPlan` for the model's shapes under ``setting`` (None: the default, ``choose``),
+    made once per pair and setting (the same gate shapes, with their eigenbases, every time)."""
+    setting = check_cloud_normals(setting)
+    plans = _PLANS.setdefault(source, {})
+    found = plans.get((id(target), setting))
+    if found is not None and found[0]() is target:
+        return found[1]
     (gs, gt), second = normals_plan(source, target, setting)
-    return CloudPlan(gs, gt, second)
+    plan = CloudPlan(gs, gt, second)
+    plans[(id(target), setting)] = (weakref.ref(target), plan)
+    return plan
+
+
+def remember_shown(source: Any, target: Any, setting: str | None, shapes: tuple[Any, Any]) -> None:
+    """A Run under ``setting`` showed a map matched on ``shapes`` (GUI thread): the re-match uses them."""
+    plan_for(source, target, setting).shown = shapes
+
+
+def rematch_shapes(source: Any, target: Any, setting: str | None = None) -> tuple[Any, Any]:
+    """The shapes a re-match after a landmark edit matches on the model's pair under ``setting``: those of
+    the map the last Run showed (the normals ``choose`` kept), else those of the setting's first match."""
+    plan = plan_for(source, target, setting)
+    return plan.shown or (plan.source, plan.target)
 
 
 def run_plan(init: Any, source: Any, target: Any, k: int, cancelled: Callable[[], bool],
-             note: Callable[[str], None]) -> CloudPlan:
-    """The plan a run's cached initial map ``init`` was made with, else (``init`` None) a new one with the
-    ``k`` eigenpairs of every shape ready: the model's from the child process, the gate shapes' here."""
+             note: Callable[[str], None], setting: str | None = None) -> CloudPlan:
+    """The plan a run's cached initial map ``init`` was made with, else (``init`` None) the pair's plan
+    under ``setting`` with the ``k`` eigenpairs of every shape ready: the model's from the child process,
+    the gate shapes' here."""
     if init is not None:
         return init.info.get("cloud_plan") or CloudPlan(source, target)
     from .spectral_worker import ensure_eigenbases
 
     ensure_eigenbases((source, target), k, cancelled, on_wait=lambda: note("waiting for the eigenbasis precomputation"))
-    plan = plan_for(source, target)
+    plan = plan_for(source, target, setting)
     prepare(plan, k, cancelled, note)
     return plan
 

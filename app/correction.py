@@ -177,13 +177,17 @@ class Correction(LandmarkSuggestions):
     def _session_for(self, settings):
         from corrkit.rematch import FAST_PARAMS, PairSession
 
+        from .cloud_choice import rematch_shapes
+
         m = self.model
-        key = (id(m.source), id(m.target), settings.initialiser, tuple(sorted(settings.init_params.items())),
+        # a cloud's normals as the Run that showed the map kept them (one match per click, never two)
+        source, target = rematch_shapes(m.source, m.target, settings.cloud_normals)
+        key = (id(source), id(target), settings.initialiser, tuple(sorted(settings.init_params.items())),
                settings.refiner, tuple(sorted(settings.refine_params.items())))
         if self._session is None or self._session_key != key:
             sampled = bool(settings.refine_params.get("samples"))
             fast = None if sampled or settings.refiner not in ("ifm", "mwp") else FAST_PARAMS
-            self._session = PairSession(m.source, m.target, settings.initialiser, settings.init_params,
+            self._session = PairSession(source, target, settings.initialiser, settings.init_params,
                                         settings.refiner, settings.refine_params, fast_params=fast, threads=None)
             self._session_key = key
         return self._session
@@ -209,6 +213,7 @@ class Correction(LandmarkSuggestions):
         # first click after a Run had no previous map to compete with the re-fit (flip13)
         job.shown = None if m.p2p is None else np.asarray(m.p2p)
         job.gt = m.gt  # the last map's error at every row, as a Run's final line reports it
+        job.measured_on = m.source  # on the loaded source, as a Run's (and corrkit match's) errors
         job.task = self.tasks.start(partial(self._work, session, job, job.fast_confidence), "rematch")
         self.job = job
         self.events.started.emit(job)
@@ -281,7 +286,7 @@ class Correction(LandmarkSuggestions):
                         from .geodesic import map_errors
 
                         ctx.report("Re-match: geodesic error…", -1.0)
-                        errors = map_errors(session.source, job.gt.source, job.gt.target, result.p2p,
+                        errors = map_errors(job.measured_on, job.gt.source, job.gt.target, result.p2p,
                                             progress=lambda _f: ctx.check())
                         self._post(partial(self._apply_errors, job, result, errors))
                     if not last:  # let the GUI thread show the first map before the full method starts

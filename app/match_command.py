@@ -7,6 +7,7 @@ import shlex
 from pathlib import Path
 from typing import Any
 
+from corrkit.cloud_normals import DEFAULT_CLOUD_NORMALS
 from corrkit.errors import CorrkitError
 
 from .run_settings import RunSettings
@@ -43,6 +44,8 @@ def match_command(m, s: RunSettings, gt_paths, one_based: bool) -> str:
     for p in rspec.params:
         if s.refine_params.get(p.name) != p.default:
             args += ["--set", f"{p.name}={_fmt(s.refine_params[p.name])}"]
+    if s.cloud_normals != DEFAULT_CLOUD_NORMALS:
+        args += ["--cloud-normals", s.cloud_normals]
     if gt_paths:  # a map file, or the source's and the target's .vts files
         args += ["--gt", *(str(Path(p).resolve()) for p in gt_paths)]
     cleaning = getattr(m.source, "cleaning", {})

@@ -5,12 +5,15 @@ registered through the ``corrkit.plugins`` entry point get forms too. The refine
 *variants*: a plugin with other defaults (IFM* is ``ifm`` with ``samples=500``, the accelerated
 variant of the paper).
 
+Below them, the point clouds' ``cloud_normals`` setting (:mod:`corrkit.cloud_normals`), its editor
+generated from the same kind of declaration (:func:`corrkit.cloud_normals.cloud_normals_param`).
+
 Presets are JSON files::
 
     {"corrkit_preset": 1, "initialiser": {"name": "fmap", "params": {...}},
-     "refiner": {"name": "ifm", "variant": "ifm*", "params": {...}}}
+     "refiner": {"name": "ifm", "variant": "ifm*", "params": {...}}, "cloud_normals": "gate"}
 
-holding only the parameters that differ from the declared defaults.
+holding only the parameters (and a ``cloud_normals`` setting) that differ from the declared defaults.
 """
 
 from __future__ import annotations
@@ -22,6 +25,7 @@ from typing import Any
 from PySide6.QtCore import Qt, Signal
 from PySide6.QtWidgets import (
     QComboBox,
+    QFormLayout,
     QFrame,
     QGridLayout,
     QGroupBox,
@@ -37,7 +41,7 @@ from PySide6.QtWidgets import (
 
 from corrkit.errors import CorrkitError, ParameterError
 
-from .param_form import ParamForm
+from .param_form import ParamEditor, ParamForm, param_tooltip
 
 PRESET_VERSION = 1
 
@@ -190,6 +194,8 @@ class PipelinePanel(QWidget):
         self.init_chooser.setSizePolicy(QSizePolicy.Policy.Preferred, QSizePolicy.Policy.Expanding)
         lay.addWidget(self.init_chooser, 2)
         lay.addWidget(self.refiner_chooser, 3)
+        self.clouds_box = self._cloud_normals_box()
+        lay.addWidget(self.clouds_box)
 
         presets = QHBoxLayout()
         self.save_preset_button = QPushButton("Save preset…")
@@ -258,6 +264,20 @@ class PipelinePanel(QWidget):
         lay.addWidget(self.copy_button)
         self.set_mode("idle", has_pair=False, has_run=False)
 
+    def _cloud_normals_box(self) -> QGroupBox:
+        """The ``cloud_normals`` row, its editor made from the setting's declaration."""
+        from corrkit.cloud_normals import cloud_normals_param
+
+        box = QGroupBox("Point clouds")
+        form = QFormLayout(box)
+        form.setContentsMargins(4, 4, 4, 4)
+        param = cloud_normals_param()
+        self.cloud_normals_editor = ParamEditor(param)
+        label = QLabel(param.name)
+        label.setToolTip(param_tooltip(param))
+        form.addRow(label, self.cloud_normals_editor)
+        return box
+
     # --- state shown -----------------------------------------------------------------------------
     def set_mode(self, mode: str, has_pair: bool, has_run: bool) -> None:
         """Enable the buttons that make sense in ``mode`` (idle, running, stepping, paused)."""
@@ -269,7 +289,8 @@ class PipelinePanel(QWidget):
         self.cancel_button.setEnabled(active)
         self.reset_button.setEnabled(has_pair and (active or has_run))
         self.copy_button.setEnabled(has_pair)
-        for w in (self.init_chooser, self.refiner_chooser, self.load_preset_button, self.defaults_button):
+        for w in (self.init_chooser, self.refiner_chooser, self.clouds_box, self.load_preset_button,
+                  self.defaults_button):
             w.setEnabled(not active)
 
     def set_stale(self, stale: bool) -> None:
@@ -294,7 +315,8 @@ class PipelinePanel(QWidget):
         extra = {k: v for k, v in rc.form.changed_values().items() if k not in rc.overrides}
         if extra:
             label += " (" + ", ".join(f"{k}={v}" for k, v in extra.items()) + ")"
-        return RunSettings(ic.spec.name, ic.form.values(), rc.spec.name, rc.form.values(), label)
+        return RunSettings(ic.spec.name, ic.form.values(), rc.spec.name, rc.form.values(), label,
+                           self.cloud_normals_editor.value())
 
     def reset_defaults(self) -> None:
         """Parameters of the selected plugins back to their defaults (variants: their own defaults)."""
@@ -302,16 +324,20 @@ class PipelinePanel(QWidget):
             c = chooser.current()
             if c is not None:
                 c.reset()
+        self.cloud_normals_editor.set_value(self.cloud_normals_editor.param.default)
 
     def preset(self) -> dict[str, Any]:
         """The current choice as preset data (only values that differ from the defaults)."""
         ic, rc = self.init_chooser.current(), self.refiner_chooser.current()
-        return {
+        data = {
             "corrkit_preset": PRESET_VERSION,
             "initialiser": {"name": ic.spec.name, "params": ic.form.changed_values()},
             "refiner": {"name": rc.spec.name, "variant": rc.key if rc.key != rc.spec.name else None,
                         "params": rc.form.changed_values()},
         }
+        if not self.cloud_normals_editor.is_default():  # (presets without it keep their meaning: the default)
+            data["cloud_normals"] = self.cloud_normals_editor.value()
+        return data
 
     def apply_preset(self, data: dict[str, Any], source: str = "preset") -> None:
         """Select plugins and set parameters from preset (or session) data; raises ParameterError."""
@@ -331,6 +357,8 @@ class PipelinePanel(QWidget):
             values = dict(c.overrides)
             values.update(d.get("params") or {})
             c.form.set_values(values, reset=True)
+        editor = self.cloud_normals_editor
+        editor.set_value(data.get("cloud_normals") or editor.param.default)  # (an unknown value: ParameterError)
 
     def save_preset(self, path) -> Path:
         """Write the current choice as a preset JSON file."""

@@ -41,6 +41,7 @@ class Job:
     shown: np.ndarray | None = None
     warnings: list[str] = field(default_factory=list)  # the worker's warnings (ShapeWarning ...), for the banner
     gt: Any = None  # the ground truth loaded at the edit (GroundTruth), or None
+    measured_on: Any = None  # the model's source at the edit: the errors are measured on it (a Run's are)
     error: dict[str, float] = field(default_factory=dict)  # stage -> mean geodesic error at every ground-truth row
     errors_stage: str | None = None  # the stage whose map's errors the worker computes (the last, with ground truth)
     # the shown map whose errors the worker computes (the colours wait for them): SHOWING, then a weakref

@@ -141,7 +141,7 @@ class RunController:
         m = self.model
         lms = self._landmarks_clean()
         return (id(m.source), id(m.target), settings.initialiser, tuple(sorted(settings.init_params.items())),
-                None if lms is None else tuple(map(tuple, lms.tolist())))
+                None if lms is None else tuple(map(tuple, lms.tolist())), settings.cloud_normals)
 
     def landmark_key(self) -> tuple:
         """The current landmarks (cleaned) as a hashable key."""
@@ -295,7 +295,8 @@ class RunController:
         note = lambda text: post(partial(self._on_note, run.run_id, text))  # noqa: E731
         try:
             # the shapes of the cloud-normals setting, every eigenbasis ready (the model's from a child process)
-            plan = run_plan(run.init, run.source, run.target, eigenpairs_needed(s), lambda: run.cancelled, note)
+            plan = run_plan(run.init, run.source, run.target, eigenpairs_needed(s), lambda: run.cancelled, note,
+                            s.cloud_normals)
             S, T = plan.source, plan.target
             with blas_threads(1):
                 if run.init is None:
@@ -349,7 +350,7 @@ class RunController:
                             return
                         self._relay_warnings(run)
                         post(partial(self._on_step, StepResult(run.run_id, state, p2p, row, time.perf_counter() - t0,
-                                                               errors, errors_exact, rows, confidence)))
+                                                               errors, errors_exact, rows, confidence, (S, T))))
                     if step.final:
                         post(partial(self._on_finished, run.run_id))
                         return
@@ -408,6 +409,10 @@ class RunController:
         self.last = res
         self.history.append(res.metrics)
         if res.p2p is not None:
+            if res.shapes is not None:  # a re-match after a landmark edit matches the shapes of this map
+                from .cloud_choice import remember_shown
+
+                remember_shown(run.source, run.target, run.settings.cloud_normals, res.shapes)
             self.events.step_computed.emit(res)
             st = res.state
             self.model.set_map(res.p2p, f"{run.settings.label or run.settings.refiner}, step {st.step}, k = {st.k}")

@@ -13,16 +13,20 @@ from typing import Any
 
 import numpy as np
 
+from corrkit.cloud_normals import DEFAULT_CLOUD_NORMALS
+
 
 @dataclass
 class RunSettings:
-    """What one run does: plugin names and parameters (resolved), and a label for the plot."""
+    """What one run does: plugin names and parameters (resolved), a label for the plot, and the point
+    clouds' estimated normals (:data:`corrkit.cloud_normals.CLOUD_NORMALS`; meshes never change with it)."""
 
     initialiser: str
     init_params: dict[str, Any]
     refiner: str
     refine_params: dict[str, Any]
     label: str = ""
+    cloud_normals: str = DEFAULT_CLOUD_NORMALS
 
 
 def eigenpairs_needed(settings: RunSettings) -> int:
@@ -52,6 +56,7 @@ class StepResult:
     errors_exact: bool = False  # True when ``errors`` covers every ground-truth row
     gt_rows: int = 0  # number of ground-truth rows
     confidence: np.ndarray | None = None  # (n,) per target vertex, :func:`corrkit.confidence.map_confidence`
+    shapes: tuple[Any, Any] | None = None  # the shapes the map was matched on (a cloud's: the normals kept)
 
     @property
     def mean_error(self) -> float | None:

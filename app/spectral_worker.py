@@ -28,15 +28,17 @@ from corrkit.errors import CancelledError
 _locks: dict[str, threading.Lock] = {}
 _locks_guard = threading.Lock()
 
-# argv: k, then a JSON list of [path, cleaning]: each mesh is cleaned as the app loaded it, else the
-# child would solve another mesh (its content key would not be the app's) and the app would solve
-# this one on its own thread
+# argv: k, then a JSON list of [path, cleaning, normal_neighbours]: each mesh is cleaned as the app
+# loaded it, and a cloud gets the PCA neighbourhood of its normals (the cloud-normals setting's gate
+# shapes: 6), else the child would solve another shape (its content key would not be the app's) and
+# the app would solve this one on its own thread
 _CHILD = (
     "import json, sys\n"
     "from corrkit.shape import Shape\n"
     "k = int(sys.argv[1])\n"
-    "for p, cleaning in json.loads(sys.argv[2]):\n"
+    "for p, cleaning, nn in json.loads(sys.argv[2]):\n"
     "    s = Shape.load(p, **cleaning)\n"
+    "    s = s if s.normal_neighbours == nn else s.with_normal_neighbours(nn)\n"
     "    s.eigenbasis(k)\n"
     "    print(s.content_key, flush=True)\n"
 )
@@ -109,7 +111,8 @@ def _solve_in_child(shapes: Sequence, k: int, cancelled: Callable[[], bool], tim
         return []
     import json
 
-    meshes = json.dumps([[str(s.path), dict(getattr(s, "cleaning", {}))] for s in todo])
+    meshes = json.dumps([[str(s.path), dict(getattr(s, "cleaning", {})), int(getattr(s, "normal_neighbours", 12))]
+                         for s in todo])
     proc = subprocess.Popen([sys.executable, "-c", _CHILD, str(int(k)), meshes],
                             stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
     deadline = time.monotonic() + timeout

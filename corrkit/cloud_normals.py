@@ -38,6 +38,16 @@ CLOUD_NORMALS_HELP = ("estimated normals of point clouds without normals in thei
                       + "; ".join(f"{k}: {v}" for k, v in CLOUD_NORMALS.items())
                       + f" (default {DEFAULT_CLOUD_NORMALS}; meshes and file normals are never changed)")
 
+
+
+def cloud_normals_param():
+    """The setting as a declared parameter (:class:`corrkit.plugin_spec.Param`, a ``choice``): the app's
+    pipeline panel builds its control from it as from a plugin's parameters."""
+    from .plugin_spec import Param
+
+    return Param("cloud_normals", "choice", DEFAULT_CLOUD_NORMALS, CLOUD_NORMALS_HELP, choices=tuple(CLOUD_NORMALS))
+
+
 Match = Callable[["Shape", "Shape", Callable[[Any], None] | None], "MatchResult"]
 
 
@@ -121,11 +131,18 @@ def match_with_cloud_normals(source: Shape, target: Shape, setting: str | None, 
 
 def _choose(source: Shape, target: Shape, gate_source: Shape, gate_target: Shape, match: Match,
             on_step: Callable[[Any], None] | None) -> MatchResult:
-    """Both matches, the map of higher :func:`~corrkit.map_scores.probe_confidence` kept (a tie: the gate's)."""
+    """Both matches, the map of higher :func:`~corrkit.map_scores.probe_confidence` kept (a tie: the gate's).
+
+    Each match starts with a named :func:`corrkit.cancel.checkpoint` (``corrkit match`` prints it as a
+    stage line: its progress bar sees the kept match's steps only after both ran)."""
+    from .cancel import checkpoint
     from .map_scores import probe_confidence
 
     runs = []
-    for S, T in ((gate_source, gate_target), (source, target)):
+    for n, (S, T) in enumerate(((gate_source, gate_target), (source, target))):
+        which = "the noise gate's normals" if n == 0 else "the PCA of 12"
+        checkpoint(f"cloud normals choose: match {n + 1} of 2, with {which} ({pair_normals_name(S, T)})"
+                   + ("; the steps of the map kept are shown after both" if n == 0 else ""))
         states: list[Any] = []
         result = match(S, T, states.append)
         t = time.perf_counter()

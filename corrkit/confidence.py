@@ -198,6 +198,18 @@ def _smoother(target, factor: float):
     return entry[key]
 
 
+def unmatched_stand_ins(target: Shape, p2p: np.ndarray) -> np.ndarray:
+    """``(n,)`` target indices: each vertex itself, an unmatched one (``-1`` in ``p2p``, not all) its nearest
+    matched target vertex, so that ``p2p[stand_ins]`` is a complete map with the same matches."""
+    from scipy.spatial import cKDTree
+
+    unmatched = np.asarray(p2p) < 0
+    hit = np.flatnonzero(~unmatched)
+    stand_in = np.arange(len(unmatched))
+    stand_in[unmatched] = hit[cKDTree(target.vertices[hit]).query(target.vertices[unmatched])[1]]
+    return stand_in
+
+
 def map_confidence(source: Shape, target: Shape, p2p: np.ndarray, C: np.ndarray | None = None,
                    landmarks: np.ndarray | None = None, history: Sequence[np.ndarray] = (),
                    model: ConfidenceModel | None = None) -> np.ndarray:
@@ -218,11 +230,7 @@ def map_confidence(source: Shape, target: Shape, p2p: np.ndarray, C: np.ndarray 
     if unmatched.any():
         if unmatched.all():
             return np.zeros(len(p2p))
-        from scipy.spatial import cKDTree
-
-        hit = np.flatnonzero(~unmatched)
-        stand_in = np.arange(len(p2p))
-        stand_in[unmatched] = hit[cKDTree(target.vertices[hit]).query(target.vertices[unmatched])[1]]
+        stand_in = unmatched_stand_ins(target, p2p)
         p2p = p2p[stand_in]
         history = [np.asarray(h)[stand_in] if np.shape(h) == p2p.shape else h for h in history]
         history = [np.where(np.asarray(h) < 0, p2p, h) for h in history]

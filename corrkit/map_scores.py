@@ -399,7 +399,12 @@ def probe_confidence(source, target, p2p: np.ndarray) -> float:
     distances from 128 anchors (1.7 s at 5k vertices the first time, against about 0.05 s for the
     others), and on FAUST_r training pairs the model without it told right refined maps from wrong
     ones as well as the full model (AUROC 0.975 against 0.955; docs/studies/auto10.md). Used by
-    :func:`corrkit.hypotheses.confidence_rerank`.
+    :func:`corrkit.hypotheses.confidence_rerank` and by ``cloud_normals`` ``choose``.
+
+    A partial source's map (``-1`` on the target vertices with no counterpart) is scored on its matched
+    vertices, each unmatched one standing in for its nearest matched vertex as in
+    :func:`corrkit.confidence.map_confidence` (a map with every vertex ``-1`` scores 0). It raised a
+    ``ValueError``, so ``choose`` failed on a partial mesh against a clean cloud (round 17).
     """
     from . import confidence as cf
     from .cancel import checkpoint
@@ -407,8 +412,15 @@ def probe_confidence(source, target, p2p: np.ndarray) -> float:
     checkpoint()  # after the probe's last step, before its score (cancel)
     model = probe_model()
     names = [k for k, v in model.coefficients.items() if v]
-    raw = cf.confidence_features(source, target, np.asarray(p2p, dtype=np.int64), None, which=names)
-    return float(model(cf.model_inputs(target, raw)).mean())
+    p2p = np.asarray(p2p, dtype=np.int64)
+    matched = p2p >= 0
+    if not matched.any():
+        return 0.0
+    if not matched.all():
+        p2p = p2p[cf.unmatched_stand_ins(target, p2p)]
+    raw = cf.confidence_features(source, target, p2p, None, which=names)
+    conf = model(cf.model_inputs(target, raw))
+    return float(conf.mean() if matched.all() else conf[matched].mean())
 
 
 def probe_model():
