@@ -97,19 +97,49 @@ def run_one(i: int, direction: str, normals: str, variant: str) -> dict:
     return rec
 
 
+def emulate_no_cloud_side_terms() -> None:
+    """The partial start as before round 17: no side terms when a point cloud is in the pair (the
+    variant ``main``; side_weight 0 in the coordinates, no side agreement in the start's score)."""
+    from corrkit import partial_init, partial_select
+
+    coords, scorer_init = partial_init.landmark_coordinates, partial_select.MapDistortion.__init__
+
+    def landmark_coordinates(part, full, X_P, X_F, lm_part, lm_full, side_weight=partial_init.SIDE_WEIGHT,
+                             *rest, **kwargs):
+        if part.is_point_cloud or full.is_point_cloud:
+            side_weight = 0.0
+        return coords(part, full, X_P, X_F, lm_part, lm_full, side_weight, *rest, **kwargs)
+
+    def init(self, part, full, *args, **kwargs):
+        scorer_init(self, part, full, *args, **kwargs)
+        if part.is_point_cloud or full.is_point_cloud:
+            self.sines = None
+
+    partial_init.landmark_coordinates = landmark_coordinates
+    partial_select.MapDistortion.__init__ = init
+
+
 def main(argv: list[str] | None = None) -> None:
     warnings.simplefilter("ignore")
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--shapes", default="10,20,30", help="comma-separated training shapes i (partner i + 1)")
     ap.add_argument("--directions", default="part->cloud,cloud->part,part->mesh,mesh->part")
-    ap.add_argument("--variant", default="main")
+    ap.add_argument("--variant", default="side", help="a name for the records; 'main' emulates the start "
+                    "before round 17 (no side terms with a cloud), anything else measures the code as it is")
     ap.add_argument("--out", default=None)
     args = ap.parse_args(argv)
+    if args.variant == "main":
+        emulate_no_cloud_side_terms()
     shapes = [int(a) for a in args.shapes.split(",")]
     if not all(0 <= i < 79 for i in shapes):
         raise SystemExit("training shapes only: 0..78 (the partner is i + 1)")
     done = ic.recorded_keys(args.out, lambda r: (r["i"], r["direction"], r["normals"], r["variant"]))
     for i in shapes:
+        _M, _part, _kept, inv = cut_pair(i)
+        if args.variant != "main" and (inv[ic.landmarks(i, i + 1)[:, 0]] >= 0).sum() < 2:
+            # under 2 landmarks the start is the partial functional map fit: no side terms, the variant is main
+            print(f"{i}: fewer than 2 landmarks on the cut; the {args.variant} runs equal main's", flush=True)
+            continue
         for direction in args.directions.split(","):
             for normals in (("gate", "pca12") if "cloud" in direction else ("pca12",)):
                 if (i, direction, normals, args.variant) in done:
