@@ -124,16 +124,29 @@ def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--shapes", default="10,20,30", help="comma-separated training shapes i (partner i + 1)")
     ap.add_argument("--directions", default="part->cloud,cloud->part,part->mesh,mesh->part")
-    ap.add_argument("--variant", default="side", help="a name for the records; 'main' emulates the start "
-                    "before round 17 (no side terms with a cloud), anything else measures the code as it is")
+    ap.add_argument("--variant", default="nomirror", help="a name for the records; 'main' emulates the start "
+                    "before round 17 (no side terms with a cloud), 'side' has them and scores the mirror "
+                    "hypothesis on clouds (CLOUD_SKIPS empty), anything else measures the code as it is")
     ap.add_argument("--out", default=None)
     args = ap.parse_args(argv)
+    if args.variant in ("main", "side"):
+        from corrkit import partial_init
+
+        partial_init.CLOUD_SKIPS = ()  # "side": the side terms with the mirror hypothesis on clouds
     if args.variant == "main":
         emulate_no_cloud_side_terms()
     shapes = [int(a) for a in args.shapes.split(",")]
     if not all(0 <= i < 79 for i in shapes):
         raise SystemExit("training shapes only: 0..78 (the partner is i + 1)")
     done = ic.recorded_keys(args.out, lambda r: (r["i"], r["direction"], r["normals"], r["variant"]))
+    side = {}  # the "side" records: the other variants equal them where the start was not the mirror image
+    if args.out and Path(args.out).is_file():
+        import json
+
+        for line in Path(args.out).read_text().splitlines():
+            r = json.loads(line) if line.strip() else {}
+            if r.get("variant") == "side" and "error" in r:
+                side[(r["i"], r["direction"], r["normals"])] = r
     for i in shapes:
         _M, _part, _kept, inv = cut_pair(i)
         if args.variant != "main" and (inv[ic.landmarks(i, i + 1)[:, 0]] >= 0).sum() < 2:
@@ -143,6 +156,12 @@ def main(argv: list[str] | None = None) -> None:
         for direction in args.directions.split(","):
             for normals in (("gate", "pca12") if "cloud" in direction else ("pca12",)):
                 if (i, direction, normals, args.variant) in done:
+                    continue
+                known = side.get((i, direction, normals))
+                same = known and "mirror" not in known["start"] and known["landmarks"] != 2  # (2: branches)
+                if args.variant not in ("main", "side") and same:
+                    # the hypotheses left out (CLOUD_SKIPS) were not chosen: the same start, the same map
+                    ic.emit_record({**known, "variant": args.variant, "copied_from": "side"}, args.out)
                     continue
                 try:
                     rec = run_one(i, direction, normals, args.variant)

@@ -36,43 +36,46 @@ def kept(runs: dict) -> dict | None:
     return runs["pca12"] if runs["pca12"]["confidence"] > runs["gate"]["confidence"] else runs["gate"]
 
 
+VARIANTS = ("main", "side", "nomirror")
+
+
 def main(argv: list[str] | None = None) -> None:
     recs = load((argv or sys.argv[1:] or ["benchmarks/results/clouds17/mixed.jsonl"])[0])
     pairs = sorted({(i, d) for i, d, _v in recs})
     print("| pair | direction | landmarks | variant | gate: start / final (confidence) | PCA of 12: start / final "
           "(confidence) | choose keeps |")
     print("|---|---|---|---|---|---|---|")
-    both = []
+    picks: dict = {}
     for i, d in pairs:
-        row = {}
-        for v in ("main", "side"):
+        for v in VARIANTS:
             runs = recs.get((i, d, v))
             if not runs:
                 continue
             cells = [f"{runs[n]['start_error']:.1f} / {runs[n]['error']:.1f} ({runs[n]['confidence']:.3f})"
-                     if n in runs else "–" for n in ("gate", "pca12")]
-            k = kept(runs)
-            row[v] = k
+                     + (" mirror" if "mirror" in runs[n]["start"] else "") if n in runs else "–"
+                     for n in ("gate", "pca12")]
+            k = kept(runs) if "cloud" in d else runs.get("pca12")
+            picks[(i, d, v)] = k
             lm = next(iter(runs.values()))["landmarks"]
             ks = "–" if k is None else f"{'gate' if k['normals'] == 'gate' else 'PCA of 12'} {k['error']:.1f}"
             print(f"| {i} → {i + 1} | {d} | {lm} | {v} | {cells[0]} | {cells[1]} | {ks} |")
-        if row.get("main") is not None and row.get("side") is not None:
-            both.append((i, d, row["main"], row["side"]))
+    both = [(i, d) for i, d in pairs if "cloud" in d and all(picks.get((i, d, v)) is not None for v in VARIANTS)]
     if not both:
         return
-    print()
-    for v, col in (("main", 2), ("side", 3)):
-        errs = [b[col]["error"] for b in both]
-        flips = sum(e > FLIP for e in errs)
-        print(f"- {v}: choose's map, mean {sum(errs) / len(errs):.1f} on {len(errs)} pairs, flips (> {FLIP:.0f}) {flips}")
-    for n in ("gate", "pca12"):
-        for v in ("main", "side"):
-            errs = [recs[(i, d, v)][n]["error"] for i, d, *_ in both if n in recs[(i, d, v)]]
-            if errs:
-                print(f"- {v}, {n} alone: mean {sum(errs) / len(errs):.1f}, flips {sum(e > FLIP for e in errs)}")
-    worse = [(i, d, m["error"], s["error"]) for i, d, m, s in both if s["error"] > m["error"] + 5]
-    better = [(i, d, m["error"], s["error"]) for i, d, m, s in both if s["error"] < m["error"] - 5]
-    print(f"- better by > 5: {len(better)} {better}; worse by > 5: {len(worse)} {worse}")
+    print(f"\nOn the {len(both)} mixed pairs every variant ran:\n")
+    for v in VARIANTS:
+        errs = [picks[(i, d, v)]["error"] for i, d in both]
+        print(f"- {v}: choose's map, mean {sum(errs) / len(errs):.1f}, flips (> {FLIP:.0f}) "
+              f"{sum(e > FLIP for e in errs)}")
+        for n in ("gate", "pca12"):
+            errs = [recs[(i, d, v)][n]["error"] for i, d in both]
+            print(f"  - {n} alone: mean {sum(errs) / len(errs):.1f}, flips {sum(e > FLIP for e in errs)}")
+    for v in VARIANTS[1:]:
+        diff = [(i, d, picks[(i, d, "main")]["error"], picks[(i, d, v)]["error"]) for i, d in both]
+        better = [x for x in diff if x[3] < x[2] - 5]
+        worse = [x for x in diff if x[3] > x[2] + 5]
+        print(f"- {v} against main (choose's map): better by > 5 on {len(better)} {better}, "
+              f"worse by > 5 on {len(worse)} {worse}")
 
 
 if __name__ == "__main__":

@@ -285,6 +285,12 @@ def grown_anchors(part, full, lm_part: np.ndarray, lm_full: np.ndarray, rounds: 
     return X_P, X_F, np.array(a_P), np.array(a_F)
 
 
+#: Start hypotheses left out when a point cloud is in the pair. A cloud's side terms exist since round 17;
+#: before, the mirror image was the same map as the anchors, and on a cloud the start's score (geodesic
+#: distortion on the cloud, side agreement) is weaker: FAUST_r training cut 15 -> 16's vertex cloud took
+#: the mirror image (start 130.5, IFM 118.2; the anchors 92.5) where the mesh's score keeps the anchors
+#: (distortion 0.147 / 0.127 against the mesh's 0.078 / 0.066; docs/studies/clouds17.md).
+CLOUD_SKIPS: tuple[str, ...] = ("mirror",)
 #: Which start hypotheses :func:`geodesic_initial_map` scores (:mod:`corrkit.partial_select`).
 HYPOTHESES = {"off": (), "mirror": ("anchors", "mirror"), "all": ("anchors", "landmarks", "mirror", "drop"),
               "refined": ("anchors", "mirror", "drop"), "branched": ("anchors", "mirror", "drop", "branch")}
@@ -352,6 +358,8 @@ def geodesic_initial_map(source, target, landmarks: np.ndarray, partiality: Part
 
         if hypotheses in REFINED and partiality.side == "source":
             kinds = HYPOTHESES["mirror"]  # no cheap refinement of a partial source: only the mirror's test
+        if part.is_point_cloud or full.is_point_cloud:
+            kinds = tuple(k for k in kinds if k not in CLOUD_SKIPS)
         found = start_hypotheses(part, full, lm_part, lm_full, int(anchors), kinds)
         scorer = MapDistortion(part, full, lm_part=lm_part, lm_full=lm_full)
         scored, ratios = found, None
