@@ -13,7 +13,13 @@ pick is the run of higher ``probe_confidence``, printed). Landmarks: those of th
 the cut kept. IFM with the defaults, one thread. Per run: the mean geodesic error on the kept part
 (x 1e-3 sqrt(area) of the full mesh the errors are measured on, every 5th ``.vts`` row with a
 counterpart) of the start (the initial map) and of the final map, the start's name, the confidence.
-``--variant`` names a code variant in the records (the script measures whatever corrkit is imported).
+``--variant`` names a code variant in the records (the script measures whatever corrkit is imported):
+``main`` patches the start to have no side terms with a cloud (the product's behaviour); ``side``
+(side terms on clouds, from their one-ring triangles) and ``nomirror`` (the same without the mirror
+hypothesis on clouds, ``CLOUD_SKIPS``) were measured with this branch's commit 3ea6ed1, whose
+corrkit/partial_init.py and partial_select.py had them; they lost (docs/studies/clouds17.md) and were
+reverted, so with today's corrkit every variant measures the product. ``nomirror`` copies ``side``'s
+record wherever side's start was not the mirror image (then the same map; not with 2 landmarks).
 
     python benchmarks/clouds17_mixed.py --shapes 2,6,10 --out benchmarks/results/clouds17/mixed.jsonl
 """
@@ -124,9 +130,8 @@ def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--shapes", default="10,20,30", help="comma-separated training shapes i (partner i + 1)")
     ap.add_argument("--directions", default="part->cloud,cloud->part,part->mesh,mesh->part")
-    ap.add_argument("--variant", default="nomirror", help="a name for the records; 'main' emulates the start "
-                    "before round 17 (no side terms with a cloud), 'side' has them and scores the mirror "
-                    "hypothesis on clouds (CLOUD_SKIPS empty), anything else measures the code as it is")
+    ap.add_argument("--variant", default="main", help="a name for the records; 'main' patches the start to have "
+                    "no side terms with a cloud; 'side' empties CLOUD_SKIPS (commit 3ea6ed1 only; see the docstring)")
     ap.add_argument("--out", default=None)
     args = ap.parse_args(argv)
     if args.variant in ("main", "side"):

@@ -128,16 +128,12 @@ class SideTerms:
     Distances to landmarks fix a point only up to a mirror image (two landmarks: its reflection
     across the geodesic between them). For a pair ``(a, b)`` of distance functions, the sine of the
     angle from ``grad X_a`` to ``grad X_b`` about the outward normal says on which side a point is.
-    A point cloud's triangles are its one-ring triangles, wound along its outward normals
-    (:func:`corrkit.local_triangles.shape_triangles`): without side terms a partial mesh against a
-    cloud had nothing to tell a side from its mirror image (round 17, docs/studies/clouds17.md).
     """
 
     def __init__(self, shape):
         from .geometry import face_normals, gradient_operator
-        from .local_triangles import shape_triangles
 
-        V, self.faces = shape.vertices, shape_triangles(shape)
+        V, self.faces = shape.vertices, shape.faces
         self.G, self.area = gradient_operator(V, self.faces)
         self.normal = face_normals(V, self.faces)
         self.n = len(V)
@@ -174,9 +170,9 @@ def geodesic_coordinates(part, full, lm_part: np.ndarray, lm_full: np.ndarray,
 
     Heat-method geodesics (:mod:`corrkit.evaluation`). The part's distances are rescaled by the
     median ratio of the landmarks' pairwise distances on the two shapes, so that two bodies of
-    different sizes compare (one landmark pair: their one ratio). ``side_weight`` times the median
-    landmark distance times :func:`_side_terms` is appended (which side of each landmark pair a
-    point lies on: distances alone cannot tell a point from its mirror image), on meshes and clouds.
+    different sizes compare (one landmark pair: their one ratio). On meshes, ``side_weight`` times
+    the median landmark distance times :func:`_side_terms` is appended (which side of each
+    landmark pair a point lies on: distances alone cannot tell a point from its mirror image).
     """
     from .geodesics import geodesic_solver
 
@@ -219,7 +215,8 @@ def landmark_coordinates(part, full, X_P: np.ndarray, X_F: np.ndarray, lm_part: 
     ok = d_P > 1e-12
     scale = float(np.median(d_F[ok] / d_P[ok])) if ok.any() else 1.0
     X_P = X_P * scale
-    if side_weight > 0 and ok.any():
+    meshes = not (part.is_point_cloud or full.is_point_cloud)
+    if side_weight > 0 and meshes and ok.any():
         w = float(side_weight) * float(np.median(d_F[ok]))
         if pairs is None:
             pairs = [(a, b) for a in range(X_P.shape[1]) for b in range(a + 1, X_P.shape[1])]
@@ -254,7 +251,8 @@ def grown_anchors(part, full, lm_part: np.ndarray, lm_full: np.ndarray, rounds: 
     from .maps import nearest_neighbors
 
     sol_P, sol_F = geodesic_solver(part, for_matching=True), geodesic_solver(full, for_matching=True)
-    sides = (SideTerms(part), SideTerms(full))
+    meshes = not (part.is_point_cloud or full.is_point_cloud)
+    sides = (SideTerms(part), SideTerms(full)) if meshes else None
     given = len(lm_part)
     a_P, a_F = [int(v) for v in lm_part], [int(v) for v in lm_full]
     R_P, R_F = sol_P.distances(a_P).T, sol_F.distances(a_F).T
@@ -285,12 +283,6 @@ def grown_anchors(part, full, lm_part: np.ndarray, lm_full: np.ndarray, rounds: 
     return X_P, X_F, np.array(a_P), np.array(a_F)
 
 
-#: Start hypotheses left out when a point cloud is in the pair. A cloud's side terms exist since round 17;
-#: before, the mirror image was the same map as the anchors, and on a cloud the start's score (geodesic
-#: distortion on the cloud, side agreement) is weaker: FAUST_r training cut 15 -> 16's vertex cloud took
-#: the mirror image (start 130.5, IFM 118.2; the anchors 92.5) where the mesh's score keeps the anchors
-#: (distortion 0.147 / 0.127 against the mesh's 0.078 / 0.066; docs/studies/clouds17.md).
-CLOUD_SKIPS: tuple[str, ...] = ("mirror",)
 #: Which start hypotheses :func:`geodesic_initial_map` scores (:mod:`corrkit.partial_select`).
 HYPOTHESES = {"off": (), "mirror": ("anchors", "mirror"), "all": ("anchors", "landmarks", "mirror", "drop"),
               "refined": ("anchors", "mirror", "drop"), "branched": ("anchors", "mirror", "drop", "branch")}
@@ -358,8 +350,6 @@ def geodesic_initial_map(source, target, landmarks: np.ndarray, partiality: Part
 
         if hypotheses in REFINED and partiality.side == "source":
             kinds = HYPOTHESES["mirror"]  # no cheap refinement of a partial source: only the mirror's test
-        if part.is_point_cloud or full.is_point_cloud:
-            kinds = tuple(k for k in kinds if k not in CLOUD_SKIPS)
         found = start_hypotheses(part, full, lm_part, lm_full, int(anchors), kinds)
         scorer = MapDistortion(part, full, lm_part=lm_part, lm_full=lm_full)
         scored, ratios = found, None

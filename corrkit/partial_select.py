@@ -29,7 +29,7 @@ class MapDistortion:
     """The geodesic distortion (module docstring) of maps from one part onto one full shape.
 
     The part's distances are computed once; each call solves ``samples`` distances on the full shape.
-    With landmarks ``lm_part``/``lm_full`` (two or more; meshes or clouds), :meth:`orientation` measures the
+    With landmarks ``lm_part``/``lm_full`` (two or more, meshes), :meth:`orientation` measures the
     side agreement.
     """
 
@@ -46,7 +46,8 @@ class MapDistortion:
         self._far = finite & (self.D_P > 0.1 * float(self.D_P[finite].max()))
         self.mass = np.asarray(part.mass, dtype=np.float64)
         self.sines = None
-        if lm_part is not None and len(lm_part) >= 2:
+        meshes = not (part.is_point_cloud or full.is_point_cloud)
+        if lm_part is not None and len(lm_part) >= 2 and meshes:
             from .partial_init import SideTerms
 
             R_P, R_F = sol_P.distances(np.asarray(lm_part)).T, self._full.distances(np.asarray(lm_full)).T

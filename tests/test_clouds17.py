@@ -1,9 +1,9 @@
 """Mixed partial pairs (a partial mesh against a point cloud) and the ``choose`` stages (round 17, clouds17).
 
-Truths independent of the code: a vertex cloud's side terms against its own mesh's (the mesh's
-triangles and their winding), the cut's index map to the full shape (the ground truth of a cut), the
-formula of the landmark coordinates on meshes (main's code path), the confidence of a complete map
-by the formula before the change, and the identity between a cloud and itself against a scrambled map."""
+Truths independent of the code: the cut's index map to the full shape (the ground truth of a cut), the
+formula of the landmark coordinates on meshes (the side terms' definition), the confidence of a
+complete map by the formula before the change, and the identity between a cloud and itself against a
+scrambled map."""
 
 from __future__ import annotations
 
@@ -12,26 +12,10 @@ import subprocess
 import sys
 
 import numpy as np
-import pytest
-from meshes import bumpy_torus, fibonacci_sphere
+from meshes import fibonacci_sphere
 from partial_fixtures import cut_pair  # noqa: F401 - a fixture
 
 from corrkit.shape import Shape
-
-
-def test_a_vertex_clouds_side_terms_agree_with_its_meshs():
-    from corrkit.geodesics import geodesic_solver
-    from corrkit.partial_init import SideTerms
-
-    V, F = bumpy_torus(40, 20)
-    mesh, cloud = Shape(V, F, "mesh"), Shape(V, None, "cloud")
-    X = geodesic_solver(mesh).distances([0, 210, 430]).T  # the same distance functions on both
-    pairs = [(0, 1), (0, 2), (1, 2)]
-    a, b = SideTerms(mesh).sines(X, pairs), SideTerms(cloud).sines(X, pairs)
-    for c in range(3):
-        strong = np.abs(a[:, c]) > 0.2  # where the mesh says clearly which side a point is on
-        assert np.corrcoef(a[:, c], b[:, c])[0, 1] > 0.9
-        assert (np.sign(a[strong, c]) == np.sign(b[strong, c])).mean() > 0.97
 
 
 def test_on_meshes_the_landmark_coordinates_are_mains_formula(cut_pair):  # noqa: F811 - the fixture
@@ -66,15 +50,13 @@ def test_on_meshes_the_landmark_coordinates_are_mains_formula(cut_pair):  # noqa
     np.testing.assert_array_equal(got_F, np.hstack([X_F, w * sines(full, X_F)]))
 
 
-def test_a_partial_mesh_against_its_vertex_cloud_gets_side_terms_and_the_identity(cut_pair):  # noqa: F811
+def test_a_partial_mesh_against_its_vertex_cloud_recovers_the_identity(cut_pair):  # noqa: F811
     from corrkit.partial import Partiality
-    from corrkit.partial_init import geodesic_initial_map, landmark_coordinates
+    from corrkit.partial_init import geodesic_initial_map
 
     full, part, kept, D, lm = cut_pair
     cloud = Shape(full.vertices, None, "cloud")
     L = lm[:, ::-1]  # [part, full]: the part is the source
-    X_P, X_F = landmark_coordinates(part, cloud, D[kept][:, lm[:, 0]], D[:, lm[:, 0]], L[:, 0], L[:, 1])
-    assert X_P.shape[1] == X_F.shape[1] == 4 + 6  # the distances and a side term per landmark pair (before: 4)
     init = geodesic_initial_map(part, cloud, L, Partiality("source", part.area / full.area), 30)
     p2p = init.p2p  # cloud vertex -> part vertex, -1 off the part
     on = p2p[kept] >= 0

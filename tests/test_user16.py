@@ -155,9 +155,8 @@ def test_landmark_coordinates_stay_finite_where_a_cloud_point_has_no_path(cut_pa
     cut_off[5] = np.inf
     C_P, C_F = landmark_coordinates(part, cloud, X_P, cut_off, lm[:, 1], lm[:, 0])
     assert np.isfinite(C_P).all() and np.isfinite(C_F).all()
-    d = X_F.shape[1]  # the distance columns (since round 17 the side terms follow them on clouds too)
-    np.testing.assert_allclose(C_F[5, :d], np.delete(X_F, 5, axis=0).max(axis=0))  # as far as the farthest reachable
-    np.testing.assert_array_equal(np.delete(C_F, 5, axis=0)[:, :d], np.delete(X_F, 5, axis=0))
+    np.testing.assert_allclose(C_F[5], np.delete(X_F, 5, axis=0).max(axis=0))  # as far as the farthest reachable
+    np.testing.assert_array_equal(np.delete(C_F, 5, axis=0), np.delete(X_F, 5, axis=0))
     np.testing.assert_allclose(C_P, landmark_coordinates(part, cloud, X_P, X_F, lm[:, 1], lm[:, 0])[0])
 
 
