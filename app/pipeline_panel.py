@@ -5,7 +5,7 @@ registered through the ``corrkit.plugins`` entry point get forms too. The refine
 *variants*: a plugin with other defaults (IFM* is ``ifm`` with ``samples=500``, the accelerated
 variant of the paper).
 
-Below them, the point clouds' ``cloud_normals`` setting (:mod:`corrkit.cloud_normals`), its editor
+Below them, a row with the point clouds' ``cloud_normals`` setting (:mod:`corrkit.cloud_normals`), its editor
 generated from the same kind of declaration (:func:`corrkit.cloud_normals.cloud_normals_param`).
 
 Presets are JSON files::
@@ -25,7 +25,6 @@ from typing import Any
 from PySide6.QtCore import Qt, Signal
 from PySide6.QtWidgets import (
     QComboBox,
-    QFormLayout,
     QFrame,
     QGridLayout,
     QGroupBox,
@@ -264,18 +263,20 @@ class PipelinePanel(QWidget):
         lay.addWidget(self.copy_button)
         self.set_mode("idle", has_pair=False, has_run=False)
 
-    def _cloud_normals_box(self) -> QGroupBox:
-        """The ``cloud_normals`` row, its editor made from the setting's declaration."""
+    def _cloud_normals_box(self) -> QWidget:
+        """The point clouds' ``cloud_normals`` row, its editor made from the setting's declaration (one
+        row without a frame: the window still fits 1000x650)."""
         from corrkit.cloud_normals import cloud_normals_param
 
-        box = QGroupBox("Point clouds")
-        form = QFormLayout(box)
-        form.setContentsMargins(4, 4, 4, 4)
+        box = QWidget()
+        row = QHBoxLayout(box)
+        row.setContentsMargins(4, 0, 4, 0)
         param = cloud_normals_param()
         self.cloud_normals_editor = ParamEditor(param)
-        label = QLabel(param.name)
+        label = QLabel(f"Point clouds: {param.name}")
         label.setToolTip(param_tooltip(param))
-        form.addRow(label, self.cloud_normals_editor)
+        row.addWidget(label)
+        row.addWidget(self.cloud_normals_editor, 1)
         return box
 
     # --- state shown -----------------------------------------------------------------------------
