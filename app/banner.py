@@ -101,11 +101,6 @@ class Banner(QFrame):
         """What the banner says now, every note ("" when hidden)."""
         return self.label.text() if self.isVisible() else ""
 
-    def text_lines(self) -> int:
-        """How many lines the wrapped text takes at the banner's width now."""
-        width = max(self.scroll.viewport().width(), 50)
-        return max(1, round(self.label.heightForWidth(width) / self.fontMetrics().lineSpacing()))
-
     def toggle_expanded(self) -> None:
         """Show every note (up to :data:`EXPANDED_LINES` lines, scrolling beyond), or collapse again."""
         self.expanded = not self.expanded
