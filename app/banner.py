@@ -63,7 +63,8 @@ class Banner(QFrame):
         self.scroll.setWidget(self.label)
         self.scroll.setWidgetResizable(True)
         self.scroll.setFrameShape(QFrame.Shape.NoFrame)
-        self.scroll.setHorizontalScrollBarPolicy(Qt.ScrollBarPolicy.ScrollBarAlwaysOff)
+        # a word wider than the banner (a long path: a label cannot wrap it) scrolls sideways, else cut off
+        self.scroll.setHorizontalScrollBarPolicy(Qt.ScrollBarPolicy.ScrollBarAsNeeded)
         self.scroll.setStyleSheet("QScrollArea, QScrollArea > QWidget > QWidget { background: transparent; }")
         self.scroll.setSizePolicy(QSizePolicy.Policy.Expanding, QSizePolicy.Policy.Fixed)
         buttons = QVBoxLayout()
@@ -115,7 +116,9 @@ class Banner(QFrame):
         spacing = self.fontMetrics().lineSpacing()
         needed = self.label.heightForWidth(max(self.scroll.viewport().width(), 50))
         cap = (EXPANDED_LINES if self.expanded else COLLAPSED_LINES) * spacing + 1  # whole lines, no sliver
-        self.scroll.setFixedHeight(max(min(needed + 1, cap), spacing + 1))
+        too_wide = self.label.minimumSizeHint().width() > self.scroll.viewport().width()
+        bar = self.scroll.horizontalScrollBar().sizeHint().height() if too_wide else 0  # (under the lines)
+        self.scroll.setFixedHeight(max(min(needed + 1, cap), spacing + 1) + bar)
         self.more_button.setVisible(self.expanded or needed > COLLAPSED_LINES * spacing)
         self.more_button.setText("Show less" if self.expanded else "Show all")
 

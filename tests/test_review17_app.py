@@ -46,3 +46,29 @@ def test_the_start_hint_goes_when_choose_shows_the_other_match(qtbot, window, cl
     text = window.banner.text
     assert "PCA of 12 kept" in text if wide_wins else "PCA of 6 kept" in text
     assert ("add 2–3 landmarks (L)" in text) == (not wide_wins)
+
+
+def test_a_banner_note_wider_than_the_window_can_still_be_read(qtbot):
+    """app17 put the banner's text in a scroll area without a horizontal scroll bar and dropped the
+    tooltip that held every note: a note with a token wider than the window (a long path, which a
+    QLabel cannot wrap) was cut at the window's edge, its end (what is wrong) unreachable."""
+    from PySide6.QtWidgets import QVBoxLayout, QWidget
+
+    from corrkit_app.banner import Banner
+
+    host = QWidget()
+    qtbot.addWidget(host)
+    lay = QVBoxLayout(host)
+    banner = Banner()
+    lay.addWidget(banner)
+    lay.addStretch(1)
+    host.resize(1000, 650)
+    host.show()
+    path = "/data/" + "_".join(f"scan{i:03d}" for i in range(40)) + "/tr_reg_000.vts"  # no space to wrap at
+    banner.show_messages("warning", "Session restored, with 1 note:", [f"ground truth gone since the save: {path}"])
+    qtbot.wait(50)
+    assert host.width() <= 1000
+    wide = banner.label.width() > banner.scroll.viewport().width()
+    assert not wide or banner.scroll.horizontalScrollBar().isVisible()
+    if wide:  # the scroll bar does not hide the text's one line
+        assert banner.scroll.viewport().height() >= banner.label.heightForWidth(banner.label.width())
