@@ -174,14 +174,15 @@ class Correction(LandmarkSuggestions):
         self.events.residuals.emit()  # the table shows the residuals of the map shown
 
     # --- re-matching --------------------------------------------------------------------------------
-    def _session_for(self, settings):
+    def _session_for(self, settings, model_source, model_target):
+        """The pair's :class:`~corrkit.rematch.PairSession` for ``settings`` (worker thread, under its lock: a
+        cloud pair's first one finds its normals with the noise gate, 0.2-0.7 s)."""
         from corrkit.rematch import FAST_PARAMS, PairSession
 
         from .cloud_choice import rematch_shapes
 
-        m = self.model
         # a cloud's normals as the Run that showed the map kept them (one match per click, never two)
-        source, target = rematch_shapes(m.source, m.target, settings.cloud_normals)
+        source, target = rematch_shapes(model_source, model_target, settings.cloud_normals)
         key = (id(source), id(target), settings.initialiser, tuple(sorted(settings.init_params.items())),
                settings.refiner, tuple(sorted(settings.refine_params.items())))
         if self._session is None or self._session_key != key:
@@ -203,7 +204,7 @@ class Correction(LandmarkSuggestions):
             return None
         self.cancel()
         settings = self.settings_provider()
-        session = self._session_for(settings)
+        session = partial(self._session_for, settings, m.source, m.target)  # made on the worker
         pairs = np.stack([m.landmark_clean(0), m.landmark_clean(1)], axis=1) if m.landmarks else None
         job = Job(0, self.landmark_key(), pairs, m.undo_stack.top if trigger == "top" else trigger, settings)
         before = self.confidence_of(m.p2p)  # so the user is told whether the edit helped
@@ -238,7 +239,7 @@ class Correction(LandmarkSuggestions):
         if self.job is None and self.model.p2p is not None and self.confidence_of(self.model.p2p) is None:
             self.events.confidence.emit()  # the colours ask for it (request_confidence)
 
-    def _work(self, session, job: Job, fast_confidence: bool, ctx) -> Job:
+    def _work(self, session_for, job: Job, fast_confidence: bool, ctx) -> Job:
         """The re-match task (worker thread): prepare once, then each stage's map, residuals and confidence."""
         from corrkit.cancel import cancellable
         from corrkit.thread_warnings import thread_warnings
@@ -252,6 +253,7 @@ class Correction(LandmarkSuggestions):
             # too) at its next checkpoint (corrkit.cancel); the search's stages show as progress
             with cancellable(lambda: ctx.cancelled, lambda text, _f: ctx.report(f"Re-match: {text}…", -1.0)), \
                     thread_warnings() as caught:
+                session = session_for()  # (its warnings are the job's too)
                 if not session.prepared:
                     ctx.report("Re-match: eigenbases…", -1.0)
                     # in a child process, one solver per shape (see spectral_worker)

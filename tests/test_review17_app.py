@@ -72,3 +72,30 @@ def test_a_banner_note_wider_than_the_window_can_still_be_read(qtbot):
     assert not wide or banner.scroll.horizontalScrollBar().isVisible()
     if wide:  # the scroll bar does not hide the text's one line
         assert banner.scroll.viewport().height() >= banner.label.heightForWidth(banner.label.width())
+
+
+def test_the_first_rematch_of_a_cloud_pair_finds_its_normals_off_the_ui_thread(qtbot, make_window, clouds,
+                                                                                monkeypatch):
+    """clouds17's re-match matches the shapes of the setting's first match; before any Run the first
+    landmark click made them on the UI thread (the noise gate: 0.24 s for two 5,000-point clouds, 0.73 s
+    for one of 50,000), freezing the window once per pair."""
+    import threading
+
+    import corrkit.orientation
+
+    real, threads = corrkit.orientation.gate_neighbours, []
+
+    def recorded(P, *args, **kwargs):
+        threads.append(threading.current_thread() is threading.main_thread())
+        return real(P, *args, **kwargs)
+
+    monkeypatch.setattr(corrkit.orientation, "gate_neighbours", recorded)
+    w = make_window(auto_rematch=True)
+    open_and_wait(qtbot, w, *clouds)
+    choose_refiner(w, "zoomout", k_max=30)
+    c = w.app.correction
+    threads.clear()
+    w.model.add_landmark(3, 5)  # a click: one re-match
+    qtbot.waitUntil(lambda: c.last_job is not None and not c.running, timeout=600000)
+    assert threads and not any(threads)  # the gate ran, on the re-match's worker
+    assert c._session.source.normal_neighbours == 6 and w.model.p2p[5] == 3
