@@ -92,8 +92,8 @@ def run(args: argparse.Namespace) -> int:
     finally:
         for signum, handler in previous.items():
             signal.signal(signum, handler)
-    if stop.flag.is_set():  # the interrupt was lost, the flag stopped the batch: the same exit as Ctrl-C
-        raise KeyboardInterrupt
+    if stop.flag.is_set():  # the interrupt was lost, the flag stopped the batch: the signal's own exit
+        raise stop.interrupt()
     return report(summary, args.out)
 
 
@@ -108,11 +108,19 @@ class _StopRequest:
 
     def __init__(self) -> None:
         self.flag = threading.Event()
+        self.signum: int | None = None
+
+    def interrupt(self) -> KeyboardInterrupt:
+        """The exception for the signal received: ``Terminated`` for SIGTERM (exit 143), else Ctrl-C's (130)."""
+        from .errors import Terminated
+
+        return Terminated() if self.signum == signal.SIGTERM else KeyboardInterrupt()
 
     def handle(self, signum, frame) -> None:
         """The signal handler: set the flag, then interrupt where the main thread is."""
+        self.signum = signum
         self.flag.set()
-        raise KeyboardInterrupt
+        raise self.interrupt()
 
 
 def report(summary: dict[str, Any], out: str) -> int:

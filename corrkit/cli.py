@@ -263,15 +263,13 @@ def _main(argv: list[str]) -> int:
     return _guarded(lambda: commands[args.command](args), debug)
 
 
-class Terminated(KeyboardInterrupt):
-    """Raised in the main thread by SIGTERM, so that it unwinds like Ctrl-C (outputs untouched)."""
-
-
 #: Exit statuses after a signal: 128 + the signal number, as shells report them.
 EXIT_SIGINT, EXIT_SIGTERM = 130, 143
 
 
 def _raise_terminated(signum, frame) -> None:
+    from .errors import Terminated
+
     raise Terminated()
 
 
@@ -289,6 +287,8 @@ def install_signal_handlers() -> None:
 
 def _interrupted(exc: KeyboardInterrupt) -> int:
     """``corrkit: interrupted`` on stderr; the exit status of the signal."""
+    from .errors import Terminated
+
     terminated = isinstance(exc, Terminated)
     print(f"corrkit: interrupted{' (SIGTERM)' if terminated else ''}", file=sys.stderr)
     return EXIT_SIGTERM if terminated else EXIT_SIGINT

@@ -63,3 +63,11 @@ class CancelledError(CorrkitError):
 
 class ShapeWarning(UserWarning):
     """A mesh is usable but suspicious (several components, non-manifold edges, ...)."""
+
+
+class Terminated(KeyboardInterrupt):
+    """Raised in the main thread by SIGTERM, so that it unwinds like Ctrl-C (outputs untouched).
+
+    It lives here, not in :mod:`corrkit.cli`, so that ``python -m corrkit.cli`` (where that module is
+    ``__main__``) and the commands that raise it share one class: the exit status (143) depends on it.
+    """

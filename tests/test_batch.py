@@ -194,7 +194,7 @@ def test_interrupted_batch_keeps_finished_maps_and_resumes(collection, cluster, 
     finally:
         if proc.poll() is None:
             proc.kill()
-    assert proc.returncode == 130, err
+    assert proc.returncode == 128 + signum, err  # 130 after SIGINT, 143 after SIGTERM, as shells report
     assert "corrkit: interrupted" in err
     summary = json.loads((out / "summary.json").read_text())
     finished = summary["counts"]["done"]  # confirmed before the signal (a pair being written counts as remaining)
