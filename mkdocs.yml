@@ -61,8 +61,10 @@ nav:
       - Vertex clouds whose limbs touch, round 15 (normals; nothing adopted): studies/pc15.md
       - Vertex clouds, round 16 (a noise gate for the normals, the choice by confidence): studies/cloud16.md
       - Vertex clouds, round 16 (the normals choice in the product): studies/wire16.md
+      - Mixed partial pairs and cloud normals in the correction loop, round 17: studies/clouds17.md
       - Plane cuts with two landmarks, round 15 (branched starts): studies/plane15.md
       - Plane cuts, round 16 (keep-start, error near the cut; nothing adopted): studies/plane16.md
+      - Plane cuts, round 17 (the near-cut slide and the area ratio; nothing adopted): studies/plane17.md
       - Correcting a map: studies/correction.md
       - Confidence, round 10 (rank loss, hires): studies/conf10.md
       - Suggestions, round 10 (look-ahead bound): studies/sugg10.md
@@ -75,6 +77,7 @@ nav:
       - Desktop app, the correction workflow as a new user (round 13): studies/app13.md
       - Desktop app, the correction workflow on real data (round 15): studies/user15.md
       - Partial scans, point-cloud files and batch as a new user (round 16): studies/user16.md
+      - Desktop app, the leftovers of round 16 (banner, unmatched source, start hint; round 17): studies/app17.md
       - Results, full record: studies/results.md
       - Eigensolvers: studies/scale_eigensolvers.md
       - Scale runs (one core): scale.md
@@ -88,6 +91,7 @@ nav:
       - The app's errors against ground truth, once per map (round 14): studies/err14.md
       - Leftover defects (round 15): studies/fix15.md
       - Code health, warnings on threads and files split (round 16): studies/tidy16.md
+      - Code health, helper-thread warnings, a batch stop flag, test time (round 17): studies/tidy17.md
       - Cancel during the search, file splits (round 12): studies/tidy12.md
   - Reference:
       - File formats and index conventions: formats.md
