@@ -39,15 +39,18 @@ _estimates = p17.estimates
 
 
 def estimates(rec: dict, M, T, start: np.ndarray, ifm: np.ndarray) -> dict:
-    """plane17's estimates plus ``start_geo04`` and ``ifm_geo04`` (the same cover of IFM's raw result)."""
+    """plane17's estimates plus ``start_geo04``, ``ifm_geo04`` (the same cover of IFM's raw result) and
+    ``start_geo05`` (radius 0.05)."""
     est = _estimates(rec, M, T, start, ifm)
     est["start_geo04"] = geo_cover(M, start)
     est["ifm_geo04"] = geo_cover(M, ifm)
+    est["start_geo05"] = geo_cover(M, start, 0.05)
     return est
 
 
 p17.estimates = estimates
 p17.RATIOS["geo04"] = lambda rec, est: (est["start_geo04"], None)
+p17.RATIOS["geo05"] = lambda rec, est: (est["start_geo05"], None)  # for the next round's radius (fitting data)
 
 
 def report(paths: list[str]) -> None:
@@ -60,7 +63,7 @@ def report(paths: list[str]) -> None:
     print("|---|---|---|---|---|---|---|---|---|---|---|")
     ref_on = np.array([r["saved"]["answer"] for r in rows])
     ref_off = np.array([r["saved"]["boundary"] for r in rows])
-    for n in ("saved", "cover2", "geo04"):
+    for n in ("saved", "cover2", "geo04", "geo05"):
         if not all(n in r for r in rows):
             continue
         on = np.array([r[n]["answer"] for r in rows])
