@@ -65,6 +65,7 @@ nav:
       - Plane cuts with two landmarks, round 15 (branched starts): studies/plane15.md
       - Plane cuts, round 16 (keep-start, error near the cut; nothing adopted): studies/plane16.md
       - Plane cuts, round 17 (the near-cut slide and the area ratio; nothing adopted): studies/plane17.md
+      - Plane cuts, round 17 (a density-robust area ratio; lost): studies/ratio17.md
       - Correcting a map: studies/correction.md
       - Confidence, round 10 (rank loss, hires): studies/conf10.md
       - Suggestions, round 10 (look-ahead bound): studies/sugg10.md
@@ -88,6 +89,7 @@ nav:
       - Review of round 14 product changes: studies/review14.md
       - Review of round 15 product changes: studies/review15.md
       - Review of round 16 product changes: studies/review16.md
+      - Review of round 17 product changes: studies/review17.md
       - The app's errors against ground truth, once per map (round 14): studies/err14.md
       - Leftover defects (round 15): studies/fix15.md
       - Code health, warnings on threads and files split (round 16): studies/tidy16.md
