@@ -305,3 +305,18 @@ def _garbage_collection_given_back():
     pinned = sys.modules.get("corrkit_app.gc_pin")
     if pinned is not None and pinned.installed():
         pinned.uninstall()
+
+
+@pytest.fixture(scope="session")
+def clean_clouds(tmp_path_factory):
+    """A torus vertex cloud and a permuted, stretched copy, as ``.xyz`` files: clean clouds (the noise
+    gate gives them the PCA of 6), so ``cloud_normals=choose`` runs two matches on them."""
+    from corrkit.orientation import CLEAN_NEIGHBOURS, gate_neighbours
+
+    folder = tmp_path_factory.mktemp("clean_clouds")
+    V, _ = torus(40, 20)
+    W = V[np.random.default_rng(3).permutation(len(V))] * np.array([1.25, 1.0, 1.0])
+    assert gate_neighbours(V) == CLEAN_NEIGHBOURS and gate_neighbours(W) == CLEAN_NEIGHBOURS
+    for name, P in (("src.xyz", V), ("tgt.xyz", W)):
+        np.savetxt(folder / name, P)
+    return folder / "src.xyz", folder / "tgt.xyz"

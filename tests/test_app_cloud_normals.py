@@ -9,25 +9,12 @@ import threading
 
 import numpy as np
 import pytest
-from app_fixtures import open_and_wait, torus
+from app_fixtures import open_and_wait
 from workbench_fixtures import choose_refiner, wait_until_idle
 
 pytestmark = pytest.mark.gui
 
 
-@pytest.fixture(scope="module")
-def clean_clouds(tmp_path_factory):
-    """A torus vertex cloud and a permuted, stretched copy: clean clouds (the gate gives them the PCA of 6)."""
-    from corrkit.orientation import CLEAN_NEIGHBOURS, gate_neighbours
-
-    folder = tmp_path_factory.mktemp("clean_clouds")
-    V, _ = torus(40, 20)
-    perm = np.random.default_rng(3).permutation(len(V))
-    W = V[perm] * np.array([1.25, 1.0, 1.0])
-    assert gate_neighbours(V) == CLEAN_NEIGHBOURS and gate_neighbours(W) == CLEAN_NEIGHBOURS
-    for name, P in (("src.xyz", V), ("tgt.xyz", W)):
-        np.savetxt(folder / name, P)
-    return folder / "src.xyz", folder / "tgt.xyz"
 
 
 def test_run_on_clean_clouds_gives_corrkit_matchs_map_and_says_which_normals(qtbot, window, clean_clouds):

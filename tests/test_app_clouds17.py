@@ -13,15 +13,6 @@ from workbench_fixtures import choose_refiner, wait_until_idle
 pytestmark = pytest.mark.gui
 
 
-@pytest.fixture(scope="module")
-def clean_clouds(tmp_path_factory):
-    """A torus vertex cloud and a permuted, stretched copy: clean clouds (the gate gives them the PCA of 6)."""
-    folder = tmp_path_factory.mktemp("clouds17")
-    V, _ = torus(40, 20)
-    W = V[np.random.default_rng(3).permutation(len(V))] * np.array([1.25, 1.0, 1.0])
-    for name, P in (("src.xyz", V), ("tgt.xyz", W)):
-        np.savetxt(folder / name, P)
-    return folder / "src.xyz", folder / "tgt.xyz"
 
 
 def _rematched(qtbot, w) -> None:

@@ -4,25 +4,14 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from app_fixtures import open_and_wait, torus
+from app_fixtures import open_and_wait
 from workbench_fixtures import choose_refiner, wait_until_idle
 
 pytestmark = pytest.mark.gui
 
 
-@pytest.fixture(scope="module")
-def clouds(tmp_path_factory):
-    """A torus vertex cloud and a permuted, stretched copy."""
-    folder = tmp_path_factory.mktemp("review17_clouds")
-    V, _ = torus(40, 20)
-    W = V[np.random.default_rng(3).permutation(len(V))] * np.array([1.25, 1.0, 1.0])
-    for name, P in (("src.xyz", V), ("tgt.xyz", W)):
-        np.savetxt(folder / name, P)
-    return folder / "src.xyz", folder / "tgt.xyz"
-
-
 @pytest.mark.parametrize("kept", ["pca12", "gate"])
-def test_the_start_hint_goes_when_choose_shows_the_other_match(qtbot, window, clouds, monkeypatch, kept):
+def test_the_start_hint_goes_when_choose_shows_the_other_match(qtbot, window, clean_clouds, monkeypatch, kept):
     """cloud_normals ``choose`` shows the gate's match step by step, then the PCA of 12's final map when its
     confidence is higher. app17's hint spoke of the gate match's start (step 0) and stayed in the banner
     after the map shown became the other match's, whose start it never saw (a FAUST_r 2000-point cloud
@@ -37,7 +26,7 @@ def test_the_start_hint_goes_when_choose_shows_the_other_match(qtbot, window, cl
     wide_wins = kept == "pca12"
     monkeypatch.setattr(corrkit.map_scores, "probe_confidence",
                         lambda S, T, p2p: 0.9 if (S.normal_neighbours == 12) == wide_wins else 0.1)
-    open_and_wait(qtbot, window, *clouds)
+    open_and_wait(qtbot, window, *clean_clouds)
     wb = window.workbench
     choose_refiner(window, "zoomout", k_max=30)
     wb.panel.run_button.click()
@@ -74,7 +63,7 @@ def test_a_banner_note_wider_than_the_window_can_still_be_read(qtbot):
         assert banner.scroll.viewport().height() >= banner.label.heightForWidth(banner.label.width())
 
 
-def test_the_first_rematch_of_a_cloud_pair_finds_its_normals_off_the_ui_thread(qtbot, make_window, clouds,
+def test_the_first_rematch_of_a_cloud_pair_finds_its_normals_off_the_ui_thread(qtbot, make_window, clean_clouds,
                                                                                 monkeypatch):
     """clouds17's re-match matches the shapes of the setting's first match; before any Run the first
     landmark click made them on the UI thread (the noise gate: 0.24 s for two 5,000-point clouds, 0.73 s
@@ -91,7 +80,7 @@ def test_the_first_rematch_of_a_cloud_pair_finds_its_normals_off_the_ui_thread(q
 
     monkeypatch.setattr(corrkit.orientation, "gate_neighbours", recorded)
     w = make_window(auto_rematch=True)
-    open_and_wait(qtbot, w, *clouds)
+    open_and_wait(qtbot, w, *clean_clouds)
     choose_refiner(w, "zoomout", k_max=30)
     c = w.app.correction
     threads.clear()
