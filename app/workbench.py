@@ -336,6 +336,7 @@ class Workbench:
             ground_truth=tuple(gt_paths),
             keep_largest_component=req is not None and req.keep_largest_component,
             min_component=req.min_component if req is not None else None,
+            cloud_normals=settings.cloud_normals,
         )
 
     def export_params(self) -> dict[str, dict[str, Any]]:
@@ -433,9 +434,11 @@ class Workbench:
 
             m.set_landmarks(s.landmarks, s.landmark_names, undoable=False)
             m.mark_saved(None)
-            self.panel.apply_preset({"initialiser": {"name": s.initialiser, "params": s.init_params},
-                                     "refiner": {"name": s.refiner, "params": s.refine_params}},
-                                    source=str(s.path))
+            preset = {"initialiser": {"name": s.initialiser, "params": s.init_params},
+                      "refiner": {"name": s.refiner, "params": s.refine_params}}
+            if s.cloud_normals is not None:  # a cloud pair's session: re-match as its map was made
+                preset["cloud_normals"] = s.cloud_normals
+            self.panel.apply_preset(preset, source=str(s.path))
             settings = self.panel.settings()
             if s.p2p_file is not None:
                 m.set_map(p2p_from_file_order(s.p2p_file, m.source, m.target), f"session {s.path.name}")

@@ -402,6 +402,7 @@ class _StepMetrics:
 
 def _export(result, job: PairJob, metrics: list[dict[str, Any]]) -> None:
     """Every exporter into ``job.export_dir``, built in a temporary folder and swapped in whole."""
+    from .cloud_normals import check_cloud_normals
     from .export import bundle_from_match, run_exporters
 
     final = Path(job.export_dir)
@@ -411,7 +412,8 @@ def _export(result, job: PairJob, metrics: list[dict[str, Any]]) -> None:
     try:
         bundle = bundle_from_match(result, job.landmarks, [], job.init, job.init_params, job.refine,
                                    job.refine_params, metrics, ground_truth=job.gt_paths,
-                                   keep_largest_component=job.keep_largest, min_component=job.min_component)
+                                   keep_largest_component=job.keep_largest, min_component=job.min_component,
+                                   cloud_normals=check_cloud_normals(job.cloud_normals))
         run_exporters(bundle, tmp, params={"maps": {"one_based": job.one_based}})
         if final.exists():
             old = final.parent / f".{final.name}.{os.getpid()}.old.tmp"

@@ -100,6 +100,10 @@ class MatchBundle:
     #: The ``min_component`` the meshes were loaded with (None: the default); the session records it
     #: so that re-opening it drops the same pieces and the map keeps its meaning.
     min_component: float | None = None
+    #: The ``cloud_normals`` setting the map was made with (:mod:`corrkit.cloud_normals`; None: not
+    #: recorded). A session of a pair with a point cloud records it, so that re-opening it re-matches
+    #: the way the map was made.
+    cloud_normals: str | None = None
 
     def __post_init__(self):
         self.landmarks = np.asarray(self.landmarks, dtype=np.int64).reshape(-1, 2)
@@ -413,7 +417,8 @@ def bundle_from_match(result: MatchResult, landmarks_file: np.ndarray | None = N
                       init: str = "fmap", init_params: Mapping[str, Any] | None = None, refiner: str = "",
                       refine_params: Mapping[str, Any] | None = None, metrics: Sequence[Mapping] = (),
                       ground_truth: str | os.PathLike | Sequence[str | os.PathLike] | None = None,
-                      keep_largest_component: bool = False, min_component: float | None = None) -> MatchBundle:
+                      keep_largest_component: bool = False, min_component: float | None = None,
+                      cloud_normals: str | None = None) -> MatchBundle:
     """A :class:`MatchBundle` from a :class:`corrkit.pipeline.MatchResult` (parameters resolved)."""
     from .registry import registry
 
@@ -424,4 +429,5 @@ def bundle_from_match(result: MatchResult, landmarks_file: np.ndarray | None = N
     return MatchBundle(result.source, result.target, result.p2p, result.final.C, lms, list(landmark_names), init,
                        ivals, refiner, rvals, [dict(m) for m in metrics],
                        ground_truth=ground_truth_paths(ground_truth),
-                       keep_largest_component=keep_largest_component, min_component=min_component)
+                       keep_largest_component=keep_largest_component, min_component=min_component,
+                       cloud_normals=cloud_normals)

@@ -122,6 +122,8 @@ def session_dict(result: MatchBundle, session_path: str | os.PathLike) -> dict[s
         "fmap": None,
         "metrics": _jsonable(list(result.metrics)),
     }
+    if result.cloud_normals is not None and (result.source.is_point_cloud or result.target.is_point_cloud):
+        data["cloud_normals"] = result.cloud_normals  # only clouds use it; mesh sessions stay as they were
     if result.p2p is not None:
         data["map"] = {"direction": f"{result.target.name} -> {result.source.name}", "index_base": 0,
                        "order": "one entry per target file vertex: its source file vertex (-1: none)",
@@ -165,6 +167,7 @@ class SessionData:
     keep_largest_component: bool = False
     notes: list[str] = field(default_factory=list)
     min_component: float | None = None  # None: the default (sessions before round 12 hold none)
+    cloud_normals: str | None = None  # None: not recorded (mesh pairs, sessions before round 17)
 
 
 def _resolve_mesh(entry: Mapping[str, Any], session_path: Path, side: str, read) -> Path:
@@ -258,6 +261,7 @@ def read_session(path: str | os.PathLike) -> SessionData:
         p2p_file=p2p, C=C, metrics=metrics, corrkit_version=corrkit_version,
         keep_largest_component=read.boolean(data.get("keep_largest_component", False), "keep_largest_component"),
         notes=notes, min_component=_min_component(data.get("min_component"), read),
+        cloud_normals=_cloud_normals(data.get("cloud_normals"), read),
     )
 
 
@@ -303,6 +307,18 @@ def _min_component(value: Any, read) -> float | None:
     return number
 
 
+def _cloud_normals(value: Any, read) -> str | None:
+    """The session's ``cloud_normals`` setting, checked; None where it has none."""
+    from .cloud_normals import CLOUD_NORMALS
+
+    if value is None:
+        return None
+    name = read.string(value, "cloud_normals")
+    if name not in CLOUD_NORMALS:
+        raise read.fail(f"cloud_normals is {name!r}, not one of {', '.join(CLOUD_NORMALS)}")
+    return name
+
+
 def bundle_from_session(session: SessionData) -> MatchBundle:
     """Load the session's meshes and rebuild its :class:`MatchBundle` (map and landmarks checked)."""
     from .export import MatchBundle
@@ -324,5 +340,5 @@ def bundle_from_session(session: SessionData) -> MatchBundle:
         source, target, p2p, session.C, session.landmarks, list(session.landmark_names), session.initialiser,
         dict(session.init_params), session.refiner, dict(session.refine_params), list(session.metrics),
         ground_truth=session.ground_truth, keep_largest_component=session.keep_largest_component,
-        min_component=session.min_component,
+        min_component=session.min_component, cloud_normals=session.cloud_normals,
     )

@@ -161,7 +161,8 @@ def test_a_failed_batch_export_keeps_the_previous_exports_and_leaves_no_temporar
     monkeypatch.setattr(export, "run_exporters", exporters)
     monkeypatch.setattr(bt.os, "replace", replace)
     job = SimpleNamespace(export_dir=str(final), landmarks=None, init="fmap", init_params={}, refine="ifm",
-                          refine_params={}, gt_paths=(), keep_largest=False, min_component=None, one_based=False)
+                          refine_params={}, gt_paths=(), keep_largest=False, min_component=None, one_based=False,
+                          cloud_normals=None)
     with pytest.raises(OSError, match="No space"):
         bt._export(None, job, [])
     assert (final / "map.txt").read_text() == "previous"
