@@ -141,7 +141,9 @@ def _choose(source: Shape, target: Shape, gate_source: Shape, gate_target: Shape
     runs = []
     for n, (S, T) in enumerate(((gate_source, gate_target), (source, target))):
         which = "the noise gate's normals" if n == 0 else "the PCA of 12"
-        checkpoint(f"cloud normals choose: match {n + 1} of 2, with {which} ({pair_normals_name(S, T)})"
+        names = pair_normals_name(S, T)
+        detail = "" if names == which.removeprefix("the ") else f" ({names})"  # not 'the PCA of 12 (PCA of 12)'
+        checkpoint(f"cloud normals choose: match {n + 1} of 2, with {which}{detail}"
                    + ("; the steps of the map kept are shown after both" if n == 0 else ""))
         states: list[Any] = []
         result = match(S, T, states.append)

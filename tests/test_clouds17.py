@@ -102,7 +102,8 @@ def test_corrkit_match_names_the_two_matches_of_choose(tmp_path):
                        capture_output=True, text=True, env=env)
     assert r.returncode == 0, r.stderr
     first = r.stderr.index("cloud normals choose: match 1 of 2, with the noise gate's normals (PCA of 6)")
-    second = r.stderr.index("cloud normals choose: match 2 of 2, with the PCA of 12 (PCA of 12)")
+    second = r.stderr.index("cloud normals choose: match 2 of 2, with the PCA of 12")
+    assert "(PCA of 12)" not in r.stderr  # the normals named once
     assert first < second < r.stderr.rindex("  refine")  # both before the (replayed) bar of the kept match
     r = subprocess.run([sys.executable, "-m", "corrkit.cli", "match", tmp_path / "a.xyz", tmp_path / "b.xyz",
                         "--out", tmp_path / "m2.txt", "--refine", "zoomout", "--set", "k_max=30",
