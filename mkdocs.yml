@@ -66,6 +66,7 @@ nav:
       - Plane cuts, round 16 (keep-start, error near the cut; nothing adopted): studies/plane16.md
       - Plane cuts, round 17 (the near-cut slide and the area ratio; nothing adopted): studies/plane17.md
       - Plane cuts, round 17 (a density-robust area ratio; lost): studies/ratio17.md
+      - Plane cuts, round 17 (a confirmation run of the area ratio with keep-start off; refuted): studies/confirm17.md
       - Correcting a map: studies/correction.md
       - Confidence, round 10 (rank loss, hires): studies/conf10.md
       - Suggestions, round 10 (look-ahead bound): studies/sugg10.md
