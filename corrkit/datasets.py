@@ -134,15 +134,8 @@ class CorrespondenceDataset:
     def resolve_name(self, token: str | int) -> str:
         """A shape name from a name, a file name with extension, or a shape number (``80``)."""
         tok = str(token).strip()
-        named_file = Path(tok).suffix.lower() in SHAPE_EXTENSIONS
-        stem = Path(tok).stem if named_file else tok
+        stem = Path(tok).stem if Path(tok).suffix.lower() in SHAPE_EXTENSIONS else tok
         if stem in self._meshes:
-            listed = self._meshes[stem].name
-            other = named_file and Path(tok).name != listed and (self.directory / Path(tok).name).is_file()
-            if other:  # x.pcd asked for and there, but x.ply is the shape named x
-                raise DatasetError(f"'{Path(tok).name}' shares its name with {listed}, the dataset's shape "
-                                   f"'{stem}' (one shape per name, as its ground truth corres/{stem}.vts)",
-                                   path=self.directory, fix=f"Use '{stem}' for {listed}, or rename the other file.")
             return stem
         if re.fullmatch(r"\d+", tok):
             hits = [n for n in self._meshes if (m := re.search(r"(\d+)$", n)) and int(m.group(1)) == int(tok)]

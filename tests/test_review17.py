@@ -66,22 +66,3 @@ def test_a_background_call_cancelled_before_it_starts_never_runs():
         blocker.result(10)
         in_background(lambda: None).result(10)  # (the pool has passed the cancelled call)
     assert ran == []
-
-
-
-def test_a_file_name_that_is_not_the_datasets_shape_of_that_name_is_refused(tmp_path):
-    """``x.pcd`` asked for by its file name, where the dataset's shape ``x`` is the mesh ``x.off``: it
-    returned the mesh without a word."""
-    import pytest
-
-    from corrkit.datasets import CorrespondenceDataset
-    from corrkit.errors import CorrkitError
-
-    V, F = icosphere(1)
-    write_off(tmp_path / "x.off", V, F)
-    (tmp_path / "x.pcd").write_text("")  # listed by its extension; never loaded here
-    ds = CorrespondenceDataset(tmp_path)
-    assert ds.resolve_name("x") == "x" and ds.resolve_name("x.off") == "x"
-    assert ds.resolve_name("x.ply") == "x"  # no such file: the extension is a slip, not another shape
-    with pytest.raises(CorrkitError, match=r"'x\.pcd' shares its name with x\.off"):
-        ds.resolve_name("x.pcd")
