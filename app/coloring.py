@@ -272,9 +272,9 @@ class Colouring:
                     self._start_error_task(self._pending_key)
             if colors is not None:
                 if self.mode != "plain" and dm is not None:  # a partial map's unmatched vertices: grey
-                    from corrkit.export import grey_unmatched
+                    from corrkit.export import grey_unmatched, grey_where
 
-                    colors = (grey_source_unmatched(colors[0], m.source_unmatched()), grey_unmatched(colors[1], dm))
+                    colors = (grey_where(colors[0], m.source_unmatched()), grey_unmatched(colors[1], dm))
                 self.source_view_colors, self.target_view_colors = colors
                 self.events.colors.emit()
         self._emit_legend()
@@ -346,18 +346,6 @@ def _unmatched_note(p2p: np.ndarray, source_unmatched: np.ndarray | None) -> str
     if n_source:
         return f" Grey: {n_source} source vertices with no counterpart (no target vertex maps to or near them)."
     return ""
-
-
-def grey_source_unmatched(colors: np.ndarray, unmatched: np.ndarray | None) -> np.ndarray:
-    """Source ``colors`` ``(m, 3)`` with the unmatched grey of the exports where ``unmatched`` is True
-    (:meth:`.model.SessionModel.source_unmatched`); returned as given where nothing is."""
-    if unmatched is None or not np.any(unmatched):
-        return colors
-    from corrkit.export import UNMATCHED_GREY
-
-    out = np.array(colors, dtype=np.float64, copy=True)
-    out[unmatched] = UNMATCHED_GREY
-    return out
 
 
 def make_error_values(key: tuple, errors: np.ndarray, gt_target: np.ndarray, n_target: int,

@@ -165,17 +165,25 @@ class MatchBundle:
 UNMATCHED_GREY = (0.55, 0.55, 0.55)
 
 
+def grey_where(colors: np.ndarray, mask: np.ndarray | None) -> np.ndarray:
+    """``colors`` ``(n, 3)`` with :data:`UNMATCHED_GREY` where the bool ``mask`` ``(n,)`` is True (vertices
+    with no counterpart); returned as given without a mask or where it is all False."""
+    if mask is None or not np.any(mask):
+        return colors
+    out = np.array(colors, dtype=np.float64, copy=True)
+    out[np.asarray(mask, dtype=bool)] = UNMATCHED_GREY
+    return out
+
+
 def grey_unmatched(colors: np.ndarray, p2p: np.ndarray | None) -> np.ndarray:
     """Target ``colors`` ``(n, 3)`` with :data:`UNMATCHED_GREY` where ``p2p`` is ``-1`` (a partial
     map's target vertices with no counterpart); returned as given without a map or without ``-1``."""
     if p2p is None:
         return colors
     p2p = np.asarray(p2p)
-    if len(p2p) != len(colors) or not (p2p < 0).any():
+    if len(p2p) != len(colors):
         return colors
-    out = np.array(colors, dtype=np.float64, copy=True)
-    out[p2p < 0] = UNMATCHED_GREY
-    return out
+    return grey_where(colors, p2p < 0)
 
 
 def pull_back_colors(source_colors: np.ndarray, p2p: np.ndarray) -> np.ndarray:
