@@ -187,15 +187,13 @@ def in_background(fn: Callable[..., T], *args: Any) -> Future[T]:
         call, done.held = held_warnings(fn, *args)
         _background.submit(_settle, done, call)
         return done
-    done = WarningsAtResult()
-    try:
-        done.set_result(fn(*args))
-    except BaseException as exc:  # noqa: BLE001 - delivered by result(), as from a thread
-        done.set_exception(exc)
+    done = WarningsAtResult()  # here: its warnings are shown on this thread as they come (none held)
+    _settle(done, lambda: fn(*args))
     return done
 
 
 def _settle(done: Future, call: Callable[[], Any]) -> None:
+    """Run ``call`` for ``done`` and settle it with the result or the exception (nothing if cancelled)."""
     if not done.set_running_or_notify_cancel():  # cancelled while queued: never run (as the pool's own futures)
         return
     try:
