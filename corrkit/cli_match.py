@@ -293,7 +293,6 @@ def _run_match_command(args, init_params, refine_params, written, check_room):
     if args.confidence or args.suggestions:
         _write_quality(args, result, [h for h in history if h is not result.p2p], progress, written)
     if exporting:
-        from .cloud_normals import check_cloud_normals
         from .export import bundle_from_match, run_exporters, write_session
 
         names = _landmark_file_names(args.landmarks, len(pairs)) if args.landmarks else []
@@ -301,7 +300,7 @@ def _run_match_command(args, init_params, refine_params, written, check_room):
                                    args.refine, refine_params, metrics,
                                    ground_truth=args.gt,
                                    keep_largest_component=args.keep_largest, min_component=args.min_component,
-                                   cloud_normals=check_cloud_normals(args.cloud_normals))
+                                   cloud_normals=args.cloud_normals)  # (argparse: one of the choices)
         if args.export:
             files = run_exporters(bundle, args.export, params={"maps": {"one_based": args.one_based}})
             written.append(f"exported {len(files)} files into {args.export}")
