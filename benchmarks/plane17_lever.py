@@ -258,21 +258,18 @@ def main(argv=None) -> None:
     set_thread_budget(1)
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    done = ic.recorded_keys(out, lambda r: (r["source"], r["target"], r["seed"]))
     evaluator = ic.Evaluator()
     count = 0
-    for path in args.records:
-        for line in Path(path).read_text().splitlines():
-            rec = json.loads(line)
+    for path in args.records:  # (round 14's hole records have no seed: the target's number is its seed)
+        for rec in ic.pending_records(path, out, lambda r: (r["source"], r["target"], r.get("seed", r["target"]))):
             rec.setdefault("seed", rec["target"])
-            if (rec["source"], rec["target"], rec["seed"]) in done or rec["landmarks"] < args.min_landmarks:
+            if rec["landmarks"] < args.min_landmarks:
                 continue
             if args.limit and count >= args.limit:
                 return
             count += 1
             row = (screen if args.screen else replay)(rec, Path(args.maps), evaluator, args.tag)
-            with out.open("a") as fh:
-                fh.write(json.dumps(row) + "\n")
+            ic.append_record(row, out)
             if args.screen:
                 print(f"{row['source']:03d}->{row['target']:03d} lm {row['landmarks']} ifm {1000 * row['ifm_raw']:.1f} "
                       + " ".join(f"{1000 * v:.1f}" for k, v in row.items() if k.startswith("far"))

@@ -176,13 +176,11 @@ def main(argv=None) -> None:
     set_thread_budget(1)
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    done = ic.recorded_keys(out, lambda r: (r["source"], r["target"], r["seed"]))
     evaluator = ic.Evaluator()
     count = 0
     for path in args.records:
-        for line in Path(path).read_text().splitlines():
-            rec = json.loads(line)
-            if (rec["source"], rec["target"], rec["seed"]) in done or rec["landmarks"] < args.min_landmarks:
+        for rec in ic.pending_records(path, out):
+            if rec["landmarks"] < args.min_landmarks:
                 continue
             if args.limit and count >= args.limit:
                 return
@@ -206,8 +204,7 @@ def main(argv=None) -> None:
                     row[name] = {"ratio": r, "indicator_ratio": r_ind, "raw": error(res), "boundary": banded,
                                  "answer": answer, "kept": bool(keep),
                                  "same_as_saved": bool((res == ifm).all()) if name == "used" else None}
-            with out.open("a") as fh:
-                fh.write(json.dumps(row) + "\n")
+            ic.append_record(row, out)
             msg = " ".join(f"{k} {v:.3f}" for k, v in est.items())
             if args.rerun:
                 msg += " | " + " ".join(f"{n}: {1000 * row[n]['raw']:.1f}/{1000 * row[n]['answer']:.1f}"

@@ -213,16 +213,13 @@ def main(argv=None) -> None:
     set_thread_budget(1)
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    done = ic.recorded_keys(out, lambda r: (r["source"], r["target"], r["seed"]))
     evaluator = ic.Evaluator()
     for path in args.records:
-        for line in Path(path).read_text().splitlines():
-            rec = json.loads(line)
-            if (rec["source"], rec["target"], rec["seed"]) in done or rec["landmarks"] < args.min_landmarks:
+        for rec in ic.pending_records(path, out):
+            if rec["landmarks"] < args.min_landmarks:
                 continue
             row = decompose(rec, Path(args.maps), evaluator, args.tag)
-            with out.open("a") as fh:
-                fh.write(json.dumps(row) + "\n")
+            ic.append_record(row, out)
             f = row["final"]
             print(f"{row['source']:03d}->{row['target']:03d} lm {row['landmarks']} "
                   f"result {1000 * row['final_error']:.1f} slide by band "

@@ -227,13 +227,11 @@ def main(argv=None) -> None:
             truth[(e["source"], e["target"], e["seed"])] = e["ratios"]["truth"]
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    done = ic.recorded_keys(out, lambda r: (r["source"], r["target"], r["seed"]))
     count = 0
     for path, maps in RUNS:
-        for line in Path(path).read_text().splitlines():
-            rec = json.loads(line)
-            key = (rec["source"], rec["target"], rec["seed"])
-            if rec["landmarks"] < 2 or key in done:
+        for rec in ic.pending_records(path, out):
+            key = ic.pair_seed(rec)
+            if rec["landmarks"] < 2:
                 continue
             if args.limit and count >= args.limit:
                 return
@@ -244,8 +242,7 @@ def main(argv=None) -> None:
             row = {"source": i, "target": t, "seed": seed, "truth": truth[key], "ratio": rec["ratio"]}
             for v in VARIANTS:
                 row[v] = estimates(*variant(v, M, T, start), rec["ratio"])
-            with out.open("a") as fh:
-                fh.write(json.dumps(row) + "\n")
+            ic.append_record(row, out)
             print(f"{i:03d}->{t:03d} truth {truth[key]:.3f} " + " ".join(
                 f"{v}: c2 {row[v]['cover2']:.3f} r2.5 {row[v]['r2.5']:.3f} x {row[v]['x2-4']:.3f}" for v in VARIANTS),
                 flush=True)
