@@ -39,7 +39,6 @@ CLOUD_NORMALS_HELP = ("estimated normals of point clouds without normals in thei
                       + f" (default {DEFAULT_CLOUD_NORMALS}; meshes and file normals are never changed)")
 
 
-
 def cloud_normals_param():
     """The setting as a declared parameter (:class:`corrkit.plugin_spec.Param`, a ``choice``): the app's
     pipeline panel builds its control from it as from a plugin's parameters."""
